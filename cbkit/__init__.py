@@ -1,0 +1,51 @@
+"""cbkit: kinematics and dynamics of robots in C-B notation (Donoso 1992).
+
+Quick start::
+
+    import cbkit
+    robot = cbkit.load_robot("cincinnati_t3")
+    k = cbkit.forward_kinematics(robot, robot.home, qd=[1.0] * robot.dof)
+    k.positions[-1]          # end-effector point, base frame [m]
+
+Units are SI everywhere in the API; robot files use degrees (see ``robotfile``).
+"""
+
+from __future__ import annotations
+
+from .errors import CBKitError, InputError, ModelError, RobotFileError, RobotNotFoundError, URDFExportError
+from .kinematics import Kinematics, com_in_body, derivative_sums, forward_kinematics
+from .model import Joint, JointType, Link, Robot, inertia_tensor
+from .notation import body_matrices, joint_matrix, shape_matrix, variable_matrices
+from .randomize import random_robot
+from .robotfile import bundled_robots, load_robot, robot_from_toml, robot_to_toml, write_robot
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "CBKitError",
+    "InputError",
+    "Joint",
+    "JointType",
+    "Kinematics",
+    "Link",
+    "ModelError",
+    "Robot",
+    "RobotFileError",
+    "RobotNotFoundError",
+    "URDFExportError",
+    "body_matrices",
+    "bundled_robots",
+    "com_in_body",
+    "derivative_sums",
+    "forward_kinematics",
+    "inertia_tensor",
+    "joint_matrix",
+    "load_robot",
+    "random_robot",
+    "robot_from_toml",
+    "robot_to_toml",
+    "shape_matrix",
+    "variable_matrices",
+    "write_robot",
+    "__version__",
+]

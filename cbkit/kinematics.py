@@ -1,0 +1,231 @@
+"""Forward kinematics by the thesis' derivative matrices (eq. 2.11-2.30).
+
+The frame of every joint is the product of the single-variable matrices before it
+(eq. 2.17). Its first and second time derivatives are eq. 2.21 and 2.30: sums, over
+the variables, of products in which one (or two) factors are replaced by their
+derivatives. :func:`forward_kinematics` evaluates those sums by the product rule
+applied factor by factor along the chain,
+
+    H' = H V,   H'_t = H_t V + H dV xd,   H'_tt = H_tt V + 2 H_t dV xd + H (ddV xd^2 + dV xdd),
+
+which is the same mathematics at O(n) cost. :func:`derivative_sums` keeps the literal
+sums of products, O(n^3), as an oracle for the tests.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from itertools import product
+
+import numpy as np
+
+from .model import JointType, Robot
+from .notation import VariableMatrix, body_matrices, variable_matrices
+from .state import joint_state, split_by_joint
+
+__all__ = ["Kinematics", "forward_kinematics", "derivative_sums", "com_in_body", "vee_rate"]
+
+
+@dataclass(frozen=True)
+class Kinematics:
+    """Positions, velocities and accelerations of a robot in one or many states.
+
+    All vectors have base-frame components. ``...`` is the leading batch shape of ``q``.
+
+    Attributes
+    ----------
+    frames : ndarray, shape (..., n+1, 4, 4)
+        C-B frames 1..n+1 in the base frame (frame 1 is the identity).
+    frames_dot, frames_ddot : ndarray, shape (..., n+1, 4, 4)
+        First and second time derivatives of ``frames`` (eq. 2.24, 2.30).
+    positions : ndarray, shape (..., n+1, 3)
+        Joint centres J_1..J_{n+1} [m]; J_{n+1} is the end-effector point.
+    velocities : ndarray, shape (..., n+1, 3)
+        Their velocities [m/s].
+    accelerations : ndarray, shape (..., n+1, 3)
+        Their accelerations [m/s^2].
+    link_frames : ndarray, shape (..., n, 4, 4)
+        Body frame of each link (frame i moved by joint i's own motion).
+    com_positions, com_velocities, com_accelerations : ndarray, shape (..., n, 3)
+        Each link's centre of mass [m, m/s, m/s^2].
+    angular_velocities, angular_accelerations : ndarray, shape (..., n, 3)
+        Each link's absolute angular velocity [rad/s] and acceleration [rad/s^2].
+    """
+
+    frames: np.ndarray
+    frames_dot: np.ndarray
+    frames_ddot: np.ndarray
+    link_frames: np.ndarray
+    com_positions: np.ndarray
+    com_velocities: np.ndarray
+    com_accelerations: np.ndarray
+    angular_velocities: np.ndarray
+    angular_accelerations: np.ndarray
+
+    @property
+    def positions(self) -> np.ndarray:
+        return self.frames[..., :3, 3]
+
+    @property
+    def velocities(self) -> np.ndarray:
+        return self.frames_dot[..., :3, 3]
+
+    @property
+    def accelerations(self) -> np.ndarray:
+        return self.frames_ddot[..., :3, 3]
+
+
+def com_in_body(robot: Robot) -> np.ndarray:
+    """Each link's centre of mass in its body frame, shape (n, 3) [m].
+
+    ``com`` is taken as given; ``mu`` places the centre of mass at
+    ``J_i + mu (J_{i+1} - J_i)`` with the joint at its reference value (eq. 3.9), a
+    point then fixed in the body frame (conventions, "Mass properties").
+    """
+    out = np.zeros((robot.n, 3))
+    for i, (joint, link) in enumerate(zip(robot.joints, robot.links)):
+        if link.com is not None:
+            out[i] = link.com
+            continue
+        x = np.array(joint.reference)
+        T = np.eye(4)
+        for f in variable_matrices(joint, x):
+            T = T @ f.V
+        B = np.eye(4)
+        for f in body_matrices(joint, x):
+            B = B @ f.V
+        point = np.append(link.mu * T[:3, 3], 1.0)  # in frame i
+        out[i] = np.linalg.solve(B, point)[:3]
+    return out
+
+
+def _advance(H, Hd, Hdd, f: VariableMatrix, xd, xdd):
+    """Product rule for one more factor: returns the state of H V."""
+    w = xd[..., None, None]
+    HdV = H @ f.dV
+    return (
+        H @ f.V,
+        Hd @ f.V + HdV * w,
+        Hdd @ f.V + 2.0 * (Hd @ f.dV) * w + (H @ f.ddV) * (w * w) + HdV * xdd[..., None, None],
+    )
+
+
+def vee_rate(R, Rd, Rdd) -> tuple[np.ndarray, np.ndarray]:
+    """Angular velocity and acceleration from a rotation and its time derivatives.
+
+    ``omega = vee(Rd R^T)``; ``alpha`` is the vee of the skew part of ``Rdd R^T``
+    (the derivative of ``Rd R^T``, whose other term ``Rd Rd^T`` is symmetric).
+
+    Parameters
+    ----------
+    R, Rd, Rdd : ndarray, shape (..., 3, 3)
+
+    Returns
+    -------
+    omega, alpha : ndarray, shape (..., 3)
+        In the components of the frame ``R`` is expressed in [rad/s, rad/s^2].
+    """
+    W = Rd @ np.swapaxes(R, -1, -2)
+    A = Rdd @ np.swapaxes(R, -1, -2)
+
+    def vee(M):
+        return 0.5 * np.stack([M[..., 2, 1] - M[..., 1, 2], M[..., 0, 2] - M[..., 2, 0], M[..., 1, 0] - M[..., 0, 1]], -1)
+
+    return vee(W), vee(A)
+
+
+def forward_kinematics(robot: Robot, q, qd=None, qdd=None) -> Kinematics:
+    """Frames, positions, velocities and accelerations of every joint and link.
+
+    Parameters
+    ----------
+    robot : Robot
+    q : array_like, shape (..., dof)
+        Joint values [rad or m], C-B order (an S joint gives theta, then phi).
+    qd : array_like, shape (..., dof), optional
+        Joint rates [rad/s or m/s]; zeros when None.
+    qdd : array_like, shape (..., dof), optional
+        Joint accelerations [rad/s^2 or m/s^2]; zeros when None.
+
+    Returns
+    -------
+    Kinematics
+        Every field carries the leading shape of ``q``; see :class:`Kinematics`.
+    """
+    q, qd, qdd = joint_state(robot, q, qd, qdd)
+    batch = q.shape[:-1]
+    H = np.broadcast_to(np.eye(4), batch + (4, 4))
+    Hd = np.zeros(batch + (4, 4))
+    Hdd = np.zeros(batch + (4, 4))
+    frames, frames_d, frames_dd = [H], [Hd], [Hdd]
+    bodies, bodies_d, bodies_dd = [], [], []
+    for joint, x, xd, xdd in zip(robot.joints, *(split_by_joint(robot, a) for a in (q, qd, qdd))):
+        B = (H, Hd, Hdd)
+        for k, f in enumerate(body_matrices(joint, x)):
+            B = _advance(*B, f, xd[..., k], xdd[..., k])
+        bodies.append(B[0]), bodies_d.append(B[1]), bodies_dd.append(B[2])
+        for k, f in enumerate(variable_matrices(joint, x)):
+            H, Hd, Hdd = _advance(H, Hd, Hdd, f, xd[..., k], xdd[..., k])
+        frames.append(H), frames_d.append(Hd), frames_dd.append(Hdd)
+    stack = lambda seq: np.stack(seq, axis=-3)  # noqa: E731
+    B, Bd, Bdd = stack(bodies), stack(bodies_d), stack(bodies_dd)
+    c = np.append(com_in_body(robot), np.ones((robot.n, 1)), axis=1)  # (n, 4)
+    apply = lambda M: np.einsum("...nij,nj->...ni", M, c)[..., :3]  # noqa: E731
+    omega, alpha = vee_rate(B[..., :3, :3], Bd[..., :3, :3], Bdd[..., :3, :3])
+    return Kinematics(
+        frames=stack(frames),
+        frames_dot=stack(frames_d),
+        frames_ddot=stack(frames_dd),
+        link_frames=B,
+        com_positions=apply(B),
+        com_velocities=apply(Bd),
+        com_accelerations=apply(Bdd),
+        angular_velocities=omega,
+        angular_accelerations=alpha,
+    )
+
+
+def derivative_sums(robot: Robot, q, qd=None, qdd=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Frames and their time derivatives by the literal sums of eq. 2.21 and 2.30.
+
+    For frame k, with the single-variable matrices V_1..V_m before it,
+    ``Hd = sum_i K_i xd_i`` where K_i is the product with V_i replaced by dV_i (eq.
+    2.21-2.24), and ``Hdd = sum_i sum_j N_ij xd_i xd_j + sum_i K_i xdd_i`` where N_ij is
+    the product with V_i and V_j replaced by their derivatives, by ddV_i when i = j
+    (eq. 2.28-2.30). O(m^3) matrix products: an oracle, not a solver.
+
+    Parameters
+    ----------
+    robot : Robot
+    q, qd, qdd : array_like, shape (..., dof)
+        As in :func:`forward_kinematics`.
+
+    Returns
+    -------
+    H, Hd, Hdd : ndarray, shape (..., n+1, 4, 4)
+        Frames 1..n+1 and their first and second time derivatives.
+    """
+    q, qd, qdd = joint_state(robot, q, qd, qdd)
+    batch = q.shape[:-1]
+    factors = [f for joint, x in zip(robot.joints, split_by_joint(robot, q)) for f in variable_matrices(joint, x)]
+    ends = np.cumsum([0] + [j.type.nvars for j in robot.joints])
+    eye = np.broadcast_to(np.eye(4), batch + (4, 4))
+
+    def prod(m: int, replace: dict[int, np.ndarray]) -> np.ndarray:
+        out = eye
+        for k in range(m):
+            out = out @ replace.get(k, factors[k].V)
+        return out
+
+    H, Hd, Hdd = [], [], []
+    for m in ends:
+        H.append(prod(m, {}))
+        Hd.append(sum((prod(m, {i: factors[i].dV}) * qd[..., i, None, None] for i in range(m)), np.zeros(batch + (4, 4))))
+        acc = np.zeros(batch + (4, 4))
+        for i, j in product(range(m), repeat=2):
+            N = prod(m, {i: factors[i].ddV}) if i == j else prod(m, {i: factors[i].dV, j: factors[j].dV})
+            acc = acc + N * (qd[..., i] * qd[..., j])[..., None, None]
+        for i in range(m):
+            acc = acc + prod(m, {i: factors[i].dV}) * qdd[..., i, None, None]
+        Hdd.append(acc)
+    return np.stack(H, -3), np.stack(Hd, -3), np.stack(Hdd, -3)

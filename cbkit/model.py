@@ -1,0 +1,321 @@
+"""The robot model: immutable descriptions of joints, links and robots.
+
+A :class:`Robot` holds only what does not change while the robot moves. Joint values,
+rates and every result travel as arrays and result objects, never as attributes of
+the robot. All values are SI (radians, metres, kilograms); robot files use degrees and
+are converted by :mod:`cbkit.robotfile`.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from types import MappingProxyType
+from typing import Any
+
+import numpy as np
+
+from .errors import ModelError
+
+__all__ = ["JointType", "Joint", "Link", "Robot", "inertia_tensor"]
+
+
+class JointType(enum.Enum):
+    """Kinematic pair of a C-B joint (thesis section 2.2.2 C)."""
+
+    R = "R"  #: revolute: variable theta
+    P = "P"  #: prismatic: variable h
+    S = "S"  #: spherical: variables theta, phi (eq. 2.7-2.10)
+
+    @property
+    def variables(self) -> tuple[str, ...]:
+        """Names of the joint's variables, in the order they appear in ``q``."""
+        return {"R": ("theta",), "P": ("h",), "S": ("theta", "phi")}[self.value]
+
+    @property
+    def nvars(self) -> int:
+        """Number of entries the joint contributes to ``q``."""
+        return len(self.variables)
+
+
+def _finite(value: float) -> bool:
+    return isinstance(value, (int, float)) and math.isfinite(value)
+
+
+def _limit_problems(key: str, limits: tuple[float, float] | None) -> list[tuple[str, str]]:
+    if limits is None:
+        return []
+    if len(limits) != 2 or not all(_finite(v) for v in limits):
+        return [(key, f"must be two finite numbers [lo, hi], got {list(limits)!r}")]
+    if limits[0] > limits[1]:
+        return [(key, f"lo > hi in {list(limits)!r}")]
+    return []
+
+
+@dataclass(frozen=True)
+class Joint:
+    """One C-B joint and the constant parameters of its shape matrix (SI units).
+
+    Attributes
+    ----------
+    type : JointType
+    theta : float
+        Rotation about Z_i [rad]; for R and S joints the reference (home) value of the
+        variable.
+    h : float
+        Translation along Z_i [m]; for a P joint the reference value of the variable.
+        Unused (0) for S joints, whose h = a cos(phi).
+    r : float
+        Translation along the rotated X axis [m]. Unused (0) for S joints.
+    alpha, beta : float
+        Bryant twist angles about X and Y [rad].
+    a : float
+        Link length of an S joint [m] (0 for R and P).
+    phi : float
+        Reference value of an S joint's phi [rad] (0 for R and P).
+    limits : tuple of float
+        Range of the joint's first variable [rad, or m for P].
+    phi_limits : tuple of float or None
+        Range of phi [rad]; S joints only.
+    name : str or None
+        Optional label; ``Robot.variable_names`` derives names when absent.
+    """
+
+    type: JointType
+    theta: float = 0.0
+    h: float = 0.0
+    r: float = 0.0
+    alpha: float = 0.0
+    beta: float = 0.0
+    a: float = 0.0
+    phi: float = 0.0
+    limits: tuple[float, float] = (-math.pi, math.pi)
+    phi_limits: tuple[float, float] | None = None
+    name: str | None = None
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.type, JointType):
+            raise ModelError(f"joint type must be a JointType, got {self.type!r}", [("type", "not a JointType")])
+        problems = self.problems()
+        if problems:
+            raise ModelError("; ".join(f"{k}: {m}" for k, m in problems), problems)
+
+    def problems(self) -> list[tuple[str, str]]:
+        """Every inconsistency of this joint, as (key, message) pairs."""
+        out: list[tuple[str, str]] = []
+        for key in ("theta", "h", "r", "alpha", "beta", "a", "phi"):
+            if not _finite(getattr(self, key)):
+                out.append((key, f"must be a finite number, got {getattr(self, key)!r}"))
+        out += _limit_problems("limits", self.limits)
+        if self.type is JointType.S:
+            if self.phi_limits is None:
+                out.append(("phi_limits", "is required for an S joint"))
+            out += _limit_problems("phi_limits", self.phi_limits)
+            if self.h != 0.0 or self.r != 0.0:
+                out.append(("h", "an S joint has `a` instead of h and r"))
+        else:
+            if self.a != 0.0 or self.phi != 0.0 or self.phi_limits is not None:
+                out.append(("a", f"only an S joint has a, phi and phi_limits (this is {self.type.value})"))
+        return out
+
+    @property
+    def reference(self) -> tuple[float, ...]:
+        """Reference values of the joint's variables [rad or m], in ``q`` order."""
+        return tuple(getattr(self, v) for v in self.type.variables)
+
+    @property
+    def variable_limits(self) -> tuple[tuple[float, float], ...]:
+        """Limits of each variable, in ``q`` order."""
+        if self.type is JointType.S:
+            return (self.limits, self.phi_limits)  # type: ignore[return-value]
+        return (self.limits,)
+
+
+def inertia_tensor(products: tuple[float, ...] | np.ndarray) -> np.ndarray:
+    """The 3x3 inertia tensor from the thesis' list ``[Ixx, Iyy, Izz, Ixy, Iyz, Ixz]``.
+
+    Ixy, Iyz, Ixz are products of inertia (Ixy = integral of x*y dm), so the tensor's
+    off-diagonal entries are their negatives (conventions, "Mass properties").
+
+    Parameters
+    ----------
+    products : array_like, shape (..., 6)
+        [Ixx, Iyy, Izz, Ixy, Iyz, Ixz] [kg m^2].
+
+    Returns
+    -------
+    ndarray, shape (..., 3, 3)
+        The symmetric inertia tensor [kg m^2].
+    """
+    p = np.asarray(products, dtype=float)
+    ixx, iyy, izz, ixy, iyz, ixz = np.moveaxis(p, -1, 0)
+    return np.stack(
+        [
+            np.stack([ixx, -ixy, -ixz], -1),
+            np.stack([-ixy, iyy, -iyz], -1),
+            np.stack([-ixz, -iyz, izz], -1),
+        ],
+        -2,
+    )
+
+
+@dataclass(frozen=True)
+class Link:
+    """Mass properties of link i, the body between J_i and J_{i+1}.
+
+    Attributes
+    ----------
+    mass : float
+        [kg], >= 0.
+    inertia : tuple of 6 float
+        About the centre of mass, in the link body frame, as
+        [Ixx, Iyy, Izz, Ixy, Iyz, Ixz] with products of inertia [kg m^2].
+    mu : float or None
+        Thesis' centre-of-mass parameter, 0 <= mu <= 1 (eq. 3.8); used when ``com`` is
+        None.
+    com : tuple of 3 float or None
+        Centre of mass in the link body frame [m]; excludes ``mu``.
+    """
+
+    mass: float = 0.0
+    inertia: tuple[float, float, float, float, float, float] = (0.0,) * 6
+    mu: float | None = 0.5
+    com: tuple[float, float, float] | None = None
+
+    def __post_init__(self) -> None:
+        problems = self.problems()
+        if problems:
+            raise ModelError("; ".join(f"{k}: {m}" for k, m in problems), problems)
+
+    def problems(self) -> list[tuple[str, str]]:
+        """Every inconsistency of these mass properties, as (key, message) pairs."""
+        out: list[tuple[str, str]] = []
+        if not _finite(self.mass):
+            out.append(("mass", f"must be a finite number, got {self.mass!r}"))
+        elif self.mass < 0:
+            out.append(("mass", f"must be >= 0, got {self.mass!r}"))
+        if len(self.inertia) != 6 or not all(_finite(v) for v in self.inertia):
+            out.append(("inertia", f"must be 6 finite numbers [Ixx, Iyy, Izz, Ixy, Iyz, Ixz], got {list(self.inertia)!r}"))
+        else:
+            eig = np.linalg.eigvalsh(inertia_tensor(self.inertia))
+            if eig[0] < -1e-12 * max(1.0, abs(eig[-1])):
+                out.append(("inertia", f"is not positive semidefinite (eigenvalues {np.round(eig, 12).tolist()})"))
+        if (self.mu is None) == (self.com is None):
+            out.append(("mu", "give exactly one of mu and com"))
+        if self.mu is not None and (not _finite(self.mu) or not 0.0 <= self.mu <= 1.0):
+            out.append(("mu", f"must be in [0, 1], got {self.mu!r}"))
+        if self.com is not None and (len(self.com) != 3 or not all(_finite(v) for v in self.com)):
+            out.append(("com", f"must be 3 finite numbers [x, y, z], got {list(self.com)!r}"))
+        return out
+
+    @property
+    def inertia_matrix(self) -> np.ndarray:
+        """Inertia tensor about the centre of mass in the body frame, (3, 3) [kg m^2]."""
+        return inertia_tensor(self.inertia)
+
+
+def _frozen(value: Any) -> Any:
+    if isinstance(value, Mapping):
+        return MappingProxyType({k: _frozen(v) for k, v in value.items()})
+    if isinstance(value, list):
+        return tuple(_frozen(v) for v in value)
+    return value
+
+
+@dataclass(frozen=True)
+class Robot:
+    """An open chain of C-B joints with its links (SI units).
+
+    Attributes
+    ----------
+    name, source : str
+        Display name and the provenance of its numbers.
+    joints : tuple of Joint
+    links : tuple of Link
+        ``links[i]`` is the body moved by ``joints[i]``.
+    gravity : float
+        Magnitude of gravity along -Z of the base frame [m/s^2].
+    payload : float
+        Point mass at the end-effector point, rigidly on link n [kg].
+    settings : mapping
+        The file's optional analysis tables (``sweep``, ``spaces``), read-only.
+    """
+
+    name: str
+    joints: tuple[Joint, ...]
+    links: tuple[Link, ...]
+    source: str = ""
+    gravity: float = 9.81
+    payload: float = 0.0
+    settings: Mapping[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "joints", tuple(self.joints))
+        object.__setattr__(self, "links", tuple(self.links))
+        object.__setattr__(self, "settings", _frozen(dict(self.settings)))
+        problems = []
+        if not self.joints:
+            problems.append(("joints", "a robot needs at least one joint"))
+        if len(self.joints) != len(self.links):
+            problems.append(("links", f"{len(self.links)} links for {len(self.joints)} joints"))
+        if not _finite(self.gravity):
+            problems.append(("gravity", f"must be a finite number, got {self.gravity!r}"))
+        if not _finite(self.payload) or self.payload < 0:
+            problems.append(("payload", f"must be a finite number >= 0, got {self.payload!r}"))
+        if problems:
+            raise ModelError("; ".join(f"{k}: {m}" for k, m in problems), problems)
+
+    @property
+    def n(self) -> int:
+        """Number of joints (and links)."""
+        return len(self.joints)
+
+    @property
+    def dof(self) -> int:
+        """Length of the joint-variable vector ``q``."""
+        return sum(j.type.nvars for j in self.joints)
+
+    @property
+    def offsets(self) -> tuple[int, ...]:
+        """Index in ``q`` of each joint's first variable."""
+        out, k = [], 0
+        for j in self.joints:
+            out.append(k)
+            k += j.type.nvars
+        return tuple(out)
+
+    @property
+    def home(self) -> np.ndarray:
+        """Reference joint values from the robot file, shape (dof,) [rad or m]."""
+        return np.array([v for j in self.joints for v in j.reference], dtype=float)
+
+    @property
+    def limits(self) -> np.ndarray:
+        """Lower and upper limit of each variable, shape (dof, 2) [rad or m]."""
+        return np.array([lim for j in self.joints for lim in j.variable_limits], dtype=float)
+
+    @property
+    def joint_types(self) -> tuple[JointType, ...]:
+        return tuple(j.type for j in self.joints)
+
+    @property
+    def joint_names(self) -> tuple[str, ...]:
+        """One name a joint: its own ``name`` or ``joint<i>`` (1-based)."""
+        return tuple(j.name or f"joint{i}" for i, j in enumerate(self.joints, start=1))
+
+    @property
+    def variable_names(self) -> tuple[str, ...]:
+        """One name an entry of ``q``, e.g. ``theta1``, ``h3``, ``phi1`` (1-based joint)."""
+        return tuple(f"{v}{i}" for i, j in enumerate(self.joints, start=1) for v in j.type.variables)
+
+    @property
+    def is_revolute_variable(self) -> np.ndarray:
+        """Boolean mask, shape (dof,): True where the variable is an angle."""
+        return np.array([v != "h" for j in self.joints for v in j.type.variables])
+
+    @property
+    def total_mass(self) -> float:
+        """Sum of link masses and payload [kg]."""
+        return float(sum(l.mass for l in self.links) + self.payload)

@@ -1,0 +1,293 @@
+"""Robot files: TOML in the thesis' units (degrees, metres, kg), SI inside.
+
+The format is fixed by the conventions ("Robot files"). :func:`load_robot` takes a
+bundled name or a path; :func:`robot_from_toml` and :func:`robot_to_toml` read and write
+text. Every problem of a file is collected and raised together as one
+:class:`~cbkit.errors.RobotFileError` naming the file, the joint (1-based) and the key.
+Writing then reading gives an identical robot: angles are written as the shortest
+decimal whose conversion to radians gives back the stored value exactly.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import tomli_w
+
+from .errors import ModelError, RobotFileError, RobotNotFoundError
+from .model import Joint, JointType, Link, Robot
+
+__all__ = ["load_robot", "bundled_robots", "robot_from_toml", "robot_to_toml", "write_robot"]
+
+_TOP_KEYS = {"name", "source", "gravity", "payload", "joints", "sweep"}
+_SWEEP_KEYS = {"variable", "steps"}
+_LINK_KEYS = {"mass", "inertia", "mu", "com"}
+_JOINT_KEYS = {
+    JointType.R: {"type", "name", "theta", "h", "r", "alpha", "beta", "limits"},
+    JointType.P: {"type", "name", "theta", "h", "r", "alpha", "beta", "limits"},
+    JointType.S: {"type", "name", "theta", "a", "phi", "alpha", "beta", "limits", "phi_limits"},
+}
+_OPTIONAL = {"name", "mu", "com"}
+_ANGLES = {"theta", "alpha", "beta", "phi"}  # degrees in the file
+
+
+def _rad(deg: float) -> float:
+    return math.radians(deg)
+
+
+def _deg(rad: float) -> float:
+    """The shortest decimal number of degrees that converts back to ``rad`` exactly."""
+    raw = math.degrees(rad)
+    for digits in range(12, 18):
+        cand = float(f"{raw:.{digits}g}")
+        if _rad(cand) == rad:
+            return cand
+    return raw
+
+
+def _is_number(v: Any) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+class _Collector:
+    """Gathers every problem of one file before anything is raised."""
+
+    def __init__(self) -> None:
+        self.problems: list[str] = []
+
+    def add(self, where: str, key: str, message: str) -> None:
+        self.problems.append(f"{where}key '{key}': {message}")
+
+    def number(self, table: dict, key: str, where: str, required: bool = True) -> float | None:
+        if key not in table:
+            if required:
+                self.add(where, key, "is missing")
+            return None
+        v = table[key]
+        if not _is_number(v):
+            self.add(where, key, f"must be a number, got {type(v).__name__} {v!r}")
+            return None
+        if not math.isfinite(v):
+            self.add(where, key, f"must be finite, got {v!r}")
+            return None
+        return float(v)
+
+    def numbers(self, table: dict, key: str, where: str, length: int, required: bool = True) -> tuple[float, ...] | None:
+        if key not in table:
+            if required:
+                self.add(where, key, "is missing")
+            return None
+        v = table[key]
+        if not isinstance(v, list) or len(v) != length or not all(_is_number(x) for x in v):
+            self.add(where, key, f"must be a list of {length} numbers, got {v!r}")
+            return None
+        if not all(math.isfinite(x) for x in v):
+            self.add(where, key, f"must be finite, got {v!r}")
+            return None
+        return tuple(float(x) for x in v)
+
+
+def _read_joint(entry: Any, i: int, col: _Collector) -> tuple[Joint, Link] | None:
+    where = f"joint {i}, "
+    if not isinstance(entry, dict):
+        col.problems.append(f"joint {i}: must be a table, got {entry!r}")
+        return None
+    tname = entry.get("type")
+    try:
+        jtype = JointType(tname)
+    except ValueError:
+        col.add(where, "type", f"must be one of 'R', 'P', 'S', got {tname!r}" if "type" in entry else "is missing")
+        return None
+    allowed = _JOINT_KEYS[jtype] | _LINK_KEYS
+    for key in entry:
+        if key not in allowed:
+            col.add(where, key, f"is not a key of a {jtype.value} joint (allowed: {', '.join(sorted(allowed))})")
+    values: dict[str, Any] = {}
+    for key in sorted(_JOINT_KEYS[jtype] - {"type", "name", "limits", "phi_limits"}):
+        v = col.number(entry, key, where)
+        if v is not None:
+            values[key] = _rad(v) if key in _ANGLES else v
+    for key in ("limits", "phi_limits"):
+        if key in _JOINT_KEYS[jtype]:
+            lim = col.numbers(entry, key, where, 2)
+            if lim is not None:
+                values[key] = tuple(_rad(x) for x in lim) if (jtype is not JointType.P) else lim
+    name = entry.get("name")
+    if name is not None and not isinstance(name, str):
+        col.add(where, "name", f"must be a string, got {name!r}")
+        name = None
+    mass = col.number(entry, "mass", where)
+    inertia = col.numbers(entry, "inertia", where, 6)
+    mu = col.number(entry, "mu", where, required=False)
+    com = col.numbers(entry, "com", where, 3, required=False)
+    if mu is None and com is None and "mu" not in entry and "com" not in entry:
+        mu = 0.5  # the conventions' default
+    n_before = len(col.problems)
+    joint = link = None
+    try:
+        joint = Joint(type=jtype, name=name, **values)
+    except ModelError as exc:
+        for key, msg in exc.problems:
+            col.add(where, key, msg)
+    except TypeError:
+        pass  # a missing key, already reported
+    if mass is not None and inertia is not None and ("mu" not in entry or mu is not None) and ("com" not in entry or com is not None):
+        try:
+            link = Link(mass=mass, inertia=inertia, mu=mu, com=com)
+        except ModelError as exc:
+            for key, msg in exc.problems:
+                col.add(where, key, msg)
+    if joint is None or link is None or len(col.problems) > n_before:
+        return None
+    return joint, link
+
+
+def robot_from_toml(text: str, path: str = "<string>") -> Robot:
+    """Parse a robot file's text.
+
+    Parameters
+    ----------
+    text : str
+        TOML in the conventions' robot-file format.
+    path : str
+        Name used in error messages.
+
+    Raises
+    ------
+    RobotFileError
+        With every problem of the file, each naming the joint and the key.
+    """
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise RobotFileError(path, [f"not valid TOML: {exc}"]) from None
+    col = _Collector()
+    for key in data:
+        if key not in _TOP_KEYS:
+            col.add("", key, f"is not a robot-file key (allowed: {', '.join(sorted(_TOP_KEYS))})")
+    name = data.get("name")
+    if not isinstance(name, str):
+        col.add("", "name", "is missing" if name is None else f"must be a string, got {name!r}")
+    source = data.get("source", "")
+    if not isinstance(source, str):
+        col.add("", "source", f"must be a string, got {source!r}")
+    gravity = col.number(data, "gravity", "", required=False)
+    payload = col.number(data, "payload", "", required=False)
+    if payload is not None and payload < 0:
+        col.add("", "payload", f"must be >= 0, got {payload!r}")
+    entries = data.get("joints")
+    parts = []
+    if not isinstance(entries, list) or not entries:
+        col.add("", "joints", "is missing: give at least one [[joints]] table" if entries is None else "must be an array of tables")
+    else:
+        parts = [_read_joint(e, i, col) for i, e in enumerate(entries, start=1)]
+    settings: dict[str, Any] = {}
+    if "sweep" in data:
+        sweep = data["sweep"]
+        if not isinstance(sweep, dict):
+            col.add("", "sweep", "must be a table")
+        else:
+            for key in sweep:
+                if key not in _SWEEP_KEYS:
+                    col.add("sweep: ", key, f"is not a sweep key (allowed: {', '.join(sorted(_SWEEP_KEYS))})")
+            var = sweep.get("variable")
+            known = all(parts) and bool(parts)
+            names = [f"{v}{i}" for i, p in enumerate(parts, 1) if p for v in p[0].type.variables]
+            if not isinstance(var, str) or (known and var not in names):
+                col.add("sweep: ", "variable", f"must name a joint variable ({', '.join(names)}), got {var!r}")
+            steps = sweep.get("steps", 2)
+            if not isinstance(steps, int) or isinstance(steps, bool) or steps < 2:
+                col.add("sweep: ", "steps", f"must be an integer >= 2, got {steps!r}")
+            settings["sweep"] = sweep
+    if col.problems:
+        raise RobotFileError(path, col.problems)
+    return Robot(
+        name=name,
+        source=source,
+        joints=tuple(p[0] for p in parts),
+        links=tuple(p[1] for p in parts),
+        gravity=9.81 if gravity is None else gravity,
+        payload=0.0 if payload is None else payload,
+        settings=settings,
+    )
+
+
+def _plain(value: Any) -> Any:
+    if hasattr(value, "items"):
+        return {k: _plain(v) for k, v in value.items()}
+    if isinstance(value, tuple):
+        return [_plain(v) for v in value]
+    return value
+
+
+def robot_to_toml(robot: Robot) -> str:
+    """The robot as robot-file text (degrees, metres, kg); reads back identical."""
+    doc: dict[str, Any] = {"name": robot.name}
+    if robot.source:
+        doc["source"] = robot.source
+    doc["gravity"] = robot.gravity
+    doc["payload"] = robot.payload
+    doc.update(_plain(robot.settings))
+    joints = []
+    for joint, link in zip(robot.joints, robot.links):
+        e: dict[str, Any] = {"type": joint.type.value}
+        if joint.name is not None:
+            e["name"] = joint.name
+        keys = ("theta", "a", "phi", "alpha", "beta") if joint.type is JointType.S else ("theta", "h", "r", "alpha", "beta")
+        for key in keys:
+            v = getattr(joint, key)
+            e[key] = _deg(v) if key in _ANGLES else v
+        lim_conv = (lambda x: x) if joint.type is JointType.P else _deg
+        e["limits"] = [lim_conv(x) for x in joint.limits]
+        if joint.phi_limits is not None:
+            e["phi_limits"] = [_deg(x) for x in joint.phi_limits]
+        e["mass"] = link.mass
+        e["inertia"] = list(link.inertia)
+        if link.com is not None:
+            e["com"] = list(link.com)
+        else:
+            e["mu"] = link.mu
+        joints.append(e)
+    doc["joints"] = joints
+    return tomli_w.dumps(doc)
+
+
+def write_robot(robot: Robot, path: str | Path) -> None:
+    """Write the robot file ``path`` (see :func:`robot_to_toml`)."""
+    Path(path).write_text(robot_to_toml(robot), encoding="utf-8")
+
+
+def bundled_robots() -> tuple[str, ...]:
+    """Names of the robots shipped with cbkit (the thesis' five)."""
+    root = resources.files("cbkit.robots")
+    return tuple(sorted(p.name[:-5] for p in root.iterdir() if p.name.endswith(".toml")))
+
+
+def load_robot(name_or_path: str | Path) -> Robot:
+    """Load a bundled robot by name (``"cincinnati_t3"``) or a robot file by path.
+
+    Raises
+    ------
+    RobotNotFoundError
+        Neither a bundled name nor an existing file.
+    RobotFileError
+        The file has problems (all of them are listed).
+    """
+    text_name = str(name_or_path)
+    path = Path(text_name)
+    if path.is_file():
+        try:
+            text = path.read_text(encoding="utf-8")
+        except (OSError, UnicodeDecodeError) as exc:
+            raise RobotFileError(text_name, [f"cannot be read: {exc}"]) from None
+        return robot_from_toml(text, text_name)
+    if text_name in bundled_robots():
+        res = resources.files("cbkit.robots") / f"{text_name}.toml"
+        return robot_from_toml(res.read_text(encoding="utf-8"), f"{text_name}.toml (bundled)")
+    if path.suffix == ".toml" or path.parent != Path("."):
+        raise RobotNotFoundError(f"{text_name}: no such robot file")
+    raise RobotNotFoundError(f"{text_name!r} is neither a robot file nor a bundled robot ({', '.join(bundled_robots())})")

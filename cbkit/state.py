@@ -1,0 +1,63 @@
+"""Checking and shaping the joint-state arrays every algorithm takes."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .errors import InputError
+from .model import Robot
+
+__all__ = ["joint_state", "split_by_joint"]
+
+
+def _array(robot: Robot, name: str, value, like: np.ndarray | None) -> np.ndarray:
+    if value is None:
+        if like is None:
+            raise InputError(f"{name} is required")
+        return np.zeros_like(like)
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"{name} must be numeric: {exc}") from None
+    if arr.ndim == 0 or arr.shape[-1] != robot.dof:
+        raise InputError(
+            f"{name} must have shape (dof,) or (N, dof) with dof = {robot.dof} for {robot.name!r}, got shape {arr.shape}"
+        )
+    if not np.all(np.isfinite(arr)):
+        bad = np.argwhere(~np.isfinite(arr))[0]
+        raise InputError(f"{name} has a non-finite value at index {tuple(int(i) for i in bad)}")
+    if like is not None and arr.shape != like.shape:
+        try:
+            arr = np.broadcast_to(arr, like.shape)
+        except ValueError:
+            raise InputError(f"{name} has shape {arr.shape}, q has shape {like.shape}") from None
+    return arr
+
+
+def joint_state(robot: Robot, q, qd=None, qdd=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Validate ``q``, ``qd``, ``qdd`` and return them as float arrays of one shape.
+
+    Parameters
+    ----------
+    robot : Robot
+    q : array_like, shape (..., dof)
+        Joint values [rad or m].
+    qd, qdd : array_like, shape (..., dof), optional
+        Joint rates [rad/s or m/s] and accelerations [rad/s^2 or m/s^2]; zeros when None.
+
+    Returns
+    -------
+    q, qd, qdd : ndarray, shape (..., dof)
+
+    Raises
+    ------
+    InputError
+        Wrong shape or a NaN/inf entry.
+    """
+    q = _array(robot, "q", q, None)
+    return q, _array(robot, "qd", qd, q), _array(robot, "qdd", qdd, q)
+
+
+def split_by_joint(robot: Robot, x: np.ndarray) -> list[np.ndarray]:
+    """Split an array of shape (..., dof) into one (..., nvars) view per joint."""
+    return [x[..., k : k + j.type.nvars] for k, j in zip(robot.offsets, robot.joints)]

@@ -1,0 +1,1 @@
+"""Converters between C-B robots and other robot descriptions (URDF)."""

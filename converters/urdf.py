@@ -1,0 +1,179 @@
+"""C-B robots to URDF (conventions, "URDF export"); yourdfpy writes the XML.
+
+Layout of the exported tree, for joint i (1-based) of type
+
+* R: revolute ``theta<i>`` about z, child ``link<i>``;
+* P: prismatic ``h<i>`` along z (its constant Rz(theta_i) folded into the origin),
+  child ``link<i>``;
+* S: revolute ``theta<i>`` about z -> massless ``link<i>_yaw`` -> revolute ``phi<i>``
+  about y -> ``link<i>`` (carries the mass) -> revolute ``phi<i>_mimic`` about y at
+  (0, 0, a) mimicking ``phi<i>`` with multiplier -1 -> massless ``link<i>_tip``.
+
+The joint's origin is what T_{i-1} adds after joint i-1's own motion. Every C-B frame
+k = 1..n+1 is a fixed link ``cb_frame<k>``, and the payload a fixed link ``payload`` at
+the end-effector point. URDF joint names are cbkit's variable names, so a URDF tool
+orders and names the variables as cbkit does.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import yourdfpy
+from lxml import etree
+
+from cbkit.errors import URDFExportError
+from cbkit.kinematics import com_in_body
+from cbkit.model import Joint, JointType, Robot
+from cbkit.notation import shape_matrix
+
+__all__ = ["to_urdf", "write_urdf", "frame_link_name", "EFFORT_PLACEHOLDER", "VELOCITY_PLACEHOLDER"]
+
+#: URDF requires effort and velocity limits; the thesis gives none. These values are
+#: written so that URDF tools accept the file; cbkit reads nothing from them.
+EFFORT_PLACEHOLDER = 1.0e4
+VELOCITY_PLACEHOLDER = 1.0e2
+
+
+class _Writer(yourdfpy.URDF):
+    """yourdfpy (0.0.60) writes a joint without its ``<mimic>`` element although it
+    reads it; this adds it with yourdfpy's own ``_write_mimic``."""
+
+    def _write_joint(self, xml_parent, joint):
+        super()._write_joint(xml_parent, joint)
+        if joint.mimic is not None:
+            self._write_mimic(xml_parent[-1], joint.mimic)
+
+
+def frame_link_name(k: int) -> str:
+    """Name of the fixed URDF link of C-B frame k (1-based; n+1 is the end effector)."""
+    return f"cb_frame{k}"
+
+
+def _after_motion(joint: Joint) -> np.ndarray:
+    """What T_i adds after joint i's own motion (its body frame) up to frame i+1.
+
+    For an S joint this is from the tip link, after the mimic joint.
+    """
+    if joint.type is JointType.R:
+        return shape_matrix(0.0, joint.h, joint.r, joint.alpha, joint.beta)
+    if joint.type is JointType.P:
+        return shape_matrix(0.0, 0.0, joint.r, joint.alpha, joint.beta)
+    return shape_matrix(0.0, 0.0, 0.0, joint.alpha, joint.beta)
+
+
+def _segment_visual(p0: np.ndarray, p1: np.ndarray, radius: float) -> yourdfpy.Visual | None:
+    """A cylinder from p0 to p1 (body-frame points), or None for a zero-length one."""
+    d = p1 - p0
+    length = float(np.linalg.norm(d))
+    if length < 1e-9:
+        return None
+    z = d / length
+    # rotation taking the cylinder's local z onto the segment
+    helper = np.array([1.0, 0, 0]) if abs(z[0]) < 0.9 else np.array([0, 1.0, 0])
+    x = np.cross(helper, z)
+    x /= np.linalg.norm(x)
+    origin = np.eye(4)
+    origin[:3, :3] = np.column_stack([x, np.cross(z, x), z])
+    origin[:3, 3] = (p0 + p1) / 2
+    return yourdfpy.Visual(origin=origin, geometry=yourdfpy.Geometry(cylinder=yourdfpy.Cylinder(radius=radius, length=length)))
+
+
+def _segments(joint: Joint) -> list[tuple[np.ndarray, np.ndarray]]:
+    """The link's shape, in its body frame, as straight segments (J_i to J_{i+1})."""
+    o = np.zeros(3)
+    if joint.type is JointType.R:
+        up = np.array([0.0, 0, joint.h])
+        return [(o, up), (up, np.array([joint.r, 0, joint.h]))]
+    if joint.type is JointType.P:
+        return [(np.array([0.0, 0, -joint.h]), o), (o, np.array([joint.r, 0.0, 0]))]
+    return [(o, np.array([0.0, 0, joint.a]))]
+
+
+def _limit(lo: float, hi: float) -> yourdfpy.Limit:
+    return yourdfpy.Limit(effort=EFFORT_PLACEHOLDER, velocity=VELOCITY_PLACEHOLDER, lower=float(lo), upper=float(hi))
+
+
+def _build(robot: Robot) -> yourdfpy.Robot:
+    z, y = np.array([0.0, 0, 1]), np.array([0.0, 1, 0])
+    names = robot.variable_names
+    offsets = robot.offsets
+    coms = com_in_body(robot)
+    scale = sum(abs(j.h) + abs(j.r) + abs(j.a) for j in robot.joints)
+    radius = float(np.clip(0.02 * scale / 2, 0.01, 0.15))
+    links = [yourdfpy.Link(name="base_link")]
+    joints: list[yourdfpy.Joint] = []
+
+    def fixed(name: str, parent: str, origin: np.ndarray) -> None:
+        joints.append(yourdfpy.Joint(name=f"{name}_joint", type="fixed", parent=parent, child=name, origin=origin))
+
+    parent, origin = "base_link", np.eye(4)
+    for i, (joint, link) in enumerate(zip(robot.joints, robot.links), start=1):
+        k = offsets[i - 1]
+        links.append(yourdfpy.Link(name=frame_link_name(i)))
+        fixed(frame_link_name(i), parent, origin)
+        com = np.eye(4)
+        com[:3, 3] = coms[i - 1]
+        body = yourdfpy.Link(
+            name=f"link{i}",
+            inertial=yourdfpy.Inertial(origin=com, mass=float(link.mass), inertia=link.inertia_matrix),
+            visuals=[v for v in (_segment_visual(p, q, radius) for p, q in _segments(joint)) if v is not None],
+        )
+        lim = joint.variable_limits
+        if joint.type is JointType.R:
+            joints.append(yourdfpy.Joint(names[k], "revolute", parent, body.name, origin, z, limit=_limit(*lim[0])))
+            links.append(body)
+            parent = body.name
+        elif joint.type is JointType.P:
+            o = origin @ shape_matrix(joint.theta, 0.0, 0.0, 0.0, 0.0)
+            joints.append(yourdfpy.Joint(names[k], "prismatic", parent, body.name, o, z, limit=_limit(*lim[0])))
+            links.append(body)
+            parent = body.name
+        else:
+            yaw, tip = f"link{i}_yaw", f"link{i}_tip"
+            links += [yourdfpy.Link(name=yaw), body, yourdfpy.Link(name=tip)]
+            joints.append(yourdfpy.Joint(names[k], "revolute", parent, yaw, origin, z, limit=_limit(*lim[0])))
+            joints.append(yourdfpy.Joint(names[k + 1], "revolute", yaw, body.name, np.eye(4), y, limit=_limit(*lim[1])))
+            joints.append(
+                yourdfpy.Joint(
+                    f"{names[k + 1]}_mimic", "revolute", body.name, tip, shape_matrix(0.0, joint.a, 0.0, 0.0, 0.0), y,
+                    limit=_limit(-lim[1][1], -lim[1][0]), mimic=yourdfpy.Mimic(joint=names[k + 1], multiplier=-1.0, offset=0.0),
+                )
+            )
+            parent = tip
+        origin = _after_motion(joint)
+    ee = frame_link_name(robot.n + 1)
+    links.append(yourdfpy.Link(name=ee))
+    fixed(ee, parent, origin)
+    payload_inertial = None
+    if robot.payload > 0:
+        payload_inertial = yourdfpy.Inertial(origin=np.eye(4), mass=float(robot.payload), inertia=np.zeros((3, 3)))
+    links.append(yourdfpy.Link(name="payload", inertial=payload_inertial))
+    fixed("payload", parent, origin)
+    return yourdfpy.Robot(name=robot.name.replace(" ", "_"), links=links, joints=joints)
+
+
+def to_urdf(robot: Robot) -> str:
+    """The robot as URDF text.
+
+    Parameters
+    ----------
+    robot : Robot
+
+    Returns
+    -------
+    str
+        A URDF document; Pinocchio reads it with ``buildModelFromUrdf(path, mimic=True)``
+        (or ``buildModelFromXML(text, mimic=True)``) and then has ``nq == robot.dof``.
+    """
+    try:
+        model = _Writer(robot=_build(robot), build_scene_graph=False, load_meshes=False)
+        xml = model.write_xml()
+    except Exception as exc:  # yourdfpy raises assorted types
+        raise URDFExportError(f"{robot.name}: cannot write URDF: {exc}") from exc
+    return etree.tostring(xml, pretty_print=True, xml_declaration=True, encoding="UTF-8").decode("utf-8")
+
+
+def write_urdf(robot: Robot, path) -> None:
+    """Write :func:`to_urdf` of the robot to ``path``."""
+    with open(path, "w", encoding="utf-8") as fh:
+        fh.write(to_urdf(robot))

@@ -1,0 +1,1 @@
+"""Cross-validation of cbkit against Pinocchio (installed as ``cbkit.validation``)."""
