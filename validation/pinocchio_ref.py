@@ -106,3 +106,60 @@ class PinocchioReference:
         batch, (Q, V, A) = self._states(q, qd, qdd)
         tau = np.array([pin.rnea(self.model, self.data, Q[s], V[s], A[s]) for s in range(len(Q))])
         return self.from_pin(tau).reshape(batch + (self.robot.dof,))
+
+
+@dataclass(frozen=True)
+class ReferenceDynamics:
+    """Pinocchio's RNEA in cbkit's terms.
+
+    Attributes
+    ----------
+    tau : ndarray, shape (N, dof)
+        ``pinocchio.rnea``, C-B order.
+    forces, moments : ndarray, shape (N, n, 3)
+        ``data.f`` of each C-B joint, rotated into the base frame, moment moved to J_i.
+    """
+
+    tau: np.ndarray
+    forces: np.ndarray
+    moments: np.ndarray
+
+
+def _wrench_joint_ids(ref: "PinocchioReference") -> list[int]:
+    """The Pinocchio joint whose child is link i (for S: the phi joint)."""
+    names = ref.robot.variable_names
+    ids = []
+    for off, joint in zip(ref.robot.offsets, ref.robot.joints):
+        ids.append(ref.model.getJointId(names[off + joint.type.nvars - 1]))
+    return ids
+
+
+def reference_dynamics(ref: PinocchioReference, q, qd, qdd) -> ReferenceDynamics:
+    """Run ``pinocchio.rnea`` state by state and convert ``data.f`` to joint wrenches.
+
+    ``data.f[j]`` is the spatial force transmitted through joint j, in joint j's frame
+    after its motion, about that frame's origin O; the wrench about J_i (the origin of
+    C-B frame i) is ``M_J = M_O + (O - J_i) x F`` (a P joint's O has slid by h).
+    """
+    batch, (Q, V, A) = ref._states(q, qd, qdd)
+    m, d = ref.model, ref.data
+    ids = _wrench_joint_ids(ref)
+    frame_ids = ref.frame_ids[:-1]
+    N, n = len(Q), ref.robot.n
+    tau = np.empty((N, ref.robot.dof))
+    forces = np.empty((N, n, 3))
+    moments = np.empty((N, n, 3))
+    for s in range(N):
+        tau[s] = ref.from_pin(pin.rnea(m, d, Q[s], V[s], A[s]))
+        pin.forwardKinematics(m, d, Q[s])
+        pin.updateFramePlacements(m, d)
+        for i, (jid, fid) in enumerate(zip(ids, frame_ids)):
+            oMi = d.oMi[jid]
+            F = oMi.rotation @ d.f[jid].linear
+            M_O = oMi.rotation @ d.f[jid].angular
+            forces[s, i] = F
+            moments[s, i] = M_O + np.cross(oMi.translation - d.oMf[fid].translation, F)
+    dof = ref.robot.dof
+    return ReferenceDynamics(
+        tau.reshape(batch + (dof,)), forces.reshape(batch + (n, 3)), moments.reshape(batch + (n, 3))
+    )

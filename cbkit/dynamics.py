@@ -1,0 +1,363 @@
+"""Inverse dynamics: Newton-Euler joint wrenches and generalized forces (thesis ch. 3).
+
+Two methods solve the same equations:
+
+* ``"matrix"``: the thesis' general matrix notation (section 3.3.2, eq. 3.21-3.24). The
+  6 equations of each link (force balance, moment balance about its centre of mass)
+  are assembled into ``[A] x = [b]`` with ``x = [F_1, M_1, ..., F_n, M_n]`` and solved.
+* ``"recursive"``: the same balances swept from the end effector to the base, O(n).
+
+Two formulations give the per-link inertial loads in ``[b]``:
+
+* ``"exact"``: rigid-body Newton-Euler with each link's absolute centre-of-mass
+  acceleration and absolute angular velocity and acceleration, the inertia rotated into
+  the base frame. This is what Pinocchio's RNEA computes.
+* ``"thesis"``: the equations as the thesis writes them, a quasi-static balance with
+  relative quantities. See :func:`link_loads` for every point where it departs from
+  rigid-body dynamics, and ``docs/dynamics.md`` for the decisions taken where the thesis
+  is ambiguous.
+
+Joint wrench i is the force F_i and moment M_i (about J_i) exerted on link i by link i-1,
+base-frame components (conventions, "Dynamics outputs").
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+
+from .errors import InputError
+from .kinematics import Kinematics, forward_kinematics
+from .model import JointType, Robot
+from .state import joint_state, split_by_joint
+
+__all__ = ["Dynamics", "LinkLoads", "inverse_dynamics", "assemble_matrix_system", "link_loads", "generalized_forces"]
+
+Method = Literal["recursive", "matrix"]
+Formulation = Literal["exact", "thesis"]
+_METHODS = ("recursive", "matrix")
+_FORMULATIONS = ("exact", "thesis")
+
+
+@dataclass(frozen=True)
+class Dynamics:
+    """Joint wrenches and generalized forces for one or many states.
+
+    Attributes
+    ----------
+    tau : ndarray, shape (..., dof)
+        Generalized forces [N m for angles, N for h].
+    forces : ndarray, shape (..., n, 3)
+        F_i on link i from link i-1 (the base for i = 1), base frame [N].
+    moments : ndarray, shape (..., n, 3)
+        M_i on link i from link i-1, about J_i, base frame [N m].
+    """
+
+    tau: np.ndarray
+    forces: np.ndarray
+    moments: np.ndarray
+
+
+@dataclass(frozen=True)
+class LinkLoads:
+    """What each link's Newton-Euler equations need, base-frame components.
+
+    Attributes
+    ----------
+    force : ndarray, shape (..., n, 3)
+        m_i (a_cg - g): the force the joints must supply to link i [N].
+    moment : ndarray, shape (..., n, 3)
+        I alpha + omega x I omega about the centre of mass [N m].
+    com : ndarray, shape (..., n, 3)
+        Centre of mass [m].
+    joints : ndarray, shape (..., n+1, 3)
+        J_1..J_{n+1} [m].
+    load_force : ndarray, shape (..., 3)
+        Force link n exerts on the payload at J_{n+1} [N] (the end-effector load).
+    """
+
+    force: np.ndarray
+    moment: np.ndarray
+    com: np.ndarray
+    joints: np.ndarray
+    load_force: np.ndarray
+
+
+def _check_choice(name: str, value: str, allowed: tuple[str, ...]) -> None:
+    if value not in allowed:
+        raise InputError(f"unknown {name} {value!r}; choose one of {', '.join(allowed)}")
+
+
+def _relative_rates(robot: Robot, k: Kinematics, qd: np.ndarray, qdd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The thesis' link angular velocity and acceleration: the link's own joint rates only.
+
+    R: theta' z_i (eq. 3.15-3.16); P: zero (eq. 3.17-3.18); S: theta' z_i + phi' y_b,
+    with y_b the body y axis about which phi turns (eq. 3.19-3.20).
+    """
+    omega = np.zeros(k.com_positions.shape)
+    alpha = np.zeros(k.com_positions.shape)
+    for i, (joint, xd, xdd) in enumerate(zip(robot.joints, split_by_joint(robot, qd), split_by_joint(robot, qdd))):
+        if joint.type is JointType.P:
+            continue
+        z = k.frames[..., i, :3, 2]
+        omega[..., i, :] = z * xd[..., :1]
+        alpha[..., i, :] = z * xdd[..., :1]
+        if joint.type is JointType.S:
+            y = k.link_frames[..., i, :3, 1]
+            omega[..., i, :] += y * xd[..., 1:2]
+            alpha[..., i, :] += y * xdd[..., 1:2]
+    return omega, alpha
+
+
+def link_loads(
+    robot: Robot,
+    k: Kinematics,
+    qd: np.ndarray,
+    qdd: np.ndarray,
+    formulation: Formulation = "exact",
+    gravity: float | None = None,
+    payload: float | None = None,
+) -> LinkLoads:
+    """Per-link inertial and gravity loads: the right-hand side of the link equations.
+
+    ``"exact"``: absolute centre-of-mass acceleration and absolute angular velocity and
+    acceleration of each link (from the derivative matrices); the payload's absolute
+    acceleration.
+
+    ``"thesis"`` departs from rigid-body dynamics in three places:
+
+    1. the centre-of-mass acceleration is taken relative to joint i,
+       ``a_icg = mu (A_{i+1} - A_i)`` (eq. 3.10, 3.13); a link given by ``com`` uses
+       its acceleration relative to J_i, ``a_cg - A_i``;
+    2. each link's angular velocity and acceleration are its own joint's rates only
+       (eq. 3.15-3.20), dropping the motion of the links before it and the
+       gyroscopic cross term of an S joint;
+    3. the payload is the end-effector load of link n with its acceleration relative to
+       J_n, ``A_{n+1} - A_n`` (as a point with mu = 1 on link n).
+
+    Gravity enters both alike (eq. 3.21). Euler's equation is eq. 3.12 with the inertia
+    tensor of eq. 3.14 (products of inertia), rotated into the base frame.
+
+    Parameters
+    ----------
+    robot : Robot
+    k : Kinematics
+        ``forward_kinematics(robot, q, qd, qdd)``.
+    qd, qdd : ndarray, shape (..., dof)
+        Joint rates [rad/s or m/s] and accelerations [rad/s^2 or m/s^2].
+    formulation : {"exact", "thesis"}
+    gravity : float, optional
+        Magnitude along -Z [m/s^2]; the robot's when None.
+    payload : float, optional
+        [kg]; the robot's when None.
+    """
+    _check_choice("formulation", formulation, _FORMULATIONS)
+    g = robot.gravity if gravity is None else float(gravity)
+    mp = robot.payload if payload is None else float(payload)
+    if not np.isfinite(g) or not np.isfinite(mp) or mp < 0:
+        raise InputError(f"gravity and payload must be finite (payload >= 0), got {g!r}, {mp!r}")
+    g_vec = np.array([0.0, 0.0, -g])
+    mass = np.array([l.mass for l in robot.links])
+    J, A = k.positions, k.accelerations
+    if formulation == "exact":
+        a_cg, omega, alpha = k.com_accelerations, k.angular_velocities, k.angular_accelerations
+        a_load = A[..., -1, :]
+    else:
+        a_cg = k.com_accelerations - A[..., :-1, :]
+        mu_links = [i for i, l in enumerate(robot.links) if l.com is None]
+        mu = np.array([robot.links[i].mu for i in mu_links])
+        a_cg[..., mu_links, :] = mu[:, None] * (A[..., 1:, :] - A[..., :-1, :])[..., mu_links, :]
+        omega, alpha = _relative_rates(robot, k, qd, qdd)
+        a_load = A[..., -1, :] - A[..., -2, :]
+    R = k.link_frames[..., :3, :3]
+    I_body = np.array([l.inertia_matrix for l in robot.links])
+    I_world = R @ I_body @ np.swapaxes(R, -1, -2)
+    Iw = np.einsum("...ij,...j->...i", I_world, omega)
+    moment = np.einsum("...ij,...j->...i", I_world, alpha) + np.cross(omega, Iw)
+    return LinkLoads(
+        force=mass[:, None] * (a_cg - g_vec),
+        moment=moment,
+        com=k.com_positions,
+        joints=J,
+        load_force=mp * (a_load - g_vec),
+    )
+
+
+def _skew(v: np.ndarray) -> np.ndarray:
+    out = np.zeros(v.shape + (3,))
+    out[..., 0, 1], out[..., 0, 2] = -v[..., 2], v[..., 1]
+    out[..., 1, 0], out[..., 1, 2] = v[..., 2], -v[..., 0]
+    out[..., 2, 0], out[..., 2, 1] = -v[..., 1], v[..., 0]
+    return out
+
+
+def _assemble(loads: LinkLoads) -> tuple[np.ndarray, np.ndarray]:
+    """[A] and [b] of eq. 3.24 from the link loads.
+
+    Row block i (6 rows) is link i's balance, moments about its centre of mass c_i:
+        F_i - F_{i+1} = f_i
+        M_i - M_{i+1} + (J_i - c_i) x F_i - (J_{i+1} - c_i) x F_{i+1} = N_i
+    The end-effector load (F_{n+1} on the payload, no moment) moves to [b].
+    """
+    n = loads.force.shape[-2]
+    batch = loads.force.shape[:-2]
+    A = np.zeros(batch + (6 * n, 6 * n))
+    b = np.zeros(batch + (6 * n,))
+    eye = np.eye(3)
+    J, c = loads.joints, loads.com
+    for i in range(n):
+        r, s = 6 * i, 6 * i + 3
+        A[..., r:r + 3, r:r + 3] = eye
+        A[..., s:s + 3, r:r + 3] = _skew(J[..., i, :] - c[..., i, :])
+        A[..., s:s + 3, s:s + 3] = eye
+        if i + 1 < n:
+            A[..., r:r + 3, r + 6:r + 9] = -eye
+            A[..., s:s + 3, r + 6:r + 9] = -_skew(J[..., i + 1, :] - c[..., i, :])
+            A[..., s:s + 3, s + 6:s + 9] = -eye
+        b[..., r:r + 3] = loads.force[..., i, :]
+        b[..., s:s + 3] = loads.moment[..., i, :]
+    # end-effector load terms (the thesis' F_L, M_L): the payload hangs on link n at J_{n+1}
+    b[..., 6 * n - 6:6 * n - 3] += loads.load_force
+    b[..., 6 * n - 3:] += np.cross(J[..., n, :] - c[..., n - 1, :], loads.load_force)
+    return A, b
+
+
+def _recursive(loads: LinkLoads) -> tuple[np.ndarray, np.ndarray]:
+    """Backward sweep from the end effector to the base: F_i, M_i about J_i."""
+    n = loads.force.shape[-2]
+    J, c = loads.joints, loads.com
+    forces = np.zeros(loads.force.shape)
+    moments = np.zeros(loads.force.shape)
+    F_next = loads.load_force
+    M_next = np.zeros_like(F_next)
+    for i in range(n - 1, -1, -1):
+        f = loads.force[..., i, :]
+        F = F_next + f
+        M = (
+            M_next
+            + np.cross(J[..., i + 1, :] - J[..., i, :], F_next)
+            + np.cross(c[..., i, :] - J[..., i, :], f)
+            + loads.moment[..., i, :]
+        )
+        forces[..., i, :], moments[..., i, :] = F, M
+        F_next, M_next = F, M
+    return forces, moments
+
+
+def generalized_forces(robot: Robot, k: Kinematics, forces: np.ndarray, moments: np.ndarray) -> np.ndarray:
+    """tau from the joint wrenches by virtual work (conventions, "Dynamics outputs").
+
+    R: M_i . z_i; P: F_i . z_i; S: theta: M_i . z_i, phi: (M_i - M_{i+1}) . y_b, since phi
+    turns link i alone about its body y axis through J_i while the links after it only
+    translate (frame i+1 keeps its orientation, eq. 2.10).
+
+    Parameters
+    ----------
+    robot : Robot
+    k : Kinematics
+    forces, moments : ndarray, shape (..., n, 3)
+        Joint wrenches, base frame [N, N m about J_i].
+
+    Returns
+    -------
+    ndarray, shape (..., dof)
+    """
+    tau = np.zeros(forces.shape[:-2] + (robot.dof,))
+    for i, (joint, off) in enumerate(zip(robot.joints, robot.offsets)):
+        z = k.frames[..., i, :3, 2]
+        if joint.type is JointType.P:
+            tau[..., off] = np.sum(forces[..., i, :] * z, -1)
+            continue
+        tau[..., off] = np.sum(moments[..., i, :] * z, -1)
+        if joint.type is JointType.S:
+            after = moments[..., i + 1, :] if i + 1 < robot.n else 0.0
+            tau[..., off + 1] = np.sum((moments[..., i, :] - after) * k.link_frames[..., i, :3, 1], -1)
+    return tau
+
+
+def assemble_matrix_system(
+    robot: Robot,
+    q,
+    qd,
+    qdd,
+    formulation: Formulation = "exact",
+    gravity: float | None = None,
+    payload: float | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The thesis' matrix system ``[A] x = [b]`` (eq. 3.21-3.24) for inspection.
+
+    Parameters
+    ----------
+    robot : Robot
+    q, qd, qdd : array_like, shape (..., dof)
+        Joint values [rad or m], rates [/s] and accelerations [/s^2].
+    formulation : {"exact", "thesis"}
+    gravity, payload : float, optional
+        Overrides of the robot's gravity [m/s^2] and payload [kg].
+
+    Returns
+    -------
+    A : ndarray, shape (..., 6n, 6n)
+        Displacement-coefficient matrix; row block i is link i's force balance and
+        moment balance about its centre of mass.
+    b : ndarray, shape (..., 6n)
+        Newton-Euler loads with the end-effector load terms. ``x = solve(A, b)`` is
+        ``[F_1, M_1, ..., F_n, M_n]`` [N, N m about J_i], base frame.
+    """
+    q, qd, qdd = joint_state(robot, q, qd, qdd)
+    k = forward_kinematics(robot, q, qd, qdd)
+    return _assemble(link_loads(robot, k, qd, qdd, formulation, gravity, payload))
+
+
+def inverse_dynamics(
+    robot: Robot,
+    q,
+    qd,
+    qdd,
+    method: Method = "recursive",
+    formulation: Formulation = "exact",
+    gravity: float | None = None,
+    payload: float | None = None,
+) -> Dynamics:
+    """Joint forces and moments and generalized forces for given motion.
+
+    Parameters
+    ----------
+    robot : Robot
+    q : array_like, shape (..., dof)
+        Joint values [rad or m].
+    qd : array_like, shape (..., dof)
+        Joint rates [rad/s or m/s].
+    qdd : array_like, shape (..., dof)
+        Joint accelerations [rad/s^2 or m/s^2].
+    method : {"recursive", "matrix"}
+        Backward O(n) sweep, or the thesis' ``[A] x = [b]`` solved by LU.
+    formulation : {"exact", "thesis"}
+        Rigid-body dynamics, or the thesis' quasi-static equations (see
+        :func:`link_loads`).
+    gravity : float, optional
+        Magnitude of gravity along -Z [m/s^2]; the robot's when None.
+    payload : float, optional
+        Point mass at the end effector [kg]; the robot's when None.
+
+    Returns
+    -------
+    Dynamics
+        ``tau`` (..., dof), ``forces`` and ``moments`` (..., n, 3), base frame.
+    """
+    _check_choice("method", method, _METHODS)
+    _check_choice("formulation", formulation, _FORMULATIONS)
+    q, qd, qdd = joint_state(robot, q, qd, qdd)
+    k = forward_kinematics(robot, q, qd, qdd)
+    loads = link_loads(robot, k, qd, qdd, formulation, gravity, payload)
+    if method == "recursive":
+        forces, moments = _recursive(loads)
+    else:
+        A, b = _assemble(loads)
+        # LU solve, not A^-1 b: one factorisation instead of an inverse and a product,
+        # and backward-stable where forming the inverse would amplify rounding.
+        x = np.linalg.solve(A, b[..., None])[..., 0].reshape(b.shape[:-1] + (robot.n, 2, 3))
+        forces, moments = x[..., 0, :], x[..., 1, :]
+    return Dynamics(tau=generalized_forces(robot, k, forces, moments), forces=forces, moments=moments)
