@@ -22,6 +22,10 @@ __all__ = [
 class CBKitError(Exception):
     """Base class of every error cbkit raises on purpose."""
 
+    def one_line(self) -> str:
+        """The message on one line (what the CLI prints)."""
+        return " ".join(str(self).split())
+
 
 class ModelError(CBKitError, ValueError):
     """A robot description that is not valid (bad parameter, inconsistent joint).
@@ -57,6 +61,9 @@ class RobotFileError(CBKitError, ValueError):
             lines = "\n".join(f"  - {p}" for p in self.problems)
             text = f"{self.path}: {len(self.problems)} problems:\n{lines}"
         super().__init__(text)
+
+    def one_line(self) -> str:
+        return f"{self.path}: " + "; ".join(self.problems)
 
 
 class RobotNotFoundError(CBKitError, LookupError):

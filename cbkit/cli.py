@@ -1,0 +1,233 @@
+"""The ``cbkit`` command line.
+
+Units on the command line are the robot files' units: joint values in degrees (or
+metres for a prismatic h), rates in deg/s (m/s), accelerations in deg/s^2 (m/s^2);
+``--radians`` switches every angle to radians. Results are printed in SI units.
+A bad file or argument prints one line on stderr and exits with status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from . import __version__
+from .dynamics import inverse_dynamics
+from .errors import CBKitError, InputError
+from .kinematics import forward_kinematics
+from .model import Robot
+from .robotfile import bundled_robots, load_robot
+
+__all__ = ["main"]
+
+EXIT_OK, EXIT_FAIL, EXIT_USAGE = 0, 1, 2
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # one line, exit 2, no usage dump
+        self.exit(EXIT_USAGE, f"cbkit: error: {message} (see 'cbkit {self.prog.split()[-1]} --help')\n")
+
+
+def _to_si(robot: Robot, values: Sequence[float] | None, radians: bool, name: str) -> np.ndarray | None:
+    """Command-line values (deg or rad, m) to SI, checking their count."""
+    if values is None:
+        return None
+    x = np.array(values, dtype=float)
+    if x.shape != (robot.dof,):
+        raise InputError(
+            f"{name}: {robot.name} needs {robot.dof} values ({', '.join(robot.variable_names)}), got {len(values)}"
+        )
+    if not radians:
+        x = np.where(robot.is_revolute_variable, np.deg2rad(x), x)
+    return x
+
+
+def _state(robot: Robot, args) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
+    q = _to_si(robot, args.values, args.radians, "values") if args.values else robot.home
+    return q, _to_si(robot, args.rates, args.radians, "--rates"), _to_si(robot, args.accelerations, args.radians, "--accelerations")
+
+
+def _table(header: Sequence[str], rows: Sequence[Sequence], fmt: str = "{:>12.6g}") -> str:
+    cells = [[str(h) for h in header]] + [[r[0]] + [fmt.format(v).strip() for v in r[1:]] for r in rows]
+    widths = [max(len(row[c]) for row in cells) for c in range(len(header))]
+    lines = ["  ".join(c.rjust(w) for c, w in zip(row, widths)) for row in cells]
+    lines.insert(1, "  ".join("-" * w for w in widths))
+    return "\n".join(lines)
+
+
+def _cmd_robots(args) -> int:
+    rows = []
+    for name in bundled_robots():
+        r = load_robot(name)
+        rows.append((name, r.name, "".join(t.value for t in r.joint_types), r.dof, r.source))
+    widths = [max(len(str(row[c])) for row in rows + [("name", "robot", "joints", "dof", "source")]) for c in range(5)]
+    for row in [("name", "robot", "joints", "dof", "source")] + rows:
+        print("  ".join(str(v).ljust(w) for v, w in zip(row, widths)).rstrip())
+    return EXIT_OK
+
+
+def _cmd_fk(args) -> int:
+    robot = load_robot(args.robot)
+    q, qd, qdd = _state(robot, args)
+    k = forward_kinematics(robot, q, qd, qdd)
+    moving = qd is not None or qdd is not None
+    if args.json:
+        frames = []
+        for i in range(robot.n + 1):
+            entry = {"frame": i + 1, "position": k.positions[i].tolist(), "matrix": k.frames[i].tolist()}
+            if moving:
+                entry["velocity"] = k.velocities[i].tolist()
+                entry["acceleration"] = k.accelerations[i].tolist()
+            frames.append(entry)
+        print(json.dumps({"robot": robot.name, "variables": list(robot.variable_names), "q": q.tolist(),
+                          "qd": None if qd is None else qd.tolist(), "qdd": None if qdd is None else qdd.tolist(),
+                          "units": "SI (m, m/s, m/s^2; q in rad or m)", "frames": frames}, indent=2))
+        return EXIT_OK
+    header = ["frame", "x [m]", "y [m]", "z [m]"]
+    if moving:
+        header += ["vx [m/s]", "vy [m/s]", "vz [m/s]", "ax [m/s2]", "ay [m/s2]", "az [m/s2]"]
+    rows = []
+    for i in range(robot.n + 1):
+        label = f"J{i + 1}" + (" (ee)" if i == robot.n else "")
+        row = [label, *k.positions[i]]
+        if moving:
+            row += [*k.velocities[i], *k.accelerations[i]]
+        rows.append(row)
+    print(f"{robot.name}: frames 1..{robot.n + 1} in the base frame")
+    print(_table(header, rows))
+    return EXIT_OK
+
+
+def _cmd_dynamics(args) -> int:
+    robot = load_robot(args.robot)
+    q, qd, qdd = _state(robot, args)
+    zeros = np.zeros(robot.dof)
+    d = inverse_dynamics(robot, q, zeros if qd is None else qd, zeros if qdd is None else qdd,
+                         method=args.method, formulation=args.formulation)
+    if args.json:
+        print(json.dumps({"robot": robot.name, "method": args.method, "formulation": args.formulation,
+                          "variables": list(robot.variable_names), "tau": d.tau.tolist(),
+                          "forces": d.forces.tolist(), "moments": d.moments.tolist(),
+                          "units": "SI: tau in N m (angles) or N (h); forces N; moments N m about J_i, base frame"},
+                         indent=2))
+        return EXIT_OK
+    rows = [[f"J{i + 1}", *d.forces[i], np.linalg.norm(d.forces[i]), *d.moments[i], np.linalg.norm(d.moments[i])]
+            for i in range(robot.n)]
+    print(f"{robot.name}: joint wrenches on link i from link i-1, base frame ({args.method}, {args.formulation})")
+    print(_table(["joint", "Fx [N]", "Fy [N]", "Fz [N]", "|F| [N]", "Mx [Nm]", "My [Nm]", "Mz [Nm]", "|M| [Nm]"], rows))
+    print()
+    units = ["N m" if rev else "N" for rev in robot.is_revolute_variable]
+    print(_table(["variable", "tau"], [[f"{n} [{u}]", t] for n, u, t in zip(robot.variable_names, units, d.tau)]))
+    return EXIT_OK
+
+
+def _cmd_export_urdf(args) -> int:
+    from cbkit.converters.urdf import to_urdf
+
+    robot = load_robot(args.robot)
+    text = to_urdf(robot)
+    if args.output == "-":
+        sys.stdout.write(text)
+    else:
+        Path(args.output).write_text(text, encoding="utf-8")
+        print(f"wrote {args.output} ({robot.name}, {robot.dof} variables)")
+    return EXIT_OK
+
+
+def _cmd_validate(args) -> int:
+    from cbkit.validation.run import run_validation
+
+    return run_validation(
+        robots=args.robots or list(bundled_robots()),
+        states=args.states,
+        seed=args.seed,
+        report_dir=args.report,
+        junit=args.junit,
+        progress=not args.no_progress,
+    )
+
+
+def _cmd_sweep(args) -> int:
+    from .sweep import run_sweep_command
+
+    return run_sweep_command(args)
+
+
+def _add_state_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("robot", metavar="ROBOT", help="bundled robot name (see 'cbkit robots') or path to a robot .toml file")
+    p.add_argument("values", nargs="*", type=float, metavar="VALUE",
+                   help="joint values in C-B order: deg (rad with --radians) or m for h; default the robot's reference values")
+    p.add_argument("--rates", nargs="+", type=float, metavar="QD", help="joint rates: deg/s (rad/s with --radians) or m/s")
+    p.add_argument("--accelerations", nargs="+", type=float, metavar="QDD",
+                   help="joint accelerations: deg/s^2 (rad/s^2 with --radians) or m/s^2")
+    p.add_argument("--radians", action="store_true", help="angles (and their rates) in radians instead of degrees")
+    p.add_argument("--json", action="store_true", help="machine-readable output, SI units")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="cbkit", description="Kinematics and dynamics of robots in C-B notation (Donoso 1992).")
+    parser.add_argument("--version", action="version", version=f"cbkit {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    p = sub.add_parser("robots", help="list the bundled robots")
+    p.set_defaults(func=_cmd_robots)
+
+    p = sub.add_parser("fk", help="forward kinematics: frame positions (velocities, accelerations with rates)")
+    _add_state_args(p)
+    p.set_defaults(func=_cmd_fk)
+
+    p = sub.add_parser("dynamics", help="inverse dynamics of one state: joint forces, moments and tau")
+    _add_state_args(p)
+    p.add_argument("--method", choices=("recursive", "matrix"), default="recursive")
+    p.add_argument("--formulation", choices=("exact", "thesis"), default="exact")
+    p.set_defaults(func=_cmd_dynamics)
+
+    p = sub.add_parser("export-urdf", help="write the robot as URDF")
+    p.add_argument("robot", metavar="ROBOT", help="bundled robot name or path to a robot .toml file")
+    p.add_argument("-o", "--output", required=True, metavar="FILE", help="URDF file to write ('-' for stdout)")
+    p.set_defaults(func=_cmd_export_urdf)
+
+    p = sub.add_parser("validate", help="cross-check cbkit against Pinocchio and write a report")
+    p.add_argument("robots", nargs="*", metavar="ROBOT", help="bundled names or robot files (default: the five thesis robots)")
+    p.add_argument("--states", type=int, default=1000, help="random states per robot (default 1000)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the random states (default 0)")
+    p.add_argument("--report", metavar="DIR", default="report", help="folder for report.md, report.html, summary.json (default ./report)")
+    p.add_argument("--junit", metavar="FILE", help="also write JUnit XML for CI systems")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=_cmd_validate)
+
+    p = sub.add_parser("sweep", help="dynamic sweep of the thesis' examples: CSV table and figures")
+    p.add_argument("robot", metavar="ROBOT", help="bundled robot name or path to a robot .toml file")
+    p.add_argument("--joint", metavar="K", help="moving variable, by name (theta3, h2, phi1) or 1-based index in q; default the robot file's [sweep]")
+    p.add_argument("--steps", type=int, help="points along the range (default the robot file's, else 61)")
+    p.add_argument("--out", metavar="DIR", default="sweep", help="output folder (default ./sweep)")
+    p.add_argument("--method", choices=("recursive", "matrix"), default="recursive")
+    p.add_argument("--formulation", choices=("exact", "thesis"), default="exact")
+    p.set_defaults(func=_cmd_sweep)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``cbkit`` command; returns the exit status."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.func(args)
+    except CBKitError as exc:
+        print(f"cbkit: error: {exc.one_line()}", file=sys.stderr)
+        return EXIT_USAGE
+    except OSError as exc:
+        print(f"cbkit: error: {exc.filename or ''}: {exc.strerror or exc}", file=sys.stderr)
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        print("cbkit: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

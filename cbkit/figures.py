@@ -1,0 +1,48 @@
+"""Figures drawn with matplotlib (Agg backend, no display needed)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+__all__ = ["sweep_figures"]
+
+_QUANTITIES = [
+    ("force", "x", "F_x [N]"), ("force", "y", "F_y [N]"), ("force", "z", "F_z [N]"), ("force", "res", "F_res [N]"),
+    ("moment", "x", "M_x [N m]"), ("moment", "y", "M_y [N m]"), ("moment", "z", "M_z [N m]"), ("moment", "res", "M_res [N m]"),
+]
+
+
+def sweep_figures(sweep, out_dir: str | Path, stem: str, formats: tuple[str, ...] = ("png", "svg")) -> list[Path]:
+    """The figure set of thesis figures 3.4-3.13 for a sweep: joint force x, y, z and
+    resultant, moment x, y, z and resultant against the moving variable, one curve a
+    joint. Returns the files written."""
+    out_dir = Path(out_dir)
+    x = np.rad2deg(sweep.values) if sweep.is_angle else sweep.values
+    xlabel = f"{sweep.variable} [{'deg' if sweep.is_angle else 'm'}]"
+    d = sweep.dynamics
+    written = []
+    for kind, comp, ylabel in _QUANTITIES:
+        data = d.forces if kind == "force" else d.moments
+        y = np.linalg.norm(data, axis=-1) if comp == "res" else data[..., "xyz".index(comp)]
+        fig, ax = plt.subplots(figsize=(7, 4.5), dpi=110)
+        for i in range(sweep.robot.n):
+            ax.plot(x, y[:, i], label=f"joint {i + 1}")
+        name = "resultant" if comp == "res" else f"{comp}-component"
+        ax.set_title(f"{sweep.robot.name}: joint {kind} {name} vs {sweep.variable}")
+        ax.set_xlabel(xlabel)
+        ax.set_ylabel(ylabel)
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=8, ncol=2)
+        fig.tight_layout()
+        for fmt in formats:
+            path = out_dir / f"{stem}_{kind}_{comp}.{fmt}"
+            fig.savefig(path)
+            written.append(path)
+        plt.close(fig)
+    return written

@@ -1,0 +1,136 @@
+"""Dynamic sweeps (thesis section 3.3.3): one joint through its range.
+
+The moving variable runs from its lower to its upper limit, the others stay at their
+reference values and every rate and acceleration is 1 (rad/s or m/s, rad/s^2 or m/s^2),
+as in the thesis' examples 3.1-3.5. Each robot file's ``[sweep]`` table names the
+example's moving variable.
+"""
+
+from __future__ import annotations
+
+import csv
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .dynamics import Dynamics, inverse_dynamics
+from .errors import InputError
+from .model import Robot
+
+__all__ = ["Sweep", "sweep_states", "dynamic_sweep", "write_sweep_csv", "resolve_variable", "run_sweep_command"]
+
+
+@dataclass(frozen=True)
+class Sweep:
+    """A dynamic sweep's states and results.
+
+    Attributes
+    ----------
+    robot : Robot
+    variable : str
+        Name of the moving variable (``theta3``, ``h3``, ``phi1``).
+    index : int
+        Its index in ``q``.
+    q, qd, qdd : ndarray, shape (steps, dof)
+        States [rad or m, /s, /s^2].
+    dynamics : Dynamics
+        Results at every state.
+    """
+
+    robot: Robot
+    variable: str
+    index: int
+    q: np.ndarray
+    qd: np.ndarray
+    qdd: np.ndarray
+    dynamics: Dynamics
+
+    @property
+    def values(self) -> np.ndarray:
+        """The moving variable at each step, shape (steps,) [rad or m]."""
+        return self.q[:, self.index]
+
+    @property
+    def is_angle(self) -> bool:
+        return bool(self.robot.is_revolute_variable[self.index])
+
+
+def resolve_variable(robot: Robot, variable: str | int | None) -> str:
+    """A variable name from a name, a 1-based index in ``q``, or the file's [sweep]."""
+    names = robot.variable_names
+    if variable is None:
+        return robot.settings.get("sweep", {}).get("variable", names[0])
+    text = str(variable)
+    if text in names:
+        return text
+    if text.isdigit() and 1 <= int(text) <= len(names):
+        return names[int(text) - 1]
+    raise InputError(f"{robot.name}: no joint variable {text!r}; choose one of {', '.join(names)} or 1..{len(names)}")
+
+
+def sweep_states(robot: Robot, variable: str | int | None = None, steps: int | None = None):
+    """States of the sweep: ``(name, index, q, qd, qdd)``, arrays of shape (steps, dof)."""
+    name = resolve_variable(robot, variable)
+    steps = int(steps or robot.settings.get("sweep", {}).get("steps", 61))
+    if steps < 2:
+        raise InputError(f"steps must be at least 2, got {steps}")
+    k = robot.variable_names.index(name)
+    lo, hi = robot.limits[k]
+    q = np.tile(robot.home, (steps, 1))
+    q[:, k] = np.linspace(lo, hi, steps)
+    return name, k, q, np.ones_like(q), np.ones_like(q)
+
+
+def dynamic_sweep(
+    robot: Robot,
+    variable: str | int | None = None,
+    steps: int | None = None,
+    method: str = "recursive",
+    formulation: str = "exact",
+) -> Sweep:
+    """Joint wrenches along a sweep of one variable (see the module docstring)."""
+    name, k, q, qd, qdd = sweep_states(robot, variable, steps)
+    d = inverse_dynamics(robot, q, qd, qdd, method=method, formulation=formulation)
+    return Sweep(robot, name, k, q, qd, qdd, d)
+
+
+def write_sweep_csv(sweep: Sweep, path: str | Path) -> None:
+    """One row a point: the moving variable, each joint's force and moment components and
+    resultants, then tau. Angles of the moving variable in degrees; forces N, moments N m
+    about J_i in the base frame, tau in N m or N."""
+    unit = "deg" if sweep.is_angle else "m"
+    header = [f"{sweep.variable} [{unit}]"]
+    for i in range(1, sweep.robot.n + 1):
+        header += [f"F{c}{i} [N]" for c in "xyz"] + [f"Fres{i} [N]"]
+        header += [f"M{c}{i} [N m]" for c in "xyz"] + [f"Mres{i} [N m]"]
+    header += [f"tau_{v} [{'N m' if a else 'N'}]" for v, a in zip(sweep.robot.variable_names, sweep.robot.is_revolute_variable)]
+    x = np.rad2deg(sweep.values) if sweep.is_angle else sweep.values
+    d = sweep.dynamics
+    with open(path, "w", newline="", encoding="utf-8") as fh:
+        w = csv.writer(fh)
+        w.writerow(header)
+        for s in range(len(x)):
+            row = [x[s]]
+            for i in range(sweep.robot.n):
+                F, M = d.forces[s, i], d.moments[s, i]
+                row += [*F, np.linalg.norm(F), *M, np.linalg.norm(M)]
+            row += list(d.tau[s])
+            w.writerow([repr(float(v)) for v in row])
+
+
+def run_sweep_command(args) -> int:
+    """``cbkit sweep``: CSV table and the figure set of thesis figures 3.4-3.13."""
+    from .figures import sweep_figures
+    from .robotfile import load_robot
+
+    robot = load_robot(args.robot)
+    sweep = dynamic_sweep(robot, args.joint, args.steps, args.method, args.formulation)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    stem = Path(str(args.robot)).stem
+    csv_path = out / f"{stem}_sweep_{sweep.variable}.csv"
+    write_sweep_csv(sweep, csv_path)
+    files = sweep_figures(sweep, out, stem)
+    print(f"{robot.name}: {len(sweep.values)} points of {sweep.variable}; wrote {csv_path} and {len(files)} figures in {out}")
+    return 0

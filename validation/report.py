@@ -1,0 +1,229 @@
+"""The validation report: report.md, a self-contained report.html, summary.json, JUnit XML."""
+
+from __future__ import annotations
+
+import base64
+import datetime as _dt
+import html
+import json
+import platform
+import subprocess
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pinocchio  # noqa: E402
+
+import cbkit  # noqa: E402
+
+from .run import RobotReport  # noqa: E402
+from .tolerances import TOLERANCES  # noqa: E402
+
+__all__ = ["write_report", "write_junit", "environment"]
+
+
+def environment() -> dict[str, str]:
+    """Versions of cbkit, Pinocchio, numpy and Python, and the git commit of cbkit."""
+    try:
+        commit = subprocess.run(
+            ["git", "rev-parse", "--short", "HEAD"], cwd=Path(cbkit.__file__).parent, capture_output=True, text=True, timeout=5
+        ).stdout.strip() or "unknown"
+    except (OSError, subprocess.SubprocessError):
+        commit = "unknown"
+    return {
+        "cbkit": cbkit.__version__,
+        "pinocchio": pinocchio.__version__,
+        "numpy": np.__version__,
+        "python": platform.python_version(),
+        "commit": commit,
+        "date": _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
+    }
+
+
+def _tau_figure(rep: RobotReport, path: Path) -> None:
+    angle = rep.robot.is_revolute_variable
+    k = rep.robot.variable_names.index(rep.sweep_variable)
+    x = np.rad2deg(rep.sweep_values) if angle[k] else rep.sweep_values
+    fig, ax = plt.subplots(figsize=(7, 4), dpi=100)
+    for j, name in enumerate(rep.robot.variable_names):
+        line, = ax.plot(x, rep.sweep_tau[:, j], label=f"{name} cbkit")
+        ax.plot(x[::3], rep.sweep_tau_pinocchio[::3, j], "o", mfc="none", color=line.get_color(), ms=5)
+    ax.plot([], [], "ko", mfc="none", label="Pinocchio (every 3rd point)")
+    ax.set_xlabel(f"{rep.sweep_variable} [{'deg' if angle[k] else 'm'}]")
+    ax.set_ylabel("tau [N m or N]")
+    ax.set_title(f"{rep.robot.name}: tau along the sweep of {rep.sweep_variable}")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=7, ncol=2)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
+def _error_figure(rep: RobotReport, path: Path) -> None:
+    rows = [r for r in rep.results if r.scenario == "random" and len(r.rel_errors)]
+    fig, ax = plt.subplots(figsize=(7, 4), dpi=100)
+    bins = np.linspace(-18, -8, 41)
+    for r in rows:
+        e = np.log10(np.maximum(r.rel_errors, 1e-18))
+        ax.hist(e, bins=bins, histtype="step", label=r.check)
+    ax.axvline(np.log10(1e-10), color="k", ls="--", lw=0.8)
+    ax.axvline(np.log10(1e-9), color="k", ls=":", lw=0.8)
+    ax.set_xlabel("log10 error (relative to magnitude), per state")
+    ax.set_ylabel("states")
+    ax.set_title(f"{rep.robot.name}: error distribution over random states (tolerances dashed)")
+    ax.legend(fontsize=7, ncol=2)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
+def _summary(reports: list[RobotReport], env: dict, states: int, seed: int) -> dict:
+    return {
+        "passed": all(r.passed for r in reports),
+        "environment": env,
+        "states": states,
+        "seed": seed,
+        "tolerances": {k: {"tolerance": v[0], "reason": v[1]} for k, v in TOLERANCES.items()},
+        "robots": {
+            rep.key: {
+                "name": rep.robot.name,
+                "passed": rep.passed,
+                "checks": [r.as_dict() for r in rep.results],
+                "thesis_formulation": {
+                    "sweep": rep.gap.variable,
+                    "force_abs": rep.gap.force_abs.tolist(),
+                    "force_rel": rep.gap.force_rel.tolist(),
+                    "moment_abs": rep.gap.moment_abs.tolist(),
+                    "moment_rel": rep.gap.moment_rel.tolist(),
+                    "tau_abs": rep.gap.tau_abs.tolist(),
+                    "tau_rel": rep.gap.tau_rel.tolist(),
+                },
+            }
+            for rep in reports
+        },
+    }
+
+
+def _check_rows(rep: RobotReport) -> list[list[str]]:
+    return [
+        [r.check, r.scenario, str(r.states), f"{r.max_abs:.2e}", f"{r.max_rel:.2e}", f"{r.tolerance:.0e}", "pass" if r.passed else "FAIL"]
+        for r in rep.results
+    ]
+
+
+_CHECK_HEADER = ["check", "scenario", "states", "max abs error", "max rel error", "tolerance", "result"]
+
+
+def _gap_rows(rep: RobotReport) -> list[list[str]]:
+    g = rep.gap
+    return [
+        [f"joint {i + 1}", f"{g.force_abs[i]:.3g}", f"{100 * g.force_rel[i]:.1f} %", f"{g.moment_abs[i]:.3g}", f"{100 * g.moment_rel[i]:.1f} %"]
+        for i in range(rep.robot.n)
+    ]
+
+
+_GAP_HEADER = ["joint", "max |dF| [N]", "rel", "max |dM| [N m]", "rel"]
+
+
+def _md_table(header: list[str], rows: list[list[str]]) -> str:
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(r) + " |" for r in rows]
+    return "\n".join(lines)
+
+
+_INTRO = (
+    "Each check compares cbkit with Pinocchio on the URDF cbkit exports (or, for *matrix vs recursive* and "
+    "*derivative sums*, two cbkit algorithms). The error of a state is max |cbkit - reference| divided by "
+    "max(1, max |reference|) over that state's array, in SI units; the largest over the scenario's states is "
+    "shown and must not exceed the tolerance."
+)
+_GAP_INTRO = (
+    "How far the thesis' quasi-static formulation (relative centre-of-mass accelerations, eq. 3.10; link angular "
+    "rates of the own joint only, eq. 3.15-3.20) lies from exact rigid-body dynamics along each robot's thesis "
+    "sweep: the largest difference of each joint's force and moment vectors, and that relative to the joint's "
+    "largest exact value along the sweep. A measured finding, not a failure."
+)
+
+
+def write_report(reports: list[RobotReport], out: Path, states: int, seed: int) -> list[Path]:
+    """Write report.md, report.html (images embedded), summary.json and the PNGs."""
+    out.mkdir(parents=True, exist_ok=True)
+    env = environment()
+    figures: dict[str, list[Path]] = {}
+    for rep in reports:
+        stem = Path(rep.key).stem
+        tau_png, err_png = out / f"tau_sweep_{stem}.png", out / f"errors_{stem}.png"
+        _tau_figure(rep, tau_png)
+        _error_figure(rep, err_png)
+        figures[rep.key] = [tau_png, err_png]
+    summary = _summary(reports, env, states, seed)
+    (out / "summary.json").write_text(json.dumps(summary, indent=2), encoding="utf-8")
+
+    verdict = "PASS" if summary["passed"] else "FAIL"
+    failed = [r for rep in reports for r in rep.results if not r.passed]
+    md = [f"# cbkit validation report: {verdict}", "",
+          ", ".join(f"{k} {v}" for k, v in env.items()), "",
+          f"{len(reports)} robots, {states} random states each (seed {seed}).", "", _INTRO, ""]
+    if failed:
+        md += ["## Failures", ""] + [f"- **{r.robot}** / {r.check} / {r.scenario}: {r.max_rel:.3e} > {r.tolerance:.0e}" for r in failed] + [""]
+    for rep in reports:
+        md += [f"## {rep.robot.name}: {'pass' if rep.passed else 'FAIL'}", "", _md_table(_CHECK_HEADER, _check_rows(rep)), ""]
+        md += [f"![tau along the sweep]({figures[rep.key][0].name})", "", f"![error distribution]({figures[rep.key][1].name})", ""]
+    md += ["## Thesis formulation against exact dynamics", "", _GAP_INTRO, ""]
+    for rep in reports:
+        md += [f"### {rep.robot.name} (sweep of {rep.gap.variable})", "", _md_table(_GAP_HEADER, _gap_rows(rep)), ""]
+    md += ["## Tolerances", "", _md_table(["quantity", "tolerance", "reason"], [[k, f"{v[0]:.0e}", v[1]] for k, v in TOLERANCES.items()]), ""]
+    (out / "report.md").write_text("\n".join(md), encoding="utf-8")
+
+    def table(header, rows):
+        head = "".join(f"<th>{html.escape(h)}</th>" for h in header)
+        body = "".join(
+            "<tr" + (' class="fail"' if r[-1] == "FAIL" else "") + ">" + "".join(f"<td>{html.escape(c)}</td>" for c in r) + "</tr>"
+            for r in rows
+        )
+        return f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
+
+    def img(path: Path) -> str:
+        data = base64.b64encode(path.read_bytes()).decode("ascii")
+        return f'<img alt="{html.escape(path.stem)}" src="data:image/png;base64,{data}">'
+
+    parts = [f"<h1>cbkit validation report: <span class='{verdict.lower()}'>{verdict}</span></h1>",
+             f"<p class='env'>{html.escape(', '.join(f'{k} {v}' for k, v in env.items()))}</p>",
+             f"<p>{len(reports)} robots, {states} random states each (seed {seed}).</p>", f"<p>{html.escape(_INTRO)}</p>"]
+    if failed:
+        parts.append("<h2>Failures</h2><ul>" + "".join(
+            f"<li><b>{html.escape(r.robot)}</b> / {html.escape(r.check)} / {html.escape(r.scenario)}: {r.max_rel:.3e} &gt; {r.tolerance:.0e}</li>"
+            for r in failed) + "</ul>")
+    for rep in reports:
+        parts.append(f"<h2>{html.escape(rep.robot.name)}: {'pass' if rep.passed else 'FAIL'}</h2>")
+        parts.append(table(_CHECK_HEADER, _check_rows(rep)))
+        parts.append("<div class='figs'>" + "".join(img(p) for p in figures[rep.key]) + "</div>")
+    parts.append(f"<h2>Thesis formulation against exact dynamics</h2><p>{html.escape(_GAP_INTRO)}</p>")
+    for rep in reports:
+        parts.append(f"<h3>{html.escape(rep.robot.name)} (sweep of {html.escape(rep.gap.variable)})</h3>")
+        parts.append(table(_GAP_HEADER, _gap_rows(rep)))
+    parts.append("<h2>Tolerances</h2>" + table(["quantity", "tolerance", "reason"], [[k, f"{v[0]:.0e}", v[1]] for k, v in TOLERANCES.items()]))
+    style = ("body{font-family:sans-serif;max-width:1100px;margin:2em auto;color:#222}table{border-collapse:collapse;margin:1em 0;font-size:13px}"
+             "td,th{border:1px solid #ccc;padding:3px 8px;text-align:right}th{background:#eee}td:first-child,td:nth-child(2){text-align:left}"
+             "tr.fail td{background:#fdd}.pass{color:#080}.fail{color:#c00}.env{color:#666;font-size:13px}.figs img{max-width:540px;margin:4px}")
+    page = f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>cbkit validation report</title><style>{style}</style></head><body>{''.join(parts)}</body></html>"
+    (out / "report.html").write_text(page, encoding="utf-8")
+    return [out / "report.md", out / "report.html", out / "summary.json"]
+
+
+def write_junit(reports: list[RobotReport], path: Path) -> None:
+    """JUnit XML: a test suite a robot, a test case a check and scenario."""
+    root = ET.Element("testsuites", name="cbkit validate")
+    for rep in reports:
+        failures = sum(not r.passed for r in rep.results)
+        suite = ET.SubElement(root, "testsuite", name=rep.robot.name, tests=str(len(rep.results)), failures=str(failures))
+        for r in rep.results:
+            case = ET.SubElement(suite, "testcase", classname=rep.key, name=f"{r.check} [{r.scenario}]")
+            if not r.passed:
+                ET.SubElement(case, "failure", message=f"error {r.max_rel:.3e} > tolerance {r.tolerance:.0e} (state #{r.worst_state})")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    ET.ElementTree(root).write(path, encoding="utf-8", xml_declaration=True)

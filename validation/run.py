@@ -1,0 +1,138 @@
+"""``cbkit validate``: run the suite over robots, print a summary, write the report."""
+
+from __future__ import annotations
+
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from cbkit.dynamics import inverse_dynamics
+from cbkit.model import Robot
+from cbkit.robotfile import load_robot
+from cbkit.sweep import sweep_states
+
+from .pinocchio_ref import PinocchioReference
+from .suite import CheckResult, run_checks
+
+__all__ = ["RobotReport", "ThesisGap", "validate_robot", "run_validation"]
+
+
+@dataclass(frozen=True)
+class ThesisGap:
+    """How far the thesis formulation lies from the exact one along a robot's sweep.
+
+    Per joint i (arrays of shape (n,)): the largest |F_thesis - F_exact| and
+    |M_thesis - M_exact| over the sweep [N, N m], and those divided by the largest
+    |F_exact|, |M_exact| of that joint along the sweep. Per variable (shape (dof,)):
+    the same for tau.
+    """
+
+    variable: str
+    force_abs: np.ndarray
+    force_rel: np.ndarray
+    moment_abs: np.ndarray
+    moment_rel: np.ndarray
+    tau_abs: np.ndarray
+    tau_rel: np.ndarray
+
+
+@dataclass(frozen=True)
+class RobotReport:
+    """Everything the report shows of one robot."""
+
+    key: str
+    robot: Robot
+    results: list[CheckResult]
+    sweep_variable: str
+    sweep_values: np.ndarray
+    sweep_tau: np.ndarray
+    sweep_tau_pinocchio: np.ndarray
+    gap: ThesisGap
+
+    @property
+    def passed(self) -> bool:
+        return all(r.passed for r in self.results)
+
+
+def _gap(robot: Robot, q, qd, qdd, variable: str) -> ThesisGap:
+    exact = inverse_dynamics(robot, q, qd, qdd, formulation="exact")
+    thesis = inverse_dynamics(robot, q, qd, qdd, formulation="thesis")
+
+    def diff(a, b, axis=None):
+        d = np.abs(a - b) if axis is None else np.linalg.norm(a - b, axis=axis)
+        m = np.abs(b) if axis is None else np.linalg.norm(b, axis=axis)
+        big = d.max(axis=0)
+        return big, big / np.maximum(m.max(axis=0), 1e-300)
+
+    fa, fr = diff(thesis.forces, exact.forces, -1)
+    ma, mr = diff(thesis.moments, exact.moments, -1)
+    ta, tr = diff(thesis.tau, exact.tau)
+    return ThesisGap(variable, fa, fr, ma, mr, ta, tr)
+
+
+def validate_robot(key: str, robot: Robot, states: int, seed: int, progress=None) -> RobotReport:
+    """Run the suite on one robot and gather the sweep data the report plots."""
+    results = run_checks(robot, states, seed, progress)
+    variable, k, q, qd, qdd = sweep_states(robot)
+    tau = inverse_dynamics(robot, q, qd, qdd).tau
+    tau_pin = PinocchioReference(robot).rnea(q, qd, qdd)
+    return RobotReport(key, robot, results, variable, q[:, k], tau, tau_pin, _gap(robot, q, qd, qdd, variable))
+
+
+def _print_summary(reports: list[RobotReport], out=sys.stdout) -> None:
+    for rep in reports:
+        status = "PASS" if rep.passed else "FAIL"
+        print(f"\n{rep.robot.name} ({rep.key}): {status}", file=out)
+        by_check: dict[str, list[CheckResult]] = {}
+        for r in rep.results:
+            by_check.setdefault(r.check, []).append(r)
+        width = max(len(c) for c in by_check)
+        for check, rows in by_check.items():
+            worst = max(rows, key=lambda r: r.max_rel / r.tolerance)
+            states = sum(r.states for r in rows)
+            mark = "ok  " if all(r.passed for r in rows) else "FAIL"
+            print(f"  {mark} {check.ljust(width)}  worst {worst.max_rel:8.1e} (tol {worst.tolerance:.0e}) "
+                  f"in '{worst.scenario}', {states} states", file=out)
+    failed = [r for rep in reports for r in rep.results if not r.passed]
+    print(file=out)
+    for r in failed:
+        print(f"FAILED: {r.robot} / {r.check} / {r.scenario}: error {r.max_rel:.3e} > {r.tolerance:.0e} "
+              f"(worst state #{r.worst_state})", file=out)
+    total = sum(len(rep.results) for rep in reports)
+    print(f"{total - len(failed)} passed, {len(failed)} failed", file=out)
+
+
+def run_validation(
+    robots: list[str],
+    states: int = 1000,
+    seed: int = 0,
+    report_dir: str | Path | None = "report",
+    junit: str | Path | None = None,
+    progress: bool = True,
+) -> int:
+    """Validate the given robots (bundled names or files); returns the exit status.
+
+    0 when every check passes, 1 when any fails. Robot-file problems raise
+    :class:`~cbkit.errors.CBKitError` before any work starts.
+    """
+    loaded = [(str(spec), load_robot(spec)) for spec in robots]
+    reports = []
+    with tqdm(total=3 * len(loaded), desc="validate", unit="scenario", disable=not progress, file=sys.stderr) as bar:
+        for key, robot in loaded:
+            bar.set_postfix_str(robot.name)
+            reports.append(validate_robot(key, robot, states, seed, progress=lambda: bar.update(1)))
+    _print_summary(reports)
+    if report_dir is not None:
+        from .report import write_report
+
+        paths = write_report(reports, Path(report_dir), states=states, seed=seed)
+        print(f"report: {', '.join(str(p) for p in paths)}")
+    if junit is not None:
+        from .report import write_junit
+
+        write_junit(reports, Path(junit))
+        print(f"junit: {junit}")
+    return 0 if all(rep.passed for rep in reports) else 1

@@ -1,0 +1,171 @@
+"""The validation suite: named checks of cbkit against Pinocchio over scenarios.
+
+A *scenario* is a batch of states ``(q, qd, qdd)``: the robot's thesis sweep, seeded
+random states within the limits, and edge states. A *check* compares one quantity
+(frames, velocities, accelerations, tau, joint forces and moments, matrix vs recursive)
+over a scenario and yields a :class:`CheckResult`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, field, fields
+
+import numpy as np
+
+from cbkit.dynamics import inverse_dynamics
+from cbkit.kinematics import derivative_sums, forward_kinematics
+from cbkit.model import Robot
+from cbkit.sweep import sweep_states
+
+from .pinocchio_ref import PinocchioReference, reference_dynamics
+from .tolerances import tolerance
+
+__all__ = ["CheckResult", "Scenario", "scenarios", "run_checks", "scaled_error"]
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A named batch of states, each array of shape (N, dof), SI units."""
+
+    name: str
+    q: np.ndarray
+    qd: np.ndarray
+    qdd: np.ndarray
+
+
+@dataclass(frozen=True)
+class CheckResult:
+    """Outcome of one check on one scenario of one robot."""
+
+    robot: str
+    check: str
+    scenario: str
+    states: int
+    max_abs: float
+    max_rel: float
+    tolerance: float
+    passed: bool
+    worst_state: int
+    rel_errors: np.ndarray = field(default_factory=lambda: np.zeros(0), compare=False, repr=False)
+
+    def as_dict(self) -> dict:
+        """The result as JSON-ready data (without the per-state errors)."""
+        return {f.name: getattr(self, f.name) for f in fields(self) if f.name != "rel_errors"}
+
+
+def scaled_error(value: np.ndarray, reference: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per-state absolute and magnitude-scaled errors.
+
+    Parameters
+    ----------
+    value, reference : ndarray, shape (N, ...)
+
+    Returns
+    -------
+    abs_err, rel_err : ndarray, shape (N,)
+        ``max |value - reference|`` and that divided by ``max(1, max |reference|)``.
+    """
+    N = value.shape[0]
+    diff = np.abs(value - reference).reshape(N, -1).max(axis=1)
+    scale = np.maximum(1.0, np.abs(reference).reshape(N, -1).max(axis=1))
+    return diff, diff / scale
+
+
+def scenarios(robot: Robot, states: int = 1000, seed: int = 0) -> list[Scenario]:
+    """The standard scenarios of a robot.
+
+    * ``sweep``: the thesis' dynamic example of the robot (:func:`cbkit.sweep.sweep_states`);
+    * ``random``: ``states`` seeded states uniform within the limits, rates and
+      accelerations uniform in [-2, 2];
+    * ``edges``: every variable at its lower limit, at its upper limit, at zero
+      (clipped into the limits: the chain stretched out as the parameters draw it),
+      each with unit rates and accelerations, and the reference pose at rest.
+    """
+    rng = np.random.default_rng(seed)
+    lim = robot.limits
+    dof = robot.dof
+    variable, _, q, qd, qdd = sweep_states(robot)
+    out = [Scenario(f"sweep {variable}", q, qd, qdd)]
+    out.append(
+        Scenario(
+            "random",
+            rng.uniform(lim[:, 0], lim[:, 1], (states, dof)),
+            rng.uniform(-2, 2, (states, dof)),
+            rng.uniform(-2, 2, (states, dof)),
+        )
+    )
+    edges_q = np.stack([lim[:, 0], lim[:, 1], np.clip(0.0, lim[:, 0], lim[:, 1]), robot.home])
+    ones = np.ones((4, dof))
+    ones[3] = 0.0
+    out.append(Scenario("edges", edges_q, ones, ones.copy()))
+    return out
+
+
+def _result(robot: Robot, check: str, scen: Scenario, value, reference, quantity: str) -> CheckResult:
+    abs_err, rel_err = scaled_error(np.asarray(value), np.asarray(reference))
+    worst = int(np.argmax(rel_err))
+    tol = tolerance(quantity)
+    return CheckResult(
+        robot=robot.name,
+        check=check,
+        scenario=scen.name,
+        states=len(scen.q),
+        max_abs=float(abs_err.max()),
+        max_rel=float(rel_err.max()),
+        tolerance=tol,
+        passed=bool(rel_err.max() <= tol),
+        worst_state=worst,
+        rel_errors=rel_err,
+    )
+
+
+def _checks(robot: Robot, ref: PinocchioReference, scen: Scenario) -> Iterator[CheckResult]:
+    q, qd, qdd = scen.q, scen.qd, scen.qdd
+    k = forward_kinematics(robot, q, qd, qdd)
+    p = ref.kinematics(q, qd, qdd)
+    yield _result(robot, "frames", scen, k.frames, p.frames, "frames")
+    yield _result(robot, "velocities", scen, k.velocities, p.velocities, "velocities")
+    yield _result(robot, "accelerations", scen, k.accelerations, p.accelerations, "accelerations")
+    pd = reference_dynamics(ref, q, qd, qdd)
+    dyn = {m: inverse_dynamics(robot, q, qd, qdd, method=m) for m in ("recursive", "matrix")}
+    for m, d in dyn.items():
+        yield _result(robot, f"tau ({m})", scen, d.tau, pd.tau, "tau")
+        yield _result(robot, f"forces ({m})", scen, d.forces, pd.forces, "forces")
+        yield _result(robot, f"moments ({m})", scen, d.moments, pd.moments, "moments")
+    both = lambda d: np.concatenate([d.forces, d.moments], axis=-1)  # noqa: E731
+    yield _result(robot, "matrix vs recursive", scen, both(dyn["matrix"]), both(dyn["recursive"]), "matrix_vs_recursive")
+
+
+def run_checks(
+    robot: Robot, states: int = 1000, seed: int = 0, progress: Callable[[], None] | None = None
+) -> list[CheckResult]:
+    """Every check on every standard scenario of one robot.
+
+    Parameters
+    ----------
+    robot : Robot
+    states : int
+        Number of random states.
+    seed : int
+        Seed of the random scenario.
+    progress : callable, optional
+        Called once after each scenario.
+    """
+    ref = PinocchioReference(robot)
+    results = []
+    for scen in scenarios(robot, states, seed):
+        results.extend(_checks(robot, ref, scen))
+        if progress is not None:
+            progress()
+    # the derivative-matrix recursion against the literal sums of eq. 2.21 and 2.30
+    scen = scenarios(robot, min(states, 20), seed)[1]
+    k = forward_kinematics(robot, scen.q, scen.qd, scen.qdd)
+    H, Hd, Hdd = derivative_sums(robot, scen.q, scen.qd, scen.qdd)
+    sums = Scenario("random (first 20)", scen.q, scen.qd, scen.qdd)
+    results.append(
+        _result(robot, "derivative sums (eq. 2.21, 2.30)", sums,
+                np.concatenate([k.frames, k.frames_dot, k.frames_ddot], -1), np.concatenate([H, Hd, Hdd], -1),
+                "derivative_sums")
+    )
+    return results

@@ -1,0 +1,34 @@
+"""Tolerances of the validation suite, one place, per quantity.
+
+Each check compares an array of cbkit's with a reference array state by state. The
+error of a state is ``max |cbkit - reference| / max(1, max |reference|)``: relative to
+the quantity's magnitude in that state, absolute (in SI units) where the magnitude is
+below 1. A check passes when the largest error over its states is at most the
+tolerance below.
+"""
+
+from __future__ import annotations
+
+from types import MappingProxyType
+
+__all__ = ["TOLERANCES", "tolerance"]
+
+TOLERANCES = MappingProxyType(
+    {
+        # 4x4 products of O(n) factors: rounding grows like n * eps * |lengths|
+        "frames": (1e-10, "homogeneous frames: a few dozen rounding errors of 4x4 products"),
+        "velocities": (1e-10, "origin velocities: first derivative, one more product per factor"),
+        "accelerations": (1e-10, "classical accelerations: second derivative, products of rates"),
+        "tau": (1e-9, "generalized forces: sums over up to n links of inertial loads"),
+        "forces": (1e-9, "joint forces: accumulated from the end effector to the base"),
+        "moments": (1e-9, "joint moments: accumulated with lever arms up to the robot's reach"),
+        "matrix_vs_recursive": (1e-11, "same equations, LU solve vs backward substitution"),
+        "derivative_sums": (1e-12, "same products as the recursion, summed in another order"),
+        "baseline": (1e-9, "stored results of an earlier run; allows a change of numpy/BLAS"),
+    }
+)
+
+
+def tolerance(quantity: str) -> float:
+    """The tolerance of a quantity (see :data:`TOLERANCES`)."""
+    return TOLERANCES[quantity][0]
