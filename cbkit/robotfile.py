@@ -4,8 +4,10 @@ The format is fixed by the conventions ("Robot files"). :func:`load_robot` takes
 bundled name or a path; :func:`robot_from_toml` and :func:`robot_to_toml` read and write
 text. Every problem of a file is collected and raised together as one
 :class:`~cbkit.errors.RobotFileError` naming the file, the joint (1-based) and the key.
-Writing then reading gives an identical robot: angles are written as the shortest
-decimal whose conversion to radians gives back the stored value exactly.
+Loading, writing and loading again gives an identical robot: angles are written as the
+shortest decimal whose conversion to radians gives back the stored value exactly. (A
+robot made in code may hold a radian value that no float of degrees converts to; its
+first write moves that angle by one ulp, and it is exact from then on.)
 """
 
 from __future__ import annotations
@@ -40,13 +42,22 @@ def _rad(deg: float) -> float:
 
 
 def _deg(rad: float) -> float:
-    """The shortest decimal number of degrees that converts back to ``rad`` exactly."""
+    """The shortest decimal number of degrees that converts back to ``rad`` exactly.
+
+    Tries short decimals of ``degrees(rad)``, then its neighbouring floats; where no
+    float of degrees converts to ``rad`` exactly, the one that comes closest.
+    """
     raw = math.degrees(rad)
     for digits in range(12, 18):
         cand = float(f"{raw:.{digits}g}")
         if _rad(cand) == rad:
             return cand
-    return raw
+    near = [raw]
+    up = down = raw
+    for _ in range(4):
+        up, down = math.nextafter(up, math.inf), math.nextafter(down, -math.inf)
+        near += [up, down]
+    return min(near, key=lambda d: (abs(_rad(d) - rad), near.index(d)))
 
 
 def _is_number(v: Any) -> bool:

@@ -126,7 +126,7 @@ def _gap_rows(rep: RobotReport) -> list[list[str]]:
     ]
 
 
-_GAP_HEADER = ["joint", "max |dF| [N]", "rel", "max |dM| [N m]", "rel"]
+_GAP_HEADER = ["joint", "max norm dF [N]", "rel", "max norm dM [N m]", "rel"]
 
 
 def _md_table(header: list[str], rows: list[list[str]]) -> str:

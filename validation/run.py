@@ -82,7 +82,8 @@ def validate_robot(key: str, robot: Robot, states: int, seed: int, progress=None
     return RobotReport(key, robot, results, variable, q[:, k], tau, tau_pin, _gap(robot, q, qd, qdd, variable))
 
 
-def _print_summary(reports: list[RobotReport], out=sys.stdout) -> None:
+def _print_summary(reports: list[RobotReport], out=None) -> None:
+    out = sys.stdout if out is None else out
     for rep in reports:
         status = "PASS" if rep.passed else "FAIL"
         print(f"\n{rep.robot.name} ({rep.key}): {status}", file=out)

@@ -1,0 +1,188 @@
+"""Inverse dynamics: Pinocchio's RNEA, the second method, static hand calculations,
+Newton-Euler from finite-differenced kinematics, and the thesis formulation by hand."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+import cbkit
+from cbkit.dynamics import assemble_matrix_system, inverse_dynamics, link_loads
+from cbkit.model import Joint, JointType, Link, Robot
+from cbkit.sweep import sweep_states
+from cbkit.validation.pinocchio_ref import PinocchioReference, reference_dynamics
+from conftest import random_states, scaled
+
+TOL = 1e-9
+
+
+def _against_pinocchio(robot, q, qd, qdd):
+    p = reference_dynamics(PinocchioReference(robot), q, qd, qdd)
+    for method in ("recursive", "matrix"):
+        d = inverse_dynamics(robot, q, qd, qdd, method=method)
+        assert scaled(d.tau, p.tau) < TOL, method
+        assert scaled(d.forces, p.forces) < TOL, method
+        assert scaled(d.moments, p.moments) < TOL, method
+
+
+def test_bundled_random_states_equal_pinocchio(bundled):
+    _against_pinocchio(bundled, *random_states(bundled, 200, 21))
+
+
+def test_bundled_sweeps_equal_pinocchio(bundled):
+    _, _, q, qd, qdd = sweep_states(bundled)
+    _against_pinocchio(bundled, q, qd, qdd)
+
+
+def test_random_chains_equal_pinocchio(random_chain):
+    assert any(l.com is not None for l in random_chain.links) or any(l.mu is not None for l in random_chain.links)
+    _against_pinocchio(random_chain, *random_states(random_chain, 20, 22))
+
+
+def test_matrix_and_recursive_agree(random_chain):
+    q, qd, qdd = random_states(random_chain, 20, 23)
+    for formulation in ("exact", "thesis"):
+        a = inverse_dynamics(random_chain, q, qd, qdd, method="matrix", formulation=formulation)
+        b = inverse_dynamics(random_chain, q, qd, qdd, method="recursive", formulation=formulation)
+        assert scaled(a.forces, b.forces) < 1e-11 and scaled(a.moments, b.moments) < 1e-11
+        assert scaled(a.tau, b.tau) < 1e-11
+
+
+def test_static_tau_is_generalized_gravity(bundled):
+    q, _, _ = random_states(bundled, 50, 24)
+    zero = np.zeros_like(q)
+    ref = PinocchioReference(bundled)
+    g = np.array([ref.from_pin(pin.computeGeneralizedGravity(ref.model, ref.data, ref.to_pin(x))) for x in q])
+    for method in ("recursive", "matrix"):
+        assert scaled(inverse_dynamics(bundled, q, zero, zero, method=method).tau, g) < TOL
+
+
+def test_scara_first_joint_carries_the_whole_weight():
+    """All SCARA axes are vertical: at rest joint 1 holds (21 + 18 + 2 + 2 + 25) kg * 9.81
+    = 667.08 N straight up, and no horizontal force, in any pose."""
+    robot = cbkit.load_robot("ibm_7576_scara")
+    q, _, _ = random_states(robot, 10, 25)
+    d = inverse_dynamics(robot, q, np.zeros_like(q), np.zeros_like(q))
+    np.testing.assert_allclose(d.forces[:, 0], np.tile([0.0, 0.0, 68 * 9.81], (10, 1)), atol=1e-10)
+    # and tau of the vertical prismatic joint 3 is the weight below it: (2 + 2 + 25) kg g
+    np.testing.assert_allclose(d.tau[:, 2], 29 * 9.81, rtol=1e-14)
+
+
+def test_newton_euler_from_finite_differences():
+    """An independent check: centre-of-mass accelerations and link angular rates by
+    central differences of positions and rotations along q(t), then the Newton-Euler
+    sums written out here (no recursion, no derivative matrices, no Pinocchio)."""
+    g = np.array([0.0, 0.0, -9.81])
+    h = 1e-4
+    for seed in range(6):
+        robot = cbkit.random_robot(300 + seed)
+        q, qd, qdd = (x[0] for x in random_states(robot, 1, seed, spread=1.0))
+        traj = [cbkit.forward_kinematics(robot, q + qd * t + 0.5 * qdd * t * t) for t in (-2 * h, -h, 0.0, h, 2 * h)]
+        c = np.array([k.com_positions for k in traj])
+        R = np.array([k.link_frames[:, :3, :3] for k in traj])
+        a_c = (c[3] - 2 * c[2] + c[1]) / h**2
+
+        def omega(i):
+            W = ((R[i + 1] - R[i - 1]) / (2 * h)) @ np.swapaxes(R[i], -1, -2)
+            return np.stack([W[..., 2, 1], W[..., 0, 2], W[..., 1, 0]], -1)
+
+        w = omega(2)
+        alpha = (omega(3) - omega(1)) / (2 * h)
+        J = traj[2].positions
+        a_ee = (traj[3].positions[-1] - 2 * J[-1] + traj[1].positions[-1]) / h**2
+        d = inverse_dynamics(robot, q, qd, qdd)
+        for i in range(robot.n):
+            F = robot.payload * (a_ee - g)
+            M = np.cross(J[-1] - J[i], robot.payload * (a_ee - g))
+            for j in range(i, robot.n):
+                f = robot.links[j].mass * (a_c[j] - g)
+                I = R[2, j] @ robot.links[j].inertia_matrix @ R[2, j].T
+                F = F + f
+                M = M + np.cross(c[2, j] - J[i], f) + I @ alpha[j] + np.cross(w[j], I @ w[j])
+            np.testing.assert_allclose(d.forces[i], F, atol=2e-5 * max(1, np.abs(F).max()))
+            np.testing.assert_allclose(d.moments[i], M, atol=2e-5 * max(1, np.abs(M).max()))
+
+
+def _two_link() -> Robot:
+    link = lambda m, izz: Link(mass=m, inertia=(0.1, 0.1, izz, 0, 0, 0), mu=0.5)  # noqa: E731
+    return Robot(
+        name="planar 2R",
+        joints=(Joint(JointType.R, r=1.0), Joint(JointType.R, r=1.0)),
+        links=(link(2.0, 0.3), link(1.0, 0.2)),
+        gravity=10.0,
+        payload=0.0,
+    )
+
+
+def test_thesis_formulation_by_hand():
+    """Planar 2R arm, r1 = r2 = 1 m, mu = 0.5, m = (2, 1) kg, Izz = (0.3, 0.2) kg m^2,
+    g = 10 m/s^2, at theta = (0, 0) with rates (1, 1) and accelerations (1, 1).
+
+    Joint accelerations: A1 = 0; A2 = alpha1 z x (1,0,0) - w1^2 (1,0,0) = (-1, 1, 0);
+    link 2 turns at 2 rad/s, 2 rad/s^2: A3 = A2 + (0, 2, 0) - 4 (1, 0, 0) = (-5, 3, 0).
+    Eq. 3.10: a_1cg = 0.5 (A2 - A1) = (-0.5, 0.5, 0), a_2cg = 0.5 (A3 - A2) = (-2, 1, 0).
+    Eq. 3.15-3.16: each link turns at its own joint's rate: N1 = (0, 0, 0.3 * 1),
+    N2 = (0, 0, 0.2 * 1).
+    Eq. 3.21 link 2: F2 = m2 (a_2cg - g) = (-2, 1, 10);
+    eq. 3.22 about J2: M2 = (0.5, 0, 0) x (-2, 1, 10) + N2 = (0, -5, 0.5) + (0, 0, 0.2) = (0, -5, 0.7).
+    Link 1: f1 = 2 (-0.5, 0.5, 10) = (-1, 1, 20); F1 = F2 + f1 = (-3, 2, 30);
+    M1 = M2 + (1,0,0) x F2 + (0.5,0,0) x f1 + N1
+       = (0, -5, 0.7) + (0, -10, 1) + (0, -10, 0.5) + (0, 0, 0.3) = (0, -25, 2.5).
+    tau = (M1_z, M2_z) = (2.5, 0.7). (Exact dynamics: link 2's C.G. accelerates at
+    (-3, 2, 0) and turns at 2 rad/s^2, so tau_2 = 0.2 * 2 + 0.5 * 1 * 2 = 1.4.)
+    """
+    robot = _two_link()
+    q, qd, qdd = np.zeros(2), np.ones(2), np.ones(2)
+    k = cbkit.forward_kinematics(robot, q, qd, qdd)
+    np.testing.assert_allclose(k.accelerations[:, :], [[0, 0, 0], [-1, 1, 0], [-5, 3, 0]], atol=1e-14)
+    loads = link_loads(robot, k, qd, qdd, formulation="thesis")
+    np.testing.assert_allclose(loads.force, [[-1, 1, 20], [-2, 1, 10]], atol=1e-14)  # eq. 3.10, 3.13, 3.21
+    np.testing.assert_allclose(loads.moment, [[0, 0, 0.3], [0, 0, 0.2]], atol=1e-14)  # eq. 3.16
+    for method in ("recursive", "matrix"):
+        d = inverse_dynamics(robot, q, qd, qdd, method=method, formulation="thesis")
+        np.testing.assert_allclose(d.forces, [[-3, 2, 30], [-2, 1, 10]], atol=1e-13)
+        np.testing.assert_allclose(d.moments, [[0, -25, 2.5], [0, -5, 0.7]], atol=1e-13)
+        np.testing.assert_allclose(d.tau, [2.5, 0.7], atol=1e-13)
+    exact = inverse_dynamics(robot, q, qd, qdd)
+    np.testing.assert_allclose(exact.tau[1], 1.4, atol=1e-13)
+
+
+def test_matrix_system_has_the_thesis_structure():
+    robot = cbkit.load_robot("cincinnati_t3")
+    A, b = assemble_matrix_system(robot, robot.home, np.ones(6), np.ones(6))
+    assert A.shape == (36, 36) and b.shape == (36,)
+    np.testing.assert_allclose(np.linalg.det(A), 1.0, rtol=1e-12)  # block-triangular, unit blocks
+    x = np.linalg.solve(A, b).reshape(6, 2, 3)
+    d = inverse_dynamics(robot, robot.home, np.ones(6), np.ones(6))
+    np.testing.assert_allclose(x[:, 0], d.forces, atol=1e-10)
+    np.testing.assert_allclose(x[:, 1], d.moments, atol=1e-10)
+
+
+def test_overrides_and_batches():
+    robot = cbkit.load_robot("space_shuttle_rms")
+    q, qd, qdd = random_states(robot, 6, 26)
+    d = inverse_dynamics(robot, q.reshape(2, 3, 6), qd.reshape(2, 3, 6), qdd.reshape(2, 3, 6))
+    assert d.tau.shape == (2, 3, 6) and d.forces.shape == (2, 3, 6, 3)
+    flat = inverse_dynamics(robot, q, qd, qdd)
+    np.testing.assert_allclose(d.tau.reshape(6, 6), flat.tau, atol=0)
+    heavier = inverse_dynamics(robot, q, 0 * qd, 0 * qdd, gravity=9.81, payload=0.0)
+    assert np.abs(heavier.forces[:, 0, 2] - 9.81 * (robot.total_mass - 100.0)).max() < 1e-9
+
+
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [({"method": "lagrange"}, "unknown method"), ({"formulation": "magic"}, "unknown formulation")],
+)
+def test_bad_choice_is_a_clear_error(kwargs, message):
+    robot = cbkit.load_robot("cincinnati_t3")
+    with pytest.raises(cbkit.InputError, match=message):
+        inverse_dynamics(robot, robot.home, np.zeros(6), np.zeros(6), **kwargs)
+
+
+def test_bad_state_is_a_clear_error():
+    robot = cbkit.load_robot("cincinnati_t3")
+    with pytest.raises(cbkit.InputError, match="shape"):
+        inverse_dynamics(robot, robot.home, np.zeros(5), np.zeros(6))
+    with pytest.raises(cbkit.InputError, match="non-finite"):
+        inverse_dynamics(robot, robot.home, np.zeros(6), [0, 0, np.inf, 0, 0, 0])

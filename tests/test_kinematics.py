@@ -1,0 +1,127 @@
+"""Forward kinematics: Pinocchio on the exported URDF, finite differences, the literal
+sums of eq. 2.21/2.30, and a hand-worked T3 pose."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import cbkit
+from cbkit.validation.pinocchio_ref import PinocchioReference
+from conftest import random_states, scaled
+
+TOL = 1e-10
+
+
+def _compare_with_pinocchio(robot, n, seed):
+    q, qd, qdd = random_states(robot, n, seed)
+    k = cbkit.forward_kinematics(robot, q, qd, qdd)
+    p = PinocchioReference(robot).kinematics(q, qd, qdd)
+    assert scaled(k.frames, p.frames) < TOL
+    assert scaled(k.velocities, p.velocities) < TOL
+    assert scaled(k.accelerations, p.accelerations) < TOL
+
+
+def test_bundled_equal_pinocchio(bundled):
+    _compare_with_pinocchio(bundled, 300, 11)
+
+
+def test_random_chains_equal_pinocchio(random_chain):
+    _compare_with_pinocchio(random_chain, 30, 12)
+
+
+def _trajectory(robot, q, qd, qdd, t):
+    return cbkit.forward_kinematics(robot, q + qd * t + 0.5 * qdd * t * t)
+
+
+@pytest.mark.parametrize("seed", range(10))
+def test_central_differences(seed):
+    """Velocities and accelerations of joints and centres of mass, and link angular
+    velocities, against central differences along q(t) = q + qd t + qdd t^2 / 2."""
+    robot = cbkit.random_robot(100 + seed)
+    q, qd, qdd = random_states(robot, 5, seed, spread=1.0)
+    k = cbkit.forward_kinematics(robot, q, qd, qdd)
+    h = 1e-4
+    plus, zero, minus = (_trajectory(robot, q, qd, qdd, t) for t in (h, 0.0, -h))
+    # truncation O(h^2) * third derivative ~ 1e-8, rounding eps / h^2 ~ 1e-8
+    for field, vel, acc, tol in (("positions", "velocities", "accelerations", 1e-6),
+                                 ("com_positions", "com_velocities", "com_accelerations", 1e-6)):
+        p1, p0, m1 = getattr(plus, field), getattr(zero, field), getattr(minus, field)
+        np.testing.assert_allclose(getattr(k, vel), (p1 - m1) / (2 * h), atol=1e-7)
+        np.testing.assert_allclose(getattr(k, acc), (p1 - 2 * p0 + m1) / h**2, atol=tol)
+    R1, R0, Rm = (x.link_frames[..., :3, :3] for x in (plus, zero, minus))
+    W = ((R1 - Rm) / (2 * h)) @ np.swapaxes(R0, -1, -2)
+    omega = np.stack([W[..., 2, 1], W[..., 0, 2], W[..., 1, 0]], -1)
+    np.testing.assert_allclose(k.angular_velocities, omega, atol=1e-7)
+    # angular acceleration: central difference of the analytic angular velocity
+    wp = cbkit.forward_kinematics(robot, q + qd * h + 0.5 * qdd * h * h, qd + qdd * h).angular_velocities
+    wm = cbkit.forward_kinematics(robot, q - qd * h + 0.5 * qdd * h * h, qd - qdd * h).angular_velocities
+    np.testing.assert_allclose(k.angular_accelerations, (wp - wm) / (2 * h), atol=1e-7)
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_recursion_equals_literal_sums(seed):
+    robot = cbkit.random_robot(200 + seed)
+    q, qd, qdd = random_states(robot, 4, seed)
+    k = cbkit.forward_kinematics(robot, q, qd, qdd)
+    H, Hd, Hdd = cbkit.derivative_sums(robot, q, qd, qdd)
+    np.testing.assert_allclose(k.frames, H, atol=1e-13)
+    np.testing.assert_allclose(k.frames_dot, Hd, atol=1e-12)
+    np.testing.assert_allclose(k.frames_ddot, Hdd, atol=1e-11)
+
+
+def test_bundled_recursion_equals_literal_sums(bundled):
+    q, qd, qdd = random_states(bundled, 3, 5)
+    k = cbkit.forward_kinematics(bundled, q, qd, qdd)
+    _, Hd, Hdd = cbkit.derivative_sums(bundled, q, qd, qdd)
+    assert scaled(k.frames_dot, Hd) < 1e-13 and scaled(k.frames_ddot, Hdd) < 1e-13
+
+
+def test_t3_end_effector_by_hand():
+    """T3 at its table position theta = (30, 45, -90, 0, 0, 0) deg (table A.1a).
+
+    Frame 2 = Rz(30) Tz(1.5) Rx(90): J2 = (0, 0, 1.5), its X axis x2 = (cos30, sin30, 0),
+    its Y axis y2 = Rz(30) Rx(90) e_y = (0, 0, 1). Joints 2-4 turn about Z2, so J3..J5
+    lie in the plane of x2 and y2 at cumulative angles 45, 45 - 90 = -45, -45 + 0:
+      J3 - J2 = 1.067 (cos45 x2 + sin45 y2)
+      J4 - J3 = 1.067 (cos45 x2 - sin45 y2)
+      J5 - J4 = 0.205 (cos45 x2 - sin45 y2)
+    Joint 4's alpha = 270 deg twists about X5, which keeps X5; with theta5 = 0,
+    J6 - J5 = 0.369 along X5, the direction of J5 - J4.
+    Link 6 has zero length, so J7 = J6. In the (x2, y2) plane:
+      along x2: 1.067 c45 * 2 + (0.205 + 0.369) c45 = 1.508966 + 0.405879 = 1.914845
+      along y2: 1.067 s45 - 1.067 s45 - 0.574 s45 = -0.405879
+    End effector = J2 + 1.914845 x2 - 0.405879 y2
+      = (1.914845 cos30, 1.914845 sin30, 1.5 - 0.405879) = (1.658305, 0.957423, 1.094121).
+    """
+    robot = cbkit.load_robot("cincinnati_t3")
+    np.testing.assert_allclose(np.rad2deg(robot.home), [30, 45, -90, 0, 0, 0], atol=1e-12)
+    c45 = np.cos(np.pi / 4)
+    along_x2 = 2 * 1.067 * c45 + (0.205 + 0.369) * c45
+    along_y2 = -(0.205 + 0.369) * c45
+    expected = [along_x2 * np.cos(np.pi / 6), along_x2 * np.sin(np.pi / 6), 1.5 + along_y2]
+    k = cbkit.forward_kinematics(robot, robot.home)
+    np.testing.assert_allclose(k.positions[-1], expected, atol=1e-12)
+    np.testing.assert_allclose(k.positions[-1], [1.658305, 0.957423, 1.094121], atol=1e-6)
+
+
+def test_batch_shapes_and_rest():
+    robot = cbkit.load_robot("unimate_2000")
+    q = np.tile(robot.home, (2, 3, 1))
+    k = cbkit.forward_kinematics(robot, q)
+    assert k.frames.shape == (2, 3, robot.n + 1, 4, 4)
+    assert k.positions.shape == (2, 3, robot.n + 1, 3)
+    assert k.com_accelerations.shape == (2, 3, robot.n, 3)
+    assert np.all(k.velocities == 0) and np.all(k.accelerations == 0)
+    single = cbkit.forward_kinematics(robot, robot.home)
+    np.testing.assert_allclose(k.frames[1, 2], single.frames, atol=0)
+
+
+@pytest.mark.parametrize(
+    "q, message",
+    [([0.0, 1.0], "shape"), ([[np.nan] * 6], "non-finite"), ("abc", "numeric")],
+)
+def test_bad_state_is_a_clear_error(q, message):
+    robot = cbkit.load_robot("cincinnati_t3")
+    with pytest.raises(cbkit.InputError, match=message):
+        cbkit.forward_kinematics(robot, q)

@@ -1,0 +1,83 @@
+"""The shape matrix against elementary transforms built here, and the V_j derivatives
+against central finite differences."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import cbkit
+from cbkit.model import Joint, JointType
+
+
+def rot(axis: int, a: float) -> np.ndarray:
+    c, s = np.cos(a), np.sin(a)
+    i, j = [(1, 2), (2, 0), (0, 1)][axis]
+    T = np.eye(4)
+    T[i, i], T[i, j], T[j, i], T[j, j] = c, -s, s, c
+    return T
+
+
+def trans(axis: int, d: float) -> np.ndarray:
+    T = np.eye(4)
+    T[axis, 3] = d
+    return T
+
+
+def test_shape_matrix_is_the_cb_product():
+    rng = np.random.default_rng(1)
+    for theta, h, r, alpha, beta in rng.uniform(-3, 3, (20, 5)):
+        expected = rot(2, theta) @ trans(2, h) @ trans(0, r) @ rot(0, alpha) @ rot(1, beta)
+        np.testing.assert_allclose(cbkit.shape_matrix(theta, h, r, alpha, beta), expected, atol=1e-15)
+
+
+def test_shape_matrix_batches():
+    x = np.random.default_rng(2).uniform(-1, 1, (3, 4, 5))
+    T = cbkit.shape_matrix(*np.moveaxis(x, -1, 0))
+    assert T.shape == (3, 4, 4, 4)
+    np.testing.assert_allclose(T[2, 1], cbkit.shape_matrix(*x[2, 1]), atol=0)
+
+
+def test_eq_2_3_entries_by_hand():
+    # theta = 90 deg, alpha = 90 deg, beta = 0: X_{i+1} = Y_i, Z_{i+1} = -X_i... by eq. 2.3:
+    # column 0 = (c0 cb - s0 sa sb, s0 cb + c0 sa sb, -ca sb) = (0, 1, 0)
+    # column 2 = (c0 sb + s0 sa cb, s0 sb - c0 sa cb, ca cb) = (1, 0, 0); position (r c0, r s0, h) = (0, 2, 3)
+    T = cbkit.shape_matrix(np.pi / 2, 3.0, 2.0, np.pi / 2, 0.0)
+    np.testing.assert_allclose(T[:3, 0], [0, 1, 0], atol=1e-15)
+    np.testing.assert_allclose(T[:3, 2], [1, 0, 0], atol=1e-15)
+    np.testing.assert_allclose(T[:3, 3], [0, 2, 3], atol=1e-15)
+
+
+JOINTS = [
+    Joint(JointType.R, h=0.3, r=0.7, alpha=0.4, beta=-1.1),
+    Joint(JointType.P, theta=0.8, r=0.5, alpha=-0.6, beta=0.9, limits=(0.0, 1.0)),
+    Joint(JointType.S, a=0.9, alpha=0.3, beta=1.2, phi_limits=(-1.0, 1.0)),
+]
+
+
+@pytest.mark.parametrize("joint", JOINTS, ids=lambda j: j.type.value)
+def test_variable_matrices_multiply_to_T_and_differentiate(joint):
+    rng = np.random.default_rng(3)
+    eps = 1e-5
+    for x in rng.uniform(-1, 1, (5, joint.type.nvars)):
+        factors = cbkit.variable_matrices(joint, x)
+        T = np.eye(4)
+        for f in factors:
+            T = T @ f.V
+        np.testing.assert_allclose(T, cbkit.joint_matrix(joint, x), atol=1e-15)
+        for k, f in enumerate(factors):
+            step = np.zeros_like(x)
+            step[k] = eps
+            up = cbkit.variable_matrices(joint, x + step)[k].V
+            down = cbkit.variable_matrices(joint, x - step)[k].V
+            np.testing.assert_allclose(f.dV, (up - down) / (2 * eps), atol=1e-9)
+            np.testing.assert_allclose(f.ddV, (up - 2 * f.V + down) / eps**2, atol=1e-5)
+
+
+def test_s_joint_orientation_does_not_depend_on_phi():
+    j = JOINTS[2]
+    a = cbkit.joint_matrix(j, [0.4, -0.7])
+    b = cbkit.joint_matrix(j, [0.4, 0.6])
+    np.testing.assert_allclose(a[:3, :3], b[:3, :3], atol=1e-15)
+    # eq. 2.7: h = a cos(phi), r = a sin(phi)
+    np.testing.assert_allclose(np.linalg.norm(a[:3, 3]), j.a, atol=1e-15)

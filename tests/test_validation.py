@@ -1,0 +1,56 @@
+"""The validation suite catches a broken solver and names robot, check and scenario."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+
+import cbkit.dynamics
+from cbkit.cli import main
+from cbkit.validation.suite import run_checks, scaled_error
+
+
+def test_passes_on_a_random_chain():
+    results = run_checks(cbkit.random_robot(7), states=50, seed=1)
+    assert results and all(r.passed for r in results)
+    assert {r.scenario for r in results} >= {"random", "edges"}
+
+
+def test_scaled_error_is_relative_above_one():
+    ref = np.array([[100.0, 0.0], [0.5, 0.0]])
+    val = ref + np.array([[1.0, 0.0], [0.1, 0.0]])
+    abs_err, rel_err = scaled_error(val, ref)
+    np.testing.assert_allclose(abs_err, [1.0, 0.1])
+    np.testing.assert_allclose(rel_err, [0.01, 0.1])
+
+
+def test_broken_solver_fails_loudly(monkeypatch, tmp_path, capsys):
+    real = cbkit.dynamics._recursive
+
+    def flipped(loads):  # a sign error in the recursion's moments
+        forces, moments = real(loads)
+        return forces, -moments
+
+    monkeypatch.setattr(cbkit.dynamics, "_recursive", flipped)
+    status = main(["validate", "ibm_7576_scara", "--states", "20", "--report", str(tmp_path), "--no-progress",
+                   "--junit", str(tmp_path / "junit.xml")])
+    assert status == 1
+    out = capsys.readouterr().out
+    assert "FAILED: IBM 7576 SCARA / moments (recursive) / random" in out
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["passed"] is False
+    failed = [c for c in summary["robots"]["ibm_7576_scara"]["checks"] if not c["passed"]]
+    assert {c["check"] for c in failed} >= {"moments (recursive)", "matrix vs recursive"}
+    assert "moments (matrix)" not in {c["check"] for c in failed}
+    report = (tmp_path / "report.md").read_text()
+    assert "**IBM 7576 SCARA** / moments (recursive) / random" in report
+    assert "<failure" in (tmp_path / "junit.xml").read_text()
+
+
+def test_validate_writes_the_report(tmp_path, capsys):
+    assert main(["validate", "unimate_2000", "--states", "30", "--report", str(tmp_path), "--no-progress"]) == 0
+    html = (tmp_path / "report.html").read_text()
+    assert "data:image/png;base64," in html and "Thesis formulation" in html
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["passed"] and summary["environment"]["pinocchio"]
