@@ -99,7 +99,7 @@ def _relative_rates(robot: Robot, k: Kinematics, qd: np.ndarray, qdd: np.ndarray
     omega = np.zeros(k.com_positions.shape)
     alpha = np.zeros(k.com_positions.shape)
     for i, (joint, xd, xdd) in enumerate(zip(robot.joints, split_by_joint(robot, qd), split_by_joint(robot, qdd))):
-        if joint.type is JointType.P:
+        if joint.type in (JointType.P, JointType.F):
             continue
         z = k.frames[..., i, :3, 2]
         omega[..., i, :] = z * xd[..., :1]
@@ -251,7 +251,7 @@ def generalized_forces(robot: Robot, k: Kinematics, forces: np.ndarray, moments:
 
     R: M_i . z_i; P: F_i . z_i; S: theta: M_i . z_i, phi: (M_i - M_{i+1}) . y_b, since phi
     turns link i alone about its body y axis through J_i while the links after it only
-    translate (frame i+1 keeps its orientation, eq. 2.10).
+    translate (frame i+1 keeps its orientation, eq. 2.10). A fixed link has no variable.
 
     Parameters
     ----------
@@ -267,6 +267,8 @@ def generalized_forces(robot: Robot, k: Kinematics, forces: np.ndarray, moments:
     tau = np.zeros(forces.shape[:-2] + (robot.dof,))
     for i, (joint, off) in enumerate(zip(robot.joints, robot.offsets)):
         z = k.frames[..., i, :3, 2]
+        if joint.type is JointType.F:
+            continue
         if joint.type is JointType.P:
             tau[..., off] = np.sum(forces[..., i, :] * z, -1)
             continue

@@ -20,7 +20,7 @@ from itertools import product
 import numpy as np
 
 from .model import JointType, Robot
-from .notation import VariableMatrix, body_matrices, variable_matrices
+from .notation import VariableMatrix, body_matrices, joint_matrix, variable_matrices
 from .state import joint_state, split_by_joint
 
 __all__ = ["Kinematics", "forward_kinematics", "derivative_sums", "com_in_body", "vee_rate"]
@@ -88,9 +88,7 @@ def com_in_body(robot: Robot) -> np.ndarray:
             out[i] = link.com
             continue
         x = np.array(joint.reference)
-        T = np.eye(4)
-        for f in variable_matrices(joint, x):
-            T = T @ f.V
+        T = joint_matrix(joint, x)
         B = np.eye(4)
         for f in body_matrices(joint, x):
             B = B @ f.V
@@ -166,6 +164,9 @@ def forward_kinematics(robot: Robot, q, qd=None, qdd=None) -> Kinematics:
         bodies.append(B[0]), bodies_d.append(B[1]), bodies_dd.append(B[2])
         for k, f in enumerate(variable_matrices(joint, x)):
             H, Hd, Hdd = _advance(H, Hd, Hdd, f, xd[..., k], xdd[..., k])
+        if joint.type is JointType.F:  # a constant factor
+            T = joint_matrix(joint, x)
+            H, Hd, Hdd = H @ T, Hd @ T, Hdd @ T
         frames.append(H), frames_d.append(Hd), frames_dd.append(Hdd)
     stack = lambda seq: np.stack(seq, axis=-3)  # noqa: E731
     B, Bd, Bdd = stack(bodies), stack(bodies_d), stack(bodies_dd)
@@ -207,25 +208,39 @@ def derivative_sums(robot: Robot, q, qd=None, qdd=None) -> tuple[np.ndarray, np.
     """
     q, qd, qdd = joint_state(robot, q, qd, qdd)
     batch = q.shape[:-1]
-    factors = [f for joint, x in zip(robot.joints, split_by_joint(robot, q)) for f in variable_matrices(joint, x)]
-    ends = np.cumsum([0] + [j.type.nvars for j in robot.joints])
+    # the chain of factors: the V_j of every variable, with fixed links' constant T between
+    chain: list[np.ndarray] = []  # V of each factor
+    var_at: dict[int, VariableMatrix] = {}  # variable index -> its factor
+    where: dict[int, int] = {}  # variable index -> position in the chain
+    ends = [0]
+    for joint, x in zip(robot.joints, split_by_joint(robot, q)):
+        if joint.type is JointType.F:
+            chain.append(joint_matrix(joint, x))
+        for f in variable_matrices(joint, x):
+            where[len(var_at)] = len(chain)
+            var_at[len(var_at)] = f
+            chain.append(f.V)
+        ends.append(len(chain))
     eye = np.broadcast_to(np.eye(4), batch + (4, 4))
 
-    def prod(m: int, replace: dict[int, np.ndarray]) -> np.ndarray:
+    def prod(end: int, replace: dict[int, np.ndarray]) -> np.ndarray:
         out = eye
-        for k in range(m):
-            out = out @ replace.get(k, factors[k].V)
+        for k in range(end):
+            out = out @ replace.get(k, chain[k])
         return out
 
     H, Hd, Hdd = [], [], []
-    for m in ends:
-        H.append(prod(m, {}))
-        Hd.append(sum((prod(m, {i: factors[i].dV}) * qd[..., i, None, None] for i in range(m)), np.zeros(batch + (4, 4))))
+    for end in ends:
+        m = sum(1 for pos in where.values() if pos < end)
+        factors = [var_at[i] for i in range(m)]
+        pos = [where[i] for i in range(m)]
+        H.append(prod(end, {}))
+        Hd.append(sum((prod(end, {pos[i]: factors[i].dV}) * qd[..., i, None, None] for i in range(m)), np.zeros(batch + (4, 4))))
         acc = np.zeros(batch + (4, 4))
         for i, j in product(range(m), repeat=2):
-            N = prod(m, {i: factors[i].ddV}) if i == j else prod(m, {i: factors[i].dV, j: factors[j].dV})
+            N = prod(end, {pos[i]: factors[i].ddV}) if i == j else prod(end, {pos[i]: factors[i].dV, pos[j]: factors[j].dV})
             acc = acc + N * (qd[..., i] * qd[..., j])[..., None, None]
         for i in range(m):
-            acc = acc + prod(m, {i: factors[i].dV}) * qdd[..., i, None, None]
+            acc = acc + prod(end, {pos[i]: factors[i].dV}) * qdd[..., i, None, None]
         Hdd.append(acc)
     return np.stack(H, -3), np.stack(Hd, -3), np.stack(Hdd, -3)

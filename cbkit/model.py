@@ -28,11 +28,12 @@ class JointType(enum.Enum):
     R = "R"  #: revolute: variable theta
     P = "P"  #: prismatic: variable h
     S = "S"  #: spherical: variables theta, phi (eq. 2.7-2.10)
+    F = "F"  #: fixed C-B link: no variable, a constant shape matrix (for imported arms)
 
     @property
     def variables(self) -> tuple[str, ...]:
         """Names of the joint's variables, in the order they appear in ``q``."""
-        return {"R": ("theta",), "P": ("h",), "S": ("theta", "phi")}[self.value]
+        return {"R": ("theta",), "P": ("h",), "S": ("theta", "phi"), "F": ()}[self.value]
 
     @property
     def nvars(self) -> int:
@@ -63,7 +64,7 @@ class Joint:
     type : JointType
     theta : float
         Rotation about Z_i [rad]; for R and S joints the reference (home) value of the
-        variable.
+        variable. A fixed (F) link's five parameters are all constants.
     h : float
         Translation along Z_i [m]; for a P joint the reference value of the variable.
         Unused (0) for S joints, whose h = a cos(phi).
@@ -128,6 +129,8 @@ class Joint:
     @property
     def variable_limits(self) -> tuple[tuple[float, float], ...]:
         """Limits of each variable, in ``q`` order."""
+        if self.type is JointType.F:
+            return ()
         if self.type is JointType.S:
             return (self.limits, self.phi_limits)  # type: ignore[return-value]
         return (self.limits,)
@@ -256,8 +259,8 @@ class Robot:
         object.__setattr__(self, "links", tuple(self.links))
         object.__setattr__(self, "settings", _frozen(dict(self.settings)))
         problems = []
-        if not self.joints:
-            problems.append(("joints", "a robot needs at least one joint"))
+        if not any(j.type.nvars for j in self.joints):
+            problems.append(("joints", "a robot needs at least one movable joint (R, P or S)"))
         if len(self.joints) != len(self.links):
             problems.append(("links", f"{len(self.links)} links for {len(self.joints)} joints"))
         if not _finite(self.gravity):

@@ -94,7 +94,8 @@ def variable_matrices(joint: Joint, x) -> list[VariableMatrix]:
 
     R: ``T = V(theta)``; P: ``T = V(h)``;
     S: ``T = V1(theta) V2(phi)`` with ``V1 = Rz(theta)`` and
-    ``V2 = Tz(a cos phi) Tx(a sin phi) Rx(alpha) Ry(beta)`` (eq. 2.13).
+    ``V2 = Tz(a cos phi) Tx(a sin phi) Rx(alpha) Ry(beta)`` (eq. 2.13);
+    F: none (``T`` is the constant :func:`joint_matrix`).
 
     Parameters
     ----------
@@ -109,6 +110,8 @@ def variable_matrices(joint: Joint, x) -> list[VariableMatrix]:
     """
     x = _values(joint, x)
     j = joint
+    if j.type is JointType.F:
+        return []
     if j.type is JointType.R:
         return [_rotation(shape_matrix(x[..., 0], j.h, j.r, j.alpha, j.beta), _QZ)]
     if j.type is JointType.P:
@@ -129,12 +132,14 @@ def body_matrices(joint: Joint, x) -> list[VariableMatrix]:
     """Single-variable matrices of link i's body frame in frame i.
 
     The body frame is frame i moved by the joint's own motion (conventions):
-    R: ``Rz(theta)``; P: ``Rz(theta) Tz(h)``; S: ``Rz(theta) Ry(phi)``.
+    R: ``Rz(theta)``; P: ``Rz(theta) Tz(h)``; S: ``Rz(theta) Ry(phi)``; F: frame i itself.
 
     Parameters and return as in :func:`variable_matrices`.
     """
     x = _values(joint, x)
     j = joint
+    if j.type is JointType.F:
+        return []
     if j.type is JointType.R:
         return [_rotation(shape_matrix(x[..., 0], 0.0, 0.0, 0.0, 0.0), _QZ)]
     if j.type is JointType.P:
@@ -161,6 +166,8 @@ def joint_matrix(joint: Joint, x) -> np.ndarray:
     """
     x = _values(joint, x)
     j = joint
+    if j.type is JointType.F:
+        return np.broadcast_to(shape_matrix(j.theta, j.h, j.r, j.alpha, j.beta), x.shape[:-1] + (4, 4))
     if j.type is JointType.R:
         return shape_matrix(x[..., 0], j.h, j.r, j.alpha, j.beta)
     if j.type is JointType.P:

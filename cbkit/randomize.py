@@ -34,7 +34,8 @@ def random_robot(
     n : int, optional
         Number of joints; random in 2..7 when None.
     types : str
-        Joint types to draw from, e.g. ``"RPS"`` or ``"RP"``.
+        Joint types to draw from, e.g. ``"RPS"``, ``"RP"`` or ``"RPSF"`` (F: fixed links;
+        at least one joint is movable).
     gravity : float
         [m/s^2] along -Z.
 
@@ -51,7 +52,12 @@ def random_robot(
     for _ in range(n):
         jtype = JointType(types[int(rng.integers(len(types)))])
         common = dict(alpha=float(rng.uniform(-np.pi, np.pi)), beta=float(rng.uniform(-np.pi, np.pi)))
-        if jtype is JointType.S:
+        if jtype is JointType.F and not any(j.type.nvars for j in joints) and len(joints) == n - 1:
+            jtype = JointType.R  # keep one movable joint
+        if jtype is JointType.F:
+            j = Joint(jtype, theta=float(rng.uniform(-np.pi, np.pi)), h=float(rng.uniform(-0.5, 0.5)),
+                      r=float(rng.uniform(0.0, 0.5)), **common)
+        elif jtype is JointType.S:
             j = Joint(
                 jtype,
                 theta=float(rng.uniform(-1, 1)),

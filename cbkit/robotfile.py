@@ -32,6 +32,7 @@ _JOINT_KEYS = {
     JointType.R: {"type", "name", "theta", "h", "r", "alpha", "beta", "limits"},
     JointType.P: {"type", "name", "theta", "h", "r", "alpha", "beta", "limits"},
     JointType.S: {"type", "name", "theta", "a", "phi", "alpha", "beta", "limits", "phi_limits"},
+    JointType.F: {"type", "name", "theta", "h", "r", "alpha", "beta"},
 }
 _OPTIONAL = {"name", "mu", "com"}
 _ANGLES = {"theta", "alpha", "beta", "phi"}  # degrees in the file
@@ -111,7 +112,7 @@ def _read_joint(entry: Any, i: int, col: _Collector) -> tuple[Joint, Link] | Non
     try:
         jtype = JointType(tname)
     except ValueError:
-        col.add(where, "type", f"must be one of 'R', 'P', 'S', got {tname!r}" if "type" in entry else "is missing")
+        col.add(where, "type", f"must be one of 'R', 'P', 'S', 'F', got {tname!r}" if "type" in entry else "is missing")
         return None
     allowed = _JOINT_KEYS[jtype] | _LINK_KEYS
     for key in entry:
@@ -253,7 +254,8 @@ def robot_to_toml(robot: Robot) -> str:
             v = getattr(joint, key)
             e[key] = _deg(v) if key in _ANGLES else v
         lim_conv = (lambda x: x) if joint.type is JointType.P else _deg
-        e["limits"] = [lim_conv(x) for x in joint.limits]
+        if joint.type is not JointType.F:
+            e["limits"] = [lim_conv(x) for x in joint.limits]
         if joint.phi_limits is not None:
             e["phi_limits"] = [_deg(x) for x in joint.phi_limits]
         e["mass"] = link.mass

@@ -7,7 +7,8 @@ Layout of the exported tree, for joint i (1-based) of type
   child ``link<i>``;
 * S: revolute ``theta<i>`` about z -> massless ``link<i>_yaw`` -> revolute ``phi<i>``
   about y -> ``link<i>`` (carries the mass) -> revolute ``phi<i>_mimic`` about y at
-  (0, 0, a) mimicking ``phi<i>`` with multiplier -1 -> massless ``link<i>_tip``.
+  (0, 0, a) mimicking ``phi<i>`` with multiplier -1 -> massless ``link<i>_tip``;
+* F (fixed C-B link): fixed joint ``fixed<i>``, child ``link<i>``.
 
 The joint's origin is what T_{i-1} adds after joint i-1's own motion. Every C-B frame
 k = 1..n+1 is a fixed link ``cb_frame<k>``, and the payload a fixed link ``payload`` at
@@ -54,6 +55,8 @@ def _after_motion(joint: Joint) -> np.ndarray:
 
     For an S joint this is from the tip link, after the mimic joint.
     """
+    if joint.type is JointType.F:
+        return shape_matrix(joint.theta, joint.h, joint.r, joint.alpha, joint.beta)
     if joint.type is JointType.R:
         return shape_matrix(0.0, joint.h, joint.r, joint.alpha, joint.beta)
     if joint.type is JointType.P:
@@ -81,6 +84,8 @@ def _segment_visual(p0: np.ndarray, p1: np.ndarray, radius: float) -> yourdfpy.V
 def _segments(joint: Joint) -> list[tuple[np.ndarray, np.ndarray]]:
     """The link's shape, in its body frame, as straight segments (J_i to J_{i+1})."""
     o = np.zeros(3)
+    if joint.type is JointType.F:
+        return [(o, shape_matrix(joint.theta, joint.h, joint.r, joint.alpha, joint.beta)[:3, 3])]
     if joint.type is JointType.R:
         up = np.array([0.0, 0, joint.h])
         return [(o, up), (up, np.array([joint.r, 0, joint.h]))]
@@ -119,7 +124,11 @@ def _build(robot: Robot) -> yourdfpy.Robot:
             visuals=[v for v in (_segment_visual(p, q, radius) for p, q in _segments(joint)) if v is not None],
         )
         lim = joint.variable_limits
-        if joint.type is JointType.R:
+        if joint.type is JointType.F:
+            joints.append(yourdfpy.Joint(name=f"fixed{i}", type="fixed", parent=parent, child=body.name, origin=origin))
+            links.append(body)
+            parent = body.name
+        elif joint.type is JointType.R:
             joints.append(yourdfpy.Joint(names[k], "revolute", parent, body.name, origin, z, limit=_limit(*lim[0])))
             links.append(body)
             parent = body.name

@@ -22,8 +22,8 @@ def _against_pinocchio(robot, q, qd, qdd):
     for method in ("recursive", "matrix"):
         d = inverse_dynamics(robot, q, qd, qdd, method=method)
         assert scaled(d.tau, p.tau) < TOL, method
-        assert scaled(d.forces, p.forces) < TOL, method
-        assert scaled(d.moments, p.moments) < TOL, method
+        assert scaled(d.forces[:, p.joints], p.forces) < TOL, method
+        assert scaled(d.moments[:, p.joints], p.moments) < TOL, method
 
 
 def test_bundled_random_states_equal_pinocchio(bundled):
@@ -186,3 +186,13 @@ def test_bad_state_is_a_clear_error():
         inverse_dynamics(robot, robot.home, np.zeros(5), np.zeros(6))
     with pytest.raises(cbkit.InputError, match="non-finite"):
         inverse_dynamics(robot, robot.home, np.zeros(6), [0, 0, np.inf, 0, 0, 0])
+
+
+@pytest.mark.parametrize("seed", range(15))
+def test_chains_with_fixed_links_equal_pinocchio(seed):
+    robot = cbkit.random_robot(600 + seed, n=7, types="RPSF")
+    _against_pinocchio(robot, *random_states(robot, 20, seed))
+    q, qd, qdd = random_states(robot, 10, seed)
+    a = inverse_dynamics(robot, q, qd, qdd, method="matrix")
+    b = inverse_dynamics(robot, q, qd, qdd)
+    assert scaled(a.moments, b.moments) < 1e-11

@@ -125,3 +125,15 @@ def test_bad_state_is_a_clear_error(q, message):
     robot = cbkit.load_robot("cincinnati_t3")
     with pytest.raises(cbkit.InputError, match=message):
         cbkit.forward_kinematics(robot, q)
+
+
+@pytest.mark.parametrize("seed", range(15))
+def test_chains_with_fixed_links(seed):
+    """Fixed C-B links (type F) between, before and after movable joints: Pinocchio on the
+    export and the literal sums agree."""
+    robot = cbkit.random_robot(500 + seed, n=7, types="RPSF")
+    _compare_with_pinocchio(robot, 20, seed)
+    q, qd, qdd = random_states(robot, 3, seed)
+    k = cbkit.forward_kinematics(robot, q, qd, qdd)
+    H, Hd, Hdd = cbkit.derivative_sums(robot, q, qd, qdd)
+    assert scaled(k.frames_ddot, Hdd) < 1e-12 and scaled(k.frames_dot, Hd) < 1e-12

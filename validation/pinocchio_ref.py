@@ -116,22 +116,27 @@ class ReferenceDynamics:
     ----------
     tau : ndarray, shape (N, dof)
         ``pinocchio.rnea``, C-B order.
-    forces, moments : ndarray, shape (N, n, 3)
-        ``data.f`` of each C-B joint, rotated into the base frame, moment moved to J_i.
+    forces, moments : ndarray, shape (N, m, 3)
+        ``data.f`` of each movable C-B joint, rotated into the base frame, moment moved
+        to J_i (a fixed C-B link has no Pinocchio joint).
+    joints : ndarray of int, shape (m,)
+        Index of each of those joints among the robot's joints (for
+        ``Dynamics.forces[..., joints, :]``).
     """
 
     tau: np.ndarray
     forces: np.ndarray
     moments: np.ndarray
+    joints: np.ndarray
 
 
-def _wrench_joint_ids(ref: "PinocchioReference") -> list[int]:
-    """The Pinocchio joint whose child is link i (for S: the phi joint)."""
+def _wrench_joint_ids(ref: "PinocchioReference") -> tuple[list[int], list[int]]:
+    """For each movable C-B joint i: i, and the Pinocchio joint whose child is link i
+    (for S: the phi joint)."""
     names = ref.robot.variable_names
-    ids = []
-    for off, joint in zip(ref.robot.offsets, ref.robot.joints):
-        ids.append(ref.model.getJointId(names[off + joint.type.nvars - 1]))
-    return ids
+    movable = [i for i, j in enumerate(ref.robot.joints) if j.type.nvars]
+    ids = [ref.model.getJointId(names[ref.robot.offsets[i] + ref.robot.joints[i].type.nvars - 1]) for i in movable]
+    return movable, ids
 
 
 def reference_dynamics(ref: PinocchioReference, q, qd, qdd) -> ReferenceDynamics:
@@ -143,9 +148,9 @@ def reference_dynamics(ref: PinocchioReference, q, qd, qdd) -> ReferenceDynamics
     """
     batch, (Q, V, A) = ref._states(q, qd, qdd)
     m, d = ref.model, ref.data
-    ids = _wrench_joint_ids(ref)
-    frame_ids = ref.frame_ids[:-1]
-    N, n = len(Q), ref.robot.n
+    movable, ids = _wrench_joint_ids(ref)
+    frame_ids = [ref.frame_ids[i] for i in movable]
+    N, n = len(Q), len(movable)
     tau = np.empty((N, ref.robot.dof))
     forces = np.empty((N, n, 3))
     moments = np.empty((N, n, 3))
@@ -161,5 +166,5 @@ def reference_dynamics(ref: PinocchioReference, q, qd, qdd) -> ReferenceDynamics
             moments[s, i] = M_O + np.cross(oMi.translation - d.oMf[fid].translation, F)
     dof = ref.robot.dof
     return ReferenceDynamics(
-        tau.reshape(batch + (dof,)), forces.reshape(batch + (n, 3)), moments.reshape(batch + (n, 3))
+        tau.reshape(batch + (dof,)), forces.reshape(batch + (n, 3)), moments.reshape(batch + (n, 3)), np.array(movable)
     )

@@ -131,8 +131,8 @@ def _checks(robot: Robot, ref: PinocchioReference, scen: Scenario) -> Iterator[C
     dyn = {m: inverse_dynamics(robot, q, qd, qdd, method=m) for m in ("recursive", "matrix")}
     for m, d in dyn.items():
         yield _result(robot, f"tau ({m})", scen, d.tau, pd.tau, "tau")
-        yield _result(robot, f"forces ({m})", scen, d.forces, pd.forces, "forces")
-        yield _result(robot, f"moments ({m})", scen, d.moments, pd.moments, "moments")
+        yield _result(robot, f"forces ({m})", scen, d.forces[:, pd.joints], pd.forces, "forces")
+        yield _result(robot, f"moments ({m})", scen, d.moments[:, pd.joints], pd.moments, "moments")
     both = lambda d: np.concatenate([d.forces, d.moments], axis=-1)  # noqa: E731
     yield _result(robot, "matrix vs recursive", scen, both(dyn["matrix"]), both(dyn["recursive"]), "matrix_vs_recursive")
 
