@@ -12,7 +12,16 @@ Units are SI everywhere in the API; robot files use degrees (see ``robotfile``).
 
 from __future__ import annotations
 
-from .errors import CBKitError, InputError, ModelError, RobotFileError, RobotNotFoundError, URDFExportError
+from .errors import (
+    CBKitError,
+    DHTableError,
+    InputError,
+    ModelError,
+    RobotFileError,
+    RobotNotFoundError,
+    URDFExportError,
+    URDFImportError,
+)
 from .kinematics import Kinematics, com_in_body, derivative_sums, forward_kinematics
 from .model import Joint, JointType, Link, Robot, inertia_tensor
 from .notation import body_matrices, joint_matrix, shape_matrix, variable_matrices
@@ -23,6 +32,7 @@ __version__ = "0.1.0"
 
 __all__ = [
     "CBKitError",
+    "DHTableError",
     "InputError",
     "Joint",
     "JointType",
@@ -33,6 +43,7 @@ __all__ = [
     "RobotFileError",
     "RobotNotFoundError",
     "URDFExportError",
+    "URDFImportError",
     "body_matrices",
     "bundled_robots",
     "com_in_body",

@@ -142,14 +142,52 @@ def _cmd_export_urdf(args) -> int:
 def _cmd_validate(args) -> int:
     from cbkit.validation.run import run_validation
 
+    named = args.robots or ([] if (args.urdf or args.random_robots) else list(bundled_robots()))
     return run_validation(
-        robots=args.robots or list(bundled_robots()),
+        robots=named,
         states=args.states,
         seed=args.seed,
         report_dir=args.report,
         junit=args.junit,
         progress=not args.no_progress,
+        urdf=args.urdf,
+        base_link=args.base,
+        tip_link=args.tip,
+        random_robots=args.random_robots,
+        check_baseline=args.check_baseline,
+        update_baseline=args.update_baseline,
+        baseline_dir=args.baseline_dir,
     )
+
+
+def _cmd_import_urdf(args) -> int:
+    from cbkit.converters.urdf import from_urdf
+
+    from .robotfile import write_robot
+
+    robot = from_urdf(args.file, args.base, args.tip)
+    write_robot(robot, args.output)
+    movable = [j.name or f"joint{i}" for i, j in enumerate(robot.joints, 1) if j.type.nvars]
+    print(f"wrote {args.output}: {robot.name}, {robot.n} C-B links, {robot.dof} variables ({', '.join(movable)})")
+    return EXIT_OK
+
+
+def _cmd_import_dh(args) -> int:
+    from cbkit.converters.dh import from_dh
+
+    from .robotfile import write_robot
+
+    robot = from_dh(args.table, args.convention, name=args.name or Path(args.table).stem)
+    write_robot(robot, args.output)
+    print(f"wrote {args.output}: {robot.name}, {robot.n} C-B links, {robot.dof} variables")
+    return EXIT_OK
+
+
+def _cmd_table(args) -> int:
+    from .tables import parameter_table
+
+    print(parameter_table(load_robot(args.robot)))
+    return EXIT_OK
 
 
 def _cmd_sweep(args) -> int:
@@ -199,7 +237,34 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--report", metavar="DIR", default="report", help="folder for report.md, report.html, summary.json (default ./report)")
     p.add_argument("--junit", metavar="FILE", help="also write JUnit XML for CI systems")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--urdf", metavar="FILE", help="also import this URDF arm and check it against Pinocchio on the original file")
+    p.add_argument("--base", metavar="LINK", help="with --urdf: the chain's base link (default the root)")
+    p.add_argument("--tip", metavar="LINK", help="with --urdf: the chain's tip link (default the only leaf)")
+    p.add_argument("--random-robots", type=int, default=0, metavar="N", help="also check N seeded random C-B chains")
+    p.add_argument("--check-baseline", action="store_true", help="compare each robot's sweep with its stored baseline")
+    p.add_argument("--update-baseline", action="store_true", help="rewrite the stored baselines (on purpose)")
+    p.add_argument("--baseline-dir", metavar="DIR", help="baseline folder (default the package's validation/baselines)")
     p.set_defaults(func=_cmd_validate)
+
+    p = sub.add_parser("import-urdf", help="a URDF serial arm into a C-B robot file")
+    p.add_argument("file", metavar="FILE", help="URDF file")
+    p.add_argument("--base", metavar="LINK", help="base link of the chain (default the root)")
+    p.add_argument("--tip", metavar="LINK", help="tip link of the chain (default the only leaf)")
+    p.add_argument("-o", "--output", required=True, metavar="ROBOT.toml", help="robot file to write")
+    p.set_defaults(func=_cmd_import_urdf)
+
+    p = sub.add_parser("import-dh", help="a Denavit-Hartenberg table (CSV) into a C-B robot file")
+    p.add_argument("table", metavar="TABLE.csv",
+                   help="columns type,a,alpha,d,theta,lower,upper [mass,cx,cy,cz,Ixx,Iyy,Izz,Ixy,Iyz,Ixz]; deg and m")
+    p.add_argument("--convention", choices=("standard", "modified"), default="standard",
+                   help="standard DH, or Craig's modified DH (default standard)")
+    p.add_argument("--name", default=None, help="robot name (default the file name)")
+    p.add_argument("-o", "--output", required=True, metavar="ROBOT.toml", help="robot file to write")
+    p.set_defaults(func=_cmd_import_dh)
+
+    p = sub.add_parser("table", help="the robot's C-B parameter table (Markdown)")
+    p.add_argument("robot", metavar="ROBOT", help="bundled robot name or path to a robot .toml file")
+    p.set_defaults(func=_cmd_table)
 
     p = sub.add_parser("sweep", help="dynamic sweep of the thesis' examples: CSV table and figures")
     p.add_argument("robot", metavar="ROBOT", help="bundled robot name or path to a robot .toml file")

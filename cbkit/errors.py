@@ -16,6 +16,8 @@ __all__ = [
     "ModelError",
     "InputError",
     "URDFExportError",
+    "URDFImportError",
+    "DHTableError",
 ]
 
 
@@ -76,3 +78,12 @@ class InputError(CBKitError, ValueError):
 
 class URDFExportError(CBKitError):
     """A robot that cannot be written as URDF."""
+
+
+class URDFImportError(CBKitError, ValueError):
+    """A URDF that cannot be read as a serial C-B arm; the message names the file and the
+    joint or link at fault."""
+
+
+class DHTableError(CBKitError, ValueError):
+    """A Denavit-Hartenberg table with problems; the message names the file, row and column."""

@@ -18,7 +18,7 @@ import numpy as np
 
 from .model import Joint, JointType
 
-__all__ = ["shape_matrix", "VariableMatrix", "variable_matrices", "body_matrices", "joint_matrix"]
+__all__ = ["shape_matrix", "shape_parameters", "after_motion", "VariableMatrix", "variable_matrices", "body_matrices", "joint_matrix"]
 
 # Generators of rotation about z and y: d/dx Rz(x) = _QZ @ Rz(x), d/dx Ry(x) = _QY @ Ry(x).
 _QZ = np.array([[0.0, -1, 0, 0], [1, 0, 0, 0], [0, 0, 0, 0], [0, 0, 0, 0]])
@@ -151,6 +151,22 @@ def body_matrices(joint: Joint, x) -> list[VariableMatrix]:
     ]
 
 
+def after_motion(joint: Joint) -> np.ndarray:
+    """The constant part of T_i after the joint's own motion: from link i's body frame
+    to frame i+1 (for an S joint, from the tip of its mechanism, after the ``-phi``).
+
+    R: ``Tz(h) Tx(r) Rx(alpha) Ry(beta)``; P: ``Tx(r) Rx(alpha) Ry(beta)``;
+    S: ``Rx(alpha) Ry(beta)``; F: the whole T_i. Shape (4, 4).
+    """
+    if joint.type is JointType.F:
+        return shape_matrix(joint.theta, joint.h, joint.r, joint.alpha, joint.beta)
+    if joint.type is JointType.R:
+        return shape_matrix(0.0, joint.h, joint.r, joint.alpha, joint.beta)
+    if joint.type is JointType.P:
+        return shape_matrix(0.0, 0.0, joint.r, joint.alpha, joint.beta)
+    return shape_matrix(0.0, 0.0, 0.0, joint.alpha, joint.beta)
+
+
 def joint_matrix(joint: Joint, x) -> np.ndarray:
     """The characteristic matrix T_i of a joint at its variables ``x`` (eq. 2.5-2.10).
 
@@ -173,3 +189,44 @@ def joint_matrix(joint: Joint, x) -> np.ndarray:
     if j.type is JointType.P:
         return shape_matrix(j.theta, x[..., 0], j.r, j.alpha, j.beta)
     return shape_matrix(x[..., 0], j.a * np.cos(x[..., 1]), j.a * np.sin(x[..., 1]), j.alpha, j.beta)
+
+
+def shape_parameters(T) -> tuple[tuple[float, float, float, float, float], float]:
+    """Split a constant rigid transform into C-B parameters and a residual z rotation.
+
+    ``T = shape_matrix(theta, h, r, alpha, beta) @ shape_matrix(gamma, 0, 0, 0, 0)``,
+    with theta in (-pi/2, pi/2] (r then carries the sign) and theta = 0 when the
+    translation lies on Z. The Bryant angles follow eq. 2.2 with gamma the third angle.
+
+    Parameters
+    ----------
+    T : array_like, shape (4, 4)
+
+    Returns
+    -------
+    (theta, h, r, alpha, beta), gamma : floats [rad, m]
+    """
+    T = np.asarray(T, dtype=float)
+    px, py, pz = T[:3, 3]
+    if abs(px) < 1e-15 and abs(py) < 1e-15:
+        theta, r = 0.0, 0.0
+    else:
+        theta = float(np.arctan2(py, px))
+        r = float(np.hypot(px, py))
+        if theta > np.pi / 2:
+            theta, r = theta - np.pi, -r
+        elif theta <= -np.pi / 2:
+            theta, r = theta + np.pi, -r
+    c, s = np.cos(theta), np.sin(theta)
+    Rz_inv = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
+    B = Rz_inv @ T[:3, :3]  # = Rx(alpha) Ry(beta) Rz(gamma), eq. 2.2
+    sb = float(np.clip(B[0, 2], -1.0, 1.0))
+    cb = float(np.hypot(B[0, 0], B[0, 1]))
+    if cb > 1e-12:
+        alpha = float(np.arctan2(-B[1, 2], B[2, 2]))
+        gamma = float(np.arctan2(-B[0, 1], B[0, 0]))
+    else:  # beta = +-90 deg: only alpha + gamma (or their difference) is defined
+        alpha = 0.0
+        gamma = float(np.arctan2(B[1, 0], B[1, 1]))
+    beta = float(np.arctan2(sb, cb))
+    return (theta, float(pz), r, alpha, beta), gamma

@@ -25,9 +25,9 @@ from lxml import etree
 from cbkit.errors import URDFExportError
 from cbkit.kinematics import com_in_body
 from cbkit.model import Joint, JointType, Robot
-from cbkit.notation import shape_matrix
+from cbkit.notation import after_motion, shape_matrix
 
-__all__ = ["to_urdf", "write_urdf", "frame_link_name", "EFFORT_PLACEHOLDER", "VELOCITY_PLACEHOLDER"]
+__all__ = ["to_urdf", "from_urdf", "write_urdf", "frame_link_name", "EFFORT_PLACEHOLDER", "VELOCITY_PLACEHOLDER"]
 
 #: URDF requires effort and velocity limits; the thesis gives none. These values are
 #: written so that URDF tools accept the file; cbkit reads nothing from them.
@@ -48,20 +48,6 @@ class _Writer(yourdfpy.URDF):
 def frame_link_name(k: int) -> str:
     """Name of the fixed URDF link of C-B frame k (1-based; n+1 is the end effector)."""
     return f"cb_frame{k}"
-
-
-def _after_motion(joint: Joint) -> np.ndarray:
-    """What T_i adds after joint i's own motion (its body frame) up to frame i+1.
-
-    For an S joint this is from the tip link, after the mimic joint.
-    """
-    if joint.type is JointType.F:
-        return shape_matrix(joint.theta, joint.h, joint.r, joint.alpha, joint.beta)
-    if joint.type is JointType.R:
-        return shape_matrix(0.0, joint.h, joint.r, joint.alpha, joint.beta)
-    if joint.type is JointType.P:
-        return shape_matrix(0.0, 0.0, joint.r, joint.alpha, joint.beta)
-    return shape_matrix(0.0, 0.0, 0.0, joint.alpha, joint.beta)
 
 
 def _segment_visual(p0: np.ndarray, p1: np.ndarray, radius: float) -> yourdfpy.Visual | None:
@@ -149,7 +135,7 @@ def _build(robot: Robot) -> yourdfpy.Robot:
                 )
             )
             parent = tip
-        origin = _after_motion(joint)
+        origin = after_motion(joint)
     ee = frame_link_name(robot.n + 1)
     links.append(yourdfpy.Link(name=ee))
     fixed(ee, parent, origin)
@@ -186,3 +172,4 @@ def write_urdf(robot: Robot, path) -> None:
     """Write :func:`to_urdf` of the robot to ``path``."""
     with open(path, "w", encoding="utf-8") as fh:
         fh.write(to_urdf(robot))
+from .urdf_reader import from_urdf  # noqa: E402  (import side of this module)

@@ -73,9 +73,10 @@ def _gap(robot: Robot, q, qd, qdd, variable: str) -> ThesisGap:
     return ThesisGap(variable, fa, fr, ma, mr, ta, tr)
 
 
-def validate_robot(key: str, robot: Robot, states: int, seed: int, progress=None) -> RobotReport:
-    """Run the suite on one robot and gather the sweep data the report plots."""
-    results = run_checks(robot, states, seed, progress)
+def validate_robot(key: str, robot: Robot, states: int, seed: int, progress=None, extra: list | None = None) -> RobotReport:
+    """Run the suite on one robot and gather the sweep data the report plots; ``extra``
+    results (baseline, original-URDF checks) are added to its table."""
+    results = (extra or []) + run_checks(robot, states, seed, progress)
     variable, k, q, qd, qdd = sweep_states(robot)
     tau = inverse_dynamics(robot, q, qd, qdd).tau
     tau_pin = PinocchioReference(robot).rnea(q, qd, qdd)
@@ -113,18 +114,58 @@ def run_validation(
     report_dir: str | Path | None = "report",
     junit: str | Path | None = None,
     progress: bool = True,
+    urdf: str | None = None,
+    base_link: str | None = None,
+    tip_link: str | None = None,
+    random_robots: int = 0,
+    check_baseline: bool = False,
+    update_baseline: bool = False,
+    baseline_dir: str | Path | None = None,
 ) -> int:
-    """Validate the given robots (bundled names or files); returns the exit status.
+    """Validate robots; returns the exit status (0 all checks pass, 1 any fails).
 
-    0 when every check passes, 1 when any fails. Robot-file problems raise
-    :class:`~cbkit.errors.CBKitError` before any work starts.
+    Parameters
+    ----------
+    robots : list of str
+        Bundled names or robot files.
+    urdf, base_link, tip_link : str, optional
+        Also import this URDF arm and check it against Pinocchio on the original file.
+    random_robots : int
+        Also run the suite on this many seeded random C-B chains (seeds ``seed``,
+        ``seed + 1``, ...; mixed R, P, S and fixed links).
+    check_baseline, update_baseline : bool
+        Compare each named robot's sweep with its stored baseline, or rewrite it.
+
+    Robot-file and URDF problems raise :class:`~cbkit.errors.CBKitError` before any
+    work starts.
     """
-    loaded = [(str(spec), load_robot(spec)) for spec in robots]
+    from cbkit.randomize import random_robot
+
+    from .baselines import check_baseline as _check_baseline
+    from .baselines import write_baseline
+
+    loaded = [(str(spec), load_robot(spec), []) for spec in robots]
+    urdf_ref = None
+    if urdf is not None:
+        from .suite import urdf_checks
+        from .urdf_ref import UrdfReference
+
+        urdf_ref = UrdfReference(urdf, base_link, tip_link)
+    if update_baseline:
+        for key, robot, _ in loaded:
+            print(f"baseline written: {write_baseline(key, robot, baseline_dir)}")
+    if check_baseline:
+        for key, robot, extra in loaded:
+            extra.extend(_check_baseline(key, robot, baseline_dir))
+    if urdf_ref is not None:
+        loaded.append((str(urdf), urdf_ref.robot, urdf_checks(urdf_ref, states, seed)))
+    for i in range(random_robots):
+        loaded.append((f"random-{seed + i}", random_robot(seed + i, types="RPSF"), []))
     reports = []
     with tqdm(total=3 * len(loaded), desc="validate", unit="scenario", disable=not progress, file=sys.stderr) as bar:
-        for key, robot in loaded:
+        for key, robot, extra in loaded:
             bar.set_postfix_str(robot.name)
-            reports.append(validate_robot(key, robot, states, seed, progress=lambda: bar.update(1)))
+            reports.append(validate_robot(key, robot, states, seed, progress=lambda: bar.update(1), extra=extra))
     _print_summary(reports)
     if report_dir is not None:
         from .report import write_report

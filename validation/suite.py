@@ -21,7 +21,7 @@ from cbkit.sweep import sweep_states
 from .pinocchio_ref import PinocchioReference, reference_dynamics
 from .tolerances import tolerance
 
-__all__ = ["CheckResult", "Scenario", "scenarios", "run_checks", "scaled_error"]
+__all__ = ["CheckResult", "Scenario", "scenarios", "run_checks", "scaled_error", "urdf_checks", "round_trip_checks"]
 
 
 @dataclass(frozen=True)
@@ -137,6 +137,64 @@ def _checks(robot: Robot, ref: PinocchioReference, scen: Scenario) -> Iterator[C
     yield _result(robot, "matrix vs recursive", scen, both(dyn["matrix"]), both(dyn["recursive"]), "matrix_vs_recursive")
 
 
+_URDF_QUANTITIES = (
+    ("points", "joint origins and tip", "frames"),
+    ("axes", "joint axes", "frames"),
+    ("tip", "tip frame", "frames"),
+    ("velocities", "velocities", "velocities"),
+    ("accelerations", "accelerations", "accelerations"),
+    ("tau", "tau", "tau"),
+    ("forces", "forces", "forces"),
+    ("moments", "moments", "moments"),
+)
+
+
+def urdf_checks(ref, states: int = 1000, seed: int = 0, prefix: str = "original URDF") -> list[CheckResult]:
+    """cbkit on an imported arm against Pinocchio on its original URDF.
+
+    Parameters
+    ----------
+    ref : cbkit.validation.urdf_ref.UrdfReference
+    """
+    out = []
+    for scen in scenarios(ref.robot, states, seed)[1:]:  # random and edges (no thesis sweep)
+        a, b = ref.cbkit(scen.q, scen.qd, scen.qdd), ref.reference(scen.q, scen.qd, scen.qdd)
+        for field_name, label, quantity in _URDF_QUANTITIES:
+            out.append(_result(ref.robot, f"{prefix}: {label}", scen, getattr(a, field_name), getattr(b, field_name), quantity))
+    return out
+
+
+def round_trip_checks(robot: Robot, states: int = 200, seed: int = 0) -> list[CheckResult]:
+    """C-B -> URDF -> C-B: the re-imported robot moves and loads like the original.
+
+    Robots with an S joint are not round-tripped: URDF holds an S joint only as a mimic
+    mechanism, which the importer (rightly, for a general URDF) refuses.
+    """
+    from cbkit.converters.urdf import frame_link_name, from_urdf, to_urdf
+    from cbkit.model import JointType
+
+    if any(j.type is JointType.S for j in robot.joints):
+        return []
+    again = from_urdf(to_urdf(robot), tip_link=frame_link_name(robot.n + 1), gravity=robot.gravity)
+    rand = scenarios(robot, states, seed)[1]
+    scen = Scenario("random (round trip)", rand.q, rand.qd, rand.qdd)
+    mov_a = [i for i, j in enumerate(robot.joints) if j.type.nvars]
+    mov_b = [i for i, j in enumerate(again.joints) if j.type.nvars]
+    ka = forward_kinematics(robot, scen.q, scen.qd, scen.qdd)
+    kb = forward_kinematics(again, scen.q, scen.qd, scen.qdd)
+    da = inverse_dynamics(robot, scen.q, scen.qd, scen.qdd)
+    db = inverse_dynamics(again, scen.q, scen.qd, scen.qdd)
+    pa, pb = mov_a + [robot.n], mov_b + [again.n]
+    return [
+        _result(robot, "URDF round trip: frames", scen, ka.frames[:, [robot.n]], kb.frames[:, [again.n]], "frames"),
+        _result(robot, "URDF round trip: joint origins", scen, ka.positions[:, pa], kb.positions[:, pb], "frames"),
+        _result(robot, "URDF round trip: accelerations", scen, ka.accelerations[:, pa], kb.accelerations[:, pb], "accelerations"),
+        _result(robot, "URDF round trip: tau", scen, da.tau, db.tau, "tau"),
+        _result(robot, "URDF round trip: forces", scen, da.forces[:, mov_a], db.forces[:, mov_b], "forces"),
+        _result(robot, "URDF round trip: moments", scen, da.moments[:, mov_a], db.moments[:, mov_b], "moments"),
+    ]
+
+
 def run_checks(
     robot: Robot, states: int = 1000, seed: int = 0, progress: Callable[[], None] | None = None
 ) -> list[CheckResult]:
@@ -168,4 +226,5 @@ def run_checks(
                 np.concatenate([k.frames, k.frames_dot, k.frames_ddot], -1), np.concatenate([H, Hd, Hdd], -1),
                 "derivative_sums")
     )
+    results.extend(round_trip_checks(robot, min(states, 200), seed))
     return results

@@ -1,0 +1,159 @@
+"""Denavit-Hartenberg tables into C-B notation (``cbkit.converters.dh.from_dh``).
+
+Standard DH, link i: ``Rz(theta_i) Tz(d_i) Tx(a_i) Rx(alpha_i)``. That is the C-B shape
+matrix with beta = 0, so DH joint i is C-B joint i with ``theta = theta_i, h = d_i,
+r = a_i, alpha = alpha_i``; C-B frame i+1 is DH frame i.
+
+Craig's modified DH, row i holds ``(a_{i-1}, alpha_{i-1}, d_i, theta_i)`` and link i is
+``Rx(alpha_{i-1}) Tx(a_{i-1}) Rz(theta_i) Tz(d_i)``. Since ``Rx Tx = Tx Rx``, the product
+regroups into C-B joints ``Rz(theta_i) Tz(d_i) Tx(a_i) Rx(alpha_i)`` using the next row's
+a and alpha (zero after the last joint), after a fixed C-B link
+``Tx(a_0) Rx(alpha_0)`` when row 1's a or alpha is non-zero.
+
+The C-B variable is the DH joint angle theta_i (or d_i for a prismatic row), offset
+included. Mass properties, when given, are in the DH link frame (standard: frame i at
+the distal end, as roboticstoolbox; modified: frame i at joint i) and are moved to the
+C-B body frame.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from cbkit.errors import CBKitError, DHTableError
+from cbkit.model import Joint, JointType, Link, Robot
+from cbkit.notation import after_motion, shape_matrix
+
+__all__ = ["from_dh", "read_dh_csv", "DH_COLUMNS"]
+
+#: CSV columns: type, a [m], alpha [deg], d [m], theta [deg], lower, upper [deg or m];
+#: optional mass [kg], cx cy cz [m] (centre of mass in the DH link frame) and
+#: Ixx Iyy Izz Ixy Iyz Ixz [kg m^2] (about the centre of mass, products of inertia).
+DH_COLUMNS = ("type", "a", "alpha", "d", "theta", "lower", "upper")
+_MASS_COLUMNS = ("mass", "cx", "cy", "cz", "Ixx", "Iyy", "Izz", "Ixy", "Iyz", "Ixz")
+
+
+def read_dh_csv(path: str | Path) -> list[dict[str, Any]]:
+    """Read a DH table CSV (see :data:`DH_COLUMNS`) into SI rows for :func:`from_dh`."""
+    label = str(path)
+    try:
+        with open(path, newline="", encoding="utf-8") as fh:
+            reader = csv.DictReader(row for row in fh if row.strip() and not row.lstrip().startswith("#"))
+            raw = list(reader)
+            header = reader.fieldnames or []
+    except OSError as exc:
+        raise DHTableError(f"{label}: cannot read: {exc.strerror or exc}") from None
+    problems = [f"column '{c}' is missing" for c in DH_COLUMNS if c not in header]
+    problems += [f"column '{c}' is not a DH-table column" for c in header if c not in DH_COLUMNS + _MASS_COLUMNS]
+    if problems:
+        raise DHTableError(f"{label}: " + "; ".join(problems))
+    rows = []
+    for i, r in enumerate(raw, start=1):
+        row: dict[str, Any] = {"type": (r["type"] or "").strip().upper()}
+        for key in DH_COLUMNS[1:] + tuple(c for c in _MASS_COLUMNS if c in header):
+            try:
+                value = float(r[key])
+            except (TypeError, ValueError):
+                problems.append(f"row {i}, column '{key}': not a number: {r[key]!r}")
+                continue
+            if not math.isfinite(value):
+                problems.append(f"row {i}, column '{key}': must be finite, got {r[key]!r}")
+            row[key] = value
+        if row["type"] not in ("R", "P"):
+            problems.append(f"row {i}, column 'type': must be R or P, got {r['type']!r}")
+        if not problems:
+            rev = row["type"] == "R"
+            for key in ("alpha", "theta") + (("lower", "upper") if rev else ()):
+                row[key] = math.radians(row[key])
+            row["limits"] = (row.pop("lower"), row.pop("upper"))
+            if "mass" in row:
+                row["com"] = tuple(row.pop(c) for c in ("cx", "cy", "cz"))
+                row["inertia"] = tuple(row.pop(c) for c in ("Ixx", "Iyy", "Izz", "Ixy", "Iyz", "Ixz"))
+        rows.append(row)
+    if problems:
+        raise DHTableError(f"{label}: " + "; ".join(problems))
+    if not rows:
+        raise DHTableError(f"{label}: no rows")
+    return rows
+
+
+def _link_in_body(joint: Joint, row: Mapping[str, Any], K: np.ndarray) -> Link:
+    """Mass properties given in the DH frame, which is the body frame times K."""
+    if "mass" not in row:
+        return Link()
+    R = K[:3, :3]
+    com = K @ np.append(np.asarray(row["com"], float), 1.0)
+    ixx, iyy, izz, ixy, iyz, ixz = row["inertia"]
+    I = np.array([[ixx, -ixy, -ixz], [-ixy, iyy, -iyz], [-ixz, -iyz, izz]])
+    Ib = R @ I @ R.T
+    return Link(mass=float(row["mass"]), inertia=(Ib[0, 0], Ib[1, 1], Ib[2, 2], -Ib[0, 1], -Ib[1, 2], -Ib[0, 2]),
+                mu=None, com=tuple(float(v) for v in com[:3]))
+
+
+def from_dh(
+    table: Sequence[Mapping[str, Any]] | str | Path,
+    convention: str = "standard",
+    name: str = "DH robot",
+    gravity: float = 9.81,
+    payload: float = 0.0,
+) -> Robot:
+    """A C-B robot from a Denavit-Hartenberg table.
+
+    Parameters
+    ----------
+    table : sequence of mappings, or a CSV path
+        One row a joint with ``type`` ("R" or "P"), ``a`` [m], ``alpha`` [rad], ``d`` [m],
+        ``theta`` [rad] (for the joint variable, its reference value) and ``limits``
+        [rad or m]; optionally ``mass`` [kg], ``com`` [m] and ``inertia``
+        [Ixx, Iyy, Izz, Ixy, Iyz, Ixz] in the DH link frame. A CSV path is read by
+        :func:`read_dh_csv` (degrees there).
+    convention : {"standard", "modified"}
+        Standard DH, or Craig's modified DH (row i holds a_{i-1}, alpha_{i-1}).
+    name : str
+    gravity : float
+        [m/s^2] along -Z.
+    payload : float
+        [kg] at the last frame's origin.
+    """
+    label = "<table>"
+    if isinstance(table, (str, Path)):
+        label = str(table)
+        table = read_dh_csv(table)
+    if convention not in ("standard", "modified"):
+        raise DHTableError(f"{label}: unknown convention {convention!r}; choose standard or modified")
+    rows = list(table)
+    if not rows:
+        raise DHTableError(f"{label}: no rows")
+    joints: list[Joint] = []
+    links: list[Link] = []
+    try:
+        if convention == "modified" and (rows[0]["a"] != 0.0 or rows[0]["alpha"] != 0.0):
+            joints.append(Joint(JointType.F, r=float(rows[0]["a"]), alpha=float(rows[0]["alpha"])))
+            links.append(Link())
+        for i, row in enumerate(rows):
+            if convention == "standard":
+                a, alpha = row["a"], row["alpha"]
+            else:
+                nxt = rows[i + 1] if i + 1 < len(rows) else {"a": 0.0, "alpha": 0.0}
+                a, alpha = nxt["a"], nxt["alpha"]
+            jtype = JointType(row["type"])
+            joint = Joint(jtype, theta=float(row["theta"]), h=float(row["d"]), r=float(a), alpha=float(alpha),
+                          limits=tuple(float(v) for v in row["limits"]), name=row.get("name"))
+            if convention == "standard":
+                K = after_motion(joint)  # DH frame i = C-B frame i+1 = body frame * K
+            else:
+                K = shape_matrix(0.0, joint.h, 0.0, 0.0, 0.0) if jtype is JointType.R else np.eye(4)
+            joints.append(joint)
+            links.append(_link_in_body(joint, row, K))
+    except KeyError as exc:
+        raise DHTableError(f"{label}: row {i + 1}: key {exc.args[0]!r} is missing") from None
+    except (CBKitError, ValueError) as exc:
+        raise DHTableError(f"{label}: row {i + 1}: {exc}") from None
+    return Robot(name=name, source=f"from a {convention} DH table {label}", joints=tuple(joints), links=tuple(links),
+                 gravity=gravity, payload=payload)

@@ -1,0 +1,318 @@
+"""URDF serial arms into C-B notation (``cbkit.converters.urdf.from_urdf``).
+
+How a URDF chain becomes C-B:
+
+* every movable joint (revolute, continuous, prismatic) becomes a C-B joint whose Z axis
+  is the URDF axis (either sign, any unit vector) and whose variable *is* the URDF joint
+  value: R ``theta = q``, P ``h = q``, no offsets;
+* the constant transform from one C-B frame to the next joint's frame is split by
+  :func:`cbkit.notation.shape_parameters`; it is folded into the preceding revolute
+  joint's ``h, r, alpha, beta`` when it has no azimuth, and otherwise becomes a fixed
+  C-B link (type F). The rotation of the joint frame about its own axis is chosen so
+  that no residual rotation is left. The transform from the last joint to the tip link
+  becomes fixed links too, so the last C-B frame is the tip link's frame;
+* links joined by fixed joints are one body: their inertials are combined about the
+  common centre of mass, in the C-B link's body frame, as products of inertia. Links off
+  the chain (side branches, anything beyond the tip) are rigidly attached where they
+  hang from the chain, with their own movable joints at zero;
+* limits are the URDF's; a continuous joint gets [-180, 180] deg; the reference value of
+  every variable is 0, moved into its limits when 0 is outside.
+"""
+
+from __future__ import annotations
+
+import io
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import yourdfpy
+
+from cbkit.errors import CBKitError, URDFImportError
+from cbkit.kinematics import forward_kinematics
+from cbkit.model import Joint, JointType, Link, Robot
+from cbkit.notation import shape_matrix, shape_parameters
+
+__all__ = ["from_urdf", "UrdfChain", "urdf_chain"]
+
+_MOVABLE = {"revolute": JointType.R, "continuous": JointType.R, "prismatic": JointType.P}
+
+
+@dataclass(frozen=True)
+class UrdfChain:
+    """The serial chain picked out of a URDF tree.
+
+    Attributes
+    ----------
+    urdf : yourdfpy.URDF
+    label : str
+        The file name (or ``<string>``) used in messages.
+    base, tip : str
+        Link names.
+    joints : list of yourdfpy.Joint
+        From base to tip.
+    """
+
+    urdf: yourdfpy.URDF
+    label: str
+    base: str
+    tip: str
+    joints: list
+
+    @property
+    def movable(self) -> list:
+        return [j for j in self.joints if j.type in _MOVABLE]
+
+    @property
+    def chain_links(self) -> list[str]:
+        return [self.base] + [j.child for j in self.joints]
+
+
+def _load(source) -> tuple[yourdfpy.URDF, str]:
+    text = None
+    if isinstance(source, Path) or (isinstance(source, str) and "<robot" not in source):
+        label = str(source)
+        try:
+            text = Path(source).read_bytes()
+        except OSError as exc:
+            raise URDFImportError(f"{label}: cannot read: {exc.strerror or exc}") from None
+    else:
+        label, text = "<string>", source.encode() if isinstance(source, str) else source
+    try:
+        urdf = yourdfpy.URDF.load(io.BytesIO(text), load_meshes=False, build_scene_graph=False,
+                                  build_collision_scene_graph=False, load_collision_meshes=False)
+    except Exception as exc:  # yourdfpy and lxml raise assorted types
+        raise URDFImportError(f"{label}: not a readable URDF: {exc}") from None
+    if urdf.robot is None or not urdf.robot.links:
+        raise URDFImportError(f"{label}: no links in the URDF")
+    return urdf, label
+
+
+def urdf_chain(source, base_link: str | None = None, tip_link: str | None = None) -> UrdfChain:
+    """Read a URDF (path or text) and pick the serial chain from base to tip.
+
+    By default the base is the root link and the tip the only leaf at the end of the
+    most movable joints; when the tree branches there, the error lists the candidates.
+    """
+    urdf, label = _load(source)
+    joints = urdf.robot.joints
+    parent_of = {j.child: j for j in joints}
+    links = [l.name for l in urdf.robot.links]
+    roots = [l for l in links if l not in parent_of]
+    if len(roots) != 1:
+        raise URDFImportError(f"{label}: expected one root link, found {roots}")
+    for name, what in ((base_link, "base"), (tip_link, "tip")):
+        if name is not None and name not in links:
+            raise URDFImportError(f"{label}: no link {name!r} for the {what} (links: {', '.join(links)})")
+    base = base_link or roots[0]
+
+    def path(link: str) -> list | None:
+        out = []
+        while link != base:
+            if link not in parent_of:
+                return None
+            out.append(parent_of[link])
+            link = parent_of[link].parent
+        return out[::-1]
+
+    if tip_link is None:
+        parents = {j.parent for j in joints}
+        leaves = [l for l in links if l not in parents and path(l) is not None and l != base]
+        if not leaves:
+            raise URDFImportError(f"{label}: link {base!r} has no descendants")
+        count = {l: sum(j.type in _MOVABLE for j in path(l)) for l in leaves}
+        best = max(count.values())
+        tips = [l for l in leaves if count[l] == best]
+        if len(tips) > 1:
+            raise URDFImportError(
+                f"{label}: the tree branches; choose a tip link (tip_link=... or --tip) among: {', '.join(tips)}"
+            )
+        tip_link = tips[0]
+    chain = path(tip_link)
+    if chain is None:
+        raise URDFImportError(f"{label}: tip link {tip_link!r} is not below base link {base!r}")
+    for j in chain:
+        if j.mimic is not None:
+            raise URDFImportError(f"{label}: joint {j.name!r} is a mimic joint, which C-B cannot express as its own variable")
+        if j.type not in _MOVABLE and j.type != "fixed":
+            raise URDFImportError(f"{label}: joint {j.name!r} is of type {j.type!r}, which C-B cannot express (R, P and fixed only)")
+        if j.type in ("revolute", "prismatic") and (j.limit is None or j.limit.lower is None or j.limit.upper is None):
+            raise URDFImportError(f"{label}: joint {j.name!r}: key 'limit' (lower and upper) is missing")
+    if not any(j.type in _MOVABLE for j in chain):
+        raise URDFImportError(f"{label}: no movable joint between {base!r} and {tip_link!r}")
+    return UrdfChain(urdf, label, base, tip_link, chain)
+
+
+def _origin(j) -> np.ndarray:
+    return np.eye(4) if j.origin is None else np.asarray(j.origin, dtype=float)
+
+
+def _axis_frame(axis, label: str, name: str) -> np.ndarray:
+    """A rotation (4x4) whose Z is the joint axis."""
+    a = np.array([1.0, 0, 0] if axis is None else axis, dtype=float)
+    norm = np.linalg.norm(a)
+    if not np.isfinite(norm) or norm < 1e-12:
+        raise URDFImportError(f"{label}: joint {name!r}: key 'axis' must be a non-zero vector, got {axis!r}")
+    z = a / norm
+    helper = np.array([1.0, 0, 0]) if abs(z[0]) < 0.9 else np.array([0, 1.0, 0])
+    x = np.cross(helper, z)
+    x /= np.linalg.norm(x)
+    A = np.eye(4)
+    A[:3, :3] = np.column_stack([x, np.cross(z, x), z])
+    return A
+
+
+def _is_identity(T: np.ndarray) -> bool:
+    return bool(np.abs(T - np.eye(4)).max() < 1e-14)
+
+
+def _cb_joints(chain: UrdfChain) -> list[Joint]:
+    """The C-B joints (movable and fixed links) of a chain, without mass properties."""
+    out: list[Joint] = []
+    pending = np.eye(4)  # from the latest C-B frame to the current URDF link frame
+    for j in chain.joints:
+        if j.type == "fixed":
+            pending = pending @ _origin(j)
+            continue
+        C = pending @ _origin(j) @ _axis_frame(j.axis, chain.label, j.name)
+        (theta, h, r, alpha, beta), gamma = shape_parameters(C)
+        A = _axis_frame(j.axis, chain.label, j.name) @ shape_matrix(-gamma, 0, 0, 0, 0)  # no residual twist
+        C = pending @ _origin(j) @ A
+        (theta, h, r, alpha, beta), _ = shape_parameters(C)
+        prev = out[-1] if out else None
+        absorbable = (prev is not None and prev.type is JointType.R and abs(theta) < 1e-15
+                      and prev.h == prev.r == prev.alpha == prev.beta == 0.0)
+        if absorbable:
+            out[-1] = Joint(JointType.R, theta=prev.theta, h=h, r=r, alpha=alpha, beta=beta, limits=prev.limits, name=prev.name)
+        elif not _is_identity(C):
+            out.append(Joint(JointType.F, theta=theta, h=h, r=r, alpha=alpha, beta=beta))
+        jtype = _MOVABLE[j.type]
+        if j.type == "continuous":
+            lo, hi = -np.pi, np.pi
+        else:
+            lo, hi = float(j.limit.lower), float(j.limit.upper)
+            if not (np.isfinite(lo) and np.isfinite(hi)) or lo > hi:
+                raise URDFImportError(f"{chain.label}: joint {j.name!r}: key 'limit' must have finite lower <= upper, got {lo}, {hi}")
+        ref = float(np.clip(0.0, lo, hi))
+        if jtype is JointType.R:
+            out.append(Joint(JointType.R, theta=ref, limits=(lo, hi), name=j.name))
+        else:
+            out.append(Joint(JointType.P, h=ref, limits=(lo, hi), name=j.name))
+        pending = np.linalg.inv(A)
+    if not _is_identity(pending):
+        (theta, h, r, alpha, beta), gamma = shape_parameters(pending)
+        prev = out[-1]
+        if prev.type is JointType.R and abs(theta) < 1e-15 and prev.h == prev.r == prev.alpha == prev.beta == 0.0:
+            out[-1] = Joint(JointType.R, theta=prev.theta, h=h, r=r, alpha=alpha, beta=beta, limits=prev.limits, name=prev.name)
+        else:
+            out.append(Joint(JointType.F, theta=theta, h=h, r=r, alpha=alpha, beta=beta))
+        if abs(gamma) > 0.0:
+            out.append(Joint(JointType.F, theta=gamma))
+    return out
+
+
+def _link_transforms_at_zero(chain: UrdfChain) -> tuple[dict[str, np.ndarray], dict[str, str]]:
+    """Every link's transform in the base link's frame with all joints at zero, and the
+    chain link each one hangs from (links above the base are left out)."""
+    children: dict[str, list] = {}
+    for j in chain.urdf.robot.joints:
+        children.setdefault(j.parent, []).append(j)
+    on_chain = set(chain.chain_links)
+    T = {chain.base: np.eye(4)}
+    owner = {chain.base: chain.base}
+    stack = [chain.base]
+    while stack:
+        link = stack.pop()
+        for j in children.get(link, []):
+            T[j.child] = T[link] @ _origin(j)
+            owner[j.child] = j.child if j.child in on_chain else owner[link]
+            stack.append(j.child)
+    return T, owner
+
+
+def _mass_properties(chain: UrdfChain, joints: list[Joint]) -> list[Link]:
+    """Combine the URDF inertials into each C-B link's body frame (products of inertia)."""
+    robot0 = Robot(name="kinematics", joints=tuple(joints), links=tuple(Link() for _ in joints))
+    body0 = forward_kinematics(robot0, np.zeros(robot0.dof)).link_frames  # (n, 4, 4) at q = 0
+    T_link, owner = _link_transforms_at_zero(chain)
+    # which C-B link carries each chain link: the one of the last movable joint above it
+    movable_index = [i for i, j in enumerate(joints) if j.type.nvars]
+    carrier: dict[str, int | None] = {chain.base: None}
+    k = -1
+    for j in chain.joints:
+        if j.type in _MOVABLE:
+            k += 1
+        carrier[j.child] = movable_index[k] if k >= 0 else None
+    parts: dict[int, list[tuple[float, np.ndarray, np.ndarray]]] = {}
+    for link in chain.urdf.robot.links:
+        if link.name not in owner or link.inertial is None or not link.inertial.mass:
+            continue
+        i = carrier[owner[link.name]]
+        if i is None:
+            continue  # rigid with the base: no part of the dynamics
+        inertial = link.inertial
+        T_body = np.linalg.inv(body0[i]) @ T_link[link.name] @ (np.eye(4) if inertial.origin is None else inertial.origin)
+        I = np.zeros((3, 3)) if inertial.inertia is None else np.asarray(inertial.inertia, dtype=float)
+        R = T_body[:3, :3]
+        parts.setdefault(i, []).append((float(inertial.mass), T_body[:3, 3], R @ I @ R.T))
+    links = []
+    for i in range(len(joints)):
+        items = parts.get(i, [])
+        mass = sum(m for m, _, _ in items)
+        if mass == 0.0:
+            links.append(Link(mass=0.0, mu=None, com=(0.0, 0.0, 0.0)))
+            continue
+        com = sum(m * c for m, c, _ in items) / mass
+        I = np.zeros((3, 3))
+        for m, c, Ic in items:
+            d = c - com
+            I += Ic + m * (d @ d * np.eye(3) - np.outer(d, d))
+        products = (I[0, 0], I[1, 1], I[2, 2], -I[0, 1], -I[1, 2], -I[0, 2])
+        try:
+            links.append(Link(mass=mass, inertia=tuple(float(v) for v in products), mu=None, com=tuple(float(v) for v in com)))
+        except CBKitError as exc:
+            raise URDFImportError(f"{chain.label}: the body of C-B link {i + 1}: {exc}") from None
+    return links
+
+
+def from_urdf(
+    source, base_link: str | None = None, tip_link: str | None = None, name: str | None = None, gravity: float = 9.81
+) -> Robot:
+    """A serial arm from a URDF, in C-B notation.
+
+    Parameters
+    ----------
+    source : str or Path
+        A URDF file's path, or URDF text.
+    base_link, tip_link : str, optional
+        The chain's ends; by default the root link and the only leaf at the end of the
+        most movable joints.
+    name : str, optional
+        The robot's name; by default the URDF's.
+    gravity : float
+        [m/s^2] along -Z of the base link (URDF does not say).
+
+    Returns
+    -------
+    Robot
+        With ``q`` equal to the URDF joint values of the chain's movable joints, in chain
+        order; frames in the base link's frame; the last C-B frame is the tip link's.
+        No payload: every URDF mass is in the links.
+
+    Raises
+    ------
+    URDFImportError
+        Unreadable file, a tree that branches with no tip given, or a joint C-B cannot
+        express (floating, planar, mimic), named in the message.
+    """
+    chain = urdf_chain(source, base_link, tip_link)
+    joints = _cb_joints(chain)
+    links = _mass_properties(chain, joints)
+    return Robot(
+        name=name or chain.urdf.robot.name,
+        source=f"imported from {chain.label}, {chain.base} to {chain.tip}",
+        joints=tuple(joints),
+        links=tuple(links),
+        gravity=gravity,
+        payload=0.0,
+    )
