@@ -54,3 +54,16 @@ def test_validate_writes_the_report(tmp_path, capsys):
     assert "data:image/png;base64," in html and "Thesis formulation" in html
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert summary["passed"] and summary["environment"]["pinocchio"]
+
+
+def test_validate_urdf_and_random_robots(tmp_path, capsys):
+    from cbkit.converters.example_robots import example_robot_urdf
+
+    ur5 = str(example_robot_urdf("ur_description/urdf/ur5_robot.urdf"))
+    status = main(["validate", "--urdf", ur5, "--tip", "tool0", "--random-robots", "2", "--states", "40",
+                   "--report", str(tmp_path), "--no-progress"])
+    assert status == 0
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert set(summary["robots"]) == {ur5, "random-0", "random-1"}
+    checks = {c["check"] for c in summary["robots"][ur5]["checks"]}
+    assert {"original URDF: tau", "original URDF: tip frame", "original URDF: moments"} <= checks

@@ -1,0 +1,196 @@
+"""URDF and DH import: equal to Pinocchio on the original URDF, to roboticstoolbox on DH
+tables, and a C-B -> URDF -> C-B round trip."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import cbkit
+from cbkit.converters.dh import from_dh
+from cbkit.converters.example_robots import example_robot_urdf
+from cbkit.converters.urdf import frame_link_name, from_urdf, to_urdf
+from cbkit.dynamics import inverse_dynamics
+from cbkit.validation.suite import round_trip_checks, urdf_checks
+from cbkit.validation.urdf_ref import UrdfReference
+from conftest import random_states, scaled
+
+ARMS = {
+    "ur5": ("ur_description/urdf/ur5_robot.urdf", None, "tool0"),
+    "panda": ("panda_description/urdf/panda.urdf", None, "panda_link8"),
+}
+
+
+@pytest.mark.parametrize("arm", sorted(ARMS))
+def test_imported_arm_equals_pinocchio_on_original(arm):
+    rel, base, tip = ARMS[arm]
+    ref = UrdfReference(example_robot_urdf(rel), base, tip)
+    q, qd, qdd = random_states(ref.robot, 1000, 31)
+    a, b = ref.cbkit(q, qd, qdd), ref.reference(q, qd, qdd)
+    for name in ("points", "axes", "tip", "velocities", "accelerations"):
+        assert scaled(getattr(a, name), getattr(b, name)) < 1e-10, name
+    for name in ("tau", "forces", "moments"):
+        assert scaled(getattr(a, name), getattr(b, name)) < 1e-9, name
+    assert all(r.passed for r in urdf_checks(ref, 50, 3))
+
+
+def test_ur5_variables_are_the_urdf_joints():
+    robot = from_urdf(example_robot_urdf("ur_description/urdf/ur5_robot.urdf"), tip_link="tool0")
+    names = [j.name for j in robot.joints if j.type.nvars]
+    assert names == ["shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint", "wrist_1_joint", "wrist_2_joint", "wrist_3_joint"]
+    assert robot.dof == 6 and np.all(robot.home == 0)
+    # the UR5's total mass (URDF inertials below the fixed base link): 3.7 + 8.393 + 2.275 + 1.219 + 1.219 + 0.1879
+    assert abs(sum(l.mass for l in robot.links) - 16.9939) < 1e-12
+
+
+def test_panda_hand_is_folded_into_link8():
+    robot = from_urdf(example_robot_urdf("panda_description/urdf/panda.urdf"), tip_link="panda_link8")
+    assert robot.dof == 7
+    # the hand and both fingers (beyond the tip) ride on the last body
+    import yourdfpy
+
+    urdf = yourdfpy.URDF.load(str(example_robot_urdf("panda_description/urdf/panda.urdf")), load_meshes=False)
+    below = sum(l.inertial.mass for l in urdf.robot.links if l.inertial is not None and l.name != "panda_link0")
+    assert abs(robot.total_mass - below) < 1e-12
+
+
+def test_branching_tree_lists_the_tips():
+    with pytest.raises(cbkit.URDFImportError, match="ee_link, tool0"):
+        from_urdf(example_robot_urdf("ur_description/urdf/ur5_robot.urdf"))
+
+
+URDF_BAD = """<?xml version="1.0"?>
+<robot name="bad">
+  <link name="a"/><link name="b"/><link name="c"/>
+  <joint name="j1" type="{type}"><parent link="a"/><child link="b"/><axis xyz="0 0 1"/>{extra}</joint>
+  <joint name="j2" type="revolute"><parent link="b"/><child link="c"/><axis xyz="0 1 0"/>
+    <limit lower="-1" upper="1" effort="1" velocity="1"/></joint>
+</robot>
+"""
+
+
+@pytest.mark.parametrize(
+    "kind, extra, message",
+    [
+        ("floating", "", "joint 'j1' is of type 'floating'"),
+        ("planar", "", "joint 'j1' is of type 'planar'"),
+        ("revolute", '<limit lower="-1" upper="1" effort="1" velocity="1"/><mimic joint="j2"/>', "joint 'j1' is a mimic joint"),
+        ("revolute", "", "joint 'j1': key 'limit'"),
+    ],
+)
+def test_unsupported_urdf_is_a_clear_error(kind, extra, message, tmp_path):
+    path = tmp_path / "bad.urdf"
+    path.write_text(URDF_BAD.format(type=kind, extra=extra))
+    with pytest.raises(cbkit.URDFImportError, match=message):
+        from_urdf(path)
+    proc = subprocess.run([sys.executable, "-m", "cbkit.cli", "import-urdf", str(path), "-o", str(tmp_path / "x.toml")],
+                          capture_output=True, text=True)
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr and message in proc.stderr
+
+
+def test_malformed_urdf_file(tmp_path):
+    path = tmp_path / "broken.urdf"
+    path.write_text("<robot name='x'><link name='a'></robot")
+    proc = subprocess.run([sys.executable, "-m", "cbkit.cli", "validate", "--urdf", str(path), "--no-progress"],
+                          capture_output=True, text=True)
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr and "broken.urdf" in proc.stderr
+
+
+def test_continuous_joint_and_any_axis(tmp_path):
+    """A continuous joint (Pinocchio's nq = 2), a tilted negative axis and a prismatic joint."""
+    text = """<robot name="odd">
+      <link name="a"/>
+      <link name="b"><inertial><origin xyz="0.1 0.2 0.3" rpy="0.3 -0.2 0.1"/><mass value="2"/>
+        <inertia ixx="0.3" ixy="0.01" ixz="-0.02" iyy="0.4" iyz="0.03" izz="0.5"/></inertial></link>
+      <link name="c"><inertial><mass value="1"/><inertia ixx="0.1" ixy="0" ixz="0" iyy="0.1" iyz="0" izz="0.1"/></inertial></link>
+      <link name="d"><inertial><origin xyz="0 0 0.2"/><mass value="0.5"/><inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.01"/></inertial></link>
+      <joint name="j1" type="continuous"><parent link="a"/><child link="b"/><origin xyz="0.1 -0.2 0.5" rpy="0.4 0.5 0.6"/><axis xyz="0 -0.6 -0.8"/></joint>
+      <joint name="j2" type="prismatic"><parent link="b"/><child link="c"/><origin xyz="0.3 0 0" rpy="0 1.2 0"/><axis xyz="1 1 0"/>
+        <limit lower="-0.2" upper="0.4" effort="1" velocity="1"/></joint>
+      <joint name="j3" type="revolute"><parent link="c"/><child link="d"/><origin xyz="0 0.2 0.1" rpy="1.5707963267948966 0 0"/><axis xyz="0 0 1"/>
+        <limit lower="-2" upper="2" effort="1" velocity="1"/></joint>
+    </robot>"""
+    ref = UrdfReference(text)
+    assert [j.type for j in ref.robot.joints if j.type.nvars] == [cbkit.JointType.R, cbkit.JointType.P, cbkit.JointType.R]
+    q, qd, qdd = random_states(ref.robot, 200, 32)
+    a, b = ref.cbkit(q, qd, qdd), ref.reference(q, qd, qdd)
+    for name in ("points", "axes", "tip", "velocities", "accelerations", "tau", "forces", "moments"):
+        assert scaled(getattr(a, name), getattr(b, name)) < 1e-10, name
+
+
+@pytest.mark.parametrize("name", ["cincinnati_t3", "bendix_aa_cnc", "ibm_7576_scara", "space_shuttle_rms"])
+def test_cb_urdf_cb_round_trip(name):
+    results = round_trip_checks(cbkit.load_robot(name), 200, 4)
+    assert len(results) == 6 and all(r.passed for r in results)
+
+
+@pytest.mark.parametrize("seed", range(10))
+def test_random_round_trip(seed):
+    robot = cbkit.random_robot(700 + seed, types="RPF")
+    again = from_urdf(to_urdf(robot), tip_link=frame_link_name(robot.n + 1), gravity=robot.gravity)
+    q, qd, qdd = random_states(robot, 30, seed)
+    np.testing.assert_allclose(inverse_dynamics(again, q, qd, qdd).tau, inverse_dynamics(robot, q, qd, qdd).tau, atol=1e-9)
+    np.testing.assert_allclose(cbkit.forward_kinematics(again, q).frames[:, -1], cbkit.forward_kinematics(robot, q).frames[:, -1], atol=1e-12)
+
+
+rtb = pytest.importorskip("roboticstoolbox", reason="roboticstoolbox-python (test extra) gives the independent DH reference")
+
+
+def _rtb_rows(model):
+    return [dict(type="P" if L.isprismatic else "R", a=L.a, alpha=L.alpha, d=L.d, theta=L.offset, limits=tuple(L.qlim),
+                 mass=L.m, com=tuple(L.r), inertia=(L.I[0, 0], L.I[1, 1], L.I[2, 2], -L.I[0, 1], -L.I[1, 2], -L.I[0, 2]))
+            for L in model.links]
+
+
+@pytest.mark.parametrize("maker, convention", [("Puma560", "standard"), ("Panda", "modified")])
+def test_dh_equals_roboticstoolbox(maker, convention):
+    """Puma 560 (standard DH) and Panda (Craig's modified DH) from roboticstoolbox, motor
+    inertia and friction zeroed: frames and tau agree."""
+    model = getattr(rtb.models.DH, maker)()
+    assert bool(model.mdh) == (convention == "modified")
+    robot = from_dh(_rtb_rows(model), convention)
+    plain = model.nofriction(coulomb=True, viscous=True)
+    for link in plain.links:
+        link.Jm = 0.0
+    rng = np.random.default_rng(33)
+    q = rng.uniform(-1, 1, (50, model.n))
+    qd, qdd = rng.uniform(-1, 1, q.shape), rng.uniform(-1, 1, q.shape)
+    offset = np.array([L.offset for L in model.links])
+    tau_rtb = plain.rne(q, qd, qdd, gravity=[0, 0, -9.81])
+    tau = inverse_dynamics(robot, q + offset, qd, qdd).tau
+    assert scaled(tau, tau_rtb) < 1e-9
+    T_rtb = np.array([(model.base.inv() * model.fkine(x) * model.tool.inv()).A for x in q])
+    assert scaled(cbkit.forward_kinematics(robot, q + offset).frames[:, -1], T_rtb) < 1e-10
+
+
+def test_dh_csv_and_cli(tmp_path):
+    """The Puma 560's standard DH table (Corke) as CSV; the flange at q = 0 by hand.
+
+    Frame 1 = Tz(0.6718) Rx(90): origin (0, 0, 0.6718), z1 = -y0. Link 2 adds a2 = 0.4318
+    along x1 = x0. Link 3 adds d3 = 0.15 along z2 = z1 = -y0 and a3 = 0.0203 along x0, and
+    its Rx(-90) undoes Rx(90): z3 = z0. Link 4 adds d4 = 0.4318 along z0; links 5, 6 have
+    zero length. Flange = (0.4318 + 0.0203, -0.15, 0.6718 + 0.4318)."""
+    csv_text = """type,a,alpha,d,theta,lower,upper
+R,0,90,0.6718,0,-160,160
+R,0.4318,0,0,0,-45,225
+R,0.0203,-90,0.15,0,-225,45
+R,0,90,0.4318,0,-110,170
+R,0,-90,0,0,-100,100
+R,0,0,0,0,-266,266
+"""
+    path = tmp_path / "puma.csv"
+    path.write_text(csv_text)
+    robot = from_dh(path)
+    k = cbkit.forward_kinematics(robot, np.zeros(6))
+    np.testing.assert_allclose(k.positions[-1], [0.4318 + 0.0203, -0.15, 0.6718 + 0.4318], atol=1e-12)
+    out = tmp_path / "puma.toml"
+    proc = subprocess.run([sys.executable, "-m", "cbkit.cli", "import-dh", str(path), "-o", str(out)], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    assert cbkit.load_robot(out).joints == robot.joints
+    bad = tmp_path / "bad.csv"
+    bad.write_text(csv_text.replace("R,0,-90,0,0,-100,100", "Q,0,-90,x,0,-100,100"))
+    proc = subprocess.run([sys.executable, "-m", "cbkit.cli", "import-dh", str(bad), "-o", str(out)], capture_output=True, text=True)
+    assert proc.returncode == 2 and "row 5, column 'd'" in proc.stderr and "row 5, column 'type'" in proc.stderr
