@@ -190,6 +190,44 @@ def _cmd_table(args) -> int:
     return EXIT_OK
 
 
+def _cmd_spaces(args) -> int:
+    import json as _json
+
+    from tqdm import tqdm
+
+    from .space_figures import projection_figures, view_figures, workspace_figures
+    from .spaces import kinematic_spaces, write_curves_csv
+    from .workspace import sample_workspace
+
+    robot = load_robot(args.robot)
+    section = None if args.section is None else tuple(np.deg2rad(args.section))
+    spaces = kinematic_spaces(robot, args.resolution, section, args.revolutions)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    stem = Path(str(args.robot)).stem
+    write_curves_csv(spaces, out / f"{stem}_curves.csv")
+    files = projection_figures(spaces, out, stem)
+    files += view_figures(spaces, out, stem)
+    print(f"{robot.name}: {len(spaces.curves)} curves x {args.resolution} points; {len(files)} figures and "
+          f"{stem}_curves.csv in {out}")
+    if args.samples:
+        with tqdm(total=args.samples, desc="workspace", unit="state", disable=args.no_progress, file=sys.stderr) as bar:
+            sample = sample_workspace(robot, args.samples, args.seed, progress=lambda done: bar.update(done - bar.n))
+        workspace_figures(sample, robot.name, out, stem)
+        summary = {"robot": robot.name, "samples": sample.samples, "voxel_m": sample.voxel,
+                   "volume_m3": sample.volume, "volume_bounds_m3": list(sample.volume_bounds),
+                   "convergence": [{"samples": n, "volume_m3": v} for n, v in sample.convergence],
+                   "convex_hull_volume_m3": sample.hull_volume, "maximum_reach_m": sample.reach,
+                   "maximum_reach_q": sample.reach_q.tolist(), "total_link_length_m": sample.link_length,
+                   "lee_yang_index": sample.lee_yang}
+        (out / f"{stem}_workspace.json").write_text(_json.dumps(summary, indent=2), encoding="utf-8")
+        conv = ", ".join(f"{n:,}: {v:.4g}" for n, v in sample.convergence)
+        print(f"sampled workspace: volume {sample.volume:.4g} m^3 (bounds {sample.volume_bounds[0]:.4g}-"
+              f"{sample.volume_bounds[1]:.4g}; by samples {conv}), convex hull {sample.hull_volume:.4g} m^3, "
+              f"maximum reach {sample.reach:.6g} m, Lee-Yang index {sample.lee_yang:.4g}")
+    return EXIT_OK
+
+
 def _cmd_sweep(args) -> int:
     from .sweep import run_sweep_command
 
@@ -261,6 +299,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--name", default=None, help="robot name (default the file name)")
     p.add_argument("-o", "--output", required=True, metavar="ROBOT.toml", help="robot file to write")
     p.set_defaults(func=_cmd_import_dh)
+
+    p = sub.add_parser("spaces", help="kinematic spaces (thesis section 2.4): curves, projections, 3-D views, sampled workspace")
+    p.add_argument("robot", metavar="ROBOT", help="bundled robot name or path to a robot .toml file with a [spaces] table")
+    p.add_argument("--out", metavar="DIR", default="spaces", help="output folder (default ./spaces)")
+    p.add_argument("--section", nargs=2, type=float, metavar=("A", "B"), help="base rotation range of the 3-D views [deg]")
+    p.add_argument("--resolution", type=int, default=41, metavar="N", help="points along each curve (default 41)")
+    p.add_argument("--revolutions", type=int, default=25, metavar="M", help="base rotations across the section (default 25)")
+    p.add_argument("--samples", type=int, default=0, metavar="N", help="also sample the workspace with N uniform joint configurations")
+    p.add_argument("--seed", type=int, default=0, help="seed of the workspace samples")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=_cmd_spaces)
 
     p = sub.add_parser("table", help="the robot's C-B parameter table (Markdown)")
     p.add_argument("robot", metavar="ROBOT", help="bundled robot name or path to a robot .toml file")

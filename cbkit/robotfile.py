@@ -25,8 +25,11 @@ from .model import Joint, JointType, Link, Robot
 
 __all__ = ["load_robot", "bundled_robots", "robot_from_toml", "robot_to_toml", "write_robot"]
 
-_TOP_KEYS = {"name", "source", "gravity", "payload", "joints", "sweep"}
+_TOP_KEYS = {"name", "source", "gravity", "payload", "joints", "sweep", "spaces"}
 _SWEEP_KEYS = {"variable", "steps"}
+_SPACES_KEYS = {"source", "base", "base_value", "section", "fixed", "projections", "views", "curves"}
+_VIEW_KEYS = {"figure", "space", "viewpoint", "shade", "section"}
+_SHADES = {"velocity", "acceleration", "vx", "vy", "vz", "ax", "ay", "az"}
 _LINK_KEYS = {"mass", "inertia", "mu", "com"}
 _JOINT_KEYS = {
     JointType.R: {"type", "name", "theta", "h", "r", "alpha", "beta", "limits"},
@@ -158,6 +161,69 @@ def _read_joint(entry: Any, i: int, col: _Collector) -> tuple[Joint, Link] | Non
     return joint, link
 
 
+def _check_spaces(spaces: Any, names: list[str] | None, col: _Collector) -> None:
+    """The kinematic-space table (thesis curve tables 2.2-2.6); see docs/spaces.md."""
+    if not isinstance(spaces, dict):
+        col.add("", "spaces", "must be a table")
+        return
+    for key in spaces:
+        if key not in _SPACES_KEYS:
+            col.add("spaces: ", key, f"is not a spaces key (allowed: {', '.join(sorted(_SPACES_KEYS))})")
+
+    def variable(where: str, key: str, value: Any) -> None:
+        if not isinstance(value, str) or (names is not None and value not in names):
+            col.add(where, key, f"must name a joint variable ({', '.join(names or [])}), got {value!r}")
+
+    def assignments(where: str, key: str, table: Any) -> None:
+        if not isinstance(table, dict):
+            col.add(where, key, "must be a table of variable = value")
+            return
+        for var, value in table.items():
+            variable(where, f"{key}.{var}", var)
+            if not _is_number(value) or not math.isfinite(value):
+                col.add(where, f"{key}.{var}", f"must be a finite number, got {value!r}")
+
+    variable("spaces: ", "base", spaces.get("base"))
+    col.number(spaces, "base_value", "spaces: ")
+    for key in ("section",):
+        sec = col.numbers(spaces, key, "spaces: ", 2, required=False)
+        if sec is not None and sec[0] > sec[1]:
+            col.add("spaces: ", key, f"lo > hi in {list(sec)!r}")
+    assignments("spaces: ", "fixed", spaces.get("fixed", {}))
+    proj = spaces.get("projections", ["xz", "yz"])
+    if not isinstance(proj, list) or not all(p in ("xz", "yz", "xy") for p in proj):
+        col.add("spaces: ", "projections", f"must be a list of 'xz', 'yz', 'xy', got {proj!r}")
+    for k, view in enumerate(spaces.get("views", []), start=1):
+        where = f"spaces, view {k}, "
+        if not isinstance(view, dict):
+            col.add(where, "view", "must be a table")
+            continue
+        for key in view:
+            if key not in _VIEW_KEYS:
+                col.add(where, key, f"is not a view key (allowed: {', '.join(sorted(_VIEW_KEYS))})")
+        if view.get("space") not in ("workspace", "velocity", "acceleration"):
+            col.add(where, "space", f"must be workspace, velocity or acceleration, got {view.get('space')!r}")
+        col.numbers(view, "viewpoint", where, 3)
+        if "shade" in view and view["shade"] not in _SHADES:
+            col.add(where, "shade", f"must be one of {', '.join(sorted(_SHADES))}, got {view['shade']!r}")
+        col.numbers(view, "section", where, 2, required=False)
+    curves = spaces.get("curves")
+    if not isinstance(curves, list) or not curves:
+        col.add("spaces: ", "curves", "must be a non-empty list of curve tables")
+        return
+    for k, curve in enumerate(curves, start=1):
+        where = f"spaces, curve {k}, "
+        if not isinstance(curve, dict):
+            col.add(where, "curve", "must be a table")
+            continue
+        for key in curve:
+            if key not in ("sweep", "range", "values"):
+                col.add(where, key, "is not a curve key (allowed: range, sweep, values)")
+        variable(where, "sweep", curve.get("sweep"))
+        col.numbers(curve, "range", where, 2)
+        assignments(where, "values", curve.get("values", {}))
+
+
 def robot_from_toml(text: str, path: str = "<string>") -> Robot:
     """Parse a robot file's text.
 
@@ -215,6 +281,11 @@ def robot_from_toml(text: str, path: str = "<string>") -> Robot:
             if not isinstance(steps, int) or isinstance(steps, bool) or steps < 2:
                 col.add("sweep: ", "steps", f"must be an integer >= 2, got {steps!r}")
             settings["sweep"] = sweep
+    if "spaces" in data:
+        known = all(parts) and bool(parts)
+        names = [f"{v}{i}" for i, p in enumerate(parts, 1) if p for v in p[0].type.variables]
+        _check_spaces(data["spaces"], names if known else None, col)
+        settings["spaces"] = data["spaces"]
     if col.problems:
         raise RobotFileError(path, col.problems)
     return Robot(

@@ -1,0 +1,141 @@
+"""Figures of the kinematic spaces (thesis figures 2.5-2.38) and the sampled workspace."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib import cm, colors  # noqa: E402
+
+from .spaces import KinematicSpaces, View  # noqa: E402
+from .workspace import WorkspaceSample  # noqa: E402
+
+__all__ = ["projection_figures", "view_figures", "workspace_figures", "SPACE_UNITS"]
+
+SPACE_UNITS = {"workspace": ("", "m"), "velocity": ("V", "m/s"), "acceleration": ("A", "m/s^2")}
+_AXES = {"x": 0, "y": 1, "z": 2}
+
+
+def _data(spaces_or_curve, space: str) -> np.ndarray:
+    return {"workspace": spaces_or_curve.positions, "velocity": spaces_or_curve.velocities,
+            "acceleration": spaces_or_curve.accelerations}[space]
+
+
+def _save(fig, out: Path, stem: str, formats: tuple[str, ...]) -> list[Path]:
+    paths = []
+    for fmt in formats:
+        path = out / f"{stem}.{fmt}"
+        fig.savefig(path)
+        paths.append(path)
+    plt.close(fig)
+    return paths
+
+
+def projection_figures(spaces: KinematicSpaces, out: Path, stem: str, formats=("png", "svg")) -> list[Path]:
+    """2-D projections of the workspace, velocity and acceleration space, numbered curves."""
+    written = []
+    for space, (prefix, unit) in SPACE_UNITS.items():
+        for plane in spaces.projections:
+            a, b = _AXES[plane[0]], _AXES[plane[1]]
+            fig, ax = plt.subplots(figsize=(6, 5.5), dpi=110)
+            for c in spaces.curves:
+                d = _data(c, space)
+                line, = ax.plot(d[:, a], d[:, b], lw=1.4)
+                mid = d[len(d) // 2]
+                ax.annotate(str(c.number), (mid[a], mid[b]), color=line.get_color(), fontsize=9, fontweight="bold",
+                            xytext=(3, 3), textcoords="offset points")
+            label = lambda axis: f"{prefix}{axis} [{unit}]" if prefix else f"{axis} [{unit}]"  # noqa: E731
+            ax.set_xlabel(label(plane[0].upper()))
+            ax.set_ylabel(label(plane[1].upper()))
+            ax.set_aspect("equal", adjustable="datalim")
+            ax.grid(True, alpha=0.3)
+            name = {"workspace": "workspace", "velocity": "velocity space", "acceleration": "acceleration space"}[space]
+            ax.set_title(f"{spaces.robot.name}: {plane.upper()} {name} projection")
+            fig.tight_layout()
+            written += _save(fig, out, f"{stem}_{space}_{plane}", formats)
+    return written
+
+
+def _angles(viewpoint) -> tuple[float, float]:
+    x, y, z = viewpoint
+    return float(np.degrees(np.arctan2(z, np.hypot(x, y)))), float(np.degrees(np.arctan2(y, x)))
+
+
+def _shade_values(spaces: KinematicSpaces, shade: str, mask) -> tuple[np.ndarray, str]:
+    if shade in ("velocity", "acceleration"):
+        data = spaces.revolved_velocities if shade == "velocity" else spaces.revolved_accelerations
+        return np.linalg.norm(data[:, mask], axis=-1), f"|{'V' if shade == 'velocity' else 'A'}| [{'m/s' if shade == 'velocity' else 'm/s^2'}]"
+    data = spaces.revolved_velocities if shade[0] == "v" else spaces.revolved_accelerations
+    unit = "m/s" if shade[0] == "v" else "m/s^2"
+    return data[:, mask][..., _AXES[shade[1]]], f"{shade[0].upper()}{shade[1]} [{unit}]"
+
+
+def view_figures(spaces: KinematicSpaces, out: Path, stem: str, formats=("png",), views: tuple[View, ...] | None = None) -> list[Path]:
+    """The thesis' 3-D sectional views: surfaces swept by each curve revolving about the
+    base axis, from the thesis' viewpoints, optionally shaded with a colour scale."""
+    written = []
+    for view in views if views is not None else spaces.views:
+        mask = (spaces.angles >= view.section[0] - 1e-12) & (spaces.angles <= view.section[1] + 1e-12)
+        if mask.sum() < 2:
+            mask = np.ones_like(spaces.angles, dtype=bool)
+        coords = {"workspace": spaces.revolved_positions, "velocity": spaces.revolved_velocities,
+                  "acceleration": spaces.revolved_accelerations}[view.space][:, mask]
+        fig = plt.figure(figsize=(7, 6), dpi=110)
+        ax = fig.add_subplot(projection="3d")
+        scalar = label = None
+        if view.shade:
+            scalar, label = _shade_values(spaces, view.shade, mask)
+            norm = colors.Normalize(scalar.min(), scalar.max())
+        for c in range(coords.shape[0]):
+            X, Y, Z = coords[c, ..., 0], coords[c, ..., 1], coords[c, ..., 2]
+            if scalar is None:
+                ax.plot_surface(X, Y, Z, color=cm.tab10(c % 10), alpha=0.55, linewidth=0.2, edgecolor="k", shade=True)
+            else:
+                ax.plot_surface(X, Y, Z, facecolors=cm.viridis(norm(scalar[c])), linewidth=0, shade=False)
+        if scalar is not None:
+            fig.colorbar(cm.ScalarMappable(norm=norm, cmap="viridis"), ax=ax, shrink=0.6, label=label)
+        elev, azim = _angles(view.viewpoint)
+        ax.view_init(elev=elev, azim=azim)
+        prefix, unit = SPACE_UNITS[view.space]
+        for setter, axis in ((ax.set_xlabel, "X"), (ax.set_ylabel, "Y"), (ax.set_zlabel, "Z")):
+            setter(f"{prefix}{axis} [{unit}]")
+        sec = np.degrees(view.section)
+        what = {"workspace": "workspace", "velocity": "velocity space", "acceleration": "acceleration space"}[view.space]
+        shade = f", shaded by {label}" if label else ""
+        ax.set_title(f"{spaces.robot.name} {what} (fig. {view.figure}){shade}\nviewpoint {view.viewpoint}, "
+                     f"section {sec[0]:.0f}-{sec[1]:.0f} deg", fontsize=9)
+        fig.tight_layout()
+        tag = f"_{view.shade}" if view.shade else ""
+        written += _save(fig, out, f"{stem}_fig{view.figure.replace('.', '_')}_{view.space}{tag}", formats)
+    return written
+
+
+def workspace_figures(sample: WorkspaceSample, robot_name: str, out: Path, stem: str, formats=("png",)) -> list[Path]:
+    """The sampled point cloud and the convergence of the volume estimate."""
+    written = []
+    pts = sample.points[:: max(1, len(sample.points) // 30000)]
+    fig = plt.figure(figsize=(7, 6), dpi=110)
+    ax = fig.add_subplot(projection="3d")
+    ax.scatter(pts[:, 0], pts[:, 1], pts[:, 2], s=0.3, c=np.linalg.norm(pts, axis=1), cmap="viridis", alpha=0.5)
+    ax.set_xlabel("X [m]"), ax.set_ylabel("Y [m]"), ax.set_zlabel("Z [m]")
+    ax.set_title(f"{robot_name}: {sample.samples:,} uniform joint samples ({len(pts):,} drawn)\n"
+                 f"volume {sample.volume:.4g} m^3, hull {sample.hull_volume:.4g} m^3, reach {sample.reach:.4g} m", fontsize=9)
+    fig.tight_layout()
+    written += _save(fig, out, f"{stem}_workspace_cloud", formats)
+    fig, ax = plt.subplots(figsize=(6, 4), dpi=110)
+    n, v = zip(*sample.convergence)
+    ax.semilogx(n, v, "o-", label="voxel estimate")
+    ax.axhline(sample.hull_volume, color="k", ls="--", label="convex hull (upper bound)")
+    ax.fill_between([n[0], n[-1]], *sample.volume_bounds, color="C0", alpha=0.15, label="voxel bounds at the last count")
+    ax.set_xlabel("samples")
+    ax.set_ylabel("volume [m^3]")
+    ax.set_title(f"{robot_name}: workspace volume vs samples (voxel {sample.voxel:.3g} m)")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    written += _save(fig, out, f"{stem}_volume_convergence", formats)
+    return written

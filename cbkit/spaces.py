@@ -1,0 +1,198 @@
+"""Kinematic spaces of thesis section 2.4: workspace, velocity and acceleration space.
+
+A robot file's ``[spaces]`` table holds the thesis' curve table (tables 2.2-2.6): the
+base rotation, the values of the joints that stay fixed, and numbered curves, each one
+variable sweeping a range with the others at given values. Along every curve the
+end-effector position, velocity and acceleration follow from
+:func:`cbkit.forward_kinematics` with every rate and acceleration 1 (rad/s or m/s, rad/s^2
+or m/s^2), as in the thesis. The 3-D spaces revolve the curve set about the base joint
+axis over a section of the base rotation (thesis section 2.4.1): here by evaluating the
+kinematics at every base angle of the section, which is exact for velocities and
+accelerations too.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .errors import InputError
+from .kinematics import forward_kinematics
+from .model import Robot
+
+__all__ = ["Curve", "KinematicSpaces", "View", "kinematic_spaces", "write_curves_csv", "spaces_spec"]
+
+
+@dataclass(frozen=True)
+class View:
+    """A 3-D view of the thesis: figure number, space, viewpoint, shading, section [rad]."""
+
+    figure: str
+    space: str
+    viewpoint: tuple[float, float, float]
+    shade: str | None
+    section: tuple[float, float]
+
+
+@dataclass(frozen=True)
+class Curve:
+    """One numbered curve of the curve table, evaluated.
+
+    Attributes
+    ----------
+    number : int
+        1-based, as in the thesis' table.
+    variable : str
+        The sweeping variable.
+    values : ndarray, shape (N,)
+        Its values [rad or m].
+    q : ndarray, shape (N, dof)
+    positions, velocities, accelerations : ndarray, shape (N, 3)
+        End effector, base frame [m, m/s, m/s^2], at the curve-table base rotation.
+    """
+
+    number: int
+    variable: str
+    values: np.ndarray
+    q: np.ndarray
+    positions: np.ndarray
+    velocities: np.ndarray
+    accelerations: np.ndarray
+
+
+@dataclass(frozen=True)
+class KinematicSpaces:
+    """The curves and their revolution about the base axis.
+
+    Attributes
+    ----------
+    robot : Robot
+    curves : list of Curve
+    base_index : int
+        Index in ``q`` of the base variable.
+    angles : ndarray, shape (M,)
+        Base rotations of the section [rad].
+    revolved_positions, revolved_velocities, revolved_accelerations :
+        ndarray, shape (n_curves, M, N, 3): every curve at every base rotation.
+    projections : tuple of str
+        The planar projections to draw ("xz", "yz", "xy").
+    views : tuple of View
+    """
+
+    robot: Robot
+    curves: list[Curve]
+    base_index: int
+    angles: np.ndarray
+    revolved_positions: np.ndarray
+    revolved_velocities: np.ndarray
+    revolved_accelerations: np.ndarray
+    projections: tuple[str, ...]
+    views: tuple[View, ...]
+
+
+def _si(robot: Robot, variable: str, value: float) -> float:
+    k = robot.variable_names.index(variable)
+    return math.radians(value) if robot.is_revolute_variable[k] else float(value)
+
+
+def spaces_spec(robot: Robot) -> dict[str, Any]:
+    """The robot's ``[spaces]`` table (file units), or an InputError naming the robot."""
+    spec = robot.settings.get("spaces")
+    if spec is None:
+        raise InputError(f"{robot.name}: the robot file has no [spaces] table (the thesis curve table)")
+    return spec
+
+
+def kinematic_spaces(
+    robot: Robot,
+    resolution: int = 41,
+    section: tuple[float, float] | None = None,
+    revolutions: int = 25,
+) -> KinematicSpaces:
+    """Evaluate the curve table and revolve it about the base axis.
+
+    Parameters
+    ----------
+    robot : Robot
+        With a ``[spaces]`` table.
+    resolution : int
+        Points along each curve.
+    section : (float, float), optional
+        Range of the base rotation for the 3-D spaces [rad]; the file's by default.
+    revolutions : int
+        Base rotations sampled over the section.
+    """
+    if resolution < 2 or revolutions < 2:
+        raise InputError(f"resolution and revolutions must be at least 2, got {resolution}, {revolutions}")
+    spec = spaces_spec(robot)
+    base = spec["base"]
+    b = robot.variable_names.index(base)
+    q0 = robot.home.copy()
+    q0[b] = _si(robot, base, spec["base_value"])
+    for var, value in spec.get("fixed", {}).items():
+        q0[robot.variable_names.index(var)] = _si(robot, var, value)
+    if section is None:
+        sec = spec.get("section")
+        section = (math.radians(sec[0]), math.radians(sec[1])) if sec else (q0[b], q0[b])
+    if section[0] > section[1]:
+        raise InputError(f"section: lo > hi in {section}")
+    angles = np.linspace(section[0], section[1], revolutions)
+    curves, qs = [], []
+    for number, c in enumerate(spec["curves"], start=1):
+        q = np.tile(q0, (resolution, 1))
+        for var, value in c.get("values", {}).items():
+            q[:, robot.variable_names.index(var)] = _si(robot, var, value)
+        k = robot.variable_names.index(c["sweep"])
+        values = np.linspace(_si(robot, c["sweep"], c["range"][0]), _si(robot, c["sweep"], c["range"][1]), resolution)
+        q[:, k] = values
+        qs.append((number, c["sweep"], values, q))
+    Q = np.stack([q for *_, q in qs])  # (C, N, dof)
+    ones = np.ones_like(Q)
+    k = forward_kinematics(robot, Q, ones, ones)
+    for i, (number, var, values, q) in enumerate(qs):
+        curves.append(Curve(number, var, values, q, k.positions[i, :, -1], k.velocities[i, :, -1], k.accelerations[i, :, -1]))
+    R = np.repeat(Q[:, None], revolutions, axis=1)  # (C, M, N, dof)
+    R[..., b] = angles[None, :, None]
+    kr = forward_kinematics(robot, R, np.ones_like(R), np.ones_like(R))
+    views = tuple(
+        View(
+            figure=str(v.get("figure", "")),
+            space=v["space"],
+            viewpoint=tuple(float(x) for x in v["viewpoint"]),
+            shade=v.get("shade"),
+            section=tuple(math.radians(x) for x in v["section"]) if "section" in v else tuple(section),
+        )
+        for v in spec.get("views", [])
+    )
+    return KinematicSpaces(
+        robot=robot,
+        curves=curves,
+        base_index=b,
+        angles=angles,
+        revolved_positions=kr.positions[..., -1, :],
+        revolved_velocities=kr.velocities[..., -1, :],
+        revolved_accelerations=kr.accelerations[..., -1, :],
+        projections=tuple(spec.get("projections", ["xz", "yz"])),
+        views=views,
+    )
+
+
+def write_curves_csv(spaces: KinematicSpaces, path: str | Path) -> None:
+    """Every curve point: curve, variable, value (deg or m), position, velocity and
+    acceleration of the end effector (m, m/s, m/s^2)."""
+    robot = spaces.robot
+    with open(path, "w", newline="", encoding="utf-8") as fh:
+        w = csv.writer(fh)
+        w.writerow(["curve", "variable", "value [deg or m]", "x [m]", "y [m]", "z [m]", "vx [m/s]", "vy [m/s]", "vz [m/s]",
+                    "ax [m/s2]", "ay [m/s2]", "az [m/s2]"])
+        for c in spaces.curves:
+            angle = robot.is_revolute_variable[robot.variable_names.index(c.variable)]
+            shown = np.rad2deg(c.values) if angle else c.values
+            for s in range(len(shown)):
+                w.writerow([c.number, c.variable, repr(float(shown[s])), *(repr(float(v)) for v in c.positions[s]),
+                            *(repr(float(v)) for v in c.velocities[s]), *(repr(float(v)) for v in c.accelerations[s])])

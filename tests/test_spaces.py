@@ -1,0 +1,113 @@
+"""Kinematic spaces and the sampled workspace."""
+
+from __future__ import annotations
+
+import csv
+import math
+
+import numpy as np
+import pytest
+
+import cbkit
+from cbkit.cli import main
+from cbkit.model import Joint, JointType, Link, Robot
+from cbkit.spaces import kinematic_spaces
+from cbkit.workspace import end_effector_positions, maximum_reach, sample_workspace
+from conftest import BUNDLED
+
+
+@pytest.mark.parametrize("name", BUNDLED)
+def test_curves_are_forward_kinematics_of_the_table(name):
+    """Each curve rebuilt here from the robot file's table (degrees) equals
+    forward_kinematics; revolving about the base axis equals rotating about Z."""
+    robot = cbkit.load_robot(name)
+    spec = robot.settings["spaces"]
+    spaces = kinematic_spaces(robot, resolution=9, revolutions=5)
+    names = robot.variable_names
+    si = lambda var, v: math.radians(v) if robot.is_revolute_variable[names.index(var)] else v  # noqa: E731
+    assert len(spaces.curves) == len(spec["curves"])
+    for curve, row in zip(spaces.curves, spec["curves"]):
+        q = robot.home.copy()
+        q[names.index(spec["base"])] = si(spec["base"], spec["base_value"])
+        for var, v in {**spec.get("fixed", {}), **row["values"]}.items():
+            q[names.index(var)] = si(var, v)
+        Q = np.tile(q, (9, 1))
+        Q[:, names.index(row["sweep"])] = np.linspace(si(row["sweep"], row["range"][0]), si(row["sweep"], row["range"][1]), 9)
+        k = cbkit.forward_kinematics(robot, Q, np.ones_like(Q), np.ones_like(Q))
+        np.testing.assert_allclose(curve.positions, k.positions[:, -1], atol=1e-14)
+        np.testing.assert_allclose(curve.velocities, k.velocities[:, -1], atol=1e-13)
+        np.testing.assert_allclose(curve.accelerations, k.accelerations[:, -1], atol=1e-12)
+    # the base joint turns about Z_1 = Z: revolving the curve set is a rotation about Z
+    c = spaces.curves[0]
+    for m, phi in enumerate(spaces.angles):
+        d = phi - c.q[0, spaces.base_index]
+        Rz = np.array([[np.cos(d), -np.sin(d), 0], [np.sin(d), np.cos(d), 0], [0, 0, 1]])
+        np.testing.assert_allclose(spaces.revolved_positions[0, m], c.positions @ Rz.T, atol=1e-12)
+
+
+def test_t3_maximum_reach_by_hand():
+    """The T3 reaches farthest from J_1 with the arm stretched straight up: joint 1 is
+    h1 = 1.5 m above J_1, and links 2-5 line up (theta3 = theta4 = 0, both inside their
+    limits) along X2 turned up by theta2 = 90 deg (its upper limit):
+    1.5 + 1.067 + 1.067 + 0.205 + 0.369 = 4.208 m. No pose does better: |J_7 - J_2| is
+    at most the sum of those four lengths, and J_2 is 1.5 m above J_1."""
+    robot = cbkit.load_robot("cincinnati_t3")
+    by_hand = 1.5 + 1.067 + 1.067 + 0.205 + 0.369
+    straight_up = np.deg2rad([30, 90, 0, 0, 0, 0])
+    np.testing.assert_allclose(np.linalg.norm(end_effector_positions(robot, straight_up[None])[0]), by_hand, atol=1e-12)
+    sample = sample_workspace(robot, 20_000, seed=1)
+    assert abs(sample.reach - by_hand) < 1e-6
+    assert sample.reach <= by_hand + 1e-12
+
+
+def test_positions_only_path_equals_forward_kinematics(random_chain):
+    rng = np.random.default_rng(41)
+    lim = random_chain.limits
+    q = rng.uniform(lim[:, 0], lim[:, 1], (257, random_chain.dof))
+    np.testing.assert_allclose(end_effector_positions(random_chain, q, chunk=100),
+                               cbkit.forward_kinematics(random_chain, q).positions[:, -1], atol=1e-13)
+
+
+def test_volume_of_a_cartesian_box():
+    """Three orthogonal prismatic joints sweep a box of 1.0 x 0.8 x 0.6 m = 0.48 m^3."""
+    robot = Robot(
+        name="box",
+        joints=(
+            Joint(JointType.P, h=0.0, beta=math.pi / 2, limits=(0.0, 1.0)),     # along Z; Z2 -> X
+            Joint(JointType.P, h=0.0, alpha=-math.pi / 2, limits=(0.0, 0.8)),  # along X; Z3 -> Y
+            Joint(JointType.P, h=0.0, limits=(0.0, 0.6)),                      # along Y
+        ),
+        links=(Link(),) * 3,
+    )
+    sample = sample_workspace(robot, 300_000, seed=2, voxels_per_reach=60)  # voxel 0.04 m
+    lo, hi = sample.volume_bounds
+    assert lo <= 0.48 <= hi
+    # the voxel estimate's error is about a boundary shell's half-fill noise: ~2 % at this voxel size
+    assert abs(sample.volume - 0.48) < 0.03 * 0.48
+    assert abs(sample.hull_volume - 0.48) < 0.01 * 0.48
+
+
+def test_spaces_cli_writes_curves_figures_and_numbers(tmp_path, capsys):
+    assert main(["spaces", "ibm_7576_scara", "--out", str(tmp_path), "--resolution", "7", "--revolutions", "4",
+                 "--samples", "5000", "--no-progress"]) == 0
+    rows = list(csv.reader(open(tmp_path / "ibm_7576_scara_curves.csv")))
+    assert len(rows) == 1 + 4 * 7 and rows[1][:2] == ["1", "theta2"] and float(rows[1][2]) == -136.0
+    for space in ("workspace", "velocity", "acceleration"):
+        for plane in ("xz", "yz", "xy"):
+            assert (tmp_path / f"ibm_7576_scara_{space}_{plane}.png").stat().st_size > 1000
+    assert (tmp_path / "ibm_7576_scara_fig2_31_workspace_ay.png").exists()
+    assert (tmp_path / "ibm_7576_scara_workspace.json").exists()
+    assert "maximum reach" in capsys.readouterr().out
+
+
+def test_bad_spaces_table_is_reported(tmp_path):
+    text = cbkit.robot_to_toml(cbkit.load_robot("ibm_7576_scara")).replace('sweep = "h3"', 'sweep = "h9"', 1)
+    with pytest.raises(cbkit.RobotFileError, match=r"spaces, curve 3, key 'sweep'"):
+        cbkit.robot_from_toml(text, "scara.toml")
+
+
+def test_reach_refinement_never_worse():
+    robot = cbkit.random_robot(5, types="RP")
+    q0 = robot.home
+    reach, q = maximum_reach(robot, q0)
+    assert reach >= np.linalg.norm(end_effector_positions(robot, q0[None])[0]) - 1e-12
