@@ -29,6 +29,7 @@ from typing import Literal
 import numpy as np
 
 from .errors import InputError
+from .backend import compiled_kernels
 from .kinematics import Kinematics, forward_kinematics
 from .model import JointType, Robot
 from .state import joint_state, split_by_joint
@@ -322,6 +323,7 @@ def inverse_dynamics(
     formulation: Formulation = "exact",
     gravity: float | None = None,
     payload: float | None = None,
+    backend: str = "auto",
 ) -> Dynamics:
     """Joint forces and moments and generalized forces for given motion.
 
@@ -343,6 +345,9 @@ def inverse_dynamics(
         Magnitude of gravity along -Z [m/s^2]; the robot's when None.
     payload : float, optional
         Point mass at the end effector [kg]; the robot's when None.
+    backend : {"auto", "numpy", "compiled"}
+        For the exact recursive case: the numba kernel (``"auto"`` when numba is
+        installed) or the numpy reference; every other case runs in numpy.
 
     Returns
     -------
@@ -352,7 +357,18 @@ def inverse_dynamics(
     _check_choice("method", method, _METHODS)
     _check_choice("formulation", formulation, _FORMULATIONS)
     q, qd, qdd = joint_state(robot, q, qd, qdd)
-    k = forward_kinematics(robot, q, qd, qdd)
+    kernels = compiled_kernels(backend)
+    if kernels is not None and method == "recursive" and formulation == "exact":
+        g = robot.gravity if gravity is None else float(gravity)
+        mp = robot.payload if payload is None else float(payload)
+        if not np.isfinite(g) or not np.isfinite(mp) or mp < 0:
+            raise InputError(f"gravity and payload must be finite (payload >= 0), got {g!r}, {mp!r}")
+        batch, dof = q.shape[:-1], robot.dof
+        flat = (np.ascontiguousarray(a.reshape(-1, dof)) for a in (q, qd, qdd))
+        tau, forces, moments = kernels.rnea(robot.packed, g, mp, *flat)
+        return Dynamics(tau.reshape(batch + (dof,)), forces.reshape(batch + forces.shape[1:]),
+                        moments.reshape(batch + moments.shape[1:]))
+    k = forward_kinematics(robot, q, qd, qdd, backend=backend)
     loads = link_loads(robot, k, qd, qdd, formulation, gravity, payload)
     if method == "recursive":
         forces, moments = _recursive(loads)

@@ -14,36 +14,42 @@ sums of products, O(n^3), as an oracle for the tests.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from functools import cached_property
 from itertools import product
 
 import numpy as np
 
 from .model import JointType, Robot
 from .notation import VariableMatrix, body_matrices, joint_matrix, variable_matrices
+from .backend import compiled_kernels
 from .state import joint_state, split_by_joint
 
 __all__ = ["Kinematics", "forward_kinematics", "derivative_sums", "com_in_body", "vee_rate"]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Kinematics:
     """Positions, velocities and accelerations of a robot in one or many states.
 
     All vectors have base-frame components. ``...`` is the leading batch shape of ``q``.
+    The link (body) quantities and the 4x4 derivative matrices are computed on first use.
 
     Attributes
     ----------
     frames : ndarray, shape (..., n+1, 4, 4)
         C-B frames 1..n+1 in the base frame (frame 1 is the identity).
-    frames_dot, frames_ddot : ndarray, shape (..., n+1, 4, 4)
-        First and second time derivatives of ``frames`` (eq. 2.24, 2.30).
     positions : ndarray, shape (..., n+1, 3)
         Joint centres J_1..J_{n+1} [m]; J_{n+1} is the end-effector point.
     velocities : ndarray, shape (..., n+1, 3)
         Their velocities [m/s].
     accelerations : ndarray, shape (..., n+1, 3)
         Their accelerations [m/s^2].
+    frame_angular_velocities, frame_angular_accelerations : ndarray, shape (..., n+1, 3)
+        Of the C-B frames [rad/s, rad/s^2].
+    frames_dot, frames_ddot : ndarray, shape (..., n+1, 4, 4)
+        First and second time derivatives of ``frames`` (eq. 2.24, 2.30).
     link_frames : ndarray, shape (..., n, 4, 4)
         Body frame of each link (frame i moved by joint i's own motion).
     com_positions, com_velocities, com_accelerations : ndarray, shape (..., n, 3)
@@ -53,26 +59,55 @@ class Kinematics:
     """
 
     frames: np.ndarray
-    frames_dot: np.ndarray
-    frames_ddot: np.ndarray
-    link_frames: np.ndarray
-    com_positions: np.ndarray
-    com_velocities: np.ndarray
-    com_accelerations: np.ndarray
-    angular_velocities: np.ndarray
-    angular_accelerations: np.ndarray
+    velocities: np.ndarray
+    accelerations: np.ndarray
+    frame_angular_velocities: np.ndarray
+    frame_angular_accelerations: np.ndarray
+    _derived: Callable[[], dict[str, np.ndarray]] = field(repr=False)
 
     @property
     def positions(self) -> np.ndarray:
         return self.frames[..., :3, 3]
 
-    @property
-    def velocities(self) -> np.ndarray:
-        return self.frames_dot[..., :3, 3]
+    @cached_property
+    def _data(self) -> dict[str, np.ndarray]:
+        return self._derived()
 
-    @property
-    def accelerations(self) -> np.ndarray:
-        return self.frames_ddot[..., :3, 3]
+    @cached_property
+    def frames_dot(self) -> np.ndarray:
+        if "frames_dot" in self._data:
+            return self._data["frames_dot"]
+        return _homogeneous(_skew(self.frame_angular_velocities) @ self.frames[..., :3, :3], self.velocities, 0.0)
+
+    @cached_property
+    def frames_ddot(self) -> np.ndarray:
+        if "frames_ddot" in self._data:
+            return self._data["frames_ddot"]
+        W = _skew(self.frame_angular_velocities)
+        return _homogeneous((_skew(self.frame_angular_accelerations) + W @ W) @ self.frames[..., :3, :3], self.accelerations, 0.0)
+
+    link_frames = property(lambda self: self._data["link_frames"])
+    com_positions = property(lambda self: self._data["com_positions"])
+    com_velocities = property(lambda self: self._data["com_velocities"])
+    com_accelerations = property(lambda self: self._data["com_accelerations"])
+    angular_velocities = property(lambda self: self._data["angular_velocities"])
+    angular_accelerations = property(lambda self: self._data["angular_accelerations"])
+
+
+def _skew(w: np.ndarray) -> np.ndarray:
+    out = np.zeros(w.shape + (3,))
+    out[..., 0, 1], out[..., 0, 2] = -w[..., 2], w[..., 1]
+    out[..., 1, 0], out[..., 1, 2] = w[..., 2], -w[..., 0]
+    out[..., 2, 0], out[..., 2, 1] = -w[..., 1], w[..., 0]
+    return out
+
+
+def _homogeneous(R: np.ndarray, p: np.ndarray, corner: float) -> np.ndarray:
+    out = np.zeros(R.shape[:-2] + (4, 4))
+    out[..., :3, :3] = R
+    out[..., :3, 3] = p
+    out[..., 3, 3] = corner
+    return out
 
 
 def com_in_body(robot: Robot) -> np.ndarray:
@@ -132,7 +167,7 @@ def vee_rate(R, Rd, Rdd) -> tuple[np.ndarray, np.ndarray]:
     return vee(W), vee(A)
 
 
-def forward_kinematics(robot: Robot, q, qd=None, qdd=None) -> Kinematics:
+def forward_kinematics(robot: Robot, q, qd=None, qdd=None, backend: str = "auto") -> Kinematics:
     """Frames, positions, velocities and accelerations of every joint and link.
 
     Parameters
@@ -144,6 +179,10 @@ def forward_kinematics(robot: Robot, q, qd=None, qdd=None) -> Kinematics:
         Joint rates [rad/s or m/s]; zeros when None.
     qdd : array_like, shape (..., dof), optional
         Joint accelerations [rad/s^2 or m/s^2]; zeros when None.
+    backend : {"auto", "numpy", "compiled"}
+        ``"numpy"``: the thesis' derivative matrices (the reference path);
+        ``"compiled"``: the numba kernels (same results to 1e-12, far faster);
+        ``"auto"``: compiled when numba is installed.
 
     Returns
     -------
@@ -151,6 +190,31 @@ def forward_kinematics(robot: Robot, q, qd=None, qdd=None) -> Kinematics:
         Every field carries the leading shape of ``q``; see :class:`Kinematics`.
     """
     q, qd, qdd = joint_state(robot, q, qd, qdd)
+    kernels = compiled_kernels(backend)
+    if kernels is None:
+        return _forward_kinematics_matrices(robot, q, qd, qdd)
+    return _forward_kinematics_compiled(robot, kernels, q, qd, qdd)
+
+
+def _forward_kinematics_compiled(robot: Robot, kernels, q, qd, qdd) -> Kinematics:
+    batch, dof = q.shape[:-1], robot.dof
+    Q, QD, QDD = (np.ascontiguousarray(a.reshape(-1, dof)) for a in (q, qd, qdd))
+    packed = robot.packed
+    Rf, pf, wf, vf, alf, af = kernels.fk_frames(packed, Q, QD, QDD, False)
+
+    def bodies() -> dict[str, np.ndarray]:
+        Rb, wb, alb, pc, vc, ac = kernels.fk_bodies(packed, Q, QD, QDD)
+        origin = pc - np.einsum("nkij,kj->nki", Rb, packed[6])  # body origin = com - R c_body
+        out = {"link_frames": _homogeneous(Rb, origin, 1.0), "com_positions": pc, "com_velocities": vc,
+               "com_accelerations": ac, "angular_velocities": wb, "angular_accelerations": alb}
+        return {k: v.reshape(batch + v.shape[1:]) for k, v in out.items()}
+
+    shape = lambda a: a.reshape(batch + a.shape[1:])  # noqa: E731
+    return Kinematics(shape(_homogeneous(Rf, pf, 1.0)), shape(vf), shape(af), shape(wf), shape(alf), bodies)
+
+
+def _forward_kinematics_matrices(robot: Robot, q, qd, qdd) -> Kinematics:
+    """The reference path: derivative matrices by the product rule (module docstring)."""
     batch = q.shape[:-1]
     H = np.broadcast_to(np.eye(4), batch + (4, 4))
     Hd = np.zeros(batch + (4, 4))
@@ -170,20 +234,15 @@ def forward_kinematics(robot: Robot, q, qd=None, qdd=None) -> Kinematics:
         frames.append(H), frames_d.append(Hd), frames_dd.append(Hdd)
     stack = lambda seq: np.stack(seq, axis=-3)  # noqa: E731
     B, Bd, Bdd = stack(bodies), stack(bodies_d), stack(bodies_dd)
+    F, Fd, Fdd = stack(frames), stack(frames_d), stack(frames_dd)
     c = np.append(com_in_body(robot), np.ones((robot.n, 1)), axis=1)  # (n, 4)
     apply = lambda M: np.einsum("...nij,nj->...ni", M, c)[..., :3]  # noqa: E731
     omega, alpha = vee_rate(B[..., :3, :3], Bd[..., :3, :3], Bdd[..., :3, :3])
-    return Kinematics(
-        frames=stack(frames),
-        frames_dot=stack(frames_d),
-        frames_ddot=stack(frames_dd),
-        link_frames=B,
-        com_positions=apply(B),
-        com_velocities=apply(Bd),
-        com_accelerations=apply(Bdd),
-        angular_velocities=omega,
-        angular_accelerations=alpha,
-    )
+    w_frames, al_frames = vee_rate(F[..., :3, :3], Fd[..., :3, :3], Fdd[..., :3, :3])
+    derived = {"frames_dot": Fd, "frames_ddot": Fdd, "link_frames": B, "com_positions": apply(B),
+               "com_velocities": apply(Bd), "com_accelerations": apply(Bdd), "angular_velocities": omega,
+               "angular_accelerations": alpha}
+    return Kinematics(F, Fd[..., :3, 3], Fdd[..., :3, 3], w_frames, al_frames, lambda: derived)
 
 
 def derivative_sums(robot: Robot, q, qd=None, qdd=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -12,6 +12,7 @@ import enum
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from functools import cached_property
 from types import MappingProxyType
 from typing import Any
 
@@ -317,6 +318,16 @@ class Robot:
     def is_revolute_variable(self) -> np.ndarray:
         """Boolean mask, shape (dof,): True where the variable is an angle."""
         return np.array([v != "h" for j in self.joints for v in j.type.variables])
+
+    @cached_property
+    def packed(self) -> tuple:
+        """The robot as flat arrays for the compiled kernels (derived once, read-only)."""
+        from ._kernels import pack
+
+        arrays = pack(self)
+        for a in arrays:
+            a.setflags(write=False)
+        return arrays
 
     @property
     def total_mass(self) -> float:

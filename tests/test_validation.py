@@ -37,14 +37,15 @@ def test_broken_solver_fails_loudly(monkeypatch, tmp_path, capsys):
                    "--junit", str(tmp_path / "junit.xml")])
     assert status == 1
     out = capsys.readouterr().out
-    assert "FAILED: IBM 7576 SCARA / moments (recursive) / random" in out
+    assert "FAILED: IBM 7576 SCARA / moments (recursive, numpy) / random" in out
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert summary["passed"] is False
     failed = [c for c in summary["robots"]["ibm_7576_scara"]["checks"] if not c["passed"]]
-    assert {c["check"] for c in failed} >= {"moments (recursive)", "matrix vs recursive"}
+    assert {c["check"] for c in failed} >= {"moments (recursive, numpy)", "matrix vs recursive (numpy)"}
     assert "moments (matrix)" not in {c["check"] for c in failed}
+    assert "moments (recursive, compiled)" not in {c["check"] for c in failed}
     report = (tmp_path / "report.md").read_text()
-    assert "**IBM 7576 SCARA** / moments (recursive) / random" in report
+    assert "**IBM 7576 SCARA** / moments (recursive, numpy) / random" in report
     assert "<failure" in (tmp_path / "junit.xml").read_text()
 
 
@@ -67,3 +68,20 @@ def test_validate_urdf_and_random_robots(tmp_path, capsys):
     assert set(summary["robots"]) == {ur5, "random-0", "random-1"}
     checks = {c["check"] for c in summary["robots"][ur5]["checks"]}
     assert {"original URDF: tau", "original URDF: tip frame", "original URDF: moments"} <= checks
+
+
+def test_broken_compiled_kernel_fails_loudly(monkeypatch, tmp_path, capsys):
+    from cbkit import _kernels
+
+    real = _kernels.rnea
+
+    def flipped(*args):  # a sign error in the compiled tau
+        tau, forces, moments = real(*args)
+        return -tau, forces, moments
+
+    monkeypatch.setattr(_kernels, "rnea", flipped)
+    status = main(["validate", "cincinnati_t3", "--states", "20", "--report", str(tmp_path), "--no-progress"])
+    assert status == 1
+    out = capsys.readouterr().out
+    assert "FAILED: Cincinnati Milacron T3 / tau (recursive, compiled) / random" in out
+    assert "tau (recursive, numpy)" not in out.split("FAILED")[-1]

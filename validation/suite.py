@@ -13,6 +13,7 @@ from dataclasses import dataclass, field, fields
 
 import numpy as np
 
+from cbkit.backend import compiled_available
 from cbkit.dynamics import inverse_dynamics
 from cbkit.kinematics import derivative_sums, forward_kinematics
 from cbkit.model import Robot
@@ -121,20 +122,28 @@ def _result(robot: Robot, check: str, scen: Scenario, value, reference, quantity
 
 
 def _checks(robot: Robot, ref: PinocchioReference, scen: Scenario) -> Iterator[CheckResult]:
+    """Every check on one scenario. Both computational paths are checked: the compiled
+    kernels (when numba is installed) and the numpy reference."""
     q, qd, qdd = scen.q, scen.qd, scen.qdd
-    k = forward_kinematics(robot, q, qd, qdd)
+    backends = ("compiled", "numpy") if compiled_available() else ("numpy",)
     p = ref.kinematics(q, qd, qdd)
-    yield _result(robot, "frames", scen, k.frames, p.frames, "frames")
-    yield _result(robot, "velocities", scen, k.velocities, p.velocities, "velocities")
-    yield _result(robot, "accelerations", scen, k.accelerations, p.accelerations, "accelerations")
+    for backend in backends:
+        k = forward_kinematics(robot, q, qd, qdd, backend=backend)
+        tag = "" if backend == backends[0] else f" ({backend})"
+        yield _result(robot, f"frames{tag}", scen, k.frames, p.frames, "frames")
+        yield _result(robot, f"velocities{tag}", scen, k.velocities, p.velocities, "velocities")
+        yield _result(robot, f"accelerations{tag}", scen, k.accelerations, p.accelerations, "accelerations")
     pd = reference_dynamics(ref, q, qd, qdd)
-    dyn = {m: inverse_dynamics(robot, q, qd, qdd, method=m) for m in ("recursive", "matrix")}
+    dyn = {f"recursive, {b}": inverse_dynamics(robot, q, qd, qdd, method="recursive", backend=b) for b in backends}
+    dyn["matrix"] = inverse_dynamics(robot, q, qd, qdd, method="matrix")
     for m, d in dyn.items():
         yield _result(robot, f"tau ({m})", scen, d.tau, pd.tau, "tau")
         yield _result(robot, f"forces ({m})", scen, d.forces[:, pd.joints], pd.forces, "forces")
         yield _result(robot, f"moments ({m})", scen, d.moments[:, pd.joints], pd.moments, "moments")
     both = lambda d: np.concatenate([d.forces, d.moments], axis=-1)  # noqa: E731
-    yield _result(robot, "matrix vs recursive", scen, both(dyn["matrix"]), both(dyn["recursive"]), "matrix_vs_recursive")
+    for b in backends:
+        yield _result(robot, f"matrix vs recursive ({b})", scen, both(dyn["matrix"]), both(dyn[f"recursive, {b}"]),
+                      "matrix_vs_recursive")
 
 
 _URDF_QUANTITIES = (
