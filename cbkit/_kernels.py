@@ -19,7 +19,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-__all__ = ["pack", "fk_frames", "fk_bodies", "rnea"]
+__all__ = ["pack", "fk_frames", "fk_bodies", "rnea", "end_effector_positions"]
 
 R_, P_, S_, F_ = 0, 1, 2, 3
 PARALLEL_MIN = 4096  # states from which the two-thread kernels pay off
@@ -41,7 +41,31 @@ def pack(robot) -> tuple:
     com = com_in_body(robot).reshape(n, 3)
     mass = np.array([l.mass for l in robot.links], dtype=float)
     Ib = np.array([l.inertia_matrix for l in robot.links]).reshape(n, 3, 3)
-    return (jt, np.ascontiguousarray(K[:, :3, :3]), np.ascontiguousarray(K[:, :3, 3]), Rz0, a, qoff, com, mass, Ib)
+    ints = np.concatenate([jt, qoff])
+    floats = np.concatenate([K[:, :3, :3].ravel(), K[:, :3, 3].ravel(), Rz0.ravel(), a, com.ravel(), mass, Ib.ravel()])
+    return ints, floats, com
+
+
+@nb.njit(cache=True, inline="always")
+def _unpack(ints, floats):
+    """The packed model's arrays (views into the two buffers)."""
+    n = ints.shape[0] // 2
+    jt, qoff = ints[:n], ints[n:]
+    o = 0
+    KR = floats[o:o + 9 * n].reshape((n, 3, 3))
+    o += 9 * n
+    Kt = floats[o:o + 3 * n].reshape((n, 3))
+    o += 3 * n
+    Rz0 = floats[o:o + 9 * n].reshape((n, 3, 3))
+    o += 9 * n
+    aS = floats[o:o + n]
+    o += n
+    com = floats[o:o + 3 * n].reshape((n, 3))
+    o += 3 * n
+    mass = floats[o:o + n]
+    o += n
+    Ib = floats[o:o + 9 * n].reshape((n, 3, 3))
+    return jt, qoff, KR, Kt, Rz0, aS, com, mass, Ib
 
 
 @nb.njit(cache=True, inline="always")
@@ -87,9 +111,10 @@ def _matmul(out, A, B):
 
 
 @nb.njit(cache=True)
-def _chain(jt, KR, Kt, Rz0, aS, qoff, com, q, qd, qdd, Rf, pf, wf, vf, alf, af, Rb, wb, alb, pc, vc, ac, yv):
+def _chain(jt, KR, Kt, Rz0, aS, qoff, com, q, qd, qdd, Rf, pf, wf, vf, alf, af, Rb, wb, alb, pc, vc, ac, yv,
+           with_com=True):
     """One state: frames 0..n (R, p, w, v, al, a), bodies 0..n-1 (R, w, al), centres of
-    mass (p, v, a), and each S joint's body y axis."""
+    mass (p, v, a) unless ``with_com`` is False, and each S joint's body y axis."""
     n = jt.shape[0]
     for r in range(3):
         for c in range(3):
@@ -154,10 +179,11 @@ def _chain(jt, KR, Kt, Rz0, aS, qoff, com, q, qd, qdd, Rf, pf, wf, vf, alf, af, 
             d = _matvec(Rb[i], Kt[i])
         _store(wb[i], wbv)
         _store(alb[i], albv)
-        rc = _matvec(Rb[i], (com[i, 0], com[i, 1], com[i, 2]))
-        _store(pc[i], _axpy(1.0, rc, pb))
-        _store(vc[i], _axpy(1.0, _cross(wbv, rc), vb))
-        _store(ac[i], _axpy(1.0, _cross(wbv, _cross(wbv, rc)), _axpy(1.0, _cross(albv, rc), ab)))
+        if with_com:
+            rc = _matvec(Rb[i], (com[i, 0], com[i, 1], com[i, 2]))
+            _store(pc[i], _axpy(1.0, rc, pb))
+            _store(vc[i], _axpy(1.0, _cross(wbv, rc), vb))
+            _store(ac[i], _axpy(1.0, _cross(wbv, _cross(wbv, rc)), _axpy(1.0, _cross(albv, rc), ab)))
         _store(pf[i + 1], _axpy(1.0, d, pb))
         _store(vf[i + 1], _axpy(1.0, _cross(wbv, d), vb))
         _store(af[i + 1], _axpy(1.0, _cross(wbv, _cross(wbv, d)), _axpy(1.0, _cross(albv, d), ab)))
@@ -172,37 +198,79 @@ def _scratch(n):
 
 
 @nb.njit(cache=True)
-def _fk_range(start, stop, jt, KR, Kt, Rz0, aS, qoff, com, q, qd, qdd, Rf, pf, wf, vf, alf, af, bodies,
-              Rb, wb, alb, pc, vc, ac):
+def _fk_range(start, stop, ints, floats, q, qd, qdd, H, X, W, B):
+    """States start..stop-1: frames into H (4x4) and X (origin velocity, acceleration on
+    axis 2); when W and B have states, the frames' angular velocity and acceleration into
+    W and the bodies into B (w, al, centre of mass p, v, a in rows 0-4, the rotation in
+    rows 6-8), else into scratch."""
+    jt, qoff, KR, Kt, Rz0, aS, com, mass, Ib = _unpack(ints, floats)
     n = jt.shape[0]
     yv = np.empty((n, 3))
-    if bodies:
-        for s in range(start, stop):
-            _chain(jt, KR, Kt, Rz0, aS, qoff, com, q[s], qd[s], qdd[s], Rf[s], pf[s], wf[s], vf[s], alf[s], af[s],
-                   Rb[s], wb[s], alb[s], pc[s], vc[s], ac[s], yv)
-    else:
-        sRb, swb, salb = np.empty((n, 3, 3)), np.empty((n, 3)), np.empty((n, 3))
-        spc, svc, sac = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3))
-        for s in range(start, stop):
-            _chain(jt, KR, Kt, Rz0, aS, qoff, com, q[s], qd[s], qdd[s], Rf[s], pf[s], wf[s], vf[s], alf[s], af[s],
-                   sRb, swb, salb, spc, svc, sac, yv)
+    keep = B.shape[0] > 0
+    # contiguous scratch (fast), copied out after each state
+    Rf, pf, wf, vf = np.empty((n + 1, 3, 3)), np.empty((n + 1, 3)), np.empty((n + 1, 3)), np.empty((n + 1, 3))
+    alf, af = np.empty((n + 1, 3)), np.empty((n + 1, 3))
+    Rb, wb, alb = np.empty((n, 3, 3)), np.empty((n, 3)), np.empty((n, 3))
+    pc, vc, ac = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3))
+    for s in range(start, stop):
+        _chain(jt, KR, Kt, Rz0, aS, qoff, com, q[s], qd[s], qdd[s], Rf, pf, wf, vf, alf, af, Rb, wb, alb, pc, vc, ac,
+               yv, keep)
+        Hs, Xs = H[s], X[s]
+        for i in range(n + 1):
+            for r in range(3):
+                Hs[i, r, 0], Hs[i, r, 1], Hs[i, r, 2], Hs[i, r, 3] = Rf[i, r, 0], Rf[i, r, 1], Rf[i, r, 2], pf[i, r]
+                Xs[i, 0, r], Xs[i, 1, r] = vf[i, r], af[i, r]
+            Hs[i, 3, 0] = Hs[i, 3, 1] = Hs[i, 3, 2] = 0.0
+            Hs[i, 3, 3] = 1.0
+        if keep:
+            Ws, Bs = W[s], B[s]
+            for i in range(n + 1):
+                for r in range(3):
+                    Ws[i, 0, r], Ws[i, 1, r] = wf[i, r], alf[i, r]
+            for i in range(n):
+                for r in range(3):
+                    Bs[i, 0, r], Bs[i, 1, r], Bs[i, 2, r] = wb[i, r], alb[i, r], pc[i, r]
+                    Bs[i, 3, r], Bs[i, 4, r] = vc[i, r], ac[i, r]
+                    Bs[i, 6 + r, 0], Bs[i, 6 + r, 1], Bs[i, 6 + r, 2] = Rb[i, r, 0], Rb[i, r, 1], Rb[i, r, 2]
 
 
 @nb.njit(cache=True, parallel=True)
-def _fk_parallel(chunks, jt, KR, Kt, Rz0, aS, qoff, com, q, qd, qdd, Rf, pf, wf, vf, alf, af, bodies, Rb, wb, alb, pc, vc, ac):
+def _fk_parallel(chunks, ints, floats, q, qd, qdd, H, X, W, B):
     N = q.shape[0]
     for c in nb.prange(chunks):
-        _fk_range(c * N // chunks, (c + 1) * N // chunks, jt, KR, Kt, Rz0, aS, qoff, com, q, qd, qdd,
-                  Rf, pf, wf, vf, alf, af, bodies, Rb, wb, alb, pc, vc, ac)
+        _fk_range(c * N // chunks, (c + 1) * N // chunks, ints, floats, q, qd, qdd, H, X, W, B)
 
 
 @nb.njit(cache=True)
-def _rnea_range(start, stop, jt, KR, Kt, Rz0, aS, qoff, com, mass, Ib, g, mp, q, qd, qdd, tau, F, M):
+def _rnea_range(start, stop, ints, floats, g, mp, q, qd, qdd, tau, F, M):
+    jt, qoff, KR, Kt, Rz0, aS, com, mass, Ib = _unpack(ints, floats)
     n = jt.shape[0]
-    Rf, pf, wf, vf, alf, af = (np.empty((n + 1, 3, 3)), np.empty((n + 1, 3)), np.empty((n + 1, 3)),
-                               np.empty((n + 1, 3)), np.empty((n + 1, 3)), np.empty((n + 1, 3)))
-    Rb, wb, alb = np.empty((n, 3, 3)), np.empty((n, 3)), np.empty((n, 3))
-    pc, vc, ac, yv = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3))
+    buf = np.empty(24 * (2 * n + 1))  # one scratch allocation, cut into the arrays
+    Rf = buf[:9 * (n + 1)].reshape((n + 1, 3, 3))
+    o = 9 * (n + 1)
+    pf = buf[o:o + 3 * (n + 1)].reshape((n + 1, 3))
+    o += 3 * (n + 1)
+    wf = buf[o:o + 3 * (n + 1)].reshape((n + 1, 3))
+    o += 3 * (n + 1)
+    vf = buf[o:o + 3 * (n + 1)].reshape((n + 1, 3))
+    o += 3 * (n + 1)
+    alf = buf[o:o + 3 * (n + 1)].reshape((n + 1, 3))
+    o += 3 * (n + 1)
+    af = buf[o:o + 3 * (n + 1)].reshape((n + 1, 3))
+    o += 3 * (n + 1)
+    Rb = buf[o:o + 9 * n].reshape((n, 3, 3))
+    o += 9 * n
+    wb = buf[o:o + 3 * n].reshape((n, 3))
+    o += 3 * n
+    alb = buf[o:o + 3 * n].reshape((n, 3))
+    o += 3 * n
+    pc = buf[o:o + 3 * n].reshape((n, 3))
+    o += 3 * n
+    vc = buf[o:o + 3 * n].reshape((n, 3))
+    o += 3 * n
+    ac = buf[o:o + 3 * n].reshape((n, 3))
+    o += 3 * n
+    yv = np.empty((n, 3))
     for s in range(start, stop):
         _chain(jt, KR, Kt, Rz0, aS, qoff, com, q[s], qd[s], qdd[s], Rf, pf, wf, vf, alf, af, Rb, wb, alb, pc, vc, ac, yv)
         Fn = (mp * af[n, 0], mp * af[n, 1], mp * (af[n, 2] + g))
@@ -235,55 +303,95 @@ def _rnea_range(start, stop, jt, KR, Kt, Rz0, aS, qoff, com, mass, Ib, g, mp, q,
 
 
 @nb.njit(cache=True, parallel=True)
-def _rnea_parallel(chunks, jt, KR, Kt, Rz0, aS, qoff, com, mass, Ib, g, mp, q, qd, qdd, tau, F, M):
+def _rnea_parallel(chunks, ints, floats, g, mp, q, qd, qdd, tau, F, M):
     N = q.shape[0]
     for c in nb.prange(chunks):
-        _rnea_range(c * N // chunks, (c + 1) * N // chunks, jt, KR, Kt, Rz0, aS, qoff, com, mass, Ib, g, mp,
-                    q, qd, qdd, tau, F, M)
+        _rnea_range(c * N // chunks, (c + 1) * N // chunks, ints, floats, g, mp, q, qd, qdd, tau, F, M)
 
 
 def _flat(x, dof):
     return np.ascontiguousarray(np.asarray(x, dtype=float).reshape(-1, dof))
 
 
+_NO_BODIES = np.empty((0, 0, 9, 3))
+_NO_RATES = np.empty((0, 0, 2, 3))
+
+
 def fk_frames(packed, q, qd, qdd, bodies: bool):
-    """Frames (R, p, w, v, al, a) of N states, and the bodies' when ``bodies``.
+    """Frames of N states: H (N, n+1, 4, 4) and X (N, n+1, 2, 3), each frame origin's
+    velocity and acceleration; with ``bodies`` also W (N, n+1, 2, 3), each frame's angular
+    velocity and acceleration, and B (N, n, 9, 3): each body's w, al, centre-of-mass p, v,
+    a (rows 0-4) and rotation (rows 6-8).
 
     q, qd, qdd : ndarray, shape (N, dof), validated and C-contiguous.
-    Returns a tuple of arrays with leading dimension N.
     """
-    jt, KR, Kt, Rz0, aS, qoff, com, mass, Ib = packed
-    n = jt.shape[0]
+    ints, floats, _ = packed
+    n = ints.shape[0] // 2
     N = q.shape[0]
-    Rf, pf, wf, vf, alf, af = (np.empty((N, n + 1, 3, 3)), np.empty((N, n + 1, 3)), np.empty((N, n + 1, 3)),
-                               np.empty((N, n + 1, 3)), np.empty((N, n + 1, 3)), np.empty((N, n + 1, 3)))
-    nb_ = N if bodies else 1
-    Rb, wb, alb = np.empty((nb_, n, 3, 3)), np.empty((nb_, n, 3)), np.empty((nb_, n, 3))
-    pc, vc, ac = np.empty((nb_, n, 3)), np.empty((nb_, n, 3)), np.empty((nb_, n, 3))
-    args = (jt, KR, Kt, Rz0, aS, qoff, com, q, qd, qdd, Rf, pf, wf, vf, alf, af, bodies, Rb, wb, alb, pc, vc, ac)
+    H = np.empty((N, n + 1, 4, 4))
+    X = np.empty((N, n + 1, 2, 3))
+    W = np.empty((N, n + 1, 2, 3)) if bodies else _NO_RATES
+    B = np.empty((N, n, 9, 3)) if bodies else _NO_BODIES
     if N >= PARALLEL_MIN:
-        _fk_parallel(nb.get_num_threads(), *args)
+        _fk_parallel(nb.get_num_threads(), ints, floats, q, qd, qdd, H, X, W, B)
     else:
-        _fk_range(0, N, *args)
-    return (Rf, pf, wf, vf, alf, af) + ((Rb, wb, alb, pc, vc, ac) if bodies else ())
+        _fk_range(0, N, ints, floats, q, qd, qdd, H, X, W, B)
+    if not bodies:
+        return H, X
+    return H, X, W, B
 
 
 def fk_bodies(packed, q, qd, qdd):
-    """Bodies (R, w, al) and centres of mass (p, v, a) of N states."""
-    return fk_frames(packed, q, qd, qdd, True)[6:]
+    """Frames' angular velocity and acceleration (N, n+1, 3), bodies' R (N, n, 3, 3), w,
+    al, and centres of mass' p, v, a (N, n, 3) of N states."""
+    _, _, W, B = fk_frames(packed, q, qd, qdd, True)
+    return W[:, :, 0], W[:, :, 1], B[:, :, 6:9], B[:, :, 0], B[:, :, 1], B[:, :, 2], B[:, :, 3], B[:, :, 4]
 
 
 def rnea(packed, gravity: float, payload: float, q, qd, qdd):
     """Exact recursive Newton-Euler: tau (N, dof), F and M (N, n, 3), base frame."""
-    jt, KR, Kt, Rz0, aS, qoff, com, mass, Ib = packed
-    n = jt.shape[0]
+    ints, floats, _ = packed
+    n = ints.shape[0] // 2
     N, dof = q.shape
     tau = np.zeros((N, dof))
     F = np.empty((N, n, 3))
     M = np.empty((N, n, 3))
-    args = (jt, KR, Kt, Rz0, aS, qoff, com, mass, Ib, float(gravity), float(payload), q, qd, qdd, tau, F, M)
+    args = (ints, floats, float(gravity), float(payload), q, qd, qdd, tau, F, M)
     if N >= PARALLEL_MIN:
         _rnea_parallel(nb.get_num_threads(), *args)
     else:
         _rnea_range(0, N, *args)
     return tau, F, M
+
+
+@nb.njit(cache=True)
+def _ee_range(start, stop, ints, floats, q, out):
+    jt, qoff, KR, Kt, Rz0, aS, com, mass, Ib = _unpack(ints, floats)
+    n = jt.shape[0]
+    Hs = np.empty((n + 1, 4, 4))
+    X = np.empty((n + 1, 4, 3))  # scratch: w, v, al, a
+    S = np.empty((n, 9, 3))
+    yv = np.empty((n, 3))
+    zero = np.zeros(q.shape[1])
+    for s in range(start, stop):
+        _chain(jt, KR, Kt, Rz0, aS, qoff, com, q[s], zero, zero, Hs[:, :3, :3], Hs[:, :3, 3], X[:, 0], X[:, 1],
+               X[:, 2], X[:, 3], S[:, 6:9], S[:, 0], S[:, 1], S[:, 2], S[:, 3], S[:, 4], yv, False)
+        out[s, 0], out[s, 1], out[s, 2] = Hs[n, 0, 3], Hs[n, 1, 3], Hs[n, 2, 3]
+
+
+@nb.njit(cache=True, parallel=True)
+def _ee_parallel(chunks, ints, floats, q, out):
+    N = q.shape[0]
+    for c in nb.prange(chunks):
+        _ee_range(c * N // chunks, (c + 1) * N // chunks, ints, floats, q, out)
+
+
+def end_effector_positions(packed, q):
+    """End-effector point (N, 3) of N configurations (q of shape (N, dof), C-contiguous)."""
+    ints, floats, _ = packed
+    out = np.empty((q.shape[0], 3))
+    if q.shape[0] >= PARALLEL_MIN:
+        _ee_parallel(nb.get_num_threads(), ints, floats, q, out)
+    else:
+        _ee_range(0, q.shape[0], ints, floats, q, out)
+    return out

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import importlib
+import importlib.util
+import sys
 from types import ModuleType
 
 from .errors import InputError
@@ -24,6 +26,9 @@ def compiled_kernels(backend: str) -> ModuleType | None:
     """
     if backend == "numpy":
         return None
+    loaded = sys.modules.get("cbkit._kernels")
+    if loaded is not None and backend in BACKENDS:
+        return loaded
     if backend not in BACKENDS:
         raise InputError(f"unknown backend {backend!r}; choose one of {', '.join(BACKENDS)}")
     if backend == "auto" and not compiled_available():

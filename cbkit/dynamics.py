@@ -23,6 +23,7 @@ base-frame components (conventions, "Dynamics outputs").
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Literal
 
@@ -361,7 +362,7 @@ def inverse_dynamics(
     if kernels is not None and method == "recursive" and formulation == "exact":
         g = robot.gravity if gravity is None else float(gravity)
         mp = robot.payload if payload is None else float(payload)
-        if not np.isfinite(g) or not np.isfinite(mp) or mp < 0:
+        if not math.isfinite(g) or not math.isfinite(mp) or mp < 0:
             raise InputError(f"gravity and payload must be finite (payload >= 0), got {g!r}, {mp!r}")
         batch, dof = q.shape[:-1], robot.dof
         flat = (np.ascontiguousarray(a.reshape(-1, dof)) for a in (q, qd, qdd))

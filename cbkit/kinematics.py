@@ -59,15 +59,17 @@ class Kinematics:
     """
 
     frames: np.ndarray
-    velocities: np.ndarray
-    accelerations: np.ndarray
-    frame_angular_velocities: np.ndarray
-    frame_angular_accelerations: np.ndarray
+    _rates: np.ndarray = field(repr=False)  # (..., n+1, 2, 3): origin velocity and acceleration
     _derived: Callable[[], dict[str, np.ndarray]] = field(repr=False)
 
     @property
     def positions(self) -> np.ndarray:
         return self.frames[..., :3, 3]
+
+    velocities = property(lambda self: self._rates[..., 0, :])
+    accelerations = property(lambda self: self._rates[..., 1, :])
+    frame_angular_velocities = property(lambda self: self._data["frame_angular_velocities"])
+    frame_angular_accelerations = property(lambda self: self._data["frame_angular_accelerations"])
 
     @cached_property
     def _data(self) -> dict[str, np.ndarray]:
@@ -200,17 +202,19 @@ def _forward_kinematics_compiled(robot: Robot, kernels, q, qd, qdd) -> Kinematic
     batch, dof = q.shape[:-1], robot.dof
     Q, QD, QDD = (np.ascontiguousarray(a.reshape(-1, dof)) for a in (q, qd, qdd))
     packed = robot.packed
-    Rf, pf, wf, vf, alf, af = kernels.fk_frames(packed, Q, QD, QDD, False)
+    H, X = kernels.fk_frames(packed, Q, QD, QDD, False)
 
     def bodies() -> dict[str, np.ndarray]:
-        Rb, wb, alb, pc, vc, ac = kernels.fk_bodies(packed, Q, QD, QDD)
-        origin = pc - np.einsum("nkij,kj->nki", Rb, packed[6])  # body origin = com - R c_body
+        wf, alf, Rb, wb, alb, pc, vc, ac = kernels.fk_bodies(packed, Q, QD, QDD)
+        origin = pc - np.einsum("nkij,kj->nki", Rb, packed[2])  # body origin = com - R c_body
         out = {"link_frames": _homogeneous(Rb, origin, 1.0), "com_positions": pc, "com_velocities": vc,
-               "com_accelerations": ac, "angular_velocities": wb, "angular_accelerations": alb}
+               "com_accelerations": ac, "angular_velocities": wb, "angular_accelerations": alb,
+               "frame_angular_velocities": wf, "frame_angular_accelerations": alf}
         return {k: v.reshape(batch + v.shape[1:]) for k, v in out.items()}
 
-    shape = lambda a: a.reshape(batch + a.shape[1:])  # noqa: E731
-    return Kinematics(shape(_homogeneous(Rf, pf, 1.0)), shape(vf), shape(af), shape(wf), shape(alf), bodies)
+    if len(batch) == 1:
+        return Kinematics(H, X, bodies)
+    return Kinematics(H.reshape(batch + H.shape[1:]), X.reshape(batch + X.shape[1:]), bodies)
 
 
 def _forward_kinematics_matrices(robot: Robot, q, qd, qdd) -> Kinematics:
@@ -241,8 +245,10 @@ def _forward_kinematics_matrices(robot: Robot, q, qd, qdd) -> Kinematics:
     w_frames, al_frames = vee_rate(F[..., :3, :3], Fd[..., :3, :3], Fdd[..., :3, :3])
     derived = {"frames_dot": Fd, "frames_ddot": Fdd, "link_frames": B, "com_positions": apply(B),
                "com_velocities": apply(Bd), "com_accelerations": apply(Bdd), "angular_velocities": omega,
-               "angular_accelerations": alpha}
-    return Kinematics(F, Fd[..., :3, 3], Fdd[..., :3, 3], w_frames, al_frames, lambda: derived)
+               "angular_accelerations": alpha, "frame_angular_velocities": w_frames,
+               "frame_angular_accelerations": al_frames}
+    rates = np.stack([Fd[..., :3, 3], Fdd[..., :3, 3]], axis=-2)
+    return Kinematics(F, rates, lambda: derived)
 
 
 def derivative_sums(robot: Robot, q, qd=None, qdd=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

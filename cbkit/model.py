@@ -34,12 +34,15 @@ class JointType(enum.Enum):
     @property
     def variables(self) -> tuple[str, ...]:
         """Names of the joint's variables, in the order they appear in ``q``."""
-        return {"R": ("theta",), "P": ("h",), "S": ("theta", "phi"), "F": ()}[self.value]
+        return _VARIABLES[self.value]
 
     @property
     def nvars(self) -> int:
         """Number of entries the joint contributes to ``q``."""
-        return len(self.variables)
+        return len(_VARIABLES[self.value])
+
+
+_VARIABLES = MappingProxyType({"R": ("theta",), "P": ("h",), "S": ("theta", "phi"), "F": ()})
 
 
 def _finite(value: float) -> bool:
@@ -276,12 +279,12 @@ class Robot:
         """Number of joints (and links)."""
         return len(self.joints)
 
-    @property
+    @cached_property
     def dof(self) -> int:
         """Length of the joint-variable vector ``q``."""
         return sum(j.type.nvars for j in self.joints)
 
-    @property
+    @cached_property
     def offsets(self) -> tuple[int, ...]:
         """Index in ``q`` of each joint's first variable."""
         out, k = [], 0
@@ -309,7 +312,7 @@ class Robot:
         """One name a joint: its own ``name`` or ``joint<i>`` (1-based)."""
         return tuple(j.name or f"joint{i}" for i, j in enumerate(self.joints, start=1))
 
-    @property
+    @cached_property
     def variable_names(self) -> tuple[str, ...]:
         """One name an entry of ``q``, e.g. ``theta1``, ``h3``, ``phi1`` (1-based joint)."""
         return tuple(f"{v}{i}" for i, j in enumerate(self.joints, start=1) for v in j.type.variables)

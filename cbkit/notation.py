@@ -196,7 +196,9 @@ def shape_parameters(T) -> tuple[tuple[float, float, float, float, float], float
 
     ``T = shape_matrix(theta, h, r, alpha, beta) @ shape_matrix(gamma, 0, 0, 0, 0)``,
     with theta in (-pi/2, pi/2] (r then carries the sign) and theta = 0 when the
-    translation lies on Z. The Bryant angles follow eq. 2.2 with gamma the third angle.
+    translation lies on Z. The Bryant angles follow eq. 2.2 with gamma the third angle;
+    of their two solutions the one with |gamma| <= pi/2 is returned (so a half turn about
+    Z is alpha = beta = pi, gamma = 0).
 
     Parameters
     ----------
@@ -229,4 +231,8 @@ def shape_parameters(T) -> tuple[tuple[float, float, float, float, float], float
         alpha = 0.0
         gamma = float(np.arctan2(B[1, 0], B[1, 1]))
     beta = float(np.arctan2(sb, cb))
+    if abs(gamma) > np.pi / 2:  # the other Bryant solution: (alpha + pi, pi - beta, gamma - pi)
+        alpha = float(np.arctan2(np.sin(alpha + np.pi), np.cos(alpha + np.pi)))
+        beta = float(np.arctan2(np.sin(np.pi - beta), np.cos(np.pi - beta)))
+        gamma = float(np.arctan2(np.sin(gamma - np.pi), np.cos(gamma - np.pi)))
     return (theta, float(pz), r, alpha, beta), gamma

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from .errors import InputError
@@ -10,7 +12,19 @@ from .model import Robot
 __all__ = ["joint_state", "split_by_joint"]
 
 
+def _all_finite(arr: np.ndarray) -> bool:
+    """True when no entry is NaN or inf: a non-finite entry makes the sum non-finite
+    (small arrays are summed in Python, faster than a numpy call)."""
+    if arr.size <= 64:
+        return math.isfinite(math.fsum(arr.ravel().tolist())) or bool(np.isfinite(arr).all())
+    return math.isfinite(arr.sum()) or bool(np.isfinite(arr).all())
+
+
 def _array(robot: Robot, name: str, value, like: np.ndarray | None) -> np.ndarray:
+    if (type(value) is np.ndarray and value.dtype == np.float64 and value.ndim
+            and value.shape[-1] == robot.dof and (like is None or value.shape == like.shape)
+            and _all_finite(value)):
+        return value  # the common case, checked cheaply
     if value is None:
         if like is None:
             raise InputError(f"{name} is required")
@@ -23,7 +37,7 @@ def _array(robot: Robot, name: str, value, like: np.ndarray | None) -> np.ndarra
         raise InputError(
             f"{name} must have shape (dof,) or (N, dof) with dof = {robot.dof} for {robot.name!r}, got shape {arr.shape}"
         )
-    if not np.all(np.isfinite(arr)):
+    if not np.isfinite(arr).all():
         bad = np.argwhere(~np.isfinite(arr))[0]
         raise InputError(f"{name} has a non-finite value at index {tuple(int(i) for i in bad)}")
     if like is not None and arr.shape != like.shape:

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .backend import compiled_kernels
 from .errors import InputError
 from .model import JointType, Robot
 from .notation import joint_matrix
@@ -26,7 +27,7 @@ from .state import joint_state, split_by_joint
 __all__ = ["end_effector_positions", "WorkspaceSample", "sample_workspace", "total_link_length", "maximum_reach"]
 
 
-def end_effector_positions(robot: Robot, q, chunk: int = 100_000) -> np.ndarray:
+def end_effector_positions(robot: Robot, q, chunk: int = 100_000, backend: str = "auto") -> np.ndarray:
     """End-effector point for many configurations, positions only.
 
     Parameters
@@ -35,7 +36,9 @@ def end_effector_positions(robot: Robot, q, chunk: int = 100_000) -> np.ndarray:
     q : array_like, shape (N, dof)
         [rad or m].
     chunk : int
-        States a chunk (bounds memory).
+        States a chunk of the numpy path (bounds memory).
+    backend : {"auto", "numpy", "compiled"}
+        See :func:`cbkit.forward_kinematics`.
 
     Returns
     -------
@@ -44,6 +47,9 @@ def end_effector_positions(robot: Robot, q, chunk: int = 100_000) -> np.ndarray:
     """
     q, _, _ = joint_state(robot, q)
     q = q.reshape(-1, robot.dof)
+    kernels = compiled_kernels(backend)
+    if kernels is not None:
+        return kernels.end_effector_positions(robot.packed, np.ascontiguousarray(q))
     out = np.empty((len(q), 3))
     for start in range(0, len(q), chunk):
         part = q[start : start + chunk]

@@ -50,3 +50,13 @@ def test_unknown_backend_is_a_clear_error():
     robot = cbkit.load_robot("cincinnati_t3")
     with pytest.raises(cbkit.InputError, match="unknown backend"):
         cbkit.forward_kinematics(robot, robot.home, backend="gpu")
+
+
+@pytest.mark.parametrize("robot", _robots()[:12], ids=lambda r: r.name)
+def test_end_effector_positions_both_paths(robot):
+    from cbkit.workspace import end_effector_positions
+
+    q, _, _ = random_states(robot, 5000, 52)
+    a = end_effector_positions(robot, q, backend="compiled")
+    b = end_effector_positions(robot, q, backend="numpy")
+    assert np.abs(a - b).max() <= 1e-12 * max(1.0, np.abs(b).max())

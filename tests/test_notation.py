@@ -81,3 +81,22 @@ def test_s_joint_orientation_does_not_depend_on_phi():
     np.testing.assert_allclose(a[:3, :3], b[:3, :3], atol=1e-15)
     # eq. 2.7: h = a cos(phi), r = a sin(phi)
     np.testing.assert_allclose(np.linalg.norm(a[:3, 3]), j.a, atol=1e-15)
+
+
+def test_shape_parameters_inverts_the_shape_matrix():
+    """T = shape(theta, h, r, alpha, beta) Rz(gamma) for any rigid transform, with
+    |gamma| <= 90 deg; beta = +-90 deg (gimbal lock) included."""
+    from cbkit.notation import shape_parameters
+
+    rng = np.random.default_rng(4)
+    for k in range(500):
+        x = rng.uniform(-3, 3, 6)
+        if k % 4 == 0:
+            x[4] = np.sign(x[4]) * np.pi / 2
+        T = cbkit.shape_matrix(*x[:5]) @ cbkit.shape_matrix(x[5], 0, 0, 0, 0)
+        params, gamma = shape_parameters(T)
+        assert abs(gamma) <= np.pi / 2 + 1e-12
+        np.testing.assert_allclose(cbkit.shape_matrix(*params) @ cbkit.shape_matrix(gamma, 0, 0, 0, 0), T, atol=1e-13)
+    # a half turn about Z needs no residual: Rz(pi) = Rx(pi) Ry(pi)
+    params, gamma = shape_parameters(cbkit.shape_matrix(np.pi, 0, 0, 0, 0))
+    assert gamma == 0.0
