@@ -24,7 +24,7 @@ from cbkit.converters.example_robots import example_robot_urdf
 from cbkit.converters.urdf import from_urdf
 from cbkit.dynamics import inverse_dynamics
 from cbkit.validation.pinocchio_ref import PinocchioReference
-from cbkit.workspace import end_effector_positions
+from cbkit.workspace import end_effector_positions, sample_workspace
 
 
 def median_time(fn, repeats: int) -> float:
@@ -127,6 +127,8 @@ def main() -> None:
             qb = states(robot, big, 3)[0]
             t_ws = median_time(lambda: end_effector_positions(robot, qb), max(1, R // 2))
             row("workspace sampling, positions, 10^6 states (total, s)", name, big, t_ws / 1e6, float("nan"), "us<=1000000")
+            t_sw = median_time(lambda: sample_workspace(robot, big, seed=0), 1)
+            row("sample_workspace 10^6 (+ voxels, hull, reach; total, s)", name, big, t_sw / 1e6, float("nan"), "")
             # 10^6 states of inverse dynamics in chunks of 10^5: peak traced memory
             tracemalloc.start()
             t = time.perf_counter()
