@@ -33,6 +33,7 @@ from .errors import InputError
 from .backend import compiled_kernels
 from .kinematics import Kinematics, forward_kinematics
 from .model import JointType, Robot
+from .notation import skew
 from .state import joint_state, split_by_joint
 
 __all__ = ["Dynamics", "LinkLoads", "inverse_dynamics", "assemble_matrix_system", "link_loads", "generalized_forces"]
@@ -85,6 +86,15 @@ class LinkLoads:
     com: np.ndarray
     joints: np.ndarray
     load_force: np.ndarray
+
+
+def _gravity_payload(robot: Robot, gravity: float | None, payload: float | None) -> tuple[float, float]:
+    """The robot's gravity [m/s^2] and payload [kg], or their overrides, checked."""
+    g = robot.gravity if gravity is None else float(gravity)
+    mp = robot.payload if payload is None else float(payload)
+    if not math.isfinite(g) or not math.isfinite(mp) or mp < 0:
+        raise InputError(f"gravity and payload must be finite (payload >= 0), got {g!r}, {mp!r}")
+    return g, mp
 
 
 def _check_choice(name: str, value: str, allowed: tuple[str, ...]) -> None:
@@ -156,10 +166,7 @@ def link_loads(
         [kg]; the robot's when None.
     """
     _check_choice("formulation", formulation, _FORMULATIONS)
-    g = robot.gravity if gravity is None else float(gravity)
-    mp = robot.payload if payload is None else float(payload)
-    if not np.isfinite(g) or not np.isfinite(mp) or mp < 0:
-        raise InputError(f"gravity and payload must be finite (payload >= 0), got {g!r}, {mp!r}")
+    g, mp = _gravity_payload(robot, gravity, payload)
     g_vec = np.array([0.0, 0.0, -g])
     mass = np.array([l.mass for l in robot.links])
     J, A = k.positions, k.accelerations
@@ -187,14 +194,6 @@ def link_loads(
     )
 
 
-def _skew(v: np.ndarray) -> np.ndarray:
-    out = np.zeros(v.shape + (3,))
-    out[..., 0, 1], out[..., 0, 2] = -v[..., 2], v[..., 1]
-    out[..., 1, 0], out[..., 1, 2] = v[..., 2], -v[..., 0]
-    out[..., 2, 0], out[..., 2, 1] = -v[..., 1], v[..., 0]
-    return out
-
-
 def _assemble(loads: LinkLoads) -> tuple[np.ndarray, np.ndarray]:
     """[A] and [b] of eq. 3.24 from the link loads.
 
@@ -212,11 +211,11 @@ def _assemble(loads: LinkLoads) -> tuple[np.ndarray, np.ndarray]:
     for i in range(n):
         r, s = 6 * i, 6 * i + 3
         A[..., r:r + 3, r:r + 3] = eye
-        A[..., s:s + 3, r:r + 3] = _skew(J[..., i, :] - c[..., i, :])
+        A[..., s:s + 3, r:r + 3] = skew(J[..., i, :] - c[..., i, :])
         A[..., s:s + 3, s:s + 3] = eye
         if i + 1 < n:
             A[..., r:r + 3, r + 6:r + 9] = -eye
-            A[..., s:s + 3, r + 6:r + 9] = -_skew(J[..., i + 1, :] - c[..., i, :])
+            A[..., s:s + 3, r + 6:r + 9] = -skew(J[..., i + 1, :] - c[..., i, :])
             A[..., s:s + 3, s + 6:s + 9] = -eye
         b[..., r:r + 3] = loads.force[..., i, :]
         b[..., s:s + 3] = loads.moment[..., i, :]
@@ -360,10 +359,7 @@ def inverse_dynamics(
     q, qd, qdd = joint_state(robot, q, qd, qdd)
     kernels = compiled_kernels(backend)
     if kernels is not None and method == "recursive" and formulation == "exact":
-        g = robot.gravity if gravity is None else float(gravity)
-        mp = robot.payload if payload is None else float(payload)
-        if not math.isfinite(g) or not math.isfinite(mp) or mp < 0:
-            raise InputError(f"gravity and payload must be finite (payload >= 0), got {g!r}, {mp!r}")
+        g, mp = _gravity_payload(robot, gravity, payload)
         batch, dof = q.shape[:-1], robot.dof
         flat = (np.ascontiguousarray(a.reshape(-1, dof)) for a in (q, qd, qdd))
         tau, forces, moments = kernels.rnea(robot.packed, g, mp, *flat)

@@ -10,12 +10,23 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-__all__ = ["sweep_figures"]
+__all__ = ["sweep_figures", "save_figure"]
 
 _QUANTITIES = [
     ("force", "x", "F_x [N]"), ("force", "y", "F_y [N]"), ("force", "z", "F_z [N]"), ("force", "res", "F_res [N]"),
     ("moment", "x", "M_x [N m]"), ("moment", "y", "M_y [N m]"), ("moment", "z", "M_z [N m]"), ("moment", "res", "M_res [N m]"),
 ]
+
+
+def save_figure(fig, out: Path, stem: str, formats: tuple[str, ...]) -> list[Path]:
+    """Save ``fig`` as ``out/stem.<fmt>`` for every format, close it, return the paths."""
+    paths = []
+    for fmt in formats:
+        path = Path(out) / f"{stem}.{fmt}"
+        fig.savefig(path)
+        paths.append(path)
+    plt.close(fig)
+    return paths
 
 
 def sweep_figures(sweep, out_dir: str | Path, stem: str, formats: tuple[str, ...] = ("png", "svg")) -> list[Path]:
@@ -40,9 +51,5 @@ def sweep_figures(sweep, out_dir: str | Path, stem: str, formats: tuple[str, ...
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=8, ncol=2)
         fig.tight_layout()
-        for fmt in formats:
-            path = out_dir / f"{stem}_{kind}_{comp}.{fmt}"
-            fig.savefig(path)
-            written.append(path)
-        plt.close(fig)
+        written += save_figure(fig, out_dir, f"{stem}_{kind}_{comp}", formats)
     return written

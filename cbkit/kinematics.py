@@ -22,7 +22,7 @@ from itertools import product
 import numpy as np
 
 from .model import JointType, Robot
-from .notation import VariableMatrix, body_matrices, joint_matrix, variable_matrices
+from .notation import VariableMatrix, body_matrices, joint_matrix, skew, variable_matrices
 from .backend import compiled_kernels
 from .state import joint_state, split_by_joint
 
@@ -79,14 +79,14 @@ class Kinematics:
     def frames_dot(self) -> np.ndarray:
         if "frames_dot" in self._data:
             return self._data["frames_dot"]
-        return _homogeneous(_skew(self.frame_angular_velocities) @ self.frames[..., :3, :3], self.velocities, 0.0)
+        return _homogeneous(skew(self.frame_angular_velocities) @ self.frames[..., :3, :3], self.velocities, 0.0)
 
     @cached_property
     def frames_ddot(self) -> np.ndarray:
         if "frames_ddot" in self._data:
             return self._data["frames_ddot"]
-        W = _skew(self.frame_angular_velocities)
-        return _homogeneous((_skew(self.frame_angular_accelerations) + W @ W) @ self.frames[..., :3, :3], self.accelerations, 0.0)
+        W = skew(self.frame_angular_velocities)
+        return _homogeneous((skew(self.frame_angular_accelerations) + W @ W) @ self.frames[..., :3, :3], self.accelerations, 0.0)
 
     link_frames = property(lambda self: self._data["link_frames"])
     com_positions = property(lambda self: self._data["com_positions"])
@@ -94,14 +94,6 @@ class Kinematics:
     com_accelerations = property(lambda self: self._data["com_accelerations"])
     angular_velocities = property(lambda self: self._data["angular_velocities"])
     angular_accelerations = property(lambda self: self._data["angular_accelerations"])
-
-
-def _skew(w: np.ndarray) -> np.ndarray:
-    out = np.zeros(w.shape + (3,))
-    out[..., 0, 1], out[..., 0, 2] = -w[..., 2], w[..., 1]
-    out[..., 1, 0], out[..., 1, 2] = w[..., 2], -w[..., 0]
-    out[..., 2, 0], out[..., 2, 1] = -w[..., 1], w[..., 0]
-    return out
 
 
 def _homogeneous(R: np.ndarray, p: np.ndarray, corner: float) -> np.ndarray:

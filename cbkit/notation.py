@@ -18,7 +18,7 @@ import numpy as np
 
 from .model import Joint, JointType
 
-__all__ = ["shape_matrix", "shape_parameters", "after_motion", "VariableMatrix", "variable_matrices", "body_matrices", "joint_matrix"]
+__all__ = ["shape_matrix", "shape_parameters", "after_motion", "skew", "frame_with_z", "VariableMatrix", "variable_matrices", "body_matrices", "joint_matrix"]
 
 # Generators of rotation about z and y: d/dx Rz(x) = _QZ @ Rz(x), d/dx Ry(x) = _QY @ Ry(x).
 _QZ = np.array([[0.0, -1, 0, 0], [1, 0, 0, 0], [0, 0, 0, 0], [0, 0, 0, 0]])
@@ -149,6 +149,27 @@ def body_matrices(joint: Joint, x) -> list[VariableMatrix]:
         _rotation(shape_matrix(x[..., 0], 0.0, 0.0, 0.0, 0.0), _QZ),
         _rotation(shape_matrix(0.0, 0.0, 0.0, 0.0, x[..., 1]), _QY),
     ]
+
+
+def skew(v) -> np.ndarray:
+    """The cross-product matrix ``[v]`` (``[v] x = v x x``), shape (..., 3, 3)."""
+    v = np.asarray(v, dtype=float)
+    out = np.zeros(v.shape + (3,))
+    out[..., 0, 1], out[..., 0, 2] = -v[..., 2], v[..., 1]
+    out[..., 1, 0], out[..., 1, 2] = v[..., 2], -v[..., 0]
+    out[..., 2, 0], out[..., 2, 1] = -v[..., 1], v[..., 0]
+    return out
+
+
+def frame_with_z(direction) -> np.ndarray:
+    """A rotation, shape (3, 3), whose third column is the unit vector of ``direction``
+    (its rotation about that axis chosen by a fixed rule)."""
+    z = np.asarray(direction, dtype=float)
+    z = z / np.linalg.norm(z)
+    helper = np.array([1.0, 0, 0]) if abs(z[0]) < 0.9 else np.array([0, 1.0, 0])
+    x = np.cross(helper, z)
+    x /= np.linalg.norm(x)
+    return np.column_stack([x, np.cross(z, x), z])
 
 
 def after_motion(joint: Joint) -> np.ndarray:

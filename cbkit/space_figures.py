@@ -11,6 +11,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib import cm, colors  # noqa: E402
 
+from .figures import save_figure as _save  # noqa: E402
 from .spaces import KinematicSpaces, View  # noqa: E402
 from .workspace import WorkspaceSample  # noqa: E402
 
@@ -23,16 +24,6 @@ _AXES = {"x": 0, "y": 1, "z": 2}
 def _data(spaces_or_curve, space: str) -> np.ndarray:
     return {"workspace": spaces_or_curve.positions, "velocity": spaces_or_curve.velocities,
             "acceleration": spaces_or_curve.accelerations}[space]
-
-
-def _save(fig, out: Path, stem: str, formats: tuple[str, ...]) -> list[Path]:
-    paths = []
-    for fmt in formats:
-        path = out / f"{stem}.{fmt}"
-        fig.savefig(path)
-        paths.append(path)
-    plt.close(fig)
-    return paths
 
 
 def projection_figures(spaces: KinematicSpaces, out: Path, stem: str, formats=("png", "svg")) -> list[Path]:

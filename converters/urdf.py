@@ -25,7 +25,7 @@ from lxml import etree
 from cbkit.errors import URDFExportError
 from cbkit.kinematics import com_in_body
 from cbkit.model import Joint, JointType, Robot
-from cbkit.notation import after_motion, shape_matrix
+from cbkit.notation import after_motion, frame_with_z, shape_matrix
 
 __all__ = ["to_urdf", "from_urdf", "write_urdf", "frame_link_name", "EFFORT_PLACEHOLDER", "VELOCITY_PLACEHOLDER"]
 
@@ -56,13 +56,8 @@ def _segment_visual(p0: np.ndarray, p1: np.ndarray, radius: float) -> yourdfpy.V
     length = float(np.linalg.norm(d))
     if length < 1e-9:
         return None
-    z = d / length
-    # rotation taking the cylinder's local z onto the segment
-    helper = np.array([1.0, 0, 0]) if abs(z[0]) < 0.9 else np.array([0, 1.0, 0])
-    x = np.cross(helper, z)
-    x /= np.linalg.norm(x)
     origin = np.eye(4)
-    origin[:3, :3] = np.column_stack([x, np.cross(z, x), z])
+    origin[:3, :3] = frame_with_z(d)  # the cylinder's local z along the segment
     origin[:3, 3] = (p0 + p1) / 2
     return yourdfpy.Visual(origin=origin, geometry=yourdfpy.Geometry(cylinder=yourdfpy.Cylinder(radius=radius, length=length)))
 

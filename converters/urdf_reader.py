@@ -31,7 +31,7 @@ import yourdfpy
 from cbkit.errors import CBKitError, URDFImportError
 from cbkit.kinematics import forward_kinematics
 from cbkit.model import Joint, JointType, Link, Robot
-from cbkit.notation import shape_matrix, shape_parameters
+from cbkit.notation import frame_with_z, shape_matrix, shape_parameters
 
 __all__ = ["from_urdf", "UrdfChain", "urdf_chain"]
 
@@ -153,12 +153,8 @@ def _axis_frame(axis, label: str, name: str) -> np.ndarray:
     norm = np.linalg.norm(a)
     if not np.isfinite(norm) or norm < 1e-12:
         raise URDFImportError(f"{label}: joint {name!r}: key 'axis' must be a non-zero vector, got {axis!r}")
-    z = a / norm
-    helper = np.array([1.0, 0, 0]) if abs(z[0]) < 0.9 else np.array([0, 1.0, 0])
-    x = np.cross(helper, z)
-    x /= np.linalg.norm(x)
     A = np.eye(4)
-    A[:3, :3] = np.column_stack([x, np.cross(z, x), z])
+    A[:3, :3] = frame_with_z(a)
     return A
 
 
