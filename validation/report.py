@@ -129,6 +129,18 @@ def _gap_rows(rep: RobotReport) -> list[list[str]]:
 _GAP_HEADER = ["joint", "max norm dF [N]", "rel", "max norm dM [N m]", "rel"]
 
 
+_OVERVIEW_HEADER = ["robot", "checks", "failed", "worst error / tolerance", "result"]
+
+
+def _overview_rows(reports: list[RobotReport]) -> list[list[str]]:
+    rows = []
+    for rep in reports:
+        failed = sum(not r.passed for r in rep.results)
+        worst = max(r.max_rel / r.tolerance for r in rep.results)
+        rows.append([rep.robot.name, str(len(rep.results)), str(failed), f"{worst:.1e}", "pass" if rep.passed else "FAIL"])
+    return rows
+
+
 def _md_table(header: list[str], rows: list[list[str]]) -> str:
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     lines += ["| " + " | ".join(r) + " |" for r in rows]
@@ -136,8 +148,8 @@ def _md_table(header: list[str], rows: list[list[str]]) -> str:
 
 
 _INTRO = (
-    "Each check compares cbkit with Pinocchio on the URDF cbkit exports (or, for *matrix vs recursive* and "
-    "*derivative sums*, two cbkit algorithms). The error of a state is max |cbkit - reference| divided by "
+    "Each check compares cbkit with Pinocchio on the URDF cbkit exports (or, for 'matrix vs recursive', "
+    "'derivative sums', 'URDF round trip' and 'baseline', two cbkit results). The error of a state is max |cbkit - reference| divided by "
     "max(1, max |reference|) over that state's array, in SI units; the largest over the scenario's states is "
     "shown and must not exceed the tolerance."
 )
@@ -167,7 +179,8 @@ def write_report(reports: list[RobotReport], out: Path, states: int, seed: int) 
     failed = [r for rep in reports for r in rep.results if not r.passed]
     md = [f"# cbkit validation report: {verdict}", "",
           ", ".join(f"{k} {v}" for k, v in env.items()), "",
-          f"{len(reports)} robots, {states} random states each (seed {seed}).", "", _INTRO, ""]
+          f"{len(reports)} robots, {states} random states each (seed {seed}).", "", _INTRO, "",
+          _md_table(_OVERVIEW_HEADER, _overview_rows(reports)), ""]
     if failed:
         md += ["## Failures", ""] + [f"- **{r.robot}** / {r.check} / {r.scenario}: {r.max_rel:.3e} > {r.tolerance:.0e}" for r in failed] + [""]
     for rep in reports:
@@ -193,7 +206,8 @@ def write_report(reports: list[RobotReport], out: Path, states: int, seed: int) 
 
     parts = [f"<h1>cbkit validation report: <span class='{verdict.lower()}'>{verdict}</span></h1>",
              f"<p class='env'>{html.escape(', '.join(f'{k} {v}' for k, v in env.items()))}</p>",
-             f"<p>{len(reports)} robots, {states} random states each (seed {seed}).</p>", f"<p>{html.escape(_INTRO)}</p>"]
+             f"<p>{len(reports)} robots, {states} random states each (seed {seed}).</p>", f"<p>{html.escape(_INTRO)}</p>",
+             table(_OVERVIEW_HEADER, _overview_rows(reports))]
     if failed:
         parts.append("<h2>Failures</h2><ul>" + "".join(
             f"<li><b>{html.escape(r.robot)}</b> / {html.escape(r.check)} / {html.escape(r.scenario)}: {r.max_rel:.3e} &gt; {r.tolerance:.0e}</li>"
