@@ -6,6 +6,8 @@ Quick start::
     robot = cbkit.load_robot("cincinnati_t3")
     k = cbkit.forward_kinematics(robot, robot.home, qd=[1.0] * robot.dof)
     k.positions[-1]          # end-effector point, base frame [m]
+    d = cbkit.inverse_dynamics(robot, robot.home, [1.0] * robot.dof, [1.0] * robot.dof)
+    d.tau, d.forces, d.moments
 
 Units are SI everywhere in the API; robot files use degrees (see ``robotfile``).
 """
@@ -22,16 +24,30 @@ from .errors import (
     URDFExportError,
     URDFImportError,
 )
+from .dynamics import Dynamics, assemble_matrix_system, inverse_dynamics
 from .kinematics import Kinematics, com_in_body, derivative_sums, forward_kinematics
 from .model import Joint, JointType, Link, Robot, inertia_tensor
 from .notation import body_matrices, joint_matrix, shape_matrix, variable_matrices
 from .randomize import random_robot
 from .robotfile import bundled_robots, load_robot, robot_from_toml, robot_to_toml, write_robot
+from .spaces import KinematicSpaces, kinematic_spaces
+from .sweep import Sweep, dynamic_sweep
+from .workspace import WorkspaceSample, end_effector_positions, sample_workspace
 
 __version__ = "0.1.0"
 
 __all__ = [
     "CBKitError",
+    "Dynamics",
+    "KinematicSpaces",
+    "Sweep",
+    "WorkspaceSample",
+    "assemble_matrix_system",
+    "dynamic_sweep",
+    "end_effector_positions",
+    "inverse_dynamics",
+    "kinematic_spaces",
+    "sample_workspace",
     "DHTableError",
     "InputError",
     "Joint",
