@@ -191,7 +191,10 @@ def _chain(jt, KR, Kt, Rz0, aS, qoff, com, q, qd, qdd, Rf, pf, wf, vf, alf, af, 
         _store(alf[i + 1], altip)
 
 
+@nb.njit(cache=True)
 def _scratch(n):
+    """Contiguous per-state arrays of one chain: frames R, p, w, v, al, a; bodies R, w,
+    al; centres of mass p, v, a; S joints' y axes."""
     return (np.empty((n + 1, 3, 3)), np.empty((n + 1, 3)), np.empty((n + 1, 3)), np.empty((n + 1, 3)),
             np.empty((n + 1, 3)), np.empty((n + 1, 3)), np.empty((n, 3, 3)), np.empty((n, 3)), np.empty((n, 3)),
             np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3)))
@@ -205,13 +208,8 @@ def _fk_range(start, stop, ints, floats, q, qd, qdd, H, X, W, B):
     rows 6-8), else into scratch."""
     jt, qoff, KR, Kt, Rz0, aS, com, mass, Ib = _unpack(ints, floats)
     n = jt.shape[0]
-    yv = np.empty((n, 3))
     keep = B.shape[0] > 0
-    # contiguous scratch (fast), copied out after each state
-    Rf, pf, wf, vf = np.empty((n + 1, 3, 3)), np.empty((n + 1, 3)), np.empty((n + 1, 3)), np.empty((n + 1, 3))
-    alf, af = np.empty((n + 1, 3)), np.empty((n + 1, 3))
-    Rb, wb, alb = np.empty((n, 3, 3)), np.empty((n, 3)), np.empty((n, 3))
-    pc, vc, ac = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3))
+    Rf, pf, wf, vf, alf, af, Rb, wb, alb, pc, vc, ac, yv = _scratch(n)  # contiguous (fast), copied out
     for s in range(start, stop):
         _chain(jt, KR, Kt, Rz0, aS, qoff, com, q[s], qd[s], qdd[s], Rf, pf, wf, vf, alf, af, Rb, wb, alb, pc, vc, ac,
                yv, keep)
@@ -245,32 +243,7 @@ def _fk_parallel(chunks, ints, floats, q, qd, qdd, H, X, W, B):
 def _rnea_range(start, stop, ints, floats, g, mp, q, qd, qdd, tau, F, M):
     jt, qoff, KR, Kt, Rz0, aS, com, mass, Ib = _unpack(ints, floats)
     n = jt.shape[0]
-    buf = np.empty(24 * (2 * n + 1))  # one scratch allocation, cut into the arrays
-    Rf = buf[:9 * (n + 1)].reshape((n + 1, 3, 3))
-    o = 9 * (n + 1)
-    pf = buf[o:o + 3 * (n + 1)].reshape((n + 1, 3))
-    o += 3 * (n + 1)
-    wf = buf[o:o + 3 * (n + 1)].reshape((n + 1, 3))
-    o += 3 * (n + 1)
-    vf = buf[o:o + 3 * (n + 1)].reshape((n + 1, 3))
-    o += 3 * (n + 1)
-    alf = buf[o:o + 3 * (n + 1)].reshape((n + 1, 3))
-    o += 3 * (n + 1)
-    af = buf[o:o + 3 * (n + 1)].reshape((n + 1, 3))
-    o += 3 * (n + 1)
-    Rb = buf[o:o + 9 * n].reshape((n, 3, 3))
-    o += 9 * n
-    wb = buf[o:o + 3 * n].reshape((n, 3))
-    o += 3 * n
-    alb = buf[o:o + 3 * n].reshape((n, 3))
-    o += 3 * n
-    pc = buf[o:o + 3 * n].reshape((n, 3))
-    o += 3 * n
-    vc = buf[o:o + 3 * n].reshape((n, 3))
-    o += 3 * n
-    ac = buf[o:o + 3 * n].reshape((n, 3))
-    o += 3 * n
-    yv = np.empty((n, 3))
+    Rf, pf, wf, vf, alf, af, Rb, wb, alb, pc, vc, ac, yv = _scratch(n)
     for s in range(start, stop):
         _chain(jt, KR, Kt, Rz0, aS, qoff, com, q[s], qd[s], qdd[s], Rf, pf, wf, vf, alf, af, Rb, wb, alb, pc, vc, ac, yv)
         Fn = (mp * af[n, 0], mp * af[n, 1], mp * (af[n, 2] + g))
@@ -307,10 +280,6 @@ def _rnea_parallel(chunks, ints, floats, g, mp, q, qd, qdd, tau, F, M):
     N = q.shape[0]
     for c in nb.prange(chunks):
         _rnea_range(c * N // chunks, (c + 1) * N // chunks, ints, floats, g, mp, q, qd, qdd, tau, F, M)
-
-
-def _flat(x, dof):
-    return np.ascontiguousarray(np.asarray(x, dtype=float).reshape(-1, dof))
 
 
 _NO_BODIES = np.empty((0, 0, 9, 3))
@@ -368,15 +337,12 @@ def rnea(packed, gravity: float, payload: float, q, qd, qdd):
 def _ee_range(start, stop, ints, floats, q, out):
     jt, qoff, KR, Kt, Rz0, aS, com, mass, Ib = _unpack(ints, floats)
     n = jt.shape[0]
-    Hs = np.empty((n + 1, 4, 4))
-    X = np.empty((n + 1, 4, 3))  # scratch: w, v, al, a
-    S = np.empty((n, 9, 3))
-    yv = np.empty((n, 3))
+    Rf, pf, wf, vf, alf, af, Rb, wb, alb, pc, vc, ac, yv = _scratch(n)
     zero = np.zeros(q.shape[1])
     for s in range(start, stop):
-        _chain(jt, KR, Kt, Rz0, aS, qoff, com, q[s], zero, zero, Hs[:, :3, :3], Hs[:, :3, 3], X[:, 0], X[:, 1],
-               X[:, 2], X[:, 3], S[:, 6:9], S[:, 0], S[:, 1], S[:, 2], S[:, 3], S[:, 4], yv, False)
-        out[s, 0], out[s, 1], out[s, 2] = Hs[n, 0, 3], Hs[n, 1, 3], Hs[n, 2, 3]
+        _chain(jt, KR, Kt, Rz0, aS, qoff, com, q[s], zero, zero, Rf, pf, wf, vf, alf, af, Rb, wb, alb, pc, vc, ac,
+               yv, False)
+        out[s, 0], out[s, 1], out[s, 2] = pf[n, 0], pf[n, 1], pf[n, 2]
 
 
 @nb.njit(cache=True, parallel=True)
