@@ -195,7 +195,7 @@ def _cmd_spaces(args) -> int:
 
     from tqdm import tqdm
 
-    from .space_figures import projection_figures, view_figures, workspace_figures
+    from .space_figures import projection_figures, view_figures, workspace_figures, workspace_viewer
     from .spaces import kinematic_spaces, write_curves_csv
     from .workspace import sample_workspace
 
@@ -214,6 +214,7 @@ def _cmd_spaces(args) -> int:
         with tqdm(total=args.samples, desc="workspace", unit="state", disable=args.no_progress, file=sys.stderr) as bar:
             sample = sample_workspace(robot, args.samples, args.seed, progress=lambda done: bar.update(done - bar.n))
         workspace_figures(sample, robot.name, out, stem)
+        workspace_viewer(sample, robot.name, out, stem)
         summary = {"robot": robot.name, "samples": sample.samples, "voxel_m": sample.voxel,
                    "volume_m3": sample.volume, "volume_bounds_m3": list(sample.volume_bounds),
                    "convergence": [{"samples": n, "volume_m3": v} for n, v in sample.convergence],

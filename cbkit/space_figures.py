@@ -15,7 +15,7 @@ from .figures import save_figure as _save  # noqa: E402
 from .spaces import KinematicSpaces, View  # noqa: E402
 from .workspace import WorkspaceSample  # noqa: E402
 
-__all__ = ["projection_figures", "view_figures", "workspace_figures", "SPACE_UNITS"]
+__all__ = ["projection_figures", "view_figures", "workspace_figures", "workspace_viewer", "SPACE_UNITS"]
 
 SPACE_UNITS = {"workspace": ("", "m"), "velocity": ("V", "m/s"), "acceleration": ("A", "m/s^2")}
 _AXES = {"x": 0, "y": 1, "z": 2}
@@ -130,3 +130,59 @@ def workspace_figures(sample: WorkspaceSample, robot_name: str, out: Path, stem:
     fig.tight_layout()
     written += _save(fig, out, f"{stem}_volume_convergence", formats)
     return written
+
+
+_VIEWER = """<!DOCTYPE html>
+<html><head><meta charset="utf-8"><title>%(title)s</title>
+<style>body{margin:0;font-family:sans-serif;background:#111;color:#ddd}#info{position:absolute;left:10px;top:8px;font-size:13px}
+canvas{display:block}</style></head>
+<body><div id="info">%(title)s<br>drag to turn, wheel to zoom</div><canvas id="c"></canvas>
+<script>
+const P = %(points)s;  // [x, y, z, ...] in metres
+const cv = document.getElementById('c'), g = cv.getContext('2d');
+let az = %(azim)f, el = %(elev)f, zoom = 1.0, drag = null;
+let cx = 0, cy = 0, cz = 0, r = 0;
+for (let i = 0; i < P.length; i += 3) { cx += P[i]; cy += P[i + 1]; cz += P[i + 2]; }
+const n = P.length / 3; cx /= n; cy /= n; cz /= n;
+for (let i = 0; i < P.length; i += 3) r = Math.max(r, Math.hypot(P[i] - cx, P[i + 1] - cy, P[i + 2] - cz));
+function draw() {
+  cv.width = innerWidth; cv.height = innerHeight;
+  g.fillStyle = '#111'; g.fillRect(0, 0, cv.width, cv.height);
+  const s = zoom * 0.45 * Math.min(cv.width, cv.height) / r, ca = Math.cos(az), sa = Math.sin(az), ce = Math.cos(el), se = Math.sin(el);
+  const pts = [];
+  for (let i = 0; i < P.length; i += 3) {
+    const x = P[i] - cx, y = P[i + 1] - cy, z = P[i + 2] - cz;
+    const u = -sa * x + ca * y, d = ca * x + sa * y, v = ce * z - se * d, depth = ce * d + se * z;
+    pts.push([cv.width / 2 + s * u, cv.height / 2 - s * v, depth, P[i + 2]]);
+  }
+  pts.sort((a, b) => a[2] - b[2]);
+  const zmin = %(zmin)f, zmax = %(zmax)f;
+  for (const p of pts) {
+    const t = (p[3] - zmin) / Math.max(zmax - zmin, 1e-9);
+    g.fillStyle = `hsl(${240 - 240 * t}, 80%%, ${35 + 30 * (p[2] / r + 1) / 2}%%)`;
+    g.fillRect(p[0], p[1], 1.6, 1.6);
+  }
+}
+cv.onmousedown = e => drag = [e.clientX, e.clientY];
+onmouseup = () => drag = null;
+onmousemove = e => { if (!drag) return; az -= (e.clientX - drag[0]) * 0.01; el += (e.clientY - drag[1]) * 0.01;
+  el = Math.max(-1.5, Math.min(1.5, el)); drag = [e.clientX, e.clientY]; draw(); };
+cv.onwheel = e => { zoom *= e.deltaY < 0 ? 1.1 : 1 / 1.1; draw(); e.preventDefault(); };
+onresize = draw; draw();
+</script></body></html>
+"""
+
+
+def workspace_viewer(sample: WorkspaceSample, robot_name: str, out: Path, stem: str, points: int = 20_000) -> Path:
+    """A self-contained interactive 3-D view (HTML, no external files) of the sampled
+    point cloud, coloured by height; drag to turn, wheel to zoom."""
+    pts = sample.points[:: max(1, len(sample.points) // points)]
+    flat = ",".join(f"{v:.4g}" for v in pts.ravel())
+    html = _VIEWER % {
+        "title": f"{robot_name}: {len(pts):,} of {sample.samples:,} sampled end-effector points",
+        "points": f"[{flat}]", "azim": -0.6, "elev": 0.35,
+        "zmin": float(pts[:, 2].min()), "zmax": float(pts[:, 2].max()),
+    }
+    path = Path(out) / f"{stem}_workspace.html"
+    path.write_text(html, encoding="utf-8")
+    return path

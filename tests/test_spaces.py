@@ -97,6 +97,8 @@ def test_spaces_cli_writes_curves_figures_and_numbers(tmp_path, capsys):
             assert (tmp_path / f"ibm_7576_scara_{space}_{plane}.png").stat().st_size > 1000
     assert (tmp_path / "ibm_7576_scara_fig2_31_workspace_ay.png").exists()
     assert (tmp_path / "ibm_7576_scara_workspace.json").exists()
+    html = (tmp_path / "ibm_7576_scara_workspace.html").read_text()
+    assert "<canvas" in html and "sampled end-effector points" in html
     assert "maximum reach" in capsys.readouterr().out
 
 
@@ -111,3 +113,14 @@ def test_reach_refinement_never_worse():
     q0 = robot.home
     reach, q = maximum_reach(robot, q0)
     assert reach >= np.linalg.norm(end_effector_positions(robot, q0[None])[0]) - 1e-12
+
+
+def test_robot_without_spaces_table_is_a_clear_error(tmp_path):
+    import subprocess
+    import sys
+
+    path = tmp_path / "plain.toml"
+    cbkit.write_robot(cbkit.random_robot(3), path)
+    proc = subprocess.run([sys.executable, "-m", "cbkit.cli", "spaces", str(path), "--out", str(tmp_path)],
+                          capture_output=True, text=True)
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr and "no [spaces] table" in proc.stderr
