@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from cbkit.converters.urdf_reader import urdf_chain, from_urdf, _MOVABLE
+from cbkit.converters.urdf_reader import urdf_chain, from_urdf
 from cbkit.dynamics import inverse_dynamics
 from cbkit.kinematics import forward_kinematics
 from cbkit.model import Robot
