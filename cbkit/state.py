@@ -16,7 +16,7 @@ def _all_finite(arr: np.ndarray) -> bool:
     """True when no entry is NaN or inf: a non-finite entry makes the sum non-finite
     (small arrays are summed in Python, faster than a numpy call)."""
     if arr.size <= 64:
-        return math.isfinite(math.fsum(arr.ravel().tolist())) or bool(np.isfinite(arr).all())
+        return math.isfinite(sum(arr.ravel().tolist())) or bool(np.isfinite(arr).all())
     return math.isfinite(arr.sum()) or bool(np.isfinite(arr).all())
 
 

@@ -119,7 +119,8 @@ def test_batch_shapes_and_rest():
 
 @pytest.mark.parametrize(
     "q, message",
-    [([0.0, 1.0], "shape"), ([[np.nan] * 6], "non-finite"), ("abc", "numeric")],
+    [([0.0, 1.0], "shape"), ([[np.nan] * 6], "non-finite"), ("abc", "numeric"),
+     (np.array([np.inf, -np.inf, 0, 0, 0, 0]), "non-finite")],
 )
 def test_bad_state_is_a_clear_error(q, message):
     robot = cbkit.load_robot("cincinnati_t3")
@@ -137,3 +138,10 @@ def test_chains_with_fixed_links(seed):
     k = cbkit.forward_kinematics(robot, q, qd, qdd)
     H, Hd, Hdd = cbkit.derivative_sums(robot, q, qd, qdd)
     assert scaled(k.frames_ddot, Hdd) < 1e-12 and scaled(k.frames_dot, Hd) < 1e-12
+
+
+def test_huge_finite_values_are_accepted():
+    """The quick finiteness check may overflow on huge values; that must not reject them."""
+    robot = cbkit.load_robot("cincinnati_t3")
+    k = cbkit.forward_kinematics(robot, robot.home, qd=np.full(6, 1e307), qdd=np.zeros(6))
+    assert k.positions.shape == (7, 3)
