@@ -17,6 +17,7 @@ from __future__ import annotations
 from .errors import (
     CBKitError,
     DHTableError,
+    EngineError,
     InputError,
     ModelError,
     RobotFileError,
@@ -29,6 +30,7 @@ from .kinematics import Kinematics, com_in_body, derivative_sums, forward_kinema
 from .model import Joint, JointType, Link, Robot, inertia_tensor
 from .notation import body_matrices, joint_matrix, shape_matrix, variable_matrices
 from .randomize import random_robot
+from .rigid_body import bias_forces, forward_dynamics, gravity_torques, mass_matrix
 from .robotfile import bundled_robots, load_robot, robot_from_toml, robot_to_toml, write_robot
 from .spaces import KinematicSpaces, kinematic_spaces
 from .sweep import Sweep, dynamic_sweep
@@ -43,12 +45,17 @@ __all__ = [
     "Sweep",
     "WorkspaceSample",
     "assemble_matrix_system",
+    "bias_forces",
+    "forward_dynamics",
+    "gravity_torques",
+    "mass_matrix",
     "dynamic_sweep",
     "end_effector_positions",
     "inverse_dynamics",
     "kinematic_spaces",
     "sample_workspace",
     "DHTableError",
+    "EngineError",
     "InputError",
     "Joint",
     "JointType",

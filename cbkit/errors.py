@@ -18,6 +18,7 @@ __all__ = [
     "URDFExportError",
     "URDFImportError",
     "DHTableError",
+    "EngineError",
 ]
 
 
@@ -87,3 +88,8 @@ class URDFImportError(CBKitError, ValueError):
 
 class DHTableError(CBKitError, ValueError):
     """A Denavit-Hartenberg table with problems; the message names the file, row and column."""
+
+
+class EngineError(CBKitError, ValueError):
+    """A URDF a reference engine cannot load or answer for, or an engine that is not
+    installed; the message names the engine, the file and the joint or link."""

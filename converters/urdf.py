@@ -5,9 +5,10 @@ Layout of the exported tree, for joint i (1-based) of type
 * R: revolute ``theta<i>`` about z, child ``link<i>``;
 * P: prismatic ``h<i>`` along z (its constant Rz(theta_i) folded into the origin),
   child ``link<i>``;
-* S: revolute ``theta<i>`` about z -> massless ``link<i>_yaw`` -> revolute ``phi<i>``
+* S: revolute ``theta<i>`` about z -> ``link<i>_yaw`` -> revolute ``phi<i>``
   about y -> ``link<i>`` (carries the mass) -> revolute ``phi<i>_mimic`` about y at
-  (0, 0, a) mimicking ``phi<i>`` with multiplier -1 -> massless ``link<i>_tip``;
+  (0, 0, a) mimicking ``phi<i>`` with multiplier -1 -> ``link<i>_tip``; the two
+  connecting links carry only :data:`MINIMAL_MASS` so that every engine loads them;
 * F (fixed C-B link): fixed joint ``fixed<i>``, child ``link<i>``.
 
 The joint's origin is what T_{i-1} adds after joint i-1's own motion. Every C-B frame
@@ -27,12 +28,21 @@ from cbkit.kinematics import com_in_body
 from cbkit.model import Joint, JointType, Robot
 from cbkit.notation import after_motion, frame_with_z, shape_matrix
 
-__all__ = ["to_urdf", "from_urdf", "write_urdf", "frame_link_name", "EFFORT_PLACEHOLDER", "VELOCITY_PLACEHOLDER"]
+__all__ = ["to_urdf", "from_urdf", "write_urdf", "frame_link_name", "EFFORT_PLACEHOLDER", "VELOCITY_PLACEHOLDER",
+           "MINIMAL_MASS", "MINIMAL_INERTIA"]
 
 #: URDF requires effort and velocity limits; the thesis gives none. These values are
 #: written so that URDF tools accept the file; cbkit reads nothing from them.
 EFFORT_PLACEHOLDER = 1.0e4
 VELOCITY_PLACEHOLDER = 1.0e2
+
+#: Mass [kg] and isotropic inertia [kg m^2] of the two connecting links of an S-joint
+#: mechanism (``link<i>_yaw``, ``link<i>_tip``), which the C-B model does not have: MuJoCo
+#: refuses a body with a joint and no mass (its limit mjMINVAL is 1e-15). At 1e-12 their
+#: loads are below 1e-9 N m on a robot of a few metres, far under the validation
+#: tolerances (1e-9 relative); ``tests/test_engines.py`` measures the difference.
+MINIMAL_MASS = 1.0e-12
+MINIMAL_INERTIA = 1.0e-12
 
 
 class _Writer(yourdfpy.URDF):
@@ -73,6 +83,10 @@ def _segments(joint: Joint) -> list[tuple[np.ndarray, np.ndarray]]:
     if joint.type is JointType.P:
         return [(np.array([0.0, 0, -joint.h]), o), (o, np.array([joint.r, 0.0, 0]))]
     return [(o, np.array([0.0, 0, joint.a]))]
+
+
+def _minimal_inertial() -> yourdfpy.Inertial:
+    return yourdfpy.Inertial(origin=np.eye(4), mass=MINIMAL_MASS, inertia=MINIMAL_INERTIA * np.eye(3))
 
 
 def _limit(lo: float, hi: float) -> yourdfpy.Limit:
@@ -120,7 +134,8 @@ def _build(robot: Robot) -> yourdfpy.Robot:
             parent = body.name
         else:
             yaw, tip = f"link{i}_yaw", f"link{i}_tip"
-            links += [yourdfpy.Link(name=yaw), body, yourdfpy.Link(name=tip)]
+            links += [yourdfpy.Link(name=yaw, inertial=_minimal_inertial()), body,
+                      yourdfpy.Link(name=tip, inertial=_minimal_inertial())]
             joints.append(yourdfpy.Joint(names[k], "revolute", parent, yaw, origin, z, limit=_limit(*lim[0])))
             joints.append(yourdfpy.Joint(names[k + 1], "revolute", yaw, body.name, np.eye(4), y, limit=_limit(*lim[1])))
             joints.append(

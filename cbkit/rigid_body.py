@@ -1,0 +1,140 @@
+"""Joint-space rigid-body dynamics: mass matrix, bias and gravity forces, forward dynamics.
+
+Every function here is built on the exact recursive inverse dynamics
+(:func:`cbkit.dynamics.inverse_dynamics`, ``formulation="exact"``), which the validation
+suite holds equal to the reference engines. The equation of motion in the robot's
+generalized coordinates (an S joint contributes theta and phi) is
+
+    tau = M(q) qdd + C(q, qd) qd + g(q)
+
+with the robot's gravity (along -Z of the base frame) and its payload (a point mass at
+the end-effector point), both overridable as in ``inverse_dynamics``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .dynamics import inverse_dynamics
+from .errors import InputError
+from .model import Robot
+from .state import joint_state
+
+__all__ = ["mass_matrix", "bias_forces", "gravity_torques", "forward_dynamics"]
+
+
+def _id(robot: Robot, q, qd, qdd, gravity, payload) -> np.ndarray:
+    return inverse_dynamics(robot, q, qd, qdd, gravity=gravity, payload=payload).tau
+
+
+def mass_matrix(robot: Robot, q, payload: float | None = None) -> np.ndarray:
+    """The joint-space mass matrix M(q).
+
+    Column j is the inverse dynamics of a unit acceleration of variable j with zero
+    rates and no gravity, ``M[:, j] = ID(q, 0, e_j)``: ``dof`` exact O(n) recursions,
+    run as one batch, so O(n^2) per state like the composite-rigid-body algorithm.
+    The result is symmetrized (``(M + M^T) / 2``), which removes rounding only.
+
+    Parameters
+    ----------
+    robot : Robot
+    q : array_like, shape (..., dof)
+        Joint values [rad or m].
+    payload : float, optional
+        Point mass at the end effector [kg]; the robot's when None.
+
+    Returns
+    -------
+    ndarray, shape (..., dof, dof)
+        Symmetric positive definite (for a robot whose links have mass) [kg m^2, kg m, kg].
+    """
+    q, _, _ = joint_state(robot, q)
+    dof = robot.dof
+    batch = q.shape[:-1]
+    Q = np.repeat(q.reshape(-1, 1, dof), dof, axis=1).reshape(-1, dof)
+    E = np.tile(np.eye(dof), (Q.shape[0] // dof, 1))
+    cols = _id(robot, Q, np.zeros_like(Q), E, 0.0, payload).reshape(-1, dof, dof)  # [state, column j, row i]
+    M = np.swapaxes(cols, -1, -2)
+    M = 0.5 * (M + np.swapaxes(M, -1, -2))
+    return M.reshape(batch + (dof, dof))
+
+
+def gravity_torques(robot: Robot, q, gravity: float | None = None, payload: float | None = None) -> np.ndarray:
+    """Generalized gravity forces g(q): the torques that hold the robot still at ``q``.
+
+    Parameters
+    ----------
+    robot : Robot
+    q : array_like, shape (..., dof)
+        Joint values [rad or m].
+    gravity : float, optional
+        Magnitude along -Z of the base frame [m/s^2]; the robot's when None.
+    payload : float, optional
+        [kg]; the robot's when None.
+
+    Returns
+    -------
+    ndarray, shape (..., dof)
+        [N m for angles, N for h]; ``inverse_dynamics(q, 0, 0).tau``.
+    """
+    q, qd, qdd = joint_state(robot, q)
+    return _id(robot, q, qd, qdd, gravity, payload)
+
+
+def bias_forces(robot: Robot, q, qd, gravity: float | None = None, payload: float | None = None) -> np.ndarray:
+    """Bias forces ``C(q, qd) qd + g(q)`` (Pinocchio's ``nonLinearEffects``).
+
+    Parameters
+    ----------
+    robot : Robot
+    q, qd : array_like, shape (..., dof)
+        Joint values [rad or m] and rates [rad/s or m/s].
+    gravity, payload : float, optional
+        As in :func:`gravity_torques`.
+
+    Returns
+    -------
+    ndarray, shape (..., dof)
+        ``inverse_dynamics(q, qd, 0).tau`` [N m or N]: Coriolis, centrifugal and gravity
+        terms; subtract :func:`gravity_torques` for ``C(q, qd) qd`` alone.
+    """
+    q, qd, qdd = joint_state(robot, q, qd)
+    return _id(robot, q, qd, qdd, gravity, payload)
+
+
+def forward_dynamics(robot: Robot, q, qd, tau, gravity: float | None = None, payload: float | None = None) -> np.ndarray:
+    """Joint accelerations under applied generalized forces: ``qdd = M^-1 (tau - b)``.
+
+    Solved with the joint-space mass matrix and an LU solve of each state's
+    (dof x dof) system, batched in numpy. M is symmetric positive definite, so a Cholesky
+    factorisation would do half the work; numpy has no batched triangular solve, and for
+    the arms cbkit meets (dof <= 12 or so) the solve costs less than forming M.
+
+    Parameters
+    ----------
+    robot : Robot
+    q, qd : array_like, shape (..., dof)
+        Joint values [rad or m] and rates [rad/s or m/s].
+    tau : array_like, shape (..., dof)
+        Applied generalized forces [N m or N].
+    gravity, payload : float, optional
+        As in :func:`gravity_torques`.
+
+    Returns
+    -------
+    ndarray, shape (..., dof)
+        [rad/s^2 or m/s^2].
+
+    Raises
+    ------
+    InputError
+        Bad shapes or non-finite values, or a singular mass matrix (a chain whose moving
+        links carry no mass or inertia about some joint axis).
+    """
+    q, qd, tau = joint_state(robot, q, qd, tau)
+    M = mass_matrix(robot, q, payload)
+    b = bias_forces(robot, q, qd, gravity, payload)
+    try:
+        return np.linalg.solve(M, (tau - b)[..., None])[..., 0]
+    except np.linalg.LinAlgError:
+        raise InputError(f"{robot.name}: the mass matrix is singular (a joint moves no mass or inertia)") from None

@@ -1,0 +1,100 @@
+"""Drake (``drake``, module ``pydrake``) as a reference engine.
+
+A continuous ``MultibodyPlant(0.0)`` from ``Parser.AddModelsFromString(text, "urdf")``;
+the root link is welded to the world (Drake floats an unwelded root). Drake's
+``CalcInverseDynamics`` with no applied forces leaves gravity out, so tau is
+``CalcInverseDynamics(vdot) - CalcGravityGeneralizedForces``; the mass matrix is
+``CalcMassMatrix`` and the bias ``CalcBiasTerm - CalcGravityGeneralizedForces``. Rotor
+inertia from ``<drake:rotor_inertia>`` (reflected as rotor_inertia * gear_ratio^2 into
+M) is zeroed unless the user keeps the joint dynamics; damping is never applied
+(no force elements enter). A continuous plant ignores ``<mimic>`` (Drake couples
+joints only in discrete SAP plants): the mimic joint is its own joint here.
+"""
+
+from __future__ import annotations
+
+from importlib import metadata
+
+import numpy as np
+from pydrake.multibody.parsing import Parser
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.multibody.tree import MultibodyForces
+
+from . import Engine
+
+__all__ = ["DrakeEngine", "ENGINE"]
+
+
+class DrakeEngine(Engine):
+    name = "drake"
+
+    def _load(self) -> list[str]:
+        plant = MultibodyPlant(0.0)
+        Parser(plant).AddModelsFromString(self.model.text, "urdf")
+        plant.WeldFrames(plant.world_frame(), plant.GetFrameByName(self.model.root))
+        plant.mutable_gravity_field().set_gravity_vector([0.0, 0.0, -self.gravity_magnitude])
+        self.settings.append(f"root link {self.model.root!r} welded to the world")
+        if not self.keep:
+            for idx in plant.GetJointActuatorIndices():
+                act = plant.get_joint_actuator(idx)
+                act.set_default_rotor_inertia(0.0)
+            self.settings.append("rotor inertia zeroed; damping never applied (no force elements)")
+        else:
+            self.settings.append("rotor inertia kept; damping applied through the force elements")
+        plant.Finalize()
+        self.plant, self.ctx = plant, plant.CreateDefaultContext()
+        names, qadr, vadr = [], [], []
+        for idx in plant.GetJointIndices():
+            j = plant.get_joint(idx)
+            if j.num_velocities() == 0:
+                continue
+            if j.num_velocities() != 1:
+                raise ValueError(f"joint {j.name()!r} has {j.num_velocities()} velocities")
+            names.append(j.name())
+            qadr.append(j.position_start())
+            vadr.append(j.velocity_start())
+        self._qadr, self._vadr = np.array(qadr, int), np.array(vadr, int)
+        self._forces = MultibodyForces(plant)
+        self._bodies = {}
+        return names
+
+    def version(self) -> str:
+        return metadata.version("drake")
+
+    def _set(self, x, v) -> None:
+        q = np.zeros(self.plant.num_positions())
+        q[self._qadr] = x
+        w = np.zeros(self.plant.num_velocities())
+        w[self._vadr] = v
+        self.plant.SetPositions(self.ctx, q)
+        self.plant.SetVelocities(self.ctx, w)
+
+    def _frame(self, link: str) -> np.ndarray:
+        if link not in self._bodies:
+            self._bodies[link] = self.plant.GetBodyByName(link)
+        return self.plant.EvalBodyPoseInWorld(self.ctx, self._bodies[link]).GetAsMatrix4()
+
+    def _applied(self):
+        if self.keep:
+            self.plant.CalcForceElementsContribution(self.ctx, self._forces)  # gravity and damping
+            return self._forces, 0.0
+        self._forces.SetZero()
+        return self._forces, self.plant.CalcGravityGeneralizedForces(self.ctx)
+
+    def _inverse_dynamics(self, a) -> np.ndarray:
+        vdot = np.zeros(self.plant.num_velocities())
+        vdot[self._vadr] = a
+        forces, tau_g = self._applied()
+        return (self.plant.CalcInverseDynamics(self.ctx, vdot, forces) - tau_g)[self._vadr]
+
+    def _mass_matrix(self) -> np.ndarray:
+        return self.plant.CalcMassMatrix(self.ctx)[np.ix_(self._vadr, self._vadr)]
+
+    def _bias(self) -> np.ndarray:
+        return (self.plant.CalcBiasTerm(self.ctx) - self.plant.CalcGravityGeneralizedForces(self.ctx))[self._vadr]
+
+    def _gravity(self) -> np.ndarray:
+        return -self.plant.CalcGravityGeneralizedForces(self.ctx)[self._vadr]
+
+
+ENGINE = DrakeEngine

@@ -1,0 +1,120 @@
+"""MuJoCo as a reference engine.
+
+MuJoCo reads URDF through its own compiler, whose defaults differ from URDF's meaning
+in ways that change every dynamic quantity; the adapter inserts a ``<mujoco>``
+element with ``<compiler fusestatic="false" inertiafromgeom="false"
+balanceinertia="false" discardvisual="true"/>`` (keep fixed links as bodies, take mass
+only from ``<inertial>``, never alter an inertia) and then, on the compiled model:
+gravity set; constraints off (joint limits, contacts, equality constraints such as the
+mimic coupling, friction loss) and springs and dampers off through
+``opt.disableflags``, and ``dof_armature`` zeroed, unless the user keeps the joint
+dynamics. ``mj_inverse`` gives tau, ``mj_fullM`` the mass matrix, and
+``qfrc_bias`` C qd + g.
+
+MuJoCo refuses a body that has a joint and no mass ("mass and inertia of moving bodies
+must be larger than mjMINVAL"): such links get :data:`cbkit.converters.urdf.MINIMAL_MASS`
+and an isotropic :data:`~cbkit.converters.urdf.MINIMAL_INERTIA` here, reported in
+``describe()``.
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+from lxml import etree
+
+from cbkit.converters.urdf import MINIMAL_INERTIA, MINIMAL_MASS
+
+from . import Engine
+
+__all__ = ["MujocoEngine", "ENGINE"]
+
+_COMPILER = dict(fusestatic="false", inertiafromgeom="false", balanceinertia="false", discardvisual="true")
+
+
+def _mujoco_text(text: str, massless: tuple[str, ...]) -> str:
+    root = etree.fromstring(text.encode())
+    ext = etree.Element("mujoco")
+    etree.SubElement(ext, "compiler", **_COMPILER)
+    root.insert(0, ext)
+    for link in root.iter("link"):
+        if link.get("name") in massless:
+            for old in link.findall("inertial"):
+                link.remove(old)
+            inertial = etree.SubElement(link, "inertial")
+            etree.SubElement(inertial, "mass", value=repr(MINIMAL_MASS))
+            i = repr(MINIMAL_INERTIA)
+            etree.SubElement(inertial, "inertia", ixx=i, iyy=i, izz=i, ixy="0", ixz="0", iyz="0")
+    return etree.tostring(root, encoding="unicode")
+
+
+class MujocoEngine(Engine):
+    name = "mujoco"
+
+    def _load(self) -> list[str]:
+        massless = self.model.massless_moving_links()
+        m = mujoco.MjModel.from_xml_string(_mujoco_text(self.model.text, massless))
+        self.settings.append("compiler: " + ", ".join(f"{k}={v}" for k, v in _COMPILER.items()))
+        if massless:
+            self.settings.append(f"massless moving links given {MINIMAL_MASS:g} kg and {MINIMAL_INERTIA:g} kg m^2 "
+                                 f"(MuJoCo refuses them): {', '.join(massless)}")
+        m.opt.gravity[:] = (0.0, 0.0, -self.gravity_magnitude)
+        if not self.keep:
+            bits = mujoco.mjtDisableBit
+            m.opt.disableflags |= int(bits.mjDSBL_CONSTRAINT) | int(bits.mjDSBL_SPRING) | int(bits.mjDSBL_DAMPER)
+            m.dof_armature[:] = 0.0
+            self.settings.append("constraints off (limits, contacts, equality/mimic, friction loss); "
+                                 "passive forces off (damping, springs); armature zeroed")
+        self.mm, self.md = m, mujoco.MjData(m)
+        names, qadr, vadr = [], [], []
+        for k in range(m.njnt):
+            if int(m.jnt_type[k]) not in (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE)):
+                raise ValueError(f"joint {m.joint(k).name!r} is a free or ball joint")
+            names.append(m.joint(k).name)
+            qadr.append(m.jnt_qposadr[k])
+            vadr.append(m.jnt_dofadr[k])
+        self._qadr, self._vadr = np.array(qadr, int), np.array(vadr, int)
+        self._bodies: dict[str, int] = {}
+        self._M = np.zeros((m.nv, m.nv))
+        return names
+
+    def version(self) -> str:
+        return mujoco.__version__
+
+    def _set(self, x, v) -> None:
+        d = self.md
+        d.qpos[self._qadr] = x
+        d.qvel[:] = 0.0
+        d.qvel[self._vadr] = v
+        d.qacc[:] = 0.0
+        mujoco.mj_forward(self.mm, d)
+
+    def _frame(self, link: str) -> np.ndarray:
+        if link not in self._bodies:
+            bid = mujoco.mj_name2id(self.mm, mujoco.mjtObj.mjOBJ_BODY, link)
+            if bid < 0:
+                raise KeyError(f"MuJoCo has no body {link!r}")
+            self._bodies[link] = bid
+        b = self._bodies[link]
+        T = np.eye(4)
+        T[:3, :3] = self.md.xmat[b].reshape(3, 3)
+        T[:3, 3] = self.md.xpos[b]
+        return T
+
+    def _inverse_dynamics(self, a) -> np.ndarray:
+        self.md.qacc[self._vadr] = a
+        mujoco.mj_inverse(self.mm, self.md)
+        return self.md.qfrc_inverse[self._vadr].copy()
+
+    def _mass_matrix(self) -> np.ndarray:
+        mujoco.mj_fullM(self.mm, self.md, self._M)  # MuJoCo 4: (model, data, dst)
+        return self._M[np.ix_(self._vadr, self._vadr)].copy()
+
+    def _bias(self) -> np.ndarray:
+        return self.md.qfrc_bias[self._vadr].copy()
+
+    def _gravity(self) -> np.ndarray:
+        return self.md.qfrc_bias[self._vadr].copy()  # set with zero rates
+
+
+ENGINE = MujocoEngine

@@ -1,0 +1,85 @@
+"""Pinocchio (``pin``) as a reference engine.
+
+Read with ``buildModelFromXML(text)`` and *without* ``mimic=True``: a mimic joint is
+its own joint and the adapter couples it back, as on the other engines. (With
+``mimic=True``, Pinocchio 4.1's ``rnea`` is right on the S-joint mechanism but its
+``crba`` is not; the probe ``mimic_chain`` in ``validation/probes`` watches that.)
+The root is fixed (no root joint). ``rnea``, ``crba``, ``computeGeneralizedGravity``
+and ``nonLinearEffects`` never apply the URDF's damping or friction; ``model.armature``
+is zeroed (the URDF parser sets none). Continuous joints take (cos, sin).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from . import Engine
+
+__all__ = ["PinocchioEngine", "ENGINE"]
+
+
+class PinocchioEngine(Engine):
+    name = "pinocchio"
+
+    def _load(self) -> list[str]:
+        m = pin.buildModelFromXML(self.model.text)
+        m.gravity.linear = np.array([0.0, 0.0, -self.gravity_magnitude])
+        if not self.keep:
+            m.armature[:] = 0.0
+            self.settings.append("armature zeroed (crba adds model.armature to M)")
+        self.settings.append("damping and friction: never applied by rnea, crba or nonLinearEffects")
+        self.settings.append("mimic=False: mimic joints read as independent joints")
+        self.pm, self.pd = m, m.createData()
+        names = list(m.names)[1:]
+        self._idx_q = np.array([m.joints[k].idx_q for k in range(1, m.njoints)])
+        self._idx_v = np.array([m.joints[k].idx_v for k in range(1, m.njoints)])
+        self._cont = np.array([m.joints[k].nq == 2 for k in range(1, m.njoints)], bool)
+        if any(m.joints[k].nv != 1 for k in range(1, m.njoints)):
+            raise ValueError("a joint with more than one velocity (floating or planar)")
+        self._frames = {}
+        return names
+
+    def version(self) -> str:
+        return pin.__version__
+
+    def _set(self, x, v) -> None:
+        q = np.empty(self.pm.nq)
+        q[self._idx_q[~self._cont]] = x[~self._cont]
+        q[self._idx_q[self._cont]] = np.cos(x[self._cont])
+        q[self._idx_q[self._cont] + 1] = np.sin(x[self._cont])
+        self._q = q
+        self._v = np.empty(self.pm.nv)
+        self._v[self._idx_v] = v
+        pin.forwardKinematics(self.pm, self.pd, q)
+        pin.updateFramePlacements(self.pm, self.pd)
+
+    def _fid(self, link: str) -> int:
+        if link not in self._frames:
+            self._frames[link] = self.pm.getFrameId(link, pin.FrameType.BODY)
+        return self._frames[link]
+
+    def _frame(self, link: str) -> np.ndarray:
+        return self.pd.oMf[self._fid(link)].homogeneous
+
+    def _tree(self, vec: np.ndarray) -> np.ndarray:
+        return vec[self._idx_v]
+
+    def _inverse_dynamics(self, a) -> np.ndarray:
+        acc = np.empty(self.pm.nv)
+        acc[self._idx_v] = a
+        return self._tree(pin.rnea(self.pm, self.pd, self._q, self._v, acc))
+
+    def _mass_matrix(self) -> np.ndarray:
+        M = pin.crba(self.pm, self.pd, self._q)
+        M = np.triu(M) + np.triu(M, 1).T  # crba fills the upper triangle
+        return M[np.ix_(self._idx_v, self._idx_v)]
+
+    def _bias(self) -> np.ndarray:
+        return self._tree(pin.nonLinearEffects(self.pm, self.pd, self._q, self._v))
+
+    def _gravity(self) -> np.ndarray:
+        return self._tree(pin.computeGeneralizedGravity(self.pm, self.pd, self._q))
+
+
+ENGINE = PinocchioEngine

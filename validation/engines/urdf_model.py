@@ -1,0 +1,285 @@
+"""A URDF as the engines are given it: the chain, its coordinates, the coupling of mimic
+joints, the elements engines read differently, and the normalised text.
+
+Every engine adapter loads the same :class:`UrdfModel`, so they compute in the same
+generalized coordinates: the movable joints on the chain from the base link to the tip
+link that are not mimic joints, in chain order. Every other movable joint of the tree
+is a function of them, ``x_tree = G q + c``:
+
+* a joint on or off the chain that mimics another, ``x = multiplier * x_leader + offset``
+  (a C-B S joint's ``phi<i>_mimic`` is ``-phi<i>``);
+* a joint off the chain (a gripper finger, a second arm) is held at zero, as
+  :func:`cbkit.converters.urdf.from_urdf` attaches its link rigidly where it hangs.
+
+An engine that computes on the unfolded tree (the mimic as its own joint) gives
+``tau = G^T tau_tree`` and ``M = G^T M_tree G``: the virtual work of the coupled tree
+(G is constant, so no G-dot term enters the bias).
+"""
+
+from __future__ import annotations
+
+import io
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import yourdfpy
+from lxml import etree
+
+from cbkit.errors import EngineError
+
+__all__ = ["UrdfModel", "UrdfJoint", "UrdfLink", "read_urdf", "MOVABLE"]
+
+MOVABLE = ("revolute", "continuous", "prismatic")
+
+#: XML parser that resolves no entity and fetches nothing, whatever the lxml version
+_PARSER = etree.XMLParser(resolve_entities=False, no_network=True, remove_comments=True, huge_tree=False)
+
+
+@dataclass(frozen=True)
+class UrdfJoint:
+    """What the engines read of one URDF joint (SI units)."""
+
+    name: str
+    type: str
+    parent: str
+    child: str
+    origin: np.ndarray = field(repr=False)
+    lower: float | None = None
+    upper: float | None = None
+    damping: float = 0.0
+    friction: float = 0.0
+    mimic: tuple[str, float, float] | None = None  # (leader, multiplier, offset)
+    rotor_inertia: float = 0.0  # Drake's <drake:rotor_inertia> of the joint's actuator [kg m^2]
+    gear_ratio: float = 1.0  # Drake's <drake:gear_ratio>
+
+
+@dataclass(frozen=True)
+class UrdfLink:
+    """A link's inertial as the URDF gives it (``mass`` 0 and no inertia when absent)."""
+
+    name: str
+    mass: float
+    inertia: np.ndarray = field(repr=False)  # 3x3 tensor about the CoM, in the inertial frame
+    origin: np.ndarray = field(repr=False)  # 4x4 inertial frame in the link frame
+    has_inertial: bool = False
+
+
+@dataclass(frozen=True)
+class UrdfModel:
+    """A URDF read for the engines.
+
+    Attributes
+    ----------
+    label : str
+        The file name, or ``<string>``, for messages.
+    text : str
+        The URDF without ``<visual>``, ``<collision>`` and engine extension elements
+        (``<mujoco>``, ``<gazebo>``): geometry never enters the dynamics compared here,
+        and no engine needs the mesh files.
+    links : dict of str to UrdfLink
+    joints : dict of str to UrdfJoint
+        Every joint of the tree, by name, in file order.
+    root, base, tip : str
+        The root link, and the chain's ends.
+    chain : tuple of str
+        Joint names from base to tip.
+    coordinates : tuple of str
+        The generalized coordinates: the movable, non-mimic joints of the chain.
+    """
+
+    label: str
+    text: str = field(repr=False)
+    links: dict = field(repr=False)
+    joints: dict = field(repr=False)
+    root: str = ""
+    base: str = ""
+    tip: str = ""
+    chain: tuple = ()
+    coordinates: tuple = ()
+
+    @property
+    def dof(self) -> int:
+        return len(self.coordinates)
+
+    @property
+    def movable(self) -> tuple[str, ...]:
+        """Every movable joint of the tree, file order."""
+        return tuple(n for n, j in self.joints.items() if j.type in MOVABLE)
+
+    @property
+    def chain_links(self) -> tuple[str, ...]:
+        return (self.base,) + tuple(self.joints[j].child for j in self.chain)
+
+    def coupling(self, tree_joints) -> tuple[np.ndarray, np.ndarray]:
+        """``G`` (len(tree_joints), dof) and ``c`` such that ``x_tree = G q + c``.
+
+        Parameters
+        ----------
+        tree_joints : sequence of str
+            An engine's one-variable joints, in its own order.
+        """
+        rows: dict[str, tuple[np.ndarray, float]] = {}
+
+        def row(name: str, depth: int = 0) -> tuple[np.ndarray, float]:
+            if name in rows:
+                return rows[name]
+            if depth > len(self.joints):
+                raise EngineError(f"{self.label}: joint {name!r}: mimic joints form a cycle")
+            j = self.joints.get(name)
+            if j is None:
+                raise EngineError(f"{self.label}: an engine reports a joint {name!r} the URDF does not have")
+            g = np.zeros(self.dof)
+            if name in self.coordinates:
+                g[self.coordinates.index(name)] = 1.0
+                out = (g, 0.0)
+            elif j.mimic is not None:
+                lead, mult, off = j.mimic
+                if lead not in self.joints:
+                    raise EngineError(f"{self.label}: joint {name!r}: key 'mimic': no joint {lead!r}")
+                gl, cl = row(lead, depth + 1)
+                out = (mult * gl, mult * cl + off)
+            else:
+                out = (g, 0.0)  # off the chain: held at zero
+            rows[name] = out
+            return out
+
+        pairs = [row(n) for n in tree_joints]
+        G = np.array([p[0] for p in pairs]).reshape(len(pairs), self.dof)
+        return G, np.array([p[1] for p in pairs])
+
+    def massless_moving_links(self) -> tuple[str, ...]:
+        """Links moved by a movable joint that carry no mass (MuJoCo refuses them)."""
+        return tuple(j.child for j in self.joints.values()
+                     if j.type in MOVABLE and self.links[j.child].mass <= 0.0)
+
+
+def _origin(j) -> np.ndarray:
+    return np.eye(4) if j.origin is None else np.asarray(j.origin, float)
+
+
+def _drake_actuators(root) -> dict[str, tuple[float, float]]:
+    """``{joint: (rotor_inertia, gear_ratio)}`` from Drake's transmission extensions."""
+    out = {}
+    drake = "{http://drake.mit.edu}"
+    for tr in root.iter("transmission"):
+        joint = tr.find("joint")
+        if joint is None:
+            continue
+        rotor = tr.find(f".//{drake}rotor_inertia")
+        gear = tr.find(f".//{drake}gear_ratio")
+        out[joint.get("name")] = (
+            float(rotor.get("value", 0.0)) if rotor is not None else 0.0,
+            float(gear.get("value", 1.0)) if gear is not None else 1.0,
+        )
+    return out
+
+
+def _normalised_text(root) -> str:
+    root = etree.fromstring(etree.tostring(root), _PARSER)  # a copy
+    for tag in ("visual", "collision", "mujoco", "gazebo"):
+        for el in list(root.iter(tag)):
+            el.getparent().remove(el)
+    return etree.tostring(root, encoding="unicode")
+
+
+def read_urdf(source, base_link: str | None = None, tip_link: str | None = None) -> UrdfModel:
+    """Read a URDF (path or text) and pick the chain from base to tip.
+
+    By default the base is the root link and the tip the leaf reached through the most
+    movable joints (an error lists the candidates when several tie).
+
+    Raises
+    ------
+    EngineError
+        An unreadable file, a tree that is not a tree, a floating or planar joint, an
+        unknown base or tip; the message names the file and the joint or link.
+    """
+    if isinstance(source, Path) or (isinstance(source, str) and "<robot" not in source):
+        label = str(source)
+        try:
+            data = Path(source).read_bytes()
+        except OSError as exc:
+            raise EngineError(f"{label}: cannot read: {exc.strerror or exc}") from None
+    else:
+        label, data = "<string>", source.encode() if isinstance(source, str) else bytes(source)
+    try:
+        root = etree.fromstring(data, _PARSER)
+        # the element alone, without any DOCTYPE: nothing left for yourdfpy's parser to expand
+        urdf = yourdfpy.URDF.load(io.BytesIO(etree.tostring(root)), load_meshes=False, build_scene_graph=False,
+                                  build_collision_scene_graph=False, load_collision_meshes=False)
+    except Exception as exc:  # lxml and yourdfpy raise assorted types
+        raise EngineError(f"{label}: not a readable URDF: {' '.join(str(exc).split())}") from None
+    robot = urdf.robot
+    links = {}
+    for l in robot.links:
+        if l.name in links:
+            raise EngineError(f"{label}: link {l.name!r} is defined twice")
+        inertial = l.inertial
+        links[l.name] = UrdfLink(
+            l.name,
+            float(inertial.mass or 0.0) if inertial is not None else 0.0,
+            np.asarray(inertial.inertia, float) if inertial is not None and inertial.inertia is not None else np.zeros((3, 3)),
+            np.asarray(inertial.origin, float) if inertial is not None and inertial.origin is not None else np.eye(4),
+            inertial is not None,
+        )
+    actuators = _drake_actuators(root)
+    joints: dict[str, UrdfJoint] = {}
+    parent_of: dict[str, str] = {}
+    for j in robot.joints:
+        if j.name in joints:
+            raise EngineError(f"{label}: joint {j.name!r} is defined twice")
+        for end in (j.parent, j.child):
+            if end not in links:
+                raise EngineError(f"{label}: joint {j.name!r} names a link {end!r} that does not exist")
+        if j.child in parent_of:
+            raise EngineError(f"{label}: link {j.child!r} has two parent joints ({parent_of[j.child]!r}, {j.name!r})")
+        if j.type not in MOVABLE + ("fixed",):
+            raise EngineError(f"{label}: joint {j.name!r} is of type {j.type!r}; the engines compare fixed-base serial arms")
+        parent_of[j.child] = j.name
+        lim, dyn = j.limit, j.dynamics
+        rotor, gear = actuators.get(j.name, (0.0, 1.0))
+        joints[j.name] = UrdfJoint(
+            j.name, j.type, j.parent, j.child, _origin(j),
+            lower=None if lim is None or lim.lower is None else float(lim.lower),
+            upper=None if lim is None or lim.upper is None else float(lim.upper),
+            damping=float(dyn.damping or 0.0) if dyn is not None else 0.0,
+            friction=float(dyn.friction or 0.0) if dyn is not None else 0.0,
+            mimic=None if j.mimic is None else (j.mimic.joint, float(j.mimic.multiplier if j.mimic.multiplier is not None else 1.0),
+                                                float(j.mimic.offset or 0.0)),
+            rotor_inertia=rotor, gear_ratio=gear,
+        )
+    roots = [l for l in links if l not in parent_of]
+    if len(roots) != 1:
+        raise EngineError(f"{label}: expected one root link, found {roots or 'none (the joints form a cycle)'}")
+    for name, what in ((base_link, "base"), (tip_link, "tip")):
+        if name is not None and name not in links:
+            raise EngineError(f"{label}: no link {name!r} for the {what}")
+    base = base_link or roots[0]
+
+    def path(link: str) -> list[str] | None:
+        out: list[str] = []
+        while link != base:
+            if link not in parent_of or len(out) > len(joints):
+                return None
+            out.append(parent_of[link])
+            link = joints[parent_of[link]].parent
+        return out[::-1]
+
+    if tip_link is None:
+        parents = {j.parent for j in joints.values()}
+        leaves = {l: p for l in links if l not in parents and l != base and (p := path(l)) is not None}
+        if not leaves:
+            raise EngineError(f"{label}: link {base!r} has no descendants")
+        count = {l: sum(joints[j].type in MOVABLE and joints[j].mimic is None for j in p) for l, p in leaves.items()}
+        tips = [l for l, c in count.items() if c == max(count.values())]
+        if len(tips) > 1:
+            raise EngineError(f"{label}: the tree branches; choose a tip link (--tip) among: {', '.join(tips)}")
+        tip_link = tips[0]
+    chain = path(tip_link)
+    if chain is None:
+        raise EngineError(f"{label}: tip link {tip_link!r} is not below base link {base!r}")
+    coords = tuple(n for n in chain if joints[n].type in MOVABLE and joints[n].mimic is None)
+    if not coords:
+        raise EngineError(f"{label}: no movable joint between {base!r} and {tip_link!r}")
+    return UrdfModel(label, _normalised_text(root), links, joints, roots[0], base, tip_link, tuple(chain), coords)
