@@ -140,8 +140,10 @@ def _cmd_export_urdf(args) -> int:
 
 
 def _cmd_validate(args) -> int:
+    from cbkit.validation.engines import parse_engines
     from cbkit.validation.run import run_validation
 
+    engines = parse_engines(args.engines)
     named = args.robots or ([] if (args.urdf or args.random_robots) else list(bundled_robots()))
     return run_validation(
         robots=named,
@@ -157,6 +159,7 @@ def _cmd_validate(args) -> int:
         check_baseline=args.check_baseline,
         update_baseline=args.update_baseline,
         baseline_dir=args.baseline_dir,
+        engines=engines,
     )
 
 
@@ -269,7 +272,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-o", "--output", required=True, metavar="FILE", help="URDF file to write ('-' for stdout)")
     p.set_defaults(func=_cmd_export_urdf)
 
-    p = sub.add_parser("validate", help="cross-check cbkit against Pinocchio and write a report")
+    p = sub.add_parser("validate", help="cross-check cbkit against Pinocchio, MuJoCo and Drake and write a report")
     p.add_argument("robots", nargs="*", metavar="ROBOT", help="bundled names or robot files (default: the five thesis robots)")
     p.add_argument("--states", type=int, default=1000, help="random states per robot (default 1000)")
     p.add_argument("--seed", type=int, default=0, help="seed of the random states (default 0)")
@@ -283,6 +286,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--check-baseline", action="store_true", help="compare each robot's sweep with its stored baseline")
     p.add_argument("--update-baseline", action="store_true", help="rewrite the stored baselines (on purpose)")
     p.add_argument("--baseline-dir", metavar="DIR", help="baseline folder (default the package's validation/baselines)")
+    p.add_argument("--engines", metavar="LIST", help="reference engines, comma-separated (default all: pinocchio,mujoco,drake)")
     p.set_defaults(func=_cmd_validate)
 
     p = sub.add_parser("import-urdf", help="a URDF serial arm into a C-B robot file")

@@ -1,13 +1,11 @@
-"""Figures drawn with matplotlib (Agg backend, no display needed)."""
+"""Figures drawn with matplotlib's object API (``Figure``, never pyplot): importing cbkit
+leaves the user's backend alone, and no display is needed."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
+from matplotlib.figure import Figure
 import numpy as np  # noqa: E402
 
 __all__ = ["sweep_figures", "save_figure"]
@@ -25,7 +23,6 @@ def save_figure(fig, out: Path, stem: str, formats: tuple[str, ...]) -> list[Pat
         path = Path(out) / f"{stem}.{fmt}"
         fig.savefig(path)
         paths.append(path)
-    plt.close(fig)
     return paths
 
 
@@ -41,7 +38,8 @@ def sweep_figures(sweep, out_dir: str | Path, stem: str, formats: tuple[str, ...
     for kind, comp, ylabel in _QUANTITIES:
         data = d.forces if kind == "force" else d.moments
         y = np.linalg.norm(data, axis=-1) if comp == "res" else data[..., "xyz".index(comp)]
-        fig, ax = plt.subplots(figsize=(7, 4.5), dpi=110)
+        fig = Figure(figsize=(7, 4.5), dpi=110)
+        ax = fig.subplots()
         for i in range(sweep.robot.n):
             ax.plot(x, y[:, i], label=f"joint {i + 1}")
         name = "resultant" if comp == "res" else f"{comp}-component"

@@ -4,10 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
+from matplotlib.figure import Figure
 import numpy as np  # noqa: E402
 from matplotlib import cm, colors  # noqa: E402
 
@@ -32,7 +29,8 @@ def projection_figures(spaces: KinematicSpaces, out: Path, stem: str, formats=("
     for space, (prefix, unit) in SPACE_UNITS.items():
         for plane in spaces.projections:
             a, b = _AXES[plane[0]], _AXES[plane[1]]
-            fig, ax = plt.subplots(figsize=(6, 5.5), dpi=110)
+            fig = Figure(figsize=(6, 5.5), dpi=110)
+            ax = fig.subplots()
             for c in spaces.curves:
                 d = _data(c, space)
                 line, = ax.plot(d[:, a], d[:, b], lw=1.4)
@@ -75,7 +73,7 @@ def view_figures(spaces: KinematicSpaces, out: Path, stem: str, formats=("png",)
             mask = np.ones_like(spaces.angles, dtype=bool)
         coords = {"workspace": spaces.revolved_positions, "velocity": spaces.revolved_velocities,
                   "acceleration": spaces.revolved_accelerations}[view.space][:, mask]
-        fig = plt.figure(figsize=(7, 6), dpi=110)
+        fig = Figure(figsize=(7, 6), dpi=110)
         ax = fig.add_subplot(projection="3d")
         scalar = label = None
         if view.shade:
@@ -109,7 +107,7 @@ def workspace_figures(sample: WorkspaceSample, robot_name: str, out: Path, stem:
     """The sampled point cloud and the convergence of the volume estimate."""
     written = []
     pts = sample.points[:: max(1, len(sample.points) // 30000)]
-    fig = plt.figure(figsize=(7, 6), dpi=110)
+    fig = Figure(figsize=(7, 6), dpi=110)
     ax = fig.add_subplot(projection="3d")
     ax.scatter(pts[:, 0], pts[:, 1], pts[:, 2], s=0.3, c=np.linalg.norm(pts, axis=1), cmap="viridis", alpha=0.5)
     ax.set_xlabel("X [m]"), ax.set_ylabel("Y [m]"), ax.set_zlabel("Z [m]")
@@ -117,7 +115,8 @@ def workspace_figures(sample: WorkspaceSample, robot_name: str, out: Path, stem:
                  f"volume {sample.volume:.4g} m^3, hull {sample.hull_volume:.4g} m^3, reach {sample.reach:.4g} m", fontsize=9)
     fig.tight_layout()
     written += _save(fig, out, f"{stem}_workspace_cloud", formats)
-    fig, ax = plt.subplots(figsize=(6, 4), dpi=110)
+    fig = Figure(figsize=(6, 4), dpi=110)
+    ax = fig.subplots()
     n, v = zip(*sample.convergence)
     ax.semilogx(n, v, "o-", label="voxel estimate")
     ax.axhline(sample.hull_volume, color="k", ls="--", label="convex hull (upper bound)")

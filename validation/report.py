@@ -11,23 +11,30 @@ import subprocess
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
-import matplotlib
+from matplotlib.figure import Figure
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import pinocchio  # noqa: E402
+import cbkit
 
-import cbkit  # noqa: E402
-
-from .run import RobotReport  # noqa: E402
-from .tolerances import TOLERANCES  # noqa: E402
+from .engines import ENGINE_NAMES
+from .run import RobotReport
+from .tolerances import TOLERANCES
 
 __all__ = ["write_report", "write_junit", "environment"]
 
 
+def _engine_version(name: str) -> str:
+    from importlib import metadata
+
+    dist = {"pinocchio": "pin", "mujoco": "mujoco", "drake": "drake"}[name]
+    try:
+        return metadata.version(dist)
+    except metadata.PackageNotFoundError:
+        return "not installed"
+
+
 def environment() -> dict[str, str]:
-    """Versions of cbkit, Pinocchio, numpy and Python, and the git commit of cbkit."""
+    """Versions of cbkit, the engines, numpy and Python, and the git commit of cbkit."""
     try:
         commit = subprocess.run(
             ["git", "rev-parse", "--short", "HEAD"], cwd=Path(cbkit.__file__).parent, capture_output=True, text=True, timeout=5
@@ -36,7 +43,7 @@ def environment() -> dict[str, str]:
         commit = "unknown"
     return {
         "cbkit": cbkit.__version__,
-        "pinocchio": pinocchio.__version__,
+        **{name: _engine_version(name) for name in ENGINE_NAMES},
         "numpy": np.__version__,
         "python": platform.python_version(),
         "commit": commit,
@@ -48,11 +55,14 @@ def _tau_figure(rep: RobotReport, path: Path) -> None:
     angle = rep.robot.is_revolute_variable
     k = rep.robot.variable_names.index(rep.sweep_variable)
     x = np.rad2deg(rep.sweep_values) if angle[k] else rep.sweep_values
-    fig, ax = plt.subplots(figsize=(7, 4), dpi=100)
+    fig = Figure(figsize=(7, 4), dpi=100)
+    ax = fig.subplots()
     for j, name in enumerate(rep.robot.variable_names):
         line, = ax.plot(x, rep.sweep_tau[:, j], label=f"{name} cbkit")
-        ax.plot(x[::3], rep.sweep_tau_pinocchio[::3, j], "o", mfc="none", color=line.get_color(), ms=5)
-    ax.plot([], [], "ko", mfc="none", label="Pinocchio (every 3rd point)")
+        if rep.sweep_tau_pinocchio is not None:
+            ax.plot(x[::3], rep.sweep_tau_pinocchio[::3, j], "o", mfc="none", color=line.get_color(), ms=5)
+    if rep.sweep_tau_pinocchio is not None:
+        ax.plot([], [], "ko", mfc="none", label="Pinocchio (every 3rd point)")
     ax.set_xlabel(f"{rep.sweep_variable} [{'deg' if angle[k] else 'm'}]")
     ax.set_ylabel("tau [N m or N]")
     ax.set_title(f"{rep.robot.name}: tau along the sweep of {rep.sweep_variable}")
@@ -60,12 +70,12 @@ def _tau_figure(rep: RobotReport, path: Path) -> None:
     ax.legend(fontsize=7, ncol=2)
     fig.tight_layout()
     fig.savefig(path)
-    plt.close(fig)
 
 
 def _error_figure(rep: RobotReport, path: Path) -> None:
     rows = [r for r in rep.results if r.scenario == "random" and len(r.rel_errors)]
-    fig, ax = plt.subplots(figsize=(7, 4), dpi=100)
+    fig = Figure(figsize=(7, 4), dpi=100)
+    ax = fig.subplots()
     bins = np.linspace(-18, -8, 41)
     for r in rows:
         e = np.log10(np.maximum(r.rel_errors, 1e-18))
@@ -78,7 +88,6 @@ def _error_figure(rep: RobotReport, path: Path) -> None:
     ax.legend(fontsize=7, ncol=2)
     fig.tight_layout()
     fig.savefig(path)
-    plt.close(fig)
 
 
 def _summary(reports: list[RobotReport], env: dict, states: int, seed: int) -> dict:
@@ -141,6 +150,49 @@ def _overview_rows(reports: list[RobotReport]) -> list[list[str]]:
     return rows
 
 
+_MATRIX_QUANTITIES = ("FK", "tau", "M", "g")
+
+
+def _matrix_columns(reports: list[RobotReport]) -> list[str]:
+    """The matrix's column groups: each engine present, then the engines among themselves."""
+    present = {r.engine for rep in reports for r in rep.results if r.quantity}
+    cols = [e for e in ENGINE_NAMES if e in present]
+    if any(" vs " in e for e in present):
+        cols.append("engines pairwise")
+    return cols
+
+
+def _matrix_cells(rep: RobotReport, columns: list[str]) -> list[tuple[float, float] | None]:
+    """Per column group and quantity: (worst error, its tolerance) of the worst check."""
+    cells = []
+    for col in columns:
+        for qty in _MATRIX_QUANTITIES:
+            rows = [r for r in rep.results if r.quantity == qty
+                    and (r.engine == col or (col == "engines pairwise" and " vs " in r.engine))]
+            worst = max(rows, key=lambda r: r.max_rel / r.tolerance, default=None)
+            cells.append(None if worst is None else (worst.max_rel, worst.tolerance))
+    return cells
+
+
+def _cell_text(cell) -> str:
+    return "-" if cell is None else f"{cell[0]:.0e} / {cell[1]:.0e}"
+
+
+def _cell_class(cell) -> str:
+    if cell is None:
+        return "na"
+    ratio = cell[0] / cell[1]
+    return "good" if ratio <= 1e-3 else "near" if ratio <= 1 else "bad"
+
+
+_MATRIX_INTRO = (
+    "Each cell: the worst error of that quantity over every scenario and state, against its tolerance "
+    "(green: at most a thousandth of the tolerance; amber: within it; red: beyond it). FK: the C-B frames; "
+    "tau: inverse dynamics; M: mass matrix; g: gravity torques. An engine column compares the engine with "
+    "cbkit; 'engines pairwise' is the worst disagreement between any two engines, with no cbkit involved."
+)
+
+
 def _md_table(header: list[str], rows: list[list[str]]) -> str:
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     lines += ["| " + " | ".join(r) + " |" for r in rows]
@@ -177,10 +229,15 @@ def write_report(reports: list[RobotReport], out: Path, states: int, seed: int) 
 
     verdict = "PASS" if summary["passed"] else "FAIL"
     failed = [r for rep in reports for r in rep.results if not r.passed]
+    columns = _matrix_columns(reports)
+    mheader = ["robot"] + [f"{c}: {q}" for c in columns for q in _MATRIX_QUANTITIES]
+    mrows = [[rep.robot.name] + [_cell_text(c) for c in _matrix_cells(rep, columns)] for rep in reports]
     md = [f"# cbkit validation report: {verdict}", "",
           ", ".join(f"{k} {v}" for k, v in env.items()), "",
-          f"{len(reports)} robots, {states} random states each (seed {seed}).", "", _INTRO, "",
-          _md_table(_OVERVIEW_HEADER, _overview_rows(reports)), ""]
+          f"{len(reports)} robots, {states} random states each (seed {seed}).", ""]
+    if columns:
+        md += ["## Engines at a glance", "", _MATRIX_INTRO, "", _md_table(mheader, mrows), ""]
+    md += [_INTRO, "", _md_table(_OVERVIEW_HEADER, _overview_rows(reports)), ""]
     if failed:
         md += ["## Failures", ""] + [f"- **{r.robot}** / {r.check} / {r.scenario}: {r.max_rel:.3e} > {r.tolerance:.0e}" for r in failed] + [""]
     for rep in reports:
@@ -189,6 +246,8 @@ def write_report(reports: list[RobotReport], out: Path, states: int, seed: int) 
     md += ["## Thesis formulation against exact dynamics", "", _GAP_INTRO, ""]
     for rep in reports:
         md += [f"### {rep.robot.name} (sweep of {rep.gap.variable})", "", _md_table(_GAP_HEADER, _gap_rows(rep)), ""]
+    md += ["## How each engine was told to read the URDF", ""] + [
+        f"- **{rep.robot.name}**, {e.name} {e.version}: " + "; ".join(e.settings) for rep in reports for e in rep.engines] + [""]
     md += ["## Tolerances", "", _md_table(["quantity", "tolerance", "reason"], [[k, f"{v[0]:.0e}", v[1]] for k, v in TOLERANCES.items()]), ""]
     (out / "report.md").write_text("\n".join(md), encoding="utf-8")
 
@@ -204,18 +263,39 @@ def write_report(reports: list[RobotReport], out: Path, states: int, seed: int) 
         data = base64.b64encode(path.read_bytes()).decode("ascii")
         return f'<img alt="{html.escape(path.stem)}" src="data:image/png;base64,{data}">'
 
+    def matrix() -> str:
+        if not columns:
+            return ""
+        top = "<th rowspan='2'>robot</th>" + "".join(f"<th colspan='{len(_MATRIX_QUANTITIES)}'>{html.escape(c)}</th>" for c in columns)
+        sub = "".join(f"<th>{q}</th>" for _ in columns for q in _MATRIX_QUANTITIES)
+        body = ""
+        for rep in reports:
+            cells = "".join(f"<td class='{_cell_class(c)}'>{_cell_text(c)}</td>" for c in _matrix_cells(rep, columns))
+            body += f"<tr><td><a href='#{html.escape(Path(rep.key).stem)}'>{html.escape(rep.robot.name)}</a></td>{cells}</tr>"
+        return (f"<table class='matrix'><thead><tr>{top}</tr><tr>{sub}</tr></thead><tbody>{body}</tbody></table>"
+                f"<p class='note'>{html.escape(_MATRIX_INTRO)}</p>")
+
     parts = [f"<h1>cbkit validation report: <span class='{verdict.lower()}'>{verdict}</span></h1>",
              f"<p class='env'>{html.escape(', '.join(f'{k} {v}' for k, v in env.items()))}</p>",
-             f"<p>{len(reports)} robots, {states} random states each (seed {seed}).</p>", f"<p>{html.escape(_INTRO)}</p>",
+             f"<p>{len(reports)} robots, {states} random states each (seed {seed}); "
+             f"{sum(len(r.results) for r in reports)} checks, {len(failed)} failed.</p>",
+             matrix(), f"<p>{html.escape(_INTRO)}</p>",
              table(_OVERVIEW_HEADER, _overview_rows(reports))]
     if failed:
         parts.append("<h2>Failures</h2><ul>" + "".join(
             f"<li><b>{html.escape(r.robot)}</b> / {html.escape(r.check)} / {html.escape(r.scenario)}: {r.max_rel:.3e} &gt; {r.tolerance:.0e}</li>"
             for r in failed) + "</ul>")
     for rep in reports:
-        parts.append(f"<h2>{html.escape(rep.robot.name)}: {'pass' if rep.passed else 'FAIL'}</h2>")
+        anchor = html.escape(Path(rep.key).stem)
+        parts.append(f"<details id='{anchor}'{'' if rep.passed else ' open'}><summary><h2>{html.escape(rep.robot.name)}: "
+                     f"{'pass' if rep.passed else 'FAIL'} ({len(rep.results)} checks)</h2></summary>")
         parts.append(table(_CHECK_HEADER, _check_rows(rep)))
         parts.append("<div class='figs'>" + "".join(img(p) for p in figures[rep.key]) + "</div>")
+        if rep.engines:
+            parts.append("<h3>How each engine was told to read the URDF</h3><ul>" + "".join(
+                f"<li><b>{html.escape(e.name)} {html.escape(e.version)}</b>: {html.escape('; '.join(e.settings))}</li>"
+                for e in rep.engines) + "</ul>")
+        parts.append("</details>")
     parts.append(f"<h2>Thesis formulation against exact dynamics</h2><p>{html.escape(_GAP_INTRO)}</p>")
     for rep in reports:
         parts.append(f"<h3>{html.escape(rep.robot.name)} (sweep of {html.escape(rep.gap.variable)})</h3>")
@@ -223,20 +303,25 @@ def write_report(reports: list[RobotReport], out: Path, states: int, seed: int) 
     parts.append("<h2>Tolerances</h2>" + table(["quantity", "tolerance", "reason"], [[k, f"{v[0]:.0e}", v[1]] for k, v in TOLERANCES.items()]))
     style = ("body{font-family:sans-serif;max-width:1100px;margin:2em auto;color:#222}table{border-collapse:collapse;margin:1em 0;font-size:13px}"
              "td,th{border:1px solid #ccc;padding:3px 8px;text-align:right}th{background:#eee}td:first-child,td:nth-child(2){text-align:left}"
-             "tr.fail td{background:#fdd}.pass{color:#080}.fail{color:#c00}.env{color:#666;font-size:13px}.figs img{max-width:540px;margin:4px}")
+             "tr.fail td{background:#fdd}.pass{color:#080}.fail{color:#c00}.env{color:#666;font-size:13px}.figs img{max-width:540px;margin:4px}"
+             "table.matrix td{font-family:monospace;font-size:12px}td.good{background:#d8f0d8}td.near{background:#fbecc0}"
+             "td.bad{background:#f6c6c6;font-weight:bold}td.na{color:#999}.note{color:#555;font-size:13px}"
+             "summary h2{display:inline}details{margin:1em 0}")
     page = f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>cbkit validation report</title><style>{style}</style></head><body>{''.join(parts)}</body></html>"
     (out / "report.html").write_text(page, encoding="utf-8")
     return [out / "report.md", out / "report.html", out / "summary.json"]
 
 
 def write_junit(reports: list[RobotReport], path: Path) -> None:
-    """JUnit XML: a test suite a robot, a test case a check and scenario."""
+    """JUnit XML: a test suite a robot, a test case a check and scenario (its class names
+    the engine, or the engine pair, it compares with)."""
     root = ET.Element("testsuites", name="cbkit validate")
     for rep in reports:
         failures = sum(not r.passed for r in rep.results)
         suite = ET.SubElement(root, "testsuite", name=rep.robot.name, tests=str(len(rep.results)), failures=str(failures))
         for r in rep.results:
-            case = ET.SubElement(suite, "testcase", classname=rep.key, name=f"{r.check} [{r.scenario}]")
+            classname = f"{rep.key}.{r.engine.replace(' ', '_')}" if r.engine else rep.key
+            case = ET.SubElement(suite, "testcase", classname=classname, name=f"{r.check} [{r.scenario}]")
             if not r.passed:
                 ET.SubElement(case, "failure", message=f"error {r.max_rel:.3e} > tolerance {r.tolerance:.0e} (state #{r.worst_state})")
     path.parent.mkdir(parents=True, exist_ok=True)

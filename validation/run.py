@@ -14,8 +14,9 @@ from cbkit.model import Robot
 from cbkit.robotfile import load_robot
 from cbkit.sweep import sweep_states
 
+from .engines import ENGINE_NAMES, EngineInfo
 from .pinocchio_ref import PinocchioReference
-from .suite import CheckResult, run_checks
+from .suite import CheckResult, robot_engines, run_checks
 
 __all__ = ["RobotReport", "ThesisGap", "validate_robot", "run_validation"]
 
@@ -49,8 +50,9 @@ class RobotReport:
     sweep_variable: str
     sweep_values: np.ndarray
     sweep_tau: np.ndarray
-    sweep_tau_pinocchio: np.ndarray
+    sweep_tau_pinocchio: np.ndarray | None
     gap: ThesisGap
+    engines: tuple[EngineInfo, ...] = ()
 
     @property
     def passed(self) -> bool:
@@ -73,14 +75,17 @@ def _gap(robot: Robot, q, qd, qdd, variable: str) -> ThesisGap:
     return ThesisGap(variable, fa, fr, ma, mr, ta, tr)
 
 
-def validate_robot(key: str, robot: Robot, states: int, seed: int, progress=None, extra: list | None = None) -> RobotReport:
+def validate_robot(key: str, robot: Robot, states: int, seed: int, progress=None, extra: list | None = None,
+                   engines: tuple[str, ...] = ENGINE_NAMES) -> RobotReport:
     """Run the suite on one robot and gather the sweep data the report plots; ``extra``
     results (baseline, original-URDF checks) are added to its table."""
-    results = (extra or []) + run_checks(robot, states, seed, progress)
+    loaded = robot_engines(robot, engines)
+    results = (extra or []) + run_checks(robot, states, seed, progress, loaded)
     variable, k, q, qd, qdd = sweep_states(robot)
     tau = inverse_dynamics(robot, q, qd, qdd).tau
-    tau_pin = PinocchioReference(robot).rnea(q, qd, qdd)
-    return RobotReport(key, robot, results, variable, q[:, k], tau, tau_pin, _gap(robot, q, qd, qdd, variable))
+    tau_pin = PinocchioReference(robot).rnea(q, qd, qdd) if "pinocchio" in loaded else None
+    return RobotReport(key, robot, results, variable, q[:, k], tau, tau_pin, _gap(robot, q, qd, qdd, variable),
+                       tuple(e.describe() for e in loaded.values()))
 
 
 def _print_summary(reports: list[RobotReport], out=None) -> None:
@@ -121,6 +126,7 @@ def run_validation(
     check_baseline: bool = False,
     update_baseline: bool = False,
     baseline_dir: str | Path | None = None,
+    engines: tuple[str, ...] = ENGINE_NAMES,
 ) -> int:
     """Validate robots; returns the exit status (0 all checks pass, 1 any fails).
 
@@ -135,6 +141,8 @@ def run_validation(
         ``seed + 1``, ...; mixed R, P, S and fixed links).
     check_baseline, update_baseline : bool
         Compare each named robot's sweep with its stored baseline, or rewrite it.
+    engines : tuple of str
+        The reference engines to run (every one by default).
 
     Robot-file and URDF problems raise :class:`~cbkit.errors.CBKitError` before any
     work starts.
@@ -165,7 +173,8 @@ def run_validation(
     with tqdm(total=3 * len(loaded), desc="validate", unit="scenario", disable=not progress, file=sys.stderr) as bar:
         for key, robot, extra in loaded:
             bar.set_postfix_str(robot.name)
-            reports.append(validate_robot(key, robot, states, seed, progress=lambda: bar.update(1), extra=extra))
+            reports.append(validate_robot(key, robot, states, seed, progress=lambda: bar.update(1), extra=extra,
+                                          engines=engines))
     _print_summary(reports)
     if report_dir is not None:
         from .report import write_report

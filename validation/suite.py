@@ -9,6 +9,7 @@ over a scenario and yields a :class:`CheckResult`.
 from __future__ import annotations
 
 from collections.abc import Callable, Iterator
+from itertools import combinations
 from dataclasses import dataclass, field, fields
 
 import numpy as np
@@ -16,13 +17,17 @@ import numpy as np
 from cbkit.backend import compiled_available
 from cbkit.dynamics import inverse_dynamics
 from cbkit.kinematics import derivative_sums, forward_kinematics
-from cbkit.model import Robot
+from cbkit.converters.urdf import frame_link_name, from_urdf, to_urdf
+from cbkit.model import JointType, Robot
+from cbkit.rigid_body import bias_forces, gravity_torques, mass_matrix
 from cbkit.sweep import sweep_states
 
+from .engines import ENGINE_NAMES
 from .pinocchio_ref import PinocchioReference, reference_dynamics
 from .tolerances import tolerance
 
-__all__ = ["CheckResult", "Scenario", "scenarios", "run_checks", "scaled_error", "urdf_checks", "round_trip_checks"]
+__all__ = ["CheckResult", "Scenario", "scenarios", "run_checks", "scaled_error", "urdf_checks", "round_trip_checks",
+           "ENGINE_QUANTITIES", "agreement_checks", "cbkit_values", "engine_values", "robot_engines"]
 
 
 @dataclass(frozen=True)
@@ -48,6 +53,8 @@ class CheckResult:
     tolerance: float
     passed: bool
     worst_state: int
+    engine: str = ""  # the reference engine ("pinocchio"), a pair ("mujoco vs drake"), or "" for cbkit alone
+    quantity: str = ""  # FK, tau, M, g, bias for the engine checks
     rel_errors: np.ndarray = field(default_factory=lambda: np.zeros(0), compare=False, repr=False)
 
     def as_dict(self) -> dict:
@@ -103,7 +110,8 @@ def scenarios(robot: Robot, states: int = 1000, seed: int = 0) -> list[Scenario]
     return out
 
 
-def _result(robot: Robot, check: str, scen: Scenario, value, reference, quantity: str) -> CheckResult:
+def _result(robot: Robot, check: str, scen: Scenario, value, reference, quantity: str,
+            engine: str = "", label: str = "") -> CheckResult:
     abs_err, rel_err = scaled_error(np.asarray(value), np.asarray(reference))
     worst = int(np.argmax(rel_err))
     tol = tolerance(quantity)
@@ -117,29 +125,97 @@ def _result(robot: Robot, check: str, scen: Scenario, value, reference, quantity
         tolerance=tol,
         passed=bool(rel_err.max() <= tol),
         worst_state=worst,
+        engine=engine,
+        quantity=label,
         rel_errors=rel_err,
     )
 
 
-def _checks(robot: Robot, ref: PinocchioReference, scen: Scenario) -> Iterator[CheckResult]:
+#: the quantities every engine gives, as (key in the value dicts, label, tolerance key)
+ENGINE_QUANTITIES = (
+    ("frames", "FK", "frames"),
+    ("tau", "tau", "tau"),
+    ("mass_matrix", "M", "mass_matrix"),
+    ("gravity", "g", "gravity"),
+    ("bias", "bias", "bias"),
+)
+
+
+def robot_engines(robot: Robot, names) -> dict:
+    """Each named engine's model of the robot's exported URDF (tip: the last C-B frame)."""
+    from .engines import load_engines, read_urdf
+
+    model = read_urdf(to_urdf(robot), tip_link=frame_link_name(robot.n + 1))
+    return load_engines(names, model, robot.gravity)
+
+
+def cbkit_values(robot: Robot, q, qd, qdd) -> dict[str, np.ndarray]:
+    """cbkit's answers for :data:`ENGINE_QUANTITIES` (C-B frames 1..n+1)."""
+    return {
+        "frames": forward_kinematics(robot, q).frames,
+        "tau": inverse_dynamics(robot, q, qd, qdd).tau,
+        "mass_matrix": mass_matrix(robot, q),
+        "gravity": gravity_torques(robot, q),
+        "bias": bias_forces(robot, q, qd),
+    }
+
+
+def engine_values(engine, links, q, qd, qdd) -> dict[str, np.ndarray]:
+    """An engine's answers for :data:`ENGINE_QUANTITIES` (frames of ``links``)."""
+    return {
+        "frames": engine.frames(q, links),
+        "tau": engine.inverse_dynamics(q, qd, qdd),
+        "mass_matrix": engine.mass_matrix(q),
+        "gravity": engine.gravity(q),
+        "bias": engine.bias(q, qd),
+    }
+
+
+def agreement_checks(robot: Robot, values: dict[str, dict], scen: Scenario, reference: str = "cbkit") -> Iterator[CheckResult]:
+    """cbkit against every engine, then every pair of engines, on every quantity.
+
+    Parameters
+    ----------
+    values : dict
+        ``{"cbkit": {...}, "pinocchio": {...}, ...}`` as from :func:`cbkit_values` and
+        :func:`engine_values`; the entry named ``reference`` is compared with each other
+        one, and the others pairwise.
+    """
+    others = [n for n in values if n != reference]
+    pairs = [(n, reference) for n in others if reference in values] + list(combinations(others, 2))
+    for a, b in pairs:
+        engine = a if b == reference else f"{a} vs {b}"
+        for key, label, tol in ENGINE_QUANTITIES:
+            yield _result(robot, f"{label} [{engine}]", scen, values[a][key], values[b][key], tol, engine=engine, label=label)
+
+
+def _checks(robot: Robot, ref: PinocchioReference | None, scen: Scenario, engines: dict) -> Iterator[CheckResult]:
     """Every check on one scenario. Both computational paths are checked: the compiled
-    kernels (when numba is installed) and the numpy reference."""
+    kernels (when numba is installed) and the numpy reference; then every engine's FK,
+    tau, M, g and bias against cbkit and against each other."""
+    if engines:
+        links = [frame_link_name(k) for k in range(1, robot.n + 2)]
+        values = {"cbkit": cbkit_values(robot, scen.q, scen.qd, scen.qdd)}
+        values.update({n: engine_values(e, links, scen.q, scen.qd, scen.qdd) for n, e in engines.items()})
+        yield from agreement_checks(robot, values, scen)
+    if ref is None:
+        return
     q, qd, qdd = scen.q, scen.qd, scen.qdd
     backends = ("compiled", "numpy") if compiled_available() else ("numpy",)
     p = ref.kinematics(q, qd, qdd)
     for backend in backends:
         k = forward_kinematics(robot, q, qd, qdd, backend=backend)
         tag = "" if backend == backends[0] else f" ({backend})"
-        yield _result(robot, f"frames{tag}", scen, k.frames, p.frames, "frames")
-        yield _result(robot, f"velocities{tag}", scen, k.velocities, p.velocities, "velocities")
-        yield _result(robot, f"accelerations{tag}", scen, k.accelerations, p.accelerations, "accelerations")
+        yield _result(robot, f"frames{tag}", scen, k.frames, p.frames, "frames", "pinocchio")
+        yield _result(robot, f"velocities{tag}", scen, k.velocities, p.velocities, "velocities", "pinocchio")
+        yield _result(robot, f"accelerations{tag}", scen, k.accelerations, p.accelerations, "accelerations", "pinocchio")
     pd = reference_dynamics(ref, q, qd, qdd)
     dyn = {f"recursive, {b}": inverse_dynamics(robot, q, qd, qdd, method="recursive", backend=b) for b in backends}
     dyn["matrix"] = inverse_dynamics(robot, q, qd, qdd, method="matrix")
     for m, d in dyn.items():
-        yield _result(robot, f"tau ({m})", scen, d.tau, pd.tau, "tau")
-        yield _result(robot, f"forces ({m})", scen, d.forces[:, pd.joints], pd.forces, "forces")
-        yield _result(robot, f"moments ({m})", scen, d.moments[:, pd.joints], pd.moments, "moments")
+        yield _result(robot, f"tau ({m})", scen, d.tau, pd.tau, "tau", "pinocchio")
+        yield _result(robot, f"forces ({m})", scen, d.forces[:, pd.joints], pd.forces, "forces", "pinocchio")
+        yield _result(robot, f"moments ({m})", scen, d.moments[:, pd.joints], pd.moments, "moments", "pinocchio")
     both = lambda d: np.concatenate([d.forces, d.moments], axis=-1)  # noqa: E731
     for b in backends:
         yield _result(robot, f"matrix vs recursive ({b})", scen, both(dyn["matrix"]), both(dyn[f"recursive, {b}"]),
@@ -179,9 +255,6 @@ def round_trip_checks(robot: Robot, states: int = 200, seed: int = 0) -> list[Ch
     Robots with an S joint are not round-tripped: URDF holds an S joint only as a mimic
     mechanism, which the importer (rightly, for a general URDF) refuses.
     """
-    from cbkit.converters.urdf import frame_link_name, from_urdf, to_urdf
-    from cbkit.model import JointType
-
     if any(j.type is JointType.S for j in robot.joints):
         return []
     again = from_urdf(to_urdf(robot), tip_link=frame_link_name(robot.n + 1), gravity=robot.gravity)
@@ -205,7 +278,8 @@ def round_trip_checks(robot: Robot, states: int = 200, seed: int = 0) -> list[Ch
 
 
 def run_checks(
-    robot: Robot, states: int = 1000, seed: int = 0, progress: Callable[[], None] | None = None
+    robot: Robot, states: int = 1000, seed: int = 0, progress: Callable[[], None] | None = None,
+    engines=ENGINE_NAMES,
 ) -> list[CheckResult]:
     """Every check on every standard scenario of one robot.
 
@@ -218,11 +292,16 @@ def run_checks(
         Seed of the random scenario.
     progress : callable, optional
         Called once after each scenario.
+    engines : tuple of str, or dict of str to Engine
+        Reference engines by name (:data:`~cbkit.validation.engines.ENGINE_NAMES`), or
+        as loaded by :func:`robot_engines`; Pinocchio also checks velocities,
+        accelerations and joint wrenches.
     """
-    ref = PinocchioReference(robot)
+    loaded = engines if isinstance(engines, dict) else robot_engines(robot, engines)
+    ref = PinocchioReference(robot) if "pinocchio" in loaded else None
     results = []
     for scen in scenarios(robot, states, seed):
-        results.extend(_checks(robot, ref, scen))
+        results.extend(_checks(robot, ref, scen, loaded))
         if progress is not None:
             progress()
     # the derivative-matrix recursion against the literal sums of eq. 2.21 and 2.30
