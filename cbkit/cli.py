@@ -163,6 +163,24 @@ def _cmd_validate(args) -> int:
     )
 
 
+def _cmd_compare(args) -> int:
+    from cbkit.validation.compare import compare_urdf, comparison_markdown
+    from cbkit.validation.engines import parse_engines
+
+    if args.states < 1:
+        raise InputError(f"--states must be at least 1, got {args.states}")
+    result = compare_urdf(args.urdf, args.base, args.tip, parse_engines(args.engines), states=args.states,
+                          seed=args.seed, gravity=args.gravity, keep_joint_dynamics=args.keep_joint_dynamics)
+    text = comparison_markdown(result)
+    sys.stdout.write(text)
+    if args.report:
+        from cbkit.validation.compare import write_comparison
+
+        for path in write_comparison(result, Path(args.report)):
+            print(f"wrote {path}")
+    return EXIT_OK if result.agree else EXIT_FAIL
+
+
 def _cmd_import_urdf(args) -> int:
     from cbkit.converters.urdf import from_urdf
 
@@ -288,6 +306,19 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--baseline-dir", metavar="DIR", help="baseline folder (default the package's validation/baselines)")
     p.add_argument("--engines", metavar="LIST", help="reference engines, comma-separated (default all: pinocchio,mujoco,drake)")
     p.set_defaults(func=_cmd_validate)
+
+    p = sub.add_parser("compare", help="a URDF in Pinocchio, MuJoCo, Drake and C-B: do they agree, and if not, why")
+    p.add_argument("urdf", metavar="URDF", help="URDF file")
+    p.add_argument("--base", metavar="LINK", help="base link of the chain (default the root)")
+    p.add_argument("--tip", metavar="LINK", help="tip link of the chain (default the leaf reached through the most joints)")
+    p.add_argument("--engines", metavar="LIST", help="engines, comma-separated (default all: pinocchio,mujoco,drake)")
+    p.add_argument("--states", type=int, default=200, help="seeded random states (default 200; zero pose and limits added)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the states (default 0)")
+    p.add_argument("--gravity", type=float, default=9.81, help="gravity along -Z of the root link [m/s^2] (default 9.81)")
+    p.add_argument("--keep-joint-dynamics", action="store_true",
+                   help="keep the URDF's damping, friction, limits and rotor inertia in the engines that read them")
+    p.add_argument("--report", metavar="DIR", help="also write compare.md and compare.json there")
+    p.set_defaults(func=_cmd_compare)
 
     p = sub.add_parser("import-urdf", help="a URDF serial arm into a C-B robot file")
     p.add_argument("file", metavar="FILE", help="URDF file")

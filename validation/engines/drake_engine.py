@@ -13,6 +13,8 @@ joints only in discrete SAP plants): the mimic joint is its own joint here.
 
 from __future__ import annotations
 
+import logging
+from contextlib import contextmanager
 from importlib import metadata
 
 import numpy as np
@@ -25,12 +27,39 @@ from . import Engine
 __all__ = ["DrakeEngine", "ENGINE"]
 
 
+class _Collect(logging.Handler):
+    def __init__(self):
+        super().__init__(logging.WARNING)
+        self.messages: list[str] = []
+
+    def emit(self, record: logging.LogRecord) -> None:
+        self.messages.append(" ".join(record.getMessage().split()))
+
+
+@contextmanager
+def _drake_warnings():
+    """Collect what Drake's parser warns (it logs to the ``drake`` logger) instead of
+    printing it: the warnings say what Drake changed or ignored, and go in describe()."""
+    logger = logging.getLogger("drake")
+    handler, propagate = _Collect(), logger.propagate
+    logger.addHandler(handler)
+    logger.propagate = False
+    try:
+        yield handler.messages
+    finally:
+        logger.removeHandler(handler)
+        logger.propagate = propagate
+
+
 class DrakeEngine(Engine):
     name = "drake"
 
     def _load(self) -> list[str]:
         plant = MultibodyPlant(0.0)
-        Parser(plant).AddModelsFromString(self.model.text, "urdf")
+        with _drake_warnings() as warnings:
+            Parser(plant).AddModelsFromString(self.model.text, "urdf")
+        self.warnings = tuple(w.split("warning: ", 1)[-1] for w in warnings)
+        self.settings += [f"Drake warned: {w}" for w in self.warnings]
         plant.WeldFrames(plant.world_frame(), plant.GetFrameByName(self.model.root))
         plant.mutable_gravity_field().set_gravity_vector([0.0, 0.0, -self.gravity_magnitude])
         self.settings.append(f"root link {self.model.root!r} welded to the world")

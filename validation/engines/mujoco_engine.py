@@ -11,9 +11,12 @@ mimic coupling, friction loss) and springs and dampers off through
 dynamics. ``mj_inverse`` gives tau, ``mj_fullM`` the mass matrix, and
 ``qfrc_bias`` C qd + g.
 
-MuJoCo refuses a body that has a joint and no mass ("mass and inertia of moving bodies
-must be larger than mjMINVAL"): such links get :data:`cbkit.converters.urdf.MINIMAL_MASS`
-and an isotropic :data:`~cbkit.converters.urdf.MINIMAL_INERTIA` here, reported in
+MuJoCo refuses a body that has a joint and no mass or no rotational inertia ("mass and
+inertia of moving bodies must be larger than mjMINVAL"): such links get
+:data:`cbkit.converters.urdf.MINIMAL_MASS` (when massless) and an isotropic
+:data:`~cbkit.converters.urdf.MINIMAL_INERTIA` added here. MuJoCo also refuses an inertia
+that violates the triangle inequality; the adapter then loads it with
+``balanceinertia="true"``, which changes that inertia. Both are reported in
 ``describe()``.
 """
 
@@ -32,19 +35,29 @@ __all__ = ["MujocoEngine", "ENGINE"]
 _COMPILER = dict(fusestatic="false", inertiafromgeom="false", balanceinertia="false", discardvisual="true")
 
 
-def _mujoco_text(text: str, massless: tuple[str, ...]) -> str:
+def _mujoco_text(text: str, weightless: tuple[str, ...], compiler: dict) -> str:
+    """The URDF with MuJoCo's compiler settings, and :data:`MINIMAL_MASS` (when it has
+    none) and :data:`MINIMAL_INERTIA` added to each link of ``weightless``."""
     root = etree.fromstring(text.encode())
     ext = etree.Element("mujoco")
-    etree.SubElement(ext, "compiler", **_COMPILER)
+    etree.SubElement(ext, "compiler", **compiler)
     root.insert(0, ext)
     for link in root.iter("link"):
-        if link.get("name") in massless:
-            for old in link.findall("inertial"):
-                link.remove(old)
+        if link.get("name") not in weightless:
+            continue
+        inertial = link.find("inertial")
+        if inertial is None:
             inertial = etree.SubElement(link, "inertial")
-            etree.SubElement(inertial, "mass", value=repr(MINIMAL_MASS))
-            i = repr(MINIMAL_INERTIA)
-            etree.SubElement(inertial, "inertia", ixx=i, iyy=i, izz=i, ixy="0", ixz="0", iyz="0")
+        mass = inertial.find("mass")
+        if mass is None:
+            mass = etree.SubElement(inertial, "mass", value="0")
+        if float(mass.get("value", 0.0)) <= 0.0:
+            mass.set("value", repr(MINIMAL_MASS))
+        inertia = inertial.find("inertia")
+        if inertia is None:
+            inertia = etree.SubElement(inertial, "inertia", ixy="0", ixz="0", iyz="0")
+        for key in ("ixx", "iyy", "izz"):
+            inertia.set(key, repr(float(inertia.get(key, 0.0)) + MINIMAL_INERTIA))
     return etree.tostring(root, encoding="unicode")
 
 
@@ -52,19 +65,28 @@ class MujocoEngine(Engine):
     name = "mujoco"
 
     def _load(self) -> list[str]:
-        massless = self.model.massless_moving_links()
-        m = mujoco.MjModel.from_xml_string(_mujoco_text(self.model.text, massless))
-        self.settings.append("compiler: " + ", ".join(f"{k}={v}" for k, v in _COMPILER.items()))
-        if massless:
-            self.settings.append(f"massless moving links given {MINIMAL_MASS:g} kg and {MINIMAL_INERTIA:g} kg m^2 "
-                                 f"(MuJoCo refuses them): {', '.join(massless)}")
+        weightless = self.model.weightless_moving_links()
+        compiler = dict(_COMPILER)
+        try:
+            m = mujoco.MjModel.from_xml_string(_mujoco_text(self.model.text, weightless, compiler))
+        except ValueError as exc:
+            if "balanceinertia" not in str(exc):
+                raise
+            compiler["balanceinertia"] = "true"
+            m = mujoco.MjModel.from_xml_string(_mujoco_text(self.model.text, weightless, compiler))
+            self.settings.append(f"an inertia violates the triangle inequality, which MuJoCo refuses ("
+                                 f"{' '.join(str(exc).split())}): loaded with balanceinertia=true, which changes it")
+        self.settings.append("compiler: " + ", ".join(f"{k}={v}" for k, v in compiler.items()))
+        if weightless:
+            self.settings.append(f"moving links without mass or rotational inertia given {MINIMAL_INERTIA:g} kg m^2 "
+                                 f"(and {MINIMAL_MASS:g} kg if massless), which MuJoCo requires: {', '.join(weightless)}")
         m.opt.gravity[:] = (0.0, 0.0, -self.gravity_magnitude)
         if not self.keep:
             bits = mujoco.mjtDisableBit
             m.opt.disableflags |= int(bits.mjDSBL_CONSTRAINT) | int(bits.mjDSBL_SPRING) | int(bits.mjDSBL_DAMPER)
             m.dof_armature[:] = 0.0
             self.settings.append("constraints off (limits, contacts, equality/mimic, friction loss); "
-                                 "passive forces off (damping, springs); armature zeroed")
+                                 "springs and dampers off; armature zeroed")
         self.mm, self.md = m, mujoco.MjData(m)
         names, qadr, vadr = [], [], []
         for k in range(m.njnt):

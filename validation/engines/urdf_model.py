@@ -148,10 +148,15 @@ class UrdfModel:
         G = np.array([p[0] for p in pairs]).reshape(len(pairs), self.dof)
         return G, np.array([p[1] for p in pairs])
 
-    def massless_moving_links(self) -> tuple[str, ...]:
-        """Links moved by a movable joint that carry no mass (MuJoCo refuses them)."""
-        return tuple(j.child for j in self.joints.values()
-                     if j.type in MOVABLE and self.links[j.child].mass <= 0.0)
+    def weightless_moving_links(self) -> tuple[str, ...]:
+        """Links moved by a movable joint with no mass or no rotational inertia (a
+        principal moment below 1e-15 kg m^2, MuJoCo's mjMINVAL): MuJoCo refuses them."""
+        out = []
+        for j in self.joints.values():
+            link = self.links[j.child]
+            if j.type in MOVABLE and (link.mass <= 0.0 or np.linalg.eigvalsh(link.inertia).min() < 1e-15):
+                out.append(j.child)
+        return tuple(out)
 
 
 def _origin(j) -> np.ndarray:
