@@ -17,6 +17,7 @@ import numpy as np
 import cbkit
 
 from .engines import ENGINE_NAMES
+from .files import write_text_atomic
 from .run import RobotReport
 from .tolerances import TOLERANCES
 
@@ -90,9 +91,30 @@ def _error_figure(rep: RobotReport, path: Path) -> None:
     fig.savefig(path)
 
 
-def _summary(reports: list[RobotReport], env: dict, states: int, seed: int) -> dict:
+_PROBE_QUANTITIES = ("FK", "tau", "M", "g", "bias")
+_PROBE_HEADER = ["probe", "what it tests", "parties"] + [f"worst {q}" for q in _PROBE_QUANTITIES] + ["result"]
+
+
+def _probe_rows(probes) -> list[list[str]]:
+    return [[p.probe.name, p.probe.what, ", ".join(p.comparison.parties)]
+            + [f"{p.worst(q):.1e}" for q in _PROBE_QUANTITIES] + ["pass" if p.passed else "FAIL"] for p in probes]
+
+
+_PROBE_INTRO = (
+    "Each probe is a small URDF (validation/probes) built around one element engines are known to read "
+    "differently. It passes when every engine, and C-B where it can express the file, agree pairwise within "
+    "tolerance and the diagnosis of 'cbkit compare' names the element. Worst: the largest pairwise error."
+)
+
+
+def _summary(reports: list[RobotReport], env: dict, states: int, seed: int, probes=(), watched=()) -> dict:
+    from .compare import comparison_data
+
     return {
-        "passed": all(r.passed for r in reports),
+        "passed": all(r.passed for r in reports) and all(p.passed for p in probes),
+        "probes": {p.probe.name: {"passed": p.passed, "missing": list(p.missing), **comparison_data(p.comparison)}
+                   for p in probes},
+        "watched": [{"name": w.name, "what": w.what, "error": w.error, "reproduces": w.reproduces} for w in watched],
         "environment": env,
         "states": states,
         "seed": seed,
@@ -102,6 +124,7 @@ def _summary(reports: list[RobotReport], env: dict, states: int, seed: int) -> d
                 "name": rep.robot.name,
                 "passed": rep.passed,
                 "checks": [r.as_dict() for r in rep.results],
+                "engines": [{"name": e.name, "version": e.version, "settings": list(e.settings)} for e in rep.engines],
                 "thesis_formulation": {
                     "sweep": rep.gap.variable,
                     "force_abs": rep.gap.force_abs.tolist(),
@@ -213,7 +236,7 @@ _GAP_INTRO = (
 )
 
 
-def write_report(reports: list[RobotReport], out: Path, states: int, seed: int) -> list[Path]:
+def write_report(reports: list[RobotReport], out: Path, states: int, seed: int, probes=(), watched=()) -> list[Path]:
     """Write report.md, report.html (images embedded), summary.json and the PNGs."""
     out.mkdir(parents=True, exist_ok=True)
     env = environment()
@@ -224,11 +247,13 @@ def write_report(reports: list[RobotReport], out: Path, states: int, seed: int) 
         _tau_figure(rep, tau_png)
         _error_figure(rep, err_png)
         figures[rep.key] = [tau_png, err_png]
-    summary = _summary(reports, env, states, seed)
-    (out / "summary.json").write_text(json.dumps(summary, indent=2), encoding="utf-8")
+    summary = _summary(reports, env, states, seed, probes, watched)
+    write_text_atomic(out / "summary.json", json.dumps(summary, indent=2))
 
     verdict = "PASS" if summary["passed"] else "FAIL"
     failed = [r for rep in reports for r in rep.results if not r.passed]
+    watch_lines = [f"{w.name}: {'still reproduces' if w.reproduces else 'no longer reproduces'} "
+                   f"(error {w.error:.2e}): {w.what}" for w in watched]
     columns = _matrix_columns(reports)
     mheader = ["robot"] + [f"{c}: {q}" for c in columns for q in _MATRIX_QUANTITIES]
     mrows = [[rep.robot.name] + [_cell_text(c) for c in _matrix_cells(rep, columns)] for rep in reports]
@@ -237,6 +262,9 @@ def write_report(reports: list[RobotReport], out: Path, states: int, seed: int) 
           f"{len(reports)} robots, {states} random states each (seed {seed}).", ""]
     if columns:
         md += ["## Engines at a glance", "", _MATRIX_INTRO, "", _md_table(mheader, mrows), ""]
+    if probes:
+        md += ["## Probes", "", _PROBE_INTRO, "", _md_table(_PROBE_HEADER, _probe_rows(probes)), ""]
+        md += [f"- watched: {line}" for line in watch_lines] + [""]
     md += [_INTRO, "", _md_table(_OVERVIEW_HEADER, _overview_rows(reports)), ""]
     if failed:
         md += ["## Failures", ""] + [f"- **{r.robot}** / {r.check} / {r.scenario}: {r.max_rel:.3e} > {r.tolerance:.0e}" for r in failed] + [""]
@@ -249,7 +277,7 @@ def write_report(reports: list[RobotReport], out: Path, states: int, seed: int) 
     md += ["## How each engine was told to read the URDF", ""] + [
         f"- **{rep.robot.name}**, {e.name} {e.version}: " + "; ".join(e.settings) for rep in reports for e in rep.engines] + [""]
     md += ["## Tolerances", "", _md_table(["quantity", "tolerance", "reason"], [[k, f"{v[0]:.0e}", v[1]] for k, v in TOLERANCES.items()]), ""]
-    (out / "report.md").write_text("\n".join(md), encoding="utf-8")
+    write_text_atomic(out / "report.md", "\n".join(md))
 
     def table(header, rows):
         head = "".join(f"<th>{html.escape(h)}</th>" for h in header)
@@ -279,7 +307,10 @@ def write_report(reports: list[RobotReport], out: Path, states: int, seed: int) 
              f"<p class='env'>{html.escape(', '.join(f'{k} {v}' for k, v in env.items()))}</p>",
              f"<p>{len(reports)} robots, {states} random states each (seed {seed}); "
              f"{sum(len(r.results) for r in reports)} checks, {len(failed)} failed.</p>",
-             matrix(), f"<p>{html.escape(_INTRO)}</p>",
+             matrix(),
+             (f"<h2>Probes</h2>{table(_PROBE_HEADER, _probe_rows(probes))}<p class='note'>{html.escape(_PROBE_INTRO)}</p>"
+              + "".join(f"<p class='note'>Watched: {html.escape(line)}</p>" for line in watch_lines)) if probes else "",
+             f"<p>{html.escape(_INTRO)}</p>",
              table(_OVERVIEW_HEADER, _overview_rows(reports))]
     if failed:
         parts.append("<h2>Failures</h2><ul>" + "".join(
@@ -308,11 +339,11 @@ def write_report(reports: list[RobotReport], out: Path, states: int, seed: int) 
              "td.bad{background:#f6c6c6;font-weight:bold}td.na{color:#999}.note{color:#555;font-size:13px}"
              "summary h2{display:inline}details{margin:1em 0}")
     page = f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>cbkit validation report</title><style>{style}</style></head><body>{''.join(parts)}</body></html>"
-    (out / "report.html").write_text(page, encoding="utf-8")
+    write_text_atomic(out / "report.html", page)
     return [out / "report.md", out / "report.html", out / "summary.json"]
 
 
-def write_junit(reports: list[RobotReport], path: Path) -> None:
+def write_junit(reports: list[RobotReport], path: Path, probes=()) -> None:
     """JUnit XML: a test suite a robot, a test case a check and scenario (its class names
     the engine, or the engine pair, it compares with)."""
     root = ET.Element("testsuites", name="cbkit validate")
@@ -324,5 +355,14 @@ def write_junit(reports: list[RobotReport], path: Path) -> None:
             case = ET.SubElement(suite, "testcase", classname=classname, name=f"{r.check} [{r.scenario}]")
             if not r.passed:
                 ET.SubElement(case, "failure", message=f"error {r.max_rel:.3e} > tolerance {r.tolerance:.0e} (state #{r.worst_state})")
+    if probes:
+        suite = ET.SubElement(root, "testsuite", name="probes", tests=str(len(probes)),
+                              failures=str(sum(not p.passed for p in probes)))
+        for p in probes:
+            case = ET.SubElement(suite, "testcase", classname="probes", name=p.probe.name)
+            if not p.passed:
+                reasons = [f"{d.a} vs {d.b} {d.quantity} {d.error:.1e}" for d in p.comparison.disagreements]
+                reasons += [f"diagnosis did not name {m!r}" for m in p.missing]
+                ET.SubElement(case, "failure", message="; ".join(reasons) or "an engine refused the probe")
     path.parent.mkdir(parents=True, exist_ok=True)
     ET.ElementTree(root).write(path, encoding="utf-8", xml_declaration=True)

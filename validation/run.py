@@ -88,7 +88,7 @@ def validate_robot(key: str, robot: Robot, states: int, seed: int, progress=None
                        tuple(e.describe() for e in loaded.values()))
 
 
-def _print_summary(reports: list[RobotReport], out=None) -> None:
+def _print_summary(reports: list[RobotReport], probes=(), watched=(), out=None) -> None:
     out = sys.stdout if out is None else out
     for rep in reports:
         status = "PASS" if rep.passed else "FAIL"
@@ -103,13 +103,45 @@ def _print_summary(reports: list[RobotReport], out=None) -> None:
             mark = "ok  " if all(r.passed for r in rows) else "FAIL"
             print(f"  {mark} {check.ljust(width)}  worst {worst.max_rel:8.1e} (tol {worst.tolerance:.0e}) "
                   f"in '{worst.scenario}', {states} states", file=out)
+    if probes:
+        print("\nProbes (validation/probes: one URDF per known way engines part ways)", file=out)
+        width = max(len(p.probe.name) for p in probes)
+        for p in probes:
+            worst = max(p.worst(q) / tol for q, tol in _probe_tolerances())
+            note = "" if p.passed else "  " + "; ".join(_probe_failures(p))
+            print(f"  {'ok  ' if p.passed else 'FAIL'} {p.probe.name.ljust(width)}  worst {worst:8.1e} of tolerance, "
+                  f"parties {', '.join(p.comparison.parties)}{note}", file=out)
+    for w in watched:
+        state = "still reproduces" if w.reproduces else "no longer reproduces"
+        print(f"  watch {w.name}: {state} (error {w.error:.2e}): {w.what}", file=out)
     failed = [r for rep in reports for r in rep.results if not r.passed]
     print(file=out)
     for r in failed:
         print(f"FAILED: {r.robot} / {r.check} / {r.scenario}: error {r.max_rel:.3e} > {r.tolerance:.0e} "
               f"(worst state #{r.worst_state})", file=out)
-    total = sum(len(rep.results) for rep in reports)
-    print(f"{total - len(failed)} passed, {len(failed)} failed", file=out)
+    for p in probes:
+        if not p.passed:
+            print(f"FAILED: probe {p.probe.name}: {'; '.join(_probe_failures(p))}", file=out)
+    bad_probes = sum(not p.passed for p in probes)
+    total = sum(len(rep.results) for rep in reports) + len(probes)
+    print(f"{total - len(failed) - bad_probes} passed, {len(failed) + bad_probes} failed", file=out)
+
+
+def _probe_tolerances():
+    from .suite import ENGINE_QUANTITIES
+    from .tolerances import tolerance
+
+    return [(label, tolerance(key)) for _, label, key in ENGINE_QUANTITIES]
+
+
+def _probe_failures(p) -> list[str]:
+    """Why a probe failed: its disagreements, the engines that refused it, what the
+    diagnosis missed."""
+    c = p.comparison
+    out = [f"{d.a} vs {d.b} {d.quantity} {d.error:.1e}" for d in c.disagreements]
+    out += [f"{n} refused it: {why}" for n, why in c.refused.items() if n != "cbkit"]
+    out += [f"diagnosis did not name {m!r}" for m in p.missing]
+    return out
 
 
 def run_validation(
@@ -127,6 +159,7 @@ def run_validation(
     update_baseline: bool = False,
     baseline_dir: str | Path | None = None,
     engines: tuple[str, ...] = ENGINE_NAMES,
+    probes: bool = True,
 ) -> int:
     """Validate robots; returns the exit status (0 all checks pass, 1 any fails).
 
@@ -143,6 +176,8 @@ def run_validation(
         Compare each named robot's sweep with its stored baseline, or rewrite it.
     engines : tuple of str
         The reference engines to run (every one by default).
+    probes : bool
+        Also run the probe models (:mod:`cbkit.validation.probes`) through every engine.
 
     Robot-file and URDF problems raise :class:`~cbkit.errors.CBKitError` before any
     work starts.
@@ -175,15 +210,22 @@ def run_validation(
             bar.set_postfix_str(robot.name)
             reports.append(validate_robot(key, robot, states, seed, progress=lambda: bar.update(1), extra=extra,
                                           engines=engines))
-    _print_summary(reports)
+    probe_results, watched = [], []
+    if probes and len(engines) >= 1:
+        from .probes import run_probes, watch_pinocchio_mimic
+
+        probe_results = run_probes(engines, seed=seed)
+        if "pinocchio" in engines:
+            watched = [watch_pinocchio_mimic(seed=seed)]
+    _print_summary(reports, probe_results, watched)
     if report_dir is not None:
         from .report import write_report
 
-        paths = write_report(reports, Path(report_dir), states=states, seed=seed)
+        paths = write_report(reports, Path(report_dir), states=states, seed=seed, probes=probe_results, watched=watched)
         print(f"report: {', '.join(str(p) for p in paths)}")
     if junit is not None:
         from .report import write_junit
 
-        write_junit(reports, Path(junit))
+        write_junit(reports, Path(junit), probes=probe_results)
         print(f"junit: {junit}")
-    return 0 if all(rep.passed for rep in reports) else 1
+    return 0 if all(rep.passed for rep in reports) and all(p.passed for p in probe_results) else 1
