@@ -9,7 +9,8 @@ import pinocchio as pin
 import yourdfpy
 
 import cbkit
-from cbkit.converters.urdf import frame_link_name, to_urdf
+from cbkit.converters.urdf import MINIMAL_MASS, frame_link_name, to_urdf
+from cbkit.model import JointType
 
 
 def test_loads_in_yourdfpy_and_pinocchio(bundled, tmp_path):
@@ -22,9 +23,11 @@ def test_loads_in_yourdfpy_and_pinocchio(bundled, tmp_path):
     model = pin.buildModelFromUrdf(str(path), mimic=True)
     assert model.nq == bundled.dof
     data = model.createData()
-    # the whole mass, payload included, is in the model
+    # the whole mass, payload included, is in the model, plus the two connecting links of
+    # each S-joint mechanism (MINIMAL_MASS each, so that MuJoCo loads them)
     pin.computeTotalMass(model, data)
-    np.testing.assert_allclose(data.mass[0], bundled.total_mass, rtol=1e-14)
+    spherical = sum(j.type is JointType.S for j in bundled.joints)
+    np.testing.assert_allclose(data.mass[0], bundled.total_mass + 2 * spherical * MINIMAL_MASS, rtol=1e-15)
     # limits are the robot's
     lim = np.array([[model.lowerPositionLimit[model.joints[model.getJointId(n)].idx_q],
                      model.upperPositionLimit[model.joints[model.getJointId(n)].idx_q]] for n in bundled.variable_names])

@@ -1,7 +1,8 @@
 """Drake (``drake``, module ``pydrake``) as a reference engine.
 
 A continuous ``MultibodyPlant(0.0)`` from ``Parser.AddModelsFromString(text, "urdf")``;
-the root link is welded to the world (Drake floats an unwelded root). Drake's
+the root link is welded to the world (Drake floats an unwelded root), except a root
+named ``world``, which Drake's parser takes for its own world body. Drake's
 ``CalcInverseDynamics`` with no applied forces leaves gravity out, so tau is
 ``CalcInverseDynamics(vdot) - CalcGravityGeneralizedForces``; the mass matrix is
 ``CalcMassMatrix`` and the bias ``CalcBiasTerm - CalcGravityGeneralizedForces``. Rotor
@@ -60,9 +61,12 @@ class DrakeEngine(Engine):
             Parser(plant).AddModelsFromString(self.model.text, "urdf")
         self.warnings = tuple(w.split("warning: ", 1)[-1] for w in warnings)
         self.settings += [f"Drake warned: {w}" for w in self.warnings]
-        plant.WeldFrames(plant.world_frame(), plant.GetFrameByName(self.model.root))
+        if self.model.root == "world":
+            self.settings.append("the root link is named 'world': Drake's parser makes it the world body (fixed)")
+        else:
+            plant.WeldFrames(plant.world_frame(), plant.GetFrameByName(self.model.root))
+            self.settings.append(f"root link {self.model.root!r} welded to the world")
         plant.mutable_gravity_field().set_gravity_vector([0.0, 0.0, -self.gravity_magnitude])
-        self.settings.append(f"root link {self.model.root!r} welded to the world")
         if not self.keep:
             for idx in plant.GetJointActuatorIndices():
                 act = plant.get_joint_actuator(idx)
@@ -100,7 +104,7 @@ class DrakeEngine(Engine):
 
     def _frame(self, link: str) -> np.ndarray:
         if link not in self._bodies:
-            self._bodies[link] = self.plant.GetBodyByName(link)
+            self._bodies[link] = self.plant.world_body() if link == "world" else self.plant.GetBodyByName(link)
         return self.plant.EvalBodyPoseInWorld(self.ctx, self._bodies[link]).GetAsMatrix4()
 
     def _applied(self):

@@ -35,6 +35,17 @@ __all__ = ["MujocoEngine", "ENGINE"]
 _COMPILER = dict(fusestatic="false", inertiafromgeom="false", balanceinertia="false", discardvisual="true")
 
 
+def _compile(text: str) -> tuple[mujoco.MjModel, list[str]]:
+    """Compile, collecting MuJoCo's warnings (it would print them) for describe()."""
+    warnings: list[str] = []
+    previous = mujoco.get_mju_user_warning()
+    mujoco.set_mju_user_warning(lambda message: warnings.append(" ".join(str(message).split())))
+    try:
+        return mujoco.MjModel.from_xml_string(text), warnings
+    finally:
+        mujoco.set_mju_user_warning(previous)
+
+
 def _mujoco_text(text: str, weightless: tuple[str, ...], compiler: dict) -> str:
     """The URDF with MuJoCo's compiler settings, and :data:`MINIMAL_MASS` (when it has
     none) and :data:`MINIMAL_INERTIA` added to each link of ``weightless``."""
@@ -68,14 +79,15 @@ class MujocoEngine(Engine):
         weightless = self.model.weightless_moving_links()
         compiler = dict(_COMPILER)
         try:
-            m = mujoco.MjModel.from_xml_string(_mujoco_text(self.model.text, weightless, compiler))
+            m, warnings = _compile(_mujoco_text(self.model.text, weightless, compiler))
         except ValueError as exc:
             if "balanceinertia" not in str(exc):
                 raise
             compiler["balanceinertia"] = "true"
-            m = mujoco.MjModel.from_xml_string(_mujoco_text(self.model.text, weightless, compiler))
+            m, warnings = _compile(_mujoco_text(self.model.text, weightless, compiler))
             self.settings.append(f"an inertia violates the triangle inequality, which MuJoCo refuses ("
                                  f"{' '.join(str(exc).split())}): loaded with balanceinertia=true, which changes it")
+        self.settings += [f"MuJoCo warned: {w}" for w in warnings]
         self.settings.append("compiler: " + ", ".join(f"{k}={v}" for k, v in compiler.items()))
         if weightless:
             self.settings.append(f"moving links without mass or rotational inertia given {MINIMAL_INERTIA:g} kg m^2 "
