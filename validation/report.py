@@ -97,7 +97,8 @@ _PROBE_HEADER = ["probe", "what it tests", "parties"] + [f"worst {q}" for q in _
 
 def _probe_rows(probes) -> list[list[str]]:
     return [[p.probe.name, p.probe.what, ", ".join(p.comparison.parties)]
-            + [f"{p.worst(q):.1e}" for q in _PROBE_QUANTITIES] + ["pass" if p.passed else "FAIL"] for p in probes]
+            + [f"{p.worst(q):.1e}" for q in _PROBE_QUANTITIES]
+            + ["skipped (one party)" if p.skipped else "pass" if p.passed else "FAIL"] for p in probes]
 
 
 _PROBE_INTRO = (

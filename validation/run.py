@@ -108,6 +108,10 @@ def _print_summary(reports: list[RobotReport], probes=(), watched=(), out=None) 
         width = max(len(p.probe.name) for p in probes)
         for p in probes:
             worst = max(p.worst(q) / tol for q, tol in _probe_tolerances())
+            if p.skipped:
+                print(f"  skip {p.probe.name.ljust(width)}  only {', '.join(p.comparison.parties) or 'nobody'} can read it",
+                      file=out)
+                continue
             note = "" if p.passed else "  " + "; ".join(_probe_failures(p))
             print(f"  {'ok  ' if p.passed else 'FAIL'} {p.probe.name.ljust(width)}  worst {worst:8.1e} of tolerance, "
                   f"parties {', '.join(p.comparison.parties)}{note}", file=out)

@@ -56,8 +56,15 @@ class ProbeResult:
     missing: tuple[str, ...]  # expected findings the diagnosis did not report
 
     @property
+    def skipped(self) -> bool:
+        """Fewer than two parties could read the probe and no engine refused it (the mimic
+        probe with one engine selected: C-B cannot express a mimic joint)."""
+        c = self.comparison
+        return len(c.parties) < 2 and not any(n != "cbkit" for n in c.refused)
+
+    @property
     def passed(self) -> bool:
-        return self.comparison.agree and not self.missing
+        return self.skipped or (self.comparison.agree and not self.missing)
 
     def worst(self, quantity: str) -> float:
         """Largest pairwise error of a quantity over every pair of parties."""
