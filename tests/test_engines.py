@@ -230,3 +230,19 @@ def test_validate_with_selected_engines(tmp_path, capsys):
     assert engines == {"drake", ""}
     junit = (tmp_path / "j.xml").read_text()
     assert 'classname="ibm_7576_scara.drake"' in junit and 'name="probes"' in junit
+
+
+def test_baselines_record_engine_versions(tmp_path):
+    from cbkit.validation.baselines import baseline_notes, check_baseline, write_baseline
+    from cbkit.validation.engines import engine_versions
+
+    robot = cbkit.load_robot("ibm_7576_scara")
+    path = write_baseline("ibm_7576_scara", robot, tmp_path)
+    data = json.loads(path.read_text())
+    assert data["engines"] == engine_versions()
+    assert baseline_notes("ibm_7576_scara", tmp_path) == []
+    data["engines"]["mujoco"] = "0.0.1"
+    path.write_text(json.dumps(data))
+    notes = baseline_notes("ibm_7576_scara", tmp_path)
+    assert len(notes) == 1 and "mujoco 0.0.1" in notes[0] and engine_versions()["mujoco"] in notes[0]
+    assert all(r.passed for r in check_baseline("ibm_7576_scara", robot, tmp_path))  # the numbers are cbkit's

@@ -3,7 +3,8 @@
 A baseline (``validation/baselines/<robot>.json``) holds the robot's thesis sweep (see
 :func:`cbkit.sweep.sweep_states`): the joint values, the positions, velocities and
 accelerations of every C-B frame origin, and tau, joint forces and moments (exact,
-recursive), with the cbkit version that wrote it. ``cbkit validate --check-baseline``
+recursive), with the cbkit version that wrote it and the versions of the engines installed then
+(:func:`baseline_notes` says when they differ from the installed ones). ``cbkit validate --check-baseline``
 compares a run with it at the ``baseline`` tolerance of
 :mod:`cbkit.validation.tolerances` (1e-9 relative to magnitude: loose enough for another
 numpy or BLAS, tight enough to catch any change of the physics);
@@ -24,9 +25,11 @@ from cbkit.kinematics import forward_kinematics
 from cbkit.model import Robot
 from cbkit.sweep import sweep_states
 
+from .engines import engine_versions
+from .files import write_text_atomic
 from .suite import CheckResult, Scenario, _result
 
-__all__ = ["default_baseline_dir", "sweep_record", "write_baseline", "check_baseline", "QUANTITIES"]
+__all__ = ["default_baseline_dir", "sweep_record", "write_baseline", "check_baseline", "baseline_notes", "QUANTITIES"]
 
 QUANTITIES = ("positions", "velocities", "accelerations", "tau", "forces", "moments")
 
@@ -43,7 +46,7 @@ def sweep_record(robot: Robot) -> dict:
     d = inverse_dynamics(robot, q, qd, qdd)
     values = {"positions": k.positions, "velocities": k.velocities, "accelerations": k.accelerations,
               "tau": d.tau, "forces": d.forces, "moments": d.moments}
-    return {"cbkit": cbkit.__version__, "robot": robot.name, "variable": variable, "q": q.tolist(),
+    return {"cbkit": cbkit.__version__, "engines": engine_versions(), "robot": robot.name, "variable": variable, "q": q.tolist(),
             "qd": qd.tolist(), "qdd": qdd.tolist(), **{k_: v.tolist() for k_, v in values.items()}}
 
 
@@ -56,8 +59,22 @@ def write_baseline(key: str, robot: Robot, directory: Path | None = None) -> Pat
     directory = Path(directory or default_baseline_dir())
     directory.mkdir(parents=True, exist_ok=True)
     path = _path(directory, key)
-    path.write_text(json.dumps(sweep_record(robot), indent=1), encoding="utf-8")
-    return path
+    return write_text_atomic(path, json.dumps(sweep_record(robot), indent=1))
+
+
+def baseline_notes(key: str, directory: Path | None = None) -> list[str]:
+    """One line per engine whose installed version differs from the one recorded in the
+    robot's baseline (the baseline's numbers are cbkit's; the engines validated them)."""
+    path = _path(Path(directory or default_baseline_dir()), key)
+    try:
+        stored = json.loads(path.read_text(encoding="utf-8")).get("engines")
+    except (OSError, ValueError, AttributeError):
+        return []
+    if stored is None:
+        return [f"baseline {path.name} records no engine versions (written before cbkit recorded them)"]
+    now = engine_versions()
+    return [f"baseline {path.name} was written with {name} {stored.get(name, 'unknown')}, installed {version}"
+            for name, version in now.items() if stored.get(name) != version]
 
 
 def check_baseline(key: str, robot: Robot, directory: Path | None = None) -> list[CheckResult]:

@@ -16,22 +16,12 @@ import numpy as np
 
 import cbkit
 
-from .engines import ENGINE_NAMES
+from .engines import ENGINE_NAMES, engine_versions
 from .files import write_text_atomic
 from .run import RobotReport
 from .tolerances import TOLERANCES
 
 __all__ = ["write_report", "write_junit", "environment"]
-
-
-def _engine_version(name: str) -> str:
-    from importlib import metadata
-
-    dist = {"pinocchio": "pin", "mujoco": "mujoco", "drake": "drake"}[name]
-    try:
-        return metadata.version(dist)
-    except metadata.PackageNotFoundError:
-        return "not installed"
 
 
 def environment() -> dict[str, str]:
@@ -44,7 +34,7 @@ def environment() -> dict[str, str]:
         commit = "unknown"
     return {
         "cbkit": cbkit.__version__,
-        **{name: _engine_version(name) for name in ENGINE_NAMES},
+        **engine_versions(),
         "numpy": np.__version__,
         "python": platform.python_version(),
         "commit": commit,
@@ -237,7 +227,8 @@ _GAP_INTRO = (
 )
 
 
-def write_report(reports: list[RobotReport], out: Path, states: int, seed: int, probes=(), watched=()) -> list[Path]:
+def write_report(reports: list[RobotReport], out: Path, states: int, seed: int, probes=(), watched=(),
+                 notes=()) -> list[Path]:
     """Write report.md, report.html (images embedded), summary.json and the PNGs."""
     out.mkdir(parents=True, exist_ok=True)
     env = environment()
@@ -249,6 +240,7 @@ def write_report(reports: list[RobotReport], out: Path, states: int, seed: int, 
         _error_figure(rep, err_png)
         figures[rep.key] = [tau_png, err_png]
     summary = _summary(reports, env, states, seed, probes, watched)
+    summary["notes"] = list(notes)
     write_text_atomic(out / "summary.json", json.dumps(summary, indent=2))
 
     verdict = "PASS" if summary["passed"] else "FAIL"
@@ -261,6 +253,7 @@ def write_report(reports: list[RobotReport], out: Path, states: int, seed: int, 
     md = [f"# cbkit validation report: {verdict}", "",
           ", ".join(f"{k} {v}" for k, v in env.items()), "",
           f"{len(reports)} robots, {states} random states each (seed {seed}).", ""]
+    md += [f"- note: {n}" for n in notes] + ([""] if notes else [])
     if columns:
         md += ["## Engines at a glance", "", _MATRIX_INTRO, "", _md_table(mheader, mrows), ""]
     if probes:
@@ -308,6 +301,7 @@ def write_report(reports: list[RobotReport], out: Path, states: int, seed: int, 
              f"<p class='env'>{html.escape(', '.join(f'{k} {v}' for k, v in env.items()))}</p>",
              f"<p>{len(reports)} robots, {states} random states each (seed {seed}); "
              f"{sum(len(r.results) for r in reports)} checks, {len(failed)} failed.</p>",
+             "".join(f"<p class='note'>Note: {html.escape(n)}</p>" for n in notes),
              matrix(),
              (f"<h2>Probes</h2>{table(_PROBE_HEADER, _probe_rows(probes))}<p class='note'>{html.escape(_PROBE_INTRO)}</p>"
               + "".join(f"<p class='note'>Watched: {html.escape(line)}</p>" for line in watch_lines)) if probes else "",

@@ -201,9 +201,13 @@ def run_validation(
     if update_baseline:
         for key, robot, _ in loaded:
             print(f"baseline written: {write_baseline(key, robot, baseline_dir)}")
+    notes: list[str] = []
     if check_baseline:
+        from .baselines import baseline_notes
+
         for key, robot, extra in loaded:
             extra.extend(_check_baseline(key, robot, baseline_dir))
+            notes += baseline_notes(key, baseline_dir)
     if urdf_ref is not None:
         loaded.append((str(urdf), urdf_ref.robot, urdf_checks(urdf_ref, states, seed)))
     for i in range(random_robots):
@@ -222,10 +226,13 @@ def run_validation(
         if "pinocchio" in engines:
             watched = [watch_pinocchio_mimic(seed=seed)]
     _print_summary(reports, probe_results, watched)
+    for note in notes:
+        print(f"note: {note}")
     if report_dir is not None:
         from .report import write_report
 
-        paths = write_report(reports, Path(report_dir), states=states, seed=seed, probes=probe_results, watched=watched)
+        paths = write_report(reports, Path(report_dir), states=states, seed=seed, probes=probe_results, watched=watched,
+                             notes=notes)
         print(f"report: {', '.join(str(p) for p in paths)}")
     if junit is not None:
         from .report import write_junit

@@ -31,12 +31,27 @@ from cbkit.errors import EngineError
 
 from .urdf_model import UrdfModel, read_urdf
 
-__all__ = ["ENGINE_NAMES", "Engine", "EngineInfo", "load_engine", "load_engines", "parse_engines", "read_urdf", "UrdfModel"]
+__all__ = ["ENGINE_NAMES", "engine_versions", "Engine", "EngineInfo", "load_engine", "load_engines", "parse_engines", "read_urdf", "UrdfModel"]
 
 #: the engines cbkit knows, in the order the report shows them
 ENGINE_NAMES = ("pinocchio", "mujoco", "drake")
 
 _MODULES = {"pinocchio": "pinocchio_engine", "mujoco": "mujoco_engine", "drake": "drake_engine"}
+_DISTRIBUTIONS = {"pinocchio": "pin", "mujoco": "mujoco", "drake": "drake"}
+
+
+def engine_versions() -> dict[str, str]:
+    """The installed version of every engine (``"not installed"`` when absent), read from
+    the package metadata without importing the engines."""
+    from importlib import metadata
+
+    out = {}
+    for name, dist in _DISTRIBUTIONS.items():
+        try:
+            out[name] = metadata.version(dist)
+        except metadata.PackageNotFoundError:
+            out[name] = "not installed"
+    return out
 
 
 @dataclass(frozen=True)
