@@ -176,15 +176,16 @@ def _matrix_columns(reports: list[RobotReport]) -> list[str]:
     return cols
 
 
-def _matrix_cells(rep: RobotReport, columns: list[str]) -> list[tuple[float, float] | None]:
-    """Per column group and quantity: (worst error, its tolerance) of the worst check."""
+def _matrix_cells(rep: RobotReport, columns: list[str]) -> list[tuple[float, float, str] | None]:
+    """Per column group and quantity: (worst error, its tolerance, the check and scenario)
+    of the worst check."""
     cells = []
     for col in columns:
         for qty in _MATRIX_QUANTITIES:
             rows = [r for r in rep.results if r.quantity == qty
                     and (r.engine == col or (col == "engines pairwise" and " vs " in r.engine))]
             worst = max(rows, key=lambda r: r.max_rel / r.tolerance, default=None)
-            cells.append(None if worst is None else (worst.max_rel, worst.tolerance))
+            cells.append(None if worst is None else (worst.max_rel, worst.tolerance, f"{worst.check} / {worst.scenario}"))
     return cells
 
 
@@ -200,8 +201,8 @@ def _cell_class(cell) -> str:
 
 
 _MATRIX_INTRO = (
-    "Each cell: the worst error of that quantity over every scenario and state, against its tolerance "
-    "(green: at most a thousandth of the tolerance; amber: within it; red: beyond it). FK: the C-B frames; "
+    "Each cell: the worst error of that quantity over every scenario and state (the tolerance under each "
+    "quantity; green: at most a thousandth of the tolerance; amber: within it; red: beyond it; hover for the check). FK: the C-B frames; "
     "tau: inverse dynamics; M: mass matrix; g: gravity torques. An engine column compares the engine with "
     "cbkit; 'engines pairwise' is the worst disagreement between any two engines, with no cbkit involved."
 )
@@ -214,8 +215,10 @@ def _md_table(header: list[str], rows: list[list[str]]) -> str:
 
 
 _INTRO = (
-    "Each check compares cbkit with Pinocchio on the URDF cbkit exports (or, for 'matrix vs recursive', "
-    "'derivative sums', 'URDF round trip' and 'baseline', two cbkit results). The error of a state is max |cbkit - reference| divided by "
+    "Each check compares cbkit with a reference engine on the URDF cbkit exports ([engine] in the check's name; "
+    "unmarked frames, velocities, accelerations, tau, forces and moments are Pinocchio's, for both computational "
+    "paths), two engines with each other ([a vs b]), or two cbkit results ('matrix vs recursive', "
+    "'derivative sums', 'URDF round trip', 'baseline'). The error of a state is max |cbkit - reference| divided by "
     "max(1, max |reference|) over that state's array, in SI units; the largest over the scenario's states is "
     "shown and must not exceed the tolerance."
 )
@@ -289,10 +292,14 @@ def write_report(reports: list[RobotReport], out: Path, states: int, seed: int, 
         if not columns:
             return ""
         top = "<th rowspan='2'>robot</th>" + "".join(f"<th colspan='{len(_MATRIX_QUANTITIES)}'>{html.escape(c)}</th>" for c in columns)
-        sub = "".join(f"<th>{q}</th>" for _ in columns for q in _MATRIX_QUANTITIES)
+        tol = {q: next((r.tolerance for rep in reports for r in rep.results if r.quantity == q), float("nan"))
+               for q in _MATRIX_QUANTITIES}
+        sub = "".join(f"<th>{q}<br><span class='tol'>tol {tol[q]:.0e}</span></th>" for _ in columns for q in _MATRIX_QUANTITIES)
         body = ""
         for rep in reports:
-            cells = "".join(f"<td class='{_cell_class(c)}'>{_cell_text(c)}</td>" for c in _matrix_cells(rep, columns))
+            cells = "".join(
+                f"<td class='{_cell_class(c)}' title='{html.escape(_cell_text(c) + ': ' + c[2]) if c else ''}'>"
+                f"{'-' if c is None else f'{c[0]:.0e}'}</td>" for c in _matrix_cells(rep, columns))
             body += f"<tr><td><a href='#{html.escape(Path(rep.key).stem)}'>{html.escape(rep.robot.name)}</a></td>{cells}</tr>"
         return (f"<table class='matrix'><thead><tr>{top}</tr><tr>{sub}</tr></thead><tbody>{body}</tbody></table>"
                 f"<p class='note'>{html.escape(_MATRIX_INTRO)}</p>")
@@ -300,12 +307,13 @@ def write_report(reports: list[RobotReport], out: Path, states: int, seed: int, 
     parts = [f"<h1>cbkit validation report: <span class='{verdict.lower()}'>{verdict}</span></h1>",
              f"<p class='env'>{html.escape(', '.join(f'{k} {v}' for k, v in env.items()))}</p>",
              f"<p>{len(reports)} robots, {states} random states each (seed {seed}); "
-             f"{sum(len(r.results) for r in reports)} checks, {len(failed)} failed.</p>",
+             f"{sum(len(r.results) for r in reports)} checks and {len(probes)} probes, "
+             f"{len(failed) + sum(not p.passed for p in probes)} failed.</p>",
              "".join(f"<p class='note'>Note: {html.escape(n)}</p>" for n in notes),
              matrix(),
              (f"<h2>Probes</h2>{table(_PROBE_HEADER, _probe_rows(probes))}<p class='note'>{html.escape(_PROBE_INTRO)}</p>"
               + "".join(f"<p class='note'>Watched: {html.escape(line)}</p>" for line in watch_lines)) if probes else "",
-             f"<p>{html.escape(_INTRO)}</p>",
+             f"<h2>Robots</h2><p class='note'>{html.escape(_INTRO)}</p>",
              table(_OVERVIEW_HEADER, _overview_rows(reports))]
     if failed:
         parts.append("<h2>Failures</h2><ul>" + "".join(
@@ -330,7 +338,7 @@ def write_report(reports: list[RobotReport], out: Path, states: int, seed: int, 
     style = ("body{font-family:sans-serif;max-width:1100px;margin:2em auto;color:#222}table{border-collapse:collapse;margin:1em 0;font-size:13px}"
              "td,th{border:1px solid #ccc;padding:3px 8px;text-align:right}th{background:#eee}td:first-child,td:nth-child(2){text-align:left}"
              "tr.fail td{background:#fdd}.pass{color:#080}.fail{color:#c00}.env{color:#666;font-size:13px}.figs img{max-width:540px;margin:4px}"
-             "table.matrix td{font-family:monospace;font-size:12px}td.good{background:#d8f0d8}td.near{background:#fbecc0}"
+             "table.matrix td{font-family:monospace;font-size:12px;white-space:nowrap}.tol{font-weight:normal;color:#666;font-size:11px;white-space:nowrap}td.good{background:#d8f0d8}td.near{background:#fbecc0}"
              "td.bad{background:#f6c6c6;font-weight:bold}td.na{color:#999}.note{color:#555;font-size:13px}"
              "summary h2{display:inline}details{margin:1em 0}")
     page = f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>cbkit validation report</title><style>{style}</style></head><body>{''.join(parts)}</body></html>"
