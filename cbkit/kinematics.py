@@ -24,9 +24,10 @@ import numpy as np
 from .model import JointType, Robot
 from .notation import VariableMatrix, body_matrices, joint_matrix, skew, variable_matrices
 from .backend import compiled_kernels
+from .errors import InputError
 from .state import joint_state, split_by_joint
 
-__all__ = ["Kinematics", "forward_kinematics", "derivative_sums", "com_in_body", "vee_rate"]
+__all__ = ["Kinematics", "forward_kinematics", "derivative_sums", "com_in_body", "vee_rate", "jacobian", "jacobian_dot_qd"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -241,6 +242,77 @@ def _forward_kinematics_matrices(robot: Robot, q, qd, qdd) -> Kinematics:
                "frame_angular_accelerations": al_frames}
     rates = np.stack([Fd[..., :3, 3], Fdd[..., :3, 3]], axis=-2)
     return Kinematics(F, rates, lambda: derived)
+
+
+def _frame_index(robot: Robot, frame: int | None) -> int:
+    """0-based index into ``Kinematics.frames`` of C-B frame ``frame`` (1..n+1; None: n+1)."""
+    if frame is None:
+        return robot.n
+    if isinstance(frame, bool) or not isinstance(frame, (int, np.integer)) or not 1 <= frame <= robot.n + 1:
+        raise InputError(f"frame must be a C-B frame number 1..{robot.n + 1} for {robot.name!r}, got {frame!r}")
+    return int(frame) - 1
+
+
+def jacobian(robot: Robot, q, frame: int | None = None, backend: str = "auto") -> np.ndarray:
+    """Geometric Jacobian of the origin of a C-B frame, base-frame components.
+
+    Column j is the motion of frame ``frame`` for a unit rate of variable j: the thesis'
+    derivative matrices with V_j replaced by dV_j/dq_j (eq. 2.21), i.e. the kinematics at
+    ``qd = e_j``. So an S joint gives two columns, theta (rotation about z_i through J_i)
+    and phi (which turns link i about its body y axis and only translates the frames
+    after it, eq. 2.10); a fixed link gives none.
+
+    Parameters
+    ----------
+    robot : Robot
+    q : array_like, shape (..., dof)
+        Joint values [rad or m].
+    frame : int, optional
+        C-B frame 1..n+1 (its origin is J_frame); None: n+1, the end effector.
+    backend : {"auto", "numpy", "compiled"}
+        As in :func:`forward_kinematics`.
+
+    Returns
+    -------
+    ndarray, shape (..., 6, dof)
+        Rows 0-2: linear velocity of the frame's origin [m/s per rad/s or per m/s]; rows
+        3-5: angular velocity of the frame [rad/s per unit rate]; base frame (Pinocchio's
+        ``LOCAL_WORLD_ALIGNED``). ``J @ qd`` is ``forward_kinematics(q, qd)``'s velocity
+        and frame angular velocity.
+    """
+    q, _, _ = joint_state(robot, q)
+    f = _frame_index(robot, frame)
+    dof, batch = robot.dof, q.shape[:-1]
+    Q = np.repeat(q.reshape(-1, 1, dof), dof, axis=1).reshape(-1, dof)
+    E = np.tile(np.eye(dof), (Q.shape[0] // dof, 1))
+    k = forward_kinematics(robot, Q, E, backend=backend)
+    cols = np.concatenate([k.velocities[:, f], k.frame_angular_velocities[:, f]], axis=-1)  # (N*dof, 6)
+    return np.swapaxes(cols.reshape(-1, dof, 6), -1, -2).reshape(batch + (6, dof))
+
+
+def jacobian_dot_qd(robot: Robot, q, qd, frame: int | None = None, backend: str = "auto") -> np.ndarray:
+    """``d/dt(J) qd`` of a C-B frame's origin: its acceleration at ``qdd = 0``.
+
+    Parameters
+    ----------
+    robot : Robot
+    q, qd : array_like, shape (..., dof)
+        Joint values [rad or m] and rates [rad/s or m/s].
+    frame : int, optional
+        C-B frame 1..n+1; None: n+1, the end effector.
+    backend : {"auto", "numpy", "compiled"}
+
+    Returns
+    -------
+    ndarray, shape (..., 6)
+        Rows 0-2: classical linear acceleration of the origin [m/s^2]; rows 3-5: angular
+        acceleration of the frame [rad/s^2]; base frame; so that the frame's acceleration
+        is ``J qdd + jacobian_dot_qd``.
+    """
+    q, qd, _ = joint_state(robot, q, qd)
+    f = _frame_index(robot, frame)
+    k = forward_kinematics(robot, q, qd, backend=backend)
+    return np.concatenate([k.accelerations[..., f, :], k.frame_angular_accelerations[..., f, :]], axis=-1)
 
 
 def derivative_sums(robot: Robot, q, qd=None, qdd=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -25,15 +25,16 @@ from conftest import RANDOM_SEEDS, random_states
 def _agreement(robot: cbkit.Robot, states: int, seed: int):
     q, qd, qdd = random_states(robot, states, seed)
     links = [frame_link_name(k) for k in range(1, robot.n + 2)]
-    values = {"cbkit": cbkit_values(robot, q, qd, qdd)}
-    values.update({n: engine_values(e, links, q, qd, qdd) for n, e in robot_engines(robot, ENGINE_NAMES).items()})
+    tau = cbkit.inverse_dynamics(robot, q, qd, qdd).tau
+    values = {"cbkit": cbkit_values(robot, q, qd, qdd, tau)}
+    values.update({n: engine_values(e, links, q, qd, qdd, tau) for n, e in robot_engines(robot, ENGINE_NAMES).items()})
     return list(agreement_checks(robot, values, Scenario("random", q, qd, qdd)))
 
 
 def test_thesis_robots_agree_pairwise_with_every_engine(bundled):
     results = _agreement(bundled, 200, seed=11)
-    # cbkit vs 3 engines and 3 engine pairs, 5 quantities each
-    assert len(results) == 6 * 5
+    # cbkit vs 3 engines and 3 engine pairs, 8 quantities each (FK, tau, M, g, bias, J, Jdot qd, FD)
+    assert len(results) == 6 * 8
     bad = [(r.check, r.max_rel) for r in results if r.max_rel > 1e-9]
     assert not bad, bad
     assert {r.engine for r in results} == {"pinocchio", "mujoco", "drake", "pinocchio vs mujoco",

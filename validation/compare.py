@@ -5,8 +5,8 @@ selected engine with the normalisation of :mod:`cbkit.validation.engines`, and i
 into C-B (:func:`cbkit.converters.urdf.from_urdf`) when C-B can express it. Over seeded
 states (uniform within the limits, rates and accelerations in [-2, 2], plus the
 zero pose and every coordinate at its lower and upper limit) each pair of parties is
-compared on the tip frame, tau, M, g and the bias, with the validation suite's error
-metric and tolerances.
+compared on the tip frame, tau, M, g, the bias, the tip's Jacobian and d/dt(J) qd, and
+forward dynamics, with the validation suite's error metric and tolerances.
 
 The **diagnosis** reads the URDF for every element that engines are known to read
 differently (:func:`diagnose`); each finding names the element, the joint or link, how
@@ -22,13 +22,11 @@ from itertools import combinations
 
 import numpy as np
 
-from cbkit.errors import CBKitError
-from cbkit.kinematics import forward_kinematics
-from cbkit.rigid_body import bias_forces, gravity_torques, mass_matrix
 from cbkit.dynamics import inverse_dynamics
+from cbkit.errors import CBKitError
 
 from .engines import ENGINE_NAMES, EngineInfo, UrdfModel, load_engine, read_urdf
-from .suite import ENGINE_QUANTITIES, scaled_error
+from .suite import ENGINE_QUANTITIES, cbkit_values, engine_values, scaled_error
 from .tolerances import tolerance
 
 __all__ = ["Finding", "Disagreement", "Comparison", "compare_urdf", "diagnose", "comparison_markdown", "compare_states"]
@@ -173,17 +171,17 @@ def diagnose(model: UrdfModel, q: np.ndarray, keep_joint_dynamics: bool = False)
         if j.damping:
             out.append(Finding("damping", j.name, (
                 f"<dynamics damping=\"{j.damping:g}\">: MuJoCo subtracts -damping*qd inside mj_inverse and Drake applies it as a "
-                f"force element; Pinocchio's rnea never does ({how})"), frozenset({"tau"}), on("mujoco", "drake")))
+                f"force element; Pinocchio's rnea never does ({how})"), frozenset({"tau", "FD"}), on("mujoco", "drake")))
         if j.friction:
             out.append(Finding("friction", j.name, (
                 f"<dynamics friction=\"{j.friction:g}\">: MuJoCo makes it a friction-loss constraint; Drake and Pinocchio "
-                f"ignore it ({how})"), frozenset({"tau"}), on("mujoco")))
+                f"ignore it ({how})"), frozenset({"tau", "FD"}), on("mujoco")))
         if j.rotor_inertia:
             reflected = j.rotor_inertia * j.gear_ratio ** 2
             out.append(Finding("rotor_inertia", j.name, (
                 f"<drake:rotor_inertia> {j.rotor_inertia:g} kg m^2, gear ratio {j.gear_ratio:g}: Drake adds the reflected "
                 f"{reflected:g} to M's diagonal; Pinocchio and MuJoCo do not read it from URDF ({how})"),
-                frozenset({"tau", "M"}), on("drake")))
+                frozenset({"tau", "M", "FD"}), on("drake")))
     coords = list(model.coordinates)
     for k, name in enumerate(coords):
         j = model.joints[name]
@@ -195,7 +193,7 @@ def diagnose(model: UrdfModel, q: np.ndarray, keep_joint_dynamics: bool = False)
             text = (f"{len(past)} compared states at or past its limits [{j.lower:g}, {j.upper:g}]"
                     + (f", {len(outside)} outside them (first: state #{outside[0]}, q = {q[outside[0], k]:g})" if len(outside) else "")
                     + f": MuJoCo's mj_inverse adds joint-limit constraint forces there; Pinocchio and Drake ignore limits ({how})")
-            out.append(Finding("limits", name, text, frozenset({"tau"}), on("mujoco")))
+            out.append(Finding("limits", name, text, frozenset({"tau", "FD"}), on("mujoco")))
     moving_links = {j.child for j in movable}
     for name, link in model.links.items():
         if name not in moving_links:
@@ -213,18 +211,18 @@ def diagnose(model: UrdfModel, q: np.ndarray, keep_joint_dynamics: bool = False)
             out.append(Finding("not_positive_definite", name, (
                 f"inertia with a negative principal moment ({moments.min():.3g} kg m^2): not a physical body; MuJoCo "
                 "refuses it, Drake warns and replaces it, Pinocchio uses it as written"),
-                frozenset({"tau", "M", "bias"}), frozenset({"mujoco", "drake"})))
+                frozenset({"tau", "M", "bias", "FD"}), frozenset({"mujoco", "drake"})))
         elif moments.sum() > 0 and 2 * moments.max() > moments.sum() * (1 + _TRIANGLE_SLACK):
             a, b, c = moments
             out.append(Finding("triangle_inequality", name, (
                 f"principal moments {a:.4g}, {b:.4g}, {c:.4g} kg m^2 violate the triangle inequality ({a:.4g} + {b:.4g} < "
                 f"{c:.4g}): MuJoCo refuses it (its adapter retries with balanceinertia, which changes it), Drake warns and "
-                "replaces it, Pinocchio uses it as written"), frozenset({"tau", "M", "bias"}), frozenset({"mujoco", "drake"})))
+                "replaces it, Pinocchio uses it as written"), frozenset({"tau", "M", "bias", "FD"}), frozenset({"mujoco", "drake"})))
         rpy = link.origin[:3, :3]
         if link.has_inertial and not np.allclose(rpy, np.eye(3), atol=1e-12):
             out.append(Finding("rotated_inertial", name, (
                 "an <inertial> frame rotated from the link frame: every engine must rotate the inertia; a parser that "
-                "ignores the rpy moves M and tau"), frozenset({"tau", "M", "bias"}), frozenset()))
+                "ignores the rpy moves M and tau"), frozenset({"tau", "M", "bias", "FD"}), frozenset()))
     fixed = [n for n in model.chain if model.joints[n].type == "fixed"]
     if fixed:
         out.append(Finding("fixed_links", ", ".join(fixed), (
@@ -248,7 +246,8 @@ def diagnose(model: UrdfModel, q: np.ndarray, keep_joint_dynamics: bool = False)
         if axis is not None and (abs(np.linalg.norm(axis) - 1.0) > 1e-9 or axis.min() < 0):
             out.append(Finding("axis", j.name, (
                 f"axis {axis.tolist()} (negative or not of unit length): every engine must normalise it; "
-                "a parser that does not scales tau and M"), frozenset({"FK", "tau", "M", "g", "bias"}), frozenset()))
+                "a parser that does not scales tau and M"), frozenset({"FK", "tau", "M", "g", "bias", "J", "Jdot qd", "FD"}),
+                frozenset()))
     out.append(Finding("floating_root", model.root, (
         "URDF does not say whether the root is fixed: Drake floats an unwelded root (its adapter welds it), "
         "Pinocchio and MuJoCo fix it"), frozenset(), frozenset()))
@@ -264,16 +263,6 @@ def _joint_axis(model: UrdfModel, name: str) -> np.ndarray | None:
             axis = joint.find("axis")
             return np.array([1.0, 0.0, 0.0]) if axis is None else np.array([float(x) for x in axis.get("xyz", "1 0 0").split()])
     return None
-
-
-def _cbkit_values(robot, q, qd, qdd) -> dict[str, np.ndarray]:
-    return {
-        "frames": forward_kinematics(robot, q).frames[:, -1:],
-        "tau": inverse_dynamics(robot, q, qd, qdd).tau,
-        "mass_matrix": mass_matrix(robot, q),
-        "gravity": gravity_torques(robot, q),
-        "bias": bias_forces(robot, q, qd),
-    }
 
 
 def compare_urdf(
@@ -317,26 +306,27 @@ def compare_urdf(
     refused: dict[str, str] = {}
     infos: list[EngineInfo] = []
     findings = diagnose(model, q, keep_joint_dynamics)
+    robot = None
     try:
         robot = from_urdf(model.text, model.base, model.tip, gravity=gravity)
-        values["cbkit"] = _cbkit_values(robot, q, qd, qdd)
     except CBKitError as exc:
         refused["cbkit"] = exc.one_line()
         findings.append(Finding("cbkit_import", model.label, f"C-B cannot import it: {exc.one_line()}"))
+    loaded = {}
     for name in engines:
         try:
-            engine = load_engine(name, model, gravity, keep_joint_dynamics)
+            loaded[name] = load_engine(name, model, gravity, keep_joint_dynamics)
         except CBKitError as exc:
             refused[name] = exc.one_line()
-            continue
+    # forward dynamics of every party under one set of forces: the first party's tau
+    tau = None
+    if robot is not None:
+        tau = inverse_dynamics(robot, q, qd, qdd).tau
+        values["cbkit"] = cbkit_values(robot, q, qd, qdd, tau, frames=[-1])
+    for name, engine in loaded.items():
         infos.append(engine.describe())
-        values[name] = {
-            "frames": engine.frames(q, [model.tip]),
-            "tau": engine.inverse_dynamics(q, qd, qdd),
-            "mass_matrix": engine.mass_matrix(q),
-            "gravity": engine.gravity(q),
-            "bias": engine.bias(q, qd),
-        }
+        tau = engine.inverse_dynamics(q, qd, qdd) if tau is None else tau
+        values[name] = engine_values(engine, [model.tip], q, qd, qdd, tau)
     errors: dict = {}
     disagreements = []
     for a, b in combinations(values, 2):

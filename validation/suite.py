@@ -19,7 +19,8 @@ from cbkit.dynamics import inverse_dynamics
 from cbkit.kinematics import derivative_sums, forward_kinematics
 from cbkit.converters.urdf import frame_link_name, from_urdf, to_urdf
 from cbkit.model import JointType, Robot
-from cbkit.rigid_body import bias_forces, gravity_torques, mass_matrix
+from cbkit.kinematics import jacobian, jacobian_dot_qd
+from cbkit.rigid_body import bias_forces, forward_dynamics, gravity_torques, mass_matrix
 from cbkit.sweep import sweep_states
 
 from .engines import ENGINE_NAMES
@@ -138,6 +139,9 @@ ENGINE_QUANTITIES = (
     ("mass_matrix", "M", "mass_matrix"),
     ("gravity", "g", "gravity"),
     ("bias", "bias", "bias"),
+    ("jacobian", "J", "jacobian"),
+    ("jacobian_dot_qd", "Jdot qd", "jacobian"),
+    ("forward_dynamics", "FD", "forward_dynamics"),
 )
 
 
@@ -149,26 +153,43 @@ def robot_engines(robot: Robot, names) -> dict:
     return load_engines(names, model, robot.gravity)
 
 
-def cbkit_values(robot: Robot, q, qd, qdd) -> dict[str, np.ndarray]:
-    """cbkit's answers for :data:`ENGINE_QUANTITIES` (C-B frames 1..n+1)."""
+def cbkit_values(robot: Robot, q, qd, qdd, tau, frames=slice(None)) -> dict[str, np.ndarray]:
+    """cbkit's answers for :data:`ENGINE_QUANTITIES`.
+
+    ``frames`` selects C-B frames (0-based indices into 1..n+1; all by default); the
+    Jacobians are the end effector's (frame n+1); forward dynamics is under ``tau``.
+    """
     return {
-        "frames": forward_kinematics(robot, q).frames,
+        "frames": forward_kinematics(robot, q).frames[:, frames],
         "tau": inverse_dynamics(robot, q, qd, qdd).tau,
         "mass_matrix": mass_matrix(robot, q),
         "gravity": gravity_torques(robot, q),
         "bias": bias_forces(robot, q, qd),
+        "jacobian": jacobian(robot, q),
+        "jacobian_dot_qd": jacobian_dot_qd(robot, q, qd),
+        "forward_dynamics": forward_dynamics(robot, q, qd, tau),
     }
 
 
-def engine_values(engine, links, q, qd, qdd) -> dict[str, np.ndarray]:
-    """An engine's answers for :data:`ENGINE_QUANTITIES` (frames of ``links``)."""
+def engine_values(engine, links, q, qd, qdd, tau) -> dict[str, np.ndarray]:
+    """An engine's answers for :data:`ENGINE_QUANTITIES`: frames of ``links``, Jacobians
+    of the last of them, forward dynamics under ``tau``."""
     return {
         "frames": engine.frames(q, links),
         "tau": engine.inverse_dynamics(q, qd, qdd),
         "mass_matrix": engine.mass_matrix(q),
         "gravity": engine.gravity(q),
         "bias": engine.bias(q, qd),
+        "jacobian": engine.jacobian(q, links[-1]),
+        "jacobian_dot_qd": engine.jacobian_dot_qd(q, qd, links[-1]),
+        "forward_dynamics": engine.forward_dynamics(q, qd, tau),
     }
+
+
+def _fd_input(robot: Robot, scen: Scenario) -> np.ndarray:
+    """The generalized forces forward dynamics is checked under: the scenario's exact
+    inverse dynamics, so that every party should return the scenario's qdd."""
+    return inverse_dynamics(robot, scen.q, scen.qd, scen.qdd).tau
 
 
 def agreement_checks(robot: Robot, values: dict[str, dict], scen: Scenario, reference: str = "cbkit") -> Iterator[CheckResult]:
@@ -192,11 +213,13 @@ def agreement_checks(robot: Robot, values: dict[str, dict], scen: Scenario, refe
 def _checks(robot: Robot, ref: PinocchioReference | None, scen: Scenario, engines: dict) -> Iterator[CheckResult]:
     """Every check on one scenario. Both computational paths are checked: the compiled
     kernels (when numba is installed) and the numpy reference; then every engine's FK,
-    tau, M, g and bias against cbkit and against each other."""
+    tau, M, g, bias, end-effector Jacobian, its d/dt(J) qd and forward dynamics against
+    cbkit and against each other."""
     if engines:
         links = [frame_link_name(k) for k in range(1, robot.n + 2)]
-        values = {"cbkit": cbkit_values(robot, scen.q, scen.qd, scen.qdd)}
-        values.update({n: engine_values(e, links, scen.q, scen.qd, scen.qdd) for n, e in engines.items()})
+        tau = _fd_input(robot, scen)
+        values = {"cbkit": cbkit_values(robot, scen.q, scen.qd, scen.qdd, tau)}
+        values.update({n: engine_values(e, links, scen.q, scen.qd, scen.qdd, tau) for n, e in engines.items()})
         yield from agreement_checks(robot, values, scen)
     if ref is None:
         return

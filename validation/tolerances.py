@@ -25,6 +25,8 @@ TOLERANCES = MappingProxyType(
         "mass_matrix": (1e-9, "mass matrix: sums over the links below each joint pair, like tau"),
         "gravity": (1e-9, "gravity torques: weights times lever arms up to the robot's reach"),
         "bias": (1e-9, "Coriolis, centrifugal and gravity terms: products of rates and lever arms"),
+        "jacobian": (1e-10, "Jacobian columns and d/dt(J) qd: unit axes times lever arms, like the frames"),
+        "forward_dynamics": (1e-9, "qdd = M^-1 (tau - b): rounding times cond(M), up to 3e4 on the thesis robots"),
         "matrix_vs_recursive": (1e-11, "same equations, LU solve vs backward substitution"),
         "derivative_sums": (1e-12, "same products as the recursion, summed in another order"),
         "baseline": (1e-9, "stored results of an earlier run; allows a change of numpy/BLAS"),

@@ -9,6 +9,12 @@ never by order):
 * ``mass_matrix(q)``: M(q);
 * ``gravity(q)``: g(q), the torques that hold the arm still;
 * ``bias(q, qd)``: C(q, qd) qd + g(q);
+* ``jacobian(q, link)``, ``jacobian_dot_qd(q, qd, link)``: the geometric Jacobian of a
+  link frame's origin and d/dt(J) qd, rows linear then angular, base-link frame
+  (Pinocchio's ``LOCAL_WORLD_ALIGNED``);
+* ``forward_dynamics(q, qd, tau)``: qdd, by the engine's own forward dynamics where its
+  tree is the coordinates (Pinocchio ``aba``, MuJoCo ``mj_forward``), else from its M and
+  bias;
 * ``describe()``: the engine, its version and every setting the adapter normalised.
 
 **Normalisation** (the same physics in every engine, and each step reported): the
@@ -138,6 +144,18 @@ class Engine(ABC):
         """Tree g at the positions last set."""
 
     @abstractmethod
+    def _jacobian(self, link: str) -> np.ndarray:
+        """(6, n_tree) Jacobian of a link frame's origin, linear rows first, world."""
+
+    @abstractmethod
+    def _jacobian_dot_qd(self, link: str) -> np.ndarray:
+        """(6,) d/dt(J) v of a link frame's origin at the state last set, world."""
+
+    def _forward_dynamics(self, tau: np.ndarray) -> np.ndarray | None:
+        """Tree accelerations under tree forces by the engine's own algorithm, or None."""
+        return None
+
+    @abstractmethod
     def version(self) -> str:
         """The engine's version string."""
 
@@ -205,6 +223,65 @@ class Engine(ABC):
         for s in range(len(Q)):
             self._set(self._x(Q[s]), self.G @ V[s])
             out[s] = self.G.T @ self._bias()
+        return out.reshape(batch + (self.model.dof,))
+
+    def _to_base(self) -> np.ndarray | None:
+        """(6, 6) rotation of world components into the base link's, or None at the root."""
+        if self.model.base == self.model.root:
+            return None
+        R = self._frame(self.model.base)[:3, :3].T
+        out = np.zeros((6, 6))
+        out[:3, :3] = out[3:, 3:] = R
+        return out
+
+    def jacobian(self, q, link: str) -> np.ndarray:
+        """Geometric Jacobian of ``link``'s origin, shape (..., 6, dof): rows 0-2 linear
+        velocity [m/s per unit rate], rows 3-5 angular velocity, base-link frame."""
+        batch, (Q,) = self._states(q)
+        out = np.empty((len(Q), 6, self.model.dof))
+        zero = np.zeros(len(self.tree_joints))
+        for s in range(len(Q)):
+            self._set(self._x(Q[s]), zero)
+            J = self._jacobian(link) @ self.G
+            R = self._to_base()
+            out[s] = J if R is None else R @ J
+        return out.reshape(batch + out.shape[1:])
+
+    def jacobian_dot_qd(self, q, qd, link: str) -> np.ndarray:
+        """d/dt(J) qd of ``link``'s origin, shape (..., 6): classical linear acceleration
+        [m/s^2] and angular acceleration [rad/s^2] at qdd = 0, base-link frame."""
+        batch, (Q, V) = self._states(q, qd)
+        out = np.empty((len(Q), 6))
+        for s in range(len(Q)):
+            self._set(self._x(Q[s]), self.G @ V[s])
+            a = self._jacobian_dot_qd(link)
+            R = self._to_base()
+            out[s] = a if R is None else R @ a
+        return out.reshape(batch + (6,))
+
+    @property
+    def tree_is_coordinates(self) -> bool:
+        """True when the engine's joints are the coordinates, reordered (no mimic joint,
+        no joint off the chain): its own forward dynamics then applies."""
+        return self.G.shape[0] == self.G.shape[1] and bool(np.all(self.c == 0)) and np.array_equal(
+            np.sort(self.G, axis=None)[-self.G.shape[1]:], np.ones(self.G.shape[1])) and bool(
+            np.all(np.abs(self.G).sum(0) == 1) and np.all(np.abs(self.G).sum(1) == 1))
+
+    def forward_dynamics(self, q, qd, tau) -> np.ndarray:
+        """Joint accelerations under generalized forces ``tau``, shape (..., dof): the
+        engine's own forward dynamics where :attr:`tree_is_coordinates`, otherwise
+        ``solve(M, tau - bias)`` with the engine's coupled M and bias."""
+        batch, (Q, V, T) = self._states(q, qd, tau)
+        out = np.empty(Q.shape)
+        own = self.tree_is_coordinates
+        for s in range(len(Q)):
+            self._set(self._x(Q[s]), self.G @ V[s])
+            a = self._forward_dynamics(self.G @ T[s]) if own else None
+            if a is not None:
+                out[s] = self.G.T @ a
+            else:
+                M = self.G.T @ self._mass_matrix() @ self.G
+                out[s] = np.linalg.solve(M, T[s] - self.G.T @ self._bias())
         return out.reshape(batch + (self.model.dof,))
 
 

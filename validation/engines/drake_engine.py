@@ -5,7 +5,11 @@ the root link is welded to the world (Drake floats an unwelded root), except a r
 named ``world``, which Drake's parser takes for its own world body. Drake's
 ``CalcInverseDynamics`` with no applied forces leaves gravity out, so tau is
 ``CalcInverseDynamics(vdot) - CalcGravityGeneralizedForces``; the mass matrix is
-``CalcMassMatrix`` and the bias ``CalcBiasTerm - CalcGravityGeneralizedForces``. Rotor
+``CalcMassMatrix`` and the bias ``CalcBiasTerm - CalcGravityGeneralizedForces``; the
+Jacobians ``CalcJacobianSpatialVelocity`` and ``CalcBiasSpatialAcceleration`` (whose
+translational part is the point's classical acceleration). Drake's Python API has no
+forward dynamics for given joint forces on a continuous plant outside a simulation, so
+its qdd is ``solve(M, tau - bias)`` from its own M and bias. Rotor
 inertia from ``<drake:rotor_inertia>`` (reflected as rotor_inertia * gear_ratio^2 into
 M) is zeroed unless the user keeps the joint dynamics; damping is never applied
 (no force elements enter). A continuous plant ignores ``<mimic>`` (Drake couples
@@ -21,7 +25,7 @@ from importlib import metadata
 import numpy as np
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import MultibodyPlant
-from pydrake.multibody.tree import MultibodyForces
+from pydrake.multibody.tree import JacobianWrtVariable, MultibodyForces
 
 from . import Engine
 
@@ -128,6 +132,22 @@ class DrakeEngine(Engine):
 
     def _gravity(self) -> np.ndarray:
         return -self.plant.CalcGravityGeneralizedForces(self.ctx)[self._vadr]
+
+    def _body_frame(self, link: str):
+        self._frame(link)
+        return self._bodies[link].body_frame()
+
+    def _jacobian(self, link: str) -> np.ndarray:
+        w = self.plant.world_frame()
+        J = self.plant.CalcJacobianSpatialVelocity(self.ctx, JacobianWrtVariable.kV, self._body_frame(link),
+                                                   np.zeros(3), w, w)
+        return np.concatenate([J[3:], J[:3]])[:, self._vadr]  # Drake: angular rows first
+
+    def _jacobian_dot_qd(self, link: str) -> np.ndarray:
+        w = self.plant.world_frame()
+        a = self.plant.CalcBiasSpatialAcceleration(self.ctx, JacobianWrtVariable.kV, self._body_frame(link),
+                                                   np.zeros(3), w, w)
+        return np.concatenate([a.translational(), a.rotational()])
 
 
 ENGINE = DrakeEngine

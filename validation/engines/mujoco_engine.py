@@ -8,8 +8,9 @@ only from ``<inertial>``, never alter an inertia) and then, on the compiled mode
 gravity set; constraints off (joint limits, contacts, equality constraints such as the
 mimic coupling, friction loss) and springs and dampers off through
 ``opt.disableflags``, and ``dof_armature`` zeroed, unless the user keeps the joint
-dynamics. ``mj_inverse`` gives tau, ``mj_fullM`` the mass matrix, and
-``qfrc_bias`` C qd + g.
+dynamics. ``mj_inverse`` gives tau, ``mj_fullM`` the mass matrix, ``qfrc_bias`` C qd + g,
+``mj_jac``/``mj_jacDot`` the Jacobians, and ``mj_forward`` with ``qfrc_applied`` the
+forward dynamics.
 
 MuJoCo refuses a body that has a joint and no mass or no rotational inertia ("mass and
 inertia of moving bodies must be larger than mjMINVAL"): such links get
@@ -149,6 +150,31 @@ class MujocoEngine(Engine):
 
     def _gravity(self) -> np.ndarray:
         return self.md.qfrc_bias[self._vadr].copy()  # set with zero rates
+
+    def _body(self, link: str) -> int:
+        self._frame(link)
+        return self._bodies[link]
+
+    def _point_jacobian(self, fn, link: str) -> np.ndarray:
+        b = self._body(link)
+        jp, jr = np.zeros((3, self.mm.nv)), np.zeros((3, self.mm.nv))
+        fn(self.mm, self.md, jp, jr, self.md.xpos[b].copy(), b)
+        return np.concatenate([jp, jr])[:, self._vadr]
+
+    def _jacobian(self, link: str) -> np.ndarray:
+        return self._point_jacobian(mujoco.mj_jac, link)
+
+    def _jacobian_dot_qd(self, link: str) -> np.ndarray:
+        return self._point_jacobian(mujoco.mj_jacDot, link) @ self.md.qvel[self._vadr]
+
+    def _forward_dynamics(self, tau) -> np.ndarray:
+        d = self.md
+        d.qfrc_applied[:] = 0.0
+        d.qfrc_applied[self._vadr] = tau
+        mujoco.mj_forward(self.mm, d)
+        qacc = d.qacc[self._vadr].copy()
+        d.qfrc_applied[:] = 0.0
+        return qacc
 
 
 ENGINE = MujocoEngine

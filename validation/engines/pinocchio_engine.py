@@ -3,7 +3,9 @@
 Read with ``buildModelFromXML(text)`` and *without* ``mimic=True``: a mimic joint is
 its own joint and the adapter couples it back, as on the other engines. (With
 ``mimic=True``, Pinocchio 4.1's ``rnea`` is right on the S-joint mechanism but its
-``crba`` is not; the probe ``mimic_chain`` in ``validation/probes`` watches that.)
+``crba`` is not; ``validation/probes`` watches that.) Jacobians from
+``getFrameJacobian(LOCAL_WORLD_ALIGNED)``, d/dt(J) qd as the frame's classical
+acceleration at zero joint acceleration, forward dynamics by ``aba``.
 The root is fixed (no root joint). ``rnea``, ``crba``, ``computeGeneralizedGravity``
 and ``nonLinearEffects`` never apply the URDF's damping or friction; ``model.armature``
 is zeroed (the URDF parser sets none). Continuous joints take (cos, sin).
@@ -71,7 +73,7 @@ class PinocchioEngine(Engine):
         return self._tree(pin.rnea(self.pm, self.pd, self._q, self._v, acc))
 
     def _mass_matrix(self) -> np.ndarray:
-        M = pin.crba(self.pm, self.pd, self._q)
+        M = np.asarray(pin.crba(self.pm, self.pd, self._q)).reshape(self.pm.nv, self.pm.nv)
         M = np.triu(M) + np.triu(M, 1).T  # crba fills the upper triangle
         return M[np.ix_(self._idx_v, self._idx_v)]
 
@@ -80,6 +82,24 @@ class PinocchioEngine(Engine):
 
     def _gravity(self) -> np.ndarray:
         return self._tree(pin.computeGeneralizedGravity(self.pm, self.pd, self._q))
+
+    def _jacobian(self, link: str) -> np.ndarray:
+        pin.computeJointJacobians(self.pm, self.pd, self._q)
+        J = pin.getFrameJacobian(self.pm, self.pd, self._fid(link), pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+        return np.asarray(J).reshape(6, self.pm.nv)[:, self._idx_v]  # eigenpy gives a 6x1 matrix as a vector
+
+    def _jacobian_dot_qd(self, link: str) -> np.ndarray:
+        lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        pin.forwardKinematics(self.pm, self.pd, self._q, self._v, np.zeros(self.pm.nv))
+        fid = self._fid(link)
+        linear = pin.getFrameClassicalAcceleration(self.pm, self.pd, fid, lwa).linear
+        angular = pin.getFrameAcceleration(self.pm, self.pd, fid, lwa).angular
+        return np.concatenate([linear, angular])
+
+    def _forward_dynamics(self, tau) -> np.ndarray:
+        t = np.empty(self.pm.nv)
+        t[self._idx_v] = tau
+        return self._tree(pin.aba(self.pm, self.pd, self._q, self._v, t))
 
 
 ENGINE = PinocchioEngine
