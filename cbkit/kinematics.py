@@ -27,7 +27,8 @@ from .backend import compiled_kernels
 from .errors import InputError
 from .state import joint_state, split_by_joint
 
-__all__ = ["Kinematics", "forward_kinematics", "derivative_sums", "com_in_body", "vee_rate", "jacobian", "jacobian_dot_qd"]
+__all__ = ["Kinematics", "forward_kinematics", "derivative_sums", "com_in_body", "vee_rate", "jacobian", "jacobian_dot_qd",
+           "frame_index"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -244,7 +245,7 @@ def _forward_kinematics_matrices(robot: Robot, q, qd, qdd) -> Kinematics:
     return Kinematics(F, rates, lambda: derived)
 
 
-def _frame_index(robot: Robot, frame: int | None) -> int:
+def frame_index(robot: Robot, frame: int | None) -> int:
     """0-based index into ``Kinematics.frames`` of C-B frame ``frame`` (1..n+1; None: n+1)."""
     if frame is None:
         return robot.n
@@ -281,7 +282,7 @@ def jacobian(robot: Robot, q, frame: int | None = None, backend: str = "auto") -
         and frame angular velocity.
     """
     q, _, _ = joint_state(robot, q)
-    f = _frame_index(robot, frame)
+    f = frame_index(robot, frame)
     dof, batch = robot.dof, q.shape[:-1]
     Q = np.repeat(q.reshape(-1, 1, dof), dof, axis=1).reshape(-1, dof)
     E = np.tile(np.eye(dof), (Q.shape[0] // dof, 1))
@@ -310,7 +311,7 @@ def jacobian_dot_qd(robot: Robot, q, qd, frame: int | None = None, backend: str 
         is ``J qdd + jacobian_dot_qd``.
     """
     q, qd, _ = joint_state(robot, q, qd)
-    f = _frame_index(robot, frame)
+    f = frame_index(robot, frame)
     k = forward_kinematics(robot, q, qd, backend=backend)
     return np.concatenate([k.accelerations[..., f, :], k.frame_angular_accelerations[..., f, :]], axis=-1)
 

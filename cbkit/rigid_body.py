@@ -15,12 +15,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from .dynamics import inverse_dynamics
+from .dynamics import _gravity_payload, inverse_dynamics
 from .errors import InputError
+from .kinematics import forward_kinematics
 from .model import Robot
 from .state import joint_state
 
-__all__ = ["mass_matrix", "bias_forces", "gravity_torques", "forward_dynamics"]
+__all__ = ["mass_matrix", "bias_forces", "gravity_torques", "forward_dynamics", "kinetic_energy", "potential_energy"]
 
 
 def _id(robot: Robot, q, qd, qdd, gravity, payload) -> np.ndarray:
@@ -138,3 +139,59 @@ def forward_dynamics(robot: Robot, q, qd, tau, gravity: float | None = None, pay
         return np.linalg.solve(M, (tau - b)[..., None])[..., 0]
     except np.linalg.LinAlgError:
         raise InputError(f"{robot.name}: the mass matrix is singular (a joint moves no mass or inertia)") from None
+
+
+def kinetic_energy(robot: Robot, q, qd, payload: float | None = None) -> np.ndarray:
+    """Kinetic energy summed over the links (and the payload point).
+
+    ``sum_i m_i |v_ci|^2 / 2 + w_i . I_i w_i / 2 + m_p |v_{n+1}|^2 / 2``, from the link
+    velocities of :func:`cbkit.forward_kinematics`; it equals ``qd . M(q) qd / 2``.
+
+    Parameters
+    ----------
+    robot : Robot
+    q, qd : array_like, shape (..., dof)
+        Joint values [rad or m] and rates [rad/s or m/s].
+    payload : float, optional
+        [kg]; the robot's when None.
+
+    Returns
+    -------
+    ndarray, shape (...)
+        [J].
+    """
+    q, qd, _ = joint_state(robot, q, qd)
+    _, mp = _gravity_payload(robot, None, payload)
+    k = forward_kinematics(robot, q, qd)
+    mass = np.array([l.mass for l in robot.links])
+    R = k.link_frames[..., :3, :3]
+    I_world = R @ np.array([l.inertia_matrix for l in robot.links]) @ np.swapaxes(R, -1, -2)
+    w = k.angular_velocities
+    rot = np.einsum("...ni,...nij,...nj->...", w, I_world, w)
+    trans = np.einsum("n,...ni,...ni->...", mass, k.com_velocities, k.com_velocities)
+    tip = mp * np.sum(k.velocities[..., -1, :] ** 2, axis=-1)
+    return 0.5 * (rot + trans + tip)
+
+
+def potential_energy(robot: Robot, q, gravity: float | None = None, payload: float | None = None) -> np.ndarray:
+    """Gravitational potential energy, zero at z = 0 of the base frame.
+
+    Parameters
+    ----------
+    robot : Robot
+    q : array_like, shape (..., dof)
+        Joint values [rad or m].
+    gravity, payload : float, optional
+        As in :func:`gravity_torques`.
+
+    Returns
+    -------
+    ndarray, shape (...)
+        ``g (sum_i m_i z_ci + m_p z_{n+1})`` [J]; its gradient in q is
+        :func:`gravity_torques`.
+    """
+    q, _, _ = joint_state(robot, q)
+    g, mp = _gravity_payload(robot, gravity, payload)
+    k = forward_kinematics(robot, q)
+    mass = np.array([l.mass for l in robot.links])
+    return g * (k.com_positions[..., 2] @ mass + mp * k.positions[..., -1, 2])

@@ -1,0 +1,104 @@
+"""Inverse kinematics: cbkit against the Robotics Toolbox's Levenberg-Marquardt solver
+(``ETS.ik_LM``, the C++ core behind ``ikine_LM``), side by side.
+
+The same 1000 seeded reachable targets per arm (the end-effector pose at joint values
+drawn uniformly within the limits), for the T3, the UR5 (to ``tool0``) and the Panda (to
+``panda_link8``). The Robotics Toolbox gets the *same* kinematics: each C-B link becomes
+the elementary transforms ``Rz(theta) tz(h) tx(r) Rx(alpha) Ry(beta)`` of an ``ETS``
+(whose FK this script first checks against cbkit's). A target counts as solved when the
+position error is below 1e-8 m and the orientation error below 1e-8 rad, both measured
+by cbkit's FK of the returned joint values, for both solvers alike.
+
+Run: ``python benchmarks/ik_bench.py [--targets N]`` (needs the test extra's
+roboticstoolbox-python). Speed lives here, never in the tests.
+"""
+
+from __future__ import annotations
+
+import argparse
+import platform
+import time
+
+import numpy as np
+import roboticstoolbox as rtb
+from roboticstoolbox import ET
+from scipy.spatial.transform import Rotation
+
+import cbkit
+from cbkit.converters.example_robots import example_robot_urdf
+from cbkit.converters.urdf import from_urdf
+from cbkit.ik import inverse_kinematics
+from cbkit.model import JointType
+
+
+def ets_of(robot: cbkit.Robot):
+    """The robot's C-B chain as a Robotics Toolbox ETS (R and P joints and fixed links),
+    with the joint limits."""
+    ets = ET.tz(0.0)
+    k = 0
+    for j in robot.joints:
+        lim = list(j.variable_limits[0]) if j.type.nvars else None
+        if j.type is JointType.R:
+            ets *= ET.Rz(jindex=k, qlim=lim) * ET.tz(j.h) * ET.tx(j.r)
+        elif j.type is JointType.P:
+            ets *= ET.Rz(j.theta) * ET.tz(jindex=k, qlim=lim) * ET.tx(j.r)
+        elif j.type is JointType.F:
+            ets *= ET.Rz(j.theta) * ET.tz(j.h) * ET.tx(j.r)
+        else:
+            raise ValueError("S joints have no ETS counterpart here")
+        k += j.type.nvars
+        ets *= ET.Rx(j.alpha) * ET.Ry(j.beta)
+    return ets
+
+
+def errors(robot, q, T):
+    H = cbkit.forward_kinematics(robot, q).frames[:, -1]
+    pos = np.linalg.norm(H[:, :3, 3] - T[:, :3, 3], axis=-1)
+    rot = np.linalg.norm(Rotation.from_matrix(T[:, :3, :3] @ np.swapaxes(H[:, :3, :3], -1, -2)).as_rotvec(), axis=-1)
+    return pos, rot
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--targets", type=int, default=1000)
+    args = parser.parse_args()
+    arms = {
+        "T3": cbkit.load_robot("cincinnati_t3"),
+        "UR5": from_urdf(example_robot_urdf("ur_description/urdf/ur5_robot.urdf"), tip_link="tool0"),
+        "Panda": from_urdf(example_robot_urdf("panda_description/urdf/panda.urdf"), tip_link="panda_link8"),
+    }
+    rng = np.random.default_rng(2026)
+    print(f"{args.targets} seeded reachable targets per arm; solved: position < 1e-8 m and orientation < 1e-8 rad\n")
+    print("| arm | solver | solved | median time per target [ms] | total [s] |")
+    print("|---|---|---|---|---|")
+    for name, robot in arms.items():
+        q = rng.uniform(robot.limits[:, 0], robot.limits[:, 1], (args.targets, robot.dof))
+        T = cbkit.forward_kinematics(robot, q).frames[:, -1]
+        bot = ets_of(robot)
+        assert np.allclose(np.asarray(bot.fkine(q[0])), T[0], atol=1e-12), "ETS and C-B FK disagree"
+
+        inverse_kinematics(robot, T[:4])  # warm-up (kernel compilation)
+        t = time.perf_counter()
+        res = inverse_kinematics(robot, T, rng=1)
+        total = time.perf_counter() - t
+        pos, rot = errors(robot, res.q, T)
+        ok = (pos < 1e-8) & (rot < 1e-8)
+        # cbkit solves the batch at once: its per-target time is the batch time / targets
+        print(f"| {name} | cbkit (batched, 8 seeds) | {100 * ok.mean():.1f} % | {1e3 * total / len(T):.2f} | {total:.2f} |")
+
+        qs, times = np.empty_like(q), []
+        for k in range(len(T)):
+            t = time.perf_counter()
+            sol = bot.ik_LM(T[k], q0=robot.home, ilimit=100, slimit=100, tol=1e-18, joint_limits=True)
+            times.append(time.perf_counter() - t)
+            qs[k] = sol.q
+        pos, rot = errors(robot, qs, T)
+        ok = (pos < 1e-8) & (rot < 1e-8)
+        print(f"| {name} | rtb ETS.ik_LM (C++, one by one) | {100 * ok.mean():.1f} % | {1e3 * np.median(times):.2f} | "
+              f"{sum(times):.2f} |")
+    print(f"\nroboticstoolbox-python {rtb.__version__}, cbkit {cbkit.__version__}, numpy {np.__version__}, "
+          f"Python {platform.python_version()}, {platform.machine()}")
+
+
+if __name__ == "__main__":
+    main()

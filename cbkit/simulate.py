@@ -1,0 +1,158 @@
+"""Forward simulation: integrate the equation of motion ``M(q) qdd = tau - C(q, qd) qd - g(q)``.
+
+The integrator is SciPy's ``solve_ivp`` with the explicit Runge-Kutta pair DOP853
+(Dormand-Prince, order 8 with an order-5 error estimate), adaptive, its step capped at
+``dt``. Why not a symplectic scheme: a robot's mass matrix depends on q, so its
+Hamiltonian is not separable and every symplectic integrator that conserves it in the
+long run (implicit midpoint, Gauss collocation) is implicit, a nonlinear solve of M per
+step; for the seconds-long runs an analysis needs, a high-order explicit method with
+tight tolerances keeps the energy drift far smaller (``docs/analysis.md`` gives the
+T3's numbers) at one forward-dynamics evaluation per stage. The energy is reported
+with every state, so the drift is always in view.
+
+Batches of initial states integrate together as one system (one shared step size).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import InputError
+from .model import Robot
+from .rigid_body import forward_dynamics, kinetic_energy, potential_energy
+from .state import joint_state
+
+__all__ = ["Simulation", "simulate"]
+
+
+@dataclass(frozen=True, eq=False)
+class Simulation:
+    """A simulated motion.
+
+    Attributes
+    ----------
+    t : ndarray, shape (T,)
+        Times [s], 0 to the duration in steps of ``dt``.
+    q, qd : ndarray, shape (T, ..., dof)
+        Joint values [rad or m] and rates [rad/s or m/s] at those times.
+    kinetic, potential : ndarray, shape (T, ...)
+        Kinetic and gravitational potential energy [J] (potential zero at z = 0 of the
+        base frame).
+    """
+
+    t: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    kinetic: np.ndarray
+    potential: np.ndarray
+
+    @property
+    def energy(self) -> np.ndarray:
+        """Total mechanical energy, shape (T, ...) [J]."""
+        return self.kinetic + self.potential
+
+    @property
+    def energy_drift(self) -> np.ndarray:
+        """Largest ``|E(t) - E(0)|`` over the run, shape (...) [J]."""
+        return np.abs(self.energy - self.energy[0]).max(axis=0)
+
+
+TorqueInput = Callable[[float, np.ndarray, np.ndarray], np.ndarray]
+
+
+def simulate(
+    robot: Robot,
+    q0,
+    qd0=None,
+    tau: TorqueInput | np.ndarray | None = None,
+    duration: float = 1.0,
+    dt: float = 1e-3,
+    rtol: float = 1e-10,
+    atol: float = 1e-12,
+    gravity: float | None = None,
+    payload: float | None = None,
+    progress: Callable[[float], None] | None = None,
+) -> Simulation:
+    """Integrate the robot's motion from ``q0, qd0`` under ``tau``.
+
+    Parameters
+    ----------
+    robot : Robot
+    q0 : array_like, shape (..., dof)
+        Initial joint values [rad or m].
+    qd0 : array_like, shape (..., dof), optional
+        Initial rates [rad/s or m/s]; zero when None.
+    tau : callable, array_like or None
+        Applied generalized forces [N m or N]: ``tau(t, q, qd)`` returning shape
+        (..., dof), a constant array, or None for none (free motion).
+    duration : float
+        [s], > 0.
+    dt : float
+        Output spacing and largest integration step [s], > 0.
+    rtol, atol : float
+        Tolerances of the adaptive step (relative; absolute in rad, m, rad/s, m/s).
+    gravity, payload : float, optional
+        As in :func:`cbkit.inverse_dynamics`.
+    progress : callable, optional
+        Called with the simulated time [s] as the integration advances.
+
+    Returns
+    -------
+    Simulation
+
+    Raises
+    ------
+    InputError
+        Bad shapes or non-finite values, a non-positive duration or step, a torque
+        function that returns the wrong shape, or an integration that fails (the
+        message says when).
+    """
+    from scipy.integrate import solve_ivp
+
+    q0, qd0, _ = joint_state(robot, q0, qd0)
+    for name, value in (("duration", duration), ("dt", dt), ("rtol", rtol), ("atol", atol)):
+        if not np.isfinite(value) or value <= 0:
+            raise InputError(f"{name} must be a positive finite number, got {value!r}")
+    if dt > duration:
+        raise InputError(f"dt ({dt} s) must not exceed the duration ({duration} s)")
+    steps = int(round(duration / dt))
+    if steps > 10_000_000:
+        raise InputError(f"duration / dt = {steps} output steps; at most 10^7")
+    batch, dof = q0.shape[:-1], robot.dof
+    size = int(np.prod(batch, dtype=int)) * dof
+
+    if tau is None:
+        def applied(t, q, qd):
+            return np.zeros_like(q)
+    elif callable(tau):
+        def applied(t, q, qd):
+            out = np.asarray(tau(t, q, qd), dtype=float)
+            if out.shape != q.shape or not np.isfinite(out).all():
+                raise InputError(f"tau(t, q, qd) must return finite values of shape {q.shape}, got {out.shape} at t = {t:g} s")
+            return out
+    else:
+        constant, _, _ = joint_state(robot, tau)
+        constant = np.broadcast_to(constant, q0.shape)
+
+        def applied(t, q, qd):
+            return constant
+
+    def rhs(t, y):
+        q, qd = y[:size].reshape(q0.shape), y[size:].reshape(q0.shape)
+        qdd = forward_dynamics(robot, q, qd, applied(t, q, qd), gravity, payload)
+        if progress is not None:
+            progress(t)
+        return np.concatenate([qd.ravel(), qdd.ravel()])
+
+    grid = np.linspace(0.0, steps * dt, steps + 1)
+    sol = solve_ivp(rhs, (0.0, grid[-1]), np.concatenate([q0.ravel(), qd0.ravel()]), method="DOP853",
+                    t_eval=grid, max_step=dt, rtol=rtol, atol=atol)
+    if not sol.success:
+        raise InputError(f"{robot.name}: the integration failed at t = {sol.t[-1] if len(sol.t) else 0:g} s: {sol.message}")
+    T = len(sol.t)
+    q = sol.y[:size].T.reshape((T,) + q0.shape)
+    qd = sol.y[size:].T.reshape((T,) + q0.shape)
+    return Simulation(sol.t, q, qd, kinetic_energy(robot, q, qd, payload), potential_energy(robot, q, gravity, payload))
