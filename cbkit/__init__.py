@@ -26,11 +26,13 @@ from .errors import (
     URDFImportError,
 )
 from .dynamics import Dynamics, assemble_matrix_system, inverse_dynamics
-from .kinematics import Kinematics, com_in_body, derivative_sums, forward_kinematics
+from .ik import IKResult, inverse_kinematics
+from .kinematics import Kinematics, com_in_body, derivative_sums, forward_kinematics, jacobian, jacobian_dot_qd
 from .model import Joint, JointType, Link, Robot, inertia_tensor
 from .notation import body_matrices, joint_matrix, shape_matrix, variable_matrices
 from .randomize import random_robot
-from .rigid_body import bias_forces, forward_dynamics, gravity_torques, mass_matrix
+from .rigid_body import bias_forces, forward_dynamics, gravity_torques, kinetic_energy, mass_matrix, potential_energy
+from .simulate import Simulation, simulate
 from .robotfile import bundled_robots, load_robot, robot_from_toml, robot_to_toml, write_robot
 from .spaces import KinematicSpaces, kinematic_spaces
 from .sweep import Sweep, dynamic_sweep
@@ -45,6 +47,14 @@ __all__ = [
     "Sweep",
     "WorkspaceSample",
     "assemble_matrix_system",
+    "IKResult",
+    "Simulation",
+    "inverse_kinematics",
+    "jacobian",
+    "jacobian_dot_qd",
+    "kinetic_energy",
+    "potential_energy",
+    "simulate",
     "bias_forces",
     "forward_dynamics",
     "gravity_torques",

@@ -250,6 +250,73 @@ def _cmd_spaces(args) -> int:
     return EXIT_OK
 
 
+def _cmd_simulate(args) -> int:
+    from tqdm import tqdm
+
+    from .figures import simulation_figures
+    from .files import write_text_atomic
+    from .simulate import simulate
+
+    robot = load_robot(args.robot)
+    q0 = _to_si(robot, args.values, args.radians, "values") if args.values else robot.home
+    qd0 = _to_si(robot, args.rates, args.radians, "--rates")
+    with tqdm(total=round(args.duration, 6), desc="simulate", unit="s", disable=args.no_progress, file=sys.stderr,
+              bar_format="{l_bar}{bar}| {n:.3f}/{total:.3f} s") as bar:
+        sim = simulate(robot, q0, qd0, duration=args.duration, dt=args.dt,
+                       progress=lambda t: bar.update(max(0.0, min(t, args.duration) - bar.n)))
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    stem = Path(str(args.robot)).stem
+    names = robot.variable_names
+    header = ["t_s"] + [f"{n}_{'rad' if a else 'm'}" for n, a in zip(names, robot.is_revolute_variable)]
+    header += [f"{n}_dot_{'rad_s' if a else 'm_s'}" for n, a in zip(names, robot.is_revolute_variable)]
+    header += ["kinetic_J", "potential_J", "energy_J"]
+    rows = np.column_stack([sim.t, sim.q, sim.qd, sim.kinetic, sim.potential, sim.energy])
+    lines = [",".join(header)] + [",".join(f"{v:.17g}" for v in row) for row in rows]
+    csv = write_text_atomic(out / f"{stem}_simulation.csv", "\n".join(lines) + "\n")
+    files = simulation_figures(sim, robot, out, stem)
+    drift = float(sim.energy_drift)
+    print(f"{robot.name}: {args.duration:g} s of motion from q0 with no applied torque, output every {args.dt:g} s "
+          f"(DOP853); energy {sim.energy[0]:.6g} J, largest drift {drift:.3g} J "
+          f"({drift / max(abs(sim.energy[0]), 1e-300):.2g} relative); wrote {csv} and {len(files)} figures in {out}")
+    return EXIT_OK
+
+
+def _cmd_ik(args) -> int:
+    from scipy.spatial.transform import Rotation
+
+    from .ik import inverse_kinematics
+
+    robot = load_robot(args.robot)
+    if len(args.target) not in (3, 6):
+        raise InputError(f"target: give X Y Z [m] or X Y Z ROLL PITCH YAW, got {len(args.target)} values")
+    xyz = np.array(args.target[:3], dtype=float)
+    if len(args.target) == 6:
+        rpy = np.array(args.target[3:], dtype=float)
+        rpy = rpy if args.radians else np.deg2rad(rpy)
+        target = np.eye(4)
+        target[:3, :3] = Rotation.from_euler("xyz", rpy).as_matrix()  # URDF's rpy: Rz(yaw) Ry(pitch) Rx(roll)
+        target[:3, 3] = xyz
+    else:
+        target = xyz
+    res = inverse_kinematics(robot, target, frame=args.frame, seeds=args.seeds, rng=args.seed)
+    values = np.where(robot.is_revolute_variable & (not args.radians), np.rad2deg(res.q), res.q)
+    if args.json:
+        print(json.dumps({"robot": robot.name, "variables": list(robot.variable_names), "q": res.q.tolist(),
+                          "converged": bool(res.converged), "position_error_m": float(res.position_error),
+                          "orientation_error_rad": float(res.orientation_error), "iterations": int(res.iterations),
+                          "units": "q in rad or m"}, indent=2))
+    else:
+        unit = "rad" if args.radians else "deg"
+        verdict = "converged" if res.converged else "NOT converged: the closest pose found"
+        print(f"{robot.name}, frame {args.frame or robot.n + 1}: {verdict} (position error {float(res.position_error):.3g} m, "
+              f"orientation error {float(res.orientation_error):.3g} rad, {int(res.iterations)} iterations)")
+        print(_table(["variable", "value"], [[f"{n} [{unit if a else 'm'}]", v]
+                                              for n, a, v in zip(robot.variable_names, robot.is_revolute_variable, values)],
+                     fmt="{:>14.10g}"))
+    return EXIT_OK if res.converged else EXIT_FAIL
+
+
 def _cmd_sweep(args) -> int:
     from .sweep import run_sweep_command
 
@@ -346,6 +413,28 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0, help="seed of the workspace samples")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_spaces)
+
+    p = sub.add_parser("simulate", help="free motion from a state: CSV and figures of q(t) and the energy")
+    p.add_argument("robot", metavar="ROBOT", help="bundled robot name or path to a robot .toml file")
+    p.add_argument("values", nargs="*", type=float, metavar="VALUE", help="initial joint values (deg, m; default the reference pose)")
+    p.add_argument("--rates", nargs="+", type=float, metavar="QD", help="initial rates (deg/s, m/s; default zero)")
+    p.add_argument("--radians", action="store_true", help="angles in radians")
+    p.add_argument("--duration", type=float, default=2.0, metavar="T", help="simulated time [s] (default 2)")
+    p.add_argument("--dt", type=float, default=0.01, metavar="DT", help="output spacing and largest step [s] (default 0.01)")
+    p.add_argument("--out", metavar="DIR", default="simulation", help="output folder (default ./simulation)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=_cmd_simulate)
+
+    p = sub.add_parser("ik", help="inverse kinematics: joint values for a target point or pose of a frame")
+    p.add_argument("robot", metavar="ROBOT", help="bundled robot name or path to a robot .toml file")
+    p.add_argument("target", nargs="+", type=float, metavar="X Y Z [ROLL PITCH YAW]",
+                   help="target position [m] in the base frame, optionally roll pitch yaw (deg; URDF's rpy)")
+    p.add_argument("--frame", type=int, metavar="K", help="C-B frame 1..n+1 (default n+1, the end effector)")
+    p.add_argument("--seeds", type=int, default=8, help="starting points (default 8)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the random starting points (default 0)")
+    p.add_argument("--radians", action="store_true", help="angles in radians (roll pitch yaw and the printed q)")
+    p.add_argument("--json", action="store_true", help="print JSON (SI)")
+    p.set_defaults(func=_cmd_ik)
 
     p = sub.add_parser("table", help="the robot's C-B parameter table (Markdown)")
     p.add_argument("robot", metavar="ROBOT", help="bundled robot name or path to a robot .toml file")

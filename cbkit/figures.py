@@ -8,7 +8,7 @@ from pathlib import Path
 from matplotlib.figure import Figure
 import numpy as np  # noqa: E402
 
-__all__ = ["sweep_figures", "save_figure"]
+__all__ = ["sweep_figures", "save_figure", "simulation_figures"]
 
 _QUANTITIES = [
     ("force", "x", "F_x [N]"), ("force", "y", "F_y [N]"), ("force", "z", "F_z [N]"), ("force", "res", "F_res [N]"),
@@ -50,4 +50,40 @@ def sweep_figures(sweep, out_dir: str | Path, stem: str, formats: tuple[str, ...
         ax.legend(fontsize=8, ncol=2)
         fig.tight_layout()
         written += save_figure(fig, out_dir, f"{stem}_{kind}_{comp}", formats)
+    return written
+
+
+def simulation_figures(sim, robot, out_dir: str | Path, stem: str, formats: tuple[str, ...] = ("png", "svg")) -> list[Path]:
+    """Joint values against time (degrees for angles, metres for h) and the kinetic,
+    potential and total energy with the total's drift, for one simulated motion
+    (``sim.q`` of shape (T, dof)). Returns the files written."""
+    out_dir = Path(out_dir)
+    written = []
+    fig = Figure(figsize=(7, 4.5), dpi=110)
+    ax = fig.subplots()
+    for j, (name, angle) in enumerate(zip(robot.variable_names, robot.is_revolute_variable)):
+        ax.plot(sim.t, np.rad2deg(sim.q[:, j]) if angle else sim.q[:, j], label=f"{name} [{'deg' if angle else 'm'}]")
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("joint value [deg or m]")
+    ax.set_title(f"{robot.name}: joint values")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8, ncol=2)
+    fig.tight_layout()
+    written += save_figure(fig, out_dir, f"{stem}_q", formats)
+
+    fig = Figure(figsize=(7, 6), dpi=110)
+    top, bottom = fig.subplots(2, 1, sharex=True)
+    top.plot(sim.t, sim.kinetic, label="kinetic")
+    top.plot(sim.t, sim.potential, label="potential")
+    top.plot(sim.t, sim.energy, "k", lw=1.5, label="total")
+    top.set_ylabel("energy [J]")
+    top.set_title(f"{robot.name}: energy")
+    top.grid(True, alpha=0.3)
+    top.legend(fontsize=8)
+    bottom.plot(sim.t, sim.energy - sim.energy[0], "k")
+    bottom.set_xlabel("t [s]")
+    bottom.set_ylabel("E(t) - E(0) [J]")
+    bottom.grid(True, alpha=0.3)
+    fig.tight_layout()
+    written += save_figure(fig, out_dir, f"{stem}_energy", formats)
     return written

@@ -26,7 +26,7 @@ from cbkit.model import Robot
 from cbkit.sweep import sweep_states
 
 from .engines import engine_versions
-from .files import write_text_atomic
+from cbkit.files import write_text_atomic
 from .suite import CheckResult, Scenario, _result
 
 __all__ = ["default_baseline_dir", "sweep_record", "write_baseline", "check_baseline", "baseline_notes", "QUANTITIES"]

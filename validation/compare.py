@@ -403,7 +403,7 @@ def write_comparison(c: Comparison, out) -> list:
     import json
     from pathlib import Path
 
-    from .files import write_text_atomic
+    from cbkit.files import write_text_atomic
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)

@@ -17,7 +17,7 @@ import numpy as np
 import cbkit
 
 from .engines import ENGINE_NAMES, engine_versions
-from .files import write_text_atomic
+from cbkit.files import write_text_atomic
 from .run import RobotReport
 from .tolerances import TOLERANCES
 

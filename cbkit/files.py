@@ -1,4 +1,4 @@
-"""Files the validation writes: complete or absent, never half-written."""
+"""Files cbkit writes: complete or absent, never half-written."""
 
 from __future__ import annotations
 
