@@ -33,8 +33,14 @@ def mass_matrix(robot: Robot, q, payload: float | None = None) -> np.ndarray:
 
     Column j is the inverse dynamics of a unit acceleration of variable j with zero
     rates and no gravity, ``M[:, j] = ID(q, 0, e_j)``: ``dof`` exact O(n) recursions,
-    run as one batch, so O(n^2) per state like the composite-rigid-body algorithm.
-    The result is symmetrized (``(M + M^T) / 2``), which removes rounding only.
+    run as one batch through the compiled kernel, so O(n^2) per state like the
+    composite-rigid-body algorithm (CRBA). Why not CRBA itself: a C-B S joint's phi
+    turns link i alone while the links after it only translate (eq. 2.10), which is not a
+    joint of a rigid-body tree; CRBA would need the unfolded mimic mechanism and its
+    coupling, where these columns reuse the one recursion the engines already confirm.
+    The result is symmetrized (``(M + M^T) / 2``), which removes rounding only; the
+    kinetic energy of the links, ``qd . M qd / 2 = kinetic_energy(q, qd)``, checks it
+    independently (tests).
 
     Parameters
     ----------
