@@ -194,7 +194,9 @@ def forward_kinematics(robot: Robot, q, qd=None, qdd=None, backend: str = "auto"
 
 def _forward_kinematics_compiled(robot: Robot, kernels, q, qd, qdd) -> Kinematics:
     batch, dof = q.shape[:-1], robot.dof
-    Q, QD, QDD = (np.ascontiguousarray(a.reshape(-1, dof)) for a in (q, qd, qdd))
+    # copies, not views: the link quantities are computed later, on first use, and must
+    # not see a caller's later change to q, qd or qdd
+    Q, QD, QDD = (np.array(a.reshape(-1, dof), dtype=float, order="C", copy=True) for a in (q, qd, qdd))
     packed = robot.packed
     H, X = kernels.fk_frames(packed, Q, QD, QDD, False)
 

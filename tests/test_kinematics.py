@@ -145,3 +145,19 @@ def test_huge_finite_values_are_accepted():
     robot = cbkit.load_robot("cincinnati_t3")
     k = cbkit.forward_kinematics(robot, robot.home, qd=np.full(6, 1e307), qdd=np.zeros(6))
     assert k.positions.shape == (7, 3)
+
+
+def test_link_quantities_do_not_follow_a_later_change_of_the_inputs():
+    """Regression: the compiled path computed link quantities lazily from the caller's
+    arrays, so changing q after the call changed com_positions (1.05 m on the T3)."""
+    robot = cbkit.load_robot("cincinnati_t3")
+    q = np.tile(robot.home, (3, 1))
+    qd = np.ones_like(q)
+    for backend in ("numpy", "compiled"):
+        k = cbkit.forward_kinematics(robot, q, qd, qd, backend=backend)
+        ref = cbkit.forward_kinematics(robot, q.copy(), qd.copy(), qd.copy(), backend=backend)
+        a, b = q.copy(), qd.copy()
+        q[:], qd[:] = 0.0, 5.0
+        for name in ("com_positions", "angular_velocities", "link_frames", "com_accelerations"):
+            np.testing.assert_array_equal(getattr(k, name), getattr(ref, name))
+        q[:], qd[:] = a, b
