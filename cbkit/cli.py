@@ -181,6 +181,62 @@ def _cmd_compare(args) -> int:
     return EXIT_OK if result.agree else EXIT_FAIL
 
 
+def _cmd_baseline(args) -> int:
+    from cbkit.converters.models import load_model
+    from cbkit.validation.regression import baseline_record, write_baseline_file
+
+    if args.states < 1:
+        raise InputError(f"--states must be at least 1, got {args.states}")
+    robot = load_model(args.model, args.base, args.tip, gravity=args.gravity)
+    record = baseline_record(robot, args.states, args.seed,
+                             model={"spec": str(args.model), "base": args.base, "tip": args.tip, "gravity": args.gravity})
+    path = write_baseline_file(args.output, record)
+    print(f"wrote {path}: {robot.name}, {args.states} states (seed {args.seed}), {path.stat().st_size / 1024:.0f} KiB")
+    return EXIT_OK
+
+
+def _cmd_check(args) -> int:
+    from cbkit.converters.models import load_model
+    from cbkit.validation.regression import check_baseline_file, moved_table, read_baseline_file
+
+    stored = read_baseline_file(args.baseline)["model"]
+    spec = args.model or stored.get("spec")
+    if spec is None:
+        raise InputError(f"{args.baseline}: names no model; give MODEL")
+    if args.model is None and not Path(spec).exists() and (Path(args.baseline).parent / spec).exists():
+        spec = str(Path(args.baseline).parent / spec)  # a path stored relative to the baseline's folder
+    base = args.base if args.model else stored.get("base")
+    tip = args.tip if args.model else stored.get("tip")
+    robot = load_model(spec, base, tip, gravity=stored.get("gravity") or 9.81)
+    report = check_baseline_file(args.baseline, robot)
+    for note in report.notes:
+        print(f"note: {note}")
+    if report.passed:
+        worst = max(report.errors.values())
+        print(f"{args.baseline}: unchanged ({robot.name}; largest change {worst:.1e}, tolerance 1e-9)")
+        return EXIT_OK
+    print(f"{args.baseline}: {len(report.moved)} quantities moved ({robot.name})\n")
+    print(moved_table(report))
+    return EXIT_FAIL
+
+
+def _cmd_diff(args) -> int:
+    from cbkit.converters.models import load_model
+    from cbkit.validation.diff import diff_markdown, diff_robots
+
+    a = load_model(args.a, args.base, args.tip)
+    b = load_model(args.b, args.base, args.tip)
+    d = diff_robots(a, b, states=args.states, seed=args.seed)
+    text = diff_markdown(d, str(args.a), str(args.b))
+    sys.stdout.write(text)
+    if args.report:
+        from cbkit.validation.diff import write_diff_report
+
+        for path in write_diff_report(a, b, d, text, Path(args.report)):
+            print(f"wrote {path}")
+    return EXIT_OK if d.identical else EXIT_FAIL
+
+
 def _cmd_import_urdf(args) -> int:
     from cbkit.converters.urdf import from_urdf
 
@@ -370,7 +426,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--random-robots", type=int, default=0, metavar="N", help="also check N seeded random C-B chains")
     p.add_argument("--check-baseline", action="store_true", help="compare each robot's sweep with its stored baseline")
     p.add_argument("--update-baseline", action="store_true", help="rewrite the stored baselines (on purpose)")
-    p.add_argument("--baseline-dir", metavar="DIR", help="baseline folder (default the package's validation/baselines)")
+    p.add_argument("--baseline-dir", metavar="DIR", help="baseline folder (default: read the package's validation/baselines, write ./cbkit-baselines)")
     p.add_argument("--engines", metavar="LIST", help="reference engines, comma-separated (default all: pinocchio,mujoco,drake)")
     p.set_defaults(func=_cmd_validate)
 
@@ -386,6 +442,33 @@ def build_parser() -> argparse.ArgumentParser:
                    help="keep the URDF's damping, friction, limits and rotor inertia in the engines that read them")
     p.add_argument("--report", metavar="DIR", help="also write compare.md and compare.json there")
     p.set_defaults(func=_cmd_compare)
+
+    p = sub.add_parser("baseline", help="write a regression baseline of any robot (bundled, robot file or URDF)")
+    p.add_argument("model", metavar="MODEL", help="bundled name, robot .toml file or .urdf file")
+    p.add_argument("-o", "--output", required=True, metavar="FILE.json", help="baseline file to write")
+    p.add_argument("--states", type=int, default=20, help="seeded random states (default 20)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the states (default 0)")
+    p.add_argument("--base", metavar="LINK", help="URDF: base link of the chain")
+    p.add_argument("--tip", metavar="LINK", help="URDF: tip link of the chain")
+    p.add_argument("--gravity", type=float, default=9.81, help="URDF: gravity along -Z [m/s^2] (default 9.81)")
+    p.set_defaults(func=_cmd_baseline)
+
+    p = sub.add_parser("check", help="recompute a baseline and say what moved (exit 0 unchanged, 1 moved)")
+    p.add_argument("baseline", metavar="FILE.json", help="a baseline written by 'cbkit baseline'")
+    p.add_argument("model", nargs="?", metavar="MODEL", help="the model to check (default the one the baseline names)")
+    p.add_argument("--base", metavar="LINK", help="URDF: base link (with MODEL)")
+    p.add_argument("--tip", metavar="LINK", help="URDF: tip link (with MODEL)")
+    p.set_defaults(func=_cmd_check)
+
+    p = sub.add_parser("diff", help="two descriptions of a robot: changed parameters link by link, and their effect")
+    p.add_argument("a", metavar="A", help="bundled name, robot file or URDF")
+    p.add_argument("b", metavar="B", help="bundled name, robot file or URDF")
+    p.add_argument("--base", metavar="LINK", help="URDF: base link (both)")
+    p.add_argument("--tip", metavar="LINK", help="URDF: tip link (both)")
+    p.add_argument("--states", type=int, default=200, help="seeded states for the effect (default 200)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--report", metavar="DIR", help="also write diff.md and diff.html (tau along a sweep, A and B)")
+    p.set_defaults(func=_cmd_diff)
 
     p = sub.add_parser("import-urdf", help="a URDF serial arm into a C-B robot file")
     p.add_argument("file", metavar="FILE", help="URDF file")

@@ -9,6 +9,17 @@ from pathlib import Path
 __all__ = ["write_text_atomic"]
 
 
+def _mode(path: Path) -> int:
+    """The permissions a plain ``open(path, "w")`` would leave: the file's own when it
+    exists, else 0o666 less the umask."""
+    try:
+        return path.stat().st_mode & 0o777
+    except OSError:
+        umask = os.umask(0)
+        os.umask(umask)
+        return 0o666 & ~umask
+
+
 def write_text_atomic(path, text: str) -> Path:
     """Write ``text`` to a temporary file beside ``path``, then rename it over ``path``
     (an interrupted or failed write leaves the old file, or none)."""
@@ -17,6 +28,7 @@ def write_text_atomic(path, text: str) -> Path:
     try:
         with os.fdopen(fd, "w", encoding="utf-8") as fh:
             fh.write(text)
+        os.chmod(tmp, _mode(path))  # mkstemp makes it private; give it what a plain write would
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)

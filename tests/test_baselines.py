@@ -10,38 +10,56 @@ import pytest
 import cbkit
 from cbkit.cli import main
 from cbkit.validation.baselines import check_baseline, default_baseline_dir
+from cbkit.validation.regression import QUANTITIES
 from conftest import BUNDLED
 
 
 @pytest.mark.parametrize("name", BUNDLED)
 def test_stored_baseline_holds(name):
     results = check_baseline(name, cbkit.load_robot(name))
-    assert [r.check for r in results] == [f"baseline: {q}" for q in ("positions", "velocities", "accelerations", "tau", "forces", "moments")]
+    assert [r.check for r in results] == [f"baseline: {q}" for q in QUANTITIES]
     assert all(r.passed for r in results), [(r.check, r.max_rel) for r in results if not r.passed]
 
 
 def test_perturbed_baseline_is_caught(tmp_path, capsys):
     shutil.copy(default_baseline_dir() / "cincinnati_t3.json", tmp_path / "cincinnati_t3.json")
     data = json.loads((tmp_path / "cincinnati_t3.json").read_text())
-    data["tau"][10][2] *= 1.0 + 1e-6
+    data["results"]["tau"][10][2] *= 1.0 + 1e-6
     (tmp_path / "cincinnati_t3.json").write_text(json.dumps(data))
     status = main(["validate", "cincinnati_t3", "--states", "10", "--check-baseline", "--baseline-dir", str(tmp_path),
                    "--report", str(tmp_path / "r"), "--no-progress"])
     assert status == 1
     out = capsys.readouterr().out
-    assert "FAILED: Cincinnati Milacron T3 / baseline: tau / sweep theta3 (baseline cincinnati_t3.json)" in out
+    assert "FAILED: Cincinnati Milacron T3 / baseline: tau / sweep (baseline cincinnati_t3.json)" in out
     assert "worst state #10" in out
     assert "baseline: forces" not in [line.split(" / ")[1] for line in out.splitlines() if line.startswith("FAILED")]
 
 
 def test_missing_baseline_fails(tmp_path):
     results = check_baseline("cincinnati_t3", cbkit.load_robot("cincinnati_t3"), tmp_path)
-    assert len(results) == 1 and not results[0].passed and results[0].check == "baseline: missing"
+    assert len(results) == 1 and not results[0].passed and results[0].check == "baseline: no such baseline"
+
+
+def test_truncated_baseline_is_reported_as_corrupt(tmp_path):
+    text = (default_baseline_dir() / "cincinnati_t3.json").read_text()
+    (tmp_path / "cincinnati_t3.json").write_text(text[: len(text) // 2])
+    results = check_baseline("cincinnati_t3", cbkit.load_robot("cincinnati_t3"), tmp_path)
+    assert len(results) == 1 and not results[0].passed and results[0].check.startswith("baseline: corrupt baseline")
+
+
+def test_update_never_writes_into_the_package(tmp_path, monkeypatch, capsys):
+    before = {p.name: p.stat().st_mtime_ns for p in default_baseline_dir().iterdir()}
+    monkeypatch.chdir(tmp_path)
+    assert main(["validate", "ibm_7576_scara", "--states", "3", "--update-baseline", "--report", "r", "--no-progress"]) == 0
+    assert (tmp_path / "cbkit-baselines" / "ibm_7576_scara.json").is_file()
+    assert {p.name: p.stat().st_mtime_ns for p in default_baseline_dir().iterdir()} == before
+    assert main(["validate", "ibm_7576_scara", "--check-baseline", "--update-baseline", "--no-progress"]) == 2
+    assert "choose one" in capsys.readouterr().err
 
 
 def test_update_baseline_writes_and_then_holds(tmp_path, capsys):
     assert main(["validate", "ibm_7576_scara", "--states", "5", "--update-baseline", "--baseline-dir", str(tmp_path),
                  "--report", str(tmp_path / "r"), "--no-progress"]) == 0
     data = json.loads((tmp_path / "ibm_7576_scara.json").read_text())
-    assert data["cbkit"] == cbkit.__version__ and data["variable"] == "theta2"
+    assert data["cbkit"] == cbkit.__version__ and data["states"]["kind"] == "sweep" and data["format"] == "cbkit-baseline/1"
     assert all(r.passed for r in check_baseline("ibm_7576_scara", cbkit.load_robot("ibm_7576_scara"), tmp_path))

@@ -1,53 +1,40 @@
-"""Regression baselines: each robot's sweep results, stored and compared.
+"""The bundled robots' regression baselines, on the same mechanism as any model's.
 
-A baseline (``validation/baselines/<robot>.json``) holds the robot's thesis sweep (see
-:func:`cbkit.sweep.sweep_states`): the joint values, the positions, velocities and
-accelerations of every C-B frame origin, and tau, joint forces and moments (exact,
-recursive), with the cbkit version that wrote it and the versions of the engines installed then
-(:func:`baseline_notes` says when they differ from the installed ones). ``cbkit validate --check-baseline``
-compares a run with it at the ``baseline`` tolerance of
-:mod:`cbkit.validation.tolerances` (1e-9 relative to magnitude: loose enough for another
-numpy or BLAS, tight enough to catch any change of the physics);
-``--update-baseline`` rewrites it on purpose.
+Each bundled robot has a baseline (``validation/baselines/<robot>.json``), a record of
+:mod:`cbkit.validation.regression` at the robot's thesis sweep (see
+:func:`cbkit.sweep.sweep_states`): C-B frames, tau, joint forces and moments, the
+end-effector Jacobian and the mass matrix, with the versions of cbkit and the engines
+that wrote it. ``cbkit validate --check-baseline`` compares a run with it at the
+``baseline`` tolerance of :mod:`cbkit.validation.tolerances` (1e-9 relative to
+magnitude: loose enough for another numpy or BLAS, tight enough to catch any change of
+the physics); ``--update-baseline`` rewrites it on purpose, into ``--baseline-dir`` or
+``./cbkit-baselines``, never into the installed package.
 """
 
 from __future__ import annotations
 
-import json
 from importlib import resources
 from pathlib import Path
 
 import numpy as np
 
-import cbkit
-from cbkit.dynamics import inverse_dynamics
-from cbkit.kinematics import forward_kinematics
 from cbkit.model import Robot
-from cbkit.sweep import sweep_states
 
 from .engines import engine_versions
-from cbkit.files import write_text_atomic
+from .regression import BaselineError, baseline_deltas, baseline_record, read_baseline_file, write_baseline_file
 from .suite import CheckResult, Scenario, _result
 
-__all__ = ["default_baseline_dir", "sweep_record", "write_baseline", "check_baseline", "baseline_notes", "QUANTITIES"]
-
-QUANTITIES = ("positions", "velocities", "accelerations", "tau", "forces", "moments")
+__all__ = ["default_baseline_dir", "update_baseline_dir", "write_baseline", "check_baseline", "baseline_notes"]
 
 
 def default_baseline_dir() -> Path:
-    """``validation/baselines`` of the installed (or editable) package."""
+    """Where the bundled baselines are read from: ``validation/baselines`` of the package."""
     return Path(str(resources.files("cbkit.validation") / "baselines"))
 
 
-def sweep_record(robot: Robot) -> dict:
-    """The robot's sweep results as plain data (SI units)."""
-    variable, _, q, qd, qdd = sweep_states(robot)
-    k = forward_kinematics(robot, q, qd, qdd)
-    d = inverse_dynamics(robot, q, qd, qdd)
-    values = {"positions": k.positions, "velocities": k.velocities, "accelerations": k.accelerations,
-              "tau": d.tau, "forces": d.forces, "moments": d.moments}
-    return {"cbkit": cbkit.__version__, "engines": engine_versions(), "robot": robot.name, "variable": variable, "q": q.tolist(),
-            "qd": qd.tolist(), "qdd": qdd.tolist(), **{k_: v.tolist() for k_, v in values.items()}}
+def update_baseline_dir() -> Path:
+    """Where ``--update-baseline`` writes without ``--baseline-dir``: ``./cbkit-baselines``."""
+    return Path("cbkit-baselines")
 
 
 def _path(directory: Path, key: str) -> Path:
@@ -55,11 +42,32 @@ def _path(directory: Path, key: str) -> Path:
 
 
 def write_baseline(key: str, robot: Robot, directory: Path | None = None) -> Path:
-    """(Re)write the baseline of one robot; returns its path."""
-    directory = Path(directory or default_baseline_dir())
-    directory.mkdir(parents=True, exist_ok=True)
-    path = _path(directory, key)
-    return write_text_atomic(path, json.dumps(sweep_record(robot), indent=1))
+    """(Re)write the baseline of one robot at its thesis sweep; returns its path."""
+    path = _path(Path(directory or update_baseline_dir()), key)
+    return write_baseline_file(path, baseline_record(robot, "sweep", model={"spec": key}))
+
+
+def check_baseline(key: str, robot: Robot, directory: Path | None = None) -> list[CheckResult]:
+    """Compare the robot's sweep with its stored baseline, one result a quantity.
+
+    A missing, corrupt or mismatched baseline is one failed ``baseline`` check that says so.
+    """
+    path = _path(Path(directory or default_baseline_dir()), key)
+    try:
+        data, pairs, q = baseline_deltas(path, robot)
+    except BaselineError as exc:
+        why = exc.one_line().split(": ", 1)[-1]
+        scen = Scenario(f"baseline {path.name}", np.zeros((1, robot.dof)), np.zeros((1, robot.dof)), np.zeros((1, robot.dof)))
+        return [_result(robot, f"baseline: {why}", scen, np.full((1, 1), np.inf), np.zeros((1, 1)), "baseline")]
+    scen = Scenario(f"{data['states']['kind']} (baseline {path.name})", q, q, q)
+    out = []
+    for name, (new, old) in pairs.items():
+        if new.shape != old.shape:
+            out.append(_result(robot, f"baseline: {name} (shape changed)", scen, np.full((1, 1), np.inf), np.zeros((1, 1)),
+                               "baseline"))
+        else:
+            out.append(_result(robot, f"baseline: {name}", scen, new, old, "baseline"))
+    return out
 
 
 def baseline_notes(key: str, directory: Path | None = None) -> list[str]:
@@ -67,30 +75,8 @@ def baseline_notes(key: str, directory: Path | None = None) -> list[str]:
     robot's baseline (the baseline's numbers are cbkit's; the engines validated them)."""
     path = _path(Path(directory or default_baseline_dir()), key)
     try:
-        stored = json.loads(path.read_text(encoding="utf-8")).get("engines")
-    except (OSError, ValueError, AttributeError):
+        stored = read_baseline_file(path).get("engines") or {}
+    except BaselineError:
         return []
-    if stored is None:
-        return [f"baseline {path.name} records no engine versions (written before cbkit recorded them)"]
-    now = engine_versions()
     return [f"baseline {path.name} was written with {name} {stored.get(name, 'unknown')}, installed {version}"
-            for name, version in now.items() if stored.get(name) != version]
-
-
-def check_baseline(key: str, robot: Robot, directory: Path | None = None) -> list[CheckResult]:
-    """Compare the robot's sweep with its stored baseline, one result a quantity.
-
-    A missing baseline, or one of other joint values, is a failed ``baseline`` check.
-    """
-    path = _path(Path(directory or default_baseline_dir()), key)
-    now = sweep_record(robot)
-    scen = Scenario(f"sweep {now['variable']} (baseline {path.name})", np.array(now["q"]), np.array(now["qd"]), np.array(now["qdd"]))
-    try:
-        stored = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, ValueError):
-        stored = None
-    if stored is None or np.shape(stored.get("q")) != np.shape(now["q"]) or not np.allclose(stored["q"], now["q"], rtol=0, atol=1e-12):
-        why = "missing" if stored is None else "other states"
-        nan = np.full((1, 1), np.inf)
-        return [_result(robot, f"baseline: {why}", scen, nan, np.zeros((1, 1)), "baseline")]
-    return [_result(robot, f"baseline: {name}", scen, np.array(now[name]), np.array(stored[name]), "baseline") for name in QUANTITIES]
+            for name, version in engine_versions().items() if stored.get(name) != version]

@@ -198,6 +198,10 @@ def run_validation(
         from .urdf_ref import UrdfReference
 
         urdf_ref = UrdfReference(urdf, base_link, tip_link)
+    if update_baseline and check_baseline:
+        from cbkit.errors import InputError
+
+        raise InputError("--check-baseline and --update-baseline together would check what was just written; choose one")
     if update_baseline:
         for key, robot, _ in loaded:
             print(f"baseline written: {write_baseline(key, robot, baseline_dir)}")

@@ -1,0 +1,218 @@
+"""``cbkit diff A B``: two descriptions of a robot, link by link, and what the change does.
+
+The parameter level compares the two C-B descriptions joint by joint: type, name, the
+five C-B parameters (the variable's reference value included), limits, mass, centre of
+mass and inertia, in the robot files' units; a changed cell shows ``old -> new``. The
+effect is measured over seeded states within A's limits (when both have the same
+variables): the largest change of the end-effector position and of each variable's tau.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from cbkit.dynamics import inverse_dynamics
+from cbkit.kinematics import com_in_body, forward_kinematics
+from cbkit.model import JointType, Robot
+
+__all__ = ["RobotDiff", "diff_robots", "diff_markdown", "write_diff_report"]
+
+_REL = 1e-9  # parameters equal to this relative precision (printed URDFs round) count as the same
+
+
+@dataclass(frozen=True)
+class RobotDiff:
+    """Differences between robots A and B.
+
+    Attributes
+    ----------
+    header : tuple of str
+        Column names of ``rows``.
+    rows : tuple of tuple
+        Per joint: (index, cells...), each cell ``(text, changed)``.
+    changed : int
+        Number of changed parameter cells (names not counted).
+    ee_change : float or None
+        Largest end-effector position change over the states [m] (None: not comparable).
+    tau_change : ndarray or None
+        Largest |tau_B - tau_A| per variable [N m or N].
+    variables : tuple of str
+    states : int
+    note : str
+    renamed : int
+        Joints whose name differs (a label: shown, but not a change of the robot).
+    """
+
+    header: tuple
+    rows: tuple
+    changed: int
+    ee_change: float | None
+    tau_change: np.ndarray | None
+    variables: tuple
+    states: int
+    note: str
+    renamed: int = 0
+
+    @property
+    def identical(self) -> bool:
+        return self.changed == 0 and (self.ee_change is None or self.ee_change <= 1e-9)
+
+
+def _same(a, b) -> bool:
+    a, b = np.atleast_1d(np.asarray(a, float)), np.atleast_1d(np.asarray(b, float))
+    return a.shape == b.shape and bool(np.all(np.abs(a - b) <= _REL * np.maximum(1.0, np.maximum(abs(a), abs(b)))))
+
+
+def _fmt(x) -> str:
+    x = np.atleast_1d(np.asarray(x, float))
+    s = ", ".join(f"{v:.6g}" if abs(v) > 1e-12 else "0" for v in x)
+    return s if x.size == 1 else f"[{s}]"
+
+
+def _show(v) -> str:
+    return "-" if v is None else v if isinstance(v, str) else _fmt(v)
+
+
+def _cells(robot: Robot, i: int, com: np.ndarray) -> list[tuple[str, object]]:
+    j, l = robot.joints[i], robot.links[i]
+    deg = math.degrees
+    lim = j.variable_limits
+    limits = None if not lim else [deg(v) if j.type is not JointType.P else v for v in lim[0]]
+    return [
+        ("type", j.type.value),
+        ("name", j.name or ""),
+        ("theta [deg]", deg(j.theta)),
+        ("h or a [m]", j.a if j.type is JointType.S else j.h),
+        ("r [m]", j.r),
+        ("alpha [deg]", deg(j.alpha)),
+        ("beta [deg]", deg(j.beta)),
+        ("limits", limits),
+        ("mass [kg]", l.mass),
+        ("com [m]", com[i]),
+        ("inertia [kg m^2]", l.inertia),
+    ]
+
+
+def diff_robots(a: Robot, b: Robot, states: int = 200, seed: int = 0) -> RobotDiff:
+    """Compare two robots parameter by parameter, and by effect over seeded states."""
+    ca, cb = com_in_body(a), com_in_body(b)
+    header = ("joint",) + tuple(name for name, _ in _cells(a, 0, ca))
+    rows, changed, renamed = [], 0, 0
+    for i in range(max(a.n, b.n)):
+        left = _cells(a, i, ca) if i < a.n else None
+        right = _cells(b, i, cb) if i < b.n else None
+        cells = []
+        for k in range(len(header) - 1):
+            va = None if left is None else left[k][1]
+            vb = None if right is None else right[k][1]
+            if isinstance(va, str) or isinstance(vb, str) or va is None or vb is None:
+                same = (isinstance(va, str) and va == vb) or (va is None and vb is None)
+                text = _show(va) if same else f"{_show(va)} -> {_show(vb)}"
+            else:
+                same = _same(va, vb)
+                text = _fmt(va) if same else f"{_fmt(va)} -> {_fmt(vb)}"
+            if header[k + 1] == "name":
+                renamed += not same  # a label, not a parameter: shown, not counted
+            else:
+                changed += not same
+            cells.append((str(text), not same))
+        rows.append((i + 1, *cells))
+    ee = tau = None
+    note = ""
+    if a.dof == b.dof:
+        rng = np.random.default_rng(seed)
+        lim = a.limits
+        q = rng.uniform(lim[:, 0], lim[:, 1], (states, a.dof))
+        qd, qdd = rng.uniform(-2, 2, q.shape), rng.uniform(-2, 2, q.shape)
+        ee = float(np.linalg.norm(forward_kinematics(b, q).positions[:, -1] - forward_kinematics(a, q).positions[:, -1],
+                                  axis=-1).max())
+        tau = np.abs(inverse_dynamics(b, q, qd, qdd).tau - inverse_dynamics(a, q, qd, qdd).tau).max(axis=0)
+    else:
+        note = f"A has {a.dof} variables and B {b.dof}: their motions cannot be compared state by state"
+    for label, x, y in (("gravity [m/s^2]", a.gravity, b.gravity), ("payload [kg]", a.payload, b.payload)):
+        if not _same(x, y):
+            changed += 1
+            note += f"{'; ' if note else ''}{label}: {x:g} -> {y:g}"
+    joint_of = [i for i, j in enumerate(a.joints) for _ in range(j.type.nvars)]
+    labels = tuple(f"{v} (joint {a.joint_names[i]})" for v, i in zip(a.variable_names, joint_of))
+    return RobotDiff(header, tuple(rows), changed, ee, tau, labels, states, note, renamed)
+
+
+def diff_markdown(d: RobotDiff, name_a: str, name_b: str) -> str:
+    """The diff as Markdown: verdict, the side-by-side table (changed cells in bold), the effect."""
+    verdict = "identical" if d.identical else f"{d.changed} parameter(s) differ"
+    if d.renamed:
+        verdict += f" ({d.renamed} joint name(s) differ)"
+    lines = [f"# {name_a} vs {name_b}: {verdict}", "", "| " + " | ".join(d.header) + " |", "|" + "---|" * len(d.header)]
+    for row in d.rows:
+        cells = [f"**{t}**" if ch else t for t, ch in row[1:]]
+        lines.append(f"| {row[0]} | " + " | ".join(cells) + " |")
+    lines.append("")
+    if d.note:
+        lines += [f"Note: {d.note}", ""]
+    if d.ee_change is not None:
+        lines += [f"Effect over {d.states} seeded states within A's limits: end-effector position moves by up to "
+                  f"{d.ee_change:.3g} m; largest |tau_B - tau_A| per variable:", "",
+                  "| variable | max change |", "|---|---|"]
+        lines += [f"| {v} | {t:.4g} |" for v, t in zip(d.variables, d.tau_change)]
+    return "\n".join(lines) + "\n"
+
+
+def write_diff_report(a: Robot, b: Robot, d: RobotDiff, markdown: str, out) -> list:
+    """``diff.md`` and a self-contained ``diff.html`` with tau along a sweep of A's sweep
+    variable (the robot file's ``[sweep]``, else the first) for A (solid) and B (dashed)."""
+    import base64
+    import html
+    import io
+    from pathlib import Path
+
+    from matplotlib.figure import Figure
+
+    from cbkit.files import write_text_atomic
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = [write_text_atomic(out / "diff.md", markdown)]
+    img = ""
+    if a.dof == b.dof:
+        sweep = a.settings.get("sweep", {})
+        name = sweep.get("variable") if isinstance(sweep, dict) else None
+        k = a.variable_names.index(name) if name in a.variable_names else 0
+        q = np.tile(a.home, (121, 1))
+        q[:, k] = np.linspace(*a.limits[k], 121)
+        ones = np.ones_like(q)
+        fig = Figure(figsize=(7, 4.5), dpi=100)
+        ax = fig.subplots()
+        x = np.rad2deg(q[:, k]) if a.is_revolute_variable[k] else q[:, k]
+        ta, tb = inverse_dynamics(a, q, ones, ones).tau, inverse_dynamics(b, q, ones, ones).tau
+        for j, v in enumerate(a.variable_names):
+            line, = ax.plot(x, ta[:, j], label=f"{v} A")
+            ax.plot(x, tb[:, j], "--", color=line.get_color(), label=f"{v} B")
+        ax.set_xlabel(f"{a.variable_names[k]} [{'deg' if a.is_revolute_variable[k] else 'm'}], others at A's reference, "
+                      "every rate and acceleration 1")
+        ax.set_ylabel("tau [N m or N]")
+        ax.set_title("tau along a sweep: A solid, B dashed")
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=7, ncol=2)
+        fig.tight_layout()
+        buf = io.BytesIO()
+        fig.savefig(buf, format="png")
+        img = f"<img alt='tau along a sweep' src='data:image/png;base64,{base64.b64encode(buf.getvalue()).decode()}'>"
+    rows = "".join("<tr><td>" + str(r[0]) + "</td>" + "".join(
+        f"<td class='{'ch' if ch else ''}'>{html.escape(t)}</td>" for t, ch in r[1:]) + "</tr>" for r in d.rows)
+    head = "".join(f"<th>{html.escape(h)}</th>" for h in d.header)
+    effect = ""
+    if d.tau_change is not None:
+        effect = (f"<p>End-effector position moves by up to {d.ee_change:.3g} m over {d.states} seeded states.</p><table>"
+                  "<tr><th>variable</th><th>max |tau_B - tau_A|</th></tr>"
+                  + "".join(f"<tr><td>{v}</td><td>{t:.4g}</td></tr>" for v, t in zip(d.variables, d.tau_change)) + "</table>")
+    page = ("<!DOCTYPE html><html><head><meta charset='utf-8'><title>cbkit diff</title><style>"
+            "body{font-family:sans-serif;margin:2em}table{border-collapse:collapse;font-size:13px;margin:1em 0}"
+            "td,th{border:1px solid #ccc;padding:3px 6px}td.ch{background:#fbecc0;font-weight:bold}</style></head><body>"
+            f"<h1>{html.escape(markdown.splitlines()[0].lstrip('# '))}</h1>"
+            f"<table><tr>{head}</tr>{rows}</table>{html.escape(d.note)}{effect}{img}</body></html>")
+    paths.append(write_text_atomic(out / "diff.html", page))
+    return paths

@@ -1,0 +1,312 @@
+"""Regression baselines for any serial arm, and the check that says what moved.
+
+A baseline is plain JSON (sorted keys, 12 significant digits, one state's row per line)
+holding seeded states and cbkit's results there: the frames of every C-B frame, tau,
+the joint forces and moments, the end effector's Jacobian and the mass matrix; with the
+model's content hash (of its physical C-B description, so a reformatted or reordered
+URDF hashes alike), and the versions of cbkit and the engines. :func:`check_baseline_file`
+recomputes at the stored states and compares each quantity with the ``baseline``
+tolerance of :mod:`cbkit.validation.tolerances`; each quantity that moved is named with
+its joint, link or frame, the worst state, and the old and new values.
+
+The bundled robots' baselines (``validation/baselines``) are the same records at the
+robot's thesis sweep.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import re
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+import cbkit
+from cbkit.dynamics import inverse_dynamics
+from cbkit.errors import CBKitError
+from cbkit.files import write_text_atomic
+from cbkit.kinematics import com_in_body, forward_kinematics, jacobian
+from cbkit.model import Robot
+from cbkit.rigid_body import mass_matrix
+from cbkit.sweep import sweep_states
+
+from .engines import engine_versions
+from .suite import scaled_error
+from .tolerances import tolerance
+
+__all__ = ["BaselineError", "Moved", "CheckReport", "model_hash", "baseline_record", "write_baseline_file",
+           "read_baseline_file", "baseline_deltas", "check_baseline_file", "moved_table", "baseline_text", "FORMAT",
+           "QUANTITIES"]
+
+FORMAT = "cbkit-baseline/1"
+
+#: stored quantities and what their last axes index, for naming what moved
+QUANTITIES = ("frames", "tau", "forces", "moments", "jacobian", "mass_matrix")
+
+_DIGITS = 12  # significant digits stored: rounding 5e-13 relative, far below the 1e-9 tolerance
+
+
+class BaselineError(CBKitError, ValueError):
+    """A baseline file that is missing, corrupt, or of another model's shape."""
+
+
+def model_hash(robot: Robot) -> str:
+    """SHA-256 of the robot's physical C-B description: per joint the type, the C-B
+    parameters, limits and mass properties to 10 significant digits, then gravity and
+    payload (no names, no source). Two files that describe the same chain hash alike
+    (a reordered URDF sums its inertials in another order: the last digits differ)."""
+    def r(x):
+        return [float(f"{v:.10g}") + 0.0 for v in np.atleast_1d(np.asarray(x, dtype=float))]
+
+    com = com_in_body(robot)
+    parts = [[j.type.value, r([j.theta, j.h, j.r, j.alpha, j.beta, j.a]), r(np.asarray(j.variable_limits).ravel()),
+              r(l.mass), r(l.inertia), r(com[i])] for i, (j, l) in enumerate(zip(robot.joints, robot.links))]
+    parts.append(r([robot.gravity, robot.payload]))
+    return hashlib.sha256(json.dumps(parts).encode()).hexdigest()
+
+
+def _states(robot: Robot, states: int | str, seed: int):
+    if states == "sweep":
+        _, _, q, qd, qdd = sweep_states(robot)
+        return q, qd, qdd
+    if isinstance(states, bool) or not isinstance(states, int) or not 1 <= states <= 100_000:
+        raise CBKitError(f"states must be 'sweep' or an integer 1..100000, got {states!r}")
+    rng = np.random.default_rng(seed)
+    lim = robot.limits
+    return (rng.uniform(lim[:, 0], lim[:, 1], (states, robot.dof)),
+            rng.uniform(-2, 2, (states, robot.dof)), rng.uniform(-2, 2, (states, robot.dof)))
+
+
+def _values(robot: Robot, q, qd, qdd) -> dict[str, np.ndarray]:
+    d = inverse_dynamics(robot, q, qd, qdd)
+    return {
+        "frames": forward_kinematics(robot, q).frames[..., :3, :],
+        "tau": d.tau,
+        "forces": d.forces,
+        "moments": d.moments,
+        "jacobian": jacobian(robot, q),
+        "mass_matrix": mass_matrix(robot, q),
+    }
+
+
+def baseline_record(robot: Robot, states: int | str = 20, seed: int = 0, model: dict | None = None) -> dict:
+    """The baseline of a robot as JSON-ready data.
+
+    Parameters
+    ----------
+    robot : Robot
+    states : int or "sweep"
+        Seeded random states within the limits (rates and accelerations in [-2, 2]), or
+        the robot's thesis sweep.
+    seed : int
+    model : dict, optional
+        How the model was named (``spec``, ``base``, ``tip``), stored for ``cbkit check``.
+    """
+    # the states as stored (12 digits), so that a check recomputes at exactly these
+    q, qd, qdd = (_plain_array(a) for a in _states(robot, states, seed))
+    return {
+        "format": FORMAT,
+        "cbkit": cbkit.__version__,
+        "engines": engine_versions(),
+        "model": {**(model or {}), "name": robot.name, "sha256": model_hash(robot)},
+        "states": {"kind": "sweep" if states == "sweep" else "random", "count": len(q), "seed": seed},
+        "variables": list(robot.variable_names),
+        "joints": list(robot.joint_names),
+        "q": q, "qd": qd, "qdd": qdd,
+        "results": _values(robot, q, qd, qdd),
+    }
+
+
+def _plain_array(a: np.ndarray) -> np.ndarray:
+    return np.array(_plain(np.asarray(a, float)), dtype=float)
+
+
+def _plain(x):
+    if isinstance(x, np.ndarray):
+        return _plain(x.tolist())
+    if isinstance(x, dict):
+        return {k: _plain(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_plain(v) for v in x]
+    if isinstance(x, float):
+        return float(f"{x:.{_DIGITS}g}")
+    return x
+
+
+_INNER = re.compile(r"\[\s*(-?[0-9][^\[\]]*?)\s*\]", re.S)
+
+
+def baseline_text(record: dict) -> str:
+    """The record as diffable JSON: sorted keys, fixed precision, innermost number lists
+    on one line each."""
+    text = json.dumps(_plain(record), sort_keys=True, indent=1)
+    return _INNER.sub(lambda m: "[" + ", ".join(v.strip() for v in m.group(1).split(",")) + "]", text) + "\n"
+
+
+def write_baseline_file(path, record: dict) -> Path:
+    """Write a baseline (complete or not at all); returns the path."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    return write_text_atomic(path, baseline_text(record))
+
+
+def read_baseline_file(path) -> dict:
+    """Read a baseline, checking its format.
+
+    Raises
+    ------
+    BaselineError
+        Missing, unreadable, not JSON (a truncated file), or not a cbkit baseline.
+    """
+    path = Path(path)
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise BaselineError(f"{path}: no such baseline") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise BaselineError(f"{path}: cannot be read: {exc}") from None
+    except ValueError as exc:
+        raise BaselineError(f"{path}: corrupt baseline (not JSON: {exc})") from None
+    if not isinstance(data, dict) or data.get("format") != FORMAT:
+        raise BaselineError(f"{path}: not a cbkit baseline (format {data.get('format') if isinstance(data, dict) else None!r}, "
+                            f"expected {FORMAT!r})")
+    missing = [k for k in ("q", "qd", "qdd", "results", "model") if k not in data]
+    missing += [f"results.{k}" for k in QUANTITIES if k not in data.get("results", {})]
+    if missing:
+        raise BaselineError(f"{path}: corrupt baseline: missing {', '.join(missing)}")
+    return data
+
+
+@dataclass(frozen=True)
+class Moved:
+    """A quantity that moved beyond tolerance."""
+
+    quantity: str
+    where: str
+    state: int
+    old: float
+    new: float
+    error: float
+
+
+@dataclass(frozen=True)
+class CheckReport:
+    """What ``cbkit check`` found.
+
+    Attributes
+    ----------
+    path : str
+    moved : tuple of Moved
+    errors : dict of str to float
+        Largest scaled error per quantity.
+    same_model : bool
+        The model's content hash equals the stored one.
+    notes : tuple of str
+        Version changes and the model-hash verdict.
+    """
+
+    path: str
+    moved: tuple
+    errors: dict
+    same_model: bool
+    notes: tuple
+
+    @property
+    def passed(self) -> bool:
+        return not self.moved
+
+
+def _where(robot: Robot, quantity: str, index: tuple[int, ...]) -> str:
+    names, joints = robot.variable_names, robot.joint_names
+
+    def var(k):
+        return f"{names[k]} (joint {joints[_joint_of(robot, k)]})"
+
+    if quantity == "frames":
+        k = index[0]
+        row, col = index[1], index[2]
+        part = "origin" if col == 3 else f"rotation[{row}][{col}]"
+        frame = f"C-B frame {k + 1}" + (" (tip)" if k == robot.n else f" (joint {joints[k]})")
+        return f"{frame}, {part}"
+    if quantity == "tau":
+        return var(index[0])
+    if quantity in ("forces", "moments"):
+        return f"joint {joints[index[0]]} (link {index[0] + 1}), {'xyz'[index[1]]}"
+    if quantity == "jacobian":
+        return f"end-effector Jacobian row {index[0]} ({'v' if index[0] < 3 else 'w'}{'xyz'[index[0] % 3]}), column {var(index[1])}"
+    return f"M[{names[index[0]]}, {names[index[1]]}] (joints {joints[_joint_of(robot, index[0])]}, {joints[_joint_of(robot, index[1])]})"
+
+
+def _joint_of(robot: Robot, k: int) -> int:
+    return max(i for i, off in enumerate(robot.offsets) if off <= k and robot.joints[i].type.nvars)
+
+
+def baseline_deltas(path, robot: Robot) -> tuple[dict, dict, np.ndarray]:
+    """The stored and recomputed results of a baseline: ``(stored data, {quantity: (new,
+    old)}, q)``, the recomputation at the baseline's own states.
+
+    Raises
+    ------
+    BaselineError
+        The file is missing or corrupt, or its states do not fit the robot (another
+        number of variables).
+    """
+    data = read_baseline_file(path)
+    try:
+        q, qd, qdd = (np.asarray(data[k], dtype=float) for k in ("q", "qd", "qdd"))
+    except (TypeError, ValueError):
+        raise BaselineError(f"{path}: corrupt baseline: states are not numeric") from None
+    if q.ndim != 2 or q.shape[1] != robot.dof or qd.shape != q.shape or qdd.shape != q.shape:
+        raise BaselineError(f"{path}: the baseline's states have shape {q.shape}; {robot.name} has {robot.dof} variables")
+    now = _values(robot, q, qd, qdd)
+    try:
+        pairs = {name: (now[name], np.asarray(data["results"][name], dtype=float)) for name in QUANTITIES}
+    except (TypeError, ValueError):
+        raise BaselineError(f"{path}: corrupt baseline: results are not numeric") from None
+    return data, pairs, q
+
+
+def check_baseline_file(path, robot: Robot) -> CheckReport:
+    """Recompute ``robot`` at the baseline's states and compare, quantity by quantity.
+
+    Raises
+    ------
+    BaselineError
+        See :func:`baseline_deltas`.
+    """
+    data, pairs, _ = baseline_deltas(path, robot)
+    tol = tolerance("baseline")
+    moved, errors = [], {}
+    for name, (new, old) in pairs.items():
+        if old.shape != new.shape:
+            moved.append(Moved(name, f"shape {old.shape} -> {new.shape} (the chain changed)", 0, float("nan"),
+                               float("nan"), float("inf")))
+            errors[name] = float("inf")
+            continue
+        _, rel = scaled_error(new, old)
+        errors[name] = float(rel.max())
+        if rel.max() > tol:
+            s = int(np.argmax(rel))
+            index = np.unravel_index(int(np.argmax(np.abs(new[s] - old[s]))), new.shape[1:])
+            moved.append(Moved(name, _where(robot, name, tuple(int(i) for i in index)), s, float(old[s][index]),
+                               float(new[s][index]), float(rel[s])))
+    same = data["model"].get("sha256") == model_hash(robot)
+    notes = [("the model is the one the baseline was written from" if same else
+              "the model differs from the one the baseline was written from (content hash)")]
+    stored = data.get("engines") or {}
+    notes += [f"written with {k} {stored.get(k, 'unknown')}, installed {v}" for k, v in engine_versions().items()
+              if stored.get(k) != v]
+    if data.get("cbkit") != cbkit.__version__:
+        notes.append(f"written with cbkit {data.get('cbkit')}, installed {cbkit.__version__}")
+    return CheckReport(str(path), tuple(moved), errors, same, tuple(notes))
+
+
+def moved_table(report: CheckReport) -> str:
+    """The quantities that moved, as a Markdown table (empty string if none)."""
+    if not report.moved:
+        return ""
+    lines = ["| quantity | where | worst state | old | new | error |", "|---|---|---|---|---|---|"]
+    lines += [f"| {m.quantity} | {m.where} | #{m.state} | {m.old:.10g} | {m.new:.10g} | {m.error:.2e} |" for m in report.moved]
+    return "\n".join(lines)
