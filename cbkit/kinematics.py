@@ -25,7 +25,7 @@ from .model import JointType, Robot
 from .notation import VariableMatrix, body_matrices, joint_matrix, skew, variable_matrices
 from .backend import compiled_kernels
 from .errors import InputError
-from .state import joint_state, split_by_joint
+from .state import joint_state, split_by_joint, unit_batch
 
 __all__ = ["Kinematics", "forward_kinematics", "derivative_sums", "com_in_body", "vee_rate", "jacobian", "jacobian_dot_qd",
            "frame_index"]
@@ -286,8 +286,7 @@ def jacobian(robot: Robot, q, frame: int | None = None, backend: str = "auto") -
     q, _, _ = joint_state(robot, q)
     f = frame_index(robot, frame)
     dof, batch = robot.dof, q.shape[:-1]
-    Q = np.repeat(q.reshape(-1, 1, dof), dof, axis=1).reshape(-1, dof)
-    E = np.tile(np.eye(dof), (Q.shape[0] // dof, 1))
+    Q, E = unit_batch(q)
     k = forward_kinematics(robot, Q, E, backend=backend)
     cols = np.concatenate([k.velocities[:, f], k.frame_angular_velocities[:, f]], axis=-1)  # (N*dof, 6)
     return np.swapaxes(cols.reshape(-1, dof, 6), -1, -2).reshape(batch + (6, dof))

@@ -19,7 +19,7 @@ from .dynamics import _gravity_payload, inverse_dynamics
 from .errors import InputError
 from .kinematics import forward_kinematics
 from .model import Robot
-from .state import joint_state
+from .state import joint_state, unit_batch
 
 __all__ = ["mass_matrix", "bias_forces", "gravity_torques", "forward_dynamics", "kinetic_energy", "potential_energy"]
 
@@ -58,8 +58,7 @@ def mass_matrix(robot: Robot, q, payload: float | None = None) -> np.ndarray:
     q, _, _ = joint_state(robot, q)
     dof = robot.dof
     batch = q.shape[:-1]
-    Q = np.repeat(q.reshape(-1, 1, dof), dof, axis=1).reshape(-1, dof)
-    E = np.tile(np.eye(dof), (Q.shape[0] // dof, 1))
+    Q, E = unit_batch(q)
     cols = _id(robot, Q, np.zeros_like(Q), E, 0.0, payload).reshape(-1, dof, dof)  # [state, column j, row i]
     M = np.swapaxes(cols, -1, -2)
     M = 0.5 * (M + np.swapaxes(M, -1, -2))

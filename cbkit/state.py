@@ -9,7 +9,7 @@ import numpy as np
 from .errors import InputError
 from .model import Robot
 
-__all__ = ["joint_state", "split_by_joint"]
+__all__ = ["joint_state", "split_by_joint", "unit_batch"]
 
 
 def _all_finite(arr: np.ndarray) -> bool:
@@ -75,3 +75,12 @@ def joint_state(robot: Robot, q, qd=None, qdd=None) -> tuple[np.ndarray, np.ndar
 def split_by_joint(robot: Robot, x: np.ndarray) -> list[np.ndarray]:
     """Split an array of shape (..., dof) into one (..., nvars) view per joint."""
     return [x[..., k : k + j.type.nvars] for k, j in zip(robot.offsets, robot.joints)]
+
+
+def unit_batch(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Each state once per variable, with the unit vectors: ``Q`` and ``E`` of shape
+    (N * dof, dof), state s at rows ``s * dof .. s * dof + dof - 1`` and ``E`` the identity
+    there; for quantities whose column j is an algorithm run at ``e_j`` (Jacobian, M)."""
+    dof = q.shape[-1]
+    Q = np.repeat(q.reshape(-1, 1, dof), dof, axis=1).reshape(-1, dof)
+    return Q, np.tile(np.eye(dof), (Q.shape[0] // dof, 1))

@@ -33,7 +33,7 @@ from cbkit.kinematics import forward_kinematics
 from cbkit.model import Joint, JointType, Link, Robot
 from cbkit.notation import frame_with_z, shape_matrix, shape_parameters
 
-__all__ = ["from_urdf", "UrdfChain", "urdf_chain"]
+__all__ = ["from_urdf", "UrdfChain", "urdf_chain", "urdf_bytes"]
 
 _MOVABLE = {"revolute": JointType.R, "continuous": JointType.R, "prismatic": JointType.P}
 
@@ -68,16 +68,26 @@ class UrdfChain:
         return [self.base] + [j.child for j in self.joints]
 
 
-def _load(source) -> tuple[yourdfpy.URDF, str]:
-    text = None
+def urdf_bytes(source) -> tuple[str, bytes]:
+    """``(label, bytes)`` of a URDF given as a path or as text: the label is the file name
+    (or ``<string>``) for messages.
+
+    Raises
+    ------
+    URDFImportError
+        A file that cannot be read.
+    """
     if isinstance(source, Path) or (isinstance(source, str) and "<robot" not in source):
         label = str(source)
         try:
-            text = Path(source).read_bytes()
+            return label, Path(source).read_bytes()
         except OSError as exc:
             raise URDFImportError(f"{label}: cannot read: {exc.strerror or exc}") from None
-    else:
-        label, text = "<string>", source.encode() if isinstance(source, str) else source
+    return "<string>", source.encode() if isinstance(source, str) else bytes(source)
+
+
+def _load(source) -> tuple[yourdfpy.URDF, str]:
+    label, text = urdf_bytes(source)
     try:
         urdf = yourdfpy.URDF.load(io.BytesIO(text), load_meshes=False, build_scene_graph=False,
                                   build_collision_scene_graph=False, load_collision_meshes=False)

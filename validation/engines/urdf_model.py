@@ -20,12 +20,12 @@ from __future__ import annotations
 
 import io
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 import yourdfpy
 from lxml import etree
 
+from cbkit.converters.urdf_reader import urdf_bytes
 from cbkit.errors import EngineError
 
 __all__ = ["UrdfModel", "UrdfJoint", "UrdfLink", "read_urdf", "MOVABLE"]
@@ -196,18 +196,13 @@ def read_urdf(source, base_link: str | None = None, tip_link: str | None = None)
 
     Raises
     ------
+    URDFImportError
+        A file that cannot be read.
     EngineError
-        An unreadable file, a tree that is not a tree, a floating or planar joint, an
+        A file that is not URDF, a tree that is not a tree, a floating or planar joint, an
         unknown base or tip; the message names the file and the joint or link.
     """
-    if isinstance(source, Path) or (isinstance(source, str) and "<robot" not in source):
-        label = str(source)
-        try:
-            data = Path(source).read_bytes()
-        except OSError as exc:
-            raise EngineError(f"{label}: cannot read: {exc.strerror or exc}") from None
-    else:
-        label, data = "<string>", source.encode() if isinstance(source, str) else bytes(source)
+    label, data = urdf_bytes(source)
     try:
         root = etree.fromstring(data, _PARSER)
         # the element alone, without any DOCTYPE: nothing left for yourdfpy's parser to expand
