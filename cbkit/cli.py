@@ -374,9 +374,28 @@ def _cmd_ik(args) -> int:
 
 
 def _cmd_sweep(args) -> int:
-    from .sweep import run_sweep_command
+    from .figures import sweep_figures
+    from .sweep import dynamic_sweep, sweep_figure_numbers, write_sweep_csv
 
-    return run_sweep_command(args)
+    robot = load_robot(args.robot)
+    qd = _to_si(robot, args.rates, args.radians, "--rates")
+    qdd = _to_si(robot, args.accelerations, args.radians, "--accelerations")
+    if args.steps is not None and args.steps < 2:
+        raise InputError(f"--steps must be at least 2, got {args.steps}")
+    formulations = ("thesis", "exact") if args.formulation == "both" else (args.formulation,)
+    sweeps = {f: dynamic_sweep(robot, args.joint, args.steps, args.method, f, qd, qdd) for f in formulations}
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    stem = Path(str(args.robot)).stem
+    first = next(iter(sweeps.values()))
+    csvs = []
+    for f, sweep in sweeps.items():
+        csvs.append(out / f"{stem}_sweep_{sweep.variable}_{f}.csv")
+        write_sweep_csv(sweep, csvs[-1])
+    files = sweep_figures(sweeps, out, stem, sweep_figure_numbers(robot))
+    print(f"{robot.name}: {len(first.values)} points of {first.variable} ({', '.join(formulations)} formulation); "
+          f"wrote {', '.join(str(c) for c in csvs)} and {len(files)} figures in {out}")
+    return EXIT_OK
 
 
 def _add_state_args(p: argparse.ArgumentParser) -> None:
@@ -529,7 +548,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--steps", type=int, help="points along the range (default the robot file's, else 61)")
     p.add_argument("--out", metavar="DIR", default="sweep", help="output folder (default ./sweep)")
     p.add_argument("--method", choices=("recursive", "matrix"), default="recursive")
-    p.add_argument("--formulation", choices=("exact", "thesis"), default="exact")
+    p.add_argument("--formulation", choices=("both", "thesis", "exact"), default="both",
+                   help="thesis (solid, as the thesis computed figs. 3.4-3.13), exact (dashed), or both (default)")
+    p.add_argument("--rates", nargs="+", type=float, metavar="QD", help="rates of every variable (deg/s, m/s; default all 1 rad/s, m/s)")
+    p.add_argument("--accelerations", nargs="+", type=float, metavar="QDD", help="accelerations (deg/s^2, m/s^2; default all 1)")
+    p.add_argument("--radians", action="store_true", help="rates and accelerations in rad/s, rad/s^2")
     p.set_defaults(func=_cmd_sweep)
     return parser
 

@@ -26,30 +26,59 @@ def save_figure(fig, out: Path, stem: str, formats: tuple[str, ...]) -> list[Pat
     return paths
 
 
-def sweep_figures(sweep, out_dir: str | Path, stem: str, formats: tuple[str, ...] = ("png", "svg")) -> list[Path]:
+def _rate_caption(sweep) -> str:
+    """How the sweep moves: '1 rad/s and 1 rad/s^2 at every joint (m/s for h)', or the values."""
+    qd, qdd = sweep.qd[0], sweep.qdd[0]
+    if np.all(qd == 1.0) and np.all(qdd == 1.0):
+        return "every rate 1 rad/s (m/s) and acceleration 1 rad/s^2 (m/s^2), the thesis' 'unity'"
+    return f"rates {np.round(qd, 4).tolist()}, accelerations {np.round(qdd, 4).tolist()} (rad or m)"
+
+
+def sweep_figures(sweeps: dict, out_dir: str | Path, stem: str, figures: tuple[str, str] = ("", ""),
+                  formats: tuple[str, ...] = ("png", "svg")) -> list[Path]:
     """The figure set of thesis figures 3.4-3.13 for a sweep: joint force x, y, z and
-    resultant, moment x, y, z and resultant against the moving variable, one curve a
-    joint. Returns the files written."""
+    resultant (panels a-d of the force figure), moment x, y, z and resultant (of the moment
+    figure) against the moving variable, one colour a joint.
+
+    Parameters
+    ----------
+    sweeps : dict of str to Sweep
+        By formulation: ``"thesis"`` is drawn solid, ``"exact"`` dashed (either alone, or
+        both: the thesis computed its figures with its own formulation).
+    figures : (str, str)
+        The thesis' force and moment figure numbers (``("3.4", "3.5")``): file names
+        ``fig3_4a_force_x`` ... and titles carry them; without, ``<stem>_force_x`` ...
+    """
     out_dir = Path(out_dir)
-    x = np.rad2deg(sweep.values) if sweep.is_angle else sweep.values
-    xlabel = f"{sweep.variable} [{'deg' if sweep.is_angle else 'm'}]"
-    d = sweep.dynamics
+    first = next(iter(sweeps.values()))
+    x = np.rad2deg(first.values) if first.is_angle else first.values
+    xlabel = f"{first.variable} [{'deg' if first.is_angle else 'm'}]"
+    style = {"thesis": "-", "exact": "--"}
     written = []
     for kind, comp, ylabel in _QUANTITIES:
-        data = d.forces if kind == "force" else d.moments
-        y = np.linalg.norm(data, axis=-1) if comp == "res" else data[..., "xyz".index(comp)]
-        fig = Figure(figsize=(7, 4.5), dpi=110)
+        panel = "abcd"["xyzr".index(comp[0])]
+        number = figures[0] if kind == "force" else figures[1]
+        fig = Figure(figsize=(7.5, 4.8), dpi=110)
         ax = fig.subplots()
-        for i in range(sweep.robot.n):
-            ax.plot(x, y[:, i], label=f"joint {i + 1}")
+        colors = [f"C{i % 10}" for i in range(first.robot.n)]
+        for formulation, sweep in sweeps.items():
+            data = sweep.dynamics.forces if kind == "force" else sweep.dynamics.moments
+            y = np.linalg.norm(data, axis=-1) if comp == "res" else data[..., "xyz".index(comp)]
+            for i in range(sweep.robot.n):
+                ax.plot(x, y[:, i], style.get(formulation, "-"), color=colors[i], lw=1.3,
+                        label=f"joint {i + 1}" if formulation == next(iter(sweeps)) else None)
+        for formulation in sweeps:
+            ax.plot([], [], style.get(formulation, "-"), color="k", label=f"{formulation} formulation")
         name = "resultant" if comp == "res" else f"{comp}-component"
-        ax.set_title(f"{sweep.robot.name}: joint {kind} {name} vs {sweep.variable}")
-        ax.set_xlabel(xlabel)
+        prefix = f"Fig. {number}{panel}: " if number else ""
+        ax.set_title(f"{prefix}{first.robot.name}, joint {kind} {name} vs {first.variable}", fontsize=10)
+        ax.set_xlabel(f"{xlabel}; {_rate_caption(first)}", fontsize=8)
         ax.set_ylabel(ylabel)
         ax.grid(True, alpha=0.3)
-        ax.legend(fontsize=8, ncol=2)
+        ax.legend(fontsize=7, ncol=2)
         fig.tight_layout()
-        written += save_figure(fig, out_dir, f"{stem}_{kind}_{comp}", formats)
+        file_stem = f"fig{number.replace('.', '_')}{panel}_{kind}_{comp}" if number else f"{stem}_{kind}_{comp}"
+        written += save_figure(fig, out_dir, file_stem, formats)
     return written
 
 

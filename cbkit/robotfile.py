@@ -26,7 +26,7 @@ from .model import Joint, JointType, Link, Robot
 __all__ = ["load_robot", "bundled_robots", "robot_from_toml", "robot_to_toml", "write_robot"]
 
 _TOP_KEYS = {"name", "source", "gravity", "payload", "joints", "sweep", "spaces"}
-_SWEEP_KEYS = {"variable", "steps"}
+_SWEEP_KEYS = {"variable", "steps", "values", "figures"}
 _SPACES_KEYS = {"source", "base", "base_value", "section", "fixed", "projections", "views", "curves"}
 _VIEW_KEYS = {"figure", "space", "viewpoint", "shade", "section"}
 _SHADES = {"velocity", "acceleration", "vx", "vy", "vz", "ax", "ay", "az"}
@@ -280,6 +280,18 @@ def robot_from_toml(text: str, path: str = "<string>") -> Robot:
             steps = sweep.get("steps", 2)
             if not isinstance(steps, int) or isinstance(steps, bool) or steps < 2:
                 col.add("sweep: ", "steps", f"must be an integer >= 2, got {steps!r}")
+            values = sweep.get("values", {})
+            if not isinstance(values, dict):
+                col.add("sweep: ", "values", "must be a table of variable = value (deg, or m for h)")
+            else:
+                for var_name, value in values.items():
+                    if known and var_name not in names:
+                        col.add("sweep: values: ", var_name, f"is not a joint variable ({', '.join(names)})")
+                    elif isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+                        col.add("sweep: values: ", var_name, f"must be a finite number, got {value!r}")
+            figures = sweep.get("figures", ["", ""])
+            if not (isinstance(figures, list) and len(figures) == 2 and all(isinstance(f, str) for f in figures)):
+                col.add("sweep: ", "figures", f"must be two strings, the thesis' force and moment figures, got {figures!r}")
             settings["sweep"] = sweep
     if "spaces" in data:
         known = all(parts) and bool(parts)

@@ -1,9 +1,11 @@
 """Dynamic sweeps (thesis section 3.3.3): one joint through its range.
 
-The moving variable runs from its lower to its upper limit, the others stay at their
-reference values and every rate and acceleration is 1 (rad/s or m/s, rad/s^2 or m/s^2),
-as in the thesis' examples 3.1-3.5. Each robot file's ``[sweep]`` table names the
-example's moving variable.
+The moving variable runs from its lower to its upper limit; the others stay at the
+values the robot file's ``[sweep]`` table gives (``values``), else at their reference
+values. Every rate and acceleration is 1 (rad/s or m/s, rad/s^2 or m/s^2) unless
+given: the thesis says its examples move with "unity" velocity and acceleration, and
+this is the reading cbkit takes (``docs/thesis-notes.md``). ``[sweep]`` also names the
+example's moving variable and the thesis' force and moment figures (``figures``).
 """
 
 from __future__ import annotations
@@ -18,7 +20,8 @@ from .dynamics import Dynamics, inverse_dynamics
 from .errors import InputError
 from .model import Robot
 
-__all__ = ["Sweep", "sweep_states", "dynamic_sweep", "write_sweep_csv", "resolve_variable", "run_sweep_command"]
+__all__ = ["Sweep", "sweep_states", "sweep_pose", "dynamic_sweep", "write_sweep_csv", "resolve_variable",
+           "sweep_figure_numbers"]
 
 
 @dataclass(frozen=True)
@@ -69,17 +72,45 @@ def resolve_variable(robot: Robot, variable: str | int | None) -> str:
     raise InputError(f"{robot.name}: no joint variable {text!r}; choose one of {', '.join(names)} or 1..{len(names)}")
 
 
-def sweep_states(robot: Robot, variable: str | int | None = None, steps: int | None = None):
-    """States of the sweep: ``(name, index, q, qd, qdd)``, arrays of shape (steps, dof)."""
+def sweep_pose(robot: Robot) -> np.ndarray:
+    """The pose the other variables keep during the sweep, shape (dof,) [rad or m]: the
+    ``[sweep] values`` of the robot file (deg, or m for h), else the reference values."""
+    q = robot.home.copy()
+    for name, value in robot.settings.get("sweep", {}).get("values", {}).items():
+        k = robot.variable_names.index(name)
+        q[k] = np.deg2rad(value) if robot.is_revolute_variable[k] else value
+    return q
+
+
+def sweep_states(robot: Robot, variable: str | int | None = None, steps: int | None = None, rates=None,
+                 accelerations=None):
+    """States of the sweep: ``(name, index, q, qd, qdd)``, arrays of shape (steps, dof).
+
+    Parameters
+    ----------
+    robot : Robot
+    variable : str or int, optional
+        Name or 1-based index in q; by default the robot file's ``[sweep] variable``.
+    steps : int, optional
+        Points from the lower to the upper limit; by default ``[sweep] steps``, else 61.
+    rates, accelerations : array_like, shape (dof,), optional
+        [rad/s or m/s, rad/s^2 or m/s^2]; every one 1 when None (the thesis' "unity").
+    """
     name = resolve_variable(robot, variable)
     steps = int(steps or robot.settings.get("sweep", {}).get("steps", 61))
     if steps < 2:
         raise InputError(f"steps must be at least 2, got {steps}")
     k = robot.variable_names.index(name)
     lo, hi = robot.limits[k]
-    q = np.tile(robot.home, (steps, 1))
+    q = np.tile(sweep_pose(robot), (steps, 1))
     q[:, k] = np.linspace(lo, hi, steps)
-    return name, k, q, np.ones_like(q), np.ones_like(q)
+    out = []
+    for label, given in (("rates", rates), ("accelerations", accelerations)):
+        x = np.ones(robot.dof) if given is None else np.asarray(given, dtype=float)
+        if x.shape != (robot.dof,) or not np.isfinite(x).all():
+            raise InputError(f"{label} must be {robot.dof} finite values ({', '.join(robot.variable_names)})")
+        out.append(np.tile(x, (steps, 1)))
+    return name, k, q, out[0], out[1]
 
 
 def dynamic_sweep(
@@ -88,9 +119,12 @@ def dynamic_sweep(
     steps: int | None = None,
     method: str = "recursive",
     formulation: str = "exact",
+    rates=None,
+    accelerations=None,
 ) -> Sweep:
-    """Joint wrenches along a sweep of one variable (see the module docstring)."""
-    name, k, q, qd, qdd = sweep_states(robot, variable, steps)
+    """Joint wrenches along a sweep of one variable (see the module docstring and
+    :func:`sweep_states`)."""
+    name, k, q, qd, qdd = sweep_states(robot, variable, steps, rates, accelerations)
     d = inverse_dynamics(robot, q, qd, qdd, method=method, formulation=formulation)
     return Sweep(robot, name, k, q, qd, qdd, d)
 
@@ -119,18 +153,8 @@ def write_sweep_csv(sweep: Sweep, path: str | Path) -> None:
             w.writerow([repr(float(v)) for v in row])
 
 
-def run_sweep_command(args) -> int:
-    """``cbkit sweep``: CSV table and the figure set of thesis figures 3.4-3.13."""
-    from .figures import sweep_figures
-    from .robotfile import load_robot
-
-    robot = load_robot(args.robot)
-    sweep = dynamic_sweep(robot, args.joint, args.steps, args.method, args.formulation)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    stem = Path(str(args.robot)).stem
-    csv_path = out / f"{stem}_sweep_{sweep.variable}.csv"
-    write_sweep_csv(sweep, csv_path)
-    files = sweep_figures(sweep, out, stem)
-    print(f"{robot.name}: {len(sweep.values)} points of {sweep.variable}; wrote {csv_path} and {len(files)} figures in {out}")
-    return 0
+def sweep_figure_numbers(robot: Robot) -> tuple[str, str]:
+    """The thesis' force and moment figure numbers of the robot's sweep (``[sweep]
+    figures``), e.g. ``("3.4", "3.5")``; empty strings for a robot with none."""
+    figures = robot.settings.get("sweep", {}).get("figures", ("", ""))
+    return str(figures[0]), str(figures[1])

@@ -63,20 +63,39 @@ def test_dynamics_json(capsys):
 
 def test_sweep_writes_table_and_figures(tmp_path):
     assert main(["sweep", "cincinnati_t3", "--steps", "7", "--out", str(tmp_path)]) == 0
-    rows = list(csv.reader(open(tmp_path / "cincinnati_t3_sweep_theta3.csv")))
-    assert rows[0][0] == "theta3 [deg]" and len(rows) == 8
-    assert float(rows[1][0]) == -150.0 and float(rows[-1][0]) == 0.0
     robot = cbkit.load_robot("cincinnati_t3")
     q = robot.home.copy()
     q[2] = np.deg2rad(-150.0)
     from cbkit.dynamics import inverse_dynamics
 
-    d = inverse_dynamics(robot, q, np.ones(6), np.ones(6))
-    np.testing.assert_allclose([float(v) for v in rows[1][1:4]], d.forces[0], rtol=1e-15)
-    for kind in ("force", "moment"):
-        for comp in ("x", "y", "z", "res"):
-            assert (tmp_path / f"cincinnati_t3_{kind}_{comp}.png").stat().st_size > 1000
-            assert (tmp_path / f"cincinnati_t3_{kind}_{comp}.svg").exists()
+    for formulation in ("thesis", "exact"):
+        rows = list(csv.reader(open(tmp_path / f"cincinnati_t3_sweep_theta3_{formulation}.csv")))
+        assert rows[0][0] == "theta3 [deg]" and len(rows) == 8
+        assert float(rows[1][0]) == -150.0 and float(rows[-1][0]) == 0.0
+        d = inverse_dynamics(robot, q, np.ones(6), np.ones(6), formulation=formulation)
+        np.testing.assert_allclose([float(v) for v in rows[1][1:4]], d.forces[0], rtol=1e-15)
+    # the thesis' figure numbers and panels (figs. 3.4a-d forces, 3.5a-d moments)
+    for number, kind in (("3_4", "force"), ("3_5", "moment")):
+        for panel, comp in zip("abcd", ("x", "y", "z", "res")):
+            assert (tmp_path / f"fig{number}{panel}_{kind}_{comp}.png").stat().st_size > 1000
+            assert (tmp_path / f"fig{number}{panel}_{kind}_{comp}.svg").exists()
+
+
+def test_sweep_with_other_rates_and_one_formulation(tmp_path, capsys):
+    assert main(["sweep", "ibm_7576_scara", "--steps", "3", "--out", str(tmp_path), "--formulation", "exact",
+                 "--rates", "0", "0", "0", "0", "--accelerations", "0", "0", "0", "0"]) == 0
+    rows = list(csv.reader(open(tmp_path / "ibm_7576_scara_sweep_theta2_exact.csv")))
+    robot = cbkit.load_robot("ibm_7576_scara")
+    header = rows[0]
+    tau = [float(v) for v in rows[1][header.index("tau_theta1 [N m]"):]]
+    from cbkit.rigid_body import gravity_torques
+
+    q = robot.home.copy()
+    q[1] = robot.limits[1, 0]
+    np.testing.assert_allclose(tau, gravity_torques(robot, q), rtol=1e-14, atol=1e-12)  # at rest: the weights
+    assert not (tmp_path / "ibm_7576_scara_sweep_theta2_thesis.csv").exists()
+    assert main(["sweep", "ibm_7576_scara", "--rates", "1", "2"]) == 2
+    assert "--rates" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize(
