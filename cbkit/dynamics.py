@@ -14,8 +14,8 @@ Two formulations give the per-link inertial loads in ``[b]``:
   the base frame. This is what Pinocchio's RNEA computes.
 * ``"thesis"``: the equations as the thesis writes them, a quasi-static balance with
   relative quantities. See :func:`link_loads` for every point where it departs from
-  rigid-body dynamics, and ``docs/dynamics.md`` for the decisions taken where the thesis
-  is ambiguous.
+  rigid-body dynamics, and ``docs/thesis-notes.md`` for the decisions taken where the
+  thesis is ambiguous.
 
 Joint wrench i is the force F_i and moment M_i (about J_i) exerted on link i by link i-1,
 base-frame components (conventions, "Dynamics outputs").
@@ -140,9 +140,11 @@ def link_loads(
 
     ``"thesis"`` departs from rigid-body dynamics in three places:
 
-    1. the centre-of-mass acceleration is taken relative to joint i,
-       ``a_icg = mu (A_{i+1} - A_i)`` (eq. 3.10, 3.13); a link given by ``com`` uses
-       its acceleration relative to J_i, ``a_cg - A_i``;
+    1. the centre of mass is at ``J_i + mu (J_{i+1} - J_i)`` in the current pose (eq.
+       3.9; for a P link it slides with h, where the exact formulation fixes it at the
+       reference h), and its acceleration is taken relative to joint i,
+       ``a_icg = mu (A_{i+1} - A_i)`` (eq. 3.10, 3.13); a link given by ``com`` keeps
+       its body-fixed point and uses its acceleration relative to J_i, ``a_cg - A_i``;
     2. each link's angular velocity and acceleration are its own joint's rates only
        (eq. 3.15-3.20), dropping the motion of the links before it and the
        gyroscopic cross term of an S joint;
@@ -170,14 +172,20 @@ def link_loads(
     g_vec = np.array([0.0, 0.0, -g])
     mass = np.array([l.mass for l in robot.links])
     J, A = k.positions, k.accelerations
+    com = k.com_positions
     if formulation == "exact":
         a_cg, omega, alpha = k.com_accelerations, k.angular_velocities, k.angular_accelerations
         a_load = A[..., -1, :]
     else:
         a_cg = k.com_accelerations - A[..., :-1, :]
         mu_links = [i for i, l in enumerate(robot.links) if l.com is None]
-        mu = np.array([robot.links[i].mu for i in mu_links])
-        a_cg[..., mu_links, :] = mu[:, None] * (A[..., 1:, :] - A[..., :-1, :])[..., mu_links, :]
+        mu = np.array([robot.links[i].mu for i in mu_links])[:, None]
+        a_cg[..., mu_links, :] = mu * (A[..., 1:, :] - A[..., :-1, :])[..., mu_links, :]
+        # eq. 3.9: the centre of mass at mu (R_{i+1} - R_i) from J_i in the current pose. For
+        # R and S links that is the point fixed in the body; for a P link it moves along
+        # the link as h changes, which eq. 3.10 differentiates into mu (A_{i+1} - A_i).
+        com = com.copy()
+        com[..., mu_links, :] = J[..., :-1, :][..., mu_links, :] + mu * (J[..., 1:, :] - J[..., :-1, :])[..., mu_links, :]
         omega, alpha = _relative_rates(robot, k, qd, qdd)
         a_load = A[..., -1, :] - A[..., -2, :]
     R = k.link_frames[..., :3, :3]
@@ -188,7 +196,7 @@ def link_loads(
     return LinkLoads(
         force=mass[:, None] * (a_cg - g_vec),
         moment=moment,
-        com=k.com_positions,
+        com=com,
         joints=J,
         load_force=mp * (a_load - g_vec),
     )

@@ -196,3 +196,44 @@ def test_chains_with_fixed_links_equal_pinocchio(seed):
     a = inverse_dynamics(robot, q, qd, qdd, method="matrix")
     b = inverse_dynamics(robot, q, qd, qdd)
     assert scaled(a.moments, b.moments) < 1e-11
+
+
+def test_thesis_formulation_prismatic_com_follows_eq_3_9():
+    """Bendix AA/CNC at h3 = 0 (its lower limit), at rest.
+
+    Eq. 3.9 puts link 3's centre of mass at J3 + mu (J4 - J3) in the current pose; the exact
+    formulation keeps it where it is at the reference h3 = 0.305 m, fixed in the sliding
+    link. A P link goes h along z3, then r along x', so J4 - J3 = h z3 + r x' and
+
+        c_thesis - c_exact = mu (h z3 + r x') - [(h - h_ref) z3 + mu (h_ref z3 + r x')]
+                           = -(1 - mu)(h - h_ref) z3 = -0.5 (0 - 0.305) z3 = 0.1525 z3 [m].
+
+    At rest both formulations are statics (every a_cg and omega zero): the forces are the
+    weights carried, equal in both; the moments of joints 1-3 differ by
+    (c_thesis - c_exact) x (m3 g e_z), joints 4-6 not at all. And the thesis' moment at
+    J3 is the sum of the lever arms: sum_{j>=3} (c_j - J3) x (m_j g e_z) + (J7 - J3) x (m_p g e_z).
+    """
+    robot = cbkit.load_robot("bendix_aa_cnc")
+    k3 = robot.variable_names.index("h3")
+    q = robot.home.copy()
+    q[k3] = 0.0
+    zero = np.zeros(robot.dof)
+    thesis = cbkit.inverse_dynamics(robot, q, zero, zero, formulation="thesis")
+    exact = cbkit.inverse_dynamics(robot, q, zero, zero, formulation="exact")
+    np.testing.assert_allclose(thesis.forces, exact.forces, rtol=0, atol=1e-12)
+    kin = cbkit.forward_kinematics(robot, q)
+    z3 = kin.frames[2, :3, 2]
+    m3, g = robot.links[2].mass, robot.gravity
+    assert robot.joints[2].h == pytest.approx(0.305) and robot.links[2].mu == 0.5
+    shift = 0.1525 * z3
+    delta = np.cross(shift, [0.0, 0.0, m3 * g])
+    for i in range(3):
+        np.testing.assert_allclose(thesis.moments[i] - exact.moments[i], delta, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(thesis.moments[3:], exact.moments[3:], rtol=0, atol=1e-10)
+    J = kin.positions
+    c = kin.com_positions.copy()
+    c[2] = J[2] + 0.5 * (J[3] - J[2])
+    weight = lambda m: np.array([0.0, 0.0, m * g])  # noqa: E731
+    M3 = sum(np.cross(c[j] - J[2], weight(robot.links[j].mass)) for j in range(2, robot.n))
+    M3 = M3 + np.cross(J[-1] - J[2], weight(robot.payload))
+    np.testing.assert_allclose(thesis.moments[2], M3, rtol=1e-12, atol=1e-10)
