@@ -124,3 +124,34 @@ def test_robot_without_spaces_table_is_a_clear_error(tmp_path):
     proc = subprocess.run([sys.executable, "-m", "cbkit.cli", "spaces", str(path), "--out", str(tmp_path)],
                           capture_output=True, text=True)
     assert proc.returncode == 2 and "Traceback" not in proc.stderr and "no [spaces] table" in proc.stderr
+
+
+def _curve_ends(robot):
+    spaces = cbkit.kinematic_spaces(robot, resolution=3, revolutions=2)
+    return [(c.positions[0], c.positions[-1]) for c in spaces.curves]
+
+
+def test_rms_workspace_boundary_closes():
+    """Table 2.6: curves 1-6 of the RMS bound its XZ workspace. With curve 6 read as
+    theta4 from -120 to 0 (the printed '120/0' with a sign reconstructed), every end of
+    curves 1-6 meets an end of another of them: exactly where the joint values agree,
+    within 0.35 m where the table's 2 deg offsets (theta3 = 2 against 0) part them on a
+    15 m arm. Read as 0/120, curve 6 ends 2.3 m from anything."""
+    robot = cbkit.load_robot("space_shuttle_rms")
+    ends = _curve_ends(robot)[:6]
+
+    def gap(i, point):
+        return min(np.linalg.norm(point - p) for j, pair in enumerate(ends) if j != i for p in pair)
+
+    gaps = [gap(i, p) for i, pair in enumerate(ends) for p in pair]
+    assert max(gaps) < 0.35, gaps
+    assert sorted(gaps)[:6] == pytest.approx([0.0] * 6, abs=1e-9)  # curves 2-3, 3-4, 4-5, 5-6 meet exactly
+    # the printed reading leaves the boundary open
+    spec = dict(robot.settings["spaces"])
+    curves = [dict(c) for c in spec["curves"]]
+    curves[5]["range"] = (0.0, 120.0)
+    spec["curves"] = curves
+    printed = cbkit.Robot(robot.name, robot.joints, robot.links, robot.source, robot.gravity, robot.payload,
+                          {**robot.settings, "spaces": spec})
+    ends = _curve_ends(printed)[:6]
+    assert max(gap(i, p) for i, pair in enumerate(ends) for p in pair) > 2.0
