@@ -278,7 +278,9 @@ def _cmd_spaces(args) -> int:
 
     robot = load_robot(args.robot)
     section = None if args.section is None else tuple(np.deg2rad(args.section))
-    spaces = kinematic_spaces(robot, args.resolution, section, args.revolutions)
+    qd = _to_si(robot, args.rates, args.radians, "--rates")
+    qdd = _to_si(robot, args.accelerations, args.radians, "--accelerations")
+    spaces = kinematic_spaces(robot, args.resolution, section, args.revolutions, qd, qdd)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     stem = Path(str(args.robot)).stem
@@ -512,6 +514,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--resolution", type=int, default=41, metavar="N", help="points along each curve (default 41)")
     p.add_argument("--revolutions", type=int, default=25, metavar="M", help="base rotations across the section (default 25)")
     p.add_argument("--samples", type=int, default=0, metavar="N", help="also sample the workspace with N uniform joint configurations")
+    p.add_argument("--rates", nargs="+", type=float, metavar="QD", help="joint rates of the velocity space (deg/s, m/s; default all 1 rad/s, m/s)")
+    p.add_argument("--accelerations", nargs="+", type=float, metavar="QDD", help="joint accelerations (deg/s^2, m/s^2; default all 1)")
+    p.add_argument("--radians", action="store_true", help="rates and accelerations in rad/s, rad/s^2")
     p.add_argument("--seed", type=int, default=0, help="seed of the workspace samples")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_spaces)

@@ -27,7 +27,7 @@ __all__ = ["load_robot", "bundled_robots", "robot_from_toml", "robot_to_toml", "
 
 _TOP_KEYS = {"name", "source", "gravity", "payload", "joints", "sweep", "spaces"}
 _SWEEP_KEYS = {"variable", "steps", "values", "figures"}
-_SPACES_KEYS = {"source", "base", "base_value", "section", "fixed", "projections", "views", "curves"}
+_SPACES_KEYS = {"source", "base", "base_value", "section", "fixed", "projections", "views", "curves", "figures"}
 _VIEW_KEYS = {"figure", "space", "viewpoint", "shade", "section"}
 _SHADES = {"velocity", "acceleration", "vx", "vy", "vz", "ax", "ay", "az"}
 _LINK_KEYS = {"mass", "inertia", "mu", "com"}
@@ -190,6 +190,11 @@ def _check_spaces(spaces: Any, names: list[str] | None, col: _Collector) -> None
         if sec is not None and sec[0] > sec[1]:
             col.add("spaces: ", key, f"lo > hi in {list(sec)!r}")
     assignments("spaces: ", "fixed", spaces.get("fixed", {}))
+    figures = spaces.get("figures", {})
+    if not isinstance(figures, dict) or any(k not in ("workspace", "velocity", "acceleration") or not isinstance(v, str)
+                                            for k, v in figures.items()):
+        col.add("spaces: ", "figures", "must map workspace, velocity, acceleration to thesis figure numbers "
+                f"(strings), got {figures!r}")
     proj = spaces.get("projections", ["xz", "yz"])
     if not isinstance(proj, list) or not all(p in ("xz", "yz", "xy") for p in proj):
         col.add("spaces: ", "projections", f"must be a list of 'xz', 'yz', 'xy', got {proj!r}")

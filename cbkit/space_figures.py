@@ -43,9 +43,13 @@ def projection_figures(spaces: KinematicSpaces, out: Path, stem: str, formats=("
             ax.set_aspect("equal", adjustable="datalim")
             ax.grid(True, alpha=0.3)
             name = {"workspace": "workspace", "velocity": "velocity space", "acceleration": "acceleration space"}[space]
-            ax.set_title(f"{spaces.robot.name}: {plane.upper()} {name} projection")
+            number = spaces.figures.get(space, "")
+            panel = "abc"[spaces.projections.index(plane)]
+            ax.set_title((f"Fig. {number}{panel}: " if number else "") + f"{spaces.robot.name}: {plane.upper()} {name} projection",
+                         fontsize=10)
             fig.tight_layout()
-            written += _save(fig, out, f"{stem}_{space}_{plane}", formats)
+            tag = f"_fig{number.replace('.', '_')}{panel}" if number else ""
+            written += _save(fig, out, f"{stem}{tag}_{space}_{plane}", formats)
     return written
 
 

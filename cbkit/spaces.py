@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import csv
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -80,7 +80,10 @@ class KinematicSpaces:
     revolved_positions, revolved_velocities, revolved_accelerations :
         ndarray, shape (n_curves, M, N, 3): every curve at every base rotation.
     projections : tuple of str
-        The planar projections to draw ("xz", "yz", "xy").
+        The planar projections to draw ("xz", "yz", "xy"); the thesis' panels a, b, c.
+    figures : mapping of str to str
+        The thesis' figure number of each space's projections (``workspace``,
+        ``velocity``, ``acceleration``), e.g. "2.5"; empty for a robot with none.
     views : tuple of View
     """
 
@@ -93,6 +96,7 @@ class KinematicSpaces:
     revolved_accelerations: np.ndarray
     projections: tuple[str, ...]
     views: tuple[View, ...]
+    figures: dict = field(default_factory=dict)
 
 
 def _si(robot: Robot, variable: str, value: float) -> float:
@@ -113,6 +117,8 @@ def kinematic_spaces(
     resolution: int = 41,
     section: tuple[float, float] | None = None,
     revolutions: int = 25,
+    rates=None,
+    accelerations=None,
 ) -> KinematicSpaces:
     """Evaluate the curve table and revolve it about the base axis.
 
@@ -126,6 +132,9 @@ def kinematic_spaces(
         Range of the base rotation for the 3-D spaces [rad]; the file's by default.
     revolutions : int
         Base rotations sampled over the section.
+    rates, accelerations : array_like, shape (dof,), optional
+        Joint rates [rad/s or m/s] and accelerations [rad/s^2 or m/s^2] of the velocity
+        and acceleration spaces; every one 1 when None, the thesis' "unity" (section 2.4).
     """
     if resolution < 2 or revolutions < 2:
         raise InputError(f"resolution and revolutions must be at least 2, got {resolution}, {revolutions}")
@@ -152,13 +161,15 @@ def kinematic_spaces(
         q[:, k] = values
         qs.append((number, c["sweep"], values, q))
     Q = np.stack([q for *_, q in qs])  # (C, N, dof)
-    ones = np.ones_like(Q)
-    k = forward_kinematics(robot, Q, ones, ones)
+    qd, qdd = (np.ones(robot.dof) if x is None else np.asarray(x, dtype=float) for x in (rates, accelerations))
+    if qd.shape != (robot.dof,) or qdd.shape != (robot.dof,):
+        raise InputError(f"rates and accelerations need {robot.dof} values each ({', '.join(robot.variable_names)})")
+    k = forward_kinematics(robot, Q, np.broadcast_to(qd, Q.shape), np.broadcast_to(qdd, Q.shape))
     for i, (number, var, values, q) in enumerate(qs):
         curves.append(Curve(number, var, values, q, k.positions[i, :, -1], k.velocities[i, :, -1], k.accelerations[i, :, -1]))
     R = np.repeat(Q[:, None], revolutions, axis=1)  # (C, M, N, dof)
     R[..., b] = angles[None, :, None]
-    kr = forward_kinematics(robot, R, np.ones_like(R), np.ones_like(R))
+    kr = forward_kinematics(robot, R, np.broadcast_to(qd, R.shape), np.broadcast_to(qdd, R.shape))
     views = tuple(
         View(
             figure=str(v.get("figure", "")),
@@ -178,6 +189,7 @@ def kinematic_spaces(
         revolved_velocities=kr.velocities[..., -1, :],
         revolved_accelerations=kr.accelerations[..., -1, :],
         projections=tuple(spec.get("projections", ["xz", "yz"])),
+        figures=dict(spec.get("figures", {})),
         views=views,
     )
 

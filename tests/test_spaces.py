@@ -92,11 +92,20 @@ def test_spaces_cli_writes_curves_figures_and_numbers(tmp_path, capsys):
                  "--samples", "5000", "--no-progress"]) == 0
     rows = list(csv.reader(open(tmp_path / "ibm_7576_scara_curves.csv")))
     assert len(rows) == 1 + 4 * 7 and rows[1][:2] == ["1", "theta2"] and float(rows[1][2]) == -136.0
-    for space in ("workspace", "velocity", "acceleration"):
-        for plane in ("xz", "yz", "xy"):
-            assert (tmp_path / f"ibm_7576_scara_{space}_{plane}.png").stat().st_size > 1000
+    for space, number in (("workspace", "2_26"), ("velocity", "2_27"), ("acceleration", "2_28")):
+        for panel, plane in zip("abc", ("xz", "yz", "xy")):  # the thesis' figure and panel in the name
+            assert (tmp_path / f"ibm_7576_scara_fig{number}{panel}_{space}_{plane}.png").stat().st_size > 1000
     assert (tmp_path / "ibm_7576_scara_fig2_31_workspace_ay.png").exists()
     assert (tmp_path / "ibm_7576_scara_workspace.json").exists()
+    # other rates: the velocity space scales with them (here every rate doubled)
+    fast = tmp_path / "fast"
+    assert main(["spaces", "ibm_7576_scara", "--out", str(fast), "--resolution", "7", "--revolutions", "4",
+                 "--rates", *["114.59155902616465"] * 3, "2", "--no-progress"]) == 0
+    slow_rows = rows
+    fast_rows = list(csv.reader(open(fast / "ibm_7576_scara_curves.csv")))
+    head = slow_rows[0]
+    vx = head.index(next(h for h in head if h.startswith("vx")))
+    np.testing.assert_allclose([float(r[vx]) for r in fast_rows[1:]], [2 * float(r[vx]) for r in slow_rows[1:]], rtol=1e-12)
     html = (tmp_path / "ibm_7576_scara_workspace.html").read_text()
     assert "<canvas" in html and "sampled end-effector points" in html
     assert "maximum reach" in capsys.readouterr().out
