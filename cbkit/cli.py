@@ -340,6 +340,34 @@ def _cmd_simulate(args) -> int:
     return EXIT_OK
 
 
+def _cmd_figures(args) -> int:
+    from tqdm import tqdm
+
+    from .gallery import figure_number, write_gallery
+
+    names = args.robots or list(bundled_robots())
+    with tqdm(total=len(names), desc="figures", unit="robot", disable=args.no_progress, file=sys.stderr) as bar:
+        files = write_gallery(args.out, names, args.resolution, args.revolutions, progress=lambda _: bar.update(1))
+    numbered = sorted({figure_number(f) for f in files if figure_number(f)},
+                      key=lambda n: tuple(int(x) for x in n.rstrip("abcd").split(".")) + (n[-1] if n[-1].isalpha() else "",))
+    print(f"wrote {len(files)} files in {args.out}: thesis figures {numbered[0]}-{numbered[-1]} "
+          f"({len(numbered)} figures and panels) and a drawing of each robot at its reference pose")
+    return EXIT_OK
+
+
+def _cmd_draw(args) -> int:
+    from .drawing import save_drawing
+
+    robot = load_robot(args.robot)
+    q = _to_si(robot, args.values, args.radians, "values") if args.values else robot.home
+    path = Path(args.output or f"{Path(str(args.robot)).stem}_pose.png")
+    if path.suffix.lower() not in (".png", ".svg", ".pdf"):
+        raise InputError(f"{path}: the drawing is written as .png, .svg or .pdf")
+    save_drawing(robot, path, q)
+    print(f"wrote {path}: {robot.name} at q = {np.round(q, 6).tolist()} (rad or m)")
+    return EXIT_OK
+
+
 def _cmd_ik(args) -> int:
     from scipy.spatial.transform import Rotation
 
@@ -531,6 +559,21 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", metavar="DIR", default="simulation", help="output folder (default ./simulation)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_simulate)
+
+    p = sub.add_parser("figures", help="regenerate every thesis figure cbkit computes (2.5-2.38, 3.4-3.13) and the drawings")
+    p.add_argument("robots", nargs="*", metavar="ROBOT", help="bundled names or robot files (default the thesis' five)")
+    p.add_argument("--out", metavar="DIR", default="figures", help="output folder (default ./figures)")
+    p.add_argument("--resolution", type=int, default=41, metavar="N", help="points along each curve (default 41)")
+    p.add_argument("--revolutions", type=int, default=25, metavar="M", help="base rotations of the 3-D views (default 25)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=_cmd_figures)
+
+    p = sub.add_parser("draw", help="a 3-D stick drawing of the robot at a pose (check a C-B table by eye)")
+    p.add_argument("robot", metavar="ROBOT", help="bundled robot name or path to a robot .toml file")
+    p.add_argument("values", nargs="*", type=float, metavar="VALUE", help="joint values (deg, m; default the reference pose)")
+    p.add_argument("--radians", action="store_true", help="angles in radians")
+    p.add_argument("-o", "--output", metavar="FILE", help="PNG, SVG or PDF (default ROBOT_pose.png)")
+    p.set_defaults(func=_cmd_draw)
 
     p = sub.add_parser("ik", help="inverse kinematics: joint values for a target point or pose of a frame")
     p.add_argument("robot", metavar="ROBOT", help="bundled robot name or path to a robot .toml file")

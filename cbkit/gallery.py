@@ -1,0 +1,65 @@
+"""``cbkit figures``: every figure of the thesis' chapters 2 and 3 that cbkit computes.
+
+For each bundled robot: the kinematic-space projections and 3-D views of section 2.4
+(figures 2.5-2.38, from the robot file's curve table), the dynamic sweep of section 3.3.3
+in both formulations (figures 3.4-3.13: the thesis formulation solid, as the thesis
+computed them, exact dashed), and a stick drawing at the reference pose. File names
+carry the thesis figure and panel (``cincinnati_t3_fig2_5a_workspace_xz.png``,
+``fig3_4a_force_x.png``); ``docs/figures.md`` lists each with its thesis caption and how
+it compares with what the thesis says of it.
+"""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+from .drawing import save_drawing
+from .figures import sweep_figures
+from .robotfile import bundled_robots, load_robot
+from .space_figures import projection_figures, view_figures
+from .spaces import kinematic_spaces
+from .sweep import dynamic_sweep, sweep_figure_numbers
+
+__all__ = ["write_gallery", "figure_number"]
+
+_NUMBER = re.compile(r"fig(\d+)_(\d+)([a-d]?)")
+
+
+def figure_number(path: Path) -> str | None:
+    """The thesis figure a gallery file shows ("2.5a", "3.12d"), from its name; None for
+    the drawings."""
+    m = _NUMBER.search(Path(path).name)
+    return f"{m.group(1)}.{m.group(2)}{m.group(3)}" if m else None
+
+
+def write_gallery(out, robots=None, resolution: int = 41, revolutions: int = 25, progress=None) -> list[Path]:
+    """Regenerate the gallery into the folder ``out``; returns the files (PNG and SVG).
+
+    Parameters
+    ----------
+    out : str or Path
+    robots : sequence of str, optional
+        Bundled names or robot files; the thesis' five by default.
+    resolution, revolutions : int
+        Points along each curve and base rotations of the 3-D views (as ``cbkit spaces``).
+    progress : callable, optional
+        Called with each robot's name when it is done.
+    """
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    written: list[Path] = []
+    for spec in robots or bundled_robots():
+        robot = load_robot(spec)
+        stem = Path(str(spec)).stem
+        if "spaces" in robot.settings:
+            spaces = kinematic_spaces(robot, resolution, revolutions=revolutions)
+            written += projection_figures(spaces, out, stem)
+            written += view_figures(spaces, out, stem)
+        if "sweep" in robot.settings:
+            sweeps = {f: dynamic_sweep(robot, formulation=f) for f in ("thesis", "exact")}
+            written += sweep_figures(sweeps, out, stem, sweep_figure_numbers(robot))
+        written.append(save_drawing(robot, out / f"{stem}_pose.png"))
+        if progress is not None:
+            progress(robot.name)
+    return written
