@@ -164,3 +164,44 @@ def test_rms_workspace_boundary_closes():
                           {**robot.settings, "spaces": spec})
     ends = _curve_ends(printed)[:6]
     assert max(gap(i, p) for i, pair in enumerate(ends) for p in pair) > 2.0
+
+
+def test_gallery_has_every_thesis_figure_the_docs_list(tmp_path, capsys):
+    """docs/figures.md lists every thesis figure of chapters 2 and 3 that cbkit computes,
+    with its file; `cbkit figures` writes each of them."""
+    from pathlib import Path
+
+    doc = (Path(__file__).parent.parent / "docs" / "figures.md").read_text()
+    listed = {}
+    for line in doc.splitlines():
+        cells = [c.strip() for c in line.split("|")]
+        if len(cells) > 4 and cells[1][:2] in ("2.", "3."):
+            listed[cells[1]] = [f.strip("`") for f in cells[3].split(", ")]
+    assert len(listed) == 87
+    assert main(["figures", "--out", str(tmp_path), "--resolution", "5", "--revolutions", "3", "--no-progress"]) == 0
+    for number, files in listed.items():
+        for f in files:
+            assert (tmp_path / f"{f}.png").stat().st_size > 1000, (number, f)
+    for name in cbkit.bundled_robots():
+        assert (tmp_path / f"{name}_pose.png").is_file()
+    assert "thesis figures 2.5a-3.13d" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("name", cbkit.bundled_robots())
+def test_drawing_follows_the_cb_table(name):
+    """The drawn links are the C-B product: J_i, then h along z_i, then r (or, for S, a
+    straight a) to J_{i+1}; the polyline ends at the frames of forward kinematics."""
+    from cbkit.drawing import draw, link_polyline
+
+    robot = cbkit.load_robot(name)
+    frames = cbkit.forward_kinematics(robot, robot.home).frames
+    for i, (joint, seg) in enumerate(zip(robot.joints, link_polyline(robot, frames))):
+        np.testing.assert_allclose(seg[0], frames[i, :3, 3], atol=1e-12)
+        np.testing.assert_allclose(seg[-1], frames[i + 1, :3, 3], atol=1e-12)
+        if joint.type is JointType.S:
+            assert np.linalg.norm(seg[1] - seg[0]) == pytest.approx(joint.a)
+        else:
+            assert np.linalg.norm(seg[1] - seg[0]) == pytest.approx(abs(joint.h), abs=1e-12)
+            assert np.linalg.norm(seg[2] - seg[1]) == pytest.approx(abs(joint.r), abs=1e-12)
+    fig = draw(robot)
+    assert fig.axes and robot.name in fig.axes[0].get_title()

@@ -15,6 +15,7 @@ from matplotlib.figure import Figure
 import numpy as np
 
 import cbkit
+from cbkit.drawing import save_drawing
 
 from .engines import ENGINE_NAMES, engine_versions
 from cbkit.files import write_text_atomic
@@ -241,7 +242,8 @@ def write_report(reports: list[RobotReport], out: Path, states: int, seed: int, 
         tau_png, err_png = out / f"tau_sweep_{stem}.png", out / f"errors_{stem}.png"
         _tau_figure(rep, tau_png)
         _error_figure(rep, err_png)
-        figures[rep.key] = [tau_png, err_png]
+        pose_png = save_drawing(rep.robot, out / f"pose_{stem}.png")
+        figures[rep.key] = [tau_png, err_png, pose_png]
     summary = _summary(reports, env, states, seed, probes, watched)
     summary["notes"] = list(notes)
     write_text_atomic(out / "summary.json", json.dumps(summary, indent=2))
@@ -267,7 +269,8 @@ def write_report(reports: list[RobotReport], out: Path, states: int, seed: int, 
         md += ["## Failures", ""] + [f"- **{r.robot}** / {r.check} / {r.scenario}: {r.max_rel:.3e} > {r.tolerance:.0e}" for r in failed] + [""]
     for rep in reports:
         md += [f"## {rep.robot.name}: {'pass' if rep.passed else 'FAIL'}", "", _md_table(_CHECK_HEADER, _check_rows(rep)), ""]
-        md += [f"![tau along the sweep]({figures[rep.key][0].name})", "", f"![error distribution]({figures[rep.key][1].name})", ""]
+        md += [f"![tau along the sweep]({figures[rep.key][0].name})", "", f"![error distribution]({figures[rep.key][1].name})", "",
+               f"![{rep.robot.name} at its reference pose]({figures[rep.key][2].name})", ""]
     md += ["## Thesis formulation against exact dynamics", "", _GAP_INTRO, ""]
     for rep in reports:
         md += [f"### {rep.robot.name} (sweep of {rep.gap.variable})", "", _md_table(_GAP_HEADER, _gap_rows(rep)), ""]
