@@ -27,6 +27,10 @@ __all__ = ["main"]
 
 EXIT_OK, EXIT_FAIL, EXIT_USAGE = 0, 1, 2
 
+import warnings as _warnings  # noqa: E402
+
+_PYTHON_SHOWWARNING = _warnings.showwarning
+
 
 class _Parser(argparse.ArgumentParser):
     def error(self, message: str) -> None:  # one line, exit 2, no usage dump
@@ -605,12 +609,26 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    """cbkit's own warnings as one line on stderr; others as Python prints them."""
+    from .errors import CBKitWarning
+
+    if issubclass(category, CBKitWarning):
+        print(f"cbkit: warning: {' '.join(str(message).split())}", file=sys.stderr)
+    else:
+        _PYTHON_SHOWWARNING(message, category, filename, lineno, file, line)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``cbkit`` command; returns the exit status."""
+    import warnings
+
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        return args.func(args)
+        with warnings.catch_warnings():
+            warnings.showwarning = _show_warning
+            return args.func(args)
     except CBKitError as exc:
         print(f"cbkit: error: {exc.one_line()}", file=sys.stderr)
         return EXIT_USAGE

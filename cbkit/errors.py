@@ -19,6 +19,7 @@ __all__ = [
     "URDFImportError",
     "DHTableError",
     "EngineError",
+    "CBKitWarning",
 ]
 
 
@@ -93,3 +94,7 @@ class DHTableError(CBKitError, ValueError):
 class EngineError(CBKitError, ValueError):
     """A URDF a reference engine cannot load or answer for, or an engine that is not
     installed; the message names the engine, the file and the joint or link."""
+
+
+class CBKitWarning(UserWarning):
+    """Something cbkit accepted but a user should know: it names the file and the link."""

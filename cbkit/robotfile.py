@@ -18,6 +18,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import tomli_w
 
 from .errors import ModelError, RobotFileError, RobotNotFoundError
@@ -106,6 +107,26 @@ class _Collector:
         return tuple(float(x) for x in v)
 
 
+def _physical_problems(link: Link) -> list[tuple[str, str]]:
+    """Mass properties no body has, which a robot file must not give (a URDF import only
+    warns of them): rotational inertia without mass, principal moments that break the
+    triangle inequality (I1 + I2 >= I3 for every order)."""
+    out = []
+    I = link.inertia_matrix
+    if link.mass == 0.0 and np.abs(I).max() > 0.0:
+        out.append(("inertia", "is not zero although mass is 0: a body without mass has no rotational inertia"))
+    p = np.linalg.eigvalsh(I)
+    if p.sum() > 0 and 2 * p.max() > p.sum() * (1 + 1e-9):
+        out.append(("inertia", f"principal moments {np.round(p, 9).tolist()} violate the triangle inequality "
+                               "(each must be at most the sum of the other two)"))
+    return out
+
+
+def _reference_keys(joint: Joint) -> tuple[str, ...]:
+    """The robot-file key of each variable's reference value."""
+    return {JointType.R: ("theta",), JointType.P: ("h",), JointType.S: ("theta", "phi"), JointType.F: ()}[joint.type]
+
+
 def _read_joint(entry: Any, i: int, col: _Collector) -> tuple[Joint, Link] | None:
     where = f"joint {i}, "
     if not isinstance(entry, dict):
@@ -156,6 +177,15 @@ def _read_joint(entry: Any, i: int, col: _Collector) -> tuple[Joint, Link] | Non
         except ModelError as exc:
             for key, msg in exc.problems:
                 col.add(where, key, msg)
+    if link is not None:
+        for key, msg in _physical_problems(link):
+            col.add(where, key, msg)
+    if joint is not None:
+        for (lo, hi), value, key in zip(joint.variable_limits, joint.reference, _reference_keys(joint)):
+            if not lo <= value <= hi:
+                unit = (lambda x: x) if joint.type is JointType.P and key == "h" else math.degrees
+                col.add(where, key, f"reference value {unit(value):g} is outside the limits "
+                                    f"[{unit(lo):g}, {unit(hi):g}] ({'m' if unit is not math.degrees else 'deg'})")
     if joint is None or link is None or len(col.problems) > n_before:
         return None
     return joint, link

@@ -27,13 +27,14 @@ from pathlib import Path
 
 import numpy as np
 import yourdfpy
+from lxml import etree
 
 from cbkit.errors import CBKitError, URDFImportError
 from cbkit.kinematics import forward_kinematics
 from cbkit.model import Joint, JointType, Link, Robot
 from cbkit.notation import frame_with_z, shape_matrix, shape_parameters
 
-__all__ = ["from_urdf", "UrdfChain", "urdf_chain", "urdf_bytes"]
+__all__ = ["from_urdf", "UrdfChain", "urdf_chain", "urdf_bytes", "parse_urdf", "URDF_PARSER"]
 
 _MOVABLE = {"revolute": JointType.R, "continuous": JointType.R, "prismatic": JointType.P}
 
@@ -86,15 +87,84 @@ def urdf_bytes(source) -> tuple[str, bytes]:
     return "<string>", source.encode() if isinstance(source, str) else bytes(source)
 
 
-def _load(source) -> tuple[yourdfpy.URDF, str]:
+#: the one XML parser for URDF: strict (a damaged file is an error, never recovered), and
+#: safe whatever the lxml version (no entity is resolved, nothing is fetched)
+URDF_PARSER = etree.XMLParser(resolve_entities=False, no_network=True, remove_comments=True, recover=False,
+                              huge_tree=False)
+
+
+def parse_urdf(source) -> tuple[yourdfpy.URDF, etree._Element, str]:
+    """Parse a URDF strictly and check that it is a tree.
+
+    Returns
+    -------
+    urdf : yourdfpy.URDF
+    root : lxml element
+        The ``<robot>`` element, for the extensions yourdfpy does not keep.
+    label : str
+        The file name, or ``<string>``, for messages.
+
+    Raises
+    ------
+    URDFImportError
+        Unreadable or not well-formed XML (a cut file, garbage after ``</robot>``, an
+        undefined entity), a document that is not ``<robot>``, no links, a duplicate link
+        or joint name, a joint naming a missing link, a link with two parents, or links
+        not connected to the root (a cycle); the message names the file and the culprit.
+    """
     label, text = urdf_bytes(source)
     try:
-        urdf = yourdfpy.URDF.load(io.BytesIO(text), load_meshes=False, build_scene_graph=False,
+        root = etree.fromstring(text, URDF_PARSER)
+    except etree.XMLSyntaxError as exc:
+        raise URDFImportError(f"{label}: not well-formed XML: {' '.join(str(exc).split())}") from None
+    if root.tag != "robot":
+        raise URDFImportError(f"{label}: the document is <{root.tag}>, not <robot>")
+    try:
+        # the element alone, without any DOCTYPE: nothing left for yourdfpy's parser to expand
+        urdf = yourdfpy.URDF.load(io.BytesIO(etree.tostring(root)), load_meshes=False, build_scene_graph=False,
                                   build_collision_scene_graph=False, load_collision_meshes=False)
-    except Exception as exc:  # yourdfpy and lxml raise assorted types
-        raise URDFImportError(f"{label}: not a readable URDF: {exc}") from None
+    except Exception as exc:  # yourdfpy raises assorted types
+        raise URDFImportError(f"{label}: not a readable URDF: {' '.join(str(exc).split())}") from None
     if urdf.robot is None or not urdf.robot.links:
         raise URDFImportError(f"{label}: no links in the URDF")
+    _check_tree(urdf.robot, label)
+    return urdf, root, label
+
+
+def _check_tree(robot, label: str) -> None:
+    links, joints, parent = set(), set(), {}
+    for l in robot.links:
+        if l.name in links:
+            raise URDFImportError(f"{label}: link {l.name!r} is defined twice")
+        links.add(l.name)
+    for j in robot.joints:
+        if j.name in joints:
+            raise URDFImportError(f"{label}: joint {j.name!r} is defined twice")
+        joints.add(j.name)
+        for end, key in ((j.parent, "parent"), (j.child, "child")):
+            if end not in links:
+                raise URDFImportError(f"{label}: joint {j.name!r}: key '{key}' names a link {end!r} that does not exist")
+        if j.child in parent:
+            raise URDFImportError(f"{label}: link {j.child!r} has two parent joints ({parent[j.child]!r}, {j.name!r})")
+        parent[j.child] = j.name
+    roots = [l for l in links if l not in parent]
+    if len(roots) != 1:
+        raise URDFImportError(f"{label}: expected one root link, found {sorted(roots) or 'none (the joints form a cycle)'}")
+    children: dict[str, list[str]] = {}
+    for j in robot.joints:
+        children.setdefault(j.parent, []).append(j.child)
+    seen, todo = set(), [roots[0]]
+    while todo:
+        link = todo.pop()
+        seen.add(link)
+        todo += [c for c in children.get(link, []) if c not in seen]
+    if seen != links:
+        stray = sorted(links - seen)
+        raise URDFImportError(f"{label}: links {', '.join(stray)} are not connected to the root {roots[0]!r} (a cycle)")
+
+
+def _load(source) -> tuple[yourdfpy.URDF, str]:
+    urdf, _, label = parse_urdf(source)
     return urdf, label
 
 
@@ -109,8 +179,6 @@ def urdf_chain(source, base_link: str | None = None, tip_link: str | None = None
     parent_of = {j.child: j for j in joints}
     links = [l.name for l in urdf.robot.links]
     roots = [l for l in links if l not in parent_of]
-    if len(roots) != 1:
-        raise URDFImportError(f"{label}: expected one root link, found {roots}")
     for name, what in ((base_link, "base"), (tip_link, "tip")):
         if name is not None and name not in links:
             raise URDFImportError(f"{label}: no link {name!r} for the {what} (links: {', '.join(links)})")
@@ -251,24 +319,29 @@ def _mass_properties(chain: UrdfChain, joints: list[Joint]) -> list[Link]:
         carrier[j.child] = movable_index[k] if k >= 0 else None
     parts: dict[int, list[tuple[float, np.ndarray, np.ndarray]]] = {}
     for link in chain.urdf.robot.links:
-        if link.name not in owner or link.inertial is None or not link.inertial.mass:
+        inertial = link.inertial
+        if link.name not in owner or inertial is None:
             continue
+        mass = float(inertial.mass or 0.0)
+        I = np.zeros((3, 3)) if inertial.inertia is None else np.asarray(inertial.inertia, dtype=float)
+        if mass == 0.0 and not I.any():
+            continue
+        _warn_mass_properties(chain.label, link.name, mass, I)
         i = carrier[owner[link.name]]
         if i is None:
             continue  # rigid with the base: no part of the dynamics
-        inertial = link.inertial
         T_body = np.linalg.inv(body0[i]) @ T_link[link.name] @ (np.eye(4) if inertial.origin is None else inertial.origin)
-        I = np.zeros((3, 3)) if inertial.inertia is None else np.asarray(inertial.inertia, dtype=float)
         R = T_body[:3, :3]
-        parts.setdefault(i, []).append((float(inertial.mass), T_body[:3, 3], R @ I @ R.T))
+        parts.setdefault(i, []).append((mass, T_body[:3, 3], R @ I @ R.T))
     links = []
     for i in range(len(joints)):
         items = parts.get(i, [])
         mass = sum(m for m, _, _ in items)
-        if mass == 0.0:
+        if not items:
             links.append(Link(mass=0.0, mu=None, com=(0.0, 0.0, 0.0)))
             continue
-        com = sum(m * c for m, c, _ in items) / mass
+        # a massless inertia (kept, never dropped) adds no parallel-axis term: any point will do
+        com = sum(m * c for m, c, _ in items) / mass if mass > 0 else items[0][1]
         I = np.zeros((3, 3))
         for m, c, Ic in items:
             d = c - com
@@ -279,6 +352,22 @@ def _mass_properties(chain: UrdfChain, joints: list[Joint]) -> list[Link]:
         except CBKitError as exc:
             raise URDFImportError(f"{chain.label}: the body of C-B link {i + 1}: {exc}") from None
     return links
+
+
+def _warn_mass_properties(label: str, link: str, mass: float, I: np.ndarray) -> None:
+    """Warn (never drop, never change) about an inertial no physical body has: rotational
+    inertia without mass, or principal moments that break the triangle inequality (real
+    files do, e.g. Talos'); ``cbkit compare`` reports how each engine reads them."""
+    import warnings
+
+    from cbkit.errors import CBKitWarning
+
+    if mass == 0.0 and I.any():
+        warnings.warn(f"{label}: link {link!r}: mass 0 with a non-zero inertia (kept as given)", CBKitWarning, stacklevel=3)
+    p = np.linalg.eigvalsh(0.5 * (I + I.T))
+    if p.sum() > 0 and 2 * p.max() > p.sum() * (1 + 1e-9):
+        warnings.warn(f"{label}: link {link!r}: principal moments {np.round(p, 9).tolist()} violate the triangle "
+                      "inequality (kept as given)", CBKitWarning, stacklevel=3)
 
 
 def from_urdf(

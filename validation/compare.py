@@ -22,8 +22,10 @@ from itertools import combinations
 
 import numpy as np
 
+import warnings
+
 from cbkit.dynamics import inverse_dynamics
-from cbkit.errors import CBKitError
+from cbkit.errors import CBKitError, CBKitWarning
 
 from .engines import ENGINE_NAMES, EngineInfo, UrdfModel, load_engine, read_urdf
 from .suite import ENGINE_QUANTITIES, cbkit_values, engine_values, scaled_error
@@ -308,7 +310,9 @@ def compare_urdf(
     findings = diagnose(model, q, keep_joint_dynamics)
     robot = None
     try:
-        robot = from_urdf(model.text, model.base, model.tip, gravity=gravity)
+        with warnings.catch_warnings():  # what the importer warns of, the diagnosis reports
+            warnings.simplefilter("ignore", CBKitWarning)
+            robot = from_urdf(model.text, model.base, model.tip, gravity=gravity)
     except CBKitError as exc:
         refused["cbkit"] = exc.one_line()
         findings.append(Finding("cbkit_import", model.label, f"C-B cannot import it: {exc.one_line()}"))

@@ -18,22 +18,19 @@ An engine that computes on the unfolded tree (the mimic as its own joint) gives
 
 from __future__ import annotations
 
-import io
 from dataclasses import dataclass, field
 
 import numpy as np
 import yourdfpy
 from lxml import etree
 
-from cbkit.converters.urdf_reader import urdf_bytes
-from cbkit.errors import EngineError
+from cbkit.converters.urdf_reader import URDF_PARSER, parse_urdf
+from cbkit.errors import EngineError, URDFImportError
 
 __all__ = ["UrdfModel", "UrdfJoint", "UrdfLink", "read_urdf", "MOVABLE"]
 
 MOVABLE = ("revolute", "continuous", "prismatic")
 
-#: XML parser that resolves no entity and fetches nothing, whatever the lxml version
-_PARSER = etree.XMLParser(resolve_entities=False, no_network=True, remove_comments=True, huge_tree=False)
 
 
 @dataclass(frozen=True)
@@ -181,7 +178,7 @@ def _drake_actuators(root) -> dict[str, tuple[float, float]]:
 
 
 def _normalised_text(root) -> str:
-    root = etree.fromstring(etree.tostring(root), _PARSER)  # a copy
+    root = etree.fromstring(etree.tostring(root), URDF_PARSER)  # a copy
     for tag in ("visual", "collision", "mujoco", "gazebo"):
         for el in list(root.iter(tag)):
             el.getparent().remove(el)
@@ -196,25 +193,18 @@ def read_urdf(source, base_link: str | None = None, tip_link: str | None = None)
 
     Raises
     ------
-    URDFImportError
-        A file that cannot be read.
     EngineError
-        A file that is not URDF, a tree that is not a tree, a floating or planar joint, an
+        A file that cannot be read or is not URDF (see
+        :func:`cbkit.converters.urdf_reader.parse_urdf`), a floating or planar joint, an
         unknown base or tip; the message names the file and the joint or link.
     """
-    label, data = urdf_bytes(source)
     try:
-        root = etree.fromstring(data, _PARSER)
-        # the element alone, without any DOCTYPE: nothing left for yourdfpy's parser to expand
-        urdf = yourdfpy.URDF.load(io.BytesIO(etree.tostring(root)), load_meshes=False, build_scene_graph=False,
-                                  build_collision_scene_graph=False, load_collision_meshes=False)
-    except Exception as exc:  # lxml and yourdfpy raise assorted types
-        raise EngineError(f"{label}: not a readable URDF: {' '.join(str(exc).split())}") from None
+        urdf, root, label = parse_urdf(source)
+    except URDFImportError as exc:
+        raise EngineError(exc.one_line()) from None
     robot = urdf.robot
     links = {}
     for l in robot.links:
-        if l.name in links:
-            raise EngineError(f"{label}: link {l.name!r} is defined twice")
         inertial = l.inertial
         links[l.name] = UrdfLink(
             l.name,
@@ -227,13 +217,6 @@ def read_urdf(source, base_link: str | None = None, tip_link: str | None = None)
     joints: dict[str, UrdfJoint] = {}
     parent_of: dict[str, str] = {}
     for j in robot.joints:
-        if j.name in joints:
-            raise EngineError(f"{label}: joint {j.name!r} is defined twice")
-        for end in (j.parent, j.child):
-            if end not in links:
-                raise EngineError(f"{label}: joint {j.name!r} names a link {end!r} that does not exist")
-        if j.child in parent_of:
-            raise EngineError(f"{label}: link {j.child!r} has two parent joints ({parent_of[j.child]!r}, {j.name!r})")
         if j.type not in MOVABLE + ("fixed",):
             raise EngineError(f"{label}: joint {j.name!r} is of type {j.type!r}; the engines compare fixed-base serial arms")
         parent_of[j.child] = j.name
@@ -249,9 +232,7 @@ def read_urdf(source, base_link: str | None = None, tip_link: str | None = None)
                                                 float(j.mimic.offset or 0.0)),
             rotor_inertia=rotor, gear_ratio=gear,
         )
-    roots = [l for l in links if l not in parent_of]
-    if len(roots) != 1:
-        raise EngineError(f"{label}: expected one root link, found {roots or 'none (the joints form a cycle)'}")
+    roots = [l for l in links if l not in parent_of]  # one, by parse_urdf
     for name, what in ((base_link, "base"), (tip_link, "tip")):
         if name is not None and name not in links:
             raise EngineError(f"{label}: no link {name!r} for the {what}")

@@ -1,0 +1,123 @@
+"""Hostile input: regression tests for the wrong answers and runaway searches found by
+trying cbkit as a hostile user would (damaged URDFs, impossible mass properties)."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+
+import cbkit
+from cbkit.cli import main
+from cbkit.converters.example_robots import example_robot_urdf
+from cbkit.converters.urdf import from_urdf, to_urdf, frame_link_name
+from cbkit.errors import CBKitWarning, RobotFileError, URDFImportError
+from cbkit.validation.suite import urdf_checks
+from cbkit.validation.urdf_ref import UrdfReference
+
+ARM = """<robot name="arm">
+  <link name="base"/>
+  <link name="l1"><inertial><origin xyz="0 0 0.2"/><mass value="2"/>
+    <inertia ixx="0.03" iyy="0.03" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial></link>
+  <link name="l2"><inertial><origin xyz="0.2 0 0"/><mass value="1"/>
+    <inertia ixx="0.002" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial></link>
+  <joint name="j1" type="revolute"><parent link="base"/><child link="l1"/><axis xyz="0 0 1"/>
+    <limit lower="-3" upper="3" effort="1" velocity="1"/></joint>
+  <joint name="j2" type="revolute"><parent link="l1"/><child link="l2"/><origin xyz="0 0 0.4"/><axis xyz="0 1 0"/>
+    <limit lower="-2" upper="2" effort="1" velocity="1"/></joint>
+</robot>"""
+
+
+def test_massless_inertia_is_kept_not_dropped():
+    """bolt.urdf (example-robot-data), tip FL_FOOT: the foot has mass 0 and an inertia.
+    Dropping it failed validation against Pinocchio on the original file at 3e-6."""
+    path = example_robot_urdf("bolt_description/robots/bolt.urdf")
+    with pytest.warns(CBKitWarning, match="FL_FOOT.*mass 0 with a non-zero inertia") as record:
+        ref = UrdfReference(str(path), None, "FL_FOOT")
+    assert {str(w.message).split("'")[1] for w in record} <= {"FL_FOOT", "FR_FOOT"}
+    results = urdf_checks(ref, states=30)
+    assert all(r.passed for r in results), [(r.check, r.max_rel) for r in results if not r.passed]
+    assert max(r.max_rel for r in results) < 1e-12
+
+
+@pytest.mark.parametrize("cut", [0.3, 0.5, 0.8, 0.95])
+def test_a_cut_urdf_is_an_error_not_a_shorter_robot(tmp_path, capsys, cut):
+    text = ARM[: int(len(ARM) * cut)]
+    with pytest.raises(URDFImportError, match="not well-formed XML"):
+        from_urdf(text)
+    path = tmp_path / "cut.urdf"
+    path.write_text(text)
+    assert main(["import-urdf", str(path), "-o", str(tmp_path / "cut.toml")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and str(path) in err and not (tmp_path / "cut.toml").exists()
+
+
+@pytest.mark.parametrize("text, match", [
+    (ARM + "garbage", "not well-formed"),
+    (ARM + ARM, "not well-formed"),
+    (ARM.replace('name="arm"', 'name="&undefined;"'), "not well-formed"),
+    (ARM.replace('<child link="l2"/>', '<child link="l1"/>'), "two parent joints"),
+    (ARM.replace('<joint name="j2"', '<joint name="j1"'), "joint 'j1' is defined twice"),
+    (ARM.replace('<link name="l2">', '<link name="l1">'), "link 'l1' is defined twice"),
+    (ARM.replace('<child link="l2"/>', '<child link="nowhere"/>'), "does not exist"),
+])
+def test_damaged_or_non_tree_urdf_is_refused(text, match):
+    with pytest.raises(URDFImportError, match=match):
+        from_urdf(text)
+
+
+def test_a_cycle_is_refused_at_once():
+    """A joint that is its own parent, or a loop beside the tree, made the chain search
+    grow without bound (MemoryError after ~55 s)."""
+    loop = ARM.replace("</robot>", '''<link name="a"/><link name="b"/>
+      <joint name="ab" type="fixed"><parent link="a"/><child link="b"/></joint>
+      <joint name="ba" type="fixed"><parent link="b"/><child link="a"/></joint></robot>''')
+    with pytest.raises(URDFImportError, match="not connected to the root"):
+        from_urdf(loop, tip_link="b")
+    self_loop = ARM.replace("</robot>", '''<link name="c"/>
+      <joint name="cc" type="fixed"><parent link="c"/><child link="c"/></joint></robot>''')
+    with pytest.raises(URDFImportError, match="not connected to the root"):
+        from_urdf(self_loop)
+
+
+def test_urdf_inertia_breaking_the_triangle_inequality_imports_with_a_warning():
+    text = ARM.replace('ixx="0.002" iyy="0.01" izz="0.01"', 'ixx="0.001" iyy="0.001" izz="0.05"')
+    with pytest.warns(CBKitWarning, match="link 'l2'.*triangle inequality"):
+        robot = from_urdf(text)
+    moments = np.linalg.eigvalsh(robot.links[-1].inertia_matrix)  # kept as given (in the C-B body axes)
+    np.testing.assert_allclose(moments, [0.001, 0.001, 0.05], atol=1e-15)
+
+
+def _toml(robot, **link_or_joint):
+    text = cbkit.robot_to_toml(robot)
+    for old, new in link_or_joint.values():
+        assert old in text
+        text = text.replace(old, new, 1)
+    return text
+
+
+@pytest.mark.parametrize("old, new, key", [
+    ("mass = 1.4", "mass = 0.0", "joint 1, key 'inertia'"),             # inertia without mass
+    ("inertia = [\n    2.0,\n    2.0,", "inertia = [\n    0.1,\n    0.1,", "joint 1, key 'inertia'"),  # 0.1 + 0.1 < 0.634
+    ("theta = 45.0", "theta = 95.0", "joint 2, key 'theta'"),           # reference outside 0/90
+])
+def test_robot_file_with_impossible_mass_properties_or_reference(old, new, key):
+    text = _toml(cbkit.load_robot("cincinnati_t3"), edit=(old, new))
+    with pytest.raises(RobotFileError, match=key):
+        cbkit.robot_from_toml(text, "t3.toml")
+
+
+def test_round_trip_of_a_massless_inertia_through_urdf():
+    robot = cbkit.random_robot(3, types="RP")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", CBKitWarning)
+        link = robot.links[0]
+        massless = cbkit.Robot(robot.name, robot.joints,
+                               (cbkit.Link(mass=0.0, inertia=link.inertia, mu=None, com=(0.0, 0.0, 0.0)),) + robot.links[1:])
+        again = from_urdf(to_urdf(massless), tip_link=frame_link_name(massless.n + 1), gravity=massless.gravity)
+    rng = np.random.default_rng(0)
+    q = rng.uniform(massless.limits[:, 0], massless.limits[:, 1], (20, massless.dof))
+    qd, qdd = rng.normal(size=q.shape), rng.normal(size=q.shape)
+    np.testing.assert_allclose(cbkit.inverse_dynamics(again, q, qd, qdd).tau,
+                               cbkit.inverse_dynamics(massless, q, qd, qdd).tau, rtol=1e-10, atol=1e-10)
