@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -131,14 +132,13 @@ def _cmd_dynamics(args) -> int:
 
 
 def _cmd_export_urdf(args) -> int:
-    from cbkit.converters.urdf import to_urdf
+    from cbkit.converters.urdf import to_urdf, write_urdf
 
     robot = load_robot(args.robot)
-    text = to_urdf(robot)
     if args.output == "-":
-        sys.stdout.write(text)
+        sys.stdout.write(to_urdf(robot))
     else:
-        Path(args.output).write_text(text, encoding="utf-8")
+        write_urdf(robot, args.output, force=args.force)
         print(f"wrote {args.output} ({robot.name}, {robot.dof} variables)")
     return EXIT_OK
 
@@ -148,6 +148,16 @@ def _cmd_validate(args) -> int:
     from cbkit.validation.run import run_validation
 
     engines = parse_engines(args.engines)
+    if args.states < 1:
+        raise InputError(f"--states must be at least 1, got {args.states}")
+    if args.seed < 0:
+        raise InputError(f"--seed must be >= 0, got {args.seed}")
+    if args.random_robots < 0:
+        raise InputError(f"--random-robots must be >= 0, got {args.random_robots}")
+    if (args.base or args.tip) and not args.urdf:
+        raise InputError("--base and --tip go with --urdf FILE")
+    if args.report and Path(args.report).exists() and not Path(args.report).is_dir():
+        raise InputError(f"--report {args.report}: exists and is not a folder")
     named = args.robots or ([] if (args.urdf or args.random_robots) else list(bundled_robots()))
     return run_validation(
         robots=named,
@@ -276,6 +286,7 @@ def _cmd_spaces(args) -> int:
 
     from tqdm import tqdm
 
+    from .files import write_text_atomic
     from .space_figures import projection_figures, view_figures, workspace_figures, workspace_viewer
     from .spaces import kinematic_spaces, write_curves_csv
     from .workspace import sample_workspace
@@ -304,7 +315,7 @@ def _cmd_spaces(args) -> int:
                    "convex_hull_volume_m3": sample.hull_volume, "maximum_reach_m": sample.reach,
                    "maximum_reach_q": sample.reach_q.tolist(), "total_link_length_m": sample.link_length,
                    "lee_yang_index": sample.lee_yang}
-        (out / f"{stem}_workspace.json").write_text(_json.dumps(summary, indent=2), encoding="utf-8")
+        write_text_atomic(out / f"{stem}_workspace.json", _json.dumps(summary, indent=2))
         conv = ", ".join(f"{n:,}: {v:.4g}" for n, v in sample.convergence)
         print(f"sampled workspace: volume {sample.volume:.4g} m^3 (bounds {sample.volume_bounds[0]:.4g}-"
               f"{sample.volume_bounds[1]:.4g}; by samples {conv}), convex hull {sample.hull_volume:.4g} m^3, "
@@ -464,6 +475,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("export-urdf", help="write the robot as URDF")
     p.add_argument("robot", metavar="ROBOT", help="bundled robot name or path to a robot .toml file")
     p.add_argument("-o", "--output", required=True, metavar="FILE", help="URDF file to write ('-' for stdout)")
+    p.add_argument("--force", action="store_true", help="replace an existing file that cbkit did not write")
     p.set_defaults(func=_cmd_export_urdf)
 
     p = sub.add_parser("validate", help="cross-check cbkit against Pinocchio, MuJoCo and Drake and write a report")
@@ -638,6 +650,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("cbkit: interrupted", file=sys.stderr)
         return 130
+    except Exception as exc:  # a bug, not bad input: still one line, and the way to see more
+        if os.environ.get("CBKIT_DEBUG"):
+            raise
+        print(f"cbkit: internal error: {type(exc).__name__}: {' '.join(str(exc).split())[:300]} "
+              "(set CBKIT_DEBUG=1 for the traceback, and please report it)", file=sys.stderr)
+        return EXIT_USAGE
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
+from .files import save_figure_atomic
 from .kinematics import forward_kinematics
 from .model import JointType, Robot
 from .state import joint_state
@@ -104,7 +105,4 @@ def draw(robot: Robot, q=None, title: str | None = None) -> Figure:
 
 def save_drawing(robot: Robot, path, q=None) -> Path:
     """Draw and save (the format from the file's suffix)."""
-    fig = draw(robot, q)
-    path = Path(path)
-    fig.savefig(path)
-    return path
+    return save_figure_atomic(draw(robot, q), Path(path))

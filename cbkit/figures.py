@@ -6,6 +6,8 @@ from __future__ import annotations
 from pathlib import Path
 
 from matplotlib.figure import Figure
+
+from .files import save_figure_atomic
 import numpy as np  # noqa: E402
 
 __all__ = ["sweep_figures", "save_figure", "simulation_figures"]
@@ -20,9 +22,7 @@ def save_figure(fig, out: Path, stem: str, formats: tuple[str, ...]) -> list[Pat
     """Save ``fig`` as ``out/stem.<fmt>`` for every format, close it, return the paths."""
     paths = []
     for fmt in formats:
-        path = Path(out) / f"{stem}.{fmt}"
-        fig.savefig(path)
-        paths.append(path)
+        paths.append(save_figure_atomic(fig, Path(out) / f"{stem}.{fmt}"))
     return paths
 
 

@@ -6,7 +6,7 @@ import os
 import tempfile
 from pathlib import Path
 
-__all__ = ["write_text_atomic"]
+__all__ = ["write_text_atomic", "write_bytes_atomic", "save_figure_atomic"]
 
 
 def _mode(path: Path) -> int:
@@ -21,13 +21,29 @@ def _mode(path: Path) -> int:
 
 
 def write_text_atomic(path, text: str) -> Path:
-    """Write ``text`` to a temporary file beside ``path``, then rename it over ``path``
-    (an interrupted or failed write leaves the old file, or none)."""
+    """Write ``text`` (UTF-8) to a temporary file beside ``path``, then rename it over
+    ``path``: an interrupted or failed write leaves the old file, or none. A symbolic link
+    at ``path`` is replaced, never written through."""
+    return write_bytes_atomic(path, text.encode("utf-8"))
+
+
+def save_figure_atomic(fig, path) -> Path:
+    """``fig.savefig`` (format from the suffix), complete or not at all."""
+    import io
+
+    path = Path(path)
+    buf = io.BytesIO()
+    fig.savefig(buf, format=path.suffix.lstrip(".").lower() or "png")
+    return write_bytes_atomic(path, buf.getvalue())
+
+
+def write_bytes_atomic(path, data: bytes) -> Path:
+    """As :func:`write_text_atomic`, for bytes."""
     path = Path(path)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
         os.chmod(tmp, _mode(path))  # mkstemp makes it private; give it what a plain write would
         os.replace(tmp, path)
     except BaseException:

@@ -46,7 +46,24 @@ _VARIABLES = MappingProxyType({"R": ("theta",), "P": ("h",), "S": ("theta", "phi
 
 
 def _finite(value: float) -> bool:
-    return isinstance(value, (int, float)) and math.isfinite(value)
+    try:
+        return isinstance(value, (int, float)) and math.isfinite(value)
+    except OverflowError:  # an int beyond any float
+        return False
+
+
+#: Largest magnitudes a robot may have. Beyond them the products of the recursions (mass
+#: times lever arm times rate squared, lever arms times forces) overflow to inf or lose
+#: every digit: 1e6 m is a thousand times the RMS's 15 m reach and 1e12 kg far past any
+#: machine; 1e6 m/s^2 is 1e5 g. A value past these is refused, not computed into NaN.
+BOUNDS = {"length": 1e6, "angle": 1e6, "mass": 1e12, "inertia": 1e18, "gravity": 1e6}
+
+
+def _bound_problems(key: str, value: float, kind: str) -> list[tuple[str, str]]:
+    if _finite(value) and abs(value) > BOUNDS[kind]:
+        unit = {"length": "m", "angle": "rad", "mass": "kg", "inertia": "kg m^2", "gravity": "m/s^2"}[kind]
+        return [(key, f"|{value:.3g}| exceeds {BOUNDS[kind]:g} {unit}, past which the dynamics overflow")]
+    return []
 
 
 def _limit_problems(key: str, limits: tuple[float, float] | None) -> list[tuple[str, str]]:
@@ -113,7 +130,11 @@ class Joint:
         for key in ("theta", "h", "r", "alpha", "beta", "a", "phi"):
             if not _finite(getattr(self, key)):
                 out.append((key, f"must be a finite number, got {getattr(self, key)!r}"))
+            out += _bound_problems(key, getattr(self, key), "length" if key in ("h", "r", "a") else "angle")
         out += _limit_problems("limits", self.limits)
+        for key in ("limits", "phi_limits"):
+            for v in getattr(self, key) or ():
+                out += _bound_problems(key, v, "length" if self.type is JointType.P and key == "limits" else "angle")
         if self.type is JointType.S:
             if self.phi_limits is None:
                 out.append(("phi_limits", "is required for an S joint"))
@@ -203,6 +224,11 @@ class Link:
             out.append(("mass", f"must be a finite number, got {self.mass!r}"))
         elif self.mass < 0:
             out.append(("mass", f"must be >= 0, got {self.mass!r}"))
+        out += _bound_problems("mass", self.mass, "mass")
+        for v in self.inertia if len(self.inertia) == 6 else ():
+            out += _bound_problems("inertia", v, "inertia")
+        for v in self.com or ():
+            out += _bound_problems("com", v, "length")
         if len(self.inertia) != 6 or not all(_finite(v) for v in self.inertia):
             out.append(("inertia", f"must be 6 finite numbers [Ixx, Iyy, Izz, Ixy, Iyz, Ixz], got {list(self.inertia)!r}"))
         else:
@@ -271,6 +297,9 @@ class Robot:
             problems.append(("gravity", f"must be a finite number, got {self.gravity!r}"))
         if not _finite(self.payload) or self.payload < 0:
             problems.append(("payload", f"must be a finite number >= 0, got {self.payload!r}"))
+        problems += _bound_problems("gravity", self.gravity, "gravity") + _bound_problems("payload", self.payload, "mass")
+        if len(self.name) > 200:
+            problems.append(("name", f"is {len(self.name)} characters long; at most 200"))
         if problems:
             raise ModelError("; ".join(f"{k}: {m}" for k, m in problems), problems)
 

@@ -69,6 +69,19 @@ def _is_number(v: Any) -> bool:
     return isinstance(v, (int, float)) and not isinstance(v, bool)
 
 
+def _finite_number(v: Any) -> bool:
+    try:
+        return math.isfinite(v)
+    except OverflowError:  # an integer beyond any float
+        return False
+
+
+def _show(v: Any) -> str:
+    """A value for a message, cut short (a file may hold a 400-digit number)."""
+    text = repr(v)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
 class _Collector:
     """Gathers every problem of one file before anything is raised."""
 
@@ -85,10 +98,10 @@ class _Collector:
             return None
         v = table[key]
         if not _is_number(v):
-            self.add(where, key, f"must be a number, got {type(v).__name__} {v!r}")
+            self.add(where, key, f"must be a number, got {type(v).__name__} {_show(v)}")
             return None
-        if not math.isfinite(v):
-            self.add(where, key, f"must be finite, got {v!r}")
+        if not _finite_number(v):
+            self.add(where, key, f"must be finite, got {_show(v)}")
             return None
         return float(v)
 
@@ -99,10 +112,10 @@ class _Collector:
             return None
         v = table[key]
         if not isinstance(v, list) or len(v) != length or not all(_is_number(x) for x in v):
-            self.add(where, key, f"must be a list of {length} numbers, got {v!r}")
+            self.add(where, key, f"must be a list of {length} numbers, got {_show(v)}")
             return None
-        if not all(math.isfinite(x) for x in v):
-            self.add(where, key, f"must be finite, got {v!r}")
+        if not all(_finite_number(x) for x in v):
+            self.add(where, key, f"must be finite, got {_show(v)}")
             return None
         return tuple(float(x) for x in v)
 
@@ -228,7 +241,11 @@ def _check_spaces(spaces: Any, names: list[str] | None, col: _Collector) -> None
     proj = spaces.get("projections", ["xz", "yz"])
     if not isinstance(proj, list) or not all(p in ("xz", "yz", "xy") for p in proj):
         col.add("spaces: ", "projections", f"must be a list of 'xz', 'yz', 'xy', got {proj!r}")
-    for k, view in enumerate(spaces.get("views", []), start=1):
+    views = spaces.get("views", [])
+    if not isinstance(views, list):
+        col.add("spaces: ", "views", f"must be an array of view tables, got {_show(views)}")
+        views = []
+    for k, view in enumerate(views, start=1):
         where = f"spaces, view {k}, "
         if not isinstance(view, dict):
             col.add(where, "view", "must be a table")
@@ -275,9 +292,11 @@ def robot_from_toml(text: str, path: str = "<string>") -> Robot:
         With every problem of the file, each naming the joint and the key.
     """
     try:
-        data = tomllib.loads(text)
+        data = tomllib.loads(text.removeprefix("\ufeff"))  # a UTF-8 byte-order mark is accepted
     except tomllib.TOMLDecodeError as exc:
         raise RobotFileError(path, [f"not valid TOML: {exc}"]) from None
+    except RecursionError:
+        raise RobotFileError(path, ["not valid TOML: arrays or tables nested too deeply"]) from None
     col = _Collector()
     for key in data:
         if key not in _TOP_KEYS:
@@ -335,15 +354,18 @@ def robot_from_toml(text: str, path: str = "<string>") -> Robot:
         settings["spaces"] = data["spaces"]
     if col.problems:
         raise RobotFileError(path, col.problems)
-    return Robot(
-        name=name,
-        source=source,
-        joints=tuple(p[0] for p in parts),
-        links=tuple(p[1] for p in parts),
-        gravity=9.81 if gravity is None else gravity,
-        payload=0.0 if payload is None else payload,
-        settings=settings,
-    )
+    try:
+        return Robot(
+            name=name,
+            source=source,
+            joints=tuple(p[0] for p in parts),
+            links=tuple(p[1] for p in parts),
+            gravity=9.81 if gravity is None else gravity,
+            payload=0.0 if payload is None else payload,
+            settings=settings,
+        )
+    except ModelError as exc:
+        raise RobotFileError(path, [f"key '{key}': {msg}" for key, msg in exc.problems]) from None
 
 
 def _plain(value: Any) -> Any:
@@ -389,7 +411,9 @@ def robot_to_toml(robot: Robot) -> str:
 
 def write_robot(robot: Robot, path: str | Path) -> None:
     """Write the robot file ``path`` (see :func:`robot_to_toml`)."""
-    Path(path).write_text(robot_to_toml(robot), encoding="utf-8")
+    from .files import write_text_atomic
+
+    write_text_atomic(path, robot_to_toml(robot))
 
 
 def bundled_robots() -> tuple[str, ...]:

@@ -8,6 +8,7 @@ from matplotlib.figure import Figure
 import numpy as np  # noqa: E402
 from matplotlib import cm, colors  # noqa: E402
 
+from .files import write_text_atomic
 from .figures import save_figure as _save  # noqa: E402
 from .spaces import KinematicSpaces, View  # noqa: E402
 from .workspace import WorkspaceSample  # noqa: E402
@@ -187,5 +188,5 @@ def workspace_viewer(sample: WorkspaceSample, robot_name: str, out: Path, stem: 
         "zmin": float(pts[:, 2].min()), "zmax": float(pts[:, 2].max()),
     }
     path = Path(out) / f"{stem}_workspace.html"
-    path.write_text(html, encoding="utf-8")
+    write_text_atomic(path, html)
     return path

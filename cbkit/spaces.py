@@ -14,6 +14,7 @@ accelerations too.
 from __future__ import annotations
 
 import csv
+import io
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -22,6 +23,7 @@ from typing import Any
 import numpy as np
 
 from .errors import InputError
+from .files import write_text_atomic
 from .kinematics import forward_kinematics
 from .model import Robot
 
@@ -198,13 +200,14 @@ def write_curves_csv(spaces: KinematicSpaces, path: str | Path) -> None:
     """Every curve point: curve, variable, value (deg or m), position, velocity and
     acceleration of the end effector (m, m/s, m/s^2)."""
     robot = spaces.robot
-    with open(path, "w", newline="", encoding="utf-8") as fh:
-        w = csv.writer(fh)
-        w.writerow(["curve", "variable", "value [deg or m]", "x [m]", "y [m]", "z [m]", "vx [m/s]", "vy [m/s]", "vz [m/s]",
-                    "ax [m/s2]", "ay [m/s2]", "az [m/s2]"])
-        for c in spaces.curves:
-            angle = robot.is_revolute_variable[robot.variable_names.index(c.variable)]
-            shown = np.rad2deg(c.values) if angle else c.values
-            for s in range(len(shown)):
-                w.writerow([c.number, c.variable, repr(float(shown[s])), *(repr(float(v)) for v in c.positions[s]),
-                            *(repr(float(v)) for v in c.velocities[s]), *(repr(float(v)) for v in c.accelerations[s])])
+    fh = io.StringIO(newline="")  # the table, then written whole: complete or absent
+    w = csv.writer(fh)
+    w.writerow(["curve", "variable", "value [deg or m]", "x [m]", "y [m]", "z [m]", "vx [m/s]", "vy [m/s]", "vz [m/s]",
+                "ax [m/s2]", "ay [m/s2]", "az [m/s2]"])
+    for c in spaces.curves:
+        angle = robot.is_revolute_variable[robot.variable_names.index(c.variable)]
+        shown = np.rad2deg(c.values) if angle else c.values
+        for s in range(len(shown)):
+            w.writerow([c.number, c.variable, repr(float(shown[s])), *(repr(float(v)) for v in c.positions[s]),
+                        *(repr(float(v)) for v in c.velocities[s]), *(repr(float(v)) for v in c.accelerations[s])])
+    write_text_atomic(path, fh.getvalue())

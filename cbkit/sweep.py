@@ -11,6 +11,7 @@ example's moving variable and the thesis' force and moment figures (``figures``)
 from __future__ import annotations
 
 import csv
+import io
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -18,6 +19,7 @@ import numpy as np
 
 from .dynamics import Dynamics, inverse_dynamics
 from .errors import InputError
+from .files import write_text_atomic
 from .model import Robot
 
 __all__ = ["Sweep", "sweep_states", "sweep_pose", "dynamic_sweep", "write_sweep_csv", "resolve_variable",
@@ -141,16 +143,17 @@ def write_sweep_csv(sweep: Sweep, path: str | Path) -> None:
     header += [f"tau_{v} [{'N m' if a else 'N'}]" for v, a in zip(sweep.robot.variable_names, sweep.robot.is_revolute_variable)]
     x = np.rad2deg(sweep.values) if sweep.is_angle else sweep.values
     d = sweep.dynamics
-    with open(path, "w", newline="", encoding="utf-8") as fh:
-        w = csv.writer(fh)
-        w.writerow(header)
-        for s in range(len(x)):
-            row = [x[s]]
-            for i in range(sweep.robot.n):
-                F, M = d.forces[s, i], d.moments[s, i]
-                row += [*F, np.linalg.norm(F), *M, np.linalg.norm(M)]
-            row += list(d.tau[s])
-            w.writerow([repr(float(v)) for v in row])
+    fh = io.StringIO(newline="")  # the table, then written whole: complete or absent
+    w = csv.writer(fh)
+    w.writerow(header)
+    for s in range(len(x)):
+        row = [x[s]]
+        for i in range(sweep.robot.n):
+            F, M = d.forces[s, i], d.moments[s, i]
+            row += [*F, np.linalg.norm(F), *M, np.linalg.norm(M)]
+        row += list(d.tau[s])
+        w.writerow([repr(float(v)) for v in row])
+    write_text_atomic(path, fh.getvalue())
 
 
 def sweep_figure_numbers(robot: Robot) -> tuple[str, str]:

@@ -132,6 +132,7 @@ def from_dh(
         raise DHTableError(f"{label}: no rows")
     joints: list[Joint] = []
     links: list[Link] = []
+    i = 0  # the row a problem is reported at (row 1 for the modified table's base offset)
     try:
         if convention == "modified" and (rows[0]["a"] != 0.0 or rows[0]["alpha"] != 0.0):
             joints.append(Joint(JointType.F, r=float(rows[0]["a"]), alpha=float(rows[0]["alpha"])))

@@ -19,6 +19,8 @@ orders and names the variables as cbkit does.
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import yourdfpy
 from lxml import etree
@@ -28,7 +30,7 @@ from cbkit.kinematics import com_in_body
 from cbkit.model import Joint, JointType, Robot
 from cbkit.notation import after_motion, frame_with_z, shape_matrix
 
-__all__ = ["to_urdf", "from_urdf", "write_urdf", "frame_link_name", "EFFORT_PLACEHOLDER", "VELOCITY_PLACEHOLDER",
+__all__ = ["to_urdf", "from_urdf", "write_urdf", "EXPORT_MARK", "frame_link_name", "EFFORT_PLACEHOLDER", "VELOCITY_PLACEHOLDER",
            "MINIMAL_MASS", "MINIMAL_INERTIA"]
 
 #: URDF requires effort and velocity limits; the thesis gives none. These values are
@@ -178,8 +180,34 @@ def to_urdf(robot: Robot) -> str:
     return etree.tostring(xml, pretty_print=True, xml_declaration=True, encoding="UTF-8").decode("utf-8")
 
 
-def write_urdf(robot: Robot, path) -> None:
-    """Write :func:`to_urdf` of the robot to ``path``."""
-    with open(path, "w", encoding="utf-8") as fh:
-        fh.write(to_urdf(robot))
+#: the comment that marks a URDF cbkit wrote (``cbkit export-urdf`` overwrites only those)
+EXPORT_MARK = "written by cbkit export-urdf"
+
+
+def write_urdf(robot: Robot, path, force: bool = False) -> Path:
+    """Write :func:`to_urdf` of the robot to ``path``, complete or not at all.
+
+    An existing file is replaced only if cbkit wrote it (it carries :data:`EXPORT_MARK`)
+    or ``force``; a symbolic link is never written through.
+
+    Raises
+    ------
+    URDFExportError
+        The file exists and is not cbkit's (without ``force``), or is a symbolic link.
+    """
+    from cbkit.files import write_text_atomic
+
+    path = Path(path)
+    if path.is_symlink():
+        raise URDFExportError(f"{path}: is a symbolic link; cbkit does not write through links")
+    if path.exists() and not force:
+        try:
+            ours = EXPORT_MARK in path.read_text(encoding="utf-8", errors="replace")[:2000]
+        except OSError:
+            ours = False
+        if not ours:
+            raise URDFExportError(f"{path}: exists and was not written by cbkit; give --force to replace it")
+    text = to_urdf(robot)
+    text = text.replace("?>\n", f"?>\n<!-- {EXPORT_MARK} {robot.name!r}: C-B frames as cb_frame<k> links -->\n", 1)
+    return write_text_atomic(path, text)
 from .urdf_reader import from_urdf  # noqa: E402  (import side of this module)

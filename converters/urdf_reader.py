@@ -147,6 +147,17 @@ def _check_tree(robot, label: str) -> None:
         if j.child in parent:
             raise URDFImportError(f"{label}: link {j.child!r} has two parent joints ({parent[j.child]!r}, {j.name!r})")
         parent[j.child] = j.name
+        if j.axis is not None:
+            axis = np.asarray(j.axis, dtype=float).ravel()
+            if axis.shape != (3,) or not np.isfinite(axis).all() or not axis.any():
+                raise URDFImportError(f"{label}: joint {j.name!r}: key 'axis' must be a non-zero finite 3-vector, "
+                                      f"got {axis.tolist()}")
+        if j.origin is not None and not np.isfinite(np.asarray(j.origin, dtype=float)).all():
+            raise URDFImportError(f"{label}: joint {j.name!r}: key 'origin' has a non-finite value")
+        for key in ("lower", "upper"):
+            v = getattr(j.limit, key, None) if j.limit is not None else None
+            if v is not None and not np.isfinite(v):
+                raise URDFImportError(f"{label}: joint {j.name!r}: key 'limit {key}' must be finite, got {v!r}")
     roots = [l for l in links if l not in parent]
     if len(roots) != 1:
         raise URDFImportError(f"{label}: expected one root link, found {sorted(roots) or 'none (the joints form a cycle)'}")
@@ -227,10 +238,11 @@ def _origin(j) -> np.ndarray:
 
 def _axis_frame(axis, label: str, name: str) -> np.ndarray:
     """A rotation (4x4) whose Z is the joint axis."""
-    a = np.array([1.0, 0, 0] if axis is None else axis, dtype=float)
-    norm = np.linalg.norm(a)
+    a = np.array([1.0, 0, 0] if axis is None else axis, dtype=float).ravel()
+    norm = np.linalg.norm(a) if a.shape == (3,) else np.nan
     if not np.isfinite(norm) or norm < 1e-12:
-        raise URDFImportError(f"{label}: joint {name!r}: key 'axis' must be a non-zero vector, got {axis!r}")
+        raise URDFImportError(f"{label}: joint {name!r}: key 'axis' must be a non-zero finite 3-vector, got "
+                              f"{np.asarray(axis).tolist() if axis is not None else None!r}")
     A = np.eye(4)
     A[:3, :3] = frame_with_z(a)
     return A

@@ -29,6 +29,7 @@ ARM = """<robot name="arm">
 </robot>"""
 
 
+@pytest.mark.filterwarnings("ignore::cbkit.errors.CBKitWarning")
 def test_massless_inertia_is_kept_not_dropped():
     """bolt.urdf (example-robot-data), tip FL_FOOT: the foot has mass 0 and an inertia.
     Dropping it failed validation against Pinocchio on the original file at 3e-6."""
@@ -121,3 +122,142 @@ def test_round_trip_of_a_massless_inertia_through_urdf():
     qd, qdd = rng.normal(size=q.shape), rng.normal(size=q.shape)
     np.testing.assert_allclose(cbkit.inverse_dynamics(again, q, qd, qdd).tau,
                                cbkit.inverse_dynamics(massless, q, qd, qdd).tau, rtol=1e-10, atol=1e-10)
+
+
+def _t3_text():
+    from importlib import resources
+
+    return (resources.files("cbkit.robots") / "cincinnati_t3.toml").read_text()
+
+
+@pytest.mark.parametrize("old, new, message", [
+    ("mass = 1.4", "mass = 1" + "0" * 400, "joint 1, key 'mass': must be finite"),     # an int beyond any float
+    ("mass = 1.4", "mass = " + "[" * 5000 + "]" * 5000, "nested too deeply"),
+    ("h = 1.5", "h = 1e308", "joint 1, key 'h': |1e+308| exceeds"),                    # every output would be inf
+    ("limits = [-120.0, 120.0]", "limits = [-1e308, 1e308]", "joint 1, key 'limits'"),
+    ("gravity = 9.81", "gravity = 1e308", "key 'gravity'"),
+    ('name = "Cincinnati Milacron T3"', 'name = "' + "x" * 1_000_000 + '"', "key 'name': is 1000000 characters"),
+])
+def test_hostile_robot_files_are_one_line_errors(tmp_path, capsys, old, new, message):
+    text = _t3_text()
+    assert old in text
+    path = tmp_path / "bad.toml"
+    path.write_text(text.replace(old, new, 1))
+    assert main(["table", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and str(path) in err and message in err
+    assert len(err) < 2000  # a 400-digit number or a 1 MB name is cut short in the message
+
+
+def test_spaces_views_not_a_list(tmp_path, capsys):
+    import re
+
+    path = tmp_path / "views.toml"
+    path.write_text(re.sub(r"views = \[.*?\n\]\n", "views = 5\n", _t3_text(), count=1, flags=re.S))
+    assert main(["spaces", str(path), "--out", str(tmp_path / "o")]) == 2
+    assert "key 'views': must be an array" in capsys.readouterr().err
+
+
+def test_a_utf8_byte_order_mark_is_accepted(tmp_path):
+    path = tmp_path / "bom.toml"
+    path.write_bytes(b"\xef\xbb\xbf" + _t3_text().encode())
+    robot, bundled = cbkit.load_robot(path), cbkit.load_robot("cincinnati_t3")
+    assert robot.joints == bundled.joints and robot.links == bundled.links
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["validate", "--states", "0"], "--states must be at least 1"),
+    (["validate", "--states", "-1"], "--states must be at least 1"),
+    (["validate", "--seed", "-1"], "--seed must be >= 0"),
+    (["validate", "--base", "foo"], "--base and --tip go with --urdf"),
+    (["validate", "--check-baseline", "--update-baseline"], "choose one"),
+    (["sweep", "cincinnati_t3", "--steps", "0"], "--steps must be at least 2"),
+])
+def test_cli_refuses_bad_arguments_before_any_work(argv, message, capsys):
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert message in err and err.count("\n") == 1
+
+
+def test_validate_report_naming_a_file_fails_first(tmp_path, capsys):
+    target = tmp_path / "report"
+    target.write_text("not a folder")
+    assert main(["validate", "ibm_7576_scara", "--states", "2", "--report", str(target), "--no-progress"]) == 2
+    assert "is not a folder" in capsys.readouterr().err
+    assert target.read_text() == "not a folder"
+
+
+@pytest.mark.parametrize("edit, message", [
+    (('<axis xyz="0 0 1"/>', '<axis xyz="0 1"/>'), "key 'axis' must be a non-zero finite 3-vector"),
+    (('<origin xyz="0 0 0.4"/>', '<origin xyz="0 nan 0.4"/>'), "key 'origin' has a non-finite value"),
+])
+def test_bad_urdf_vectors_name_the_joint(tmp_path, capsys, edit, message):
+    path = tmp_path / "bad.urdf"
+    path.write_text(ARM.replace(*edit, 1))
+    for argv in (["import-urdf", str(path), "-o", str(tmp_path / "x.toml")], ["compare", str(path)]):
+        assert main(argv) == 2
+        err = capsys.readouterr().err
+        assert message in err and str(path) in err and err.count("\n") == 1
+
+
+def test_export_urdf_never_overwrites_a_foreign_file_nor_writes_through_a_link(tmp_path, capsys):
+    own = tmp_path / "t3.urdf"
+    assert main(["export-urdf", "cincinnati_t3", "-o", str(own)]) == 0
+    assert main(["export-urdf", "cincinnati_t3", "-o", str(own)]) == 0  # its own file: replaced
+    foreign = tmp_path / "mine.urdf"
+    foreign.write_text("<robot name='mine'/>")
+    assert main(["export-urdf", "cincinnati_t3", "-o", str(foreign)]) == 2
+    assert foreign.read_text() == "<robot name='mine'/>" and "--force" in capsys.readouterr().err
+    assert main(["export-urdf", "cincinnati_t3", "-o", str(foreign), "--force"]) == 0
+    link = tmp_path / "link.urdf"
+    link.symlink_to(own)
+    before = own.read_text()
+    assert main(["export-urdf", "cincinnati_t3", "-o", str(link), "--force"]) == 2
+    assert own.read_text() == before and link.is_symlink()
+
+
+def test_written_files_are_complete_or_absent(tmp_path, monkeypatch):
+    """A write that fails half-way leaves the old file untouched and no temporary file."""
+    from cbkit import files
+
+    path = tmp_path / "robot.toml"
+    cbkit.write_robot(cbkit.load_robot("cincinnati_t3"), path)
+    before = path.read_text()
+
+    def broken(fd, *args, **kwargs):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(files.os, "fdopen", broken)
+    with pytest.raises(OSError):
+        cbkit.write_robot(cbkit.load_robot("ibm_7576_scara"), path)
+    assert path.read_text() == before
+    assert [p.name for p in tmp_path.iterdir()] == ["robot.toml"]
+
+
+def test_dh_table_with_missing_columns_names_the_row():
+    from cbkit.converters.dh import from_dh
+    from cbkit.errors import DHTableError
+
+    with pytest.raises(DHTableError, match="row 1: key 'a' is missing"):
+        from_dh([{"type": "R"}], "modified")
+
+
+def test_an_unexpected_error_is_one_line_not_a_traceback(monkeypatch, capsys):
+    import cbkit.cli
+
+    def boom(args):
+        raise ZeroDivisionError("a bug")
+
+    monkeypatch.setattr(cbkit.cli, "_cmd_robots", boom)
+    monkeypatch.delenv("CBKIT_DEBUG", raising=False)
+    parser_func = cbkit.cli.build_parser
+    monkeypatch.setattr(cbkit.cli, "build_parser", lambda: _with_func(parser_func(), "robots", boom))
+    assert main(["robots"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("cbkit: internal error: ZeroDivisionError: a bug") and err.count("\n") == 1
+
+
+def _with_func(parser, command, func):
+    for action in parser._subparsers._group_actions:
+        action.choices[command].set_defaults(func=func)
+    return parser
