@@ -255,6 +255,29 @@ def _recursive(loads: LinkLoads) -> tuple[np.ndarray, np.ndarray]:
     return forces, moments
 
 
+#: memory one batch of the matrix method's [A] may take; larger batches run in chunks
+_MATRIX_BYTES = 256 * 2**20
+
+
+def _matrix_method(loads: LinkLoads, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Solve ``[A] x = [b]`` state by state, in chunks of states whose (6n x 6n) matrices
+    fit in :data:`_MATRIX_BYTES` (a 200-joint chain's 1e3 states would ask for 10 GiB)."""
+    batch = loads.force.shape[:-2]
+    flat = LinkLoads(*(a.reshape((-1,) + a.shape[len(batch):]) for a in
+                       (loads.force, loads.moment, loads.com, loads.joints, loads.load_force)))
+    N = flat.force.shape[0]
+    chunk = max(1, _MATRIX_BYTES // (8 * (6 * n) ** 2))
+    x = np.empty((N, n, 2, 3))
+    for start in range(0, N, chunk):
+        part = LinkLoads(*(a[start:start + chunk] for a in (flat.force, flat.moment, flat.com, flat.joints, flat.load_force)))
+        A, b = _assemble(part)
+        # LU solve, not A^-1 b: one factorisation instead of an inverse and a product,
+        # and backward-stable where forming the inverse would amplify rounding.
+        x[start:start + chunk] = np.linalg.solve(A, b[..., None])[..., 0].reshape(-1, n, 2, 3)
+    x = x.reshape(batch + (n, 2, 3))
+    return x[..., 0, :], x[..., 1, :]
+
+
 def generalized_forces(robot: Robot, k: Kinematics, forces: np.ndarray, moments: np.ndarray) -> np.ndarray:
     """tau from the joint wrenches by virtual work (conventions, "Dynamics outputs").
 
@@ -378,9 +401,5 @@ def inverse_dynamics(
     if method == "recursive":
         forces, moments = _recursive(loads)
     else:
-        A, b = _assemble(loads)
-        # LU solve, not A^-1 b: one factorisation instead of an inverse and a product,
-        # and backward-stable where forming the inverse would amplify rounding.
-        x = np.linalg.solve(A, b[..., None])[..., 0].reshape(b.shape[:-1] + (robot.n, 2, 3))
-        forces, moments = x[..., 0, :], x[..., 1, :]
+        forces, moments = _matrix_method(loads, robot.n)
     return Dynamics(tau=generalized_forces(robot, k, forces, moments), forces=forces, moments=moments)

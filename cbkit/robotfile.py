@@ -27,6 +27,8 @@ from .model import Joint, JointType, Link, Robot
 __all__ = ["load_robot", "bundled_robots", "robot_from_toml", "robot_to_toml", "write_robot"]
 
 _TOP_KEYS = {"name", "source", "gravity", "payload", "joints", "sweep", "spaces"}
+#: more points than any figure can show; past it a file asks for gigabytes
+MAX_SWEEP_STEPS = 100_000
 _SWEEP_KEYS = {"variable", "steps", "values", "figures"}
 _SPACES_KEYS = {"source", "base", "base_value", "section", "fixed", "projections", "views", "curves", "figures"}
 _VIEW_KEYS = {"figure", "space", "viewpoint", "shade", "section"}
@@ -332,8 +334,8 @@ def robot_from_toml(text: str, path: str = "<string>") -> Robot:
             if not isinstance(var, str) or (known and var not in names):
                 col.add("sweep: ", "variable", f"must name a joint variable ({', '.join(names)}), got {var!r}")
             steps = sweep.get("steps", 2)
-            if not isinstance(steps, int) or isinstance(steps, bool) or steps < 2:
-                col.add("sweep: ", "steps", f"must be an integer >= 2, got {steps!r}")
+            if not isinstance(steps, int) or isinstance(steps, bool) or not 2 <= steps <= MAX_SWEEP_STEPS:
+                col.add("sweep: ", "steps", f"must be an integer from 2 to {MAX_SWEEP_STEPS}, got {_show(steps)}")
             values = sweep.get("values", {})
             if not isinstance(values, dict):
                 col.add("sweep: ", "values", "must be a table of variable = value (deg, or m for h)")

@@ -27,6 +27,10 @@ from .files import write_text_atomic
 from .kinematics import forward_kinematics
 from .model import Robot
 
+#: states of the revolved curves at the most: each holds its frames (a few kB), so 2e6 is
+#: a few GB; the thesis' figures need about 1e4
+MAX_SPACE_STATES = 2_000_000
+
 __all__ = ["Curve", "KinematicSpaces", "View", "kinematic_spaces", "write_curves_csv", "spaces_spec"]
 
 
@@ -141,6 +145,10 @@ def kinematic_spaces(
     if resolution < 2 or revolutions < 2:
         raise InputError(f"resolution and revolutions must be at least 2, got {resolution}, {revolutions}")
     spec = spaces_spec(robot)
+    states = resolution * revolutions * len(spec["curves"])
+    if states > MAX_SPACE_STATES:
+        raise InputError(f"resolution x revolutions x curves = {states:,} states; at most {MAX_SPACE_STATES:,} "
+                         f"(the 3-D views hold the frames of every one)")
     base = spec["base"]
     b = robot.variable_names.index(base)
     q0 = robot.home.copy()

@@ -100,8 +100,10 @@ def sweep_states(robot: Robot, variable: str | int | None = None, steps: int | N
     """
     name = resolve_variable(robot, variable)
     steps = int(steps or robot.settings.get("sweep", {}).get("steps", 61))
-    if steps < 2:
-        raise InputError(f"steps must be at least 2, got {steps}")
+    from .robotfile import MAX_SWEEP_STEPS
+
+    if not 2 <= steps <= MAX_SWEEP_STEPS:
+        raise InputError(f"steps must be from 2 to {MAX_SWEEP_STEPS}, got {steps}")
     k = robot.variable_names.index(name)
     lo, hi = robot.limits[k]
     q = np.tile(sweep_pose(robot), (steps, 1))

@@ -261,3 +261,40 @@ def _with_func(parser, command, func):
     for action in parser._subparsers._group_actions:
         action.choices[command].set_defaults(func=func)
     return parser
+
+
+def test_validate_urdf_where_a_link_and_a_joint_share_a_name(tmp_path):
+    """b1-z1.urdf (example-robot-data): buildReducedModel raised 'Several frames match the
+    filter'; off-chain joints are now held at zero in the full model."""
+    from cbkit.validation.run import run_validation
+
+    path = example_robot_urdf("b1_description/urdf/b1-z1.urdf")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", CBKitWarning)
+        status = run_validation([], states=5, report_dir=None, progress=False, urdf=str(path), tip_link="gripperMover",
+                                engines=("pinocchio",), probes=False)
+    assert status == 0
+
+
+def test_resource_bounds_refuse_before_allocating(tmp_path, capsys):
+    text = _t3_text().replace("steps = 61", "steps = 1000000000", 1)
+    path = tmp_path / "steps.toml"
+    path.write_text(text)
+    assert main(["table", str(path)]) == 2
+    assert "key 'steps': must be an integer from 2 to 100000" in capsys.readouterr().err
+    assert main(["spaces", "cincinnati_t3", "--resolution", "100000", "--revolutions", "1000", "--out", str(tmp_path)]) == 2
+    assert "at most 2,000,000" in capsys.readouterr().err
+
+
+def test_matrix_method_runs_in_chunks_and_equals_the_recursion(monkeypatch):
+    import cbkit.dynamics
+
+    monkeypatch.setattr(cbkit.dynamics, "_MATRIX_BYTES", 8 * (6 * 7) ** 2 * 3)  # three states a chunk
+    robot = cbkit.random_robot(5, n=7)
+    rng = np.random.default_rng(1)
+    q = rng.uniform(robot.limits[:, 0], robot.limits[:, 1], (2, 5, robot.dof))
+    qd, qdd = rng.normal(size=q.shape), rng.normal(size=q.shape)
+    m = cbkit.inverse_dynamics(robot, q, qd, qdd, method="matrix")
+    r = cbkit.inverse_dynamics(robot, q, qd, qdd)
+    assert m.forces.shape == (2, 5, robot.n, 3)
+    np.testing.assert_allclose(m.moments, r.moments, rtol=0, atol=1e-10 * max(1, np.abs(r.moments).max()))

@@ -132,6 +132,9 @@ def _result(robot: Robot, check: str, scen: Scenario, value, reference, quantity
     )
 
 
+#: longest chain the literal derivative sums (O(n^4)) are checked on
+MAX_ORACLE_JOINTS = 24
+
 #: the quantities every engine gives, as (key in the value dicts, label, tolerance key)
 ENGINE_QUANTITIES = (
     ("frames", "FK", "frames"),
@@ -327,15 +330,18 @@ def run_checks(
         results.extend(_checks(robot, ref, scen, loaded))
         if progress is not None:
             progress()
-    # the derivative-matrix recursion against the literal sums of eq. 2.21 and 2.30
-    scen = scenarios(robot, min(states, 20), seed)[1]
-    k = forward_kinematics(robot, scen.q, scen.qd, scen.qdd)
-    H, Hd, Hdd = derivative_sums(robot, scen.q, scen.qd, scen.qdd)
-    sums = Scenario("random (first 20)", scen.q, scen.qd, scen.qdd)
-    results.append(
-        _result(robot, "derivative sums (eq. 2.21, 2.30)", sums,
-                np.concatenate([k.frames, k.frames_dot, k.frames_ddot], -1), np.concatenate([H, Hd, Hdd], -1),
-                "derivative_sums")
-    )
+    # the derivative-matrix recursion against the literal sums of eq. 2.21 and 2.30: an
+    # O(n^4) oracle, sampled on 20 states and skipped past 24 joints (150 joints: > 60 s)
+    if robot.n <= MAX_ORACLE_JOINTS:
+        scen = scenarios(robot, min(states, 20), seed)[1]
+        k = forward_kinematics(robot, scen.q, scen.qd, scen.qdd)
+        H, Hd, Hdd = derivative_sums(robot, scen.q, scen.qd, scen.qdd)
+        sums = Scenario("random (first 20)", scen.q, scen.qd, scen.qdd)
+        results.append(
+            _result(robot, "derivative sums (eq. 2.21, 2.30)", sums,
+                    np.concatenate([k.frames, k.frames_dot, k.frames_ddot], -1), np.concatenate([H, Hd, Hdd], -1),
+                    "derivative_sums")
+        )
+
     results.extend(round_trip_checks(robot, min(states, 200), seed))
     return results

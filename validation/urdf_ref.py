@@ -3,7 +3,7 @@
 ``cbkit validate --urdf FILE`` imports the arm with
 :func:`cbkit.converters.urdf.from_urdf` and compares cbkit on the imported robot with
 Pinocchio on the original file (not on a re-export). Joints off the chain are locked at
-zero (``pinocchio.buildReducedModel``), which attaches their links rigidly where they
+zero, with zero rate and acceleration, which attaches their links rigidly where they
 hang, as the importer does. Compared: the origins of the movable joints and of the tip
 link, their velocities and classical accelerations, the joint axes, the tip link's
 frame, tau and the joint wrenches, all in the base link's frame.
@@ -56,13 +56,16 @@ class UrdfReference:
             full = pin.buildModelFromXML(source)
         else:
             full = pin.buildModelFromUrdf(str(source))
-        lock = [jid for jid in range(1, full.njoints) if full.names[jid] not in names]
-        self.model = pin.buildReducedModel(full, lock, pin.neutral(full)) if lock else full
+        # joints off the chain stay at zero (pin.neutral) with zero rate and acceleration,
+        # which is their links attached rigidly where they hang, as the importer does;
+        # (buildReducedModel would do the same, but fails on a URDF whose link and joint
+        # share a name: "Several frames match the filter")
+        self.model = full
         self.model.gravity.linear = np.array([0.0, 0.0, -self.robot.gravity])
         self.data = self.model.createData()
         self.ids = [self.model.getJointId(n) for n in names]
-        self.tip_frame = self.model.getFrameId(self.chain.tip)
-        self.base_frame = self.model.getFrameId(self.chain.base)
+        self.tip_frame = self.model.getFrameId(self.chain.tip, pin.FrameType.BODY)  # a joint may share the name
+        self.base_frame = self.model.getFrameId(self.chain.base, pin.FrameType.BODY)
         self.movable = [i for i, j in enumerate(self.robot.joints) if j.type.nvars]
         self.axes_local = [np.asarray(j.axis if j.axis is not None else [1.0, 0, 0], float) for j in self.chain.movable]
         self.axes_local = [a / np.linalg.norm(a) for a in self.axes_local]

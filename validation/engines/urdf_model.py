@@ -146,13 +146,15 @@ class UrdfModel:
         return G, np.array([p[1] for p in pairs])
 
     def weightless_moving_links(self) -> tuple[str, ...]:
-        """Links moved by a movable joint with no mass or no rotational inertia (a
-        principal moment below 1e-15 kg m^2, MuJoCo's mjMINVAL): MuJoCo refuses them."""
+        """Links MuJoCo refuses as they stand: moved by a movable joint with no mass or no
+        rotational inertia, or (moving or not) with mass and a principal moment below
+        1e-15 kg m^2, MuJoCo's mjMINVAL ("inertia must have positive eigenvalues")."""
+        moving = {j.child for j in self.joints.values() if j.type in MOVABLE}
         out = []
-        for j in self.joints.values():
-            link = self.links[j.child]
-            if j.type in MOVABLE and (link.mass <= 0.0 or np.linalg.eigvalsh(link.inertia).min() < 1e-15):
-                out.append(j.child)
+        for name, link in self.links.items():
+            low = np.linalg.eigvalsh(0.5 * (link.inertia + link.inertia.T)).min() < 1e-15
+            if (name in moving and (link.mass <= 0.0 or low)) or (link.mass > 0.0 and low):
+                out.append(name)
         return tuple(out)
 
 
