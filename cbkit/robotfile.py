@@ -436,6 +436,14 @@ def load_robot(name_or_path: str | Path) -> Robot:
     """
     text_name = str(name_or_path)
     path = Path(text_name)
+    # a bare bundled name is the bundled robot, even if a file of that name lies in the
+    # working folder (write ./cincinnati_t3 for the file)
+    bare = isinstance(name_or_path, str) and path.parent == Path(".") and not text_name.startswith(".")
+    if bare and text_name in bundled_robots():
+        res = resources.files("cbkit.robots") / f"{text_name}.toml"
+        return robot_from_toml(res.read_text(encoding="utf-8"), f"{text_name}.toml (bundled)")
+    if path.is_dir():
+        raise RobotNotFoundError(f"{text_name}: is a folder, not a robot file")
     if path.is_file():
         try:
             text = path.read_text(encoding="utf-8")

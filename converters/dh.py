@@ -19,6 +19,7 @@ C-B body frame.
 from __future__ import annotations
 
 import csv
+import io
 import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -43,19 +44,39 @@ def read_dh_csv(path: str | Path) -> list[dict[str, Any]]:
     """Read a DH table CSV (see :data:`DH_COLUMNS`) into SI rows for :func:`from_dh`."""
     label = str(path)
     try:
-        with open(path, newline="", encoding="utf-8") as fh:
-            reader = csv.DictReader(row for row in fh if row.strip() and not row.lstrip().startswith("#"))
-            raw = list(reader)
-            header = reader.fieldnames or []
+        data = Path(path).read_bytes()
     except OSError as exc:
         raise DHTableError(f"{label}: cannot read: {exc.strerror or exc}") from None
+    try:
+        text = data.decode("utf-8-sig")  # a byte-order mark is accepted
+    except UnicodeDecodeError as exc:
+        raise DHTableError(f"{label}: not UTF-8 text (byte {exc.start})") from None
+    if len(text) > 1_000_000:
+        raise DHTableError(f"{label}: {len(text):,} characters; a DH table has at most 1,000,000")
+    try:
+        csv.field_size_limit(10_000)  # a field of a DH table is a name or a number
+        reader = csv.reader(row for row in io.StringIO(text, newline="") if row.strip() and not row.lstrip().startswith("#"))
+        lines = list(reader)
+    except csv.Error as exc:
+        raise DHTableError(f"{label}: not a readable CSV table: {exc}") from None
+    header = [h.strip() for h in lines[0]] if lines else []
     problems = [f"column '{c}' is missing" for c in DH_COLUMNS if c not in header]
     problems += [f"column '{c}' is not a DH-table column" for c in header if c not in DH_COLUMNS + _MASS_COLUMNS]
+    problems += [f"column '{c}' appears {header.count(c)} times" for c in dict.fromkeys(header) if header.count(c) > 1]
+    given = [c for c in _MASS_COLUMNS if c in header]
+    if given and len(given) != len(_MASS_COLUMNS):
+        problems.append(f"mass columns {', '.join(given)} without {', '.join(c for c in _MASS_COLUMNS if c not in header)}: "
+                        "give all of mass, cx, cy, cz, Ixx, Iyy, Izz, Ixy, Iyz, Ixz or none")
+    raw = []
+    for k, values in enumerate(lines[1:], start=1):
+        if len(values) != len(header):
+            problems.append(f"row {k}: {len(values)} values for {len(header)} columns")
+        raw.append(dict(zip(header, values)))
     if problems:
         raise DHTableError(f"{label}: " + "; ".join(problems))
     rows = []
     for i, r in enumerate(raw, start=1):
-        row: dict[str, Any] = {"type": (r["type"] or "").strip().upper()}
+        row: dict[str, Any] = {"type": (r.get("type") or "").strip().upper()}
         for key in DH_COLUMNS[1:] + tuple(c for c in _MASS_COLUMNS if c in header):
             try:
                 value = float(r[key])

@@ -137,6 +137,13 @@ def _check_tree(robot, label: str) -> None:
         if l.name in links:
             raise URDFImportError(f"{label}: link {l.name!r} is defined twice")
         links.add(l.name)
+        inertial = l.inertial
+        if inertial is not None:
+            values = [inertial.mass or 0.0]
+            values += [] if inertial.inertia is None else list(np.asarray(inertial.inertia, dtype=float).ravel())
+            values += [] if inertial.origin is None else list(np.asarray(inertial.origin, dtype=float).ravel())
+            if not np.isfinite(values).all():
+                raise URDFImportError(f"{label}: link {l.name!r}: key 'inertial' has a non-finite value")
     for j in robot.joints:
         if j.name in joints:
             raise URDFImportError(f"{label}: joint {j.name!r} is defined twice")
@@ -225,8 +232,9 @@ def urdf_chain(source, base_link: str | None = None, tip_link: str | None = None
             raise URDFImportError(f"{label}: joint {j.name!r} is a mimic joint, which C-B cannot express as its own variable")
         if j.type not in _MOVABLE and j.type != "fixed":
             raise URDFImportError(f"{label}: joint {j.name!r} is of type {j.type!r}, which C-B cannot express (R, P and fixed only)")
-        if j.type in ("revolute", "prismatic") and (j.limit is None or j.limit.lower is None or j.limit.upper is None):
-            raise URDFImportError(f"{label}: joint {j.name!r}: key 'limit' (lower and upper) is missing")
+        if j.type in ("revolute", "prismatic") and j.limit is None:
+            raise URDFImportError(f"{label}: joint {j.name!r}: key 'limit' is missing (URDF requires it on revolute "
+                                  "and prismatic joints)")
     if not any(j.type in _MOVABLE for j in chain):
         raise URDFImportError(f"{label}: no movable joint between {base!r} and {tip_link!r}")
     return UrdfChain(urdf, label, base, tip_link, chain)
@@ -276,7 +284,8 @@ def _cb_joints(chain: UrdfChain) -> list[Joint]:
         if j.type == "continuous":
             lo, hi = -np.pi, np.pi
         else:
-            lo, hi = float(j.limit.lower), float(j.limit.upper)
+            # a <limit> without lower or upper is valid URDF: both default to 0
+            lo, hi = float(j.limit.lower or 0.0), float(j.limit.upper or 0.0)
             if not (np.isfinite(lo) and np.isfinite(hi)) or lo > hi:
                 raise URDFImportError(f"{chain.label}: joint {j.name!r}: key 'limit' must have finite lower <= upper, got {lo}, {hi}")
         ref = float(np.clip(0.0, lo, hi))

@@ -298,3 +298,102 @@ def test_matrix_method_runs_in_chunks_and_equals_the_recursion(monkeypatch):
     r = cbkit.inverse_dynamics(robot, q, qd, qdd)
     assert m.forces.shape == (2, 5, robot.n, 3)
     np.testing.assert_allclose(m.moments, r.moments, rtol=0, atol=1e-10 * max(1, np.abs(r.moments).max()))
+
+
+def test_dh_table_problems_are_named(tmp_path):
+    from cbkit.converters.dh import read_dh_csv
+    from cbkit.errors import DHTableError
+
+    good = "type,a,alpha,d,theta,lower,upper\nR,0.1,90,0.2,0,-90,90\n"
+    cases = {
+        "latin1.csv": (good.replace("R,0.1", "R,0.1").encode() + "# é\n".encode("latin-1"), "not UTF-8"),
+        "dup.csv": (good.replace("type,a,", "type,type,a,").encode(), "column 'type' appears 2 times"),
+        "extra.csv": (good.replace("-90,90\n", "-90,90,7\n").encode(), "row 1: 8 values for 7 columns"),
+        "mass.csv": (good.replace("upper\n", "upper,mass\n").replace("90\n", "90,2\n").encode(), "without cx"),
+        "huge.csv": (good.replace("R,0.1", "R," + "1" * 131072).encode(), "not a readable CSV"),
+    }
+    for name, (data, message) in cases.items():
+        path = tmp_path / name
+        path.write_bytes(data)
+        with pytest.raises(DHTableError, match=message):
+            read_dh_csv(path)
+    bom = tmp_path / "bom.csv"
+    bom.write_bytes(b"\xef\xbb\xbf" + good.encode())
+    assert read_dh_csv(bom)[0]["type"] == "R"
+
+
+def test_urdf_limit_without_lower_and_upper_defaults_to_zero():
+    text = ARM.replace('<limit lower="-2" upper="2" effort="1" velocity="1"/>', '<limit effort="1" velocity="1"/>')
+    robot = from_urdf(text)
+    np.testing.assert_array_equal(robot.limits[-1], [0.0, 0.0])
+
+
+def test_a_bare_bundled_name_is_the_bundled_robot(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "cincinnati_t3").write_text(_t3_text().replace('name = "Cincinnati Milacron T3"', 'name = "impostor"'))
+    assert cbkit.load_robot("cincinnati_t3").name == "Cincinnati Milacron T3"
+    assert cbkit.load_robot("./cincinnati_t3").name == "impostor"
+
+
+def _mutations(text: str, rng: np.random.Generator, count: int) -> list[str]:
+    """Seeded damage: cut the text, duplicate or drop a line, swap two lines, replace a
+    number by a hostile value."""
+    lines = text.splitlines(keepends=True)
+    hostile = ["nan", "inf", "-1", "1e308", "0", "-0.0", "1" + "0" * 40, '"x"', "[]", "true"]
+    out = []
+    for _ in range(count):
+        kind = rng.integers(5)
+        if kind == 0:
+            out.append(text[: int(rng.integers(1, len(text)))])
+            continue
+        ls = list(lines)
+        i, j = (int(v) for v in rng.integers(0, len(ls), 2))
+        if kind == 1:
+            ls.insert(i, ls[j])
+        elif kind == 2:
+            del ls[i]
+        elif kind == 3:
+            ls[i], ls[j] = ls[j], ls[i]
+        else:
+            import re
+
+            nums = [m for m in re.finditer(r"-?\d+\.?\d*(e-?\d+)?", ls[i])]
+            if nums:
+                m = nums[int(rng.integers(len(nums)))]
+                ls[i] = ls[i][: m.start()] + str(rng.choice(hostile)) + ls[i][m.end():]
+        out.append("".join(ls))
+    return out
+
+
+@pytest.mark.parametrize("kind", ["toml", "urdf"])
+def test_fuzzed_files_give_one_line_errors_or_robots_that_hold(kind, tmp_path, capsys):
+    """Seeded mutations of a bundled robot file and of a URDF: `cbkit table` / `cbkit
+    import-urdf` either refuse with one line and exit 2, or give a robot whose dynamics
+    Pinocchio confirms (for URDF: on the mutated file itself); never a traceback, never a
+    silently shorter robot."""
+    rng = np.random.default_rng(20261213)
+    source = _t3_text() if kind == "toml" else ARM
+    ok = refused = 0
+    for k, text in enumerate(_mutations(source, rng, 60)):
+        path = tmp_path / f"m{k}.{kind}"
+        path.write_text(text)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", CBKitWarning)
+            argv = ["table", str(path)] if kind == "toml" else ["import-urdf", str(path), "-o", str(tmp_path / f"m{k}.toml")]
+            status = main(argv)
+        out, err = capsys.readouterr()
+        assert "Traceback" not in err and "internal error" not in err, (k, err)
+        if status == 2:
+            assert err.count("\n") == 1 and str(path) in err, (k, err)
+            refused += 1
+            continue
+        assert status == 0, (k, status, err)
+        ok += 1
+        if kind == "urdf":
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", CBKitWarning)
+                ref = UrdfReference(str(path))
+            # every movable joint of the file is in the robot: not silently shorter
+            assert ref.robot.dof == len(ref.chain.movable)
+            assert all(r.passed for r in urdf_checks(ref, states=5))
+    assert refused > 10 and ok > 3  # the seeds exercise both outcomes
