@@ -35,7 +35,9 @@ _PYTHON_SHOWWARNING = _warnings.showwarning
 
 class _Parser(argparse.ArgumentParser):
     def error(self, message: str) -> None:  # one line, exit 2, no usage dump
-        self.exit(EXIT_USAGE, f"cbkit: error: {message} (see 'cbkit {self.prog.split()[-1]} --help')\n")
+        words = self.prog.split()
+        command = "cbkit --help" if len(words) == 1 else f"cbkit {words[-1]} --help"
+        self.exit(EXIT_USAGE, f"cbkit: error: {message} (see '{command}')\n")
 
 
 def _to_si(robot: Robot, values: Sequence[float] | None, radians: bool, name: str) -> np.ndarray | None:
@@ -631,21 +633,50 @@ def _show_warning(message, category, filename, lineno, file=None, line=None) -> 
         _PYTHON_SHOWWARNING(message, category, filename, lineno, file, line)
 
 
+class _Interrupts:
+    """Remembers a Ctrl-C even when a library swallows the KeyboardInterrupt it raises
+    (then the command still exits 130 instead of finishing as if nothing happened)."""
+
+    def __init__(self):
+        self.seen = False
+
+    def __call__(self, signum, frame):
+        self.seen = True
+        raise KeyboardInterrupt
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``cbkit`` command; returns the exit status."""
+    """Entry point of the ``cbkit`` command; returns the exit status.
+
+    0 success, 1 a check or comparison failed, 2 bad input (one line on stderr naming the
+    file, joint and key), 130 interrupted (files being written are left old or new).
+    """
+    import signal
+    import threading
     import warnings
 
-    parser = build_parser()
-    args = parser.parse_args(argv)
+    interrupts = _Interrupts()
+    previous = None
+    if threading.current_thread() is threading.main_thread():
+        previous = signal.signal(signal.SIGINT, interrupts)
     try:
+        parser = build_parser()
+        args = parser.parse_args(argv)
         with warnings.catch_warnings():
             warnings.showwarning = _show_warning
-            return args.func(args)
+            status = args.func(args)
+        if interrupts.seen:
+            raise KeyboardInterrupt
+        return status
     except CBKitError as exc:
         print(f"cbkit: error: {exc.one_line()}", file=sys.stderr)
         return EXIT_USAGE
+    except BrokenPipeError:  # `cbkit ... | head`: the reader left; nothing more to say
+        sys.stderr.close()
+        return EXIT_USAGE
     except OSError as exc:
-        print(f"cbkit: error: {exc.filename or ''}: {exc.strerror or exc}", file=sys.stderr)
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"cbkit: error: {where}{exc.strerror or exc}", file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:
         print("cbkit: interrupted", file=sys.stderr)
@@ -656,6 +687,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"cbkit: internal error: {type(exc).__name__}: {' '.join(str(exc).split())[:300]} "
               "(set CBKIT_DEBUG=1 for the traceback, and please report it)", file=sys.stderr)
         return EXIT_USAGE
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGINT, previous)
 
 
 if __name__ == "__main__":  # pragma: no cover

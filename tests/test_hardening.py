@@ -3,6 +3,7 @@ trying cbkit as a hostile user would (damaged URDFs, impossible mass properties)
 
 from __future__ import annotations
 
+import os
 import warnings
 
 import numpy as np
@@ -397,3 +398,40 @@ def test_fuzzed_files_give_one_line_errors_or_robots_that_hold(kind, tmp_path, c
             assert ref.robot.dof == len(ref.chain.movable)
             assert all(r.passed for r in urdf_checks(ref, states=5))
     assert refused > 10 and ok > 3  # the seeds exercise both outcomes
+
+
+def test_interrupting_a_baseline_update_leaves_every_baseline_old_or_new(tmp_path, capsys):
+    """Ctrl-C at 100 seeded moments of `cbkit validate --update-baseline` (in-process, a
+    real SIGINT from a timer): every baseline is afterwards either the old file or the new
+    one, and valid; the command exits 130 with one line."""
+    import signal
+
+    from cbkit.validation.regression import read_baseline_file
+
+    names = ["ibm_7576_scara", "cincinnati_t3"]
+    argv = ["validate", *names, "--update-baseline", "--baseline-dir", str(tmp_path), "--states", "1",
+            "--engines", "pinocchio", "--no-progress", "--report", str(tmp_path / "r")]
+    assert main(argv) == 0  # the old baselines
+    capsys.readouterr()
+    old = {n: (tmp_path / f"{n}.json").read_text() for n in names}
+    rng = np.random.default_rng(7)
+    previous = signal.signal(signal.SIGALRM, lambda *a: os.kill(os.getpid(), signal.SIGINT))
+    statuses = []
+    try:
+        for _ in range(100):
+            # the first moments fall inside the baseline writes, the later ones anywhere
+            signal.setitimer(signal.ITIMER_REAL, float(rng.uniform(0.0005, 0.25)))
+            try:
+                statuses.append(main(argv))
+            finally:
+                signal.setitimer(signal.ITIMER_REAL, 0)
+            for n in names:
+                text = (tmp_path / f"{n}.json").read_text()
+                read_baseline_file(tmp_path / f"{n}.json")  # valid, never truncated
+                assert text == old[n] or '"format": "cbkit-baseline/1"' in text
+            assert not list(tmp_path.glob(".*.tmp")), "a temporary file was left behind"
+    finally:
+        signal.signal(signal.SIGALRM, previous)
+    err = capsys.readouterr().err
+    assert statuses.count(130) >= 50 and set(statuses) <= {0, 130}
+    assert all(line == "cbkit: interrupted" for line in err.splitlines() if line)
