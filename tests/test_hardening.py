@@ -435,3 +435,19 @@ def test_interrupting_a_baseline_update_leaves_every_baseline_old_or_new(tmp_pat
     err = capsys.readouterr().err
     assert statuses.count(130) >= 50 and set(statuses) <= {0, 130}
     assert all(line == "cbkit: interrupted" for line in err.splitlines() if line)
+
+
+def test_two_robot_files_of_one_name_keep_their_own_baselines_and_figures(tmp_path, capsys):
+    for folder in ("a", "b"):
+        (tmp_path / folder).mkdir()
+    text = _t3_text()
+    (tmp_path / "a" / "arm.toml").write_text(text)
+    (tmp_path / "b" / "arm.toml").write_text(text.replace("payload = 25.0", "payload = 5.0"))
+    files = [str(tmp_path / f / "arm.toml") for f in ("a", "b")]
+    base = tmp_path / "baselines"
+    assert main(["validate", *files, "--update-baseline", "--baseline-dir", str(base), "--states", "2",
+                 "--engines", "pinocchio", "--no-progress", "--report", str(tmp_path / "r")]) == 0
+    assert len(list(base.glob("arm-*.json"))) == 2
+    assert (tmp_path / "r" / "tau_sweep_arm.png").is_file() and (tmp_path / "r" / "tau_sweep_arm-2.png").is_file()
+    assert main(["validate", *files, "--check-baseline", "--baseline-dir", str(base), "--states", "2",
+                 "--engines", "pinocchio", "--no-progress", "--report", str(tmp_path / "r")]) == 0

@@ -24,7 +24,8 @@ from .engines import engine_versions
 from .regression import BaselineError, baseline_deltas, baseline_record, read_baseline_file, write_baseline_file
 from .suite import CheckResult, Scenario, _result
 
-__all__ = ["default_baseline_dir", "update_baseline_dir", "write_baseline", "check_baseline", "baseline_notes"]
+__all__ = ["default_baseline_dir", "update_baseline_dir", "write_baseline", "check_baseline", "baseline_notes",
+           "baseline_name"]
 
 
 def default_baseline_dir() -> Path:
@@ -37,8 +38,23 @@ def update_baseline_dir() -> Path:
     return Path("cbkit-baselines")
 
 
+def baseline_name(key: str) -> str:
+    """The baseline file's name for a robot named by ``key``: ``<name>.json`` for a
+    bundled robot; for a robot file ``<stem>-<8 hex digits>.json``, the digits a hash of
+    the file's absolute path, so that two files called ``arm.toml`` in different folders
+    never share (or overwrite) a baseline, while one file keeps its baseline as it changes."""
+    import hashlib
+
+    from cbkit.robotfile import bundled_robots
+
+    if key in bundled_robots():
+        return f"{key}.json"
+    where = hashlib.sha256(str(Path(key).resolve()).encode()).hexdigest()[:8]
+    return f"{Path(key).stem}-{where}.json"
+
+
 def _path(directory: Path, key: str) -> Path:
-    return Path(directory) / f"{Path(key).stem}.json"
+    return Path(directory) / baseline_name(key)
 
 
 def write_baseline(key: str, robot: Robot, directory: Path | None = None) -> Path:

@@ -231,14 +231,26 @@ _GAP_INTRO = (
 )
 
 
+def _unique_stems(keys: list[str]) -> dict[str, str]:
+    """A file stem per robot key: its file's stem, with -2, -3 ... where two robots of a
+    run share one (two files called arm.toml in different folders)."""
+    out, used = {}, {}
+    for key in keys:
+        stem = Path(key).stem
+        used[stem] = used.get(stem, 0) + 1
+        out[key] = stem if used[stem] == 1 else f"{stem}-{used[stem]}"
+    return out
+
+
 def write_report(reports: list[RobotReport], out: Path, states: int, seed: int, probes=(), watched=(),
                  notes=()) -> list[Path]:
     """Write report.md, report.html (images embedded), summary.json and the PNGs."""
     out.mkdir(parents=True, exist_ok=True)
     env = environment()
     figures: dict[str, list[Path]] = {}
+    stems = _unique_stems([rep.key for rep in reports])
     for rep in reports:
-        stem = Path(rep.key).stem
+        stem = stems[rep.key]
         tau_png, err_png = out / f"tau_sweep_{stem}.png", out / f"errors_{stem}.png"
         _tau_figure(rep, tau_png)
         _error_figure(rep, err_png)
@@ -303,7 +315,7 @@ def write_report(reports: list[RobotReport], out: Path, states: int, seed: int, 
             cells = "".join(
                 f"<td class='{_cell_class(c)}' title='{html.escape(_cell_text(c) + ': ' + c[2]) if c else ''}'>"
                 f"{'-' if c is None else f'{c[0]:.0e}'}</td>" for c in _matrix_cells(rep, columns))
-            body += f"<tr><td><a href='#{html.escape(Path(rep.key).stem)}'>{html.escape(rep.robot.name)}</a></td>{cells}</tr>"
+            body += f"<tr><td><a href='#{html.escape(stems[rep.key])}'>{html.escape(rep.robot.name)}</a></td>{cells}</tr>"
         return (f"<table class='matrix'><thead><tr>{top}</tr><tr>{sub}</tr></thead><tbody>{body}</tbody></table>"
                 f"<p class='note'>{html.escape(_MATRIX_INTRO)}</p>")
 
@@ -323,7 +335,7 @@ def write_report(reports: list[RobotReport], out: Path, states: int, seed: int, 
             f"<li><b>{html.escape(r.robot)}</b> / {html.escape(r.check)} / {html.escape(r.scenario)}: {r.max_rel:.3e} &gt; {r.tolerance:.0e}</li>"
             for r in failed) + "</ul>")
     for rep in reports:
-        anchor = html.escape(Path(rep.key).stem)
+        anchor = html.escape(stems[rep.key])
         parts.append(f"<details id='{anchor}'{'' if rep.passed else ' open'}><summary><h2>{html.escape(rep.robot.name)}: "
                      f"{'pass' if rep.passed else 'FAIL'} ({len(rep.results)} checks)</h2></summary>")
         parts.append(table(_CHECK_HEADER, _check_rows(rep)))
