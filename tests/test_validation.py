@@ -85,3 +85,39 @@ def test_broken_compiled_kernel_fails_loudly(monkeypatch, tmp_path, capsys):
     out = capsys.readouterr().out
     assert "FAILED: Cincinnati Milacron T3 / tau (recursive, compiled) / random" in out
     assert "tau (recursive, numpy)" not in out.split("FAILED")[-1]
+
+
+def _scaled_robot(robot, length, mass):
+    import dataclasses
+
+    joints = [dataclasses.replace(j, h=j.h * length, r=j.r * length, a=j.a * length,
+                                  limits=tuple(v * length for v in j.limits) if j.type.value == "P" else j.limits)
+              for j in robot.joints]
+    links = [dataclasses.replace(l, mass=l.mass * mass, inertia=tuple(v * mass * length ** 2 for v in l.inertia),
+                                 com=None if l.com is None else tuple(v * length for v in l.com)) for l in robot.links]
+    return dataclasses.replace(robot, joints=tuple(joints), links=tuple(links), payload=robot.payload * mass)
+
+
+def test_the_metric_scales_with_the_robot():
+    """The T3 shrunk to micrometres and nanograms: the thesis formulation, known to be wrong
+    in its inertial terms, scored below 1e-9 under the old metric max(1, |reference|)
+    (absolute below 1 N m) and would have passed. With the robot's floors it is judged
+    against its own magnitudes: at unit rates the inertial share of the loads shrinks like
+    L w^2 / g (4e-7 here), and the thesis formulation fails the 1e-9 tolerance by that
+    much; cbkit still agrees with Pinocchio on the shrunk robot."""
+    from cbkit.validation.suite import robot_floors
+
+    small = _scaled_robot(cbkit.load_robot("cincinnati_t3"), 1e-6, 1e-9)
+    rng = np.random.default_rng(3)
+    q = rng.uniform(small.limits[:, 0], small.limits[:, 1], (50, small.dof))
+    qd, qdd = rng.uniform(-2, 2, q.shape), rng.uniform(-2, 2, q.shape)
+    exact = cbkit.inverse_dynamics(small, q, qd, qdd).tau
+    thesis = cbkit.inverse_dynamics(small, q, qd, qdd, formulation="thesis").tau
+    assert scaled_error(thesis, exact)[1].max() < 1e-9  # the old metric: would pass
+    assert scaled_error(thesis, exact, robot_floors(small)["tau"])[1].max() > 1e-7
+    results = run_checks(small, states=20, seed=2, engines=("pinocchio",))
+    # forward dynamics is left out: its input tau is almost all weight (g / (L w^2) = 2e6),
+    # so tau - b cancels six digits before M^-1 amplifies them, in any engine: the problem's
+    # conditioning, not the metric's
+    bad = [(r.check, r.max_rel) for r in results if not r.passed and r.quantity != "FD"]
+    assert not bad and len(results) > 40

@@ -28,6 +28,11 @@ __all__ = ["default_baseline_dir", "update_baseline_dir", "write_baseline", "che
            "baseline_name"]
 
 
+#: the error metric's kind of each stored quantity (its floor, see suite.metric_floors)
+_KINDS = {"frames": "frames", "tau": "tau", "forces": "forces", "moments": "moments", "jacobian": "jacobian",
+          "mass_matrix": "mass_matrix"}
+
+
 def default_baseline_dir() -> Path:
     """Where the bundled baselines are read from: ``validation/baselines`` of the package."""
     return Path(str(resources.files("cbkit.validation") / "baselines"))
@@ -82,7 +87,7 @@ def check_baseline(key: str, robot: Robot, directory: Path | None = None) -> lis
             out.append(_result(robot, f"baseline: {name} (shape changed)", scen, np.full((1, 1), np.inf), np.zeros((1, 1)),
                                "baseline"))
         else:
-            out.append(_result(robot, f"baseline: {name}", scen, new, old, "baseline"))
+            out.append(_result(robot, f"baseline: {name}", scen, new, old, "baseline", kind=_KINDS[name]))
     return out
 
 

@@ -28,7 +28,7 @@ from cbkit.dynamics import inverse_dynamics
 from cbkit.errors import CBKitError, CBKitWarning
 
 from .engines import ENGINE_NAMES, EngineInfo, UrdfModel, load_engine, read_urdf
-from .suite import ENGINE_QUANTITIES, cbkit_values, engine_values, scaled_error
+from .suite import KIND, ENGINE_QUANTITIES, cbkit_values, engine_values, metric_floors, robot_floors, scaled_error
 from .tolerances import tolerance
 
 __all__ = ["Finding", "Disagreement", "Comparison", "compare_urdf", "diagnose", "comparison_markdown", "compare_states"]
@@ -331,12 +331,17 @@ def compare_urdf(
         infos.append(engine.describe())
         tau = engine.inverse_dynamics(q, qd, qdd) if tau is None else tau
         values[name] = engine_values(engine, [model.tip], q, qd, qdd, tau)
+    if robot is not None:
+        floors = robot_floors(robot)
+    else:  # the URDF's own scales: its chain's joint offsets and its links' masses
+        length = sum(float(np.linalg.norm(model.joints[j].origin[:3, 3])) for j in model.chain)
+        floors = metric_floors(length, sum(l.mass for l in model.links.values()), gravity)
     errors: dict = {}
     disagreements = []
     for a, b in combinations(values, 2):
         errors[(a, b)] = {}
         for key, label, tol_key in ENGINE_QUANTITIES:
-            _, rel = scaled_error(values[a][key], values[b][key])
+            _, rel = scaled_error(values[a][key], values[b][key], floors[KIND.get(key, tol_key)])
             worst, tol = int(np.argmax(rel)), tolerance(tol_key)
             errors[(a, b)][label] = (float(rel[worst]), worst)
             if rel[worst] > tol:

@@ -33,7 +33,7 @@ from cbkit.rigid_body import mass_matrix
 from cbkit.sweep import sweep_states
 
 from .engines import engine_versions
-from .suite import scaled_error
+from .suite import robot_floors, scaled_error
 from .tolerances import tolerance
 
 __all__ = ["BaselineError", "Moved", "CheckReport", "model_hash", "baseline_record", "write_baseline_file",
@@ -285,7 +285,7 @@ def check_baseline_file(path, robot: Robot) -> CheckReport:
                                float("nan"), float("inf")))
             errors[name] = float("inf")
             continue
-        _, rel = scaled_error(new, old)
+        _, rel = scaled_error(new, old, robot_floors(robot)[name])
         errors[name] = float(rel.max())
         if rel.max() > tol:
             s = int(np.argmax(rel))

@@ -220,8 +220,10 @@ _INTRO = (
     "unmarked frames, velocities, accelerations, tau, forces and moments are Pinocchio's, for both computational "
     "paths), two engines with each other ([a vs b]), or two cbkit results ('matrix vs recursive', "
     "'derivative sums', 'URDF round trip', 'baseline'). The error of a state is max |cbkit - reference| divided by "
-    "max(1, max |reference|) over that state's array, in SI units; the largest over the scenario's states is "
-    "shown and must not exceed the tolerance."
+    "max(floor, max |reference|) over that state's array, the floor being the quantity's characteristic magnitude "
+    "for the robot (1 for frames, its length L for velocities and accelerations, M (g + L) for forces, times L for "
+    "moments, min(F, F L) for tau, min(M, M L^2) for the mass matrix; T = 1 s); the largest over the scenario's "
+    "states is shown and must not exceed the tolerance."
 )
 _GAP_INTRO = (
     "How far the thesis' quasi-static formulation (relative centre-of-mass accelerations, eq. 3.10; link angular "

@@ -28,7 +28,7 @@ from .pinocchio_ref import PinocchioReference, reference_dynamics
 from .tolerances import tolerance
 
 __all__ = ["CheckResult", "Scenario", "scenarios", "run_checks", "scaled_error", "urdf_checks", "round_trip_checks",
-           "ENGINE_QUANTITIES", "agreement_checks", "cbkit_values", "engine_values", "robot_engines"]
+           "ENGINE_QUANTITIES", "agreement_checks", "metric_floors", "robot_floors", "cbkit_values", "engine_values", "robot_engines"]
 
 
 @dataclass(frozen=True)
@@ -63,22 +63,55 @@ class CheckResult:
         return {f.name: getattr(self, f.name) for f in fields(self) if f.name != "rel_errors"}
 
 
-def scaled_error(value: np.ndarray, reference: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Per-state absolute and magnitude-scaled errors.
+def scaled_error(value: np.ndarray, reference: np.ndarray, floor: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+    """Per-state absolute and magnitude-scaled errors: the one error metric of cbkit.
 
     Parameters
     ----------
     value, reference : ndarray, shape (N, ...)
+    floor : float
+        The quantity's characteristic magnitude for the robot (:func:`metric_floors`):
+        below it an error counts against the floor, not against a near-zero reference.
 
     Returns
     -------
     abs_err, rel_err : ndarray, shape (N,)
-        ``max |value - reference|`` and that divided by ``max(1, max |reference|)``.
+        ``max |value - reference|`` and that divided by ``max(floor, max |reference|)``.
     """
     N = value.shape[0]
     diff = np.abs(value - reference).reshape(N, -1).max(axis=1)
-    scale = np.maximum(1.0, np.abs(reference).reshape(N, -1).max(axis=1))
+    scale = np.maximum(floor, np.abs(reference).reshape(N, -1).max(axis=1))
     return diff, diff / scale
+
+
+def metric_floors(length: float, mass: float, gravity: float) -> dict[str, float]:
+    """The floor of :func:`scaled_error` per kind of quantity, from a robot's
+    characteristic length L (the sum of its link lengths, m), mass M (links and payload,
+    kg) and time T = 1 s (the rates of every scenario are of order 1/s):
+
+    * frames, J: 1 and min(1, L) (rotation entries are of order 1);
+    * velocities, accelerations, d/dt(J) qd: L (per second, per second squared);
+    * forces: F = M (g + L / T^2); moments: F L; tau, g, bias (N m or N): min(F, F L);
+    * mass matrix: min(M, M L^2); forward dynamics (rad/s^2, m/s^2): min(1, L).
+
+    A robot of metres and tens of kilograms has floors near 1, where the metric was
+    ``max(1, |reference|)``; a robot of micrometres and nanograms gets floors that small,
+    so that its errors are judged relative to its own magnitudes, not in absolute SI units.
+    """
+    L = max(float(length), 1e-300)
+    M = max(float(mass), 1e-300)
+    F = M * (abs(float(gravity)) + L)
+    return {
+        "frames": 1.0, "derivative_sums": 1.0, "jacobian": min(1.0, L), "velocities": L, "accelerations": L,
+        "forces": F, "moments": F * L, "tau": min(F, F * L), "gravity": min(F, F * L), "bias": min(F, F * L),
+        "matrix_vs_recursive": min(F, F * L), "mass_matrix": min(M, M * L * L), "forward_dynamics": min(1.0, L),
+    }
+
+
+def robot_floors(robot: Robot) -> dict[str, float]:
+    """:func:`metric_floors` of a C-B robot (L: the sum of |h| + |r| + |a| over its links)."""
+    length = sum(abs(j.h) + abs(j.r) + abs(j.a) for j in robot.joints)
+    return metric_floors(length, robot.total_mass, robot.gravity)
 
 
 def scenarios(robot: Robot, states: int = 1000, seed: int = 0) -> list[Scenario]:
@@ -112,8 +145,11 @@ def scenarios(robot: Robot, states: int = 1000, seed: int = 0) -> list[Scenario]
 
 
 def _result(robot: Robot, check: str, scen: Scenario, value, reference, quantity: str,
-            engine: str = "", label: str = "") -> CheckResult:
-    abs_err, rel_err = scaled_error(np.asarray(value), np.asarray(reference))
+            engine: str = "", label: str = "", kind: str | None = None) -> CheckResult:
+    """One check: the error metric with the robot's floor for ``kind`` (default the
+    tolerance key ``quantity``) against the tolerance of ``quantity``."""
+    floor = robot_floors(robot).get(kind or quantity, 1.0)
+    abs_err, rel_err = scaled_error(np.asarray(value), np.asarray(reference), floor)
     worst = int(np.argmax(rel_err))
     tol = tolerance(quantity)
     return CheckResult(
@@ -146,6 +182,10 @@ ENGINE_QUANTITIES = (
     ("jacobian_dot_qd", "Jdot qd", "jacobian"),
     ("forward_dynamics", "FD", "forward_dynamics"),
 )
+
+
+#: the error metric's kind (its floor) of each engine quantity whose tolerance key says otherwise
+KIND = {"jacobian_dot_qd": "accelerations"}
 
 
 def robot_engines(robot: Robot, names) -> dict:
@@ -210,7 +250,8 @@ def agreement_checks(robot: Robot, values: dict[str, dict], scen: Scenario, refe
     for a, b in pairs:
         engine = a if b == reference else f"{a} vs {b}"
         for key, label, tol in ENGINE_QUANTITIES:
-            yield _result(robot, f"{label} [{engine}]", scen, values[a][key], values[b][key], tol, engine=engine, label=label)
+            yield _result(robot, f"{label} [{engine}]", scen, values[a][key], values[b][key], tol, engine=engine, label=label,
+                          kind=KIND.get(key, tol))
 
 
 def _checks(robot: Robot, ref: PinocchioReference | None, scen: Scenario, engines: dict) -> Iterator[CheckResult]:

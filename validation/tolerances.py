@@ -1,10 +1,11 @@
 """Tolerances of the validation suite, one place, per quantity.
 
 Each check compares an array of cbkit's with a reference array state by state. The
-error of a state is ``max |cbkit - reference| / max(1, max |reference|)``: relative to
-the quantity's magnitude in that state, absolute (in SI units) where the magnitude is
-below 1. A check passes when the largest error over its states is at most the
-tolerance below.
+error of a state is ``max |cbkit - reference| / max(floor, max |reference|)``: relative to
+the quantity's magnitude in that state, and to the quantity's characteristic magnitude for
+the robot (the floor, :func:`cbkit.validation.suite.metric_floors`) where the magnitude is
+smaller. A check passes when the largest error over its states is at most the tolerance
+below.
 """
 
 from __future__ import annotations
