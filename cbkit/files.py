@@ -31,9 +31,13 @@ def save_figure_atomic(fig, path) -> Path:
     """``fig.savefig`` (format from the suffix), complete or not at all."""
     import io
 
+    import warnings
+
     path = Path(path)
     buf = io.BytesIO()
-    fig.savefig(buf, format=path.suffix.lstrip(".").lower() or "png")
+    with warnings.catch_warnings():  # a robot named in a script the font lacks: boxes, not warnings
+        warnings.filterwarnings("ignore", message="Glyph .* missing from font")
+        fig.savefig(buf, format=path.suffix.lstrip(".").lower() or "png")
     return write_bytes_atomic(path, buf.getvalue())
 
 

@@ -179,11 +179,19 @@ def _read_joint(entry: Any, i: int, col: _Collector) -> tuple[Joint, Link] | Non
         mu = 0.5  # the conventions' default
     n_before = len(col.problems)
     joint = link = None
+    reported = {key for key in ("limits", "phi_limits") if f"{where}key '{key}'" in " ".join(col.problems[n_before:])}
+    for key in ("limits", "phi_limits"):
+        lim = entry.get(key)
+        if key in values and lim[0] > lim[1]:  # said in the file's units, not in radians
+            col.add(where, key, f"lo > hi in {list(lim)!r}")
+            reported.add(key)
     try:
         joint = Joint(type=jtype, name=name, **values)
     except ModelError as exc:
         for key, msg in exc.problems:
-            col.add(where, key, msg)
+            if key not in reported and not (key == "phi_limits" and "phi_limits" not in values and
+                                            f"{where}key 'phi_limits'" in " ".join(col.problems)):
+                col.add(where, key, msg)
     except TypeError:
         pass  # a missing key, already reported
     if mass is not None and inertia is not None and ("mu" not in entry or mu is not None) and ("com" not in entry or com is not None):

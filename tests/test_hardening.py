@@ -451,3 +451,28 @@ def test_two_robot_files_of_one_name_keep_their_own_baselines_and_figures(tmp_pa
     assert (tmp_path / "r" / "tau_sweep_arm.png").is_file() and (tmp_path / "r" / "tau_sweep_arm-2.png").is_file()
     assert main(["validate", *files, "--check-baseline", "--baseline-dir", str(base), "--states", "2",
                  "--engines", "pinocchio", "--no-progress", "--report", str(tmp_path / "r")]) == 0
+
+
+@pytest.mark.parametrize("edit, robot, message", [
+    (("limits = [-120.0, 120.0]", "limits = [120.0, -120.0]"), "cincinnati_t3", "lo > hi in [120.0, -120.0]"),  # degrees
+    (("phi_limits = [-26.0, 30.0]", ""), "unimate_2000", "key 'phi_limits': is missing"),
+])
+def test_messages_in_the_files_units_and_once(tmp_path, capsys, edit, robot, message):
+    from importlib import resources
+
+    text = (resources.files("cbkit.robots") / f"{robot}.toml").read_text()
+    assert edit[0] in text
+    path = tmp_path / "bad.toml"
+    path.write_text(text.replace(*edit, 1))
+    assert main(["table", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert message in err and err.count("key '") == 1
+
+
+def test_a_robot_without_movable_joints_names_the_file(tmp_path, capsys):
+    path = tmp_path / "allf.toml"
+    path.write_text('name = "all fixed"\n[[joints]]\ntype = "F"\ntheta = 0.0\nh = 1.0\nr = 0.0\nalpha = 0.0\n'
+                    'beta = 0.0\nmass = 1.0\ninertia = [0.1, 0.1, 0.1, 0.0, 0.0, 0.0]\n')
+    assert main(["table", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert str(path) in err and "at least one movable joint" in err
