@@ -14,29 +14,76 @@ Units are SI everywhere in the API; robot files use degrees (see ``robotfile``).
 
 from __future__ import annotations
 
-from .errors import (
-    CBKitError,
-    DHTableError,
-    EngineError,
-    InputError,
-    ModelError,
-    RobotFileError,
-    RobotNotFoundError,
-    URDFExportError,
-    URDFImportError,
-)
-from .dynamics import Dynamics, assemble_matrix_system, inverse_dynamics
-from .ik import IKResult, inverse_kinematics
-from .kinematics import Kinematics, com_in_body, derivative_sums, forward_kinematics, jacobian, jacobian_dot_qd
-from .model import Joint, JointType, Link, Robot, inertia_tensor
-from .notation import body_matrices, joint_matrix, shape_matrix, variable_matrices
-from .randomize import random_robot
-from .rigid_body import bias_forces, forward_dynamics, gravity_torques, kinetic_energy, mass_matrix, potential_energy
-from .simulate import Simulation, simulate
-from .robotfile import bundled_robots, load_robot, robot_from_toml, robot_to_toml, write_robot
-from .spaces import KinematicSpaces, kinematic_spaces
-from .sweep import Sweep, dynamic_sweep
-from .workspace import WorkspaceSample, end_effector_positions, sample_workspace
+#: where each public name lives; imported on first use (PEP 562), so that `import cbkit`
+#: and the `cbkit` command start without loading numpy and the kernels first
+_PUBLIC = {
+    "CBKitError": "errors",
+    "DHTableError": "errors",
+    "EngineError": "errors",
+    "InputError": "errors",
+    "ModelError": "errors",
+    "RobotFileError": "errors",
+    "RobotNotFoundError": "errors",
+    "URDFExportError": "errors",
+    "URDFImportError": "errors",
+    "Dynamics": "dynamics",
+    "assemble_matrix_system": "dynamics",
+    "inverse_dynamics": "dynamics",
+    "IKResult": "ik",
+    "inverse_kinematics": "ik",
+    "Kinematics": "kinematics",
+    "com_in_body": "kinematics",
+    "derivative_sums": "kinematics",
+    "forward_kinematics": "kinematics",
+    "jacobian": "kinematics",
+    "jacobian_dot_qd": "kinematics",
+    "Joint": "model",
+    "JointType": "model",
+    "Link": "model",
+    "Robot": "model",
+    "inertia_tensor": "model",
+    "body_matrices": "notation",
+    "joint_matrix": "notation",
+    "shape_matrix": "notation",
+    "variable_matrices": "notation",
+    "random_robot": "randomize",
+    "bias_forces": "rigid_body",
+    "forward_dynamics": "rigid_body",
+    "gravity_torques": "rigid_body",
+    "kinetic_energy": "rigid_body",
+    "mass_matrix": "rigid_body",
+    "potential_energy": "rigid_body",
+    "Simulation": "simulate",
+    "simulate": "simulate",
+    "bundled_robots": "robotfile",
+    "load_robot": "robotfile",
+    "robot_from_toml": "robotfile",
+    "robot_to_toml": "robotfile",
+    "write_robot": "robotfile",
+    "KinematicSpaces": "spaces",
+    "kinematic_spaces": "spaces",
+    "Sweep": "sweep",
+    "dynamic_sweep": "sweep",
+    "WorkspaceSample": "workspace",
+    "end_effector_positions": "workspace",
+    "sample_workspace": "workspace",
+}
+
+
+def __getattr__(name: str):
+    module = _PUBLIC.get(name)
+    if module is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    import importlib
+
+    value = getattr(importlib.import_module(f".{module}", __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_PUBLIC))
+
 
 __version__ = "0.1.0"
 

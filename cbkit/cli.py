@@ -14,17 +14,32 @@ import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
-
-import numpy as np
+from typing import TYPE_CHECKING
 
 from . import __version__
-from .dynamics import inverse_dynamics
 from .errors import CBKitError, InputError
-from .kinematics import forward_kinematics
-from .model import Robot
-from .robotfile import bundled_robots, load_robot
+
+if TYPE_CHECKING:
+    from .model import Robot
 
 __all__ = ["main"]
+
+# The heavy modules (numpy, the solver) are imported by main() after it has installed its
+# Ctrl-C handler, so that an interrupt while the command starts also ends in one line and
+# exit status 130; the command functions below use these names.
+np = inverse_dynamics = forward_kinematics = bundled_robots = load_robot = None
+
+
+def _import_heavy() -> None:
+    global np, inverse_dynamics, forward_kinematics, bundled_robots, load_robot
+    import numpy
+
+    from .dynamics import inverse_dynamics as _id
+    from .kinematics import forward_kinematics as _fk
+    from .robotfile import bundled_robots as _bundled
+    from .robotfile import load_robot as _load
+
+    np, inverse_dynamics, forward_kinematics, bundled_robots, load_robot = numpy, _id, _fk, _bundled, _load
 
 EXIT_OK, EXIT_FAIL, EXIT_USAGE = 0, 1, 2
 
@@ -660,6 +675,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if threading.current_thread() is threading.main_thread():
         previous = signal.signal(signal.SIGINT, interrupts)
     try:
+        _import_heavy()
         parser = build_parser()
         args = parser.parse_args(argv)
         with warnings.catch_warnings():

@@ -6,6 +6,8 @@ from __future__ import annotations
 import os
 import warnings
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -476,3 +478,24 @@ def test_a_robot_without_movable_joints_names_the_file(tmp_path, capsys):
     assert main(["table", str(path)]) == 2
     err = capsys.readouterr().err
     assert str(path) in err and "at least one movable joint" in err
+
+
+@pytest.mark.parametrize("delay", [0.1, 0.4, 1.5])
+def test_ctrl_c_while_the_command_starts_or_runs_is_one_line_and_130(tmp_path, delay):
+    """A subprocess smoke test: SIGINT while the command imports its modules or computes.
+    (Before ~30 ms Python itself is still starting, and its own message stands.)"""
+    import shutil
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    exe = shutil.which("cbkit") or str(Path(sys.executable).parent / "cbkit")
+    p = subprocess.Popen([exe, "validate", "ibm_7576_scara", "--states", "50", "--engines", "pinocchio",
+                          "--no-progress", "--report", str(tmp_path / "r")],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    time.sleep(delay)
+    p.send_signal(signal.SIGINT)
+    out, err = p.communicate(timeout=120)
+    assert p.returncode == 130, (p.returncode, err[-500:])
+    assert "Traceback" not in err and err.strip().splitlines()[-1] == "cbkit: interrupted"
