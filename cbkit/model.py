@@ -45,6 +45,17 @@ class JointType(enum.Enum):
 _VARIABLES = MappingProxyType({"R": ("theta",), "P": ("h",), "S": ("theta", "phi"), "F": ()})
 
 
+def _plain(value):
+    """A value as a message shows it: numbers as Python floats (never ``np.float64(...)``),
+    sequences as lists of them, long texts cut short."""
+    if isinstance(value, (list, tuple, np.ndarray)):
+        return [_plain(v) for v in value]
+    if isinstance(value, (np.floating, np.integer)):
+        return float(value)
+    text = repr(value)
+    return value if len(text) <= 60 else text[:57] + "..."
+
+
 def _finite(value: float) -> bool:
     try:
         return isinstance(value, (int, float)) and math.isfinite(value)
@@ -70,9 +81,9 @@ def _limit_problems(key: str, limits: tuple[float, float] | None) -> list[tuple[
     if limits is None:
         return []
     if len(limits) != 2 or not all(_finite(v) for v in limits):
-        return [(key, f"must be two finite numbers [lo, hi], got {list(limits)!r}")]
+        return [(key, f"must be two finite numbers [lo, hi], got {_plain(list(limits))!r}")]
     if limits[0] > limits[1]:
-        return [(key, f"lo > hi in {list(limits)!r}")]
+        return [(key, f"lo > hi in {_plain(list(limits))!r}")]
     return []
 
 
@@ -129,7 +140,7 @@ class Joint:
         out: list[tuple[str, str]] = []
         for key in ("theta", "h", "r", "alpha", "beta", "a", "phi"):
             if not _finite(getattr(self, key)):
-                out.append((key, f"must be a finite number, got {getattr(self, key)!r}"))
+                out.append((key, f"must be a finite number, got {_plain(getattr(self, key))!r}"))
             out += _bound_problems(key, getattr(self, key), "length" if key in ("h", "r", "a") else "angle")
         out += _limit_problems("limits", self.limits)
         for key in ("limits", "phi_limits"):
@@ -221,16 +232,16 @@ class Link:
         """Every inconsistency of these mass properties, as (key, message) pairs."""
         out: list[tuple[str, str]] = []
         if not _finite(self.mass):
-            out.append(("mass", f"must be a finite number, got {self.mass!r}"))
+            out.append(("mass", f"must be a finite number, got {_plain(self.mass)!r}"))
         elif self.mass < 0:
-            out.append(("mass", f"must be >= 0, got {self.mass!r}"))
+            out.append(("mass", f"must be >= 0, got {_plain(self.mass)!r}"))
         out += _bound_problems("mass", self.mass, "mass")
         for v in self.inertia if len(self.inertia) == 6 else ():
             out += _bound_problems("inertia", v, "inertia")
         for v in self.com or ():
             out += _bound_problems("com", v, "length")
         if len(self.inertia) != 6 or not all(_finite(v) for v in self.inertia):
-            out.append(("inertia", f"must be 6 finite numbers [Ixx, Iyy, Izz, Ixy, Iyz, Ixz], got {list(self.inertia)!r}"))
+            out.append(("inertia", f"must be 6 finite numbers [Ixx, Iyy, Izz, Ixy, Iyz, Ixz], got {_plain(list(self.inertia))!r}"))
         else:
             eig = np.linalg.eigvalsh(inertia_tensor(self.inertia))
             if eig[0] < -1e-12 * max(1.0, abs(eig[-1])):
@@ -238,9 +249,9 @@ class Link:
         if (self.mu is None) == (self.com is None):
             out.append(("mu", "give exactly one of mu and com"))
         if self.mu is not None and (not _finite(self.mu) or not 0.0 <= self.mu <= 1.0):
-            out.append(("mu", f"must be in [0, 1], got {self.mu!r}"))
+            out.append(("mu", f"must be in [0, 1], got {_plain(self.mu)!r}"))
         if self.com is not None and (len(self.com) != 3 or not all(_finite(v) for v in self.com)):
-            out.append(("com", f"must be 3 finite numbers [x, y, z], got {list(self.com)!r}"))
+            out.append(("com", f"must be 3 finite numbers [x, y, z], got {_plain(list(self.com))!r}"))
         return out
 
     @property
@@ -294,9 +305,9 @@ class Robot:
         if len(self.joints) != len(self.links):
             problems.append(("links", f"{len(self.links)} links for {len(self.joints)} joints"))
         if not _finite(self.gravity):
-            problems.append(("gravity", f"must be a finite number, got {self.gravity!r}"))
+            problems.append(("gravity", f"must be a finite number, got {_plain(self.gravity)!r}"))
         if not _finite(self.payload) or self.payload < 0:
-            problems.append(("payload", f"must be a finite number >= 0, got {self.payload!r}"))
+            problems.append(("payload", f"must be a finite number >= 0, got {_plain(self.payload)!r}"))
         problems += _bound_problems("gravity", self.gravity, "gravity") + _bound_problems("payload", self.payload, "mass")
         if len(self.name) > 200:
             problems.append(("name", f"is {len(self.name)} characters long; at most 200"))

@@ -499,3 +499,9 @@ def test_ctrl_c_while_the_command_starts_or_runs_is_one_line_and_130(tmp_path, d
     out, err = p.communicate(timeout=120)
     assert p.returncode == 130, (p.returncode, err[-500:])
     assert "Traceback" not in err and err.strip().splitlines()[-1] == "cbkit: interrupted"
+
+
+def test_messages_show_plain_numbers():
+    with pytest.raises(cbkit.ModelError) as err:
+        cbkit.Joint(cbkit.JointType.R, theta=np.float64("nan"), limits=(np.float64(1.0), np.float64(0.0)))
+    assert "np.float64" not in str(err.value) and "lo > hi in [1.0, 0.0]" in str(err.value)
