@@ -42,8 +42,19 @@ def save_figure_atomic(fig, path) -> Path:
 
 
 def write_bytes_atomic(path, data: bytes) -> Path:
-    """As :func:`write_text_atomic`, for bytes."""
+    """As :func:`write_text_atomic`, for bytes.
+
+    Raises
+    ------
+    OSError
+        ``path`` is a device, a pipe or a folder (renaming over ``/dev/full`` would
+        replace the device), or the folder cannot be written.
+    """
+    import errno
+
     path = Path(path)
+    if path.exists() and not path.is_symlink() and not path.is_file():
+        raise OSError(errno.EINVAL, "not a regular file; cbkit writes files only", str(path))
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
         with os.fdopen(fd, "wb") as fh:

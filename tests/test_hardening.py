@@ -505,3 +505,10 @@ def test_messages_show_plain_numbers():
     with pytest.raises(cbkit.ModelError) as err:
         cbkit.Joint(cbkit.JointType.R, theta=np.float64("nan"), limits=(np.float64(1.0), np.float64(0.0)))
     assert "np.float64" not in str(err.value) and "lo > hi in [1.0, 0.0]" in str(err.value)
+
+
+def test_never_writes_over_a_device(capsys):
+    assert main(["export-urdf", "cincinnati_t3", "-o", "/dev/null", "--force"]) == 2
+    err = capsys.readouterr().err
+    assert "/dev/null: not a regular file" in err and err.count("\n") == 1
+    assert Path("/dev/null").is_char_device()
