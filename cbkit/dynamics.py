@@ -18,7 +18,7 @@ Two formulations give the per-link inertial loads in ``[b]``:
   thesis is ambiguous.
 
 Joint wrench i is the force F_i and moment M_i (about J_i) exerted on link i by link i-1,
-base-frame components (conventions, "Dynamics outputs").
+base-frame components (``docs/conventions.md``, "Dynamics outputs").
 """
 
 from __future__ import annotations
@@ -279,7 +279,7 @@ def _matrix_method(loads: LinkLoads, n: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 def generalized_forces(robot: Robot, k: Kinematics, forces: np.ndarray, moments: np.ndarray) -> np.ndarray:
-    """tau from the joint wrenches by virtual work (conventions, "Dynamics outputs").
+    """tau from the joint wrenches by virtual work (``docs/conventions.md``, "Dynamics outputs").
 
     R: M_i . z_i; P: F_i . z_i; S: theta: M_i . z_i, phi: (M_i - M_{i+1}) . y_b, since phi
     turns link i alone about its body y axis through J_i while the links after it only

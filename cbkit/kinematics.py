@@ -111,7 +111,7 @@ def com_in_body(robot: Robot) -> np.ndarray:
 
     ``com`` is taken as given; ``mu`` places the centre of mass at
     ``J_i + mu (J_{i+1} - J_i)`` with the joint at its reference value (eq. 3.9), a
-    point then fixed in the body frame (conventions, "Mass properties").
+    point then fixed in the body frame (``docs/conventions.md``, "Mass properties").
     """
     out = np.zeros((robot.n, 3))
     for i, (joint, link) in enumerate(zip(robot.joints, robot.links)):

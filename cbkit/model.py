@@ -176,7 +176,7 @@ def inertia_tensor(products: tuple[float, ...] | np.ndarray) -> np.ndarray:
     """The 3x3 inertia tensor from the thesis' list ``[Ixx, Iyy, Izz, Ixy, Iyz, Ixz]``.
 
     Ixy, Iyz, Ixz are products of inertia (Ixy = integral of x*y dm), so the tensor's
-    off-diagonal entries are their negatives (conventions, "Mass properties").
+    off-diagonal entries are their negatives (``docs/conventions.md``, "Mass properties").
 
     Parameters
     ----------

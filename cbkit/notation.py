@@ -7,7 +7,7 @@ the kinematics, the URDF export and the validation, calls it.
 :func:`variable_matrices` splits a joint's characteristic matrix ``T_i`` into the
 single-variable matrices ``V_j`` of eq. 2.12-2.17 and gives their first and second
 derivatives with respect to their variable. :func:`body_matrices` does the same for
-the joint's own motion, which carries link i's body frame (conventions, "Frames").
+the joint's own motion, which carries link i's body frame (``docs/conventions.md``, "Frames").
 """
 
 from __future__ import annotations
@@ -131,7 +131,7 @@ def variable_matrices(joint: Joint, x) -> list[VariableMatrix]:
 def body_matrices(joint: Joint, x) -> list[VariableMatrix]:
     """Single-variable matrices of link i's body frame in frame i.
 
-    The body frame is frame i moved by the joint's own motion (conventions):
+    The body frame is frame i moved by the joint's own motion (``docs/conventions.md``, "Frames"):
     R: ``Rz(theta)``; P: ``Rz(theta) Tz(h)``; S: ``Rz(theta) Ry(phi)``; F: frame i itself.
 
     Parameters and return as in :func:`variable_matrices`.

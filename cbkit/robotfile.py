@@ -1,6 +1,6 @@
 """Robot files: TOML in the thesis' units (degrees, metres, kg), SI inside.
 
-The format is fixed by the conventions ("Robot files"). :func:`load_robot` takes a
+The format is fixed in ``docs/conventions.md`` ("Robot files"). :func:`load_robot` takes a
 bundled name or a path; :func:`robot_from_toml` and :func:`robot_to_toml` read and write
 text. Every problem of a file is collected and raised together as one
 :class:`~cbkit.errors.RobotFileError` naming the file, the joint (1-based) and the key.
@@ -176,7 +176,7 @@ def _read_joint(entry: Any, i: int, col: _Collector) -> tuple[Joint, Link] | Non
     mu = col.number(entry, "mu", where, required=False)
     com = col.numbers(entry, "com", where, 3, required=False)
     if mu is None and com is None and "mu" not in entry and "com" not in entry:
-        mu = 0.5  # the conventions' default
+        mu = 0.5  # the default of docs/conventions.md
     n_before = len(col.problems)
     joint = link = None
     reported = {key for key in ("limits", "phi_limits") if f"{where}key '{key}'" in " ".join(col.problems[n_before:])}
@@ -292,7 +292,7 @@ def robot_from_toml(text: str, path: str = "<string>") -> Robot:
     Parameters
     ----------
     text : str
-        TOML in the conventions' robot-file format.
+        TOML in the robot-file format of ``docs/conventions.md``.
     path : str
         Name used in error messages.
 

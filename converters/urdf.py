@@ -1,4 +1,4 @@
-"""C-B robots to URDF (conventions, "URDF export"); yourdfpy writes the XML.
+"""C-B robots to URDF (``docs/conventions.md``, "URDF export"); yourdfpy writes the XML.
 
 Layout of the exported tree, for joint i (1-based) of type
 

@@ -27,3 +27,22 @@ def test_conventions_api_snippet():
 
     assert urdf.to_urdf(robot).lstrip().startswith("<?xml")
     assert set(cbkit.__all__) <= set(dir(cbkit))
+
+
+def test_every_doc_the_code_cites_exists():
+    """Docstrings point users at docs/*.md (and at sections of docs/conventions.md): each
+    cited page is in the repository, and each cited section of the conventions exists."""
+    import re
+    from pathlib import Path
+
+    root = Path(__file__).parent.parent
+    code = [p for d in ("cbkit", "converters", "validation") for p in (root / d).rglob("*.py")]
+    cited = {}
+    for path in code:
+        for m in re.finditer(r"docs/([a-z-]+\.md)`*(?:, \"([^\"]+)\")?", path.read_text()):
+            cited.setdefault(m.group(1), set()).add(m.group(2))
+    assert "conventions.md" in cited and len(cited) >= 5
+    for page, sections in cited.items():
+        text = (root / "docs" / page).read_text()
+        for section in sections - {None}:
+            assert f"## {section}" in text, (page, section)

@@ -12,7 +12,7 @@ The **diagnosis** reads the URDF for every element that engines are known to rea
 differently (:func:`diagnose`); each finding names the element, the joint or link, how
 each engine reads it, and which quantities it moves. A disagreement beyond tolerance
 is explained by the findings that move that quantity in one of the two parties; one
-that nothing explains is reported as unexplained.
+that nothing explains is reported as unexplained. User guide: ``docs/engines.md``.
 """
 
 from __future__ import annotations

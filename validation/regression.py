@@ -10,7 +10,7 @@ tolerance of :mod:`cbkit.validation.tolerances`; each quantity that moved is nam
 its joint, link or frame, the worst state, and the old and new values.
 
 The bundled robots' baselines (``validation/baselines``) are the same records at the
-robot's thesis sweep.
+robot's thesis sweep. User guide: ``docs/regression.md``.
 """
 
 from __future__ import annotations
