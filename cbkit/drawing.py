@@ -11,6 +11,7 @@ from .files import save_figure_atomic
 from .kinematics import forward_kinematics
 from .model import JointType, Robot
 from .state import joint_state
+from .errors import InputError
 
 __all__ = ["draw", "link_polyline", "save_drawing"]
 
@@ -61,7 +62,7 @@ def draw(robot: Robot, q=None, title: str | None = None) -> Figure:
     q = robot.home if q is None else q
     q, _, _ = joint_state(robot, q)
     if q.ndim != 1:
-        raise ValueError("draw takes one state, shape (dof,)")
+        raise InputError(f"draw takes one state, shape ({robot.dof},); got shape {q.shape}")
     frames = forward_kinematics(robot, q).frames
     points = frames[:, :3, 3]
     lines = link_polyline(robot, frames)

@@ -17,6 +17,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .model import Joint, JointType
+from .errors import InputError
 
 __all__ = ["shape_matrix", "shape_parameters", "after_motion", "skew", "frame_with_z", "VariableMatrix", "variable_matrices", "body_matrices", "joint_matrix"]
 
@@ -85,7 +86,7 @@ def _rotation(V: np.ndarray, Q: np.ndarray) -> VariableMatrix:
 def _values(joint: Joint, x) -> np.ndarray:
     x = np.asarray(x, dtype=float)
     if x.shape[-1:] != (joint.type.nvars,):
-        raise ValueError(f"expected {joint.type.nvars} value(s) for a {joint.type.value} joint, got shape {x.shape}")
+        raise InputError(f"expected {joint.type.nvars} value(s) for a {joint.type.value} joint, got shape {x.shape}")
     return x
 
 

@@ -15,6 +15,7 @@ import pinocchio as pin
 from cbkit.converters.urdf import frame_link_name, to_urdf
 from cbkit.model import Robot
 from cbkit.state import joint_state
+from cbkit.errors import EngineError
 
 __all__ = ["PinocchioReference", "ReferenceKinematics"]
 
@@ -55,7 +56,7 @@ class PinocchioReference:
         self.model.gravity.linear = np.array([0.0, 0.0, -robot.gravity])
         self.data = self.model.createData()
         if self.model.nq != robot.dof:
-            raise RuntimeError(f"Pinocchio model has nq = {self.model.nq}, robot has dof = {robot.dof}")
+            raise EngineError(f"pinocchio: model has nq = {self.model.nq}, robot has dof = {robot.dof}")
         # index in Pinocchio's q (and v) of each C-B variable, by joint name
         self.index = np.array([self.model.joints[self.model.getJointId(name)].idx_q for name in robot.variable_names])
         self.frame_ids = [self.model.getFrameId(frame_link_name(k)) for k in range(1, robot.n + 2)]

@@ -28,6 +28,7 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import JacobianWrtVariable, MultibodyForces
 
 from . import Engine
+from cbkit.errors import EngineError
 
 __all__ = ["DrakeEngine", "ENGINE"]
 
@@ -86,7 +87,7 @@ class DrakeEngine(Engine):
             if j.num_velocities() == 0:
                 continue
             if j.num_velocities() != 1:
-                raise ValueError(f"joint {j.name()!r} has {j.num_velocities()} velocities")
+                raise EngineError(f"drake: {self.model.label}: joint {j.name()!r} has {j.num_velocities()} velocities")
             names.append(j.name())
             qadr.append(j.position_start())
             vadr.append(j.velocity_start())

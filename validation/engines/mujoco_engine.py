@@ -30,6 +30,7 @@ from lxml import etree
 from cbkit.converters.urdf import MINIMAL_INERTIA, MINIMAL_MASS
 
 from . import Engine
+from cbkit.errors import EngineError
 
 __all__ = ["MujocoEngine", "ENGINE"]
 
@@ -104,7 +105,7 @@ class MujocoEngine(Engine):
         names, qadr, vadr = [], [], []
         for k in range(m.njnt):
             if int(m.jnt_type[k]) not in (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE)):
-                raise ValueError(f"joint {m.joint(k).name!r} is a free or ball joint")
+                raise EngineError(f"mujoco: {self.model.label}: joint {m.joint(k).name!r} is a free or ball joint")
             names.append(m.joint(k).name)
             qadr.append(m.jnt_qposadr[k])
             vadr.append(m.jnt_dofadr[k])
@@ -128,7 +129,7 @@ class MujocoEngine(Engine):
         if link not in self._bodies:
             bid = mujoco.mj_name2id(self.mm, mujoco.mjtObj.mjOBJ_BODY, link)
             if bid < 0:
-                raise KeyError(f"MuJoCo has no body {link!r}")
+                raise EngineError(f"mujoco: {self.model.label}: no body {link!r}")
             self._bodies[link] = bid
         b = self._bodies[link]
         T = np.eye(4)

@@ -17,6 +17,7 @@ import numpy as np
 import pinocchio as pin
 
 from . import Engine
+from cbkit.errors import EngineError
 
 __all__ = ["PinocchioEngine", "ENGINE"]
 
@@ -38,7 +39,7 @@ class PinocchioEngine(Engine):
         self._idx_v = np.array([m.joints[k].idx_v for k in range(1, m.njoints)])
         self._cont = np.array([m.joints[k].nq == 2 for k in range(1, m.njoints)], bool)
         if any(m.joints[k].nv != 1 for k in range(1, m.njoints)):
-            raise ValueError("a joint with more than one velocity (floating or planar)")
+            raise EngineError(f"pinocchio: {self.model.label}: a joint with more than one velocity (floating or planar)")
         self._frames = {}
         return names
 
