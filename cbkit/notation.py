@@ -246,13 +246,22 @@ def shape_parameters(T) -> tuple[tuple[float, float, float, float, float], float
     B = Rz_inv @ T[:3, :3]  # = Rx(alpha) Ry(beta) Rz(gamma), eq. 2.2
     sb = float(np.clip(B[0, 2], -1.0, 1.0))
     cb = float(np.hypot(B[0, 0], B[0, 1]))
-    if cb > 1e-12:
-        alpha = float(np.arctan2(-B[1, 2], B[2, 2]))
-        gamma = float(np.arctan2(-B[0, 1], B[0, 0]))
-    else:  # beta = +-90 deg: only alpha + gamma (or their difference) is defined
-        alpha = 0.0
-        gamma = float(np.arctan2(B[1, 0], B[1, 1]))
+    # alpha from row 2 and 3 of the third column (entries of size cos(beta)); then gamma
+    # from what Rx(alpha) Ry(beta) leaves of B, not from the first row: near beta = +-90
+    # deg those entries are tiny and alpha carries their rounding (1e-16 / cos(beta)), but
+    # the residual absorbs it, so that the product rebuilds B to rounding. (anymal_c's
+    # hip, with beta 5e-12 from 90 deg, was off by 1.6e-5 rad.)
+    # at beta = +-90 deg to rounding (cos(beta) <= 1e-12) only alpha +- gamma is defined:
+    # alpha = 0, so that one transform always gets the same parameters
+    alpha = float(np.arctan2(-B[1, 2], B[2, 2])) if cb > 1e-12 else 0.0
     beta = float(np.arctan2(sb, cb))
+    ca, sa, cbt, sbt = np.cos(alpha), np.sin(alpha), np.cos(beta), np.sin(beta)
+    Rx_inv = np.array([[1.0, 0.0, 0.0], [0.0, ca, sa], [0.0, -sa, ca]])
+    Ry_inv = np.array([[cbt, 0.0, -sbt], [0.0, 1.0, 0.0], [sbt, 0.0, cbt]])
+    G = Ry_inv @ Rx_inv @ B  # = Rz(gamma)
+    gamma = float(np.arctan2(G[1, 0], G[0, 0]))
+    if abs(gamma) < 1e-15:  # rounding of a zero twist: keep it exactly zero
+        gamma = 0.0
     if abs(gamma) > np.pi / 2:  # the other Bryant solution: (alpha + pi, pi - beta, gamma - pi)
         alpha = float(np.arctan2(np.sin(alpha + np.pi), np.cos(alpha + np.pi)))
         beta = float(np.arctan2(np.sin(np.pi - beta), np.cos(np.pi - beta)))

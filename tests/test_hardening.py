@@ -512,3 +512,35 @@ def test_never_writes_over_a_device(capsys):
     err = capsys.readouterr().err
     assert "/dev/null: not a regular file" in err and err.count("\n") == 1
     assert Path("/dev/null").is_char_device()
+
+
+def test_shape_parameters_near_the_bryant_gimbal_rebuild_the_transform():
+    """Near beta = +-90 deg the entries alpha and gamma come from are of size cos(beta):
+    gamma was taken from them too and inherited 1e-16 / cos(beta) of error (1.6e-5 rad on
+    anymal_c's hip, beta 5e-12 from 90 deg). Now gamma comes from what Rx(alpha) Ry(beta)
+    leave, and the product rebuilds the transform to rounding; at the gimbal itself
+    (cos(beta) <= 1e-12) alpha = 0 is chosen, which costs at most that cos(beta)."""
+    from cbkit.notation import shape_matrix, shape_parameters
+
+    rng = np.random.default_rng(11)
+    worst_regular = worst_gimbal = 0.0
+    for k in range(3000):
+        th, h, r, a, b, g = rng.uniform(-np.pi, np.pi, 6)
+        b = np.sign(b) * np.pi / 2 + rng.normal() * 10.0 ** rng.uniform(-17, -3)
+        T = shape_matrix(th, h, r, a, b) @ shape_matrix(g, 0, 0, 0, 0)
+        params, gamma = shape_parameters(T)
+        err = float(np.abs(shape_matrix(*params) @ shape_matrix(gamma, 0, 0, 0, 0) - T).max())
+        if abs(np.cos(b)) > 1e-11:
+            worst_regular = max(worst_regular, err)
+        else:
+            worst_gimbal = max(worst_gimbal, err)
+    assert worst_regular < 1e-14 and worst_gimbal < 1e-11
+
+
+@pytest.mark.filterwarnings("ignore::cbkit.errors.CBKitWarning")
+def test_anymal_leg_imports_as_the_engines_read_it():
+    from cbkit.validation.compare import compare_urdf
+
+    c = compare_urdf(example_robot_urdf("anymal_c_simple_description/urdf/anymal.urdf"), tip_link="LF_FOOT", states=20)
+    assert c.agree, c.disagreements
+    assert c.parties == ("cbkit", "pinocchio", "mujoco", "drake")

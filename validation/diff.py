@@ -96,18 +96,44 @@ def _cells(robot: Robot, i: int, com: np.ndarray) -> list[tuple[str, object]]:
     ]
 
 
+_GEOMETRY = ("theta [deg]", "h or a [m]", "r [m]", "alpha [deg]", "beta [deg]")
+
+
+def _same_geometry(ja, jb) -> bool:
+    """The two joints move their links alike: same type and the same C-B transform at
+    every value of the variable (at the reference and at +-1 from it), whatever the
+    parameters that spell it (near a Bryant gimbal, or with r = 0, several do)."""
+    from cbkit.notation import joint_matrix
+
+    if ja.type is not jb.type:
+        return False
+    ref = np.asarray(ja.reference, dtype=float)
+    for dx in (0.0, 1.0, -1.0):
+        x = ref + dx
+        if not np.allclose(joint_matrix(ja, x), joint_matrix(jb, x), rtol=0, atol=_REL):
+            return False
+    return True
+
+
 def diff_robots(a: Robot, b: Robot, states: int = 200, seed: int = 0) -> RobotDiff:
-    """Compare two robots parameter by parameter, and by effect over seeded states."""
+    """Compare two robots parameter by parameter, and by effect over seeded states.
+
+    The five C-B parameters of a joint count as unchanged when the two joints' transforms
+    are equal (:func:`_same_geometry`), even if spelled differently."""
     ca, cb = com_in_body(a), com_in_body(b)
     header = ("joint",) + tuple(name for name, _ in _cells(a, 0, ca))
     rows, changed, renamed = [], 0, 0
     for i in range(max(a.n, b.n)):
         left = _cells(a, i, ca) if i < a.n else None
         right = _cells(b, i, cb) if i < b.n else None
+        same_geometry = left is not None and right is not None and _same_geometry(a.joints[i], b.joints[i])
         cells = []
         for k in range(len(header) - 1):
             va = None if left is None else left[k][1]
             vb = None if right is None else right[k][1]
+            if same_geometry and header[k + 1] in _GEOMETRY:
+                cells.append((_fmt(va), False))
+                continue
             if isinstance(va, str) or isinstance(vb, str) or va is None or vb is None:
                 same = (isinstance(va, str) and va == vb) or (va is None and vb is None)
                 text = _show(va) if same else f"{_show(va)} -> {_show(vb)}"
