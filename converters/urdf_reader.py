@@ -154,7 +154,7 @@ def _check_tree(robot, label: str) -> None:
         if j.child in parent:
             raise URDFImportError(f"{label}: link {j.child!r} has two parent joints ({parent[j.child]!r}, {j.name!r})")
         parent[j.child] = j.name
-        if j.axis is not None:
+        if j.axis is not None and j.type in _MOVABLE:  # a fixed joint's axis means nothing (kinova's is 0 0 0)
             axis = np.asarray(j.axis, dtype=float).ravel()
             if axis.shape != (3,) or not np.isfinite(axis).all() or not axis.any():
                 raise URDFImportError(f"{label}: joint {j.name!r}: key 'axis' must be a non-zero finite 3-vector, "

@@ -538,9 +538,13 @@ def test_shape_parameters_near_the_bryant_gimbal_rebuild_the_transform():
 
 
 @pytest.mark.filterwarnings("ignore::cbkit.errors.CBKitWarning")
-def test_anymal_leg_imports_as_the_engines_read_it():
+@pytest.mark.parametrize("relative, tip", [("anymal_c_simple_description/urdf/anymal.urdf", "LF_FOOT"),
+                                           ("kinova_description/robots/kinova.urdf", "j2s6s200_end_effector")])
+def test_real_arms_import_as_the_engines_read_them(relative, tip):
+    """anymal_c's leg (near a Bryant gimbal: was 1.6e-5 off) and the Kinova (a fixed joint
+    with axis 0 0 0, which is valid URDF) agree with all three engines."""
     from cbkit.validation.compare import compare_urdf
 
-    c = compare_urdf(example_robot_urdf("anymal_c_simple_description/urdf/anymal.urdf"), tip_link="LF_FOOT", states=20)
+    c = compare_urdf(example_robot_urdf(relative), tip_link=tip, states=20)
     assert c.agree, c.disagreements
     assert c.parties == ("cbkit", "pinocchio", "mujoco", "drake")
