@@ -460,6 +460,14 @@ def _cmd_sweep(args) -> int:
     return EXIT_OK
 
 
+def _add_chain_args(p: argparse.ArgumentParser, when: str = "") -> None:
+    """``--base`` and ``--tip``: the ends of a URDF's serial chain."""
+    note = f"{when}: " if when else ""
+    p.add_argument("--base", metavar="LINK", help=f"{note}base link of the chain (default the root)")
+    p.add_argument("--tip", metavar="LINK", help=f"{note}tip link of the chain (default the leaf reached through the most "
+                                                 "movable joints)")
+
+
 def _add_state_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("robot", metavar="ROBOT", help="bundled robot name (see 'cbkit robots') or path to a robot .toml file")
     p.add_argument("values", nargs="*", type=float, metavar="VALUE",
@@ -503,8 +511,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--junit", metavar="FILE", help="also write JUnit XML for CI systems")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--urdf", metavar="FILE", help="also import this URDF arm and check it against Pinocchio on the original file")
-    p.add_argument("--base", metavar="LINK", help="with --urdf: the chain's base link (default the root)")
-    p.add_argument("--tip", metavar="LINK", help="with --urdf: the chain's tip link (default the only leaf)")
+    _add_chain_args(p, "with --urdf")
     p.add_argument("--random-robots", type=int, default=0, metavar="N", help="also check N seeded random C-B chains")
     p.add_argument("--check-baseline", action="store_true", help="compare each robot's sweep with its stored baseline")
     p.add_argument("--update-baseline", action="store_true", help="rewrite the stored baselines (on purpose)")
@@ -514,8 +521,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("compare", help="a URDF in Pinocchio, MuJoCo, Drake and C-B: do they agree, and if not, why")
     p.add_argument("urdf", metavar="URDF", help="URDF file")
-    p.add_argument("--base", metavar="LINK", help="base link of the chain (default the root)")
-    p.add_argument("--tip", metavar="LINK", help="tip link of the chain (default the leaf reached through the most joints)")
+    _add_chain_args(p)
     p.add_argument("--engines", metavar="LIST", help="engines, comma-separated (default all: pinocchio,mujoco,drake)")
     p.add_argument("--states", type=int, default=200, help="seeded random states (default 200; zero pose and limits added)")
     p.add_argument("--seed", type=int, default=0, help="seed of the states (default 0)")
@@ -530,23 +536,20 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-o", "--output", required=True, metavar="FILE.json", help="baseline file to write")
     p.add_argument("--states", type=int, default=20, help="seeded random states (default 20)")
     p.add_argument("--seed", type=int, default=0, help="seed of the states (default 0)")
-    p.add_argument("--base", metavar="LINK", help="URDF: base link of the chain")
-    p.add_argument("--tip", metavar="LINK", help="URDF: tip link of the chain")
+    _add_chain_args(p, "for a URDF")
     p.add_argument("--gravity", type=float, default=9.81, help="URDF: gravity along -Z [m/s^2] (default 9.81)")
     p.set_defaults(func=_cmd_baseline)
 
     p = sub.add_parser("check", help="recompute a baseline and say what moved (exit 0 unchanged, 1 moved)")
     p.add_argument("baseline", metavar="FILE.json", help="a baseline written by 'cbkit baseline'")
     p.add_argument("model", nargs="?", metavar="MODEL", help="the model to check (default the one the baseline names)")
-    p.add_argument("--base", metavar="LINK", help="URDF: base link (with MODEL)")
-    p.add_argument("--tip", metavar="LINK", help="URDF: tip link (with MODEL)")
+    _add_chain_args(p, "for a URDF MODEL")
     p.set_defaults(func=_cmd_check)
 
     p = sub.add_parser("diff", help="two descriptions of a robot: changed parameters link by link, and their effect")
     p.add_argument("a", metavar="A", help="bundled name, robot file or URDF")
     p.add_argument("b", metavar="B", help="bundled name, robot file or URDF")
-    p.add_argument("--base", metavar="LINK", help="URDF: base link (both)")
-    p.add_argument("--tip", metavar="LINK", help="URDF: tip link (both)")
+    _add_chain_args(p, "for URDFs, both")
     p.add_argument("--states", type=int, default=200, help="seeded states for the effect (default 200)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--report", metavar="DIR", help="also write diff.md and diff.html (tau along a sweep, A and B)")
@@ -554,8 +557,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("import-urdf", help="a URDF serial arm into a C-B robot file")
     p.add_argument("file", metavar="FILE", help="URDF file")
-    p.add_argument("--base", metavar="LINK", help="base link of the chain (default the root)")
-    p.add_argument("--tip", metavar="LINK", help="tip link of the chain (default the only leaf)")
+    _add_chain_args(p)
     p.add_argument("-o", "--output", required=True, metavar="ROBOT.toml", help="robot file to write")
     p.set_defaults(func=_cmd_import_urdf)
 
