@@ -32,7 +32,7 @@ _PUBLIC = {
     "IKResult": "ik",
     "inverse_kinematics": "ik",
     "Kinematics": "kinematics",
-    "com_in_body": "kinematics",
+    "com_in_body": "notation",
     "derivative_sums": "kinematics",
     "forward_kinematics": "kinematics",
     "jacobian": "kinematics",

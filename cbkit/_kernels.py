@@ -5,10 +5,14 @@ The reference path of cbkit is numpy (``kinematics.py``: the thesis' derivative 
 loops: the product rule along the chain written on rotations and translations (frame
 angular velocity and acceleration, origin velocity and acceleration), which is what the
 derivative matrices hold (``Hd = [[w] R, v]``, ``Hdd = [([al] + [w]^2) R, a]``). The
-constant part of every C-B factor comes from :func:`cbkit.notation.shape_matrix` through
-:func:`pack`; only the joint's own rotation ``Rz(theta)`` / ``Ry(phi)`` and translation
-``Tz(h)`` / ``(a sin phi, 0, a cos phi)`` are formed here. The tests hold both paths
-equal to 1e-12.
+constant part of every C-B factor comes packed per robot from :mod:`cbkit.chain` (its
+``FLOAT_FIELDS`` is the layout :func:`_unpack` reads); only the joint's own rotation
+``Rz(theta)`` / ``Ry(phi)`` and translation ``Tz(h)`` / ``(a sin phi, 0, a cos phi)`` are
+formed here. The tests hold both paths equal to 1e-12.
+
+The mass matrix is a composite-rigid-body algorithm adapted to the C-B S joint (see
+:func:`_mass_matrix`); forward dynamics solves it by Cholesky against the bias forces of
+the same pass.
 
 Compiled code is cached on disk (``cache=True``), so only the first process ever pays the
 compile time.
@@ -19,36 +23,17 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-__all__ = ["pack", "fk_frames", "fk_bodies", "rnea", "end_effector_positions"]
+__all__ = ["fk_frames", "rnea", "rnea_one", "mass_matrix", "forward_dynamics", "end_effector_positions"]
 
-R_, P_, S_, F_ = 0, 1, 2, 3
+R_, P_, S_, F_ = 0, 1, 2, 3  # cbkit.chain.JOINT_CODES
 PARALLEL_MIN = 4096  # states from which the two-thread kernels pay off
-
-
-def pack(robot) -> tuple:
-    """The robot as flat arrays for the kernels (see the module docstring)."""
-    from .kinematics import com_in_body
-    from .model import JointType
-    from .notation import after_motion, shape_matrix
-
-    n = robot.n
-    code = {JointType.R: R_, JointType.P: P_, JointType.S: S_, JointType.F: F_}
-    jt = np.array([code[j.type] for j in robot.joints], dtype=np.int64)
-    K = np.array([after_motion(j) for j in robot.joints])  # (n, 4, 4)
-    Rz0 = np.array([shape_matrix(j.theta, 0.0, 0.0, 0.0, 0.0)[:3, :3] for j in robot.joints])  # P joints' constant Rz
-    a = np.array([j.a for j in robot.joints])
-    qoff = np.array(robot.offsets, dtype=np.int64)
-    com = com_in_body(robot).reshape(n, 3)
-    mass = np.array([l.mass for l in robot.links], dtype=float)
-    Ib = np.array([l.inertia_matrix for l in robot.links]).reshape(n, 3, 3)
-    ints = np.concatenate([jt, qoff])
-    floats = np.concatenate([K[:, :3, :3].ravel(), K[:, :3, 3].ravel(), Rz0.ravel(), a, com.ravel(), mass, Ib.ravel()])
-    return ints, floats, com
+WORK_PER_FRAME = 51  # cbkit.chain.WORK_PER_FRAME: frames 24, bodies 27
 
 
 @nb.njit(cache=True, inline="always")
 def _unpack(ints, floats):
-    """The packed model's arrays (views into the two buffers)."""
+    """The chain's named arrays, views into its two buffers, in the order of
+    ``cbkit.chain.FLOAT_FIELDS`` (the tests hold the two equal)."""
     n = ints.shape[0] // 2
     jt, qoff = ints[:n], ints[n:]
     o = 0
@@ -192,20 +177,69 @@ def _chain(jt, KR, Kt, Rz0, aS, qoff, com, q, qd, qdd, Rf, pf, wf, vf, alf, af, 
 
 
 @nb.njit(cache=True)
+def _views(work, n):
+    """The per-state arrays of one chain, views into ``work`` (WORK_PER_FRAME floats a
+    frame): frames R, p, w, v, al, a (n+1); bodies R, w, al, centres of mass p, v, a, and
+    each S joint's body y axis (n)."""
+    if work.shape[0] < WORK_PER_FRAME * (n + 1):
+        raise ValueError("cbkit._kernels: scratch buffer too small for the chain")
+    m = n + 1
+    Rf = work[:9 * m].reshape((m, 3, 3))
+    o = 9 * m
+    fr = work[o:o + 15 * m].reshape((5, m, 3))
+    o += 15 * m
+    Rb = work[o:o + 9 * n].reshape((n, 3, 3))
+    o += 9 * n
+    bo = work[o:o + 18 * n].reshape((6, n, 3))
+    return Rf, fr[0], fr[1], fr[2], fr[3], fr[4], Rb, bo[0], bo[1], bo[2], bo[3], bo[4], bo[5]
+
+
+@nb.njit(cache=True)
 def _scratch(n):
-    """Contiguous per-state arrays of one chain: frames R, p, w, v, al, a; bodies R, w,
-    al; centres of mass p, v, a; S joints' y axes."""
-    return (np.empty((n + 1, 3, 3)), np.empty((n + 1, 3)), np.empty((n + 1, 3)), np.empty((n + 1, 3)),
-            np.empty((n + 1, 3)), np.empty((n + 1, 3)), np.empty((n, 3, 3)), np.empty((n, 3)), np.empty((n, 3)),
-            np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3)))
+    return _views(np.empty(WORK_PER_FRAME * (n + 1)), n)
+
+
+@nb.njit(cache=True)
+def _backward(jt, qoff, mass, Ib, g, mp, Rf, pf, af, Rb, wb, alb, pc, ac, yv, tau, F, M, keep):
+    """The backward sweep of one state: joint wrenches about J_i (into F, M when ``keep``)
+    and tau, from the end effector's payload to the base."""
+    n = jt.shape[0]
+    Fn = (mp * af[n, 0], mp * af[n, 1], mp * (af[n, 2] + g))
+    Mn = (0.0, 0.0, 0.0)
+    for i in range(n - 1, -1, -1):
+        m = mass[i]
+        f = (m * ac[i, 0], m * ac[i, 1], m * (ac[i, 2] + g))
+        wl = _matTvec(Rb[i], _vec(wb[i]))  # body components
+        al = _matTvec(Rb[i], _vec(alb[i]))
+        Iw = _matvec(Ib[i], wl)
+        nb_ = _axpy(1.0, _matvec(Ib[i], al), _cross(wl, Iw))
+        nw = _matvec(Rb[i], nb_)
+        Fi = _axpy(1.0, f, Fn)
+        r1 = (pf[i + 1, 0] - pf[i, 0], pf[i + 1, 1] - pf[i, 1], pf[i + 1, 2] - pf[i, 2])
+        rc = (pc[i, 0] - pf[i, 0], pc[i, 1] - pf[i, 1], pc[i, 2] - pf[i, 2])
+        Mi = _axpy(1.0, nw, _axpy(1.0, _cross(rc, f), _axpy(1.0, _cross(r1, Fn), Mn)))
+        if keep:
+            _store(F[i], Fi)
+            _store(M[i], Mi)
+        typ = jt[i]
+        k = qoff[i]
+        z = (Rf[i, 0, 2], Rf[i, 1, 2], Rf[i, 2, 2])
+        if typ == R_:
+            tau[k] = Mi[0] * z[0] + Mi[1] * z[1] + Mi[2] * z[2]
+        elif typ == P_:
+            tau[k] = Fi[0] * z[0] + Fi[1] * z[1] + Fi[2] * z[2]
+        elif typ == S_:
+            tau[k] = Mi[0] * z[0] + Mi[1] * z[1] + Mi[2] * z[2]
+            tau[k + 1] = ((Mi[0] - Mn[0]) * yv[i, 0] + (Mi[1] - Mn[1]) * yv[i, 1] + (Mi[2] - Mn[2]) * yv[i, 2])
+        Fn, Mn = Fi, Mi
 
 
 @nb.njit(cache=True)
 def _fk_range(start, stop, ints, floats, q, qd, qdd, H, X, W, B):
     """States start..stop-1: frames into H (4x4) and X (origin velocity, acceleration on
-    axis 2); when W and B have states, the frames' angular velocity and acceleration into
-    W and the bodies into B (w, al, centre of mass p, v, a in rows 0-4, the rotation in
-    rows 6-8), else into scratch."""
+    axis 2); when W and B have states, in the same pass the frames' angular velocity and
+    acceleration into W and the bodies into B (w, al, centre of mass p, v, a in rows 0-4,
+    the rotation in rows 6-8)."""
     jt, qoff, KR, Kt, Rz0, aS, com, mass, Ib = _unpack(ints, floats)
     n = jt.shape[0]
     keep = B.shape[0] > 0
@@ -244,35 +278,12 @@ def _rnea_range(start, stop, ints, floats, g, mp, q, qd, qdd, tau, F, M):
     jt, qoff, KR, Kt, Rz0, aS, com, mass, Ib = _unpack(ints, floats)
     n = jt.shape[0]
     Rf, pf, wf, vf, alf, af, Rb, wb, alb, pc, vc, ac, yv = _scratch(n)
+    keep = F.shape[0] > 0
+    none = np.empty((0, 3))
     for s in range(start, stop):
         _chain(jt, KR, Kt, Rz0, aS, qoff, com, q[s], qd[s], qdd[s], Rf, pf, wf, vf, alf, af, Rb, wb, alb, pc, vc, ac, yv)
-        Fn = (mp * af[n, 0], mp * af[n, 1], mp * (af[n, 2] + g))
-        Mn = (0.0, 0.0, 0.0)
-        for i in range(n - 1, -1, -1):
-            m = mass[i]
-            f = (m * ac[i, 0], m * ac[i, 1], m * (ac[i, 2] + g))
-            wl = _matTvec(Rb[i], _vec(wb[i]))  # body components
-            al = _matTvec(Rb[i], _vec(alb[i]))
-            Iw = _matvec(Ib[i], wl)
-            nb_ = _axpy(1.0, _matvec(Ib[i], al), _cross(wl, Iw))
-            nw = _matvec(Rb[i], nb_)
-            Fi = _axpy(1.0, f, Fn)
-            r1 = (pf[i + 1, 0] - pf[i, 0], pf[i + 1, 1] - pf[i, 1], pf[i + 1, 2] - pf[i, 2])
-            rc = (pc[i, 0] - pf[i, 0], pc[i, 1] - pf[i, 1], pc[i, 2] - pf[i, 2])
-            Mi = _axpy(1.0, nw, _axpy(1.0, _cross(rc, f), _axpy(1.0, _cross(r1, Fn), Mn)))
-            _store(F[s, i], Fi)
-            _store(M[s, i], Mi)
-            typ = jt[i]
-            k = qoff[i]
-            z = (Rf[i, 0, 2], Rf[i, 1, 2], Rf[i, 2, 2])
-            if typ == R_:
-                tau[s, k] = Mi[0] * z[0] + Mi[1] * z[1] + Mi[2] * z[2]
-            elif typ == P_:
-                tau[s, k] = Fi[0] * z[0] + Fi[1] * z[1] + Fi[2] * z[2]
-            elif typ == S_:
-                tau[s, k] = Mi[0] * z[0] + Mi[1] * z[1] + Mi[2] * z[2]
-                tau[s, k + 1] = ((Mi[0] - Mn[0]) * yv[i, 0] + (Mi[1] - Mn[1]) * yv[i, 1] + (Mi[2] - Mn[2]) * yv[i, 2])
-            Fn, Mn = Fi, Mi
+        _backward(jt, qoff, mass, Ib, g, mp, Rf, pf, af, Rb, wb, alb, pc, ac, yv, tau[s],
+                  F[s] if keep else none, M[s] if keep else none, keep)
 
 
 @nb.njit(cache=True, parallel=True)
@@ -282,55 +293,197 @@ def _rnea_parallel(chunks, ints, floats, g, mp, q, qd, qdd, tau, F, M):
         _rnea_range(c * N // chunks, (c + 1) * N // chunks, ints, floats, g, mp, q, qd, qdd, tau, F, M)
 
 
-_NO_BODIES = np.empty((0, 0, 9, 3))
-_NO_RATES = np.empty((0, 0, 2, 3))
+@nb.njit(cache=True)
+def rnea_one(ints, floats, work, g, mp, q, qd, qdd, tau, F, M):
+    """One state of exact inverse dynamics into ``tau`` (dof,) and, when they have rows,
+    the wrenches ``F``, ``M`` (n, 3); scratch in ``work``; False (and nothing written)
+    when an entry of q, qd or qdd is not finite. Called straight from Python: the lean
+    path, no allocation."""
+    for k in range(q.shape[0]):
+        if not (np.isfinite(q[k]) and np.isfinite(qd[k]) and np.isfinite(qdd[k])):
+            return False
+    jt, qoff, KR, Kt, Rz0, aS, com, mass, Ib = _unpack(ints, floats)
+    n = jt.shape[0]
+    Rf, pf, wf, vf, alf, af, Rb, wb, alb, pc, vc, ac, yv = _views(work, n)
+    _chain(jt, KR, Kt, Rz0, aS, qoff, com, q, qd, qdd, Rf, pf, wf, vf, alf, af, Rb, wb, alb, pc, vc, ac, yv)
+    _backward(jt, qoff, mass, Ib, g, mp, Rf, pf, af, Rb, wb, alb, pc, ac, yv, tau, F, M, F.shape[0] > 0)
+    return True
 
 
-def fk_frames(packed, q, qd, qdd, bodies: bool):
-    """Frames of N states: H (N, n+1, 4, 4) and X (N, n+1, 2, 3), each frame origin's
-    velocity and acceleration; with ``bodies`` also W (N, n+1, 2, 3), each frame's angular
-    velocity and acceleration, and B (N, n, 9, 3): each body's w, al, centre-of-mass p, v,
-    a (rows 0-4) and rotation (rows 6-8).
+@nb.njit(cache=True, inline="always")
+def _apply(m, h, IO, w, v):
+    """Momentum (angular about the base origin, linear) of a body or composite with mass
+    m, first moment h = m c and rotational inertia IO about the base origin, moving with
+    the twist (w, v), v the velocity of the point at the base origin."""
+    L = _axpy(1.0, _matvec(IO, w), _cross(h, v))
+    p = _axpy(m, v, _cross(w, h))
+    return L, p
 
-    q, qd, qdd : ndarray, shape (N, dof), validated and C-contiguous.
+
+@nb.njit(cache=True, inline="always")
+def _pair(w, v, L, p):
+    """Power of a twist against a momentum: w . L + v . p."""
+    return w[0] * L[0] + w[1] * L[1] + w[2] * L[2] + v[0] * p[0] + v[1] * p[1] + v[2] * p[2]
+
+
+@nb.njit(cache=True)
+def _link_inertia(i, mass, Ib, mp, pf, Rb, pc, I):
+    """Link i about the base origin, base frame: its mass, first moment m c, and its
+    rotational inertia ``R Ib R^T + m (|c|^2 E - c c^T)`` into I; the last link carries
+    the payload, a point at J_{n+1}."""
+    n = mass.shape[0]
+    m = mass[i]
+    c = pc[i]
+    cc = c[0] * c[0] + c[1] * c[1] + c[2] * c[2]
+    for r in range(3):
+        for k in range(3):
+            acc = 0.0
+            for a in range(3):
+                acc += Rb[i, r, a] * (Ib[i, a, 0] * Rb[i, k, 0] + Ib[i, a, 1] * Rb[i, k, 1] + Ib[i, a, 2] * Rb[i, k, 2])
+            I[r, k] = acc + m * ((cc if r == k else 0.0) - c[r] * c[k])
+    h = (m * c[0], m * c[1], m * c[2])
+    if i == n - 1 and mp != 0.0:
+        t = pf[n]
+        tt = t[0] * t[0] + t[1] * t[1] + t[2] * t[2]
+        for r in range(3):
+            for k in range(3):
+                I[r, k] += mp * ((tt if r == k else 0.0) - t[r] * t[k])
+        h = _axpy(mp, _vec(t), h)
+        m = m + mp
+    return m, h
+
+
+@nb.njit(cache=True)
+def _mass_matrix(jt, qoff, mass, Ib, mp, Rf, pf, Rb, pc, yv, cm, ch, cI, Iown, D, f, diag, Mout):
+    """The joint-space mass matrix of one state, a composite-rigid-body algorithm in
+    base-frame components about the base origin.
+
+    Composite i holds links i..n and the payload (a point on link n at J_{n+1}). A
+    variable j of joint i moves composite i rigidly with the unit twist S_j (R and an S
+    joint's theta: rotation about z_i through J_i; P: translation along z_i), so its
+    momentum is f_j = Ic_i S_j. An S joint's phi is not a rigid motion of the subtree
+    (eq. 2.10): it turns link i alone about its body y axis through J_i (twist T_a) and
+    translates links i+1..n with y x (J_{i+1} - J_i) (twist T_b), so
+    f_phi = I_i T_a + Ic_{i+1} T_b. For k < j every body that j moves is past joint k's
+    own link or rigid with it, so M_kj = D_k . f_j with D_k the twist k gives those
+    bodies (S_k, or T_b for a phi); the diagonal of a phi is T_a . I_i T_a + T_b . Ic_{i+1} T_b.
     """
-    ints, floats, _ = packed
-    n = ints.shape[0] // 2
+    n = jt.shape[0]
+    dof = Mout.shape[0]
+    for i in range(n - 1, -1, -1):  # composites, from the tip
+        m, h = _link_inertia(i, mass, Ib, mp, pf, Rb, pc, cI[i])
+        cm[i] = m
+        _store(ch[i], h)
+        if i + 1 < n:
+            cm[i] += cm[i + 1]
+            for r in range(3):
+                ch[i, r] += ch[i + 1, r]
+                for k in range(3):
+                    cI[i, r, k] += cI[i + 1, r, k]
+    for i in range(n):
+        typ = jt[i]
+        if typ == F_:
+            continue
+        j = qoff[i]
+        p = _vec(pf[i])
+        z = (Rf[i, 0, 2], Rf[i, 1, 2], Rf[i, 2, 2])
+        if typ == P_:
+            w, v = (0.0, 0.0, 0.0), z
+        else:
+            w, v = z, _cross(p, z)
+        L, mom = _apply(cm[i], _vec(ch[i]), cI[i], w, v)
+        D[j, 0], D[j, 1], D[j, 2], D[j, 3], D[j, 4], D[j, 5] = w[0], w[1], w[2], v[0], v[1], v[2]
+        f[j, 0], f[j, 1], f[j, 2], f[j, 3], f[j, 4], f[j, 5] = L[0], L[1], L[2], mom[0], mom[1], mom[2]
+        diag[j] = _pair(w, v, L, mom)
+        if typ == S_:
+            j += 1
+            y = _vec(yv[i])
+            wa, va = y, _cross(p, y)
+            d = (pf[i + 1, 0] - p[0], pf[i + 1, 1] - p[1], pf[i + 1, 2] - p[2])
+            wt, vt = (0.0, 0.0, 0.0), _cross(y, d)
+            m_own, h_own = _link_inertia(i, mass, Ib, mp, pf, Rb, pc, Iown)
+            La, pa = _apply(m_own, h_own, Iown, wa, va)
+            if i + 1 < n:
+                Lb, pb = _apply(cm[i + 1], _vec(ch[i + 1]), cI[i + 1], wt, vt)
+            else:
+                Lb, pb = (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
+            D[j, 0], D[j, 1], D[j, 2], D[j, 3], D[j, 4], D[j, 5] = 0.0, 0.0, 0.0, vt[0], vt[1], vt[2]
+            for r in range(3):
+                f[j, r] = La[r] + Lb[r]
+                f[j, 3 + r] = pa[r] + pb[r]
+            diag[j] = _pair(wa, va, La, pa) + _pair(wt, vt, Lb, pb)
+    for j in range(dof):
+        Mout[j, j] = diag[j]
+        for k in range(j):
+            v = (D[k, 0] * f[j, 0] + D[k, 1] * f[j, 1] + D[k, 2] * f[j, 2]
+                 + D[k, 3] * f[j, 3] + D[k, 4] * f[j, 4] + D[k, 5] * f[j, 5])
+            Mout[k, j] = v
+            Mout[j, k] = v
+
+
+@nb.njit(cache=True)
+def _cholesky_solve(A, b, x):
+    """Solve A x = b for a symmetric positive definite A by Cholesky, in place in A
+    (lower factor); False when a pivot is not positive (A singular or indefinite)."""
+    m = A.shape[0]
+    for j in range(m):
+        s = A[j, j]
+        for k in range(j):
+            s -= A[j, k] * A[j, k]
+        if not s > 0.0:
+            return False
+        d = np.sqrt(s)
+        A[j, j] = d
+        for i in range(j + 1, m):
+            s = A[i, j]
+            for k in range(j):
+                s -= A[i, k] * A[j, k]
+            A[i, j] = s / d
+    for i in range(m):  # L y = b
+        s = b[i]
+        for k in range(i):
+            s -= A[i, k] * x[k]
+        x[i] = s / A[i, i]
+    for i in range(m - 1, -1, -1):  # L^T x = y
+        s = x[i]
+        for k in range(i + 1, m):
+            s -= A[k, i] * x[k]
+        x[i] = s / A[i, i]
+    return True
+
+
+@nb.njit(cache=True)
+def _dynamics_range(start, stop, ints, floats, g, mp, q, qd, tau, Mout, qdd, ok):
+    """States start..stop-1: the mass matrix into Mout (when it has states) and, when qdd
+    has states, forward dynamics: the bias forces of the same pass, then M qdd = tau - b
+    by Cholesky (ok[s] False where M is not positive definite)."""
+    jt, qoff, KR, Kt, Rz0, aS, com, mass, Ib = _unpack(ints, floats)
+    n = jt.shape[0]
+    dof = q.shape[1]
+    Rf, pf, wf, vf, alf, af, Rb, wb, alb, pc, vc, ac, yv = _scratch(n)
+    cm, ch, cI, Iown = np.empty(n), np.empty((n, 3)), np.empty((n, 3, 3)), np.empty((3, 3))
+    D, f, diag = np.empty((dof, 6)), np.empty((dof, 6)), np.empty(dof)
+    M, b, rhs = np.empty((dof, dof)), np.empty(dof), np.empty(dof)
+    zero = np.zeros(dof)
+    none = np.empty((0, 3))
+    solve = qdd.shape[0] > 0
+    for s in range(start, stop):
+        _chain(jt, KR, Kt, Rz0, aS, qoff, com, q[s], qd[s] if solve else zero, zero, Rf, pf, wf, vf, alf, af, Rb,
+               wb, alb, pc, vc, ac, yv)
+        _mass_matrix(jt, qoff, mass, Ib, mp, Rf, pf, Rb, pc, yv, cm, ch, cI, Iown, D, f, diag,
+                     M if solve else Mout[s])
+        if solve:
+            _backward(jt, qoff, mass, Ib, g, mp, Rf, pf, af, Rb, wb, alb, pc, ac, yv, b, none, none, False)
+            for k in range(dof):
+                rhs[k] = tau[s, k] - b[k]
+            ok[s] = _cholesky_solve(M, rhs, qdd[s])
+
+
+@nb.njit(cache=True, parallel=True)
+def _dynamics_parallel(chunks, ints, floats, g, mp, q, qd, tau, Mout, qdd, ok):
     N = q.shape[0]
-    H = np.empty((N, n + 1, 4, 4))
-    X = np.empty((N, n + 1, 2, 3))
-    W = np.empty((N, n + 1, 2, 3)) if bodies else _NO_RATES
-    B = np.empty((N, n, 9, 3)) if bodies else _NO_BODIES
-    if N >= PARALLEL_MIN:
-        _fk_parallel(nb.get_num_threads(), ints, floats, q, qd, qdd, H, X, W, B)
-    else:
-        _fk_range(0, N, ints, floats, q, qd, qdd, H, X, W, B)
-    if not bodies:
-        return H, X
-    return H, X, W, B
-
-
-def fk_bodies(packed, q, qd, qdd):
-    """Frames' angular velocity and acceleration (N, n+1, 3), bodies' R (N, n, 3, 3), w,
-    al, and centres of mass' p, v, a (N, n, 3) of N states."""
-    _, _, W, B = fk_frames(packed, q, qd, qdd, True)
-    return W[:, :, 0], W[:, :, 1], B[:, :, 6:9], B[:, :, 0], B[:, :, 1], B[:, :, 2], B[:, :, 3], B[:, :, 4]
-
-
-def rnea(packed, gravity: float, payload: float, q, qd, qdd):
-    """Exact recursive Newton-Euler: tau (N, dof), F and M (N, n, 3), base frame."""
-    ints, floats, _ = packed
-    n = ints.shape[0] // 2
-    N, dof = q.shape
-    tau = np.zeros((N, dof))
-    F = np.empty((N, n, 3))
-    M = np.empty((N, n, 3))
-    args = (ints, floats, float(gravity), float(payload), q, qd, qdd, tau, F, M)
-    if N >= PARALLEL_MIN:
-        _rnea_parallel(nb.get_num_threads(), *args)
-    else:
-        _rnea_range(0, N, *args)
-    return tau, F, M
+    for c in nb.prange(chunks):
+        _dynamics_range(c * N // chunks, (c + 1) * N // chunks, ints, floats, g, mp, q, qd, tau, Mout, qdd, ok)
 
 
 @nb.njit(cache=True)
@@ -352,12 +505,71 @@ def _ee_parallel(chunks, ints, floats, q, out):
         _ee_range(c * N // chunks, (c + 1) * N // chunks, ints, floats, q, out)
 
 
-def end_effector_positions(packed, q):
-    """End-effector point (N, 3) of N configurations (q of shape (N, dof), C-contiguous)."""
-    ints, floats, _ = packed
-    out = np.empty((q.shape[0], 3))
-    if q.shape[0] >= PARALLEL_MIN:
-        _ee_parallel(nb.get_num_threads(), ints, floats, q, out)
+_NO_STATES = np.empty((0, 0, 0, 0))
+_NO_ROWS = np.empty((0, 0))
+_NO_3D = np.empty((0, 0, 3))
+
+
+def _run(serial, parallel, N, *args):
+    """A kernel over N states: two threads from PARALLEL_MIN states on, else one."""
+    if N >= PARALLEL_MIN:
+        parallel(nb.get_num_threads(), *args)
     else:
-        _ee_range(0, q.shape[0], ints, floats, q, out)
+        serial(0, N, *args)
+
+
+def fk_frames(chain, q, qd, qdd, bodies: bool):
+    """Frames of N states: H (N, n+1, 4, 4) and X (N, n+1, 2, 3), each frame origin's
+    velocity and acceleration; with ``bodies``, in the same pass, W (N, n+1, 2, 3), each
+    frame's angular velocity and acceleration, and B (N, n, 9, 3): each body's w, al,
+    centre-of-mass p, v, a (rows 0-4) and rotation (rows 6-8).
+
+    chain : cbkit.chain.Chain
+    q, qd, qdd : ndarray, shape (N, dof), validated and C-contiguous.
+    """
+    n, N = chain.n, q.shape[0]
+    H = np.empty((N, n + 1, 4, 4))
+    X = np.empty((N, n + 1, 2, 3))
+    W = np.empty((N, n + 1, 2, 3)) if bodies else _NO_STATES
+    B = np.empty((N, n, 9, 3)) if bodies else _NO_STATES
+    _run(_fk_range, _fk_parallel, N, chain.ints, chain.floats, q, qd, qdd, H, X, W, B)
+    return (H, X, W, B) if bodies else (H, X)
+
+
+def rnea(chain, gravity: float, payload: float, q, qd, qdd, wrenches: bool = True):
+    """Exact recursive Newton-Euler of N states: tau (N, dof) and, with ``wrenches``,
+    F and M (N, n, 3), base frame (else two empty arrays)."""
+    N = q.shape[0]
+    tau = np.empty((N, chain.dof))
+    F = np.empty((N, chain.n, 3)) if wrenches else _NO_3D
+    M = np.empty((N, chain.n, 3)) if wrenches else _NO_3D
+    _run(_rnea_range, _rnea_parallel, N, chain.ints, chain.floats, float(gravity), float(payload), q, qd, qdd, tau,
+         F, M)
+    return tau, F, M
+
+
+def mass_matrix(chain, payload: float, q):
+    """Mass matrices (N, dof, dof) of N configurations (q (N, dof), C-contiguous)."""
+    N, dof = q.shape
+    out = np.empty((N, dof, dof))
+    _run(_dynamics_range, _dynamics_parallel, N, chain.ints, chain.floats, 0.0, float(payload), q, q, q, out,
+         _NO_ROWS, np.empty(0, dtype=np.bool_))
+    return out
+
+
+def forward_dynamics(chain, gravity: float, payload: float, q, qd, tau):
+    """Joint accelerations (N, dof) of N states and a flag (N,) per state, False where
+    the mass matrix is not positive definite (q, qd, tau (N, dof), C-contiguous)."""
+    N, dof = q.shape
+    qdd = np.empty((N, dof))
+    ok = np.empty(N, dtype=np.bool_)
+    _run(_dynamics_range, _dynamics_parallel, N, chain.ints, chain.floats, float(gravity), float(payload), q, qd, tau,
+         _NO_3D, qdd, ok)
+    return qdd, ok
+
+
+def end_effector_positions(chain, q):
+    """End-effector point (N, 3) of N configurations (q of shape (N, dof), C-contiguous)."""
+    out = np.empty((q.shape[0], 3))
+    _run(_ee_range, _ee_parallel, q.shape[0], chain.ints, chain.floats, q, out)
     return out

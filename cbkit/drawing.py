@@ -63,7 +63,7 @@ def draw(robot: Robot, q=None, title: str | None = None) -> Figure:
     q, _, _ = joint_state(robot, q)
     if q.ndim != 1:
         raise InputError(f"draw takes one state, shape ({robot.dof},); got shape {q.shape}")
-    frames = forward_kinematics(robot, q).frames
+    frames = forward_kinematics(robot, q, links=False).frames
     points = frames[:, :3, 3]
     lines = link_polyline(robot, frames)
     allp = np.concatenate(lines + [points])

@@ -31,12 +31,13 @@ import numpy as np
 
 from .errors import InputError
 from .backend import compiled_kernels
+from .chain import chain_arrays
 from .kinematics import Kinematics, forward_kinematics
 from .model import JointType, Robot
 from .notation import skew
-from .state import joint_state, split_by_joint
+from .state import gravity_payload, joint_state, split_by_joint
 
-__all__ = ["Dynamics", "LinkLoads", "inverse_dynamics", "assemble_matrix_system", "link_loads", "generalized_forces"]
+__all__ = ["Dynamics", "LinkLoads", "inverse_dynamics", "rnea", "assemble_matrix_system", "link_loads", "generalized_forces"]
 
 Method = Literal["recursive", "matrix"]
 Formulation = Literal["exact", "thesis"]
@@ -44,26 +45,37 @@ _METHODS = ("recursive", "matrix")
 _FORMULATIONS = ("exact", "thesis")
 
 
-@dataclass(frozen=True)
 class Dynamics:
     """Joint wrenches and generalized forces for one or many states.
 
-    Attributes
-    ----------
-    tau : ndarray, shape (..., dof)
-        Generalized forces [N m for angles, N for h].
-    forces : ndarray, shape (..., n, 3)
-        F_i on link i from link i-1 (the base for i = 1), base frame [N].
-    moments : ndarray, shape (..., n, 3)
-        M_i on link i from link i-1, about J_i, base frame [N m].
+    A result: it holds arrays and compares by identity.
     """
 
-    tau: np.ndarray
-    forces: np.ndarray
-    moments: np.ndarray
+    __slots__ = ("_tau", "_forces", "_moments")
+
+    def __init__(self, tau: np.ndarray, forces: np.ndarray, moments: np.ndarray) -> None:
+        self._tau, self._forces, self._moments = tau, forces, moments
+
+    @property
+    def tau(self) -> np.ndarray:
+        """Generalized forces, shape (..., dof) [N m for an angle, N for h]."""
+        return self._tau
+
+    @property
+    def forces(self) -> np.ndarray:
+        """F_i on link i from link i-1 (the base for i = 1), shape (..., n, 3), base frame [N]."""
+        return self._forces
+
+    @property
+    def moments(self) -> np.ndarray:
+        """M_i on link i from link i-1, about J_i, shape (..., n, 3), base frame [N m]."""
+        return self._moments
+
+    def __repr__(self) -> str:
+        return f"Dynamics(tau shape {self._tau.shape}, forces shape {self._forces.shape})"
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class LinkLoads:
     """What each link's Newton-Euler equations need, base-frame components.
 
@@ -86,15 +98,6 @@ class LinkLoads:
     com: np.ndarray
     joints: np.ndarray
     load_force: np.ndarray
-
-
-def _gravity_payload(robot: Robot, gravity: float | None, payload: float | None) -> tuple[float, float]:
-    """The robot's gravity [m/s^2] and payload [kg], or their overrides, checked."""
-    g = robot.gravity if gravity is None else float(gravity)
-    mp = robot.payload if payload is None else float(payload)
-    if not math.isfinite(g) or not math.isfinite(mp) or mp < 0:
-        raise InputError(f"gravity and payload must be finite (payload >= 0), got {g!r}, {mp!r}")
-    return g, mp
 
 
 def _check_choice(name: str, value: str, allowed: tuple[str, ...]) -> None:
@@ -168,7 +171,7 @@ def link_loads(
         [kg]; the robot's when None.
     """
     _check_choice("formulation", formulation, _FORMULATIONS)
-    g, mp = _gravity_payload(robot, gravity, payload)
+    g, mp = gravity_payload(robot, gravity, payload)
     g_vec = np.array([0.0, 0.0, -g])
     mass = np.array([l.mass for l in robot.links])
     J, A = k.positions, k.accelerations
@@ -345,11 +348,23 @@ def assemble_matrix_system(
     return _assemble(link_loads(robot, k, qd, qdd, formulation, gravity, payload))
 
 
+_F64 = np.dtype(np.float64)
+
+
+def _override(robot: Robot, gravity, payload) -> tuple[float, float] | None:
+    """The robot's gravity and payload when not overridden (the common case, no checks
+    needed: the model validated them), else None."""
+    if gravity is None and payload is None:
+        return robot.gravity, robot.payload
+    return None
+
+
 def inverse_dynamics(
     robot: Robot,
     q,
     qd,
     qdd,
+    *,
     method: Method = "recursive",
     formulation: Formulation = "exact",
     gravity: float | None = None,
@@ -384,18 +399,18 @@ def inverse_dynamics(
     -------
     Dynamics
         ``tau`` (..., dof), ``forces`` and ``moments`` (..., n, 3), base frame.
+
+    Notes
+    -----
+    One state given as float64 arrays of shape (dof,) takes a lean path: one compiled
+    call that checks the values are finite and writes the result, nothing else
+    allocated (``benchmarks/bench.py`` measures it against ``pinocchio.rnea``).
     """
+    if method == "recursive" and formulation == "exact":
+        return _recursive_exact(robot, q, qd, qdd, gravity, payload, backend, True)
     _check_choice("method", method, _METHODS)
     _check_choice("formulation", formulation, _FORMULATIONS)
     q, qd, qdd = joint_state(robot, q, qd, qdd)
-    kernels = compiled_kernels(backend)
-    if kernels is not None and method == "recursive" and formulation == "exact":
-        g, mp = _gravity_payload(robot, gravity, payload)
-        batch, dof = q.shape[:-1], robot.dof
-        flat = (np.ascontiguousarray(a.reshape(-1, dof)) for a in (q, qd, qdd))
-        tau, forces, moments = kernels.rnea(robot.packed, g, mp, *flat)
-        return Dynamics(tau.reshape(batch + (dof,)), forces.reshape(batch + forces.shape[1:]),
-                        moments.reshape(batch + moments.shape[1:]))
     k = forward_kinematics(robot, q, qd, qdd, backend=backend)
     loads = link_loads(robot, k, qd, qdd, formulation, gravity, payload)
     if method == "recursive":
@@ -403,3 +418,64 @@ def inverse_dynamics(
     else:
         forces, moments = _matrix_method(loads, robot.n)
     return Dynamics(tau=generalized_forces(robot, k, forces, moments), forces=forces, moments=moments)
+
+
+def rnea(robot: Robot, q, qd, qdd, *, gravity: float | None = None, payload: float | None = None,
+         backend: str = "auto") -> np.ndarray:
+    """Generalized forces of exact inverse dynamics, without the joint wrenches.
+
+    ``inverse_dynamics(robot, q, qd, qdd).tau``, computed by the same recursion with the
+    wrenches left out (Pinocchio's ``rnea``).
+
+    Parameters
+    ----------
+    robot : Robot
+    q, qd, qdd : array_like, shape (..., dof)
+        Joint values [rad or m], rates [/s] and accelerations [/s^2].
+    gravity, payload : float, optional
+        Overrides of the robot's gravity along -Z [m/s^2] and payload [kg].
+    backend : {"auto", "numpy", "compiled"}
+
+    Returns
+    -------
+    ndarray, shape (..., dof)
+        [N m for an angle, N for h].
+    """
+    return _recursive_exact(robot, q, qd, qdd, gravity, payload, backend, False)
+
+
+def _recursive_exact(robot, q, qd, qdd, gravity, payload, backend, wrenches):
+    """Exact recursive inverse dynamics: Dynamics with ``wrenches``, else tau alone."""
+    kernels = compiled_kernels(backend)
+    if kernels is not None:
+        dof = robot.dof
+        gp = _override(robot, gravity, payload)
+        if (gp is not None and type(q) is np.ndarray and type(qd) is np.ndarray and type(qdd) is np.ndarray
+                and q.dtype is _F64 and qd.dtype is _F64 and qdd.dtype is _F64
+                and q.shape == qd.shape == qdd.shape == (dof,)):
+            chain = chain_arrays(robot)
+            tau = np.empty(dof)
+            if wrenches:
+                F, M = np.empty((robot.n, 3)), np.empty((robot.n, 3))
+                if kernels.rnea_one(chain.ints, chain.floats, chain.work, gp[0], gp[1], q, qd, qdd, tau, F, M):
+                    return Dynamics(tau, F, M)
+            elif kernels.rnea_one(chain.ints, chain.floats, chain.work, gp[0], gp[1], q, qd, qdd, tau, _NONE, _NONE):
+                return tau
+            # a non-finite entry: the checks below name it
+    q, qd, qdd = joint_state(robot, q, qd, qdd)
+    if kernels is None:
+        k = forward_kinematics(robot, q, qd, qdd, backend="numpy")
+        forces, moments = _recursive(link_loads(robot, k, qd, qdd, "exact", gravity, payload))
+        tau = generalized_forces(robot, k, forces, moments)
+        return Dynamics(tau, forces, moments) if wrenches else tau
+    g, mp = gravity_payload(robot, gravity, payload)
+    batch, dof = q.shape[:-1], robot.dof
+    flat = (np.ascontiguousarray(a.reshape(-1, dof)) for a in (q, qd, qdd))
+    tau, forces, moments = kernels.rnea(chain_arrays(robot), g, mp, *flat, wrenches=wrenches)
+    tau = tau.reshape(batch + (dof,))
+    if not wrenches:
+        return tau
+    return Dynamics(tau, forces.reshape(batch + forces.shape[1:]), moments.reshape(batch + moments.shape[1:]))
+
+
+_NONE = np.empty((0, 3))

@@ -154,7 +154,7 @@ def inverse_kinematics(
 
     def error(x, idx=slice(None)):
         """Position and orientation error [m, rad] of problems ``idx`` at joint values x."""
-        H = forward_kinematics(robot, x).frames[:, f]
+        H = forward_kinematics(robot, x, links=False).frames[:, f]
         e = P[idx] - H[:, :3, 3]
         if R is None:
             return e

@@ -22,12 +22,13 @@ from itertools import product
 import numpy as np
 
 from .model import JointType, Robot
-from .notation import VariableMatrix, body_matrices, joint_matrix, skew, variable_matrices
+from .notation import VariableMatrix, body_matrices, com_in_body, joint_matrix, skew, variable_matrices
 from .backend import compiled_kernels
+from .chain import chain_arrays
 from .errors import InputError
 from .state import joint_state, split_by_joint, unit_batch
 
-__all__ = ["Kinematics", "forward_kinematics", "derivative_sums", "com_in_body", "vee_rate", "jacobian", "jacobian_dot_qd",
+__all__ = ["Kinematics", "forward_kinematics", "derivative_sums", "vee_rate", "jacobian", "jacobian_dot_qd",
            "frame_index"]
 
 
@@ -106,28 +107,6 @@ def _homogeneous(R: np.ndarray, p: np.ndarray, corner: float) -> np.ndarray:
     return out
 
 
-def com_in_body(robot: Robot) -> np.ndarray:
-    """Each link's centre of mass in its body frame, shape (n, 3) [m].
-
-    ``com`` is taken as given; ``mu`` places the centre of mass at
-    ``J_i + mu (J_{i+1} - J_i)`` with the joint at its reference value (eq. 3.9), a
-    point then fixed in the body frame (``docs/conventions.md``, "Mass properties").
-    """
-    out = np.zeros((robot.n, 3))
-    for i, (joint, link) in enumerate(zip(robot.joints, robot.links)):
-        if link.com is not None:
-            out[i] = link.com
-            continue
-        x = np.array(joint.reference)
-        T = joint_matrix(joint, x)
-        B = np.eye(4)
-        for f in body_matrices(joint, x):
-            B = B @ f.V
-        point = np.append(link.mu * T[:3, 3], 1.0)  # in frame i
-        out[i] = np.linalg.solve(B, point)[:3]
-    return out
-
-
 def _advance(H, Hd, Hdd, f: VariableMatrix, xd, xdd):
     """Product rule for one more factor: returns the state of H V."""
     w = xd[..., None, None]
@@ -163,7 +142,7 @@ def vee_rate(R, Rd, Rdd) -> tuple[np.ndarray, np.ndarray]:
     return vee(W), vee(A)
 
 
-def forward_kinematics(robot: Robot, q, qd=None, qdd=None, backend: str = "auto") -> Kinematics:
+def forward_kinematics(robot: Robot, q, qd=None, qdd=None, *, links: bool = True, backend: str = "auto") -> Kinematics:
     """Frames, positions, velocities and accelerations of every joint and link.
 
     Parameters
@@ -179,6 +158,11 @@ def forward_kinematics(robot: Robot, q, qd=None, qdd=None, backend: str = "auto"
         ``"numpy"``: the thesis' derivative matrices (the reference path);
         ``"compiled"``: the numba kernels (same results to 1e-12, far faster);
         ``"auto"``: compiled when numba is installed.
+    links : bool
+        Compiled path: compute the link quantities (body frames, centres of mass, link
+        angular rates) in the same pass as the frames. False when only frames and joint
+        centres will be read: the link quantities are then computed on first use, by a
+        second pass. The numpy path computes everything at once either way.
 
     Returns
     -------
@@ -189,28 +173,32 @@ def forward_kinematics(robot: Robot, q, qd=None, qdd=None, backend: str = "auto"
     kernels = compiled_kernels(backend)
     if kernels is None:
         return _forward_kinematics_matrices(robot, q, qd, qdd)
-    return _forward_kinematics_compiled(robot, kernels, q, qd, qdd)
+    return _forward_kinematics_compiled(robot, kernels, q, qd, qdd, links)
 
 
-def _forward_kinematics_compiled(robot: Robot, kernels, q, qd, qdd) -> Kinematics:
+def _forward_kinematics_compiled(robot: Robot, kernels, q, qd, qdd, links: bool) -> Kinematics:
     batch, dof = q.shape[:-1], robot.dof
-    # copies, not views: the link quantities are computed later, on first use, and must
-    # not see a caller's later change to q, qd or qdd
-    Q, QD, QDD = (np.array(a.reshape(-1, dof), dtype=float, order="C", copy=True) for a in (q, qd, qdd))
-    packed = robot.packed
-    H, X = kernels.fk_frames(packed, Q, QD, QDD, False)
+    chain = chain_arrays(robot)
+    # copies, not views, when the link quantities may be computed later: they must not
+    # see a caller's later change to q, qd or qdd
+    Q, QD, QDD = (np.array(a.reshape(-1, dof), dtype=float, order="C", copy=None if links else True)
+                  for a in (q, qd, qdd))
+    shaped = lambda v: v.reshape(batch + v.shape[1:])  # noqa: E731
 
-    def bodies() -> dict[str, np.ndarray]:
-        wf, alf, Rb, wb, alb, pc, vc, ac = kernels.fk_bodies(packed, Q, QD, QDD)
-        origin = pc - np.einsum("nkij,kj->nki", Rb, packed[2])  # body origin = com - R c_body
-        out = {"link_frames": _homogeneous(Rb, origin, 1.0), "com_positions": pc, "com_velocities": vc,
-               "com_accelerations": ac, "angular_velocities": wb, "angular_accelerations": alb,
-               "frame_angular_velocities": wf, "frame_angular_accelerations": alf}
-        return {k: v.reshape(batch + v.shape[1:]) for k, v in out.items()}
+    def bodies(W, B) -> dict[str, np.ndarray]:
+        Rb, pc = B[:, :, 6:9], B[:, :, 2]
+        origin = pc - np.einsum("nkij,kj->nki", Rb, chain.field("com"))  # body origin = com - R c_body
+        out = {"link_frames": _homogeneous(Rb, origin, 1.0), "com_positions": pc, "com_velocities": B[:, :, 3],
+               "com_accelerations": B[:, :, 4], "angular_velocities": B[:, :, 0], "angular_accelerations": B[:, :, 1],
+               "frame_angular_velocities": W[:, :, 0], "frame_angular_accelerations": W[:, :, 1]}
+        return {key: shaped(v) for key, v in out.items()}
 
-    if len(batch) == 1:
-        return Kinematics(H, X, bodies)
-    return Kinematics(H.reshape(batch + H.shape[1:]), X.reshape(batch + X.shape[1:]), bodies)
+    if links:  # one pass for frames and links
+        H, X, W, B = kernels.fk_frames(chain, Q, QD, QDD, True)
+        derived = bodies(W, B)
+        return Kinematics(shaped(H), shaped(X), lambda: derived)
+    H, X = kernels.fk_frames(chain, Q, QD, QDD, False)
+    return Kinematics(shaped(H), shaped(X), lambda: bodies(*kernels.fk_frames(chain, Q, QD, QDD, True)[2:]))
 
 
 def _forward_kinematics_matrices(robot: Robot, q, qd, qdd) -> Kinematics:

@@ -362,16 +362,6 @@ class Robot:
         """Boolean mask, shape (dof,): True where the variable is an angle."""
         return np.array([v != "h" for j in self.joints for v in j.type.variables])
 
-    @cached_property
-    def packed(self) -> tuple:
-        """The robot as flat arrays for the compiled kernels (derived once, read-only)."""
-        from ._kernels import pack
-
-        arrays = pack(self)
-        for a in arrays:
-            a.setflags(write=False)
-        return arrays
-
     @property
     def total_mass(self) -> float:
         """Sum of link masses and payload [kg]."""

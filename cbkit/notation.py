@@ -16,10 +16,10 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .model import Joint, JointType
+from .model import Joint, JointType, Robot
 from .errors import InputError
 
-__all__ = ["shape_matrix", "shape_parameters", "after_motion", "skew", "frame_with_z", "VariableMatrix", "variable_matrices", "body_matrices", "joint_matrix"]
+__all__ = ["shape_matrix", "shape_parameters", "after_motion", "skew", "frame_with_z", "VariableMatrix", "variable_matrices", "body_matrices", "joint_matrix", "com_in_body"]
 
 # Generators of rotation about z and y: d/dx Rz(x) = _QZ @ Rz(x), d/dx Ry(x) = _QY @ Ry(x).
 _QZ = np.array([[0.0, -1, 0, 0], [1, 0, 0, 0], [0, 0, 0, 0], [0, 0, 0, 0]])
@@ -267,3 +267,25 @@ def shape_parameters(T) -> tuple[tuple[float, float, float, float, float], float
         beta = float(np.arctan2(np.sin(np.pi - beta), np.cos(np.pi - beta)))
         gamma = float(np.arctan2(np.sin(gamma - np.pi), np.cos(gamma - np.pi)))
     return (theta, float(pz), r, alpha, beta), gamma
+
+
+def com_in_body(robot: Robot) -> np.ndarray:
+    """Each link's centre of mass in its body frame, shape (n, 3) [m].
+
+    ``com`` is taken as given; ``mu`` places the centre of mass at
+    ``J_i + mu (J_{i+1} - J_i)`` with the joint at its reference value (eq. 3.9), a
+    point then fixed in the body frame (``docs/conventions.md``, "Mass properties").
+    """
+    out = np.zeros((robot.n, 3))
+    for i, (joint, link) in enumerate(zip(robot.joints, robot.links)):
+        if link.com is not None:
+            out[i] = link.com
+            continue
+        x = np.array(joint.reference)
+        T = joint_matrix(joint, x)
+        B = np.eye(4)
+        for f in body_matrices(joint, x):
+            B = B @ f.V
+        point = np.append(link.mu * T[:3, 3], 1.0)  # in frame i
+        out[i] = np.linalg.solve(B, point)[:3]
+    return out

@@ -15,32 +15,42 @@ from __future__ import annotations
 
 import numpy as np
 
-from .dynamics import _gravity_payload, inverse_dynamics
+from .backend import compiled_kernels
+from .chain import chain_arrays
+from .dynamics import rnea
 from .errors import InputError
 from .kinematics import forward_kinematics
 from .model import Robot
-from .state import joint_state, unit_batch
+from .state import gravity_payload, joint_state, unit_batch
 
 __all__ = ["mass_matrix", "bias_forces", "gravity_torques", "forward_dynamics", "kinetic_energy", "potential_energy"]
 
 
-def _id(robot: Robot, q, qd, qdd, gravity, payload) -> np.ndarray:
-    return inverse_dynamics(robot, q, qd, qdd, gravity=gravity, payload=payload).tau
+def _id(robot: Robot, q, qd, qdd, gravity, payload, backend="auto") -> np.ndarray:
+    return rnea(robot, q, qd, qdd, gravity=gravity, payload=payload, backend=backend)
 
 
-def mass_matrix(robot: Robot, q, payload: float | None = None) -> np.ndarray:
+def _flat(robot: Robot, *arrays):
+    """(N, dof) C-contiguous copies for the kernels, and the batch shape."""
+    dof = robot.dof
+    return arrays[0].shape[:-1], [np.ascontiguousarray(a.reshape(-1, dof)) for a in arrays]
+
+
+def mass_matrix(robot: Robot, q, *, payload: float | None = None, backend: str = "auto") -> np.ndarray:
     """The joint-space mass matrix M(q).
 
-    Column j is the inverse dynamics of a unit acceleration of variable j with zero
-    rates and no gravity, ``M[:, j] = ID(q, 0, e_j)``: ``dof`` exact O(n) recursions,
-    run as one batch through the compiled kernel, so O(n^2) per state like the
-    composite-rigid-body algorithm (CRBA). Why not CRBA itself: a C-B S joint's phi
-    turns link i alone while the links after it only translate (eq. 2.10), which is not a
-    joint of a rigid-body tree; CRBA would need the unfolded mimic mechanism and its
-    coupling, where these columns reuse the one recursion the engines already confirm.
-    The result is symmetrized (``(M + M^T) / 2``), which removes rounding only; the
-    kinetic energy of the links, ``qd . M qd / 2 = kinetic_energy(q, qd)``, checks it
-    independently (tests).
+    Two algorithms, held equal to 1e-12 by the tests:
+
+    * compiled (``backend="auto"`` with numba, or ``"compiled"``): a composite-rigid-body
+      algorithm (CRBA) in the base frame, O(n^2) per state, with the C-B S joint's phi
+      handled as what it is, a rotation of link i alone about its body y axis that only
+      translates the links after it (eq. 2.10; ``cbkit._kernels._mass_matrix``);
+    * numpy (``backend="numpy"``): column j is the inverse dynamics of a unit
+      acceleration of variable j with zero rates and no gravity, ``M[:, j] = ID(q, 0,
+      e_j)``, symmetrized (``(M + M^T) / 2``, which removes rounding only).
+
+    The kinetic energy of the links, ``qd . M qd / 2 = kinetic_energy(q, qd)``, checks
+    both independently (tests), and the validation suite holds M equal to the engines'.
 
     Parameters
     ----------
@@ -49,6 +59,7 @@ def mass_matrix(robot: Robot, q, payload: float | None = None) -> np.ndarray:
         Joint values [rad or m].
     payload : float, optional
         Point mass at the end effector [kg]; the robot's when None.
+    backend : {"auto", "numpy", "compiled"}
 
     Returns
     -------
@@ -56,16 +67,21 @@ def mass_matrix(robot: Robot, q, payload: float | None = None) -> np.ndarray:
         Symmetric positive definite (for a robot whose links have mass) [kg m^2, kg m, kg].
     """
     q, _, _ = joint_state(robot, q)
+    _, mp = gravity_payload(robot, None, payload)
     dof = robot.dof
+    kernels = compiled_kernels(backend)
+    if kernels is not None:
+        batch, (Q,) = _flat(robot, q)
+        return kernels.mass_matrix(chain_arrays(robot), mp, Q).reshape(batch + (dof, dof))
     batch = q.shape[:-1]
     Q, E = unit_batch(q)
-    cols = _id(robot, Q, np.zeros_like(Q), E, 0.0, payload).reshape(-1, dof, dof)  # [state, column j, row i]
+    cols = _id(robot, Q, np.zeros_like(Q), E, 0.0, mp, "numpy").reshape(-1, dof, dof)  # [state, column j, row i]
     M = np.swapaxes(cols, -1, -2)
     M = 0.5 * (M + np.swapaxes(M, -1, -2))
     return M.reshape(batch + (dof, dof))
 
 
-def gravity_torques(robot: Robot, q, gravity: float | None = None, payload: float | None = None) -> np.ndarray:
+def gravity_torques(robot: Robot, q, *, gravity: float | None = None, payload: float | None = None) -> np.ndarray:
     """Generalized gravity forces g(q): the torques that hold the robot still at ``q``.
 
     Parameters
@@ -87,7 +103,7 @@ def gravity_torques(robot: Robot, q, gravity: float | None = None, payload: floa
     return _id(robot, q, qd, qdd, gravity, payload)
 
 
-def bias_forces(robot: Robot, q, qd, gravity: float | None = None, payload: float | None = None) -> np.ndarray:
+def bias_forces(robot: Robot, q, qd, *, gravity: float | None = None, payload: float | None = None) -> np.ndarray:
     """Bias forces ``C(q, qd) qd + g(q)`` (Pinocchio's ``nonLinearEffects``).
 
     Parameters
@@ -108,13 +124,15 @@ def bias_forces(robot: Robot, q, qd, gravity: float | None = None, payload: floa
     return _id(robot, q, qd, qdd, gravity, payload)
 
 
-def forward_dynamics(robot: Robot, q, qd, tau, gravity: float | None = None, payload: float | None = None) -> np.ndarray:
+def forward_dynamics(robot: Robot, q, qd, tau, *, gravity: float | None = None, payload: float | None = None,
+                     backend: str = "auto") -> np.ndarray:
     """Joint accelerations under applied generalized forces: ``qdd = M^-1 (tau - b)``.
 
-    Solved with the joint-space mass matrix and an LU solve of each state's
-    (dof x dof) system, batched in numpy. M is symmetric positive definite, so a Cholesky
-    factorisation would do half the work; numpy has no batched triangular solve, and for
-    the arms cbkit meets (dof <= 12 or so) the solve costs less than forming M.
+    Compiled: one pass along the chain per state gives the bias forces b (the exact
+    recursion at ``qdd = 0``) and the mass matrix (CRBA, see :func:`mass_matrix`), then
+    a Cholesky solve, M being symmetric positive definite. numpy: :func:`mass_matrix`
+    and :func:`bias_forces`, then a batched LU solve. The tests hold the two equal and
+    check ``inverse_dynamics(q, qd, forward_dynamics(q, qd, tau)).tau == tau``.
 
     Parameters
     ----------
@@ -125,6 +143,7 @@ def forward_dynamics(robot: Robot, q, qd, tau, gravity: float | None = None, pay
         Applied generalized forces [N m or N].
     gravity, payload : float, optional
         As in :func:`gravity_torques`.
+    backend : {"auto", "numpy", "compiled"}
 
     Returns
     -------
@@ -138,15 +157,24 @@ def forward_dynamics(robot: Robot, q, qd, tau, gravity: float | None = None, pay
         links carry no mass or inertia about some joint axis).
     """
     q, qd, tau = joint_state(robot, q, qd, tau)
-    M = mass_matrix(robot, q, payload)
-    b = bias_forces(robot, q, qd, gravity, payload)
+    g, mp = gravity_payload(robot, gravity, payload)
+    singular = InputError(f"{robot.name}: the mass matrix is singular (a joint moves no mass or inertia)")
+    kernels = compiled_kernels(backend)
+    if kernels is not None:
+        batch, flat = _flat(robot, q, qd, tau)
+        qdd, ok = kernels.forward_dynamics(chain_arrays(robot), g, mp, *flat)
+        if not ok.all():
+            raise singular
+        return qdd.reshape(batch + (robot.dof,))
+    M = mass_matrix(robot, q, payload=mp, backend="numpy")
+    b = _id(robot, q, qd, np.zeros_like(q), g, mp, "numpy")
     try:
         return np.linalg.solve(M, (tau - b)[..., None])[..., 0]
     except np.linalg.LinAlgError:
-        raise InputError(f"{robot.name}: the mass matrix is singular (a joint moves no mass or inertia)") from None
+        raise singular from None
 
 
-def kinetic_energy(robot: Robot, q, qd, payload: float | None = None) -> np.ndarray:
+def kinetic_energy(robot: Robot, q, qd, *, payload: float | None = None) -> np.ndarray:
     """Kinetic energy summed over the links (and the payload point).
 
     ``sum_i m_i |v_ci|^2 / 2 + w_i . I_i w_i / 2 + m_p |v_{n+1}|^2 / 2``, from the link
@@ -166,7 +194,7 @@ def kinetic_energy(robot: Robot, q, qd, payload: float | None = None) -> np.ndar
         [J].
     """
     q, qd, _ = joint_state(robot, q, qd)
-    _, mp = _gravity_payload(robot, None, payload)
+    _, mp = gravity_payload(robot, None, payload)
     k = forward_kinematics(robot, q, qd)
     mass = np.array([l.mass for l in robot.links])
     R = k.link_frames[..., :3, :3]
@@ -178,7 +206,7 @@ def kinetic_energy(robot: Robot, q, qd, payload: float | None = None) -> np.ndar
     return 0.5 * (rot + trans + tip)
 
 
-def potential_energy(robot: Robot, q, gravity: float | None = None, payload: float | None = None) -> np.ndarray:
+def potential_energy(robot: Robot, q, *, gravity: float | None = None, payload: float | None = None) -> np.ndarray:
     """Gravitational potential energy, zero at z = 0 of the base frame.
 
     Parameters
@@ -196,7 +224,7 @@ def potential_energy(robot: Robot, q, gravity: float | None = None, payload: flo
         :func:`gravity_torques`.
     """
     q, _, _ = joint_state(robot, q)
-    g, mp = _gravity_payload(robot, gravity, payload)
+    g, mp = gravity_payload(robot, gravity, payload)
     k = forward_kinematics(robot, q)
     mass = np.array([l.mass for l in robot.links])
     return g * (k.com_positions[..., 2] @ mass + mp * k.positions[..., -1, 2])

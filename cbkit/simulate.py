@@ -142,7 +142,7 @@ def simulate(
 
     def rhs(t, y):
         q, qd = y[:size].reshape(q0.shape), y[size:].reshape(q0.shape)
-        qdd = forward_dynamics(robot, q, qd, applied(t, q, qd), gravity, payload)
+        qdd = forward_dynamics(robot, q, qd, applied(t, q, qd), gravity=gravity, payload=payload)
         if progress is not None:
             progress(t)
         return np.concatenate([qd.ravel(), qdd.ravel()])
@@ -155,4 +155,5 @@ def simulate(
     T = len(sol.t)
     q = sol.y[:size].T.reshape((T,) + q0.shape)
     qd = sol.y[size:].T.reshape((T,) + q0.shape)
-    return Simulation(sol.t, q, qd, kinetic_energy(robot, q, qd, payload), potential_energy(robot, q, gravity, payload))
+    return Simulation(sol.t, q, qd, kinetic_energy(robot, q, qd, payload=payload),
+                      potential_energy(robot, q, gravity=gravity, payload=payload))

@@ -174,12 +174,12 @@ def kinematic_spaces(
     qd, qdd = (np.ones(robot.dof) if x is None else np.asarray(x, dtype=float) for x in (rates, accelerations))
     if qd.shape != (robot.dof,) or qdd.shape != (robot.dof,):
         raise InputError(f"rates and accelerations need {robot.dof} values each ({', '.join(robot.variable_names)})")
-    k = forward_kinematics(robot, Q, np.broadcast_to(qd, Q.shape), np.broadcast_to(qdd, Q.shape))
+    k = forward_kinematics(robot, Q, np.broadcast_to(qd, Q.shape), np.broadcast_to(qdd, Q.shape), links=False)
     for i, (number, var, values, q) in enumerate(qs):
         curves.append(Curve(number, var, values, q, k.positions[i, :, -1], k.velocities[i, :, -1], k.accelerations[i, :, -1]))
     R = np.repeat(Q[:, None], revolutions, axis=1)  # (C, M, N, dof)
     R[..., b] = angles[None, :, None]
-    kr = forward_kinematics(robot, R, np.broadcast_to(qd, R.shape), np.broadcast_to(qdd, R.shape))
+    kr = forward_kinematics(robot, R, np.broadcast_to(qd, R.shape), np.broadcast_to(qdd, R.shape), links=False)
     views = tuple(
         View(
             figure=str(v.get("figure", "")),

@@ -9,7 +9,7 @@ import numpy as np
 from .errors import InputError
 from .model import Robot
 
-__all__ = ["joint_state", "split_by_joint", "unit_batch"]
+__all__ = ["joint_state", "split_by_joint", "unit_batch", "gravity_payload"]
 
 
 def _all_finite(arr: np.ndarray) -> bool:
@@ -84,3 +84,13 @@ def unit_batch(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     dof = q.shape[-1]
     Q = np.repeat(q.reshape(-1, 1, dof), dof, axis=1).reshape(-1, dof)
     return Q, np.tile(np.eye(dof), (Q.shape[0] // dof, 1))
+
+
+def gravity_payload(robot: Robot, gravity: float | None, payload: float | None) -> tuple[float, float]:
+    """The robot's gravity along -Z [m/s^2] and payload [kg], or the overrides given,
+    checked: finite, the payload >= 0."""
+    g = robot.gravity if gravity is None else float(gravity)
+    mp = robot.payload if payload is None else float(payload)
+    if not math.isfinite(g) or not math.isfinite(mp) or mp < 0:
+        raise InputError(f"gravity and payload must be finite (payload >= 0), got {g!r}, {mp!r}")
+    return g, mp

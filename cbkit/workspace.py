@@ -19,10 +19,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from .backend import compiled_kernels
+from .chain import chain_arrays
 from .errors import InputError
 from .model import JointType, Robot
-from .notation import joint_matrix
-from .state import joint_state, split_by_joint
+from .kinematics import forward_kinematics
+from .state import joint_state
 
 __all__ = ["end_effector_positions", "WorkspaceSample", "sample_workspace", "total_link_length", "maximum_reach"]
 
@@ -49,17 +50,11 @@ def end_effector_positions(robot: Robot, q, chunk: int = 100_000, backend: str =
     q = q.reshape(-1, robot.dof)
     kernels = compiled_kernels(backend)
     if kernels is not None:
-        return kernels.end_effector_positions(robot.packed, np.ascontiguousarray(q))
+        return kernels.end_effector_positions(chain_arrays(robot), np.ascontiguousarray(q))
     out = np.empty((len(q), 3))
     for start in range(0, len(q), chunk):
         part = q[start : start + chunk]
-        R = np.broadcast_to(np.eye(3), (len(part), 3, 3))
-        p = np.zeros((len(part), 3))
-        for joint, x in zip(robot.joints, split_by_joint(robot, part)):
-            T = joint_matrix(joint, x)
-            p = p + np.einsum("nij,nj->ni", R, T[..., :3, 3])
-            R = R @ T[..., :3, :3]
-        out[start : start + chunk] = p
+        out[start : start + chunk] = forward_kinematics(robot, part, backend="numpy").positions[:, -1]
     return out
 
 

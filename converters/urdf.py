@@ -26,7 +26,7 @@ import yourdfpy
 from lxml import etree
 
 from cbkit.errors import URDFExportError
-from cbkit.kinematics import com_in_body
+from cbkit.notation import com_in_body
 from cbkit.model import Joint, JointType, Robot
 from cbkit.notation import after_motion, frame_with_z, shape_matrix
 

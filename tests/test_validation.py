@@ -75,8 +75,8 @@ def test_broken_compiled_kernel_fails_loudly(monkeypatch, tmp_path, capsys):
 
     real = _kernels.rnea
 
-    def flipped(*args):  # a sign error in the compiled tau
-        tau, forces, moments = real(*args)
+    def flipped(*args, **kwargs):  # a sign error in the compiled tau
+        tau, forces, moments = real(*args, **kwargs)
         return -tau, forces, moments
 
     monkeypatch.setattr(_kernels, "rnea", flipped)

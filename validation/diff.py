@@ -15,7 +15,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from cbkit.dynamics import inverse_dynamics
-from cbkit.kinematics import com_in_body, forward_kinematics
+from cbkit.kinematics import forward_kinematics
+from cbkit.notation import com_in_body
 from cbkit.model import JointType, Robot
 
 __all__ = ["RobotDiff", "diff_robots", "diff_markdown", "write_diff_report"]

@@ -27,7 +27,8 @@ import cbkit
 from cbkit.dynamics import inverse_dynamics
 from cbkit.errors import CBKitError
 from cbkit.files import write_text_atomic
-from cbkit.kinematics import com_in_body, forward_kinematics, jacobian
+from cbkit.kinematics import forward_kinematics, jacobian
+from cbkit.notation import com_in_body
 from cbkit.model import Robot
 from cbkit.rigid_body import mass_matrix
 from cbkit.sweep import sweep_states
