@@ -23,34 +23,23 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-__all__ = ["fk_frames", "rnea", "rnea_one", "mass_matrix", "forward_dynamics", "end_effector_positions"]
+__all__ = ["fk_frames", "rnea", "rnea_one", "rnea_tau_one", "mass_matrix", "forward_dynamics", "end_effector_positions"]
 
 R_, P_, S_, F_ = 0, 1, 2, 3  # cbkit.chain.JOINT_CODES
 PARALLEL_MIN = 4096  # states from which the two-thread kernels pay off
-WORK_PER_FRAME = 51  # cbkit.chain.WORK_PER_FRAME: frames 24, bodies 27
+WORK_ROWS = 17  # cbkit.chain.WORK_ROWS: rows of 3 floats a frame: frames 8, bodies 9
 
 
-@nb.njit(cache=True, inline="always")
-def _unpack(ints, floats):
-    """The chain's named arrays, views into its two buffers, in the order of
-    ``cbkit.chain.FLOAT_FIELDS`` (the tests hold the two equal)."""
-    n = ints.shape[0] // 2
-    jt, qoff = ints[:n], ints[n:]
-    o = 0
-    KR = floats[o:o + 9 * n].reshape((n, 3, 3))
-    o += 9 * n
-    Kt = floats[o:o + 3 * n].reshape((n, 3))
-    o += 3 * n
-    Rz0 = floats[o:o + 9 * n].reshape((n, 3, 3))
-    o += 9 * n
-    aS = floats[o:o + n]
-    o += n
-    com = floats[o:o + 3 * n].reshape((n, 3))
-    o += 3 * n
-    mass = floats[o:o + n]
-    o += n
-    Ib = floats[o:o + 9 * n].reshape((n, 3, 3))
-    return jt, qoff, KR, Kt, Rz0, aS, com, mass, Ib
+# The layout, as rows of 3 floats (cbkit.chain.FIELDS; the tests hold the two equal).
+# A link of ``links`` (n, 12, 3): after_motion's rotation and translation, a P joint's
+# Rz(theta), centre of mass, inertia tensor, then (S joint's a, mass, 0).
+KR, KT, RZ0, COM, IB, SCALARS = 0, 3, 4, 7, 8, 11
+# A frame of ``work`` (n+1, 17, 3): frame i's R (3 rows), origin p, angular velocity w,
+# origin velocity v, angular acceleration al, origin acceleration a; then body i's R (3
+# rows), w, al, centre of mass p, v, a, and an S joint's body y axis.
+RF, PF, WF, VF, ALF, AF, RB, WB, ALB, PC, VC, AC, YV = 0, 3, 4, 5, 6, 7, 8, 11, 12, 13, 14, 15, 16
+# Every array is indexed in place (A[i, row, c]), never sliced into views: a numba view
+# costs more than the arithmetic of a link.
 
 
 @nb.njit(cache=True, inline="always")
@@ -65,85 +54,102 @@ def _axpy(a, x, y):
 
 
 @nb.njit(cache=True, inline="always")
-def _vec(arr):
-    return (arr[0], arr[1], arr[2])
+def _dot(a, b):
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 
 
 @nb.njit(cache=True, inline="always")
-def _store(arr, v):
-    arr[0], arr[1], arr[2] = v[0], v[1], v[2]
+def _get(A, i, row):
+    """Row ``row`` of block i as a 3-tuple."""
+    return (A[i, row, 0], A[i, row, 1], A[i, row, 2])
 
 
 @nb.njit(cache=True, inline="always")
-def _matvec(R, x):
-    return (R[0, 0] * x[0] + R[0, 1] * x[1] + R[0, 2] * x[2],
-            R[1, 0] * x[0] + R[1, 1] * x[1] + R[1, 2] * x[2],
-            R[2, 0] * x[0] + R[2, 1] * x[1] + R[2, 2] * x[2])
+def _put(A, i, row, v):
+    A[i, row, 0], A[i, row, 1], A[i, row, 2] = v[0], v[1], v[2]
 
 
 @nb.njit(cache=True, inline="always")
-def _matTvec(R, x):
-    return (R[0, 0] * x[0] + R[1, 0] * x[1] + R[2, 0] * x[2],
-            R[0, 1] * x[0] + R[1, 1] * x[1] + R[2, 1] * x[2],
-            R[0, 2] * x[0] + R[1, 2] * x[1] + R[2, 2] * x[2])
+def _col(A, i, row, c):
+    """Column c of the 3x3 matrix in rows row..row+2 of block i."""
+    return (A[i, row, c], A[i, row + 1, c], A[i, row + 2, c])
 
 
 @nb.njit(cache=True, inline="always")
-def _matmul(out, A, B):
+def _mv(A, i, row, x):
+    """(3x3 matrix at rows row..row+2 of block i) @ x."""
+    return (A[i, row, 0] * x[0] + A[i, row, 1] * x[1] + A[i, row, 2] * x[2],
+            A[i, row + 1, 0] * x[0] + A[i, row + 1, 1] * x[1] + A[i, row + 1, 2] * x[2],
+            A[i, row + 2, 0] * x[0] + A[i, row + 2, 1] * x[1] + A[i, row + 2, 2] * x[2])
+
+
+@nb.njit(cache=True, inline="always")
+def _mtv(A, i, row, x):
+    """(3x3 matrix at rows row..row+2 of block i)^T @ x."""
+    return (A[i, row, 0] * x[0] + A[i, row + 1, 0] * x[1] + A[i, row + 2, 0] * x[2],
+            A[i, row, 1] * x[0] + A[i, row + 1, 1] * x[1] + A[i, row + 2, 1] * x[2],
+            A[i, row, 2] * x[0] + A[i, row + 1, 2] * x[1] + A[i, row + 2, 2] * x[2])
+
+
+@nb.njit(cache=True, inline="always")
+def _mm(out, io, ro, A, ia, ra, B, ib, rb):
+    """out[io, ro:ro+3] = A[ia, ra:ra+3] @ B[ib, rb:rb+3] (3x3 blocks)."""
     for r in range(3):
+        a0, a1, a2 = A[ia, ra + r, 0], A[ia, ra + r, 1], A[ia, ra + r, 2]
         for c in range(3):
-            out[r, c] = A[r, 0] * B[0, c] + A[r, 1] * B[1, c] + A[r, 2] * B[2, c]
+            out[io, ro + r, c] = a0 * B[ib, rb, c] + a1 * B[ib, rb + 1, c] + a2 * B[ib, rb + 2, c]
 
 
 @nb.njit(cache=True)
-def _chain(jt, KR, Kt, Rz0, aS, qoff, com, q, qd, qdd, Rf, pf, wf, vf, alf, af, Rb, wb, alb, pc, vc, ac, yv,
-           with_com=True):
-    """One state: frames 0..n (R, p, w, v, al, a), bodies 0..n-1 (R, w, al), centres of
-    mass (p, v, a) unless ``with_com`` is False, and each S joint's body y axis."""
+def _chain(jt, qoff, L, q, qd, qdd, W, with_com=True):
+    """One state along the chain into ``work`` W: frames 0..n (R, p, w, v, al, a), bodies
+    0..n-1 (R, w, al), centres of mass (p, v, a) unless ``with_com`` is False, and each S
+    joint's body y axis."""
     n = jt.shape[0]
     for r in range(3):
         for c in range(3):
-            Rf[0, r, c] = 1.0 if r == c else 0.0
-        pf[0, r] = vf[0, r] = af[0, r] = wf[0, r] = alf[0, r] = 0.0
+            W[0, RF + r, c] = 1.0 if r == c else 0.0
+        W[0, PF, r] = W[0, WF, r] = W[0, VF, r] = W[0, ALF, r] = W[0, AF, r] = 0.0
     for i in range(n):
         k = qoff[i]
         typ = jt[i]
-        z = (Rf[i, 0, 2], Rf[i, 1, 2], Rf[i, 2, 2])
-        w, al = _vec(wf[i]), _vec(alf[i])
-        p, v, a = _vec(pf[i]), _vec(vf[i]), _vec(af[i])
+        z = _col(W, i, RF, 2)
+        w, al = _get(W, i, WF), _get(W, i, ALF)
+        p, v, a = _get(W, i, PF), _get(W, i, VF), _get(W, i, AF)
         if typ == R_ or typ == S_:
             th, thd, thdd = q[k], qd[k], qdd[k]
             c, s = np.cos(th), np.sin(th)
             for r in range(3):  # R Rz(theta)
-                x, y = Rf[i, r, 0], Rf[i, r, 1]
-                Rb[i, r, 0] = c * x + s * y
-                Rb[i, r, 1] = -s * x + c * y
-                Rb[i, r, 2] = Rf[i, r, 2]
+                x, y = W[i, RF + r, 0], W[i, RF + r, 1]
+                W[i, RB + r, 0] = c * x + s * y
+                W[i, RB + r, 1] = -s * x + c * y
+                W[i, RB + r, 2] = W[i, RF + r, 2]
             w1 = _axpy(thd, z, w)
             al1 = _axpy(thdd, z, _axpy(1.0, _cross(w, (thd * z[0], thd * z[1], thd * z[2])), al))
             if typ == S_:
                 ph, phd, phdd = q[k + 1], qd[k + 1], qdd[k + 1]
-                y = (Rb[i, 0, 1], Rb[i, 1, 1], Rb[i, 2, 1])
-                _store(yv[i], y)
-                _matmul(Rf[i + 1], Rb[i], KR[i])  # the tip: R Rz(theta) Rx(alpha) Ry(beta)
+                y = _col(W, i, RB, 1)
+                _put(W, i, YV, y)
+                _mm(W, i + 1, RF, W, i, RB, L, i, KR)  # the tip: R Rz(theta) Rx(alpha) Ry(beta)
                 c2, s2 = np.cos(ph), np.sin(ph)
                 for r in range(3):  # then Ry(phi) for the body
-                    x0, x2 = Rb[i, r, 0], Rb[i, r, 2]
-                    Rb[i, r, 0] = c2 * x0 - s2 * x2
-                    Rb[i, r, 2] = s2 * x0 + c2 * x2
+                    x0, x2 = W[i, RB + r, 0], W[i, RB + r, 2]
+                    W[i, RB + r, 0] = c2 * x0 - s2 * x2
+                    W[i, RB + r, 2] = s2 * x0 + c2 * x2
                 wbv = _axpy(phd, y, w1)
                 albv = _axpy(phdd, y, _axpy(1.0, _cross(w1, (phd * y[0], phd * y[1], phd * y[2])), al1))
                 wtip, altip = w1, al1
-                d = (aS[i] * Rb[i, 0, 2], aS[i] * Rb[i, 1, 2], aS[i] * Rb[i, 2, 2])
+                aS = L[i, SCALARS, 0]
+                d = (aS * W[i, RB, 2], aS * W[i, RB + 1, 2], aS * W[i, RB + 2, 2])
             else:
                 wbv, albv = w1, al1
                 wtip, altip = w1, al1
-                _matmul(Rf[i + 1], Rb[i], KR[i])
-                d = _matvec(Rb[i], Kt[i])
+                _mm(W, i + 1, RF, W, i, RB, L, i, KR)
+                d = _mv(W, i, RB, _get(L, i, KT))
             pb, vb, ab = p, v, a
         elif typ == P_:
             h, hd, hdd = q[k], qd[k], qdd[k]
-            _matmul(Rb[i], Rf[i], Rz0[i])
+            _mm(W, i, RB, W, i, RF, L, i, RZ0)
             wbv, albv = w, al
             wtip, altip = w, al
             dz = (h * z[0], h * z[1], h * z[2])
@@ -151,210 +157,215 @@ def _chain(jt, KR, Kt, Rz0, aS, qoff, com, q, qd, qdd, Rf, pf, wf, vf, alf, af, 
             vb = _axpy(hd, z, _axpy(1.0, _cross(w, dz), v))
             wz = _cross(w, (hd * z[0], hd * z[1], hd * z[2]))
             ab = _axpy(hdd, z, _axpy(2.0, wz, _axpy(1.0, _cross(w, _cross(w, dz)), _axpy(1.0, _cross(al, dz), a))))
-            _matmul(Rf[i + 1], Rb[i], KR[i])
-            d = _matvec(Rb[i], Kt[i])
+            _mm(W, i + 1, RF, W, i, RB, L, i, KR)
+            d = _mv(W, i, RB, _get(L, i, KT))
         else:  # F: the body frame is frame i
             for r in range(3):
                 for cc in range(3):
-                    Rb[i, r, cc] = Rf[i, r, cc]
+                    W[i, RB + r, cc] = W[i, RF + r, cc]
             wbv, albv = w, al
             wtip, altip = w, al
             pb, vb, ab = p, v, a
-            _matmul(Rf[i + 1], Rb[i], KR[i])
-            d = _matvec(Rb[i], Kt[i])
-        _store(wb[i], wbv)
-        _store(alb[i], albv)
+            _mm(W, i + 1, RF, W, i, RB, L, i, KR)
+            d = _mv(W, i, RB, _get(L, i, KT))
+        _put(W, i, WB, wbv)
+        _put(W, i, ALB, albv)
         if with_com:
-            rc = _matvec(Rb[i], (com[i, 0], com[i, 1], com[i, 2]))
-            _store(pc[i], _axpy(1.0, rc, pb))
-            _store(vc[i], _axpy(1.0, _cross(wbv, rc), vb))
-            _store(ac[i], _axpy(1.0, _cross(wbv, _cross(wbv, rc)), _axpy(1.0, _cross(albv, rc), ab)))
-        _store(pf[i + 1], _axpy(1.0, d, pb))
-        _store(vf[i + 1], _axpy(1.0, _cross(wbv, d), vb))
-        _store(af[i + 1], _axpy(1.0, _cross(wbv, _cross(wbv, d)), _axpy(1.0, _cross(albv, d), ab)))
-        _store(wf[i + 1], wtip)
-        _store(alf[i + 1], altip)
-
-
-@nb.njit(cache=True)
-def _views(work, n):
-    """The per-state arrays of one chain, views into ``work`` (WORK_PER_FRAME floats a
-    frame): frames R, p, w, v, al, a (n+1); bodies R, w, al, centres of mass p, v, a, and
-    each S joint's body y axis (n)."""
-    if work.shape[0] < WORK_PER_FRAME * (n + 1):
-        raise ValueError("cbkit._kernels: scratch buffer too small for the chain")
-    m = n + 1
-    Rf = work[:9 * m].reshape((m, 3, 3))
-    o = 9 * m
-    fr = work[o:o + 15 * m].reshape((5, m, 3))
-    o += 15 * m
-    Rb = work[o:o + 9 * n].reshape((n, 3, 3))
-    o += 9 * n
-    bo = work[o:o + 18 * n].reshape((6, n, 3))
-    return Rf, fr[0], fr[1], fr[2], fr[3], fr[4], Rb, bo[0], bo[1], bo[2], bo[3], bo[4], bo[5]
+            rc = _mv(W, i, RB, _get(L, i, COM))
+            _put(W, i, PC, _axpy(1.0, rc, pb))
+            _put(W, i, VC, _axpy(1.0, _cross(wbv, rc), vb))
+            _put(W, i, AC, _axpy(1.0, _cross(wbv, _cross(wbv, rc)), _axpy(1.0, _cross(albv, rc), ab)))
+        _put(W, i + 1, PF, _axpy(1.0, d, pb))
+        _put(W, i + 1, VF, _axpy(1.0, _cross(wbv, d), vb))
+        _put(W, i + 1, AF, _axpy(1.0, _cross(wbv, _cross(wbv, d)), _axpy(1.0, _cross(albv, d), ab)))
+        _put(W, i + 1, WF, wtip)
+        _put(W, i + 1, ALF, altip)
 
 
 @nb.njit(cache=True)
 def _scratch(n):
-    return _views(np.empty(WORK_PER_FRAME * (n + 1)), n)
+    return np.empty((n + 1, WORK_ROWS, 3))
 
 
 @nb.njit(cache=True)
-def _backward(jt, qoff, mass, Ib, g, mp, Rf, pf, af, Rb, wb, alb, pc, ac, yv, tau, F, M, keep):
-    """The backward sweep of one state: joint wrenches about J_i (into F, M when ``keep``)
-    and tau, from the end effector's payload to the base."""
+def _backward(jt, qoff, L, g, mp, W, tau, F, M, keep):
+    """The backward sweep of one state: joint wrenches about J_i (into F, M (n, 3) when
+    ``keep``) and tau, from the end effector's payload to the base."""
     n = jt.shape[0]
-    Fn = (mp * af[n, 0], mp * af[n, 1], mp * (af[n, 2] + g))
+    Fn = (mp * W[n, AF, 0], mp * W[n, AF, 1], mp * (W[n, AF, 2] + g))
     Mn = (0.0, 0.0, 0.0)
     for i in range(n - 1, -1, -1):
-        m = mass[i]
-        f = (m * ac[i, 0], m * ac[i, 1], m * (ac[i, 2] + g))
-        wl = _matTvec(Rb[i], _vec(wb[i]))  # body components
-        al = _matTvec(Rb[i], _vec(alb[i]))
-        Iw = _matvec(Ib[i], wl)
-        nb_ = _axpy(1.0, _matvec(Ib[i], al), _cross(wl, Iw))
-        nw = _matvec(Rb[i], nb_)
+        m = L[i, SCALARS, 1]
+        f = (m * W[i, AC, 0], m * W[i, AC, 1], m * (W[i, AC, 2] + g))
+        wl = _mtv(W, i, RB, _get(W, i, WB))  # body components
+        al = _mtv(W, i, RB, _get(W, i, ALB))
+        Iw = _mv(L, i, IB, wl)
+        nw = _mv(W, i, RB, _axpy(1.0, _mv(L, i, IB, al), _cross(wl, Iw)))
         Fi = _axpy(1.0, f, Fn)
-        r1 = (pf[i + 1, 0] - pf[i, 0], pf[i + 1, 1] - pf[i, 1], pf[i + 1, 2] - pf[i, 2])
-        rc = (pc[i, 0] - pf[i, 0], pc[i, 1] - pf[i, 1], pc[i, 2] - pf[i, 2])
+        r1 = (W[i + 1, PF, 0] - W[i, PF, 0], W[i + 1, PF, 1] - W[i, PF, 1], W[i + 1, PF, 2] - W[i, PF, 2])
+        rc = (W[i, PC, 0] - W[i, PF, 0], W[i, PC, 1] - W[i, PF, 1], W[i, PC, 2] - W[i, PF, 2])
         Mi = _axpy(1.0, nw, _axpy(1.0, _cross(rc, f), _axpy(1.0, _cross(r1, Fn), Mn)))
         if keep:
-            _store(F[i], Fi)
-            _store(M[i], Mi)
+            F[i, 0], F[i, 1], F[i, 2] = Fi[0], Fi[1], Fi[2]
+            M[i, 0], M[i, 1], M[i, 2] = Mi[0], Mi[1], Mi[2]
         typ = jt[i]
         k = qoff[i]
-        z = (Rf[i, 0, 2], Rf[i, 1, 2], Rf[i, 2, 2])
+        z = _col(W, i, RF, 2)
         if typ == R_:
-            tau[k] = Mi[0] * z[0] + Mi[1] * z[1] + Mi[2] * z[2]
+            tau[k] = _dot(Mi, z)
         elif typ == P_:
-            tau[k] = Fi[0] * z[0] + Fi[1] * z[1] + Fi[2] * z[2]
+            tau[k] = _dot(Fi, z)
         elif typ == S_:
-            tau[k] = Mi[0] * z[0] + Mi[1] * z[1] + Mi[2] * z[2]
-            tau[k + 1] = ((Mi[0] - Mn[0]) * yv[i, 0] + (Mi[1] - Mn[1]) * yv[i, 1] + (Mi[2] - Mn[2]) * yv[i, 2])
+            tau[k] = _dot(Mi, z)
+            tau[k + 1] = _dot((Mi[0] - Mn[0], Mi[1] - Mn[1], Mi[2] - Mn[2]), _get(W, i, YV))
         Fn, Mn = Fi, Mi
 
 
 @nb.njit(cache=True)
-def _fk_range(start, stop, ints, floats, q, qd, qdd, H, X, W, B):
+def _fk_range(start, stop, ints, L, q, qd, qdd, H, X, Wout, B):
     """States start..stop-1: frames into H (4x4) and X (origin velocity, acceleration on
-    axis 2); when W and B have states, in the same pass the frames' angular velocity and
-    acceleration into W and the bodies into B (w, al, centre of mass p, v, a in rows 0-4,
-    the rotation in rows 6-8)."""
-    jt, qoff, KR, Kt, Rz0, aS, com, mass, Ib = _unpack(ints, floats)
-    n = jt.shape[0]
+    axis 2); when Wout and B have states, in the same pass the frames' angular velocity
+    and acceleration into Wout and the bodies into B (w, al, centre of mass p, v, a in
+    rows 0-4, the rotation in rows 6-8)."""
+    n = L.shape[0]
+    jt, qoff = ints[:n], ints[n:]
     keep = B.shape[0] > 0
-    Rf, pf, wf, vf, alf, af, Rb, wb, alb, pc, vc, ac, yv = _scratch(n)  # contiguous (fast), copied out
+    W = _scratch(n)
     for s in range(start, stop):
-        _chain(jt, KR, Kt, Rz0, aS, qoff, com, q[s], qd[s], qdd[s], Rf, pf, wf, vf, alf, af, Rb, wb, alb, pc, vc, ac,
-               yv, keep)
-        Hs, Xs = H[s], X[s]
+        _chain(jt, qoff, L, q[s], qd[s], qdd[s], W, keep)
         for i in range(n + 1):
             for r in range(3):
-                Hs[i, r, 0], Hs[i, r, 1], Hs[i, r, 2], Hs[i, r, 3] = Rf[i, r, 0], Rf[i, r, 1], Rf[i, r, 2], pf[i, r]
-                Xs[i, 0, r], Xs[i, 1, r] = vf[i, r], af[i, r]
-            Hs[i, 3, 0] = Hs[i, 3, 1] = Hs[i, 3, 2] = 0.0
-            Hs[i, 3, 3] = 1.0
+                H[s, i, r, 0], H[s, i, r, 1], H[s, i, r, 2] = W[i, RF + r, 0], W[i, RF + r, 1], W[i, RF + r, 2]
+                H[s, i, r, 3] = W[i, PF, r]
+                X[s, i, 0, r], X[s, i, 1, r] = W[i, VF, r], W[i, AF, r]
+            H[s, i, 3, 0] = H[s, i, 3, 1] = H[s, i, 3, 2] = 0.0
+            H[s, i, 3, 3] = 1.0
         if keep:
-            Ws, Bs = W[s], B[s]
             for i in range(n + 1):
                 for r in range(3):
-                    Ws[i, 0, r], Ws[i, 1, r] = wf[i, r], alf[i, r]
+                    Wout[s, i, 0, r], Wout[s, i, 1, r] = W[i, WF, r], W[i, ALF, r]
             for i in range(n):
                 for r in range(3):
-                    Bs[i, 0, r], Bs[i, 1, r], Bs[i, 2, r] = wb[i, r], alb[i, r], pc[i, r]
-                    Bs[i, 3, r], Bs[i, 4, r] = vc[i, r], ac[i, r]
-                    Bs[i, 6 + r, 0], Bs[i, 6 + r, 1], Bs[i, 6 + r, 2] = Rb[i, r, 0], Rb[i, r, 1], Rb[i, r, 2]
+                    B[s, i, 0, r], B[s, i, 1, r], B[s, i, 2, r] = W[i, WB, r], W[i, ALB, r], W[i, PC, r]
+                    B[s, i, 3, r], B[s, i, 4, r] = W[i, VC, r], W[i, AC, r]
+                    B[s, i, 6 + r, 0], B[s, i, 6 + r, 1], B[s, i, 6 + r, 2] = W[i, RB + r, 0], W[i, RB + r, 1], W[i, RB + r, 2]
 
 
 @nb.njit(cache=True, parallel=True)
-def _fk_parallel(chunks, ints, floats, q, qd, qdd, H, X, W, B):
+def _fk_parallel(chunks, ints, L, q, qd, qdd, H, X, Wout, B):
     N = q.shape[0]
     for c in nb.prange(chunks):
-        _fk_range(c * N // chunks, (c + 1) * N // chunks, ints, floats, q, qd, qdd, H, X, W, B)
+        _fk_range(c * N // chunks, (c + 1) * N // chunks, ints, L, q, qd, qdd, H, X, Wout, B)
 
 
 @nb.njit(cache=True)
-def _rnea_range(start, stop, ints, floats, g, mp, q, qd, qdd, tau, F, M):
-    jt, qoff, KR, Kt, Rz0, aS, com, mass, Ib = _unpack(ints, floats)
-    n = jt.shape[0]
-    Rf, pf, wf, vf, alf, af, Rb, wb, alb, pc, vc, ac, yv = _scratch(n)
+def _rnea_range(start, stop, ints, L, g, mp, q, qd, qdd, tau, F, M):
+    n = L.shape[0]
+    jt, qoff = ints[:n], ints[n:]
+    W = _scratch(n)
     keep = F.shape[0] > 0
     none = np.empty((0, 3))
     for s in range(start, stop):
-        _chain(jt, KR, Kt, Rz0, aS, qoff, com, q[s], qd[s], qdd[s], Rf, pf, wf, vf, alf, af, Rb, wb, alb, pc, vc, ac, yv)
-        _backward(jt, qoff, mass, Ib, g, mp, Rf, pf, af, Rb, wb, alb, pc, ac, yv, tau[s],
-                  F[s] if keep else none, M[s] if keep else none, keep)
+        _chain(jt, qoff, L, q[s], qd[s], qdd[s], W)
+        _backward(jt, qoff, L, g, mp, W, tau[s], F[s] if keep else none, M[s] if keep else none, keep)
 
 
 @nb.njit(cache=True, parallel=True)
-def _rnea_parallel(chunks, ints, floats, g, mp, q, qd, qdd, tau, F, M):
+def _rnea_parallel(chunks, ints, L, g, mp, q, qd, qdd, tau, F, M):
     N = q.shape[0]
     for c in nb.prange(chunks):
-        _rnea_range(c * N // chunks, (c + 1) * N // chunks, ints, floats, g, mp, q, qd, qdd, tau, F, M)
+        _rnea_range(c * N // chunks, (c + 1) * N // chunks, ints, L, g, mp, q, qd, qdd, tau, F, M)
 
 
 @nb.njit(cache=True)
-def rnea_one(ints, floats, work, g, mp, q, qd, qdd, tau, F, M):
-    """One state of exact inverse dynamics into ``tau`` (dof,) and, when they have rows,
-    the wrenches ``F``, ``M`` (n, 3); scratch in ``work``; False (and nothing written)
-    when an entry of q, qd or qdd is not finite. Called straight from Python: the lean
-    path, no allocation."""
-    for k in range(q.shape[0]):
+def _one_state(ints, L, work, g, mp, q, qd, qdd, tau, F, M, keep):
+    n = L.shape[0]
+    dof = tau.shape[0]
+    if work.shape[0] < n + 1 or work.shape[1] < WORK_ROWS:
+        raise ValueError("cbkit._kernels: scratch buffer too small for the chain")
+    if q.shape[0] != dof or qd.shape[0] != dof or qdd.shape[0] != dof:
+        return False
+    for k in range(dof):
         if not (np.isfinite(q[k]) and np.isfinite(qd[k]) and np.isfinite(qdd[k])):
             return False
-    jt, qoff, KR, Kt, Rz0, aS, com, mass, Ib = _unpack(ints, floats)
-    n = jt.shape[0]
-    Rf, pf, wf, vf, alf, af, Rb, wb, alb, pc, vc, ac, yv = _views(work, n)
-    _chain(jt, KR, Kt, Rz0, aS, qoff, com, q, qd, qdd, Rf, pf, wf, vf, alf, af, Rb, wb, alb, pc, vc, ac, yv)
-    _backward(jt, qoff, mass, Ib, g, mp, Rf, pf, af, Rb, wb, alb, pc, ac, yv, tau, F, M, F.shape[0] > 0)
+    jt, qoff = ints[:n], ints[n:]
+    _chain(jt, qoff, L, q, qd, qdd, work)
+    _backward(jt, qoff, L, g, mp, work, tau, F, M, keep)
     return True
+
+
+# The lean single-state entry points take exactly these types (compiled at import, no
+# other signature is ever compiled): anything else raises TypeError at the call, before
+# any work, and the caller falls back to its checked path.
+_INTS = nb.types.Array(nb.int64, 1, "C", readonly=True)
+_LINKS = nb.types.Array(nb.float64, 3, "C", readonly=True)
+_WORK = nb.types.Array(nb.float64, 3, "C")
+_VEC = nb.types.Array(nb.float64, 1, "A")
+_OUT = nb.types.Array(nb.float64, 2, "C")
+
+
+@nb.njit(nb.boolean(_INTS, _LINKS, _WORK, nb.float64, nb.float64, _VEC, _VEC, _VEC, _VEC, _OUT, _OUT), cache=True)
+def rnea_one(ints, L, work, g, mp, q, qd, qdd, tau, F, M):
+    """One state of exact inverse dynamics into ``tau`` (dof,) and the wrenches ``F``,
+    ``M`` (n, 3); scratch in ``work`` (n+1, WORK_ROWS, 3). False, and nothing to trust
+    written, when q, qd or qdd has the wrong length or a non-finite entry. Called
+    straight from Python: the lean path, no allocation."""
+    return _one_state(ints, L, work, g, mp, q, qd, qdd, tau, F, M, True)
+
+
+@nb.njit(nb.boolean(_INTS, _LINKS, _WORK, nb.float64, nb.float64, _VEC, _VEC, _VEC, _VEC), cache=True)
+def rnea_tau_one(ints, L, work, g, mp, q, qd, qdd, tau):
+    """:func:`rnea_one` without the wrenches: tau (dof,) alone."""
+    return _one_state(ints, L, work, g, mp, q, qd, qdd, tau, np.empty((0, 3)), np.empty((0, 3)), False)
 
 
 @nb.njit(cache=True, inline="always")
 def _apply(m, h, IO, w, v):
     """Momentum (angular about the base origin, linear) of a body or composite with mass
-    m, first moment h = m c and rotational inertia IO about the base origin, moving with
-    the twist (w, v), v the velocity of the point at the base origin."""
-    L = _axpy(1.0, _matvec(IO, w), _cross(h, v))
-    p = _axpy(m, v, _cross(w, h))
-    return L, p
+    m, first moment h = m c and rotational inertia IO (3x3) about the base origin,
+    moving with the twist (w, v), v the velocity of the point at the base origin."""
+    Iw = (IO[0, 0] * w[0] + IO[0, 1] * w[1] + IO[0, 2] * w[2],
+          IO[1, 0] * w[0] + IO[1, 1] * w[1] + IO[1, 2] * w[2],
+          IO[2, 0] * w[0] + IO[2, 1] * w[1] + IO[2, 2] * w[2])
+    return _axpy(1.0, Iw, _cross(h, v)), _axpy(m, v, _cross(w, h))
 
 
 @nb.njit(cache=True, inline="always")
 def _pair(w, v, L, p):
     """Power of a twist against a momentum: w . L + v . p."""
-    return w[0] * L[0] + w[1] * L[1] + w[2] * L[2] + v[0] * p[0] + v[1] * p[1] + v[2] * p[2]
+    return _dot(w, L) + _dot(v, p)
 
 
 @nb.njit(cache=True)
-def _link_inertia(i, mass, Ib, mp, pf, Rb, pc, I):
+def _link_inertia(i, L, mp, W, I):
     """Link i about the base origin, base frame: its mass, first moment m c, and its
-    rotational inertia ``R Ib R^T + m (|c|^2 E - c c^T)`` into I; the last link carries
-    the payload, a point at J_{n+1}."""
-    n = mass.shape[0]
-    m = mass[i]
-    c = pc[i]
-    cc = c[0] * c[0] + c[1] * c[1] + c[2] * c[2]
+    rotational inertia ``R Ib R^T + m (|c|^2 E - c c^T)`` into I (3x3); the last link
+    carries the payload, a point at J_{n+1}."""
+    n = L.shape[0]
+    m = L[i, SCALARS, 1]
+    c = _get(W, i, PC)
+    cc = _dot(c, c)
     for r in range(3):
         for k in range(3):
             acc = 0.0
             for a in range(3):
-                acc += Rb[i, r, a] * (Ib[i, a, 0] * Rb[i, k, 0] + Ib[i, a, 1] * Rb[i, k, 1] + Ib[i, a, 2] * Rb[i, k, 2])
+                acc += W[i, RB + r, a] * (L[i, IB + a, 0] * W[i, RB + k, 0] + L[i, IB + a, 1] * W[i, RB + k, 1]
+                                          + L[i, IB + a, 2] * W[i, RB + k, 2])
             I[r, k] = acc + m * ((cc if r == k else 0.0) - c[r] * c[k])
     h = (m * c[0], m * c[1], m * c[2])
     if i == n - 1 and mp != 0.0:
-        t = pf[n]
-        tt = t[0] * t[0] + t[1] * t[1] + t[2] * t[2]
+        t = _get(W, n, PF)
+        tt = _dot(t, t)
         for r in range(3):
             for k in range(3):
                 I[r, k] += mp * ((tt if r == k else 0.0) - t[r] * t[k])
-        h = _axpy(mp, _vec(t), h)
+        h = _axpy(mp, t, h)
         m = m + mp
     return m, h
 
 
 @nb.njit(cache=True)
-def _mass_matrix(jt, qoff, mass, Ib, mp, Rf, pf, Rb, pc, yv, cm, ch, cI, Iown, D, f, diag, Mout):
+def _mass_matrix(jt, qoff, L, mp, W, cm, ch, cI, Iown, D, f, diag, Mout):
     """The joint-space mass matrix of one state, a composite-rigid-body algorithm in
     base-frame components about the base origin.
 
@@ -371,9 +382,9 @@ def _mass_matrix(jt, qoff, mass, Ib, mp, Rf, pf, Rb, pc, yv, cm, ch, cI, Iown, D
     n = jt.shape[0]
     dof = Mout.shape[0]
     for i in range(n - 1, -1, -1):  # composites, from the tip
-        m, h = _link_inertia(i, mass, Ib, mp, pf, Rb, pc, cI[i])
+        m, h = _link_inertia(i, L, mp, W, cI[i])
         cm[i] = m
-        _store(ch[i], h)
+        ch[i, 0], ch[i, 1], ch[i, 2] = h[0], h[1], h[2]
         if i + 1 < n:
             cm[i] += cm[i + 1]
             for r in range(3):
@@ -385,26 +396,26 @@ def _mass_matrix(jt, qoff, mass, Ib, mp, Rf, pf, Rb, pc, yv, cm, ch, cI, Iown, D
         if typ == F_:
             continue
         j = qoff[i]
-        p = _vec(pf[i])
-        z = (Rf[i, 0, 2], Rf[i, 1, 2], Rf[i, 2, 2])
+        p = _get(W, i, PF)
+        z = _col(W, i, RF, 2)
         if typ == P_:
             w, v = (0.0, 0.0, 0.0), z
         else:
             w, v = z, _cross(p, z)
-        L, mom = _apply(cm[i], _vec(ch[i]), cI[i], w, v)
+        Lm, mom = _apply(cm[i], (ch[i, 0], ch[i, 1], ch[i, 2]), cI[i], w, v)
         D[j, 0], D[j, 1], D[j, 2], D[j, 3], D[j, 4], D[j, 5] = w[0], w[1], w[2], v[0], v[1], v[2]
-        f[j, 0], f[j, 1], f[j, 2], f[j, 3], f[j, 4], f[j, 5] = L[0], L[1], L[2], mom[0], mom[1], mom[2]
-        diag[j] = _pair(w, v, L, mom)
+        f[j, 0], f[j, 1], f[j, 2], f[j, 3], f[j, 4], f[j, 5] = Lm[0], Lm[1], Lm[2], mom[0], mom[1], mom[2]
+        diag[j] = _pair(w, v, Lm, mom)
         if typ == S_:
             j += 1
-            y = _vec(yv[i])
+            y = _get(W, i, YV)
             wa, va = y, _cross(p, y)
-            d = (pf[i + 1, 0] - p[0], pf[i + 1, 1] - p[1], pf[i + 1, 2] - p[2])
+            d = (W[i + 1, PF, 0] - p[0], W[i + 1, PF, 1] - p[1], W[i + 1, PF, 2] - p[2])
             wt, vt = (0.0, 0.0, 0.0), _cross(y, d)
-            m_own, h_own = _link_inertia(i, mass, Ib, mp, pf, Rb, pc, Iown)
+            m_own, h_own = _link_inertia(i, L, mp, W, Iown)
             La, pa = _apply(m_own, h_own, Iown, wa, va)
             if i + 1 < n:
-                Lb, pb = _apply(cm[i + 1], _vec(ch[i + 1]), cI[i + 1], wt, vt)
+                Lb, pb = _apply(cm[i + 1], (ch[i + 1, 0], ch[i + 1, 1], ch[i + 1, 2]), cI[i + 1], wt, vt)
             else:
                 Lb, pb = (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
             D[j, 0], D[j, 1], D[j, 2], D[j, 3], D[j, 4], D[j, 5] = 0.0, 0.0, 0.0, vt[0], vt[1], vt[2]
@@ -453,14 +464,14 @@ def _cholesky_solve(A, b, x):
 
 
 @nb.njit(cache=True)
-def _dynamics_range(start, stop, ints, floats, g, mp, q, qd, tau, Mout, qdd, ok):
+def _dynamics_range(start, stop, ints, L, g, mp, q, qd, tau, Mout, qdd, ok):
     """States start..stop-1: the mass matrix into Mout (when it has states) and, when qdd
     has states, forward dynamics: the bias forces of the same pass, then M qdd = tau - b
     by Cholesky (ok[s] False where M is not positive definite)."""
-    jt, qoff, KR, Kt, Rz0, aS, com, mass, Ib = _unpack(ints, floats)
-    n = jt.shape[0]
+    n = L.shape[0]
+    jt, qoff = ints[:n], ints[n:]
     dof = q.shape[1]
-    Rf, pf, wf, vf, alf, af, Rb, wb, alb, pc, vc, ac, yv = _scratch(n)
+    W = _scratch(n)
     cm, ch, cI, Iown = np.empty(n), np.empty((n, 3)), np.empty((n, 3, 3)), np.empty((3, 3))
     D, f, diag = np.empty((dof, 6)), np.empty((dof, 6)), np.empty(dof)
     M, b, rhs = np.empty((dof, dof)), np.empty(dof), np.empty(dof)
@@ -468,41 +479,38 @@ def _dynamics_range(start, stop, ints, floats, g, mp, q, qd, tau, Mout, qdd, ok)
     none = np.empty((0, 3))
     solve = qdd.shape[0] > 0
     for s in range(start, stop):
-        _chain(jt, KR, Kt, Rz0, aS, qoff, com, q[s], qd[s] if solve else zero, zero, Rf, pf, wf, vf, alf, af, Rb,
-               wb, alb, pc, vc, ac, yv)
-        _mass_matrix(jt, qoff, mass, Ib, mp, Rf, pf, Rb, pc, yv, cm, ch, cI, Iown, D, f, diag,
-                     M if solve else Mout[s])
+        _chain(jt, qoff, L, q[s], qd[s] if solve else zero, zero, W)
+        _mass_matrix(jt, qoff, L, mp, W, cm, ch, cI, Iown, D, f, diag, M if solve else Mout[s])
         if solve:
-            _backward(jt, qoff, mass, Ib, g, mp, Rf, pf, af, Rb, wb, alb, pc, ac, yv, b, none, none, False)
+            _backward(jt, qoff, L, g, mp, W, b, none, none, False)
             for k in range(dof):
                 rhs[k] = tau[s, k] - b[k]
             ok[s] = _cholesky_solve(M, rhs, qdd[s])
 
 
 @nb.njit(cache=True, parallel=True)
-def _dynamics_parallel(chunks, ints, floats, g, mp, q, qd, tau, Mout, qdd, ok):
+def _dynamics_parallel(chunks, ints, L, g, mp, q, qd, tau, Mout, qdd, ok):
     N = q.shape[0]
     for c in nb.prange(chunks):
-        _dynamics_range(c * N // chunks, (c + 1) * N // chunks, ints, floats, g, mp, q, qd, tau, Mout, qdd, ok)
+        _dynamics_range(c * N // chunks, (c + 1) * N // chunks, ints, L, g, mp, q, qd, tau, Mout, qdd, ok)
 
 
 @nb.njit(cache=True)
-def _ee_range(start, stop, ints, floats, q, out):
-    jt, qoff, KR, Kt, Rz0, aS, com, mass, Ib = _unpack(ints, floats)
-    n = jt.shape[0]
-    Rf, pf, wf, vf, alf, af, Rb, wb, alb, pc, vc, ac, yv = _scratch(n)
+def _ee_range(start, stop, ints, L, q, out):
+    n = L.shape[0]
+    jt, qoff = ints[:n], ints[n:]
+    W = _scratch(n)
     zero = np.zeros(q.shape[1])
     for s in range(start, stop):
-        _chain(jt, KR, Kt, Rz0, aS, qoff, com, q[s], zero, zero, Rf, pf, wf, vf, alf, af, Rb, wb, alb, pc, vc, ac,
-               yv, False)
-        out[s, 0], out[s, 1], out[s, 2] = pf[n, 0], pf[n, 1], pf[n, 2]
+        _chain(jt, qoff, L, q[s], zero, zero, W, False)
+        out[s, 0], out[s, 1], out[s, 2] = W[n, PF, 0], W[n, PF, 1], W[n, PF, 2]
 
 
 @nb.njit(cache=True, parallel=True)
-def _ee_parallel(chunks, ints, floats, q, out):
+def _ee_parallel(chunks, ints, L, q, out):
     N = q.shape[0]
     for c in nb.prange(chunks):
-        _ee_range(c * N // chunks, (c + 1) * N // chunks, ints, floats, q, out)
+        _ee_range(c * N // chunks, (c + 1) * N // chunks, ints, L, q, out)
 
 
 _NO_STATES = np.empty((0, 0, 0, 0))
@@ -532,7 +540,7 @@ def fk_frames(chain, q, qd, qdd, bodies: bool):
     X = np.empty((N, n + 1, 2, 3))
     W = np.empty((N, n + 1, 2, 3)) if bodies else _NO_STATES
     B = np.empty((N, n, 9, 3)) if bodies else _NO_STATES
-    _run(_fk_range, _fk_parallel, N, chain.ints, chain.floats, q, qd, qdd, H, X, W, B)
+    _run(_fk_range, _fk_parallel, N, chain.ints, chain.links, q, qd, qdd, H, X, W, B)
     return (H, X, W, B) if bodies else (H, X)
 
 
@@ -543,7 +551,7 @@ def rnea(chain, gravity: float, payload: float, q, qd, qdd, wrenches: bool = Tru
     tau = np.empty((N, chain.dof))
     F = np.empty((N, chain.n, 3)) if wrenches else _NO_3D
     M = np.empty((N, chain.n, 3)) if wrenches else _NO_3D
-    _run(_rnea_range, _rnea_parallel, N, chain.ints, chain.floats, float(gravity), float(payload), q, qd, qdd, tau,
+    _run(_rnea_range, _rnea_parallel, N, chain.ints, chain.links, float(gravity), float(payload), q, qd, qdd, tau,
          F, M)
     return tau, F, M
 
@@ -552,7 +560,7 @@ def mass_matrix(chain, payload: float, q):
     """Mass matrices (N, dof, dof) of N configurations (q (N, dof), C-contiguous)."""
     N, dof = q.shape
     out = np.empty((N, dof, dof))
-    _run(_dynamics_range, _dynamics_parallel, N, chain.ints, chain.floats, 0.0, float(payload), q, q, q, out,
+    _run(_dynamics_range, _dynamics_parallel, N, chain.ints, chain.links, 0.0, float(payload), q, q, q, out,
          _NO_ROWS, np.empty(0, dtype=np.bool_))
     return out
 
@@ -563,7 +571,7 @@ def forward_dynamics(chain, gravity: float, payload: float, q, qd, tau):
     N, dof = q.shape
     qdd = np.empty((N, dof))
     ok = np.empty(N, dtype=np.bool_)
-    _run(_dynamics_range, _dynamics_parallel, N, chain.ints, chain.floats, float(gravity), float(payload), q, qd, tau,
+    _run(_dynamics_range, _dynamics_parallel, N, chain.ints, chain.links, float(gravity), float(payload), q, qd, tau,
          _NO_3D, qdd, ok)
     return qdd, ok
 
@@ -571,5 +579,5 @@ def forward_dynamics(chain, gravity: float, payload: float, q, qd, tau):
 def end_effector_positions(chain, q):
     """End-effector point (N, 3) of N configurations (q of shape (N, dof), C-contiguous)."""
     out = np.empty((q.shape[0], 3))
-    _run(_ee_range, _ee_parallel, q.shape[0], chain.ints, chain.floats, q, out)
+    _run(_ee_range, _ee_parallel, q.shape[0], chain.ints, chain.links, q, out)
     return out

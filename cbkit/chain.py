@@ -1,10 +1,10 @@
 """The constant part of a robot's chain, packed once per robot for the compiled kernels.
 
 Everything about a link that does not change while the robot moves lives here, in named
-arrays that are views into two contiguous buffers (``ints`` and ``floats``), so that a
-kernel call passes two arrays, not a dozen. :data:`FLOAT_FIELDS` is the one statement of
-the float buffer's layout: :func:`chain_arrays` packs by it and ``cbkit._kernels`` unpacks
-by it (the tests hold the kernels' unpacking equal to these named views).
+fields that are slices of two contiguous buffers (``ints`` and ``links``), so that a
+kernel call passes two arrays, not a dozen. :data:`FIELDS` is the one statement of the
+layout: :func:`chain_arrays` packs by it and ``cbkit._kernels`` slices by it (the tests
+hold the kernels' unpacking equal to these named views).
 
 Each C-B factor's constant part comes from :func:`cbkit.notation.after_motion` and
 :func:`cbkit.notation.shape_matrix`; only the joint's own motion (``Rz(theta)``,
@@ -24,25 +24,27 @@ from .notation import com_in_body
 from .model import JointType, Robot
 from .notation import after_motion, shape_matrix
 
-__all__ = ["Chain", "chain_arrays", "JOINT_CODES", "FLOAT_FIELDS", "WORK_PER_FRAME"]
+__all__ = ["Chain", "chain_arrays", "JOINT_CODES", "FIELDS", "LINK_ROWS", "WORK_ROWS"]
 
 #: The kernels' integer code of each joint type.
 JOINT_CODES = {JointType.R: 0, JointType.P: 1, JointType.S: 2, JointType.F: 3}
 
-#: The float buffer, in order: field name, shape per link, meaning. ``cbkit._kernels``
-#: unpacks in this order.
-FLOAT_FIELDS: tuple[tuple[str, tuple[int, ...], str], ...] = (
-    ("tip_rotation", (3, 3), "rotation of after_motion(joint): body frame -> frame i+1"),
-    ("tip_offset", (3,), "translation of after_motion(joint), body frame [m]"),
-    ("slide_rotation", (3, 3), "a P joint's constant Rz(theta): frame i -> body frame"),
-    ("s_length", (), "an S joint's a, from J_i to J_{i+1} along the body z axis [m]"),
-    ("com", (3,), "centre of mass in the body frame [m]"),
-    ("mass", (), "link mass [kg]"),
-    ("inertia", (3, 3), "inertia tensor about the centre of mass, body frame [kg m^2]"),
-)
+#: The link buffer's layout: field -> (index into a link's (12, 3) block, meaning). A
+#: link is 12 rows of 3 floats, so every field is a slice of it, never a reshape;
+#: ``cbkit._kernels._unpack`` slices the same way.
+FIELDS: dict[str, tuple[tuple, str]] = {
+    "tip_rotation": ((slice(0, 3),), "rotation of after_motion(joint): body frame -> frame i+1"),
+    "tip_offset": ((3,), "translation of after_motion(joint), body frame [m]"),
+    "slide_rotation": ((slice(4, 7),), "a P joint's constant Rz(theta): frame i -> body frame"),
+    "com": ((7,), "centre of mass in the body frame [m]"),
+    "inertia": ((slice(8, 11),), "inertia tensor about the centre of mass, body frame [kg m^2]"),
+    "s_length": ((11, 0), "an S joint's a, from J_i to J_{i+1} along the body z axis [m]"),
+    "mass": ((11, 1), "link mass [kg]"),
+}
+LINK_ROWS = 12
 
-#: Floats of scratch per frame that the single-state kernels use (``Chain.work``).
-WORK_PER_FRAME = 51
+#: Rows of 3 floats a frame of scratch for the single-state kernels (``Chain.work``).
+WORK_ROWS = 17
 
 
 @dataclass(frozen=True, eq=False)
@@ -55,10 +57,9 @@ class Chain:
         Joints and joint variables.
     ints : ndarray, shape (2 n,), int64
         Joint type codes (:data:`JOINT_CODES`), then each joint's first index in ``q``.
-    floats : ndarray, float64
-        The fields of :data:`FLOAT_FIELDS`, each ``(n,) + shape`` in C order, one after
-        another.
-    work : ndarray, float64
+    links : ndarray, shape (n, 12, 3), float64
+        Each link's constant data, the fields of :data:`FIELDS` (read-only).
+    work : ndarray, shape (n + 1, WORK_ROWS, 3), float64
         Scratch for the single-state kernels (their only memory besides the result; they
         hold the GIL, so one buffer per robot is safe).
     """
@@ -66,19 +67,13 @@ class Chain:
     n: int
     dof: int
     ints: np.ndarray
-    floats: np.ndarray
+    links: np.ndarray
     work: np.ndarray
 
     def field(self, name: str) -> np.ndarray:
-        """One float field as a read-only view, shape ``(n,) + shape`` (see
-        :data:`FLOAT_FIELDS` for the frame and unit)."""
-        start = 0
-        for key, shape, _ in FLOAT_FIELDS:
-            size = self.n * int(np.prod(shape, dtype=int))
-            if key == name:
-                return self.floats[start:start + size].reshape((self.n,) + shape)
-            start += size
-        raise KeyError(name)
+        """One field of every link as a read-only view, shape (n,) + its shape (see
+        :data:`FIELDS` for the frame and unit)."""
+        return self.links[(slice(None),) + FIELDS[name][0]]
 
     @property
     def joint_codes(self) -> np.ndarray:
@@ -93,20 +88,22 @@ class Chain:
 
 def _build(robot: Robot) -> Chain:
     n = robot.n
+    links = np.zeros((n, LINK_ROWS, 3))
     values = {
-        "tip_rotation": np.array([after_motion(j)[:3, :3] for j in robot.joints]),
-        "tip_offset": np.array([after_motion(j)[:3, 3] for j in robot.joints]),
-        "slide_rotation": np.array([shape_matrix(j.theta, 0.0, 0.0, 0.0, 0.0)[:3, :3] for j in robot.joints]),
-        "s_length": np.array([j.a for j in robot.joints], dtype=float),
+        "tip_rotation": [after_motion(j)[:3, :3] for j in robot.joints],
+        "tip_offset": [after_motion(j)[:3, 3] for j in robot.joints],
+        "slide_rotation": [shape_matrix(j.theta, 0.0, 0.0, 0.0, 0.0)[:3, :3] for j in robot.joints],
         "com": com_in_body(robot),
-        "mass": np.array([link.mass for link in robot.links], dtype=float),
-        "inertia": np.array([link.inertia_matrix for link in robot.links]).reshape(n, 3, 3),
+        "inertia": [link.inertia_matrix for link in robot.links],
+        "s_length": [j.a for j in robot.joints],
+        "mass": [link.mass for link in robot.links],
     }
-    floats = np.concatenate([values[name].reshape(-1) for name, _, _ in FLOAT_FIELDS])
+    for name, (index, _) in FIELDS.items():
+        links[(slice(None),) + index] = np.asarray(values[name], dtype=float)
     ints = np.array([JOINT_CODES[j.type] for j in robot.joints] + list(robot.offsets), dtype=np.int64)
-    for a in (ints, floats):
+    for a in (ints, links):
         a.setflags(write=False)
-    return Chain(n=n, dof=robot.dof, ints=ints, floats=floats, work=np.empty(WORK_PER_FRAME * (n + 1)))
+    return Chain(n=n, dof=robot.dof, ints=ints, links=links, work=np.empty((n + 1, WORK_ROWS, 3)))
 
 
 _CACHE: dict[int, tuple[weakref.ref, Chain]] = {}

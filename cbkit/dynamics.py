@@ -348,17 +348,6 @@ def assemble_matrix_system(
     return _assemble(link_loads(robot, k, qd, qdd, formulation, gravity, payload))
 
 
-_F64 = np.dtype(np.float64)
-
-
-def _override(robot: Robot, gravity, payload) -> tuple[float, float] | None:
-    """The robot's gravity and payload when not overridden (the common case, no checks
-    needed: the model validated them), else None."""
-    if gravity is None and payload is None:
-        return robot.gravity, robot.payload
-    return None
-
-
 def inverse_dynamics(
     robot: Robot,
     q,
@@ -447,21 +436,24 @@ def rnea(robot: Robot, q, qd, qdd, *, gravity: float | None = None, payload: flo
 def _recursive_exact(robot, q, qd, qdd, gravity, payload, backend, wrenches):
     """Exact recursive inverse dynamics: Dynamics with ``wrenches``, else tau alone."""
     kernels = compiled_kernels(backend)
-    if kernels is not None:
-        dof = robot.dof
-        gp = _override(robot, gravity, payload)
-        if (gp is not None and type(q) is np.ndarray and type(qd) is np.ndarray and type(qdd) is np.ndarray
-                and q.dtype is _F64 and qd.dtype is _F64 and qdd.dtype is _F64
-                and q.shape == qd.shape == qdd.shape == (dof,)):
-            chain = chain_arrays(robot)
-            tau = np.empty(dof)
+    if kernels is not None and gravity is None and payload is None and type(q) is np.ndarray and q.ndim == 1:
+        # the lean path: one state, the robot's own gravity and payload (checked by the
+        # model); the kernel takes float64 vectors only (TypeError otherwise) and checks
+        # their length and finiteness itself
+        chain = chain_arrays(robot)
+        tau = np.empty(chain.dof)
+        try:
             if wrenches:
-                F, M = np.empty((robot.n, 3)), np.empty((robot.n, 3))
-                if kernels.rnea_one(chain.ints, chain.floats, chain.work, gp[0], gp[1], q, qd, qdd, tau, F, M):
+                F, M = np.empty((chain.n, 3)), np.empty((chain.n, 3))
+                if kernels.rnea_one(chain.ints, chain.links, chain.work, robot.gravity, robot.payload, q, qd, qdd,
+                                    tau, F, M):
                     return Dynamics(tau, F, M)
-            elif kernels.rnea_one(chain.ints, chain.floats, chain.work, gp[0], gp[1], q, qd, qdd, tau, _NONE, _NONE):
+            elif kernels.rnea_tau_one(chain.ints, chain.links, chain.work, robot.gravity, robot.payload, q, qd, qdd,
+                                      tau):
                 return tau
-            # a non-finite entry: the checks below name it
+        except TypeError:
+            pass  # not float64 vectors: the checks below convert or name them
+        # a wrong length or a non-finite entry: the checks below name it
     q, qd, qdd = joint_state(robot, q, qd, qdd)
     if kernels is None:
         k = forward_kinematics(robot, q, qd, qdd, backend="numpy")
@@ -478,4 +470,3 @@ def _recursive_exact(robot, q, qd, qdd, gravity, payload, backend, wrenches):
     return Dynamics(tau, forces.reshape(batch + forces.shape[1:]), moments.reshape(batch + moments.shape[1:]))
 
 
-_NONE = np.empty((0, 3))
