@@ -127,7 +127,7 @@ def main() -> None:
             qb = states(robot, big, 3)[0]
             t_ws = median_time(lambda: end_effector_positions(robot, qb), max(1, R // 2))
             row("workspace sampling, positions, 10^6 states (total, s)", name, big, t_ws / 1e6, float("nan"), "us<=1000000")
-            t_sw = median_time(lambda: sample_workspace(robot, big, seed=0), 1)
+            t_sw = median_time(lambda: sample_workspace(robot, big, rng=0), 1)
             row("sample_workspace 10^6 (+ voxels, hull, reach; total, s)", name, big, t_sw / 1e6, float("nan"), "")
             # 10^6 states of inverse dynamics in chunks of 10^5: peak traced memory
             tracemalloc.start()

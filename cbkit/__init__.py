@@ -10,133 +10,79 @@ Quick start::
     d.tau, d.forces, d.moments
 
 Units are SI everywhere in the API; robot files use degrees (see ``robotfile``).
+
+The names here are the public API, in tiers: models and robot files; kinematics;
+dynamics; spaces, sweeps and simulation; converters; validation entry points; errors.
+Everything else (the notation's factor matrices, the packed chain, the kernels, the
+oracles of the tests) stays in its module: ``cbkit.notation``, ``cbkit.chain``,
+``cbkit.kinematics.derivative_sums`` and so on. This module is the top of the package:
+it may name the converters and the validation, which nothing below it imports.
 """
 
 from __future__ import annotations
 
-#: where each public name lives; imported on first use (PEP 562), so that `import cbkit`
-#: and the `cbkit` command start without loading numpy and the kernels first
-_PUBLIC = {
-    "CBKitError": "errors",
-    "DHTableError": "errors",
-    "EngineError": "errors",
-    "InputError": "errors",
-    "ModelError": "errors",
-    "RobotFileError": "errors",
-    "RobotNotFoundError": "errors",
-    "URDFExportError": "errors",
-    "URDFImportError": "errors",
-    "Dynamics": "dynamics",
-    "assemble_matrix_system": "dynamics",
-    "inverse_dynamics": "dynamics",
-    "IKResult": "ik",
-    "inverse_kinematics": "ik",
-    "Kinematics": "kinematics",
-    "com_in_body": "notation",
-    "derivative_sums": "kinematics",
-    "forward_kinematics": "kinematics",
-    "jacobian": "kinematics",
-    "jacobian_dot_qd": "kinematics",
-    "Joint": "model",
-    "JointType": "model",
-    "Link": "model",
-    "Robot": "model",
-    "inertia_tensor": "model",
-    "body_matrices": "notation",
-    "joint_matrix": "notation",
-    "shape_matrix": "notation",
-    "variable_matrices": "notation",
-    "random_robot": "randomize",
-    "bias_forces": "rigid_body",
-    "forward_dynamics": "rigid_body",
-    "gravity_torques": "rigid_body",
-    "kinetic_energy": "rigid_body",
-    "mass_matrix": "rigid_body",
-    "potential_energy": "rigid_body",
-    "Simulation": "simulate",
-    "simulate": "simulate",
-    "bundled_robots": "robotfile",
-    "load_robot": "robotfile",
-    "robot_from_toml": "robotfile",
-    "robot_to_toml": "robotfile",
-    "write_robot": "robotfile",
-    "KinematicSpaces": "spaces",
-    "kinematic_spaces": "spaces",
-    "Sweep": "sweep",
-    "dynamic_sweep": "sweep",
-    "WorkspaceSample": "workspace",
-    "end_effector_positions": "workspace",
-    "sample_workspace": "workspace",
+#: where each public name lives, tier by tier; imported on first use (PEP 562), so that
+#: `import cbkit` and the `cbkit` command start without loading numpy and the kernels
+_TIERS = {
+    "models and robot files": {
+        "Robot": "model", "Joint": "model", "Link": "model", "JointType": "model",
+        "load_robot": "robotfile", "bundled_robots": "robotfile", "robot_from_toml": "robotfile",
+        "robot_to_toml": "robotfile", "write_robot": "robotfile", "random_robot": "randomize",
+        "shape_matrix": "notation", "inertia_tensor": "model", "inertia_products": "model",
+    },
+    "kinematics": {
+        "forward_kinematics": "kinematics", "Kinematics": "kinematics", "jacobian": "kinematics",
+        "jacobian_dot_qd": "kinematics", "inverse_kinematics": "ik", "IKResult": "ik",
+    },
+    "dynamics": {
+        "inverse_dynamics": "dynamics", "rnea": "dynamics", "Dynamics": "dynamics",
+        "assemble_matrix_system": "dynamics", "mass_matrix": "rigid_body", "bias_forces": "rigid_body",
+        "gravity_torques": "rigid_body", "forward_dynamics": "rigid_body", "kinetic_energy": "rigid_body",
+        "potential_energy": "rigid_body",
+    },
+    "spaces, sweeps and simulation": {
+        "kinematic_spaces": "spaces", "KinematicSpaces": "spaces", "dynamic_sweep": "sweep", "Sweep": "sweep",
+        "sample_workspace": "workspace", "WorkspaceSample": "workspace", "simulate": "simulate",
+        "Simulation": "simulate",
+    },
+    "converters": {
+        "to_urdf": "converters.urdf", "write_urdf": "converters.urdf", "from_urdf": "converters.urdf_reader",
+        "from_dh": "converters.dh",
+    },
+    "validation": {
+        "compare_urdf": "validation.compare", "validate_robot": "validation.run",
+        "check_baseline_file": "validation.regression",
+    },
+    "errors": {
+        "CBKitError": "errors", "InputError": "errors", "ModelError": "errors", "RobotFileError": "errors",
+        "RobotNotFoundError": "errors", "DHTableError": "errors", "EngineError": "errors",
+        "URDFExportError": "errors", "URDFImportError": "errors",
+    },
 }
+_PUBLIC = {name: module for tier in _TIERS.values() for name, module in tier.items()}
 
 
 def __getattr__(name: str):
-    module = _PUBLIC.get(name)
-    if module is None:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    import importlib
+    if name == "__version__":
+        from importlib.metadata import PackageNotFoundError, version
 
-    value = getattr(importlib.import_module(f".{module}", __name__), name)
+        try:
+            value = version("cbkit")
+        except PackageNotFoundError:  # a source tree that was never installed
+            value = "0+unknown"
+    else:
+        module = _PUBLIC.get(name)
+        if module is None:
+            raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+        import importlib
+
+        value = getattr(importlib.import_module(f".{module}", __name__), name)
     globals()[name] = value
     return value
 
 
 def __dir__():
-    return sorted(set(globals()) | set(_PUBLIC))
+    return sorted(set(globals()) | set(_PUBLIC) | {"__version__"})
 
 
-__version__ = "0.1.0"
-
-__all__ = [
-    "CBKitError",
-    "Dynamics",
-    "KinematicSpaces",
-    "Sweep",
-    "WorkspaceSample",
-    "assemble_matrix_system",
-    "IKResult",
-    "Simulation",
-    "inverse_kinematics",
-    "jacobian",
-    "jacobian_dot_qd",
-    "kinetic_energy",
-    "potential_energy",
-    "simulate",
-    "bias_forces",
-    "forward_dynamics",
-    "gravity_torques",
-    "mass_matrix",
-    "dynamic_sweep",
-    "end_effector_positions",
-    "inverse_dynamics",
-    "kinematic_spaces",
-    "sample_workspace",
-    "DHTableError",
-    "EngineError",
-    "InputError",
-    "Joint",
-    "JointType",
-    "Kinematics",
-    "Link",
-    "ModelError",
-    "Robot",
-    "RobotFileError",
-    "RobotNotFoundError",
-    "URDFExportError",
-    "URDFImportError",
-    "body_matrices",
-    "bundled_robots",
-    "com_in_body",
-    "derivative_sums",
-    "forward_kinematics",
-    "inertia_tensor",
-    "joint_matrix",
-    "load_robot",
-    "random_robot",
-    "robot_from_toml",
-    "robot_to_toml",
-    "shape_matrix",
-    "variable_matrices",
-    "write_robot",
-    "__version__",
-]
+__all__ = [*_PUBLIC, "__version__"]

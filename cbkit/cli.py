@@ -312,7 +312,8 @@ def _cmd_spaces(args) -> int:
     section = None if args.section is None else tuple(np.deg2rad(args.section))
     qd = _to_si(robot, args.rates, args.radians, "--rates")
     qdd = _to_si(robot, args.accelerations, args.radians, "--accelerations")
-    spaces = kinematic_spaces(robot, args.resolution, section, args.revolutions, qd, qdd)
+    spaces = kinematic_spaces(robot, resolution=args.resolution, section=section, revolutions=args.revolutions,
+                              rates=qd, accelerations=qdd)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     stem = Path(str(args.robot)).stem
@@ -323,7 +324,7 @@ def _cmd_spaces(args) -> int:
           f"{stem}_curves.csv in {out}")
     if args.samples:
         with tqdm(total=args.samples, desc="workspace", unit="state", disable=args.no_progress, file=sys.stderr) as bar:
-            sample = sample_workspace(robot, args.samples, args.seed, progress=lambda done: bar.update(done - bar.n))
+            sample = sample_workspace(robot, args.samples, rng=args.seed, progress=lambda done: bar.update(done - bar.n))
         workspace_figures(sample, robot.name, out, stem)
         workspace_viewer(sample, robot.name, out, stem)
         summary = {"robot": robot.name, "samples": sample.samples, "voxel_m": sample.voxel,
@@ -445,7 +446,8 @@ def _cmd_sweep(args) -> int:
     if args.steps is not None and args.steps < 2:
         raise InputError(f"--steps must be at least 2, got {args.steps}")
     formulations = ("thesis", "exact") if args.formulation == "both" else (args.formulation,)
-    sweeps = {f: dynamic_sweep(robot, args.joint, args.steps, args.method, f, qd, qdd) for f in formulations}
+    sweeps = {f: dynamic_sweep(robot, args.joint, steps=args.steps, method=args.method, formulation=f, rates=qd,
+                               accelerations=qdd) for f in formulations}
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     stem = Path(str(args.robot)).stem

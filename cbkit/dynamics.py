@@ -131,6 +131,7 @@ def link_loads(
     k: Kinematics,
     qd: np.ndarray,
     qdd: np.ndarray,
+    *,
     formulation: Formulation = "exact",
     gravity: float | None = None,
     payload: float | None = None,
@@ -319,6 +320,7 @@ def assemble_matrix_system(
     q,
     qd,
     qdd,
+    *,
     formulation: Formulation = "exact",
     gravity: float | None = None,
     payload: float | None = None,
@@ -345,7 +347,7 @@ def assemble_matrix_system(
     """
     q, qd, qdd = joint_state(robot, q, qd, qdd)
     k = forward_kinematics(robot, q, qd, qdd)
-    return _assemble(link_loads(robot, k, qd, qdd, formulation, gravity, payload))
+    return _assemble(link_loads(robot, k, qd, qdd, formulation=formulation, gravity=gravity, payload=payload))
 
 
 def inverse_dynamics(
@@ -401,7 +403,7 @@ def inverse_dynamics(
     _check_choice("formulation", formulation, _FORMULATIONS)
     q, qd, qdd = joint_state(robot, q, qd, qdd)
     k = forward_kinematics(robot, q, qd, qdd, backend=backend)
-    loads = link_loads(robot, k, qd, qdd, formulation, gravity, payload)
+    loads = link_loads(robot, k, qd, qdd, formulation=formulation, gravity=gravity, payload=payload)
     if method == "recursive":
         forces, moments = _recursive(loads)
     else:
@@ -457,7 +459,7 @@ def _recursive_exact(robot, q, qd, qdd, gravity, payload, backend, wrenches):
     q, qd, qdd = joint_state(robot, q, qd, qdd)
     if kernels is None:
         k = forward_kinematics(robot, q, qd, qdd, backend="numpy")
-        forces, moments = _recursive(link_loads(robot, k, qd, qdd, "exact", gravity, payload))
+        forces, moments = _recursive(link_loads(robot, k, qd, qdd, gravity=gravity, payload=payload))
         tau = generalized_forces(robot, k, forces, moments)
         return Dynamics(tau, forces, moments) if wrenches else tau
     g, mp = gravity_payload(robot, gravity, payload)

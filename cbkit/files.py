@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import tempfile
+from contextlib import contextmanager
 from pathlib import Path
 
 __all__ = ["write_text_atomic", "write_bytes_atomic", "save_figure_atomic"]
@@ -55,13 +56,33 @@ def write_bytes_atomic(path, data: bytes) -> Path:
     path = Path(path)
     if path.exists() and not path.is_symlink() and not path.is_file():
         raise OSError(errno.EINVAL, "not a regular file; cbkit writes files only", str(path))
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-        os.chmod(tmp, _mode(path))  # mkstemp makes it private; give it what a plain write would
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    with _interrupts_deferred():
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+        try:
+            with os.fdopen(fd, "wb") as fh:
+                fh.write(data)
+            os.chmod(tmp, _mode(path))  # mkstemp makes it private; give it what a plain write would
+            os.replace(tmp, path)
+        except BaseException:
+            Path(tmp).unlink(missing_ok=True)
+            raise
     return path
+
+
+@contextmanager
+def _interrupts_deferred():
+    """Hold SIGINT and SIGTERM back (POSIX, main thread) while a file is created, written
+    and renamed: a Ctrl-C between ``mkstemp`` and the ``try`` that removes its file, or
+    inside that clean-up, would leave the temporary file behind. The signal arrives,
+    and raises, as soon as the file is in place."""
+    import signal
+    import threading
+
+    if not hasattr(signal, "pthread_sigmask") or threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)

@@ -53,7 +53,7 @@ def write_gallery(out, robots=None, resolution: int = 41, revolutions: int = 25,
         robot = load_robot(spec)
         stem = Path(str(spec)).stem
         if "spaces" in robot.settings:
-            spaces = kinematic_spaces(robot, resolution, revolutions=revolutions)
+            spaces = kinematic_spaces(robot, resolution=resolution, revolutions=revolutions)
             written += projection_figures(spaces, out, stem)
             written += view_figures(spaces, out, stem)
         if "sweep" in robot.settings:

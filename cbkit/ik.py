@@ -92,6 +92,7 @@ def inverse_kinematics(
     robot: Robot,
     target,
     q0=None,
+    *,
     frame: int | None = None,
     position_only: bool = False,
     seeds: int = 8,

@@ -244,7 +244,7 @@ def frame_index(robot: Robot, frame: int | None) -> int:
     return int(frame) - 1
 
 
-def jacobian(robot: Robot, q, frame: int | None = None, backend: str = "auto") -> np.ndarray:
+def jacobian(robot: Robot, q, *, frame: int | None = None, backend: str = "auto") -> np.ndarray:
     """Geometric Jacobian of the origin of a C-B frame, base-frame components.
 
     Column j is the motion of frame ``frame`` for a unit rate of variable j: the thesis'
@@ -280,7 +280,7 @@ def jacobian(robot: Robot, q, frame: int | None = None, backend: str = "auto") -
     return np.swapaxes(cols.reshape(-1, dof, 6), -1, -2).reshape(batch + (6, dof))
 
 
-def jacobian_dot_qd(robot: Robot, q, qd, frame: int | None = None, backend: str = "auto") -> np.ndarray:
+def jacobian_dot_qd(robot: Robot, q, qd, *, frame: int | None = None, backend: str = "auto") -> np.ndarray:
     """``d/dt(J) qd`` of a C-B frame's origin: its acceleration at ``qdd = 0``.
 
     Parameters

@@ -20,7 +20,7 @@ import numpy as np
 
 from .errors import ModelError
 
-__all__ = ["JointType", "Joint", "Link", "Robot", "inertia_tensor"]
+__all__ = ["JointType", "Joint", "Link", "Robot", "inertia_tensor", "inertia_products"]
 
 
 class JointType(enum.Enum):
@@ -200,6 +200,25 @@ def inertia_tensor(products: tuple[float, ...] | np.ndarray) -> np.ndarray:
     )
 
 
+def inertia_products(tensor) -> tuple[float, float, float, float, float, float]:
+    """The thesis' list ``(Ixx, Iyy, Izz, Ixy, Iyz, Ixz)`` from a 3x3 inertia tensor: the
+    inverse of :func:`inertia_tensor` (the products are the negated off-diagonal
+    entries), the one conversion the importers and the random robots use.
+
+    Parameters
+    ----------
+    tensor : array_like, shape (3, 3)
+        Symmetric inertia tensor [kg m^2]; its upper triangle is read.
+
+    Returns
+    -------
+    tuple of 6 float
+        [Ixx, Iyy, Izz, Ixy, Iyz, Ixz] [kg m^2], as a :class:`Link` takes them.
+    """
+    I = np.asarray(tensor, dtype=float)
+    return (float(I[0, 0]), float(I[1, 1]), float(I[2, 2]), float(-I[0, 1]), float(-I[1, 2]), float(-I[0, 2]))
+
+
 @dataclass(frozen=True)
 class Link:
     """Mass properties of link i, the body between J_i and J_{i+1}.
@@ -268,9 +287,20 @@ def _frozen(value: Any) -> Any:
     return value
 
 
+def _hashable(value: Any) -> Any:
+    if isinstance(value, Mapping):
+        return tuple(sorted((k, _hashable(v)) for k, v in value.items()))
+    if isinstance(value, (tuple, list)):
+        return tuple(_hashable(v) for v in value)
+    return value
+
+
 @dataclass(frozen=True)
 class Robot:
     """An open chain of C-B joints with its links (SI units).
+
+    Immutable and hashable: robots that are equal field by field hash equal, so a robot
+    can key a cache or sit in a set.
 
     Attributes
     ----------
@@ -313,6 +343,15 @@ class Robot:
             problems.append(("name", f"is {len(self.name)} characters long; at most 200"))
         if problems:
             raise ModelError("; ".join(f"{k}: {m}" for k, m in problems), problems)
+
+    def __hash__(self) -> int:
+        """Equal robots hash equal; computed once (a robot never changes)."""
+        cached = self.__dict__.get("_hash")
+        if cached is None:
+            cached = hash((self.name, self.joints, self.links, self.source, self.gravity, self.payload,
+                           _hashable(self.settings)))
+            object.__setattr__(self, "_hash", cached)
+        return cached
 
     @property
     def n(self) -> int:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .model import Joint, JointType, Link, Robot
+from .model import Joint, JointType, Link, Robot, inertia_products
 
 __all__ = ["random_robot"]
 
@@ -15,8 +15,7 @@ def _random_inertia(rng: np.random.Generator) -> tuple[float, ...]:
     d = rng.uniform(0.05, 1.0, 3)
     p = np.array([d[1] + d[2], d[0] + d[2], d[0] + d[1]]) / 2  # principal moments of a box-like body
     Q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
-    I = Q @ np.diag(p) @ Q.T
-    return (I[0, 0], I[1, 1], I[2, 2], -I[0, 1], -I[1, 2], -I[0, 2])
+    return inertia_products(Q @ np.diag(p) @ Q.T)
 
 
 def random_robot(

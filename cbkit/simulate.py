@@ -68,6 +68,7 @@ def simulate(
     q0,
     qd0=None,
     tau: TorqueInput | np.ndarray | None = None,
+    *,
     duration: float = 1.0,
     dt: float = 1e-3,
     rtol: float = 1e-10,

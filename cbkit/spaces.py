@@ -120,6 +120,7 @@ def spaces_spec(robot: Robot) -> dict[str, Any]:
 
 def kinematic_spaces(
     robot: Robot,
+    *,
     resolution: int = 41,
     section: tuple[float, float] | None = None,
     revolutions: int = 25,

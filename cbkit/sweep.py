@@ -120,6 +120,7 @@ def sweep_states(robot: Robot, variable: str | int | None = None, steps: int | N
 def dynamic_sweep(
     robot: Robot,
     variable: str | int | None = None,
+    *,
     steps: int | None = None,
     method: str = "recursive",
     formulation: str = "exact",

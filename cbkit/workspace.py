@@ -28,7 +28,7 @@ from .state import joint_state
 __all__ = ["end_effector_positions", "WorkspaceSample", "sample_workspace", "total_link_length", "maximum_reach"]
 
 
-def end_effector_positions(robot: Robot, q, chunk: int = 100_000, backend: str = "auto") -> np.ndarray:
+def end_effector_positions(robot: Robot, q, *, chunk: int = 100_000, backend: str = "auto") -> np.ndarray:
     """End-effector point for many configurations, positions only.
 
     Parameters
@@ -143,7 +143,8 @@ def _volume(occupied: set[int], voxel: float) -> tuple[float, float, float]:
 def sample_workspace(
     robot: Robot,
     samples: int = 1_000_000,
-    seed: int = 0,
+    *,
+    rng: np.random.Generator | int = 0,
     voxels_per_reach: int = 40,
     chunk: int = 100_000,
     keep: int = 200_000,
@@ -156,7 +157,9 @@ def sample_workspace(
     robot : Robot
     samples : int
         Joint configurations, uniform within the limits.
-    seed : int
+    rng : numpy Generator or int
+        The random source, or a seed for ``numpy.random.default_rng`` (the same
+        argument as every random function of cbkit).
     voxels_per_reach : int
         The voxel edge is the total link length over this number.
     chunk : int
@@ -170,7 +173,7 @@ def sample_workspace(
 
     if samples < 10:
         raise InputError(f"samples must be at least 10, got {samples}")
-    rng = np.random.default_rng(seed)
+    rng = np.random.default_rng(rng)
     lim = robot.limits
     L = total_link_length(robot)
     voxel = L / voxels_per_reach
@@ -186,7 +189,7 @@ def sample_workspace(
     while done < samples:
         n = min(chunk, samples - done, next(c for c in checkpoints if c > done) - done)
         q = rng.uniform(lim[:, 0], lim[:, 1], (n, robot.dof))
-        p = end_effector_positions(robot, q, chunk)
+        p = end_effector_positions(robot, q, chunk=chunk)
         idx = np.floor((p - shift) / voxel).astype(np.int64) + offset
         occupied.update(np.unique(idx @ np.array(_SHIFT, dtype=np.int64)).tolist())
         d = np.linalg.norm(p, axis=1)

@@ -28,7 +28,7 @@ from typing import Any
 import numpy as np
 
 from cbkit.errors import CBKitError, DHTableError
-from cbkit.model import Joint, JointType, Link, Robot
+from cbkit.model import Joint, JointType, Link, Robot, inertia_products, inertia_tensor
 from cbkit.notation import after_motion, shape_matrix
 
 __all__ = ["from_dh", "read_dh_csv", "DH_COLUMNS"]
@@ -110,11 +110,8 @@ def _link_in_body(joint: Joint, row: Mapping[str, Any], K: np.ndarray) -> Link:
         return Link()
     R = K[:3, :3]
     com = K @ np.append(np.asarray(row["com"], float), 1.0)
-    ixx, iyy, izz, ixy, iyz, ixz = row["inertia"]
-    I = np.array([[ixx, -ixy, -ixz], [-ixy, iyy, -iyz], [-ixz, -iyz, izz]])
-    Ib = R @ I @ R.T
-    return Link(mass=float(row["mass"]), inertia=(Ib[0, 0], Ib[1, 1], Ib[2, 2], -Ib[0, 1], -Ib[1, 2], -Ib[0, 2]),
-                mu=None, com=tuple(float(v) for v in com[:3]))
+    Ib = R @ inertia_tensor(row["inertia"]) @ R.T
+    return Link(mass=float(row["mass"]), inertia=inertia_products(Ib), mu=None, com=tuple(float(v) for v in com[:3]))
 
 
 def from_dh(

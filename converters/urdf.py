@@ -26,9 +26,8 @@ import yourdfpy
 from lxml import etree
 
 from cbkit.errors import URDFExportError
-from cbkit.notation import com_in_body
 from cbkit.model import Joint, JointType, Robot
-from cbkit.notation import after_motion, frame_with_z, shape_matrix
+from cbkit.notation import after_motion, com_in_body, frame_with_z, shape_matrix
 
 __all__ = ["to_urdf", "from_urdf", "write_urdf", "EXPORT_MARK", "frame_link_name", "EFFORT_PLACEHOLDER", "VELOCITY_PLACEHOLDER",
            "MINIMAL_MASS", "MINIMAL_INERTIA"]
@@ -184,7 +183,7 @@ def to_urdf(robot: Robot) -> str:
 EXPORT_MARK = "written by cbkit export-urdf"
 
 
-def write_urdf(robot: Robot, path, force: bool = False) -> Path:
+def write_urdf(robot: Robot, path, *, force: bool = False) -> Path:
     """Write :func:`to_urdf` of the robot to ``path``, complete or not at all.
 
     An existing file is replaced only if cbkit wrote it (it carries :data:`EXPORT_MARK`)

@@ -31,7 +31,7 @@ from lxml import etree
 
 from cbkit.errors import CBKitError, URDFImportError
 from cbkit.kinematics import forward_kinematics
-from cbkit.model import Joint, JointType, Link, Robot
+from cbkit.model import Joint, JointType, Link, Robot, inertia_products
 from cbkit.notation import frame_with_z, shape_matrix, shape_parameters
 
 __all__ = ["from_urdf", "UrdfChain", "urdf_chain", "urdf_bytes", "parse_urdf", "URDF_PARSER"]
@@ -367,9 +367,8 @@ def _mass_properties(chain: UrdfChain, joints: list[Joint]) -> list[Link]:
         for m, c, Ic in items:
             d = c - com
             I += Ic + m * (d @ d * np.eye(3) - np.outer(d, d))
-        products = (I[0, 0], I[1, 1], I[2, 2], -I[0, 1], -I[1, 2], -I[0, 2])
         try:
-            links.append(Link(mass=mass, inertia=tuple(float(v) for v in products), mu=None, com=tuple(float(v) for v in com)))
+            links.append(Link(mass=mass, inertia=inertia_products(I), mu=None, com=tuple(float(v) for v in com)))
         except CBKitError as exc:
             raise URDFImportError(f"{chain.label}: the body of C-B link {i + 1}: {exc}") from None
     return links

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 import cbkit
+from cbkit.validation.suite import scaled_error
 
 BUNDLED = cbkit.bundled_robots()
 #: seeds of the random C-B chains used across the tests (mixed R, P, S)
@@ -24,11 +25,9 @@ def random_states(robot: cbkit.Robot, n: int, seed: int, spread: float = 2.0):
 
 
 def scaled(value, reference) -> float:
-    """Largest per-state error relative to max(1, |reference|) (as the validation suite)."""
-    value, reference = np.asarray(value), np.asarray(reference)
-    N = value.shape[0]
-    diff = np.abs(value - reference).reshape(N, -1).max(1)
-    return float((diff / np.maximum(1.0, np.abs(reference).reshape(N, -1).max(1))).max())
+    """Largest per-state error relative to max(1, |reference|): the validation suite's
+    own metric (:func:`cbkit.validation.suite.scaled_error`), not a copy of it."""
+    return float(scaled_error(np.asarray(value, dtype=float), np.asarray(reference, dtype=float))[1].max())
 
 
 @pytest.fixture(params=BUNDLED)

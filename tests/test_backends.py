@@ -7,7 +7,7 @@ import pytest
 
 import cbkit
 from cbkit.dynamics import inverse_dynamics
-from conftest import BUNDLED, random_states
+from conftest import BUNDLED, random_states, scaled
 
 FIELDS = ("frames", "velocities", "accelerations", "frames_dot", "frames_ddot", "frame_angular_velocities",
           "frame_angular_accelerations", "link_frames", "com_positions", "com_velocities", "com_accelerations",
@@ -60,3 +60,88 @@ def test_end_effector_positions_both_paths(robot):
     a = end_effector_positions(robot, q, backend="compiled")
     b = end_effector_positions(robot, q, backend="numpy")
     assert np.abs(a - b).max() <= 1e-12 * max(1.0, np.abs(b).max())
+
+
+def test_kernel_layout_is_the_chain_layout():
+    """The kernels index the chain's buffers by row constants; they must be the rows
+    cbkit.chain.FIELDS packs (and the joint codes the same)."""
+    from cbkit import _kernels
+    from cbkit.chain import FIELDS, JOINT_CODES, LINK_ROWS, WORK_ROWS, chain_arrays
+
+    rows = {"tip_rotation": (_kernels.KR,), "tip_offset": (_kernels.KT,), "slide_rotation": (_kernels.RZ0,),
+            "com": (_kernels.COM,), "inertia": (_kernels.IB,), "s_length": (_kernels.SCALARS, 0),
+            "mass": (_kernels.SCALARS, 1)}
+    for name, (index, _) in FIELDS.items():
+        first = index[0].start if isinstance(index[0], slice) else index[0]
+        assert (first,) + tuple(index[1:]) == rows[name], name
+    assert _kernels.WORK_ROWS == WORK_ROWS and _kernels.YV + 1 == WORK_ROWS and _kernels.SCALARS + 1 == LINK_ROWS
+    assert [JOINT_CODES[t] for t in cbkit.JointType] == [_kernels.R_, _kernels.P_, _kernels.S_, _kernels.F_]
+    robot = cbkit.load_robot("unimate_2000")
+    chain = chain_arrays(robot)
+    np.testing.assert_array_equal(chain.field("mass"), [link.mass for link in robot.links])
+    np.testing.assert_array_equal(chain.field("inertia"), [link.inertia_matrix for link in robot.links])
+    assert chain_arrays(robot) is chain  # built once per robot
+
+
+@pytest.mark.parametrize("robot", _robots(), ids=lambda r: r.name)
+def test_mass_matrix_and_forward_dynamics_both_paths(robot):
+    """The compiled CRBA (with the S joint's phi) against M's columns by inverse dynamics,
+    and the compiled forward dynamics against numpy's LU solve, with a payload."""
+    import dataclasses
+
+    robot = dataclasses.replace(robot, payload=1.5)
+    q, qd, tau = random_states(robot, 40, 53)
+    M_fast, M_ref = (cbkit.mass_matrix(robot, q, backend=b) for b in ("compiled", "numpy"))
+    assert scaled(M_fast, M_ref) <= 1e-12
+    a_fast, a_ref = (cbkit.forward_dynamics(robot, q, qd, tau, backend=b) for b in ("compiled", "numpy"))
+    # two solves of the same system differ by up to cond(M) times the rounding of M and b
+    assert scaled(a_fast, a_ref) <= max(1e-12, 1e-14 * np.linalg.cond(M_ref).max())
+    # and forward dynamics inverts inverse dynamics: a backward error, on the scale of M qdd
+    residual = np.abs(cbkit.inverse_dynamics(robot, q, qd, a_fast).tau - tau).max()
+    assert residual <= 1e-13 * robot.dof * max(1.0, np.abs(M_ref).max() * np.abs(a_fast).max())
+
+
+@pytest.mark.parametrize("robot", _robots()[:12], ids=lambda r: r.name)
+def test_single_state_lean_path_equals_the_batch(robot):
+    q, qd, qdd = random_states(robot, 3, 54)
+    batch = inverse_dynamics(robot, q, qd, qdd, backend="numpy")
+    for s in range(3):
+        one = inverse_dynamics(robot, q[s], qd[s], qdd[s])
+        for name in ("tau", "forces", "moments"):
+            assert scaled(getattr(one, name)[None], getattr(batch, name)[s:s + 1]) <= 1e-12, name
+        assert scaled(cbkit.rnea(robot, q[s], qd[s], qdd[s])[None], batch.tau[s:s + 1]) <= 1e-12
+    assert scaled(cbkit.rnea(robot, q, qd, qdd), batch.tau) <= 1e-12
+
+
+def test_lean_path_falls_back_to_the_checks():
+    """What the lean path does not take (lists, ints, views, wrong lengths, NaN, overrides)
+    goes through the checked path: same numbers or the same clear error."""
+    robot = cbkit.load_robot("cincinnati_t3")
+    q, qd, qdd = (np.linspace(0.1, 0.6, 6) * k for k in (1.0, 2.0, 3.0))
+    ref = inverse_dynamics(robot, q, qd, qdd, backend="numpy").tau
+    wide = np.zeros((6, 2))
+    wide[:, 0] = q  # a strided view
+    for args in ((q.tolist(), qd.tolist(), qdd.tolist()), (wide[:, 0], qd, qdd), (q, qd.astype(np.float32), qdd)):
+        np.testing.assert_allclose(cbkit.rnea(robot, *args), inverse_dynamics(robot, *args, backend="numpy").tau,
+                                   rtol=0, atol=1e-12)
+    np.testing.assert_allclose(cbkit.rnea(robot, wide[:, 0], qd, qdd), ref, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(cbkit.rnea(robot, np.arange(6), qd, qdd),
+                               inverse_dynamics(robot, np.arange(6.0), qd, qdd, backend="numpy").tau, rtol=0, atol=1e-12)
+    with pytest.raises(cbkit.InputError, match=r"qd has a non-finite value at index \(2,\)"):
+        cbkit.rnea(robot, q, np.array([0, 0, np.nan, 0, 0, 0.0]), qdd)
+    with pytest.raises(cbkit.InputError, match=r"qdd must have shape \(dof,\) or \(N, dof\) with dof = 6 .* got shape \(5,\)"):
+        inverse_dynamics(robot, q, qd, qdd[:5])
+    heavier = inverse_dynamics(robot, q, qd, qdd, payload=2.0).tau
+    assert np.abs(heavier - ref).max() > 1.0  # the override is not dropped by the lean path
+    np.testing.assert_allclose(heavier, inverse_dynamics(robot, q, qd, qdd, payload=2.0, backend="numpy").tau,
+                               rtol=0, atol=1e-12)
+
+
+def test_links_in_the_same_pass_or_later_agree():
+    robot = cbkit.load_robot("unimate_2000")
+    q, qd, qdd = random_states(robot, 7, 55)
+    now = cbkit.forward_kinematics(robot, q, qd, qdd, links=True)
+    later = cbkit.forward_kinematics(robot, q, qd, qdd, links=False)
+    q[:] = 0.0  # the deferred pass must not see the caller's later change
+    for name in FIELDS:
+        np.testing.assert_array_equal(getattr(later, name), getattr(now, name), err_msg=name)

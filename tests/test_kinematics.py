@@ -7,6 +7,8 @@ import numpy as np
 import pytest
 
 import cbkit
+import cbkit.kinematics
+import cbkit.notation
 from cbkit.validation.pinocchio_ref import PinocchioReference
 from conftest import random_states, scaled
 
@@ -64,7 +66,7 @@ def test_recursion_equals_literal_sums(seed):
     robot = cbkit.random_robot(200 + seed)
     q, qd, qdd = random_states(robot, 4, seed)
     k = cbkit.forward_kinematics(robot, q, qd, qdd)
-    H, Hd, Hdd = cbkit.derivative_sums(robot, q, qd, qdd)
+    H, Hd, Hdd = cbkit.kinematics.derivative_sums(robot, q, qd, qdd)
     np.testing.assert_allclose(k.frames, H, atol=1e-13)
     np.testing.assert_allclose(k.frames_dot, Hd, atol=1e-12)
     np.testing.assert_allclose(k.frames_ddot, Hdd, atol=1e-11)
@@ -73,7 +75,7 @@ def test_recursion_equals_literal_sums(seed):
 def test_bundled_recursion_equals_literal_sums(bundled):
     q, qd, qdd = random_states(bundled, 3, 5)
     k = cbkit.forward_kinematics(bundled, q, qd, qdd)
-    _, Hd, Hdd = cbkit.derivative_sums(bundled, q, qd, qdd)
+    _, Hd, Hdd = cbkit.kinematics.derivative_sums(bundled, q, qd, qdd)
     assert scaled(k.frames_dot, Hd) < 1e-13 and scaled(k.frames_ddot, Hdd) < 1e-13
 
 
@@ -136,7 +138,7 @@ def test_chains_with_fixed_links(seed):
     _compare_with_pinocchio(robot, 20, seed)
     q, qd, qdd = random_states(robot, 3, seed)
     k = cbkit.forward_kinematics(robot, q, qd, qdd)
-    H, Hd, Hdd = cbkit.derivative_sums(robot, q, qd, qdd)
+    H, Hd, Hdd = cbkit.kinematics.derivative_sums(robot, q, qd, qdd)
     assert scaled(k.frames_ddot, Hdd) < 1e-12 and scaled(k.frames_dot, Hd) < 1e-12
 
 

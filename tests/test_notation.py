@@ -7,6 +7,8 @@ import numpy as np
 import pytest
 
 import cbkit
+import cbkit.kinematics
+import cbkit.notation
 from cbkit.model import Joint, JointType
 
 
@@ -60,24 +62,24 @@ def test_variable_matrices_multiply_to_T_and_differentiate(joint):
     rng = np.random.default_rng(3)
     eps = 1e-5
     for x in rng.uniform(-1, 1, (5, joint.type.nvars)):
-        factors = cbkit.variable_matrices(joint, x)
+        factors = cbkit.notation.variable_matrices(joint, x)
         T = np.eye(4)
         for f in factors:
             T = T @ f.V
-        np.testing.assert_allclose(T, cbkit.joint_matrix(joint, x), atol=1e-15)
+        np.testing.assert_allclose(T, cbkit.notation.joint_matrix(joint, x), atol=1e-15)
         for k, f in enumerate(factors):
             step = np.zeros_like(x)
             step[k] = eps
-            up = cbkit.variable_matrices(joint, x + step)[k].V
-            down = cbkit.variable_matrices(joint, x - step)[k].V
+            up = cbkit.notation.variable_matrices(joint, x + step)[k].V
+            down = cbkit.notation.variable_matrices(joint, x - step)[k].V
             np.testing.assert_allclose(f.dV, (up - down) / (2 * eps), atol=1e-9)
             np.testing.assert_allclose(f.ddV, (up - 2 * f.V + down) / eps**2, atol=1e-5)
 
 
 def test_s_joint_orientation_does_not_depend_on_phi():
     j = JOINTS[2]
-    a = cbkit.joint_matrix(j, [0.4, -0.7])
-    b = cbkit.joint_matrix(j, [0.4, 0.6])
+    a = cbkit.notation.joint_matrix(j, [0.4, -0.7])
+    b = cbkit.notation.joint_matrix(j, [0.4, 0.6])
     np.testing.assert_allclose(a[:3, :3], b[:3, :3], atol=1e-15)
     # eq. 2.7: h = a cos(phi), r = a sin(phi)
     np.testing.assert_allclose(np.linalg.norm(a[:3, 3]), j.a, atol=1e-15)

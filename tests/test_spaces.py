@@ -55,7 +55,7 @@ def test_t3_maximum_reach_by_hand():
     by_hand = 1.5 + 1.067 + 1.067 + 0.205 + 0.369
     straight_up = np.deg2rad([30, 90, 0, 0, 0, 0])
     np.testing.assert_allclose(np.linalg.norm(end_effector_positions(robot, straight_up[None])[0]), by_hand, atol=1e-12)
-    sample = sample_workspace(robot, 20_000, seed=1)
+    sample = sample_workspace(robot, 20_000, rng=1)
     assert abs(sample.reach - by_hand) < 1e-6
     assert sample.reach <= by_hand + 1e-12
 
@@ -79,7 +79,7 @@ def test_volume_of_a_cartesian_box():
         ),
         links=(Link(),) * 3,
     )
-    sample = sample_workspace(robot, 300_000, seed=2, voxels_per_reach=60)  # voxel 0.04 m
+    sample = sample_workspace(robot, 300_000, rng=2, voxels_per_reach=60)  # voxel 0.04 m
     lo, hi = sample.volume_bounds
     assert lo <= 0.48 <= hi
     # the voxel estimate's error is about a boundary shell's half-fill noise: ~2 % at this voxel size
