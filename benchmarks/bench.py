@@ -1,9 +1,20 @@
-"""cbkit against a Python loop over Pinocchio, measured side by side.
+"""cbkit against Pinocchio, measured side by side in one run: the speed targets.
 
-Prints a table: operation, robot, N, cbkit time per state, Pinocchio time per state,
-their ratio and the target; medians of several repeats; then the machine and versions.
-Run: ``python benchmarks/bench.py [--repeats R] [--quick]``. Speed targets live here,
-never in the tests.
+For the five thesis robots and random chains of 2, 6, 12, 24 and 48 joints (R and P,
+seeded), each on the URDF cbkit exports, loaded by Pinocchio:
+
+* one state: ``cbkit.inverse_dynamics`` (tau and the joint wrenches) and ``cbkit.rnea``
+  (tau only) against ``pinocchio.rnea``; targets <= 3x and <= 2x;
+* a batch of N states (N = 10^5 unless memory says less; the row says N): exact inverse
+  dynamics, forward kinematics with velocities and accelerations, the mass matrix and
+  forward dynamics, against a Python loop over ``pinocchio.rnea``,
+  ``forwardKinematics`` + ``updateFramePlacements``, ``crba`` and ``aba``; target <=
+  0.25x per state.
+
+Times are per state, the best of ``--repeats`` runs (the least disturbed by the other
+work of a shared machine); the spread (worst / best) is printed too. ``--plot PATH``
+draws per-state time against the number of joints. Speed targets live here, never in
+the tests. Run: ``python benchmarks/bench.py [--quick] [--plot docs/scaling.png]``.
 """
 
 from __future__ import annotations
@@ -11,30 +22,36 @@ from __future__ import annotations
 import argparse
 import os
 import platform
-import subprocess
-import sys
 import time
-import tracemalloc
 
 import numpy as np
 import pinocchio as pin
 
 import cbkit
-from cbkit.converters.example_robots import example_robot_urdf
-from cbkit.converters.urdf import from_urdf
-from cbkit.dynamics import inverse_dynamics
 from cbkit.validation.pinocchio_ref import PinocchioReference
-from cbkit.workspace import end_effector_positions, sample_workspace
+
+THESIS = ("cincinnati_t3", "bendix_aa_cnc", "unimate_2000", "ibm_7576_scara", "space_shuttle_rms")
+CHAIN_JOINTS = (2, 6, 12, 24, 48)
+#: bytes the largest batch output may take; larger robots get fewer states
+OUTPUT_BUDGET = 1.5 * 2**30
 
 
-def median_time(fn, repeats: int) -> float:
-    fn()  # warm-up (compiles on the very first run)
+def timed(fn, repeats: int) -> tuple[float, float]:
+    """Best and worst wall time of ``repeats`` runs, after one warm-up (which compiles)."""
+    fn()
     times = []
     for _ in range(repeats):
         t = time.perf_counter()
         fn()
         times.append(time.perf_counter() - t)
-    return float(np.median(times))
+    return min(times), max(times)
+
+
+def robots() -> dict[str, cbkit.Robot]:
+    out = {name: cbkit.load_robot(name) for name in THESIS}
+    for n in CHAIN_JOINTS:
+        out[f"random chain, {n} joints"] = cbkit.random_robot(1000 + n, n=n, types="RP")
+    return out
 
 
 def states(robot, n, seed=0):
@@ -44,120 +61,142 @@ def states(robot, n, seed=0):
     return q, rng.uniform(-1, 1, q.shape), rng.uniform(-1, 1, q.shape)
 
 
-def pin_loop(model, data, fn, Q, V, A):
+def loop(fn, *arrays):
+    """A Python loop over a Pinocchio function, one state a call."""
     def run():
-        for s in range(len(Q)):
-            fn(model, data, Q[s], V[s], A[s])
+        for row in zip(*arrays):
+            fn(*row)
+    return run
+
+
+def calls(fn, reps):
+    def run():
+        for _ in range(reps):
+            fn()
     return run
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--repeats", type=int, default=7)
-    ap.add_argument("--quick", action="store_true", help="N = 10^4 instead of 10^5 (a smoke run)")
+    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--quick", action="store_true", help="N = 10^4 and 2 repeats (a smoke run)")
+    ap.add_argument("--plot", help="write the scaling plot (per-state time against joints) here")
     args = ap.parse_args()
-    N = 10_000 if args.quick else 100_000
-    R = args.repeats
-    t = time.perf_counter()
-    subprocess.run([sys.executable, "-c", "import cbkit"], check=True)
-    import_time = time.perf_counter() - t
-
-    robots = {name: cbkit.load_robot(name) for name in ("cincinnati_t3", "bendix_aa_cnc", "unimate_2000", "space_shuttle_rms")}
-    ur5_path = example_robot_urdf("ur_description/urdf/ur5_robot.urdf")
-    robots["ur5 (imported)"] = from_urdf(ur5_path, tip_link="tool0")
-    rows = []
-    warm = robots["cincinnati_t3"]  # warm the allocator and the threads before measuring
-    for _ in range(3):
-        wq = states(warm, N)
-        inverse_dynamics(warm, *wq)
-        cbkit.forward_kinematics(warm, *wq)
+    N_max = 10_000 if args.quick else 100_000
+    R = 2 if args.quick else args.repeats
+    rows, scaling = [], []
 
     def row(op, name, n, ours, theirs, target):
-        ratio = ours / theirs if theirs else float("nan")
-        if target.startswith("ratio"):
-            ok = ratio <= float(target.split("<=")[1])
-        elif target.startswith("us"):
-            ok = ours * 1e6 <= float(target.split("<=")[1])
-        else:
-            ok = None
-        rows.append((op, name, n, ours * 1e6, theirs * 1e6 if theirs else float("nan"), ratio, target,
-                     "" if ok is None else ("ok" if ok else "MISSED")))
+        ratio = ours[0] / theirs[0]
+        rows.append((op, name, n, ours[0] * 1e6, theirs[0] * 1e6, ratio, f"<= {target:g}x",
+                     "met" if ratio <= target else "MISSED", ours[1] / ours[0]))
+        return ratio
 
-    for name, robot in robots.items():
-        if name.startswith("ur5"):
-            model = pin.buildModelFromUrdf(str(ur5_path))
-            to_pin = lambda x: x  # noqa: E731  (the imported q is the URDF's)
-        else:
-            ref = PinocchioReference(robot)
-            model, to_pin = ref.model, ref.to_pin
-        data = model.createData()
+    for name, robot in robots().items():
+        ref = PinocchioReference(robot)
+        model, data, to_pin = ref.model, ref.model.createData(), ref.to_pin
+        # one state
+        q, qd, qdd = (a[0].copy() for a in states(robot, 1, 1))
+        Q1, V1, A1 = to_pin(q), to_pin(qd), to_pin(qdd)
+        reps = 20_000 if not args.quick else 2_000
+        t_pin1 = [t / reps for t in timed(calls(lambda: pin.rnea(model, data, Q1, V1, A1), reps), R)]
+        t_id1 = [t / reps for t in timed(calls(lambda: cbkit.inverse_dynamics(robot, q, qd, qdd), reps), R)]
+        t_tau1 = [t / reps for t in timed(calls(lambda: cbkit.rnea(robot, q, qd, qdd), reps), R)]
+        row("one state: inverse dynamics (tau, wrenches) / pin.rnea", name, 1, t_id1, t_pin1, 3)
+        row("one state: rnea (tau only) / pin.rnea", name, 1, t_tau1, t_pin1, 2)
+        # batches
+        per_state = 8 * max(robot.dof ** 2, (robot.n + 1) * 16 + robot.n * 27)
+        N = int(min(N_max, OUTPUT_BUDGET // per_state))
         q, qd, qdd = states(robot, N)
         Q, V, A = to_pin(q), to_pin(qd), to_pin(qdd)
-        t_pin_rnea = median_time(pin_loop(model, data, pin.rnea, Q, V, A), R) / N
-        t_pin_fk = median_time(pin_loop(model, data, pin.forwardKinematics, Q, V, A), R) / N
-        t_id = median_time(lambda: inverse_dynamics(robot, q, qd, qdd), R) / N
-        t_fk = median_time(lambda: cbkit.forward_kinematics(robot, q, qd, qdd), R) / N
-        row("inverse dynamics, batch", name, N, t_id, t_pin_rnea, "ratio<=0.5")
-        row("forward kinematics (q, qd, qdd), batch", name, N, t_fk, t_pin_fk, "ratio<=0.5")
-        if name == "cincinnati_t3":
-            small = N // 10
-            t_np_id = median_time(lambda: inverse_dynamics(robot, q[:small], qd[:small], qdd[:small], backend="numpy"), R) / small
-            t_np_fk = median_time(lambda: cbkit.forward_kinematics(robot, q[:small], qd[:small], qdd[:small], backend="numpy"), R) / small
-            t_mat = median_time(lambda: inverse_dynamics(robot, q[:small], qd[:small], qdd[:small], method="matrix"), R) / small
-            row("inverse dynamics, batch, numpy reference", name, small, t_np_id, t_pin_rnea, "")
-            row("forward kinematics, batch, numpy reference", name, small, t_np_fk, t_pin_fk, "")
-            row("matrix method [A]x=[b], batch (numpy LU)", name, small, t_mat, t_pin_rnea, "")
-            q1, qd1, qdd1 = q[0].copy(), qd[0].copy(), qdd[0].copy()
-            reps = 20_000
+        T = np.ascontiguousarray(cbkit.rnea(robot, q, qd, qdd))  # torques that give qdd, for forward dynamics
+        Tp = to_pin(T)
+        t_p = [t / N for t in timed(loop(lambda a, b, c: pin.rnea(model, data, a, b, c), Q, V, A), R)]
+        t_c = [t / N for t in timed(lambda: cbkit.inverse_dynamics(robot, q, qd, qdd), R)]
+        t_t = [t / N for t in timed(lambda: cbkit.rnea(robot, q, qd, qdd), R)]
+        row("batch: inverse dynamics (tau, wrenches) / pin.rnea loop", name, N, t_c, t_p, 0.25)
+        row("batch: rnea (tau only) / pin.rnea loop", name, N, t_t, t_p, 0.25)
 
-            def many(fn):
-                def run():
-                    for _ in range(reps):
-                        fn()
-                return run
+        def pin_fk(a, b, c):
+            pin.forwardKinematics(model, data, a, b, c)
+            pin.updateFramePlacements(model, data)
 
-            t1_id = median_time(many(lambda: inverse_dynamics(robot, q1, qd1, qdd1)), R) / reps
-            t1_fk = median_time(many(lambda: cbkit.forward_kinematics(robot, q1, qd1, qdd1)), R) / reps
-            Q1, V1, A1 = Q[0].copy(), V[0].copy(), A[0].copy()
-            t1_pin = median_time(many(lambda: pin.rnea(model, data, Q1, V1, A1)), R) / reps
-            t1_pinfk = median_time(many(lambda: pin.forwardKinematics(model, data, Q1, V1, A1)), R) / reps
-            row("inverse dynamics, one state (one call)", name, 1, t1_id, t1_pin, "us<=10")
-            row("forward kinematics, one state (one call)", name, 1, t1_fk, t1_pinfk, "us<=10")
-            big = 1_000_000
-            qb = states(robot, big, 3)[0]
-            t_ws = median_time(lambda: end_effector_positions(robot, qb), max(1, R // 2))
-            row("workspace sampling, positions, 10^6 states (total, s)", name, big, t_ws / 1e6, float("nan"), "us<=1000000")
-            t_sw = median_time(lambda: sample_workspace(robot, big, rng=0), 1)
-            row("sample_workspace 10^6 (+ voxels, hull, reach; total, s)", name, big, t_sw / 1e6, float("nan"), "")
-            # 10^6 states of inverse dynamics in chunks of 10^5: peak traced memory
-            tracemalloc.start()
-            t = time.perf_counter()
-            chunk = 100_000
-            for start in range(0, big, chunk):
-                qq, vv, aa = states(robot, chunk, start)
-                inverse_dynamics(robot, qq, vv, aa)
-            t_big = time.perf_counter() - t
-            peak = tracemalloc.get_traced_memory()[1]
-            tracemalloc.stop()
-            row(f"inverse dynamics, 10^6 states in chunks (peak {peak / 2**20:.0f} MiB)", name, big, t_big / big,
-                float("nan"), "")
-            rows.append(("peak memory of 10^6 inverse-dynamics states [MiB]", name, big, peak / 2**20, float("nan"),
-                         float("nan"), "<=2048", "ok" if peak < 2 * 2**30 else "MISSED"))
+        t_pf = [t / N for t in timed(loop(pin_fk, Q, V, A), R)]
+        t_cf = [t / N for t in timed(lambda: cbkit.forward_kinematics(robot, q, qd, qdd), R)]
+        t_cf0 = [t / N for t in timed(lambda: cbkit.forward_kinematics(robot, q, qd, qdd, links=False), R)]
+        row("batch: forward kinematics, frames and links / FK + frames loop", name, N, t_cf, t_pf, 0.25)
+        row("batch: forward kinematics, frames only (links=False) / same", name, N, t_cf0, t_pf, 0.25)
+        t_pm = [t / N for t in timed(loop(lambda a: pin.crba(model, data, a), Q), R)]
+        t_cm = [t / N for t in timed(lambda: cbkit.mass_matrix(robot, q), R)]
+        row("batch: mass matrix / pin.crba loop", name, N, t_cm, t_pm, 0.25)
+        try:
+            pin.aba(model, data, Q[0], V[0], Tp[0])
+            t_pa = [t / N for t in timed(loop(lambda a, b, c: pin.aba(model, data, a, b, c), Q, V, Tp), R)]
+        except Exception as exc:  # noqa: BLE001  (Pinocchio's aba refuses mimic joints: the S joint)
+            print(f"{name}: pin.aba: {type(exc).__name__}: {str(exc)[:80]}; compared with crba + rnea + solve instead")
 
-    head = ("operation", "robot", "N", "cbkit [us/state]", "Pinocchio [us/state]", "ratio", "target", "")
-    widths = [max(len(str(h)), *(len(f"{r[i]:.3g}" if isinstance(r[i], float) else str(r[i])) for r in rows)) for i, h in enumerate(head)]
+            def crba_solve(a, b, c):
+                M = pin.crba(model, data, a)
+                np.linalg.solve(np.triu(M) + np.triu(M, 1).T, c - pin.rnea(model, data, a, b, 0 * b))
+
+            t_pa = [t / N for t in timed(loop(crba_solve, Q, V, Tp), R)]
+        t_ca = [t / N for t in timed(lambda: cbkit.forward_dynamics(robot, q, qd, T), R)]
+        row("batch: forward dynamics / pin.aba loop", name, N, t_ca, t_pa, 0.25)
+        scaling.append((name, robot.n, t_c[0], t_t[0], t_p[0], t_cm[0], t_pm[0], t_ca[0], t_pa[0], t_id1[0], t_pin1[0]))
+
+    head = ("operation", "robot", "N", "cbkit [us]", "Pinocchio [us]", "ratio", "target", "", "spread")
     fmt = lambda v: f"{v:.3g}" if isinstance(v, float) else str(v)  # noqa: E731
-    print("| " + " | ".join(h.ljust(w) for h, w in zip(head, widths)) + " |")
-    print("|" + "|".join("-" * (w + 2) for w in widths) + "|")
+    print("| " + " | ".join(head) + " |")
+    print("|" + "|".join("---" for _ in head) + "|")
     for r in rows:
-        print("| " + " | ".join(fmt(v).ljust(w) for v, w in zip(r, widths)) + " |")
+        print("| " + " | ".join(fmt(v) for v in r) + " |")
+    met = sum(r[7] == "met" for r in rows)
+    print(f"\n{met} of {len(rows)} targets met")
     import numba
 
-    print()
-    print(f"machine: {platform.machine()}, {os.cpu_count()} cores, {platform.platform()}; python {platform.python_version()}; "
-          f"cbkit {cbkit.__version__}, numpy {np.__version__}, numba {numba.__version__}, pinocchio {pin.__version__}; "
-          f"numba threads {numba.get_num_threads()}; medians of {R} repeats")
-    print(f"import time of cbkit (a fresh process, 'import cbkit'): {import_time:.2f} s")
+    print(f"machine: {platform.machine()}, {os.cpu_count()} cores, {platform.platform()}; python "
+          f"{platform.python_version()}; cbkit {cbkit.__version__}, numpy {np.__version__}, numba {numba.__version__}, "
+          f"pinocchio {pin.__version__}; numba threads {numba.get_num_threads()}; best of {R} runs, spread = worst/best")
+    if args.plot:
+        plot(scaling, args.plot)
+
+
+def plot(scaling, path) -> None:
+    """Per-state time against the number of joints, random chains (lines) and the
+    thesis robots (markers), cbkit and Pinocchio, log-log."""
+    from matplotlib.figure import Figure
+
+    from cbkit.files import save_figure_atomic
+
+    fig = Figure(figsize=(9, 4.2))
+    ax1, ax2 = fig.subplots(1, 2)
+    chains = [s for s in scaling if s[0].startswith("random chain")]
+    thesis = [s for s in scaling if not s[0].startswith("random chain")]
+    n = [s[1] for s in chains]
+    for ax, series, title in (
+        (ax1, ((2, "cbkit inverse dynamics (batch)", "C0"), (3, "cbkit rnea, tau only (batch)", "C2"),
+               (4, "Pinocchio rnea (Python loop)", "C3"), (9, "cbkit inverse dynamics (one call)", "C0"),
+               (10, "Pinocchio rnea (one call)", "C3")), "inverse dynamics"),
+        (ax2, ((5, "cbkit mass matrix (batch)", "C0"), (6, "Pinocchio crba (Python loop)", "C3"),
+               (7, "cbkit forward dynamics (batch)", "C2"), (8, "Pinocchio aba (Python loop)", "C1")),
+         "mass matrix, forward dynamics"),
+    ):
+        for k, label, colour in series:
+            style = "--" if "one call" in label else "-"
+            ax.plot(n, [s[k] * 1e6 for s in chains], style, color=colour, marker="o", ms=3, label=label)
+            ax.plot([s[1] for s in thesis], [s[k] * 1e6 for s in thesis], "x", color=colour, ms=5)
+        ax.plot(n, [0.02 * x for x in n], ":", color="0.6", label="linear in joints (reference slope)")
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlabel("joints n")
+        ax.set_ylabel("time per state [us]")
+        ax.set_title(title)
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=6.5)
+    fig.suptitle("cbkit against Pinocchio, per state (lines: random R/P chains; x: the thesis robots)", fontsize=9)
+    fig.tight_layout()
+    save_figure_atomic(fig, path)
+    print(f"plot: {path}")
 
 
 if __name__ == "__main__":

@@ -27,7 +27,7 @@ __all__ = ["fk_frames", "rnea", "rnea_one", "rnea_tau_one", "mass_matrix", "forw
 
 R_, P_, S_, F_ = 0, 1, 2, 3  # cbkit.chain.JOINT_CODES
 PARALLEL_MIN = 4096  # states from which the two-thread kernels pay off
-WORK_ROWS = 17  # cbkit.chain.WORK_ROWS: rows of 3 floats a frame: frames 8, bodies 9
+WORK_ROWS = 18  # cbkit.chain.WORK_ROWS: rows of 3 floats a frame: frames 8, bodies 10
 
 
 # The layout, as rows of 3 floats (cbkit.chain.FIELDS; the tests hold the two equal).
@@ -36,8 +36,8 @@ WORK_ROWS = 17  # cbkit.chain.WORK_ROWS: rows of 3 floats a frame: frames 8, bod
 KR, KT, RZ0, COM, IB, SCALARS = 0, 3, 4, 7, 8, 11
 # A frame of ``work`` (n+1, 17, 3): frame i's R (3 rows), origin p, angular velocity w,
 # origin velocity v, angular acceleration al, origin acceleration a; then body i's R (3
-# rows), w, al, centre of mass p, v, a, and an S joint's body y axis.
-RF, PF, WF, VF, ALF, AF, RB, WB, ALB, PC, VC, AC, YV = 0, 3, 4, 5, 6, 7, 8, 11, 12, 13, 14, 15, 16
+# rows), w, al, centre of mass p, v, a, an S joint's body y axis, and the body origin.
+RF, PF, WF, VF, ALF, AF, RB, WB, ALB, PC, VC, AC, YV, PB = 0, 3, 4, 5, 6, 7, 8, 11, 12, 13, 14, 15, 16, 17
 # Every array is indexed in place (A[i, row, c]), never sliced into views: a numba view
 # costs more than the arithmetic of a link.
 
@@ -170,6 +170,7 @@ def _chain(jt, qoff, L, q, qd, qdd, W, with_com=True):
             d = _mv(W, i, RB, _get(L, i, KT))
         _put(W, i, WB, wbv)
         _put(W, i, ALB, albv)
+        _put(W, i, PB, pb)
         if with_com:
             rc = _mv(W, i, RB, _get(L, i, COM))
             _put(W, i, PC, _axpy(1.0, rc, pb))
@@ -221,41 +222,48 @@ def _backward(jt, qoff, L, g, mp, W, tau, F, M, keep):
         Fn, Mn = Fi, Mi
 
 
+@nb.njit(cache=True, inline="always")
+def _homogeneous(out, s, i, W, i_w, rot, origin):
+    """out[s, i] = the 4x4 frame with rotation rows rot.. and origin row ``origin`` of W."""
+    for r in range(3):
+        out[s, i, r, 0], out[s, i, r, 1], out[s, i, r, 2] = W[i_w, rot + r, 0], W[i_w, rot + r, 1], W[i_w, rot + r, 2]
+        out[s, i, r, 3] = W[i_w, origin, r]
+    out[s, i, 3, 0] = out[s, i, 3, 1] = out[s, i, 3, 2] = 0.0
+    out[s, i, 3, 3] = 1.0
+
+
 @nb.njit(cache=True)
-def _fk_range(start, stop, ints, L, q, qd, qdd, H, X, Wout, B):
-    """States start..stop-1: frames into H (4x4) and X (origin velocity, acceleration on
-    axis 2); when Wout and B have states, in the same pass the frames' angular velocity
-    and acceleration into Wout and the bodies into B (w, al, centre of mass p, v, a in
-    rows 0-4, the rotation in rows 6-8)."""
+def _fk_range(start, stop, ints, L, q, qd, qdd, H, X, Wf, Hb, Bw, C):
+    """States start..stop-1: frames into H (4x4) and X (origin velocity, acceleration);
+    when Hb has states, in the same pass the frames' angular velocity and acceleration
+    into Wf, the body frames into Hb (4x4), the bodies' w, al into Bw and the centres of
+    mass' p, v, a into C."""
     n = L.shape[0]
     jt, qoff = ints[:n], ints[n:]
-    keep = B.shape[0] > 0
+    keep = Hb.shape[0] > 0
     W = _scratch(n)
     for s in range(start, stop):
         _chain(jt, qoff, L, q[s], qd[s], qdd[s], W, keep)
         for i in range(n + 1):
+            _homogeneous(H, s, i, W, i, RF, PF)
             for r in range(3):
-                H[s, i, r, 0], H[s, i, r, 1], H[s, i, r, 2] = W[i, RF + r, 0], W[i, RF + r, 1], W[i, RF + r, 2]
-                H[s, i, r, 3] = W[i, PF, r]
                 X[s, i, 0, r], X[s, i, 1, r] = W[i, VF, r], W[i, AF, r]
-            H[s, i, 3, 0] = H[s, i, 3, 1] = H[s, i, 3, 2] = 0.0
-            H[s, i, 3, 3] = 1.0
         if keep:
             for i in range(n + 1):
                 for r in range(3):
-                    Wout[s, i, 0, r], Wout[s, i, 1, r] = W[i, WF, r], W[i, ALF, r]
+                    Wf[s, i, 0, r], Wf[s, i, 1, r] = W[i, WF, r], W[i, ALF, r]
             for i in range(n):
+                _homogeneous(Hb, s, i, W, i, RB, PB)
                 for r in range(3):
-                    B[s, i, 0, r], B[s, i, 1, r], B[s, i, 2, r] = W[i, WB, r], W[i, ALB, r], W[i, PC, r]
-                    B[s, i, 3, r], B[s, i, 4, r] = W[i, VC, r], W[i, AC, r]
-                    B[s, i, 6 + r, 0], B[s, i, 6 + r, 1], B[s, i, 6 + r, 2] = W[i, RB + r, 0], W[i, RB + r, 1], W[i, RB + r, 2]
+                    Bw[s, i, 0, r], Bw[s, i, 1, r] = W[i, WB, r], W[i, ALB, r]
+                    C[s, i, 0, r], C[s, i, 1, r], C[s, i, 2, r] = W[i, PC, r], W[i, VC, r], W[i, AC, r]
 
 
 @nb.njit(cache=True, parallel=True)
-def _fk_parallel(chunks, ints, L, q, qd, qdd, H, X, Wout, B):
+def _fk_parallel(chunks, ints, L, q, qd, qdd, H, X, Wf, Hb, Bw, C):
     N = q.shape[0]
     for c in nb.prange(chunks):
-        _fk_range(c * N // chunks, (c + 1) * N // chunks, ints, L, q, qd, qdd, H, X, Wout, B)
+        _fk_range(c * N // chunks, (c + 1) * N // chunks, ints, L, q, qd, qdd, H, X, Wf, Hb, Bw, C)
 
 
 @nb.njit(cache=True)
@@ -320,13 +328,11 @@ def rnea_tau_one(ints, L, work, g, mp, q, qd, qdd, tau):
 
 
 @nb.njit(cache=True, inline="always")
-def _apply(m, h, IO, w, v):
+def _apply(m, h, IO, j, w, v):
     """Momentum (angular about the base origin, linear) of a body or composite with mass
-    m, first moment h = m c and rotational inertia IO (3x3) about the base origin,
+    m, first moment h = m c and rotational inertia IO[j] (3x3) about the base origin,
     moving with the twist (w, v), v the velocity of the point at the base origin."""
-    Iw = (IO[0, 0] * w[0] + IO[0, 1] * w[1] + IO[0, 2] * w[2],
-          IO[1, 0] * w[0] + IO[1, 1] * w[1] + IO[1, 2] * w[2],
-          IO[2, 0] * w[0] + IO[2, 1] * w[1] + IO[2, 2] * w[2])
+    Iw = _mv(IO, j, 0, w)
     return _axpy(1.0, Iw, _cross(h, v)), _axpy(m, v, _cross(w, h))
 
 
@@ -337,28 +343,30 @@ def _pair(w, v, L, p):
 
 
 @nb.njit(cache=True)
-def _link_inertia(i, L, mp, W, I):
+def _link_inertia(i, L, mp, W, I, j):
     """Link i about the base origin, base frame: its mass, first moment m c, and its
-    rotational inertia ``R Ib R^T + m (|c|^2 E - c c^T)`` into I (3x3); the last link
+    rotational inertia ``R Ib R^T + m (|c|^2 E - c c^T)`` into I[j] (3x3); the last link
     carries the payload, a point at J_{n+1}."""
     n = L.shape[0]
     m = L[i, SCALARS, 1]
     c = _get(W, i, PC)
     cc = _dot(c, c)
+    # T = Ib R^T (column k of T is Ib times row k of R), then R T; symmetric, so k >= r
+    t0, t1, t2 = _mv(L, i, IB, _get(W, i, RB)), _mv(L, i, IB, _get(W, i, RB + 1)), _mv(L, i, IB, _get(W, i, RB + 2))
     for r in range(3):
-        for k in range(3):
-            acc = 0.0
-            for a in range(3):
-                acc += W[i, RB + r, a] * (L[i, IB + a, 0] * W[i, RB + k, 0] + L[i, IB + a, 1] * W[i, RB + k, 1]
-                                          + L[i, IB + a, 2] * W[i, RB + k, 2])
-            I[r, k] = acc + m * ((cc if r == k else 0.0) - c[r] * c[k])
+        row = _get(W, i, RB + r)
+        for k in range(r, 3):
+            t = t0 if k == 0 else (t1 if k == 1 else t2)
+            v = _dot(row, t) + m * ((cc if r == k else 0.0) - c[r] * c[k])
+            I[j, r, k] = v
+            I[j, k, r] = v
     h = (m * c[0], m * c[1], m * c[2])
     if i == n - 1 and mp != 0.0:
         t = _get(W, n, PF)
         tt = _dot(t, t)
         for r in range(3):
             for k in range(3):
-                I[r, k] += mp * ((tt if r == k else 0.0) - t[r] * t[k])
+                I[j, r, k] += mp * ((tt if r == k else 0.0) - t[r] * t[k])
         h = _axpy(mp, t, h)
         m = m + mp
     return m, h
@@ -382,7 +390,7 @@ def _mass_matrix(jt, qoff, L, mp, W, cm, ch, cI, Iown, D, f, diag, Mout):
     n = jt.shape[0]
     dof = Mout.shape[0]
     for i in range(n - 1, -1, -1):  # composites, from the tip
-        m, h = _link_inertia(i, L, mp, W, cI[i])
+        m, h = _link_inertia(i, L, mp, W, cI, i)
         cm[i] = m
         ch[i, 0], ch[i, 1], ch[i, 2] = h[0], h[1], h[2]
         if i + 1 < n:
@@ -402,7 +410,7 @@ def _mass_matrix(jt, qoff, L, mp, W, cm, ch, cI, Iown, D, f, diag, Mout):
             w, v = (0.0, 0.0, 0.0), z
         else:
             w, v = z, _cross(p, z)
-        Lm, mom = _apply(cm[i], (ch[i, 0], ch[i, 1], ch[i, 2]), cI[i], w, v)
+        Lm, mom = _apply(cm[i], (ch[i, 0], ch[i, 1], ch[i, 2]), cI, i, w, v)
         D[j, 0], D[j, 1], D[j, 2], D[j, 3], D[j, 4], D[j, 5] = w[0], w[1], w[2], v[0], v[1], v[2]
         f[j, 0], f[j, 1], f[j, 2], f[j, 3], f[j, 4], f[j, 5] = Lm[0], Lm[1], Lm[2], mom[0], mom[1], mom[2]
         diag[j] = _pair(w, v, Lm, mom)
@@ -412,10 +420,10 @@ def _mass_matrix(jt, qoff, L, mp, W, cm, ch, cI, Iown, D, f, diag, Mout):
             wa, va = y, _cross(p, y)
             d = (W[i + 1, PF, 0] - p[0], W[i + 1, PF, 1] - p[1], W[i + 1, PF, 2] - p[2])
             wt, vt = (0.0, 0.0, 0.0), _cross(y, d)
-            m_own, h_own = _link_inertia(i, L, mp, W, Iown)
-            La, pa = _apply(m_own, h_own, Iown, wa, va)
+            m_own, h_own = _link_inertia(i, L, mp, W, Iown, 0)
+            La, pa = _apply(m_own, h_own, Iown, 0, wa, va)
             if i + 1 < n:
-                Lb, pb = _apply(cm[i + 1], (ch[i + 1, 0], ch[i + 1, 1], ch[i + 1, 2]), cI[i + 1], wt, vt)
+                Lb, pb = _apply(cm[i + 1], (ch[i + 1, 0], ch[i + 1, 1], ch[i + 1, 2]), cI, i + 1, wt, vt)
             else:
                 Lb, pb = (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
             D[j, 0], D[j, 1], D[j, 2], D[j, 3], D[j, 4], D[j, 5] = 0.0, 0.0, 0.0, vt[0], vt[1], vt[2]
@@ -472,7 +480,7 @@ def _dynamics_range(start, stop, ints, L, g, mp, q, qd, tau, Mout, qdd, ok):
     jt, qoff = ints[:n], ints[n:]
     dof = q.shape[1]
     W = _scratch(n)
-    cm, ch, cI, Iown = np.empty(n), np.empty((n, 3)), np.empty((n, 3, 3)), np.empty((3, 3))
+    cm, ch, cI, Iown = np.empty(n), np.empty((n, 3)), np.empty((n, 3, 3)), np.empty((1, 3, 3))
     D, f, diag = np.empty((dof, 6)), np.empty((dof, 6)), np.empty(dof)
     M, b, rhs = np.empty((dof, dof)), np.empty(dof), np.empty(dof)
     zero = np.zeros(dof)
@@ -513,7 +521,6 @@ def _ee_parallel(chunks, ints, L, q, out):
         _ee_range(c * N // chunks, (c + 1) * N // chunks, ints, L, q, out)
 
 
-_NO_STATES = np.empty((0, 0, 0, 0))
 _NO_ROWS = np.empty((0, 0))
 _NO_3D = np.empty((0, 0, 3))
 
@@ -526,11 +533,12 @@ def _run(serial, parallel, N, *args):
         serial(0, N, *args)
 
 
-def fk_frames(chain, q, qd, qdd, bodies: bool):
+def fk_frames(chain, q, qd, qdd, links: bool):
     """Frames of N states: H (N, n+1, 4, 4) and X (N, n+1, 2, 3), each frame origin's
-    velocity and acceleration; with ``bodies``, in the same pass, W (N, n+1, 2, 3), each
-    frame's angular velocity and acceleration, and B (N, n, 9, 3): each body's w, al,
-    centre-of-mass p, v, a (rows 0-4) and rotation (rows 6-8).
+    velocity and acceleration; with ``links``, computed in the same pass, also Wf (N,
+    n+1, 2, 3), each frame's angular velocity and acceleration, Hb (N, n, 4, 4), the body
+    frames, Bw (N, n, 2, 3), the bodies' angular velocity and acceleration, and C (N, n,
+    3, 3), the centres of mass' position, velocity and acceleration; base frame.
 
     chain : cbkit.chain.Chain
     q, qd, qdd : ndarray, shape (N, dof), validated and C-contiguous.
@@ -538,10 +546,10 @@ def fk_frames(chain, q, qd, qdd, bodies: bool):
     n, N = chain.n, q.shape[0]
     H = np.empty((N, n + 1, 4, 4))
     X = np.empty((N, n + 1, 2, 3))
-    W = np.empty((N, n + 1, 2, 3)) if bodies else _NO_STATES
-    B = np.empty((N, n, 9, 3)) if bodies else _NO_STATES
-    _run(_fk_range, _fk_parallel, N, chain.ints, chain.links, q, qd, qdd, H, X, W, B)
-    return (H, X, W, B) if bodies else (H, X)
+    M = N if links else 0
+    Wf, Hb, Bw, C = np.empty((M, n + 1, 2, 3)), np.empty((M, n, 4, 4)), np.empty((M, n, 2, 3)), np.empty((M, n, 3, 3))
+    _run(_fk_range, _fk_parallel, N, chain.ints, chain.links, q, qd, qdd, H, X, Wf, Hb, Bw, C)
+    return (H, X, Wf, Hb, Bw, C) if links else (H, X)
 
 
 def rnea(chain, gravity: float, payload: float, q, qd, qdd, wrenches: bool = True):

@@ -44,7 +44,7 @@ FIELDS: dict[str, tuple[tuple, str]] = {
 LINK_ROWS = 12
 
 #: Rows of 3 floats a frame of scratch for the single-state kernels (``Chain.work``).
-WORK_ROWS = 17
+WORK_ROWS = 18
 
 
 @dataclass(frozen=True, eq=False)

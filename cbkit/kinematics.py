@@ -185,17 +185,15 @@ def _forward_kinematics_compiled(robot: Robot, kernels, q, qd, qdd, links: bool)
                   for a in (q, qd, qdd))
     shaped = lambda v: v.reshape(batch + v.shape[1:])  # noqa: E731
 
-    def bodies(W, B) -> dict[str, np.ndarray]:
-        Rb, pc = B[:, :, 6:9], B[:, :, 2]
-        origin = pc - np.einsum("nkij,kj->nki", Rb, chain.field("com"))  # body origin = com - R c_body
-        out = {"link_frames": _homogeneous(Rb, origin, 1.0), "com_positions": pc, "com_velocities": B[:, :, 3],
-               "com_accelerations": B[:, :, 4], "angular_velocities": B[:, :, 0], "angular_accelerations": B[:, :, 1],
-               "frame_angular_velocities": W[:, :, 0], "frame_angular_accelerations": W[:, :, 1]}
+    def bodies(Wf, Hb, Bw, C) -> dict[str, np.ndarray]:
+        out = {"link_frames": Hb, "com_positions": C[:, :, 0], "com_velocities": C[:, :, 1],
+               "com_accelerations": C[:, :, 2], "angular_velocities": Bw[:, :, 0], "angular_accelerations": Bw[:, :, 1],
+               "frame_angular_velocities": Wf[:, :, 0], "frame_angular_accelerations": Wf[:, :, 1]}
         return {key: shaped(v) for key, v in out.items()}
 
     if links:  # one pass for frames and links
-        H, X, W, B = kernels.fk_frames(chain, Q, QD, QDD, True)
-        derived = bodies(W, B)
+        H, X, *rest = kernels.fk_frames(chain, Q, QD, QDD, True)
+        derived = bodies(*rest)
         return Kinematics(shaped(H), shaped(X), lambda: derived)
     H, X = kernels.fk_frames(chain, Q, QD, QDD, False)
     return Kinematics(shaped(H), shaped(X), lambda: bodies(*kernels.fk_frames(chain, Q, QD, QDD, True)[2:]))
