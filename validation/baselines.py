@@ -22,7 +22,7 @@ from cbkit.model import Robot
 
 from .engines import engine_versions
 from .regression import BaselineError, baseline_deltas, baseline_record, read_baseline_file, write_baseline_file
-from .suite import CheckResult, Scenario, _result
+from .suite import CheckResult, Scenario, check_result
 
 __all__ = ["default_baseline_dir", "update_baseline_dir", "write_baseline", "check_baseline", "baseline_notes",
            "baseline_name"]
@@ -79,15 +79,15 @@ def check_baseline(key: str, robot: Robot, directory: Path | None = None) -> lis
     except BaselineError as exc:
         why = exc.one_line().split(": ", 1)[-1]
         scen = Scenario(f"baseline {path.name}", np.zeros((1, robot.dof)), np.zeros((1, robot.dof)), np.zeros((1, robot.dof)))
-        return [_result(robot, f"baseline: {why}", scen, np.full((1, 1), np.inf), np.zeros((1, 1)), "baseline")]
+        return [check_result(robot, f"baseline: {why}", scen, np.full((1, 1), np.inf), np.zeros((1, 1)), "baseline")]
     scen = Scenario(f"{data['states']['kind']} (baseline {path.name})", q, q, q)
     out = []
     for name, (new, old) in pairs.items():
         if new.shape != old.shape:
-            out.append(_result(robot, f"baseline: {name} (shape changed)", scen, np.full((1, 1), np.inf), np.zeros((1, 1)),
+            out.append(check_result(robot, f"baseline: {name} (shape changed)", scen, np.full((1, 1), np.inf), np.zeros((1, 1)),
                                "baseline"))
         else:
-            out.append(_result(robot, f"baseline: {name}", scen, new, old, "baseline", kind=_KINDS[name]))
+            out.append(check_result(robot, f"baseline: {name}", scen, new, old, "baseline", kind=_KINDS[name]))
     return out
 
 

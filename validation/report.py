@@ -19,7 +19,7 @@ from cbkit.drawing import save_drawing
 
 from .engines import ENGINE_NAMES, engine_versions
 from cbkit.files import write_text_atomic
-from .run import RobotReport
+from .results import RobotReport
 from .tolerances import TOLERANCES
 
 __all__ = ["write_report", "write_junit", "environment"]

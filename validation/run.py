@@ -16,47 +16,10 @@ from cbkit.sweep import sweep_states
 
 from .engines import ENGINE_NAMES, EngineInfo
 from .pinocchio_ref import PinocchioReference
+from .results import RobotReport, ThesisGap
 from .suite import CheckResult, robot_engines, run_checks
 
 __all__ = ["RobotReport", "ThesisGap", "validate_robot", "run_validation"]
-
-
-@dataclass(frozen=True)
-class ThesisGap:
-    """How far the thesis formulation lies from the exact one along a robot's sweep.
-
-    Per joint i (arrays of shape (n,)): the largest |F_thesis - F_exact| and
-    |M_thesis - M_exact| over the sweep [N, N m], and those divided by the largest
-    |F_exact|, |M_exact| of that joint along the sweep. Per variable (shape (dof,)):
-    the same for tau.
-    """
-
-    variable: str
-    force_abs: np.ndarray
-    force_rel: np.ndarray
-    moment_abs: np.ndarray
-    moment_rel: np.ndarray
-    tau_abs: np.ndarray
-    tau_rel: np.ndarray
-
-
-@dataclass(frozen=True)
-class RobotReport:
-    """Everything the report shows of one robot."""
-
-    key: str
-    robot: Robot
-    results: list[CheckResult]
-    sweep_variable: str
-    sweep_values: np.ndarray
-    sweep_tau: np.ndarray
-    sweep_tau_pinocchio: np.ndarray | None
-    gap: ThesisGap
-    engines: tuple[EngineInfo, ...] = ()
-
-    @property
-    def passed(self) -> bool:
-        return all(r.passed for r in self.results)
 
 
 def _gap(robot: Robot, q, qd, qdd, variable: str) -> ThesisGap:

@@ -27,7 +27,7 @@ from .engines import ENGINE_NAMES
 from .pinocchio_ref import PinocchioReference, reference_dynamics
 from .tolerances import tolerance
 
-__all__ = ["CheckResult", "Scenario", "scenarios", "run_checks", "scaled_error", "urdf_checks", "round_trip_checks",
+__all__ = ["CheckResult", "Scenario", "scenarios", "run_checks", "scaled_error", "check_result", "urdf_checks", "round_trip_checks",
            "ENGINE_QUANTITIES", "agreement_checks", "metric_floors", "robot_floors", "cbkit_values", "engine_values", "robot_engines"]
 
 
@@ -144,7 +144,7 @@ def scenarios(robot: Robot, states: int = 1000, seed: int = 0) -> list[Scenario]
     return out
 
 
-def _result(robot: Robot, check: str, scen: Scenario, value, reference, quantity: str,
+def check_result(robot: Robot, check: str, scen: Scenario, value, reference, quantity: str,
             engine: str = "", label: str = "", kind: str | None = None) -> CheckResult:
     """One check: the error metric with the robot's floor for ``kind`` (default the
     tolerance key ``quantity``) against the tolerance of ``quantity``."""
@@ -250,7 +250,7 @@ def agreement_checks(robot: Robot, values: dict[str, dict], scen: Scenario, refe
     for a, b in pairs:
         engine = a if b == reference else f"{a} vs {b}"
         for key, label, tol in ENGINE_QUANTITIES:
-            yield _result(robot, f"{label} [{engine}]", scen, values[a][key], values[b][key], tol, engine=engine, label=label,
+            yield check_result(robot, f"{label} [{engine}]", scen, values[a][key], values[b][key], tol, engine=engine, label=label,
                           kind=KIND.get(key, tol))
 
 
@@ -273,19 +273,19 @@ def _checks(robot: Robot, ref: PinocchioReference | None, scen: Scenario, engine
     for backend in backends:
         k = forward_kinematics(robot, q, qd, qdd, backend=backend)
         tag = "" if backend == backends[0] else f" ({backend})"
-        yield _result(robot, f"frames{tag}", scen, k.frames, p.frames, "frames", "pinocchio")
-        yield _result(robot, f"velocities{tag}", scen, k.velocities, p.velocities, "velocities", "pinocchio")
-        yield _result(robot, f"accelerations{tag}", scen, k.accelerations, p.accelerations, "accelerations", "pinocchio")
+        yield check_result(robot, f"frames{tag}", scen, k.frames, p.frames, "frames", "pinocchio")
+        yield check_result(robot, f"velocities{tag}", scen, k.velocities, p.velocities, "velocities", "pinocchio")
+        yield check_result(robot, f"accelerations{tag}", scen, k.accelerations, p.accelerations, "accelerations", "pinocchio")
     pd = reference_dynamics(ref, q, qd, qdd)
     dyn = {f"recursive, {b}": inverse_dynamics(robot, q, qd, qdd, method="recursive", backend=b) for b in backends}
     dyn["matrix"] = inverse_dynamics(robot, q, qd, qdd, method="matrix")
     for m, d in dyn.items():
-        yield _result(robot, f"tau ({m})", scen, d.tau, pd.tau, "tau", "pinocchio")
-        yield _result(robot, f"forces ({m})", scen, d.forces[:, pd.joints], pd.forces, "forces", "pinocchio")
-        yield _result(robot, f"moments ({m})", scen, d.moments[:, pd.joints], pd.moments, "moments", "pinocchio")
+        yield check_result(robot, f"tau ({m})", scen, d.tau, pd.tau, "tau", "pinocchio")
+        yield check_result(robot, f"forces ({m})", scen, d.forces[:, pd.joints], pd.forces, "forces", "pinocchio")
+        yield check_result(robot, f"moments ({m})", scen, d.moments[:, pd.joints], pd.moments, "moments", "pinocchio")
     both = lambda d: np.concatenate([d.forces, d.moments], axis=-1)  # noqa: E731
     for b in backends:
-        yield _result(robot, f"matrix vs recursive ({b})", scen, both(dyn["matrix"]), both(dyn[f"recursive, {b}"]),
+        yield check_result(robot, f"matrix vs recursive ({b})", scen, both(dyn["matrix"]), both(dyn[f"recursive, {b}"]),
                       "matrix_vs_recursive")
 
 
@@ -312,7 +312,7 @@ def urdf_checks(ref, states: int = 1000, seed: int = 0, prefix: str = "original 
     for scen in scenarios(ref.robot, states, seed)[1:]:  # random and edges (no thesis sweep)
         a, b = ref.cbkit(scen.q, scen.qd, scen.qdd), ref.reference(scen.q, scen.qd, scen.qdd)
         for field_name, label, quantity in _URDF_QUANTITIES:
-            out.append(_result(ref.robot, f"{prefix}: {label}", scen, getattr(a, field_name), getattr(b, field_name), quantity))
+            out.append(check_result(ref.robot, f"{prefix}: {label}", scen, getattr(a, field_name), getattr(b, field_name), quantity))
     return out
 
 
@@ -335,12 +335,12 @@ def round_trip_checks(robot: Robot, states: int = 200, seed: int = 0) -> list[Ch
     db = inverse_dynamics(again, scen.q, scen.qd, scen.qdd)
     pa, pb = mov_a + [robot.n], mov_b + [again.n]
     return [
-        _result(robot, "URDF round trip: frames", scen, ka.frames[:, [robot.n]], kb.frames[:, [again.n]], "frames"),
-        _result(robot, "URDF round trip: joint origins", scen, ka.positions[:, pa], kb.positions[:, pb], "frames"),
-        _result(robot, "URDF round trip: accelerations", scen, ka.accelerations[:, pa], kb.accelerations[:, pb], "accelerations"),
-        _result(robot, "URDF round trip: tau", scen, da.tau, db.tau, "tau"),
-        _result(robot, "URDF round trip: forces", scen, da.forces[:, mov_a], db.forces[:, mov_b], "forces"),
-        _result(robot, "URDF round trip: moments", scen, da.moments[:, mov_a], db.moments[:, mov_b], "moments"),
+        check_result(robot, "URDF round trip: frames", scen, ka.frames[:, [robot.n]], kb.frames[:, [again.n]], "frames"),
+        check_result(robot, "URDF round trip: joint origins", scen, ka.positions[:, pa], kb.positions[:, pb], "frames"),
+        check_result(robot, "URDF round trip: accelerations", scen, ka.accelerations[:, pa], kb.accelerations[:, pb], "accelerations"),
+        check_result(robot, "URDF round trip: tau", scen, da.tau, db.tau, "tau"),
+        check_result(robot, "URDF round trip: forces", scen, da.forces[:, mov_a], db.forces[:, mov_b], "forces"),
+        check_result(robot, "URDF round trip: moments", scen, da.moments[:, mov_a], db.moments[:, mov_b], "moments"),
     ]
 
 
@@ -379,7 +379,7 @@ def run_checks(
         H, Hd, Hdd = derivative_sums(robot, scen.q, scen.qd, scen.qdd)
         sums = Scenario("random (first 20)", scen.q, scen.qd, scen.qdd)
         results.append(
-            _result(robot, "derivative sums (eq. 2.21, 2.30)", sums,
+            check_result(robot, "derivative sums (eq. 2.21, 2.30)", sums,
                     np.concatenate([k.frames, k.frames_dot, k.frames_ddot], -1), np.concatenate([H, Hd, Hdd], -1),
                     "derivative_sums")
         )
