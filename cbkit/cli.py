@@ -681,7 +681,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         _import_heavy()
         parser = build_parser()
-        args = parser.parse_args(argv)
+        try:
+            args = parser.parse_args(argv)
+        except SystemExit as exc:  # --help, --version, or a usage error (printed as one line)
+            return exc.code if isinstance(exc.code, int) else EXIT_USAGE
         with warnings.catch_warnings():
             warnings.showwarning = _show_warning
             status = args.func(args)

@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import contextlib
+import io
+from dataclasses import dataclass
+
 import numpy as np
 import pytest
 
@@ -24,10 +28,46 @@ def random_states(robot: cbkit.Robot, n: int, seed: int, spread: float = 2.0):
     )
 
 
+@dataclass(frozen=True)
+class CLIResult:
+    """What a ``cbkit`` command returned and printed."""
+
+    returncode: int
+    stdout: str
+    stderr: str
+
+
+def cli(args) -> CLIResult:
+    """Run the ``cbkit`` command in this process (no interpreter start-up, the kernels
+    compiled once): its exit status and what it printed."""
+    from cbkit.cli import main
+
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        code = main([str(a) for a in args])
+    return CLIResult(code, out.getvalue(), err.getvalue())
+
+
 def scaled(value, reference) -> float:
     """Largest per-state error relative to max(1, |reference|): the validation suite's
     own metric (:func:`cbkit.validation.suite.scaled_error`), not a copy of it."""
     return float(scaled_error(np.asarray(value, dtype=float), np.asarray(reference, dtype=float))[1].max())
+
+
+@pytest.fixture(scope="session", autouse=True)
+def compiled_kernels_once():
+    """Load (or, on a machine's first run, compile) the numba kernels once for the whole
+    session, before the first test, so no test's time includes it."""
+    from cbkit.backend import compiled_kernels
+
+    kernels = compiled_kernels("auto")
+    if kernels is not None:
+        robot = cbkit.load_robot("unimate_2000")
+        q = np.tile(robot.home, (2, 1))
+        cbkit.inverse_dynamics(robot, q, q, q)
+        cbkit.forward_dynamics(robot, q, q, q)
+        cbkit.forward_kinematics(robot, q, q, q)
+    return kernels
 
 
 @pytest.fixture(params=BUNDLED)

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import csv
 import json
-import subprocess
 import sys
 
 import numpy as np
@@ -13,10 +12,11 @@ import pytest
 
 import cbkit
 from cbkit.cli import main
+from conftest import cli
 
 
 def run(*args):
-    return subprocess.run([sys.executable, "-m", "cbkit.cli", *args], capture_output=True, text=True)
+    return cli(args)
 
 
 def test_robots_lists_the_five(capsys):

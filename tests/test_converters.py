@@ -3,8 +3,6 @@ tables, and a C-B -> URDF -> C-B round trip."""
 
 from __future__ import annotations
 
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -16,7 +14,7 @@ from cbkit.converters.urdf import frame_link_name, from_urdf, to_urdf
 from cbkit.dynamics import inverse_dynamics
 from cbkit.validation.suite import round_trip_checks, urdf_checks
 from cbkit.validation.urdf_ref import UrdfReference
-from conftest import random_states, scaled
+from conftest import random_states, scaled, cli
 
 ARMS = {
     "ur5": ("ur_description/urdf/ur5_robot.urdf", None, "tool0"),
@@ -86,16 +84,14 @@ def test_unsupported_urdf_is_a_clear_error(kind, extra, message, tmp_path):
     path.write_text(URDF_BAD.format(type=kind, extra=extra))
     with pytest.raises(cbkit.URDFImportError, match=message):
         from_urdf(path)
-    proc = subprocess.run([sys.executable, "-m", "cbkit.cli", "import-urdf", str(path), "-o", str(tmp_path / "x.toml")],
-                          capture_output=True, text=True)
+    proc = cli(["import-urdf", str(path), "-o", str(tmp_path / "x.toml")])
     assert proc.returncode == 2 and "Traceback" not in proc.stderr and message in proc.stderr
 
 
 def test_malformed_urdf_file(tmp_path):
     path = tmp_path / "broken.urdf"
     path.write_text("<robot name='x'><link name='a'></robot")
-    proc = subprocess.run([sys.executable, "-m", "cbkit.cli", "validate", "--urdf", str(path), "--no-progress"],
-                          capture_output=True, text=True)
+    proc = cli(["validate", "--urdf", str(path), "--no-progress"])
     assert proc.returncode == 2 and "Traceback" not in proc.stderr and "broken.urdf" in proc.stderr
 
 
@@ -187,10 +183,10 @@ R,0,0,0,0,-266,266
     k = cbkit.forward_kinematics(robot, np.zeros(6))
     np.testing.assert_allclose(k.positions[-1], [0.4318 + 0.0203, -0.15, 0.6718 + 0.4318], atol=1e-12)
     out = tmp_path / "puma.toml"
-    proc = subprocess.run([sys.executable, "-m", "cbkit.cli", "import-dh", str(path), "-o", str(out)], capture_output=True, text=True)
+    proc = cli(["import-dh", str(path), "-o", str(out)])
     assert proc.returncode == 0, proc.stderr
     assert cbkit.load_robot(out).joints == robot.joints
     bad = tmp_path / "bad.csv"
     bad.write_text(csv_text.replace("R,0,-90,0,0,-100,100", "Q,0,-90,x,0,-100,100"))
-    proc = subprocess.run([sys.executable, "-m", "cbkit.cli", "import-dh", str(bad), "-o", str(out)], capture_output=True, text=True)
+    proc = cli(["import-dh", str(bad), "-o", str(out)])
     assert proc.returncode == 2 and "row 5, column 'd'" in proc.stderr and "row 5, column 'type'" in proc.stderr

@@ -402,6 +402,7 @@ def test_fuzzed_files_give_one_line_errors_or_robots_that_hold(kind, tmp_path, c
     assert refused > 10 and ok > 3  # the seeds exercise both outcomes
 
 
+@pytest.mark.slow
 def test_interrupting_a_baseline_update_leaves_every_baseline_old_or_new(tmp_path, capsys):
     """Ctrl-C at 100 seeded moments of `cbkit validate --update-baseline` (in-process, a
     real SIGINT from a timer): every baseline is afterwards either the old file or the new

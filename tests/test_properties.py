@@ -1,4 +1,5 @@
-"""Property tests on hypothesis-drawn random C-B chains (seeded, derandomized)."""
+"""Property tests on hypothesis-drawn C-B chains (derandomized): the chains are drawn
+joint by joint (tests/strategies.py), so a failure shrinks to a small, plain robot."""
 
 from __future__ import annotations
 
@@ -10,14 +11,9 @@ import cbkit
 from cbkit.dynamics import inverse_dynamics
 from cbkit.validation.pinocchio_ref import PinocchioReference, reference_dynamics
 from conftest import random_states, scaled
+from strategies import chains as drawn_chains
 
-chains = st.builds(
-    cbkit.random_robot,
-    rng=st.integers(0, 2**32 - 1),
-    n=st.integers(1, 7),
-    types=st.sampled_from(["RPS", "RPSF", "R", "P", "S", "RF"]),
-    gravity=st.floats(0.0, 20.0),
-)
+chains = drawn_chains()
 profile = settings(max_examples=40, deadline=None, derandomize=True)
 
 
@@ -60,3 +56,15 @@ def test_power_balance(robot, seed):
 def test_file_round_trip_is_stable(robot):
     once = cbkit.robot_from_toml(cbkit.robot_to_toml(robot))
     assert cbkit.robot_from_toml(cbkit.robot_to_toml(once)) == once
+
+
+@profile
+@given(robot=chains, seed=st.integers(0, 1000))
+def test_mass_matrix_is_the_kinetic_energy(robot, seed):
+    """The compiled CRBA against the inverse-dynamics columns, and qd . M qd / 2 against
+    the kinetic energy summed from the link velocities (independent of both)."""
+    q, qd, _ = random_states(robot, 4, seed)
+    M = cbkit.mass_matrix(robot, q)
+    assert scaled(M, cbkit.mass_matrix(robot, q, backend="numpy")) <= 1e-12
+    energy = 0.5 * np.einsum("ni,nij,nj->n", qd, M, qd)
+    np.testing.assert_allclose(energy, cbkit.kinetic_energy(robot, q, qd), rtol=1e-11, atol=1e-11)

@@ -170,6 +170,7 @@ def test_check_of_a_bundled_robot_and_a_robot_file(tmp_path, capsys):
     assert "| tau |" in out and "frames" not in out.split("| quantity |")[1]
 
 
+@pytest.mark.slow
 def test_plugin_in_a_project_outside_the_repository(tmp_path):
     project = tmp_path / "my_robot_repo"
     project.mkdir()

@@ -3,14 +3,12 @@
 from __future__ import annotations
 
 import math
-import subprocess
-import sys
 
 import numpy as np
 import pytest
 
 import cbkit
-from conftest import BUNDLED
+from conftest import BUNDLED, cli
 
 GOOD = """
 name = "two links"
@@ -124,7 +122,7 @@ def test_malformed_file_is_rejected_with_file_joint_and_key(case, tmp_path):
     assert str(path) in str(info.value)
     assert expected in str(info.value)
     # and through the CLI: exit 2, one line on stderr, no traceback
-    proc = subprocess.run([sys.executable, "-m", "cbkit.cli", "fk", str(path)], capture_output=True, text=True)
+    proc = cli(["fk", str(path)])
     assert proc.returncode == 2
     assert "Traceback" not in proc.stderr
     assert len(proc.stderr.strip().splitlines()) == 1 and expected in proc.stderr

@@ -13,7 +13,7 @@ from cbkit.cli import main
 from cbkit.model import Joint, JointType, Link, Robot
 from cbkit.spaces import kinematic_spaces
 from cbkit.workspace import end_effector_positions, maximum_reach, sample_workspace
-from conftest import BUNDLED
+from conftest import BUNDLED, cli
 
 
 @pytest.mark.parametrize("name", BUNDLED)
@@ -125,13 +125,11 @@ def test_reach_refinement_never_worse():
 
 
 def test_robot_without_spaces_table_is_a_clear_error(tmp_path):
-    import subprocess
     import sys
 
     path = tmp_path / "plain.toml"
     cbkit.write_robot(cbkit.random_robot(3), path)
-    proc = subprocess.run([sys.executable, "-m", "cbkit.cli", "spaces", str(path), "--out", str(tmp_path)],
-                          capture_output=True, text=True)
+    proc = cli(["spaces", str(path), "--out", str(tmp_path)])
     assert proc.returncode == 2 and "Traceback" not in proc.stderr and "no [spaces] table" in proc.stderr
 
 
@@ -166,6 +164,7 @@ def test_rms_workspace_boundary_closes():
     assert max(gap(i, p) for i, pair in enumerate(ends) for p in pair) > 2.0
 
 
+@pytest.mark.slow
 def test_gallery_has_every_thesis_figure_the_docs_list(tmp_path, capsys):
     """docs/figures.md lists every thesis figure of chapters 2 and 3 that cbkit computes,
     with its file; `cbkit figures` writes each of them."""
