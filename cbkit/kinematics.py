@@ -15,8 +15,6 @@ sums of products, O(n^3), as an oracle for the tests.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, field
-from functools import cached_property
 from itertools import product
 
 import numpy as np
@@ -32,71 +30,119 @@ __all__ = ["Kinematics", "forward_kinematics", "derivative_sums", "vee_rate", "j
            "frame_index"]
 
 
-@dataclass(frozen=True, eq=False)
 class Kinematics:
     """Positions, velocities and accelerations of a robot in one or many states.
 
-    All vectors have base-frame components. ``...`` is the leading batch shape of ``q``.
-    The link (body) quantities and the 4x4 derivative matrices are computed on first use.
-
-    Attributes
-    ----------
-    frames : ndarray, shape (..., n+1, 4, 4)
-        C-B frames 1..n+1 in the base frame (frame 1 is the identity).
-    positions : ndarray, shape (..., n+1, 3)
-        Joint centres J_1..J_{n+1} [m]; J_{n+1} is the end-effector point.
-    velocities : ndarray, shape (..., n+1, 3)
-        Their velocities [m/s].
-    accelerations : ndarray, shape (..., n+1, 3)
-        Their accelerations [m/s^2].
-    frame_angular_velocities, frame_angular_accelerations : ndarray, shape (..., n+1, 3)
-        Of the C-B frames [rad/s, rad/s^2].
-    frames_dot, frames_ddot : ndarray, shape (..., n+1, 4, 4)
-        First and second time derivatives of ``frames`` (eq. 2.24, 2.30).
-    link_frames : ndarray, shape (..., n, 4, 4)
-        Body frame of each link (frame i moved by joint i's own motion).
-    com_positions, com_velocities, com_accelerations : ndarray, shape (..., n, 3)
-        Each link's centre of mass [m, m/s, m/s^2].
-    angular_velocities, angular_accelerations : ndarray, shape (..., n, 3)
-        Each link's absolute angular velocity [rad/s] and acceleration [rad/s^2].
+    All vectors have base-frame components; ``...`` is the leading batch shape of ``q``.
+    The link quantities are computed in the same pass as the frames unless
+    ``forward_kinematics(..., links=False)`` asked otherwise (then on first use); the
+    4x4 derivative matrices are formed on first use. A result: it holds arrays and
+    compares by identity.
     """
 
-    frames: np.ndarray
-    _rates: np.ndarray = field(repr=False)  # (..., n+1, 2, 3): origin velocity and acceleration
-    _derived: Callable[[], dict[str, np.ndarray]] = field(repr=False)
+    __slots__ = ("_frames", "_rates", "_derived", "_cache")
+
+    def __init__(self, frames: np.ndarray, rates: np.ndarray, derived: Callable[[], dict[str, np.ndarray]]):
+        self._frames = frames
+        self._rates = rates  # (..., n+1, 2, 3): origin velocity and acceleration
+        self._derived = derived
+        self._cache: dict[str, np.ndarray] | None = None
+
+    def __repr__(self) -> str:
+        return f"Kinematics(frames shape {self._frames.shape})"
+
+    def _get(self, name: str) -> np.ndarray:
+        if self._cache is None:
+            self._cache = self._derived()
+        return self._cache[name]
+
+    @property
+    def frames(self) -> np.ndarray:
+        """C-B frames 1..n+1 in the base frame (frame 1 is the identity), shape
+        (..., n+1, 4, 4) [m in the last column]."""
+        return self._frames
 
     @property
     def positions(self) -> np.ndarray:
-        return self.frames[..., :3, 3]
+        """Joint centres J_1..J_{n+1}, shape (..., n+1, 3), base frame [m]; J_{n+1} is the
+        end-effector point."""
+        return self._frames[..., :3, 3]
 
-    velocities = property(lambda self: self._rates[..., 0, :])
-    accelerations = property(lambda self: self._rates[..., 1, :])
-    frame_angular_velocities = property(lambda self: self._data["frame_angular_velocities"])
-    frame_angular_accelerations = property(lambda self: self._data["frame_angular_accelerations"])
+    @property
+    def velocities(self) -> np.ndarray:
+        """Velocities of J_1..J_{n+1}, shape (..., n+1, 3), base frame [m/s]."""
+        return self._rates[..., 0, :]
 
-    @cached_property
-    def _data(self) -> dict[str, np.ndarray]:
-        return self._derived()
+    @property
+    def accelerations(self) -> np.ndarray:
+        """Accelerations of J_1..J_{n+1}, shape (..., n+1, 3), base frame [m/s^2]."""
+        return self._rates[..., 1, :]
 
-    @cached_property
+    @property
+    def frame_angular_velocities(self) -> np.ndarray:
+        """Angular velocity of C-B frames 1..n+1, shape (..., n+1, 3), base frame [rad/s]."""
+        return self._get("frame_angular_velocities")
+
+    @property
+    def frame_angular_accelerations(self) -> np.ndarray:
+        """Angular acceleration of C-B frames 1..n+1, shape (..., n+1, 3), base frame
+        [rad/s^2]."""
+        return self._get("frame_angular_accelerations")
+
+    @property
     def frames_dot(self) -> np.ndarray:
-        if "frames_dot" in self._data:
-            return self._data["frames_dot"]
-        return _homogeneous(skew(self.frame_angular_velocities) @ self.frames[..., :3, :3], self.velocities, 0.0)
+        """First time derivative of ``frames`` (eq. 2.24), shape (..., n+1, 4, 4) [/s, m/s]."""
+        if self._cache is None:
+            self._cache = self._derived()
+        if "frames_dot" not in self._cache:
+            self._cache["frames_dot"] = _homogeneous(skew(self.frame_angular_velocities) @ self._frames[..., :3, :3],
+                                                     self.velocities, 0.0)
+        return self._cache["frames_dot"]
 
-    @cached_property
+    @property
     def frames_ddot(self) -> np.ndarray:
-        if "frames_ddot" in self._data:
-            return self._data["frames_ddot"]
-        W = skew(self.frame_angular_velocities)
-        return _homogeneous((skew(self.frame_angular_accelerations) + W @ W) @ self.frames[..., :3, :3], self.accelerations, 0.0)
+        """Second time derivative of ``frames`` (eq. 2.30), shape (..., n+1, 4, 4)
+        [/s^2, m/s^2]."""
+        if self._cache is None:
+            self._cache = self._derived()
+        if "frames_ddot" not in self._cache:
+            W = skew(self.frame_angular_velocities)
+            self._cache["frames_ddot"] = _homogeneous(
+                (skew(self.frame_angular_accelerations) + W @ W) @ self._frames[..., :3, :3], self.accelerations, 0.0)
+        return self._cache["frames_ddot"]
 
-    link_frames = property(lambda self: self._data["link_frames"])
-    com_positions = property(lambda self: self._data["com_positions"])
-    com_velocities = property(lambda self: self._data["com_velocities"])
-    com_accelerations = property(lambda self: self._data["com_accelerations"])
-    angular_velocities = property(lambda self: self._data["angular_velocities"])
-    angular_accelerations = property(lambda self: self._data["angular_accelerations"])
+    @property
+    def link_frames(self) -> np.ndarray:
+        """Body frame of each link (frame i moved by joint i's own motion), shape
+        (..., n, 4, 4), base frame [m in the last column]."""
+        return self._get("link_frames")
+
+    @property
+    def com_positions(self) -> np.ndarray:
+        """Each link's centre of mass, shape (..., n, 3), base frame [m]."""
+        return self._get("com_positions")
+
+    @property
+    def com_velocities(self) -> np.ndarray:
+        """Velocity of each link's centre of mass, shape (..., n, 3), base frame [m/s]."""
+        return self._get("com_velocities")
+
+    @property
+    def com_accelerations(self) -> np.ndarray:
+        """Acceleration of each link's centre of mass, shape (..., n, 3), base frame
+        [m/s^2]."""
+        return self._get("com_accelerations")
+
+    @property
+    def angular_velocities(self) -> np.ndarray:
+        """Each link's absolute angular velocity, shape (..., n, 3), base frame [rad/s]."""
+        return self._get("angular_velocities")
+
+    @property
+    def angular_accelerations(self) -> np.ndarray:
+        """Each link's absolute angular acceleration, shape (..., n, 3), base frame
+        [rad/s^2]."""
+        return self._get("angular_accelerations")
 
 
 def _homogeneous(R: np.ndarray, p: np.ndarray, corner: float) -> np.ndarray:

@@ -45,7 +45,7 @@ class View:
     section: tuple[float, float]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Curve:
     """One numbered curve of the curve table, evaluated.
 
@@ -71,7 +71,7 @@ class Curve:
     accelerations: np.ndarray
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class KinematicSpaces:
     """The curves and their revolution about the base axis.
 

@@ -26,7 +26,7 @@ __all__ = ["Sweep", "sweep_states", "sweep_pose", "dynamic_sweep", "write_sweep_
            "sweep_figure_numbers"]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Sweep:
     """A dynamic sweep's states and results.
 

@@ -86,7 +86,7 @@ def maximum_reach(robot: Robot, q_start: np.ndarray) -> tuple[float, np.ndarray]
     return -neg(best), best
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class WorkspaceSample:
     """Result of :func:`sample_workspace`.
 

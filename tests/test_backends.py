@@ -145,3 +145,21 @@ def test_links_in_the_same_pass_or_later_agree():
     q[:] = 0.0  # the deferred pass must not see the caller's later change
     for name in FIELDS:
         np.testing.assert_array_equal(getattr(later, name), getattr(now, name), err_msg=name)
+
+
+def test_results_compare_by_identity_and_robots_hash():
+    """Result objects hold arrays: == is identity (never numpy's ambiguous truth value);
+    robots are values: equal robots hash equal and key a dict."""
+    robot = cbkit.load_robot("unimate_2000")
+    q = np.tile(robot.home, (3, 1))
+    results = [cbkit.forward_kinematics(robot, q), cbkit.inverse_dynamics(robot, q, q, q),
+               cbkit.kinematic_spaces(robot, resolution=3, revolutions=2), cbkit.dynamic_sweep(robot, steps=3)]
+    for r in results:
+        assert r == r and r != type(r).__new__(type(r))  # identity, no ValueError
+    again = cbkit.load_robot("unimate_2000")
+    assert again is not robot and again == robot and hash(again) == hash(robot)
+    assert {robot: 1}[again] == 1 and len({robot, again, cbkit.load_robot("cincinnati_t3")}) == 2
+    k = results[0]
+    for name in FIELDS:  # every field is a documented property: shape, frame, unit
+        doc = getattr(type(k), name).__doc__
+        assert doc and "shape" in doc and "[" in doc, name

@@ -24,7 +24,7 @@ __all__ = ["RobotDiff", "diff_robots", "diff_markdown", "write_diff_report"]
 _REL = 1e-9  # parameters equal to this relative precision (printed URDFs round) count as the same
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class RobotDiff:
     """Differences between robots A and B.
 

@@ -20,7 +20,7 @@ from cbkit.errors import EngineError
 __all__ = ["PinocchioReference", "ReferenceKinematics"]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class ReferenceKinematics:
     """Pinocchio's answer for a batch of states (shapes as in :class:`cbkit.Kinematics`).
 
@@ -109,7 +109,7 @@ class PinocchioReference:
         return self.from_pin(tau).reshape(batch + (self.robot.dof,))
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class ReferenceDynamics:
     """Pinocchio's RNEA in cbkit's terms.
 

@@ -31,7 +31,7 @@ __all__ = ["CheckResult", "Scenario", "scenarios", "run_checks", "scaled_error",
            "ENGINE_QUANTITIES", "agreement_checks", "metric_floors", "robot_floors", "cbkit_values", "engine_values", "robot_engines"]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Scenario:
     """A named batch of states, each array of shape (N, dof), SI units."""
 
@@ -41,7 +41,7 @@ class Scenario:
     qdd: np.ndarray
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class CheckResult:
     """Outcome of one check on one scenario of one robot."""
 

@@ -25,7 +25,7 @@ from cbkit.state import joint_state
 __all__ = ["UrdfReference", "UrdfQuantities"]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class UrdfQuantities:
     """The compared quantities, base-link frame, for N states (m movable joints).
 

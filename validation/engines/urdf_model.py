@@ -33,7 +33,7 @@ MOVABLE = ("revolute", "continuous", "prismatic")
 
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class UrdfJoint:
     """What the engines read of one URDF joint (SI units)."""
 
@@ -51,7 +51,7 @@ class UrdfJoint:
     gear_ratio: float = 1.0  # Drake's <drake:gear_ratio>
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class UrdfLink:
     """A link's inertial as the URDF gives it (``mass`` 0 and no inertia when absent)."""
 
