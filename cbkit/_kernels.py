@@ -15,7 +15,11 @@ The mass matrix is a composite-rigid-body algorithm adapted to the C-B S joint (
 the same pass.
 
 Compiled code is cached on disk (``cache=True``), so only the first process ever pays the
-compile time.
+compile time: about 50 s on this project's 2-core machine, because the chain, the backward
+sweep and the CRBA are inlined into every entry point (``inline="always"``: a call between
+numba functions passes each array with a reference count to take and drop, which cost as
+much as the arithmetic of a 6-joint arm; inlined, inverse dynamics runs in half the time).
+Later processes load the cache in under a second.
 """
 
 from __future__ import annotations
@@ -100,12 +104,14 @@ def _mm(out, io, ro, A, ia, ra, B, ib, rb):
             out[io, ro + r, c] = a0 * B[ib, rb, c] + a1 * B[ib, rb + 1, c] + a2 * B[ib, rb + 2, c]
 
 
-@nb.njit(cache=True)
-def _chain(jt, qoff, L, q, qd, qdd, W, with_com=True):
+@nb.njit(cache=True, inline="always")
+def _chain(jt, qoff, L, q, qd, qdd, W, with_com=True, rates=True):
     """One state along the chain into ``work`` W: frames 0..n (R, p, w, v, al, a), bodies
     0..n-1 (R, w, al), centres of mass (p, v, a) unless ``with_com`` is False, and each S
-    joint's body y axis."""
+    joint's body y axis. Without ``rates`` only rotations and positions (qd, qdd unread;
+    the rows of rates are left as they were)."""
     n = jt.shape[0]
+    zero = (0.0, 0.0, 0.0)
     for r in range(3):
         for c in range(3):
             W[0, RF + r, c] = 1.0 if r == c else 0.0
@@ -124,8 +130,10 @@ def _chain(jt, qoff, L, q, qd, qdd, W, with_com=True):
                 W[i, RB + r, 0] = c * x + s * y
                 W[i, RB + r, 1] = -s * x + c * y
                 W[i, RB + r, 2] = W[i, RF + r, 2]
-            w1 = _axpy(thd, z, w)
-            al1 = _axpy(thdd, z, _axpy(1.0, _cross(w, (thd * z[0], thd * z[1], thd * z[2])), al))
+            w1, al1 = zero, zero
+            if rates:
+                w1 = _axpy(thd, z, w)
+                al1 = _axpy(thdd, z, _axpy(1.0, _cross(w, (thd * z[0], thd * z[1], thd * z[2])), al))
             if typ == S_:
                 ph, phd, phdd = q[k + 1], qd[k + 1], qdd[k + 1]
                 y = _col(W, i, RB, 1)
@@ -136,8 +144,10 @@ def _chain(jt, qoff, L, q, qd, qdd, W, with_com=True):
                     x0, x2 = W[i, RB + r, 0], W[i, RB + r, 2]
                     W[i, RB + r, 0] = c2 * x0 - s2 * x2
                     W[i, RB + r, 2] = s2 * x0 + c2 * x2
-                wbv = _axpy(phd, y, w1)
-                albv = _axpy(phdd, y, _axpy(1.0, _cross(w1, (phd * y[0], phd * y[1], phd * y[2])), al1))
+                wbv, albv = zero, zero
+                if rates:
+                    wbv = _axpy(phd, y, w1)
+                    albv = _axpy(phdd, y, _axpy(1.0, _cross(w1, (phd * y[0], phd * y[1], phd * y[2])), al1))
                 wtip, altip = w1, al1
                 aS = L[i, SCALARS, 0]
                 d = (aS * W[i, RB, 2], aS * W[i, RB + 1, 2], aS * W[i, RB + 2, 2])
@@ -154,9 +164,11 @@ def _chain(jt, qoff, L, q, qd, qdd, W, with_com=True):
             wtip, altip = w, al
             dz = (h * z[0], h * z[1], h * z[2])
             pb = _axpy(1.0, dz, p)
-            vb = _axpy(hd, z, _axpy(1.0, _cross(w, dz), v))
-            wz = _cross(w, (hd * z[0], hd * z[1], hd * z[2]))
-            ab = _axpy(hdd, z, _axpy(2.0, wz, _axpy(1.0, _cross(w, _cross(w, dz)), _axpy(1.0, _cross(al, dz), a))))
+            vb, ab = zero, zero
+            if rates:
+                vb = _axpy(hd, z, _axpy(1.0, _cross(w, dz), v))
+                wz = _cross(w, (hd * z[0], hd * z[1], hd * z[2]))
+                ab = _axpy(hdd, z, _axpy(2.0, wz, _axpy(1.0, _cross(w, _cross(w, dz)), _axpy(1.0, _cross(al, dz), a))))
             _mm(W, i + 1, RF, W, i, RB, L, i, KR)
             d = _mv(W, i, RB, _get(L, i, KT))
         else:  # F: the body frame is frame i
@@ -168,19 +180,21 @@ def _chain(jt, qoff, L, q, qd, qdd, W, with_com=True):
             pb, vb, ab = p, v, a
             _mm(W, i + 1, RF, W, i, RB, L, i, KR)
             d = _mv(W, i, RB, _get(L, i, KT))
-        _put(W, i, WB, wbv)
-        _put(W, i, ALB, albv)
         _put(W, i, PB, pb)
+        _put(W, i + 1, PF, _axpy(1.0, d, pb))
         if with_com:
             rc = _mv(W, i, RB, _get(L, i, COM))
             _put(W, i, PC, _axpy(1.0, rc, pb))
-            _put(W, i, VC, _axpy(1.0, _cross(wbv, rc), vb))
-            _put(W, i, AC, _axpy(1.0, _cross(wbv, _cross(wbv, rc)), _axpy(1.0, _cross(albv, rc), ab)))
-        _put(W, i + 1, PF, _axpy(1.0, d, pb))
-        _put(W, i + 1, VF, _axpy(1.0, _cross(wbv, d), vb))
-        _put(W, i + 1, AF, _axpy(1.0, _cross(wbv, _cross(wbv, d)), _axpy(1.0, _cross(albv, d), ab)))
-        _put(W, i + 1, WF, wtip)
-        _put(W, i + 1, ALF, altip)
+            if rates:
+                _put(W, i, VC, _axpy(1.0, _cross(wbv, rc), vb))
+                _put(W, i, AC, _axpy(1.0, _cross(wbv, _cross(wbv, rc)), _axpy(1.0, _cross(albv, rc), ab)))
+        if rates:
+            _put(W, i, WB, wbv)
+            _put(W, i, ALB, albv)
+            _put(W, i + 1, VF, _axpy(1.0, _cross(wbv, d), vb))
+            _put(W, i + 1, AF, _axpy(1.0, _cross(wbv, _cross(wbv, d)), _axpy(1.0, _cross(albv, d), ab)))
+            _put(W, i + 1, WF, wtip)
+            _put(W, i + 1, ALF, altip)
 
 
 @nb.njit(cache=True)
@@ -188,7 +202,7 @@ def _scratch(n):
     return np.empty((n + 1, WORK_ROWS, 3))
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def _backward(jt, qoff, L, g, mp, W, tau, F, M, keep):
     """The backward sweep of one state: joint wrenches about J_i (into F, M (n, 3) when
     ``keep``) and tau, from the end effector's payload to the base."""
@@ -285,7 +299,7 @@ def _rnea_parallel(chunks, ints, L, g, mp, q, qd, qdd, tau, F, M):
         _rnea_range(c * N // chunks, (c + 1) * N // chunks, ints, L, g, mp, q, qd, qdd, tau, F, M)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def _one_state(ints, L, work, g, mp, q, qd, qdd, tau, F, M, keep):
     n = L.shape[0]
     dof = tau.shape[0]
@@ -342,7 +356,7 @@ def _pair(w, v, L, p):
     return _dot(w, L) + _dot(v, p)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def _link_inertia(i, L, mp, W, I, j):
     """Link i about the base origin, base frame: its mass, first moment m c, and its
     rotational inertia ``R Ib R^T + m (|c|^2 E - c c^T)`` into I[j] (3x3); the last link
@@ -372,7 +386,7 @@ def _link_inertia(i, L, mp, W, I, j):
     return m, h
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def _mass_matrix(jt, qoff, L, mp, W, cm, ch, cI, Iown, D, f, diag, Mout):
     """The joint-space mass matrix of one state, a composite-rigid-body algorithm in
     base-frame components about the base origin.
@@ -440,7 +454,7 @@ def _mass_matrix(jt, qoff, L, mp, W, cm, ch, cI, Iown, D, f, diag, Mout):
             Mout[j, k] = v
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def _cholesky_solve(A, b, x):
     """Solve A x = b for a symmetric positive definite A by Cholesky, in place in A
     (lower factor); False when a pivot is not positive (A singular or indefinite)."""
@@ -487,7 +501,7 @@ def _dynamics_range(start, stop, ints, L, g, mp, q, qd, tau, Mout, qdd, ok):
     none = np.empty((0, 3))
     solve = qdd.shape[0] > 0
     for s in range(start, stop):
-        _chain(jt, qoff, L, q[s], qd[s] if solve else zero, zero, W)
+        _chain(jt, qoff, L, q[s], qd[s] if solve else zero, zero, W, True, solve)
         _mass_matrix(jt, qoff, L, mp, W, cm, ch, cI, Iown, D, f, diag, M if solve else Mout[s])
         if solve:
             _backward(jt, qoff, L, g, mp, W, b, none, none, False)
@@ -510,7 +524,7 @@ def _ee_range(start, stop, ints, L, q, out):
     W = _scratch(n)
     zero = np.zeros(q.shape[1])
     for s in range(start, stop):
-        _chain(jt, qoff, L, q[s], zero, zero, W, False)
+        _chain(jt, qoff, L, q[s], zero, zero, W, False, False)
         out[s, 0], out[s, 1], out[s, 2] = W[n, PF, 0], W[n, PF, 1], W[n, PF, 2]
 
 
