@@ -85,6 +85,12 @@ def main() -> None:
     N_max = 10_000 if args.quick else 100_000
     R = 2 if args.quick else args.repeats
     rows, scaling = [], []
+    warm = cbkit.load_robot("cincinnati_t3")  # the allocator, the threads and the caches, before any number
+    for _ in range(3):
+        wq = states(warm, N_max)
+        cbkit.inverse_dynamics(warm, *wq)
+        cbkit.forward_kinematics(warm, *wq)
+        cbkit.forward_dynamics(warm, *wq)
 
     def row(op, name, n, ours, theirs, target):
         ratio = ours[0] / theirs[0]
@@ -151,7 +157,8 @@ def main() -> None:
     for r in rows:
         print("| " + " | ".join(fmt(v) for v in r) + " |")
     met = sum(r[7] == "met" for r in rows)
-    print(f"\n{met} of {len(rows)} targets met")
+    print(f"\n{met} of {len(rows)} targets met\n")
+    print(summary(rows))
     import numba
 
     print(f"machine: {platform.machine()}, {os.cpu_count()} cores, {platform.platform()}; python "
@@ -159,6 +166,33 @@ def main() -> None:
           f"pinocchio {pin.__version__}; numba threads {numba.get_num_threads()}; best of {R} runs, spread = worst/best")
     if args.plot:
         plot(scaling, args.plot)
+
+
+#: the compact table's columns: operation prefix -> heading
+_COLUMNS = {
+    "one state: inverse dynamics": "1 state ID (<= 3x)",
+    "one state: rnea": "1 state tau (<= 2x)",
+    "batch: inverse dynamics": "batch ID",
+    "batch: rnea": "batch tau",
+    "batch: forward kinematics, frames and": "batch FK",
+    "batch: forward kinematics, frames only": "batch FK, links=False",
+    "batch: mass matrix": "batch M",
+    "batch: forward dynamics": "batch FD",
+}
+
+
+def summary(rows) -> str:
+    """One line a robot: each operation's ratio to Pinocchio, a * where the target is
+    missed (batch targets <= 0.25x)."""
+    robots = list(dict.fromkeys(r[1] for r in rows))
+    lines = ["| robot | " + " | ".join(_COLUMNS.values()) + " |", "|---|" + "---|" * len(_COLUMNS)]
+    for name in robots:
+        cells = []
+        for prefix in _COLUMNS:
+            r = next(r for r in rows if r[1] == name and r[0].startswith(prefix))
+            cells.append(f"{r[5]:.2f}" + ("" if r[7] == "met" else " *"))
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
 
 
 def plot(scaling, path) -> None:
