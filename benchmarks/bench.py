@@ -199,6 +199,7 @@ def plot(scaling, path) -> None:
     """Per-state time against the number of joints, random chains (lines) and the
     thesis robots (markers), cbkit and Pinocchio, log-log."""
     from matplotlib.figure import Figure
+    from matplotlib.ticker import NullFormatter, ScalarFormatter
 
     from cbkit.files import save_figure_atomic
 
@@ -222,12 +223,16 @@ def plot(scaling, path) -> None:
         ax.plot(n, [0.02 * x for x in n], ":", color="0.6", label="linear in joints (reference slope)")
         ax.set_xscale("log")
         ax.set_yscale("log")
+        ax.set_xticks(CHAIN_JOINTS)
+        ax.xaxis.set_major_formatter(ScalarFormatter())
+        ax.xaxis.set_minor_formatter(NullFormatter())
         ax.set_xlabel("joints n")
         ax.set_ylabel("time per state [us]")
         ax.set_title(title)
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=6.5)
-    fig.suptitle("cbkit against Pinocchio, per state (lines: random R/P chains; x: the thesis robots)", fontsize=9)
+    fig.suptitle("cbkit against Pinocchio, per state (lines: random R/P chains; x: the thesis robots; the Unimate's\n"
+                 "Pinocchio FD is crba + rnea + solve, its aba refusing the S joint's mimic joints)", fontsize=8)
     fig.tight_layout()
     save_figure_atomic(fig, path)
     print(f"plot: {path}")

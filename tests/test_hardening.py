@@ -403,6 +403,9 @@ def test_fuzzed_files_give_one_line_errors_or_robots_that_hold(kind, tmp_path, c
 
 
 @pytest.mark.slow
+# a Ctrl-C that lands inside a weakref callback is swallowed by Python (and reported as
+# unraisable); the command still exits 130 through _Interrupts.seen, which this test checks
+@pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")
 def test_interrupting_a_baseline_update_leaves_every_baseline_old_or_new(tmp_path, capsys):
     """Ctrl-C at 100 seeded moments of `cbkit validate --update-baseline` (in-process, a
     real SIGINT from a timer): every baseline is afterwards either the old file or the new
