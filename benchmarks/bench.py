@@ -81,7 +81,11 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--quick", action="store_true", help="N = 10^4 and 2 repeats (a smoke run)")
     ap.add_argument("--plot", help="write the scaling plot (per-state time against joints) here")
+    ap.add_argument("--others-only", action="store_true", help="only the T3's other rows (numpy paths, workspace, memory)")
     args = ap.parse_args()
+    if args.others_only:
+        others(2 if args.quick else args.repeats)
+        return
     N_max = 10_000 if args.quick else 100_000
     R = 2 if args.quick else args.repeats
     rows, scaling = [], []
@@ -166,6 +170,39 @@ def main() -> None:
           f"pinocchio {pin.__version__}; numba threads {numba.get_num_threads()}; best of {R} runs, spread = worst/best")
     if args.plot:
         plot(scaling, args.plot)
+    others(R)
+
+
+def others(R: int) -> None:
+    """The T3's numpy reference paths, the workspace sampler and the memory of 10^6
+    states of inverse dynamics in chunks (targets of earlier issues: positions of 10^6
+    states <= 1 s, peak memory < 2 GiB)."""
+    import tracemalloc
+
+    from cbkit.workspace import end_effector_positions, sample_workspace
+
+    robot = cbkit.load_robot("cincinnati_t3")
+    q, qd, qdd = states(robot, 10_000)
+    print("\n| the T3, other rows | N | time | target |\n|---|---|---|---|")
+    for label, fn in (("inverse dynamics, numpy reference", lambda: cbkit.inverse_dynamics(robot, q, qd, qdd, backend="numpy")),
+                      ("forward kinematics, numpy reference", lambda: cbkit.forward_kinematics(robot, q, qd, qdd, backend="numpy")),
+                      ("matrix method [A]x=[b] (numpy LU)", lambda: cbkit.inverse_dynamics(robot, q, qd, qdd, method="matrix")),
+                      ("mass matrix, numpy reference", lambda: cbkit.mass_matrix(robot, q, backend="numpy"))):
+        print(f"| {label} | 10^4 | {timed(fn, R)[0] / len(q) * 1e6:.3g} us a state | reported |")
+    big = states(robot, 1_000_000, 3)[0]
+    t = timed(lambda: end_effector_positions(robot, big), R)[0]
+    print(f"| workspace positions | 10^6 | {t:.3g} s in all | <= 1 s: {'met' if t <= 1 else 'MISSED'} |")
+    t = timed(lambda: sample_workspace(robot, 1_000_000, rng=0), 1)[0]
+    print(f"| sample_workspace (voxels, hull, reach) | 10^6 | {t:.3g} s in all | reported |")
+    tracemalloc.start()
+    start = time.perf_counter()
+    for k in range(10):
+        cbkit.inverse_dynamics(robot, *states(robot, 100_000, k))
+    t = time.perf_counter() - start
+    peak = tracemalloc.get_traced_memory()[1] / 2**20
+    tracemalloc.stop()
+    print(f"| inverse dynamics in chunks of 10^5 | 10^6 | {t / 1e6 * 1e6:.3g} us a state, peak {peak:.0f} MiB traced | "
+          f"< 2048 MiB: {'met' if peak < 2048 else 'MISSED'} |")
 
 
 #: the compact table's columns: operation prefix -> heading
