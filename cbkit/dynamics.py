@@ -23,7 +23,6 @@ base-frame components (``docs/conventions.md``, "Dynamics outputs").
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Literal
 

@@ -125,7 +125,6 @@ def test_reach_refinement_never_worse():
 
 
 def test_robot_without_spaces_table_is_a_clear_error(tmp_path):
-    import sys
 
     path = tmp_path / "plain.toml"
     cbkit.write_robot(cbkit.random_robot(3), path)

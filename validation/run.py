@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import sys
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -14,7 +13,7 @@ from cbkit.model import Robot
 from cbkit.robotfile import load_robot
 from cbkit.sweep import sweep_states
 
-from .engines import ENGINE_NAMES, EngineInfo
+from .engines import ENGINE_NAMES
 from .pinocchio_ref import PinocchioReference
 from .results import RobotReport, ThesisGap
 from .suite import CheckResult, robot_engines, run_checks

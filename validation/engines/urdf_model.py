@@ -21,7 +21,6 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-import yourdfpy
 from lxml import etree
 
 from cbkit.converters.urdf_reader import URDF_PARSER, parse_urdf
