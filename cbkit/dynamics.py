@@ -34,6 +34,7 @@ from .chain import chain_arrays
 from .kinematics import Kinematics, forward_kinematics
 from .model import JointType, Robot
 from .notation import skew
+from .result import Result, field
 from .state import gravity_payload, joint_state, split_by_joint
 
 __all__ = ["Dynamics", "LinkLoads", "inverse_dynamics", "rnea", "assemble_matrix_system", "link_loads", "generalized_forces"]
@@ -44,34 +45,13 @@ _METHODS = ("recursive", "matrix")
 _FORMULATIONS = ("exact", "thesis")
 
 
-class Dynamics:
-    """Joint wrenches and generalized forces for one or many states.
+class Dynamics(Result):
+    """Joint wrenches and generalized forces for one or many states (a result: compares
+    by identity)."""
 
-    A result: it holds arrays and compares by identity.
-    """
-
-    __slots__ = ("_tau", "_forces", "_moments")
-
-    def __init__(self, tau: np.ndarray, forces: np.ndarray, moments: np.ndarray) -> None:
-        self._tau, self._forces, self._moments = tau, forces, moments
-
-    @property
-    def tau(self) -> np.ndarray:
-        """Generalized forces, shape (..., dof) [N m for an angle, N for h]."""
-        return self._tau
-
-    @property
-    def forces(self) -> np.ndarray:
-        """F_i on link i from link i-1 (the base for i = 1), shape (..., n, 3), base frame [N]."""
-        return self._forces
-
-    @property
-    def moments(self) -> np.ndarray:
-        """M_i on link i from link i-1, about J_i, shape (..., n, 3), base frame [N m]."""
-        return self._moments
-
-    def __repr__(self) -> str:
-        return f"Dynamics(tau shape {self._tau.shape}, forces shape {self._forces.shape})"
+    tau = field("Generalized forces, shape (..., dof) [N m for an angle, N for h].")
+    forces = field("F_i on link i from link i-1 (the base for i = 1), shape (..., n, 3), base frame [N].")
+    moments = field("M_i on link i from link i-1, about J_i, shape (..., n, 3), base frame [N m].")
 
 
 @dataclass(frozen=True, eq=False)

@@ -71,18 +71,35 @@ def write_bytes_atomic(path, data: bytes) -> Path:
 
 @contextmanager
 def _interrupts_deferred():
-    """Hold SIGINT and SIGTERM back (POSIX, main thread) while a file is created, written
-    and renamed: a Ctrl-C between ``mkstemp`` and the ``try`` that removes its file, or
-    inside that clean-up, would leave the temporary file behind. The signal arrives,
-    and raises, as soon as the file is in place."""
+    """Hold Ctrl-C and SIGTERM back while a file is created, written and renamed: a
+    signal between ``mkstemp`` and the ``try`` that removes its file, or inside that
+    clean-up, would leave the temporary file behind. The Python handlers are swapped for
+    one that only records the signal (masking the signal in this thread would not do:
+    the process's other threads, numba's among them, can receive it); the first signal
+    recorded goes to the previous handler as soon as the file is in place. Main thread
+    only (signal handlers live there); elsewhere a no-op."""
+    import os
     import signal
     import threading
 
-    if not hasattr(signal, "pthread_sigmask") or threading.current_thread() is not threading.main_thread():
+    if threading.current_thread() is not threading.main_thread():
         yield
         return
-    old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
+    caught: list[tuple[int, object]] = []
+    previous = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+    for s in previous:
+        signal.signal(s, lambda signum, frame: caught.append((signum, frame)))
     try:
         yield
     finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+        if caught:
+            signum, frame = caught[0]
+            handler = previous[signum]
+            if callable(handler):
+                handler(signum, frame)
+            elif handler == signal.SIG_DFL:
+                if signum == signal.SIGINT:
+                    raise KeyboardInterrupt
+                os.kill(os.getpid(), signum)

@@ -18,42 +18,27 @@ first to converge stops its target's others, and per target the best pose wins.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 
 import numpy as np
 
 from .errors import InputError
 from .kinematics import frame_index, forward_kinematics, jacobian
 from .model import Robot
+from .result import Result, field
 from .state import joint_state
 
 __all__ = ["IKResult", "inverse_kinematics"]
 
 
-@dataclass(frozen=True, eq=False)
-class IKResult:
-    """Inverse-kinematics solutions for a batch of targets.
+class IKResult(Result):
+    """Inverse-kinematics solutions for a batch of targets (a result: compares by identity)."""
 
-    Attributes
-    ----------
-    q : ndarray, shape (..., dof)
-        Best joint values found per target [rad or m], within the limits.
-    converged : ndarray of bool, shape (...)
-        Position error <= the position tolerance and (for pose targets) orientation
-        error <= the orientation tolerance.
-    position_error : ndarray, shape (...)
-        ``|p_target - p(q)|`` [m].
-    orientation_error : ndarray, shape (...)
-        Angle of ``R_target R(q)^T`` [rad]; zero for point targets.
-    iterations : ndarray of int, shape (...)
-        Iterations the winning seed took.
-    """
-
-    q: np.ndarray
-    converged: np.ndarray
-    position_error: np.ndarray
-    orientation_error: np.ndarray
-    iterations: np.ndarray
+    q = field("Best joint values found per target, shape (..., dof) [rad or m], within the limits.")
+    converged = field("Whether each target was reached, bool, shape (...): position error <= the position "
+                      "tolerance and (for pose targets) orientation error <= the orientation tolerance.")
+    position_error = field("``|p_target - p(q)|``, shape (...), base frame [m].")
+    orientation_error = field("Angle of ``R_target R(q)^T``, shape (...) [rad]; zero for point targets.")
+    iterations = field("Iterations the winning seed took, int, shape (...).")
 
     @property
     def residual(self) -> np.ndarray:

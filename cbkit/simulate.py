@@ -16,38 +16,26 @@ Batches of initial states integrate together as one system (one shared step size
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
 
 import numpy as np
 
 from .errors import InputError
 from .model import Robot
+from .result import Result, field
 from .rigid_body import forward_dynamics, kinetic_energy, potential_energy
 from .state import joint_state
 
 __all__ = ["Simulation", "simulate"]
 
 
-@dataclass(frozen=True, eq=False)
-class Simulation:
-    """A simulated motion.
+class Simulation(Result):
+    """A simulated motion (a result: compares by identity)."""
 
-    Attributes
-    ----------
-    t : ndarray, shape (T,)
-        Times [s], 0 to the duration in steps of ``dt``.
-    q, qd : ndarray, shape (T, ..., dof)
-        Joint values [rad or m] and rates [rad/s or m/s] at those times.
-    kinetic, potential : ndarray, shape (T, ...)
-        Kinetic and gravitational potential energy [J] (potential zero at z = 0 of the
-        base frame).
-    """
-
-    t: np.ndarray
-    q: np.ndarray
-    qd: np.ndarray
-    kinetic: np.ndarray
-    potential: np.ndarray
+    t = field("Times, shape (T,) [s], 0 to the duration in steps of ``dt``.")
+    q = field("Joint values at those times, shape (T, ..., dof) [rad or m].")
+    qd = field("Joint rates at those times, shape (T, ..., dof) [rad/s or m/s].")
+    kinetic = field("Kinetic energy, shape (T, ...) [J].")
+    potential = field("Gravitational potential energy, shape (T, ...) [J], zero at z = 0 of the base frame.")
 
     @property
     def energy(self) -> np.ndarray:

@@ -16,7 +16,8 @@ from __future__ import annotations
 import csv
 import io
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
+from types import MappingProxyType
 from pathlib import Path
 from typing import Any
 
@@ -26,6 +27,7 @@ from .errors import InputError
 from .files import write_text_atomic
 from .kinematics import forward_kinematics
 from .model import Robot
+from .result import Result, field
 
 #: states of the revolved curves at the most: each holds its frames (a few kB), so 2e6 is
 #: a few GB; the thesis' figures need about 1e4
@@ -45,64 +47,32 @@ class View:
     section: tuple[float, float]
 
 
-@dataclass(frozen=True, eq=False)
-class Curve:
-    """One numbered curve of the curve table, evaluated.
+class Curve(Result):
+    """One numbered curve of the curve table, evaluated (a result: compares by identity)."""
 
-    Attributes
-    ----------
-    number : int
-        1-based, as in the thesis' table.
-    variable : str
-        The sweeping variable.
-    values : ndarray, shape (N,)
-        Its values [rad or m].
-    q : ndarray, shape (N, dof)
-    positions, velocities, accelerations : ndarray, shape (N, 3)
-        End effector, base frame [m, m/s, m/s^2], at the curve-table base rotation.
-    """
-
-    number: int
-    variable: str
-    values: np.ndarray
-    q: np.ndarray
-    positions: np.ndarray
-    velocities: np.ndarray
-    accelerations: np.ndarray
+    number = field("1-based, as in the thesis' table, int.")
+    variable = field("The sweeping variable's name, str.")
+    values = field("Its values along the curve, shape (N,) [rad or m].")
+    q = field("Joint values along the curve, shape (N, dof) [rad or m].")
+    positions = field("End-effector point, shape (N, 3), base frame [m], at the curve-table base rotation.")
+    velocities = field("End-effector velocity, shape (N, 3), base frame [m/s].")
+    accelerations = field("End-effector acceleration, shape (N, 3), base frame [m/s^2].")
 
 
-@dataclass(frozen=True, eq=False)
-class KinematicSpaces:
-    """The curves and their revolution about the base axis.
+class KinematicSpaces(Result):
+    """The curves and their revolution about the base axis (a result: compares by identity)."""
 
-    Attributes
-    ----------
-    robot : Robot
-    curves : list of Curve
-    base_index : int
-        Index in ``q`` of the base variable.
-    angles : ndarray, shape (M,)
-        Base rotations of the section [rad].
-    revolved_positions, revolved_velocities, revolved_accelerations :
-        ndarray, shape (n_curves, M, N, 3): every curve at every base rotation.
-    projections : tuple of str
-        The planar projections to draw ("xz", "yz", "xy"); the thesis' panels a, b, c.
-    figures : mapping of str to str
-        The thesis' figure number of each space's projections (``workspace``,
-        ``velocity``, ``acceleration``), e.g. "2.5"; empty for a robot with none.
-    views : tuple of View
-    """
-
-    robot: Robot
-    curves: list[Curve]
-    base_index: int
-    angles: np.ndarray
-    revolved_positions: np.ndarray
-    revolved_velocities: np.ndarray
-    revolved_accelerations: np.ndarray
-    projections: tuple[str, ...]
-    views: tuple[View, ...]
-    figures: dict = field(default_factory=dict)
+    robot = field("The robot (Robot).")
+    curves = field("The evaluated curves (list of Curve).")
+    base_index = field("Index in ``q`` of the base variable, int.")
+    angles = field("Base rotations of the section, shape (M,) [rad].")
+    revolved_positions = field("Every curve at every base rotation, shape (n_curves, M, N, 3), base frame [m].")
+    revolved_velocities = field("Their velocities, shape (n_curves, M, N, 3), base frame [m/s].")
+    revolved_accelerations = field("Their accelerations, shape (n_curves, M, N, 3), base frame [m/s^2].")
+    projections = field("The planar projections to draw (\"xz\", \"yz\", \"xy\"): the thesis' panels a, b, c.")
+    views = field("The 3-D views to draw (tuple of View).")
+    figures = field("The thesis' figure number of each space's projections (``workspace``, ``velocity``, "
+                    "``acceleration``), e.g. \"2.5\"; empty for a robot with none.", default=MappingProxyType({}))
 
 
 def _si(robot: Robot, variable: str, value: float) -> float:

@@ -12,44 +12,30 @@ from __future__ import annotations
 
 import csv
 import io
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from .dynamics import Dynamics, inverse_dynamics
+from .dynamics import inverse_dynamics
 from .errors import InputError
 from .files import write_text_atomic
 from .model import Robot
+from .result import Result, field
 
 __all__ = ["Sweep", "sweep_states", "sweep_pose", "dynamic_sweep", "write_sweep_csv", "resolve_variable",
            "sweep_figure_numbers"]
 
 
-@dataclass(frozen=True, eq=False)
-class Sweep:
-    """A dynamic sweep's states and results.
+class Sweep(Result):
+    """A dynamic sweep's states and results (a result: compares by identity)."""
 
-    Attributes
-    ----------
-    robot : Robot
-    variable : str
-        Name of the moving variable (``theta3``, ``h3``, ``phi1``).
-    index : int
-        Its index in ``q``.
-    q, qd, qdd : ndarray, shape (steps, dof)
-        States [rad or m, /s, /s^2].
-    dynamics : Dynamics
-        Results at every state.
-    """
-
-    robot: Robot
-    variable: str
-    index: int
-    q: np.ndarray
-    qd: np.ndarray
-    qdd: np.ndarray
-    dynamics: Dynamics
+    robot = field("The robot swept (Robot).")
+    variable = field("Name of the moving variable (``theta3``, ``h3``, ``phi1``), str.")
+    index = field("Its index in ``q``, int.")
+    q = field("Joint values at each step, shape (steps, dof) [rad or m].")
+    qd = field("Joint rates at each step, shape (steps, dof) [rad/s or m/s].")
+    qdd = field("Joint accelerations at each step, shape (steps, dof) [rad/s^2 or m/s^2].")
+    dynamics = field("Inverse dynamics at every state (Dynamics: tau, forces, moments; base frame).")
 
     @property
     def values(self) -> np.ndarray:

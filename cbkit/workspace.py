@@ -14,7 +14,6 @@ link length.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
 
 import numpy as np
 
@@ -22,6 +21,7 @@ from .backend import compiled_kernels
 from .chain import chain_arrays
 from .errors import InputError
 from .model import JointType, Robot
+from .result import Result, field
 from .kinematics import forward_kinematics
 from .state import joint_state
 
@@ -86,45 +86,20 @@ def maximum_reach(robot: Robot, q_start: np.ndarray) -> tuple[float, np.ndarray]
     return -neg(best), best
 
 
-@dataclass(frozen=True, eq=False)
-class WorkspaceSample:
-    """Result of :func:`sample_workspace`.
+class WorkspaceSample(Result):
+    """Result of :func:`sample_workspace` (compares by identity)."""
 
-    Attributes
-    ----------
-    points : ndarray, shape (K, 3)
-        Up to ``keep`` of the sampled end-effector points [m] (for plots).
-    samples : int
-    voxel : float
-        Edge of the voxels [m].
-    convergence : list of (int, float)
-        Volume estimate [m^3] after each sample count.
-    volume : float
-        Volume estimate with every sample [m^3]: the mean of ``volume_bounds``.
-    volume_bounds : (float, float)
-        Interior voxels only, and every occupied voxel [m^3].
-    hull_volume : float
-        Convex hull of every sample [m^3], an upper bound.
-    reach : float
-        Maximum distance from J_1 [m], refined by an optimiser.
-    reach_q : ndarray, shape (dof,)
-    link_length : float
-        :func:`total_link_length` [m].
-    lee_yang : float
-        ``volume / link_length**3``.
-    """
-
-    points: np.ndarray
-    samples: int
-    voxel: float
-    convergence: list[tuple[int, float]]
-    volume: float
-    volume_bounds: tuple[float, float]
-    hull_volume: float
-    reach: float
-    reach_q: np.ndarray
-    link_length: float
-    lee_yang: float
+    points = field("Up to ``keep`` of the sampled end-effector points, shape (K, 3), base frame [m] (for plots).")
+    samples = field("Joint configurations sampled, int.")
+    voxel = field("Edge of the voxels [m].")
+    convergence = field("Volume estimate [m^3] after each sample count, list of (int, float).")
+    volume = field("Volume estimate with every sample [m^3]: the mean of ``volume_bounds``.")
+    volume_bounds = field("Interior voxels only, and every occupied voxel, (float, float) [m^3].")
+    hull_volume = field("Convex hull of every sample [m^3], an upper bound.")
+    reach = field("Maximum distance from J_1 [m], refined by an optimiser.")
+    reach_q = field("The joint values of that reach, shape (dof,) [rad or m].")
+    link_length = field(":func:`total_link_length` [m].")
+    lee_yang = field("Lee and Yang's index, ``volume / link_length**3`` (dimensionless).")
 
 
 _SHIFT = (1 << 42, 1 << 21, 1)  # packing of non-negative voxel indices into one int64

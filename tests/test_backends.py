@@ -163,3 +163,26 @@ def test_results_compare_by_identity_and_robots_hash():
     for name in FIELDS:  # every field is a documented property: shape, frame, unit
         doc = getattr(type(k), name).__doc__
         assert doc and "shape" in doc and "[" in doc, name
+
+
+def test_result_objects_are_immutable_with_documented_fields():
+    from cbkit.ik import IKResult
+    from cbkit.result import Result
+    from cbkit.simulate import Simulation
+    from cbkit.spaces import Curve, KinematicSpaces
+    from cbkit.sweep import Sweep
+    from cbkit.workspace import WorkspaceSample
+
+    d = cbkit.Dynamics(np.zeros(2), forces=np.ones((1, 3)), moments=np.full((1, 3), 2.0))
+    assert d.forces[0, 0] == 1.0 and d.moments[0, 0] == 2.0 and d.tau.shape == (2,)
+    with pytest.raises(AttributeError, match="immutable"):
+        d.tau = np.ones(2)
+    with pytest.raises(TypeError):
+        cbkit.Dynamics(np.zeros(2), np.zeros(2))  # a field missing
+    for cls in (cbkit.Dynamics, IKResult, Simulation, Sweep, Curve, KinematicSpaces, WorkspaceSample):
+        assert issubclass(cls, Result)
+        for name in cls._fields:
+            prop = getattr(cls, name)
+            assert isinstance(prop, property) and prop.__doc__, (cls.__name__, name)
+    spaces = cbkit.kinematic_spaces(cbkit.load_robot("unimate_2000"), resolution=3, revolutions=2)
+    assert dict(spaces.figures) == {"workspace": "2.20", "velocity": "2.21", "acceleration": "2.22"}
