@@ -16,7 +16,6 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from . import __version__
 from .errors import CBKitError, InputError
 
 if TYPE_CHECKING:
@@ -483,7 +482,9 @@ def _add_state_args(p: argparse.ArgumentParser) -> None:
 
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="cbkit", description="Kinematics and dynamics of robots in C-B notation (Donoso 1992).")
-    parser.add_argument("--version", action="version", version=f"cbkit {__version__}")
+    import cbkit  # the version comes from the package metadata, read here, after main() holds Ctrl-C
+
+    parser.add_argument("--version", action="version", version=f"cbkit {cbkit.__version__}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     p = sub.add_parser("robots", help="list the bundled robots")
