@@ -1,5 +1,5 @@
 """Regression testing of a user's own robots: baselines for any model, `cbkit check`,
-`cbkit diff`, `cbkit.testing` and the pytest plugin, on real arms."""
+`cbkit diff`, `cbkit.validation.testing` and the pytest plugin, on real arms."""
 
 from __future__ import annotations
 
@@ -17,7 +17,7 @@ import cbkit
 from cbkit.cli import main
 from cbkit.converters.example_robots import example_robot_urdf
 from cbkit.converters.urdf import frame_link_name, from_urdf, to_urdf
-from cbkit.testing import assert_dynamics_unchanged
+from cbkit.validation.testing import assert_dynamics_unchanged
 from cbkit.validation.baselines import default_baseline_dir
 from cbkit.validation.diff import diff_robots
 from cbkit.validation.regression import baseline_record, model_hash, read_baseline_file

@@ -2,8 +2,8 @@
 
 It adds the option ``--cbkit-update-baselines`` (rewrite every baseline a test checks,
 on purpose) and the fixture ``cbkit_regression``, whose methods are
-:func:`cbkit.testing.assert_dynamics_unchanged` and
-:func:`cbkit.testing.assert_engines_agree`::
+:func:`cbkit.validation.testing.assert_dynamics_unchanged` and
+:func:`cbkit.validation.testing.assert_engines_agree`::
 
     def test_my_arm(cbkit_regression):
         cbkit_regression.assert_dynamics_unchanged("my_arm.urdf", "baselines/my_arm.json", tip_link="tool0")
@@ -22,20 +22,20 @@ def pytest_addoption(parser):
 
 
 class Regression:
-    """The assertions of :mod:`cbkit.testing`, updating baselines when pytest was given
+    """The assertions of :mod:`cbkit.validation.testing`, updating baselines when pytest was given
     ``--cbkit-update-baselines``."""
 
     def __init__(self, update: bool):
         self.update = update
 
     def assert_dynamics_unchanged(self, model, baseline, **kwargs):
-        from cbkit.testing import assert_dynamics_unchanged
+        from cbkit.validation.testing import assert_dynamics_unchanged
 
         kwargs.setdefault("update", self.update or None)
         return assert_dynamics_unchanged(model, baseline, **kwargs)
 
     def assert_engines_agree(self, model, **kwargs):
-        from cbkit.testing import assert_engines_agree
+        from cbkit.validation.testing import assert_engines_agree
 
         return assert_engines_agree(model, **kwargs)
 

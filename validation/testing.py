@@ -1,13 +1,13 @@
 """Assertions for a user's own tests: did my robot's kinematics or dynamics change, and
 do the engines still agree on it?
 
-For pytest the plugin (:mod:`cbkit.pytest_plugin`, registered through the ``pytest11``
+For pytest the plugin (:mod:`cbkit.validation.pytest_plugin`, registered through the ``pytest11``
 entry point) adds ``--cbkit-update-baselines`` and the fixture ``cbkit_regression``; these
 functions serve any other test runner. A failure raises ``AssertionError`` with the table
 ``cbkit check`` prints (quantity, joint or link, worst state, old and new value).
 
-This module sits at the command line's level: it uses the validation (baselines,
-engines) the way ``cbkit check`` and ``cbkit compare`` do.
+It belongs to the validation layer: it uses the baselines and the engines the way
+``cbkit check`` and ``cbkit compare`` do.
 """
 
 from __future__ import annotations
@@ -15,9 +15,10 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from .converters.models import is_urdf, load_model
-from .validation.engines import ENGINE_NAMES
-from .validation.regression import (
+from cbkit.converters.models import is_urdf, load_model
+
+from .engines import ENGINE_NAMES
+from .regression import (
     BaselineError,
     baseline_record,
     check_baseline_file,
@@ -87,8 +88,8 @@ def assert_engines_agree(model, engines=ENGINE_NAMES, base_link: str | None = No
         Any pair beyond tolerance, or an engine that cannot load the file; the message
         is ``cbkit compare``'s report with the diagnosis.
     """
-    from .converters.urdf import frame_link_name, to_urdf
-    from .validation.compare import compare_urdf, comparison_markdown
+    from cbkit.converters.urdf import frame_link_name, to_urdf
+    from .compare import compare_urdf, comparison_markdown
 
     if is_urdf(model):
         c = compare_urdf(model, base_link, tip_link, engines=engines, states=states, seed=seed)
