@@ -338,7 +338,8 @@ def rnea_one(ints, L, work, g, mp, q, qd, qdd, tau, F, M):
 @nb.njit(nb.boolean(_INTS, _LINKS, _WORK, nb.float64, nb.float64, _VEC, _VEC, _VEC, _VEC), cache=True)
 def rnea_tau_one(ints, L, work, g, mp, q, qd, qdd, tau):
     """:func:`rnea_one` without the wrenches: tau (dof,) alone."""
-    return _one_state(ints, L, work, g, mp, q, qd, qdd, tau, np.empty((0, 3)), np.empty((0, 3)), False)
+    unused = work[0]  # the wrenches' place, never written (keep=False): no allocation
+    return _one_state(ints, L, work, g, mp, q, qd, qdd, tau, unused, unused, False)
 
 
 @nb.njit(cache=True, inline="always")

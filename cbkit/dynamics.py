@@ -35,7 +35,7 @@ from .kinematics import Kinematics, forward_kinematics
 from .model import JointType, Robot
 from .notation import skew
 from .result import Result, field
-from .state import gravity_payload, joint_state, split_by_joint
+from .state import flat_states, gravity_payload, joint_state, split_by_joint
 
 __all__ = ["Dynamics", "LinkLoads", "inverse_dynamics", "rnea", "assemble_matrix_system", "link_loads", "generalized_forces"]
 
@@ -442,10 +442,9 @@ def _recursive_exact(robot, q, qd, qdd, gravity, payload, backend, wrenches):
         tau = generalized_forces(robot, k, forces, moments)
         return Dynamics(tau, forces, moments) if wrenches else tau
     g, mp = gravity_payload(robot, gravity, payload)
-    batch, dof = q.shape[:-1], robot.dof
-    flat = (np.ascontiguousarray(a.reshape(-1, dof)) for a in (q, qd, qdd))
+    batch, flat = flat_states(q, qd, qdd)
     tau, forces, moments = kernels.rnea(chain_arrays(robot), g, mp, *flat, wrenches=wrenches)
-    tau = tau.reshape(batch + (dof,))
+    tau = tau.reshape(batch + (robot.dof,))
     if not wrenches:
         return tau
     return Dynamics(tau, forces.reshape(batch + forces.shape[1:]), moments.reshape(batch + moments.shape[1:]))

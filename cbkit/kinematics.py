@@ -51,10 +51,14 @@ class Kinematics:
     def __repr__(self) -> str:
         return f"Kinematics(frames shape {self._frames.shape})"
 
-    def _get(self, name: str) -> np.ndarray:
+    def _data(self) -> dict[str, np.ndarray]:
+        """The derived quantities, computed on first use."""
         if self._cache is None:
             self._cache = self._derived()
-        return self._cache[name]
+        return self._cache
+
+    def _get(self, name: str) -> np.ndarray:
+        return self._data()[name]
 
     @property
     def frames(self) -> np.ndarray:
@@ -92,24 +96,22 @@ class Kinematics:
     @property
     def frames_dot(self) -> np.ndarray:
         """First time derivative of ``frames`` (eq. 2.24), shape (..., n+1, 4, 4) [/s, m/s]."""
-        if self._cache is None:
-            self._cache = self._derived()
-        if "frames_dot" not in self._cache:
-            self._cache["frames_dot"] = _homogeneous(skew(self.frame_angular_velocities) @ self._frames[..., :3, :3],
+        data = self._data()
+        if "frames_dot" not in data:
+            data["frames_dot"] = _homogeneous(skew(self.frame_angular_velocities) @ self._frames[..., :3, :3],
                                                      self.velocities, 0.0)
-        return self._cache["frames_dot"]
+        return data["frames_dot"]
 
     @property
     def frames_ddot(self) -> np.ndarray:
         """Second time derivative of ``frames`` (eq. 2.30), shape (..., n+1, 4, 4)
         [/s^2, m/s^2]."""
-        if self._cache is None:
-            self._cache = self._derived()
-        if "frames_ddot" not in self._cache:
+        data = self._data()
+        if "frames_ddot" not in data:
             W = skew(self.frame_angular_velocities)
-            self._cache["frames_ddot"] = _homogeneous(
+            data["frames_ddot"] = _homogeneous(
                 (skew(self.frame_angular_accelerations) + W @ W) @ self._frames[..., :3, :3], self.accelerations, 0.0)
-        return self._cache["frames_ddot"]
+        return data["frames_ddot"]
 
     @property
     def link_frames(self) -> np.ndarray:

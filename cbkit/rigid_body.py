@@ -21,19 +21,13 @@ from .dynamics import rnea
 from .errors import InputError
 from .kinematics import forward_kinematics
 from .model import Robot
-from .state import gravity_payload, joint_state, unit_batch
+from .state import flat_states, gravity_payload, joint_state, unit_batch
 
 __all__ = ["mass_matrix", "bias_forces", "gravity_torques", "forward_dynamics", "kinetic_energy", "potential_energy"]
 
 
 def _id(robot: Robot, q, qd, qdd, gravity, payload, backend="auto") -> np.ndarray:
     return rnea(robot, q, qd, qdd, gravity=gravity, payload=payload, backend=backend)
-
-
-def _flat(robot: Robot, *arrays):
-    """(N, dof) C-contiguous copies for the kernels, and the batch shape."""
-    dof = robot.dof
-    return arrays[0].shape[:-1], [np.ascontiguousarray(a.reshape(-1, dof)) for a in arrays]
 
 
 def mass_matrix(robot: Robot, q, *, payload: float | None = None, backend: str = "auto") -> np.ndarray:
@@ -71,7 +65,7 @@ def mass_matrix(robot: Robot, q, *, payload: float | None = None, backend: str =
     dof = robot.dof
     kernels = compiled_kernels(backend)
     if kernels is not None:
-        batch, (Q,) = _flat(robot, q)
+        batch, (Q,) = flat_states(q)
         return kernels.mass_matrix(chain_arrays(robot), mp, Q).reshape(batch + (dof, dof))
     batch = q.shape[:-1]
     Q, E = unit_batch(q)
@@ -161,7 +155,7 @@ def forward_dynamics(robot: Robot, q, qd, tau, *, gravity: float | None = None, 
     singular = InputError(f"{robot.name}: the mass matrix is singular (a joint moves no mass or inertia)")
     kernels = compiled_kernels(backend)
     if kernels is not None:
-        batch, flat = _flat(robot, q, qd, tau)
+        batch, flat = flat_states(q, qd, tau)
         qdd, ok = kernels.forward_dynamics(chain_arrays(robot), g, mp, *flat)
         if not ok.all():
             raise singular

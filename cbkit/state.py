@@ -9,7 +9,7 @@ import numpy as np
 from .errors import InputError
 from .model import Robot
 
-__all__ = ["joint_state", "split_by_joint", "unit_batch", "gravity_payload"]
+__all__ = ["joint_state", "split_by_joint", "unit_batch", "gravity_payload", "flat_states"]
 
 
 def _all_finite(arr: np.ndarray) -> bool:
@@ -75,6 +75,13 @@ def joint_state(robot: Robot, q, qd=None, qdd=None) -> tuple[np.ndarray, np.ndar
 def split_by_joint(robot: Robot, x: np.ndarray) -> list[np.ndarray]:
     """Split an array of shape (..., dof) into one (..., nvars) view per joint."""
     return [x[..., k : k + j.type.nvars] for k, j in zip(robot.offsets, robot.joints)]
+
+
+def flat_states(*arrays: np.ndarray) -> tuple[tuple[int, ...], list[np.ndarray]]:
+    """The leading batch shape of checked arrays of shape (..., dof), and each as an
+    (N, dof) C-contiguous array for the kernels (a view where it already is one)."""
+    dof = arrays[0].shape[-1]
+    return arrays[0].shape[:-1], [np.ascontiguousarray(a.reshape(-1, dof)) for a in arrays]
 
 
 def unit_batch(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
