@@ -31,7 +31,7 @@ __all__ = ["fk_frames", "rnea", "rnea_one", "rnea_tau_one", "mass_matrix", "forw
 
 R_, P_, S_, F_ = 0, 1, 2, 3  # cbkit.chain.JOINT_CODES
 PARALLEL_MIN = 4096  # states from which the two-thread kernels pay off
-WORK_ROWS = 18  # cbkit.chain.WORK_ROWS: rows of 3 floats a frame: frames 8, bodies 10
+WORK_ROWS = 20  # cbkit.chain.WORK_ROWS: rows of 3 floats a frame: frames 8, bodies 10, loads 2
 
 
 # The layout, as rows of 3 floats (cbkit.chain.FIELDS; the tests hold the two equal).
@@ -40,8 +40,13 @@ WORK_ROWS = 18  # cbkit.chain.WORK_ROWS: rows of 3 floats a frame: frames 8, bod
 KR, KT, RZ0, COM, IB, SCALARS = 0, 3, 4, 7, 8, 11
 # A frame of ``work`` (n+1, 17, 3): frame i's R (3 rows), origin p, angular velocity w,
 # origin velocity v, angular acceleration al, origin acceleration a; then body i's R (3
-# rows), w, al, centre of mass p, v, a, an S joint's body y axis, and the body origin.
-RF, PF, WF, VF, ALF, AF, RB, WB, ALB, PC, VC, AC, YV, PB = 0, 3, 4, 5, 6, 7, 8, 11, 12, 13, 14, 15, 16, 17
+# rows), w, al, centre of mass p, v, a, an S joint's body y axis, and the body origin;
+# then the force and the moment (about the link's tip, frame i+1's origin) that the
+# joints hanging from link i and the payload exert on it, summed by the backward sweep.
+RF, PF, WF, VF, ALF, AF, RB, WB, ALB, PC, VC, AC, YV, PB, FA, MA = 0, 3, 4, 5, 6, 7, 8, 11, 12, 13, 14, 15, 16, 17, 18, 19
+# ``ints`` is (3 n,): joint codes, each joint's first index in q, each joint's parent link
+# (-1: the base). Joint i's frame is the tip frame of its parent, W[par[i] + 1]: a chain
+# is the tree whose parents are i - 1, and every kernel below walks trees.
 # Every array is indexed in place (A[i, row, c]), never sliced into views: a numba view
 # costs more than the arithmetic of a link.
 
@@ -105,11 +110,12 @@ def _mm(out, io, ro, A, ia, ra, B, ib, rb):
 
 
 @nb.njit(cache=True, inline="always")
-def _chain(jt, qoff, L, q, qd, qdd, W, with_com=True, rates=True):
-    """One state along the chain into ``work`` W: frames 0..n (R, p, w, v, al, a), bodies
+def _chain(jt, qoff, par, L, q, qd, qdd, W, with_com=True, rates=True):
+    """One state along the tree into ``work`` W: frames 0..n (R, p, w, v, al, a), bodies
     0..n-1 (R, w, al), centres of mass (p, v, a) unless ``with_com`` is False, and each S
-    joint's body y axis. Without ``rates`` only rotations and positions (qd, qdd unread;
-    the rows of rates are left as they were)."""
+    joint's body y axis. Joint i starts from its parent's tip frame W[par[i] + 1]; parents
+    come before their children, so one forward pass serves. Without ``rates`` only
+    rotations and positions (qd, qdd unread; the rows of rates are left as they were)."""
     n = jt.shape[0]
     zero = (0.0, 0.0, 0.0)
     for r in range(3):
@@ -119,17 +125,18 @@ def _chain(jt, qoff, L, q, qd, qdd, W, with_com=True, rates=True):
     for i in range(n):
         k = qoff[i]
         typ = jt[i]
-        z = _col(W, i, RF, 2)
-        w, al = _get(W, i, WF), _get(W, i, ALF)
-        p, v, a = _get(W, i, PF), _get(W, i, VF), _get(W, i, AF)
+        o = par[i] + 1  # the joint's frame
+        z = _col(W, o, RF, 2)
+        w, al = _get(W, o, WF), _get(W, o, ALF)
+        p, v, a = _get(W, o, PF), _get(W, o, VF), _get(W, o, AF)
         if typ == R_ or typ == S_:
             th, thd, thdd = q[k], qd[k], qdd[k]
             c, s = np.cos(th), np.sin(th)
             for r in range(3):  # R Rz(theta)
-                x, y = W[i, RF + r, 0], W[i, RF + r, 1]
+                x, y = W[o, RF + r, 0], W[o, RF + r, 1]
                 W[i, RB + r, 0] = c * x + s * y
                 W[i, RB + r, 1] = -s * x + c * y
-                W[i, RB + r, 2] = W[i, RF + r, 2]
+                W[i, RB + r, 2] = W[o, RF + r, 2]
             w1, al1 = zero, zero
             if rates:
                 w1 = _axpy(thd, z, w)
@@ -159,7 +166,7 @@ def _chain(jt, qoff, L, q, qd, qdd, W, with_com=True, rates=True):
             pb, vb, ab = p, v, a
         elif typ == P_:
             h, hd, hdd = q[k], qd[k], qdd[k]
-            _mm(W, i, RB, W, i, RF, L, i, RZ0)
+            _mm(W, i, RB, W, o, RF, L, i, RZ0)
             wbv, albv = w, al
             wtip, altip = w, al
             dz = (h * z[0], h * z[1], h * z[2])
@@ -174,7 +181,7 @@ def _chain(jt, qoff, L, q, qd, qdd, W, with_com=True, rates=True):
         else:  # F: the body frame is frame i
             for r in range(3):
                 for cc in range(3):
-                    W[i, RB + r, cc] = W[i, RF + r, cc]
+                    W[i, RB + r, cc] = W[o, RF + r, cc]
             wbv, albv = w, al
             wtip, altip = w, al
             pb, vb, ab = p, v, a
@@ -203,29 +210,36 @@ def _scratch(n):
 
 
 @nb.njit(cache=True, inline="always")
-def _backward(jt, qoff, L, g, mp, W, tau, F, M, keep):
+def _backward(jt, qoff, par, L, g, mp, W, tau, F, M, keep):
     """The backward sweep of one state: joint wrenches about J_i (into F, M (n, 3) when
-    ``keep``) and tau, from the end effector's payload to the base."""
+    ``keep``) and tau, from the leaves and the payload (on link n, at its tip) to the base.
+    Each link's wrench is added to its parent's sums (rows FA, MA): children have larger
+    indices than their parents, so one pass from the last link serves the whole tree."""
     n = jt.shape[0]
-    Fn = (mp * W[n, AF, 0], mp * W[n, AF, 1], mp * (W[n, AF, 2] + g))
-    Mn = (0.0, 0.0, 0.0)
+    for i in range(n):
+        for r in range(3):
+            W[i, FA, r] = 0.0
+            W[i, MA, r] = 0.0
+    W[n - 1, FA, 0], W[n - 1, FA, 1], W[n - 1, FA, 2] = mp * W[n, AF, 0], mp * W[n, AF, 1], mp * (W[n, AF, 2] + g)
     for i in range(n - 1, -1, -1):
+        o = par[i] + 1
         m = L[i, SCALARS, 1]
         f = (m * W[i, AC, 0], m * W[i, AC, 1], m * (W[i, AC, 2] + g))
         wl = _mtv(W, i, RB, _get(W, i, WB))  # body components
         al = _mtv(W, i, RB, _get(W, i, ALB))
         Iw = _mv(L, i, IB, wl)
         nw = _mv(W, i, RB, _axpy(1.0, _mv(L, i, IB, al), _cross(wl, Iw)))
+        Fn, Mn = _get(W, i, FA), _get(W, i, MA)
         Fi = _axpy(1.0, f, Fn)
-        r1 = (W[i + 1, PF, 0] - W[i, PF, 0], W[i + 1, PF, 1] - W[i, PF, 1], W[i + 1, PF, 2] - W[i, PF, 2])
-        rc = (W[i, PC, 0] - W[i, PF, 0], W[i, PC, 1] - W[i, PF, 1], W[i, PC, 2] - W[i, PF, 2])
+        r1 = (W[i + 1, PF, 0] - W[o, PF, 0], W[i + 1, PF, 1] - W[o, PF, 1], W[i + 1, PF, 2] - W[o, PF, 2])
+        rc = (W[i, PC, 0] - W[o, PF, 0], W[i, PC, 1] - W[o, PF, 1], W[i, PC, 2] - W[o, PF, 2])
         Mi = _axpy(1.0, nw, _axpy(1.0, _cross(rc, f), _axpy(1.0, _cross(r1, Fn), Mn)))
         if keep:
             F[i, 0], F[i, 1], F[i, 2] = Fi[0], Fi[1], Fi[2]
             M[i, 0], M[i, 1], M[i, 2] = Mi[0], Mi[1], Mi[2]
         typ = jt[i]
         k = qoff[i]
-        z = _col(W, i, RF, 2)
+        z = _col(W, o, RF, 2)
         if typ == R_:
             tau[k] = _dot(Mi, z)
         elif typ == P_:
@@ -233,7 +247,10 @@ def _backward(jt, qoff, L, g, mp, W, tau, F, M, keep):
         elif typ == S_:
             tau[k] = _dot(Mi, z)
             tau[k + 1] = _dot((Mi[0] - Mn[0], Mi[1] - Mn[1], Mi[2] - Mn[2]), _get(W, i, YV))
-        Fn, Mn = Fi, Mi
+        if o > 0:  # into the parent's sums: about its tip, which is J_i
+            for r in range(3):
+                W[o - 1, FA, r] += Fi[r]
+                W[o - 1, MA, r] += Mi[r]
 
 
 @nb.njit(cache=True, inline="always")
@@ -253,11 +270,11 @@ def _fk_range(start, stop, ints, L, q, qd, qdd, H, X, Wf, Hb, Bw, C):
     into Wf, the body frames into Hb (4x4), the bodies' w, al into Bw and the centres of
     mass' p, v, a into C."""
     n = L.shape[0]
-    jt, qoff = ints[:n], ints[n:]
+    jt, qoff, par = ints[:n], ints[n:2 * n], ints[2 * n:]
     keep = Hb.shape[0] > 0
     W = _scratch(n)
     for s in range(start, stop):
-        _chain(jt, qoff, L, q[s], qd[s], qdd[s], W, keep)
+        _chain(jt, qoff, par, L, q[s], qd[s], qdd[s], W, keep)
         for i in range(n + 1):
             _homogeneous(H, s, i, W, i, RF, PF)
             for r in range(3):
@@ -283,13 +300,13 @@ def _fk_parallel(chunks, ints, L, q, qd, qdd, H, X, Wf, Hb, Bw, C):
 @nb.njit(cache=True)
 def _rnea_range(start, stop, ints, L, g, mp, q, qd, qdd, tau, F, M):
     n = L.shape[0]
-    jt, qoff = ints[:n], ints[n:]
+    jt, qoff, par = ints[:n], ints[n:2 * n], ints[2 * n:]
     W = _scratch(n)
     keep = F.shape[0] > 0
     none = np.empty((0, 3))
     for s in range(start, stop):
-        _chain(jt, qoff, L, q[s], qd[s], qdd[s], W)
-        _backward(jt, qoff, L, g, mp, W, tau[s], F[s] if keep else none, M[s] if keep else none, keep)
+        _chain(jt, qoff, par, L, q[s], qd[s], qdd[s], W)
+        _backward(jt, qoff, par, L, g, mp, W, tau[s], F[s] if keep else none, M[s] if keep else none, keep)
 
 
 @nb.njit(cache=True, parallel=True)
@@ -310,9 +327,9 @@ def _one_state(ints, L, work, g, mp, q, qd, qdd, tau, F, M, keep):
     for k in range(dof):
         if not (np.isfinite(q[k]) and np.isfinite(qd[k]) and np.isfinite(qdd[k])):
             return False
-    jt, qoff = ints[:n], ints[n:]
-    _chain(jt, qoff, L, q, qd, qdd, work)
-    _backward(jt, qoff, L, g, mp, work, tau, F, M, keep)
+    jt, qoff, par = ints[:n], ints[n:2 * n], ints[2 * n:]
+    _chain(jt, qoff, par, L, q, qd, qdd, work)
+    _backward(jt, qoff, par, L, g, mp, work, tau, F, M, keep)
     return True
 
 
@@ -388,39 +405,45 @@ def _link_inertia(i, L, mp, W, I, j):
 
 
 @nb.njit(cache=True, inline="always")
-def _mass_matrix(jt, qoff, L, mp, W, cm, ch, cI, Iown, D, f, diag, Mout):
+def _mass_matrix(jt, qoff, par, L, mp, W, cm, ch, cI, Iown, D, f, diag, Mout):
     """The joint-space mass matrix of one state, a composite-rigid-body algorithm in
     base-frame components about the base origin.
 
-    Composite i holds links i..n and the payload (a point on link n at J_{n+1}). A
-    variable j of joint i moves composite i rigidly with the unit twist S_j (R and an S
-    joint's theta: rotation about z_i through J_i; P: translation along z_i), so its
-    momentum is f_j = Ic_i S_j. An S joint's phi is not a rigid motion of the subtree
-    (eq. 2.10): it turns link i alone about its body y axis through J_i (twist T_a) and
-    translates links i+1..n with y x (J_{i+1} - J_i) (twist T_b), so
-    f_phi = I_i T_a + Ic_{i+1} T_b. For k < j every body that j moves is past joint k's
-    own link or rigid with it, so M_kj = D_k . f_j with D_k the twist k gives those
-    bodies (S_k, or T_b for a phi); the diagonal of a phi is T_a . I_i T_a + T_b . Ic_{i+1} T_b.
+    Composite i holds link i and every link below it in the tree, with the payload (a
+    point on link n at its tip) where link n is among them. A variable j of joint i moves
+    composite i rigidly with the unit twist S_j (R and an S joint's theta: rotation about
+    z_i through J_i; P: translation along z_i), so its momentum is f_j = Ic_i S_j. An S
+    joint's phi is not a rigid motion of the subtree (eq. 2.10): it turns link i alone
+    about its body y axis through J_i (twist T_a) and translates the composites of its
+    children with y x (J_{i+1} - J_i) (twist T_b), so f_phi = I_i T_a + sum_c Ic_c T_b.
+    For k a variable of joint i's ancestors (or of joint i before j) every body that j
+    moves is below joint k's own link or rigid with it, so M_kj = D_k . f_j with D_k the
+    twist k gives those bodies (S_k, or T_b for a phi); the diagonal of a phi is
+    T_a . I_i T_a + T_b . sum_c Ic_c T_b. Variables of joints on different branches
+    move no common body: M_kj = 0.
     """
     n = jt.shape[0]
     dof = Mout.shape[0]
-    for i in range(n - 1, -1, -1):  # composites, from the tip
+    for i in range(n):  # each link alone
         m, h = _link_inertia(i, L, mp, W, cI, i)
         cm[i] = m
         ch[i, 0], ch[i, 1], ch[i, 2] = h[0], h[1], h[2]
-        if i + 1 < n:
-            cm[i] += cm[i + 1]
+    for i in range(n - 1, 0, -1):  # composites, from the leaves: children come after parents
+        p = par[i]
+        if p >= 0:
+            cm[p] += cm[i]
             for r in range(3):
-                ch[i, r] += ch[i + 1, r]
+                ch[p, r] += ch[i, r]
                 for k in range(3):
-                    cI[i, r, k] += cI[i + 1, r, k]
+                    cI[p, r, k] += cI[i, r, k]
     for i in range(n):
         typ = jt[i]
         if typ == F_:
             continue
         j = qoff[i]
-        p = _get(W, i, PF)
-        z = _col(W, i, RF, 2)
+        o = par[i] + 1
+        p = _get(W, o, PF)
+        z = _col(W, o, RF, 2)
         if typ == P_:
             w, v = (0.0, 0.0, 0.0), z
         else:
@@ -437,22 +460,37 @@ def _mass_matrix(jt, qoff, L, mp, W, cm, ch, cI, Iown, D, f, diag, Mout):
             wt, vt = (0.0, 0.0, 0.0), _cross(y, d)
             m_own, h_own = _link_inertia(i, L, mp, W, Iown, 0)
             La, pa = _apply(m_own, h_own, Iown, 0, wa, va)
-            if i + 1 < n:
-                Lb, pb = _apply(cm[i + 1], (ch[i + 1, 0], ch[i + 1, 1], ch[i + 1, 2]), cI, i + 1, wt, vt)
-            else:
-                Lb, pb = (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
+            Lb, pb = (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
+            for c in range(i + 1, n):
+                if par[c] == i:
+                    Lc, pc = _apply(cm[c], (ch[c, 0], ch[c, 1], ch[c, 2]), cI, c, wt, vt)
+                    Lb, pb = _axpy(1.0, Lc, Lb), _axpy(1.0, pc, pb)
             D[j, 0], D[j, 1], D[j, 2], D[j, 3], D[j, 4], D[j, 5] = 0.0, 0.0, 0.0, vt[0], vt[1], vt[2]
             for r in range(3):
                 f[j, r] = La[r] + Lb[r]
                 f[j, 3 + r] = pa[r] + pb[r]
             diag[j] = _pair(wa, va, La, pa) + _pair(wt, vt, Lb, pb)
     for j in range(dof):
-        Mout[j, j] = diag[j]
-        for k in range(j):
-            v = (D[k, 0] * f[j, 0] + D[k, 1] * f[j, 1] + D[k, 2] * f[j, 2]
-                 + D[k, 3] * f[j, 3] + D[k, 4] * f[j, 4] + D[k, 5] * f[j, 5])
-            Mout[k, j] = v
-            Mout[j, k] = v
+        for k in range(dof):
+            Mout[j, k] = 0.0
+    for i in range(n):
+        typ = jt[i]
+        if typ == F_:
+            continue
+        j0 = qoff[i]
+        for j in range(j0, j0 + (2 if typ == S_ else 1)):
+            Mout[j, j] = diag[j]
+            a = i
+            while a >= 0:  # the joint itself (its earlier variable), then its ancestors
+                if jt[a] != F_:
+                    k0 = qoff[a]
+                    for k in range(k0, k0 + (2 if jt[a] == S_ else 1)):
+                        if k < j:
+                            v = (D[k, 0] * f[j, 0] + D[k, 1] * f[j, 1] + D[k, 2] * f[j, 2]
+                                 + D[k, 3] * f[j, 3] + D[k, 4] * f[j, 4] + D[k, 5] * f[j, 5])
+                            Mout[k, j] = v
+                            Mout[j, k] = v
+                a = par[a]
 
 
 @nb.njit(cache=True, inline="always")
@@ -492,7 +530,7 @@ def _dynamics_range(start, stop, ints, L, g, mp, q, qd, tau, Mout, qdd, ok):
     has states, forward dynamics: the bias forces of the same pass, then M qdd = tau - b
     by Cholesky (ok[s] False where M is not positive definite)."""
     n = L.shape[0]
-    jt, qoff = ints[:n], ints[n:]
+    jt, qoff, par = ints[:n], ints[n:2 * n], ints[2 * n:]
     dof = q.shape[1]
     W = _scratch(n)
     cm, ch, cI, Iown = np.empty(n), np.empty((n, 3)), np.empty((n, 3, 3)), np.empty((1, 3, 3))
@@ -502,10 +540,10 @@ def _dynamics_range(start, stop, ints, L, g, mp, q, qd, tau, Mout, qdd, ok):
     none = np.empty((0, 3))
     solve = qdd.shape[0] > 0
     for s in range(start, stop):
-        _chain(jt, qoff, L, q[s], qd[s] if solve else zero, zero, W, True, solve)
-        _mass_matrix(jt, qoff, L, mp, W, cm, ch, cI, Iown, D, f, diag, M if solve else Mout[s])
+        _chain(jt, qoff, par, L, q[s], qd[s] if solve else zero, zero, W, True, solve)
+        _mass_matrix(jt, qoff, par, L, mp, W, cm, ch, cI, Iown, D, f, diag, M if solve else Mout[s])
         if solve:
-            _backward(jt, qoff, L, g, mp, W, b, none, none, False)
+            _backward(jt, qoff, par, L, g, mp, W, b, none, none, False)
             for k in range(dof):
                 rhs[k] = tau[s, k] - b[k]
             ok[s] = _cholesky_solve(M, rhs, qdd[s])
@@ -521,11 +559,11 @@ def _dynamics_parallel(chunks, ints, L, g, mp, q, qd, tau, Mout, qdd, ok):
 @nb.njit(cache=True)
 def _ee_range(start, stop, ints, L, q, out):
     n = L.shape[0]
-    jt, qoff = ints[:n], ints[n:]
+    jt, qoff, par = ints[:n], ints[n:2 * n], ints[2 * n:]
     W = _scratch(n)
     zero = np.zeros(q.shape[1])
     for s in range(start, stop):
-        _chain(jt, qoff, L, q[s], zero, zero, W, False, False)
+        _chain(jt, qoff, par, L, q[s], zero, zero, W, False, False)
         out[s, 0], out[s, 1], out[s, 2] = W[n, PF, 0], W[n, PF, 1], W[n, PF, 2]
 
 

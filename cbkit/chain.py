@@ -44,7 +44,7 @@ FIELDS: dict[str, tuple[tuple, str]] = {
 LINK_ROWS = 12
 
 #: Rows of 3 floats a frame of scratch for the single-state kernels (``Chain.work``).
-WORK_ROWS = 18
+WORK_ROWS = 20
 
 
 @dataclass(frozen=True, eq=False)
@@ -54,9 +54,11 @@ class Chain:
     Attributes
     ----------
     n, dof : int
-        Joints and joint variables.
-    ints : ndarray, shape (2 n,), int64
-        Joint type codes (:data:`JOINT_CODES`), then each joint's first index in ``q``.
+        Joints and tree coordinates (every joint's variables, mimic joints' too: the
+        kernels compute on the uncoupled tree).
+    ints : ndarray, shape (3 n,), int64
+        Joint type codes (:data:`JOINT_CODES`), then each joint's first index in the tree
+        coordinates, then each joint's parent link (-1: the base; ``Robot.parents``).
     links : ndarray, shape (n, 12, 3), float64
         Each link's constant data, the fields of :data:`FIELDS` (read-only).
     work : ndarray, shape (n + 1, WORK_ROWS, 3), float64
@@ -83,7 +85,12 @@ class Chain:
     @property
     def offsets(self) -> np.ndarray:
         """Each joint's first index in ``q``, shape (n,)."""
-        return self.ints[self.n:]
+        return self.ints[self.n:2 * self.n]
+
+    @property
+    def parents(self) -> np.ndarray:
+        """Each joint's parent link, -1 for the base, shape (n,)."""
+        return self.ints[2 * self.n:]
 
 
 def _build(robot: Robot) -> Chain:
@@ -100,10 +107,11 @@ def _build(robot: Robot) -> Chain:
     }
     for name, (index, _) in FIELDS.items():
         links[(slice(None),) + index] = np.asarray(values[name], dtype=float)
-    ints = np.array([JOINT_CODES[j.type] for j in robot.joints] + list(robot.offsets), dtype=np.int64)
+    ints = np.array([JOINT_CODES[j.type] for j in robot.joints] + list(robot.offsets) + list(robot.parents),
+                    dtype=np.int64)
     for a in (ints, links):
         a.setflags(write=False)
-    return Chain(n=n, dof=robot.dof, ints=ints, links=links, work=np.empty((n + 1, WORK_ROWS, 3)))
+    return Chain(n=n, dof=robot.nx, ints=ints, links=links, work=np.empty((n + 1, WORK_ROWS, 3)))
 
 
 _CACHE: dict[int, tuple[weakref.ref, Chain]] = {}

@@ -95,7 +95,7 @@ def _relative_rates(robot: Robot, k: Kinematics, qd: np.ndarray, qdd: np.ndarray
     for i, (joint, xd, xdd) in enumerate(zip(robot.joints, split_by_joint(robot, qd), split_by_joint(robot, qdd))):
         if joint.type in (JointType.P, JointType.F):
             continue
-        z = k.frames[..., i, :3, 2]
+        z = k.frames[..., robot.parents[i] + 1, :3, 2]
         omega[..., i, :] = z * xd[..., :1]
         alpha[..., i, :] = z * xdd[..., :1]
         if joint.type is JointType.S:
@@ -155,22 +155,24 @@ def link_loads(
     g_vec = np.array([0.0, 0.0, -g])
     mass = np.array([l.mass for l in robot.links])
     J, A = k.positions, k.accelerations
+    origin = np.array(robot.parents) + 1  # index of each joint's frame: J_i = J[..., origin[i]]
     com = k.com_positions
     if formulation == "exact":
         a_cg, omega, alpha = k.com_accelerations, k.angular_velocities, k.angular_accelerations
         a_load = A[..., -1, :]
     else:
-        a_cg = k.com_accelerations - A[..., :-1, :]
+        a_cg = k.com_accelerations - A[..., origin, :]
         mu_links = [i for i, l in enumerate(robot.links) if l.com is None]
         mu = np.array([robot.links[i].mu for i in mu_links])[:, None]
-        a_cg[..., mu_links, :] = mu * (A[..., 1:, :] - A[..., :-1, :])[..., mu_links, :]
+        a_cg[..., mu_links, :] = mu * (A[..., 1:, :] - A[..., origin, :])[..., mu_links, :]
         # eq. 3.9: the centre of mass at mu (R_{i+1} - R_i) from J_i in the current pose. For
         # R and S links that is the point fixed in the body; for a P link it moves along
         # the link as h changes, which eq. 3.10 differentiates into mu (A_{i+1} - A_i).
         com = com.copy()
-        com[..., mu_links, :] = J[..., :-1, :][..., mu_links, :] + mu * (J[..., 1:, :] - J[..., :-1, :])[..., mu_links, :]
+        com[..., mu_links, :] = (J[..., origin, :][..., mu_links, :]
+                                 + mu * (J[..., 1:, :] - J[..., origin, :])[..., mu_links, :])
         omega, alpha = _relative_rates(robot, k, qd, qdd)
-        a_load = A[..., -1, :] - A[..., -2, :]
+        a_load = A[..., -1, :] - A[..., origin[-1], :]
     R = k.link_frames[..., :3, :3]
     I_body = np.array([l.inertia_matrix for l in robot.links])
     I_world = R @ I_body @ np.swapaxes(R, -1, -2)
@@ -185,12 +187,14 @@ def link_loads(
     )
 
 
-def _assemble(loads: LinkLoads) -> tuple[np.ndarray, np.ndarray]:
+def _assemble(loads: LinkLoads, parents: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray]:
     """[A] and [b] of eq. 3.24 from the link loads.
 
-    Row block i (6 rows) is link i's balance, moments about its centre of mass c_i:
-        F_i - F_{i+1} = f_i
-        M_i - M_{i+1} + (J_i - c_i) x F_i - (J_{i+1} - c_i) x F_{i+1} = N_i
+    Row block i (6 rows) is link i's balance, moments about its centre of mass c_i, with
+    J_i the origin of joint i's frame (the tip of its parent link) and the sums over the
+    joints c that hang from link i (c = i+1 alone in a chain, the thesis' case):
+        F_i - sum_c F_c = f_i
+        M_i - sum_c M_c + (J_i - c_i) x F_i - sum_c (J_c - c_i) x F_c = N_i
     The end-effector load (F_{n+1} on the payload, no moment) moves to [b].
     """
     n = loads.force.shape[-2]
@@ -202,12 +206,13 @@ def _assemble(loads: LinkLoads) -> tuple[np.ndarray, np.ndarray]:
     for i in range(n):
         r, s = 6 * i, 6 * i + 3
         A[..., r:r + 3, r:r + 3] = eye
-        A[..., s:s + 3, r:r + 3] = skew(J[..., i, :] - c[..., i, :])
+        A[..., s:s + 3, r:r + 3] = skew(J[..., parents[i] + 1, :] - c[..., i, :])
         A[..., s:s + 3, s:s + 3] = eye
-        if i + 1 < n:
-            A[..., r:r + 3, r + 6:r + 9] = -eye
-            A[..., s:s + 3, r + 6:r + 9] = -skew(J[..., i + 1, :] - c[..., i, :])
-            A[..., s:s + 3, s + 6:s + 9] = -eye
+        for ch in (k for k in range(i + 1, n) if parents[k] == i):
+            rc, sc = 6 * ch, 6 * ch + 3
+            A[..., r:r + 3, rc:rc + 3] = -eye
+            A[..., s:s + 3, rc:rc + 3] = -skew(J[..., i + 1, :] - c[..., i, :])
+            A[..., s:s + 3, sc:sc + 3] = -eye
         b[..., r:r + 3] = loads.force[..., i, :]
         b[..., s:s + 3] = loads.moment[..., i, :]
     # end-effector load terms (the thesis' F_L, M_L): the payload hangs on link n at J_{n+1}
@@ -216,25 +221,33 @@ def _assemble(loads: LinkLoads) -> tuple[np.ndarray, np.ndarray]:
     return A, b
 
 
-def _recursive(loads: LinkLoads) -> tuple[np.ndarray, np.ndarray]:
-    """Backward sweep from the end effector to the base: F_i, M_i about J_i."""
+def _recursive(loads: LinkLoads, parents: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray]:
+    """Backward sweep from the leaves and the payload to the base: F_i, M_i about J_i.
+
+    The wrench on link i from the joints below it (and the payload on link n) acts at its
+    tip, J_{i+1}, the origin of every joint that hangs from it; children come after their
+    parents, so one pass from the last link gathers every subtree."""
     n = loads.force.shape[-2]
     J, c = loads.joints, loads.com
     forces = np.zeros(loads.force.shape)
     moments = np.zeros(loads.force.shape)
-    F_next = loads.load_force
-    M_next = np.zeros_like(F_next)
+    F_next = np.zeros(loads.force.shape)  # sums of the child wrenches at each link's tip
+    M_next = np.zeros(loads.force.shape)
+    F_next[..., n - 1, :] = loads.load_force
     for i in range(n - 1, -1, -1):
+        o = parents[i] + 1
         f = loads.force[..., i, :]
-        F = F_next + f
+        F = F_next[..., i, :] + f
         M = (
-            M_next
-            + np.cross(J[..., i + 1, :] - J[..., i, :], F_next)
-            + np.cross(c[..., i, :] - J[..., i, :], f)
+            M_next[..., i, :]
+            + np.cross(J[..., i + 1, :] - J[..., o, :], F_next[..., i, :])
+            + np.cross(c[..., i, :] - J[..., o, :], f)
             + loads.moment[..., i, :]
         )
         forces[..., i, :], moments[..., i, :] = F, M
-        F_next, M_next = F, M
+        if o > 0:
+            F_next[..., o - 1, :] += F
+            M_next[..., o - 1, :] += M
     return forces, moments
 
 
@@ -242,9 +255,10 @@ def _recursive(loads: LinkLoads) -> tuple[np.ndarray, np.ndarray]:
 _MATRIX_BYTES = 256 * 2**20
 
 
-def _matrix_method(loads: LinkLoads, n: int) -> tuple[np.ndarray, np.ndarray]:
+def _matrix_method(loads: LinkLoads, parents: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray]:
     """Solve ``[A] x = [b]`` state by state, in chunks of states whose (6n x 6n) matrices
     fit in :data:`_MATRIX_BYTES` (a 200-joint chain's 1e3 states would ask for 10 GiB)."""
+    n = len(parents)
     batch = loads.force.shape[:-2]
     flat = LinkLoads(*(a.reshape((-1,) + a.shape[len(batch):]) for a in
                        (loads.force, loads.moment, loads.com, loads.joints, loads.load_force)))
@@ -253,7 +267,7 @@ def _matrix_method(loads: LinkLoads, n: int) -> tuple[np.ndarray, np.ndarray]:
     x = np.empty((N, n, 2, 3))
     for start in range(0, N, chunk):
         part = LinkLoads(*(a[start:start + chunk] for a in (flat.force, flat.moment, flat.com, flat.joints, flat.load_force)))
-        A, b = _assemble(part)
+        A, b = _assemble(part, parents)
         # LU solve, not A^-1 b: one factorisation instead of an inverse and a product,
         # and backward-stable where forming the inverse would amplify rounding.
         x[start:start + chunk] = np.linalg.solve(A, b[..., None])[..., 0].reshape(-1, n, 2, 3)
@@ -266,7 +280,9 @@ def generalized_forces(robot: Robot, k: Kinematics, forces: np.ndarray, moments:
 
     R: M_i . z_i; P: F_i . z_i; S: theta: M_i . z_i, phi: (M_i - M_{i+1}) . y_b, since phi
     turns link i alone about its body y axis through J_i while the links after it only
-    translate (frame i+1 keeps its orientation, eq. 2.10). A fixed link has no variable.
+    translate (frame i+1 keeps its orientation, eq. 2.10); in a tree M_{i+1} is the sum
+    of the moments of the joints that hang from link i. A fixed link has no variable.
+    z_i is the z axis of joint i's frame (its parent's tip frame).
 
     Parameters
     ----------
@@ -281,7 +297,7 @@ def generalized_forces(robot: Robot, k: Kinematics, forces: np.ndarray, moments:
     """
     tau = np.zeros(forces.shape[:-2] + (robot.dof,))
     for i, (joint, off) in enumerate(zip(robot.joints, robot.offsets)):
-        z = k.frames[..., i, :3, 2]
+        z = k.frames[..., robot.parents[i] + 1, :3, 2]
         if joint.type is JointType.F:
             continue
         if joint.type is JointType.P:
@@ -289,7 +305,7 @@ def generalized_forces(robot: Robot, k: Kinematics, forces: np.ndarray, moments:
             continue
         tau[..., off] = np.sum(moments[..., i, :] * z, -1)
         if joint.type is JointType.S:
-            after = moments[..., i + 1, :] if i + 1 < robot.n else 0.0
+            after = sum((moments[..., c, :] for c in robot.children[i]), np.zeros(moments.shape[:-2] + (3,)))
             tau[..., off + 1] = np.sum((moments[..., i, :] - after) * k.link_frames[..., i, :3, 1], -1)
     return tau
 
@@ -326,7 +342,8 @@ def assemble_matrix_system(
     """
     q, qd, qdd = joint_state(robot, q, qd, qdd)
     k = forward_kinematics(robot, q, qd, qdd)
-    return _assemble(link_loads(robot, k, qd, qdd, formulation=formulation, gravity=gravity, payload=payload))
+    return _assemble(link_loads(robot, k, qd, qdd, formulation=formulation, gravity=gravity, payload=payload),
+                     robot.parents)
 
 
 def inverse_dynamics(
@@ -384,9 +401,9 @@ def inverse_dynamics(
     k = forward_kinematics(robot, q, qd, qdd, backend=backend)
     loads = link_loads(robot, k, qd, qdd, formulation=formulation, gravity=gravity, payload=payload)
     if method == "recursive":
-        forces, moments = _recursive(loads)
+        forces, moments = _recursive(loads, robot.parents)
     else:
-        forces, moments = _matrix_method(loads, robot.n)
+        forces, moments = _matrix_method(loads, robot.parents)
     return Dynamics(tau=generalized_forces(robot, k, forces, moments), forces=forces, moments=moments)
 
 
@@ -438,7 +455,7 @@ def _recursive_exact(robot, q, qd, qdd, gravity, payload, backend, wrenches):
     q, qd, qdd = joint_state(robot, q, qd, qdd)
     if kernels is None:
         k = forward_kinematics(robot, q, qd, qdd, backend="numpy")
-        forces, moments = _recursive(link_loads(robot, k, qd, qdd, gravity=gravity, payload=payload))
+        forces, moments = _recursive(link_loads(robot, k, qd, qdd, gravity=gravity, payload=payload), robot.parents)
         tau = generalized_forces(robot, k, forces, moments)
         return Dynamics(tau, forces, moments) if wrenches else tau
     g, mp = gravity_payload(robot, gravity, payload)

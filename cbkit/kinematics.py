@@ -255,7 +255,8 @@ def _forward_kinematics_matrices(robot: Robot, q, qd, qdd) -> Kinematics:
     Hdd = np.zeros(batch + (4, 4))
     frames, frames_d, frames_dd = [H], [Hd], [Hdd]
     bodies, bodies_d, bodies_dd = [], [], []
-    for joint, x, xd, xdd in zip(robot.joints, *(split_by_joint(robot, a) for a in (q, qd, qdd))):
+    for joint, p, x, xd, xdd in zip(robot.joints, robot.parents, *(split_by_joint(robot, a) for a in (q, qd, qdd))):
+        H, Hd, Hdd = frames[p + 1], frames_d[p + 1], frames_dd[p + 1]  # the parent link's tip frame
         B = (H, Hd, Hdd)
         for k, f in enumerate(body_matrices(joint, x)):
             B = _advance(*B, f, xd[..., k], xdd[..., k])
@@ -373,39 +374,41 @@ def derivative_sums(robot: Robot, q, qd=None, qdd=None) -> tuple[np.ndarray, np.
     """
     q, qd, qdd = joint_state(robot, q, qd, qdd)
     batch = q.shape[:-1]
-    # the chain of factors: the V_j of every variable, with fixed links' constant T between
-    chain: list[np.ndarray] = []  # V of each factor
-    var_at: dict[int, VariableMatrix] = {}  # variable index -> its factor
-    where: dict[int, int] = {}  # variable index -> position in the chain
-    ends = [0]
+    # each joint's factors: the V_j of every variable, or a fixed link's constant T
+    own: list[list[tuple[int | None, np.ndarray, VariableMatrix | None]]] = []
+    var = 0
     for joint, x in zip(robot.joints, split_by_joint(robot, q)):
+        items: list[tuple[int | None, np.ndarray, VariableMatrix | None]] = []
         if joint.type is JointType.F:
-            chain.append(joint_matrix(joint, x))
+            items.append((None, joint_matrix(joint, x), None))
         for f in variable_matrices(joint, x):
-            where[len(var_at)] = len(chain)
-            var_at[len(var_at)] = f
-            chain.append(f.V)
-        ends.append(len(chain))
+            items.append((var, f.V, f))
+            var += 1
+        own.append(items)
     eye = np.broadcast_to(np.eye(4), batch + (4, 4))
-
-    def prod(end: int, replace: dict[int, np.ndarray]) -> np.ndarray:
-        out = eye
-        for k in range(end):
-            out = out @ replace.get(k, chain[k])
-        return out
+    # frame 1 is the base; frame i+2 ends the product along the path from the base to link i
+    paths = [[]] + [[item for link in robot.ancestors[i] for item in own[link]] for i in range(robot.n)]
 
     H, Hd, Hdd = [], [], []
-    for end in ends:
-        m = sum(1 for pos in where.values() if pos < end)
-        factors = [var_at[i] for i in range(m)]
-        pos = [where[i] for i in range(m)]
-        H.append(prod(end, {}))
-        Hd.append(sum((prod(end, {pos[i]: factors[i].dV}) * qd[..., i, None, None] for i in range(m)), np.zeros(batch + (4, 4))))
+    for chain in paths:
+        def prod(replace: dict[int, np.ndarray]) -> np.ndarray:
+            out = eye
+            for k, (_, V, _) in enumerate(chain):
+                out = out @ replace.get(k, V)
+            return out
+
+        pos = [k for k, (v, _, _) in enumerate(chain) if v is not None]
+        factors = [chain[k][2] for k in pos]
+        rate = [chain[k][0] for k in pos]  # the variable of each factor
+        m = len(pos)
+        H.append(prod({}))
+        Hd.append(sum((prod({pos[i]: factors[i].dV}) * qd[..., rate[i], None, None] for i in range(m)),
+                      np.zeros(batch + (4, 4))))
         acc = np.zeros(batch + (4, 4))
         for i, j in product(range(m), repeat=2):
-            N = prod(end, {pos[i]: factors[i].ddV}) if i == j else prod(end, {pos[i]: factors[i].dV, pos[j]: factors[j].dV})
-            acc = acc + N * (qd[..., i] * qd[..., j])[..., None, None]
+            N = prod({pos[i]: factors[i].ddV}) if i == j else prod({pos[i]: factors[i].dV, pos[j]: factors[j].dV})
+            acc = acc + N * (qd[..., rate[i]] * qd[..., rate[j]])[..., None, None]
         for i in range(m):
-            acc = acc + prod(end, {pos[i]: factors[i].dV}) * qdd[..., i, None, None]
+            acc = acc + prod({pos[i]: factors[i].dV}) * qdd[..., rate[i], None, None]
         Hdd.append(acc)
     return np.stack(H, -3), np.stack(Hd, -3), np.stack(Hdd, -3)

@@ -20,7 +20,10 @@ import numpy as np
 
 from .errors import ModelError
 
-__all__ = ["JointType", "Joint", "Link", "Robot", "inertia_tensor", "inertia_products"]
+__all__ = ["JointType", "Joint", "Link", "Mimic", "Frame", "Robot", "inertia_tensor", "inertia_products", "BASE"]
+
+#: The parent index of a joint that hangs from the base (frame 1).
+BASE = -1
 
 
 class JointType(enum.Enum):
@@ -88,6 +91,36 @@ def _limit_problems(key: str, limits: tuple[float, float] | None) -> list[tuple[
 
 
 @dataclass(frozen=True)
+class Mimic:
+    """A coupled joint variable: ``x = multiplier * x_leader + offset`` (URDF ``<mimic>``).
+
+    Attributes
+    ----------
+    leader : int
+        0-based index (in ``Robot.joints``) of the R or P joint whose variable leads.
+    multiplier : float
+        Dimensionless (rad per rad, m per m, or across types rad per m and m per rad).
+    offset : float
+        [rad or m], in the follower's unit.
+    """
+
+    leader: int
+    multiplier: float = 1.0
+    offset: float = 0.0
+
+    def problems(self) -> list[tuple[str, str]]:
+        out = []
+        if isinstance(self.leader, bool) or not isinstance(self.leader, (int, np.integer)) or self.leader < 0:
+            out.append(("mimic", f"leader must be a joint index >= 0, got {_plain(self.leader)!r}"))
+        for key in ("multiplier", "offset"):
+            if not _finite(getattr(self, key)):
+                out.append(("mimic", f"{key} must be a finite number, got {_plain(getattr(self, key))!r}"))
+            else:
+                out += _bound_problems("mimic", getattr(self, key), "angle")
+        return out
+
+
+@dataclass(frozen=True)
 class Joint:
     """One C-B joint and the constant parameters of its shape matrix (SI units).
 
@@ -113,7 +146,15 @@ class Joint:
     phi_limits : tuple of float or None
         Range of phi [rad]; S joints only.
     name : str or None
-        Optional label; ``Robot.variable_names`` derives names when absent.
+        Optional label (the URDF joint name of an imported robot): an R or P joint's
+        variable is then called by it; ``Robot.variable_names`` derives names when absent.
+    parent : int or None
+        0-based index of the link this joint hangs from: the joint's frame is the tip
+        frame of that link (frame ``parent + 2``), and its C-B parameters are taken in it,
+        exactly as in a chain. :data:`BASE` (-1) hangs it from the base frame; None (the
+        default) from the previous link, which makes an open chain.
+    mimic : Mimic or None
+        An R or P joint whose variable is coupled to another's: it has no entry in ``q``.
     """
 
     type: JointType
@@ -127,8 +168,14 @@ class Joint:
     limits: tuple[float, float] = (-math.pi, math.pi)
     phi_limits: tuple[float, float] | None = None
     name: str | None = None
+    parent: int | None = None
+    mimic: Mimic | None = None
 
     def __post_init__(self) -> None:
+        for key in ("limits", "phi_limits"):  # lists in, tuples kept: a joint must hash
+            value = getattr(self, key)
+            if isinstance(value, (list, np.ndarray)):
+                object.__setattr__(self, key, tuple(float(v) if _finite(v) else v for v in value))
         if not isinstance(self.type, JointType):
             raise ModelError(f"joint type must be a JointType, got {self.type!r}", [("type", "not a JointType")])
         problems = self.problems()
@@ -143,6 +190,19 @@ class Joint:
                 out.append((key, f"must be a finite number, got {_plain(getattr(self, key))!r}"))
             out += _bound_problems(key, getattr(self, key), "length" if key in ("h", "r", "a") else "angle")
         out += _limit_problems("limits", self.limits)
+        if self.parent is not None and (isinstance(self.parent, bool) or not isinstance(self.parent, (int, np.integer))
+                                        or self.parent < BASE):
+            out.append(("parent", f"must be a link index >= 0 or BASE (-1), got {_plain(self.parent)!r}"))
+        if self.name is not None and (not isinstance(self.name, str) or not self.name.strip()
+                                      or any(ord(ch) < 32 for ch in self.name) or len(self.name) > 200):
+            out.append(("name", f"must be a printable, non-empty string of at most 200 characters, got {_plain(self.name)!r}"))
+        if self.mimic is not None:
+            if not isinstance(self.mimic, Mimic):
+                out.append(("mimic", f"must be a Mimic, got {_plain(self.mimic)!r}"))
+            else:
+                out += self.mimic.problems()
+                if self.type not in (JointType.R, JointType.P):
+                    out.append(("mimic", f"only an R or P joint can mimic another (this is {self.type.value})"))
         for key in ("limits", "phi_limits"):
             for v in getattr(self, key) or ():
                 out += _bound_problems(key, v, "length" if self.type is JointType.P and key == "limits" else "angle")
@@ -235,14 +295,22 @@ class Link:
         None.
     com : tuple of 3 float or None
         Centre of mass in the link body frame [m]; excludes ``mu``.
+    name : str or None
+        The link's name (the URDF link name of an imported robot); ``Robot.link_names``
+        derives ``link<i>`` when absent.
     """
 
     mass: float = 0.0
     inertia: tuple[float, float, float, float, float, float] = (0.0,) * 6
     mu: float | None = 0.5
     com: tuple[float, float, float] | None = None
+    name: str | None = None
 
     def __post_init__(self) -> None:
+        for key in ("inertia", "com"):  # lists in, tuples kept: a link must hash
+            value = getattr(self, key)
+            if isinstance(value, (list, np.ndarray)):
+                object.__setattr__(self, key, tuple(value))
         problems = self.problems()
         if problems:
             raise ModelError("; ".join(f"{k}: {m}" for k, m in problems), problems)
@@ -250,6 +318,9 @@ class Link:
     def problems(self) -> list[tuple[str, str]]:
         """Every inconsistency of these mass properties, as (key, message) pairs."""
         out: list[tuple[str, str]] = []
+        if self.name is not None and (not isinstance(self.name, str) or not self.name.strip()
+                                      or any(ord(ch) < 32 for ch in self.name) or len(self.name) > 200):
+            out.append(("name", f"must be a printable, non-empty string of at most 200 characters, got {_plain(self.name)!r}"))
         if not _finite(self.mass):
             out.append(("mass", f"must be a finite number, got {_plain(self.mass)!r}"))
         elif self.mass < 0:
@@ -296,8 +367,51 @@ def _hashable(value: Any) -> Any:
 
 
 @dataclass(frozen=True)
+class Frame:
+    """A named frame fixed on a link (Pinocchio's operational frame; a URDF link's own
+    frame where the C-B body frame of its link is turned to put the joint axis on z).
+
+    Attributes
+    ----------
+    name : str
+    link : int
+        0-based index of the link it is fixed on, or :data:`BASE` for the base frame.
+    pose : tuple of 16 float
+        The frame in that link's body frame (the base frame for BASE), a 4x4 homogeneous
+        transform, row-major [m in the last column].
+    """
+
+    name: str
+    link: int
+    pose: tuple[float, ...] = tuple(np.eye(4).ravel().tolist())
+
+    def __post_init__(self) -> None:
+        if isinstance(self.pose, np.ndarray):
+            object.__setattr__(self, "pose", tuple(float(v) for v in self.pose.ravel()))
+        problems = []
+        if not isinstance(self.name, str) or not self.name.strip() or any(ord(ch) < 32 for ch in self.name):
+            problems.append(("name", f"must be a printable, non-empty string, got {_plain(self.name)!r}"))
+        if isinstance(self.link, bool) or not isinstance(self.link, (int, np.integer)) or self.link < BASE:
+            problems.append(("link", f"must be a link index >= 0 or BASE (-1), got {_plain(self.link)!r}"))
+        if len(self.pose) != 16 or not all(_finite(v) for v in self.pose):
+            problems.append(("pose", "must be 16 finite numbers (a 4x4 transform, row-major)"))
+        else:
+            T = np.asarray(self.pose).reshape(4, 4)
+            if np.abs(T[:3, :3] @ T[:3, :3].T - np.eye(3)).max() > 1e-9 or np.abs(T[3] - [0, 0, 0, 1]).max() > 0:
+                problems.append(("pose", "is not a rigid transform (rotation not orthonormal, or last row not 0 0 0 1)"))
+        if problems:
+            raise ModelError(f"frame {_plain(self.name)!r}: " + "; ".join(f"{k}: {m}" for k, m in problems), problems)
+
+    @property
+    def matrix(self) -> np.ndarray:
+        """The pose as a (4, 4) array."""
+        return np.asarray(self.pose, dtype=float).reshape(4, 4)
+
+
+@dataclass(frozen=True)
 class Robot:
-    """An open chain of C-B joints with its links (SI units).
+    """A tree of C-B joints with their links (SI units); an open chain is the tree whose
+    every joint hangs from the link before it.
 
     Immutable and hashable: robots that are equal field by field hash equal, so a robot
     can key a cache or sit in a set.
@@ -307,14 +421,18 @@ class Robot:
     name, source : str
         Display name and the provenance of its numbers.
     joints : tuple of Joint
+        In an order where every joint's parent link comes before it (``Joint.parent``).
     links : tuple of Link
         ``links[i]`` is the body moved by ``joints[i]``.
     gravity : float
         Magnitude of gravity along -Z of the base frame [m/s^2].
     payload : float
-        Point mass at the end-effector point, rigidly on link n [kg].
+        Point mass at the end-effector point (the tip of the last link), rigidly on link n [kg].
     settings : mapping
         The file's optional analysis tables (``sweep``, ``spaces``), read-only.
+    frames : tuple of Frame
+        Named frames fixed on links (an imported robot's URDF link frames), found by name
+        wherever a ``frame=`` is taken.
     """
 
     name: str
@@ -324,13 +442,15 @@ class Robot:
     gravity: float = 9.81
     payload: float = 0.0
     settings: Mapping[str, Any] = field(default_factory=dict)
+    frames: tuple[Frame, ...] = ()
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "joints", tuple(self.joints))
         object.__setattr__(self, "links", tuple(self.links))
+        object.__setattr__(self, "frames", tuple(self.frames))
         object.__setattr__(self, "settings", _frozen(dict(self.settings)))
         problems = []
-        if not any(j.type.nvars for j in self.joints):
+        if not any(j.type.nvars and j.mimic is None for j in self.joints):
             problems.append(("joints", "a robot needs at least one movable joint (R, P or S)"))
         if len(self.joints) != len(self.links):
             problems.append(("links", f"{len(self.links)} links for {len(self.joints)} joints"))
@@ -341,17 +461,69 @@ class Robot:
         problems += _bound_problems("gravity", self.gravity, "gravity") + _bound_problems("payload", self.payload, "mass")
         if len(self.name) > 200:
             problems.append(("name", f"is {len(self.name)} characters long; at most 200"))
+        problems += self._tree_problems()
         if problems:
             raise ModelError("; ".join(f"{k}: {m}" for k, m in problems), problems)
+
+    def _tree_problems(self) -> list[tuple[str, str]]:
+        """Parents that do not exist or come later, names used twice, mimic joints whose
+        leader is missing or coupled itself, frames on missing links."""
+        out: list[tuple[str, str]] = []
+        n = len(self.joints)
+        names = [j.name or f"joint{i}" for i, j in enumerate(self.joints, 1)]
+        for i, j in enumerate(self.joints):
+            p = i - 1 if j.parent is None else j.parent
+            if p >= n:
+                out.append(("parent", f"joint {names[i]!r}: parent link {p + 1} does not exist ({n} links)"))
+            elif p >= i:
+                chain, k = [i], p  # follow the parents: a cycle, or a parent listed after its child
+                while k >= i and k < n and k not in chain:
+                    chain.append(k)
+                    nxt = self.joints[k].parent
+                    k = k - 1 if nxt is None else nxt
+                lnames = [self.links[c].name or f"link{c + 1}" for c in chain] if len(self.links) == n else chain
+                if k in chain:
+                    out.append(("parent", "the parents form a cycle: " + " -> ".join(map(str, lnames + [lnames[0]]))))
+                else:
+                    out.append(("parent", f"joint {names[i]!r} hangs from link {p + 1}, which comes after it; list "
+                                          "every parent before its children"))
+        for what, seq in (("joint", [j.name for j in self.joints]), ("link", [l.name for l in self.links])):
+            seen: set[str] = set()
+            for nm in seq:
+                if nm is not None and nm in seen:
+                    out.append(("name", f"two {what}s are named {nm!r}"))
+                seen.add(nm)
+        for i, j in enumerate(self.joints):
+            m = j.mimic
+            if m is None or not isinstance(m, Mimic):
+                continue
+            if not 0 <= m.leader < n or m.leader == i:
+                out.append(("mimic", f"joint {names[i]!r}: leader joint {m.leader + 1} does not exist"))
+            elif self.joints[m.leader].type not in (JointType.R, JointType.P) or self.joints[m.leader].mimic is not None:
+                out.append(("mimic", f"joint {names[i]!r}: its leader {names[m.leader]!r} must be an R or P joint that "
+                                     "mimics no other"))
+        seen = set()
+        for f in self.frames:
+            if f.link >= n:
+                out.append(("frames", f"frame {f.name!r} is on link {f.link + 1}, which does not exist"))
+            if f.name in seen:
+                out.append(("frames", f"two frames are named {f.name!r}"))
+            seen.add(f.name)
+        return out
 
     def __hash__(self) -> int:
         """Equal robots hash equal; computed once (a robot never changes)."""
         cached = self.__dict__.get("_hash")
         if cached is None:
             cached = hash((self.name, self.joints, self.links, self.source, self.gravity, self.payload,
-                           _hashable(self.settings)))
+                           _hashable(self.settings), self.frames))
             object.__setattr__(self, "_hash", cached)
         return cached
+
+    def __repr__(self) -> str:
+        kind = "chain" if self.is_chain else "tree"
+        return (f"Robot({self.name!r}: {kind} of {self.n} joints ({''.join(t.value for t in self.joint_types)}), "
+                f"dof {self.dof}, {self.total_mass:.6g} kg)")
 
     @property
     def n(self) -> int:
@@ -359,28 +531,115 @@ class Robot:
         return len(self.joints)
 
     @cached_property
-    def dof(self) -> int:
-        """Length of the joint-variable vector ``q``."""
+    def parents(self) -> tuple[int, ...]:
+        """0-based parent link of each joint; :data:`BASE` (-1) for the base. Joint i's
+        frame is ``Kinematics.frames[..., parents[i] + 1]``."""
+        return tuple(i - 1 if j.parent is None else int(j.parent) for i, j in enumerate(self.joints))
+
+    @cached_property
+    def children(self) -> tuple[tuple[int, ...], ...]:
+        """The joints (0-based) that hang from each link."""
+        out: list[list[int]] = [[] for _ in self.joints]
+        for i, p in enumerate(self.parents):
+            if p != BASE:
+                out[p].append(i)
+        return tuple(tuple(c) for c in out)
+
+    @cached_property
+    def is_chain(self) -> bool:
+        """True for an open chain: every joint hangs from the link before it."""
+        return all(p == i - 1 for i, p in enumerate(self.parents))
+
+    @cached_property
+    def ancestors(self) -> tuple[tuple[int, ...], ...]:
+        """Each link's path from the base: the links (0-based) from the root down to it,
+        itself included."""
+        out: list[tuple[int, ...]] = []
+        for i, p in enumerate(self.parents):
+            out.append((out[p] if p != BASE else ()) + (i,))
+        return tuple(out)
+
+    @cached_property
+    def leaves(self) -> tuple[int, ...]:
+        """The links (0-based) no joint hangs from."""
+        return tuple(i for i, c in enumerate(self.children) if not c)
+
+    @cached_property
+    def nx(self) -> int:
+        """Number of tree coordinates: the variables of every joint, the mimic ones too."""
         return sum(j.type.nvars for j in self.joints)
 
     @cached_property
+    def dof(self) -> int:
+        """Length of the joint-variable vector ``q`` (mimic joints have no entry)."""
+        return sum(j.type.nvars for j in self.joints if j.mimic is None)
+
+    @property
+    def nq(self) -> int:
+        """Length of ``q`` (``dof``)."""
+        return self.dof
+
+    @property
+    def nv(self) -> int:
+        """Length of ``qd``, ``qdd`` and ``tau`` (``dof``)."""
+        return self.dof
+
+    @cached_property
     def offsets(self) -> tuple[int, ...]:
-        """Index in ``q`` of each joint's first variable."""
+        """Index of each joint's first variable in the tree coordinates (in ``q`` when no
+        joint mimics another)."""
         out, k = [], 0
         for j in self.joints:
             out.append(k)
             k += j.type.nvars
         return tuple(out)
 
+    @cached_property
+    def coupled(self) -> bool:
+        """True when some joint mimics another (``q`` is shorter than the tree coordinates)."""
+        return any(j.mimic is not None for j in self.joints)
+
+    @cached_property
+    def coupling(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(G, b)``: the tree coordinates are ``x = G q + b``, shapes (nx, dof) and (nx,)
+        (read-only). Rates and accelerations map by G alone; generalized forces and the
+        mass matrix project by it: ``tau = G^T tau_x``, ``M = G^T M_x G``."""
+        G, b = np.zeros((self.nx, self.dof)), np.zeros(self.nx)
+        col, free_col = 0, {}
+        for i, j in enumerate(self.joints):
+            if j.mimic is None:
+                for k in range(j.type.nvars):
+                    G[self.offsets[i] + k, col] = 1.0
+                    free_col[(i, k)] = col
+                    col += 1
+        for i, j in enumerate(self.joints):
+            if j.mimic is not None:
+                G[self.offsets[i], free_col[(j.mimic.leader, 0)]] = j.mimic.multiplier
+                b[self.offsets[i]] = j.mimic.offset
+        G.setflags(write=False)
+        b.setflags(write=False)
+        return G, b
+
+    @cached_property
+    def uncoupled(self) -> "Robot":
+        """This robot with every mimic joint made independent: the tree the kernels compute
+        on (``q`` of it is the tree coordinates). The robot itself when nothing mimics."""
+        if not self.coupled:
+            return self
+        from dataclasses import replace
+
+        return replace(self, joints=tuple(replace(j, mimic=None) for j in self.joints))
+
     @property
     def home(self) -> np.ndarray:
         """Reference joint values from the robot file, shape (dof,) [rad or m]."""
-        return np.array([v for j in self.joints for v in j.reference], dtype=float)
+        return np.array([v for j in self.joints if j.mimic is None for v in j.reference], dtype=float)
 
     @property
     def limits(self) -> np.ndarray:
         """Lower and upper limit of each variable, shape (dof, 2) [rad or m]."""
-        return np.array([lim for j in self.joints for lim in j.variable_limits], dtype=float)
+        return np.array([lim for j in self.joints if j.mimic is None for lim in j.variable_limits],
+                        dtype=float).reshape(-1, 2)
 
     @property
     def joint_types(self) -> tuple[JointType, ...]:
@@ -392,14 +651,35 @@ class Robot:
         return tuple(j.name or f"joint{i}" for i, j in enumerate(self.joints, start=1))
 
     @cached_property
+    def link_names(self) -> tuple[str, ...]:
+        """One name a link: its own ``name`` (the URDF link name of an import) or
+        ``link<i>`` (1-based)."""
+        return tuple(l.name or f"link{i}" for i, l in enumerate(self.links, start=1))
+
+    @cached_property
     def variable_names(self) -> tuple[str, ...]:
-        """One name an entry of ``q``, e.g. ``theta1``, ``h3``, ``phi1`` (1-based joint)."""
-        return tuple(f"{v}{i}" for i, j in enumerate(self.joints, start=1) for v in j.type.variables)
+        """One name an entry of ``q``: a named R or P joint's name (the URDF joint name of
+        an import); else ``theta1``, ``h3``, ``phi1`` (variable and 1-based joint), and
+        ``<name>.theta``, ``<name>.phi`` for a named S joint. Mimic joints have none."""
+        out = []
+        for i, j in enumerate(self.joints, start=1):
+            if j.mimic is not None:
+                continue
+            if j.name and j.type.nvars == 1:
+                out.append(j.name)
+            else:
+                out += [f"{j.name}.{v}" if j.name else f"{v}{i}" for v in j.type.variables]
+        return tuple(out)
+
+    @cached_property
+    def joint_of_variable(self) -> tuple[int, ...]:
+        """The joint (0-based) of each entry of ``q``."""
+        return tuple(i for i, j in enumerate(self.joints) if j.mimic is None for _ in range(j.type.nvars))
 
     @property
     def is_revolute_variable(self) -> np.ndarray:
         """Boolean mask, shape (dof,): True where the variable is an angle."""
-        return np.array([v != "h" for j in self.joints for v in j.type.variables])
+        return np.array([v != "h" for j in self.joints if j.mimic is None for v in j.type.variables], dtype=bool)
 
     @property
     def total_mass(self) -> float:

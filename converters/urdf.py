@@ -1,6 +1,7 @@
 """C-B robots to URDF (``docs/conventions.md``, "URDF export"); yourdfpy writes the XML.
 
-Layout of the exported tree, for joint i (1-based) of type
+Layout of the exported tree, for joint i (1-based) of type (``link<i>`` is the link's own
+name when it has one, the joint names the variables' names)
 
 * R: revolute ``theta<i>`` about z, child ``link<i>``;
 * P: prismatic ``h<i>`` along z (its constant Rz(theta_i) folded into the origin),
@@ -11,7 +12,10 @@ Layout of the exported tree, for joint i (1-based) of type
   connecting links carry only :data:`MINIMAL_MASS` so that every engine loads them;
 * F (fixed C-B link): fixed joint ``fixed<i>``, child ``link<i>``.
 
-The joint's origin is what T_{i-1} adds after joint i-1's own motion. Every C-B frame
+The joint's origin is what the parent link's T adds after that joint's own motion (the
+tree's parent, i-1 in a chain; identity for a joint on the base). A mimic joint carries
+its ``<mimic>``; a link whose named frame is its URDF frame (an import) is written in that
+frame, so a URDF read into C-B and written back keeps its link frames. Every C-B frame
 k = 1..n+1 is a fixed link ``cb_frame<k>``, and the payload a fixed link ``payload`` at
 the end-effector point. URDF joint names are cbkit's variable names, so a URDF tool
 orders and names the variables as cbkit does.
@@ -94,59 +98,113 @@ def _limit(lo: float, hi: float) -> yourdfpy.Limit:
     return yourdfpy.Limit(effort=EFFORT_PLACEHOLDER, velocity=VELOCITY_PLACEHOLDER, lower=float(lo), upper=float(hi))
 
 
+def _link_frame_offset(robot: Robot, i: int) -> np.ndarray:
+    """The URDF frame of C-B link i in its body frame: the named frame of the same name
+    (an imported robot's own URDF link frame) when a URDF joint can carry it (a rotation,
+    and for a revolute joint a shift along its axis only), else the body frame itself."""
+    name = robot.link_names[i]
+    for f in robot.frames:
+        if f.name == name and f.link == i:
+            O = f.matrix
+            if robot.joints[i].type is JointType.P or np.abs(O[:2, 3]).max() < 1e-15:
+                return O
+    return np.eye(4)
+
+
 def _build(robot: Robot) -> yourdfpy.Robot:
     z, y = np.array([0.0, 0, 1]), np.array([0.0, 1, 0])
     names = robot.variable_names
-    offsets = robot.offsets
+    var_name = {}  # tree coordinate -> the URDF joint name
+    for i, j in enumerate(robot.joints):
+        for k in range(j.type.nvars):
+            var_name[robot.offsets[i] + k] = None
+    free = iter(names)
+    for i, j in enumerate(robot.joints):
+        if j.mimic is None:
+            for k in range(j.type.nvars):
+                var_name[robot.offsets[i] + k] = next(free)
+    for i, j in enumerate(robot.joints):
+        if j.mimic is not None:
+            var_name[robot.offsets[i]] = j.name or f"{j.type.variables[0]}{i + 1}"
     coms = com_in_body(robot)
     scale = sum(abs(j.h) + abs(j.r) + abs(j.a) for j in robot.joints)
     radius = float(np.clip(0.02 * scale / 2, 0.01, 0.15))
-    links = [yourdfpy.Link(name="base_link")]
+    taken = set(robot.link_names)
+    base_name = next(b for b in ("base_link", "cb_base", "cb_base_link") if b not in taken)
+    links = [yourdfpy.Link(name=base_name)]
     joints: list[yourdfpy.Joint] = []
 
     def fixed(name: str, parent: str, origin: np.ndarray) -> None:
         joints.append(yourdfpy.Joint(name=f"{name}_joint", type="fixed", parent=parent, child=name, origin=origin))
 
-    parent, origin = "base_link", np.eye(4)
+    attach: list[tuple[str, np.ndarray]] = []  # each link's tip: (URDF link, its frame -> the tip frame)
+    offsets = [_link_frame_offset(robot, i) for i in range(robot.n)]
     for i, (joint, link) in enumerate(zip(robot.joints, robot.links), start=1):
-        k = offsets[i - 1]
+        k = robot.offsets[i - 1]
+        p = robot.parents[i - 1]
+        parent, origin = (base_name, np.eye(4)) if p < 0 else attach[p]
         links.append(yourdfpy.Link(name=frame_link_name(i)))
         fixed(frame_link_name(i), parent, origin)
+        O = offsets[i - 1]
+        Oi = np.linalg.inv(O)
         com = np.eye(4)
         com[:3, 3] = coms[i - 1]
+        R = O[:3, :3]
         body = yourdfpy.Link(
-            name=f"link{i}",
-            inertial=yourdfpy.Inertial(origin=com, mass=float(link.mass), inertia=link.inertia_matrix),
-            visuals=[v for v in (_segment_visual(p, q, radius) for p, q in _segments(joint)) if v is not None],
+            name=robot.link_names[i - 1],
+            inertial=yourdfpy.Inertial(origin=Oi @ com, mass=float(link.mass), inertia=R.T @ link.inertia_matrix @ R),
+            visuals=[v for v in (_segment_visual(a, b, radius) for a, b in _segments(joint)) if v is not None],
         )
+        for v in body.visuals:
+            v.origin = Oi @ v.origin
         lim = joint.variable_limits
+        mimic = None
+        if joint.mimic is not None:
+            mimic = yourdfpy.Mimic(joint=var_name[robot.offsets[joint.mimic.leader]],
+                                   multiplier=float(joint.mimic.multiplier), offset=float(joint.mimic.offset))
         if joint.type is JointType.F:
-            joints.append(yourdfpy.Joint(name=f"fixed{i}", type="fixed", parent=parent, child=body.name, origin=origin))
+            joints.append(yourdfpy.Joint(name=joint.name or f"fixed{i}", type="fixed", parent=parent, child=body.name,
+                                         origin=origin @ O))
             links.append(body)
-            parent = body.name
+            tip = (body.name, Oi @ after_motion(joint))
         elif joint.type is JointType.R:
-            joints.append(yourdfpy.Joint(names[k], "revolute", parent, body.name, origin, z, limit=_limit(*lim[0])))
+            joints.append(yourdfpy.Joint(var_name[k], "revolute", parent, body.name, origin @ O, R.T @ z,
+                                         limit=_limit(*lim[0]), mimic=mimic))
             links.append(body)
-            parent = body.name
+            tip = (body.name, Oi @ after_motion(joint))
         elif joint.type is JointType.P:
-            o = origin @ shape_matrix(joint.theta, 0.0, 0.0, 0.0, 0.0)
-            joints.append(yourdfpy.Joint(names[k], "prismatic", parent, body.name, o, z, limit=_limit(*lim[0])))
+            o = origin @ shape_matrix(joint.theta, 0.0, 0.0, 0.0, 0.0) @ O
+            joints.append(yourdfpy.Joint(var_name[k], "prismatic", parent, body.name, o, R.T @ z, limit=_limit(*lim[0]),
+                                         mimic=mimic))
             links.append(body)
-            parent = body.name
+            tip = (body.name, Oi @ after_motion(joint))
         else:
-            yaw, tip = f"link{i}_yaw", f"link{i}_tip"
+            yaw, tipl = f"{body.name}_yaw", f"{body.name}_tip"
             links += [yourdfpy.Link(name=yaw, inertial=_minimal_inertial()), body,
-                      yourdfpy.Link(name=tip, inertial=_minimal_inertial())]
-            joints.append(yourdfpy.Joint(names[k], "revolute", parent, yaw, origin, z, limit=_limit(*lim[0])))
-            joints.append(yourdfpy.Joint(names[k + 1], "revolute", yaw, body.name, np.eye(4), y, limit=_limit(*lim[1])))
+                      yourdfpy.Link(name=tipl, inertial=_minimal_inertial())]
+            joints.append(yourdfpy.Joint(var_name[k], "revolute", parent, yaw, origin, z, limit=_limit(*lim[0])))
+            joints.append(yourdfpy.Joint(var_name[k + 1], "revolute", yaw, body.name, O, R.T @ y, limit=_limit(*lim[1])))
             joints.append(
                 yourdfpy.Joint(
-                    f"{names[k + 1]}_mimic", "revolute", body.name, tip, shape_matrix(0.0, joint.a, 0.0, 0.0, 0.0), y,
-                    limit=_limit(-lim[1][1], -lim[1][0]), mimic=yourdfpy.Mimic(joint=names[k + 1], multiplier=-1.0, offset=0.0),
+                    f"{var_name[k + 1]}_mimic", "revolute", body.name, tipl, Oi @ shape_matrix(0.0, joint.a, 0.0, 0.0, 0.0),
+                    R.T @ y, limit=_limit(-lim[1][1], -lim[1][0]),
+                    mimic=yourdfpy.Mimic(joint=var_name[k + 1], multiplier=-1.0, offset=0.0),
                 )
             )
-            parent = tip
-        origin = after_motion(joint)
+            tip = (tipl, after_motion(joint))
+        attach.append(tip)
+    for f in robot.frames:  # named frames other than the links' own
+        if f.link >= 0 and f.name == robot.link_names[f.link]:
+            continue
+        if f.name in taken or f.name in (base_name, "payload") or f.name.startswith("cb_frame"):
+            continue
+        host, pose = (base_name, f.matrix) if f.link < 0 else (robot.link_names[f.link], np.linalg.inv(offsets[f.link]) @ f.matrix)
+        if f.link >= 0 and robot.joints[f.link].type is JointType.S:
+            continue  # on an S link's body: its URDF link is the body already named
+        links.append(yourdfpy.Link(name=f.name))
+        fixed(f.name, host, pose)
+        taken.add(f.name)
+    parent, origin = attach[-1]
     ee = frame_link_name(robot.n + 1)
     links.append(yourdfpy.Link(name=ee))
     fixed(ee, parent, origin)
