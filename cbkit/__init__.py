@@ -25,14 +25,14 @@ from __future__ import annotations
 #: `import cbkit` and the `cbkit` command start without loading numpy and the kernels
 _TIERS = {
     "models and robot files": {
-        "Robot": "model", "Joint": "model", "Link": "model", "JointType": "model",
+        "Robot": "model", "Joint": "model", "Link": "model", "JointType": "model", "Frame": "model", "Mimic": "model",
         "load_robot": "robotfile", "bundled_robots": "robotfile", "robot_from_toml": "robotfile",
         "robot_to_toml": "robotfile", "write_robot": "robotfile", "random_robot": "randomize",
         "shape_matrix": "notation", "inertia_tensor": "model", "inertia_products": "model",
     },
     "kinematics": {
         "forward_kinematics": "kinematics", "Kinematics": "kinematics", "jacobian": "kinematics",
-        "jacobian_dot_qd": "kinematics", "inverse_kinematics": "ik", "IKResult": "ik",
+        "jacobian_dot_qd": "kinematics", "frame_pose": "kinematics", "inverse_kinematics": "ik", "IKResult": "ik",
     },
     "dynamics": {
         "inverse_dynamics": "dynamics", "rnea": "dynamics", "Dynamics": "dynamics",

@@ -35,7 +35,7 @@ from .kinematics import Kinematics, forward_kinematics
 from .model import JointType, Robot
 from .notation import skew
 from .result import Result, field
-from .state import flat_states, gravity_payload, joint_state, split_by_joint
+from .state import flat_states, gravity_payload, joint_state, split_by_joint, tree_state
 
 __all__ = ["Dynamics", "LinkLoads", "inverse_dynamics", "rnea", "assemble_matrix_system", "link_loads", "generalized_forces"]
 
@@ -393,6 +393,10 @@ def inverse_dynamics(
     call that checks the values are finite and writes the result, nothing else
     allocated (``benchmarks/bench.py`` measures it against ``pinocchio.rnea``).
     """
+    if robot.coupled:  # the tree's coordinates, then tau projected: tau = G^T tau_x
+        d = inverse_dynamics(*tree_state(robot, q, qd, qdd), method=method, formulation=formulation, gravity=gravity,
+                             payload=payload, backend=backend)
+        return Dynamics(tau=d.tau @ robot.coupling[0], forces=d.forces, moments=d.moments)
     if method == "recursive" and formulation == "exact":
         return _recursive_exact(robot, q, qd, qdd, gravity, payload, backend, True)
     _check_choice("method", method, _METHODS)
@@ -428,6 +432,8 @@ def rnea(robot: Robot, q, qd, qdd, *, gravity: float | None = None, payload: flo
     ndarray, shape (..., dof)
         [N m for an angle, N for h].
     """
+    if robot.coupled:
+        return rnea(*tree_state(robot, q, qd, qdd), gravity=gravity, payload=payload, backend=backend) @ robot.coupling[0]
     return _recursive_exact(robot, q, qd, qdd, gravity, payload, backend, False)
 
 

@@ -24,10 +24,10 @@ from .notation import VariableMatrix, body_matrices, com_in_body, joint_matrix, 
 from .backend import compiled_kernels
 from .chain import chain_arrays
 from .errors import InputError
-from .state import joint_state, split_by_joint, unit_batch
+from .state import joint_state, split_by_joint, tree_state, unit_batch
 
 __all__ = ["Kinematics", "forward_kinematics", "derivative_sums", "vee_rate", "jacobian", "jacobian_dot_qd",
-           "frame_index"]
+           "frame_index", "frame_pose", "resolve_frame"]
 
 
 class Kinematics:
@@ -217,6 +217,8 @@ def forward_kinematics(robot: Robot, q, qd=None, qdd=None, *, links: bool = True
     Kinematics
         Every field carries the leading shape of ``q``; see :class:`Kinematics`.
     """
+    if robot.coupled:
+        return forward_kinematics(*tree_state(robot, q, qd, qdd), links=links, backend=backend)
     q, qd, qdd = joint_state(robot, q, qd, qdd)
     kernels = compiled_kernels(backend)
     if kernels is None:
@@ -291,52 +293,159 @@ def frame_index(robot: Robot, frame: int | None) -> int:
     return int(frame) - 1
 
 
-def jacobian(robot: Robot, q, *, frame: int | None = None, backend: str = "auto") -> np.ndarray:
-    """Geometric Jacobian of the origin of a C-B frame, base-frame components.
+def resolve_frame(robot: Robot, frame) -> tuple[int | None, int, np.ndarray]:
+    """Where a ``frame=`` argument points: ``(cb, link, pose)``.
 
-    Column j is the motion of frame ``frame`` for a unit rate of variable j: the thesis'
-    derivative matrices with V_j replaced by dV_j/dq_j (eq. 2.21), i.e. the kinematics at
-    ``qd = e_j``. So an S joint gives two columns, theta (rotation about z_i through J_i)
-    and phi (which turns link i about its body y axis and only translates the frames
-    after it, eq. 2.10); a fixed link gives none.
+    ``cb`` is the 0-based index into ``Kinematics.frames`` for a C-B frame number (1..n+1,
+    None: n+1), else None; then the frame is fixed on link ``link`` (0-based; -1 the base)
+    at ``pose`` (4, 4) in that link's body frame. A name is looked up among the robot's
+    named frames (``Robot.frames``: an imported robot's URDF links), then its link names
+    (the body frame).
+
+    Raises
+    ------
+    InputError
+        An unknown name (with the closest names) or a frame number out of range.
+    """
+    if frame is None or not isinstance(frame, str):
+        return frame_index(robot, frame), -1, np.eye(4)
+    for f in robot.frames:
+        if f.name == frame:
+            return None, f.link, f.matrix
+    if frame in robot.link_names:
+        return None, robot.link_names.index(frame), np.eye(4)
+    import difflib
+
+    known = [f.name for f in robot.frames] + [n for n in robot.link_names if n not in {f.name for f in robot.frames}]
+    close = difflib.get_close_matches(frame, known, n=3, cutoff=0.5)
+    hint = f"; did you mean {', '.join(map(repr, close))}?" if close else f" (frames: {', '.join(known[:20])})"
+    raise InputError(f"{robot.name}: no frame or link named {frame!r}{hint}")
+
+
+def _point_motion(k: Kinematics, link: int, pose: np.ndarray):
+    """Pose, origin velocity and acceleration, angular velocity and acceleration of a
+    frame fixed on a link (or the base), base frame, from the link's centre of mass:
+    ``v_P = v_c + w x (P - c)``, ``a_P = a_c + al x (P - c) + w x (w x (P - c))``."""
+    if link < 0:
+        batch = k.frames.shape[:-3]
+        H = np.broadcast_to(pose, batch + (4, 4))
+        zero = np.zeros(batch + (3,))
+        return H, zero, zero, zero, zero
+    H = k.link_frames[..., link, :, :] @ pose
+    r = H[..., :3, 3] - k.com_positions[..., link, :]
+    w, al = k.angular_velocities[..., link, :], k.angular_accelerations[..., link, :]
+    v = k.com_velocities[..., link, :] + np.cross(w, r)
+    a = k.com_accelerations[..., link, :] + np.cross(al, r) + np.cross(w, np.cross(w, r))
+    return H, v, a, w, al
+
+
+def frame_pose(robot: Robot, q, frame, *, backend: str = "auto") -> np.ndarray:
+    """The pose of a frame in the base (world) frame.
 
     Parameters
     ----------
     robot : Robot
     q : array_like, shape (..., dof)
         Joint values [rad or m].
-    frame : int, optional
-        C-B frame 1..n+1 (its origin is J_frame); None: n+1, the end effector.
+    frame : str or int or None
+        A named frame or link name (an imported robot's URDF link names), or a C-B frame
+        number 1..n+1 (None: n+1, the end effector).
+    backend : {"auto", "numpy", "compiled"}
+
+    Returns
+    -------
+    ndarray, shape (..., 4, 4)
+        Homogeneous transform, base frame [m in the last column].
+    """
+    cb, link, pose = resolve_frame(robot, frame)
+    k = forward_kinematics(robot, q, links=cb is None, backend=backend)
+    if cb is not None:
+        return k.frames[..., cb, :, :]
+    return _point_motion(k, link, pose)[0]
+
+
+_REFERENCES = ("local_world_aligned", "world", "local")
+
+
+def _reference(J: np.ndarray, H: np.ndarray, reference: str) -> np.ndarray:
+    """A (..., 6, m) Jacobian of a frame's origin (LOCAL_WORLD_ALIGNED) in another
+    reference: ``"world"``, the spatial velocity at the world origin (linear part
+    ``v - w x p``); ``"local"``, both parts in the frame's own axes."""
+    if reference == "local_world_aligned":
+        return J
+    if reference == "world":
+        out = J.copy()
+        out[..., :3, :] -= np.cross(H[..., None, :3, 3], np.swapaxes(J[..., 3:, :], -1, -2)).swapaxes(-1, -2)
+        return out
+    if reference == "local":
+        Rt = np.swapaxes(H[..., :3, :3], -1, -2)
+        return np.concatenate([Rt @ J[..., :3, :], Rt @ J[..., 3:, :]], axis=-2)
+    raise InputError(f"unknown reference {reference!r}; choose one of {', '.join(_REFERENCES)}")
+
+
+def jacobian(robot: Robot, q, *, frame=None, reference: str = "local_world_aligned", backend: str = "auto") -> np.ndarray:
+    """Geometric Jacobian of a frame, by default its origin's in base-frame components.
+
+    Column j is the motion of the frame for a unit rate of variable j: the thesis'
+    derivative matrices with V_j replaced by dV_j/dq_j (eq. 2.21), i.e. the kinematics at
+    ``qd = e_j``. So an S joint gives two columns, theta (rotation about z_i through J_i)
+    and phi (which turns link i about its body y axis and only translates the frames
+    after it, eq. 2.10); a fixed link gives none; a mimic joint adds its column, times
+    its multiplier, to its leader's (``J = J_x G``); a joint off the frame's branch of the
+    tree gives a zero column.
+
+    Parameters
+    ----------
+    robot : Robot
+    q : array_like, shape (..., dof)
+        Joint values [rad or m].
+    frame : str or int, optional
+        A named frame or link name, or a C-B frame 1..n+1 (its origin is J_frame); None:
+        n+1, the end effector.
+    reference : {"local_world_aligned", "world", "local"}
+        Pinocchio's three: the frame origin's velocity and the angular velocity in base
+        axes (the default); the spatial velocity at the base origin in base axes; both in
+        the frame's own axes.
     backend : {"auto", "numpy", "compiled"}
         As in :func:`forward_kinematics`.
 
     Returns
     -------
     ndarray, shape (..., 6, dof)
-        Rows 0-2: linear velocity of the frame's origin [m/s per rad/s or per m/s]; rows
-        3-5: angular velocity of the frame [rad/s per unit rate]; base frame (Pinocchio's
-        ``LOCAL_WORLD_ALIGNED``). ``J @ qd`` is ``forward_kinematics(q, qd)``'s velocity
-        and frame angular velocity.
+        Rows 0-2: linear velocity [m/s per rad/s or per m/s]; rows 3-5: angular velocity
+        [rad/s per unit rate]. ``J @ qd`` is ``forward_kinematics(q, qd)``'s velocity and
+        frame angular velocity (for the default reference).
     """
+    if reference not in _REFERENCES:
+        raise InputError(f"unknown reference {reference!r}; choose one of {', '.join(_REFERENCES)}")
+    if robot.coupled:
+        tree, x, _, _ = tree_state(robot, q)
+        return jacobian(tree, x, frame=frame, reference=reference, backend=backend) @ robot.coupling[0]
     q, _, _ = joint_state(robot, q)
-    f = frame_index(robot, frame)
+    cb, link, pose = resolve_frame(robot, frame)
     dof, batch = robot.dof, q.shape[:-1]
     Q, E = unit_batch(q)
-    k = forward_kinematics(robot, Q, E, backend=backend)
-    cols = np.concatenate([k.velocities[:, f], k.frame_angular_velocities[:, f]], axis=-1)  # (N*dof, 6)
-    return np.swapaxes(cols.reshape(-1, dof, 6), -1, -2).reshape(batch + (6, dof))
+    k = forward_kinematics(robot, Q, E, links=cb is None, backend=backend)
+    if cb is not None:
+        H = k.frames[:, cb]
+        cols = np.concatenate([k.velocities[:, cb], k.frame_angular_velocities[:, cb]], axis=-1)  # (N*dof, 6)
+    else:
+        H, v, _, w, _ = _point_motion(k, link, pose)
+        cols = np.concatenate([v, w], axis=-1)
+    J = np.swapaxes(cols.reshape(-1, dof, 6), -1, -2).reshape(batch + (6, dof))
+    return _reference(J, H.reshape(-1, dof, 4, 4)[:, 0].reshape(batch + (4, 4)), reference)
 
 
-def jacobian_dot_qd(robot: Robot, q, qd, *, frame: int | None = None, backend: str = "auto") -> np.ndarray:
-    """``d/dt(J) qd`` of a C-B frame's origin: its acceleration at ``qdd = 0``.
+def jacobian_dot_qd(robot: Robot, q, qd, *, frame=None, backend: str = "auto") -> np.ndarray:
+    """``d/dt(J) qd`` of a frame's origin: its acceleration at ``qdd = 0``.
 
     Parameters
     ----------
     robot : Robot
     q, qd : array_like, shape (..., dof)
         Joint values [rad or m] and rates [rad/s or m/s].
-    frame : int, optional
-        C-B frame 1..n+1; None: n+1, the end effector.
+    frame : str or int, optional
+        A named frame or link name, or a C-B frame 1..n+1; None: n+1, the end effector.
     backend : {"auto", "numpy", "compiled"}
 
     Returns
@@ -347,9 +456,12 @@ def jacobian_dot_qd(robot: Robot, q, qd, *, frame: int | None = None, backend: s
         is ``J qdd + jacobian_dot_qd``.
     """
     q, qd, _ = joint_state(robot, q, qd)
-    f = frame_index(robot, frame)
-    k = forward_kinematics(robot, q, qd, backend=backend)
-    return np.concatenate([k.accelerations[..., f, :], k.frame_angular_accelerations[..., f, :]], axis=-1)
+    cb, link, pose = resolve_frame(robot, frame)
+    k = forward_kinematics(robot, q, qd, links=cb is None, backend=backend)
+    if cb is None:
+        _, _, a, _, al = _point_motion(k, link, pose)
+        return np.concatenate([a, al], axis=-1)
+    return np.concatenate([k.accelerations[..., cb, :], k.frame_angular_accelerations[..., cb, :]], axis=-1)
 
 
 def derivative_sums(robot: Robot, q, qd=None, qdd=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -21,7 +21,7 @@ from .dynamics import rnea
 from .errors import InputError
 from .kinematics import forward_kinematics
 from .model import Robot
-from .state import flat_states, gravity_payload, joint_state, unit_batch
+from .state import flat_states, gravity_payload, joint_state, tree_state, unit_batch
 
 __all__ = ["mass_matrix", "bias_forces", "gravity_torques", "forward_dynamics", "kinetic_energy", "potential_energy"]
 
@@ -60,6 +60,10 @@ def mass_matrix(robot: Robot, q, *, payload: float | None = None, backend: str =
     ndarray, shape (..., dof, dof)
         Symmetric positive definite (for a robot whose links have mass) [kg m^2, kg m, kg].
     """
+    if robot.coupled:  # M = G^T M_x G
+        G = robot.coupling[0]
+        tree, x, _, _ = tree_state(robot, q)
+        return G.T @ mass_matrix(tree, x, payload=payload, backend=backend) @ G
     q, _, _ = joint_state(robot, q)
     _, mp = gravity_payload(robot, None, payload)
     dof = robot.dof
@@ -154,14 +158,15 @@ def forward_dynamics(robot: Robot, q, qd, tau, *, gravity: float | None = None, 
     g, mp = gravity_payload(robot, gravity, payload)
     singular = InputError(f"{robot.name}: the mass matrix is singular (a joint moves no mass or inertia)")
     kernels = compiled_kernels(backend)
-    if kernels is not None:
+    if kernels is not None and not robot.coupled:
         batch, flat = flat_states(q, qd, tau)
         qdd, ok = kernels.forward_dynamics(chain_arrays(robot), g, mp, *flat)
         if not ok.all():
             raise singular
         return qdd.reshape(batch + (robot.dof,))
-    M = mass_matrix(robot, q, payload=mp, backend="numpy")
-    b = _id(robot, q, qd, np.zeros_like(q), g, mp, "numpy")
+    path = "numpy" if kernels is None else "auto"  # a coupled robot: M and b of the tree, projected
+    M = mass_matrix(robot, q, payload=mp, backend=path)
+    b = _id(robot, q, qd, np.zeros_like(q), g, mp, path)
     try:
         return np.linalg.solve(M, (tau - b)[..., None])[..., 0]
     except np.linalg.LinAlgError:

@@ -9,7 +9,7 @@ import numpy as np
 from .errors import InputError
 from .model import Robot
 
-__all__ = ["joint_state", "split_by_joint", "unit_batch", "gravity_payload", "flat_states"]
+__all__ = ["joint_state", "split_by_joint", "unit_batch", "gravity_payload", "flat_states", "tree_state"]
 
 
 def _all_finite(arr: np.ndarray) -> bool:
@@ -101,3 +101,19 @@ def gravity_payload(robot: Robot, gravity: float | None, payload: float | None) 
     if not math.isfinite(g) or not math.isfinite(mp) or mp < 0:
         raise InputError(f"gravity and payload must be finite (payload >= 0), got {g!r}, {mp!r}")
     return g, mp
+
+
+def tree_state(robot: Robot, q, qd=None, qdd=None) -> tuple[Robot, np.ndarray, np.ndarray, np.ndarray]:
+    """Checked ``q``, ``qd``, ``qdd`` of a robot with mimic joints, expanded to the tree
+    coordinates the solvers compute on: ``x = G q + b``, ``xd = G qd``, ``xdd = G qdd``
+    (``Robot.coupling``), with the uncoupled robot they belong to.
+
+    Returns
+    -------
+    robot : Robot
+        ``robot.uncoupled``.
+    x, xd, xdd : ndarray, shape (..., nx)
+    """
+    q, qd, qdd = joint_state(robot, q, qd, qdd)
+    G, b = robot.coupling
+    return robot.uncoupled, q @ G.T + b, qd @ G.T, qdd @ G.T

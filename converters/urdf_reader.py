@@ -31,7 +31,7 @@ from lxml import etree
 
 from cbkit.errors import CBKitError, URDFImportError
 from cbkit.kinematics import forward_kinematics
-from cbkit.model import Joint, JointType, Link, Robot, inertia_products
+from cbkit.model import BASE, Frame, Joint, JointType, Link, Mimic, Robot, inertia_products
 from cbkit.notation import frame_with_z, shape_matrix, shape_parameters
 
 __all__ = ["from_urdf", "UrdfChain", "urdf_chain", "urdf_bytes", "parse_urdf", "URDF_PARSER"]
@@ -199,7 +199,8 @@ def urdf_chain(source, base_link: str | None = None, tip_link: str | None = None
     roots = [l for l in links if l not in parent_of]
     for name, what in ((base_link, "base"), (tip_link, "tip")):
         if name is not None and name not in links:
-            raise URDFImportError(f"{label}: no link {name!r} for the {what} (links: {', '.join(links)})")
+            raise URDFImportError(f"{label}: no link {name!r} for the {what}{_suggest(name, links) or ''} "
+                                  f"(links: {', '.join(links)})")
     base = base_link or roots[0]
 
     def path(link: str) -> list | None:
@@ -383,14 +384,186 @@ def _warn_mass_properties(label: str, link: str, mass: float, I: np.ndarray) -> 
     from cbkit.errors import CBKitWarning
 
     if mass == 0.0 and I.any():
-        warnings.warn(f"{label}: link {link!r}: mass 0 with a non-zero inertia (kept as given)", CBKitWarning, stacklevel=3)
+        warnings.warn(f"{label}: link {link!r}: mass 0 with a non-zero inertia (kept as given)", CBKitWarning, stacklevel=4)
     p = np.linalg.eigvalsh(0.5 * (I + I.T))
     if p.sum() > 0 and 2 * p.max() > p.sum() * (1 + 1e-9):
         warnings.warn(f"{label}: link {link!r}: principal moments {np.round(p, 9).tolist()} violate the triangle "
-                      "inequality (kept as given)", CBKitWarning, stacklevel=3)
+                      "inequality (kept as given)", CBKitWarning, stacklevel=4)
+
+
+def _tree_robot(urdf, label: str, base: str, name: str | None, gravity: float) -> Robot:
+    """The whole tree below ``base`` in C-B notation (see :func:`from_urdf`)."""
+    robot = urdf.robot
+    children: dict[str, list] = {}
+    for j in robot.joints:
+        children.setdefault(j.parent, []).append(j)
+    inertial_of = {l.name: l.inertial for l in robot.links}
+    joints: list[Joint] = []
+    link_names: list[str] = []
+    parts: dict[int, list[tuple[float, np.ndarray, np.ndarray]]] = {}
+    frames: list[Frame] = []
+    mimics: dict[int, object] = {}
+
+    def add_mass(link_name: str, carrier: int, U: np.ndarray) -> None:
+        inertial = inertial_of[link_name]
+        if inertial is None or carrier < 0:
+            return  # massless, or rigid with the fixed base: no part of the dynamics
+        mass = float(inertial.mass or 0.0)
+        I = np.zeros((3, 3)) if inertial.inertia is None else np.asarray(inertial.inertia, dtype=float)
+        if mass == 0.0 and not I.any():
+            return
+        _warn_mass_properties(label, link_name, mass, I)
+        T = U @ (np.eye(4) if inertial.origin is None else inertial.origin)
+        R = T[:3, :3]
+        parts.setdefault(carrier, []).append((mass, T[:3, 3], R @ I @ R.T))
+
+    # (URDF link, the C-B link whose tip it hangs from, that tip frame -> the URDF link's
+    # frame, the C-B link carrying its mass, its frame in that link's body frame)
+    todo = [(base, BASE, np.eye(4), BASE, np.eye(4))]
+    while todo:
+        link, tip_of, pending, carrier, U = todo.pop(0)
+        frames.append(Frame(name=link, link=carrier, pose=U))
+        add_mass(link, carrier, U)
+        for j in children.get(link, []):
+            if j.type == "fixed":
+                todo.append((j.child, tip_of, pending @ _origin(j), carrier, U @ _origin(j)))
+                continue
+            if j.type not in _MOVABLE:
+                raise URDFImportError(f"{label}: joint {j.name!r} is of type {j.type!r}, which C-B cannot express "
+                                      "(revolute, continuous, prismatic and fixed only)")
+            if j.type in ("revolute", "prismatic") and j.limit is None and j.mimic is None:
+                raise URDFImportError(f"{label}: joint {j.name!r}: key 'limit' is missing (URDF requires it on "
+                                      "revolute and prismatic joints)")
+            axis = _axis_frame(j.axis, label, j.name)
+            C = pending @ _origin(j) @ axis
+            (theta, h, r, alpha, beta), gamma = shape_parameters(C)
+            A = axis @ shape_matrix(-gamma, 0, 0, 0, 0)  # the joint frame turned about its axis: no residual twist
+            C = pending @ _origin(j) @ A
+            parent = tip_of
+            if not _is_identity(C):
+                (theta, h, r, alpha, beta), _ = shape_parameters(C)
+                joints.append(Joint(JointType.F, theta=theta, h=h, r=r, alpha=alpha, beta=beta, parent=parent,
+                                    name=f"{j.name}.origin"))
+                link_names.append(f"{j.name}.origin")
+                parent = len(joints) - 1
+            jtype = _MOVABLE[j.type]
+            if j.type == "continuous" or j.limit is None:
+                lo, hi = -np.pi, np.pi
+            else:
+                lo, hi = float(j.limit.lower or 0.0), float(j.limit.upper or 0.0)
+                if not (np.isfinite(lo) and np.isfinite(hi)) or lo > hi:
+                    raise URDFImportError(f"{label}: joint {j.name!r}: key 'limit' must have finite lower <= upper, "
+                                          f"got {lo}, {hi}")
+            ref = float(np.clip(0.0, lo, hi))
+            values = {"theta": ref} if jtype is JointType.R else {"h": ref}
+            joints.append(Joint(jtype, limits=(lo, hi), name=j.name, parent=parent, **values))
+            link_names.append(j.child)
+            index = len(joints) - 1
+            if j.mimic is not None:
+                mimics[index] = j
+            Ai = np.linalg.inv(A)
+            todo.append((j.child, index, Ai, index, Ai))
+    by_name = {jt.name: i for i, jt in enumerate(joints) if jt.type.nvars}
+    for index, j in mimics.items():
+        leader = by_name.get(j.mimic.joint)
+        if leader is None:
+            raise URDFImportError(f"{label}: joint {j.name!r}: key 'mimic' names a joint {j.mimic.joint!r} that is not "
+                                  f"a movable joint below {base!r}")
+        if joints[leader].mimic is not None or leader in mimics:
+            raise URDFImportError(f"{label}: joint {j.name!r} mimics {j.mimic.joint!r}, which mimics another joint "
+                                  "itself (a chain of mimic joints)")
+        from dataclasses import replace
+
+        joints[index] = replace(joints[index], mimic=Mimic(leader, float(j.mimic.multiplier if j.mimic.multiplier
+                                                                          is not None else 1.0),
+                                                          float(j.mimic.offset or 0.0)))
+    if not any(jt.type.nvars and jt.mimic is None for jt in joints):
+        raise URDFImportError(f"{label}: no movable joint below {base!r}")
+    links = []
+    for i, nm in enumerate(link_names):
+        items = parts.get(i, [])
+        if not items:
+            links.append(Link(mass=0.0, mu=None, com=(0.0, 0.0, 0.0), name=nm))
+            continue
+        mass = sum(m for m, _, _ in items)
+        com = sum(m * c for m, c, _ in items) / mass if mass > 0 else items[0][1]
+        I = np.zeros((3, 3))
+        for m, c, Ic in items:
+            d = c - com
+            I += Ic + m * (d @ d * np.eye(3) - np.outer(d, d))
+        try:
+            links.append(Link(mass=mass, inertia=inertia_products(I), mu=None, com=tuple(float(v) for v in com), name=nm))
+        except CBKitError as exc:
+            raise URDFImportError(f"{label}: link {nm!r}: {exc}") from None
+    try:
+        return Robot(name=name or robot.name, source=f"imported from {label}, the whole tree below {base}",
+                     joints=tuple(joints), links=tuple(links), gravity=gravity, payload=0.0, frames=tuple(frames))
+    except CBKitError as exc:
+        raise URDFImportError(f"{label}: {exc}") from None
 
 
 def from_urdf(
+    source, base_link: str | None = None, tip_link: str | None = None, name: str | None = None, gravity: float = 9.81,
+) -> Robot:
+    """A robot from a URDF, in C-B notation: the whole tree, or the chain to ``tip_link``.
+
+    Without ``tip_link``, every link below the base becomes part of a C-B tree: each
+    movable joint (revolute, continuous, prismatic) is a C-B joint whose Z axis is the URDF
+    axis and whose variable is the URDF joint value, named as the URDF joint, its link as
+    the URDF child link; the constant transform before it is a fixed C-B link named
+    ``<joint>.origin`` hanging from the link it comes from; links joined by fixed joints
+    ride on the C-B link of the nearest movable joint above them (their inertials combined
+    about the common centre of mass); every URDF link is a named frame (``Robot.frames``),
+    so ``frame_pose(robot, q, "tool0")`` is the URDF link's own frame. A mimic joint is a
+    coupled coordinate (``Joint.mimic``) with no entry in ``q``.
+
+    Parameters
+    ----------
+    source : str or Path
+        A URDF file's path, or URDF text.
+    base_link : str, optional
+        The link the robot is fixed on; by default the root link.
+    tip_link : str, optional
+        Cut one serial chain from the base to this link (links off it rigidly attached
+        where they hang from it, their joints at zero).
+    name : str, optional
+        The robot's name; by default the URDF's.
+    gravity : float
+        [m/s^2] along -Z of the base link (URDF does not say).
+
+    Returns
+    -------
+    Robot
+        ``q`` is the URDF values of the movable joints (not mimic), in depth-first order
+        for a tree, chain order for a chain; frames in the base link's frame. No payload:
+        every URDF mass is in the links.
+
+    Raises
+    ------
+    URDFImportError
+        Unreadable file, a joint C-B cannot express (floating, planar), a mimic joint whose
+        leader does not exist, named in the message.
+    """
+    if tip_link is None:
+        urdf, label = _load(source)
+        links = [l.name for l in urdf.robot.links]
+        parents = {j.child for j in urdf.robot.joints}
+        base = base_link or next(l for l in links if l not in parents)
+        if base not in links:
+            raise URDFImportError(f"{label}: no link {base!r} for the base{_suggest(base, links)}")
+        return _tree_robot(urdf, label, base, name, gravity)
+    return _chain_robot(source, base_link, tip_link, name, gravity)
+
+
+def _suggest(name: str, names) -> str:
+    """'; did you mean ...' with the closest names, or nothing."""
+    import difflib
+
+    close = difflib.get_close_matches(name, list(names), n=3, cutoff=0.5)
+    return f"; did you mean {', '.join(map(repr, close))}?" if close else ""
+
+
+def _chain_robot(
     source, base_link: str | None = None, tip_link: str | None = None, name: str | None = None, gravity: float = 9.81
 ) -> Robot:
     """A serial arm from a URDF, in C-B notation.
