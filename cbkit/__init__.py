@@ -26,7 +26,7 @@ from __future__ import annotations
 _TIERS = {
     "models and robot files": {
         "Robot": "model", "Joint": "model", "Link": "model", "JointType": "model", "Frame": "model", "Mimic": "model",
-        "load_robot": "robotfile", "bundled_robots": "robotfile", "robot_from_toml": "robotfile",
+        "load_robot": "loading", "bundled_robots": "robotfile", "robot_from_toml": "robotfile",
         "robot_to_toml": "robotfile", "write_robot": "robotfile", "random_robot": "randomize",
         "shape_matrix": "notation", "inertia_tensor": "model", "inertia_products": "model",
     },

@@ -36,7 +36,7 @@ def _import_heavy() -> None:
     from .dynamics import inverse_dynamics as _id
     from .kinematics import forward_kinematics as _fk
     from .robotfile import bundled_robots as _bundled
-    from .robotfile import load_robot as _load
+    from .loading import load_robot as _load
 
     np, inverse_dynamics, forward_kinematics, bundled_robots, load_robot = numpy, _id, _fk, _bundled, _load
 
@@ -93,7 +93,7 @@ def _cmd_robots(args) -> int:
 
 
 def _cmd_fk(args) -> int:
-    robot = load_robot(args.robot)
+    robot = _robot(args)
     q, qd, qdd = _state(robot, args)
     k = forward_kinematics(robot, q, qd, qdd)
     moving = qd is not None or qdd is not None
@@ -114,7 +114,8 @@ def _cmd_fk(args) -> int:
         header += ["vx [m/s]", "vy [m/s]", "vz [m/s]", "ax [m/s2]", "ay [m/s2]", "az [m/s2]"]
     rows = []
     for i in range(robot.n + 1):
-        label = f"J{i + 1}" + (" (ee)" if i == robot.n else "")
+        label = (f"J{i + 1}" if robot.is_chain else ("base" if i == 0 else f"{robot.link_names[i - 1]} tip")) + (
+            " (ee)" if i == robot.n else "")
         row = [label, *k.positions[i]]
         if moving:
             row += [*k.velocities[i], *k.accelerations[i]]
@@ -125,7 +126,7 @@ def _cmd_fk(args) -> int:
 
 
 def _cmd_dynamics(args) -> int:
-    robot = load_robot(args.robot)
+    robot = _robot(args)
     q, qd, qdd = _state(robot, args)
     zeros = np.zeros(robot.dof)
     d = inverse_dynamics(robot, q, zeros if qd is None else qd, zeros if qdd is None else qdd,
@@ -137,7 +138,7 @@ def _cmd_dynamics(args) -> int:
                           "units": "SI: tau in N m (angles) or N (h); forces N; moments N m about J_i, base frame"},
                          indent=2))
         return EXIT_OK
-    rows = [[f"J{i + 1}", *d.forces[i], np.linalg.norm(d.forces[i]), *d.moments[i], np.linalg.norm(d.moments[i])]
+    rows = [[f"J{i + 1}" if robot.is_chain else robot.joint_names[i], *d.forces[i], np.linalg.norm(d.forces[i]), *d.moments[i], np.linalg.norm(d.moments[i])]
             for i in range(robot.n)]
     print(f"{robot.name}: joint wrenches on link i from link i-1, base frame ({args.method}, {args.formulation})")
     print(_table(["joint", "Fx [N]", "Fy [N]", "Fz [N]", "|F| [N]", "Mx [Nm]", "My [Nm]", "Mz [Nm]", "|M| [Nm]"], rows))
@@ -150,7 +151,7 @@ def _cmd_dynamics(args) -> int:
 def _cmd_export_urdf(args) -> int:
     from cbkit.converters.urdf import to_urdf, write_urdf
 
-    robot = load_robot(args.robot)
+    robot = _robot(args)
     if args.output == "-":
         sys.stdout.write(to_urdf(robot))
     else:
@@ -293,7 +294,7 @@ def _cmd_import_dh(args) -> int:
 def _cmd_table(args) -> int:
     from .tables import parameter_table
 
-    print(parameter_table(load_robot(args.robot)))
+    print(parameter_table(_robot(args)))
     return EXIT_OK
 
 
@@ -307,7 +308,7 @@ def _cmd_spaces(args) -> int:
     from .spaces import kinematic_spaces, write_curves_csv
     from .workspace import sample_workspace
 
-    robot = load_robot(args.robot)
+    robot = _robot(args)
     section = None if args.section is None else tuple(np.deg2rad(args.section))
     qd = _to_si(robot, args.rates, args.radians, "--rates")
     qdd = _to_si(robot, args.accelerations, args.radians, "--accelerations")
@@ -347,7 +348,7 @@ def _cmd_simulate(args) -> int:
     from .files import write_text_atomic
     from .simulate import simulate
 
-    robot = load_robot(args.robot)
+    robot = _robot(args)
     q0 = _to_si(robot, args.values, args.radians, "values") if args.values else robot.home
     qd0 = _to_si(robot, args.rates, args.radians, "--rates")
     with tqdm(total=round(args.duration, 6), desc="simulate", unit="s", disable=args.no_progress, file=sys.stderr,
@@ -390,7 +391,7 @@ def _cmd_figures(args) -> int:
 def _cmd_draw(args) -> int:
     from .drawing import save_drawing
 
-    robot = load_robot(args.robot)
+    robot = _robot(args)
     q = _to_si(robot, args.values, args.radians, "values") if args.values else robot.home
     path = Path(args.output or f"{Path(str(args.robot)).stem}_pose.png")
     if path.suffix.lower() not in (".png", ".svg", ".pdf"):
@@ -405,7 +406,7 @@ def _cmd_ik(args) -> int:
 
     from .ik import inverse_kinematics
 
-    robot = load_robot(args.robot)
+    robot = _robot(args)
     if len(args.target) not in (3, 6):
         raise InputError(f"target: give X Y Z [m] or X Y Z ROLL PITCH YAW, got {len(args.target)} values")
     xyz = np.array(args.target[:3], dtype=float)
@@ -439,7 +440,7 @@ def _cmd_sweep(args) -> int:
     from .figures import sweep_figures
     from .sweep import dynamic_sweep, sweep_figure_numbers, write_sweep_csv
 
-    robot = load_robot(args.robot)
+    robot = _robot(args)
     qd = _to_si(robot, args.rates, args.radians, "--rates")
     qdd = _to_si(robot, args.accelerations, args.radians, "--accelerations")
     if args.steps is not None and args.steps < 2:
@@ -465,12 +466,25 @@ def _add_chain_args(p: argparse.ArgumentParser, when: str = "") -> None:
     """``--base`` and ``--tip``: the ends of a URDF's serial chain."""
     note = f"{when}: " if when else ""
     p.add_argument("--base", metavar="LINK", help=f"{note}base link of the chain (default the root)")
-    p.add_argument("--tip", metavar="LINK", help=f"{note}tip link of the chain (default the leaf reached through the most "
-                                                 "movable joints)")
+    p.add_argument("--tip", metavar="LINK", help=f"{note}tip link of one serial chain (default: the whole tree)")
+
+
+_ROBOT_HELP = "bundled robot name (see 'cbkit robots'), or path to a robot .toml file or a .urdf (the whole tree)"
+
+
+def _add_robot_arg(p: argparse.ArgumentParser, extra: str = "") -> None:
+    """ROBOT, with ``--base`` and ``--tip`` for a URDF (read by :func:`_robot`)."""
+    p.add_argument("robot", metavar="ROBOT", help=_ROBOT_HELP + extra)
+    _add_chain_args(p, "a URDF ROBOT")
+
+
+def _robot(args):
+    """The ROBOT of a command: a bundled name, a robot file or a URDF (with --base, --tip)."""
+    return load_robot(args.robot, base_link=args.base, tip_link=args.tip)
 
 
 def _add_state_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("robot", metavar="ROBOT", help="bundled robot name (see 'cbkit robots') or path to a robot .toml file")
+    _add_robot_arg(p)
     p.add_argument("values", nargs="*", type=float, metavar="VALUE",
                    help="joint values in C-B order: deg (rad with --radians) or m for h; default the robot's reference values")
     p.add_argument("--rates", nargs="+", type=float, metavar="QD", help="joint rates: deg/s (rad/s with --radians) or m/s")
@@ -501,7 +515,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_dynamics)
 
     p = sub.add_parser("export-urdf", help="write the robot as URDF")
-    p.add_argument("robot", metavar="ROBOT", help="bundled robot name or path to a robot .toml file")
+    _add_robot_arg(p)
     p.add_argument("-o", "--output", required=True, metavar="FILE", help="URDF file to write ('-' for stdout)")
     p.add_argument("--force", action="store_true", help="replace an existing file that cbkit did not write")
     p.set_defaults(func=_cmd_export_urdf)
@@ -574,7 +588,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_import_dh)
 
     p = sub.add_parser("spaces", help="kinematic spaces (thesis section 2.4): curves, projections, 3-D views, sampled workspace")
-    p.add_argument("robot", metavar="ROBOT", help="bundled robot name or path to a robot .toml file with a [spaces] table")
+    _add_robot_arg(p, " with a [spaces] table")
     p.add_argument("--out", metavar="DIR", default="spaces", help="output folder (default ./spaces)")
     p.add_argument("--section", nargs=2, type=float, metavar=("A", "B"), help="base rotation range of the 3-D views [deg]")
     p.add_argument("--resolution", type=int, default=41, metavar="N", help="points along each curve (default 41)")
@@ -588,7 +602,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_spaces)
 
     p = sub.add_parser("simulate", help="free motion from a state: CSV and figures of q(t) and the energy")
-    p.add_argument("robot", metavar="ROBOT", help="bundled robot name or path to a robot .toml file")
+    _add_robot_arg(p)
     p.add_argument("values", nargs="*", type=float, metavar="VALUE", help="initial joint values (deg, m; default the reference pose)")
     p.add_argument("--rates", nargs="+", type=float, metavar="QD", help="initial rates (deg/s, m/s; default zero)")
     p.add_argument("--radians", action="store_true", help="angles in radians")
@@ -607,14 +621,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_figures)
 
     p = sub.add_parser("draw", help="a 3-D stick drawing of the robot at a pose (check a C-B table by eye)")
-    p.add_argument("robot", metavar="ROBOT", help="bundled robot name or path to a robot .toml file")
+    _add_robot_arg(p)
     p.add_argument("values", nargs="*", type=float, metavar="VALUE", help="joint values (deg, m; default the reference pose)")
     p.add_argument("--radians", action="store_true", help="angles in radians")
     p.add_argument("-o", "--output", metavar="FILE", help="PNG, SVG or PDF (default ROBOT_pose.png)")
     p.set_defaults(func=_cmd_draw)
 
     p = sub.add_parser("ik", help="inverse kinematics: joint values for a target point or pose of a frame")
-    p.add_argument("robot", metavar="ROBOT", help="bundled robot name or path to a robot .toml file")
+    _add_robot_arg(p)
     p.add_argument("target", nargs="+", type=float, metavar="X Y Z [ROLL PITCH YAW]",
                    help="target position [m] in the base frame, optionally roll pitch yaw (deg; URDF's rpy)")
     p.add_argument("--frame", type=int, metavar="K", help="C-B frame 1..n+1 (default n+1, the end effector)")
@@ -625,11 +639,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_ik)
 
     p = sub.add_parser("table", help="the robot's C-B parameter table (Markdown)")
-    p.add_argument("robot", metavar="ROBOT", help="bundled robot name or path to a robot .toml file")
+    _add_robot_arg(p)
     p.set_defaults(func=_cmd_table)
 
     p = sub.add_parser("sweep", help="dynamic sweep of the thesis' examples: CSV table and figures")
-    p.add_argument("robot", metavar="ROBOT", help="bundled robot name or path to a robot .toml file")
+    _add_robot_arg(p)
     p.add_argument("--joint", metavar="K", help="moving variable, by name (theta3, h2, phi1) or 1-based index in q; default the robot file's [sweep]")
     p.add_argument("--steps", type=int, help="points along the range (default the robot file's, else 61)")
     p.add_argument("--out", metavar="DIR", default="sweep", help="output folder (default ./sweep)")

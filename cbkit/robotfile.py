@@ -13,6 +13,7 @@ first write moves that angle by one ulp, and it is exact from then on.)
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 import tomllib
 from importlib import resources
 from pathlib import Path
@@ -22,11 +23,13 @@ import numpy as np
 import tomli_w
 
 from .errors import ModelError, RobotFileError, RobotNotFoundError
-from .model import Joint, JointType, Link, Robot
+from .model import Frame, Joint, JointType, Link, Mimic, Robot
 
 __all__ = ["load_robot", "bundled_robots", "robot_from_toml", "robot_to_toml", "write_robot"]
 
-_TOP_KEYS = {"name", "source", "gravity", "payload", "joints", "sweep", "spaces"}
+_TOP_KEYS = {"name", "source", "gravity", "payload", "joints", "sweep", "spaces", "frames"}
+_TREE_KEYS = {"parent", "link", "mimic"}  # of every joint: trees, link names, couplings
+_FRAME_KEYS = {"name", "link", "xyz", "rpy"}
 #: more points than any figure can show; past it a file asks for gigabytes
 MAX_SWEEP_STEPS = 100_000
 _SWEEP_KEYS = {"variable", "steps", "values", "figures"}
@@ -153,7 +156,7 @@ def _read_joint(entry: Any, i: int, col: _Collector) -> tuple[Joint, Link] | Non
     except ValueError:
         col.add(where, "type", f"must be one of 'R', 'P', 'S', 'F', got {tname!r}" if "type" in entry else "is missing")
         return None
-    allowed = _JOINT_KEYS[jtype] | _LINK_KEYS
+    allowed = _JOINT_KEYS[jtype] | _LINK_KEYS | _TREE_KEYS
     for key in entry:
         if key not in allowed:
             col.add(where, key, f"is not a key of a {jtype.value} joint (allowed: {', '.join(sorted(allowed))})")
@@ -200,6 +203,15 @@ def _read_joint(entry: Any, i: int, col: _Collector) -> tuple[Joint, Link] | Non
         except ModelError as exc:
             for key, msg in exc.problems:
                 col.add(where, key, msg)
+    if link is not None and "link" in entry:
+        if not isinstance(entry["link"], str):
+            col.add(where, "link", f"must be the link's name, a string, got {_show(entry['link'])}")
+        else:
+            try:
+                link = replace(link, name=entry["link"])
+            except ModelError as exc:
+                for key, msg in exc.problems:
+                    col.add(where, "link", msg)
     if link is not None:
         for key, msg in _physical_problems(link):
             col.add(where, key, msg)
@@ -286,6 +298,106 @@ def _check_spaces(spaces: Any, names: list[str] | None, col: _Collector) -> None
         assignments(where, "values", curve.get("values", {}))
 
 
+def _link_ref(value: Any, where: str, key: str, link_index: dict[str, int], n: int, col: "_Collector") -> int | None:
+    """A link given by number (1..n; 0 the base) or by name, as a 0-based index (-1 the
+    base); None after reporting a bad one."""
+    if isinstance(value, str):
+        if value not in link_index:
+            col.add(where, key, f"names a link {value!r} that does not exist (links: {', '.join(link_index)})")
+            return None
+        return link_index[value]
+    if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value <= n:
+        col.add(where, key, f"must be a link number 0..{n} (0 the base) or a link name, got {_show(value)}")
+        return None
+    return value - 1
+
+
+def _read_tree(entries: list, parts: list, frame_entries: Any, col: "_Collector") -> tuple[list, list[Frame]]:
+    """The tree keys of the joints (``parent``, ``mimic``) and the ``[[frames]]``, once every
+    joint is read: they may name links and joints given anywhere in the file."""
+    n = len(parts)
+    names = [p[1].name or f"link{i}" for i, p in enumerate(parts, 1)]
+    link_index = {nm: i for i, nm in enumerate(names)}
+    joint_index = {p[0].name: i for i, p in enumerate(parts) if p[0].name}
+    out = []
+    for i, (entry, (joint, link)) in enumerate(zip(entries, parts), start=1):
+        where = f"joint {i}, "
+        changes: dict[str, Any] = {}
+        if "parent" in entry:
+            p = _link_ref(entry["parent"], where, "parent", link_index, n, col)
+            if p is not None:
+                changes["parent"] = p
+        m = entry.get("mimic")
+        if m is not None:
+            if not isinstance(m, dict) or "joint" not in m or set(m) - {"joint", "multiplier", "offset"}:
+                col.add(where, "mimic", "must be a table { joint = number or name, multiplier = ..., offset = ... }")
+            else:
+                lead = m["joint"]
+                leader = joint_index.get(lead) if isinstance(lead, str) else (
+                    lead - 1 if isinstance(lead, int) and not isinstance(lead, bool) and 1 <= lead <= n else None)
+                mult, off = m.get("multiplier", 1.0), m.get("offset", 0.0)
+                if leader is None:
+                    col.add(where, "mimic", f"names a leader joint {_show(lead)} that does not exist")
+                elif not all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in (mult, off)):
+                    col.add(where, "mimic", "multiplier and offset must be finite numbers")
+                else:
+                    off = _rad(off) if joint.type is JointType.R else off
+                    changes["mimic"] = Mimic(leader, float(mult), float(off))
+        if changes:
+            try:
+                joint = replace(joint, **changes)
+            except ModelError as exc:
+                for key, msg in exc.problems:
+                    col.add(where, key, msg)
+        out.append((joint, link))
+    frames: list[Frame] = []
+    if not isinstance(frame_entries, list):
+        col.add("", "frames", "must be an array of tables [[frames]]")
+        return out, frames
+    for i, e in enumerate(frame_entries, start=1):
+        where = f"frame {i}, "
+        if not isinstance(e, dict):
+            col.add(where, "frame", "must be a table")
+            continue
+        for key in set(e) - _FRAME_KEYS:
+            col.add(where, key, f"is not a frame key (allowed: {', '.join(sorted(_FRAME_KEYS))})")
+        link = _link_ref(e.get("link", 0), where, "link", link_index, n, col)
+        xyz = col.numbers(e, "xyz", where, 3, required=False) or (0.0, 0.0, 0.0)
+        rpy = col.numbers(e, "rpy", where, 3, required=False) or (0.0, 0.0, 0.0)
+        if not isinstance(e.get("name"), str):
+            col.add(where, "name", "is missing" if "name" not in e else f"must be a string, got {_show(e['name'])}")
+            continue
+        if link is None:
+            continue
+        try:
+            frames.append(Frame(e["name"], link, _pose(xyz, [_rad(a) for a in rpy])))
+        except ModelError as exc:
+            for key, msg in exc.problems:
+                col.add(where, key, msg)
+    return out, frames
+
+
+def _pose(xyz, rpy) -> np.ndarray:
+    """The 4x4 transform of a translation and URDF roll-pitch-yaw angles [rad]:
+    ``Rz(yaw) Ry(pitch) Rx(roll)``."""
+    (cr, cp, cy), (sr, sp, sy) = np.cos(rpy), np.sin(rpy)
+    T = np.eye(4)
+    T[:3, :3] = [[cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+                 [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+                 [-sp, cp * sr, cp * cr]]
+    T[:3, 3] = xyz
+    return T
+
+
+def _rpy(T: np.ndarray) -> tuple[float, float, float]:
+    """URDF roll-pitch-yaw [rad] of a rotation: the inverse of :func:`_pose`."""
+    R = T[:3, :3]
+    pitch = math.atan2(-R[2, 0], math.hypot(R[0, 0], R[1, 0]))
+    if math.hypot(R[0, 0], R[1, 0]) < 1e-12:  # gimbal: roll absorbs yaw
+        return math.atan2(-R[1, 2], R[1, 1]), pitch, 0.0
+    return math.atan2(R[2, 1], R[2, 2]), pitch, math.atan2(R[1, 0], R[0, 0])
+
+
 def robot_from_toml(text: str, path: str = "<string>") -> Robot:
     """Parse a robot file's text.
 
@@ -362,6 +474,9 @@ def robot_from_toml(text: str, path: str = "<string>") -> Robot:
         names = [f"{v}{i}" for i, p in enumerate(parts, 1) if p for v in p[0].type.variables]
         _check_spaces(data["spaces"], names if known else None, col)
         settings["spaces"] = data["spaces"]
+    frames: list[Frame] = []
+    if not col.problems:
+        parts, frames = _read_tree(entries, parts, data.get("frames", []), col)
     if col.problems:
         raise RobotFileError(path, col.problems)
     try:
@@ -373,6 +488,7 @@ def robot_from_toml(text: str, path: str = "<string>") -> Robot:
             gravity=9.81 if gravity is None else gravity,
             payload=0.0 if payload is None else payload,
             settings=settings,
+            frames=tuple(frames),
         )
     except ModelError as exc:
         raise RobotFileError(path, [f"key '{key}': {msg}" for key, msg in exc.problems]) from None
@@ -399,6 +515,15 @@ def robot_to_toml(robot: Robot) -> str:
         e: dict[str, Any] = {"type": joint.type.value}
         if joint.name is not None:
             e["name"] = joint.name
+        if link.name is not None:
+            e["link"] = link.name
+        if joint.parent is not None:
+            p = joint.parent
+            e["parent"] = robot.link_names[p] if p >= 0 and robot.links[p].name else p + 1
+        if joint.mimic is not None:
+            m = joint.mimic
+            e["mimic"] = {"joint": robot.joints[m.leader].name or m.leader + 1, "multiplier": m.multiplier,
+                          "offset": _deg(m.offset) if joint.type is JointType.R else m.offset}
         keys = ("theta", "a", "phi", "alpha", "beta") if joint.type is JointType.S else ("theta", "h", "r", "alpha", "beta")
         for key in keys:
             v = getattr(joint, key)
@@ -416,6 +541,10 @@ def robot_to_toml(robot: Robot) -> str:
             e["mu"] = link.mu
         joints.append(e)
     doc["joints"] = joints
+    if robot.frames:
+        doc["frames"] = [{"name": f.name, "link": (robot.link_names[f.link] if robot.links[f.link].name else f.link + 1)
+                          if f.link >= 0 else 0, "xyz": [float(v) for v in f.matrix[:3, 3]],
+                          "rpy": [_deg(a) for a in _rpy(f.matrix)]} for f in robot.frames]
     return tomli_w.dumps(doc)
 
 

@@ -31,6 +31,11 @@ def parameter_table(robot: Robot) -> str:
             limits = f"{_g(j.limits[0])} / {_g(j.limits[1])} m"
         else:
             limits = f"{_g(deg(j.limits[0]))} / {_g(deg(j.limits[1]))} deg"
-        lines.append(f"| {i} | {j.type.value} | {j.name or ''} | {theta} | {h} | {_g(j.r)} | {_g(deg(j.alpha))} | "
+        if j.mimic is not None:
+            m = j.mimic
+            limits = f"= {_g(m.multiplier)} x {robot.joint_names[m.leader]} + {_g(m.offset)}"
+        p = robot.parents[i - 1]
+        parent = f"{p + 1} ({robot.link_names[p]}) | " if tree and p >= 0 else ("0 (base) | " if tree else "")
+        lines.append(f"| {i} | {j.type.value} | {j.name or ''} | {parent}{theta} | {h} | {_g(j.r)} | {_g(deg(j.alpha))} | "
                      f"{_g(deg(j.beta))} | {limits} | {_g(l.mass)} |")
     return "\n".join(lines)
