@@ -19,8 +19,10 @@ def parameter_table(robot: Robot) -> str:
     Angles in degrees, lengths in metres; a variable is marked ``*`` at its reference
     value; an S joint shows ``a`` in the h column.
     """
-    head = "| # | type | name | theta [deg] | h [m] | r [m] | alpha [deg] | beta [deg] | limits | mass [kg] |"
-    lines = [f"**{robot.name}**: {robot.source}", "", head, "|" + "---|" * 10]
+    tree = not robot.is_chain  # a parent column, the link each joint hangs from (0: the base)
+    head = ("| # | type | name | " + ("parent | " if tree else "") +
+            "theta [deg] | h [m] | r [m] | alpha [deg] | beta [deg] | limits | mass [kg] |")
+    lines = [f"**{robot.name}**: {robot.source}", "", head, "|" + "---|" * (11 if tree else 10)]
     deg = math.degrees
     for i, (j, l) in enumerate(zip(robot.joints, robot.links), start=1):
         theta = _g(deg(j.theta)) + ("*" if j.type in (JointType.R, JointType.S) else "")

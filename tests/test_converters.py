@@ -55,9 +55,24 @@ def test_panda_hand_is_folded_into_link8():
     assert abs(robot.total_mass - below) < 1e-12
 
 
-def test_branching_tree_lists_the_tips():
-    with pytest.raises(cbkit.URDFImportError, match="ee_link, tool0"):
-        from_urdf(example_robot_urdf("ur_description/urdf/ur5_robot.urdf"))
+def test_no_tip_imports_the_whole_tree_and_a_bad_tip_gets_suggestions():
+    """Without a tip the UR5's tree (it branches into ee_link and tool0) comes whole: its
+    six joints by their URDF names, both leaves as named frames, whose poses are the URDF
+    links' (checked against Pinocchio on the original file)."""
+    import pinocchio as pin
+
+    path = example_robot_urdf("ur_description/urdf/ur5_robot.urdf")
+    robot = from_urdf(path)
+    model = pin.buildModelFromUrdf(str(path))
+    assert robot.variable_names == tuple(model.names[1:])
+    q = np.random.default_rng(3).uniform(-3, 3, robot.dof)
+    data = model.createData()
+    pin.framesForwardKinematics(model, data, q)
+    for leaf in ("ee_link", "tool0"):
+        H = cbkit.frame_pose(robot, q, leaf)
+        np.testing.assert_allclose(H, data.oMf[model.getFrameId(leaf, pin.BODY)].homogeneous, atol=1e-14)
+    with pytest.raises(cbkit.URDFImportError, match="did you mean 'tool0'"):
+        from_urdf(path, tip_link="tool00")
 
 
 URDF_BAD = """<?xml version="1.0"?>
@@ -75,7 +90,8 @@ URDF_BAD = """<?xml version="1.0"?>
     [
         ("floating", "", "joint 'j1' is of type 'floating'"),
         ("planar", "", "joint 'j1' is of type 'planar'"),
-        ("revolute", '<limit lower="-1" upper="1" effort="1" velocity="1"/><mimic joint="j2"/>', "joint 'j1' is a mimic joint"),
+        ("revolute", '<limit lower="-1" upper="1" effort="1" velocity="1"/><mimic joint="nope"/>',
+         "joint 'j1': key 'mimic' names a joint 'nope'"),
         ("revolute", "", "joint 'j1': key 'limit'"),
     ],
 )

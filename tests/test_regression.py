@@ -130,7 +130,7 @@ def test_round_trip_through_a_robot_file_and_urdf_diffs_identical(arm, tmp_path)
     back = from_urdf(to_urdf(again), tip_link=frame_link_name(again.n + 1))
     d = diff_robots(robot, back)
     assert d.identical, d.rows
-    assert d.renamed > 0  # the export names URDF joints by cbkit's variables: shown, not a change
+    assert d.renamed == 0  # the export keeps the URDF joint names (the variable names of an import)
     assert d.ee_change < 1e-12 and d.tau_change.max() < 1e-9
 
 

@@ -28,8 +28,8 @@ def test_scaled_error_is_relative_above_one():
 def test_broken_solver_fails_loudly(monkeypatch, tmp_path, capsys):
     real = cbkit.dynamics._recursive
 
-    def flipped(loads):  # a sign error in the recursion's moments
-        forces, moments = real(loads)
+    def flipped(loads, parents):  # a sign error in the recursion's moments
+        forces, moments = real(loads, parents)
         return forces, -moments
 
     monkeypatch.setattr(cbkit.dynamics, "_recursive", flipped)

@@ -50,7 +50,7 @@ class UrdfReference:
 
     def __init__(self, source, base_link: str | None = None, tip_link: str | None = None):
         self.chain = urdf_chain(source, base_link, tip_link)
-        self.robot: Robot = from_urdf(source, base_link, tip_link)
+        self.robot: Robot = from_urdf(source, self.chain.base, self.chain.tip)
         names = [j.name for j in self.chain.movable]
         if isinstance(source, str) and "<robot" in source:
             full = pin.buildModelFromXML(source)
