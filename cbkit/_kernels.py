@@ -29,7 +29,7 @@ import numpy as np
 
 __all__ = ["fk_frames", "rnea", "rnea_one", "rnea_tau_one", "mass_matrix", "forward_dynamics", "end_effector_positions"]
 
-R_, P_, S_, F_ = 0, 1, 2, 3  # cbkit.chain.JOINT_CODES
+R_, P_, S_, F_, X_ = 0, 1, 2, 3, 4  # cbkit.chain.JOINT_CODES
 PARALLEL_MIN = 4096  # states from which the two-thread kernels pay off
 WORK_ROWS = 20  # cbkit.chain.WORK_ROWS: rows of 3 floats a frame: frames 8, bodies 10, loads 2
 
@@ -44,8 +44,9 @@ KR, KT, RZ0, COM, IB, SCALARS = 0, 3, 4, 7, 8, 11
 # then the force and the moment (about the link's tip, frame i+1's origin) that the
 # joints hanging from link i and the payload exert on it, summed by the backward sweep.
 RF, PF, WF, VF, ALF, AF, RB, WB, ALB, PC, VC, AC, YV, PB, FA, MA = 0, 3, 4, 5, 6, 7, 8, 11, 12, 13, 14, 15, 16, 17, 18, 19
-# ``ints`` is (3 n,): joint codes, each joint's first index in q, each joint's parent link
-# (-1: the base). Joint i's frame is the tip frame of its parent, W[par[i] + 1]: a chain
+# ``ints`` is (4 n,): joint codes, each joint's first index in q, each joint's parent link
+# (-1: the base), each joint's first index in qd, qdd and tau (past a free joint's 7 in q
+# and 6 in qd, one less than in q). Joint i's frame is the tip frame of its parent, W[par[i] + 1]: a chain
 # is the tree whose parents are i - 1, and every kernel below walks trees.
 # Every array is indexed in place (A[i, row, c]), never sliced into views: a numba view
 # costs more than the arithmetic of a link.
@@ -110,7 +111,7 @@ def _mm(out, io, ro, A, ia, ra, B, ib, rb):
 
 
 @nb.njit(cache=True, inline="always")
-def _chain(jt, qoff, par, L, q, qd, qdd, W, with_com=True, rates=True):
+def _chain(jt, qoff, par, voff, L, q, qd, qdd, W, with_com=True, rates=True):
     """One state along the tree into ``work`` W: frames 0..n (R, p, w, v, al, a), bodies
     0..n-1 (R, w, al), centres of mass (p, v, a) unless ``with_com`` is False, and each S
     joint's body y axis. Joint i starts from its parent's tip frame W[par[i] + 1]; parents
@@ -123,14 +124,14 @@ def _chain(jt, qoff, par, L, q, qd, qdd, W, with_com=True, rates=True):
             W[0, RF + r, c] = 1.0 if r == c else 0.0
         W[0, PF, r] = W[0, WF, r] = W[0, VF, r] = W[0, ALF, r] = W[0, AF, r] = 0.0
     for i in range(n):
-        k = qoff[i]
+        k, kv = qoff[i], voff[i]
         typ = jt[i]
         o = par[i] + 1  # the joint's frame
         z = _col(W, o, RF, 2)
         w, al = _get(W, o, WF), _get(W, o, ALF)
         p, v, a = _get(W, o, PF), _get(W, o, VF), _get(W, o, AF)
         if typ == R_ or typ == S_:
-            th, thd, thdd = q[k], qd[k], qdd[k]
+            th, thd, thdd = q[k], qd[kv], qdd[kv]
             c, s = np.cos(th), np.sin(th)
             for r in range(3):  # R Rz(theta)
                 x, y = W[o, RF + r, 0], W[o, RF + r, 1]
@@ -142,7 +143,7 @@ def _chain(jt, qoff, par, L, q, qd, qdd, W, with_com=True, rates=True):
                 w1 = _axpy(thd, z, w)
                 al1 = _axpy(thdd, z, _axpy(1.0, _cross(w, (thd * z[0], thd * z[1], thd * z[2])), al))
             if typ == S_:
-                ph, phd, phdd = q[k + 1], qd[k + 1], qdd[k + 1]
+                ph, phd, phdd = q[k + 1], qd[kv + 1], qdd[kv + 1]
                 y = _col(W, i, RB, 1)
                 _put(W, i, YV, y)
                 _mm(W, i + 1, RF, W, i, RB, L, i, KR)  # the tip: R Rz(theta) Rx(alpha) Ry(beta)
@@ -165,7 +166,7 @@ def _chain(jt, qoff, par, L, q, qd, qdd, W, with_com=True, rates=True):
                 d = _mv(W, i, RB, _get(L, i, KT))
             pb, vb, ab = p, v, a
         elif typ == P_:
-            h, hd, hdd = q[k], qd[k], qdd[k]
+            h, hd, hdd = q[k], qd[kv], qdd[kv]
             _mm(W, i, RB, W, o, RF, L, i, RZ0)
             wbv, albv = w, al
             wtip, altip = w, al
@@ -176,6 +177,24 @@ def _chain(jt, qoff, par, L, q, qd, qdd, W, with_com=True, rates=True):
                 vb = _axpy(hd, z, _axpy(1.0, _cross(w, dz), v))
                 wz = _cross(w, (hd * z[0], hd * z[1], hd * z[2]))
                 ab = _axpy(hdd, z, _axpy(2.0, wz, _axpy(1.0, _cross(w, _cross(w, dz)), _axpy(1.0, _cross(al, dz), a))))
+            _mm(W, i + 1, RF, W, i, RB, L, i, KR)
+            d = _mv(W, i, RB, _get(L, i, KT))
+        elif typ == X_:  # a free joint: the body's pose from (x, y, z, qx, qy, qz, qw), its rates in its frame
+            qx, qy, qz, qw = q[k + 3], q[k + 4], q[k + 5], q[k + 6]
+            nn = np.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
+            qx, qy, qz, qw = qx / nn, qy / nn, qz / nn, qw / nn
+            W[i, RB, 0], W[i, RB, 1], W[i, RB, 2] = 1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy - qz * qw), 2 * (qx * qz + qy * qw)
+            W[i, RB + 1, 0], W[i, RB + 1, 1], W[i, RB + 1, 2] = 2 * (qx * qy + qz * qw), 1 - 2 * (qx * qx + qz * qz), 2 * (qy * qz - qx * qw)
+            W[i, RB + 2, 0], W[i, RB + 2, 1], W[i, RB + 2, 2] = 2 * (qx * qz - qy * qw), 2 * (qy * qz + qx * qw), 1 - 2 * (qx * qx + qy * qy)
+            pb = (q[k], q[k + 1], q[k + 2])
+            wbv, albv, vb, ab = zero, zero, zero, zero
+            if rates:
+                vl, wl = (qd[kv], qd[kv + 1], qd[kv + 2]), (qd[kv + 3], qd[kv + 4], qd[kv + 5])
+                al_l = (qdd[kv], qdd[kv + 1], qdd[kv + 2])
+                wbv, vb = _mv(W, i, RB, wl), _mv(W, i, RB, vl)
+                albv = _mv(W, i, RB, (qdd[kv + 3], qdd[kv + 4], qdd[kv + 5]))
+                ab = _mv(W, i, RB, _axpy(1.0, _cross(wl, vl), al_l))  # classical: R (dv/dt + w x v), body axes
+            wtip, altip = wbv, albv
             _mm(W, i + 1, RF, W, i, RB, L, i, KR)
             d = _mv(W, i, RB, _get(L, i, KT))
         else:  # F: the body frame is frame i
@@ -204,13 +223,19 @@ def _chain(jt, qoff, par, L, q, qd, qdd, W, with_com=True, rates=True):
             _put(W, i + 1, ALF, altip)
 
 
+@nb.njit(cache=True, inline="always")
+def _nvel(typ):
+    """Entries of qd, qdd and tau of a joint type."""
+    return 6 if typ == X_ else (2 if typ == S_ else (0 if typ == F_ else 1))
+
+
 @nb.njit(cache=True)
 def _scratch(n):
     return np.empty((n + 1, WORK_ROWS, 3))
 
 
 @nb.njit(cache=True, inline="always")
-def _backward(jt, qoff, par, L, g, mp, W, tau, F, M, keep):
+def _backward(jt, qoff, par, voff, L, g, mp, W, tau, F, M, keep):
     """The backward sweep of one state: joint wrenches about J_i (into F, M (n, 3) when
     ``keep``) and tau, from the leaves and the payload (on link n, at its tip) to the base.
     Each link's wrench is added to its parent's sums (rows FA, MA): children have larger
@@ -238,8 +263,16 @@ def _backward(jt, qoff, par, L, g, mp, W, tau, F, M, keep):
             F[i, 0], F[i, 1], F[i, 2] = Fi[0], Fi[1], Fi[2]
             M[i, 0], M[i, 1], M[i, 2] = Mi[0], Mi[1], Mi[2]
         typ = jt[i]
-        k = qoff[i]
+        k = voff[i]
         z = _col(W, o, RF, 2)
+        if typ == X_:  # the force, and the moment about the body's origin, in its frame
+            pb = _get(W, i, PB)
+            Mb = (Mi[0] - (pb[1] * Fi[2] - pb[2] * Fi[1]), Mi[1] - (pb[2] * Fi[0] - pb[0] * Fi[2]),
+                  Mi[2] - (pb[0] * Fi[1] - pb[1] * Fi[0]))
+            fl, ml = _mtv(W, i, RB, Fi), _mtv(W, i, RB, Mb)
+            for r in range(3):
+                tau[k + r] = fl[r]
+                tau[k + 3 + r] = ml[r]
         if typ == R_:
             tau[k] = _dot(Mi, z)
         elif typ == P_:
@@ -270,11 +303,11 @@ def _fk_range(start, stop, ints, L, q, qd, qdd, H, X, Wf, Hb, Bw, C):
     into Wf, the body frames into Hb (4x4), the bodies' w, al into Bw and the centres of
     mass' p, v, a into C."""
     n = L.shape[0]
-    jt, qoff, par = ints[:n], ints[n:2 * n], ints[2 * n:]
+    jt, qoff, par, voff = ints[:n], ints[n:2 * n], ints[2 * n:3 * n], ints[3 * n:]
     keep = Hb.shape[0] > 0
     W = _scratch(n)
     for s in range(start, stop):
-        _chain(jt, qoff, par, L, q[s], qd[s], qdd[s], W, keep)
+        _chain(jt, qoff, par, voff, L, q[s], qd[s], qdd[s], W, keep)
         for i in range(n + 1):
             _homogeneous(H, s, i, W, i, RF, PF)
             for r in range(3):
@@ -300,13 +333,13 @@ def _fk_parallel(chunks, ints, L, q, qd, qdd, H, X, Wf, Hb, Bw, C):
 @nb.njit(cache=True)
 def _rnea_range(start, stop, ints, L, g, mp, q, qd, qdd, tau, F, M):
     n = L.shape[0]
-    jt, qoff, par = ints[:n], ints[n:2 * n], ints[2 * n:]
+    jt, qoff, par, voff = ints[:n], ints[n:2 * n], ints[2 * n:3 * n], ints[3 * n:]
     W = _scratch(n)
     keep = F.shape[0] > 0
     none = np.empty((0, 3))
     for s in range(start, stop):
-        _chain(jt, qoff, par, L, q[s], qd[s], qdd[s], W)
-        _backward(jt, qoff, par, L, g, mp, W, tau[s], F[s] if keep else none, M[s] if keep else none, keep)
+        _chain(jt, qoff, par, voff, L, q[s], qd[s], qdd[s], W)
+        _backward(jt, qoff, par, voff, L, g, mp, W, tau[s], F[s] if keep else none, M[s] if keep else none, keep)
 
 
 @nb.njit(cache=True, parallel=True)
@@ -322,14 +355,19 @@ def _one_state(ints, L, work, g, mp, q, qd, qdd, tau, F, M, keep):
     dof = tau.shape[0]
     if work.shape[0] < n + 1 or work.shape[1] < WORK_ROWS:
         raise ValueError("cbkit._kernels: scratch buffer too small for the chain")
-    if q.shape[0] != dof or qd.shape[0] != dof or qdd.shape[0] != dof:
+    nq = dof + 1 if ints[0] == X_ else dof  # a floating base: one more in q than in qd
+    if q.shape[0] != nq or qd.shape[0] != dof or qdd.shape[0] != dof:
         return False
     for k in range(dof):
         if not (np.isfinite(q[k]) and np.isfinite(qd[k]) and np.isfinite(qdd[k])):
             return False
-    jt, qoff, par = ints[:n], ints[n:2 * n], ints[2 * n:]
-    _chain(jt, qoff, par, L, q, qd, qdd, work)
-    _backward(jt, qoff, par, L, g, mp, work, tau, F, M, keep)
+    if not np.isfinite(q[nq - 1]):
+        return False
+    if nq > dof and abs(q[3] * q[3] + q[4] * q[4] + q[5] * q[5] + q[6] * q[6] - 1.0) > 2e-6:
+        return False  # not a unit quaternion: the checked path names it
+    jt, qoff, par, voff = ints[:n], ints[n:2 * n], ints[2 * n:3 * n], ints[3 * n:]
+    _chain(jt, qoff, par, voff, L, q, qd, qdd, work)
+    _backward(jt, qoff, par, voff, L, g, mp, work, tau, F, M, keep)
     return True
 
 
@@ -405,7 +443,7 @@ def _link_inertia(i, L, mp, W, I, j):
 
 
 @nb.njit(cache=True, inline="always")
-def _mass_matrix(jt, qoff, par, L, mp, W, cm, ch, cI, Iown, D, f, diag, Mout):
+def _mass_matrix(jt, qoff, par, voff, L, mp, W, cm, ch, cI, Iown, D, f, diag, Mout):
     """The joint-space mass matrix of one state, a composite-rigid-body algorithm in
     base-frame components about the base origin.
 
@@ -440,7 +478,21 @@ def _mass_matrix(jt, qoff, par, L, mp, W, cm, ch, cI, Iown, D, f, diag, Mout):
         typ = jt[i]
         if typ == F_:
             continue
-        j = qoff[i]
+        j = voff[i]
+        if typ == X_:  # six unit twists of the body: along, then about, its axes through its origin
+            p = _get(W, i, PB)
+            for a in range(6):
+                e = (W[i, RB, a % 3], W[i, RB + 1, a % 3], W[i, RB + 2, a % 3])
+                if a < 3:
+                    w, v = (0.0, 0.0, 0.0), e
+                else:
+                    w, v = e, _cross(p, e)
+                Lm, mom = _apply(cm[i], (ch[i, 0], ch[i, 1], ch[i, 2]), cI, i, w, v)
+                D[j + a, 0], D[j + a, 1], D[j + a, 2], D[j + a, 3], D[j + a, 4], D[j + a, 5] = w[0], w[1], w[2], v[0], v[1], v[2]
+                f[j + a, 0], f[j + a, 1], f[j + a, 2] = Lm[0], Lm[1], Lm[2]
+                f[j + a, 3], f[j + a, 4], f[j + a, 5] = mom[0], mom[1], mom[2]
+                diag[j + a] = _pair(w, v, Lm, mom)
+            continue
         o = par[i] + 1
         p = _get(W, o, PF)
         z = _col(W, o, RF, 2)
@@ -477,14 +529,14 @@ def _mass_matrix(jt, qoff, par, L, mp, W, cm, ch, cI, Iown, D, f, diag, Mout):
         typ = jt[i]
         if typ == F_:
             continue
-        j0 = qoff[i]
-        for j in range(j0, j0 + (2 if typ == S_ else 1)):
+        j0 = voff[i]
+        for j in range(j0, j0 + _nvel(typ)):
             Mout[j, j] = diag[j]
             a = i
             while a >= 0:  # the joint itself (its earlier variable), then its ancestors
                 if jt[a] != F_:
-                    k0 = qoff[a]
-                    for k in range(k0, k0 + (2 if jt[a] == S_ else 1)):
+                    k0 = voff[a]
+                    for k in range(k0, k0 + _nvel(jt[a])):
                         if k < j:
                             v = (D[k, 0] * f[j, 0] + D[k, 1] * f[j, 1] + D[k, 2] * f[j, 2]
                                  + D[k, 3] * f[j, 3] + D[k, 4] * f[j, 4] + D[k, 5] * f[j, 5])
@@ -530,8 +582,8 @@ def _dynamics_range(start, stop, ints, L, g, mp, q, qd, tau, Mout, qdd, ok):
     has states, forward dynamics: the bias forces of the same pass, then M qdd = tau - b
     by Cholesky (ok[s] False where M is not positive definite)."""
     n = L.shape[0]
-    jt, qoff, par = ints[:n], ints[n:2 * n], ints[2 * n:]
-    dof = q.shape[1]
+    jt, qoff, par, voff = ints[:n], ints[n:2 * n], ints[2 * n:3 * n], ints[3 * n:]
+    dof = _nvel(jt[n - 1]) + voff[n - 1]  # of qd, tau and M
     W = _scratch(n)
     cm, ch, cI, Iown = np.empty(n), np.empty((n, 3)), np.empty((n, 3, 3)), np.empty((1, 3, 3))
     D, f, diag = np.empty((dof, 6)), np.empty((dof, 6)), np.empty(dof)
@@ -540,10 +592,10 @@ def _dynamics_range(start, stop, ints, L, g, mp, q, qd, tau, Mout, qdd, ok):
     none = np.empty((0, 3))
     solve = qdd.shape[0] > 0
     for s in range(start, stop):
-        _chain(jt, qoff, par, L, q[s], qd[s] if solve else zero, zero, W, True, solve)
-        _mass_matrix(jt, qoff, par, L, mp, W, cm, ch, cI, Iown, D, f, diag, M if solve else Mout[s])
+        _chain(jt, qoff, par, voff, L, q[s], qd[s] if solve else zero, zero, W, True, solve)
+        _mass_matrix(jt, qoff, par, voff, L, mp, W, cm, ch, cI, Iown, D, f, diag, M if solve else Mout[s])
         if solve:
-            _backward(jt, qoff, par, L, g, mp, W, b, none, none, False)
+            _backward(jt, qoff, par, voff, L, g, mp, W, b, none, none, False)
             for k in range(dof):
                 rhs[k] = tau[s, k] - b[k]
             ok[s] = _cholesky_solve(M, rhs, qdd[s])
@@ -559,11 +611,11 @@ def _dynamics_parallel(chunks, ints, L, g, mp, q, qd, tau, Mout, qdd, ok):
 @nb.njit(cache=True)
 def _ee_range(start, stop, ints, L, q, out):
     n = L.shape[0]
-    jt, qoff, par = ints[:n], ints[n:2 * n], ints[2 * n:]
+    jt, qoff, par, voff = ints[:n], ints[n:2 * n], ints[2 * n:3 * n], ints[3 * n:]
     W = _scratch(n)
-    zero = np.zeros(q.shape[1])
+    zero = np.zeros(_nvel(jt[n - 1]) + voff[n - 1])
     for s in range(start, stop):
-        _chain(jt, qoff, par, L, q[s], zero, zero, W, False, False)
+        _chain(jt, qoff, par, voff, L, q[s], zero, zero, W, False, False)
         out[s, 0], out[s, 1], out[s, 2] = W[n, PF, 0], W[n, PF, 1], W[n, PF, 2]
 
 
@@ -609,7 +661,7 @@ def rnea(chain, gravity: float, payload: float, q, qd, qdd, wrenches: bool = Tru
     """Exact recursive Newton-Euler of N states: tau (N, dof) and, with ``wrenches``,
     F and M (N, n, 3), base frame (else two empty arrays)."""
     N = q.shape[0]
-    tau = np.empty((N, chain.dof))
+    tau = np.empty((N, chain.nv))
     F = np.empty((N, chain.n, 3)) if wrenches else _NO_3D
     M = np.empty((N, chain.n, 3)) if wrenches else _NO_3D
     _run(_rnea_range, _rnea_parallel, N, chain.ints, chain.links, float(gravity), float(payload), q, qd, qdd, tau,
@@ -619,7 +671,7 @@ def rnea(chain, gravity: float, payload: float, q, qd, qdd, wrenches: bool = Tru
 
 def mass_matrix(chain, payload: float, q):
     """Mass matrices (N, dof, dof) of N configurations (q (N, dof), C-contiguous)."""
-    N, dof = q.shape
+    N, dof = q.shape[0], chain.nv
     out = np.empty((N, dof, dof))
     _run(_dynamics_range, _dynamics_parallel, N, chain.ints, chain.links, 0.0, float(payload), q, q, q, out,
          _NO_ROWS, np.empty(0, dtype=np.bool_))
@@ -629,7 +681,7 @@ def mass_matrix(chain, payload: float, q):
 def forward_dynamics(chain, gravity: float, payload: float, q, qd, tau):
     """Joint accelerations (N, dof) of N states and a flag (N,) per state, False where
     the mass matrix is not positive definite (q, qd, tau (N, dof), C-contiguous)."""
-    N, dof = q.shape
+    N, dof = q.shape[0], chain.nv
     qdd = np.empty((N, dof))
     ok = np.empty(N, dtype=np.bool_)
     _run(_dynamics_range, _dynamics_parallel, N, chain.ints, chain.links, float(gravity), float(payload), q, qd, tau,

@@ -27,7 +27,7 @@ from .notation import after_motion, shape_matrix
 __all__ = ["Chain", "chain_arrays", "JOINT_CODES", "FIELDS", "LINK_ROWS", "WORK_ROWS"]
 
 #: The kernels' integer code of each joint type.
-JOINT_CODES = {JointType.R: 0, JointType.P: 1, JointType.S: 2, JointType.F: 3}
+JOINT_CODES = {JointType.R: 0, JointType.P: 1, JointType.S: 2, JointType.F: 3, JointType.X: 4}
 
 #: The link buffer's layout: field -> (index into a link's (12, 3) block, meaning). A
 #: link is 12 rows of 3 floats, so every field is a slice of it, never a reshape;
@@ -53,12 +53,13 @@ class Chain:
 
     Attributes
     ----------
-    n, dof : int
-        Joints and tree coordinates (every joint's variables, mimic joints' too: the
-        kernels compute on the uncoupled tree).
-    ints : ndarray, shape (3 n,), int64
+    n, dof, nv : int
+        Joints, tree coordinates (every joint's variables, mimic joints' too: the kernels
+        compute on the uncoupled tree) and their velocities (one less with a free joint).
+    ints : ndarray, shape (4 n,), int64
         Joint type codes (:data:`JOINT_CODES`), then each joint's first index in the tree
-        coordinates, then each joint's parent link (-1: the base; ``Robot.parents``).
+        coordinates, each joint's parent link (-1: the base; ``Robot.parents``), and each
+        joint's first index in the velocities (``Robot.velocity_offsets``).
     links : ndarray, shape (n, 12, 3), float64
         Each link's constant data, the fields of :data:`FIELDS` (read-only).
     work : ndarray, shape (n + 1, WORK_ROWS, 3), float64
@@ -68,6 +69,7 @@ class Chain:
 
     n: int
     dof: int
+    nv: int
     ints: np.ndarray
     links: np.ndarray
     work: np.ndarray
@@ -90,7 +92,12 @@ class Chain:
     @property
     def parents(self) -> np.ndarray:
         """Each joint's parent link, -1 for the base, shape (n,)."""
-        return self.ints[2 * self.n:]
+        return self.ints[2 * self.n:3 * self.n]
+
+    @property
+    def velocity_offsets(self) -> np.ndarray:
+        """Each joint's first index in qd, qdd and tau, shape (n,)."""
+        return self.ints[3 * self.n:]
 
 
 def _build(robot: Robot) -> Chain:
@@ -107,11 +114,11 @@ def _build(robot: Robot) -> Chain:
     }
     for name, (index, _) in FIELDS.items():
         links[(slice(None),) + index] = np.asarray(values[name], dtype=float)
-    ints = np.array([JOINT_CODES[j.type] for j in robot.joints] + list(robot.offsets) + list(robot.parents),
-                    dtype=np.int64)
+    ints = np.array([JOINT_CODES[j.type] for j in robot.joints] + list(robot.offsets) + list(robot.parents)
+                    + list(robot.velocity_offsets), dtype=np.int64)
     for a in (ints, links):
         a.setflags(write=False)
-    return Chain(n=n, dof=robot.nx, ints=ints, links=links, work=np.empty((n + 1, WORK_ROWS, 3)))
+    return Chain(n=n, dof=robot.nx, nv=sum(j.type.nvel for j in robot.joints), ints=ints, links=links, work=np.empty((n + 1, WORK_ROWS, 3)))
 
 
 _CACHE: dict[int, tuple[weakref.ref, Chain]] = {}

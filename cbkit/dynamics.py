@@ -151,6 +151,9 @@ def link_loads(
         [kg]; the robot's when None.
     """
     _check_choice("formulation", formulation, _FORMULATIONS)
+    if formulation == "thesis" and robot.floating:
+        raise InputError(f"{robot.name}: the thesis formulation (relative accelerations and own-joint rates, "
+                         "eq. 3.10-3.20) has no free joint: it describes robots on a fixed base")
     g, mp = gravity_payload(robot, gravity, payload)
     g_vec = np.array([0.0, 0.0, -g])
     mass = np.array([l.mass for l in robot.links])
@@ -295,10 +298,17 @@ def generalized_forces(robot: Robot, k: Kinematics, forces: np.ndarray, moments:
     -------
     ndarray, shape (..., dof)
     """
-    tau = np.zeros(forces.shape[:-2] + (robot.dof,))
-    for i, (joint, off) in enumerate(zip(robot.joints, robot.offsets)):
+    tau = np.zeros(forces.shape[:-2] + (robot.nv,))
+    for i, (joint, off) in enumerate(zip(robot.joints, robot.velocity_offsets)):
         z = k.frames[..., robot.parents[i] + 1, :3, 2]
         if joint.type is JointType.F:
+            continue
+        if joint.type is JointType.X:  # force and moment about the root's origin, in its frame
+            H = k.link_frames[..., i, :, :]
+            Rt = np.swapaxes(H[..., :3, :3], -1, -2)
+            F, M = forces[..., i, :], moments[..., i, :] - np.cross(H[..., :3, 3], forces[..., i, :])
+            tau[..., off:off + 3] = np.einsum("...ij,...j->...i", Rt, F)
+            tau[..., off + 3:off + 6] = np.einsum("...ij,...j->...i", Rt, M)
             continue
         if joint.type is JointType.P:
             tau[..., off] = np.sum(forces[..., i, :] * z, -1)
@@ -445,7 +455,7 @@ def _recursive_exact(robot, q, qd, qdd, gravity, payload, backend, wrenches):
         # model); the kernel takes float64 vectors only (TypeError otherwise) and checks
         # their length and finiteness itself
         chain = chain_arrays(robot)
-        tau = np.empty(chain.dof)
+        tau = np.empty(chain.nv)
         try:
             if wrenches:
                 F, M = np.empty((chain.n, 3)), np.empty((chain.n, 3))
@@ -467,7 +477,7 @@ def _recursive_exact(robot, q, qd, qdd, gravity, payload, backend, wrenches):
     g, mp = gravity_payload(robot, gravity, payload)
     batch, flat = flat_states(q, qd, qdd)
     tau, forces, moments = kernels.rnea(chain_arrays(robot), g, mp, *flat, wrenches=wrenches)
-    tau = tau.reshape(batch + (robot.dof,))
+    tau = tau.reshape(batch + (robot.nv,))
     if not wrenches:
         return tau
     return Dynamics(tau, forces.reshape(batch + forces.shape[1:]), moments.reshape(batch + moments.shape[1:]))

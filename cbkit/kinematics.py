@@ -20,7 +20,7 @@ from itertools import product
 import numpy as np
 
 from .model import JointType, Robot
-from .notation import VariableMatrix, body_matrices, com_in_body, joint_matrix, skew, variable_matrices
+from .notation import VariableMatrix, after_motion, body_matrices, com_in_body, free_pose, joint_matrix, skew, variable_matrices
 from .backend import compiled_kernels
 from .chain import chain_arrays
 from .errors import InputError
@@ -227,11 +227,11 @@ def forward_kinematics(robot: Robot, q, qd=None, qdd=None, *, links: bool = True
 
 
 def _forward_kinematics_compiled(robot: Robot, kernels, q, qd, qdd, links: bool) -> Kinematics:
-    batch, dof = q.shape[:-1], robot.dof
+    batch = q.shape[:-1]
     chain = chain_arrays(robot)
     # copies, not views, when the link quantities may be computed later: they must not
     # see a caller's later change to q, qd or qdd
-    Q, QD, QDD = (np.array(a.reshape(-1, dof), dtype=float, order="C", copy=None if links else True)
+    Q, QD, QDD = (np.array(a.reshape(-1, a.shape[-1]), dtype=float, order="C", copy=None if links else True)
                   for a in (q, qd, qdd))
     shaped = lambda v: v.reshape(batch + v.shape[1:])  # noqa: E731
 
@@ -260,6 +260,19 @@ def _forward_kinematics_matrices(robot: Robot, q, qd, qdd) -> Kinematics:
     for joint, p, x, xd, xdd in zip(robot.joints, robot.parents, *(split_by_joint(robot, a) for a in (q, qd, qdd))):
         H, Hd, Hdd = frames[p + 1], frames_d[p + 1], frames_dd[p + 1]  # the parent link's tip frame
         B = (H, Hd, Hdd)
+        if joint.type is JointType.X:  # a free root: its pose, and its rates given in its own frame
+            H = free_pose(x)
+            R = H[..., :3, :3]
+            v, w = np.einsum("...ij,...j->...i", R, xd[..., :3]), np.einsum("...ij,...j->...i", R, xd[..., 3:])
+            al = np.einsum("...ij,...j->...i", R, xdd[..., 3:])
+            a = np.einsum("...ij,...j->...i", R, xdd[..., :3] + np.cross(xd[..., 3:], xd[..., :3]))
+            W = skew(w)
+            B = (H, _homogeneous(W @ R, v, 0.0), _homogeneous((skew(al) + W @ W) @ R, a, 0.0))
+            T = after_motion(joint)
+            bodies.append(B[0]), bodies_d.append(B[1]), bodies_dd.append(B[2])
+            H, Hd, Hdd = B[0] @ T, B[1] @ T, B[2] @ T
+            frames.append(H), frames_d.append(Hd), frames_dd.append(Hdd)
+            continue
         for k, f in enumerate(body_matrices(joint, x)):
             B = _advance(*B, f, xd[..., k], xdd[..., k])
         bodies.append(B[0]), bodies_d.append(B[1]), bodies_dd.append(B[2])
@@ -375,7 +388,7 @@ def _reference(J: np.ndarray, H: np.ndarray, reference: str) -> np.ndarray:
         return J
     if reference == "world":
         out = J.copy()
-        out[..., :3, :] -= np.cross(H[..., None, :3, 3], np.swapaxes(J[..., 3:, :], -1, -2)).swapaxes(-1, -2)
+        out[..., :3, :] += np.cross(H[..., None, :3, 3], np.swapaxes(J[..., 3:, :], -1, -2)).swapaxes(-1, -2)  # + p x w
         return out
     if reference == "local":
         Rt = np.swapaxes(H[..., :3, :3], -1, -2)
@@ -424,7 +437,7 @@ def jacobian(robot: Robot, q, *, frame=None, reference: str = "local_world_align
     q, _, _ = joint_state(robot, q)
     cb, link, pose = resolve_frame(robot, frame)
     dof, batch = robot.dof, q.shape[:-1]
-    Q, E = unit_batch(q)
+    Q, E = unit_batch(q, robot.nv)
     k = forward_kinematics(robot, Q, E, links=cb is None, backend=backend)
     if cb is not None:
         H = k.frames[:, cb]
@@ -485,6 +498,9 @@ def derivative_sums(robot: Robot, q, qd=None, qdd=None) -> tuple[np.ndarray, np.
         Frames 1..n+1 and their first and second time derivatives.
     """
     q, qd, qdd = joint_state(robot, q, qd, qdd)
+    if robot.floating:
+        raise InputError(f"{robot.name}: the literal sums of eq. 2.21 and 2.30 are an oracle for C-B chains and "
+                         "trees on a fixed base; a free joint has no derivative matrices")
     batch = q.shape[:-1]
     # each joint's factors: the V_j of every variable, or a fixed link's constant T
     own: list[list[tuple[int | None, np.ndarray, VariableMatrix | None]]] = []

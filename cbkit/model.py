@@ -33,6 +33,7 @@ class JointType(enum.Enum):
     P = "P"  #: prismatic: variable h
     S = "S"  #: spherical: variables theta, phi (eq. 2.7-2.10)
     F = "F"  #: fixed C-B link: no variable, a constant shape matrix (for imported arms)
+    X = "X"  #: free joint: a floating base (position and unit quaternion; 7 in q, 6 in qd)
 
     @property
     def variables(self) -> tuple[str, ...]:
@@ -44,8 +45,21 @@ class JointType(enum.Enum):
         """Number of entries the joint contributes to ``q``."""
         return len(_VARIABLES[self.value])
 
+    @property
+    def velocities(self) -> tuple[str, ...]:
+        """Names of the joint's entries in ``qd``, ``qdd`` and ``tau``."""
+        return _VELOCITIES.get(self.value, _VARIABLES[self.value])
 
-_VARIABLES = MappingProxyType({"R": ("theta",), "P": ("h",), "S": ("theta", "phi"), "F": ()})
+    @property
+    def nvel(self) -> int:
+        """Number of entries the joint contributes to ``qd``, ``qdd`` and ``tau``."""
+        return len(self.velocities)
+
+
+_VARIABLES = MappingProxyType({"R": ("theta",), "P": ("h",), "S": ("theta", "phi"), "F": (),
+                               "X": ("x", "y", "z", "qx", "qy", "qz", "qw")})
+#: a free joint's velocity: the root's linear then angular velocity, in its own frame
+_VELOCITIES = MappingProxyType({"X": ("vx", "vy", "vz", "wx", "wy", "wz")})
 
 
 def _plain(value):
@@ -189,7 +203,8 @@ class Joint:
             if not _finite(getattr(self, key)):
                 out.append((key, f"must be a finite number, got {_plain(getattr(self, key))!r}"))
             out += _bound_problems(key, getattr(self, key), "length" if key in ("h", "r", "a") else "angle")
-        out += _limit_problems("limits", self.limits)
+        if self.type is not JointType.X:  # a free joint has no limits
+            out += _limit_problems("limits", self.limits)
         if self.parent is not None and (isinstance(self.parent, bool) or not isinstance(self.parent, (int, np.integer))
                                         or self.parent < BASE):
             out.append(("parent", f"must be a link index >= 0 or BASE (-1), got {_plain(self.parent)!r}"))
@@ -203,7 +218,7 @@ class Joint:
                 out += self.mimic.problems()
                 if self.type not in (JointType.R, JointType.P):
                     out.append(("mimic", f"only an R or P joint can mimic another (this is {self.type.value})"))
-        for key in ("limits", "phi_limits"):
+        for key in ("limits", "phi_limits") if self.type is not JointType.X else ():
             for v in getattr(self, key) or ():
                 out += _bound_problems(key, v, "length" if self.type is JointType.P and key == "limits" else "angle")
         if self.type is JointType.S:
@@ -219,14 +234,20 @@ class Joint:
 
     @property
     def reference(self) -> tuple[float, ...]:
-        """Reference values of the joint's variables [rad or m], in ``q`` order."""
+        """Reference values of the joint's variables [rad or m], in ``q`` order (a free
+        joint: the root at the origin, the identity quaternion)."""
+        if self.type is JointType.X:
+            return (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0)
         return tuple(getattr(self, v) for v in self.type.variables)
 
     @property
     def variable_limits(self) -> tuple[tuple[float, float], ...]:
-        """Limits of each variable, in ``q`` order."""
+        """Limits of each variable, in ``q`` order (a free joint: none on its position,
+        [-1, 1] on each quaternion component)."""
         if self.type is JointType.F:
             return ()
+        if self.type is JointType.X:
+            return ((-math.inf, math.inf),) * 3 + ((-1.0, 1.0),) * 4
         if self.type is JointType.S:
             return (self.limits, self.phi_limits)  # type: ignore[return-value]
         return (self.limits,)
@@ -494,6 +515,9 @@ class Robot:
                     out.append(("name", f"two {what}s are named {nm!r}"))
                 seen.add(nm)
         for i, j in enumerate(self.joints):
+            if j.type is JointType.X and (i != 0 or j.parent not in (None, BASE) or j.mimic is not None):
+                out.append(("type", f"joint {names[i]!r}: a free joint (X) can only be the first, on the base"))
+        for i, j in enumerate(self.joints):
             m = j.mimic
             if m is None or not isinstance(m, Mimic):
                 continue
@@ -521,7 +545,7 @@ class Robot:
         return cached
 
     def __repr__(self) -> str:
-        kind = "chain" if self.is_chain else "tree"
+        kind = ("floating " if self.floating else "") + ("chain" if self.is_chain else "tree")
         return (f"Robot({self.name!r}: {kind} of {self.n} joints ({''.join(t.value for t in self.joint_types)}), "
                 f"dof {self.dof}, {self.total_mass:.6g} kg)")
 
@@ -570,19 +594,26 @@ class Robot:
         return sum(j.type.nvars for j in self.joints)
 
     @cached_property
-    def dof(self) -> int:
-        """Length of the joint-variable vector ``q`` (mimic joints have no entry)."""
+    def floating(self) -> bool:
+        """True when the root is free: joint 1 is a free joint (X), a floating base."""
+        return bool(self.joints) and self.joints[0].type is JointType.X
+
+    @cached_property
+    def nq(self) -> int:
+        """Length of ``q`` (mimic joints have no entry; a floating base has 7)."""
         return sum(j.type.nvars for j in self.joints if j.mimic is None)
 
-    @property
-    def nq(self) -> int:
-        """Length of ``q`` (``dof``)."""
-        return self.dof
+    @cached_property
+    def nv(self) -> int:
+        """Length of ``qd``, ``qdd`` and ``tau``: the degrees of freedom (a floating base
+        has 6); ``nq - 1`` when floating, else ``nq``."""
+        return sum(j.type.nvel for j in self.joints if j.mimic is None)
 
     @property
-    def nv(self) -> int:
-        """Length of ``qd``, ``qdd`` and ``tau`` (``dof``)."""
-        return self.dof
+    def dof(self) -> int:
+        """Degrees of freedom: the length of ``q`` for a fixed base (``nq``); of ``qd``
+        for a floating one (``nv``)."""
+        return self.nv
 
     @cached_property
     def offsets(self) -> tuple[int, ...]:
@@ -595,6 +626,16 @@ class Robot:
         return tuple(out)
 
     @cached_property
+    def velocity_offsets(self) -> tuple[int, ...]:
+        """Index of each joint's first entry in the tree's velocities (equal to
+        ``offsets`` past a free joint's six, which take seven places in ``q``)."""
+        out, k = [], 0
+        for j in self.joints:
+            out.append(k)
+            k += j.type.nvel
+        return tuple(out)
+
+    @cached_property
     def coupled(self) -> bool:
         """True when some joint mimics another (``q`` is shorter than the tree coordinates)."""
         return any(j.mimic is not None for j in self.joints)
@@ -604,6 +645,8 @@ class Robot:
         """``(G, b)``: the tree coordinates are ``x = G q + b``, shapes (nx, dof) and (nx,)
         (read-only). Rates and accelerations map by G alone; generalized forces and the
         mass matrix project by it: ``tau = G^T tau_x``, ``M = G^T M_x G``."""
+        if self.floating and self.coupled:
+            raise ModelError("a floating robot with mimic joints is not supported yet", [("mimic", "with a free root")])
         G, b = np.zeros((self.nx, self.dof)), np.zeros(self.nx)
         col, free_col = 0, {}
         for i, j in enumerate(self.joints):
@@ -660,16 +703,29 @@ class Robot:
     def variable_names(self) -> tuple[str, ...]:
         """One name an entry of ``q``: a named R or P joint's name (the URDF joint name of
         an import); else ``theta1``, ``h3``, ``phi1`` (variable and 1-based joint), and
-        ``<name>.theta``, ``<name>.phi`` for a named S joint. Mimic joints have none."""
+        ``<name>.theta``, ``<name>.phi`` for a named S joint. Mimic joints have none; a
+        floating base gives its seven first: ``x, y, z, qx, qy, qz, qw`` (prefixed by the
+        free joint's name and a dot when it has one)."""
         out = []
         for i, j in enumerate(self.joints, start=1):
             if j.mimic is not None:
                 continue
-            if j.name and j.type.nvars == 1:
+            if j.type is JointType.X:
+                out += [f"{j.name}.{v}" if j.name else v for v in j.type.variables]
+            elif j.name and j.type.nvars == 1:
                 out.append(j.name)
             else:
                 out += [f"{j.name}.{v}" if j.name else f"{v}{i}" for v in j.type.variables]
         return tuple(out)
+
+    @cached_property
+    def velocity_names(self) -> tuple[str, ...]:
+        """One name an entry of ``qd``, ``qdd`` and ``tau``: ``variable_names`` but for a
+        floating base, whose six are ``vx, vy, vz, wx, wy, wz`` (its frame's axes)."""
+        if not self.floating:
+            return self.variable_names
+        j = self.joints[0]
+        return tuple(f"{j.name}.{v}" if j.name else v for v in j.type.velocities) + self.variable_names[7:]
 
     @cached_property
     def joint_of_variable(self) -> tuple[int, ...]:
@@ -679,7 +735,8 @@ class Robot:
     @property
     def is_revolute_variable(self) -> np.ndarray:
         """Boolean mask, shape (dof,): True where the variable is an angle."""
-        return np.array([v != "h" for j in self.joints if j.mimic is None for v in j.type.variables], dtype=bool)
+        return np.array([v not in ("h", "x", "y", "z", "qx", "qy", "qz", "qw") for j in self.joints if j.mimic is None
+                         for v in j.type.variables], dtype=bool)
 
     @property
     def total_mass(self) -> float:

@@ -19,7 +19,7 @@ import numpy as np
 from .model import Joint, JointType, Robot
 from .errors import InputError
 
-__all__ = ["shape_matrix", "shape_parameters", "after_motion", "skew", "frame_with_z", "VariableMatrix", "variable_matrices", "body_matrices", "joint_matrix", "com_in_body"]
+__all__ = ["shape_matrix", "shape_parameters", "after_motion", "skew", "frame_with_z", "VariableMatrix", "variable_matrices", "body_matrices", "joint_matrix", "com_in_body", "quaternion_matrix", "free_pose"]
 
 # Generators of rotation about z and y: d/dx Rz(x) = _QZ @ Rz(x), d/dx Ry(x) = _QY @ Ry(x).
 _QZ = np.array([[0.0, -1, 0, 0], [1, 0, 0, 0], [0, 0, 0, 0], [0, 0, 0, 0]])
@@ -113,6 +113,8 @@ def variable_matrices(joint: Joint, x) -> list[VariableMatrix]:
     j = joint
     if j.type is JointType.F:
         return []
+    if j.type is JointType.X:
+        raise InputError("a free joint (X) has no single-variable matrices: its pose is a position and a quaternion")
     if j.type is JointType.R:
         return [_rotation(shape_matrix(x[..., 0], j.h, j.r, j.alpha, j.beta), _QZ)]
     if j.type is JointType.P:
@@ -139,8 +141,10 @@ def body_matrices(joint: Joint, x) -> list[VariableMatrix]:
     """
     x = _values(joint, x)
     j = joint
-    if j.type is JointType.F:
-        return []
+    if j.type is JointType.F or (j.type is JointType.X and np.array_equal(x, j.reference)):
+        return []  # (a free joint at its reference pose: the identity)
+    if j.type is JointType.X:
+        raise InputError("a free joint (X) has no single-variable matrices: its pose is a position and a quaternion")
     if j.type is JointType.R:
         return [_rotation(shape_matrix(x[..., 0], 0.0, 0.0, 0.0, 0.0), _QZ)]
     if j.type is JointType.P:
@@ -178,15 +182,48 @@ def after_motion(joint: Joint) -> np.ndarray:
     to frame i+1 (for an S joint, from the tip of its mechanism, after the ``-phi``).
 
     R: ``Tz(h) Tx(r) Rx(alpha) Ry(beta)``; P: ``Tx(r) Rx(alpha) Ry(beta)``;
-    S: ``Rx(alpha) Ry(beta)``; F: the whole T_i. Shape (4, 4).
+    S: ``Rx(alpha) Ry(beta)``; F and a free joint X: the whole constant T_i. Shape (4, 4).
     """
-    if joint.type is JointType.F:
+    if joint.type in (JointType.F, JointType.X):
         return shape_matrix(joint.theta, joint.h, joint.r, joint.alpha, joint.beta)
     if joint.type is JointType.R:
         return shape_matrix(0.0, joint.h, joint.r, joint.alpha, joint.beta)
     if joint.type is JointType.P:
         return shape_matrix(0.0, 0.0, joint.r, joint.alpha, joint.beta)
     return shape_matrix(0.0, 0.0, 0.0, joint.alpha, joint.beta)
+
+
+def quaternion_matrix(quat) -> np.ndarray:
+    """The rotation of a quaternion given as ``(x, y, z, w)`` (Pinocchio's and ROS's
+    order), normalised first.
+
+    Parameters
+    ----------
+    quat : array_like, shape (..., 4)
+
+    Returns
+    -------
+    ndarray, shape (..., 3, 3)
+    """
+    q = np.asarray(quat, dtype=float)
+    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
+    x, y, z, w = np.moveaxis(q, -1, 0)
+    return np.stack([
+        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
+        np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
+        np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1),
+    ], -2)
+
+
+def free_pose(x) -> np.ndarray:
+    """The pose of a free joint's body from its seven coordinates ``(x, y, z, qx, qy, qz,
+    qw)``: position [m] and unit quaternion, shape (..., 7) -> (..., 4, 4)."""
+    x = np.asarray(x, dtype=float)
+    out = np.zeros(x.shape[:-1] + (4, 4))
+    out[..., :3, :3] = quaternion_matrix(x[..., 3:7])
+    out[..., :3, 3] = x[..., :3]
+    out[..., 3, 3] = 1.0
+    return out
 
 
 def joint_matrix(joint: Joint, x) -> np.ndarray:
@@ -206,6 +243,8 @@ def joint_matrix(joint: Joint, x) -> np.ndarray:
     j = joint
     if j.type is JointType.F:
         return np.broadcast_to(shape_matrix(j.theta, j.h, j.r, j.alpha, j.beta), x.shape[:-1] + (4, 4))
+    if j.type is JointType.X:
+        return free_pose(x) @ shape_matrix(j.theta, j.h, j.r, j.alpha, j.beta)
     if j.type is JointType.R:
         return shape_matrix(x[..., 0], j.h, j.r, j.alpha, j.beta)
     if j.type is JointType.P:

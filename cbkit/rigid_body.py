@@ -72,8 +72,8 @@ def mass_matrix(robot: Robot, q, *, payload: float | None = None, backend: str =
         batch, (Q,) = flat_states(q)
         return kernels.mass_matrix(chain_arrays(robot), mp, Q).reshape(batch + (dof, dof))
     batch = q.shape[:-1]
-    Q, E = unit_batch(q)
-    cols = _id(robot, Q, np.zeros_like(Q), E, 0.0, mp, "numpy").reshape(-1, dof, dof)  # [state, column j, row i]
+    Q, E = unit_batch(q, robot.nv)
+    cols = _id(robot, Q, np.zeros_like(E), E, 0.0, mp, "numpy").reshape(-1, dof, dof)  # [state, column j, row i]
     M = np.swapaxes(cols, -1, -2)
     M = 0.5 * (M + np.swapaxes(M, -1, -2))
     return M.reshape(batch + (dof, dof))
@@ -166,7 +166,7 @@ def forward_dynamics(robot: Robot, q, qd, tau, *, gravity: float | None = None, 
         return qdd.reshape(batch + (robot.dof,))
     path = "numpy" if kernels is None else "auto"  # a coupled robot: M and b of the tree, projected
     M = mass_matrix(robot, q, payload=mp, backend=path)
-    b = _id(robot, q, qd, np.zeros_like(q), g, mp, path)
+    b = _id(robot, q, qd, np.zeros_like(qd), g, mp, path)
     try:
         return np.linalg.solve(M, (tau - b)[..., None])[..., 0]
     except np.linalg.LinAlgError:

@@ -21,31 +21,47 @@ def _all_finite(arr: np.ndarray) -> bool:
 
 
 def _array(robot: Robot, name: str, value, like: np.ndarray | None) -> np.ndarray:
+    size = robot.nq if like is None else robot.nv  # q, or a velocity-like array
     if (type(value) is np.ndarray and value.dtype == np.float64 and value.ndim
-            and value.shape[-1] == robot.dof and (like is None or value.shape == like.shape)
+            and value.shape[-1] == size and (like is None or value.shape[:-1] == like.shape[:-1])
             and _all_finite(value)):
         return value  # the common case, checked cheaply
     if value is None:
         if like is None:
             raise InputError(f"{name} is required")
-        return np.zeros_like(like)
+        return np.zeros(like.shape[:-1] + (size,))
     try:
         arr = np.asarray(value, dtype=float)
     except (TypeError, ValueError) as exc:
         raise InputError(f"{name} must be numeric: {exc}") from None
-    if arr.ndim == 0 or arr.shape[-1] != robot.dof:
+    if arr.ndim == 0 or arr.shape[-1] != size:
+        what = "dof" if robot.nq == robot.nv else ("nq" if like is None else "nv")
         raise InputError(
-            f"{name} must have shape (dof,) or (N, dof) with dof = {robot.dof} for {robot.name!r}, got shape {arr.shape}"
+            f"{name} must have shape ({what},) or (N, {what}) with {what} = {size} for {robot.name!r}, got shape {arr.shape}"
         )
     if not np.isfinite(arr).all():
         bad = np.argwhere(~np.isfinite(arr))[0]
         raise InputError(f"{name} has a non-finite value at index {tuple(int(i) for i in bad)}")
-    if like is not None and arr.shape != like.shape:
+    if like is not None and arr.shape[:-1] != like.shape[:-1]:
         try:
-            arr = np.broadcast_to(arr, like.shape)
+            arr = np.broadcast_to(arr, like.shape[:-1] + (size,))
         except ValueError:
             raise InputError(f"{name} has shape {arr.shape}, q has shape {like.shape}") from None
     return arr
+
+
+#: how far a floating base's quaternion may be from unit norm (it is normalised then)
+QUATERNION_TOLERANCE = 1e-6
+
+
+def _check_quaternion(robot: Robot, q: np.ndarray) -> None:
+    norm = np.linalg.norm(q[..., 3:7], axis=-1)
+    bad = np.abs(norm - 1.0) > QUATERNION_TOLERANCE
+    if bad.any():
+        where = tuple(int(i) for i in np.argwhere(np.atleast_1d(bad))[0]) if q.ndim > 1 else ()
+        raise InputError(f"q{list(where) if where else ''}: the floating base's quaternion (qx, qy, qz, qw = q[3:7]) "
+                         f"has norm {float(np.atleast_1d(norm)[where or 0]):.6g}; it must be a unit quaternion "
+                         f"(within {QUATERNION_TOLERANCE:g})")
 
 
 def joint_state(robot: Robot, q, qd=None, qdd=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -69,28 +85,34 @@ def joint_state(robot: Robot, q, qd=None, qdd=None) -> tuple[np.ndarray, np.ndar
         Wrong shape or a NaN/inf entry.
     """
     q = _array(robot, "q", q, None)
+    if robot.floating:
+        _check_quaternion(robot, q)
     return q, _array(robot, "qd", qd, q), _array(robot, "qdd", qdd, q)
 
 
 def split_by_joint(robot: Robot, x: np.ndarray) -> list[np.ndarray]:
-    """Split an array of shape (..., dof) into one (..., nvars) view per joint."""
+    """Split an array of shape (..., nq) into one (..., nvars) view per joint, or of shape
+    (..., nv) (rates, accelerations, forces of a floating robot) into (..., nvel) views."""
+    if robot.floating and x.shape[-1] == robot.nv:
+        return [x[..., k : k + j.type.nvel] for k, j in zip(robot.velocity_offsets, robot.joints)]
     return [x[..., k : k + j.type.nvars] for k, j in zip(robot.offsets, robot.joints)]
 
 
 def flat_states(*arrays: np.ndarray) -> tuple[tuple[int, ...], list[np.ndarray]]:
-    """The leading batch shape of checked arrays of shape (..., dof), and each as an
-    (N, dof) C-contiguous array for the kernels (a view where it already is one)."""
-    dof = arrays[0].shape[-1]
-    return arrays[0].shape[:-1], [np.ascontiguousarray(a.reshape(-1, dof)) for a in arrays]
+    """The leading batch shape of checked arrays of shape (..., nq) or (..., nv), and each
+    as an (N, size) C-contiguous array for the kernels (a view where it already is one)."""
+    return arrays[0].shape[:-1], [np.ascontiguousarray(a.reshape(-1, a.shape[-1])) for a in arrays]
 
 
-def unit_batch(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Each state once per variable, with the unit vectors: ``Q`` and ``E`` of shape
-    (N * dof, dof), state s at rows ``s * dof .. s * dof + dof - 1`` and ``E`` the identity
-    there; for quantities whose column j is an algorithm run at ``e_j`` (Jacobian, M)."""
-    dof = q.shape[-1]
-    Q = np.repeat(q.reshape(-1, 1, dof), dof, axis=1).reshape(-1, dof)
-    return Q, np.tile(np.eye(dof), (Q.shape[0] // dof, 1))
+def unit_batch(q: np.ndarray, nv: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Each state once per velocity, with the unit vectors: ``Q`` of shape (N * nv, nq)
+    and ``E`` (N * nv, nv), state s at rows ``s * nv .. s * nv + nv - 1`` and ``E`` the
+    identity there; for quantities whose column j is an algorithm run at ``e_j``
+    (Jacobian, M). ``nv`` defaults to q's length (a fixed base)."""
+    nq = q.shape[-1]
+    nv = nq if nv is None else nv
+    Q = np.repeat(q.reshape(-1, 1, nq), nv, axis=1).reshape(-1, nq)
+    return Q, np.tile(np.eye(nv), (Q.shape[0] // nv, 1))
 
 
 def gravity_payload(robot: Robot, gravity: float | None, payload: float | None) -> tuple[float, float]:

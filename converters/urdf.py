@@ -131,7 +131,7 @@ def _build(robot: Robot) -> yourdfpy.Robot:
     radius = float(np.clip(0.02 * scale / 2, 0.01, 0.15))
     taken = set(robot.link_names)
     base_name = next(b for b in ("base_link", "cb_base", "cb_base_link") if b not in taken)
-    links = [yourdfpy.Link(name=base_name)]
+    links = [] if robot.floating else [yourdfpy.Link(name=base_name)]
     joints: list[yourdfpy.Joint] = []
 
     def fixed(name: str, parent: str, origin: np.ndarray) -> None:
@@ -143,8 +143,9 @@ def _build(robot: Robot) -> yourdfpy.Robot:
         k = robot.offsets[i - 1]
         p = robot.parents[i - 1]
         parent, origin = (base_name, np.eye(4)) if p < 0 else attach[p]
-        links.append(yourdfpy.Link(name=frame_link_name(i)))
-        fixed(frame_link_name(i), parent, origin)
+        if joint.type is not JointType.X:
+            links.append(yourdfpy.Link(name=frame_link_name(i)))
+            fixed(frame_link_name(i), parent, origin)
         O = offsets[i - 1]
         Oi = np.linalg.inv(O)
         com = np.eye(4)
@@ -157,6 +158,10 @@ def _build(robot: Robot) -> yourdfpy.Robot:
         )
         for v in body.visuals:
             v.origin = Oi @ v.origin
+        if joint.type is JointType.X:  # the floating root: the URDF's root link, loaded free by the engines
+            links.append(body)
+            attach.append((body.name, Oi @ after_motion(joint)))
+            continue
         lim = joint.variable_limits
         mimic = None
         if joint.mimic is not None:
@@ -198,6 +203,8 @@ def _build(robot: Robot) -> yourdfpy.Robot:
             continue
         if f.name in taken or f.name in (base_name, "payload") or f.name.startswith("cb_frame"):
             continue
+        if f.link < 0 and robot.floating:
+            continue  # the world has no URDF link when the root floats
         host, pose = (base_name, f.matrix) if f.link < 0 else (robot.link_names[f.link], np.linalg.inv(offsets[f.link]) @ f.matrix)
         if f.link >= 0 and robot.joints[f.link].type is JointType.S:
             continue  # on an S link's body: its URDF link is the body already named

@@ -391,8 +391,9 @@ def _warn_mass_properties(label: str, link: str, mass: float, I: np.ndarray) -> 
                       "inequality (kept as given)", CBKitWarning, stacklevel=4)
 
 
-def _tree_robot(urdf, label: str, base: str, name: str | None, gravity: float) -> Robot:
-    """The whole tree below ``base`` in C-B notation (see :func:`from_urdf`)."""
+def _tree_robot(urdf, label: str, base: str, name: str | None, gravity: float, floating: bool = False) -> Robot:
+    """The whole tree below ``base`` in C-B notation (see :func:`from_urdf`); with
+    ``floating``, ``base`` is the body of a free joint."""
     robot = urdf.robot
     children: dict[str, list] = {}
     for j in robot.joints:
@@ -420,6 +421,10 @@ def _tree_robot(urdf, label: str, base: str, name: str | None, gravity: float) -
     # (URDF link, the C-B link whose tip it hangs from, that tip frame -> the URDF link's
     # frame, the C-B link carrying its mass, its frame in that link's body frame)
     todo = [(base, BASE, np.eye(4), BASE, np.eye(4))]
+    if floating:  # the base link is the body of a free root joint, named as Pinocchio names it
+        joints.append(Joint(JointType.X, name="root_joint"))
+        link_names.append(base)
+        todo = [(base, 0, np.eye(4), 0, np.eye(4))]
     while todo:
         link, tip_of, pending, carrier, U = todo.pop(0)
         frames.append(Frame(name=link, link=carrier, pose=U))
@@ -496,7 +501,8 @@ def _tree_robot(urdf, label: str, base: str, name: str | None, gravity: float) -
         except CBKitError as exc:
             raise URDFImportError(f"{label}: link {nm!r}: {exc}") from None
     try:
-        return Robot(name=name or robot.name, source=f"imported from {label}, the whole tree below {base}",
+        return Robot(name=name or robot.name, source=f"imported from {label}, the whole tree below {base}"
+                     + (", floating" if floating else ""),
                      joints=tuple(joints), links=tuple(links), gravity=gravity, payload=0.0, frames=tuple(frames))
     except CBKitError as exc:
         raise URDFImportError(f"{label}: {exc}") from None
@@ -504,6 +510,7 @@ def _tree_robot(urdf, label: str, base: str, name: str | None, gravity: float) -
 
 def from_urdf(
     source, base_link: str | None = None, tip_link: str | None = None, name: str | None = None, gravity: float = 9.81,
+    *, floating: bool = False,
 ) -> Robot:
     """A robot from a URDF, in C-B notation: the whole tree, or the chain to ``tip_link``.
 
@@ -530,6 +537,11 @@ def from_urdf(
         The robot's name; by default the URDF's.
     gravity : float
         [m/s^2] along -Z of the base link (URDF does not say).
+    floating : bool
+        Free the base link: it becomes the body of a free joint ``root_joint`` (type X,
+        Pinocchio's free-flyer layout: ``q[:7]`` its position and unit quaternion x, y,
+        z, w in the world, ``qd[:6]`` its linear and angular velocity in its own frame);
+        the whole tree only (no ``tip_link``).
 
     Returns
     -------
@@ -544,6 +556,8 @@ def from_urdf(
         Unreadable file, a joint C-B cannot express (floating, planar), a mimic joint whose
         leader does not exist, named in the message.
     """
+    if tip_link is not None and floating:
+        raise URDFImportError(f"{urdf_bytes(source)[0]}: a floating base takes the whole tree; give no tip link")
     if tip_link is None:
         urdf, label = _load(source)
         links = [l.name for l in urdf.robot.links]
@@ -551,7 +565,7 @@ def from_urdf(
         base = base_link or next(l for l in links if l not in parents)
         if base not in links:
             raise URDFImportError(f"{label}: no link {base!r} for the base{_suggest(base, links)}")
-        return _tree_robot(urdf, label, base, name, gravity)
+        return _tree_robot(urdf, label, base, name, gravity, floating)
     return _chain_robot(source, base_link, tip_link, name, gravity)
 
 
