@@ -38,7 +38,8 @@ _TIERS = {
         "inverse_dynamics": "dynamics", "rnea": "dynamics", "Dynamics": "dynamics",
         "assemble_matrix_system": "dynamics", "mass_matrix": "rigid_body", "bias_forces": "rigid_body",
         "gravity_torques": "rigid_body", "forward_dynamics": "rigid_body", "kinetic_energy": "rigid_body",
-        "potential_energy": "rigid_body",
+        "potential_energy": "rigid_body", "center_of_mass": "whole_body", "com_jacobian": "whole_body",
+        "centroidal_momentum": "whole_body", "centroidal_momentum_matrix": "whole_body",
     },
     "spaces, sweeps and simulation": {
         "kinematic_spaces": "spaces", "KinematicSpaces": "spaces", "dynamic_sweep": "sweep", "Sweep": "sweep",

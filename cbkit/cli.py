@@ -59,12 +59,12 @@ def _to_si(robot: Robot, values: Sequence[float] | None, radians: bool, name: st
     if values is None:
         return None
     x = np.array(values, dtype=float)
-    if x.shape != (robot.dof,):
-        raise InputError(
-            f"{name}: {robot.name} needs {robot.dof} values ({', '.join(robot.variable_names)}), got {len(values)}"
-        )
+    rates = name != "values"  # rates and accelerations: one per velocity (a floating base has 6 for 7)
+    size, names = (robot.nv, robot.velocity_names) if rates else (robot.nq, robot.variable_names)
+    if x.shape != (size,):
+        raise InputError(f"{name}: {robot.name} needs {size} values ({', '.join(names)}), got {len(values)}")
     if not radians:
-        x = np.where(robot.is_revolute_variable, np.deg2rad(x), x)
+        x = np.where(robot.is_angular_velocity if rates else robot.is_revolute_variable, np.deg2rad(x), x)
     return x
 
 
@@ -143,8 +143,8 @@ def _cmd_dynamics(args) -> int:
     print(f"{robot.name}: joint wrenches on link i from link i-1, base frame ({args.method}, {args.formulation})")
     print(_table(["joint", "Fx [N]", "Fy [N]", "Fz [N]", "|F| [N]", "Mx [Nm]", "My [Nm]", "Mz [Nm]", "|M| [Nm]"], rows))
     print()
-    units = ["N m" if rev else "N" for rev in robot.is_revolute_variable]
-    print(_table(["variable", "tau"], [[f"{n} [{u}]", t] for n, u, t in zip(robot.variable_names, units, d.tau)]))
+    units = ["N m" if rev else "N" for rev in robot.is_angular_velocity]
+    print(_table(["variable", "tau"], [[f"{n} [{u}]", t] for n, u, t in zip(robot.velocity_names, units, d.tau)]))
     return EXIT_OK
 
 
@@ -360,7 +360,7 @@ def _cmd_simulate(args) -> int:
     stem = Path(str(args.robot)).stem
     names = robot.variable_names
     header = ["t_s"] + [f"{n}_{'rad' if a else 'm'}" for n, a in zip(names, robot.is_revolute_variable)]
-    header += [f"{n}_dot_{'rad_s' if a else 'm_s'}" for n, a in zip(names, robot.is_revolute_variable)]
+    header += [f"{n}_dot_{'rad_s' if a else 'm_s'}" for n, a in zip(robot.velocity_names, robot.is_angular_velocity)]
     header += ["kinetic_J", "potential_J", "energy_J"]
     rows = np.column_stack([sim.t, sim.q, sim.qd, sim.kinetic, sim.potential, sim.energy])
     lines = [",".join(header)] + [",".join(f"{v:.17g}" for v in row) for row in rows]
@@ -476,11 +476,13 @@ def _add_robot_arg(p: argparse.ArgumentParser, extra: str = "") -> None:
     """ROBOT, with ``--base`` and ``--tip`` for a URDF (read by :func:`_robot`)."""
     p.add_argument("robot", metavar="ROBOT", help=_ROBOT_HELP + extra)
     _add_chain_args(p, "a URDF ROBOT")
+    p.add_argument("--floating", action="store_true",
+                   help="a URDF ROBOT: free its base link (q starts with x y z qx qy qz qw, qd with vx vy vz wx wy wz)")
 
 
 def _robot(args):
     """The ROBOT of a command: a bundled name, a robot file or a URDF (with --base, --tip)."""
-    return load_robot(args.robot, base_link=args.base, tip_link=args.tip)
+    return load_robot(args.robot, base_link=args.base, tip_link=args.tip, floating=args.floating)
 
 
 def _add_state_args(p: argparse.ArgumentParser) -> None:

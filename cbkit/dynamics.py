@@ -367,6 +367,7 @@ def inverse_dynamics(
     gravity: float | None = None,
     payload: float | None = None,
     backend: str = "auto",
+    external=None,
 ) -> Dynamics:
     """Joint forces and moments and generalized forces for given motion.
 
@@ -391,6 +392,13 @@ def inverse_dynamics(
     backend : {"auto", "numpy", "compiled"}
         For the exact recursive case: the numba kernel (``"auto"`` when numba is
         installed) or the numpy reference; every other case runs in numpy.
+    external : mapping, optional
+        External wrenches on the robot (Pinocchio's ``fext``): frame (a named frame,
+        link name or C-B frame number) -> array (..., 6), the force [N] then the moment
+        [N m] about the frame's origin, base-frame axes, acting on the link that carries
+        the frame. They enter each link's balance (its loads less the external wrench),
+        so tau and the joint wrenches are those that, with them, produce the motion.
+        Computed in numpy.
 
     Returns
     -------
@@ -405,15 +413,17 @@ def inverse_dynamics(
     """
     if robot.coupled:  # the tree's coordinates, then tau projected: tau = G^T tau_x
         d = inverse_dynamics(*tree_state(robot, q, qd, qdd), method=method, formulation=formulation, gravity=gravity,
-                             payload=payload, backend=backend)
+                             payload=payload, backend=backend, external=external)
         return Dynamics(tau=d.tau @ robot.coupling[0], forces=d.forces, moments=d.moments)
-    if method == "recursive" and formulation == "exact":
+    if method == "recursive" and formulation == "exact" and not external:
         return _recursive_exact(robot, q, qd, qdd, gravity, payload, backend, True)
     _check_choice("method", method, _METHODS)
     _check_choice("formulation", formulation, _FORMULATIONS)
     q, qd, qdd = joint_state(robot, q, qd, qdd)
     k = forward_kinematics(robot, q, qd, qdd, backend=backend)
     loads = link_loads(robot, k, qd, qdd, formulation=formulation, gravity=gravity, payload=payload)
+    if external:
+        loads = _with_external(robot, k, loads, external)
     if method == "recursive":
         forces, moments = _recursive(loads, robot.parents)
     else:
@@ -421,8 +431,36 @@ def inverse_dynamics(
     return Dynamics(tau=generalized_forces(robot, k, forces, moments), forces=forces, moments=moments)
 
 
+def _with_external(robot: Robot, k: Kinematics, loads: LinkLoads, external) -> LinkLoads:
+    """The link loads less the external wrenches: for a wrench (F, M about P) on link i,
+    ``f_i - F`` and, about the centre of mass c_i, ``N_i - M - (P - c_i) x F``."""
+    from .kinematics import _point_motion, resolve_frame
+
+    force, moment = loads.force.copy(), loads.moment.copy()
+    batch = force.shape[:-2]
+    for frame, wrench in external.items():
+        cb, link, pose = resolve_frame(robot, frame)
+        try:
+            w = np.broadcast_to(np.asarray(wrench, dtype=float), batch + (6,))
+        except ValueError:
+            raise InputError(f"external wrench at {frame!r}: must have shape (..., 6) (force, moment), got "
+                             f"{np.shape(wrench)}") from None
+        if not np.isfinite(w).all():
+            raise InputError(f"external wrench at {frame!r}: has a non-finite value")
+        if cb is not None:  # a C-B frame: the tip of link cb - 1 (frame 1 is the base)
+            link, P = cb - 1, k.frames[..., cb, :3, 3]
+        else:
+            P = _point_motion(k, link, pose)[0][..., :3, 3] if link >= 0 else None
+        if link < 0:
+            continue  # on the fixed base: it moves nothing
+        F, M = w[..., :3], w[..., 3:]
+        force[..., link, :] -= F
+        moment[..., link, :] -= M + np.cross(P - loads.com[..., link, :], F)
+    return LinkLoads(force=force, moment=moment, com=loads.com, joints=loads.joints, load_force=loads.load_force)
+
+
 def rnea(robot: Robot, q, qd, qdd, *, gravity: float | None = None, payload: float | None = None,
-         backend: str = "auto") -> np.ndarray:
+         backend: str = "auto", external=None) -> np.ndarray:
     """Generalized forces of exact inverse dynamics, without the joint wrenches.
 
     ``inverse_dynamics(robot, q, qd, qdd).tau``, computed by the same recursion with the
@@ -436,12 +474,17 @@ def rnea(robot: Robot, q, qd, qdd, *, gravity: float | None = None, payload: flo
     gravity, payload : float, optional
         Overrides of the robot's gravity along -Z [m/s^2] and payload [kg].
     backend : {"auto", "numpy", "compiled"}
+    external : mapping, optional
+        External wrenches, as in :func:`inverse_dynamics` (then computed in numpy).
 
     Returns
     -------
     ndarray, shape (..., dof)
         [N m for an angle, N for h].
     """
+    if external:
+        return inverse_dynamics(robot, q, qd, qdd, gravity=gravity, payload=payload, backend=backend,
+                                external=external).tau
     if robot.coupled:
         return rnea(*tree_state(robot, q, qd, qdd), gravity=gravity, payload=payload, backend=backend) @ robot.coupling[0]
     return _recursive_exact(robot, q, qd, qdd, gravity, payload, backend, False)

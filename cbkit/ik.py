@@ -22,7 +22,7 @@ from __future__ import annotations
 import numpy as np
 
 from .errors import InputError
-from .kinematics import frame_index, forward_kinematics, jacobian
+from .kinematics import frame_pose, jacobian, resolve_frame
 from .model import Robot
 from .result import Result, field
 from .state import joint_state
@@ -95,8 +95,9 @@ def inverse_kinematics(
         Pose of the frame in the base frame [m], or a point for its origin [m].
     q0 : array_like, shape (dof,) or (..., dof), optional
         First seed [rad or m]; the robot's reference pose when None.
-    frame : int, optional
-        C-B frame 1..n+1; None: n+1, the end effector.
+    frame : str or int, optional
+        A named frame or link name (an imported robot's URDF links), or a C-B frame
+        1..n+1; None: n+1, the end effector.
     position_only : bool
         Ignore the orientation of a pose target.
     seeds : int
@@ -119,7 +120,10 @@ def inverse_kinematics(
         A target of the wrong shape, non-finite, or whose rotation is not a rotation;
         a bad frame, ``q0`` or option.
     """
-    f = frame_index(robot, frame)
+    if robot.floating:
+        raise InputError(f"{robot.name}: inverse kinematics takes a robot on a fixed base; load the robot without "
+                         "floating (the base where it stands) to solve for its joints")
+    resolve_frame(robot, frame)  # a bad frame is named before any work
     p_t, R_t = _targets(target)
     if position_only:
         R_t = None
@@ -140,7 +144,7 @@ def inverse_kinematics(
 
     def error(x, idx=slice(None)):
         """Position and orientation error [m, rad] of problems ``idx`` at joint values x."""
-        H = forward_kinematics(robot, x, links=False).frames[:, f]
+        H = frame_pose(robot, x, frame)
         e = P[idx] - H[:, :3, 3]
         if R is None:
             return e
@@ -165,7 +169,7 @@ def inverse_kinematics(
         if not active.any():
             break
         idx = np.flatnonzero(active)
-        J = jacobian(robot, q[idx], frame=f + 1)[:, :rows]
+        J = jacobian(robot, q[idx], frame=frame)[:, :rows]
         JJ = J @ np.swapaxes(J, -1, -2) + lam[idx, None, None] * eye
         step = np.einsum("kji,kj->ki", J, np.linalg.solve(JJ, e[idx][..., None])[..., 0])
         trial = np.clip(q[idx] + step, lim[:, 0], lim[:, 1])

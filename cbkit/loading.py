@@ -20,7 +20,8 @@ __all__ = ["load_robot", "URDF_SUFFIXES"]
 URDF_SUFFIXES = (".urdf",)
 
 
-def load_robot(name_or_path: str | Path, *, base_link: str | None = None, tip_link: str | None = None) -> Robot:
+def load_robot(name_or_path: str | Path, *, base_link: str | None = None, tip_link: str | None = None,
+               floating: bool = False) -> Robot:
     """A bundled robot by name (``"cincinnati_t3"``), a robot file (``.toml``), or a URDF.
 
     Parameters
@@ -29,6 +30,9 @@ def load_robot(name_or_path: str | Path, *, base_link: str | None = None, tip_li
     base_link, tip_link : str, optional
         URDF only: the link the robot is fixed on (default: the root) and, to cut one
         serial chain, its last link (default: none, the whole tree).
+    floating : bool
+        URDF only: free the base link (a free root joint in Pinocchio's free-flyer layout,
+        ``q[:7]`` its position and unit quaternion).
 
     Returns
     -------
@@ -46,7 +50,7 @@ def load_robot(name_or_path: str | Path, *, base_link: str | None = None, tip_li
     if Path(str(name_or_path)).suffix.lower() in URDF_SUFFIXES:
         from cbkit.converters.urdf_reader import from_urdf
 
-        return from_urdf(Path(name_or_path), base_link, tip_link)
-    if base_link is not None or tip_link is not None:
-        raise InputError(f"{name_or_path}: --base and --tip apply to a URDF, not to a robot file")
+        return from_urdf(Path(name_or_path), base_link, tip_link, floating=floating)
+    if base_link is not None or tip_link is not None or floating:
+        raise InputError(f"{name_or_path}: --base, --tip and --floating apply to a URDF, not to a robot file")
     return load_robot_file(name_or_path)

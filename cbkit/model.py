@@ -739,6 +739,14 @@ class Robot:
                          for v in j.type.variables], dtype=bool)
 
     @property
+    def is_angular_velocity(self) -> np.ndarray:
+        """Boolean mask, shape (nv,): True where the entry of qd (and of tau) is angular
+        (rad/s, and N m in tau); ``is_revolute_variable`` but for a floating base."""
+        if not self.floating:
+            return self.is_revolute_variable
+        return np.concatenate([[False] * 3 + [True] * 3, self.is_revolute_variable[7:]]).astype(bool)
+
+    @property
     def total_mass(self) -> float:
         """Sum of link masses and payload [kg]."""
         return float(sum(l.mass for l in self.links) + self.payload)

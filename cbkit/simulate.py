@@ -23,9 +23,57 @@ from .errors import InputError
 from .model import Robot
 from .result import Result, field
 from .rigid_body import forward_dynamics, kinetic_energy, potential_energy
+from .notation import quaternion_matrix
 from .state import joint_state
 
-__all__ = ["Simulation", "simulate"]
+__all__ = ["Simulation", "simulate", "configuration_rate", "normalized"]
+
+
+def configuration_rate(robot: Robot, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+    """``dq/dt`` from the rates: ``qd`` itself on a fixed base; for a floating base the
+    root's position moves with its linear velocity turned into the world, ``R v``, and
+    its quaternion with ``dq/dt = q (x) (w, 0) / 2`` (body-frame angular velocity w,
+    Hamilton product, (x, y, z, w) order).
+
+    Parameters
+    ----------
+    robot : Robot
+    q : ndarray, shape (..., nq)
+    qd : ndarray, shape (..., nv)
+
+    Returns
+    -------
+    ndarray, shape (..., nq)
+    """
+    if not robot.floating:
+        return qd
+    R = quaternion_matrix(q[..., 3:7])
+    x, y, z, w = np.moveaxis(q[..., 3:7], -1, 0)
+    a, b, c = np.moveaxis(qd[..., 3:6], -1, 0)
+    dquat = 0.5 * np.stack([w * a + y * c - z * b, w * b + z * a - x * c, w * c + x * b - y * a,
+                            -x * a - y * b - z * c], -1)
+    return np.concatenate([np.einsum("...ij,...j->...i", R, qd[..., :3]), dquat, qd[..., 6:]], axis=-1)
+
+
+def normalized(robot: Robot, q: np.ndarray) -> np.ndarray:
+    """``q`` with a floating base's quaternion brought back to unit norm (the integrator
+    moves it off by its tolerance); ``q`` itself on a fixed base."""
+    if not robot.floating:
+        return q
+    out = np.array(q, dtype=float)
+    out[..., 3:7] /= np.linalg.norm(out[..., 3:7], axis=-1, keepdims=True)
+    return out
+
+
+def _torque(robot: Robot, tau, shape) -> np.ndarray:
+    """A constant applied force, checked: shape (..., nv) broadcast to ``shape``."""
+    arr = np.asarray(tau, dtype=float)
+    if arr.ndim == 0 or arr.shape[-1] != robot.nv or not np.isfinite(arr).all():
+        raise InputError(f"tau must be finite values of shape (..., {robot.nv}), got shape {arr.shape}")
+    try:
+        return np.broadcast_to(arr, shape)
+    except ValueError:
+        raise InputError(f"tau has shape {arr.shape}, the rates have shape {shape}") from None
 
 
 class Simulation(Result):
@@ -70,9 +118,10 @@ def simulate(
     Parameters
     ----------
     robot : Robot
-    q0 : array_like, shape (..., dof)
-        Initial joint values [rad or m].
-    qd0 : array_like, shape (..., dof), optional
+    q0 : array_like, shape (..., nq)
+        Initial joint values [rad or m] (a floating base: position and unit quaternion
+        first, integrated with :func:`configuration_rate` and renormalised).
+    qd0 : array_like, shape (..., nv), optional
         Initial rates [rad/s or m/s]; zero when None.
     tau : callable, array_like or None
         Applied generalized forces [N m or N]: ``tau(t, q, qd)`` returning shape
@@ -110,31 +159,30 @@ def simulate(
     steps = int(round(duration / dt))
     if steps > 10_000_000:
         raise InputError(f"duration / dt = {steps} output steps; at most 10^7")
-    batch, dof = q0.shape[:-1], robot.dof
-    size = int(np.prod(batch, dtype=int)) * dof
+    batch = q0.shape[:-1]
+    size = int(np.prod(batch, dtype=int)) * robot.nq
 
     if tau is None:
         def applied(t, q, qd):
-            return np.zeros_like(q)
+            return np.zeros_like(qd)
     elif callable(tau):
         def applied(t, q, qd):
             out = np.asarray(tau(t, q, qd), dtype=float)
-            if out.shape != q.shape or not np.isfinite(out).all():
-                raise InputError(f"tau(t, q, qd) must return finite values of shape {q.shape}, got {out.shape} at t = {t:g} s")
+            if out.shape != qd.shape or not np.isfinite(out).all():
+                raise InputError(f"tau(t, q, qd) must return finite values of shape {qd.shape}, got {out.shape} at t = {t:g} s")
             return out
     else:
-        constant, _, _ = joint_state(robot, tau)
-        constant = np.broadcast_to(constant, q0.shape)
+        constant = _torque(robot, tau, qd0.shape)
 
         def applied(t, q, qd):
             return constant
 
     def rhs(t, y):
-        q, qd = y[:size].reshape(q0.shape), y[size:].reshape(q0.shape)
+        q, qd = normalized(robot, y[:size].reshape(q0.shape)), y[size:].reshape(qd0.shape)
         qdd = forward_dynamics(robot, q, qd, applied(t, q, qd), gravity=gravity, payload=payload)
         if progress is not None:
             progress(t)
-        return np.concatenate([qd.ravel(), qdd.ravel()])
+        return np.concatenate([configuration_rate(robot, q, qd).ravel(), qdd.ravel()])
 
     grid = np.linspace(0.0, steps * dt, steps + 1)
     sol = solve_ivp(rhs, (0.0, grid[-1]), np.concatenate([q0.ravel(), qd0.ravel()]), method="DOP853",
@@ -142,7 +190,7 @@ def simulate(
     if not sol.success:
         raise InputError(f"{robot.name}: the integration failed at t = {sol.t[-1] if len(sol.t) else 0:g} s: {sol.message}")
     T = len(sol.t)
-    q = sol.y[:size].T.reshape((T,) + q0.shape)
-    qd = sol.y[size:].T.reshape((T,) + q0.shape)
+    q = normalized(robot, sol.y[:size].T.reshape((T,) + q0.shape))
+    qd = sol.y[size:].T.reshape((T,) + qd0.shape)
     return Simulation(sol.t, q, qd, kinetic_energy(robot, q, qd, payload=payload),
                       potential_energy(robot, q, gravity=gravity, payload=payload))

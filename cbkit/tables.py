@@ -35,7 +35,8 @@ def parameter_table(robot: Robot) -> str:
             limits = f"{_g(deg(j.limits[0]))} / {_g(deg(j.limits[1]))} deg"
         if j.mimic is not None:
             m = j.mimic
-            limits = f"= {_g(m.multiplier)} x {robot.joint_names[m.leader]} + {_g(m.offset)}"
+            off = f"{_g(deg(m.offset))} deg" if j.type is JointType.R else f"{_g(m.offset)} m"
+            limits = f"= {_g(m.multiplier)} x {robot.joint_names[m.leader]} + {off}"
         p = robot.parents[i - 1]
         parent = f"{p + 1} ({robot.link_names[p]}) | " if tree and p >= 0 else ("0 (base) | " if tree else "")
         lines.append(f"| {i} | {j.type.value} | {j.name or ''} | {parent}{theta} | {h} | {_g(j.r)} | {_g(deg(j.alpha))} | "

@@ -151,9 +151,9 @@ def _build(robot: Robot) -> yourdfpy.Robot:
         com = np.eye(4)
         com[:3, 3] = coms[i - 1]
         R = O[:3, :3]
-        body = yourdfpy.Link(
+        body = yourdfpy.Link(  # the inertial frame is the body frame moved to the centre of mass
             name=robot.link_names[i - 1],
-            inertial=yourdfpy.Inertial(origin=Oi @ com, mass=float(link.mass), inertia=R.T @ link.inertia_matrix @ R),
+            inertial=yourdfpy.Inertial(origin=Oi @ com, mass=float(link.mass), inertia=link.inertia_matrix),
             visuals=[v for v in (_segment_visual(a, b, radius) for a, b in _segments(joint)) if v is not None],
         )
         for v in body.visuals:

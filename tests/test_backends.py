@@ -75,7 +75,7 @@ def test_kernel_layout_is_the_chain_layout():
         first = index[0].start if isinstance(index[0], slice) else index[0]
         assert (first,) + tuple(index[1:]) == rows[name], name
     assert _kernels.WORK_ROWS == WORK_ROWS and _kernels.MA + 1 == WORK_ROWS and _kernels.SCALARS + 1 == LINK_ROWS
-    assert [JOINT_CODES[t] for t in cbkit.JointType] == [_kernels.R_, _kernels.P_, _kernels.S_, _kernels.F_]
+    assert [JOINT_CODES[t] for t in cbkit.JointType] == [_kernels.R_, _kernels.P_, _kernels.S_, _kernels.F_, _kernels.X_]
     robot = cbkit.load_robot("unimate_2000")
     chain = chain_arrays(robot)
     np.testing.assert_array_equal(chain.field("mass"), [link.mass for link in robot.links])

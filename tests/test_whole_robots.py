@@ -1,0 +1,357 @@
+"""Whole robots on a floating base, the whole-body quantities, external wrenches, robot
+files of trees and the commands on URDF trees.
+
+References: Pinocchio reading the original example-robot-data URDF files (files cbkit
+did not write) with ``JointModelFreeFlyer`` as the root (its free-flyer layout is cbkit's:
+q[:7] = position and quaternion x y z w, v[:6] = linear then angular velocity in the root
+frame), finite differences of the configuration for the quaternion rate, and the
+conservation of energy for the simulation.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+
+import cbkit
+from cbkit.converters.example_robots import example_robot_urdf
+from cbkit.converters.urdf import from_urdf, to_urdf
+
+from conftest import cli
+
+pin = pytest.importorskip("pinocchio")  # in the test extra; the reference engine
+
+FLOATING = {
+    "solo12": "solo_description/robots/solo12.urdf",
+    "anymal_c": "anymal_c_simple_description/urdf/anymal.urdf",
+    "talos_reduced": "talos_data/robots/talos_reduced.urdf",
+}
+
+
+def _quiet_import(path, **kw):
+    with warnings.catch_warnings():  # example-robot-data files carry massless inertias the importer warns about
+        warnings.simplefilter("ignore", cbkit.errors.CBKitWarning)
+        return from_urdf(path, **kw)
+
+
+class PinocchioTwin:
+    """The same URDF in Pinocchio, and the map from cbkit's q, qd to Pinocchio's (by joint
+    name; Pinocchio stores a continuous joint as (cos, sin))."""
+
+    def __init__(self, path, robot: cbkit.Robot):
+        root = (pin.JointModelFreeFlyer(),) if robot.floating else ()
+        self.model = pin.buildModelFromUrdf(str(path), *root, mimic=robot.coupled)
+        self.data = self.model.createData()
+        self.model.gravity.linear = np.array([0.0, 0.0, -robot.gravity])
+        self.k0, self.v0 = (7, 6) if robot.floating else (0, 0)
+        self.joints = [self.model.joints[self.model.getJointId(n)] for n in robot.variable_names[self.k0:]]
+        self.iv = list(range(self.v0)) + [j.idx_v for j in self.joints]
+
+    def q(self, q):
+        Q = np.zeros(self.model.nq)
+        Q[:self.k0] = q[:self.k0]
+        for j, x in zip(self.joints, q[self.k0:]):
+            if j.nq == 2:
+                Q[j.idx_q], Q[j.idx_q + 1] = np.cos(x), np.sin(x)
+            else:
+                Q[j.idx_q] = x
+        return Q
+
+    def v(self, v):
+        V = np.zeros(self.model.nv)
+        V[self.iv] = v
+        return V
+
+
+def _states(robot: cbkit.Robot, n: int, seed: int):
+    """Seeded floating states: a random position and unit quaternion, joints in [-1, 1]."""
+    rng = np.random.default_rng(seed)
+    q = np.tile(robot.home, (n, 1))
+    k0 = 7 if robot.floating else 0
+    q[:, k0:] = rng.uniform(-1, 1, (n, robot.nq - k0))
+    if robot.floating:
+        q[:, :3] = rng.normal(size=(n, 3))
+        quat = rng.normal(size=(n, 4))
+        q[:, 3:7] = quat / np.linalg.norm(quat, axis=1, keepdims=True)
+    return q, rng.normal(size=(n, robot.nv)), rng.normal(size=(n, robot.nv))
+
+
+@pytest.fixture(scope="module", params=sorted(FLOATING))
+def floating(request):
+    path = example_robot_urdf(FLOATING[request.param])
+    robot = _quiet_import(path, floating=True)
+    return path, robot, PinocchioTwin(path, robot)
+
+
+@pytest.mark.parametrize("backend", ["compiled", "numpy"])
+def test_floating_base_agrees_with_pinocchio_free_flyer(floating, backend):
+    """tau, M, FD, every link's pose and a foot's Jacobian in the three references, at 8
+    seeded states, against Pinocchio's free-flyer on the original file."""
+    path, robot, twin = floating
+    assert robot.floating and robot.nq == robot.nv + 1 and robot.variable_names[:7] == tuple(
+        f"root_joint.{v}" for v in ("x", "y", "z", "qx", "qy", "qz", "qw"))
+    m, d = twin.model, twin.data
+    q, qd, qdd = _states(robot, 8, 11)
+    tau = cbkit.rnea(robot, q, qd, qdd, backend=backend)
+    M = cbkit.mass_matrix(robot, q, backend=backend)
+    applied = np.random.default_rng(3).normal(size=qd.shape)
+    qdd_c = cbkit.forward_dynamics(robot, q, qd, applied, backend=backend)
+    leaf = robot.link_names[robot.leaves[0]]
+    for s in range(len(q)):
+        Q, V, A = twin.q(q[s]), twin.v(qd[s]), twin.v(qdd[s])
+        np.testing.assert_allclose(tau[s], pin.rnea(m, d, Q, V, A)[twin.iv], atol=1e-11 * max(1, robot.total_mass))
+        Mp = pin.crba(m, d, Q)
+        Mp = np.triu(Mp) + np.triu(Mp, 1).T
+        np.testing.assert_allclose(M[s], Mp[np.ix_(twin.iv, twin.iv)], atol=1e-11 * max(1, robot.total_mass))
+        fd = pin.aba(m, d, Q, V, twin.v(applied[s]))[twin.iv]
+        assert np.abs(qdd_c[s] - fd).max() <= 1e-9 * max(1.0, np.abs(fd).max())
+        pin.framesForwardKinematics(m, d, Q)
+        for f in robot.frames:
+            if m.existBodyName(f.name):
+                H = d.oMf[m.getFrameId(f.name, pin.BODY)].homogeneous
+                np.testing.assert_allclose(cbkit.frame_pose(robot, q[s], f.name, backend=backend), H, atol=1e-12)
+        fid = m.getFrameId(leaf, pin.BODY)
+        for ref, pref in (("local_world_aligned", pin.LOCAL_WORLD_ALIGNED), ("world", pin.WORLD),
+                          ("local", pin.LOCAL)):
+            Jp = pin.computeFrameJacobian(m, d, Q, fid, pref)[:, twin.iv]
+            np.testing.assert_allclose(cbkit.jacobian(robot, q[s], frame=leaf, reference=ref, backend=backend), Jp,
+                                       atol=1e-12)
+
+
+def test_whole_body_quantities_and_external_wrenches_agree_with_pinocchio(floating):
+    """Centre of mass (position, velocity, acceleration), its Jacobian, the centroidal
+    momentum and its matrix, and rnea with external wrenches on two feet (Pinocchio's
+    fext: each wrench moved to its joint's frame)."""
+    path, robot, twin = floating
+    m, d = twin.model, twin.data
+    q, qd, qdd = _states(robot, 4, 5)
+    c, cd, cdd = cbkit.center_of_mass(robot, q, qd, qdd)
+    Jc = cbkit.com_jacobian(robot, q)
+    Ag = cbkit.centroidal_momentum_matrix(robot, q)
+    hg = cbkit.centroidal_momentum(robot, q, qd)
+    rng = np.random.default_rng(9)
+    feet = [robot.link_names[i] for i in robot.leaves[:2]]
+    ext = {f: rng.normal(size=(len(q), 6)) for f in feet}
+    tau_ext = cbkit.rnea(robot, q, qd, qdd, external=ext)
+    assert np.abs(tau_ext - cbkit.rnea(robot, q, qd, qdd)).max() > 1e-3  # the wrenches act
+    for s in range(len(q)):
+        Q, V, A = twin.q(q[s]), twin.v(qd[s]), twin.v(qdd[s])
+        pin.centerOfMass(m, d, Q, V, A)
+        for mine, ref in ((c[s], d.com[0]), (cd[s], d.vcom[0]), (cdd[s], d.acom[0])):
+            np.testing.assert_allclose(mine, ref, atol=1e-12)
+        np.testing.assert_allclose(Jc[s], pin.jacobianCenterOfMass(m, d, Q)[:, twin.iv], atol=1e-12)
+        np.testing.assert_allclose(Ag[s], pin.ccrba(m, d, Q, V)[:, twin.iv], atol=1e-11 * robot.total_mass)
+        np.testing.assert_allclose(hg[s], d.hg.vector, atol=1e-11 * robot.total_mass)
+        pin.framesForwardKinematics(m, d, Q)
+        fext = [pin.Force.Zero() for _ in range(m.njoints)]
+        for f, w in ext.items():
+            fid = m.getFrameId(f, pin.BODY)
+            P = d.oMf[fid].translation
+            joint = m.frames[fid].parentJoint
+            fext[joint] += d.oMi[joint].actInv(pin.Force(w[s, :3], w[s, 3:] + np.cross(P, w[s, :3])))
+        np.testing.assert_allclose(tau_ext[s], pin.rnea(m, d, Q, V, A, fext)[twin.iv], atol=1e-11 * robot.total_mass)
+
+
+def test_a_quaternion_off_unit_norm_is_named():
+    robot = _quiet_import(example_robot_urdf(FLOATING["solo12"]), floating=True)
+    q = robot.home.copy()
+    q[3:7] = [0.0, 0.0, 0.0, 0.5]
+    with pytest.raises(cbkit.InputError, match=r"quaternion .* has norm 0.5"):
+        cbkit.rnea(robot, q, np.zeros(robot.nv), np.zeros(robot.nv))
+    with pytest.raises(cbkit.InputError, match=r"qd must have shape \(nv,\)"):
+        cbkit.rnea(robot, robot.home, np.zeros(robot.nq), np.zeros(robot.nv))
+
+
+def test_floating_simulation_keeps_energy_and_integrates_the_quaternion():
+    """Free fall of Solo12 with its legs moving: the configuration rate against central
+    differences of the integrated configuration, the quaternion stays unit, the energy
+    drifts by less than 1e-9 of its scale over 0.5 s."""
+    from cbkit.simulate import configuration_rate, simulate  # (importing the module shadows cbkit.simulate)
+
+    robot = _quiet_import(example_robot_urdf(FLOATING["solo12"]), floating=True)
+    rng = np.random.default_rng(2)
+    q0 = robot.home.copy()
+    q0[7:] = rng.uniform(-1, 1, 12)
+    qd0 = rng.normal(size=robot.nv)
+    sim = simulate(robot, q0, qd0, duration=0.5, dt=0.005)
+    assert np.abs(np.linalg.norm(sim.q[:, 3:7], axis=1) - 1).max() < 1e-12
+    scale = np.abs(sim.kinetic).max() + np.abs(sim.potential).max()
+    assert sim.energy_drift < 1e-9 * scale
+    dq = (sim.q[2:] - sim.q[:-2]) / (2 * 0.005)
+    rate = configuration_rate(robot, sim.q[1:-1], sim.qd[1:-1])
+    assert np.abs(dq - rate).max() < 1e-3 * np.abs(rate).max()  # O(dt^2) of the central difference
+    with pytest.raises(cbkit.InputError, match="fixed base"):
+        cbkit.inverse_kinematics(robot, np.eye(4), frame=robot.link_names[-1])
+
+
+def test_export_of_a_floating_robot_reads_back_free():
+    """to_urdf of a floating import writes the root as the URDF's root link: Pinocchio
+    with a free-flyer on it computes the same tau as on the original file."""
+    path = example_robot_urdf(FLOATING["solo12"])
+    robot = _quiet_import(path, floating=True)
+    again = PinocchioTwin.__new__(PinocchioTwin)
+    again.model = pin.buildModelFromXML(to_urdf(robot), pin.JointModelFreeFlyer())
+    again.data = again.model.createData()
+    again.model.gravity.linear = np.array([0, 0, -robot.gravity])
+    again.k0, again.v0 = 7, 6
+    again.joints = [again.model.joints[again.model.getJointId(n)] for n in robot.variable_names[7:]]
+    again.iv = list(range(6)) + [j.idx_v for j in again.joints]
+    twin = PinocchioTwin(path, robot)
+    q, qd, qdd = _states(robot, 3, 4)
+    for s in range(3):
+        a = pin.rnea(twin.model, twin.data, twin.q(q[s]), twin.v(qd[s]), twin.v(qdd[s]))[twin.iv]
+        b = pin.rnea(again.model, again.data, again.q(q[s]), again.v(qd[s]), again.v(qdd[s]))[again.iv]
+        np.testing.assert_allclose(a, b, atol=1e-12)
+
+
+TREE_FILE = """
+name = "two-armed torso"
+gravity = 9.81
+
+[[joints]]
+type = "R"
+link = "torso"
+theta = 0.0
+h = 0.5
+r = 0.0
+alpha = 90.0
+beta = 0.0
+limits = [-180.0, 180.0]
+mass = 5.0
+inertia = [0.2, 0.25, 0.15, 0.01, 0.0, 0.02]
+mu = 0.5
+
+[[joints]]
+type = "R"
+name = "left"
+link = "left_arm"
+parent = "torso"
+theta = 0.0
+h = 0.3
+r = 0.2
+alpha = 0.0
+beta = 0.0
+limits = [-90.0, 90.0]
+mass = 1.0
+inertia = [0.01, 0.01, 0.005, 0.0, 0.0, 0.0]
+com = [0.1, 0.0, 0.1]
+
+[[joints]]
+type = "R"
+name = "right"
+link = "right_arm"
+parent = 1
+theta = 10.0
+h = -0.3
+r = 0.2
+alpha = 0.0
+beta = 30.0
+limits = [-90.0, 90.0]
+mass = 1.0
+inertia = [0.01, 0.01, 0.005, 0.0, 0.0, 0.0]
+com = [0.1, 0.0, -0.1]
+mimic = { joint = "left", multiplier = -1.0, offset = 10.0 }
+
+[[frames]]
+name = "left_hand"
+link = "left_arm"
+xyz = [0.2, 0.0, 0.3]
+rpy = [0.0, 90.0, 0.0]
+"""
+
+
+def test_a_robot_file_tree_with_mimic_and_frames_round_trips(tmp_path):
+    """A tree written by hand as a robot file: the parents, names, mimic coupling and
+    frame read back from robot_to_toml unchanged, the kinematics of the mimic joint is its
+    coupling (x = -x_left + 10 deg), and both backends agree on tau and M."""
+    path = tmp_path / "torso.toml"
+    path.write_text(TREE_FILE)
+    robot = cbkit.load_robot(path)
+    assert robot.parents == (-1, 0, 0) and not robot.is_chain and robot.children == ((1, 2), (), ())
+    assert robot.link_names == ("torso", "left_arm", "right_arm") and robot.variable_names == ("theta1", "left")
+    assert robot.dof == 2 and robot.nx == 3 and robot.coupled
+    G, b = robot.coupling
+    np.testing.assert_allclose(G, [[1, 0], [0, 1], [0, -1]])
+    np.testing.assert_allclose(b, [0, 0, np.radians(10.0)])
+    again = cbkit.robot_from_toml(cbkit.robot_to_toml(robot))
+    assert again.joints == robot.joints and again.links == robot.links
+    q = np.array([0.3, 0.4])
+    np.testing.assert_allclose(cbkit.frame_pose(again, q, "left_hand"), cbkit.frame_pose(robot, q, "left_hand"), atol=1e-15)
+    # the mimic joint's frame: the uncoupled tree at x = G q + b
+    x = G @ q + b
+    np.testing.assert_allclose(cbkit.forward_kinematics(robot, q).frames,
+                               cbkit.forward_kinematics(robot.uncoupled, x).frames, atol=1e-15)
+    qd, qdd = np.array([0.5, -1.0]), np.array([1.5, 0.2])
+    for fn in (lambda bk: cbkit.rnea(robot, q, qd, qdd, backend=bk), lambda bk: cbkit.mass_matrix(robot, q, backend=bk)):
+        np.testing.assert_allclose(fn("compiled"), fn("numpy"), atol=1e-12)
+    # M = G^T M_x G and tau = G^T tau_x, the virtual work of the coupled tree
+    Mx = cbkit.mass_matrix(robot.uncoupled, x)
+    np.testing.assert_allclose(cbkit.mass_matrix(robot, q), G.T @ Mx @ G, atol=1e-14)
+    # the table shows the parent column and the coupling
+    table = cli(["table", path]).stdout
+    assert "| parent |" in table and "1 (torso)" in table and "= -1 x left + 10" in table
+
+
+@pytest.mark.parametrize("change, message", [
+    ('parent = "torso"', None),
+    ('parent = "nowhere"', "joint 2, key 'parent': names a link 'nowhere' that does not exist"),
+    ("parent = 3", "hangs from link 3, which comes after it"),
+    ('mimic = { joint = "elbow" }', "joint 2, key 'mimic': names a leader joint 'elbow' that does not exist"),
+])
+def test_robot_file_tree_errors_name_the_joint_and_key(tmp_path, change, message):
+    text = TREE_FILE.replace('parent = "torso"', change, 1)
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    result = cli(["table", path])
+    if message is None:
+        assert result.returncode == 0
+    else:
+        assert result.returncode == 2 and message in result.stderr and "Traceback" not in result.stderr
+        assert result.stderr.count("\n") == 1 and "bad.toml" in result.stderr
+
+
+def test_a_cycle_of_parents_is_named():
+    joints = (cbkit.Joint(cbkit.JointType.R), cbkit.Joint(cbkit.JointType.R, parent=2),
+              cbkit.Joint(cbkit.JointType.R, parent=1))
+    links = tuple(cbkit.Link(mass=1.0, name=n) for n in ("a", "b", "c"))
+    with pytest.raises(cbkit.ModelError, match="cycle: b -> c -> b"):
+        cbkit.Robot(name="loop", joints=joints, links=links)
+
+
+def test_commands_take_a_urdf_tree_and_a_floating_base():
+    """fk, dynamics and table on the Panda's whole tree (the joints by their URDF names)
+    and on Solo12 floating (the root's six velocities named); a bad combination is one
+    line, exit 2."""
+    panda = example_robot_urdf("panda_description/urdf/panda.urdf")
+    out = cli(["dynamics", panda, "--json"])
+    assert out.returncode == 0
+    import json
+
+    data = json.loads(out.stdout)
+    robot = _quiet_import(panda)
+    assert data["variables"] == list(robot.variable_names)
+    np.testing.assert_allclose(data["tau"], cbkit.rnea(robot, robot.home, np.zeros(robot.nv), np.zeros(robot.nv)),
+                               atol=1e-12)
+    solo = example_robot_urdf(FLOATING["solo12"])
+    out = cli(["dynamics", solo, "--floating"])
+    assert out.returncode == 0 and "root_joint.vz [N]" in out.stdout and "root_joint.wz [N m]" in out.stdout
+    bad = cli(["fk", "cincinnati_t3", "--floating"])
+    assert bad.returncode == 2 and "apply to a URDF" in bad.stderr
+    bad = cli(["fk", panda, "--tip", "panda_hnad"])
+    assert bad.returncode == 2 and "did you mean 'panda_hand'" in bad.stderr
+
+
+def test_ik_reaches_a_named_frame_of_a_tree():
+    """Inverse kinematics of the Panda's hand (a URDF link, a named frame), on its whole
+    tree with the mimic finger: 20 seeded reachable targets, every one converged, and the
+    solution puts the frame on the target."""
+    robot = _quiet_import(example_robot_urdf("panda_description/urdf/panda.urdf"))
+    rng = np.random.default_rng(8)
+    lim = robot.limits
+    q_true = rng.uniform(lim[:, 0], lim[:, 1], (20, robot.dof))
+    targets = cbkit.frame_pose(robot, q_true, "panda_hand")
+    ik = cbkit.inverse_kinematics(robot, targets, frame="panda_hand")
+    assert ik.converged.all()
+    np.testing.assert_allclose(cbkit.frame_pose(robot, ik.q, "panda_hand"), targets, atol=1e-9)
