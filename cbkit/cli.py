@@ -218,9 +218,10 @@ def _cmd_baseline(args) -> int:
 
     if args.states < 1:
         raise InputError(f"--states must be at least 1, got {args.states}")
-    robot = load_model(args.model, args.base, args.tip, gravity=args.gravity)
+    robot = load_model(args.model, args.base, args.tip, gravity=args.gravity, floating=args.floating)
     record = baseline_record(robot, args.states, args.seed,
-                             model={"spec": str(args.model), "base": args.base, "tip": args.tip, "gravity": args.gravity})
+                             model={"spec": str(args.model), "base": args.base, "tip": args.tip, "gravity": args.gravity,
+                                    "floating": args.floating})
     path = write_baseline_file(args.output, record)
     print(f"wrote {path}: {robot.name}, {args.states} states (seed {args.seed}), {path.stat().st_size / 1024:.0f} KiB")
     return EXIT_OK
@@ -236,9 +237,15 @@ def _cmd_check(args) -> int:
         raise InputError(f"{args.baseline}: names no model; give MODEL")
     if args.model is None and not Path(spec).exists() and (Path(args.baseline).parent / spec).exists():
         spec = str(Path(args.baseline).parent / spec)  # a path stored relative to the baseline's folder
-    base = args.base if args.model else stored.get("base")
-    tip = args.tip if args.model else stored.get("tip")
-    robot = load_model(spec, base, tip, gravity=stored.get("gravity") or 9.81)
+    # the base, tip, floating choice and gravity the baseline stored; options given here override them
+    base = args.base if args.base is not None else stored.get("base")
+    tip = args.tip if args.tip is not None else stored.get("tip")
+    floating = args.floating or bool(stored.get("floating"))
+    gravity = stored.get("gravity")
+    gravity = 9.81 if gravity is None else gravity
+    if isinstance(gravity, bool) or not isinstance(gravity, (int, float)) or not np.isfinite(gravity):
+        raise InputError(f"{args.baseline}: key 'model.gravity' must be a finite number, got {gravity!r}")
+    robot = load_model(spec, base, tip, gravity=float(gravity), floating=floating)
     report = check_baseline_file(args.baseline, robot)
     for note in report.notes:
         print(f"note: {note}")
@@ -556,13 +563,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--states", type=int, default=20, help="seeded random states (default 20)")
     p.add_argument("--seed", type=int, default=0, help="seed of the states (default 0)")
     _add_chain_args(p, "for a URDF")
+    p.add_argument("--floating", action="store_true", help="a URDF: free its base link (a floating base)")
     p.add_argument("--gravity", type=float, default=9.81, help="URDF: gravity along -Z [m/s^2] (default 9.81)")
     p.set_defaults(func=_cmd_baseline)
 
     p = sub.add_parser("check", help="recompute a baseline and say what moved (exit 0 unchanged, 1 moved)")
     p.add_argument("baseline", metavar="FILE.json", help="a baseline written by 'cbkit baseline'")
     p.add_argument("model", nargs="?", metavar="MODEL", help="the model to check (default the one the baseline names)")
-    _add_chain_args(p, "for a URDF MODEL")
+    _add_chain_args(p, "for a URDF MODEL (default: the baseline's)")
+    p.add_argument("--floating", action="store_true", help="a URDF MODEL: free its base (default: the baseline's choice)")
     p.set_defaults(func=_cmd_check)
 
     p = sub.add_parser("diff", help="two descriptions of a robot: changed parameters link by link, and their effect")

@@ -1,8 +1,7 @@
-"""Loading a robot by name or path, whatever its format: the one entry point of
-``cbkit.load_robot`` and of every command that takes a ROBOT.
+"""``cbkit.load_robot``: a robot by name or path, whatever its format.
 
-It sits above the robot files (:mod:`cbkit.robotfile`, TOML) and the URDF reader
-(:mod:`cbkit.converters.urdf_reader`) and dispatches on the file's suffix, so that
+It sits above the robot files (:mod:`cbkit.robotfile`, TOML) and the URDF reader, in the
+converters' layer (:func:`cbkit.converters.models.load_model` is the one loader), so that
 neither lower module imports the other.
 """
 
@@ -10,18 +9,15 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .errors import InputError
+from cbkit.converters.models import load_model
+
 from .model import Robot
-from .robotfile import load_robot as load_robot_file
 
-__all__ = ["load_robot", "URDF_SUFFIXES"]
-
-#: the suffixes read as URDF (any case)
-URDF_SUFFIXES = (".urdf",)
+__all__ = ["load_robot"]
 
 
 def load_robot(name_or_path: str | Path, *, base_link: str | None = None, tip_link: str | None = None,
-               floating: bool = False) -> Robot:
+               floating: bool = False, gravity: float = 9.81) -> Robot:
     """A bundled robot by name (``"cincinnati_t3"``), a robot file (``.toml``), or a URDF.
 
     Parameters
@@ -33,6 +29,8 @@ def load_robot(name_or_path: str | Path, *, base_link: str | None = None, tip_li
     floating : bool
         URDF only: free the base link (a free root joint in Pinocchio's free-flyer layout,
         ``q[:7]`` its position and unit quaternion).
+    gravity : float
+        URDF only, which does not say [m/s^2 along -Z of the base link].
 
     Returns
     -------
@@ -45,12 +43,6 @@ def load_robot(name_or_path: str | Path, *, base_link: str | None = None, tip_li
     RobotNotFoundError, RobotFileError, URDFImportError
         Naming the file and the culprit.
     InputError
-        ``base_link`` or ``tip_link`` given for a robot file, which has no link names to cut at.
+        ``base_link``, ``tip_link`` or ``floating`` given for a robot file.
     """
-    if Path(str(name_or_path)).suffix.lower() in URDF_SUFFIXES:
-        from cbkit.converters.urdf_reader import from_urdf
-
-        return from_urdf(Path(name_or_path), base_link, tip_link, floating=floating)
-    if base_link is not None or tip_link is not None or floating:
-        raise InputError(f"{name_or_path}: --base, --tip and --floating apply to a URDF, not to a robot file")
-    return load_robot_file(name_or_path)
+    return load_model(name_or_path, base_link, tip_link, gravity=gravity, floating=floating)

@@ -6,7 +6,7 @@ import numpy as np
 
 from .model import Joint, JointType, Link, Robot, inertia_products
 
-__all__ = ["random_robot"]
+__all__ = ["random_robot", "random_states"]
 
 
 def _random_inertia(rng: np.random.Generator) -> tuple[float, ...]:
@@ -92,3 +92,36 @@ def random_robot(
         gravity=gravity,
         payload=float(rng.uniform(0.0, 5.0)),
     )
+
+
+def random_states(robot: Robot, n: int, rng: np.random.Generator | int = 0, spread: float = 2.0
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Seeded states of a robot: joint values uniform within their limits, rates and
+    accelerations uniform in [-spread, spread]; a floating base's position uniform in
+    [-1, 1] m per axis and its quaternion uniform on the unit sphere.
+
+    Parameters
+    ----------
+    robot : Robot
+    n : int
+        Number of states.
+    rng : numpy Generator or int
+    spread : float
+        Half-range of the rates [rad/s or m/s] and accelerations [rad/s^2 or m/s^2].
+
+    Returns
+    -------
+    q : ndarray, shape (n, nq)
+    qd, qdd : ndarray, shape (n, nv)
+    """
+    rng = np.random.default_rng(rng)
+    lim = robot.limits
+    if robot.floating:
+        lim = lim.copy()
+        lim[:3] = (-1.0, 1.0)
+    q = rng.uniform(lim[:, 0], lim[:, 1], (n, robot.nq))
+    qd, qdd = rng.uniform(-spread, spread, (n, robot.nv)), rng.uniform(-spread, spread, (n, robot.nv))
+    if robot.floating:
+        quat = rng.normal(size=(n, 4))
+        q[:, 3:7] = quat / np.linalg.norm(quat, axis=1, keepdims=True)
+    return q, qd, qdd

@@ -1,4 +1,5 @@
-"""Any description of a serial arm into a C-B robot: a bundled name, a robot file, a URDF."""
+"""Any description of a robot into C-B: a bundled name, a robot file, a URDF (the one
+loader behind ``cbkit.load_robot`` and every command that takes a ROBOT or MODEL)."""
 
 from __future__ import annotations
 
@@ -18,16 +19,20 @@ def is_urdf(spec) -> bool:
     return "<robot" in text or Path(text).suffix.lower() == ".urdf"
 
 
-def load_model(spec, base_link: str | None = None, tip_link: str | None = None, gravity: float = 9.81) -> Robot:
+def load_model(spec, base_link: str | None = None, tip_link: str | None = None, gravity: float = 9.81,
+               floating: bool = False) -> Robot:
     """The robot a user names: a bundled name, a robot file (``.toml``) or a URDF.
 
     Parameters
     ----------
     spec : str or Path
     base_link, tip_link : str, optional
-        For a URDF: the chain's ends (see :func:`cbkit.converters.urdf.from_urdf`).
+        For a URDF: the base link (default its root) and, to cut one serial chain, the
+        tip (default none: the whole tree; see :func:`cbkit.converters.urdf.from_urdf`).
     gravity : float
         For a URDF, which does not say [m/s^2 along -Z of the base link].
+    floating : bool
+        For a URDF: free the base link (a floating base).
 
     Raises
     ------
@@ -36,9 +41,10 @@ def load_model(spec, base_link: str | None = None, tip_link: str | None = None, 
         the element); ``base_link``/``tip_link`` given for a robot file.
     """
     if is_urdf(spec):
-        return from_urdf(spec, base_link, tip_link, gravity=gravity)
-    if base_link is not None or tip_link is not None:
+        return from_urdf(Path(spec) if "<robot" not in str(spec) else spec, base_link, tip_link, gravity=gravity,
+                         floating=floating)
+    if base_link is not None or tip_link is not None or floating:
         from cbkit.errors import InputError
 
-        raise InputError(f"{spec}: --base and --tip apply to a URDF only")
+        raise InputError(f"{spec}: --base, --tip and --floating apply to a URDF, not to a robot file")
     return load_robot(spec)

@@ -355,3 +355,28 @@ def test_ik_reaches_a_named_frame_of_a_tree():
     ik = cbkit.inverse_kinematics(robot, targets, frame="panda_hand")
     assert ik.converged.all()
     np.testing.assert_allclose(cbkit.frame_pose(robot, ik.q, "panda_hand"), targets, atol=1e-9)
+
+
+def test_check_of_a_floating_quadruped_names_the_link_whose_mass_changed(tmp_path):
+    """A baseline of Solo12 floating: an unchanged copy passes (the baseline's floating
+    choice reused without options), a 1 % mass change on FR_LOWER_LEG exits 1 naming the
+    link and its old and new mass."""
+    import re
+
+    original = example_robot_urdf(FLOATING["solo12"]).read_text()
+    urdf = tmp_path / "solo.urdf"
+    urdf.write_text(original)
+    baseline = tmp_path / "solo.json"
+    assert cli(["baseline", urdf, "--floating", "-o", baseline, "--states", "5"]).returncode == 0
+    same = cli(["check", baseline])
+    assert same.returncode == 0 and "unchanged" in same.stdout
+    link = re.search(r'<link name="FR_LOWER_LEG">.*?<mass value="([^"]+)"', original, re.S)
+    mass = float(link.group(1))
+    changed = original[:link.start(1)] + repr(mass * 1.01) + original[link.end(1):]
+    urdf.write_text(changed)
+    moved = cli(["check", baseline])
+    assert moved.returncode == 1
+    line = next(l for l in moved.stdout.splitlines() if l.startswith("note: link "))
+    assert line.startswith("note: link FR_LOWER_LEG: mass ")
+    old, new = (float(v) for v in re.search(r"mass ([0-9.e-]+) -> ([0-9.e-]+)", line).groups())
+    assert abs(new / old - 1.0 - 0.01 * mass / old) < 1e-6  # the link's C-B body: FR_LOWER_LEG and its fixed foot

@@ -31,6 +31,7 @@ from cbkit.kinematics import forward_kinematics, jacobian
 from cbkit.notation import com_in_body
 from cbkit.model import Robot
 from cbkit.rigid_body import mass_matrix
+from cbkit.randomize import random_states
 from cbkit.sweep import sweep_states
 
 from .engines import engine_versions
@@ -39,7 +40,7 @@ from .tolerances import tolerance
 
 __all__ = ["BaselineError", "Moved", "CheckReport", "model_hash", "baseline_record", "write_baseline_file",
            "read_baseline_file", "baseline_deltas", "check_baseline_file", "moved_table", "baseline_text", "FORMAT",
-           "QUANTITIES"]
+           "QUANTITIES", "link_changes"]
 
 FORMAT = "cbkit-baseline/1"
 
@@ -74,10 +75,7 @@ def _states(robot: Robot, states: int | str, seed: int):
         return q, qd, qdd
     if isinstance(states, bool) or not isinstance(states, int) or not 1 <= states <= 100_000:
         raise CBKitError(f"states must be 'sweep' or an integer 1..100000, got {states!r}")
-    rng = np.random.default_rng(seed)
-    lim = robot.limits
-    return (rng.uniform(lim[:, 0], lim[:, 1], (states, robot.dof)),
-            rng.uniform(-2, 2, (states, robot.dof)), rng.uniform(-2, 2, (states, robot.dof)))
+    return random_states(robot, states, seed)
 
 
 def _values(robot: Robot, q, qd, qdd) -> dict[str, np.ndarray]:
@@ -103,7 +101,11 @@ def baseline_record(robot: Robot, states: int | str = 20, seed: int = 0, model: 
         the robot's thesis sweep.
     seed : int
     model : dict, optional
-        How the model was named (``spec``, ``base``, ``tip``), stored for ``cbkit check``.
+        How the model was named (``spec``, ``base``, ``tip``, ``floating``, ``gravity``),
+        stored for ``cbkit check``.
+
+    The record also lists every link's name and mass properties (``links``), so that a
+    check of a changed model names the links whose mass, centre of mass or inertia moved.
     """
     # the states as stored (12 digits), so that a check recomputes at exactly these
     q, qd, qdd = (_plain_array(a) for a in _states(robot, states, seed))
@@ -115,9 +117,40 @@ def baseline_record(robot: Robot, states: int | str = 20, seed: int = 0, model: 
         "states": {"kind": "sweep" if states == "sweep" else "random", "count": len(q), "seed": seed},
         "variables": list(robot.variable_names),
         "joints": list(robot.joint_names),
+        "links": _link_records(robot),
         "q": q, "qd": qd, "qdd": qdd,
         "results": _values(robot, q, qd, qdd),
     }
+
+
+def _link_records(robot: Robot) -> list[dict]:
+    com = com_in_body(robot)
+    return [{"name": name, "mass": l.mass, "com": list(com[i]), "inertia": list(l.inertia)}
+            for i, (name, l) in enumerate(zip(robot.link_names, robot.links))]
+
+
+def link_changes(stored: list, robot: Robot) -> list[str]:
+    """The links whose mass properties differ from a baseline's record, by name: one
+    line each, naming what changed (relative change beyond the baseline tolerance)."""
+    now = {r["name"]: r for r in _link_records(robot)}
+    out = []
+    tol = tolerance("baseline")
+    for old in stored if isinstance(stored, list) else []:
+        if not isinstance(old, dict) or old.get("name") not in now:
+            continue
+        new = now[old["name"]]
+        what = []
+        for key in ("mass", "com", "inertia"):
+            try:
+                a, b = np.atleast_1d(np.asarray(old.get(key), dtype=float)), np.atleast_1d(np.asarray(new[key], dtype=float))
+            except (TypeError, ValueError):
+                continue
+            if a.shape == b.shape and np.abs(a - b).max() > tol * max(1.0, np.abs(a).max()):
+                what.append(f"{key} {_plain(a.tolist()) if a.size > 1 else _plain(float(a[0]))} -> "
+                            f"{_plain(b.tolist()) if b.size > 1 else _plain(float(b[0]))}")
+        if what:
+            out.append(f"link {old['name']}: {'; '.join(what)}")
+    return out
 
 
 def _plain_array(a: np.ndarray) -> np.ndarray:
@@ -220,28 +253,34 @@ class CheckReport:
 
 
 def _where(robot: Robot, quantity: str, index: tuple[int, ...]) -> str:
-    names, joints = robot.variable_names, robot.joint_names
+    names, joints = robot.velocity_names, robot.joint_names
 
     def var(k):
         return f"{names[k]} (joint {joints[_joint_of(robot, k)]})"
 
+    links = robot.link_names
     if quantity == "frames":
         k = index[0]
         row, col = index[1], index[2]
         part = "origin" if col == 3 else f"rotation[{row}][{col}]"
-        frame = f"C-B frame {k + 1}" + (" (tip)" if k == robot.n else f" (joint {joints[k]})")
+        if robot.is_chain:
+            frame = f"C-B frame {k + 1}" + (" (tip)" if k == robot.n else f" (joint {joints[k]})")
+        else:
+            frame = f"C-B frame {k + 1} (" + ("the base" if k == 0 else f"tip of link {links[k - 1]}") + ")"
         return f"{frame}, {part}"
     if quantity == "tau":
         return var(index[0])
     if quantity in ("forces", "moments"):
-        return f"joint {joints[index[0]]} (link {index[0] + 1}), {'xyz'[index[1]]}"
+        return f"joint {joints[index[0]]} (link {links[index[0]]}), {'xyz'[index[1]]}"
     if quantity == "jacobian":
         return f"end-effector Jacobian row {index[0]} ({'v' if index[0] < 3 else 'w'}{'xyz'[index[0] % 3]}), column {var(index[1])}"
     return f"M[{names[index[0]]}, {names[index[1]]}] (joints {joints[_joint_of(robot, index[0])]}, {joints[_joint_of(robot, index[1])]})"
 
 
 def _joint_of(robot: Robot, k: int) -> int:
-    return max(i for i, off in enumerate(robot.offsets) if off <= k and robot.joints[i].type.nvars)
+    """The joint of entry k of qd (and tau)."""
+    free = [i for i, j in enumerate(robot.joints) if j.mimic is None for _ in range(j.type.nvel)]
+    return free[k]
 
 
 def baseline_deltas(path, robot: Robot) -> tuple[dict, dict, np.ndarray]:
@@ -259,8 +298,9 @@ def baseline_deltas(path, robot: Robot) -> tuple[dict, dict, np.ndarray]:
         q, qd, qdd = (np.asarray(data[k], dtype=float) for k in ("q", "qd", "qdd"))
     except (TypeError, ValueError):
         raise BaselineError(f"{path}: corrupt baseline: states are not numeric") from None
-    if q.ndim != 2 or q.shape[1] != robot.dof or qd.shape != q.shape or qdd.shape != q.shape:
-        raise BaselineError(f"{path}: the baseline's states have shape {q.shape}; {robot.name} has {robot.dof} variables")
+    if (q.ndim != 2 or q.shape[1] != robot.nq or qd.shape != (len(q), robot.nv) or qdd.shape != qd.shape):
+        raise BaselineError(f"{path}: the baseline's states have shape {q.shape}; {robot.name} has {robot.nq} "
+                            f"variables" + (f" and {robot.nv} velocities" if robot.nv != robot.nq else ""))
     now = _values(robot, q, qd, qdd)
     try:
         pairs = {name: (now[name], np.asarray(data["results"][name], dtype=float)) for name in QUANTITIES}
@@ -296,6 +336,8 @@ def check_baseline_file(path, robot: Robot) -> CheckReport:
     same = data["model"].get("sha256") == model_hash(robot)
     notes = [("the model is the one the baseline was written from" if same else
               "the model differs from the one the baseline was written from (content hash)")]
+    if not same:
+        notes += link_changes(data.get("links"), robot)
     stored = data.get("engines") or {}
     notes += [f"written with {k} {stored.get(k, 'unknown')}, installed {v}" for k, v in engine_versions().items()
               if stored.get(k) != v]
