@@ -146,6 +146,16 @@ def _build(robot: Robot) -> yourdfpy.Robot:
         if joint.type is not JointType.X:
             links.append(yourdfpy.Link(name=frame_link_name(i)))
             fixed(frame_link_name(i), parent, origin)
+            siblings = robot.children[p] if p >= 0 else [c for c, pp in enumerate(robot.parents) if pp < 0]
+            if len(siblings) > 1:
+                # where the tree branches, each child through a fixed joint whose name sorts as cbkit
+                # orders the joints: URDF readers (urdfdom, hence Pinocchio) take child joints by
+                # name, and a mimic joint must come after its leader
+                mount = f"{frame_link_name(i)}_mount"
+                links.append(yourdfpy.Link(name=mount))
+                joints.append(yourdfpy.Joint(name=f"cb_branch{i:05d}", type="fixed", parent=parent, child=mount,
+                                             origin=origin))
+                parent, origin = mount, np.eye(4)
         O = offsets[i - 1]
         Oi = np.linalg.inv(O)
         com = np.eye(4)

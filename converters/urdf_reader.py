@@ -166,8 +166,15 @@ def _check_tree(robot, label: str) -> None:
             if v is not None and not np.isfinite(v):
                 raise URDFImportError(f"{label}: joint {j.name!r}: key 'limit {key}' must be finite, got {v!r}")
     roots = [l for l in links if l not in parent]
+    if not roots:  # every link has a parent: follow them from any link until one repeats
+        link, path = next(iter(links)), []
+        while link not in path:
+            path.append(link)
+            link = _joint_parent(robot, parent[link])
+        cycle = path[path.index(link):] + [link]
+        raise URDFImportError(f"{label}: no root link: the joints form a cycle {' -> '.join(cycle)}")
     if len(roots) != 1:
-        raise URDFImportError(f"{label}: expected one root link, found {sorted(roots) or 'none (the joints form a cycle)'}")
+        raise URDFImportError(f"{label}: expected one root link, found {sorted(roots)}")
     children: dict[str, list[str]] = {}
     for j in robot.joints:
         children.setdefault(j.parent, []).append(j.child)
@@ -179,6 +186,11 @@ def _check_tree(robot, label: str) -> None:
     if seen != links:
         stray = sorted(links - seen)
         raise URDFImportError(f"{label}: links {', '.join(stray)} are not connected to the root {roots[0]!r} (a cycle)")
+
+
+def _joint_parent(robot, joint_name: str) -> str:
+    """The parent link of a URDF joint, by the joint's name."""
+    return next(j.parent for j in robot.joints if j.name == joint_name)
 
 
 def _load(source) -> tuple[yourdfpy.URDF, str]:
@@ -420,54 +432,69 @@ def _tree_robot(urdf, label: str, base: str, name: str | None, gravity: float, f
 
     # (URDF link, the C-B link whose tip it hangs from, that tip frame -> the URDF link's
     # frame, the C-B link carrying its mass, its frame in that link's body frame)
-    todo = [(base, BASE, np.eye(4), BASE, np.eye(4))]
+    # depth-first, each link's child joints in the order of their names: the order in which
+    # Pinocchio (urdfdom keeps child joints by name) lays out q, so q is the same vector.
+    # A context is (the C-B link whose tip a URDF link hangs from, that tip frame -> the
+    # URDF link's frame, the C-B link carrying its mass, its frame in that link's body frame).
+    for kids in children.values():
+        kids.sort(key=lambda j: j.name)
+    root = (BASE, np.eye(4), BASE, np.eye(4))
     if floating:  # the base link is the body of a free root joint, named as Pinocchio names it
         joints.append(Joint(JointType.X, name="root_joint"))
         link_names.append(base)
-        todo = [(base, 0, np.eye(4), 0, np.eye(4))]
-    while todo:
-        link, tip_of, pending, carrier, U = todo.pop(0)
-        frames.append(Frame(name=link, link=carrier, pose=U))
-        add_mass(link, carrier, U)
-        for j in children.get(link, []):
-            if j.type == "fixed":
-                todo.append((j.child, tip_of, pending @ _origin(j), carrier, U @ _origin(j)))
-                continue
-            if j.type not in _MOVABLE:
-                raise URDFImportError(f"{label}: joint {j.name!r} is of type {j.type!r}, which C-B cannot express "
-                                      "(revolute, continuous, prismatic and fixed only)")
-            if j.type in ("revolute", "prismatic") and j.limit is None and j.mimic is None:
-                raise URDFImportError(f"{label}: joint {j.name!r}: key 'limit' is missing (URDF requires it on "
-                                      "revolute and prismatic joints)")
-            axis = _axis_frame(j.axis, label, j.name)
-            C = pending @ _origin(j) @ axis
-            (theta, h, r, alpha, beta), gamma = shape_parameters(C)
-            A = axis @ shape_matrix(-gamma, 0, 0, 0, 0)  # the joint frame turned about its axis: no residual twist
-            C = pending @ _origin(j) @ A
-            parent = tip_of
-            if not _is_identity(C):
-                (theta, h, r, alpha, beta), _ = shape_parameters(C)
-                joints.append(Joint(JointType.F, theta=theta, h=h, r=r, alpha=alpha, beta=beta, parent=parent,
-                                    name=f"{j.name}.origin"))
-                link_names.append(f"{j.name}.origin")
-                parent = len(joints) - 1
-            jtype = _MOVABLE[j.type]
-            if j.type == "continuous" or j.limit is None:
-                lo, hi = -np.pi, np.pi
-            else:
-                lo, hi = float(j.limit.lower or 0.0), float(j.limit.upper or 0.0)
-                if not (np.isfinite(lo) and np.isfinite(hi)) or lo > hi:
-                    raise URDFImportError(f"{label}: joint {j.name!r}: key 'limit' must have finite lower <= upper, "
-                                          f"got {lo}, {hi}")
-            ref = float(np.clip(0.0, lo, hi))
-            values = {"theta": ref} if jtype is JointType.R else {"h": ref}
-            joints.append(Joint(jtype, limits=(lo, hi), name=j.name, parent=parent, **values))
-            link_names.append(j.child)
-            index = len(joints) - 1
-            if j.mimic is not None:
-                mimics[index] = j
-            Ai = np.linalg.inv(A)
-            todo.append((j.child, index, Ai, index, Ai))
+        root = (0, np.eye(4), 0, np.eye(4))
+
+    def visit(link: str, context) -> None:
+        frames.append(Frame(name=link, link=context[2], pose=context[3]))
+        add_mass(link, context[2], context[3])
+        stack.append((iter(children.get(link, [])), context))
+
+    stack: list = []
+    visit(base, root)
+    while stack:
+        pending_joints, (tip_of, pending, carrier, U) = stack[-1]
+        j = next(pending_joints, None)
+        if j is None:
+            stack.pop()
+            continue
+        if j.type == "fixed":
+            visit(j.child, (tip_of, pending @ _origin(j), carrier, U @ _origin(j)))
+            continue
+        if j.type not in _MOVABLE:
+            raise URDFImportError(f"{label}: joint {j.name!r} is of type {j.type!r}, which C-B cannot express "
+                                  "(revolute, continuous, prismatic and fixed only)")
+        if j.type in ("revolute", "prismatic") and j.limit is None and j.mimic is None:
+            raise URDFImportError(f"{label}: joint {j.name!r}: key 'limit' is missing (URDF requires it on "
+                                  "revolute and prismatic joints)")
+        axis = _axis_frame(j.axis, label, j.name)
+        C = pending @ _origin(j) @ axis
+        (theta, h, r, alpha, beta), gamma = shape_parameters(C)
+        A = axis @ shape_matrix(-gamma, 0, 0, 0, 0)  # the joint frame turned about its axis: no residual twist
+        C = pending @ _origin(j) @ A
+        parent = tip_of
+        if not _is_identity(C):
+            (theta, h, r, alpha, beta), _ = shape_parameters(C)
+            joints.append(Joint(JointType.F, theta=theta, h=h, r=r, alpha=alpha, beta=beta, parent=parent,
+                                name=f"{j.name}.origin"))
+            link_names.append(f"{j.name}.origin")
+            parent = len(joints) - 1
+        jtype = _MOVABLE[j.type]
+        if j.type == "continuous" or j.limit is None:
+            lo, hi = -np.pi, np.pi
+        else:
+            lo, hi = float(j.limit.lower or 0.0), float(j.limit.upper or 0.0)
+            if not (np.isfinite(lo) and np.isfinite(hi)) or lo > hi:
+                raise URDFImportError(f"{label}: joint {j.name!r}: key 'limit' must have finite lower <= upper, "
+                                      f"got {lo}, {hi}")
+        ref = float(np.clip(0.0, lo, hi))
+        values = {"theta": ref} if jtype is JointType.R else {"h": ref}
+        joints.append(Joint(jtype, limits=(lo, hi), name=j.name, parent=parent, **values))
+        link_names.append(j.child)
+        index = len(joints) - 1
+        if j.mimic is not None:
+            mimics[index] = j
+        Ai = np.linalg.inv(A)
+        visit(j.child, (index, Ai, index, Ai))
     by_name = {jt.name: i for i, jt in enumerate(joints) if jt.type.nvars}
     for index, j in mimics.items():
         leader = by_name.get(j.mimic.joint)
@@ -546,8 +573,9 @@ def from_urdf(
     Returns
     -------
     Robot
-        ``q`` is the URDF values of the movable joints (not mimic), in depth-first order
-        for a tree, chain order for a chain; frames in the base link's frame. No payload:
+        ``q`` is the URDF values of the movable joints (not mimic), depth-first from the
+        base with each link's child joints in the order of their names (Pinocchio's order
+        of q), chain order for a chain cut by ``tip_link``; frames in the base link's frame. No payload:
         every URDF mass is in the links.
 
     Raises

@@ -11,11 +11,17 @@ Errors are measured per state as ``max |cbkit - reference| / max(1, max |referen
 (``conftest.scaled``, the validation suite's metric): relative to the quantity's size for
 the large ones (tau, M reach tens of N m and kg m^2 on these trees), absolute below 1
 (poses, Jacobians and accelerations of robots of about a metre).
+
+Pinocchio's mass matrix of a model with a mimic joint is taken column by column from its
+``rnea`` (no gravity, unit accelerations), not from its ``crba``: Pinocchio 4.1's crba is
+wrong when a mimic joint hangs right below its leader and its subtree branches (seeds 0
+and 28 here; ``validation/probes`` watches another case), while its rnea is right.
 """
 
 from __future__ import annotations
 
 import functools
+import re
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -59,11 +65,8 @@ class PinModel:
         self.mimic = any(j.shortname() == "JointModelMimic" for j in self.model.joints)
 
     def mass_matrix(self, Q: np.ndarray) -> np.ndarray:
-        """M (nv, nv) at Pinocchio's configuration Q: its CRBA; with a mimic joint, the
-        columns rnea(Q, 0, e_j) without gravity instead, because Pinocchio 4.1's crba is
-        wrong when a mimic joint hangs right below its leader and its subtree branches
-        (the leader's row off by up to 0.5 kg m^2 on seeds 0 and 28, while its rnea,
-        and cbkit, agree)."""
+        """M (nv, nv) at Pinocchio's configuration Q: its crba; with a mimic joint, the
+        columns rnea(Q, 0, e_j) without gravity (see the module docstring)."""
         m, d = self.model, self.data
         if not self.mimic:
             M = pin.crba(m, d, Q).copy()
@@ -187,6 +190,9 @@ def test_random_trees_cover_the_cases():
                 cross_type += r.joints[j.mimic.leader].type is not j.type
     assert off_branch >= 5 and cross_type >= 3
     assert sum(len(set(t.massless) - {"base"}) for t in trees) >= 10
+    axes = np.array([[float(v) for v in a.split()] for t in trees for a in re.findall(r'<axis xyz="([^"]+)"', t.text)])
+    oblique = (np.abs(axes) > 1e-3).sum(axis=1) == 3
+    assert np.allclose(np.linalg.norm(axes, axis=1), 1.0) and 0.5 * len(axes) < oblique.sum() < len(axes)
 
 
 @pytest.mark.parametrize("seed", TREE_SEEDS, ids=lambda s: f"seed{s}")
@@ -233,20 +239,22 @@ def test_dynamics_match_pinocchio(seed):
 @pytest.mark.parametrize("seed", TREE_SEEDS, ids=lambda s: f"seed{s}")
 def test_leaf_jacobians_match_pinocchio(seed):
     """The Jacobian of every leaf link in the three references (Pinocchio's
-    LOCAL_WORLD_ALIGNED, WORLD, LOCAL; mimic columns folded onto the leader), both
-    backends, 100 states, to 1e-9."""
+    LOCAL_WORLD_ALIGNED, WORLD, LOCAL; mimic columns folded onto the leader), 100
+    states, to 1e-9; the compiled kernels here, the numpy path held equal to them in
+    :func:`test_numpy_and_compiled_agree_on_trees` (the change of reference is one
+    numpy function for both)."""
     c = case(seed)
-    for backend in BACKENDS:
-        for name in c.tree.leaves:
-            for ref in REFERENCES:
-                J = cbkit.jacobian(c.robot, c.q, frame=name, reference=ref, backend=backend)
-                assert scaled(J, c.jacobians[name, ref]) < TOL, (backend, name, ref)
+    for name in c.tree.leaves:
+        for ref in REFERENCES:
+            J = cbkit.jacobian(c.robot, c.q, frame=name, reference=ref, backend="compiled")
+            assert scaled(J, c.jacobians[name, ref]) < TOL, (name, ref)
 
 
 @pytest.mark.parametrize("seed", TREE_SEEDS, ids=lambda s: f"seed{s}")
 def test_numpy_and_compiled_agree_on_trees(seed):
     """cbkit's numpy reference and its compiled kernels on the same tree and states, to
-    1e-12 scaled: poses, tau, wrenches, M, FD, Jacobians, d/dt(J) qd."""
+    1e-12 scaled: the pose of every link, tau, joint wrenches, M, FD, and of every leaf
+    link the Jacobian and d/dt(J) qd."""
     c = case(seed)
     r, q, qd, qdd = c.robot, c.q, c.qd, c.qdd
 
@@ -262,8 +270,7 @@ def test_numpy_and_compiled_agree_on_trees(seed):
     assert scaled(*both(lambda b: cbkit.mass_matrix(r, q, backend=b))) < TOL_BACKENDS
     assert scaled(*both(lambda b: cbkit.forward_dynamics(r, q, qd, c.tau, backend=b))) < TOL_BACKENDS
     for name in c.tree.leaves:
-        for ref in REFERENCES:
-            assert scaled(*both(lambda b: cbkit.jacobian(r, q, frame=name, reference=ref, backend=b))) < TOL_BACKENDS
+        assert scaled(*both(lambda b: cbkit.jacobian(r, q, frame=name, backend=b))) < TOL_BACKENDS, name
         assert scaled(*both(lambda b: cbkit.jacobian_dot_qd(r, q, qd, frame=name, backend=b))) < TOL_BACKENDS
 
 
@@ -278,9 +285,10 @@ def test_matrix_method_equals_recursive_on_trees(seed):
     and tau on a tree, exact and thesis formulations (1e-10 scaled: an LU solve of a
     6n system); the thesis formulation's values are finite."""
     c = case(seed)
+    q, qd, qdd = c.q[:20], c.qd[:20], c.qdd[:20]  # the LU of a 6n system per state: 20 states suffice
     for formulation in ("exact", "thesis"):
-        rec = cbkit.inverse_dynamics(c.robot, c.q, c.qd, c.qdd, method="recursive", formulation=formulation)
-        mat = cbkit.inverse_dynamics(c.robot, c.q, c.qd, c.qdd, method="matrix", formulation=formulation)
+        rec = cbkit.inverse_dynamics(c.robot, q, qd, qdd, method="recursive", formulation=formulation)
+        mat = cbkit.inverse_dynamics(c.robot, q, qd, qdd, method="matrix", formulation=formulation)
         for key in ("tau", "forces", "moments"):
             assert np.isfinite(getattr(mat, key)).all()
             assert scaled(getattr(mat, key), getattr(rec, key)) < 1e-10, (formulation, key)
@@ -374,6 +382,15 @@ def test_urdf_cycle_is_an_error_naming_the_links():
     """Links joined in a loop below the root: an import error naming them."""
     text = _urdf(_link("root") + _link("arm") + _link("loop_a") + _link("loop_b")
                  + _joint("j1", "root", "arm") + _joint("j2", "loop_a", "loop_b") + _joint("j3", "loop_b", "loop_a"))
+    with pytest.raises(cbkit.URDFImportError, match="cycle") as err:
+        from_urdf(text)
+    assert "loop_a" in str(err.value) and "loop_b" in str(err.value)
+
+
+def test_urdf_cycle_without_a_root_is_an_error_naming_the_links():
+    """Every link a child of another (no root at all): the error names the links of the
+    loop, not only that there is none."""
+    text = _urdf(_link("loop_a") + _link("loop_b") + _joint("j1", "loop_a", "loop_b") + _joint("j2", "loop_b", "loop_a"))
     with pytest.raises(cbkit.URDFImportError, match="cycle") as err:
         from_urdf(text)
     assert "loop_a" in str(err.value) and "loop_b" in str(err.value)
