@@ -16,36 +16,43 @@ from .errors import InputError
 __all__ = ["draw", "link_polyline", "save_drawing"]
 
 
-def link_polyline(robot: Robot, frames: np.ndarray) -> list[np.ndarray]:
-    """The drawn shape of each link, base frame [m]: J_i, then J_i + h_i z_i (the C-B
-    product's Rz(theta) Tz(h) leaves the z axis where it is), then J_{i+1}; an S link is
-    the straight segment J_i J_{i+1} of length a.
+def link_polyline(robot: Robot, frames: np.ndarray, root: np.ndarray | None = None) -> list[np.ndarray]:
+    """The drawn shape of each link, base frame [m]: J_i (the tip of its parent link in a
+    tree), then J_i + h_i z_i (the C-B product's Rz(theta) Tz(h) leaves the z axis where
+    it is), then J_{i+1}, the link's tip; an S link is the straight segment J_i J_{i+1} of
+    length a; a floating root runs from its body's origin to its tip.
 
     Parameters
     ----------
     frames : ndarray, shape (n+1, 4, 4)
         ``forward_kinematics(robot, q).frames`` of one state.
+    root : ndarray, shape (3,), optional
+        A floating root's body origin [m] (``link_frames[0]``'s), required when floating.
     """
     out = []
     for i, joint in enumerate(robot.joints):
-        J0, J1 = frames[i, :3, 3], frames[i + 1, :3, 3]
-        if joint.type is JointType.S:
+        o = robot.parents[i] + 1
+        J0, J1 = frames[o, :3, 3], frames[i + 1, :3, 3]
+        if joint.type is JointType.X:
+            out.append(np.stack([root, J1]))
+        elif joint.type is JointType.S:
             out.append(np.stack([J0, J1]))
         else:
             h = joint.h  # the variable's value for P is in the frame: take it from the geometry
             if joint.type is JointType.P:
-                h = float(np.dot(J1 - J0, frames[i, :3, 2]))
-            out.append(np.stack([J0, J0 + h * frames[i, :3, 2], J1]))
+                h = float(np.dot(J1 - J0, frames[o, :3, 2]))
+            out.append(np.stack([J0, J0 + h * frames[o, :3, 2], J1]))
     return out
 
 
-def draw(robot: Robot, q=None, title: str | None = None) -> Figure:
-    """A 3-D stick drawing of the chain at ``q`` (the reference pose by default).
+def draw(robot: Robot, q=None, title: str | None = None, *, labels: bool | None = None) -> Figure:
+    """A 3-D stick drawing of the robot at ``q`` (the reference pose by default).
 
-    Links as polylines (:func:`link_polyline`); each C-B frame 1..n+1 as a triad (x red,
-    y green, z blue) at its origin J_k; R joints as a z-axis arrow, P joints as a square on
-    theirs, S joints as a circle; the end effector as a star; base frame, metres, equal
-    scales on the three axes.
+    Links as polylines (:func:`link_polyline`), every branch of a tree; each C-B frame
+    1..n+1 as a triad (x red, y green, z blue) at its origin; R joints as a z-axis arrow, P
+    joints as a square on theirs, S joints as a circle; the end effector (the last link's
+    tip) as a star; base frame, metres, equal scales on the three axes. A tree's many
+    fixed links (an imported URDF's origins) draw no triad of their own.
 
     Parameters
     ----------
@@ -53,6 +60,9 @@ def draw(robot: Robot, q=None, title: str | None = None) -> Figure:
     q : array_like, shape (dof,), optional
         Joint values [rad or m].
     title : str, optional
+    labels : bool, optional
+        Write each moving link's name at its tip (default: for a tree, when it has at most
+        40 moving links; a chain numbers its frames).
 
     Returns
     -------
@@ -62,25 +72,43 @@ def draw(robot: Robot, q=None, title: str | None = None) -> Figure:
     q = robot.home if q is None else q
     q, _, _ = joint_state(robot, q)
     if q.ndim != 1:
-        raise InputError(f"draw takes one state, shape ({robot.dof},); got shape {q.shape}")
-    frames = forward_kinematics(robot, q, links=False).frames
+        raise InputError(f"draw takes one state, shape ({robot.nq},); got shape {q.shape}")
+    k = forward_kinematics(robot, q, links=robot.floating or not robot.is_chain)
+    frames = k.frames
     points = frames[:, :3, 3]
-    lines = link_polyline(robot, frames)
-    allp = np.concatenate(lines + [points])
+    lines = link_polyline(robot, frames, k.link_frames[0, :3, 3] if robot.floating else None)
+    moving = [i for i, j in enumerate(robot.joints) if j.type is not JointType.F]
+    if labels is None:
+        labels = not robot.is_chain and len(moving) <= 40
+    extra = [(k.link_frames[f.link] @ f.matrix)[None, :3, 3] for f in robot.frames if f.link >= 0] if not robot.is_chain else []
+    allp = np.concatenate(lines + [points] + extra)
     span = max(float(np.ptp(allp, axis=0).max()), 1e-6)
     size = 0.12 * span
     fig = Figure(figsize=(7, 6.5), dpi=110)
     ax = fig.add_subplot(projection="3d")
     for i, seg in enumerate(lines):
         ax.plot(*seg.T, "-", color="0.25", lw=3, solid_capstyle="round")
-    for k in range(robot.n + 1):
-        o = points[k]
+    triads = range(robot.n + 1) if robot.is_chain else [0] + [i + 1 for i in moving]
+    for c in triads:
+        o = points[c]
         for axis, color in zip(range(3), ("tab:red", "tab:green", "tab:blue")):
-            d = frames[k, :3, axis] * size
+            d = frames[c, :3, axis] * size
             ax.plot(*np.stack([o, o + d]).T, color=color, lw=1.2)
-        ax.text(*(o + 0.04 * span), f"{k + 1}", fontsize=8, color="0.2")
+        if robot.is_chain:
+            ax.text(*(o + 0.04 * span), f"{c + 1}", fontsize=8, color="0.2")
+    if not robot.is_chain:  # named frames off the links' own (an import's feet, tools): a thin spoke each
+        own = set(robot.link_names)
+        for f in robot.frames:
+            if f.link >= 0 and f.name not in own:
+                P = (k.link_frames[f.link] @ f.matrix)[:3, 3]
+                o = points[robot.parents[f.link] + 1]
+                ax.plot(*np.stack([o, P]).T, "-", color="0.55", lw=1.0)
+                ax.scatter(*P, s=8, color="0.35")
+    if labels:
+        for i in moving:
+            ax.text(*(points[i + 1] + 0.02 * span), robot.link_names[i], fontsize=6, color="0.15")
     for i, joint in enumerate(robot.joints):
-        o, z = points[i], frames[i, :3, 2]
+        o, z = points[robot.parents[i] + 1], frames[robot.parents[i] + 1, :3, 2]
         if joint.type is JointType.R:
             ax.quiver(*o, *(1.6 * size * z), color="tab:purple", lw=1.5, arrow_length_ratio=0.3)
         elif joint.type is JointType.P:
@@ -99,7 +127,12 @@ def draw(robot: Robot, q=None, title: str | None = None) -> Figure:
     ax.set_ylabel("Y [m]")
     ax.set_zlabel("Z [m]")
     types = "".join(t.value for t in robot.joint_types)
-    ax.set_title(title or f"{robot.name} ({types}): C-B frames 1..{robot.n + 1} (x red, y green, z blue)", fontsize=9)
+    if robot.is_chain:
+        default = f"{robot.name} ({types}): C-B frames 1..{robot.n + 1} (x red, y green, z blue)"
+    else:
+        default = (f"{robot.name}: {'floating ' if robot.floating else ''}tree of {len(moving)} moving links, "
+                   f"{robot.dof} dof (frames: x red, y green, z blue)")
+    ax.set_title(title or default, fontsize=9)
     fig.tight_layout()
     return fig
 
