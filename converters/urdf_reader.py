@@ -495,6 +495,7 @@ def _tree_robot(urdf, label: str, base: str, name: str | None, gravity: float, f
             mimics[index] = j
         Ai = np.linalg.inv(A)
         visit(j.child, (index, Ai, index, Ai))
+    joints, link_names, parts, frames, mimics = _fold_origins(joints, link_names, parts, frames, mimics)
     by_name = {jt.name: i for i, jt in enumerate(joints) if jt.type.nvars}
     for index, j in mimics.items():
         leader = by_name.get(j.mimic.joint)
@@ -533,6 +534,43 @@ def _tree_robot(urdf, label: str, base: str, name: str | None, gravity: float, f
                      joints=tuple(joints), links=tuple(links), gravity=gravity, payload=0.0, frames=tuple(frames))
     except CBKitError as exc:
         raise URDFImportError(f"{label}: {exc}") from None
+
+
+def _fold_origins(joints, link_names, parts, frames, mimics):
+    """Fold each ``<joint>.origin`` fixed link into the link it hangs from where C-B can
+    say it there: an R link whose own tip is its body frame (h = r = alpha = beta = 0) and
+    from which nothing else hangs takes the origin's h, r, alpha, beta when its theta is
+    0 (a P link the same, when h is 0 too), as the chain importer does. The tree then has
+    a link less, and the kernels a step less, per folded joint; frames, masses and mimic
+    leaders are renumbered."""
+    from dataclasses import replace
+
+    parents = [(i - 1 if j.parent is None else j.parent) for i, j in enumerate(joints)]
+    kids: dict[int, list[int]] = {}
+    for i, p in enumerate(parents):
+        kids.setdefault(p, []).append(i)
+    folded: set[int] = set()
+    joints = list(joints)
+    for f, jf in enumerate(joints):
+        p = parents[f]
+        if jf.type is not JointType.F or p < 0 or kids.get(p) != [f] or abs(jf.theta) > 1e-15:
+            continue
+        jp = joints[p]
+        if jp.h == jp.r == jp.alpha == jp.beta == 0.0 and (jp.type is JointType.R or
+                                                             (jp.type is JointType.P and abs(jf.h) < 1e-15)):
+            joints[p] = replace(jp, h=jf.h if jp.type is JointType.R else jp.h, r=jf.r, alpha=jf.alpha, beta=jf.beta)
+            folded.add(f)
+            for c in kids.get(f, []):
+                parents[c] = p
+            kids[p] = kids.get(f, [])
+    if not folded:
+        return joints, link_names, parts, frames, mimics
+    keep = [i for i in range(len(joints)) if i not in folded]
+    new = {old: k for k, old in enumerate(keep)}
+    new[BASE] = BASE
+    out = [replace(joints[i], parent=new[parents[i]]) for i in keep]
+    return (out, [link_names[i] for i in keep], {new[i]: v for i, v in parts.items()},
+            [replace(fr, link=new[fr.link]) for fr in frames], {new[i]: v for i, v in mimics.items()})
 
 
 def from_urdf(
