@@ -111,12 +111,15 @@ def _mm(out, io, ro, A, ia, ra, B, ib, rb):
 
 
 @nb.njit(cache=True, inline="always")
-def _chain(jt, qoff, par, voff, L, q, qd, qdd, W, with_com=True, rates=True):
+def _chain(jt, qoff, par, voff, L, q, qd, qdd, W, with_com=True, rates=True, place=True):
     """One state along the tree into ``work`` W: frames 0..n (R, p, w, v, al, a), bodies
     0..n-1 (R, w, al), centres of mass (p, v, a) unless ``with_com`` is False, and each S
     joint's body y axis. Joint i starts from its parent's tip frame W[par[i] + 1]; parents
     come before their children, so one forward pass serves. Without ``rates`` only
-    rotations and positions (qd, qdd unread; the rows of rates are left as they were)."""
+    rotations and positions (qd, qdd unread; the rows of rates are left as they were).
+    Without ``place`` a free root's body sits at the world origin: the dynamics do not
+    depend on where the robot stands (gravity is uniform), and positions near the origin
+    keep every digit of a robot 100 km away."""
     n = jt.shape[0]
     zero = (0.0, 0.0, 0.0)
     for r in range(3):
@@ -186,7 +189,7 @@ def _chain(jt, qoff, par, voff, L, q, qd, qdd, W, with_com=True, rates=True):
             W[i, RB, 0], W[i, RB, 1], W[i, RB, 2] = 1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy - qz * qw), 2 * (qx * qz + qy * qw)
             W[i, RB + 1, 0], W[i, RB + 1, 1], W[i, RB + 1, 2] = 2 * (qx * qy + qz * qw), 1 - 2 * (qx * qx + qz * qz), 2 * (qy * qz - qx * qw)
             W[i, RB + 2, 0], W[i, RB + 2, 1], W[i, RB + 2, 2] = 2 * (qx * qz - qy * qw), 2 * (qy * qz + qx * qw), 1 - 2 * (qx * qx + qy * qy)
-            pb = (q[k], q[k + 1], q[k + 2])
+            pb = (q[k], q[k + 1], q[k + 2]) if place else zero
             wbv, albv, vb, ab = zero, zero, zero, zero
             if rates:
                 vl, wl = (qd[kv], qd[kv + 1], qd[kv + 2]), (qd[kv + 3], qd[kv + 4], qd[kv + 5])
@@ -248,6 +251,9 @@ def _backward(jt, qoff, par, voff, L, g, mp, W, tau, F, M, keep):
     W[n - 1, FA, 0], W[n - 1, FA, 1], W[n - 1, FA, 2] = mp * W[n, AF, 0], mp * W[n, AF, 1], mp * (W[n, AF, 2] + g)
     for i in range(n - 1, -1, -1):
         o = par[i] + 1
+        # the point moments are taken about: J_i, the joint's frame origin; for a free joint
+        # its body's origin (about the world origin a robot far away would lose its digits)
+        jx, jy, jz = (W[i, PB, 0], W[i, PB, 1], W[i, PB, 2]) if jt[i] == X_ else (W[o, PF, 0], W[o, PF, 1], W[o, PF, 2])
         m = L[i, SCALARS, 1]
         f = (m * W[i, AC, 0], m * W[i, AC, 1], m * (W[i, AC, 2] + g))
         wl = _mtv(W, i, RB, _get(W, i, WB))  # body components
@@ -256,8 +262,8 @@ def _backward(jt, qoff, par, voff, L, g, mp, W, tau, F, M, keep):
         nw = _mv(W, i, RB, _axpy(1.0, _mv(L, i, IB, al), _cross(wl, Iw)))
         Fn, Mn = _get(W, i, FA), _get(W, i, MA)
         Fi = _axpy(1.0, f, Fn)
-        r1 = (W[i + 1, PF, 0] - W[o, PF, 0], W[i + 1, PF, 1] - W[o, PF, 1], W[i + 1, PF, 2] - W[o, PF, 2])
-        rc = (W[i, PC, 0] - W[o, PF, 0], W[i, PC, 1] - W[o, PF, 1], W[i, PC, 2] - W[o, PF, 2])
+        r1 = (W[i + 1, PF, 0] - jx, W[i + 1, PF, 1] - jy, W[i + 1, PF, 2] - jz)
+        rc = (W[i, PC, 0] - jx, W[i, PC, 1] - jy, W[i, PC, 2] - jz)
         Mi = _axpy(1.0, nw, _axpy(1.0, _cross(rc, f), _axpy(1.0, _cross(r1, Fn), Mn)))
         if keep:
             F[i, 0], F[i, 1], F[i, 2] = Fi[0], Fi[1], Fi[2]
@@ -266,10 +272,7 @@ def _backward(jt, qoff, par, voff, L, g, mp, W, tau, F, M, keep):
         k = voff[i]
         z = _col(W, o, RF, 2)
         if typ == X_:  # the force, and the moment about the body's origin, in its frame
-            pb = _get(W, i, PB)
-            Mb = (Mi[0] - (pb[1] * Fi[2] - pb[2] * Fi[1]), Mi[1] - (pb[2] * Fi[0] - pb[0] * Fi[2]),
-                  Mi[2] - (pb[0] * Fi[1] - pb[1] * Fi[0]))
-            fl, ml = _mtv(W, i, RB, Fi), _mtv(W, i, RB, Mb)
+            fl, ml = _mtv(W, i, RB, Fi), _mtv(W, i, RB, Mi)
             for r in range(3):
                 tau[k + r] = fl[r]
                 tau[k + 3 + r] = ml[r]
@@ -338,7 +341,7 @@ def _rnea_range(start, stop, ints, L, g, mp, q, qd, qdd, tau, F, M):
     keep = F.shape[0] > 0
     none = np.empty((0, 3))
     for s in range(start, stop):
-        _chain(jt, qoff, par, voff, L, q[s], qd[s], qdd[s], W)
+        _chain(jt, qoff, par, voff, L, q[s], qd[s], qdd[s], W, True, True, False)
         _backward(jt, qoff, par, voff, L, g, mp, W, tau[s], F[s] if keep else none, M[s] if keep else none, keep)
 
 
@@ -366,7 +369,7 @@ def _one_state(ints, L, work, g, mp, q, qd, qdd, tau, F, M, keep):
     if nq > dof and abs(q[3] * q[3] + q[4] * q[4] + q[5] * q[5] + q[6] * q[6] - 1.0) > 2e-6:
         return False  # not a unit quaternion: the checked path names it
     jt, qoff, par, voff = ints[:n], ints[n:2 * n], ints[2 * n:3 * n], ints[3 * n:]
-    _chain(jt, qoff, par, voff, L, q, qd, qdd, work)
+    _chain(jt, qoff, par, voff, L, q, qd, qdd, work, True, True, False)
     _backward(jt, qoff, par, voff, L, g, mp, work, tau, F, M, keep)
     return True
 
@@ -413,13 +416,13 @@ def _pair(w, v, L, p):
 
 
 @nb.njit(cache=True, inline="always")
-def _link_inertia(i, L, mp, W, I, j):
-    """Link i about the base origin, base frame: its mass, first moment m c, and its
-    rotational inertia ``R Ib R^T + m (|c|^2 E - c c^T)`` into I[j] (3x3); the last link
-    carries the payload, a point at J_{n+1}."""
+def _link_inertia(i, L, mp, W, I, j, p0):
+    """Link i about the reference point p0, base axes: its mass, first moment m c, and its
+    rotational inertia ``R Ib R^T + m (|c|^2 E - c c^T)`` into I[j] (3x3), c taken from
+    p0; the last link carries the payload, a point at J_{n+1}."""
     n = L.shape[0]
     m = L[i, SCALARS, 1]
-    c = _get(W, i, PC)
+    c = (W[i, PC, 0] - p0[0], W[i, PC, 1] - p0[1], W[i, PC, 2] - p0[2])
     cc = _dot(c, c)
     # T = Ib R^T (column k of T is Ib times row k of R), then R T; symmetric, so k >= r
     t0, t1, t2 = _mv(L, i, IB, _get(W, i, RB)), _mv(L, i, IB, _get(W, i, RB + 1)), _mv(L, i, IB, _get(W, i, RB + 2))
@@ -432,7 +435,7 @@ def _link_inertia(i, L, mp, W, I, j):
             I[j, k, r] = v
     h = (m * c[0], m * c[1], m * c[2])
     if i == n - 1 and mp != 0.0:
-        t = _get(W, n, PF)
+        t = (W[n, PF, 0] - p0[0], W[n, PF, 1] - p0[1], W[n, PF, 2] - p0[2])
         tt = _dot(t, t)
         for r in range(3):
             for k in range(3):
@@ -462,8 +465,14 @@ def _mass_matrix(jt, qoff, par, voff, L, mp, W, cm, ch, cI, Iown, D, f, diag, Mo
     """
     n = jt.shape[0]
     dof = Mout.shape[0]
+    # about a point among the links (the mean of their centres of mass), not the base
+    # origin: M does not depend on the point, but products of positions lose the digits
+    # of a robot far from the origin (|c|^2 of 1e5 m against link inertias of 1e-2)
+    p0 = (0.0, 0.0, 0.0)
+    for i in range(n):
+        p0 = _axpy(1.0 / n, _get(W, i, PC), p0)
     for i in range(n):  # each link alone
-        m, h = _link_inertia(i, L, mp, W, cI, i)
+        m, h = _link_inertia(i, L, mp, W, cI, i, p0)
         cm[i] = m
         ch[i, 0], ch[i, 1], ch[i, 2] = h[0], h[1], h[2]
     for i in range(n - 1, 0, -1):  # composites, from the leaves: children come after parents
@@ -480,7 +489,7 @@ def _mass_matrix(jt, qoff, par, voff, L, mp, W, cm, ch, cI, Iown, D, f, diag, Mo
             continue
         j = voff[i]
         if typ == X_:  # six unit twists of the body: along, then about, its axes through its origin
-            p = _get(W, i, PB)
+            p = (W[i, PB, 0] - p0[0], W[i, PB, 1] - p0[1], W[i, PB, 2] - p0[2])
             for a in range(6):
                 e = (W[i, RB, a % 3], W[i, RB + 1, a % 3], W[i, RB + 2, a % 3])
                 if a < 3:
@@ -494,7 +503,7 @@ def _mass_matrix(jt, qoff, par, voff, L, mp, W, cm, ch, cI, Iown, D, f, diag, Mo
                 diag[j + a] = _pair(w, v, Lm, mom)
             continue
         o = par[i] + 1
-        p = _get(W, o, PF)
+        p = (W[o, PF, 0] - p0[0], W[o, PF, 1] - p0[1], W[o, PF, 2] - p0[2])
         z = _col(W, o, RF, 2)
         if typ == P_:
             w, v = (0.0, 0.0, 0.0), z
@@ -508,9 +517,9 @@ def _mass_matrix(jt, qoff, par, voff, L, mp, W, cm, ch, cI, Iown, D, f, diag, Mo
             j += 1
             y = _get(W, i, YV)
             wa, va = y, _cross(p, y)
-            d = (W[i + 1, PF, 0] - p[0], W[i + 1, PF, 1] - p[1], W[i + 1, PF, 2] - p[2])
+            d = (W[i + 1, PF, 0] - W[o, PF, 0], W[i + 1, PF, 1] - W[o, PF, 1], W[i + 1, PF, 2] - W[o, PF, 2])
             wt, vt = (0.0, 0.0, 0.0), _cross(y, d)
-            m_own, h_own = _link_inertia(i, L, mp, W, Iown, 0)
+            m_own, h_own = _link_inertia(i, L, mp, W, Iown, 0, p0)
             La, pa = _apply(m_own, h_own, Iown, 0, wa, va)
             Lb, pb = (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
             for c in range(i + 1, n):
@@ -592,7 +601,7 @@ def _dynamics_range(start, stop, ints, L, g, mp, q, qd, tau, Mout, qdd, ok):
     none = np.empty((0, 3))
     solve = qdd.shape[0] > 0
     for s in range(start, stop):
-        _chain(jt, qoff, par, voff, L, q[s], qd[s] if solve else zero, zero, W, True, solve)
+        _chain(jt, qoff, par, voff, L, q[s], qd[s] if solve else zero, zero, W, True, solve, False)
         _mass_matrix(jt, qoff, par, voff, L, mp, W, cm, ch, cI, Iown, D, f, diag, M if solve else Mout[s])
         if solve:
             _backward(jt, qoff, par, voff, L, g, mp, W, b, none, none, False)

@@ -51,7 +51,8 @@ class Dynamics(Result):
 
     tau = field("Generalized forces, shape (..., dof) [N m for an angle, N for h].")
     forces = field("F_i on link i from link i-1 (the base for i = 1), shape (..., n, 3), base frame [N].")
-    moments = field("M_i on link i from link i-1, about J_i, shape (..., n, 3), base frame [N m].")
+    moments = field("M_i on link i from link i-1, about J_i (a floating root's: about its body origin), shape "
+                    "(..., n, 3), base frame [N m].")
 
 
 @dataclass(frozen=True, eq=False)
@@ -70,6 +71,9 @@ class LinkLoads:
         J_1..J_{n+1} [m].
     load_force : ndarray, shape (..., 3)
         Force link n exerts on the payload at J_{n+1} [N] (the end-effector load).
+    free_origin : ndarray, shape (..., 3), or None
+        A floating root's body origin [m]: its joint wrench is taken about it (its
+        joint's frame is the world's, whose origin may lie far away).
     """
 
     force: np.ndarray
@@ -77,6 +81,14 @@ class LinkLoads:
     com: np.ndarray
     joints: np.ndarray
     load_force: np.ndarray
+    free_origin: np.ndarray | None = None
+
+    def reference(self, i: int, parents: tuple[int, ...]) -> np.ndarray:
+        """The point link i's joint moment is taken about, (..., 3) [m]: J_i, or the body
+        origin of a floating root."""
+        if i == 0 and self.free_origin is not None:
+            return self.free_origin
+        return self.joints[..., parents[i] + 1, :]
 
 
 def _check_choice(name: str, value: str, allowed: tuple[str, ...]) -> None:
@@ -187,6 +199,7 @@ def link_loads(
         com=com,
         joints=J,
         load_force=mp * (a_load - g_vec),
+        free_origin=k.link_frames[..., 0, :3, 3] if robot.floating else None,
     )
 
 
@@ -209,7 +222,7 @@ def _assemble(loads: LinkLoads, parents: tuple[int, ...]) -> tuple[np.ndarray, n
     for i in range(n):
         r, s = 6 * i, 6 * i + 3
         A[..., r:r + 3, r:r + 3] = eye
-        A[..., s:s + 3, r:r + 3] = skew(J[..., parents[i] + 1, :] - c[..., i, :])
+        A[..., s:s + 3, r:r + 3] = skew(loads.reference(i, parents) - c[..., i, :])
         A[..., s:s + 3, s:s + 3] = eye
         for ch in (k for k in range(i + 1, n) if parents[k] == i):
             rc, sc = 6 * ch, 6 * ch + 3
@@ -239,12 +252,13 @@ def _recursive(loads: LinkLoads, parents: tuple[int, ...]) -> tuple[np.ndarray, 
     F_next[..., n - 1, :] = loads.load_force
     for i in range(n - 1, -1, -1):
         o = parents[i] + 1
+        Ji = loads.reference(i, parents)
         f = loads.force[..., i, :]
         F = F_next[..., i, :] + f
         M = (
             M_next[..., i, :]
-            + np.cross(J[..., i + 1, :] - J[..., o, :], F_next[..., i, :])
-            + np.cross(c[..., i, :] - J[..., o, :], f)
+            + np.cross(J[..., i + 1, :] - Ji, F_next[..., i, :])
+            + np.cross(c[..., i, :] - Ji, f)
             + loads.moment[..., i, :]
         )
         forces[..., i, :], moments[..., i, :] = F, M
@@ -263,13 +277,17 @@ def _matrix_method(loads: LinkLoads, parents: tuple[int, ...]) -> tuple[np.ndarr
     fit in :data:`_MATRIX_BYTES` (a 200-joint chain's 1e3 states would ask for 10 GiB)."""
     n = len(parents)
     batch = loads.force.shape[:-2]
-    flat = LinkLoads(*(a.reshape((-1,) + a.shape[len(batch):]) for a in
-                       (loads.force, loads.moment, loads.com, loads.joints, loads.load_force)))
+    fields = [loads.force, loads.moment, loads.com, loads.joints, loads.load_force]
+    if loads.free_origin is not None:
+        fields.append(loads.free_origin)
+    flat = LinkLoads(*(a.reshape((-1,) + a.shape[len(batch):]) for a in fields))
     N = flat.force.shape[0]
     chunk = max(1, _MATRIX_BYTES // (8 * (6 * n) ** 2))
     x = np.empty((N, n, 2, 3))
     for start in range(0, N, chunk):
-        part = LinkLoads(*(a[start:start + chunk] for a in (flat.force, flat.moment, flat.com, flat.joints, flat.load_force)))
+        part = LinkLoads(*(a[start:start + chunk] for a in (flat.force, flat.moment, flat.com, flat.joints,
+                                                             flat.load_force)),
+                         free_origin=None if flat.free_origin is None else flat.free_origin[start:start + chunk])
         A, b = _assemble(part, parents)
         # LU solve, not A^-1 b: one factorisation instead of an inverse and a product,
         # and backward-stable where forming the inverse would amplify rounding.
@@ -304,9 +322,8 @@ def generalized_forces(robot: Robot, k: Kinematics, forces: np.ndarray, moments:
         if joint.type is JointType.F:
             continue
         if joint.type is JointType.X:  # force and moment about the root's origin, in its frame
-            H = k.link_frames[..., i, :, :]
-            Rt = np.swapaxes(H[..., :3, :3], -1, -2)
-            F, M = forces[..., i, :], moments[..., i, :] - np.cross(H[..., :3, 3], forces[..., i, :])
+            Rt = np.swapaxes(k.link_frames[..., i, :3, :3], -1, -2)
+            F, M = forces[..., i, :], moments[..., i, :]
             tau[..., off:off + 3] = np.einsum("...ij,...j->...i", Rt, F)
             tau[..., off + 3:off + 6] = np.einsum("...ij,...j->...i", Rt, M)
             continue
@@ -420,7 +437,7 @@ def inverse_dynamics(
     _check_choice("method", method, _METHODS)
     _check_choice("formulation", formulation, _FORMULATIONS)
     q, qd, qdd = joint_state(robot, q, qd, qdd)
-    k = forward_kinematics(robot, q, qd, qdd, backend=backend)
+    k = forward_kinematics(robot, _at_origin(robot, q), qd, qdd, backend=backend)
     loads = link_loads(robot, k, qd, qdd, formulation=formulation, gravity=gravity, payload=payload)
     if external:
         loads = _with_external(robot, k, loads, external)
@@ -429,6 +446,17 @@ def inverse_dynamics(
     else:
         forces, moments = _matrix_method(loads, robot.parents)
     return Dynamics(tau=generalized_forces(robot, k, forces, moments), forces=forces, moments=moments)
+
+
+def _at_origin(robot: Robot, q: np.ndarray) -> np.ndarray:
+    """``q`` with a floating root moved to the world origin: no joint wrench and no tau
+    depends on where the robot stands (gravity is uniform), and positions near the origin
+    keep every digit of a robot far from it. ``q`` itself on a fixed base."""
+    if not robot.floating:
+        return q
+    out = np.array(q, dtype=float)
+    out[..., :3] = 0.0
+    return out
 
 
 def _with_external(robot: Robot, k: Kinematics, loads: LinkLoads, external) -> LinkLoads:
@@ -456,7 +484,8 @@ def _with_external(robot: Robot, k: Kinematics, loads: LinkLoads, external) -> L
         F, M = w[..., :3], w[..., 3:]
         force[..., link, :] -= F
         moment[..., link, :] -= M + np.cross(P - loads.com[..., link, :], F)
-    return LinkLoads(force=force, moment=moment, com=loads.com, joints=loads.joints, load_force=loads.load_force)
+    return LinkLoads(force=force, moment=moment, com=loads.com, joints=loads.joints, load_force=loads.load_force,
+                     free_origin=loads.free_origin)
 
 
 def rnea(robot: Robot, q, qd, qdd, *, gravity: float | None = None, payload: float | None = None,
@@ -513,7 +542,7 @@ def _recursive_exact(robot, q, qd, qdd, gravity, payload, backend, wrenches):
         # a wrong length or a non-finite entry: the checks below name it
     q, qd, qdd = joint_state(robot, q, qd, qdd)
     if kernels is None:
-        k = forward_kinematics(robot, q, qd, qdd, backend="numpy")
+        k = forward_kinematics(robot, _at_origin(robot, q), qd, qdd, backend="numpy")
         forces, moments = _recursive(link_loads(robot, k, qd, qdd, gravity=gravity, payload=payload), robot.parents)
         tau = generalized_forces(robot, k, forces, moments)
         return Dynamics(tau, forces, moments) if wrenches else tau

@@ -380,3 +380,26 @@ def test_check_of_a_floating_quadruped_names_the_link_whose_mass_changed(tmp_pat
     assert line.startswith("note: link FR_LOWER_LEG: mass ")
     old, new = (float(v) for v in re.search(r"mass ([0-9.e-]+) -> ([0-9.e-]+)", line).groups())
     assert abs(new / old - 1.0 - 0.01 * mass / old) < 1e-6  # the link's C-B body: FR_LOWER_LEG and its fixed foot
+
+
+@pytest.mark.parametrize("backend", ["compiled", "numpy"])
+def test_floating_dynamics_do_not_depend_on_where_the_robot_stands(backend):
+    """Solo12 at 1 m, 1 km and 100 km from the world origin: tau, M and FD equal to 1e-12
+    relative to the robot at the origin (gravity is uniform, so they must not change; the
+    solvers compute about the root, not the world origin)."""
+    robot = _quiet_import(example_robot_urdf(FLOATING["solo12"]), floating=True)
+    q, qd, qdd = _states(robot, 20, 6)
+    applied = np.random.default_rng(1).normal(size=qd.shape)
+
+    def values(Q):
+        return (cbkit.rnea(robot, Q, qd, qdd, backend=backend), cbkit.mass_matrix(robot, Q, backend=backend),
+                cbkit.forward_dynamics(robot, Q, qd, applied, backend=backend),
+                cbkit.inverse_dynamics(robot, Q, qd, qdd, backend=backend).moments)
+
+    q[:, :3] = 0.0
+    ref = values(q)
+    for distance in (1.0, 1e3, 1e5):
+        Q = q.copy()
+        Q[:, :3] = distance * np.array([0.6, -0.48, 0.64])
+        for a, b in zip(values(Q), ref):
+            assert np.abs(a - b).max() <= 1e-12 * np.abs(b).max()
