@@ -65,12 +65,9 @@ _PUBLIC = {name: module for tier in _TIERS.values() for name, module in tier.ite
 
 def __getattr__(name: str):
     if name == "__version__":
-        from importlib.metadata import PackageNotFoundError, version
+        from .version import cbkit_version
 
-        try:
-            value = version("cbkit")
-        except PackageNotFoundError:  # a source tree that was never installed
-            value = "0+unknown"
+        value = cbkit_version()
     else:
         module = _PUBLIC.get(name)
         if module is None:

@@ -45,6 +45,13 @@ class IKResult(Result):
         """``max(position_error [m], orientation_error [rad])``, shape (...)."""
         return np.maximum(self.position_error, self.orientation_error)
 
+    def __repr__(self) -> str:
+        """One line of values: how many converged, the worst residual, the iterations."""
+        conv = np.asarray(self.converged)
+        worst = float(np.max(self.residual)) if np.size(self.residual) else 0.0
+        return (f"IKResult({int(conv.sum())}/{conv.size} converged, largest residual {worst:.3g} (m or rad), "
+                f"at most {int(np.max(self.iterations)) if np.size(self.iterations) else 0} iterations)")
+
 
 def _rotation_vectors(R: np.ndarray) -> np.ndarray:
     """Rotation vectors of a stack of rotation matrices (..., 3, 3) -> (..., 3)."""

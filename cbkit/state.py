@@ -118,8 +118,16 @@ def unit_batch(q: np.ndarray, nv: int | None = None) -> tuple[np.ndarray, np.nda
 def gravity_payload(robot: Robot, gravity: float | None, payload: float | None) -> tuple[float, float]:
     """The robot's gravity along -Z [m/s^2] and payload [kg], or the overrides given,
     checked: finite, the payload >= 0."""
-    g = robot.gravity if gravity is None else float(gravity)
-    mp = robot.payload if payload is None else float(payload)
+    for name, value in (("gravity", gravity), ("payload", payload)):
+        if value is not None and (isinstance(value, bool) or np.ndim(value) != 0):
+            what = ("a magnitude along -Z of the base frame [m/s^2] (a robot on a slope: turn its base, or "
+                    "give a C-B fixed first link)") if name == "gravity" else "a mass [kg]"
+            raise InputError(f"{name} must be one number, {what}; got {np.shape(value) or type(value).__name__}")
+    try:
+        g = robot.gravity if gravity is None else float(gravity)
+        mp = robot.payload if payload is None else float(payload)
+    except (TypeError, ValueError):
+        raise InputError(f"gravity and payload must be numbers, got {gravity!r}, {payload!r}") from None
     if not math.isfinite(g) or not math.isfinite(mp) or mp < 0:
         raise InputError(f"gravity and payload must be finite (payload >= 0), got {g!r}, {mp!r}")
     return g, mp

@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-import cbkit
+from cbkit.version import cbkit_version
 from cbkit.dynamics import inverse_dynamics
 from cbkit.errors import CBKitError
 from cbkit.files import write_text_atomic
@@ -111,7 +111,7 @@ def baseline_record(robot: Robot, states: int | str = 20, seed: int = 0, model: 
     q, qd, qdd = (_plain_array(a) for a in _states(robot, states, seed))
     return {
         "format": FORMAT,
-        "cbkit": cbkit.__version__,
+        "cbkit": cbkit_version(),
         "engines": engine_versions(),
         "model": {**(model or {}), "name": robot.name, "sha256": model_hash(robot)},
         "states": {"kind": "sweep" if states == "sweep" else "random", "count": len(q), "seed": seed},
@@ -341,8 +341,8 @@ def check_baseline_file(path, robot: Robot) -> CheckReport:
     stored = data.get("engines") or {}
     notes += [f"written with {k} {stored.get(k, 'unknown')}, installed {v}" for k, v in engine_versions().items()
               if stored.get(k) != v]
-    if data.get("cbkit") != cbkit.__version__:
-        notes.append(f"written with cbkit {data.get('cbkit')}, installed {cbkit.__version__}")
+    if data.get("cbkit") != cbkit_version():
+        notes.append(f"written with cbkit {data.get('cbkit')}, installed {cbkit_version()}")
     return CheckReport(str(path), tuple(moved), errors, same, tuple(notes))
 
 

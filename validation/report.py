@@ -14,7 +14,7 @@ from pathlib import Path
 from matplotlib.figure import Figure
 import numpy as np
 
-import cbkit
+from cbkit.version import cbkit_version
 from cbkit.drawing import save_drawing
 
 from .engines import ENGINE_NAMES, engine_versions
@@ -34,7 +34,7 @@ def environment() -> dict[str, str]:
     except (OSError, subprocess.SubprocessError):
         commit = "unknown"
     return {
-        "cbkit": cbkit.__version__,
+        "cbkit": cbkit_version(),
         **engine_versions(),
         "numpy": np.__version__,
         "python": platform.python_version(),
