@@ -27,7 +27,8 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-__all__ = ["fk_frames", "rnea", "rnea_one", "rnea_tau_one", "mass_matrix", "forward_dynamics", "end_effector_positions"]
+__all__ = ["fk_frames", "rnea", "rnea_one", "rnea_tau_one", "mass_matrix", "forward_dynamics", "articulated_body",
+           "end_effector_positions"]
 
 R_, P_, S_, F_, X_ = 0, 1, 2, 3, 4  # cbkit.chain.JOINT_CODES
 PARALLEL_MIN = 4096  # states from which the two-thread kernels pay off
@@ -615,6 +616,230 @@ def _dynamics_parallel(chunks, ints, L, g, mp, q, qd, tau, Mout, qdd, ok):
     N = q.shape[0]
     for c in nb.prange(chunks):
         _dynamics_range(c * N // chunks, (c + 1) * N // chunks, ints, L, g, mp, q, qd, tau, Mout, qdd, ok)
+
+
+@nb.njit(cache=True, inline="always")
+def _crm(v, x):
+    """Motion cross product ``v x_m x`` of spatial 6-vectors (angular, then the linear part
+    at the reference point)."""
+    w, v0 = (v[0], v[1], v[2]), (v[3], v[4], v[5])
+    a, b = (x[0], x[1], x[2]), (x[3], x[4], x[5])
+    top = _cross(w, a)
+    bot = _axpy(1.0, _cross(w, b), _cross(v0, a))
+    return (top[0], top[1], top[2], bot[0], bot[1], bot[2])
+
+
+@nb.njit(cache=True, inline="always")
+def _crf(v, f):
+    """Force cross product ``v x_f f`` (f: moment about the reference point, then force)."""
+    w, v0 = (v[0], v[1], v[2]), (v[3], v[4], v[5])
+    n, fl = (f[0], f[1], f[2]), (f[3], f[4], f[5])
+    top = _axpy(1.0, _cross(w, n), _cross(v0, fl))
+    bot = _cross(w, fl)
+    return (top[0], top[1], top[2], bot[0], bot[1], bot[2])
+
+
+@nb.njit(cache=True)
+def _aba_range(start, stop, ints, L, g, mp, q, qd, tau, qdd, ok):
+    """Forward dynamics of states start..stop-1 by the articulated-body algorithm (O(n)),
+    for trees of R, P, F joints on a fixed or free root (no S joint, no mimic: the caller
+    checks). Spatial vectors in base axes about a reference point p0 among the links:
+    motion (w, v at p0), force (moment about p0, f); the joint's columns S: R (z, (p - p0)
+    x z), P (0, z), a free root six (0, R e_k) then (R e_k, (p - p0) x R e_k) of its body.
+    Gravity enters as the base's acceleration (0, 0, 0, 0, 0, g). ok[s] is False where a
+    joint's articulated inertia D = S^T I^A S is not positive definite."""
+    n = L.shape[0]
+    jt, qoff, par, voff = ints[:n], ints[n:2 * n], ints[2 * n:3 * n], ints[3 * n:]
+    W = _scratch(n)
+    I6 = np.empty((n, 6, 6))  # articulated inertias
+    pA = np.empty((n, 6))  # articulated bias forces
+    V = np.empty((n, 6))  # spatial velocities
+    C = np.empty((n, 6))  # velocity-product accelerations
+    A = np.empty((n, 6))
+    S = np.empty((n, 6, 6))  # joint columns (up to six)
+    U = np.empty((n, 6, 6))
+    D = np.empty((n, 6, 6))  # D = S^T U, then its Cholesky factor
+    u = np.empty((n, 6))
+    Io = np.empty((1, 3, 3))
+    y = np.empty(6)
+    for s in range(start, stop):
+        _chain(jt, qoff, par, voff, L, q[s], qd[s], qd[s], W, True, True, False)  # (accelerations unused)
+        p0 = (0.0, 0.0, 0.0)
+        for i in range(n):
+            p0 = _axpy(1.0 / n, _get(W, i, PC), p0)
+        ok[s] = True
+        for i in range(n):  # the links' spatial inertias about p0, velocities, joint columns
+            m, h = _link_inertia(i, L, mp, W, Io, 0, p0)
+            for r in range(3):
+                for c in range(3):
+                    I6[i, r, c] = Io[0, r, c]
+                    I6[i, 3 + r, 3 + c] = m if r == c else 0.0
+            hx = ((0.0, -h[2], h[1]), (h[2], 0.0, -h[0]), (-h[1], h[0], 0.0))  # skew(h)
+            for r in range(3):
+                for c in range(3):
+                    I6[i, r, 3 + c] = hx[r][c]
+                    I6[i, 3 + r, c] = -hx[r][c]
+            w = _get(W, i, WB)
+            rc = (W[i, PC, 0] - p0[0], W[i, PC, 1] - p0[1], W[i, PC, 2] - p0[2])
+            v0 = _axpy(-1.0, _cross(w, rc), _get(W, i, VC))  # the body's velocity at p0
+            V[i, 0], V[i, 1], V[i, 2], V[i, 3], V[i, 4], V[i, 5] = w[0], w[1], w[2], v0[0], v0[1], v0[2]
+            typ = jt[i]
+            nv = _nvel(typ)
+            o = par[i] + 1
+            if typ == X_:
+                pb = (W[i, PB, 0] - p0[0], W[i, PB, 1] - p0[1], W[i, PB, 2] - p0[2])
+                for a in range(6):
+                    e = (W[i, RB, a % 3], W[i, RB + 1, a % 3], W[i, RB + 2, a % 3])
+                    col = (0.0, 0.0, 0.0, e[0], e[1], e[2]) if a < 3 else (e[0], e[1], e[2], *_cross(pb, e))
+                    for r in range(6):
+                        S[i, r, a] = col[r]
+            elif typ == R_ or typ == P_:
+                z = _col(W, o, RF, 2)
+                pj = (W[o, PF, 0] - p0[0], W[o, PF, 1] - p0[1], W[o, PF, 2] - p0[2])
+                col = (z[0], z[1], z[2], *_cross(pj, z)) if typ == R_ else (0.0, 0.0, 0.0, z[0], z[1], z[2])
+                for r in range(6):
+                    S[i, r, 0] = col[r]
+            # c = v_parent x_m (S qd): with the parent's velocity v - S qd
+            sq = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+            k = voff[i]
+            for a in range(nv):
+                x = qd[s, k + a]
+                sq = (sq[0] + S[i, 0, a] * x, sq[1] + S[i, 1, a] * x, sq[2] + S[i, 2, a] * x,
+                      sq[3] + S[i, 3, a] * x, sq[4] + S[i, 4, a] * x, sq[5] + S[i, 5, a] * x)
+            vp = (V[i, 0] - sq[0], V[i, 1] - sq[1], V[i, 2] - sq[2], V[i, 3] - sq[3], V[i, 4] - sq[4], V[i, 5] - sq[5])
+            cc = _crm(vp, sq) if typ != X_ else (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+            for r in range(6):
+                C[i, r] = cc[r]
+            # bias force v x_f (I v)
+            Iv = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+            for r in range(6):
+                acc = 0.0
+                for c in range(6):
+                    acc += I6[i, r, c] * V[i, c]
+                y[r] = acc
+            bf = _crf((V[i, 0], V[i, 1], V[i, 2], V[i, 3], V[i, 4], V[i, 5]), (y[0], y[1], y[2], y[3], y[4], y[5]))
+            for r in range(6):
+                pA[i, r] = bf[r]
+        for i in range(n - 1, -1, -1):  # articulated inertias, from the leaves
+            typ = jt[i]
+            nv = _nvel(typ)
+            k = voff[i]
+            for r in range(6):
+                for a in range(nv):
+                    acc = 0.0
+                    for c in range(6):
+                        acc += I6[i, r, c] * S[i, c, a]
+                    U[i, r, a] = acc
+            for a in range(nv):
+                for b in range(nv):
+                    acc = 0.0
+                    for r in range(6):
+                        acc += S[i, r, a] * U[i, r, b]
+                    D[i, a, b] = acc
+                acc = tau[s, k + a]
+                for r in range(6):
+                    acc -= S[i, r, a] * pA[i, r]
+                u[i, a] = acc
+            # Cholesky of D in place (lower), nv <= 6
+            for a in range(nv):
+                d = D[i, a, a]
+                for b in range(a):
+                    d -= D[i, a, b] * D[i, a, b]
+                if not d > 0.0:
+                    ok[s] = False
+                    d = 1.0
+                D[i, a, a] = np.sqrt(d)
+                for r in range(a + 1, nv):
+                    t = D[i, r, a]
+                    for b in range(a):
+                        t -= D[i, r, b] * D[i, a, b]
+                    D[i, r, a] = t / D[i, a, a]
+            p = par[i]
+            if p < 0:
+                continue
+            # Ia = I - U D^-1 U^T; pa = pA + Ia c + U D^-1 u, into the parent
+            Z = np.empty((6, 6))  # D^-1 U^T, column by column of U^T
+            for r in range(6):
+                for a in range(nv):  # forward: L x = U[r, :]
+                    t = U[i, r, a]
+                    for b in range(a):
+                        t -= D[i, a, b] * Z[r, b]
+                    Z[r, a] = t / D[i, a, a]
+                for a in range(nv - 1, -1, -1):  # backward: L^T x = .
+                    t = Z[r, a]
+                    for b in range(a + 1, nv):
+                        t -= D[i, b, a] * Z[r, b]
+                    Z[r, a] = t / D[i, a, a]
+            for a in range(nv):  # y = D^-1 u
+                t = u[i, a]
+                for b in range(a):
+                    t -= D[i, a, b] * y[b]
+                y[a] = t / D[i, a, a]
+            for a in range(nv - 1, -1, -1):
+                t = y[a]
+                for b in range(a + 1, nv):
+                    t -= D[i, b, a] * y[b]
+                y[a] = t / D[i, a, a]
+            for r in range(6):
+                for c in range(6):
+                    acc = I6[i, r, c]
+                    for a in range(nv):
+                        acc -= U[i, r, a] * Z[c, a]
+                    I6[i, r, c] = acc  # now Ia
+            for r in range(6):
+                acc = pA[i, r]
+                for c in range(6):
+                    acc += I6[i, r, c] * C[i, c]
+                for a in range(nv):
+                    acc += U[i, r, a] * y[a]
+                pA[p, r] += acc
+                for c in range(6):
+                    I6[p, r, c] += I6[i, r, c]
+        for i in range(n):  # accelerations, from the root
+            typ = jt[i]
+            nv = _nvel(typ)
+            k = voff[i]
+            p = par[i]
+            for r in range(6):
+                A[i, r] = (A[p, r] if p >= 0 else (g if r == 5 else 0.0)) + C[i, r]
+            for a in range(nv):
+                t = u[i, a]
+                for r in range(6):
+                    t -= U[i, r, a] * A[i, r]
+                y[a] = t
+            for a in range(nv):
+                t = y[a]
+                for b in range(a):
+                    t -= D[i, a, b] * y[b]
+                y[a] = t / D[i, a, a]
+            for a in range(nv - 1, -1, -1):
+                t = y[a]
+                for b in range(a + 1, nv):
+                    t -= D[i, b, a] * y[b]
+                y[a] = t / D[i, a, a]
+            for a in range(nv):
+                qdd[s, k + a] = y[a]
+                for r in range(6):
+                    A[i, r] += S[i, r, a] * y[a]
+
+
+@nb.njit(cache=True, parallel=True)
+def _aba_parallel(chunks, ints, L, g, mp, q, qd, tau, qdd, ok):
+    N = q.shape[0]
+    for c in nb.prange(chunks):
+        _aba_range(c * N // chunks, (c + 1) * N // chunks, ints, L, g, mp, q, qd, tau, qdd, ok)
+
+
+def articulated_body(chain, gravity: float, payload: float, q, qd, tau):
+    """Forward dynamics by the articulated-body algorithm, O(n) a state (:func:`_aba_range`):
+    joint accelerations (N, nv) and a flag (N,), False where an articulated inertia is not
+    positive definite. Trees of R, P, F joints on a fixed or free root; q (N, nq), qd and
+    tau (N, nv), C-contiguous."""
+    N = q.shape[0]
+    qdd = np.empty((N, chain.nv))
+    ok = np.empty(N, dtype=np.bool_)
+    _run(_aba_range, _aba_parallel, N, chain.ints, chain.links, float(gravity), float(payload), q, qd, tau, qdd, ok)
+    return qdd, ok
 
 
 @nb.njit(cache=True)
