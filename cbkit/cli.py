@@ -262,8 +262,8 @@ def _cmd_diff(args) -> int:
     from cbkit.converters.models import load_model
     from cbkit.validation.diff import diff_markdown, diff_robots
 
-    a = load_model(args.a, args.base, args.tip)
-    b = load_model(args.b, args.base, args.tip)
+    a = load_model(args.a, args.base, args.tip, floating=args.floating)
+    b = load_model(args.b, args.base, args.tip, floating=args.floating)
     d = diff_robots(a, b, states=args.states, seed=args.seed)
     text = diff_markdown(d, str(args.a), str(args.b))
     sys.stdout.write(text)
@@ -578,6 +578,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("a", metavar="A", help="bundled name, robot file or URDF")
     p.add_argument("b", metavar="B", help="bundled name, robot file or URDF")
     _add_chain_args(p, "for URDFs, both")
+    p.add_argument("--floating", action="store_true", help="URDFs: free both base links")
     p.add_argument("--states", type=int, default=200, help="seeded states for the effect (default 200)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--report", metavar="DIR", help="also write diff.md and diff.html (tau along a sweep, A and B)")

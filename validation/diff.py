@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from cbkit.dynamics import inverse_dynamics
+from cbkit.randomize import random_states
 from cbkit.kinematics import forward_kinematics
 from cbkit.notation import com_in_body
 from cbkit.model import JointType, Robot
@@ -85,6 +86,8 @@ def _cells(robot: Robot, i: int, com: np.ndarray) -> list[tuple[str, object]]:
     return [
         ("type", j.type.value),
         ("name", j.name or ""),
+        ("link", l.name or ""),
+        ("parent", "base" if robot.parents[i] < 0 else robot.link_names[robot.parents[i]]),
         ("theta [deg]", deg(j.theta)),
         ("h or a [m]", j.a if j.type is JointType.S else j.h),
         ("r [m]", j.r),
@@ -116,6 +119,11 @@ def _same_geometry(ja, jb) -> bool:
     return True
 
 
+def _renamed_parent(a: Robot, b: Robot, i: int) -> bool:
+    """Joint i hangs from the same link (by position) in both, only named otherwise."""
+    return i < a.n and i < b.n and a.parents[i] == b.parents[i]
+
+
 def diff_robots(a: Robot, b: Robot, states: int = 200, seed: int = 0) -> RobotDiff:
     """Compare two robots parameter by parameter, and by effect over seeded states.
 
@@ -141,7 +149,7 @@ def diff_robots(a: Robot, b: Robot, states: int = 200, seed: int = 0) -> RobotDi
             else:
                 same = _same(va, vb)
                 text = _fmt(va) if same else f"{_fmt(va)} -> {_fmt(vb)}"
-            if header[k + 1] == "name":
+            if header[k + 1] in ("name", "link") or (header[k + 1] == "parent" and _renamed_parent(a, b, i)):
                 renamed += not same  # a label, not a parameter: shown, not counted
             else:
                 changed += not same
@@ -149,22 +157,20 @@ def diff_robots(a: Robot, b: Robot, states: int = 200, seed: int = 0) -> RobotDi
         rows.append((i + 1, *cells))
     ee = tau = None
     note = ""
-    if a.dof == b.dof:
-        rng = np.random.default_rng(seed)
-        lim = a.limits
-        q = rng.uniform(lim[:, 0], lim[:, 1], (states, a.dof))
-        qd, qdd = rng.uniform(-2, 2, q.shape), rng.uniform(-2, 2, q.shape)
+    if (a.nq, a.nv, a.floating) == (b.nq, b.nv, b.floating):
+        q, qd, qdd = random_states(a, states, seed)
         ee = float(np.linalg.norm(forward_kinematics(b, q).positions[:, -1] - forward_kinematics(a, q).positions[:, -1],
                                   axis=-1).max())
         tau = np.abs(inverse_dynamics(b, q, qd, qdd).tau - inverse_dynamics(a, q, qd, qdd).tau).max(axis=0)
     else:
-        note = f"A has {a.dof} variables and B {b.dof}: their motions cannot be compared state by state"
+        note = (f"A has {a.nq} variables and B {b.nq}" + (" (one floats, the other does not)" if a.floating != b.floating
+                                                            else "") + ": their motions cannot be compared state by state")
     for label, x, y in (("gravity [m/s^2]", a.gravity, b.gravity), ("payload [kg]", a.payload, b.payload)):
         if not _same(x, y):
             changed += 1
             note += f"{'; ' if note else ''}{label}: {x:g} -> {y:g}"
-    joint_of = [i for i, j in enumerate(a.joints) for _ in range(j.type.nvars)]
-    labels = tuple(f"{v} (joint {a.joint_names[i]})" for v, i in zip(a.variable_names, joint_of))
+    joint_of = [i for i, j in enumerate(a.joints) if j.mimic is None for _ in range(j.type.nvel)]
+    labels = tuple(f"{v} (joint {a.joint_names[i]})" for v, i in zip(a.velocity_names, joint_of))
     return RobotDiff(header, tuple(rows), changed, ee, tau, labels, states, note, renamed)
 
 
