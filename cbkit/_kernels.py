@@ -639,6 +639,21 @@ def _crf(v, f):
     return (top[0], top[1], top[2], bot[0], bot[1], bot[2])
 
 
+@nb.njit(cache=True, inline="always")
+def _llt_solve(Lf, i, m, X, r):
+    """Solve ``L L^T x = X[r, :m]`` in place, L the lower Cholesky factor in Lf[i, :m, :m]."""
+    for a in range(m):
+        t = X[r, a]
+        for b in range(a):
+            t -= Lf[i, a, b] * X[r, b]
+        X[r, a] = t / Lf[i, a, a]
+    for a in range(m - 1, -1, -1):
+        t = X[r, a]
+        for b in range(a + 1, m):
+            t -= Lf[i, b, a] * X[r, b]
+        X[r, a] = t / Lf[i, a, a]
+
+
 @nb.njit(cache=True)
 def _aba_range(start, stop, ints, L, g, mp, q, qd, tau, qdd, ok):
     """Forward dynamics of states start..stop-1 by the articulated-body algorithm (O(n)),
@@ -662,6 +677,8 @@ def _aba_range(start, stop, ints, L, g, mp, q, qd, tau, qdd, ok):
     u = np.empty((n, 6))
     Io = np.empty((1, 3, 3))
     y = np.empty(6)
+    Y = np.empty((1, 6))  # a right-hand side for _llt_solve
+    Z = np.empty((6, 6))
     for s in range(start, stop):
         _chain(jt, qoff, par, voff, L, q[s], qd[s], qd[s], W, True, True, False)  # (accelerations unused)
         p0 = (0.0, 0.0, 0.0)
@@ -758,28 +775,13 @@ def _aba_range(start, stop, ints, L, g, mp, q, qd, tau, qdd, ok):
             if p < 0:
                 continue
             # Ia = I - U D^-1 U^T; pa = pA + Ia c + U D^-1 u, into the parent
-            Z = np.empty((6, 6))  # D^-1 U^T, column by column of U^T
-            for r in range(6):
-                for a in range(nv):  # forward: L x = U[r, :]
-                    t = U[i, r, a]
-                    for b in range(a):
-                        t -= D[i, a, b] * Z[r, b]
-                    Z[r, a] = t / D[i, a, a]
-                for a in range(nv - 1, -1, -1):  # backward: L^T x = .
-                    t = Z[r, a]
-                    for b in range(a + 1, nv):
-                        t -= D[i, b, a] * Z[r, b]
-                    Z[r, a] = t / D[i, a, a]
+            for r in range(6):  # Z = U D^-1, row by row
+                for a in range(nv):
+                    Z[r, a] = U[i, r, a]
+                _llt_solve(D, i, nv, Z, r)
             for a in range(nv):  # y = D^-1 u
-                t = u[i, a]
-                for b in range(a):
-                    t -= D[i, a, b] * y[b]
-                y[a] = t / D[i, a, a]
-            for a in range(nv - 1, -1, -1):
-                t = y[a]
-                for b in range(a + 1, nv):
-                    t -= D[i, b, a] * y[b]
-                y[a] = t / D[i, a, a]
+                Y[0, a] = u[i, a]
+            _llt_solve(D, i, nv, Y, 0)
             for r in range(6):
                 for c in range(6):
                     acc = I6[i, r, c]
@@ -791,7 +793,7 @@ def _aba_range(start, stop, ints, L, g, mp, q, qd, tau, qdd, ok):
                 for c in range(6):
                     acc += I6[i, r, c] * C[i, c]
                 for a in range(nv):
-                    acc += U[i, r, a] * y[a]
+                    acc += U[i, r, a] * Y[0, a]
                 pA[p, r] += acc
                 for c in range(6):
                     I6[p, r, c] += I6[i, r, c]
@@ -806,21 +808,12 @@ def _aba_range(start, stop, ints, L, g, mp, q, qd, tau, qdd, ok):
                 t = u[i, a]
                 for r in range(6):
                     t -= U[i, r, a] * A[i, r]
-                y[a] = t
+                Y[0, a] = t
+            _llt_solve(D, i, nv, Y, 0)
             for a in range(nv):
-                t = y[a]
-                for b in range(a):
-                    t -= D[i, a, b] * y[b]
-                y[a] = t / D[i, a, a]
-            for a in range(nv - 1, -1, -1):
-                t = y[a]
-                for b in range(a + 1, nv):
-                    t -= D[i, b, a] * y[b]
-                y[a] = t / D[i, a, a]
-            for a in range(nv):
-                qdd[s, k + a] = y[a]
+                qdd[s, k + a] = Y[0, a]
                 for r in range(6):
-                    A[i, r] += S[i, r, a] * y[a]
+                    A[i, r] += S[i, r, a] * Y[0, a]
 
 
 @nb.njit(cache=True, parallel=True)

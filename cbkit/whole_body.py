@@ -56,12 +56,20 @@ def center_of_mass(robot: Robot, q, qd=None, qdd=None, *, backend: str = "auto")
             _com(robot, k, "com_accelerations", "accelerations"))
 
 
-def _unit_kinematics(robot: Robot, q, backend: str):
+def _columns(robot: Robot, q, backend: str, quantity) -> np.ndarray:
+    """A quantity linear in the rates, as a matrix: ``quantity(tree, k)`` of the kinematics
+    at each unit rate (shape (N*nv, rows)) arranged as (..., rows, nv); a mimic joint's
+    column added to its leader's by G."""
     if robot.coupled:
         tree, x, _, _ = tree_state(robot, q)
-        return tree, x, robot.coupling[0]
-    q, _, _ = joint_state(robot, q)
-    return robot, q, None
+        G = robot.coupling[0]
+    else:
+        tree, (x, _, _), G = robot, joint_state(robot, q), None
+    batch, nv = x.shape[:-1], tree.nv
+    Q, E = unit_batch(x, nv)
+    cols = quantity(tree, forward_kinematics(tree, Q, E, backend=backend))
+    out = np.swapaxes(cols.reshape(-1, nv, cols.shape[-1]), -1, -2).reshape(batch + (cols.shape[-1], nv))
+    return out if G is None else out @ G
 
 
 def com_jacobian(robot: Robot, q, *, backend: str = "auto") -> np.ndarray:
@@ -77,13 +85,7 @@ def com_jacobian(robot: Robot, q, *, backend: str = "auto") -> np.ndarray:
     ndarray, shape (..., 3, nv)
         Base frame [m/s per unit rate] (Pinocchio's ``jacobianCenterOfMass``).
     """
-    tree, x, G = _unit_kinematics(robot, q, backend)
-    batch, nv = x.shape[:-1], tree.nv
-    Q, E = unit_batch(x, nv)
-    k = forward_kinematics(tree, Q, E, backend=backend)
-    cols = _com(tree, k, "com_velocities", "velocities")  # (N*nv, 3)
-    J = np.swapaxes(cols.reshape(-1, nv, 3), -1, -2).reshape(batch + (3, nv))
-    return J if G is None else J @ G
+    return _columns(robot, q, backend, lambda tree, k: _com(tree, k, "com_velocities", "velocities"))
 
 
 def _momentum(robot: Robot, k: Kinematics, c: np.ndarray) -> np.ndarray:
@@ -122,10 +124,4 @@ def centroidal_momentum_matrix(robot: Robot, q, *, backend: str = "auto") -> np.
         base-frame axes [kg m/s, kg m^2/s per unit rate] (Pinocchio's ``ccrba``,
         ``data.Ag``).
     """
-    tree, x, G = _unit_kinematics(robot, q, backend)
-    batch, nv = x.shape[:-1], tree.nv
-    Q, E = unit_batch(x, nv)
-    k = forward_kinematics(tree, Q, E, backend=backend)
-    cols = _momentum(tree, k, _com(tree, k, "com_positions", "positions"))  # (N*nv, 6)
-    A = np.swapaxes(cols.reshape(-1, nv, 6), -1, -2).reshape(batch + (6, nv))
-    return A if G is None else A @ G
+    return _columns(robot, q, backend, lambda tree, k: _momentum(tree, k, _com(tree, k, "com_positions", "positions")))

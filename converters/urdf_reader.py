@@ -367,24 +367,32 @@ def _mass_properties(chain: UrdfChain, joints: list[Joint]) -> list[Link]:
         T_body = np.linalg.inv(body0[i]) @ T_link[link.name] @ (np.eye(4) if inertial.origin is None else inertial.origin)
         R = T_body[:3, :3]
         parts.setdefault(i, []).append((mass, T_body[:3, 3], R @ I @ R.T))
-    links = []
-    for i in range(len(joints)):
-        items = parts.get(i, [])
-        mass = sum(m for m, _, _ in items)
-        if not items:
-            links.append(Link(mass=0.0, mu=None, com=(0.0, 0.0, 0.0)))
-            continue
-        # a massless inertia (kept, never dropped) adds no parallel-axis term: any point will do
-        com = sum(m * c for m, c, _ in items) / mass if mass > 0 else items[0][1]
-        I = np.zeros((3, 3))
-        for m, c, Ic in items:
-            d = c - com
-            I += Ic + m * (d @ d * np.eye(3) - np.outer(d, d))
-        try:
-            links.append(Link(mass=mass, inertia=inertia_products(I), mu=None, com=tuple(float(v) for v in com)))
-        except CBKitError as exc:
-            raise URDFImportError(f"{chain.label}: the body of C-B link {i + 1}: {exc}") from None
-    return links
+    return [_combined(parts.get(i, []), f"{chain.label}: the body of C-B link {i + 1}") for i in range(len(joints))]
+
+
+def _combined(items: list, where: str, name: str | None = None) -> Link:
+    """One C-B link's mass properties from the URDF inertials riding on it, each
+    ``(mass, centre of mass, rotational inertia)`` in its body frame: the total mass, the
+    common centre of mass, the inertias moved there (parallel axes) as products of inertia.
+
+    Raises
+    ------
+    URDFImportError
+        Mass properties no link may have, the message starting with ``where``.
+    """
+    if not items:
+        return Link(mass=0.0, mu=None, com=(0.0, 0.0, 0.0), name=name)
+    mass = sum(m for m, _, _ in items)
+    # a massless inertia (kept, never dropped) adds no parallel-axis term: any point will do
+    com = sum(m * c for m, c, _ in items) / mass if mass > 0 else items[0][1]
+    I = np.zeros((3, 3))
+    for m, c, Ic in items:
+        d = c - com
+        I += Ic + m * (d @ d * np.eye(3) - np.outer(d, d))
+    try:
+        return Link(mass=mass, inertia=inertia_products(I), mu=None, com=tuple(float(v) for v in com), name=name)
+    except CBKitError as exc:
+        raise URDFImportError(f"{where}: {exc}") from None
 
 
 def _warn_mass_properties(label: str, link: str, mass: float, I: np.ndarray) -> None:
@@ -512,22 +520,7 @@ def _tree_robot(urdf, label: str, base: str, name: str | None, gravity: float, f
                                                           float(j.mimic.offset or 0.0)))
     if not any(jt.type.nvars and jt.mimic is None for jt in joints):
         raise URDFImportError(f"{label}: no movable joint below {base!r}")
-    links = []
-    for i, nm in enumerate(link_names):
-        items = parts.get(i, [])
-        if not items:
-            links.append(Link(mass=0.0, mu=None, com=(0.0, 0.0, 0.0), name=nm))
-            continue
-        mass = sum(m for m, _, _ in items)
-        com = sum(m * c for m, c, _ in items) / mass if mass > 0 else items[0][1]
-        I = np.zeros((3, 3))
-        for m, c, Ic in items:
-            d = c - com
-            I += Ic + m * (d @ d * np.eye(3) - np.outer(d, d))
-        try:
-            links.append(Link(mass=mass, inertia=inertia_products(I), mu=None, com=tuple(float(v) for v in com), name=nm))
-        except CBKitError as exc:
-            raise URDFImportError(f"{label}: link {nm!r}: {exc}") from None
+    links = [_combined(parts.get(i, []), f"{label}: link {nm!r}", nm) for i, nm in enumerate(link_names)]
     try:
         return Robot(name=name or robot.name, source=f"imported from {label}, the whole tree below {base}"
                      + (", floating" if floating else ""),

@@ -150,7 +150,7 @@ def reference_dynamics(ref: PinocchioReference, q, qd, qdd) -> ReferenceDynamics
     batch, (Q, V, A) = ref._states(q, qd, qdd)
     m, d = ref.model, ref.data
     movable, ids = _wrench_joint_ids(ref)
-    frame_ids = [ref.frame_ids[i] for i in movable]
+    frame_ids = [ref.frame_ids[ref.robot.parents[i] + 1] for i in movable]  # J_i: the parent link's tip
     N, n = len(Q), len(movable)
     tau = np.empty((N, ref.robot.dof))
     forces = np.empty((N, n, 3))
