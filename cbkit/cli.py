@@ -374,7 +374,7 @@ def _cmd_simulate(args) -> int:
     csv = write_text_atomic(out / f"{stem}_simulation.csv", "\n".join(lines) + "\n")
     files = simulation_figures(sim, robot, out, stem)
     drift = float(sim.energy_drift)
-    print(f"{robot.name}: {args.duration:g} s of motion from q0 with no applied torque, output every {args.dt:g} s "
+    print(f"{robot.name}: {args.duration:g} s of motion from q0 with no applied torque, output every {float(sim.t[1] - sim.t[0]):g} s "
           f"(DOP853); energy {sim.energy[0]:.6g} J, largest drift {drift:.3g} J "
           f"({drift / max(abs(sim.energy[0]), 1e-300):.2g} relative); wrote {csv} and {len(files)} figures in {out}")
     return EXIT_OK

@@ -79,7 +79,7 @@ def _torque(robot: Robot, tau, shape) -> np.ndarray:
 class Simulation(Result):
     """A simulated motion (a result: compares by identity)."""
 
-    t = field("Times, shape (T,) [s], 0 to the duration in steps of ``dt``.")
+    t = field("Times, shape (T,) [s], 0 to the duration in even steps of at most ``dt``.")
     q = field("Joint values at those times, shape (T, ..., dof) [rad or m].")
     qd = field("Joint rates at those times, shape (T, ..., dof) [rad/s or m/s].")
     kinetic = field("Kinetic energy, shape (T, ...) [J].")
@@ -129,7 +129,9 @@ def simulate(
     duration : float
         [s], > 0.
     dt : float
-        Output spacing and largest integration step [s], > 0.
+        Output spacing and largest integration step [s], > 0; where it does not divide
+        the duration, the spacing is the next smaller one that does (the run ends at the
+        duration exactly).
     rtol, atol : float
         Tolerances of the adaptive step (relative; absolute in rad, m, rad/s, m/s).
     gravity, payload : float, optional
@@ -156,7 +158,9 @@ def simulate(
             raise InputError(f"{name} must be a positive finite number, got {value!r}")
     if dt > duration:
         raise InputError(f"dt ({dt} s) must not exceed the duration ({duration} s)")
-    steps = int(round(duration / dt))
+    # the output grid ends at the duration exactly, its spacing dt or (where dt does not
+    # divide the duration) the next smaller even spacing: never past the duration
+    steps = int(np.ceil(duration / dt * (1 - 1e-12)))
     if steps > 10_000_000:
         raise InputError(f"duration / dt = {steps} output steps; at most 10^7")
     batch = q0.shape[:-1]
@@ -184,7 +188,7 @@ def simulate(
             progress(t)
         return np.concatenate([configuration_rate(robot, q, qd).ravel(), qdd.ravel()])
 
-    grid = np.linspace(0.0, steps * dt, steps + 1)
+    grid = np.linspace(0.0, duration, steps + 1)
     sol = solve_ivp(rhs, (0.0, grid[-1]), np.concatenate([q0.ravel(), qd0.ravel()]), method="DOP853",
                     t_eval=grid, max_step=dt, rtol=rtol, atol=atol)
     if not sol.success:

@@ -403,3 +403,14 @@ def test_floating_dynamics_do_not_depend_on_where_the_robot_stands(backend):
         Q[:, :3] = distance * np.array([0.6, -0.48, 0.64])
         for a, b in zip(values(Q), ref):
             assert np.abs(a - b).max() <= 1e-12 * np.abs(b).max()
+
+
+def test_a_simulation_ends_at_its_duration_when_dt_does_not_divide_it(tmp_path):
+    """duration 1 s, dt 0.6 s: the output is 0, 0.5, 1 s (it used to run to 1.2 s)."""
+    from cbkit.simulate import simulate
+
+    robot = cbkit.load_robot("cincinnati_t3")
+    sim = simulate(robot, robot.home, duration=1.0, dt=0.6)
+    np.testing.assert_allclose(sim.t, [0.0, 0.5, 1.0])
+    sim = simulate(robot, robot.home, duration=0.9, dt=0.3)
+    assert sim.t[-1] == 0.9 and len(sim.t) == 4
