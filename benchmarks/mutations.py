@@ -1,0 +1,227 @@
+"""Mutation check: does the test suite catch deliberate bugs? (Not part of CI.)
+
+Each mutant is one small edit of one library file (a sign, a dropped term, a swapped
+index, a 1e-6 m shift). For each, the script applies the edit to a scratch copy of the
+working tree, runs the tests that should see it (``pytest -x -m "not slow"`` on the
+files listed with the mutant) against that copy, and reports ``caught`` (a test failed:
+the first one is named) or ``survived``, with the run time. The working tree itself is
+never edited.
+
+The copy is laid out as the package is installed (``cbkit/converters``,
+``cbkit/validation``, ``cbkit/robots`` inside ``cbkit/``) and put first on
+``PYTHONPATH``, so the copy's modules are imported, not the editable install's. The
+numba cache is copied along and restored after each kernel mutant, so only a mutant of
+``cbkit/_kernels.py`` recompiles the kernels (about a minute on 2 cores).
+
+Usage (from the repository root, in the environment the tests run in)::
+
+    python benchmarks/mutations.py                 # every mutant, a table at the end
+    python benchmarks/mutations.py --list          # the mutants and their tests
+    python benchmarks/mutations.py -k thesis -k payload   # mutants whose name contains a word
+    python benchmarks/mutations.py --check         # only check every edit applies
+
+Exit status 0 when every mutant is caught, 1 otherwise.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+#: package directories of the source tree and where the installed layout puts them
+LAYOUT = {"cbkit": "cbkit", "converters": "cbkit/converters", "validation": "cbkit/validation", "robots": "cbkit/robots"}
+
+
+@dataclass(frozen=True)
+class Mutant:
+    name: str
+    path: str            # in the source tree (cbkit/..., converters/..., validation/...)
+    old: str             # must occur exactly once in the file
+    new: str
+    tests: tuple[str, ...]
+
+
+DYN = ("tests/test_dynamics.py", "tests/test_thesis_reference.py")
+ENG = ("tests/test_engines.py", "tests/test_outside_models.py")
+KIN = ("tests/test_kinematics.py", "tests/test_dynamics.py")
+
+MUTANTS = [
+    # -- the eight of issue 25 ------------------------------------------------------------
+    Mutant("issue25: moment balance sign (numpy sweep)", "cbkit/dynamics.py",
+           "+ np.cross(c[..., i, :] - J[..., i, :], f)", "- np.cross(c[..., i, :] - J[..., i, :], f)", DYN),
+    Mutant("issue25: prismatic Coriolis term (kernel)", "cbkit/_kernels.py",
+           "ab = _axpy(hdd, z, _axpy(2.0, wz,", "ab = _axpy(hdd, z, _axpy(1.0, wz,", KIN),
+    Mutant("issue25: gravity on the payload (kernel)", "cbkit/_kernels.py",
+           "Fn = (mp * W[n, AF, 0], mp * W[n, AF, 1], mp * (W[n, AF, 2] + g))",
+           "Fn = (mp * W[n, AF, 0], mp * W[n, AF, 1], mp * W[n, AF, 2])", DYN),
+    Mutant("issue25: S joint Jacobian column (kernel phi rate)", "cbkit/_kernels.py",
+           "wbv = _axpy(phd, y, w1)", "wbv = _axpy(-phd, y, w1)", KIN),
+    Mutant("issue25: 1e-6 m shift in the URDF exporter", "converters/urdf.py",
+           "        origin = after_motion(joint)\n",
+           "        origin = after_motion(joint) @ shape_matrix(0.0, 1e-6, 0.0, 0.0, 0.0)\n",
+           ("tests/test_urdf.py", "tests/test_engines.py")),
+    Mutant("issue25: thesis phi'' sign (_relative_rates)", "cbkit/dynamics.py",
+           "alpha[..., i, :] += y * xdd[..., 1:2]", "alpha[..., i, :] -= y * xdd[..., 1:2]", DYN),
+    Mutant("issue25: thesis payload drops - A_n", "cbkit/dynamics.py",
+           "a_load = A[..., -1, :] - A[..., -2, :]", "a_load = A[..., -1, :]", DYN),
+    Mutant("issue25: Ixy <-> Iyz in inertia_tensor", "cbkit/model.py",
+           "ixx, iyy, izz, ixy, iyz, ixz = np.moveaxis(p, -1, 0)", "ixx, iyy, izz, iyz, ixy, ixz = np.moveaxis(p, -1, 0)",
+           ("tests/test_outside_models.py", "tests/test_notation.py")),
+    # -- more of the thesis formulation ---------------------------------------------------
+    Mutant("thesis: theta'' of an S joint dropped", "cbkit/dynamics.py",
+           "alpha[..., i, :] = z * xdd[..., :1]", "alpha[..., i, :] = z * xdd[..., :1] * (joint.type is not JointType.S)",
+           DYN),
+    Mutant("thesis: P link C.G. at the reference h (eq. 3.9 ignored)", "cbkit/dynamics.py",
+           "        com = com.copy()\n", "        com = com.copy()\n        mu_links = []\n", DYN),
+    # -- one per kernel -----------------------------------------------------------------
+    Mutant("kernel _backward: moment of the link force", "cbkit/_kernels.py",
+           "_cross(rc, f)", "_cross(f, rc)", DYN),
+    Mutant("kernel _link_inertia: payload rotational inertia halved", "cbkit/_kernels.py",
+           "I[j, r, k] += mp * (", "I[j, r, k] += 0.5 * mp * (", ("tests/test_analysis.py", "tests/test_engines.py")),
+    Mutant("kernel _mass_matrix: phi diagonal loses the translated links", "cbkit/_kernels.py",
+           "diag[j] = _pair(wa, va, La, pa) + _pair(wt, vt, Lb, pb)", "diag[j] = _pair(wa, va, La, pa)",
+           ("tests/test_analysis.py", "tests/test_engines.py")),
+    Mutant("kernel _cholesky_solve: back substitution sign", "cbkit/_kernels.py",
+           "s -= A[k, i] * x[k]", "s += A[k, i] * x[k]", ("tests/test_analysis.py", "tests/test_engines.py")),
+    Mutant("kernel _rnea_parallel: last state of each chunk skipped", "cbkit/_kernels.py",
+           "_rnea_range(c * N // chunks, (c + 1) * N // chunks,", "_rnea_range(c * N // chunks, (c + 1) * N // chunks - 1,",
+           ("tests/test_backends.py", "tests/test_dynamics.py")),
+    Mutant("numpy kinematics: Coriolis factor of the product rule", "cbkit/kinematics.py",
+           "Hdd @ f.V + 2.0 * (Hd @ f.dV) * w", "Hdd @ f.V + 1.0 * (Hd @ f.dV) * w", ("tests/test_backends.py", *KIN)),
+    # -- one per converter ----------------------------------------------------------------
+    Mutant("converter urdf import: inertia rotated the wrong way", "converters/urdf_reader.py",
+           "parts.setdefault(i, []).append((mass, T_body[:3, 3], R @ I @ R.T))",
+           "parts.setdefault(i, []).append((mass, T_body[:3, 3], R.T @ I @ R))",
+           ("tests/test_outside_models.py", "tests/test_converters.py")),
+    Mutant("converter urdf export: inertia products not negated", "converters/urdf.py",
+           "inertia=link.inertia_matrix)", "inertia=link.inertia_matrix * (2 * np.eye(3) - 1))",
+           ("tests/test_outside_models.py", "tests/test_engines.py")),
+    Mutant("converter dh: modified DH takes this row's a", "converters/dh.py",
+           'a, alpha = nxt["a"], nxt["alpha"]', 'a, alpha = row["a"], nxt["alpha"]', ("tests/test_converters.py",)),
+    # -- one per engine adapter -----------------------------------------------------------
+    Mutant("engine pinocchio: crba's lower triangle not mirrored", "validation/engines/pinocchio_engine.py",
+           "M = np.triu(M) + np.triu(M, 1).T", "M = np.triu(M) + np.triu(M, 1)", ENG),
+    Mutant("engine mujoco: applied force halved in forward dynamics", "validation/engines/mujoco_engine.py",
+           "d.qfrc_applied[self._vadr] = tau", "d.qfrc_applied[self._vadr] = 0.5 * tau", ENG),
+    Mutant("engine drake: gravity forces' sign", "validation/engines/drake_engine.py",
+           "return -self.plant.CalcGravityGeneralizedForces(self.ctx)[self._vadr]",
+           "return self.plant.CalcGravityGeneralizedForces(self.ctx)[self._vadr]", ENG),
+    Mutant("engine urdf_model: mimic multiplier ignored", "validation/engines/urdf_model.py",
+           "out = (mult * gl, mult * cl + off)", "out = (gl, cl + off)", ENG),
+]
+
+
+def scratch_copy() -> Path:
+    """The working tree in the installed layout, numba cache included, in a temp dir."""
+    tmp = Path(tempfile.mkdtemp(prefix="cbkit-mutants-"))
+    ignore = shutil.ignore_patterns(".venv", ".git", "*.pyc", ".pytest_cache", ".hypothesis")
+    for src, dst in LAYOUT.items():
+        shutil.copytree(ROOT / src, tmp / dst, ignore=shutil.ignore_patterns("*.pyc", ".pytest_cache"),
+                        dirs_exist_ok=True)
+    for name in ("tests", "docs", "benchmarks"):
+        if (ROOT / name).exists():
+            shutil.copytree(ROOT / name, tmp / name, ignore=ignore)
+    for name in ("pyproject.toml", "README.md"):
+        shutil.copy2(ROOT / name, tmp / name)
+    return tmp
+
+
+def installed_path(path: str) -> str:
+    top, _, rest = path.partition("/")
+    return f"{LAYOUT[top]}/{rest}"
+
+
+def apply(text: str, m: Mutant) -> str:
+    count = text.count(m.old)
+    if count != 1:
+        raise SystemExit(f"mutant {m.name!r}: {m.path} has the text {count} times (needs exactly 1): {m.old!r}")
+    return text.replace(m.old, m.new)
+
+
+def run(tmp: Path, m: Mutant) -> tuple[bool, float, str]:
+    """Apply ``m`` in the copy, run its tests, restore: (caught, seconds, first failing test)."""
+    target = tmp / installed_path(m.path)
+    cache = target.parent / "__pycache__"
+    saved = None
+    if m.path.endswith("_kernels.py"):  # keep the numba cache of the unmutated kernels
+        saved = tmp / "_numba_cache"
+        shutil.rmtree(saved, ignore_errors=True)
+        shutil.copytree(cache, saved)
+    target.write_text(apply(target.read_text(), m))
+    env = dict(os.environ, PYTHONPATH=str(tmp), PYTHONDONTWRITEBYTECODE="1")
+    t0 = time.perf_counter()
+    try:
+        p = subprocess.run([sys.executable, "-m", "pytest", "-x", "-q", "-m", "not slow", "-p", "no:cacheprovider",
+                            "--no-header", *m.tests], cwd=tmp, env=env, capture_output=True, text=True)
+    finally:
+        shutil.copy2(ROOT / m.path, target)  # restores the text and the time stamp
+        if saved is not None:
+            shutil.rmtree(cache)
+            shutil.copytree(saved, cache)
+    dt = time.perf_counter() - t0
+    out = p.stdout + p.stderr
+    first = next((line.split(" ", 1)[1].split(" - ")[0] for line in out.splitlines()
+                  if line.startswith(("FAILED ", "ERROR "))), "")
+    if p.returncode not in (0, 1):
+        first = first or f"pytest exit {p.returncode}: " + (out.strip().splitlines() or [""])[-1][:80]
+    return p.returncode != 0, dt, first
+
+
+def check_copy(tmp: Path) -> None:
+    """The copy, not the editable install, is what the tests import."""
+    code = "import cbkit, cbkit.converters.urdf as u, cbkit.validation.engines as e; print(cbkit.__file__, u.__file__, e.__file__)"
+    out = subprocess.run([sys.executable, "-c", code], cwd=tmp, env=dict(os.environ, PYTHONPATH=str(tmp)),
+                         capture_output=True, text=True, check=True).stdout
+    if out.count(str(tmp)) != 3:
+        raise SystemExit(f"the scratch copy is not what Python imports: {out}")
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("-k", action="append", default=[], help="only mutants whose name contains this (repeatable)")
+    ap.add_argument("--list", action="store_true", help="list the mutants and their tests")
+    ap.add_argument("--check", action="store_true", help="only check that every edit applies")
+    ap.add_argument("--keep", action="store_true", help="keep the scratch copy")
+    args = ap.parse_args(argv)
+    mutants = [m for m in MUTANTS if not args.k or any(k.lower() in m.name.lower() for k in args.k)]
+    if args.list:
+        for m in mutants:
+            print(f"{m.name}\n    {m.path}: {m.old!r} -> {m.new!r}\n    tests: {' '.join(m.tests)}")
+        return 0
+    for m in mutants:
+        apply((ROOT / m.path).read_text(), m)
+    if args.check:
+        print(f"{len(mutants)} mutants apply")
+        return 0
+    tmp = scratch_copy()
+    rows = []
+    try:
+        check_copy(tmp)
+        for m in mutants:
+            caught, dt, first = run(tmp, m)
+            rows.append((m.name, "caught" if caught else "SURVIVED", dt, first))
+            print(f"{rows[-1][1]:8s} {dt:6.1f} s  {m.name}  {first}", flush=True)
+    finally:
+        if not args.keep:
+            shutil.rmtree(tmp, ignore_errors=True)
+    w = max(len(r[0]) for r in rows)
+    print(f"\n| {'mutant':{w}s} | result   |  time  | first failing test |")
+    print(f"|{'-' * (w + 2)}|----------|--------|--------------------|")
+    for name, result, dt, first in rows:
+        print(f"| {name:{w}s} | {result:8s} | {dt:5.1f} s | {first} |")
+    survived = sum(r[1] != "caught" for r in rows)
+    print(f"\n{len(rows) - survived} of {len(rows)} caught" + (f", {survived} survived" if survived else ""))
+    return 1 if survived else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
