@@ -132,9 +132,6 @@ def test_random_round_trip(seed):
     np.testing.assert_allclose(cbkit.forward_kinematics(again, q).frames[:, -1], cbkit.forward_kinematics(robot, q).frames[:, -1], atol=1e-12)
 
 
-rtb = pytest.importorskip("roboticstoolbox", reason="roboticstoolbox-python (test extra) gives the independent DH reference")
-
-
 def _rtb_rows(model):
     return [dict(type="P" if L.isprismatic else "R", a=L.a, alpha=L.alpha, d=L.d, theta=L.offset, limits=tuple(L.qlim),
                  mass=L.m, com=tuple(L.r), inertia=(L.I[0, 0], L.I[1, 1], L.I[2, 2], -L.I[0, 1], -L.I[1, 2], -L.I[0, 2]))
@@ -145,6 +142,8 @@ def _rtb_rows(model):
 def test_dh_equals_roboticstoolbox(maker, convention):
     """Puma 560 (standard DH) and Panda (Craig's modified DH) from roboticstoolbox, motor
     inertia and friction zeroed: frames and tau agree."""
+    # only this test needs it: the rest of the file runs without the test extra
+    rtb = pytest.importorskip("roboticstoolbox", reason="roboticstoolbox-python (test extra) gives the independent DH reference")
     model = getattr(rtb.models.DH, maker)()
     assert bool(model.mdh) == (convention == "modified")
     robot = from_dh(_rtb_rows(model), convention)

@@ -4,6 +4,7 @@ coupling, the normalisation, the probes, and `cbkit compare`'s diagnosis."""
 from __future__ import annotations
 
 import json
+import warnings
 
 import numpy as np
 import pytest
@@ -89,7 +90,8 @@ def test_connecting_links_of_the_s_mechanism_change_nothing_measurable():
     np.testing.assert_allclose(without, cbkit.inverse_dynamics(robot, q, qd, qdd).tau, rtol=0, atol=1e-10)
     import mujoco
 
-    with pytest.raises(ValueError, match="mjMINVAL"):  # and MuJoCo refuses the file without them
+    # and MuJoCo refuses the file without them (any wording: mujoco is not pinned)
+    with pytest.raises(ValueError):
         mujoco.MjModel.from_xml_string(stripped)
     mujoco.MjModel.from_xml_string(text)  # as exported, it loads
 
@@ -113,11 +115,20 @@ def test_probes_agree_and_are_diagnosed():
     assert "cbkit" not in mimic.comparison.parties and "cbkit" in mimic.comparison.refused
 
 
-def test_pinocchio_mimic_crba_watch_measures_the_known_discrepancy():
+def test_pinocchio_mimic_crba_watch_reports_without_failing():
+    """A watch, not an assertion: whether the known Pinocchio bug (crba with mimic=True on
+    the S-joint mechanism) still reproduces is reported as a warning either way, and the
+    test fails only if the watch cannot measure (no finite number, no version named)."""
+    import pinocchio as pin
+
     w = watch_pinocchio_mimic(states=3)
-    # Pinocchio 4.1: tens of kg m^2 off; a fixed release would read below 1e-9
-    assert w.reproduces == (w.error > 1e-9)
-    assert w.error > 1e-3
+    assert np.isfinite(w.error) and w.error >= 0.0
+    assert pin.__version__ in w.what
+    if w.reproduces:
+        warnings.warn(f"watch: {w.name}: still off by {w.error:.3g} (relative); the mimic=False workaround stays",
+                      UserWarning)
+    else:
+        warnings.warn(f"watch: {w.name}: now agrees ({w.error:.3g}); the mimic=False workaround may go", UserWarning)
 
 
 TRIANGLE = """<robot name="tri"><link name="base"/>

@@ -484,25 +484,62 @@ def test_a_robot_without_movable_joints_names_the_file(tmp_path, capsys):
     assert str(path) in err and "at least one movable joint" in err
 
 
-@pytest.mark.parametrize("delay", [0.1, 0.4, 1.5])
-def test_ctrl_c_while_the_command_starts_or_runs_is_one_line_and_130(tmp_path, delay):
-    """A subprocess smoke test: SIGINT while the command imports its modules or computes.
-    (Before ~30 ms Python itself is still starting, and its own message stands.)"""
-    import shutil
+#: the module whose import, reported by ``python -X importtime`` on stderr as it ends,
+#: marks each moment of `cbkit validate`
+INTERRUPT_MARKERS = {
+    "importing the kernels": "cbkit.model",               # main() holds Ctrl-C, then imports its modules
+    "importing the engines": "cbkit.validation.engines",
+    "computing": "numba",                                 # imported at the first compiled call of the checks
+}
+
+
+def _imported(line: str) -> str:
+    """The module an ``-X importtime`` line names ("" for other lines)."""
+    return line.rsplit("|", 1)[-1].strip() if line.startswith("import time:") else ""
+
+
+@pytest.mark.parametrize("moment", sorted(INTERRUPT_MARKERS))
+def test_ctrl_c_while_the_command_starts_or_runs_is_one_line_and_130(tmp_path, moment):
+    """A subprocess smoke test: SIGINT once the command shows it has reached a moment
+    (its stderr names the module it just imported, not a delay), whatever the machine's
+    speed. The command is this installation's: the interpreter running the tests,
+    importing ``cbkit.cli`` as the console script does (not whatever ``cbkit`` is first
+    on PATH)."""
     import signal
     import subprocess
     import sys
-    import time
+    import threading
 
-    exe = shutil.which("cbkit") or str(Path(sys.executable).parent / "cbkit")
-    p = subprocess.Popen([exe, "validate", "ibm_7576_scara", "--states", "50", "--engines", "pinocchio",
+    marker = INTERRUPT_MARKERS[moment]
+    p = subprocess.Popen([sys.executable, "-X", "importtime", "-c", "import sys; from cbkit.cli import main; sys.exit(main())",
+                          "validate", "ibm_7576_scara", "--states", "50", "--engines", "pinocchio",
                           "--no-progress", "--report", str(tmp_path / "r")],
-                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    time.sleep(delay)
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    chunks: list[bytes] = []
+    seen = threading.Event()
+
+    def read():
+        pending = b""
+        while data := os.read(p.stderr.fileno(), 65536):
+            chunks.append(data)
+            *done, pending = (pending + data).split(b"\n")
+            if any(_imported(line.decode(errors="replace")) == marker for line in done):
+                seen.set()
+        seen.set()  # the end of the stream: nothing more to wait for
+
+    reader = threading.Thread(target=read, daemon=True)
+    reader.start()
+    assert seen.wait(120), "the command never reached the moment"
     p.send_signal(signal.SIGINT)
-    out, err = p.communicate(timeout=120)
+    p.stdout.read()
+    p.wait(timeout=120)
+    reader.join(timeout=10)
+    err = b"".join(chunks).decode(errors="replace")
+    imported = [_imported(line) for line in err.splitlines()]
+    assert marker in imported, err[-500:]
     assert p.returncode == 130, (p.returncode, err[-500:])
-    assert "Traceback" not in err and err.strip().splitlines()[-1] == "cbkit: interrupted"
+    lines = [line for line in err.splitlines() if line.strip() and not line.startswith("import time:")]
+    assert "Traceback" not in err and lines[-1] == "cbkit: interrupted", lines[-5:]
 
 
 def test_messages_show_plain_numbers():
