@@ -11,8 +11,9 @@ import numpy as np
 import pytest
 
 import cbkit
-from cbkit.model import Link, Robot
+from cbkit.model import Robot
 from conftest import BUNDLED, scaled
+from outside_models import full_inertia
 from thesis_reference import thesis_dynamics
 
 #: the reference's finite differences are good to ~1e-10 of the magnitudes here
@@ -27,23 +28,6 @@ def moving_states(robot: Robot, n: int, seed: int):
     q = rng.uniform(lim[:, 0], lim[:, 1], (n, robot.dof))
     qd, qdd = (rng.choice([-1.0, 1.0], (n, robot.dof)) * rng.uniform(0.5, 2.0, (n, robot.dof)) for _ in range(2))
     return q, qd, qdd
-
-
-def full_inertia(robot: Robot, seed: int) -> Robot:
-    """The robot with every link's inertia replaced by a full, rotated tensor (principal
-    moments obeying the triangle inequality, a random orientation): non-zero products of
-    inertia in every link, seeded."""
-    rng = np.random.default_rng(seed)
-    links = []
-    for link in robot.links:
-        a, b = rng.uniform(0.2, 2.0, 2)
-        p = np.array([a, b, rng.uniform(abs(a - b) + 0.05, a + b - 0.05)])
-        Q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
-        I = Q @ np.diag(p) @ Q.T
-        links.append(Link(mass=link.mass, inertia=(I[0, 0], I[1, 1], I[2, 2], -I[0, 1], -I[1, 2], -I[0, 2]),
-                          mu=link.mu, com=link.com))
-    return Robot(name=robot.name + " (full inertia)", joints=robot.joints, links=tuple(links), source=robot.source,
-                 gravity=robot.gravity, payload=robot.payload)
 
 
 def _compare(robot, q, qd, qdd, **kw):
