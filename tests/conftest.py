@@ -78,3 +78,31 @@ def bundled(request) -> cbkit.Robot:
 @pytest.fixture(params=RANDOM_SEEDS, ids=lambda s: f"seed{s}")
 def random_chain(request) -> cbkit.Robot:
     return cbkit.random_robot(request.param)
+
+
+@pytest.fixture
+def saved_figures(monkeypatch):
+    """Every figure cbkit saves, by file name, as the Figure object it saved."""
+    figures = {}
+    import cbkit.drawing
+    import cbkit.figures
+
+    for module in (cbkit.figures, cbkit.drawing):
+        real = module.save_figure_atomic
+
+        def keep(fig, path, real=real):
+            figures[path.name] = fig
+            return real(fig, path)
+
+        monkeypatch.setattr(module, "save_figure_atomic", keep)
+    return figures
+
+
+def png_has_content(path, shape=None):
+    """A decodable PNG (of the figure's pixel size (rows, columns), when given) with more
+    than a background."""
+    from matplotlib.image import imread
+
+    img = imread(path)
+    assert shape is None or img.shape[:2] == shape, img.shape
+    assert len(np.unique(img[..., :3].reshape(-1, 3), axis=0)) > 20  # lines, text, not a blank canvas

@@ -11,7 +11,7 @@ import pytest
 
 import cbkit
 from cbkit.cli import main
-from conftest import cli
+from conftest import png_has_content, cli
 
 
 def run(*args):
@@ -44,7 +44,10 @@ def test_fk_json_in_degrees_matches_api(capsys):
 def test_fk_table_and_radians(capsys):
     assert main(["fk", "ibm_7576_scara", "0", "0", "0", "0", "--radians"]) == 0
     out = capsys.readouterr().out
-    assert "J5 (ee)" in out and "0.8" in out  # r1 + r2 = 0.8 m along x
+    # the end-effector row, parsed: r1 + r2 = 0.8 m along x, at the height h1 = 0.5 m
+    row = next(line for line in out.splitlines() if line.strip().startswith("J5 (ee)"))
+    x, y, z = (float(v) for v in row.split(")", 1)[1].split()[:3])
+    assert (x, y, z) == pytest.approx((0.8, 0.0, 0.5), abs=1e-12)
 
 
 def test_export_urdf_loads(tmp_path):
@@ -60,7 +63,7 @@ def test_dynamics_json(capsys):
     np.testing.assert_allclose(data["forces"][0], [0, 0, 68 * 9.81], atol=1e-10)
 
 
-def test_sweep_writes_table_and_figures(tmp_path):
+def test_sweep_writes_table_and_figures(tmp_path, saved_figures):
     assert main(["sweep", "cincinnati_t3", "--steps", "7", "--out", str(tmp_path)]) == 0
     robot = cbkit.load_robot("cincinnati_t3")
     q = robot.home.copy()
@@ -74,10 +77,28 @@ def test_sweep_writes_table_and_figures(tmp_path):
         d = inverse_dynamics(robot, q, np.ones(6), np.ones(6), formulation=formulation)
         np.testing.assert_allclose([float(v) for v in rows[1][1:4]], d.forces[0], rtol=1e-15)
     # the thesis' figure numbers and panels (figs. 3.4a-d forces, 3.5a-d moments)
+    # each panel by its content: one axes, a solid (thesis) and a dashed (exact) line per
+    # joint over theta3 from -150 to 0 deg, holding that component of the sweep's wrenches
+    sweep_q = np.tile(robot.home, (7, 1))
+    sweep_q[:, 2] = np.deg2rad(np.linspace(-150.0, 0.0, 7))
+    ones = np.ones_like(sweep_q)
+    wrenches = {f: inverse_dynamics(robot, sweep_q, ones, ones, formulation=f) for f in ("thesis", "exact")}
     for number, kind in (("3_4", "force"), ("3_5", "moment")):
         for panel, comp in zip("abcd", ("x", "y", "z", "res")):
-            assert (tmp_path / f"fig{number}{panel}_{kind}_{comp}.png").stat().st_size > 1000
-            assert (tmp_path / f"fig{number}{panel}_{kind}_{comp}.svg").exists()
+            stem = f"fig{number}{panel}_{kind}_{comp}"
+            png_has_content(tmp_path / f"{stem}.png", (round(4.8 * 110), round(7.5 * 110)))
+            assert (tmp_path / f"{stem}.svg").read_text().count("<svg") == 1
+            (ax,) = saved_figures[f"{stem}.png"].axes
+            assert ax.get_title().startswith(f"Fig. {number.replace('_', '.')}{panel}: Cincinnati Milacron T3")
+            lines = [line for line in ax.lines if len(line.get_xdata())]
+            for formulation, style in (("thesis", "-"), ("exact", "--")):
+                drawn = [line for line in lines if line.get_linestyle() == style]
+                assert len(drawn) == robot.n
+                data = wrenches[formulation].forces if kind == "force" else wrenches[formulation].moments
+                y = np.linalg.norm(data, axis=-1) if comp == "res" else data[..., "xyz".index(comp)]
+                for i, line in enumerate(drawn):
+                    np.testing.assert_allclose(line.get_xdata(), np.linspace(-150.0, 0.0, 7), atol=1e-12)
+                    np.testing.assert_allclose(line.get_ydata(), y[:, i], rtol=1e-12, atol=1e-9)
 
 
 def test_sweep_with_other_rates_and_one_formulation(tmp_path, capsys):

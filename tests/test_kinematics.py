@@ -146,7 +146,10 @@ def test_huge_finite_values_are_accepted():
     """The quick finiteness check may overflow on huge values; that must not reject them."""
     robot = cbkit.load_robot("cincinnati_t3")
     k = cbkit.forward_kinematics(robot, robot.home, qd=np.full(6, 1e307), qdd=np.zeros(6))
-    assert k.positions.shape == (7, 3)
+    # accepted, and the positions (which no rate touches) are the finite ones of the pose
+    assert np.isfinite(k.positions).all()
+    np.testing.assert_array_equal(k.positions, cbkit.forward_kinematics(robot, robot.home).positions)
+    assert np.isfinite(k.velocities[0]).all() and np.abs(k.velocities[1:]).max() > 1e300  # J_1 is fixed
 
 
 def test_link_quantities_do_not_follow_a_later_change_of_the_inputs():

@@ -13,7 +13,7 @@ from cbkit.cli import main
 from cbkit.model import Joint, JointType, Link, Robot
 from cbkit.spaces import kinematic_spaces
 from cbkit.workspace import end_effector_positions, maximum_reach, sample_workspace
-from conftest import BUNDLED, cli
+from conftest import BUNDLED, cli, png_has_content
 
 
 @pytest.mark.parametrize("name", BUNDLED)
@@ -87,14 +87,22 @@ def test_volume_of_a_cartesian_box():
     assert abs(sample.hull_volume - 0.48) < 0.01 * 0.48
 
 
-def test_spaces_cli_writes_curves_figures_and_numbers(tmp_path, capsys):
+def test_spaces_cli_writes_curves_figures_and_numbers(tmp_path, capsys, saved_figures):
     assert main(["spaces", "ibm_7576_scara", "--out", str(tmp_path), "--resolution", "7", "--revolutions", "4",
                  "--samples", "5000", "--no-progress"]) == 0
     rows = list(csv.reader(open(tmp_path / "ibm_7576_scara_curves.csv")))
     assert len(rows) == 1 + 4 * 7 and rows[1][:2] == ["1", "theta2"] and float(rows[1][2]) == -136.0
     for space, number in (("workspace", "2_26"), ("velocity", "2_27"), ("acceleration", "2_28")):
         for panel, plane in zip("abc", ("xz", "yz", "xy")):  # the thesis' figure and panel in the name
-            assert (tmp_path / f"ibm_7576_scara_fig{number}{panel}_{space}_{plane}.png").stat().st_size > 1000
+            png_has_content(tmp_path / f"ibm_7576_scara_fig{number}{panel}_{space}_{plane}.png")
+    # the XZ workspace panel draws one line per curve through the CSV's points
+    (ax,) = saved_figures["ibm_7576_scara_fig2_26a_workspace_xz.png"].axes
+    assert ax.get_title().startswith("Fig. 2.26a: IBM 7576 SCARA") and (ax.get_xlabel(), ax.get_ylabel()) == ("X [m]", "Z [m]")
+    xz = np.array([[float(r[3]), float(r[5])] for r in rows[1:]])
+    lines = [np.column_stack([line.get_xdata(), line.get_ydata()]) for line in ax.lines]
+    assert len(lines) == 4
+    for curve, line in enumerate(lines):
+        np.testing.assert_allclose(line, xz[7 * curve:7 * curve + 7], atol=1e-12)
     assert (tmp_path / "ibm_7576_scara_fig2_31_workspace_ay.png").exists()
     assert (tmp_path / "ibm_7576_scara_workspace.json").exists()
     # other rates: the velocity space scales with them (here every rate doubled)
@@ -179,7 +187,7 @@ def test_gallery_has_every_thesis_figure_the_docs_list(tmp_path, capsys):
     assert main(["figures", "--out", str(tmp_path), "--resolution", "5", "--revolutions", "3", "--no-progress"]) == 0
     for number, files in listed.items():
         for f in files:
-            assert (tmp_path / f"{f}.png").stat().st_size > 1000, (number, f)
+            png_has_content(tmp_path / f"{f}.png")
     for name in cbkit.bundled_robots():
         assert (tmp_path / f"{name}_pose.png").is_file()
     assert "thesis figures 2.5a-3.13d" in capsys.readouterr().out
