@@ -396,9 +396,13 @@ def test_fuzzed_files_give_one_line_errors_or_robots_that_hold(kind, tmp_path, c
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", CBKitWarning)
                 ref = UrdfReference(str(path))
-            # every movable joint of the file is in the robot: not silently shorter
+            # every movable joint of the file is in the robot: not silently shorter, and each
+            # where the file puts it: joint origins, axes and the tip frame against Pinocchio
+            # on the mutated file, state by state
             assert ref.robot.dof == len(ref.chain.movable)
-            assert all(r.passed for r in urdf_checks(ref, states=5))
+            checks = urdf_checks(ref, states=5)
+            assert {"joint origins and tip", "joint axes", "tip frame"} <= {r.check.split(": ", 1)[1] for r in checks}
+            assert all(r.passed and r.states > 0 for r in checks), [(r.check, r.max_rel) for r in checks if not r.passed]
     assert refused > 10 and ok > 3  # the seeds exercise both outcomes
 
 
