@@ -147,7 +147,7 @@ def apply(text: str, m: Mutant) -> str:
     return text.replace(m.old, m.new)
 
 
-def run(tmp: Path, m: Mutant) -> tuple[bool, float, str]:
+def run(tmp: Path, m: Mutant, log_dir: Path | None = None) -> tuple[bool, float, str]:
     """Apply ``m`` in the copy, run its tests, restore: (caught, seconds, first failing test)."""
     target = tmp / installed_path(m.path)
     cache = target.parent / "__pycache__"
@@ -169,8 +169,13 @@ def run(tmp: Path, m: Mutant) -> tuple[bool, float, str]:
             shutil.copytree(saved, cache)
     dt = time.perf_counter() - t0
     out = p.stdout + p.stderr
-    first = next((line.split(" ", 1)[1].split(" - ")[0] for line in out.splitlines()
-                  if line.startswith(("FAILED ", "ERROR "))), "")
+    if log_dir is not None:
+        (log_dir / (re.sub(r"[^A-Za-z0-9]+", "_", m.name).strip("_") + ".txt")).write_text(out)
+    # the short summary's line: "FAILED tests/x.py::test - AssertionError: ..."
+    line = next((line.split(" ", 1)[1] for line in out.splitlines() if line.startswith(("FAILED ", "ERROR "))), "")
+    first, _, why = line.partition(" - ")
+    if why:
+        first += f" ({why.split(':')[0][:40]})"
     if p.returncode not in (0, 1):
         first = first or f"pytest exit {p.returncode}: " + (out.strip().splitlines() or [""])[-1][:80]
     return p.returncode != 0, dt, first
@@ -191,6 +196,8 @@ def main(argv=None) -> int:
     ap.add_argument("--list", action="store_true", help="list the mutants and their tests")
     ap.add_argument("--check", action="store_true", help="only check that every edit applies")
     ap.add_argument("--keep", action="store_true", help="keep the scratch copy")
+    ap.add_argument("--logs", type=Path, metavar="DIR", help="write each mutant's pytest output to DIR")
+    ap.add_argument("--tests", nargs="+", metavar="PATH", help="run these tests for every mutant instead of its own")
     args = ap.parse_args(argv)
     mutants = [m for m in MUTANTS if not args.k or any(k.lower() in m.name.lower() for k in args.k)]
     if args.list:
@@ -206,8 +213,12 @@ def main(argv=None) -> int:
     rows = []
     try:
         check_copy(tmp)
+        if args.logs:
+            args.logs.mkdir(parents=True, exist_ok=True)
         for m in mutants:
-            caught, dt, first = run(tmp, m)
+            if args.tests:
+                m = Mutant(m.name, m.path, m.old, m.new, tuple(args.tests))
+            caught, dt, first = run(tmp, m, args.logs)
             rows.append((m.name, "caught" if caught else "SURVIVED", dt, first))
             print(f"{rows[-1][1]:8s} {dt:6.1f} s  {m.name}  {first}", flush=True)
     finally:

@@ -105,4 +105,6 @@ def png_has_content(path, shape=None):
 
     img = imread(path)
     assert shape is None or img.shape[:2] == shape, img.shape
-    assert len(np.unique(img[..., :3].reshape(-1, 3), axis=0)) > 20  # lines, text, not a blank canvas
+    rgb = img[..., :3]
+    drawn = np.any(rgb != rgb[0, 0], axis=-1).mean()  # pixels off the corner's background colour
+    assert 0.005 < drawn < 0.9 and rgb.std() > 0.02, (path, drawn)  # lines and text, not a blank canvas

@@ -51,7 +51,7 @@ def _origin(T: np.ndarray) -> str:
     return f'<origin xyz="{x} {y} {z}" rpy="{r} {p} {w}"/>'
 
 
-def _tensor(I6) -> np.ndarray:
+def tensor_of(I6) -> np.ndarray:
     """The tensor of products-convention [Ixx, Iyy, Izz, Ixy, Iyz, Ixz] (eq. 3.14)."""
     xx, yy, zz, xy, yz, xz = I6
     return np.array([[xx, -xy, -xz], [-xy, yy, -yz], [-xz, -yz, zz]], dtype=float)
@@ -117,7 +117,7 @@ def urdf_of_robot(robot: Robot, seed: int = 0) -> str:
     tiny = f'<inertial><mass value="{TINY}"/><inertia ixx="{TINY}" iyy="{TINY}" izz="{TINY}" ixy="0" iyz="0" ixz="0"/></inertial>'
     for i, (joint, link) in enumerate(zip(robot.joints, robot.links), start=1):
         body = f"body{i}"
-        inertial = _inertial(link.mass, _com_in_body(joint, link), _tensor(link.inertia), _random_rotation(rng))
+        inertial = _inertial(link.mass, _com_in_body(joint, link), tensor_of(link.inertia), _random_rotation(rng))
         links.append(f'<link name="{body}">{inertial}</link>')
         lim = joint.variable_limits
         if joint.type is JointType.F:

@@ -24,6 +24,9 @@ def joints(draw, types: str = "RPSF") -> Joint:
     jtype = JointType(draw(st.sampled_from(sorted(types, key="RPSF".index))))
     common = dict(theta=draw(angle), alpha=draw(angle), beta=draw(angle))
     if jtype is JointType.S:
+        # theta's reference inside the S joint's limits (a robot file refuses it outside,
+        # which failed the file round trip for the wrong reason)
+        common["theta"] = draw(st.floats(-2.6, 2.6))
         return Joint(jtype, a=draw(positive), phi=draw(st.floats(-0.5, 0.5)), limits=(-2.6, 2.6),
                      phi_limits=(-1.4, 1.4), **common)
     if jtype is JointType.P:

@@ -13,6 +13,7 @@ from cbkit.model import Joint, JointType, Link, Robot
 from cbkit.sweep import sweep_states
 from cbkit.validation.pinocchio_ref import PinocchioReference, reference_dynamics
 from conftest import random_states, scaled
+from outside_models import tensor_of
 
 TOL = 1e-9
 
@@ -97,7 +98,7 @@ def test_newton_euler_from_finite_differences():
             M = np.cross(J[-1] - J[i], robot.payload * (a_ee - g))
             for j in range(i, robot.n):
                 f = robot.links[j].mass * (a_c[j] - g)
-                I = R[2, j] @ robot.links[j].inertia_matrix @ R[2, j].T
+                I = R[2, j] @ tensor_of(robot.links[j].inertia) @ R[2, j].T  # the tests' own tensor (eq. 3.14)
                 F = F + f
                 M = M + np.cross(c[2, j] - J[i], f) + I @ alpha[j] + np.cross(w[j], I @ w[j])
             np.testing.assert_allclose(d.forces[i], F, atol=2e-5 * max(1, np.abs(F).max()))

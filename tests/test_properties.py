@@ -11,6 +11,7 @@ import cbkit
 from cbkit.dynamics import inverse_dynamics
 from cbkit.validation.pinocchio_ref import PinocchioReference, reference_dynamics
 from conftest import random_states, scaled
+from outside_models import tensor_of
 from strategies import chains as drawn_chains
 
 chains = drawn_chains()
@@ -43,7 +44,7 @@ def test_power_balance(robot, seed):
     R = k.link_frames[..., :3, :3]
     power = np.zeros(len(q))
     for i, link in enumerate(robot.links):
-        I = R[:, i] @ link.inertia_matrix @ np.swapaxes(R[:, i], -1, -2)
+        I = R[:, i] @ tensor_of(link.inertia) @ np.swapaxes(R[:, i], -1, -2)  # the tests' own tensor (eq. 3.14)
         w, a = k.angular_velocities[:, i], k.angular_accelerations[:, i]
         power += link.mass * np.sum(k.com_velocities[:, i] * k.com_accelerations[:, i], -1)
         power += np.einsum("ni,nij,nj->n", w, I, a)  # d/dt (w.Iw/2) = w.I a (w x Iw is orthogonal to w)

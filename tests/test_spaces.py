@@ -87,7 +87,7 @@ def test_volume_of_a_cartesian_box():
     assert abs(sample.hull_volume - 0.48) < 0.01 * 0.48
 
 
-def test_spaces_cli_writes_curves_figures_and_numbers(tmp_path, capsys, saved_figures):
+def test_spaces_cli_writes_curves_figures_and_numbers(tmp_path, capsys, saved_figures, monkeypatch):
     assert main(["spaces", "ibm_7576_scara", "--out", str(tmp_path), "--resolution", "7", "--revolutions", "4",
                  "--samples", "5000", "--no-progress"]) == 0
     rows = list(csv.reader(open(tmp_path / "ibm_7576_scara_curves.csv")))
@@ -107,6 +107,8 @@ def test_spaces_cli_writes_curves_figures_and_numbers(tmp_path, capsys, saved_fi
     assert (tmp_path / "ibm_7576_scara_workspace.json").exists()
     # other rates: the velocity space scales with them (here every rate doubled)
     fast = tmp_path / "fast"
+    # this run is about the curves' numbers: its figures (checked above) are drawn, not rendered to files
+    monkeypatch.setattr("cbkit.figures.save_figure_atomic", lambda fig, path: path)
     assert main(["spaces", "ibm_7576_scara", "--out", str(fast), "--resolution", "7", "--revolutions", "4",
                  "--rates", *["114.59155902616465"] * 3, "2", "--no-progress"]) == 0
     slow_rows = rows
