@@ -81,14 +81,15 @@ MUTANTS = [
            "alpha[..., i, :] = z * xdd[..., :1]", "alpha[..., i, :] = z * xdd[..., :1] * (joint.type is not JointType.S)",
            DYN),
     Mutant("thesis: P link C.G. at the reference h (eq. 3.9 ignored)", "cbkit/dynamics.py",
-           "        com = com.copy()\n", "        com = com.copy()\n        mu_links = []\n", DYN),
+           "com[..., mu_links, :] = J[..., :-1, :][..., mu_links, :] + mu * (J[..., 1:, :] - J[..., :-1, :])[..., mu_links, :]",
+           "com[..., mu_links, :] = k.com_positions[..., mu_links, :]", DYN),
     # -- one per kernel -----------------------------------------------------------------
     Mutant("kernel _backward: moment of the link force", "cbkit/_kernels.py",
            "_cross(rc, f)", "_cross(f, rc)", DYN),
-    Mutant("kernel _link_inertia: payload rotational inertia halved", "cbkit/_kernels.py",
-           "I[j, r, k] += mp * (", "I[j, r, k] += 0.5 * mp * (", ("tests/test_analysis.py", "tests/test_engines.py")),
-    Mutant("kernel _mass_matrix: phi diagonal loses the translated links", "cbkit/_kernels.py",
-           "diag[j] = _pair(wa, va, La, pa) + _pair(wt, vt, Lb, pb)", "diag[j] = _pair(wa, va, La, pa)",
+    Mutant("kernel _link_inertia: payload rotational inertia 1 % high", "cbkit/_kernels.py",
+           "I[j, r, k] += mp * (", "I[j, r, k] += 1.01 * mp * (", ("tests/test_analysis.py", "tests/test_engines.py")),
+    Mutant("kernel _mass_matrix: phi diagonal, translated links 1 % heavy", "cbkit/_kernels.py",
+           "diag[j] = _pair(wa, va, La, pa) + _pair(wt, vt, Lb, pb)", "diag[j] = _pair(wa, va, La, pa) + 1.01 * _pair(wt, vt, Lb, pb)",
            ("tests/test_analysis.py", "tests/test_engines.py")),
     Mutant("kernel _cholesky_solve: back substitution sign", "cbkit/_kernels.py",
            "s -= A[k, i] * x[k]", "s += A[k, i] * x[k]", ("tests/test_analysis.py", "tests/test_engines.py")),
@@ -172,8 +173,11 @@ def run(tmp: Path, m: Mutant, log_dir: Path | None = None) -> tuple[bool, float,
     if log_dir is not None:
         (log_dir / (re.sub(r"[^A-Za-z0-9]+", "_", m.name).strip("_") + ".txt")).write_text(out)
     # the short summary's line: "FAILED tests/x.py::test - AssertionError: ..."
-    line = next((line.split(" ", 1)[1] for line in out.splitlines() if line.startswith(("FAILED ", "ERROR "))), "")
+    line = next((line for line in out.splitlines() if line.startswith(("FAILED ", "ERROR "))), "")
+    kind, _, line = line.partition(" ")
     first, _, why = line.partition(" - ")
+    if kind == "ERROR":  # a fixture or collection failed, not a test's assertion
+        why = "error: " + (why or "in setup or collection")
     if why:
         first += f" ({why.split(':')[0][:40]})"
     if p.returncode not in (0, 1):
