@@ -56,16 +56,42 @@ def test_draw_refuses_a_format_it_cannot_write(tmp_path):
 
 # -- cbkit figures for one robot, and sweep figures by content -------------------------
 
-@pytest.mark.slow  # 38 files, 5-20 s: with the gallery test, not in the quick run
-def test_figures_of_one_robot_hold_the_sweep_data(tmp_path, saved_figures):
+@pytest.fixture
+def drawn_figures(monkeypatch):
+    """Every figure cbkit saves, by file name, drawn but not rendered to a file, except the
+    ones named in the returned dict's ``render`` set (the gallery test renders them all)."""
+    import cbkit.drawing
+    import cbkit.figures
+
+    figures = {}
+    render = set()
+    for module in (cbkit.figures, cbkit.drawing):
+        real = module.save_figure_atomic
+
+        def keep(fig, path, real=real):
+            figures[path.name] = fig
+            return real(fig, path) if path.name in render else path
+
+        monkeypatch.setattr(module, "save_figure_atomic", keep)
+    return figures, render
+
+
+def test_figures_of_one_robot_hold_the_sweep_data(tmp_path, drawn_figures):
     """`cbkit figures ibm_7576_scara`: the SCARA's thesis figures 2.26-2.31 and 3.10-3.11;
     each force panel has one axes, a thesis (solid) and an exact (dashed) line per joint,
-    whose data are the sweep's joint forces."""
+    whose data are the sweep's joint forces. (One panel is rendered here; the slow
+    gallery test renders every figure of every robot.)"""
+    saved_figures, render = drawn_figures
+    render.add("fig3_10a_force_x.png")
     r = cli(["figures", "ibm_7576_scara", "--out", tmp_path, "--resolution", "5", "--revolutions", "3", "--no-progress"])
     assert r.returncode == 0, r.stderr
     m = re.search(r"wrote (\d+) files .* thesis figures (\S+)-(\S+) \((\d+) figures and panels\)", r.stdout)
     assert m and (m.group(2), m.group(3)) == ("2.26a", "3.11d")
-    assert int(m.group(1)) == len(list(tmp_path.iterdir()))
+    html = [p.name for p in tmp_path.iterdir() if p.suffix == ".html"]
+    assert int(m.group(1)) == len(saved_figures) + len(html)
+    assert {f"fig3_1{n}{p}_{kind}_{c}.{ext}" for n, kind in ((0, "force"), (1, "moment"))
+            for p, c in zip("abcd", ("x", "y", "z", "res")) for ext in ("png", "svg")} <= set(saved_figures)
+    assert "ibm_7576_scara_pose.png" in saved_figures
     robot = cbkit.load_robot("ibm_7576_scara")
     _, k, q, qd, qdd = cbkit.sweep.sweep_states(robot)
     for panel, comp in zip("abc", range(3)):
