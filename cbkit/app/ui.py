@@ -1,0 +1,593 @@
+"""The browser interface of ``cbkit app``, on viser (3-D scene and controls served to
+the browser): it shows what :class:`cbkit.app.model.AppModel` computes and passes the
+user's input to it; it computes nothing itself.
+
+Screens (tabs of the control panel, beside the 3-D view): Robot (input data: load,
+upload, the C-B table), Motion (a slider per variable, rates and accelerations, live
+readouts and bars), Kinematics (the moving joint's trajectory, 2-D projections, the
+thesis' kinematic-space curves), Dynamics (the sweep's force and moment plots),
+Validate (the engines beside cbkit, with a badge), Output (save, export, figures and
+tables). See ``docs/app.md``.
+"""
+
+from __future__ import annotations
+
+import html
+import json
+import math
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+
+from cbkit.errors import CBKitError
+from cbkit.robotfile import bundled_robots
+
+from .model import JOINT_KEYS, TOP_KEYS, AppModel, ReplaceRefused
+
+__all__ = ["App", "serve"]
+
+_UNITS = {"theta": "deg", "h": "m", "r": "m", "a": "m", "phi": "deg", "alpha": "deg", "beta": "deg",
+          "limits": "deg, or m for P", "phi_limits": "deg", "mass": "kg", "mu": "0..1", "com": "m, body frame",
+          "inertia": "kg m^2: Ixx Iyy Izz Ixy Iyz Ixz", "gravity": "m/s^2", "payload": "kg", "name": ""}
+_JOINT_COLORS = ["#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f",
+                 "#bcbd22", "#17becf"]
+
+
+def _fmt(v) -> str:
+    return f"{v:.6g}"
+
+
+def _vec(x) -> str:
+    return "(" + ", ".join(f"{v:.6g}" for v in x) + ")"
+
+
+def _wxyz(R: np.ndarray) -> np.ndarray:
+    import viser.transforms as tf
+
+    return tf.SO3.from_matrix(R).wxyz
+
+
+class App:
+    """The viser server and its controls over one :class:`AppModel`.
+
+    Parameters
+    ----------
+    model : AppModel
+    host, port : str, int
+        Where to serve (loopback unless the user asks for another host).
+    """
+
+    def __init__(self, model: AppModel, host: str = "127.0.0.1", port: int = 8080):
+        import viser
+
+        self.model = model
+        self.lock = threading.RLock()
+        self.server = viser.ViserServer(host=host, port=port, label="cbkit app", verbose=False)
+        self.server.scene.set_up_direction("+z")
+        self.server.gui.configure_theme(control_width="large", show_share_button=False, show_logo=False,
+                                        brand_color=(40, 90, 160))
+        self.updates = 0  # readout updates sent (the browser test counts them)
+        self._pending = None  # a replace that waits for the user's answer
+        self._form: list = []
+        self._motion: list = []
+        self._build()
+        self._robot_changed()
+
+    @property
+    def url(self) -> str:
+        host = self.server.get_host()
+        return f"http://{'127.0.0.1' if host in ('0.0.0.0', '') else host}:{self.server.get_port()}"
+
+    def stop(self) -> None:
+        self.server.stop()
+
+    # ---------------------------------------------------------------- layout
+    def _build(self) -> None:
+        gui = self.server.gui
+        self.title = gui.add_markdown("")
+        tabs = gui.add_tab_group()
+        with tabs.add_tab("Robot", icon=None):
+            names = list(bundled_robots())
+            self.bundled = gui.add_dropdown("Bundled robot", names, initial_value="cincinnati_t3")
+            gui.add_button("Load bundled robot").on_click(lambda _: self._load(self.bundled.value))
+            self.path_in = gui.add_text("Robot file or URDF", "")
+            gui.add_button("Load file").on_click(lambda _: self._load(self.path_in.value))
+            self.upload = gui.add_upload_button("Upload robot file or URDF", mime_type="*/*")
+            self.upload.on_upload(lambda _: self._uploaded())
+            self.load_msg = gui.add_markdown("")
+            self.table_msg = gui.add_markdown("")
+            self.form_folder = gui.add_folder("C-B table (robot-file units)")
+        with tabs.add_tab("Motion"):
+            self.readout_html = gui.add_html("")
+            self.motion_folder = gui.add_folder("Joint variables (deg, m)")
+            self.rates_folder = gui.add_folder("Rates and accelerations (deg/s, deg/s^2; m/s, m/s^2)",
+                                               expand_by_default=False)
+            self.bars_html = gui.add_html("")
+        with tabs.add_tab("Kinematics"):
+            self.kin_var = gui.add_dropdown("Moving joint", ["theta1"])
+            self.kin_show = gui.add_checkbox("Trajectory in the 3-D view", True)
+            self.kin_var.on_update(lambda _: self._refresh_kinematics())
+            self.kin_show.on_update(lambda _: self._update_live())
+            gui.add_button("Redraw the plots at the current pose").on_click(lambda _: self._refresh_kinematics())
+            self.kin_plot = gui.add_plotly(self._empty_figure(), aspect=1.6)
+            self.kin_rates = gui.add_plotly(self._empty_figure(), aspect=1.3)
+            self.spaces_space = gui.add_dropdown("Kinematic space (thesis curve table)",
+                                                 ["workspace", "velocity", "acceleration"])
+            self.spaces_space.on_update(lambda _: self._refresh_spaces())
+            self.spaces_plot = gui.add_plotly(self._empty_figure(), aspect=1.3)
+        with tabs.add_tab("Dynamics"):
+            self.dyn_var = gui.add_dropdown("Swept variable", ["theta1"])
+            self.dyn_steps = gui.add_number("Steps", 61, min=2, max=2001, step=1)
+            gui.add_button("Solve the sweep").on_click(lambda _: self._refresh_dynamics())
+            self.dyn_msg = gui.add_markdown("")
+            self.dyn_plot = gui.add_plotly(self._empty_figure(), aspect=0.9)
+        with tabs.add_tab("Validate"):
+            self.val_live = gui.add_checkbox("Live (at every change of the state)", True)
+            gui.add_button("Check now").on_click(lambda _: self._refresh_validation(force=True))
+            self.val_html = gui.add_html("<p>engines load in the background...</p>")
+        with tabs.add_tab("Output"):
+            self.save_path = gui.add_text("Robot file to write (.toml)", "robot.toml")
+            gui.add_button("Save robot file").on_click(lambda _: self._write("save", self.save_path.value))
+            self.urdf_path = gui.add_text("URDF to write", "robot.urdf")
+            gui.add_button("Export URDF").on_click(lambda _: self._write("urdf", self.urdf_path.value))
+            self.out_dir = gui.add_text("Folder for figures (PNG, SVG) and tables (CSV)", "cbkit-app-output")
+            gui.add_button("Write figures and tables").on_click(lambda _: self._write("outputs", self.out_dir.value))
+            self.out_msg = gui.add_markdown("")
+
+    @staticmethod
+    def _empty_figure():
+        import plotly.graph_objects as go
+
+        return go.Figure()
+
+    # ---------------------------------------------------------------- input data
+    def _load(self, spec: str) -> None:
+        with self.lock:
+            try:
+                self.model.load(spec.strip())
+            except CBKitError as exc:
+                self.load_msg.content = f"**Not loaded:** {html.escape(exc.one_line())}"
+                return
+            self.load_msg.content = f"Loaded {html.escape(str(spec))}."
+            self._robot_changed()
+
+    def _uploaded(self) -> None:
+        f = self.upload.value
+        with self.lock:
+            try:
+                self.model.load_text(f.content.decode("utf-8"), f.name)
+            except UnicodeDecodeError:
+                self.load_msg.content = f"**Not loaded:** {html.escape(f.name)}: not UTF-8 text"
+                return
+            except CBKitError as exc:
+                self.load_msg.content = f"**Not loaded:** {html.escape(exc.one_line())}"
+                return
+            self.load_msg.content = f"Loaded the uploaded {html.escape(f.name)}."
+            self._robot_changed()
+
+    def _robot_changed(self) -> None:
+        """A new robot (loaded, or a table edit that changed the variables): rebuild the
+        form, the sliders and every view."""
+        self._build_form()
+        self._build_motion()
+        self._aim_camera()
+        self._update_live()
+        self._refresh_kinematics()
+        self._refresh_spaces()
+        self._refresh_dynamics()
+
+    def _aim_camera(self) -> None:
+        """Look at the robot from the front right, above, at a distance that shows it whole."""
+        sc = self.model.scene()
+        pts = np.concatenate(sc.links + [sc.frames[:, :3, 3]])
+        lo, hi = pts.min(axis=0), pts.max(axis=0)
+        centre, span = (lo + hi) / 2, max(float((hi - lo).max()), 1e-3)
+        position = centre + span * np.array([1.3, -1.5, 0.8])
+        self.server.scene.add_grid("/grid", width=3 * span, height=3 * span, cell_size=span / 8, section_size=span / 2)
+        cam = self.server.initial_camera
+        cam.look_at, cam.position, cam.up = centre, position, (0.0, 0.0, 1.0)
+        for client in self.server.get_clients().values():
+            client.camera.look_at, client.camera.position = centre, position
+
+    def _build_form(self) -> None:
+        gui = self.server.gui
+        for h in self._form:
+            h.remove()
+        self._form = []
+        self._field_errors: dict = {}
+        doc = self.model.document
+        with self.form_folder:
+            for key in TOP_KEYS:
+                self._field(None, key, f"{key} [{_UNITS[key]}]" if _UNITS[key] else key)
+            for i, entry in enumerate(doc["joints"], start=1):
+                folder = gui.add_folder(f"Joint {i} ({entry.get('type')})", expand_by_default=(i == 1))
+                self._form.append(folder)
+                with folder:
+                    t = gui.add_dropdown("type", ["R", "P", "S", "F"], initial_value=str(entry.get("type", "R")))
+                    t.on_update(lambda e, i=i: self._edit_type(i, e.target.value))
+                    for key in JOINT_KEYS.get(str(entry.get("type")), ()):
+                        self._field(i, key, f"{key} [{_UNITS[key]}]")
+                    gui.add_button(f"Remove joint {i}").on_click(lambda _, i=i: self._edit_rows("remove", i))
+            add = gui.add_button("Add a joint (a copy of the last)")
+            add.on_click(lambda _: self._edit_rows("add", 0))
+            self._form.append(add)
+        self._show_errors()
+
+    def _field(self, joint, key, label) -> None:
+        gui = self.server.gui
+        text = gui.add_text(label, self.model.field_text(joint, key))
+        err = gui.add_markdown("", visible=False)
+        text.on_update(lambda e, joint=joint, key=key: self._edit(joint, key, e.target.value))
+        self._field_errors[(joint, key)] = err
+        if joint is None:
+            self._form += [text, err]
+
+    def _edit(self, joint, key, value: str) -> None:
+        with self.lock:
+            dof = self.model.robot.dof
+            ok = self.model.set_field(joint, key, value)
+            self._show_errors()
+            if ok:
+                if self.model.robot.dof != dof or key in ("limits", "phi_limits", "theta", "h", "phi", "name"):
+                    self._build_motion()
+                self._update_live()
+
+    def _edit_type(self, joint: int, jtype: str) -> None:
+        with self.lock:
+            self.model.set_joint_type(joint, jtype)
+            self._robot_changed()
+
+    def _edit_rows(self, what: str, joint: int) -> None:
+        with self.lock:
+            self.model.add_joint() if what == "add" else self.model.remove_joint(joint)
+            self._robot_changed()
+
+    def _show_errors(self) -> None:
+        errors = self.model.errors
+        for where, handle in self._field_errors.items():
+            msg = errors.get(where)
+            handle.content = f"<span style='color:#c00'>&#9888; {html.escape(msg)}</span>" if msg else ""
+            handle.visible = msg is not None
+        other = [f"{'' if j is None else f'joint {j}, '}{k}: {m}" for (j, k), m in errors.items()
+                 if (j, k) not in self._field_errors]
+        if errors:
+            self.table_msg.content = ("<span style='color:#c00'>**The table has problems; the drawing shows the last "
+                                      "valid robot.**</span>" + "".join(f"<br>&#9888; {html.escape(o)}" for o in other))
+        else:
+            self.table_msg.content = ""
+
+    # ---------------------------------------------------------------- motion
+    def _build_motion(self) -> None:
+        gui = self.server.gui
+        for h in self._motion:
+            h.remove()
+        self._motion = []
+        m = self.model
+        r = m.robot
+        self._sliders = []
+        shown = m.file_units(m.q)
+        lim = m.file_units(r.limits.T).T
+        qd, qdd = m.file_units(m.qd), m.file_units(m.qdd)
+        with self.motion_folder:
+            for k, (name, unit) in enumerate(zip(r.variable_names, m.variable_units())):
+                lo, hi = float(lim[k, 0]), float(lim[k, 1])
+                step = 0.1 if unit == "deg" else max((hi - lo) / 1000, 1e-6)
+                s = gui.add_slider(f"{name} [{unit}]", min=round(lo, 9), max=round(hi, 9), step=step,
+                                   initial_value=round(float(min(max(shown[k], lo), hi)), 9))
+                s.on_update(lambda e, k=k: self._move(k, e.target.value))
+                self._sliders.append(s)
+                self._motion.append(s)
+        with self.rates_folder:
+            for k, (name, unit) in enumerate(zip(r.variable_names, m.variable_units())):
+                v = gui.add_vector2(f"{name} [{unit}/s, {unit}/s^2]", (round(float(qd[k]), 6), round(float(qdd[k]), 6)),
+                                    step=0.1)
+                v.on_update(lambda e, k=k: self._rates(k, e.target.value))
+                self._motion.append(v)
+        self.title.content = (f"**{html.escape(r.name)}** ({''.join(t.value for t in r.joint_types)}, "
+                              f"{r.dof} variables)")
+        names = list(r.variable_names)
+        sweep_var = r.settings.get("sweep", {}).get("variable", names[0])
+        for dd, initial in ((self.kin_var, sweep_var), (self.dyn_var, sweep_var)):
+            dd.options = names
+            dd.value = initial if initial in names else names[0]
+
+    def _move(self, k: int, value: float) -> None:
+        with self.lock:
+            self.model.set_variable(k, float(value))
+            self._update_live()
+
+    def _rates(self, k: int, value) -> None:
+        with self.lock:
+            try:
+                self.model.set_rate(k, float(value[0]), float(value[1]))
+            except CBKitError as exc:
+                self.readout_html.content = f"<p style='color:#c00'>{html.escape(exc.one_line())}</p>"
+                return
+            self._update_live()
+
+    def _update_live(self) -> None:
+        """The readouts, the bars and the 3-D view at the current state."""
+        m = self.model
+        r = m.robot
+        out = m.readouts()
+        self._draw_scene()
+        data = {"q": out.q.tolist(), "qd": out.qd.tolist(), "qdd": out.qdd.tolist(), "position": out.position.tolist(),
+                "velocity": out.velocity.tolist(), "acceleration": out.acceleration.tolist(),
+                "tau_exact": out.exact.tau.tolist(), "tau_thesis": out.thesis.tau.tolist(), "robot": r.name,
+                "update": self.updates + 1}
+        rows = "".join(f"<tr><td>{label}</td><td style='font-family:monospace'>{_vec(v)}</td></tr>" for label, v in (
+            ("q [rad, m]", out.q), ("end effector p [m]", out.position), ("v [m/s]", out.velocity),
+            ("a [m/s^2]", out.acceleration)))
+        self.readout_html.content = (
+            f"<div id='cbkit-readouts' data-values='{html.escape(json.dumps(data))}'>"
+            f"<table style='font-size:0.85em'>{rows}</table></div>")
+        self.bars_html.content = self._bars(out)
+        self.updates += 1
+        self._refresh_validation()
+
+    def _bars(self, out) -> str:
+        """tau of both formulations, and |F|, |M| of every joint, as bars (HTML)."""
+        r = self.model.robot
+
+        def block(title, labels, exact, thesis, unit):
+            top = max(float(np.max(np.abs(exact))), float(np.max(np.abs(thesis))), 1e-12)
+            rows = []
+            for label, e, t, u in zip(labels, exact, thesis, unit):
+                bar = lambda v, c: (f"<div style='background:{c};height:7px;width:{100 * abs(v) / top:.1f}%;"  # noqa: E731
+                                    f"margin:1px 0'></div>")
+                rows.append(f"<tr><td style='width:20%'>{label}</td><td style='width:44%'>{bar(e, '#2860a0')}"
+                            f"{bar(t, '#e08020')}</td><td style='font-family:monospace;font-size:0.8em'>"
+                            f"{_fmt(e)}<br>{_fmt(t)} {u}</td></tr>")
+            return f"<p style='margin:6px 0 2px'><b>{title}</b></p><table style='width:100%'>{''.join(rows)}</table>"
+
+        units = ["N m" if a else "N" for a in r.is_revolute_variable]
+        joints = [f"J{i + 1}" for i in range(r.n)]
+        legend = ("<p style='font-size:0.8em'><span style='color:#2860a0'>&#9632; exact</span> &nbsp; "
+                  "<span style='color:#e08020'>&#9632; thesis formulation</span> (inverse dynamics at this state)</p>")
+        return legend + "".join([
+            block("tau", r.variable_names, out.exact.tau, out.thesis.tau, units),
+            block("|F_i| joint force on link i from link i-1", joints, np.linalg.norm(out.exact.forces, axis=-1),
+                  np.linalg.norm(out.thesis.forces, axis=-1), ["N"] * r.n),
+            block("|M_i| joint moment about J_i", joints, np.linalg.norm(out.exact.moments, axis=-1),
+                  np.linalg.norm(out.thesis.moments, axis=-1), ["N m"] * r.n)])
+
+    def _draw_scene(self) -> None:
+        scene = self.server.scene
+        sc = self.model.scene()
+        size = sc.size
+        segs = []
+        for line in sc.links:
+            segs += [np.stack([line[j], line[j + 1]]) for j in range(len(line) - 1)]
+        span = size / 0.12
+        scene.add_line_segments("/robot/links", np.array(segs), (70, 70, 70), thickness=0.012 * span)
+        F = sc.frames
+        scene.add_batched_axes("/robot/frames", _wxyz(F[:, :3, :3]), F[:, :3, 3], axes_length=size,
+                               axes_radius=0.04 * size)
+        axes, colors = [], []
+        for i, t in enumerate(sc.joint_types):
+            if t in ("R", "P"):
+                o, z = F[i, :3, 3], F[i, :3, 2]
+                axes.append(np.stack([o - 0.8 * size * z, o + 1.6 * size * z]))
+                colors.append((148, 103, 189) if t == "R" else (255, 127, 14))
+        if axes:
+            scene.add_line_segments("/robot/joint_axes", np.array(axes), np.repeat(np.array(colors)[:, None], 2, 1),
+                                    thickness=0.03 * size)
+        scene.add_point_cloud("/robot/coms", sc.coms, (30, 30, 30), point_size=0.25 * size, point_shape="circle")
+        scene.add_icosphere("/robot/end_effector", radius=0.18 * size, color=(240, 200, 0),
+                            position=sc.end_effector)
+        for k in range(len(F)):
+            scene.add_label(f"/robot/labels/{k + 1}", str(k + 1), position=F[k, :3, 3] + 0.3 * size)
+        if self.kin_show.value and self.kin_var.value in self.model.robot.variable_names:
+            tr = self.model.trajectory(self.kin_var.value)
+            p = tr.positions
+            scene.add_line_segments("/trajectory/path", np.stack([p[:-1], p[1:]], axis=1), (40, 90, 200),
+                                    thickness=0.005 * span)
+            every = slice(None, None, max(1, len(p) // 10))
+            for name, vec, color in (("velocity", tr.velocities, (20, 160, 60)),
+                                     ("acceleration", tr.accelerations, (200, 40, 40))):
+                big = max(float(np.linalg.norm(vec, axis=1).max()), 1e-12)
+                ends = p[every] + vec[every] * (1.5 * size / big)
+                scene.add_line_segments(f"/trajectory/{name}", np.stack([p[every], ends], axis=1), color,
+                                        thickness=0.003 * span)
+        else:
+            for name in ("path", "velocity", "acceleration"):
+                scene.add_line_segments(f"/trajectory/{name}", np.zeros((1, 2, 3)), (0, 0, 0), visible=False)
+
+    # ---------------------------------------------------------------- analysis screens
+    def _refresh_kinematics(self) -> None:
+        import plotly.graph_objects as go
+        from plotly.subplots import make_subplots
+
+        with self.lock:
+            r = self.model.robot
+            if self.kin_var.value not in r.variable_names:
+                return
+            tr = self.model.trajectory(self.kin_var.value)
+            self._draw_scene()
+        k = r.variable_names.index(tr.variable)
+        x = np.rad2deg(tr.values) if r.is_revolute_variable[k] else tr.values
+        xl = f"{tr.variable} [{'deg' if r.is_revolute_variable[k] else 'm'}]"
+        fig = make_subplots(rows=1, cols=3, subplot_titles=("XZ", "YZ", "XY"))
+        p = tr.positions
+        for c, (a, b) in enumerate(((0, 2), (1, 2), (0, 1)), start=1):
+            fig.add_trace(go.Scatter(x=p[:, a], y=p[:, b], mode="lines+markers", marker=dict(size=3),
+                                     customdata=x, hovertemplate=f"{xl} %{{customdata:.4g}}<br>%{{x:.4g}}, %{{y:.4g}} m",
+                                     showlegend=False, line=dict(color="#2860a0")), row=1, col=c)
+            fig.update_xaxes(title_text="XYZ"[a] + " [m]", row=1, col=c)
+            fig.update_yaxes(title_text="XYZ"[b] + " [m]", scaleanchor=f"x{c if c > 1 else ''}", row=1, col=c)
+        fig.update_layout(title=f"End-effector trajectory, {tr.variable} through its range", height=330,
+                          margin=dict(l=40, r=10, t=60, b=40))
+        self.kin_plot.figure = fig
+        fig2 = go.Figure()
+        for name, vec, dash in (("v", tr.velocities, "solid"), ("a", tr.accelerations, "dash")):
+            unit = "m/s" if name == "v" else "m/s^2"
+            for c, comp in enumerate("xyz"):
+                fig2.add_trace(go.Scatter(x=x, y=vec[:, c], name=f"{name}{comp} [{unit}]",
+                                          line=dict(dash=dash, color=["#d62728", "#2ca02c", "#1f77b4"][c])))
+        fig2.update_layout(title="End-effector velocity and acceleration (base frame)", xaxis_title=xl, height=330,
+                           margin=dict(l=40, r=10, t=50, b=40))
+        self.kin_rates.figure = fig2
+
+    def _refresh_spaces(self) -> None:
+        import plotly.graph_objects as go
+        from plotly.subplots import make_subplots
+
+        with self.lock:
+            spaces = self.model.spaces()
+        if spaces is None:
+            fig = go.Figure()
+            fig.update_layout(title="This robot's file has no [spaces] table (the thesis' curve tables are for "
+                                    "the five thesis robots)", height=200)
+            self.spaces_plot.figure = fig
+            return
+        space = self.spaces_space.value
+        attr, unit = {"workspace": ("positions", "m"), "velocity": ("velocities", "m/s"),
+                      "acceleration": ("accelerations", "m/s^2")}[space]
+        planes = list(spaces.projections)
+        fig = make_subplots(rows=1, cols=len(planes), subplot_titles=[p.upper() for p in planes])
+        for c, plane in enumerate(planes, start=1):
+            a, b = "xyz".index(plane[0]), "xyz".index(plane[1])
+            for curve in spaces.curves:
+                v = getattr(curve, attr)
+                fig.add_trace(go.Scatter(x=v[:, a], y=v[:, b], mode="lines", name=f"curve {curve.number}",
+                                         legendgroup=str(curve.number), showlegend=(c == 1),
+                                         hovertemplate=f"curve {curve.number} ({curve.variable})<br>%{{x:.4g}}, "
+                                                       f"%{{y:.4g}} {unit}"), row=1, col=c)
+            fig.update_xaxes(title_text=f"{plane[0].upper()} [{unit}]", row=1, col=c)
+            fig.update_yaxes(title_text=f"{plane[1].upper()} [{unit}]", row=1, col=c)
+        number = spaces.figures.get(space, "")
+        fig.update_layout(title=f"{space} curves{f' (thesis figure {number})' if number else ''}", height=360,
+                          margin=dict(l=40, r=10, t=60, b=40))
+        self.spaces_plot.figure = fig
+
+    def _refresh_dynamics(self) -> None:
+        import plotly.graph_objects as go
+        from plotly.subplots import make_subplots
+
+        with self.lock:
+            r = self.model.robot
+            try:
+                sweeps = self.model.sweep(self.dyn_var.value, int(self.dyn_steps.value))
+            except CBKitError as exc:
+                self.dyn_msg.content = f"**Not solved:** {html.escape(exc.one_line())}"
+                return
+        self.dyn_msg.content = (f"{sweeps['exact'].variable} from its lower to its upper limit, the others at the "
+                                "sweep pose, every rate and acceleration 1 (the thesis' unity). Solid: thesis "
+                                "formulation; dashed: exact.")
+        first = sweeps["exact"]
+        x = np.rad2deg(first.values) if first.is_angle else first.values
+        xl = f"{first.variable} [{'deg' if first.is_angle else 'm'}]"
+        titles = [f"F{c} [N]" for c in ("x", "y", "z", "_res")] + [f"M{c} [N m]" for c in ("x", "y", "z", "_res")]
+        fig = make_subplots(rows=4, cols=2, subplot_titles=[titles[i // 2 + 4 * (i % 2)] for i in range(8)],
+                            vertical_spacing=0.07)
+        for f, dash in (("thesis", "solid"), ("exact", "dash")):
+            d = sweeps[f].dynamics
+            for col, arr in ((1, d.forces), (2, d.moments)):
+                for row in range(4):
+                    y = np.linalg.norm(arr, axis=-1) if row == 3 else arr[..., row]
+                    for i in range(r.n):
+                        fig.add_trace(go.Scatter(x=x, y=y[:, i], name=f"J{i + 1} {f}", legendgroup=f"J{i + 1}",
+                                                 showlegend=(row == 0 and col == 1),
+                                                 line=dict(dash=dash, color=_JOINT_COLORS[i % len(_JOINT_COLORS)],
+                                                           width=1.5)), row=row + 1, col=col)
+        fig.update_xaxes(title_text=xl, row=4)
+        fig.update_layout(height=900, margin=dict(l=40, r=10, t=40, b=40), hovermode="x unified")
+        self.dyn_plot.figure = fig
+
+    def _refresh_validation(self, force: bool = False) -> None:
+        if not (force or self.val_live.value) or not getattr(self, "_engines_ready", False):
+            return
+        try:
+            c = self.model.cross_check()
+        except CBKitError as exc:
+            self.val_html.content = f"<p style='color:#c00'>{html.escape(exc.one_line())}</p>"
+            return
+        color = "#1a7f37" if c.agree else "#c00"
+        parts = [f"<p id='cbkit-badge' data-agree='{str(c.agree).lower()}' style='background:{color};color:white;"
+                 f"padding:4px 8px;border-radius:4px'>{html.escape(c.badge)}</p>"]
+        names = list(c.tau)
+        head = "".join(f"<th>{n}</th>" for n in names)
+        r = self.model.robot
+        rows = "".join(f"<tr><td>tau {v}</td>" + "".join(f"<td style='font-family:monospace'>{_fmt(c.tau[n][i])}</td>"
+                                                          for n in names) + "</tr>"
+                       for i, v in enumerate(r.variable_names))
+        err = "".join(f"<tr><td>{n}</td><td>{e['tau']:.1e}</td><td>{e['mass_matrix']:.1e}</td></tr>"
+                      for n, e in c.errors.items())
+        parts.append(f"<table style='font-size:0.8em'><tr><th></th>{head}</tr>{rows}</table>")
+        parts.append("<p style='font-size:0.8em;margin-top:6px'>error against cbkit (validation metric; tolerance "
+                     f"{c.tolerance['tau']:g})</p><table style='font-size:0.8em'><tr><th>engine</th><th>tau</th>"
+                     f"<th>M</th></tr>{err}</table>")
+        parts += [f"<p style='font-size:0.8em'>{html.escape(n)}: not loaded ({html.escape(m)})</p>"
+                  for n, m in c.refused.items()]
+        self.val_html.content = "".join(parts)
+
+    def load_engines(self) -> None:
+        """Load the engines (a few seconds: Drake's import) and show the first check."""
+        with self.lock:
+            try:
+                self.model.cross_check()
+            except CBKitError:
+                pass
+            self._engines_ready = True
+            self._refresh_validation(force=True)
+
+    # ---------------------------------------------------------------- output
+    def _write(self, what: str, target: str, replace: bool = False) -> None:
+        with self.lock:
+            try:
+                if what == "save":
+                    path = self.model.save(target, replace=replace)
+                    msg = f"Wrote the robot file {path}."
+                elif what == "urdf":
+                    path = self.model.export_urdf(target, replace=replace)
+                    msg = f"Wrote the URDF {path}."
+                else:
+                    files = self.model.write_outputs(target, self.dyn_var.value)
+                    msg = f"Wrote {len(files)} files in {Path(target).expanduser()}."
+            except ReplaceRefused as exc:
+                self._ask_replace(what, target, exc)
+                return
+            except (CBKitError, OSError) as exc:
+                text = exc.one_line() if isinstance(exc, CBKitError) else f"{getattr(exc, 'filename', '') or target}: {exc.strerror or exc}"
+                self.out_msg.content = f"<span style='color:#c00'>**Not written:** {html.escape(text)}</span>"
+                return
+            self.out_msg.content = html.escape(msg)
+
+    def _ask_replace(self, what: str, target: str, exc: ReplaceRefused) -> None:
+        gui = self.server.gui
+        with gui.add_modal("Replace a file cbkit did not write?") as modal:
+            gui.add_markdown(f"{html.escape(str(exc.path))} exists and was not written by cbkit. Replace it?")
+            yes = gui.add_button("Replace", color="red")
+            no = gui.add_button("Cancel")
+            yes.on_click(lambda _: (modal.close(), self._write(what, target, replace=True)))
+            no.on_click(lambda _: (modal.close(), setattr(self.out_msg, "content", "Not written (cancelled).")))
+
+
+def serve(robot: str | None = None, host: str = "127.0.0.1", port: int = 8080, open_browser: bool = True,
+          ready=None) -> None:
+    """Run the app until Ctrl-C (which stops the server and returns by KeyboardInterrupt).
+
+    Parameters
+    ----------
+    robot : str, optional
+        Bundled name, robot file or URDF to start with.
+    ready : callable, optional
+        Called with the :class:`App` once it serves (tests use it).
+    """
+    model = AppModel(robot)
+    app = App(model, host=host, port=port)
+    try:
+        print(f"cbkit app: {model.robot.name} at {app.url} (Ctrl-C stops it)", flush=True)
+        if open_browser:
+            import webbrowser
+
+            webbrowser.open(app.url)
+        threading.Thread(target=app.load_engines, daemon=True).start()
+        if ready is not None:
+            ready(app)
+        while True:
+            time.sleep(0.5)
+    finally:
+        app.stop()
