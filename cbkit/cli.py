@@ -290,6 +290,12 @@ def _cmd_import_dh(args) -> int:
     return EXIT_OK
 
 
+def _cmd_app(args) -> int:
+    from .app import run
+
+    return run(args.robot, host=args.host, port=args.port, open_browser=not args.no_browser)
+
+
 def _cmd_table(args) -> int:
     from .tables import parameter_table
 
@@ -623,6 +629,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--radians", action="store_true", help="angles in radians (roll pitch yaw and the printed q)")
     p.add_argument("--json", action="store_true", help="print JSON (SI)")
     p.set_defaults(func=_cmd_ik)
+
+    p = sub.add_parser("app", help="the interactive program in the browser: edit the table, move the joints, analyse")
+    p.add_argument("robot", nargs="?", metavar="ROBOT", help="bundled name, robot .toml file or URDF (default cincinnati_t3)")
+    p.add_argument("--port", type=int, default=8080, help="port (default 8080; the next free one if taken; 0: any)")
+    p.add_argument("--host", default="127.0.0.1", help="address to serve on (default 127.0.0.1, this machine only)")
+    p.add_argument("--no-browser", action="store_true", help="do not open a browser; print the address")
+    p.set_defaults(func=_cmd_app)
 
     p = sub.add_parser("table", help="the robot's C-B parameter table (Markdown)")
     p.add_argument("robot", metavar="ROBOT", help="bundled robot name or path to a robot .toml file")
