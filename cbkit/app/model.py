@@ -211,21 +211,22 @@ class AppModel:
         self.load(robot or "cincinnati_t3")
 
     # ------------------------------------------------------------------ input data
-    def load(self, spec: str | Path) -> Robot:
-        """Load a bundled robot, a robot file or a URDF; the table and state follow."""
-        from cbkit.converters.models import load_model
+    def load(self, spec: str | Path, tip_link: str | None = None) -> Robot:
+        """Load a bundled robot, a robot file or a URDF (``tip_link``: the chain's end,
+        where the URDF's tree branches); the table and state follow."""
+        from cbkit.converters.models import is_urdf, load_model
 
-        robot = load_model(str(spec))
+        robot = load_model(str(spec), tip_link=tip_link if is_urdf(str(spec)) else None)
         self.source = None if (isinstance(spec, str) and spec in bundled_robots()) else Path(spec)
         self._set_robot(robot, fresh=True)
         return robot
 
-    def load_text(self, text: str, filename: str) -> Robot:
+    def load_text(self, text: str, filename: str, tip_link: str | None = None) -> Robot:
         """An uploaded file, parsed by the same strict parsers as a file on disk."""
         if filename.lower().endswith(".urdf"):
             from cbkit.converters.urdf_reader import from_urdf
 
-            robot = from_urdf(text, name=Path(filename).stem)
+            robot = from_urdf(text, tip_link=tip_link, name=Path(filename).stem)
         else:
             robot = robot_from_toml(text, filename)
         self.source = None
@@ -264,10 +265,6 @@ class AppModel:
             table.pop(key, None)
         else:
             table[key] = value
-        if key == "mu" and value is not None:
-            table.pop("com", None)
-        if key == "com" and value is not None:
-            table.pop("mu", None)
         return self._revalidate()
 
     def set_joint_type(self, joint: int, jtype: str) -> bool:

@@ -93,6 +93,7 @@ class App:
             self.bundled = gui.add_dropdown("Bundled robot", names, initial_value="cincinnati_t3")
             gui.add_button("Load bundled robot").on_click(lambda _: self._load(self.bundled.value))
             self.path_in = gui.add_text("Robot file or URDF", "")
+            self.tip_in = gui.add_text("URDF tip link (if the tree branches)", "")
             gui.add_button("Load file").on_click(lambda _: self._load(self.path_in.value))
             self.upload = gui.add_upload_button("Upload robot file or URDF", mime_type="*/*")
             self.upload.on_upload(lambda _: self._uploaded())
@@ -146,7 +147,7 @@ class App:
     def _load(self, spec: str) -> None:
         with self.lock:
             try:
-                self.model.load(spec.strip())
+                self.model.load(spec.strip(), self.tip_in.value.strip() or None)
             except CBKitError as exc:
                 self.load_msg.content = f"**Not loaded:** {html.escape(exc.one_line())}"
                 return
@@ -157,7 +158,7 @@ class App:
         f = self.upload.value
         with self.lock:
             try:
-                self.model.load_text(f.content.decode("utf-8"), f.name)
+                self.model.load_text(f.content.decode("utf-8"), f.name, self.tip_in.value.strip() or None)
             except UnicodeDecodeError:
                 self.load_msg.content = f"**Not loaded:** {html.escape(f.name)}: not UTF-8 text"
                 return

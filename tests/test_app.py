@@ -1,0 +1,303 @@
+"""``cbkit app``'s model without a browser: state in, values out, checked against cbkit's
+own functions called directly, against Pinocchio (the cross-check), and against
+hand-built robots (the table's edits); files written, refused, read back."""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+import cbkit
+from cbkit.app.model import ROBOT_FILE_MARK, AppModel, CrossCheck, ReplaceRefused, parse_field
+from cbkit.errors import RobotFileError
+
+from conftest import BUNDLED, cli, random_states
+
+pytest.importorskip("viser", reason="the app extra (viser) is not installed")
+
+
+def _move_to(model: AppModel, q, qd, qdd) -> None:
+    """Enter a state the way the sliders and fields do: in file units (deg or m)."""
+    shown = np.where(model.robot.is_revolute_variable, np.rad2deg(q), q)
+    rates = np.where(model.robot.is_revolute_variable, np.rad2deg(qd), qd)
+    accs = np.where(model.robot.is_revolute_variable, np.rad2deg(qdd), qdd)
+    for k in range(model.robot.dof):
+        model.set_variable(k, shown[k])
+        model.set_rate(k, rates[k], accs[k])
+
+
+@pytest.mark.parametrize("name", BUNDLED)
+def test_readouts_are_cbkits_kinematics_and_both_formulations(name):
+    model = AppModel(name)
+    robot = cbkit.load_robot(name)
+    assert model.robot == robot
+    q, qd, qdd = random_states(robot, 4, seed=22)
+    for s in range(4):
+        _move_to(model, q[s], qd[s], qdd[s])
+        out = model.readouts()
+        np.testing.assert_allclose(out.q, q[s], rtol=1e-13, atol=1e-15)  # deg -> rad and back
+        k = cbkit.forward_kinematics(robot, q[s], qd[s], qdd[s])
+        np.testing.assert_allclose(out.position, k.positions[-1], rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(out.velocity, k.velocities[-1], rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(out.acceleration, k.accelerations[-1], rtol=1e-12, atol=1e-12)
+        for f in ("exact", "thesis"):
+            d = cbkit.inverse_dynamics(robot, q[s], qd[s], qdd[s], formulation=f)
+            got = getattr(out, f)
+            np.testing.assert_allclose(got.tau, d.tau, rtol=1e-11, atol=1e-9)
+            np.testing.assert_allclose(got.forces, d.forces, rtol=1e-11, atol=1e-9)
+            np.testing.assert_allclose(got.moments, d.moments, rtol=1e-11, atol=1e-9)
+        # the bars show two different things: the thesis formulation is not the exact one
+        assert not np.allclose(out.exact.tau, out.thesis.tau)
+
+
+def test_sliders_stay_within_the_limits_and_default_to_the_thesis_unity():
+    model = AppModel("cincinnati_t3")
+    assert np.array_equal(model.q, model.robot.home)
+    assert np.array_equal(model.qd, np.ones(6)) and np.array_equal(model.qdd, np.ones(6))
+    model.set_variable(2, 30.0)  # theta3's limits are [-150, 0] deg
+    assert model.q[2] == model.robot.limits[2, 1] == 0.0
+    model.set_variable(2, -400.0)
+    assert model.q[2] == model.robot.limits[2, 0] == pytest.approx(math.radians(-150.0))
+    model.set_variable(0, 12.5)
+    assert model.q[0] == math.radians(12.5)
+    model.set_rate(1, 90.0, -45.0)
+    assert (model.qd[1], model.qdd[1]) == (math.radians(90.0), math.radians(-45.0))
+
+
+def test_scene_is_the_drawing_of_cbkit_draw():
+    model = AppModel("unimate_2000")
+    q, _, _ = random_states(model.robot, 1, seed=3)
+    _move_to(model, q[0], np.zeros(model.robot.dof), np.zeros(model.robot.dof))
+    sc = model.scene()
+    k = cbkit.forward_kinematics(model.robot, q[0])
+    np.testing.assert_allclose(sc.frames, k.frames, atol=1e-12)
+    np.testing.assert_allclose(sc.coms, k.com_positions, atol=1e-12)
+    np.testing.assert_allclose(sc.end_effector, k.positions[-1], atol=1e-12)
+    from cbkit.drawing import link_polyline
+
+    for mine, theirs in zip(sc.links, link_polyline(model.robot, k.frames)):
+        np.testing.assert_allclose(mine, theirs, atol=1e-12)
+
+
+def test_trajectory_runs_one_joint_through_its_range_the_others_held():
+    model = AppModel("cincinnati_t3")
+    tr = model.trajectory("theta3", steps=7)
+    robot = model.robot
+    lo, hi = robot.limits[2]
+    assert tr.values[0] == lo and tr.values[-1] == hi
+    for s in range(7):  # state by state, by hand
+        q = robot.home.copy()
+        q[2] = lo + (hi - lo) * s / 6
+        k = cbkit.forward_kinematics(robot, q, np.ones(6), np.ones(6))
+        np.testing.assert_allclose(tr.positions[s], k.positions[-1], atol=1e-12)
+        np.testing.assert_allclose(tr.velocities[s], k.velocities[-1], atol=1e-12)
+        np.testing.assert_allclose(tr.accelerations[s], k.accelerations[-1], atol=1e-12)
+
+
+def test_sweep_is_the_dynamic_sweep_of_both_formulations():
+    model = AppModel("bendix_aa_cnc")
+    sweeps = model.sweep(steps=9)
+    for f in ("thesis", "exact"):
+        ref = cbkit.dynamic_sweep(model.robot, steps=9, formulation=f)
+        assert sweeps[f].variable == ref.variable
+        np.testing.assert_allclose(sweeps[f].dynamics.tau, ref.dynamics.tau, rtol=1e-12, atol=1e-9)
+
+
+# ----------------------------------------------------------------------------- the table
+
+
+def test_an_edited_c_b_parameter_is_the_robot_built_by_hand():
+    model = AppModel("cincinnati_t3")
+    original = model.robot
+    assert model.set_field(2, "r", "1.2") is True
+    hand = dataclasses.replace(original, joints=tuple(dataclasses.replace(j, r=1.2) if i == 1 else j
+                                                     for i, j in enumerate(original.joints)))
+    assert model.robot == hand
+    k = cbkit.forward_kinematics(hand, model.q, model.qd, model.qdd)
+    np.testing.assert_allclose(model.readouts().position, k.positions[-1], atol=1e-12)
+    np.testing.assert_allclose(model.scene().frames, cbkit.forward_kinematics(hand, model.q).frames, atol=1e-12)
+    assert not np.allclose(model.readouts().position,
+                           cbkit.forward_kinematics(original, model.q).positions[-1])  # the drawing moved
+    # an angle field is in degrees, as in the robot file
+    assert model.set_field(4, "alpha", "-90") is True
+    assert model.robot.joints[3].alpha == math.radians(-90.0)
+
+
+def test_an_invalid_mass_shows_its_message_and_keeps_the_last_valid_robot():
+    model = AppModel("cincinnati_t3")
+    before = model.robot
+    assert model.set_field(2, "mass", "-3") is False
+    assert "must be >= 0" in model.errors[(2, "mass")]
+    assert model.robot == before  # the drawing and readouts keep the last valid robot
+    assert model.document["joints"][1]["mass"] == -3.0  # what was typed is kept
+    assert model.field_text(2, "mass") == "-3"
+    assert model.set_field(2, "mass", "heavy") is False
+    assert "must be a number" in model.errors[(2, "mass")]
+    with pytest.raises(RobotFileError, match="joint 2, key 'mass'"):
+        model.save("never-written.toml")
+    assert model.set_field(2, "mass", "7.5") is True
+    assert model.errors == {}
+    assert model.robot.links[1].mass == 7.5
+    d = cbkit.inverse_dynamics(model.robot, model.q, model.qd, model.qdd)
+    np.testing.assert_allclose(model.readouts().exact.tau, d.tau, rtol=1e-12)
+    assert not np.allclose(d.tau, cbkit.inverse_dynamics(before, model.q, model.qd, model.qdd).tau)
+
+
+JUNK = ["", "  ", "abc", "nan", "inf", "-inf", "1e400", "-1", "0", "[1, 2", "1,2,3,4,5,6,7", "0x10", "1;2",
+        "[]", "1e-400", "--5", "\u00e9", "'1'", "1e308"]
+
+
+@pytest.mark.parametrize("name", ["cincinnati_t3", "space_shuttle_rms"])
+def test_no_text_in_any_field_raises(name):
+    """A bad table never crashes: every field, every junk text: a bool and messages."""
+    rng = np.random.default_rng(5)
+    model = AppModel(name)
+    fields = [(None, k) for k in ("name", "gravity", "payload")]
+    fields += [(i, k) for i, e in enumerate(model.document["joints"], 1) for k in e if k != "type"]
+    for joint, key in fields:
+        keep = model.field_text(joint, key)
+        for text in rng.permutation(JUNK)[:8]:
+            ok = model.set_field(joint, key, str(text))
+            assert isinstance(ok, bool)
+            if not ok:
+                assert model.errors, (joint, key, text)
+            model.readouts()  # the last valid robot still answers
+        assert model.set_field(joint, key, keep) is True, (joint, key, model.errors)
+    assert model.robot == cbkit.load_robot(name)
+
+
+def test_joint_type_and_rows():
+    model = AppModel("ibm_7576_scara")
+    dof = model.robot.dof
+    assert model.set_joint_type(2, "S") is True, model.errors
+    assert model.robot.joints[1].type is cbkit.JointType.S and model.robot.dof == dof + 1
+    assert "a" in model.document["joints"][1] and "h" not in model.document["joints"][1]
+    assert model.set_joint_type(2, "R") is True, model.errors
+    assert model.robot.dof == dof
+    assert model.add_joint() is True and model.robot.n == 5 and len(model.q) == model.robot.dof
+    assert model.remove_joint(5) is True and model.robot.n == 4
+
+
+def test_parse_field_keeps_what_is_not_a_number():
+    assert parse_field("mass", " 2.5 ") == 2.5
+    assert parse_field("inertia", "[1, 2 3;4 5 6]") == [1, 2, 3, 4, 5, 6]
+    assert parse_field("mass", "two") == "two"
+    assert parse_field("mu", "") is None
+    assert parse_field("name", " T3 ") == "T3"
+
+
+# ----------------------------------------------------------------------------- cross-check
+
+
+@pytest.mark.parametrize("name", BUNDLED)
+def test_cross_check_is_pinocchio_beside_cbkit(name):
+    from cbkit.validation.pinocchio_ref import PinocchioReference
+    import pinocchio as pin
+
+    model = AppModel(name)
+    q, qd, qdd = random_states(model.robot, 1, seed=11)
+    _move_to(model, q[0], qd[0], qdd[0])
+    c = model.cross_check(engines=("pinocchio",))
+    assert c.agree, c.badge
+    assert c.badge.startswith("agree (pinocchio")
+    ref = PinocchioReference(model.robot)
+    np.testing.assert_allclose(c.tau["pinocchio"], ref.rnea(model.q, model.qd, model.qdd), rtol=1e-12, atol=1e-9)
+    np.testing.assert_allclose(c.tau["cbkit"], ref.rnea(model.q, model.qd, model.qdd), rtol=1e-9, atol=1e-8)
+    M = pin.crba(ref.model, ref.data, ref.to_pin(model.q))
+    M = np.triu(M) + np.triu(M, 1).T
+    np.testing.assert_allclose(c.mass_matrix["pinocchio"], M[np.ix_(ref.index, ref.index)], rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(c.mass_matrix["cbkit"], M[np.ix_(ref.index, ref.index)], rtol=1e-9, atol=1e-9)
+
+
+def test_the_badge_says_disagree_beyond_tolerance():
+    tol = {"tau": 1e-9, "mass_matrix": 1e-9}
+    ok = CrossCheck({}, {}, {"pinocchio": {"tau": 1e-14, "mass_matrix": 2e-15}}, {}, (), tol)
+    assert ok.agree and ok.badge == "agree (pinocchio; largest error 1.0e-14)"
+    bad = CrossCheck({}, {}, {"mujoco": {"tau": 3e-6, "mass_matrix": 0.0}}, {}, ("limits at theta2: ...",), tol)
+    assert not bad.agree and bad.badge == "disagree: limits at theta2: ..."
+    none = CrossCheck({}, {}, {}, {"drake": "not installed"}, (), tol)
+    assert not none.agree and "drake: not installed" in none.badge
+
+
+# ----------------------------------------------------------------------------- files
+
+
+def test_save_is_atomic_marked_and_reads_back(tmp_path):
+    model = AppModel("unimate_2000")
+    model.set_field(3, "r", "0.25")
+    path = model.save(tmp_path / "u.toml")
+    assert path.read_text().startswith(ROBOT_FILE_MARK)
+    assert cbkit.load_robot(path) == model.robot
+    model.set_field(3, "r", "0.3")
+    model.save(path)  # the app's own file: replaced without asking
+    assert cbkit.load_robot(path).joints[2].r == 0.3
+    assert [p.name for p in tmp_path.iterdir()] == ["u.toml"]  # no temporary file left
+    back = AppModel(str(path))
+    assert back.robot == model.robot and back.source == path
+
+
+def test_never_over_a_file_cbkit_did_not_write_without_asking(tmp_path):
+    model = AppModel("cincinnati_t3")
+    mine = tmp_path / "mine.toml"
+    mine.write_text("# my notes\n")
+    with pytest.raises(ReplaceRefused):
+        model.save(mine)
+    assert mine.read_text() == "# my notes\n"
+    urdf = tmp_path / "mine.urdf"
+    urdf.write_text("<robot name='x'/>")
+    with pytest.raises(ReplaceRefused):
+        model.export_urdf(urdf)
+    assert urdf.read_text() == "<robot name='x'/>"
+    model.save(mine, replace=True)  # the user said yes
+    assert cbkit.load_robot(mine) == model.robot
+    model.export_urdf(urdf, replace=True)
+    model.export_urdf(urdf)  # now it is cbkit's: no question
+    from cbkit.converters.urdf import frame_link_name
+
+    back = AppModel()
+    back.load(urdf, tip_link=frame_link_name(model.robot.n + 1))
+    assert back.robot.dof == model.robot.dof
+
+
+def test_outputs_figures_and_tables(tmp_path):
+    model = AppModel("cincinnati_t3")
+    files = model.write_outputs(tmp_path / "out", formats=("png",))
+    names = {p.name for p in files}
+    assert all(p.exists() and p.stat().st_size > 0 for p in files)
+    assert "Cincinnati_Milacron_T3_pose.png" in names and "Cincinnati_Milacron_T3_curves.csv" in names
+    with open(tmp_path / "out" / "Cincinnati_Milacron_T3_sweep_theta3_thesis.csv") as fh:
+        rows = list(csv.reader(fh))
+    ref = cbkit.dynamic_sweep(model.robot, formulation="thesis")
+    tau = np.array([[float(v) for v in r[-6:]] for r in rows[1:]])
+    np.testing.assert_allclose(tau, ref.dynamics.tau, rtol=1e-12)
+    (tmp_path / "file").write_text("x")
+    with pytest.raises(cbkit.CBKitError, match="not a folder"):
+        model.write_outputs(tmp_path / "file")
+
+
+def test_uploads_go_through_the_strict_parsers(tmp_path):
+    model = AppModel()
+    text = cbkit.robot_to_toml(cbkit.load_robot("bendix_aa_cnc")).replace("mass = 1", "mass = -1", 1)
+    with pytest.raises(RobotFileError, match="up.toml: .*key 'mass'"):
+        model.load_text(text, "up.toml")
+    assert model.robot == cbkit.load_robot("cincinnati_t3")  # unchanged
+    from cbkit.converters.urdf import frame_link_name
+
+    urdf = cbkit.to_urdf(cbkit.load_robot("ibm_7576_scara"))
+    with pytest.raises(cbkit.CBKitError, match="tree branches"):
+        model.load_text(urdf, "u.urdf")
+    model.load_text(urdf, "u.urdf", tip_link=frame_link_name(cbkit.load_robot("ibm_7576_scara").n + 1))
+    assert model.robot.dof == 4
+    with pytest.raises(cbkit.CBKitError):
+        model.load_text("<robot", "broken.urdf")
+
+
+def test_cli_app_bad_input_is_one_line():
+    r = cli(["app", "no_such_robot", "--no-browser"])
+    assert r.returncode == 2 and r.stderr.count("\n") == 1 and "no_such_robot" in r.stderr
+    r = cli(["app", "--port", "70000", "--no-browser"])
+    assert r.returncode == 2 and "--port must be from 0 to 65535" in r.stderr
