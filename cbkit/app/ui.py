@@ -43,6 +43,11 @@ def _vec(x) -> str:
     return "(" + ", ".join(f"{v:.6g}" for v in x) + ")"
 
 
+def _rgb(color, segments: np.ndarray) -> np.ndarray:
+    """One colour for every segment end, shape (N, 2, 3), uint8."""
+    return np.broadcast_to(np.array(color, dtype=np.uint8), segments.shape).copy()
+
+
 def _wxyz(R: np.ndarray) -> np.ndarray:
     import viser.transforms as tf
 
@@ -72,6 +77,9 @@ class App:
         self._pending = None  # a replace that waits for the user's answer
         self._form: list = []
         self._motion: list = []
+        self._nodes: dict = {}
+        self.server.scene.configure_default_lights(cast_shadow=False)
+        self.server.scene.configure_environment_map(None)
         self._build()
         self._robot_changed()
 
@@ -173,6 +181,7 @@ class App:
         form, the sliders and every view."""
         self._build_form()
         self._build_motion()
+        self._clear_scene()
         self._aim_camera()
         self._update_live()
         self._refresh_kinematics()
@@ -354,18 +363,41 @@ class App:
             block("|M_i| joint moment about J_i", joints, np.linalg.norm(out.exact.moments, axis=-1),
                   np.linalg.norm(out.thesis.moments, axis=-1), ["N m"] * r.n)])
 
+    def _node(self, name: str, make, **props):
+        """A scene node, created once and then updated in place (a few numbers to the
+        browser, not a new object): ``make(**props)`` when it is new or its shape
+        changed, else only the changed props are set."""
+        handle = self._nodes.get(name)
+        if handle is not None:
+            shapes = {k: np.shape(v) for k, v in props.items() if isinstance(v, np.ndarray)}
+            if all(np.shape(getattr(handle, k)) == shp for k, shp in shapes.items()):
+                for key, value in props.items():
+                    setattr(handle, key, value)
+                return handle
+            handle.remove()
+        handle = self._nodes[name] = make(name, **props)
+        return handle
+
+    def _clear_scene(self) -> None:
+        for handle in self._nodes.values():
+            handle.remove()
+        self._nodes.clear()
+
     def _draw_scene(self) -> None:
         scene = self.server.scene
         sc = self.model.scene()
         size = sc.size
+        span = size / 0.12
         segs = []
         for line in sc.links:
             segs += [np.stack([line[j], line[j + 1]]) for j in range(len(line) - 1)]
-        span = size / 0.12
-        scene.add_line_segments("/robot/links", np.array(segs), (70, 70, 70), thickness=0.012 * span)
+        node = self._node
+        segs = np.array(segs, dtype=np.float32)
+        node("/robot/links", scene.add_line_segments, points=segs, colors=_rgb((70, 70, 70), segs),
+             thickness=0.012 * span)
         F = sc.frames
-        scene.add_batched_axes("/robot/frames", _wxyz(F[:, :3, :3]), F[:, :3, 3], axes_length=size,
-                               axes_radius=0.04 * size)
+        node("/robot/frames", scene.add_batched_axes, batched_wxyzs=_wxyz(F[:, :3, :3]).astype(np.float32),
+             batched_positions=F[:, :3, 3].astype(np.float32), axes_length=size, axes_radius=0.04 * size)
         axes, colors = [], []
         for i, t in enumerate(sc.joint_types):
             if t in ("R", "P"):
@@ -373,28 +405,34 @@ class App:
                 axes.append(np.stack([o - 0.8 * size * z, o + 1.6 * size * z]))
                 colors.append((148, 103, 189) if t == "R" else (255, 127, 14))
         if axes:
-            scene.add_line_segments("/robot/joint_axes", np.array(axes), np.repeat(np.array(colors)[:, None], 2, 1),
-                                    thickness=0.03 * size)
-        scene.add_point_cloud("/robot/coms", sc.coms, (30, 30, 30), point_size=0.25 * size, point_shape="circle")
-        scene.add_icosphere("/robot/end_effector", radius=0.18 * size, color=(240, 200, 0),
-                            position=sc.end_effector)
+            node("/robot/joint_axes", scene.add_line_segments, points=np.array(axes, dtype=np.float32),
+                 colors=np.repeat(np.array(colors, dtype=np.uint8)[:, None], 2, 1), thickness=0.03 * size)
+        node("/robot/coms", scene.add_point_cloud, points=sc.coms.astype(np.float32),
+             colors=np.full((len(sc.coms), 3), 30, dtype=np.uint8), point_size=0.25 * size, point_shape="circle")
+        node("/robot/end_effector", scene.add_icosphere, radius=0.18 * size, color=(240, 200, 0),
+             position=sc.end_effector)
         for k in range(len(F)):
-            scene.add_label(f"/robot/labels/{k + 1}", str(k + 1), position=F[k, :3, 3] + 0.3 * size)
-        if self.kin_show.value and self.kin_var.value in self.model.robot.variable_names:
+            node(f"/robot/labels/{k + 1}", scene.add_label, text=str(k + 1), position=F[k, :3, 3] + 0.3 * size)
+        show = self.kin_show.value and self.kin_var.value in self.model.robot.variable_names
+        if show:
             tr = self.model.trajectory(self.kin_var.value)
             p = tr.positions
-            scene.add_line_segments("/trajectory/path", np.stack([p[:-1], p[1:]], axis=1), (40, 90, 200),
-                                    thickness=0.005 * span)
+            path = np.stack([p[:-1], p[1:]], axis=1).astype(np.float32)
+            node("/trajectory/path", scene.add_line_segments, points=path, colors=_rgb((40, 90, 200), path),
+                 thickness=0.005 * span, visible=True)
             every = slice(None, None, max(1, len(p) // 10))
             for name, vec, color in (("velocity", tr.velocities, (20, 160, 60)),
                                      ("acceleration", tr.accelerations, (200, 40, 40))):
                 big = max(float(np.linalg.norm(vec, axis=1).max()), 1e-12)
                 ends = p[every] + vec[every] * (1.5 * size / big)
-                scene.add_line_segments(f"/trajectory/{name}", np.stack([p[every], ends], axis=1), color,
-                                        thickness=0.003 * span)
+                arrows = np.stack([p[every], ends], axis=1).astype(np.float32)
+                node(f"/trajectory/{name}", scene.add_line_segments, points=arrows, colors=_rgb(color, arrows),
+                     thickness=0.003 * span, visible=True)
         else:
             for name in ("path", "velocity", "acceleration"):
-                scene.add_line_segments(f"/trajectory/{name}", np.zeros((1, 2, 3)), (0, 0, 0), visible=False)
+                if f"/trajectory/{name}" in self._nodes:
+                    self._nodes[f"/trajectory/{name}"].visible = False
+        self.server.flush()
 
     # ---------------------------------------------------------------- analysis screens
     def _refresh_kinematics(self) -> None:

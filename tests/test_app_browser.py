@@ -1,0 +1,220 @@
+"""``cbkit app`` in a real browser: headless Chromium (Debian's ``chromium``) driven by
+Playwright opens the served app, moves sliders, edits the table, saves and loads, and
+reads the page. The readouts carry their values (full precision, JSON) in a data
+attribute of ``#cbkit-readouts``; they are checked against ``cbkit.forward_kinematics``
+and ``cbkit.inverse_dynamics`` called here directly. The slider-to-readout latency on
+the T3 is measured in the page and printed (never asserted: speed is not a test)."""
+
+from __future__ import annotations
+
+import io
+import json
+import math
+import shutil
+
+import numpy as np
+import pytest
+
+import cbkit
+
+CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+pytestmark = pytest.mark.skipif(CHROMIUM is None, reason="no Chromium installed (apt-get install chromium)")
+sync_api = pytest.importorskip("playwright.sync_api", reason="playwright is not installed (the test extra)")
+pytest.importorskip("viser", reason="the app extra (viser) is not installed")
+
+ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+        "--disable-background-networking", "--disable-component-update", "--disable-sync"]
+WAIT = 30_000  # ms: a first load compiles nothing, but the machine is shared
+
+
+@pytest.fixture(scope="module")
+def served():
+    from cbkit.app.model import AppModel
+    from cbkit.app.ui import App
+
+    app = App(AppModel("cincinnati_t3"), port=0)  # 127.0.0.1, any free port
+    yield app
+    app.stop()
+
+
+@pytest.fixture(scope="module")
+def page(served):
+    with sync_api.sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=CHROMIUM, args=ARGS)
+        pg = browser.new_page(viewport={"width": 1500, "height": 950})
+        pg.set_default_timeout(WAIT)
+        pg.goto(served.url)
+        pg.get_by_role("tab", name="Robot").wait_for()
+        yield pg
+        browser.close()
+
+
+def field(page, label: str, nth: int = 0):
+    """The text input of a labelled control (viser's labels name no input id): the
+    nearest block around the label that holds an input."""
+    return page.locator(f"xpath=//label[normalize-space()='{label}']/ancestor::div[.//input][1]//input").nth(nth)
+
+
+def tab(page, name: str) -> None:
+    page.get_by_role("tab", name=name).click()
+
+
+def readouts(page) -> dict:
+    tab(page, "Motion")
+    page.locator("#cbkit-readouts").wait_for(state="attached")
+    return json.loads(page.locator("#cbkit-readouts").get_attribute("data-values"))
+
+
+def wait_update(page, after: int) -> dict:
+    page.wait_for_function("u => { const e = document.querySelector('#cbkit-readouts');"
+                           " return e && JSON.parse(e.dataset.values).update > u; }", arg=after)
+    return readouts(page)
+
+
+def load(page, spec: str, robot_name: str) -> dict:
+    """Load through the page's Robot tab (a bundled name or a path) and wait for the
+    readouts of the new robot."""
+    previous = readouts(page)["update"]
+    tab(page, "Robot")
+    field(page, "Robot file or URDF").fill(spec)
+    page.get_by_role("button", name="Load file").click()
+    data = wait_update(page, previous)
+    assert data["robot"] == robot_name
+    return data
+
+
+def check_against_cbkit(robot, data) -> None:
+    q, qd, qdd = (np.array(data[k]) for k in ("q", "qd", "qdd"))
+    k = cbkit.forward_kinematics(robot, q, qd, qdd)
+    np.testing.assert_allclose(data["position"], k.positions[-1], rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(data["velocity"], k.velocities[-1], rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(data["acceleration"], k.accelerations[-1], rtol=1e-12, atol=1e-12)
+    for f in ("exact", "thesis"):
+        d = cbkit.inverse_dynamics(robot, q, qd, qdd, formulation=f)
+        np.testing.assert_allclose(data[f"tau_{f}"], d.tau, rtol=1e-11, atol=1e-9)
+
+
+def press_slider(page, k: int, key: str) -> None:
+    page.locator("[role=slider]").nth(k).focus()
+    page.keyboard.press(key)
+
+
+@pytest.mark.parametrize("name", cbkit.bundled_robots())
+def test_each_thesis_robot_slider_moves_the_readouts(page, name):
+    robot = cbkit.load_robot(name)
+    before = load(page, name, robot.name)
+    check_against_cbkit(robot, before)
+    k = int(np.random.default_rng(len(name)).integers(robot.dof))
+    thumb = page.locator("[role=slider]").nth(k)
+    at_top = float(thumb.get_attribute("aria-valuenow")) >= float(thumb.get_attribute("aria-valuemax")) - 1e-9
+    press_slider(page, k, "ArrowLeft" if at_top else "ArrowRight")
+    after = wait_update(page, before["update"])
+    step = math.radians(0.1) if robot.is_revolute_variable[k] else (robot.limits[k, 1] - robot.limits[k, 0]) / 1000
+    moved = np.array(after["q"]) - np.array(before["q"])
+    assert moved[k] == pytest.approx(-step if at_top else step, rel=1e-6)
+    assert np.all(np.delete(moved, k) == 0)
+    check_against_cbkit(robot, after)
+
+
+def test_slider_to_readout_latency_on_the_t3(page):
+    """Keydown on a slider thumb to the new readouts in the page, measured in the page
+    (a MutationObserver), 30 moves; printed, not asserted."""
+    data = load(page, "cincinnati_t3", "Cincinnati Milacron T3")
+    page.evaluate("""() => {
+        window.__lat = []; window.__t0 = null;
+        const seen = () => { const e = document.querySelector('#cbkit-readouts');
+            return e ? JSON.parse(e.dataset.values).update : -1; };
+        window.__last = seen();
+        new MutationObserver(() => { const u = seen();
+            if (u !== window.__last) { window.__last = u;
+                if (window.__t0 !== null) { window.__lat.push(performance.now() - window.__t0); window.__t0 = null; } } })
+            .observe(document.body, {subtree: true, childList: true, attributes: true, characterData: true});
+        document.addEventListener('keydown', () => { window.__t0 = performance.now(); }, true);
+    }""")
+    robot = cbkit.load_robot("cincinnati_t3")
+    for i in range(30):
+        press_slider(page, 1, "ArrowRight" if i % 2 == 0 else "ArrowLeft")  # theta2, back and forth
+        data = wait_update(page, data["update"])
+    check_against_cbkit(robot, data)
+    lat = np.array(page.evaluate("window.__lat"))
+    assert len(lat) == 30 and np.all(lat > 0)
+    print(f"\nslider-to-readout latency, T3, {len(lat)} moves: mean {lat.mean():.1f} ms, RMS "
+          f"{np.sqrt((lat ** 2).mean()):.1f} ms, median {np.median(lat):.1f} ms, max {lat.max():.1f} ms")
+
+
+def _canvas(page) -> np.ndarray:
+    from PIL import Image
+
+    png = page.screenshot()
+    img = np.asarray(Image.open(io.BytesIO(png)).convert("RGB"), dtype=int)
+    return img[150:, : int(img.shape[1] * 0.72)]  # the 3-D view, not the control panel over it, nor the toasts
+
+
+def test_editing_a_c_b_parameter_changes_the_drawing(page):
+    import dataclasses
+
+    before = load(page, "cincinnati_t3", "Cincinnati Milacron T3")
+    tab(page, "Robot")
+    page.wait_for_timeout(1000)  # the view settles (camera, first frames)
+    shot = _canvas(page)
+    page.wait_for_timeout(500)
+    still = int((np.abs(_canvas(page) - shot).max(axis=2) > 40).sum())  # nothing edited: the control
+    field(page, "h [m]").fill("2.0")  # joint 1's h: 1.5 -> 2.0 m
+    after = wait_update(page, before["update"])
+    tab(page, "Robot")
+    page.wait_for_timeout(500)
+    changed = int((np.abs(_canvas(page) - shot).max(axis=2) > 40).sum())
+    assert changed > 500 and changed > 10 * still, (changed, still)
+    t3 = cbkit.load_robot("cincinnati_t3")
+    hand = dataclasses.replace(t3, joints=(dataclasses.replace(t3.joints[0], h=2.0),) + t3.joints[1:])
+    check_against_cbkit(hand, after)
+    assert after["position"][2] == pytest.approx(before["position"][2] + 0.5, abs=1e-12)  # h_1 is along the base Z
+
+
+def test_an_invalid_mass_shows_its_error_beside_the_field_and_the_server_lives_on(page):
+    before = load(page, "cincinnati_t3", "Cincinnati Milacron T3")
+    tab(page, "Robot")
+    field(page, "mass [kg]").fill("-2")
+    message = page.get_by_text("must be >= 0, got -2.0")
+    message.wait_for()
+    assert message.is_visible()
+    field(page, "mass [kg]").fill("lots")
+    page.get_by_text("must be a number, got str 'lots'").wait_for()
+    tab(page, "Motion")
+    press_slider(page, 0, "ArrowRight")  # the server still answers, with the last valid robot
+    after = wait_update(page, before["update"])
+    check_against_cbkit(cbkit.load_robot("cincinnati_t3"), after)
+    tab(page, "Robot")
+    field(page, "mass [kg]").fill("1.4")
+    page.get_by_text("must be a number").wait_for(state="hidden")
+
+
+def test_save_a_robot_file_and_load_it_back(page, tmp_path):
+    import dataclasses
+
+    load(page, "cincinnati_t3", "Cincinnati Milacron T3")
+    tab(page, "Robot")
+    field(page, "r [m]").fill("0.25")  # joint 1's r: 0 -> 0.25 m
+    target = tmp_path / "t3_edited.toml"
+    tab(page, "Output")
+    field(page, "Robot file to write (.toml)").fill(str(target))
+    page.get_by_role("button", name="Save robot file").click()
+    page.get_by_text("Wrote the robot file").wait_for()
+    t3 = cbkit.load_robot("cincinnati_t3")
+    hand = dataclasses.replace(t3, joints=(dataclasses.replace(t3.joints[0], r=0.25),) + t3.joints[1:])
+    assert cbkit.load_robot(target) == hand
+    # a file cbkit did not write: the page asks, and Cancel leaves it alone
+    theirs = tmp_path / "theirs.toml"
+    theirs.write_text("# not cbkit's\n")
+    field(page, "Robot file to write (.toml)").fill(str(theirs))
+    page.get_by_role("button", name="Save robot file").click()
+    page.get_by_text("Replace a file cbkit did not write?").wait_for()
+    page.get_by_role("button", name="Cancel").click()
+    page.get_by_text("Not written (cancelled).").wait_for()
+    assert theirs.read_text() == "# not cbkit's\n"
+    # back to the bundled T3, then the saved file
+    original = load(page, "cincinnati_t3", "Cincinnati Milacron T3")
+    check_against_cbkit(t3, original)
+    back = load(page, str(target), hand.name)
+    check_against_cbkit(hand, back)
+    assert back["position"] != original["position"]
