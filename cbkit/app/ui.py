@@ -31,6 +31,10 @@ __all__ = ["App", "serve"]
 _UNITS = {"theta": "deg", "h": "m", "r": "m", "a": "m", "phi": "deg", "alpha": "deg", "beta": "deg",
           "limits": "deg, or m for P", "phi_limits": "deg", "mass": "kg", "mu": "0..1", "com": "m, body frame",
           "inertia": "kg m^2: Ixx Iyy Izz Ixy Iyz Ixz", "gravity": "m/s^2", "payload": "kg", "name": ""}
+#: the panels of the thesis' force and moment figures (a-d), and tau
+_PANELS = {"force x (a)": ("forces", 0), "force y (b)": ("forces", 1), "force z (c)": ("forces", 2),
+           "force resultant (d)": ("forces", None), "moment x (a)": ("moments", 0), "moment y (b)": ("moments", 1),
+           "moment z (c)": ("moments", 2), "moment resultant (d)": ("moments", None), "tau": ("tau", None)}
 _JOINT_COLORS = ["#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f",
                  "#bcbd22", "#17becf"]
 
@@ -119,9 +123,11 @@ class App:
             self.kin_show = gui.add_checkbox("Trajectory in the 3-D view", True)
             self.kin_var.on_update(lambda _: self._refresh_kinematics())
             self.kin_show.on_update(lambda _: self._update_live())
+            self.kin_plane = gui.add_dropdown("2-D projection", ["XZ", "YZ", "XY"])
+            self.kin_plane.on_update(lambda _: self._refresh_kinematics())
             gui.add_button("Redraw the plots at the current pose").on_click(lambda _: self._refresh_kinematics())
-            self.kin_plot = gui.add_plotly(self._empty_figure(), aspect=1.6)
-            self.kin_rates = gui.add_plotly(self._empty_figure(), aspect=1.3)
+            self.kin_plot = gui.add_plotly(self._empty_figure(), aspect=1.0)
+            self.kin_rates = gui.add_plotly(self._empty_figure(), aspect=1.1)
             self.spaces_space = gui.add_dropdown("Kinematic space (thesis curve table)",
                                                  ["workspace", "velocity", "acceleration"])
             self.spaces_space.on_update(lambda _: self._refresh_spaces())
@@ -130,8 +136,10 @@ class App:
             self.dyn_var = gui.add_dropdown("Swept variable", ["theta1"])
             self.dyn_steps = gui.add_number("Steps", 61, min=2, max=2001, step=1)
             gui.add_button("Solve the sweep").on_click(lambda _: self._refresh_dynamics())
+            self.dyn_panel = gui.add_dropdown("Panel", list(_PANELS))
+            self.dyn_panel.on_update(lambda _: self._plot_dynamics())
             self.dyn_msg = gui.add_markdown("")
-            self.dyn_plot = gui.add_plotly(self._empty_figure(), aspect=0.9)
+            self.dyn_plot = gui.add_plotly(self._empty_figure(), aspect=0.95)
         with tabs.add_tab("Validate"):
             self.val_live = gui.add_checkbox("Live (at every change of the state)", True)
             gui.add_button("Check now").on_click(lambda _: self._refresh_validation(force=True))
@@ -437,7 +445,6 @@ class App:
     # ---------------------------------------------------------------- analysis screens
     def _refresh_kinematics(self) -> None:
         import plotly.graph_objects as go
-        from plotly.subplots import make_subplots
 
         with self.lock:
             r = self.model.robot
@@ -448,25 +455,40 @@ class App:
         k = r.variable_names.index(tr.variable)
         x = np.rad2deg(tr.values) if r.is_revolute_variable[k] else tr.values
         xl = f"{tr.variable} [{'deg' if r.is_revolute_variable[k] else 'm'}]"
-        fig = make_subplots(rows=1, cols=3, subplot_titles=("XZ", "YZ", "XY"))
-        p = tr.positions
-        for c, (a, b) in enumerate(((0, 2), (1, 2), (0, 1)), start=1):
-            fig.add_trace(go.Scatter(x=p[:, a], y=p[:, b], mode="lines+markers", marker=dict(size=3),
-                                     customdata=x, hovertemplate=f"{xl} %{{customdata:.4g}}<br>%{{x:.4g}}, %{{y:.4g}} m",
-                                     showlegend=False, line=dict(color="#2860a0")), row=1, col=c)
-            fig.update_xaxes(title_text="XYZ"[a] + " [m]", row=1, col=c)
-            fig.update_yaxes(title_text="XYZ"[b] + " [m]", scaleanchor=f"x{c if c > 1 else ''}", row=1, col=c)
-        fig.update_layout(title=f"End-effector trajectory, {tr.variable} through its range", height=330,
-                          margin=dict(l=40, r=10, t=60, b=40))
+        plane = self.kin_plane.value
+        a, b = "XYZ".index(plane[0]), "XYZ".index(plane[1])
+        p, v, acc = tr.positions, tr.velocities, tr.accelerations
+        hover = np.column_stack([x, np.linalg.norm(v, axis=1), np.linalg.norm(acc, axis=1)])
+        fig = go.Figure()
+        fig.add_trace(go.Scatter(x=p[:, a], y=p[:, b], mode="lines+markers", marker=dict(size=4), name="path",
+                                 customdata=hover, line=dict(color="#2860a0"),
+                                 hovertemplate=(f"{xl} %{{customdata[0]:.4g}}<br>{plane[0]} %{{x:.4g}} m, {plane[1]} "
+                                                "%{y:.4g} m<br>|v| %{customdata[1]:.4g} m/s<br>|a| %{customdata[2]:.4g} "
+                                                "m/s^2<extra></extra>")))
+        span = max(float(np.ptp(p[:, [a, b]], axis=0).max()), 1e-9)
+        every = slice(None, None, max(1, len(p) // 10))
+        for name, vec, color in (("velocity", v, "#2ca02c"), ("acceleration", acc, "#d62728")):
+            big = max(float(np.linalg.norm(vec[:, [a, b]], axis=1).max()), 1e-12)
+            ends = p[every] + vec[every] * (0.15 * span / big)
+            xs, ys = [], []
+            for s0, s1 in zip(p[every], ends):
+                xs += [s0[a], s1[a], None]
+                ys += [s0[b], s1[b], None]
+            fig.add_trace(go.Scatter(x=xs, y=ys, mode="lines", name=f"{name} (scaled)", line=dict(color=color),
+                                     hoverinfo="skip"))
+        fig.update_layout(title=f"End effector, {tr.variable} through its range: {plane}", margin=dict(l=50, r=10, t=50, b=40),
+                          legend=dict(orientation="h", y=-0.15), xaxis_title=f"{plane[0]} [m]", yaxis_title=f"{plane[1]} [m]")
+        fig.update_yaxes(scaleanchor="x")
         self.kin_plot.figure = fig
         fig2 = go.Figure()
-        for name, vec, dash in (("v", tr.velocities, "solid"), ("a", tr.accelerations, "dash")):
+        for name, vec, dash in (("v", v, "solid"), ("a", acc, "dash")):
             unit = "m/s" if name == "v" else "m/s^2"
             for c, comp in enumerate("xyz"):
                 fig2.add_trace(go.Scatter(x=x, y=vec[:, c], name=f"{name}{comp} [{unit}]",
                                           line=dict(dash=dash, color=["#d62728", "#2ca02c", "#1f77b4"][c])))
-        fig2.update_layout(title="End-effector velocity and acceleration (base frame)", xaxis_title=xl, height=330,
-                           margin=dict(l=40, r=10, t=50, b=40))
+        fig2.update_layout(title="Velocity and acceleration (base frame)", xaxis_title=xl,
+                           margin=dict(l=50, r=10, t=50, b=40), legend=dict(orientation="h", y=-0.2),
+                           hovermode="x unified")
         self.kin_rates.figure = fig2
 
     def _refresh_spaces(self) -> None:
@@ -502,37 +524,49 @@ class App:
         self.spaces_plot.figure = fig
 
     def _refresh_dynamics(self) -> None:
-        import plotly.graph_objects as go
-        from plotly.subplots import make_subplots
-
         with self.lock:
-            r = self.model.robot
             try:
-                sweeps = self.model.sweep(self.dyn_var.value, int(self.dyn_steps.value))
+                self._sweeps = self.model.sweep(self.dyn_var.value, int(self.dyn_steps.value))
             except CBKitError as exc:
+                self._sweeps = None
                 self.dyn_msg.content = f"**Not solved:** {html.escape(exc.one_line())}"
                 return
-        self.dyn_msg.content = (f"{sweeps['exact'].variable} from its lower to its upper limit, the others at the "
-                                "sweep pose, every rate and acceleration 1 (the thesis' unity). Solid: thesis "
-                                "formulation; dashed: exact.")
+        self.dyn_msg.content = (f"{self._sweeps['exact'].variable} from its lower to its upper limit, the others at "
+                                "the sweep pose, every rate and acceleration 1 (the thesis' unity). Solid: thesis "
+                                "formulation; dashed: exact. Hover for values.")
+        self._plot_dynamics()
+
+    def _plot_dynamics(self) -> None:
+        """One panel of the thesis' force or moment figure (or tau), both formulations."""
+        import plotly.graph_objects as go
+
+        sweeps = getattr(self, "_sweeps", None)
+        if not sweeps:
+            return
+        r = sweeps["exact"].robot
         first = sweeps["exact"]
         x = np.rad2deg(first.values) if first.is_angle else first.values
         xl = f"{first.variable} [{'deg' if first.is_angle else 'm'}]"
-        titles = [f"F{c} [N]" for c in ("x", "y", "z", "_res")] + [f"M{c} [N m]" for c in ("x", "y", "z", "_res")]
-        fig = make_subplots(rows=4, cols=2, subplot_titles=[titles[i // 2 + 4 * (i % 2)] for i in range(8)],
-                            vertical_spacing=0.07)
+        kind, comp = _PANELS[self.dyn_panel.value]
+        from cbkit.sweep import sweep_figure_numbers
+
+        number = dict(zip(("forces", "moments"), sweep_figure_numbers(r))).get(kind, "")
+        fig = go.Figure()
         for f, dash in (("thesis", "solid"), ("exact", "dash")):
             d = sweeps[f].dynamics
-            for col, arr in ((1, d.forces), (2, d.moments)):
-                for row in range(4):
-                    y = np.linalg.norm(arr, axis=-1) if row == 3 else arr[..., row]
-                    for i in range(r.n):
-                        fig.add_trace(go.Scatter(x=x, y=y[:, i], name=f"J{i + 1} {f}", legendgroup=f"J{i + 1}",
-                                                 showlegend=(row == 0 and col == 1),
-                                                 line=dict(dash=dash, color=_JOINT_COLORS[i % len(_JOINT_COLORS)],
-                                                           width=1.5)), row=row + 1, col=col)
-        fig.update_xaxes(title_text=xl, row=4)
-        fig.update_layout(height=900, margin=dict(l=40, r=10, t=40, b=40), hovermode="x unified")
+            if kind == "tau":
+                series = [(v, d.tau[:, k]) for k, v in enumerate(r.variable_names)]
+            else:
+                arr = getattr(d, kind)
+                y = np.linalg.norm(arr, axis=-1) if comp is None else arr[..., comp]
+                series = [(f"J{i + 1}", y[:, i]) for i in range(r.n)]
+            for i, (label, y) in enumerate(series):
+                fig.add_trace(go.Scatter(x=x, y=y, name=f"{label} {f}", legendgroup=label,
+                                         line=dict(dash=dash, width=1.6, color=_JOINT_COLORS[i % len(_JOINT_COLORS)])))
+        unit = {"forces": "N", "moments": "N m", "tau": "N m or N"}[kind]
+        title = f"{self.dyn_panel.value} [{unit}]" + (f", thesis figure {number}" if number else "")
+        fig.update_layout(title=title, xaxis_title=xl, margin=dict(l=50, r=10, t=50, b=40), hovermode="x unified",
+                          legend=dict(orientation="h", y=-0.18))
         self.dyn_plot.figure = fig
 
     def _refresh_validation(self, force: bool = False) -> None:
