@@ -147,6 +147,8 @@ class App:
         with tabs.add_tab("Output"):
             self.save_path = gui.add_text("Robot file to write (.toml)", "robot.toml")
             gui.add_button("Save robot file").on_click(lambda _: self._write("save", self.save_path.value))
+            self.autosave = gui.add_checkbox("Save every valid edit of the table there (as RaMIP saved typed data)",
+                                             False)
             self.urdf_path = gui.add_text("URDF to write", "robot.urdf")
             gui.add_button("Export URDF").on_click(lambda _: self._write("urdf", self.urdf_path.value))
             self.out_dir = gui.add_text("Folder for figures (PNG, SVG) and tables (CSV)", "cbkit-app-output")
@@ -251,16 +253,22 @@ class App:
                 if self.model.robot.dof != dof or key in ("limits", "phi_limits", "theta", "h", "phi", "name"):
                     self._build_motion()
                 self._update_live()
+                if self.autosave.value:
+                    self._write("save", self.save_path.value)
 
     def _edit_type(self, joint: int, jtype: str) -> None:
         with self.lock:
-            self.model.set_joint_type(joint, jtype)
+            ok = self.model.set_joint_type(joint, jtype)
             self._robot_changed()
+            if ok and self.autosave.value:
+                self._write("save", self.save_path.value)
 
     def _edit_rows(self, what: str, joint: int) -> None:
         with self.lock:
-            self.model.add_joint() if what == "add" else self.model.remove_joint(joint)
+            ok = self.model.add_joint() if what == "add" else self.model.remove_joint(joint)
             self._robot_changed()
+            if ok and self.autosave.value:
+                self._write("save", self.save_path.value)
 
     def _show_errors(self) -> None:
         errors = self.model.errors
