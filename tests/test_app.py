@@ -301,3 +301,39 @@ def test_cli_app_bad_input_is_one_line():
     assert r.returncode == 2 and r.stderr.count("\n") == 1 and "no_such_robot" in r.stderr
     r = cli(["app", "--port", "70000", "--no-browser"])
     assert r.returncode == 2 and "--port must be from 0 to 65535" in r.stderr
+
+
+@pytest.mark.slow
+def test_cbkit_app_serves_on_loopback_and_stops_on_ctrl_c():
+    """The command in a subprocess (a smoke test): it serves the page on 127.0.0.1, and
+    SIGINT stops it with one line and exit status 130, the port free again."""
+    import re
+    import signal
+    import socket
+    import subprocess
+    import sys
+    import time
+    import urllib.request
+
+    proc = subprocess.Popen([sys.executable, "-m", "cbkit.cli", "app", "--no-browser", "--port", "0"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        url = None
+        deadline = time.monotonic() + 120
+        while url is None and time.monotonic() < deadline:
+            line = proc.stdout.readline()
+            m = re.search(r"cbkit app: .* at (http://127\.0\.0\.1:(\d+))", line)
+            if m:
+                url, port = m.group(1), int(m.group(2))
+        assert url is not None, proc.stderr.read() if proc.poll() is not None else "no address printed"
+        page = urllib.request.urlopen(url, timeout=30).read().decode("utf-8", "replace")
+        assert "<html" in page.lower()
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130
+    assert err.strip().splitlines()[-1] == "cbkit: interrupted" and "Traceback" not in err
+    with socket.socket() as s:  # the server let go of its port
+        s.bind(("127.0.0.1", port))

@@ -23,13 +23,10 @@ from typing import Any
 
 import numpy as np
 
+from cbkit import (CBKitError, Robot, RobotFileError, bundled_robots, dynamic_sweep, forward_kinematics,
+                   inverse_dynamics, kinematic_spaces, mass_matrix, robot_from_toml, robot_to_toml)
 from cbkit.drawing import link_polyline, save_drawing
-from cbkit.dynamics import inverse_dynamics
-from cbkit.errors import CBKitError, RobotFileError
 from cbkit.files import write_text_atomic
-from cbkit.kinematics import forward_kinematics
-from cbkit.model import JointType, Robot
-from cbkit.robotfile import bundled_robots, load_robot, robot_from_toml, robot_to_toml
 
 __all__ = ["AppModel", "Readouts", "Scene", "Trajectory", "CrossCheck", "ReplaceRefused", "ROBOT_FILE_MARK",
            "JOINT_KEYS", "TOP_KEYS", "parse_field"]
@@ -224,7 +221,7 @@ class AppModel:
     def load_text(self, text: str, filename: str, tip_link: str | None = None) -> Robot:
         """An uploaded file, parsed by the same strict parsers as a file on disk."""
         if filename.lower().endswith(".urdf"):
-            from cbkit.converters.urdf_reader import from_urdf
+            from cbkit import from_urdf
 
             robot = from_urdf(text, tip_link=tip_link, name=Path(filename).stem)
         else:
@@ -375,8 +372,6 @@ class AppModel:
     def sweep(self, variable: str | None = None, steps: int | None = None) -> dict:
         """The dynamic sweep of one variable (:func:`cbkit.dynamic_sweep`), both
         formulations, by name: ``{"thesis": Sweep, "exact": Sweep}``."""
-        from cbkit.sweep import dynamic_sweep
-
         return {f: dynamic_sweep(self.robot, variable, steps=steps, formulation=f) for f in ("thesis", "exact")}
 
     def spaces(self):
@@ -384,15 +379,12 @@ class AppModel:
         for a robot without a ``[spaces]`` table."""
         if "spaces" not in self.robot.settings:
             return None
-        from cbkit.spaces import kinematic_spaces
-
         return kinematic_spaces(self.robot, revolutions=2)
 
     def cross_check(self, engines=None) -> CrossCheck:
         """Pinocchio's (and the other installed engines') tau and M at the current state
         beside cbkit's, on the exported URDF, with the validation suite's metric and
         tolerances; a disagreement carries the findings of ``cbkit compare``'s diagnosis."""
-        from cbkit.rigid_body import mass_matrix
         from cbkit.validation.compare import diagnose
         from cbkit.validation.suite import robot_floors, scaled_error
         from cbkit.validation.tolerances import tolerance

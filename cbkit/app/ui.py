@@ -74,6 +74,9 @@ class App:
         self.model = model
         self.lock = threading.RLock()
         self.server = viser.ViserServer(host=host, port=port, label="cbkit app", verbose=False)
+        # no share URL (viser's relay would publish the app beyond this machine): the
+        # button is hidden below, and a request a client sends anyway does nothing
+        self.server.request_share_url = lambda *args, **kwargs: None
         self.server.scene.set_up_direction("+z")
         self.server.gui.configure_theme(control_width="large", show_share_button=False, show_logo=False,
                                         brand_color=(40, 90, 160))
