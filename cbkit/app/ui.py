@@ -530,8 +530,8 @@ class App:
             fig.update_xaxes(title_text=f"{plane[0].upper()} [{unit}]", row=1, col=c)
             fig.update_yaxes(title_text=f"{plane[1].upper()} [{unit}]", row=1, col=c)
         number = spaces.figures.get(space, "")
-        fig.update_layout(title=f"{space} curves{f' (thesis figure {number})' if number else ''}", height=360,
-                          margin=dict(l=40, r=10, t=60, b=40))
+        fig.update_layout(title=f"{space} curves{f' (thesis figure {number})' if number else ''}",
+                          margin=dict(l=40, r=10, t=60, b=40), legend=dict(orientation="h", y=-0.2))
         self.spaces_plot.figure = fig
 
     def _refresh_dynamics(self) -> None:
