@@ -23,7 +23,8 @@ positive = st.floats(0.05, 1.0, allow_nan=False)
 def joints(draw, types: str = "RPSF") -> Joint:
     jtype = JointType(draw(st.sampled_from(sorted(types, key="RPSF".index))))
     common = dict(theta=draw(angle), alpha=draw(angle), beta=draw(angle))
-    if jtype is JointType.S:
+    if jtype is JointType.S:  # its reference theta within its limits, as a robot file requires
+        common["theta"] = draw(st.floats(-2.6, 2.6))
         return Joint(jtype, a=draw(positive), phi=draw(st.floats(-0.5, 0.5)), limits=(-2.6, 2.6),
                      phi_limits=(-1.4, 1.4), **common)
     if jtype is JointType.P:

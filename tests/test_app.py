@@ -182,6 +182,28 @@ def test_joint_type_and_rows():
     assert model.remove_joint(5) is True and model.robot.n == 4
 
 
+def test_problems_of_the_sweep_and_spaces_tables_are_all_listed():
+    model = AppModel("cincinnati_t3")
+    assert model.remove_joint(6) is False  # [spaces] fixes theta6, which is gone
+    listed = [m for (j, k), m in model.errors.items() if k.startswith("problem ")]
+    assert listed and all("theta6" in m for m in listed)
+    assert len(listed) == sum("theta6" in p for p in _problems_of_t3_without_joint_6())
+    with pytest.raises(RobotFileError, match="theta6"):
+        model.save("never.toml")
+
+
+def _problems_of_t3_without_joint_6():
+    import tomllib
+
+    import tomli_w
+
+    doc = tomllib.loads(cbkit.robot_to_toml(cbkit.load_robot("cincinnati_t3")))
+    del doc["joints"][5]
+    with pytest.raises(RobotFileError) as exc:
+        cbkit.robot_from_toml(tomli_w.dumps(doc))
+    return exc.value.problems
+
+
 def test_parse_field_keeps_what_is_not_a_number():
     assert parse_field("mass", " 2.5 ") == 2.5
     assert parse_field("inertia", "[1, 2 3;4 5 6]") == [1, 2, 3, 4, 5, 6]
@@ -337,3 +359,53 @@ def test_cbkit_app_serves_on_loopback_and_stops_on_ctrl_c():
     assert err.strip().splitlines()[-1] == "cbkit: interrupted" and "Traceback" not in err
     with socket.socket() as s:  # the server let go of its port
         s.bind(("127.0.0.1", port))
+
+
+# ----------------------------------------------------------------------------- the interface, without a browser
+
+
+@pytest.fixture(scope="module")
+def app():
+    from cbkit.app.ui import App
+
+    a = App(AppModel("cincinnati_t3"), port=0)
+    yield a
+    a.stop()
+
+
+def test_the_page_shows_the_message_under_the_field(app):
+    app._load("cincinnati_t3")
+    app._edit(2, "mass", "-3")
+    box = app._field_errors[(2, "mass")]
+    assert box.visible and "must be &gt;= 0, got -3.0" in box.content
+    assert not app._field_errors[(1, "mass")].visible
+    assert "last valid robot" in app.table_msg.content
+    app._edit(2, "mass", "6.8")
+    assert not box.visible and app.table_msg.content == ""
+    assert app.model.robot == cbkit.load_robot("cincinnati_t3")
+
+
+def test_a_bug_in_a_callback_is_shown_not_raised(app, monkeypatch):
+    def boom(k, value):
+        raise ZeroDivisionError("a bug")
+
+    monkeypatch.setattr(app.model, "set_variable", boom)
+    app._move(0, 10.0)  # does not raise: the server goes on
+    assert "internal error in _move: ZeroDivisionError: a bug" in app.status.content
+
+
+def test_saving_every_valid_edit_goes_to_the_users_file_only(app, tmp_path):
+    app._load("cincinnati_t3")
+    target = tmp_path / "auto.toml"
+    app.save_path.value = str(target)
+    app.autosave.value = True
+    try:
+        app._edit(3, "r", "1.1")
+        assert cbkit.load_robot(target).joints[2].r == 1.1
+        app._edit(3, "r", "-")  # invalid: nothing written
+        assert cbkit.load_robot(target).joints[2].r == 1.1
+        app._edit(3, "r", "1.2")
+        assert cbkit.load_robot(target).joints[2].r == 1.2
+    finally:
+        app.autosave.value = False
+    assert [p.name for p in tmp_path.iterdir()] == ["auto.toml"]

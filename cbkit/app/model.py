@@ -308,13 +308,13 @@ class AppModel:
             robot = robot_from_toml(self.document_text(), "the table")
         except RobotFileError as exc:
             self.errors = {}
-            for problem in exc.problems:
+            for n, problem in enumerate(exc.problems):
                 m = _PROBLEM.match(problem)
                 if m:
                     where = int(m.group(1)) if m.group(1) else None
-                    self.errors.setdefault((where, m.group(2).split(".")[0].split(":")[0]), m.group(3))
-                else:
-                    self.errors.setdefault((None, "table"), problem)
+                    self.errors.setdefault((where, m.group(2)), m.group(3))
+                else:  # a problem of the [sweep] or [spaces] tables: shown above the form
+                    self.errors[(None, f"problem {n + 1}")] = problem
             return False
         self.errors = {}
         self._set_robot(robot, fresh=False)
@@ -442,7 +442,8 @@ class AppModel:
         """
         path = Path(path).expanduser()
         if self.errors:
-            raise RobotFileError(str(path), [f"{'' if j is None else f'joint {j}, '}key '{k}': {m}"
+            raise RobotFileError(str(path), [m if k.startswith("problem ") else
+                                             f"{'' if j is None else f'joint {j}, '}key '{k}': {m}"
                                              for (j, k), m in self.errors.items()])
         _check_replace(path, ROBOT_FILE_MARK, replace)
         text = f"{ROBOT_FILE_MARK}: {self.robot.name}\n" + robot_to_toml(self.robot)

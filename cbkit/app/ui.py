@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import html
 import json
-import math
+import sys
 import threading
 import time
 from pathlib import Path
@@ -58,6 +58,26 @@ def _wxyz(R: np.ndarray) -> np.ndarray:
     return tf.SO3.from_matrix(R).wxyz
 
 
+def _reported(method):
+    """A callback that never fails silently nor stops the app: an unexpected error (a bug,
+    not bad input, which the model reports as messages) is shown in the page, one line."""
+    import functools
+
+    @functools.wraps(method)
+    def guarded(self, *args, **kwargs):
+        try:
+            return method(self, *args, **kwargs)
+        except Exception as exc:  # noqa: BLE001 - the server must go on serving
+            text = f"internal error in {method.__name__}: {type(exc).__name__}: {' '.join(str(exc).split())[:300]}"
+            try:
+                self.status.content = f"<span style='color:#c00'>{html.escape(text)} (please report it)</span>"
+            except Exception:  # noqa: BLE001
+                pass
+            print(f"cbkit app: {text}", file=sys.stderr)
+
+    return guarded
+
+
 class App:
     """The viser server and its controls over one :class:`AppModel`.
 
@@ -81,7 +101,6 @@ class App:
         self.server.gui.configure_theme(control_width="large", show_share_button=False, show_logo=False,
                                         brand_color=(40, 90, 160))
         self.updates = 0  # readout updates sent (the browser test counts them)
-        self._pending = None  # a replace that waits for the user's answer
         self._form: list = []
         self._motion: list = []
         self._nodes: dict = {}
@@ -102,6 +121,7 @@ class App:
     def _build(self) -> None:
         gui = self.server.gui
         self.title = gui.add_markdown("")
+        self.status = gui.add_html("")
         tabs = gui.add_tab_group()
         with tabs.add_tab("Robot", icon=None):
             names = list(bundled_robots())
@@ -165,6 +185,7 @@ class App:
         return go.Figure()
 
     # ---------------------------------------------------------------- input data
+    @_reported
     def _load(self, spec: str) -> None:
         with self.lock:
             try:
@@ -175,6 +196,7 @@ class App:
             self.load_msg.content = f"Loaded {html.escape(str(spec))}."
             self._robot_changed()
 
+    @_reported
     def _uploaded(self) -> None:
         f = self.upload.value
         with self.lock:
@@ -247,6 +269,7 @@ class App:
         if joint is None:
             self._form += [text, err]
 
+    @_reported
     def _edit(self, joint, key, value: str) -> None:
         with self.lock:
             dof = self.model.robot.dof
@@ -259,6 +282,7 @@ class App:
                 if self.autosave.value:
                     self._write("save", self.save_path.value)
 
+    @_reported
     def _edit_type(self, joint: int, jtype: str) -> None:
         with self.lock:
             ok = self.model.set_joint_type(joint, jtype)
@@ -266,6 +290,7 @@ class App:
             if ok and self.autosave.value:
                 self._write("save", self.save_path.value)
 
+    @_reported
     def _edit_rows(self, what: str, joint: int) -> None:
         with self.lock:
             ok = self.model.add_joint() if what == "add" else self.model.remove_joint(joint)
@@ -279,8 +304,8 @@ class App:
             msg = errors.get(where)
             handle.content = f"<span style='color:#c00'>&#9888; {html.escape(msg)}</span>" if msg else ""
             handle.visible = msg is not None
-        other = [f"{'' if j is None else f'joint {j}, '}{k}: {m}" for (j, k), m in errors.items()
-                 if (j, k) not in self._field_errors]
+        other = [m if k.startswith("problem ") else f"{'' if j is None else f'joint {j}, '}{k}: {m}"
+                 for (j, k), m in errors.items() if (j, k) not in self._field_errors]
         if errors:
             self.table_msg.content = ("<span style='color:#c00'>**The table has problems; the drawing shows the last "
                                       "valid robot.**</span>" + "".join(f"<br>&#9888; {html.escape(o)}" for o in other))
@@ -322,11 +347,13 @@ class App:
             dd.options = names
             dd.value = initial if initial in names else names[0]
 
+    @_reported
     def _move(self, k: int, value: float) -> None:
         with self.lock:
             self.model.set_variable(k, float(value))
             self._update_live()
 
+    @_reported
     def _rates(self, k: int, value) -> None:
         with self.lock:
             try:
@@ -454,6 +481,7 @@ class App:
         self.server.flush()
 
     # ---------------------------------------------------------------- analysis screens
+    @_reported
     def _refresh_kinematics(self) -> None:
         import plotly.graph_objects as go
 
@@ -502,6 +530,7 @@ class App:
                            hovermode="x unified")
         self.kin_rates.figure = fig2
 
+    @_reported
     def _refresh_spaces(self) -> None:
         import plotly.graph_objects as go
         from plotly.subplots import make_subplots
@@ -534,6 +563,7 @@ class App:
                           margin=dict(l=40, r=10, t=60, b=40), legend=dict(orientation="h", y=-0.2))
         self.spaces_plot.figure = fig
 
+    @_reported
     def _refresh_dynamics(self) -> None:
         with self.lock:
             try:
@@ -547,6 +577,7 @@ class App:
                                 "formulation; dashed: exact. Hover for values.")
         self._plot_dynamics()
 
+    @_reported
     def _plot_dynamics(self) -> None:
         """One panel of the thesis' force or moment figure (or tau), both formulations."""
         import plotly.graph_objects as go
@@ -607,17 +638,20 @@ class App:
                   for n, m in c.refused.items()]
         self.val_html.content = "".join(parts)
 
+    @_reported
     def load_engines(self) -> None:
-        """Load the engines (a few seconds: Drake's import) and show the first check."""
+        """Import the engines (seconds: Drake's import) on a model of their own, so the
+        controls stay free meanwhile; then show the first check of the user's robot."""
+        try:
+            AppModel("cincinnati_t3").cross_check()
+        except CBKitError:
+            pass
         with self.lock:
-            try:
-                self.model.cross_check()
-            except CBKitError:
-                pass
             self._engines_ready = True
             self._refresh_validation(force=True)
 
     # ---------------------------------------------------------------- output
+    @_reported
     def _write(self, what: str, target: str, replace: bool = False) -> None:
         with self.lock:
             try:
