@@ -218,3 +218,21 @@ def test_save_a_robot_file_and_load_it_back(page, tmp_path):
     back = load(page, str(target), hand.name)
     check_against_cbkit(hand, back)
     assert back["position"] != original["position"]
+
+
+def test_an_uploaded_file_goes_through_the_strict_parser(page, tmp_path):
+    before = load(page, "cincinnati_t3", "Cincinnati Milacron T3")
+    bad = tmp_path / "bad.toml"
+    bad.write_text(cbkit.robot_to_toml(cbkit.load_robot("unimate_2000")).replace("mass = ", "mass = -", 1))
+    tab(page, "Robot")
+    page.locator("input[type=file]").set_input_files(str(bad))
+    message = page.locator("p", has_text="Not loaded:")
+    message.wait_for()
+    assert "bad.toml: joint 1, key 'mass': must be &gt;= 0" not in message.inner_text()  # shown, not escaped twice
+    assert "bad.toml: joint 1, key 'mass': must be >= 0" in message.inner_text()
+    good = tmp_path / "scara.toml"
+    good.write_text(cbkit.robot_to_toml(cbkit.load_robot("ibm_7576_scara")))
+    page.locator("input[type=file]").set_input_files(str(good))
+    after = wait_update(page, before["update"])
+    assert after["robot"] == cbkit.load_robot("ibm_7576_scara").name
+    check_against_cbkit(cbkit.load_robot("ibm_7576_scara"), after)
