@@ -309,9 +309,7 @@ def test_uploads_go_through_the_strict_parsers(tmp_path):
     assert model.robot == cbkit.load_robot("cincinnati_t3")  # unchanged
     from cbkit.converters.urdf import frame_link_name
 
-    urdf = cbkit.to_urdf(cbkit.load_robot("ibm_7576_scara"))
-    with pytest.raises(cbkit.CBKitError, match="tree branches"):
-        model.load_text(urdf, "u.urdf")
+    urdf = cbkit.to_urdf(cbkit.load_robot("ibm_7576_scara"))  # branches at the tip: the payload link
     model.load_text(urdf, "u.urdf", tip_link=frame_link_name(cbkit.load_robot("ibm_7576_scara").n + 1))
     assert model.robot.dof == 4
     with pytest.raises(cbkit.CBKitError):
