@@ -1,0 +1,711 @@
+"""The browser interface of ``cbkit app``, on viser (3-D scene and controls served to
+the browser): it shows what :class:`cbkit.app.model.AppModel` computes and passes the
+user's input to it; it computes nothing itself.
+
+Screens (tabs of the control panel, beside the 3-D view): Robot (input data: load,
+upload, the C-B table), Motion (a slider per variable, rates and accelerations, live
+readouts and bars), Kinematics (the moving joint's trajectory, 2-D projections, the
+thesis' kinematic-space curves), Dynamics (the sweep's force and moment plots),
+Validate (the engines beside cbkit, with a badge), Output (save, export, figures and
+tables). See ``docs/app.md``.
+"""
+
+from __future__ import annotations
+
+import html
+import json
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+
+from cbkit.errors import CBKitError
+from cbkit.robotfile import bundled_robots
+
+from .model import JOINT_KEYS, TOP_KEYS, AppModel, ReplaceRefused
+
+__all__ = ["App", "serve"]
+
+_UNITS = {"theta": "deg", "h": "m", "r": "m", "a": "m", "phi": "deg", "alpha": "deg", "beta": "deg",
+          "limits": "deg, or m for P", "phi_limits": "deg", "mass": "kg", "mu": "0..1", "com": "m, body frame",
+          "inertia": "kg m^2: Ixx Iyy Izz Ixy Iyz Ixz", "gravity": "m/s^2", "payload": "kg", "name": ""}
+#: the panels of the thesis' force and moment figures (a-d), and tau
+_PANELS = {"force x (a)": ("forces", 0), "force y (b)": ("forces", 1), "force z (c)": ("forces", 2),
+           "force resultant (d)": ("forces", None), "moment x (a)": ("moments", 0), "moment y (b)": ("moments", 1),
+           "moment z (c)": ("moments", 2), "moment resultant (d)": ("moments", None), "tau": ("tau", None)}
+_JOINT_COLORS = ["#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f",
+                 "#bcbd22", "#17becf"]
+
+
+def _fmt(v) -> str:
+    return f"{v:.6g}"
+
+
+def _vec(x) -> str:
+    return "(" + ", ".join(f"{v:.6g}" for v in x) + ")"
+
+
+def _rgb(color, segments: np.ndarray) -> np.ndarray:
+    """One colour for every segment end, shape (N, 2, 3), uint8."""
+    return np.broadcast_to(np.array(color, dtype=np.uint8), segments.shape).copy()
+
+
+def _wxyz(R: np.ndarray) -> np.ndarray:
+    import viser.transforms as tf
+
+    return tf.SO3.from_matrix(R).wxyz
+
+
+def _reported(method):
+    """A callback that never fails silently nor stops the app: an unexpected error (a bug,
+    not bad input, which the model reports as messages) is shown in the page, one line."""
+    import functools
+
+    @functools.wraps(method)
+    def guarded(self, *args, **kwargs):
+        try:
+            return method(self, *args, **kwargs)
+        except Exception as exc:  # noqa: BLE001 - the server must go on serving
+            text = f"internal error in {method.__name__}: {type(exc).__name__}: {' '.join(str(exc).split())[:300]}"
+            try:
+                self.status.content = f"<span style='color:#c00'>{html.escape(text)} (please report it)</span>"
+            except Exception:  # noqa: BLE001
+                pass
+            print(f"cbkit app: {text}", file=sys.stderr)
+
+    return guarded
+
+
+class App:
+    """The viser server and its controls over one :class:`AppModel`.
+
+    Parameters
+    ----------
+    model : AppModel
+    host, port : str, int
+        Where to serve (loopback unless the user asks for another host).
+    """
+
+    def __init__(self, model: AppModel, host: str = "127.0.0.1", port: int = 8080):
+        import viser
+
+        self.model = model
+        self.lock = threading.RLock()
+        self.server = viser.ViserServer(host=host, port=port, label="cbkit app", verbose=False)
+        # no share URL (viser's relay would publish the app beyond this machine): the
+        # button is hidden below, and a request a client sends anyway does nothing
+        self.server.request_share_url = lambda *args, **kwargs: None
+        self.server.scene.set_up_direction("+z")
+        self.server.gui.configure_theme(control_width="large", show_share_button=False, show_logo=False,
+                                        brand_color=(40, 90, 160))
+        self.updates = 0  # readout updates sent (the browser test counts them)
+        self._form: list = []
+        self._motion: list = []
+        self._nodes: dict = {}
+        self.server.scene.configure_default_lights(cast_shadow=False)
+        self.server.scene.configure_environment_map(None)
+        self._build()
+        self._robot_changed()
+
+    @property
+    def url(self) -> str:
+        host = self.server.get_host()
+        return f"http://{'127.0.0.1' if host in ('0.0.0.0', '') else host}:{self.server.get_port()}"
+
+    def stop(self) -> None:
+        self.server.stop()
+
+    # ---------------------------------------------------------------- layout
+    def _build(self) -> None:
+        gui = self.server.gui
+        self.title = gui.add_markdown("")
+        self.status = gui.add_html("")
+        tabs = gui.add_tab_group()
+        with tabs.add_tab("Robot", icon=None):
+            names = list(bundled_robots())
+            self.bundled = gui.add_dropdown("Bundled robot", names, initial_value="cincinnati_t3")
+            gui.add_button("Load bundled robot").on_click(lambda _: self._load(self.bundled.value))
+            self.path_in = gui.add_text("Robot file or URDF", "")
+            self.tip_in = gui.add_text("URDF tip link (if the tree branches)", "")
+            gui.add_button("Load file").on_click(lambda _: self._load(self.path_in.value))
+            self.upload = gui.add_upload_button("Upload robot file or URDF", mime_type="*/*")
+            self.upload.on_upload(lambda _: self._uploaded())
+            self.load_msg = gui.add_markdown("")
+            self.table_msg = gui.add_markdown("")
+            self.form_folder = gui.add_folder("C-B table (robot-file units)")
+        with tabs.add_tab("Motion"):
+            self.readout_html = gui.add_html("")
+            self.motion_folder = gui.add_folder("Joint variables (deg, m)")
+            self.rates_folder = gui.add_folder("Rates and accelerations (deg/s, deg/s^2; m/s, m/s^2)",
+                                               expand_by_default=False)
+            self.bars_html = gui.add_html("")
+        with tabs.add_tab("Kinematics"):
+            self.kin_var = gui.add_dropdown("Moving joint", ["theta1"])
+            self.kin_show = gui.add_checkbox("Trajectory in the 3-D view", True)
+            self.kin_var.on_update(lambda _: self._refresh_kinematics())
+            self.kin_show.on_update(lambda _: self._update_live())
+            self.kin_plane = gui.add_dropdown("2-D projection", ["XZ", "YZ", "XY"])
+            self.kin_plane.on_update(lambda _: self._refresh_kinematics())
+            gui.add_button("Redraw the plots at the current pose").on_click(lambda _: self._refresh_kinematics())
+            self.kin_plot = gui.add_plotly(self._empty_figure(), aspect=1.0)
+            self.kin_rates = gui.add_plotly(self._empty_figure(), aspect=1.1)
+            self.spaces_space = gui.add_dropdown("Kinematic space (thesis curve table)",
+                                                 ["workspace", "velocity", "acceleration"])
+            self.spaces_space.on_update(lambda _: self._refresh_spaces())
+            self.spaces_plot = gui.add_plotly(self._empty_figure(), aspect=1.3)
+        with tabs.add_tab("Dynamics"):
+            self.dyn_var = gui.add_dropdown("Swept variable", ["theta1"])
+            self.dyn_steps = gui.add_number("Steps", 61, min=2, max=2001, step=1)
+            gui.add_button("Solve the sweep").on_click(lambda _: self._refresh_dynamics())
+            self.dyn_panel = gui.add_dropdown("Panel", list(_PANELS))
+            self.dyn_panel.on_update(lambda _: self._plot_dynamics())
+            self.dyn_msg = gui.add_markdown("")
+            self.dyn_plot = gui.add_plotly(self._empty_figure(), aspect=0.95)
+        with tabs.add_tab("Validate"):
+            self.val_live = gui.add_checkbox("Live (at every change of the state)", True)
+            gui.add_button("Check now").on_click(lambda _: self._refresh_validation(force=True))
+            self.val_html = gui.add_html("<p>engines load in the background...</p>")
+        with tabs.add_tab("Output"):
+            self.save_path = gui.add_text("Robot file to write (.toml)", "robot.toml")
+            gui.add_button("Save robot file").on_click(lambda _: self._write("save", self.save_path.value))
+            self.autosave = gui.add_checkbox("Save every valid edit of the table there (as RaMIP saved typed data)",
+                                             False)
+            self.urdf_path = gui.add_text("URDF to write", "robot.urdf")
+            gui.add_button("Export URDF").on_click(lambda _: self._write("urdf", self.urdf_path.value))
+            self.out_dir = gui.add_text("Folder for figures (PNG, SVG) and tables (CSV)", "cbkit-app-output")
+            gui.add_button("Write figures and tables").on_click(lambda _: self._write("outputs", self.out_dir.value))
+            self.out_msg = gui.add_markdown("")
+
+    @staticmethod
+    def _empty_figure():
+        import plotly.graph_objects as go
+
+        return go.Figure()
+
+    # ---------------------------------------------------------------- input data
+    @_reported
+    def _load(self, spec: str) -> None:
+        with self.lock:
+            try:
+                self.model.load(spec.strip(), self.tip_in.value.strip() or None)
+            except CBKitError as exc:
+                self.load_msg.content = f"**Not loaded:** {html.escape(exc.one_line())}"
+                return
+            self.load_msg.content = f"Loaded {html.escape(str(spec))}."
+            self._robot_changed()
+
+    @_reported
+    def _uploaded(self) -> None:
+        f = self.upload.value
+        with self.lock:
+            try:
+                self.model.load_text(f.content.decode("utf-8"), f.name, self.tip_in.value.strip() or None)
+            except UnicodeDecodeError:
+                self.load_msg.content = f"**Not loaded:** {html.escape(f.name)}: not UTF-8 text"
+                return
+            except CBKitError as exc:
+                self.load_msg.content = f"**Not loaded:** {html.escape(exc.one_line())}"
+                return
+            self.load_msg.content = f"Loaded the uploaded {html.escape(f.name)}."
+            self._robot_changed()
+
+    def _robot_changed(self) -> None:
+        """A new robot (loaded, or a table edit that changed the variables): rebuild the
+        form, the sliders and every view."""
+        self._build_form()
+        self._build_motion()
+        self._clear_scene()
+        self._aim_camera()
+        self._update_live()
+        self._refresh_kinematics()
+        self._refresh_spaces()
+        self._refresh_dynamics()
+
+    def _aim_camera(self) -> None:
+        """Look at the robot from the front right, above, at a distance that shows it whole."""
+        sc = self.model.scene()
+        pts = np.concatenate(sc.links + [sc.frames[:, :3, 3]])
+        lo, hi = pts.min(axis=0), pts.max(axis=0)
+        centre, span = (lo + hi) / 2, max(float((hi - lo).max()), 1e-3)
+        position = centre + span * np.array([1.3, -1.5, 0.8])
+        self.server.scene.add_grid("/grid", width=3 * span, height=3 * span, cell_size=span / 8, section_size=span / 2)
+        cam = self.server.initial_camera
+        cam.look_at, cam.position, cam.up = centre, position, (0.0, 0.0, 1.0)
+        for client in self.server.get_clients().values():
+            client.camera.look_at, client.camera.position = centre, position
+
+    def _build_form(self) -> None:
+        gui = self.server.gui
+        for h in self._form:
+            h.remove()
+        self._form = []
+        self._field_errors: dict = {}
+        doc = self.model.document
+        with self.form_folder:
+            for key in TOP_KEYS:
+                self._field(None, key, f"{key} [{_UNITS[key]}]" if _UNITS[key] else key)
+            for i, entry in enumerate(doc["joints"], start=1):
+                folder = gui.add_folder(f"Joint {i} ({entry.get('type')})", expand_by_default=(i == 1))
+                self._form.append(folder)
+                with folder:
+                    t = gui.add_dropdown("type", ["R", "P", "S", "F"], initial_value=str(entry.get("type", "R")))
+                    t.on_update(lambda e, i=i: self._edit_type(i, e.target.value))
+                    for key in JOINT_KEYS.get(str(entry.get("type")), ()):
+                        self._field(i, key, f"{key} [{_UNITS[key]}]")
+                    gui.add_button(f"Remove joint {i}").on_click(lambda _, i=i: self._edit_rows("remove", i))
+            add = gui.add_button("Add a joint (a copy of the last)")
+            add.on_click(lambda _: self._edit_rows("add", 0))
+            self._form.append(add)
+        self._show_errors()
+
+    def _field(self, joint, key, label) -> None:
+        gui = self.server.gui
+        text = gui.add_text(label, self.model.field_text(joint, key))
+        err = gui.add_markdown("", visible=False)
+        text.on_update(lambda e, joint=joint, key=key: self._edit(joint, key, e.target.value))
+        self._field_errors[(joint, key)] = err
+        if joint is None:
+            self._form += [text, err]
+
+    @_reported
+    def _edit(self, joint, key, value: str) -> None:
+        with self.lock:
+            dof = self.model.robot.dof
+            ok = self.model.set_field(joint, key, value)
+            self._show_errors()
+            if ok:
+                if self.model.robot.dof != dof or key in ("limits", "phi_limits", "theta", "h", "phi", "name"):
+                    self._build_motion()
+                self._update_live()
+                if self.autosave.value:
+                    self._write("save", self.save_path.value)
+
+    @_reported
+    def _edit_type(self, joint: int, jtype: str) -> None:
+        with self.lock:
+            ok = self.model.set_joint_type(joint, jtype)
+            self._robot_changed()
+            if ok and self.autosave.value:
+                self._write("save", self.save_path.value)
+
+    @_reported
+    def _edit_rows(self, what: str, joint: int) -> None:
+        with self.lock:
+            ok = self.model.add_joint() if what == "add" else self.model.remove_joint(joint)
+            self._robot_changed()
+            if ok and self.autosave.value:
+                self._write("save", self.save_path.value)
+
+    def _show_errors(self) -> None:
+        errors = self.model.errors
+        for where, handle in self._field_errors.items():
+            msg = errors.get(where)
+            handle.content = f"<span style='color:#c00'>&#9888; {html.escape(msg)}</span>" if msg else ""
+            handle.visible = msg is not None
+        other = [m if k.startswith("problem ") else f"{'' if j is None else f'joint {j}, '}{k}: {m}"
+                 for (j, k), m in errors.items() if (j, k) not in self._field_errors]
+        if errors:
+            self.table_msg.content = ("<span style='color:#c00'>**The table has problems; the drawing shows the last "
+                                      "valid robot.**</span>" + "".join(f"<br>&#9888; {html.escape(o)}" for o in other))
+        else:
+            self.table_msg.content = ""
+
+    # ---------------------------------------------------------------- motion
+    def _build_motion(self) -> None:
+        gui = self.server.gui
+        for h in self._motion:
+            h.remove()
+        self._motion = []
+        m = self.model
+        r = m.robot
+        self._sliders = []
+        shown = m.file_units(m.q)
+        lim = m.file_units(r.limits.T).T
+        qd, qdd = m.file_units(m.qd), m.file_units(m.qdd)
+        with self.motion_folder:
+            for k, (name, unit) in enumerate(zip(r.variable_names, m.variable_units())):
+                lo, hi = float(lim[k, 0]), float(lim[k, 1])
+                step = 0.1 if unit == "deg" else max((hi - lo) / 1000, 1e-6)
+                s = gui.add_slider(f"{name} [{unit}]", min=round(lo, 9), max=round(hi, 9), step=step,
+                                   initial_value=round(float(min(max(shown[k], lo), hi)), 9))
+                s.on_update(lambda e, k=k: self._move(k, e.target.value))
+                self._sliders.append(s)
+                self._motion.append(s)
+        with self.rates_folder:
+            for k, (name, unit) in enumerate(zip(r.variable_names, m.variable_units())):
+                v = gui.add_vector2(f"{name} [{unit}/s, {unit}/s^2]", (round(float(qd[k]), 6), round(float(qdd[k]), 6)),
+                                    step=0.1)
+                v.on_update(lambda e, k=k: self._rates(k, e.target.value))
+                self._motion.append(v)
+        self.title.content = (f"**{html.escape(r.name)}** ({''.join(t.value for t in r.joint_types)}, "
+                              f"{r.dof} variables)")
+        names = list(r.variable_names)
+        sweep_var = r.settings.get("sweep", {}).get("variable", names[0])
+        for dd, initial in ((self.kin_var, sweep_var), (self.dyn_var, sweep_var)):
+            dd.options = names
+            dd.value = initial if initial in names else names[0]
+
+    @_reported
+    def _move(self, k: int, value: float) -> None:
+        with self.lock:
+            self.model.set_variable(k, float(value))
+            self._update_live()
+
+    @_reported
+    def _rates(self, k: int, value) -> None:
+        with self.lock:
+            try:
+                self.model.set_rate(k, float(value[0]), float(value[1]))
+            except CBKitError as exc:
+                self.readout_html.content = f"<p style='color:#c00'>{html.escape(exc.one_line())}</p>"
+                return
+            self._update_live()
+
+    def _update_live(self) -> None:
+        """The readouts, the bars and the 3-D view at the current state."""
+        m = self.model
+        r = m.robot
+        out = m.readouts()
+        self._draw_scene()
+        data = {"q": out.q.tolist(), "qd": out.qd.tolist(), "qdd": out.qdd.tolist(), "position": out.position.tolist(),
+                "velocity": out.velocity.tolist(), "acceleration": out.acceleration.tolist(),
+                "tau_exact": out.exact.tau.tolist(), "tau_thesis": out.thesis.tau.tolist(), "robot": r.name,
+                "update": self.updates + 1}
+        rows = "".join(f"<tr><td>{label}</td><td style='font-family:monospace'>{_vec(v)}</td></tr>" for label, v in (
+            ("q [rad, m]", out.q), ("end effector p [m]", out.position), ("v [m/s]", out.velocity),
+            ("a [m/s^2]", out.acceleration)))
+        self.readout_html.content = (
+            f"<div id='cbkit-readouts' data-values='{html.escape(json.dumps(data))}'>"
+            f"<table style='font-size:0.85em'>{rows}</table></div>")
+        self.bars_html.content = self._bars(out)
+        self.updates += 1
+        self._refresh_validation()
+
+    def _bars(self, out) -> str:
+        """tau of both formulations, and |F|, |M| of every joint, as bars (HTML)."""
+        r = self.model.robot
+
+        def block(title, labels, exact, thesis, unit):
+            top = max(float(np.max(np.abs(exact))), float(np.max(np.abs(thesis))), 1e-12)
+            rows = []
+            for label, e, t, u in zip(labels, exact, thesis, unit):
+                bar = lambda v, c: (f"<div style='background:{c};height:7px;width:{100 * abs(v) / top:.1f}%;"  # noqa: E731
+                                    f"margin:1px 0'></div>")
+                rows.append(f"<tr><td style='width:20%'>{label}</td><td style='width:44%'>{bar(e, '#2860a0')}"
+                            f"{bar(t, '#e08020')}</td><td style='font-family:monospace;font-size:0.8em'>"
+                            f"{_fmt(e)}<br>{_fmt(t)} {u}</td></tr>")
+            return f"<p style='margin:6px 0 2px'><b>{title}</b></p><table style='width:100%'>{''.join(rows)}</table>"
+
+        units = ["N m" if a else "N" for a in r.is_revolute_variable]
+        joints = [f"J{i + 1}" for i in range(r.n)]
+        legend = ("<p style='font-size:0.8em'><span style='color:#2860a0'>&#9632; exact</span> &nbsp; "
+                  "<span style='color:#e08020'>&#9632; thesis formulation</span> (inverse dynamics at this state)</p>")
+        return legend + "".join([
+            block("tau", r.variable_names, out.exact.tau, out.thesis.tau, units),
+            block("|F_i| joint force on link i from link i-1", joints, np.linalg.norm(out.exact.forces, axis=-1),
+                  np.linalg.norm(out.thesis.forces, axis=-1), ["N"] * r.n),
+            block("|M_i| joint moment about J_i", joints, np.linalg.norm(out.exact.moments, axis=-1),
+                  np.linalg.norm(out.thesis.moments, axis=-1), ["N m"] * r.n)])
+
+    def _node(self, name: str, make, **props):
+        """A scene node, created once and then updated in place (a few numbers to the
+        browser, not a new object): ``make(**props)`` when it is new or its shape
+        changed, else only the changed props are set."""
+        handle = self._nodes.get(name)
+        if handle is not None:
+            shapes = {k: np.shape(v) for k, v in props.items() if isinstance(v, np.ndarray)}
+            if all(np.shape(getattr(handle, k)) == shp for k, shp in shapes.items()):
+                for key, value in props.items():
+                    setattr(handle, key, value)
+                return handle
+            handle.remove()
+        handle = self._nodes[name] = make(name, **props)
+        return handle
+
+    def _clear_scene(self) -> None:
+        for handle in self._nodes.values():
+            handle.remove()
+        self._nodes.clear()
+
+    def _draw_scene(self) -> None:
+        scene = self.server.scene
+        sc = self.model.scene()
+        size = sc.size
+        span = size / 0.12
+        segs = []
+        for line in sc.links:
+            segs += [np.stack([line[j], line[j + 1]]) for j in range(len(line) - 1)]
+        node = self._node
+        segs = np.array(segs, dtype=np.float32)
+        node("/robot/links", scene.add_line_segments, points=segs, colors=_rgb((70, 70, 70), segs),
+             thickness=0.012 * span)
+        F = sc.frames
+        node("/robot/frames", scene.add_batched_axes, batched_wxyzs=_wxyz(F[:, :3, :3]).astype(np.float32),
+             batched_positions=F[:, :3, 3].astype(np.float32), axes_length=size, axes_radius=0.04 * size)
+        axes, colors = [], []
+        for i, t in enumerate(sc.joint_types):
+            if t in ("R", "P"):
+                o, z = F[i, :3, 3], F[i, :3, 2]
+                axes.append(np.stack([o - 0.8 * size * z, o + 1.6 * size * z]))
+                colors.append((148, 103, 189) if t == "R" else (255, 127, 14))
+        if axes:
+            node("/robot/joint_axes", scene.add_line_segments, points=np.array(axes, dtype=np.float32),
+                 colors=np.repeat(np.array(colors, dtype=np.uint8)[:, None], 2, 1), thickness=0.03 * size)
+        node("/robot/coms", scene.add_point_cloud, points=sc.coms.astype(np.float32),
+             colors=np.full((len(sc.coms), 3), 30, dtype=np.uint8), point_size=0.25 * size, point_shape="circle")
+        node("/robot/end_effector", scene.add_icosphere, radius=0.18 * size, color=(240, 200, 0),
+             position=sc.end_effector)
+        for k in range(len(F)):
+            node(f"/robot/labels/{k + 1}", scene.add_label, text=str(k + 1), position=F[k, :3, 3] + 0.3 * size)
+        show = self.kin_show.value and self.kin_var.value in self.model.robot.variable_names
+        if show:
+            tr = self.model.trajectory(self.kin_var.value)
+            p = tr.positions
+            path = np.stack([p[:-1], p[1:]], axis=1).astype(np.float32)
+            node("/trajectory/path", scene.add_line_segments, points=path, colors=_rgb((40, 90, 200), path),
+                 thickness=0.005 * span, visible=True)
+            every = slice(None, None, max(1, len(p) // 10))
+            for name, vec, color in (("velocity", tr.velocities, (20, 160, 60)),
+                                     ("acceleration", tr.accelerations, (200, 40, 40))):
+                big = max(float(np.linalg.norm(vec, axis=1).max()), 1e-12)
+                ends = p[every] + vec[every] * (1.5 * size / big)
+                arrows = np.stack([p[every], ends], axis=1).astype(np.float32)
+                node(f"/trajectory/{name}", scene.add_line_segments, points=arrows, colors=_rgb(color, arrows),
+                     thickness=0.003 * span, visible=True)
+        else:
+            for name in ("path", "velocity", "acceleration"):
+                if f"/trajectory/{name}" in self._nodes:
+                    self._nodes[f"/trajectory/{name}"].visible = False
+        self.server.flush()
+
+    # ---------------------------------------------------------------- analysis screens
+    @_reported
+    def _refresh_kinematics(self) -> None:
+        import plotly.graph_objects as go
+
+        with self.lock:
+            r = self.model.robot
+            if self.kin_var.value not in r.variable_names:
+                return
+            tr = self.model.trajectory(self.kin_var.value)
+            self._draw_scene()
+        k = r.variable_names.index(tr.variable)
+        x = np.rad2deg(tr.values) if r.is_revolute_variable[k] else tr.values
+        xl = f"{tr.variable} [{'deg' if r.is_revolute_variable[k] else 'm'}]"
+        plane = self.kin_plane.value
+        a, b = "XYZ".index(plane[0]), "XYZ".index(plane[1])
+        p, v, acc = tr.positions, tr.velocities, tr.accelerations
+        hover = np.column_stack([x, np.linalg.norm(v, axis=1), np.linalg.norm(acc, axis=1)])
+        fig = go.Figure()
+        fig.add_trace(go.Scatter(x=p[:, a], y=p[:, b], mode="lines+markers", marker=dict(size=4), name="path",
+                                 customdata=hover, line=dict(color="#2860a0"),
+                                 hovertemplate=(f"{xl} %{{customdata[0]:.4g}}<br>{plane[0]} %{{x:.4g}} m, {plane[1]} "
+                                                "%{y:.4g} m<br>|v| %{customdata[1]:.4g} m/s<br>|a| %{customdata[2]:.4g} "
+                                                "m/s^2<extra></extra>")))
+        span = max(float(np.ptp(p[:, [a, b]], axis=0).max()), 1e-9)
+        every = slice(None, None, max(1, len(p) // 10))
+        for name, vec, color in (("velocity", v, "#2ca02c"), ("acceleration", acc, "#d62728")):
+            big = max(float(np.linalg.norm(vec[:, [a, b]], axis=1).max()), 1e-12)
+            ends = p[every] + vec[every] * (0.15 * span / big)
+            xs, ys = [], []
+            for s0, s1 in zip(p[every], ends):
+                xs += [s0[a], s1[a], None]
+                ys += [s0[b], s1[b], None]
+            fig.add_trace(go.Scatter(x=xs, y=ys, mode="lines", name=f"{name} (scaled)", line=dict(color=color),
+                                     hoverinfo="skip"))
+        fig.update_layout(title=f"End effector, {tr.variable} through its range: {plane}", margin=dict(l=50, r=10, t=50, b=40),
+                          legend=dict(orientation="h", y=-0.15), xaxis_title=f"{plane[0]} [m]", yaxis_title=f"{plane[1]} [m]")
+        fig.update_yaxes(scaleanchor="x")
+        self.kin_plot.figure = fig
+        fig2 = go.Figure()
+        for name, vec, dash in (("v", v, "solid"), ("a", acc, "dash")):
+            unit = "m/s" if name == "v" else "m/s^2"
+            for c, comp in enumerate("xyz"):
+                fig2.add_trace(go.Scatter(x=x, y=vec[:, c], name=f"{name}{comp} [{unit}]",
+                                          line=dict(dash=dash, color=["#d62728", "#2ca02c", "#1f77b4"][c])))
+        fig2.update_layout(title="Velocity and acceleration (base frame)", xaxis_title=xl,
+                           margin=dict(l=50, r=10, t=50, b=40), legend=dict(orientation="h", y=-0.2),
+                           hovermode="x unified")
+        self.kin_rates.figure = fig2
+
+    @_reported
+    def _refresh_spaces(self) -> None:
+        import plotly.graph_objects as go
+        from plotly.subplots import make_subplots
+
+        with self.lock:
+            spaces = self.model.spaces()
+        if spaces is None:
+            fig = go.Figure()
+            fig.update_layout(title="This robot's file has no [spaces] table (the thesis' curve tables are for "
+                                    "the five thesis robots)", height=200)
+            self.spaces_plot.figure = fig
+            return
+        space = self.spaces_space.value
+        attr, unit = {"workspace": ("positions", "m"), "velocity": ("velocities", "m/s"),
+                      "acceleration": ("accelerations", "m/s^2")}[space]
+        planes = list(spaces.projections)
+        fig = make_subplots(rows=1, cols=len(planes), subplot_titles=[p.upper() for p in planes])
+        for c, plane in enumerate(planes, start=1):
+            a, b = "xyz".index(plane[0]), "xyz".index(plane[1])
+            for curve in spaces.curves:
+                v = getattr(curve, attr)
+                fig.add_trace(go.Scatter(x=v[:, a], y=v[:, b], mode="lines", name=f"curve {curve.number}",
+                                         legendgroup=str(curve.number), showlegend=(c == 1),
+                                         hovertemplate=f"curve {curve.number} ({curve.variable})<br>%{{x:.4g}}, "
+                                                       f"%{{y:.4g}} {unit}"), row=1, col=c)
+            fig.update_xaxes(title_text=f"{plane[0].upper()} [{unit}]", row=1, col=c)
+            fig.update_yaxes(title_text=f"{plane[1].upper()} [{unit}]", row=1, col=c)
+        number = spaces.figures.get(space, "")
+        fig.update_layout(title=f"{space} curves{f' (thesis figure {number})' if number else ''}",
+                          margin=dict(l=40, r=10, t=60, b=40), legend=dict(orientation="h", y=-0.2))
+        self.spaces_plot.figure = fig
+
+    @_reported
+    def _refresh_dynamics(self) -> None:
+        with self.lock:
+            try:
+                self._sweeps = self.model.sweep(self.dyn_var.value, int(self.dyn_steps.value))
+            except CBKitError as exc:
+                self._sweeps = None
+                self.dyn_msg.content = f"**Not solved:** {html.escape(exc.one_line())}"
+                return
+        self.dyn_msg.content = (f"{self._sweeps['exact'].variable} from its lower to its upper limit, the others at "
+                                "the sweep pose, every rate and acceleration 1 (the thesis' unity). Solid: thesis "
+                                "formulation; dashed: exact. Hover for values.")
+        self._plot_dynamics()
+
+    @_reported
+    def _plot_dynamics(self) -> None:
+        """One panel of the thesis' force or moment figure (or tau), both formulations."""
+        import plotly.graph_objects as go
+
+        sweeps = getattr(self, "_sweeps", None)
+        if not sweeps:
+            return
+        r = sweeps["exact"].robot
+        first = sweeps["exact"]
+        x = np.rad2deg(first.values) if first.is_angle else first.values
+        xl = f"{first.variable} [{'deg' if first.is_angle else 'm'}]"
+        kind, comp = _PANELS[self.dyn_panel.value]
+        from cbkit.sweep import sweep_figure_numbers
+
+        number = dict(zip(("forces", "moments"), sweep_figure_numbers(r))).get(kind, "")
+        fig = go.Figure()
+        for f, dash in (("thesis", "solid"), ("exact", "dash")):
+            d = sweeps[f].dynamics
+            if kind == "tau":
+                series = [(v, d.tau[:, k]) for k, v in enumerate(r.variable_names)]
+            else:
+                arr = getattr(d, kind)
+                y = np.linalg.norm(arr, axis=-1) if comp is None else arr[..., comp]
+                series = [(f"J{i + 1}", y[:, i]) for i in range(r.n)]
+            for i, (label, y) in enumerate(series):
+                fig.add_trace(go.Scatter(x=x, y=y, name=f"{label} {f}", legendgroup=label,
+                                         line=dict(dash=dash, width=1.6, color=_JOINT_COLORS[i % len(_JOINT_COLORS)])))
+        unit = {"forces": "N", "moments": "N m", "tau": "N m or N"}[kind]
+        title = f"{self.dyn_panel.value} [{unit}]" + (f", thesis figure {number}" if number else "")
+        fig.update_layout(title=title, xaxis_title=xl, margin=dict(l=50, r=10, t=50, b=40), hovermode="x unified",
+                          legend=dict(orientation="h", y=-0.18))
+        self.dyn_plot.figure = fig
+
+    def _refresh_validation(self, force: bool = False) -> None:
+        if not (force or self.val_live.value) or not getattr(self, "_engines_ready", False):
+            return
+        try:
+            c = self.model.cross_check()
+        except CBKitError as exc:
+            self.val_html.content = f"<p style='color:#c00'>{html.escape(exc.one_line())}</p>"
+            return
+        color = "#1a7f37" if c.agree else "#c00"
+        parts = [f"<p id='cbkit-badge' data-agree='{str(c.agree).lower()}' style='background:{color};color:white;"
+                 f"padding:4px 8px;border-radius:4px'>{html.escape(c.badge)}</p>"]
+        names = list(c.tau)
+        head = "".join(f"<th>{n}</th>" for n in names)
+        r = self.model.robot
+        rows = "".join(f"<tr><td>tau {v}</td>" + "".join(f"<td style='font-family:monospace'>{_fmt(c.tau[n][i])}</td>"
+                                                          for n in names) + "</tr>"
+                       for i, v in enumerate(r.variable_names))
+        err = "".join(f"<tr><td>{n}</td><td>{e['tau']:.1e}</td><td>{e['mass_matrix']:.1e}</td></tr>"
+                      for n, e in c.errors.items())
+        parts.append(f"<table style='font-size:0.8em'><tr><th></th>{head}</tr>{rows}</table>")
+        parts.append("<p style='font-size:0.8em;margin-top:6px'>error against cbkit (validation metric; tolerance "
+                     f"{c.tolerance['tau']:g})</p><table style='font-size:0.8em'><tr><th>engine</th><th>tau</th>"
+                     f"<th>M</th></tr>{err}</table>")
+        parts += [f"<p style='font-size:0.8em'>{html.escape(n)}: not loaded ({html.escape(m)})</p>"
+                  for n, m in c.refused.items()]
+        self.val_html.content = "".join(parts)
+
+    @_reported
+    def load_engines(self) -> None:
+        """Import the engines (seconds: Drake's import) on a model of their own, so the
+        controls stay free meanwhile; then show the first check of the user's robot."""
+        try:
+            AppModel("cincinnati_t3").cross_check()
+        except CBKitError:
+            pass
+        with self.lock:
+            self._engines_ready = True
+            self._refresh_validation(force=True)
+
+    # ---------------------------------------------------------------- output
+    @_reported
+    def _write(self, what: str, target: str, replace: bool = False) -> None:
+        with self.lock:
+            try:
+                if what == "save":
+                    path = self.model.save(target, replace=replace)
+                    msg = f"Wrote the robot file {path}."
+                elif what == "urdf":
+                    path = self.model.export_urdf(target, replace=replace)
+                    msg = f"Wrote the URDF {path}."
+                else:
+                    files = self.model.write_outputs(target, self.dyn_var.value)
+                    msg = f"Wrote {len(files)} files in {Path(target).expanduser()}."
+            except ReplaceRefused as exc:
+                self._ask_replace(what, target, exc)
+                return
+            except (CBKitError, OSError) as exc:
+                text = exc.one_line() if isinstance(exc, CBKitError) else f"{getattr(exc, 'filename', '') or target}: {exc.strerror or exc}"
+                self.out_msg.content = f"<span style='color:#c00'>**Not written:** {html.escape(text)}</span>"
+                return
+            self.out_msg.content = html.escape(msg)
+
+    def _ask_replace(self, what: str, target: str, exc: ReplaceRefused) -> None:
+        gui = self.server.gui
+        with gui.add_modal("Replace a file cbkit did not write?") as modal:
+            gui.add_markdown(f"{html.escape(str(exc.path))} exists and was not written by cbkit. Replace it?")
+            yes = gui.add_button("Replace", color="red")
+            no = gui.add_button("Cancel")
+            yes.on_click(lambda _: (modal.close(), self._write(what, target, replace=True)))
+            no.on_click(lambda _: (modal.close(), setattr(self.out_msg, "content", "Not written (cancelled).")))
+
+
+def serve(robot: str | None = None, host: str = "127.0.0.1", port: int = 8080, open_browser: bool = True,
+          ready=None) -> None:
+    """Run the app until Ctrl-C (which stops the server and returns by KeyboardInterrupt).
+
+    Parameters
+    ----------
+    robot : str, optional
+        Bundled name, robot file or URDF to start with.
+    ready : callable, optional
+        Called with the :class:`App` once it serves (tests use it).
+    """
+    model = AppModel(robot)
+    app = App(model, host=host, port=port)
+    try:
+        print(f"cbkit app: {model.robot.name} at {app.url} (Ctrl-C stops it)", flush=True)
+        if open_browser:
+            import webbrowser
+
+            webbrowser.open(app.url)
+        threading.Thread(target=app.load_engines, daemon=True).start()
+        if ready is not None:
+            ready(app)
+        while True:
+            time.sleep(0.5)
+    finally:
+        app.stop()
