@@ -64,22 +64,45 @@ def _tau_figure(rep: RobotReport, path: Path) -> None:
     fig.savefig(path)
 
 
-def _error_figure(rep: RobotReport, path: Path) -> None:
-    rows = [r for r in rep.results if r.scenario == "random" and len(r.rel_errors)]
-    fig = Figure(figsize=(7, 4), dpi=100)
+def _error_groups(rep: RobotReport) -> dict[str, np.ndarray]:
+    """The random-state errors pooled by what is compared (one group an engine pair, the
+    Pinocchio-reference checks, cbkit's internal ones), in the order first met."""
+    groups: dict[str, list[np.ndarray]] = {}
+    for r in rep.results:
+        if r.scenario != "random" or not len(r.rel_errors):
+            continue
+        if r.quantity:  # an engine-agreement check: cbkit vs an engine, or two engines
+            name = f"cbkit vs {r.engine}" if " vs " not in r.engine else r.engine
+        elif r.engine:
+            name = f"cbkit vs {r.engine} (reference)"
+        else:
+            name = "cbkit internal"
+        groups.setdefault(name, []).append(np.ravel(r.rel_errors))
+    return {k: np.concatenate(v) for k, v in groups.items()}
+
+
+def _error_plot(rep: RobotReport) -> Figure:
+    """Histogram of log10 errors over the random states, one line a comparison group
+    (every check of the group pooled; the per-check worst are in the report's table),
+    the legend outside the axes to their right."""
+    groups = _error_groups(rep)
+    checks = sum(1 for r in rep.results if r.scenario == "random" and len(r.rel_errors))
+    fig = Figure(figsize=(9, 4), dpi=100, layout="constrained")
     ax = fig.subplots()
     bins = np.linspace(-18, -8, 41)
-    for r in rows:
-        e = np.log10(np.maximum(r.rel_errors, 1e-18))
-        ax.hist(e, bins=bins, histtype="step", label=r.check)
-    ax.axvline(np.log10(1e-10), color="k", ls="--", lw=0.8)
-    ax.axvline(np.log10(1e-9), color="k", ls=":", lw=0.8)
+    for name, errors in groups.items():
+        ax.hist(np.log10(np.maximum(errors, 1e-18)), bins=bins, histtype="step", lw=1.3, label=name)
+    ax.axvline(np.log10(1e-10), color="k", ls="--", lw=0.8, label="tolerance 1e-10")
+    ax.axvline(np.log10(1e-9), color="k", ls=":", lw=0.8, label="tolerance 1e-9")
     ax.set_xlabel("log10 error (relative to magnitude), per state")
-    ax.set_ylabel("states")
-    ax.set_title(f"{rep.robot.name}: error distribution over random states (tolerances dashed)")
-    ax.legend(fontsize=7, ncol=2)
-    fig.tight_layout()
-    fig.savefig(path)
+    ax.set_ylabel("count")
+    ax.set_title(f"{rep.robot.name}: errors over random states, {checks} checks in {len(groups)} groups", fontsize=10)
+    fig.legend(loc="outside right upper", fontsize=8, title="compared", title_fontsize=8)
+    return fig
+
+
+def _error_figure(rep: RobotReport, path: Path) -> None:
+    _error_plot(rep).savefig(path)
 
 
 _PROBE_QUANTITIES = ("FK", "tau", "M", "g", "bias")
