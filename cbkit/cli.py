@@ -320,7 +320,7 @@ def _cmd_spaces(args) -> int:
     qd = _to_si(robot, args.rates, args.radians, "--rates")
     qdd = _to_si(robot, args.accelerations, args.radians, "--accelerations")
     spaces = kinematic_spaces(robot, resolution=args.resolution, section=section, revolutions=args.revolutions,
-                              rates=qd, accelerations=qdd)
+                              rates=qd, accelerations=qdd, reading=args.reading)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     stem = Path(str(args.robot)).stem
@@ -387,7 +387,8 @@ def _cmd_figures(args) -> int:
 
     names = args.robots or list(bundled_robots())
     with tqdm(total=len(names), desc="figures", unit="robot", disable=args.no_progress, file=sys.stderr) as bar:
-        files = write_gallery(args.out, names, args.resolution, args.revolutions, progress=lambda _: bar.update(1))
+        files = write_gallery(args.out, names, args.resolution, args.revolutions, progress=lambda _: bar.update(1),
+                              reading=args.reading)
     numbered = sorted({figure_number(f) for f in files if figure_number(f)},
                       key=lambda n: tuple(int(x) for x in n.rstrip("abcd").split(".")) + (n[-1] if n[-1].isalpha() else "",))
     print(f"wrote {len(files)} files in {args.out}: thesis figures {numbered[0]}-{numbered[-1]} "
@@ -454,7 +455,7 @@ def _cmd_sweep(args) -> int:
         raise InputError(f"--steps must be at least 2, got {args.steps}")
     formulations = ("thesis", "exact") if args.formulation == "both" else (args.formulation,)
     sweeps = {f: dynamic_sweep(robot, args.joint, steps=args.steps, method=args.method, formulation=f, rates=qd,
-                               accelerations=qdd) for f in formulations}
+                               accelerations=qdd, reading=args.reading) for f in formulations}
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     stem = Path(str(args.robot)).stem
@@ -463,7 +464,7 @@ def _cmd_sweep(args) -> int:
     for f, sweep in sweeps.items():
         csvs.append(out / f"{stem}_sweep_{sweep.variable}_{f}.csv")
         write_sweep_csv(sweep, csvs[-1])
-    files = sweep_figures(sweeps, out, stem, sweep_figure_numbers(robot))
+    files = sweep_figures(sweeps, out, stem, sweep_figure_numbers(robot, first))
     print(f"{robot.name}: {len(first.values)} points of {first.variable} ({', '.join(formulations)} formulation); "
           f"wrote {', '.join(str(c) for c in csvs)} and {len(files)} figures in {out}")
     return EXIT_OK
@@ -609,6 +610,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--accelerations", nargs="+", type=float, metavar="QDD", help="joint accelerations (deg/s^2, m/s^2; default all 1)")
     p.add_argument("--radians", action="store_true", help="rates and accelerations in rad/s, rad/s^2")
     p.add_argument("--seed", type=int, default=0, help="seed of the workspace samples")
+    p.add_argument("--reading", choices=("unity", "moving"), default=None,
+                   help="the thesis' rates: unity = 1 on every joint (the default), moving = only each curve's "
+                        "variable at 1; not with --rates/--accelerations")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_spaces)
 
@@ -628,6 +632,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", metavar="DIR", default="figures", help="output folder (default ./figures)")
     p.add_argument("--resolution", type=int, default=41, metavar="N", help="points along each curve (default 41)")
     p.add_argument("--revolutions", type=int, default=25, metavar="M", help="base rotations of the 3-D views (default 25)")
+    p.add_argument("--reading", choices=("unity", "moving"), default=None,
+                   help="the thesis' rates: unity = 1 on every joint (appendix C, the default), moving = only the "
+                        "moving joint at 1 (section 3.3.3); not with --rates/--accelerations")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_figures)
 
@@ -664,6 +671,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--rates", nargs="+", type=float, metavar="QD", help="rates of every variable (deg/s, m/s; default all 1 rad/s, m/s)")
     p.add_argument("--accelerations", nargs="+", type=float, metavar="QDD", help="accelerations (deg/s^2, m/s^2; default all 1)")
     p.add_argument("--radians", action="store_true", help="rates and accelerations in rad/s, rad/s^2")
+    p.add_argument("--reading", choices=("unity", "moving"), default=None,
+                   help="the thesis' rates: unity = 1 on every joint (appendix C, the default), moving = only the "
+                        "moving joint at 1 (section 3.3.3); not with --rates/--accelerations")
     p.set_defaults(func=_cmd_sweep)
     return parser
 

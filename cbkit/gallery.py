@@ -33,7 +33,8 @@ def figure_number(path: Path) -> str | None:
     return f"{m.group(1)}.{m.group(2)}{m.group(3)}" if m else None
 
 
-def write_gallery(out, robots=None, resolution: int = 41, revolutions: int = 25, progress=None) -> list[Path]:
+def write_gallery(out, robots=None, resolution: int = 41, revolutions: int = 25, progress=None, *,
+                  reading: str | None = None) -> list[Path]:
     """Regenerate the gallery into the folder ``out``; returns the files (PNG and SVG).
 
     Parameters
@@ -45,6 +46,9 @@ def write_gallery(out, robots=None, resolution: int = 41, revolutions: int = 25,
         Points along each curve and base rotations of the 3-D views (as ``cbkit spaces``).
     progress : callable, optional
         Called with each robot's name when it is done.
+    reading : {"unity", "moving"}, optional
+        The reading of the thesis' rates (:data:`cbkit.sweep.READINGS`), for the
+        velocity and acceleration spaces and the sweeps; "unity" by default.
     """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -53,12 +57,12 @@ def write_gallery(out, robots=None, resolution: int = 41, revolutions: int = 25,
         robot = load_robot(spec)
         stem = Path(str(spec)).stem
         if "spaces" in robot.settings:
-            spaces = kinematic_spaces(robot, resolution=resolution, revolutions=revolutions)
+            spaces = kinematic_spaces(robot, resolution=resolution, revolutions=revolutions, reading=reading)
             written += projection_figures(spaces, out, stem)
             written += view_figures(spaces, out, stem)
         if "sweep" in robot.settings:
-            sweeps = {f: dynamic_sweep(robot, formulation=f) for f in ("thesis", "exact")}
-            written += sweep_figures(sweeps, out, stem, sweep_figure_numbers(robot))
+            sweeps = {f: dynamic_sweep(robot, formulation=f, reading=reading) for f in ("thesis", "exact")}
+            written += sweep_figures(sweeps, out, stem, sweep_figure_numbers(robot, sweeps["thesis"]))
         written.append(save_drawing(robot, out / f"{stem}_pose.png"))
         if progress is not None:
             progress(robot.name)

@@ -9,11 +9,12 @@ import numpy as np  # noqa: E402
 from matplotlib import cm, colors  # noqa: E402
 
 from .files import write_text_atomic
+from .figures import rates_caption
 from .figures import save_figure as _save  # noqa: E402
 from .spaces import KinematicSpaces, View  # noqa: E402
 from .workspace import WorkspaceSample  # noqa: E402
 
-__all__ = ["projection_figures", "view_figures", "workspace_figures", "workspace_viewer", "SPACE_UNITS"]
+__all__ = ["spaces_rates_caption", "projection_figures", "view_figures", "workspace_figures", "workspace_viewer", "SPACE_UNITS"]
 
 SPACE_UNITS = {"workspace": ("", "m"), "velocity": ("V", "m/s"), "acceleration": ("A", "m/s^2")}
 _AXES = {"x": 0, "y": 1, "z": 2}
@@ -39,7 +40,8 @@ def projection_figures(spaces: KinematicSpaces, out: Path, stem: str, formats=("
                 ax.annotate(str(c.number), (mid[a], mid[b]), color=line.get_color(), fontsize=9, fontweight="bold",
                             xytext=(3, 3), textcoords="offset points")
             label = lambda axis: f"{prefix}{axis} [{unit}]" if prefix else f"{axis} [{unit}]"  # noqa: E731
-            ax.set_xlabel(label(plane[0].upper()))
+            rates = "" if space == "workspace" else f"\n{spaces_rates_caption(spaces)}"
+            ax.set_xlabel(label(plane[0].upper()) + rates, fontsize=10 if not rates else 8)
             ax.set_ylabel(label(plane[1].upper()))
             ax.set_aspect("equal", adjustable="datalim")
             ax.grid(True, alpha=0.3)
@@ -52,6 +54,13 @@ def projection_figures(spaces: KinematicSpaces, out: Path, stem: str, formats=("
             tag = f"_fig{number.replace('.', '_')}{panel}" if number else ""
             written += _save(fig, out, f"{stem}{tag}_{space}_{plane}", formats)
     return written
+
+
+def spaces_rates_caption(spaces: KinematicSpaces) -> str:
+    """The rates of a velocity or acceleration space, as its caption states them."""
+    qd = spaces.rates[0] if spaces.rates is not None else np.ones(spaces.robot.dof)
+    qdd = spaces.accelerations_used[0] if spaces.accelerations_used is not None else np.ones(spaces.robot.dof)
+    return rates_caption(qd, qdd, spaces.reading, "each curve's variable")
 
 
 def _angles(viewpoint) -> tuple[float, float]:
@@ -100,8 +109,9 @@ def view_figures(spaces: KinematicSpaces, out: Path, stem: str, formats=("png",)
         sec = np.degrees(view.section)
         what = {"workspace": "workspace", "velocity": "velocity space", "acceleration": "acceleration space"}[view.space]
         shade = f", shaded by {label}" if label else ""
+        rates = "" if view.space == "workspace" and not view.shade else f"\n{spaces_rates_caption(spaces)}"
         ax.set_title(f"{spaces.robot.name} {what} (fig. {view.figure}){shade}\nviewpoint {view.viewpoint}, "
-                     f"section {sec[0]:.0f}-{sec[1]:.0f} deg", fontsize=9)
+                     f"section {sec[0]:.0f}-{sec[1]:.0f} deg{rates}", fontsize=9)
         fig.tight_layout()
         tag = f"_{view.shade}" if view.shade else ""
         written += _save(fig, out, f"{stem}_fig{view.figure.replace('.', '_')}_{view.space}{tag}", formats)

@@ -4,8 +4,9 @@ A robot file's ``[spaces]`` table holds the thesis' curve table (tables 2.2-2.6)
 base rotation, the values of the joints that stay fixed, and numbered curves, each one
 variable sweeping a range with the others at given values. Along every curve the
 end-effector position, velocity and acceleration follow from
-:func:`cbkit.forward_kinematics` with every rate and acceleration 1 (rad/s or m/s, rad/s^2
-or m/s^2), as in the thesis. The 3-D spaces revolve the curve set about the base joint
+:func:`cbkit.forward_kinematics` under one of the two readings of the thesis' rates
+(:data:`cbkit.sweep.READINGS`): every rate and acceleration 1 (rad/s or m/s, rad/s^2 or
+m/s^2; "unity", the default), or only the curve's sweeping variable at 1 ("moving"). The 3-D spaces revolve the curve set about the base joint
 axis over a section of the base rotation (thesis section 2.4.1): here by evaluating the
 kinematics at every base angle of the section, which is exact for velocities and
 accelerations too.
@@ -28,6 +29,7 @@ from .files import write_text_atomic
 from .kinematics import forward_kinematics
 from .model import Robot
 from .result import Result, field
+from .sweep import reading_rates
 
 #: states of the revolved curves at the most: each holds its frames (a few kB), so 2e6 is
 #: a few GB; the thesis' figures need about 1e4
@@ -71,6 +73,11 @@ class KinematicSpaces(Result):
     revolved_accelerations = field("Their accelerations, shape (n_curves, M, N, 3), base frame [m/s^2].")
     projections = field("The planar projections to draw (\"xz\", \"yz\", \"xy\"): the thesis' panels a, b, c.")
     views = field("The 3-D views to draw (tuple of View).")
+    reading = field("How the rates were chosen: \"unity\", \"moving\" or \"given\" (cbkit.sweep.READINGS).",
+                    default="unity")
+    rates = field("Joint rates of each curve, shape (n_curves, dof) [rad/s or m/s].", default=None)
+    accelerations_used = field("Joint accelerations of each curve, shape (n_curves, dof) [rad/s^2 or m/s^2].",
+                               default=None)
     figures = field("The thesis' figure number of each space's projections (``workspace``, ``velocity``, "
                     "``acceleration``), e.g. \"2.5\"; empty for a robot with none.", default=MappingProxyType({}))
 
@@ -96,6 +103,7 @@ def kinematic_spaces(
     revolutions: int = 25,
     rates=None,
     accelerations=None,
+    reading: str | None = None,
 ) -> KinematicSpaces:
     """Evaluate the curve table and revolve it about the base axis.
 
@@ -111,7 +119,10 @@ def kinematic_spaces(
         Base rotations sampled over the section.
     rates, accelerations : array_like, shape (dof,), optional
         Joint rates [rad/s or m/s] and accelerations [rad/s^2 or m/s^2] of the velocity
-        and acceleration spaces; every one 1 when None, the thesis' "unity" (section 2.4).
+        and acceleration spaces; by default those of ``reading``.
+    reading : {"unity", "moving"}, optional
+        Every rate 1 ("unity", the default), or only each curve's sweeping variable
+        ("moving"); see :data:`cbkit.sweep.READINGS`. Not with ``rates``/``accelerations``.
     """
     if resolution < 2 or revolutions < 2:
         raise InputError(f"resolution and revolutions must be at least 2, got {resolution}, {revolutions}")
@@ -142,15 +153,17 @@ def kinematic_spaces(
         q[:, k] = values
         qs.append((number, c["sweep"], values, q))
     Q = np.stack([q for *_, q in qs])  # (C, N, dof)
-    qd, qdd = (np.ones(robot.dof) if x is None else np.asarray(x, dtype=float) for x in (rates, accelerations))
-    if qd.shape != (robot.dof,) or qdd.shape != (robot.dof,):
-        raise InputError(f"rates and accelerations need {robot.dof} values each ({', '.join(robot.variable_names)})")
+    per_curve = [reading_rates(robot, robot.variable_names.index(var), reading, rates, accelerations) for _, var, _, _ in qs]
+    used = per_curve[0][2]
+    qd = np.stack([r[0] for r in per_curve])[:, None, :]  # (C, 1, dof)
+    qdd = np.stack([r[1] for r in per_curve])[:, None, :]
     k = forward_kinematics(robot, Q, np.broadcast_to(qd, Q.shape), np.broadcast_to(qdd, Q.shape), links=False)
     for i, (number, var, values, q) in enumerate(qs):
         curves.append(Curve(number, var, values, q, k.positions[i, :, -1], k.velocities[i, :, -1], k.accelerations[i, :, -1]))
     R = np.repeat(Q[:, None], revolutions, axis=1)  # (C, M, N, dof)
     R[..., b] = angles[None, :, None]
-    kr = forward_kinematics(robot, R, np.broadcast_to(qd, R.shape), np.broadcast_to(qdd, R.shape), links=False)
+    kr = forward_kinematics(robot, R, np.broadcast_to(qd[:, None], R.shape), np.broadcast_to(qdd[:, None], R.shape),
+                            links=False)
     views = tuple(
         View(
             figure=str(v.get("figure", "")),
@@ -172,6 +185,9 @@ def kinematic_spaces(
         projections=tuple(spec.get("projections", ["xz", "yz"])),
         figures=dict(spec.get("figures", {})),
         views=views,
+        reading=used,
+        rates=qd[:, 0].copy(),
+        accelerations_used=qdd[:, 0].copy(),
     )
 
 

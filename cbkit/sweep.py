@@ -2,10 +2,20 @@
 
 The moving variable runs from its lower to its upper limit; the others stay at the
 values the robot file's ``[sweep]`` table gives (``values``), else at their reference
-values. Every rate and acceleration is 1 (rad/s or m/s, rad/s^2 or m/s^2) unless
-given: the thesis says its examples move with "unity" velocity and acceleration, and
-this is the reading cbkit takes (``docs/thesis-notes.md``). ``[sweep]`` also names the
-example's moving variable and the thesis' force and moment figures (``figures``).
+values. The rates are one of two readings of the thesis (``READINGS``; ``reading=``):
+
+* ``"unity"`` (the default): every joint rate and acceleration is 1 (rad/s or m/s,
+  rad/s^2 or m/s^2), as appendix C's tables say ("Joint velocities and accelerations are
+  assigned unity");
+* ``"moving"``: only the moving variable has rate and acceleration 1, every other is 0,
+  as section 3.3.3 says ("actuated by the motion of one joint while all others remain
+  fixed").
+
+Given ``rates``/``accelerations`` replace both (the reading is then ``"given"``). The
+thesis does not say which one its figures used; ``docs/thesis-notes.md`` compares them.
+``[sweep]`` also names the example's moving variable and the thesis' force and moment
+figures (``figures``), which name a sweep only when it is the thesis' (its variable,
+either reading).
 """
 
 from __future__ import annotations
@@ -22,8 +32,53 @@ from .files import write_text_atomic
 from .model import Robot
 from .result import Result, field
 
-__all__ = ["Sweep", "sweep_states", "sweep_pose", "dynamic_sweep", "write_sweep_csv", "resolve_variable",
+__all__ = ["READINGS", "reading_rates", "Sweep", "sweep_states", "sweep_pose", "dynamic_sweep", "write_sweep_csv", "resolve_variable",
            "sweep_figure_numbers"]
+
+
+#: the two readings of the thesis' rates, and what each says (used in every caption)
+READINGS = {
+    "unity": "unit rates and accelerations on every joint (appendix C's 'unity')",
+    "moving": "only the moving joint moves, at unit rate and acceleration (section 3.3.3)",
+}
+
+
+def reading_rates(robot: Robot, moving: int, reading: str | None = None, rates=None, accelerations=None):
+    """Joint rates and accelerations of one reading: ``(qd, qdd, reading)``.
+
+    Parameters
+    ----------
+    robot : Robot
+    moving : int
+        Index in ``q`` of the moving variable.
+    reading : {"unity", "moving"}, optional
+        See :data:`READINGS`; "unity" by default. Not with ``rates``/``accelerations``.
+    rates, accelerations : array_like, shape (dof,), optional
+        Given values [rad/s or m/s, rad/s^2 or m/s^2]: the reading is then "given"
+        (either may be given alone: the other follows the default reading).
+
+    Returns
+    -------
+    qd, qdd : ndarray, shape (dof,)
+    reading : str
+        "unity", "moving" or "given".
+    """
+    if reading is not None and reading not in READINGS:
+        raise InputError(f"reading must be one of {', '.join(READINGS)}, got {reading!r}")
+    if reading is not None and (rates is not None or accelerations is not None):
+        raise InputError("give the rates or a reading, not both (a reading decides the rates)")
+    base = np.ones(robot.dof)
+    if reading == "moving":
+        base = np.zeros(robot.dof)
+        base[moving] = 1.0
+    out = []
+    for label, given in (("rates", rates), ("accelerations", accelerations)):
+        x = base.copy() if given is None else np.asarray(given, dtype=float)
+        if x.shape != (robot.dof,) or not np.isfinite(x).all():
+            raise InputError(f"{label} must be {robot.dof} finite values ({', '.join(robot.variable_names)})")
+        out.append(x)
+    used = "given" if rates is not None or accelerations is not None else (reading or "unity")
+    return out[0], out[1], used
 
 
 class Sweep(Result):
@@ -36,6 +91,7 @@ class Sweep(Result):
     qd = field("Joint rates at each step, shape (steps, dof) [rad/s or m/s].")
     qdd = field("Joint accelerations at each step, shape (steps, dof) [rad/s^2 or m/s^2].")
     dynamics = field("Inverse dynamics at every state (Dynamics: tau, forces, moments; base frame).")
+    reading = field("How the rates were chosen: \"unity\", \"moving\" (see READINGS) or \"given\".", default="unity")
 
     @property
     def values(self) -> np.ndarray:
@@ -71,7 +127,7 @@ def sweep_pose(robot: Robot) -> np.ndarray:
 
 
 def sweep_states(robot: Robot, variable: str | int | None = None, steps: int | None = None, rates=None,
-                 accelerations=None):
+                 accelerations=None, *, reading: str | None = None):
     """States of the sweep: ``(name, index, q, qd, qdd)``, arrays of shape (steps, dof).
 
     Parameters
@@ -82,7 +138,9 @@ def sweep_states(robot: Robot, variable: str | int | None = None, steps: int | N
     steps : int, optional
         Points from the lower to the upper limit; by default ``[sweep] steps``, else 61.
     rates, accelerations : array_like, shape (dof,), optional
-        [rad/s or m/s, rad/s^2 or m/s^2]; every one 1 when None (the thesis' "unity").
+        [rad/s or m/s, rad/s^2 or m/s^2]; by default those of ``reading``.
+    reading : {"unity", "moving"}, optional
+        Which reading of the thesis' rates (:data:`READINGS`); "unity" by default.
     """
     name = resolve_variable(robot, variable)
     steps = int(steps or robot.settings.get("sweep", {}).get("steps", 61))
@@ -94,13 +152,8 @@ def sweep_states(robot: Robot, variable: str | int | None = None, steps: int | N
     lo, hi = robot.limits[k]
     q = np.tile(sweep_pose(robot), (steps, 1))
     q[:, k] = np.linspace(lo, hi, steps)
-    out = []
-    for label, given in (("rates", rates), ("accelerations", accelerations)):
-        x = np.ones(robot.dof) if given is None else np.asarray(given, dtype=float)
-        if x.shape != (robot.dof,) or not np.isfinite(x).all():
-            raise InputError(f"{label} must be {robot.dof} finite values ({', '.join(robot.variable_names)})")
-        out.append(np.tile(x, (steps, 1)))
-    return name, k, q, out[0], out[1]
+    qd, qdd, _ = reading_rates(robot, k, reading, rates, accelerations)
+    return name, k, q, np.tile(qd, (steps, 1)), np.tile(qdd, (steps, 1))
 
 
 def dynamic_sweep(
@@ -112,12 +165,14 @@ def dynamic_sweep(
     formulation: str = "exact",
     rates=None,
     accelerations=None,
+    reading: str | None = None,
 ) -> Sweep:
     """Joint wrenches along a sweep of one variable (see the module docstring and
-    :func:`sweep_states`)."""
-    name, k, q, qd, qdd = sweep_states(robot, variable, steps, rates, accelerations)
+    :func:`sweep_states`; ``reading`` is "unity" or "moving")."""
+    name, k, q, qd, qdd = sweep_states(robot, variable, steps, rates, accelerations, reading=reading)
+    used = reading_rates(robot, k, reading, rates, accelerations)[2]
     d = inverse_dynamics(robot, q, qd, qdd, method=method, formulation=formulation)
-    return Sweep(robot, name, k, q, qd, qdd, d)
+    return Sweep(robot, name, k, q, qd, qdd, d, reading=used)
 
 
 def write_sweep_csv(sweep: Sweep, path: str | Path) -> None:
@@ -145,8 +200,13 @@ def write_sweep_csv(sweep: Sweep, path: str | Path) -> None:
     write_text_atomic(path, fh.getvalue())
 
 
-def sweep_figure_numbers(robot: Robot) -> tuple[str, str]:
+def sweep_figure_numbers(robot: Robot, sweep: Sweep | None = None) -> tuple[str, str]:
     """The thesis' force and moment figure numbers of the robot's sweep (``[sweep]
-    figures``), e.g. ``("3.4", "3.5")``; empty strings for a robot with none."""
-    figures = robot.settings.get("sweep", {}).get("figures", ("", ""))
+    figures``), e.g. ``("3.4", "3.5")``; empty strings for a robot with none, and for a
+    ``sweep`` that is not the thesis' (another moving variable, or given rates)."""
+    settings = robot.settings.get("sweep", {})
+    if sweep is not None:
+        if sweep.variable != settings.get("variable", robot.variable_names[0]) or sweep.reading not in READINGS:
+            return "", ""
+    figures = settings.get("figures", ("", ""))
     return str(figures[0]), str(figures[1])

@@ -40,3 +40,94 @@ def test_error_figure_groups_the_checks_and_keeps_its_legend_off_the_axes():
     assert not _overlap(lb, ab), (lb, ab)
     title = ax.title.get_window_extent(renderer)
     assert not _overlap(lb, title) and title.x0 >= 0 and title.x1 <= fig.bbox.x1
+
+
+# --- item 10: the two readings of the rates ---------------------------------------
+
+def test_readings_set_the_rates_and_refuse_rates_given_beside_them():
+    from cbkit.errors import InputError
+    from cbkit.sweep import dynamic_sweep, sweep_states
+
+    robot = load_robot("cincinnati_t3")
+    name, k, q, qd, qdd = sweep_states(robot, reading="moving")
+    expected = np.zeros(robot.dof)
+    expected[k] = 1.0
+    assert name == "theta3" and np.array_equal(qd[0], expected) and np.array_equal(qdd[-1], expected)
+    assert np.array_equal(sweep_states(robot)[3], np.ones_like(qd))  # the default stays the appendix' unity
+    assert dynamic_sweep(robot, reading="moving", steps=3).reading == "moving"
+    assert dynamic_sweep(robot, rates=np.ones(robot.dof), steps=3).reading == "given"
+    with pytest.raises(InputError, match="not both"):
+        sweep_states(robot, reading="moving", rates=np.ones(robot.dof))
+    with pytest.raises(InputError, match="reading must be one of"):
+        sweep_states(robot, reading="half")
+
+
+def test_moving_reading_of_the_spaces_matches_a_finite_difference_along_each_curve():
+    """Under 'moving' the velocity space of a curve is d(position)/d(variable): a
+    central difference of the positions along the curve, an independent reference."""
+    from cbkit.spaces import kinematic_spaces
+
+    robot = load_robot("cincinnati_t3")
+    spaces = kinematic_spaces(robot, resolution=401, revolutions=2, reading="moving")
+    assert spaces.reading == "moving"
+    for c in spaces.curves:
+        dv = np.gradient(c.positions, c.values, axis=0)[1:-1]
+        assert np.allclose(c.velocities[1:-1], dv, atol=1e-3 * max(1.0, np.abs(dv).max())), c.number
+
+
+# --- item 12: figure names and panels of the sweeps ---------------------------------
+
+def _sweeps(name, **kw):
+    from cbkit.sweep import dynamic_sweep
+
+    robot = load_robot(name)
+    return {f: dynamic_sweep(robot, formulation=f, **kw) for f in ("thesis", "exact")}
+
+
+def test_a_thesis_figure_is_named_only_for_the_thesis_sweep(tmp_path):
+    from cbkit.figures import sweep_figures
+    from cbkit.sweep import sweep_figure_numbers
+
+    robot = load_robot("cincinnati_t3")
+    assert sweep_figure_numbers(robot, _sweeps("cincinnati_t3", steps=5)["thesis"]) == ("3.4", "3.5")
+    assert sweep_figure_numbers(robot, _sweeps("cincinnati_t3", steps=5, reading="moving")["thesis"]) == ("3.4", "3.5")
+    other = _sweeps("cincinnati_t3", variable="theta2", steps=5)
+    assert sweep_figure_numbers(robot, other["thesis"]) == ("", "")
+    given = _sweeps("cincinnati_t3", steps=5, rates=np.full(robot.dof, 0.5))
+    assert sweep_figure_numbers(robot, given["thesis"]) == ("", "")
+    files = sweep_figures(other, tmp_path, "t3", sweep_figure_numbers(robot, other["thesis"]), formats=("png",))
+    assert files and not any("fig3" in f.name for f in files)
+
+
+def test_sweep_figures_give_each_formulation_its_axis_when_their_scales_differ():
+    from cbkit.figures import SEPARATE_PANELS_RATIO, sweep_figure
+
+    rms = _sweeps("space_shuttle_rms", steps=21)
+    t3 = _sweeps("cincinnati_t3", steps=21)
+    for sweeps, kind in ((rms, "force"), (rms, "moment"), (t3, "force")):
+        fig = sweep_figure(sweeps, kind, "x", "3.x")
+        renderer = _boxes(fig)
+        n = sweeps["thesis"].robot.n
+        peaks = {f: np.abs(getattr(s.dynamics, kind + "s")[..., 0]).max() for f, s in sweeps.items()}
+        separate = max(peaks.values()) > SEPARATE_PANELS_RATIO * min(peaks.values())
+        assert len(fig.axes) == (2 if separate else 1)
+        assert sum(len(ax.get_lines()) for ax in fig.axes) == 2 * n  # a line a joint and formulation
+        for ax, (f, s) in zip(fig.axes, sweeps.items()) if separate else ():
+            y = np.concatenate([line.get_ydata() for line in ax.get_lines()])
+            assert np.isclose(np.abs(y).max(), peaks[f])  # each axis holds its own formulation
+            lo, hi = ax.get_ylim()
+            assert lo <= y.min() and y.max() <= hi and (hi - lo) < 1.5 * (y.max() - y.min())
+        (legend,) = fig.legends
+        assert len(legend.get_texts()) == n + 2
+        for ax in fig.axes:
+            assert not _overlap(legend.get_window_extent(renderer), ax.get_window_extent(renderer))
+        assert "rates: " in fig.axes[-1].get_xlabel()
+    assert len(sweep_figure(rms, "force", "x").axes) == 2  # the RMS: exact about five times the thesis
+
+
+@pytest.mark.parametrize("reading,text", [(None, "every joint"), ("moving", "only theta3 moves")])
+def test_every_sweep_caption_states_its_reading(reading, text):
+    from cbkit.figures import sweep_figure
+
+    fig = sweep_figure(_sweeps("cincinnati_t3", steps=5, reading=reading), "moment", "res")
+    assert text in fig.axes[-1].get_xlabel()
