@@ -331,7 +331,8 @@ def _cmd_spaces(args) -> int:
           f"{stem}_curves.csv in {out}")
     if args.samples:
         with tqdm(total=args.samples, desc="workspace", unit="state", disable=args.no_progress, file=sys.stderr) as bar:
-            sample = sample_workspace(robot, args.samples, rng=args.seed, progress=lambda done: bar.update(done - bar.n))
+            sample = sample_workspace(robot, args.samples, rng=args.seed, progress=lambda done: bar.update(done - bar.n),
+                                      volume_points=args.volume_points)
         workspace_figures(sample, robot.name, out, stem)
         workspace_viewer(sample, robot.name, out, stem)
         summary = {"robot": robot.name, "samples": sample.samples, "voxel_m": sample.voxel,
@@ -340,9 +341,20 @@ def _cmd_spaces(args) -> int:
                    "convex_hull_volume_m3": sample.hull_volume, "maximum_reach_m": sample.reach,
                    "maximum_reach_q": sample.reach_q.tolist(), "total_link_length_m": sample.link_length,
                    "lee_yang_index": sample.lee_yang}
+        if sample.estimate is not None:
+            e = sample.estimate
+            summary["monte_carlo"] = {"volume_m3": e.volume, "standard_error_m3": e.error, "points": e.points,
+                                      "ik_miss_rate": e.miss_rate, "box_m": e.box.tolist(),
+                                      "convergence": [{"points": m, "volume_m3": v, "standard_error_m3": s}
+                                                      for m, v, s in e.convergence]}
         write_text_atomic(out / f"{stem}_workspace.json", _json.dumps(summary, indent=2))
         conv = ", ".join(f"{n:,}: {v:.4g}" for n, v in sample.convergence)
-        print(f"sampled workspace: volume {sample.volume:.4g} m^3 (bounds {sample.volume_bounds[0]:.4g}-"
+        if sample.estimate is not None:
+            e = sample.estimate
+            print(f"workspace volume {e.volume:.4g} +/- {e.error:.2g} m^3 (one sigma; Monte Carlo, {e.points:,} points "
+                  f"in a {e.box_volume:.4g} m^3 box, reach by position IK, which misses {e.miss_rate:.1%} of "
+                  f"known-reachable points)")
+        print(f"sampled workspace: voxel volume {sample.volume:.4g} m^3 (bounds {sample.volume_bounds[0]:.4g}-"
               f"{sample.volume_bounds[1]:.4g}; by samples {conv}), convex hull {sample.hull_volume:.4g} m^3, "
               f"maximum reach {sample.reach:.6g} m, Lee-Yang index {sample.lee_yang:.4g}")
     return EXIT_OK
@@ -610,6 +622,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--accelerations", nargs="+", type=float, metavar="QDD", help="joint accelerations (deg/s^2, m/s^2; default all 1)")
     p.add_argument("--radians", action="store_true", help="rates and accelerations in rad/s, rad/s^2")
     p.add_argument("--seed", type=int, default=0, help="seed of the workspace samples")
+    p.add_argument("--volume-points", type=int, default=4000, metavar="M",
+                   help="with --samples: Monte Carlo points of the volume estimate with its error (default 4000; 0: none)")
     p.add_argument("--reading", choices=("unity", "moving"), default=None,
                    help="the thesis' rates: unity = 1 on every joint (the default), moving = only each curve's "
                         "variable at 1; not with --rates/--accelerations")

@@ -14,7 +14,7 @@ from .figures import save_figure as _save  # noqa: E402
 from .spaces import KinematicSpaces, View  # noqa: E402
 from .workspace import WorkspaceSample  # noqa: E402
 
-__all__ = ["spaces_rates_caption", "projection_figures", "view_figures", "workspace_figures", "workspace_viewer", "SPACE_UNITS"]
+__all__ = ["spaces_rates_caption", "projection_figures", "view_figures", "workspace_figures", "volume_convergence_figure", "workspace_viewer", "SPACE_UNITS"]
 
 SPACE_UNITS = {"workspace": ("", "m"), "velocity": ("V", "m/s"), "acceleration": ("A", "m/s^2")}
 _AXES = {"x": 0, "y": 1, "z": 2}
@@ -126,24 +126,37 @@ def workspace_figures(sample: WorkspaceSample, robot_name: str, out: Path, stem:
     ax = fig.add_subplot(projection="3d")
     ax.scatter(pts[:, 0], pts[:, 1], pts[:, 2], s=0.3, c=np.linalg.norm(pts, axis=1), cmap="viridis", alpha=0.5)
     ax.set_xlabel("X [m]"), ax.set_ylabel("Y [m]"), ax.set_zlabel("Z [m]")
+    vol = (f"volume {sample.estimate.volume:.4g} +/- {sample.estimate.error:.2g} m^3" if sample.estimate is not None
+           else f"voxel volume {sample.volume:.4g} m^3")
     ax.set_title(f"{robot_name}: {sample.samples:,} uniform joint samples ({len(pts):,} drawn)\n"
-                 f"volume {sample.volume:.4g} m^3, hull {sample.hull_volume:.4g} m^3, reach {sample.reach:.4g} m", fontsize=9)
+                 f"{vol}, hull {sample.hull_volume:.4g} m^3, reach {sample.reach:.4g} m", fontsize=9)
     fig.tight_layout()
     written += _save(fig, out, f"{stem}_workspace_cloud", formats)
-    fig = Figure(figsize=(6, 4), dpi=110)
+    written += _save(volume_convergence_figure(sample, robot_name), out, f"{stem}_volume_convergence", formats)
+    return written
+
+
+def volume_convergence_figure(sample: WorkspaceSample, robot_name: str) -> Figure:
+    """The volume estimates against their sample counts: the voxel count of the joint
+    samples (which does not converge) and, when estimated, the Monte Carlo volume with
+    its two-sigma band (which does); the convex hull as the upper bound."""
+    fig = Figure(figsize=(8, 4.4), dpi=110, layout="constrained")
     ax = fig.subplots()
     n, v = zip(*sample.convergence)
-    ax.semilogx(n, v, "o-", label="voxel estimate")
+    ax.semilogx(n, v, "o-", color="C0", label=f"voxel count (voxel {sample.voxel:.3g} m), by joint samples")
     ax.axhline(sample.hull_volume, color="k", ls="--", label="convex hull (upper bound)")
-    ax.fill_between([n[0], n[-1]], *sample.volume_bounds, color="C0", alpha=0.15, label="voxel bounds at the last count")
-    ax.set_xlabel("samples")
+    est = sample.estimate
+    if est is not None:
+        m, mv, me = (np.array(x) for x in zip(*est.convergence))
+        ax.errorbar(m, mv, yerr=2 * me, fmt="s-", color="C3", capsize=3,
+                    label=f"Monte Carlo + IK, by box points (2 sigma; IK misses {est.miss_rate:.1%})")
+        ax.axhspan(est.volume - 2 * est.error, est.volume + 2 * est.error, color="C3", alpha=0.12)
+    ax.set_xlabel("samples (voxel count) or points (Monte Carlo)")
     ax.set_ylabel("volume [m^3]")
-    ax.set_title(f"{robot_name}: workspace volume vs samples (voxel {sample.voxel:.3g} m)")
+    ax.set_title(f"{robot_name}: workspace volume estimates", fontsize=10)
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    written += _save(fig, out, f"{stem}_volume_convergence", formats)
-    return written
+    fig.legend(loc="outside lower center", fontsize=8, ncol=1)
+    return fig
 
 
 _VIEWER = """<!DOCTYPE html>

@@ -2,7 +2,12 @@
 
 Goes past the thesis' curve tables: forward kinematics (positions only) of many joint
 configurations drawn uniformly within the limits, in chunks so memory stays bounded.
-The reachable volume is estimated by counting occupied voxels: the occupied voxels
+The reachable volume: :func:`workspace_volume` estimates it by Monte Carlo over a
+bounding box, each point's reachability decided by batched position IK, with a stated
+standard error that shrinks as ``1/sqrt(points)`` and the IK's miss rate measured (its
+bias). The older voxel count of the joint samples is kept for comparison, but it does not
+converge: it depends on how densely the samples fall (T3: 4.9, 29.3, 44.8 m^3 at 1e4,
+1e5, 1e6 samples). The voxel estimate: the occupied voxels
 over-count the boundary, those whose six face neighbours are all occupied under-count it,
 and the estimate is their mean (the grid has a random offset, so the boundary layer is
 half full on average), with both as its bounds (its convergence as the sample
@@ -25,7 +30,7 @@ from .result import Result, field
 from .kinematics import forward_kinematics
 from .state import joint_state
 
-__all__ = ["end_effector_positions", "WorkspaceSample", "sample_workspace", "total_link_length", "maximum_reach"]
+__all__ = ["end_effector_positions", "WorkspaceSample", "sample_workspace", "VolumeEstimate", "workspace_volume", "total_link_length", "maximum_reach"]
 
 
 def end_effector_positions(robot: Robot, q, *, chunk: int = 100_000, backend: str = "auto") -> np.ndarray:
@@ -99,7 +104,9 @@ class WorkspaceSample(Result):
     reach = field("Maximum distance from J_1 [m], refined by an optimiser.")
     reach_q = field("The joint values of that reach, shape (dof,) [rad or m].")
     link_length = field(":func:`total_link_length` [m].")
-    lee_yang = field("Lee and Yang's index, ``volume / link_length**3`` (dimensionless).")
+    lee_yang = field("Lee and Yang's index, ``volume / link_length**3`` (dimensionless), of the voxel volume, or "
+                     "of the Monte Carlo one when it was estimated.")
+    estimate = field("The Monte Carlo volume (VolumeEstimate) when ``volume_points`` was given, else None.", default=None)
 
 
 _SHIFT = (1 << 42, 1 << 21, 1)  # packing of non-negative voxel indices into one int64
@@ -124,6 +131,7 @@ def sample_workspace(
     chunk: int = 100_000,
     keep: int = 200_000,
     progress: Callable[[int], None] | None = None,
+    volume_points: int = 0,
 ) -> WorkspaceSample:
     """Sample the workspace uniformly in joint space and measure it.
 
@@ -143,6 +151,9 @@ def sample_workspace(
         Points kept for plotting.
     progress : callable, optional
         Called with the number of configurations done after each chunk.
+    volume_points : int
+        Also estimate the volume by :func:`workspace_volume` with this many points (the
+        estimate that converges, with its error); 0: only the voxel count.
     """
     from scipy.spatial import ConvexHull
 
@@ -186,7 +197,119 @@ def sample_workspace(
     except Exception:  # a planar or degenerate workspace has no 3-D hull
         hull = 0.0
     reach, reach_q = maximum_reach(robot, best_q)
+    estimate = workspace_volume(robot, volume_points, rng=rng) if volume_points else None
     return WorkspaceSample(
         points=np.vstack(kept), samples=samples, voxel=voxel, convergence=convergence, volume=volume, volume_bounds=(lo, hi),
-        hull_volume=hull, reach=reach, reach_q=reach_q, link_length=L, lee_yang=volume / L**3,
+        hull_volume=hull, reach=reach, reach_q=reach_q, link_length=L,
+        lee_yang=(estimate.volume if estimate else volume) / L**3, estimate=estimate,
     )
+
+
+class VolumeEstimate(Result):
+    """Result of :func:`workspace_volume` (compares by identity)."""
+
+    volume = field("Estimated reachable volume [m^3]: the box's volume times the fraction of its points reached.")
+    error = field("Its standard error (one sigma, binomial: ``box_volume * sqrt(p (1 - p) / points)``) [m^3].")
+    points = field("Points drawn uniformly in the box, int.")
+    reached = field("Of them reached by position IK, int.")
+    box = field("The bounding box, shape (2, 3): lower and upper corner, base frame [m].")
+    box_volume = field("Its volume [m^3].")
+    tolerance = field("Position error below which a point counts as reached [m].")
+    miss_rate = field("Fraction of known-reachable points (forward kinematics of uniform joint samples) that the "
+                      "IK failed to reach: the measured bias, the estimate low by about this fraction at most.")
+    convergence = field("(points, volume, error) after each of the nested point counts, list of tuples [-, m^3, m^3].")
+
+
+def _reached(robot: Robot, targets: np.ndarray, tree, seed_q: np.ndarray, tolerance: float, rng, max_iterations: int,
+             radius: float, chunk: int = 2000) -> np.ndarray:
+    """Which target points the end effector reaches within ``tolerance`` [m]: batched
+    position IK (:func:`cbkit.ik.inverse_kinematics`) started from the joint values of the
+    nearest seed samples; points farther than ``radius`` from the origin are not."""
+    from .ik import inverse_kinematics
+
+    out = np.zeros(len(targets), dtype=bool)
+    inside = np.flatnonzero(np.linalg.norm(targets, axis=1) <= radius)
+    for start in range(0, len(inside), chunk):
+        idx = inside[start : start + chunk]
+        _, near = tree.query(targets[idx])
+        res = inverse_kinematics(robot, targets[idx], q0=seed_q[near], position_only=True, seeds=2, rng=rng,
+                                 max_iterations=max_iterations, position_tolerance=tolerance)
+        out[idx] = np.asarray(res.position_error) <= tolerance
+    return out
+
+
+def workspace_volume(
+    robot: Robot,
+    points: int = 4000,
+    *,
+    rng: np.random.Generator | int = 0,
+    seeds: int = 20_000,
+    tolerance: float | None = None,
+    margin: float = 0.05,
+    max_iterations: int = 60,
+    check_points: int = 400,
+) -> VolumeEstimate:
+    """The reachable volume by Monte Carlo over a bounding box, each point's reachability
+    decided by position IK: an estimate with a stated error that converges as
+    ``1/sqrt(points)`` (unlike counting voxels of joint samples, which depends on how
+    densely the samples fall in each region).
+
+    ``seeds`` uniform joint samples give the box (their extent, widened by ``margin``
+    times its size on each side) and, through a k-d tree, the start of each point's IK
+    (the joint values of its nearest sample). A point beyond 1.01 times the maximum
+    reach is not reached. The IK is checked on ``check_points`` points known to be
+    reachable; the fraction it misses is ``miss_rate``, the estimate's measured bias.
+
+    Parameters
+    ----------
+    robot : Robot
+    points : int
+        Monte Carlo points in the box.
+    rng : numpy Generator or int
+        The random source or its seed.
+    seeds : int
+        Joint samples for the box and the IK starts.
+    tolerance : float, optional
+        [m]; ``1e-6`` times the total link length by default.
+    margin : float
+        Widening of the box on each side, a fraction of its size.
+    max_iterations : int
+        IK iterations per start.
+    check_points : int
+        Known-reachable points the miss rate is measured on (0: not measured).
+
+    Returns
+    -------
+    VolumeEstimate
+    """
+    from scipy.spatial import cKDTree
+
+    if points < 10 or seeds < 10:
+        raise InputError(f"points and seeds must be at least 10, got {points}, {seeds}")
+    rng = np.random.default_rng(rng)
+    lim = robot.limits
+    L = total_link_length(robot)
+    tol = 1e-6 * L if tolerance is None else float(tolerance)
+    seed_q = rng.uniform(lim[:, 0], lim[:, 1], (seeds, robot.dof))
+    seed_p = end_effector_positions(robot, seed_q)
+    tree = cKDTree(seed_p)
+    lo, hi = seed_p.min(axis=0), seed_p.max(axis=0)
+    pad = margin * np.maximum(hi - lo, 1e-3 * L)
+    box = np.stack([lo - pad, hi + pad])
+    box_volume = float(np.prod(box[1] - box[0]))
+    reach, _ = maximum_reach(robot, seed_q[int(np.argmax(np.linalg.norm(seed_p, axis=1)))])
+    radius = 1.01 * reach
+    x = rng.uniform(box[0], box[1], (points, 3))
+    hit = _reached(robot, x, tree, seed_q, tol, rng, max_iterations, radius)
+    convergence = []
+    counts = sorted({points >> k for k in range(0, 12) if points >> k >= 100} | {points})
+    for m in counts:
+        p = hit[:m].mean()
+        convergence.append((m, float(box_volume * p), float(box_volume * np.sqrt(p * (1 - p) / m))))
+    miss = 0.0
+    if check_points:
+        known = end_effector_positions(robot, rng.uniform(lim[:, 0], lim[:, 1], (check_points, robot.dof)))
+        miss = 1.0 - float(_reached(robot, known, tree, seed_q, tol, rng, max_iterations, radius).mean())
+    _, volume, error = convergence[-1]
+    return VolumeEstimate(volume=volume, error=error, points=points, reached=int(hit.sum()), box=box,
+                          box_volume=box_volume, tolerance=tol, miss_rate=miss, convergence=convergence)

@@ -131,3 +131,72 @@ def test_every_sweep_caption_states_its_reading(reading, text):
 
     fig = sweep_figure(_sweeps("cincinnati_t3", steps=5, reading=reading), "moment", "res")
     assert text in fig.axes[-1].get_xlabel()
+
+
+# --- item 8: a volume estimate that converges, with its error -----------------------
+
+def _cartesian_box(strokes=(1.0, 0.5, 0.25)):
+    """Three P joints along the base x, y and z: the workspace is a box of the strokes'
+    product (a volume known by hand)."""
+    from cbkit.model import Joint, JointType, Link, Robot
+
+    h = np.pi / 2
+    joints = (Joint(JointType.P, beta=h, limits=(0.0, strokes[0])),        # along z, then z -> x
+              Joint(JointType.P, alpha=-h, limits=(0.0, strokes[1])),      # along x, then z -> y
+              Joint(JointType.P, limits=(0.0, strokes[2])))                # along y
+    links = tuple(Link(mass=1.0, inertia=(0.1, 0.1, 0.1, 0.0, 0.0, 0.0), mu=0.5) for _ in joints)
+    return Robot(name="cartesian box", source="tests/test_thesis_figures.py", joints=joints, links=links)
+
+
+def test_monte_carlo_volume_of_a_box_robot_is_its_volume_within_the_stated_error():
+    from cbkit.workspace import end_effector_positions, workspace_volume
+
+    robot = _cartesian_box()
+    corners = end_effector_positions(robot, np.array([[0, 0, 0], [1.0, 0.5, 0.25]]))
+    exact = float(np.prod(np.abs(corners[1] - corners[0])))  # the box by forward kinematics
+    assert np.isclose(exact, 0.125)
+    v = workspace_volume(robot, 2000, rng=3, seeds=2000)
+    assert v.miss_rate == 0.0
+    assert abs(v.volume - exact) < 3 * v.error, (v.volume, v.error, exact)
+    assert v.error < 0.05 * exact
+
+
+def test_monte_carlo_volume_converges_with_its_error_on_the_t3():
+    from cbkit.workspace import workspace_volume
+
+    robot = load_robot("cincinnati_t3")
+    v = workspace_volume(robot, 1600, rng=7, seeds=5000)
+    m, vol, err = (np.array(x) for x in zip(*v.convergence))
+    assert list(m) == sorted(m) and m[-1] == 1600
+    # the standard error falls as 1/sqrt(points), and every nested estimate lies within
+    # 3 of its sigmas of the final one
+    assert np.allclose(err * np.sqrt(m), err[-1] * np.sqrt(m[-1]), rtol=0.3)
+    assert np.all(np.abs(vol - v.volume) <= 3 * np.hypot(err, v.error))
+    # an independent seed agrees within the combined error; the convex hull bounds it
+    w = workspace_volume(robot, 1600, rng=8, seeds=5000)
+    assert abs(w.volume - v.volume) < 3 * np.hypot(v.error, w.error)
+    assert v.miss_rate < 0.02
+    from scipy.spatial import ConvexHull
+    from cbkit.workspace import end_effector_positions
+
+    q = np.random.default_rng(9).uniform(*robot.limits.T, (20000, robot.dof))
+    assert v.volume - 3 * v.error < ConvexHull(end_effector_positions(robot, q)).volume * 1.05
+
+
+def test_volume_convergence_figure_shows_both_estimates_and_an_uncut_title():
+    from cbkit.space_figures import volume_convergence_figure
+    from cbkit.workspace import sample_workspace
+
+    robot = load_robot("cincinnati_t3")
+    s = sample_workspace(robot, 20_000, rng=1, volume_points=400)
+    fig = volume_convergence_figure(s, robot.name)
+    renderer = _boxes(fig)
+    (ax,) = fig.axes
+    title = ax.title.get_window_extent(renderer)
+    assert fig.bbox.x0 <= title.x0 and title.x1 <= fig.bbox.x1 and title.y1 <= fig.bbox.y1
+    (legend,) = fig.legends
+    assert not _overlap(legend.get_window_extent(renderer), ax.get_window_extent(renderer))
+    assert len(legend.get_texts()) == 3
+    lo, hi = ax.get_ylim()
+    assert lo <= min(v for _, v in s.convergence) and max(s.hull_volume, s.estimate.volume) <= hi
+    assert s.lee_yang == pytest.approx(s.estimate.volume / s.link_length**3)
