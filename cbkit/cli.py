@@ -395,16 +395,18 @@ def _cmd_simulate(args) -> int:
 def _cmd_figures(args) -> int:
     from tqdm import tqdm
 
-    from .gallery import figure_number, write_gallery
+    from .gallery import CBKIT_ONLY_PANELS, figure_number, panel_key, write_gallery
 
     names = args.robots or list(bundled_robots())
     with tqdm(total=len(names), desc="figures", unit="robot", disable=args.no_progress, file=sys.stderr) as bar:
         files = write_gallery(args.out, names, args.resolution, args.revolutions, progress=lambda _: bar.update(1),
                               reading=args.reading)
-    numbered = sorted({figure_number(f) for f in files if figure_number(f)},
-                      key=lambda n: tuple(int(x) for x in n.rstrip("abcd").split(".")) + (n[-1] if n[-1].isalpha() else "",))
-    print(f"wrote {len(files)} files in {args.out}: thesis figures {numbered[0]}-{numbered[-1]} "
-          f"({len(numbered)} figures and panels) and a drawing of each robot at its reference pose")
+    numbered = sorted({figure_number(f) for f in files if figure_number(f)}, key=panel_key)
+    extra = [n for n in numbered if n in CBKIT_ONLY_PANELS]
+    thesis = [n for n in numbered if n not in CBKIT_ONLY_PANELS]
+    print(f"wrote {len(files)} files in {args.out}: {len(thesis)} thesis figures and panels ({thesis[0]}-{thesis[-1]}), "
+          f"{len(extra)} panels of cbkit's own ({', '.join(extra) or 'none'}) and a drawing of each robot at its "
+          "reference pose")
     return EXIT_OK
 
 

@@ -21,7 +21,39 @@ from .space_figures import projection_figures, view_figures
 from .spaces import kinematic_spaces
 from .sweep import dynamic_sweep, sweep_figure_numbers
 
-__all__ = ["write_gallery", "figure_number"]
+__all__ = ["write_gallery", "figure_number", "thesis_panels", "drawn_panels", "CBKIT_ONLY_PANELS", "panel_key"]
+
+#: panels cbkit draws that the thesis does not print: the SCARA's XY projections of the
+#: velocity and acceleration spaces (the thesis' figures 2.27 and 2.28 have a, b only)
+CBKIT_ONLY_PANELS = ("2.27c", "2.28c")
+
+
+def panel_key(number: str) -> tuple:
+    """Sort key of a figure or panel number: "2.5a" < "2.10" < "3.4a"."""
+    head = number.rstrip("abcd")
+    return tuple(int(x) for x in head.split(".")) + (number[len(head):],)
+
+
+def drawn_panels(robots=None) -> list[str]:
+    """Every figure or panel number the gallery draws, from the robot files' ``[spaces]``
+    and ``[sweep]`` tables (no figure computed), in order."""
+    out = set()
+    for spec in robots or bundled_robots():
+        settings = load_robot(spec).settings
+        spaces = settings.get("spaces", {})
+        projections = spaces.get("projections", ["xz", "yz"])
+        for number in spaces.get("figures", {}).values():
+            out.update(f"{number}{'abc'[i]}" for i in range(len(projections)))
+        out.update(str(v["figure"]) for v in spaces.get("views", []) if v.get("figure"))
+        for number in settings.get("sweep", {}).get("figures", ()):
+            out.update(f"{number}{p}" for p in "abcd")
+    return sorted(out, key=panel_key)
+
+
+def thesis_panels(robots=None) -> list[str]:
+    """The thesis' figures and panels among those the gallery draws (every drawn one but
+    ``CBKIT_ONLY_PANELS``): for the five robots, 90. docs/figures.md has a row for each."""
+    return [p for p in drawn_panels(robots) if p not in CBKIT_ONLY_PANELS]
 
 _NUMBER = re.compile(r"fig(\d+)_(\d+)([a-d]?)")
 

@@ -175,14 +175,17 @@ def test_gallery_has_every_thesis_figure_the_docs_list(tmp_path, capsys):
         cells = [c.strip() for c in line.split("|")]
         if len(cells) > 4 and cells[1][:2] in ("2.", "3."):
             listed[cells[1]] = [f.strip("`") for f in cells[3].split(", ")]
-    assert len(listed) == 87
+    from cbkit.gallery import thesis_panels
+
+    assert sorted(listed) == sorted(thesis_panels()) and len(listed) == 90  # one row a thesis panel
     assert main(["figures", "--out", str(tmp_path), "--resolution", "5", "--revolutions", "3", "--no-progress"]) == 0
     for number, files in listed.items():
         for f in files:
             assert (tmp_path / f"{f}.png").stat().st_size > 1000, (number, f)
     for name in cbkit.bundled_robots():
         assert (tmp_path / f"{name}_pose.png").is_file()
-    assert "thesis figures 2.5a-3.13d" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert "90 thesis figures and panels (2.5a-3.13d), 2 panels of cbkit's own (2.27c, 2.28c)" in out
 
 
 @pytest.mark.parametrize("name", cbkit.bundled_robots())
