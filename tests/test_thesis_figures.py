@@ -200,3 +200,35 @@ def test_volume_convergence_figure_shows_both_estimates_and_an_uncut_title():
     lo, hi = ax.get_ylim()
     assert lo <= min(v for _, v in s.convergence) and max(s.hull_volume, s.estimate.volume) <= hi
     assert s.lee_yang == pytest.approx(s.estimate.volume / s.link_length**3)
+
+
+# --- the command line: --reading on sweep and spaces, the thesis name only for its sweep
+
+def test_sweep_command_takes_the_reading_and_names_only_the_thesis_sweep(tmp_path):
+    from conftest import cli
+
+    r = cli(["sweep", "cincinnati_t3", "--steps", "5", "--reading", "moving", "--formulation", "thesis",
+             "--out", tmp_path / "a"])
+    assert r.returncode == 0, r.stderr
+    assert (tmp_path / "a" / "fig3_4a_force_x.png").is_file()
+    rows = (tmp_path / "a" / "cincinnati_t3_sweep_theta3_thesis.csv").read_text().splitlines()
+    assert len(rows) == 6
+    r = cli(["sweep", "cincinnati_t3", "--steps", "5", "--joint", "theta2", "--formulation", "thesis",
+             "--out", tmp_path / "b"])
+    assert r.returncode == 0 and (tmp_path / "b" / "cincinnati_t3_force_x.png").is_file()
+    assert not list((tmp_path / "b").glob("fig3*"))
+    r = cli(["sweep", "cincinnati_t3", "--reading", "moving", "--rates", *["1"] * 6, "--out", tmp_path / "c"])
+    assert r.returncode == 2 and "not both" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+
+
+def test_spaces_caption_states_the_reading():
+    from cbkit.space_figures import spaces_rates_caption
+    from cbkit.spaces import kinematic_spaces
+
+    robot = load_robot("ibm_7576_scara")
+    assert "every joint" in spaces_rates_caption(kinematic_spaces(robot, resolution=3, revolutions=2))
+    moving = kinematic_spaces(robot, resolution=3, revolutions=2, reading="moving")
+    assert "only each curve's variable moves" in spaces_rates_caption(moving)
+    # each curve's rates: 1 on its own sweeping variable only
+    for c, qd in zip(moving.curves, moving.rates):
+        assert qd[robot.variable_names.index(c.variable)] == 1.0 and qd.sum() == 1.0
