@@ -326,7 +326,7 @@ def _cmd_spaces(args) -> int:
     qd = _to_si(robot, args.rates, args.radians, "--rates")
     qdd = _to_si(robot, args.accelerations, args.radians, "--accelerations")
     spaces = kinematic_spaces(robot, resolution=args.resolution, section=section, revolutions=args.revolutions,
-                              rates=qd, accelerations=qdd)
+                              rates=qd, accelerations=qdd, reading=args.reading)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     stem = Path(str(args.robot)).stem
@@ -337,7 +337,8 @@ def _cmd_spaces(args) -> int:
           f"{stem}_curves.csv in {out}")
     if args.samples:
         with tqdm(total=args.samples, desc="workspace", unit="state", disable=args.no_progress, file=sys.stderr) as bar:
-            sample = sample_workspace(robot, args.samples, rng=args.seed, progress=lambda done: bar.update(done - bar.n))
+            sample = sample_workspace(robot, args.samples, rng=args.seed, progress=lambda done: bar.update(done - bar.n),
+                                      volume_points=args.volume_points)
         workspace_figures(sample, robot.name, out, stem)
         workspace_viewer(sample, robot.name, out, stem)
         summary = {"robot": robot.name, "samples": sample.samples, "voxel_m": sample.voxel,
@@ -346,9 +347,20 @@ def _cmd_spaces(args) -> int:
                    "convex_hull_volume_m3": sample.hull_volume, "maximum_reach_m": sample.reach,
                    "maximum_reach_q": sample.reach_q.tolist(), "total_link_length_m": sample.link_length,
                    "lee_yang_index": sample.lee_yang}
+        if sample.estimate is not None:
+            e = sample.estimate
+            summary["monte_carlo"] = {"volume_m3": e.volume, "standard_error_m3": e.error, "points": e.points,
+                                      "ik_miss_rate": e.miss_rate, "box_m": e.box.tolist(),
+                                      "convergence": [{"points": m, "volume_m3": v, "standard_error_m3": s}
+                                                      for m, v, s in e.convergence]}
         write_text_atomic(out / f"{stem}_workspace.json", _json.dumps(summary, indent=2))
         conv = ", ".join(f"{n:,}: {v:.4g}" for n, v in sample.convergence)
-        print(f"sampled workspace: volume {sample.volume:.4g} m^3 (bounds {sample.volume_bounds[0]:.4g}-"
+        if sample.estimate is not None:
+            e = sample.estimate
+            print(f"workspace volume {e.volume:.4g} +/- {e.error:.2g} m^3 (one sigma; Monte Carlo, {e.points:,} points "
+                  f"in a {e.box_volume:.4g} m^3 box, reach by position IK, which misses {e.miss_rate:.1%} of "
+                  f"known-reachable points)")
+        print(f"sampled workspace: voxel volume {sample.volume:.4g} m^3 (bounds {sample.volume_bounds[0]:.4g}-"
               f"{sample.volume_bounds[1]:.4g}; by samples {conv}), convex hull {sample.hull_volume:.4g} m^3, "
               f"maximum reach {sample.reach:.6g} m, Lee-Yang index {sample.lee_yang:.4g}")
     return EXIT_OK
@@ -389,15 +401,18 @@ def _cmd_simulate(args) -> int:
 def _cmd_figures(args) -> int:
     from tqdm import tqdm
 
-    from .gallery import figure_number, write_gallery
+    from .gallery import CBKIT_ONLY_PANELS, figure_number, panel_key, write_gallery
 
     names = args.robots or list(bundled_robots())
     with tqdm(total=len(names), desc="figures", unit="robot", disable=args.no_progress, file=sys.stderr) as bar:
-        files = write_gallery(args.out, names, args.resolution, args.revolutions, progress=lambda _: bar.update(1))
-    numbered = sorted({figure_number(f) for f in files if figure_number(f)},
-                      key=lambda n: tuple(int(x) for x in n.rstrip("abcd").split(".")) + (n[-1] if n[-1].isalpha() else "",))
-    print(f"wrote {len(files)} files in {args.out}: thesis figures {numbered[0]}-{numbered[-1]} "
-          f"({len(numbered)} figures and panels) and a drawing of each robot at its reference pose")
+        files = write_gallery(args.out, names, args.resolution, args.revolutions, progress=lambda _: bar.update(1),
+                              reading=args.reading)
+    numbered = sorted({figure_number(f) for f in files if figure_number(f)}, key=panel_key)
+    extra = [n for n in numbered if n in CBKIT_ONLY_PANELS]
+    thesis = [n for n in numbered if n not in CBKIT_ONLY_PANELS]
+    print(f"wrote {len(files)} files in {args.out}: {len(thesis)} thesis figures and panels ({thesis[0]}-{thesis[-1]}), "
+          f"{len(extra)} panels of cbkit's own ({', '.join(extra) or 'none'}) and a drawing of each robot at its "
+          "reference pose")
     return EXIT_OK
 
 
@@ -460,7 +475,7 @@ def _cmd_sweep(args) -> int:
         raise InputError(f"--steps must be at least 2, got {args.steps}")
     formulations = ("thesis", "exact") if args.formulation == "both" else (args.formulation,)
     sweeps = {f: dynamic_sweep(robot, args.joint, steps=args.steps, method=args.method, formulation=f, rates=qd,
-                               accelerations=qdd) for f in formulations}
+                               accelerations=qdd, reading=args.reading) for f in formulations}
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     stem = Path(str(args.robot)).stem
@@ -469,7 +484,7 @@ def _cmd_sweep(args) -> int:
     for f, sweep in sweeps.items():
         csvs.append(out / f"{stem}_sweep_{sweep.variable}_{f}.csv")
         write_sweep_csv(sweep, csvs[-1])
-    files = sweep_figures(sweeps, out, stem, sweep_figure_numbers(robot))
+    files = sweep_figures(sweeps, out, stem, sweep_figure_numbers(robot, first))
     print(f"{robot.name}: {len(first.values)} points of {first.variable} ({', '.join(formulations)} formulation); "
           f"wrote {', '.join(str(c) for c in csvs)} and {len(files)} figures in {out}")
     return EXIT_OK
@@ -616,6 +631,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--accelerations", nargs="+", type=float, metavar="QDD", help="joint accelerations (deg/s^2, m/s^2; default all 1)")
     p.add_argument("--radians", action="store_true", help="rates and accelerations in rad/s, rad/s^2")
     p.add_argument("--seed", type=int, default=0, help="seed of the workspace samples")
+    p.add_argument("--volume-points", type=int, default=4000, metavar="M",
+                   help="with --samples: Monte Carlo points of the volume estimate with its error (default 4000; 0: none)")
+    p.add_argument("--reading", choices=("unity", "moving"), default=None,
+                   help="the thesis' rates: unity = 1 on every joint (the default), moving = only each curve's "
+                        "variable at 1; not with --rates/--accelerations")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_spaces)
 
@@ -635,6 +655,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", metavar="DIR", default="figures", help="output folder (default ./figures)")
     p.add_argument("--resolution", type=int, default=41, metavar="N", help="points along each curve (default 41)")
     p.add_argument("--revolutions", type=int, default=25, metavar="M", help="base rotations of the 3-D views (default 25)")
+    p.add_argument("--reading", choices=("unity", "moving"), default=None,
+                   help="the thesis' rates: unity = 1 on every joint (appendix C, the default), moving = only the "
+                        "moving joint at 1 (section 3.3.3); not with --rates/--accelerations")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_figures)
 
@@ -678,6 +701,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--rates", nargs="+", type=float, metavar="QD", help="rates of every variable (deg/s, m/s; default all 1 rad/s, m/s)")
     p.add_argument("--accelerations", nargs="+", type=float, metavar="QDD", help="accelerations (deg/s^2, m/s^2; default all 1)")
     p.add_argument("--radians", action="store_true", help="rates and accelerations in rad/s, rad/s^2")
+    p.add_argument("--reading", choices=("unity", "moving"), default=None,
+                   help="the thesis' rates: unity = 1 on every joint (appendix C, the default), moving = only the "
+                        "moving joint at 1 (section 3.3.3); not with --rates/--accelerations")
     p.set_defaults(func=_cmd_sweep)
     return parser
 

@@ -21,7 +21,39 @@ from .space_figures import projection_figures, view_figures
 from .spaces import kinematic_spaces
 from .sweep import dynamic_sweep, sweep_figure_numbers
 
-__all__ = ["write_gallery", "figure_number"]
+__all__ = ["write_gallery", "figure_number", "thesis_panels", "drawn_panels", "CBKIT_ONLY_PANELS", "panel_key"]
+
+#: panels cbkit draws that the thesis does not print: the SCARA's XY projections of the
+#: velocity and acceleration spaces (the thesis' figures 2.27 and 2.28 have a, b only)
+CBKIT_ONLY_PANELS = ("2.27c", "2.28c")
+
+
+def panel_key(number: str) -> tuple:
+    """Sort key of a figure or panel number: "2.5a" < "2.10" < "3.4a"."""
+    head = number.rstrip("abcd")
+    return tuple(int(x) for x in head.split(".")) + (number[len(head):],)
+
+
+def drawn_panels(robots=None) -> list[str]:
+    """Every figure or panel number the gallery draws, from the robot files' ``[spaces]``
+    and ``[sweep]`` tables (no figure computed), in order."""
+    out = set()
+    for spec in robots or bundled_robots():
+        settings = load_robot(spec).settings
+        spaces = settings.get("spaces", {})
+        projections = spaces.get("projections", ["xz", "yz"])
+        for number in spaces.get("figures", {}).values():
+            out.update(f"{number}{'abc'[i]}" for i in range(len(projections)))
+        out.update(str(v["figure"]) for v in spaces.get("views", []) if v.get("figure"))
+        for number in settings.get("sweep", {}).get("figures", ()):
+            out.update(f"{number}{p}" for p in "abcd")
+    return sorted(out, key=panel_key)
+
+
+def thesis_panels(robots=None) -> list[str]:
+    """The thesis' figures and panels among those the gallery draws (every drawn one but
+    ``CBKIT_ONLY_PANELS``): for the five robots, 90. docs/figures.md has a row for each."""
+    return [p for p in drawn_panels(robots) if p not in CBKIT_ONLY_PANELS]
 
 _NUMBER = re.compile(r"fig(\d+)_(\d+)([a-d]?)")
 
@@ -33,7 +65,8 @@ def figure_number(path: Path) -> str | None:
     return f"{m.group(1)}.{m.group(2)}{m.group(3)}" if m else None
 
 
-def write_gallery(out, robots=None, resolution: int = 41, revolutions: int = 25, progress=None) -> list[Path]:
+def write_gallery(out, robots=None, resolution: int = 41, revolutions: int = 25, progress=None, *,
+                  reading: str | None = None) -> list[Path]:
     """Regenerate the gallery into the folder ``out``; returns the files (PNG and SVG).
 
     Parameters
@@ -45,6 +78,9 @@ def write_gallery(out, robots=None, resolution: int = 41, revolutions: int = 25,
         Points along each curve and base rotations of the 3-D views (as ``cbkit spaces``).
     progress : callable, optional
         Called with each robot's name when it is done.
+    reading : {"unity", "moving"}, optional
+        The reading of the thesis' rates (:data:`cbkit.sweep.READINGS`), for the
+        velocity and acceleration spaces and the sweeps; "unity" by default.
     """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -53,12 +89,12 @@ def write_gallery(out, robots=None, resolution: int = 41, revolutions: int = 25,
         robot = load_robot(spec)
         stem = Path(str(spec)).stem
         if "spaces" in robot.settings:
-            spaces = kinematic_spaces(robot, resolution=resolution, revolutions=revolutions)
+            spaces = kinematic_spaces(robot, resolution=resolution, revolutions=revolutions, reading=reading)
             written += projection_figures(spaces, out, stem)
             written += view_figures(spaces, out, stem)
         if "sweep" in robot.settings:
-            sweeps = {f: dynamic_sweep(robot, formulation=f) for f in ("thesis", "exact")}
-            written += sweep_figures(sweeps, out, stem, sweep_figure_numbers(robot))
+            sweeps = {f: dynamic_sweep(robot, formulation=f, reading=reading) for f in ("thesis", "exact")}
+            written += sweep_figures(sweeps, out, stem, sweep_figure_numbers(robot, sweeps["thesis"]))
         written.append(save_drawing(robot, out / f"{stem}_pose.png"))
         if progress is not None:
             progress(robot.name)
