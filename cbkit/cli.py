@@ -301,7 +301,17 @@ def _cmd_import_dh(args) -> int:
 def _cmd_app(args) -> int:
     from .app import run
 
-    return run(args.robot, host=args.host, port=args.port, open_browser=not args.no_browser)
+    try:
+        return run(args.robot, host=args.host, port=args.port, open_browser=not args.no_browser)
+    except KeyboardInterrupt:
+        if not _CONSOLE:  # main() called from Python: the caller's interpreter goes on
+            raise
+        # the server has stopped; its threads (websockets, asyncio) may still be inside
+        # C++ code, and Python's shutdown can abort the process under them ("FATAL:
+        # exception not rethrown", 1 in 6 runs): leave now, with the interrupt's status
+        print("cbkit: interrupted", file=sys.stderr, flush=True)
+        sys.stdout.flush()
+        os._exit(130)
 
 
 def _cmd_table(args) -> int:
@@ -781,5 +791,16 @@ def main(argv: Sequence[str] | None = None) -> int:
             signal.signal(signal.SIGINT, previous)
 
 
-if __name__ == "__main__":  # pragma: no cover
+#: True when the process is the ``cbkit`` command itself (:func:`console`), not a caller of main()
+_CONSOLE = False
+
+
+def console() -> None:
+    """The ``cbkit`` command's entry point: :func:`main`, its status the process's."""
+    global _CONSOLE
+    _CONSOLE = True
     sys.exit(main())
+
+
+if __name__ == "__main__":  # pragma: no cover
+    console()
