@@ -33,12 +33,13 @@ def _agreement(robot: cbkit.Robot, states: int, seed: int):
 
 def test_thesis_robots_agree_pairwise_with_every_engine(bundled):
     results = _agreement(bundled, 200, seed=11)
-    # cbkit vs 3 engines and 3 engine pairs, 8 quantities each (FK, tau, M, g, bias, J, Jdot qd, FD)
-    assert len(results) == 6 * 8
+    # cbkit vs 4 engines and 6 engine pairs, 8 quantities each (FK, tau, M, g, bias, J, Jdot qd, FD)
+    assert len(results) == 10 * 8
     bad = [(r.check, r.max_rel) for r in results if r.max_rel > 1e-9]
     assert not bad, bad
-    assert {r.engine for r in results} == {"pinocchio", "mujoco", "drake", "pinocchio vs mujoco",
-                                           "pinocchio vs drake", "mujoco vs drake"}
+    assert {r.engine for r in results} == {"pinocchio", "mujoco", "drake", "pybullet", "pinocchio vs mujoco",
+                                           "pinocchio vs drake", "pinocchio vs pybullet", "mujoco vs drake",
+                                           "mujoco vs pybullet", "drake vs pybullet"}
 
 
 @pytest.mark.parametrize("seed", RANDOM_SEEDS, ids=lambda s: f"seed{s}")

@@ -546,9 +546,10 @@ def test_shape_parameters_near_the_bryant_gimbal_rebuild_the_transform():
                                            ("kinova_description/robots/kinova.urdf", "j2s6s200_end_effector")])
 def test_real_arms_import_as_the_engines_read_them(relative, tip):
     """anymal_c's leg (near a Bryant gimbal: was 1.6e-5 off) and the Kinova (a fixed joint
-    with axis 0 0 0, which is valid URDF) agree with all three engines."""
+    with axis 0 0 0, which is valid URDF) agree with all four engines."""
     from cbkit.validation.compare import compare_urdf
+    from cbkit.validation.engines import ENGINE_NAMES
 
     c = compare_urdf(example_robot_urdf(relative), tip_link=tip, states=20)
     assert c.agree, c.disagreements
-    assert c.parties == ("cbkit", "pinocchio", "mujoco", "drake")
+    assert c.parties == ("cbkit",) + ENGINE_NAMES

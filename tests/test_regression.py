@@ -14,6 +14,7 @@ import pytest
 from lxml import etree
 
 import cbkit
+from cbkit.validation.engines import ENGINE_NAMES
 from cbkit.cli import main
 from cbkit.converters.example_robots import example_robot_urdf
 from cbkit.converters.urdf import frame_link_name, from_urdf, to_urdf
@@ -141,7 +142,7 @@ def test_baseline_file_is_plain_diffable_json(arm):
     assert list(data) == sorted(data)
     assert data["model"]["sha256"] == model_hash(from_urdf(original, tip_link=tip))
     assert data["states"] == {"kind": "random", "count": 20, "seed": 0}
-    assert set(data["engines"]) == {"pinocchio", "mujoco", "drake"}
+    assert set(data["engines"]) == set(ENGINE_NAMES)
     # one state's row per line: the frames of a state are 3x4 blocks, each row on one line
     assert max(len(line) for line in text.splitlines()) < 400
     assert baseline.stat().st_size < 150_000  # 20 states of a 7-DOF arm: about 117 KiB

@@ -1,4 +1,4 @@
-"""Reference engines behind one protocol: Pinocchio, MuJoCo and Drake.
+"""Reference engines behind one protocol: Pinocchio, MuJoCo, Drake and PyBullet.
 
 Each adapter loads a :class:`~cbkit.validation.engines.urdf_model.UrdfModel` and answers,
 for batches of states in the model's generalized coordinates (joints mapped by *name*,
@@ -21,12 +21,25 @@ never by order):
 robot's gravity along -Z of the root link; no limit, contact, equality or friction-loss
 forces, no damping, springs or armature (rotor inertia) unless the user asks to keep
 the URDF's joint dynamics; no fusion of fixed links and no inertia from geometry; the
-root welded to the world. Mimic joints are computed on the unfolded tree and coupled
-back with ``G`` (:meth:`UrdfModel.coupling`), on every engine alike.
+root welded to the world unless the adapter is built with ``floating=True``. Mimic
+joints are computed on the unfolded tree and coupled back with ``G``
+(:meth:`UrdfModel.coupling`), on every engine alike.
+
+**Floating base** (``floating=True``; the model's base must be its root): the root is
+free and the state is cbkit's free-flyer layout (:mod:`.layouts`): ``q`` has
+``7 + dof`` entries, ``qd``, ``qdd`` and ``tau`` ``6 + dof``, the root's first; every
+adapter maps it into its engine's own layout explicitly. Frames and Jacobians are then
+in the world frame (the root moves), Jacobians with ``6 + dof`` columns.
+
+**Installed engines.** Pinocchio comes with cbkit; MuJoCo, Drake and PyBullet with the
+``engines`` extra (``pip install 'cbkit[engines]'``). :func:`available_engines` lists
+what is installed, :func:`missing_engine_hint` the one line on installing the rest.
 """
 
 from __future__ import annotations
 
+import contextlib
+import functools
 import importlib
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
@@ -35,15 +48,38 @@ import numpy as np
 
 from cbkit.errors import EngineError
 
+from .layouts import FLOATING_LAYOUTS
 from .urdf_model import UrdfModel, read_urdf
 
-__all__ = ["ENGINE_NAMES", "engine_versions", "Engine", "EngineInfo", "load_engine", "load_engines", "parse_engines", "read_urdf", "UrdfModel"]
+__all__ = ["ENGINE_NAMES", "engine_versions", "Engine", "EngineInfo", "load_engine", "load_engines", "parse_engines",
+           "read_urdf", "UrdfModel", "available_engines", "missing_engine_hint", "skipped_engines", "INSTALL_HINT"]
 
 #: the engines cbkit knows, in the order the report shows them
-ENGINE_NAMES = ("pinocchio", "mujoco", "drake")
+ENGINE_NAMES = ("pinocchio", "mujoco", "drake", "pybullet")
 
-_MODULES = {"pinocchio": "pinocchio_engine", "mujoco": "mujoco_engine", "drake": "drake_engine"}
-_DISTRIBUTIONS = {"pinocchio": "pin", "mujoco": "mujoco", "drake": "drake"}
+_MODULES = {"pinocchio": "pinocchio_engine", "mujoco": "mujoco_engine", "drake": "drake_engine",
+            "pybullet": "pybullet_engine"}
+_DISTRIBUTIONS = {"pinocchio": "pin", "mujoco": "mujoco", "drake": "drake", "pybullet": "pybullet"}
+_IMPORTS = {"pinocchio": "pinocchio", "mujoco": "mujoco", "drake": "pydrake", "pybullet": "pybullet"}
+
+#: how to install the engines that are not there
+INSTALL_HINT = "pip install 'cbkit[engines]'"
+
+
+def available_engines(names=ENGINE_NAMES) -> tuple[str, ...]:
+    """The engines among ``names`` whose Python package is installed (found by
+    ``importlib.util.find_spec``, without importing them)."""
+    from importlib.util import find_spec
+
+    return tuple(n for n in names if find_spec(_IMPORTS[n]) is not None)
+
+
+def missing_engine_hint(missing) -> str:
+    """One line on the engines ``missing`` and how to install them."""
+    missing = list(missing)
+    one = {"pinocchio": "pin", "mujoco": "mujoco", "drake": "drake", "pybullet": "pybullet"}
+    return (f"skipped {', '.join(missing)}: not installed; {INSTALL_HINT} adds MuJoCo, Drake and PyBullet "
+            f"(or pip install {' '.join(one[n] for n in missing)})")
 
 
 def engine_versions() -> dict[str, str]:
@@ -76,6 +112,15 @@ class EngineInfo:
     settings: tuple[str, ...]
 
 
+def _guarded(method):
+    """Run a batched query inside the adapter's :meth:`Engine._guard`."""
+    @functools.wraps(method)
+    def wrapper(self, *args, **kwargs):
+        with self._guard():
+            return method(self, *args, **kwargs)
+    return wrapper
+
+
 class Engine(ABC):
     """One engine's model of a URDF, in the model's generalized coordinates.
 
@@ -91,15 +136,34 @@ class Engine(ABC):
     keep_joint_dynamics : bool
         Keep the URDF's damping, friction, limits and rotor inertia where the engine
         reads them (to see what they do); by default every engine is told to drop them.
+    floating : bool
+        Free the root link (the model's base must be its root): the state takes cbkit's
+        free-flyer layout (:mod:`cbkit.validation.engines.layouts`), mapped into the
+        engine's own.
+
+    Attributes
+    ----------
+    nq, nv : int
+        Lengths of ``q`` and of ``qd``, ``qdd``, ``tau``: ``dof`` fixed, ``7 + dof`` and
+        ``6 + dof`` floating.
     """
 
     name = ""
 
-    def __init__(self, model: UrdfModel, gravity: float, keep_joint_dynamics: bool = False):
+    def __init__(self, model: UrdfModel, gravity: float, keep_joint_dynamics: bool = False, floating: bool = False):
         self.model = model
         self.gravity_magnitude = float(gravity)
         self.keep = bool(keep_joint_dynamics)
-        self.settings: list[str] = [f"gravity {self.gravity_magnitude:g} m/s^2 along -Z of the root link"]
+        self.floating = bool(floating)
+        if self.floating and model.base != model.root:
+            raise EngineError(f"{self.name}: {model.label}: a floating base is the root link {model.root!r}, "
+                              f"not {model.base!r}")
+        self._nb_q, self._nb_v = (7, 6) if self.floating else (0, 0)
+        self.settings: list[str] = [f"gravity {self.gravity_magnitude:g} m/s^2 along -Z of the "
+                                    + ("world" if self.floating else "root link")]
+        if self.floating:
+            self.settings.append(f"root link {model.root!r} free (floating base), state mapped from cbkit's free-flyer "
+                                 "layout: " + FLOATING_LAYOUTS[self.name]["q"] + "; " + FLOATING_LAYOUTS[self.name]["v"])
         try:
             self.tree_joints = tuple(self._load())
         except EngineError:
@@ -107,6 +171,11 @@ class Engine(ABC):
         except Exception as exc:  # each engine raises its own types on a file it refuses
             raise EngineError(f"{self.name}: cannot load {model.label}: {' '.join(str(exc).split())}") from None
         self.G, self.c = model.coupling(self.tree_joints)
+        self._Gv = self.G
+        if self.floating:  # the root's six velocities pass through
+            self._Gv = np.zeros((6 + self.G.shape[0], 6 + self.G.shape[1]))
+            self._Gv[:6, :6] = np.eye(6)
+            self._Gv[6:, 6:] = self.G
         coupled = [n for n in self.tree_joints if n not in model.coordinates and model.joints[n].mimic is not None]
         if coupled:
             self.settings.append(f"mimic joints {', '.join(coupled)} computed as own joints, coupled back by G")
@@ -121,7 +190,11 @@ class Engine(ABC):
 
     @abstractmethod
     def _set(self, x: np.ndarray, v: np.ndarray) -> None:
-        """Set joint values and rates (tree order) and update what the queries read."""
+        """Set joint values and rates (tree order) and update what the queries read.
+
+        Floating, ``x`` and ``v`` start with the root's 7 and 6 entries in cbkit's
+        layout, which the adapter maps into its engine's; every tree vector below then
+        starts with the root's 6 entries in cbkit's layout too."""
 
     @abstractmethod
     def _frame(self, link: str) -> np.ndarray:
@@ -159,101 +232,146 @@ class Engine(ABC):
     def version(self) -> str:
         """The engine's version string."""
 
+    def _guard(self):
+        """A context around every batched query (MuJoCo: its warnings collected instead
+        of written to ``MUJOCO_LOG.TXT``)."""
+        return contextlib.nullcontext()
+
     # -- public, batched, coordinates ------------------------------------------------
     def describe(self) -> EngineInfo:
         return EngineInfo(self.name, self.version(), tuple(self.settings))
 
+    @property
+    def nq(self) -> int:
+        return self._nb_q + self.model.dof
+
+    @property
+    def nv(self) -> int:
+        return self._nb_v + self.model.dof
+
     def _states(self, *arrays):
+        """Flatten the batch; the first array is positions (``nq``), the others rates,
+        accelerations or forces (``nv``)."""
         arrays = [np.asarray(a, float) for a in arrays]
         batch = arrays[0].shape[:-1]
-        for a in arrays:
-            if a.shape[-1:] != (self.model.dof,):
-                raise EngineError(f"{self.name}: expected (..., {self.model.dof}) joint arrays, got {a.shape}")
-        return batch, [a.reshape(-1, self.model.dof) for a in arrays]
+        for k, a in enumerate(arrays):
+            n = self.nq if k == 0 else self.nv
+            if a.shape[-1:] != (n,):
+                raise EngineError(f"{self.name}: expected (..., {n}) {'positions' if k == 0 else 'rates or forces'}, "
+                                  f"got {a.shape}")
+        out = [a.reshape(-1, self.nq if k == 0 else self.nv) for k, a in enumerate(arrays)]
+        if self.floating:
+            norms = np.linalg.norm(out[0][:, 3:7], axis=1)
+            bad = np.flatnonzero(np.abs(norms - 1.0) > 1e-6)
+            if len(bad):
+                raise EngineError(f"{self.name}: {self.model.label}: state #{bad[0]}: the root quaternion q[3:7] has norm "
+                                  f"{norms[bad[0]]:.6g}, not 1")
+        return batch, out
 
     def _x(self, q):
+        if self.floating:
+            return np.concatenate([q[:3], q[3:7] / np.linalg.norm(q[3:7]), self.G @ q[7:] + self.c])
         return self.G @ q + self.c
 
+    def _zero_v(self) -> np.ndarray:
+        return np.zeros(self._Gv.shape[0])
+
+    @_guarded
     def frames(self, q, links) -> np.ndarray:
-        """Frames of ``links`` in the base link's frame, shape (..., len(links), 4, 4)."""
+        """Frames of ``links`` in the base link's frame (floating: in the world), shape
+        (..., len(links), 4, 4)."""
         batch, (Q,) = self._states(q)
         out = np.empty((len(Q), len(links), 4, 4))
-        zero = np.zeros(len(self.tree_joints))
+        zero = self._zero_v()
+        fixed_base = self.model.base != self.model.root and not self.floating
         for s in range(len(Q)):
             self._set(self._x(Q[s]), zero)
-            base_inv = np.linalg.inv(self._frame(self.model.base)) if self.model.base != self.model.root else None
+            base_inv = np.linalg.inv(self._frame(self.model.base)) if fixed_base else None
             for k, link in enumerate(links):
                 T = self._frame(link)
                 out[s, k] = T if base_inv is None else base_inv @ T
         return out.reshape(batch + out.shape[1:])
 
+    @_guarded
     def inverse_dynamics(self, q, qd, qdd) -> np.ndarray:
-        """Generalized forces tau, shape (..., dof) [N m or N]."""
+        """Generalized forces tau, shape (..., nv) [N m or N; floating: the root's wrench
+        first, force then moment in the root frame]."""
         batch, (Q, V, A) = self._states(q, qd, qdd)
-        out = np.empty(Q.shape)
+        out = np.empty(V.shape)
+        G = self._Gv
         for s in range(len(Q)):
-            self._set(self._x(Q[s]), self.G @ V[s])
-            out[s] = self.G.T @ self._inverse_dynamics(self.G @ A[s])
-        return out.reshape(batch + (self.model.dof,))
+            self._set(self._x(Q[s]), G @ V[s])
+            out[s] = G.T @ self._inverse_dynamics(G @ A[s])
+        return out.reshape(batch + (self.nv,))
 
+    @_guarded
     def mass_matrix(self, q) -> np.ndarray:
-        """M(q), shape (..., dof, dof)."""
+        """M(q), shape (..., nv, nv)."""
         batch, (Q,) = self._states(q)
-        out = np.empty((len(Q), self.model.dof, self.model.dof))
-        zero = np.zeros(len(self.tree_joints))
+        out = np.empty((len(Q), self.nv, self.nv))
+        zero, G = self._zero_v(), self._Gv
         for s in range(len(Q)):
             self._set(self._x(Q[s]), zero)
-            out[s] = self.G.T @ self._mass_matrix() @ self.G
+            out[s] = G.T @ self._mass_matrix() @ G
         return out.reshape(batch + out.shape[1:])
 
+    @_guarded
     def gravity(self, q) -> np.ndarray:
-        """g(q), shape (..., dof)."""
+        """g(q), shape (..., nv)."""
         batch, (Q,) = self._states(q)
-        out = np.empty(Q.shape)
-        zero = np.zeros(len(self.tree_joints))
+        out = np.empty((len(Q), self.nv))
+        zero, G = self._zero_v(), self._Gv
         for s in range(len(Q)):
             self._set(self._x(Q[s]), zero)
-            out[s] = self.G.T @ self._gravity()
-        return out.reshape(batch + (self.model.dof,))
+            out[s] = G.T @ self._gravity()
+        return out.reshape(batch + (self.nv,))
 
+    @_guarded
     def bias(self, q, qd) -> np.ndarray:
-        """C(q, qd) qd + g(q), shape (..., dof)."""
+        """C(q, qd) qd + g(q), shape (..., nv)."""
         batch, (Q, V) = self._states(q, qd)
-        out = np.empty(Q.shape)
+        out = np.empty(V.shape)
+        G = self._Gv
         for s in range(len(Q)):
-            self._set(self._x(Q[s]), self.G @ V[s])
-            out[s] = self.G.T @ self._bias()
-        return out.reshape(batch + (self.model.dof,))
+            self._set(self._x(Q[s]), G @ V[s])
+            out[s] = G.T @ self._bias()
+        return out.reshape(batch + (self.nv,))
 
     def _to_base(self) -> np.ndarray | None:
-        """(6, 6) rotation of world components into the base link's, or None at the root."""
-        if self.model.base == self.model.root:
+        """(6, 6) rotation of world components into the base link's, or None at the root
+        (and floating, where quantities stay in the world)."""
+        if self.model.base == self.model.root or self.floating:
             return None
         R = self._frame(self.model.base)[:3, :3].T
         out = np.zeros((6, 6))
         out[:3, :3] = out[3:, 3:] = R
         return out
 
+    @_guarded
     def jacobian(self, q, link: str) -> np.ndarray:
-        """Geometric Jacobian of ``link``'s origin, shape (..., 6, dof): rows 0-2 linear
-        velocity [m/s per unit rate], rows 3-5 angular velocity, base-link frame."""
+        """Geometric Jacobian of ``link``'s origin, shape (..., 6, nv): rows 0-2 linear
+        velocity [m/s per unit rate], rows 3-5 angular velocity, base-link frame
+        (floating: world frame)."""
         batch, (Q,) = self._states(q)
-        out = np.empty((len(Q), 6, self.model.dof))
-        zero = np.zeros(len(self.tree_joints))
+        out = np.empty((len(Q), 6, self.nv))
+        zero, G = self._zero_v(), self._Gv
         for s in range(len(Q)):
             self._set(self._x(Q[s]), zero)
-            J = self._jacobian(link) @ self.G
+            J = self._jacobian(link) @ G
             R = self._to_base()
             out[s] = J if R is None else R @ J
         return out.reshape(batch + out.shape[1:])
 
+    @_guarded
     def jacobian_dot_qd(self, q, qd, link: str) -> np.ndarray:
         """d/dt(J) qd of ``link``'s origin, shape (..., 6): classical linear acceleration
-        [m/s^2] and angular acceleration [rad/s^2] at qdd = 0, base-link frame."""
+        [m/s^2] and angular acceleration [rad/s^2] at qdd = 0, base-link frame
+        (floating: world frame)."""
         batch, (Q, V) = self._states(q, qd)
         out = np.empty((len(Q), 6))
+        G = self._Gv
         for s in range(len(Q)):
-            self._set(self._x(Q[s]), self.G @ V[s])
+            self._set(self._x(Q[s]), G @ V[s])
             a = self._jacobian_dot_qd(link)
             R = self._to_base()
             out[s] = a if R is None else R @ a
@@ -267,46 +385,69 @@ class Engine(ABC):
             np.sort(self.G, axis=None)[-self.G.shape[1]:], np.ones(self.G.shape[1])) and bool(
             np.all(np.abs(self.G).sum(0) == 1) and np.all(np.abs(self.G).sum(1) == 1))
 
+    @_guarded
     def forward_dynamics(self, q, qd, tau) -> np.ndarray:
         """Joint accelerations under generalized forces ``tau``, shape (..., dof): the
         engine's own forward dynamics where :attr:`tree_is_coordinates`, otherwise
         ``solve(M, tau - bias)`` with the engine's coupled M and bias."""
         batch, (Q, V, T) = self._states(q, qd, tau)
-        out = np.empty(Q.shape)
+        out = np.empty(V.shape)
         own = self.tree_is_coordinates
+        G = self._Gv
         for s in range(len(Q)):
-            self._set(self._x(Q[s]), self.G @ V[s])
-            a = self._forward_dynamics(self.G @ T[s]) if own else None
+            self._set(self._x(Q[s]), G @ V[s])
+            a = self._forward_dynamics(G @ T[s]) if own else None
             if a is not None:
-                out[s] = self.G.T @ a
+                out[s] = G.T @ a
             else:
-                M = self.G.T @ self._mass_matrix() @ self.G
-                out[s] = np.linalg.solve(M, T[s] - self.G.T @ self._bias())
-        return out.reshape(batch + (self.model.dof,))
+                M = G.T @ self._mass_matrix() @ G
+                out[s] = np.linalg.solve(M, T[s] - G.T @ self._bias())
+        return out.reshape(batch + (self.nv,))
 
 
 def parse_engines(text: str | None) -> tuple[str, ...]:
-    """``"pinocchio,mujoco"`` -> ``("pinocchio", "mujoco")``; None or ``"all"``: every engine."""
+    """``"pinocchio,mujoco"`` -> ``("pinocchio", "mujoco")``; None or ``"all"``: every
+    *installed* engine (:func:`skipped_engines` names the others).
+
+    Raises
+    ------
+    EngineError
+        An unknown engine, or one named that is not installed (with how to install it).
+    """
     if text is None or text.strip() == "all":
-        return ENGINE_NAMES
+        return available_engines()
     names = tuple(n.strip().lower() for n in text.split(",") if n.strip())
     unknown = [n for n in names if n not in ENGINE_NAMES]
     if unknown or not names:
         raise EngineError(f"--engines: unknown engine {', '.join(unknown) or '(none)'}; choose from {', '.join(ENGINE_NAMES)}")
+    missing = [n for n in names if n not in available_engines(names)]
+    if missing:
+        raise EngineError(f"--engines: {', '.join(missing)} not installed; {INSTALL_HINT} (or leave "
+                          f"{', '.join(missing)} out of --engines)")
     return tuple(dict.fromkeys(names))
 
 
-def load_engine(name: str, model: UrdfModel, gravity: float, keep_joint_dynamics: bool = False) -> Engine:
+def skipped_engines(text: str | None) -> tuple[str, ...]:
+    """The engines a default ``--engines`` (None or ``"all"``) skips because they are not
+    installed (say so with :func:`missing_engine_hint`)."""
+    if text is None or text.strip() == "all":
+        return tuple(n for n in ENGINE_NAMES if n not in available_engines())
+    return ()
+
+
+def load_engine(name: str, model: UrdfModel, gravity: float, keep_joint_dynamics: bool = False,
+                floating: bool = False) -> Engine:
     """One engine's model of ``model`` (see :class:`Engine`)."""
     if name not in _MODULES:
         raise EngineError(f"unknown engine {name!r}; choose from {', '.join(ENGINE_NAMES)}")
     try:
         module = importlib.import_module(f"{__name__}.{_MODULES[name]}")
     except ImportError as exc:
-        raise EngineError(f"{name}: not installed ({exc})") from None
-    return module.ENGINE(model, gravity, keep_joint_dynamics)
+        raise EngineError(f"{name}: not installed ({exc}); {INSTALL_HINT}") from None
+    return module.ENGINE(model, gravity, keep_joint_dynamics, floating)
 
 
-def load_engines(names, model: UrdfModel, gravity: float, keep_joint_dynamics: bool = False) -> dict[str, Engine]:
+def load_engines(names, model: UrdfModel, gravity: float, keep_joint_dynamics: bool = False,
+                 floating: bool = False) -> dict[str, Engine]:
     """Every named engine's model of ``model``, by name."""
-    return {n: load_engine(n, model, gravity, keep_joint_dynamics) for n in names}
+    return {n: load_engine(n, model, gravity, keep_joint_dynamics, floating) for n in names}

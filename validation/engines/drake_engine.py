@@ -14,6 +14,12 @@ inertia from ``<drake:rotor_inertia>`` (reflected as rotor_inertia * gear_ratio^
 M) is zeroed unless the user keeps the joint dynamics; damping is never applied
 (no force elements enter). A continuous plant ignores ``<mimic>`` (Drake couples
 joints only in discrete SAP plants): the mimic joint is its own joint here.
+
+Floating, the root is left unwelded and ``Finalize()`` gives it a
+``QuaternionFloatingJoint`` whose layout is Drake's own (positions
+``qw, qx, qy, qz, x, y, z``, velocities ``wx, wy, wz, vx, vy, vz``, both in the world
+frame; the adapter reads the order from ``GetPositionNames``/``GetVelocityNames``),
+mapped by :class:`~cbkit.validation.engines.layouts.BaseMap`.
 """
 
 from __future__ import annotations
@@ -28,7 +34,13 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import JacobianWrtVariable, MultibodyForces
 
 from . import Engine
+from .layouts import BaseMap, base_positions
 from cbkit.errors import EngineError
+
+#: the suffixes of Drake's QuaternionFloatingJoint coordinates, as GetPositionNames and
+#: GetVelocityNames end them, in the order base_positions("drake") and the map use
+_DRAKE_Q = ("qw", "qx", "qy", "qz", "x", "y", "z")
+_DRAKE_V = ("wx", "wy", "wz", "vx", "vy", "vz")
 
 __all__ = ["DrakeEngine", "ENGINE"]
 
@@ -57,17 +69,39 @@ def _drake_warnings():
         logger.propagate = propagate
 
 
+def _without_mimic(text: str) -> str:
+    """The URDF without its ``<mimic>`` elements (the text itself when it has none)."""
+    if "mimic" not in text:
+        return text
+    from lxml import etree
+
+    root = etree.fromstring(text.encode())
+    found = list(root.iter("mimic"))
+    for el in found:
+        el.getparent().remove(el)
+    return etree.tostring(root, encoding="unicode") if found else text
+
+
 class DrakeEngine(Engine):
     name = "drake"
 
     def _load(self) -> list[str]:
         plant = MultibodyPlant(0.0)
+        text = _without_mimic(self.model.text)
+        if text != self.model.text:
+            self.settings.append("<mimic> elements removed before parsing (a continuous plant ignores them, and Drake's "
+                                 "parser refuses one on a fixed joint); the adapter couples mimic joints with G")
         with _drake_warnings() as warnings:
-            Parser(plant).AddModelsFromString(self.model.text, "urdf")
+            Parser(plant).AddModelsFromString(text, "urdf")
         self.warnings = tuple(w.split("warning: ", 1)[-1] for w in warnings)
         self.settings += [f"Drake warned: {w}" for w in self.warnings]
         if self.model.root == "world":
+            if self.floating:
+                raise EngineError(f"drake: {self.model.label}: the root link is named 'world', which Drake's parser makes "
+                                  "its world body; it cannot float")
             self.settings.append("the root link is named 'world': Drake's parser makes it the world body (fixed)")
+        elif self.floating:
+            self.settings.append(f"root link {self.model.root!r} left unwelded: Finalize() adds its floating joint")
         else:
             plant.WeldFrames(plant.world_frame(), plant.GetFrameByName(self.model.root))
             self.settings.append(f"root link {self.model.root!r} welded to the world")
@@ -82,9 +116,23 @@ class DrakeEngine(Engine):
         plant.Finalize()
         self.plant, self.ctx = plant, plant.CreateDefaultContext()
         names, qadr, vadr = [], [], []
+        self._free = None
+        if self.floating:
+            body = plant.GetBodyByName(self.model.root)
+            if not body.is_floating_base_body():
+                raise EngineError(f"drake: {self.model.label}: Drake did not float the root {self.model.root!r}")
+            q0, v0 = body.floating_positions_start(), body.floating_velocities_start_in_v()
+            qn = [n.rsplit("_", 1)[-1] for n in plant.GetPositionNames(add_model_instance_prefix=False)[q0:q0 + 7]]
+            vn = [n.rsplit("_", 1)[-1] for n in plant.GetVelocityNames(add_model_instance_prefix=False)[v0:v0 + 6]]
+            if tuple(qn) != _DRAKE_Q or tuple(vn) != _DRAKE_V:
+                raise EngineError(f"drake: {self.model.label}: the floating joint's coordinates are {qn} and {vn}, "
+                                  f"not the layout this adapter maps ({_DRAKE_Q}, {_DRAKE_V})")
+            self._free = (q0, v0)
         for idx in plant.GetJointIndices():
             j = plant.get_joint(idx)
             if j.num_velocities() == 0:
+                continue
+            if self._free is not None and j.position_start() == self._free[0] and j.num_velocities() == 6:
                 continue
             if j.num_velocities() != 1:
                 raise EngineError(f"drake: {self.model.label}: joint {j.name()!r} has {j.num_velocities()} velocities")
@@ -92,6 +140,8 @@ class DrakeEngine(Engine):
             qadr.append(j.position_start())
             vadr.append(j.velocity_start())
         self._qadr, self._vadr = np.array(qadr, int), np.array(vadr, int)
+        self._vsel = self._vadr if self._free is None else np.concatenate([self._free[1] + np.arange(6), self._vadr])
+        self._map = None
         self._forces = MultibodyForces(plant)
         self._bodies = {}
         return names
@@ -101,9 +151,13 @@ class DrakeEngine(Engine):
 
     def _set(self, x, v) -> None:
         q = np.zeros(self.plant.num_positions())
-        q[self._qadr] = x
         w = np.zeros(self.plant.num_velocities())
-        w[self._vadr] = v
+        if self._free is not None:
+            self._map = BaseMap("drake", x[:7], v[:6])
+            q[self._free[0]:self._free[0] + 7] = base_positions("drake", x[:7])
+            x, v = x[7:], self._map.velocity(v)
+        q[self._qadr] = x
+        w[self._vsel] = v
         self.plant.SetPositions(self.ctx, q)
         self.plant.SetVelocities(self.ctx, w)
 
@@ -121,18 +175,25 @@ class DrakeEngine(Engine):
 
     def _inverse_dynamics(self, a) -> np.ndarray:
         vdot = np.zeros(self.plant.num_velocities())
-        vdot[self._vadr] = a
+        vdot[self._vsel] = a if self._map is None else self._map.acceleration(a)
         forces, tau_g = self._applied()
-        return (self.plant.CalcInverseDynamics(self.ctx, vdot, forces) - tau_g)[self._vadr]
+        tau = (self.plant.CalcInverseDynamics(self.ctx, vdot, forces) - tau_g)[self._vsel]
+        return tau if self._map is None else self._map.force(tau)
+
+    def _engine_M(self) -> np.ndarray:
+        return self.plant.CalcMassMatrix(self.ctx)[np.ix_(self._vsel, self._vsel)]
 
     def _mass_matrix(self) -> np.ndarray:
-        return self.plant.CalcMassMatrix(self.ctx)[np.ix_(self._vadr, self._vadr)]
+        M = self._engine_M()
+        return M if self._map is None else self._map.matrix(M)
 
     def _bias(self) -> np.ndarray:
-        return (self.plant.CalcBiasTerm(self.ctx) - self.plant.CalcGravityGeneralizedForces(self.ctx))[self._vadr]
+        b = (self.plant.CalcBiasTerm(self.ctx) - self.plant.CalcGravityGeneralizedForces(self.ctx))[self._vsel]
+        return b if self._map is None else self._map.bias(b, self._engine_M())
 
     def _gravity(self) -> np.ndarray:
-        return -self.plant.CalcGravityGeneralizedForces(self.ctx)[self._vadr]
+        g = -self.plant.CalcGravityGeneralizedForces(self.ctx)[self._vsel]
+        return g if self._map is None else self._map.force(g)
 
     def _body_frame(self, link: str):
         self._frame(link)
@@ -142,13 +203,19 @@ class DrakeEngine(Engine):
         w = self.plant.world_frame()
         J = self.plant.CalcJacobianSpatialVelocity(self.ctx, JacobianWrtVariable.kV, self._body_frame(link),
                                                    np.zeros(3), w, w)
-        return np.concatenate([J[3:], J[:3]])[:, self._vadr]  # Drake: angular rows first
+        J = np.concatenate([J[3:], J[:3]])[:, self._vsel]  # Drake: angular rows first
+        return J if self._map is None else self._map.jacobian(J)
 
     def _jacobian_dot_qd(self, link: str) -> np.ndarray:
         w = self.plant.world_frame()
         a = self.plant.CalcBiasSpatialAcceleration(self.ctx, JacobianWrtVariable.kV, self._body_frame(link),
                                                    np.zeros(3), w, w)
-        return np.concatenate([a.translational(), a.rotational()])
+        out = np.concatenate([a.translational(), a.rotational()])
+        if self._map is not None:  # at a = 0 the floating joint's vdot is the map's offset
+            J = self.plant.CalcJacobianSpatialVelocity(self.ctx, JacobianWrtVariable.kV, self._body_frame(link),
+                                                       np.zeros(3), w, w)
+            out = out + np.concatenate([J[3:], J[:3]])[:, self._vsel[:6]] @ self._map.o
+        return out
 
 
 ENGINE = DrakeEngine

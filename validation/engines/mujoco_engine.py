@@ -19,9 +19,20 @@ inertia of moving bodies must be larger than mjMINVAL"): such links get
 that violates the triangle inequality; the adapter then loads it with
 ``balanceinertia="true"``, which changes that inertia. Both are reported in
 ``describe()``.
+
+Floating, the adapter adds a link named ``world`` and a URDF joint of type
+``floating`` from it to the root: MuJoCo's URDF parser makes the first its world body
+and the second a free joint on the root body, whose layout is its own (qpos
+``x, y, z, qw, qx, qy, qz``; qvel linear velocity in the world frame, angular in the
+body's), mapped by :class:`~cbkit.validation.engines.layouts.BaseMap`.
+MuJoCo writes ``MUJOCO_LOG.TXT`` into the working folder when it reports an error; the
+adapter points its error and warning handlers at Python while it compiles, so nothing
+is written there.
 """
 
 from __future__ import annotations
+
+from contextlib import contextmanager
 
 import mujoco
 import numpy as np
@@ -30,6 +41,7 @@ from lxml import etree
 from cbkit.converters.urdf import MINIMAL_INERTIA, MINIMAL_MASS
 
 from . import Engine
+from .layouts import BaseMap, base_positions
 from cbkit.errors import EngineError
 
 __all__ = ["MujocoEngine", "ENGINE"]
@@ -37,15 +49,36 @@ __all__ = ["MujocoEngine", "ENGINE"]
 _COMPILER = dict(fusestatic="false", inertiafromgeom="false", balanceinertia="false", discardvisual="true")
 
 
-def _compile(text: str) -> tuple[mujoco.MjModel, list[str]]:
-    """Compile, collecting MuJoCo's warnings (it would print them) for describe()."""
-    warnings: list[str] = []
+@contextmanager
+def _collected_warnings(into: list):
+    """MuJoCo's warnings appended to ``into`` instead of printed and written to
+    ``MUJOCO_LOG.TXT`` in the working folder (its default handler does both)."""
     previous = mujoco.get_mju_user_warning()
-    mujoco.set_mju_user_warning(lambda message: warnings.append(" ".join(str(message).split())))
+    mujoco.set_mju_user_warning(lambda message: into.append(" ".join(str(message).split())))
     try:
-        return mujoco.MjModel.from_xml_string(text), warnings
+        yield into
     finally:
         mujoco.set_mju_user_warning(previous)
+
+
+def _compile(text: str) -> tuple[mujoco.MjModel, list[str]]:
+    """Compile, collecting MuJoCo's warnings for describe()."""
+    warnings: list[str] = []
+    with _collected_warnings(warnings):
+        return mujoco.MjModel.from_xml_string(text), warnings
+
+
+_FREE = "cbkit_floating_base"
+
+
+def _floating_text(text: str, root_link: str) -> str:
+    """The URDF with a link ``world`` and a ``floating`` joint from it to the root."""
+    root = etree.fromstring(text.encode())
+    etree.SubElement(root, "link", name="world")
+    joint = etree.SubElement(root, "joint", name=_FREE, type="floating")
+    etree.SubElement(joint, "parent", link="world")
+    etree.SubElement(joint, "child", link=root_link)
+    return etree.tostring(root, encoding="unicode")
 
 
 def _mujoco_text(text: str, weightless: tuple[str, ...], compiler: dict) -> str:
@@ -78,15 +111,21 @@ class MujocoEngine(Engine):
     name = "mujoco"
 
     def _load(self) -> list[str]:
-        weightless = self.model.weightless_moving_links()
+        text = self.model.text
+        if self.floating:
+            if self.model.root == "world":
+                raise EngineError(f"mujoco: {self.model.label}: the root link is named 'world', which MuJoCo's URDF parser "
+                                  "makes its (fixed) world body; it cannot float")
+            text = _floating_text(text, self.model.root)
+        weightless = self.model.weightless_moving_links(floating=self.floating)
         compiler = dict(_COMPILER)
         try:
-            m, warnings = _compile(_mujoco_text(self.model.text, weightless, compiler))
+            m, warnings = _compile(_mujoco_text(text, weightless, compiler))
         except ValueError as exc:
             if "balanceinertia" not in str(exc):
                 raise
             compiler["balanceinertia"] = "true"
-            m, warnings = _compile(_mujoco_text(self.model.text, weightless, compiler))
+            m, warnings = _compile(_mujoco_text(text, weightless, compiler))
             self.settings.append(f"an inertia violates the triangle inequality, which MuJoCo refuses ("
                                  f"{' '.join(str(exc).split())}): loaded with balanceinertia=true, which changes it")
         self.settings += [f"MuJoCo warned: {w}" for w in warnings]
@@ -103,13 +142,24 @@ class MujocoEngine(Engine):
                                  "springs and dampers off; armature zeroed")
         self.mm, self.md = m, mujoco.MjData(m)
         names, qadr, vadr = [], [], []
+        self._free = None
         for k in range(m.njnt):
+            if self.floating and m.joint(k).name == _FREE and int(m.jnt_type[k]) == int(mujoco.mjtJoint.mjJNT_FREE):
+                self._free = (int(m.jnt_qposadr[k]), int(m.jnt_dofadr[k]))
+                continue
             if int(m.jnt_type[k]) not in (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE)):
                 raise EngineError(f"mujoco: {self.model.label}: joint {m.joint(k).name!r} is a free or ball joint")
             names.append(m.joint(k).name)
             qadr.append(m.jnt_qposadr[k])
             vadr.append(m.jnt_dofadr[k])
+        if self.floating and self._free is None:
+            raise EngineError(f"mujoco: {self.model.label}: MuJoCo's URDF parser made no free joint of the root")
         self._qadr, self._vadr = np.array(qadr, int), np.array(vadr, int)
+        if self.floating:  # the free joint's six dofs first, in MuJoCo's layout
+            self._vsel = np.concatenate([self._free[1] + np.arange(6), self._vadr])
+        else:
+            self._vsel = self._vadr
+        self._map = None
         self._bodies: dict[str, int] = {}
         self._M = np.zeros((m.nv, m.nv))
         return names
@@ -117,11 +167,24 @@ class MujocoEngine(Engine):
     def version(self) -> str:
         return mujoco.__version__
 
+    #: warnings MuJoCo raised while computing (e.g. "Nan, Inf or huge value in QACC"), in order
+    runtime_warnings: list
+
+    def _guard(self):
+        if not hasattr(self, "runtime_warnings"):
+            self.runtime_warnings = []
+        return _collected_warnings(self.runtime_warnings)
+
     def _set(self, x, v) -> None:
         d = self.md
-        d.qpos[self._qadr] = x
         d.qvel[:] = 0.0
-        d.qvel[self._vadr] = v
+        if self.floating:
+            self._map = BaseMap("mujoco", x[:7], v[:6])
+            a = self._free[0]
+            d.qpos[a:a + 7] = base_positions("mujoco", x[:7])
+            x, v = x[7:], self._map.velocity(v)
+        d.qpos[self._qadr] = x
+        d.qvel[self._vsel] = v
         d.qacc[:] = 0.0
         mujoco.mj_forward(self.mm, d)
 
@@ -138,19 +201,25 @@ class MujocoEngine(Engine):
         return T
 
     def _inverse_dynamics(self, a) -> np.ndarray:
-        self.md.qacc[self._vadr] = a
+        self.md.qacc[self._vsel] = a if self._map is None else self._map.acceleration(a)
         mujoco.mj_inverse(self.mm, self.md)
-        return self.md.qfrc_inverse[self._vadr].copy()
+        tau = self.md.qfrc_inverse[self._vsel].copy()
+        return tau if self._map is None else self._map.force(tau)
+
+    def _engine_M(self) -> np.ndarray:
+        mujoco.mj_fullM(self.mm, self.md, self._M)  # MuJoCo 4: (model, data, dst)
+        return self._M[np.ix_(self._vsel, self._vsel)].copy()
 
     def _mass_matrix(self) -> np.ndarray:
-        mujoco.mj_fullM(self.mm, self.md, self._M)  # MuJoCo 4: (model, data, dst)
-        return self._M[np.ix_(self._vadr, self._vadr)].copy()
+        M = self._engine_M()
+        return M if self._map is None else self._map.matrix(M)
 
     def _bias(self) -> np.ndarray:
-        return self.md.qfrc_bias[self._vadr].copy()
+        b = self.md.qfrc_bias[self._vsel].copy()
+        return b if self._map is None else self._map.bias(b, self._engine_M())
 
     def _gravity(self) -> np.ndarray:
-        return self.md.qfrc_bias[self._vadr].copy()  # set with zero rates
+        return self._bias()  # set with zero rates
 
     def _body(self, link: str) -> int:
         self._frame(link)
@@ -160,22 +229,26 @@ class MujocoEngine(Engine):
         b = self._body(link)
         jp, jr = np.zeros((3, self.mm.nv)), np.zeros((3, self.mm.nv))
         fn(self.mm, self.md, jp, jr, self.md.xpos[b].copy(), b)
-        return np.concatenate([jp, jr])[:, self._vadr]
+        return np.concatenate([jp, jr])[:, self._vsel]
 
     def _jacobian(self, link: str) -> np.ndarray:
-        return self._point_jacobian(mujoco.mj_jac, link)
+        J = self._point_jacobian(mujoco.mj_jac, link)
+        return J if self._map is None else self._map.jacobian(J)
 
     def _jacobian_dot_qd(self, link: str) -> np.ndarray:
-        return self._point_jacobian(mujoco.mj_jacDot, link) @ self.md.qvel[self._vadr]
+        out = self._point_jacobian(mujoco.mj_jacDot, link) @ self.md.qvel[self._vsel]
+        if self._map is not None:  # at a = 0 the free joint's acceleration is the map's offset
+            out = out + self._point_jacobian(mujoco.mj_jac, link)[:, :6] @ self._map.o
+        return out
 
     def _forward_dynamics(self, tau) -> np.ndarray:
         d = self.md
         d.qfrc_applied[:] = 0.0
-        d.qfrc_applied[self._vadr] = tau
+        d.qfrc_applied[self._vsel] = tau if self._map is None else self._map.force_to_engine(tau)
         mujoco.mj_forward(self.mm, d)
-        qacc = d.qacc[self._vadr].copy()
+        qacc = d.qacc[self._vsel].copy()
         d.qfrc_applied[:] = 0.0
-        return qacc
+        return qacc if self._map is None else self._map.acceleration_back(qacc)
 
 
 ENGINE = MujocoEngine

@@ -6,7 +6,9 @@ its own joint and the adapter couples it back, as on the other engines. (With
 ``crba`` is not; ``validation/probes`` watches that.) Jacobians from
 ``getFrameJacobian(LOCAL_WORLD_ALIGNED)``, d/dt(J) qd as the frame's classical
 acceleration at zero joint acceleration, forward dynamics by ``aba``.
-The root is fixed (no root joint). ``rnea``, ``crba``, ``computeGeneralizedGravity``
+The root is fixed (no root joint), or, floating, a ``JointModelFreeFlyer`` root joint
+(``buildModelFromXML(text, JointModelFreeFlyer())``), whose layout is cbkit's own
+(position, quaternion x, y, z, w; velocity linear then angular in the root frame). ``rnea``, ``crba``, ``computeGeneralizedGravity``
 and ``nonLinearEffects`` never apply the URDF's damping or friction; ``model.armature``
 is zeroed (the URDF parser sets none). Continuous joints take (cos, sin).
 """
@@ -26,7 +28,9 @@ class PinocchioEngine(Engine):
     name = "pinocchio"
 
     def _load(self) -> list[str]:
-        m = pin.buildModelFromXML(self.model.text)
+        m = pin.buildModelFromXML(self.model.text, pin.JointModelFreeFlyer()) if self.floating else pin.buildModelFromXML(
+            self.model.text)
+        first = 2 if self.floating else 1  # joint 0 is the universe, 1 the free flyer when floating
         m.gravity.linear = np.array([0.0, 0.0, -self.gravity_magnitude])
         if not self.keep:
             m.armature[:] = 0.0
@@ -34,12 +38,16 @@ class PinocchioEngine(Engine):
         self.settings.append("damping and friction: never applied by rnea, crba or nonLinearEffects")
         self.settings.append("mimic=False: mimic joints read as independent joints")
         self.pm, self.pd = m, m.createData()
-        names = list(m.names)[1:]
-        self._idx_q = np.array([m.joints[k].idx_q for k in range(1, m.njoints)])
-        self._idx_v = np.array([m.joints[k].idx_v for k in range(1, m.njoints)])
-        self._cont = np.array([m.joints[k].nq == 2 for k in range(1, m.njoints)], bool)
-        if any(m.joints[k].nv != 1 for k in range(1, m.njoints)):
+        names = list(m.names)[first:]
+        self._idx_q = np.array([m.joints[k].idx_q for k in range(first, m.njoints)], int)
+        self._idx_v = np.array([m.joints[k].idx_v for k in range(first, m.njoints)], int)
+        self._cont = np.array([m.joints[k].nq == 2 for k in range(first, m.njoints)], bool)
+        if any(m.joints[k].nv != 1 for k in range(first, m.njoints)):
             raise EngineError(f"pinocchio: {self.model.label}: a joint with more than one velocity (floating or planar)")
+        if self.floating:  # the free flyer's q[:7], v[:6] first: cbkit's layout as it is
+            self._vsel = np.concatenate([np.arange(6), self._idx_v])
+        else:
+            self._vsel = self._idx_v
         self._frames = {}
         return names
 
@@ -48,12 +56,15 @@ class PinocchioEngine(Engine):
 
     def _set(self, x, v) -> None:
         q = np.empty(self.pm.nq)
+        if self.floating:
+            q[:7] = x[:7]
+            x = x[7:]
         q[self._idx_q[~self._cont]] = x[~self._cont]
         q[self._idx_q[self._cont]] = np.cos(x[self._cont])
         q[self._idx_q[self._cont] + 1] = np.sin(x[self._cont])
         self._q = q
         self._v = np.empty(self.pm.nv)
-        self._v[self._idx_v] = v
+        self._v[self._vsel] = v
         pin.forwardKinematics(self.pm, self.pd, q)
         pin.updateFramePlacements(self.pm, self.pd)
 
@@ -66,17 +77,17 @@ class PinocchioEngine(Engine):
         return self.pd.oMf[self._fid(link)].homogeneous
 
     def _tree(self, vec: np.ndarray) -> np.ndarray:
-        return vec[self._idx_v]
+        return vec[self._vsel]
 
     def _inverse_dynamics(self, a) -> np.ndarray:
         acc = np.empty(self.pm.nv)
-        acc[self._idx_v] = a
+        acc[self._vsel] = a
         return self._tree(pin.rnea(self.pm, self.pd, self._q, self._v, acc))
 
     def _mass_matrix(self) -> np.ndarray:
         M = np.asarray(pin.crba(self.pm, self.pd, self._q)).reshape(self.pm.nv, self.pm.nv)
         M = np.triu(M) + np.triu(M, 1).T  # crba fills the upper triangle
-        return M[np.ix_(self._idx_v, self._idx_v)]
+        return M[np.ix_(self._vsel, self._vsel)]
 
     def _bias(self) -> np.ndarray:
         return self._tree(pin.nonLinearEffects(self.pm, self.pd, self._q, self._v))
@@ -87,7 +98,7 @@ class PinocchioEngine(Engine):
     def _jacobian(self, link: str) -> np.ndarray:
         pin.computeJointJacobians(self.pm, self.pd, self._q)
         J = pin.getFrameJacobian(self.pm, self.pd, self._fid(link), pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
-        return np.asarray(J).reshape(6, self.pm.nv)[:, self._idx_v]  # eigenpy gives a 6x1 matrix as a vector
+        return np.asarray(J).reshape(6, self.pm.nv)[:, self._vsel]  # eigenpy gives a 6x1 matrix as a vector
 
     def _jacobian_dot_qd(self, link: str) -> np.ndarray:
         lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
@@ -99,7 +110,7 @@ class PinocchioEngine(Engine):
 
     def _forward_dynamics(self, tau) -> np.ndarray:
         t = np.empty(self.pm.nv)
-        t[self._idx_v] = tau
+        t[self._vsel] = tau
         return self._tree(pin.aba(self.pm, self.pd, self._q, self._v, t))
 
 

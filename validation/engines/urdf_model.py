@@ -82,6 +82,12 @@ class UrdfModel:
         Joint names from base to tip.
     coordinates : tuple of str
         The generalized coordinates: the movable, non-mimic joints of the chain.
+    whole : bool
+        The model is the whole tree below ``base`` (:func:`read_urdf` with
+        ``whole=True``): ``chain`` holds every joint of that subtree (parents before
+        children) and ``coordinates`` every movable, non-mimic one; ``tip`` is the leaf
+        reached through the most movable joints (the first of them on a tie), for the
+        quantities of one link (Jacobians).
     """
 
     label: str
@@ -93,6 +99,7 @@ class UrdfModel:
     tip: str = ""
     chain: tuple = ()
     coordinates: tuple = ()
+    whole: bool = False
 
     @property
     def dof(self) -> int:
@@ -105,7 +112,13 @@ class UrdfModel:
 
     @property
     def chain_links(self) -> tuple[str, ...]:
+        """The base link and every link below it on the chain (the whole subtree when
+        :attr:`whole`), parents before children."""
         return (self.base,) + tuple(self.joints[j].child for j in self.chain)
+
+    def closest_links(self, name: str, n: int = 3) -> list[str]:
+        """The link names most like ``name`` (for a message on a name that is not there)."""
+        return close_names(name, self.links, n)
 
     def coupling(self, tree_joints) -> tuple[np.ndarray, np.ndarray]:
         """``G`` (len(tree_joints), dof) and ``c`` such that ``x_tree = G q + c``.
@@ -144,17 +157,31 @@ class UrdfModel:
         G = np.array([p[0] for p in pairs]).reshape(len(pairs), self.dof)
         return G, np.array([p[1] for p in pairs])
 
-    def weightless_moving_links(self) -> tuple[str, ...]:
-        """Links MuJoCo refuses as they stand: moved by a movable joint with no mass or no
-        rotational inertia, or (moving or not) with mass and a principal moment below
-        1e-15 kg m^2, MuJoCo's mjMINVAL ("inertia must have positive eigenvalues")."""
-        moving = {j.child for j in self.joints.values() if j.type in MOVABLE}
+    def weightless_moving_links(self, floating: bool = False) -> tuple[str, ...]:
+        """Links MuJoCo refuses as they stand: moved by a movable joint (or, ``floating``,
+        the free root) with no mass or no rotational inertia, or (moving or not) with
+        mass and a principal moment below 1e-15 kg m^2, MuJoCo's mjMINVAL ("inertia must
+        have positive eigenvalues")."""
+        moving = {j.child for j in self.joints.values() if j.type in MOVABLE} | ({self.root} if floating else set())
         out = []
         for name, link in self.links.items():
             low = np.linalg.eigvalsh(0.5 * (link.inertia + link.inertia.T)).min() < 1e-15
             if (name in moving and (link.mass <= 0.0 or low)) or (link.mass > 0.0 and low):
                 out.append(name)
         return tuple(out)
+
+
+def close_names(name: str, names, n: int = 3) -> list[str]:
+    """Up to ``n`` of ``names`` most like ``name`` (difflib's ratio, case-insensitive),
+    best first; at least one when ``names`` is not empty."""
+    import difflib
+
+    names = list(names)
+    lower = {k.lower(): k for k in names}
+    hits = difflib.get_close_matches(name.lower(), list(lower), n=n, cutoff=0.4)
+    if not hits:
+        hits = sorted(lower, key=lambda k: -difflib.SequenceMatcher(None, name.lower(), k).ratio())[:1]
+    return [lower[h] for h in hits]
 
 
 def _origin(j) -> np.ndarray:
@@ -186,11 +213,12 @@ def _normalised_text(root) -> str:
     return etree.tostring(root, encoding="unicode")
 
 
-def read_urdf(source, base_link: str | None = None, tip_link: str | None = None) -> UrdfModel:
-    """Read a URDF (path or text) and pick the chain from base to tip.
+def read_urdf(source, base_link: str | None = None, tip_link: str | None = None, whole: bool = False) -> UrdfModel:
+    """Read a URDF (path or text) and pick the chain from base to tip, or the whole tree.
 
     By default the base is the root link and the tip the leaf reached through the most
-    movable joints (an error lists the candidates when several tie).
+    movable joints (an error lists the candidates when several tie). With ``whole=True``
+    (and no tip) the model is every joint below the base (see :attr:`UrdfModel.whole`).
 
     Raises
     ------
@@ -219,7 +247,7 @@ def read_urdf(source, base_link: str | None = None, tip_link: str | None = None)
     parent_of: dict[str, str] = {}
     for j in robot.joints:
         if j.type not in MOVABLE + ("fixed",):
-            raise EngineError(f"{label}: joint {j.name!r} is of type {j.type!r}; the engines compare fixed-base serial arms")
+            raise EngineError(f"{label}: joint {j.name!r} is of type {j.type!r}; the engines compare trees of revolute, continuous, prismatic and fixed joints (a free root: floating=True on the adapters)")
         parent_of[j.child] = j.name
         lim, dyn = j.limit, j.dynamics
         rotor, gear = actuators.get(j.name, (0.0, 1.0))
@@ -236,7 +264,9 @@ def read_urdf(source, base_link: str | None = None, tip_link: str | None = None)
     roots = [l for l in links if l not in parent_of]  # one, by parse_urdf
     for name, what in ((base_link, "base"), (tip_link, "tip")):
         if name is not None and name not in links:
-            raise EngineError(f"{label}: no link {name!r} for the {what}")
+            raise EngineError(f"{label}: no link {name!r} for the {what} (closest: {', '.join(close_names(name, links))})")
+    if whole and tip_link is not None:
+        raise EngineError(f"{label}: a tip link ({tip_link!r}) cuts a chain; the whole tree has none")
     base = base_link or roots[0]
 
     def path(link: str) -> list[str] | None:
@@ -255,13 +285,25 @@ def read_urdf(source, base_link: str | None = None, tip_link: str | None = None)
             raise EngineError(f"{label}: link {base!r} has no descendants")
         count = {l: sum(joints[j].type in MOVABLE and joints[j].mimic is None for j in p) for l, p in leaves.items()}
         tips = [l for l, c in count.items() if c == max(count.values())]
-        if len(tips) > 1:
+        if len(tips) > 1 and not whole:
             raise EngineError(f"{label}: the tree branches; choose a tip link (--tip) among: {', '.join(tips)}")
         tip_link = tips[0]
-    chain = path(tip_link)
-    if chain is None:
-        raise EngineError(f"{label}: tip link {tip_link!r} is not below base link {base!r}")
+    if whole:
+        children: dict[str, list[str]] = {}
+        for j in joints.values():
+            children.setdefault(j.parent, []).append(j.name)
+        chain, stack = [], list(reversed(children.get(base, [])))
+        while stack:  # depth first, file order among siblings: parents before children
+            name = stack.pop()
+            chain.append(name)
+            stack.extend(reversed(children.get(joints[name].child, [])))
+    else:
+        chain = path(tip_link)
+        if chain is None:
+            below = [l for l in links if l != base and path(l) is not None]
+            raise EngineError(f"{label}: tip link {tip_link!r} is not below base link {base!r}"
+                              + (f" (closest below it: {', '.join(close_names(tip_link, below))})" if below else ""))
     coords = tuple(n for n in chain if joints[n].type in MOVABLE and joints[n].mimic is None)
     if not coords:
-        raise EngineError(f"{label}: no movable joint between {base!r} and {tip_link!r}")
-    return UrdfModel(label, _normalised_text(root), links, joints, roots[0], base, tip_link, tuple(chain), coords)
+        raise EngineError(f"{label}: no movable joint " + (f"below {base!r}" if whole else f"between {base!r} and {tip_link!r}"))
+    return UrdfModel(label, _normalised_text(root), links, joints, roots[0], base, tip_link, tuple(chain), coords, whole)

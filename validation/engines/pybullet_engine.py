@@ -1,0 +1,322 @@
+"""PyBullet (``pybullet``) as a reference engine.
+
+One ``DIRECT`` physics client per adapter (no GUI, no shared server), disconnected when
+the adapter is collected. ``loadURDF`` is given the normalised URDF with
+``flags=URDF_USE_INERTIA_FROM_FILE`` (by default PyBullet recomputes every link's
+inertia tensor from its collision shapes, and from a 0.05 m sphere-like default where a
+link has none: 10 % on the UR5's tau and 39 % on its M) and without
+``URDF_MERGE_FIXED_LINKS`` (fixed links stay links, so their frames exist);
+``useFixedBase=True`` (the root welded to the world). PyBullet also reads a link with
+no ``<inertial>`` as 1 kg with unit inertia (its parser's documented default), so the
+adapter gives each such link an explicit zero ``<inertial>``, which is what URDF means.
+Link frames are the centre-of-mass frame ``getLinkState`` returns times its inverse
+local inertial frame (its ``worldLinkFramePosition/Orientation`` are rounded to single
+precision: 1e-7 on the UR5). Gravity by ``setGravity``; link and joint damping are forces of ``stepSimulation`` only,
+which no query here calls (set to zero all the same).
+
+``calculateInverseDynamics`` gives tau, ``calculateMassMatrix`` M, the inverse
+dynamics at zero acceleration the bias and at rest g; ``calculateJacobian`` the
+Jacobian of the link frame's origin (``localPosition`` zero: measured on the
+``rotated_inertial`` probe, the point is taken in the link frame, not about the centre of
+mass as PyBullet's guide says). PyBullet
+has no call for d/dt(J) qd or for forward dynamics outside ``stepSimulation``: d/dt(J) qd
+is differentiated in closed form from PyBullet's own Jacobian columns and link frames
+(each joint axis turns with the angular velocity of the link it hangs from), and qdd is ``solve(M, tau - bias)`` from PyBullet's M and bias. Mimic joints are read as
+independent joints (PyBullet's multibody ignores ``<mimic>``) and coupled back with G.
+
+Floating base: not offered. ``calculateMassMatrix`` of a free base orders the base
+block as (angular, linear) in the base's centre-of-mass frame, but the layout of a free
+base in ``calculateInverseDynamics`` (its 7 + 6 leading entries) could not be matched to
+the root's state (measured on solo12 against Pinocchio); an adapter built with
+``floating=True`` says so rather than guess.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+import weakref
+from importlib import metadata
+
+import numpy as np
+import pybullet
+from lxml import etree
+
+from . import Engine
+from cbkit.errors import EngineError
+
+__all__ = ["PyBulletEngine", "ENGINE", "pybullet_text"]
+
+def _rpy(R: np.ndarray) -> np.ndarray:
+    """URDF roll, pitch, yaw of a rotation (R = Rz(yaw) Ry(pitch) Rx(roll))."""
+    return np.array([np.arctan2(R[2, 1], R[2, 2]), np.arctan2(-R[2, 0], np.hypot(R[2, 1], R[2, 2])),
+                     np.arctan2(R[1, 0], R[0, 0])])
+
+
+def _rpy_matrix(rpy) -> np.ndarray:
+    r, p, y = rpy
+    cr, sr, cp, sp, cy, sy = np.cos(r), np.sin(r), np.cos(p), np.sin(p), np.cos(y), np.sin(y)
+    return np.array([[cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+                     [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+                     [-sp, cp * sr, cp * cr]])
+
+
+def _tensor(el) -> np.ndarray:
+    g = lambda k: float(el.get(k, 0.0))  # noqa: E731
+    return np.array([[g("ixx"), g("ixy"), g("ixz")], [g("ixy"), g("iyy"), g("iyz")], [g("ixz"), g("iyz"), g("izz")]])
+
+
+def _unrotated_root_inertial(inertial) -> bool:
+    """Write the root's inertia in its link's axes (``rpy`` 0): PyBullet's inverse
+    dynamics and Jacobians take a rotated inertial frame of the base for a rotated world
+    (measured on the Panda with its base inertia given an rpy: g off by 87 N m, J by 2).
+    The same body; False when it was not rotated."""
+    el, origin = inertial.find("inertia"), inertial.find("origin")
+    if el is None or origin is None or all(float(a) == 0.0 for a in origin.get("rpy", "0 0 0").split()):
+        return False
+    R = _rpy_matrix([float(a) for a in origin.get("rpy").split()])
+    I = R @ _tensor(el) @ R.T
+    origin.set("rpy", "0 0 0")
+    for key, (i, j) in zip(("ixx", "iyy", "izz", "ixy", "ixz", "iyz"), ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))):
+        el.set(key, repr(float(I[i, j])))
+    return True
+
+
+def _principal_inertial(inertial) -> bool:
+    """Rewrite an ``<inertial>`` with products of inertia in its principal axes (numpy's
+    ``eigh``; the axes ordered so the pitch stays far from +-90 degrees): the same
+    body, which PyBullet then need not diagonalise itself. False when already diagonal."""
+    from itertools import permutations
+
+    el = inertial.find("inertia")
+    if el is None:
+        return False
+    I = _tensor(el)
+    if I[0, 1] == 0.0 and I[0, 2] == 0.0 and I[1, 2] == 0.0:
+        return False
+    lam, V = np.linalg.eigh(I)
+    origin = inertial.find("origin")
+    xyz = "0 0 0" if origin is None else origin.get("xyz", "0 0 0")
+    R0 = _rpy_matrix([float(x) for x in (origin.get("rpy", "0 0 0") if origin is not None else "0 0 0").split()])
+    best = None
+    for perm in permutations(range(3)):
+        W = V[:, perm]
+        if np.linalg.det(W) < 0:
+            W = W * np.array([1.0, 1.0, -1.0])
+        R = R0 @ W
+        if best is None or abs(R[2, 0]) < abs(best[0][2, 0]):
+            best = (R, lam[list(perm)])
+    R, moments = best
+    if origin is None:
+        origin = etree.SubElement(inertial, "origin")
+    origin.set("xyz", xyz)
+    origin.set("rpy", " ".join(repr(float(a)) for a in _rpy(R)))
+    for key, value in zip(("ixx", "iyy", "izz"), moments):
+        el.set(key, repr(float(value)))
+    for key in ("ixy", "ixz", "iyz"):
+        el.set(key, "0")
+    return True
+
+
+def pybullet_text(text: str, root_link: str) -> tuple[str, list[str], list[str]]:
+    """The URDF as the adapter gives it to PyBullet: an explicit zero ``<inertial>`` on
+    every link that has none (which PyBullet would read as 1 kg with unit inertia), every
+    inertia with products of inertia below the root rewritten in its principal axes
+    (PyBullet diagonalises it with an iterative Jacobi method whose residue moved M by
+    2e-11 on seeded chains), and the root's inertia in its link's axes (see
+    :func:`_unrotated_root_inertial`); returns the text and the names of the links
+    rewritten."""
+    root = etree.fromstring(text.encode())
+    added, rotated = [], []
+    for link in root.iter("link"):
+        inertial = link.find("inertial")
+        if inertial is None:
+            inertial = etree.SubElement(link, "inertial")
+            etree.SubElement(inertial, "mass", value="0")
+            etree.SubElement(inertial, "inertia", ixx="0", ixy="0", ixz="0", iyy="0", iyz="0", izz="0")
+            added.append(link.get("name"))
+        elif (_unrotated_root_inertial if link.get("name") == root_link else _principal_inertial)(inertial):
+            rotated.append(link.get("name"))
+    for axis in root.iter("axis"):  # the unit axis URDF means (PyBullet normalises it too, printing a warning)
+        xyz = np.array([float(v) for v in axis.get("xyz", "1 0 0").split()])
+        if np.linalg.norm(xyz) > 0 and abs(np.linalg.norm(xyz) - 1.0) > 0:
+            axis.set("xyz", " ".join(repr(float(v)) for v in xyz / np.linalg.norm(xyz)))
+    return etree.tostring(root, encoding="unicode"), added, rotated
+
+
+def _disconnect(client: int) -> None:
+    try:
+        if pybullet.isConnected(physicsClientId=client):
+            pybullet.disconnect(physicsClientId=client)
+    except Exception:  # interpreter shutting down
+        pass
+
+
+def _pose(position, orientation) -> np.ndarray:
+    T = np.eye(4)
+    T[:3, :3] = np.array(pybullet.getMatrixFromQuaternion(orientation)).reshape(3, 3)
+    T[:3, 3] = position
+    return T
+
+
+class PyBulletEngine(Engine):
+    name = "pybullet"
+
+    #: the loadURDF flags of the normalisation (what --as-loaded leaves out)
+    FLAGS = pybullet.URDF_USE_INERTIA_FROM_FILE
+
+    def _load(self) -> list[str]:
+        if self.floating:
+            raise EngineError(f"pybullet: {self.model.label}: floating base not offered: the layout of a free base in "
+                              "calculateInverseDynamics is not verified (compare it fixed, or leave pybullet out of --engines)")
+        text, added, rotated = pybullet_text(self.model.text, self.model.root)
+        self.client = pybullet.connect(pybullet.DIRECT)
+        self._finalizer = weakref.finalize(self, _disconnect, self.client)
+        c = self.client
+        fd, path = tempfile.mkstemp(suffix=".urdf", prefix="cbkit-pybullet-")
+        try:
+            with os.fdopen(fd, "w") as fh:
+                fh.write(text)
+            try:
+                self.body = pybullet.loadURDF(path, useFixedBase=True, flags=self.FLAGS, physicsClientId=c)
+            except pybullet.error as exc:
+                raise EngineError(f"pybullet: cannot load {self.model.label}: {exc}") from None
+        finally:
+            os.unlink(path)
+        self.settings.append("DIRECT client; loadURDF(useFixedBase=True, flags=URDF_USE_INERTIA_FROM_FILE): inertia as "
+                             "written (not from collision shapes), fixed links kept (no URDF_MERGE_FIXED_LINKS)")
+        if added:
+            self.settings.append(f"links without <inertial> given an explicit zero one (PyBullet reads none as 1 kg, unit "
+                                 f"inertia): {', '.join(added)}")
+        if rotated:
+            self.settings.append(f"inertias rewritten as the same body: in their principal axes below the root (PyBullet's "
+                                 f"own iterative diagonalisation leaves ~1e-11 of M), the root's unrotated (PyBullet's "
+                                 f"inverse dynamics reads a rotated base inertial frame as a rotated world): {', '.join(rotated)}")
+        pybullet.setGravity(0.0, 0.0, -self.gravity_magnitude, physicsClientId=c)
+        b = self.body
+        names, dofs = [], []
+        self._links: dict[str, int] = {self.model.root: -1}
+        for k in range(pybullet.getNumJoints(b, physicsClientId=c)):
+            info = pybullet.getJointInfo(b, k, physicsClientId=c)
+            self._links[info[12].decode()] = k
+            pybullet.changeDynamics(b, k, linearDamping=0.0, angularDamping=0.0, jointDamping=0.0, physicsClientId=c)
+            kind = info[2]
+            if kind == pybullet.JOINT_FIXED:
+                continue
+            if kind not in (pybullet.JOINT_REVOLUTE, pybullet.JOINT_PRISMATIC):
+                raise EngineError(f"pybullet: {self.model.label}: joint {info[1].decode()!r} is of PyBullet type {kind}")
+            names.append(info[1].decode())
+            dofs.append(k)
+        self.settings.append("link, joint and base damping set to 0 (forces of stepSimulation only, never called here)")
+        self.settings.append("mimic joints: PyBullet's multibody ignores <mimic>; computed as own joints")
+        self._dofs = dofs
+        self._com: dict[int, np.ndarray] = {}
+        self._paths: dict[str, list] = {}
+        return names
+
+    def version(self) -> str:
+        return metadata.version("pybullet")
+
+    # -- state ---------------------------------------------------------------------
+    def _set(self, x, v) -> None:
+        self._xq = np.array(x, float)
+        self._vq = np.array(v, float)
+        for k, j in enumerate(self._dofs):
+            pybullet.resetJointState(self.body, j, float(x[k]), float(v[k]), physicsClientId=self.client)
+
+    def _inertial(self, k: int) -> np.ndarray:
+        """4x4 centre-of-mass frame of link ``k`` in its link frame."""
+        if k not in self._com:
+            info = pybullet.getDynamicsInfo(self.body, k, physicsClientId=self.client)
+            self._com[k] = _pose(info[3], info[4])
+        return self._com[k]
+
+    def _index(self, link: str) -> int:
+        if link not in self._links:
+            raise EngineError(f"pybullet: {self.model.label}: no link {link!r}")
+        return self._links[link]
+
+    def _frame(self, link: str) -> np.ndarray:
+        k = self._index(link)
+        c = self.client
+        if k < 0:
+            pos, orn = pybullet.getBasePositionAndOrientation(self.body, physicsClientId=c)  # the inertial frame
+            return _pose(pos, orn) @ np.linalg.inv(self._inertial(-1))
+        s = pybullet.getLinkState(self.body, k, computeForwardKinematics=True, physicsClientId=c)
+        # the centre-of-mass frame (s[0], s[1]) times the inverse local inertial frame: the link frame PyBullet
+        # returns directly (s[4], s[5]) passes through single precision (errors of 1e-7 on the UR5)
+        return _pose(s[0], s[1]) @ np.linalg.inv(_pose(s[2], s[3]))
+
+    # -- dynamics --------------------------------------------------------------------
+    def _id(self, x, v, a) -> np.ndarray:
+        return np.array(pybullet.calculateInverseDynamics(self.body, list(map(float, x)), list(map(float, v)),
+                                                          list(map(float, a)), physicsClientId=self.client))
+
+    def _inverse_dynamics(self, a) -> np.ndarray:
+        return self._id(self._xq, self._vq, a)
+
+    def _mass_matrix(self) -> np.ndarray:
+        return np.array(pybullet.calculateMassMatrix(self.body, list(map(float, self._xq)), physicsClientId=self.client))
+
+    def _bias(self) -> np.ndarray:
+        return self._id(self._xq, self._vq, np.zeros(len(self._dofs)))
+
+    def _gravity(self) -> np.ndarray:
+        zero = np.zeros(len(self._dofs))
+        return self._id(self._xq, zero, zero)
+
+    def _jacobian_at(self, link: str, x) -> np.ndarray:
+        k = self._index(link)
+        n = len(self._dofs)
+        if k < 0:
+            return np.zeros((6, n))  # the fixed root does not move
+        zero = [0.0] * n  # localPosition 0: the link frame's origin (measured: not the centre of mass)
+        lin, ang = pybullet.calculateJacobian(self.body, k, [0.0, 0.0, 0.0], list(map(float, x)), zero, zero,
+                                              physicsClientId=self.client)
+        return np.concatenate([np.array(lin).reshape(3, n), np.array(ang).reshape(3, n)])
+
+    def _jacobian(self, link: str) -> np.ndarray:
+        return self._jacobian_at(link, self._xq)
+
+    def _path(self, link: str) -> list[tuple[int, bool, str]]:
+        """The movable tree joints from the root to ``link``, root first, as (index in
+        tree order, revolute, child link)."""
+        if link not in self._paths:
+            parent_of = {j.child: j for j in self.model.joints.values()}
+            index = {n: k for k, n in enumerate(self.tree_joints)}
+            out, at = [], link
+            while at in parent_of:
+                j = parent_of[at]
+                if j.name in index:
+                    out.append((index[j.name], j.type != "prismatic", j.child))
+                at = j.parent
+            self._paths[link] = out[::-1]
+        return self._paths[link]
+
+    def _jacobian_dot_qd(self, link: str) -> np.ndarray:
+        """d/dt(J) v from PyBullet's own Jacobian columns and link frames: with z_j, o_j
+        joint j's world axis and origin, w the angular velocity of the link it moves
+        from, d/dt z_j = w x z_j, and a revolute column z_j x (p - o_j) changes at
+        d/dt z_j x (p - o_j) + z_j x (dp/dt - do_j/dt)."""
+        J, v = self._jacobian(link), self._vq
+        p = self._frame(link)[:3, 3]
+        p_dot = J[:3] @ v
+        w = np.zeros(3)
+        lin, ang = np.zeros(3), np.zeros(3)
+        seen: list[tuple[np.ndarray, np.ndarray, bool, float]] = []
+        for k, revolute, child in self._path(link):
+            z = J[3:, k] if revolute else J[:3, k]
+            o = self._frame(child)[:3, 3]
+            z_dot = np.cross(w, z)
+            if revolute:
+                o_dot = sum((np.cross(zi, o - oi) if ri else zi) * vi for zi, oi, ri, vi in seen) if seen else np.zeros(3)
+                lin += (np.cross(z_dot, p - o) + np.cross(z, p_dot - o_dot)) * v[k]
+                ang += z_dot * v[k]
+                w = w + z * v[k]
+            else:
+                lin += z_dot * v[k]
+            seen.append((z, o, revolute, v[k]))
+        return np.concatenate([lin, ang])
+
+
+ENGINE = PyBulletEngine
