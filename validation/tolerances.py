@@ -31,6 +31,9 @@ TOLERANCES = MappingProxyType(
         "matrix_vs_recursive": (1e-11, "same equations, LU solve vs backward substitution"),
         "derivative_sums": (1e-12, "same products as the recursion, summed in another order"),
         "baseline": (1e-9, "stored results of an earlier run; allows a change of numpy/BLAS"),
+        "layout_maps": (1e-12, "one state mapped into two engines' floating-base layouts: the maps are exact "
+                               "(rotations and a cross product), so only rounding of the engines' own recursions "
+                               "differs; measured 2e-16 to 6e-14 on solo12, ANYmal C, Talos and the Panda"),
     }
 )
 

@@ -1,0 +1,135 @@
+"""Floating-base layouts: one state in cbkit's free-flyer layout, mapped into each engine's
+own (validation/engines/layouts.py), gives the same tau, M and link poses in every pair of
+engines, on whole trees of example-robot-data. No cbkit core involved."""
+
+from __future__ import annotations
+
+from itertools import combinations
+
+import numpy as np
+import pytest
+from lxml import etree
+
+from cbkit.converters.example_robots import example_robot_urdf
+from cbkit.validation.engines import load_engine, read_urdf
+from cbkit.validation.engines.layouts import (FLOATING_LAYOUTS, BaseMap, base_positions, cbkit_base_positions,
+                                              engine_base_state, quaternion_matrix)
+from cbkit.validation.tolerances import tolerance
+
+from conftest import scaled
+
+FLOATING = ("pinocchio", "mujoco", "drake")
+TREES = {
+    "solo12": "solo_description/robots/solo12.urdf",
+    "anymal_c": "anymal_c_simple_description/urdf/anymal.urdf",
+    "talos_reduced": "talos_data/robots/talos_reduced.urdf",
+    "panda": "panda_description/urdf/panda.urdf",  # with its fingers (one mimics the other)
+}
+
+
+def physical(text: str) -> str:
+    """The URDF with every inertia that is not a physical body (ANYmal C's ``hatch``: a
+    rank-one tensor, which MuJoCo and Drake each replace their own way) replaced by its
+    diagonal, so that the engines model the same bodies and the maps alone are tested."""
+    root = etree.fromstring(text.encode())
+    for el in root.iter("inertia"):
+        g = lambda k: float(el.get(k, 0.0))  # noqa: E731
+        I = np.array([[g("ixx"), g("ixy"), g("ixz")], [g("ixy"), g("iyy"), g("iyz")], [g("ixz"), g("iyz"), g("izz")]])
+        m = np.linalg.eigvalsh(I)
+        if m.min() <= 1e-9 * max(m.max(), 1e-300) or 2 * m.max() > m.sum():
+            for k in ("ixy", "ixz", "iyz"):
+                el.set(k, "0")
+    return etree.tostring(root, encoding="unicode")
+
+
+def states(nq: int, nv: int, n: int, seed: int):
+    rng = np.random.default_rng(seed)
+    q = rng.uniform(-1.0, 1.0, (n, nq))
+    q[:, :3] *= 2.0
+    q[:, 3:7] /= np.linalg.norm(q[:, 3:7], axis=1, keepdims=True)
+    return q, rng.uniform(-2, 2, (n, nv)), rng.uniform(-2, 2, (n, nv))
+
+
+@pytest.fixture(scope="module", params=list(TREES))
+def tree(request):
+    text = physical(example_robot_urdf(TREES[request.param]).read_text())
+    model = read_urdf(text, whole=True)
+    engines = {n: load_engine(n, model, 9.81, floating=True) for n in FLOATING}
+    q, qd, qdd = states(engines["pinocchio"].nq, engines["pinocchio"].nv, 20, seed=7)
+    links = list(model.chain_links)
+    values = {n: dict(frames=e.frames(q, links), tau=e.inverse_dynamics(q, qd, qdd), M=e.mass_matrix(q))
+              for n, e in engines.items()}
+    return request.param, model, engines, values
+
+
+@pytest.mark.parametrize("pair", list(combinations(FLOATING, 2)), ids=lambda p: "-".join(p))
+def test_one_state_gives_the_same_tau_M_and_link_poses_in_both_engines(tree, pair):
+    name, model, engines, values = tree
+    a, b = pair
+    assert engines[a].nq == 7 + model.dof and engines[a].nv == 6 + model.dof
+    for quantity in ("frames", "tau", "M"):
+        err = scaled(values[a][quantity], values[b][quantity])
+        assert err < tolerance("layout_maps"), (name, a, b, quantity, err)
+
+
+def test_the_floating_joint_block_of_M_is_the_fixed_base_M():
+    """Freeing the root adds rows and columns and leaves the joints' block alone."""
+    model = read_urdf(example_robot_urdf(TREES["solo12"]), whole=True)
+    q, _, _ = states(7 + model.dof, 6 + model.dof, 5, seed=3)
+    for n in FLOATING:
+        free = load_engine(n, model, 9.81, floating=True).mass_matrix(q)
+        fixed = load_engine(n, model, 9.81).mass_matrix(q[:, 7:])
+        assert scaled(free[:, 6:, 6:], fixed) < 1e-13, n
+
+
+def test_the_root_pose_is_the_root_link_frame_in_the_world():
+    model = read_urdf(example_robot_urdf(TREES["solo12"]), whole=True)
+    q, _, _ = states(7 + model.dof, 6 + model.dof, 3, seed=5)
+    for n in FLOATING:
+        T = load_engine(n, model, 9.81, floating=True).frames(q, [model.root])[:, 0]
+        np.testing.assert_allclose(T[:, :3, 3], q[:, :3], atol=1e-14)
+        np.testing.assert_allclose(T[:, :3, :3], np.array([quaternion_matrix(x) for x in q[:, 3:7]]), atol=1e-14)
+
+
+def test_the_maps_by_hand():
+    """MuJoCo's qpos (w first), Drake's (quaternion first, then position); velocities into
+    the world frame; the maps and their inverses."""
+    q7 = np.array([1.0, 2.0, 3.0, 0.0, 0.0, np.sin(0.25), np.cos(0.25)])  # 0.5 rad about z
+    np.testing.assert_array_equal(base_positions("mujoco", q7), [1, 2, 3, np.cos(0.25), 0, 0, np.sin(0.25)])
+    np.testing.assert_array_equal(base_positions("drake", q7), [np.cos(0.25), 0, 0, np.sin(0.25), 1, 2, 3])
+    for engine in FLOATING:
+        np.testing.assert_array_equal(cbkit_base_positions(engine, base_positions(engine, q7)), q7)
+    v6 = np.array([1.0, 0.0, 0.0, 0.0, 0.0, 2.0])  # forward 1 m/s in the root frame, turning at 2 rad/s
+    _, v_mj, a_mj = engine_base_state("mujoco", q7, v6, np.zeros(6))
+    np.testing.assert_allclose(v_mj, [np.cos(0.5), np.sin(0.5), 0, 0, 0, 2], atol=1e-15)
+    # the root frame's origin turns: its world acceleration is w x v (centripetal), 2 m/s^2 sideways
+    np.testing.assert_allclose(a_mj[:3], 2.0 * np.array([-np.sin(0.5), np.cos(0.5), 0]), atol=1e-15)
+    _, v_dr, _ = engine_base_state("drake", q7, v6)
+    np.testing.assert_allclose(v_dr, [0, 0, 2, np.cos(0.5), np.sin(0.5), 0], atol=1e-15)
+    m = BaseMap("drake", q7, v6)
+    a = np.arange(6.0)
+    np.testing.assert_allclose(m.acceleration_back(m.acceleration(a)), a, atol=1e-14)
+    np.testing.assert_allclose(m.force(m.force_to_engine(a)), a, atol=1e-14)
+    assert set(FLOATING_LAYOUTS) >= {"cbkit", *FLOATING, "pybullet"}
+
+
+def test_drake_reports_the_layout_the_map_assumes():
+    """The adapter reads Drake's floating coordinates by name and refuses any other order."""
+    model = read_urdf(example_robot_urdf(TREES["solo12"]), whole=True)
+    e = load_engine("drake", model, 9.81, floating=True)
+    names = e.plant.GetPositionNames(add_model_instance_prefix=False)[e._free[0]:e._free[0] + 7]
+    assert [n.rsplit("_", 1)[-1] for n in names] == ["qw", "qx", "qy", "qz", "x", "y", "z"]
+
+
+def test_floating_needs_the_root_and_a_unit_quaternion():
+    from cbkit.errors import EngineError
+
+    model = read_urdf(example_robot_urdf(TREES["solo12"]), whole=True)
+    e = load_engine("pinocchio", model, 9.81, floating=True)
+    q = np.zeros((1, e.nq))
+    q[0, 3:7] = [0, 0, 0, 0.5]
+    with pytest.raises(EngineError, match="norm 0.5"):
+        e.mass_matrix(q)
+    leg = read_urdf(example_robot_urdf(TREES["solo12"]), base_link="FL_UPPER_LEG", tip_link="FL_FOOT")
+    with pytest.raises(EngineError, match="root link"):
+        load_engine("mujoco", leg, 9.81, floating=True)
