@@ -27,9 +27,9 @@ import warnings
 from cbkit.dynamics import inverse_dynamics
 from cbkit.errors import CBKitError, CBKitWarning
 
-from .engines import ENGINE_NAMES, EngineInfo, UrdfModel, load_engine, read_urdf
+from .engines import ENGINE_NAMES, EngineInfo, UrdfModel, available_engines, load_engine, read_urdf
 from .suite import KIND, ENGINE_QUANTITIES, cbkit_values, engine_values, metric_floors, robot_floors, scaled_error
-from .tolerances import tolerance
+from .tolerances import ABSURD, forward_dynamics_tolerance, tolerance
 
 __all__ = ["Finding", "Disagreement", "Comparison", "compare_urdf", "diagnose", "comparison_markdown", "compare_states"]
 
@@ -57,6 +57,9 @@ class Finding:
         The quantities it can move (labels of ``ENGINE_QUANTITIES``).
     parties : frozenset of str
         The engines (or ``cbkit``) whose answer it moves under the settings used.
+    states : frozenset of int
+        Where it acts only at some compared states (``limits``: the states at or past
+        that joint's limits), those states; empty: everywhere.
     """
 
     element: str
@@ -64,8 +67,12 @@ class Finding:
     detail: str
     affects: frozenset = frozenset()
     parties: frozenset = frozenset()
+    states: frozenset = frozenset()
 
-    def explains(self, a: str, b: str, quantity: str) -> bool:
+    def explains(self, a: str, b: str, quantity: str, state: int | None = None) -> bool:
+        """Whether it moves ``quantity`` in ``a`` or ``b`` (at ``state``, the worst one)."""
+        if self.states and state is not None and state not in self.states:
+            return False
         return quantity in self.affects and bool({a, b} & self.parties)
 
 
@@ -100,6 +107,10 @@ class Comparison:
     findings : tuple of Finding
     disagreements : tuple of Disagreement
     states : int
+    skipped : tuple of str
+        Engines left out because they are not installed.
+    floating : bool
+        The root was free (cbkit's free-flyer layout).
     """
 
     label: str
@@ -111,6 +122,13 @@ class Comparison:
     findings: tuple
     disagreements: tuple
     states: int
+    skipped: tuple = ()
+    floating: bool = False
+
+    def go_on(self) -> str:
+        """The ``--engines`` that leaves out the engines that could not load the file."""
+        loaded = [p for p in self.parties if p != "cbkit"]
+        return f"--engines {','.join(loaded)}" if loaded else ""
 
     @property
     def agree(self) -> bool:
@@ -124,11 +142,14 @@ def _principal(inertia: np.ndarray) -> np.ndarray:
     return np.linalg.eigvalsh(0.5 * (inertia + inertia.T))
 
 
-def compare_states(model: UrdfModel, states: int, seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def compare_states(model: UrdfModel, states: int, seed: int, floating: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The compared states, each array of shape (states + 1 + 2 dof, dof) [rad or m, /s,
     /s^2]: seeded random states within the limits (continuous or unlimited joints:
     [-pi, pi], or [-1, 1] m), then the zero pose at rest, then every coordinate alone at
-    its lower and at its upper limit (the others at zero, clipped into their limits)."""
+    its lower and at its upper limit (the others at zero, clipped into their limits).
+    ``floating``: the root's 7 positions and 6 rates first (cbkit's free-flyer layout:
+    a seeded position in [-1, 1] m and a uniformly random unit quaternion; the identity
+    at the zero pose and the limit states)."""
     lo, hi = [], []
     for name in model.coordinates:
         j = model.joints[name]
@@ -149,26 +170,48 @@ def compare_states(model: UrdfModel, states: int, seed: int) -> tuple[np.ndarray
     qd = rng.uniform(-2, 2, q.shape)
     qdd = rng.uniform(-2, 2, q.shape)
     qd[states] = qdd[states] = 0.0
+    if floating:
+        base = np.zeros((len(q), 7))
+        base[:, 6] = 1.0
+        base[:states, :3] = rng.uniform(-1, 1, (states, 3))
+        quat = rng.normal(size=(states, 4))
+        base[:states, 3:] = quat / np.linalg.norm(quat, axis=1, keepdims=True)
+        rates = rng.uniform(-2, 2, (2, len(q), 6))
+        rates[:, states] = 0.0
+        q, qd, qdd = np.hstack([base, q]), np.hstack([rates[0], qd]), np.hstack([rates[1], qdd])
     return q, qd, qdd
 
 
-def diagnose(model: UrdfModel, q: np.ndarray, keep_joint_dynamics: bool = False) -> list[Finding]:
-    """Every element of the URDF that engines read differently, with how each reads it.
+#: the quantities an element of the inertia moves
+_DYNAMIC = frozenset({"tau", "M", "g", "bias", "FD"})
+
+
+def diagnose(model: UrdfModel, q: np.ndarray, keep_joint_dynamics: bool = False, floating: bool = False,
+             parties=("cbkit",) + ENGINE_NAMES) -> list[Finding]:
+    """Every element of the compared chain or tree that engines read differently, with
+    how each reads it. Joints off the compared chain, and links no coordinate moves, are
+    never named (they move nothing compared).
 
     Parameters
     ----------
     model : UrdfModel
-    q : ndarray, shape (N, dof)
+    q : ndarray, shape (N, nq)
         The compared states (to find those at or past a limit).
     keep_joint_dynamics : bool
         Whether the engines were told to keep damping, friction, limits and rotor
         inertia (then the findings on them move the engines that read them).
+    floating : bool
+        The root is free (its first 7 entries of ``q`` are the root's pose).
+    parties : sequence of str
+        Who computes (a physically impossible element moves every one of them).
     """
     out: list[Finding] = []
     kept = keep_joint_dynamics
     on = lambda *engines: frozenset(engines) if kept else frozenset()  # noqa: E731
     how = "kept" if kept else "normalised away"
-    movable = [model.joints[n] for n in model.movable]
+    q = q[:, 7:] if floating else q
+    on_tree = set(model.chain)
+    movable = [model.joints[n] for n in model.movable if n in on_tree]
     for j in movable:
         if j.damping:
             out.append(Finding("damping", j.name, (
@@ -194,32 +237,40 @@ def diagnose(model: UrdfModel, q: np.ndarray, keep_joint_dynamics: bool = False)
         if len(past):
             text = (f"{len(past)} compared states at or past its limits [{j.lower:g}, {j.upper:g}]"
                     + (f", {len(outside)} outside them (first: state #{outside[0]}, q = {q[outside[0], k]:g})" if len(outside) else "")
-                    + f": MuJoCo's mj_inverse adds joint-limit constraint forces there; Pinocchio and Drake ignore limits ({how})")
-            out.append(Finding("limits", name, text, frozenset({"tau", "FD"}), on("mujoco")))
-    moving_links = {j.child for j in movable}
+                    + f": MuJoCo's mj_inverse adds joint-limit constraint forces there; Pinocchio, Drake and PyBullet's "
+                    f"inverse dynamics ignore limits ({how}); a cause only at those states")
+            out.append(Finding("limits", name, text, frozenset({"tau", "FD"}), on("mujoco"), frozenset(int(s) for s in past)))
+    carried = model.carried_links() | (frozenset(model.links) if floating else frozenset())
+    moving_links = {j.child for j in movable} | ({model.root} if floating else set())
     for name, link in model.links.items():
-        if name not in moving_links:
+        if name not in carried:
             continue
         moments = _principal(link.inertia)
-        if link.mass <= 0.0:
+        if link.mass <= 0.0 and moments.max() > 0.0:
+            out.append(Finding("massless_with_inertia", name, (
+                f"mass 0 with rotational inertia (principal moments {', '.join(f'{m:.3g}' for m in moments)} kg m^2): no "
+                "physical body has it; engines divide by the mass differently (Drake's unit inertia is I/m), so their "
+                "answers are not comparable"), _DYNAMIC, frozenset(parties)))
+        elif link.mass <= 0.0 and name in moving_links:
             out.append(Finding("massless_link", name, (
-                "a link moved by a joint with no mass: MuJoCo refuses it, so its adapter gives it 1e-12 kg and "
-                "1e-12 kg m^2 (below every tolerance); Pinocchio and Drake accept it"), frozenset(), frozenset()))
-        elif moments.min() < 1e-15:
+                "a link moved by a joint with no mass: MuJoCo refuses it (its adapter's repair, if needed, is listed as "
+                "mujoco_repair); Pinocchio, Drake and PyBullet accept it"), frozenset(), frozenset()))
+        elif link.mass > 0.0 and moments.min() < 1e-15 and name in moving_links:
             out.append(Finding("inertia_less_link", name, (
                 f"a link moved by a joint with mass {link.mass:g} kg and no rotational inertia about some axis: MuJoCo "
-                "refuses it, so its adapter adds 1e-12 kg m^2; Pinocchio and Drake accept it"), frozenset(), frozenset()))
+                "refuses it (its adapter's repair is listed as mujoco_repair); the others accept it"), frozenset(), frozenset()))
         if moments.min() < -1e-12 * max(1.0, abs(moments).max()):
             out.append(Finding("not_positive_definite", name, (
                 f"inertia with a negative principal moment ({moments.min():.3g} kg m^2): not a physical body; MuJoCo "
-                "refuses it, Drake warns and replaces it, Pinocchio uses it as written"),
-                frozenset({"tau", "M", "bias", "FD"}), frozenset({"mujoco", "drake"})))
+                "refuses it, Drake warns and replaces it, PyBullet sets it to zero, Pinocchio uses it as written"),
+                frozenset({"tau", "M", "bias", "FD"}), frozenset({"mujoco", "drake", "pybullet"})))
         elif moments.sum() > 0 and 2 * moments.max() > moments.sum() * (1 + _TRIANGLE_SLACK):
             a, b, c = moments
             out.append(Finding("triangle_inequality", name, (
                 f"principal moments {a:.4g}, {b:.4g}, {c:.4g} kg m^2 violate the triangle inequality ({a:.4g} + {b:.4g} < "
                 f"{c:.4g}): MuJoCo refuses it (its adapter retries with balanceinertia, which changes it), Drake warns and "
-                "replaces it, Pinocchio uses it as written"), frozenset({"tau", "M", "bias", "FD"}), frozenset({"mujoco", "drake"})))
+                "replaces it, PyBullet sets it to zero (\"Bad inertia tensor properties\"), Pinocchio uses it as written"),
+                frozenset({"tau", "M", "bias", "FD"}), frozenset({"mujoco", "drake", "pybullet"})))
         rpy = link.origin[:3, :3]
         if link.has_inertial and not np.allclose(rpy, np.eye(3), atol=1e-12):
             out.append(Finding("rotated_inertial", name, (
@@ -230,7 +281,7 @@ def diagnose(model: UrdfModel, q: np.ndarray, keep_joint_dynamics: bool = False)
         out.append(Finding("fixed_links", ", ".join(fixed), (
             "fixed joints on the chain: MuJoCo fuses such bodies by default (fusestatic), so its adapter turns fusion "
             "off; the frames of fused links would be gone"), frozenset(), frozenset()))
-    mimic = [j for j in model.joints.values() if j.mimic is not None]
+    mimic = [j for j in model.joints.values() if j.mimic is not None and j.name in on_tree]
     for j in mimic:
         lead, mult, off = j.mimic
         out.append(Finding("mimic", j.name, (
@@ -250,9 +301,70 @@ def diagnose(model: UrdfModel, q: np.ndarray, keep_joint_dynamics: bool = False)
                 f"axis {axis.tolist()} (negative or not of unit length): every engine must normalise it; "
                 "a parser that does not scales tau and M"), frozenset({"FK", "tau", "M", "g", "bias", "J", "Jdot qd", "FD"}),
                 frozenset()))
-    out.append(Finding("floating_root", model.root, (
-        "URDF does not say whether the root is fixed: Drake floats an unwelded root (its adapter welds it), "
-        "Pinocchio and MuJoCo fix it"), frozenset(), frozenset()))
+    if floating:
+        out.append(Finding("floating_root", model.root, (
+            "the root is free: each engine stores its state its own way (MuJoCo's quaternion w first and world-frame "
+            "linear velocity; Drake's quaternion then position, velocities in the world; Pinocchio's free flyer is "
+            "cbkit's layout); every adapter maps cbkit's layout explicitly (docs/engines.md)"), frozenset(), frozenset()))
+    else:
+        out.append(Finding("floating_root", model.root, (
+            "URDF does not say whether the root is fixed: Drake floats an unwelded root (its adapter welds it), "
+            "Pinocchio, MuJoCo and PyBullet (useFixedBase) fix it"), frozenset(), frozenset()))
+    return out
+
+
+def engine_findings(model: UrdfModel, engines: dict) -> list[Finding]:
+    """What the adapters had to change for their engines to load the file, where it moves
+    a compared quantity: MuJoCo's minimal mass and inertia on the links it refused (on
+    links a coordinate moves)."""
+    out = []
+    mj = engines.get("mujoco")
+    if mj is not None and getattr(mj, "repaired", ()):
+        from .engines.mujoco_engine import MUJOCO_MINIMAL
+
+        carried = model.carried_links() | (frozenset(model.links) if mj.floating else frozenset())
+        links = [l for l in mj.repaired if l in carried]
+        if links:
+            amounts = sorted({mj.repaired[l] for l in links})
+            out.append(Finding("mujoco_repair", ", ".join(links), (
+                f"MuJoCo refuses these links as written (a moving body needs mass and rotational inertia above its "
+                f"mjMINVAL, an inertia positive eigenvalues): its adapter adds the least MuJoCo accepts "
+                f"({', '.join(f'{a:g}' for a in amounts)} kg m^2, as much mass where massless; {MUJOCO_MINIMAL:g} is the "
+                "floor); on a small arm, or through an ill-conditioned M, that moves MuJoCo's answers measurably"),
+                _DYNAMIC, frozenset({"mujoco"})))
+    return out
+
+
+def output_findings(values: dict, floors: dict, findings) -> list[Finding]:
+    """Non-finite or absurd output, named as the failure of the party that returned it,
+    with the element of the file that triggers it when the diagnosis knows one (an
+    impossible inertia). Absurd: beyond :data:`~cbkit.validation.tolerances.ABSURD` times
+    the quantity's scale, the larger of the model's floor and the smallest magnitude any
+    party returned (so one party's 1e+250 stands out against the others' units)."""
+    out = []
+    triggers = [f for f in findings if f.element in ("massless_with_inertia", "not_positive_definite",
+                                                      "triangle_inequality")]
+    with np.errstate(all="ignore"):
+        magnitude = {(p, key): float(np.abs(np.asarray(v[key])).max(initial=0.0)) for p, v in values.items()
+                     for key, _, _ in ENGINE_QUANTITIES}
+    for party, vals in values.items():
+        bad, labels = [], set()
+        for key, label, tol_key in ENGINE_QUANTITIES:
+            v = np.asarray(vals[key])
+            finite = [magnitude[(p, key)] for p in values if np.isfinite(magnitude[(p, key)])]
+            scale = max(floors[KIND.get(key, tol_key)], min(finite) if finite else 0.0, 1e-300)
+            if not np.all(np.isfinite(v)):
+                bad.append(f"{label} not finite")
+            elif magnitude[(party, key)] > ABSURD * scale:
+                bad.append(f"{label} up to {magnitude[(party, key)]:.1e} (the others' scale {scale:.1e})")
+            else:
+                continue
+            labels.add(label)
+        if bad:
+            why = (" triggered by " + ", ".join(f"`{f.element}` at {f.where}" for f in triggers)) if triggers else ""
+            out.append(Finding("engine_failure", party, (
+                f"{party} returned {'; '.join(bad)}: not physics but {party} failing on this file{why}"),
+                frozenset(labels), frozenset({party})))
     return out
 
 
@@ -271,11 +383,13 @@ def compare_urdf(
     source,
     base_link: str | None = None,
     tip_link: str | None = None,
-    engines=ENGINE_NAMES,
+    engines=None,
     states: int = 200,
     seed: int = 0,
     gravity: float = 9.81,
     keep_joint_dynamics: bool = False,
+    whole: bool = False,
+    floating: bool = False,
 ) -> Comparison:
     """Load a URDF in every engine and in C-B, compare them pairwise, and diagnose.
 
@@ -285,7 +399,8 @@ def compare_urdf(
         URDF file or text.
     base_link, tip_link : str, optional
         The chain's ends (default: the root, and the leaf reached through the most joints).
-    engines : sequence of str
+    engines : sequence of str, optional
+        Default: every installed engine (the others are listed in ``skipped``).
     states : int
         Seeded random states (the zero pose and the limit states are added).
     seed : int
@@ -294,6 +409,13 @@ def compare_urdf(
     keep_joint_dynamics : bool
         Keep the URDF's damping, friction, limits and rotor inertia in the engines that
         read them.
+    whole : bool
+        Compare the whole tree below the base (every link's frame; the Jacobians of the
+        model's tip leaf) instead of one chain.
+    floating : bool
+        Free the root (cbkit's free-flyer layout, mapped into every engine's own). C-B
+        takes part in whole-tree and floating comparisons only where its importer builds
+        them; otherwise it is listed as refused with the reason.
 
     Raises
     ------
@@ -302,26 +424,35 @@ def compare_urdf(
     """
     from cbkit.converters.urdf import from_urdf
 
-    model = read_urdf(source, base_link, tip_link)
-    q, qd, qdd = compare_states(model, states, seed)
+    skipped = ()
+    if engines is None:
+        engines = available_engines()
+        skipped = tuple(n for n in ENGINE_NAMES if n not in engines)
+    model = read_urdf(source, base_link, tip_link, whole=whole or floating)
+    q, qd, qdd = compare_states(model, states, seed, floating=floating)
     values: dict[str, dict] = {}
     refused: dict[str, str] = {}
     infos: list[EngineInfo] = []
-    findings = diagnose(model, q, keep_joint_dynamics)
+    findings = diagnose(model, q, keep_joint_dynamics, floating=floating, parties=("cbkit",) + tuple(engines))
+    links = list(model.chain_links) if (whole or floating) else [model.tip]
     robot = None
-    try:
-        with warnings.catch_warnings():  # what the importer warns of, the diagnosis reports
-            warnings.simplefilter("ignore", CBKitWarning)
-            robot = from_urdf(model.text, model.base, model.tip, gravity=gravity)
-    except CBKitError as exc:
-        refused["cbkit"] = exc.one_line()
-        findings.append(Finding("cbkit_import", model.label, f"C-B cannot import it: {exc.one_line()}"))
+    if whole or floating:
+        refused["cbkit"] = "cbkit: whole-tree and floating comparisons take the engines only in this version"
+    else:
+        try:
+            with warnings.catch_warnings():  # what the importer warns of, the diagnosis reports
+                warnings.simplefilter("ignore", CBKitWarning)
+                robot = from_urdf(model.text, model.base, model.tip, gravity=gravity)
+        except CBKitError as exc:
+            refused["cbkit"] = exc.one_line()
+            findings.append(Finding("cbkit_import", model.label, f"C-B cannot import it: {exc.one_line()}"))
     loaded = {}
     for name in engines:
         try:
-            loaded[name] = load_engine(name, model, gravity, keep_joint_dynamics)
+            loaded[name] = load_engine(name, model, gravity, keep_joint_dynamics, floating=floating)
         except CBKitError as exc:
             refused[name] = exc.one_line()
+    findings += engine_findings(model, loaded)
     # forward dynamics of every party under one set of forces: the first party's tau
     tau = None
     if robot is not None:
@@ -329,26 +460,38 @@ def compare_urdf(
         values["cbkit"] = cbkit_values(robot, q, qd, qdd, tau, frames=[-1])
     for name, engine in loaded.items():
         infos.append(engine.describe())
-        tau = engine.inverse_dynamics(q, qd, qdd) if tau is None else tau
-        values[name] = engine_values(engine, [model.tip], q, qd, qdd, tau)
+        with np.errstate(all="ignore"):  # an engine's absurd output is reported as its failure, not a warning
+            tau = engine.inverse_dynamics(q, qd, qdd) if tau is None else tau
+            values[name] = engine_values(engine, links, q, qd, qdd, tau)
     if robot is not None:
         floors = robot_floors(robot)
-    else:  # the URDF's own scales: its chain's joint offsets and its links' masses
+    else:  # the URDF's own scales: its joint offsets and its links' masses
         length = sum(float(np.linalg.norm(model.joints[j].origin[:3, 3])) for j in model.chain)
         floors = metric_floors(length, sum(l.mass for l in model.links.values()), gravity)
+    findings += output_findings(values, floors, findings)
+    cond = None
+    if values:
+        with np.errstate(all="ignore"):
+            M = next(iter(values.values()))["mass_matrix"]
+            cond = np.array([np.linalg.cond(m) if np.all(np.isfinite(m)) else np.inf for m in M])
     errors: dict = {}
     disagreements = []
     for a, b in combinations(values, 2):
         errors[(a, b)] = {}
         for key, label, tol_key in ENGINE_QUANTITIES:
-            _, rel = scaled_error(values[a][key], values[b][key], floors[KIND.get(key, tol_key)])
-            worst, tol = int(np.argmax(rel)), tolerance(tol_key)
+            with np.errstate(all="ignore"):
+                _, rel = scaled_error(values[a][key], values[b][key], floors[KIND.get(key, tol_key)])
+            rel = np.where(np.isfinite(rel), rel, np.inf)
+            tol = forward_dynamics_tolerance(cond, q.shape[1] - (1 if floating else 0)) if key == "forward_dynamics" \
+                else np.full(len(rel), tolerance(tol_key))
+            with np.errstate(all="ignore"):
+                worst = int(np.argmax(rel / tol))
             errors[(a, b)][label] = (float(rel[worst]), worst)
-            if rel[worst] > tol:
-                causes = tuple(f for f in findings if f.explains(a, b, label))
-                disagreements.append(Disagreement(a, b, label, float(rel[worst]), tol, worst, causes))
+            if rel[worst] > tol[worst]:
+                causes = tuple(f for f in findings if f.explains(a, b, label, worst))
+                disagreements.append(Disagreement(a, b, label, float(rel[worst]), float(tol[worst]), worst, causes))
     return Comparison(model.label, model, tuple(values), tuple(infos), refused, errors, tuple(findings),
-                      tuple(disagreements), len(q))
+                      tuple(disagreements), len(q), skipped, floating)
 
 
 def comparison_markdown(c: Comparison) -> str:
@@ -356,8 +499,10 @@ def comparison_markdown(c: Comparison) -> str:
     causes, the findings, and how each engine was set up."""
     m = c.model
     verdict = "agree" if c.agree else ("DISAGREE" if c.disagreements else "NOT COMPARED")
+    what = (f"Whole tree below {m.base}" + (" on a free root" if c.floating else "") if m.whole
+            else f"Chain {m.base} -> {m.tip}")
     lines = [f"# {c.label}: {verdict}", "",
-             f"Chain {m.base} -> {m.tip}, {m.dof} coordinates ({', '.join(m.coordinates)}); {c.states} states "
+             f"{what}, {m.dof} coordinates ({', '.join(m.coordinates)}); {c.states} states "
              "(seeded random, the zero pose, each coordinate at its limits).", ""]
     labels = [label for _, label, _ in ENGINE_QUANTITIES]
     tol = {label: tolerance(t) for _, label, t in ENGINE_QUANTITIES}
@@ -365,11 +510,19 @@ def comparison_markdown(c: Comparison) -> str:
     for (a, b), row in c.errors.items():
         cells = [f"{row[l][0]:.1e}" + (" **!**" if row[l][0] > tol[l] else "") for l in labels]
         lines.append(f"| {a} vs {b} | " + " | ".join(cells) + " |")
-    lines += ["", "Largest error over the states, relative to max(1, |reference|) (FK: the tip frame); tolerances "
-              + ", ".join(f"{l} {tol[l]:.0e}" for l in labels) + ".", ""]
+    lines += ["", "Largest error over the states, relative to the quantity's magnitude or the model's own scale (FK: "
+              + ("every link's frame" if m.whole else "the tip frame") + "); tolerances "
+              + ", ".join(f"{l} {tol[l]:.0e}" for l in labels)
+              + " (FD: or cond(M) x 10 n x eps at the state, what its conditioning allows, whichever is larger).", ""]
+    go_on = c.go_on()
     for name, why in c.refused.items():
-        lines.append(f"- **{name} could not load it**: {why}")
-    if c.refused:
+        more = f" To go on without it: `{go_on}`." if name != "cbkit" and go_on else ""
+        lines.append(f"- **{name} could not load it**: {why}.{more}")
+    if c.skipped:
+        from .engines import missing_engine_hint
+
+        lines.append(f"- {missing_engine_hint(c.skipped)}")
+    if c.refused or c.skipped:
         lines.append("")
     if c.disagreements:
         lines += ["## Disagreements", ""]
@@ -398,6 +551,9 @@ def comparison_data(c: Comparison) -> dict:
         "states": c.states,
         "parties": list(c.parties),
         "refused": dict(c.refused),
+        "skipped": list(c.skipped),
+        "floating": c.floating,
+        "whole": c.model.whole,
         "errors": {f"{a} vs {b}": {q: {"error": e, "worst_state": w} for q, (e, w) in row.items()}
                    for (a, b), row in c.errors.items()},
         "disagreements": [{"a": d.a, "b": d.b, "quantity": d.quantity, "error": d.error, "tolerance": d.tolerance,

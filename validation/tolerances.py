@@ -12,7 +12,20 @@ from __future__ import annotations
 
 from types import MappingProxyType
 
-__all__ = ["TOLERANCES", "tolerance"]
+__all__ = ["TOLERANCES", "tolerance", "forward_dynamics_tolerance", "ABSURD", "CONDITIONING_SLACK"]
+
+#: machine epsilon of float64
+EPS = 2.220446049250313e-16
+
+#: forward dynamics solves M qdd = tau - b: two parties whose M and b agree to rounding
+#: still differ in qdd by up to cond(M) * eps * (rounding of an n-term recursion, which
+#: grows like n), times this slack (the bound is a bound, rounding errors add up)
+CONDITIONING_SLACK = 10.0
+
+#: an engine's output beyond this many times the model's own scale of the quantity (its
+#: floor, cbkit.validation.suite.metric_floors) is not physics but the engine failing:
+#: an arm's tau reaches a few hundred times its floor at the seeded rates, never 1e8
+ABSURD = 1e8
 
 TOLERANCES = MappingProxyType(
     {
@@ -41,3 +54,14 @@ TOLERANCES = MappingProxyType(
 def tolerance(quantity: str) -> float:
     """The tolerance of a quantity (see :data:`TOLERANCES`)."""
     return TOLERANCES[quantity][0]
+
+
+def forward_dynamics_tolerance(cond, n: int):
+    """The tolerance of forward dynamics at states of mass-matrix condition numbers
+    ``cond`` (array, 2-norm) for ``n`` velocities: ``max(tolerance("forward_dynamics"),
+    CONDITIONING_SLACK * n * cond * eps)``. An ill-conditioned arm whose tau and M agree
+    to rounding may differ by that much in qdd, and that is not a disagreement: the
+    error its conditioning allows. Well-conditioned robots keep the fixed 1e-9."""
+    import numpy as np
+
+    return np.maximum(tolerance("forward_dynamics"), CONDITIONING_SLACK * max(int(n), 1) * np.asarray(cond, float) * EPS)

@@ -69,17 +69,28 @@ def _drake_warnings():
         logger.propagate = propagate
 
 
-def _without_mimic(text: str) -> str:
-    """The URDF without its ``<mimic>`` elements (the text itself when it has none)."""
-    if "mimic" not in text:
-        return text
+def _drake_text(text: str) -> tuple[str, list[str], list[str]]:
+    """The URDF without its ``<mimic>`` elements and without the ``<transmission>``
+    elements that name a joint the file does not have (Drake's parser refuses both: a
+    mimic on a fixed joint, a transmission of a missing joint); returns the text and
+    the joints of each kind."""
     from lxml import etree
 
+    if "mimic" not in text and "transmission" not in text:
+        return text, [], []
     root = etree.fromstring(text.encode())
-    found = list(root.iter("mimic"))
-    for el in found:
+    joints = {j.get("name") for j in root.iter("joint") if j.getparent() is root}
+    mimic = []
+    for el in list(root.iter("mimic")):
+        mimic.append(el.getparent().get("name"))
         el.getparent().remove(el)
-    return etree.tostring(root, encoding="unicode") if found else text
+    orphans = []
+    for tr in list(root.iter("transmission")):
+        j = tr.find("joint")
+        if j is not None and j.get("name") not in joints:
+            orphans.append(j.get("name"))
+            tr.getparent().remove(tr)
+    return (etree.tostring(root, encoding="unicode") if mimic or orphans else text), mimic, orphans
 
 
 class DrakeEngine(Engine):
@@ -87,10 +98,13 @@ class DrakeEngine(Engine):
 
     def _load(self) -> list[str]:
         plant = MultibodyPlant(0.0)
-        text = _without_mimic(self.model.text)
-        if text != self.model.text:
-            self.settings.append("<mimic> elements removed before parsing (a continuous plant ignores them, and Drake's "
-                                 "parser refuses one on a fixed joint); the adapter couples mimic joints with G")
+        text, mimic, orphans = _drake_text(self.model.text)
+        if mimic:
+            self.settings.append(f"<mimic> elements removed before parsing (a continuous plant ignores them, and Drake's "
+                                 f"parser refuses one on a fixed joint); the adapter couples them with G: {', '.join(mimic)}")
+        if orphans:
+            self.settings.append(f"<transmission> elements of joints the file does not have removed (Drake's parser refuses "
+                                 f"them; they carry no body): {', '.join(orphans)}")
         with _drake_warnings() as warnings:
             Parser(plant).AddModelsFromString(text, "urdf")
         self.warnings = tuple(w.split("warning: ", 1)[-1] for w in warnings)

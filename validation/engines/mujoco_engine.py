@@ -13,12 +13,15 @@ dynamics. ``mj_inverse`` gives tau, ``mj_fullM`` the mass matrix, ``qfrc_bias`` 
 forward dynamics.
 
 MuJoCo refuses a body that has a joint and no mass or no rotational inertia ("mass and
-inertia of moving bodies must be larger than mjMINVAL"): such links get
-:data:`cbkit.converters.urdf.MINIMAL_MASS` (when massless) and an isotropic
-:data:`~cbkit.converters.urdf.MINIMAL_INERTIA` added here. MuJoCo also refuses an inertia
+inertia of moving bodies must be larger than mjMINVAL"), and an inertia whose smallest
+principal moment is not above it ("inertia must have positive eigenvalues"). The adapter
+repairs only the links MuJoCo names in those errors, one at a time, and by the least it
+accepts: :data:`MUJOCO_MINIMAL` kg (when massless) and an isotropic :data:`MUJOCO_MINIMAL`
+kg m^2 added, ten times more while MuJoCo still refuses that link (a fixed point mass such as SO-101's ``gripper_frame_link`` needs nothing).
+Every repaired link is listed in ``describe()`` and in :attr:`MujocoEngine.repaired`,
+which the diagnosis counts as a cause of what it moves. MuJoCo also refuses an inertia
 that violates the triangle inequality; the adapter then loads it with
-``balanceinertia="true"``, which changes that inertia. Both are reported in
-``describe()``.
+``balanceinertia="true"``, which changes that inertia (also reported).
 
 Floating, the adapter adds a link named ``world`` and a URDF joint of type
 ``floating`` from it to the root: MuJoCo's URDF parser makes the first its world body
@@ -38,13 +41,22 @@ import mujoco
 import numpy as np
 from lxml import etree
 
-from cbkit.converters.urdf import MINIMAL_INERTIA, MINIMAL_MASS
+import re
 
 from . import Engine
 from .layouts import BaseMap, base_positions
 from cbkit.errors import EngineError
 
 __all__ = ["MujocoEngine", "ENGINE"]
+
+#: the mass [kg] and isotropic inertia [kg m^2] given to a link MuJoCo refuses as it
+#: stands: the smallest power of ten MuJoCo 3 accepts (its mjMINVAL is 1e-15, and an
+#: inertia of 2e-15 is refused as "inertia must have positive eigenvalues"; measured)
+MUJOCO_MINIMAL = 1e-14
+
+#: a link still refused is given ten times more, up to this [kg m^2] (balanceinertia can
+#: leave a rank-one inertia with 1e-14 short of positive: ANYmal C's hatch needs 1e-13)
+MUJOCO_MINIMAL_LIMIT = 1e-9
 
 _COMPILER = dict(fusestatic="false", inertiafromgeom="false", balanceinertia="false", discardvisual="true")
 
@@ -81,9 +93,10 @@ def _floating_text(text: str, root_link: str) -> str:
     return etree.tostring(root, encoding="unicode")
 
 
-def _mujoco_text(text: str, weightless: tuple[str, ...], compiler: dict) -> str:
-    """The URDF with MuJoCo's compiler settings, and :data:`MINIMAL_MASS` (when it has
-    none) and :data:`MINIMAL_INERTIA` added to each link of ``weightless``."""
+def _mujoco_text(text: str, weightless: dict, compiler: dict) -> str:
+    """The URDF with MuJoCo's compiler settings, and for each link of ``weightless``
+    (name to amount) that much mass [kg] (when it has none) and isotropic inertia
+    [kg m^2] added."""
     root = etree.fromstring(text.encode())
     ext = etree.Element("mujoco")
     etree.SubElement(ext, "compiler", **compiler)
@@ -97,13 +110,14 @@ def _mujoco_text(text: str, weightless: tuple[str, ...], compiler: dict) -> str:
         mass = inertial.find("mass")
         if mass is None:
             mass = etree.SubElement(inertial, "mass", value="0")
+        amount = weightless[link.get("name")]
         if float(mass.get("value", 0.0)) <= 0.0:
-            mass.set("value", repr(MINIMAL_MASS))
+            mass.set("value", repr(amount))
         inertia = inertial.find("inertia")
         if inertia is None:
             inertia = etree.SubElement(inertial, "inertia", ixy="0", ixz="0", iyz="0")
         for key in ("ixx", "iyy", "izz"):
-            inertia.set(key, repr(float(inertia.get(key, 0.0)) + MINIMAL_INERTIA))
+            inertia.set(key, repr(float(inertia.get(key, 0.0)) + amount))
     return etree.tostring(root, encoding="unicode")
 
 
@@ -117,22 +131,35 @@ class MujocoEngine(Engine):
                 raise EngineError(f"mujoco: {self.model.label}: the root link is named 'world', which MuJoCo's URDF parser "
                                   "makes its (fixed) world body; it cannot float")
             text = _floating_text(text, self.model.root)
-        weightless = self.model.weightless_moving_links(floating=self.floating)
         compiler = dict(_COMPILER)
-        try:
-            m, warnings = _compile(_mujoco_text(text, weightless, compiler))
-        except ValueError as exc:
-            if "balanceinertia" not in str(exc):
-                raise
-            compiler["balanceinertia"] = "true"
-            m, warnings = _compile(_mujoco_text(text, weightless, compiler))
-            self.settings.append(f"an inertia violates the triangle inequality, which MuJoCo refuses ("
-                                 f"{' '.join(str(exc).split())}): loaded with balanceinertia=true, which changes it")
+        weightless: dict[str, float] = {}
+        for _ in range(6 * len(self.model.links) + 2):  # each retry repairs one link more, or more, or balances
+            try:
+                m, warnings = _compile(_mujoco_text(text, weightless, compiler))
+                break
+            except ValueError as exc:
+                message = " ".join(str(exc).split())
+                named = re.search(r"Element name '([^']*)'", message)
+                link = named.group(1) if named else None
+                if ("mjMINVAL" in message or "positive eigenvalues" in message) and link in self.model.links and \
+                        weightless.get(link, 0.0) < MUJOCO_MINIMAL_LIMIT:
+                    weightless[link] = 10 * weightless[link] if link in weightless else MUJOCO_MINIMAL
+                elif "balanceinertia" in message and compiler["balanceinertia"] == "false":
+                    compiler["balanceinertia"] = "true"
+                    self.settings.append(f"an inertia violates the triangle inequality, which MuJoCo refuses ({message}): "
+                                         "loaded with balanceinertia=true, which changes it")
+                else:
+                    raise
+        else:
+            raise EngineError(f"mujoco: {self.model.label}: still refused after repairing {', '.join(weightless)}")
+        #: the links MuJoCo refused and what each was given (kg m^2, and kg if massless), in the order it named them
+        self.repaired = dict(weightless)
         self.settings += [f"MuJoCo warned: {w}" for w in warnings]
         self.settings.append("compiler: " + ", ".join(f"{k}={v}" for k, v in compiler.items()))
         if weightless:
-            self.settings.append(f"moving links without mass or rotational inertia given {MINIMAL_INERTIA:g} kg m^2 "
-                                 f"(and {MINIMAL_MASS:g} kg if massless), which MuJoCo requires: {', '.join(weightless)}")
+            self.settings.append("links MuJoCo refused (moving without mass or rotational inertia, or an inertia without "
+                                 "positive eigenvalues) given the least isotropic inertia it accepts (and as much mass if "
+                                 "massless): " + ", ".join(f"{k} {v:g} kg m^2" for k, v in weightless.items()))
         m.opt.gravity[:] = (0.0, 0.0, -self.gravity_magnitude)
         if not self.keep:
             bits = mujoco.mjtDisableBit

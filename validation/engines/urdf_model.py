@@ -157,18 +157,19 @@ class UrdfModel:
         G = np.array([p[0] for p in pairs]).reshape(len(pairs), self.dof)
         return G, np.array([p[1] for p in pairs])
 
-    def weightless_moving_links(self, floating: bool = False) -> tuple[str, ...]:
-        """Links MuJoCo refuses as they stand: moved by a movable joint (or, ``floating``,
-        the free root) with no mass or no rotational inertia, or (moving or not) with
-        mass and a principal moment below 1e-15 kg m^2, MuJoCo's mjMINVAL ("inertia must
-        have positive eigenvalues")."""
-        moving = {j.child for j in self.joints.values() if j.type in MOVABLE} | ({self.root} if floating else set())
-        out = []
-        for name, link in self.links.items():
-            low = np.linalg.eigvalsh(0.5 * (link.inertia + link.inertia.T)).min() < 1e-15
-            if (name in moving and (link.mass <= 0.0 or low)) or (link.mass > 0.0 and low):
-                out.append(name)
-        return tuple(out)
+    def carried_links(self) -> frozenset:
+        """Links moved by a coordinate (below the child of one): their bodies ride on the
+        compared chain or tree, wherever they hang."""
+        children: dict[str, list[str]] = {}
+        for j in self.joints.values():
+            children.setdefault(j.parent, []).append(j.child)
+        out, stack = set(), [self.joints[n].child for n in self.coordinates]
+        while stack:
+            link = stack.pop()
+            if link not in out:
+                out.add(link)
+                stack.extend(children.get(link, []))
+        return frozenset(out)
 
 
 def close_names(name: str, names, n: int = 3) -> list[str]:
