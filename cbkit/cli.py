@@ -160,10 +160,12 @@ def _cmd_export_urdf(args) -> int:
 
 
 def _cmd_validate(args) -> int:
-    from cbkit.validation.engines import parse_engines
+    from cbkit.validation.engines import missing_engine_hint, parse_engines, skipped_engines
     from cbkit.validation.run import run_validation
 
     engines = parse_engines(args.engines)
+    if skipped_engines(args.engines):
+        print(missing_engine_hint(skipped_engines(args.engines)), file=sys.stderr)
     if args.states < 1:
         raise InputError(f"--states must be at least 1, got {args.states}")
     if args.seed < 0:
@@ -199,8 +201,9 @@ def _cmd_compare(args) -> int:
 
     if args.states < 1:
         raise InputError(f"--states must be at least 1, got {args.states}")
-    result = compare_urdf(args.urdf, args.base, args.tip, parse_engines(args.engines), states=args.states,
-                          seed=args.seed, gravity=args.gravity, keep_joint_dynamics=args.keep_joint_dynamics)
+    engines = parse_engines(args.engines) if args.engines else None  # None: every installed one, the rest named
+    result = compare_urdf(args.urdf, args.base, args.tip, engines, states=args.states, seed=args.seed,
+                          gravity=args.gravity, keep_joint_dynamics=args.keep_joint_dynamics, as_loaded=args.as_loaded)
     text = comparison_markdown(result)
     sys.stdout.write(text)
     if args.report:
@@ -519,18 +522,21 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--check-baseline", action="store_true", help="compare each robot's sweep with its stored baseline")
     p.add_argument("--update-baseline", action="store_true", help="rewrite the stored baselines (on purpose)")
     p.add_argument("--baseline-dir", metavar="DIR", help="baseline folder (default: read the package's validation/baselines, write ./cbkit-baselines)")
-    p.add_argument("--engines", metavar="LIST", help="reference engines, comma-separated (default all: pinocchio,mujoco,drake)")
+    p.add_argument("--engines", metavar="LIST", help="reference engines, comma-separated (default: every installed one of pinocchio,mujoco,drake,pybullet)")
     p.set_defaults(func=_cmd_validate)
 
-    p = sub.add_parser("compare", help="a URDF in Pinocchio, MuJoCo, Drake and C-B: do they agree, and if not, why")
+    p = sub.add_parser("compare", help="a URDF in Pinocchio, MuJoCo, Drake, PyBullet and C-B: do they agree, and if not, why")
     p.add_argument("urdf", metavar="URDF", help="URDF file")
     _add_chain_args(p)
-    p.add_argument("--engines", metavar="LIST", help="engines, comma-separated (default all: pinocchio,mujoco,drake)")
+    p.add_argument("--engines", metavar="LIST", help="engines, comma-separated (default: every installed one of pinocchio,mujoco,drake,pybullet)")
     p.add_argument("--states", type=int, default=200, help="seeded random states (default 200; zero pose and limits added)")
     p.add_argument("--seed", type=int, default=0, help="seed of the states (default 0)")
     p.add_argument("--gravity", type=float, default=9.81, help="gravity along -Z of the root link [m/s^2] (default 9.81)")
     p.add_argument("--keep-joint-dynamics", action="store_true",
                    help="keep the URDF's damping, friction, limits and rotor inertia in the engines that read them")
+    p.add_argument("--as-loaded", action="store_true",
+                   help="each engine with its own defaults (MuJoCo's fusion and limit forces, PyBullet's inertia from "
+                        "collision shapes, Drake's floating root): what each default does to this file")
     p.add_argument("--report", metavar="DIR", help="also write compare.md and compare.json there")
     p.set_defaults(func=_cmd_compare)
 

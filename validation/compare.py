@@ -109,6 +109,8 @@ class Comparison:
     states : int
     skipped : tuple of str
         Engines left out because they are not installed.
+    as_loaded : bool
+        Each engine had its own defaults (``--as-loaded``).
     floating : bool
         The root was free (cbkit's free-flyer layout).
     """
@@ -124,6 +126,7 @@ class Comparison:
     states: int
     skipped: tuple = ()
     floating: bool = False
+    as_loaded: bool = False
 
     def go_on(self) -> str:
         """The ``--engines`` that leaves out the engines that could not load the file."""
@@ -316,8 +319,37 @@ def diagnose(model: UrdfModel, q: np.ndarray, keep_joint_dynamics: bool = False,
 def engine_findings(model: UrdfModel, engines: dict) -> list[Finding]:
     """What the adapters had to change for their engines to load the file, where it moves
     a compared quantity: MuJoCo's minimal mass and inertia on the links it refused (on
-    links a coordinate moves)."""
+    links a coordinate moves); and, for engines loaded as they load by default
+    (``as_loaded``), what each default does."""
     out = []
+    pb = engines.get("pybullet")
+    if pb is not None and pb.as_loaded:
+        with_inertial = [l for l, link in model.links.items() if link.has_inertial and l in model.carried_links()]
+        without = [l for l, link in model.links.items() if not link.has_inertial and l in model.carried_links()]
+        if with_inertial:
+            out.append(Finding("pybullet_inertia_from_shapes", ", ".join(with_inertial), (
+                "PyBullet's default flags (no URDF_USE_INERTIA_FROM_FILE) recompute every link's inertia tensor from its "
+                "collision shapes (here none: from PyBullet's default shape), keeping mass and centre of mass: tau, M, bias "
+                "and qdd move (30 % on the UR5); pass flags=URDF_USE_INERTIA_FROM_FILE"),
+                frozenset({"tau", "M", "bias", "FD"}), frozenset({"pybullet"})))
+        if without:
+            out.append(Finding("pybullet_default_inertial", ", ".join(without), (
+                "a link without <inertial>: PyBullet reads it as 1 kg with unit inertia (URDF means no mass)"),
+                _DYNAMIC, frozenset({"pybullet"})))
+    dr = engines.get("drake")
+    if dr is not None and dr.as_loaded and not dr.floating and model.root != "world":
+        out.append(Finding("drake_floating_root", model.root, (
+            "Drake floats a root link that is not welded to the world: under the same joint forces its base accelerates "
+            "too, so its qdd is that of a free robot (tau, M and bias of the joints are the fixed robot's at rest); weld "
+            "it with plant.WeldFrames(plant.world_frame(), root)"), frozenset({"FD"}), frozenset({"drake"})))
+    mj0 = engines.get("mujoco")
+    if mj0 is not None and mj0.as_loaded:
+        fixed = [n for n in model.chain if model.joints[n].type == "fixed"]
+        if fixed:
+            out.append(Finding("mujoco_fusestatic", ", ".join(fixed), (
+                "MuJoCo's URDF default fusestatic=true merges the links of fixed joints into their parents: their frames "
+                "are no bodies of its model (composed here from the fixed joints); the dynamics do not change"),
+                frozenset(), frozenset()))
     mj = engines.get("mujoco")
     if mj is not None and getattr(mj, "repaired", ()):
         from .engines.mujoco_engine import MUJOCO_MINIMAL
@@ -390,6 +422,7 @@ def compare_urdf(
     keep_joint_dynamics: bool = False,
     whole: bool = False,
     floating: bool = False,
+    as_loaded: bool = False,
 ) -> Comparison:
     """Load a URDF in every engine and in C-B, compare them pairwise, and diagnose.
 
@@ -433,6 +466,7 @@ def compare_urdf(
     values: dict[str, dict] = {}
     refused: dict[str, str] = {}
     infos: list[EngineInfo] = []
+    keep_joint_dynamics = keep_joint_dynamics or as_loaded
     findings = diagnose(model, q, keep_joint_dynamics, floating=floating, parties=("cbkit",) + tuple(engines))
     links = list(model.chain_links) if (whole or floating) else [model.tip]
     robot = None
@@ -449,7 +483,7 @@ def compare_urdf(
     loaded = {}
     for name in engines:
         try:
-            loaded[name] = load_engine(name, model, gravity, keep_joint_dynamics, floating=floating)
+            loaded[name] = load_engine(name, model, gravity, keep_joint_dynamics, floating=floating, as_loaded=as_loaded)
         except CBKitError as exc:
             refused[name] = exc.one_line()
     findings += engine_findings(model, loaded)
@@ -491,7 +525,7 @@ def compare_urdf(
                 causes = tuple(f for f in findings if f.explains(a, b, label, worst))
                 disagreements.append(Disagreement(a, b, label, float(rel[worst]), float(tol[worst]), worst, causes))
     return Comparison(model.label, model, tuple(values), tuple(infos), refused, errors, tuple(findings),
-                      tuple(disagreements), len(q), skipped, floating)
+                      tuple(disagreements), len(q), skipped, floating, as_loaded)
 
 
 def comparison_markdown(c: Comparison) -> str:
@@ -533,6 +567,21 @@ def comparison_markdown(c: Comparison) -> str:
             lines.append(f"- **{d.a} vs {d.b}, {d.quantity}**: {d.error:.2e} > {d.tolerance:.0e} "
                          f"(worst state #{d.worst_state}); cause: {cause}")
         lines += ["", "The causes are described below.", ""]
+    if c.as_loaded:
+        lines += ["## As loaded: what each engine's defaults do to this file", "",
+                  "| engine | default | quantities it moves | largest error against the normalised reference |",
+                  "|---|---|---|---|"]
+        ref = next((p for p in c.parties if p not in ("mujoco", "drake", "pybullet")), None)
+        for f in c.findings:
+            for party in sorted(f.parties & set(ENGINE_NAMES)):
+                if not f.affects or f.element in ("triangle_inequality", "not_positive_definite", "massless_with_inertia"):
+                    continue
+                worst = [c.errors.get((ref, party), c.errors.get((party, ref), {})).get(qty, (float("nan"), 0))[0]
+                         for qty in sorted(f.affects)] if ref else []
+                size = max(worst) if worst else float("nan")
+                lines.append(f"| {party} | `{f.element}` at {f.where} | {', '.join(sorted(f.affects))} | "
+                             + (f"{size:.1e} vs {ref}" if ref else "n/a") + " |")
+        lines.append("")
     lines += ["## What the diagnosis read in the URDF", ""]
     lines += [f"- `{f.element}` at {f.where}: {f.detail}" for f in c.findings] or ["- nothing engines read differently"]
     lines += ["", "## How each engine was set up", ""]
@@ -554,6 +603,7 @@ def comparison_data(c: Comparison) -> dict:
         "skipped": list(c.skipped),
         "floating": c.floating,
         "whole": c.model.whole,
+        "as_loaded": c.as_loaded,
         "errors": {f"{a} vs {b}": {q: {"error": e, "worst_state": w} for q, (e, w) in row.items()}
                    for (a, b), row in c.errors.items()},
         "disagreements": [{"a": d.a, "b": d.b, "quantity": d.quantity, "error": d.error, "tolerance": d.tolerance,

@@ -140,6 +140,12 @@ class Engine(ABC):
         Free the root link (the model's base must be its root): the state takes cbkit's
         free-flyer layout (:mod:`cbkit.validation.engines.layouts`), mapped into the
         engine's own.
+    as_loaded : bool
+        Load the file with the engine's own defaults instead of the normalisation (and
+        keep the joint dynamics): what a user of that engine really computes. Each
+        adapter says in ``describe()`` which defaults it left on (MuJoCo: fusion of fixed
+        links, inertia from geometry where none is given, limit, damping and friction
+        forces; PyBullet: inertia from collision shapes; Drake: a floating root).
 
     Attributes
     ----------
@@ -150,10 +156,12 @@ class Engine(ABC):
 
     name = ""
 
-    def __init__(self, model: UrdfModel, gravity: float, keep_joint_dynamics: bool = False, floating: bool = False):
+    def __init__(self, model: UrdfModel, gravity: float, keep_joint_dynamics: bool = False, floating: bool = False,
+                 as_loaded: bool = False):
         self.model = model
         self.gravity_magnitude = float(gravity)
-        self.keep = bool(keep_joint_dynamics)
+        self.as_loaded = bool(as_loaded)
+        self.keep = bool(keep_joint_dynamics) or self.as_loaded
         self.floating = bool(floating)
         if self.floating and model.base != model.root:
             raise EngineError(f"{self.name}: {model.label}: a floating base is the root link {model.root!r}, "
@@ -436,7 +444,7 @@ def skipped_engines(text: str | None) -> tuple[str, ...]:
 
 
 def load_engine(name: str, model: UrdfModel, gravity: float, keep_joint_dynamics: bool = False,
-                floating: bool = False) -> Engine:
+                floating: bool = False, as_loaded: bool = False) -> Engine:
     """One engine's model of ``model`` (see :class:`Engine`)."""
     if name not in _MODULES:
         raise EngineError(f"unknown engine {name!r}; choose from {', '.join(ENGINE_NAMES)}")
@@ -444,7 +452,7 @@ def load_engine(name: str, model: UrdfModel, gravity: float, keep_joint_dynamics
         module = importlib.import_module(f"{__name__}.{_MODULES[name]}")
     except ImportError as exc:
         raise EngineError(f"{name}: not installed ({exc}); {INSTALL_HINT}") from None
-    return module.ENGINE(model, gravity, keep_joint_dynamics, floating)
+    return module.ENGINE(model, gravity, keep_joint_dynamics, floating, as_loaded)
 
 
 def load_engines(names, model: UrdfModel, gravity: float, keep_joint_dynamics: bool = False,

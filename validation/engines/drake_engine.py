@@ -116,6 +116,9 @@ class DrakeEngine(Engine):
             self.settings.append("the root link is named 'world': Drake's parser makes it the world body (fixed)")
         elif self.floating:
             self.settings.append(f"root link {self.model.root!r} left unwelded: Finalize() adds its floating joint")
+        elif self.as_loaded:
+            self.settings.append(f"as loaded: root link {self.model.root!r} not welded, so Drake floats it; held at the "
+                                 "world's origin at rest for the compared states, free in forward dynamics (zero wrench on it)")
         else:
             plant.WeldFrames(plant.world_frame(), plant.GetFrameByName(self.model.root))
             self.settings.append(f"root link {self.model.root!r} welded to the world")
@@ -131,7 +134,8 @@ class DrakeEngine(Engine):
         self.plant, self.ctx = plant, plant.CreateDefaultContext()
         names, qadr, vadr = [], [], []
         self._free = None
-        if self.floating:
+        self._hidden = None  # as loaded: Drake's own floating root under a fixed-base state
+        if self.floating or (self.as_loaded and self.model.root != "world"):
             body = plant.GetBodyByName(self.model.root)
             if not body.is_floating_base_body():
                 raise EngineError(f"drake: {self.model.label}: Drake did not float the root {self.model.root!r}")
@@ -141,12 +145,16 @@ class DrakeEngine(Engine):
             if tuple(qn) != _DRAKE_Q or tuple(vn) != _DRAKE_V:
                 raise EngineError(f"drake: {self.model.label}: the floating joint's coordinates are {qn} and {vn}, "
                                   f"not the layout this adapter maps ({_DRAKE_Q}, {_DRAKE_V})")
-            self._free = (q0, v0)
+            if self.floating:
+                self._free = (q0, v0)
+            else:
+                self._hidden = (q0, v0)
+        skip = self._free or self._hidden
         for idx in plant.GetJointIndices():
             j = plant.get_joint(idx)
             if j.num_velocities() == 0:
                 continue
-            if self._free is not None and j.position_start() == self._free[0] and j.num_velocities() == 6:
+            if skip is not None and j.position_start() == skip[0] and j.num_velocities() == 6:
                 continue
             if j.num_velocities() != 1:
                 raise EngineError(f"drake: {self.model.label}: joint {j.name()!r} has {j.num_velocities()} velocities")
@@ -170,6 +178,8 @@ class DrakeEngine(Engine):
             self._map = BaseMap("drake", x[:7], v[:6])
             q[self._free[0]:self._free[0] + 7] = base_positions("drake", x[:7])
             x, v = x[7:], self._map.velocity(v)
+        elif self._hidden is not None:
+            q[self._hidden[0]] = 1.0  # qw: the identity, at the origin, at rest
         q[self._qadr] = x
         w[self._vsel] = v
         self.plant.SetPositions(self.ctx, q)
@@ -208,6 +218,28 @@ class DrakeEngine(Engine):
     def _gravity(self) -> np.ndarray:
         g = -self.plant.CalcGravityGeneralizedForces(self.ctx)[self._vsel]
         return g if self._map is None else self._map.force(g)
+
+    def forward_dynamics(self, q, qd, tau) -> np.ndarray:
+        """As loaded (a hidden floating root): Drake's accelerations with its root free
+        under zero wrench: the coupled system over the root's six velocities and the
+        coordinates, ``[M_bb, M_bj G; G^T M_jb, G^T M_jj G] [a_b; qdd] = [-b_b; tau - G^T b_j]``;
+        otherwise the protocol's."""
+        if self._hidden is None:
+            return super().forward_dynamics(q, qd, tau)
+        batch, (Q, V, T) = self._states(q, qd, tau)
+        out = np.empty(V.shape)
+        root = self._hidden[1] + np.arange(6)
+        rows = np.concatenate([root, self._vadr])
+        G = np.zeros((6 + self.G.shape[0], 6 + self.G.shape[1]))
+        G[:6, :6], G[6:, 6:] = np.eye(6), self.G
+        for s in range(len(Q)):
+            self._set(self._x(Q[s]), self.G @ V[s])
+            forces, tau_g = self._applied()
+            bias = (self.plant.CalcInverseDynamics(self.ctx, np.zeros(self.plant.num_velocities()), forces) - tau_g)[rows]
+            M = self.plant.CalcMassMatrix(self.ctx)[np.ix_(rows, rows)]
+            rhs = np.concatenate([np.zeros(6), T[s]]) - G.T @ bias
+            out[s] = np.linalg.solve(G.T @ M @ G, rhs)[6:]
+        return out.reshape(batch + (self.nv,))
 
     def _body_frame(self, link: str):
         self._frame(link)

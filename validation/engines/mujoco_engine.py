@@ -131,7 +131,7 @@ class MujocoEngine(Engine):
                 raise EngineError(f"mujoco: {self.model.label}: the root link is named 'world', which MuJoCo's URDF parser "
                                   "makes its (fixed) world body; it cannot float")
             text = _floating_text(text, self.model.root)
-        compiler = dict(_COMPILER)
+        compiler = dict(discardvisual="true") if self.as_loaded else dict(_COMPILER)
         weightless: dict[str, float] = {}
         for _ in range(6 * len(self.model.links) + 2):  # each retry repairs one link more, or more, or balances
             try:
@@ -144,7 +144,7 @@ class MujocoEngine(Engine):
                 if ("mjMINVAL" in message or "positive eigenvalues" in message) and link in self.model.links and \
                         weightless.get(link, 0.0) < MUJOCO_MINIMAL_LIMIT:
                     weightless[link] = 10 * weightless[link] if link in weightless else MUJOCO_MINIMAL
-                elif "balanceinertia" in message and compiler["balanceinertia"] == "false":
+                elif "balanceinertia" in message and compiler.get("balanceinertia", "false") == "false":
                     compiler["balanceinertia"] = "true"
                     self.settings.append(f"an inertia violates the triangle inequality, which MuJoCo refuses ({message}): "
                                          "loaded with balanceinertia=true, which changes it")
@@ -155,13 +155,20 @@ class MujocoEngine(Engine):
         #: the links MuJoCo refused and what each was given (kg m^2, and kg if massless), in the order it named them
         self.repaired = dict(weightless)
         self.settings += [f"MuJoCo warned: {w}" for w in warnings]
-        self.settings.append("compiler: " + ", ".join(f"{k}={v}" for k, v in compiler.items()))
+        if self.as_loaded:
+            self.settings.append("as loaded: MuJoCo's URDF defaults (fusestatic: fixed links fused into their parents, their "
+                                 "frames composed here from the fixed joints; inertiafromgeom=auto; limit, friction-loss and "
+                                 "damping forces on)")
+        else:
+            self.settings.append("compiler: " + ", ".join(f"{k}={v}" for k, v in compiler.items()))
         if weightless:
             self.settings.append("links MuJoCo refused (moving without mass or rotational inertia, or an inertia without "
                                  "positive eigenvalues) given the least isotropic inertia it accepts (and as much mass if "
                                  "massless): " + ", ".join(f"{k} {v:g} kg m^2" for k, v in weightless.items()))
         m.opt.gravity[:] = (0.0, 0.0, -self.gravity_magnitude)
-        if not self.keep:
+        if self.as_loaded:
+            m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT)  # no geometry is compared
+        elif not self.keep:
             bits = mujoco.mjtDisableBit
             m.opt.disableflags |= int(bits.mjDSBL_CONSTRAINT) | int(bits.mjDSBL_SPRING) | int(bits.mjDSBL_DAMPER)
             m.dof_armature[:] = 0.0
@@ -215,17 +222,31 @@ class MujocoEngine(Engine):
         d.qacc[:] = 0.0
         mujoco.mj_forward(self.mm, d)
 
-    def _frame(self, link: str) -> np.ndarray:
+    def _locate(self, link: str) -> tuple[int, np.ndarray | None]:
+        """The body that carries ``link`` and the link's fixed offset on it (None: the
+        link is that body). A link MuJoCo fused into its parent (``fusestatic``, as
+        loaded) is found through its fixed joints."""
         if link not in self._bodies:
             bid = mujoco.mj_name2id(self.mm, mujoco.mjtObj.mjOBJ_BODY, link)
+            offset = None
             if bid < 0:
-                raise EngineError(f"mujoco: {self.model.label}: no body {link!r}")
-            self._bodies[link] = bid
-        b = self._bodies[link]
+                parent_of = {j.child: j for j in self.model.joints.values()}
+                at, offset = link, np.eye(4)
+                while bid < 0 and at in parent_of and parent_of[at].type == "fixed":
+                    offset = parent_of[at].origin @ offset
+                    at = parent_of[at].parent
+                    bid = mujoco.mj_name2id(self.mm, mujoco.mjtObj.mjOBJ_BODY, at)
+                if bid < 0:
+                    raise EngineError(f"mujoco: {self.model.label}: no body {link!r}")
+            self._bodies[link] = (bid, offset)
+        return self._bodies[link]
+
+    def _frame(self, link: str) -> np.ndarray:
+        b, offset = self._locate(link)
         T = np.eye(4)
         T[:3, :3] = self.md.xmat[b].reshape(3, 3)
         T[:3, 3] = self.md.xpos[b]
-        return T
+        return T if offset is None else T @ offset
 
     def _inverse_dynamics(self, a) -> np.ndarray:
         self.md.qacc[self._vsel] = a if self._map is None else self._map.acceleration(a)
@@ -248,14 +269,10 @@ class MujocoEngine(Engine):
     def _gravity(self) -> np.ndarray:
         return self._bias()  # set with zero rates
 
-    def _body(self, link: str) -> int:
-        self._frame(link)
-        return self._bodies[link]
-
     def _point_jacobian(self, fn, link: str) -> np.ndarray:
-        b = self._body(link)
+        b, _ = self._locate(link)
         jp, jr = np.zeros((3, self.mm.nv)), np.zeros((3, self.mm.nv))
-        fn(self.mm, self.md, jp, jr, self.md.xpos[b].copy(), b)
+        fn(self.mm, self.md, jp, jr, self._frame(link)[:3, 3].copy(), b)
         return np.concatenate([jp, jr])[:, self._vsel]
 
     def _jacobian(self, link: str) -> np.ndarray:

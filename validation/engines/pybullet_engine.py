@@ -169,7 +169,11 @@ class PyBulletEngine(Engine):
         if self.floating:
             raise EngineError(f"pybullet: {self.model.label}: floating base not offered: the layout of a free base in "
                               "calculateInverseDynamics is not verified (compare it fixed, or leave pybullet out of --engines)")
-        text, added, rotated = pybullet_text(self.model.text, self.model.root)
+        if self.as_loaded:
+            text, added, rotated = self.model.text, [], []
+        else:
+            text, added, rotated = pybullet_text(self.model.text, self.model.root)
+        flags = 0 if self.as_loaded else self.FLAGS
         self.client = pybullet.connect(pybullet.DIRECT)
         self._finalizer = weakref.finalize(self, _disconnect, self.client)
         c = self.client
@@ -178,13 +182,18 @@ class PyBulletEngine(Engine):
             with os.fdopen(fd, "w") as fh:
                 fh.write(text)
             try:
-                self.body = pybullet.loadURDF(path, useFixedBase=True, flags=self.FLAGS, physicsClientId=c)
+                self.body = pybullet.loadURDF(path, useFixedBase=True, flags=flags, physicsClientId=c)
             except pybullet.error as exc:
                 raise EngineError(f"pybullet: cannot load {self.model.label}: {exc}") from None
         finally:
             os.unlink(path)
-        self.settings.append("DIRECT client; loadURDF(useFixedBase=True, flags=URDF_USE_INERTIA_FROM_FILE): inertia as "
-                             "written (not from collision shapes), fixed links kept (no URDF_MERGE_FIXED_LINKS)")
+        if self.as_loaded:
+            self.settings.append("as loaded: loadURDF(useFixedBase=True, flags=0): PyBullet recomputes every link's inertia "
+                                 "tensor from its collision shapes (the compared text has none, so from PyBullet's default "
+                                 "shape) and reads a link without <inertial> as 1 kg with unit inertia")
+        else:
+            self.settings.append("DIRECT client; loadURDF(useFixedBase=True, flags=URDF_USE_INERTIA_FROM_FILE): inertia as "
+                                 "written (not from collision shapes), fixed links kept (no URDF_MERGE_FIXED_LINKS)")
         if added:
             self.settings.append(f"links without <inertial> given an explicit zero one (PyBullet reads none as 1 kg, unit "
                                  f"inertia): {', '.join(added)}")

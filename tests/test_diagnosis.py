@@ -1,0 +1,183 @@
+"""The diagnosis of `cbkit compare` (issue 20, section 4), PyBullet's readings, --as-loaded,
+and engines as extras."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from cbkit.converters.example_robots import example_robot_urdf
+from cbkit.errors import EngineError
+from cbkit.validation.compare import compare_urdf, comparison_markdown
+from cbkit.validation.engines import ENGINE_NAMES, load_engine, parse_engines, read_urdf
+
+from conftest import cli
+
+#: two links, mass 0 and a rotational inertia: no physical body (issue 20: 1e+250 from Drake)
+ZERO_MASS = """<robot name="zm"><link name="base"/>
+<link name="l1"><inertial><origin xyz="0.1 0 0"/><mass value="0"/><inertia ixx="0.1" iyy="0.1" izz="0.1" ixy="0" ixz="0" iyz="0"/></inertial></link>
+<joint name="j1" type="revolute"><parent link="base"/><child link="l1"/><origin xyz="0 0 0.2"/><axis xyz="0 1 0"/>
+<limit lower="-3" upper="3" effort="1" velocity="1"/></joint>
+<link name="l2"><inertial><origin xyz="0.1 0 0"/><mass value="0"/><inertia ixx="0.05" iyy="0.05" izz="0.05" ixy="0" ixz="0" iyz="0"/></inertial></link>
+<joint name="j2" type="revolute"><parent link="l1"/><child link="l2"/><origin xyz="0.3 0 0"/><axis xyz="0 1 0"/>
+<limit lower="-3" upper="3" effort="1" velocity="1"/></joint></robot>"""
+
+
+def _causes(c, quantity):
+    return {f.element for d in c.disagreements if d.quantity == quantity for f in d.causes}
+
+
+@pytest.mark.parametrize("relative, base, tip", [
+    ("so_arm_description/urdf/so101.urdf", None, "gripper_frame_link"),
+    ("talos_data/robots/talos_left_arm.urdf", None, "arm_left_7_link"),
+    ("romeo_description/urdf/romeo.urdf", "body", "l_wrist"),
+])
+def test_small_and_ill_conditioned_arms_agree_or_the_cause_is_named(relative, base, tip):
+    """SO-101 (a 1e-9 kg fixed point mass MuJoCo accepts as it is), the Talos arm and the
+    Romeo arm: once 'unexplained' FD disagreements; now agreement, or the repair that moves
+    MuJoCo named."""
+    c = compare_urdf(example_robot_urdf(relative), base_link=base, tip_link=tip, states=30)
+    assert set(c.parties) == {"cbkit", *ENGINE_NAMES}, c.refused
+    for d in c.disagreements:
+        assert d.causes, d
+        assert "mujoco" in (d.a, d.b) and {f.element for f in d.causes} == {"mujoco_repair"}, d
+    assert "limits" not in {f.element for d in c.disagreements for f in d.causes}
+    if "so101" in relative or "talos" in relative:
+        assert c.agree, c.disagreements
+        assert "mujoco_repair" not in {f.element for f in c.findings}
+
+
+def test_fd_is_judged_by_the_conditioning():
+    from cbkit.validation.tolerances import forward_dynamics_tolerance, tolerance
+
+    tol = forward_dynamics_tolerance(np.array([1.0, 1e4, 1e8]), 6)
+    assert tol[0] == tol[1] == tolerance("forward_dynamics")
+    assert tol[2] == pytest.approx(10 * 6 * 1e8 * 2.220446049250313e-16)
+
+
+def test_zero_mass_with_inertia_is_named_per_link_and_engine_failures_are_named():
+    c = compare_urdf(ZERO_MASS, states=10)
+    impossible = [f for f in c.findings if f.element == "massless_with_inertia"]
+    assert [f.where for f in impossible] == ["l1", "l2"]
+    md = comparison_markdown(c)
+    assert sum(line.startswith("- `massless_with_inertia` at") for line in md.splitlines()) == 2
+    assert not c.agree
+    for d in c.disagreements:  # every disagreement has a cause, none "unexplained"
+        assert d.causes, d
+    assert "unexplained" not in md
+
+
+def test_limits_are_a_cause_only_at_the_states_at_a_limit():
+    text = example_robot_urdf("ur_description/urdf/ur5_robot.urdf")
+    c = compare_urdf(text, tip_link="tool0", states=10, keep_joint_dynamics=True)
+    limits = [f for f in c.findings if f.element == "limits"]
+    assert limits and all(f.states and min(f.states) >= 10 for f in limits)  # the limit states follow the random ones
+    f = limits[0]
+    assert f.explains("cbkit", "mujoco", "tau", min(f.states))
+    assert not f.explains("cbkit", "mujoco", "tau", 0)  # a random state, inside the limits
+    assert not f.explains("cbkit", "mujoco", "M", min(f.states))  # a limit force does not move M
+
+
+def test_nothing_off_the_compared_chain_is_named():
+    """The Panda's fingers (a mimic joint) are off the chain to panda_link8."""
+    c = compare_urdf(example_robot_urdf("panda_description/urdf/panda.urdf"), tip_link="panda_link8", states=5)
+    assert not [f for f in c.findings if "finger" in f.where], [f.where for f in c.findings]
+
+
+def test_a_tip_or_base_that_does_not_exist_gets_the_closest_names():
+    path = example_robot_urdf("ur_description/urdf/ur5_robot.urdf")
+    with pytest.raises(EngineError, match="closest: tool0"):
+        read_urdf(path, tip_link="tool_0")
+    r = cli(["compare", path, "--tip", "wrist3_link", "--states", "2"])
+    assert r.returncode == 2 and "wrist_3_link" in r.stderr and r.stderr.count("\n") == 1
+
+
+def test_an_engine_that_cannot_load_gets_the_engines_to_go_on():
+    """PyBullet offers no floating base: it is refused with its reason and the --engines
+    without it."""
+    c = compare_urdf(example_robot_urdf("solo_description/robots/solo12.urdf"), floating=True, states=5)
+    assert "pybullet" in c.refused and "floating base not offered" in c.refused["pybullet"]
+    assert c.go_on() == "--engines pinocchio,mujoco,drake"
+    assert "To go on without it: `--engines pinocchio,mujoco,drake`" in comparison_markdown(c)
+    assert c.agree is False and not c.disagreements  # the engines that loaded agree on the free solo12
+
+
+def test_pybullet_reads_a_link_without_inertial_as_one_kilogram_unless_told():
+    """A tool frame without <inertial> 0.3 m from the joint: URDF means no mass, PyBullet
+    (as loaded) 1 kg, whose weight the joint then holds."""
+    text = """<robot name="r"><link name="base"/>
+    <link name="arm"><inertial><origin xyz="0.2 0 0"/><mass value="1.5"/><inertia ixx="0.01" iyy="0.02" izz="0.03" ixy="0.001" ixz="0" iyz="0"/></inertial></link>
+    <joint name="j1" type="revolute"><parent link="base"/><child link="arm"/><origin xyz="0 0 0.1"/><axis xyz="0 1 0"/>
+    <limit lower="-1" upper="1" effort="1" velocity="1"/></joint>
+    <link name="tool"/>
+    <joint name="tool_joint" type="fixed"><parent link="arm"/><child link="tool"/><origin xyz="0.3 0 0"/></joint></robot>"""
+    model = read_urdf(text)
+    q = np.array([[0.3]])
+    ref = load_engine("pinocchio", model, 9.81).gravity(q)
+    normalised = load_engine("pybullet", model, 9.81)
+    assert np.abs(normalised.gravity(q) - ref).max() < 1e-12
+    assert any("explicit zero" in s and "tool" in s for s in normalised.describe().settings)
+    as_loaded = load_engine("pybullet", model, 9.81, as_loaded=True).gravity(q)
+    assert abs(as_loaded[0, 0] - ref[0, 0]) == pytest.approx(1.0 * 9.81 * 0.3 * np.cos(0.3), rel=1e-9)
+
+
+def test_ur5_under_pybullets_default_flags_is_diagnosed_as_inertia_from_collision_shapes():
+    c = compare_urdf(example_robot_urdf("ur_description/urdf/ur5_robot.urdf"), tip_link="tool0", states=20,
+                     as_loaded=True)
+    for quantity in ("tau", "M"):
+        pairs = [d for d in c.disagreements if d.quantity == quantity and "pybullet" in (d.a, d.b)]
+        assert pairs and all("pybullet_inertia_from_shapes" in {f.element for f in d.causes} for d in pairs)
+        assert max(d.error for d in pairs) > 1e-3  # not rounding: the inertia is another
+    assert not [d for d in c.disagreements if "pybullet" not in (d.a, d.b)]  # the others agree as loaded
+    md = comparison_markdown(c)
+    assert "## As loaded" in md and "| pybullet | `pybullet_inertia_from_shapes`" in md
+    # normalised, PyBullet agrees
+    assert compare_urdf(example_robot_urdf("ur_description/urdf/ur5_robot.urdf"), tip_link="tool0", states=20).agree
+
+
+@pytest.mark.parametrize("relative, tip, expected", [
+    ("panda_description/urdf/panda.urdf", "panda_link8", {"pybullet_inertia_from_shapes"}),
+    ("solo_description/robots/solo12.urdf", "FL_FOOT", {"pybullet_inertia_from_shapes", "drake_floating_root"}),
+])
+def test_as_loaded_names_each_engines_default_with_its_effect(relative, tip, expected):
+    c = compare_urdf(example_robot_urdf(relative), tip_link=tip, states=10, as_loaded=True)
+    causes = {f.element for d in c.disagreements for f in d.causes}
+    assert expected <= causes, causes
+    assert all(d.causes for d in c.disagreements), [d for d in c.disagreements if not d.causes]
+    for d in c.disagreements:  # a floating root moves Drake's qdd only
+        assert d.quantity == "FD" or "drake_floating_root" not in {f.element for f in d.causes}
+
+
+def test_a_missing_engine_is_skipped_with_one_line_and_naming_it_is_exit_2(monkeypatch, tmp_path):
+    import importlib.util
+
+    real = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name == "pybullet" else real(name, *a))
+    assert parse_engines(None) == ("pinocchio", "mujoco", "drake")
+    with pytest.raises(EngineError, match="pybullet not installed; pip install 'cbkit\\[engines\\]'"):
+        parse_engines("pinocchio,pybullet")
+    probe = example_robot_urdf("ur_description/urdf/ur5_robot.urdf")
+    r = cli(["compare", probe, "--tip", "tool0", "--states", "3", "--report", tmp_path])
+    assert r.returncode == 0, r.stdout
+    hint = [line for line in r.stdout.splitlines() if "skipped pybullet" in line]
+    assert len(hint) == 1 and "pip install 'cbkit[engines]'" in hint[0]
+    assert json.loads((tmp_path / "compare.json").read_text())["skipped"] == ["pybullet"]
+    r = cli(["compare", probe, "--engines", "pybullet"])
+    assert r.returncode == 2 and r.stderr.count("\n") == 1 and "cbkit[engines]" in r.stderr
+
+
+def test_mujoco_leaves_no_log_file_in_the_working_folder(tmp_path, monkeypatch):
+    """A joint with equal limits makes MuJoCo's compiler warn, which its default handler
+    prints and appends to MUJOCO_LOG.TXT in the working folder (the file once committed
+    here); the adapter collects the warning into describe() instead."""
+    monkeypatch.chdir(tmp_path)
+    text = """<robot name="eq"><link name="base"/>
+    <link name="l1"><inertial><origin xyz="0.1 0 0"/><mass value="1"/><inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial></link>
+    <joint name="j1" type="revolute"><parent link="base"/><child link="l1"/><axis xyz="0 1 0"/>
+    <limit lower="0.5" upper="0.5" effort="1" velocity="1"/></joint></robot>"""
+    e = load_engine("mujoco", read_urdf(text), 9.81)
+    assert any("equal lower and upper limits" in s for s in e.describe().settings), e.describe().settings
+    e.forward_dynamics(np.zeros((1, 1)), np.zeros((1, 1)), np.ones((1, 1)))
+    assert not (tmp_path / "MUJOCO_LOG.TXT").exists()
