@@ -95,13 +95,13 @@ def test_a_tip_or_base_that_does_not_exist_gets_the_closest_names():
 
 
 def test_an_engine_that_cannot_load_gets_the_engines_to_go_on():
-    """PyBullet offers no floating base: it is refused with its reason and the --engines
-    without it."""
-    c = compare_urdf(example_robot_urdf("solo_description/robots/solo12.urdf"), floating=True, states=5)
-    assert "pybullet" in c.refused and "floating base not offered" in c.refused["pybullet"]
+    """PyBullet cannot float ANYmal C (its root has no mass, and PyBullet makes a base of
+    mass 0 a fixed base): refused with that reason and the --engines without it."""
+    c = compare_urdf(example_robot_urdf("anymal_c_simple_description/urdf/anymal.urdf"), floating=True, states=5)
+    assert "pybullet" in c.refused and "mass 0 a fixed base" in c.refused["pybullet"]
     assert c.go_on() == "--engines pinocchio,mujoco,drake"
     assert "To go on without it: `--engines pinocchio,mujoco,drake`" in comparison_markdown(c)
-    assert c.agree is False and not c.disagreements  # the engines that loaded agree on the free solo12
+    assert not c.agree and all(d.causes for d in c.disagreements)  # the hatch's rank-one inertia, named
 
 
 def test_pybullet_reads_a_link_without_inertial_as_one_kilogram_unless_told():

@@ -18,7 +18,7 @@ from cbkit.validation.tolerances import tolerance
 
 from conftest import scaled
 
-FLOATING = ("pinocchio", "mujoco", "drake")
+FLOATING = ("pinocchio", "mujoco", "drake", "pybullet")
 TREES = {
     "solo12": "solo_description/robots/solo12.urdf",
     "anymal_c": "anymal_c_simple_description/urdf/anymal.urdf",
@@ -50,11 +50,23 @@ def states(nq: int, nv: int, n: int, seed: int):
     return q, rng.uniform(-2, 2, (n, nv)), rng.uniform(-2, 2, (n, nv))
 
 
+#: trees an engine cannot float, with the reason it gives
+REFUSED = {("anymal_c", "pybullet"): "PyBullet makes a base of mass 0 a fixed base"}
+
+
 @pytest.fixture(scope="module", params=list(TREES))
 def tree(request):
     text = physical(example_robot_urdf(TREES[request.param]).read_text())
     model = read_urdf(text, whole=True)
-    engines = {n: load_engine(n, model, 9.81, floating=True) for n in FLOATING}
+    engines = {}
+    for n in FLOATING:
+        if (request.param, n) in REFUSED:
+            from cbkit.errors import EngineError
+
+            with pytest.raises(EngineError, match=REFUSED[(request.param, n)]):
+                load_engine(n, model, 9.81, floating=True)
+        else:
+            engines[n] = load_engine(n, model, 9.81, floating=True)
     q, qd, qdd = states(engines["pinocchio"].nq, engines["pinocchio"].nv, 20, seed=7)
     links = list(model.chain_links)
     values = {n: dict(frames=e.frames(q, links), tau=e.inverse_dynamics(q, qd, qdd), M=e.mass_matrix(q))
@@ -66,6 +78,8 @@ def tree(request):
 def test_one_state_gives_the_same_tau_M_and_link_poses_in_both_engines(tree, pair):
     name, model, engines, values = tree
     a, b = pair
+    if (name, a) in REFUSED or (name, b) in REFUSED:
+        pytest.skip(f"{name}: {REFUSED.get((name, a)) or REFUSED.get((name, b))} (asserted in the fixture)")
     assert engines[a].nq == 7 + model.dof and engines[a].nv == 6 + model.dof
     for quantity in ("frames", "tau", "M"):
         err = scaled(values[a][quantity], values[b][quantity])

@@ -13,7 +13,9 @@ base"): for a robot whose root link is free,
   root frame (the dual of ``v[:6]``).
 
 Each engine stores the root's state its own way (:data:`FLOATING_LAYOUTS`). The maps
-below take cbkit's root state to an engine's: positions :func:`base_positions`,
+below take cbkit's root state to the layout of MuJoCo's and Drake's state vectors (and of
+PyBullet's world-frame base velocity; its dynamics queries take another one, which the
+PyBullet adapter maps itself): positions :func:`base_positions`,
 velocities ``v_engine = T v`` with ``T = base_velocity_map(engine, q)`` (6x6), and
 accelerations ``a_engine = T a + base_acceleration_offset(engine, q, v)``. Forces,
 mass matrices and Jacobians come back through the same ``T``: ``tau = T^T tau_engine``,
@@ -51,10 +53,13 @@ FLOATING_LAYOUTS = {
         v="wx, wy, wz, vx, vy, vz, both in the world frame (GetVelocityNames: *_wx ... *_vz)",
         tau="mx, my, mz, fx, fy, fz, both in the world frame"),
     "pybullet": dict(
-        joint="base of a multibody loaded with useFixedBase=False",
-        q="x, y, z, qx, qy, qz, qw of the base's inertial (centre-of-mass) frame, not its link frame",
-        v="vx, vy, vz of the centre of mass, wx, wy, wz, both in the world frame",
-        tau="as v (world frame, at the centre of mass)"),
+        joint="base of a multibody loaded with useFixedBase=False (a root of mass 0 stays fixed)",
+        q="x, y, z, qx, qy, qz, qw of the root's centre-of-mass frame, not its link frame (reset/getBasePosition"
+          "AndOrientation); calculateInverseDynamics composes the quaternion's roll, pitch, yaw as Rx Ry Rz",
+        v="reset/getBaseVelocity: centre-of-mass velocity and angular velocity in the world frame; "
+          "calculateInverseDynamics and calculateMassMatrix: wx, wy, wz, then vx, vy, vz of the centre of mass, "
+          "in its frame (accelerations: its classical acceleration there)",
+        tau="fx, fy, fz, then mx, my, mz about the centre of mass, in its frame"),
 }
 
 

@@ -24,11 +24,16 @@ is differentiated in closed form from PyBullet's own Jacobian columns and link f
 (each joint axis turns with the angular velocity of the link it hangs from), and qdd is ``solve(M, tau - bias)`` from PyBullet's M and bias. Mimic joints are read as
 independent joints (PyBullet's multibody ignores ``<mimic>``) and coupled back with G.
 
-Floating base: not offered. ``calculateMassMatrix`` of a free base orders the base
-block as (angular, linear) in the base's centre-of-mass frame, but the layout of a free
-base in ``calculateInverseDynamics`` (its 7 + 6 leading entries) could not be matched to
-the root's state (measured on solo12 against Pinocchio); an adapter built with
-``floating=True`` says so rather than guess.
+Floating base (``useFixedBase=False``), measured on solo12 against Pinocchio: PyBullet's
+base is the root's centre-of-mass frame; ``calculateMassMatrix`` orders the base block
+(angular, linear) of the centre of mass in that frame; ``calculateInverseDynamics``
+takes 7 + n positions, 6 + n rates and accelerations, the base's first as (position,
+quaternion x, y, z, w), (w, v) of the centre of mass in its frame and its *classical*
+acceleration there, and returns the base's (force, moment about the centre of mass) in
+that frame. It reads the quaternion through roll, pitch and yaw but composes them as
+Rx Ry Rz (a quaternion's own rotation is Rz Ry Rx): the adapter passes the quaternion
+whose angles compose to the root's orientation (exact away from pitch +-90 degrees).
+Jacobians of a free base are built from PyBullet's link frames (exact).
 """
 
 from __future__ import annotations
@@ -118,14 +123,15 @@ def _principal_inertial(inertial) -> bool:
     return True
 
 
-def pybullet_text(text: str, root_link: str) -> tuple[str, list[str], list[str]]:
+def pybullet_text(text: str, root_link: str, floating: bool = False) -> tuple[str, list[str], list[str]]:
     """The URDF as the adapter gives it to PyBullet: an explicit zero ``<inertial>`` on
     every link that has none (which PyBullet would read as 1 kg with unit inertia), every
     inertia with products of inertia below the root rewritten in its principal axes
     (PyBullet diagonalises it with an iterative Jacobi method whose residue moved M by
     2e-11 on seeded chains), and the root's inertia in its link's axes (see
-    :func:`_unrotated_root_inertial`); returns the text and the names of the links
-    rewritten."""
+    :func:`_unrotated_root_inertial`; a free root is written in its principal axes like
+    the others, as the adapter maps its inertial frame explicitly); returns the text and
+    the names of the links rewritten."""
     root = etree.fromstring(text.encode())
     added, rotated = [], []
     for link in root.iter("link"):
@@ -135,7 +141,7 @@ def pybullet_text(text: str, root_link: str) -> tuple[str, list[str], list[str]]
             etree.SubElement(inertial, "mass", value="0")
             etree.SubElement(inertial, "inertia", ixx="0", ixy="0", ixz="0", iyy="0", iyz="0", izz="0")
             added.append(link.get("name"))
-        elif (_unrotated_root_inertial if link.get("name") == root_link else _principal_inertial)(inertial):
+        elif (_unrotated_root_inertial if link.get("name") == root_link and not floating else _principal_inertial)(inertial):
             rotated.append(link.get("name"))
     for axis in root.iter("axis"):  # the unit axis URDF means (PyBullet normalises it too, printing a warning)
         xyz = np.array([float(v) for v in axis.get("xyz", "1 0 0").split()])
@@ -166,13 +172,14 @@ class PyBulletEngine(Engine):
     FLAGS = pybullet.URDF_USE_INERTIA_FROM_FILE
 
     def _load(self) -> list[str]:
-        if self.floating:
-            raise EngineError(f"pybullet: {self.model.label}: floating base not offered: the layout of a free base in "
-                              "calculateInverseDynamics is not verified (compare it fixed, or leave pybullet out of --engines)")
+        root = self.model.links[self.model.root]
+        if self.floating and root.mass <= 0.0:
+            raise EngineError(f"pybullet: {self.model.label}: cannot float the root link {self.model.root!r}: it has no "
+                              "mass, and PyBullet makes a base of mass 0 a fixed base")
         if self.as_loaded:
             text, added, rotated = self.model.text, [], []
         else:
-            text, added, rotated = pybullet_text(self.model.text, self.model.root)
+            text, added, rotated = pybullet_text(self.model.text, self.model.root, self.floating)
         flags = 0 if self.as_loaded else self.FLAGS
         self.client = pybullet.connect(pybullet.DIRECT)
         self._finalizer = weakref.finalize(self, _disconnect, self.client)
@@ -182,7 +189,7 @@ class PyBulletEngine(Engine):
             with os.fdopen(fd, "w") as fh:
                 fh.write(text)
             try:
-                self.body = pybullet.loadURDF(path, useFixedBase=True, flags=flags, physicsClientId=c)
+                self.body = pybullet.loadURDF(path, useFixedBase=not self.floating, flags=flags, physicsClientId=c)
             except pybullet.error as exc:
                 raise EngineError(f"pybullet: cannot load {self.model.label}: {exc}") from None
         finally:
@@ -220,7 +227,14 @@ class PyBulletEngine(Engine):
         self.settings.append("mimic joints: PyBullet's multibody ignores <mimic>; computed as own joints")
         self._dofs = dofs
         self._com: dict[int, np.ndarray] = {}
+        if self.floating:
+            self.settings.append("floating: useFixedBase=False; the base is PyBullet's centre-of-mass frame of the root; "
+                                 "calculateInverseDynamics takes the base quaternion through Euler angles composed in the "
+                                 "other order (measured on solo12), so the adapter passes the quaternion whose angles "
+                                 "compose to the root's orientation; base rates (w, v) of the centre of mass and its "
+                                 "classical acceleration in that frame, forces (f, m about it) back")
         self._paths: dict[str, list] = {}
+        self._axes: dict[str, np.ndarray] = {}
         return names
 
     def version(self) -> str:
@@ -228,10 +242,44 @@ class PyBulletEngine(Engine):
 
     # -- state ---------------------------------------------------------------------
     def _set(self, x, v) -> None:
-        self._xq = np.array(x, float)
-        self._vq = np.array(v, float)
+        x, v = np.array(x, float), np.array(v, float)
+        self._vq = v
+        if self.floating:
+            self._root_state(x[:7], v[:6])
+            x = x[7:]
+        self._xq = x
+        n = len(self._dofs)
         for k, j in enumerate(self._dofs):
-            pybullet.resetJointState(self.body, j, float(x[k]), float(v[k]), physicsClientId=self.client)
+            pybullet.resetJointState(self.body, j, float(x[k]), float(v[len(v) - n + k]), physicsClientId=self.client)
+
+    def _root_state(self, q7, v6) -> None:
+        """Place the free base and build the map of cbkit's root layout to what PyBullet's
+        floating-base queries take: rates ``(w_c, v_c) = T (v, w)`` of the centre of mass in
+        its frame, accelerations ``T a + o`` (classical), forces ``(f, m) -> T^T (m, f)``."""
+        from scipy.spatial.transform import Rotation
+
+        from .layouts import quaternion_matrix
+
+        Tin = self._inertial(-1)
+        R_in, c = Tin[:3, :3], Tin[:3, 3]
+        R = quaternion_matrix(q7[3:7])
+        Rc, pc = R @ R_in, q7[:3] + R @ c
+        quat = Rotation.from_matrix(Rc).as_quat()
+        pybullet.resetBasePositionAndOrientation(self.body, pc.tolist(), quat.tolist(), physicsClientId=self.client)
+        v, w = v6[:3], v6[3:]
+        pybullet.resetBaseVelocity(self.body, (R @ (v + np.cross(w, c))).tolist(), (R @ w).tolist(),
+                                   physicsClientId=self.client)
+        # calculateInverseDynamics reads the quaternion's roll, pitch, yaw and composes them as Rx Ry Rz: give it
+        # the quaternion whose roll, pitch, yaw are the intrinsic X-Y-Z angles of the base's orientation
+        xyz = Rotation.from_matrix(Rc).as_euler("XYZ")
+        self._pb_base = [*pc.tolist(), *Rotation.from_euler("xyz", xyz).as_quat().tolist()]
+        skew = np.array([[0.0, -c[2], c[1]], [c[2], 0.0, -c[0]], [-c[1], c[0], 0.0]])
+        T = np.zeros((6, 6))
+        T[:3, 3:] = R_in.T  # w_c
+        T[3:, :3], T[3:, 3:] = R_in.T, -R_in.T @ skew  # v_c = R_in^T (v + w x c)
+        self._T = T
+        self._o = np.concatenate([np.zeros(3), R_in.T @ np.cross(w, v + np.cross(w, c))])
+        self._R, self._p = R, q7[:3]
 
     def _inertial(self, k: int) -> np.ndarray:
         """4x4 centre-of-mass frame of link ``k`` in its link frame."""
@@ -258,20 +306,32 @@ class PyBulletEngine(Engine):
 
     # -- dynamics --------------------------------------------------------------------
     def _id(self, x, v, a) -> np.ndarray:
-        return np.array(pybullet.calculateInverseDynamics(self.body, list(map(float, x)), list(map(float, v)),
-                                                          list(map(float, a)), physicsClientId=self.client))
+        if self.floating:  # cbkit's root layout in, PyBullet's floating-base layout through, cbkit's out
+            x = self._pb_base + list(x)
+            v = np.concatenate([self._T @ v[:6], v[6:]])
+            a = np.concatenate([self._T @ a[:6] + (self._o if np.any(self._vq) else 0.0), a[6:]])
+        out = np.array(pybullet.calculateInverseDynamics(self.body, list(map(float, x)), list(map(float, v)),
+                                                         list(map(float, a)), physicsClientId=self.client))
+        if self.floating:
+            out[:6] = self._T.T @ np.concatenate([out[3:6], out[:3]])  # (f, m) -> dual of (w_c, v_c) -> cbkit
+        return out
 
     def _inverse_dynamics(self, a) -> np.ndarray:
         return self._id(self._xq, self._vq, a)
 
     def _mass_matrix(self) -> np.ndarray:
-        return np.array(pybullet.calculateMassMatrix(self.body, list(map(float, self._xq)), physicsClientId=self.client))
+        M = np.array(pybullet.calculateMassMatrix(self.body, list(map(float, self._xq)), physicsClientId=self.client))
+        if self.floating:  # its base block is (angular, linear) of the centre of mass, in its frame
+            Tf = np.eye(len(M))
+            Tf[:6, :6] = self._T
+            M = Tf.T @ M @ Tf
+        return M
 
     def _bias(self) -> np.ndarray:
-        return self._id(self._xq, self._vq, np.zeros(len(self._dofs)))
+        return self._id(self._xq, self._vq, np.zeros(len(self._vq)))
 
     def _gravity(self) -> np.ndarray:
-        zero = np.zeros(len(self._dofs))
+        zero = np.zeros(len(self._vq))
         return self._id(self._xq, zero, zero)
 
     def _jacobian_at(self, link: str, x) -> np.ndarray:
@@ -285,7 +345,33 @@ class PyBulletEngine(Engine):
         return np.concatenate([np.array(lin).reshape(3, n), np.array(ang).reshape(3, n)])
 
     def _jacobian(self, link: str) -> np.ndarray:
-        return self._jacobian_at(link, self._xq)
+        if not self.floating:
+            return self._jacobian_at(link, self._xq)
+        # floating: the columns from PyBullet's link frames (its calculateJacobian of a free base takes the base's
+        # state from the tree it builds, not from the simulation), exact: base (v, w) in the root frame, then joints
+        p = self._frame(link)[:3, 3]
+        R, pb = self._R, self._p
+        skew = lambda a: np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])  # noqa: E731
+        J = np.zeros((6, 6 + len(self._dofs)))
+        J[:3, :3], J[:3, 3:6], J[3:, 3:6] = R, -skew(p - pb) @ R, R
+        for k, revolute, child in self._path(link):
+            j = self.model.joints[self.tree_joints[k]]
+            T = self._frame(child)
+            z = T[:3, :3] @ self._axis(j.name)
+            J[:, 6 + k] = np.concatenate([np.cross(z, p - T[:3, 3]), z]) if revolute else np.concatenate([z, np.zeros(3)])
+        return J
+
+    def _axis(self, joint: str) -> np.ndarray:
+        """The unit axis of a joint in its child link's frame, as the URDF gives it."""
+        if joint not in self._axes:
+            from lxml import etree as _et
+
+            root = _et.fromstring(self.model.text.encode())
+            for el in root.iter("joint"):
+                axis = el.find("axis")
+                xyz = np.array([1.0, 0.0, 0.0]) if axis is None else np.array([float(a) for a in axis.get("xyz", "1 0 0").split()])
+                self._axes[el.get("name")] = xyz / np.linalg.norm(xyz) if np.linalg.norm(xyz) > 0 else xyz
+        return self._axes[joint]
 
     def _path(self, link: str) -> list[tuple[int, bool, str]]:
         """The movable tree joints from the root to ``link``, root first, as (index in
@@ -313,12 +399,23 @@ class PyBulletEngine(Engine):
         w = np.zeros(3)
         lin, ang = np.zeros(3), np.zeros(3)
         seen: list[tuple[np.ndarray, np.ndarray, bool, float]] = []
+        off = 0
+        if self.floating:  # the root: (v, w) constant in its frame at a = 0; its origin pb moves at R v
+            off = 6
+            R, pb = self._R, self._p
+            v_w, w = R @ v[:3], R @ v[3:6]
+            lin += R @ np.cross(v[3:6], v[:3]) + np.cross(w, p_dot - v_w)
+            seen.append((None, pb, None, (v_w, w)))
         for k, revolute, child in self._path(link):
+            k = k + off
             z = J[3:, k] if revolute else J[:3, k]
             o = self._frame(child)[:3, 3]
             z_dot = np.cross(w, z)
             if revolute:
-                o_dot = sum((np.cross(zi, o - oi) if ri else zi) * vi for zi, oi, ri, vi in seen) if seen else np.zeros(3)
+                o_dot = np.zeros(3)
+                for zi, oi, ri, vi in seen:
+                    o_dot = o_dot + (vi[0] + np.cross(vi[1], o - oi) if zi is None else
+                                     (np.cross(zi, o - oi) if ri else zi) * vi)
                 lin += (np.cross(z_dot, p - o) + np.cross(z, p_dot - o_dot)) * v[k]
                 ang += z_dot * v[k]
                 w = w + z * v[k]
