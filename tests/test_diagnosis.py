@@ -181,3 +181,13 @@ def test_mujoco_leaves_no_log_file_in_the_working_folder(tmp_path, monkeypatch):
     assert any("equal lower and upper limits" in s for s in e.describe().settings), e.describe().settings
     e.forward_dynamics(np.zeros((1, 1)), np.zeros((1, 1)), np.ones((1, 1)))
     assert not (tmp_path / "MUJOCO_LOG.TXT").exists()
+
+
+def test_the_pybullet_probe_agrees_normalised_and_names_each_reading_as_loaded():
+    from cbkit.validation.probes import probe_path
+
+    assert compare_urdf(probe_path("no_inertial"), states=30).agree
+    c = compare_urdf(probe_path("no_inertial"), states=30, as_loaded=True)
+    assert all(d.causes for d in c.disagreements), [d for d in c.disagreements if not d.causes]
+    assert _causes(c, "J") == {"pybullet_rotated_base_inertial"}
+    assert {"pybullet_default_inertial", "pybullet_inertia_from_shapes"} <= _causes(c, "M")

@@ -48,7 +48,10 @@ class Finding:
         A short key: ``damping``, ``friction``, ``rotor_inertia``, ``limits``,
         ``massless_link``, ``inertia_less_link``, ``triangle_inequality``,
         ``not_positive_definite``, ``rotated_inertial``, ``fixed_links``, ``mimic``,
-        ``continuous``, ``axis``, ``floating_root``, ``cbkit_import``.
+        ``continuous``, ``axis``, ``floating_root``, ``cbkit_import``, ``no_inertial``,
+        ``massless_with_inertia``, ``mujoco_repair``, ``engine_failure``, and as loaded
+        ``pybullet_inertia_from_shapes``, ``pybullet_default_inertial``,
+        ``drake_floating_root``, ``mujoco_fusestatic``.
     where : str
         The joint or link at fault.
     detail : str
@@ -274,6 +277,11 @@ def diagnose(model: UrdfModel, q: np.ndarray, keep_joint_dynamics: bool = False,
                 f"{c:.4g}): MuJoCo refuses it (its adapter retries with balanceinertia, which changes it), Drake warns and "
                 "replaces it, PyBullet sets it to zero (\"Bad inertia tensor properties\"), Pinocchio uses it as written"),
                 frozenset({"tau", "M", "bias", "FD"}), frozenset({"mujoco", "drake", "pybullet"})))
+        if not link.has_inertial:
+            out.append(Finding("no_inertial", name, (
+                "no <inertial>: URDF means no mass; PyBullet reads it as 1 kg with unit inertia unless given one (its "
+                "adapter writes an explicit zero inertial; as loaded, see pybullet_default_inertial)"),
+                frozenset(), frozenset()))
         rpy = link.origin[:3, :3]
         if link.has_inertial and not np.allclose(rpy, np.eye(3), atol=1e-12):
             out.append(Finding("rotated_inertial", name, (
@@ -332,6 +340,13 @@ def engine_findings(model: UrdfModel, engines: dict) -> list[Finding]:
                 "collision shapes (here none: from PyBullet's default shape), keeping mass and centre of mass: tau, M, bias "
                 "and qdd move (30 % on the UR5); pass flags=URDF_USE_INERTIA_FROM_FILE"),
                 frozenset({"tau", "M", "bias", "FD"}), frozenset({"pybullet"})))
+        root = model.links[model.root]
+        if not pb.floating and root.has_inertial and not np.allclose(root.origin[:3, :3], np.eye(3), atol=1e-12):
+            out.append(Finding("pybullet_rotated_base_inertial", model.root, (
+                "the root's <inertial> is rotated (rpy): PyBullet's inverse dynamics and Jacobians of a fixed base then "
+                "compute in a world rotated by it (gravity and every world-frame column turn with it; measured on the "
+                "Panda with a rotated base inertial: g off by 87 N m); its adapter writes that inertia unrotated"),
+                frozenset({"tau", "g", "bias", "J", "Jdot qd", "FD"}), frozenset({"pybullet"})))
         if without:
             out.append(Finding("pybullet_default_inertial", ", ".join(without), (
                 "a link without <inertial>: PyBullet reads it as 1 kg with unit inertia (URDF means no mass)"),

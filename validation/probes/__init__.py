@@ -39,6 +39,8 @@ PROBES = (
     Probe("damping_armature", "joint damping, friction and Drake rotor inertia, normalised away",
           ("damping", "friction", "rotor_inertia")),
     Probe("massless_link", "a moving link without an inertial (a URDF gimbal)", ("massless_link",)),
+    Probe("no_inertial", "PyBullet's readings: a tool without <inertial> (1 kg to PyBullet), a rotated root inertial, "
+          "products of inertia", ("no_inertial", "rotated_inertial")),
 )
 
 
