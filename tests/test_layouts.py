@@ -147,3 +147,52 @@ def test_floating_needs_the_root_and_a_unit_quaternion():
     leg = read_urdf(example_robot_urdf(TREES["solo12"]), base_link="FL_UPPER_LEG", tip_link="FL_FOOT")
     with pytest.raises(EngineError, match="root link"):
         load_engine("mujoco", leg, 9.81, floating=True)
+
+
+#: a tree with two branches; a mimic joint on one branch follows a joint on the other, a
+#: second mimic follows the first (a chain of couplings), a prismatic finger mimics with an
+#: offset; rotated inertials with products of inertia
+MIMIC_TREE = """<robot name="mimic_tree">
+  <link name="base"><inertial><origin xyz="0 0 0.05"/><mass value="3"/><inertia ixx="0.03" iyy="0.04" izz="0.05" ixy="0.001" ixz="0" iyz="0"/></inertial></link>
+  <link name="a1"><inertial><origin xyz="0.1 0 0" rpy="0.2 0.1 0"/><mass value="1"/><inertia ixx="0.002" iyy="0.01" izz="0.011" ixy="0.0002" ixz="0" iyz="0.0001"/></inertial></link>
+  <link name="a2"><inertial><origin xyz="0.08 0.01 0"/><mass value="0.6"/><inertia ixx="0.001" iyy="0.004" izz="0.0045" ixy="0" ixz="0.0001" iyz="0"/></inertial></link>
+  <link name="b1"><inertial><origin xyz="0 0.1 0"/><mass value="0.9"/><inertia ixx="0.008" iyy="0.002" izz="0.009" ixy="0" ixz="0" iyz="0.0003"/></inertial></link>
+  <link name="b2"><inertial><origin xyz="0 0.07 0.01"/><mass value="0.4"/><inertia ixx="0.003" iyy="0.001" izz="0.0033" ixy="0.0001" ixz="0" iyz="0"/></inertial></link>
+  <link name="finger"><inertial><origin xyz="0 0 0.02"/><mass value="0.1"/><inertia ixx="0.0001" iyy="0.0001" izz="0.00005" ixy="0" ixz="0" iyz="0"/></inertial></link>
+  <joint name="ja1" type="revolute"><parent link="base"/><child link="a1"/><origin xyz="0.1 0 0.2"/><axis xyz="0 1 0"/><limit lower="-2" upper="2" effort="1" velocity="1"/></joint>
+  <joint name="ja2" type="continuous"><parent link="a1"/><child link="a2"/><origin xyz="0.2 0 0" rpy="0.3 0 0"/><axis xyz="0 0.6 0.8"/></joint>
+  <joint name="jb1" type="revolute"><parent link="base"/><child link="b1"/><origin xyz="-0.1 0 0.2" rpy="0 0 1.2"/><axis xyz="1 0 0"/><limit lower="-2" upper="2" effort="1" velocity="1"/>
+    <mimic joint="ja1" multiplier="-0.7" offset="0.2"/></joint>
+  <joint name="jb2" type="revolute"><parent link="b1"/><child link="b2"/><origin xyz="0 0.2 0"/><axis xyz="0 0 1"/><limit lower="-2" upper="2" effort="1" velocity="1"/>
+    <mimic joint="jb1" multiplier="1.5" offset="-0.1"/></joint>
+  <joint name="jf" type="prismatic"><parent link="a2"/><child link="finger"/><origin xyz="0.15 0 0"/><axis xyz="0 0 1"/><limit lower="-0.05" upper="0.05" effort="1" velocity="1"/>
+    <mimic joint="ja2" multiplier="0.01" offset="0.005"/></joint>
+</robot>"""
+
+
+def test_mimic_joints_anywhere_in_a_tree_couple_alike_in_every_engine():
+    """Whole tree, fixed and floating: the coupling G by hand, and all four engines agree
+    pairwise on every link's pose, tau, M, g, bias, J, d/dt(J) qd and FD."""
+    model = read_urdf(MIMIC_TREE, whole=True)
+    assert model.coordinates == ("ja1", "ja2")
+    G, c = model.coupling(["jb2", "jf", "ja1", "jb1", "ja2"])
+    np.testing.assert_allclose(G, [[1.5 * -0.7, 0], [0, 0.01], [1, 0], [-0.7, 0], [0, 1]])
+    np.testing.assert_allclose(c, [1.5 * 0.2 - 0.1, 0.005, 0, 0.2, 0])
+    for floating in (False, True):
+        engines = {n: load_engine(n, model, 9.81, floating=floating) for n in ("pinocchio", "mujoco", "drake", "pybullet")}
+        e0 = engines["pinocchio"]
+        rng = np.random.default_rng(11)
+        q = rng.uniform(-1, 1, (30, e0.nq))
+        if floating:
+            q[:, 3:7] /= np.linalg.norm(q[:, 3:7], axis=1, keepdims=True)
+        qd, qdd = rng.uniform(-2, 2, (2, 30, e0.nv))
+        links = list(model.chain_links)
+        values = {}
+        for n, e in engines.items():
+            tau = e.inverse_dynamics(q, qd, qdd)
+            values[n] = dict(frames=e.frames(q, links), tau=tau, M=e.mass_matrix(q), g=e.gravity(q), bias=e.bias(q, qd),
+                             J=e.jacobian(q, "b2"), Jd=e.jacobian_dot_qd(q, qd, "finger"))
+            values[n]["FD"] = e.forward_dynamics(q, qd, values["pinocchio"]["tau"] if "pinocchio" in values else tau)
+        for a, b in combinations(engines, 2):
+            for k in values[a]:
+                assert scaled(values[a][k], values[b][k]) < 1e-9, (floating, a, b, k, scaled(values[a][k], values[b][k]))
