@@ -202,7 +202,9 @@ def _cmd_compare(args) -> int:
     if args.states < 1:
         raise InputError(f"--states must be at least 1, got {args.states}")
     engines = parse_engines(args.engines) if args.engines else None  # None: every installed one, the rest named
-    result = compare_urdf(args.urdf, args.base, args.tip, engines, states=args.states, seed=args.seed,
+    if len(args.urdf) > 1 or Path(args.urdf[0]).is_dir():
+        return _compare_many(args, engines)
+    result = compare_urdf(args.urdf[0], args.base, args.tip, engines, states=args.states, seed=args.seed,
                           gravity=args.gravity, keep_joint_dynamics=args.keep_joint_dynamics, as_loaded=args.as_loaded)
     text = comparison_markdown(result)
     sys.stdout.write(text)
@@ -212,6 +214,21 @@ def _cmd_compare(args) -> int:
         for path in write_comparison(result, Path(args.report)):
             print(f"wrote {path}")
     return EXIT_OK if result.agree else EXIT_FAIL
+
+
+def _compare_many(args, engines) -> int:
+    from cbkit.validation.compare import compare_many, many_markdown, urdf_sources, write_many
+
+    if args.jobs < 1:
+        raise InputError(f"--jobs must be at least 1, got {args.jobs}")
+    rows = compare_many(urdf_sources(args.urdf), jobs=args.jobs, progress=not args.no_progress, base_link=args.base,
+                        tip_link=args.tip, engines=engines, states=args.states, seed=args.seed, gravity=args.gravity,
+                        keep_joint_dynamics=args.keep_joint_dynamics, as_loaded=args.as_loaded)
+    sys.stdout.write(many_markdown(rows))
+    if args.report:
+        for path in write_many(rows, Path(args.report)):
+            print(f"wrote {path}")
+    return EXIT_OK if all(r["agree"] for r in rows) else EXIT_FAIL
 
 
 def _cmd_baseline(args) -> int:
@@ -526,9 +543,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_validate)
 
     p = sub.add_parser("compare", help="a URDF in Pinocchio, MuJoCo, Drake, PyBullet and C-B: do they agree, and if not, why")
-    p.add_argument("urdf", metavar="URDF", help="URDF file")
+    p.add_argument("urdf", metavar="URDF", nargs="+", help="URDF file, or several files or folders (searched for *.urdf): "
+                                                         "one summary table")
     _add_chain_args(p)
     p.add_argument("--engines", metavar="LIST", help="engines, comma-separated (default: every installed one of pinocchio,mujoco,drake,pybullet)")
+    p.add_argument("--jobs", type=int, default=1, help="files compared at once, in a process pool (default 1)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar (many files)")
     p.add_argument("--states", type=int, default=200, help="seeded random states (default 200; zero pose and limits added)")
     p.add_argument("--seed", type=int, default=0, help="seed of the states (default 0)")
     p.add_argument("--gravity", type=float, default=9.81, help="gravity along -Z of the root link [m/s^2] (default 9.81)")

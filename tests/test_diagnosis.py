@@ -191,3 +191,38 @@ def test_the_pybullet_probe_agrees_normalised_and_names_each_reading_as_loaded()
     assert all(d.causes for d in c.disagreements), [d for d in c.disagreements if not d.causes]
     assert _causes(c, "J") == {"pybullet_rotated_base_inertial"}
     assert {"pybullet_default_inertial", "pybullet_inertia_from_shapes"} <= _causes(c, "M")
+
+
+def test_compare_many_files_in_a_process_pool(tmp_path):
+    """A folder and a file, two at a time: one row per model, one column per pair, the
+    verdicts those of compare_urdf one by one; --report writes the table as md, html, json."""
+    import shutil
+
+    from cbkit.validation.compare import compare_many, compare_urdf, urdf_sources
+    from cbkit.validation.probes import probe_path
+
+    folder = tmp_path / "models"
+    folder.mkdir()
+    for name in ("axes", "fixed_chain", "damping_armature"):
+        shutil.copy(probe_path(name), folder / f"{name}.urdf")
+    (tmp_path / "tri.urdf").write_text(TRIANGLE_TEXT)
+    sources = urdf_sources([folder, tmp_path / "tri.urdf"])
+    assert [s.name for s in sources] == ["axes.urdf", "damping_armature.urdf", "fixed_chain.urdf", "tri.urdf"]
+    rows = compare_many(sources, jobs=2, progress=False, states=5)
+    assert [r["agree"] for r in rows] == [compare_urdf(s, states=5).agree for s in sources] == [True, True, True, False]
+    tri = rows[3]["pairs"]
+    assert tri["pinocchio vs mujoco"].startswith("disagree: ") and "triangle_inequality" in tri["pinocchio vs mujoco"]
+    assert tri["cbkit vs pinocchio"] == "agree"
+    r = cli(["compare", folder, tmp_path / "tri.urdf", "--jobs", "2", "--states", "5", "--no-progress",
+             "--report", tmp_path / "out"])
+    assert r.returncode == 1 and "3 of 4 files agree" in r.stdout
+    data = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert [d["agree"] for d in data] == [True, True, True, False]
+    assert "<td class='bad'>" in (tmp_path / "out" / "summary.html").read_text()
+    assert cli(["compare", tmp_path / "nothing_here", "x.urdf"]).returncode == 2
+
+
+TRIANGLE_TEXT = """<robot name="tri"><link name="base"/>
+<link name="l1"><inertial><origin xyz="0.1 0 0"/><mass value="1"/><inertia ixx="0.01" iyy="0.01" izz="0.5" ixy="0" ixz="0" iyz="0"/></inertial></link>
+<joint name="j1" type="revolute"><parent link="base"/><child link="l1"/><origin xyz="0 0 0.1"/><axis xyz="0 1 0"/>
+<limit lower="-1" upper="1" effort="1" velocity="1"/></joint></robot>"""

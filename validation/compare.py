@@ -641,3 +641,118 @@ def write_comparison(c: Comparison, out) -> list:
     write_text_atomic(paths[0], comparison_markdown(c))
     write_text_atomic(paths[1], json.dumps(comparison_data(c), indent=2, sort_keys=True))
     return paths
+
+
+def urdf_sources(paths) -> list:
+    """The URDF files of ``paths``: files as given, folders searched recursively for
+    ``*.urdf`` (sorted). Raises :class:`~cbkit.errors.InputError` naming a path that is
+    neither, or a folder without URDF files."""
+    from pathlib import Path
+
+    from cbkit.errors import InputError
+
+    out = []
+    for p in map(Path, paths):
+        if p.is_dir():
+            found = sorted(p.rglob("*.urdf"))
+            if not found:
+                raise InputError(f"{p}: a folder without .urdf files")
+            out += found
+        elif p.is_file():
+            out.append(p)
+        else:
+            raise InputError(f"{p}: no such file or folder")
+    return out
+
+
+def comparison_summary(c: Comparison) -> dict:
+    """One comparison as a row of the many-files table: per pair of parties ``agree`` or
+    ``disagree: <causes>`` (``unexplained`` where none), and the parties that could not
+    load the file with their reasons."""
+    pairs = {}
+    for (a, b) in c.errors:
+        ds = [d for d in c.disagreements if (d.a, d.b) == (a, b)]
+        if not ds:
+            pairs[f"{a} vs {b}"] = "agree"
+        else:
+            causes = sorted({f.element for d in ds for f in d.causes}) or ["unexplained"]
+            pairs[f"{a} vs {b}"] = "disagree: " + ", ".join(causes)
+    return {"urdf": c.label, "agree": c.agree, "pairs": pairs, "refused": dict(c.refused),
+            "skipped": list(c.skipped), "go_on": c.go_on() if c.refused else ""}
+
+
+def _compare_task(args) -> dict:
+    """A worker's comparison of one file (module level, so a process pool can send it)."""
+    source, kwargs = args
+    try:
+        return comparison_summary(compare_urdf(source, **kwargs))
+    except CBKitError as exc:
+        return {"urdf": str(source), "agree": False, "pairs": {}, "refused": {}, "skipped": [], "go_on": "",
+                "error": exc.one_line()}
+
+
+def compare_many(sources, jobs: int = 1, progress: bool = True, **kwargs) -> list[dict]:
+    """:func:`compare_urdf` on many files, ``jobs`` at a time in a process pool (each file
+    is independent), with a progress bar; the rows of :func:`comparison_summary` in the
+    order of ``sources`` (a file that cannot be read: its ``error``)."""
+    from concurrent.futures import ProcessPoolExecutor
+
+    from tqdm import tqdm
+
+    tasks = [(str(s), kwargs) for s in sources]
+    bar = tqdm(total=len(tasks), desc="compare", unit="file", disable=not progress, leave=False)
+    try:
+        if jobs <= 1:
+            rows = []
+            for t in tasks:
+                rows.append(_compare_task(t))
+                bar.update()
+            return rows
+        with ProcessPoolExecutor(max_workers=jobs) as pool:
+            rows = []
+            for row in pool.map(_compare_task, tasks):
+                rows.append(row)
+                bar.update()
+            return rows
+    finally:
+        bar.close()
+
+
+def many_markdown(rows: list[dict]) -> str:
+    """The many-files table: one row per model, one column per pair of parties."""
+    pairs = list(dict.fromkeys(p for r in rows for p in r["pairs"]))
+    lines = [f"# cbkit compare: {sum(r['agree'] for r in rows)} of {len(rows)} files agree", "",
+             "| model | verdict | " + " | ".join(pairs) + " | not loaded |", "|---|---|" + "---|" * (len(pairs) + 1)]
+    for r in rows:
+        verdict = "agree" if r["agree"] else ("ERROR" if "error" in r else
+                                              "DISAGREE" if any(v != "agree" for v in r["pairs"].values()) else "NOT COMPARED")
+        refused = "; ".join(f"{k}: {v}" for k, v in r["refused"].items()) or r.get("error", "")
+        lines.append(f"| {r['urdf']} | {verdict} | " + " | ".join(r["pairs"].get(p, "") for p in pairs)
+                     + f" | {refused} |")
+    return "\n".join(lines) + "\n"
+
+
+def write_many(rows: list[dict], out) -> list:
+    """Write ``summary.md``, ``summary.html`` and ``summary.json`` into the folder ``out``."""
+    import html
+    import json
+    from pathlib import Path
+
+    from cbkit.files import write_text_atomic
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    pairs = list(dict.fromkeys(p for r in rows for p in r["pairs"]))
+    cell = lambda v: f"<td class='{'ok' if v == 'agree' else 'bad'}'>{html.escape(v)}</td>"  # noqa: E731
+    body = "".join(
+        f"<tr><td>{html.escape(r['urdf'])}</td>" + "".join(cell(r["pairs"].get(p, "")) for p in pairs)
+        + f"<td>{html.escape('; '.join(f'{k}: {v}' for k, v in r['refused'].items()) or r.get('error', ''))}</td></tr>"
+        for r in rows)
+    page = ("<!doctype html><meta charset='utf-8'><title>cbkit compare</title><style>td{padding:2px 6px}"
+            ".ok{background:#dfd}.bad{background:#fdd}</style><table><tr><th>model</th>"
+            + "".join(f"<th>{html.escape(p)}</th>" for p in pairs) + "<th>not loaded</th></tr>" + body + "</table>")
+    paths = [out / "summary.md", out / "summary.html", out / "summary.json"]
+    write_text_atomic(paths[0], many_markdown(rows))
+    write_text_atomic(paths[1], page)
+    write_text_atomic(paths[2], json.dumps(rows, indent=2, sort_keys=True))
+    return paths
