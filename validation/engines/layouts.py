@@ -1,7 +1,7 @@
 """Floating-base coordinate layouts: cbkit's, and each engine's, mapped explicitly.
 
-cbkit's convention is Pinocchio's free-flyer layout (``docs/engines.md``, "Floating
-base"): for a robot whose root link is free,
+cbkit's convention is Pinocchio's free-flyer layout (``docs/engines.md``, "Whole trees and floating bases"):
+for a robot whose root link is free,
 
 * ``q[:7] = (x, y, z, qx, qy, qz, qw)``: the root link frame's origin in the world [m]
   and its orientation as a unit quaternion, scalar last;

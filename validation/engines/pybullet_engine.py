@@ -39,13 +39,50 @@ Jacobians of a free base are built from PyBullet's link frames (exact).
 from __future__ import annotations
 
 import os
+import sys
 import tempfile
 import weakref
+from contextlib import contextmanager
 from importlib import metadata
 
 import numpy as np
-import pybullet
 from lxml import etree
+
+
+@contextmanager
+def _c_stdout(into: list | None = None):
+    """PyBullet's C code prints to the process's standard output (its build banner at
+    import, ``b3Warning`` lines while loading): send file descriptor 1 to a temporary
+    file meanwhile, and append its non-empty lines to ``into``."""
+    import ctypes
+    import re
+
+    libc = ctypes.CDLL(None)
+    sys.stdout.flush()
+    libc.fflush(None)
+    saved = os.dup(1)
+    with tempfile.TemporaryFile(mode="w+b") as tmp:
+        os.dup2(tmp.fileno(), 1)
+        try:
+            yield
+        finally:
+            libc.fflush(None)  # C's stdio buffer, before fd 1 is given back
+            sys.stdout.flush()
+            os.dup2(saved, 1)
+            os.close(saved)
+            if into is not None:
+                tmp.seek(0)
+                text = tmp.read().decode(errors="replace")
+                for chunk in re.split(r"b3Warning\[[^\]]*\]:", text):
+                    chunk = " ".join(chunk.split())
+                    if chunk and " " not in chunk and into:  # PyBullet prints the element's name as a warning of its own
+                        into[-1] = f"{into[-1]}: {chunk}"
+                    elif chunk:
+                        into.append(chunk)
+
+
+with _c_stdout():
+    import pybullet
 
 from . import Engine
 from cbkit.errors import EngineError
@@ -181,17 +218,20 @@ class PyBulletEngine(Engine):
         else:
             text, added, rotated = pybullet_text(self.model.text, self.model.root, self.floating)
         flags = 0 if self.as_loaded else self.FLAGS
-        self.client = pybullet.connect(pybullet.DIRECT)
+        with _c_stdout():  # its build banner
+            self.client = pybullet.connect(pybullet.DIRECT)
         self._finalizer = weakref.finalize(self, _disconnect, self.client)
         c = self.client
         fd, path = tempfile.mkstemp(suffix=".urdf", prefix="cbkit-pybullet-")
         try:
             with os.fdopen(fd, "w") as fh:
                 fh.write(text)
+            printed: list[str] = []
             try:
-                self.body = pybullet.loadURDF(path, useFixedBase=not self.floating, flags=flags, physicsClientId=c)
+                with _c_stdout(printed):
+                    self.body = pybullet.loadURDF(path, useFixedBase=not self.floating, flags=flags, physicsClientId=c)
             except pybullet.error as exc:
-                raise EngineError(f"pybullet: cannot load {self.model.label}: {exc}") from None
+                raise EngineError(f"pybullet: cannot load {self.model.label}: {exc}; it printed: {' '.join(printed)}") from None
         finally:
             os.unlink(path)
         if self.as_loaded:
@@ -201,6 +241,7 @@ class PyBulletEngine(Engine):
         else:
             self.settings.append("DIRECT client; loadURDF(useFixedBase=True, flags=URDF_USE_INERTIA_FROM_FILE): inertia as "
                                  "written (not from collision shapes), fixed links kept (no URDF_MERGE_FIXED_LINKS)")
+        self.settings += [f"PyBullet warned: {w}" for w in printed]
         if added:
             self.settings.append(f"links without <inertial> given an explicit zero one (PyBullet reads none as 1 kg, unit "
                                  f"inertia): {', '.join(added)}")
