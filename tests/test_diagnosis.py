@@ -226,3 +226,12 @@ TRIANGLE_TEXT = """<robot name="tri"><link name="base"/>
 <link name="l1"><inertial><origin xyz="0.1 0 0"/><mass value="1"/><inertia ixx="0.01" iyy="0.01" izz="0.5" ixy="0" ixz="0" iyz="0"/></inertial></link>
 <joint name="j1" type="revolute"><parent link="base"/><child link="l1"/><origin xyz="0 0 0.1"/><axis xyz="0 1 0"/>
 <limit lower="-1" upper="1" effort="1" velocity="1"/></joint></robot>"""
+
+
+def test_pybullets_prints_go_into_describe_not_to_stdout(capfd):
+    """PyBullet's C code prints its warnings on the process's stdout; a comparison's
+    output must stay the report alone."""
+    e = load_engine("pybullet", read_urdf(TRIANGLE_TEXT), 9.81)
+    out = capfd.readouterr().out
+    assert "b3Warning" not in out and "Bad inertia" not in out
+    assert any("PyBullet warned: Bad inertia tensor properties" in s and "l1" in s for s in e.describe().settings)
