@@ -235,3 +235,21 @@ def test_pybullets_prints_go_into_describe_not_to_stdout(capfd):
     out = capfd.readouterr().out
     assert "b3Warning" not in out and "Bad inertia" not in out
     assert any("PyBullet warned: Bad inertia tensor properties" in s and "l1" in s for s in e.describe().settings)
+
+
+def test_the_zoo_finds_the_public_models_and_writes_its_table():
+    from cbkit.validation.zoo import _reason, zoo_markdown, zoo_sources
+
+    sources = zoo_sources()
+    solo = [o for p, o in sources.items() if p.endswith("solo_description/robots/solo12.urdf")]
+    ur5 = [o for p, o in sources.items() if p.endswith("ur_description/urdf/ur5_robot.urdf")]
+    assert solo == [{"whole": True, "floating": True}] and ur5 == [{"whole": True, "floating": False}]
+    assert _reason("pybullet: /x/y/a1.urdf: cannot float the root link 'base'") == "cannot float the root link 'base'"
+    rows = {"/r/example-robot-data/robots/a/a.urdf": {
+        "options": {"floating": True},
+        "normalised": {"agree": True, "pairs": {"pinocchio vs mujoco": "agree"}, "refused": {}},
+        "as loaded": {"agree": False, "pairs": {"pinocchio vs pybullet": "disagree: pybullet_inertia_from_shapes"},
+                      "refused": {}}}}
+    md = zoo_markdown(rows, 60.0, 2, 20)
+    assert "| normalised | 1 | 0 | 0 |" in md and "| as loaded | 0 | 1 | 0 |" in md
+    assert "| erd: a/a.urdf | floating | agree |  | disagree | pybullet_inertia_from_shapes |" in md

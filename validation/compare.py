@@ -390,7 +390,7 @@ def output_findings(values: dict, floors: dict, findings) -> list[Finding]:
     party returned (so one party's 1e+250 stands out against the others' units)."""
     out = []
     triggers = [f for f in findings if f.element in ("massless_with_inertia", "not_positive_definite",
-                                                      "triangle_inequality")]
+                                                      "triangle_inequality", "massless_link", "inertia_less_link")]
     with np.errstate(all="ignore"):
         magnitude = {(p, key): float(np.abs(np.asarray(v[key])).max(initial=0.0)) for p, v in values.items()
                      for key, _, _ in ENGINE_QUANTITIES}
@@ -684,22 +684,32 @@ def comparison_summary(c: Comparison) -> dict:
 def _compare_task(args) -> dict:
     """A worker's comparison of one file (module level, so a process pool can send it)."""
     source, kwargs = args
+    import time
+
+    start = time.perf_counter()
     try:
-        return comparison_summary(compare_urdf(source, **kwargs))
+        row = comparison_summary(compare_urdf(source, **kwargs))
     except CBKitError as exc:
-        return {"urdf": str(source), "agree": False, "pairs": {}, "refused": {}, "skipped": [], "go_on": "",
-                "error": exc.one_line()}
+        row = {"urdf": str(source), "agree": False, "pairs": {}, "refused": {}, "skipped": [], "go_on": "",
+               "error": exc.one_line()}
+    except Exception as exc:  # an engine failing in a way cbkit does not know: a row, not the end of the run
+        row = {"urdf": str(source), "agree": False, "pairs": {}, "refused": {}, "skipped": [], "go_on": "",
+               "error": f"{source}: unexpected {type(exc).__name__}: {' '.join(str(exc).split())}"}
+    row["seconds"] = time.perf_counter() - start
+    return row
 
 
-def compare_many(sources, jobs: int = 1, progress: bool = True, **kwargs) -> list[dict]:
+def compare_many(sources, jobs: int = 1, progress: bool = True, options: dict | None = None, **kwargs) -> list[dict]:
     """:func:`compare_urdf` on many files, ``jobs`` at a time in a process pool (each file
     is independent), with a progress bar; the rows of :func:`comparison_summary` in the
-    order of ``sources`` (a file that cannot be read: its ``error``)."""
+    order of ``sources`` (a file that cannot be read: its ``error``). ``options`` maps a
+    source (as given) to keyword arguments of its own, over ``kwargs``."""
     from concurrent.futures import ProcessPoolExecutor
 
     from tqdm import tqdm
 
-    tasks = [(str(s), kwargs) for s in sources]
+    options = options or {}
+    tasks = [(str(s), {**kwargs, **options.get(s, options.get(str(s), {}))}) for s in sources]
     bar = tqdm(total=len(tasks), desc="compare", unit="file", disable=not progress, leave=False)
     try:
         if jobs <= 1:
@@ -708,12 +718,29 @@ def compare_many(sources, jobs: int = 1, progress: bool = True, **kwargs) -> lis
                 rows.append(_compare_task(t))
                 bar.update()
             return rows
+        from concurrent.futures import as_completed
+        from concurrent.futures.process import BrokenProcessPool
+
+        rows: list = [None] * len(tasks)
         with ProcessPoolExecutor(max_workers=jobs) as pool:
-            rows = []
-            for row in pool.map(_compare_task, tasks):
-                rows.append(row)
+            futures = {pool.submit(_compare_task, t): k for k, t in enumerate(tasks)}
+            for future in as_completed(futures):
+                try:
+                    rows[futures[future]] = future.result()
+                    bar.update()
+                except BrokenProcessPool:  # an engine killed its process; the others are retried below
+                    pass
+        for k, t in enumerate(tasks):  # one at a time in a process of its own: only the culprit crashes
+            if rows[k] is None:
+                with ProcessPoolExecutor(max_workers=1) as alone:
+                    try:
+                        rows[k] = alone.submit(_compare_task, t).result()
+                    except BrokenProcessPool:
+                        rows[k] = {"urdf": t[0], "agree": False, "pairs": {}, "refused": {}, "skipped": [], "go_on": "",
+                                   "error": f"{t[0]}: an engine ended the process (a C++ abort); compare it with "
+                                            "--engines to find which"}
                 bar.update()
-            return rows
+        return rows
     finally:
         bar.close()
 

@@ -397,7 +397,8 @@ class Engine(ABC):
     def forward_dynamics(self, q, qd, tau) -> np.ndarray:
         """Joint accelerations under generalized forces ``tau``, shape (..., dof): the
         engine's own forward dynamics where :attr:`tree_is_coordinates`, otherwise
-        ``solve(M, tau - bias)`` with the engine's coupled M and bias."""
+        ``solve(M, tau - bias)`` with the engine's coupled M and bias (NaN where M is
+        singular, which the diagnosis names as that engine's failure)."""
         batch, (Q, V, T) = self._states(q, qd, tau)
         out = np.empty(V.shape)
         own = self.tree_is_coordinates
@@ -409,7 +410,10 @@ class Engine(ABC):
                 out[s] = G.T @ a
             else:
                 M = G.T @ self._mass_matrix() @ G
-                out[s] = np.linalg.solve(M, T[s] - G.T @ self._bias())
+                try:
+                    out[s] = np.linalg.solve(M, T[s] - G.T @ self._bias())
+                except np.linalg.LinAlgError:  # a singular M (a massless leaf on a joint): no qdd, said by NaN
+                    out[s] = np.nan
         return out.reshape(batch + (self.nv,))
 
 

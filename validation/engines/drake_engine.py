@@ -69,16 +69,27 @@ def _drake_warnings():
         logger.propagate = propagate
 
 
-def _drake_text(text: str) -> tuple[str, list[str], list[str]]:
-    """The URDF without its ``<mimic>`` elements and without the ``<transmission>``
-    elements that name a joint the file does not have (Drake's parser refuses both: a
-    mimic on a fixed joint, a transmission of a missing joint); returns the text and
-    the joints of each kind."""
+def _drake_text(text: str) -> tuple[str, list[str], list[str], list[str]]:
+    """The URDF without its ``<mimic>`` elements, without the ``<transmission>`` elements
+    that name a joint the file does not have (Drake's parser refuses both: a mimic on a
+    fixed joint, a transmission of a missing joint), and without the position limits of a
+    joint whose lower limit is above its upper one (Drake aborts the process on them; no
+    compared quantity reads them); returns the text and the joints of each kind."""
     from lxml import etree
 
-    if "mimic" not in text and "transmission" not in text:
-        return text, [], []
     root = etree.fromstring(text.encode())
+    inverted = []
+    for lim in root.iter("limit"):
+        try:
+            lo, hi = float(lim.get("lower", "0")), float(lim.get("upper", "0"))
+        except ValueError:
+            continue
+        if lo > hi:
+            inverted.append(lim.getparent().get("name"))
+            lim.attrib.pop("lower", None)
+            lim.attrib.pop("upper", None)
+    if "mimic" not in text and "transmission" not in text and not inverted:
+        return text, [], [], []
     joints = {j.get("name") for j in root.iter("joint") if j.getparent() is root}
     mimic = []
     for el in list(root.iter("mimic")):
@@ -90,7 +101,8 @@ def _drake_text(text: str) -> tuple[str, list[str], list[str]]:
         if j is not None and j.get("name") not in joints:
             orphans.append(j.get("name"))
             tr.getparent().remove(tr)
-    return (etree.tostring(root, encoding="unicode") if mimic or orphans else text), mimic, orphans
+    changed = mimic or orphans or inverted
+    return (etree.tostring(root, encoding="unicode") if changed else text), mimic, orphans, inverted
 
 
 class DrakeEngine(Engine):
@@ -98,7 +110,10 @@ class DrakeEngine(Engine):
 
     def _load(self) -> list[str]:
         plant = MultibodyPlant(0.0)
-        text, mimic, orphans = _drake_text(self.model.text)
+        text, mimic, orphans, inverted = _drake_text(self.model.text)
+        if inverted:
+            self.settings.append(f"position limits with lower > upper removed (Drake aborts the process on them; "
+                                 f"nothing compared reads them): {', '.join(inverted)}")
         if mimic:
             self.settings.append(f"<mimic> elements removed before parsing (a continuous plant ignores them, and Drake's "
                                  f"parser refuses one on a fixed joint); the adapter couples them with G: {', '.join(mimic)}")
@@ -238,7 +253,10 @@ class DrakeEngine(Engine):
             bias = (self.plant.CalcInverseDynamics(self.ctx, np.zeros(self.plant.num_velocities()), forces) - tau_g)[rows]
             M = self.plant.CalcMassMatrix(self.ctx)[np.ix_(rows, rows)]
             rhs = np.concatenate([np.zeros(6), T[s]]) - G.T @ bias
-            out[s] = np.linalg.solve(G.T @ M @ G, rhs)[6:]
+            try:
+                out[s] = np.linalg.solve(G.T @ M @ G, rhs)[6:]
+            except np.linalg.LinAlgError:  # singular: no qdd
+                out[s] = np.nan
         return out.reshape(batch + (self.nv,))
 
     def _body_frame(self, link: str):

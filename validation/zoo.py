@@ -1,0 +1,159 @@
+"""The table of public robot models (``docs/zoo.md``): every URDF of example-robot-data and
+of PyBullet's bundled data (``pybullet_data``) that describes a robot (a movable joint at
+least), whole, floating where it is a tree (it branches) and fixed where it is a chain,
+through every installed engine, normalised and ``--as-loaded``. C-B takes part in these
+whole-tree comparisons once its importer builds trees (issue 19); here the engines
+compare among themselves.
+
+    python -m cbkit.validation.zoo [--jobs 2] [--states 20] [--output docs/zoo.md]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from collections import Counter
+from pathlib import Path
+
+from .compare import compare_many
+from .engines import read_urdf
+
+__all__ = ["zoo_sources", "zoo_markdown", "main"]
+
+
+def zoo_sources() -> dict[str, dict]:
+    """``{path: compare options}`` of every robot URDF of the two collections: ``floating``
+    for a tree (:func:`_is_tree`), a fixed whole model for a chain; files that are no robot (no movable joint),
+    or that cbkit cannot read, get ``{"error": ...}``."""
+    from importlib import metadata
+
+    from cbkit.errors import CBKitError
+
+    roots = []
+    try:
+        dist = metadata.distribution("example-robot-data")
+        roots.append(("example-robot-data", Path(str(dist.locate_file("cmeel.prefix/share/example-robot-data/robots")))))
+    except metadata.PackageNotFoundError:
+        pass
+    try:
+        import pybullet_data
+
+        roots.append(("pybullet_data", Path(pybullet_data.getDataPath())))
+    except ImportError:
+        pass
+    out = {}
+    for _, root in roots:
+        for path in sorted(root.rglob("*.urdf")):
+            text = path.read_text(errors="replace")
+            if not any(f'type="{t}"' in text for t in ("revolute", "continuous", "prismatic")):
+                continue
+            try:
+                model = read_urdf(path, whole=True)
+            except CBKitError as exc:
+                out[str(path)] = {"error": exc.one_line()}
+                continue
+            out[str(path)] = {"whole": True, "floating": _is_tree(model)}
+    return out
+
+
+def _is_tree(model) -> bool:
+    """The movable joints branch: the leaves hang from two different last movable joints
+    (a UR5's ee_link and tool0 hang from wrist_3: a chain). A root named ``world`` is
+    fixed by its name."""
+    if model.root == "world":
+        return False
+    parents = {j.parent for j in model.joints.values()}
+    parent_of = {j.child: j for j in model.joints.values()}
+    last = set()
+    for leaf in (l for l in model.links if l not in parents):
+        at = leaf
+        while at in parent_of and parent_of[at].type not in ("revolute", "continuous", "prismatic"):
+            at = parent_of[at].parent
+        if at in parent_of:
+            last.add(parent_of[at].name)
+    return len(last) > 1
+
+
+def _short(path: str) -> str:
+    for marker in ("example-robot-data/robots/", "pybullet_data/"):
+        if marker in path:
+            return ("erd: " if marker.startswith("example") else "pybullet_data: ") + path.split(marker, 1)[1]
+    return path
+
+
+def _reason(text: str) -> str:
+    """A refusal without the file's path and the engine's name (the row and column say them)."""
+    import re
+
+    text = re.sub(r"^\w+: ", "", text)
+    text = re.sub(r"(cannot load )?/\S+?\.urdf:? ?", "", text)
+    return text.strip()
+
+
+def _verdict(row: dict) -> tuple[str, list[str]]:
+    if "error" in row:
+        return "not loaded", [_reason(row["error"])]
+    if row["agree"]:
+        return "agree", []
+    causes = sorted({c.strip() for v in row["pairs"].values() if v.startswith("disagree")
+                     for c in v.split(":", 1)[1].split(",")})
+    refused = [f"{k}: {_reason(v)}" for k, v in row["refused"].items() if k != "cbkit"]
+    if causes:
+        return "disagree", causes + (["not loaded by " + "; ".join(refused)] if refused else [])
+    return "not loaded", refused
+
+
+def zoo_markdown(rows: dict, seconds: float, jobs: int, states: int) -> str:
+    """The page: counts, then one row per model with both verdicts and their causes."""
+    counts = {mode: Counter(_verdict(r[mode])[0] for r in rows.values()) for mode in ("normalised", "as loaded")}
+    by_cause = Counter(c for r in rows.values() for c in _verdict(r["normalised"])[1] if _verdict(r["normalised"])[0] == "disagree")
+    lines = ["# The public robot models through every engine", "",
+             f"Every URDF of example-robot-data and pybullet_data with a movable joint: {len(rows)} models, whole (every "
+             "link), floating where the model is a tree, through Pinocchio, MuJoCo, Drake and PyBullet (those "
+             f"installed), {states} seeded states each, normalised and `--as-loaded`. Regenerate with "
+             f"`python -m cbkit.validation.zoo --jobs {jobs}` ({seconds / 60:.1f} min with --jobs {jobs} on a shared "
+             "2-core machine). C-B takes part in whole-tree comparisons once its importer builds trees.", "",
+             "| | agree | disagree | not loaded |", "|---|---|---|---|"]
+    for mode, c in counts.items():
+        lines.append(f"| {mode} | {c['agree']} | {c['disagree']} | {c['not loaded']} |")
+    lines += ["", "Causes of the normalised disagreements (models): "
+              + (", ".join(f"`{k}` {v}" for k, v in by_cause.most_common()) or "none") + ".", "",
+              "| model | mode | normalised | causes | as loaded | causes |", "|---|---|---|---|---|---|"]
+    for path, r in sorted(rows.items(), key=lambda kv: _short(kv[0])):
+        mode = "floating" if r["options"].get("floating") else "fixed"
+        n, nc = _verdict(r["normalised"])
+        a, ac = _verdict(r["as loaded"])
+        cell = lambda xs: "; ".join(x.replace("|", "/") for x in xs)[:300]  # noqa: E731
+        lines.append(f"| {_short(path)} | {mode} | {n} | {cell(nc)} | {a} | {cell(ac)} |")
+    return "\n".join(lines) + "\n"
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description="regenerate docs/zoo.md")
+    ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--states", type=int, default=20)
+    ap.add_argument("--output", default="docs/zoo.md")
+    ap.add_argument("--limit", type=int, default=0, help="only the first N models (a quick look)")
+    args = ap.parse_args(argv)
+    from cbkit.files import write_text_atomic
+
+    start = time.perf_counter()
+    sources = zoo_sources()
+    if args.limit:
+        sources = dict(list(sources.items())[:args.limit])
+    good = {p: o for p, o in sources.items() if "error" not in o}
+    rows = {p: {"options": o, "normalised": {"error": o["error"]}, "as loaded": {"error": o["error"]}}
+            for p, o in sources.items() if "error" in o}
+    for mode, extra in (("normalised", {}), ("as loaded", {"as_loaded": True})):
+        out = compare_many(list(good), jobs=args.jobs, options={p: {**o, **extra} for p, o in good.items()},
+                           states=args.states)
+        for p, row in zip(good, out):
+            rows.setdefault(p, {"options": good[p]})[mode] = row
+    seconds = time.perf_counter() - start
+    write_text_atomic(Path(args.output), zoo_markdown(rows, seconds, args.jobs, args.states))
+    print(f"wrote {args.output}: {len(rows)} models in {seconds:.0f} s")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
