@@ -22,7 +22,8 @@ FLOATING = ("pinocchio", "mujoco", "drake", "pybullet")
 TREES = {
     "solo12": "solo_description/robots/solo12.urdf",
     "anymal_c": "anymal_c_simple_description/urdf/anymal.urdf",
-    "talos_reduced": "talos_data/robots/talos_reduced.urdf",
+    "talos_reduced": "talos_data/robots/talos_reduced.urdf",  # <transmission> elements name its joints too
+    "so101": "so_arm_description/urdf/so101.urdf",
     "panda": "panda_description/urdf/panda.urdf",  # with its fingers (one mimics the other)
 }
 
@@ -69,7 +70,8 @@ def tree(request):
             engines[n] = load_engine(n, model, 9.81, floating=True)
     q, qd, qdd = states(engines["pinocchio"].nq, engines["pinocchio"].nv, 20, seed=7)
     links = list(model.chain_links)
-    values = {n: dict(frames=e.frames(q, links), tau=e.inverse_dynamics(q, qd, qdd), M=e.mass_matrix(q))
+    values = {n: dict(frames=e.frames(q, links), tau=e.inverse_dynamics(q, qd, qdd), M=e.mass_matrix(q),
+                      J=e.jacobian(q, model.tip), Jdot_qd=e.jacobian_dot_qd(q, qd, model.tip))
               for n, e in engines.items()}
     return request.param, model, engines, values
 
@@ -81,7 +83,7 @@ def test_one_state_gives_the_same_tau_M_and_link_poses_in_both_engines(tree, pai
     if (name, a) in REFUSED or (name, b) in REFUSED:
         pytest.skip(f"{name}: {REFUSED.get((name, a)) or REFUSED.get((name, b))} (asserted in the fixture)")
     assert engines[a].nq == 7 + model.dof and engines[a].nv == 6 + model.dof
-    for quantity in ("frames", "tau", "M"):
+    for quantity in ("frames", "tau", "M", "J", "Jdot_qd"):
         err = scaled(values[a][quantity], values[b][quantity])
         assert err < tolerance("layout_maps"), (name, a, b, quantity, err)
 

@@ -419,7 +419,7 @@ def _joint_axis(model: UrdfModel, name: str) -> np.ndarray | None:
     from lxml import etree
 
     root = etree.fromstring(model.text.encode())
-    for joint in root.iter("joint"):
+    for joint in root.findall("joint"):  # the robot's joints, not a <transmission>'s references
         if joint.get("name") == name:
             axis = joint.find("axis")
             return np.array([1.0, 0.0, 0.0]) if axis is None else np.array([float(x) for x in axis.get("xyz", "1 0 0").split()])

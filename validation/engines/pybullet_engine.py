@@ -408,7 +408,7 @@ class PyBulletEngine(Engine):
             from lxml import etree as _et
 
             root = _et.fromstring(self.model.text.encode())
-            for el in root.iter("joint"):
+            for el in root.findall("joint"):  # the robot's joints, not a <transmission>'s references
                 axis = el.find("axis")
                 xyz = np.array([1.0, 0.0, 0.0]) if axis is None else np.array([float(a) for a in axis.get("xyz", "1 0 0").split()])
                 self._axes[el.get("name")] = xyz / np.linalg.norm(xyz) if np.linalg.norm(xyz) > 0 else xyz
