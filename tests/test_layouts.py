@@ -24,6 +24,7 @@ TREES = {
     "anymal_c": "anymal_c_simple_description/urdf/anymal.urdf",
     "talos_reduced": "talos_data/robots/talos_reduced.urdf",  # <transmission> elements name its joints too
     "so101": "so_arm_description/urdf/so101.urdf",
+    "g1": "g1_description/urdf/g1_29dof_rev_1_0.urdf",  # links without <inertial>
     "panda": "panda_description/urdf/panda.urdf",  # with its fingers (one mimics the other)
 }
 
@@ -48,6 +49,8 @@ def states(nq: int, nv: int, n: int, seed: int):
     q = rng.uniform(-1.0, 1.0, (n, nq))
     q[:, :3] *= 2.0
     q[:, 3:7] /= np.linalg.norm(q[:, 3:7], axis=1, keepdims=True)
+    q[0, 3:7] = (0.0, 0.0, 0.0, 1.0)  # the identity (PyBullet once lost it in its Euler angles: G1's g off by 0.26)
+    q[1, 3:7] = (0.0, 0.0, np.sin(5e-4), np.cos(5e-4))  # near it
     return q, rng.uniform(-2, 2, (n, nv)), rng.uniform(-2, 2, (n, nv))
 
 

@@ -69,12 +69,15 @@ def _drake_warnings():
         logger.propagate = propagate
 
 
-def _drake_text(text: str) -> tuple[str, list[str], list[str], list[str]]:
+def _drake_text(text: str, keep_transmissions: bool = True) -> tuple[str, list[str], list[str], list[str]]:
     """The URDF without its ``<mimic>`` elements, without the ``<transmission>`` elements
     that name a joint the file does not have (Drake's parser refuses both: a mimic on a
     fixed joint, a transmission of a missing joint), and without the position limits of a
     joint whose lower limit is above its upper one (Drake aborts the process on them; no
-    compared quantity reads them); returns the text and the joints of each kind."""
+    compared quantity reads them); without ``keep_transmissions``, every
+    ``<transmission>`` goes (they only carry the rotor inertia the normalisation zeroes,
+    and Drake refuses two with one actuator name, as in the xArm files); returns the text
+    and the joints of each kind."""
     from lxml import etree
 
     root = etree.fromstring(text.encode())
@@ -98,7 +101,7 @@ def _drake_text(text: str) -> tuple[str, list[str], list[str], list[str]]:
     orphans = []
     for tr in list(root.iter("transmission")):
         j = tr.find("joint")
-        if j is not None and j.get("name") not in joints:
+        if j is not None and (j.get("name") not in joints or not keep_transmissions):
             orphans.append(j.get("name"))
             tr.getparent().remove(tr)
     changed = mimic or orphans or inverted
@@ -110,7 +113,7 @@ class DrakeEngine(Engine):
 
     def _load(self) -> list[str]:
         plant = MultibodyPlant(0.0)
-        text, mimic, orphans, inverted = _drake_text(self.model.text)
+        text, mimic, orphans, inverted = _drake_text(self.model.text, keep_transmissions=self.keep)
         if inverted:
             self.settings.append(f"position limits with lower > upper removed (Drake aborts the process on them; "
                                  f"nothing compared reads them): {', '.join(inverted)}")
@@ -118,8 +121,10 @@ class DrakeEngine(Engine):
             self.settings.append(f"<mimic> elements removed before parsing (a continuous plant ignores them, and Drake's "
                                  f"parser refuses one on a fixed joint); the adapter couples them with G: {', '.join(mimic)}")
         if orphans:
-            self.settings.append(f"<transmission> elements of joints the file does not have removed (Drake's parser refuses "
-                                 f"them; they carry no body): {', '.join(orphans)}")
+            self.settings.append(("<transmission> elements removed (they carry only the rotor inertia normalised away; "
+                                  "Drake's parser refuses duplicate actuator names and missing joints): " if not self.keep
+                                  else "<transmission> elements of joints the file does not have removed (Drake's parser "
+                                  "refuses them; they carry no body): ") + ", ".join(orphans))
         with _drake_warnings() as warnings:
             Parser(plant).AddModelsFromString(text, "urdf")
         self.warnings = tuple(w.split("warning: ", 1)[-1] for w in warnings)

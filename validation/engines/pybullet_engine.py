@@ -31,8 +31,11 @@ takes 7 + n positions, 6 + n rates and accelerations, the base's first as (posit
 quaternion x, y, z, w), (w, v) of the centre of mass in its frame and its *classical*
 acceleration there, and returns the base's (force, moment about the centre of mass) in
 that frame. It reads the quaternion through roll, pitch and yaw but composes them as
-Rx Ry Rz (a quaternion's own rotation is Rz Ry Rx): the adapter passes the quaternion
-whose angles compose to the root's orientation (exact away from pitch +-90 degrees).
+Rx Ry Rz (a quaternion's own rotation is Rz Ry Rx), which near a pitch of 90 degrees
+loses the orientation: as every base quantity is in the base's own frame and only
+gravity sees the orientation, the adapter passes the identity and sets gravity to its
+components in the base's centre-of-mass frame before each call (each adapter has its own
+physics client).
 Jacobians of a free base are built from PyBullet's link frames (exact).
 """
 
@@ -271,8 +274,8 @@ class PyBulletEngine(Engine):
         if self.floating:
             self.settings.append("floating: useFixedBase=False; the base is PyBullet's centre-of-mass frame of the root; "
                                  "calculateInverseDynamics takes the base quaternion through Euler angles composed in the "
-                                 "other order (measured on solo12), so the adapter passes the quaternion whose angles "
-                                 "compose to the root's orientation; base rates (w, v) of the centre of mass and its "
+                                 "other order (measured on solo12), so the adapter passes the identity and sets gravity "
+                                 "in the base's frame before each call; base rates (w, v) of the centre of mass and its "
                                  "classical acceleration in that frame, forces (f, m about it) back")
         self._paths: dict[str, list] = {}
         self._axes: dict[str, np.ndarray] = {}
@@ -310,10 +313,12 @@ class PyBulletEngine(Engine):
         v, w = v6[:3], v6[3:]
         pybullet.resetBaseVelocity(self.body, (R @ (v + np.cross(w, c))).tolist(), (R @ w).tolist(),
                                    physicsClientId=self.client)
-        # calculateInverseDynamics reads the quaternion's roll, pitch, yaw and composes them as Rx Ry Rz: give it
-        # the quaternion whose roll, pitch, yaw are the intrinsic X-Y-Z angles of the base's orientation
-        xyz = Rotation.from_matrix(Rc).as_euler("XYZ")
-        self._pb_base = [*pc.tolist(), *Rotation.from_euler("xyz", xyz).as_quat().tolist()]
+        # calculateInverseDynamics reads the quaternion's roll, pitch, yaw and composes them as Rx Ry Rz, which near
+        # a pitch of 90 degrees loses the orientation (measured on G1: g off by 0.26 at the identity). Its base
+        # quantities are in the base's frame, so only gravity sees the orientation: it gets the identity, and
+        # gravity expressed in the base's centre-of-mass frame (each adapter has its own client)
+        self._pb_base = [*pc.tolist(), 0.0, 0.0, 0.0, 1.0]
+        self._g_local = Rc.T @ np.array([0.0, 0.0, -self.gravity_magnitude])
         skew = np.array([[0.0, -c[2], c[1]], [c[2], 0.0, -c[0]], [-c[1], c[0], 0.0]])
         T = np.zeros((6, 6))
         T[:3, 3:] = R_in.T  # w_c
@@ -348,6 +353,7 @@ class PyBulletEngine(Engine):
     # -- dynamics --------------------------------------------------------------------
     def _id(self, x, v, a) -> np.ndarray:
         if self.floating:  # cbkit's root layout in, PyBullet's floating-base layout through, cbkit's out
+            pybullet.setGravity(*map(float, self._g_local), physicsClientId=self.client)
             x = self._pb_base + list(x)
             v = np.concatenate([self._T @ v[:6], v[6:]])
             a = np.concatenate([self._T @ a[:6] + (self._o if np.any(self._vq) else 0.0), a[6:]])
