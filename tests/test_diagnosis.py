@@ -251,5 +251,5 @@ def test_the_zoo_finds_the_public_models_and_writes_its_table():
         "as loaded": {"agree": False, "pairs": {"pinocchio vs pybullet": "disagree: pybullet_inertia_from_shapes"},
                       "refused": {}}}}
     md = zoo_markdown(rows, 60.0, 2, 20)
-    assert "| normalised | 1 | 0 | 0 |" in md and "| as loaded | 0 | 1 | 0 |" in md
+    assert "| normalised | 1 | 0 | 0 |" in md and "| as loaded | 0 | 1 | 0 |" in md and "## What was investigated" in md
     assert "| erd: a/a.urdf | floating | agree |  | disagree | pybullet_inertia_from_shapes |" in md

@@ -90,23 +90,62 @@ def _reason(text: str) -> str:
     return text.strip()
 
 
-def _verdict(row: dict) -> tuple[str, list[str]]:
+def _causes(row: dict) -> list[str]:
+    return sorted({c.strip() for v in row.get("pairs", {}).values() if v.startswith("disagree")
+                   for c in v.split(":", 1)[1].split(",")})
+
+
+def _refusals(row: dict) -> list[str]:
     if "error" in row:
-        return "not loaded", [_reason(row["error"])]
-    if row["agree"]:
+        return [f"cbkit: {_reason(row['error'])}"]
+    return [f"{k}: {_reason(v)}" for k, v in row.get("refused", {}).items() if k != "cbkit"]
+
+
+def _verdict(row: dict) -> tuple[str, list[str]]:
+    """``agree``, ``disagree`` (the causes, then who could not load it) or ``not loaded``
+    (who, and why); a model some engine refused while the others agree is ``not loaded``."""
+    if "error" not in row and row["agree"]:
         return "agree", []
-    causes = sorted({c.strip() for v in row["pairs"].values() if v.startswith("disagree")
-                     for c in v.split(":", 1)[1].split(",")})
-    refused = [f"{k}: {_reason(v)}" for k, v in row["refused"].items() if k != "cbkit"]
+    causes, refused = _causes(row), _refusals(row)
     if causes:
-        return "disagree", causes + (["not loaded by " + "; ".join(refused)] if refused else [])
+        return "disagree", causes + [f"not loaded by {r}" for r in refused]
     return "not loaded", refused
+
+
+#: what was investigated on the way to this table (kept with the generator, so that the page
+#: it writes always carries it)
+NOTES = """## What was investigated
+
+* Found by this table and fixed in the adapters (each now has a test): PyBullet's
+  floating-base `calculateInverseDynamics` composes the base quaternion's roll, pitch,
+  yaw as Rx Ry Rz and loses the orientation near a pitch of 90 degrees (G1's g was off by
+  0.26 at the identity; the adapter passes the identity and rotates gravity); cbkit's own
+  PyBullet Jacobian and axis reader took `<transmission>` joint references for joints
+  (J off by 1.4 on SO-101 and Talos); Drake aborts the whole process on a joint whose
+  lower limit is above its upper one (a C++ assertion, which also broke the process pool:
+  the adapter removes those limits, and a killed worker's file is retried alone); Drake
+  refuses two transmissions with one actuator name (the xArm files; transmissions are
+  dropped when the joint dynamics are normalised).
+* `not_positive_definite`, `triangle_inequality`, `massless_with_inertia`: the files'
+  own inertias, which each engine replaces or refuses its own way (MuJoCo refuses an
+  inertia without positive eigenvalues: those models are "not loaded" by MuJoCo).
+* `mujoco_repair`: massless moving links (fingers, sensor frames) that MuJoCo refuses,
+  given the least it accepts; on a floating humanoid that moves MuJoCo's answers by more
+  than the tolerances.
+* `engine_failure`: non-finite qdd where M is singular (a massless leaf on a joint), named
+  with the massless link.
+* PyBullet cannot float a root of mass 0 (it makes such a base fixed): "not loaded" by
+  PyBullet with that reason; MuJoCo and Drake cannot float a root named `world`.
+* As loaded, no model agrees: PyBullet's inertia from collision shapes alone moves every
+  model with an inertia (and MuJoCo's limit forces, Drake's damping where the file has
+  them)."""
 
 
 def zoo_markdown(rows: dict, seconds: float, jobs: int, states: int) -> str:
     """The page: counts, then one row per model with both verdicts and their causes."""
     counts = {mode: Counter(_verdict(r[mode])[0] for r in rows.values()) for mode in ("normalised", "as loaded")}
-    by_cause = Counter(c for r in rows.values() for c in _verdict(r["normalised"])[1] if _verdict(r["normalised"])[0] == "disagree")
+    by_cause = Counter(c for r in rows.values() for c in _causes(r["normalised"]))
+    by_reason = Counter(x[:110] for r in rows.values() for x in _refusals(r["normalised"]))
     lines = ["# The public robot models through every engine", "",
              f"Every URDF of example-robot-data and pybullet_data with a movable joint: {len(rows)} models, whole (every "
              "link), floating where the model is a tree, through Pinocchio, MuJoCo, Drake and PyBullet (those "
@@ -118,6 +157,9 @@ def zoo_markdown(rows: dict, seconds: float, jobs: int, states: int) -> str:
         lines.append(f"| {mode} | {c['agree']} | {c['disagree']} | {c['not loaded']} |")
     lines += ["", "Causes of the normalised disagreements (models): "
               + (", ".join(f"`{k}` {v}" for k, v in by_cause.most_common()) or "none") + ".", "",
+              "Why an engine did not load a model (normalised; models): "
+              + ("; ".join(f"{k} ({v})" for k, v in by_reason.most_common()) or "none") + ".", "",
+              NOTES, "",
               "| model | mode | normalised | causes | as loaded | causes |", "|---|---|---|---|---|---|"]
     for path, r in sorted(rows.items(), key=lambda kv: _short(kv[0])):
         mode = "floating" if r["options"].get("floating") else "fixed"
