@@ -183,11 +183,18 @@ def pybullet_text(text: str, root_link: str, floating: bool = False) -> tuple[st
             added.append(link.get("name"))
         elif (_unrotated_root_inertial if link.get("name") == root_link and not floating else _principal_inertial)(inertial):
             rotated.append(link.get("name"))
-    for axis in root.iter("axis"):  # the unit axis URDF means (PyBullet normalises it too, printing a warning)
+    _unit_axes(root)
+    return etree.tostring(root, encoding="unicode"), added, rotated
+
+
+def _unit_axes(root) -> None:
+    """Every joint axis of unit length, the axis URDF means: PyBullet normalises it too,
+    but prints a warning on the process's stdout at every inverse dynamics call (so it is
+    done in the text as loaded, too: it changes nothing PyBullet computes)."""
+    for axis in root.iter("axis"):
         xyz = np.array([float(v) for v in axis.get("xyz", "1 0 0").split()])
         if np.linalg.norm(xyz) > 0 and abs(np.linalg.norm(xyz) - 1.0) > 0:
             axis.set("xyz", " ".join(repr(float(v)) for v in xyz / np.linalg.norm(xyz)))
-    return etree.tostring(root, encoding="unicode"), added, rotated
 
 
 def _disconnect(client: int) -> None:
@@ -217,7 +224,9 @@ class PyBulletEngine(Engine):
             raise EngineError(f"pybullet: {self.model.label}: cannot float the root link {self.model.root!r}: it has no "
                               "mass, and PyBullet makes a base of mass 0 a fixed base")
         if self.as_loaded:
-            text, added, rotated = self.model.text, [], []
+            tree = etree.fromstring(self.model.text.encode())
+            _unit_axes(tree)
+            text, added, rotated = etree.tostring(tree, encoding="unicode"), [], []
         else:
             text, added, rotated = pybullet_text(self.model.text, self.model.root, self.floating)
         flags = 0 if self.as_loaded else self.FLAGS
