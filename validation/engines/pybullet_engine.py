@@ -53,6 +53,30 @@ from lxml import etree
 
 
 @contextmanager
+def _c_quiet():
+    """Both C-level streams to /dev/null meanwhile: PyBullet prints its build banner (on
+    stderr from a script, stdout under some loaders) when imported and connected."""
+    import ctypes
+
+    libc = ctypes.CDLL(None)
+    sys.stdout.flush()
+    sys.stderr.flush()
+    libc.fflush(None)
+    saved = [os.dup(1), os.dup(2)]
+    null = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(null, 1)
+    os.dup2(null, 2)
+    try:
+        yield
+    finally:
+        libc.fflush(None)
+        os.dup2(saved[0], 1)
+        os.dup2(saved[1], 2)
+        for fd in saved + [null]:
+            os.close(fd)
+
+
+@contextmanager
 def _c_stdout(into: list | None = None):
     """PyBullet's C code prints to the process's standard output (its build banner at
     import, ``b3Warning`` lines while loading): send file descriptor 1 to a temporary
@@ -84,7 +108,7 @@ def _c_stdout(into: list | None = None):
                         into.append(chunk)
 
 
-with _c_stdout():
+with _c_quiet():
     import pybullet
 
 from . import Engine
@@ -230,7 +254,7 @@ class PyBulletEngine(Engine):
         else:
             text, added, rotated = pybullet_text(self.model.text, self.model.root, self.floating)
         flags = 0 if self.as_loaded else self.FLAGS
-        with _c_stdout():  # its build banner
+        with _c_quiet():  # its build banner
             self.client = pybullet.connect(pybullet.DIRECT)
         self._finalizer = weakref.finalize(self, _disconnect, self.client)
         c = self.client
