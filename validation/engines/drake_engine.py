@@ -14,6 +14,12 @@ inertia from ``<drake:rotor_inertia>`` (reflected as rotor_inertia * gear_ratio^
 M) is zeroed unless the user keeps the joint dynamics; damping is never applied
 (no force elements enter). A continuous plant ignores ``<mimic>`` (Drake couples
 joints only in discrete SAP plants): the mimic joint is its own joint here.
+
+Floating, the root is left unwelded and ``Finalize()`` gives it a
+``QuaternionFloatingJoint`` whose layout is Drake's own (positions
+``qw, qx, qy, qz, x, y, z``, velocities ``wx, wy, wz, vx, vy, vz``, both in the world
+frame; the adapter reads the order from ``GetPositionNames``/``GetVelocityNames``),
+mapped by :class:`~cbkit.validation.engines.layouts.BaseMap`.
 """
 
 from __future__ import annotations
@@ -28,7 +34,13 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import JacobianWrtVariable, MultibodyForces
 
 from . import Engine
+from .layouts import BaseMap, base_positions
 from cbkit.errors import EngineError
+
+#: the suffixes of Drake's QuaternionFloatingJoint coordinates, as GetPositionNames and
+#: GetVelocityNames end them, in the order base_positions("drake") and the map use
+_DRAKE_Q = ("qw", "qx", "qy", "qz", "x", "y", "z")
+_DRAKE_V = ("wx", "wy", "wz", "vx", "vy", "vz")
 
 __all__ = ["DrakeEngine", "ENGINE"]
 
@@ -57,17 +69,76 @@ def _drake_warnings():
         logger.propagate = propagate
 
 
+def _drake_text(text: str, keep_transmissions: bool = True) -> tuple[str, list[str], list[str], list[str]]:
+    """The URDF without its ``<mimic>`` elements, without the ``<transmission>`` elements
+    that name a joint the file does not have (Drake's parser refuses both: a mimic on a
+    fixed joint, a transmission of a missing joint), and without the position limits of a
+    joint whose lower limit is above its upper one (Drake aborts the process on them; no
+    compared quantity reads them); without ``keep_transmissions``, every
+    ``<transmission>`` goes (they only carry the rotor inertia the normalisation zeroes,
+    and Drake refuses two with one actuator name, as in the xArm files); returns the text
+    and the joints of each kind."""
+    from lxml import etree
+
+    root = etree.fromstring(text.encode())
+    inverted = []
+    for lim in root.iter("limit"):
+        try:
+            lo, hi = float(lim.get("lower", "0")), float(lim.get("upper", "0"))
+        except ValueError:
+            continue
+        if lo > hi:
+            inverted.append(lim.getparent().get("name"))
+            lim.attrib.pop("lower", None)
+            lim.attrib.pop("upper", None)
+    if "mimic" not in text and "transmission" not in text and not inverted:
+        return text, [], [], []
+    joints = {j.get("name") for j in root.iter("joint") if j.getparent() is root}
+    mimic = []
+    for el in list(root.iter("mimic")):
+        mimic.append(el.getparent().get("name"))
+        el.getparent().remove(el)
+    orphans = []
+    for tr in list(root.iter("transmission")):
+        j = tr.find("joint")
+        if j is not None and (j.get("name") not in joints or not keep_transmissions):
+            orphans.append(j.get("name"))
+            tr.getparent().remove(tr)
+    changed = mimic or orphans or inverted
+    return (etree.tostring(root, encoding="unicode") if changed else text), mimic, orphans, inverted
+
+
 class DrakeEngine(Engine):
     name = "drake"
 
     def _load(self) -> list[str]:
         plant = MultibodyPlant(0.0)
+        text, mimic, orphans, inverted = _drake_text(self.model.text, keep_transmissions=self.keep)
+        if inverted:
+            self.settings.append(f"position limits with lower > upper removed (Drake aborts the process on them; "
+                                 f"nothing compared reads them): {', '.join(inverted)}")
+        if mimic:
+            self.settings.append(f"<mimic> elements removed before parsing (a continuous plant ignores them, and Drake's "
+                                 f"parser refuses one on a fixed joint); the adapter couples them with G: {', '.join(mimic)}")
+        if orphans:
+            self.settings.append(("<transmission> elements removed (they carry only the rotor inertia normalised away; "
+                                  "Drake's parser refuses duplicate actuator names and missing joints): " if not self.keep
+                                  else "<transmission> elements of joints the file does not have removed (Drake's parser "
+                                  "refuses them; they carry no body): ") + ", ".join(orphans))
         with _drake_warnings() as warnings:
-            Parser(plant).AddModelsFromString(self.model.text, "urdf")
+            Parser(plant).AddModelsFromString(text, "urdf")
         self.warnings = tuple(w.split("warning: ", 1)[-1] for w in warnings)
         self.settings += [f"Drake warned: {w}" for w in self.warnings]
         if self.model.root == "world":
+            if self.floating:
+                raise EngineError(f"drake: {self.model.label}: the root link is named 'world', which Drake's parser makes "
+                                  "its world body; it cannot float")
             self.settings.append("the root link is named 'world': Drake's parser makes it the world body (fixed)")
+        elif self.floating:
+            self.settings.append(f"root link {self.model.root!r} left unwelded: Finalize() adds its floating joint")
+        elif self.as_loaded:
+            self.settings.append(f"as loaded: root link {self.model.root!r} not welded, so Drake floats it; held at the "
+                                 "world's origin at rest for the compared states, free in forward dynamics (zero wrench on it)")
         else:
             plant.WeldFrames(plant.world_frame(), plant.GetFrameByName(self.model.root))
             self.settings.append(f"root link {self.model.root!r} welded to the world")
@@ -82,9 +153,28 @@ class DrakeEngine(Engine):
         plant.Finalize()
         self.plant, self.ctx = plant, plant.CreateDefaultContext()
         names, qadr, vadr = [], [], []
+        self._free = None
+        self._hidden = None  # as loaded: Drake's own floating root under a fixed-base state
+        if self.floating or (self.as_loaded and self.model.root != "world"):
+            body = plant.GetBodyByName(self.model.root)
+            if not body.is_floating_base_body():
+                raise EngineError(f"drake: {self.model.label}: Drake did not float the root {self.model.root!r}")
+            q0, v0 = body.floating_positions_start(), body.floating_velocities_start_in_v()
+            qn = [n.rsplit("_", 1)[-1] for n in plant.GetPositionNames(add_model_instance_prefix=False)[q0:q0 + 7]]
+            vn = [n.rsplit("_", 1)[-1] for n in plant.GetVelocityNames(add_model_instance_prefix=False)[v0:v0 + 6]]
+            if tuple(qn) != _DRAKE_Q or tuple(vn) != _DRAKE_V:
+                raise EngineError(f"drake: {self.model.label}: the floating joint's coordinates are {qn} and {vn}, "
+                                  f"not the layout this adapter maps ({_DRAKE_Q}, {_DRAKE_V})")
+            if self.floating:
+                self._free = (q0, v0)
+            else:
+                self._hidden = (q0, v0)
+        skip = self._free or self._hidden
         for idx in plant.GetJointIndices():
             j = plant.get_joint(idx)
             if j.num_velocities() == 0:
+                continue
+            if skip is not None and j.position_start() == skip[0] and j.num_velocities() == 6:
                 continue
             if j.num_velocities() != 1:
                 raise EngineError(f"drake: {self.model.label}: joint {j.name()!r} has {j.num_velocities()} velocities")
@@ -92,6 +182,8 @@ class DrakeEngine(Engine):
             qadr.append(j.position_start())
             vadr.append(j.velocity_start())
         self._qadr, self._vadr = np.array(qadr, int), np.array(vadr, int)
+        self._vsel = self._vadr if self._free is None else np.concatenate([self._free[1] + np.arange(6), self._vadr])
+        self._map = None
         self._forces = MultibodyForces(plant)
         self._bodies = {}
         return names
@@ -101,9 +193,15 @@ class DrakeEngine(Engine):
 
     def _set(self, x, v) -> None:
         q = np.zeros(self.plant.num_positions())
-        q[self._qadr] = x
         w = np.zeros(self.plant.num_velocities())
-        w[self._vadr] = v
+        if self._free is not None:
+            self._map = BaseMap("drake", x[:7], v[:6])
+            q[self._free[0]:self._free[0] + 7] = base_positions("drake", x[:7])
+            x, v = x[7:], self._map.velocity(v)
+        elif self._hidden is not None:
+            q[self._hidden[0]] = 1.0  # qw: the identity, at the origin, at rest
+        q[self._qadr] = x
+        w[self._vsel] = v
         self.plant.SetPositions(self.ctx, q)
         self.plant.SetVelocities(self.ctx, w)
 
@@ -121,18 +219,50 @@ class DrakeEngine(Engine):
 
     def _inverse_dynamics(self, a) -> np.ndarray:
         vdot = np.zeros(self.plant.num_velocities())
-        vdot[self._vadr] = a
+        vdot[self._vsel] = a if self._map is None else self._map.acceleration(a)
         forces, tau_g = self._applied()
-        return (self.plant.CalcInverseDynamics(self.ctx, vdot, forces) - tau_g)[self._vadr]
+        tau = (self.plant.CalcInverseDynamics(self.ctx, vdot, forces) - tau_g)[self._vsel]
+        return tau if self._map is None else self._map.force(tau)
+
+    def _engine_M(self) -> np.ndarray:
+        return self.plant.CalcMassMatrix(self.ctx)[np.ix_(self._vsel, self._vsel)]
 
     def _mass_matrix(self) -> np.ndarray:
-        return self.plant.CalcMassMatrix(self.ctx)[np.ix_(self._vadr, self._vadr)]
+        M = self._engine_M()
+        return M if self._map is None else self._map.matrix(M)
 
     def _bias(self) -> np.ndarray:
-        return (self.plant.CalcBiasTerm(self.ctx) - self.plant.CalcGravityGeneralizedForces(self.ctx))[self._vadr]
+        b = (self.plant.CalcBiasTerm(self.ctx) - self.plant.CalcGravityGeneralizedForces(self.ctx))[self._vsel]
+        return b if self._map is None else self._map.bias(b, self._engine_M())
 
     def _gravity(self) -> np.ndarray:
-        return -self.plant.CalcGravityGeneralizedForces(self.ctx)[self._vadr]
+        g = -self.plant.CalcGravityGeneralizedForces(self.ctx)[self._vsel]
+        return g if self._map is None else self._map.force(g)
+
+    def forward_dynamics(self, q, qd, tau) -> np.ndarray:
+        """As loaded (a hidden floating root): Drake's accelerations with its root free
+        under zero wrench: the coupled system over the root's six velocities and the
+        coordinates, ``[M_bb, M_bj G; G^T M_jb, G^T M_jj G] [a_b; qdd] = [-b_b; tau - G^T b_j]``;
+        otherwise the protocol's."""
+        if self._hidden is None:
+            return super().forward_dynamics(q, qd, tau)
+        batch, (Q, V, T) = self._states(q, qd, tau)
+        out = np.empty(V.shape)
+        root = self._hidden[1] + np.arange(6)
+        rows = np.concatenate([root, self._vadr])
+        G = np.zeros((6 + self.G.shape[0], 6 + self.G.shape[1]))
+        G[:6, :6], G[6:, 6:] = np.eye(6), self.G
+        for s in range(len(Q)):
+            self._set(self._x(Q[s]), self.G @ V[s])
+            forces, tau_g = self._applied()
+            bias = (self.plant.CalcInverseDynamics(self.ctx, np.zeros(self.plant.num_velocities()), forces) - tau_g)[rows]
+            M = self.plant.CalcMassMatrix(self.ctx)[np.ix_(rows, rows)]
+            rhs = np.concatenate([np.zeros(6), T[s]]) - G.T @ bias
+            try:
+                out[s] = np.linalg.solve(G.T @ M @ G, rhs)[6:]
+            except np.linalg.LinAlgError:  # singular: no qdd
+                out[s] = np.nan
+        return out.reshape(batch + (self.nv,))
 
     def _body_frame(self, link: str):
         self._frame(link)
@@ -142,13 +272,19 @@ class DrakeEngine(Engine):
         w = self.plant.world_frame()
         J = self.plant.CalcJacobianSpatialVelocity(self.ctx, JacobianWrtVariable.kV, self._body_frame(link),
                                                    np.zeros(3), w, w)
-        return np.concatenate([J[3:], J[:3]])[:, self._vadr]  # Drake: angular rows first
+        J = np.concatenate([J[3:], J[:3]])[:, self._vsel]  # Drake: angular rows first
+        return J if self._map is None else self._map.jacobian(J)
 
     def _jacobian_dot_qd(self, link: str) -> np.ndarray:
         w = self.plant.world_frame()
         a = self.plant.CalcBiasSpatialAcceleration(self.ctx, JacobianWrtVariable.kV, self._body_frame(link),
                                                    np.zeros(3), w, w)
-        return np.concatenate([a.translational(), a.rotational()])
+        out = np.concatenate([a.translational(), a.rotational()])
+        if self._map is not None:  # at a = 0 the floating joint's vdot is the map's offset
+            J = self.plant.CalcJacobianSpatialVelocity(self.ctx, JacobianWrtVariable.kV, self._body_frame(link),
+                                                       np.zeros(3), w, w)
+            out = out + np.concatenate([J[3:], J[:3]])[:, self._vsel[:6]] @ self._map.o
+        return out
 
 
 ENGINE = DrakeEngine
