@@ -205,8 +205,11 @@ def _cmd_compare(args) -> int:
     engines = parse_engines(args.engines) if args.engines else None  # None: every installed one, the rest named
     if len(args.urdf) > 1 or Path(args.urdf[0]).is_dir():
         return _compare_many(args, engines)
+    if args.floating and args.tip:
+        raise InputError("--floating takes the whole tree; give no --tip")
     result = compare_urdf(args.urdf[0], args.base, args.tip, engines, states=args.states, seed=args.seed,
-                          gravity=args.gravity, keep_joint_dynamics=args.keep_joint_dynamics, as_loaded=args.as_loaded)
+                          gravity=args.gravity, keep_joint_dynamics=args.keep_joint_dynamics, as_loaded=args.as_loaded,
+                          whole=args.tip is None, floating=args.floating)
     text = comparison_markdown(result)
     sys.stdout.write(text)
     if args.report:
@@ -224,7 +227,8 @@ def _compare_many(args, engines) -> int:
         raise InputError(f"--jobs must be at least 1, got {args.jobs}")
     rows = compare_many(urdf_sources(args.urdf), jobs=args.jobs, progress=not args.no_progress, base_link=args.base,
                         tip_link=args.tip, engines=engines, states=args.states, seed=args.seed, gravity=args.gravity,
-                        keep_joint_dynamics=args.keep_joint_dynamics, as_loaded=args.as_loaded)
+                        keep_joint_dynamics=args.keep_joint_dynamics, as_loaded=args.as_loaded,
+                        whole=args.tip is None, floating=args.floating)
     sys.stdout.write(many_markdown(rows))
     if args.report:
         for path in write_many(rows, Path(args.report)):
@@ -600,6 +604,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("urdf", metavar="URDF", nargs="+", help="URDF file, or several files or folders (searched for *.urdf): "
                                                          "one summary table")
     _add_chain_args(p)
+    p.add_argument("--floating", action="store_true", help="free the root link (every engine's floating base, mapped "
+                                                           "to cbkit's layout); the whole tree")
     p.add_argument("--engines", metavar="LIST", help="engines, comma-separated (default: every installed one of pinocchio,mujoco,drake,pybullet)")
     p.add_argument("--jobs", type=int, default=1, help="files compared at once, in a process pool (default 1)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar (many files)")

@@ -431,7 +431,7 @@ def inverse_dynamics(
     if robot.coupled:  # the tree's coordinates, then tau projected: tau = G^T tau_x
         d = inverse_dynamics(*tree_state(robot, q, qd, qdd), method=method, formulation=formulation, gravity=gravity,
                              payload=payload, backend=backend, external=external)
-        return Dynamics(tau=d.tau @ robot.coupling[0], forces=d.forces, moments=d.moments)
+        return Dynamics(tau=d.tau @ robot.velocity_coupling, forces=d.forces, moments=d.moments)
     if method == "recursive" and formulation == "exact" and not external:
         return _recursive_exact(robot, q, qd, qdd, gravity, payload, backend, True)
     _check_choice("method", method, _METHODS)
@@ -515,7 +515,7 @@ def rnea(robot: Robot, q, qd, qdd, *, gravity: float | None = None, payload: flo
         return inverse_dynamics(robot, q, qd, qdd, gravity=gravity, payload=payload, backend=backend,
                                 external=external).tau
     if robot.coupled:
-        return rnea(*tree_state(robot, q, qd, qdd), gravity=gravity, payload=payload, backend=backend) @ robot.coupling[0]
+        return rnea(*tree_state(robot, q, qd, qdd), gravity=gravity, payload=payload, backend=backend) @ robot.velocity_coupling
     return _recursive_exact(robot, q, qd, qdd, gravity, payload, backend, False)
 
 

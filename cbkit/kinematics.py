@@ -433,7 +433,7 @@ def jacobian(robot: Robot, q, *, frame=None, reference: str = "local_world_align
         raise InputError(f"unknown reference {reference!r}; choose one of {', '.join(_REFERENCES)}")
     if robot.coupled:
         tree, x, _, _ = tree_state(robot, q)
-        return jacobian(tree, x, frame=frame, reference=reference, backend=backend) @ robot.coupling[0]
+        return jacobian(tree, x, frame=frame, reference=reference, backend=backend) @ robot.velocity_coupling
     q, _, _ = joint_state(robot, q)
     cb, link, pose = resolve_frame(robot, frame)
     dof, batch = robot.dof, q.shape[:-1]

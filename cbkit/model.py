@@ -640,28 +640,40 @@ class Robot:
         """True when some joint mimics another (``q`` is shorter than the tree coordinates)."""
         return any(j.mimic is not None for j in self.joints)
 
-    @cached_property
-    def coupling(self) -> tuple[np.ndarray, np.ndarray]:
-        """``(G, b)``: the tree coordinates are ``x = G q + b``, shapes (nx, dof) and (nx,)
-        (read-only). Rates and accelerations map by G alone; generalized forces and the
-        mass matrix project by it: ``tau = G^T tau_x``, ``M = G^T M_x G``."""
-        if self.floating and self.coupled:
-            raise ModelError("a floating robot with mimic joints is not supported yet", [("mimic", "with a free root")])
-        G, b = np.zeros((self.nx, self.dof)), np.zeros(self.nx)
+    def _coupling_matrix(self, velocities: bool) -> tuple[np.ndarray, np.ndarray]:
+        width = (lambda t: t.nvel) if velocities else (lambda t: t.nvars)
+        offsets = self.velocity_offsets if velocities else self.offsets
+        rows = sum(width(j.type) for j in self.joints)
+        cols = sum(width(j.type) for j in self.joints if j.mimic is None)
+        G, b = np.zeros((rows, cols)), np.zeros(rows)
         col, free_col = 0, {}
         for i, j in enumerate(self.joints):
             if j.mimic is None:
-                for k in range(j.type.nvars):
-                    G[self.offsets[i] + k, col] = 1.0
+                for k in range(width(j.type)):
+                    G[offsets[i] + k, col] = 1.0
                     free_col[(i, k)] = col
                     col += 1
         for i, j in enumerate(self.joints):
             if j.mimic is not None:
-                G[self.offsets[i], free_col[(j.mimic.leader, 0)]] = j.mimic.multiplier
-                b[self.offsets[i]] = j.mimic.offset
+                G[offsets[i], free_col[(j.mimic.leader, 0)]] = j.mimic.multiplier
+                b[offsets[i]] = 0.0 if velocities else j.mimic.offset
         G.setflags(write=False)
         b.setflags(write=False)
         return G, b
+
+    @cached_property
+    def coupling(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(G, b)``: the tree coordinates are ``x = G q + b``, shapes (nx, nq) and (nx,)
+        (read-only); the identity on a floating root's seven."""
+        return self._coupling_matrix(velocities=False)
+
+    @cached_property
+    def velocity_coupling(self) -> np.ndarray:
+        """``G_v``: the tree's rates are ``xd = G_v qd`` (and accelerations alike), shape
+        (nx_v, nv) (read-only); generalized forces, the mass matrix and Jacobians project by
+        it: ``tau = G_v^T tau_x``, ``M = G_v^T M_x G_v``, ``J = J_x G_v``. It is ``coupling``'s
+        G but on a floating base (six rates for seven positions)."""
+        return self._coupling_matrix(velocities=True)[0]
 
     @cached_property
     def uncoupled(self) -> "Robot":

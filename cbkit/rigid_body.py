@@ -61,7 +61,7 @@ def mass_matrix(robot: Robot, q, *, payload: float | None = None, backend: str =
         Symmetric positive definite (for a robot whose links have mass) [kg m^2, kg m, kg].
     """
     if robot.coupled:  # M = G^T M_x G
-        G = robot.coupling[0]
+        G = robot.velocity_coupling
         tree, x, _, _ = tree_state(robot, q)
         return G.T @ mass_matrix(tree, x, payload=payload, backend=backend) @ G
     q, _, _ = joint_state(robot, q)

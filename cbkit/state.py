@@ -146,4 +146,5 @@ def tree_state(robot: Robot, q, qd=None, qdd=None) -> tuple[Robot, np.ndarray, n
     """
     q, qd, qdd = joint_state(robot, q, qd, qdd)
     G, b = robot.coupling
-    return robot.uncoupled, q @ G.T + b, qd @ G.T, qdd @ G.T
+    Gv = robot.velocity_coupling
+    return robot.uncoupled, q @ G.T + b, qd @ Gv.T, qdd @ Gv.T

@@ -62,7 +62,7 @@ def _columns(robot: Robot, q, backend: str, quantity) -> np.ndarray:
     column added to its leader's by G."""
     if robot.coupled:
         tree, x, _, _ = tree_state(robot, q)
-        G = robot.coupling[0]
+        G = robot.velocity_coupling
     else:
         tree, (x, _, _), G = robot, joint_state(robot, q), None
     batch, nv = x.shape[:-1], tree.nv

@@ -25,6 +25,8 @@ import numpy as np
 import warnings
 
 from cbkit.dynamics import inverse_dynamics
+from cbkit.kinematics import frame_pose, jacobian, jacobian_dot_qd
+from cbkit.rigid_body import bias_forces, forward_dynamics, gravity_torques, mass_matrix
 from cbkit.errors import CBKitError, CBKitWarning
 
 from .engines import ENGINE_NAMES, EngineInfo, UrdfModel, available_engines, load_engine, read_urdf
@@ -426,6 +428,32 @@ def _joint_axis(model: UrdfModel, name: str) -> np.ndarray | None:
     return None
 
 
+def _cbkit_tree_values(robot, model: UrdfModel, links, q, qd, qdd, floating: bool) -> dict[str, np.ndarray]:
+    """cbkit's answers on a whole tree, in the engines' coordinates: the model's order of
+    the joints (``model.coordinates``, after the root's 7 and 6 when floating) mapped to
+    C-B's by name; every link's frame by its URDF name; the Jacobians of the last link;
+    forward dynamics under cbkit's own tau (the first party's, as every party is given)."""
+    k0, v0 = (7, 6) if floating else (0, 0)
+    order = [model.coordinates.index(name) for name in robot.variable_names[k0:]]  # C-B's i-th in the model's
+    pq = list(range(k0)) + [k0 + i for i in order]
+    pv = list(range(v0)) + [v0 + i for i in order]
+    back = np.argsort(pv)  # C-B's velocity index of each of the model's
+    Q, QD, QDD = q[:, pq], qd[:, pv], qdd[:, pv]
+    mine = lambda x: x[..., back]  # noqa: E731  (a C-B velocity vector in the model's order)
+    tau = inverse_dynamics(robot, Q, QD, QDD).tau
+    J = jacobian(robot, Q, frame=links[-1])
+    return {
+        "frames": np.stack([frame_pose(robot, Q, name) for name in links], axis=1),
+        "tau": mine(tau),
+        "mass_matrix": mass_matrix(robot, Q)[:, back][:, :, back],
+        "gravity": mine(gravity_torques(robot, Q)),
+        "bias": mine(bias_forces(robot, Q, QD)),
+        "jacobian": J[..., back],
+        "jacobian_dot_qd": jacobian_dot_qd(robot, Q, QD, frame=links[-1]),
+        "forward_dynamics": mine(forward_dynamics(robot, Q, QD, tau)),
+    }
+
+
 def compare_urdf(
     source,
     base_link: str | None = None,
@@ -485,16 +513,16 @@ def compare_urdf(
     findings = diagnose(model, q, keep_joint_dynamics, floating=floating, parties=("cbkit",) + tuple(engines))
     links = list(model.chain_links) if (whole or floating) else [model.tip]
     robot = None
-    if whole or floating:
-        refused["cbkit"] = "cbkit: whole-tree and floating comparisons take the engines only in this version"
-    else:
-        try:
-            with warnings.catch_warnings():  # what the importer warns of, the diagnosis reports
-                warnings.simplefilter("ignore", CBKitWarning)
+    try:
+        with warnings.catch_warnings():  # what the importer warns of, the diagnosis reports
+            warnings.simplefilter("ignore", CBKitWarning)
+            if whole or floating:  # the whole tree in C-B, its joints by name
+                robot = from_urdf(model.text, model.base, gravity=gravity, floating=floating)
+            else:
                 robot = from_urdf(model.text, model.base, model.tip, gravity=gravity)
-        except CBKitError as exc:
-            refused["cbkit"] = exc.one_line()
-            findings.append(Finding("cbkit_import", model.label, f"C-B cannot import it: {exc.one_line()}"))
+    except CBKitError as exc:
+        refused["cbkit"] = exc.one_line()
+        findings.append(Finding("cbkit_import", model.label, f"C-B cannot import it: {exc.one_line()}"))
     loaded = {}
     for name in engines:
         try:
@@ -504,7 +532,10 @@ def compare_urdf(
     findings += engine_findings(model, loaded)
     # forward dynamics of every party under one set of forces: the first party's tau
     tau = None
-    if robot is not None:
+    if robot is not None and (whole or floating):
+        values["cbkit"] = _cbkit_tree_values(robot, model, links, q, qd, qdd, floating)
+        tau = values["cbkit"]["tau"]
+    elif robot is not None:
         tau = inverse_dynamics(robot, q, qd, qdd).tau
         values["cbkit"] = cbkit_values(robot, q, qd, qdd, tau, frames=[-1])
     for name, engine in loaded.items():
