@@ -497,6 +497,8 @@ def derivative_sums(robot: Robot, q, qd=None, qdd=None) -> tuple[np.ndarray, np.
     H, Hd, Hdd : ndarray, shape (..., n+1, 4, 4)
         Frames 1..n+1 and their first and second time derivatives.
     """
+    if robot.coupled:
+        return derivative_sums(*tree_state(robot, q, qd, qdd))
     q, qd, qdd = joint_state(robot, q, qd, qdd)
     if robot.floating:
         raise InputError(f"{robot.name}: the literal sums of eq. 2.21 and 2.30 are an oracle for C-B chains and "

@@ -106,13 +106,17 @@ class Sweep(Result):
 def resolve_variable(robot: Robot, variable: str | int | None) -> str:
     """A variable name from a name, a 1-based index in ``q``, or the file's [sweep]."""
     names = robot.variable_names
+    first = 7 if robot.floating else 0  # a floating base's seven coordinates are not swept
     if variable is None:
-        return robot.settings.get("sweep", {}).get("variable", names[0])
+        return robot.settings.get("sweep", {}).get("variable", names[first])
     text = str(variable)
-    if text in names:
+    if text in names[first:]:
         return text
-    if text.isdigit() and 1 <= int(text) <= len(names):
+    if text.isdigit() and first + 1 <= int(text) <= len(names):
         return names[int(text) - 1]
+    if text in names:
+        raise InputError(f"{robot.name}: {text!r} is a coordinate of the floating base, which a sweep does not move; "
+                         f"choose a joint: {', '.join(names[first:])}")
     raise InputError(f"{robot.name}: no joint variable {text!r}; choose one of {', '.join(names)} or 1..{len(names)}")
 
 
@@ -152,8 +156,13 @@ def sweep_states(robot: Robot, variable: str | int | None = None, steps: int | N
     lo, hi = robot.limits[k]
     q = np.tile(sweep_pose(robot), (steps, 1))
     q[:, k] = np.linspace(lo, hi, steps)
-    qd, qdd, _ = reading_rates(robot, k, reading, rates, accelerations)
+    qd, qdd, _ = reading_rates(robot, _velocity_index(robot, k), reading, rates, accelerations)
     return name, k, q, np.tile(qd, (steps, 1)), np.tile(qdd, (steps, 1))
+
+
+def _velocity_index(robot: Robot, k: int) -> int:
+    """The entry of qd of variable k of q (one less past a floating base's quaternion)."""
+    return k - 1 if robot.floating else k
 
 
 def dynamic_sweep(
@@ -170,7 +179,7 @@ def dynamic_sweep(
     """Joint wrenches along a sweep of one variable (see the module docstring and
     :func:`sweep_states`; ``reading`` is "unity" or "moving")."""
     name, k, q, qd, qdd = sweep_states(robot, variable, steps, rates, accelerations, reading=reading)
-    used = reading_rates(robot, k, reading, rates, accelerations)[2]
+    used = reading_rates(robot, _velocity_index(robot, k), reading, rates, accelerations)[2]
     d = inverse_dynamics(robot, q, qd, qdd, method=method, formulation=formulation)
     return Sweep(robot, name, k, q, qd, qdd, d, reading=used)
 

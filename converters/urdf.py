@@ -13,7 +13,9 @@ name when it has one, the joint names the variables' names)
 * F (fixed C-B link): fixed joint ``fixed<i>``, child ``link<i>``.
 
 The joint's origin is what the parent link's T adds after that joint's own motion (the
-tree's parent, i-1 in a chain; identity for a joint on the base). A mimic joint carries
+tree's parent, i-1 in a chain; identity for a joint on the base). C-B frame 1 is a fixed
+link ``cb_frame1`` on the base (none when the root floats), and frame i+1, link i's tip,
+``cb_frame<i+1>``. A mimic joint carries
 its ``<mimic>``; a link whose named frame is its URDF frame (an import) is written in that
 frame, so a URDF read into C-B and written back keeps its link frames. Every C-B frame
 k = 1..n+1 is a fixed link ``cb_frame<k>``, and the payload a fixed link ``payload`` at
@@ -139,13 +141,14 @@ def _build(robot: Robot) -> yourdfpy.Robot:
 
     attach: list[tuple[str, np.ndarray]] = []  # each link's tip: (URDF link, its frame -> the tip frame)
     offsets = [_link_frame_offset(robot, i) for i in range(robot.n)]
+    if not robot.floating:  # C-B frame 1, the base (a floating robot's world has no URDF link)
+        links.append(yourdfpy.Link(name=frame_link_name(1)))
+        fixed(frame_link_name(1), base_name, np.eye(4))
     for i, (joint, link) in enumerate(zip(robot.joints, robot.links), start=1):
         k = robot.offsets[i - 1]
         p = robot.parents[i - 1]
         parent, origin = (base_name, np.eye(4)) if p < 0 else attach[p]
         if joint.type is not JointType.X:
-            links.append(yourdfpy.Link(name=frame_link_name(i)))
-            fixed(frame_link_name(i), parent, origin)
             siblings = robot.children[p] if p >= 0 else [c for c, pp in enumerate(robot.parents) if pp < 0]
             if len(siblings) > 1:
                 # where the tree branches, each child through a fixed joint whose name sorts as cbkit
@@ -171,6 +174,8 @@ def _build(robot: Robot) -> yourdfpy.Robot:
         if joint.type is JointType.X:  # the floating root: the URDF's root link, loaded free by the engines
             links.append(body)
             attach.append((body.name, Oi @ after_motion(joint)))
+            links.append(yourdfpy.Link(name=frame_link_name(2)))
+            fixed(frame_link_name(2), *attach[-1])
             continue
         lim = joint.variable_limits
         mimic = None
@@ -208,6 +213,8 @@ def _build(robot: Robot) -> yourdfpy.Robot:
             )
             tip = (tipl, after_motion(joint))
         attach.append(tip)
+        links.append(yourdfpy.Link(name=frame_link_name(i + 1)))  # C-B frame i+1: link i's tip
+        fixed(frame_link_name(i + 1), *tip)
     for f in robot.frames:  # named frames other than the links' own
         if f.link >= 0 and f.name == robot.link_names[f.link]:
             continue
@@ -222,9 +229,6 @@ def _build(robot: Robot) -> yourdfpy.Robot:
         fixed(f.name, host, pose)
         taken.add(f.name)
     parent, origin = attach[-1]
-    ee = frame_link_name(robot.n + 1)
-    links.append(yourdfpy.Link(name=ee))
-    fixed(ee, parent, origin)
     payload_inertial = None
     if robot.payload > 0:
         payload_inertial = yourdfpy.Inertial(origin=np.eye(4), mass=float(robot.payload), inertia=np.zeros((3, 3)))

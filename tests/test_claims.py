@@ -85,8 +85,8 @@ def test_figures_of_one_robot_hold_the_sweep_data(tmp_path, drawn_figures):
     render.add("fig3_10a_force_x.png")
     r = cli(["figures", "ibm_7576_scara", "--out", tmp_path, "--resolution", "5", "--revolutions", "3", "--no-progress"])
     assert r.returncode == 0, r.stderr
-    m = re.search(r"wrote (\d+) files .* thesis figures (\S+)-(\S+) \((\d+) figures and panels\)", r.stdout)
-    assert m and (m.group(2), m.group(3)) == ("2.26a", "3.11d")
+    m = re.search(r"wrote (\d+) files in .*: (\d+) thesis figures and panels \((\S+)-(\S+)\)", r.stdout)
+    assert m and (m.group(3), m.group(4)) == ("2.26a", "3.11d")
     html = [p.name for p in tmp_path.iterdir() if p.suffix == ".html"]
     assert int(m.group(1)) == len(saved_figures) + len(html)
     assert {f"fig3_1{n}{p}_{kind}_{c}.{ext}" for n, kind in ((0, "force"), (1, "moment"))

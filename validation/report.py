@@ -140,7 +140,7 @@ def _summary(reports: list[RobotReport], env: dict, states: int, seed: int, prob
                 "passed": rep.passed,
                 "checks": [r.as_dict() for r in rep.results],
                 "engines": [{"name": e.name, "version": e.version, "settings": list(e.settings)} for e in rep.engines],
-                "thesis_formulation": {
+                "thesis_formulation": None if rep.gap is None else {
                     "sweep": rep.gap.variable,
                     "force_abs": rep.gap.force_abs.tolist(),
                     "force_rel": rep.gap.force_rel.tolist(),
@@ -310,6 +310,9 @@ def write_report(reports: list[RobotReport], out: Path, states: int, seed: int, 
                f"![{rep.robot.name} at its reference pose]({figures[rep.key][2].name})", ""]
     md += ["## Thesis formulation against exact dynamics", "", _GAP_INTRO, ""]
     for rep in reports:
+        if rep.gap is None:
+            md += [f"### {rep.robot.name}", "", "A floating base: the thesis formulation describes robots on a fixed base.", ""]
+            continue
         md += [f"### {rep.robot.name} (sweep of {rep.gap.variable})", "", _md_table(_GAP_HEADER, _gap_rows(rep)), ""]
     md += ["## How each engine was told to read the URDF", ""] + [
         f"- **{rep.robot.name}**, {e.name} {e.version}: " + "; ".join(e.settings) for rep in reports for e in rep.engines] + [""]
@@ -372,6 +375,10 @@ def write_report(reports: list[RobotReport], out: Path, states: int, seed: int, 
         parts.append("</details>")
     parts.append(f"<h2>Thesis formulation against exact dynamics</h2><p>{html.escape(_GAP_INTRO)}</p>")
     for rep in reports:
+        if rep.gap is None:
+            parts.append(f"<h3>{html.escape(rep.robot.name)}</h3><p>A floating base: the thesis formulation describes "
+                         "robots on a fixed base.</p>")
+            continue
         parts.append(f"<h3>{html.escape(rep.robot.name)} (sweep of {html.escape(rep.gap.variable)})</h3>")
         parts.append(table(_GAP_HEADER, _gap_rows(rep)))
     parts.append("<h2>Tolerances</h2>" + table(["quantity", "tolerance", "reason"], [[k, f"{v[0]:.0e}", v[1]] for k, v in TOLERANCES.items()]))

@@ -14,14 +14,18 @@ from cbkit.robotfile import load_robot
 from cbkit.sweep import sweep_states
 
 from .engines import ENGINE_NAMES
-from .pinocchio_ref import PinocchioReference
+
 from .results import RobotReport, ThesisGap
-from .suite import CheckResult, robot_engines, run_checks
+from .suite import CheckResult, pinocchio_reference, robot_engines, run_checks
 
 __all__ = ["RobotReport", "ThesisGap", "validate_robot", "run_validation"]
 
 
-def _gap(robot: Robot, q, qd, qdd, variable: str) -> ThesisGap:
+def _gap(robot: Robot, q, qd, qdd, variable: str) -> ThesisGap | None:
+    """The thesis formulation's gap to the exact one along the sweep; None for a floating
+    robot, which the thesis formulation does not describe."""
+    if robot.floating:
+        return None
     exact = inverse_dynamics(robot, q, qd, qdd, formulation="exact")
     thesis = inverse_dynamics(robot, q, qd, qdd, formulation="thesis")
 
@@ -45,7 +49,8 @@ def validate_robot(key: str, robot: Robot, states: int, seed: int, progress=None
     results = (extra or []) + run_checks(robot, states, seed, progress, loaded)
     variable, k, q, qd, qdd = sweep_states(robot)
     tau = inverse_dynamics(robot, q, qd, qdd).tau
-    tau_pin = PinocchioReference(robot).rnea(q, qd, qdd) if "pinocchio" in loaded else None
+    ref = pinocchio_reference(robot, loaded)
+    tau_pin = ref.rnea(q, qd, qdd) if ref is not None else None
     return RobotReport(key, robot, results, variable, q[:, k], tau, tau_pin, _gap(robot, q, qd, qdd, variable),
                        tuple(e.describe() for e in loaded.values()))
 

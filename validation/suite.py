@@ -15,15 +15,17 @@ from dataclasses import dataclass, field, fields
 import numpy as np
 
 from cbkit.backend import compiled_available
-from cbkit.dynamics import inverse_dynamics
-from cbkit.kinematics import derivative_sums, forward_kinematics
 from cbkit.converters.urdf import frame_link_name, from_urdf, to_urdf
+from cbkit.dynamics import inverse_dynamics, rnea
+from cbkit.errors import EngineError
+from cbkit.kinematics import derivative_sums, forward_kinematics, frame_pose, jacobian, jacobian_dot_qd
 from cbkit.model import JointType, Robot
-from cbkit.kinematics import jacobian, jacobian_dot_qd
+from cbkit.randomize import random_states
 from cbkit.rigid_body import bias_forces, forward_dynamics, gravity_torques, mass_matrix
 from cbkit.sweep import sweep_states
 
 from .engines import ENGINE_NAMES
+
 from .pinocchio_ref import PinocchioReference, reference_dynamics
 from .tolerances import tolerance
 
@@ -124,21 +126,14 @@ def scenarios(robot: Robot, states: int = 1000, seed: int = 0) -> list[Scenario]
       (clipped into the limits: the chain stretched out as the parameters draw it),
       each with unit rates and accelerations, and the reference pose at rest.
     """
-    rng = np.random.default_rng(seed)
     lim = robot.limits
-    dof = robot.dof
     variable, _, q, qd, qdd = sweep_states(robot)
     out = [Scenario(f"sweep {variable}", q, qd, qdd)]
-    out.append(
-        Scenario(
-            "random",
-            rng.uniform(lim[:, 0], lim[:, 1], (states, dof)),
-            rng.uniform(-2, 2, (states, dof)),
-            rng.uniform(-2, 2, (states, dof)),
-        )
-    )
+    out.append(Scenario("random", *random_states(robot, states, seed)))
     edges_q = np.stack([lim[:, 0], lim[:, 1], np.clip(0.0, lim[:, 0], lim[:, 1]), robot.home])
-    ones = np.ones((4, dof))
+    if robot.floating:  # the root where it stands at its reference, the joints at their edges
+        edges_q[:, :7] = robot.home[:7]
+    ones = np.ones((4, robot.nv))
     ones[3] = 0.0
     out.append(Scenario("edges", edges_q, ones, ones.copy()))
     return out
@@ -189,11 +184,24 @@ KIND = {"jacobian_dot_qd": "accelerations"}
 
 
 def robot_engines(robot: Robot, names) -> dict:
-    """Each named engine's model of the robot's exported URDF (tip: the last C-B frame)."""
+    """Each named engine's model of the robot's exported URDF: a chain to its last C-B
+    frame, or the whole tree (floating where the robot floats)."""
     from .engines import load_engines, read_urdf
 
-    model = read_urdf(to_urdf(robot), tip_link=frame_link_name(robot.n + 1))
-    return load_engines(names, model, robot.gravity)
+    whole = not robot.is_chain or robot.floating
+    model = read_urdf(to_urdf(robot), tip_link=None if whole else frame_link_name(robot.n + 1), whole=whole)
+    if whole and tuple(model.coordinates) != robot.variable_names[7 if robot.floating else 0:]:
+        raise EngineError(f"{robot.name}: the exported URDF's joints come in another order than C-B's")
+    return load_engines(names, model, robot.gravity, floating=robot.floating)
+
+
+def pinocchio_reference(robot: Robot, engines) -> PinocchioReference | None:
+    """Pinocchio on the export as the reference of velocities, accelerations and joint
+    wrenches, where its C-B mapping applies (a fixed base without mimic joints); None
+    otherwise, or without Pinocchio (the engines' agreement checks still run)."""
+    if "pinocchio" not in engines or robot.floating or robot.coupled:
+        return None
+    return PinocchioReference(robot)
 
 
 def cbkit_values(robot: Robot, q, qd, qdd, tau, frames=slice(None)) -> dict[str, np.ndarray]:
@@ -260,9 +268,10 @@ def _checks(robot: Robot, ref: PinocchioReference | None, scen: Scenario, engine
     tau, M, g, bias, end-effector Jacobian, its d/dt(J) qd and forward dynamics against
     cbkit and against each other."""
     if engines:
-        links = [frame_link_name(k) for k in range(1, robot.n + 2)]
+        first = 2 if robot.floating else 1  # a floating robot's C-B frame 1 is the world, no URDF link
+        links = [frame_link_name(k) for k in range(first, robot.n + 2)]
         tau = _fd_input(robot, scen)
-        values = {"cbkit": cbkit_values(robot, scen.q, scen.qd, scen.qdd, tau)}
+        values = {"cbkit": cbkit_values(robot, scen.q, scen.qd, scen.qdd, tau, frames=slice(first - 1, None))}
         values.update({n: engine_values(e, links, scen.q, scen.qd, scen.qdd, tau) for n, e in engines.items()})
         yield from agreement_checks(robot, values, scen)
     if ref is None:
@@ -316,6 +325,26 @@ def urdf_checks(ref, states: int = 1000, seed: int = 0, prefix: str = "original 
     return out
 
 
+def _tree_round_trip_checks(robot: Robot, states: int, seed: int) -> list[CheckResult]:
+    """A tree's round trip C-B -> URDF -> C-B (the whole tree, floating where it floats):
+    the same variables in the same order, the same frames of its named links, tau and M."""
+    again = from_urdf(to_urdf(robot), gravity=robot.gravity, floating=robot.floating)
+    rand = scenarios(robot, states, seed)[1]
+    scen = Scenario("random (round trip)", rand.q, rand.qd, rand.qdd)
+    if again.variable_names[7 if robot.floating else 0:] != robot.variable_names[7 if robot.floating else 0:]:
+        raise EngineError(f"{robot.name}: the URDF round trip orders the joints otherwise: {again.variable_names}")
+    names = [n for i, n in enumerate(robot.link_names) if robot.links[i].name and n in again.link_names + tuple(
+        f.name for f in again.frames)]
+    pose = lambda r: np.stack([frame_pose(r, scen.q, n) for n in names], axis=1)  # noqa: E731
+    out = [check_result(robot, "URDF round trip: tau", scen, rnea(robot, scen.q, scen.qd, scen.qdd),
+                        rnea(again, scen.q, scen.qd, scen.qdd), "tau"),
+           check_result(robot, "URDF round trip: M", scen, mass_matrix(robot, scen.q), mass_matrix(again, scen.q),
+                        "mass_matrix")]
+    if names:
+        out.append(check_result(robot, "URDF round trip: link frames", scen, pose(robot), pose(again), "frames"))
+    return out
+
+
 def round_trip_checks(robot: Robot, states: int = 200, seed: int = 0) -> list[CheckResult]:
     """C-B -> URDF -> C-B: the re-imported robot moves and loads like the original.
 
@@ -324,6 +353,8 @@ def round_trip_checks(robot: Robot, states: int = 200, seed: int = 0) -> list[Ch
     """
     if any(j.type is JointType.S for j in robot.joints):
         return []
+    if not robot.is_chain or robot.floating:
+        return _tree_round_trip_checks(robot, states, seed)
     again = from_urdf(to_urdf(robot), tip_link=frame_link_name(robot.n + 1), gravity=robot.gravity)
     rand = scenarios(robot, states, seed)[1]
     scen = Scenario("random (round trip)", rand.q, rand.qd, rand.qdd)
@@ -365,7 +396,7 @@ def run_checks(
         accelerations and joint wrenches.
     """
     loaded = engines if isinstance(engines, dict) else robot_engines(robot, engines)
-    ref = PinocchioReference(robot) if "pinocchio" in loaded else None
+    ref = pinocchio_reference(robot, loaded)
     results = []
     for scen in scenarios(robot, states, seed):
         results.extend(_checks(robot, ref, scen, loaded))
@@ -373,7 +404,7 @@ def run_checks(
             progress()
     # the derivative-matrix recursion against the literal sums of eq. 2.21 and 2.30: an
     # O(n^4) oracle, sampled on 20 states and skipped past 24 joints (150 joints: > 60 s)
-    if robot.n <= MAX_ORACLE_JOINTS:
+    if robot.n <= MAX_ORACLE_JOINTS and not robot.floating:
         scen = scenarios(robot, min(states, 20), seed)[1]
         k = forward_kinematics(robot, scen.q, scen.qd, scen.qdd)
         H, Hd, Hdd = derivative_sums(robot, scen.q, scen.qd, scen.qdd)
