@@ -173,8 +173,10 @@ def _cmd_validate(args) -> int:
         raise InputError(f"--seed must be >= 0, got {args.seed}")
     if args.random_robots < 0:
         raise InputError(f"--random-robots must be >= 0, got {args.random_robots}")
-    if (args.base or args.tip) and not args.urdf:
-        raise InputError("--base and --tip go with --urdf FILE")
+    if (args.base or args.tip or args.floating) and not args.urdf:
+        raise InputError("--base, --tip and --floating go with --urdf FILE")
+    if args.floating and args.tip:
+        raise InputError("--floating takes the whole tree; give no --tip")
     if args.report and Path(args.report).exists() and not Path(args.report).is_dir():
         raise InputError(f"--report {args.report}: exists and is not a folder")
     named = args.robots or ([] if (args.urdf or args.random_robots) else list(bundled_robots()))
@@ -188,6 +190,7 @@ def _cmd_validate(args) -> int:
         urdf=args.urdf,
         base_link=args.base,
         tip_link=args.tip,
+        floating=args.floating,
         random_robots=args.random_robots,
         check_baseline=args.check_baseline,
         update_baseline=args.update_baseline,
@@ -591,8 +594,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--report", metavar="DIR", default="report", help="folder for report.md, report.html, summary.json (default ./report)")
     p.add_argument("--junit", metavar="FILE", help="also write JUnit XML for CI systems")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    p.add_argument("--urdf", metavar="FILE", help="also import this URDF arm and check it against Pinocchio on the original file")
+    p.add_argument("--urdf", metavar="FILE", help="also import this URDF and check it against the engines on the original "
+                                                 "file (an arm joint by joint; a tree whole)")
     _add_chain_args(p, "with --urdf")
+    p.add_argument("--floating", action="store_true", help="with --urdf: free its root link (the whole tree)")
     p.add_argument("--random-robots", type=int, default=0, metavar="N", help="also check N seeded random C-B chains")
     p.add_argument("--check-baseline", action="store_true", help="compare each robot's sweep with its stored baseline")
     p.add_argument("--update-baseline", action="store_true", help="rewrite the stored baselines (on purpose)")

@@ -49,7 +49,7 @@ def _tau_figure(rep: RobotReport, path: Path) -> None:
     x = np.rad2deg(rep.sweep_values) if angle[k] else rep.sweep_values
     fig = Figure(figsize=(7, 4), dpi=100)
     ax = fig.subplots()
-    for j, name in enumerate(rep.robot.variable_names):
+    for j, name in enumerate(rep.robot.velocity_names):
         line, = ax.plot(x, rep.sweep_tau[:, j], label=f"{name} cbkit")
         if rep.sweep_tau_pinocchio is not None:
             ax.plot(x[::3], rep.sweep_tau_pinocchio[::3, j], "o", mfc="none", color=line.get_color(), ms=5)
@@ -59,7 +59,11 @@ def _tau_figure(rep: RobotReport, path: Path) -> None:
     ax.set_ylabel("tau [N m or N]")
     ax.set_title(f"{rep.robot.name}: tau along the sweep of {rep.sweep_variable}")
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=7, ncol=2)
+    if rep.robot.nv <= 12:
+        ax.legend(fontsize=7, ncol=2)
+    else:  # a whole robot's many joints: the legend beside the axes
+        fig.set_size_inches(11, 5)
+        ax.legend(fontsize=5, ncol=2, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     fig.tight_layout()
     fig.savefig(path)
 

@@ -17,6 +17,7 @@ from .engines import ENGINE_NAMES
 
 from .results import RobotReport, ThesisGap
 from .suite import CheckResult, pinocchio_reference, robot_engines, run_checks
+from .tolerances import tolerance
 
 __all__ = ["RobotReport", "ThesisGap", "validate_robot", "run_validation"]
 
@@ -115,6 +116,54 @@ def _probe_failures(p) -> list[str]:
     return out
 
 
+def _branches(urdf, base_link) -> bool:
+    """True when the URDF's movable joints branch below the base (no single arm)."""
+    from cbkit.converters.urdf_reader import urdf_chain
+    from cbkit.errors import URDFImportError
+
+    try:
+        urdf_chain(urdf, base_link, None)
+    except URDFImportError as exc:
+        if "branches" in str(exc):
+            return True
+        raise
+    return False
+
+
+def _urdf_tree(urdf, base_link, floating: bool, states: int, seed: int, engines) -> tuple[Robot, list[CheckResult]]:
+    """A whole URDF robot and its checks on the original file: the comparison of C-B with
+    every engine reading the file itself (cbkit compare, whole), one check a quantity and
+    pair, failing where the comparison disagrees."""
+    import warnings
+
+    from cbkit.converters.urdf_reader import from_urdf
+    from cbkit.errors import CBKitWarning
+
+    from .compare import compare_urdf
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", CBKitWarning)
+        robot = from_urdf(urdf, base_link, floating=floating)
+    c = compare_urdf(urdf, base_link, None, list(engines), states=min(states, 200), seed=seed, whole=True,
+                     floating=floating)
+    out = []
+    for (a, b), quantities in c.errors.items():
+        if "cbkit" not in (a, b):
+            continue
+        other = b if a == "cbkit" else a
+        for label, (rel, worst) in quantities.items():
+            miss = [d for d in c.disagreements if {d.a, d.b} == {a, b} and d.quantity == label]
+            tol = miss[0].tolerance if miss else tolerance(_TOLERANCE_KEY.get(label, "tau"))
+            out.append(CheckResult(robot.name, f"original URDF, whole: {label} [{other}]", "random and edges", c.states,
+                                   float("nan"), rel, tol, not miss, worst, engine=other, quantity=label))
+    return robot, out
+
+
+#: the tolerance key of each quantity label of a comparison
+_TOLERANCE_KEY = {"FK": "frames", "tau": "tau", "M": "mass_matrix", "g": "gravity", "bias": "bias", "J": "jacobian",
+                  "Jdot qd": "jacobian", "FD": "forward_dynamics"}
+
+
 def run_validation(
     robots: list[str],
     states: int = 1000,
@@ -131,6 +180,7 @@ def run_validation(
     baseline_dir: str | Path | None = None,
     engines: tuple[str, ...] = ENGINE_NAMES,
     probes: bool = True,
+    floating: bool = False,
 ) -> int:
     """Validate robots; returns the exit status (0 all checks pass, 1 any fails).
 
@@ -139,7 +189,12 @@ def run_validation(
     robots : list of str
         Bundled names or robot files.
     urdf, base_link, tip_link : str, optional
-        Also import this URDF arm and check it against Pinocchio on the original file.
+        Also import this URDF and check it against the engines on the original file: a
+        serial arm (or the chain to ``tip_link``) joint by joint against Pinocchio; a tree
+        that branches (or ``floating``) whole, through :func:`cbkit.validation.compare.
+        compare_urdf` with C-B as a party.
+    floating : bool
+        With ``urdf``: free its root link.
     random_robots : int
         Also run the suite on this many seeded random C-B chains (seeds ``seed``,
         ``seed + 1``, ...; mixed R, P, S and fixed links).
@@ -160,11 +215,15 @@ def run_validation(
 
     loaded = [(str(spec), load_robot(spec), []) for spec in robots]
     urdf_ref = None
+    urdf_tree = None
     if urdf is not None:
         from .suite import urdf_checks
         from .urdf_ref import UrdfReference
 
-        urdf_ref = UrdfReference(urdf, base_link, tip_link)
+        if floating or (tip_link is None and _branches(urdf, base_link)):
+            urdf_tree = _urdf_tree(urdf, base_link, floating, states, seed, engines)
+        else:
+            urdf_ref = UrdfReference(urdf, base_link, tip_link)
     if update_baseline and check_baseline:
         from cbkit.errors import InputError
 
@@ -181,6 +240,8 @@ def run_validation(
             notes += baseline_notes(key, baseline_dir)
     if urdf_ref is not None:
         loaded.append((str(urdf), urdf_ref.robot, urdf_checks(urdf_ref, states, seed)))
+    if urdf_tree is not None:
+        loaded.append((str(urdf), *urdf_tree))
     for i in range(random_robots):
         loaded.append((f"random-{seed + i}", random_robot(seed + i, types="RPSF"), []))
     reports = []
