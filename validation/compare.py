@@ -579,6 +579,9 @@ def comparison_markdown(c: Comparison) -> str:
     causes, the findings, and how each engine was set up."""
     m = c.model
     verdict = "agree" if c.agree else ("DISAGREE" if c.disagreements else "NOT COMPARED")
+    refused = [n for n in c.refused if n != "cbkit"]
+    if verdict == "NOT COMPARED" and refused and len(c.parties) >= 2:
+        verdict = f"NOT COMPARED by {', '.join(refused)} (the {len(c.parties)} other parties agree)"
     what = (f"Whole tree below {m.base}" + (" on a free root" if c.floating else "") if m.whole
             else f"Chain {m.base} -> {m.tip}")
     lines = [f"# {c.label}: {verdict}", "",

@@ -390,8 +390,8 @@ class PyBulletEngine(Engine):
             x = self._pb_base + list(x)
             v = np.concatenate([self._T @ v[:6], v[6:]])
             a = np.concatenate([self._T @ a[:6] + (self._o if np.any(self._vq) else 0.0), a[6:]])
-        out = np.array(pybullet.calculateInverseDynamics(self.body, list(map(float, x)), list(map(float, v)),
-                                                         list(map(float, a)), physicsClientId=self.client))
+        out = np.array(self._call(pybullet.calculateInverseDynamics, self.body, list(map(float, x)),
+                                  list(map(float, v)), list(map(float, a)), physicsClientId=self.client))
         if self.floating:
             out[:6] = self._T.T @ np.concatenate([out[3:6], out[:3]])  # (f, m) -> dual of (w_c, v_c) -> cbkit
         return out
@@ -399,8 +399,23 @@ class PyBulletEngine(Engine):
     def _inverse_dynamics(self, a) -> np.ndarray:
         return self._id(self._xq, self._vq, a)
 
+    def _call(self, fn, *args, **kwargs):
+        """A PyBullet call; the first of each kind with its C-level output caught into the
+        settings (building its inverse-dynamics tree, it prints ``b3Warning`` lines to the
+        process's standard output, e.g. of a non-unit joint axis)."""
+        quiet = self.__dict__.setdefault("_called", set())
+        if fn.__name__ in quiet:
+            return fn(*args, **kwargs)
+        printed: list[str] = []
+        with _c_stdout(printed):
+            out = fn(*args, **kwargs)
+        quiet.add(fn.__name__)
+        self.settings += [f"PyBullet warned: {w}" for w in printed]
+        return out
+
     def _mass_matrix(self) -> np.ndarray:
-        M = np.array(pybullet.calculateMassMatrix(self.body, list(map(float, self._xq)), physicsClientId=self.client))
+        M = np.array(self._call(pybullet.calculateMassMatrix, self.body, list(map(float, self._xq)),
+                                physicsClientId=self.client))
         if self.floating:  # its base block is (angular, linear) of the centre of mass, in its frame
             Tf = np.eye(len(M))
             Tf[:6, :6] = self._T
