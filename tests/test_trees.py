@@ -438,3 +438,33 @@ def test_mimic_of_a_missing_joint_is_a_model_error_naming_it():
     with pytest.raises(cbkit.ModelError, match="does not exist") as err:
         cbkit.Robot("bad", (_revolute(), _revolute(name="finger", mimic=cbkit.Mimic(7, 1.0, 0.0))), _links(2))
     assert "finger" in str(err.value) and "mimic" in str(err.value)
+
+
+# --------------------------------------------------------------------------------------
+# 5. random trees through every engine, fixed and floating (cbkit compare, whole)
+# --------------------------------------------------------------------------------------
+
+ENGINE_TREE_SEEDS = tuple(range(30))
+
+
+@pytest.mark.parametrize("floating", [False, True], ids=["fixed", "floating"])
+@pytest.mark.parametrize("seed", ENGINE_TREE_SEEDS, ids=lambda s: f"seed{s}")
+def test_random_trees_agree_pairwise_in_every_engine(seed, floating):
+    """cbkit and the three reference engines (Pinocchio, MuJoCo, Drake) on the writer's
+    URDF, the whole tree, fixed and on a free root: every pair agrees to the
+    comparison's tolerances (1e-9 relative for tau, M, g, bias; FD within what cond(M)
+    allows; link poses and Jacobians 1e-10) on the pose of every link, tau, M, g, bias, J,
+    d/dt(J) qd and FD, at 12 seeded states plus the zero pose and every coordinate at its
+    limits. (PyBullet parts from the others on a few of these trees, seed 15 for one: an
+    open investigation, see docs/engines.md.)"""
+    from cbkit.validation.compare import compare_urdf
+
+    tree = random_tree_urdf(seed)
+    c = compare_urdf(tree.text, engines=["pinocchio", "mujoco", "drake"], states=12, seed=seed, whole=True,
+                     floating=floating)
+    assert not c.refused, c.refused
+    assert c.parties == ("cbkit", "pinocchio", "mujoco", "drake")
+    # forward dynamics where M is singular (a joint that moves no mass: every party says
+    # so, the diagnosis names it); everything else agrees
+    bad = [(d.a, d.b, d.quantity, d.error) for d in c.disagreements if not (d.quantity == "FD" and d.causes)]
+    assert not bad, bad

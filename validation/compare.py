@@ -450,8 +450,23 @@ def _cbkit_tree_values(robot, model: UrdfModel, links, q, qd, qdd, floating: boo
         "bias": mine(bias_forces(robot, Q, QD)),
         "jacobian": J[..., back],
         "jacobian_dot_qd": jacobian_dot_qd(robot, Q, QD, frame=links[-1]),
-        "forward_dynamics": mine(forward_dynamics(robot, Q, QD, tau)),
+        "forward_dynamics": mine(_forward_dynamics_or_nan(robot, Q, QD, tau)),
     }
+
+
+def _forward_dynamics_or_nan(robot, q, qd, tau) -> np.ndarray:
+    """cbkit's forward dynamics, NaN where M is singular (as the engines return it, so
+    the diagnosis names it alike: a joint that moves no mass)."""
+    try:
+        return forward_dynamics(robot, q, qd, tau)
+    except CBKitError:
+        out = np.full(tau.shape, np.nan)
+        for s in range(len(q)):
+            try:
+                out[s] = forward_dynamics(robot, q[s], qd[s], tau[s])
+            except CBKitError:
+                pass  # singular at this state
+        return out
 
 
 def compare_urdf(
