@@ -86,11 +86,14 @@ def test_sweep_writes_table_and_figures(tmp_path, saved_figures):
     for number, kind in (("3_4", "force"), ("3_5", "moment")):
         for panel, comp in zip("abcd", ("x", "y", "z", "res")):
             stem = f"fig{number}{panel}_{kind}_{comp}"
-            png_has_content(tmp_path / f"{stem}.png", (round(4.8 * 110), round(7.5 * 110)))
+            drawn_fig = saved_figures[f"{stem}.png"]
+            w, h = drawn_fig.get_size_inches() * drawn_fig.dpi
+            png_has_content(tmp_path / f"{stem}.png", (round(h), round(w)))
             assert (tmp_path / f"{stem}.svg").read_text().count("<svg") == 1
-            (ax,) = saved_figures[f"{stem}.png"].axes
-            assert ax.get_title().startswith(f"Fig. {number.replace('_', '.')}{panel}: Cincinnati Milacron T3")
-            lines = [line for line in ax.lines if len(line.get_xdata())]
+            axes = drawn_fig.axes  # (each formulation its own panel where their scales part by more than 2)
+            titles = [a.get_title() for a in axes] + ([drawn_fig._suptitle.get_text()] if drawn_fig._suptitle else [])
+            assert any(t.startswith(f"Fig. {number.replace('_', '.')}{panel}: Cincinnati Milacron T3") for t in titles)
+            lines = [line for a in axes for line in a.lines if len(line.get_xdata())]
             for formulation, style in (("thesis", "-"), ("exact", "--")):
                 drawn = [line for line in lines if line.get_linestyle() == style]
                 assert len(drawn) == robot.n

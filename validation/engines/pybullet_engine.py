@@ -404,11 +404,15 @@ class PyBulletEngine(Engine):
         settings (building its inverse-dynamics tree, it prints ``b3Warning`` lines to the
         process's standard output, e.g. of a non-unit joint axis)."""
         quiet = self.__dict__.setdefault("_called", set())
-        if fn.__name__ in quiet:
-            return fn(*args, **kwargs)
         printed: list[str] = []
-        with _c_stdout(printed):
-            out = fn(*args, **kwargs)
+        try:
+            if fn.__name__ in quiet:
+                return fn(*args, **kwargs)
+            with _c_stdout(printed):
+                out = fn(*args, **kwargs)
+        except (SystemError, pybullet.error) as exc:  # its C code failed (and may have said why on stdout)
+            said = f"; it printed: {' '.join(printed)}" if printed else ""
+            raise EngineError(f"pybullet: {fn.__name__} failed on {self.model.label}: {exc}{said}") from None
         quiet.add(fn.__name__)
         self.settings += [f"PyBullet warned: {w}" for w in printed]
         return out
