@@ -206,7 +206,7 @@ def _cmd_compare(args) -> int:
     if args.states < 1:
         raise InputError(f"--states must be at least 1, got {args.states}")
     engines = parse_engines(args.engines) if args.engines else None  # None: every installed one, the rest named
-    if len(args.urdf) > 1 or Path(args.urdf[0]).is_dir():
+    if len(args.urdf) > 1 or Path(args.urdf[0]).is_dir() or args.scheduler:
         return _compare_many(args, engines)
     if args.floating and args.tip:
         raise InputError("--floating takes the whole tree; give no --tip")
@@ -231,7 +231,7 @@ def _compare_many(args, engines) -> int:
     rows = compare_many(urdf_sources(args.urdf), jobs=args.jobs, progress=not args.no_progress, base_link=args.base,
                         tip_link=args.tip, engines=engines, states=args.states, seed=args.seed, gravity=args.gravity,
                         keep_joint_dynamics=args.keep_joint_dynamics, as_loaded=args.as_loaded,
-                        whole=args.tip is None, floating=args.floating)
+                        whole=args.tip is None, floating=args.floating, scheduler=args.scheduler)
     sys.stdout.write(many_markdown(rows))
     if args.report:
         for path in write_many(rows, Path(args.report)):
@@ -613,6 +613,8 @@ def build_parser() -> argparse.ArgumentParser:
                                                            "to cbkit's layout); the whole tree")
     p.add_argument("--engines", metavar="LIST", help="engines, comma-separated (default: every installed one of pinocchio,mujoco,drake,pybullet)")
     p.add_argument("--jobs", type=int, default=1, help="files compared at once, in a process pool (default 1)")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="many files: submit them to this running Dask scheduler "
+                                                          "(tcp://host:8786; needs the 'cluster' extra) instead")
     p.add_argument("--no-progress", action="store_true", help="no progress bar (many files)")
     p.add_argument("--states", type=int, default=200, help="seeded random states (default 200; zero pose and limits added)")
     p.add_argument("--seed", type=int, default=0, help="seed of the states (default 0)")

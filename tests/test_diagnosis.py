@@ -253,3 +253,21 @@ def test_the_zoo_finds_the_public_models_and_writes_its_table():
     md = zoo_markdown(rows, 60.0, 2, 20)
     assert "| normalised | 1 | 0 | 0 |" in md and "| as loaded | 0 | 1 | 0 |" in md and "## What was investigated" in md
     assert "| erd: a/a.urdf | floating | agree |  | disagree | pybullet_inertia_from_shapes |" in md
+
+
+def test_many_files_on_a_dask_cluster_give_the_pool_s_rows(tmp_path):
+    """`compare FILE... --scheduler ADDRESS` on a local Dask cluster (one worker, in-process):
+    the same verdicts and pairwise errors as the local run, each row named by its file."""
+    distributed = pytest.importorskip("distributed", reason="the 'cluster' extra (dask.distributed) is not installed")
+    from cbkit.converters.example_robots import example_robot_urdf
+    from cbkit.validation.compare import compare_many
+
+    files = [example_robot_urdf("ur_description/urdf/ur5_robot.urdf"), tmp_path / "missing.urdf"]
+    local = compare_many(files, jobs=1, progress=False, engines=["pinocchio", "mujoco"], states=5, whole=True)
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None) as cluster:
+        remote = compare_many(files, progress=False, scheduler=cluster.scheduler_address, engines=["pinocchio", "mujoco"],
+                              states=5, whole=True)
+    assert [r["urdf"] for r in remote] == [str(f) for f in files]
+    assert remote[0]["agree"] and remote[0]["agree"] == local[0]["agree"]
+    assert remote[0]["pairs"] == local[0]["pairs"]
+    assert "cannot read" in remote[1]["error"] and not remote[1]["agree"]

@@ -748,11 +748,15 @@ def _compare_task(args) -> dict:
     return row
 
 
-def compare_many(sources, jobs: int = 1, progress: bool = True, options: dict | None = None, **kwargs) -> list[dict]:
+def compare_many(sources, jobs: int = 1, progress: bool = True, options: dict | None = None,
+                 scheduler: str | None = None, **kwargs) -> list[dict]:
     """:func:`compare_urdf` on many files, ``jobs`` at a time in a process pool (each file
     is independent), with a progress bar; the rows of :func:`comparison_summary` in the
     order of ``sources`` (a file that cannot be read: its ``error``). ``options`` maps a
-    source (as given) to keyword arguments of its own, over ``kwargs``."""
+    source (as given) to keyword arguments of its own, over ``kwargs``. ``scheduler``: the
+    address of a running Dask cluster (``dask.distributed``, the ``cluster`` extra) that
+    takes the same tasks instead of the local pool (each file's text travels with its
+    task, so the workers need no shared folder)."""
     from concurrent.futures import ProcessPoolExecutor
 
     from tqdm import tqdm
@@ -761,6 +765,8 @@ def compare_many(sources, jobs: int = 1, progress: bool = True, options: dict | 
     tasks = [(str(s), {**kwargs, **options.get(s, options.get(str(s), {}))}) for s in sources]
     bar = tqdm(total=len(tasks), desc="compare", unit="file", disable=not progress, leave=False)
     try:
+        if scheduler is not None:
+            return _compare_on_cluster(tasks, scheduler, bar)
         if jobs <= 1:
             rows = []
             for t in tasks:
@@ -792,6 +798,48 @@ def compare_many(sources, jobs: int = 1, progress: bool = True, options: dict | 
         return rows
     finally:
         bar.close()
+
+
+def _compare_on_cluster(tasks, scheduler: str, bar) -> list[dict]:
+    """The tasks on a Dask cluster: each file read here and sent as text (named as the file)."""
+    from pathlib import Path
+
+    try:
+        from distributed import Client, as_completed
+    except ImportError:
+        raise CBKitError("--scheduler needs dask.distributed: pip install 'cbkit[cluster]'") from None
+    try:
+        client = Client(scheduler, timeout=30)
+    except (OSError, TimeoutError, ValueError) as exc:
+        raise CBKitError(f"--scheduler {scheduler}: cannot reach the Dask scheduler: {exc}") from None
+    try:
+        shipped = []
+        for path, kw in tasks:
+            try:
+                text = Path(path).read_text(encoding="utf-8")
+            except (OSError, UnicodeDecodeError) as exc:
+                text = None
+                kw = {**kw, "_unreadable": f"{path}: cannot read: {exc}"}
+            shipped.append((path, text, kw))
+        futures = {client.submit(_compare_shipped, t, pure=False): k for k, t in enumerate(shipped)}
+        rows: list = [None] * len(tasks)
+        for future in as_completed(futures):
+            rows[futures[future]] = future.result()
+            bar.update()
+        return rows
+    finally:
+        client.close()
+
+
+def _compare_shipped(task) -> dict:
+    """A cluster worker's task: the URDF's text as the file (its name kept for the report)."""
+    path, text, kw = task
+    if text is None:
+        return {"urdf": path, "agree": False, "pairs": {}, "refused": {}, "skipped": [], "go_on": "",
+                "error": kw["_unreadable"]}
+    row = _compare_task((text, kw))
+    row["urdf"] = path
+    return row
 
 
 def many_markdown(rows: list[dict]) -> str:
