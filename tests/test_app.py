@@ -355,8 +355,10 @@ def test_cbkit_app_serves_on_loopback_and_stops_on_ctrl_c():
             proc.kill()
     assert proc.returncode == 130
     assert err.strip().splitlines()[-1] == "cbkit: interrupted" and "Traceback" not in err
-    with socket.socket() as s:  # the server let go of its port
+    with socket.socket() as s:  # the server let go of its port: a new server (SO_REUSEADDR, as servers bind) gets it
+        s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
         s.bind(("127.0.0.1", port))
+        s.listen()
 
 
 # ----------------------------------------------------------------------------- the interface, without a browser
