@@ -176,7 +176,13 @@ def forward_dynamics(robot: Robot, q, qd, tau, *, gravity: float | None = None, 
         batch, flat = flat_states(q, qd, tau)
         qdd, ok = kernels.articulated_body(chain_arrays(robot), g, mp, *flat)
         if not ok.all():
-            raise singular
+            # an articulated inertia at the edge of singular (a massless link's joint): those
+            # states by the CRBA and Cholesky, which decide on the whole M
+            bad = np.flatnonzero(~ok)
+            redo, ok2 = kernels.forward_dynamics(chain_arrays(robot), g, mp, *(np.ascontiguousarray(a[bad]) for a in flat))
+            if algorithm == "aba" or not ok2.all():
+                raise singular
+            qdd[bad] = redo
         return qdd.reshape(batch + (robot.nv,))
     if kernels is not None and not robot.coupled:
         batch, flat = flat_states(q, qd, tau)

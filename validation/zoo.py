@@ -1,9 +1,8 @@
 """The table of public robot models (``docs/zoo.md``): every URDF of example-robot-data and
 of PyBullet's bundled data (``pybullet_data``) that describes a robot (a movable joint at
 least), whole, floating where it is a tree (it branches) and fixed where it is a chain,
-through every installed engine, normalised and ``--as-loaded``. C-B takes part in these
-whole-tree comparisons once its importer builds trees (issue 19); here the engines
-compare among themselves.
+through every installed engine and C-B (the model imported whole), normalised and
+``--as-loaded``.
 
     python -m cbkit.validation.zoo [--jobs 2] [--states 20] [--output docs/zoo.md]
 """
@@ -151,7 +150,7 @@ def zoo_markdown(rows: dict, seconds: float, jobs: int, states: int) -> str:
              "link), floating where the model is a tree, through Pinocchio, MuJoCo, Drake and PyBullet (those "
              f"installed), {states} seeded states each, normalised and `--as-loaded`. Regenerate with "
              f"`python -m cbkit.validation.zoo --jobs {jobs}` ({seconds / 60:.1f} min with --jobs {jobs} on a shared "
-             "2-core machine). C-B takes part in whole-tree comparisons once its importer builds trees.", "",
+             "2-core machine). C-B is a party: each model imported whole by `from_urdf` (floating where it is a tree).", "",
              "| | agree | disagree | not loaded |", "|---|---|---|---|"]
     for mode, c in counts.items():
         lines.append(f"| {mode} | {c['agree']} | {c['disagree']} | {c['not loaded']} |")
