@@ -18,20 +18,10 @@ import time
 
 import numpy as np
 
+from cbkit.app.ui import LATENCY_PROBE
+
 ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
         "--disable-background-networking", "--disable-component-update", "--disable-sync"]
-
-OBSERVER = """() => {
-    window.__lat = []; window.__t0 = null;
-    const seen = () => { const e = document.querySelector('#cbkit-readouts');
-        return e ? JSON.parse(e.dataset.values).update : -1; };
-    window.__last = seen();
-    new MutationObserver(() => { const u = seen();
-        if (u !== window.__last) { window.__last = u;
-            if (window.__t0 !== null) { window.__lat.push(performance.now() - window.__t0); window.__t0 = null; } } })
-        .observe(document.body, {subtree: true, childList: true, attributes: true, characterData: true});
-    document.addEventListener('keydown', () => { window.__t0 = performance.now(); }, true);
-}"""
 
 
 def stats(x) -> str:
@@ -77,7 +67,7 @@ def main() -> None:
             page.get_by_role("tab", name="Motion").click()
             page.locator("#cbkit-readouts").wait_for(state="attached")
             time.sleep(8)  # the engines load (the check runs at every move, as in use)
-            page.evaluate(OBSERVER)
+            page.evaluate(LATENCY_PROBE)
             server_ms.clear()
             for i in range(args.moves):
                 before = page.evaluate("window.__lat.length")

@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 
 import cbkit
+from cbkit.app.ui import LATENCY_PROBE
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 pytestmark = pytest.mark.skipif(CHROMIUM is None, reason="no Chromium installed (apt-get install chromium)")
@@ -120,17 +121,7 @@ def test_slider_to_readout_latency_on_the_t3(page):
     """Keydown on a slider thumb to the new readouts in the page, measured in the page
     (a MutationObserver), 30 moves; printed, not asserted."""
     data = load(page, "cincinnati_t3", "Cincinnati Milacron T3")
-    page.evaluate("""() => {
-        window.__lat = []; window.__t0 = null;
-        const seen = () => { const e = document.querySelector('#cbkit-readouts');
-            return e ? JSON.parse(e.dataset.values).update : -1; };
-        window.__last = seen();
-        new MutationObserver(() => { const u = seen();
-            if (u !== window.__last) { window.__last = u;
-                if (window.__t0 !== null) { window.__lat.push(performance.now() - window.__t0); window.__t0 = null; } } })
-            .observe(document.body, {subtree: true, childList: true, attributes: true, characterData: true});
-        document.addEventListener('keydown', () => { window.__t0 = performance.now(); }, true);
-    }""")
+    page.evaluate(LATENCY_PROBE)
     robot = cbkit.load_robot("cincinnati_t3")
     for i in range(30):
         press_slider(page, 1, "ArrowRight" if i % 2 == 0 else "ArrowLeft")  # theta2, back and forth

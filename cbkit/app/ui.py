@@ -683,6 +683,22 @@ class App:
             no.on_click(lambda _: (modal.close(), setattr(self.out_msg, "content", "Not written (cancelled).")))
 
 
+#: JavaScript for Playwright's ``page.evaluate``: records, in the page, the time from each
+#: keydown to the next change of the readouts (``window.__lat``, ms); the browser test and
+#: ``benchmarks/app_latency.py`` measure the slider-to-readout latency with it
+LATENCY_PROBE = """() => {
+    window.__lat = []; window.__t0 = null;
+    const seen = () => { const e = document.querySelector('#cbkit-readouts');
+        return e ? JSON.parse(e.dataset.values).update : -1; };
+    window.__last = seen();
+    new MutationObserver(() => { const u = seen();
+        if (u !== window.__last) { window.__last = u;
+            if (window.__t0 !== null) { window.__lat.push(performance.now() - window.__t0); window.__t0 = null; } } })
+        .observe(document.body, {subtree: true, childList: true, attributes: true, characterData: true});
+    document.addEventListener('keydown', () => { window.__t0 = performance.now(); }, true);
+}"""
+
+
 def serve(robot: str | None = None, host: str = "127.0.0.1", port: int = 8080, open_browser: bool = True,
           ready=None) -> None:
     """Run the app until Ctrl-C (which stops the server and returns by KeyboardInterrupt).
