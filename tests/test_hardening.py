@@ -251,7 +251,6 @@ def test_an_unexpected_error_is_one_line_not_a_traceback(monkeypatch, capsys):
     def boom(args):
         raise ZeroDivisionError("a bug")
 
-    monkeypatch.setattr(cbkit.cli, "_cmd_robots", boom)
     monkeypatch.delenv("CBKIT_DEBUG", raising=False)
     parser_func = cbkit.cli.build_parser
     monkeypatch.setattr(cbkit.cli, "build_parser", lambda: _with_func(parser_func(), "robots", boom))

@@ -30,7 +30,7 @@ LAYERS = {
     "cbkit.drawing": 5, "cbkit.figures": 5, "cbkit.space_figures": 5, "cbkit.gallery": 5, "cbkit.plots": 5,
     "cbkit.converters": 6, "cbkit.loading": 6,
     "cbkit.validation": 7,
-    "cbkit.cli": 8, "cbkit.app": 8,
+    "cbkit.cli": 8, "cbkit.app": 8, "cbkit.validation.cli": 8,  # the validation's commands, on the one parser
     "cbkit": 8,  # the package's facade (its lazy names reach every layer): only the top may import it
 }
 NAMES = {0: "model", 1: "notation and files", 2: "packing", 3: "kinematics", 4: "dynamics", 5: "analyses",

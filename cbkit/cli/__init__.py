@@ -1,0 +1,140 @@
+"""The ``cbkit`` command line: one parser, its commands registered by their groups.
+
+Units on the command line are the robot files' units: joint values in degrees (or
+metres for a prismatic h), rates in deg/s (m/s), accelerations in deg/s^2 (m/s^2);
+``--radians`` switches every angle to radians. Results are printed in SI units.
+A bad file or argument prints one line on stderr and exits with status 2.
+
+The groups: :mod:`cbkit.cli.models` (robots, table, draw, export-urdf, import-urdf,
+import-dh), :mod:`cbkit.cli.analysis` (fk, dynamics, ik, sweep, spaces, simulate,
+figures), :mod:`cbkit.cli.interactive` (app) and :mod:`cbkit.validation.cli` (validate,
+compare, baseline, check, diff). Each has a ``register(sub)``; this module imports them
+only inside :func:`build_parser`, which :func:`main` calls once it holds Ctrl-C, so that
+an interrupt while numpy and the solver load also ends in one line and status 130.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from collections.abc import Sequence
+
+from ..errors import CBKitError
+
+__all__ = ["main", "build_parser", "console", "EXIT_OK", "EXIT_FAIL", "EXIT_USAGE"]
+
+EXIT_OK, EXIT_FAIL, EXIT_USAGE = 0, 1, 2
+
+import warnings as _warnings  # noqa: E402
+
+_PYTHON_SHOWWARNING = _warnings.showwarning
+
+#: True when the process is the ``cbkit`` command itself (:func:`console`), not a caller of main()
+CONSOLE = False
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # one line, exit 2, no usage dump
+        words = self.prog.split()
+        command = "cbkit --help" if len(words) == 1 else f"cbkit {words[-1]} --help"
+        self.exit(EXIT_USAGE, f"cbkit: error: {message} (see '{command}')\n")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The ``cbkit`` parser with every group's commands (imports numpy and the solver)."""
+    import cbkit  # the version comes from the package metadata, read here, after main() holds Ctrl-C
+    from cbkit.validation import cli as validation_commands
+
+    from . import analysis, interactive, models
+
+    parser = _Parser(prog="cbkit", description="Kinematics and dynamics of robots in C-B notation (Donoso 1992).")
+    parser.add_argument("--version", action="version", version=f"cbkit {cbkit.__version__}")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    for group in (models, analysis, validation_commands, interactive):
+        group.register(sub)
+    return parser
+
+
+def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    """cbkit's own warnings as one line on stderr; others as Python prints them."""
+    from ..errors import CBKitWarning
+
+    if issubclass(category, CBKitWarning):
+        print(f"cbkit: warning: {' '.join(str(message).split())}", file=sys.stderr)
+    else:
+        _PYTHON_SHOWWARNING(message, category, filename, lineno, file, line)
+
+
+
+class _Interrupts:
+    """Remembers a Ctrl-C even when a library swallows the KeyboardInterrupt it raises
+    (then the command still exits 130 instead of finishing as if nothing happened)."""
+
+    def __init__(self):
+        self.seen = False
+
+    def __call__(self, signum, frame):
+        self.seen = True
+        raise KeyboardInterrupt
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``cbkit`` command; returns the exit status.
+
+    0 success, 1 a check or comparison failed, 2 bad input (one line on stderr naming the
+    file, joint and key), 130 interrupted (files being written are left old or new).
+    """
+    import signal
+    import threading
+    import warnings
+
+    interrupts = _Interrupts()
+    previous = None
+    if threading.current_thread() is threading.main_thread():
+        previous = signal.signal(signal.SIGINT, interrupts)
+    try:
+        parser = build_parser()
+        try:
+            args = parser.parse_args(argv)
+        except SystemExit as exc:  # --help, --version, or a usage error (printed as one line)
+            return exc.code if isinstance(exc.code, int) else EXIT_USAGE
+        with warnings.catch_warnings():
+            warnings.showwarning = _show_warning
+            status = args.func(args)
+        if interrupts.seen:
+            raise KeyboardInterrupt
+        return status
+    except CBKitError as exc:
+        print(f"cbkit: error: {exc.one_line()}", file=sys.stderr)
+        return EXIT_USAGE
+    except BrokenPipeError:  # `cbkit ... | head`: the reader left; nothing more to say
+        sys.stderr.close()
+        return EXIT_USAGE
+    except OSError as exc:
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"cbkit: error: {where}{exc.strerror or exc}", file=sys.stderr)
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        print("cbkit: interrupted", file=sys.stderr)
+        return 130
+    except Exception as exc:  # a bug, not bad input: still one line, and the way to see more
+        if os.environ.get("CBKIT_DEBUG"):
+            raise
+        print(f"cbkit: internal error: {type(exc).__name__}: {' '.join(str(exc).split())[:300]} "
+              "(set CBKIT_DEBUG=1 for the traceback, and please report it)", file=sys.stderr)
+        return EXIT_USAGE
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGINT, previous)
+
+
+def console() -> None:
+    """The ``cbkit`` command's entry point: :func:`main`, its status the process's."""
+    global CONSOLE
+    CONSOLE = True
+    sys.exit(main())
+
+
+if __name__ == "__main__":  # pragma: no cover
+    console()

@@ -1,0 +1,5 @@
+"""``python -m cbkit.cli``: the ``cbkit`` command."""
+
+from cbkit.cli import console
+
+console()

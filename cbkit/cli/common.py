@@ -1,0 +1,73 @@
+"""What the command groups share: ROBOT and state arguments, units, tables."""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Sequence
+
+import numpy as np
+
+from ..errors import InputError
+from ..loading import load_robot
+from ..model import Robot
+
+
+def to_si(robot: Robot, values: Sequence[float] | None, radians: bool, name: str) -> np.ndarray | None:
+    """Command-line values (deg or rad, m) to SI, checking their count."""
+    if values is None:
+        return None
+    x = np.array(values, dtype=float)
+    rates = name != "values"  # rates and accelerations: one per velocity (a floating base has 6 for 7)
+    size, names = (robot.nv, robot.velocity_names) if rates else (robot.nq, robot.variable_names)
+    if x.shape != (size,):
+        raise InputError(f"{name}: {robot.name} needs {size} values ({', '.join(names)}), got {len(values)}")
+    if not radians:
+        x = np.where(robot.is_angular_velocity if rates else robot.is_revolute_variable, np.deg2rad(x), x)
+    return x
+
+
+def state(robot: Robot, args) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
+    q = to_si(robot, args.values, args.radians, "values") if args.values else robot.home
+    return q, to_si(robot, args.rates, args.radians, "--rates"), to_si(robot, args.accelerations, args.radians, "--accelerations")
+
+
+def table(header: Sequence[str], rows: Sequence[Sequence], fmt: str = "{:>12.6g}") -> str:
+    cells = [[str(h) for h in header]] + [[r[0]] + [fmt.format(v).strip() for v in r[1:]] for r in rows]
+    widths = [max(len(row[c]) for row in cells) for c in range(len(header))]
+    lines = ["  ".join(c.rjust(w) for c, w in zip(row, widths)) for row in cells]
+    lines.insert(1, "  ".join("-" * w for w in widths))
+    return "\n".join(lines)
+
+
+def add_chain_args(p: argparse.ArgumentParser, when: str = "") -> None:
+    """``--base`` and ``--tip``: the ends of a URDF's serial chain."""
+    note = f"{when}: " if when else ""
+    p.add_argument("--base", metavar="LINK", help=f"{note}base link of the chain (default the root)")
+    p.add_argument("--tip", metavar="LINK", help=f"{note}tip link of one serial chain (default: the whole tree)")
+
+
+ROBOT_HELP = "bundled robot name (see 'cbkit robots'), or path to a robot .toml file or a .urdf (the whole tree)"
+
+
+def add_robot_arg(p: argparse.ArgumentParser, extra: str = "") -> None:
+    """ROBOT, with ``--base`` and ``--tip`` for a URDF (read by :func:`robot_of`)."""
+    p.add_argument("robot", metavar="ROBOT", help=ROBOT_HELP + extra)
+    add_chain_args(p, "a URDF ROBOT")
+    p.add_argument("--floating", action="store_true",
+                   help="a URDF ROBOT: free its base link (q starts with x y z qx qy qz qw, qd with vx vy vz wx wy wz)")
+
+
+def robot_of(args):
+    """The ROBOT of a command: a bundled name, a robot file or a URDF (with --base, --tip)."""
+    return load_robot(args.robot, base_link=args.base, tip_link=args.tip, floating=args.floating)
+
+
+def add_state_args(p: argparse.ArgumentParser) -> None:
+    add_robot_arg(p)
+    p.add_argument("values", nargs="*", type=float, metavar="VALUE",
+                   help="joint values in C-B order: deg (rad with --radians) or m for h; default the robot's reference values")
+    p.add_argument("--rates", nargs="+", type=float, metavar="QD", help="joint rates: deg/s (rad/s with --radians) or m/s")
+    p.add_argument("--accelerations", nargs="+", type=float, metavar="QDD",
+                   help="joint accelerations: deg/s^2 (rad/s^2 with --radians) or m/s^2")
+    p.add_argument("--radians", action="store_true", help="angles (and their rates) in radians instead of degrees")
+    p.add_argument("--json", action="store_true", help="machine-readable output, SI units")

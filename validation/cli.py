@@ -1,0 +1,225 @@
+"""The validation's commands: validate, compare, baseline, check, diff (registered on ``cbkit``'s one parser)."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from cbkit.cli import EXIT_FAIL, EXIT_OK
+from cbkit.cli.common import add_chain_args
+from cbkit.errors import InputError
+from cbkit.robotfile import bundled_robots
+
+
+def register(sub) -> None:
+    """Add this group's commands to the ``cbkit`` parser's subcommands."""
+    p = sub.add_parser("validate", help="cross-check cbkit against Pinocchio, MuJoCo and Drake and write a report")
+    p.add_argument("robots", nargs="*", metavar="ROBOT", help="bundled names or robot files (default: the five thesis robots)")
+    p.add_argument("--states", type=int, default=1000, help="random states per robot (default 1000)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the random states (default 0)")
+    p.add_argument("--report", metavar="DIR", default="report", help="folder for report.md, report.html, summary.json (default ./report)")
+    p.add_argument("--junit", metavar="FILE", help="also write JUnit XML for CI systems")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--urdf", metavar="FILE", help="also import this URDF and check it against the engines on the original "
+                                                 "file (an arm joint by joint; a tree whole)")
+    add_chain_args(p, "with --urdf")
+    p.add_argument("--floating", action="store_true", help="with --urdf: free its root link (the whole tree)")
+    p.add_argument("--random-robots", type=int, default=0, metavar="N", help="also check N seeded random C-B chains")
+    p.add_argument("--check-baseline", action="store_true", help="compare each robot's sweep with its stored baseline")
+    p.add_argument("--update-baseline", action="store_true", help="rewrite the stored baselines (on purpose)")
+    p.add_argument("--baseline-dir", metavar="DIR", help="baseline folder (default: read the package's validation/baselines, write ./cbkit-baselines)")
+    p.add_argument("--engines", metavar="LIST", help="reference engines, comma-separated (default: every installed one of pinocchio,mujoco,drake,pybullet)")
+    p.set_defaults(func=_cmd_validate)
+
+    p = sub.add_parser("compare", help="a URDF in Pinocchio, MuJoCo, Drake, PyBullet and C-B: do they agree, and if not, why")
+    p.add_argument("urdf", metavar="URDF", nargs="+", help="URDF file, or several files or folders (searched for *.urdf): "
+                                                         "one summary table")
+    add_chain_args(p)
+    p.add_argument("--floating", action="store_true", help="free the root link (every engine's floating base, mapped "
+                                                           "to cbkit's layout); the whole tree")
+    p.add_argument("--engines", metavar="LIST", help="engines, comma-separated (default: every installed one of pinocchio,mujoco,drake,pybullet)")
+    p.add_argument("--jobs", type=int, default=1, help="files compared at once, in a process pool (default 1)")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="many files: submit them to this running Dask scheduler "
+                                                          "(tcp://host:8786; needs the 'cluster' extra) instead")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar (many files)")
+    p.add_argument("--states", type=int, default=200, help="seeded random states (default 200; zero pose and limits added)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the states (default 0)")
+    p.add_argument("--gravity", type=float, default=9.81, help="gravity along -Z of the root link [m/s^2] (default 9.81)")
+    p.add_argument("--keep-joint-dynamics", action="store_true",
+                   help="keep the URDF's damping, friction, limits and rotor inertia in the engines that read them")
+    p.add_argument("--as-loaded", action="store_true",
+                   help="each engine with its own defaults (MuJoCo's fusion and limit forces, PyBullet's inertia from "
+                        "collision shapes, Drake's floating root): what each default does to this file")
+    p.add_argument("--report", metavar="DIR", help="also write compare.md and compare.json there")
+    p.set_defaults(func=_cmd_compare)
+
+    p = sub.add_parser("baseline", help="write a regression baseline of any robot (bundled, robot file or URDF)")
+    p.add_argument("model", metavar="MODEL", help="bundled name, robot .toml file or .urdf file")
+    p.add_argument("-o", "--output", required=True, metavar="FILE.json", help="baseline file to write")
+    p.add_argument("--states", type=int, default=20, help="seeded random states (default 20)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the states (default 0)")
+    add_chain_args(p, "for a URDF")
+    p.add_argument("--floating", action="store_true", help="a URDF: free its base link (a floating base)")
+    p.add_argument("--gravity", type=float, default=9.81, help="URDF: gravity along -Z [m/s^2] (default 9.81)")
+    p.set_defaults(func=_cmd_baseline)
+
+    p = sub.add_parser("check", help="recompute a baseline and say what moved (exit 0 unchanged, 1 moved)")
+    p.add_argument("baseline", metavar="FILE.json", help="a baseline written by 'cbkit baseline'")
+    p.add_argument("model", nargs="?", metavar="MODEL", help="the model to check (default the one the baseline names)")
+    add_chain_args(p, "for a URDF MODEL (default: the baseline's)")
+    p.add_argument("--floating", action="store_true", help="a URDF MODEL: free its base (default: the baseline's choice)")
+    p.set_defaults(func=_cmd_check)
+
+    p = sub.add_parser("diff", help="two descriptions of a robot: changed parameters link by link, and their effect")
+    p.add_argument("a", metavar="A", help="bundled name, robot file or URDF")
+    p.add_argument("b", metavar="B", help="bundled name, robot file or URDF")
+    add_chain_args(p, "for URDFs, both")
+    p.add_argument("--floating", action="store_true", help="URDFs: free both base links")
+    p.add_argument("--states", type=int, default=200, help="seeded states for the effect (default 200)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--report", metavar="DIR", help="also write diff.md and diff.html (tau along a sweep, A and B)")
+    p.set_defaults(func=_cmd_diff)
+
+
+def _cmd_validate(args) -> int:
+    from cbkit.validation.engines import missing_engine_hint, parse_engines, skipped_engines
+    from cbkit.validation.run import run_validation
+
+    engines = parse_engines(args.engines)
+    if skipped_engines(args.engines):
+        print(missing_engine_hint(skipped_engines(args.engines)), file=sys.stderr)
+    if args.states < 1:
+        raise InputError(f"--states must be at least 1, got {args.states}")
+    if args.seed < 0:
+        raise InputError(f"--seed must be >= 0, got {args.seed}")
+    if args.random_robots < 0:
+        raise InputError(f"--random-robots must be >= 0, got {args.random_robots}")
+    if (args.base or args.tip or args.floating) and not args.urdf:
+        raise InputError("--base, --tip and --floating go with --urdf FILE")
+    if args.floating and args.tip:
+        raise InputError("--floating takes the whole tree; give no --tip")
+    if args.report and Path(args.report).exists() and not Path(args.report).is_dir():
+        raise InputError(f"--report {args.report}: exists and is not a folder")
+    named = args.robots or ([] if (args.urdf or args.random_robots) else list(bundled_robots()))
+    return run_validation(
+        robots=named,
+        states=args.states,
+        seed=args.seed,
+        report_dir=args.report,
+        junit=args.junit,
+        progress=not args.no_progress,
+        urdf=args.urdf,
+        base_link=args.base,
+        tip_link=args.tip,
+        floating=args.floating,
+        random_robots=args.random_robots,
+        check_baseline=args.check_baseline,
+        update_baseline=args.update_baseline,
+        baseline_dir=args.baseline_dir,
+        engines=engines,
+    )
+
+
+def _cmd_compare(args) -> int:
+    from cbkit.validation.compare import compare_urdf, comparison_markdown
+    from cbkit.validation.engines import parse_engines
+
+    if args.states < 1:
+        raise InputError(f"--states must be at least 1, got {args.states}")
+    engines = parse_engines(args.engines) if args.engines else None  # None: every installed one, the rest named
+    if len(args.urdf) > 1 or Path(args.urdf[0]).is_dir() or args.scheduler:
+        return _compare_many(args, engines)
+    if args.floating and args.tip:
+        raise InputError("--floating takes the whole tree; give no --tip")
+    result = compare_urdf(args.urdf[0], args.base, args.tip, engines, states=args.states, seed=args.seed,
+                          gravity=args.gravity, keep_joint_dynamics=args.keep_joint_dynamics, as_loaded=args.as_loaded,
+                          whole=args.tip is None, floating=args.floating)
+    text = comparison_markdown(result)
+    sys.stdout.write(text)
+    if args.report:
+        from cbkit.validation.compare import write_comparison
+
+        for path in write_comparison(result, Path(args.report)):
+            print(f"wrote {path}")
+    return EXIT_OK if result.agree else EXIT_FAIL
+
+
+def _compare_many(args, engines) -> int:
+    from cbkit.validation.compare import compare_many, many_markdown, urdf_sources, write_many
+
+    if args.jobs < 1:
+        raise InputError(f"--jobs must be at least 1, got {args.jobs}")
+    rows = compare_many(urdf_sources(args.urdf), jobs=args.jobs, progress=not args.no_progress, base_link=args.base,
+                        tip_link=args.tip, engines=engines, states=args.states, seed=args.seed, gravity=args.gravity,
+                        keep_joint_dynamics=args.keep_joint_dynamics, as_loaded=args.as_loaded,
+                        whole=args.tip is None, floating=args.floating, scheduler=args.scheduler)
+    sys.stdout.write(many_markdown(rows))
+    if args.report:
+        for path in write_many(rows, Path(args.report)):
+            print(f"wrote {path}")
+    return EXIT_OK if all(r["agree"] for r in rows) else EXIT_FAIL
+
+
+def _cmd_baseline(args) -> int:
+    from cbkit.converters.models import load_model
+    from cbkit.validation.regression import baseline_record, write_baseline_file
+
+    if args.states < 1:
+        raise InputError(f"--states must be at least 1, got {args.states}")
+    robot = load_model(args.model, args.base, args.tip, gravity=args.gravity, floating=args.floating)
+    record = baseline_record(robot, args.states, args.seed,
+                             model={"spec": str(args.model), "base": args.base, "tip": args.tip, "gravity": args.gravity,
+                                    "floating": args.floating})
+    path = write_baseline_file(args.output, record)
+    print(f"wrote {path}: {robot.name}, {args.states} states (seed {args.seed}), {path.stat().st_size / 1024:.0f} KiB")
+    return EXIT_OK
+
+
+def _cmd_check(args) -> int:
+    from cbkit.converters.models import load_model
+    from cbkit.validation.regression import check_baseline_file, moved_table, read_baseline_file
+
+    stored = read_baseline_file(args.baseline)["model"]
+    spec = args.model or stored.get("spec")
+    if spec is None:
+        raise InputError(f"{args.baseline}: names no model; give MODEL")
+    if args.model is None and not Path(spec).exists() and (Path(args.baseline).parent / spec).exists():
+        spec = str(Path(args.baseline).parent / spec)  # a path stored relative to the baseline's folder
+    # the base, tip, floating choice and gravity the baseline stored; options given here override them
+    base = args.base if args.base is not None else stored.get("base")
+    tip = args.tip if args.tip is not None else stored.get("tip")
+    floating = args.floating or bool(stored.get("floating"))
+    gravity = stored.get("gravity")
+    gravity = 9.81 if gravity is None else gravity
+    if isinstance(gravity, bool) or not isinstance(gravity, (int, float)) or not np.isfinite(gravity):
+        raise InputError(f"{args.baseline}: key 'model.gravity' must be a finite number, got {gravity!r}")
+    robot = load_model(spec, base, tip, gravity=float(gravity), floating=floating)
+    report = check_baseline_file(args.baseline, robot)
+    for note in report.notes:
+        print(f"note: {note}")
+    if report.passed:
+        worst = max(report.errors.values())
+        print(f"{args.baseline}: unchanged ({robot.name}; largest change {worst:.1e}, tolerance 1e-9)")
+        return EXIT_OK
+    print(f"{args.baseline}: {len(report.moved)} quantities moved ({robot.name})\n")
+    print(moved_table(report))
+    return EXIT_FAIL
+
+
+def _cmd_diff(args) -> int:
+    from cbkit.converters.models import load_model
+    from cbkit.validation.diff import diff_markdown, diff_robots
+
+    a = load_model(args.a, args.base, args.tip, floating=args.floating)
+    b = load_model(args.b, args.base, args.tip, floating=args.floating)
+    d = diff_robots(a, b, states=args.states, seed=args.seed)
+    text = diff_markdown(d, str(args.a), str(args.b))
+    sys.stdout.write(text)
+    if args.report:
+        from cbkit.validation.diff import write_diff_report
+
+        for path in write_diff_report(a, b, d, text, Path(args.report)):
+            print(f"wrote {path}")
+    return EXIT_OK if d.identical else EXIT_FAIL
