@@ -519,10 +519,11 @@ def rnea(robot: Robot, q, qd, qdd, *, gravity: float | None = None, payload: flo
     return _recursive_exact(robot, q, qd, qdd, gravity, payload, backend, False)
 
 
-def _recursive_exact(robot, q, qd, qdd, gravity, payload, backend, wrenches):
-    """Exact recursive inverse dynamics: Dynamics with ``wrenches``, else tau alone."""
+def _recursive_exact(robot, q, qd, qdd, gravity, payload, backend, wrenches, checked=False):
+    """Exact recursive inverse dynamics: Dynamics with ``wrenches``, else tau alone;
+    ``checked``: the states are :func:`cbkit.state.joint_state`'s already."""
     kernels = compiled_kernels(backend)
-    if kernels is not None and gravity is None and payload is None and type(q) is np.ndarray and q.ndim == 1:
+    if not checked and kernels is not None and gravity is None and payload is None and type(q) is np.ndarray and q.ndim == 1:
         # the lean path: one state, the robot's own gravity and payload (checked by the
         # model); the kernel takes float64 vectors only (TypeError otherwise) and checks
         # their length and finiteness itself
@@ -540,7 +541,8 @@ def _recursive_exact(robot, q, qd, qdd, gravity, payload, backend, wrenches):
         except TypeError:
             pass  # not float64 vectors: the checks below convert or name them
         # a wrong length or a non-finite entry: the checks below name it
-    q, qd, qdd = joint_state(robot, q, qd, qdd)
+    if not checked:
+        q, qd, qdd = joint_state(robot, q, qd, qdd)
     if kernels is None:
         k = forward_kinematics(robot, _at_origin(robot, q), qd, qdd, backend="numpy")
         forces, moments = _recursive(link_loads(robot, k, qd, qdd, gravity=gravity, payload=payload), robot.parents)

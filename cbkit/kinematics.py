@@ -219,7 +219,11 @@ def forward_kinematics(robot: Robot, q, qd=None, qdd=None, *, links: bool = True
     """
     if robot.coupled:
         return forward_kinematics(*tree_state(robot, q, qd, qdd), links=links, backend=backend)
-    q, qd, qdd = joint_state(robot, q, qd, qdd)
+    return _kinematics(robot, *joint_state(robot, q, qd, qdd), links, backend)
+
+
+def _kinematics(robot: Robot, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, links: bool, backend: str) -> Kinematics:
+    """:func:`forward_kinematics` of checked states (:func:`cbkit.state.joint_state`), no mimic."""
     kernels = compiled_kernels(backend)
     if kernels is None:
         return _forward_kinematics_matrices(robot, q, qd, qdd)
@@ -370,11 +374,8 @@ def frame_pose(robot: Robot, q, frame, *, backend: str = "auto") -> np.ndarray:
     ndarray, shape (..., 4, 4)
         Homogeneous transform, base frame [m in the last column].
     """
-    cb, link, pose = resolve_frame(robot, frame)
-    k = forward_kinematics(robot, q, links=cb is None, backend=backend)
-    if cb is not None:
-        return k.frames[..., cb, :, :]
-    return _point_motion(k, link, pose)[0]
+    where = resolve_frame(robot, frame)
+    return frame_pose_of(forward_kinematics(robot, q, links=where[0] is None, backend=backend), where)
 
 
 _REFERENCES = ("local_world_aligned", "world", "local")
@@ -435,10 +436,15 @@ def jacobian(robot: Robot, q, *, frame=None, reference: str = "local_world_align
         tree, x, _, _ = tree_state(robot, q)
         return jacobian(tree, x, frame=frame, reference=reference, backend=backend) @ robot.velocity_coupling
     q, _, _ = joint_state(robot, q)
-    cb, link, pose = resolve_frame(robot, frame)
+    return _jacobian(robot, q, resolve_frame(robot, frame), reference, backend)
+
+
+def _jacobian(robot: Robot, q: np.ndarray, where: tuple, reference: str, backend: str) -> np.ndarray:
+    """:func:`jacobian` of checked values ``q`` at a resolved frame ``where`` (:func:`resolve_frame`), no mimic."""
+    cb, link, pose = where
     dof, batch = robot.dof, q.shape[:-1]
     Q, E = unit_batch(q, robot.nv)
-    k = forward_kinematics(robot, Q, E, links=cb is None, backend=backend)
+    k = _kinematics(robot, Q, E, np.zeros_like(E), cb is None, backend)
     if cb is not None:
         H = k.frames[:, cb]
         cols = np.concatenate([k.velocities[:, cb], k.frame_angular_velocities[:, cb]], axis=-1)  # (N*dof, 6)
@@ -471,6 +477,20 @@ def jacobian_dot_qd(robot: Robot, q, qd, *, frame=None, backend: str = "auto") -
     q, qd, _ = joint_state(robot, q, qd)
     cb, link, pose = resolve_frame(robot, frame)
     k = forward_kinematics(robot, q, qd, links=cb is None, backend=backend)
+    return frame_acceleration(k, (cb, link, pose))
+
+
+def frame_pose_of(k: Kinematics, where: tuple) -> np.ndarray:
+    """The pose (..., 4, 4) [m], base frame, of a resolved frame ``where`` (:func:`resolve_frame`)
+    in computed kinematics ``k`` (whose link quantities it needs unless a C-B frame)."""
+    cb, link, pose = where
+    return k.frames[..., cb, :, :] if cb is not None else _point_motion(k, link, pose)[0]
+
+
+def frame_acceleration(k: Kinematics, where: tuple) -> np.ndarray:
+    """Classical linear acceleration of a resolved frame's origin [m/s^2] and its angular
+    acceleration [rad/s^2], base frame, shape (..., 6), in computed kinematics ``k``."""
+    cb, link, pose = where
     if cb is None:
         _, _, a, _, al = _point_motion(k, link, pose)
         return np.concatenate([a, al], axis=-1)

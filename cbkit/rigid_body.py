@@ -17,13 +17,16 @@ import numpy as np
 
 from .backend import compiled_kernels
 from .chain import chain_arrays
-from .dynamics import rnea
+from .dynamics import _recursive_exact, rnea
 from .errors import InputError
-from .kinematics import forward_kinematics
+from .kinematics import _jacobian, _kinematics, forward_kinematics, frame_acceleration, frame_pose_of, jacobian, \
+    jacobian_dot_qd, frame_pose, resolve_frame
 from .model import JointType, Robot
-from .state import flat_states, gravity_payload, joint_state, tree_state, unit_batch
+from .result import Result, field
+from .state import flat_states, gravity_payload, joint_state, tree_state, unit_batch, velocity_like
 
-__all__ = ["mass_matrix", "bias_forces", "gravity_torques", "forward_dynamics", "kinetic_energy", "potential_energy"]
+__all__ = ["mass_matrix", "bias_forces", "gravity_torques", "forward_dynamics", "kinetic_energy", "potential_energy",
+           "all_terms", "Terms"]
 
 
 def _id(robot: Robot, q, qd, qdd, gravity, payload, backend="auto") -> np.ndarray:
@@ -65,7 +68,11 @@ def mass_matrix(robot: Robot, q, *, payload: float | None = None, backend: str =
         tree, x, _, _ = tree_state(robot, q)
         return G.T @ mass_matrix(tree, x, payload=payload, backend=backend) @ G
     q, _, _ = joint_state(robot, q)
-    _, mp = gravity_payload(robot, None, payload)
+    return _mass_matrix(robot, q, gravity_payload(robot, None, payload)[1], backend)
+
+
+def _mass_matrix(robot: Robot, q: np.ndarray, mp: float, backend: str) -> np.ndarray:
+    """:func:`mass_matrix` of checked values ``q`` and payload ``mp`` [kg], no mimic."""
     dof = robot.dof
     kernels = compiled_kernels(backend)
     if kernels is not None:
@@ -163,10 +170,14 @@ def forward_dynamics(robot: Robot, q, qd, tau, *, gravity: float | None = None, 
         links carry no mass or inertia about some joint axis).
     """
     q, qd, tau = joint_state(robot, q, qd, tau)
-    g, mp = gravity_payload(robot, gravity, payload)
-    singular = InputError(f"{robot.name}: the mass matrix is singular (a joint moves no mass or inertia)")
     if algorithm not in ("auto", "aba", "crba"):
         raise InputError(f"unknown algorithm {algorithm!r}; choose one of auto, aba, crba")
+    return _forward_dynamics(robot, q, qd, tau, *gravity_payload(robot, gravity, payload), backend, algorithm)
+
+
+def _forward_dynamics(robot: Robot, q, qd, tau, g: float, mp: float, backend: str, algorithm: str) -> np.ndarray:
+    """:func:`forward_dynamics` of checked states, gravity ``g`` [m/s^2] and payload ``mp`` [kg]."""
+    singular = InputError(f"{robot.name}: the mass matrix is singular (a joint moves no mass or inertia)")
     kernels = compiled_kernels(backend)
     aba_fits = not robot.coupled and not any(j.type is JointType.S for j in robot.joints)
     if algorithm == "aba" and (kernels is None or not aba_fits):
@@ -253,3 +264,100 @@ def potential_energy(robot: Robot, q, *, gravity: float | None = None, payload: 
     k = forward_kinematics(robot, q)
     mass = np.array([l.mass for l in robot.links])
     return g * (k.com_positions[..., 2] @ mass + mp * k.positions[..., -1, 2])
+
+
+class Terms(Result):
+    """Every term of the equation of motion of a batch of states (:func:`all_terms`).
+
+    ``...`` is the leading batch shape of ``q``; vectors in base-frame components.
+    """
+
+    frames = field("ndarray, shape (..., F, 4, 4): poses of the frames asked for, base frame [m]")
+    tau = field("ndarray, shape (..., dof): inverse dynamics at (q, qd, qdd) [N m or N]")
+    mass_matrix = field("ndarray, shape (..., dof, dof): M(q) [kg m^2, kg m, kg]")
+    gravity = field("ndarray, shape (..., dof): g(q) [N m or N]")
+    bias = field("ndarray, shape (..., dof): C(q, qd) qd + g(q) [N m or N]")
+    jacobian = field("ndarray, shape (..., 6, dof): the Jacobian frame's origin, local-world-aligned "
+                     "(linear rows first) [m/s, rad/s per unit rate]")
+    jacobian_dot_qd = field("ndarray, shape (..., 6): dJ/dt qd of that frame [m/s^2, rad/s^2]")
+    forward_dynamics = field("ndarray, shape (..., dof): qdd under the applied tau [rad/s^2 or m/s^2]; NaN in a "
+                             "state whose mass matrix is singular")
+
+
+def all_terms(robot: Robot, q, qd, qdd, tau=None, *, frames=None, frame=None, backend: str = "auto") -> Terms:
+    """Every term of ``tau = M(q) qdd + C(q, qd) qd + g(q)`` for a batch of states, in one
+    pass whose states are checked once (as Pinocchio's ``computeAllTerms``): what the
+    validation compares with the engines.
+
+    One forward-kinematics pass at ``(q, qd, 0)`` gives the frames' poses and ``dJ/dt qd``;
+    one inverse-dynamics call on the three stacked batches ``(q, qd, qdd)``, ``(q, qd, 0)``,
+    ``(q, 0, 0)`` gives tau, the bias and gravity; the mass matrix (CRBA), the Jacobian
+    (the kinematics at unit rates) and forward dynamics (the articulated-body algorithm
+    where it applies) each once. Each term equals the function of its name (tests).
+
+    Parameters
+    ----------
+    robot : Robot
+    q : array_like, shape (..., nq)
+        Joint values [rad or m].
+    qd, qdd : array_like, shape (..., dof)
+        Rates [rad/s or m/s] and accelerations [rad/s^2 or m/s^2].
+    tau : array_like, shape (..., dof), optional
+        The generalized forces forward dynamics is computed under [N m or N]; None: the
+        inverse dynamics ``tau`` itself (then forward dynamics should return ``qdd``).
+    frames : sequence of (int or str), optional
+        The frames whose poses to return: C-B frame numbers 1..n+1, named frames or link
+        names (as :func:`cbkit.frame_pose` takes them); None: every C-B frame 1..n+1.
+    frame : int or str, optional
+        The Jacobians' frame; None: n+1, the end effector.
+    backend : {"auto", "numpy", "compiled"}
+
+    Returns
+    -------
+    Terms
+    """
+    frames = list(range(1, robot.n + 2)) if frames is None else list(frames)
+    if robot.coupled:  # mimic joints: the projections each function makes (docstrings of each)
+        exact = rnea(robot, q, qd, qdd, backend=backend)
+        applied = exact if tau is None else tau
+        return Terms(np.stack([frame_pose(robot, q, f, backend=backend) for f in frames], axis=-3), exact,
+                     mass_matrix(robot, q, backend=backend), gravity_torques(robot, q), bias_forces(robot, q, qd),
+                     jacobian(robot, q, frame=frame, backend=backend), jacobian_dot_qd(robot, q, qd, frame=frame, backend=backend),
+                     _forward_dynamics_or_nan(robot, *joint_state(robot, q, qd, applied), backend))
+    q, qd, qdd = joint_state(robot, q, qd, qdd)
+    applied = None if tau is None else velocity_like(robot, "tau", tau, q)
+    wheres = [resolve_frame(robot, f) for f in frames]
+    at = resolve_frame(robot, frame)
+    k = _kinematics(robot, q, qd, np.zeros_like(qd), any(w[0] is None for w in wheres + [at]), backend)
+    zero = np.zeros_like(qd)
+    stacked = _recursive_exact(robot, np.stack([q, q, q]), np.stack([qd, qd, zero]), np.stack([qdd, zero, zero]),
+                               None, None, backend, False, checked=True)
+    taus = stacked[0]
+    return Terms(
+        frames=np.stack([frame_pose_of(k, w) for w in wheres], axis=-3),
+        tau=taus,
+        mass_matrix=_mass_matrix(robot, q, robot.payload, backend),
+        gravity=stacked[2],
+        bias=stacked[1],
+        jacobian=_jacobian(robot, q, at, "local_world_aligned", backend),
+        jacobian_dot_qd=frame_acceleration(k, at),
+        forward_dynamics=_forward_dynamics_or_nan(robot, q, qd, taus if applied is None else applied, backend),
+    )
+
+
+def _forward_dynamics_or_nan(robot: Robot, q, qd, tau, backend: str) -> np.ndarray:
+    """Forward dynamics of checked states, NaN in the states whose mass matrix is singular
+    (as the engines return it, so a comparison names it alike: a joint that moves no mass)."""
+    g, mp = robot.gravity, robot.payload
+    try:
+        return _forward_dynamics(robot, q, qd, tau, g, mp, backend, "auto")
+    except InputError:
+        if q.ndim == 1:
+            return np.full(tau.shape, np.nan)
+        out = np.full(tau.shape, np.nan)
+        for s in np.ndindex(q.shape[:-1]):
+            try:
+                out[s] = _forward_dynamics(robot, q[s], qd[s], tau[s], g, mp, backend, "auto")
+            except InputError:
+                pass  # singular at this state
+        return out

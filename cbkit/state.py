@@ -90,6 +90,13 @@ def joint_state(robot: Robot, q, qd=None, qdd=None) -> tuple[np.ndarray, np.ndar
     return q, _array(robot, "qd", qd, q), _array(robot, "qdd", qdd, q)
 
 
+def velocity_like(robot: Robot, name: str, value, q: np.ndarray) -> np.ndarray:
+    """Validate one more velocity-like array (rates, accelerations, forces: shape (..., nv))
+    for checked joint values ``q``, as :func:`joint_state` does its ``qd``; zeros when None.
+    ``name`` names it in the error."""
+    return _array(robot, name, value, q)
+
+
 def split_by_joint(robot: Robot, x: np.ndarray) -> list[np.ndarray]:
     """Split an array of shape (..., nq) into one (..., nvars) view per joint, or of shape
     (..., nv) (rates, accelerations, forces of a floating robot) into (..., nvel) views."""

@@ -24,9 +24,7 @@ import numpy as np
 
 import warnings
 
-from cbkit.dynamics import inverse_dynamics
-from cbkit.kinematics import frame_pose, jacobian, jacobian_dot_qd
-from cbkit.rigid_body import bias_forces, forward_dynamics, gravity_torques, mass_matrix
+from cbkit.rigid_body import all_terms
 from cbkit.errors import CBKitError, CBKitWarning
 
 from .engines import ENGINE_NAMES, EngineInfo, UrdfModel, available_engines, load_engine, read_urdf
@@ -440,33 +438,17 @@ def _cbkit_tree_values(robot, model: UrdfModel, links, q, qd, qdd, floating: boo
     back = np.argsort(pv)  # C-B's velocity index of each of the model's
     Q, QD, QDD = q[:, pq], qd[:, pv], qdd[:, pv]
     mine = lambda x: x[..., back]  # noqa: E731  (a C-B velocity vector in the model's order)
-    tau = inverse_dynamics(robot, Q, QD, QDD).tau
-    J = jacobian(robot, Q, frame=links[-1])
+    t = all_terms(robot, Q, QD, QDD, frames=links, frame=links[-1])
     return {
-        "frames": np.stack([frame_pose(robot, Q, name) for name in links], axis=1),
-        "tau": mine(tau),
-        "mass_matrix": mass_matrix(robot, Q)[:, back][:, :, back],
-        "gravity": mine(gravity_torques(robot, Q)),
-        "bias": mine(bias_forces(robot, Q, QD)),
-        "jacobian": J[..., back],
-        "jacobian_dot_qd": jacobian_dot_qd(robot, Q, QD, frame=links[-1]),
-        "forward_dynamics": mine(_forward_dynamics_or_nan(robot, Q, QD, tau)),
+        "frames": t.frames,
+        "tau": mine(t.tau),
+        "mass_matrix": t.mass_matrix[:, back][:, :, back],
+        "gravity": mine(t.gravity),
+        "bias": mine(t.bias),
+        "jacobian": t.jacobian[..., back],
+        "jacobian_dot_qd": t.jacobian_dot_qd,
+        "forward_dynamics": mine(t.forward_dynamics),
     }
-
-
-def _forward_dynamics_or_nan(robot, q, qd, tau) -> np.ndarray:
-    """cbkit's forward dynamics, NaN where M is singular (as the engines return it, so
-    the diagnosis names it alike: a joint that moves no mass)."""
-    try:
-        return forward_dynamics(robot, q, qd, tau)
-    except CBKitError:
-        out = np.full(tau.shape, np.nan)
-        for s in range(len(q)):
-            try:
-                out[s] = forward_dynamics(robot, q[s], qd[s], tau[s])
-            except CBKitError:
-                pass  # singular at this state
-        return out
 
 
 def compare_urdf(
@@ -551,8 +533,8 @@ def compare_urdf(
         values["cbkit"] = _cbkit_tree_values(robot, model, links, q, qd, qdd, floating)
         tau = values["cbkit"]["tau"]
     elif robot is not None:
-        tau = inverse_dynamics(robot, q, qd, qdd).tau
-        values["cbkit"] = cbkit_values(robot, q, qd, qdd, tau, frames=[-1])
+        values["cbkit"] = cbkit_values(robot, q, qd, qdd, None, frames=[-1])  # FD under its own tau
+        tau = values["cbkit"]["tau"]
     for name, engine in loaded.items():
         infos.append(engine.describe())
         with np.errstate(all="ignore"):  # an engine's absurd output is reported as its failure, not a warning

@@ -18,10 +18,10 @@ from cbkit.backend import compiled_available
 from cbkit.converters.urdf import frame_link_name, from_urdf, to_urdf
 from cbkit.dynamics import inverse_dynamics, rnea
 from cbkit.errors import EngineError
-from cbkit.kinematics import derivative_sums, forward_kinematics, frame_pose, jacobian, jacobian_dot_qd
+from cbkit.kinematics import derivative_sums, forward_kinematics, frame_pose
 from cbkit.model import JointType, Robot
 from cbkit.randomize import random_states
-from cbkit.rigid_body import bias_forces, forward_dynamics, gravity_torques, mass_matrix
+from cbkit.rigid_body import all_terms, mass_matrix
 from cbkit.sweep import sweep_states
 
 from .engines import ENGINE_NAMES
@@ -205,21 +205,19 @@ def pinocchio_reference(robot: Robot, engines) -> PinocchioReference | None:
 
 
 def cbkit_values(robot: Robot, q, qd, qdd, tau, frames=slice(None)) -> dict[str, np.ndarray]:
-    """cbkit's answers for :data:`ENGINE_QUANTITIES`.
+    """cbkit's answers for :data:`ENGINE_QUANTITIES`, from one pass (:func:`cbkit.rigid_body.all_terms`).
 
     ``frames`` selects C-B frames (0-based indices into 1..n+1; all by default); the
-    Jacobians are the end effector's (frame n+1); forward dynamics is under ``tau``.
+    Jacobians are the end effector's (frame n+1); forward dynamics is under ``tau`` (None:
+    the inverse dynamics' own tau).
     """
-    return {
-        "frames": forward_kinematics(robot, q).frames[:, frames],
-        "tau": inverse_dynamics(robot, q, qd, qdd).tau,
-        "mass_matrix": mass_matrix(robot, q),
-        "gravity": gravity_torques(robot, q),
-        "bias": bias_forces(robot, q, qd),
-        "jacobian": jacobian(robot, q),
-        "jacobian_dot_qd": jacobian_dot_qd(robot, q, qd),
-        "forward_dynamics": forward_dynamics(robot, q, qd, tau),
-    }
+    return terms_values(all_terms(robot, q, qd, qdd, tau, frames=np.arange(1, robot.n + 2)[frames].tolist()))
+
+
+def terms_values(t) -> dict[str, np.ndarray]:
+    """A :class:`cbkit.rigid_body.Terms` as the values of :data:`ENGINE_QUANTITIES`."""
+    return {"frames": t.frames, "tau": t.tau, "mass_matrix": t.mass_matrix, "gravity": t.gravity, "bias": t.bias,
+            "jacobian": t.jacobian, "jacobian_dot_qd": t.jacobian_dot_qd, "forward_dynamics": t.forward_dynamics}
 
 
 def engine_values(engine, links, q, qd, qdd, tau) -> dict[str, np.ndarray]:
