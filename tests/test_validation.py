@@ -57,6 +57,37 @@ def test_validate_writes_the_report(tmp_path, capsys):
     assert summary["passed"] and summary["environment"]["pinocchio"]
 
 
+def test_validate_prints_the_engine_matrix_and_one_count_everywhere(tmp_path, capsys):
+    """Default output: the matrix (robot x engine x FK/tau/M/g), a line for cbkit's own
+    checks and one for the probes, the count; -v adds every check. The count is the same
+    on the command line, in report.md, report.html, summary.json and the JUnit file."""
+    import re
+    import xml.etree.ElementTree as ET
+
+    args = ["validate", "ibm_7576_scara", "cincinnati_t3", "--states", "20", "--report", str(tmp_path), "--no-progress",
+            "--junit", str(tmp_path / "junit.xml"), "--engines", "pinocchio,mujoco"]
+    assert main(args) == 0
+    out = capsys.readouterr().out
+    lines = out.splitlines()
+    assert len(lines) < 30, out
+    rows = [line.split() for line in lines if re.match(r"^(IBM 7576 SCARA|Cincinnati Milacron T3|\s+)\s+(pinocchio|mujoco|engines pairwise)\s", line)]
+    assert len(rows) == 6  # two robots x (two engines and the pair)
+    assert all(float(v) < 1e-12 for row in rows for v in row[-4:])
+    counted = re.search(r"^(\d+) checks and (\d+) probes: (\d+) failed", out, re.M)
+    checks, probes, failed = map(int, counted.groups())
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert (summary["counts"]["checks"], summary["counts"]["probes"], summary["counts"]["checks_failed"]) == (checks, probes, 0)
+    assert checks == sum(len(r["checks"]) for r in summary["robots"].values()) and probes == len(summary["probes"])
+    assert f"{checks} checks and {probes} probes: 0 failed" in (tmp_path / "report.md").read_text()
+    assert f"{checks} checks and {probes} probes: 0 failed" in (tmp_path / "report.html").read_text()
+    junit = ET.parse(tmp_path / "junit.xml").getroot()
+    assert sum(int(s.get("tests")) for s in junit.iter("testsuite")) == checks + probes
+    assert "ok   FK [pinocchio]" not in out
+    assert main(args + ["-v"]) == 0
+    verbose = capsys.readouterr().out
+    assert "ok   FK [pinocchio]" in verbose and f"{checks} checks and {probes} probes: 0 failed" in verbose
+
+
 def test_validate_urdf_and_random_robots(tmp_path, capsys):
     from cbkit.converters.example_robots import example_robot_urdf
 

@@ -22,6 +22,8 @@ def register(sub) -> None:
     p.add_argument("--report", metavar="DIR", default="report", help="folder for report.md, report.html, summary.json (default ./report)")
     p.add_argument("--junit", metavar="FILE", help="also write JUnit XML for CI systems")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("-v", "--verbose", action="store_true", help="print every check, not only the engine matrix and "
+                                                               "the failures")
     p.add_argument("--urdf", metavar="FILE", help="also import this URDF and check it against the engines on the original "
                                                  "file (an arm joint by joint; a tree whole)")
     add_chain_args(p, "with --urdf")
@@ -119,6 +121,7 @@ def _cmd_validate(args) -> int:
         update_baseline=args.update_baseline,
         baseline_dir=args.baseline_dir,
         engines=engines,
+        verbose=args.verbose,
     )
 
 

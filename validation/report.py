@@ -17,9 +17,9 @@ import numpy as np
 from cbkit.version import cbkit_version
 from cbkit.drawing import save_drawing
 
-from .engines import ENGINE_NAMES, engine_versions
+from .engines import engine_versions
 from cbkit.files import write_text_atomic
-from .results import RobotReport
+from .results import MATRIX_QUANTITIES, RobotReport, matrix_cells, matrix_columns, tally
 from .tolerances import TOLERANCES
 
 __all__ = ["write_report", "write_junit", "environment"]
@@ -129,8 +129,11 @@ _PROBE_INTRO = (
 def _summary(reports: list[RobotReport], env: dict, states: int, seed: int, probes=(), watched=()) -> dict:
     from .compare import comparison_data
 
+    counts = tally(reports, probes)
     return {
         "passed": all(r.passed for r in reports) and all(p.passed for p in probes),
+        "counts": {"checks": counts.checks, "checks_failed": counts.checks_failed, "probes": counts.probes,
+                   "probes_failed": counts.probes_failed, "text": counts.text},
         "probes": {p.probe.name: {"passed": p.passed, "missing": list(p.missing), **comparison_data(p.comparison)}
                    for p in probes},
         "watched": [{"name": w.name, "what": w.what, "error": w.error, "reproduces": w.reproduces} for w in watched],
@@ -190,31 +193,6 @@ def _overview_rows(reports: list[RobotReport]) -> list[list[str]]:
         worst = max(r.max_rel / r.tolerance for r in rep.results)
         rows.append([rep.robot.name, str(len(rep.results)), str(failed), f"{worst:.1e}", "pass" if rep.passed else "FAIL"])
     return rows
-
-
-_MATRIX_QUANTITIES = ("FK", "tau", "M", "g")
-
-
-def _matrix_columns(reports: list[RobotReport]) -> list[str]:
-    """The matrix's column groups: each engine present, then the engines among themselves."""
-    present = {r.engine for rep in reports for r in rep.results if r.quantity}
-    cols = [e for e in ENGINE_NAMES if e in present]
-    if any(" vs " in e for e in present):
-        cols.append("engines pairwise")
-    return cols
-
-
-def _matrix_cells(rep: RobotReport, columns: list[str]) -> list[tuple[float, float, str] | None]:
-    """Per column group and quantity: (worst error, its tolerance, the check and scenario)
-    of the worst check."""
-    cells = []
-    for col in columns:
-        for qty in _MATRIX_QUANTITIES:
-            rows = [r for r in rep.results if r.quantity == qty
-                    and (r.engine == col or (col == "engines pairwise" and " vs " in r.engine))]
-            worst = max(rows, key=lambda r: r.max_rel / r.tolerance, default=None)
-            cells.append(None if worst is None else (worst.max_rel, worst.tolerance, f"{worst.check} / {worst.scenario}"))
-    return cells
 
 
 def _cell_text(cell) -> str:
@@ -293,12 +271,12 @@ def write_report(reports: list[RobotReport], out: Path, states: int, seed: int, 
     failed = [r for rep in reports for r in rep.results if not r.passed]
     watch_lines = [f"{w.name}: {'still reproduces' if w.reproduces else 'no longer reproduces'} "
                    f"(error {w.error:.2e}): {w.what}" for w in watched]
-    columns = _matrix_columns(reports)
-    mheader = ["robot"] + [f"{c}: {q}" for c in columns for q in _MATRIX_QUANTITIES]
-    mrows = [[rep.robot.name] + [_cell_text(c) for c in _matrix_cells(rep, columns)] for rep in reports]
+    columns = matrix_columns(reports)
+    mheader = ["robot"] + [f"{c}: {q}" for c in columns for q in MATRIX_QUANTITIES]
+    mrows = [[rep.robot.name] + [_cell_text(c) for c in matrix_cells(rep, columns)] for rep in reports]
     md = [f"# cbkit validation report: {verdict}", "",
           ", ".join(f"{k} {v}" for k, v in env.items()), "",
-          f"{len(reports)} robots, {states} random states each (seed {seed}).", ""]
+          f"{len(reports)} robots, {states} random states each (seed {seed}); {tally(reports, probes).text}.", ""]
     md += [f"- note: {n}" for n in notes] + ([""] if notes else [])
     if columns:
         md += ["## Engines at a glance", "", _MATRIX_INTRO, "", _md_table(mheader, mrows), ""]
@@ -338,15 +316,15 @@ def write_report(reports: list[RobotReport], out: Path, states: int, seed: int, 
     def matrix() -> str:
         if not columns:
             return ""
-        top = "<th rowspan='2'>robot</th>" + "".join(f"<th colspan='{len(_MATRIX_QUANTITIES)}'>{html.escape(c)}</th>" for c in columns)
+        top = "<th rowspan='2'>robot</th>" + "".join(f"<th colspan='{len(MATRIX_QUANTITIES)}'>{html.escape(c)}</th>" for c in columns)
         tol = {q: next((r.tolerance for rep in reports for r in rep.results if r.quantity == q), float("nan"))
-               for q in _MATRIX_QUANTITIES}
-        sub = "".join(f"<th>{q}<br><span class='tol'>tol {tol[q]:.0e}</span></th>" for _ in columns for q in _MATRIX_QUANTITIES)
+               for q in MATRIX_QUANTITIES}
+        sub = "".join(f"<th>{q}<br><span class='tol'>tol {tol[q]:.0e}</span></th>" for _ in columns for q in MATRIX_QUANTITIES)
         body = ""
         for rep in reports:
             cells = "".join(
                 f"<td class='{_cell_class(c)}' title='{html.escape(_cell_text(c) + ': ' + c[2]) if c else ''}'>"
-                f"{'-' if c is None else f'{c[0]:.0e}'}</td>" for c in _matrix_cells(rep, columns))
+                f"{'-' if c is None else f'{c[0]:.0e}'}</td>" for c in matrix_cells(rep, columns))
             body += f"<tr><td><a href='#{html.escape(stems[rep.key])}'>{html.escape(rep.robot.name)}</a></td>{cells}</tr>"
         return (f"<table class='matrix'><thead><tr>{top}</tr><tr>{sub}</tr></thead><tbody>{body}</tbody></table>"
                 f"<p class='note'>{html.escape(_MATRIX_INTRO)}</p>")
@@ -354,8 +332,7 @@ def write_report(reports: list[RobotReport], out: Path, states: int, seed: int, 
     parts = [f"<h1>cbkit validation report: <span class='{verdict.lower()}'>{verdict}</span></h1>",
              f"<p class='env'>{html.escape(', '.join(f'{k} {v}' for k, v in env.items()))}</p>",
              f"<p>{len(reports)} robots, {states} random states each (seed {seed}); "
-             f"{sum(len(r.results) for r in reports)} checks and {len(probes)} probes, "
-             f"{len(failed) + sum(not p.passed for p in probes)} failed.</p>",
+             f"{html.escape(tally(reports, probes).text)}.</p>",
              "".join(f"<p class='note'>Note: {html.escape(n)}</p>" for n in notes),
              matrix(),
              (f"<h2>Probes</h2>{table(_PROBE_HEADER, _probe_rows(probes))}<p class='note'>{html.escape(_PROBE_INTRO)}</p>"

@@ -10,10 +10,10 @@ import numpy as np
 
 from cbkit.model import Robot
 
-from .engines import EngineInfo
+from .engines import ENGINE_NAMES, EngineInfo
 from .suite import CheckResult
 
-__all__ = ["ThesisGap", "RobotReport"]
+__all__ = ["ThesisGap", "RobotReport", "Tally", "tally", "MATRIX_QUANTITIES", "matrix_columns", "matrix_cells"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -52,3 +52,55 @@ class RobotReport:
     @property
     def passed(self) -> bool:
         return all(r.passed for r in self.results)
+
+
+@dataclass(frozen=True)
+class Tally:
+    """The counts of a validation run, the one source of every count the command line,
+    the report (Markdown, HTML), summary.json and the JUnit file print."""
+
+    checks: int
+    checks_failed: int
+    probes: int
+    probes_failed: int
+
+    @property
+    def failed(self) -> int:
+        return self.checks_failed + self.probes_failed
+
+    @property
+    def text(self) -> str:
+        """``"1492 checks and 8 probes: 0 failed"``."""
+        return f"{self.checks} checks and {self.probes} probes: {self.failed} failed"
+
+
+def tally(reports: list[RobotReport], probes=()) -> Tally:
+    """Count the checks of ``reports`` and the ``probes`` (ProbeResult), passed and failed."""
+    return Tally(sum(len(rep.results) for rep in reports), sum(not r.passed for rep in reports for r in rep.results),
+                 len(probes), sum(not p.passed for p in probes))
+
+
+#: the quantities of the engine matrix (the report's first screen, the command's summary)
+MATRIX_QUANTITIES = ("FK", "tau", "M", "g")
+
+
+def matrix_columns(reports: list[RobotReport]) -> list[str]:
+    """The matrix's column groups: each engine present, then the engines among themselves."""
+    present = {r.engine for rep in reports for r in rep.results if r.quantity}
+    cols = [e for e in ENGINE_NAMES if e in present]
+    if any(" vs " in e for e in present):
+        cols.append("engines pairwise")
+    return cols
+
+
+def matrix_cells(rep: RobotReport, columns: list[str]) -> list[tuple[float, float, str] | None]:
+    """Per column group and quantity: (worst error, its tolerance, the check and scenario)
+    of the worst check; None where no check of it ran."""
+    cells = []
+    for col in columns:
+        for qty in MATRIX_QUANTITIES:
+            rows = [r for r in rep.results if r.quantity == qty
+                    and (r.engine == col or (col == "engines pairwise" and " vs " in r.engine))]
+            worst = max(rows, key=lambda r: r.max_rel / r.tolerance, default=None)
+            cells.append(None if worst is None else (worst.max_rel, worst.tolerance, f"{worst.check} / {worst.scenario}"))
+    return cells

@@ -15,7 +15,7 @@ from cbkit.sweep import sweep_states
 
 from .engines import ENGINE_NAMES
 
-from .results import RobotReport, ThesisGap
+from .results import MATRIX_QUANTITIES, RobotReport, ThesisGap, matrix_columns, matrix_cells, tally
 from .suite import CheckResult, pinocchio_reference, robot_engines, run_checks
 from .tolerances import tolerance
 
@@ -56,8 +56,67 @@ def validate_robot(key: str, robot: Robot, states: int, seed: int, progress=None
                        tuple(e.describe() for e in loaded.values()))
 
 
-def _print_summary(reports: list[RobotReport], probes=(), watched=(), out=None) -> None:
+def _print_summary(reports: list[RobotReport], probes=(), watched=(), out=None, verbose: bool = False,
+                   states: int | None = None, seed: int = 0) -> None:
+    """What ``cbkit validate`` prints: by default the engine matrix (each robot against
+    each engine: the worst error of FK, tau, M and g), one line for cbkit's own checks
+    and one for the probes, the failures, and the counts (:func:`~.results.tally`, as the
+    report's); ``verbose``: every check, then the same."""
     out = sys.stdout if out is None else out
+    if verbose:
+        _print_every_check(reports, probes, watched, out)
+    columns = matrix_columns(reports)
+    if states is not None:
+        engines = [c for c in columns if c != "engines pairwise"]
+        print(f"cbkit validate: {len(reports)} robots x {len(engines)} engines ({', '.join(engines) or 'none'}), "
+              f"{states} random states each (seed {seed})", file=out)
+    if columns:
+        tol = {q: next((r.tolerance for rep in reports for r in rep.results if r.quantity == q), float("nan"))
+               for q in MATRIX_QUANTITIES}
+        print("\nworst error, cbkit against each engine ('engines pairwise': the engines among themselves); "
+              "tolerance " + ", ".join(f"{q} {t:.0e}" for q, t in tol.items()), file=out)
+        width = max(len(rep.robot.name) for rep in reports)
+        ewidth = max(len(c) for c in columns)
+        print(f"{'robot'.ljust(width)}  {'engine'.ljust(ewidth)}  " + "  ".join(q.rjust(7) for q in MATRIX_QUANTITIES),
+              file=out)
+        n = len(MATRIX_QUANTITIES)
+        for rep in reports:
+            cells = matrix_cells(rep, columns)
+            for c, col in enumerate(columns):
+                group = cells[c * n:(c + 1) * n]
+                if all(x is None for x in group):
+                    continue
+                text = ["-" if x is None else "FAIL" if not x[0] <= x[1] else f"{x[0]:.0e}" for x in group]
+                name = rep.robot.name if c == 0 else ""
+                print(f"{name.ljust(width)}  {col.ljust(ewidth)}  " + "  ".join(t.rjust(7) for t in text), file=out)
+    own = [r for rep in reports for r in rep.results if not r.quantity]
+    if own:
+        bad = sum(not r.passed for r in own)
+        print(f"\ncbkit's own checks (numpy and compiled paths, matrix and recursive methods, velocities, accelerations, "
+              f"wrenches, derivative sums, URDF round trips, baselines): {len(own)}, "
+              + ("all pass" if not bad else f"{bad} FAILED"), file=out)
+    if probes:
+        bad = [p.probe.name for p in probes if not p.passed]
+        skipped = [p.probe.name for p in probes if p.skipped]
+        print(f"probes (validation/probes, one URDF per known way engines part ways): {len(probes) - len(bad)} of "
+              f"{len(probes)} pass" + (f", skipped {', '.join(skipped)}" if skipped else "")
+              + (f"; FAILED {', '.join(bad)}" if bad else ""), file=out)
+    for w in watched:
+        state = "still reproduces" if w.reproduces else "no longer reproduces"
+        print(f"watched: {w.name}: {state} (error {w.error:.2e})", file=out)
+    failed = [r for rep in reports for r in rep.results if not r.passed]
+    print(file=out)
+    for r in failed:
+        print(f"FAILED: {r.robot} / {r.check} / {r.scenario}: error {r.max_rel:.3e} > {r.tolerance:.0e} "
+              f"(worst state #{r.worst_state})", file=out)
+    for p in probes:
+        if not p.passed:
+            print(f"FAILED: probe {p.probe.name}: {'; '.join(_probe_failures(p))}", file=out)
+    print(tally(reports, probes).text + ("" if verbose else " (-v lists every check)"), file=out)
+
+
+def _print_every_check(reports: list[RobotReport], probes, watched, out) -> None:
+    """``cbkit validate -v``: each robot's checks (one line a check over its scenarios), the probes."""
     for rep in reports:
         status = "PASS" if rep.passed else "FAIL"
         print(f"\n{rep.robot.name} ({rep.key}): {status}", file=out)
@@ -70,7 +129,7 @@ def _print_summary(reports: list[RobotReport], probes=(), watched=(), out=None) 
             states = sum(r.states for r in rows)
             mark = "ok  " if all(r.passed for r in rows) else "FAIL"
             print(f"  {mark} {check.ljust(width)}  worst {worst.max_rel:8.1e} (tol {worst.tolerance:.0e}) "
-                  f"in '{worst.scenario}', {states} states", file=out)
+                  f"in '{worst.scenario}', {states} states ({len(rows)} checks)", file=out)
     if probes:
         print("\nProbes (validation/probes: one URDF per known way engines part ways)", file=out)
         width = max(len(p.probe.name) for p in probes)
@@ -86,17 +145,7 @@ def _print_summary(reports: list[RobotReport], probes=(), watched=(), out=None) 
     for w in watched:
         state = "still reproduces" if w.reproduces else "no longer reproduces"
         print(f"  watch {w.name}: {state} (error {w.error:.2e}): {w.what}", file=out)
-    failed = [r for rep in reports for r in rep.results if not r.passed]
     print(file=out)
-    for r in failed:
-        print(f"FAILED: {r.robot} / {r.check} / {r.scenario}: error {r.max_rel:.3e} > {r.tolerance:.0e} "
-              f"(worst state #{r.worst_state})", file=out)
-    for p in probes:
-        if not p.passed:
-            print(f"FAILED: probe {p.probe.name}: {'; '.join(_probe_failures(p))}", file=out)
-    bad_probes = sum(not p.passed for p in probes)
-    total = sum(len(rep.results) for rep in reports) + len(probes)
-    print(f"{total - len(failed) - bad_probes} passed, {len(failed) + bad_probes} failed", file=out)
 
 
 def _probe_tolerances():
@@ -181,6 +230,7 @@ def run_validation(
     engines: tuple[str, ...] = ENGINE_NAMES,
     probes: bool = True,
     floating: bool = False,
+    verbose: bool = False,
 ) -> int:
     """Validate robots; returns the exit status (0 all checks pass, 1 any fails).
 
@@ -204,6 +254,8 @@ def run_validation(
         The reference engines to run (every one by default).
     probes : bool
         Also run the probe models (:mod:`cbkit.validation.probes`) through every engine.
+    verbose : bool
+        Print every check (``cbkit validate -v``), not only the engine matrix and the failures.
 
     Robot-file and URDF problems raise :class:`~cbkit.errors.CBKitError` before any
     work starts.
@@ -257,7 +309,7 @@ def run_validation(
         probe_results = run_probes(engines, seed=seed)
         if "pinocchio" in engines:
             watched = [watch_pinocchio_mimic(seed=seed)]
-    _print_summary(reports, probe_results, watched)
+    _print_summary(reports, probe_results, watched, verbose=verbose, states=states, seed=seed)
     for note in notes:
         print(f"note: {note}")
     if report_dir is not None:
