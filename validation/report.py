@@ -207,8 +207,7 @@ def _cell_class(cell) -> str:
 
 
 _MATRIX_INTRO = (
-    "Each cell: the worst error of that quantity over every scenario and state (the tolerance under each "
-    "quantity; green: at most a thousandth of the tolerance; amber: within it; red: beyond it; hover for the check). FK: the C-B frames; "
+    "Each cell: the worst error of that quantity over every scenario and state (green: at most a thousandth of the tolerance; amber: within it; red: beyond it; hover for the check). FK: the C-B frames; "
     "tau: inverse dynamics; M: mass matrix; g: gravity torques. An engine column compares the engine with "
     "cbkit; 'engines pairwise' is the worst disagreement between any two engines, with no cbkit involved."
 )
@@ -319,15 +318,16 @@ def write_report(reports: list[RobotReport], out: Path, states: int, seed: int, 
         top = "<th rowspan='2'>robot</th>" + "".join(f"<th colspan='{len(MATRIX_QUANTITIES)}'>{html.escape(c)}</th>" for c in columns)
         tol = {q: next((r.tolerance for rep in reports for r in rep.results if r.quantity == q), float("nan"))
                for q in MATRIX_QUANTITIES}
-        sub = "".join(f"<th>{q}<br><span class='tol'>tol {tol[q]:.0e}</span></th>" for _ in columns for q in MATRIX_QUANTITIES)
+        sub = "".join(f"<th>{q}</th>" for _ in columns for q in MATRIX_QUANTITIES)
+        tolerances = "Tolerances: " + ", ".join(f"{q} {t:.0e}" for q, t in tol.items()) + ". "
         body = ""
         for rep in reports:
             cells = "".join(
                 f"<td class='{_cell_class(c)}' title='{html.escape(_cell_text(c) + ': ' + c[2]) if c else ''}'>"
                 f"{'-' if c is None else f'{c[0]:.0e}'}</td>" for c in matrix_cells(rep, columns))
             body += f"<tr><td><a href='#{html.escape(stems[rep.key])}'>{html.escape(rep.robot.name)}</a></td>{cells}</tr>"
-        return (f"<table class='matrix'><thead><tr>{top}</tr><tr>{sub}</tr></thead><tbody>{body}</tbody></table>"
-                f"<p class='note'>{html.escape(_MATRIX_INTRO)}</p>")
+        return (f"<div class='wide'><table class='matrix'><thead><tr>{top}</tr><tr>{sub}</tr></thead><tbody>{body}</tbody></table></div>"
+                f"<p class='note'>{html.escape(tolerances + _MATRIX_INTRO)}</p>")
 
     parts = [f"<h1>cbkit validation report: <span class='{verdict.lower()}'>{verdict}</span></h1>",
              f"<p class='env'>{html.escape(', '.join(f'{k} {v}' for k, v in env.items()))}</p>",
@@ -364,9 +364,9 @@ def write_report(reports: list[RobotReport], out: Path, states: int, seed: int, 
         parts.append(table(_GAP_HEADER, _gap_rows(rep)))
     parts.append("<h2>Tolerances</h2>" + table(["quantity", "tolerance", "reason"], [[k, f"{v[0]:.0e}", v[1]] for k, v in TOLERANCES.items()]))
     style = ("body{font-family:sans-serif;max-width:1100px;margin:2em auto;color:#222}table{border-collapse:collapse;margin:1em 0;font-size:13px}"
-             "td,th{border:1px solid #ccc;padding:3px 8px;text-align:right}th{background:#eee}td:first-child,td:nth-child(2){text-align:left}"
+             "td,th{border:1px solid #ccc;padding:3px 8px;text-align:right;white-space:nowrap}td:nth-child(2),td:nth-child(3){white-space:normal}th{background:#eee}td:first-child,td:nth-child(2){text-align:left}"
              "tr.fail td{background:#fdd}.pass{color:#080}.fail{color:#c00}.env{color:#666;font-size:13px}.figs img{max-width:540px;margin:4px}"
-             "table.matrix td{font-family:monospace;font-size:12px;white-space:nowrap}.tol{font-weight:normal;color:#666;font-size:11px;white-space:nowrap}td.good{background:#d8f0d8}td.near{background:#fbecc0}"
+             ".wide{overflow-x:auto}table.matrix td,table.matrix th{padding:2px 4px}table.matrix td{font-family:monospace;font-size:11px;white-space:nowrap}.tol{font-weight:normal;color:#666;font-size:11px;white-space:nowrap}td.good{background:#d8f0d8}td.near{background:#fbecc0}"
              "td.bad{background:#f6c6c6;font-weight:bold}td.na{color:#999}.note{color:#555;font-size:13px}"
              "summary h2{display:inline}details{margin:1em 0}")
     page = f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>cbkit validation report</title><style>{style}</style></head><body>{''.join(parts)}</body></html>"
