@@ -15,6 +15,7 @@ This module is the backend layer's: the model knows nothing of it.
 
 from __future__ import annotations
 
+import dataclasses
 import weakref
 from dataclasses import dataclass
 
@@ -24,7 +25,7 @@ from .notation import com_in_body
 from .model import JointType, Robot
 from .notation import after_motion, shape_matrix
 
-__all__ = ["Chain", "chain_arrays", "JOINT_CODES", "FIELDS", "LINK_ROWS", "WORK_ROWS"]
+__all__ = ["Chain", "chain_arrays", "dynamics_chain", "near_origin", "JOINT_CODES", "FIELDS", "LINK_ROWS", "WORK_ROWS"]
 
 #: The kernels' integer code of each joint type.
 JOINT_CODES = {JointType.R: 0, JointType.P: 1, JointType.S: 2, JointType.F: 3, JointType.X: 4}
@@ -131,5 +132,50 @@ def chain_arrays(robot: Robot) -> Chain:
         return hit[1]
     chain = _build(robot)
     key = id(robot)
-    _CACHE[key] = (weakref.ref(robot, lambda _, key=key: _CACHE.pop(key, None)), chain)
+    _CACHE[key] = (weakref.ref(robot, lambda _, key=key, cache=_CACHE: cache.pop(key, None)), chain)
     return chain
+
+
+_NEAR: dict[int, tuple[weakref.ref, Robot]] = {}
+
+
+def near_origin(robot: Robot) -> Robot:
+    """The robot the dynamics are computed on: its fixed placement on the base without its
+    translation.
+
+    The fixed links that hang from the base through fixed links only (a URDF's mounting
+    joints, a C-B table's leading F links) place the moving robot; their translation
+    moves every link by a constant, which changes no joint force, no moment about a
+    joint centre, no tau, no M and no forward dynamics (gravity is uniform; an external
+    wrench is given about a frame's origin). With it, a robot mounted 100 km from the
+    base origin would compute with coordinates of 1e5 m and lose ten digits of M to
+    rounding; without it every coordinate is the robot's own size (tests: results at
+    1 m, 1 km and 100 km equal to 1e-12). Their rotation stays (it turns gravity). A
+    floating root is put at the origin by the kernels themselves, and the kinematics
+    (FK, Jacobians, energies, centres of mass) use the robot as placed.
+
+    Returns ``robot`` itself when nothing is to be removed; kept while the robot lives.
+    """
+    hit = _NEAR.get(id(robot))
+    if hit is not None and hit[0]() is robot:
+        return hit[1]
+    placement: set[int] = set()
+    if not robot.floating:
+        for i, (joint, parent) in enumerate(zip(robot.joints, robot.parents)):
+            if joint.type is JointType.F and (parent < 0 or parent in placement):
+                placement.add(i)
+    moved = [i for i in placement if robot.joints[i].h or robot.joints[i].r]
+    twin = robot
+    if moved:
+        joints = list(robot.joints)
+        for i in moved:
+            joints[i] = dataclasses.replace(joints[i], h=0.0, r=0.0)
+        twin = dataclasses.replace(robot, joints=tuple(joints))
+    key = id(robot)
+    _NEAR[key] = (weakref.ref(robot, lambda _, key=key, cache=_NEAR: cache.pop(key, None)), twin)
+    return twin
+
+
+def dynamics_chain(robot: Robot) -> Chain:
+    """The packed chain the dynamics kernels run on: :func:`chain_arrays` of :func:`near_origin`."""
+    return chain_arrays(near_origin(robot))

@@ -30,7 +30,7 @@ import numpy as np
 
 from .errors import InputError
 from .backend import compiled_kernels
-from .chain import chain_arrays
+from .chain import dynamics_chain, near_origin
 from .kinematics import Kinematics, forward_kinematics
 from .model import JointType, Robot
 from .notation import skew
@@ -437,7 +437,7 @@ def inverse_dynamics(
     _check_choice("method", method, _METHODS)
     _check_choice("formulation", formulation, _FORMULATIONS)
     q, qd, qdd = joint_state(robot, q, qd, qdd)
-    k = forward_kinematics(robot, _at_origin(robot, q), qd, qdd, backend=backend)
+    k = forward_kinematics(near_origin(robot), _at_origin(robot, q), qd, qdd, backend=backend)
     loads = link_loads(robot, k, qd, qdd, formulation=formulation, gravity=gravity, payload=payload)
     if external:
         loads = _with_external(robot, k, loads, external)
@@ -451,7 +451,8 @@ def inverse_dynamics(
 def _at_origin(robot: Robot, q: np.ndarray) -> np.ndarray:
     """``q`` with a floating root moved to the world origin: no joint wrench and no tau
     depends on where the robot stands (gravity is uniform), and positions near the origin
-    keep every digit of a robot far from it. ``q`` itself on a fixed base."""
+    keep every digit of a robot far from it. ``q`` itself on a fixed base (whose fixed
+    placement :func:`cbkit.chain.near_origin` takes off instead)."""
     if not robot.floating:
         return q
     out = np.array(q, dtype=float)
@@ -527,7 +528,7 @@ def _recursive_exact(robot, q, qd, qdd, gravity, payload, backend, wrenches, che
         # the lean path: one state, the robot's own gravity and payload (checked by the
         # model); the kernel takes float64 vectors only (TypeError otherwise) and checks
         # their length and finiteness itself
-        chain = chain_arrays(robot)
+        chain = dynamics_chain(robot)
         tau = np.empty(chain.nv)
         try:
             if wrenches:
@@ -544,13 +545,13 @@ def _recursive_exact(robot, q, qd, qdd, gravity, payload, backend, wrenches, che
     if not checked:
         q, qd, qdd = joint_state(robot, q, qd, qdd)
     if kernels is None:
-        k = forward_kinematics(robot, _at_origin(robot, q), qd, qdd, backend="numpy")
+        k = forward_kinematics(near_origin(robot), _at_origin(robot, q), qd, qdd, backend="numpy")
         forces, moments = _recursive(link_loads(robot, k, qd, qdd, gravity=gravity, payload=payload), robot.parents)
         tau = generalized_forces(robot, k, forces, moments)
         return Dynamics(tau, forces, moments) if wrenches else tau
     g, mp = gravity_payload(robot, gravity, payload)
     batch, flat = flat_states(q, qd, qdd)
-    tau, forces, moments = kernels.rnea(chain_arrays(robot), g, mp, *flat, wrenches=wrenches)
+    tau, forces, moments = kernels.rnea(dynamics_chain(robot), g, mp, *flat, wrenches=wrenches)
     tau = tau.reshape(batch + (robot.nv,))
     if not wrenches:
         return tau

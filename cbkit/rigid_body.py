@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 
 from .backend import compiled_kernels
-from .chain import chain_arrays
+from .chain import dynamics_chain
 from .dynamics import _recursive_exact, rnea
 from .errors import InputError
 from .kinematics import _jacobian, _kinematics, forward_kinematics, frame_acceleration, frame_pose_of, jacobian, \
@@ -77,7 +77,7 @@ def _mass_matrix(robot: Robot, q: np.ndarray, mp: float, backend: str) -> np.nda
     kernels = compiled_kernels(backend)
     if kernels is not None:
         batch, (Q,) = flat_states(q)
-        return kernels.mass_matrix(chain_arrays(robot), mp, Q).reshape(batch + (dof, dof))
+        return kernels.mass_matrix(dynamics_chain(robot), mp, Q).reshape(batch + (dof, dof))
     batch = q.shape[:-1]
     Q, E = unit_batch(q, robot.nv)
     cols = _id(robot, Q, np.zeros_like(E), E, 0.0, mp, "numpy").reshape(-1, dof, dof)  # [state, column j, row i]
@@ -185,19 +185,19 @@ def _forward_dynamics(robot: Robot, q, qd, tau, g: float, mp: float, backend: st
                          "joints on a fixed or free root (no S joint, no mimic joint); use algorithm='crba'")
     if kernels is not None and aba_fits and algorithm != "crba":
         batch, flat = flat_states(q, qd, tau)
-        qdd, ok = kernels.articulated_body(chain_arrays(robot), g, mp, *flat)
+        qdd, ok = kernels.articulated_body(dynamics_chain(robot), g, mp, *flat)
         if not ok.all():
             # an articulated inertia at the edge of singular (a massless link's joint): those
             # states by the CRBA and Cholesky, which decide on the whole M
             bad = np.flatnonzero(~ok)
-            redo, ok2 = kernels.forward_dynamics(chain_arrays(robot), g, mp, *(np.ascontiguousarray(a[bad]) for a in flat))
+            redo, ok2 = kernels.forward_dynamics(dynamics_chain(robot), g, mp, *(np.ascontiguousarray(a[bad]) for a in flat))
             if algorithm == "aba" or not ok2.all():
                 raise singular
             qdd[bad] = redo
         return qdd.reshape(batch + (robot.nv,))
     if kernels is not None and not robot.coupled:
         batch, flat = flat_states(q, qd, tau)
-        qdd, ok = kernels.forward_dynamics(chain_arrays(robot), g, mp, *flat)
+        qdd, ok = kernels.forward_dynamics(dynamics_chain(robot), g, mp, *flat)
         if not ok.all():
             raise singular
         return qdd.reshape(batch + (robot.dof,))

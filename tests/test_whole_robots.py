@@ -405,6 +405,37 @@ def test_floating_dynamics_do_not_depend_on_where_the_robot_stands(backend):
             assert np.abs(a - b).max() <= 1e-12 * np.abs(b).max()
 
 
+@pytest.mark.parametrize("backend", ["compiled", "numpy"])
+@pytest.mark.parametrize("name", ["cincinnati_t3", "unimate_2000"])
+def test_fixed_base_dynamics_do_not_depend_on_where_the_robot_is_mounted(name, backend):
+    """A thesis robot mounted by a leading fixed C-B link at 1 m, 1 km and 100 km from the
+    base origin (and turned 0.4 rad): tau, the joint wrenches, M and FD equal to 1e-12
+    relative to the robot mounted at 1 m (they used to lose digits with the square of
+    the distance: M off by 3e-9, FD by 8e-7 at 100 km); frames stay where they are."""
+    import dataclasses
+
+    base = cbkit.load_robot(name)
+    q, qd, qdd = _states(base, 30, 8)
+    applied = np.random.default_rng(2).normal(size=qd.shape)
+
+    def mounted(d):
+        mount = cbkit.Joint(cbkit.JointType.F, theta=0.4, h=0.64 * d, r=0.77 * d)
+        return dataclasses.replace(base, joints=(mount,) + base.joints, links=(cbkit.Link(),) + base.links)
+
+    def values(robot):
+        d = cbkit.inverse_dynamics(robot, q, qd, qdd, backend=backend)
+        return (d.tau, d.forces, d.moments, cbkit.mass_matrix(robot, q, backend=backend),
+                cbkit.forward_dynamics(robot, q, qd, applied, backend=backend))
+
+    ref = values(mounted(1.0))
+    for d in (1e3, 1e5):
+        robot = mounted(d)
+        for a, b in zip(values(robot), ref):
+            assert np.abs(a - b).max() <= 1e-12 * np.abs(b).max()
+        tip = cbkit.forward_kinematics(robot, q, backend=backend).positions[:, -1]
+        assert np.abs(tip[:, 2] - 0.64 * d).max() < 10.0  # the kinematics keep the placement
+
+
 def test_a_simulation_ends_at_its_duration_when_dt_does_not_divide_it(tmp_path):
     """duration 1 s, dt 0.6 s: the output is 0, 0.5, 1 s (it used to run to 1.2 s)."""
     from cbkit.simulate import simulate
