@@ -30,7 +30,6 @@ import yourdfpy
 from lxml import etree
 
 from cbkit.errors import CBKitError, URDFImportError
-from cbkit.kinematics import forward_kinematics
 from cbkit.model import BASE, Frame, Joint, JointType, Link, Mimic, Robot, inertia_products
 from cbkit.notation import frame_with_z, shape_matrix, shape_parameters
 
@@ -273,8 +272,11 @@ def _is_identity(T: np.ndarray) -> bool:
     return bool(np.abs(T - np.eye(4)).max() < 1e-14)
 
 
-def _cb_joints(chain: UrdfChain) -> list[Joint]:
-    """The C-B joints (movable and fixed links) of a chain, without mass properties."""
+def _cb_joints(chain: UrdfChain, chain_axes: dict | None = None) -> list[Joint]:
+    """The C-B joints (movable and fixed links) of a chain, without mass properties;
+    ``chain_axes`` receives, for each movable joint's name, its child link's frame in the
+    C-B body frame of the link it moves (4x4, at q = 0)."""
+    chain_axes = {} if chain_axes is None else chain_axes
     out: list[Joint] = []
     pending = np.eye(4)  # from the latest C-B frame to the current URDF link frame
     for j in chain.joints:
@@ -307,6 +309,7 @@ def _cb_joints(chain: UrdfChain) -> list[Joint]:
         else:
             out.append(Joint(JointType.P, h=ref, limits=(lo, hi), name=j.name))
         pending = np.linalg.inv(A)
+        chain_axes[j.name] = pending
     if not _is_identity(pending):
         (theta, h, r, alpha, beta), gamma = shape_parameters(pending)
         prev = out[-1]
@@ -319,52 +322,51 @@ def _cb_joints(chain: UrdfChain) -> list[Joint]:
     return out
 
 
-def _link_transforms_at_zero(chain: UrdfChain) -> tuple[dict[str, np.ndarray], dict[str, str]]:
-    """Every link's transform in the base link's frame with all joints at zero, and the
-    chain link each one hangs from (links above the base are left out)."""
+def _mass_properties(chain: UrdfChain, joints: list[Joint], chain_axes: dict) -> list[Link]:
+    """Combine the URDF inertials into each C-B link's body frame (products of inertia).
+
+    Each link's frame is found in the body frame of the C-B link carrying it by composing
+    the URDF origins from that link's movable joint down (``chain_axes``: the child link
+    in the body frame), never through the base frame, so a robot mounted far from its base
+    origin keeps every digit of its mass properties. Links off the chain move with the
+    chain link they hang from (their joints at zero); links rigid with the base carry no
+    part of the dynamics.
+    """
     children: dict[str, list] = {}
     for j in chain.urdf.robot.joints:
         children.setdefault(j.parent, []).append(j)
-    on_chain = set(chain.chain_links)
-    T = {chain.base: np.eye(4)}
-    owner = {chain.base: chain.base}
+    movable_index = iter(i for i, j in enumerate(joints) if j.type.nvars)
+    on_chain = {j.name for j in chain.movable}
+    carrier_of: dict[str, int] = {}
+    for j in chain.joints:
+        if j.type in _MOVABLE:
+            carrier_of[j.name] = next(movable_index)
+    # (carrier C-B link or None, the URDF link's frame in its body frame) below the base
+    where: dict[str, tuple[int | None, np.ndarray]] = {chain.base: (None, np.eye(4))}
     stack = [chain.base]
     while stack:
         link = stack.pop()
+        carrier, U = where[link]
         for j in children.get(link, []):
-            T[j.child] = T[link] @ _origin(j)
-            owner[j.child] = j.child if j.child in on_chain else owner[link]
+            if j.name in on_chain:
+                where[j.child] = (carrier_of[j.name], chain_axes[j.name])
+            else:
+                where[j.child] = (carrier, U @ _origin(j))
             stack.append(j.child)
-    return T, owner
-
-
-def _mass_properties(chain: UrdfChain, joints: list[Joint]) -> list[Link]:
-    """Combine the URDF inertials into each C-B link's body frame (products of inertia)."""
-    robot0 = Robot(name="kinematics", joints=tuple(joints), links=tuple(Link() for _ in joints))
-    body0 = forward_kinematics(robot0, np.zeros(robot0.dof)).link_frames  # (n, 4, 4) at q = 0
-    T_link, owner = _link_transforms_at_zero(chain)
-    # which C-B link carries each chain link: the one of the last movable joint above it
-    movable_index = [i for i, j in enumerate(joints) if j.type.nvars]
-    carrier: dict[str, int | None] = {chain.base: None}
-    k = -1
-    for j in chain.joints:
-        if j.type in _MOVABLE:
-            k += 1
-        carrier[j.child] = movable_index[k] if k >= 0 else None
     parts: dict[int, list[tuple[float, np.ndarray, np.ndarray]]] = {}
     for link in chain.urdf.robot.links:
         inertial = link.inertial
-        if link.name not in owner or inertial is None:
+        if link.name not in where or inertial is None:
             continue
         mass = float(inertial.mass or 0.0)
         I = np.zeros((3, 3)) if inertial.inertia is None else np.asarray(inertial.inertia, dtype=float)
         if mass == 0.0 and not I.any():
             continue
         _warn_mass_properties(chain.label, link.name, mass, I)
-        i = carrier[owner[link.name]]
+        i, U = where[link.name]
         if i is None:
             continue  # rigid with the base: no part of the dynamics
-        T_body = np.linalg.inv(body0[i]) @ T_link[link.name] @ (np.eye(4) if inertial.origin is None else inertial.origin)
+        T_body = U @ (np.eye(4) if inertial.origin is None else inertial.origin)
         R = T_body[:3, :3]
         parts.setdefault(i, []).append((mass, T_body[:3, 3], R @ I @ R.T))
     return [_combined(parts.get(i, []), f"{chain.label}: the body of C-B link {i + 1}") for i in range(len(joints))]
@@ -667,8 +669,9 @@ def _chain_robot(
         express (floating, planar, mimic), named in the message.
     """
     chain = urdf_chain(source, base_link, tip_link)
-    joints = _cb_joints(chain)
-    links = _mass_properties(chain, joints)
+    chain_axes: dict = {}
+    joints = _cb_joints(chain, chain_axes)
+    links = _mass_properties(chain, joints, chain_axes)
     return Robot(
         name=name or chain.urdf.robot.name,
         source=f"imported from {chain.label}, {chain.base} to {chain.tip}",

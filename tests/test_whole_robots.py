@@ -436,6 +436,35 @@ def test_fixed_base_dynamics_do_not_depend_on_where_the_robot_is_mounted(name, b
         assert np.abs(tip[:, 2] - 0.64 * d).max() < 10.0  # the kinematics keep the placement
 
 
+@pytest.mark.parametrize("tip", [None, "tool0"])
+def test_a_urdf_mounted_far_away_keeps_every_digit(tip):
+    """The UR5 of example-robot-data with its world mounting moved to 1 m, 1 km and 100 km
+    (and turned): cbkit's import (the whole tree, or the chain to tool0) against Pinocchio
+    reading the same text, M to 1e-13 and tau to 1e-12 relative at every distance (the
+    chain importer used to find mass properties through the base frame: 1e-11 at 100 km)."""
+    import re
+
+    text = example_robot_urdf("ur_description/urdf/ur5_robot.urdf").read_text()
+    for d in (1.0, 1e3, 1e5):
+        moved = re.sub(r'(<joint name="world_joint" type="fixed">.*?)<origin[^>]*/>',
+                       lambda m: m.group(1) + f'<origin xyz="{0.6 * d} {0.8 * d} 0.3" rpy="0 0 0.4"/>', text, flags=re.S)
+        assert moved != text
+        robot = _quiet_import(moved, base_link="world", tip_link=tip)
+        model = pin.buildModelFromXML(moved)
+        data = model.createData()
+        q, qd, qdd = _states(robot, 10, 3)
+        order = [model.names[model.joints[k].id] for k in range(1, model.njoints)]
+        assert order == list(robot.variable_names)
+        M = cbkit.mass_matrix(robot, q)
+        tau = cbkit.rnea(robot, q, qd, qdd)
+        for s in range(len(q)):
+            Mp = pin.crba(model, data, q[s])
+            Mp = np.triu(Mp) + np.triu(Mp, 1).T
+            assert np.abs(M[s] - Mp).max() <= 1e-13 * np.abs(Mp).max()
+            tp = pin.rnea(model, data, q[s], qd[s], qdd[s])
+            assert np.abs(tau[s] - tp).max() <= 1e-12 * np.abs(tp).max()
+
+
 def test_a_simulation_ends_at_its_duration_when_dt_does_not_divide_it(tmp_path):
     """duration 1 s, dt 0.6 s: the output is 0, 0.5, 1 s (it used to run to 1.2 s)."""
     from cbkit.simulate import simulate
