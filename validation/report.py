@@ -87,15 +87,22 @@ def _error_groups(rep: RobotReport) -> dict[str, np.ndarray]:
 
 def _error_plot(rep: RobotReport) -> Figure:
     """Histogram of log10 errors over the random states, one line a comparison group
-    (every check of the group pooled; the per-check worst are in the report's table),
-    the legend outside the axes to their right."""
+    (every check of the group pooled; the per-check worst are in the report's table):
+    solid cbkit against an engine, dashed two engines, dotted cbkit's reference and
+    internal checks, each its own colour; the legend outside the axes to their right."""
     groups = _error_groups(rep)
     checks = sum(1 for r in rep.results if r.scenario == "random" and len(r.rel_errors))
     fig = Figure(figsize=(9, 4), dpi=100, layout="constrained")
     ax = fig.subplots()
     bins = np.linspace(-18, -8, 41)
-    for name, errors in groups.items():
-        ax.hist(np.log10(np.maximum(errors, 1e-18)), bins=bins, histtype="step", lw=1.3, label=name)
+    from matplotlib import colormaps
+
+    colours = colormaps["tab20"].colors  # 20 distinct colours: 12 groups at most (4 engines)
+    for i, (name, errors) in enumerate(groups.items()):
+        style = (":" if "(reference)" in name or not name.startswith(("cbkit vs", "pinocchio", "mujoco", "drake", "pybullet"))
+                 else "-" if name.startswith("cbkit vs") else "--")
+        ax.hist(np.log10(np.maximum(errors, 1e-18)), bins=bins, histtype="step", lw=1.3, ls=style,
+                color=colours[(2 * i) % 20 + (2 * i) // 20 % 2], label=name)
     ax.axvline(np.log10(1e-10), color="k", ls="--", lw=0.8, label="tolerance 1e-10")
     ax.axvline(np.log10(1e-9), color="k", ls=":", lw=0.8, label="tolerance 1e-9")
     ax.set_xlabel("log10 error (relative to magnitude), per state")
