@@ -22,6 +22,8 @@ Definitions used below:
 from __future__ import annotations
 
 import argparse
+import math
+from dataclasses import replace
 import sys
 from pathlib import Path
 
@@ -157,11 +159,10 @@ def rms_curve_gaps(robot) -> dict:
         return max(min(np.linalg.norm(p - o) for j, pair in enumerate(e) if j != i for o in pair)
                    for i, pair in enumerate(e) for p in pair)
 
-    spec = dict(robot.settings["spaces"])
-    curves = [dict(c) for c in spec["curves"]]
-    curves[5]["range"] = (0.0, 120.0)
-    printed = cbkit.Robot(robot.name, robot.joints, robot.links, robot.source, robot.gravity, robot.payload,
-                          {**robot.settings, "spaces": {**spec, "curves": curves}})
+    spec = robot.settings.spaces
+    curves = list(spec.curves)
+    curves[5] = replace(curves[5], range=(0.0, math.radians(120.0)))
+    printed = replace(robot, settings=replace(robot.settings, spaces=replace(spec, curves=tuple(curves))))
     return {"gap_stored_m": float(worst(ends(robot))), "gap_printed_m": float(worst(ends(printed)))}
 
 

@@ -40,13 +40,14 @@ def drawn_panels(robots=None) -> list[str]:
     out = set()
     for spec in robots or bundled_robots():
         settings = load_robot(spec).settings
-        spaces = settings.get("spaces", {})
-        projections = spaces.get("projections", ["xz", "yz"])
-        for number in spaces.get("figures", {}).values():
-            out.update(f"{number}{'abc'[i]}" for i in range(len(projections)))
-        out.update(str(v["figure"]) for v in spaces.get("views", []) if v.get("figure"))
-        for number in settings.get("sweep", {}).get("figures", ()):
-            out.update(f"{number}{p}" for p in "abcd")
+        if settings.spaces is not None:
+            for _, number in settings.spaces.figures:
+                out.update(f"{number}{'abc'[i]}" for i in range(len(settings.spaces.projections)))
+            out.update(v.figure for v in settings.spaces.views if v.figure)
+        if settings.sweep is not None:
+            for number in settings.sweep.figures:
+                if number:
+                    out.update(f"{number}{p}" for p in "abcd")
     return sorted(out, key=panel_key)
 
 
@@ -88,11 +89,11 @@ def write_gallery(out, robots=None, resolution: int = 41, revolutions: int = 25,
     for spec in robots or bundled_robots():
         robot = load_robot(spec)
         stem = Path(str(spec)).stem
-        if "spaces" in robot.settings:
+        if robot.settings.spaces is not None:
             spaces = kinematic_spaces(robot, resolution=resolution, revolutions=revolutions, reading=reading)
             written += projection_figures(spaces, out, stem)
             written += view_figures(spaces, out, stem)
-        if "sweep" in robot.settings:
+        if robot.settings.sweep is not None:
             sweeps = {f: dynamic_sweep(robot, formulation=f, reading=reading) for f in ("thesis", "exact")}
             written += sweep_figures(sweeps, out, stem, sweep_figure_numbers(robot, sweeps["thesis"]))
         written.append(save_drawing(robot, out / f"{stem}_pose.png"))

@@ -10,15 +10,14 @@ from __future__ import annotations
 
 import enum
 import math
-from collections.abc import Mapping
 from dataclasses import dataclass, field
 from functools import cached_property
 from types import MappingProxyType
-from typing import Any
 
 import numpy as np
 
 from .errors import ModelError
+from .settings import Settings
 
 __all__ = ["JointType", "Joint", "Link", "Mimic", "Frame", "Robot", "inertia_tensor", "inertia_products", "BASE"]
 
@@ -371,22 +370,6 @@ class Link:
         return inertia_tensor(self.inertia)
 
 
-def _frozen(value: Any) -> Any:
-    if isinstance(value, Mapping):
-        return MappingProxyType({k: _frozen(v) for k, v in value.items()})
-    if isinstance(value, list):
-        return tuple(_frozen(v) for v in value)
-    return value
-
-
-def _hashable(value: Any) -> Any:
-    if isinstance(value, Mapping):
-        return tuple(sorted((k, _hashable(v)) for k, v in value.items()))
-    if isinstance(value, (tuple, list)):
-        return tuple(_hashable(v) for v in value)
-    return value
-
-
 @dataclass(frozen=True)
 class Frame:
     """A named frame fixed on a link (Pinocchio's operational frame; a URDF link's own
@@ -449,8 +432,10 @@ class Robot:
         Magnitude of gravity along -Z of the base frame [m/s^2].
     payload : float
         Point mass at the end-effector point (the tip of the last link), rigidly on link n [kg].
-    settings : mapping
-        The file's optional analysis tables (``sweep``, ``spaces``), read-only.
+    settings : Settings
+        The file's optional analysis tables, typed and in SI (:class:`cbkit.settings.Settings`:
+        ``settings.sweep``, ``settings.spaces``, each None when absent); a mapping
+        ``{"sweep": ..., "spaces": ...}`` of those objects is accepted too.
     frames : tuple of Frame
         Named frames fixed on links (an imported robot's URDF link frames), found by name
         wherever a ``frame=`` is taken.
@@ -462,14 +447,14 @@ class Robot:
     source: str = ""
     gravity: float = 9.81
     payload: float = 0.0
-    settings: Mapping[str, Any] = field(default_factory=dict)
+    settings: Settings = field(default_factory=Settings)
     frames: tuple[Frame, ...] = ()
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "joints", tuple(self.joints))
         object.__setattr__(self, "links", tuple(self.links))
         object.__setattr__(self, "frames", tuple(self.frames))
-        object.__setattr__(self, "settings", _frozen(dict(self.settings)))
+        object.__setattr__(self, "settings", Settings.coerce(self.settings))
         problems = []
         if not any(j.type.nvars and j.mimic is None for j in self.joints):
             problems.append(("joints", "a robot needs at least one movable joint (R, P or S)"))
@@ -483,6 +468,11 @@ class Robot:
         if len(self.name) > 200:
             problems.append(("name", f"is {len(self.name)} characters long; at most 200"))
         problems += self._tree_problems()
+        if not problems:
+            names = set(self.variable_names)
+            problems += [("settings", f"{key} names {var!r}, which is not a variable of the robot "
+                                      f"({', '.join(self.variable_names)})")
+                         for key, var in self.settings.variables() if var not in names]
         if problems:
             raise ModelError("; ".join(f"{k}: {m}" for k, m in problems), problems)
 
@@ -540,7 +530,7 @@ class Robot:
         cached = self.__dict__.get("_hash")
         if cached is None:
             cached = hash((self.name, self.joints, self.links, self.source, self.gravity, self.payload,
-                           _hashable(self.settings), self.frames))
+                           self.settings, self.frames))
             object.__setattr__(self, "_hash", cached)
         return cached
 

@@ -24,18 +24,16 @@ import tomli_w
 
 from .errors import ModelError, RobotFileError, RobotNotFoundError
 from .model import Frame, Joint, JointType, Link, Mimic, Robot
+from .settings import MAX_SWEEP_STEPS, PROJECTIONS, SHADES, SPACES, CurveSettings, Settings, SpacesSettings, SweepSettings, View
 
 __all__ = ["load_robot", "bundled_robots", "robot_from_toml", "robot_to_toml", "write_robot"]
 
 _TOP_KEYS = {"name", "source", "gravity", "payload", "joints", "sweep", "spaces", "frames"}
 _TREE_KEYS = {"parent", "link", "mimic"}  # of every joint: trees, link names, couplings
 _FRAME_KEYS = {"name", "link", "xyz", "rpy"}
-#: more points than any figure can show; past it a file asks for gigabytes
-MAX_SWEEP_STEPS = 100_000
 _SWEEP_KEYS = {"variable", "steps", "values", "figures"}
 _SPACES_KEYS = {"source", "base", "base_value", "section", "fixed", "projections", "views", "curves", "figures"}
 _VIEW_KEYS = {"figure", "space", "viewpoint", "shade", "section"}
-_SHADES = {"velocity", "acceleration", "vx", "vy", "vz", "ax", "ay", "az"}
 _LINK_KEYS = {"mass", "inertia", "mu", "com"}
 _JOINT_KEYS = {
     JointType.R: {"type", "name", "theta", "h", "r", "alpha", "beta", "limits"},
@@ -237,7 +235,8 @@ def _check_spaces(spaces: Any, names: list[str] | None, col: _Collector) -> None
 
     def variable(where: str, key: str, value: Any) -> None:
         if not isinstance(value, str) or (names is not None and value not in names):
-            col.add(where, key, f"must name a joint variable ({', '.join(names or [])}), got {value!r}")
+            known = f" ({', '.join(names)})" if names is not None else ""
+            col.add(where, key, f"must name a joint variable{known}, got {value!r}")
 
     def assignments(where: str, key: str, table: Any) -> None:
         if not isinstance(table, dict):
@@ -245,23 +244,25 @@ def _check_spaces(spaces: Any, names: list[str] | None, col: _Collector) -> None
             return
         for var, value in table.items():
             variable(where, f"{key}.{var}", var)
-            if not _is_number(value) or not math.isfinite(value):
+            if not _is_number(value) or not _finite_number(value):
                 col.add(where, f"{key}.{var}", f"must be a finite number, got {value!r}")
 
     variable("spaces: ", "base", spaces.get("base"))
     col.number(spaces, "base_value", "spaces: ")
+    if not isinstance(spaces.get("source", ""), str):
+        col.add("spaces: ", "source", f"must be a string, got {_show(spaces['source'])}")
     for key in ("section",):
         sec = col.numbers(spaces, key, "spaces: ", 2, required=False)
         if sec is not None and sec[0] > sec[1]:
             col.add("spaces: ", key, f"lo > hi in {list(sec)!r}")
     assignments("spaces: ", "fixed", spaces.get("fixed", {}))
     figures = spaces.get("figures", {})
-    if not isinstance(figures, dict) or any(k not in ("workspace", "velocity", "acceleration") or not isinstance(v, str)
+    if not isinstance(figures, dict) or any(k not in SPACES or not isinstance(v, str)
                                             for k, v in figures.items()):
         col.add("spaces: ", "figures", "must map workspace, velocity, acceleration to thesis figure numbers "
                 f"(strings), got {figures!r}")
     proj = spaces.get("projections", ["xz", "yz"])
-    if not isinstance(proj, list) or not all(p in ("xz", "yz", "xy") for p in proj):
+    if not isinstance(proj, list) or not all(p in PROJECTIONS for p in proj):
         col.add("spaces: ", "projections", f"must be a list of 'xz', 'yz', 'xy', got {proj!r}")
     views = spaces.get("views", [])
     if not isinstance(views, list):
@@ -275,12 +276,16 @@ def _check_spaces(spaces: Any, names: list[str] | None, col: _Collector) -> None
         for key in view:
             if key not in _VIEW_KEYS:
                 col.add(where, key, f"is not a view key (allowed: {', '.join(sorted(_VIEW_KEYS))})")
-        if view.get("space") not in ("workspace", "velocity", "acceleration"):
+        if view.get("space") not in SPACES:
             col.add(where, "space", f"must be workspace, velocity or acceleration, got {view.get('space')!r}")
         col.numbers(view, "viewpoint", where, 3)
-        if "shade" in view and view["shade"] not in _SHADES:
-            col.add(where, "shade", f"must be one of {', '.join(sorted(_SHADES))}, got {view['shade']!r}")
-        col.numbers(view, "section", where, 2, required=False)
+        if "shade" in view and view["shade"] not in SHADES:
+            col.add(where, "shade", f"must be one of {', '.join(SHADES)}, got {view['shade']!r}")
+        if "figure" in view and not isinstance(view["figure"], str):
+            col.add(where, "figure", f"must be the thesis' figure number, a string, got {_show(view['figure'])}")
+        sec = col.numbers(view, "section", where, 2, required=False)
+        if sec is not None and sec[0] > sec[1]:
+            col.add(where, "section", f"lo > hi in {list(sec)!r}")
     curves = spaces.get("curves")
     if not isinstance(curves, list) or not curves:
         col.add("spaces: ", "curves", "must be a non-empty list of curve tables")
@@ -439,67 +444,174 @@ def robot_from_toml(text: str, path: str = "<string>") -> Robot:
         col.add("", "joints", "is missing: give at least one [[joints]] table" if entries is None else "must be an array of tables")
     else:
         parts = [_read_joint(e, i, col) for i, e in enumerate(entries, start=1)]
-    settings: dict[str, Any] = {}
     if "sweep" in data:
-        sweep = data["sweep"]
-        if not isinstance(sweep, dict):
-            col.add("", "sweep", "must be a table")
-        else:
-            for key in sweep:
-                if key not in _SWEEP_KEYS:
-                    col.add("sweep: ", key, f"is not a sweep key (allowed: {', '.join(sorted(_SWEEP_KEYS))})")
-            var = sweep.get("variable")
-            known = all(parts) and bool(parts)
-            names = [f"{v}{i}" for i, p in enumerate(parts, 1) if p for v in p[0].type.variables]
-            if not isinstance(var, str) or (known and var not in names):
-                col.add("sweep: ", "variable", f"must name a joint variable ({', '.join(names)}), got {var!r}")
-            steps = sweep.get("steps", 2)
-            if not isinstance(steps, int) or isinstance(steps, bool) or not 2 <= steps <= MAX_SWEEP_STEPS:
-                col.add("sweep: ", "steps", f"must be an integer from 2 to {MAX_SWEEP_STEPS}, got {_show(steps)}")
-            values = sweep.get("values", {})
-            if not isinstance(values, dict):
-                col.add("sweep: ", "values", "must be a table of variable = value (deg, or m for h)")
-            else:
-                for var_name, value in values.items():
-                    if known and var_name not in names:
-                        col.add("sweep: values: ", var_name, f"is not a joint variable ({', '.join(names)})")
-                    elif isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-                        col.add("sweep: values: ", var_name, f"must be a finite number, got {value!r}")
-            figures = sweep.get("figures", ["", ""])
-            if not (isinstance(figures, list) and len(figures) == 2 and all(isinstance(f, str) for f in figures)):
-                col.add("sweep: ", "figures", f"must be two strings, the thesis' force and moment figures, got {figures!r}")
-            settings["sweep"] = sweep
+        _check_sweep(data["sweep"], None, col)
     if "spaces" in data:
-        known = all(parts) and bool(parts)
-        names = [f"{v}{i}" for i, p in enumerate(parts, 1) if p for v in p[0].type.variables]
-        _check_spaces(data["spaces"], names if known else None, col)
-        settings["spaces"] = data["spaces"]
+        _check_spaces(data["spaces"], None, col)
     frames: list[Frame] = []
     if not col.problems:
         parts, frames = _read_tree(entries, parts, data.get("frames", []), col)
     if col.problems:
         raise RobotFileError(path, col.problems)
     try:
-        return Robot(
+        robot = Robot(
             name=name,
             source=source,
             joints=tuple(p[0] for p in parts),
             links=tuple(p[1] for p in parts),
             gravity=9.81 if gravity is None else gravity,
             payload=0.0 if payload is None else payload,
-            settings=settings,
             frames=tuple(frames),
         )
     except ModelError as exc:
         raise RobotFileError(path, [f"key '{key}': {msg}" for key, msg in exc.problems]) from None
+    # the analysis tables, now that the robot's variable names and units are known
+    names = list(robot.variable_names)
+    if "sweep" in data:
+        _check_sweep(data["sweep"], names, col)
+    if "spaces" in data:
+        _check_spaces(data["spaces"], names, col)
+    if col.problems:
+        raise RobotFileError(path, col.problems)
+    if "sweep" not in data and "spaces" not in data:
+        return robot
+    revolute = dict(zip(robot.variable_names, (bool(r) for r in robot.is_revolute_variable)))
+    try:
+        settings = Settings(sweep=_sweep_settings(data["sweep"], revolute) if "sweep" in data else None,
+                            spaces=_spaces_settings(data["spaces"], revolute) if "spaces" in data else None)
+        return replace(robot, settings=settings)
+    except ModelError as exc:  # checked above; a backstop naming the key
+        raise RobotFileError(path, [f"key '{key}': {msg}" for key, msg in exc.problems]) from None
 
 
-def _plain(value: Any) -> Any:
-    if hasattr(value, "items"):
-        return {k: _plain(v) for k, v in value.items()}
-    if isinstance(value, tuple):
-        return [_plain(v) for v in value]
-    return value
+def _check_sweep(sweep: Any, names: list[str] | None, col: _Collector) -> None:
+    """The dynamic example's table (thesis section 3.3.3); variable names are checked
+    when ``names`` (the robot's) are given."""
+    if not isinstance(sweep, dict):
+        col.add("", "sweep", "must be a table")
+        return
+    if names is None:
+        for key in sweep:
+            if key not in _SWEEP_KEYS:
+                col.add("sweep: ", key, f"is not a sweep key (allowed: {', '.join(sorted(_SWEEP_KEYS))})")
+    var = sweep.get("variable")
+    if not isinstance(var, str) or (names is not None and var not in names):
+        known = f" ({', '.join(names)})" if names is not None else ""
+        col.add("sweep: ", "variable", f"must name a joint variable{known}, got {var!r}")
+    values = sweep.get("values", {})
+    if names is not None:
+        for var_name in values:
+            if var_name not in names:
+                col.add("sweep: values: ", var_name, f"is not a joint variable ({', '.join(names)})")
+        return
+    steps = sweep.get("steps", 61)
+    if not isinstance(steps, int) or isinstance(steps, bool) or not 2 <= steps <= MAX_SWEEP_STEPS:
+        col.add("sweep: ", "steps", f"must be an integer from 2 to {MAX_SWEEP_STEPS}, got {_show(steps)}")
+    if not isinstance(values, dict):
+        col.add("sweep: ", "values", "must be a table of variable = value (deg, or m for h)")
+    else:
+        for var_name, value in values.items():
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not _finite_number(value):
+                col.add("sweep: values: ", var_name, f"must be a finite number, got {value!r}")
+    figures = sweep.get("figures", ["", ""])
+    if not (isinstance(figures, list) and len(figures) == 2 and all(isinstance(f, str) for f in figures)):
+        col.add("sweep: ", "figures", f"must be two strings, the thesis' force and moment figures, got {figures!r}")
+
+
+def _to_si(revolute: dict[str, bool], name: str, value: float) -> float:
+    """A variable's value from the file's unit (deg, or m for h) to SI."""
+    return _rad(value) if revolute[name] else float(value)
+
+
+def _from_si(revolute: dict[str, bool], name: str, value: float) -> float:
+    """A variable's value from SI to the file's unit, exactly (see :func:`_deg`)."""
+    return _deg(value) if revolute[name] else value
+
+
+def _sweep_settings(raw: dict, revolute: dict[str, bool]) -> SweepSettings:
+    """The checked ``[sweep]`` table in SI."""
+    return SweepSettings(
+        variable=raw["variable"],
+        steps=raw.get("steps", 61),
+        values=tuple((k, _to_si(revolute, k, v)) for k, v in raw.get("values", {}).items()),
+        figures=tuple(raw.get("figures", ("", ""))),
+    )
+
+
+def _spaces_settings(raw: dict, revolute: dict[str, bool]) -> SpacesSettings:
+    """The checked ``[spaces]`` table in SI (the section in the base variable's unit)."""
+    base = raw["base"]
+
+    def pairs(table: dict) -> tuple[tuple[str, float], ...]:
+        return tuple((k, _to_si(revolute, k, v)) for k, v in table.items())
+
+    def base_range(value: Any) -> tuple[float, float] | None:
+        return None if value is None else (_to_si(revolute, base, value[0]), _to_si(revolute, base, value[1]))
+
+    return SpacesSettings(
+        base=base,
+        base_value=_to_si(revolute, base, raw["base_value"]),
+        curves=tuple(CurveSettings(sweep=c["sweep"], range=(_to_si(revolute, c["sweep"], c["range"][0]),
+                                                            _to_si(revolute, c["sweep"], c["range"][1])),
+                                   values=pairs(c.get("values", {}))) for c in raw["curves"]),
+        section=base_range(raw.get("section")),
+        fixed=pairs(raw.get("fixed", {})),
+        projections=tuple(raw.get("projections", ("xz", "yz"))),
+        views=tuple(View(space=v["space"], viewpoint=tuple(v["viewpoint"]), figure=v.get("figure", ""),
+                         shade=v.get("shade"), section=base_range(v.get("section"))) for v in raw.get("views", [])),
+        figures=tuple(raw.get("figures", {}).items()),
+        source=raw.get("source", ""),
+    )
+
+
+def _sweep_table(s: SweepSettings, revolute: dict[str, bool]) -> dict[str, Any]:
+    """``[sweep]`` in the file's units: every key the file gave (steps always)."""
+    out: dict[str, Any] = {"variable": s.variable, "steps": s.steps}
+    if s.figures != ("", ""):
+        out["figures"] = list(s.figures)
+    if s.values:
+        out["values"] = {k: _from_si(revolute, k, v) for k, v in s.values}
+    return out
+
+
+def _spaces_table(s: SpacesSettings, revolute: dict[str, bool]) -> dict[str, Any]:
+    """``[spaces]`` in the file's units: every key the file gave (projections always)."""
+
+    def base_range(pair: tuple[float, float]) -> list[float]:
+        return [_from_si(revolute, s.base, x) for x in pair]
+
+    out: dict[str, Any] = {}
+    if s.source:
+        out["source"] = s.source
+    out["base"] = s.base
+    out["base_value"] = _from_si(revolute, s.base, s.base_value)
+    if s.section is not None:
+        out["section"] = base_range(s.section)
+    if s.fixed:
+        out["fixed"] = {k: _from_si(revolute, k, v) for k, v in s.fixed}
+    out["projections"] = list(s.projections)
+    if s.figures:
+        out["figures"] = dict(s.figures)
+    views = []
+    for v in s.views:
+        view: dict[str, Any] = {"figure": v.figure} if v.figure else {}
+        view["space"] = v.space
+        view["viewpoint"] = list(v.viewpoint)
+        if v.shade is not None:
+            view["shade"] = v.shade
+        if v.section is not None:
+            view["section"] = base_range(v.section)
+        views.append(view)
+    if views:
+        out["views"] = views
+    curves = []
+    for c in s.curves:
+        curve: dict[str, Any] = {"sweep": c.sweep, "range": [_from_si(revolute, c.sweep, x) for x in c.range]}
+        if c.values:
+            curve["values"] = {k: _from_si(revolute, k, v) for k, v in c.values}
+        curves.append(curve)
+    out["curves"] = curves
+    return out
 
 
 def robot_to_toml(robot: Robot) -> str:
@@ -509,7 +621,11 @@ def robot_to_toml(robot: Robot) -> str:
         doc["source"] = robot.source
     doc["gravity"] = robot.gravity
     doc["payload"] = robot.payload
-    doc.update(_plain(robot.settings))
+    revolute = dict(zip(robot.variable_names, (bool(r) for r in robot.is_revolute_variable)))
+    if robot.settings.sweep is not None:
+        doc["sweep"] = _sweep_table(robot.settings.sweep, revolute)
+    if robot.settings.spaces is not None:
+        doc["spaces"] = _spaces_table(robot.settings.spaces, revolute)
     joints = []
     for joint, link in zip(robot.joints, robot.links):
         e: dict[str, Any] = {"type": joint.type.value}

@@ -1,6 +1,7 @@
 """Kinematic spaces of thesis section 2.4: workspace, velocity and acceleration space.
 
-A robot file's ``[spaces]`` table holds the thesis' curve table (tables 2.2-2.6): the
+A robot file's ``[spaces]`` table (``Robot.settings.spaces``, a
+:class:`cbkit.settings.SpacesSettings` in SI) holds the thesis' curve table (tables 2.2-2.6): the
 base rotation, the values of the joints that stay fixed, and numbered curves, each one
 variable sweeping a range with the others at given values. Along every curve the
 end-effector position, velocity and acceleration follow from
@@ -16,11 +17,9 @@ from __future__ import annotations
 
 import csv
 import io
-import math
-from dataclasses import dataclass
+from dataclasses import replace
 from types import MappingProxyType
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
@@ -29,6 +28,7 @@ from .files import write_text_atomic
 from .kinematics import forward_kinematics
 from .model import Robot
 from .result import Result, field
+from .settings import SpacesSettings, View
 from .sweep import reading_rates
 
 #: states of the revolved curves at the most: each holds its frames (a few kB), so 2e6 is
@@ -36,17 +36,6 @@ from .sweep import reading_rates
 MAX_SPACE_STATES = 2_000_000
 
 __all__ = ["Curve", "KinematicSpaces", "View", "kinematic_spaces", "write_curves_csv", "spaces_spec"]
-
-
-@dataclass(frozen=True)
-class View:
-    """A 3-D view of the thesis: figure number, space, viewpoint, shading, section [rad]."""
-
-    figure: str
-    space: str
-    viewpoint: tuple[float, float, float]
-    shade: str | None
-    section: tuple[float, float]
 
 
 class Curve(Result):
@@ -82,14 +71,10 @@ class KinematicSpaces(Result):
                     "``acceleration``), e.g. \"2.5\"; empty for a robot with none.", default=MappingProxyType({}))
 
 
-def _si(robot: Robot, variable: str, value: float) -> float:
-    k = robot.variable_names.index(variable)
-    return math.radians(value) if robot.is_revolute_variable[k] else float(value)
-
-
-def spaces_spec(robot: Robot) -> dict[str, Any]:
-    """The robot's ``[spaces]`` table (file units), or an InputError naming the robot."""
-    spec = robot.settings.get("spaces")
+def spaces_spec(robot: Robot) -> SpacesSettings:
+    """The robot's curve table (``Robot.settings.spaces``, in SI), or an InputError naming
+    the robot."""
+    spec = robot.settings.spaces
     if spec is None:
         raise InputError(f"{robot.name}: the robot file has no [spaces] table (the thesis curve table)")
     return spec
@@ -127,31 +112,29 @@ def kinematic_spaces(
     if resolution < 2 or revolutions < 2:
         raise InputError(f"resolution and revolutions must be at least 2, got {resolution}, {revolutions}")
     spec = spaces_spec(robot)
-    states = resolution * revolutions * len(spec["curves"])
+    states = resolution * revolutions * len(spec.curves)
     if states > MAX_SPACE_STATES:
         raise InputError(f"resolution x revolutions x curves = {states:,} states; at most {MAX_SPACE_STATES:,} "
                          f"(the 3-D views hold the frames of every one)")
-    base = spec["base"]
-    b = robot.variable_names.index(base)
+    b = robot.variable_names.index(spec.base)
     q0 = robot.home.copy()
-    q0[b] = _si(robot, base, spec["base_value"])
-    for var, value in spec.get("fixed", {}).items():
-        q0[robot.variable_names.index(var)] = _si(robot, var, value)
+    q0[b] = spec.base_value
+    for var, value in spec.fixed:
+        q0[robot.variable_names.index(var)] = value
     if section is None:
-        sec = spec.get("section")
-        section = (math.radians(sec[0]), math.radians(sec[1])) if sec else (q0[b], q0[b])
+        section = spec.section if spec.section is not None else (q0[b], q0[b])
     if section[0] > section[1]:
         raise InputError(f"section: lo > hi in {section}")
     angles = np.linspace(section[0], section[1], revolutions)
     curves, qs = [], []
-    for number, c in enumerate(spec["curves"], start=1):
+    for number, c in enumerate(spec.curves, start=1):
         q = np.tile(q0, (resolution, 1))
-        for var, value in c.get("values", {}).items():
-            q[:, robot.variable_names.index(var)] = _si(robot, var, value)
-        k = robot.variable_names.index(c["sweep"])
-        values = np.linspace(_si(robot, c["sweep"], c["range"][0]), _si(robot, c["sweep"], c["range"][1]), resolution)
+        for var, value in c.values:
+            q[:, robot.variable_names.index(var)] = value
+        k = robot.variable_names.index(c.sweep)
+        values = np.linspace(c.range[0], c.range[1], resolution)
         q[:, k] = values
-        qs.append((number, c["sweep"], values, q))
+        qs.append((number, c.sweep, values, q))
     Q = np.stack([q for *_, q in qs])  # (C, N, dof)
     per_curve = [reading_rates(robot, robot.variable_names.index(var), reading, rates, accelerations) for _, var, _, _ in qs]
     used = per_curve[0][2]
@@ -164,16 +147,7 @@ def kinematic_spaces(
     R[..., b] = angles[None, :, None]
     kr = forward_kinematics(robot, R, np.broadcast_to(qd[:, None], R.shape), np.broadcast_to(qdd[:, None], R.shape),
                             links=False)
-    views = tuple(
-        View(
-            figure=str(v.get("figure", "")),
-            space=v["space"],
-            viewpoint=tuple(float(x) for x in v["viewpoint"]),
-            shade=v.get("shade"),
-            section=tuple(math.radians(x) for x in v["section"]) if "section" in v else tuple(section),
-        )
-        for v in spec.get("views", [])
-    )
+    views = tuple(v if v.section is not None else replace(v, section=tuple(section)) for v in spec.views)
     return KinematicSpaces(
         robot=robot,
         curves=curves,
@@ -182,8 +156,8 @@ def kinematic_spaces(
         revolved_positions=kr.positions[..., -1, :],
         revolved_velocities=kr.velocities[..., -1, :],
         revolved_accelerations=kr.accelerations[..., -1, :],
-        projections=tuple(spec.get("projections", ["xz", "yz"])),
-        figures=dict(spec.get("figures", {})),
+        projections=spec.projections,
+        figures=dict(spec.figures),
         views=views,
         reading=used,
         rates=qd[:, 0].copy(),

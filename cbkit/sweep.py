@@ -1,8 +1,8 @@
 """Dynamic sweeps (thesis section 3.3.3): one joint through its range.
 
 The moving variable runs from its lower to its upper limit; the others stay at the
-values the robot file's ``[sweep]`` table gives (``values``), else at their reference
-values. The rates are one of two readings of the thesis (``READINGS``; ``reading=``):
+values the robot file's ``[sweep]`` table gives (``values``; ``Robot.settings.sweep``), else
+at their reference values. The rates are one of two readings of the thesis (``READINGS``; ``reading=``):
 
 * ``"unity"`` (the default): every joint rate and acceleration is 1 (rad/s or m/s,
   rad/s^2 or m/s^2), as appendix C's tables say ("Joint velocities and accelerations are
@@ -13,7 +13,8 @@ values. The rates are one of two readings of the thesis (``READINGS``; ``reading
 
 Given ``rates``/``accelerations`` replace both (the reading is then ``"given"``). The
 thesis does not say which one its figures used; ``docs/thesis-notes.md`` compares them.
-``[sweep]`` also names the example's moving variable and the thesis' force and moment
+The robot's ``settings.sweep`` (:class:`cbkit.settings.SweepSettings`, the file's ``[sweep]``
+in SI) also names the example's moving variable and the thesis' force and moment
 figures (``figures``), which name a sweep only when it is the thesis' (its variable,
 either reading).
 """
@@ -31,6 +32,7 @@ from .errors import InputError
 from .files import write_text_atomic
 from .model import Robot
 from .result import Result, field
+from .settings import MAX_SWEEP_STEPS
 
 __all__ = ["READINGS", "reading_rates", "Sweep", "sweep_states", "sweep_pose", "dynamic_sweep", "write_sweep_csv", "resolve_variable",
            "sweep_figure_numbers"]
@@ -108,7 +110,7 @@ def resolve_variable(robot: Robot, variable: str | int | None) -> str:
     names = robot.variable_names
     first = 7 if robot.floating else 0  # a floating base's seven coordinates are not swept
     if variable is None:
-        return robot.settings.get("sweep", {}).get("variable", names[first])
+        return robot.settings.sweep.variable if robot.settings.sweep is not None else names[first]
     text = str(variable)
     if text in names[first:]:
         return text
@@ -122,11 +124,11 @@ def resolve_variable(robot: Robot, variable: str | int | None) -> str:
 
 def sweep_pose(robot: Robot) -> np.ndarray:
     """The pose the other variables keep during the sweep, shape (dof,) [rad or m]: the
-    ``[sweep] values`` of the robot file (deg, or m for h), else the reference values."""
+    robot's ``settings.sweep.values``, else the reference values."""
     q = robot.home.copy()
-    for name, value in robot.settings.get("sweep", {}).get("values", {}).items():
-        k = robot.variable_names.index(name)
-        q[k] = np.deg2rad(value) if robot.is_revolute_variable[k] else value
+    if robot.settings.sweep is not None:
+        for name, value in robot.settings.sweep.values:
+            q[robot.variable_names.index(name)] = value
     return q
 
 
@@ -147,9 +149,7 @@ def sweep_states(robot: Robot, variable: str | int | None = None, steps: int | N
         Which reading of the thesis' rates (:data:`READINGS`); "unity" by default.
     """
     name = resolve_variable(robot, variable)
-    steps = int(steps or robot.settings.get("sweep", {}).get("steps", 61))
-    from .robotfile import MAX_SWEEP_STEPS
-
+    steps = int(steps or (robot.settings.sweep.steps if robot.settings.sweep is not None else 61))
     if not 2 <= steps <= MAX_SWEEP_STEPS:
         raise InputError(f"steps must be from 2 to {MAX_SWEEP_STEPS}, got {steps}")
     k = robot.variable_names.index(name)
@@ -213,9 +213,9 @@ def sweep_figure_numbers(robot: Robot, sweep: Sweep | None = None) -> tuple[str,
     """The thesis' force and moment figure numbers of the robot's sweep (``[sweep]
     figures``), e.g. ``("3.4", "3.5")``; empty strings for a robot with none, and for a
     ``sweep`` that is not the thesis' (another moving variable, or given rates)."""
-    settings = robot.settings.get("sweep", {})
-    if sweep is not None:
-        if sweep.variable != settings.get("variable", robot.variable_names[0]) or sweep.reading not in READINGS:
-            return "", ""
-    figures = settings.get("figures", ("", ""))
-    return str(figures[0]), str(figures[1])
+    settings = robot.settings.sweep
+    if settings is None:
+        return "", ""
+    if sweep is not None and (sweep.variable != settings.variable or sweep.reading not in READINGS):
+        return "", ""
+    return settings.figures

@@ -3,11 +3,16 @@
 from __future__ import annotations
 
 import math
+import tomllib
+from dataclasses import replace
+from importlib import resources
 
 import numpy as np
 import pytest
 
 import cbkit
+from cbkit.settings import CurveSettings, Settings, SpacesSettings, SweepSettings, View
+from cbkit.sweep import sweep_pose
 from conftest import BUNDLED, cli
 
 GOOD = """
@@ -83,7 +88,7 @@ def test_thesis_values_are_in_the_files():
     assert rms.gravity == 0.0 and rms.payload == 100.0
     uni = cbkit.load_robot("unimate_2000")
     assert uni.joint_types[0] is cbkit.JointType.S and uni.joints[0].a == 1.0
-    sweeps = {n: cbkit.load_robot(n).settings["sweep"]["variable"] for n in BUNDLED}
+    sweeps = {n: cbkit.load_robot(n).settings.sweep.variable for n in BUNDLED}
     assert sweeps == {"cincinnati_t3": "theta3", "bendix_aa_cnc": "h3", "unimate_2000": "phi1",
                       "ibm_7576_scara": "theta2", "space_shuttle_rms": "theta2"}
 
@@ -148,5 +153,108 @@ def test_model_is_immutable():
     robot = cbkit.load_robot("cincinnati_t3")
     with pytest.raises(AttributeError):
         robot.payload = 3.0  # type: ignore[misc]
-    with pytest.raises(TypeError):
-        robot.settings["sweep"] = {}  # type: ignore[index]
+    with pytest.raises(AttributeError):
+        robot.settings.sweep = None  # type: ignore[misc]
+
+
+# -- the [sweep] and [spaces] tables: parsed once, typed, in SI -----------------------------
+
+def _raw_tables(text: str) -> dict:
+    data = tomllib.loads(text)
+    return {k: data[k] for k in ("sweep", "spaces") if k in data}
+
+
+@pytest.mark.parametrize("name", BUNDLED)
+def test_analysis_tables_survive_a_write_unchanged(name):
+    """A bundled file's [sweep] and [spaces] come back from robot_to_toml key for key and
+    value for value (in the file's degrees): nothing given is lost or changed."""
+    text = (resources.files("cbkit.robots") / f"{name}.toml").read_text(encoding="utf-8")
+    written = cbkit.robot_to_toml(cbkit.robot_from_toml(text))
+    assert _raw_tables(written) == _raw_tables(text)
+
+
+def test_analysis_tables_are_typed_si_and_hashable():
+    t3 = cbkit.load_robot("cincinnati_t3")
+    sp, sw = t3.settings.spaces, t3.settings.sweep
+    assert isinstance(sp, SpacesSettings) and isinstance(sw, SweepSettings)
+    assert sp.base == "theta1" and sp.base_value == math.radians(30.0)
+    assert sp.section == (math.radians(30.0), math.radians(120.0))
+    assert dict(sp.fixed) == {"theta5": 0.0, "theta6": 0.0}
+    assert sp.curves[1] == CurveSettings("theta3", (math.radians(-150.0), 0.0), (("theta2", 0.0), ("theta4", 0.0)))
+    assert sp.views[2] == View("workspace", (2.0, -0.75, 0.0), figure="2.10", shade="velocity")
+    assert (sw.variable, sw.steps, sw.figures) == ("theta3", 61, ("3.4", "3.5"))
+    # a P variable stays in metres, an angle goes to radians
+    rms = cbkit.load_robot("space_shuttle_rms")
+    raw = tomllib.loads((resources.files("cbkit.robots") / "space_shuttle_rms.toml").read_text(encoding="utf-8"))
+    assert dict(rms.settings.sweep.values) == {k: math.radians(v) for k, v in raw["sweep"]["values"].items()}
+    bendix = cbkit.load_robot("bendix_aa_cnc")
+    raw = tomllib.loads((resources.files("cbkit.robots") / "bendix_aa_cnc.toml").read_text(encoding="utf-8"))
+    h = [(c, r) for c, r in zip(bendix.settings.spaces.curves, raw["spaces"]["curves"]) if c.sweep.startswith("h")]
+    assert h and all(c.range == tuple(r["range"]) for c, r in h)
+    # frozen and hashable: the robot keys a cache with them
+    assert hash(t3.settings) == hash(cbkit.load_robot("cincinnati_t3").settings)
+    assert len({t3, cbkit.load_robot("cincinnati_t3")}) == 1
+    with pytest.raises(AttributeError):
+        sp.base_value = 0.0  # type: ignore[misc]
+
+
+def test_a_short_table_keeps_what_was_given_and_gains_only_defaults():
+    text = GOOD.replace("[[joints]]", '[sweep]\nvariable = "theta2"\n\n[[joints]]', 1)
+    robot = cbkit.robot_from_toml(text)
+    assert robot.settings.sweep == SweepSettings("theta2") and robot.settings.spaces is None
+    assert _raw_tables(cbkit.robot_to_toml(robot)) == {"sweep": {"variable": "theta2", "steps": 61}}
+
+
+def test_a_named_joint_is_swept_by_its_name():
+    """A named R joint's variable is its name (Robot.variable_names), in [sweep] too."""
+    text = _replace(GOOD, 'type = "R"\n', 'type = "R"\nname = "shoulder"\n')
+    text = text.replace("[[joints]]", '[sweep]\nvariable = "shoulder"\nvalues = { theta2 = 20.0 }\n\n[[joints]]', 1)
+    robot = cbkit.robot_from_toml(text)
+    assert robot.settings.sweep.variable == "shoulder"
+    assert sweep_pose(robot)[1] == math.radians(20.0)
+    with pytest.raises(cbkit.RobotFileError, match=r"named.toml: sweep: key 'variable': must name a joint variable "
+                                                   r"\(shoulder, theta2, phi2\), got 'theta1'"):
+        cbkit.robot_from_toml(text.replace('variable = "shoulder"', 'variable = "theta1"'), "named.toml")
+
+
+SPACES = """
+[spaces]
+base = "theta1"
+base_value = 30.0
+curves = [{ sweep = "theta2", range = [0.0, 45.0] }]
+"""
+
+BAD_TABLES = {
+    "unknown variable": (lambda t: t.replace('sweep = "theta2"', 'sweep = "theta9"'),
+                         "spaces, curve 1, key 'sweep': must name a joint variable"),
+    "fixed not a number": (lambda t: t.replace("base_value = 30.0", 'base_value = 30.0\nfixed = { phi2 = "x" }'),
+                           "spaces: key 'fixed.phi2': must be a finite number"),
+    "view section": (lambda t: t + 'views = [{ space = "workspace", viewpoint = [1, 0, 0], section = [90, 0] }]\n',
+                     "spaces, view 1, key 'section': lo > hi"),
+    "view figure": (lambda t: t + 'views = [{ space = "workspace", viewpoint = [1, 0, 0], figure = 2.8 }]\n',
+                    "spaces, view 1, key 'figure': must be the thesis' figure number"),
+    "sweep values": (lambda t: t + '[sweep]\nvariable = "theta2"\nvalues = { theta7 = 1.0 }\n',
+                     "sweep: values: key 'theta7': is not a joint variable"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD_TABLES))
+def test_a_bad_table_names_the_file_the_table_and_the_key(case):
+    text = GOOD.replace("[[joints]]", SPACES + "\n[[joints]]", 1)
+    assert cbkit.robot_from_toml(text).settings.spaces.curves[0].range == (0.0, math.radians(45.0))
+    head, _, rest = text.partition("\n[[joints]]")
+    mutate, expected = BAD_TABLES[case]
+    with pytest.raises(cbkit.RobotFileError) as info:
+        cbkit.robot_from_toml(mutate(head) + "\n[[joints]]" + rest, "tables.toml")
+    assert str(info.value).startswith("tables.toml: ") and expected in str(info.value), str(info.value)
+
+
+def test_a_robot_made_in_code_refuses_settings_it_cannot_use():
+    robot = cbkit.load_robot("cincinnati_t3")
+    with pytest.raises(cbkit.ModelError, match="sweep: variable names 'theta9'"):
+        replace(robot, settings=Settings(sweep=SweepSettings("theta9")))
+    with pytest.raises(cbkit.ModelError, match="must be a SpacesSettings"):
+        replace(robot, settings={"spaces": {"base": "theta1"}})
+    moved = replace(robot, settings={"sweep": SweepSettings("theta2", steps=5)})
+    assert moved.settings == Settings(sweep=SweepSettings("theta2", steps=5)) and moved != robot
+    assert cbkit.dynamic_sweep(moved).q.shape == (5, 6)

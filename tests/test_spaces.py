@@ -3,6 +3,9 @@
 from __future__ import annotations
 
 import csv
+import tomllib
+from dataclasses import replace
+from importlib import resources
 import math
 
 import numpy as np
@@ -21,7 +24,7 @@ def test_curves_are_forward_kinematics_of_the_table(name):
     """Each curve rebuilt here from the robot file's table (degrees) equals
     forward_kinematics; revolving about the base axis equals rotating about Z."""
     robot = cbkit.load_robot(name)
-    spec = robot.settings["spaces"]
+    spec = tomllib.loads((resources.files("cbkit.robots") / f"{name}.toml").read_text(encoding="utf-8"))["spaces"]
     spaces = kinematic_spaces(robot, resolution=9, revolutions=5)
     names = robot.variable_names
     si = lambda var, v: math.radians(v) if robot.is_revolute_variable[names.index(var)] else v  # noqa: E731
@@ -163,12 +166,10 @@ def test_rms_workspace_boundary_closes():
     assert max(gaps) < 0.35, gaps
     assert sorted(gaps)[:6] == pytest.approx([0.0] * 6, abs=1e-9)  # curves 2-3, 3-4, 4-5, 5-6 meet exactly
     # the printed reading leaves the boundary open
-    spec = dict(robot.settings["spaces"])
-    curves = [dict(c) for c in spec["curves"]]
-    curves[5]["range"] = (0.0, 120.0)
-    spec["curves"] = curves
-    printed = cbkit.Robot(robot.name, robot.joints, robot.links, robot.source, robot.gravity, robot.payload,
-                          {**robot.settings, "spaces": spec})
+    spec = robot.settings.spaces
+    curves = list(spec.curves)
+    curves[5] = replace(curves[5], range=(0.0, math.radians(120.0)))
+    printed = replace(robot, settings=replace(robot.settings, spaces=replace(spec, curves=tuple(curves))))
     ends = _curve_ends(printed)[:6]
     assert max(gap(i, p) for i, pair in enumerate(ends) for p in pair) > 2.0
 

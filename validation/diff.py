@@ -211,8 +211,7 @@ def write_diff_report(a: Robot, b: Robot, d: RobotDiff, markdown: str, out) -> l
     paths = [write_text_atomic(out / "diff.md", markdown)]
     img = ""
     if a.dof == b.dof:
-        sweep = a.settings.get("sweep", {})
-        name = sweep.get("variable") if isinstance(sweep, dict) else None
+        name = a.settings.sweep.variable if a.settings.sweep is not None else None
         k = a.variable_names.index(name) if name in a.variable_names else 0
         q = np.tile(a.home, (121, 1))
         q[:, k] = np.linspace(*a.limits[k], 121)
