@@ -5,9 +5,13 @@ from __future__ import annotations
 
 import json
 import os
+import re
+import shlex
 import subprocess
 import sys
 import textwrap
+from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -18,11 +22,12 @@ from cbkit.validation.engines import ENGINE_NAMES
 from cbkit.cli import main
 from cbkit.converters.example_robots import example_robot_urdf
 from cbkit.converters.urdf import frame_link_name, from_urdf, to_urdf
-from cbkit.validation.testing import assert_dynamics_unchanged
+from cbkit.validation.testing import assert_dynamics_unchanged, baseline_command
 from cbkit.validation.baselines import default_baseline_dir
 from cbkit.validation.diff import diff_robots
 from cbkit.validation.regression import baseline_record, model_hash, read_baseline_file
 
+ROOT = Path(__file__).resolve().parents[1]
 ARMS = {"ur5": ("ur_description/urdf/ur5_robot.urdf", "tool0"), "panda": ("panda_description/urdf/panda.urdf", "panda_link8")}
 
 
@@ -212,3 +217,79 @@ def test_record_of_the_sweep_is_the_bundled_format():
     assert stored["model"]["sha256"] == model_hash(robot)
     assert record["states"]["kind"] == stored["states"]["kind"] == "sweep"
     np.testing.assert_allclose(np.asarray(record["q"]), np.asarray(stored["q"]), atol=1e-11)
+
+
+def test_the_no_baseline_hint_is_a_command_that_writes_the_right_baseline(tmp_path, monkeypatch):
+    """The hint of a missing baseline carries --tip (and --gravity, --floating, --base,
+    --states when given): run as printed, it writes the baseline the assertion then passes."""
+    (tmp_path / "arm.urdf").write_bytes(etree.tostring(_xml("ur5")))
+    monkeypatch.chdir(tmp_path)
+    options = dict(tip_link="tool0", gravity=0.0, states=4)
+    with pytest.raises(AssertionError) as info:
+        assert_dynamics_unchanged("arm.urdf", "baselines/arm.json", **options)
+    message = str(info.value)
+    assert "no such baseline" in message and "--cbkit-update-baselines" in message
+    command = message.rsplit(" or ", 1)[1].rstrip(")")
+    assert command == "cbkit baseline arm.urdf -o baselines/arm.json --tip tool0 --gravity 0 --states 4"
+    argv = shlex.split(command)
+    assert argv[0] == "cbkit" and main(argv[1:]) == 0
+    assert_dynamics_unchanged("arm.urdf", "baselines/arm.json", **options)  # the baseline the hint wrote holds
+    # without --tip (the hint before) the command writes a baseline of the whole tree, which fails
+    assert main(argv[1:argv.index("--tip")] + argv[argv.index("--tip") + 2:]) == 0
+    with pytest.raises(AssertionError, match="quantities moved"):
+        assert_dynamics_unchanged("arm.urdf", "baselines/arm.json", **options)
+    assert "--floating" in baseline_command("arm.urdf", "b.json", floating=True)
+    assert "--base base_link" in baseline_command("arm.urdf", "b.json", base_link="base_link")
+
+
+@pytest.mark.slow
+def test_plugin_resolves_paths_from_the_rootdir_and_hides_its_frames(tmp_path):
+    """A project with pyproject.toml at its root, the model and baselines there, the test
+    in tests/: pytest run from tests/ finds them (relative to the rootdir, not the working
+    folder), and a failure shows the user's line and the table, not cbkit's source."""
+    project = tmp_path / "proj"
+    (project / "tests").mkdir(parents=True)
+    (project / "pyproject.toml").write_text("[tool.pytest.ini_options]\n")
+    robot = cbkit.load_robot("cincinnati_t3")
+    cbkit.write_robot(robot, project / "arm.toml")
+    (project / "tests" / "test_arm.py").write_text(textwrap.dedent('''
+        def test_dynamics(cbkit_regression):
+            cbkit_regression.assert_dynamics_unchanged("arm.toml", "baselines/arm.json", states=3)
+    '''))
+    env = {k: v for k, v in os.environ.items() if not k.startswith("PYTEST")}
+
+    def pytest_from_tests(*args):
+        return subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", *args],
+                              cwd=project / "tests", capture_output=True, text=True, env=env, timeout=300)
+
+    assert pytest_from_tests("--cbkit-update-baselines").returncode == 0
+    assert (project / "baselines" / "arm.json").is_file() and not (project / "tests" / "baselines").exists()
+    ok = pytest_from_tests()
+    assert ok.returncode == 0, ok.stdout
+    cbkit.write_robot(replace(robot, payload=robot.payload + 1.0), project / "arm.toml")
+    failed = pytest_from_tests()
+    assert failed.returncode == 1 and "1 failed" in failed.stdout
+    assert "| tau |" in failed.stdout and "quantities moved" in failed.stdout  # the table
+    assert 'assert_dynamics_unchanged("arm.toml"' in failed.stdout  # the user's line
+    assert "validation/testing.py" not in failed.stdout and "pytest_plugin.py" not in failed.stdout
+    assert "raise AssertionError" not in failed.stdout
+
+
+@pytest.mark.slow
+def test_the_ci_recipe_installs_cbkit(tmp_path):
+    """docs/regression.md's CI recipe installs cbkit from where it is (no index has it):
+    its path form, pointed at this checkout, resolves to this cbkit (pip's dry run)."""
+    doc = (ROOT / "docs" / "regression.md").read_text(encoding="utf-8")
+    recipe = doc.split("## A worked CI recipe", 1)[1].split("```bash", 1)[1].split("```", 1)[0]
+    installs = [line for line in recipe.splitlines() if "pip install" in line]
+    assert installs and not any(re.search(r"pip install (-\S+ )*cbkit\b(?![\[@])", line) for line in installs)
+    path_form = [line for line in installs if "../cbkit" in line]
+    assert path_form and any("git+" in line for line in installs)
+    words = shlex.split(path_form[0].split("#")[0])
+    requirement = next(w for w in words if "../cbkit" in w).replace("../cbkit", str(ROOT))
+    report = tmp_path / "report.json"
+    pip = [sys.executable, "-m", "pip", "install", "--dry-run", "--no-deps", "--quiet", "--report", str(report), requirement]
+    proc = subprocess.run(pip, capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    (item,) = json.loads(report.read_text())["install"]
+    assert item["metadata"]["name"] == "cbkit" and item["metadata"]["version"] == cbkit.__version__.split("+")[0]

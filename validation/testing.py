@@ -13,6 +13,7 @@ It belongs to the validation layer: it uses the baselines and the engines the wa
 from __future__ import annotations
 
 import os
+import shlex
 from pathlib import Path
 
 from cbkit.converters.models import is_urdf, load_model
@@ -26,7 +27,7 @@ from .regression import (
     write_baseline_file,
 )
 
-__all__ = ["assert_dynamics_unchanged", "assert_engines_agree", "UPDATE_ENV"]
+__all__ = ["assert_dynamics_unchanged", "assert_engines_agree", "baseline_command", "UPDATE_ENV"]
 
 #: set to 1 (the pytest plugin does, for ``--cbkit-update-baselines``) to rewrite baselines
 UPDATE_ENV = "CBKIT_UPDATE_BASELINES"
@@ -36,8 +37,40 @@ def _updating(update: bool | None) -> bool:
     return bool(update) if update is not None else os.environ.get(UPDATE_ENV, "") not in ("", "0")
 
 
+def _is_file(model) -> bool:
+    """True for a path to an existing file (False for a bundled name or URDF text)."""
+    try:
+        return Path(model).is_file()
+    except (OSError, ValueError):  # URDF text: too long or not a path
+        return False
+
+
+def _shown(path: Path) -> str:
+    """A path as a command typed in the working folder can use it."""
+    try:
+        return os.path.relpath(path)
+    except ValueError:  # another drive
+        return str(path)
+
+
+def baseline_command(model, baseline, base_link: str | None = None, tip_link: str | None = None,
+                     floating: bool = False, gravity: float = 9.81, states: int = 20, seed: int = 0) -> str:
+    """The ``cbkit baseline`` command that writes the baseline these arguments check, with
+    every option that changes it (``--base``, ``--tip``, ``--floating``, ``--gravity``,
+    ``--states``, ``--seed``), quoted for a POSIX shell."""
+    words = ["cbkit", "baseline", _shown(Path(model)) if _is_file(model) else str(model), "-o", _shown(Path(baseline))]
+    for flag, value, default in (("--base", base_link, None), ("--tip", tip_link, None), ("--gravity", gravity, 9.81),
+                                 ("--states", states, 20), ("--seed", seed, 0)):
+        if value != default:
+            words += [flag, f"{value:g}" if isinstance(value, float) else str(value)]
+    if floating:
+        words.append("--floating")
+    return shlex.join(words)
+
+
 def assert_dynamics_unchanged(model, baseline, base_link: str | None = None, tip_link: str | None = None,
-                              update: bool | None = None, states: int = 20, seed: int = 0) -> None:
+                              update: bool | None = None, states: int = 20, seed: int = 0, *,
+                              floating: bool = False, gravity: float = 9.81) -> None:
     """Assert that ``model`` computes what ``baseline`` stores (see ``cbkit check``).
 
     Parameters
@@ -53,23 +86,35 @@ def assert_dynamics_unchanged(model, baseline, base_link: str | None = None, tip
         variable ``CBKIT_UPDATE_BASELINES`` is set (``pytest --cbkit-update-baselines``).
     states, seed : int
         The states of a baseline written here.
+    floating : bool
+        For a URDF: free its base link (``--floating``).
+    gravity : float
+        For a URDF: gravity along -Z [m/s^2] (``--gravity``).
+
+    Relative paths are taken from the working folder; the pytest fixture resolves them
+    from the test file's folder or pytest's rootdir first.
 
     Raises
     ------
     AssertionError
-        A quantity moved (the table names it), or there is no baseline yet.
+        A quantity moved (the table names it), or there is no baseline yet (the message
+        gives the ``cbkit baseline`` command that writes it).
     """
-    robot = load_model(model, base_link, tip_link)
+    __tracebackhide__ = True  # a failure points at the user's test, not at this function
+    robot = load_model(model, base_link, tip_link, gravity=gravity, floating=floating)
     path = Path(baseline)
     if _updating(update):
-        write_baseline_file(path, baseline_record(robot, states, seed,
-                                                  model={"spec": str(model), "base": base_link, "tip": tip_link}))
+        spec = str(model)
+        if _is_file(model):  # a file: stored relative to the baseline's folder, as cbkit check reads it
+            spec = os.path.relpath(Path(model).resolve(), path.resolve().parent)
+        write_baseline_file(path, baseline_record(robot, states, seed, model={
+            "spec": spec, "base": base_link, "tip": tip_link, "gravity": gravity, "floating": floating}))
         return
     try:
         report = check_baseline_file(path, robot)
     except BaselineError as exc:
-        raise AssertionError(f"{exc.one_line()} (write it with pytest --cbkit-update-baselines, or "
-                             f"cbkit baseline {model} -o {path})") from None
+        command = baseline_command(model, path, base_link, tip_link, floating, gravity, states, seed)
+        raise AssertionError(f"{exc.one_line()} (write it with pytest --cbkit-update-baselines, or {command})") from None
     if not report.passed:
         raise AssertionError(f"{path}: {len(report.moved)} quantities moved for {model} "
                              f"({'; '.join(report.notes)})\n{moved_table(report)}")
@@ -88,6 +133,7 @@ def assert_engines_agree(model, engines=ENGINE_NAMES, base_link: str | None = No
         Any pair beyond tolerance, or an engine that cannot load the file; the message
         is ``cbkit compare``'s report with the diagnosis.
     """
+    __tracebackhide__ = True  # a failure points at the user's test, not at this function
     from cbkit.converters.urdf import frame_link_name, to_urdf
     from .compare import compare_urdf, comparison_markdown
 
