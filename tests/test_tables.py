@@ -3,7 +3,9 @@ themselves (read here with tomllib, not through cbkit's loader)."""
 
 from __future__ import annotations
 
+import re
 import tomllib
+from dataclasses import replace
 from importlib import resources
 
 import pytest
@@ -12,6 +14,11 @@ import cbkit
 from cbkit.cli import main
 from cbkit.tables import parameter_table
 from conftest import BUNDLED
+
+
+def _limits(cell: str) -> str:
+    """A limits cell without its footnote mark."""
+    return re.sub(r" \[\d+\]$", "", cell)
 
 
 def _rows(text: str) -> list[list[str]]:
@@ -39,6 +46,7 @@ def test_table_shows_the_file_numbers(name, capsys):
         assert float(r) == pytest.approx(joint.get("r", 0.0), abs=1e-9)
         assert float(alpha) == pytest.approx(joint.get("alpha", 0.0), abs=1e-9)
         assert float(beta) == pytest.approx(joint.get("beta", 0.0), abs=1e-9)
+        limits = _limits(limits)
         low, high = (float(v) for v in limits.split()[0:3:2])
         assert (low, high) == pytest.approx(tuple(joint["limits"]), abs=1e-9)
         assert limits.endswith(" m" if joint["type"] == "P" else " deg")
@@ -57,3 +65,23 @@ def test_table_of_a_missing_robot_is_one_line(capsys, tmp_path):
     assert main(["table", str(tmp_path / "nope.toml")]) == 2
     err = capsys.readouterr().err
     assert err.startswith("cbkit: ") and len(err.strip().splitlines()) == 1
+
+
+def test_the_rms_limits_swapped_from_table_a5a_are_marked(capsys):
+    """Table A.5a prints -2/145 deg on row 1 and -180/180 on row 2; cbkit stores them the
+    other way round (table 2.6 and the figures): the table marks both cells and says why
+    in a footnote; no other robot is marked."""
+    printed_a5a = {1: "-2 / 145 deg", 2: "-180 / 180 deg"}  # the thesis' table A.5a, rows 1 and 2
+    assert main(["table", "space_shuttle_rms"]) == 0
+    out = capsys.readouterr().out
+    rows = _rows(out)
+    assert [r[8] for r in rows[:3]] == [printed_a5a[2] + " [1]", printed_a5a[1] + " [1]", "-160 / 2 deg"]
+    (note,) = [l for l in out.splitlines() if l.startswith("[1] ")]
+    assert "joints 1 and 2 swapped from table A.5a" in note and "2.6" in note
+    for name in BUNDLED:
+        if name != "space_shuttle_rms":
+            assert "[1]" not in parameter_table(cbkit.load_robot(name))
+    # a copy whose limits no longer are the stored ones is not marked
+    rms = cbkit.load_robot("space_shuttle_rms")
+    joints = (replace(rms.joints[0], limits=(-3.0, 3.0)),) + rms.joints[1:]
+    assert "[1]" not in parameter_table(replace(rms, joints=joints))
