@@ -2,9 +2,12 @@
 
 Everything about a link that does not change while the robot moves lives here, in named
 fields that are slices of two contiguous buffers (``ints`` and ``links``), so that a
-kernel call passes two arrays, not a dozen. :data:`FIELDS` is the one statement of the
-layout: :func:`chain_arrays` packs by it and ``cbkit._kernels`` slices by it (the tests
-hold the kernels' unpacking equal to these named views).
+kernel call passes two arrays, not a dozen. This module is the one statement of the
+layout: the row constants (``KR`` ... ``SCALARS``, :data:`LINK_ROWS`, :data:`WORK_ROWS`)
+and joint codes (``R_`` ... ``X_``, :data:`JOINT_CODES`) below, and :data:`FIELDS`, the
+named views built from them; :func:`chain_arrays` packs by them and ``cbkit._kernels``
+indexes by the same names (:data:`LAYOUT_CONSTANTS`; the tests hold the kernels' values
+equal to these, name by name).
 
 Each C-B factor's constant part comes from :func:`cbkit.notation.after_motion` and
 :func:`cbkit.notation.shape_matrix`; only the joint's own motion (``Rz(theta)``,
@@ -24,27 +27,41 @@ from .notation import com_in_body
 from .model import JointType, Robot
 from .notation import after_motion, shape_matrix
 
-__all__ = ["Chain", "chain_arrays", "JOINT_CODES", "FIELDS", "LINK_ROWS", "WORK_ROWS"]
+__all__ = ["Chain", "chain_arrays", "JOINT_CODES", "FIELDS", "LINK_ROWS", "WORK_ROWS", "LAYOUT_CONSTANTS"]
 
+# The kernels' integer code of each joint type (R, P, S, F, X).
+R_, P_, S_, F_, X_ = 0, 1, 2, 3, 4
 #: The kernels' integer code of each joint type.
-JOINT_CODES = {JointType.R: 0, JointType.P: 1, JointType.S: 2, JointType.F: 3, JointType.X: 4}
+JOINT_CODES = {JointType.R: R_, JointType.P: P_, JointType.S: S_, JointType.F: F_, JointType.X: X_}
 
-#: The link buffer's layout: field -> (index into a link's (12, 3) block, meaning). A
-#: link is 12 rows of 3 floats, so every field is a slice of it, never a reshape;
-#: ``cbkit._kernels._unpack`` slices the same way.
+# The first row of each field in a link's block of rows of 3 floats: after_motion's
+# rotation (3 rows) and translation, a P joint's Rz(theta) (3 rows), centre of mass,
+# inertia tensor (3 rows), then (S joint's a, mass, 0).
+KR, KT, RZ0, COM, IB, SCALARS = 0, 3, 4, 7, 8, 11
+#: Rows of 3 floats a link.
+LINK_ROWS = SCALARS + 1
+
+#: The link buffer's layout: field -> (index into a link's (LINK_ROWS, 3) block, meaning).
+#: Every field is a slice of the block, never a reshape, and the kernels index the same
+#: rows by the constants above.
 FIELDS: dict[str, tuple[tuple, str]] = {
-    "tip_rotation": ((slice(0, 3),), "rotation of after_motion(joint): body frame -> frame i+1"),
-    "tip_offset": ((3,), "translation of after_motion(joint), body frame [m]"),
-    "slide_rotation": ((slice(4, 7),), "a P joint's constant Rz(theta): frame i -> body frame"),
-    "com": ((7,), "centre of mass in the body frame [m]"),
-    "inertia": ((slice(8, 11),), "inertia tensor about the centre of mass, body frame [kg m^2]"),
-    "s_length": ((11, 0), "an S joint's a, from J_i to J_{i+1} along the body z axis [m]"),
-    "mass": ((11, 1), "link mass [kg]"),
+    "tip_rotation": ((slice(KR, KR + 3),), "rotation of after_motion(joint): body frame -> frame i+1"),
+    "tip_offset": ((KT,), "translation of after_motion(joint), body frame [m]"),
+    "slide_rotation": ((slice(RZ0, RZ0 + 3),), "a P joint's constant Rz(theta): frame i -> body frame"),
+    "com": ((COM,), "centre of mass in the body frame [m]"),
+    "inertia": ((slice(IB, IB + 3),), "inertia tensor about the centre of mass, body frame [kg m^2]"),
+    "s_length": ((SCALARS, 0), "an S joint's a, from J_i to J_{i+1} along the body z axis [m]"),
+    "mass": ((SCALARS, 1), "link mass [kg]"),
 }
-LINK_ROWS = 12
 
-#: Rows of 3 floats a frame of scratch for the single-state kernels (``Chain.work``).
+#: Rows of 3 floats a frame of scratch for the single-state kernels (``Chain.work``; the
+#: kernels lay out a frame's rows themselves, the last of them WORK_ROWS - 1).
 WORK_ROWS = 20
+
+#: The names under which ``cbkit._kernels`` must hold these same values. numba caches the
+#: compiled kernels by ``_kernels.py``'s own time stamp, so after a change here touch
+#: that file (or clear its ``__pycache__``) for the kernels to recompile.
+LAYOUT_CONSTANTS = ("R_", "P_", "S_", "F_", "X_", "KR", "KT", "RZ0", "COM", "IB", "SCALARS", "WORK_ROWS")
 
 
 @dataclass(frozen=True, eq=False)

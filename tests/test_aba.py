@@ -11,7 +11,7 @@ import pytest
 import cbkit
 from cbkit.randomize import random_states
 
-from conftest import BUNDLED
+from tests.helpers import BUNDLED
 
 
 def _bound(robot, q, qd, tau) -> float:

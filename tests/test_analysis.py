@@ -16,7 +16,7 @@ from cbkit.ik import inverse_kinematics
 from cbkit.rigid_body import kinetic_energy, potential_energy
 from cbkit.simulate import simulate
 
-from conftest import random_states
+from tests.helpers import random_states
 
 
 def _vee_rate(Rp, Rm, R, h):

@@ -15,7 +15,7 @@ import cbkit
 from cbkit.app.model import ROBOT_FILE_MARK, AppModel, CrossCheck, ReplaceRefused, parse_field
 from cbkit.errors import RobotFileError
 
-from conftest import BUNDLED, cli, random_states
+from tests.helpers import BUNDLED, cli, random_states
 
 pytest.importorskip("viser", reason="the app extra (viser) is not installed")
 

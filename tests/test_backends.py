@@ -7,7 +7,7 @@ import pytest
 
 import cbkit
 from cbkit.dynamics import inverse_dynamics
-from conftest import BUNDLED, random_states, scaled
+from tests.helpers import BUNDLED, random_states, scaled
 
 FIELDS = ("frames", "velocities", "accelerations", "frames_dot", "frames_ddot", "frame_angular_velocities",
           "frame_angular_accelerations", "link_frames", "com_positions", "com_velocities", "com_accelerations",
@@ -63,24 +63,27 @@ def test_end_effector_positions_both_paths(robot):
 
 
 def test_kernel_layout_is_the_chain_layout():
-    """The kernels index the chain's buffers by row constants; they must be the rows
-    cbkit.chain.FIELDS packs (and the joint codes the same)."""
-    from cbkit import _kernels
-    from cbkit.chain import FIELDS, JOINT_CODES, LINK_ROWS, WORK_ROWS, chain_arrays
+    """cbkit.chain states the layout once; the kernels index the buffers by the same
+    names, which must hold the same values (checked by name, not spelled again here).
+    The fields tile a link's block: every row and column belongs to at most one field,
+    and every row to one."""
+    from cbkit import _kernels, chain
+    from cbkit.chain import FIELDS, LAYOUT_CONSTANTS, LINK_ROWS, chain_arrays
 
-    rows = {"tip_rotation": (_kernels.KR,), "tip_offset": (_kernels.KT,), "slide_rotation": (_kernels.RZ0,),
-            "com": (_kernels.COM,), "inertia": (_kernels.IB,), "s_length": (_kernels.SCALARS, 0),
-            "mass": (_kernels.SCALARS, 1)}
+    assert {name: getattr(_kernels, name) for name in LAYOUT_CONSTANTS} == \
+           {name: getattr(chain, name) for name in LAYOUT_CONSTANTS}
+    assert _kernels.MA + 1 == chain.WORK_ROWS  # the kernels' last scratch row
+    owner = np.full((LINK_ROWS, 3), "", dtype=object)
     for name, (index, _) in FIELDS.items():
-        first = index[0].start if isinstance(index[0], slice) else index[0]
-        assert (first,) + tuple(index[1:]) == rows[name], name
-    assert _kernels.WORK_ROWS == WORK_ROWS and _kernels.MA + 1 == WORK_ROWS and _kernels.SCALARS + 1 == LINK_ROWS
-    assert [JOINT_CODES[t] for t in cbkit.JointType] == [_kernels.R_, _kernels.P_, _kernels.S_, _kernels.F_, _kernels.X_]
+        assert (np.atleast_1d(owner[index]) == "").all(), name  # no two fields share a cell
+        owner[index] = name
+    assert all((owner[r] != "").any() for r in range(LINK_ROWS))  # no row unused
+    assert sorted(chain.JOINT_CODES.values()) == list(range(len(cbkit.JointType)))
     robot = cbkit.load_robot("unimate_2000")
-    chain = chain_arrays(robot)
-    np.testing.assert_array_equal(chain.field("mass"), [link.mass for link in robot.links])
-    np.testing.assert_array_equal(chain.field("inertia"), [link.inertia_matrix for link in robot.links])
-    assert chain_arrays(robot) is chain  # built once per robot
+    packed = chain_arrays(robot)
+    np.testing.assert_array_equal(packed.field("mass"), [link.mass for link in robot.links])
+    np.testing.assert_array_equal(packed.field("inertia"), [link.inertia_matrix for link in robot.links])
+    assert chain_arrays(robot) is packed  # built once per robot
 
 
 @pytest.mark.parametrize("robot", _robots(), ids=lambda r: r.name)

@@ -11,7 +11,7 @@ import cbkit
 from cbkit.cli import main
 from cbkit.validation.baselines import check_baseline, default_baseline_dir
 from cbkit.validation.regression import QUANTITIES
-from conftest import BUNDLED
+from tests.helpers import BUNDLED
 
 
 @pytest.mark.parametrize("name", BUNDLED)

@@ -15,8 +15,8 @@ import pytest
 import cbkit
 from cbkit.converters.urdf import EXPORT_MARK, to_urdf, write_urdf
 from cbkit.model import inertia_products, inertia_tensor
-from conftest import cli, png_has_content
-from thesis_reference import thesis_dynamics
+from tests.helpers import cli, png_has_content
+from tests.thesis_reference import thesis_dynamics
 
 
 # -- cbkit draw --------------------------------------------------------------------------

@@ -11,7 +11,7 @@ import pytest
 
 import cbkit
 from cbkit.cli import main
-from conftest import png_has_content, cli
+from tests.helpers import png_has_content, cli
 
 
 def run(*args):

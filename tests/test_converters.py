@@ -14,7 +14,7 @@ from cbkit.converters.urdf import frame_link_name, from_urdf, to_urdf
 from cbkit.dynamics import inverse_dynamics
 from cbkit.validation.suite import round_trip_checks, urdf_checks
 from cbkit.validation.urdf_ref import UrdfReference
-from conftest import random_states, scaled, cli
+from tests.helpers import random_states, scaled, cli
 
 ARMS = {
     "ur5": ("ur_description/urdf/ur5_robot.urdf", None, "tool0"),

@@ -13,7 +13,7 @@ from cbkit.errors import EngineError
 from cbkit.validation.compare import compare_urdf, comparison_markdown
 from cbkit.validation.engines import ENGINE_NAMES, load_engine, parse_engines, read_urdf
 
-from conftest import cli
+from tests.helpers import cli
 
 #: two links, mass 0 and a rotational inertia: no physical body (issue 20: 1e+250 from Drake)
 ZERO_MASS = """<robot name="zm"><link name="base"/>

@@ -12,8 +12,8 @@ from cbkit.dynamics import assemble_matrix_system, inverse_dynamics, link_loads
 from cbkit.model import Joint, JointType, Link, Robot
 from cbkit.sweep import sweep_states
 from cbkit.validation.pinocchio_ref import PinocchioReference, reference_dynamics
-from conftest import random_states, scaled
-from outside_models import tensor_of
+from tests.helpers import random_states, scaled
+from tests.outside_models import tensor_of
 
 TOL = 1e-9
 

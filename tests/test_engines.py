@@ -20,7 +20,7 @@ from cbkit.validation.engines.mujoco_engine import MujocoEngine
 from cbkit.validation.probes import PROBES, run_probes, watch_pinocchio_mimic
 from cbkit.validation.suite import Scenario, agreement_checks, cbkit_values, engine_values, robot_engines
 
-from conftest import RANDOM_SEEDS, random_states
+from tests.helpers import RANDOM_SEEDS, random_states
 
 
 def _agreement(robot: cbkit.Robot, states: int, seed: int):

@@ -10,7 +10,7 @@ import cbkit
 import cbkit.kinematics
 import cbkit.notation
 from cbkit.validation.pinocchio_ref import PinocchioReference
-from conftest import random_states, scaled
+from tests.helpers import random_states, scaled
 
 TOL = 1e-10
 

@@ -91,3 +91,17 @@ def test_the_contract_catches_a_lazy_upward_import(tmp_path):
     path.write_text("def f():\n    from cbkit.validation import compare\n    return compare\n")
     imported = _imports("cbkit.kinematics", path)
     assert "cbkit.validation.compare" in imported and _layer("cbkit.validation.compare") > _layer("cbkit.kinematics")
+
+
+def test_tests_share_helpers_by_module_not_through_conftest():
+    """Shared test code is imported from the tests package (``tests.helpers`` and the
+    like), never from ``conftest``, which pytest owns."""
+    tests = Path(__file__).resolve().parent
+    offenders = []
+    for path in sorted(tests.glob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            names = ([a.name for a in node.names] if isinstance(node, ast.Import) else
+                     [node.module or ""] if isinstance(node, ast.ImportFrom) and node.level == 0 else [])
+            if any(n == "conftest" or n.startswith("conftest.") for n in names):
+                offenders.append(path.name)
+    assert offenders == []

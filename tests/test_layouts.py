@@ -16,7 +16,7 @@ from cbkit.validation.engines.layouts import (FLOATING_LAYOUTS, BaseMap, base_po
                                               engine_base_state, quaternion_matrix)
 from cbkit.validation.tolerances import tolerance
 
-from conftest import scaled
+from tests.helpers import scaled
 
 FLOATING = ("pinocchio", "mujoco", "drake", "pybullet")
 TREES = {

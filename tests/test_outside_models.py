@@ -16,8 +16,8 @@ import cbkit
 from cbkit.converters.example_robots import example_robot_urdf
 from cbkit.validation.compare import compare_urdf
 from cbkit.validation.engines import ENGINE_NAMES, load_engine, read_urdf
-from conftest import BUNDLED, random_states, scaled
-from outside_models import full_inertia, random_urdf, urdf_of_robot
+from tests.helpers import BUNDLED, random_states, scaled
+from tests.outside_models import full_inertia, random_urdf, urdf_of_robot
 
 TOL = 1e-9
 

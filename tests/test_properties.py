@@ -10,9 +10,9 @@ from hypothesis import strategies as st
 import cbkit
 from cbkit.dynamics import inverse_dynamics
 from cbkit.validation.pinocchio_ref import PinocchioReference, reference_dynamics
-from conftest import random_states, scaled
-from outside_models import tensor_of
-from strategies import chains as drawn_chains
+from tests.helpers import random_states, scaled
+from tests.outside_models import tensor_of
+from tests.strategies import chains as drawn_chains
 
 chains = drawn_chains()
 profile = settings(max_examples=40, deadline=None, derandomize=True)

@@ -13,7 +13,7 @@ import pytest
 import cbkit
 from cbkit.settings import CurveSettings, Settings, SpacesSettings, SweepSettings, View
 from cbkit.sweep import sweep_pose
-from conftest import BUNDLED, cli
+from tests.helpers import BUNDLED, cli
 
 GOOD = """
 name = "two links"

@@ -16,7 +16,7 @@ from cbkit.cli import main
 from cbkit.model import Joint, JointType, Link, Robot
 from cbkit.spaces import kinematic_spaces
 from cbkit.workspace import end_effector_positions, maximum_reach, sample_workspace
-from conftest import BUNDLED, cli, png_has_content
+from tests.helpers import BUNDLED, cli, png_has_content
 
 
 @pytest.mark.parametrize("name", BUNDLED)

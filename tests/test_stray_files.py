@@ -10,7 +10,7 @@ import pytest
 
 from cbkit.converters.example_robots import example_robot_urdf
 
-from conftest import cli
+from tests.helpers import cli
 
 UR5 = str(example_robot_urdf("ur_description/urdf/ur5_robot.urdf"))
 ROMEO = str(example_robot_urdf("romeo_description/urdf/romeo_small.urdf"))  # MuJoCo repairs and warns about it

@@ -13,7 +13,7 @@ import pytest
 import cbkit
 from cbkit.cli import main
 from cbkit.tables import parameter_table
-from conftest import BUNDLED
+from tests.helpers import BUNDLED
 
 
 def _limits(cell: str) -> str:

@@ -205,7 +205,7 @@ def test_volume_convergence_figure_shows_both_estimates_and_an_uncut_title():
 # --- the command line: --reading on sweep and spaces, the thesis name only for its sweep
 
 def test_sweep_command_takes_the_reading_and_names_only_the_thesis_sweep(tmp_path):
-    from conftest import cli
+    from tests.helpers import cli
 
     r = cli(["sweep", "cincinnati_t3", "--steps", "5", "--reading", "moving", "--formulation", "thesis",
              "--out", tmp_path / "a"])

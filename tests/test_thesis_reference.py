@@ -12,9 +12,9 @@ import pytest
 
 import cbkit
 from cbkit.model import Robot
-from conftest import BUNDLED, scaled
-from outside_models import full_inertia
-from thesis_reference import thesis_dynamics
+from tests.helpers import BUNDLED, scaled
+from tests.outside_models import full_inertia
+from tests.thesis_reference import thesis_dynamics
 
 #: the reference's finite differences are good to ~1e-10 of the magnitudes here
 TOL = 1e-8

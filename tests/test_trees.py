@@ -8,7 +8,7 @@ cbkit's only in layout: a continuous joint is stored as (cos q, sin q) and a mim
 has no coordinate; the columns are matched by URDF joint name.
 
 Errors are measured per state as ``max |cbkit - reference| / max(1, max |reference|)``
-(``conftest.scaled``, the validation suite's metric): relative to the quantity's size for
+(``tests.helpers.scaled``, the validation suite's metric): relative to the quantity's size for
 the large ones (tau, M reach tens of N m and kg m^2 on these trees), absolute below 1
 (poses, Jacobians and accelerations of robots of about a metre).
 
@@ -31,8 +31,8 @@ import pytest
 import cbkit
 from cbkit.converters.example_robots import example_robot_urdf
 from cbkit.converters.urdf import from_urdf, to_urdf
-from conftest import random_states, scaled
-from urdf_writer import KINDS, random_tree_urdf
+from tests.helpers import random_states, scaled
+from tests.urdf_writer import KINDS, random_tree_urdf
 
 #: seeds of the random URDF trees
 TREE_SEEDS = tuple(range(32))

@@ -19,7 +19,7 @@ import cbkit
 from cbkit.converters.example_robots import example_robot_urdf
 from cbkit.converters.urdf import from_urdf, to_urdf
 
-from conftest import cli
+from tests.helpers import cli
 
 pin = pytest.importorskip("pinocchio")  # in the test extra; the reference engine
 

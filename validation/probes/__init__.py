@@ -6,7 +6,7 @@ can express the file) agrees within tolerance and the diagnosis names the elemen
 probe is about. An engine bug or a version that reads one of these elements
 differently is then caught by the probe's name, not trusted from a version number.
 
-A second kind of probe watches a *known* engine discrepancy (:data:`WATCHED`): it
+A second kind of probe watches a *known* engine discrepancy (:func:`watch_pinocchio_mimic`): it
 measures it on every run and says whether it still reproduces, without failing the run.
 """
 

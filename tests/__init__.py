@@ -1,0 +1,1 @@
+"""cbkit's tests: a package, so that shared modules are imported by name (``tests.helpers``)."""

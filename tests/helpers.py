@@ -1,0 +1,70 @@
+"""What the tests share that is not a fixture: the bundled robots, seeded states, the
+in-process ``cbkit`` command, the validation's error metric, a figure check. Imported as
+``from tests.helpers import cli`` (the tests are a package); the fixtures are in
+``tests/conftest.py``."""
+
+from __future__ import annotations
+
+import contextlib
+import io
+from dataclasses import dataclass
+
+import numpy as np
+
+import cbkit
+from cbkit.validation.suite import scaled_error
+
+__all__ = ["BUNDLED", "RANDOM_SEEDS", "random_states", "CLIResult", "cli", "scaled", "png_has_content"]
+
+BUNDLED = cbkit.bundled_robots()
+#: seeds of the random C-B chains used across the tests (mixed R, P, S)
+RANDOM_SEEDS = tuple(range(50))
+
+
+def random_states(robot: cbkit.Robot, n: int, seed: int, spread: float = 2.0):
+    """Seeded states within the limits, rates and accelerations in [-spread, spread]."""
+    rng = np.random.default_rng(seed)
+    lim = robot.limits
+    return (
+        rng.uniform(lim[:, 0], lim[:, 1], (n, robot.dof)),
+        rng.uniform(-spread, spread, (n, robot.dof)),
+        rng.uniform(-spread, spread, (n, robot.dof)),
+    )
+
+
+@dataclass(frozen=True)
+class CLIResult:
+    """What a ``cbkit`` command returned and printed."""
+
+    returncode: int
+    stdout: str
+    stderr: str
+
+
+def cli(args) -> CLIResult:
+    """Run the ``cbkit`` command in this process (no interpreter start-up, the kernels
+    compiled once): its exit status and what it printed."""
+    from cbkit.cli import main
+
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        code = main([str(a) for a in args])
+    return CLIResult(code, out.getvalue(), err.getvalue())
+
+
+def scaled(value, reference) -> float:
+    """Largest per-state error relative to max(1, |reference|): the validation suite's
+    own metric (:func:`cbkit.validation.suite.scaled_error`), not a copy of it."""
+    return float(scaled_error(np.asarray(value, dtype=float), np.asarray(reference, dtype=float))[1].max())
+
+
+def png_has_content(path, shape=None):
+    """A decodable PNG (of the figure's pixel size (rows, columns), when given) with more
+    than a background."""
+    from matplotlib.image import imread
+
+    img = imread(path)
+    assert shape is None or img.shape[:2] == shape, img.shape
+    rgb = img[..., :3]
+    drawn = np.any(rgb != rgb[0, 0], axis=-1).mean()  # pixels off the corner's background colour
+    assert 0.005 < drawn < 0.9 and rgb.std() > 0.02, (path, drawn)  # lines and text, not a blank canvas
