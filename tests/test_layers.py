@@ -20,10 +20,12 @@ PACKAGES = {"cbkit": ROOT / "cbkit", "cbkit.converters": ROOT / "converters", "c
 
 #: module (or package prefix) -> layer; the longest matching prefix decides
 LAYERS = {
-    "cbkit.errors": 0, "cbkit.version": 0, "cbkit.files": 0, "cbkit.result": 0, "cbkit.backend": 0, "cbkit._kernels": 0,
+    "cbkit.errors": 0, "cbkit.version": 0, "cbkit.files": 0, "cbkit.result": 0,
     "cbkit.model": 0, "cbkit.robots": 0, "cbkit.settings": 0,
     "cbkit.notation": 1, "cbkit.state": 1, "cbkit.randomize": 1, "cbkit.robotfile": 1, "cbkit.tables": 1,
-    "cbkit.chain": 2,
+    # the packing and the kernels: the kernels may read the layout's constants from cbkit.chain;
+    # cbkit.backend loads the kernels (by name) for the layers above
+    "cbkit.chain": 2, "cbkit._kernels": 2, "cbkit.backend": 2,
     "cbkit.kinematics": 3,
     "cbkit.dynamics": 4, "cbkit.whole_body": 4, "cbkit.ik": 4,
     "cbkit.rigid_body": 5, "cbkit.simulate": 5, "cbkit.spaces": 5, "cbkit.workspace": 5, "cbkit.sweep": 5,
