@@ -21,6 +21,8 @@ it may name the converters and the validation, which nothing below it imports.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING, Any
+
 #: where each public name lives, tier by tier; imported on first use (PEP 562), so that
 #: `import cbkit` and the `cbkit` command start without loading numpy and the kernels
 _TIERS = {
@@ -60,10 +62,47 @@ _TIERS = {
         "URDFExportError": "errors", "URDFImportError": "errors",
     },
 }
+if TYPE_CHECKING:  # what a type checker sees of the lazy names: the same names from the same modules
+    # (tests/test_api.py holds this block equal to _TIERS)
+    __version__: str
+    # models and robot files
+    from .model import Robot, Joint, Link, JointType, Frame, Mimic, inertia_tensor, inertia_products
+    from .loading import load_robot
+    from .robotfile import bundled_robots, robot_from_toml, robot_to_toml, write_robot
+    from .randomize import random_robot
+    from .notation import shape_matrix
+    # kinematics
+    from .kinematics import forward_kinematics, Kinematics, jacobian, jacobian_dot_qd, frame_pose
+    from .ik import inverse_kinematics, IKResult
+    # dynamics
+    from .dynamics import inverse_dynamics, rnea, Dynamics, assemble_matrix_system
+    from .rigid_body import (
+        mass_matrix, bias_forces, gravity_torques, forward_dynamics, kinetic_energy, potential_energy,
+    )
+    from .whole_body import center_of_mass, com_jacobian, centroidal_momentum, centroidal_momentum_matrix
+    # spaces, sweeps and simulation
+    from .spaces import kinematic_spaces, KinematicSpaces
+    from .sweep import dynamic_sweep, Sweep
+    from .workspace import sample_workspace, WorkspaceSample
+    from .simulate import simulate, Simulation
+    # converters
+    from .converters.urdf import to_urdf, write_urdf
+    from .converters.urdf_reader import from_urdf
+    from .converters.dh import from_dh
+    # validation
+    from .validation.compare import compare_urdf
+    from .validation.run import validate_robot
+    from .validation.regression import check_baseline_file
+    # errors
+    from .errors import (
+        CBKitError, InputError, ModelError, RobotFileError, RobotNotFoundError, DHTableError, EngineError,
+        URDFExportError, URDFImportError,
+    )
+
 _PUBLIC = {name: module for tier in _TIERS.values() for name, module in tier.items()}
 
 
-def __getattr__(name: str):
+def __getattr__(name: str) -> Any:
     if name == "__version__":
         from .version import cbkit_version
 
@@ -79,7 +118,7 @@ def __getattr__(name: str):
     return value
 
 
-def __dir__():
+def __dir__() -> list[str]:
     return sorted(set(globals()) | set(_PUBLIC) | {"__version__"})
 
 

@@ -47,11 +47,18 @@ _FORMULATIONS = ("exact", "thesis")
 
 class Dynamics(Result):
     """Joint wrenches and generalized forces for one or many states (a result: compares
-    by identity)."""
+    by identity).
 
-    tau = field("Generalized forces, shape (..., dof) [N m for an angle, N for h].")
-    forces = field("F_i on link i from link i-1 (the base for i = 1), shape (..., n, 3), base frame [N].")
-    moments = field("M_i on link i from link i-1, about J_i (a floating root's: about its body origin), shape "
+    Unlike the other results its arrays are writable: they are made fresh by each call
+    and shared with nothing in cbkit, and freezing them would cost a third of a
+    one-state call (see :mod:`cbkit.result`).
+    """
+
+    _writable_arrays = True
+
+    tau: np.ndarray = field("Generalized forces, shape (..., dof) [N m for an angle, N for h].")
+    forces: np.ndarray = field("F_i on link i from link i-1 (the base for i = 1), shape (..., n, 3), base frame [N].")
+    moments: np.ndarray = field("M_i on link i from link i-1, about J_i (a floating root's: about its body origin), shape "
                     "(..., n, 3), base frame [N m].")
 
 

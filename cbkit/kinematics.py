@@ -37,7 +37,10 @@ class Kinematics:
     The link quantities are computed in the same pass as the frames unless
     ``forward_kinematics(..., links=False)`` asked otherwise (then on first use); the
     4x4 derivative matrices are formed on first use. A result: it holds arrays and
-    compares by identity.
+    compares by identity. Its arrays are writable, as :class:`cbkit.dynamics.Dynamics`'
+    are (fresh for each call; freezing them would cost a one-state call a third of its
+    time); the quantities formed on first use are computed from ``frames`` as stored, so
+    change a copy (``np.array(k.frames)``), not the result.
     """
 
     __slots__ = ("_frames", "_rates", "_derived", "_cache")

@@ -79,11 +79,11 @@ def _torque(robot: Robot, tau, shape) -> np.ndarray:
 class Simulation(Result):
     """A simulated motion (a result: compares by identity)."""
 
-    t = field("Times, shape (T,) [s], 0 to the duration in even steps of at most ``dt``.")
-    q = field("Joint values at those times, shape (T, ..., dof) [rad or m].")
-    qd = field("Joint rates at those times, shape (T, ..., dof) [rad/s or m/s].")
-    kinetic = field("Kinetic energy, shape (T, ...) [J].")
-    potential = field("Gravitational potential energy, shape (T, ...) [J], zero at z = 0 of the base frame.")
+    t: np.ndarray = field("Times, shape (T,) [s], 0 to the duration in even steps of at most ``dt``.")
+    q: np.ndarray = field("Joint values at those times, shape (T, ..., dof) [rad or m].")
+    qd: np.ndarray = field("Joint rates at those times, shape (T, ..., dof) [rad/s or m/s].")
+    kinetic: np.ndarray = field("Kinetic energy, shape (T, ...) [J].")
+    potential: np.ndarray = field("Gravitational potential energy, shape (T, ...) [J], zero at z = 0 of the base frame.")
 
     @property
     def energy(self) -> np.ndarray:

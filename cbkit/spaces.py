@@ -18,6 +18,7 @@ from __future__ import annotations
 import csv
 import io
 from dataclasses import replace
+from collections.abc import Mapping
 from types import MappingProxyType
 from pathlib import Path
 
@@ -41,33 +42,33 @@ __all__ = ["Curve", "KinematicSpaces", "View", "kinematic_spaces", "write_curves
 class Curve(Result):
     """One numbered curve of the curve table, evaluated (a result: compares by identity)."""
 
-    number = field("1-based, as in the thesis' table, int.")
-    variable = field("The sweeping variable's name, str.")
-    values = field("Its values along the curve, shape (N,) [rad or m].")
-    q = field("Joint values along the curve, shape (N, dof) [rad or m].")
-    positions = field("End-effector point, shape (N, 3), base frame [m], at the curve-table base rotation.")
-    velocities = field("End-effector velocity, shape (N, 3), base frame [m/s].")
-    accelerations = field("End-effector acceleration, shape (N, 3), base frame [m/s^2].")
+    number: int = field("1-based, as in the thesis' table, int.")
+    variable: str = field("The sweeping variable's name, str.")
+    values: np.ndarray = field("Its values along the curve, shape (N,) [rad or m].")
+    q: np.ndarray = field("Joint values along the curve, shape (N, dof) [rad or m].")
+    positions: np.ndarray = field("End-effector point, shape (N, 3), base frame [m], at the curve-table base rotation.")
+    velocities: np.ndarray = field("End-effector velocity, shape (N, 3), base frame [m/s].")
+    accelerations: np.ndarray = field("End-effector acceleration, shape (N, 3), base frame [m/s^2].")
 
 
 class KinematicSpaces(Result):
     """The curves and their revolution about the base axis (a result: compares by identity)."""
 
-    robot = field("The robot (Robot).")
-    curves = field("The evaluated curves (list of Curve).")
-    base_index = field("Index in ``q`` of the base variable, int.")
-    angles = field("Base rotations of the section, shape (M,) [rad].")
-    revolved_positions = field("Every curve at every base rotation, shape (n_curves, M, N, 3), base frame [m].")
-    revolved_velocities = field("Their velocities, shape (n_curves, M, N, 3), base frame [m/s].")
-    revolved_accelerations = field("Their accelerations, shape (n_curves, M, N, 3), base frame [m/s^2].")
-    projections = field("The planar projections to draw (\"xz\", \"yz\", \"xy\"): the thesis' panels a, b, c.")
-    views = field("The 3-D views to draw (tuple of View).")
-    reading = field("How the rates were chosen: \"unity\", \"moving\" or \"given\" (cbkit.sweep.READINGS).",
+    robot: Robot = field("The robot (Robot).")
+    curves: list[Curve] = field("The evaluated curves (list of Curve).")
+    base_index: int = field("Index in ``q`` of the base variable, int.")
+    angles: np.ndarray = field("Base rotations of the section, shape (M,) [rad].")
+    revolved_positions: np.ndarray = field("Every curve at every base rotation, shape (n_curves, M, N, 3), base frame [m].")
+    revolved_velocities: np.ndarray = field("Their velocities, shape (n_curves, M, N, 3), base frame [m/s].")
+    revolved_accelerations: np.ndarray = field("Their accelerations, shape (n_curves, M, N, 3), base frame [m/s^2].")
+    projections: tuple[str, ...] = field("The planar projections to draw (\"xz\", \"yz\", \"xy\"): the thesis' panels a, b, c.")
+    views: tuple[View, ...] = field("The 3-D views to draw (tuple of View).")
+    reading: str = field("How the rates were chosen: \"unity\", \"moving\" or \"given\" (cbkit.sweep.READINGS).",
                     default="unity")
-    rates = field("Joint rates of each curve, shape (n_curves, dof) [rad/s or m/s].", default=None)
-    accelerations_used = field("Joint accelerations of each curve, shape (n_curves, dof) [rad/s^2 or m/s^2].",
+    rates: np.ndarray | None = field("Joint rates of each curve, shape (n_curves, dof) [rad/s or m/s].", default=None)
+    accelerations_used: np.ndarray | None = field("Joint accelerations of each curve, shape (n_curves, dof) [rad/s^2 or m/s^2].",
                                default=None)
-    figures = field("The thesis' figure number of each space's projections (``workspace``, ``velocity``, "
+    figures: Mapping[str, str] = field("The thesis' figure number of each space's projections (``workspace``, ``velocity``, "
                     "``acceleration``), e.g. \"2.5\"; empty for a robot with none.", default=MappingProxyType({}))
 
 

@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .dynamics import inverse_dynamics
+from .dynamics import Dynamics, inverse_dynamics
 from .errors import InputError
 from .files import write_text_atomic
 from .model import Robot
@@ -86,14 +86,14 @@ def reading_rates(robot: Robot, moving: int, reading: str | None = None, rates=N
 class Sweep(Result):
     """A dynamic sweep's states and results (a result: compares by identity)."""
 
-    robot = field("The robot swept (Robot).")
-    variable = field("Name of the moving variable (``theta3``, ``h3``, ``phi1``), str.")
-    index = field("Its index in ``q``, int.")
-    q = field("Joint values at each step, shape (steps, dof) [rad or m].")
-    qd = field("Joint rates at each step, shape (steps, dof) [rad/s or m/s].")
-    qdd = field("Joint accelerations at each step, shape (steps, dof) [rad/s^2 or m/s^2].")
-    dynamics = field("Inverse dynamics at every state (Dynamics: tau, forces, moments; base frame).")
-    reading = field("How the rates were chosen: \"unity\", \"moving\" (see READINGS) or \"given\".", default="unity")
+    robot: Robot = field("The robot swept (Robot).")
+    variable: str = field("Name of the moving variable (``theta3``, ``h3``, ``phi1``), str.")
+    index: int = field("Its index in ``q``, int.")
+    q: np.ndarray = field("Joint values at each step, shape (steps, dof) [rad or m].")
+    qd: np.ndarray = field("Joint rates at each step, shape (steps, dof) [rad/s or m/s].")
+    qdd: np.ndarray = field("Joint accelerations at each step, shape (steps, dof) [rad/s^2 or m/s^2].")
+    dynamics: Dynamics = field("Inverse dynamics at every state (Dynamics: tau, forces, moments; base frame).")
+    reading: str = field("How the rates were chosen: \"unity\", \"moving\" (see READINGS) or \"given\".", default="unity")
 
     @property
     def values(self) -> np.ndarray:

@@ -94,19 +94,19 @@ def maximum_reach(robot: Robot, q_start: np.ndarray) -> tuple[float, np.ndarray]
 class WorkspaceSample(Result):
     """Result of :func:`sample_workspace` (compares by identity)."""
 
-    points = field("Up to ``keep`` of the sampled end-effector points, shape (K, 3), base frame [m] (for plots).")
-    samples = field("Joint configurations sampled, int.")
-    voxel = field("Edge of the voxels [m].")
-    convergence = field("Volume estimate [m^3] after each sample count, list of (int, float).")
-    volume = field("Volume estimate with every sample [m^3]: the mean of ``volume_bounds``.")
-    volume_bounds = field("Interior voxels only, and every occupied voxel, (float, float) [m^3].")
-    hull_volume = field("Convex hull of every sample [m^3], an upper bound.")
-    reach = field("Maximum distance from J_1 [m], refined by an optimiser.")
-    reach_q = field("The joint values of that reach, shape (dof,) [rad or m].")
-    link_length = field(":func:`total_link_length` [m].")
-    lee_yang = field("Lee and Yang's index, ``volume / link_length**3`` (dimensionless), of the voxel volume, or "
+    points: np.ndarray = field("Up to ``keep`` of the sampled end-effector points, shape (K, 3), base frame [m] (for plots).")
+    samples: int = field("Joint configurations sampled, int.")
+    voxel: float = field("Edge of the voxels [m].")
+    convergence: list[tuple[int, float]] = field("Volume estimate [m^3] after each sample count, list of (int, float).")
+    volume: float = field("Volume estimate with every sample [m^3]: the mean of ``volume_bounds``.")
+    volume_bounds: tuple[float, float] = field("Interior voxels only, and every occupied voxel, (float, float) [m^3].")
+    hull_volume: float = field("Convex hull of every sample [m^3], an upper bound.")
+    reach: float = field("Maximum distance from J_1 [m], refined by an optimiser.")
+    reach_q: np.ndarray = field("The joint values of that reach, shape (dof,) [rad or m].")
+    link_length: float = field(":func:`total_link_length` [m].")
+    lee_yang: float = field("Lee and Yang's index, ``volume / link_length**3`` (dimensionless), of the voxel volume, or "
                      "of the Monte Carlo one when it was estimated.")
-    estimate = field("The Monte Carlo volume (VolumeEstimate) when ``volume_points`` was given, else None.", default=None)
+    estimate: VolumeEstimate | None = field("The Monte Carlo volume (VolumeEstimate) when ``volume_points`` was given, else None.", default=None)
 
 
 _SHIFT = (1 << 42, 1 << 21, 1)  # packing of non-negative voxel indices into one int64
@@ -208,16 +208,16 @@ def sample_workspace(
 class VolumeEstimate(Result):
     """Result of :func:`workspace_volume` (compares by identity)."""
 
-    volume = field("Estimated reachable volume [m^3]: the box's volume times the fraction of its points reached.")
-    error = field("Its standard error (one sigma, binomial: ``box_volume * sqrt(p (1 - p) / points)``) [m^3].")
-    points = field("Points drawn uniformly in the box, int.")
-    reached = field("Of them reached by position IK, int.")
-    box = field("The bounding box, shape (2, 3): lower and upper corner, base frame [m].")
-    box_volume = field("Its volume [m^3].")
-    tolerance = field("Position error below which a point counts as reached [m].")
-    miss_rate = field("Fraction of known-reachable points (forward kinematics of uniform joint samples) that the "
+    volume: float = field("Estimated reachable volume [m^3]: the box's volume times the fraction of its points reached.")
+    error: float = field("Its standard error (one sigma, binomial: ``box_volume * sqrt(p (1 - p) / points)``) [m^3].")
+    points: int = field("Points drawn uniformly in the box, int.")
+    reached: int = field("Of them reached by position IK, int.")
+    box: np.ndarray = field("The bounding box, shape (2, 3): lower and upper corner, base frame [m].")
+    box_volume: float = field("Its volume [m^3].")
+    tolerance: float = field("Position error below which a point counts as reached [m].")
+    miss_rate: float = field("Fraction of known-reachable points (forward kinematics of uniform joint samples) that the "
                       "IK failed to reach: the measured bias, the estimate low by about this fraction at most.")
-    convergence = field("(points, volume, error) after each of the nested point counts, list of tuples [-, m^3, m^3].")
+    convergence: list[tuple[int, float, float]] = field("(points, volume, error) after each of the nested point counts, list of tuples [-, m^3, m^3].")
 
 
 def _reached(robot: Robot, targets: np.ndarray, tree, seed_q: np.ndarray, tolerance: float, rng, max_iterations: int,
