@@ -21,6 +21,8 @@ it may name the converters and the validation, which nothing below it imports.
 
 from __future__ import annotations
 
+import sys
+import types
 from typing import TYPE_CHECKING, Any
 
 #: where each public name lives, tier by tier; imported on first use (PEP 562), so that
@@ -116,6 +118,21 @@ def __getattr__(name: str) -> Any:
         value = getattr(importlib.import_module(f".{module}", __name__), name)
     globals()[name] = value
     return value
+
+
+class _Facade(types.ModuleType):
+    """The package's module type: importing a submodule whose name is also a public
+    function's (``cbkit.simulate``, the module, beside ``cbkit.simulate()``) does not
+    replace the function by the module (the import system sets the package attribute
+    after the submodule loads); the submodule stays in ``sys.modules``."""
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        if isinstance(value, types.ModuleType) and _PUBLIC.get(name) == name:
+            return  # the public function of that name is loaded (or kept) by __getattr__
+        super().__setattr__(name, value)
+
+
+sys.modules[__name__].__class__ = _Facade
 
 
 def __dir__() -> list[str]:

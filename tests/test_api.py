@@ -151,3 +151,18 @@ def test_mypy_sees_the_types_of_the_lazy_names_and_the_results(tmp_path, monkeyp
     assert any(":16: error:" in l and "Missing positional arguments" in l for l in errors), out
     assert any(":17: error:" in l and ("read-only" in l or "frozen" in l or "Property" in l) for l in errors), out
     assert len(errors) == 3, out
+
+
+def test_a_public_function_is_not_replaced_by_its_module():
+    """``cbkit.simulate`` is the function even after its module ``cbkit.simulate`` was
+    imported by name (the import system sets the package attribute to the module)."""
+    import importlib
+    import sys
+
+    import cbkit.simulate  # noqa: F401  (the import that used to shadow the function)
+    from cbkit.simulate import Simulation
+
+    assert Simulation is cbkit.Simulation and callable(cbkit.simulate) and cbkit.simulate.__module__ == "cbkit.simulate"
+    assert sys.modules["cbkit.simulate"].Simulation is cbkit.Simulation
+    importlib.reload(sys.modules["cbkit.simulate"])
+    assert callable(cbkit.simulate)
