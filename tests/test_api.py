@@ -117,7 +117,10 @@ def test_mypy_sees_the_types_of_the_lazy_names_and_the_results(tmp_path, monkeyp
     """mypy on a user's script: the facade's names have their real types (not Any), a
     result's fields their declared types, a result's constructor its parameters; wrong
     calls are caught."""
-    api = pytest.importorskip("mypy.api", reason="mypy is in the test extra; install '.[test]'")
+    import subprocess
+    import sys
+
+    pytest.importorskip("mypy", reason="mypy is in the test extra; install '.[test]'")
     monkeypatch.setenv("MYPYPATH", str(_installed_layout(tmp_path)))
     script = tmp_path / "user.py"
     script.write_text(textwrap.dedent('''
@@ -138,8 +141,9 @@ def test_mypy_sees_the_types_of_the_lazy_names_and_the_results(tmp_path, monkeyp
         Sweep(robot, "theta3")
         sweep.q = np.zeros(3)
     '''))
-    out, _, _ = api.run(["--follow-imports=silent", "--cache-dir", str(tmp_path / "cache"), "--no-error-summary",
-                         str(script)])
+    # in its own process: mypy raises the interpreter's recursion limit, which would change later tests
+    out = subprocess.run([sys.executable, "-m", "mypy", "--follow-imports=silent", "--cache-dir", str(tmp_path / "cache"),
+                          "--no-error-summary", str(script)], capture_output=True, text=True, timeout=600).stdout
     lines = out.splitlines()
     revealed = [l.split('Revealed type is "', 1)[1].rstrip('"') for l in lines if "Revealed type" in l]
     expected = ["cbkit.model.Robot", "cbkit.sweep.Sweep", "numpy.ndarray[", "cbkit.model.Robot", "numpy.ndarray[",
