@@ -19,7 +19,7 @@ from cbkit.converters.urdf import from_urdf
 from cbkit.randomize import random_robot, random_states
 from cbkit.rigid_body import all_terms
 
-from urdf_writer import random_tree_urdf
+from tests.urdf_writer import random_tree_urdf
 
 
 def _each(robot, q, qd, qdd, tau, frames, frame, backend="auto"):

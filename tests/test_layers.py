@@ -20,10 +20,12 @@ PACKAGES = {"cbkit": ROOT / "cbkit", "cbkit.converters": ROOT / "converters", "c
 
 #: module (or package prefix) -> layer; the longest matching prefix decides
 LAYERS = {
-    "cbkit.errors": 0, "cbkit.version": 0, "cbkit.files": 0, "cbkit.result": 0, "cbkit.backend": 0, "cbkit._kernels": 0,
-    "cbkit.model": 0, "cbkit.robots": 0,
+    "cbkit.errors": 0, "cbkit.version": 0, "cbkit.files": 0, "cbkit.result": 0,
+    "cbkit.model": 0, "cbkit.robots": 0, "cbkit.settings": 0,
     "cbkit.notation": 1, "cbkit.state": 1, "cbkit.randomize": 1, "cbkit.robotfile": 1, "cbkit.tables": 1,
-    "cbkit.chain": 2,
+    # the packing and the kernels: the kernels may read the layout's constants from cbkit.chain;
+    # cbkit.backend loads the kernels (by name) for the layers above
+    "cbkit.chain": 2, "cbkit._kernels": 2, "cbkit.backend": 2,
     "cbkit.kinematics": 3,
     "cbkit.dynamics": 4, "cbkit.whole_body": 4, "cbkit.ik": 4,
     "cbkit.rigid_body": 5, "cbkit.simulate": 5, "cbkit.spaces": 5, "cbkit.workspace": 5, "cbkit.sweep": 5,
@@ -91,3 +93,17 @@ def test_the_contract_catches_a_lazy_upward_import(tmp_path):
     path.write_text("def f():\n    from cbkit.validation import compare\n    return compare\n")
     imported = _imports("cbkit.kinematics", path)
     assert "cbkit.validation.compare" in imported and _layer("cbkit.validation.compare") > _layer("cbkit.kinematics")
+
+
+def test_tests_share_helpers_by_module_not_through_conftest():
+    """Shared test code is imported from the tests package (``tests.helpers`` and the
+    like), never from ``conftest``, which pytest owns."""
+    tests = Path(__file__).resolve().parent
+    offenders = []
+    for path in sorted(tests.glob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            names = ([a.name for a in node.names] if isinstance(node, ast.Import) else
+                     [node.module or ""] if isinstance(node, ast.ImportFrom) and node.level == 0 else [])
+            if any(n == "conftest" or n.startswith("conftest.") for n in names):
+                offenders.append(path.name)
+    assert offenders == []
