@@ -420,7 +420,8 @@ def test_fixed_base_dynamics_do_not_depend_on_where_the_robot_is_mounted(name, b
 
     def mounted(d):
         mount = cbkit.Joint(cbkit.JointType.F, theta=0.4, h=0.64 * d, r=0.77 * d)
-        return dataclasses.replace(base, joints=(mount,) + base.joints, links=(cbkit.Link(),) + base.links)
+        return dataclasses.replace(base, joints=(mount,) + base.joints, links=(cbkit.Link(),) + base.links,
+                                   settings=cbkit.settings.Settings())  # its [sweep] names variables by number
 
     def values(robot):
         d = cbkit.inverse_dynamics(robot, q, qd, qdd, backend=backend)
