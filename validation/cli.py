@@ -83,6 +83,23 @@ def register(sub) -> None:
     p.set_defaults(func=_cmd_diff)
 
 
+def _numbers(args, *names: str) -> None:
+    """Refuse, one line naming the option, a command-line number these commands cannot
+    use: ``--gravity`` not finite (NaN would reach every engine and compare as NaN),
+    ``--states`` below 1, ``--seed`` negative (numpy refuses it deep inside)."""
+    for name in names:
+        value = getattr(args, name, None)
+        if value is None:
+            continue
+        option = "--" + name.replace("_", "-")
+        if name == "gravity" and not np.isfinite(value):
+            raise InputError(f"{option} must be a finite number [m/s^2], got {value}")
+        if name == "states" and value < 1:
+            raise InputError(f"{option} must be at least 1, got {value}")
+        if name == "seed" and value < 0:
+            raise InputError(f"{option} must be >= 0, got {value}")
+
+
 def _cmd_validate(args) -> int:
     from cbkit.validation.engines import missing_engine_hint, parse_engines, skipped_engines
     from cbkit.validation.run import run_validation
@@ -90,10 +107,7 @@ def _cmd_validate(args) -> int:
     engines = parse_engines(args.engines)
     if skipped_engines(args.engines):
         print(missing_engine_hint(skipped_engines(args.engines)), file=sys.stderr)
-    if args.states < 1:
-        raise InputError(f"--states must be at least 1, got {args.states}")
-    if args.seed < 0:
-        raise InputError(f"--seed must be >= 0, got {args.seed}")
+    _numbers(args, "states", "seed")
     if args.random_robots < 0:
         raise InputError(f"--random-robots must be >= 0, got {args.random_robots}")
     if (args.base or args.tip or args.floating) and not args.urdf:
@@ -126,8 +140,7 @@ def _cmd_compare(args) -> int:
     from cbkit.validation.compare import compare_urdf, comparison_markdown
     from cbkit.validation.engines import parse_engines
 
-    if args.states < 1:
-        raise InputError(f"--states must be at least 1, got {args.states}")
+    _numbers(args, "states", "seed", "gravity")
     engines = parse_engines(args.engines) if args.engines else None  # None: every installed one, the rest named
     if len(args.urdf) > 1 or Path(args.urdf[0]).is_dir() or args.scheduler:
         return _compare_many(args, engines)
@@ -166,8 +179,7 @@ def _cmd_baseline(args) -> int:
     from cbkit.converters.models import load_model
     from cbkit.validation.regression import baseline_record, write_baseline_file
 
-    if args.states < 1:
-        raise InputError(f"--states must be at least 1, got {args.states}")
+    _numbers(args, "states", "seed", "gravity")
     robot = load_model(args.model, args.base, args.tip, gravity=args.gravity, floating=args.floating)
     record = baseline_record(robot, args.states, args.seed,
                              model={"spec": str(args.model), "base": args.base, "tip": args.tip, "gravity": args.gravity,
@@ -212,6 +224,7 @@ def _cmd_diff(args) -> int:
     from cbkit.converters.models import load_model
     from cbkit.validation.diff import diff_markdown, diff_robots
 
+    _numbers(args, "states", "seed")
     a = load_model(args.a, args.base, args.tip, floating=args.floating)
     b = load_model(args.b, args.base, args.tip, floating=args.floating)
     d = diff_robots(a, b, states=args.states, seed=args.seed)

@@ -561,7 +561,8 @@ def compare_urdf(
     if robot is not None:
         floors = robot_floors(robot)
     else:  # the URDF's own scales: its joint offsets and its links' masses
-        length = sum(float(np.linalg.norm(model.joints[j].origin[:3, 3])) for j in model.chain)
+        with np.errstate(all="ignore"):  # an origin of 1e300 overflows: inf, and the engines' output says why
+            length = sum(float(np.linalg.norm(model.joints[j].origin[:3, 3])) for j in model.chain)
         floors = metric_floors(length, sum(l.mass for l in model.links.values()), gravity)
     findings += output_findings(values, floors, findings)
     cond = None
@@ -574,9 +575,7 @@ def compare_urdf(
     for a, b in combinations(values, 2):
         errors[(a, b)] = {}
         for key, label, tol_key in ENGINE_QUANTITIES:
-            with np.errstate(all="ignore"):
-                _, rel = scaled_error(values[a][key], values[b][key], floors[KIND.get(key, tol_key)])
-            rel = np.where(np.isfinite(rel), rel, np.inf)
+            _, rel = scaled_error(values[a][key], values[b][key], floors[KIND.get(key, tol_key)])  # non-finite: inf
             tol = forward_dynamics_tolerance(cond, q.shape[1] - (1 if floating else 0)) if key == "forward_dynamics" \
                 else np.full(len(rel), tolerance(tol_key))
             with np.errstate(all="ignore"):

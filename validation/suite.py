@@ -79,11 +79,20 @@ def scaled_error(value: np.ndarray, reference: np.ndarray, floor: float = 1.0) -
     -------
     abs_err, rel_err : ndarray, shape (N,)
         ``max |value - reference|`` and that divided by ``max(floor, max |reference|)``.
+        A state where either side holds a non-finite entry (NaN, an infinity, or a
+        difference that overflows) has both errors ``inf``: infinitely wrong, never
+        within a tolerance (a NaN compares false with every bound, so it would pass a
+        ``> tol`` test and be taken for agreement).
     """
+    value, reference = np.asarray(value, dtype=float), np.asarray(reference, dtype=float)
     N = value.shape[0]
-    diff = np.abs(value - reference).reshape(N, -1).max(axis=1)
-    scale = np.maximum(floor, np.abs(reference).reshape(N, -1).max(axis=1))
-    return diff, diff / scale
+    with np.errstate(all="ignore"):
+        diff = np.abs(value - reference).reshape(N, -1).max(axis=1, initial=0.0)
+        scale = np.maximum(floor, np.abs(reference).reshape(N, -1).max(axis=1, initial=0.0))
+        rel = diff / scale
+    finite = (np.isfinite(value).reshape(N, -1).all(axis=1) & np.isfinite(reference).reshape(N, -1).all(axis=1)
+              & np.isfinite(diff) & np.isfinite(rel))
+    return np.where(finite, diff, np.inf), np.where(finite, rel, np.inf)
 
 
 def metric_floors(length: float, mass: float, gravity: float) -> dict[str, float]:

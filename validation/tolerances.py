@@ -4,8 +4,10 @@ Each check compares an array of cbkit's with a reference array state by state. T
 error of a state is ``max |cbkit - reference| / max(floor, max |reference|)``: relative to
 the quantity's magnitude in that state, and to the quantity's characteristic magnitude for
 the robot (the floor, :func:`cbkit.validation.suite.metric_floors`) where the magnitude is
-smaller. A check passes when the largest error over its states is at most the tolerance
-below.
+smaller. A state with a non-finite value on either side (NaN, an infinity) has an
+infinite error (:func:`cbkit.validation.suite.scaled_error`, the one place it is
+computed), so it fails every tolerance. A check passes when the largest error over its
+states is at most the tolerance below.
 """
 
 from __future__ import annotations
