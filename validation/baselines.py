@@ -80,7 +80,7 @@ def check_baseline(key: str, robot: Robot, directory: Path | None = None) -> lis
         why = exc.one_line().split(": ", 1)[-1]
         scen = Scenario(f"baseline {path.name}", np.zeros((1, robot.dof)), np.zeros((1, robot.dof)), np.zeros((1, robot.dof)))
         return [check_result(robot, f"baseline: {why}", scen, np.full((1, 1), np.inf), np.zeros((1, 1)), "baseline")]
-    scen = Scenario(f"{data['states']['kind']} (baseline {path.name})", q, q, q)
+    scen = Scenario(f"{(data.get('states') or {}).get('kind', 'stored')} (baseline {path.name})", q, q, q)
     out = []
     for name, (new, old) in pairs.items():
         if new.shape != old.shape:

@@ -203,10 +203,8 @@ def _cmd_check(args) -> int:
     base = args.base if args.base is not None else stored.get("base")
     tip = args.tip if args.tip is not None else stored.get("tip")
     floating = args.floating or bool(stored.get("floating"))
-    gravity = stored.get("gravity")
+    gravity = stored.get("gravity")  # checked finite by read_baseline_file
     gravity = 9.81 if gravity is None else gravity
-    if isinstance(gravity, bool) or not isinstance(gravity, (int, float)) or not np.isfinite(gravity):
-        raise InputError(f"{args.baseline}: key 'model.gravity' must be a finite number, got {gravity!r}")
     robot = load_model(spec, base, tip, gravity=float(gravity), floating=floating)
     report = check_baseline_file(args.baseline, robot)
     for note in report.notes:

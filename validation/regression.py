@@ -187,12 +187,20 @@ def write_baseline_file(path, record: dict) -> Path:
 
 
 def read_baseline_file(path) -> dict:
-    """Read a baseline, checking its format.
+    """Read a baseline, checking its format, its structure and every stored number.
+
+    The returned record holds the states (``q``, ``qd``, ``qdd``) and ``results`` as
+    float arrays, checked: numbers only (no strings, booleans or nulls), rectangular, of
+    the rank of their quantity, one row per stored state, of shapes consistent with each
+    other (tau of one entry per velocity, M square, J of 6 rows, frames of 3 x 4), and
+    finite: a NaN, an infinity or a number beyond float range (``1e400``) is not a
+    stored result but a corrupt file, named by its entry.
 
     Raises
     ------
     BaselineError
-        Missing, unreadable, not JSON (a truncated file), or not a cbkit baseline.
+        Missing, unreadable, not JSON (a truncated file), not a cbkit baseline, or
+        corrupt (one line naming the key, and the entry of a bad number).
     """
     path = Path(path)
     try:
@@ -201,16 +209,126 @@ def read_baseline_file(path) -> dict:
         raise BaselineError(f"{path}: no such baseline") from None
     except (OSError, UnicodeDecodeError) as exc:
         raise BaselineError(f"{path}: cannot be read: {exc}") from None
+    except RecursionError:
+        raise BaselineError(f"{path}: corrupt baseline (JSON nested too deeply)") from None
     except ValueError as exc:
         raise BaselineError(f"{path}: corrupt baseline (not JSON: {exc})") from None
     if not isinstance(data, dict) or data.get("format") != FORMAT:
-        raise BaselineError(f"{path}: not a cbkit baseline (format {data.get('format') if isinstance(data, dict) else None!r}, "
-                            f"expected {FORMAT!r})")
+        fmt = data.get("format") if isinstance(data, dict) else None
+        raise BaselineError(f"{path}: not a cbkit baseline (format {_short(fmt)}, expected {FORMAT!r})")
     missing = [k for k in ("q", "qd", "qdd", "results", "model") if k not in data]
-    missing += [f"results.{k}" for k in QUANTITIES if k not in data.get("results", {})]
+    if isinstance(data.get("results"), dict):
+        missing += [f"results.{k}" for k in QUANTITIES if k not in data["results"]]
     if missing:
         raise BaselineError(f"{path}: corrupt baseline: missing {', '.join(missing)}")
-    return data
+    return _checked(path, data)
+
+
+#: the rank of each stored quantity's array: (states, ...)
+_RANK = {"frames": 4, "tau": 2, "forces": 3, "moments": 3, "jacobian": 3, "mass_matrix": 3}
+
+
+def _short(value) -> str:
+    text = repr(value)
+    return text if len(text) <= 40 else text[:37] + "..."
+
+
+def _corrupt(path, what: str):
+    raise BaselineError(f"{path}: corrupt baseline: {what}")
+
+
+def _array(path, key: str, value, rank: int) -> np.ndarray:
+    """A stored array of ``rank`` dimensions of finite numbers, or a BaselineError
+    naming ``key`` (and the entry of a bad number). Walked level by level, not
+    recursively: nesting deeper than the rank is refused at the rank."""
+    level = [value]
+    for _ in range(rank):
+        if not all(isinstance(v, list) for v in level):
+            _corrupt(path, f"'{key}' must be an array of {rank} dimensions of numbers")
+        level = [x for v in level for x in v]
+    if not all(type(x) in (int, float) for x in level):
+        bad = next(x for x in level if type(x) not in (int, float))
+        _corrupt(path, f"'{key}' holds {_short(bad)}, not a number")
+    try:
+        a = np.array(value, dtype=float)
+    except (ValueError, OverflowError):
+        _corrupt(path, f"'{key}' is not a rectangular array of numbers (rows of different lengths, or a number "
+                       "beyond float range)")
+    if a.ndim != rank or a.size == 0:
+        _corrupt(path, f"'{key}' must be a non-empty array of {rank} dimensions, got shape {a.shape}")
+    if not np.isfinite(a).all():
+        index = tuple(int(i) for i in np.argwhere(~np.isfinite(a))[0])
+        count = int(np.count_nonzero(~np.isfinite(a)))
+        _corrupt(path, f"'{key}' entry {list(index)} is {float(a[index])} (a stored value must be finite; "
+                       f"{count} of {a.size} entries are not)")
+    return a
+
+
+def _checked(path, data: dict) -> dict:
+    """The record with its arrays checked and converted (see :func:`read_baseline_file`)."""
+    model = data["model"]
+    if not isinstance(model, dict):
+        _corrupt(path, f"'model' must be a table of how the model was named, got {_short(model)}")
+    for key in ("spec", "base", "tip", "name", "sha256"):
+        if model.get(key) is not None and not isinstance(model[key], str):
+            _corrupt(path, f"'model.{key}' must be a string, got {_short(model[key])}")
+    if model.get("floating") is not None and not isinstance(model["floating"], bool):
+        _corrupt(path, f"'model.floating' must be true or false, got {_short(model['floating'])}")
+    gravity = model.get("gravity")
+    if gravity is not None and (type(gravity) not in (int, float) or not np.isfinite(gravity)):
+        _corrupt(path, f"'model.gravity' must be a finite number, got {_short(gravity)}")
+    engines = data.get("engines")
+    if engines is not None and (not isinstance(engines, dict) or not all(isinstance(v, str) for v in engines.values())):
+        _corrupt(path, f"'engines' must be a table of engine versions, got {_short(engines)}")
+    if data.get("cbkit") is not None and not isinstance(data["cbkit"], str):
+        _corrupt(path, f"'cbkit' must be a version string, got {_short(data['cbkit'])}")
+    if data.get("states") is not None and not isinstance(data["states"], dict):
+        _corrupt(path, f"'states' must be a table (kind, count, seed), got {_short(data['states'])}")
+    links = data.get("links")
+    if links is not None:
+        if not isinstance(links, list) or not all(isinstance(l, dict) and isinstance(l.get("name"), str) for l in links):
+            _corrupt(path, f"'links' must be a list of tables with a name, got {_short(links)}")
+        for k, link in enumerate(links):
+            for key, rank in (("mass", 0), ("com", 1), ("inertia", 1)):
+                if key in link:
+                    _array(path, f"links[{k}].{key}", [link[key]], rank + 1)  # one row: the walk's shape
+    results = data["results"]
+    if not isinstance(results, dict):
+        _corrupt(path, f"'results' must be a table of the stored quantities, got {_short(results)}")
+    out = dict(data)
+    q, qd, qdd = (_array(path, key, data[key], 2) for key in ("q", "qd", "qdd"))
+    if qd.shape[0] != len(q) or qdd.shape != qd.shape:
+        _corrupt(path, f"the states disagree in shape: q {q.shape}, qd {qd.shape}, qdd {qdd.shape}")
+    out.update(q=q, qd=qd, qdd=qdd)
+    arrays = {name: _array(path, f"results.{name}", results[name], _RANK[name]) for name in QUANTITIES}
+    N, nv = qd.shape
+    expected = {"tau": (N, nv), "mass_matrix": (N, nv, nv), "jacobian": (N, 6, nv),
+                "forces": (N, arrays["forces"].shape[1], 3), "moments": arrays["forces"].shape,
+                "frames": (N, arrays["frames"].shape[1], 3, 4)}
+    for name, shape in expected.items():
+        if arrays[name].shape != shape:
+            _corrupt(path, f"'results.{name}' has shape {arrays[name].shape}, expected {shape} for {N} stored "
+                           f"states of {nv} velocities")
+    out["results"] = {**results, **arrays}
+    where = _first_non_finite(data)  # the arrays were named above; any other stored number too
+    if where is not None:
+        _corrupt(path, f"'{where[0]}' is {where[1]} (a stored value must be finite)")
+    return out
+
+
+def _first_non_finite(data) -> tuple[str, float] | None:
+    """The dotted key of the first non-finite number anywhere in a JSON tree, and the
+    number (walked with a stack: no recursion limit)."""
+    stack = [("", data)]
+    while stack:
+        key, node = stack.pop()
+        if isinstance(node, dict):
+            stack += [(f"{key}.{k}" if key else str(k), v) for k, v in reversed(list(node.items()))]
+        elif isinstance(node, list):
+            stack += [(f"{key}[{k}]", v) for k, v in reversed(list(enumerate(node)))]
+        elif type(node) is float and not np.isfinite(node):
+            return key, node
+    return None
 
 
 @dataclass(frozen=True)
@@ -293,19 +411,13 @@ def baseline_deltas(path, robot: Robot) -> tuple[dict, dict, np.ndarray]:
         The file is missing or corrupt, or its states do not fit the robot (another
         number of variables).
     """
-    data = read_baseline_file(path)
-    try:
-        q, qd, qdd = (np.asarray(data[k], dtype=float) for k in ("q", "qd", "qdd"))
-    except (TypeError, ValueError):
-        raise BaselineError(f"{path}: corrupt baseline: states are not numeric") from None
+    data = read_baseline_file(path)  # its arrays checked: numbers, finite, shapes consistent
+    q, qd, qdd = data["q"], data["qd"], data["qdd"]
     if (q.ndim != 2 or q.shape[1] != robot.nq or qd.shape != (len(q), robot.nv) or qdd.shape != qd.shape):
         raise BaselineError(f"{path}: the baseline's states have shape {q.shape}; {robot.name} has {robot.nq} "
                             f"variables" + (f" and {robot.nv} velocities" if robot.nv != robot.nq else ""))
     now = _values(robot, q, qd, qdd)
-    try:
-        pairs = {name: (now[name], np.asarray(data["results"][name], dtype=float)) for name in QUANTITIES}
-    except (TypeError, ValueError):
-        raise BaselineError(f"{path}: corrupt baseline: results are not numeric") from None
+    pairs = {name: (now[name], data["results"][name]) for name in QUANTITIES}
     return data, pairs, q
 
 
