@@ -5,6 +5,14 @@ five C-B parameters (the variable's reference value included), limits, mass, cen
 mass and inertia, in the robot files' units; a changed cell shows ``old -> new``. The
 effect is measured over seeded states within A's limits (when both have the same
 variables): the largest change of the end-effector position and of each variable's tau.
+
+Every threshold is relative to the robots' own magnitudes, as the validation metric
+(:func:`cbkit.validation.suite.scaled_error`) is: a length counts as changed beyond
+``1e-9`` of the larger of its two values and the robots' characteristic length L (the
+sum of their link lengths, the smaller robot's), a mass against the total mass M, an
+inertia against M L^2; the effect against the floors of
+:func:`cbkit.validation.suite.robot_floors`. A robot of micrometres and nanograms whose
+link mass doubles is as changed as one of metres and kilograms.
 """
 
 from __future__ import annotations
@@ -18,7 +26,11 @@ from cbkit.dynamics import inverse_dynamics
 from cbkit.randomize import random_states
 from cbkit.kinematics import forward_kinematics
 from cbkit.notation import com_in_body
+from cbkit.errors import CBKitError
 from cbkit.model import JointType, Robot
+
+from .suite import robot_floors, scaled_error
+from .tolerances import tolerance
 
 __all__ = ["RobotDiff", "diff_robots", "diff_markdown", "write_diff_report"]
 
@@ -57,20 +69,43 @@ class RobotDiff:
     states: int
     note: str
     renamed: int = 0
+    ee_relative: float | None = None
+    tau_relative: float | None = None
 
     @property
     def identical(self) -> bool:
-        return self.changed == 0 and (self.ee_change is None or self.ee_change <= 1e-9)
+        """No parameter changed, and the effect within the validation tolerances relative to
+        the robot's own scale (the end effector's position against its length, tau against
+        its floor): a change no parameter cell shows (a rounding) still counts if it moves."""
+        moved = ((self.ee_relative is not None and not self.ee_relative <= tolerance("frames"))
+                 or (self.tau_relative is not None and not self.tau_relative <= tolerance("tau")))
+        return self.changed == 0 and not moved
 
 
-def _same(a, b) -> bool:
+def _same(a, b, unit: float = 1.0) -> bool:
+    """Equal to ``_REL`` relative to the larger magnitude, or to ``unit`` (the robots' scale
+    of the quantity) where both are smaller."""
     a, b = np.atleast_1d(np.asarray(a, float)), np.atleast_1d(np.asarray(b, float))
-    return a.shape == b.shape and bool(np.all(np.abs(a - b) <= _REL * np.maximum(1.0, np.maximum(abs(a), abs(b)))))
+    return a.shape == b.shape and bool(np.all(np.abs(a - b) <= _REL * np.maximum(unit, np.maximum(abs(a), abs(b)))))
 
 
-def _fmt(x) -> str:
+def _units(a: Robot, b: Robot) -> dict[str, float]:
+    """The scale of each kind of parameter cell: the smaller robot's length L and mass M
+    (of :func:`robot_floors`' definitions), M L^2 for inertia; degrees against 1."""
+    def lm(r: Robot) -> tuple[float, float]:
+        return max(sum(abs(j.h) + abs(j.r) + abs(j.a) for j in r.joints), 1e-300), max(r.total_mass, 1e-300)
+
+    (la, ma), (lb, mb) = lm(a), lm(b)
+    L, M = min(la, lb), min(ma, mb)
+    return {"h or a [m]": L, "r [m]": L, "com [m]": L, "mass [kg]": M, "inertia [kg m^2]": M * L * L,
+            "length": L, "mass": M}
+
+
+def _fmt(x, unit: float = 1.0) -> str:
+    """Six significant digits; zero below 1e-12 of ``unit`` (the robots' scale of the
+    quantity, so a micrometre robot's lengths are not shown as 0)."""
     x = np.atleast_1d(np.asarray(x, float))
-    s = ", ".join(f"{v:.6g}" if abs(v) > 1e-12 else "0" for v in x)
+    s = ", ".join(f"{v:.6g}" if abs(v) > 1e-12 * unit else "0" for v in x)
     return s if x.size == 1 else f"[{s}]"
 
 
@@ -103,18 +138,24 @@ def _cells(robot: Robot, i: int, com: np.ndarray) -> list[tuple[str, object]]:
 _GEOMETRY = ("theta [deg]", "h or a [m]", "r [m]", "alpha [deg]", "beta [deg]")
 
 
-def _same_geometry(ja, jb) -> bool:
+def _same_geometry(ja, jb, length: float = 1.0) -> bool:
     """The two joints move their links alike: same type and the same C-B transform at
-    every value of the variable (at the reference and at +-1 from it), whatever the
-    parameters that spell it (near a Bryant gimbal, or with r = 0, several do)."""
+    every value of the variable (at the reference and at +-1 from it, a prismatic one by
+    +-``length``), whatever the parameters that spell it (near a Bryant gimbal, or with
+    r = 0, several do). Rotations to ``_REL``, translations to ``_REL`` of ``length``
+    (the robots' scale) or of their own size."""
     from cbkit.notation import joint_matrix
 
     if ja.type is not jb.type:
         return False
     ref = np.asarray(ja.reference, dtype=float)
-    for dx in (0.0, 1.0, -1.0):
+    step = length if ja.type is JointType.P else 1.0
+    for dx in (0.0, step, -step):
         x = ref + dx
-        if not np.allclose(joint_matrix(ja, x), joint_matrix(jb, x), rtol=0, atol=_REL):
+        A, B = joint_matrix(ja, x), joint_matrix(jb, x)
+        if not np.allclose(A[:3, :3], B[:3, :3], rtol=0, atol=_REL):
+            return False
+        if not _same(A[:3, 3], B[:3, 3], length):
             return False
     return True
 
@@ -129,54 +170,67 @@ def diff_robots(a: Robot, b: Robot, states: int = 200, seed: int = 0) -> RobotDi
 
     The five C-B parameters of a joint count as unchanged when the two joints' transforms
     are equal (:func:`_same_geometry`), even if spelled differently."""
+    if isinstance(states, bool) or not isinstance(states, (int, np.integer)) or states < 1:
+        raise CBKitError(f"states must be a positive integer, got {states!r}")
     ca, cb = com_in_body(a), com_in_body(b)
+    units = _units(a, b)
     header = ("joint",) + tuple(name for name, _ in _cells(a, 0, ca))
     rows, changed, renamed = [], 0, 0
     for i in range(max(a.n, b.n)):
         left = _cells(a, i, ca) if i < a.n else None
         right = _cells(b, i, cb) if i < b.n else None
-        same_geometry = left is not None and right is not None and _same_geometry(a.joints[i], b.joints[i])
+        same_geometry = left is not None and right is not None and _same_geometry(a.joints[i], b.joints[i],
+                                                                                   units["length"])
         cells = []
         for k in range(len(header) - 1):
             va = None if left is None else left[k][1]
             vb = None if right is None else right[k][1]
             if same_geometry and header[k + 1] in _GEOMETRY:
-                cells.append((_fmt(va), False))
+                cells.append((_fmt(va, units.get(header[k + 1], 1.0)), False))
                 continue
             if isinstance(va, str) or isinstance(vb, str) or va is None or vb is None:
                 same = (isinstance(va, str) and va == vb) or (va is None and vb is None)
                 text = _show(va) if same else f"{_show(va)} -> {_show(vb)}"
             else:
-                same = _same(va, vb)
-                text = _fmt(va) if same else f"{_fmt(va)} -> {_fmt(vb)}"
+                unit = units.get(header[k + 1], 1.0)
+                if header[k + 1] == "limits" and a.joints[i].type is JointType.P:
+                    unit = units["length"]
+                same = _same(va, vb, unit)
+                text = _fmt(va, unit) if same else f"{_fmt(va, unit)} -> {_fmt(vb, unit)}"
             if header[k + 1] in ("name", "link") or (header[k + 1] == "parent" and _renamed_parent(a, b, i)):
                 renamed += not same  # a label, not a parameter: shown, not counted
             else:
                 changed += not same
             cells.append((str(text), not same))
         rows.append((i + 1, *cells))
-    ee = tau = None
+    ee = tau = ee_rel = tau_rel = None
     note = ""
     if (a.nq, a.nv, a.floating) == (b.nq, b.nv, b.floating):
         q, qd, qdd = random_states(a, states, seed)
-        ee = float(np.linalg.norm(forward_kinematics(b, q).positions[:, -1] - forward_kinematics(a, q).positions[:, -1],
-                                  axis=-1).max())
-        tau = np.abs(inverse_dynamics(b, q, qd, qdd).tau - inverse_dynamics(a, q, qd, qdd).tau).max(axis=0)
+        pa, pb = forward_kinematics(a, q).positions[:, -1], forward_kinematics(b, q).positions[:, -1]
+        ta, tb = inverse_dynamics(a, q, qd, qdd).tau, inverse_dynamics(b, q, qd, qdd).tau
+        ee = float(np.linalg.norm(pb - pa, axis=-1).max())
+        tau = np.abs(tb - ta).max(axis=0)
+        # the validation metric, against the smaller robot's floors: its own magnitudes
+        fa, fb = robot_floors(a), robot_floors(b)
+        ee_rel = float(scaled_error(pb, pa, units["length"])[1].max())
+        tau_rel = float(scaled_error(tb, ta, min(fa["tau"], fb["tau"]))[1].max())
     else:
         note = (f"A has {a.nq} variables and B {b.nq}" + (" (one floats, the other does not)" if a.floating != b.floating
                                                             else "") + ": their motions cannot be compared state by state")
     for label, x, y in (("gravity [m/s^2]", a.gravity, b.gravity), ("payload [kg]", a.payload, b.payload)):
-        if not _same(x, y):
+        if not _same(x, y, units["length"] if label.startswith("gravity") else units["mass"]):
             changed += 1
             note += f"{'; ' if note else ''}{label}: {x:g} -> {y:g}"
     joint_of = [i for i, j in enumerate(a.joints) if j.mimic is None for _ in range(j.type.nvel)]
     labels = tuple(f"{v} (joint {a.joint_names[i]})" for v, i in zip(a.velocity_names, joint_of))
-    return RobotDiff(header, tuple(rows), changed, ee, tau, labels, states, note, renamed)
+    return RobotDiff(header, tuple(rows), changed, ee, tau, labels, states, note, renamed, ee_rel, tau_rel)
 
 
 def diff_markdown(d: RobotDiff, name_a: str, name_b: str) -> str:
     """The diff as Markdown: verdict, the side-by-side table (changed cells in bold), the effect."""
-    verdict = "identical" if d.identical else f"{d.changed} parameter(s) differ"
+    verdict = "identical" if d.identical else (f"{d.changed} parameter(s) differ" if d.changed else
+                                               "no parameter differs visibly, but the motion or tau does")
     if d.renamed:
         verdict += f" ({d.renamed} joint name(s) differ)"
     lines = [f"# {name_a} vs {name_b}: {verdict}", "", "| " + " | ".join(d.header) + " |", "|" + "---|" * len(d.header)]
@@ -191,6 +245,8 @@ def diff_markdown(d: RobotDiff, name_a: str, name_b: str) -> str:
                   f"{d.ee_change:.3g} m; largest |tau_B - tau_A| per variable:", "",
                   "| variable | max change |", "|---|---|"]
         lines += [f"| {v} | {t:.4g} |" for v, t in zip(d.variables, d.tau_change)]
+        lines += ["", f"Relative to the robot's own scale (the validation metric): end effector {d.ee_relative:.2e} "
+                      f"(tolerance {tolerance('frames'):.0e}), tau {d.tau_relative:.2e} (tolerance {tolerance('tau'):.0e})."]
     return "\n".join(lines) + "\n"
 
 
