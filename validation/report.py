@@ -18,7 +18,7 @@ from cbkit.version import cbkit_version
 from cbkit.drawing import save_drawing
 
 from .engines import ENGINE_NAMES, engine_versions
-from cbkit.files import write_text_atomic
+from cbkit.files import save_figure_atomic, write_bytes_atomic, write_text_atomic
 from .results import RobotReport
 from .tolerances import TOLERANCES
 
@@ -65,7 +65,7 @@ def _tau_figure(rep: RobotReport, path: Path) -> None:
         fig.set_size_inches(11, 5)
         ax.legend(fontsize=5, ncol=2, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     fig.tight_layout()
-    fig.savefig(path)
+    save_figure_atomic(fig, path)
 
 
 def _error_groups(rep: RobotReport) -> dict[str, np.ndarray]:
@@ -106,7 +106,7 @@ def _error_plot(rep: RobotReport) -> Figure:
 
 
 def _error_figure(rep: RobotReport, path: Path) -> None:
-    _error_plot(rep).savefig(path)
+    save_figure_atomic(_error_plot(rep), path)
 
 
 _PROBE_QUANTITIES = ("FK", "tau", "M", "g", "bias")
@@ -419,4 +419,4 @@ def write_junit(reports: list[RobotReport], path: Path, probes=()) -> None:
                 reasons += [f"diagnosis did not name {m!r}" for m in p.missing]
                 ET.SubElement(case, "failure", message="; ".join(reasons) or "an engine refused the probe")
     path.parent.mkdir(parents=True, exist_ok=True)
-    ET.ElementTree(root).write(path, encoding="utf-8", xml_declaration=True)
+    write_bytes_atomic(path, ET.tostring(root, encoding="utf-8", xml_declaration=True))
