@@ -555,9 +555,13 @@ def compare_urdf(
         values["cbkit"] = cbkit_values(robot, q, qd, qdd, tau, frames=[-1])
     for name, engine in loaded.items():
         infos.append(engine.describe())
-        with np.errstate(all="ignore"):  # an engine's absurd output is reported as its failure, not a warning
-            tau = engine.inverse_dynamics(q, qd, qdd) if tau is None else tau
-            values[name] = engine_values(engine, links, q, qd, qdd, tau)
+        try:
+            with np.errstate(all="ignore"):  # an engine's absurd output is reported as its failure, not a warning
+                mine = engine.inverse_dynamics(q, qd, qdd) if tau is None else tau
+                values[name] = engine_values(engine, links, q, qd, qdd, mine)
+            tau = mine
+        except CBKitError as exc:  # an engine failing on this file: its row, not the comparison
+            refused[name] = exc.one_line()
     if robot is not None:
         floors = robot_floors(robot)
     else:  # the URDF's own scales: its joint offsets and its links' masses

@@ -16,7 +16,7 @@ from cbkit.sweep import sweep_states
 from .engines import ENGINE_NAMES
 
 from .results import RobotReport, ThesisGap
-from .suite import CheckResult, pinocchio_reference, robot_engines, run_checks
+from .suite import CheckResult, engine_failure, pinocchio_reference, robot_engines, run_checks
 from .tolerances import tolerance
 
 __all__ = ["RobotReport", "ThesisGap", "validate_robot", "run_validation"]
@@ -46,8 +46,10 @@ def validate_robot(key: str, robot: Robot, states: int, seed: int, progress=None
                    engines: tuple[str, ...] = ENGINE_NAMES) -> RobotReport:
     """Run the suite on one robot and gather the sweep data the report plots; ``extra``
     results (baseline, original-URDF checks) are added to its table."""
-    loaded = robot_engines(robot, engines)
-    results = (extra or []) + run_checks(robot, states, seed, progress, loaded)
+    refused: dict[str, str] = {}
+    loaded = robot_engines(robot, engines, refused)  # an engine that cannot load the robot: one failed row
+    results = (extra or []) + [engine_failure(robot, n, why) for n, why in refused.items()]
+    results += run_checks(robot, states, seed, progress, loaded)
     variable, k, q, qd, qdd = sweep_states(robot)
     tau = inverse_dynamics(robot, q, qd, qdd).tau
     ref = pinocchio_reference(robot, loaded)

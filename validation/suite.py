@@ -17,7 +17,7 @@ import numpy as np
 from cbkit.backend import compiled_available
 from cbkit.converters.urdf import frame_link_name, from_urdf, to_urdf
 from cbkit.dynamics import inverse_dynamics, rnea
-from cbkit.errors import EngineError
+from cbkit.errors import CBKitError, EngineError
 from cbkit.kinematics import derivative_sums, forward_kinematics, frame_pose, jacobian, jacobian_dot_qd
 from cbkit.model import JointType, Robot
 from cbkit.randomize import random_states
@@ -192,16 +192,36 @@ ENGINE_QUANTITIES = (
 KIND = {"jacobian_dot_qd": "accelerations"}
 
 
-def robot_engines(robot: Robot, names) -> dict:
+def robot_engines(robot: Robot, names, refused: dict | None = None) -> dict:
     """Each named engine's model of the robot's exported URDF: a chain to its last C-B
-    frame, or the whole tree (floating where the robot floats)."""
-    from .engines import load_engines, read_urdf
+    frame, or the whole tree (floating where the robot floats).
+
+    ``refused``: a dict that receives ``{engine: one-line reason}`` for each engine that
+    cannot load the robot (refuses it, or crashes on it), which is then left out;
+    without it, the first such failure raises :class:`~cbkit.errors.EngineError`."""
+    from .engines import load_engine, read_urdf
 
     whole = not robot.is_chain or robot.floating
     model = read_urdf(to_urdf(robot), tip_link=None if whole else frame_link_name(robot.n + 1), whole=whole)
     if whole and tuple(model.coordinates) != robot.variable_names[7 if robot.floating else 0:]:
         raise EngineError(f"{robot.name}: the exported URDF's joints come in another order than C-B's")
-    return load_engines(names, model, robot.gravity, floating=robot.floating)
+    out = {}
+    for name in names:
+        try:
+            out[name] = load_engine(name, model, robot.gravity, floating=robot.floating)
+        except CBKitError as exc:
+            if refused is None:
+                raise
+            refused[name] = exc.one_line()
+    return out
+
+
+def engine_failure(robot: Robot, engine: str, why: str, scenario: str = "load") -> CheckResult:
+    """A failed check that says an engine could not load or compute the robot (a row of
+    the report, instead of the end of the run)."""
+    scen = Scenario(scenario, np.zeros((1, robot.nq)), np.zeros((1, robot.nv)), np.zeros((1, robot.nv)))
+    return check_result(robot, f"{engine} failed: {why}", scen, np.full((1, 1), np.inf), np.zeros((1, 1)), "tau",
+                        engine=engine)
 
 
 def pinocchio_reference(robot: Robot, engines) -> PinocchioReference | None:
@@ -281,7 +301,12 @@ def _checks(robot: Robot, ref: PinocchioReference | None, scen: Scenario, engine
         links = [frame_link_name(k) for k in range(first, robot.n + 2)]
         tau = _fd_input(robot, scen)
         values = {"cbkit": cbkit_values(robot, scen.q, scen.qd, scen.qdd, tau, frames=slice(first - 1, None))}
-        values.update({n: engine_values(e, links, scen.q, scen.qd, scen.qdd, tau) for n, e in engines.items()})
+        for n, e in list(engines.items()):
+            try:
+                values[n] = engine_values(e, links, scen.q, scen.qd, scen.qdd, tau)
+            except CBKitError as exc:  # one failed row; the engine is left out of the scenarios after this one
+                del engines[n]
+                yield engine_failure(robot, n, exc.one_line(), scen.name)
         yield from agreement_checks(robot, values, scen)
     if ref is None:
         return
@@ -404,7 +429,7 @@ def run_checks(
         as loaded by :func:`robot_engines`; Pinocchio also checks velocities,
         accelerations and joint wrenches.
     """
-    loaded = engines if isinstance(engines, dict) else robot_engines(robot, engines)
+    loaded = dict(engines) if isinstance(engines, dict) else robot_engines(robot, engines)  # (an engine failing drops out)
     ref = pinocchio_reference(robot, loaded)
     results = []
     for scen in scenarios(robot, states, seed):

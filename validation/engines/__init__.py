@@ -448,15 +448,41 @@ def skipped_engines(text: str | None) -> tuple[str, ...]:
 
 
 def load_engine(name: str, model: UrdfModel, gravity: float, keep_joint_dynamics: bool = False,
-                floating: bool = False, as_loaded: bool = False) -> Engine:
-    """One engine's model of ``model`` (see :class:`Engine`)."""
+                floating: bool = False, as_loaded: bool = False, precheck: bool = True) -> Engine:
+    """One engine's model of ``model`` (see :class:`Engine`).
+
+    An engine that can end the process on a file it does not accept (Drake's C++
+    aborts; :data:`.isolated.PRECHECKED`) first loads it in a persistent worker process
+    (:func:`.isolated.run_isolated`): a crash there is an :class:`EngineError` naming the
+    signal and Drake's message, and the file costs that engine, not the run; when the
+    worker survives, the engine loads here (``precheck=False`` skips the worker).
+
+    Raises
+    ------
+    EngineError
+        Unknown or missing engine, a file the engine refuses, or one it crashed on.
+    """
     if name not in _MODULES:
         raise EngineError(f"unknown engine {name!r}; choose from {', '.join(ENGINE_NAMES)}")
     try:
         module = importlib.import_module(f"{__name__}.{_MODULES[name]}")
     except ImportError as exc:
         raise EngineError(f"{name}: not installed ({exc}); {INSTALL_HINT}") from None
+    if precheck:
+        from .isolated import PRECHECKED, WorkerUnavailable, run_isolated
+
+        if name in PRECHECKED:
+            try:
+                run_isolated(_precheck, name, model, gravity, keep_joint_dynamics, floating, as_loaded,
+                             what=f"{name}: {model.label}")
+            except WorkerUnavailable:
+                pass  # no worker here (a daemonic process may not start one): load in this process only
     return module.ENGINE(model, gravity, keep_joint_dynamics, floating, as_loaded)
+
+
+def _precheck(name: str, model: UrdfModel, gravity: float, keep: bool, floating: bool, as_loaded: bool) -> None:
+    """The worker's side of :func:`load_engine`'s pre-check: load, and drop the engine."""
+    load_engine(name, model, gravity, keep, floating, as_loaded, precheck=False)
 
 
 def load_engines(names, model: UrdfModel, gravity: float, keep_joint_dynamics: bool = False,

@@ -69,43 +69,64 @@ def _drake_warnings():
         logger.propagate = propagate
 
 
-def _drake_text(text: str, keep_transmissions: bool = True) -> tuple[str, list[str], list[str], list[str]]:
-    """The URDF without its ``<mimic>`` elements, without the ``<transmission>`` elements
-    that name a joint the file does not have (Drake's parser refuses both: a mimic on a
-    fixed joint, a transmission of a missing joint), and without the position limits of a
-    joint whose lower limit is above its upper one (Drake aborts the process on them; no
-    compared quantity reads them); without ``keep_transmissions``, every
-    ``<transmission>`` goes (they only carry the rotor inertia the normalisation zeroes,
-    and Drake refuses two with one actuator name, as in the xArm files); returns the text
-    and the joints of each kind."""
+#: the name Drake is given for a robot named "" (its model instance must have a name)
+UNNAMED = "unnamed_robot"
+
+
+def _drake_text(text: str, keep_transmissions: bool = True) -> tuple[str, dict[str, list[str]]]:
+    """The URDF as Drake can take it, and what was changed, by kind (joint names):
+
+    * ``mimic``: ``<mimic>`` elements removed (Drake's parser refuses one on a fixed joint);
+    * ``orphans``: ``<transmission>`` elements naming a joint the file does not have, or
+      every one without ``keep_transmissions`` (they only carry the rotor inertia the
+      normalisation zeroes, and Drake refuses two with one actuator name, as in the xArm
+      files);
+    * ``inverted``: position limits of a joint whose lower limit is above its upper one
+      removed (Drake aborts the process on them; no compared quantity reads them);
+    * ``velocity``: negative velocity limits removed (Drake aborts on them, as limits
+      [-v, v] with -v > v; nothing compared reads them);
+    * ``name``: a robot named ``""`` given the name :data:`UNNAMED` (Drake aborts on a
+      model instance without a name).
+
+    These are the inputs known to end the process inside Drake; the pre-check of
+    :func:`cbkit.validation.engines.load_engine` catches any other in a worker.
+    """
     from lxml import etree
 
     root = etree.fromstring(text.encode())
-    inverted = []
+    changes: dict[str, list[str]] = {"mimic": [], "orphans": [], "inverted": [], "velocity": [], "name": []}
     for lim in root.iter("limit"):
+        joint = lim.getparent().get("name")
         try:
             lo, hi = float(lim.get("lower", "0")), float(lim.get("upper", "0"))
         except ValueError:
-            continue
+            lo = hi = 0.0
         if lo > hi:
-            inverted.append(lim.getparent().get("name"))
+            changes["inverted"].append(joint)
             lim.attrib.pop("lower", None)
             lim.attrib.pop("upper", None)
-    if "mimic" not in text and "transmission" not in text and not inverted:
-        return text, [], [], []
+        try:
+            velocity = float(lim.get("velocity", "0"))
+        except ValueError:
+            velocity = 0.0
+        if velocity < 0:
+            changes["velocity"].append(joint)
+            lim.attrib.pop("velocity", None)
+    if not (root.get("name") or "").strip(" \t\r\n"):
+        changes["name"].append(repr(root.get("name") or ""))
+        root.set("name", UNNAMED)
     joints = {j.get("name") for j in root.iter("joint") if j.getparent() is root}
-    mimic = []
     for el in list(root.iter("mimic")):
-        mimic.append(el.getparent().get("name"))
+        changes["mimic"].append(el.getparent().get("name"))
         el.getparent().remove(el)
-    orphans = []
     for tr in list(root.iter("transmission")):
         j = tr.find("joint")
         if j is not None and (j.get("name") not in joints or not keep_transmissions):
-            orphans.append(j.get("name"))
+            changes["orphans"].append(j.get("name"))
             tr.getparent().remove(tr)
-    changed = mimic or orphans or inverted
-    return (etree.tostring(root, encoding="unicode") if changed else text), mimic, orphans, inverted
+    if not any(changes.values()):
+        return text, changes
+    return etree.tostring(root, encoding="unicode"), changes
 
 
 class DrakeEngine(Engine):
@@ -113,7 +134,14 @@ class DrakeEngine(Engine):
 
     def _load(self) -> list[str]:
         plant = MultibodyPlant(0.0)
-        text, mimic, orphans, inverted = _drake_text(self.model.text, keep_transmissions=self.keep)
+        text, changes = _drake_text(self.model.text, keep_transmissions=self.keep)
+        mimic, orphans, inverted = changes["mimic"], changes["orphans"], changes["inverted"]
+        if changes["name"]:
+            self.settings.append(f"robot named {changes['name'][0]}: given the name {UNNAMED!r} (Drake aborts the process "
+                                 "on a model instance without a name)")
+        if changes["velocity"]:
+            self.settings.append(f"negative velocity limits removed (Drake aborts the process on them; nothing compared "
+                                 f"reads them): {', '.join(changes['velocity'])}")
         if inverted:
             self.settings.append(f"position limits with lower > upper removed (Drake aborts the process on them; "
                                  f"nothing compared reads them): {', '.join(inverted)}")
