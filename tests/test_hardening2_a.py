@@ -576,3 +576,16 @@ def test_an_engine_failing_mid_run_costs_its_row(tmp_path, monkeypatch):
     c = cli(["compare", urdf, "--states", "3", "--engines", "pinocchio,mujoco"])
     assert c.returncode == 1 and "mujoco could not load it**: mujoco: mass matrix failed" in c.stdout
     assert "| cbkit vs pinocchio |" in c.stdout
+
+
+def test_an_entity_declared_in_the_dtd_is_one_line_not_an_internal_error(tmp_path):
+    """``<robot name="&e;">`` with ``<!ENTITY e "">``: the safe parser resolves no entity;
+    the copy the engines read was re-parsed without its DTD (internal error). Now one line
+    naming the file (the last line: yourdfpy's own prints before it are the converters')."""
+    urdf = tmp_path / "entity.urdf"
+    urdf.write_text('<?xml version="1.0"?>\n<!DOCTYPE robot [<!ENTITY e "">]>\n'
+                    + ARM.replace('<robot name="arm">', '<robot name="&e;">'))
+    r = cli(["compare", urdf, "--states", "2", "--engines", "pinocchio,drake"])
+    last = r.stderr.strip().splitlines()[-1]
+    assert r.returncode == 2 and "internal error" not in r.stderr and "Traceback" not in r.stderr, r.stderr
+    assert str(urdf) in last and "entity" in last

@@ -206,8 +206,20 @@ def _drake_actuators(root) -> dict[str, tuple[float, float]]:
     return out
 
 
-def _normalised_text(root) -> str:
-    root = etree.fromstring(etree.tostring(root), URDF_PARSER)  # a copy
+def _normalised_text(root, label: str = "<string>") -> str:
+    """The document without visuals, collisions and simulator tags, as the engines read it.
+
+    Raises
+    ------
+    EngineError
+        The document uses an entity its own DTD declares (``<!DOCTYPE robot [<!ENTITY e
+        "...">]>``): the safe parser resolves none, and each engine would read the name
+        its own way (Drake's parser aborted on a robot whose name was such an entity)."""
+    try:
+        root = etree.fromstring(etree.tostring(root), URDF_PARSER)  # a copy
+    except etree.XMLSyntaxError as exc:
+        raise EngineError(f"{label}: uses an XML entity declared in its DTD, which cbkit does not resolve ({exc}); "
+                          "write the entity's value into the file") from None
     for tag in ("visual", "collision", "mujoco", "gazebo"):
         for el in list(root.iter(tag)):
             el.getparent().remove(el)
@@ -307,4 +319,4 @@ def read_urdf(source, base_link: str | None = None, tip_link: str | None = None,
     coords = tuple(n for n in chain if joints[n].type in MOVABLE and joints[n].mimic is None)
     if not coords:
         raise EngineError(f"{label}: no movable joint " + (f"below {base!r}" if whole else f"between {base!r} and {tip_link!r}"))
-    return UrdfModel(label, _normalised_text(root), links, joints, roots[0], base, tip_link, tuple(chain), coords, whole)
+    return UrdfModel(label, _normalised_text(root, label), links, joints, roots[0], base, tip_link, tuple(chain), coords, whole)
