@@ -46,9 +46,8 @@ def validate_robot(key: str, robot: Robot, states: int, seed: int, progress=None
                    engines: tuple[str, ...] = ENGINE_NAMES) -> RobotReport:
     """Run the suite on one robot and gather the sweep data the report plots; ``extra``
     results (baseline, original-URDF checks) are added to its table."""
-    refused: dict[str, str] = {}
-    loaded = robot_engines(robot, engines, refused)  # an engine that cannot load the robot: one failed row
-    results = (extra or []) + [engine_failure(robot, n, why) for n, why in refused.items()]
+    loaded = robot_engines(robot, engines)  # an engine that cannot load the robot: one failed row
+    results = (extra or []) + [engine_failure(robot, n, why) for n, why in getattr(loaded, "refused", {}).items()]
     results += run_checks(robot, states, seed, progress, loaded)
     variable, k, q, qd, qdd = sweep_states(robot)
     tau = inverse_dynamics(robot, q, qd, qdd).tau

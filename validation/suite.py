@@ -192,27 +192,32 @@ ENGINE_QUANTITIES = (
 KIND = {"jacobian_dot_qd": "accelerations"}
 
 
-def robot_engines(robot: Robot, names, refused: dict | None = None) -> dict:
-    """Each named engine's model of the robot's exported URDF: a chain to its last C-B
-    frame, or the whole tree (floating where the robot floats).
+class LoadedEngines(dict):
+    """Engines by name (a dict), and ``refused``: ``{engine: one-line reason}`` of those
+    that could not load the robot (refused it, or crashed on it)."""
 
-    ``refused``: a dict that receives ``{engine: one-line reason}`` for each engine that
-    cannot load the robot (refuses it, or crashes on it), which is then left out;
-    without it, the first such failure raises :class:`~cbkit.errors.EngineError`."""
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.refused: dict[str, str] = {}
+
+
+def robot_engines(robot: Robot, names) -> LoadedEngines:
+    """Each named engine's model of the robot's exported URDF: a chain to its last C-B
+    frame, or the whole tree (floating where the robot floats). An engine that cannot
+    load it is left out and named, with the reason, in the result's ``refused`` (a row
+    of the report, :func:`engine_failure`, not the end of the run)."""
     from .engines import load_engine, read_urdf
 
     whole = not robot.is_chain or robot.floating
     model = read_urdf(to_urdf(robot), tip_link=None if whole else frame_link_name(robot.n + 1), whole=whole)
     if whole and tuple(model.coordinates) != robot.variable_names[7 if robot.floating else 0:]:
         raise EngineError(f"{robot.name}: the exported URDF's joints come in another order than C-B's")
-    out = {}
+    out = LoadedEngines()
     for name in names:
         try:
             out[name] = load_engine(name, model, robot.gravity, floating=robot.floating)
         except CBKitError as exc:
-            if refused is None:
-                raise
-            refused[name] = exc.one_line()
+            out.refused[name] = exc.one_line()
     return out
 
 
@@ -429,9 +434,13 @@ def run_checks(
         as loaded by :func:`robot_engines`; Pinocchio also checks velocities,
         accelerations and joint wrenches.
     """
-    loaded = dict(engines) if isinstance(engines, dict) else robot_engines(robot, engines)  # (an engine failing drops out)
-    ref = pinocchio_reference(robot, loaded)
     results = []
+    if isinstance(engines, dict):
+        loaded = dict(engines)  # a copy: an engine failing drops out of it
+    else:
+        loaded = robot_engines(robot, engines)
+        results += [engine_failure(robot, n, why) for n, why in loaded.refused.items()]
+    ref = pinocchio_reference(robot, loaded)
     for scen in scenarios(robot, states, seed):
         results.extend(_checks(robot, ref, scen, loaded))
         if progress is not None:
