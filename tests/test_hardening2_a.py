@@ -589,3 +589,15 @@ def test_an_entity_declared_in_the_dtd_is_one_line_not_an_internal_error(tmp_pat
     last = r.stderr.strip().splitlines()[-1]
     assert r.returncode == 2 and "internal error" not in r.stderr and "Traceback" not in r.stderr, r.stderr
     assert str(urdf) in last and "entity" in last
+
+
+def test_a_baseline_with_a_non_finite_value_is_never_written(t3_baseline, tmp_path):
+    from cbkit.validation.regression import BaselineError, write_baseline_file
+
+    _, record = t3_baseline
+    d = json.loads(json.dumps(record))
+    d["results"]["moments"][0][1][2] = float("nan")
+    with pytest.raises(BaselineError, match=r"not written: 'results.moments\[0\]\[1\]\[2\]' is nan"):
+        write_baseline_file(tmp_path / "nan.json", d)
+    assert not (tmp_path / "nan.json").exists()
+    assert json.loads(write_baseline_file(tmp_path / "ok.json", record).read_text()) == record

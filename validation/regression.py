@@ -180,10 +180,20 @@ def baseline_text(record: dict) -> str:
 
 
 def write_baseline_file(path, record: dict) -> Path:
-    """Write a baseline (complete or not at all); returns the path."""
+    """Write a baseline (complete or not at all); returns the path.
+
+    Raises
+    ------
+    BaselineError
+        A value of the record is not finite (a model whose dynamics overflow): such a
+        file would be refused as corrupt when checked, so it is not written."""
     path = Path(path)
+    plain = _plain(record)
+    where = _first_non_finite(plain)
+    if where is not None:
+        raise BaselineError(f"{path}: not written: '{where[0]}' is {where[1]} (a baseline stores finite values only)")
     path.parent.mkdir(parents=True, exist_ok=True)
-    return write_text_atomic(path, baseline_text(record))
+    return write_text_atomic(path, baseline_text(plain))
 
 
 def read_baseline_file(path) -> dict:
