@@ -17,7 +17,7 @@ import numpy as np
 from cbkit.backend import compiled_available
 from cbkit.converters.urdf import frame_link_name, from_urdf, to_urdf
 from cbkit.dynamics import inverse_dynamics, rnea
-from cbkit.errors import EngineError
+from cbkit.errors import CBKitError, EngineError
 from cbkit.kinematics import derivative_sums, forward_kinematics, frame_pose
 from cbkit.model import JointType, Robot
 from cbkit.randomize import random_states
@@ -79,11 +79,20 @@ def scaled_error(value: np.ndarray, reference: np.ndarray, floor: float = 1.0) -
     -------
     abs_err, rel_err : ndarray, shape (N,)
         ``max |value - reference|`` and that divided by ``max(floor, max |reference|)``.
+        A state where either side holds a non-finite entry (NaN, an infinity, or a
+        difference that overflows) has both errors ``inf``: infinitely wrong, never
+        within a tolerance (a NaN compares false with every bound, so it would pass a
+        ``> tol`` test and be taken for agreement).
     """
+    value, reference = np.asarray(value, dtype=float), np.asarray(reference, dtype=float)
     N = value.shape[0]
-    diff = np.abs(value - reference).reshape(N, -1).max(axis=1)
-    scale = np.maximum(floor, np.abs(reference).reshape(N, -1).max(axis=1))
-    return diff, diff / scale
+    with np.errstate(all="ignore"):
+        diff = np.abs(value - reference).reshape(N, -1).max(axis=1, initial=0.0)
+        scale = np.maximum(floor, np.abs(reference).reshape(N, -1).max(axis=1, initial=0.0))
+        rel = diff / scale
+    finite = (np.isfinite(value).reshape(N, -1).all(axis=1) & np.isfinite(reference).reshape(N, -1).all(axis=1)
+              & np.isfinite(diff) & np.isfinite(rel))
+    return np.where(finite, diff, np.inf), np.where(finite, rel, np.inf)
 
 
 def metric_floors(length: float, mass: float, gravity: float) -> dict[str, float]:
@@ -183,16 +192,41 @@ ENGINE_QUANTITIES = (
 KIND = {"jacobian_dot_qd": "accelerations"}
 
 
-def robot_engines(robot: Robot, names) -> dict:
+class LoadedEngines(dict):
+    """Engines by name (a dict), and ``refused``: ``{engine: one-line reason}`` of those
+    that could not load the robot (refused it, or crashed on it)."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.refused: dict[str, str] = {}
+
+
+def robot_engines(robot: Robot, names) -> LoadedEngines:
     """Each named engine's model of the robot's exported URDF: a chain to its last C-B
-    frame, or the whole tree (floating where the robot floats)."""
-    from .engines import load_engines, read_urdf
+    frame, or the whole tree (floating where the robot floats). An engine that cannot
+    load it is left out and named, with the reason, in the result's ``refused`` (a row
+    of the report, :func:`engine_failure`, not the end of the run)."""
+    from .engines import load_engine, read_urdf
 
     whole = not robot.is_chain or robot.floating
     model = read_urdf(to_urdf(robot), tip_link=None if whole else frame_link_name(robot.n + 1), whole=whole)
     if whole and tuple(model.coordinates) != robot.variable_names[7 if robot.floating else 0:]:
         raise EngineError(f"{robot.name}: the exported URDF's joints come in another order than C-B's")
-    return load_engines(names, model, robot.gravity, floating=robot.floating)
+    out = LoadedEngines()
+    for name in names:
+        try:
+            out[name] = load_engine(name, model, robot.gravity, floating=robot.floating)
+        except CBKitError as exc:
+            out.refused[name] = exc.one_line()
+    return out
+
+
+def engine_failure(robot: Robot, engine: str, why: str, scenario: str = "load") -> CheckResult:
+    """A failed check that says an engine could not load or compute the robot (a row of
+    the report, instead of the end of the run)."""
+    scen = Scenario(scenario, np.zeros((1, robot.nq)), np.zeros((1, robot.nv)), np.zeros((1, robot.nv)))
+    return check_result(robot, f"{engine} failed: {why}", scen, np.full((1, 1), np.inf), np.zeros((1, 1)), "tau",
+                        engine=engine)
 
 
 def pinocchio_reference(robot: Robot, engines) -> PinocchioReference | None:
@@ -270,7 +304,12 @@ def _checks(robot: Robot, ref: PinocchioReference | None, scen: Scenario, engine
         links = [frame_link_name(k) for k in range(first, robot.n + 2)]
         tau = _fd_input(robot, scen)
         values = {"cbkit": cbkit_values(robot, scen.q, scen.qd, scen.qdd, tau, frames=slice(first - 1, None))}
-        values.update({n: engine_values(e, links, scen.q, scen.qd, scen.qdd, tau) for n, e in engines.items()})
+        for n, e in list(engines.items()):
+            try:
+                values[n] = engine_values(e, links, scen.q, scen.qd, scen.qdd, tau)
+            except CBKitError as exc:  # one failed row; the engine is left out of the scenarios after this one
+                del engines[n]
+                yield engine_failure(robot, n, exc.one_line(), scen.name)
         yield from agreement_checks(robot, values, scen)
     if ref is None:
         return
@@ -393,9 +432,13 @@ def run_checks(
         as loaded by :func:`robot_engines`; Pinocchio also checks velocities,
         accelerations and joint wrenches.
     """
-    loaded = engines if isinstance(engines, dict) else robot_engines(robot, engines)
-    ref = pinocchio_reference(robot, loaded)
     results = []
+    if isinstance(engines, dict):
+        loaded = dict(engines)  # a copy: an engine failing drops out of it
+    else:
+        loaded = robot_engines(robot, engines)
+        results += [engine_failure(robot, n, why) for n, why in loaded.refused.items()]
+    ref = pinocchio_reference(robot, loaded)
     for scen in scenarios(robot, states, seed):
         results.extend(_checks(robot, ref, scen, loaded))
         if progress is not None:
