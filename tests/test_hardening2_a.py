@@ -13,7 +13,7 @@ import pytest
 import cbkit
 from cbkit.validation.suite import check_result, scaled_error, scenarios
 
-from conftest import cli
+from tests.helpers import cli
 
 ARM = """<robot name="arm">
   <link name="base"/>
@@ -554,7 +554,7 @@ def test_validate_where_drake_crashes_costs_its_row(tmp_path, drake_crashes):
     assert len(failed) == 1 and "drake failed: drake: " in failed[0] and "engine crashed: SIGABRT" in failed[0], failed
     probes = [line for line in r.stdout.splitlines() if line.startswith("FAILED: probe")]
     assert probes and all("drake refused it" in line and "engine crashed" in line for line in probes)
-    assert "[pinocchio]" in r.stdout and (tmp_path / "report" / "report.md").exists()
+    assert "Unimate 2000  pinocchio" in r.stdout and (tmp_path / "report" / "report.md").exists()  # its matrix row
 
 
 def test_an_engine_failing_mid_run_costs_its_row(tmp_path, monkeypatch):
