@@ -657,28 +657,44 @@ def _llt_solve(Lf, i, m, X, r):
 @nb.njit(cache=True)
 def _aba_range(start, stop, ints, L, g, mp, q, qd, tau, qdd, ok):
     """Forward dynamics of states start..stop-1 by the articulated-body algorithm (O(n)),
-    for trees of R, P, F joints on a fixed or free root (no S joint, no mimic: the caller
-    checks). Spatial vectors in base axes about a reference point p0 among the links:
-    motion (w, v at p0), force (moment about p0, f); the joint's columns S: R (z, (p - p0)
-    x z), P (0, z), a free root six (0, R e_k) then (R e_k, (p - p0) x R e_k) of its body.
-    Gravity enters as the base's acceleration (0, 0, 0, 0, 0, g). ok[s] is False where a
-    joint's articulated inertia D = S^T I^A S is not positive definite."""
+    for trees of R, P, S, F joints on a fixed or free root (no mimic: the caller checks).
+    Spatial vectors in base axes about a reference point p0 among the links: motion (w, v
+    at p0), force (moment about p0, f); the joint's columns S: R (z, (p - p0) x z), P (0,
+    z), a free root six (0, R e_k) then (R e_k, (p - p0) x R e_k) of its body. An S joint
+    is two stages (docs/analysis.md): phi moves link i with s_a = (y, (p - p0) x y) and
+    the tip body its children hang from with s_b = (0, y x d), d = J_{i+1} - J_i, both
+    from the yaw body, which theta turns with s_t = (z, (p - p0) x z). Gravity enters as
+    the base's acceleration (0, 0, 0, 0, 0, g). ok[s] is False where a joint's articulated
+    inertia D = S^T I^A S is not positive definite."""
     n = L.shape[0]
     jt, qoff, par, voff = ints[:n], ints[n:2 * n], ints[2 * n:3 * n], ints[3 * n:]
     W = _scratch(n)
     I6 = np.empty((n, 6, 6))  # articulated inertias
     pA = np.empty((n, 6))  # articulated bias forces
     V = np.empty((n, 6))  # spatial velocities
-    C = np.empty((n, 6))  # velocity-product accelerations
+    C = np.empty((n, 6))  # velocity-product accelerations (an S joint: of link i under phi)
     A = np.empty((n, 6))
+    AT = np.empty((n, 6))  # the acceleration of the body the children hang from (an S joint: its tip body)
     S = np.empty((n, 6, 6))  # joint columns (up to six)
     U = np.empty((n, 6, 6))
     D = np.empty((n, 6, 6))  # D = S^T U, then its Cholesky factor
     u = np.empty((n, 6))
+    # an S joint's own: its children's articulated inertia and bias at the tip body, the
+    # tip's column s_b, and the velocity products of the tip (phi) and of the yaw body (theta)
+    nS = 0
+    for i in range(n):
+        if jt[i] == S_:
+            nS = n
+    IT = np.zeros((nS, 6, 6))
+    pT = np.zeros((nS, 6))
+    Sb = np.zeros((nS, 6))
+    Cb = np.zeros((nS, 6))
+    Cy = np.zeros((nS, 6))
     Io = np.empty((1, 3, 3))
     y = np.empty(6)
     Y = np.empty((1, 6))  # a right-hand side for _llt_solve
     Z = np.empty((6, 6))
+    zero6 = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     for s in range(start, stop):
         _chain(jt, qoff, par, voff, L, q[s], qd[s], qd[s], W, True, True, False)  # (accelerations unused)
         p0 = (0.0, 0.0, 0.0)
@@ -703,6 +719,7 @@ def _aba_range(start, stop, ints, L, g, mp, q, qd, tau, qdd, ok):
             typ = jt[i]
             nv = _nvel(typ)
             o = par[i] + 1
+            k = voff[i]
             if typ == X_:
                 pb = (W[i, PB, 0] - p0[0], W[i, PB, 1] - p0[1], W[i, PB, 2] - p0[2])
                 for a in range(6):
@@ -710,25 +727,52 @@ def _aba_range(start, stop, ints, L, g, mp, q, qd, tau, qdd, ok):
                     col = (0.0, 0.0, 0.0, e[0], e[1], e[2]) if a < 3 else (e[0], e[1], e[2], *_cross(pb, e))
                     for r in range(6):
                         S[i, r, a] = col[r]
-            elif typ == R_ or typ == P_:
+            elif typ == R_ or typ == P_ or typ == S_:
                 z = _col(W, o, RF, 2)
                 pj = (W[o, PF, 0] - p0[0], W[o, PF, 1] - p0[1], W[o, PF, 2] - p0[2])
-                col = (z[0], z[1], z[2], *_cross(pj, z)) if typ == R_ else (0.0, 0.0, 0.0, z[0], z[1], z[2])
+                col = (z[0], z[1], z[2], *_cross(pj, z)) if typ != P_ else (0.0, 0.0, 0.0, z[0], z[1], z[2])
                 for r in range(6):
                     S[i, r, 0] = col[r]
-            # c = v_parent x_m (S qd): with the parent's velocity v - S qd
-            sq = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-            k = voff[i]
-            for a in range(nv):
-                x = qd[s, k + a]
-                sq = (sq[0] + S[i, 0, a] * x, sq[1] + S[i, 1, a] * x, sq[2] + S[i, 2, a] * x,
-                      sq[3] + S[i, 3, a] * x, sq[4] + S[i, 4, a] * x, sq[5] + S[i, 5, a] * x)
-            vp = (V[i, 0] - sq[0], V[i, 1] - sq[1], V[i, 2] - sq[2], V[i, 3] - sq[3], V[i, 4] - sq[4], V[i, 5] - sq[5])
-            cc = _crm(vp, sq) if typ != X_ else (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-            for r in range(6):
-                C[i, r] = cc[r]
+            if typ == S_:
+                yb = _get(W, i, YV)
+                ca = (yb[0], yb[1], yb[2], *_cross(pj, yb))  # s_a
+                dd = (W[i + 1, PF, 0] - W[o, PF, 0], W[i + 1, PF, 1] - W[o, PF, 1], W[i + 1, PF, 2] - W[o, PF, 2])
+                yd = _cross(yb, dd)
+                for r in range(6):
+                    S[i, r, 1] = ca[r]
+                Sb[i, 0], Sb[i, 1], Sb[i, 2], Sb[i, 3], Sb[i, 4], Sb[i, 5] = 0.0, 0.0, 0.0, yd[0], yd[1], yd[2]
+                tdot, pdot = qd[s, k], qd[s, k + 1]
+                # the yaw body's velocity v_y = v_i - s_a phi', the parent's v_y - s_t theta'
+                vy = (V[i, 0] - ca[0] * pdot, V[i, 1] - ca[1] * pdot, V[i, 2] - ca[2] * pdot,
+                      V[i, 3] - ca[3] * pdot, V[i, 4] - ca[4] * pdot, V[i, 5] - ca[5] * pdot)
+                st = (col[0] * tdot, col[1] * tdot, col[2] * tdot, col[3] * tdot, col[4] * tdot, col[5] * tdot)
+                vp = (vy[0] - st[0], vy[1] - st[1], vy[2] - st[2], vy[3] - st[3], vy[4] - st[4], vy[5] - st[5])
+                cy = _crm(vp, st)
+                cl = _crm(vy, (ca[0] * pdot, ca[1] * pdot, ca[2] * pdot, ca[3] * pdot, ca[4] * pdot, ca[5] * pdot))
+                # d/dt (y x d) = w_y x (y x d) + phi' y x (y x d): d turns with link i
+                wy = (vy[0], vy[1], vy[2])
+                tb = _axpy(pdot, _cross(yb, yd), _cross(wy, yd))
+                for r in range(6):
+                    Cy[i, r] = cy[r]
+                    C[i, r] = cl[r]
+                Cb[i, 0], Cb[i, 1], Cb[i, 2] = 0.0, 0.0, 0.0
+                Cb[i, 3], Cb[i, 4], Cb[i, 5] = tb[0] * pdot, tb[1] * pdot, tb[2] * pdot
+                for r in range(6):
+                    pT[i, r] = 0.0
+                    for c in range(6):
+                        IT[i, r, c] = 0.0
+            else:
+                # c = v_parent x_m (S qd): with the parent's velocity v - S qd
+                sq = zero6
+                for a in range(nv):
+                    x = qd[s, k + a]
+                    sq = (sq[0] + S[i, 0, a] * x, sq[1] + S[i, 1, a] * x, sq[2] + S[i, 2, a] * x,
+                          sq[3] + S[i, 3, a] * x, sq[4] + S[i, 4, a] * x, sq[5] + S[i, 5, a] * x)
+                vp = (V[i, 0] - sq[0], V[i, 1] - sq[1], V[i, 2] - sq[2], V[i, 3] - sq[3], V[i, 4] - sq[4], V[i, 5] - sq[5])
+                cc = _crm(vp, sq) if typ != X_ else zero6
+                for r in range(6):
+                    C[i, r] = cc[r]
             # bias force v x_f (I v)
-            Iv = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
             for r in range(6):
                 acc = 0.0
                 for c in range(6):
@@ -741,69 +785,144 @@ def _aba_range(start, stop, ints, L, g, mp, q, qd, tau, qdd, ok):
             typ = jt[i]
             nv = _nvel(typ)
             k = voff[i]
-            for r in range(6):
-                for a in range(nv):
+            if typ == S_:
+                # phi: link i (I6[i], pA[i]) by s_a and the tip body (IT, pT) by s_b, both
+                # from the yaw body; U = I_i s_a + I_T s_b, D = s_a.I_i s_a + s_b.I_T s_b
+                dphi = 0.0
+                uphi = tau[s, k + 1]
+                for r in range(6):
+                    ua, ub, ba, bb = 0.0, 0.0, pA[i, r], pT[i, r]
+                    for c in range(6):
+                        ua += I6[i, r, c] * S[i, c, 1]
+                        ub += IT[i, r, c] * Sb[i, c]
+                        ba += I6[i, r, c] * C[i, c]
+                        bb += IT[i, r, c] * Cb[i, c]
+                    U[i, r, 1] = ua + ub
+                    dphi += S[i, r, 1] * ua + Sb[i, r] * ub
+                    uphi -= S[i, r, 1] * ba + Sb[i, r] * bb
+                    y[r] = ba + bb
+                if not dphi > 0.0:
+                    ok[s] = False
+                    dphi = 1.0
+                D[i, 1, 1], u[i, 1] = dphi, uphi
+                # the yaw body's articulated inertia and bias, then theta as a revolute joint
+                for r in range(6):
+                    for c in range(6):
+                        I6[i, r, c] += IT[i, r, c] - U[i, r, 1] * U[i, c, 1] / dphi
+                    pA[i, r] = y[r] + U[i, r, 1] * uphi / dphi
+                dth = 0.0
+                uth = tau[s, k]
+                for r in range(6):
                     acc = 0.0
                     for c in range(6):
-                        acc += I6[i, r, c] * S[i, c, a]
-                    U[i, r, a] = acc
-            for a in range(nv):
-                for b in range(nv):
-                    acc = 0.0
-                    for r in range(6):
-                        acc += S[i, r, a] * U[i, r, b]
-                    D[i, a, b] = acc
-                acc = tau[s, k + a]
-                for r in range(6):
-                    acc -= S[i, r, a] * pA[i, r]
-                u[i, a] = acc
-            # Cholesky of D in place (lower), nv <= 6
-            for a in range(nv):
-                d = D[i, a, a]
-                for b in range(a):
-                    d -= D[i, a, b] * D[i, a, b]
-                if not d > 0.0:
+                        acc += I6[i, r, c] * S[i, c, 0]
+                    U[i, r, 0] = acc
+                    dth += S[i, r, 0] * acc
+                    uth -= S[i, r, 0] * pA[i, r]
+                if not dth > 0.0:
                     ok[s] = False
-                    d = 1.0
-                D[i, a, a] = np.sqrt(d)
-                for r in range(a + 1, nv):
-                    t = D[i, r, a]
-                    for b in range(a):
-                        t -= D[i, r, b] * D[i, a, b]
-                    D[i, r, a] = t / D[i, a, a]
-            p = par[i]
-            if p < 0:
-                continue
-            # Ia = I - U D^-1 U^T; pa = pA + Ia c + U D^-1 u, into the parent
-            for r in range(6):  # Z = U D^-1, row by row
-                for a in range(nv):
-                    Z[r, a] = U[i, r, a]
-                _llt_solve(D, i, nv, Z, r)
-            for a in range(nv):  # y = D^-1 u
-                Y[0, a] = u[i, a]
-            _llt_solve(D, i, nv, Y, 0)
-            for r in range(6):
-                for c in range(6):
-                    acc = I6[i, r, c]
+                    dth = 1.0
+                D[i, 0, 0], u[i, 0] = dth, uth
+                p = par[i]
+                if p < 0:
+                    continue
+                for r in range(6):
+                    for c in range(6):
+                        I6[i, r, c] -= U[i, r, 0] * U[i, c, 0] / dth
+                for r in range(6):
+                    acc = pA[i, r] + U[i, r, 0] * uth / dth
+                    for c in range(6):
+                        acc += I6[i, r, c] * Cy[i, c]
+                    y[r] = acc
+            else:
+                for r in range(6):
                     for a in range(nv):
-                        acc -= U[i, r, a] * Z[c, a]
-                    I6[i, r, c] = acc  # now Ia
-            for r in range(6):
-                acc = pA[i, r]
-                for c in range(6):
-                    acc += I6[i, r, c] * C[i, c]
+                        acc = 0.0
+                        for c in range(6):
+                            acc += I6[i, r, c] * S[i, c, a]
+                        U[i, r, a] = acc
                 for a in range(nv):
-                    acc += U[i, r, a] * Y[0, a]
-                pA[p, r] += acc
-                for c in range(6):
-                    I6[p, r, c] += I6[i, r, c]
+                    for b in range(nv):
+                        acc = 0.0
+                        for r in range(6):
+                            acc += S[i, r, a] * U[i, r, b]
+                        D[i, a, b] = acc
+                    acc = tau[s, k + a]
+                    for r in range(6):
+                        acc -= S[i, r, a] * pA[i, r]
+                    u[i, a] = acc
+                # Cholesky of D in place (lower), nv <= 6
+                for a in range(nv):
+                    d = D[i, a, a]
+                    for b in range(a):
+                        d -= D[i, a, b] * D[i, a, b]
+                    if not d > 0.0:
+                        ok[s] = False
+                        d = 1.0
+                    D[i, a, a] = np.sqrt(d)
+                    for r in range(a + 1, nv):
+                        t = D[i, r, a]
+                        for b in range(a):
+                            t -= D[i, r, b] * D[i, a, b]
+                        D[i, r, a] = t / D[i, a, a]
+                p = par[i]
+                if p < 0:
+                    continue
+                # Ia = I - U D^-1 U^T; pa = pA + Ia c + U D^-1 u, into the parent
+                for r in range(6):  # Z = U D^-1, row by row
+                    for a in range(nv):
+                        Z[r, a] = U[i, r, a]
+                    _llt_solve(D, i, nv, Z, r)
+                for a in range(nv):  # D^-1 u
+                    Y[0, a] = u[i, a]
+                _llt_solve(D, i, nv, Y, 0)
+                for r in range(6):
+                    for c in range(6):
+                        acc = I6[i, r, c]
+                        for a in range(nv):
+                            acc -= U[i, r, a] * Z[c, a]
+                        I6[i, r, c] = acc  # now Ia
+                for r in range(6):
+                    acc = pA[i, r]
+                    for c in range(6):
+                        acc += I6[i, r, c] * C[i, c]
+                    for a in range(nv):
+                        acc += U[i, r, a] * Y[0, a]
+                    y[r] = acc
+            if jt[p] == S_:  # into the parent's tip body
+                for r in range(6):
+                    pT[p, r] += y[r]
+                    for c in range(6):
+                        IT[p, r, c] += I6[i, r, c]
+            else:
+                for r in range(6):
+                    pA[p, r] += y[r]
+                    for c in range(6):
+                        I6[p, r, c] += I6[i, r, c]
         for i in range(n):  # accelerations, from the root
             typ = jt[i]
             nv = _nvel(typ)
             k = voff[i]
             p = par[i]
+            if typ == S_:
+                for r in range(6):
+                    y[r] = (AT[p, r] if p >= 0 else (g if r == 5 else 0.0)) + Cy[i, r]
+                t = u[i, 0]
+                for r in range(6):
+                    t -= U[i, r, 0] * y[r]
+                tdd = t / D[i, 0, 0]
+                t = u[i, 1]
+                for r in range(6):
+                    y[r] += S[i, r, 0] * tdd  # the yaw body's acceleration
+                    t -= U[i, r, 1] * y[r]
+                pdd = t / D[i, 1, 1]
+                qdd[s, k], qdd[s, k + 1] = tdd, pdd
+                for r in range(6):
+                    A[i, r] = y[r] + C[i, r] + S[i, r, 1] * pdd
+                    AT[i, r] = y[r] + Cb[i, r] + Sb[i, r] * pdd
+                continue
             for r in range(6):
-                A[i, r] = (A[p, r] if p >= 0 else (g if r == 5 else 0.0)) + C[i, r]
+                A[i, r] = (AT[p, r] if p >= 0 else (g if r == 5 else 0.0)) + C[i, r]
             for a in range(nv):
                 t = u[i, a]
                 for r in range(6):
@@ -814,6 +933,8 @@ def _aba_range(start, stop, ints, L, g, mp, q, qd, tau, qdd, ok):
                 qdd[s, k + a] = Y[0, a]
                 for r in range(6):
                     A[i, r] += S[i, r, a] * Y[0, a]
+            for r in range(6):
+                AT[i, r] = A[i, r]
 
 
 @nb.njit(cache=True, parallel=True)

@@ -20,7 +20,7 @@ from .chain import chain_arrays
 from .dynamics import rnea
 from .errors import InputError
 from .kinematics import forward_kinematics
-from .model import JointType, Robot
+from .model import Robot
 from .state import flat_states, gravity_payload, joint_state, tree_state, unit_batch
 
 __all__ = ["mass_matrix", "bias_forces", "gravity_torques", "forward_dynamics", "kinetic_energy", "potential_energy"]
@@ -126,10 +126,10 @@ def forward_dynamics(robot: Robot, q, qd, tau, *, gravity: float | None = None, 
                      backend: str = "auto", algorithm: str = "auto") -> np.ndarray:
     """Joint accelerations under applied generalized forces: ``qdd = M^-1 (tau - b)``.
 
-    Compiled, on trees of R, P and fixed joints on a fixed or free root (``algorithm=
+    Compiled, on trees of R, P, S and fixed joints on a fixed or free root (``algorithm=
     "auto"`` or ``"aba"``): the articulated-body algorithm, O(n) a state
-    (``cbkit._kernels._aba_range``; derivation in ``docs/analysis.md``). With an S joint
-    or a mimic joint, or ``algorithm="crba"``: as follows.
+    (``cbkit._kernels._aba_range``; derivation, the C-B S joint's included, in
+    ``docs/analysis.md``). With a mimic joint, or ``algorithm="crba"``: as follows.
 
     Compiled: one pass along the chain per state gives the bias forces b (the exact
     recursion at ``qdd = 0``) and the mass matrix (CRBA, see :func:`mass_matrix`), then
@@ -168,10 +168,10 @@ def forward_dynamics(robot: Robot, q, qd, tau, *, gravity: float | None = None, 
     if algorithm not in ("auto", "aba", "crba"):
         raise InputError(f"unknown algorithm {algorithm!r}; choose one of auto, aba, crba")
     kernels = compiled_kernels(backend)
-    aba_fits = not robot.coupled and not any(j.type is JointType.S for j in robot.joints)
+    aba_fits = not robot.coupled
     if algorithm == "aba" and (kernels is None or not aba_fits):
-        raise InputError(f"{robot.name}: the articulated-body algorithm runs compiled, on trees of R, P and fixed "
-                         "joints on a fixed or free root (no S joint, no mimic joint); use algorithm='crba'")
+        raise InputError(f"{robot.name}: the articulated-body algorithm runs compiled, on trees of R, P, S and fixed "
+                         "joints on a fixed or free root (no mimic joint); use algorithm='crba'")
     if kernels is not None and aba_fits and algorithm != "crba":
         batch, flat = flat_states(q, qd, tau)
         qdd, ok = kernels.articulated_body(chain_arrays(robot), g, mp, *flat)

@@ -1,7 +1,9 @@
-"""The articulated-body algorithm (O(n) forward dynamics) against the composite-rigid-body
-mass matrix and a Cholesky solve (a second algorithm), and against Pinocchio's ``aba`` on
-files cbkit did not write (the floating robots of tests/test_whole_robots.py and the
-random trees of tests/test_trees.py run the default path, which is this one)."""
+"""The articulated-body algorithm (O(n) forward dynamics, the C-B S joint included) against
+the composite-rigid-body mass matrix and a Cholesky solve (a second algorithm), and against
+Pinocchio on files cbkit did not write (the floating robots of tests/test_whole_robots.py and
+the random trees of tests/test_trees.py run the default path, which is this one) and on
+cbkit's exported URDF of robots with S joints (Pinocchio reads the S mechanism with its mimic
+joint as its own joint; the adapter couples it back: ``solve(G^T M G, G^T (tau - b))``)."""
 
 from __future__ import annotations
 
@@ -14,41 +16,103 @@ from cbkit.randomize import random_states
 from conftest import BUNDLED
 
 
-def _bound(robot, q, qd, tau) -> float:
+def _bound(robot, q) -> float:
     """What the comparison of two exact solvers may differ by: cond(M) x 1e-14, at least
     1e-12 (relative to the largest acceleration)."""
     return max(1e-12, 1e-14 * float(np.linalg.cond(cbkit.mass_matrix(robot, q)).max()))
 
 
-def _agree(robot, n=200, seed=0):
+def _states(robot, n, seed):
     q, qd, _ = random_states(robot, n, seed)
-    tau = np.random.default_rng(seed + 1).uniform(-5, 5, qd.shape)
+    return q, qd, np.random.default_rng(seed + 1).uniform(-5, 5, qd.shape)
+
+
+def _relative(a, b):
+    return np.abs(a - b).max(axis=-1) / np.maximum(1.0, np.abs(b).max(axis=-1))
+
+
+def _agree(robot, n=200, seed=0):
+    q, qd, tau = _states(robot, n, seed)
     a = cbkit.forward_dynamics(robot, q, qd, tau, algorithm="aba")
     b = cbkit.forward_dynamics(robot, q, qd, tau, algorithm="crba")
-    err = np.abs(a - b).max(axis=-1) / np.maximum(1.0, np.abs(b).max(axis=-1))
-    assert err.max() <= _bound(robot, q, qd, tau), (robot.name, err.max())
+    err = _relative(a, b)
+    assert err.max() <= _bound(robot, q), (robot.name, err.max())
     # and it is forward dynamics: inverse dynamics of the result gives tau back
     np.testing.assert_allclose(cbkit.rnea(robot, q, qd, a), tau, atol=1e-9 * max(1.0, robot.total_mass))
+    return err.max()
 
 
-@pytest.mark.parametrize("name", [n for n in BUNDLED if n != "unimate_2000"])
+@pytest.mark.parametrize("name", BUNDLED)
 def test_aba_equals_crba_on_the_thesis_robots(name):
     _agree(cbkit.load_robot(name))
 
 
 @pytest.mark.parametrize("seed", range(50))
-def test_aba_equals_crba_on_random_chains(seed):
-    _agree(cbkit.random_robot(seed, n=2 + seed % 9, types="RPF"), n=200, seed=seed)
+def test_aba_equals_crba_on_random_chains_with_s_joints(seed):
+    _agree(cbkit.random_robot(seed, n=2 + seed % 9, types="RPSF"), n=200, seed=seed)
 
 
-def test_aba_is_refused_where_it_does_not_apply_and_auto_falls_back():
-    """The Unimate's S joint (phi turns link i alone and only translates the links after it,
-    which no joint of a rigid-body tree does): algorithm='aba' is refused with the reason,
-    'auto' takes the CRBA."""
+def test_the_random_chains_hold_s_joints_and_s_joints_with_children():
+    """The 50 chains above exercise the S joint's two stages with a subtree on its tip and
+    without one (an S joint last), R, P and F alike."""
+    robots = [cbkit.random_robot(seed, n=2 + seed % 9, types="RPSF") for seed in range(50)]
+    kinds = [j.type.name for r in robots for j in r.joints]
+    assert {"R", "P", "S", "F"} <= set(kinds)
+    s_inner = sum(1 for r in robots for i, j in enumerate(r.joints) if j.type.name == "S" and i < r.n - 1)
+    s_last = sum(1 for r in robots if r.joints[-1].type.name == "S")
+    assert s_inner >= 10 and s_last >= 3, (s_inner, s_last)
+
+
+def test_aba_with_an_s_joint_on_a_tree_and_a_payload():
+    """Two branches hang from an S joint's tip (its tip body carries both subtrees), the
+    payload on the last link."""
+    J, L = cbkit.Joint, cbkit.Link
+    T = cbkit.JointType
+    joints = (J(T.R, h=0.3, r=0.1, alpha=0.35), J(T.S, a=0.4, alpha=-0.5, beta=0.25, phi_limits=(-2.0, 2.0)), J(T.R, h=0.1, r=0.25, parent=1),
+              J(T.P, theta=0.7, r=0.05, parent=1), J(T.S, a=0.2, beta=0.2, parent=3, phi_limits=(-2.0, 2.0)))
+    links = tuple(L(mass=1.0 + 0.3 * i, inertia=(0.02, 0.03, 0.01 + 0.005 * i, 0.001, -0.002, 0.0005), name=f"b{i}")
+                  for i in range(5))
+    robot = cbkit.Robot("s-tree", joints, links, payload=0.7)
+    assert robot.children[1] == (2, 3)
+    _agree(robot, n=200, seed=4)
+
+
+def _pinocchio(robot):
+    from cbkit.validation.suite import robot_engines
+
+    return robot_engines(robot, ["pinocchio"])["pinocchio"]
+
+
+@pytest.mark.parametrize("seed", range(0, 50, 5))
+def test_aba_with_s_joints_equals_pinocchio(seed):
+    robot = cbkit.random_robot(seed, n=2 + seed % 9, types="RPSF")
+    q, qd, tau = _states(robot, 200, seed)
+    engine = _pinocchio(robot)
+    ref = engine.forward_dynamics(q, qd, tau)
+    err = _relative(cbkit.forward_dynamics(robot, q, qd, tau, algorithm="aba"), ref)
+    assert err.max() <= max(1e-9, 1e-13 * float(np.linalg.cond(engine.mass_matrix(q)).max())), err.max()
+
+
+def test_aba_on_the_unimate_equals_pinocchio():
     robot = cbkit.load_robot("unimate_2000")
+    q, qd, tau = _states(robot, 200, 3)
+    err = _relative(cbkit.forward_dynamics(robot, q, qd, tau, algorithm="aba"), _pinocchio(robot).forward_dynamics(q, qd, tau))
+    assert err.max() <= 1e-9, err.max()
+
+
+def test_aba_is_refused_with_a_mimic_joint_and_auto_falls_back():
+    """A mimic joint couples two joints' variables by a constraint the tree's recursion does
+    not see: algorithm='aba' is refused with the reason, 'auto' takes the CRBA of the
+    coupled M."""
+    J, L = cbkit.Joint, cbkit.Link
+    joints = (J(cbkit.JointType.R, h=0.3, r=0.2), J(cbkit.JointType.R, r=0.3), J(cbkit.JointType.R, r=0.2,
+                                                                                 mimic=cbkit.Mimic(1, -0.5, 0.1)))
+    links = tuple(L(mass=1.0, inertia=(0.01, 0.02, 0.03, 0, 0, 0), name=f"b{i}") for i in range(3))
+    robot = cbkit.Robot("mimic", joints, links)
+    assert robot.coupled
     q, qd, _ = random_states(robot, 5, 2)
     tau = np.ones_like(qd)
-    with pytest.raises(cbkit.InputError, match="no S joint"):
+    with pytest.raises(cbkit.InputError, match="no mimic joint"):
         cbkit.forward_dynamics(robot, q, qd, tau, algorithm="aba")
     np.testing.assert_array_equal(cbkit.forward_dynamics(robot, q, qd, tau),
                                   cbkit.forward_dynamics(robot, q, qd, tau, algorithm="crba"))
