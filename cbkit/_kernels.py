@@ -302,20 +302,23 @@ def _homogeneous(out, s, i, W, i_w, rot, origin):
 
 @nb.njit(cache=True)
 def _fk_range(start, stop, ints, L, q, qd, qdd, H, X, Wf, Hb, Bw, C):
-    """States start..stop-1: frames into H (4x4) and X (origin velocity, acceleration);
-    when Hb has states, in the same pass the frames' angular velocity and acceleration
+    """States start..stop-1: frames into H (4x4) and, when X has states, X (origin
+    velocity, acceleration; without, qd and qdd are not read); when Hb has states, in the same pass the frames' angular velocity and acceleration
     into Wf, the body frames into Hb (4x4), the bodies' w, al into Bw and the centres of
     mass' p, v, a into C."""
     n = L.shape[0]
     jt, qoff, par, voff = ints[:n], ints[n:2 * n], ints[2 * n:3 * n], ints[3 * n:]
     keep = Hb.shape[0] > 0
+    rates = X.shape[0] > 0
     W = _scratch(n)
     for s in range(start, stop):
-        _chain(jt, qoff, par, voff, L, q[s], qd[s], qdd[s], W, keep)
+        _chain(jt, qoff, par, voff, L, q[s], qd[s] if rates else q[s], qdd[s] if rates else q[s], W, keep, rates)
         for i in range(n + 1):
             _homogeneous(H, s, i, W, i, RF, PF)
-            for r in range(3):
-                X[s, i, 0, r], X[s, i, 1, r] = W[i, VF, r], W[i, AF, r]
+        if rates:
+            for i in range(n + 1):
+                for r in range(3):
+                    X[s, i, 0, r], X[s, i, 1, r] = W[i, VF, r], W[i, AF, r]
         if keep:
             for i in range(n + 1):
                 for r in range(3):
@@ -944,18 +947,6 @@ def _aba_parallel(chunks, ints, L, g, mp, q, qd, tau, qdd, ok):
         _aba_range(c * N // chunks, (c + 1) * N // chunks, ints, L, g, mp, q, qd, tau, qdd, ok)
 
 
-def articulated_body(chain, gravity: float, payload: float, q, qd, tau):
-    """Forward dynamics by the articulated-body algorithm, O(n) a state (:func:`_aba_range`):
-    joint accelerations (N, nv) and a flag (N,), False where an articulated inertia is not
-    positive definite. Trees of R, P, F joints on a fixed or free root; q (N, nq), qd and
-    tau (N, nv), C-contiguous."""
-    N = q.shape[0]
-    qdd = np.empty((N, chain.nv))
-    ok = np.empty(N, dtype=np.bool_)
-    _run(_aba_range, _aba_parallel, N, chain.ints, chain.links, float(gravity), float(payload), q, qd, tau, qdd, ok)
-    return qdd, ok
-
-
 @nb.njit(cache=True)
 def _ee_range(start, stop, ints, L, q, out):
     n = L.shape[0]
@@ -976,69 +967,139 @@ def _ee_parallel(chunks, ints, L, q, out):
 
 _NO_ROWS = np.empty((0, 0))
 _NO_3D = np.empty((0, 0, 3))
+_NO_4D = np.empty((0, 0, 2, 3))
+
+#: environment variable: the number of threads the batched kernels use (default: numba's)
+THREADS_VARIABLE = "CBKIT_THREADS"
 
 
-def _run(serial, parallel, N, *args):
-    """A kernel over N states: two threads from PARALLEL_MIN states on, else one."""
-    if N >= PARALLEL_MIN:
-        parallel(nb.get_num_threads(), *args)
+def thread_count(threads=None) -> int:
+    """The threads a batched call runs on: ``threads`` when given, else the environment
+    variable ``CBKIT_THREADS`` when set, else numba's current count (all cores unless
+    ``NUMBA_NUM_THREADS`` or ``numba.set_num_threads`` said otherwise); checked to be a
+    whole number from 1 to ``numba.config.NUMBA_NUM_THREADS``."""
+    import os
+
+    from .errors import InputError
+
+    source = "threads"
+    if threads is None:
+        env = os.environ.get(THREADS_VARIABLE, "").strip()
+        if not env:
+            return nb.get_num_threads()
+        source, threads = f"the environment variable {THREADS_VARIABLE}", env
+        try:
+            threads = int(env)
+        except ValueError:
+            pass
+    top = nb.config.NUMBA_NUM_THREADS
+    if isinstance(threads, bool) or not isinstance(threads, (int, np.integer)) or not 1 <= threads <= top:
+        raise InputError(f"{source} must be a whole number from 1 to {top} (numba's NUMBA_NUM_THREADS on this "
+                         f"machine), got {threads!r}")
+    return int(threads)
+
+
+def _run(serial, parallel, N, *args, threads=None):
+    """A kernel over N states on ``thread_count(threads)`` threads: the batch in as many
+    chunks as threads, each chunk a serial loop with its own scratch, so memory besides
+    the results does not grow with N. One thread, or fewer than PARALLEL_MIN states (six
+    joints; fewer for longer chains), runs the serial loop in the calling thread. The
+    thread count numba had is restored after the call."""
+    t = thread_count(threads)
+    n = args[1].shape[0]  # the links
+    if t > 1 and N >= max(2 * t, PARALLEL_MIN * 6 // max(6, n)):
+        before = nb.get_num_threads()
+        if t != before:
+            nb.set_num_threads(t)
+        try:
+            parallel(t, *args)
+        finally:
+            if t != before:
+                nb.set_num_threads(before)
     else:
         serial(0, N, *args)
 
 
-def fk_frames(chain, q, qd, qdd, links: bool):
+def _or_new(out, k, shape, dtype=np.float64):
+    """out[k] when the caller gave result arrays (checked by the caller), else a new one."""
+    return np.empty(shape, dtype=dtype) if out is None or out[k] is None else out[k]
+
+
+def fk_frames(chain, q, qd, qdd, links: bool, rates: bool = True, out=None, threads=None):
     """Frames of N states: H (N, n+1, 4, 4) and X (N, n+1, 2, 3), each frame origin's
-    velocity and acceleration; with ``links``, computed in the same pass, also Wf (N,
-    n+1, 2, 3), each frame's angular velocity and acceleration, Hb (N, n, 4, 4), the body
-    frames, Bw (N, n, 2, 3), the bodies' angular velocity and acceleration, and C (N, n,
-    3, 3), the centres of mass' position, velocity and acceleration; base frame.
+    velocity and acceleration (without ``rates``: X empty, qd and qdd unread); with
+    ``links``, computed in the same pass, also Wf (N, n+1, 2, 3), each frame's angular
+    velocity and acceleration, Hb (N, n, 4, 4), the body frames, Bw (N, n, 2, 3), the
+    bodies' angular velocity and acceleration, and C (N, n, 3, 3), the centres of mass'
+    position, velocity and acceleration; base frame. ``links`` needs ``rates``.
 
     chain : cbkit.chain.Chain
     q, qd, qdd : ndarray, shape (N, dof), validated and C-contiguous.
+    out : sequence of ndarray or None, optional
+        The six arrays (H, X, Wf, Hb, Bw, C; None for one to allocate), C-contiguous
+        float64 of the shapes above, checked by the caller.
     """
     n, N = chain.n, q.shape[0]
-    H = np.empty((N, n + 1, 4, 4))
-    X = np.empty((N, n + 1, 2, 3))
+    H = _or_new(out, 0, (N, n + 1, 4, 4))
+    X = _or_new(out, 1, (N, n + 1, 2, 3)) if rates else _NO_4D
     M = N if links else 0
-    Wf, Hb, Bw, C = np.empty((M, n + 1, 2, 3)), np.empty((M, n, 4, 4)), np.empty((M, n, 2, 3)), np.empty((M, n, 3, 3))
-    _run(_fk_range, _fk_parallel, N, chain.ints, chain.links, q, qd, qdd, H, X, Wf, Hb, Bw, C)
+    Wf, Hb, Bw, C = (_or_new(out, 2, (M, n + 1, 2, 3)), _or_new(out, 3, (M, n, 4, 4)), _or_new(out, 4, (M, n, 2, 3)),
+                     _or_new(out, 5, (M, n, 3, 3)))
+    _run(_fk_range, _fk_parallel, N, chain.ints, chain.links, q, qd, qdd, H, X, Wf, Hb, Bw, C, threads=threads)
     return (H, X, Wf, Hb, Bw, C) if links else (H, X)
 
 
-def rnea(chain, gravity: float, payload: float, q, qd, qdd, wrenches: bool = True):
+def rnea(chain, gravity: float, payload: float, q, qd, qdd, wrenches: bool = True, out=None, threads=None):
     """Exact recursive Newton-Euler of N states: tau (N, dof) and, with ``wrenches``,
-    F and M (N, n, 3), base frame (else two empty arrays)."""
+    F and M (N, n, 3), base frame (else two empty arrays); into ``out`` (tau, F, M, each
+    None to allocate) when given."""
     N = q.shape[0]
-    tau = np.empty((N, chain.nv))
-    F = np.empty((N, chain.n, 3)) if wrenches else _NO_3D
-    M = np.empty((N, chain.n, 3)) if wrenches else _NO_3D
+    tau = _or_new(out, 0, (N, chain.nv))
+    F = _or_new(out, 1, (N, chain.n, 3)) if wrenches else _NO_3D
+    M = _or_new(out, 2, (N, chain.n, 3)) if wrenches else _NO_3D
     _run(_rnea_range, _rnea_parallel, N, chain.ints, chain.links, float(gravity), float(payload), q, qd, qdd, tau,
-         F, M)
+         F, M, threads=threads)
     return tau, F, M
 
 
-def mass_matrix(chain, payload: float, q):
-    """Mass matrices (N, dof, dof) of N configurations (q (N, dof), C-contiguous)."""
+def mass_matrix(chain, payload: float, q, out=None, threads=None):
+    """Mass matrices (N, dof, dof) of N configurations (q (N, dof), C-contiguous), into
+    ``out`` when given."""
     N, dof = q.shape[0], chain.nv
-    out = np.empty((N, dof, dof))
+    if out is None:
+        out = np.empty((N, dof, dof))
     _run(_dynamics_range, _dynamics_parallel, N, chain.ints, chain.links, 0.0, float(payload), q, q, q, out,
-         _NO_ROWS, np.empty(0, dtype=np.bool_))
+         _NO_ROWS, np.empty(0, dtype=np.bool_), threads=threads)
     return out
 
 
-def forward_dynamics(chain, gravity: float, payload: float, q, qd, tau):
-    """Joint accelerations (N, dof) of N states and a flag (N,) per state, False where
-    the mass matrix is not positive definite (q, qd, tau (N, dof), C-contiguous)."""
+def forward_dynamics(chain, gravity: float, payload: float, q, qd, tau, out=None, threads=None):
+    """Joint accelerations (N, dof) of N states (into ``out`` when given) by the CRBA and
+    Cholesky, and a flag (N,) per state, False where the mass matrix is not positive
+    definite (q, qd, tau (N, dof), C-contiguous)."""
     N, dof = q.shape[0], chain.nv
-    qdd = np.empty((N, dof))
+    qdd = np.empty((N, dof)) if out is None else out
     ok = np.empty(N, dtype=np.bool_)
     _run(_dynamics_range, _dynamics_parallel, N, chain.ints, chain.links, float(gravity), float(payload), q, qd, tau,
-         _NO_3D, qdd, ok)
+         _NO_3D, qdd, ok, threads=threads)
     return qdd, ok
 
 
-def end_effector_positions(chain, q):
+def articulated_body(chain, gravity: float, payload: float, q, qd, tau, out=None, threads=None):
+    """Forward dynamics by the articulated-body algorithm, O(n) a state (:func:`_aba_range`):
+    joint accelerations (N, nv) (into ``out`` when given) and a flag (N,), False where an
+    articulated inertia is not positive definite. Trees of R, P, S, F joints on a fixed or
+    free root; q (N, nq), qd and tau (N, nv), C-contiguous."""
+    N = q.shape[0]
+    qdd = np.empty((N, chain.nv)) if out is None else out
+    ok = np.empty(N, dtype=np.bool_)
+    _run(_aba_range, _aba_parallel, N, chain.ints, chain.links, float(gravity), float(payload), q, qd, tau, qdd, ok,
+         threads=threads)
+    return qdd, ok
+
+
+def end_effector_positions(chain, q, threads=None):
     """End-effector point (N, 3) of N configurations (q of shape (N, dof), C-contiguous)."""
     out = np.empty((q.shape[0], 3))
-    _run(_ee_range, _ee_parallel, q.shape[0], chain.ints, chain.links, q, out)
+    _run(_ee_range, _ee_parallel, q.shape[0], chain.ints, chain.links, q, out, threads=threads)
     return out

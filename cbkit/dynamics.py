@@ -35,7 +35,7 @@ from .kinematics import Kinematics, forward_kinematics
 from .model import JointType, Robot
 from .notation import skew
 from .result import Result, field
-from .state import flat_states, gravity_payload, joint_state, split_by_joint, tree_state
+from .state import flat_states, gravity_payload, joint_state, out_array, split_by_joint, tree_state
 
 __all__ = ["Dynamics", "LinkLoads", "inverse_dynamics", "rnea", "assemble_matrix_system", "link_loads", "generalized_forces"]
 
@@ -385,6 +385,8 @@ def inverse_dynamics(
     payload: float | None = None,
     backend: str = "auto",
     external=None,
+    threads: int | None = None,
+    out=None,
 ) -> Dynamics:
     """Joint forces and moments and generalized forces for given motion.
 
@@ -416,6 +418,15 @@ def inverse_dynamics(
         the frame. They enter each link's balance (its loads less the external wrench),
         so tau and the joint wrenches are those that, with them, produce the motion.
         Computed in numpy.
+    threads : int, optional
+        Threads of the compiled batch (1 to numba's ``NUMBA_NUM_THREADS``); None: the
+        environment variable ``CBKIT_THREADS`` when set, else all. The results do not
+        depend on it.
+    out : Dynamics or (tau, forces, moments), optional
+        The caller's arrays to write the result into (a previous result, or float64
+        C-contiguous arrays of shapes (..., dof), (..., n, 3), (..., n, 3)); the returned
+        Dynamics holds them. A loop over batches of one shape then writes into the same
+        memory each call. Checked: a wrong shape or dtype is an ``InputError`` naming it.
 
     Returns
     -------
@@ -428,12 +439,13 @@ def inverse_dynamics(
     call that checks the values are finite and writes the result, nothing else
     allocated (``benchmarks/bench.py`` measures it against ``pinocchio.rnea``).
     """
+    outs = _dynamics_out(out)
     if robot.coupled:  # the tree's coordinates, then tau projected: tau = G^T tau_x
         d = inverse_dynamics(*tree_state(robot, q, qd, qdd), method=method, formulation=formulation, gravity=gravity,
-                             payload=payload, backend=backend, external=external)
-        return Dynamics(tau=d.tau @ robot.velocity_coupling, forces=d.forces, moments=d.moments)
+                             payload=payload, backend=backend, external=external, threads=threads)
+        return _into(outs, (d.tau @ robot.velocity_coupling, d.forces, d.moments), (q, qd, qdd))
     if method == "recursive" and formulation == "exact" and not external:
-        return _recursive_exact(robot, q, qd, qdd, gravity, payload, backend, True)
+        return _recursive_exact(robot, q, qd, qdd, gravity, payload, backend, True, threads, outs)
     _check_choice("method", method, _METHODS)
     _check_choice("formulation", formulation, _FORMULATIONS)
     q, qd, qdd = joint_state(robot, q, qd, qdd)
@@ -445,7 +457,29 @@ def inverse_dynamics(
         forces, moments = _recursive(loads, robot.parents)
     else:
         forces, moments = _matrix_method(loads, robot.parents)
-    return Dynamics(tau=generalized_forces(robot, k, forces, moments), forces=forces, moments=moments)
+    return _into(outs, (generalized_forces(robot, k, forces, moments), forces, moments), (q, qd, qdd))
+
+
+def _dynamics_out(out):
+    """An ``out=`` of :func:`inverse_dynamics` as three arrays (or None)."""
+    if out is None:
+        return None
+    if isinstance(out, Dynamics):
+        return out.tau, out.forces, out.moments
+    if isinstance(out, (tuple, list)) and len(out) == 3:
+        return tuple(out)
+    raise InputError(f"out must be a Dynamics or a (tau, forces, moments) tuple of arrays, got {type(out).__name__}")
+
+
+def _into(outs, values, inputs) -> Dynamics:
+    """A Dynamics of ``values`` (tau, forces, moments), copied into the caller's arrays when
+    ``outs`` holds them (the paths that do not write in place)."""
+    if outs is None:
+        return Dynamics(*values)
+    names = ("out tau", "out forces", "out moments")
+    for name, o, v in zip(names, outs, values):
+        np.copyto(out_array(name, o, v.shape, inputs), v)
+    return Dynamics(*outs)
 
 
 def _at_origin(robot: Robot, q: np.ndarray) -> np.ndarray:
@@ -489,7 +523,7 @@ def _with_external(robot: Robot, k: Kinematics, loads: LinkLoads, external) -> L
 
 
 def rnea(robot: Robot, q, qd, qdd, *, gravity: float | None = None, payload: float | None = None,
-         backend: str = "auto", external=None) -> np.ndarray:
+         backend: str = "auto", external=None, threads: int | None = None, out: np.ndarray | None = None) -> np.ndarray:
     """Generalized forces of exact inverse dynamics, without the joint wrenches.
 
     ``inverse_dynamics(robot, q, qd, qdd).tau``, computed by the same recursion with the
@@ -505,32 +539,50 @@ def rnea(robot: Robot, q, qd, qdd, *, gravity: float | None = None, payload: flo
     backend : {"auto", "numpy", "compiled"}
     external : mapping, optional
         External wrenches, as in :func:`inverse_dynamics` (then computed in numpy).
+    threads : int, optional
+        As in :func:`inverse_dynamics`.
+    out : ndarray, shape (..., dof), optional
+        The caller's float64 C-contiguous array to write tau into; it is returned.
 
     Returns
     -------
     ndarray, shape (..., dof)
         [N m for an angle, N for h].
     """
-    if external:
-        return inverse_dynamics(robot, q, qd, qdd, gravity=gravity, payload=payload, backend=backend,
-                                external=external).tau
-    if robot.coupled:
-        return rnea(*tree_state(robot, q, qd, qdd), gravity=gravity, payload=payload, backend=backend) @ robot.velocity_coupling
-    return _recursive_exact(robot, q, qd, qdd, gravity, payload, backend, False)
+    if external or robot.coupled:
+        if external:
+            tau = inverse_dynamics(robot, q, qd, qdd, gravity=gravity, payload=payload, backend=backend,
+                                   external=external, threads=threads).tau
+        else:
+            tau = rnea(*tree_state(robot, q, qd, qdd), gravity=gravity, payload=payload, backend=backend,
+                       threads=threads) @ robot.velocity_coupling
+        if out is None:
+            return tau
+        np.copyto(out_array("out", out, tau.shape, (q, qd, qdd)), tau)
+        return out
+    return _recursive_exact(robot, q, qd, qdd, gravity, payload, backend, False, threads, None if out is None else (out,))
 
 
-def _recursive_exact(robot, q, qd, qdd, gravity, payload, backend, wrenches):
-    """Exact recursive inverse dynamics: Dynamics with ``wrenches``, else tau alone."""
+def _recursive_exact(robot, q, qd, qdd, gravity, payload, backend, wrenches, threads=None, outs=None):
+    """Exact recursive inverse dynamics: Dynamics with ``wrenches``, else tau alone; into
+    the caller's arrays ``outs`` ((tau, forces, moments), or (tau,)) when given."""
     kernels = compiled_kernels(backend)
     if kernels is not None and gravity is None and payload is None and type(q) is np.ndarray and q.ndim == 1:
         # the lean path: one state, the robot's own gravity and payload (checked by the
         # model); the kernel takes float64 vectors only (TypeError otherwise) and checks
         # their length and finiteness itself
         chain = chain_arrays(robot)
-        tau = np.empty(chain.nv)
+        if outs is None:
+            tau = np.empty(chain.nv)
+        else:
+            tau = out_array("out tau" if wrenches else "out", outs[0], (chain.nv,), (q, qd, qdd))
         try:
             if wrenches:
-                F, M = np.empty((chain.n, 3)), np.empty((chain.n, 3))
+                if outs is None:
+                    F, M = np.empty((chain.n, 3)), np.empty((chain.n, 3))
+                else:
+                    F, M = (out_array(f"out {k}", o, (chain.n, 3), (q, qd, qdd)) for k, o in zip(("forces", "moments"),
+                                                                                                outs[1:]))
                 if kernels.rnea_one(chain.ints, chain.links, chain.work, robot.gravity, robot.payload, q, qd, qdd,
                                     tau, F, M):
                     return Dynamics(tau, F, M)
@@ -540,15 +592,29 @@ def _recursive_exact(robot, q, qd, qdd, gravity, payload, backend, wrenches):
         except TypeError:
             pass  # not float64 vectors: the checks below convert or name them
         # a wrong length or a non-finite entry: the checks below name it
+    given = (q, qd, qdd)
     q, qd, qdd = joint_state(robot, q, qd, qdd)
     if kernels is None:
         k = forward_kinematics(robot, _at_origin(robot, q), qd, qdd, backend="numpy")
         forces, moments = _recursive(link_loads(robot, k, qd, qdd, gravity=gravity, payload=payload), robot.parents)
         tau = generalized_forces(robot, k, forces, moments)
-        return Dynamics(tau, forces, moments) if wrenches else tau
+        if not wrenches:
+            if outs is None:
+                return tau
+            np.copyto(out_array("out", outs[0], tau.shape, given), tau)
+            return outs[0]
+        return _into(outs, (tau, forces, moments), given)
     g, mp = gravity_payload(robot, gravity, payload)
     batch, flat = flat_states(q, qd, qdd)
-    tau, forces, moments = kernels.rnea(chain_arrays(robot), g, mp, *flat, wrenches=wrenches)
+    into = None
+    if outs is not None:  # the caller's arrays, as (N, ...) views
+        shapes = [batch + (robot.nv,), batch + (robot.n, 3), batch + (robot.n, 3)]
+        names = ("out tau", "out forces", "out moments") if wrenches else ("out",)
+        into = [out_array(name, o, shape, given + tuple(flat)).reshape((-1,) + shape[len(batch):])
+                for name, o, shape in zip(names, outs, shapes)]
+    tau, forces, moments = kernels.rnea(chain_arrays(robot), g, mp, *flat, wrenches=wrenches, out=into, threads=threads)
+    if outs is not None:  # the caller's own arrays, as given
+        return Dynamics(*outs) if wrenches else outs[0]
     tau = tau.reshape(batch + (robot.nv,))
     if not wrenches:
         return tau

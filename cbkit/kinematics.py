@@ -24,7 +24,7 @@ from .notation import VariableMatrix, after_motion, body_matrices, com_in_body, 
 from .backend import compiled_kernels
 from .chain import chain_arrays
 from .errors import InputError
-from .state import joint_state, split_by_joint, tree_state, unit_batch
+from .state import joint_state, out_array, split_by_joint, tree_state, unit_batch
 
 __all__ = ["Kinematics", "forward_kinematics", "derivative_sums", "vee_rate", "jacobian", "jacobian_dot_qd",
            "frame_index", "frame_pose", "resolve_frame"]
@@ -40,13 +40,21 @@ class Kinematics:
     compares by identity.
     """
 
-    __slots__ = ("_frames", "_rates", "_derived", "_cache")
+    __slots__ = ("_frames", "_rates", "_derived", "_cache", "_buffers")
 
-    def __init__(self, frames: np.ndarray, rates: np.ndarray, derived: Callable[[], dict[str, np.ndarray]]):
+    def __init__(self, frames: np.ndarray, rates, derived: Callable[[], dict[str, np.ndarray]], buffers=None):
         self._frames = frames
-        self._rates = rates  # (..., n+1, 2, 3): origin velocity and acceleration
+        # (..., n+1, 2, 3): origin velocity and acceleration, or a function computing them
+        # on first use (``outputs`` without "rates")
+        self._rates = rates
         self._derived = derived
         self._cache: dict[str, np.ndarray] | None = None
+        self._buffers = buffers  # the compiled pass's arrays (for out=), or None
+
+    def _rate_data(self) -> np.ndarray:
+        if callable(self._rates):
+            self._rates = self._rates()
+        return self._rates
 
     def __repr__(self) -> str:
         return f"Kinematics(frames shape {self._frames.shape})"
@@ -75,12 +83,12 @@ class Kinematics:
     @property
     def velocities(self) -> np.ndarray:
         """Velocities of J_1..J_{n+1}, shape (..., n+1, 3), base frame [m/s]."""
-        return self._rates[..., 0, :]
+        return self._rate_data()[..., 0, :]
 
     @property
     def accelerations(self) -> np.ndarray:
         """Accelerations of J_1..J_{n+1}, shape (..., n+1, 3), base frame [m/s^2]."""
-        return self._rates[..., 1, :]
+        return self._rate_data()[..., 1, :]
 
     @property
     def frame_angular_velocities(self) -> np.ndarray:
@@ -190,7 +198,28 @@ def vee_rate(R, Rd, Rdd) -> tuple[np.ndarray, np.ndarray]:
     return vee(W), vee(A)
 
 
-def forward_kinematics(robot: Robot, q, qd=None, qdd=None, *, links: bool = True, backend: str = "auto") -> Kinematics:
+#: what :func:`forward_kinematics` can compute in its pass (``outputs=``)
+OUTPUTS = ("frames", "rates", "links")
+
+
+def _outputs(outputs, links: bool) -> frozenset:
+    if outputs is None:
+        return frozenset(OUTPUTS if links else OUTPUTS[:2])
+    if isinstance(outputs, str):
+        outputs = (outputs,)
+    try:
+        chosen = frozenset(outputs)
+    except TypeError:
+        raise InputError(f"outputs must be a tuple of names among {', '.join(OUTPUTS)}, got {outputs!r}") from None
+    unknown = sorted(str(o) for o in chosen if o not in OUTPUTS)
+    if unknown or not chosen:
+        raise InputError(f"outputs: unknown {', '.join(map(repr, unknown))}; choose among {', '.join(OUTPUTS)}"
+                         if unknown else f"outputs must name at least one of {', '.join(OUTPUTS)}")
+    return chosen | {"frames"}
+
+
+def forward_kinematics(robot: Robot, q, qd=None, qdd=None, *, links: bool = True, outputs=None, backend: str = "auto",
+                       threads: int | None = None, out=None) -> Kinematics:
     """Frames, positions, velocities and accelerations of every joint and link.
 
     Parameters
@@ -211,29 +240,83 @@ def forward_kinematics(robot: Robot, q, qd=None, qdd=None, *, links: bool = True
         angular rates) in the same pass as the frames. False when only frames and joint
         centres will be read: the link quantities are then computed on first use, by a
         second pass. The numpy path computes everything at once either way.
+    outputs : sequence of {"frames", "rates", "links"}, optional
+        Compiled path: what the pass computes and writes, overriding ``links``:
+        ``"frames"`` the C-B frames (always written: positions are their last column),
+        ``"rates"`` the joint centres' velocities and accelerations, ``"links"`` the link
+        quantities (which need the rates). ``("frames",)`` writes poses only and reads
+        neither qd nor qdd; whatever was left out is computed on first use, by another
+        pass. None: ``("frames", "rates", "links")``, or without ``"links"`` when
+        ``links=False``.
+    threads : int, optional
+        Threads of the compiled batch (1 to numba's ``NUMBA_NUM_THREADS``); None: the
+        environment variable ``CBKIT_THREADS`` when set, else all. The results do not
+        depend on it.
+    out : Kinematics or ndarray, optional
+        Compiled path: the caller's memory to write into, a Kinematics from an earlier
+        call with the same batch shape and ``outputs``, or, for ``outputs=("frames",)``,
+        a float64 C-contiguous array (..., n+1, 4, 4) for the frames; the result's arrays
+        are then those. Checked: a mismatch is an ``InputError`` naming it.
 
     Returns
     -------
     Kinematics
         Every field carries the leading shape of ``q``; see :class:`Kinematics`.
     """
+    outs = _outputs(outputs, links)
     if robot.coupled:
-        return forward_kinematics(*tree_state(robot, q, qd, qdd), links=links, backend=backend)
+        return forward_kinematics(*tree_state(robot, q, qd, qdd), outputs=outs, backend=backend, threads=threads,
+                                  out=out)
+    given = (q, qd, qdd)
     q, qd, qdd = joint_state(robot, q, qd, qdd)
     kernels = compiled_kernels(backend)
     if kernels is None:
+        if out is not None:
+            raise InputError("out: the numpy path computes every quantity in its own arrays; out= is for the "
+                             "compiled path (backend 'auto' with numba, or 'compiled')")
         return _forward_kinematics_matrices(robot, q, qd, qdd)
-    return _forward_kinematics_compiled(robot, kernels, q, qd, qdd, links)
+    return _forward_kinematics_compiled(robot, kernels, q, qd, qdd, outs, threads, out, given)
 
 
-def _forward_kinematics_compiled(robot: Robot, kernels, q, qd, qdd, links: bool) -> Kinematics:
+def _fk_out(robot: Robot, out, batch, outs, given):
+    """The six kernel arrays (H, X, Wf, Hb, Bw, C; None where not written) of an ``out=``."""
+    n, N = robot.n, int(np.prod(batch, dtype=int))
+    if isinstance(out, np.ndarray):
+        if outs != {"frames"}:
+            raise InputError("out: an array holds the frames only; give outputs=('frames',), or a Kinematics from an "
+                             "earlier call with the same outputs")
+        return (out_array("out", out, batch + (n + 1, 4, 4), given).reshape(N, n + 1, 4, 4),) + (None,) * 5
+    if not isinstance(out, Kinematics) or out._buffers is None:
+        raise InputError(f"out must be a Kinematics from an earlier compiled call (or, for outputs=('frames',), an array "
+                         f"of shape {batch + (n + 1, 4, 4)}), got {type(out).__name__}")
+    bufs = out._buffers
+    want = ((N, n + 1, 4, 4), (N, n + 1, 2, 3) if "rates" in outs else None) + (
+        ((N, n + 1, 2, 3), (N, n, 4, 4), (N, n, 2, 3), (N, n, 3, 3)) if "links" in outs else (None,) * 4)
+    names = ("frames", "rates", "frame angular rates", "link frames", "link angular rates", "centres of mass")
+    result = []
+    for name, shape, b in zip(names, want, bufs):
+        if shape is None:
+            result.append(None)
+            continue
+        if b is None or b.shape != shape:
+            raise InputError(f"out: its {name} are {'not computed' if b is None else f'of shape {b.shape}'}; this call "
+                             f"writes {shape} (give a Kinematics of the same batch shape and outputs)")
+        result.append(out_array(f"out ({name})", b, shape, given))
+    return tuple(result)
+
+
+def _forward_kinematics_compiled(robot: Robot, kernels, q, qd, qdd, outs, threads, out, given) -> Kinematics:
     batch = q.shape[:-1]
     chain = chain_arrays(robot)
-    # copies, not views, when the link quantities may be computed later: they must not
-    # see a caller's later change to q, qd or qdd
-    Q, QD, QDD = (np.array(a.reshape(-1, a.shape[-1]), dtype=float, order="C", copy=None if links else True)
-                  for a in (q, qd, qdd))
+    links, rates = "links" in outs, "rates" in outs or "links" in outs
+    lazy = not links or not rates  # something is computed later: keep the states as they are now
+    # copies, not views, when a later pass may run: it must not see a caller's later change
+    # to q, qd or qdd (a rate left None is our own zeros: nothing to copy)
+    Q, QD, QDD = (np.array(a.reshape(-1, a.shape[-1]), dtype=float, order="C",
+                           copy=True if lazy and g is not None else None) for a, g in zip((q, qd, qdd), given))
     shaped = lambda v: v.reshape(batch + v.shape[1:])  # noqa: E731
+    into = None if out is None else _fk_out(robot, out, batch, {"frames"} | ({"rates"} if rates else set())
+                                            | ({"links"} if links else set()), given)
 
     def bodies(Wf, Hb, Bw, C) -> dict[str, np.ndarray]:
         out = {"link_frames": Hb, "com_positions": C[:, :, 0], "com_velocities": C[:, :, 1],
@@ -241,12 +324,19 @@ def _forward_kinematics_compiled(robot: Robot, kernels, q, qd, qdd, links: bool)
                "frame_angular_velocities": Wf[:, :, 0], "frame_angular_accelerations": Wf[:, :, 1]}
         return {key: shaped(v) for key, v in out.items()}
 
+    def later() -> dict[str, np.ndarray]:
+        return bodies(*kernels.fk_frames(chain, Q, QD, QDD, True, threads=threads)[2:])
+
     if links:  # one pass for frames and links
-        H, X, *rest = kernels.fk_frames(chain, Q, QD, QDD, True)
+        H, X, *rest = kernels.fk_frames(chain, Q, QD, QDD, True, out=into, threads=threads)
         derived = bodies(*rest)
-        return Kinematics(shaped(H), shaped(X), lambda: derived)
-    H, X = kernels.fk_frames(chain, Q, QD, QDD, False)
-    return Kinematics(shaped(H), shaped(X), lambda: bodies(*kernels.fk_frames(chain, Q, QD, QDD, True)[2:]))
+        return Kinematics(shaped(H), shaped(X), lambda: derived, (H, X, *rest))
+    if rates:
+        H, X = kernels.fk_frames(chain, Q, QD, QDD, False, out=into, threads=threads)
+        return Kinematics(shaped(H), shaped(X), later, (H, X) + (None,) * 4)
+    H, _ = kernels.fk_frames(chain, Q, Q, Q, False, rates=False, out=into, threads=threads)
+    return Kinematics(shaped(H), lambda: shaped(kernels.fk_frames(chain, Q, QD, QDD, False, threads=threads)[1]), later,
+                      (H,) + (None,) * 5)
 
 
 def _forward_kinematics_matrices(robot: Robot, q, qd, qdd) -> Kinematics:
@@ -352,7 +442,7 @@ def _point_motion(k: Kinematics, link: int, pose: np.ndarray):
     return H, v, a, w, al
 
 
-def frame_pose(robot: Robot, q, frame, *, backend: str = "auto") -> np.ndarray:
+def frame_pose(robot: Robot, q, frame, *, backend: str = "auto", threads: int | None = None) -> np.ndarray:
     """The pose of a frame in the base (world) frame.
 
     Parameters
@@ -371,7 +461,7 @@ def frame_pose(robot: Robot, q, frame, *, backend: str = "auto") -> np.ndarray:
         Homogeneous transform, base frame [m in the last column].
     """
     cb, link, pose = resolve_frame(robot, frame)
-    k = forward_kinematics(robot, q, links=cb is None, backend=backend)
+    k = forward_kinematics(robot, q, outputs=("frames",) if cb is not None else None, backend=backend, threads=threads)
     if cb is not None:
         return k.frames[..., cb, :, :]
     return _point_motion(k, link, pose)[0]
@@ -396,7 +486,8 @@ def _reference(J: np.ndarray, H: np.ndarray, reference: str) -> np.ndarray:
     raise InputError(f"unknown reference {reference!r}; choose one of {', '.join(_REFERENCES)}")
 
 
-def jacobian(robot: Robot, q, *, frame=None, reference: str = "local_world_aligned", backend: str = "auto") -> np.ndarray:
+def jacobian(robot: Robot, q, *, frame=None, reference: str = "local_world_aligned", backend: str = "auto",
+             threads: int | None = None, out: np.ndarray | None = None) -> np.ndarray:
     """Geometric Jacobian of a frame, by default its origin's in base-frame components.
 
     Column j is the motion of the frame for a unit rate of variable j: the thesis'
@@ -421,6 +512,11 @@ def jacobian(robot: Robot, q, *, frame=None, reference: str = "local_world_align
         the frame's own axes.
     backend : {"auto", "numpy", "compiled"}
         As in :func:`forward_kinematics`.
+    threads : int, optional
+        As in :func:`forward_kinematics`.
+    out : ndarray, shape (..., 6, dof), optional
+        The caller's float64 C-contiguous array the Jacobians are copied into; it is
+        returned (the columns are computed in the kinematics' own arrays first).
 
     Returns
     -------
@@ -433,12 +529,16 @@ def jacobian(robot: Robot, q, *, frame=None, reference: str = "local_world_align
         raise InputError(f"unknown reference {reference!r}; choose one of {', '.join(_REFERENCES)}")
     if robot.coupled:
         tree, x, _, _ = tree_state(robot, q)
-        return jacobian(tree, x, frame=frame, reference=reference, backend=backend) @ robot.velocity_coupling
+        J = jacobian(tree, x, frame=frame, reference=reference, backend=backend, threads=threads) @ robot.velocity_coupling
+        return _copied(J, out, q)
+    given = q
     q, _, _ = joint_state(robot, q)
     cb, link, pose = resolve_frame(robot, frame)
     dof, batch = robot.dof, q.shape[:-1]
+    if out is not None:
+        out_array("out", out, batch + (6, dof), (given,))
     Q, E = unit_batch(q, robot.nv)
-    k = forward_kinematics(robot, Q, E, links=cb is None, backend=backend)
+    k = forward_kinematics(robot, Q, E, links=cb is None, backend=backend, threads=threads)
     if cb is not None:
         H = k.frames[:, cb]
         cols = np.concatenate([k.velocities[:, cb], k.frame_angular_velocities[:, cb]], axis=-1)  # (N*dof, 6)
@@ -446,10 +546,18 @@ def jacobian(robot: Robot, q, *, frame=None, reference: str = "local_world_align
         H, v, _, w, _ = _point_motion(k, link, pose)
         cols = np.concatenate([v, w], axis=-1)
     J = np.swapaxes(cols.reshape(-1, dof, 6), -1, -2).reshape(batch + (6, dof))
-    return _reference(J, H.reshape(-1, dof, 4, 4)[:, 0].reshape(batch + (4, 4)), reference)
+    return _copied(_reference(J, H.reshape(-1, dof, 4, 4)[:, 0].reshape(batch + (4, 4)), reference), out, given)
 
 
-def jacobian_dot_qd(robot: Robot, q, qd, *, frame=None, backend: str = "auto") -> np.ndarray:
+def _copied(value: np.ndarray, out, *inputs) -> np.ndarray:
+    """``value``, or copied into the caller's ``out`` (checked) and that returned."""
+    if out is None:
+        return value
+    np.copyto(out_array("out", out, value.shape, inputs), value)
+    return out
+
+
+def jacobian_dot_qd(robot: Robot, q, qd, *, frame=None, backend: str = "auto", threads: int | None = None) -> np.ndarray:
     """``d/dt(J) qd`` of a frame's origin: its acceleration at ``qdd = 0``.
 
     Parameters
@@ -460,6 +568,8 @@ def jacobian_dot_qd(robot: Robot, q, qd, *, frame=None, backend: str = "auto") -
     frame : str or int, optional
         A named frame or link name, or a C-B frame 1..n+1; None: n+1, the end effector.
     backend : {"auto", "numpy", "compiled"}
+    threads : int, optional
+        As in :func:`forward_kinematics`.
 
     Returns
     -------
@@ -470,7 +580,7 @@ def jacobian_dot_qd(robot: Robot, q, qd, *, frame=None, backend: str = "auto") -
     """
     q, qd, _ = joint_state(robot, q, qd)
     cb, link, pose = resolve_frame(robot, frame)
-    k = forward_kinematics(robot, q, qd, links=cb is None, backend=backend)
+    k = forward_kinematics(robot, q, qd, links=cb is None, backend=backend, threads=threads)
     if cb is None:
         _, _, a, _, al = _point_motion(k, link, pose)
         return np.concatenate([a, al], axis=-1)

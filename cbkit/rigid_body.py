@@ -21,7 +21,7 @@ from .dynamics import rnea
 from .errors import InputError
 from .kinematics import forward_kinematics
 from .model import Robot
-from .state import flat_states, gravity_payload, joint_state, tree_state, unit_batch
+from .state import flat_states, gravity_payload, joint_state, out_array, tree_state, unit_batch
 
 __all__ = ["mass_matrix", "bias_forces", "gravity_torques", "forward_dynamics", "kinetic_energy", "potential_energy"]
 
@@ -30,7 +30,8 @@ def _id(robot: Robot, q, qd, qdd, gravity, payload, backend="auto") -> np.ndarra
     return rnea(robot, q, qd, qdd, gravity=gravity, payload=payload, backend=backend)
 
 
-def mass_matrix(robot: Robot, q, *, payload: float | None = None, backend: str = "auto") -> np.ndarray:
+def mass_matrix(robot: Robot, q, *, payload: float | None = None, backend: str = "auto", threads: int | None = None,
+                out: np.ndarray | None = None) -> np.ndarray:
     """The joint-space mass matrix M(q).
 
     Two algorithms, held equal to 1e-12 by the tests:
@@ -54,6 +55,10 @@ def mass_matrix(robot: Robot, q, *, payload: float | None = None, backend: str =
     payload : float, optional
         Point mass at the end effector [kg]; the robot's when None.
     backend : {"auto", "numpy", "compiled"}
+    threads : int, optional
+        Threads of the compiled batch, as in :func:`cbkit.inverse_dynamics`.
+    out : ndarray, shape (..., dof, dof), optional
+        The caller's float64 C-contiguous array to write M into; it is returned.
 
     Returns
     -------
@@ -63,20 +68,32 @@ def mass_matrix(robot: Robot, q, *, payload: float | None = None, backend: str =
     if robot.coupled:  # M = G^T M_x G
         G = robot.velocity_coupling
         tree, x, _, _ = tree_state(robot, q)
-        return G.T @ mass_matrix(tree, x, payload=payload, backend=backend) @ G
+        return _copied(G.T @ mass_matrix(tree, x, payload=payload, backend=backend, threads=threads) @ G, out, q)
+    given = q
     q, _, _ = joint_state(robot, q)
     _, mp = gravity_payload(robot, None, payload)
     dof = robot.dof
     kernels = compiled_kernels(backend)
     if kernels is not None:
         batch, (Q,) = flat_states(q)
-        return kernels.mass_matrix(chain_arrays(robot), mp, Q).reshape(batch + (dof, dof))
+        into = None if out is None else out_array("out", out, batch + (dof, dof), (given, Q)).reshape(-1, dof, dof)
+        M = kernels.mass_matrix(chain_arrays(robot), mp, Q, out=into, threads=threads)
+        return out if out is not None else M.reshape(batch + (dof, dof))
     batch = q.shape[:-1]
     Q, E = unit_batch(q, robot.nv)
     cols = _id(robot, Q, np.zeros_like(E), E, 0.0, mp, "numpy").reshape(-1, dof, dof)  # [state, column j, row i]
     M = np.swapaxes(cols, -1, -2)
     M = 0.5 * (M + np.swapaxes(M, -1, -2))
-    return M.reshape(batch + (dof, dof))
+    return _copied(M.reshape(batch + (dof, dof)), out, given)
+
+
+def _copied(value: np.ndarray, out, *inputs) -> np.ndarray:
+    """``value``, or copied into the caller's ``out`` (checked) and that returned: the
+    paths that do not write in place."""
+    if out is None:
+        return value
+    np.copyto(out_array("out", out, value.shape, inputs), value)
+    return out
 
 
 def gravity_torques(robot: Robot, q, *, gravity: float | None = None, payload: float | None = None) -> np.ndarray:
@@ -123,7 +140,8 @@ def bias_forces(robot: Robot, q, qd, *, gravity: float | None = None, payload: f
 
 
 def forward_dynamics(robot: Robot, q, qd, tau, *, gravity: float | None = None, payload: float | None = None,
-                     backend: str = "auto", algorithm: str = "auto") -> np.ndarray:
+                     backend: str = "auto", algorithm: str = "auto", threads: int | None = None,
+                     out: np.ndarray | None = None) -> np.ndarray:
     """Joint accelerations under applied generalized forces: ``qdd = M^-1 (tau - b)``.
 
     Compiled, on trees of R, P, S and fixed joints on a fixed or free root (``algorithm=
@@ -150,6 +168,10 @@ def forward_dynamics(robot: Robot, q, qd, tau, *, gravity: float | None = None, 
     algorithm : {"auto", "aba", "crba"}
         Compiled path: the articulated-body algorithm where it applies (``"auto"``), or
         the composite-rigid-body mass matrix and a Cholesky solve.
+    threads : int, optional
+        Threads of the compiled batch, as in :func:`cbkit.inverse_dynamics`.
+    out : ndarray, shape (..., dof), optional
+        The caller's float64 C-contiguous array to write qdd into; it is returned.
 
     Returns
     -------
@@ -162,6 +184,7 @@ def forward_dynamics(robot: Robot, q, qd, tau, *, gravity: float | None = None, 
         Bad shapes or non-finite values, or a singular mass matrix (a chain whose moving
         links carry no mass or inertia about some joint axis).
     """
+    given = (q, qd, tau)
     q, qd, tau = joint_state(robot, q, qd, tau)
     g, mp = gravity_payload(robot, gravity, payload)
     singular = InputError(f"{robot.name}: the mass matrix is singular (a joint moves no mass or inertia)")
@@ -172,9 +195,12 @@ def forward_dynamics(robot: Robot, q, qd, tau, *, gravity: float | None = None, 
     if algorithm == "aba" and (kernels is None or not aba_fits):
         raise InputError(f"{robot.name}: the articulated-body algorithm runs compiled, on trees of R, P, S and fixed "
                          "joints on a fixed or free root (no mimic joint); use algorithm='crba'")
-    if kernels is not None and aba_fits and algorithm != "crba":
+    if kernels is not None and not robot.coupled:
         batch, flat = flat_states(q, qd, tau)
-        qdd, ok = kernels.articulated_body(chain_arrays(robot), g, mp, *flat)
+        into = None if out is None else out_array("out", out, batch + (robot.nv,), given + tuple(flat)).reshape(
+            -1, robot.nv)
+    if kernels is not None and aba_fits and algorithm != "crba":
+        qdd, ok = kernels.articulated_body(chain_arrays(robot), g, mp, *flat, out=into, threads=threads)
         if not ok.all():
             # an articulated inertia at the edge of singular (a massless link's joint): those
             # states by the CRBA and Cholesky, which decide on the whole M
@@ -183,18 +209,17 @@ def forward_dynamics(robot: Robot, q, qd, tau, *, gravity: float | None = None, 
             if algorithm == "aba" or not ok2.all():
                 raise singular
             qdd[bad] = redo
-        return qdd.reshape(batch + (robot.nv,))
+        return out if out is not None else qdd.reshape(batch + (robot.nv,))
     if kernels is not None and not robot.coupled:
-        batch, flat = flat_states(q, qd, tau)
-        qdd, ok = kernels.forward_dynamics(chain_arrays(robot), g, mp, *flat)
+        qdd, ok = kernels.forward_dynamics(chain_arrays(robot), g, mp, *flat, out=into, threads=threads)
         if not ok.all():
             raise singular
-        return qdd.reshape(batch + (robot.dof,))
+        return out if out is not None else qdd.reshape(batch + (robot.dof,))
     path = "numpy" if kernels is None else "auto"  # a coupled robot: M and b of the tree, projected
-    M = mass_matrix(robot, q, payload=mp, backend=path)
+    M = mass_matrix(robot, q, payload=mp, backend=path, threads=threads)
     b = _id(robot, q, qd, np.zeros_like(qd), g, mp, path)
     try:
-        return np.linalg.solve(M, (tau - b)[..., None])[..., 0]
+        return _copied(np.linalg.solve(M, (tau - b)[..., None])[..., 0], out, *given)
     except np.linalg.LinAlgError:
         raise singular from None
 

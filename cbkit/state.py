@@ -9,7 +9,7 @@ import numpy as np
 from .errors import InputError
 from .model import Robot
 
-__all__ = ["joint_state", "split_by_joint", "unit_batch", "gravity_payload", "flat_states", "tree_state"]
+__all__ = ["joint_state", "split_by_joint", "unit_batch", "gravity_payload", "flat_states", "tree_state", "out_array"]
 
 
 def _all_finite(arr: np.ndarray) -> bool:
@@ -148,3 +148,27 @@ def tree_state(robot: Robot, q, qd=None, qdd=None) -> tuple[Robot, np.ndarray, n
     G, b = robot.coupling
     Gv = robot.velocity_coupling
     return robot.uncoupled, q @ G.T + b, qd @ Gv.T, qdd @ Gv.T
+
+
+def out_array(name: str, value, shape: tuple[int, ...], inputs=()) -> np.ndarray:
+    """A caller's result array (an ``out=`` argument), checked: a writeable, C-contiguous
+    float64 ndarray of exactly ``shape`` that shares no memory with the ``inputs`` (the
+    results would overwrite the states they are computed from).
+
+    Raises
+    ------
+    InputError
+        Naming the argument, the expected shape and what was given.
+    """
+    shape = tuple(int(k) for k in shape)
+    if not isinstance(value, np.ndarray):
+        raise InputError(f"{name} must be a float64 array of shape {shape}, got {type(value).__name__}")
+    if value.shape != shape or value.dtype != np.float64:
+        raise InputError(f"{name} must be a float64 array of shape {shape}, got {value.dtype} of shape {value.shape}")
+    if not value.flags.c_contiguous or not value.flags.writeable:
+        raise InputError(f"{name} must be a writeable C-contiguous array of shape {shape} (the results are written "
+                         f"into it in place), got a {'read-only' if not value.flags.writeable else 'strided'} one")
+    if any(a is not None and np.may_share_memory(value, a) for a in inputs):
+        raise InputError(f"{name} shares memory with an input: the results would overwrite the states they are "
+                         "computed from")
+    return value

@@ -1,0 +1,226 @@
+"""The batched API's threads, the caller's memory (``out=``) and the forward kinematics'
+``outputs=``: threads change nothing but the time (1 vs 2 threads equal to 1e-15), ``out=``
+gives the same bits into the caller's own arrays, and a pass that writes less gives the
+same numbers as the full one. No timing here (benchmarks/bench.py measures)."""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+import pytest
+
+import cbkit
+from cbkit import _kernels
+from cbkit.randomize import random_states
+
+TWO = pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 2, reason="numba has one thread on this machine")
+N = 6000  # above the kernels' parallel threshold
+
+
+def _floating() -> cbkit.Robot:
+    J, L, T = cbkit.Joint, cbkit.Link, cbkit.JointType
+    joints = (J(T.X), J(T.R, h=0.2, r=0.1, alpha=0.4), J(T.S, a=0.3, beta=0.2, phi_limits=(-2.0, 2.0)),
+              J(T.P, theta=0.3, r=0.1, parent=0))
+    links = tuple(L(mass=2.0 - 0.2 * i, inertia=(0.03, 0.02, 0.01, 0.001, 0.0, -0.002), name=f"b{i}") for i in range(4))
+    return cbkit.Robot("floating-s", joints, links)
+
+
+ROBOTS = {"t3": lambda: cbkit.load_robot("cincinnati_t3"), "unimate": lambda: cbkit.load_robot("unimate_2000"),
+          "random-rpsf": lambda: cbkit.random_robot(11, n=9, types="RPSF"), "floating": _floating}
+
+
+@pytest.fixture(params=list(ROBOTS), scope="module")
+def case(request):
+    robot = ROBOTS[request.param]()
+    q, qd, qdd = random_states(robot, N, 5)
+    tau = cbkit.rnea(robot, q, qd, qdd)
+    return robot, q, qd, qdd, tau
+
+
+def _calls(robot, q, qd, qdd, tau):
+    """Every batched function, as name -> f(threads=..., out=...)."""
+    return {
+        "rnea": lambda **kw: cbkit.rnea(robot, q, qd, qdd, **kw),
+        "inverse_dynamics": lambda **kw: cbkit.inverse_dynamics(robot, q, qd, qdd, **kw),
+        "forward_dynamics": lambda **kw: cbkit.forward_dynamics(robot, q, qd, tau, **kw),
+        "forward_dynamics crba": lambda **kw: cbkit.forward_dynamics(robot, q, qd, tau, algorithm="crba", **kw),
+        "mass_matrix": lambda **kw: cbkit.mass_matrix(robot, q, **kw),
+        "forward_kinematics": lambda **kw: cbkit.forward_kinematics(robot, q, qd, qdd, **kw),
+        "forward_kinematics poses": lambda **kw: cbkit.forward_kinematics(robot, q, outputs=("frames",), **kw),
+        "jacobian": lambda **kw: cbkit.jacobian(robot, q[:N // 4], **kw),
+    }
+
+
+def _arrays(result) -> list[np.ndarray]:
+    if isinstance(result, np.ndarray):
+        return [result]
+    if isinstance(result, cbkit.Dynamics):
+        return [result.tau, result.forces, result.moments]
+    arrays = [result.frames]
+    if not callable(result._rates):
+        arrays += [result.velocities, result.accelerations]
+    if result._buffers is not None and result._buffers[3] is not None:
+        arrays += [result.link_frames, result.com_accelerations, result.angular_velocities]
+    return arrays
+
+
+@TWO
+def test_two_threads_equal_one_thread(case, monkeypatch):
+    """Every batched function on 1 and on 2 threads: equal to 1e-15 (relative to the largest
+    entry); and the 2-thread call really ran the parallel kernel in two chunks."""
+    chunks = []
+    for name in ("_fk_parallel", "_rnea_parallel", "_dynamics_parallel", "_aba_parallel"):
+        real = getattr(_kernels, name)
+        monkeypatch.setattr(_kernels, name, lambda c, *a, _real=real: (chunks.append(c), _real(c, *a))[1])
+    for name, call in _calls(*case).items():
+        chunks.clear()
+        one = _arrays(call(threads=1))
+        assert chunks == [], name
+        two = _arrays(call(threads=2))
+        assert chunks and set(chunks) == {2}, (name, chunks)
+        for a, b in zip(one, two):
+            scale = max(1.0, float(np.abs(a).max()))
+            assert np.abs(a - b).max() <= 1e-15 * scale, (name, np.abs(a - b).max())
+
+
+def test_the_thread_count_is_restored_and_checked(monkeypatch):
+    robot = cbkit.load_robot("cincinnati_t3")
+    q, qd, qdd = random_states(robot, N, 1)
+    before = numba.get_num_threads()
+    cbkit.rnea(robot, q, qd, qdd, threads=1)
+    assert numba.get_num_threads() == before
+    for bad in (0, -1, 2.0, "2", True, numba.config.NUMBA_NUM_THREADS + 1):
+        with pytest.raises(cbkit.InputError, match="threads must be a whole number from 1 to") as err:
+            cbkit.rnea(robot, q, qd, qdd, threads=bad)
+        assert repr(bad) in str(err.value)
+    monkeypatch.setenv("CBKIT_THREADS", "1")
+    assert _kernels.thread_count() == 1 and _kernels.thread_count(2 if numba.config.NUMBA_NUM_THREADS > 1 else 1) >= 1
+    monkeypatch.setenv("CBKIT_THREADS", "many")
+    with pytest.raises(cbkit.InputError, match="CBKIT_THREADS") as err:
+        cbkit.forward_dynamics(robot, q, qd, qdd)
+    assert "'many'" in str(err.value)
+    monkeypatch.setenv("CBKIT_THREADS", "")
+    assert _kernels.thread_count() == numba.get_num_threads()
+
+
+def test_the_environment_variable_sets_the_threads(monkeypatch):
+    """CBKIT_THREADS=1: the serial loop; unset: numba's count (two chunks on two threads)."""
+    robot = cbkit.load_robot("cincinnati_t3")
+    q, qd, qdd = random_states(robot, N, 2)
+    chunks = []
+    real = _kernels._rnea_parallel
+    monkeypatch.setattr(_kernels, "_rnea_parallel", lambda c, *a: (chunks.append(c), real(c, *a))[1])
+    monkeypatch.setenv("CBKIT_THREADS", "1")
+    one = cbkit.rnea(robot, q, qd, qdd)
+    assert chunks == []
+    monkeypatch.delenv("CBKIT_THREADS")
+    all_ = cbkit.rnea(robot, q, qd, qdd)
+    assert chunks == ([numba.get_num_threads()] if numba.get_num_threads() > 1 else [])
+    np.testing.assert_allclose(all_, one, rtol=0, atol=1e-15 * np.abs(one).max())
+
+
+def test_out_gives_the_same_bits_into_the_callers_arrays(case):
+    for name, call in _calls(*case).items():
+        fresh = call()
+        if isinstance(fresh, np.ndarray):
+            mine = np.full(fresh.shape, np.nan)
+            got = call(out=mine)
+            assert got is mine, name
+        elif isinstance(fresh, cbkit.Dynamics):
+            mine = cbkit.Dynamics(*(np.full(a.shape, np.nan) for a in _arrays(fresh)))
+            got = call(out=mine)
+            assert got.tau is mine.tau and got.forces is mine.forces and got.moments is mine.moments, name
+        else:
+            mine = call()  # a Kinematics to write into again
+            mine_arrays = [a.copy() for a in _arrays(mine)]
+            for a in _arrays(mine):
+                a[...] = np.nan
+            got = call(out=mine)
+            assert all(np.shares_memory(g, m) for g, m in zip(_arrays(got), _arrays(mine))), name
+            for g, m in zip(_arrays(got), mine_arrays):
+                np.testing.assert_array_equal(g, m, err_msg=name)
+        for g, f in zip(_arrays(got), _arrays(fresh)):
+            np.testing.assert_array_equal(g, f, err_msg=name)
+
+
+def test_out_of_one_state_and_of_a_batch_shape():
+    robot = cbkit.load_robot("cincinnati_t3")
+    q, qd, qdd = random_states(robot, 12, 3)
+    tau = np.empty(robot.dof)
+    assert cbkit.rnea(robot, q[0], qd[0], qdd[0], out=tau) is tau
+    np.testing.assert_array_equal(tau, cbkit.rnea(robot, q[0], qd[0], qdd[0]))
+    d = cbkit.Dynamics(np.empty(robot.dof), np.empty((robot.n, 3)), np.empty((robot.n, 3)))
+    got = cbkit.inverse_dynamics(robot, q[0], qd[0], qdd[0], out=d)
+    assert got.tau is d.tau
+    np.testing.assert_array_equal(got.moments, cbkit.inverse_dynamics(robot, q[0], qd[0], qdd[0]).moments)
+    shaped = [a.reshape(3, 4, -1) for a in (q, qd, qdd)]
+    out = np.empty((3, 4, robot.dof))
+    assert cbkit.rnea(robot, *shaped, out=out) is out
+    np.testing.assert_array_equal(out, cbkit.rnea(robot, q, qd, qdd).reshape(3, 4, -1))
+    # the numpy path copies into out
+    tau = out.reshape(12, -1)
+    qdd_out = np.empty((12, robot.dof))
+    assert cbkit.forward_dynamics(robot, q, qd, tau, backend="numpy", out=qdd_out) is qdd_out
+    np.testing.assert_allclose(qdd_out, qdd, rtol=0, atol=1e-9)
+    M = np.empty((12, robot.dof, robot.dof))
+    assert cbkit.mass_matrix(robot, q, backend="numpy", out=M) is M
+    np.testing.assert_allclose(M, cbkit.mass_matrix(robot, q), rtol=0, atol=1e-12)
+
+
+def test_a_bad_out_is_named_with_the_shape_it_needs():
+    robot = cbkit.load_robot("cincinnati_t3")
+    q, qd, qdd = random_states(robot, 10, 4)
+    dof = robot.dof
+    cases = [
+        (lambda o: cbkit.rnea(robot, q, qd, qdd, out=o), np.empty((10, dof + 1)), rf"out must be a float64 array of shape \(10, {dof}\)"),
+        (lambda o: cbkit.rnea(robot, q, qd, qdd, out=o), np.empty((10, dof), np.float32), "float32"),
+        (lambda o: cbkit.forward_dynamics(robot, q, qd, qdd, out=o), np.empty((dof, 10)).T, "C-contiguous"),
+        (lambda o: cbkit.forward_dynamics(robot, q, qd, qdd, out=o), qdd, "shares memory with an input"),
+        (lambda o: cbkit.mass_matrix(robot, q, out=o), np.empty((10, dof)), rf"shape \(10, {dof}, {dof}\)"),
+        (lambda o: cbkit.inverse_dynamics(robot, q, qd, qdd, out=o), np.empty((10, dof)), "Dynamics or a"),
+        (lambda o: cbkit.inverse_dynamics(robot, q, qd, qdd, out=o), (np.empty((10, dof)), np.empty((10, 3, 3)),
+                                                                      np.empty((10, robot.n, 3))), "out forces"),
+        (lambda o: cbkit.forward_kinematics(robot, q, out=o), np.empty((10, robot.n + 1, 4, 4)), "outputs=\\('frames',\\)"),
+        (lambda o: cbkit.forward_kinematics(robot, q, outputs=("frames",), out=o), np.empty((10, robot.n, 4, 4)),
+         rf"shape \(10, {robot.n + 1}, 4, 4\)"),
+        (lambda o: cbkit.forward_kinematics(robot, q[:5], out=o), cbkit.forward_kinematics(robot, q), "of shape"),
+        (lambda o: cbkit.jacobian(robot, q, out=o), np.empty((10, 6)), rf"shape \(10, 6, {dof}\)"),
+    ]
+    ro = np.empty((10, dof))
+    ro.setflags(write=False)
+    cases.append((lambda o: cbkit.rnea(robot, q, qd, qdd, out=o), ro, "writeable"))
+    for call, bad, message in cases:
+        with pytest.raises(cbkit.InputError, match=message):
+            call(bad)
+
+
+@pytest.mark.parametrize("name", ["t3", "unimate", "random-rpsf", "floating"])
+def test_poses_only_equal_the_full_pass(name):
+    robot = ROBOTS[name]()
+    q, qd, qdd = random_states(robot, 300, 6)
+    full = cbkit.forward_kinematics(robot, q, qd, qdd)
+    poses = cbkit.forward_kinematics(robot, q, outputs=("frames",))
+    np.testing.assert_array_equal(poses.frames, full.frames)
+    np.testing.assert_array_equal(poses.positions, full.positions)
+    assert poses._buffers[1] is None  # the pass wrote no rates
+    # what was left out comes on first use, from a second pass (qd = qdd = 0 here)
+    still = cbkit.forward_kinematics(robot, q)
+    np.testing.assert_array_equal(poses.velocities, still.velocities)
+    np.testing.assert_array_equal(poses.com_positions, full.com_positions)
+    # with the rates, from the states as they were at the call
+    rates = cbkit.forward_kinematics(robot, q, qd, qdd, outputs=("frames", "rates"))
+    qd[:] = 0.0
+    np.testing.assert_array_equal(rates.velocities, full.velocities)
+    np.testing.assert_array_equal(rates.accelerations, full.accelerations)
+    np.testing.assert_array_equal(rates.angular_accelerations, full.angular_accelerations)
+    # and against the numpy reference (the thesis' derivative matrices)
+    np.testing.assert_allclose(poses.frames, cbkit.forward_kinematics(robot, q, backend="numpy").frames, rtol=0,
+                               atol=1e-12)
+
+
+def test_unknown_outputs_are_named():
+    robot = cbkit.load_robot("cincinnati_t3")
+    with pytest.raises(cbkit.InputError, match="unknown 'poses'; choose among frames, rates, links"):
+        cbkit.forward_kinematics(robot, np.zeros(robot.dof), outputs=("poses",))
+    with pytest.raises(cbkit.InputError, match="at least one"):
+        cbkit.forward_kinematics(robot, np.zeros(robot.dof), outputs=())
