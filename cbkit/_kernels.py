@@ -837,6 +837,34 @@ def _aba_range(start, stop, ints, L, g, mp, q, qd, tau, qdd, ok):
                     for c in range(6):
                         acc += I6[i, r, c] * Cy[i, c]
                     y[r] = acc
+            elif nv == 1:  # R, P: one column, D a number; I^a symmetric (its upper triangle, mirrored)
+                dj, uj = 0.0, tau[s, k]
+                for r in range(6):
+                    acc = 0.0
+                    for c in range(6):
+                        acc += I6[i, r, c] * S[i, c, 0]
+                    U[i, r, 0] = acc
+                    dj += S[i, r, 0] * acc
+                    uj -= S[i, r, 0] * pA[i, r]
+                if not dj > 0.0:
+                    ok[s] = False
+                    dj = 1.0
+                D[i, 0, 0], u[i, 0] = np.sqrt(dj), uj  # the forward pass reads D's Cholesky factor
+                p = par[i]
+                if p < 0:
+                    continue
+                inv = 1.0 / dj
+                for r in range(6):
+                    ur = U[i, r, 0] * inv
+                    for c in range(r, 6):
+                        v = I6[i, r, c] - ur * U[i, c, 0]
+                        I6[i, r, c] = v
+                        I6[i, c, r] = v
+                for r in range(6):
+                    acc = pA[i, r] + U[i, r, 0] * uj * inv
+                    for c in range(6):
+                        acc += I6[i, r, c] * C[i, c]
+                    y[r] = acc
             else:
                 for r in range(6):
                     for a in range(nv):
@@ -900,8 +928,10 @@ def _aba_range(start, stop, ints, L, g, mp, q, qd, tau, qdd, ok):
             else:
                 for r in range(6):
                     pA[p, r] += y[r]
-                    for c in range(6):
-                        I6[p, r, c] += I6[i, r, c]
+                    for c in range(r, 6):
+                        v = I6[p, r, c] + I6[i, r, c]
+                        I6[p, r, c] = v
+                        I6[p, c, r] = v
         for i in range(n):  # accelerations, from the root
             typ = jt[i]
             nv = _nvel(typ)
@@ -926,6 +956,16 @@ def _aba_range(start, stop, ints, L, g, mp, q, qd, tau, qdd, ok):
                 continue
             for r in range(6):
                 A[i, r] = (AT[p, r] if p >= 0 else (g if r == 5 else 0.0)) + C[i, r]
+            if nv == 1:
+                t = u[i, 0]
+                for r in range(6):
+                    t -= U[i, r, 0] * A[i, r]
+                x = t / (D[i, 0, 0] * D[i, 0, 0])
+                qdd[s, k] = x
+                for r in range(6):
+                    A[i, r] += S[i, r, 0] * x
+                    AT[i, r] = A[i, r]
+                continue
             for a in range(nv):
                 t = u[i, a]
                 for r in range(6):
