@@ -302,20 +302,23 @@ def _homogeneous(out, s, i, W, i_w, rot, origin):
 
 @nb.njit(cache=True)
 def _fk_range(start, stop, ints, L, q, qd, qdd, H, X, Wf, Hb, Bw, C):
-    """States start..stop-1: frames into H (4x4) and X (origin velocity, acceleration);
-    when Hb has states, in the same pass the frames' angular velocity and acceleration
+    """States start..stop-1: frames into H (4x4) and, when X has states, X (origin
+    velocity, acceleration; without, qd and qdd are not read); when Hb has states, in the same pass the frames' angular velocity and acceleration
     into Wf, the body frames into Hb (4x4), the bodies' w, al into Bw and the centres of
     mass' p, v, a into C."""
     n = L.shape[0]
     jt, qoff, par, voff = ints[:n], ints[n:2 * n], ints[2 * n:3 * n], ints[3 * n:]
     keep = Hb.shape[0] > 0
+    rates = X.shape[0] > 0
     W = _scratch(n)
     for s in range(start, stop):
-        _chain(jt, qoff, par, voff, L, q[s], qd[s], qdd[s], W, keep)
+        _chain(jt, qoff, par, voff, L, q[s], qd[s] if rates else q[s], qdd[s] if rates else q[s], W, keep, rates)
         for i in range(n + 1):
             _homogeneous(H, s, i, W, i, RF, PF)
-            for r in range(3):
-                X[s, i, 0, r], X[s, i, 1, r] = W[i, VF, r], W[i, AF, r]
+        if rates:
+            for i in range(n + 1):
+                for r in range(3):
+                    X[s, i, 0, r], X[s, i, 1, r] = W[i, VF, r], W[i, AF, r]
         if keep:
             for i in range(n + 1):
                 for r in range(3):
@@ -657,28 +660,44 @@ def _llt_solve(Lf, i, m, X, r):
 @nb.njit(cache=True)
 def _aba_range(start, stop, ints, L, g, mp, q, qd, tau, qdd, ok):
     """Forward dynamics of states start..stop-1 by the articulated-body algorithm (O(n)),
-    for trees of R, P, F joints on a fixed or free root (no S joint, no mimic: the caller
-    checks). Spatial vectors in base axes about a reference point p0 among the links:
-    motion (w, v at p0), force (moment about p0, f); the joint's columns S: R (z, (p - p0)
-    x z), P (0, z), a free root six (0, R e_k) then (R e_k, (p - p0) x R e_k) of its body.
-    Gravity enters as the base's acceleration (0, 0, 0, 0, 0, g). ok[s] is False where a
-    joint's articulated inertia D = S^T I^A S is not positive definite."""
+    for trees of R, P, S, F joints on a fixed or free root (no mimic: the caller checks).
+    Spatial vectors in base axes about a reference point p0 among the links: motion (w, v
+    at p0), force (moment about p0, f); the joint's columns S: R (z, (p - p0) x z), P (0,
+    z), a free root six (0, R e_k) then (R e_k, (p - p0) x R e_k) of its body. An S joint
+    is two stages (docs/analysis.md): phi moves link i with s_a = (y, (p - p0) x y) and
+    the tip body its children hang from with s_b = (0, y x d), d = J_{i+1} - J_i, both
+    from the yaw body, which theta turns with s_t = (z, (p - p0) x z). Gravity enters as
+    the base's acceleration (0, 0, 0, 0, 0, g). ok[s] is False where a joint's articulated
+    inertia D = S^T I^A S is not positive definite."""
     n = L.shape[0]
     jt, qoff, par, voff = ints[:n], ints[n:2 * n], ints[2 * n:3 * n], ints[3 * n:]
     W = _scratch(n)
     I6 = np.empty((n, 6, 6))  # articulated inertias
     pA = np.empty((n, 6))  # articulated bias forces
     V = np.empty((n, 6))  # spatial velocities
-    C = np.empty((n, 6))  # velocity-product accelerations
+    C = np.empty((n, 6))  # velocity-product accelerations (an S joint: of link i under phi)
     A = np.empty((n, 6))
+    AT = np.empty((n, 6))  # the acceleration of the body the children hang from (an S joint: its tip body)
     S = np.empty((n, 6, 6))  # joint columns (up to six)
     U = np.empty((n, 6, 6))
     D = np.empty((n, 6, 6))  # D = S^T U, then its Cholesky factor
     u = np.empty((n, 6))
+    # an S joint's own: its children's articulated inertia and bias at the tip body, the
+    # tip's column s_b, and the velocity products of the tip (phi) and of the yaw body (theta)
+    nS = 0
+    for i in range(n):
+        if jt[i] == S_:
+            nS = n
+    IT = np.zeros((nS, 6, 6))
+    pT = np.zeros((nS, 6))
+    Sb = np.zeros((nS, 6))
+    Cb = np.zeros((nS, 6))
+    Cy = np.zeros((nS, 6))
     Io = np.empty((1, 3, 3))
     y = np.empty(6)
     Y = np.empty((1, 6))  # a right-hand side for _llt_solve
     Z = np.empty((6, 6))
+    zero6 = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     for s in range(start, stop):
         _chain(jt, qoff, par, voff, L, q[s], qd[s], qd[s], W, True, True, False)  # (accelerations unused)
         p0 = (0.0, 0.0, 0.0)
@@ -703,6 +722,7 @@ def _aba_range(start, stop, ints, L, g, mp, q, qd, tau, qdd, ok):
             typ = jt[i]
             nv = _nvel(typ)
             o = par[i] + 1
+            k = voff[i]
             if typ == X_:
                 pb = (W[i, PB, 0] - p0[0], W[i, PB, 1] - p0[1], W[i, PB, 2] - p0[2])
                 for a in range(6):
@@ -710,25 +730,52 @@ def _aba_range(start, stop, ints, L, g, mp, q, qd, tau, qdd, ok):
                     col = (0.0, 0.0, 0.0, e[0], e[1], e[2]) if a < 3 else (e[0], e[1], e[2], *_cross(pb, e))
                     for r in range(6):
                         S[i, r, a] = col[r]
-            elif typ == R_ or typ == P_:
+            elif typ == R_ or typ == P_ or typ == S_:
                 z = _col(W, o, RF, 2)
                 pj = (W[o, PF, 0] - p0[0], W[o, PF, 1] - p0[1], W[o, PF, 2] - p0[2])
-                col = (z[0], z[1], z[2], *_cross(pj, z)) if typ == R_ else (0.0, 0.0, 0.0, z[0], z[1], z[2])
+                col = (z[0], z[1], z[2], *_cross(pj, z)) if typ != P_ else (0.0, 0.0, 0.0, z[0], z[1], z[2])
                 for r in range(6):
                     S[i, r, 0] = col[r]
-            # c = v_parent x_m (S qd): with the parent's velocity v - S qd
-            sq = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-            k = voff[i]
-            for a in range(nv):
-                x = qd[s, k + a]
-                sq = (sq[0] + S[i, 0, a] * x, sq[1] + S[i, 1, a] * x, sq[2] + S[i, 2, a] * x,
-                      sq[3] + S[i, 3, a] * x, sq[4] + S[i, 4, a] * x, sq[5] + S[i, 5, a] * x)
-            vp = (V[i, 0] - sq[0], V[i, 1] - sq[1], V[i, 2] - sq[2], V[i, 3] - sq[3], V[i, 4] - sq[4], V[i, 5] - sq[5])
-            cc = _crm(vp, sq) if typ != X_ else (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-            for r in range(6):
-                C[i, r] = cc[r]
+            if typ == S_:
+                yb = _get(W, i, YV)
+                ca = (yb[0], yb[1], yb[2], *_cross(pj, yb))  # s_a
+                dd = (W[i + 1, PF, 0] - W[o, PF, 0], W[i + 1, PF, 1] - W[o, PF, 1], W[i + 1, PF, 2] - W[o, PF, 2])
+                yd = _cross(yb, dd)
+                for r in range(6):
+                    S[i, r, 1] = ca[r]
+                Sb[i, 0], Sb[i, 1], Sb[i, 2], Sb[i, 3], Sb[i, 4], Sb[i, 5] = 0.0, 0.0, 0.0, yd[0], yd[1], yd[2]
+                tdot, pdot = qd[s, k], qd[s, k + 1]
+                # the yaw body's velocity v_y = v_i - s_a phi', the parent's v_y - s_t theta'
+                vy = (V[i, 0] - ca[0] * pdot, V[i, 1] - ca[1] * pdot, V[i, 2] - ca[2] * pdot,
+                      V[i, 3] - ca[3] * pdot, V[i, 4] - ca[4] * pdot, V[i, 5] - ca[5] * pdot)
+                st = (col[0] * tdot, col[1] * tdot, col[2] * tdot, col[3] * tdot, col[4] * tdot, col[5] * tdot)
+                vp = (vy[0] - st[0], vy[1] - st[1], vy[2] - st[2], vy[3] - st[3], vy[4] - st[4], vy[5] - st[5])
+                cy = _crm(vp, st)
+                cl = _crm(vy, (ca[0] * pdot, ca[1] * pdot, ca[2] * pdot, ca[3] * pdot, ca[4] * pdot, ca[5] * pdot))
+                # d/dt (y x d) = w_y x (y x d) + phi' y x (y x d): d turns with link i
+                wy = (vy[0], vy[1], vy[2])
+                tb = _axpy(pdot, _cross(yb, yd), _cross(wy, yd))
+                for r in range(6):
+                    Cy[i, r] = cy[r]
+                    C[i, r] = cl[r]
+                Cb[i, 0], Cb[i, 1], Cb[i, 2] = 0.0, 0.0, 0.0
+                Cb[i, 3], Cb[i, 4], Cb[i, 5] = tb[0] * pdot, tb[1] * pdot, tb[2] * pdot
+                for r in range(6):
+                    pT[i, r] = 0.0
+                    for c in range(6):
+                        IT[i, r, c] = 0.0
+            else:
+                # c = v_parent x_m (S qd): with the parent's velocity v - S qd
+                sq = zero6
+                for a in range(nv):
+                    x = qd[s, k + a]
+                    sq = (sq[0] + S[i, 0, a] * x, sq[1] + S[i, 1, a] * x, sq[2] + S[i, 2, a] * x,
+                          sq[3] + S[i, 3, a] * x, sq[4] + S[i, 4, a] * x, sq[5] + S[i, 5, a] * x)
+                vp = (V[i, 0] - sq[0], V[i, 1] - sq[1], V[i, 2] - sq[2], V[i, 3] - sq[3], V[i, 4] - sq[4], V[i, 5] - sq[5])
+                cc = _crm(vp, sq) if typ != X_ else zero6
+                for r in range(6):
+                    C[i, r] = cc[r]
             # bias force v x_f (I v)
-            Iv = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
             for r in range(6):
                 acc = 0.0
                 for c in range(6):
@@ -741,69 +788,184 @@ def _aba_range(start, stop, ints, L, g, mp, q, qd, tau, qdd, ok):
             typ = jt[i]
             nv = _nvel(typ)
             k = voff[i]
-            for r in range(6):
-                for a in range(nv):
+            if typ == S_:
+                # phi: link i (I6[i], pA[i]) by s_a and the tip body (IT, pT) by s_b, both
+                # from the yaw body; U = I_i s_a + I_T s_b, D = s_a.I_i s_a + s_b.I_T s_b
+                dphi = 0.0
+                uphi = tau[s, k + 1]
+                for r in range(6):
+                    ua, ub, ba, bb = 0.0, 0.0, pA[i, r], pT[i, r]
+                    for c in range(6):
+                        ua += I6[i, r, c] * S[i, c, 1]
+                        ub += IT[i, r, c] * Sb[i, c]
+                        ba += I6[i, r, c] * C[i, c]
+                        bb += IT[i, r, c] * Cb[i, c]
+                    U[i, r, 1] = ua + ub
+                    dphi += S[i, r, 1] * ua + Sb[i, r] * ub
+                    uphi -= S[i, r, 1] * ba + Sb[i, r] * bb
+                    y[r] = ba + bb
+                if not dphi > 0.0:
+                    ok[s] = False
+                    dphi = 1.0
+                D[i, 1, 1], u[i, 1] = dphi, uphi
+                # the yaw body's articulated inertia and bias, then theta as a revolute joint
+                for r in range(6):
+                    for c in range(6):
+                        I6[i, r, c] += IT[i, r, c] - U[i, r, 1] * U[i, c, 1] / dphi
+                    pA[i, r] = y[r] + U[i, r, 1] * uphi / dphi
+                dth = 0.0
+                uth = tau[s, k]
+                for r in range(6):
                     acc = 0.0
                     for c in range(6):
-                        acc += I6[i, r, c] * S[i, c, a]
-                    U[i, r, a] = acc
-            for a in range(nv):
-                for b in range(nv):
-                    acc = 0.0
-                    for r in range(6):
-                        acc += S[i, r, a] * U[i, r, b]
-                    D[i, a, b] = acc
-                acc = tau[s, k + a]
-                for r in range(6):
-                    acc -= S[i, r, a] * pA[i, r]
-                u[i, a] = acc
-            # Cholesky of D in place (lower), nv <= 6
-            for a in range(nv):
-                d = D[i, a, a]
-                for b in range(a):
-                    d -= D[i, a, b] * D[i, a, b]
-                if not d > 0.0:
+                        acc += I6[i, r, c] * S[i, c, 0]
+                    U[i, r, 0] = acc
+                    dth += S[i, r, 0] * acc
+                    uth -= S[i, r, 0] * pA[i, r]
+                if not dth > 0.0:
                     ok[s] = False
-                    d = 1.0
-                D[i, a, a] = np.sqrt(d)
-                for r in range(a + 1, nv):
-                    t = D[i, r, a]
-                    for b in range(a):
-                        t -= D[i, r, b] * D[i, a, b]
-                    D[i, r, a] = t / D[i, a, a]
-            p = par[i]
-            if p < 0:
-                continue
-            # Ia = I - U D^-1 U^T; pa = pA + Ia c + U D^-1 u, into the parent
-            for r in range(6):  # Z = U D^-1, row by row
-                for a in range(nv):
-                    Z[r, a] = U[i, r, a]
-                _llt_solve(D, i, nv, Z, r)
-            for a in range(nv):  # y = D^-1 u
-                Y[0, a] = u[i, a]
-            _llt_solve(D, i, nv, Y, 0)
-            for r in range(6):
-                for c in range(6):
-                    acc = I6[i, r, c]
+                    dth = 1.0
+                D[i, 0, 0], u[i, 0] = dth, uth
+                p = par[i]
+                if p < 0:
+                    continue
+                for r in range(6):
+                    for c in range(6):
+                        I6[i, r, c] -= U[i, r, 0] * U[i, c, 0] / dth
+                for r in range(6):
+                    acc = pA[i, r] + U[i, r, 0] * uth / dth
+                    for c in range(6):
+                        acc += I6[i, r, c] * Cy[i, c]
+                    y[r] = acc
+            elif nv == 1:  # R, P: one column, D a number; I^a symmetric (its upper triangle, mirrored)
+                dj, uj = 0.0, tau[s, k]
+                for r in range(6):
+                    acc = 0.0
+                    for c in range(6):
+                        acc += I6[i, r, c] * S[i, c, 0]
+                    U[i, r, 0] = acc
+                    dj += S[i, r, 0] * acc
+                    uj -= S[i, r, 0] * pA[i, r]
+                if not dj > 0.0:
+                    ok[s] = False
+                    dj = 1.0
+                D[i, 0, 0], u[i, 0] = np.sqrt(dj), uj  # the forward pass reads D's Cholesky factor
+                p = par[i]
+                if p < 0:
+                    continue
+                inv = 1.0 / dj
+                for r in range(6):
+                    ur = U[i, r, 0] * inv
+                    for c in range(r, 6):
+                        v = I6[i, r, c] - ur * U[i, c, 0]
+                        I6[i, r, c] = v
+                        I6[i, c, r] = v
+                for r in range(6):
+                    acc = pA[i, r] + U[i, r, 0] * uj * inv
+                    for c in range(6):
+                        acc += I6[i, r, c] * C[i, c]
+                    y[r] = acc
+            else:
+                for r in range(6):
                     for a in range(nv):
-                        acc -= U[i, r, a] * Z[c, a]
-                    I6[i, r, c] = acc  # now Ia
-            for r in range(6):
-                acc = pA[i, r]
-                for c in range(6):
-                    acc += I6[i, r, c] * C[i, c]
+                        acc = 0.0
+                        for c in range(6):
+                            acc += I6[i, r, c] * S[i, c, a]
+                        U[i, r, a] = acc
                 for a in range(nv):
-                    acc += U[i, r, a] * Y[0, a]
-                pA[p, r] += acc
-                for c in range(6):
-                    I6[p, r, c] += I6[i, r, c]
+                    for b in range(nv):
+                        acc = 0.0
+                        for r in range(6):
+                            acc += S[i, r, a] * U[i, r, b]
+                        D[i, a, b] = acc
+                    acc = tau[s, k + a]
+                    for r in range(6):
+                        acc -= S[i, r, a] * pA[i, r]
+                    u[i, a] = acc
+                # Cholesky of D in place (lower), nv <= 6
+                for a in range(nv):
+                    d = D[i, a, a]
+                    for b in range(a):
+                        d -= D[i, a, b] * D[i, a, b]
+                    if not d > 0.0:
+                        ok[s] = False
+                        d = 1.0
+                    D[i, a, a] = np.sqrt(d)
+                    for r in range(a + 1, nv):
+                        t = D[i, r, a]
+                        for b in range(a):
+                            t -= D[i, r, b] * D[i, a, b]
+                        D[i, r, a] = t / D[i, a, a]
+                p = par[i]
+                if p < 0:
+                    continue
+                # Ia = I - U D^-1 U^T; pa = pA + Ia c + U D^-1 u, into the parent
+                for r in range(6):  # Z = U D^-1, row by row
+                    for a in range(nv):
+                        Z[r, a] = U[i, r, a]
+                    _llt_solve(D, i, nv, Z, r)
+                for a in range(nv):  # D^-1 u
+                    Y[0, a] = u[i, a]
+                _llt_solve(D, i, nv, Y, 0)
+                for r in range(6):
+                    for c in range(6):
+                        acc = I6[i, r, c]
+                        for a in range(nv):
+                            acc -= U[i, r, a] * Z[c, a]
+                        I6[i, r, c] = acc  # now Ia
+                for r in range(6):
+                    acc = pA[i, r]
+                    for c in range(6):
+                        acc += I6[i, r, c] * C[i, c]
+                    for a in range(nv):
+                        acc += U[i, r, a] * Y[0, a]
+                    y[r] = acc
+            if jt[p] == S_:  # into the parent's tip body
+                for r in range(6):
+                    pT[p, r] += y[r]
+                    for c in range(6):
+                        IT[p, r, c] += I6[i, r, c]
+            else:
+                for r in range(6):
+                    pA[p, r] += y[r]
+                    for c in range(r, 6):
+                        v = I6[p, r, c] + I6[i, r, c]
+                        I6[p, r, c] = v
+                        I6[p, c, r] = v
         for i in range(n):  # accelerations, from the root
             typ = jt[i]
             nv = _nvel(typ)
             k = voff[i]
             p = par[i]
+            if typ == S_:
+                for r in range(6):
+                    y[r] = (AT[p, r] if p >= 0 else (g if r == 5 else 0.0)) + Cy[i, r]
+                t = u[i, 0]
+                for r in range(6):
+                    t -= U[i, r, 0] * y[r]
+                tdd = t / D[i, 0, 0]
+                t = u[i, 1]
+                for r in range(6):
+                    y[r] += S[i, r, 0] * tdd  # the yaw body's acceleration
+                    t -= U[i, r, 1] * y[r]
+                pdd = t / D[i, 1, 1]
+                qdd[s, k], qdd[s, k + 1] = tdd, pdd
+                for r in range(6):
+                    A[i, r] = y[r] + C[i, r] + S[i, r, 1] * pdd
+                    AT[i, r] = y[r] + Cb[i, r] + Sb[i, r] * pdd
+                continue
             for r in range(6):
-                A[i, r] = (A[p, r] if p >= 0 else (g if r == 5 else 0.0)) + C[i, r]
+                A[i, r] = (AT[p, r] if p >= 0 else (g if r == 5 else 0.0)) + C[i, r]
+            if nv == 1:
+                t = u[i, 0]
+                for r in range(6):
+                    t -= U[i, r, 0] * A[i, r]
+                x = t / (D[i, 0, 0] * D[i, 0, 0])
+                qdd[s, k] = x
+                for r in range(6):
+                    A[i, r] += S[i, r, 0] * x
+                    AT[i, r] = A[i, r]
+                continue
             for a in range(nv):
                 t = u[i, a]
                 for r in range(6):
@@ -814,6 +976,8 @@ def _aba_range(start, stop, ints, L, g, mp, q, qd, tau, qdd, ok):
                 qdd[s, k + a] = Y[0, a]
                 for r in range(6):
                     A[i, r] += S[i, r, a] * Y[0, a]
+            for r in range(6):
+                AT[i, r] = A[i, r]
 
 
 @nb.njit(cache=True, parallel=True)
@@ -821,18 +985,6 @@ def _aba_parallel(chunks, ints, L, g, mp, q, qd, tau, qdd, ok):
     N = q.shape[0]
     for c in nb.prange(chunks):
         _aba_range(c * N // chunks, (c + 1) * N // chunks, ints, L, g, mp, q, qd, tau, qdd, ok)
-
-
-def articulated_body(chain, gravity: float, payload: float, q, qd, tau):
-    """Forward dynamics by the articulated-body algorithm, O(n) a state (:func:`_aba_range`):
-    joint accelerations (N, nv) and a flag (N,), False where an articulated inertia is not
-    positive definite. Trees of R, P, F joints on a fixed or free root; q (N, nq), qd and
-    tau (N, nv), C-contiguous."""
-    N = q.shape[0]
-    qdd = np.empty((N, chain.nv))
-    ok = np.empty(N, dtype=np.bool_)
-    _run(_aba_range, _aba_parallel, N, chain.ints, chain.links, float(gravity), float(payload), q, qd, tau, qdd, ok)
-    return qdd, ok
 
 
 @nb.njit(cache=True)
@@ -855,69 +1007,139 @@ def _ee_parallel(chunks, ints, L, q, out):
 
 _NO_ROWS = np.empty((0, 0))
 _NO_3D = np.empty((0, 0, 3))
+_NO_4D = np.empty((0, 0, 2, 3))
+
+#: environment variable: the number of threads the batched kernels use (default: numba's)
+THREADS_VARIABLE = "CBKIT_THREADS"
 
 
-def _run(serial, parallel, N, *args):
-    """A kernel over N states: two threads from PARALLEL_MIN states on, else one."""
-    if N >= PARALLEL_MIN:
-        parallel(nb.get_num_threads(), *args)
+def thread_count(threads=None) -> int:
+    """The threads a batched call runs on: ``threads`` when given, else the environment
+    variable ``CBKIT_THREADS`` when set, else numba's current count (all cores unless
+    ``NUMBA_NUM_THREADS`` or ``numba.set_num_threads`` said otherwise); checked to be a
+    whole number from 1 to ``numba.config.NUMBA_NUM_THREADS``."""
+    import os
+
+    from .errors import InputError
+
+    source = "threads"
+    if threads is None:
+        env = os.environ.get(THREADS_VARIABLE, "").strip()
+        if not env:
+            return nb.get_num_threads()
+        source, threads = f"the environment variable {THREADS_VARIABLE}", env
+        try:
+            threads = int(env)
+        except ValueError:
+            pass
+    top = nb.config.NUMBA_NUM_THREADS
+    if isinstance(threads, bool) or not isinstance(threads, (int, np.integer)) or not 1 <= threads <= top:
+        raise InputError(f"{source} must be a whole number from 1 to {top} (numba's NUMBA_NUM_THREADS on this "
+                         f"machine), got {threads!r}")
+    return int(threads)
+
+
+def _run(serial, parallel, N, *args, threads=None):
+    """A kernel over N states on ``thread_count(threads)`` threads: the batch in as many
+    chunks as threads, each chunk a serial loop with its own scratch, so memory besides
+    the results does not grow with N. One thread, or fewer than PARALLEL_MIN states (six
+    joints; fewer for longer chains), runs the serial loop in the calling thread. The
+    thread count numba had is restored after the call."""
+    t = thread_count(threads)
+    n = args[1].shape[0]  # the links
+    if t > 1 and N >= max(2 * t, PARALLEL_MIN * 6 // max(6, n)):
+        before = nb.get_num_threads()
+        if t != before:
+            nb.set_num_threads(t)
+        try:
+            parallel(t, *args)
+        finally:
+            if t != before:
+                nb.set_num_threads(before)
     else:
         serial(0, N, *args)
 
 
-def fk_frames(chain, q, qd, qdd, links: bool):
+def _or_new(out, k, shape, dtype=np.float64):
+    """out[k] when the caller gave result arrays (checked by the caller), else a new one."""
+    return np.empty(shape, dtype=dtype) if out is None or out[k] is None else out[k]
+
+
+def fk_frames(chain, q, qd, qdd, links: bool, rates: bool = True, out=None, threads=None):
     """Frames of N states: H (N, n+1, 4, 4) and X (N, n+1, 2, 3), each frame origin's
-    velocity and acceleration; with ``links``, computed in the same pass, also Wf (N,
-    n+1, 2, 3), each frame's angular velocity and acceleration, Hb (N, n, 4, 4), the body
-    frames, Bw (N, n, 2, 3), the bodies' angular velocity and acceleration, and C (N, n,
-    3, 3), the centres of mass' position, velocity and acceleration; base frame.
+    velocity and acceleration (without ``rates``: X empty, qd and qdd unread); with
+    ``links``, computed in the same pass, also Wf (N, n+1, 2, 3), each frame's angular
+    velocity and acceleration, Hb (N, n, 4, 4), the body frames, Bw (N, n, 2, 3), the
+    bodies' angular velocity and acceleration, and C (N, n, 3, 3), the centres of mass'
+    position, velocity and acceleration; base frame. ``links`` needs ``rates``.
 
     chain : cbkit.chain.Chain
     q, qd, qdd : ndarray, shape (N, dof), validated and C-contiguous.
+    out : sequence of ndarray or None, optional
+        The six arrays (H, X, Wf, Hb, Bw, C; None for one to allocate), C-contiguous
+        float64 of the shapes above, checked by the caller.
     """
     n, N = chain.n, q.shape[0]
-    H = np.empty((N, n + 1, 4, 4))
-    X = np.empty((N, n + 1, 2, 3))
+    H = _or_new(out, 0, (N, n + 1, 4, 4))
+    X = _or_new(out, 1, (N, n + 1, 2, 3)) if rates else _NO_4D
     M = N if links else 0
-    Wf, Hb, Bw, C = np.empty((M, n + 1, 2, 3)), np.empty((M, n, 4, 4)), np.empty((M, n, 2, 3)), np.empty((M, n, 3, 3))
-    _run(_fk_range, _fk_parallel, N, chain.ints, chain.links, q, qd, qdd, H, X, Wf, Hb, Bw, C)
+    Wf, Hb, Bw, C = (_or_new(out, 2, (M, n + 1, 2, 3)), _or_new(out, 3, (M, n, 4, 4)), _or_new(out, 4, (M, n, 2, 3)),
+                     _or_new(out, 5, (M, n, 3, 3)))
+    _run(_fk_range, _fk_parallel, N, chain.ints, chain.links, q, qd, qdd, H, X, Wf, Hb, Bw, C, threads=threads)
     return (H, X, Wf, Hb, Bw, C) if links else (H, X)
 
 
-def rnea(chain, gravity: float, payload: float, q, qd, qdd, wrenches: bool = True):
+def rnea(chain, gravity: float, payload: float, q, qd, qdd, wrenches: bool = True, out=None, threads=None):
     """Exact recursive Newton-Euler of N states: tau (N, dof) and, with ``wrenches``,
-    F and M (N, n, 3), base frame (else two empty arrays)."""
+    F and M (N, n, 3), base frame (else two empty arrays); into ``out`` (tau, F, M, each
+    None to allocate) when given."""
     N = q.shape[0]
-    tau = np.empty((N, chain.nv))
-    F = np.empty((N, chain.n, 3)) if wrenches else _NO_3D
-    M = np.empty((N, chain.n, 3)) if wrenches else _NO_3D
+    tau = _or_new(out, 0, (N, chain.nv))
+    F = _or_new(out, 1, (N, chain.n, 3)) if wrenches else _NO_3D
+    M = _or_new(out, 2, (N, chain.n, 3)) if wrenches else _NO_3D
     _run(_rnea_range, _rnea_parallel, N, chain.ints, chain.links, float(gravity), float(payload), q, qd, qdd, tau,
-         F, M)
+         F, M, threads=threads)
     return tau, F, M
 
 
-def mass_matrix(chain, payload: float, q):
-    """Mass matrices (N, dof, dof) of N configurations (q (N, dof), C-contiguous)."""
+def mass_matrix(chain, payload: float, q, out=None, threads=None):
+    """Mass matrices (N, dof, dof) of N configurations (q (N, dof), C-contiguous), into
+    ``out`` when given."""
     N, dof = q.shape[0], chain.nv
-    out = np.empty((N, dof, dof))
+    if out is None:
+        out = np.empty((N, dof, dof))
     _run(_dynamics_range, _dynamics_parallel, N, chain.ints, chain.links, 0.0, float(payload), q, q, q, out,
-         _NO_ROWS, np.empty(0, dtype=np.bool_))
+         _NO_ROWS, np.empty(0, dtype=np.bool_), threads=threads)
     return out
 
 
-def forward_dynamics(chain, gravity: float, payload: float, q, qd, tau):
-    """Joint accelerations (N, dof) of N states and a flag (N,) per state, False where
-    the mass matrix is not positive definite (q, qd, tau (N, dof), C-contiguous)."""
+def forward_dynamics(chain, gravity: float, payload: float, q, qd, tau, out=None, threads=None):
+    """Joint accelerations (N, dof) of N states (into ``out`` when given) by the CRBA and
+    Cholesky, and a flag (N,) per state, False where the mass matrix is not positive
+    definite (q, qd, tau (N, dof), C-contiguous)."""
     N, dof = q.shape[0], chain.nv
-    qdd = np.empty((N, dof))
+    qdd = np.empty((N, dof)) if out is None else out
     ok = np.empty(N, dtype=np.bool_)
     _run(_dynamics_range, _dynamics_parallel, N, chain.ints, chain.links, float(gravity), float(payload), q, qd, tau,
-         _NO_3D, qdd, ok)
+         _NO_3D, qdd, ok, threads=threads)
     return qdd, ok
 
 
-def end_effector_positions(chain, q):
+def articulated_body(chain, gravity: float, payload: float, q, qd, tau, out=None, threads=None):
+    """Forward dynamics by the articulated-body algorithm, O(n) a state (:func:`_aba_range`):
+    joint accelerations (N, nv) (into ``out`` when given) and a flag (N,), False where an
+    articulated inertia is not positive definite. Trees of R, P, S, F joints on a fixed or
+    free root; q (N, nq), qd and tau (N, nv), C-contiguous."""
+    N = q.shape[0]
+    qdd = np.empty((N, chain.nv)) if out is None else out
+    ok = np.empty(N, dtype=np.bool_)
+    _run(_aba_range, _aba_parallel, N, chain.ints, chain.links, float(gravity), float(payload), q, qd, tau, qdd, ok,
+         threads=threads)
+    return qdd, ok
+
+
+def end_effector_positions(chain, q, threads=None):
     """End-effector point (N, 3) of N configurations (q of shape (N, dof), C-contiguous)."""
     out = np.empty((q.shape[0], 3))
-    _run(_ee_range, _ee_parallel, q.shape[0], chain.ints, chain.links, q, out)
+    _run(_ee_range, _ee_parallel, q.shape[0], chain.ints, chain.links, q, out, threads=threads)
     return out

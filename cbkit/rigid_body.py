@@ -19,11 +19,11 @@ from .backend import compiled_kernels
 from .chain import dynamics_chain
 from .dynamics import _recursive_exact, rnea
 from .errors import InputError
-from .kinematics import _jacobian, _kinematics, forward_kinematics, frame_acceleration, frame_pose_of, jacobian, \
-    jacobian_dot_qd, frame_pose, resolve_frame
-from .model import JointType, Robot
+from .kinematics import _jacobian, _kinematics, _outputs, forward_kinematics, frame_acceleration, frame_pose, \
+    frame_pose_of, jacobian, jacobian_dot_qd, resolve_frame
+from .model import Robot
 from .result import Result, field
-from .state import flat_states, gravity_payload, joint_state, tree_state, unit_batch, velocity_like
+from .state import flat_states, gravity_payload, joint_state, out_array, tree_state, unit_batch, velocity_like
 
 __all__ = ["mass_matrix", "bias_forces", "gravity_torques", "forward_dynamics", "kinetic_energy", "potential_energy",
            "all_terms", "Terms"]
@@ -33,7 +33,8 @@ def _id(robot: Robot, q, qd, qdd, gravity, payload, backend="auto") -> np.ndarra
     return rnea(robot, q, qd, qdd, gravity=gravity, payload=payload, backend=backend)
 
 
-def mass_matrix(robot: Robot, q, *, payload: float | None = None, backend: str = "auto") -> np.ndarray:
+def mass_matrix(robot: Robot, q, *, payload: float | None = None, backend: str = "auto", threads: int | None = None,
+                out: np.ndarray | None = None) -> np.ndarray:
     """The joint-space mass matrix M(q).
 
     Two algorithms, held equal to 1e-12 by the tests:
@@ -57,6 +58,10 @@ def mass_matrix(robot: Robot, q, *, payload: float | None = None, backend: str =
     payload : float, optional
         Point mass at the end effector [kg]; the robot's when None.
     backend : {"auto", "numpy", "compiled"}
+    threads : int, optional
+        Threads of the compiled batch, as in :func:`cbkit.inverse_dynamics`.
+    out : ndarray, shape (..., dof, dof), optional
+        The caller's float64 C-contiguous array to write M into; it is returned.
 
     Returns
     -------
@@ -66,24 +71,39 @@ def mass_matrix(robot: Robot, q, *, payload: float | None = None, backend: str =
     if robot.coupled:  # M = G^T M_x G
         G = robot.velocity_coupling
         tree, x, _, _ = tree_state(robot, q)
-        return G.T @ mass_matrix(tree, x, payload=payload, backend=backend) @ G
+        return _copied(G.T @ mass_matrix(tree, x, payload=payload, backend=backend, threads=threads) @ G, out, q)
+    given = q
     q, _, _ = joint_state(robot, q)
-    return _mass_matrix(robot, q, gravity_payload(robot, None, payload)[1], backend)
+    return _mass_matrix(robot, q, gravity_payload(robot, None, payload)[1], backend, threads, out, given)
 
 
-def _mass_matrix(robot: Robot, q: np.ndarray, mp: float, backend: str) -> np.ndarray:
-    """:func:`mass_matrix` of checked values ``q`` and payload ``mp`` [kg], no mimic."""
+def _mass_matrix(robot: Robot, q: np.ndarray, mp: float, backend: str, threads: int | None = None, out=None,
+                 given=None) -> np.ndarray:
+    """:func:`mass_matrix` of checked values ``q`` and payload ``mp`` [kg], no mimic;
+    ``given``: the caller's q (for out=)."""
+    given = q if given is None else given
     dof = robot.dof
     kernels = compiled_kernels(backend)
     if kernels is not None:
         batch, (Q,) = flat_states(q)
-        return kernels.mass_matrix(dynamics_chain(robot), mp, Q).reshape(batch + (dof, dof))
+        into = None if out is None else out_array("out", out, batch + (dof, dof), (given, Q)).reshape(-1, dof, dof)
+        M = kernels.mass_matrix(dynamics_chain(robot), mp, Q, out=into, threads=threads)
+        return out if out is not None else M.reshape(batch + (dof, dof))
     batch = q.shape[:-1]
     Q, E = unit_batch(q, robot.nv)
     cols = _id(robot, Q, np.zeros_like(E), E, 0.0, mp, "numpy").reshape(-1, dof, dof)  # [state, column j, row i]
     M = np.swapaxes(cols, -1, -2)
     M = 0.5 * (M + np.swapaxes(M, -1, -2))
-    return M.reshape(batch + (dof, dof))
+    return _copied(M.reshape(batch + (dof, dof)), out, given)
+
+
+def _copied(value: np.ndarray, out, *inputs) -> np.ndarray:
+    """``value``, or copied into the caller's ``out`` (checked) and that returned: the
+    paths that do not write in place."""
+    if out is None:
+        return value
+    np.copyto(out_array("out", out, value.shape, inputs), value)
+    return out
 
 
 def gravity_torques(robot: Robot, q, *, gravity: float | None = None, payload: float | None = None) -> np.ndarray:
@@ -130,13 +150,14 @@ def bias_forces(robot: Robot, q, qd, *, gravity: float | None = None, payload: f
 
 
 def forward_dynamics(robot: Robot, q, qd, tau, *, gravity: float | None = None, payload: float | None = None,
-                     backend: str = "auto", algorithm: str = "auto") -> np.ndarray:
+                     backend: str = "auto", algorithm: str = "auto", threads: int | None = None,
+                     out: np.ndarray | None = None) -> np.ndarray:
     """Joint accelerations under applied generalized forces: ``qdd = M^-1 (tau - b)``.
 
-    Compiled, on trees of R, P and fixed joints on a fixed or free root (``algorithm=
+    Compiled, on trees of R, P, S and fixed joints on a fixed or free root (``algorithm=
     "auto"`` or ``"aba"``): the articulated-body algorithm, O(n) a state
-    (``cbkit._kernels._aba_range``; derivation in ``docs/analysis.md``). With an S joint
-    or a mimic joint, or ``algorithm="crba"``: as follows.
+    (``cbkit._kernels._aba_range``; derivation, the C-B S joint's included, in
+    ``docs/analysis.md``). With a mimic joint, or ``algorithm="crba"``: as follows.
 
     Compiled: one pass along the chain per state gives the bias forces b (the exact
     recursion at ``qdd = 0``) and the mass matrix (CRBA, see :func:`mass_matrix`), then
@@ -157,6 +178,10 @@ def forward_dynamics(robot: Robot, q, qd, tau, *, gravity: float | None = None, 
     algorithm : {"auto", "aba", "crba"}
         Compiled path: the articulated-body algorithm where it applies (``"auto"``), or
         the composite-rigid-body mass matrix and a Cholesky solve.
+    threads : int, optional
+        Threads of the compiled batch, as in :func:`cbkit.inverse_dynamics`.
+    out : ndarray, shape (..., dof), optional
+        The caller's float64 C-contiguous array to write qdd into; it is returned.
 
     Returns
     -------
@@ -169,23 +194,31 @@ def forward_dynamics(robot: Robot, q, qd, tau, *, gravity: float | None = None, 
         Bad shapes or non-finite values, or a singular mass matrix (a chain whose moving
         links carry no mass or inertia about some joint axis).
     """
+    given = (q, qd, tau)
     q, qd, tau = joint_state(robot, q, qd, tau)
     if algorithm not in ("auto", "aba", "crba"):
         raise InputError(f"unknown algorithm {algorithm!r}; choose one of auto, aba, crba")
-    return _forward_dynamics(robot, q, qd, tau, *gravity_payload(robot, gravity, payload), backend, algorithm)
+    return _forward_dynamics(robot, q, qd, tau, *gravity_payload(robot, gravity, payload), backend, algorithm, threads,
+                             out, given)
 
 
-def _forward_dynamics(robot: Robot, q, qd, tau, g: float, mp: float, backend: str, algorithm: str) -> np.ndarray:
-    """:func:`forward_dynamics` of checked states, gravity ``g`` [m/s^2] and payload ``mp`` [kg]."""
+def _forward_dynamics(robot: Robot, q, qd, tau, g: float, mp: float, backend: str, algorithm: str,
+                      threads: int | None = None, out=None, given=None) -> np.ndarray:
+    """:func:`forward_dynamics` of checked states, gravity ``g`` [m/s^2] and payload ``mp``
+    [kg]; ``given``: the caller's arrays (for out=)."""
+    given = (q, qd, tau) if given is None else given
     singular = InputError(f"{robot.name}: the mass matrix is singular (a joint moves no mass or inertia)")
     kernels = compiled_kernels(backend)
-    aba_fits = not robot.coupled and not any(j.type is JointType.S for j in robot.joints)
+    aba_fits = not robot.coupled
     if algorithm == "aba" and (kernels is None or not aba_fits):
-        raise InputError(f"{robot.name}: the articulated-body algorithm runs compiled, on trees of R, P and fixed "
-                         "joints on a fixed or free root (no S joint, no mimic joint); use algorithm='crba'")
-    if kernels is not None and aba_fits and algorithm != "crba":
+        raise InputError(f"{robot.name}: the articulated-body algorithm runs compiled, on trees of R, P, S and fixed "
+                         "joints on a fixed or free root (no mimic joint); use algorithm='crba'")
+    if kernels is not None and not robot.coupled:
         batch, flat = flat_states(q, qd, tau)
-        qdd, ok = kernels.articulated_body(dynamics_chain(robot), g, mp, *flat)
+        into = None if out is None else out_array("out", out, batch + (robot.nv,), given + tuple(flat)).reshape(
+            -1, robot.nv)
+    if kernels is not None and aba_fits and algorithm != "crba":
+        qdd, ok = kernels.articulated_body(dynamics_chain(robot), g, mp, *flat, out=into, threads=threads)
         if not ok.all():
             # an articulated inertia at the edge of singular (a massless link's joint): those
             # states by the CRBA and Cholesky, which decide on the whole M
@@ -194,18 +227,17 @@ def _forward_dynamics(robot: Robot, q, qd, tau, g: float, mp: float, backend: st
             if algorithm == "aba" or not ok2.all():
                 raise singular
             qdd[bad] = redo
-        return qdd.reshape(batch + (robot.nv,))
+        return out if out is not None else qdd.reshape(batch + (robot.nv,))
     if kernels is not None and not robot.coupled:
-        batch, flat = flat_states(q, qd, tau)
-        qdd, ok = kernels.forward_dynamics(dynamics_chain(robot), g, mp, *flat)
+        qdd, ok = kernels.forward_dynamics(dynamics_chain(robot), g, mp, *flat, out=into, threads=threads)
         if not ok.all():
             raise singular
-        return qdd.reshape(batch + (robot.dof,))
+        return out if out is not None else qdd.reshape(batch + (robot.dof,))
     path = "numpy" if kernels is None else "auto"  # a coupled robot: M and b of the tree, projected
-    M = mass_matrix(robot, q, payload=mp, backend=path)
+    M = mass_matrix(robot, q, payload=mp, backend=path, threads=threads)
     b = _id(robot, q, qd, np.zeros_like(qd), g, mp, path)
     try:
-        return np.linalg.solve(M, (tau - b)[..., None])[..., 0]
+        return _copied(np.linalg.solve(M, (tau - b)[..., None])[..., 0], out, *given)
     except np.linalg.LinAlgError:
         raise singular from None
 
@@ -328,7 +360,7 @@ def all_terms(robot: Robot, q, qd, qdd, tau=None, *, frames=None, frame=None, ba
     applied = None if tau is None else velocity_like(robot, "tau", tau, q)
     wheres = [resolve_frame(robot, f) for f in frames]
     at = resolve_frame(robot, frame)
-    k = _kinematics(robot, q, qd, np.zeros_like(qd), any(w[0] is None for w in wheres + [at]), backend)
+    k = _kinematics(robot, q, qd, np.zeros_like(qd), _outputs(None, any(w[0] is None for w in wheres + [at])), backend)
     zero = np.zeros_like(qd)
     stacked = _recursive_exact(robot, np.stack([q, q, q]), np.stack([qd, qd, zero]), np.stack([qdd, zero, zero]),
                                None, None, backend, False, checked=True)
