@@ -25,7 +25,7 @@ from .errors import InputError
 from .kinematics import frame_pose, jacobian, resolve_frame
 from .model import Robot
 from .result import Result, field
-from .state import joint_state
+from .state import check_budget, joint_state, positive_int, random_source
 
 __all__ = ["IKResult", "inverse_kinematics"]
 
@@ -134,13 +134,12 @@ def inverse_kinematics(
     p_t, R_t = _targets(target)
     if position_only:
         R_t = None
-    for name, value in (("seeds", seeds), ("max_iterations", max_iterations)):
-        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
-            raise InputError(f"{name} must be a positive integer, got {value!r}")
+    seeds, max_iterations = positive_int("seeds", seeds), positive_int("max_iterations", max_iterations)
     batch, dof = p_t.shape[:-1], robot.dof
     N = int(np.prod(batch, dtype=int))
+    check_budget("seeds x targets", N * seeds, 16 * (robot.n + 1) + 24 * dof)  # frames, Jacobians, steps
     lim = robot.limits
-    rng = np.random.default_rng(rng)
+    rng = random_source(rng, "rng (the seed)")
     first = robot.home if q0 is None else joint_state(robot, q0)[0]
     first = np.broadcast_to(first, batch + (dof,)).reshape(N, 1, dof)
     starts = np.concatenate([first, rng.uniform(lim[:, 0], lim[:, 1], (N, seeds - 1, dof))], axis=1)

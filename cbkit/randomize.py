@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from .model import Joint, JointType, Link, Robot, inertia_products
+from .state import positive_int, random_source
 
 __all__ = ["random_robot", "random_states"]
 
@@ -44,8 +45,8 @@ def random_robot(
         Arbitrary alpha and beta, lengths in 0.1..1 m, masses 0.5..10 kg, products of
         inertia, a centre of mass given either by ``mu`` or by an explicit ``com``.
     """
-    rng = np.random.default_rng(rng)
-    n = int(rng.integers(2, 8)) if n is None else n
+    rng = random_source(rng)
+    n = int(rng.integers(2, 8)) if n is None else positive_int("n", n, maximum=100_000)
     deg = np.deg2rad
     joints, links = [], []
     for _ in range(n):
@@ -114,7 +115,8 @@ def random_states(robot: Robot, n: int, rng: np.random.Generator | int = 0, spre
     q : ndarray, shape (n, nq)
     qd, qdd : ndarray, shape (n, nv)
     """
-    rng = np.random.default_rng(rng)
+    n = positive_int("n", n, minimum=0)
+    rng = random_source(rng)
     lim = robot.limits
     if robot.floating:
         lim = lim.copy()

@@ -24,9 +24,9 @@ from .model import Robot
 from .result import Result, field
 from .rigid_body import forward_dynamics, kinetic_energy, potential_energy
 from .notation import quaternion_matrix
-from .state import joint_state
+from .state import check_budget, joint_state
 
-__all__ = ["Simulation", "simulate", "configuration_rate", "normalized"]
+__all__ = ["Simulation", "simulate", "simulation_steps", "MAX_SIMULATION_STEPS", "configuration_rate", "normalized"]
 
 
 def configuration_rate(robot: Robot, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
@@ -96,7 +96,35 @@ class Simulation(Result):
         return np.abs(self.energy - self.energy[0]).max(axis=0)
 
 
+#: the most output steps (``duration / dt``) one simulation takes
+MAX_SIMULATION_STEPS = 10_000_000
+
 TorqueInput = Callable[[float, np.ndarray, np.ndarray], np.ndarray]
+
+
+def simulation_steps(duration: float, dt: float, rtol: float = 1e-10, atol: float = 1e-12) -> int:
+    """The output steps of :func:`simulate` for ``duration`` and ``dt`` [s], checked: each
+    of them (and the tolerances) finite and > 0, ``dt <= duration``, and at most
+    :data:`MAX_SIMULATION_STEPS` steps.
+
+    Raises
+    ------
+    InputError
+        Naming the argument at fault.
+    """
+    for name, value in (("duration", duration), ("dt", dt), ("rtol", rtol), ("atol", atol)):
+        if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) \
+                or not np.isfinite(value) or value <= 0:
+            raise InputError(f"{name} must be a positive finite number, got {value!r}")
+    if dt > duration:
+        raise InputError(f"dt ({dt} s) must not exceed the duration ({duration} s)")
+    # the output grid ends at the duration exactly, its spacing dt or (where dt does not
+    # divide the duration) the next smaller even spacing: never past the duration
+    ratio = duration / dt * (1 - 1e-12)
+    if not ratio <= MAX_SIMULATION_STEPS:  # also an overflow to inf (1e300 s in steps of 1e-10 s)
+        raise InputError(f"duration / dt = {duration:g} s / {dt:g} s = {ratio:.3g} output steps; at most "
+                         f"{MAX_SIMULATION_STEPS:,} (MAX_SIMULATION_STEPS)")
+    return int(np.ceil(ratio))
 
 
 def simulate(
@@ -153,17 +181,9 @@ def simulate(
     from scipy.integrate import solve_ivp
 
     q0, qd0, _ = joint_state(robot, q0, qd0)
-    for name, value in (("duration", duration), ("dt", dt), ("rtol", rtol), ("atol", atol)):
-        if not np.isfinite(value) or value <= 0:
-            raise InputError(f"{name} must be a positive finite number, got {value!r}")
-    if dt > duration:
-        raise InputError(f"dt ({dt} s) must not exceed the duration ({duration} s)")
-    # the output grid ends at the duration exactly, its spacing dt or (where dt does not
-    # divide the duration) the next smaller even spacing: never past the duration
-    steps = int(np.ceil(duration / dt * (1 - 1e-12)))
-    if steps > 10_000_000:
-        raise InputError(f"duration / dt = {steps} output steps; at most 10^7")
+    steps = simulation_steps(duration, dt, rtol, atol)
     batch = q0.shape[:-1]
+    check_budget("duration / dt", steps + 1, 2 * q0.size + 2 * qd0.size + 1)  # the output's q, qd and the solver's copy
     size = int(np.prod(batch, dtype=int)) * robot.nq
 
     if tau is None:

@@ -29,6 +29,7 @@ from .files import write_text_atomic
 from .kinematics import forward_kinematics
 from .model import Robot
 from .result import Result, field
+from .state import positive_int
 from .sweep import reading_rates
 
 #: states of the revolved curves at the most: each holds its frames (a few kB), so 2e6 is
@@ -124,8 +125,9 @@ def kinematic_spaces(
         Every rate 1 ("unity", the default), or only each curve's sweeping variable
         ("moving"); see :data:`cbkit.sweep.READINGS`. Not with ``rates``/``accelerations``.
     """
-    if resolution < 2 or revolutions < 2:
-        raise InputError(f"resolution and revolutions must be at least 2, got {resolution}, {revolutions}")
+    resolution = positive_int("resolution", resolution, minimum=2, maximum=MAX_SPACE_STATES, limit_name="MAX_SPACE_STATES")
+    revolutions = positive_int("revolutions", revolutions, minimum=2, maximum=MAX_SPACE_STATES,
+                               limit_name="MAX_SPACE_STATES")
     spec = spaces_spec(robot)
     states = resolution * revolutions * len(spec["curves"])
     if states > MAX_SPACE_STATES:

@@ -9,7 +9,100 @@ import numpy as np
 from .errors import InputError
 from .model import Robot
 
-__all__ = ["joint_state", "split_by_joint", "unit_batch", "gravity_payload", "flat_states", "tree_state"]
+__all__ = ["joint_state", "split_by_joint", "unit_batch", "gravity_payload", "flat_states", "tree_state",
+           "positive_int", "random_source", "check_budget", "MAX_BATCH_VALUES"]
+
+
+def positive_int(name: str, value, *, minimum: int = 1, maximum: int | None = None, limit_name: str = "") -> int:
+    """A size argument (a count of states, samples, seeds, steps, points...), checked.
+
+    Parameters
+    ----------
+    name : str
+        The argument as the caller knows it (``"chunk"``, ``"--samples"``), for the message.
+    value : int
+        A Python or numpy integer (not a bool, not a float: ``2.5`` states is a mistake,
+        and ``1e10`` given where a count is meant is refused rather than truncated).
+    minimum : int
+        The smallest value allowed (1 by default; 0 where "none" is meaningful).
+    maximum : int, optional
+        The largest value allowed: a bound on what one call may allocate or run.
+    limit_name : str
+        What ``maximum`` is (the constant's name), said in the message.
+
+    Returns
+    -------
+    int
+
+    Raises
+    ------
+    InputError
+        Naming the argument, the value and the bound.
+    """
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
+        raise InputError(f"{name} must be an integer >= {minimum}, got {type(value).__name__} {value!r}")
+    value = int(value)
+    if value < minimum:
+        raise InputError(f"{name} must be an integer >= {minimum}, got {value}")
+    if maximum is not None and value > maximum:
+        bound = f" ({limit_name})" if limit_name else ""
+        raise InputError(f"{name} = {value:,} exceeds the limit of {maximum:,}{bound}")
+    return value
+
+
+def random_source(rng, name: str = "rng") -> np.random.Generator:
+    """``numpy.random.default_rng(rng)``, a bad seed (negative, non-integer, NaN) an
+    :class:`~cbkit.errors.InputError` naming ``name`` instead of numpy's ValueError.
+
+    Parameters
+    ----------
+    rng : numpy Generator, int or None
+        A generator (returned as it is) or a seed, an integer >= 0.
+    name : str
+        The argument's name for the message (``"--seed"`` on the command line).
+    """
+    if isinstance(rng, np.random.Generator):
+        return rng
+    if isinstance(rng, (bool, np.bool_)) or (rng is not None and not isinstance(rng, (int, np.integer, np.random.SeedSequence,
+                                                                                     np.random.BitGenerator))):
+        raise InputError(f"{name} must be a numpy Generator or an integer seed >= 0, got {type(rng).__name__} {rng!r}")
+    if isinstance(rng, (int, np.integer)) and rng < 0:
+        raise InputError(f"{name} must be an integer seed >= 0, got {int(rng)}")
+    return np.random.default_rng(rng)
+
+
+#: the most float64 values the largest arrays of one call may hold (2**28, 2 GiB): past it
+#: a command is refused before it allocates (see :func:`check_budget`)
+MAX_BATCH_VALUES = 2**28
+
+
+def check_budget(what: str, states: int, per_state: int, *, limit: int = MAX_BATCH_VALUES) -> None:
+    """Refuse work whose arrays would hold more than ``limit`` float64 values.
+
+    The one place the size of a batch is bounded (compare, diff, validate, simulate,
+    spaces... call it with what their largest arrays hold per state, e.g.
+    ``dof * dof`` for mass matrices or Jacobians).
+
+    Parameters
+    ----------
+    what : str
+        The argument that sets ``states`` (``"--states"``), named in the message.
+    states : int
+        States (or samples, steps) asked for.
+    per_state : int
+        Float64 values each one needs in the largest array.
+    limit : int
+        :data:`MAX_BATCH_VALUES` by default.
+
+    Raises
+    ------
+    InputError
+        Naming ``what``, the product and the limit (with the largest count allowed).
+    """
+    states, per_state = int(states), max(1, int(per_state))
+    if states * per_state > limit:
+        raise InputError(f"{what} = {states:,} needs {states * per_state:,} values ({per_state:,} a state); at most "
+                         f"{limit:,} (MAX_BATCH_VALUES, {8 * limit / 2**30:g} GiB): give at most {limit // per_state:,}")
 
 
 def _all_finite(arr: np.ndarray) -> bool:

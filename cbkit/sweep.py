@@ -31,6 +31,7 @@ from .errors import InputError
 from .files import write_text_atomic
 from .model import Robot
 from .result import Result, field
+from .state import positive_int
 
 __all__ = ["READINGS", "reading_rates", "Sweep", "sweep_states", "sweep_pose", "dynamic_sweep", "write_sweep_csv", "resolve_variable",
            "sweep_figure_numbers"]
@@ -147,11 +148,10 @@ def sweep_states(robot: Robot, variable: str | int | None = None, steps: int | N
         Which reading of the thesis' rates (:data:`READINGS`); "unity" by default.
     """
     name = resolve_variable(robot, variable)
-    steps = int(steps or robot.settings.get("sweep", {}).get("steps", 61))
     from .robotfile import MAX_SWEEP_STEPS
 
-    if not 2 <= steps <= MAX_SWEEP_STEPS:
-        raise InputError(f"steps must be from 2 to {MAX_SWEEP_STEPS}, got {steps}")
+    steps = robot.settings.get("sweep", {}).get("steps", 61) if steps is None else steps
+    steps = positive_int("steps", steps, minimum=2, maximum=MAX_SWEEP_STEPS, limit_name="MAX_SWEEP_STEPS")
     k = robot.variable_names.index(name)
     lo, hi = robot.limits[k]
     q = np.tile(sweep_pose(robot), (steps, 1))

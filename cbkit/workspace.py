@@ -24,13 +24,17 @@ import numpy as np
 
 from .backend import compiled_kernels
 from .chain import chain_arrays
-from .errors import InputError
 from .model import JointType, Robot
 from .result import Result, field
 from .kinematics import forward_kinematics
-from .state import joint_state
+from .state import check_budget, joint_state, positive_int, random_source
 
-__all__ = ["end_effector_positions", "WorkspaceSample", "sample_workspace", "VolumeEstimate", "workspace_volume", "total_link_length", "maximum_reach"]
+#: the most joint samples :func:`sample_workspace` takes (a 6-axis arm: about 40 s on one core)
+MAX_SAMPLES = 10_000_000
+#: the most Monte Carlo points :func:`workspace_volume` takes (each one a batched IK)
+MAX_VOLUME_POINTS = 10_000_000
+
+__all__ = ["MAX_SAMPLES", "MAX_VOLUME_POINTS", "end_effector_positions", "WorkspaceSample", "sample_workspace", "VolumeEstimate", "workspace_volume", "total_link_length", "maximum_reach"]
 
 
 def end_effector_positions(robot: Robot, q, *, chunk: int = 100_000, backend: str = "auto") -> np.ndarray:
@@ -42,7 +46,7 @@ def end_effector_positions(robot: Robot, q, *, chunk: int = 100_000, backend: st
     q : array_like, shape (N, dof)
         [rad or m].
     chunk : int
-        States a chunk of the numpy path (bounds memory).
+        States a chunk of the numpy path (bounds memory), >= 1.
     backend : {"auto", "numpy", "compiled"}
         See :func:`cbkit.forward_kinematics`.
 
@@ -51,6 +55,7 @@ def end_effector_positions(robot: Robot, q, *, chunk: int = 100_000, backend: st
     ndarray, shape (N, 3)
         Base frame [m].
     """
+    chunk = positive_int("chunk", chunk)
     q, _, _ = joint_state(robot, q)
     q = q.reshape(-1, robot.dof)
     kernels = compiled_kernels(backend)
@@ -157,9 +162,17 @@ def sample_workspace(
     """
     from scipy.spatial import ConvexHull
 
-    if samples < 10:
-        raise InputError(f"samples must be at least 10, got {samples}")
-    rng = np.random.default_rng(rng)
+    samples = positive_int("samples", samples, minimum=10, maximum=MAX_SAMPLES, limit_name="MAX_SAMPLES")
+    voxels_per_reach = positive_int("voxels_per_reach", voxels_per_reach, maximum=100_000)
+    chunk = positive_int("chunk", chunk)
+    keep = positive_int("keep", keep, minimum=0)
+    check_budget("keep", min(keep, samples), 3)
+    check_budget("chunk", min(chunk, samples), 16 * (robot.n + 1))
+    volume_points = positive_int("volume_points", volume_points, minimum=0, maximum=MAX_VOLUME_POINTS,
+                                 limit_name="MAX_VOLUME_POINTS")
+    if volume_points:
+        positive_int("volume_points", volume_points, minimum=10)
+    rng = random_source(rng)
     lim = robot.limits
     L = total_link_length(robot)
     voxel = L / voxels_per_reach
@@ -284,9 +297,13 @@ def workspace_volume(
     """
     from scipy.spatial import cKDTree
 
-    if points < 10 or seeds < 10:
-        raise InputError(f"points and seeds must be at least 10, got {points}, {seeds}")
-    rng = np.random.default_rng(rng)
+    points = positive_int("points", points, minimum=10, maximum=MAX_VOLUME_POINTS, limit_name="MAX_VOLUME_POINTS")
+    seeds = positive_int("seeds", seeds, minimum=10, maximum=MAX_SAMPLES, limit_name="MAX_SAMPLES")
+    max_iterations = positive_int("max_iterations", max_iterations, maximum=1_000_000)
+    check_points = positive_int("check_points", check_points, minimum=0, maximum=MAX_VOLUME_POINTS,
+                                limit_name="MAX_VOLUME_POINTS")
+    check_budget("seeds", seeds, robot.dof + 3)
+    rng = random_source(rng)
     lim = robot.limits
     L = total_link_length(robot)
     tol = 1e-6 * L if tolerance is None else float(tolerance)

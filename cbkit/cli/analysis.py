@@ -13,7 +13,10 @@ from ..errors import InputError
 from ..kinematics import forward_kinematics
 from ..robotfile import bundled_robots
 from . import EXIT_FAIL, EXIT_OK
-from .common import add_robot_arg, add_state_args, robot_of, state, table, to_si
+from ..robotfile import MAX_SWEEP_STEPS
+from ..state import positive_int
+from ..workspace import MAX_SAMPLES, MAX_VOLUME_POINTS
+from .common import SEED, add_robot_arg, add_state_args, finite, integer, positive, robot_of, state, table, to_si
 
 
 def register(sub) -> None:
@@ -30,11 +33,11 @@ def register(sub) -> None:
 
     p = sub.add_parser("ik", help="inverse kinematics: joint values for a target point or pose of a frame")
     add_robot_arg(p)
-    p.add_argument("target", nargs="+", type=float, metavar="X Y Z [ROLL PITCH YAW]",
+    p.add_argument("target", nargs="+", type=finite, metavar="X Y Z [ROLL PITCH YAW]",
                    help="target position [m] in the base frame, optionally roll pitch yaw (deg; URDF's rpy)")
     p.add_argument("--frame", type=int, metavar="K", help="C-B frame 1..n+1 (default n+1, the end effector)")
-    p.add_argument("--seeds", type=int, default=8, help="starting points (default 8)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the random starting points (default 0)")
+    p.add_argument("--seeds", type=integer(1), default=8, help="starting points (default 8)")
+    p.add_argument("--seed", type=SEED, default=0, help="seed of the random starting points (default 0)")
     p.add_argument("--radians", action="store_true", help="angles in radians (roll pitch yaw and the printed q)")
     p.add_argument("--json", action="store_true", help="print JSON (SI)")
     p.set_defaults(func=_cmd_ik)
@@ -42,13 +45,13 @@ def register(sub) -> None:
     p = sub.add_parser("sweep", help="dynamic sweep of the thesis' examples: CSV table and figures")
     add_robot_arg(p)
     p.add_argument("--joint", metavar="K", help="moving variable, by name (theta3, h2, phi1) or 1-based index in q; default the robot file's [sweep]")
-    p.add_argument("--steps", type=int, help="points along the range (default the robot file's, else 61)")
+    p.add_argument("--steps", type=integer(2, MAX_SWEEP_STEPS, "MAX_SWEEP_STEPS"), help="points along the range (default the robot file's, else 61)")
     p.add_argument("--out", metavar="DIR", default="sweep", help="output folder (default ./sweep)")
     p.add_argument("--method", choices=("recursive", "matrix"), default="recursive")
     p.add_argument("--formulation", choices=("both", "thesis", "exact"), default="both",
                    help="thesis (solid, as the thesis computed figs. 3.4-3.13), exact (dashed), or both (default)")
-    p.add_argument("--rates", nargs="+", type=float, metavar="QD", help="rates of every variable (deg/s, m/s; default all 1 rad/s, m/s)")
-    p.add_argument("--accelerations", nargs="+", type=float, metavar="QDD", help="accelerations (deg/s^2, m/s^2; default all 1)")
+    p.add_argument("--rates", nargs="+", type=finite, metavar="QD", help="rates of every variable (deg/s, m/s; default all 1 rad/s, m/s)")
+    p.add_argument("--accelerations", nargs="+", type=finite, metavar="QDD", help="accelerations (deg/s^2, m/s^2; default all 1)")
     p.add_argument("--radians", action="store_true", help="rates and accelerations in rad/s, rad/s^2")
     p.add_argument("--reading", choices=("unity", "moving"), default=None,
                    help="the thesis' rates: unity = 1 on every joint (appendix C, the default), moving = only the "
@@ -58,15 +61,16 @@ def register(sub) -> None:
     p = sub.add_parser("spaces", help="kinematic spaces (thesis section 2.4): curves, projections, 3-D views, sampled workspace")
     add_robot_arg(p, " with a [spaces] table")
     p.add_argument("--out", metavar="DIR", default="spaces", help="output folder (default ./spaces)")
-    p.add_argument("--section", nargs=2, type=float, metavar=("A", "B"), help="base rotation range of the 3-D views [deg]")
-    p.add_argument("--resolution", type=int, default=41, metavar="N", help="points along each curve (default 41)")
-    p.add_argument("--revolutions", type=int, default=25, metavar="M", help="base rotations across the section (default 25)")
-    p.add_argument("--samples", type=int, default=0, metavar="N", help="also sample the workspace with N uniform joint configurations")
-    p.add_argument("--rates", nargs="+", type=float, metavar="QD", help="joint rates of the velocity space (deg/s, m/s; default all 1 rad/s, m/s)")
-    p.add_argument("--accelerations", nargs="+", type=float, metavar="QDD", help="joint accelerations (deg/s^2, m/s^2; default all 1)")
+    p.add_argument("--section", nargs=2, type=finite, metavar=("A", "B"), help="base rotation range of the 3-D views [deg]")
+    p.add_argument("--resolution", type=integer(2), default=41, metavar="N", help="points along each curve (default 41)")
+    p.add_argument("--revolutions", type=integer(2), default=25, metavar="M", help="base rotations across the section (default 25)")
+    p.add_argument("--samples", type=integer(0, MAX_SAMPLES, "MAX_SAMPLES"), default=0, metavar="N",
+                   help=f"also sample the workspace with N uniform joint configurations (10 to {MAX_SAMPLES:,})")
+    p.add_argument("--rates", nargs="+", type=finite, metavar="QD", help="joint rates of the velocity space (deg/s, m/s; default all 1 rad/s, m/s)")
+    p.add_argument("--accelerations", nargs="+", type=finite, metavar="QDD", help="joint accelerations (deg/s^2, m/s^2; default all 1)")
     p.add_argument("--radians", action="store_true", help="rates and accelerations in rad/s, rad/s^2")
-    p.add_argument("--seed", type=int, default=0, help="seed of the workspace samples")
-    p.add_argument("--volume-points", type=int, default=4000, metavar="M",
+    p.add_argument("--seed", type=SEED, default=0, help="seed of the workspace samples")
+    p.add_argument("--volume-points", type=integer(0, MAX_VOLUME_POINTS, "MAX_VOLUME_POINTS"), default=4000, metavar="M",
                    help="with --samples: Monte Carlo points of the volume estimate with its error (default 4000; 0: none)")
     p.add_argument("--reading", choices=("unity", "moving"), default=None,
                    help="the thesis' rates: unity = 1 on every joint (the default), moving = only each curve's "
@@ -76,11 +80,11 @@ def register(sub) -> None:
 
     p = sub.add_parser("simulate", help="free motion from a state: CSV and figures of q(t) and the energy")
     add_robot_arg(p)
-    p.add_argument("values", nargs="*", type=float, metavar="VALUE", help="initial joint values (deg, m; default the reference pose)")
-    p.add_argument("--rates", nargs="+", type=float, metavar="QD", help="initial rates (deg/s, m/s; default zero)")
+    p.add_argument("values", nargs="*", type=finite, metavar="VALUE", help="initial joint values (deg, m; default the reference pose)")
+    p.add_argument("--rates", nargs="+", type=finite, metavar="QD", help="initial rates (deg/s, m/s; default zero)")
     p.add_argument("--radians", action="store_true", help="angles in radians")
-    p.add_argument("--duration", type=float, default=2.0, metavar="T", help="simulated time [s] (default 2)")
-    p.add_argument("--dt", type=float, default=0.01, metavar="DT", help="output spacing and largest step [s] (default 0.01)")
+    p.add_argument("--duration", type=positive, default=2.0, metavar="T", help="simulated time [s] (default 2)")
+    p.add_argument("--dt", type=positive, default=0.01, metavar="DT", help="output spacing and largest step [s] (default 0.01)")
     p.add_argument("--out", metavar="DIR", default="simulation", help="output folder (default ./simulation)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_simulate)
@@ -88,8 +92,8 @@ def register(sub) -> None:
     p = sub.add_parser("figures", help="regenerate every thesis figure cbkit computes (2.5-2.38, 3.4-3.13) and the drawings")
     p.add_argument("robots", nargs="*", metavar="ROBOT", help="bundled names or robot files (default the thesis' five)")
     p.add_argument("--out", metavar="DIR", default="figures", help="output folder (default ./figures)")
-    p.add_argument("--resolution", type=int, default=41, metavar="N", help="points along each curve (default 41)")
-    p.add_argument("--revolutions", type=int, default=25, metavar="M", help="base rotations of the 3-D views (default 25)")
+    p.add_argument("--resolution", type=integer(2), default=41, metavar="N", help="points along each curve (default 41)")
+    p.add_argument("--revolutions", type=integer(2), default=25, metavar="M", help="base rotations of the 3-D views (default 25)")
     p.add_argument("--reading", choices=("unity", "moving"), default=None,
                    help="the thesis' rates: unity = 1 on every joint (appendix C, the default), moving = only the "
                         "moving joint at 1 (section 3.3.3); not with --rates/--accelerations")
@@ -224,6 +228,10 @@ def _cmd_spaces(args) -> int:
     from ..spaces import kinematic_spaces, write_curves_csv
     from ..workspace import sample_workspace
 
+    if args.samples:  # checked before any work (0: no sampling)
+        positive_int("--samples", args.samples, minimum=10)
+        if args.volume_points:
+            positive_int("--volume-points", args.volume_points, minimum=10)
     robot = robot_of(args)
     section = None if args.section is None else tuple(np.deg2rad(args.section))
     qd = to_si(robot, args.rates, args.radians, "--rates")
@@ -274,11 +282,12 @@ def _cmd_simulate(args) -> int:
 
     from ..figures import simulation_figures
     from ..files import write_text_atomic
-    from ..simulate import simulate
+    from ..simulate import simulate, simulation_steps
 
     robot = robot_of(args)
     q0 = to_si(robot, args.values, args.radians, "values") if args.values else robot.home
     qd0 = to_si(robot, args.rates, args.radians, "--rates")
+    simulation_steps(args.duration, args.dt)  # --duration and --dt checked before the progress bar shows them
     with tqdm(total=round(args.duration, 6), desc="simulate", unit="s", disable=args.no_progress, file=sys.stderr,
               bar_format="{l_bar}{bar}| {n:.3f}/{total:.3f} s") as bar:
         sim = simulate(robot, q0, qd0, duration=args.duration, dt=args.dt,

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -10,6 +11,51 @@ import numpy as np
 from ..errors import InputError
 from ..loading import load_robot
 from ..model import Robot
+from ..state import positive_int
+
+
+def integer(minimum: int = 0, maximum: int | None = None, limit_name: str = ""):
+    """An argparse ``type`` for a count (states, seeds, samples, steps, a seed): an integer
+    from ``minimum`` to ``maximum``, checked when the command line is read (before any
+    work) by :func:`cbkit.state.positive_int`; a bad one is a one-line usage error."""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text, 10)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"must be an integer, got {text!r}") from None
+        try:
+            return positive_int("value", value, minimum=minimum, maximum=maximum, limit_name=limit_name)
+        except InputError as exc:
+            message = str(exc)
+            raise argparse.ArgumentTypeError(message.removeprefix("value = " if message.startswith("value = ")
+                                                                  else "value ")) from None
+
+    parse.__name__ = "integer"  # argparse names the type in its message
+    return parse
+
+
+def finite(text: str) -> float:
+    """An argparse ``type`` for a finite number (NaN and inf refused when read)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"must be a finite number, got {text!r}")
+    return value
+
+
+def positive(text: str) -> float:
+    """An argparse ``type`` for a finite number > 0 (a duration, a step)."""
+    value = finite(text)
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"must be > 0, got {text!r}")
+    return value
+
+
+#: the type of every ``--seed``: an integer >= 0 (numpy's seeds)
+SEED = integer(0)
 
 
 def to_si(robot: Robot, values: Sequence[float] | None, radians: bool, name: str) -> np.ndarray | None:
@@ -64,10 +110,10 @@ def robot_of(args):
 
 def add_state_args(p: argparse.ArgumentParser) -> None:
     add_robot_arg(p)
-    p.add_argument("values", nargs="*", type=float, metavar="VALUE",
+    p.add_argument("values", nargs="*", type=finite, metavar="VALUE",
                    help="joint values in C-B order: deg (rad with --radians) or m for h; default the robot's reference values")
-    p.add_argument("--rates", nargs="+", type=float, metavar="QD", help="joint rates: deg/s (rad/s with --radians) or m/s")
-    p.add_argument("--accelerations", nargs="+", type=float, metavar="QDD",
+    p.add_argument("--rates", nargs="+", type=finite, metavar="QD", help="joint rates: deg/s (rad/s with --radians) or m/s")
+    p.add_argument("--accelerations", nargs="+", type=finite, metavar="QDD",
                    help="joint accelerations: deg/s^2 (rad/s^2 with --radians) or m/s^2")
     p.add_argument("--radians", action="store_true", help="angles (and their rates) in radians instead of degrees")
     p.add_argument("--json", action="store_true", help="machine-readable output, SI units")

@@ -11,7 +11,7 @@ from ..errors import InputError
 from ..loading import load_robot
 from ..robotfile import bundled_robots
 from . import EXIT_OK
-from .common import add_chain_args, add_robot_arg, robot_of, to_si
+from .common import add_chain_args, add_robot_arg, finite, robot_of, to_si
 
 
 def register(sub) -> None:
@@ -25,7 +25,7 @@ def register(sub) -> None:
 
     p = sub.add_parser("draw", help="a 3-D stick drawing of the robot at a pose (check a C-B table by eye)")
     add_robot_arg(p)
-    p.add_argument("values", nargs="*", type=float, metavar="VALUE", help="joint values (deg, m; default the reference pose)")
+    p.add_argument("values", nargs="*", type=finite, metavar="VALUE", help="joint values (deg, m; default the reference pose)")
     p.add_argument("--radians", action="store_true", help="angles in radians")
     p.add_argument("-o", "--output", metavar="FILE", help="PNG, SVG or PDF (default ROBOT_pose.png)")
     p.set_defaults(func=_cmd_draw)

@@ -1,0 +1,119 @@
+"""Hardening II (issue 23), the command line's and cbkit's side: size arguments, DH
+import, writes through links to devices, tracebacks, resources, messages, and a seeded
+fuzz of every command's numeric options.
+
+Each test holds one reproducer of the issue; the CLI is called in this process.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import stat
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import cbkit
+from cbkit.errors import CBKitError, InputError
+
+from conftest import cli
+
+
+def _one_line_error(result, *words):
+    """Exit 2, one line on stderr starting 'cbkit: error:', no traceback, naming ``words``."""
+    err = result.stderr.strip()
+    assert result.returncode == 2, (result.returncode, err[-400:])
+    assert "Traceback" not in err and "internal error" not in err, err[-400:]
+    lines = err.splitlines()
+    assert len(lines) == 1 and lines[0].startswith("cbkit: error:"), lines[-5:]
+    for w in words:
+        assert w in lines[0], (w, lines[0])
+    return lines[0]
+
+
+# ---------------------------------------------------------------- item 5: size arguments
+
+T3 = "cincinnati_t3"
+
+
+def test_end_effector_positions_chunk_is_checked_and_chunks_agree():
+    from cbkit.workspace import end_effector_positions
+
+    robot = cbkit.load_robot(T3)
+    rng = np.random.default_rng(5)
+    q = rng.uniform(robot.limits[:, 0], robot.limits[:, 1], (7, robot.dof))
+    for bad in (-1, 0, 2.5, True, "3", None):
+        with pytest.raises(InputError, match="chunk must be an integer >= 1"):
+            end_effector_positions(robot, q, chunk=bad, backend="numpy")
+    reference = cbkit.forward_kinematics(robot, q, backend="numpy").positions[:, -1]
+    for chunk in (1, 2, 3, 7, 100):  # every chunking gives the full FK's end point, no uninitialised rows
+        np.testing.assert_allclose(end_effector_positions(robot, q, chunk=chunk, backend="numpy"), reference,
+                                   rtol=0, atol=1e-14)
+
+
+@pytest.mark.parametrize("call, match", [
+    (lambda r: cbkit.workspace.sample_workspace(r, 5), "samples must be an integer >= 10"),
+    (lambda r: cbkit.workspace.sample_workspace(r, 20, chunk=0), "chunk must be an integer >= 1"),
+    (lambda r: cbkit.workspace.sample_workspace(r, 20, keep=-1), "keep must be an integer >= 0"),
+    (lambda r: cbkit.workspace.sample_workspace(r, 20, volume_points=3), "volume_points must be an integer >= 10"),
+    (lambda r: cbkit.workspace.sample_workspace(r, 10**12), "exceeds the limit of 10,000,000 \\(MAX_SAMPLES\\)"),
+    (lambda r: cbkit.workspace.sample_workspace(r, 20, rng=-1), "seed >= 0"),
+    (lambda r: cbkit.workspace.workspace_volume(r, 0), "points must be an integer >= 10"),
+    (lambda r: cbkit.workspace.workspace_volume(r, 100, seeds=2.5), "seeds must be an integer >= 10"),
+    (lambda r: cbkit.workspace.workspace_volume(r, 100, check_points=-1), "check_points must be an integer >= 0"),
+    (lambda r: cbkit.inverse_kinematics(r, [1.0, 0.0, 1.0], seeds=0), "seeds must be an integer >= 1"),
+    (lambda r: cbkit.inverse_kinematics(r, [1.0, 0.0, 1.0], max_iterations=-4), "max_iterations must be an integer"),
+    (lambda r: cbkit.inverse_kinematics(r, [1.0, 0.0, 1.0], rng=-1), "seed >= 0"),
+    (lambda r: cbkit.inverse_kinematics(r, [1.0, 0.0, 1.0], seeds=10**8), "MAX_BATCH_VALUES"),
+    (lambda r: cbkit.kinematic_spaces(r, resolution=2.5), "resolution must be an integer >= 2"),
+    (lambda r: cbkit.kinematic_spaces(r, revolutions=-3), "revolutions must be an integer >= 2"),
+    (lambda r: cbkit.dynamic_sweep(r, steps=2.7), "steps must be an integer >= 2"),
+    (lambda r: cbkit.dynamic_sweep(r, steps=10**6), "MAX_SWEEP_STEPS"),
+    (lambda r: cbkit.simulate(r, r.home, duration=np.inf), "duration must be a positive finite number"),
+    (lambda r: cbkit.simulate(r, r.home, duration=1e300, dt=1e-10), "MAX_SIMULATION_STEPS"),
+    (lambda r: cbkit.randomize.random_states(r, -1), "n must be an integer >= 0"),
+    (lambda r: cbkit.random_robot(0, n=0), "n must be an integer >= 1"),
+    (lambda r: cbkit.random_robot(-2), "seed >= 0"),
+])
+def test_size_arguments_are_refused_by_name(call, match):
+    import cbkit.randomize  # noqa: F401
+    import cbkit.workspace  # noqa: F401
+
+    robot = cbkit.load_robot(T3)
+    with pytest.raises(InputError, match=match):
+        call(robot)
+
+
+def test_the_size_helpers():
+    from cbkit.state import MAX_BATCH_VALUES, check_budget, positive_int, random_source
+
+    assert positive_int("n", np.int64(3)) == 3 and type(positive_int("n", np.int64(3))) is int
+    assert positive_int("n", 0, minimum=0) == 0
+    with pytest.raises(InputError, match=r"n = 11 exceeds the limit of 10 \(TEN\)"):
+        positive_int("n", 11, maximum=10, limit_name="TEN")
+    for bad in (1.0, np.float64(2), True, "1", None, np.nan):
+        with pytest.raises(InputError, match="n must be an integer"):
+            positive_int("n", bad)
+    check_budget("--states", MAX_BATCH_VALUES // 36, 36)  # at the limit: allowed
+    with pytest.raises(InputError, match=r"--states = 7,456,541 needs .* at most 268,435,456 \(MAX_BATCH_VALUES"):
+        check_budget("--states", MAX_BATCH_VALUES // 36 + 1, 36)
+    g = np.random.default_rng(3)
+    assert random_source(g) is g
+    assert random_source(4).uniform() == np.random.default_rng(4).uniform()
+    for bad in (-1, 1.5, "x", True):
+        with pytest.raises(InputError, match="--seed"):
+            random_source(bad, "--seed")
+
+
+def test_empty_batches_give_empty_results():
+    robot = cbkit.load_robot(T3)
+    sim = cbkit.simulate(robot, np.zeros((0, robot.dof)), duration=0.1, dt=0.05)
+    assert sim.q.shape == (3, 0, robot.dof) and sim.energy.shape == (3, 0)
+    np.testing.assert_allclose(sim.t, [0.0, 0.05, 0.1], rtol=0, atol=1e-15)
+    res = cbkit.inverse_kinematics(robot, np.zeros((0, 3)))
+    assert res.q.shape == (0, robot.dof) and np.shape(res.converged) == (0,)
+    from cbkit.workspace import end_effector_positions
+
+    assert end_effector_positions(robot, np.zeros((0, robot.dof)), backend="numpy").shape == (0, 3)
