@@ -549,10 +549,23 @@ def robot_to_toml(robot: Robot) -> str:
 
 
 def write_robot(robot: Robot, path: str | Path) -> None:
-    """Write the robot file ``path`` (see :func:`robot_to_toml`)."""
+    """Write the robot file ``path`` (see :func:`robot_to_toml`).
+
+    Raises
+    ------
+    RobotFileError
+        The text would not load back (a reference value outside its limits, say): the
+        problems as loading would name them, nothing written. A robot file cbkit writes
+        is one cbkit reads.
+    """
     from .files import write_text_atomic
 
-    write_text_atomic(path, robot_to_toml(robot))
+    text = robot_to_toml(robot)
+    try:
+        robot_from_toml(text, str(path))
+    except RobotFileError as exc:
+        raise RobotFileError(str(path), [f"not written, it would not load: {p}" for p in exc.problems]) from None
+    write_text_atomic(path, text)
 
 
 def bundled_robots() -> tuple[str, ...]:

@@ -104,6 +104,26 @@ def read_dh_csv(path: str | Path) -> list[dict[str, Any]]:
     return rows
 
 
+def _check_limits(jtype: JointType, row: Mapping[str, Any], csv_columns: bool) -> None:
+    """A row's limits (the caller names the file and the row): lower < upper, and the joint variable's value (theta of an R
+    row, d of a P row) within them; else a :class:`DHTableError` naming the row and the
+    column, in the table's units (deg or m). A table that imports is a robot that loads."""
+    lo, hi = (float(v) for v in row["limits"])
+    key = "theta" if jtype is JointType.R else "d"
+    value = float(row[key])
+    deg = jtype is JointType.R
+    show = (lambda x: f"{math.degrees(x):g} deg") if deg else (lambda x: f"{x:g} m")
+    columns = "columns 'lower', 'upper'" if csv_columns else "key 'limits'"
+    if lo > hi:
+        raise DHTableError(f"{columns}: lower {show(lo)} is above upper {show(hi)}")
+    if lo == hi:
+        raise DHTableError(f"{columns}: zero-width limits [{show(lo)}, {show(hi)}]: a joint that "
+                           "cannot move (give it a range, lower < upper)")
+    if csv_columns and not lo <= value <= hi:  # in code, theta may be an offset (roboticstoolbox's); see from_dh
+        raise DHTableError(f"column '{key}': {show(value)} is outside the limits "
+                           f"[{show(lo)}, {show(hi)}] ({columns})")
+
+
 def _link_in_body(joint: Joint, row: Mapping[str, Any], K: np.ndarray) -> Link:
     """Mass properties given in the DH frame, which is the body frame times K."""
     if "mass" not in row:
@@ -138,9 +158,19 @@ def from_dh(
         [m/s^2] along -Z.
     payload : float
         [kg] at the last frame's origin.
+
+    Raises
+    ------
+    DHTableError
+        Naming the file, the row and the column: a missing or non-numeric value, limits
+        with ``lower >= upper``, and, for a CSV table, a theta (R) or d (P) outside its
+        row's limits (a table that imports is a robot file that loads). A table given in
+        code may hold such a value (roboticstoolbox's offsets); that robot works but
+        :func:`cbkit.robotfile.write_robot` refuses to write it, naming the joint.
     """
     label = "<table>"
-    if isinstance(table, (str, Path)):
+    csv_columns = isinstance(table, (str, Path))  # problems named by the CSV's columns lower, upper
+    if csv_columns:
         label = str(table)
         table = read_dh_csv(table)
     if convention not in ("standard", "modified"):
@@ -162,6 +192,7 @@ def from_dh(
                 nxt = rows[i + 1] if i + 1 < len(rows) else {"a": 0.0, "alpha": 0.0}
                 a, alpha = nxt["a"], nxt["alpha"]
             jtype = JointType(row["type"])
+            _check_limits(jtype, row, csv_columns)
             joint = Joint(jtype, theta=float(row["theta"]), h=float(row["d"]), r=float(a), alpha=float(alpha),
                           limits=tuple(float(v) for v in row["limits"]), name=row.get("name"))
             if convention == "standard":
