@@ -24,7 +24,8 @@ def _mode(path: Path) -> int:
 def write_text_atomic(path, text: str) -> Path:
     """Write ``text`` (UTF-8) to a temporary file beside ``path``, then rename it over
     ``path``: an interrupted or failed write leaves the old file, or none. A symbolic link
-    at ``path`` is replaced, never written through."""
+    at ``path`` is kept and the file it points to written so; a device or a pipe is
+    written directly, never replaced (see :func:`write_bytes_atomic`)."""
     return write_bytes_atomic(path, text.encode("utf-8"))
 
 
@@ -42,27 +43,122 @@ def save_figure_atomic(fig, path) -> Path:
     return write_bytes_atomic(path, buf.getvalue())
 
 
+def _through_proc(path: str) -> tuple[bool, int | None]:
+    """Whether following ``path``'s symbolic links passes through /proc (``/dev/stdout``,
+    ``/dev/fd/1``, ``/proc/self/fd/1``: a file a shell opened for a process), and the
+    number of this process's open file it names, if it does."""
+    import re
+
+    p = os.path.abspath(path)
+    mine = (f"/proc/self/fd/", f"/proc/{os.getpid()}/fd/", f"/proc/thread-self/fd/")
+    for _ in range(40):
+        folder = os.path.realpath(os.path.dirname(p))
+        if folder.startswith(_SPECIAL_ROOTS):
+            number = re.fullmatch(r"(\d+)", os.path.basename(p))
+            own = folder + "/" in mine or re.fullmatch(rf"/proc/{os.getpid()}/task/\d+/fd", folder)
+            return True, int(number.group(1)) if number and own else None
+        if not os.path.islink(p):
+            return False, None
+        p = os.path.normpath(os.path.join(os.path.dirname(p), os.readlink(p)))
+    return False, None
+
+
+def _write_fd(fd: int, data: bytes) -> None:
+    """Write all of ``data`` to an open file of this process (after what Python holds for
+    it), at its own offset: ``-o /dev/stdout`` after ``>`` or ``>>`` or in a pipeline."""
+    import sys
+
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            if stream is not None and stream.fileno() == fd:
+                stream.flush()
+        except (OSError, ValueError, AttributeError):  # a stream without a file (a test's StringIO)
+            pass
+    view = memoryview(data)
+    while view:
+        view = view[os.write(fd, view):]
+
+
+#: trees of the kernel's own files: nothing cbkit writes belongs there
+_SPECIAL_ROOTS = ("/proc/", "/sys/")
+
+
+def _write_directly(path: Path, data: bytes) -> None:
+    """Write to a character device or a pipe (what the user named, not a file to replace):
+    a pipe without a reader is an error, not a wait."""
+    import errno
+
+    try:
+        fd = os.open(path, os.O_WRONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))
+    except OSError as exc:
+        if exc.errno == errno.ENXIO:  # a FIFO nobody reads
+            raise OSError(errno.ENXIO, "a pipe with no reader; cbkit does not wait for one", str(path)) from None
+        raise
+    try:
+        os.set_blocking(fd, True)
+        view = memoryview(data)
+        while view:
+            view = view[os.write(fd, view):]
+    finally:
+        os.close(fd)
+
+
 def write_bytes_atomic(path, data: bytes) -> Path:
     """As :func:`write_text_atomic`, for bytes.
+
+    Where ``path`` leads decides how it is written:
+
+    * a regular file, or nothing: a temporary file beside it is renamed over it (complete
+      or absent);
+    * a symbolic link to a regular file (or to nothing yet): the file it points to is
+      written so, beside that file, and the link is kept;
+    * a character device or a pipe (``/dev/null``, a terminal, ``/dev/stdout`` of a
+      pipeline, a FIFO with a reader), directly or through links: written directly, not
+      atomically (nothing there can be half a file), never renamed over; a FIFO with no
+      reader is an error, not a wait;
+    * a link to one of this process's open files (``/dev/stdout``, ``/dev/fd/N``,
+      ``/proc/self/fd/N``; ``cbkit ... -o /dev/stdout > out.json``): written to that
+      open file at its own offset (after what Python buffered for it), into the file the
+      shell opened (its ``>`` or ``>>``); the link is never replaced;
+    * a folder, a block device, a socket, or a file under /proc or /sys: refused.
 
     Raises
     ------
     OSError
-        ``path`` is a device, a pipe or a folder (renaming over ``/dev/full`` would
-        replace the device), or the folder cannot be written.
+        ``path`` is refused (above), or cannot be written (``/dev/full``: no space).
     """
     import errno
+    import stat
 
     path = Path(path)
-    if path.exists() and not path.is_symlink() and not path.is_file():
+    try:
+        st = os.stat(path)  # what the links lead to
+    except FileNotFoundError:
+        st = None
+    except OSError as exc:
+        raise OSError(exc.errno, exc.strerror, str(path)) from None
+    through_proc, own_fd = _through_proc(str(path)) if st is not None else (False, None)
+    if own_fd is not None:  # this process's stdout (or another of its files): written at its offset
+        _write_fd(own_fd, data)
+        return path
+    if st is not None and (stat.S_ISCHR(st.st_mode) or stat.S_ISFIFO(st.st_mode)):
+        _write_directly(path, data)
+        return path
+    if st is not None and not stat.S_ISREG(st.st_mode):
         raise OSError(errno.EINVAL, "not a regular file; cbkit writes files only", str(path))
+    target = Path(os.path.realpath(path))
+    if str(target).startswith(_SPECIAL_ROOTS) or str(target) in ("/proc", "/sys"):
+        raise OSError(errno.EINVAL, "a file of the kernel's (/proc, /sys); cbkit does not write there", str(path))
+    if through_proc:  # another process's open file
+        _write_directly(path, data)
+        return path
     with _interrupts_deferred():
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+        fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".tmp")
         try:
             with os.fdopen(fd, "wb") as fh:
                 fh.write(data)
-            os.chmod(tmp, _mode(path))  # mkstemp makes it private; give it what a plain write would
-            os.replace(tmp, path)
+            os.chmod(tmp, _mode(target))  # mkstemp makes it private; give it what a plain write would
+            os.replace(tmp, target)
         except BaseException:
             Path(tmp).unlink(missing_ok=True)
             raise

@@ -266,18 +266,22 @@ def write_urdf(robot: Robot, path, *, force: bool = False) -> Path:
     """Write :func:`to_urdf` of the robot to ``path``, complete or not at all.
 
     An existing file is replaced only if cbkit wrote it (it carries :data:`EXPORT_MARK`)
-    or ``force``; a symbolic link is never written through.
+    or ``force``; a symbolic link is never written through, a device or a pipe never
+    written (``-o -`` of ``cbkit export-urdf`` is stdout).
 
     Raises
     ------
     URDFExportError
-        The file exists and is not cbkit's (without ``force``), or is a symbolic link.
+        The file exists and is not cbkit's (without ``force``), or is a symbolic link, a
+        device or a pipe.
     """
     from cbkit.files import write_text_atomic
 
     path = Path(path)
     if path.is_symlink():
         raise URDFExportError(f"{path}: is a symbolic link; cbkit does not write through links")
+    if path.exists() and not path.is_file():  # a device or a pipe: '-o -' writes to stdout
+        raise URDFExportError(f"{path}: not a regular file; cbkit writes URDF files only (give '-o -' for stdout)")
     if path.exists() and not force:
         try:
             ours = EXPORT_MARK in path.read_text(encoding="utf-8", errors="replace")[:2000]

@@ -164,3 +164,114 @@ def test_a_dh_robot_made_in_code_whose_offset_lies_outside_is_not_written_as_a_f
     assert not out.exists()
     with pytest.raises(cbkit.DHTableError, match="key 'limits': zero-width"):
         from_dh([dict(rows[0], limits=(0.5, 0.5))])
+
+
+# ---------------------------------------------------------------- item 9: the one writer and links
+
+def test_a_link_to_a_device_is_written_through_never_replaced(tmp_path):
+    from cbkit.files import write_text_atomic
+
+    link = tmp_path / "out.json"
+    link.symlink_to("/dev/null")
+    write_text_atomic(link, "{}\n")
+    assert link.is_symlink() and os.readlink(link) == "/dev/null" and Path("/dev/null").is_char_device()
+    full = tmp_path / "full.json"
+    full.symlink_to("/dev/full")
+    with pytest.raises(OSError) as err:
+        write_text_atomic(full, "x" * 10)
+    assert err.value.errno == 28 and full.is_symlink() and Path("/dev/full").is_char_device()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["full.json", "out.json"]  # no temporary file left
+
+
+def test_a_link_to_a_regular_file_keeps_the_link_and_replaces_the_file_whole(tmp_path):
+    from cbkit.files import save_figure_atomic, write_text_atomic
+
+    (tmp_path / "data").mkdir()
+    target = tmp_path / "data" / "report.md"
+    target.write_text("old\n")
+    inode = target.stat().st_ino
+    link = tmp_path / "report.md"
+    link.symlink_to("data/report.md")
+    write_text_atomic(link, "new\n")
+    assert link.is_symlink() and os.readlink(link) == "data/report.md"
+    assert target.read_text() == "new\n" and target.stat().st_ino != inode  # renamed over, not written into
+    dangling = tmp_path / "fig.png"
+    dangling.symlink_to("data/fig.png")
+    from matplotlib.figure import Figure
+
+    fig = Figure()
+    fig.add_subplot().plot([0, 1], [1, 0])
+    save_figure_atomic(fig, dangling)
+    assert dangling.is_symlink() and (tmp_path / "data" / "fig.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert sorted(p.name for p in (tmp_path / "data").iterdir()) == ["fig.png", "report.md"]
+
+
+def test_a_fifo_is_written_directly_with_a_reader_and_refused_without(tmp_path):
+    import threading
+
+    from cbkit.files import write_text_atomic
+
+    fifo = tmp_path / "pipe"
+    os.mkfifo(fifo)
+    with pytest.raises(OSError, match="a pipe with no reader"):
+        write_text_atomic(fifo, "lost\n")  # no wait
+    got = []
+    reader = threading.Thread(target=lambda: got.append(open(fifo, "rb").read()))
+    reader.start()
+    import time
+
+    for _ in range(200):  # the reader opens the FIFO: then the write finds it
+        try:
+            write_text_atomic(fifo, "through the pipe\n" * 1000)
+            break
+        except OSError:
+            time.sleep(0.01)
+    reader.join(10)
+    assert got == [b"through the pipe\n" * 1000] and stat.S_ISFIFO(os.lstat(fifo).st_mode)
+
+
+def test_the_kernels_files_block_devices_and_folders_are_refused(tmp_path):
+    from cbkit.files import write_text_atomic
+
+    link = tmp_path / "knob"
+    link.symlink_to("/proc/sys/vm/overcommit_ratio")
+    before = Path("/proc/sys/vm/overcommit_ratio").read_text()
+    for target in (link, "/proc/sys/vm/overcommit_ratio", tmp_path):
+        with pytest.raises(OSError, match="/proc, /sys|not a regular file"):
+            write_text_atomic(target, "1\n")
+    assert Path("/proc/sys/vm/overcommit_ratio").read_text() == before and link.is_symlink()
+    blocks = [p for p in Path("/dev").iterdir() if p.is_block_device()]
+    for dev in blocks[:1]:
+        with pytest.raises(OSError, match="not a regular file"):
+            write_text_atomic(dev, "x")
+
+
+@pytest.mark.parametrize("redirect", ["file", "append", "pipe"])
+def test_dev_stdout_stays_a_link_and_gets_the_text(tmp_path, redirect):
+    """A subprocess smoke test (the process's own fd 1 must be the file or the pipe):
+    what Python printed before stays before, what it prints after comes after."""
+    import subprocess
+    import sys
+
+    code = ("from cbkit.files import write_text_atomic; import os; print('before'); "
+            "write_text_atomic('/dev/stdout', 'A' * 70000 + '\\n'); print('after'); "
+            "import sys; sys.stderr.write(str(os.path.islink('/dev/stdout')))")
+    old = b"kept\n" if redirect == "append" else b""
+    if redirect != "pipe":
+        out = tmp_path / "out.txt"
+        out.write_bytes(old)
+        with open(out, "ab" if redirect == "append" else "wb") as fh:
+            p = subprocess.run([sys.executable, "-c", code], stdout=fh, stderr=subprocess.PIPE, timeout=120)
+        data = out.read_bytes()
+    else:
+        p = subprocess.run([sys.executable, "-c", code], capture_output=True, timeout=120)
+        data = p.stdout
+    assert p.returncode == 0 and p.stderr == b"True", p.stderr[-300:]
+    assert data == old + b"before\n" + b"A" * 70000 + b"\nafter\n"
+    assert Path("/dev/stdout").is_symlink()
+
+
+def test_export_urdf_to_a_fifo_does_not_hang(tmp_path):
+    fifo = tmp_path / "arm.urdf"
+    os.mkfifo(fifo)
+    _one_line_error(cli(["export-urdf", T3, "-o", fifo]), "arm.urdf", "not a regular file")
