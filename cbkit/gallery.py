@@ -81,12 +81,25 @@ def write_gallery(out, robots=None, resolution: int = 41, revolutions: int = 25,
     reading : {"unity", "moving"}, optional
         The reading of the thesis' rates (:data:`cbkit.sweep.READINGS`), for the
         velocity and acceleration spaces and the sweeps; "unity" by default.
+
+    Raises
+    ------
+    InputError
+        A robot with neither a ``[sweep]`` nor a ``[spaces]`` table (before anything
+        is computed or written).
     """
+    from .errors import InputError
+
+    specs = list(robots or bundled_robots())
+    loaded = [load_robot(spec) for spec in specs]  # every robot checked before any work
+    for spec, robot in zip(specs, loaded):
+        if "spaces" not in robot.settings and "sweep" not in robot.settings:
+            raise InputError(f"{spec}: the robot file has neither a [sweep] nor a [spaces] table: no thesis figure to "
+                             "compute (give one, or draw the robot with 'cbkit draw')")
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     written: list[Path] = []
-    for spec in robots or bundled_robots():
-        robot = load_robot(spec)
+    for spec, robot in zip(specs, loaded):
         stem = Path(str(spec)).stem
         if "spaces" in robot.settings:
             spaces = kinematic_spaces(robot, resolution=resolution, revolutions=revolutions, reading=reading)

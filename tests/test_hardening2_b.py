@@ -275,3 +275,51 @@ def test_export_urdf_to_a_fifo_does_not_hang(tmp_path):
     fifo = tmp_path / "arm.urdf"
     os.mkfifo(fifo)
     _one_line_error(cli(["export-urdf", T3, "-o", fifo]), "arm.urdf", "not a regular file")
+
+
+# ---------------------------------------------------------------- item 11: tracebacks
+
+def _ur5() -> str:
+    from outside_models import example_robot_urdf
+
+    return str(example_robot_urdf("ur_description/urdf/ur5_robot.urdf"))
+
+
+HARDEN_A = pytest.mark.xfail(reason="harden-a", strict=False)
+
+
+@pytest.mark.parametrize("argv", [
+    ["ik", T3, "1", "0", "1", "--seed", "-1"],
+    ["spaces", T3, "--samples", "20", "--seed", "-1"],
+    ["validate", T3, "--states", "2", "--seed", "-1", "--no-progress"],
+    ["baseline", T3, "--seed", "-1", "-o", "{tmp}/b.json"],
+    pytest.param(["compare", "{ur5}", "--states", "2", "--seed", "-1"], marks=HARDEN_A),
+    pytest.param(["diff", T3, "ibm_7576_scara", "--seed", "-1"], marks=HARDEN_A),
+])
+def test_a_negative_seed_is_one_line(tmp_path, argv):
+    argv = [a.format(tmp=tmp_path, ur5=_ur5() if "{ur5}" in a else "") for a in argv]
+    _one_line_error(cli(argv + (["--out", str(tmp_path / "o")] if argv[0] == "spaces" else [])), "seed")
+    assert not (tmp_path / "b.json").exists() and not (tmp_path / "o").exists()
+
+
+def test_simulate_of_a_step_count_beyond_any_float_is_one_line(tmp_path):
+    r = cli(["simulate", T3, "--duration", "1e300", "--dt", "1e-10", "--out", tmp_path / "s"])
+    _one_line_error(r, "duration / dt", "MAX_SIMULATION_STEPS")
+    assert not (tmp_path / "s").exists()
+
+
+def test_figures_of_a_robot_file_without_figure_tables_is_one_line(tmp_path):
+    from cbkit.robotfile import write_robot
+
+    path = tmp_path / "plain.toml"
+    write_robot(cbkit.random_robot(3), path)
+    _one_line_error(cli(["figures", path, T3, "--out", tmp_path / "f", "--no-progress"]), "plain.toml",
+                    "neither a [sweep] nor a [spaces] table")
+    assert not (tmp_path / "f").exists()  # refused before the first robot's figures
+    only = tmp_path / "only_spaces.toml"
+    robot = cbkit.load_robot(T3)
+    import dataclasses
+
+    write_robot(dataclasses.replace(robot, settings={"spaces": robot.settings["spaces"]}), only)
+    r = cli(["figures", only, "--out", tmp_path / "g", "--no-progress", "--resolution", "5", "--revolutions", "3"])
+    assert r.returncode == 0 and "thesis figures and panels (2.5" in r.stdout, r.stderr

@@ -322,7 +322,8 @@ def _cmd_figures(args) -> int:
     numbered = sorted({figure_number(f) for f in files if figure_number(f)}, key=panel_key)
     extra = [n for n in numbered if n in CBKIT_ONLY_PANELS]
     thesis = [n for n in numbered if n not in CBKIT_ONLY_PANELS]
-    print(f"wrote {len(files)} files in {args.out}: {len(thesis)} thesis figures and panels ({thesis[0]}-{thesis[-1]}), "
+    span = f" ({thesis[0]}-{thesis[-1]})" if thesis else ""
+    print(f"wrote {len(files)} files in {args.out}: {len(thesis)} thesis figures and panels{span}, "
           f"{len(extra)} panels of cbkit's own ({', '.join(extra) or 'none'}) and a drawing of each robot at its "
           "reference pose")
     return EXIT_OK
