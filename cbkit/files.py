@@ -7,7 +7,66 @@ import tempfile
 from contextlib import contextmanager
 from pathlib import Path
 
-__all__ = ["write_text_atomic", "write_bytes_atomic", "save_figure_atomic"]
+__all__ = ["write_text_atomic", "write_bytes_atomic", "save_figure_atomic", "read_regular_file", "MAX_MODEL_BYTES"]
+
+#: the largest robot file, URDF or DH table cbkit reads (32 MiB; the largest URDF of
+#: example-robot-data is 0.2 MB): a bigger one is refused before it is read
+MAX_MODEL_BYTES = 32 * 2**20
+
+
+def _kind(mode: int) -> str:
+    import stat
+
+    for test, name in ((stat.S_ISDIR, "a folder"), (stat.S_ISCHR, "a character device"), (stat.S_ISBLK, "a block device"),
+                       (stat.S_ISFIFO, "a pipe (FIFO)"), (stat.S_ISSOCK, "a socket")):
+        if test(mode):
+            return name
+    return "not a regular file"
+
+
+def read_regular_file(path, what: str = "file", limit: int = MAX_MODEL_BYTES) -> bytes:
+    """The bytes of a file a user gave (a robot file, a URDF, a DH table, a baseline).
+
+    Only a regular file (through links) is read: a pipe would hang, ``/dev/zero`` would
+    never end, a device or /proc entry is no model. A file larger than ``limit`` bytes
+    is refused before it is read (and one that grows past it while read).
+
+    Raises
+    ------
+    InputError
+        Naming the file: not a regular file (what it is), larger than the limit
+        (:data:`MAX_MODEL_BYTES` by default), or unreadable.
+    """
+    import stat
+
+    from .errors import InputError
+
+    label = str(path)
+    try:
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))  # a FIFO: no wait for a writer
+    except OSError as exc:
+        raise InputError(f"{label}: cannot read: {exc.strerror or exc}") from None
+    try:
+        st = os.fstat(fd)
+        if not stat.S_ISREG(st.st_mode):
+            raise InputError(f"{label}: {_kind(st.st_mode)}, not a regular file; cbkit reads a {what} from a "
+                             "regular file only")
+        if os.path.realpath(path).startswith(_SPECIAL_ROOTS):
+            raise InputError(f"{label}: a file of the kernel's (/proc, /sys), not a {what}")
+        if st.st_size > limit:
+            raise InputError(f"{label}: {st.st_size:,} bytes; a {what} is at most {limit:,} bytes (MAX_MODEL_BYTES)")
+        chunks, size = [], 0
+        while chunk := os.read(fd, 1 << 20):
+            chunks.append(chunk)
+            size += len(chunk)
+            if size > limit:
+                raise InputError(f"{label}: more than {limit:,} bytes; a {what} is at most {limit:,} bytes "
+                                 "(MAX_MODEL_BYTES)")
+        return b"".join(chunks)
+    except OSError as exc:
+        raise InputError(f"{label}: cannot read: {exc.strerror or exc}") from None
+    finally:
+        os.close(fd)
 
 
 def _mode(path: Path) -> int:

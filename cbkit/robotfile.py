@@ -23,15 +23,20 @@ import numpy as np
 import tomli_w
 
 from .errors import ModelError, RobotFileError, RobotNotFoundError
+from .files import MAX_MODEL_BYTES
 from .model import Frame, Joint, JointType, Link, Mimic, Robot
 
-__all__ = ["load_robot", "bundled_robots", "robot_from_toml", "robot_to_toml", "write_robot"]
+__all__ = ["load_robot", "bundled_robots", "robot_from_toml", "robot_to_toml", "write_robot", "MAX_JOINTS",
+           "MAX_SWEEP_STEPS"]
 
 _TOP_KEYS = {"name", "source", "gravity", "payload", "joints", "sweep", "spaces", "frames"}
 _TREE_KEYS = {"parent", "link", "mimic"}  # of every joint: trees, link names, couplings
 _FRAME_KEYS = {"name", "link", "xyz", "rpy"}
 #: more points than any figure can show; past it a file asks for gigabytes
 MAX_SWEEP_STEPS = 100_000
+#: the most joints (C-B links, fixed ones included) of a robot file, URDF or DH table
+#: cbkit reads (real robots have tens to hundreds; 10,000 load in about 7 s)
+MAX_JOINTS = 10_000
 _SWEEP_KEYS = {"variable", "steps", "values", "figures"}
 _SPACES_KEYS = {"source", "base", "base_value", "section", "fixed", "projections", "views", "curves", "figures"}
 _VIEW_KEYS = {"figure", "space", "viewpoint", "shade", "section"}
@@ -413,6 +418,12 @@ def robot_from_toml(text: str, path: str = "<string>") -> Robot:
     RobotFileError
         With every problem of the file, each naming the joint and the key.
     """
+    if len(text) > MAX_MODEL_BYTES:
+        raise RobotFileError(path, [f"{len(text):,} characters; a robot file is at most {MAX_MODEL_BYTES:,} "
+                                    "(MAX_MODEL_BYTES)"])
+    if text.count("[[joints]]") > MAX_JOINTS:  # before the parse: a huge file is refused at once
+        raise RobotFileError(path, [f"key 'joints': {text.count('[[joints]]'):,} joints; a robot has at most "
+                                    f"{MAX_JOINTS:,} (MAX_JOINTS)"])
     try:
         data = tomllib.loads(text.removeprefix("\ufeff"))  # a UTF-8 byte-order mark is accepted
     except tomllib.TOMLDecodeError as exc:
@@ -437,6 +448,9 @@ def robot_from_toml(text: str, path: str = "<string>") -> Robot:
     parts = []
     if not isinstance(entries, list) or not entries:
         col.add("", "joints", "is missing: give at least one [[joints]] table" if entries is None else "must be an array of tables")
+    elif len(entries) > MAX_JOINTS:
+        raise RobotFileError(path, [f"key 'joints': {len(entries):,} joints; a robot has at most {MAX_JOINTS:,} "
+                                    "(MAX_JOINTS)"])
     else:
         parts = [_read_joint(e, i, col) for i, e in enumerate(entries, start=1)]
     settings: dict[str, Any] = {}
@@ -594,11 +608,16 @@ def load_robot(name_or_path: str | Path) -> Robot:
         return robot_from_toml(res.read_text(encoding="utf-8"), f"{text_name}.toml (bundled)")
     if path.is_dir():
         raise RobotNotFoundError(f"{text_name}: is a folder, not a robot file")
-    if path.is_file():
+    if path.exists():  # a regular file of at most MAX_MODEL_BYTES; a pipe or a device is refused, not read
+        from .errors import InputError
+        from .files import read_regular_file
+
         try:
-            text = path.read_text(encoding="utf-8")
-        except (OSError, UnicodeDecodeError) as exc:
-            raise RobotFileError(text_name, [f"cannot be read: {exc}"]) from None
+            text = read_regular_file(path, "robot file").decode("utf-8")
+        except InputError as exc:
+            raise RobotFileError(text_name, [str(exc).removeprefix(f"{text_name}: ")]) from None
+        except UnicodeDecodeError as exc:
+            raise RobotFileError(text_name, [f"cannot be read: not UTF-8 text (byte {exc.start})"]) from None
         return robot_from_toml(text, text_name)
     if text_name in bundled_robots():
         res = resources.files("cbkit.robots") / f"{text_name}.toml"

@@ -27,9 +27,11 @@ from typing import Any
 
 import numpy as np
 
-from cbkit.errors import CBKitError, DHTableError
+from cbkit.errors import CBKitError, DHTableError, InputError
+from cbkit.files import read_regular_file
 from cbkit.model import Joint, JointType, Link, Robot, inertia_products, inertia_tensor
 from cbkit.notation import after_motion, shape_matrix
+from cbkit.robotfile import MAX_JOINTS
 
 __all__ = ["from_dh", "read_dh_csv", "DH_COLUMNS"]
 
@@ -43,10 +45,10 @@ _MASS_COLUMNS = ("mass", "cx", "cy", "cz", "Ixx", "Iyy", "Izz", "Ixy", "Iyz", "I
 def read_dh_csv(path: str | Path) -> list[dict[str, Any]]:
     """Read a DH table CSV (see :data:`DH_COLUMNS`) into SI rows for :func:`from_dh`."""
     label = str(path)
-    try:
-        data = Path(path).read_bytes()
-    except OSError as exc:
-        raise DHTableError(f"{label}: cannot read: {exc.strerror or exc}") from None
+    try:  # a regular file of at most MAX_MODEL_BYTES: a pipe or /dev/zero is refused, not read
+        data = read_regular_file(path, "DH table")
+    except InputError as exc:
+        raise DHTableError(str(exc)) from None
     try:
         text = data.decode("utf-8-sig")  # a byte-order mark is accepted
     except UnicodeDecodeError as exc:
@@ -67,6 +69,8 @@ def read_dh_csv(path: str | Path) -> list[dict[str, Any]]:
     if given and len(given) != len(_MASS_COLUMNS):
         problems.append(f"mass columns {', '.join(given)} without {', '.join(c for c in _MASS_COLUMNS if c not in header)}: "
                         "give all of mass, cx, cy, cz, Ixx, Iyy, Izz, Ixy, Iyz, Ixz or none")
+    if len(lines) - 1 > MAX_JOINTS:
+        raise DHTableError(f"{label}: {len(lines) - 1:,} rows; a robot has at most {MAX_JOINTS:,} joints (MAX_JOINTS)")
     raw = []
     for k, values in enumerate(lines[1:], start=1):
         if len(values) != len(header):

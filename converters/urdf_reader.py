@@ -29,10 +29,12 @@ import numpy as np
 import yourdfpy
 from lxml import etree
 
-from cbkit.errors import CBKitError, URDFImportError
+from cbkit.errors import CBKitError, InputError, URDFImportError
+from cbkit.files import read_regular_file
 from cbkit.kinematics import forward_kinematics
 from cbkit.model import BASE, Frame, Joint, JointType, Link, Mimic, Robot, inertia_products
 from cbkit.notation import frame_with_z, shape_matrix, shape_parameters
+from cbkit.robotfile import MAX_JOINTS
 
 __all__ = ["from_urdf", "UrdfChain", "urdf_chain", "urdf_bytes", "parse_urdf", "URDF_PARSER"]
 
@@ -80,10 +82,10 @@ def urdf_bytes(source) -> tuple[str, bytes]:
     """
     if isinstance(source, Path) or (isinstance(source, str) and "<robot" not in source):
         label = str(source)
-        try:
-            return label, Path(source).read_bytes()
-        except OSError as exc:
-            raise URDFImportError(f"{label}: cannot read: {exc.strerror or exc}") from None
+        try:  # a regular file of at most MAX_MODEL_BYTES: a pipe or /dev/zero is refused, not read
+            return label, read_regular_file(source, "URDF")
+        except InputError as exc:
+            raise URDFImportError(str(exc)) from None
     return "<string>", source.encode() if isinstance(source, str) else bytes(source)
 
 
@@ -119,6 +121,9 @@ def parse_urdf(source) -> tuple[yourdfpy.URDF, etree._Element, str]:
         raise URDFImportError(f"{label}: not well-formed XML: {' '.join(str(exc).split())}") from None
     if root.tag != "robot":
         raise URDFImportError(f"{label}: the document is <{root.tag}>, not <robot>")
+    joints = sum(1 for child in root if child.tag == "joint")
+    if joints > MAX_JOINTS:  # before yourdfpy reads them one by one
+        raise URDFImportError(f"{label}: {joints:,} joints; a robot has at most {MAX_JOINTS:,} (MAX_JOINTS)")
     try:
         # the element alone, without any DOCTYPE: nothing left for yourdfpy's parser to expand
         urdf = yourdfpy.URDF.load(io.BytesIO(etree.tostring(root)), load_meshes=False, build_scene_graph=False,

@@ -127,7 +127,7 @@ def test_sweep_with_other_rates_and_one_formulation(tmp_path, capsys):
         (["fk", "nonexistent_robot"], "neither a robot file nor a bundled robot"),
         (["fk", "cincinnati_t3", "1", "2"], "needs 6 values"),
         (["fk", "missing/file.toml"], "no such robot file"),
-        (["fk", "cincinnati_t3", "x"], "invalid float value"),
+        (["fk", "cincinnati_t3", "x"], "must be a number, got 'x'"),
         (["sweep", "cincinnati_t3", "--joint", "h9"], "no joint variable"),
         (["dynamics", "cincinnati_t3", "--method", "lagrange"], "invalid choice"),
         (["export-urdf", "cincinnati_t3", "-o", "/nonexistent/dir/x.urdf"], "No such file"),

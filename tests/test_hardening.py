@@ -174,7 +174,7 @@ def test_a_utf8_byte_order_mark_is_accepted(tmp_path):
     (["validate", "--seed", "-1"], "--seed must be >= 0"),
     (["validate", "--base", "foo"], "--base, --tip and --floating go with --urdf"),
     (["validate", "--check-baseline", "--update-baseline"], "choose one"),
-    (["sweep", "cincinnati_t3", "--steps", "0"], "--steps must be at least 2"),
+    (["sweep", "cincinnati_t3", "--steps", "0"], "--steps: must be an integer >= 2, got 0"),
 ])
 def test_cli_refuses_bad_arguments_before_any_work(argv, message, capsys):
     assert main(argv) == 2

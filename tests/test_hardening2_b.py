@@ -323,3 +323,84 @@ def test_figures_of_a_robot_file_without_figure_tables_is_one_line(tmp_path):
     write_robot(dataclasses.replace(robot, settings={"spaces": robot.settings["spaces"]}), only)
     r = cli(["figures", only, "--out", tmp_path / "g", "--no-progress", "--resolution", "5", "--revolutions", "3"])
     assert r.returncode == 0 and "thesis figures and panels (2.5" in r.stdout, r.stderr
+
+
+# ---------------------------------------------------------------- items 12, 13: resources
+
+@pytest.mark.parametrize("argv, words", [
+    (["ik", T3, "1", "0", "1", "--seeds", "100000000"], ["seeds x targets = 100,000,000", "MAX_BATCH_VALUES"]),
+    (["spaces", T3, "--samples", "10000000000"], ["--samples", "MAX_SAMPLES"]),
+    (["spaces", T3, "--samples", "1e10"], ["--samples", "must be an integer"]),
+    (["spaces", T3, "--samples", "20", "--volume-points", "5"], ["--volume-points must be an integer >= 10"]),
+    (["spaces", T3, "--resolution", "100000", "--revolutions", "1000"], ["at most 2,000,000"]),
+    (["sweep", T3, "--steps", "100000000"], ["--steps", "MAX_SWEEP_STEPS"]),
+    (["simulate", T3, "--duration", "1e6", "--dt", "1e-3"], ["MAX_SIMULATION_STEPS"]),
+])
+def test_commands_refuse_what_they_cannot_hold_before_any_work(tmp_path, argv, words):
+    out = tmp_path / "out"
+    _one_line_error(cli(argv + (["--out", out] if argv[0] in ("spaces", "sweep", "simulate") else [])), *words)
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("command", [["table"], ["fk"], ["draw", "-o", "{tmp}/d.png"]])
+@pytest.mark.parametrize("kind", ["fifo.toml", "fifo.urdf", "/dev/zero", "/dev/null", "/proc/self/status"])
+def test_non_regular_files_are_refused_not_read(tmp_path, command, kind):
+    path = kind
+    if kind.startswith("fifo"):
+        path = tmp_path / kind
+        os.mkfifo(path)  # nobody writes: reading it would hang
+    argv = [command[0], path] + [a.format(tmp=tmp_path) for a in command[1:]]
+    line = _one_line_error(cli(argv), str(path))
+    assert "not a regular file" in line or "/proc, /sys" in line
+    assert not (tmp_path / "d.png").exists()
+
+
+def test_a_dh_table_that_is_a_fifo_is_refused(tmp_path):
+    fifo = tmp_path / "arm.csv"
+    os.mkfifo(fifo)
+    _one_line_error(cli(["import-dh", fifo, "-o", tmp_path / "a.toml"]), "arm.csv", "a pipe (FIFO), not a regular file")
+
+
+def test_model_files_beyond_the_size_limit_are_refused_unread(tmp_path):
+    from cbkit.files import MAX_MODEL_BYTES
+
+    for name in ("big.toml", "big.urdf", "big.csv"):
+        path = tmp_path / name
+        with open(path, "wb") as fh:  # sparse: 50 MB that are never written, nor read
+            fh.truncate(50 * 2**20)
+        argv = ["import-dh", path, "-o", tmp_path / "x.toml"] if name.endswith(".csv") else ["table", path]
+        _one_line_error(cli(argv), name, f"52,428,800 bytes; a ", f"at most {MAX_MODEL_BYTES:,} bytes (MAX_MODEL_BYTES)")
+
+
+def _chain_toml(n: int, inline: bool) -> str:
+    keys = ['type = "R"', "theta = 0.0", "h = 0.0", "r = 0.1", "alpha = 0.0", "beta = 0.0", "limits = [-90.0, 90.0]",
+            "mass = 1.0", "inertia = [0.01, 0.01, 0.01, 0.0, 0.0, 0.0]"]
+    if inline:
+        return 'name = "long"\njoints = [\n' + ",\n".join("{ " + ", ".join(keys) + " }" for _ in range(n)) + "\n]\n"
+    return 'name = "long"\n' + "".join("[[joints]]\n" + "\n".join(keys) + "\n" for _ in range(n))
+
+
+@pytest.mark.parametrize("inline", [False, True])
+def test_robot_files_beyond_the_joint_limit_are_refused(tmp_path, inline):
+    from cbkit.robotfile import MAX_JOINTS
+
+    path = tmp_path / "long.toml"
+    path.write_text(_chain_toml(MAX_JOINTS + 1, inline))
+    _one_line_error(cli(["table", path]), "long.toml", f"key 'joints': {MAX_JOINTS + 1:,} joints",
+                    f"at most {MAX_JOINTS:,} (MAX_JOINTS)")
+    path.write_text(_chain_toml(3, inline))  # the same joints, a robot's number of them: loads
+    robot = cbkit.load_robot(str(path))
+    assert robot.dof == 3
+    np.testing.assert_allclose(cbkit.forward_kinematics(robot, robot.home).positions[-1], [0.3, 0.0, 0.0], atol=1e-15)
+
+
+def test_urdfs_beyond_the_joint_limit_are_refused_before_they_are_read_whole(tmp_path):
+    from cbkit.robotfile import MAX_JOINTS
+
+    n = MAX_JOINTS + 1
+    links = "".join(f'<link name="l{i}"/>' for i in range(n + 1))
+    joints = "".join(f'<joint name="j{i}" type="fixed"><parent link="l{i}"/><child link="l{i + 1}"/></joint>'
+                     for i in range(n))
+    path = tmp_path / "long.urdf"
+    path.write_text(f'<robot name="long">{links}{joints}</robot>')
+    _one_line_error(cli(["table", path]), "long.urdf", f"{n:,} joints", "MAX_JOINTS")

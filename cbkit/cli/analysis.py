@@ -199,8 +199,6 @@ def _cmd_sweep(args) -> int:
     robot = robot_of(args)
     qd = to_si(robot, args.rates, args.radians, "--rates")
     qdd = to_si(robot, args.accelerations, args.radians, "--accelerations")
-    if args.steps is not None and args.steps < 2:
-        raise InputError(f"--steps must be at least 2, got {args.steps}")
     formulations = ("thesis", "exact") if args.formulation == "both" else (args.formulation,)
     sweeps = {f: dynamic_sweep(robot, args.joint, steps=args.steps, method=args.method, formulation=f, rates=qd,
                                accelerations=qdd, reading=args.reading) for f in formulations}
