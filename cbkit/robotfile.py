@@ -92,6 +92,20 @@ def _show(v: Any) -> str:
     return text if len(text) <= 60 else text[:57] + "..."
 
 
+def _name_problem(value: str) -> str | None:
+    """What is wrong with a name (of the robot, a joint, a link, a frame), or None: empty
+    or blank, or holding a control character (NUL, a bell, a newline...), which no
+    report, figure title or engine takes as it is."""
+    import unicodedata
+
+    if not value.strip():
+        return f"must not be empty or blank, got {value!r}"
+    for k, ch in enumerate(value):
+        if unicodedata.category(ch) in ("Cc", "Cs", "Zl", "Zp"):
+            return f"holds a control character (U+{ord(ch):04X} at position {k + 1}): {_show(value)}"
+    return None
+
+
 class _Collector:
     """Gathers every problem of one file before anything is raised."""
 
@@ -100,6 +114,13 @@ class _Collector:
 
     def add(self, where: str, key: str, message: str) -> None:
         self.problems.append(f"{where}key '{key}': {message}")
+
+    def name(self, where: str, key: str, value: Any) -> bool:
+        """Reports a bad name (see :func:`_name_problem`); True when it is good."""
+        problem = _name_problem(value) if isinstance(value, str) else None
+        if problem:
+            self.add(where, key, problem)
+        return problem is None
 
     def number(self, table: dict, key: str, where: str, required: bool = True) -> float | None:
         if key not in table:
@@ -179,6 +200,8 @@ def _read_joint(entry: Any, i: int, col: _Collector) -> tuple[Joint, Link] | Non
     if name is not None and not isinstance(name, str):
         col.add(where, "name", f"must be a string, got {name!r}")
         name = None
+    elif name is not None:
+        col.name(where, "name", name)
     mass = col.number(entry, "mass", where)
     inertia = col.numbers(entry, "inertia", where, 6)
     mu = col.number(entry, "mu", where, required=False)
@@ -211,7 +234,7 @@ def _read_joint(entry: Any, i: int, col: _Collector) -> tuple[Joint, Link] | Non
     if link is not None and "link" in entry:
         if not isinstance(entry["link"], str):
             col.add(where, "link", f"must be the link's name, a string, got {_show(entry['link'])}")
-        else:
+        elif col.name(where, "link", entry["link"]):
             try:
                 link = replace(link, name=entry["link"])
             except ModelError as exc:
@@ -372,6 +395,8 @@ def _read_tree(entries: list, parts: list, frame_entries: Any, col: "_Collector"
         if not isinstance(e.get("name"), str):
             col.add(where, "name", "is missing" if "name" not in e else f"must be a string, got {_show(e['name'])}")
             continue
+        if not col.name(where, "name", e["name"]):
+            continue
         if link is None:
             continue
         try:
@@ -437,6 +462,8 @@ def robot_from_toml(text: str, path: str = "<string>") -> Robot:
     name = data.get("name")
     if not isinstance(name, str):
         col.add("", "name", "is missing" if name is None else f"must be a string, got {name!r}")
+    else:
+        col.name("", "name", name)
     source = data.get("source", "")
     if not isinstance(source, str):
         col.add("", "source", f"must be a string, got {source!r}")

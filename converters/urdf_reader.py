@@ -22,6 +22,7 @@ How a URDF chain becomes C-B:
 from __future__ import annotations
 
 import io
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -29,7 +30,7 @@ import numpy as np
 import yourdfpy
 from lxml import etree
 
-from cbkit.errors import CBKitError, InputError, URDFImportError
+from cbkit.errors import CBKitError, InputError, ModelError, URDFImportError
 from cbkit.files import read_regular_file
 from cbkit.kinematics import forward_kinematics
 from cbkit.model import BASE, Frame, Joint, JointType, Link, Mimic, Robot, inertia_products
@@ -258,6 +259,21 @@ def urdf_chain(source, base_link: str | None = None, tip_link: str | None = None
     return UrdfChain(urdf, label, base, tip_link, chain)
 
 
+#: the URDF element behind a C-B key, for messages about a URDF
+_URDF_KEYS = {"limits": "limit", "theta": "origin", "h": "origin", "r": "origin", "alpha": "origin", "beta": "origin"}
+
+
+@contextmanager
+def _joint_named(label: str, name: str):
+    """A model error while one URDF joint becomes C-B joints, as a URDFImportError naming
+    the file, the joint and the URDF key ("limit", "origin")."""
+    try:
+        yield
+    except ModelError as exc:
+        problems = [f"key {_URDF_KEYS.get(k, k)!r}: {m}" for k, m in exc.problems] or [str(exc)]
+        raise URDFImportError(f"{label}: joint {name!r}: " + "; ".join(dict.fromkeys(problems))) from None
+
+
 def _origin(j) -> np.ndarray:
     return np.eye(4) if j.origin is None else np.asarray(j.origin, dtype=float)
 
@@ -286,32 +302,33 @@ def _cb_joints(chain: UrdfChain) -> list[Joint]:
         if j.type == "fixed":
             pending = pending @ _origin(j)
             continue
-        C = pending @ _origin(j) @ _axis_frame(j.axis, chain.label, j.name)
-        (theta, h, r, alpha, beta), gamma = shape_parameters(C)
-        A = _axis_frame(j.axis, chain.label, j.name) @ shape_matrix(-gamma, 0, 0, 0, 0)  # no residual twist
-        C = pending @ _origin(j) @ A
-        (theta, h, r, alpha, beta), _ = shape_parameters(C)
-        prev = out[-1] if out else None
-        absorbable = (prev is not None and prev.type is JointType.R and abs(theta) < 1e-15
-                      and prev.h == prev.r == prev.alpha == prev.beta == 0.0)
-        if absorbable:
-            out[-1] = Joint(JointType.R, theta=prev.theta, h=h, r=r, alpha=alpha, beta=beta, limits=prev.limits, name=prev.name)
-        elif not _is_identity(C):
-            out.append(Joint(JointType.F, theta=theta, h=h, r=r, alpha=alpha, beta=beta))
-        jtype = _MOVABLE[j.type]
-        if j.type == "continuous":
-            lo, hi = -np.pi, np.pi
-        else:
-            # a <limit> without lower or upper is valid URDF: both default to 0
-            lo, hi = float(j.limit.lower or 0.0), float(j.limit.upper or 0.0)
-            if not (np.isfinite(lo) and np.isfinite(hi)) or lo > hi:
-                raise URDFImportError(f"{chain.label}: joint {j.name!r}: key 'limit' must have finite lower <= upper, got {lo}, {hi}")
-        ref = float(np.clip(0.0, lo, hi))
-        if jtype is JointType.R:
-            out.append(Joint(JointType.R, theta=ref, limits=(lo, hi), name=j.name))
-        else:
-            out.append(Joint(JointType.P, h=ref, limits=(lo, hi), name=j.name))
-        pending = np.linalg.inv(A)
+        with _joint_named(chain.label, j.name):
+            C = pending @ _origin(j) @ _axis_frame(j.axis, chain.label, j.name)
+            (theta, h, r, alpha, beta), gamma = shape_parameters(C)
+            A = _axis_frame(j.axis, chain.label, j.name) @ shape_matrix(-gamma, 0, 0, 0, 0)  # no residual twist
+            C = pending @ _origin(j) @ A
+            (theta, h, r, alpha, beta), _ = shape_parameters(C)
+            prev = out[-1] if out else None
+            absorbable = (prev is not None and prev.type is JointType.R and abs(theta) < 1e-15
+                          and prev.h == prev.r == prev.alpha == prev.beta == 0.0)
+            if absorbable:
+                out[-1] = Joint(JointType.R, theta=prev.theta, h=h, r=r, alpha=alpha, beta=beta, limits=prev.limits, name=prev.name)
+            elif not _is_identity(C):
+                out.append(Joint(JointType.F, theta=theta, h=h, r=r, alpha=alpha, beta=beta))
+            jtype = _MOVABLE[j.type]
+            if j.type == "continuous":
+                lo, hi = -np.pi, np.pi
+            else:
+                # a <limit> without lower or upper is valid URDF: both default to 0
+                lo, hi = float(j.limit.lower or 0.0), float(j.limit.upper or 0.0)
+                if not (np.isfinite(lo) and np.isfinite(hi)) or lo > hi:
+                    raise URDFImportError(f"{chain.label}: joint {j.name!r}: key 'limit' must have finite lower <= upper, got {lo}, {hi}")
+            ref = float(np.clip(0.0, lo, hi))
+            if jtype is JointType.R:
+                out.append(Joint(JointType.R, theta=ref, limits=(lo, hi), name=j.name))
+            else:
+                out.append(Joint(JointType.P, h=ref, limits=(lo, hi), name=j.name))
+            pending = np.linalg.inv(A)
     if not _is_identity(pending):
         (theta, h, r, alpha, beta), gamma = shape_parameters(pending)
         prev = out[-1]
@@ -473,41 +490,42 @@ def _tree_robot(urdf, label: str, base: str, name: str | None, gravity: float, f
         if j.type == "fixed":
             visit(j.child, (tip_of, pending @ _origin(j), carrier, U @ _origin(j)))
             continue
-        if j.type not in _MOVABLE:
-            raise URDFImportError(f"{label}: joint {j.name!r} is of type {j.type!r}, which C-B cannot express "
-                                  "(revolute, continuous, prismatic and fixed only)")
-        if j.type in ("revolute", "prismatic") and j.limit is None and j.mimic is None:
-            raise URDFImportError(f"{label}: joint {j.name!r}: key 'limit' is missing (URDF requires it on "
-                                  "revolute and prismatic joints)")
-        axis = _axis_frame(j.axis, label, j.name)
-        C = pending @ _origin(j) @ axis
-        (theta, h, r, alpha, beta), gamma = shape_parameters(C)
-        A = axis @ shape_matrix(-gamma, 0, 0, 0, 0)  # the joint frame turned about its axis: no residual twist
-        C = pending @ _origin(j) @ A
-        parent = tip_of
-        if not _is_identity(C):
-            (theta, h, r, alpha, beta), _ = shape_parameters(C)
-            joints.append(Joint(JointType.F, theta=theta, h=h, r=r, alpha=alpha, beta=beta, parent=parent,
-                                name=f"{j.name}.origin"))
-            link_names.append(f"{j.name}.origin")
-            parent = len(joints) - 1
-        jtype = _MOVABLE[j.type]
-        if j.type == "continuous" or j.limit is None:
-            lo, hi = -np.pi, np.pi
-        else:
-            lo, hi = float(j.limit.lower or 0.0), float(j.limit.upper or 0.0)
-            if not (np.isfinite(lo) and np.isfinite(hi)) or lo > hi:
-                raise URDFImportError(f"{label}: joint {j.name!r}: key 'limit' must have finite lower <= upper, "
-                                      f"got {lo}, {hi}")
-        ref = float(np.clip(0.0, lo, hi))
-        values = {"theta": ref} if jtype is JointType.R else {"h": ref}
-        joints.append(Joint(jtype, limits=(lo, hi), name=j.name, parent=parent, **values))
-        link_names.append(j.child)
-        index = len(joints) - 1
-        if j.mimic is not None:
-            mimics[index] = j
-        Ai = np.linalg.inv(A)
-        visit(j.child, (index, Ai, index, Ai))
+        with _joint_named(label, j.name):
+            if j.type not in _MOVABLE:
+                raise URDFImportError(f"{label}: joint {j.name!r} is of type {j.type!r}, which C-B cannot express "
+                                      "(revolute, continuous, prismatic and fixed only)")
+            if j.type in ("revolute", "prismatic") and j.limit is None and j.mimic is None:
+                raise URDFImportError(f"{label}: joint {j.name!r}: key 'limit' is missing (URDF requires it on "
+                                      "revolute and prismatic joints)")
+            axis = _axis_frame(j.axis, label, j.name)
+            C = pending @ _origin(j) @ axis
+            (theta, h, r, alpha, beta), gamma = shape_parameters(C)
+            A = axis @ shape_matrix(-gamma, 0, 0, 0, 0)  # the joint frame turned about its axis: no residual twist
+            C = pending @ _origin(j) @ A
+            parent = tip_of
+            if not _is_identity(C):
+                (theta, h, r, alpha, beta), _ = shape_parameters(C)
+                joints.append(Joint(JointType.F, theta=theta, h=h, r=r, alpha=alpha, beta=beta, parent=parent,
+                                    name=f"{j.name}.origin"))
+                link_names.append(f"{j.name}.origin")
+                parent = len(joints) - 1
+            jtype = _MOVABLE[j.type]
+            if j.type == "continuous" or j.limit is None:
+                lo, hi = -np.pi, np.pi
+            else:
+                lo, hi = float(j.limit.lower or 0.0), float(j.limit.upper or 0.0)
+                if not (np.isfinite(lo) and np.isfinite(hi)) or lo > hi:
+                    raise URDFImportError(f"{label}: joint {j.name!r}: key 'limit' must have finite lower <= upper, "
+                                          f"got {lo}, {hi}")
+            ref = float(np.clip(0.0, lo, hi))
+            values = {"theta": ref} if jtype is JointType.R else {"h": ref}
+            joints.append(Joint(jtype, limits=(lo, hi), name=j.name, parent=parent, **values))
+            link_names.append(j.child)
+            index = len(joints) - 1
+            if j.mimic is not None:
+                mimics[index] = j
+            Ai = np.linalg.inv(A)
+            visit(j.child, (index, Ai, index, Ai))
     joints, link_names, parts, frames, mimics = _fold_origins(joints, link_names, parts, frames, mimics)
     by_name = {jt.name: i for i, jt in enumerate(joints) if jt.type.nvars}
     for index, j in mimics.items():

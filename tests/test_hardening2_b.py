@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 import cbkit
-from cbkit.errors import CBKitError, InputError
+from cbkit.errors import CBKitError, CBKitWarning, InputError
 
 from conftest import cli
 
@@ -280,7 +280,7 @@ def test_export_urdf_to_a_fifo_does_not_hang(tmp_path):
 # ---------------------------------------------------------------- item 11: tracebacks
 
 def _ur5() -> str:
-    from outside_models import example_robot_urdf
+    from cbkit.converters.example_robots import example_robot_urdf
 
     return str(example_robot_urdf("ur_description/urdf/ur5_robot.urdf"))
 
@@ -404,3 +404,100 @@ def test_urdfs_beyond_the_joint_limit_are_refused_before_they_are_read_whole(tmp
     path = tmp_path / "long.urdf"
     path.write_text(f'<robot name="long">{links}{joints}</robot>')
     _one_line_error(cli(["table", path]), "long.urdf", f"{n:,} joints", "MAX_JOINTS")
+
+
+# ---------------------------------------------------------------- item 14: messages
+
+def test_a_urdf_limit_beyond_the_bound_names_the_file_and_the_joint():
+    from cbkit.converters.example_robots import example_robot_urdf
+
+    path = example_robot_urdf("iris_description/robots/iris.urdf")
+    line = _one_line_error(cli(["table", path]), "iris.urdf: joint 'iris__rotor_0_joint': key 'limit':",
+                           "|1e+16| exceeds 1e+06 rad")
+    assert line.count("iris__rotor_0_joint") == 1
+
+
+def test_a_chain_urdf_origin_beyond_the_bound_names_the_joint(tmp_path):
+    path = tmp_path / "far.urdf"
+    path.write_text('<robot name="far"><link name="a"/><link name="b"/>'
+                    '<joint name="j1" type="revolute"><parent link="a"/><child link="b"/><origin xyz="1e300 0 0"/>'
+                    '<axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint></robot>')
+    for extra in ([], ["--tip", "b"]):
+        _one_line_error(cli(["table", path, *extra]), "far.urdf: joint 'j1': key 'origin':")
+
+
+def test_library_logging_and_warnings_are_one_line_each(monkeypatch):
+    import logging
+    import warnings
+
+    import cbkit.cli.analysis as analysis
+
+    def noisy(args):
+        logging.getLogger("yourdfpy.urdf").warning("Unable to resolve filename:\n  meshes/a.stl")
+        logging.getLogger("yourdfpy.urdf").warning("Unable to resolve filename:\n  meshes/a.stl")  # said once
+        logging.getLogger("trimesh").error("no graph engine")
+        logging.getLogger("matplotlib.font_manager").info("findfont: quiet below WARNING")
+        warnings.warn_explicit("Glyph 12354 missing\nfrom font", UserWarning,
+                               "/x/site-packages/matplotlib/backends/backend_agg.py", 10)
+        warnings.warn(CBKitWarning("t3.urdf: link 'a': mass 0 with a non-zero inertia"))
+        print("done")
+        return 0
+
+    monkeypatch.setattr(analysis, "_cmd_fk", noisy)
+    r = cli(["fk", T3])
+    assert r.returncode == 0 and r.stdout == "done\n"
+    assert r.stderr.splitlines() == [
+        "cbkit: warning: yourdfpy: Unable to resolve filename: meshes/a.stl",
+        "cbkit: warning: trimesh: no graph engine",
+        "cbkit: warning: matplotlib: UserWarning: Glyph 12354 missing from font",
+        "cbkit: warning: t3.urdf: link 'a': mass 0 with a non-zero inertia",
+    ]
+    assert not any(isinstance(h, logging.Handler) and type(h).__name__ == "Handler"
+                   for h in logging.getLogger().handlers)  # removed when the command ends
+
+
+@pytest.mark.parametrize("turned_into", ["ImportError", "EngineError", "RuntimeError"])
+def test_a_ctrl_c_a_library_turns_into_another_error_is_still_an_interrupt(monkeypatch, turned_into):
+    """numpy's import turns a Ctrl-C into an ImportError, an engine's import wrapper into
+    'drake: not installed': the command says it was interrupted, status 130."""
+    import signal
+    import time
+
+    import cbkit.cli.analysis as analysis
+
+    def interrupted_import(args):
+        try:
+            signal.raise_signal(signal.SIGINT)
+            time.sleep(1)
+        except KeyboardInterrupt:
+            if turned_into == "ImportError":
+                raise ImportError("numpy: the C extensions failed to import") from None
+            if turned_into == "EngineError":
+                raise cbkit.EngineError("drake: not installed") from None
+            raise RuntimeError("swallowed") from None
+        return 0
+
+    monkeypatch.setattr(analysis, "_cmd_fk", interrupted_import)
+    r = cli(["fk", T3])
+    assert r.returncode == 130 and r.stderr == "cbkit: interrupted\n", r.stderr
+
+
+@pytest.mark.parametrize("where, old, new, key", [
+    ("robot", 'name = "Cincinnati Milacron T3"', 'name = ""', "key 'name': must not be empty"),
+    ("robot", 'name = "Cincinnati Milacron T3"', 'name = "   "', "key 'name': must not be empty or blank"),
+    ("robot", 'name = "Cincinnati Milacron T3"', 'name = "T3\\u0000x"', "key 'name': holds a control character (U+0000"),
+    ("robot", 'name = "Cincinnati Milacron T3"', 'name = "T3\\nx"', "key 'name': holds a control character (U+000A"),
+    ("robot", 'name = "Cincinnati Milacron T3"', 'name = "T3\\u001bx"', "key 'name': holds a control character (U+001B"),
+    ("joint", 'type = "R"', 'type = "R"\nname = "j\\u0007"', "joint 1, key 'name': holds a control character (U+0007"),
+    ("joint", 'type = "R"', 'type = "R"\nname = ""', "joint 1, key 'name': must not be empty"),
+    ("joint", 'type = "R"', 'type = "R"\nlink = "l\\u0000"', "joint 1, key 'link': holds a control character"),
+])
+def test_names_empty_or_with_control_characters_are_refused_with_the_key(tmp_path, where, old, new, key):
+    text = (Path(cbkit.__file__).parents[1] / "robots" / "cincinnati_t3.toml").read_text()
+    assert old in text
+    path = tmp_path / "t3.toml"
+    path.write_text(text.replace(old, new, 1))
+    _one_line_error(cli(["table", path]), "t3.toml", key)
+    ok = tmp_path / "ok.toml"
+    ok.write_text(text.replace('name = "Cincinnati Milacron T3"', 'name = "Cincinnati Milacron T3 — ロボット"', 1))
+    assert cbkit.load_robot(str(ok)).name == "Cincinnati Milacron T3 — ロボット"  # any printable text is a name

@@ -26,10 +26,6 @@ __all__ = ["main", "build_parser", "console", "EXIT_OK", "EXIT_FAIL", "EXIT_USAG
 
 EXIT_OK, EXIT_FAIL, EXIT_USAGE = 0, 1, 2
 
-import warnings as _warnings  # noqa: E402
-
-_PYTHON_SHOWWARNING = _warnings.showwarning
-
 #: True when the process is the ``cbkit`` command itself (:func:`console`), not a caller of main()
 CONSOLE = False
 
@@ -56,14 +52,66 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
-    """cbkit's own warnings as one line on stderr; others as Python prints them."""
+def _library(filename: str) -> str:
+    """The package a warning comes from ("matplotlib", "trimesh"), from its file's path."""
+    parts = os.path.normpath(str(filename)).split(os.sep)
+    for marker in ("site-packages", "dist-packages"):
+        if marker in parts and parts.index(marker) + 1 < len(parts):
+            return parts[parts.index(marker) + 1].removesuffix(".py")
+    return os.path.basename(str(filename)).removesuffix(".py") or "python"
+
+
+class _Once:
+    """Prints each distinct line once on stderr (a library repeating itself says it once)."""
+
+    def __init__(self):
+        self.seen: set[str] = set()
+
+    def __call__(self, line: str) -> None:
+        if line not in self.seen:
+            self.seen.add(line)
+            print(line, file=sys.stderr)
+
+
+def _show_warning(message, category, filename, lineno, file=None, line=None, *, say=None) -> None:
+    """Every warning as one line on stderr: cbkit's own as they are, a library's named by
+    its package and category (``cbkit: warning: matplotlib: UserWarning: ...``)."""
     from ..errors import CBKitWarning
 
+    text = " ".join(str(message).split())[:500]
+    say = say or (lambda s: print(s, file=sys.stderr))
     if issubclass(category, CBKitWarning):
-        print(f"cbkit: warning: {' '.join(str(message).split())}", file=sys.stderr)
+        say(f"cbkit: warning: {text}")
     else:
-        _PYTHON_SHOWWARNING(message, category, filename, lineno, file, line)
+        say(f"cbkit: warning: {_library(filename)}: {category.__name__}: {text}")
+
+
+class _OneLineLog:
+    """A logging handler for the libraries cbkit calls (yourdfpy, trimesh, matplotlib,
+    urllib3...): a record of WARNING or above becomes one line, ``cbkit: warning:
+    <logger>: <message>``, instead of Python's last-resort print of the raw text; lower
+    levels stay quiet."""
+
+    def __init__(self, say):
+        import logging
+
+        class Handler(logging.Handler):
+            def emit(self, record):
+                try:
+                    text = record.getMessage()
+                except Exception:  # a library's bad format string: its raw message
+                    text = str(record.msg)
+                say(f"cbkit: warning: {record.name.split('.')[0]}: {' '.join(text.split())[:500]}")
+
+        self.handler = Handler(logging.WARNING)
+        self.logging = logging
+
+    def __enter__(self):
+        self.logging.getLogger().addHandler(self.handler)
+        return self
+
+    def __exit__(self, *exc):
+        self.logging.getLogger().removeHandler(self.handler)
 
 
 
@@ -99,12 +147,32 @@ def main(argv: Sequence[str] | None = None) -> int:
             args = parser.parse_args(argv)
         except SystemExit as exc:  # --help, --version, or a usage error (printed as one line)
             return exc.code if isinstance(exc.code, int) else EXIT_USAGE
-        with warnings.catch_warnings():
-            warnings.showwarning = _show_warning
+        say = _Once()
+        with warnings.catch_warnings(), _OneLineLog(say):
+            warnings.showwarning = lambda *a, **k: _show_warning(*a, **k, say=say)
             status = args.func(args)
         if interrupts.seen:
             raise KeyboardInterrupt
         return status
+    except KeyboardInterrupt:
+        print("cbkit: interrupted", file=sys.stderr)
+        return 130
+    except BaseException as exc:
+        if interrupts.seen and not isinstance(exc, SystemExit):
+            # a Ctrl-C that a library turned into another error (numpy's import: an
+            # ImportError; an engine's import: "not installed"): it is the interrupt
+            print("cbkit: interrupted", file=sys.stderr)
+            return 130
+        return _failure(exc)
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGINT, previous)
+
+
+def _failure(exc: BaseException) -> int:
+    """The one line and the status of a command that failed (not interrupted)."""
+    try:
+        raise exc
     except CBKitError as exc:
         print(f"cbkit: error: {exc.one_line()}", file=sys.stderr)
         return EXIT_USAGE
@@ -115,18 +183,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         where = f"{exc.filename}: " if exc.filename else ""
         print(f"cbkit: error: {where}{exc.strerror or exc}", file=sys.stderr)
         return EXIT_USAGE
-    except KeyboardInterrupt:
-        print("cbkit: interrupted", file=sys.stderr)
-        return 130
     except Exception as exc:  # a bug, not bad input: still one line, and the way to see more
         if os.environ.get("CBKIT_DEBUG"):
             raise
         print(f"cbkit: internal error: {type(exc).__name__}: {' '.join(str(exc).split())[:300]} "
               "(set CBKIT_DEBUG=1 for the traceback, and please report it)", file=sys.stderr)
         return EXIT_USAGE
-    finally:
-        if previous is not None:
-            signal.signal(signal.SIGINT, previous)
 
 
 def console() -> None:
