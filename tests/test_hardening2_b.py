@@ -8,6 +8,8 @@ Each test holds one reproducer of the issue; the CLI is called in this process.
 from __future__ import annotations
 
 import argparse
+import contextlib
+import io
 import os
 import stat
 from pathlib import Path
@@ -501,3 +503,127 @@ def test_names_empty_or_with_control_characters_are_refused_with_the_key(tmp_pat
     ok = tmp_path / "ok.toml"
     ok.write_text(text.replace('name = "Cincinnati Milacron T3"', 'name = "Cincinnati Milacron T3 — ロボット"', 1))
     assert cbkit.load_robot(str(ok)).name == "Cincinnati Milacron T3 — ロボット"  # any printable text is a name
+
+
+# ---------------------------------------------------------------- the Must-show fuzz over numbers
+
+#: the numbers every numeric option meets, and (seeded) draws among the others
+SPECIAL = ("nan", "inf", "-inf", "0", "-1", "1e300")
+OTHERS = ("-0", "1e-300", "-1e300", "2.5", "1e10", "NaN", "+inf", "-2", "0x10", "1_0", "")
+VALIDATION = {"validate", "compare", "baseline", "check", "diff"}  # their failures belong to harden-a
+#: commands whose legal values are all run (the others: the first legal value only, each a full run)
+CHEAP = {"fk", "dynamics", "ik"}
+
+
+def _numeric_actions():
+    """(command, action) for every option or positional of every command whose type reads
+    a number, taken from the parser itself: a new option is fuzzed without a change here."""
+    from cbkit.cli import build_parser
+
+    parser = build_parser()
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    out = []
+    for name, p in sub.choices.items():
+        for action in p._actions:
+            if action.type is None or action.dest == "help":
+                continue
+            numeric = False
+            for text in ("1", "2", "10"):  # a count may start at 2
+                try:
+                    numeric = numeric or isinstance(action.type(text), (int, float))
+                except Exception:
+                    pass
+            if numeric:
+                out.append((name, action))
+    return out
+
+
+def _base(command: str, tmp: Path) -> list[str]:
+    """The command with small work (few states, points, steps), its output in ``tmp``."""
+    ur5 = _ur5()
+    return {
+        "draw": ["draw", T3, "-o", tmp / "d.png"],
+        "fk": ["fk", T3], "dynamics": ["dynamics", T3],
+        "ik": ["ik", T3, "1", "0", "1", "--seeds", "2"],
+        "sweep": ["sweep", T3, "--out", tmp / "o", "--steps", "3"],
+        "spaces": ["spaces", T3, "--out", tmp / "o", "--resolution", "3", "--revolutions", "2", "--no-progress"],
+        "simulate": ["simulate", T3, "--duration", "0.02", "--dt", "0.01", "--out", tmp / "o", "--no-progress"],
+        "figures": ["figures", "ibm_7576_scara", "--out", tmp / "o", "--resolution", "3", "--revolutions", "2",
+                    "--no-progress"],
+        "validate": ["validate", T3, "--states", "2", "--no-progress", "--engines", "pinocchio", "--report", tmp / "o"],
+        "compare": ["compare", ur5, "--states", "2", "--engines", "pinocchio"],
+        "baseline": ["baseline", T3, "--states", "2", "-o", tmp / "b.json"],
+        "diff": ["diff", T3, T3, "--states", "2"],
+        "app": ["app", "--no-browser"],
+    }[command]
+
+
+def _with(command: str, action, value: str, tmp: Path) -> list[str]:
+    argv = [str(a) for a in _base(command, tmp)]
+    if not action.option_strings:  # a positional: the values of fk/dynamics/draw/simulate, the target of ik
+        if action.dest == "target":
+            return argv[:2] + [value, "0", "1"] + argv[5:]
+        return argv[:2] + [value] + ["0"] * 5 + argv[2:]
+    count = {"+": 6, "*": 6}.get(action.nargs, action.nargs if isinstance(action.nargs, int) else 1)
+    rest = {6: ["0"] * 5, 2: ["90"]}.get(count, [])
+    return argv + [action.option_strings[-1], value, *rest]
+
+
+def _fuzz_cases():
+    rng = np.random.default_rng(23)
+    cases = []
+    for command, action in _numeric_actions():
+        values = list(SPECIAL) + [str(v) for v in rng.choice(OTHERS, 3, replace=False)]
+        option = action.option_strings[-1] if action.option_strings else action.dest
+        cases.append(pytest.param(command, action.dest, values, id=f"{command}-{option}"))
+    return cases
+
+
+#: cases that fail on this branch and belong to harden-a (validation commands), by id
+FUZZ_HARDEN_A = {"compare---gravity", "diff---states"}
+
+
+def _action(command: str, dest: str):
+    return next(a for c, a in _numeric_actions() if c == command and a.dest == dest)
+
+
+@pytest.mark.parametrize("command, dest, values", _fuzz_cases())
+def test_fuzzed_numbers_on_every_numeric_option_are_one_line_or_a_result(tmp_path, command, dest, values, request):
+    if request.node.callspec.id in FUZZ_HARDEN_A:
+        request.applymarker(pytest.mark.xfail(reason="harden-a", strict=False))
+    action = _action(command, dest)
+    from cbkit.cli import build_parser
+
+    parser = build_parser()
+    legal_runs = 0
+    for value in values:
+        argv = _with(command, action, value, tmp_path)
+        try:
+            with contextlib.redirect_stderr(io.StringIO()):
+                parser.parse_args(argv)
+            legal = True
+        except SystemExit:
+            legal = False
+        if legal and command == "app":  # the server would run until stopped: only the refusals are run
+            continue
+        if legal and command not in CHEAP and legal_runs:  # one full run of a legal value is enough
+            continue
+        legal_runs += legal
+        r = cli(argv)
+        err = r.stderr.strip()
+        where = f"{argv}: {r.returncode} {err[-300:]!r}"
+        assert "Traceback" not in err and "internal error" not in err, where
+        assert r.returncode in (0, 1, 2), where
+        if r.returncode == 2:
+            lines = [ln for ln in err.splitlines() if not ln.startswith("cbkit: warning:")]
+            assert len(lines) == 1 and lines[0].startswith("cbkit: error:"), where
+        else:  # a legal value: a result without a non-finite number in it
+            words = r.stdout.lower().replace(",", " ").split()
+            assert not {"nan", "inf", "-inf", "infinity"} & set(words), where
+
+
+def test_the_fuzz_covers_every_numeric_option_of_the_parser():
+    found = {(c, a.dest) for c, a in _numeric_actions()}
+    assert {("ik", "seeds"), ("ik", "seed"), ("spaces", "samples"), ("simulate", "dt"), ("fk", "values"),
+            ("validate", "states"), ("compare", "gravity"), ("app", "port"), ("sweep", "steps")} <= found
+    assert len(found) >= 30
