@@ -255,9 +255,13 @@ def test_dev_stdout_stays_a_link_and_gets_the_text(tmp_path, redirect):
     import subprocess
     import sys
 
-    code = ("from cbkit.files import write_text_atomic; import os; print('before'); "
-            "write_text_atomic('/dev/stdout', 'A' * 70000 + '\\n'); print('after'); "
-            "import sys; sys.stderr.write(str(os.path.islink('/dev/stdout')))")
+    # a link of its own to /proc/self/fd/1, as /dev/stdout is: the machine's /dev/stdout is
+    # never the one at stake (an old writer replaced it with a regular file)
+    link = tmp_path / "stdout"
+    link.symlink_to("/proc/self/fd/1")
+    code = (f"from cbkit.files import write_text_atomic; import os; print('before'); "
+            f"write_text_atomic({str(link)!r}, 'A' * 70000 + '\\n'); print('after'); "
+            f"import sys; sys.stderr.write(str(os.path.islink({str(link)!r})))")
     old = b"kept\n" if redirect == "append" else b""
     if redirect != "pipe":
         out = tmp_path / "out.txt"
@@ -270,7 +274,7 @@ def test_dev_stdout_stays_a_link_and_gets_the_text(tmp_path, redirect):
         data = p.stdout
     assert p.returncode == 0 and p.stderr == b"True", p.stderr[-300:]
     assert data == old + b"before\n" + b"A" * 70000 + b"\nafter\n"
-    assert Path("/dev/stdout").is_symlink()
+    assert link.is_symlink() and os.readlink(link) == "/proc/self/fd/1"
 
 
 def test_export_urdf_to_a_fifo_does_not_hang(tmp_path):

@@ -6,14 +6,13 @@ import os
 import sys
 
 from .. import cli
-from .common import integer
 
 
 def register(sub) -> None:
     """Add this group's commands to the ``cbkit`` parser's subcommands."""
     p = sub.add_parser("app", help="the interactive program in the browser: edit the table, move the joints, analyse")
     p.add_argument("robot", nargs="?", metavar="ROBOT", help="bundled name, robot .toml file or URDF (default cincinnati_t3)")
-    p.add_argument("--port", type=integer(0, 65535), default=8080, help="port (default 8080; the next free one if taken; 0: any)")
+    p.add_argument("--port", type=int, default=8080, help="port (default 8080; the next free one if taken; 0: any)")
     p.add_argument("--host", default="127.0.0.1", help="address to serve on (default 127.0.0.1, this machine only)")
     p.add_argument("--no-browser", action="store_true", help="do not open a browser; print the address")
     p.set_defaults(func=_cmd_app)
