@@ -23,14 +23,19 @@ import numpy as np
 import tomli_w
 
 from .errors import ModelError, RobotFileError, RobotNotFoundError
+from .files import MAX_MODEL_BYTES
 from .model import Frame, Joint, JointType, Link, Mimic, Robot
 from .settings import MAX_SWEEP_STEPS, PROJECTIONS, SHADES, SPACES, CurveSettings, Settings, SpacesSettings, SweepSettings, View
 
-__all__ = ["load_robot", "bundled_robots", "robot_from_toml", "robot_to_toml", "write_robot"]
+__all__ = ["load_robot", "bundled_robots", "robot_from_toml", "robot_to_toml", "write_robot", "MAX_JOINTS",
+           "MAX_SWEEP_STEPS"]
 
 _TOP_KEYS = {"name", "source", "gravity", "payload", "joints", "sweep", "spaces", "frames"}
 _TREE_KEYS = {"parent", "link", "mimic"}  # of every joint: trees, link names, couplings
 _FRAME_KEYS = {"name", "link", "xyz", "rpy"}
+#: the most joints (C-B links, fixed ones included) of a robot file, URDF or DH table
+#: cbkit reads (real robots have tens to hundreds; 10,000 load in about 7 s)
+MAX_JOINTS = 10_000
 _SWEEP_KEYS = {"variable", "steps", "values", "figures"}
 _SPACES_KEYS = {"source", "base", "base_value", "section", "fixed", "projections", "views", "curves", "figures"}
 _VIEW_KEYS = {"figure", "space", "viewpoint", "shade", "section"}
@@ -85,6 +90,20 @@ def _show(v: Any) -> str:
     return text if len(text) <= 60 else text[:57] + "..."
 
 
+def _name_problem(value: str) -> str | None:
+    """What is wrong with a name (of the robot, a joint, a link, a frame), or None: empty
+    or blank, or holding a control character (NUL, a bell, a newline...), which no
+    report, figure title or engine takes as it is."""
+    import unicodedata
+
+    if not value.strip():
+        return f"must not be empty or blank, got {value!r}"
+    for k, ch in enumerate(value):
+        if unicodedata.category(ch) in ("Cc", "Cs", "Zl", "Zp"):
+            return f"holds a control character (U+{ord(ch):04X} at position {k + 1}): {_show(value)}"
+    return None
+
+
 class _Collector:
     """Gathers every problem of one file before anything is raised."""
 
@@ -93,6 +112,13 @@ class _Collector:
 
     def add(self, where: str, key: str, message: str) -> None:
         self.problems.append(f"{where}key '{key}': {message}")
+
+    def name(self, where: str, key: str, value: Any) -> bool:
+        """Reports a bad name (see :func:`_name_problem`); True when it is good."""
+        problem = _name_problem(value) if isinstance(value, str) else None
+        if problem:
+            self.add(where, key, problem)
+        return problem is None
 
     def number(self, table: dict, key: str, where: str, required: bool = True) -> float | None:
         if key not in table:
@@ -172,6 +198,8 @@ def _read_joint(entry: Any, i: int, col: _Collector) -> tuple[Joint, Link] | Non
     if name is not None and not isinstance(name, str):
         col.add(where, "name", f"must be a string, got {name!r}")
         name = None
+    elif name is not None:
+        col.name(where, "name", name)
     mass = col.number(entry, "mass", where)
     inertia = col.numbers(entry, "inertia", where, 6)
     mu = col.number(entry, "mu", where, required=False)
@@ -204,7 +232,7 @@ def _read_joint(entry: Any, i: int, col: _Collector) -> tuple[Joint, Link] | Non
     if link is not None and "link" in entry:
         if not isinstance(entry["link"], str):
             col.add(where, "link", f"must be the link's name, a string, got {_show(entry['link'])}")
-        else:
+        elif col.name(where, "link", entry["link"]):
             try:
                 link = replace(link, name=entry["link"])
             except ModelError as exc:
@@ -372,6 +400,8 @@ def _read_tree(entries: list, parts: list, frame_entries: Any, col: "_Collector"
         if not isinstance(e.get("name"), str):
             col.add(where, "name", "is missing" if "name" not in e else f"must be a string, got {_show(e['name'])}")
             continue
+        if not col.name(where, "name", e["name"]):
+            continue
         if link is None:
             continue
         try:
@@ -418,6 +448,12 @@ def robot_from_toml(text: str, path: str = "<string>") -> Robot:
     RobotFileError
         With every problem of the file, each naming the joint and the key.
     """
+    if len(text) > MAX_MODEL_BYTES:
+        raise RobotFileError(path, [f"{len(text):,} characters; a robot file is at most {MAX_MODEL_BYTES:,} "
+                                    "(MAX_MODEL_BYTES)"])
+    if text.count("[[joints]]") > MAX_JOINTS:  # before the parse: a huge file is refused at once
+        raise RobotFileError(path, [f"key 'joints': {text.count('[[joints]]'):,} joints; a robot has at most "
+                                    f"{MAX_JOINTS:,} (MAX_JOINTS)"])
     try:
         data = tomllib.loads(text.removeprefix("\ufeff"))  # a UTF-8 byte-order mark is accepted
     except tomllib.TOMLDecodeError as exc:
@@ -431,6 +467,8 @@ def robot_from_toml(text: str, path: str = "<string>") -> Robot:
     name = data.get("name")
     if not isinstance(name, str):
         col.add("", "name", "is missing" if name is None else f"must be a string, got {name!r}")
+    else:
+        col.name("", "name", name)
     source = data.get("source", "")
     if not isinstance(source, str):
         col.add("", "source", f"must be a string, got {source!r}")
@@ -442,6 +480,9 @@ def robot_from_toml(text: str, path: str = "<string>") -> Robot:
     parts = []
     if not isinstance(entries, list) or not entries:
         col.add("", "joints", "is missing: give at least one [[joints]] table" if entries is None else "must be an array of tables")
+    elif len(entries) > MAX_JOINTS:
+        raise RobotFileError(path, [f"key 'joints': {len(entries):,} joints; a robot has at most {MAX_JOINTS:,} "
+                                    "(MAX_JOINTS)"])
     else:
         parts = [_read_joint(e, i, col) for i, e in enumerate(entries, start=1)]
     if "sweep" in data:
@@ -665,10 +706,23 @@ def robot_to_toml(robot: Robot) -> str:
 
 
 def write_robot(robot: Robot, path: str | Path) -> None:
-    """Write the robot file ``path`` (see :func:`robot_to_toml`)."""
+    """Write the robot file ``path`` (see :func:`robot_to_toml`).
+
+    Raises
+    ------
+    RobotFileError
+        The text would not load back (a reference value outside its limits, say): the
+        problems as loading would name them, nothing written. A robot file cbkit writes
+        is one cbkit reads.
+    """
     from .files import write_text_atomic
 
-    write_text_atomic(path, robot_to_toml(robot))
+    text = robot_to_toml(robot)
+    try:
+        robot_from_toml(text, str(path))
+    except RobotFileError as exc:
+        raise RobotFileError(str(path), [f"not written, it would not load: {p}" for p in exc.problems]) from None
+    write_text_atomic(path, text)
 
 
 def bundled_robots() -> tuple[str, ...]:
@@ -697,11 +751,16 @@ def load_robot(name_or_path: str | Path) -> Robot:
         return robot_from_toml(res.read_text(encoding="utf-8"), f"{text_name}.toml (bundled)")
     if path.is_dir():
         raise RobotNotFoundError(f"{text_name}: is a folder, not a robot file")
-    if path.is_file():
+    if path.exists():  # a regular file of at most MAX_MODEL_BYTES; a pipe or a device is refused, not read
+        from .errors import InputError
+        from .files import read_regular_file
+
         try:
-            text = path.read_text(encoding="utf-8")
-        except (OSError, UnicodeDecodeError) as exc:
-            raise RobotFileError(text_name, [f"cannot be read: {exc}"]) from None
+            text = read_regular_file(path, "robot file").decode("utf-8")
+        except InputError as exc:
+            raise RobotFileError(text_name, [str(exc).removeprefix(f"{text_name}: ")]) from None
+        except UnicodeDecodeError as exc:
+            raise RobotFileError(text_name, [f"cannot be read: not UTF-8 text (byte {exc.start})"]) from None
         return robot_from_toml(text, text_name)
     if text_name in bundled_robots():
         res = resources.files("cbkit.robots") / f"{text_name}.toml"

@@ -9,15 +9,119 @@ import numpy as np
 from .errors import InputError
 from .model import Robot
 
-__all__ = ["joint_state", "split_by_joint", "unit_batch", "gravity_payload", "flat_states", "tree_state", "out_array"]
+__all__ = ["joint_state", "split_by_joint", "unit_batch", "gravity_payload", "flat_states", "tree_state", "out_array",
+           "velocity_like", "positive_int", "random_source", "check_budget", "MAX_BATCH_VALUES", "MAX_ABS_VALUE"]
+
+
+def positive_int(name: str, value, *, minimum: int = 1, maximum: int | None = None, limit_name: str = "") -> int:
+    """A size argument (a count of states, samples, seeds, steps, points...), checked.
+
+    Parameters
+    ----------
+    name : str
+        The argument as the caller knows it (``"chunk"``, ``"--samples"``), for the message.
+    value : int
+        A Python or numpy integer (not a bool, not a float: ``2.5`` states is a mistake,
+        and ``1e10`` given where a count is meant is refused rather than truncated).
+    minimum : int
+        The smallest value allowed (1 by default; 0 where "none" is meaningful).
+    maximum : int, optional
+        The largest value allowed: a bound on what one call may allocate or run.
+    limit_name : str
+        What ``maximum`` is (the constant's name), said in the message.
+
+    Returns
+    -------
+    int
+
+    Raises
+    ------
+    InputError
+        Naming the argument, the value and the bound.
+    """
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
+        raise InputError(f"{name} must be an integer >= {minimum}, got {type(value).__name__} {value!r}")
+    value = int(value)
+    if value < minimum:
+        raise InputError(f"{name} must be an integer >= {minimum}, got {value}")
+    if maximum is not None and value > maximum:
+        bound = f" ({limit_name})" if limit_name else ""
+        raise InputError(f"{name} = {value:,} exceeds the limit of {maximum:,}{bound}")
+    return value
+
+
+def random_source(rng, name: str = "rng") -> np.random.Generator:
+    """``numpy.random.default_rng(rng)``, a bad seed (negative, non-integer, NaN) an
+    :class:`~cbkit.errors.InputError` naming ``name`` instead of numpy's ValueError.
+
+    Parameters
+    ----------
+    rng : numpy Generator, int or None
+        A generator (returned as it is) or a seed, an integer >= 0.
+    name : str
+        The argument's name for the message (``"--seed"`` on the command line).
+    """
+    if isinstance(rng, np.random.Generator):
+        return rng
+    if isinstance(rng, (bool, np.bool_)) or (rng is not None and not isinstance(rng, (int, np.integer, np.random.SeedSequence,
+                                                                                     np.random.BitGenerator))):
+        raise InputError(f"{name} must be a numpy Generator or an integer seed >= 0, got {type(rng).__name__} {rng!r}")
+    if isinstance(rng, (int, np.integer)) and rng < 0:
+        raise InputError(f"{name} must be an integer seed >= 0, got {int(rng)}")
+    return np.random.default_rng(rng)
+
+
+#: the most float64 values the largest arrays of one call may hold (2**28, 2 GiB): past it
+#: a command is refused before it allocates (see :func:`check_budget`)
+MAX_BATCH_VALUES = 2**28
+
+
+def check_budget(what: str, states: int, per_state: int, *, limit: int = MAX_BATCH_VALUES) -> None:
+    """Refuse work whose arrays would hold more than ``limit`` float64 values.
+
+    The one place the size of a batch is bounded (compare, diff, validate, simulate,
+    spaces... call it with what their largest arrays hold per state, e.g.
+    ``dof * dof`` for mass matrices or Jacobians).
+
+    Parameters
+    ----------
+    what : str
+        The argument that sets ``states`` (``"--states"``), named in the message.
+    states : int
+        States (or samples, steps) asked for.
+    per_state : int
+        Float64 values each one needs in the largest array.
+    limit : int
+        :data:`MAX_BATCH_VALUES` by default.
+
+    Raises
+    ------
+    InputError
+        Naming ``what``, the product and the limit (with the largest count allowed).
+    """
+    states, per_state = int(states), max(1, int(per_state))
+    if states * per_state > limit:
+        raise InputError(f"{what} = {states:,} needs {states * per_state:,} values ({per_state:,} a state); at most "
+                         f"{limit:,} (MAX_BATCH_VALUES, {8 * limit / 2**30:g} GiB): give at most {limit // per_state:,}")
+
+
+#: the largest magnitude of a joint value, rate or acceleration (or an IK target's
+#: coordinate) the algorithms take: past it products of two of them with a robot's
+#: masses and lengths overflow to inf (1e300 deg/s gave inf and NaN forces)
+MAX_ABS_VALUE = 1e100
 
 
 def _all_finite(arr: np.ndarray) -> bool:
-    """True when no entry is NaN or inf: a non-finite entry makes the sum non-finite
-    (small arrays are summed in Python, faster than a numpy call)."""
+    """True when every entry is finite and within :data:`MAX_ABS_VALUE` (small arrays in
+    Python, faster than numpy calls; large ones by their sum of squares, one pass, which
+    is within ``MAX_ABS_VALUE**2`` only when every entry is: a False here sends the
+    array to the exact check of :func:`_array`)."""
     if arr.size <= 64:
-        return math.isfinite(sum(arr.ravel().tolist())) or bool(np.isfinite(arr).all())
-    return math.isfinite(arr.sum()) or bool(np.isfinite(arr).all())
+        values = arr.ravel().tolist()
+        return math.isfinite(sum(values)) and (not values or (max(values) <= MAX_ABS_VALUE
+                                                              and min(values) >= -MAX_ABS_VALUE))
+    flat = arr.ravel()
+    return bool(np.dot(flat, flat) <= MAX_ABS_VALUE**2)
 
 
 def _array(robot: Robot, name: str, value, like: np.ndarray | None) -> np.ndarray:
@@ -42,6 +146,11 @@ def _array(robot: Robot, name: str, value, like: np.ndarray | None) -> np.ndarra
     if not np.isfinite(arr).all():
         bad = np.argwhere(~np.isfinite(arr))[0]
         raise InputError(f"{name} has a non-finite value at index {tuple(int(i) for i in bad)}")
+    if arr.size and np.abs(arr).max() > MAX_ABS_VALUE:
+        bad = np.argwhere(np.abs(arr) > MAX_ABS_VALUE)[0]
+        index = tuple(int(i) for i in bad)
+        raise InputError(f"{name} has |{float(arr[index]):.3g}| at index {index}, beyond {MAX_ABS_VALUE:g} "
+                         "(MAX_ABS_VALUE), past which the dynamics overflow")
     if like is not None and arr.shape[:-1] != like.shape[:-1]:
         try:
             arr = np.broadcast_to(arr, like.shape[:-1] + (size,))
@@ -82,7 +191,7 @@ def joint_state(robot: Robot, q, qd=None, qdd=None) -> tuple[np.ndarray, np.ndar
     Raises
     ------
     InputError
-        Wrong shape or a NaN/inf entry.
+        Wrong shape, a NaN/inf entry, or one beyond :data:`MAX_ABS_VALUE` (1e100).
     """
     q = _array(robot, "q", q, None)
     if robot.floating:
