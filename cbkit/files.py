@@ -169,8 +169,9 @@ def write_bytes_atomic(path, data: bytes) -> Path:
 
     * a regular file, or nothing: a temporary file beside it is renamed over it (complete
       or absent);
-    * a symbolic link to a regular file (or to nothing yet): the file it points to is
-      written so, beside that file, and the link is kept;
+    * a symbolic link to a regular file (or to nothing yet): the link itself is replaced
+      by the new file, so; the file it pointed to keeps its bytes (a link placed in a
+      report folder never makes cbkit write over a file elsewhere);
     * a character device or a pipe (``/dev/null``, a terminal, ``/dev/stdout`` of a
       pipeline, a FIFO with a reader), directly or through links: written directly, not
       atomically (nothing there can be half a file), never renamed over; a FIFO with no
@@ -205,12 +206,15 @@ def write_bytes_atomic(path, data: bytes) -> Path:
         return path
     if st is not None and not stat.S_ISREG(st.st_mode):
         raise OSError(errno.EINVAL, "not a regular file; cbkit writes files only", str(path))
-    target = Path(os.path.realpath(path))
-    if str(target).startswith(_SPECIAL_ROOTS) or str(target) in ("/proc", "/sys"):
+    resolved = os.path.realpath(path)
+    if resolved.startswith(_SPECIAL_ROOTS) or resolved in ("/proc", "/sys"):
         raise OSError(errno.EINVAL, "a file of the kernel's (/proc, /sys); cbkit does not write there", str(path))
     if through_proc:  # another process's open file
         _write_directly(path, data)
         return path
+    # a regular file, nothing, or a link to either: the name itself is replaced (a link
+    # included, never written through); its folder's links are followed
+    target = Path(os.path.realpath(path.parent)) / path.name
     with _interrupts_deferred():
         fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".tmp")
         try:

@@ -94,7 +94,7 @@ def write_gallery(out, robots=None, resolution: int = 41, revolutions: int = 25,
     specs = list(robots or bundled_robots())
     loaded = [load_robot(spec) for spec in specs]  # every robot checked before any work
     for spec, robot in zip(specs, loaded):
-        if "spaces" not in robot.settings and "sweep" not in robot.settings:
+        if robot.settings.spaces is None and robot.settings.sweep is None:
             raise InputError(f"{spec}: the robot file has neither a [sweep] nor a [spaces] table: no thesis figure to "
                              "compute (give one, or draw the robot with 'cbkit draw')")
     out = Path(out)

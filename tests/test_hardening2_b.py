@@ -20,7 +20,7 @@ import pytest
 import cbkit
 from cbkit.errors import CBKitError, CBKitWarning, InputError
 
-from conftest import cli
+from tests.helpers import cli
 
 
 def _one_line_error(result, *words):
@@ -185,18 +185,20 @@ def test_a_link_to_a_device_is_written_through_never_replaced(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["full.json", "out.json"]  # no temporary file left
 
 
-def test_a_link_to_a_regular_file_keeps_the_link_and_replaces_the_file_whole(tmp_path):
+def test_a_link_to_a_regular_file_is_replaced_never_written_through(tmp_path):
+    """A symbolic link where cbkit writes (placed in a report folder, say) is replaced by
+    the new file; the file it pointed to keeps its bytes (issue 23, item 10). A dangling
+    link likewise: nothing is created where it pointed."""
     from cbkit.files import save_figure_atomic, write_text_atomic
 
     (tmp_path / "data").mkdir()
     target = tmp_path / "data" / "report.md"
     target.write_text("old\n")
-    inode = target.stat().st_ino
     link = tmp_path / "report.md"
     link.symlink_to("data/report.md")
     write_text_atomic(link, "new\n")
-    assert link.is_symlink() and os.readlink(link) == "data/report.md"
-    assert target.read_text() == "new\n" and target.stat().st_ino != inode  # renamed over, not written into
+    assert not link.is_symlink() and link.read_text() == "new\n"
+    assert target.read_text() == "old\n"
     dangling = tmp_path / "fig.png"
     dangling.symlink_to("data/fig.png")
     from matplotlib.figure import Figure
@@ -204,8 +206,8 @@ def test_a_link_to_a_regular_file_keeps_the_link_and_replaces_the_file_whole(tmp
     fig = Figure()
     fig.add_subplot().plot([0, 1], [1, 0])
     save_figure_atomic(fig, dangling)
-    assert dangling.is_symlink() and (tmp_path / "data" / "fig.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    assert sorted(p.name for p in (tmp_path / "data").iterdir()) == ["fig.png", "report.md"]
+    assert not dangling.is_symlink() and dangling.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert sorted(p.name for p in (tmp_path / "data").iterdir()) == ["report.md"]
 
 
 def test_a_fifo_is_written_directly_with_a_reader_and_refused_without(tmp_path):
@@ -291,7 +293,6 @@ def _ur5() -> str:
     return str(example_robot_urdf("ur_description/urdf/ur5_robot.urdf"))
 
 
-HARDEN_A = pytest.mark.xfail(reason="harden-a", strict=False)
 
 
 @pytest.mark.parametrize("argv", [
@@ -299,8 +300,8 @@ HARDEN_A = pytest.mark.xfail(reason="harden-a", strict=False)
     ["spaces", T3, "--samples", "20", "--seed", "-1"],
     ["validate", T3, "--states", "2", "--seed", "-1", "--no-progress"],
     ["baseline", T3, "--seed", "-1", "-o", "{tmp}/b.json"],
-    pytest.param(["compare", "{ur5}", "--states", "2", "--seed", "-1"], marks=HARDEN_A),
-    pytest.param(["diff", T3, "ibm_7576_scara", "--seed", "-1"], marks=HARDEN_A),
+    ["compare", "{ur5}", "--states", "2", "--seed", "-1"],
+    ["diff", T3, "ibm_7576_scara", "--seed", "-1"],
 ])
 def test_a_negative_seed_is_one_line(tmp_path, argv):
     argv = [a.format(tmp=tmp_path, ur5=_ur5() if "{ur5}" in a else "") for a in argv]
@@ -326,7 +327,7 @@ def test_figures_of_a_robot_file_without_figure_tables_is_one_line(tmp_path):
     robot = cbkit.load_robot(T3)
     import dataclasses
 
-    write_robot(dataclasses.replace(robot, settings={"spaces": robot.settings["spaces"]}), only)
+    write_robot(dataclasses.replace(robot, settings=cbkit.settings.Settings(spaces=robot.settings.spaces)), only)
     r = cli(["figures", only, "--out", tmp_path / "g", "--no-progress", "--resolution", "5", "--revolutions", "3"])
     assert r.returncode == 0 and "thesis figures and panels (2.5" in r.stdout, r.stderr
 
@@ -514,7 +515,6 @@ def test_names_empty_or_with_control_characters_are_refused_with_the_key(tmp_pat
 #: the numbers every numeric option meets, and (seeded) draws among the others
 SPECIAL = ("nan", "inf", "-inf", "0", "-1", "1e300")
 OTHERS = ("-0", "1e-300", "-1e300", "2.5", "1e10", "NaN", "+inf", "-2", "0x10", "1_0", "")
-VALIDATION = {"validate", "compare", "baseline", "check", "diff"}  # their failures belong to harden-a
 #: commands whose legal values are all run (the others: the first legal value only, each a full run)
 CHEAP = {"fk", "dynamics", "ik"}
 
@@ -583,18 +583,12 @@ def _fuzz_cases():
     return cases
 
 
-#: cases that fail on this branch and belong to harden-a (validation commands), by id
-FUZZ_HARDEN_A = {"compare---gravity", "diff---states"}
-
-
 def _action(command: str, dest: str):
     return next(a for c, a in _numeric_actions() if c == command and a.dest == dest)
 
 
 @pytest.mark.parametrize("command, dest, values", _fuzz_cases())
 def test_fuzzed_numbers_on_every_numeric_option_are_one_line_or_a_result(tmp_path, command, dest, values, request):
-    if request.node.callspec.id in FUZZ_HARDEN_A:
-        request.applymarker(pytest.mark.xfail(reason="harden-a", strict=False))
     action = _action(command, dest)
     from cbkit.cli import build_parser
 
