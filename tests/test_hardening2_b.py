@@ -19,6 +19,7 @@ import pytest
 
 import cbkit
 from cbkit.errors import CBKitError, CBKitWarning, InputError
+from cbkit.simulate import simulate
 
 from conftest import cli
 
@@ -73,8 +74,8 @@ def test_end_effector_positions_chunk_is_checked_and_chunks_agree():
     (lambda r: cbkit.kinematic_spaces(r, revolutions=-3), "revolutions must be an integer >= 2"),
     (lambda r: cbkit.dynamic_sweep(r, steps=2.7), "steps must be an integer >= 2"),
     (lambda r: cbkit.dynamic_sweep(r, steps=10**6), "MAX_SWEEP_STEPS"),
-    (lambda r: cbkit.simulate(r, r.home, duration=np.inf), "duration must be a positive finite number"),
-    (lambda r: cbkit.simulate(r, r.home, duration=1e300, dt=1e-10), "MAX_SIMULATION_STEPS"),
+    (lambda r: simulate(r, r.home, duration=np.inf), "duration must be a positive finite number"),
+    (lambda r: simulate(r, r.home, duration=1e300, dt=1e-10), "MAX_SIMULATION_STEPS"),
     (lambda r: cbkit.randomize.random_states(r, -1), "n must be an integer >= 0"),
     (lambda r: cbkit.random_robot(0, n=0), "n must be an integer >= 1"),
     (lambda r: cbkit.random_robot(-2), "seed >= 0"),
@@ -111,7 +112,7 @@ def test_the_size_helpers():
 
 def test_empty_batches_give_empty_results():
     robot = cbkit.load_robot(T3)
-    sim = cbkit.simulate(robot, np.zeros((0, robot.dof)), duration=0.1, dt=0.05)
+    sim = simulate(robot, np.zeros((0, robot.dof)), duration=0.1, dt=0.05)
     assert sim.q.shape == (3, 0, robot.dof) and sim.energy.shape == (3, 0)
     np.testing.assert_allclose(sim.t, [0.0, 0.05, 0.1], rtol=0, atol=1e-15)
     res = cbkit.inverse_kinematics(robot, np.zeros((0, 3)))
