@@ -2,16 +2,24 @@
 
 Serves the app on 127.0.0.1 (any free port), opens it in headless Chromium (Debian's
 ``chromium``, driven by Playwright), focuses a joint slider and presses the arrow keys
-back and forth. In the page, a MutationObserver takes the time from each keydown to the
-new readouts in the page; on the server, the slider's callback (readouts, bars, drawing,
-engines' check) is timed. Prints both: mean, RMS, median, max.
+back and forth. In the page (``cbkit.app.ui.LATENCY_PROBE``), a MutationObserver takes the
+time from each keydown to the new readouts in the page, and to the next animation frame
+(the frame that applied the readouts and the new 3-D view has been handed to the
+screen); on the server, the slider's callback (readouts, bars, drawing) is timed. Prints
+median, p90, mean, max of each, and the machine's load average.
 
-    .venv/bin/python benchmarks/app_latency.py [--robot cincinnati_t3] [--moves 50] [--viewport 1500x950]
+    .venv/bin/python benchmarks/app_latency.py [--robot cincinnati_t3] [--moves 30] [--viewport 1500x950]
+        [--gl swiftshader|llvmpipe]
+
+``--gl``: the browser's software WebGL: SwiftShader with software compositing
+(``--disable-gpu``, the browser test's setting, default) or Mesa's llvmpipe through ANGLE
+(``--use-angle=gl-egl``, where Mesa's EGL is installed).
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import shutil
 import threading
 import time
@@ -20,13 +28,17 @@ import numpy as np
 
 from cbkit.app.ui import LATENCY_PROBE
 
-ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+ARGS = ["--headless", "--no-sandbox", "--disable-quic", "--no-first-run",
         "--disable-background-networking", "--disable-component-update", "--disable-sync"]
+
+
+GL = {"swiftshader": ["--disable-gpu"],
+      "llvmpipe": ["--use-gl=angle", "--use-angle=gl-egl", "--ignore-gpu-blocklist"]}
 
 
 def stats(x) -> str:
     x = np.asarray(x, dtype=float)
-    return (f"mean {x.mean():.1f} ms, RMS {np.sqrt((x ** 2).mean()):.1f} ms, median {np.median(x):.1f} ms, "
+    return (f"median {np.median(x):.1f} ms, p90 {np.percentile(x, 90):.1f} ms, mean {x.mean():.1f} ms, "
             f"max {x.max():.1f} ms ({len(x)} moves)")
 
 
@@ -38,7 +50,8 @@ def main() -> None:
 
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--robot", default="cincinnati_t3")
-    p.add_argument("--moves", type=int, default=50)
+    p.add_argument("--moves", type=int, default=30)
+    p.add_argument("--gl", choices=sorted(GL), default="swiftshader")
     p.add_argument("--viewport", default="1500x950")
     p.add_argument("--slider", type=int, default=1, help="0-based index of the slider moved (default theta2)")
     args = p.parse_args()
@@ -61,7 +74,7 @@ def main() -> None:
     threading.Thread(target=app.load_engines, daemon=True).start()
     try:
         with sync_playwright() as pw:
-            browser = pw.chromium.launch(executable_path=chromium, args=ARGS)
+            browser = pw.chromium.launch(executable_path=chromium, args=ARGS + GL[args.gl])
             page = browser.new_page(viewport={"width": width, "height": height})
             page.goto(app.url)
             page.get_by_role("tab", name="Motion").click()
@@ -74,13 +87,17 @@ def main() -> None:
                 page.locator("[role=slider]").nth(args.slider).focus()
                 page.keyboard.press("ArrowRight" if i % 2 == 0 else "ArrowLeft")
                 page.wait_for_function("n => window.__lat.length > n", arg=before, timeout=30_000)
-            lat = page.evaluate("window.__lat")
+            page.wait_for_function("n => window.__paint.length >= n", arg=args.moves)
+            lat, paint = page.evaluate("window.__lat"), page.evaluate("window.__paint")
             browser.close()
     finally:
         app.stop()
-    print(f"{args.robot}, viewport {args.viewport}, headless Chromium")
+    load = os.getloadavg()
+    print(f"{args.robot}, viewport {args.viewport}, headless Chromium, {args.gl}; load average "
+          f"{load[0]:.1f} {load[1]:.1f} {load[2]:.1f} on {os.cpu_count()} cores")
     print(f"  keydown to new readouts in the page: {stats(lat)}")
-    print(f"  server callback (readouts, bars, drawing, engines' check): {stats(server_ms)}")
+    print(f"  keydown to the frame with them (and the view) done: {stats(paint)}")
+    print(f"  server callback (readouts, bars, drawing): {stats(server_ms)}")
 
 
 if __name__ == "__main__":

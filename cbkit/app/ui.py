@@ -52,10 +52,11 @@ def _rgb(color, segments: np.ndarray) -> np.ndarray:
     return np.broadcast_to(np.array(color, dtype=np.uint8), segments.shape).copy()
 
 
-def _wxyz(R: np.ndarray) -> np.ndarray:
-    import viser.transforms as tf
-
-    return tf.SO3.from_matrix(R).wxyz
+def _same(a, b) -> bool:
+    """Whether a scene node's prop would be sent unchanged."""
+    if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
+        return np.shape(a) == np.shape(b) and bool(np.array_equal(a, b))
+    return a == b
 
 
 def _reported(method):
@@ -104,6 +105,9 @@ class App:
         self._form: list = []
         self._motion: list = []
         self._nodes: dict = {}
+        self._sent: dict = {}  # per node, the props last sent (only changes are sent again)
+        self._validation_wanted = threading.Event()
+        self._validation_thread: threading.Thread | None = None
         self.server.scene.configure_default_lights(cast_shadow=False)
         self.server.scene.configure_environment_map(None)
         self._build()
@@ -230,11 +234,26 @@ class App:
         lo, hi = pts.min(axis=0), pts.max(axis=0)
         centre, span = (lo + hi) / 2, max(float((hi - lo).max()), 1e-3)
         position = centre + span * np.array([1.3, -1.5, 0.8])
-        self.server.scene.add_grid("/grid", width=3 * span, height=3 * span, cell_size=span / 8, section_size=span / 2)
+        self._grid(centre, span)
         cam = self.server.initial_camera
         cam.look_at, cam.position, cam.up = centre, position, (0.0, 0.0, 1.0)
         for client in self.server.get_clients().values():
             client.camera.look_at, client.camera.position = centre, position
+
+    def _grid(self, centre: np.ndarray, span: float) -> None:
+        """The floor grid (z = 0 under the robot, 3 spans wide, a line every span/8) as
+        one node of thin line segments: viser's shader grid is drawn over every pixel it
+        covers, the costliest part of a frame where the browser renders without a GPU."""
+        half, cell = 1.5 * span, span / 8
+        ticks = np.arange(-12, 13) * cell
+        cx, cy = centre[0], centre[1]
+        segs = [((cx + t, cy - half, 0.0), (cx + t, cy + half, 0.0)) for t in ticks]
+        segs += [((cx - half, cy + t, 0.0), (cx + half, cy + t, 0.0)) for t in ticks]
+        segs = np.array(segs, dtype=np.float32)
+        major = np.concatenate([np.abs(ticks) % (4 * cell) < 1e-9 * span] * 2)
+        colors = np.where(major[:, None, None], 150, 210).astype(np.uint8) * np.ones((1, 2, 3), dtype=np.uint8)
+        self._node("/grid", self.server.scene.add_line_segments, points=segs, colors=colors, thickness=1.0,
+                   thickness_units="screen")
 
     def _build_form(self) -> None:
         gui = self.server.gui
@@ -364,7 +383,16 @@ class App:
             self._update_live()
 
     def _update_live(self) -> None:
-        """The readouts, the bars and the 3-D view at the current state."""
+        """The readouts, the bars and the 3-D view at the current state, sent as one
+        batch (viser's atomic block, then flushed at once rather than at the end of its
+        1/60 s window), which the page applies in one frame: the readouts never show a
+        state the view does not. The engines' check follows on its own thread."""
+        with self.server.atomic():
+            self._send_live()
+        self.server.flush()
+        self._validation_due()
+
+    def _send_live(self) -> None:
         m = self.model
         r = m.robot
         out = m.readouts()
@@ -381,7 +409,6 @@ class App:
             f"<table style='font-size:0.85em'>{rows}</table></div>")
         self.bars_html.content = self._bars(out)
         self.updates += 1
-        self._refresh_validation()
 
     def _bars(self, out) -> str:
         """tau of both formulations, and |F|, |M| of every joint, as bars (HTML)."""
@@ -415,19 +442,23 @@ class App:
         changed, else only the changed props are set."""
         handle = self._nodes.get(name)
         if handle is not None:
-            shapes = {k: np.shape(v) for k, v in props.items() if isinstance(v, np.ndarray)}
-            if all(np.shape(getattr(handle, k)) == shp for k, shp in shapes.items()):
+            sent = self._sent[name]
+            if all(np.shape(sent[k]) == np.shape(v) for k, v in props.items()):
                 for key, value in props.items():
-                    setattr(handle, key, value)
+                    if not _same(sent[key], value):
+                        setattr(handle, key, value)
+                        sent[key] = value
                 return handle
             handle.remove()
         handle = self._nodes[name] = make(name, **props)
+        self._sent[name] = dict(props)
         return handle
 
     def _clear_scene(self) -> None:
         for handle in self._nodes.values():
             handle.remove()
         self._nodes.clear()
+        self._sent.clear()
 
     def _draw_scene(self) -> None:
         scene = self.server.scene
@@ -442,8 +473,15 @@ class App:
         node("/robot/links", scene.add_line_segments, points=segs, colors=_rgb((70, 70, 70), segs),
              thickness=0.012 * span)
         F = sc.frames
-        node("/robot/frames", scene.add_batched_axes, batched_wxyzs=_wxyz(F[:, :3, :3]).astype(np.float32),
-             batched_positions=F[:, :3, 3].astype(np.float32), axes_length=size, axes_radius=0.04 * size)
+        # the C-B frames' triads (x red, y green, z blue) as line segments: updating them is
+        # new numbers in one buffer (viser's batched axes rebuild their shader program at
+        # every update, which costs a browser without a GPU a frame or more)
+        o = F[:, None, :3, 3]
+        tips = o + size * np.swapaxes(F[:, :3, :3], 1, 2)  # (n+1, 3 axes, 3)
+        triads = np.stack([np.broadcast_to(o, tips.shape), tips], axis=2).reshape(-1, 2, 3).astype(np.float32)
+        rgb = np.tile(np.repeat(np.array([[204, 0, 0], [0, 204, 0], [0, 0, 204]], dtype=np.uint8)[:, None], 2, 1),
+                      (len(F), 1, 1))
+        node("/robot/frames", scene.add_line_segments, points=triads, colors=rgb, thickness=0.08 * size)
         axes, colors = [], []
         for i, t in enumerate(sc.joint_types):
             if t in ("R", "P"):
@@ -456,7 +494,7 @@ class App:
         node("/robot/coms", scene.add_point_cloud, points=sc.coms.astype(np.float32),
              colors=np.full((len(sc.coms), 3), 30, dtype=np.uint8), point_size=0.25 * size, point_shape="circle")
         node("/robot/end_effector", scene.add_icosphere, radius=0.18 * size, color=(240, 200, 0),
-             position=sc.end_effector)
+             position=sc.end_effector, cast_shadow=False, receive_shadow=False)
         for k in range(len(F)):
             node(f"/robot/labels/{k + 1}", scene.add_label, text=str(k + 1), position=F[k, :3, 3] + 0.3 * size)
         show = self.kin_show.value and self.kin_var.value in self.model.robot.variable_names
@@ -478,7 +516,6 @@ class App:
             for name in ("path", "velocity", "acceleration"):
                 if f"/trajectory/{name}" in self._nodes:
                     self._nodes[f"/trajectory/{name}"].visible = False
-        self.server.flush()
 
     # ---------------------------------------------------------------- analysis screens
     @_reported
@@ -490,7 +527,9 @@ class App:
             if self.kin_var.value not in r.variable_names:
                 return
             tr = self.model.trajectory(self.kin_var.value)
-            self._draw_scene()
+            with self.server.atomic():
+                self._draw_scene()
+            self.server.flush()
         k = r.variable_names.index(tr.variable)
         x = np.rad2deg(tr.values) if r.is_revolute_variable[k] else tr.values
         xl = f"{tr.variable} [{'deg' if r.is_revolute_variable[k] else 'm'}]"
@@ -611,6 +650,33 @@ class App:
                           legend=dict(orientation="h", y=-0.18))
         self.dyn_plot.figure = fig
 
+    #: seconds between a change of the state and the engines' check of it (a drag's
+    #: moves within it are checked once, at its end)
+    VALIDATION_DELAY = 0.1
+
+    def _validation_due(self) -> None:
+        """Ask for the engines' check of the current state, on a thread of its own (so a
+        slider's update never waits for the engines); a burst of moves is checked once."""
+        if not (self.val_live.value and getattr(self, "_engines_ready", False)):
+            return
+        self._validation_wanted.set()
+        if self._validation_thread is None:
+            self._validation_thread = threading.Thread(target=self._validation_loop, daemon=True,
+                                                       name="cbkit-app-validation")
+            self._validation_thread.start()
+
+    def _validation_loop(self) -> None:
+        while True:
+            self._validation_wanted.wait()
+            time.sleep(self.VALIDATION_DELAY)
+            self._validation_wanted.clear()
+            with self.lock:
+                self._checked_validation()
+
+    @_reported
+    def _checked_validation(self) -> None:
+        self._refresh_validation()
+
     def _refresh_validation(self, force: bool = False) -> None:
         if not (force or self.val_live.value) or not getattr(self, "_engines_ready", False):
             return
@@ -684,16 +750,21 @@ class App:
 
 
 #: JavaScript for Playwright's ``page.evaluate``: records, in the page, the time from each
-#: keydown to the next change of the readouts (``window.__lat``, ms); the browser test and
-#: ``benchmarks/app_latency.py`` measure the slider-to-readout latency with it
+#: keydown to the next change of the readouts (``window.__lat``, ms) and to the start of
+#: the animation frame after it (``window.__paint``, ms). The readouts and the 3-D view
+#: arrive in one batch that the page applies in one frame (:meth:`App._update_live`), so
+#: ``__paint`` is the moment that frame, the new view in it, has been handed to the
+#: screen. The browser test and ``benchmarks/app_latency.py`` measure with it.
 LATENCY_PROBE = """() => {
-    window.__lat = []; window.__t0 = null;
+    window.__lat = []; window.__paint = []; window.__t0 = null;
     const seen = () => { const e = document.querySelector('#cbkit-readouts');
         return e ? JSON.parse(e.dataset.values).update : -1; };
     window.__last = seen();
     new MutationObserver(() => { const u = seen();
         if (u !== window.__last) { window.__last = u;
-            if (window.__t0 !== null) { window.__lat.push(performance.now() - window.__t0); window.__t0 = null; } } })
+            if (window.__t0 !== null) { const t0 = window.__t0; window.__t0 = null;
+                window.__lat.push(performance.now() - t0);
+                requestAnimationFrame(() => window.__paint.push(performance.now() - t0)); } } })
         .observe(document.body, {subtree: true, childList: true, attributes: true, characterData: true});
     document.addEventListener('keydown', () => { window.__t0 = performance.now(); }, true);
 }"""
