@@ -409,3 +409,196 @@ def test_saving_every_valid_edit_goes_to_the_users_file_only(app, tmp_path):
     finally:
         app.autosave.value = False
     assert [p.name for p in tmp_path.iterdir()] == ["auto.toml"]
+
+
+# ----------------------------------------------------------------------------- whole robots: trees, mimic, floating
+
+def _example_urdf(*parts):
+    """A URDF of example-robot-data (the cmeel prefix in site-packages), or skip."""
+    import sysconfig
+    from pathlib import Path
+
+    path = Path(sysconfig.get_paths()["purelib"], "cmeel.prefix", "share", "example-robot-data", "robots", *parts)
+    if not path.exists():
+        pytest.skip(f"example-robot-data is not installed ({path} is absent)")
+    return path
+
+
+def test_a_urdf_tree_loads_whole_with_its_parents_names_and_mimic_joints():
+    panda = _example_urdf("panda_description", "urdf", "panda.urdf")
+    model = AppModel(panda)
+    robot = cbkit.load_robot(panda)
+    assert model.robot == robot and not robot.is_chain and robot.coupled
+    assert model.is_tree
+    # the table's tree columns: every joint's name, link and parent, the mimic coupling of the second finger
+    finger2 = robot.joint_names.index("panda_finger_joint2") + 1
+    assert model.joint_keys(finger2)[:4] == ("name", "link", "parent", "mimic")
+    assert model.field_text(finger2, "mimic") == "panda_finger_joint1, 1, 0"
+    assert model.field_text(finger2, "parent") == robot.link_names[robot.joints[finger2 - 1].parent]
+    assert model.field_text(finger2, "link") == "panda_rightfinger"
+    # the sliders are q's entries (the mimic joint has none); readouts are cbkit's
+    assert [robot.variable_names[k] for k in model.slider_variables()] == list(robot.variable_names)
+    q, qd, qdd = random_states(robot, 1, seed=7)
+    _move_to(model, q[0], qd[0], qdd[0])
+    out = model.readouts()
+    k = cbkit.forward_kinematics(robot, q[0], qd[0], qdd[0])
+    np.testing.assert_allclose(out.position, k.positions[-1], rtol=1e-12, atol=1e-12)
+    for f in ("exact", "thesis"):
+        np.testing.assert_allclose(getattr(out, f).tau, cbkit.inverse_dynamics(robot, q[0], qd[0], qdd[0],
+                                                                               formulation=f).tau, rtol=1e-11, atol=1e-9)
+    assert len(model.scene().links) == robot.n  # every branch drawn
+
+
+def test_editing_a_trees_mimic_and_parent_is_the_robot_built_by_hand():
+    panda = _example_urdf("panda_description", "urdf", "panda.urdf")
+    model = AppModel(panda)
+    robot = cbkit.robot_from_toml(cbkit.robot_to_toml(model.robot), "the table")  # the form's, in file units
+    finger2 = robot.joint_names.index("panda_finger_joint2") + 1
+    assert model.set_field(finger2, "mimic", "panda_finger_joint1, 2, 0.001")
+    j = robot.joints[finger2 - 1]
+    hand = dataclasses.replace(robot, joints=tuple(
+        dataclasses.replace(x, mimic=dataclasses.replace(j.mimic, multiplier=2.0, offset=0.001)) if i == finger2 - 1
+        else x for i, x in enumerate(robot.joints)))
+    assert model.robot == hand
+    x = hand.coupling[0] @ model.q + hand.coupling[1]  # the tree coordinates: finger 2 = 2 finger 1 + 0.001 m
+    assert x[hand.offsets[finger2 - 1]] == pytest.approx(2 * x[hand.offsets[robot.joint_names.index("panda_finger_joint1")]] + 0.001)
+    # a parent that does not exist: its message beside the field, the last valid robot kept
+    assert not model.set_field(finger2, "parent", "nowhere")
+    assert "names a link 'nowhere' that does not exist" in model.errors[(finger2, "parent")]
+    assert model.robot == hand
+    assert not model.set_field(finger2, "mimic", "panda_finger_joint1, twice")
+    assert "multiplier and offset must be finite numbers" in model.errors[(finger2, "mimic")]
+
+
+def test_a_robot_file_with_parent_keys_is_a_tree_in_the_table(tmp_path):
+    robot = cbkit.load_robot(_example_urdf("panda_description", "urdf", "panda.urdf"))
+    path = tmp_path / "panda.toml"
+    path.write_text(cbkit.robot_to_toml(robot))
+    model = AppModel(path)
+    assert model.robot == cbkit.load_robot(path) and model.is_tree
+    out = model.save(tmp_path / "again.toml")
+    assert cbkit.load_robot(out) == model.robot
+
+
+def test_a_floating_base_is_shown_moved_and_not_edited(tmp_path):
+    solo = _example_urdf("solo_description", "robots", "solo.urdf")
+    model = AppModel("cincinnati_t3")
+    model.load(solo, floating=True)
+    robot = cbkit.load_robot(solo, floating=True)
+    assert model.robot == robot and robot.floating
+    assert model.document["joints"][0]["type"] == "X" and model.joint_keys(1)[:2] == ("name", "link")
+    # sliders: the base's position and every joint, not the quaternion (kept unit)
+    names = [robot.variable_names[k] for k in model.slider_variables()]
+    assert names[:3] == ["root_joint.x", "root_joint.y", "root_joint.z"] and len(names) == robot.nq - 4
+    assert model.slider_limits(0) == (-2.0, 2.0)
+    before = model.readouts().position
+    model.set_variable(0, 0.3)  # x of the base, m
+    out = model.readouts()
+    np.testing.assert_allclose(out.position - before, [0.3, 0.0, 0.0], atol=1e-12)
+    np.testing.assert_allclose(out.exact.tau, cbkit.inverse_dynamics(robot, model.q, model.qd, model.qdd).tau,
+                               rtol=1e-12, atol=1e-9)
+    assert out.thesis is None and len(model.qd) == robot.nv == 14
+    assert len(model.scene().links) == robot.n
+    assert not model.editable
+    with pytest.raises(cbkit.CBKitError, match="floating base's table is not edited"):
+        model.set_field(2, "mass", "1")
+    with pytest.raises(cbkit.CBKitError, match="Export URDF writes it"):
+        model.save(tmp_path / "solo.toml")
+    assert not (tmp_path / "solo.toml").exists()
+    assert model.cross_check().refused and not model.cross_check().errors
+    with pytest.raises(cbkit.CBKitError, match="only a URDF's base can be freed"):
+        model.load("cincinnati_t3", floating=True)
+
+
+def test_cross_check_of_a_tree_is_the_engines_beside_cbkit():
+    model = AppModel(_example_urdf("panda_description", "urdf", "panda.urdf"))
+    q, qd, qdd = random_states(model.robot, 1, seed=3)
+    _move_to(model, q[0], qd[0], qdd[0])
+    c = model.cross_check(engines=("pinocchio",))
+    assert c.agree, c.badge
+    np.testing.assert_allclose(c.tau["pinocchio"], c.tau["cbkit"], rtol=1e-8, atol=1e-8)
+
+
+def test_the_form_of_a_tree_and_of_a_floating_base(app):
+    panda = _example_urdf("panda_description", "urdf", "panda.urdf")
+    app.float_in.value = False
+    app._load(str(panda))
+    assert "a tree, mimic joints" in app.title.content and app.status.content == ""
+    finger2 = app.model.robot.joint_names.index("panda_finger_joint2") + 1
+    app._edit(finger2, "parent", "nowhere")
+    box = app._field_errors[(finger2, "parent")]
+    assert box.visible and "does not exist" in box.content
+    app._edit(finger2, "parent", app.model.field_text(finger2, "parent") or "panda_finger_joint2.origin")
+    app.float_in.value = True
+    try:
+        app._load(str(_example_urdf("solo_description", "robots", "solo.urdf")))
+    finally:
+        app.float_in.value = False
+    assert "floating base" in app.title.content and app.status.content == ""
+    assert "the table is shown, not edited" in app.table_msg.content
+    app._move(0, 0.25)
+    assert app.status.content == "" and app.model.q[0] == 0.25
+    app._load("cincinnati_t3")
+
+
+# ----------------------------------------------------------------------------- safety (issue 22, item 8)
+
+def test_the_server_listens_on_loopback_unless_asked_and_shares_nothing(app):
+    import socket
+    import urllib.request
+
+    from cbkit.app import run
+
+    assert app.server.get_host() == "127.0.0.1"
+    assert urllib.request.urlopen(app.url, timeout=30).status == 200
+    assert app.server.request_share_url() is None  # viser's relay would publish the page
+    import inspect
+
+    assert inspect.signature(run).parameters["host"].default == "127.0.0.1"
+    # nothing answers on this machine's other addresses
+    others = {a[4][0] for a in socket.getaddrinfo(socket.gethostname(), None, socket.AF_INET)} - {"127.0.0.1"}
+    for addr in others:
+        if addr.startswith("127."):
+            continue
+        with socket.socket() as s:
+            s.settimeout(2)
+            assert s.connect_ex((addr, app.server.get_port())) != 0, addr
+
+
+def test_files_are_written_only_where_the_user_chose(app, tmp_path, monkeypatch):
+    work, chosen = tmp_path / "cwd", tmp_path / "chosen"
+    work.mkdir()
+    chosen.mkdir()
+    monkeypatch.chdir(work)
+    app._load("unimate_2000")
+    app._edit(2, "r", "0.3")
+    app._move(0, 12.0)
+    app._refresh_dynamics()
+    app._write("save", str(chosen / "u.toml"))
+    app._write("urdf", str(chosen / "u.urdf"))
+    app._write("outputs", str(chosen / "figs"))
+    assert "Wrote" in app.out_msg.content
+    assert list(work.iterdir()) == []  # nothing in the folder the app runs in
+    assert sorted(p.name for p in chosen.iterdir()) == ["figs", "u.toml", "u.urdf"]
+    written = {p.name for p in (chosen / "figs").iterdir()}
+    assert written == {p.name for p in app.model.write_outputs(tmp_path / "again", app.dyn_var.value)}
+    app._load("cincinnati_t3")
+
+
+def test_a_bad_table_or_file_never_stops_the_server(app, tmp_path):
+    import urllib.request
+
+    app._load("cincinnati_t3")
+    for key, junk in (("mass", "-1"), ("inertia", "1, 2"), ("limits", "10, -10"), ("theta", "nan"), ("h", "[[")):
+        app._edit(1, key, junk)
+        assert app._field_errors[(1, key)].visible, key
+        app._edit(1, key, cbkit.robot_to_toml(cbkit.load_robot("cincinnati_t3")) and app.model.field_text(1, key))
+    bad = tmp_path / "bad.urdf"
+    bad.write_text("<robot name='x'><link name='a'/><joint name='j' type='revolute'><parent link='a'/></joint></robot>")
+    app._load(str(bad))
+    assert "Not loaded" in app.load_msg.content and str(bad) in app.load_msg.content
+    app._load(str(tmp_path / "absent.toml"))
+    assert "Not loaded" in app.load_msg.content
+    assert urllib.request.urlopen(app.url, timeout=30).status == 200  # still serving
+    app._move(0, 5.0)
+    assert app.status.content == ""

@@ -26,22 +26,32 @@ import numpy as np
 from cbkit import (CBKitError, Robot, RobotFileError, bundled_robots, dynamic_sweep, forward_kinematics,
                    inverse_dynamics, kinematic_spaces, mass_matrix, robot_from_toml, robot_to_toml)
 from cbkit.drawing import link_polyline, save_drawing
+from cbkit.errors import InputError
 from cbkit.files import write_text_atomic
 
 __all__ = ["AppModel", "Readouts", "Scene", "Trajectory", "CrossCheck", "ReplaceRefused", "ROBOT_FILE_MARK",
-           "JOINT_KEYS", "TOP_KEYS", "parse_field"]
+           "JOINT_KEYS", "TREE_KEYS", "TOP_KEYS", "parse_field"]
 
 #: the first line of every robot file the app writes: what lets it replace its own files
 #: without asking (a file without it is the user's, and is replaced only when they say so)
 ROBOT_FILE_MARK = "# written by cbkit app"
 
-#: the fields of the table, per joint type, in the robot file's keys and units
+#: the fields of the table, per joint type, in the robot file's keys and units (X: a
+#: floating base, the free root joint of a URDF loaded with its base freed)
 JOINT_KEYS = {
     "R": ("theta", "h", "r", "alpha", "beta", "limits", "mass", "mu", "com", "inertia"),
     "P": ("theta", "h", "r", "alpha", "beta", "limits", "mass", "mu", "com", "inertia"),
     "S": ("theta", "a", "phi", "alpha", "beta", "limits", "phi_limits", "mass", "mu", "com", "inertia"),
     "F": ("theta", "h", "r", "alpha", "beta", "mass", "mu", "com", "inertia"),
+    "X": ("mass", "mu", "com", "inertia"),
 }
+#: the tree's columns, shown first in every joint of a robot that has any of them (a
+#: whole robot: names, the parent link, the mimic coupling; ``mimic`` of R and P only)
+TREE_KEYS = ("name", "link", "parent", "mimic")
+#: the floating base's quaternion (kept unit, at its reference): no sliders
+_QUATERNION = ("qx", "qy", "qz", "qw")
+#: a slider's range for a floating base's position, which has no limits [m]
+FREE_RANGE = 2.0
 #: the robot-wide fields of the form
 TOP_KEYS = ("name", "gravity", "payload")
 _LISTS = {"limits": 2, "phi_limits": 2, "com": 3, "inertia": 6}
@@ -64,10 +74,23 @@ def parse_field(key: str, text: str) -> Any:
     parser reports it (``must be a number, got str 'abc'``): one set of rules for the
     form and the file. An empty field is a missing key."""
     text = text.strip()
-    if key in ("name", "type", "source"):
-        return text
+    if key in ("name", "type", "source", "link"):
+        return text or None if key == "link" else text
     if text == "":
         return None
+    if key == "parent":  # a link number (0 the base) or a link name
+        return int(text) if text.isdigit() else text
+    if key == "mimic":  # "leader, multiplier, offset": the leader a joint number or name
+        parts = [p.strip() for p in text.strip("{}[]() ").split(",")]
+        out: dict = {"joint": int(parts[0]) if parts[0].isdigit() else parts[0]}
+        for name, part in zip(("multiplier", "offset"), parts[1:3]):
+            try:
+                out[name] = float(part)
+            except ValueError:
+                out[name] = part
+        if len(parts) > 3:
+            out["extra"] = ", ".join(parts[3:])  # the parser names what it does not know
+        return out
 
     def one(t: str) -> Any:
         try:
@@ -85,6 +108,8 @@ def _show_value(value: Any) -> str:
     """A document value as the form shows it."""
     if value is None:
         return ""
+    if isinstance(value, dict):  # mimic
+        return ", ".join(_show_value(value.get(k)) for k in ("joint", "multiplier", "offset") if k in value)
     if isinstance(value, list):
         return ", ".join(_show_value(v) for v in value)
     if isinstance(value, float):
@@ -103,7 +128,8 @@ class Readouts:
         The end effector's point [m, m/s, m/s^2] (``forward_kinematics(...).positions[-1]``...).
     exact, thesis : Dynamics
         ``inverse_dynamics`` of the exact and of the thesis' formulation (tau, forces,
-        moments of every joint).
+        moments of every joint); ``thesis`` is None on a floating base, which the thesis'
+        formulation does not describe.
     """
 
     def __init__(self, q, qd, qdd, kin, exact, thesis):
@@ -208,22 +234,26 @@ class AppModel:
         self.load(robot or "cincinnati_t3")
 
     # ------------------------------------------------------------------ input data
-    def load(self, spec: str | Path, tip_link: str | None = None) -> Robot:
-        """Load a bundled robot, a robot file or a URDF (``tip_link``: the chain's end,
-        where the URDF's tree branches); the table and state follow."""
+    def load(self, spec: str | Path, tip_link: str | None = None, floating: bool = False) -> Robot:
+        """Load a bundled robot, a robot file or a URDF (:func:`cbkit.load_robot`): a
+        URDF whole, its tree and mimic joints kept, unless ``tip_link`` cuts one chain
+        out of it; ``floating`` frees its base. The table and state follow."""
         from cbkit.converters.models import is_urdf, load_model
 
-        robot = load_model(str(spec), tip_link=tip_link if is_urdf(str(spec)) else None)
+        urdf = is_urdf(str(spec))
+        if floating and not urdf:
+            raise InputError(f"{spec}: only a URDF's base can be freed here (a robot file's base is fixed)")
+        robot = load_model(str(spec), tip_link=tip_link if urdf else None, floating=floating)
         self.source = None if (isinstance(spec, str) and spec in bundled_robots()) else Path(spec)
         self._set_robot(robot, fresh=True)
         return robot
 
-    def load_text(self, text: str, filename: str, tip_link: str | None = None) -> Robot:
+    def load_text(self, text: str, filename: str, tip_link: str | None = None, floating: bool = False) -> Robot:
         """An uploaded file, parsed by the same strict parsers as a file on disk."""
         if filename.lower().endswith(".urdf"):
             from cbkit import from_urdf
 
-            robot = from_urdf(text, tip_link=tip_link, name=Path(filename).stem)
+            robot = from_urdf(text, tip_link=tip_link, name=Path(filename).stem, floating=floating)
         else:
             robot = robot_from_toml(text, filename)
         self.source = None
@@ -244,6 +274,27 @@ class AppModel:
         else:
             self.q = np.clip(self.q, robot.limits[:, 0], robot.limits[:, 1])
 
+    @property
+    def editable(self) -> bool:
+        """Whether the table can be edited: not for a floating base, which robot files do
+        not hold (its table is shown; Export URDF writes it)."""
+        return not self.robot.floating
+
+    @property
+    def is_tree(self) -> bool:
+        """A whole robot: its joints have names, parents or couplings (the table shows
+        those columns)."""
+        return any(k in e for e in self.document["joints"] for k in TREE_KEYS)
+
+    def joint_keys(self, joint: int) -> tuple[str, ...]:
+        """The form's fields of ``joint`` (1-based): the tree's columns of a whole robot
+        (:data:`TREE_KEYS`), then its type's :data:`JOINT_KEYS`."""
+        jtype = str(self.document["joints"][joint - 1].get("type"))
+        tree = tuple(k for k in TREE_KEYS if k != "mimic" or jtype in ("R", "P")) if self.is_tree else ()
+        if jtype == "X":
+            tree = tuple(k for k in tree if k in ("name", "link"))
+        return tree + JOINT_KEYS.get(jtype, ())
+
     def field_text(self, joint: int | None, key: str) -> str:
         """The form's text of a field: ``joint`` 1-based, or None for the robot's."""
         table = self.document if joint is None else self.document["joints"][joint - 1]
@@ -256,6 +307,9 @@ class AppModel:
         robot); else the problems are in :attr:`errors` by ``(joint, key)`` and the last
         valid robot stays. Nothing typed is dropped: the document keeps the text.
         """
+        if not self.editable:
+            raise InputError(f"{self.robot.name}: a floating base's table is not edited here (robot files hold "
+                             "fixed bases); load the URDF without freeing its base to edit it")
         table = self.document if joint is None else self.document["joints"][joint - 1]
         value = parse_field(key, text)
         if value is None or value == []:
@@ -324,6 +378,26 @@ class AppModel:
     def variable_units(self) -> list[str]:
         return ["deg" if a else "m" for a in self.robot.is_revolute_variable]
 
+    def slider_variables(self) -> list[int]:
+        """The entries of ``q`` (0-based) that get a slider: all but a floating base's
+        quaternion, which stays unit at its reference."""
+        r = self.robot
+        skip = set(range(3, 7)) if r.floating else set()
+        return [k for k in range(r.nq) if k not in skip]
+
+    def slider_limits(self, k: int) -> tuple[float, float]:
+        """Variable k's range in file units; a floating base's position, unlimited,
+        :data:`FREE_RANGE` about its reference."""
+        r = self.robot
+        lo, hi = (math.degrees(x) if r.is_revolute_variable[k] else float(x) for x in r.limits[k])
+        ref = float(r.home[k])
+        return (lo if math.isfinite(lo) else ref - FREE_RANGE), (hi if math.isfinite(hi) else ref + FREE_RANGE)
+
+    def rate_units(self) -> list[str]:
+        """Units of ``qd`` entries in the fields (deg/s or m/s; a floating base's six
+        are m/s and deg/s in its frame)."""
+        return ["deg" if a else "m" for a in self.robot.is_angular_velocity]
+
     def set_variable(self, k: int, value: float) -> None:
         """Variable k (0-based) in file units (deg, or m for h), clipped to its limits."""
         x = math.radians(value) if self.robot.is_revolute_variable[k] else float(value)
@@ -331,15 +405,20 @@ class AppModel:
         self.q[k] = min(max(x, lo), hi)
 
     def set_rate(self, k: int, rate: float, acceleration: float) -> None:
-        """Rate and acceleration of variable k in file units (deg/s, deg/s^2 or m/s, m/s^2)."""
-        f = math.radians(1.0) if self.robot.is_revolute_variable[k] else 1.0
+        """Rate and acceleration of entry k of ``qd`` (``velocity_names[k]``) in file units
+        (deg/s, deg/s^2 or m/s, m/s^2)."""
+        f = math.radians(1.0) if self.robot.is_angular_velocity[k] else 1.0
         if not (math.isfinite(rate) and math.isfinite(acceleration)):
-            raise CBKitError(f"{self.robot.variable_names[k]}: rate and acceleration must be finite")
+            raise CBKitError(f"{self.robot.velocity_names[k]}: rate and acceleration must be finite")
         self.qd[k], self.qdd[k] = rate * f, acceleration * f
 
     def file_units(self, x: np.ndarray) -> np.ndarray:
         """SI joint values to the sliders' units (deg, or m for h)."""
         return np.where(self.robot.is_revolute_variable, np.rad2deg(x), x)
+
+    def rate_file_units(self, x: np.ndarray) -> np.ndarray:
+        """SI rates (or accelerations), shape (dof,), to the fields' units (deg/s, m/s)."""
+        return np.where(self.robot.is_angular_velocity, np.rad2deg(x), x)
 
     # ------------------------------------------------------------------ values out
     def readouts(self) -> Readouts:
@@ -348,13 +427,14 @@ class AppModel:
         r, q, qd, qdd = self.robot, self.q.copy(), self.qd.copy(), self.qdd.copy()
         kin = forward_kinematics(r, q, qd, qdd, links=False)
         return Readouts(q, qd, qdd, kin, inverse_dynamics(r, q, qd, qdd, formulation="exact"),
-                        inverse_dynamics(r, q, qd, qdd, formulation="thesis"))
+                        None if r.floating else inverse_dynamics(r, q, qd, qdd, formulation="thesis"))
 
     def scene(self) -> Scene:
         """The drawing at the current state (the elements ``cbkit draw`` draws)."""
         kin = forward_kinematics(self.robot, self.q)
         frames = kin.frames
-        lines = link_polyline(self.robot, frames)
+        root = kin.link_frames[0, :3, 3] if self.robot.floating else None
+        lines = link_polyline(self.robot, frames, root)
         span = max(float(np.ptp(np.concatenate(lines + [frames[:, :3, 3]]), axis=0).max()), 1e-6)
         return Scene(frames, lines, kin.com_positions, tuple(t.value for t in self.robot.joint_types), 0.12 * span)
 
@@ -362,7 +442,9 @@ class AppModel:
         """The end effector while ``variable`` (name or 0-based index) runs from its lower
         to its upper limit, the other variables, rates and accelerations as now."""
         k = variable if isinstance(variable, int) else self.robot.variable_names.index(variable)
-        lo, hi = self.robot.limits[k]
+        lo, hi = self.slider_limits(k)  # a floating base's position: about its reference
+        if self.robot.is_revolute_variable[k]:
+            lo, hi = math.radians(lo), math.radians(hi)
         Q = np.tile(self.q, (steps, 1))
         Q[:, k] = np.linspace(lo, hi, steps)
         kin = forward_kinematics(self.robot, Q, np.tile(self.qd, (steps, 1)), np.tile(self.qdd, (steps, 1)), links=False)
@@ -371,8 +453,10 @@ class AppModel:
 
     def sweep(self, variable: str | None = None, steps: int | None = None) -> dict:
         """The dynamic sweep of one variable (:func:`cbkit.dynamic_sweep`), both
-        formulations, by name: ``{"thesis": Sweep, "exact": Sweep}``."""
-        return {f: dynamic_sweep(self.robot, variable, steps=steps, formulation=f) for f in ("thesis", "exact")}
+        formulations, by name: ``{"thesis": Sweep, "exact": Sweep}`` (only ``"exact"`` on a
+        floating base)."""
+        forms = ("exact",) if self.robot.floating else ("thesis", "exact")  # the thesis': fixed bases
+        return {f: dynamic_sweep(self.robot, variable, steps=steps, formulation=f) for f in forms}
 
     def spaces(self):
         """The thesis' kinematic-space curves (:func:`cbkit.kinematic_spaces`), or None
@@ -389,11 +473,17 @@ class AppModel:
         from cbkit.validation.suite import robot_floors, scaled_error
         from cbkit.validation.tolerances import tolerance
 
+        if self.robot.floating:
+            return CrossCheck({}, {}, {}, {"every engine": "the live check is of fixed bases; `cbkit compare "
+                                                           "--floating FILE.urdf` compares a floating robot"})
         if self._engines is None:
             from cbkit.converters.urdf import frame_link_name, to_urdf
             from cbkit.validation.engines import ENGINE_NAMES, load_engine, read_urdf
 
-            model = read_urdf(to_urdf(self.robot), tip_link=frame_link_name(self.robot.n + 1))
+            if self.robot.is_chain:
+                model = read_urdf(to_urdf(self.robot), tip_link=frame_link_name(self.robot.n + 1))
+            else:  # a tree: whole, its joints by name
+                model = read_urdf(to_urdf(self.robot), whole=True)
             loaded, refused = {}, {}
             for name in engines or ENGINE_NAMES:
                 try:
@@ -441,6 +531,9 @@ class AppModel:
         written (the :class:`~cbkit.errors.RobotFileError` names its problems).
         """
         path = Path(path).expanduser()
+        if self.robot.floating:
+            raise InputError(f"{path}: a robot file holds a fixed base, and {self.robot.name}'s is free; "
+                             "Export URDF writes it")
         if self.errors:
             raise RobotFileError(str(path), [m if k.startswith("problem ") else
                                              f"{'' if j is None else f'joint {j}, '}key '{k}': {m}"

@@ -24,13 +24,15 @@ import numpy as np
 from cbkit.errors import CBKitError
 from cbkit.robotfile import bundled_robots
 
-from .model import JOINT_KEYS, TOP_KEYS, AppModel, ReplaceRefused
+from .model import TOP_KEYS, AppModel, ReplaceRefused
 
 __all__ = ["App", "serve"]
 
 _UNITS = {"theta": "deg", "h": "m", "r": "m", "a": "m", "phi": "deg", "alpha": "deg", "beta": "deg",
           "limits": "deg, or m for P", "phi_limits": "deg", "mass": "kg", "mu": "0..1", "com": "m, body frame",
-          "inertia": "kg m^2: Ixx Iyy Izz Ixy Iyz Ixz", "gravity": "m/s^2", "payload": "kg", "name": ""}
+          "inertia": "kg m^2: Ixx Iyy Izz Ixy Iyz Ixz", "gravity": "m/s^2", "payload": "kg", "name": "",
+          "link": "its link's name", "parent": "link name or number, 0 the base",
+          "mimic": "leader joint, multiplier, offset"}
 #: the panels of the thesis' force and moment figures (a-d), and tau
 _PANELS = {"force x (a)": ("forces", 0), "force y (b)": ("forces", 1), "force z (c)": ("forces", 2),
            "force resultant (d)": ("forces", None), "moment x (a)": ("moments", 0), "moment y (b)": ("moments", 1),
@@ -132,7 +134,8 @@ class App:
             self.bundled = gui.add_dropdown("Bundled robot", names, initial_value="cincinnati_t3")
             gui.add_button("Load bundled robot").on_click(lambda _: self._load(self.bundled.value))
             self.path_in = gui.add_text("Robot file or URDF", "")
-            self.tip_in = gui.add_text("URDF tip link (if the tree branches)", "")
+            self.tip_in = gui.add_text("URDF tip link (to cut one chain; empty: the whole tree)", "")
+            self.float_in = gui.add_checkbox("Free the URDF's base (floating)", False)
             gui.add_button("Load file").on_click(lambda _: self._load(self.path_in.value))
             self.upload = gui.add_upload_button("Upload robot file or URDF", mime_type="*/*")
             self.upload.on_upload(lambda _: self._uploaded())
@@ -193,11 +196,12 @@ class App:
     def _load(self, spec: str) -> None:
         with self.lock:
             try:
-                self.model.load(spec.strip(), self.tip_in.value.strip() or None)
+                self.model.load(spec.strip(), self.tip_in.value.strip() or None, floating=self.float_in.value)
             except CBKitError as exc:
                 self.load_msg.content = f"**Not loaded:** {html.escape(exc.one_line())}"
                 return
             self.load_msg.content = f"Loaded {html.escape(str(spec))}."
+            self.status.content = ""
             self._robot_changed()
 
     @_reported
@@ -205,7 +209,8 @@ class App:
         f = self.upload.value
         with self.lock:
             try:
-                self.model.load_text(f.content.decode("utf-8"), f.name, self.tip_in.value.strip() or None)
+                self.model.load_text(f.content.decode("utf-8"), f.name, self.tip_in.value.strip() or None,
+                                     floating=self.float_in.value)
             except UnicodeDecodeError:
                 self.load_msg.content = f"**Not loaded:** {html.escape(f.name)}: not UTF-8 text"
                 return
@@ -213,6 +218,7 @@ class App:
                 self.load_msg.content = f"**Not loaded:** {html.escape(exc.one_line())}"
                 return
             self.load_msg.content = f"Loaded the uploaded {html.escape(f.name)}."
+            self.status.content = ""
             self._robot_changed()
 
     def _robot_changed(self) -> None:
@@ -265,23 +271,34 @@ class App:
         with self.form_folder:
             for key in TOP_KEYS:
                 self._field(None, key, f"{key} [{_UNITS[key]}]" if _UNITS[key] else key)
+            names = self.model.robot.link_names
             for i, entry in enumerate(doc["joints"], start=1):
-                folder = gui.add_folder(f"Joint {i} ({entry.get('type')})", expand_by_default=(i == 1))
+                jtype = str(entry.get("type", "R"))
+                title = f"Joint {i} ({jtype})"
+                if self.model.is_tree:
+                    parent = self.model.robot.joints[i - 1].parent if i <= self.model.robot.n else None
+                    above = "base" if parent == -1 or (parent is None and i == 1) else names[
+                        (i - 2) if parent is None else parent]
+                    title += f" {entry.get('name', '')} on {above}" + (" (mimic)" if "mimic" in entry else "")
+                folder = gui.add_folder(title, expand_by_default=(i == 1))
                 self._form.append(folder)
                 with folder:
-                    t = gui.add_dropdown("type", ["R", "P", "S", "F"], initial_value=str(entry.get("type", "R")))
+                    kinds = ["R", "P", "S", "F"] + (["X"] if jtype == "X" else [])
+                    t = gui.add_dropdown("type", kinds, initial_value=jtype, disabled=not self.model.editable)
                     t.on_update(lambda e, i=i: self._edit_type(i, e.target.value))
-                    for key in JOINT_KEYS.get(str(entry.get("type")), ()):
-                        self._field(i, key, f"{key} [{_UNITS[key]}]")
-                    gui.add_button(f"Remove joint {i}").on_click(lambda _, i=i: self._edit_rows("remove", i))
-            add = gui.add_button("Add a joint (a copy of the last)")
-            add.on_click(lambda _: self._edit_rows("add", 0))
-            self._form.append(add)
+                    for key in self.model.joint_keys(i):
+                        self._field(i, key, f"{key} [{_UNITS[key]}]" if _UNITS.get(key) else key)
+                    if self.model.editable:
+                        gui.add_button(f"Remove joint {i}").on_click(lambda _, i=i: self._edit_rows("remove", i))
+            if self.model.editable:
+                add = gui.add_button("Add a joint (a copy of the last)")
+                add.on_click(lambda _: self._edit_rows("add", 0))
+                self._form.append(add)
         self._show_errors()
 
     def _field(self, joint, key, label) -> None:
         gui = self.server.gui
-        text = gui.add_text(label, self.model.field_text(joint, key))
+        text = gui.add_text(label, self.model.field_text(joint, key), disabled=not self.model.editable)
         err = gui.add_markdown("", visible=False)
         text.on_update(lambda e, joint=joint, key=key: self._edit(joint, key, e.target.value))
         self._field_errors[(joint, key)] = err
@@ -325,7 +342,10 @@ class App:
             handle.visible = msg is not None
         other = [m if k.startswith("problem ") else f"{'' if j is None else f'joint {j}, '}{k}: {m}"
                  for (j, k), m in errors.items() if (j, k) not in self._field_errors]
-        if errors:
+        if not self.model.editable:
+            self.table_msg.content = ("A floating base: the table is shown, not edited (robot files hold fixed bases; "
+                                      "load the URDF without freeing its base to edit it). Export URDF writes it.")
+        elif errors:
             self.table_msg.content = ("<span style='color:#c00'>**The table has problems; the drawing shows the last "
                                       "valid robot.**</span>" + "".join(f"<br>&#9888; {html.escape(o)}" for o in other))
         else:
@@ -341,11 +361,12 @@ class App:
         r = m.robot
         self._sliders = []
         shown = m.file_units(m.q)
-        lim = m.file_units(r.limits.T).T
-        qd, qdd = m.file_units(m.qd), m.file_units(m.qdd)
+        qd, qdd = m.rate_file_units(m.qd), m.rate_file_units(m.qdd)
+        units = m.variable_units()
         with self.motion_folder:
-            for k, (name, unit) in enumerate(zip(r.variable_names, m.variable_units())):
-                lo, hi = float(lim[k, 0]), float(lim[k, 1])
+            for k in m.slider_variables():
+                name, unit = r.variable_names[k], units[k]
+                lo, hi = m.slider_limits(k)
                 step = 0.1 if unit == "deg" else max((hi - lo) / 1000, 1e-6)
                 s = gui.add_slider(f"{name} [{unit}]", min=round(lo, 9), max=round(hi, 9), step=step,
                                    initial_value=round(float(min(max(shown[k], lo), hi)), 9))
@@ -353,18 +374,22 @@ class App:
                 self._sliders.append(s)
                 self._motion.append(s)
         with self.rates_folder:
-            for k, (name, unit) in enumerate(zip(r.variable_names, m.variable_units())):
+            for k, (name, unit) in enumerate(zip(r.velocity_names, m.rate_units())):
                 v = gui.add_vector2(f"{name} [{unit}/s, {unit}/s^2]", (round(float(qd[k]), 6), round(float(qdd[k]), 6)),
                                     step=0.1)
                 v.on_update(lambda e, k=k: self._rates(k, e.target.value))
                 self._motion.append(v)
-        self.title.content = (f"**{html.escape(r.name)}** ({''.join(t.value for t in r.joint_types)}, "
-                              f"{r.dof} variables)")
-        names = list(r.variable_names)
+        kind = ("a tree, " if not r.is_chain else "") + ("mimic joints, " if r.coupled else "") + (
+            "floating base, " if r.floating else "")
+        types = "".join(t.value for t in r.joint_types)
+        self.title.content = (f"**{html.escape(r.name)}** ({kind}{types if len(types) <= 12 else f'{r.n} joints'}, "
+                              f"{r.dof} degrees of freedom)")
+        names = [r.variable_names[k] for k in m.slider_variables()]
         sweep_var = r.settings.get("sweep", {}).get("variable", names[0])
-        for dd, initial in ((self.kin_var, sweep_var), (self.dyn_var, sweep_var)):
-            dd.options = names
-            dd.value = initial if initial in names else names[0]
+        joints = [v for v in names if not (r.floating and v in r.variable_names[:7])]  # a sweep moves joints
+        for dd, initial, options in ((self.kin_var, sweep_var, names), (self.dyn_var, sweep_var, joints or names)):
+            dd.options = options
+            dd.value = initial if initial in options else options[0]
 
     @_reported
     def _move(self, k: int, value: float) -> None:
@@ -399,10 +424,12 @@ class App:
         self._draw_scene()
         data = {"q": out.q.tolist(), "qd": out.qd.tolist(), "qdd": out.qdd.tolist(), "position": out.position.tolist(),
                 "velocity": out.velocity.tolist(), "acceleration": out.acceleration.tolist(),
-                "tau_exact": out.exact.tau.tolist(), "tau_thesis": out.thesis.tau.tolist(), "robot": r.name,
+                "tau_exact": out.exact.tau.tolist(),
+                "tau_thesis": None if out.thesis is None else out.thesis.tau.tolist(), "robot": r.name,
                 "update": self.updates + 1}
         rows = "".join(f"<tr><td>{label}</td><td style='font-family:monospace'>{_vec(v)}</td></tr>" for label, v in (
-            ("q [rad, m]", out.q), ("end effector p [m]", out.position), ("v [m/s]", out.velocity),
+            ("q [rad, m]", out.q), (("end effector" if r.is_chain else f"{html.escape(r.link_names[-1])}'s tip (the "
+                                     "last link)") + " p [m]", out.position), ("v [m/s]", out.velocity),
             ("a [m/s^2]", out.acceleration)))
         self.readout_html.content = (
             f"<div id='cbkit-readouts' data-values='{html.escape(json.dumps(data))}'>"
@@ -415,6 +442,7 @@ class App:
         r = self.model.robot
 
         def block(title, labels, exact, thesis, unit):
+            thesis = np.zeros_like(exact) if thesis is None else thesis
             top = max(float(np.max(np.abs(exact))), float(np.max(np.abs(thesis))), 1e-12)
             rows = []
             for label, e, t, u in zip(labels, exact, thesis, unit):
@@ -425,16 +453,19 @@ class App:
                             f"{_fmt(e)}<br>{_fmt(t)} {u}</td></tr>")
             return f"<p style='margin:6px 0 2px'><b>{title}</b></p><table style='width:100%'>{''.join(rows)}</table>"
 
-        units = ["N m" if a else "N" for a in r.is_revolute_variable]
+        units = ["N m" if a else "N" for a in r.is_angular_velocity]
         joints = [f"J{i + 1}" for i in range(r.n)]
         legend = ("<p style='font-size:0.8em'><span style='color:#2860a0'>&#9632; exact</span> &nbsp; "
                   "<span style='color:#e08020'>&#9632; thesis formulation</span> (inverse dynamics at this state)</p>")
+        th = out.thesis
+        if th is None:
+            legend += "<p style='font-size:0.8em'>A floating base: the thesis formulation describes fixed bases.</p>"
         return legend + "".join([
-            block("tau", r.variable_names, out.exact.tau, out.thesis.tau, units),
+            block("tau", r.velocity_names, out.exact.tau, None if th is None else th.tau, units),
             block("|F_i| joint force on link i from link i-1", joints, np.linalg.norm(out.exact.forces, axis=-1),
-                  np.linalg.norm(out.thesis.forces, axis=-1), ["N"] * r.n),
+                  None if th is None else np.linalg.norm(th.forces, axis=-1), ["N"] * r.n),
             block("|M_i| joint moment about J_i", joints, np.linalg.norm(out.exact.moments, axis=-1),
-                  np.linalg.norm(out.thesis.moments, axis=-1), ["N m"] * r.n)])
+                  None if th is None else np.linalg.norm(th.moments, axis=-1), ["N m"] * r.n)])
 
     def _node(self, name: str, make, **props):
         """A scene node, created once and then updated in place (a few numbers to the
@@ -634,9 +665,11 @@ class App:
         number = dict(zip(("forces", "moments"), sweep_figure_numbers(r))).get(kind, "")
         fig = go.Figure()
         for f, dash in (("thesis", "solid"), ("exact", "dash")):
+            if f not in sweeps:  # a floating base: the exact formulation only
+                continue
             d = sweeps[f].dynamics
             if kind == "tau":
-                series = [(v, d.tau[:, k]) for k, v in enumerate(r.variable_names)]
+                series = [(v, d.tau[:, k]) for k, v in enumerate(r.velocity_names)]
             else:
                 arr = getattr(d, kind)
                 y = np.linalg.norm(arr, axis=-1) if comp is None else arr[..., comp]
