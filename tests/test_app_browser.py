@@ -91,6 +91,9 @@ def check_against_cbkit(robot, data) -> None:
     np.testing.assert_allclose(data["velocity"], k.velocities[-1], rtol=1e-12, atol=1e-12)
     np.testing.assert_allclose(data["acceleration"], k.accelerations[-1], rtol=1e-12, atol=1e-12)
     for f in ("exact", "thesis"):
+        if data[f"tau_{f}"] is None:  # a floating base: the thesis formulation does not apply
+            assert robot.floating and f == "thesis"
+            continue
         d = cbkit.inverse_dynamics(robot, q, qd, qdd, formulation=f)
         np.testing.assert_allclose(data[f"tau_{f}"], d.tau, rtol=1e-11, atol=1e-9)
 
@@ -127,10 +130,14 @@ def test_slider_to_readout_latency_on_the_t3(page):
         press_slider(page, 1, "ArrowRight" if i % 2 == 0 else "ArrowLeft")  # theta2, back and forth
         data = wait_update(page, data["update"])
     check_against_cbkit(robot, data)
-    lat = np.array(page.evaluate("window.__lat"))
-    assert len(lat) == 30 and np.all(lat > 0)
-    print(f"\nslider-to-readout latency, T3, {len(lat)} moves: mean {lat.mean():.1f} ms, RMS "
-          f"{np.sqrt((lat ** 2).mean()):.1f} ms, median {np.median(lat):.1f} ms, max {lat.max():.1f} ms")
+    page.wait_for_function("() => window.__paint.length >= 30")
+    lat, paint = np.array(page.evaluate("window.__lat")), np.array(page.evaluate("window.__paint"))
+    assert len(lat) == 30 and np.all(lat > 0) and np.all(paint >= lat)
+    import os
+
+    print(f"\nslider latency, T3, {len(lat)} moves, load average {os.getloadavg()[0]:.1f}: to the readouts median "
+          f"{np.median(lat):.1f} ms, p90 {np.percentile(lat, 90):.1f} ms; to the frame with the view median "
+          f"{np.median(paint):.1f} ms, p90 {np.percentile(paint, 90):.1f} ms")
 
 
 def _canvas(page) -> np.ndarray:
@@ -227,3 +234,37 @@ def test_an_uploaded_file_goes_through_the_strict_parser(page, tmp_path):
     after = wait_update(page, before["update"])
     assert after["robot"] == cbkit.load_robot("ibm_7576_scara").name
     check_against_cbkit(cbkit.load_robot("ibm_7576_scara"), after)
+
+
+def _example_urdf(*parts):
+    import sysconfig
+    from pathlib import Path
+
+    path = Path(sysconfig.get_paths()["purelib"], "cmeel.prefix", "share", "example-robot-data", "robots", *parts)
+    if not path.exists():
+        pytest.skip(f"example-robot-data is not installed ({path} is absent)")
+    return path
+
+
+def test_a_urdf_tree_loads_whole_shows_its_columns_and_its_slider_moves_it(page):
+    """The Panda (a tree: the hand's two fingers, the second mimicking the first) through
+    the page: the table names every joint's parent and the mimic coupling, a slider of the
+    finger moves the readouts as cbkit computes them."""
+    panda = _example_urdf("panda_description", "urdf", "panda.urdf")
+    robot = cbkit.load_robot(panda)
+    before = load(page, str(panda), robot.name)
+    check_against_cbkit(robot, before)
+    tab(page, "Robot")
+    page.get_by_text("a tree, mimic joints").first.wait_for()
+    finger2 = robot.joint_names.index("panda_finger_joint2") + 1
+    folder = page.get_by_text(f"Joint {finger2} (P) panda_finger_joint2 on ", exact=False)
+    folder.first.wait_for()
+    assert "(mimic)" in folder.first.inner_text()
+    k = robot.variable_names.index("panda_finger_joint1")
+    tab(page, "Motion")
+    press_slider(page, k, "ArrowRight")
+    after = wait_update(page, before["update"])
+    moved = np.array(after["q"]) - np.array(before["q"])
+    assert moved[k] == pytest.approx((robot.limits[k, 1] - robot.limits[k, 0]) / 1000, rel=1e-6)
+    check_against_cbkit(robot, after)
+    load(page, "cincinnati_t3", "Cincinnati Milacron T3")
