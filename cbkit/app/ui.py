@@ -507,11 +507,15 @@ class App:
         # the C-B frames' triads (x red, y green, z blue) as line segments: updating them is
         # new numbers in one buffer (viser's batched axes rebuild their shader program at
         # every update, which costs a browser without a GPU a frame or more)
-        o = F[:, None, :3, 3]
-        tips = o + size * np.swapaxes(F[:, :3, :3], 1, 2)  # (n+1, 3 axes, 3)
+        # a tree's fixed links (an imported URDF's joint origins) draw no triad nor number
+        # of their own, as in `cbkit draw`: frame i+1 is shown unless joint i is fixed
+        tree = not self.model.robot.is_chain
+        shown = [0] + [i + 1 for i, t in enumerate(sc.joint_types) if not (tree and t == "F")]
+        o = F[shown, None, :3, 3]
+        tips = o + size * np.swapaxes(F[shown, :3, :3], 1, 2)  # (frames shown, 3 axes, 3)
         triads = np.stack([np.broadcast_to(o, tips.shape), tips], axis=2).reshape(-1, 2, 3).astype(np.float32)
         rgb = np.tile(np.repeat(np.array([[204, 0, 0], [0, 204, 0], [0, 0, 204]], dtype=np.uint8)[:, None], 2, 1),
-                      (len(F), 1, 1))
+                      (len(shown), 1, 1))
         node("/robot/frames", scene.add_line_segments, points=triads, colors=rgb, thickness=0.08 * size)
         axes, colors = [], []
         for i, t in enumerate(sc.joint_types):
@@ -526,7 +530,7 @@ class App:
              colors=np.full((len(sc.coms), 3), 30, dtype=np.uint8), point_size=0.25 * size, point_shape="circle")
         node("/robot/end_effector", scene.add_icosphere, radius=0.18 * size, color=(240, 200, 0),
              position=sc.end_effector, cast_shadow=False, receive_shadow=False)
-        for k in range(len(F)):
+        for k in shown:
             node(f"/robot/labels/{k + 1}", scene.add_label, text=str(k + 1), position=F[k, :3, 3] + 0.3 * size)
         show = self.kin_show.value and self.kin_var.value in self.model.robot.variable_names
         if show:
