@@ -120,19 +120,30 @@ def test_each_thesis_robot_slider_moves_the_readouts(page, name):
     check_against_cbkit(robot, after)
 
 
+def click_slider(page, k: int, fraction: float) -> None:
+    """Click slider k's track at ``fraction`` of its length, as a person moves it (the
+    arrow keys on a slider also drive viser's keyboard camera, which redraws the view)."""
+    box = page.locator(".mantine-Slider-root").nth(k).bounding_box()
+    page.mouse.click(box["x"] + box["width"] * fraction, box["y"] + box["height"] / 2)
+
+
 def test_slider_to_readout_latency_on_the_t3(page):
-    """Keydown on a slider thumb to the new readouts in the page, measured in the page
-    (a MutationObserver), 30 moves; printed, not asserted."""
+    """A click on a slider's track to the new readouts in the page, and to the frame with
+    them and the new view, measured in the page (``LATENCY_PROBE``), 30 moves; printed,
+    not asserted. The readouts after the last move are cbkit's."""
     data = load(page, "cincinnati_t3", "Cincinnati Milacron T3")
     page.evaluate(LATENCY_PROBE)
     robot = cbkit.load_robot("cincinnati_t3")
+    seen = []
     for i in range(30):
-        press_slider(page, 1, "ArrowRight" if i % 2 == 0 else "ArrowLeft")  # theta2, back and forth
+        click_slider(page, 1, 0.45 if i % 2 == 0 else 0.55)  # theta2, back and forth
         data = wait_update(page, data["update"])
+        seen.append(data["q"][1])
+    assert len(set(np.round(seen[2:], 9))) == 2 and seen[2] < seen[3]  # the two clicked values, in turn
     check_against_cbkit(robot, data)
     page.wait_for_function("() => window.__paint.length >= 30")
     lat, paint = np.array(page.evaluate("window.__lat")), np.array(page.evaluate("window.__paint"))
-    assert len(lat) == 30 and np.all(lat > 0) and np.all(paint >= lat)
+    assert len(lat) == 30 and np.all(lat > 0) and np.all(paint >= lat)  # every move measured
     import os
 
     print(f"\nslider latency, T3, {len(lat)} moves, load average {os.getloadavg()[0]:.1f}: to the readouts median "

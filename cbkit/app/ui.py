@@ -787,7 +787,7 @@ class App:
 
 
 #: JavaScript for Playwright's ``page.evaluate``: records, in the page, the time from each
-#: keydown to the next change of the readouts (``window.__lat``, ms) and to the start of
+#: keydown or pointerdown to the next change of the readouts (``window.__lat``, ms) and to the start of
 #: the animation frame after it (``window.__paint``, ms). The readouts and the 3-D view
 #: arrive in one batch that the page applies in one frame (:meth:`App._update_live`), so
 #: ``__paint`` is the moment that frame, the new view in it, has been handed to the
@@ -803,7 +803,9 @@ LATENCY_PROBE = """() => {
                 window.__lat.push(performance.now() - t0);
                 requestAnimationFrame(() => window.__paint.push(performance.now() - t0)); } } })
         .observe(document.body, {subtree: true, childList: true, attributes: true, characterData: true});
-    document.addEventListener('keydown', () => { window.__t0 = performance.now(); }, true);
+    const start = () => { window.__t0 = performance.now(); };
+    document.addEventListener('keydown', start, true);
+    document.addEventListener('pointerdown', start, true);
 }"""
 
 
