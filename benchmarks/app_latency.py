@@ -92,7 +92,9 @@ def main() -> None:
             for i in range(args.moves):
                 before = page.evaluate("window.__lat.length")
                 if args.input == "mouse":
-                    box = page.locator(".mantine-Slider-root").nth(args.slider).bounding_box()
+                    track = page.locator(".mantine-Slider-root").nth(args.slider)
+                    track.scroll_into_view_if_needed()
+                    box = track.bounding_box()
                     page.mouse.click(box["x"] + box["width"] * (0.45 if i % 2 == 0 else 0.55),
                                      box["y"] + box["height"] / 2)
                 else:

@@ -123,7 +123,10 @@ def test_each_thesis_robot_slider_moves_the_readouts(page, name):
 def click_slider(page, k: int, fraction: float) -> None:
     """Click slider k's track at ``fraction`` of its length, as a person moves it (the
     arrow keys on a slider also drive viser's keyboard camera, which redraws the view)."""
-    box = page.locator(".mantine-Slider-root").nth(k).bounding_box()
+    page.locator("[role=slider]").nth(k).wait_for(state="visible")  # the sliders of a robot just loaded
+    track = page.locator(".mantine-Slider-root").nth(k)
+    track.scroll_into_view_if_needed()
+    box = track.bounding_box()
     page.mouse.click(box["x"] + box["width"] * fraction, box["y"] + box["height"] / 2)
 
 
@@ -136,7 +139,7 @@ def test_slider_to_readout_latency_on_the_t3(page):
     robot = cbkit.load_robot("cincinnati_t3")
     seen = []
     for i in range(30):
-        click_slider(page, 1, 0.45 if i % 2 == 0 else 0.55)  # theta2, back and forth
+        click_slider(page, 1, 0.3 if i % 2 == 0 else 0.7)  # theta2, back and forth (off the thumb)
         data = wait_update(page, data["update"])
         seen.append(data["q"][1])
     assert len(set(np.round(seen[2:], 9))) == 2 and seen[2] < seen[3]  # the two clicked values, in turn

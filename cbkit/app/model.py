@@ -465,36 +465,42 @@ class AppModel:
             return None
         return kinematic_spaces(self.robot, revolutions=2)
 
-    def cross_check(self, engines=None) -> CrossCheck:
+    def state(self) -> tuple:
+        """``(robot, q, qd, qdd)`` now, copies: what :meth:`cross_check` may be given to
+        check on another thread while the state moves on."""
+        return self.robot, self.q.copy(), self.qd.copy(), self.qdd.copy()
+
+    def cross_check(self, engines=None, state: tuple | None = None) -> CrossCheck:
         """Pinocchio's (and the other installed engines') tau and M at the current state
-        beside cbkit's, on the exported URDF, with the validation suite's metric and
-        tolerances; a disagreement carries the findings of ``cbkit compare``'s diagnosis."""
+        (or at ``state``, from :meth:`state`) beside cbkit's, on the exported URDF, with
+        the validation suite's metric and tolerances; a disagreement carries the findings
+        of ``cbkit compare``'s diagnosis. The engines load once per robot."""
         from cbkit.validation.compare import diagnose
         from cbkit.validation.suite import robot_floors, scaled_error
         from cbkit.validation.tolerances import tolerance
 
-        if self.robot.floating:
+        r, q_, qd_, qdd_ = state or self.state()
+        if r.floating:
             return CrossCheck({}, {}, {}, {"every engine": "the live check is of fixed bases; `cbkit compare "
                                                            "--floating FILE.urdf` compares a floating robot"})
-        if self._engines is None:
+        if self._engines is None or self._engines[0] != r:
             from cbkit.converters.urdf import frame_link_name, to_urdf
             from cbkit.validation.engines import ENGINE_NAMES, load_engine, read_urdf
 
-            if self.robot.is_chain:
-                model = read_urdf(to_urdf(self.robot), tip_link=frame_link_name(self.robot.n + 1))
+            if r.is_chain:
+                model = read_urdf(to_urdf(r), tip_link=frame_link_name(r.n + 1))
             else:  # a tree: whole, its joints by name
-                model = read_urdf(to_urdf(self.robot), whole=True)
+                model = read_urdf(to_urdf(r), whole=True)
             loaded, refused = {}, {}
             for name in engines or ENGINE_NAMES:
                 try:
-                    loaded[name] = load_engine(name, model, self.robot.gravity)
+                    loaded[name] = load_engine(name, model, r.gravity)
                 except CBKitError as exc:
                     refused[name] = exc.one_line()
-            index = [list(model.coordinates).index(v) for v in self.robot.variable_names]
-            self._engines = (model, loaded, refused, np.array(index))
-        model, loaded, refused, index = self._engines
-        r = self.robot
-        q, qd, qdd = self.q[None], self.qd[None], self.qdd[None]
+            index = [list(model.coordinates).index(v) for v in r.variable_names]
+            self._engines = (r, model, loaded, refused, np.array(index))
+        _, model, loaded, refused, index = self._engines
+        q, qd, qdd = q_[None], qd_[None], qdd_[None]
         tau = {"cbkit": inverse_dynamics(r, q, qd, qdd).tau[0]}
         M = {"cbkit": mass_matrix(r, q)[0]}
 

@@ -129,7 +129,9 @@ class App:
         self.title = gui.add_markdown("")
         self.status = gui.add_html("")
         tabs = gui.add_tab_group()
-        with tabs.add_tab("Robot", icon=None):
+        self._tabs_of: dict = {}  # a folder rebuilt whole (see _fresh_folder): its tab
+        robot_tab = tabs.add_tab("Robot", icon=None)
+        with robot_tab:
             names = list(bundled_robots())
             self.bundled = gui.add_dropdown("Bundled robot", names, initial_value="cincinnati_t3")
             gui.add_button("Load bundled robot").on_click(lambda _: self._load(self.bundled.value))
@@ -142,7 +144,10 @@ class App:
             self.load_msg = gui.add_markdown("")
             self.table_msg = gui.add_markdown("")
             self.form_folder = gui.add_folder("C-B table (robot-file units)")
-        with tabs.add_tab("Motion"):
+        motion_tab = tabs.add_tab("Motion")
+        self._tabs_of.update({"C-B table (robot-file units)": robot_tab, "Joint variables (deg, m)": motion_tab,
+                              "Rates and accelerations (deg/s, deg/s^2; m/s, m/s^2)": motion_tab})
+        with motion_tab:
             self.readout_html = gui.add_html("")
             self.motion_folder = gui.add_folder("Joint variables (deg, m)")
             self.rates_folder = gui.add_folder("Rates and accelerations (deg/s, deg/s^2; m/s, m/s^2)",
@@ -261,6 +266,16 @@ class App:
         self._node("/grid", self.server.scene.add_line_segments, points=segs, colors=colors, thickness=1.0,
                    thickness_units="screen")
 
+    def _fresh_folder(self, old, label: str, expand: bool):
+        """A new, empty folder in the old one's place: its content is replaced whole (a
+        folder whose children are removed and added again may stay drawn at its emptied
+        height in the page, the new controls hidden until it is folded and unfolded)."""
+        order = old.order
+        with self._tabs_of[label]:
+            new = self.server.gui.add_folder(label, order=order, expand_by_default=expand)
+        old.remove()
+        return new
+
     def _build_form(self) -> None:
         gui = self.server.gui
         for h in self._form:
@@ -268,6 +283,7 @@ class App:
         self._form = []
         self._field_errors: dict = {}
         doc = self.model.document
+        self.form_folder = self._fresh_folder(self.form_folder, "C-B table (robot-file units)", True)
         with self.form_folder:
             for key in TOP_KEYS:
                 self._field(None, key, f"{key} [{_UNITS[key]}]" if _UNITS[key] else key)
@@ -363,6 +379,9 @@ class App:
         shown = m.file_units(m.q)
         qd, qdd = m.rate_file_units(m.qd), m.rate_file_units(m.qdd)
         units = m.variable_units()
+        self.motion_folder = self._fresh_folder(self.motion_folder, "Joint variables (deg, m)", True)
+        self.rates_folder = self._fresh_folder(self.rates_folder, "Rates and accelerations (deg/s, deg/s^2; m/s, m/s^2)",
+                                               False)
         with self.motion_folder:
             for k in m.slider_variables():
                 name, unit = r.variable_names[k], units[k]
@@ -707,18 +726,22 @@ class App:
             self._validation_wanted.wait()
             time.sleep(self.VALIDATION_DELAY)
             self._validation_wanted.clear()
-            with self.lock:
-                self._checked_validation()
+            self._checked_validation()
 
     @_reported
     def _checked_validation(self) -> None:
         self._refresh_validation()
 
     def _refresh_validation(self, force: bool = False) -> None:
+        """The engines' check of the current state. The state is taken under the lock and
+        checked outside it (loading a new robot in the engines takes seconds, which the
+        sliders do not wait for); a check of a robot replaced meanwhile is not shown."""
         if not (force or self.val_live.value) or not getattr(self, "_engines_ready", False):
             return
+        with self.lock:
+            state = self.model.state()
         try:
-            c = self.model.cross_check()
+            c = self.model.cross_check(state=state)
         except CBKitError as exc:
             self.val_html.content = f"<p style='color:#c00'>{html.escape(exc.one_line())}</p>"
             return
@@ -727,7 +750,7 @@ class App:
                  f"padding:4px 8px;border-radius:4px'>{html.escape(c.badge)}</p>"]
         names = list(c.tau)
         head = "".join(f"<th>{n}</th>" for n in names)
-        r = self.model.robot
+        r = state[0]
         rows = "".join(f"<tr><td>tau {v}</td>" + "".join(f"<td style='font-family:monospace'>{_fmt(c.tau[n][i])}</td>"
                                                           for n in names) + "</tr>"
                        for i, v in enumerate(r.variable_names))
@@ -739,7 +762,9 @@ class App:
                      f"<th>M</th></tr>{err}</table>")
         parts += [f"<p style='font-size:0.8em'>{html.escape(n)}: not loaded ({html.escape(m)})</p>"
                   for n, m in c.refused.items()]
-        self.val_html.content = "".join(parts)
+        with self.lock:
+            if self.model.robot == state[0]:
+                self.val_html.content = "".join(parts)
 
     @_reported
     def load_engines(self) -> None:
@@ -749,9 +774,8 @@ class App:
             AppModel("cincinnati_t3").cross_check()
         except CBKitError:
             pass
-        with self.lock:
-            self._engines_ready = True
-            self._refresh_validation(force=True)
+        self._engines_ready = True
+        self._refresh_validation(force=True)
 
     # ---------------------------------------------------------------- output
     @_reported
