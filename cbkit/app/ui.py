@@ -24,13 +24,15 @@ import numpy as np
 from cbkit.errors import CBKitError
 from cbkit.robotfile import bundled_robots
 
-from .model import JOINT_KEYS, TOP_KEYS, AppModel, ReplaceRefused
+from .model import TOP_KEYS, AppModel, ReplaceRefused
 
 __all__ = ["App", "serve"]
 
 _UNITS = {"theta": "deg", "h": "m", "r": "m", "a": "m", "phi": "deg", "alpha": "deg", "beta": "deg",
           "limits": "deg, or m for P", "phi_limits": "deg", "mass": "kg", "mu": "0..1", "com": "m, body frame",
-          "inertia": "kg m^2: Ixx Iyy Izz Ixy Iyz Ixz", "gravity": "m/s^2", "payload": "kg", "name": ""}
+          "inertia": "kg m^2: Ixx Iyy Izz Ixy Iyz Ixz", "gravity": "m/s^2", "payload": "kg", "name": "",
+          "link": "its link's name", "parent": "link name or number, 0 the base",
+          "mimic": "leader joint, multiplier, offset"}
 #: the panels of the thesis' force and moment figures (a-d), and tau
 _PANELS = {"force x (a)": ("forces", 0), "force y (b)": ("forces", 1), "force z (c)": ("forces", 2),
            "force resultant (d)": ("forces", None), "moment x (a)": ("moments", 0), "moment y (b)": ("moments", 1),
@@ -52,10 +54,11 @@ def _rgb(color, segments: np.ndarray) -> np.ndarray:
     return np.broadcast_to(np.array(color, dtype=np.uint8), segments.shape).copy()
 
 
-def _wxyz(R: np.ndarray) -> np.ndarray:
-    import viser.transforms as tf
-
-    return tf.SO3.from_matrix(R).wxyz
+def _same(a, b) -> bool:
+    """Whether a scene node's prop would be sent unchanged."""
+    if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
+        return np.shape(a) == np.shape(b) and bool(np.array_equal(a, b))
+    return a == b
 
 
 def _reported(method):
@@ -104,6 +107,9 @@ class App:
         self._form: list = []
         self._motion: list = []
         self._nodes: dict = {}
+        self._sent: dict = {}  # per node, the props last sent (only changes are sent again)
+        self._validation_wanted = threading.Event()
+        self._validation_thread: threading.Thread | None = None
         self.server.scene.configure_default_lights(cast_shadow=False)
         self.server.scene.configure_environment_map(None)
         self._build()
@@ -123,19 +129,25 @@ class App:
         self.title = gui.add_markdown("")
         self.status = gui.add_html("")
         tabs = gui.add_tab_group()
-        with tabs.add_tab("Robot", icon=None):
+        self._tabs_of: dict = {}  # a folder rebuilt whole (see _fresh_folder): its tab
+        robot_tab = tabs.add_tab("Robot", icon=None)
+        with robot_tab:
             names = list(bundled_robots())
             self.bundled = gui.add_dropdown("Bundled robot", names, initial_value="cincinnati_t3")
             gui.add_button("Load bundled robot").on_click(lambda _: self._load(self.bundled.value))
             self.path_in = gui.add_text("Robot file or URDF", "")
-            self.tip_in = gui.add_text("URDF tip link (if the tree branches)", "")
+            self.tip_in = gui.add_text("URDF tip link (to cut one chain; empty: the whole tree)", "")
+            self.float_in = gui.add_checkbox("Free the URDF's base (floating)", False)
             gui.add_button("Load file").on_click(lambda _: self._load(self.path_in.value))
             self.upload = gui.add_upload_button("Upload robot file or URDF", mime_type="*/*")
             self.upload.on_upload(lambda _: self._uploaded())
             self.load_msg = gui.add_markdown("")
             self.table_msg = gui.add_markdown("")
             self.form_folder = gui.add_folder("C-B table (robot-file units)")
-        with tabs.add_tab("Motion"):
+        motion_tab = tabs.add_tab("Motion")
+        self._tabs_of.update({"C-B table (robot-file units)": robot_tab, "Joint variables (deg, m)": motion_tab,
+                              "Rates and accelerations (deg/s, deg/s^2; m/s, m/s^2)": motion_tab})
+        with motion_tab:
             self.readout_html = gui.add_html("")
             self.motion_folder = gui.add_folder("Joint variables (deg, m)")
             self.rates_folder = gui.add_folder("Rates and accelerations (deg/s, deg/s^2; m/s, m/s^2)",
@@ -189,11 +201,12 @@ class App:
     def _load(self, spec: str) -> None:
         with self.lock:
             try:
-                self.model.load(spec.strip(), self.tip_in.value.strip() or None)
+                self.model.load(spec.strip(), self.tip_in.value.strip() or None, floating=self.float_in.value)
             except CBKitError as exc:
                 self.load_msg.content = f"**Not loaded:** {html.escape(exc.one_line())}"
                 return
             self.load_msg.content = f"Loaded {html.escape(str(spec))}."
+            self.status.content = ""
             self._robot_changed()
 
     @_reported
@@ -201,7 +214,8 @@ class App:
         f = self.upload.value
         with self.lock:
             try:
-                self.model.load_text(f.content.decode("utf-8"), f.name, self.tip_in.value.strip() or None)
+                self.model.load_text(f.content.decode("utf-8"), f.name, self.tip_in.value.strip() or None,
+                                     floating=self.float_in.value)
             except UnicodeDecodeError:
                 self.load_msg.content = f"**Not loaded:** {html.escape(f.name)}: not UTF-8 text"
                 return
@@ -209,6 +223,7 @@ class App:
                 self.load_msg.content = f"**Not loaded:** {html.escape(exc.one_line())}"
                 return
             self.load_msg.content = f"Loaded the uploaded {html.escape(f.name)}."
+            self.status.content = ""
             self._robot_changed()
 
     def _robot_changed(self) -> None:
@@ -230,11 +245,36 @@ class App:
         lo, hi = pts.min(axis=0), pts.max(axis=0)
         centre, span = (lo + hi) / 2, max(float((hi - lo).max()), 1e-3)
         position = centre + span * np.array([1.3, -1.5, 0.8])
-        self.server.scene.add_grid("/grid", width=3 * span, height=3 * span, cell_size=span / 8, section_size=span / 2)
+        self._grid(centre, span)
         cam = self.server.initial_camera
         cam.look_at, cam.position, cam.up = centre, position, (0.0, 0.0, 1.0)
         for client in self.server.get_clients().values():
             client.camera.look_at, client.camera.position = centre, position
+
+    def _grid(self, centre: np.ndarray, span: float) -> None:
+        """The floor grid (z = 0 under the robot, 3 spans wide, a line every span/8) as
+        one node of thin line segments: viser's shader grid is drawn over every pixel it
+        covers, the costliest part of a frame where the browser renders without a GPU."""
+        half, cell = 1.5 * span, span / 8
+        ticks = np.arange(-12, 13) * cell
+        cx, cy = centre[0], centre[1]
+        segs = [((cx + t, cy - half, 0.0), (cx + t, cy + half, 0.0)) for t in ticks]
+        segs += [((cx - half, cy + t, 0.0), (cx + half, cy + t, 0.0)) for t in ticks]
+        segs = np.array(segs, dtype=np.float32)
+        major = np.concatenate([np.abs(ticks) % (4 * cell) < 1e-9 * span] * 2)
+        colors = np.where(major[:, None, None], 150, 210).astype(np.uint8) * np.ones((1, 2, 3), dtype=np.uint8)
+        self._node("/grid", self.server.scene.add_line_segments, points=segs, colors=colors, thickness=1.0,
+                   thickness_units="screen")
+
+    def _fresh_folder(self, old, label: str, expand: bool):
+        """A new, empty folder in the old one's place: its content is replaced whole (a
+        folder whose children are removed and added again may stay drawn at its emptied
+        height in the page, the new controls hidden until it is folded and unfolded)."""
+        order = old.order
+        with self._tabs_of[label]:
+            new = self.server.gui.add_folder(label, order=order, expand_by_default=expand)
+        old.remove()
+        return new
 
     def _build_form(self) -> None:
         gui = self.server.gui
@@ -243,26 +283,38 @@ class App:
         self._form = []
         self._field_errors: dict = {}
         doc = self.model.document
+        self.form_folder = self._fresh_folder(self.form_folder, "C-B table (robot-file units)", True)
         with self.form_folder:
             for key in TOP_KEYS:
                 self._field(None, key, f"{key} [{_UNITS[key]}]" if _UNITS[key] else key)
+            names = self.model.robot.link_names
             for i, entry in enumerate(doc["joints"], start=1):
-                folder = gui.add_folder(f"Joint {i} ({entry.get('type')})", expand_by_default=(i == 1))
+                jtype = str(entry.get("type", "R"))
+                title = f"Joint {i} ({jtype})"
+                if self.model.is_tree:
+                    parent = self.model.robot.joints[i - 1].parent if i <= self.model.robot.n else None
+                    above = "base" if parent == -1 or (parent is None and i == 1) else names[
+                        (i - 2) if parent is None else parent]
+                    title += f" {entry.get('name', '')} on {above}" + (" (mimic)" if "mimic" in entry else "")
+                folder = gui.add_folder(title, expand_by_default=(i == 1))
                 self._form.append(folder)
                 with folder:
-                    t = gui.add_dropdown("type", ["R", "P", "S", "F"], initial_value=str(entry.get("type", "R")))
+                    kinds = ["R", "P", "S", "F"] + (["X"] if jtype == "X" else [])
+                    t = gui.add_dropdown("type", kinds, initial_value=jtype, disabled=not self.model.editable)
                     t.on_update(lambda e, i=i: self._edit_type(i, e.target.value))
-                    for key in JOINT_KEYS.get(str(entry.get("type")), ()):
-                        self._field(i, key, f"{key} [{_UNITS[key]}]")
-                    gui.add_button(f"Remove joint {i}").on_click(lambda _, i=i: self._edit_rows("remove", i))
-            add = gui.add_button("Add a joint (a copy of the last)")
-            add.on_click(lambda _: self._edit_rows("add", 0))
-            self._form.append(add)
+                    for key in self.model.joint_keys(i):
+                        self._field(i, key, f"{key} [{_UNITS[key]}]" if _UNITS.get(key) else key)
+                    if self.model.editable:
+                        gui.add_button(f"Remove joint {i}").on_click(lambda _, i=i: self._edit_rows("remove", i))
+            if self.model.editable:
+                add = gui.add_button("Add a joint (a copy of the last)")
+                add.on_click(lambda _: self._edit_rows("add", 0))
+                self._form.append(add)
         self._show_errors()
 
     def _field(self, joint, key, label) -> None:
         gui = self.server.gui
-        text = gui.add_text(label, self.model.field_text(joint, key))
+        text = gui.add_text(label, self.model.field_text(joint, key), disabled=not self.model.editable)
         err = gui.add_markdown("", visible=False)
         text.on_update(lambda e, joint=joint, key=key: self._edit(joint, key, e.target.value))
         self._field_errors[(joint, key)] = err
@@ -306,7 +358,10 @@ class App:
             handle.visible = msg is not None
         other = [m if k.startswith("problem ") else f"{'' if j is None else f'joint {j}, '}{k}: {m}"
                  for (j, k), m in errors.items() if (j, k) not in self._field_errors]
-        if errors:
+        if not self.model.editable:
+            self.table_msg.content = ("A floating base: the table is shown, not edited (robot files hold fixed bases; "
+                                      "load the URDF without freeing its base to edit it). Export URDF writes it.")
+        elif errors:
             self.table_msg.content = ("<span style='color:#c00'>**The table has problems; the drawing shows the last "
                                       "valid robot.**</span>" + "".join(f"<br>&#9888; {html.escape(o)}" for o in other))
         else:
@@ -322,11 +377,15 @@ class App:
         r = m.robot
         self._sliders = []
         shown = m.file_units(m.q)
-        lim = m.file_units(r.limits.T).T
-        qd, qdd = m.file_units(m.qd), m.file_units(m.qdd)
+        qd, qdd = m.rate_file_units(m.qd), m.rate_file_units(m.qdd)
+        units = m.variable_units()
+        self.motion_folder = self._fresh_folder(self.motion_folder, "Joint variables (deg, m)", True)
+        self.rates_folder = self._fresh_folder(self.rates_folder, "Rates and accelerations (deg/s, deg/s^2; m/s, m/s^2)",
+                                               False)
         with self.motion_folder:
-            for k, (name, unit) in enumerate(zip(r.variable_names, m.variable_units())):
-                lo, hi = float(lim[k, 0]), float(lim[k, 1])
+            for k in m.slider_variables():
+                name, unit = r.variable_names[k], units[k]
+                lo, hi = m.slider_limits(k)
                 step = 0.1 if unit == "deg" else max((hi - lo) / 1000, 1e-6)
                 s = gui.add_slider(f"{name} [{unit}]", min=round(lo, 9), max=round(hi, 9), step=step,
                                    initial_value=round(float(min(max(shown[k], lo), hi)), 9))
@@ -334,18 +393,22 @@ class App:
                 self._sliders.append(s)
                 self._motion.append(s)
         with self.rates_folder:
-            for k, (name, unit) in enumerate(zip(r.variable_names, m.variable_units())):
+            for k, (name, unit) in enumerate(zip(r.velocity_names, m.rate_units())):
                 v = gui.add_vector2(f"{name} [{unit}/s, {unit}/s^2]", (round(float(qd[k]), 6), round(float(qdd[k]), 6)),
                                     step=0.1)
                 v.on_update(lambda e, k=k: self._rates(k, e.target.value))
                 self._motion.append(v)
-        self.title.content = (f"**{html.escape(r.name)}** ({''.join(t.value for t in r.joint_types)}, "
-                              f"{r.dof} variables)")
-        names = list(r.variable_names)
+        kind = ("a tree, " if not r.is_chain else "") + ("mimic joints, " if r.coupled else "") + (
+            "floating base, " if r.floating else "")
+        types = "".join(t.value for t in r.joint_types)
+        self.title.content = (f"**{html.escape(r.name)}** ({kind}{types if len(types) <= 12 else f'{r.n} joints'}, "
+                              f"{r.dof} degrees of freedom)")
+        names = [r.variable_names[k] for k in m.slider_variables()]
         sweep_var = r.settings.get("sweep", {}).get("variable", names[0])
-        for dd, initial in ((self.kin_var, sweep_var), (self.dyn_var, sweep_var)):
-            dd.options = names
-            dd.value = initial if initial in names else names[0]
+        joints = [v for v in names if not (r.floating and v in r.variable_names[:7])]  # a sweep moves joints
+        for dd, initial, options in ((self.kin_var, sweep_var, names), (self.dyn_var, sweep_var, joints or names)):
+            dd.options = options
+            dd.value = initial if initial in options else options[0]
 
     @_reported
     def _move(self, k: int, value: float) -> None:
@@ -364,30 +427,41 @@ class App:
             self._update_live()
 
     def _update_live(self) -> None:
-        """The readouts, the bars and the 3-D view at the current state."""
+        """The readouts, the bars and the 3-D view at the current state, sent as one
+        batch (viser's atomic block, then flushed at once rather than at the end of its
+        1/60 s window), which the page applies in one frame: the readouts never show a
+        state the view does not. The engines' check follows on its own thread."""
+        with self.server.atomic():
+            self._send_live()
+        self.server.flush()
+        self._validation_due()
+
+    def _send_live(self) -> None:
         m = self.model
         r = m.robot
         out = m.readouts()
         self._draw_scene()
         data = {"q": out.q.tolist(), "qd": out.qd.tolist(), "qdd": out.qdd.tolist(), "position": out.position.tolist(),
                 "velocity": out.velocity.tolist(), "acceleration": out.acceleration.tolist(),
-                "tau_exact": out.exact.tau.tolist(), "tau_thesis": out.thesis.tau.tolist(), "robot": r.name,
+                "tau_exact": out.exact.tau.tolist(),
+                "tau_thesis": None if out.thesis is None else out.thesis.tau.tolist(), "robot": r.name,
                 "update": self.updates + 1}
         rows = "".join(f"<tr><td>{label}</td><td style='font-family:monospace'>{_vec(v)}</td></tr>" for label, v in (
-            ("q [rad, m]", out.q), ("end effector p [m]", out.position), ("v [m/s]", out.velocity),
+            ("q [rad, m]", out.q), (("end effector" if r.is_chain else f"{html.escape(r.link_names[-1])}'s tip (the "
+                                     "last link)") + " p [m]", out.position), ("v [m/s]", out.velocity),
             ("a [m/s^2]", out.acceleration)))
         self.readout_html.content = (
             f"<div id='cbkit-readouts' data-values='{html.escape(json.dumps(data))}'>"
             f"<table style='font-size:0.85em'>{rows}</table></div>")
         self.bars_html.content = self._bars(out)
         self.updates += 1
-        self._refresh_validation()
 
     def _bars(self, out) -> str:
         """tau of both formulations, and |F|, |M| of every joint, as bars (HTML)."""
         r = self.model.robot
 
         def block(title, labels, exact, thesis, unit):
+            thesis = np.zeros_like(exact) if thesis is None else thesis
             top = max(float(np.max(np.abs(exact))), float(np.max(np.abs(thesis))), 1e-12)
             rows = []
             for label, e, t, u in zip(labels, exact, thesis, unit):
@@ -398,16 +472,19 @@ class App:
                             f"{_fmt(e)}<br>{_fmt(t)} {u}</td></tr>")
             return f"<p style='margin:6px 0 2px'><b>{title}</b></p><table style='width:100%'>{''.join(rows)}</table>"
 
-        units = ["N m" if a else "N" for a in r.is_revolute_variable]
+        units = ["N m" if a else "N" for a in r.is_angular_velocity]
         joints = [f"J{i + 1}" for i in range(r.n)]
         legend = ("<p style='font-size:0.8em'><span style='color:#2860a0'>&#9632; exact</span> &nbsp; "
                   "<span style='color:#e08020'>&#9632; thesis formulation</span> (inverse dynamics at this state)</p>")
+        th = out.thesis
+        if th is None:
+            legend += "<p style='font-size:0.8em'>A floating base: the thesis formulation describes fixed bases.</p>"
         return legend + "".join([
-            block("tau", r.variable_names, out.exact.tau, out.thesis.tau, units),
+            block("tau", r.velocity_names, out.exact.tau, None if th is None else th.tau, units),
             block("|F_i| joint force on link i from link i-1", joints, np.linalg.norm(out.exact.forces, axis=-1),
-                  np.linalg.norm(out.thesis.forces, axis=-1), ["N"] * r.n),
+                  None if th is None else np.linalg.norm(th.forces, axis=-1), ["N"] * r.n),
             block("|M_i| joint moment about J_i", joints, np.linalg.norm(out.exact.moments, axis=-1),
-                  np.linalg.norm(out.thesis.moments, axis=-1), ["N m"] * r.n)])
+                  None if th is None else np.linalg.norm(th.moments, axis=-1), ["N m"] * r.n)])
 
     def _node(self, name: str, make, **props):
         """A scene node, created once and then updated in place (a few numbers to the
@@ -415,19 +492,23 @@ class App:
         changed, else only the changed props are set."""
         handle = self._nodes.get(name)
         if handle is not None:
-            shapes = {k: np.shape(v) for k, v in props.items() if isinstance(v, np.ndarray)}
-            if all(np.shape(getattr(handle, k)) == shp for k, shp in shapes.items()):
+            sent = self._sent[name]
+            if all(np.shape(sent[k]) == np.shape(v) for k, v in props.items()):
                 for key, value in props.items():
-                    setattr(handle, key, value)
+                    if not _same(sent[key], value):
+                        setattr(handle, key, value)
+                        sent[key] = value
                 return handle
             handle.remove()
         handle = self._nodes[name] = make(name, **props)
+        self._sent[name] = dict(props)
         return handle
 
     def _clear_scene(self) -> None:
         for handle in self._nodes.values():
             handle.remove()
         self._nodes.clear()
+        self._sent.clear()
 
     def _draw_scene(self) -> None:
         scene = self.server.scene
@@ -442,8 +523,19 @@ class App:
         node("/robot/links", scene.add_line_segments, points=segs, colors=_rgb((70, 70, 70), segs),
              thickness=0.012 * span)
         F = sc.frames
-        node("/robot/frames", scene.add_batched_axes, batched_wxyzs=_wxyz(F[:, :3, :3]).astype(np.float32),
-             batched_positions=F[:, :3, 3].astype(np.float32), axes_length=size, axes_radius=0.04 * size)
+        # the C-B frames' triads (x red, y green, z blue) as line segments: updating them is
+        # new numbers in one buffer (viser's batched axes rebuild their shader program at
+        # every update, which costs a browser without a GPU a frame or more)
+        # a tree's fixed links (an imported URDF's joint origins) draw no triad nor number
+        # of their own, as in `cbkit draw`: frame i+1 is shown unless joint i is fixed
+        tree = not self.model.robot.is_chain
+        shown = [0] + [i + 1 for i, t in enumerate(sc.joint_types) if not (tree and t == "F")]
+        o = F[shown, None, :3, 3]
+        tips = o + size * np.swapaxes(F[shown, :3, :3], 1, 2)  # (frames shown, 3 axes, 3)
+        triads = np.stack([np.broadcast_to(o, tips.shape), tips], axis=2).reshape(-1, 2, 3).astype(np.float32)
+        rgb = np.tile(np.repeat(np.array([[204, 0, 0], [0, 204, 0], [0, 0, 204]], dtype=np.uint8)[:, None], 2, 1),
+                      (len(shown), 1, 1))
+        node("/robot/frames", scene.add_line_segments, points=triads, colors=rgb, thickness=0.08 * size)
         axes, colors = [], []
         for i, t in enumerate(sc.joint_types):
             if t in ("R", "P"):
@@ -456,8 +548,8 @@ class App:
         node("/robot/coms", scene.add_point_cloud, points=sc.coms.astype(np.float32),
              colors=np.full((len(sc.coms), 3), 30, dtype=np.uint8), point_size=0.25 * size, point_shape="circle")
         node("/robot/end_effector", scene.add_icosphere, radius=0.18 * size, color=(240, 200, 0),
-             position=sc.end_effector)
-        for k in range(len(F)):
+             position=sc.end_effector, cast_shadow=False, receive_shadow=False)
+        for k in shown:
             node(f"/robot/labels/{k + 1}", scene.add_label, text=str(k + 1), position=F[k, :3, 3] + 0.3 * size)
         show = self.kin_show.value and self.kin_var.value in self.model.robot.variable_names
         if show:
@@ -478,7 +570,6 @@ class App:
             for name in ("path", "velocity", "acceleration"):
                 if f"/trajectory/{name}" in self._nodes:
                     self._nodes[f"/trajectory/{name}"].visible = False
-        self.server.flush()
 
     # ---------------------------------------------------------------- analysis screens
     @_reported
@@ -490,7 +581,9 @@ class App:
             if self.kin_var.value not in r.variable_names:
                 return
             tr = self.model.trajectory(self.kin_var.value)
-            self._draw_scene()
+            with self.server.atomic():
+                self._draw_scene()
+            self.server.flush()
         k = r.variable_names.index(tr.variable)
         x = np.rad2deg(tr.values) if r.is_revolute_variable[k] else tr.values
         xl = f"{tr.variable} [{'deg' if r.is_revolute_variable[k] else 'm'}]"
@@ -595,9 +688,11 @@ class App:
         number = dict(zip(("forces", "moments"), sweep_figure_numbers(r))).get(kind, "")
         fig = go.Figure()
         for f, dash in (("thesis", "solid"), ("exact", "dash")):
+            if f not in sweeps:  # a floating base: the exact formulation only
+                continue
             d = sweeps[f].dynamics
             if kind == "tau":
-                series = [(v, d.tau[:, k]) for k, v in enumerate(r.variable_names)]
+                series = [(v, d.tau[:, k]) for k, v in enumerate(r.velocity_names)]
             else:
                 arr = getattr(d, kind)
                 y = np.linalg.norm(arr, axis=-1) if comp is None else arr[..., comp]
@@ -611,11 +706,42 @@ class App:
                           legend=dict(orientation="h", y=-0.18))
         self.dyn_plot.figure = fig
 
+    #: seconds between a change of the state and the engines' check of it (a drag's
+    #: moves within it are checked once, at its end)
+    VALIDATION_DELAY = 0.1
+
+    def _validation_due(self) -> None:
+        """Ask for the engines' check of the current state, on a thread of its own (so a
+        slider's update never waits for the engines); a burst of moves is checked once."""
+        if not (self.val_live.value and getattr(self, "_engines_ready", False)):
+            return
+        self._validation_wanted.set()
+        if self._validation_thread is None:
+            self._validation_thread = threading.Thread(target=self._validation_loop, daemon=True,
+                                                       name="cbkit-app-validation")
+            self._validation_thread.start()
+
+    def _validation_loop(self) -> None:
+        while True:
+            self._validation_wanted.wait()
+            time.sleep(self.VALIDATION_DELAY)
+            self._validation_wanted.clear()
+            self._checked_validation()
+
+    @_reported
+    def _checked_validation(self) -> None:
+        self._refresh_validation()
+
     def _refresh_validation(self, force: bool = False) -> None:
+        """The engines' check of the current state. The state is taken under the lock and
+        checked outside it (loading a new robot in the engines takes seconds, which the
+        sliders do not wait for); a check of a robot replaced meanwhile is not shown."""
         if not (force or self.val_live.value) or not getattr(self, "_engines_ready", False):
             return
+        with self.lock:
+            state = self.model.state()
         try:
-            c = self.model.cross_check()
+            c = self.model.cross_check(state=state)
         except CBKitError as exc:
             self.val_html.content = f"<p style='color:#c00'>{html.escape(exc.one_line())}</p>"
             return
@@ -624,7 +750,7 @@ class App:
                  f"padding:4px 8px;border-radius:4px'>{html.escape(c.badge)}</p>"]
         names = list(c.tau)
         head = "".join(f"<th>{n}</th>" for n in names)
-        r = self.model.robot
+        r = state[0]
         rows = "".join(f"<tr><td>tau {v}</td>" + "".join(f"<td style='font-family:monospace'>{_fmt(c.tau[n][i])}</td>"
                                                           for n in names) + "</tr>"
                        for i, v in enumerate(r.variable_names))
@@ -636,7 +762,9 @@ class App:
                      f"<th>M</th></tr>{err}</table>")
         parts += [f"<p style='font-size:0.8em'>{html.escape(n)}: not loaded ({html.escape(m)})</p>"
                   for n, m in c.refused.items()]
-        self.val_html.content = "".join(parts)
+        with self.lock:
+            if self.model.robot == state[0]:
+                self.val_html.content = "".join(parts)
 
     @_reported
     def load_engines(self) -> None:
@@ -646,9 +774,8 @@ class App:
             AppModel("cincinnati_t3").cross_check()
         except CBKitError:
             pass
-        with self.lock:
-            self._engines_ready = True
-            self._refresh_validation(force=True)
+        self._engines_ready = True
+        self._refresh_validation(force=True)
 
     # ---------------------------------------------------------------- output
     @_reported
@@ -684,18 +811,25 @@ class App:
 
 
 #: JavaScript for Playwright's ``page.evaluate``: records, in the page, the time from each
-#: keydown to the next change of the readouts (``window.__lat``, ms); the browser test and
-#: ``benchmarks/app_latency.py`` measure the slider-to-readout latency with it
+#: keydown or pointerdown to the next change of the readouts (``window.__lat``, ms) and to the start of
+#: the animation frame after it (``window.__paint``, ms). The readouts and the 3-D view
+#: arrive in one batch that the page applies in one frame (:meth:`App._update_live`), so
+#: ``__paint`` is the moment that frame, the new view in it, has been handed to the
+#: screen. The browser test and ``benchmarks/app_latency.py`` measure with it.
 LATENCY_PROBE = """() => {
-    window.__lat = []; window.__t0 = null;
+    window.__lat = []; window.__paint = []; window.__t0 = null;
     const seen = () => { const e = document.querySelector('#cbkit-readouts');
         return e ? JSON.parse(e.dataset.values).update : -1; };
     window.__last = seen();
     new MutationObserver(() => { const u = seen();
         if (u !== window.__last) { window.__last = u;
-            if (window.__t0 !== null) { window.__lat.push(performance.now() - window.__t0); window.__t0 = null; } } })
+            if (window.__t0 !== null) { const t0 = window.__t0; window.__t0 = null;
+                window.__lat.push(performance.now() - t0);
+                requestAnimationFrame(() => window.__paint.push(performance.now() - t0)); } } })
         .observe(document.body, {subtree: true, childList: true, attributes: true, characterData: true});
-    document.addEventListener('keydown', () => { window.__t0 = performance.now(); }, true);
+    const start = () => { window.__t0 = performance.now(); };
+    document.addEventListener('keydown', start, true);
+    document.addEventListener('pointerdown', start, true);
 }"""
 
 
