@@ -461,7 +461,7 @@ class AppModel:
     def spaces(self):
         """The thesis' kinematic-space curves (:func:`cbkit.kinematic_spaces`), or None
         for a robot without a ``[spaces]`` table."""
-        if "spaces" not in self.robot.settings:
+        if self.robot.settings.spaces is None:
             return None
         return kinematic_spaces(self.robot, revolutions=2)
 

@@ -404,7 +404,7 @@ class App:
         self.title.content = (f"**{html.escape(r.name)}** ({kind}{types if len(types) <= 12 else f'{r.n} joints'}, "
                               f"{r.dof} degrees of freedom)")
         names = [r.variable_names[k] for k in m.slider_variables()]
-        sweep_var = r.settings.get("sweep", {}).get("variable", names[0])
+        sweep_var = r.settings.sweep.variable if r.settings.sweep is not None else names[0]
         joints = [v for v in names if not (r.floating and v in r.variable_names[:7])]  # a sweep moves joints
         for dd, initial, options in ((self.kin_var, sweep_var, names), (self.dyn_var, sweep_var, joints or names)):
             dd.options = options
