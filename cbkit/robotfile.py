@@ -45,6 +45,8 @@ _JOINT_KEYS = {
     JointType.P: {"type", "name", "theta", "h", "r", "alpha", "beta", "limits"},
     JointType.S: {"type", "name", "theta", "a", "phi", "alpha", "beta", "limits", "phi_limits"},
     JointType.F: {"type", "name", "theta", "h", "r", "alpha", "beta"},
+    # a free root (floating base): no C-B parameter moves it, but the writer states them (all 0)
+    JointType.X: {"type", "name", "theta", "h", "r", "alpha", "beta", "limits"},
 }
 _OPTIONAL = {"name", "mu", "com"}
 _ANGLES = {"theta", "alpha", "beta", "phi"}  # degrees in the file
@@ -166,7 +168,8 @@ def _physical_problems(link: Link) -> list[tuple[str, str]]:
 
 def _reference_keys(joint: Joint) -> tuple[str, ...]:
     """The robot-file key of each variable's reference value."""
-    return {JointType.R: ("theta",), JointType.P: ("h",), JointType.S: ("theta", "phi"), JointType.F: ()}[joint.type]
+    return {JointType.R: ("theta",), JointType.P: ("h",), JointType.S: ("theta", "phi"), JointType.F: (),
+            JointType.X: ()}[joint.type]  # a free root: its reference is the identity pose, no limits
 
 
 def _read_joint(entry: Any, i: int, col: _Collector) -> tuple[Joint, Link] | None:
@@ -178,7 +181,7 @@ def _read_joint(entry: Any, i: int, col: _Collector) -> tuple[Joint, Link] | Non
     try:
         jtype = JointType(tname)
     except ValueError:
-        col.add(where, "type", f"must be one of 'R', 'P', 'S', 'F', got {tname!r}" if "type" in entry else "is missing")
+        col.add(where, "type", f"must be one of 'R', 'P', 'S', 'F', 'X', got {tname!r}" if "type" in entry else "is missing")
         return None
     allowed = _JOINT_KEYS[jtype] | _LINK_KEYS | _TREE_KEYS
     for key in entry:

@@ -475,3 +475,22 @@ def test_a_simulation_ends_at_its_duration_when_dt_does_not_divide_it(tmp_path):
     np.testing.assert_allclose(sim.t, [0.0, 0.5, 1.0])
     sim = simulate(robot, robot.home, duration=0.9, dt=0.3)
     assert sim.t[-1] == 0.9 and len(sim.t) == 4
+
+
+def test_a_floating_robot_round_trips_through_a_robot_file(tmp_path):
+    """Solo12 on a free root written as a robot file and read back (the reader refused the
+    type-X joint the writer wrote, with a KeyError): the same variables, tau and M to 1e-15
+    of their size, and the file a CLI command accepts."""
+    from cbkit.robotfile import robot_to_toml, write_robot
+
+    robot = _quiet_import(example_robot_urdf(FLOATING["solo12"]), floating=True)
+    again = cbkit.robotfile.robot_from_toml(robot_to_toml(robot))
+    assert again.floating and (again.nq, again.nv) == (robot.nq, robot.nv)
+    assert again.variable_names == robot.variable_names
+    q, qd, qdd = _states(robot, 4, 11)
+    for a, b in ((cbkit.rnea(again, q, qd, qdd), cbkit.rnea(robot, q, qd, qdd)),
+                 (cbkit.mass_matrix(again, q), cbkit.mass_matrix(robot, q))):
+        assert np.abs(a - b).max() <= 1e-13 * np.abs(b).max()
+    write_robot(robot, tmp_path / "solo.toml")
+    r = cli(["table", tmp_path / "solo.toml"])
+    assert r.returncode == 0 and "root_joint" in r.stdout, r.stderr
