@@ -14,6 +14,13 @@ bounded, so an unreachable target returns ``converged = False`` with the closest
 found, never an exception or a hang. The first seed is ``q0`` (the reference pose by
 default), the others are seeded uniform draws within the limits; they run together, the
 first to converge stops its target's others, and per target the best pose wins.
+
+With numba (``backend="auto"``, the default) the same iteration runs compiled, a target
+at a time and targets in parallel over numba's threads (``cbkit._ik_kernels``): a
+target's seeds then run one after the other, the first to converge ending the target, and
+the random points come from a generator keyed by ``rng`` and the target's index, so the
+answer does not depend on the thread count. ``backend="numpy"`` is the reference path
+above; from ``q0`` with one seed and no restart the two take the same steps.
 """
 
 from __future__ import annotations
@@ -21,6 +28,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .backend import compiled_kernels
+from .chain import chain_arrays
 from .errors import InputError
 from .kinematics import frame_pose, jacobian, resolve_frame
 from .model import Robot
@@ -92,6 +101,7 @@ def inverse_kinematics(
     max_iterations: int = 500,
     position_tolerance: float = 1e-10,
     orientation_tolerance: float = 1e-10,
+    backend: str = "auto",
 ) -> IKResult:
     """Joint values that bring C-B frame ``frame`` to ``target``.
 
@@ -115,6 +125,9 @@ def inverse_kinematics(
         Iterations per seed, restarts included.
     position_tolerance, orientation_tolerance : float
         [m], [rad].
+    backend : {"auto", "numpy", "compiled"}
+        The compiled solver (numba, parallel over targets) or the numpy reference; as in
+        :func:`cbkit.kinematics.forward_kinematics`.
 
     Returns
     -------
@@ -130,7 +143,8 @@ def inverse_kinematics(
     if robot.floating:
         raise InputError(f"{robot.name}: inverse kinematics takes a robot on a fixed base; load the robot without "
                          "floating (the base where it stands) to solve for its joints")
-    resolve_frame(robot, frame)  # a bad frame is named before any work
+    where = resolve_frame(robot, frame)  # a bad frame is named before any work
+    kernels = compiled_kernels(backend)
     p_t, R_t = _targets(target)
     if position_only:
         R_t = None
@@ -143,6 +157,16 @@ def inverse_kinematics(
     rng = np.random.default_rng(rng)
     first = robot.home if q0 is None else joint_state(robot, q0)[0]
     first = np.broadcast_to(first, batch + (dof,)).reshape(N, 1, dof)
+    if kernels is not None:
+        from ._ik_kernels import solve
+
+        G, b = robot.coupling if robot.coupled else (np.empty((0, 0)), np.empty(0))
+        R_flat = None if R_t is None else R_t.reshape(N, 3, 3)
+        q, conv, e_pos, e_rot, its = solve(chain_arrays(robot), G, b, robot.coupled, where, p_t.reshape(N, 3), R_flat,
+                                           lim, first.reshape(N, dof), seeds, max_iterations, position_tolerance,
+                                           orientation_tolerance, int(rng.integers(2**63)))
+        shape = lambda a: a.reshape(batch + a.shape[1:])  # noqa: E731
+        return IKResult(shape(q), shape(conv), shape(e_pos), shape(e_rot), shape(its))
     starts = np.concatenate([first, rng.uniform(lim[:, 0], lim[:, 1], (N, seeds - 1, dof))], axis=1)
     q = np.clip(starts.reshape(N * seeds, dof), lim[:, 0], lim[:, 1])
     P = np.repeat(p_t.reshape(N, 3), seeds, axis=0)
