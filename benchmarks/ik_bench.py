@@ -2,12 +2,20 @@
 (``ETS.ik_LM``, the C++ core behind ``ikine_LM``), side by side.
 
 The same 1000 seeded reachable targets per arm (the end-effector pose at joint values
-drawn uniformly within the limits), for the T3, the UR5 (to ``tool0``) and the Panda (to
-``panda_link8``). The Robotics Toolbox gets the *same* kinematics: each C-B link becomes
+drawn uniformly within the limits), for the T3, the UR5 (to ``tool0``), the Panda (to
+``panda_link8``) and a held-out arm the solver was not tuned on (example-robot-data's
+Kinova Jaco j2s6s200, 6 dof, to ``j2s6s200_end_effector``). The Robotics Toolbox gets the *same* kinematics: each C-B link becomes
 the elementary transforms ``Rz(theta) tz(h) tx(r) Rx(alpha) Ry(beta)`` of an ``ETS``
 (whose FK this script first checks against cbkit's). A target counts as solved when the
 position error is below 1e-8 m and the orientation error below 1e-8 rad, both measured
 by cbkit's FK of the returned joint values, for both solvers alike.
+
+cbkit solves the whole batch in one call, compiled, targets spread over numba's threads
+(``NUMBA_NUM_THREADS``; printed): its time per target is the batch's wall time divided by
+the targets (a mean); it also reports the median of one call per target (which adds the
+Python call, about 0.1 ms). ``ik_LM`` is called once per target (its median). The target
+of issue 21: cbkit's time per target <= ``ik_LM``'s median and success >= 99.9 %, printed
+met or missed. The machine is shared: timings are noisy.
 
 Run: ``python benchmarks/ik_bench.py [--targets N]`` (needs the test extra's
 roboticstoolbox-python). Speed lives here, never in the tests.
@@ -18,6 +26,8 @@ from __future__ import annotations
 import argparse
 import platform
 import time
+
+import numba
 
 import numpy as np
 import roboticstoolbox as rtb
@@ -61,30 +71,25 @@ def errors(robot, q, T):
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--targets", type=int, default=1000)
+    parser.add_argument("--one-by-one", type=int, default=100, help="targets timed one call each (median)")
     args = parser.parse_args()
     arms = {
         "T3": cbkit.load_robot("cincinnati_t3"),
         "UR5": from_urdf(example_robot_urdf("ur_description/urdf/ur5_robot.urdf"), tip_link="tool0"),
         "Panda": from_urdf(example_robot_urdf("panda_description/urdf/panda.urdf"), tip_link="panda_link8"),
+        "Kinova Jaco (held out)": from_urdf(example_robot_urdf("kinova_description/robots/kinova.urdf"),
+                                            tip_link="j2s6s200_end_effector"),
     }
     rng = np.random.default_rng(2026)
-    print(f"{args.targets} seeded reachable targets per arm; solved: position < 1e-8 m and orientation < 1e-8 rad\n")
-    print("| arm | solver | solved | median time per target [ms] | total [s] |")
-    print("|---|---|---|---|---|")
+    print(f"{args.targets} seeded reachable targets per arm; solved: position < 1e-8 m and orientation < 1e-8 rad; "
+          f"cbkit on {numba.get_num_threads()} numba threads\n")
+    print("| arm | solver | solved | time per target [ms] | total [s] | target |")
+    print("|---|---|---|---|---|---|")
     for name, robot in arms.items():
         q = rng.uniform(robot.limits[:, 0], robot.limits[:, 1], (args.targets, robot.dof))
         T = cbkit.forward_kinematics(robot, q).frames[:, -1]
         bot = ets_of(robot)
         assert np.allclose(np.asarray(bot.fkine(q[0])), T[0], atol=1e-12), "ETS and C-B FK disagree"
-
-        inverse_kinematics(robot, T[:4])  # warm-up (kernel compilation)
-        t = time.perf_counter()
-        res = inverse_kinematics(robot, T, rng=1)
-        total = time.perf_counter() - t
-        pos, rot = errors(robot, res.q, T)
-        ok = (pos < 1e-8) & (rot < 1e-8)
-        # cbkit solves the batch at once: its per-target time is the batch time / targets
-        print(f"| {name} | cbkit (batched, 8 seeds) | {100 * ok.mean():.1f} % | {1e3 * total / len(T):.2f} | {total:.2f} |")
 
         qs, times = np.empty_like(q), []
         for k in range(len(T)):
@@ -93,11 +98,31 @@ def main() -> None:
             times.append(time.perf_counter() - t)
             qs[k] = sol.q
         pos, rot = errors(robot, qs, T)
-        ok = (pos < 1e-8) & (rot < 1e-8)
-        print(f"| {name} | rtb ETS.ik_LM (C++, one by one) | {100 * ok.mean():.1f} % | {1e3 * np.median(times):.2f} | "
-              f"{sum(times):.2f} |")
-    print(f"\nroboticstoolbox-python {rtb.__version__}, cbkit {cbkit.__version__}, numpy {np.__version__}, "
-          f"Python {platform.python_version()}, {platform.machine()}")
+        rtb_ok = ((pos < 1e-8) & (rot < 1e-8)).mean()
+        rtb_ms = 1e3 * np.median(times)
+
+        inverse_kinematics(robot, T[:4])  # warm-up (loads or compiles the kernels)
+        inverse_kinematics(robot, T[:1])
+        t = time.perf_counter()
+        res = inverse_kinematics(robot, T, rng=1)
+        total = time.perf_counter() - t
+        pos, rot = errors(robot, res.q, T)
+        ok = ((pos < 1e-8) & (rot < 1e-8)).mean()
+        per = 1e3 * total / len(T)
+        verdict = "met" if per <= rtb_ms and ok >= 0.999 else "missed"
+        print(f"| {name} | cbkit, compiled, one batch | {100 * ok:.1f} % | {per:.3f} (mean) | {total:.2f} | "
+              f"{verdict} (<= {rtb_ms:.3f} ms, >= 99.9 %) |")
+        one = []
+        for k in range(min(args.one_by_one, len(T))):
+            t = time.perf_counter()
+            inverse_kinematics(robot, T[k], rng=1)
+            one.append(time.perf_counter() - t)
+        print(f"| {name} | cbkit, compiled, one call per target | | {1e3 * np.median(one):.3f} (median of "
+              f"{len(one)}) | | |")
+        print(f"| {name} | rtb ETS.ik_LM (C++, one by one) | {100 * rtb_ok:.1f} % | {rtb_ms:.3f} (median) | "
+              f"{sum(times):.2f} | |")
+    print(f"\nroboticstoolbox-python {rtb.__version__}, cbkit {cbkit.__version__}, numba {numba.__version__}, "
+          f"numpy {np.__version__}, Python {platform.python_version()}, {platform.machine()}")
 
 
 if __name__ == "__main__":

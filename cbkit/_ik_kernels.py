@@ -83,21 +83,22 @@ def _rotvec(R, out, o):
     out[o], out[o + 1], out[o + 2] = th * u[0] / n, th * u[1] / n, th * u[2] / n
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True)
 def _pose(ints, L, G, b, coupled, fcb, flink, fpose, q, x, W, Hf):
     """Frames of q into W (x = G q + b when ``coupled``), the target frame's pose into
-    Hf (3, 4): rotation, then origin in column 3."""
+    Hf (3, 4): rotation, then origin in column 3. Not inlined: the chain is inlined here
+    once, and LLVM inlines this into the solver."""
     n = L.shape[0]
     jt, qoff, par, voff = ints[:n], ints[n:2 * n], ints[2 * n:3 * n], ints[3 * n:]
+    src = q
     if coupled:
         for r in range(x.shape[0]):
             acc = b[r]
             for c in range(q.shape[0]):
                 acc += G[r, c] * q[c]
             x[r] = acc
-        _chain(jt, qoff, par, voff, L, x, x, x, W, False, False)
-    else:
-        _chain(jt, qoff, par, voff, L, q, q, q, W, False, False)
+        src = x
+    _chain(jt, qoff, par, voff, L, src, src, src, W, False, False)
     if fcb >= 0:
         for r in range(3):
             for c in range(3):

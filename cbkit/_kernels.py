@@ -375,7 +375,7 @@ def _one_state(ints, L, work, g, mp, q, qd, qdd, tau, F, M, keep):
     return True
 
 
-# The lean single-state entry points take exactly these types (compiled at import, no
+# The lean single-state entry points take exactly these types (compiled on first use, no
 # other signature is ever compiled): anything else raises TypeError at the call, before
 # any work, and the caller falls back to its checked path.
 _INTS = nb.types.Array(nb.int64, 1, "C", readonly=True)
@@ -385,7 +385,30 @@ _VEC = nb.types.Array(nb.float64, 1, "A")
 _OUT = nb.types.Array(nb.float64, 2, "C")
 
 
-@nb.njit(nb.boolean(_INTS, _LINKS, _WORK, nb.float64, nb.float64, _VEC, _VEC, _VEC, _VEC, _OUT, _OUT), cache=True)
+class _Lean:
+    """A lean entry point compiled on first use, for its one signature only: its first
+    call compiles (or loads from the cache) ``nb.njit(signature)`` and puts that
+    dispatcher in the module in its place, so ``_kernels.rnea_one`` is then numba's own
+    (no wrapper on the hot path). Importing this module compiles nothing."""
+
+    def __init__(self, signature, py_func):
+        self.signature, self.py_func, self.__name__ = signature, py_func, py_func.__name__
+        self.__doc__ = py_func.__doc__
+
+    def compile(self):
+        dispatcher = nb.njit(self.signature, cache=True)(self.py_func)
+        globals()[self.__name__] = dispatcher
+        return dispatcher
+
+    def __call__(self, *args):
+        return self.compile()(*args)
+
+
+def _lean(signature):
+    return lambda py_func: _Lean(signature, py_func)
+
+
+@_lean(nb.boolean(_INTS, _LINKS, _WORK, nb.float64, nb.float64, _VEC, _VEC, _VEC, _VEC, _OUT, _OUT))
 def rnea_one(ints, L, work, g, mp, q, qd, qdd, tau, F, M):
     """One state of exact inverse dynamics into ``tau`` (dof,) and the wrenches ``F``,
     ``M`` (n, 3); scratch in ``work`` (n+1, WORK_ROWS, 3). False, and nothing to trust
@@ -394,7 +417,7 @@ def rnea_one(ints, L, work, g, mp, q, qd, qdd, tau, F, M):
     return _one_state(ints, L, work, g, mp, q, qd, qdd, tau, F, M, True)
 
 
-@nb.njit(nb.boolean(_INTS, _LINKS, _WORK, nb.float64, nb.float64, _VEC, _VEC, _VEC, _VEC), cache=True)
+@_lean(nb.boolean(_INTS, _LINKS, _WORK, nb.float64, nb.float64, _VEC, _VEC, _VEC, _VEC))
 def rnea_tau_one(ints, L, work, g, mp, q, qd, qdd, tau):
     """:func:`rnea_one` without the wrenches: tau (dof,) alone."""
     unused = work[0]  # the wrenches' place, never written (keep=False): no allocation

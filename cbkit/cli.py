@@ -16,6 +16,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from . import first_run
 from .errors import CBKitError, InputError
 
 if TYPE_CHECKING:
@@ -800,6 +801,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             args = parser.parse_args(argv)
         except SystemExit as exc:  # --help, --version, or a usage error (printed as one line)
             return exc.code if isinstance(exc.code, int) else EXIT_USAGE
+        first_run.cli_hook(args)  # the kernels this command needs, compiled now if this machine has none yet
         with warnings.catch_warnings():
             warnings.showwarning = _show_warning
             status = args.func(args)

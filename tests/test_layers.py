@@ -21,6 +21,7 @@ PACKAGES = {"cbkit": ROOT / "cbkit", "cbkit.converters": ROOT / "converters", "c
 #: module (or package prefix) -> layer; the longest matching prefix decides
 LAYERS = {
     "cbkit.errors": 0, "cbkit.version": 0, "cbkit.files": 0, "cbkit.result": 0, "cbkit.backend": 0, "cbkit._kernels": 0,
+    "cbkit._ik_kernels": 0, "cbkit.first_run": 8,
     "cbkit.model": 0, "cbkit.robots": 0,
     "cbkit.notation": 1, "cbkit.state": 1, "cbkit.randomize": 1, "cbkit.robotfile": 1, "cbkit.tables": 1,
     "cbkit.chain": 2,

@@ -1,0 +1,167 @@
+"""The first run on a machine: say that the compiled kernels are being built, build only
+those a command uses, with a progress bar, before the command starts.
+
+numba compiles cbkit's kernels on first use and caches the machine code on disk
+(``cache=True``: ``__pycache__`` next to the sources, or ``NUMBA_CACHE_DIR``); a cache
+entry is keyed by the function's bytecode, its source file's time stamp and this
+machine's CPU (numba's ``codegen.magic_tuple()``: target triple, CPU name and features),
+so a cache built elsewhere is never used here. Importing cbkit compiles nothing.
+
+:func:`prepare` looks at numba's own cache index of each kernel a command needs
+(:func:`cached`): a kernel with no entry for this machine and this source is compiled
+now, group by group ("inverse dynamics", ...) by a small call of the public function, so
+that the command itself then only loads. A kernel found cached costs nothing here.
+
+The kernels of each group, and what each command uses, are listed in :data:`GROUPS` and
+:data:`COMMANDS`; the seconds in :data:`GROUPS` are measured compile times (CPU seconds on
+this project's 2-core machine, numba 0.68), for the estimate printed.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from collections.abc import Callable
+
+__all__ = ["GROUPS", "COMMANDS", "cached", "missing", "prepare", "cli_hook"]
+
+
+def _fk():
+    import cbkit
+
+    r, q = _robot()
+    cbkit.forward_kinematics(r, q, q, q)
+    cbkit.forward_kinematics(r, q, q, q).link_frames  # noqa: B018 (the frames of the links, same kernel)
+
+
+def _id():
+    import cbkit
+
+    r, q = _robot()
+    cbkit.inverse_dynamics(r, q, q, q)
+    cbkit.inverse_dynamics(r, q[0], q[0], q[0])  # the lean single-state paths: with the wrenches
+    cbkit.rnea(r, q[0], q[0], q[0])  # and tau alone
+
+
+def _crba():
+    import cbkit
+
+    r, q = _robot()
+    cbkit.mass_matrix(r, q)
+
+
+def _fd():
+    import cbkit
+
+    r, q = _robot()
+    cbkit.forward_dynamics(r, q, q, q)
+
+
+def _ik():
+    import cbkit
+
+    r, q = _robot()  # one target: the serial kernel, as `cbkit ik` uses
+    cbkit.inverse_kinematics(r, cbkit.forward_kinematics(r, q[:1], backend="numpy").frames[:, -1], seeds=1,
+                             max_iterations=2)
+
+
+def _robot():
+    import numpy as np
+
+    import cbkit
+
+    r = cbkit.load_robot("cincinnati_t3")
+    return r, np.tile(r.home, (2, 1))
+
+
+def _kernel_functions(names: tuple[str, ...]):
+    """The Python functions behind kernels named ``module:function``."""
+    import importlib
+
+    out = []
+    for name in names:
+        module, _, attr = name.partition(":")
+        mod = importlib.import_module(module)
+        out.append(getattr(mod, attr).py_func)  # a dispatcher's, or a lean entry's not compiled yet
+    return out
+
+
+#: group -> (what it is, the kernels it compiles, its warm-up call, CPU seconds to compile)
+GROUPS: dict[str, tuple[str, tuple[str, ...], Callable[[], None], float]] = {
+    "fk": ("forward kinematics", ("cbkit._kernels:_fk_range",), _fk, 3.0),
+    "id": ("inverse dynamics", ("cbkit._kernels:_rnea_range", "cbkit._kernels:rnea_one",
+                                "cbkit._kernels:rnea_tau_one"), _id, 7.0),
+    "crba": ("mass matrix", ("cbkit._kernels:_dynamics_range",), _crba, 6.0),
+    "fd": ("forward dynamics", ("cbkit._kernels:_aba_range", "cbkit._kernels:_dynamics_range"), _fd, 6.0),
+    "ik": ("inverse kinematics", ("cbkit._ik_kernels:ik_range",), _ik, 8.0),
+}
+
+_DYNAMICS = ("fk", "id", "crba", "fd")
+#: command -> the groups it uses (a command not listed compiles nothing ahead)
+COMMANDS: dict[str, tuple[str, ...]] = {
+    "validate": _DYNAMICS, "compare": _DYNAMICS, "check": _DYNAMICS, "baseline": _DYNAMICS,
+    "fk": ("fk",), "dynamics": ("fk", "id"), "simulate": ("fk", "fd", "crba"), "sweep": ("fk", "id"),
+    "spaces": ("fk",), "ik": ("ik",), "figures": _DYNAMICS, "app": ("fk", "id", "ik"),
+}
+
+
+def cached(function) -> bool:
+    """Whether numba's disk cache holds a compiled version of the kernel ``function``
+    (its Python function) for this machine and its current source (numba's index: the
+    key's CPU tuple and bytecode hash, the index's source stamp)."""
+    from numba.core.caching import FunctionCache
+    from numba.core.registry import cpu_target
+
+    try:
+        cache = FunctionCache(function)
+    except RuntimeError:  # no place to cache (read-only install without NUMBA_CACHE_DIR)
+        return False
+    index = cache._cache_file._load_index()  # {} when absent, of another numba, or stale
+    here = cache._index_key(None, cpu_target.target_context.codegen())[1:]
+    return any(key[1:] == here for key in index)
+
+
+def missing(command: str) -> list[str]:
+    """The groups of ``command`` with a kernel not yet compiled on this machine."""
+    try:
+        import numba  # noqa: F401
+    except ImportError:
+        return []
+    out = []
+    for group in COMMANDS.get(command, ()):
+        if not all(cached(f) for f in _kernel_functions(GROUPS[group][1])):
+            out.append(group)
+    return out
+
+
+def prepare(command: str, stream=None, progress: bool = True) -> float:
+    """Compile, before ``command`` runs, the kernels it uses that this machine has not
+    compiled yet, saying so on ``stream`` (stderr): one line with the estimate, then a
+    progress bar over the groups. Returns the seconds spent (0 when all were cached)."""
+    todo = missing(command)
+    if not todo:
+        return 0.0
+    stream = sys.stderr if stream is None else stream
+    estimate = sum(GROUPS[g][3] for g in todo)
+    print(f"cbkit: compiling cbkit's kernels for this machine, once: about {estimate:.0f} s "
+          f"({', '.join(GROUPS[g][0] for g in todo)}; later runs load them from numba's cache)", file=stream,
+          flush=True)
+    from tqdm import tqdm
+
+    start = time.perf_counter()
+    bar = tqdm(todo, desc="compiling", unit="group", file=stream, disable=not progress, leave=False)
+    for group in bar:
+        bar.set_postfix_str(GROUPS[group][0])
+        GROUPS[group][2]()
+    bar.close()
+    spent = time.perf_counter() - start
+    print(f"cbkit: kernels compiled in {spent:.0f} s", file=stream, flush=True)
+    return spent
+
+
+def cli_hook(args) -> None:
+    """The CLI's call, after parsing and before the command: :func:`prepare` for the
+    command in ``args`` (nothing for a command that uses no kernels)."""
+    command = getattr(args, "command", None)
+    if command in COMMANDS:
+        prepare(command, progress=not getattr(args, "no_progress", False))
