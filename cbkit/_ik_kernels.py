@@ -28,18 +28,16 @@ source, which numba does put in the key, so an edit there recompiles this one to
 from __future__ import annotations
 
 import hashlib
-import inspect
+from pathlib import Path
 
 import numba as nb
 import numpy as np
 
-from . import _kernels
 from ._kernels import PB, PF, RB, RF, S_, P_, R_, F_, WORK_ROWS, YV, _chain, _cross, _get
 
 __all__ = ["solve"]
 
-_DEPENDS = hashlib.sha256(inspect.getsource(_kernels).encode()).hexdigest()
-_GOLDEN = np.uint64(0x9E3779B97F4A7C15)
+_DEPENDS = hashlib.sha256(Path(_chain.py_func.__code__.co_filename).read_bytes()).hexdigest()  # cbkit/_kernels.py
 
 
 @nb.njit(cache=True, inline="always")
@@ -193,7 +191,7 @@ def _make_kernels(depends: str):
     variable."""
 
     @nb.njit(cache=True)
-    def ik_range(start, stop, ints, L, G, b, coupled, fcb, flink, fpose, P, R, rows, lim, q0, seeds, max_iterations,
+    def range_kernel(start, stop, ints, L, G, b, coupled, fcb, flink, fpose, P, R, rows, lim, q0, seeds, max_iterations,
                  ptol, otol, seed, window, q_out, conv, err_pos, err_rot, iters):
         """Targets start..stop-1."""
         _ = len(depends)  # noqa: F841 (the dependency's hash, in the cache key)
@@ -322,14 +320,16 @@ def _make_kernels(depends: str):
     @nb.njit(cache=True, parallel=True)
     def ik_batch(chunks, ints, L, G, b, coupled, fcb, flink, fpose, P, R, rows, lim, q0, seeds, max_iterations,
                  ptol, otol, seed, window, q_out, conv, err_pos, err_rot, iters):
-        """All targets, in ``chunks`` ranges over numba's threads."""
+        """All targets, in ``chunks`` ranges over numba's threads (``ik_range`` is the
+        module's global, not a closure variable: numba's cache key pickles closure
+        variables, and a dispatcher does not pickle the same in every process)."""
         _ = len(depends)  # noqa: F841
         N = P.shape[0]
         for ch in nb.prange(chunks):
             ik_range(ch * N // chunks, (ch + 1) * N // chunks, ints, L, G, b, coupled, fcb, flink, fpose, P, R, rows,
                      lim, q0, seeds, max_iterations, ptol, otol, seed, window, q_out, conv, err_pos, err_rot, iters)
 
-    return ik_range, ik_batch
+    return range_kernel, ik_batch
 
 
 ik_range, ik_batch = _make_kernels(_DEPENDS)
