@@ -10,7 +10,9 @@ so a cache built elsewhere is never used here. Importing cbkit compiles nothing.
 :func:`prepare` looks at numba's own cache index of each kernel a command needs
 (:func:`cached`): a kernel with no entry for this machine and this source is compiled
 now, group by group ("inverse dynamics", ...) by a small call of the public function, so
-that the command itself then only loads. A kernel found cached costs nothing here.
+that the command itself then only loads. A kernel found cached costs nothing here. The
+estimate printed is the measured CPU seconds of the groups times the load average per
+core (a shared machine compiles slower).
 
 The kernels of each group, and what each command uses, are listed in :data:`GROUPS` and
 :data:`COMMANDS`; the seconds in :data:`GROUPS` are measured compile times (CPU seconds on
@@ -134,6 +136,17 @@ def missing(command: str) -> list[str]:
     return out
 
 
+def _slowdown() -> float:
+    """How much longer than its CPU seconds a compile takes now: the load average per
+    core, at least 1 (numba compiles on one core)."""
+    import os
+
+    try:
+        return max(1.0, os.getloadavg()[0] / (os.cpu_count() or 1))
+    except OSError:  # no load average on this platform
+        return 1.0
+
+
 def prepare(command: str, stream=None, progress: bool = True) -> float:
     """Compile, before ``command`` runs, the kernels it uses that this machine has not
     compiled yet, saying so on ``stream`` (stderr): one line with the estimate, then a
@@ -142,7 +155,7 @@ def prepare(command: str, stream=None, progress: bool = True) -> float:
     if not todo:
         return 0.0
     stream = sys.stderr if stream is None else stream
-    estimate = sum(GROUPS[g][3] for g in todo)
+    estimate = sum(GROUPS[g][3] for g in todo) * _slowdown()
     print(f"cbkit: compiling cbkit's kernels for this machine, once: about {estimate:.0f} s "
           f"({', '.join(GROUPS[g][0] for g in todo)}; later runs load them from numba's cache)", file=stream,
           flush=True)

@@ -1,0 +1,81 @@
+"""The first run: cbkit.first_run reads numba's cache index, announces a compile and
+compiles only what a command uses; importing cbkit compiles nothing."""
+
+from __future__ import annotations
+
+import importlib
+import io
+import subprocess
+import sys
+
+import pytest
+
+from cbkit import first_run
+
+TOY = '''
+import numba as nb
+
+@nb.njit(cache=True)
+def f(x):
+    return x + 1.0
+'''
+
+
+@pytest.fixture
+def toy(tmp_path, monkeypatch):
+    """A kernel module of its own in a fresh folder (numba caches next to it): never compiled."""
+    name = f"cbkit_toy_{tmp_path.name.replace('-', '_')}"
+    (tmp_path / f"{name}.py").write_text(TOY)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    return name, importlib.import_module(name)
+
+
+def test_cached_reads_numbas_index(toy):
+    _, mod = toy
+    assert not first_run.cached(mod.f.py_func)
+    assert mod.f(1.0) == 2.0
+    assert first_run.cached(mod.f.py_func)
+
+
+def test_prepare_announces_compiles_once_and_only_the_commands_groups(toy, monkeypatch):
+    name, mod = toy
+    calls = []
+    groups = {"toy": ("a toy kernel", (f"{name}:f",), lambda: calls.append(mod.f(1.0)), 2.0),
+              "never": ("another", (f"{name}:f",), lambda: calls.append("never"), 5.0)}
+    monkeypatch.setattr(first_run, "GROUPS", groups)
+    monkeypatch.setattr(first_run, "COMMANDS", {"toycmd": ("toy",), "other": ("never",)})
+    monkeypatch.setattr(first_run, "_slowdown", lambda: 1.0)
+    err = io.StringIO()
+    assert first_run.missing("toycmd") == ["toy"]
+    spent = first_run.prepare("toycmd", stream=err, progress=False)
+    assert spent > 0 and calls == [2.0]
+    text = err.getvalue()
+    assert text.startswith("cbkit: compiling cbkit's kernels for this machine, once: about 2 s (a toy kernel;")
+    assert "kernels compiled in" in text
+    again = io.StringIO()
+    assert first_run.prepare("toycmd", stream=again) == 0.0 and again.getvalue() == ""
+    assert first_run.missing("other") == []  # the same kernel, now cached: the other group needs nothing
+    assert first_run.prepare("robots", stream=again) == 0.0 and calls == [2.0]
+
+
+def test_commands_name_known_groups_and_kernels():
+    for command, groups in first_run.COMMANDS.items():
+        assert groups and set(groups) <= set(first_run.GROUPS), command
+    for _, kernels, _, seconds in first_run.GROUPS.values():
+        assert seconds > 0
+        for function in first_run._kernel_functions(kernels):
+            assert callable(function) and function.__module__.startswith("cbkit._")
+
+
+def test_importing_cbkit_and_the_kernels_compiles_nothing():
+    """In a fresh interpreter: import cbkit and both kernel modules, touch the lean entry
+    points; numba compiled no function (no dispatcher has an overload)."""
+    code = ("import cbkit, cbkit._kernels as k, cbkit._ik_kernels as ik, numba\n"
+            "from numba.core.registry import CPUDispatcher\n"
+            "ds = [v for m in (k, ik) for v in vars(m).values() if isinstance(v, CPUDispatcher)]\n"
+            "assert ds and all(not d.overloads for d in ds), [d.__name__ for d in ds if d.overloads]\n"
+            "assert type(k.__dict__['rnea_one']).__name__ == '_Lean'\n"
+            "print(len(ds))\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    assert int(out.stdout) >= 10
