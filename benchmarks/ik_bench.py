@@ -12,8 +12,10 @@ by cbkit's FK of the returned joint values, for both solvers alike.
 
 cbkit solves the whole batch in one call, compiled, targets spread over numba's threads
 (``NUMBA_NUM_THREADS``; printed): its time per target is the batch's wall time divided by
-the targets (a mean); it also reports the median of one call per target (which adds the
-Python call, about 0.1 ms). ``ik_LM`` is called once per target (its median). The target
+the targets (a mean); then the median of one ``inverse_kinematics`` call per target
+(which adds the checks of the inputs, about 0.1 ms), and the median of the kernel called
+one target at a time through its own wrapper (``cbkit._ik_kernels.solve``), the statistic
+of ``ik_LM``'s column: ``ik_LM`` is called once per target (its median), from Python too. The target
 of issue 21: cbkit's time per target <= ``ik_LM``'s median and success >= 99.9 %, printed
 met or missed. The machine is shared: timings are noisy.
 
@@ -37,7 +39,10 @@ from scipy.spatial.transform import Rotation
 import cbkit
 from cbkit.converters.example_robots import example_robot_urdf
 from cbkit.converters.urdf import from_urdf
+from cbkit._ik_kernels import solve
+from cbkit.chain import chain_arrays
 from cbkit.ik import inverse_kinematics
+from cbkit.kinematics import resolve_frame
 from cbkit.model import JointType
 
 
@@ -119,6 +124,21 @@ def main() -> None:
             one.append(time.perf_counter() - t)
         print(f"| {name} | cbkit, compiled, one call per target | | {1e3 * np.median(one):.3f} (median of "
               f"{len(one)}) | | |")
+        # the kernel one target a call, through its own wrapper (no input checks): the
+        # statistic ik_LM's column is, a median over targets of one call each
+        chain, frame, lim = chain_arrays(robot), resolve_frame(robot, None), robot.limits
+        P, R, q0 = T[:, :3, 3].copy(), T[:, :3, :3].copy(), np.tile(robot.home, (len(T), 1))
+        kernel, solved = [], 0
+        for k in range(len(T)):
+            t = time.perf_counter()
+            out = solve(chain, np.empty((0, 0)), np.empty(0), False, frame, P[k:k + 1], R[k:k + 1], lim, q0[k:k + 1],
+                        8, 500, 1e-10, 1e-10, 1 + k)
+            kernel.append(time.perf_counter() - t)
+            solved += bool(out[1][0])
+        med = 1e3 * np.median(kernel)
+        verdict = "met" if med <= rtb_ms and solved / len(T) >= 0.999 else "missed"
+        print(f"| {name} | cbkit kernel, one target a call | {100 * solved / len(T):.1f} % | {med:.3f} (median) | "
+              f"{sum(kernel):.2f} | {verdict} (<= {rtb_ms:.3f} ms, >= 99.9 %) |")
         print(f"| {name} | rtb ETS.ik_LM (C++, one by one) | {100 * rtb_ok:.1f} % | {rtb_ms:.3f} (median) | "
               f"{sum(times):.2f} | |")
     print(f"\nroboticstoolbox-python {rtb.__version__}, cbkit {cbkit.__version__}, numba {numba.__version__}, "
