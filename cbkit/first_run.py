@@ -84,7 +84,8 @@ def _kernel_functions(names: tuple[str, ...]):
     for name in names:
         module, _, attr = name.partition(":")
         mod = importlib.import_module(module)
-        out.append(getattr(mod, attr).py_func)  # a dispatcher's, or a lean entry's not compiled yet
+        obj = getattr(mod, attr)
+        out.append(getattr(obj, "py_func", obj))  # a dispatcher's, or a lean entry's not compiled yet
     return out
 
 
@@ -126,8 +127,10 @@ def cached(function) -> bool:
 def missing(command: str) -> list[str]:
     """The groups of ``command`` with a kernel not yet compiled on this machine."""
     try:
-        import numba  # noqa: F401
+        import numba
     except ImportError:
+        return []
+    if numba.config.DISABLE_JIT:  # nothing is compiled: the kernels run as Python
         return []
     out = []
     for group in COMMANDS.get(command, ()):
