@@ -14,7 +14,7 @@ from cbkit.converters.example_robots import example_robot_urdf
 from cbkit.converters.urdf import from_urdf
 from cbkit.ik import inverse_kinematics
 from cbkit.kinematics import frame_pose
-from urdf_writer import random_tree_urdf
+from tests.urdf_writer import random_tree_urdf
 
 
 @pytest.fixture(scope="module")
