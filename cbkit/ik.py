@@ -25,7 +25,7 @@ from .errors import InputError
 from .kinematics import frame_pose, jacobian, resolve_frame
 from .model import Robot
 from .result import Result, field
-from .state import MAX_ABS_VALUE, check_budget, joint_state, positive_int, random_source
+from .state import check_budget, check_magnitude, joint_state, positive_int, random_source
 
 __all__ = ["IKResult", "inverse_kinematics"]
 
@@ -132,8 +132,7 @@ def inverse_kinematics(
                          "floating (the base where it stands) to solve for its joints")
     resolve_frame(robot, frame)  # a bad frame is named before any work
     p_t, R_t = _targets(target)
-    if p_t.size and np.abs(p_t).max() > MAX_ABS_VALUE:
-        raise InputError(f"target: |{np.abs(p_t).max():.3g}| m is beyond {MAX_ABS_VALUE:g} (MAX_ABS_VALUE)")
+    check_magnitude("target [m]", p_t)
     if position_only:
         R_t = None
     seeds, max_iterations = positive_int("seeds", seeds), positive_int("max_iterations", max_iterations)

@@ -10,7 +10,8 @@ from .errors import InputError
 from .model import Robot
 
 __all__ = ["joint_state", "split_by_joint", "unit_batch", "gravity_payload", "flat_states", "tree_state",
-           "positive_int", "random_source", "check_budget", "MAX_BATCH_VALUES", "MAX_ABS_VALUE"]
+           "positive_int", "random_source", "check_budget", "MAX_BATCH_VALUES", "MAX_ABS_VALUE",
+           "check_magnitude"]
 
 
 def positive_int(name: str, value, *, minimum: int = 1, maximum: int | None = None, limit_name: str = "") -> int:
@@ -105,23 +106,29 @@ def check_budget(what: str, states: int, per_state: int, *, limit: int = MAX_BAT
                          f"{limit:,} (MAX_BATCH_VALUES, {8 * limit / 2**30:g} GiB): give at most {limit // per_state:,}")
 
 
-#: the largest magnitude of a joint value, rate or acceleration (or an IK target's
-#: coordinate) the algorithms take: past it products of two of them with a robot's
-#: masses and lengths overflow to inf (1e300 deg/s gave inf and NaN forces)
+#: the largest magnitude of a joint value, rate or acceleration the commands take, and of
+#: an IK target's coordinate [SI]: past it products of two of them with a robot's masses
+#: and lengths overflow to inf (``cbkit fk --rates 1e300`` printed inf and NaN). The
+#: algorithms themselves accept any finite value (their results may then overflow).
 MAX_ABS_VALUE = 1e100
 
 
+def check_magnitude(name: str, values) -> None:
+    """Refuse an array with an entry beyond :data:`MAX_ABS_VALUE` (InputError naming
+    ``name``, the value and its index)."""
+    arr = np.asarray(values, dtype=float)
+    if arr.size and not np.abs(arr).max() <= MAX_ABS_VALUE:
+        index = tuple(int(i) for i in np.argwhere(~(np.abs(arr) <= MAX_ABS_VALUE))[0])
+        raise InputError(f"{name}: |{float(arr[index]):.3g}| at index {index} is beyond {MAX_ABS_VALUE:g} "
+                         "(MAX_ABS_VALUE), past which the results overflow")
+
+
 def _all_finite(arr: np.ndarray) -> bool:
-    """True when every entry is finite and within :data:`MAX_ABS_VALUE` (small arrays in
-    Python, faster than numpy calls; large ones by their sum of squares, one pass, which
-    is within ``MAX_ABS_VALUE**2`` only when every entry is: a False here sends the
-    array to the exact check of :func:`_array`)."""
+    """True when no entry is NaN or inf: a non-finite entry makes the sum non-finite
+    (small arrays are summed in Python, faster than a numpy call)."""
     if arr.size <= 64:
-        values = arr.ravel().tolist()
-        return math.isfinite(sum(values)) and (not values or (max(values) <= MAX_ABS_VALUE
-                                                              and min(values) >= -MAX_ABS_VALUE))
-    flat = arr.ravel()
-    return bool(np.dot(flat, flat) <= MAX_ABS_VALUE**2)
+        return math.isfinite(sum(arr.ravel().tolist())) or bool(np.isfinite(arr).all())
+    return math.isfinite(arr.sum()) or bool(np.isfinite(arr).all())
 
 
 def _array(robot: Robot, name: str, value, like: np.ndarray | None) -> np.ndarray:
@@ -146,11 +153,6 @@ def _array(robot: Robot, name: str, value, like: np.ndarray | None) -> np.ndarra
     if not np.isfinite(arr).all():
         bad = np.argwhere(~np.isfinite(arr))[0]
         raise InputError(f"{name} has a non-finite value at index {tuple(int(i) for i in bad)}")
-    if arr.size and np.abs(arr).max() > MAX_ABS_VALUE:
-        bad = np.argwhere(np.abs(arr) > MAX_ABS_VALUE)[0]
-        index = tuple(int(i) for i in bad)
-        raise InputError(f"{name} has |{float(arr[index]):.3g}| at index {index}, beyond {MAX_ABS_VALUE:g} "
-                         "(MAX_ABS_VALUE), past which the dynamics overflow")
     if like is not None and arr.shape[:-1] != like.shape[:-1]:
         try:
             arr = np.broadcast_to(arr, like.shape[:-1] + (size,))
@@ -191,7 +193,7 @@ def joint_state(robot: Robot, q, qd=None, qdd=None) -> tuple[np.ndarray, np.ndar
     Raises
     ------
     InputError
-        Wrong shape, a NaN/inf entry, or one beyond :data:`MAX_ABS_VALUE` (1e100).
+        Wrong shape or a NaN/inf entry.
     """
     q = _array(robot, "q", q, None)
     if robot.floating:

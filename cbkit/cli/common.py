@@ -11,7 +11,7 @@ import numpy as np
 from ..errors import InputError
 from ..loading import load_robot
 from ..model import Robot
-from ..state import joint_state, positive_int
+from ..state import check_magnitude, positive_int
 
 
 def integer(minimum: int = 0, maximum: int | None = None, limit_name: str = ""):
@@ -73,21 +73,14 @@ def to_si(robot: Robot, values: Sequence[float] | None, radians: bool, name: str
 
 
 def state(robot: Robot, args) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
-    """The command's q, qd, qdd in SI, checked by :func:`cbkit.state.joint_state` here
-    (the one-state fast paths of the algorithms check finiteness only, not the
-    magnitude past which the results overflow)."""
+    """The command's q, qd, qdd in SI, each within :data:`cbkit.state.MAX_ABS_VALUE`
+    (the algorithms take any finite value; a command does not print an overflow)."""
     q = to_si(robot, args.values, args.radians, "values") if args.values else robot.home
     qd = to_si(robot, args.rates, args.radians, "--rates")
     qdd = to_si(robot, args.accelerations, args.radians, "--accelerations")
-    names = {"q": "values", "qd": "--rates", "qdd": "--accelerations"}
-    try:
-        joint_state(robot, q, qd, qdd)
-    except InputError as exc:
-        text = str(exc)
-        for key, name in names.items():
-            if text.startswith(f"{key} "):
-                text = f"{name} (SI: {key}) " + text[len(key) + 1:]
-        raise InputError(text) from None
+    for name, values in (("values", q), ("--rates", qd), ("--accelerations", qdd)):
+        if values is not None:
+            check_magnitude(f"{name} (SI)", values)
     return q, qd, qdd
 
 
