@@ -6,7 +6,7 @@ loops: the product rule along the chain written on rotations and translations (f
 angular velocity and acceleration, origin velocity and acceleration), which is what the
 derivative matrices hold (``Hd = [[w] R, v]``, ``Hdd = [([al] + [w]^2) R, a]``). The
 constant part of every C-B factor comes packed per robot from :mod:`cbkit.chain` (its
-``FLOAT_FIELDS`` is the layout :func:`_unpack` reads); only the joint's own rotation
+``FIELDS`` and row constants are the layout the kernels index); only the joint's own rotation
 ``Rz(theta)`` / ``Ry(phi)`` and translation ``Tz(h)`` / ``(a sin phi, 0, a cos phi)`` are
 formed here. The tests hold both paths equal to 1e-12.
 
@@ -15,7 +15,7 @@ The mass matrix is a composite-rigid-body algorithm adapted to the C-B S joint (
 the same pass.
 
 Compiled code is cached on disk (``cache=True``), so only the first process ever pays the
-compile time: about 50 s on this project's 2-core machine, because the chain, the backward
+compile time: about 90 s on this project's 2-core machine (``cbkit.first_run`` says so before a command compiles), because the chain, the backward
 sweep and the CRBA are inlined into every entry point (``inline="always"``: a call between
 numba functions passes each array with a reference count to take and drop, which cost as
 much as the arithmetic of a 6-joint arm; inlined, inverse dynamics runs in half the time).
@@ -27,19 +27,18 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
+from .chain import COM, F_, IB, KR, KT, P_, R_, RZ0, S_, SCALARS, WORK_ROWS, X_  # noqa: F401  (the layout, one place)
+
 __all__ = ["fk_frames", "rnea", "rnea_one", "rnea_tau_one", "mass_matrix", "forward_dynamics", "articulated_body",
            "end_effector_positions"]
 
-R_, P_, S_, F_, X_ = 0, 1, 2, 3, 4  # cbkit.chain.JOINT_CODES
 PARALLEL_MIN = 4096  # states from which the two-thread kernels pay off
-WORK_ROWS = 20  # cbkit.chain.WORK_ROWS: rows of 3 floats a frame: frames 8, bodies 10, loads 2
 
 
-# The layout, as rows of 3 floats (cbkit.chain.FIELDS; the tests hold the two equal).
-# A link of ``links`` (n, 12, 3): after_motion's rotation and translation, a P joint's
-# Rz(theta), centre of mass, inertia tensor, then (S joint's a, mass, 0).
-KR, KT, RZ0, COM, IB, SCALARS = 0, 3, 4, 7, 8, 11
-# A frame of ``work`` (n+1, 17, 3): frame i's R (3 rows), origin p, angular velocity w,
+# The layout of ``links`` and the joint codes come from cbkit.chain, their one statement
+# (a link of ``links`` is (LINK_ROWS, 3): after_motion's rotation and translation, a P
+# joint's Rz(theta), centre of mass, inertia tensor, then (S joint's a, mass, 0)).
+# A frame of ``work`` (n+1, WORK_ROWS, 3): frame i's R (3 rows), origin p, angular velocity w,
 # origin velocity v, angular acceleration al, origin acceleration a; then body i's R (3
 # rows), w, al, centre of mass p, v, a, an S joint's body y axis, and the body origin;
 # then the force and the moment (about the link's tip, frame i+1's origin) that the
