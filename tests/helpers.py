@@ -14,7 +14,7 @@ import numpy as np
 import cbkit
 from cbkit.validation.suite import scaled_error
 
-__all__ = ["BUNDLED", "RANDOM_SEEDS", "random_states", "CLIResult", "cli", "scaled", "png_has_content"]
+__all__ = ["ARM", "BUNDLED", "RANDOM_SEEDS", "random_states", "CLIResult", "cli", "scaled", "png_has_content"]
 
 BUNDLED = cbkit.bundled_robots()
 #: seeds of the random C-B chains used across the tests (mixed R, P, S)
@@ -68,3 +68,17 @@ def png_has_content(path, shape=None):
     rgb = img[..., :3]
     drawn = np.any(rgb != rgb[0, 0], axis=-1).mean()  # pixels off the corner's background colour
     assert 0.005 < drawn < 0.9 and rgb.std() > 0.02, (path, drawn)  # lines and text, not a blank canvas
+
+
+#: a two-joint URDF arm written by hand (not by cbkit), for the commands that take a URDF
+ARM = """<robot name="arm">
+  <link name="base"/>
+  <link name="l1"><inertial><origin xyz="0 0 0.2"/><mass value="2"/>
+    <inertia ixx="0.03" iyy="0.03" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial></link>
+  <link name="l2"><inertial><origin xyz="0.2 0 0"/><mass value="1"/>
+    <inertia ixx="0.002" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial></link>
+  <joint name="j1" type="revolute"><parent link="base"/><child link="l1"/><axis xyz="0 0 1"/>
+    <limit lower="-3" upper="3" effort="1" velocity="1"/></joint>
+  <joint name="j2" type="revolute"><parent link="l1"/><child link="l2"/><origin xyz="0 0 0.4"/><axis xyz="0 1 0"/>
+    <limit lower="-2" upper="2" effort="1" velocity="1"/></joint>
+</robot>"""

@@ -17,19 +17,9 @@ from cbkit.converters.example_robots import example_robot_urdf
 from cbkit.converters.urdf import from_urdf, to_urdf, frame_link_name
 from cbkit.errors import CBKitWarning, RobotFileError, URDFImportError
 from cbkit.validation.suite import urdf_checks
+from tests.helpers import ARM
 from cbkit.validation.urdf_ref import UrdfReference
 
-ARM = """<robot name="arm">
-  <link name="base"/>
-  <link name="l1"><inertial><origin xyz="0 0 0.2"/><mass value="2"/>
-    <inertia ixx="0.03" iyy="0.03" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial></link>
-  <link name="l2"><inertial><origin xyz="0.2 0 0"/><mass value="1"/>
-    <inertia ixx="0.002" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial></link>
-  <joint name="j1" type="revolute"><parent link="base"/><child link="l1"/><axis xyz="0 0 1"/>
-    <limit lower="-3" upper="3" effort="1" velocity="1"/></joint>
-  <joint name="j2" type="revolute"><parent link="l1"/><child link="l2"/><origin xyz="0 0 0.4"/><axis xyz="0 1 0"/>
-    <limit lower="-2" upper="2" effort="1" velocity="1"/></joint>
-</robot>"""
 
 
 @pytest.mark.filterwarnings("ignore::cbkit.errors.CBKitWarning")

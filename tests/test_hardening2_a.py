@@ -13,19 +13,8 @@ import pytest
 import cbkit
 from cbkit.validation.suite import check_result, scaled_error, scenarios
 
-from tests.helpers import cli
+from tests.helpers import ARM, cli
 
-ARM = """<robot name="arm">
-  <link name="base"/>
-  <link name="l1"><inertial><origin xyz="0 0 0.2"/><mass value="2"/>
-    <inertia ixx="0.03" iyy="0.03" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial></link>
-  <link name="l2"><inertial><origin xyz="0.2 0 0"/><mass value="1"/>
-    <inertia ixx="0.002" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial></link>
-  <joint name="j1" type="revolute"><parent link="base"/><child link="l1"/><axis xyz="0 0 1"/>
-    <limit lower="-3" upper="3" effort="1" velocity="1"/></joint>
-  <joint name="j2" type="revolute"><parent link="l1"/><child link="l2"/><origin xyz="0 0 0.4"/><axis xyz="0 1 0"/>
-    <limit lower="-2" upper="2" effort="1" velocity="1"/></joint>
-</robot>"""
 
 #: the issue's URDFs of item 1: a prismatic limit of 1e300, an origin of 1e300
 HUGE = {
