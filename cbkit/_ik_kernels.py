@@ -33,7 +33,7 @@ from pathlib import Path
 import numba as nb
 import numpy as np
 
-from ._kernels import PB, PF, RB, RF, S_, P_, R_, F_, WORK_ROWS, YV, _chain, _cross, _get
+from ._kernels import PB, PF, RB, RF, S_, P_, R_, F_, WORK_ROWS, YV, _chain, _cross, _get, thread_count
 
 __all__ = ["solve"]
 
@@ -338,7 +338,7 @@ _NO_R = np.empty((0, 3, 3))
 
 
 def solve(chain, G, b, coupled: bool, frame: tuple, P, R, lim, q0, seeds: int, max_iterations: int, ptol: float,
-          otol: float, seed: int, window: int = 10):
+          otol: float, seed: int, window: int = 10, threads: int | None = None):
     """Solve N targets: ``(q (N, dof), converged (N,), position error (N,) [m],
     orientation error (N,) [rad], iterations (N,))``.
 
@@ -351,6 +351,8 @@ def solve(chain, G, b, coupled: bool, frame: tuple, P, R, lim, q0, seeds: int, m
         Targets, base frame [m].
     lim : ndarray (dof, 2); q0 : ndarray (N, dof)
         Limits and the first seed per target.
+    threads : int, optional
+        As :func:`cbkit._kernels.thread_count` reads it; numba's count is restored after.
     """
     cb, link, pose = frame
     N, dof = P.shape[0], lim.shape[0]
@@ -361,7 +363,7 @@ def solve(chain, G, b, coupled: bool, frame: tuple, P, R, lim, q0, seeds: int, m
     if N == 0:
         return q, conv, ep, eo, it
     rows = 3 if R is None else 6
-    threads = nb.get_num_threads()
+    threads = thread_count(threads)  # checked (an InputError naming it) before any work
     f = np.ascontiguousarray
     args = (chain.ints, chain.links, f(G, dtype=float), f(b, dtype=float), bool(coupled),
             -1 if cb is None else int(cb), int(link), f(pose, dtype=float), f(P, dtype=float),
@@ -369,7 +371,12 @@ def solve(chain, G, b, coupled: bool, frame: tuple, P, R, lim, q0, seeds: int, m
              int(max_iterations), float(ptol), float(otol), int(seed) & 0x7FFFFFFFFFFFFFFF, int(window), q, conv, ep,
              eo, it)
     if threads > 1 and N > 1:
-        ik_batch(min(N, 8 * threads), *args)
+        before = nb.get_num_threads()
+        nb.set_num_threads(threads)
+        try:
+            ik_batch(min(N, 8 * threads), *args)
+        finally:
+            nb.set_num_threads(before)
     else:
         ik_range(0, N, *args)
     return q, conv, ep, eo, it

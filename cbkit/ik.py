@@ -102,6 +102,7 @@ def inverse_kinematics(
     position_tolerance: float = 1e-10,
     orientation_tolerance: float = 1e-10,
     backend: str = "auto",
+    threads: int | None = None,
 ) -> IKResult:
     """Joint values that bring C-B frame ``frame`` to ``target``.
 
@@ -128,6 +129,10 @@ def inverse_kinematics(
     backend : {"auto", "numpy", "compiled"}
         The compiled solver (numba, parallel over targets) or the numpy reference; as in
         :func:`cbkit.kinematics.forward_kinematics`.
+    threads : int, optional
+        Threads of the compiled solver (1 to numba's ``NUMBA_NUM_THREADS``); None: the
+        environment variable ``CBKIT_THREADS`` when set, else all. The answers do not depend
+        on it (each target's restarts are seeded by its index).
 
     Returns
     -------
@@ -164,7 +169,7 @@ def inverse_kinematics(
         R_flat = None if R_t is None else R_t.reshape(N, 3, 3)
         q, conv, e_pos, e_rot, its = solve(chain_arrays(robot), G, b, robot.coupled, where, p_t.reshape(N, 3), R_flat,
                                            lim, first.reshape(N, dof), seeds, max_iterations, position_tolerance,
-                                           orientation_tolerance, int(rng.integers(2**63)))
+                                           orientation_tolerance, int(rng.integers(2**63)), threads=threads)
         shape = lambda a: a.reshape(batch + a.shape[1:])  # noqa: E731
         return IKResult(shape(q), shape(conv), shape(e_pos), shape(e_rot), shape(its))
     starts = np.concatenate([first, rng.uniform(lim[:, 0], lim[:, 1], (N, seeds - 1, dof))], axis=1)

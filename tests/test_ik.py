@@ -142,6 +142,24 @@ def test_compiled_ik_does_not_depend_on_the_thread_count(arms):
         np.testing.assert_array_equal(getattr(one, field), getattr(many, field))
 
 
+def test_compiled_ik_threads_argument(arms, monkeypatch):
+    """threads= (and CBKIT_THREADS) choose the solver's threads: the same answers at 1 and
+    2, numba's count restored, a bad count named."""
+    robot = arms["UR5"]
+    _, T = _targets(robot, 32, seed=4)
+    before = numba.get_num_threads()
+    one = inverse_kinematics(robot, T, rng=2, backend="compiled", threads=1)
+    top = inverse_kinematics(robot, T, rng=2, backend="compiled", threads=numba.config.NUMBA_NUM_THREADS)
+    assert numba.get_num_threads() == before
+    monkeypatch.setenv("CBKIT_THREADS", "1")
+    env = inverse_kinematics(robot, T, rng=2, backend="compiled")
+    for field in ("q", "converged", "iterations"):
+        np.testing.assert_array_equal(getattr(one, field), getattr(top, field))
+        np.testing.assert_array_equal(getattr(one, field), getattr(env, field))
+    with pytest.raises(cbkit.errors.InputError, match="threads must be a whole number"):
+        inverse_kinematics(robot, T[:2], backend="compiled", threads=0)
+
+
 def test_compiled_ik_batch_shape_and_unreachable(arms):
     robot = arms["T3"]
     _, T = _targets(robot, 6, seed=3)
