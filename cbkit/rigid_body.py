@@ -29,8 +29,8 @@ __all__ = ["mass_matrix", "bias_forces", "gravity_torques", "forward_dynamics", 
            "all_terms", "Terms"]
 
 
-def _id(robot: Robot, q, qd, qdd, gravity, payload, backend="auto") -> np.ndarray:
-    return rnea(robot, q, qd, qdd, gravity=gravity, payload=payload, backend=backend)
+def _id(robot: Robot, q, qd, qdd, gravity, payload, backend="auto", threads=None) -> np.ndarray:
+    return rnea(robot, q, qd, qdd, gravity=gravity, payload=payload, backend=backend, threads=threads)
 
 
 def mass_matrix(robot: Robot, q, *, payload: float | None = None, backend: str = "auto", threads: int | None = None,
@@ -106,7 +106,8 @@ def _copied(value: np.ndarray, out, *inputs) -> np.ndarray:
     return out
 
 
-def gravity_torques(robot: Robot, q, *, gravity: float | None = None, payload: float | None = None) -> np.ndarray:
+def gravity_torques(robot: Robot, q, *, gravity: float | None = None, payload: float | None = None,
+                    threads: int | None = None) -> np.ndarray:
     """Generalized gravity forces g(q): the torques that hold the robot still at ``q``.
 
     Parameters
@@ -118,6 +119,8 @@ def gravity_torques(robot: Robot, q, *, gravity: float | None = None, payload: f
         Magnitude along -Z of the base frame [m/s^2]; the robot's when None.
     payload : float, optional
         [kg]; the robot's when None.
+    threads : int, optional
+        Threads of the compiled batch, as in :func:`cbkit.inverse_dynamics`.
 
     Returns
     -------
@@ -125,10 +128,11 @@ def gravity_torques(robot: Robot, q, *, gravity: float | None = None, payload: f
         [N m for angles, N for h]; ``inverse_dynamics(q, 0, 0).tau``.
     """
     q, qd, qdd = joint_state(robot, q)
-    return _id(robot, q, qd, qdd, gravity, payload)
+    return _id(robot, q, qd, qdd, gravity, payload, threads=threads)
 
 
-def bias_forces(robot: Robot, q, qd, *, gravity: float | None = None, payload: float | None = None) -> np.ndarray:
+def bias_forces(robot: Robot, q, qd, *, gravity: float | None = None, payload: float | None = None,
+                threads: int | None = None) -> np.ndarray:
     """Bias forces ``C(q, qd) qd + g(q)`` (Pinocchio's ``nonLinearEffects``).
 
     Parameters
@@ -138,6 +142,8 @@ def bias_forces(robot: Robot, q, qd, *, gravity: float | None = None, payload: f
         Joint values [rad or m] and rates [rad/s or m/s].
     gravity, payload : float, optional
         As in :func:`gravity_torques`.
+    threads : int, optional
+        Threads of the compiled batch, as in :func:`cbkit.inverse_dynamics`.
 
     Returns
     -------
@@ -146,7 +152,7 @@ def bias_forces(robot: Robot, q, qd, *, gravity: float | None = None, payload: f
         terms; subtract :func:`gravity_torques` for ``C(q, qd) qd`` alone.
     """
     q, qd, qdd = joint_state(robot, q, qd)
-    return _id(robot, q, qd, qdd, gravity, payload)
+    return _id(robot, q, qd, qdd, gravity, payload, threads=threads)
 
 
 def forward_dynamics(robot: Robot, q, qd, tau, *, gravity: float | None = None, payload: float | None = None,

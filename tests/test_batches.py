@@ -51,6 +51,14 @@ def _calls(robot, q, qd, qdd, tau):
     }
 
 
+def _threads_only(robot, q, qd, qdd, tau):
+    """The batched functions that take threads= but no out=."""
+    return {
+        "gravity_torques": lambda **kw: cbkit.gravity_torques(robot, q, **kw),
+        "bias_forces": lambda **kw: cbkit.bias_forces(robot, q, qd, **kw),
+    }
+
+
 def _arrays(result) -> list[np.ndarray]:
     if isinstance(result, np.ndarray):
         return [result]
@@ -72,7 +80,7 @@ def test_two_threads_equal_one_thread(case, monkeypatch):
     for name in ("_fk_parallel", "_rnea_parallel", "_dynamics_parallel", "_aba_parallel"):
         real = getattr(_kernels, name)
         monkeypatch.setattr(_kernels, name, lambda c, *a, _real=real: (chunks.append(c), _real(c, *a))[1])
-    for name, call in _calls(*case).items():
+    for name, call in {**_calls(*case), **_threads_only(*case)}.items():
         chunks.clear()
         one = _arrays(call(threads=1))
         assert chunks == [], name
