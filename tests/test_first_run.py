@@ -79,3 +79,18 @@ def test_importing_cbkit_and_the_kernels_compiles_nothing():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr
     assert int(out.stdout) >= 10
+
+
+def test_a_robot_that_does_not_load_is_refused_before_compiling(monkeypatch):
+    """`cbkit fk nosuchrobot` on a fresh machine: the hook reads the ROBOT first and does
+    not compile for a command that will refuse its input; a robot that loads is prepared."""
+    import argparse
+
+    seen = []
+    monkeypatch.setattr(first_run, "prepare", lambda command, **kw: seen.append(command))
+    bad = argparse.Namespace(command="fk", robot="nosuchrobot", base=None, tip=None, floating=False)
+    first_run.cli_hook(bad)
+    assert seen == []
+    good = argparse.Namespace(command="fk", robot="cincinnati_t3", base=None, tip=None, floating=False)
+    first_run.cli_hook(good)
+    assert seen == ["fk"]
