@@ -10,9 +10,11 @@ so a cache built elsewhere is never used here. Importing cbkit compiles nothing.
 :func:`prepare` looks at numba's own cache index of each kernel a command needs
 (:func:`cached`): a kernel with no entry for this machine and this source is compiled
 now, group by group ("inverse dynamics", ...) by a small call of the public function, so
-that the command itself then only loads. A kernel found cached costs nothing here. The
-estimate printed is the measured CPU seconds of the groups times the load average per
-core (a shared machine compiles slower).
+that the command itself then only loads. The groups compile in parallel, one process a
+core (numba compiles on one core; ``CBKIT_COMPILE_WORKERS=1`` keeps them in this
+process). A kernel found cached costs nothing here. The estimate printed is the measured
+CPU seconds of the groups, scheduled on those processes, times the load average per core
+(a shared machine compiles slower).
 
 The kernels of each group, and what each command uses, are listed in :data:`GROUPS` and
 :data:`COMMANDS`; the seconds in :data:`GROUPS` are measured compile times (CPU seconds on
@@ -25,7 +27,7 @@ import sys
 import time
 from collections.abc import Callable
 
-__all__ = ["GROUPS", "COMMANDS", "cached", "missing", "prepare", "cli_hook"]
+__all__ = ["GROUPS", "COMMANDS", "cached", "missing", "missing_groups", "prepare", "cli_hook"]
 
 
 def _fk():
@@ -132,11 +134,7 @@ def missing(command: str) -> list[str]:
         return []
     if numba.config.DISABLE_JIT:  # nothing is compiled: the kernels run as Python
         return []
-    out = []
-    for group in COMMANDS.get(command, ()):
-        if not all(cached(f) for f in _kernel_functions(GROUPS[group][1])):
-            out.append(group)
-    return out
+    return missing_groups(COMMANDS.get(command, ()))
 
 
 def _slowdown() -> float:
@@ -158,21 +156,84 @@ def prepare(command: str, stream=None, progress: bool = True) -> float:
     if not todo:
         return 0.0
     stream = sys.stderr if stream is None else stream
-    estimate = sum(GROUPS[g][3] for g in todo) * _slowdown()
+    workers = _workers(len(todo))
+    estimate = _schedule([GROUPS[g][3] for g in todo], workers) * _slowdown()
     print(f"cbkit: compiling cbkit's kernels for this machine, once: about {estimate:.0f} s "
           f"({', '.join(GROUPS[g][0] for g in todo)}; later runs load them from numba's cache)", file=stream,
           flush=True)
     from tqdm import tqdm
 
     start = time.perf_counter()
-    bar = tqdm(todo, desc="compiling", unit="group", file=stream, disable=not progress, leave=False)
-    for group in bar:
+    bar = tqdm(total=len(todo), desc="compiling", unit="group", file=stream, disable=not progress, leave=False)
+    if workers > 1:
+        _compile_in_processes(todo, workers, bar)
+    for group in missing_groups(todo) if workers > 1 else todo:  # what no worker left cached: here
         bar.set_postfix_str(GROUPS[group][0])
         GROUPS[group][2]()
+        bar.update(1)
     bar.close()
     spent = time.perf_counter() - start
     print(f"cbkit: kernels compiled in {spent:.0f} s", file=stream, flush=True)
     return spent
+
+
+def missing_groups(groups) -> list[str]:
+    """Those of ``groups`` with a kernel not yet in numba's cache for this machine."""
+    return [g for g in groups if not all(cached(f) for f in _kernel_functions(GROUPS[g][1]))]
+
+
+def _workers(groups: int) -> int:
+    """Processes to compile ``groups`` groups in: one a core (numba compiles on one), at
+    most one a group; ``CBKIT_COMPILE_WORKERS`` overrides (1: all in this process)."""
+    import os
+
+    value = os.environ.get("CBKIT_COMPILE_WORKERS", "").strip()
+    cores = int(value) if value.isdigit() and int(value) > 0 else (len(os.sched_getaffinity(0))
+                                                                  if hasattr(os, "sched_getaffinity")
+                                                                  else os.cpu_count() or 1)
+    return max(1, min(cores, groups))
+
+
+def _schedule(costs: list[float], workers: int) -> float:
+    """The wall seconds of compiling groups of these CPU ``costs`` on ``workers`` processes,
+    the largest first, each to the first free worker (what :func:`_compile_in_processes` does)."""
+    free = [0.0] * workers
+    for c in sorted(costs, reverse=True):
+        k = free.index(min(free))
+        free[k] += c
+    return max(free)
+
+
+def _compile_in_processes(todo: list[str], workers: int, bar) -> None:
+    """Compile the groups in ``todo`` in up to ``workers`` fresh interpreters at once (numba
+    compiles on one core; each process writes its kernels into numba's cache, whose files
+    it writes by a rename, so processes never see each other's halves), the most expensive
+    first. A worker that fails leaves its group to this process. Ctrl-C ends the workers."""
+    import os
+    import subprocess
+
+    order = sorted(todo, key=lambda g: -GROUPS[g][3])
+    running: list[tuple[str, subprocess.Popen]] = []
+    env = dict(os.environ, CBKIT_COMPILE_WORKERS="1")
+    try:
+        while order or running:
+            while order and len(running) < workers:
+                group = order.pop(0)
+                warm = GROUPS[group][2]  # a module-level function: the worker imports it by name
+                code = f"import importlib; importlib.import_module({warm.__module__!r}).{warm.__name__}()"
+                running.append((group, subprocess.Popen([sys.executable, "-c", code], env=env,
+                                                        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)))
+                bar.set_postfix_str(", ".join(GROUPS[g][0] for g, _ in running))
+            time.sleep(0.2)
+            for item in [r for r in running if r[1].poll() is not None]:
+                running.remove(item)
+                if item[1].returncode == 0:
+                    bar.update(1)
+                bar.set_postfix_str(", ".join(GROUPS[g][0] for g, _ in running))
+    finally:
+        for _, proc in running:  # interrupted: no worker outlives the command
+            proc.kill()
+            proc.wait()
 
 
 def cli_hook(args) -> None:

@@ -94,3 +94,46 @@ def test_a_robot_that_does_not_load_is_refused_before_compiling(monkeypatch):
     good = argparse.Namespace(command="fk", robot="cincinnati_t3", base=None, tip=None, floating=False)
     first_run.cli_hook(good)
     assert seen == ["fk"]
+
+
+TWO = '''
+import numba as nb
+
+@nb.njit(cache=True)
+def f(x):
+    return x + 1.0
+
+@nb.njit(cache=True)
+def g(x):
+    return x * 2.0
+
+def warm_f():
+    f(1.0)
+
+def warm_g():
+    g(1.0)
+'''
+
+
+def test_groups_compile_in_parallel_processes_into_the_cache(tmp_path, monkeypatch):
+    """Two groups on two workers: each compiled by its own interpreter into numba's cache
+    (this process compiles neither: its dispatchers stay empty), the estimate the longest
+    worker's share; CBKIT_COMPILE_WORKERS=1 keeps them in this process."""
+    name = f"cbkit_two_{tmp_path.name.replace('-', '_')}"
+    (tmp_path / f"{name}.py").write_text(TWO)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.setenv("PYTHONPATH", str(tmp_path) + ":" + __import__("os").environ.get("PYTHONPATH", ""))
+    mod = importlib.import_module(name)
+    groups = {"a": ("group a", (f"{name}:f",), mod.warm_f, 3.0), "b": ("group b", (f"{name}:g",), mod.warm_g, 2.0)}
+    monkeypatch.setattr(first_run, "GROUPS", groups)
+    monkeypatch.setattr(first_run, "COMMANDS", {"two": ("a", "b")})
+    monkeypatch.setattr(first_run, "_slowdown", lambda: 1.0)
+    monkeypatch.setenv("CBKIT_COMPILE_WORKERS", "2")
+    assert first_run.missing("two") == ["a", "b"]
+    err = io.StringIO()
+    first_run.prepare("two", stream=err, progress=False)
+    assert "about 3 s" in err.getvalue()  # 3 and 2 s on two workers: the longer one
+    assert first_run.missing("two") == []
+    assert not mod.f.signatures and not mod.g.signatures  # compiled elsewhere, loaded on first call
+    assert mod.f(1.0) == 2.0 and mod.g(2.0) == 4.0
+    assert first_run._schedule([40.0, 26.0, 15.0, 8.0], 2) == 48.0 and first_run._schedule([5.0, 1.0], 1) == 6.0
