@@ -28,7 +28,7 @@ from .notation import com_in_body
 from .model import JointType, Robot
 from .notation import after_motion, shape_matrix
 
-__all__ = ["Chain", "chain_arrays", "dynamics_chain", "near_origin", "JOINT_CODES", "FIELDS", "LINK_ROWS", "WORK_ROWS",
+__all__ = ["Chain", "chain_arrays", "dynamics_chain", "near_origin", "placement_links", "JOINT_CODES", "FIELDS", "LINK_ROWS", "WORK_ROWS",
            "LAYOUT_CONSTANTS"]
 
 # The kernels' integer code of each joint type (R, P, S, F, X).
@@ -163,9 +163,11 @@ def near_origin(robot: Robot) -> Robot:
 
     The fixed links that hang from the base through fixed links only (a URDF's mounting
     joints, a C-B table's leading F links) place the moving robot; their translation
-    moves every link by a constant, which changes no joint force, no moment about a
-    joint centre, no tau, no M and no forward dynamics (gravity is uniform; an external
-    wrench is given about a frame's origin). With it, a robot mounted 100 km from the
+    moves every link below them by a constant, which changes no joint force, no moment
+    about a moving joint's centre, no tau, no M and no forward dynamics (gravity is
+    uniform; an external wrench is given about a frame's origin); the moments on the
+    placement links themselves, about their own joint centres, which do not move with the
+    rest, :func:`cbkit.dynamics.inverse_dynamics` puts back. With it, a robot mounted 100 km from the
     base origin would compute with coordinates of 1e5 m and lose ten digits of M to
     rounding; without it every coordinate is the robot's own size (tests: results at
     1 m, 1 km and 100 km equal to 1e-12). Their rotation stays (it turns gravity). A
@@ -177,11 +179,7 @@ def near_origin(robot: Robot) -> Robot:
     hit = _NEAR.get(id(robot))
     if hit is not None and hit[0]() is robot:
         return hit[1]
-    placement: set[int] = set()
-    if not robot.floating:
-        for i, (joint, parent) in enumerate(zip(robot.joints, robot.parents)):
-            if joint.type is JointType.F and (parent < 0 or parent in placement):
-                placement.add(i)
+    placement = set(placement_links(robot))
     moved = [i for i in placement if robot.joints[i].h or robot.joints[i].r]
     twin = robot
     if moved:
@@ -192,6 +190,17 @@ def near_origin(robot: Robot) -> Robot:
     key = id(robot)
     _NEAR[key] = (weakref.ref(robot, lambda _, key=key, cache=_NEAR: cache.pop(key, None)), twin)
     return twin
+
+
+def placement_links(robot: Robot) -> tuple[int, ...]:
+    """The fixed links that hang from a fixed base through fixed links only (0-based): the
+    robot's placement on its base, which :func:`near_origin` moves to the origin."""
+    placement: list[int] = []
+    if not robot.floating:
+        for i, (joint, parent) in enumerate(zip(robot.joints, robot.parents)):
+            if joint.type is JointType.F and (parent < 0 or parent in placement):
+                placement.append(i)
+    return tuple(placement)
 
 
 def dynamics_chain(robot: Robot) -> Chain:

@@ -30,7 +30,7 @@ import numpy as np
 
 from .errors import InputError
 from .backend import compiled_kernels
-from .chain import dynamics_chain, near_origin
+from .chain import dynamics_chain, near_origin, placement_links
 from .kinematics import Kinematics, forward_kinematics
 from .model import JointType, Robot
 from .notation import skew
@@ -452,7 +452,7 @@ def inverse_dynamics(
                              payload=payload, backend=backend, external=external, threads=threads)
         return _into(outs, (d.tau @ robot.velocity_coupling, d.forces, d.moments), (q, qd, qdd))
     if method == "recursive" and formulation == "exact" and not external:
-        return _recursive_exact(robot, q, qd, qdd, gravity, payload, backend, True, threads, outs)
+        return _placed(robot, _recursive_exact(robot, q, qd, qdd, gravity, payload, backend, True, threads, outs))
     _check_choice("method", method, _METHODS)
     _check_choice("formulation", formulation, _FORMULATIONS)
     q, qd, qdd = joint_state(robot, q, qd, qdd)
@@ -464,7 +464,54 @@ def inverse_dynamics(
         forces, moments = _recursive(loads, robot.parents)
     else:
         forces, moments = _matrix_method(loads, robot.parents)
-    return _into(outs, (generalized_forces(robot, k, forces, moments), forces, moments), (q, qd, qdd))
+    return _placed(robot, _into(outs, (generalized_forces(robot, k, forces, moments), forces, moments), (q, qd, qdd)))
+
+
+def _placed(robot: Robot, d: Dynamics) -> Dynamics:
+    """``d``, computed on :func:`cbkit.chain.near_origin`'s twin, with the moments on the
+    placement links put back about their own joint centres (in place; nothing else differs:
+    the joint forces, and the moments on every moving link, do not depend on where the
+    placement puts the robot).
+
+    A placement link i is fixed to the base, so its own load is the force
+    ``F_i - sum_c F_c`` (c its children) acting at its centre of mass c_i, and, about its
+    joint centre J_i in the robot as placed, ``M_i = (c_i - J_i) x (F_i - sum_c F_c) +
+    sum_c [M_c + (J_c - J_i) x F_c]``, from its children up (a placement child's M_c
+    first); J and c are constants of the placement.
+    """
+    fix = _placement_shifts(robot)
+    if fix is None:
+        return d
+    F, M = d.forces, d.moments
+    for i, com_arm, children, arms in fix:  # children before parents
+        own = F[..., i, :] - (F[..., list(children), :].sum(axis=-2) if children else 0.0)
+        total = np.cross(com_arm, own)
+        for c, arm in zip(children, arms):
+            total = total + M[..., c, :] + np.cross(arm, F[..., c, :])
+        M[..., i, :] = total
+    return d
+
+
+_SHIFTS: dict[int, tuple] = {}
+
+
+def _placement_shifts(robot: Robot):
+    """What :func:`_placed` needs per placement link, children first (None when the twin is
+    the robot): ``(i, c_i - J_i, children of i, their J_c - J_i)``, base frame [m]."""
+    import weakref
+
+    hit = _SHIFTS.get(id(robot))
+    if hit is not None and hit[0]() is robot:
+        return hit[1]
+    fix = None
+    if near_origin(robot) is not robot:
+        k = forward_kinematics(robot, np.zeros(robot.nq), backend="numpy")
+        J, com = k.positions, k.com_positions  # J[i]: link i's joint centre (constant for a placement link)
+        fix = [(i, com[i] - J[i], robot.children[i], tuple(J[c] - J[i] for c in robot.children[i]))
+               for i in reversed(placement_links(robot))]
+    key = id(robot)
+    _SHIFTS[key] = (weakref.ref(robot, lambda _, key=key, cache=_SHIFTS: cache.pop(key, None)), fix)
+    return fix
 
 
 def _dynamics_out(out):

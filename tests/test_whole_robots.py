@@ -409,9 +409,11 @@ def test_floating_dynamics_do_not_depend_on_where_the_robot_stands(backend):
 @pytest.mark.parametrize("name", ["cincinnati_t3", "unimate_2000"])
 def test_fixed_base_dynamics_do_not_depend_on_where_the_robot_is_mounted(name, backend):
     """A thesis robot mounted by a leading fixed C-B link at 1 m, 1 km and 100 km from the
-    base origin (and turned 0.4 rad): tau, the joint wrenches, M and FD equal to 1e-12
-    relative to the robot mounted at 1 m (they used to lose digits with the square of
-    the distance: M off by 3e-9, FD by 8e-7 at 100 km); frames stay where they are."""
+    base origin (and turned 0.4 rad): tau, the joint forces, the moving links' moments, M
+    and FD equal to 1e-12 relative to the robot mounted at 1 m (they used to lose digits
+    with the square of the distance: M off by 3e-9, FD by 8e-7 at 100 km); the mount's own
+    moment, about the base origin, is the statics of what it carries; frames stay where
+    they are."""
     import dataclasses
 
     base = cbkit.load_robot(name)
@@ -425,7 +427,7 @@ def test_fixed_base_dynamics_do_not_depend_on_where_the_robot_is_mounted(name, b
 
     def values(robot):
         d = cbkit.inverse_dynamics(robot, q, qd, qdd, backend=backend)
-        return (d.tau, d.forces, d.moments, cbkit.mass_matrix(robot, q, backend=backend),
+        return (d.tau, d.forces, d.moments[:, 1:], cbkit.mass_matrix(robot, q, backend=backend),
                 cbkit.forward_dynamics(robot, q, qd, applied, backend=backend))
 
     ref = values(mounted(1.0))
@@ -433,8 +435,13 @@ def test_fixed_base_dynamics_do_not_depend_on_where_the_robot_is_mounted(name, b
         robot = mounted(d)
         for a, b in zip(values(robot), ref):
             assert np.abs(a - b).max() <= 1e-12 * np.abs(b).max()
-        tip = cbkit.forward_kinematics(robot, q, backend=backend).positions[:, -1]
-        assert np.abs(tip[:, 2] - 0.64 * d).max() < 10.0  # the kinematics keep the placement
+        k = cbkit.forward_kinematics(robot, q, backend=backend)
+        assert np.abs(k.positions[:, -1, 2] - 0.64 * d).max() < 10.0  # the kinematics keep the placement
+        # the mount itself (massless, fixed): its moment about its joint centre, the base
+        # origin, is the statics of what it carries, M_0 = M_1 + (J_1 - J_0) x F_1
+        w = cbkit.inverse_dynamics(robot, q, qd, qdd, backend=backend)
+        statics = w.moments[:, 1] + np.cross(k.positions[:, 1] - k.positions[:, 0], w.forces[:, 1])
+        assert np.abs(w.moments[:, 0] - statics).max() <= 1e-12 * np.abs(statics).max()
 
 
 @pytest.mark.parametrize("tip", [None, "tool0"])
