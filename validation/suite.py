@@ -20,6 +20,7 @@ from cbkit.dynamics import inverse_dynamics, rnea
 from cbkit.errors import CBKitError, EngineError
 from cbkit.kinematics import derivative_sums, forward_kinematics, frame_pose
 from cbkit.model import JointType, Robot
+from cbkit.notation import com_in_body
 from cbkit.randomize import random_states
 from cbkit.rigid_body import all_terms, mass_matrix
 from cbkit.sweep import sweep_states
@@ -120,8 +121,12 @@ def metric_floors(length: float, mass: float, gravity: float) -> dict[str, float
 
 
 def robot_floors(robot: Robot) -> dict[str, float]:
-    """:func:`metric_floors` of a C-B robot (L: the sum of |h| + |r| + |a| over its links)."""
+    """:func:`metric_floors` of a C-B robot (L: the sum of |h| + |r| + |a| over its links and
+    of each link's centre-of-mass distance from its joint centre: a link whose joint sits
+    at the base origin still has the lever arm of its mass, and a floor of zero would judge
+    1e-15 rad/s^2 against 1e-15)."""
     length = sum(abs(j.h) + abs(j.r) + abs(j.a) for j in robot.joints)
+    length += sum(float(np.linalg.norm(c)) for c, link in zip(com_in_body(robot), robot.links) if link.mass > 0)
     return metric_floors(length, robot.total_mass, robot.gravity)
 
 
