@@ -28,7 +28,7 @@ from .notation import com_in_body
 from .model import JointType, Robot
 from .notation import after_motion, shape_matrix
 
-__all__ = ["Chain", "chain_arrays", "dynamics_chain", "near_origin", "placement_links", "JOINT_CODES", "FIELDS", "LINK_ROWS", "WORK_ROWS",
+__all__ = ["Chain", "chain_arrays", "dynamics_chain", "near_origin", "placement_links", "placement_statics", "JOINT_CODES", "FIELDS", "LINK_ROWS", "WORK_ROWS",
            "LAYOUT_CONSTANTS"]
 
 # The kernels' integer code of each joint type (R, P, S, F, X).
@@ -140,21 +140,26 @@ def _build(robot: Robot) -> Chain:
     return Chain(n=n, dof=robot.nx, nv=sum(j.type.nvel for j in robot.joints), ints=ints, links=links, work=np.empty((n + 1, WORK_ROWS, 3)))
 
 
+def _kept(cache: dict, robot: Robot, build):
+    """``build(robot)``, made on first use and kept in ``cache`` while the robot lives."""
+    hit = cache.get(id(robot))
+    if hit is not None and hit[0]() is robot:
+        return hit[1]
+    value = build(robot)
+    key = id(robot)
+    cache[key] = (weakref.ref(robot, lambda _, key=key, cache=cache: cache.pop(key, None)), value)
+    return value
+
+
 _CACHE: dict[int, tuple[weakref.ref, Chain]] = {}
 
 
 def chain_arrays(robot: Robot) -> Chain:
     """The robot's :class:`Chain`, built on first use and kept while the robot lives."""
-    hit = _CACHE.get(id(robot))
-    if hit is not None and hit[0]() is robot:
-        return hit[1]
-    chain = _build(robot)
-    key = id(robot)
-    _CACHE[key] = (weakref.ref(robot, lambda _, key=key, cache=_CACHE: cache.pop(key, None)), chain)
-    return chain
+    return _kept(_CACHE, robot, _build)
 
 
-_NEAR: dict[int, tuple[weakref.ref, Robot]] = {}
+_NEAR: dict[int, tuple[weakref.ref, tuple]] = {}
 
 
 def near_origin(robot: Robot) -> Robot:
@@ -167,29 +172,46 @@ def near_origin(robot: Robot) -> Robot:
     about a moving joint's centre, no tau, no M and no forward dynamics (gravity is
     uniform; an external wrench is given about a frame's origin); the moments on the
     placement links themselves, about their own joint centres, which do not move with the
-    rest, :func:`cbkit.dynamics.inverse_dynamics` puts back. With it, a robot mounted 100 km from the
-    base origin would compute with coordinates of 1e5 m and lose ten digits of M to
-    rounding; without it every coordinate is the robot's own size (tests: results at
-    1 m, 1 km and 100 km equal to 1e-12). Their rotation stays (it turns gravity). A
-    floating root is put at the origin by the kernels themselves, and the kinematics
-    (FK, Jacobians, energies, centres of mass) use the robot as placed.
+    rest, :func:`cbkit.dynamics.inverse_dynamics` puts back (:func:`placement_statics`).
+    With it, a robot mounted 100 km from the base origin would compute with coordinates
+    of 1e5 m and lose ten digits of M to rounding; without it every coordinate is the
+    robot's own size (tests: results at 1 m, 1 km and 100 km equal to 1e-12). Their
+    rotation stays (it turns gravity). A floating root is put at the origin by the kernels
+    themselves, and the kinematics (FK, Jacobians, energies, centres of mass) use the
+    robot as placed.
 
     Returns ``robot`` itself when nothing is to be removed; kept while the robot lives.
     """
-    hit = _NEAR.get(id(robot))
-    if hit is not None and hit[0]() is robot:
-        return hit[1]
-    placement = set(placement_links(robot))
+    return _kept(_NEAR, robot, _placement)[0]
+
+
+def placement_statics(robot: Robot) -> tuple | None:
+    """What the moments on the placement links need, children before parents: ``(i,
+    c_i - J_i, T_i - J_i, children of i)`` with J_i link i's joint centre, c_i its centre
+    of mass and T_i its tip (every child's joint centre), base frame, as placed [m];
+    None when :func:`near_origin` is the robot itself."""
+    return _kept(_NEAR, robot, _placement)[1]
+
+
+def _placement(robot: Robot) -> tuple[Robot, tuple | None]:
+    """:func:`near_origin`'s twin and :func:`placement_statics`' table, from the placement
+    links' shape matrices (fixed links: their frames do not depend on q)."""
+    placement = placement_links(robot)
     moved = [i for i in placement if robot.joints[i].h or robot.joints[i].r]
-    twin = robot
-    if moved:
-        joints = list(robot.joints)
-        for i in moved:
-            joints[i] = dataclasses.replace(joints[i], h=0.0, r=0.0)
-        twin = dataclasses.replace(robot, joints=tuple(joints))
-    key = id(robot)
-    _NEAR[key] = (weakref.ref(robot, lambda _, key=key, cache=_NEAR: cache.pop(key, None)), twin)
-    return twin
+    if not moved:
+        return robot, None
+    joints = list(robot.joints)
+    for i in moved:
+        joints[i] = dataclasses.replace(joints[i], h=0.0, r=0.0)
+    com = com_in_body(robot)
+    frame, tip, rows = {}, {}, []
+    for i in placement:  # parents first
+        p = robot.parents[i]
+        frame[i] = tip[p] if p >= 0 else np.eye(4)
+        tip[i] = frame[i] @ after_motion(robot.joints[i])
+        J = frame[i][:3, 3]
+        rows.append((i, frame[i][:3, :3] @ com[i], tip[i][:3, 3] - J, robot.children[i]))
+    return dataclasses.replace(robot, joints=tuple(joints)), tuple(reversed(rows))
 
 
 def placement_links(robot: Robot) -> tuple[int, ...]:

@@ -30,7 +30,7 @@ import numpy as np
 
 from .errors import InputError
 from .backend import compiled_kernels
-from .chain import dynamics_chain, near_origin, placement_links
+from .chain import dynamics_chain, near_origin, placement_statics
 from .kinematics import Kinematics, forward_kinematics
 from .model import JointType, Robot
 from .notation import skew
@@ -474,44 +474,20 @@ def _placed(robot: Robot, d: Dynamics) -> Dynamics:
     placement puts the robot).
 
     A placement link i is fixed to the base, so its own load is the force
-    ``F_i - sum_c F_c`` (c its children) acting at its centre of mass c_i, and, about its
-    joint centre J_i in the robot as placed, ``M_i = (c_i - J_i) x (F_i - sum_c F_c) +
-    sum_c [M_c + (J_c - J_i) x F_c]``, from its children up (a placement child's M_c
-    first); J and c are constants of the placement.
+    ``F_i - sum_c F_c`` (c its children, whose joint centres are its tip T_i) acting at its
+    centre of mass c_i, and about its joint centre J_i in the robot as placed
+    ``M_i = (c_i - J_i) x (F_i - sum_c F_c) + sum_c M_c + (T_i - J_i) x sum_c F_c``, from
+    its children up (:func:`cbkit.chain.placement_statics`).
     """
-    fix = _placement_shifts(robot)
+    fix = placement_statics(robot)
     if fix is None:
         return d
     F, M = d.forces, d.moments
-    for i, com_arm, children, arms in fix:  # children before parents
-        own = F[..., i, :] - (F[..., list(children), :].sum(axis=-2) if children else 0.0)
-        total = np.cross(com_arm, own)
-        for c, arm in zip(children, arms):
-            total = total + M[..., c, :] + np.cross(arm, F[..., c, :])
-        M[..., i, :] = total
+    for i, com_arm, tip_arm, children in fix:
+        kids = list(children)
+        carried = F[..., kids, :].sum(axis=-2)
+        M[..., i, :] = np.cross(com_arm, F[..., i, :] - carried) + M[..., kids, :].sum(axis=-2) + np.cross(tip_arm, carried)
     return d
-
-
-_SHIFTS: dict[int, tuple] = {}
-
-
-def _placement_shifts(robot: Robot):
-    """What :func:`_placed` needs per placement link, children first (None when the twin is
-    the robot): ``(i, c_i - J_i, children of i, their J_c - J_i)``, base frame [m]."""
-    import weakref
-
-    hit = _SHIFTS.get(id(robot))
-    if hit is not None and hit[0]() is robot:
-        return hit[1]
-    fix = None
-    if near_origin(robot) is not robot:
-        k = forward_kinematics(robot, np.zeros(robot.nq), backend="numpy")
-        J, com = k.positions, k.com_positions  # J[i]: link i's joint centre (constant for a placement link)
-        fix = [(i, com[i] - J[i], robot.children[i], tuple(J[c] - J[i] for c in robot.children[i]))
-               for i in reversed(placement_links(robot))]
-    key = id(robot)
-    _SHIFTS[key] = (weakref.ref(robot, lambda _, key=key, cache=_SHIFTS: cache.pop(key, None)), fix)
-    return fix
 
 
 def _dynamics_out(out):
