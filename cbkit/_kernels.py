@@ -15,7 +15,7 @@ The mass matrix is a composite-rigid-body algorithm adapted to the C-B S joint (
 the same pass.
 
 Compiled code is cached on disk (``cache=True``), so only the first process ever pays the
-compile time: about 90 s on this project's 2-core machine (``cbkit.first_run`` says so before a command compiles), because the chain, the backward
+compile time: about 90 s on this project's 2-core machine (``cbkit.cli.first_run`` says so before a command compiles), because the chain, the backward
 sweep and the CRBA are inlined into every entry point (``inline="always"``: a call between
 numba functions passes each array with a reference count to take and drop, which cost as
 much as the arithmetic of a 6-joint arm; inlined, inverse dynamics runs in half the time).

@@ -1,4 +1,4 @@
-"""The first run: cbkit.first_run reads numba's cache index, announces a compile and
+"""The first run: cbkit.cli.first_run reads numba's cache index, announces a compile and
 compiles only what a command uses; importing cbkit compiles nothing."""
 
 from __future__ import annotations
@@ -10,7 +10,7 @@ import sys
 
 import pytest
 
-from cbkit import first_run
+from cbkit.cli import first_run
 
 TOY = '''
 import numba as nb
@@ -81,18 +81,18 @@ def test_importing_cbkit_and_the_kernels_compiles_nothing():
     assert int(out.stdout) >= 10
 
 
-def test_a_robot_that_does_not_load_is_refused_before_compiling(monkeypatch):
-    """`cbkit fk nosuchrobot` on a fresh machine: the hook reads the ROBOT first and does
-    not compile for a command that will refuse its input; a robot that loads is prepared."""
-    import argparse
+def test_a_robot_that_does_not_load_is_refused_before_compiling(monkeypatch, capsys):
+    """`cbkit fk nosuchrobot` on a fresh machine: the command line reads the ROBOT first and
+    does not compile for a command that will refuse its input; a robot that loads is
+    prepared."""
+    from cbkit.cli import main
 
     seen = []
+    monkeypatch.setattr(first_run, "missing", lambda command: ["fk"])  # a fresh machine
     monkeypatch.setattr(first_run, "prepare", lambda command, **kw: seen.append(command))
-    bad = argparse.Namespace(command="fk", robot="nosuchrobot", base=None, tip=None, floating=False)
-    first_run.cli_hook(bad)
-    assert seen == []
-    good = argparse.Namespace(command="fk", robot="cincinnati_t3", base=None, tip=None, floating=False)
-    first_run.cli_hook(good)
+    assert main(["fk", "nosuchrobot"]) == 2
+    assert seen == [] and "nosuchrobot" in capsys.readouterr().err
+    assert main(["fk", "cincinnati_t3"]) == 0
     assert seen == ["fk"]
 
 

@@ -147,9 +147,13 @@ def main(argv: Sequence[str] | None = None) -> int:
             args = parser.parse_args(argv)
         except SystemExit as exc:  # --help, --version, or a usage error (printed as one line)
             return exc.code if isinstance(exc.code, int) else EXIT_USAGE
-        from .. import first_run
+        from . import first_run
+        from .common import robot_loads
 
-        first_run.cli_hook(args)  # the kernels this command needs, compiled now if this machine has none yet
+        # the kernels this command needs, compiled now if this machine has none yet (and
+        # its ROBOT loads: read a second time only then)
+        if first_run.missing(getattr(args, "command", "")) and robot_loads(args):
+            first_run.cli_hook(args)
         say = _Once()
         with warnings.catch_warnings(), _OneLineLog(say):
             warnings.showwarning = lambda *a, **k: _show_warning(*a, **k, say=say)

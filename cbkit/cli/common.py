@@ -124,3 +124,18 @@ def add_state_args(p: argparse.ArgumentParser) -> None:
                    help="joint accelerations: deg/s^2 (rad/s^2 with --radians) or m/s^2")
     p.add_argument("--radians", action="store_true", help="angles (and their rates) in radians instead of degrees")
     p.add_argument("--json", action="store_true", help="machine-readable output, SI units")
+
+
+def robot_loads(args) -> bool:
+    """Whether the ROBOT of a command (when it has one) loads: the command line compiles
+    the kernels a command needs only then (a typo is its one-line error at once; the
+    command reads the robot again and says why)."""
+    from ..errors import CBKitError
+
+    if getattr(args, "robot", None) is None or not hasattr(args, "floating"):
+        return True
+    try:
+        robot_of(args)
+    except CBKitError:
+        return False
+    return True

@@ -238,18 +238,9 @@ def _compile_in_processes(todo: list[str], workers: int, bar) -> None:
 
 def cli_hook(args) -> None:
     """The CLI's call, after parsing and before the command: :func:`prepare` for the
-    command in ``args`` (nothing for a command that uses no kernels). A command's ROBOT is
-    read first: a robot that does not load is the command's one-line error at once, not
-    after a minute of compiling."""
+    command in ``args`` (nothing for a command that uses no kernels). The command line
+    calls it once the command's ROBOT has loaded, so that a robot that does not load is
+    the one-line error at once, not after a minute of compiling."""
     command = getattr(args, "command", None)
-    if command not in COMMANDS:
-        return
-    if getattr(args, "robot", None) is not None and hasattr(args, "floating"):
-        from .cli.common import robot_of
-        from .errors import CBKitError
-
-        try:
-            robot_of(args)
-        except CBKitError:
-            return  # the command reads it again and says why, before any kernel runs
-    prepare(command, progress=not getattr(args, "no_progress", False))
+    if command in COMMANDS:
+        prepare(command, progress=not getattr(args, "no_progress", False))
