@@ -7,7 +7,8 @@ import tempfile
 from contextlib import contextmanager
 from pathlib import Path
 
-__all__ = ["write_text_atomic", "write_bytes_atomic", "save_figure_atomic", "read_regular_file", "MAX_MODEL_BYTES"]
+__all__ = ["write_text_atomic", "write_bytes_atomic", "save_figure_atomic", "read_regular_file", "carries_mark",
+           "MAX_MODEL_BYTES"]
 
 #: the largest robot file, URDF or DH table cbkit reads (32 MiB; the largest URDF of
 #: example-robot-data is 0.2 MB): a bigger one is refused before it is read
@@ -262,3 +263,13 @@ def _interrupts_deferred():
                 if signum == signal.SIGINT:
                     raise KeyboardInterrupt
                 os.kill(os.getpid(), signum)
+
+
+def carries_mark(path, mark: str) -> bool:
+    """Whether the file at ``path`` carries ``mark`` in its first 2000 characters: the
+    comment cbkit writes at the top of its files, so that it replaces only a file it wrote
+    (False for a file it cannot read)."""
+    try:
+        return mark in Path(path).read_text(encoding="utf-8", errors="replace")[:2000]
+    except OSError:
+        return False

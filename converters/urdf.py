@@ -275,20 +275,15 @@ def write_urdf(robot: Robot, path, *, force: bool = False) -> Path:
         The file exists and is not cbkit's (without ``force``), or is a symbolic link, a
         device or a pipe.
     """
-    from cbkit.files import write_text_atomic
+    from cbkit.files import carries_mark, write_text_atomic
 
     path = Path(path)
     if path.is_symlink():
         raise URDFExportError(f"{path}: is a symbolic link; cbkit does not write through links")
     if path.exists() and not path.is_file():  # a device or a pipe: '-o -' writes to stdout
         raise URDFExportError(f"{path}: not a regular file; cbkit writes URDF files only (give '-o -' for stdout)")
-    if path.exists() and not force:
-        try:
-            ours = EXPORT_MARK in path.read_text(encoding="utf-8", errors="replace")[:2000]
-        except OSError:
-            ours = False
-        if not ours:
-            raise URDFExportError(f"{path}: exists and was not written by cbkit; give --force to replace it")
+    if path.exists() and not force and not carries_mark(path, EXPORT_MARK):
+        raise URDFExportError(f"{path}: exists and was not written by cbkit; give --force to replace it")
     text = to_urdf(robot)
     text = text.replace("?>\n", f"?>\n<!-- {EXPORT_MARK} {robot.name!r}: C-B frames as cb_frame<k> links -->\n", 1)
     return write_text_atomic(path, text)

@@ -27,7 +27,7 @@ from cbkit import (CBKitError, Robot, RobotFileError, bundled_robots, dynamic_sw
                    inverse_dynamics, kinematic_spaces, mass_matrix, robot_from_toml, robot_to_toml)
 from cbkit.drawing import link_polyline, save_drawing
 from cbkit.errors import InputError
-from cbkit.files import write_text_atomic
+from cbkit.files import carries_mark, write_text_atomic
 
 __all__ = ["AppModel", "Readouts", "Scene", "Trajectory", "CrossCheck", "ReplaceRefused", "ROBOT_FILE_MARK",
            "JOINT_KEYS", "TREE_KEYS", "TOP_KEYS", "parse_field"]
@@ -598,10 +598,5 @@ class AppModel:
 def _check_replace(path: Path, mark: str, replace: bool) -> None:
     if path.is_dir():
         raise CBKitError(f"{path}: is a folder")
-    if path.exists() and not replace:
-        try:
-            ours = mark in path.read_text(encoding="utf-8", errors="replace")[:2000]
-        except OSError:
-            ours = False
-        if not ours:
-            raise ReplaceRefused(path)
+    if path.exists() and not replace and not carries_mark(path, mark):
+        raise ReplaceRefused(path)
