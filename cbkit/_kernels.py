@@ -15,10 +15,15 @@ The mass matrix is a composite-rigid-body algorithm adapted to the C-B S joint (
 the same pass.
 
 Compiled code is cached on disk (``cache=True``), so only the first process ever pays the
-compile time: about 90 s on this project's 2-core machine (``cbkit.cli.first_run`` says so before a command compiles), because the chain, the backward
-sweep and the CRBA are inlined into every entry point (``inline="always"``: a call between
-numba functions passes each array with a reference count to take and drop, which cost as
-much as the arithmetic of a 6-joint arm; inlined, inverse dynamics runs in half the time).
+compile time: about 35 CPU seconds for every kernel on this project's 2-core machine
+(``cbkit.cli.first_run`` says so before a command compiles, and compiles the groups in
+parallel). The per-state passes (the chain, the backward sweep, the CRBA) are inlined into
+every entry point at numba's IR level (``inline="always"``): as calls they pass a dozen
+arrays, each with a reference count to take and drop, and inverse dynamics ran 30 % slower.
+The small helpers (``_cross``, ``_get``, ``_mv``, ...) are ordinary compiled functions that
+LLVM inlines: numba's IR inlining copies the callee's IR at each of ~150 call sites, and
+with it the first compile took 81 CPU seconds instead of 34, for the same run time (within
+the noise of this machine: T3 inverse dynamics 0.42 us a state either way).
 Later processes load the cache in under a second.
 """
 
@@ -52,40 +57,40 @@ RF, PF, WF, VF, ALF, AF, RB, WB, ALB, PC, VC, AC, YV, PB, FA, MA = 0, 3, 4, 5, 6
 # costs more than the arithmetic of a link.
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True)
 def _cross(a, b):
     return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True)
 def _axpy(a, x, y):
     """a * x + y for 3-tuples."""
     return (a * x[0] + y[0], a * x[1] + y[1], a * x[2] + y[2])
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True)
 def _dot(a, b):
     return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True)
 def _get(A, i, row):
     """Row ``row`` of block i as a 3-tuple."""
     return (A[i, row, 0], A[i, row, 1], A[i, row, 2])
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True)
 def _put(A, i, row, v):
     A[i, row, 0], A[i, row, 1], A[i, row, 2] = v[0], v[1], v[2]
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True)
 def _col(A, i, row, c):
     """Column c of the 3x3 matrix in rows row..row+2 of block i."""
     return (A[i, row, c], A[i, row + 1, c], A[i, row + 2, c])
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True)
 def _mv(A, i, row, x):
     """(3x3 matrix at rows row..row+2 of block i) @ x."""
     return (A[i, row, 0] * x[0] + A[i, row, 1] * x[1] + A[i, row, 2] * x[2],
@@ -93,7 +98,7 @@ def _mv(A, i, row, x):
             A[i, row + 2, 0] * x[0] + A[i, row + 2, 1] * x[1] + A[i, row + 2, 2] * x[2])
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True)
 def _mtv(A, i, row, x):
     """(3x3 matrix at rows row..row+2 of block i)^T @ x."""
     return (A[i, row, 0] * x[0] + A[i, row + 1, 0] * x[1] + A[i, row + 2, 0] * x[2],
@@ -101,7 +106,7 @@ def _mtv(A, i, row, x):
             A[i, row, 2] * x[0] + A[i, row + 1, 2] * x[1] + A[i, row + 2, 2] * x[2])
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True)
 def _mm(out, io, ro, A, ia, ra, B, ib, rb):
     """out[io, ro:ro+3] = A[ia, ra:ra+3] @ B[ib, rb:rb+3] (3x3 blocks)."""
     for r in range(3):
@@ -226,7 +231,7 @@ def _chain(jt, qoff, par, voff, L, q, qd, qdd, W, with_com=True, rates=True, pla
             _put(W, i + 1, ALF, altip)
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True)
 def _nvel(typ):
     """Entries of qd, qdd and tau of a joint type."""
     return 6 if typ == X_ else (2 if typ == S_ else (0 if typ == F_ else 1))
@@ -289,7 +294,7 @@ def _backward(jt, qoff, par, voff, L, g, mp, W, tau, F, M, keep):
                 W[o - 1, MA, r] += Mi[r]
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True)
 def _homogeneous(out, s, i, W, i_w, rot, origin):
     """out[s, i] = the 4x4 frame with rotation rows rot.. and origin row ``origin`` of W."""
     for r in range(3):
@@ -435,7 +440,7 @@ def _apply(m, h, IO, j, w, v):
     return _axpy(1.0, Iw, _cross(h, v)), _axpy(m, v, _cross(w, h))
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True)
 def _pair(w, v, L, p):
     """Power of a twist against a momentum: w . L + v . p."""
     return _dot(w, L) + _dot(v, p)
@@ -643,7 +648,7 @@ def _dynamics_parallel(chunks, ints, L, g, mp, q, qd, tau, Mout, qdd, ok):
         _dynamics_range(c * N // chunks, (c + 1) * N // chunks, ints, L, g, mp, q, qd, tau, Mout, qdd, ok)
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True)
 def _crm(v, x):
     """Motion cross product ``v x_m x`` of spatial 6-vectors (angular, then the linear part
     at the reference point)."""
@@ -654,7 +659,7 @@ def _crm(v, x):
     return (top[0], top[1], top[2], bot[0], bot[1], bot[2])
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True)
 def _crf(v, f):
     """Force cross product ``v x_f f`` (f: moment about the reference point, then force)."""
     w, v0 = (v[0], v[1], v[2]), (v[3], v[4], v[5])

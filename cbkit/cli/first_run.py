@@ -93,12 +93,12 @@ def _kernel_functions(names: tuple[str, ...]):
 
 #: group -> (what it is, the kernels it compiles, its warm-up call, CPU seconds to compile)
 GROUPS: dict[str, tuple[str, tuple[str, ...], Callable[[], None], float]] = {
-    "fk": ("forward kinematics", ("cbkit._kernels:_fk_range",), _fk, 8.0),
+    "fk": ("forward kinematics", ("cbkit._kernels:_fk_range",), _fk, 5.0),
     "id": ("inverse dynamics", ("cbkit._kernels:_rnea_range", "cbkit._kernels:rnea_one",
-                                "cbkit._kernels:rnea_tau_one"), _id, 40.0),
-    "crba": ("mass matrix", ("cbkit._kernels:_dynamics_range",), _crba, 26.0),
-    "fd": ("forward dynamics", ("cbkit._kernels:_aba_range", "cbkit._kernels:_dynamics_range"), _fd, 15.0),
-    "ik": ("inverse kinematics", ("cbkit._ik_kernels:ik_range",), _ik, 20.0),
+                                "cbkit._kernels:rnea_tau_one"), _id, 10.0),
+    "crba": ("mass matrix", ("cbkit._kernels:_dynamics_range",), _crba, 8.5),
+    "fd": ("forward dynamics", ("cbkit._kernels:_aba_range", "cbkit._kernels:_dynamics_range"), _fd, 11.0),
+    "ik": ("inverse kinematics", ("cbkit._ik_kernels:ik_range",), _ik, 9.0),
 }
 
 _DYNAMICS = ("fk", "id", "crba", "fd")
