@@ -30,7 +30,7 @@ import numpy as np
 
 from .errors import InputError
 from .backend import compiled_kernels
-from .chain import dynamics_chain, near_origin, placement_statics
+from .chain import _kept, dynamics_chain, near_origin, placement_statics
 from .kinematics import Kinematics, forward_kinematics
 from .model import JointType, Robot
 from .notation import skew
@@ -446,6 +446,12 @@ def inverse_dynamics(
     call that checks the values are finite and writes the result, nothing else
     allocated (``benchmarks/bench.py`` measures it against ``pinocchio.rnea``).
     """
+    if (type(q) is np.ndarray and q.ndim == 1 and method == "recursive" and formulation == "exact"
+            and gravity is None and payload is None and out is None and not external
+            and (backend == "auto" or backend == "compiled")):
+        d = _one_state(robot, q, qd, qdd)
+        if d is not None:
+            return d
     outs = _dynamics_out(out)
     if robot.coupled:  # the tree's coordinates, then tau projected: tau = G^T tau_x
         d = inverse_dynamics(*tree_state(robot, q, qd, qdd), method=method, formulation=formulation, gravity=gravity,
@@ -580,6 +586,18 @@ def rnea(robot: Robot, q, qd, qdd, *, gravity: float | None = None, payload: flo
     ndarray, shape (..., dof)
         [N m for an angle, N for h].
     """
+    if (type(q) is np.ndarray and q.ndim == 1 and gravity is None and payload is None and out is None and not external
+            and (backend == "auto" or backend == "compiled")):  # the lean path (see _one_state), inline: it is the hot one
+        hit = _ONE.get(id(robot))
+        found = hit[1] if hit is not None and hit[0]() is robot else _one_state_arguments(robot)
+        if found is not None:
+            kernels, ints, links, work, g, mp, nv = found[:7]
+            tau = np.empty(nv)
+            try:
+                if kernels.rnea_tau_one(ints, links, work, g, mp, q, qd, qdd, tau):
+                    return tau
+            except TypeError:  # not float64 vectors: the checked path converts or names them
+                pass
     if external or robot.coupled:
         if external:
             tau = inverse_dynamics(robot, q, qd, qdd, gravity=gravity, payload=payload, backend=backend,
@@ -594,36 +612,52 @@ def rnea(robot: Robot, q, qd, qdd, *, gravity: float | None = None, payload: flo
     return _recursive_exact(robot, q, qd, qdd, gravity, payload, backend, False, threads, None if out is None else (out,))
 
 
+_ONE: dict = {}
+
+
+def _one_state_arguments(robot: Robot):
+    """What the lean single-state kernels take besides the state, kept while the robot
+    lives: (kernels module, ints, links, work, gravity, payload, nv, n, whether the
+    placement's moments need putting back); None without the compiled backend or for a
+    robot with mimic joints (its tau is projected, not the lean path's)."""
+    return _kept(_ONE, robot, _one_state_build)
+
+
+def _one_state_build(robot: Robot):
+    kernels = compiled_kernels("auto")
+    if kernels is None or robot.coupled:
+        return None
+    chain = dynamics_chain(robot)
+    return (kernels, chain.ints, chain.links, chain.work, robot.gravity, robot.payload, chain.nv, chain.n,
+            placement_statics(robot) is not None)
+
+
+def _one_state(robot: Robot, q, qd, qdd):
+    """The lean path of one state (q a float64 vector; the robot's own gravity and payload,
+    no external wrench, results into new arrays): one compiled call that checks the
+    lengths and finiteness itself and writes tau and the wrenches, nothing else allocated;
+    None, nothing to trust written, when the state is not float64 vectors of the right
+    length with finite entries (the checked path then names the problem). :func:`rnea`
+    has the same path for tau alone, written inline."""
+    found = _one_state_arguments(robot)
+    if found is None:
+        return None
+    kernels, ints, links, work, g, mp, nv, n, placed = found
+    tau = np.empty(nv)
+    try:
+        F, M = np.empty((n, 3)), np.empty((n, 3))
+        if kernels.rnea_one(ints, links, work, g, mp, q, qd, qdd, tau, F, M):
+            return _placed(robot, Dynamics(tau, F, M)) if placed else Dynamics(tau, F, M)
+    except TypeError:  # not float64 vectors
+        pass
+    return None
+
+
 def _recursive_exact(robot, q, qd, qdd, gravity, payload, backend, wrenches, threads=None, outs=None, checked=False):
     """Exact recursive inverse dynamics: Dynamics with ``wrenches``, else tau alone; into
     the caller's arrays ``outs`` ((tau, forces, moments), or (tau,)) when given;
     ``checked``: the states are :func:`cbkit.state.joint_state`'s already."""
     kernels = compiled_kernels(backend)
-    if not checked and kernels is not None and gravity is None and payload is None and type(q) is np.ndarray and q.ndim == 1:
-        # the lean path: one state, the robot's own gravity and payload (checked by the
-        # model); the kernel takes float64 vectors only (TypeError otherwise) and checks
-        # their length and finiteness itself
-        chain = dynamics_chain(robot)
-        if outs is None:
-            tau = np.empty(chain.nv)
-        else:
-            tau = out_array("out tau" if wrenches else "out", outs[0], (chain.nv,), (q, qd, qdd))
-        try:
-            if wrenches:
-                if outs is None:
-                    F, M = np.empty((chain.n, 3)), np.empty((chain.n, 3))
-                else:
-                    F, M = (out_array(f"out {k}", o, (chain.n, 3), (q, qd, qdd)) for k, o in zip(("forces", "moments"),
-                                                                                                outs[1:]))
-                if kernels.rnea_one(chain.ints, chain.links, chain.work, robot.gravity, robot.payload, q, qd, qdd,
-                                    tau, F, M):
-                    return Dynamics(tau, F, M)
-            elif kernels.rnea_tau_one(chain.ints, chain.links, chain.work, robot.gravity, robot.payload, q, qd, qdd,
-                                      tau):
-                return tau
-        except TypeError:
-            pass  # not float64 vectors: the checks below convert or name them
-        # a wrong length or a non-finite entry: the checks below name it
     given = (q, qd, qdd)
     if not checked:
         q, qd, qdd = joint_state(robot, q, qd, qdd)

@@ -442,6 +442,9 @@ def test_fixed_base_dynamics_do_not_depend_on_where_the_robot_is_mounted(name, b
         w = cbkit.inverse_dynamics(robot, q, qd, qdd, backend=backend)
         statics = w.moments[:, 1] + np.cross(k.positions[:, 1] - k.positions[:, 0], w.forces[:, 1])
         assert np.abs(w.moments[:, 0] - statics).max() <= 1e-12 * np.abs(statics).max()
+        one = cbkit.inverse_dynamics(robot, q[3], qd[3], qdd[3], backend=backend)  # one state: the lean path
+        for a, b in zip((one.tau, one.forces, one.moments), (w.tau[3], w.forces[3], w.moments[3])):
+            assert np.abs(a - b).max() <= 1e-12 * np.abs(b).max()
 
 
 @pytest.mark.parametrize("tip", [None, "tool0"])
