@@ -25,6 +25,13 @@ LLVM inlines: numba's IR inlining copies the callee's IR at each of ~150 call si
 with it the first compile took 81 CPU seconds instead of 34, for the same run time (within
 the noise of this machine: T3 inverse dynamics 0.42 us a state either way).
 Later processes load the cache in under a second.
+
+Every kernel is compiled with ``fastmath={"contract"}`` and no other fast-math licence:
+LLVM may fuse a multiply and the add that follows into one FMA instruction (one rounding
+instead of two), nothing else (no reassociation; NaN, infinities and signed zeros kept).
+Batched inverse dynamics runs 7-13 % faster (T3 0.42 -> 0.39 us a state, a 48-joint chain
+2.88 -> 2.51), forward dynamics 3-6 %; results move by rounding only (the tests hold them
+to the numpy path at 1e-12).
 """
 
 from __future__ import annotations
@@ -57,40 +64,40 @@ RF, PF, WF, VF, ALF, AF, RB, WB, ALB, PC, VC, AC, YV, PB, FA, MA = 0, 3, 4, 5, 6
 # costs more than the arithmetic of a link.
 
 
-@nb.njit(cache=True)
+@nb.njit(fastmath={"contract"}, cache=True)
 def _cross(a, b):
     return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
 
 
-@nb.njit(cache=True)
+@nb.njit(fastmath={"contract"}, cache=True)
 def _axpy(a, x, y):
     """a * x + y for 3-tuples."""
     return (a * x[0] + y[0], a * x[1] + y[1], a * x[2] + y[2])
 
 
-@nb.njit(cache=True)
+@nb.njit(fastmath={"contract"}, cache=True)
 def _dot(a, b):
     return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 
 
-@nb.njit(cache=True)
+@nb.njit(fastmath={"contract"}, cache=True)
 def _get(A, i, row):
     """Row ``row`` of block i as a 3-tuple."""
     return (A[i, row, 0], A[i, row, 1], A[i, row, 2])
 
 
-@nb.njit(cache=True)
+@nb.njit(fastmath={"contract"}, cache=True)
 def _put(A, i, row, v):
     A[i, row, 0], A[i, row, 1], A[i, row, 2] = v[0], v[1], v[2]
 
 
-@nb.njit(cache=True)
+@nb.njit(fastmath={"contract"}, cache=True)
 def _col(A, i, row, c):
     """Column c of the 3x3 matrix in rows row..row+2 of block i."""
     return (A[i, row, c], A[i, row + 1, c], A[i, row + 2, c])
 
 
-@nb.njit(cache=True)
+@nb.njit(fastmath={"contract"}, cache=True)
 def _mv(A, i, row, x):
     """(3x3 matrix at rows row..row+2 of block i) @ x."""
     return (A[i, row, 0] * x[0] + A[i, row, 1] * x[1] + A[i, row, 2] * x[2],
@@ -98,7 +105,7 @@ def _mv(A, i, row, x):
             A[i, row + 2, 0] * x[0] + A[i, row + 2, 1] * x[1] + A[i, row + 2, 2] * x[2])
 
 
-@nb.njit(cache=True)
+@nb.njit(fastmath={"contract"}, cache=True)
 def _mtv(A, i, row, x):
     """(3x3 matrix at rows row..row+2 of block i)^T @ x."""
     return (A[i, row, 0] * x[0] + A[i, row + 1, 0] * x[1] + A[i, row + 2, 0] * x[2],
@@ -106,7 +113,7 @@ def _mtv(A, i, row, x):
             A[i, row, 2] * x[0] + A[i, row + 1, 2] * x[1] + A[i, row + 2, 2] * x[2])
 
 
-@nb.njit(cache=True)
+@nb.njit(fastmath={"contract"}, cache=True)
 def _mm(out, io, ro, A, ia, ra, B, ib, rb):
     """out[io, ro:ro+3] = A[ia, ra:ra+3] @ B[ib, rb:rb+3] (3x3 blocks)."""
     for r in range(3):
@@ -115,7 +122,7 @@ def _mm(out, io, ro, A, ia, ra, B, ib, rb):
             out[io, ro + r, c] = a0 * B[ib, rb, c] + a1 * B[ib, rb + 1, c] + a2 * B[ib, rb + 2, c]
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(fastmath={"contract"}, cache=True, inline="always")
 def _chain(jt, qoff, par, voff, L, q, qd, qdd, W, with_com=True, rates=True, place=True):
     """One state along the tree into ``work`` W: frames 0..n (R, p, w, v, al, a), bodies
     0..n-1 (R, w, al), centres of mass (p, v, a) unless ``with_com`` is False, and each S
@@ -231,18 +238,18 @@ def _chain(jt, qoff, par, voff, L, q, qd, qdd, W, with_com=True, rates=True, pla
             _put(W, i + 1, ALF, altip)
 
 
-@nb.njit(cache=True)
+@nb.njit(fastmath={"contract"}, cache=True)
 def _nvel(typ):
     """Entries of qd, qdd and tau of a joint type."""
     return 6 if typ == X_ else (2 if typ == S_ else (0 if typ == F_ else 1))
 
 
-@nb.njit(cache=True)
+@nb.njit(fastmath={"contract"}, cache=True)
 def _scratch(n):
     return np.empty((n + 1, WORK_ROWS, 3))
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(fastmath={"contract"}, cache=True, inline="always")
 def _backward(jt, qoff, par, voff, L, g, mp, W, tau, F, M, keep):
     """The backward sweep of one state: joint wrenches about J_i (into F, M (n, 3) when
     ``keep``) and tau, from the leaves and the payload (on link n, at its tip) to the base.
@@ -294,7 +301,7 @@ def _backward(jt, qoff, par, voff, L, g, mp, W, tau, F, M, keep):
                 W[o - 1, MA, r] += Mi[r]
 
 
-@nb.njit(cache=True)
+@nb.njit(fastmath={"contract"}, cache=True)
 def _homogeneous(out, s, i, W, i_w, rot, origin):
     """out[s, i] = the 4x4 frame with rotation rows rot.. and origin row ``origin`` of W."""
     for r in range(3):
@@ -304,7 +311,7 @@ def _homogeneous(out, s, i, W, i_w, rot, origin):
     out[s, i, 3, 3] = 1.0
 
 
-@nb.njit(cache=True)
+@nb.njit(fastmath={"contract"}, cache=True)
 def _fk_range(start, stop, ints, L, q, qd, qdd, H, X, Wf, Hb, Bw, C):
     """States start..stop-1: frames into H (4x4) and, when X has states, X (origin
     velocity, acceleration; without, qd and qdd are not read); when Hb has states, in the same pass the frames' angular velocity and acceleration
@@ -334,14 +341,14 @@ def _fk_range(start, stop, ints, L, q, qd, qdd, H, X, Wf, Hb, Bw, C):
                     C[s, i, 0, r], C[s, i, 1, r], C[s, i, 2, r] = W[i, PC, r], W[i, VC, r], W[i, AC, r]
 
 
-@nb.njit(cache=True, parallel=True)
+@nb.njit(fastmath={"contract"}, cache=True, parallel=True)
 def _fk_parallel(chunks, ints, L, q, qd, qdd, H, X, Wf, Hb, Bw, C):
     N = q.shape[0]
     for c in nb.prange(chunks):
         _fk_range(c * N // chunks, (c + 1) * N // chunks, ints, L, q, qd, qdd, H, X, Wf, Hb, Bw, C)
 
 
-@nb.njit(cache=True)
+@nb.njit(fastmath={"contract"}, cache=True)
 def _rnea_range(start, stop, ints, L, g, mp, q, qd, qdd, tau, F, M):
     n = L.shape[0]
     jt, qoff, par, voff = ints[:n], ints[n:2 * n], ints[2 * n:3 * n], ints[3 * n:]
@@ -353,14 +360,14 @@ def _rnea_range(start, stop, ints, L, g, mp, q, qd, qdd, tau, F, M):
         _backward(jt, qoff, par, voff, L, g, mp, W, tau[s], F[s] if keep else none, M[s] if keep else none, keep)
 
 
-@nb.njit(cache=True, parallel=True)
+@nb.njit(fastmath={"contract"}, cache=True, parallel=True)
 def _rnea_parallel(chunks, ints, L, g, mp, q, qd, qdd, tau, F, M):
     N = q.shape[0]
     for c in nb.prange(chunks):
         _rnea_range(c * N // chunks, (c + 1) * N // chunks, ints, L, g, mp, q, qd, qdd, tau, F, M)
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(fastmath={"contract"}, cache=True, inline="always")
 def _one_state(ints, L, work, g, mp, q, qd, qdd, tau, F, M, keep):
     n = L.shape[0]
     dof = tau.shape[0]
@@ -403,7 +410,7 @@ class _Lean:
         self.__doc__ = py_func.__doc__
 
     def compile(self):
-        dispatcher = nb.njit(self.signature, cache=True)(self.py_func)
+        dispatcher = nb.njit(self.signature, fastmath={"contract"}, cache=True)(self.py_func)
         globals()[self.__name__] = dispatcher
         return dispatcher
 
@@ -431,7 +438,7 @@ def rnea_tau_one(ints, L, work, g, mp, q, qd, qdd, tau):
     return _one_state(ints, L, work, g, mp, q, qd, qdd, tau, unused, unused, False)
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(fastmath={"contract"}, cache=True, inline="always")
 def _apply(m, h, IO, j, w, v):
     """Momentum (angular about the base origin, linear) of a body or composite with mass
     m, first moment h = m c and rotational inertia IO[j] (3x3) about the base origin,
@@ -440,13 +447,13 @@ def _apply(m, h, IO, j, w, v):
     return _axpy(1.0, Iw, _cross(h, v)), _axpy(m, v, _cross(w, h))
 
 
-@nb.njit(cache=True)
+@nb.njit(fastmath={"contract"}, cache=True)
 def _pair(w, v, L, p):
     """Power of a twist against a momentum: w . L + v . p."""
     return _dot(w, L) + _dot(v, p)
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(fastmath={"contract"}, cache=True, inline="always")
 def _link_inertia(i, L, mp, W, I, j, p0):
     """Link i about the reference point p0, base axes: its mass, first moment m c, and its
     rotational inertia ``R Ib R^T + m (|c|^2 E - c c^T)`` into I[j] (3x3), c taken from
@@ -476,7 +483,7 @@ def _link_inertia(i, L, mp, W, I, j, p0):
     return m, h
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(fastmath={"contract"}, cache=True, inline="always")
 def _mass_matrix(jt, qoff, par, voff, L, mp, W, cm, ch, cI, Iown, D, f, diag, Mout):
     """The joint-space mass matrix of one state, a composite-rigid-body algorithm in
     base-frame components about the base origin.
@@ -585,7 +592,7 @@ def _mass_matrix(jt, qoff, par, voff, L, mp, W, cm, ch, cI, Iown, D, f, diag, Mo
                 a = par[a]
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(fastmath={"contract"}, cache=True, inline="always")
 def _cholesky_solve(A, b, x):
     """Solve A x = b for a symmetric positive definite A by Cholesky, in place in A
     (lower factor); False when a pivot is not positive (A singular or indefinite)."""
@@ -616,7 +623,7 @@ def _cholesky_solve(A, b, x):
     return True
 
 
-@nb.njit(cache=True)
+@nb.njit(fastmath={"contract"}, cache=True)
 def _dynamics_range(start, stop, ints, L, g, mp, q, qd, tau, Mout, qdd, ok):
     """States start..stop-1: the mass matrix into Mout (when it has states) and, when qdd
     has states, forward dynamics: the bias forces of the same pass, then M qdd = tau - b
@@ -641,14 +648,14 @@ def _dynamics_range(start, stop, ints, L, g, mp, q, qd, tau, Mout, qdd, ok):
             ok[s] = _cholesky_solve(M, rhs, qdd[s])
 
 
-@nb.njit(cache=True, parallel=True)
+@nb.njit(fastmath={"contract"}, cache=True, parallel=True)
 def _dynamics_parallel(chunks, ints, L, g, mp, q, qd, tau, Mout, qdd, ok):
     N = q.shape[0]
     for c in nb.prange(chunks):
         _dynamics_range(c * N // chunks, (c + 1) * N // chunks, ints, L, g, mp, q, qd, tau, Mout, qdd, ok)
 
 
-@nb.njit(cache=True)
+@nb.njit(fastmath={"contract"}, cache=True)
 def _crm(v, x):
     """Motion cross product ``v x_m x`` of spatial 6-vectors (angular, then the linear part
     at the reference point)."""
@@ -659,7 +666,7 @@ def _crm(v, x):
     return (top[0], top[1], top[2], bot[0], bot[1], bot[2])
 
 
-@nb.njit(cache=True)
+@nb.njit(fastmath={"contract"}, cache=True)
 def _crf(v, f):
     """Force cross product ``v x_f f`` (f: moment about the reference point, then force)."""
     w, v0 = (v[0], v[1], v[2]), (v[3], v[4], v[5])
@@ -669,7 +676,7 @@ def _crf(v, f):
     return (top[0], top[1], top[2], bot[0], bot[1], bot[2])
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(fastmath={"contract"}, cache=True, inline="always")
 def _llt_solve(Lf, i, m, X, r):
     """Solve ``L L^T x = X[r, :m]`` in place, L the lower Cholesky factor in Lf[i, :m, :m]."""
     for a in range(m):
@@ -684,7 +691,7 @@ def _llt_solve(Lf, i, m, X, r):
         X[r, a] = t / Lf[i, a, a]
 
 
-@nb.njit(cache=True)
+@nb.njit(fastmath={"contract"}, cache=True)
 def _aba_range(start, stop, ints, L, g, mp, q, qd, tau, qdd, ok):
     """Forward dynamics of states start..stop-1 by the articulated-body algorithm (O(n)),
     for trees of R, P, S, F joints on a fixed or free root (no mimic: the caller checks).
@@ -1007,14 +1014,14 @@ def _aba_range(start, stop, ints, L, g, mp, q, qd, tau, qdd, ok):
                 AT[i, r] = A[i, r]
 
 
-@nb.njit(cache=True, parallel=True)
+@nb.njit(fastmath={"contract"}, cache=True, parallel=True)
 def _aba_parallel(chunks, ints, L, g, mp, q, qd, tau, qdd, ok):
     N = q.shape[0]
     for c in nb.prange(chunks):
         _aba_range(c * N // chunks, (c + 1) * N // chunks, ints, L, g, mp, q, qd, tau, qdd, ok)
 
 
-@nb.njit(cache=True)
+@nb.njit(fastmath={"contract"}, cache=True)
 def _ee_range(start, stop, ints, L, q, out):
     n = L.shape[0]
     jt, qoff, par, voff = ints[:n], ints[n:2 * n], ints[2 * n:3 * n], ints[3 * n:]
@@ -1025,7 +1032,7 @@ def _ee_range(start, stop, ints, L, q, out):
         out[s, 0], out[s, 1], out[s, 2] = W[n, PF, 0], W[n, PF, 1], W[n, PF, 2]
 
 
-@nb.njit(cache=True, parallel=True)
+@nb.njit(fastmath={"contract"}, cache=True, parallel=True)
 def _ee_parallel(chunks, ints, L, q, out):
     N = q.shape[0]
     for c in nb.prange(chunks):
