@@ -602,3 +602,21 @@ def test_a_bad_table_or_file_never_stops_the_server(app, tmp_path):
     assert urllib.request.urlopen(app.url, timeout=30).status == 200  # still serving
     app._move(0, 5.0)
     assert app.status.content == ""
+
+
+def test_the_bundled_list_names_the_robot_loaded_or_says_a_file_is(app, tmp_path):
+    """The list used to keep showing cincinnati_t3 while a URDF was loaded."""
+    from cbkit.app.ui import _FROM_FILE
+
+    app._load("unimate_2000")
+    assert app.bundled.value == "unimate_2000" and _FROM_FILE not in app.bundled.options
+    path = tmp_path / "arm.urdf"
+    cbkit.write_urdf(cbkit.load_robot("ibm_7576_scara"), path)
+    app._load(str(path))
+    assert app.model.robot.n == cbkit.load_robot("ibm_7576_scara").n
+    assert app.bundled.value == _FROM_FILE and app.bundled.options[0] == _FROM_FILE
+    app._load_bundled()  # the placeholder is not a robot: a message, the URDF stays
+    assert "Choose a bundled robot" in app.load_msg.content and app.model.source == path
+    app.bundled.value = "cincinnati_t3"
+    app._load_bundled()
+    assert app.model.robot == cbkit.load_robot("cincinnati_t3") and app.bundled.value == "cincinnati_t3"

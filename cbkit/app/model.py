@@ -230,6 +230,7 @@ class AppModel:
     def __init__(self, robot: str | Path | None = None):
         self.errors: dict[tuple[int | None, str], str] = {}
         self.source: Path | None = None
+        self.bundled: str | None = None  # the bundled robot's name, when one is loaded
         self._engines: tuple | None = None
         self.load(robot or "cincinnati_t3")
 
@@ -244,7 +245,9 @@ class AppModel:
         if floating and not urdf:
             raise InputError(f"{spec}: only a URDF's base can be freed here (a robot file's base is fixed)")
         robot = load_model(str(spec), tip_link=tip_link if urdf else None, floating=floating)
-        self.source = None if (isinstance(spec, str) and spec in bundled_robots()) else Path(spec)
+        bundled = isinstance(spec, str) and spec in bundled_robots()
+        self.source = None if bundled else Path(spec)
+        self.bundled = spec if bundled else None
         self._set_robot(robot, fresh=True)
         return robot
 
@@ -257,6 +260,7 @@ class AppModel:
         else:
             robot = robot_from_toml(text, filename)
         self.source = None
+        self.bundled = None
         self._set_robot(robot, fresh=True)
         return robot
 

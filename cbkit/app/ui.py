@@ -33,6 +33,8 @@ _UNITS = {"theta": "deg", "h": "m", "r": "m", "a": "m", "phi": "deg", "alpha": "
           "inertia": "kg m^2: Ixx Iyy Izz Ixy Iyz Ixz", "gravity": "m/s^2", "payload": "kg", "name": "",
           "link": "its link's name", "parent": "link name or number, 0 the base",
           "mimic": "leader joint, multiplier, offset"}
+#: the bundled-robot list's entry while a file (robot file, URDF, upload) is loaded
+_FROM_FILE = "(a file is loaded)"
 #: the panels of the thesis' force and moment figures (a-d), and tau
 _PANELS = {"force x (a)": ("forces", 0), "force y (b)": ("forces", 1), "force z (c)": ("forces", 2),
            "force resultant (d)": ("forces", None), "moment x (a)": ("moments", 0), "moment y (b)": ("moments", 1),
@@ -133,8 +135,8 @@ class App:
         robot_tab = tabs.add_tab("Robot", icon=None)
         with robot_tab:
             names = list(bundled_robots())
-            self.bundled = gui.add_dropdown("Bundled robot", names, initial_value="cincinnati_t3")
-            gui.add_button("Load bundled robot").on_click(lambda _: self._load(self.bundled.value))
+            self.bundled = gui.add_dropdown("Bundled robot", [_FROM_FILE] + names, initial_value=_FROM_FILE)
+            gui.add_button("Load bundled robot").on_click(lambda _: self._load_bundled())
             self.path_in = gui.add_text("Robot file or URDF", "")
             self.tip_in = gui.add_text("URDF tip link (to cut one chain; empty: the whole tree)", "")
             self.float_in = gui.add_checkbox("Free the URDF's base (floating)", False)
@@ -209,6 +211,20 @@ class App:
             self.status.content = ""
             self._robot_changed()
 
+    def _load_bundled(self) -> None:
+        if self.bundled.value == _FROM_FILE:
+            self.load_msg.content = "Choose a bundled robot in the list first."
+            return
+        self._load(self.bundled.value)
+
+    def _show_source(self) -> None:
+        """The bundled-robot list names the robot loaded, or says a file is (it used to keep
+        showing cincinnati_t3 under a loaded URDF)."""
+        names = list(bundled_robots())
+        name = getattr(self.model, "bundled", None)
+        self.bundled.options = names if name else [_FROM_FILE] + names
+        self.bundled.value = name if name else _FROM_FILE
+
     @_reported
     def _uploaded(self) -> None:
         f = self.upload.value
@@ -229,6 +245,7 @@ class App:
     def _robot_changed(self) -> None:
         """A new robot (loaded, or a table edit that changed the variables): rebuild the
         form, the sliders and every view."""
+        self._show_source()
         self._build_form()
         self._build_motion()
         self._clear_scene()
