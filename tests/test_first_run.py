@@ -94,6 +94,12 @@ def test_a_robot_that_does_not_load_is_refused_before_compiling(monkeypatch, cap
     assert seen == [] and "nosuchrobot" in capsys.readouterr().err
     assert main(["fk", "cincinnati_t3"]) == 0
     assert seen == ["fk"]
+    # the app reads its ROBOT itself (no --base/--tip): refused before compiling too (it
+    # used to compile three groups, then say the robot was not found)
+    capsys.readouterr()
+    assert main(["app", "nosuchrobot", "--no-browser"]) == 2
+    err = capsys.readouterr().err
+    assert seen == ["fk"] and err.count("\n") == 1 and "nosuchrobot" in err
 
 
 TWO = '''

@@ -132,10 +132,13 @@ def robot_loads(args) -> bool:
     command reads the robot again and says why)."""
     from ..errors import CBKitError
 
-    if getattr(args, "robot", None) is None or not hasattr(args, "floating"):
+    if getattr(args, "robot", None) is None:
         return True
     try:
-        robot_of(args)
+        if hasattr(args, "floating"):
+            robot_of(args)
+        else:  # a command that reads its ROBOT whole itself (the app): read as it will be
+            load_robot(args.robot)
     except CBKitError:
         return False
     return True
