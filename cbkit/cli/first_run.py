@@ -18,7 +18,7 @@ CPU seconds of the groups, scheduled on those processes, times the load average 
 
 The kernels of each group, and what each command uses, are listed in :data:`GROUPS` and
 :data:`COMMANDS`; the seconds in :data:`GROUPS` are measured compile times (CPU seconds on
-this project's 2-core machine, numba 0.68), for the estimate printed.
+this project's 2-core machine, numba 0.68, with a worker process's start), for the estimate printed.
 """
 
 from __future__ import annotations
@@ -91,14 +91,15 @@ def _kernel_functions(names: tuple[str, ...]):
     return out
 
 
-#: group -> (what it is, the kernels it compiles, its warm-up call, CPU seconds to compile)
+#: group -> (what it is, the kernels it compiles, its warm-up call, CPU seconds to compile, the
+#: worker's start and imports included: about 1.5 s)
 GROUPS: dict[str, tuple[str, tuple[str, ...], Callable[[], None], float]] = {
-    "fk": ("forward kinematics", ("cbkit._kernels:_fk_range",), _fk, 5.0),
+    "fk": ("forward kinematics", ("cbkit._kernels:_fk_range",), _fk, 7.0),
     "id": ("inverse dynamics", ("cbkit._kernels:_rnea_range", "cbkit._kernels:rnea_one",
-                                "cbkit._kernels:rnea_tau_one"), _id, 10.0),
-    "crba": ("mass matrix", ("cbkit._kernels:_dynamics_range",), _crba, 8.5),
-    "fd": ("forward dynamics", ("cbkit._kernels:_aba_range", "cbkit._kernels:_dynamics_range"), _fd, 11.0),
-    "ik": ("inverse kinematics", ("cbkit._ik_kernels:ik_range",), _ik, 9.0),
+                                "cbkit._kernels:rnea_tau_one"), _id, 13.0),
+    "crba": ("mass matrix", ("cbkit._kernels:_dynamics_range",), _crba, 10.0),
+    "fd": ("forward dynamics", ("cbkit._kernels:_aba_range", "cbkit._kernels:_dynamics_range"), _fd, 11.5),
+    "ik": ("inverse kinematics", ("cbkit._ik_kernels:ik_range",), _ik, 10.0),
 }
 
 _DYNAMICS = ("fk", "id", "crba", "fd")
