@@ -132,6 +132,23 @@ def test_pinocchio_mimic_crba_watch_reports_without_failing():
         warnings.warn(f"watch: {w.name}: now agrees ({w.error:.3g}); the mimic=False workaround may go", UserWarning)
 
 
+def test_pybullet_line_cut_watch_reports_without_failing():
+    """The PyBullet line cut, watched the same way: the watch must measure (a finite error,
+    the version named, the cut placed inside the value: a PyBullet that reads the file
+    whole reads it exactly, one that cuts reads 0.0123); whether it reproduces is a warning."""
+    from importlib import metadata
+
+    from cbkit.validation.probes import watch_pybullet_long_lines
+
+    w = watch_pybullet_long_lines()
+    assert np.isfinite(w.error) and metadata.version("pybullet") in w.what
+    assert w.error == 0.0 or "read as 0.0123 " in w.what  # cut exactly where the watch puts it, or not at all
+    if w.reproduces:
+        warnings.warn(f"watch: {w.name}: still reproduces ({w.error:.3g}); the adapter's short lines stay", UserWarning)
+    else:
+        warnings.warn(f"watch: {w.name}: PyBullet reads long lines whole now", UserWarning)
+
+
 TRIANGLE = """<robot name="tri"><link name="base"/>
 <link name="l1"><inertial><origin xyz="0.1 0 0.2"/><mass value="2"/>
 <inertia ixx="0.01" iyy="0.01" izz="0.5" ixy="0" ixz="0" iyz="0"/></inertial></link>

@@ -455,8 +455,7 @@ def test_random_trees_agree_pairwise_in_every_engine(seed, floating):
     comparison's tolerances (1e-9 relative for tau, M, g, bias; FD within what cond(M)
     allows; link poses and Jacobians 1e-10) on the pose of every link, tau, M, g, bias, J,
     d/dt(J) qd and FD, at 12 seeded states plus the zero pose and every coordinate at its
-    limits. (PyBullet parts from the others on a few of these trees, seed 15 for one: an
-    open investigation, see docs/engines.md.)"""
+    limits. (PyBullet: the next test.)"""
     from cbkit.validation.compare import compare_urdf
 
     tree = random_tree_urdf(seed)
@@ -468,3 +467,27 @@ def test_random_trees_agree_pairwise_in_every_engine(seed, floating):
     # so, the diagnosis names it); everything else agrees
     bad = [(d.a, d.b, d.quantity, d.error) for d in c.disagreements if not (d.quantity == "FD" and d.causes)]
     assert not bad, bad
+
+
+@pytest.mark.parametrize("floating", [False, True], ids=["fixed", "floating"])
+def test_random_trees_agree_with_pybullet_too(floating):
+    """The same trees through PyBullet and Pinocchio: every pair agrees (PyBullet refuses
+    only a floating root without mass, which it would make a fixed base). The writer puts
+    a tree on one line; PyBullet's reader cuts lines at 8191 characters, and on seed 15
+    (8237) the cut fell inside link_12's inertia, which PyBullet then set to zero: tau off
+    by 6e-4 relative, M by 3e-3, until the adapter wrote its file one element a line."""
+    from cbkit.validation.compare import compare_urdf
+    from cbkit.validation.engines.pybullet_engine import PYBULLET_LINE
+
+    assert max(len(random_tree_urdf(s).text) for s in ENGINE_TREE_SEEDS) > PYBULLET_LINE  # the case is exercised
+    for seed in ENGINE_TREE_SEEDS:
+        c = compare_urdf(random_tree_urdf(seed).text, engines=["pinocchio", "pybullet"], states=12, seed=seed,
+                         whole=True, floating=floating)
+        if c.refused:
+            assert floating and "it has no mass" in c.refused["pybullet"], (seed, c.refused)
+            continue
+        bad = [(d.a, d.b, d.quantity, d.error) for d in c.disagreements if not (d.quantity == "FD" and d.causes)]
+        assert not bad, (seed, bad)
+    if not floating:  # as loaded (the file's own lines), PyBullet meets the cut, and the message says so
+        c = compare_urdf(random_tree_urdf(15).text, engines=["pybullet"], states=2, seed=15, whole=True, as_loaded=True)
+        assert "reader cuts it in two" in c.refused["pybullet"]

@@ -305,11 +305,13 @@ def run_validation(
                                           engines=engines))
     probe_results, watched = [], []
     if probes and len(engines) >= 1:
-        from .probes import run_probes, watch_pinocchio_mimic
+        from .probes import run_probes, watch_pinocchio_mimic, watch_pybullet_long_lines
 
         probe_results = run_probes(engines, seed=seed)
         if "pinocchio" in engines:
-            watched = [watch_pinocchio_mimic(seed=seed)]
+            watched.append(watch_pinocchio_mimic(seed=seed))
+        if "pybullet" in engines:
+            watched.append(watch_pybullet_long_lines())
     _print_summary(reports, probe_results, watched, verbose=verbose, states=states, seed=seed)
     for note in notes:
         print(f"note: {note}")

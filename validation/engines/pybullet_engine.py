@@ -9,6 +9,8 @@ link has none: 10 % on the UR5's tau and 39 % on its M) and without
 ``useFixedBase=True`` (the root welded to the world). PyBullet also reads a link with
 no ``<inertial>`` as 1 kg with unit inertia (its parser's documented default), so the
 adapter gives each such link an explicit zero ``<inertial>``, which is what URDF means.
+Its reader cuts a line at 8191 characters (a newline wherever the cut falls: a number cut
+in two), so the adapter writes the file one element a line (:func:`short_lines`).
 Link frames are the centre-of-mass frame ``getLinkState`` returns times its inverse
 local inertial frame (its ``worldLinkFramePosition/Orientation`` are rounded to single
 precision: 1e-7 on the UR5). Gravity by ``setGravity``; link and joint damping are forces of ``stepSimulation`` only,
@@ -208,7 +210,46 @@ def pybullet_text(text: str, root_link: str, floating: bool = False) -> tuple[st
         elif (_unrotated_root_inertial if link.get("name") == root_link and not floating else _principal_inertial)(inertial):
             rotated.append(link.get("name"))
     _unit_axes(root)
-    return etree.tostring(root, encoding="unicode"), added, rotated
+    return short_lines(root), added, rotated
+
+
+#: PyBullet's reader takes a URDF file in lines of at most this many characters
+#: (``BulletURDFImporter::loadURDF``: ``readLine(fileId, destBuffer, 8192)``, the rest of a
+#: longer line becomes a line of its own: a newline inside whatever lies at the cut)
+PYBULLET_LINE = 8191
+
+
+def short_lines(root) -> str:
+    """The URDF's text one element a line (whitespace between elements only, which URDF
+    ignores), so that no line reaches :data:`PYBULLET_LINE`: PyBullet cuts longer lines,
+    and a cut inside a number changes the number (random tree seed 15, written on one
+    line of 8237 characters: the cut fell in link_12's ``<inertia>``, which PyBullet then
+    found "bad" and set to zero: tau off by 0.16 N m)."""
+    for el in root.iter():
+        if el.text is not None and not el.text.strip():
+            el.text = None
+        if el.tail is not None and not el.tail.strip():
+            el.tail = None
+    text = etree.tostring(root, encoding="unicode", pretty_print=True)
+    longest = max(text.splitlines(), key=len, default="")
+    if len(longest) >= PYBULLET_LINE:
+        raise EngineError(f"pybullet: an element of {len(longest)} characters on one line ({longest[:60]}...): PyBullet's "
+                          f"reader cuts lines at {PYBULLET_LINE} characters")
+    return text
+
+
+def _cut_note(text: str) -> str:
+    """What PyBullet's line cut does to ``text``, or nothing when no line is that long."""
+    cut = long_lines(text)
+    if not cut:
+        return ""
+    return (f" (line {', '.join(map(str, cut[:5]))} of the file reaches {PYBULLET_LINE} characters, and PyBullet's "
+            f"reader cuts it in two: a newline inside whatever lies at the cut)")
+
+
+def long_lines(text: str) -> list[int]:
+    """The line numbers (1-based) of ``text`` that PyBullet's reader cuts."""
+    return [k + 1 for k, line in enumerate(text.split("\n")) if len(line) >= PYBULLET_LINE]
 
 
 def _unit_axes(root) -> None:
@@ -247,7 +288,7 @@ class PyBulletEngine(Engine):
         if self.floating and root.mass <= 0.0:
             raise EngineError(f"pybullet: {self.model.label}: cannot float the root link {self.model.root!r}: it has no "
                               "mass, and PyBullet makes a base of mass 0 a fixed base")
-        if self.as_loaded:
+        if self.as_loaded:  # the lines as the file has them: PyBullet cuts those too long, as it would for its user
             tree = etree.fromstring(self.model.text.encode())
             _unit_axes(tree)
             text, added, rotated = etree.tostring(tree, encoding="unicode"), [], []
@@ -267,16 +308,21 @@ class PyBulletEngine(Engine):
                 with _c_stdout(printed):
                     self.body = pybullet.loadURDF(path, useFixedBase=not self.floating, flags=flags, physicsClientId=c)
             except pybullet.error as exc:
-                raise EngineError(f"pybullet: cannot load {self.model.label}: {exc}; it printed: {' '.join(printed)}") from None
+                raise EngineError(f"pybullet: cannot load {self.model.label}: {exc}; it printed: {' '.join(printed)}"
+                                  + _cut_note(text)) from None
         finally:
             os.unlink(path)
+        if long_lines(text):  # as loaded only: the adapter's own text has short lines
+            self.settings.append("as loaded:" + _cut_note(text))
         if self.as_loaded:
             self.settings.append("as loaded: loadURDF(useFixedBase=True, flags=0): PyBullet recomputes every link's inertia "
                                  "tensor from its collision shapes (the compared text has none, so from PyBullet's default "
                                  "shape) and reads a link without <inertial> as 1 kg with unit inertia")
         else:
             self.settings.append("DIRECT client; loadURDF(useFixedBase=True, flags=URDF_USE_INERTIA_FROM_FILE): inertia as "
-                                 "written (not from collision shapes), fixed links kept (no URDF_MERGE_FIXED_LINKS)")
+                                 "written (not from collision shapes), fixed links kept (no URDF_MERGE_FIXED_LINKS); the "
+                                 f"file written one element a line (PyBullet's reader cuts lines at {PYBULLET_LINE} "
+                                 "characters)")
         self.settings += [f"PyBullet warned: {w}" for w in printed]
         if added:
             self.settings.append(f"links without <inertial> given an explicit zero one (PyBullet reads none as 1 kg, unit "

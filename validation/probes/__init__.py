@@ -6,8 +6,9 @@ can express the file) agrees within tolerance and the diagnosis names the elemen
 probe is about. An engine bug or a version that reads one of these elements
 differently is then caught by the probe's name, not trusted from a version number.
 
-A second kind of probe watches a *known* engine discrepancy (:func:`watch_pinocchio_mimic`): it
-measures it on every run and says whether it still reproduces, without failing the run.
+A second kind of probe watches a *known* engine discrepancy (:func:`watch_pinocchio_mimic`,
+:func:`watch_pybullet_long_lines`): it measures it on every run and says whether it still
+reproduces, without failing the run.
 """
 
 from __future__ import annotations
@@ -18,7 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["Probe", "PROBES", "ProbeResult", "probe_path", "run_probes", "WatchResult", "watch_pinocchio_mimic"]
+__all__ = ["Probe", "PROBES", "ProbeResult", "probe_path", "run_probes", "WatchResult", "watch_pinocchio_mimic",
+           "watch_pybullet_long_lines"]
 
 
 @dataclass(frozen=True)
@@ -110,6 +112,49 @@ def watch_pinocchio_mimic(states: int = 5, seed: int = 0) -> WatchResult:
     return WatchResult("pinocchio crba, mimic=True",
                        f"Pinocchio {pin.__version__} crba on the Unimate's S-joint mimic mechanism against G^T M_tree G",
                        worst, worst > 1e-9)
+
+
+def watch_pybullet_long_lines() -> WatchResult:
+    """PyBullet's URDF reader cuts a line at 8191 characters (``readLine`` into an 8192-byte
+    buffer, the rest a new line): a one-link URDF on one line, padded so that the cut falls
+    inside its ``ixx`` value, loaded as it is; the error is PyBullet's ixx against the
+    file's, relative. (The adapter writes every file one element a line, so the comparisons
+    never meet it; a user's minified URDF in PyBullet does.)"""
+    import os
+    import tempfile
+
+    import pybullet
+
+    from importlib import metadata
+
+    from cbkit.validation.engines.pybullet_engine import PYBULLET_LINE, _c_quiet
+
+    head = ('<?xml version="1.0"?>\n<robot name="{}"><link name="base"><inertial><mass value="1"/><inertia ixx="1" '
+            'ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/></inertial></link><joint name="j" type="revolute">')
+    rest = ('<parent link="base"/><child link="arm"/><axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" '
+            'velocity="1"/></joint><link name="arm"><inertial><mass value="2.0"/><inertia ixx="0.0123456789012" '
+            'ixy="0" ixz="0" iyy="0.02" iyz="0" izz="0.025"/></inertial></link></robot>\n')
+    ixx = 0.0123456789012
+    line_start = len(head.split("\n")[0]) + 1
+    pad = PYBULLET_LINE - (len(head.format("")) - line_start + rest.index("0.0123456789012") + 6)
+    text = head.format("r" * pad) + rest  # the cut after "0.0123"
+    fd, path = tempfile.mkstemp(suffix=".urdf", prefix="cbkit-watch-")
+    with os.fdopen(fd, "w") as fh:
+        fh.write(text)
+    with _c_quiet():  # its build banner
+        client = pybullet.connect(pybullet.DIRECT)
+    try:
+        with _c_quiet():
+            body = pybullet.loadURDF(path, useFixedBase=True, flags=pybullet.URDF_USE_INERTIA_FROM_FILE,
+                                     physicsClientId=client)
+        read = pybullet.getDynamicsInfo(body, 0, physicsClientId=client)[2][0]
+    finally:
+        pybullet.disconnect(client)
+        os.unlink(path)
+    error = abs(read - ixx) / ixx
+    return WatchResult("pybullet line cut",
+                       f"PyBullet {metadata.version('pybullet')} reads a URDF line of over {PYBULLET_LINE} characters cut in "
+                       f"two: an inertia value at the cut read as {read:g} (the file's {ixx:g})", error, error > 1e-12)
 
 
 def run_probes(engines, states: int = 50, seed: int = 0) -> list[ProbeResult]:
