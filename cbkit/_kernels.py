@@ -123,7 +123,7 @@ def _mm(out, io, ro, A, ia, ra, B, ib, rb):
 
 
 @nb.njit(fastmath={"contract"}, cache=True, inline="always")
-def _chain(jt, qoff, par, voff, L, q, qd, qdd, W, with_com=True, rates=True, place=True):
+def _chain(jt, qoff, par, voff, L, q, qd, qdd, W, with_com=True, rates=True, place=True, accelerations=True):
     """One state along the tree into ``work`` W: frames 0..n (R, p, w, v, al, a), bodies
     0..n-1 (R, w, al), centres of mass (p, v, a) unless ``with_com`` is False, and each S
     joint's body y axis. Joint i starts from its parent's tip frame W[par[i] + 1]; parents
@@ -131,7 +131,9 @@ def _chain(jt, qoff, par, voff, L, q, qd, qdd, W, with_com=True, rates=True, pla
     rotations and positions (qd, qdd unread; the rows of rates are left as they were).
     Without ``place`` a free root's body sits at the world origin: the dynamics do not
     depend on where the robot stands (gravity is uniform), and positions near the origin
-    keep every digit of a robot 100 km away."""
+    keep every digit of a robot 100 km away. Without ``accelerations`` (the ABA's pass,
+    which needs the velocities only) the angular and linear accelerations are neither
+    computed nor written (qdd unread)."""
     n = jt.shape[0]
     zero = (0.0, 0.0, 0.0)
     for r in range(3):
@@ -156,7 +158,8 @@ def _chain(jt, qoff, par, voff, L, q, qd, qdd, W, with_com=True, rates=True, pla
             w1, al1 = zero, zero
             if rates:
                 w1 = _axpy(thd, z, w)
-                al1 = _axpy(thdd, z, _axpy(1.0, _cross(w, (thd * z[0], thd * z[1], thd * z[2])), al))
+                if accelerations:
+                    al1 = _axpy(thdd, z, _axpy(1.0, _cross(w, (thd * z[0], thd * z[1], thd * z[2])), al))
             if typ == S_:
                 ph, phd, phdd = q[k + 1], qd[kv + 1], qdd[kv + 1]
                 y = _col(W, i, RB, 1)
@@ -170,7 +173,8 @@ def _chain(jt, qoff, par, voff, L, q, qd, qdd, W, with_com=True, rates=True, pla
                 wbv, albv = zero, zero
                 if rates:
                     wbv = _axpy(phd, y, w1)
-                    albv = _axpy(phdd, y, _axpy(1.0, _cross(w1, (phd * y[0], phd * y[1], phd * y[2])), al1))
+                    if accelerations:
+                        albv = _axpy(phdd, y, _axpy(1.0, _cross(w1, (phd * y[0], phd * y[1], phd * y[2])), al1))
                 wtip, altip = w1, al1
                 aS = L[i, SCALARS, 0]
                 d = (aS * W[i, RB, 2], aS * W[i, RB + 1, 2], aS * W[i, RB + 2, 2])
@@ -190,8 +194,9 @@ def _chain(jt, qoff, par, voff, L, q, qd, qdd, W, with_com=True, rates=True, pla
             vb, ab = zero, zero
             if rates:
                 vb = _axpy(hd, z, _axpy(1.0, _cross(w, dz), v))
-                wz = _cross(w, (hd * z[0], hd * z[1], hd * z[2]))
-                ab = _axpy(hdd, z, _axpy(2.0, wz, _axpy(1.0, _cross(w, _cross(w, dz)), _axpy(1.0, _cross(al, dz), a))))
+                if accelerations:
+                    wz = _cross(w, (hd * z[0], hd * z[1], hd * z[2]))
+                    ab = _axpy(hdd, z, _axpy(2.0, wz, _axpy(1.0, _cross(w, _cross(w, dz)), _axpy(1.0, _cross(al, dz), a))))
             _mm(W, i + 1, RF, W, i, RB, L, i, KR)
             d = _mv(W, i, RB, _get(L, i, KT))
         elif typ == X_:  # a free joint: the body's pose from (x, y, z, qx, qy, qz, qw), its rates in its frame
@@ -228,14 +233,16 @@ def _chain(jt, qoff, par, voff, L, q, qd, qdd, W, with_com=True, rates=True, pla
             _put(W, i, PC, _axpy(1.0, rc, pb))
             if rates:
                 _put(W, i, VC, _axpy(1.0, _cross(wbv, rc), vb))
-                _put(W, i, AC, _axpy(1.0, _cross(wbv, _cross(wbv, rc)), _axpy(1.0, _cross(albv, rc), ab)))
+                if accelerations:
+                    _put(W, i, AC, _axpy(1.0, _cross(wbv, _cross(wbv, rc)), _axpy(1.0, _cross(albv, rc), ab)))
         if rates:
             _put(W, i, WB, wbv)
-            _put(W, i, ALB, albv)
             _put(W, i + 1, VF, _axpy(1.0, _cross(wbv, d), vb))
-            _put(W, i + 1, AF, _axpy(1.0, _cross(wbv, _cross(wbv, d)), _axpy(1.0, _cross(albv, d), ab)))
             _put(W, i + 1, WF, wtip)
-            _put(W, i + 1, ALF, altip)
+            if accelerations:
+                _put(W, i, ALB, albv)
+                _put(W, i + 1, AF, _axpy(1.0, _cross(wbv, _cross(wbv, d)), _axpy(1.0, _cross(albv, d), ab)))
+                _put(W, i + 1, ALF, altip)
 
 
 @nb.njit(fastmath={"contract"}, cache=True)
@@ -733,7 +740,7 @@ def _aba_range(start, stop, ints, L, g, mp, q, qd, tau, qdd, ok):
     Z = np.empty((6, 6))
     zero6 = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     for s in range(start, stop):
-        _chain(jt, qoff, par, voff, L, q[s], qd[s], qd[s], W, True, True, False)  # (accelerations unused)
+        _chain(jt, qoff, par, voff, L, q[s], qd[s], qd[s], W, True, True, False, False)  # velocities only
         p0 = (0.0, 0.0, 0.0)
         for i in range(n):
             p0 = _axpy(1.0 / n, _get(W, i, PC), p0)
