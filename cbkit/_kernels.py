@@ -1028,6 +1028,233 @@ def _aba_parallel(chunks, ints, L, g, mp, q, qd, tau, qdd, ok):
         _aba_range(c * N // chunks, (c + 1) * N // chunks, ints, L, g, mp, q, qd, tau, qdd, ok)
 
 
+@nb.njit(fastmath={"contract"}, cache=True, parallel=True)
+def _aba_local_parallel(chunks, ints, L, g, mp, q, qd, tau, qdd, ok):
+    N = q.shape[0]
+    for c in nb.prange(chunks):
+        _aba_local_range(c * N // chunks, (c + 1) * N // chunks, ints, L, g, mp, q, qd, tau, qdd, ok)
+
+
+@nb.njit(fastmath={"contract"}, cache=True, inline="always")
+def _congruence_into(E, r, i, IA, p, Z):
+    """IA[p] += X^T IA[i] X: body i's articulated inertia [[A, B], [B^T, C]] (its axes,
+    about its origin) in its parent's axes about the parent's origin, by blocks: rotated,
+    A' = E A E^T, B' = E B E^T, C' = E C E^T; then moved to the parent's origin by r,
+    B'' = B' + [r] C' and A'' = A' + [r] B'^T - B'' [r] (A'' and C' symmetric).
+    Z: (7, 3, 3) scratch (E A, E B, E C, A', B', C', B'')."""
+    for a in range(3):
+        for b in range(3):
+            Z[0, a, b] = E[i, a, 0] * IA[i, 0, b] + E[i, a, 1] * IA[i, 1, b] + E[i, a, 2] * IA[i, 2, b]
+            Z[1, a, b] = E[i, a, 0] * IA[i, 0, 3 + b] + E[i, a, 1] * IA[i, 1, 3 + b] + E[i, a, 2] * IA[i, 2, 3 + b]
+            Z[2, a, b] = E[i, a, 0] * IA[i, 3, 3 + b] + E[i, a, 1] * IA[i, 4, 3 + b] + E[i, a, 2] * IA[i, 5, 3 + b]
+    for a in range(3):
+        for b in range(3):
+            Z[4, a, b] = Z[1, a, 0] * E[i, b, 0] + Z[1, a, 1] * E[i, b, 1] + Z[1, a, 2] * E[i, b, 2]
+            if b >= a:
+                Z[3, a, b] = Z[0, a, 0] * E[i, b, 0] + Z[0, a, 1] * E[i, b, 1] + Z[0, a, 2] * E[i, b, 2]
+                Z[5, a, b] = Z[2, a, 0] * E[i, b, 0] + Z[2, a, 1] * E[i, b, 1] + Z[2, a, 2] * E[i, b, 2]
+                Z[3, b, a] = Z[3, a, b]
+                Z[5, b, a] = Z[5, a, b]
+    r0, r1, r2 = r[i, 0], r[i, 1], r[i, 2]
+    for b in range(3):  # B'' = B' + [r] C'
+        Z[6, 0, b] = Z[4, 0, b] - r2 * Z[5, 1, b] + r1 * Z[5, 2, b]
+        Z[6, 1, b] = Z[4, 1, b] + r2 * Z[5, 0, b] - r0 * Z[5, 2, b]
+        Z[6, 2, b] = Z[4, 2, b] - r1 * Z[5, 0, b] + r0 * Z[5, 1, b]
+    for a in range(3):
+        # row a of [r] B'^T: ([r] B'^T)[a, b] = ([r] row a) . (B' row b)
+        ra = (0.0, -r2, r1) if a == 0 else ((r2, 0.0, -r0) if a == 1 else (-r1, r0, 0.0))
+        # row a of B'' [r]: columns (B''[a,1] r2 - B''[a,2] r1, B''[a,2] r0 - B''[a,0] r2, B''[a,0] r1 - B''[a,1] r0)
+        q0 = Z[6, a, 1] * r2 - Z[6, a, 2] * r1
+        q1 = Z[6, a, 2] * r0 - Z[6, a, 0] * r2
+        q2 = Z[6, a, 0] * r1 - Z[6, a, 1] * r0
+        for b in range(a, 3):
+            rb = ra[0] * Z[4, b, 0] + ra[1] * Z[4, b, 1] + ra[2] * Z[4, b, 2]
+            v = Z[3, a, b] + rb - (q0 if b == 0 else (q1 if b == 1 else q2))
+            IA[p, a, b] += v
+            if b != a:
+                IA[p, b, a] += v
+            c = Z[5, a, b]
+            IA[p, 3 + a, 3 + b] += c
+            if b != a:
+                IA[p, 3 + b, 3 + a] += c
+        for b in range(3):
+            IA[p, a, 3 + b] += Z[6, a, b]
+            IA[p, 3 + b, a] += Z[6, a, b]
+
+
+@nb.njit(fastmath={"contract"}, cache=True, inline="always")
+def _to_parent(E, r, i, x0, x1, x2, y0, y1, y2):
+    """A force (moment (x) about the origin of body i, force (y)) in body i's axes, in its
+    parent's axes about the parent's origin: (E x + r x E y, E y); E[i] the body's axes in
+    the parent's, r[i] its origin there."""
+    f0 = E[i, 0, 0] * y0 + E[i, 0, 1] * y1 + E[i, 0, 2] * y2
+    f1 = E[i, 1, 0] * y0 + E[i, 1, 1] * y1 + E[i, 1, 2] * y2
+    f2 = E[i, 2, 0] * y0 + E[i, 2, 1] * y1 + E[i, 2, 2] * y2
+    n0 = E[i, 0, 0] * x0 + E[i, 0, 1] * x1 + E[i, 0, 2] * x2 + r[i, 1] * f2 - r[i, 2] * f1
+    n1 = E[i, 1, 0] * x0 + E[i, 1, 1] * x1 + E[i, 1, 2] * x2 + r[i, 2] * f0 - r[i, 0] * f2
+    n2 = E[i, 2, 0] * x0 + E[i, 2, 1] * x1 + E[i, 2, 2] * x2 + r[i, 0] * f1 - r[i, 1] * f0
+    return n0, n1, n2, f0, f1, f2
+
+
+@nb.njit(fastmath={"contract"}, cache=True, inline="always")
+def _from_parent(E, r, i, w0, w1, w2, v0, v1, v2):
+    """A motion (w, v of the parent's origin) in the parent's axes, in body i's axes at its
+    origin: (E^T w, E^T (v + w x r))."""
+    u0, u1, u2 = v0 + w1 * r[i, 2] - w2 * r[i, 1], v1 + w2 * r[i, 0] - w0 * r[i, 2], v2 + w0 * r[i, 1] - w1 * r[i, 0]
+    return (E[i, 0, 0] * w0 + E[i, 1, 0] * w1 + E[i, 2, 0] * w2, E[i, 0, 1] * w0 + E[i, 1, 1] * w1 + E[i, 2, 1] * w2,
+            E[i, 0, 2] * w0 + E[i, 1, 2] * w1 + E[i, 2, 2] * w2, E[i, 0, 0] * u0 + E[i, 1, 0] * u1 + E[i, 2, 0] * u2,
+            E[i, 0, 1] * u0 + E[i, 1, 1] * u1 + E[i, 2, 1] * u2, E[i, 0, 2] * u0 + E[i, 1, 2] * u1 + E[i, 2, 2] * u2)
+
+
+@nb.njit(fastmath={"contract"}, cache=True)
+def _aba_local_range(start, stop, ints, L, g, mp, q, qd, tau, qdd, ok):
+    """:func:`_aba_range` for trees of R, P and F joints on a fixed root, in the bodies' own
+    frames (Featherstone's ABA as Pinocchio runs it): body i's frame is its joint's frame
+    after the joint's motion (R: Rz(theta); P: Tz(h) then the constant Rz(theta)), so its
+    motion subspace is a unit vector (R: the angular z, P: the linear z), U a column of
+    I^A and D an entry; each link's spatial inertia about its body origin is constant.
+    Body i in its parent's frame: E = KR_p Q_i (axes), r = KT_p + KR_p t_i (origin), from
+    the parent's tip constants and the joint's own rotation Q and translation t. Same
+    quantities and conventions as :func:`_aba_range` (motion (w, v at the origin), force
+    (moment about the origin, f), gravity as the base's acceleration (0, 0, 0, 0, 0, g), the
+    payload a point at the last link's tip); ok[s] False where a D is not positive."""
+    n = L.shape[0]
+    jt, qoff, par, voff = ints[:n], ints[n:2 * n], ints[2 * n:3 * n], ints[3 * n:]
+    I0 = np.zeros((n, 6, 6))  # each link's spatial inertia about its body origin, body axes
+    for i in range(n):
+        m = L[i, SCALARS, 1]
+        c = (L[i, COM, 0], L[i, COM, 1], L[i, COM, 2])
+        cc = _dot(c, c)
+        for a in range(3):
+            for b in range(3):
+                I0[i, a, b] = L[i, IB + a, b] + m * ((cc if a == b else 0.0) - c[a] * c[b])
+        h = (m * c[0], m * c[1], m * c[2])
+        if i == n - 1 and mp != 0.0:  # the payload, a point at the tip
+            t = (L[i, KT, 0], L[i, KT, 1], L[i, KT, 2])
+            tt = _dot(t, t)
+            for a in range(3):
+                for b in range(3):
+                    I0[i, a, b] += mp * ((tt if a == b else 0.0) - t[a] * t[b])
+            h = _axpy(mp, t, h)
+            m = m + mp
+        hx = ((0.0, -h[2], h[1]), (h[2], 0.0, -h[0]), (-h[1], h[0], 0.0))
+        for a in range(3):
+            I0[i, 3 + a, 3 + a] = m
+            for b in range(3):
+                I0[i, a, 3 + b] = hx[a][b]
+                I0[i, 3 + a, b] = -hx[a][b]
+    IA = np.empty((n, 6, 6))
+    pA = np.empty((n, 6))
+    C = np.empty((n, 6))
+    V = np.empty((n, 6))
+    A = np.empty((n, 6))
+    E = np.empty((n, 3, 3))
+    r = np.empty((n, 3))
+    T = np.empty((1, 6))
+    Z = np.empty((7, 3, 3))
+    U = np.empty((n, 6))  # U = I^A S: the column j of I^A (R: 2, P: 5)
+    D = np.empty(n)
+    u = np.empty(n)
+    for s in range(start, stop):
+        ok[s] = True
+        for i in range(n):  # the bodies' frames in their parents', velocities, bias terms
+            typ, p, k = jt[i], par[i], voff[i]
+            c0, s0 = 1.0, 0.0
+            if typ == R_:
+                c0, s0 = np.cos(q[s, qoff[i]]), np.sin(q[s, qoff[i]])
+            elif typ == P_:
+                c0, s0 = L[i, RZ0, 0], L[i, RZ0 + 1, 0]  # Rz(theta): its first column (cos, sin)
+            h = q[s, qoff[i]] if typ == P_ else 0.0
+            for a in range(3):  # E = K Q with Q = Rz (c0, s0): columns K e0 c + K e1 s, -K e0 s + K e1 c, K e2
+                k0 = L[p, KR + a, 0] if p >= 0 else (1.0 if a == 0 else 0.0)
+                k1 = L[p, KR + a, 1] if p >= 0 else (1.0 if a == 1 else 0.0)
+                k2 = L[p, KR + a, 2] if p >= 0 else (1.0 if a == 2 else 0.0)
+                E[i, a, 0] = k0 * c0 + k1 * s0
+                E[i, a, 1] = -k0 * s0 + k1 * c0
+                E[i, a, 2] = k2
+                r[i, a] = (L[p, KT, a] if p >= 0 else 0.0) + k2 * h
+            if p >= 0:
+                w0, w1, w2, v0, v1, v2 = _from_parent(E, r, i, V[p, 0], V[p, 1], V[p, 2], V[p, 3], V[p, 4], V[p, 5])
+            else:
+                w0 = w1 = w2 = v0 = v1 = v2 = 0.0
+            x = qd[s, k] if typ != F_ else 0.0
+            # c = v_parent x_m (S x): R: S = angular z; P: linear z
+            if typ == R_:
+                C[i, 0], C[i, 1], C[i, 2], C[i, 3], C[i, 4], C[i, 5] = w1 * x, -w0 * x, 0.0, v1 * x, -v0 * x, 0.0
+                w2 += x
+            elif typ == P_:
+                C[i, 0], C[i, 1], C[i, 2], C[i, 3], C[i, 4], C[i, 5] = 0.0, 0.0, 0.0, w1 * x, -w0 * x, 0.0
+                v2 += x
+            else:
+                for a in range(6):
+                    C[i, a] = 0.0
+            V[i, 0], V[i, 1], V[i, 2], V[i, 3], V[i, 4], V[i, 5] = w0, w1, w2, v0, v1, v2
+            for a in range(6):  # I^A = I, p^A = v x_f (I v)
+                acc = 0.0
+                for b in range(6):
+                    v = I0[i, a, b]
+                    IA[i, a, b] = v
+                    acc += v * V[i, b]
+                T[0, a] = acc
+            bf = _crf((w0, w1, w2, v0, v1, v2), (T[0, 0], T[0, 1], T[0, 2], T[0, 3], T[0, 4], T[0, 5]))
+            for a in range(6):
+                pA[i, a] = bf[a]
+        for i in range(n - 1, -1, -1):  # articulated inertias, from the leaves
+            typ, p = jt[i], par[i]
+            if typ != F_:
+                j = 2 if typ == R_ else 5
+                for a in range(6):
+                    U[i, a] = IA[i, a, j]
+                d = U[i, j]
+                if not d > 0.0:
+                    ok[s] = False
+                    d = 1.0
+                D[i] = d
+                u[i] = tau[s, voff[i]] - pA[i, j]
+            if p < 0:
+                continue
+            ud = 0.0
+            if typ != F_:  # Ia = I^A - U U^T / D (symmetric); pa = pA + Ia c + U u / D
+                inv = 1.0 / D[i]
+                ud = u[i] * inv
+                for a in range(6):
+                    ua = U[i, a] * inv
+                    for b in range(a, 6):
+                        v = IA[i, a, b] - ua * U[i, b]
+                        IA[i, a, b] = v
+                        IA[i, b, a] = v
+            for a in range(6):  # pa into V[i] (the velocities are not read again)
+                acc = pA[i, a] + (U[i, a] * ud if typ != F_ else 0.0)
+                for b in range(6):
+                    acc += IA[i, a, b] * C[i, b]
+                V[i, a] = acc
+            # into the parent: pA_p += X^T pa, I_p += X^T Ia X
+            n0, n1, n2, f0, f1, f2 = _to_parent(E, r, i, V[i, 0], V[i, 1], V[i, 2], V[i, 3], V[i, 4], V[i, 5])
+            pA[p, 0] += n0
+            pA[p, 1] += n1
+            pA[p, 2] += n2
+            pA[p, 3] += f0
+            pA[p, 4] += f1
+            pA[p, 5] += f2
+            _congruence_into(E, r, i, IA, p, Z)
+        for i in range(n):  # accelerations, from the root
+            typ, p = jt[i], par[i]
+            if p >= 0:
+                a0, a1, a2, a3, a4, a5 = _from_parent(E, r, i, A[p, 0], A[p, 1], A[p, 2], A[p, 3], A[p, 4], A[p, 5])
+            else:
+                a0, a1, a2, a3, a4, a5 = _from_parent(E, r, i, 0.0, 0.0, 0.0, 0.0, 0.0, g)
+            a0, a1, a2, a3, a4, a5 = a0 + C[i, 0], a1 + C[i, 1], a2 + C[i, 2], a3 + C[i, 3], a4 + C[i, 4], a5 + C[i, 5]
+            if typ != F_:  # qdd = (u - U . a) / D, then a += S qdd
+                x = (u[i] - (U[i, 0] * a0 + U[i, 1] * a1 + U[i, 2] * a2 + U[i, 3] * a3 + U[i, 4] * a4
+                             + U[i, 5] * a5)) / D[i]
+                qdd[s, voff[i]] = x
+                if typ == R_:
+                    a2 += x
+                else:
+                    a5 += x
+            A[i, 0], A[i, 1], A[i, 2], A[i, 3], A[i, 4], A[i, 5] = a0, a1, a2, a3, a4, a5
+
+
 @nb.njit(fastmath={"contract"}, cache=True)
 def _ee_range(start, stop, ints, L, q, out):
     n = L.shape[0]
@@ -1167,14 +1394,18 @@ def forward_dynamics(chain, gravity: float, payload: float, q, qd, tau, out=None
 
 
 def articulated_body(chain, gravity: float, payload: float, q, qd, tau, out=None, threads=None):
-    """Forward dynamics by the articulated-body algorithm, O(n) a state (:func:`_aba_range`):
-    joint accelerations (N, nv) (into ``out`` when given) and a flag (N,), False where an
-    articulated inertia is not positive definite. Trees of R, P, S, F joints on a fixed or
-    free root; q (N, nq), qd and tau (N, nv), C-contiguous."""
+    """Forward dynamics by the articulated-body algorithm, O(n) a state: joint
+    accelerations (N, nv) (into ``out`` when given) and a flag (N,), False where an
+    articulated inertia is not positive definite. Trees of R, P, F joints on a fixed root
+    run in the bodies' own frames (:func:`_aba_local_range`); with an S joint or a free
+    root, in base-frame spatial vectors (:func:`_aba_range`). q (N, nq), qd and tau
+    (N, nv), C-contiguous."""
     N = q.shape[0]
     qdd = np.empty((N, chain.nv)) if out is None else out
     ok = np.empty(N, dtype=np.bool_)
-    _run(_aba_range, _aba_parallel, N, chain.ints, chain.links, float(gravity), float(payload), q, qd, tau, qdd, ok,
+    local = bool(np.all((chain.ints[:chain.n] == R_) | (chain.ints[:chain.n] == P_) | (chain.ints[:chain.n] == F_)))
+    serial, parallel = (_aba_local_range, _aba_local_parallel) if local else (_aba_range, _aba_parallel)
+    _run(serial, parallel, N, chain.ints, chain.links, float(gravity), float(payload), q, qd, tau, qdd, ok,
          threads=threads)
     return qdd, ok
 

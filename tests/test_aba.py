@@ -116,3 +116,38 @@ def test_aba_is_refused_with_a_mimic_joint_and_auto_falls_back():
         cbkit.forward_dynamics(robot, q, qd, tau, algorithm="aba")
     np.testing.assert_array_equal(cbkit.forward_dynamics(robot, q, qd, tau),
                                   cbkit.forward_dynamics(robot, q, qd, tau, algorithm="crba"))
+
+
+@pytest.mark.parametrize("seed", range(25))
+def test_the_joint_frame_aba_equals_the_base_frame_aba(seed):
+    """Trees of R, P and F joints on a fixed root run the ABA in the bodies' own frames
+    (:func:`cbkit._kernels._aba_local_range`); it is held to the base-frame ABA (the one
+    that also takes S joints and free roots, a second formulation of the same recursion),
+    to the CRBA + Cholesky path, and to inverse dynamics, on seeded chains and trees with a
+    payload on odd seeds."""
+    import dataclasses
+
+    from cbkit import _kernels
+    from cbkit.chain import dynamics_chain
+    from cbkit.randomize import random_robot
+    from tests.urdf_writer import random_tree_urdf
+
+    robot = random_robot(seed, 3 + seed % 10, types="RPF")
+    if seed % 3 == 2:  # a tree of the tests' own URDF writer (its mimic joints cut away: a plain tree)
+        import re
+
+        robot = cbkit.from_urdf(re.sub(r"<mimic[^>]*/>", "", random_tree_urdf(seed).text))
+    if seed % 2:
+        robot = dataclasses.replace(robot, payload=1.7)
+    chain = dynamics_chain(robot)
+    codes = set(chain.ints[:chain.n].tolist())
+    assert codes <= {_kernels.R_, _kernels.P_, _kernels.F_} and (_kernels.R_ in codes or _kernels.P_ in codes)
+    q, qd, tau = _states(robot, 120, seed)
+    q, qd, tau = (np.ascontiguousarray(x, dtype=float) for x in (q, qd, tau))
+    local, base = np.empty_like(tau), np.empty_like(tau)
+    ok_l, ok_b = np.empty(len(q), dtype=bool), np.empty(len(q), dtype=bool)
+    _kernels._aba_local_range(0, len(q), chain.ints, chain.links, robot.gravity, robot.payload, q, qd, tau, local, ok_l)
+    _kernels._aba_range(0, len(q), chain.ints, chain.links, robot.gravity, robot.payload, q, qd, tau, base, ok_b)
+    assert ok_l.all() and ok_b.all()
+    assert _relative(local, base).max() <= _bound(robot, q)
+    _agree(robot, n=120, seed=seed)  # the default path (now the joint-frame one) against the CRBA

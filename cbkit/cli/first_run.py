@@ -55,10 +55,15 @@ def _crba():
 
 
 def _fd():
+    import numpy as np
+
     import cbkit
 
     r, q = _robot()
-    cbkit.forward_dynamics(r, q, q, q)
+    cbkit.forward_dynamics(r, q, q, q)  # R, P, F joints on a fixed root: the joint-frame ABA
+    u = cbkit.load_robot("unimate_2000")  # S joints: the base-frame ABA
+    x = np.tile(u.home, (2, 1))
+    cbkit.forward_dynamics(u, x, x, x)
 
 
 def _ik():
@@ -98,7 +103,8 @@ GROUPS: dict[str, tuple[str, tuple[str, ...], Callable[[], None], float]] = {
     "id": ("inverse dynamics", ("cbkit._kernels:_rnea_range", "cbkit._kernels:rnea_one",
                                 "cbkit._kernels:rnea_tau_one"), _id, 13.0),
     "crba": ("mass matrix", ("cbkit._kernels:_dynamics_range",), _crba, 10.0),
-    "fd": ("forward dynamics", ("cbkit._kernels:_aba_range", "cbkit._kernels:_dynamics_range"), _fd, 11.5),
+    "fd": ("forward dynamics", ("cbkit._kernels:_aba_range", "cbkit._kernels:_aba_local_range",
+                                "cbkit._kernels:_dynamics_range"), _fd, 15.0),
     "ik": ("inverse kinematics", ("cbkit._ik_kernels:ik_range",), _ik, 10.0),
 }
 
