@@ -480,14 +480,20 @@ def _link_inertia(i, L, mp, W, I, j, p0):
             I[j, k, r] = v
     h = (m * c[0], m * c[1], m * c[2])
     if i == n - 1 and mp != 0.0:
-        t = (W[n, PF, 0] - p0[0], W[n, PF, 1] - p0[1], W[n, PF, 2] - p0[2])
-        tt = _dot(t, t)
-        for r in range(3):
-            for k in range(3):
-                I[j, r, k] += mp * ((tt if r == k else 0.0) - t[r] * t[k])
-        h = _axpy(mp, t, h)
-        m = m + mp
+        m, h = _with_point(I, j, m, h, mp, (W[n, PF, 0] - p0[0], W[n, PF, 1] - p0[1], W[n, PF, 2] - p0[2]))
     return m, h
+
+
+@nb.njit(fastmath={"contract"}, cache=True, inline="always")
+def _with_point(I, j, m, h, mp, t):
+    """A point mass mp at t added to a body of mass m, first moment h and rotational
+    inertia I[j] (3x3, about the point t is taken from): I[j] += mp (|t|^2 E - t t^T), in
+    place; returns the new (m, h). The payload, a point at the last link's tip."""
+    tt = _dot(t, t)
+    for r in range(3):
+        for k in range(3):
+            I[j, r, k] += mp * ((tt if r == k else 0.0) - t[r] * t[k])
+    return m + mp, _axpy(mp, t, h)
 
 
 @nb.njit(fastmath={"contract"}, cache=True, inline="always")
@@ -1130,13 +1136,7 @@ def _aba_local_range(start, stop, ints, L, g, mp, q, qd, tau, qdd, ok):
                 I0[i, a, b] = L[i, IB + a, b] + m * ((cc if a == b else 0.0) - c[a] * c[b])
         h = (m * c[0], m * c[1], m * c[2])
         if i == n - 1 and mp != 0.0:  # the payload, a point at the tip
-            t = (L[i, KT, 0], L[i, KT, 1], L[i, KT, 2])
-            tt = _dot(t, t)
-            for a in range(3):
-                for b in range(3):
-                    I0[i, a, b] += mp * ((tt if a == b else 0.0) - t[a] * t[b])
-            h = _axpy(mp, t, h)
-            m = m + mp
+            m, h = _with_point(I0, i, m, h, mp, (L[i, KT, 0], L[i, KT, 1], L[i, KT, 2]))
         hx = ((0.0, -h[2], h[1]), (h[2], 0.0, -h[0]), (-h[1], h[0], 0.0))
         for a in range(3):
             I0[i, 3 + a, 3 + a] = m
