@@ -12,11 +12,12 @@ Quick start::
 Units are SI everywhere in the API; robot files use degrees (see ``robotfile``).
 
 The names here are the public API, in tiers: models and robot files; kinematics;
-dynamics; spaces, sweeps and simulation; converters; validation entry points; errors.
+dynamics; spaces, sweeps and simulation; converters; errors. The validation, above all
+of these in the layers, is imported from its own package (``cbkit.validation.compare``,
+``cbkit.validation.run``, ``cbkit.validation.regression``): this module names nothing of it.
 Everything else (the notation's factor matrices, the packed chain, the kernels, the
 oracles of the tests) stays in its module: ``cbkit.notation``, ``cbkit.chain``,
-``cbkit.kinematics.derivative_sums`` and so on. This module is the top of the package:
-it may name the converters and the validation, which nothing below it imports.
+``cbkit.kinematics.derivative_sums`` and so on.
 """
 
 from __future__ import annotations
@@ -54,10 +55,6 @@ _TIERS = {
         "to_urdf": "converters.urdf", "write_urdf": "converters.urdf", "from_urdf": "converters.urdf_reader",
         "from_dh": "converters.dh",
     },
-    "validation": {
-        "compare_urdf": "validation.compare", "validate_robot": "validation.run",
-        "check_baseline_file": "validation.regression",
-    },
     "errors": {
         "CBKitError": "errors", "InputError": "errors", "ModelError": "errors", "RobotFileError": "errors",
         "RobotNotFoundError": "errors", "DHTableError": "errors", "EngineError": "errors",
@@ -91,10 +88,6 @@ if TYPE_CHECKING:  # what a type checker sees of the lazy names: the same names 
     from .converters.urdf import to_urdf, write_urdf
     from .converters.urdf_reader import from_urdf
     from .converters.dh import from_dh
-    # validation
-    from .validation.compare import compare_urdf
-    from .validation.run import validate_robot
-    from .validation.regression import check_baseline_file
     # errors
     from .errors import (
         CBKitError, InputError, ModelError, RobotFileError, RobotNotFoundError, DHTableError, EngineError,
@@ -102,6 +95,9 @@ if TYPE_CHECKING:  # what a type checker sees of the lazy names: the same names 
     )
 
 _PUBLIC = {name: module for tier in _TIERS.values() for name, module in tier.items()}
+#: names this module once had lazily, above it in the layers: where they are (a string, never imported here)
+_VALIDATION = {"compare_urdf": "validation.compare", "validate_robot": "validation.run",
+               "check_baseline_file": "validation.regression"}
 
 
 def __getattr__(name: str) -> Any:
@@ -112,7 +108,9 @@ def __getattr__(name: str) -> Any:
     else:
         module = _PUBLIC.get(name)
         if module is None:
-            raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+            where = _VALIDATION.get(name)
+            hint = f" (the validation's entry points live in their package: cbkit.{where}.{name})" if where else ""
+            raise AttributeError(f"module {__name__!r} has no attribute {name!r}{hint}")
         import importlib
 
         value = getattr(importlib.import_module(f".{module}", __name__), name)
