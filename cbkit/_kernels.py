@@ -1403,8 +1403,7 @@ def articulated_body(chain, gravity: float, payload: float, q, qd, tau, out=None
     N = q.shape[0]
     qdd = np.empty((N, chain.nv)) if out is None else out
     ok = np.empty(N, dtype=np.bool_)
-    local = bool(np.all((chain.ints[:chain.n] == R_) | (chain.ints[:chain.n] == P_) | (chain.ints[:chain.n] == F_)))
-    serial, parallel = (_aba_local_range, _aba_local_parallel) if local else (_aba_range, _aba_parallel)
+    serial, parallel = (_aba_local_range, _aba_local_parallel) if chain.joint_frames else (_aba_range, _aba_parallel)
     _run(serial, parallel, N, chain.ints, chain.links, float(gravity), float(payload), q, qd, tau, qdd, ok,
          threads=threads)
     return qdd, ok

@@ -19,6 +19,7 @@ This module is the backend layer's: the model knows nothing of it.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import weakref
 from dataclasses import dataclass
 
@@ -102,6 +103,13 @@ class Chain:
     def joint_codes(self) -> np.ndarray:
         """Joint type codes, shape (n,) (:data:`JOINT_CODES`)."""
         return self.ints[:self.n]
+
+    @functools.cached_property
+    def joint_frames(self) -> bool:
+        """Whether every joint is R, P or F (a fixed root, no S joint): the kernels' forward
+        dynamics then runs in the bodies' own frames (``cbkit._kernels._aba_local_range``).
+        Worked out once per chain."""
+        return bool(np.isin(self.joint_codes, (R_, P_, F_)).all())
 
     @property
     def offsets(self) -> np.ndarray:
