@@ -56,6 +56,10 @@ PARALLEL_MIN = 4096  # states from which the two-thread kernels pay off
 # then the force and the moment (about the link's tip, frame i+1's origin) that the
 # joints hanging from link i and the payload exert on it, summed by the backward sweep.
 RF, PF, WF, VF, ALF, AF, RB, WB, ALB, PC, VC, AC, YV, PB, FA, MA = 0, 3, 4, 5, 6, 7, 8, 11, 12, 13, 14, 15, 16, 17, 18, 19
+# The joint-frame inverse dynamics (:func:`_rnea_local_range`) reads the same scratch by
+# other rows of link i: the inertia about the body origin, the body in its parent's frame
+# (E, r), velocity, acceleration, force, first moment and mass (body axes).
+LIO, LX, LV, LA, LF, LH, LOCAL_ROWS = 0, 3, 7, 9, 11, 13, 15
 # ``ints`` is (4 n,): joint codes, each joint's first index in q, each joint's parent link
 # (-1: the base), each joint's first index in qd, qdd and tau (past a free joint's 7 in q
 # and 6 in qd, one less than in q). Joint i's frame is the tip frame of its parent, W[par[i] + 1]: a chain
@@ -375,7 +379,10 @@ def _rnea_parallel(chunks, ints, L, g, mp, q, qd, qdd, tau, F, M):
 
 
 @nb.njit(fastmath={"contract"}, cache=True, inline="always")
-def _one_state(ints, L, work, g, mp, q, qd, qdd, tau, F, M, keep):
+def _takes(ints, L, work, q, qd, qdd, tau):
+    """Whether the lean single-state path takes this state: q, qd, qdd of the chain's
+    lengths, every entry finite, a free root's quaternion of unit length (else False, and
+    the caller's checked path names the problem)."""
     n = L.shape[0]
     dof = tau.shape[0]
     if work.shape[0] < n + 1 or work.shape[1] < WORK_ROWS:
@@ -390,10 +397,17 @@ def _one_state(ints, L, work, g, mp, q, qd, qdd, tau, F, M, keep):
         return False
     if nq > dof and abs(q[3] * q[3] + q[4] * q[4] + q[5] * q[5] + q[6] * q[6] - 1.0) > 2e-6:
         return False  # not a unit quaternion: the checked path names it
+    return True
+
+
+@nb.njit(fastmath={"contract"}, cache=True, inline="always")
+def _one_state(ints, L, work, g, mp, q, qd, qdd, tau, F, M, keep):
+    """One state by the base-frame pass (:func:`_chain`, :func:`_backward`) into tau and,
+    with ``keep``, the wrenches F, M."""
+    n = L.shape[0]
     jt, qoff, par, voff = ints[:n], ints[n:2 * n], ints[2 * n:3 * n], ints[3 * n:]
     _chain(jt, qoff, par, voff, L, q, qd, qdd, work, True, True, False)
     _backward(jt, qoff, par, voff, L, g, mp, work, tau, F, M, keep)
-    return True
 
 
 # The lean single-state entry points take exactly these types (compiled on first use, no
@@ -402,7 +416,7 @@ def _one_state(ints, L, work, g, mp, q, qd, qdd, tau, F, M, keep):
 _INTS = nb.types.Array(nb.int64, 1, "C", readonly=True)
 _LINKS = nb.types.Array(nb.float64, 3, "C", readonly=True)
 _WORK = nb.types.Array(nb.float64, 3, "C")
-_VEC = nb.types.Array(nb.float64, 1, "A")
+_VEC = nb.types.Array(nb.float64, 1, "C")  # contiguous: q[None, :] is then the batch's (1, dof) C array, one compiled kernel
 _OUT = nb.types.Array(nb.float64, 2, "C")
 
 
@@ -414,14 +428,16 @@ class _Lean:
 
     def __init__(self, signature, py_func):
         self.signature, self.py_func, self.__name__ = signature, py_func, py_func.__name__
+        self.dispatcher = None
         self.__doc__ = py_func.__doc__
 
     def compile(self):
-        dispatcher = nb.njit(self.signature, fastmath={"contract"}, cache=True)(self.py_func)
-        globals()[self.__name__] = dispatcher
-        return dispatcher
+        if self.dispatcher is None:
+            self.dispatcher = nb.njit(self.signature, fastmath={"contract"}, cache=True)(self.py_func)
+            globals()[self.__name__] = self.dispatcher
+        return self.dispatcher
 
-    def __call__(self, *args):
+    def __call__(self, *args):  # only a caller that kept this object before the first call comes here
         return self.compile()(*args)
 
 
@@ -435,14 +451,28 @@ def rnea_one(ints, L, work, g, mp, q, qd, qdd, tau, F, M):
     ``M`` (n, 3); scratch in ``work`` (n+1, WORK_ROWS, 3). False, and nothing to trust
     written, when q, qd or qdd has the wrong length or a non-finite entry. Called
     straight from Python: the lean path, no allocation."""
-    return _one_state(ints, L, work, g, mp, q, qd, qdd, tau, F, M, True)
+    if not _takes(ints, L, work, q, qd, qdd, tau):
+        return False
+    _one_state(ints, L, work, g, mp, q, qd, qdd, tau, F, M, True)
+    return True
 
 
 @_lean(nb.boolean(_INTS, _LINKS, _WORK, nb.float64, nb.float64, _VEC, _VEC, _VEC, _VEC))
 def rnea_tau_one(ints, L, work, g, mp, q, qd, qdd, tau):
-    """:func:`rnea_one` without the wrenches: tau (dof,) alone."""
-    unused = work[0]  # the wrenches' place, never written (keep=False): no allocation
-    return _one_state(ints, L, work, g, mp, q, qd, qdd, tau, unused, unused, False)
+    """:func:`rnea_one` without the wrenches: tau (dof,) alone, by the kernel the batch
+    runs (:func:`_rnea_local_range` on an R/P/F tree on a fixed root)."""
+    if not _takes(ints, L, work, q, qd, qdd, tau):
+        return False
+    n = L.shape[0]
+    for i in range(n):
+        if ints[i] != R_ and ints[i] != P_ and ints[i] != F_:  # an S joint or a free root: the base-frame pass
+            unused = work[0]  # the wrenches' place, never written (keep=False): no allocation
+            _one_state(ints, L, work, g, mp, q, qd, qdd, tau, unused, unused, False)
+            return True
+    # a tree of R, P and F joints on a fixed root: the batch's joint-frame pass, the same bits
+    one = np.int64(1)  # not the literal 1, for which numba would compile the kernel once more
+    _rnea_local_range(one - one, one, ints, L, g, mp, q[None, :], qd[None, :], qdd[None, :], tau[None, :], work)
+    return True
 
 
 @nb.njit(fastmath={"contract"}, cache=True, inline="always")
@@ -1042,26 +1072,27 @@ def _aba_local_parallel(chunks, ints, L, g, mp, q, qd, tau, qdd, ok):
 
 
 @nb.njit(fastmath={"contract"}, cache=True, inline="always")
-def _congruence_into(E, r, i, IA, p, Z):
+def _congruence_into(X, o, i, IA, p, Z):
     """IA[p] += X^T IA[i] X: body i's articulated inertia [[A, B], [B^T, C]] (its axes,
-    about its origin) in its parent's axes about the parent's origin, by blocks: rotated,
+    about its origin) in its parent's axes about the parent's origin (E, r in X[i] from row
+    o, as in :func:`_to_parent`), by blocks: rotated,
     A' = E A E^T, B' = E B E^T, C' = E C E^T; then moved to the parent's origin by r,
     B'' = B' + [r] C' and A'' = A' + [r] B'^T - B'' [r] (A'' and C' symmetric).
     Z: (7, 3, 3) scratch (E A, E B, E C, A', B', C', B'')."""
     for a in range(3):
         for b in range(3):
-            Z[0, a, b] = E[i, a, 0] * IA[i, 0, b] + E[i, a, 1] * IA[i, 1, b] + E[i, a, 2] * IA[i, 2, b]
-            Z[1, a, b] = E[i, a, 0] * IA[i, 0, 3 + b] + E[i, a, 1] * IA[i, 1, 3 + b] + E[i, a, 2] * IA[i, 2, 3 + b]
-            Z[2, a, b] = E[i, a, 0] * IA[i, 3, 3 + b] + E[i, a, 1] * IA[i, 4, 3 + b] + E[i, a, 2] * IA[i, 5, 3 + b]
+            Z[0, a, b] = X[i, o + a, 0] * IA[i, 0, b] + X[i, o + a, 1] * IA[i, 1, b] + X[i, o + a, 2] * IA[i, 2, b]
+            Z[1, a, b] = X[i, o + a, 0] * IA[i, 0, 3 + b] + X[i, o + a, 1] * IA[i, 1, 3 + b] + X[i, o + a, 2] * IA[i, 2, 3 + b]
+            Z[2, a, b] = X[i, o + a, 0] * IA[i, 3, 3 + b] + X[i, o + a, 1] * IA[i, 4, 3 + b] + X[i, o + a, 2] * IA[i, 5, 3 + b]
     for a in range(3):
         for b in range(3):
-            Z[4, a, b] = Z[1, a, 0] * E[i, b, 0] + Z[1, a, 1] * E[i, b, 1] + Z[1, a, 2] * E[i, b, 2]
+            Z[4, a, b] = Z[1, a, 0] * X[i, o + b, 0] + Z[1, a, 1] * X[i, o + b, 1] + Z[1, a, 2] * X[i, o + b, 2]
             if b >= a:
-                Z[3, a, b] = Z[0, a, 0] * E[i, b, 0] + Z[0, a, 1] * E[i, b, 1] + Z[0, a, 2] * E[i, b, 2]
-                Z[5, a, b] = Z[2, a, 0] * E[i, b, 0] + Z[2, a, 1] * E[i, b, 1] + Z[2, a, 2] * E[i, b, 2]
+                Z[3, a, b] = Z[0, a, 0] * X[i, o + b, 0] + Z[0, a, 1] * X[i, o + b, 1] + Z[0, a, 2] * X[i, o + b, 2]
+                Z[5, a, b] = Z[2, a, 0] * X[i, o + b, 0] + Z[2, a, 1] * X[i, o + b, 1] + Z[2, a, 2] * X[i, o + b, 2]
                 Z[3, b, a] = Z[3, a, b]
                 Z[5, b, a] = Z[5, a, b]
-    r0, r1, r2 = r[i, 0], r[i, 1], r[i, 2]
+    r0, r1, r2 = X[i, o + 3, 0], X[i, o + 3, 1], X[i, o + 3, 2]
     for b in range(3):  # B'' = B' + [r] C'
         Z[6, 0, b] = Z[4, 0, b] - r2 * Z[5, 1, b] + r1 * Z[5, 2, b]
         Z[6, 1, b] = Z[4, 1, b] + r2 * Z[5, 0, b] - r0 * Z[5, 2, b]
@@ -1089,27 +1120,73 @@ def _congruence_into(E, r, i, IA, p, Z):
 
 
 @nb.njit(fastmath={"contract"}, cache=True, inline="always")
-def _to_parent(E, r, i, x0, x1, x2, y0, y1, y2):
+def _to_parent(X, o, i, x0, x1, x2, y0, y1, y2):
     """A force (moment (x) about the origin of body i, force (y)) in body i's axes, in its
-    parent's axes about the parent's origin: (E x + r x E y, E y); E[i] the body's axes in
-    the parent's, r[i] its origin there."""
-    f0 = E[i, 0, 0] * y0 + E[i, 0, 1] * y1 + E[i, 0, 2] * y2
-    f1 = E[i, 1, 0] * y0 + E[i, 1, 1] * y1 + E[i, 1, 2] * y2
-    f2 = E[i, 2, 0] * y0 + E[i, 2, 1] * y1 + E[i, 2, 2] * y2
-    n0 = E[i, 0, 0] * x0 + E[i, 0, 1] * x1 + E[i, 0, 2] * x2 + r[i, 1] * f2 - r[i, 2] * f1
-    n1 = E[i, 1, 0] * x0 + E[i, 1, 1] * x1 + E[i, 1, 2] * x2 + r[i, 2] * f0 - r[i, 0] * f2
-    n2 = E[i, 2, 0] * x0 + E[i, 2, 1] * x1 + E[i, 2, 2] * x2 + r[i, 0] * f1 - r[i, 1] * f0
+    parent's axes about the parent's origin: (E x + r x E y, E y); E = X[i, o:o+3] the
+    body's axes in the parent's, r = X[i, o+3] its origin there (:func:`_body_in_parent`)."""
+    r0, r1, r2 = X[i, o + 3, 0], X[i, o + 3, 1], X[i, o + 3, 2]
+    f0 = X[i, o, 0] * y0 + X[i, o, 1] * y1 + X[i, o, 2] * y2
+    f1 = X[i, o + 1, 0] * y0 + X[i, o + 1, 1] * y1 + X[i, o + 1, 2] * y2
+    f2 = X[i, o + 2, 0] * y0 + X[i, o + 2, 1] * y1 + X[i, o + 2, 2] * y2
+    n0 = X[i, o, 0] * x0 + X[i, o, 1] * x1 + X[i, o, 2] * x2 + r1 * f2 - r2 * f1
+    n1 = X[i, o + 1, 0] * x0 + X[i, o + 1, 1] * x1 + X[i, o + 1, 2] * x2 + r2 * f0 - r0 * f2
+    n2 = X[i, o + 2, 0] * x0 + X[i, o + 2, 1] * x1 + X[i, o + 2, 2] * x2 + r0 * f1 - r1 * f0
     return n0, n1, n2, f0, f1, f2
 
 
 @nb.njit(fastmath={"contract"}, cache=True, inline="always")
-def _from_parent(E, r, i, w0, w1, w2, v0, v1, v2):
+def _from_parent(X, o, i, w0, w1, w2, v0, v1, v2):
     """A motion (w, v of the parent's origin) in the parent's axes, in body i's axes at its
-    origin: (E^T w, E^T (v + w x r))."""
-    u0, u1, u2 = v0 + w1 * r[i, 2] - w2 * r[i, 1], v1 + w2 * r[i, 0] - w0 * r[i, 2], v2 + w0 * r[i, 1] - w1 * r[i, 0]
-    return (E[i, 0, 0] * w0 + E[i, 1, 0] * w1 + E[i, 2, 0] * w2, E[i, 0, 1] * w0 + E[i, 1, 1] * w1 + E[i, 2, 1] * w2,
-            E[i, 0, 2] * w0 + E[i, 1, 2] * w1 + E[i, 2, 2] * w2, E[i, 0, 0] * u0 + E[i, 1, 0] * u1 + E[i, 2, 0] * u2,
-            E[i, 0, 1] * u0 + E[i, 1, 1] * u1 + E[i, 2, 1] * u2, E[i, 0, 2] * u0 + E[i, 1, 2] * u1 + E[i, 2, 2] * u2)
+    origin: (E^T w, E^T (v + w x r)), E and r in X[i] from row o as in :func:`_to_parent`."""
+    r0, r1, r2 = X[i, o + 3, 0], X[i, o + 3, 1], X[i, o + 3, 2]
+    u0, u1, u2 = v0 + w1 * r2 - w2 * r1, v1 + w2 * r0 - w0 * r2, v2 + w0 * r1 - w1 * r0
+    return (X[i, o, 0] * w0 + X[i, o + 1, 0] * w1 + X[i, o + 2, 0] * w2,
+            X[i, o, 1] * w0 + X[i, o + 1, 1] * w1 + X[i, o + 2, 1] * w2,
+            X[i, o, 2] * w0 + X[i, o + 1, 2] * w1 + X[i, o + 2, 2] * w2,
+            X[i, o, 0] * u0 + X[i, o + 1, 0] * u1 + X[i, o + 2, 0] * u2,
+            X[i, o, 1] * u0 + X[i, o + 1, 1] * u1 + X[i, o + 2, 1] * u2,
+            X[i, o, 2] * u0 + X[i, o + 1, 2] * u1 + X[i, o + 2, 2] * u2)
+
+
+@nb.njit(fastmath={"contract"}, cache=True, inline="always")
+def _origin_inertia(L, i, mp, Io):
+    """Link i about its body origin, body axes (constant): its rotational inertia
+    ``Ib + m (|c|^2 E - c c^T)`` into Io[i] (3x3), and its mass and first moment h = m c
+    returned; the last link carries the payload mp, a point at its tip (body offset KT)."""
+    n = L.shape[0]
+    m = L[i, SCALARS, 1]
+    c = (L[i, COM, 0], L[i, COM, 1], L[i, COM, 2])
+    cc = _dot(c, c)
+    for a in range(3):
+        for b in range(3):
+            Io[i, a, b] = L[i, IB + a, b] + m * ((cc if a == b else 0.0) - c[a] * c[b])
+    h = (m * c[0], m * c[1], m * c[2])
+    if i == n - 1 and mp != 0.0:  # the payload, a point at the tip
+        m, h = _with_point(Io, i, m, h, mp, (L[i, KT, 0], L[i, KT, 1], L[i, KT, 2]))
+    return m, h
+
+
+@nb.njit(fastmath={"contract"}, cache=True, inline="always")
+def _body_in_parent(L, i, typ, p, x, X, o):
+    """Body i (an R, P or F joint's; ``x`` its q entry, unread for F) in its parent's body
+    frame, into X[i] from row o: E (rows o..o+2, its axes in the parent's) and r (row o+3,
+    its origin there [m]):
+    E = K Q, r = t_K + K t, with K, t_K the parent's tip constants (KR, KT; the identity
+    and zero for the base) and the joint's own motion Q, t (R: Rz(x), 0; P: the constant
+    Rz(theta), x e_z; F: the identity, 0). The joint's axis is E's third column."""
+    c0, s0, hh = 1.0, 0.0, 0.0
+    if typ == R_:
+        c0, s0 = np.cos(x), np.sin(x)
+    elif typ == P_:
+        c0, s0, hh = L[i, RZ0, 0], L[i, RZ0 + 1, 0], x  # Rz(theta): its first column (cos, sin)
+    for a in range(3):  # columns K e0 c + K e1 s, -K e0 s + K e1 c, K e2
+        k0 = L[p, KR + a, 0] if p >= 0 else (1.0 if a == 0 else 0.0)
+        k1 = L[p, KR + a, 1] if p >= 0 else (1.0 if a == 1 else 0.0)
+        k2 = L[p, KR + a, 2] if p >= 0 else (1.0 if a == 2 else 0.0)
+        X[i, o + a, 0] = k0 * c0 + k1 * s0
+        X[i, o + a, 1] = -k0 * s0 + k1 * c0
+        X[i, o + a, 2] = k2
+        X[i, o + 3, a] = (L[p, KT, a] if p >= 0 else 0.0) + k2 * hh
 
 
 @nb.njit(fastmath={"contract"}, cache=True)
@@ -1128,15 +1205,7 @@ def _aba_local_range(start, stop, ints, L, g, mp, q, qd, tau, qdd, ok):
     jt, qoff, par, voff = ints[:n], ints[n:2 * n], ints[2 * n:3 * n], ints[3 * n:]
     I0 = np.zeros((n, 6, 6))  # each link's spatial inertia about its body origin, body axes
     for i in range(n):
-        m = L[i, SCALARS, 1]
-        c = (L[i, COM, 0], L[i, COM, 1], L[i, COM, 2])
-        cc = _dot(c, c)
-        for a in range(3):
-            for b in range(3):
-                I0[i, a, b] = L[i, IB + a, b] + m * ((cc if a == b else 0.0) - c[a] * c[b])
-        h = (m * c[0], m * c[1], m * c[2])
-        if i == n - 1 and mp != 0.0:  # the payload, a point at the tip
-            m, h = _with_point(I0, i, m, h, mp, (L[i, KT, 0], L[i, KT, 1], L[i, KT, 2]))
+        m, h = _origin_inertia(L, i, mp, I0)
         hx = ((0.0, -h[2], h[1]), (h[2], 0.0, -h[0]), (-h[1], h[0], 0.0))
         for a in range(3):
             I0[i, 3 + a, 3 + a] = m
@@ -1148,8 +1217,7 @@ def _aba_local_range(start, stop, ints, L, g, mp, q, qd, tau, qdd, ok):
     C = np.empty((n, 6))
     V = np.empty((n, 6))
     A = np.empty((n, 6))
-    E = np.empty((n, 3, 3))
-    r = np.empty((n, 3))
+    X = np.empty((n, 4, 3))  # body i in its parent's frame: E (3 rows), r (:func:`_body_in_parent`)
     T = np.empty((1, 6))
     Z = np.empty((7, 3, 3))
     U = np.empty((n, 6))  # U = I^A S: the column j of I^A (R: 2, P: 5)
@@ -1159,22 +1227,9 @@ def _aba_local_range(start, stop, ints, L, g, mp, q, qd, tau, qdd, ok):
         ok[s] = True
         for i in range(n):  # the bodies' frames in their parents', velocities, bias terms
             typ, p, k = jt[i], par[i], voff[i]
-            c0, s0 = 1.0, 0.0
-            if typ == R_:
-                c0, s0 = np.cos(q[s, qoff[i]]), np.sin(q[s, qoff[i]])
-            elif typ == P_:
-                c0, s0 = L[i, RZ0, 0], L[i, RZ0 + 1, 0]  # Rz(theta): its first column (cos, sin)
-            h = q[s, qoff[i]] if typ == P_ else 0.0
-            for a in range(3):  # E = K Q with Q = Rz (c0, s0): columns K e0 c + K e1 s, -K e0 s + K e1 c, K e2
-                k0 = L[p, KR + a, 0] if p >= 0 else (1.0 if a == 0 else 0.0)
-                k1 = L[p, KR + a, 1] if p >= 0 else (1.0 if a == 1 else 0.0)
-                k2 = L[p, KR + a, 2] if p >= 0 else (1.0 if a == 2 else 0.0)
-                E[i, a, 0] = k0 * c0 + k1 * s0
-                E[i, a, 1] = -k0 * s0 + k1 * c0
-                E[i, a, 2] = k2
-                r[i, a] = (L[p, KT, a] if p >= 0 else 0.0) + k2 * h
+            _body_in_parent(L, i, typ, p, q[s, qoff[i]], X, 0)
             if p >= 0:
-                w0, w1, w2, v0, v1, v2 = _from_parent(E, r, i, V[p, 0], V[p, 1], V[p, 2], V[p, 3], V[p, 4], V[p, 5])
+                w0, w1, w2, v0, v1, v2 = _from_parent(X, 0, i, V[p, 0], V[p, 1], V[p, 2], V[p, 3], V[p, 4], V[p, 5])
             else:
                 w0 = w1 = w2 = v0 = v1 = v2 = 0.0
             x = qd[s, k] if typ != F_ else 0.0
@@ -1229,20 +1284,20 @@ def _aba_local_range(start, stop, ints, L, g, mp, q, qd, tau, qdd, ok):
                     acc += IA[i, a, b] * C[i, b]
                 V[i, a] = acc
             # into the parent: pA_p += X^T pa, I_p += X^T Ia X
-            n0, n1, n2, f0, f1, f2 = _to_parent(E, r, i, V[i, 0], V[i, 1], V[i, 2], V[i, 3], V[i, 4], V[i, 5])
+            n0, n1, n2, f0, f1, f2 = _to_parent(X, 0, i, V[i, 0], V[i, 1], V[i, 2], V[i, 3], V[i, 4], V[i, 5])
             pA[p, 0] += n0
             pA[p, 1] += n1
             pA[p, 2] += n2
             pA[p, 3] += f0
             pA[p, 4] += f1
             pA[p, 5] += f2
-            _congruence_into(E, r, i, IA, p, Z)
+            _congruence_into(X, 0, i, IA, p, Z)
         for i in range(n):  # accelerations, from the root
             typ, p = jt[i], par[i]
             if p >= 0:
-                a0, a1, a2, a3, a4, a5 = _from_parent(E, r, i, A[p, 0], A[p, 1], A[p, 2], A[p, 3], A[p, 4], A[p, 5])
+                a0, a1, a2, a3, a4, a5 = _from_parent(X, 0, i, A[p, 0], A[p, 1], A[p, 2], A[p, 3], A[p, 4], A[p, 5])
             else:
-                a0, a1, a2, a3, a4, a5 = _from_parent(E, r, i, 0.0, 0.0, 0.0, 0.0, 0.0, g)
+                a0, a1, a2, a3, a4, a5 = _from_parent(X, 0, i, 0.0, 0.0, 0.0, 0.0, 0.0, g)
             a0, a1, a2, a3, a4, a5 = a0 + C[i, 0], a1 + C[i, 1], a2 + C[i, 2], a3 + C[i, 3], a4 + C[i, 4], a5 + C[i, 5]
             if typ != F_:  # qdd = (u - U . a) / D, then a += S qdd
                 x = (u[i] - (U[i, 0] * a0 + U[i, 1] * a1 + U[i, 2] * a2 + U[i, 3] * a3 + U[i, 4] * a4
@@ -1253,6 +1308,104 @@ def _aba_local_range(start, stop, ints, L, g, mp, q, qd, tau, qdd, ok):
                 else:
                     a5 += x
             A[i, 0], A[i, 1], A[i, 2], A[i, 3], A[i, 4], A[i, 5] = a0, a1, a2, a3, a4, a5
+
+
+@nb.njit(fastmath={"contract"}, cache=True)
+def _rnea_local_range(start, stop, ints, L, g, mp, q, qd, qdd, tau, S):
+    """Tau of states start..stop-1 in the bodies' own frames, for trees of R, P and F
+    joints on a fixed root: the recursive Newton-Euler algorithm in spatial vectors as
+    Pinocchio runs it, on the frames and constant inertias of :func:`_aba_local_range`
+    (:func:`_body_in_parent`, :func:`_origin_inertia`). From the root, each body's
+    velocity v_i = X_i v_p + S qd and acceleration a_i = X_i a_p + S qdd + v_i x S qd
+    (gravity as the base's acceleration (0, 0, 0, 0, 0, g)), and its force f_i = I_i a_i +
+    v_i x* I_i v_i; from the leaves, tau_i = S^T f_i and f_p += X_i^T f_i. The same tau as
+    the base-frame pass (:func:`_chain`, :func:`_backward`; the tests hold them to 1e-12)
+    at about 0.6 of its cost: no base-frame rotation of every body, and each inertia is a
+    constant of its body, applied as I (w, v) = (Io w + h x v, m v - h x w).
+
+    Scratch S (>= n, LOCAL_ROWS, 3), rows of link i: Io (LIO, 3 rows: the inertia about
+    the body origin), E and r (LX, 4 rows), V (LV: w, then v at the body origin), A (LA),
+    the force (LF: moment about the body origin, then force), h = m c (LH), m (LH + 1);
+    body axes. The single-state path passes its robot's ``work``. Everything is indexed
+    in place and the state loop is written out here: a numba view, or an IR-inlined
+    callee with loops, takes and drops a reference count on each array at every use (as
+    a per-state callee this pass ran 0.39 us a T3 state instead of 0.24)."""
+    n = L.shape[0]
+    for i in range(n):
+        m, h = _origin_inertia(L, i, mp, S)
+        S[i, LH, 0], S[i, LH, 1], S[i, LH, 2], S[i, LH + 1, 0] = h[0], h[1], h[2], m
+    for s in range(start, stop):
+        for i in range(n):
+            typ, p, k = ints[i], ints[2 * n + i], ints[3 * n + i]
+            _body_in_parent(L, i, typ, p, q[s, ints[n + i]], S, LX)
+            if p >= 0:
+                w0, w1, w2, v0, v1, v2 = _from_parent(S, LX, i, S[p, LV, 0], S[p, LV, 1], S[p, LV, 2],
+                                                      S[p, LV + 1, 0], S[p, LV + 1, 1], S[p, LV + 1, 2])
+                a0, a1, a2, a3, a4, a5 = _from_parent(S, LX, i, S[p, LA, 0], S[p, LA, 1], S[p, LA, 2],
+                                                      S[p, LA + 1, 0], S[p, LA + 1, 1], S[p, LA + 1, 2])
+            else:
+                w0 = w1 = w2 = v0 = v1 = v2 = 0.0
+                a0, a1, a2, a3, a4, a5 = _from_parent(S, LX, i, 0.0, 0.0, 0.0, 0.0, 0.0, g)
+            if typ == R_:  # S = angular z: a += S qdd + v x S qd (v before S qd is added: the same)
+                x, y = qd[s, k], qdd[s, k]
+                a0, a1, a2, a3, a4 = a0 + w1 * x, a1 - w0 * x, a2 + y, a3 + v1 * x, a4 - v0 * x
+                w2 += x
+            elif typ == P_:  # S = linear z
+                x, y = qd[s, k], qdd[s, k]
+                a3, a4, a5 = a3 + w1 * x, a4 - w0 * x, a5 + y
+                v2 += x
+            S[i, LV, 0], S[i, LV, 1], S[i, LV, 2], S[i, LV + 1, 0], S[i, LV + 1, 1], S[i, LV + 1, 2] = w0, w1, w2, v0, v1, v2
+            S[i, LA, 0], S[i, LA, 1], S[i, LA, 2], S[i, LA + 1, 0], S[i, LA + 1, 1], S[i, LA + 1, 2] = a0, a1, a2, a3, a4, a5
+            h0, h1, h2, m = S[i, LH, 0], S[i, LH, 1], S[i, LH, 2], S[i, LH + 1, 0]
+            # momentum I v, then I a (Io in rows LIO = 0..2)
+            p0 = S[i, 0, 0] * w0 + S[i, 0, 1] * w1 + S[i, 0, 2] * w2 + h1 * v2 - h2 * v1
+            p1 = S[i, 1, 0] * w0 + S[i, 1, 1] * w1 + S[i, 1, 2] * w2 + h2 * v0 - h0 * v2
+            p2 = S[i, 2, 0] * w0 + S[i, 2, 1] * w1 + S[i, 2, 2] * w2 + h0 * v1 - h1 * v0
+            l0 = m * v0 - h1 * w2 + h2 * w1
+            l1 = m * v1 - h2 * w0 + h0 * w2
+            l2 = m * v2 - h0 * w1 + h1 * w0
+            n0 = S[i, 0, 0] * a0 + S[i, 0, 1] * a1 + S[i, 0, 2] * a2 + h1 * a5 - h2 * a4
+            n1 = S[i, 1, 0] * a0 + S[i, 1, 1] * a1 + S[i, 1, 2] * a2 + h2 * a3 - h0 * a5
+            n2 = S[i, 2, 0] * a0 + S[i, 2, 1] * a1 + S[i, 2, 2] * a2 + h0 * a4 - h1 * a3
+            f0 = m * a3 - h1 * a2 + h2 * a1
+            f1 = m * a4 - h2 * a0 + h0 * a2
+            f2 = m * a5 - h0 * a1 + h1 * a0
+            # f = I a + v x* (I v), with v x* (p, l) = (w x p + v x l, w x l)
+            S[i, LF, 0] = n0 + w1 * p2 - w2 * p1 + v1 * l2 - v2 * l1
+            S[i, LF, 1] = n1 + w2 * p0 - w0 * p2 + v2 * l0 - v0 * l2
+            S[i, LF, 2] = n2 + w0 * p1 - w1 * p0 + v0 * l1 - v1 * l0
+            S[i, LF + 1, 0] = f0 + w1 * l2 - w2 * l1
+            S[i, LF + 1, 1] = f1 + w2 * l0 - w0 * l2
+            S[i, LF + 1, 2] = f2 + w0 * l1 - w1 * l0
+        for i in range(n - 1, -1, -1):  # from the leaves: tau, then the force into the parent's
+            typ, p, k = ints[i], ints[2 * n + i], ints[3 * n + i]
+            if typ == R_:
+                tau[s, k] = S[i, LF, 2]
+            elif typ == P_:
+                tau[s, k] = S[i, LF + 1, 2]
+            if p >= 0:
+                n0, n1, n2, f0, f1, f2 = _to_parent(S, LX, i, S[i, LF, 0], S[i, LF, 1], S[i, LF, 2],
+                                                    S[i, LF + 1, 0], S[i, LF + 1, 1], S[i, LF + 1, 2])
+                S[p, LF, 0] += n0
+                S[p, LF, 1] += n1
+                S[p, LF, 2] += n2
+                S[p, LF + 1, 0] += f0
+                S[p, LF + 1, 1] += f1
+                S[p, LF + 1, 2] += f2
+
+
+@nb.njit(fastmath={"contract"}, cache=True)
+def _rnea_local_one(start, stop, ints, L, g, mp, q, qd, qdd, tau):
+    """:func:`_rnea_local_range` in the calling thread, with its own scratch."""
+    _rnea_local_range(start, stop, ints, L, g, mp, q, qd, qdd, tau, np.empty((L.shape[0], LOCAL_ROWS, 3)))
+
+
+@nb.njit(fastmath={"contract"}, cache=True, parallel=True)
+def _rnea_local_parallel(chunks, ints, L, g, mp, q, qd, qdd, tau):
+    N = q.shape[0]
+    for c in nb.prange(chunks):
+        _rnea_local_range(c * N // chunks, (c + 1) * N // chunks, ints, L, g, mp, q, qd, qdd, tau,
+                          np.empty((L.shape[0], LOCAL_ROWS, 3)))
 
 
 @nb.njit(fastmath={"contract"}, cache=True)
@@ -1360,13 +1513,20 @@ def fk_frames(chain, q, qd, qdd, links: bool, rates: bool = True, out=None, thre
 def rnea(chain, gravity: float, payload: float, q, qd, qdd, wrenches: bool = True, out=None, threads=None):
     """Exact recursive Newton-Euler of N states: tau (N, dof) and, with ``wrenches``,
     F and M (N, n, 3), base frame (else two empty arrays); into ``out`` (tau, F, M, each
-    None to allocate) when given."""
+    None to allocate) when given. Tau alone, on a tree of R, P and F joints on a fixed
+    root, runs in the bodies' own frames (:func:`_rnea_local_range`); otherwise, and
+    always with the wrenches (they are reported in the base frame), the base-frame pass
+    (:func:`_rnea_range`)."""
     N = q.shape[0]
     tau = _or_new(out, 0, (N, chain.nv))
     F = _or_new(out, 1, (N, chain.n, 3)) if wrenches else _NO_3D
     M = _or_new(out, 2, (N, chain.n, 3)) if wrenches else _NO_3D
-    _run(_rnea_range, _rnea_parallel, N, chain.ints, chain.links, float(gravity), float(payload), q, qd, qdd, tau,
-         F, M, threads=threads)
+    if not wrenches and chain.joint_frames:
+        _run(_rnea_local_one, _rnea_local_parallel, N, chain.ints, chain.links, float(gravity), float(payload), q, qd,
+             qdd, tau, threads=threads)
+    else:
+        _run(_rnea_range, _rnea_parallel, N, chain.ints, chain.links, float(gravity), float(payload), q, qd, qdd, tau,
+             F, M, threads=threads)
     return tau, F, M
 
 

@@ -189,3 +189,40 @@ def test_result_objects_are_immutable_with_documented_fields():
             assert isinstance(prop, property) and prop.__doc__, (cls.__name__, name)
     spaces = cbkit.kinematic_spaces(cbkit.load_robot("unimate_2000"), resolution=3, revolutions=2)
     assert dict(spaces.figures) == {"workspace": "2.20", "velocity": "2.21", "acceleration": "2.22"}
+
+
+@pytest.mark.parametrize("seed", range(25))
+def test_the_joint_frame_tau_equals_the_base_frame_pass_and_the_reference(seed):
+    """Tau alone, on trees of R, P and F joints on a fixed root, runs in the bodies' own
+    frames (:func:`cbkit._kernels._rnea_local_range`); it is held to the base-frame pass
+    (:func:`cbkit._kernels._rnea_range`, the one the wrenches come from) and to the numpy
+    path (the thesis' derivative matrices), at 1e-12, on seeded chains and trees (the
+    tests' own URDF writer every third seed), with a payload on odd seeds, serial (1 state)
+    and on two threads (5000)."""
+    import dataclasses
+    import re
+
+    from cbkit import _kernels
+    from cbkit.chain import dynamics_chain
+    from tests.urdf_writer import random_tree_urdf
+
+    robot = cbkit.random_robot(seed, 3 + seed % 10, types="RPF")
+    if seed % 3 == 2:
+        robot = cbkit.from_urdf(re.sub(r"<mimic[^>]*/>", "", random_tree_urdf(seed).text))
+    if seed % 2:
+        robot = dataclasses.replace(robot, payload=1.7)
+    chain = dynamics_chain(robot)
+    assert chain.joint_frames
+    q, qd, qdd = random_states(robot, 5000, seed)
+    ref = cbkit.rnea(robot, q, qd, qdd, backend="numpy")
+    scale = max(1.0, np.abs(ref).max())
+    for states in (slice(0, 1), slice(None)):
+        fast = cbkit.rnea(robot, q[states], qd[states], qdd[states], backend="compiled")
+        assert np.abs(fast - ref[states]).max() <= 1e-12 * scale
+    # the lean single-state path (one state as a vector) runs the same kernel: the same bits
+    np.testing.assert_array_equal(cbkit.rnea(robot, q[7], qd[7], qdd[7]), fast[7])
+    local, base = np.empty_like(ref), np.empty_like(ref)
+    args = (chain.ints, chain.links, robot.gravity, robot.payload, q, qd, qdd)
+    _kernels._rnea_local_one(0, len(q), *args, local)
+    _kernels._rnea_range(0, len(q), *args, base, _kernels._NO_3D, _kernels._NO_3D)
+    assert np.abs(local - base).max() <= 1e-12 * scale

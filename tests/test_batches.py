@@ -77,7 +77,8 @@ def test_two_threads_equal_one_thread(case, monkeypatch):
     """Every batched function on 1 and on 2 threads: equal to 1e-15 (relative to the largest
     entry); and the 2-thread call really ran the parallel kernel in two chunks."""
     chunks = []
-    for name in ("_fk_parallel", "_rnea_parallel", "_dynamics_parallel", "_aba_parallel", "_aba_local_parallel"):
+    for name in ("_fk_parallel", "_rnea_parallel", "_rnea_local_parallel", "_dynamics_parallel", "_aba_parallel",
+                 "_aba_local_parallel"):
         real = getattr(_kernels, name)
         monkeypatch.setattr(_kernels, name, lambda c, *a, _real=real: (chunks.append(c), _real(c, *a))[1])
     for name, call in {**_calls(*case), **_threads_only(*case)}.items():
@@ -116,8 +117,8 @@ def test_the_environment_variable_sets_the_threads(monkeypatch):
     robot = cbkit.load_robot("cincinnati_t3")
     q, qd, qdd = random_states(robot, N, 2)
     chunks = []
-    real = _kernels._rnea_parallel
-    monkeypatch.setattr(_kernels, "_rnea_parallel", lambda c, *a: (chunks.append(c), real(c, *a))[1])
+    real = _kernels._rnea_local_parallel  # the T3's tau (R joints, fixed root): the joint-frame pass
+    monkeypatch.setattr(_kernels, "_rnea_local_parallel", lambda c, *a: (chunks.append(c), real(c, *a))[1])
     monkeypatch.setenv("CBKIT_THREADS", "1")
     one = cbkit.rnea(robot, q, qd, qdd)
     assert chunks == []

@@ -43,6 +43,7 @@ def _id():
 
     r, q = _robot()
     cbkit.inverse_dynamics(r, q, q, q)
+    cbkit.rnea(r, q, q, q)  # tau alone: the joint-frame pass
     cbkit.inverse_dynamics(r, q[0], q[0], q[0])  # the lean single-state paths: with the wrenches
     cbkit.rnea(r, q[0], q[0], q[0])  # and tau alone
 
@@ -100,8 +101,9 @@ def _kernel_functions(names: tuple[str, ...]):
 #: worker's start and imports included: about 1.5 s)
 GROUPS: dict[str, tuple[str, tuple[str, ...], Callable[[], None], float]] = {
     "fk": ("forward kinematics", ("cbkit._kernels:_fk_range",), _fk, 7.0),
-    "id": ("inverse dynamics", ("cbkit._kernels:_rnea_range", "cbkit._kernels:rnea_one",
-                                "cbkit._kernels:rnea_tau_one"), _id, 13.0),
+    "id": ("inverse dynamics", ("cbkit._kernels:_rnea_range", "cbkit._kernels:_rnea_local_one",
+                                "cbkit._kernels:_rnea_local_range", "cbkit._kernels:rnea_one",
+                                "cbkit._kernels:rnea_tau_one"), _id, 18.5),
     "crba": ("mass matrix", ("cbkit._kernels:_dynamics_range",), _crba, 10.0),
     "fd": ("forward dynamics", ("cbkit._kernels:_aba_range", "cbkit._kernels:_aba_local_range",
                                 "cbkit._kernels:_dynamics_range"), _fd, 15.0),
