@@ -64,6 +64,11 @@ LIO, LX, LV, LA, LF, LH, LOCAL_ROWS = 0, 3, 7, 9, 11, 13, 15
 # (-1: the base), each joint's first index in qd, qdd and tau (past a free joint's 7 in q
 # and 6 in qd, one less than in q). Joint i's frame is the tip frame of its parent, W[par[i] + 1]: a chain
 # is the tree whose parents are i - 1, and every kernel below walks trees.
+# The per-state passes (_chain, _backward, _mass_matrix) read ``ints`` itself (joint i's
+# code ints[i], offsets ints[n + i], parent ints[2 n + i], velocity offset ints[3 n + i]):
+# each array an IR-inlined pass is given costs a reference count taken and dropped at every
+# call, and with the four views (jt, qoff, par, voff) instead, FK, ID and the CRBA ran 5-12 %
+# slower.
 # Every array is indexed in place (A[i, row, c]), never sliced into views: a numba view
 # costs more than the arithmetic of a link.
 
@@ -127,10 +132,10 @@ def _mm(out, io, ro, A, ia, ra, B, ib, rb):
 
 
 @nb.njit(fastmath={"contract"}, cache=True, inline="always")
-def _chain(jt, qoff, par, voff, L, q, qd, qdd, W, with_com=True, rates=True, place=True, accelerations=True):
+def _chain(ints, L, q, qd, qdd, W, with_com=True, rates=True, place=True, accelerations=True):
     """One state along the tree into ``work`` W: frames 0..n (R, p, w, v, al, a), bodies
     0..n-1 (R, w, al), centres of mass (p, v, a) unless ``with_com`` is False, and each S
-    joint's body y axis. Joint i starts from its parent's tip frame W[par[i] + 1]; parents
+    joint's body y axis. Joint i starts from its parent's tip frame W[ints[2 * n + i] + 1]; parents
     come before their children, so one forward pass serves. Without ``rates`` only
     rotations and positions (qd, qdd unread; the rows of rates are left as they were).
     Without ``place`` a free root's body sits at the world origin: the dynamics do not
@@ -138,16 +143,16 @@ def _chain(jt, qoff, par, voff, L, q, qd, qdd, W, with_com=True, rates=True, pla
     keep every digit of a robot 100 km away. Without ``accelerations`` (the ABA's pass,
     which needs the velocities only) the angular and linear accelerations are neither
     computed nor written (qdd unread)."""
-    n = jt.shape[0]
+    n = L.shape[0]
     zero = (0.0, 0.0, 0.0)
     for r in range(3):
         for c in range(3):
             W[0, RF + r, c] = 1.0 if r == c else 0.0
         W[0, PF, r] = W[0, WF, r] = W[0, VF, r] = W[0, ALF, r] = W[0, AF, r] = 0.0
     for i in range(n):
-        k, kv = qoff[i], voff[i]
-        typ = jt[i]
-        o = par[i] + 1  # the joint's frame
+        k, kv = ints[n + i], ints[3 * n + i]
+        typ = ints[i]
+        o = ints[2 * n + i] + 1  # the joint's frame
         z = _col(W, o, RF, 2)
         w, al = _get(W, o, WF), _get(W, o, ALF)
         p, v, a = _get(W, o, PF), _get(W, o, VF), _get(W, o, AF)
@@ -261,22 +266,22 @@ def _scratch(n):
 
 
 @nb.njit(fastmath={"contract"}, cache=True, inline="always")
-def _backward(jt, qoff, par, voff, L, g, mp, W, tau, F, M, keep):
+def _backward(ints, L, g, mp, W, tau, F, M, keep):
     """The backward sweep of one state: joint wrenches about J_i (into F, M (n, 3) when
     ``keep``) and tau, from the leaves and the payload (on link n, at its tip) to the base.
     Each link's wrench is added to its parent's sums (rows FA, MA): children have larger
     indices than their parents, so one pass from the last link serves the whole tree."""
-    n = jt.shape[0]
+    n = L.shape[0]
     for i in range(n):
         for r in range(3):
             W[i, FA, r] = 0.0
             W[i, MA, r] = 0.0
     W[n - 1, FA, 0], W[n - 1, FA, 1], W[n - 1, FA, 2] = mp * W[n, AF, 0], mp * W[n, AF, 1], mp * (W[n, AF, 2] + g)
     for i in range(n - 1, -1, -1):
-        o = par[i] + 1
+        o = ints[2 * n + i] + 1
         # the point moments are taken about: J_i, the joint's frame origin; for a free joint
         # its body's origin (about the world origin a robot far away would lose its digits)
-        jx, jy, jz = (W[i, PB, 0], W[i, PB, 1], W[i, PB, 2]) if jt[i] == X_ else (W[o, PF, 0], W[o, PF, 1], W[o, PF, 2])
+        jx, jy, jz = (W[i, PB, 0], W[i, PB, 1], W[i, PB, 2]) if ints[i] == X_ else (W[o, PF, 0], W[o, PF, 1], W[o, PF, 2])
         m = L[i, SCALARS, 1]
         f = (m * W[i, AC, 0], m * W[i, AC, 1], m * (W[i, AC, 2] + g))
         wl = _mtv(W, i, RB, _get(W, i, WB))  # body components
@@ -291,8 +296,8 @@ def _backward(jt, qoff, par, voff, L, g, mp, W, tau, F, M, keep):
         if keep:
             F[i, 0], F[i, 1], F[i, 2] = Fi[0], Fi[1], Fi[2]
             M[i, 0], M[i, 1], M[i, 2] = Mi[0], Mi[1], Mi[2]
-        typ = jt[i]
-        k = voff[i]
+        typ = ints[i]
+        k = ints[3 * n + i]
         z = _col(W, o, RF, 2)
         if typ == X_:  # the force, and the moment about the body's origin, in its frame
             fl, ml = _mtv(W, i, RB, Fi), _mtv(W, i, RB, Mi)
@@ -329,12 +334,11 @@ def _fk_range(start, stop, ints, L, q, qd, qdd, H, X, Wf, Hb, Bw, C):
     into Wf, the body frames into Hb (4x4), the bodies' w, al into Bw and the centres of
     mass' p, v, a into C."""
     n = L.shape[0]
-    jt, qoff, par, voff = ints[:n], ints[n:2 * n], ints[2 * n:3 * n], ints[3 * n:]
     keep = Hb.shape[0] > 0
     rates = X.shape[0] > 0
     W = _scratch(n)
     for s in range(start, stop):
-        _chain(jt, qoff, par, voff, L, q[s], qd[s] if rates else q[s], qdd[s] if rates else q[s], W, keep, rates)
+        _chain(ints, L, q[s], qd[s] if rates else q[s], qdd[s] if rates else q[s], W, keep, rates)
         for i in range(n + 1):
             _homogeneous(H, s, i, W, i, RF, PF)
         if rates:
@@ -362,13 +366,12 @@ def _fk_parallel(chunks, ints, L, q, qd, qdd, H, X, Wf, Hb, Bw, C):
 @nb.njit(fastmath={"contract"}, cache=True)
 def _rnea_range(start, stop, ints, L, g, mp, q, qd, qdd, tau, F, M):
     n = L.shape[0]
-    jt, qoff, par, voff = ints[:n], ints[n:2 * n], ints[2 * n:3 * n], ints[3 * n:]
     W = _scratch(n)
     keep = F.shape[0] > 0
     none = np.empty((0, 3))
     for s in range(start, stop):
-        _chain(jt, qoff, par, voff, L, q[s], qd[s], qdd[s], W, True, True, False)
-        _backward(jt, qoff, par, voff, L, g, mp, W, tau[s], F[s] if keep else none, M[s] if keep else none, keep)
+        _chain(ints, L, q[s], qd[s], qdd[s], W, True, True, False)
+        _backward(ints, L, g, mp, W, tau[s], F[s] if keep else none, M[s] if keep else none, keep)
 
 
 @nb.njit(fastmath={"contract"}, cache=True, parallel=True)
@@ -404,10 +407,8 @@ def _takes(ints, L, work, q, qd, qdd, tau):
 def _one_state(ints, L, work, g, mp, q, qd, qdd, tau, F, M, keep):
     """One state by the base-frame pass (:func:`_chain`, :func:`_backward`) into tau and,
     with ``keep``, the wrenches F, M."""
-    n = L.shape[0]
-    jt, qoff, par, voff = ints[:n], ints[n:2 * n], ints[2 * n:3 * n], ints[3 * n:]
-    _chain(jt, qoff, par, voff, L, q, qd, qdd, work, True, True, False)
-    _backward(jt, qoff, par, voff, L, g, mp, work, tau, F, M, keep)
+    _chain(ints, L, q, qd, qdd, work, True, True, False)
+    _backward(ints, L, g, mp, work, tau, F, M, keep)
 
 
 # The lean single-state entry points take exactly these types (compiled on first use, no
@@ -527,7 +528,7 @@ def _with_point(I, j, m, h, mp, t):
 
 
 @nb.njit(fastmath={"contract"}, cache=True, inline="always")
-def _mass_matrix(jt, qoff, par, voff, L, mp, W, cm, ch, cI, Iown, D, f, diag, Mout):
+def _mass_matrix(ints, L, mp, W, cm, ch, cI, Iown, D, f, diag, Mout):
     """The joint-space mass matrix of one state, a composite-rigid-body algorithm in
     base-frame components about the base origin.
 
@@ -544,7 +545,7 @@ def _mass_matrix(jt, qoff, par, voff, L, mp, W, cm, ch, cI, Iown, D, f, diag, Mo
     T_a . I_i T_a + T_b . sum_c Ic_c T_b. Variables of joints on different branches
     move no common body: M_kj = 0.
     """
-    n = jt.shape[0]
+    n = L.shape[0]
     dof = Mout.shape[0]
     # about a point among the links (the mean of their centres of mass), not the base
     # origin: M does not depend on the point, but products of positions lose the digits
@@ -557,7 +558,7 @@ def _mass_matrix(jt, qoff, par, voff, L, mp, W, cm, ch, cI, Iown, D, f, diag, Mo
         cm[i] = m
         ch[i, 0], ch[i, 1], ch[i, 2] = h[0], h[1], h[2]
     for i in range(n - 1, 0, -1):  # composites, from the leaves: children come after parents
-        p = par[i]
+        p = ints[2 * n + i]
         if p >= 0:
             cm[p] += cm[i]
             for r in range(3):
@@ -565,10 +566,10 @@ def _mass_matrix(jt, qoff, par, voff, L, mp, W, cm, ch, cI, Iown, D, f, diag, Mo
                 for k in range(3):
                     cI[p, r, k] += cI[i, r, k]
     for i in range(n):
-        typ = jt[i]
+        typ = ints[i]
         if typ == F_:
             continue
-        j = voff[i]
+        j = ints[3 * n + i]
         if typ == X_:  # six unit twists of the body: along, then about, its axes through its origin
             p = (W[i, PB, 0] - p0[0], W[i, PB, 1] - p0[1], W[i, PB, 2] - p0[2])
             for a in range(6):
@@ -583,7 +584,7 @@ def _mass_matrix(jt, qoff, par, voff, L, mp, W, cm, ch, cI, Iown, D, f, diag, Mo
                 f[j + a, 3], f[j + a, 4], f[j + a, 5] = mom[0], mom[1], mom[2]
                 diag[j + a] = _pair(w, v, Lm, mom)
             continue
-        o = par[i] + 1
+        o = ints[2 * n + i] + 1
         p = (W[o, PF, 0] - p0[0], W[o, PF, 1] - p0[1], W[o, PF, 2] - p0[2])
         z = _col(W, o, RF, 2)
         if typ == P_:
@@ -604,7 +605,7 @@ def _mass_matrix(jt, qoff, par, voff, L, mp, W, cm, ch, cI, Iown, D, f, diag, Mo
             La, pa = _apply(m_own, h_own, Iown, 0, wa, va)
             Lb, pb = (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
             for c in range(i + 1, n):
-                if par[c] == i:
+                if ints[2 * n + c] == i:
                     Lc, pc = _apply(cm[c], (ch[c, 0], ch[c, 1], ch[c, 2]), cI, c, wt, vt)
                     Lb, pb = _axpy(1.0, Lc, Lb), _axpy(1.0, pc, pb)
             D[j, 0], D[j, 1], D[j, 2], D[j, 3], D[j, 4], D[j, 5] = 0.0, 0.0, 0.0, vt[0], vt[1], vt[2]
@@ -616,23 +617,23 @@ def _mass_matrix(jt, qoff, par, voff, L, mp, W, cm, ch, cI, Iown, D, f, diag, Mo
         for k in range(dof):
             Mout[j, k] = 0.0
     for i in range(n):
-        typ = jt[i]
+        typ = ints[i]
         if typ == F_:
             continue
-        j0 = voff[i]
+        j0 = ints[3 * n + i]
         for j in range(j0, j0 + _nvel(typ)):
             Mout[j, j] = diag[j]
             a = i
             while a >= 0:  # the joint itself (its earlier variable), then its ancestors
-                if jt[a] != F_:
-                    k0 = voff[a]
-                    for k in range(k0, k0 + _nvel(jt[a])):
+                if ints[a] != F_:
+                    k0 = ints[3 * n + a]
+                    for k in range(k0, k0 + _nvel(ints[a])):
                         if k < j:
                             v = (D[k, 0] * f[j, 0] + D[k, 1] * f[j, 1] + D[k, 2] * f[j, 2]
                                  + D[k, 3] * f[j, 3] + D[k, 4] * f[j, 4] + D[k, 5] * f[j, 5])
                             Mout[k, j] = v
                             Mout[j, k] = v
-                a = par[a]
+                a = ints[2 * n + a]
 
 
 @nb.njit(fastmath={"contract"}, cache=True, inline="always")
@@ -672,8 +673,7 @@ def _dynamics_range(start, stop, ints, L, g, mp, q, qd, tau, Mout, qdd, ok):
     has states, forward dynamics: the bias forces of the same pass, then M qdd = tau - b
     by Cholesky (ok[s] False where M is not positive definite)."""
     n = L.shape[0]
-    jt, qoff, par, voff = ints[:n], ints[n:2 * n], ints[2 * n:3 * n], ints[3 * n:]
-    dof = _nvel(jt[n - 1]) + voff[n - 1]  # of qd, tau and M
+    dof = _nvel(ints[n - 1]) + ints[4 * n - 1]  # of qd, tau and M
     W = _scratch(n)
     cm, ch, cI, Iown = np.empty(n), np.empty((n, 3)), np.empty((n, 3, 3)), np.empty((1, 3, 3))
     D, f, diag = np.empty((dof, 6)), np.empty((dof, 6)), np.empty(dof)
@@ -682,10 +682,10 @@ def _dynamics_range(start, stop, ints, L, g, mp, q, qd, tau, Mout, qdd, ok):
     none = np.empty((0, 3))
     solve = qdd.shape[0] > 0
     for s in range(start, stop):
-        _chain(jt, qoff, par, voff, L, q[s], qd[s] if solve else zero, zero, W, True, solve, False)
-        _mass_matrix(jt, qoff, par, voff, L, mp, W, cm, ch, cI, Iown, D, f, diag, M if solve else Mout[s])
+        _chain(ints, L, q[s], qd[s] if solve else zero, zero, W, True, solve, False)
+        _mass_matrix(ints, L, mp, W, cm, ch, cI, Iown, D, f, diag, M if solve else Mout[s])
         if solve:
-            _backward(jt, qoff, par, voff, L, g, mp, W, b, none, none, False)
+            _backward(ints, L, g, mp, W, b, none, none, False)
             for k in range(dof):
                 rhs[k] = tau[s, k] - b[k]
             ok[s] = _cholesky_solve(M, rhs, qdd[s])
@@ -747,7 +747,7 @@ def _aba_range(start, stop, ints, L, g, mp, q, qd, tau, qdd, ok):
     the base's acceleration (0, 0, 0, 0, 0, g). ok[s] is False where a joint's articulated
     inertia D = S^T I^A S is not positive definite."""
     n = L.shape[0]
-    jt, qoff, par, voff = ints[:n], ints[n:2 * n], ints[2 * n:3 * n], ints[3 * n:]
+    jt, par, voff = ints[:n], ints[2 * n:3 * n], ints[3 * n:]
     W = _scratch(n)
     I6 = np.empty((n, 6, 6))  # articulated inertias
     pA = np.empty((n, 6))  # articulated bias forces
@@ -776,7 +776,7 @@ def _aba_range(start, stop, ints, L, g, mp, q, qd, tau, qdd, ok):
     Z = np.empty((6, 6))
     zero6 = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     for s in range(start, stop):
-        _chain(jt, qoff, par, voff, L, q[s], qd[s], qd[s], W, True, True, False, False)  # velocities only
+        _chain(ints, L, q[s], qd[s], qd[s], W, True, True, False, False)  # velocities only
         p0 = (0.0, 0.0, 0.0)
         for i in range(n):
             p0 = _axpy(1.0 / n, _get(W, i, PC), p0)
@@ -1411,11 +1411,10 @@ def _rnea_local_parallel(chunks, ints, L, g, mp, q, qd, qdd, tau):
 @nb.njit(fastmath={"contract"}, cache=True)
 def _ee_range(start, stop, ints, L, q, out):
     n = L.shape[0]
-    jt, qoff, par, voff = ints[:n], ints[n:2 * n], ints[2 * n:3 * n], ints[3 * n:]
     W = _scratch(n)
-    zero = np.zeros(_nvel(jt[n - 1]) + voff[n - 1])
+    zero = np.zeros(_nvel(ints[n - 1]) + ints[4 * n - 1])
     for s in range(start, stop):
-        _chain(jt, qoff, par, voff, L, q[s], zero, zero, W, False, False)
+        _chain(ints, L, q[s], zero, zero, W, False, False)
         out[s, 0], out[s, 1], out[s, 2] = W[n, PF, 0], W[n, PF, 1], W[n, PF, 2]
 
 
