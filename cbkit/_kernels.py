@@ -403,10 +403,12 @@ def _takes(ints, L, work, q, qd, qdd, tau):
     return True
 
 
-@nb.njit(fastmath={"contract"}, cache=True, inline="always")
+@nb.njit(fastmath={"contract"}, cache=True)
 def _one_state(ints, L, work, g, mp, q, qd, qdd, tau, F, M, keep):
     """One state by the base-frame pass (:func:`_chain`, :func:`_backward`) into tau and,
-    with ``keep``, the wrenches F, M."""
+    with ``keep``, the wrenches F, M. A compiled function of its own (not inlined), which
+    both lean entry points call: compiled once (4 s), not in each (``keep`` is passed as
+    a run-time value, so that numba does not compile one version a literal)."""
     _chain(ints, L, q, qd, qdd, work, True, True, False)
     _backward(ints, L, g, mp, work, tau, F, M, keep)
 
@@ -454,7 +456,7 @@ def rnea_one(ints, L, work, g, mp, q, qd, qdd, tau, F, M):
     straight from Python: the lean path, no allocation."""
     if not _takes(ints, L, work, q, qd, qdd, tau):
         return False
-    _one_state(ints, L, work, g, mp, q, qd, qdd, tau, F, M, True)
+    _one_state(ints, L, work, g, mp, q, qd, qdd, tau, F, M, np.bool_(True))
     return True
 
 
@@ -468,7 +470,7 @@ def rnea_tau_one(ints, L, work, g, mp, q, qd, qdd, tau):
     for i in range(n):
         if ints[i] != R_ and ints[i] != P_ and ints[i] != F_:  # an S joint or a free root: the base-frame pass
             unused = work[0]  # the wrenches' place, never written (keep=False): no allocation
-            _one_state(ints, L, work, g, mp, q, qd, qdd, tau, unused, unused, False)
+            _one_state(ints, L, work, g, mp, q, qd, qdd, tau, unused, unused, np.bool_(False))
             return True
     # a tree of R, P and F joints on a fixed root: the batch's joint-frame pass, the same bits
     one = np.int64(1)  # not the literal 1, for which numba would compile the kernel once more
