@@ -12,10 +12,12 @@ formed here. The tests hold both paths equal to 1e-12.
 
 The mass matrix is a composite-rigid-body algorithm adapted to the C-B S joint (see
 :func:`_mass_matrix`); forward dynamics solves it by Cholesky against the bias forces of
-the same pass.
+the same pass, or runs the articulated-body algorithm (:func:`_aba_range`). On trees of R,
+P and fixed joints on a fixed root, the ABA and tau alone run in the bodies' own frames
+(:func:`_aba_local_range`, :func:`_rnea_local_range`), on constant per-body inertias.
 
 Compiled code is cached on disk (``cache=True``), so only the first process ever pays the
-compile time: about 35 CPU seconds for every kernel on this project's 2-core machine
+compile time: about 40 CPU seconds for every kernel on this project's 2-core machine
 (``cbkit.cli.first_run`` says so before a command compiles, and compiles the groups in
 parallel). The per-state passes (the chain, the backward sweep, the CRBA) are inlined into
 every entry point at numba's IR level (``inline="always"``): as calls they pass a dozen
@@ -1312,6 +1314,17 @@ def _aba_local_range(start, stop, ints, L, g, mp, q, qd, tau, qdd, ok):
             A[i, 0], A[i, 1], A[i, 2], A[i, 3], A[i, 4], A[i, 5] = a0, a1, a2, a3, a4, a5
 
 
+@nb.njit(fastmath={"contract"}, cache=True, inline="always")
+def _inertia_times(S, i, w0, w1, w2, v0, v1, v2):
+    """Body i's spatial inertia (about its origin, body axes: Io in rows LIO, h = m c in
+    row LH, m in row LH + 1 of S) times a motion (w, v): (Io w + h x v, m v - h x w)."""
+    h0, h1, h2, m = S[i, LH, 0], S[i, LH, 1], S[i, LH, 2], S[i, LH + 1, 0]
+    return (S[i, LIO, 0] * w0 + S[i, LIO, 1] * w1 + S[i, LIO, 2] * w2 + h1 * v2 - h2 * v1,
+            S[i, LIO + 1, 0] * w0 + S[i, LIO + 1, 1] * w1 + S[i, LIO + 1, 2] * w2 + h2 * v0 - h0 * v2,
+            S[i, LIO + 2, 0] * w0 + S[i, LIO + 2, 1] * w1 + S[i, LIO + 2, 2] * w2 + h0 * v1 - h1 * v0,
+            m * v0 - h1 * w2 + h2 * w1, m * v1 - h2 * w0 + h0 * w2, m * v2 - h0 * w1 + h1 * w0)
+
+
 @nb.njit(fastmath={"contract"}, cache=True)
 def _rnea_local_range(start, stop, ints, L, g, mp, q, qd, qdd, tau, S):
     """Tau of states start..stop-1 in the bodies' own frames, for trees of R, P and F
@@ -1358,20 +1371,8 @@ def _rnea_local_range(start, stop, ints, L, g, mp, q, qd, qdd, tau, S):
                 v2 += x
             S[i, LV, 0], S[i, LV, 1], S[i, LV, 2], S[i, LV + 1, 0], S[i, LV + 1, 1], S[i, LV + 1, 2] = w0, w1, w2, v0, v1, v2
             S[i, LA, 0], S[i, LA, 1], S[i, LA, 2], S[i, LA + 1, 0], S[i, LA + 1, 1], S[i, LA + 1, 2] = a0, a1, a2, a3, a4, a5
-            h0, h1, h2, m = S[i, LH, 0], S[i, LH, 1], S[i, LH, 2], S[i, LH + 1, 0]
-            # momentum I v, then I a (Io in rows LIO = 0..2)
-            p0 = S[i, 0, 0] * w0 + S[i, 0, 1] * w1 + S[i, 0, 2] * w2 + h1 * v2 - h2 * v1
-            p1 = S[i, 1, 0] * w0 + S[i, 1, 1] * w1 + S[i, 1, 2] * w2 + h2 * v0 - h0 * v2
-            p2 = S[i, 2, 0] * w0 + S[i, 2, 1] * w1 + S[i, 2, 2] * w2 + h0 * v1 - h1 * v0
-            l0 = m * v0 - h1 * w2 + h2 * w1
-            l1 = m * v1 - h2 * w0 + h0 * w2
-            l2 = m * v2 - h0 * w1 + h1 * w0
-            n0 = S[i, 0, 0] * a0 + S[i, 0, 1] * a1 + S[i, 0, 2] * a2 + h1 * a5 - h2 * a4
-            n1 = S[i, 1, 0] * a0 + S[i, 1, 1] * a1 + S[i, 1, 2] * a2 + h2 * a3 - h0 * a5
-            n2 = S[i, 2, 0] * a0 + S[i, 2, 1] * a1 + S[i, 2, 2] * a2 + h0 * a4 - h1 * a3
-            f0 = m * a3 - h1 * a2 + h2 * a1
-            f1 = m * a4 - h2 * a0 + h0 * a2
-            f2 = m * a5 - h0 * a1 + h1 * a0
+            p0, p1, p2, l0, l1, l2 = _inertia_times(S, i, w0, w1, w2, v0, v1, v2)  # the momentum I v
+            n0, n1, n2, f0, f1, f2 = _inertia_times(S, i, a0, a1, a2, a3, a4, a5)
             # f = I a + v x* (I v), with v x* (p, l) = (w x p + v x l, w x l)
             S[i, LF, 0] = n0 + w1 * p2 - w2 * p1 + v1 * l2 - v2 * l1
             S[i, LF, 1] = n1 + w2 * p0 - w0 * p2 + v2 * l0 - v0 * l2
