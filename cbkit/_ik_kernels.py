@@ -81,13 +81,14 @@ def _rotvec(R, out, o):
     out[o], out[o + 1], out[o + 2] = th * u[0] / n, th * u[1] / n, th * u[2] / n
 
 
-@nb.njit(cache=True)
+@nb.njit  # not cached on its own: see below
 def _pose(ints, L, G, b, coupled, fcb, flink, fpose, q, x, W, Hf):
     """Frames of q into W (x = G q + b when ``coupled``), the target frame's pose into
     Hf (3, 4): rotation, then origin in column 3. Not inlined: the chain is inlined here
-    once, and LLVM inlines this into the solver."""
-    n = L.shape[0]
-    jt, qoff, par, voff = ints[:n], ints[n:2 * n], ints[2 * n:3 * n], ints[3 * n:]
+    once, and LLVM inlines this into the solver. Not cached by itself: it inlines
+    ``cbkit._kernels._chain``, and numba would key its cache by this file alone, so an
+    edit of ``_kernels`` would leave a stale chain here (the solver's kernels, which
+    compile it in and carry ``_kernels``' hash in their key, are cached)."""
     src = q
     if coupled:
         for r in range(x.shape[0]):
@@ -96,7 +97,7 @@ def _pose(ints, L, G, b, coupled, fcb, flink, fpose, q, x, W, Hf):
                 acc += G[r, c] * q[c]
             x[r] = acc
         src = x
-    _chain(jt, qoff, par, voff, L, src, src, src, W, False, False)
+    _chain(ints, L, src, src, src, W, False, False)
     if fcb >= 0:
         for r in range(3):
             for c in range(3):

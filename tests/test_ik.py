@@ -169,3 +169,25 @@ def test_compiled_ik_batch_shape_and_unreachable(arms):
     assert not far.converged[0]
     tip = cbkit.forward_kinematics(robot, far.q[0]).positions[-1]
     assert far.position_error[0] == pytest.approx(np.linalg.norm(tip - [10.0, 0.0, 1.5]), rel=1e-12)
+
+
+def test_no_cached_ik_kernel_keeps_a_stale_chain():
+    """numba keys a cached function by its own file; the IK's functions that compile in
+    ``cbkit._kernels._chain`` must see an edit of ``_kernels``. The solver's two kernels
+    carry the hash of ``_kernels``' source as a closure variable (in numba's key), and
+    ``_pose``, which inlines the chain, is not cached on its own. (A cached ``_pose``
+    kept the old chain's signature after ``_chain`` changed: a fresh machine then failed
+    to compile the IK, a warm one passed on its stale cache.)"""
+    import hashlib
+    from pathlib import Path
+
+    from numba.core.caching import NullCache
+
+    from cbkit import _ik_kernels, _kernels
+
+    assert isinstance(_ik_kernels._pose._cache, NullCache)
+    here = hashlib.sha256(Path(_kernels.__file__).read_bytes()).hexdigest()
+    assert _ik_kernels._DEPENDS == here
+    for kernel in (_ik_kernels.ik_range, _ik_kernels.ik_batch):
+        cells = dict(zip(kernel.py_func.__code__.co_freevars, (c.cell_contents for c in kernel.py_func.__closure__)))
+        assert cells.get("depends") == here, kernel
