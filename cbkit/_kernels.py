@@ -14,7 +14,8 @@ The mass matrix is a composite-rigid-body algorithm adapted to the C-B S joint (
 :func:`_mass_matrix`); forward dynamics solves it by Cholesky against the bias forces of
 the same pass, or runs the articulated-body algorithm (:func:`_aba_range`). On trees of R,
 P and fixed joints on a fixed root, the ABA and tau alone run in the bodies' own frames
-(:func:`_aba_local_range`, :func:`_rnea_local_range`), on constant per-body inertias.
+(:func:`_aba_local_range`, :func:`_rnea_local_range`; tau on a free root too), on
+constant per-body inertias.
 
 Compiled code is cached on disk (``cache=True``), so only the first process ever pays the
 compile time: about 40 CPU seconds for every kernel on this project's 2-core machine
@@ -133,6 +134,17 @@ def _mm(out, io, ro, A, ia, ra, B, ib, rb):
             out[io, ro + r, c] = a0 * B[ib, rb, c] + a1 * B[ib, rb + 1, c] + a2 * B[ib, rb + 2, c]
 
 
+@nb.njit(fastmath={"contract"}, cache=True)
+def _quaternion_rows(X, i, o, qx, qy, qz, qw):
+    """The rotation of the quaternion (qx, qy, qz, qw), normalized, into rows o..o+2 of
+    X[i]: a free joint's body axes in the base frame."""
+    nn = np.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
+    qx, qy, qz, qw = qx / nn, qy / nn, qz / nn, qw / nn
+    X[i, o, 0], X[i, o, 1], X[i, o, 2] = 1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy - qz * qw), 2 * (qx * qz + qy * qw)
+    X[i, o + 1, 0], X[i, o + 1, 1], X[i, o + 1, 2] = 2 * (qx * qy + qz * qw), 1 - 2 * (qx * qx + qz * qz), 2 * (qy * qz - qx * qw)
+    X[i, o + 2, 0], X[i, o + 2, 1], X[i, o + 2, 2] = 2 * (qx * qz - qy * qw), 2 * (qy * qz + qx * qw), 1 - 2 * (qx * qx + qy * qy)
+
+
 @nb.njit(fastmath={"contract"}, cache=True, inline="always")
 def _chain(ints, L, q, qd, qdd, W, with_com=True, rates=True, place=True, accelerations=True):
     """One state along the tree into ``work`` W: frames 0..n (R, p, w, v, al, a), bodies
@@ -211,12 +223,7 @@ def _chain(ints, L, q, qd, qdd, W, with_com=True, rates=True, place=True, accele
             _mm(W, i + 1, RF, W, i, RB, L, i, KR)
             d = _mv(W, i, RB, _get(L, i, KT))
         elif typ == X_:  # a free joint: the body's pose from (x, y, z, qx, qy, qz, qw), its rates in its frame
-            qx, qy, qz, qw = q[k + 3], q[k + 4], q[k + 5], q[k + 6]
-            nn = np.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
-            qx, qy, qz, qw = qx / nn, qy / nn, qz / nn, qw / nn
-            W[i, RB, 0], W[i, RB, 1], W[i, RB, 2] = 1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy - qz * qw), 2 * (qx * qz + qy * qw)
-            W[i, RB + 1, 0], W[i, RB + 1, 1], W[i, RB + 1, 2] = 2 * (qx * qy + qz * qw), 1 - 2 * (qx * qx + qz * qz), 2 * (qy * qz - qx * qw)
-            W[i, RB + 2, 0], W[i, RB + 2, 1], W[i, RB + 2, 2] = 2 * (qx * qz - qy * qw), 2 * (qy * qz + qx * qw), 1 - 2 * (qx * qx + qy * qy)
+            _quaternion_rows(W, i, RB, q[k + 3], q[k + 4], q[k + 5], q[k + 6])
             pb = (q[k], q[k + 1], q[k + 2]) if place else zero
             wbv, albv, vb, ab = zero, zero, zero, zero
             if rates:
@@ -465,16 +472,16 @@ def rnea_one(ints, L, work, g, mp, q, qd, qdd, tau, F, M):
 @_lean(nb.boolean(_INTS, _LINKS, _WORK, nb.float64, nb.float64, _VEC, _VEC, _VEC, _VEC))
 def rnea_tau_one(ints, L, work, g, mp, q, qd, qdd, tau):
     """:func:`rnea_one` without the wrenches: tau (dof,) alone, by the kernel the batch
-    runs (:func:`_rnea_local_range` on an R/P/F tree on a fixed root)."""
+    runs (:func:`_rnea_local_range` on a tree of R, P and F joints, fixed or free root)."""
     if not _takes(ints, L, work, q, qd, qdd, tau):
         return False
     n = L.shape[0]
     for i in range(n):
-        if ints[i] != R_ and ints[i] != P_ and ints[i] != F_:  # an S joint or a free root: the base-frame pass
+        if ints[i] == S_:  # an S joint: the base-frame pass
             unused = work[0]  # the wrenches' place, never written (keep=False): no allocation
             _one_state(ints, L, work, g, mp, q, qd, qdd, tau, unused, unused, np.bool_(False))
             return True
-    # a tree of R, P and F joints on a fixed root: the batch's joint-frame pass, the same bits
+    # a tree of R, P and F joints (fixed or free root): the batch's joint-frame pass, the same bits
     one = np.int64(1)  # not the literal 1, for which numba would compile the kernel once more
     _rnea_local_range(one - one, one, ints, L, g, mp, q[None, :], qd[None, :], qdd[None, :], tau[None, :], work)
     return True
@@ -1328,7 +1335,7 @@ def _inertia_times(S, i, w0, w1, w2, v0, v1, v2):
 @nb.njit(fastmath={"contract"}, cache=True)
 def _rnea_local_range(start, stop, ints, L, g, mp, q, qd, qdd, tau, S):
     """Tau of states start..stop-1 in the bodies' own frames, for trees of R, P and F
-    joints on a fixed root: the recursive Newton-Euler algorithm in spatial vectors as
+    joints on a fixed or a free root: the recursive Newton-Euler algorithm in spatial vectors as
     Pinocchio runs it, on the frames and constant inertias of :func:`_aba_local_range`
     (:func:`_body_in_parent`, :func:`_origin_inertia`). From the root, each body's
     velocity v_i = X_i v_p + S qd and acceleration a_i = X_i a_p + S qdd + v_i x S qd
@@ -1336,7 +1343,10 @@ def _rnea_local_range(start, stop, ints, L, g, mp, q, qd, qdd, tau, S):
     v_i x* I_i v_i; from the leaves, tau_i = S^T f_i and f_p += X_i^T f_i. The same tau as
     the base-frame pass (:func:`_chain`, :func:`_backward`; the tests hold them to 1e-12)
     at about 0.6 of its cost: no base-frame rotation of every body, and each inertia is a
-    constant of its body, applied as I (w, v) = (Io w + h x v, m v - h x w).
+    constant of its body, applied as I (w, v) = (Io w + h x v, m v - h x w). A free
+    root's twist and acceleration are its qd and qdd themselves (its body axes: linear,
+    then angular), its frame in the base from the quaternion, and its tau the force, then
+    the moment about its origin, in its axes (as the base-frame pass reports them).
 
     Scratch S (>= n, LOCAL_ROWS, 3), rows of link i: Io (LIO, 3 rows: the inertia about
     the body origin), E and r (LX, 4 rows), V (LV: w, then v at the body origin), A (LA),
@@ -1352,8 +1362,18 @@ def _rnea_local_range(start, stop, ints, L, g, mp, q, qd, qdd, tau, S):
     for s in range(start, stop):
         for i in range(n):
             typ, p, k = ints[i], ints[2 * n + i], ints[3 * n + i]
-            _body_in_parent(L, i, typ, p, q[s, ints[n + i]], S, LX)
-            if p >= 0:
+            if typ != X_:
+                _body_in_parent(L, i, typ, p, q[s, ints[n + i]], S, LX)
+            if typ == X_:  # a free root: its twist and acceleration come in its own axes (linear, then angular)
+                kq = ints[n + i]
+                _quaternion_rows(S, i, LX, q[s, kq + 3], q[s, kq + 4], q[s, kq + 5], q[s, kq + 6])
+                v0, v1, v2, w0, w1, w2 = qd[s, k], qd[s, k + 1], qd[s, k + 2], qd[s, k + 3], qd[s, k + 4], qd[s, k + 5]
+                a3, a4, a5, a0, a1, a2 = (qdd[s, k], qdd[s, k + 1], qdd[s, k + 2], qdd[s, k + 3], qdd[s, k + 4],
+                                          qdd[s, k + 5])
+                # its spatial acceleration: (dw/dt, dv/dt) of these body-axis rates, plus gravity as
+                # the base's upward acceleration g, in body axes (E^T (0, 0, g): E's third row)
+                a3, a4, a5 = a3 + S[i, LX + 2, 0] * g, a4 + S[i, LX + 2, 1] * g, a5 + S[i, LX + 2, 2] * g
+            elif p >= 0:
                 w0, w1, w2, v0, v1, v2 = _from_parent(S, LX, i, S[p, LV, 0], S[p, LV, 1], S[p, LV, 2],
                                                       S[p, LV + 1, 0], S[p, LV + 1, 1], S[p, LV + 1, 2])
                 a0, a1, a2, a3, a4, a5 = _from_parent(S, LX, i, S[p, LA, 0], S[p, LA, 1], S[p, LA, 2],
@@ -1386,6 +1406,10 @@ def _rnea_local_range(start, stop, ints, L, g, mp, q, qd, qdd, tau, S):
                 tau[s, k] = S[i, LF, 2]
             elif typ == P_:
                 tau[s, k] = S[i, LF + 1, 2]
+            elif typ == X_:  # the force, then the moment about the body's origin, in its axes
+                for r in range(3):
+                    tau[s, k + r] = S[i, LF + 1, r]
+                    tau[s, k + 3 + r] = S[i, LF, r]
             if p >= 0:
                 n0, n1, n2, f0, f1, f2 = _to_parent(S, LX, i, S[i, LF, 0], S[i, LF, 1], S[i, LF, 2],
                                                     S[i, LF + 1, 0], S[i, LF + 1, 1], S[i, LF + 1, 2])
@@ -1515,15 +1539,15 @@ def fk_frames(chain, q, qd, qdd, links: bool, rates: bool = True, out=None, thre
 def rnea(chain, gravity: float, payload: float, q, qd, qdd, wrenches: bool = True, out=None, threads=None):
     """Exact recursive Newton-Euler of N states: tau (N, dof) and, with ``wrenches``,
     F and M (N, n, 3), base frame (else two empty arrays); into ``out`` (tau, F, M, each
-    None to allocate) when given. Tau alone, on a tree of R, P and F joints on a fixed
-    root, runs in the bodies' own frames (:func:`_rnea_local_range`); otherwise, and
-    always with the wrenches (they are reported in the base frame), the base-frame pass
-    (:func:`_rnea_range`)."""
+    None to allocate) when given. Tau alone, on a tree of R, P and F joints (on a fixed or
+    a free root), runs in the bodies' own frames (:func:`_rnea_local_range`); with an S
+    joint, and always with the wrenches (they are reported in the base frame), the
+    base-frame pass (:func:`_rnea_range`)."""
     N = q.shape[0]
     tau = _or_new(out, 0, (N, chain.nv))
     F = _or_new(out, 1, (N, chain.n, 3)) if wrenches else _NO_3D
     M = _or_new(out, 2, (N, chain.n, 3)) if wrenches else _NO_3D
-    if not wrenches and chain.joint_frames:
+    if not wrenches and chain.body_frame_tau:
         _run(_rnea_local_one, _rnea_local_parallel, N, chain.ints, chain.links, float(gravity), float(payload), q, qd,
              qdd, tau, threads=threads)
     else:

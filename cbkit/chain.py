@@ -111,6 +111,12 @@ class Chain:
         Worked out once per chain."""
         return bool(np.isin(self.joint_codes, (R_, P_, F_)).all())
 
+    @functools.cached_property
+    def body_frame_tau(self) -> bool:
+        """Whether tau alone runs in the bodies' own frames (``cbkit._kernels._rnea_local_range``):
+        every joint R, P or F, on a fixed or a free root (no S joint). Worked out once per chain."""
+        return bool(not (self.joint_codes == S_).any())
+
     @property
     def offsets(self) -> np.ndarray:
         """Each joint's first index in ``q``, shape (n,)."""

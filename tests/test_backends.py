@@ -191,29 +191,35 @@ def test_result_objects_are_immutable_with_documented_fields():
     assert dict(spaces.figures) == {"workspace": "2.20", "velocity": "2.21", "acceleration": "2.22"}
 
 
+@pytest.mark.parametrize("floating", [False, True], ids=["fixed", "floating"])
 @pytest.mark.parametrize("seed", range(25))
-def test_the_joint_frame_tau_equals_the_base_frame_pass_and_the_reference(seed):
-    """Tau alone, on trees of R, P and F joints on a fixed root, runs in the bodies' own
-    frames (:func:`cbkit._kernels._rnea_local_range`); it is held to the base-frame pass
-    (:func:`cbkit._kernels._rnea_range`, the one the wrenches come from) and to the numpy
-    path (the thesis' derivative matrices), at 1e-12, on seeded chains and trees (the
-    tests' own URDF writer every third seed), with a payload on odd seeds, serial (1 state)
-    and on two threads (5000)."""
+def test_the_joint_frame_tau_equals_the_base_frame_pass_and_the_reference(seed, floating):
+    """Tau alone, on trees of R, P and F joints on a fixed or a free root, runs in the
+    bodies' own frames (:func:`cbkit._kernels._rnea_local_range`); it is held to the
+    base-frame pass (:func:`cbkit._kernels._rnea_range`, the one the wrenches come from)
+    and to the numpy path (the thesis' derivative matrices), at 1e-12, on seeded chains and
+    trees (the tests' own URDF writer every third seed), with a payload on odd seeds,
+    serial (1 state) and on two threads (5000); floating, each on a free root."""
     import dataclasses
     import re
 
     from cbkit import _kernels
     from cbkit.chain import dynamics_chain
+    from cbkit.randomize import random_states as with_free_roots
     from tests.urdf_writer import random_tree_urdf
 
     robot = cbkit.random_robot(seed, 3 + seed % 10, types="RPF")
     if seed % 3 == 2:
-        robot = cbkit.from_urdf(re.sub(r"<mimic[^>]*/>", "", random_tree_urdf(seed).text))
+        robot = cbkit.from_urdf(re.sub(r"<mimic[^>]*/>", "", random_tree_urdf(seed).text), floating=floating)
+    elif floating:  # the chain on a free body of its own
+        free = cbkit.Link(mass=2.0, inertia=(0.1, 0.2, 0.3, 0.01, 0.0, 0.02), com=(0.1, 0.0, 0.05), mu=None)
+        robot = cbkit.Robot(robot.name, (cbkit.Joint(cbkit.JointType.X),) + robot.joints, (free,) + robot.links)
     if seed % 2:
         robot = dataclasses.replace(robot, payload=1.7)
+    assert robot.floating == floating
     chain = dynamics_chain(robot)
-    assert chain.joint_frames
-    q, qd, qdd = random_states(robot, 5000, seed)
+    assert chain.body_frame_tau and chain.joint_frames != floating
+    q, qd, qdd = with_free_roots(robot, 5000, seed)  # a free root's unit quaternion too
     ref = cbkit.rnea(robot, q, qd, qdd, backend="numpy")
     scale = max(1.0, np.abs(ref).max())
     for states in (slice(0, 1), slice(None)):
