@@ -92,7 +92,7 @@ MUTANTS = [
            "diag[j] = _pair(wa, va, La, pa) + _pair(wt, vt, Lb, pb)", "diag[j] = _pair(wa, va, La, pa) + 1.01 * _pair(wt, vt, Lb, pb)",
            ("tests/test_analysis.py", "tests/test_engines.py")),
     Mutant("kernel _cholesky_solve: back substitution sign", "cbkit/_kernels.py",
-           "s -= A[k, i] * x[k]", "s += A[k, i] * x[k]", ("tests/test_analysis.py", "tests/test_engines.py")),
+           "s -= A[k, i] * x[k]", "s += A[k, i] * x[k]", ("tests/test_aba.py", "tests/test_analysis.py")),
     Mutant("kernel _rnea_local_range: the bias force's w x (m v - h x w) sign", "cbkit/_kernels.py",
            "S[i, LF + 1, 0] = f0 + w1 * l2 - w2 * l1", "S[i, LF + 1, 0] = f0 + w1 * l2 + w2 * l1",
            ("tests/test_backends.py", "tests/test_dynamics.py")),
