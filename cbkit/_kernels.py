@@ -1362,8 +1362,6 @@ def _rnea_local_range(start, stop, ints, L, g, mp, q, qd, qdd, tau, S):
     for s in range(start, stop):
         for i in range(n):
             typ, p, k = ints[i], ints[2 * n + i], ints[3 * n + i]
-            if typ != X_:
-                _body_in_parent(L, i, typ, p, q[s, ints[n + i]], S, LX)
             if typ == X_:  # a free root: its twist and acceleration come in its own axes (linear, then angular)
                 kq = ints[n + i]
                 _quaternion_rows(S, i, LX, q[s, kq + 3], q[s, kq + 4], q[s, kq + 5], q[s, kq + 6])
@@ -1373,14 +1371,16 @@ def _rnea_local_range(start, stop, ints, L, g, mp, q, qd, qdd, tau, S):
                 # its spatial acceleration: (dw/dt, dv/dt) of these body-axis rates, plus gravity as
                 # the base's upward acceleration g, in body axes (E^T (0, 0, g): E's third row)
                 a3, a4, a5 = a3 + S[i, LX + 2, 0] * g, a4 + S[i, LX + 2, 1] * g, a5 + S[i, LX + 2, 2] * g
-            elif p >= 0:
-                w0, w1, w2, v0, v1, v2 = _from_parent(S, LX, i, S[p, LV, 0], S[p, LV, 1], S[p, LV, 2],
-                                                      S[p, LV + 1, 0], S[p, LV + 1, 1], S[p, LV + 1, 2])
-                a0, a1, a2, a3, a4, a5 = _from_parent(S, LX, i, S[p, LA, 0], S[p, LA, 1], S[p, LA, 2],
-                                                      S[p, LA + 1, 0], S[p, LA + 1, 1], S[p, LA + 1, 2])
             else:
-                w0 = w1 = w2 = v0 = v1 = v2 = 0.0
-                a0, a1, a2, a3, a4, a5 = _from_parent(S, LX, i, 0.0, 0.0, 0.0, 0.0, 0.0, g)
+                _body_in_parent(L, i, typ, p, q[s, ints[n + i]], S, LX)
+                if p >= 0:
+                    w0, w1, w2, v0, v1, v2 = _from_parent(S, LX, i, S[p, LV, 0], S[p, LV, 1], S[p, LV, 2],
+                                                          S[p, LV + 1, 0], S[p, LV + 1, 1], S[p, LV + 1, 2])
+                    a0, a1, a2, a3, a4, a5 = _from_parent(S, LX, i, S[p, LA, 0], S[p, LA, 1], S[p, LA, 2],
+                                                          S[p, LA + 1, 0], S[p, LA + 1, 1], S[p, LA + 1, 2])
+                else:
+                    w0 = w1 = w2 = v0 = v1 = v2 = 0.0
+                    a0, a1, a2, a3, a4, a5 = _from_parent(S, LX, i, 0.0, 0.0, 0.0, 0.0, 0.0, g)
             if typ == R_:  # S = angular z: a += S qdd + v x S qd (v before S qd is added: the same)
                 x, y = qd[s, k], qdd[s, k]
                 a0, a1, a2, a3, a4 = a0 + w1 * x, a1 - w0 * x, a2 + y, a3 + v1 * x, a4 - v0 * x

@@ -252,6 +252,18 @@ def long_lines(text: str) -> list[int]:
     return [k + 1 for k, line in enumerate(text.split("\n")) if len(line) >= PYBULLET_LINE]
 
 
+def load_text(text: str, client: int, fixed_base: bool, flags: int) -> int:
+    """``pybullet.loadURDF`` of URDF text (PyBullet reads files only): written to a
+    temporary file, loaded on ``client``, the file removed; the body's id."""
+    fd, path = tempfile.mkstemp(suffix=".urdf", prefix="cbkit-pybullet-")
+    try:
+        with os.fdopen(fd, "w") as fh:
+            fh.write(text)
+        return pybullet.loadURDF(path, useFixedBase=fixed_base, flags=flags, physicsClientId=client)
+    finally:
+        os.unlink(path)
+
+
 def _unit_axes(root) -> None:
     """Every joint axis of unit length, the axis URDF means: PyBullet normalises it too,
     but prints a warning on the process's stdout at every inverse dynamics call (so it is
@@ -299,19 +311,13 @@ class PyBulletEngine(Engine):
             self.client = pybullet.connect(pybullet.DIRECT)
         self._finalizer = weakref.finalize(self, _disconnect, self.client)
         c = self.client
-        fd, path = tempfile.mkstemp(suffix=".urdf", prefix="cbkit-pybullet-")
+        printed: list[str] = []
         try:
-            with os.fdopen(fd, "w") as fh:
-                fh.write(text)
-            printed: list[str] = []
-            try:
-                with _c_stdout(printed):
-                    self.body = pybullet.loadURDF(path, useFixedBase=not self.floating, flags=flags, physicsClientId=c)
-            except pybullet.error as exc:
-                raise EngineError(f"pybullet: cannot load {self.model.label}: {exc}; it printed: {' '.join(printed)}"
-                                  + _cut_note(text)) from None
-        finally:
-            os.unlink(path)
+            with _c_stdout(printed):
+                self.body = load_text(text, c, not self.floating, flags)
+        except pybullet.error as exc:
+            raise EngineError(f"pybullet: cannot load {self.model.label}: {exc}; it printed: {' '.join(printed)}"
+                              + _cut_note(text)) from None
         if long_lines(text):  # as loaded only: the adapter's own text has short lines
             self.settings.append("as loaded:" + _cut_note(text))
         if self.as_loaded:

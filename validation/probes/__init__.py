@@ -120,14 +120,11 @@ def watch_pybullet_long_lines() -> WatchResult:
     inside its ``ixx`` value, loaded as it is; the error is PyBullet's ixx against the
     file's, relative. (The adapter writes every file one element a line, so the comparisons
     never meet it; a user's minified URDF in PyBullet does.)"""
-    import os
-    import tempfile
-
     import pybullet
 
     from importlib import metadata
 
-    from cbkit.validation.engines.pybullet_engine import PYBULLET_LINE, _c_quiet
+    from cbkit.validation.engines.pybullet_engine import PYBULLET_LINE, _c_quiet, load_text
 
     head = ('<?xml version="1.0"?>\n<robot name="{}"><link name="base"><inertial><mass value="1"/><inertia ixx="1" '
             'ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/></inertial></link><joint name="j" type="revolute">')
@@ -138,19 +135,14 @@ def watch_pybullet_long_lines() -> WatchResult:
     line_start = len(head.split("\n")[0]) + 1
     pad = PYBULLET_LINE - (len(head.format("")) - line_start + rest.index("0.0123456789012") + 6)
     text = head.format("r" * pad) + rest  # the cut after "0.0123"
-    fd, path = tempfile.mkstemp(suffix=".urdf", prefix="cbkit-watch-")
-    with os.fdopen(fd, "w") as fh:
-        fh.write(text)
     with _c_quiet():  # its build banner
         client = pybullet.connect(pybullet.DIRECT)
     try:
         with _c_quiet():
-            body = pybullet.loadURDF(path, useFixedBase=True, flags=pybullet.URDF_USE_INERTIA_FROM_FILE,
-                                     physicsClientId=client)
+            body = load_text(text, client, True, pybullet.URDF_USE_INERTIA_FROM_FILE)
         read = pybullet.getDynamicsInfo(body, 0, physicsClientId=client)[2][0]
     finally:
         pybullet.disconnect(client)
-        os.unlink(path)
     error = abs(read - ixx) / ixx
     return WatchResult("pybullet line cut",
                        f"PyBullet {metadata.version('pybullet')} reads a URDF line of over {PYBULLET_LINE} characters cut in "
