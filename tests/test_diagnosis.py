@@ -209,7 +209,9 @@ def test_compare_many_files_in_a_process_pool(tmp_path):
     sources = urdf_sources([folder, tmp_path / "tri.urdf"])
     assert [s.name for s in sources] == ["axes.urdf", "damping_armature.urdf", "fixed_chain.urdf", "tri.urdf"]
     rows = compare_many(sources, jobs=2, progress=False, states=5)
-    assert [r["agree"] for r in rows] == [compare_urdf(s, states=5).agree for s in sources] == [True, True, True, False]
+    one_by_one = [compare_urdf(s, states=5) for s in sources]
+    assert [r["agree"] for r in rows] == [c.agree for c in one_by_one] == [True, True, True, False], (
+        [(r["pairs"], r["refused"]) for r in rows], [c.refused for c in one_by_one])
     tri = rows[3]["pairs"]
     assert tri["pinocchio vs mujoco"].startswith("disagree: ") and "triangle_inequality" in tri["pinocchio vs mujoco"]
     assert tri["cbkit vs pinocchio"] == "agree"

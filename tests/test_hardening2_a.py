@@ -513,6 +513,31 @@ def test_a_crash_in_the_worker_is_an_error_and_the_next_call_gets_a_new_worker()
     assert worker_pid() == second
 
 
+def _isolated_negations(k):
+    """A forked pool worker's calls to the worker process: its answers and the worker's pid."""
+    from operator import neg
+
+    from cbkit.validation.engines.isolated import run_isolated, worker_pid
+
+    return [run_isolated(neg, 100 * k + i) for i in range(40)], worker_pid()
+
+
+def test_forked_processes_do_not_share_the_worker():
+    """A process forked after the worker started (a ``compare --jobs`` pool's worker)
+    starts a worker of its own: sharing the parent's socket crossed the replies (each
+    process read answers meant for another; a CI run saw Drake "crash" with status 0)."""
+    import multiprocessing
+    import os
+
+    from cbkit.validation.engines.isolated import run_isolated, worker_pid
+
+    parent = run_isolated(os.getpid)
+    with multiprocessing.get_context("fork").Pool(2) as pool:
+        results = pool.map(_isolated_negations, range(4))
+    for k, (answers, pid) in enumerate(results):
+        assert answers == [-(100 * k + i) for i in range(40)], k
+        assert pid not in (None, parent)
+    assert worker_pid() == parent and run_isolated(os.getpid) == parent
 @pytest.fixture
 def drake_crashes(monkeypatch):
     """Every Drake pre-check aborts its worker for real (SIGABRT), as an unknown C++

@@ -39,6 +39,20 @@ _lock = threading.Lock()
 _worker: "_Worker | None" = None
 
 
+def _forget_parents_worker() -> None:
+    """In a forked child (a ``multiprocessing`` pool's worker, say): the parent's worker
+    and its socket are the parent's. Sharing them would cross the two processes' replies
+    (each would read answers meant for the other), so the child starts its own on its first
+    call. The inherited object is dropped, never closed: its ``close`` would wait on a
+    process that is not the child's and remove the parent's log."""
+    global _lock, _worker
+    _lock = threading.Lock()  # another thread may have held it at the fork
+    _worker = None
+
+
+os.register_at_fork(after_in_child=_forget_parents_worker)
+
+
 class _Worker:
     """One worker process (a fresh interpreter: ``python -c``, so that nothing of the
     caller's script runs again in it, as ``multiprocessing``'s spawn would re-import the
