@@ -338,22 +338,20 @@ def _homogeneous(out, s, i, W, i_w, rot, origin):
 
 @nb.njit(fastmath={"contract"}, cache=True)
 def _fk_range(start, stop, ints, L, q, qd, qdd, H, X, Wf, Hb, Bw, C):
-    """States start..stop-1: frames into H (4x4) and, when X has states, X (origin
-    velocity, acceleration; without, qd and qdd are not read); when Hb has states, in the same pass the frames' angular velocity and acceleration
+    """States start..stop-1: frames into H (4x4) and X (origin velocity, acceleration);
+    when Hb has states, in the same pass the frames' angular velocity and acceleration
     into Wf, the body frames into Hb (4x4), the bodies' w, al into Bw and the centres of
-    mass' p, v, a into C."""
+    mass' p, v, a into C. (Poses alone: :func:`_poses_range`.)"""
     n = L.shape[0]
     keep = Hb.shape[0] > 0
-    rates = X.shape[0] > 0
     W = _scratch(n)
     for s in range(start, stop):
-        _chain(ints, L, q[s], qd[s] if rates else q[s], qdd[s] if rates else q[s], W, keep, rates)
+        _chain(ints, L, q[s], qd[s], qdd[s], W, keep)
         for i in range(n + 1):
             _homogeneous(H, s, i, W, i, RF, PF)
-        if rates:
-            for i in range(n + 1):
-                for r in range(3):
-                    X[s, i, 0, r], X[s, i, 1, r] = W[i, VF, r], W[i, AF, r]
+        for i in range(n + 1):
+            for r in range(3):
+                X[s, i, 0, r], X[s, i, 1, r] = W[i, VF, r], W[i, AF, r]
         if keep:
             for i in range(n + 1):
                 for r in range(3):
@@ -370,6 +368,136 @@ def _fk_parallel(chunks, ints, L, q, qd, qdd, H, X, Wf, Hb, Bw, C):
     N = q.shape[0]
     for c in nb.prange(chunks):
         _fk_range(c * N // chunks, (c + 1) * N // chunks, ints, L, q, qd, qdd, H, X, Wf, Hb, Bw, C)
+
+
+# sin and cos by fdlibm's method (FreeBSD msun: __ieee754_rem_pio2's medium-size reduction,
+# three-part Cody-Waite with pi/2 split as below; __kernel_sin and __kernel_cos polynomials
+# on [-pi/4, pi/4]), without branches, so that a loop over many angles vectorizes (glibc's
+# sincos is a call LLVM cannot). Within 1 ulp of glibc for |x| < TRIG_LIMIT (the tests hold
+# it there); beyond it the callers use libm.
+_INVPIO2 = 6.36619772367581382433e-01
+_PIO2_1, _PIO2_1T = 1.57079632673412561417e+00, 6.07710050650619224932e-11
+_PIO2_2, _PIO2_2T = 6.07710050630396597660e-11, 2.02226624879595063154e-21
+_PIO2_3, _PIO2_3T = 2.02226624871116645580e-21, 8.47842766036889956997e-32
+_S1, _S2, _S3 = -1.66666666666666324348e-01, 8.33333333332248946124e-03, -1.98412698298579493134e-04
+_S4, _S5, _S6 = 2.75573137070700676789e-06, -2.50507602534068634195e-08, 1.58969099521155010221e-10
+_C1, _C2, _C3 = 4.16666666666666019037e-02, -1.38888888888741095749e-03, 2.48015872894767294178e-05
+_C4, _C5, _C6 = -2.75573143513906633035e-07, 2.08757232129817482790e-09, -1.13596475577881948265e-11
+#: |angle| [rad] below which :func:`_sincos` is used (fdlibm's medium reduction holds to 2^19 pi/2)
+TRIG_LIMIT = 1.0e6
+
+
+@nb.njit(cache=True)  # no contraction: the reduction's error terms must round as written
+def _sincos(x):
+    """(sin x, cos x) [x in rad, |x| < TRIG_LIMIT], without branches: x reduced by the nearest
+    multiple n of pi/2 to y0 + y1 in [-pi/4, pi/4], the two kernels' polynomials, the
+    quadrant n mod 4 choosing and signing them."""
+    fn = np.rint(x * _INVPIO2)
+    r = x - fn * _PIO2_1
+    t = r
+    w = fn * _PIO2_2
+    r = t - w
+    w = fn * _PIO2_2T - ((t - r) - w)
+    t = r
+    w = fn * _PIO2_3
+    r = t - w
+    w = fn * _PIO2_3T - ((t - r) - w)
+    y0 = r - w
+    y1 = (r - y0) - w
+    z = y0 * y0
+    zz = z * z
+    v = z * y0
+    rs = _S2 + z * (_S3 + z * _S4) + z * zz * (_S5 + z * _S6)
+    sn = y0 - ((z * (0.5 * y1 - v * rs) - y1) - v * _S1)
+    rc = z * (_C1 + z * (_C2 + z * _C3)) + zz * zz * (_C4 + z * (_C5 + z * _C6))
+    hz = 0.5 * z
+    w2 = 1.0 - hz
+    cs = w2 + (((1.0 - w2) - hz) + (z * rc - y0 * y1))
+    n = np.int64(fn) & 3
+    so = cs if (n & 1) == 1 else sn
+    co = sn if (n & 1) == 1 else cs
+    so = -so if (n & 2) == 2 else so
+    co = -co if ((n + 1) & 2) == 2 else co
+    return so, co
+
+
+#: states whose sines and cosines the poses kernel computes in one vectorized pass
+POSE_BLOCK = 64
+
+
+@nb.njit(fastmath={"contract"}, cache=True)
+def _poses_range(start, stop, ints, L, q, H):
+    """States start..stop-1: the frames alone into H (N, n+1, 4, 4), base frame [m]. The
+    same product as :func:`_chain` (the tests hold them equal), written for poses only:
+    each frame built in place in H from its parent's frame there (no scratch, no copy),
+    and the sines and cosines of a block of states computed first in one loop LLVM
+    vectorizes (:func:`_sincos`; libm beyond ``TRIG_LIMIT``). A joint's body frame goes
+    into its tip frame's slot, which the tip then overwrites row by row."""
+    n = L.shape[0]
+    dof = q.shape[1]
+    flat = q.reshape(-1)
+    cs, sn = np.empty(POSE_BLOCK * dof), np.empty(POSE_BLOCK * dof)
+    for b0 in range(start, stop, POSE_BLOCK):
+        b1 = min(b0 + POSE_BLOCK, stop)
+        first, m = b0 * dof, (b1 - b0) * dof
+        for t in range(m):
+            sn[t], cs[t] = _sincos(flat[first + t])
+        for t in range(m):
+            x = flat[first + t]
+            if not abs(x) < TRIG_LIMIT:
+                sn[t], cs[t] = np.sin(x), np.cos(x)
+        for s in range(b0, b1):
+            at = (s - b0) * dof
+            for r in range(4):
+                for c in range(4):
+                    H[s, 0, r, c] = 1.0 if r == c else 0.0
+            for i in range(n):
+                typ, k, o, j = ints[i], ints[n + i], ints[2 * n + i] + 1, i + 1
+                if typ == R_ or typ == S_:  # R Rz(theta)
+                    c, sg = cs[at + k], sn[at + k]
+                    for r in range(3):
+                        x, y = H[s, o, r, 0], H[s, o, r, 1]
+                        H[s, j, r, 0] = c * x + sg * y
+                        H[s, j, r, 1] = c * y - sg * x
+                        H[s, j, r, 2] = H[s, o, r, 2]
+                        H[s, j, r, 3] = H[s, o, r, 3]
+                elif typ == P_:  # R Rz(theta), the origin moved h along z
+                    h = q[s, k]
+                    for r in range(3):
+                        x, y, z = H[s, o, r, 0], H[s, o, r, 1], H[s, o, r, 2]
+                        for c in range(3):
+                            H[s, j, r, c] = x * L[i, RZ0, c] + y * L[i, RZ0 + 1, c] + z * L[i, RZ0 + 2, c]
+                        H[s, j, r, 3] = H[s, o, r, 3] + h * z
+                elif typ == X_:  # a free joint: (x, y, z, qx, qy, qz, qw)
+                    _quaternion_rows(H[s], j, 0, q[s, k + 3], q[s, k + 4], q[s, k + 5], q[s, k + 6])
+                    for r in range(3):
+                        H[s, j, r, 3] = q[s, k + r]
+                else:  # F: the parent's frame
+                    for r in range(3):
+                        for c in range(4):
+                            H[s, j, r, c] = H[s, o, r, c]
+                if typ == S_:  # the tip: R Rz(theta) after_motion; the origin a (sin phi, 0, cos phi) in the body
+                    c2, s2, a = cs[at + k + 1], sn[at + k + 1], L[i, SCALARS, 0]
+                    for r in range(3):
+                        x, y, z = H[s, j, r, 0], H[s, j, r, 1], H[s, j, r, 2]
+                        for c in range(3):
+                            H[s, j, r, c] = x * L[i, KR, c] + y * L[i, KR + 1, c] + z * L[i, KR + 2, c]
+                        H[s, j, r, 3] += a * (s2 * x + c2 * z)
+                else:  # the tip: the body frame times after_motion
+                    for r in range(3):
+                        x, y, z = H[s, j, r, 0], H[s, j, r, 1], H[s, j, r, 2]
+                        for c in range(3):
+                            H[s, j, r, c] = x * L[i, KR, c] + y * L[i, KR + 1, c] + z * L[i, KR + 2, c]
+                        H[s, j, r, 3] += x * L[i, KT, 0] + y * L[i, KT, 1] + z * L[i, KT, 2]
+                H[s, j, 3, 0] = H[s, j, 3, 1] = H[s, j, 3, 2] = 0.0
+                H[s, j, 3, 3] = 1.0
+
+
+@nb.njit(fastmath={"contract"}, cache=True, parallel=True)
+def _poses_parallel(chunks, ints, L, q, H):
+    N = q.shape[0]
+    for c in nb.prange(chunks):
+        _poses_range(c * N // chunks, (c + 1) * N // chunks, ints, L, q, H)
 
 
 @nb.njit(fastmath={"contract"}, cache=True)
@@ -1514,7 +1642,8 @@ def _or_new(out, k, shape, dtype=np.float64):
 
 def fk_frames(chain, q, qd, qdd, links: bool, rates: bool = True, out=None, threads=None):
     """Frames of N states: H (N, n+1, 4, 4) and X (N, n+1, 2, 3), each frame origin's
-    velocity and acceleration (without ``rates``: X empty, qd and qdd unread); with
+    velocity and acceleration (without ``rates``: poses alone, by :func:`_poses_range`; X
+    empty, qd and qdd unread); with
     ``links``, computed in the same pass, also Wf (N, n+1, 2, 3), each frame's angular
     velocity and acceleration, Hb (N, n, 4, 4), the body frames, Bw (N, n, 2, 3), the
     bodies' angular velocity and acceleration, and C (N, n, 3, 3), the centres of mass'
@@ -1528,7 +1657,10 @@ def fk_frames(chain, q, qd, qdd, links: bool, rates: bool = True, out=None, thre
     """
     n, N = chain.n, q.shape[0]
     H = _or_new(out, 0, (N, n + 1, 4, 4))
-    X = _or_new(out, 1, (N, n + 1, 2, 3)) if rates else _NO_4D
+    if not rates:
+        _run(_poses_range, _poses_parallel, N, chain.ints, chain.links, q, H, threads=threads)
+        return H, _NO_4D
+    X = _or_new(out, 1, (N, n + 1, 2, 3))
     M = N if links else 0
     Wf, Hb, Bw, C = (_or_new(out, 2, (M, n + 1, 2, 3)), _or_new(out, 3, (M, n, 4, 4)), _or_new(out, 4, (M, n, 2, 3)),
                      _or_new(out, 5, (M, n, 3, 3)))

@@ -77,8 +77,8 @@ def test_two_threads_equal_one_thread(case, monkeypatch):
     """Every batched function on 1 and on 2 threads: equal to 1e-15 (relative to the largest
     entry); and the 2-thread call really ran the parallel kernel in two chunks."""
     chunks = []
-    for name in ("_fk_parallel", "_rnea_parallel", "_rnea_local_parallel", "_dynamics_parallel", "_aba_parallel",
-                 "_aba_local_parallel"):
+    for name in ("_fk_parallel", "_poses_parallel", "_rnea_parallel", "_rnea_local_parallel", "_dynamics_parallel",
+                 "_aba_parallel", "_aba_local_parallel"):
         real = getattr(_kernels, name)
         monkeypatch.setattr(_kernels, name, lambda c, *a, _real=real: (chunks.append(c), _real(c, *a))[1])
     for name, call in {**_calls(*case), **_threads_only(*case)}.items():
@@ -203,14 +203,25 @@ def test_a_bad_out_is_named_with_the_shape_it_needs():
             call(bad)
 
 
+#: poses alone against the full pass: the poses kernel's own sines and cosines (within 1 ulp
+#: of libm's, test_the_vectorized_sincos_is_within_one_ulp_of_libm) and its order of the
+#: same products move the frames by rounding only: a few ulps of the largest entry
+POSES_RTOL = 4e-15
+
+
+def _close(a, b, rtol=POSES_RTOL):
+    scale = max(1.0, float(np.abs(b).max()))
+    assert np.abs(a - b).max() <= rtol * scale, np.abs(a - b).max() / scale
+
+
 @pytest.mark.parametrize("name", ["t3", "unimate", "random-rpsf", "floating"])
 def test_poses_only_equal_the_full_pass(name):
     robot = ROBOTS[name]()
     q, qd, qdd = random_states(robot, 300, 6)
     full = cbkit.forward_kinematics(robot, q, qd, qdd)
     poses = cbkit.forward_kinematics(robot, q, outputs=("frames",))
-    np.testing.assert_array_equal(poses.frames, full.frames)
-    np.testing.assert_array_equal(poses.positions, full.positions)
+    _close(poses.frames, full.frames)
+    _close(poses.positions, full.positions)
     assert poses._buffers[1] is None  # the pass wrote no rates
     # what was left out comes on first use, from a second pass (qd = qdd = 0 here)
     still = cbkit.forward_kinematics(robot, q)
@@ -225,6 +236,49 @@ def test_poses_only_equal_the_full_pass(name):
     # and against the numpy reference (the thesis' derivative matrices)
     np.testing.assert_allclose(poses.frames, cbkit.forward_kinematics(robot, q, backend="numpy").frames, rtol=0,
                                atol=1e-12)
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_the_poses_kernel_equals_the_chain_on_trees_and_far_angles(seed):
+    """The poses kernel (``cbkit._kernels._poses_range``) on seeded trees of every joint
+    type (the tests' own URDF writer, S joints from the C-B generator, a free root every
+    third seed), held to the general pass (``_fk_range``) and to the numpy reference; the
+    angles include multiples of pi/2 (the quadrant boundaries of its reduction), angles
+    beyond ``TRIG_LIMIT`` (libm's sin and cos there) and a block boundary (``POSE_BLOCK``
+    states do not divide the batch)."""
+    import re
+
+    from cbkit.chain import chain_arrays
+    from tests.urdf_writer import random_tree_urdf
+
+    if seed % 2:
+        robot = cbkit.from_urdf(re.sub(r"<mimic[^>]*/>", "", random_tree_urdf(seed).text), floating=seed % 3 == 0)
+    else:
+        robot = cbkit.random_robot(seed, 3 + seed % 7, types="RPSF")
+    n_states = _kernels.POSE_BLOCK * 2 + 7
+    q, qd, qdd = random_states(robot, n_states, seed)
+    angles = robot.is_revolute_variable  # a free root's seven are not angles
+    q[:20, angles] = np.arange(20)[:, None] * (np.pi / 2) * (1 + np.arange(angles.sum()))  # k pi/2, exactly as float
+    q[20:23, angles] = [[3.0e6], [-1.0e6], [1.0e6 - 1e-3]]  # libm beyond the limit, the fast path just below
+    chain = chain_arrays(robot)
+    H, _ = _kernels.fk_frames(chain, q, qd, qdd, False, rates=False, threads=1)
+    full, _ = _kernels.fk_frames(chain, q, qd, qdd, False, threads=1)
+    _close(H, full)
+    _close(H[23:], cbkit.forward_kinematics(robot, q[23:], backend="numpy").frames, 1e-12)
+
+
+def test_the_vectorized_sincos_is_within_one_ulp_of_libm():
+    """``cbkit._kernels._sincos`` (fdlibm's reduction and polynomials, branch-free)
+    against numpy's sin and cos (libm), from tiny angles to ``TRIG_LIMIT``, and at the
+    multiples of pi/2 where the quadrant changes: at most 1 ulp apart."""
+    rng = np.random.default_rng(3)
+    x = np.concatenate([rng.uniform(-s, s, 20000) for s in (1e-8, 0.7, 3.2, 100.0, 1e4, _kernels.TRIG_LIMIT)]
+                       + [np.arange(-2000, 2000) * (np.pi / 2), [0.0, -0.0, np.pi / 4, -np.pi / 4]])
+    got = np.array([_kernels._sincos(v) for v in x[::7]] + [_kernels._sincos(v) for v in x[-4004:]])
+    ref = np.concatenate([x[::7], x[-4004:]])
+    for k, f in enumerate((np.sin, np.cos)):
+        ulps = np.abs(got[:, k] - f(ref)) / np.spacing(np.abs(f(ref)))
+        assert ulps.max() <= 1.0, (f.__name__, ulps.max(), ref[np.argmax(ulps)])
 
 
 def test_unknown_outputs_are_named():

@@ -36,6 +36,7 @@ def _fk():
     r, q = _robot()
     cbkit.forward_kinematics(r, q, q, q)
     cbkit.forward_kinematics(r, q, q, q).link_frames  # noqa: B018 (the frames of the links, same kernel)
+    cbkit.forward_kinematics(r, q, outputs=("frames",))  # poses alone: their own kernel
 
 
 def _id():
@@ -100,7 +101,7 @@ def _kernel_functions(names: tuple[str, ...]):
 #: group -> (what it is, the kernels it compiles, its warm-up call, CPU seconds to compile, the
 #: worker's start and imports included: about 1.5 s)
 GROUPS: dict[str, tuple[str, tuple[str, ...], Callable[[], None], float]] = {
-    "fk": ("forward kinematics", ("cbkit._kernels:_fk_range",), _fk, 6.5),
+    "fk": ("forward kinematics", ("cbkit._kernels:_fk_range", "cbkit._kernels:_poses_range"), _fk, 8.0),
     "id": ("inverse dynamics", ("cbkit._kernels:_rnea_range", "cbkit._kernels:_rnea_local_one",
                                 "cbkit._kernels:_rnea_local_range", "cbkit._kernels:rnea_one",
                                 "cbkit._kernels:rnea_tau_one", "cbkit._kernels:_one_state"), _id, 12.5),
