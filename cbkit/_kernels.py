@@ -421,8 +421,32 @@ def _sincos(x):
     return so, co
 
 
-#: states whose sines and cosines the poses kernel computes in one vectorized pass
-POSE_BLOCK = 64
+#: states whose sines and cosines the kernels compute in one vectorized pass (:func:`_block_trig`)
+TRIG_BLOCK = 64
+
+
+@nb.njit(fastmath={"contract"}, cache=True)
+def _block_trig(q, b0, b1, T):
+    """Sines (T[0]) and cosines (T[1]) of every entry of states b0..b1-1 of q (N, dof),
+    in q's order (entry k of state s at (s - b0) dof + k): :func:`_sincos` in one loop
+    that LLVM vectorizes, libm beyond ``TRIG_LIMIT``. Called once a block, so its views
+    and reference counts cost nothing a state. The kernels read the entries of angles
+    (R joints, an S joint's two) and ignore the rest."""
+    dof = q.shape[1]
+    flat = q.reshape(-1)
+    first, m = b0 * dof, (b1 - b0) * dof
+    for t in range(m):
+        T[0, t], T[1, t] = _sincos(flat[first + t])
+    for t in range(m):
+        x = flat[first + t]
+        if not abs(x) < TRIG_LIMIT:
+            T[0, t], T[1, t] = np.sin(x), np.cos(x)
+
+
+@nb.njit(fastmath={"contract"}, cache=True)
+def _trig_scratch(start, stop, q):
+    """The scratch :func:`_block_trig` fills: (2, states of one block x dof)."""
+    return np.empty((2, min(TRIG_BLOCK, stop - start) * q.shape[1]))
 
 
 @nb.njit(fastmath={"contract"}, cache=True)
@@ -430,67 +454,58 @@ def _poses_range(start, stop, ints, L, q, H):
     """States start..stop-1: the frames alone into H (N, n+1, 4, 4), base frame [m]. The
     same product as :func:`_chain` (the tests hold them equal), written for poses only:
     each frame built in place in H from its parent's frame there (no scratch, no copy),
-    and the sines and cosines of a block of states computed first in one loop LLVM
-    vectorizes (:func:`_sincos`; libm beyond ``TRIG_LIMIT``). A joint's body frame goes
-    into its tip frame's slot, which the tip then overwrites row by row."""
-    n = L.shape[0]
-    dof = q.shape[1]
-    flat = q.reshape(-1)
-    cs, sn = np.empty(POSE_BLOCK * dof), np.empty(POSE_BLOCK * dof)
-    for b0 in range(start, stop, POSE_BLOCK):
-        b1 = min(b0 + POSE_BLOCK, stop)
-        first, m = b0 * dof, (b1 - b0) * dof
-        for t in range(m):
-            sn[t], cs[t] = _sincos(flat[first + t])
-        for t in range(m):
-            x = flat[first + t]
-            if not abs(x) < TRIG_LIMIT:
-                sn[t], cs[t] = np.sin(x), np.cos(x)
-        for s in range(b0, b1):
-            at = (s - b0) * dof
-            for r in range(4):
-                for c in range(4):
-                    H[s, 0, r, c] = 1.0 if r == c else 0.0
-            for i in range(n):
-                typ, k, o, j = ints[i], ints[n + i], ints[2 * n + i] + 1, i + 1
-                if typ == R_ or typ == S_:  # R Rz(theta)
-                    c, sg = cs[at + k], sn[at + k]
-                    for r in range(3):
-                        x, y = H[s, o, r, 0], H[s, o, r, 1]
-                        H[s, j, r, 0] = c * x + sg * y
-                        H[s, j, r, 1] = c * y - sg * x
-                        H[s, j, r, 2] = H[s, o, r, 2]
-                        H[s, j, r, 3] = H[s, o, r, 3]
-                elif typ == P_:  # R Rz(theta), the origin moved h along z
-                    h = q[s, k]
-                    for r in range(3):
-                        x, y, z = H[s, o, r, 0], H[s, o, r, 1], H[s, o, r, 2]
-                        for c in range(3):
-                            H[s, j, r, c] = x * L[i, RZ0, c] + y * L[i, RZ0 + 1, c] + z * L[i, RZ0 + 2, c]
-                        H[s, j, r, 3] = H[s, o, r, 3] + h * z
-                elif typ == X_:  # a free joint: (x, y, z, qx, qy, qz, qw)
-                    _quaternion_rows(H[s], j, 0, q[s, k + 3], q[s, k + 4], q[s, k + 5], q[s, k + 6])
-                    for r in range(3):
-                        H[s, j, r, 3] = q[s, k + r]
-                else:  # F: the parent's frame
-                    for r in range(3):
-                        for c in range(4):
-                            H[s, j, r, c] = H[s, o, r, c]
-                if typ == S_:  # the tip: R Rz(theta) after_motion; the origin a (sin phi, 0, cos phi) in the body
-                    c2, s2, a = cs[at + k + 1], sn[at + k + 1], L[i, SCALARS, 0]
-                    for r in range(3):
-                        x, y, z = H[s, j, r, 0], H[s, j, r, 1], H[s, j, r, 2]
-                        for c in range(3):
-                            H[s, j, r, c] = x * L[i, KR, c] + y * L[i, KR + 1, c] + z * L[i, KR + 2, c]
-                        H[s, j, r, 3] += a * (s2 * x + c2 * z)
-                else:  # the tip: the body frame times after_motion
-                    for r in range(3):
-                        x, y, z = H[s, j, r, 0], H[s, j, r, 1], H[s, j, r, 2]
-                        for c in range(3):
-                            H[s, j, r, c] = x * L[i, KR, c] + y * L[i, KR + 1, c] + z * L[i, KR + 2, c]
-                        H[s, j, r, 3] += x * L[i, KT, 0] + y * L[i, KT, 1] + z * L[i, KT, 2]
-                H[s, j, 3, 0] = H[s, j, 3, 1] = H[s, j, 3, 2] = 0.0
-                H[s, j, 3, 3] = 1.0
+    the sines and cosines of a block of states computed first (:func:`_block_trig`). A
+    joint's body frame goes into its tip frame's slot, which the tip then overwrites row
+    by row."""
+    n, dof = L.shape[0], q.shape[1]
+    T = _trig_scratch(start, stop, q)
+    for s in range(start, stop):
+        at = ((s - start) % TRIG_BLOCK) * dof
+        if at == 0:
+            _block_trig(q, s, min(s + TRIG_BLOCK, stop), T)
+        for r in range(4):
+            for c in range(4):
+                H[s, 0, r, c] = 1.0 if r == c else 0.0
+        for i in range(n):
+            typ, k, o, j = ints[i], ints[n + i], ints[2 * n + i] + 1, i + 1
+            if typ == R_ or typ == S_:  # R Rz(theta)
+                c, sg = T[1, at + k], T[0, at + k]
+                for r in range(3):
+                    x, y = H[s, o, r, 0], H[s, o, r, 1]
+                    H[s, j, r, 0] = c * x + sg * y
+                    H[s, j, r, 1] = c * y - sg * x
+                    H[s, j, r, 2] = H[s, o, r, 2]
+                    H[s, j, r, 3] = H[s, o, r, 3]
+            elif typ == P_:  # R Rz(theta), the origin moved h along z
+                h = q[s, k]
+                for r in range(3):
+                    x, y, z = H[s, o, r, 0], H[s, o, r, 1], H[s, o, r, 2]
+                    for c in range(3):
+                        H[s, j, r, c] = x * L[i, RZ0, c] + y * L[i, RZ0 + 1, c] + z * L[i, RZ0 + 2, c]
+                    H[s, j, r, 3] = H[s, o, r, 3] + h * z
+            elif typ == X_:  # a free joint: (x, y, z, qx, qy, qz, qw)
+                _quaternion_rows(H[s], j, 0, q[s, k + 3], q[s, k + 4], q[s, k + 5], q[s, k + 6])
+                for r in range(3):
+                    H[s, j, r, 3] = q[s, k + r]
+            else:  # F: the parent's frame
+                for r in range(3):
+                    for c in range(4):
+                        H[s, j, r, c] = H[s, o, r, c]
+            if typ == S_:  # the tip: R Rz(theta) after_motion; the origin a (sin phi, 0, cos phi) in the body
+                c2, s2, a = T[1, at + k + 1], T[0, at + k + 1], L[i, SCALARS, 0]
+                for r in range(3):
+                    x, y, z = H[s, j, r, 0], H[s, j, r, 1], H[s, j, r, 2]
+                    for c in range(3):
+                        H[s, j, r, c] = x * L[i, KR, c] + y * L[i, KR + 1, c] + z * L[i, KR + 2, c]
+                    H[s, j, r, 3] += a * (s2 * x + c2 * z)
+            else:  # the tip: the body frame times after_motion
+                for r in range(3):
+                    x, y, z = H[s, j, r, 0], H[s, j, r, 1], H[s, j, r, 2]
+                    for c in range(3):
+                        H[s, j, r, c] = x * L[i, KR, c] + y * L[i, KR + 1, c] + z * L[i, KR + 2, c]
+                    H[s, j, r, 3] += x * L[i, KT, 0] + y * L[i, KT, 1] + z * L[i, KT, 2]
+            H[s, j, 3, 0] = H[s, j, 3, 1] = H[s, j, 3, 2] = 0.0
+            H[s, j, 3, 3] = 1.0
 
 
 @nb.njit(fastmath={"contract"}, cache=True, parallel=True)
@@ -1306,16 +1321,16 @@ def _origin_inertia(L, i, mp, Io):
 
 
 @nb.njit(fastmath={"contract"}, cache=True, inline="always")
-def _body_in_parent(L, i, typ, p, x, X, o):
-    """Body i (an R, P or F joint's; ``x`` its q entry, unread for F) in its parent's body
-    frame, into X[i] from row o: E (rows o..o+2, its axes in the parent's) and r (row o+3,
-    its origin there [m]):
+def _body_in_parent(L, i, typ, p, x, cx, sx, X, o):
+    """Body i (an R, P or F joint's; ``x`` its q entry, read for P; ``cx``, ``sx`` its
+    cosine and sine, read for R) in its parent's body frame, into X[i] from row o: E (rows
+    o..o+2, its axes in the parent's) and r (row o+3, its origin there [m]):
     E = K Q, r = t_K + K t, with K, t_K the parent's tip constants (KR, KT; the identity
     and zero for the base) and the joint's own motion Q, t (R: Rz(x), 0; P: the constant
     Rz(theta), x e_z; F: the identity, 0). The joint's axis is E's third column."""
     c0, s0, hh = 1.0, 0.0, 0.0
     if typ == R_:
-        c0, s0 = np.cos(x), np.sin(x)
+        c0, s0 = cx, sx
     elif typ == P_:
         c0, s0, hh = L[i, RZ0, 0], L[i, RZ0 + 1, 0], x  # Rz(theta): its first column (cos, sin)
     for a in range(3):  # columns K e0 c + K e1 s, -K e0 s + K e1 c, K e2
@@ -1362,11 +1377,16 @@ def _aba_local_range(start, stop, ints, L, g, mp, q, qd, tau, qdd, ok):
     U = np.empty((n, 6))  # U = I^A S: the column j of I^A (R: 2, P: 5)
     D = np.empty(n)
     u = np.empty(n)
+    dof = q.shape[1]
+    Tr = _trig_scratch(start, stop, q)
     for s in range(start, stop):
         ok[s] = True
+        at = ((s - start) % TRIG_BLOCK) * dof
+        if at == 0:
+            _block_trig(q, s, min(s + TRIG_BLOCK, stop), Tr)
         for i in range(n):  # the bodies' frames in their parents', velocities, bias terms
-            typ, p, k = jt[i], par[i], voff[i]
-            _body_in_parent(L, i, typ, p, q[s, qoff[i]], X, 0)
+            typ, p, k, kq = jt[i], par[i], voff[i], qoff[i]
+            _body_in_parent(L, i, typ, p, q[s, kq], Tr[1, at + kq], Tr[0, at + kq], X, 0)
             if p >= 0:
                 w0, w1, w2, v0, v1, v2 = _from_parent(X, 0, i, V[p, 0], V[p, 1], V[p, 2], V[p, 3], V[p, 4], V[p, 5])
             else:
@@ -1483,15 +1503,18 @@ def _rnea_local_range(start, stop, ints, L, g, mp, q, qd, qdd, tau, S):
     in place and the state loop is written out here: a numba view, or an IR-inlined
     callee with loops, takes and drops a reference count on each array at every use (as
     a per-state callee this pass ran 0.39 us a T3 state instead of 0.24)."""
-    n = L.shape[0]
+    n, dof = L.shape[0], q.shape[1]
     for i in range(n):
         m, h = _origin_inertia(L, i, mp, S)
         S[i, LH, 0], S[i, LH, 1], S[i, LH, 2], S[i, LH + 1, 0] = h[0], h[1], h[2], m
+    T = _trig_scratch(start, stop, q)
     for s in range(start, stop):
+        at = ((s - start) % TRIG_BLOCK) * dof
+        if at == 0:
+            _block_trig(q, s, min(s + TRIG_BLOCK, stop), T)
         for i in range(n):
-            typ, p, k = ints[i], ints[2 * n + i], ints[3 * n + i]
+            typ, p, k, kq = ints[i], ints[2 * n + i], ints[3 * n + i], ints[n + i]
             if typ == X_:  # a free root: its twist and acceleration come in its own axes (linear, then angular)
-                kq = ints[n + i]
                 _quaternion_rows(S, i, LX, q[s, kq + 3], q[s, kq + 4], q[s, kq + 5], q[s, kq + 6])
                 v0, v1, v2, w0, w1, w2 = qd[s, k], qd[s, k + 1], qd[s, k + 2], qd[s, k + 3], qd[s, k + 4], qd[s, k + 5]
                 a3, a4, a5, a0, a1, a2 = (qdd[s, k], qdd[s, k + 1], qdd[s, k + 2], qdd[s, k + 3], qdd[s, k + 4],
@@ -1500,7 +1523,7 @@ def _rnea_local_range(start, stop, ints, L, g, mp, q, qd, qdd, tau, S):
                 # the base's upward acceleration g, in body axes (E^T (0, 0, g): E's third row)
                 a3, a4, a5 = a3 + S[i, LX + 2, 0] * g, a4 + S[i, LX + 2, 1] * g, a5 + S[i, LX + 2, 2] * g
             else:
-                _body_in_parent(L, i, typ, p, q[s, ints[n + i]], S, LX)
+                _body_in_parent(L, i, typ, p, q[s, kq], T[1, at + kq], T[0, at + kq], S, LX)
                 if p >= 0:
                     w0, w1, w2, v0, v1, v2 = _from_parent(S, LX, i, S[p, LV, 0], S[p, LV, 1], S[p, LV, 2],
                                                           S[p, LV + 1, 0], S[p, LV + 1, 1], S[p, LV + 1, 2])

@@ -244,7 +244,7 @@ def test_the_poses_kernel_equals_the_chain_on_trees_and_far_angles(seed):
     type (the tests' own URDF writer, S joints from the C-B generator, a free root every
     third seed), held to the general pass (``_fk_range``) and to the numpy reference; the
     angles include multiples of pi/2 (the quadrant boundaries of its reduction), angles
-    beyond ``TRIG_LIMIT`` (libm's sin and cos there) and a block boundary (``POSE_BLOCK``
+    beyond ``TRIG_LIMIT`` (libm's sin and cos there) and a block boundary (``TRIG_BLOCK``
     states do not divide the batch)."""
     import re
 
@@ -255,7 +255,7 @@ def test_the_poses_kernel_equals_the_chain_on_trees_and_far_angles(seed):
         robot = cbkit.from_urdf(re.sub(r"<mimic[^>]*/>", "", random_tree_urdf(seed).text), floating=seed % 3 == 0)
     else:
         robot = cbkit.random_robot(seed, 3 + seed % 7, types="RPSF")
-    n_states = _kernels.POSE_BLOCK * 2 + 7
+    n_states = _kernels.TRIG_BLOCK * 2 + 7
     q, qd, qdd = random_states(robot, n_states, seed)
     angles = robot.is_revolute_variable  # a free root's seven are not angles
     q[:20, angles] = np.arange(20)[:, None] * (np.pi / 2) * (1 + np.arange(angles.sum()))  # k pi/2, exactly as float
