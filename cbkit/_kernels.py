@@ -29,6 +29,13 @@ with it the first compile took 81 CPU seconds instead of 34, for the same run ti
 the noise of this machine: T3 inverse dynamics 0.42 us a state either way).
 Later processes load the cache in under a second.
 
+The sines and cosines of the joint angles come from a pass over a block of 64 states
+(:func:`_block_trig`: fdlibm's reduction and polynomials without branches, within 1 ulp
+of libm, in one loop LLVM vectorizes) in the poses kernel and the joint-frame tau and ABA;
+the base-frame pass (:func:`_chain`) calls libm's per joint. A loop over one state's six
+angles does not fill a vector, and the same routine called per joint was slower than
+libm's ``sincos``; over a block it costs about a third.
+
 Every kernel is compiled with ``fastmath={"contract"}`` and no other fast-math licence:
 LLVM may fuse a multiply and the add that follows into one FMA instruction (one rounding
 instead of two), nothing else (no reassociation; NaN, infinities and signed zeros kept).
@@ -146,7 +153,7 @@ def _quaternion_rows(X, i, o, qx, qy, qz, qw):
 
 
 @nb.njit(fastmath={"contract"}, cache=True, inline="always")
-def _chain(ints, L, q, qd, qdd, W, with_com=True, rates=True, place=True, accelerations=True):
+def _chain(ints, L, q, qd, qdd, W, with_com=True, rates=True, place=True, accelerations=True, T=None, at=0):
     """One state along the tree into ``work`` W: frames 0..n (R, p, w, v, al, a), bodies
     0..n-1 (R, w, al), centres of mass (p, v, a) unless ``with_com`` is False, and each S
     joint's body y axis. Joint i starts from its parent's tip frame W[ints[2 * n + i] + 1]; parents
@@ -156,7 +163,8 @@ def _chain(ints, L, q, qd, qdd, W, with_com=True, rates=True, place=True, accele
     depend on where the robot stands (gravity is uniform), and positions near the origin
     keep every digit of a robot 100 km away. Without ``accelerations`` (the ABA's pass,
     which needs the velocities only) the angular and linear accelerations are neither
-    computed nor written (qdd unread)."""
+    computed nor written (qdd unread). ``T``, ``at``: the state's sines and cosines in a
+    block of :func:`_block_trig` (entry k at T[:, at + k]); without, libm's per joint."""
     n = L.shape[0]
     zero = (0.0, 0.0, 0.0)
     for r in range(3):
@@ -171,8 +179,11 @@ def _chain(ints, L, q, qd, qdd, W, with_com=True, rates=True, place=True, accele
         w, al = _get(W, o, WF), _get(W, o, ALF)
         p, v, a = _get(W, o, PF), _get(W, o, VF), _get(W, o, AF)
         if typ == R_ or typ == S_:
-            th, thd, thdd = q[k], qd[kv], qdd[kv]
-            c, s = np.cos(th), np.sin(th)
+            thd, thdd = qd[kv], qdd[kv]
+            if T is None:
+                c, s = np.cos(q[k]), np.sin(q[k])
+            else:
+                c, s = T[1, at + k], T[0, at + k]
             for r in range(3):  # R Rz(theta)
                 x, y = W[o, RF + r, 0], W[o, RF + r, 1]
                 W[i, RB + r, 0] = c * x + s * y
@@ -184,11 +195,14 @@ def _chain(ints, L, q, qd, qdd, W, with_com=True, rates=True, place=True, accele
                 if accelerations:
                     al1 = _axpy(thdd, z, _axpy(1.0, _cross(w, (thd * z[0], thd * z[1], thd * z[2])), al))
             if typ == S_:
-                ph, phd, phdd = q[k + 1], qd[kv + 1], qdd[kv + 1]
+                phd, phdd = qd[kv + 1], qdd[kv + 1]
                 y = _col(W, i, RB, 1)
                 _put(W, i, YV, y)
                 _mm(W, i + 1, RF, W, i, RB, L, i, KR)  # the tip: R Rz(theta) Rx(alpha) Ry(beta)
-                c2, s2 = np.cos(ph), np.sin(ph)
+                if T is None:
+                    c2, s2 = np.cos(q[k + 1]), np.sin(q[k + 1])
+                else:
+                    c2, s2 = T[1, at + k + 1], T[0, at + k + 1]
                 for r in range(3):  # then Ry(phi) for the body
                     x0, x2 = W[i, RB + r, 0], W[i, RB + r, 2]
                     W[i, RB + r, 0] = c2 * x0 - s2 * x2
@@ -342,11 +356,15 @@ def _fk_range(start, stop, ints, L, q, qd, qdd, H, X, Wf, Hb, Bw, C):
     when Hb has states, in the same pass the frames' angular velocity and acceleration
     into Wf, the body frames into Hb (4x4), the bodies' w, al into Bw and the centres of
     mass' p, v, a into C. (Poses alone: :func:`_poses_range`.)"""
-    n = L.shape[0]
+    n, dof = L.shape[0], q.shape[1]
     keep = Hb.shape[0] > 0
     W = _scratch(n)
+    T = _trig_scratch(start, stop, q)
     for s in range(start, stop):
-        _chain(ints, L, q[s], qd[s], qdd[s], W, keep)
+        at = ((s - start) % TRIG_BLOCK) * dof
+        if at == 0:
+            _block_trig(q, s, min(s + TRIG_BLOCK, stop), T)
+        _chain(ints, L, q[s], qd[s], qdd[s], W, keep, True, True, True, T, at)
         for i in range(n + 1):
             _homogeneous(H, s, i, W, i, RF, PF)
         for i in range(n + 1):
@@ -426,21 +444,25 @@ TRIG_BLOCK = 64
 
 
 @nb.njit(fastmath={"contract"}, cache=True)
-def _block_trig(q, b0, b1, T):
-    """Sines (T[0]) and cosines (T[1]) of every entry of states b0..b1-1 of q (N, dof),
-    in q's order (entry k of state s at (s - b0) dof + k): :func:`_sincos` in one loop
-    that LLVM vectorizes, libm beyond ``TRIG_LIMIT``. Called once a block, so its views
-    and reference counts cost nothing a state. The kernels read the entries of angles
-    (R joints, an S joint's two) and ignore the rest."""
-    dof = q.shape[1]
-    flat = q.reshape(-1)
-    first, m = b0 * dof, (b1 - b0) * dof
+def _trig_into(flat, first, m, T):
+    """Sines (T[0, :m]) and cosines (T[1, :m]) of flat[first:first + m]: :func:`_sincos`
+    in one loop that LLVM vectorizes, libm beyond ``TRIG_LIMIT``."""
     for t in range(m):
         T[0, t], T[1, t] = _sincos(flat[first + t])
     for t in range(m):
         x = flat[first + t]
         if not abs(x) < TRIG_LIMIT:
             T[0, t], T[1, t] = np.sin(x), np.cos(x)
+
+
+@nb.njit(fastmath={"contract"}, cache=True)
+def _block_trig(q, b0, b1, T):
+    """Sines (T[0]) and cosines (T[1]) of every entry of states b0..b1-1 of q (N, dof),
+    in q's order (entry k of state s at (s - b0) dof + k), by :func:`_trig_into`. Called
+    once a block, so its view and reference counts cost nothing a state. The kernels read
+    the entries of angles (R joints, an S joint's two) and ignore the rest."""
+    dof = q.shape[1]
+    _trig_into(q.reshape(-1), b0 * dof, (b1 - b0) * dof, T)
 
 
 @nb.njit(fastmath={"contract"}, cache=True)
@@ -517,12 +539,16 @@ def _poses_parallel(chunks, ints, L, q, H):
 
 @nb.njit(fastmath={"contract"}, cache=True)
 def _rnea_range(start, stop, ints, L, g, mp, q, qd, qdd, tau, F, M):
-    n = L.shape[0]
+    n, dof = L.shape[0], q.shape[1]
     W = _scratch(n)
     keep = F.shape[0] > 0
     none = np.empty((0, 3))
+    T = _trig_scratch(start, stop, q)
     for s in range(start, stop):
-        _chain(ints, L, q[s], qd[s], qdd[s], W, True, True, False)
+        at = ((s - start) % TRIG_BLOCK) * dof
+        if at == 0:
+            _block_trig(q, s, min(s + TRIG_BLOCK, stop), T)
+        _chain(ints, L, q[s], qd[s], qdd[s], W, True, True, False, True, T, at)
         _backward(ints, L, g, mp, W, tau[s], F[s] if keep else none, M[s] if keep else none, keep)
 
 
@@ -560,8 +586,11 @@ def _one_state(ints, L, work, g, mp, q, qd, qdd, tau, F, M, keep):
     """One state by the base-frame pass (:func:`_chain`, :func:`_backward`) into tau and,
     with ``keep``, the wrenches F, M. A compiled function of its own (not inlined), which
     both lean entry points call: compiled once (4 s), not in each (``keep`` is passed as
-    a run-time value, so that numba does not compile one version a literal)."""
-    _chain(ints, L, q, qd, qdd, work, True, True, False)
+    a run-time value, so that numba does not compile one version a literal). Its sines
+    and cosines as the batched kernels take them (the same bits)."""
+    T = np.empty((2, q.shape[0]))
+    _trig_into(q, 0, q.shape[0], T)
+    _chain(ints, L, q, qd, qdd, work, True, True, False, True, T, 0)
     _backward(ints, L, g, mp, work, tau, F, M, keep)
 
 
@@ -835,8 +864,13 @@ def _dynamics_range(start, stop, ints, L, g, mp, q, qd, tau, Mout, qdd, ok):
     zero = np.zeros(dof)
     none = np.empty((0, 3))
     solve = qdd.shape[0] > 0
+    nq = q.shape[1]
+    T = _trig_scratch(start, stop, q)
     for s in range(start, stop):
-        _chain(ints, L, q[s], qd[s] if solve else zero, zero, W, True, solve, False)
+        at = ((s - start) % TRIG_BLOCK) * nq
+        if at == 0:
+            _block_trig(q, s, min(s + TRIG_BLOCK, stop), T)
+        _chain(ints, L, q[s], qd[s] if solve else zero, zero, W, True, solve, False, True, T, at)
         _mass_matrix(ints, L, mp, W, cm, ch, cI, Iown, D, f, diag, M if solve else Mout[s])
         if solve:
             _backward(ints, L, g, mp, W, b, none, none, False)
@@ -929,8 +963,13 @@ def _aba_range(start, stop, ints, L, g, mp, q, qd, tau, qdd, ok):
     Y = np.empty((1, 6))  # a right-hand side for _llt_solve
     Z = np.empty((6, 6))
     zero6 = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    nq = q.shape[1]
+    T = _trig_scratch(start, stop, q)
     for s in range(start, stop):
-        _chain(ints, L, q[s], qd[s], qd[s], W, True, True, False, False)  # velocities only
+        at = ((s - start) % TRIG_BLOCK) * nq
+        if at == 0:
+            _block_trig(q, s, min(s + TRIG_BLOCK, stop), T)
+        _chain(ints, L, q[s], qd[s], qd[s], W, True, True, False, False, T, at)  # velocities only
         p0 = (0.0, 0.0, 0.0)
         for i in range(n):
             p0 = _axpy(1.0 / n, _get(W, i, PC), p0)
@@ -1591,8 +1630,13 @@ def _ee_range(start, stop, ints, L, q, out):
     n = L.shape[0]
     W = _scratch(n)
     zero = np.zeros(_nvel(ints[n - 1]) + ints[4 * n - 1])
+    nq = q.shape[1]
+    T = _trig_scratch(start, stop, q)
     for s in range(start, stop):
-        _chain(ints, L, q[s], zero, zero, W, False, False)
+        at = ((s - start) % TRIG_BLOCK) * nq
+        if at == 0:
+            _block_trig(q, s, min(s + TRIG_BLOCK, stop), T)
+        _chain(ints, L, q[s], zero, zero, W, False, False, True, True, T, at)
         out[s, 0], out[s, 1], out[s, 2] = W[n, PF, 0], W[n, PF, 1], W[n, PF, 2]
 
 
