@@ -172,6 +172,13 @@ def main() -> None:
         t_cpr = [t / N for t in timed(lambda: cbkit.forward_kinematics(robot, q, outputs=("frames",), out=poses), R)]
         row("batch: forward kinematics, poses only / pin FK(q) + frames loop", name, N, t_cp, t_pp, 0.25)
         row("batch: forward kinematics, poses only, reused (out=) / same", name, N, t_cpr, t_pp, 0.25)
+        # the floor of those two rows: writing an array of the poses' size, nothing computed
+        # (fresh: new pages, which the OS zeroes before the first write; reused: the same array)
+        t_wf = [t / N for t in timed(lambda: np.empty_like(poses).fill(1.0), R)]
+        t_wr = [t / N for t in timed(lambda: poses.fill(1.0), R)]
+        row("batch: the poses' output written alone, fresh (np.empty + fill) / pin FK(q) + frames loop", name, N, t_wf,
+            t_pp, None)
+        row("batch: the poses' output written alone, reused (fill) / same", name, N, t_wr, t_pp, None)
         t_pm = [t / N for t in timed(loop(lambda a: pin.crba(model, data, a), Q), R)]
         t_cm = [t / N for t in timed(lambda: cbkit.mass_matrix(robot, q), R)]
         row("batch: mass matrix / pin.crba loop", name, N, t_cm, t_pm, 0.25)
@@ -292,6 +299,11 @@ def targets(rows, scaling, T) -> str:
             [r for r in rows if r[0].startswith("batch: forward kinematics, poses only /")])
     verdict("FK poses only <= 0.25x a Pinocchio loop (reused, out=)",
             [r for r in rows if r[0].startswith("batch: forward kinematics, poses only, reused")])
+    for how in ("fresh", "reused"):  # what no FK returning these arrays can beat on this machine
+        picked = [r for r in rows if r[0].startswith(f"batch: the poses' output written alone, {how}")]
+        above = [f"{r[1]} ({r[5]:.2f})" for r in picked if r[5] > 0.25]
+        lines.append(f"| FK poses, {how}: the floor, writing the output alone (no FK), against the same loop | "
+                     f"{len(picked) - len(above)} below 0.25x | {', '.join(above) or '-'} | reported |")
     verdict("one state: tau <= 2x pin.rnea from 6 joints up",
             [r for r in rows if r[0].startswith("one state: rnea") and r[7]])
     floor = [r for r in rows if r[0].startswith("one state: rnea")]
