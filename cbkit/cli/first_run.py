@@ -101,13 +101,13 @@ def _kernel_functions(names: tuple[str, ...]):
 #: group -> (what it is, the kernels it compiles, its warm-up call, CPU seconds to compile, the
 #: worker's start and imports included: about 1.5 s)
 GROUPS: dict[str, tuple[str, tuple[str, ...], Callable[[], None], float]] = {
-    "fk": ("forward kinematics", ("cbkit._kernels:_fk_range", "cbkit._kernels:_poses_range"), _fk, 8.0),
+    "fk": ("forward kinematics", ("cbkit._kernels:_fk_range", "cbkit._kernels:_poses_range"), _fk, 7.0),
     "id": ("inverse dynamics", ("cbkit._kernels:_rnea_range", "cbkit._kernels:_rnea_local_one",
                                 "cbkit._kernels:_rnea_local_range", "cbkit._kernels:rnea_one",
-                                "cbkit._kernels:rnea_tau_one", "cbkit._kernels:_one_state"), _id, 12.5),
-    "crba": ("mass matrix", ("cbkit._kernels:_dynamics_range",), _crba, 10.0),
+                                "cbkit._kernels:rnea_tau_one", "cbkit._kernels:_one_state"), _id, 10.0),
+    "crba": ("mass matrix", ("cbkit._kernels:_dynamics_range",), _crba, 9.0),
     "fd": ("forward dynamics", ("cbkit._kernels:_aba_range", "cbkit._kernels:_aba_local_range",
-                                "cbkit._kernels:_dynamics_range"), _fd, 16.5),
+                                "cbkit._kernels:_dynamics_range"), _fd, 16.0),
     "ik": ("inverse kinematics", ("cbkit._ik_kernels:ik_range",), _ik, 10.0),
 }
 
