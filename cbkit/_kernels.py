@@ -31,10 +31,11 @@ Later processes load the cache in under a second.
 
 The sines and cosines of the joint angles come from a pass over a block of 64 states
 (:func:`_block_trig`: fdlibm's reduction and polynomials without branches, within 1 ulp
-of libm, in one loop LLVM vectorizes) in the poses kernel and the joint-frame tau and ABA;
-the base-frame pass (:func:`_chain`) calls libm's per joint. A loop over one state's six
-angles does not fill a vector, and the same routine called per joint was slower than
-libm's ``sincos``; over a block it costs about a third.
+of libm, in one loop LLVM vectorizes) in every batched kernel, and from the same routine
+in the lean single state (so that a state alone and in a batch agree to the bit); only
+the IK's single-state chain calls libm's per joint. A loop over one state's six angles
+does not fill a vector, and the same routine called per joint was slower than libm's
+``sincos``; over a block it costs about a third.
 
 Every kernel is compiled with ``fastmath={"contract"}`` and no other fast-math licence:
 LLVM may fuse a multiply and the add that follows into one FMA instruction (one rounding
