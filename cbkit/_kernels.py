@@ -461,7 +461,10 @@ def _block_trig(q, b0, b1, T):
     """Sines (T[0]) and cosines (T[1]) of every entry of states b0..b1-1 of q (N, dof),
     in q's order (entry k of state s at (s - b0) dof + k), by :func:`_trig_into`. Called
     once a block, so its view and reference counts cost nothing a state. The kernels read
-    the entries of angles (R joints, an S joint's two) and ignore the rest."""
+    the entries of angles (R joints, an S joint's two) and ignore the rest. Each kernel
+    writes out the three lines that find a state's offset and start a block: as a helper
+    called every state (plain or IR-inlined), T3 tau went 0.21 -> 0.23 us and forward
+    dynamics 0.61 -> 0.64."""
     dof = q.shape[1]
     _trig_into(q.reshape(-1), b0 * dof, (b1 - b0) * dof, T)
 
