@@ -517,19 +517,17 @@ def _poses_range(start, stop, ints, L, q, H):
                 for r in range(3):
                     for c in range(4):
                         H[s, j, r, c] = H[s, o, r, c]
-            if typ == S_:  # the tip: R Rz(theta) after_motion; the origin a (sin phi, 0, cos phi) in the body
-                c2, s2, a = T[1, at + k + 1], T[0, at + k + 1], L[i, SCALARS, 0]
-                for r in range(3):
-                    x, y, z = H[s, j, r, 0], H[s, j, r, 1], H[s, j, r, 2]
-                    for c in range(3):
-                        H[s, j, r, c] = x * L[i, KR, c] + y * L[i, KR + 1, c] + z * L[i, KR + 2, c]
-                    H[s, j, r, 3] += a * (s2 * x + c2 * z)
-            else:  # the tip: the body frame times after_motion
-                for r in range(3):
-                    x, y, z = H[s, j, r, 0], H[s, j, r, 1], H[s, j, r, 2]
-                    for c in range(3):
-                        H[s, j, r, c] = x * L[i, KR, c] + y * L[i, KR + 1, c] + z * L[i, KR + 2, c]
-                    H[s, j, r, 3] += x * L[i, KT, 0] + y * L[i, KT, 1] + z * L[i, KT, 2]
+            # the tip: the body frame (an S joint's before Ry(phi)) times after_motion; its origin
+            # the body's plus after_motion's offset, an S joint's a (sin phi, 0, cos phi) instead
+            t0, t1, t2 = L[i, KT, 0], L[i, KT, 1], L[i, KT, 2]
+            if typ == S_:
+                a = L[i, SCALARS, 0]
+                t0, t1, t2 = a * T[0, at + k + 1], 0.0, a * T[1, at + k + 1]
+            for r in range(3):
+                x, y, z = H[s, j, r, 0], H[s, j, r, 1], H[s, j, r, 2]
+                for c in range(3):
+                    H[s, j, r, c] = x * L[i, KR, c] + y * L[i, KR + 1, c] + z * L[i, KR + 2, c]
+                H[s, j, r, 3] += x * t0 + y * t1 + z * t2
             H[s, j, 3, 0] = H[s, j, 3, 1] = H[s, j, 3, 2] = 0.0
             H[s, j, 3, 3] = 1.0
 
@@ -638,7 +636,8 @@ def rnea_one(ints, L, work, g, mp, q, qd, qdd, tau, F, M):
     """One state of exact inverse dynamics into ``tau`` (dof,) and the wrenches ``F``,
     ``M`` (n, 3); scratch in ``work`` (n+1, WORK_ROWS, 3). False, and nothing to trust
     written, when q, qd or qdd has the wrong length or a non-finite entry. Called
-    straight from Python: the lean path, no allocation."""
+    straight from Python: the lean path, with no allocation but the (2, nq) scratch of
+    its sines and cosines."""
     if not _takes(ints, L, work, q, qd, qdd, tau):
         return False
     _one_state(ints, L, work, g, mp, q, qd, qdd, tau, F, M, np.bool_(True))
