@@ -56,6 +56,7 @@ __all__ = ["fk_frames", "rnea", "rnea_one", "rnea_tau_one", "mass_matrix", "forw
            "end_effector_positions"]
 
 PARALLEL_MIN = 4096  # states from which the two-thread kernels pay off
+QUATERNION_LEAN = 1.9e-6  # |norm^2 - 1| of a free root's quaternion the lean single state takes (see _takes)
 
 
 # The layout of ``links`` and the joint codes come from cbkit.chain, their one statement
@@ -578,8 +579,12 @@ def _takes(ints, L, work, q, qd, qdd, tau):
             return False
     if not np.isfinite(q[nq - 1]):
         return False
-    if nq > dof and abs(q[3] * q[3] + q[4] * q[4] + q[5] * q[5] + q[6] * q[6] - 1.0) > 2e-6:
-        return False  # not a unit quaternion: the checked path names it
+    # a unit quaternion: taken only well inside the checked path's rule (|norm - 1| <= 1e-6,
+    # cbkit.state.QUATERNION_TOLERANCE); |norm^2 - 1| <= 1.9e-6 keeps |norm - 1| below 0.95e-6
+    # whatever the rounding, and anything else goes to the checked path, which accepts or
+    # names it: one state and a batch accept exactly the same inputs
+    if nq > dof and abs(q[3] * q[3] + q[4] * q[4] + q[5] * q[5] + q[6] * q[6] - 1.0) > QUATERNION_LEAN:
+        return False
     return True
 
 

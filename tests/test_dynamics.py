@@ -238,3 +238,115 @@ def test_thesis_formulation_prismatic_com_follows_eq_3_9():
     M3 = sum(np.cross(c[j] - J[2], weight(robot.links[j].mass)) for j in range(2, robot.n))
     M3 = M3 + np.cross(J[-1] - J[2], weight(robot.payload))
     np.testing.assert_allclose(thesis.moments[2], M3, rtol=1e-12, atol=1e-10)
+
+
+# --------------------------------------------------------------------------------------
+# one state and a batch take the same inputs (issue 31.7)
+# --------------------------------------------------------------------------------------
+
+
+def _solo12():
+    import warnings
+
+    from cbkit.converters.example_robots import example_robot_urdf
+    from cbkit.converters.urdf import from_urdf
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", cbkit.errors.CBKitWarning)
+        return from_urdf(example_robot_urdf("solo_description/robots/solo12.urdf"), floating=True)
+
+
+def _verdict(call):
+    """The result of a call, or "refused" when it raises an InputError."""
+    try:
+        return call()
+    except cbkit.InputError:
+        return "refused"
+
+
+def test_one_state_and_a_batch_accept_the_same_quaternions():
+    """Quaternions whose norm sits on both sides of the tolerance (1e-6), among them the
+    issue's (0, 0, 0, 0.999999): the lean single state, a batch of one, the numpy backend
+    and the mass matrix each accept or each refuse, and where they accept they agree."""
+    from cbkit.state import QUATERNION_TOLERANCE
+
+    robot = _solo12()
+    rng = np.random.default_rng(31)
+    x, qd, qdd = cbkit.randomize.random_states(robot, 1, 31)  # a free root's states too
+    seen = set()
+    for w in [0.999999, 1.000001, 1 - 0.9e-6, 1 + 0.9e-6, 1 - 0.99e-6, 1 - 1.01e-6, 1 + 1.01e-6, 1 - 2e-6, 1.0]:
+        for direction in (np.array([0.0, 0.0, 0.0, 1.0]), rng.normal(size=4)):
+            q = x[0].copy()
+            q[3:7] = w * direction / np.linalg.norm(direction)
+            accepted = abs(np.linalg.norm(q[3:7]) - 1.0) <= QUATERNION_TOLERANCE
+            seen.add(accepted)
+            one = _verdict(lambda: cbkit.rnea(robot, q, qd[0], qdd[0]))
+            paths = {"a batch of one": _verdict(lambda: cbkit.rnea(robot, q[None], qd[:1], qdd[:1])[0]),
+                     "numpy": _verdict(lambda: cbkit.rnea(robot, q, qd[0], qdd[0], backend="numpy")),
+                     "inverse_dynamics": _verdict(lambda: cbkit.inverse_dynamics(robot, q, qd[0], qdd[0]).tau)}
+            M = _verdict(lambda: cbkit.mass_matrix(robot, q))
+            if not accepted:
+                assert isinstance(one, str), (w, "the lean single state took a quaternion the batch refuses")
+                for name, v in paths.items():
+                    assert isinstance(v, str), (w, name)
+                assert isinstance(M, str), w
+                continue
+            assert not isinstance(one, str) and not isinstance(M, str), w
+            for name, v in paths.items():
+                assert not isinstance(v, str), (w, name)
+                np.testing.assert_allclose(v, one, atol=1e-10 * max(1.0, np.abs(one).max()), err_msg=name)
+    assert seen == {True, False}
+
+
+# --------------------------------------------------------------------------------------
+# external wrenches land on the frame they name (issue 31: the wrong-C-B-frame class)
+# --------------------------------------------------------------------------------------
+
+
+def _every_frame(robot):
+    """Every frame a user can name: each C-B frame number, each link name, and None is not one."""
+    return list(range(1, robot.n + 2)) + [n for n in robot.link_names]
+
+
+@pytest.mark.parametrize("name", ["cincinnati_t3", "unimate_2000", "tree"])
+def test_an_external_wrench_is_the_transpose_of_its_frames_jacobian(name):
+    """tau with a wrench w (force, moment about the frame's origin, base axes) on a frame
+    is tau without it less J^T w, J the frame origin's Jacobian (local-world-aligned):
+    the power of the wrench, F . v_P + M . w. Every C-B frame number and every link name
+    of a chain of every joint type and of a tree, one frame at a time, then all at once."""
+    if name == "tree":
+        from cbkit.converters.urdf import from_urdf
+        from tests.urdf_writer import random_tree_urdf
+
+        robot = from_urdf(random_tree_urdf(3).text)
+    else:
+        robot = cbkit.load_robot(name)
+    q, qd, qdd = random_states(robot, 3, 41)
+    rng = np.random.default_rng(42)
+    base = cbkit.rnea(robot, q, qd, qdd)
+    frames = _every_frame(robot)
+
+    def carrier(frame):
+        """J of the frame's origin, its angular rows those of the link that carries it (C-B
+        frame k: link k - 1; an S joint's tip frame does not turn with phi, its link does)."""
+        J = cbkit.jacobian(robot, q, frame=frame, backend="numpy")
+        if isinstance(frame, int):
+            J[..., 3:, :] = 0.0 if frame == 1 else cbkit.jacobian(robot, q, frame=robot.link_names[frame - 2],
+                                                                  backend="numpy")[..., 3:, :]
+        return J
+
+    total = {}
+    moved = 0
+    for frame in frames:
+        w = rng.normal(scale=20.0, size=(len(q), 6))
+        J = carrier(frame)
+        expect = base - np.einsum("sij,si->sj", J, w)
+        tau = cbkit.rnea(robot, q, qd, qdd, external={frame: w})
+        np.testing.assert_allclose(tau, expect, atol=1e-10 * max(1.0, np.abs(expect).max()), err_msg=str(frame))
+        moved += np.abs(tau - base).max() > 1e-6
+        total[frame] = w
+    assert moved >= len(frames) // 2  # the base and links fixed to it move nothing; most frames do
+    J_all = {f: carrier(f) for f in total}
+    expect = base - sum(np.einsum("sij,si->sj", J_all[f], w) for f, w in total.items())
+    tau = cbkit.rnea(robot, q, qd, qdd, external=total)
+    np.testing.assert_allclose(tau, expect, atol=1e-10 * max(1.0, np.abs(expect).max()))
