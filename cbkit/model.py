@@ -19,7 +19,8 @@ import numpy as np
 from .errors import ModelError
 from .settings import Settings
 
-__all__ = ["JointType", "Joint", "Link", "Mimic", "Frame", "Robot", "inertia_tensor", "inertia_products", "BASE"]
+__all__ = ["JointType", "Joint", "Link", "Mimic", "Frame", "Robot", "inertia_tensor", "inertia_products", "BASE",
+           "name_problem", "markdown_cell", "mass_property_problems", "NAME_LENGTH"]
 
 #: The parent index of a joint that hangs from the base (frame 1).
 BASE = -1
@@ -101,6 +102,91 @@ def _limit_problems(key: str, limits: tuple[float, float] | None) -> list[tuple[
     if limits[0] > limits[1]:
         return [(key, f"lo > hi in {_plain(list(limits))!r}")]
     return []
+
+
+#: the longest name of a robot, joint, link or frame
+NAME_LENGTH = 200
+
+#: bidirectional embeddings, overrides and isolates (category Cf): they reorder what a
+#: terminal or a report shows around them ("trojan source"), so no name holds one
+_BIDI = frozenset("\u202a\u202b\u202c\u202d\u202e\u2066\u2067\u2068\u2069")
+
+
+def name_problem(value) -> str | None:
+    """What is wrong with a name (of a robot, a joint, a link, a frame), or None.
+
+    The one rule for names, wherever they come from (a robot file, a URDF, Python):
+    a string, not empty or blank (Unicode whitespace only counts as blank), at most
+    :data:`NAME_LENGTH` characters, without a control character (Unicode category Cc:
+    C0 ``U+0000``-``U+001F``, DEL ``U+007F`` and the C1 range ``U+0080``-``U+009F``,
+    which terminals act on: ``U+009B`` opens an escape sequence), a lone surrogate,
+    a line or paragraph separator, or a bidirectional override. Any other printable
+    text is a name (``|`` too: Markdown output escapes it with :func:`markdown_cell`).
+    """
+    import unicodedata
+
+    if not isinstance(value, str):
+        return f"must be a string, got {type(value).__name__} {_plain(value)!r}"
+    if not value.strip():
+        return f"must not be empty or blank, got {value!r}"
+    for k, ch in enumerate(value):
+        if unicodedata.category(ch) in ("Cc", "Cs", "Zl", "Zp") or ch in _BIDI:
+            shown = ascii(value)
+            return (f"holds a control character (U+{ord(ch):04X} at position {k + 1}): "
+                    f"{shown if len(shown) <= 60 else shown[:57] + '...'}")
+    if len(value) > NAME_LENGTH:
+        return f"is {len(value)} characters long; at most {NAME_LENGTH}"
+    return None
+
+
+def markdown_cell(text) -> str:
+    """``text`` safe inside one cell of a Markdown table: ``|`` escaped, line breaks (a
+    file name may hold one; a name never does) shown as ``\\n``, so a row stays one row."""
+    text = str(text)
+    for old, new in (("\\", "\\\\"), ("|", "\\|"), ("\r\n", "\\n"), ("\n", "\\n"), ("\r", "\\r")):
+        text = text.replace(old, new)
+    return "".join(ch if ch.isprintable() or ch == " " else ascii(ch)[1:-1] for ch in text)
+
+
+def mass_property_problems(mass, inertia) -> list[tuple[str, str, bool]]:
+    """The one check of a body's mass properties: ``(key, message, fatal)`` triples.
+
+    ``inertia`` is the thesis' ``[Ixx, Iyy, Izz, Ixy, Iyz, Ixz]`` or a 3x3 tensor.
+    Fatal (no computation can use them): a mass that is not a finite number >= 0, an
+    inertia that is not finite, not symmetric or not positive semidefinite, a magnitude
+    past :data:`BOUNDS`. Not fatal (no rigid body has them, but real URDFs do: a URDF
+    import warns and keeps them, a robot file refuses them): rotational inertia without
+    mass, principal moments that break the triangle inequality (each at most the sum of
+    the other two).
+    """
+    out: list[tuple[str, str, bool]] = []
+    if not _finite(mass):
+        out.append(("mass", f"must be a finite number, got {_plain(mass)!r}", True))
+    elif mass < 0:
+        out.append(("mass", f"must be >= 0, got {_plain(mass)!r}", True))
+    else:
+        out += [(k, m, True) for k, m in _bound_problems("mass", mass, "mass")]
+    values = inertia.ravel().tolist() if isinstance(inertia, np.ndarray) else list(inertia)
+    if (len(values) not in (6, 9) or not all(_finite(v) for v in values)):
+        out.append(("inertia", f"must be 6 finite numbers [Ixx, Iyy, Izz, Ixy, Iyz, Ixz], got {_plain(values)!r}", True))
+        return out
+    for v in values:
+        out += [(k, m, True) for k, m in _bound_problems("inertia", v, "inertia")]
+    I = inertia_tensor(values) if len(values) == 6 else np.asarray(values, dtype=float).reshape(3, 3)
+    scale = max(1.0, float(np.abs(I).max()))
+    if np.abs(I - I.T).max() > 1e-12 * scale:
+        out.append(("inertia", f"is not symmetric ({_plain(I.tolist())!r})", True))
+        return out
+    eig = np.linalg.eigvalsh(0.5 * (I + I.T))
+    if eig[0] < -1e-12 * max(1.0, abs(eig[-1])):
+        out.append(("inertia", f"is not positive semidefinite (eigenvalues {np.round(eig, 12).tolist()})", True))
+        return out
+    if _finite(mass) and mass == 0.0 and np.abs(I).max() > 0.0:
+        out.append(("inertia", "is not zero although mass is 0: a body without mass has no rotational inertia", False))
+    if eig.sum() > 0 and 2 * eig.max() > eig.sum() * (1 + 1e-9):
+        out.append(("inertia", f"principal moments {np.round(eig, 9).tolist()} violate the triangle inequality "
+                               "(each must be at most the sum of the other two)", False))
+    return out
 
 
 @dataclass(frozen=True)
@@ -207,9 +293,8 @@ class Joint:
         if self.parent is not None and (isinstance(self.parent, bool) or not isinstance(self.parent, (int, np.integer))
                                         or self.parent < BASE):
             out.append(("parent", f"must be a link index >= 0 or BASE (-1), got {_plain(self.parent)!r}"))
-        if self.name is not None and (not isinstance(self.name, str) or not self.name.strip()
-                                      or any(ord(ch) < 32 for ch in self.name) or len(self.name) > 200):
-            out.append(("name", f"must be a printable, non-empty string of at most 200 characters, got {_plain(self.name)!r}"))
+        if self.name is not None and (problem := name_problem(self.name)):
+            out.append(("name", problem))
         if self.mimic is not None:
             if not isinstance(self.mimic, Mimic):
                 out.append(("mimic", f"must be a Mimic, got {_plain(self.mimic)!r}"))
@@ -338,24 +423,12 @@ class Link:
     def problems(self) -> list[tuple[str, str]]:
         """Every inconsistency of these mass properties, as (key, message) pairs."""
         out: list[tuple[str, str]] = []
-        if self.name is not None and (not isinstance(self.name, str) or not self.name.strip()
-                                      or any(ord(ch) < 32 for ch in self.name) or len(self.name) > 200):
-            out.append(("name", f"must be a printable, non-empty string of at most 200 characters, got {_plain(self.name)!r}"))
-        if not _finite(self.mass):
-            out.append(("mass", f"must be a finite number, got {_plain(self.mass)!r}"))
-        elif self.mass < 0:
-            out.append(("mass", f"must be >= 0, got {_plain(self.mass)!r}"))
-        out += _bound_problems("mass", self.mass, "mass")
-        for v in self.inertia if len(self.inertia) == 6 else ():
-            out += _bound_problems("inertia", v, "inertia")
+        if self.name is not None and (problem := name_problem(self.name)):
+            out.append(("name", problem))
+        inertia = self.inertia if len(self.inertia) == 6 else ()  # a 3x3 given here is no thesis list
+        out += [(k, m) for k, m, fatal in mass_property_problems(self.mass, inertia) if fatal]
         for v in self.com or ():
             out += _bound_problems("com", v, "length")
-        if len(self.inertia) != 6 or not all(_finite(v) for v in self.inertia):
-            out.append(("inertia", f"must be 6 finite numbers [Ixx, Iyy, Izz, Ixy, Iyz, Ixz], got {_plain(list(self.inertia))!r}"))
-        else:
-            eig = np.linalg.eigvalsh(inertia_tensor(self.inertia))
-            if eig[0] < -1e-12 * max(1.0, abs(eig[-1])):
-                out.append(("inertia", f"is not positive semidefinite (eigenvalues {np.round(eig, 12).tolist()})"))
         if (self.mu is None) == (self.com is None):
             out.append(("mu", "give exactly one of mu and com"))
         if self.mu is not None and (not _finite(self.mu) or not 0.0 <= self.mu <= 1.0):
@@ -393,8 +466,8 @@ class Frame:
         if isinstance(self.pose, np.ndarray):
             object.__setattr__(self, "pose", tuple(float(v) for v in self.pose.ravel()))
         problems = []
-        if not isinstance(self.name, str) or not self.name.strip() or any(ord(ch) < 32 for ch in self.name):
-            problems.append(("name", f"must be a printable, non-empty string, got {_plain(self.name)!r}"))
+        if problem := name_problem(self.name):
+            problems.append(("name", problem))
         if isinstance(self.link, bool) or not isinstance(self.link, (int, np.integer)) or self.link < BASE:
             problems.append(("link", f"must be a link index >= 0 or BASE (-1), got {_plain(self.link)!r}"))
         if len(self.pose) != 16 or not all(_finite(v) for v in self.pose):
@@ -465,8 +538,8 @@ class Robot:
         if not _finite(self.payload) or self.payload < 0:
             problems.append(("payload", f"must be a finite number >= 0, got {_plain(self.payload)!r}"))
         problems += _bound_problems("gravity", self.gravity, "gravity") + _bound_problems("payload", self.payload, "mass")
-        if len(self.name) > 200:
-            problems.append(("name", f"is {len(self.name)} characters long; at most 200"))
+        if problem := name_problem(self.name):
+            problems.append(("name", problem))
         problems += self._tree_problems()
         if not problems:
             names = set(self.variable_names)

@@ -24,7 +24,7 @@ import tomli_w
 
 from .errors import ModelError, RobotFileError, RobotNotFoundError
 from .files import MAX_MODEL_BYTES
-from .model import Frame, Joint, JointType, Link, Mimic, Robot
+from .model import Frame, Joint, JointType, Link, Mimic, Robot, mass_property_problems, name_problem
 from .settings import MAX_SWEEP_STEPS, PROJECTIONS, SHADES, SPACES, CurveSettings, Settings, SpacesSettings, SweepSettings, View
 
 __all__ = ["load_robot", "bundled_robots", "robot_from_toml", "robot_to_toml", "write_robot", "MAX_JOINTS",
@@ -93,17 +93,10 @@ def _show(v: Any) -> str:
 
 
 def _name_problem(value: str) -> str | None:
-    """What is wrong with a name (of the robot, a joint, a link, a frame), or None: empty
-    or blank, or holding a control character (NUL, a bell, a newline...), which no
-    report, figure title or engine takes as it is."""
-    import unicodedata
-
-    if not value.strip():
-        return f"must not be empty or blank, got {value!r}"
-    for k, ch in enumerate(value):
-        if unicodedata.category(ch) in ("Cc", "Cs", "Zl", "Zp"):
-            return f"holds a control character (U+{ord(ch):04X} at position {k + 1}): {_show(value)}"
-    return None
+    """What is wrong with a name (of the robot, a joint, a link, a frame), or None: the
+    one rule of :func:`cbkit.model.name_problem` (no empty or blank name, no control
+    character, C0 or C1, which no report, figure title or engine takes as it is)."""
+    return name_problem(value)
 
 
 class _Collector:
@@ -153,17 +146,10 @@ class _Collector:
 
 def _physical_problems(link: Link) -> list[tuple[str, str]]:
     """Mass properties no body has, which a robot file must not give (a URDF import only
-    warns of them): rotational inertia without mass, principal moments that break the
-    triangle inequality (I1 + I2 >= I3 for every order)."""
-    out = []
-    I = link.inertia_matrix
-    if link.mass == 0.0 and np.abs(I).max() > 0.0:
-        out.append(("inertia", "is not zero although mass is 0: a body without mass has no rotational inertia"))
-    p = np.linalg.eigvalsh(I)
-    if p.sum() > 0 and 2 * p.max() > p.sum() * (1 + 1e-9):
-        out.append(("inertia", f"principal moments {np.round(p, 9).tolist()} violate the triangle inequality "
-                               "(each must be at most the sum of the other two)"))
-    return out
+    warns of them): the not-fatal problems of :func:`cbkit.model.mass_property_problems`
+    (rotational inertia without mass, principal moments that break the triangle
+    inequality); the fatal ones the link itself refused."""
+    return [(key, message) for key, message, fatal in mass_property_problems(link.mass, link.inertia) if not fatal]
 
 
 def _reference_keys(joint: Joint) -> tuple[str, ...]:

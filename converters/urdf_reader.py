@@ -427,12 +427,12 @@ def _warn_mass_properties(label: str, link: str, mass: float, I: np.ndarray) -> 
 
     from cbkit.errors import CBKitWarning
 
-    if mass == 0.0 and I.any():
-        warnings.warn(f"{label}: link {link!r}: mass 0 with a non-zero inertia (kept as given)", CBKitWarning, stacklevel=4)
-    p = np.linalg.eigvalsh(0.5 * (I + I.T))
-    if p.sum() > 0 and 2 * p.max() > p.sum() * (1 + 1e-9):
-        warnings.warn(f"{label}: link {link!r}: principal moments {np.round(p, 9).tolist()} violate the triangle "
-                      "inequality (kept as given)", CBKitWarning, stacklevel=4)
+    from cbkit.model import mass_property_problems
+
+    for _, message, fatal in mass_property_problems(mass, 0.5 * (I + I.T)):  # the one check; fatal: refused later
+        if not fatal:
+            message = "mass 0 with a non-zero inertia" if message.startswith("is not zero") else message
+            warnings.warn(f"{label}: link {link!r}: {message} (kept as given)", CBKitWarning, stacklevel=4)
 
 
 def _tree_robot(urdf, label: str, base: str, name: str | None, gravity: float, floating: bool = False) -> Robot:

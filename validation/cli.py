@@ -184,9 +184,11 @@ def _cmd_baseline(args) -> int:
 
     _numbers(args, "states", "seed", "gravity")
     robot = load_model(args.model, args.base, args.tip, gravity=args.gravity, floating=args.floating)
+    from cbkit.validation.regression import stored_model_spec
+
     record = baseline_record(robot, args.states, args.seed,
-                             model={"spec": str(args.model), "base": args.base, "tip": args.tip, "gravity": args.gravity,
-                                    "floating": args.floating})
+                             model={"spec": stored_model_spec(args.model, args.output), "base": args.base, "tip": args.tip,
+                                    "gravity": args.gravity, "floating": args.floating})
     path = write_baseline_file(args.output, record)
     print(f"wrote {path}: {robot.name}, {args.states} states (seed {args.seed}), {path.stat().st_size / 1024:.0f} KiB")
     return EXIT_OK
@@ -200,8 +202,10 @@ def _cmd_check(args) -> int:
     spec = args.model or stored.get("spec")
     if spec is None:
         raise InputError(f"{args.baseline}: names no model; give MODEL")
-    if args.model is None and not Path(spec).exists() and (Path(args.baseline).parent / spec).exists():
-        spec = str(Path(args.baseline).parent / spec)  # a path stored relative to the baseline's folder
+    if args.model is None:  # stored relative to the baseline's folder (older: to the working folder); names the paths tried
+        from cbkit.validation.regression import resolve_model
+
+        spec = resolve_model(args.baseline, spec)
     # the base, tip, floating choice and gravity the baseline stored; options given here override them
     base = args.base if args.base is not None else stored.get("base")
     tip = args.tip if args.tip is not None else stored.get("tip")
@@ -216,8 +220,9 @@ def _cmd_check(args) -> int:
         worst = max(report.errors.values())
         print(f"{args.baseline}: unchanged ({robot.name}; largest change {worst:.1e}, tolerance 1e-9)")
         return EXIT_OK
-    print(f"{args.baseline}: {len(report.moved)} quantities moved ({robot.name})\n")
-    print(moved_table(report))
+    from cbkit.validation.regression import check_text
+
+    print(check_text(report, robot.name))
     return EXIT_FAIL
 
 

@@ -17,6 +17,8 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
+import os
 import re
 from dataclasses import dataclass
 from pathlib import Path
@@ -25,11 +27,11 @@ import numpy as np
 
 from cbkit.version import cbkit_version
 from cbkit.dynamics import inverse_dynamics
-from cbkit.errors import CBKitError
-from cbkit.files import write_text_atomic
+from cbkit.errors import CBKitError, InputError
+from cbkit.files import read_regular_file, write_text_atomic
 from cbkit.kinematics import forward_kinematics, jacobian
 from cbkit.notation import com_in_body
-from cbkit.model import Robot
+from cbkit.model import JointType, Robot, markdown_cell
 from cbkit.rigid_body import mass_matrix
 from cbkit.randomize import random_states
 from cbkit.sweep import sweep_states
@@ -40,7 +42,8 @@ from .tolerances import tolerance
 
 __all__ = ["BaselineError", "Moved", "CheckReport", "model_hash", "baseline_record", "write_baseline_file",
            "read_baseline_file", "baseline_deltas", "check_baseline_file", "moved_table", "baseline_text", "FORMAT",
-           "QUANTITIES", "link_changes"]
+           "QUANTITIES", "link_changes", "model_changes", "structure_record", "check_text", "stored_model_spec",
+           "resolve_model", "HASH_VERSION", "MAX_BASELINE_BYTES"]
 
 FORMAT = "cbkit-baseline/1"
 
@@ -49,24 +52,84 @@ QUANTITIES = ("frames", "tau", "forces", "moments", "jacobian", "mass_matrix")
 
 _DIGITS = 12  # significant digits stored: rounding 5e-13 relative, far below the 1e-9 tolerance
 
+#: the version of :func:`model_hash`'s content, stored as ``model.hash``: 2 covers names,
+#: parents, mimic couplings and a floating base, and rounds on the robot's own scale
+#: (version 1, absent from the record, did neither)
+HASH_VERSION = 2
+
+#: the largest baseline cbkit reads (a 10^5-state baseline of a 7-joint arm is ~60 MB)
+MAX_BASELINE_BYTES = 256 * 2**20
+
 
 class BaselineError(CBKitError, ValueError):
     """A baseline file that is missing, corrupt, or of another model's shape."""
 
 
-def model_hash(robot: Robot) -> str:
-    """SHA-256 of the robot's physical C-B description: per joint the type, the C-B
-    parameters, limits and mass properties to 10 significant digits, then gravity and
-    payload (no names, no source). Two files that describe the same chain hash alike
-    (a reordered URDF sums its inertials in another order: the last digits differ)."""
-    def r(x):
-        return [float(f"{v:.10g}") + 0.0 for v in np.atleast_1d(np.asarray(x, dtype=float))]
-
+def _scales(robot: Robot) -> tuple[float, float]:
+    """The robot's characteristic length L (its link lengths and centres of mass) and
+    mass M (its links' and payload): the scale the hash rounds each quantity on."""
     com = com_in_body(robot)
-    parts = [[j.type.value, r([j.theta, j.h, j.r, j.alpha, j.beta, j.a]), r(np.asarray(j.variable_limits).ravel()),
-              r(l.mass), r(l.inertia), r(com[i])] for i, (j, l) in enumerate(zip(robot.joints, robot.links))]
-    parts.append(r([robot.gravity, robot.payload]))
-    return hashlib.sha256(json.dumps(parts).encode()).hexdigest()
+    L = sum(abs(j.h) + abs(j.r) + abs(j.a) for j in robot.joints) + (float(np.abs(com).max()) if com.size else 0.0)
+    M = sum(l.mass for l in robot.links) + robot.payload
+    return (L if L > 0 else 1.0), (M if M > 0 else 1.0)
+
+
+def _rounded(values, unit: float) -> list[float]:
+    """10 significant digits, and 0 below 1e-12 of ``unit`` (the robot's scale of the
+    quantity): a zero computed as 4.8e-20 by one BLAS kernel and 0.0 by another (a
+    centre of mass solved through LAPACK, a trig identity) hashes alike."""
+    out = []
+    for v in np.atleast_1d(np.asarray(values, dtype=float)).ravel().tolist():
+        out.append(0.0 if abs(v) <= 1e-12 * unit else float(f"{v:.10g}") + 0.0)
+    return out
+
+
+def _angle(v: float) -> float:
+    """An angle on (-pi, pi], so that -pi and pi (one atan2's sign of a zero apart) hash alike."""
+    w = math.remainder(float(v), 2 * math.pi)
+    return math.pi if w <= -math.pi + 1e-12 else w
+
+
+def model_hash(robot: Robot) -> str:
+    """SHA-256 of everything a check's verdict depends on (version :data:`HASH_VERSION`):
+    per joint its type, name, parent, mimic coupling (leader, multiplier, offset), the
+    C-B parameters, limits, the link's name and mass properties; then the variables'
+    names, gravity and payload (not the source text, not the file's layout). Numbers
+    are rounded to 10 significant digits, and to zero below 1e-12 of the robot's own
+    scale (its length, mass, M L^2), so that neither a reordered URDF (its inertials
+    summed in another order) nor another CPU's BLAS kernel (a zero computed as 1e-20)
+    changes the hash."""
+    L, M = _scales(robot)
+    com = com_in_body(robot)
+    parts: list = [HASH_VERSION]
+    for i, (j, l) in enumerate(zip(robot.joints, robot.links)):
+        lengths = _rounded([j.h, j.r, j.a], L)
+        angles = _rounded([_angle(v) for v in (j.theta, j.alpha, j.beta, j.phi)], 1.0)
+        limit_unit = L if j.type is JointType.P else 1.0
+        mimic = None if j.mimic is None else [int(j.mimic.leader), *_rounded([j.mimic.multiplier], 1.0),
+                                              *_rounded([j.mimic.offset], limit_unit)]
+        parts.append([j.type.value, robot.joint_names[i], robot.link_names[i], int(robot.parents[i]), mimic,
+                      lengths, angles, _rounded(np.asarray(j.variable_limits, dtype=float), limit_unit),
+                      _rounded(l.mass, M), _rounded(l.inertia, M * L * L), _rounded(com[i], L)])
+    parts.append(list(robot.variable_names))
+    parts.append(_rounded([robot.gravity], 1.0) + _rounded([robot.payload], M))
+    return hashlib.sha256(json.dumps(parts, allow_nan=True).encode()).hexdigest()
+
+
+def structure_record(robot: Robot) -> list[dict]:
+    """Per joint, the naming and coupling facts a check compares by name: the joint,
+    its type, its link, the link it hangs from (``"base"``), its mimic coupling
+    (``{"leader", "multiplier", "offset"}`` or None) and its variables' limits."""
+    names, links = robot.joint_names, robot.link_names
+    out = []
+    for i, j in enumerate(robot.joints):
+        p = robot.parents[i]
+        mimic = None if j.mimic is None else {"leader": names[j.mimic.leader], "multiplier": float(j.mimic.multiplier),
+                                              "offset": float(j.mimic.offset)}
+        limits = [] if j.type is JointType.X else [[float(lo), float(hi)] for lo, hi in j.variable_limits]
+        out.append({"joint": names[i], "type": j.type.value, "link": links[i], "parent": "base" if p < 0 else links[p],
+                    "mimic": mimic, "limits": limits})
+    return out
 
 
 def _states(robot: Robot, states: int | str, seed: int):
@@ -113,11 +176,12 @@ def baseline_record(robot: Robot, states: int | str = 20, seed: int = 0, model: 
         "format": FORMAT,
         "cbkit": cbkit_version(),
         "engines": engine_versions(),
-        "model": {**(model or {}), "name": robot.name, "sha256": model_hash(robot)},
+        "model": {**(model or {}), "name": robot.name, "sha256": model_hash(robot), "hash": HASH_VERSION},
         "states": {"kind": "sweep" if states == "sweep" else "random", "count": len(q), "seed": seed},
         "variables": list(robot.variable_names),
         "joints": list(robot.joint_names),
         "links": _link_records(robot),
+        "structure": structure_record(robot),
         "q": q, "qd": qd, "qdd": qdd,
         "results": _values(robot, q, qd, qdd),
     }
@@ -129,27 +193,40 @@ def _link_records(robot: Robot) -> list[dict]:
             for i, (name, l) in enumerate(zip(robot.link_names, robot.links))]
 
 
+def _riders(robot: Robot, i: int) -> list[str]:
+    """The named frames (an import's URDF links) riding on C-B link i."""
+    return [f.name for f in robot.frames if f.link == i]
+
+
 def link_changes(stored: list, robot: Robot) -> list[str]:
     """The links whose mass properties differ from a baseline's record, by name: one
-    line each, naming what changed (relative change beyond the baseline tolerance)."""
-    now = {r["name"]: r for r in _link_records(robot)}
+    line each, naming what changed (relative change beyond the baseline tolerance) and
+    by how much; for a C-B link that sums several URDF links (fixed joints fold them
+    into one body), the links it sums, since the numbers are their total."""
+    now = {r["name"]: (i, r) for i, r in enumerate(_link_records(robot))}
     out = []
     tol = tolerance("baseline")
     for old in stored if isinstance(stored, list) else []:
         if not isinstance(old, dict) or old.get("name") not in now:
             continue
-        new = now[old["name"]]
+        i, new = now[old["name"]]
         what = []
         for key in ("mass", "com", "inertia"):
             try:
                 a, b = np.atleast_1d(np.asarray(old.get(key), dtype=float)), np.atleast_1d(np.asarray(new[key], dtype=float))
             except (TypeError, ValueError):
                 continue
-            if a.shape == b.shape and np.abs(a - b).max() > tol * max(1.0, np.abs(a).max()):
-                what.append(f"{key} {_plain(a.tolist()) if a.size > 1 else _plain(float(a[0]))} -> "
-                            f"{_plain(b.tolist()) if b.size > 1 else _plain(float(b[0]))}")
+            if a.shape != b.shape or np.abs(a - b).max() > tol * max(1.0, np.abs(a).max()):
+                change = f"{key} {_plain(a.tolist()) if a.size > 1 else _plain(float(a[0]))} -> " \
+                         f"{_plain(b.tolist()) if b.size > 1 else _plain(float(b[0]))}"
+                if key == "mass" and a.shape == b.shape:
+                    change += f" ({float(b[0] - a[0]):+.6g} kg)"
+                what.append(change)
         if what:
-            out.append(f"link {old['name']}: {'; '.join(what)}")
+            riders = [r for r in _riders(robot, i) if r != old["name"]]
+            label = (f"link {old['name']} (the C-B link summing URDF links {', '.join([old['name']] + riders)}: "
+                     "the numbers are their total)" if riders else f"link {old['name']}")
+            out.append(f"{label}: {'; '.join(what)}")
     return out
 
 
@@ -213,11 +290,14 @@ def read_baseline_file(path) -> dict:
         corrupt (one line naming the key, and the entry of a bad number).
     """
     path = Path(path)
+    if not os.path.lexists(path):
+        raise BaselineError(f"{path}: no such baseline")
     try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise BaselineError(f"{path}: no such baseline") from None
-    except (OSError, UnicodeDecodeError) as exc:
+        # the one reader of user files: a FIFO, a device or a huge file is refused at once
+        data = json.loads(read_regular_file(path, "baseline", MAX_BASELINE_BYTES).decode("utf-8"))
+    except InputError as exc:
+        raise BaselineError(exc.one_line()) from None
+    except UnicodeDecodeError as exc:
         raise BaselineError(f"{path}: cannot be read: {exc}") from None
     except RecursionError:
         raise BaselineError(f"{path}: corrupt baseline (JSON nested too deeply)") from None
@@ -294,14 +374,27 @@ def _checked(path, data: dict) -> dict:
         _corrupt(path, f"'cbkit' must be a version string, got {_short(data['cbkit'])}")
     if data.get("states") is not None and not isinstance(data["states"], dict):
         _corrupt(path, f"'states' must be a table (kind, count, seed), got {_short(data['states'])}")
+    for key in ("variables", "joints"):
+        names = data.get(key)
+        if names is not None and (not isinstance(names, list) or not all(isinstance(v, str) for v in names)):
+            _corrupt(path, f"'{key}' must be a list of names, got {_short(names)}")
     links = data.get("links")
     if links is not None:
         if not isinstance(links, list) or not all(isinstance(l, dict) and isinstance(l.get("name"), str) for l in links):
             _corrupt(path, f"'links' must be a list of tables with a name, got {_short(links)}")
         for k, link in enumerate(links):
-            for key, rank in (("mass", 0), ("com", 1), ("inertia", 1)):
-                if key in link:
-                    _array(path, f"links[{k}].{key}", [link[key]], rank + 1)  # one row: the walk's shape
+            for key, size in (("mass", None), ("com", 3), ("inertia", 6)):  # every key: none ignored
+                if key not in link:
+                    _corrupt(path, f"'links[{k}].{key}' is missing (link {link['name']!r})")
+                a = _array(path, f"links[{k}].{key}", [link[key]], 1 if size is None else 2)  # one row: the walk's shape
+                if size is not None and a.shape != (1, size):
+                    _corrupt(path, f"'links[{k}].{key}' must be {size} numbers, got {a.shape[-1]} (link {link['name']!r})")
+            extra = sorted(set(link) - {"name", "mass", "com", "inertia"})
+            if extra:
+                _corrupt(path, f"'links[{k}]' has unknown key(s) {', '.join(extra)} (link {link['name']!r})")
+    _check_structure(path, data.get("structure"))
+    if model.get("hash") is not None and (type(model["hash"]) is not int or not 1 <= model["hash"] <= HASH_VERSION):
+        _corrupt(path, f"'model.hash' must be a hash version 1..{HASH_VERSION}, got {_short(model['hash'])}")
     results = data["results"]
     if not isinstance(results, dict):
         _corrupt(path, f"'results' must be a table of the stored quantities, got {_short(results)}")
@@ -324,6 +417,37 @@ def _checked(path, data: dict) -> dict:
     if where is not None:
         _corrupt(path, f"'{where[0]}' is {where[1]} (a stored value must be finite)")
     return out
+
+
+def _check_structure(path, structure) -> None:
+    """``structure`` (see :func:`structure_record`): a list of tables of names, a type,
+    a mimic coupling of a leader's name and two finite numbers, and limits."""
+    if structure is None:
+        return
+    if not isinstance(structure, list):
+        _corrupt(path, f"'structure' must be a list of one table a joint, got {_short(structure)}")
+    for k, entry in enumerate(structure):
+        where = f"structure[{k}]"
+        if not isinstance(entry, dict):
+            _corrupt(path, f"'{where}' must be a table, got {_short(entry)}")
+        for key in ("joint", "type", "link", "parent"):
+            if not isinstance(entry.get(key), str):
+                _corrupt(path, f"'{where}.{key}' must be a name, got {_short(entry.get(key))}")
+        if entry["type"] not in [t.value for t in JointType]:
+            _corrupt(path, f"'{where}.type' must be one of R, P, S, F, X, got {_short(entry['type'])}")
+        mimic = entry.get("mimic")
+        if mimic is not None:
+            if not isinstance(mimic, dict) or not isinstance(mimic.get("leader"), str) or not all(
+                    type(mimic.get(x)) in (int, float) and math.isfinite(mimic[x]) for x in ("multiplier", "offset")):
+                _corrupt(path, f"'{where}.mimic' must be a table of a leader's name, a finite multiplier and offset, "
+                               f"got {_short(mimic)}")
+        limits = entry.get("limits", [])
+        if not isinstance(limits, list) or not all(
+                isinstance(l, list) and len(l) == 2 and all(type(v) in (int, float) for v in l) for l in limits):
+            _corrupt(path, f"'{where}.limits' must be a list of [lo, hi] pairs, got {_short(limits)}")
+        extra = sorted(set(entry) - {"joint", "type", "link", "parent", "mimic", "limits"})
+        if extra:
+            _corrupt(path, f"'{where}' has unknown key(s) {', '.join(extra)}")
 
 
 def _first_non_finite(data) -> tuple[str, float] | None:
@@ -367,6 +491,10 @@ class CheckReport:
         The model's content hash equals the stored one.
     notes : tuple of str
         Version changes and the model-hash verdict.
+    changes : tuple of str
+        What differs between the model and the one the baseline was written from, by
+        name (``joint jb1 is now jb1_new``, a mimic multiplier, a parent, a limit, the
+        order of the variables); any of them fails the check.
     """
 
     path: str
@@ -374,10 +502,13 @@ class CheckReport:
     errors: dict
     same_model: bool
     notes: tuple
+    changes: tuple = ()
 
     @property
     def passed(self) -> bool:
-        return not self.moved
+        """Nothing moved and the model is the baseline's: a renamed joint, link or
+        variable, a changed coupling, parent or limit fails a check although no number moves."""
+        return not self.moved and not self.changes
 
 
 def _where(robot: Robot, quantity: str, index: tuple[int, ...]) -> str:
@@ -431,8 +562,80 @@ def baseline_deltas(path, robot: Robot) -> tuple[dict, dict, np.ndarray]:
     return data, pairs, q
 
 
+def _pairs(old: list, new: list) -> list[tuple[str, str]]:
+    return [(a, b) for a, b in zip(old, new) if a != b]
+
+
+def _differs(a: float, b: float) -> bool:
+    return abs(a - b) > tolerance("baseline") * max(1.0, abs(a), abs(b))
+
+
+def _coupling(m: dict | None) -> str:
+    if m is None:
+        return "its own variable"
+    return f"{m['leader']} x {_plain(float(m['multiplier']))} {'+' if m['offset'] >= 0 else '-'} " \
+           f"{_plain(abs(float(m['offset'])))}"
+
+
+def model_changes(data: dict, robot: Robot) -> list[str]:
+    """What differs between ``robot`` and the model a baseline record was written from,
+    by name: renamed joints, links and variables ("joint jb1 is now jb1_new"),
+    variables in another order, another type, parent, mimic coupling or limits, a
+    joint more or fewer. Each entry is one line; an empty list: the same names and
+    couplings (the stored numbers are compared by :func:`check_baseline_file`)."""
+    out: list[str] = []
+    now = structure_record(robot)
+    stored = data.get("structure")
+    old_joints = [e["joint"] for e in stored] if stored is not None else data.get("joints")
+    new_joints = [e["joint"] for e in now]
+    renamed: dict[str, str] = {}
+    if old_joints is not None:
+        if len(old_joints) != len(new_joints):
+            out.append(f"the baseline's model has {len(old_joints)} joints, this one {len(new_joints)}")
+        for a, b in _pairs(old_joints, new_joints):
+            renamed[a] = b
+            out.append(f"joint {a} is now {b}")
+    old_links = [e["link"] for e in stored] if stored is not None else [
+        l["name"] for l in data.get("links") or []] or None
+    link_map: dict[str, str] = {"base": "base"}
+    if old_links is not None:
+        if len(old_links) != len(now) and old_joints is None:
+            out.append(f"the baseline's model has {len(old_links)} links, this one {len(now)}")
+        for a, b in zip(old_links, [e["link"] for e in now]):
+            link_map[a] = b
+            if a != b:
+                out.append(f"link {a} is now {b}")
+    if stored is not None:
+        for old, new in zip(stored, now):
+            name = new["joint"]
+            if old["type"] != new["type"]:
+                out.append(f"joint {name}: type {old['type']} -> {new['type']}")
+            if link_map.get(old["parent"], old["parent"]) != new["parent"]:
+                out.append(f"joint {name} now hangs from {new['parent']} (was {old['parent']})")
+            a, b = old.get("mimic"), new["mimic"]
+            if (a is None) != (b is None) or (a is not None and (
+                    renamed.get(a["leader"], a["leader"]) != b["leader"] or _differs(a["multiplier"], b["multiplier"])
+                    or _differs(a["offset"], b["offset"]))):
+                out.append(f"joint {name} follows {_coupling(b)} (was {_coupling(a)})")
+            la, lb = old.get("limits", []), new["limits"]
+            if len(la) != len(lb) or any(_differs(x, y) for pa, pb in zip(la, lb) for x, y in zip(pa, pb)):
+                out.append(f"joint {name}: limits {_plain(la)} -> {_plain(lb)}")
+    old_vars, new_vars = data.get("variables"), list(robot.variable_names)
+    if old_vars is not None and old_vars != new_vars:
+        if sorted(old_vars) == sorted(new_vars):
+            out.append(f"the variables are in another order: the baseline's {', '.join(old_vars)}; the model's "
+                       f"{', '.join(new_vars)}")
+        elif len(old_vars) != len(new_vars):
+            out.append(f"the baseline stores {len(old_vars)} variables ({', '.join(old_vars)}), the model has "
+                       f"{len(new_vars)} ({', '.join(new_vars)})")
+        else:
+            out += [f"variable {a} is now {b}" for a, b in _pairs(old_vars, new_vars) if renamed.get(a) != b]
+    return out
+
+
 def check_baseline_file(path, robot: Robot) -> CheckReport:
-    """Recompute ``robot`` at the baseline's states and compare, quantity by quantity.
+    """Recompute ``robot`` at the baseline's states and compare, quantity by quantity,
+    and the model's names and couplings with the stored ones (:func:`model_changes`).
 
     Raises
     ------
@@ -449,23 +652,89 @@ def check_baseline_file(path, robot: Robot) -> CheckReport:
             errors[name] = float("inf")
             continue
         _, rel = scaled_error(new, old, robot_floors(robot)[name])
-        errors[name] = float(rel.max())
-        if rel.max() > tol:
-            s = int(np.argmax(rel))
-            index = np.unravel_index(int(np.argmax(np.abs(new[s] - old[s]))), new.shape[1:])
+        errors[name] = float(rel.max()) if np.isfinite(rel).all() else float("inf")
+        if not rel.max() <= tol:  # a NaN moved too
+            s = int(np.nanargmax(np.where(np.isfinite(rel), rel, np.inf)))
+            index = np.unravel_index(int(np.nanargmax(np.where(np.isfinite(new[s] - old[s]), np.abs(new[s] - old[s]),
+                                                                np.inf))), new.shape[1:])
             moved.append(Moved(name, _where(robot, name, tuple(int(i) for i in index)), s, float(old[s][index]),
                                float(new[s][index]), float(rel[s])))
-    same = data["model"].get("sha256") == model_hash(robot)
-    notes = [("the model is the one the baseline was written from" if same else
-              "the model differs from the one the baseline was written from (content hash)")]
+    version = data["model"].get("hash") or 1
+    same = version == HASH_VERSION and data["model"].get("sha256") == model_hash(robot)
+    changes = model_changes(data, robot)
+    if version != HASH_VERSION:
+        notes = [f"the baseline was written by a cbkit whose model hash (version {version}) covered no names: its "
+                 "names and mass properties are compared instead"]
+    elif same and changes:
+        notes = ["the baseline's stored names disagree with its own model hash, which is this model's: the baseline "
+                 "file was edited after it was written"]
+    else:
+        notes = [("the model is the one the baseline was written from" if same else
+                  "the model differs from the one the baseline was written from (content hash)")]
     if not same:
-        notes += link_changes(data.get("links"), robot)
+        links = link_changes(data.get("links"), robot)
+        notes += links
+        if version == HASH_VERSION and not changes and not moved and not links:
+            changes = ["the model differs from the one the baseline was written from (content hash), in a fact that "
+                       "moves no stored quantity at the stored states (a C-B parameter or mass property that the "
+                       "states do not reach): rewrite the baseline if the change is intended"]
     stored = data.get("engines") or {}
     notes += [f"written with {k} {stored.get(k, 'unknown')}, installed {v}" for k, v in engine_versions().items()
               if stored.get(k) != v]
     if data.get("cbkit") != cbkit_version():
         notes.append(f"written with cbkit {data.get('cbkit')}, installed {cbkit_version()}")
-    return CheckReport(str(path), tuple(moved), errors, same, tuple(notes))
+    return CheckReport(str(path), tuple(moved), errors, same, tuple(notes), tuple(changes))
+
+
+def check_text(report: CheckReport, model_name: str) -> str:
+    """What ``cbkit check`` and ``assert_dynamics_unchanged`` say of a report that did
+    not pass: the model's changes by name, then the table of what moved."""
+    lines = []
+    if report.changes:
+        lines.append(f"{report.path}: the model is not the baseline's ({model_name}):")
+        lines += [f"- {c}" for c in report.changes]
+    if report.moved:
+        lines += ([""] if lines else []) + [f"{report.path}: {len(report.moved)} quantities moved ({model_name})", "",
+                                             moved_table(report)]
+    return "\n".join(lines)
+
+
+def stored_model_spec(model, baseline) -> str:
+    """How a baseline names its model: a bundled name as given; a file relative to the
+    baseline's folder, so that ``cbkit check`` finds it from any working folder and the
+    two can move together (a repository checked out elsewhere)."""
+    from cbkit.robotfile import bundled_robots
+
+    text = str(model)
+    if text in bundled_robots() or "<robot" in text or not Path(text).exists():
+        return text
+    return os.path.relpath(Path(text).resolve(), Path(baseline).resolve().parent)
+
+
+def resolve_model(baseline, spec: str) -> str:
+    """The model a baseline names (``model.spec``), to load: a bundled name as is; a
+    relative path taken from the baseline's folder (where :func:`stored_model_spec`
+    puts it), else from the working folder (baselines of older cbkit stored the path
+    as typed).
+
+    Raises
+    ------
+    BaselineError
+        Neither exists: the message names every path tried.
+    """
+    from cbkit.robotfile import bundled_robots
+
+    if spec in bundled_robots():
+        return spec
+    given = Path(spec)
+    tried = [given] if given.is_absolute() else [Path(baseline).resolve().parent / given, Path.cwd() / given]
+    for candidate in tried:
+        if candidate.exists():
+            return str(candidate)
+    where = " nor ".join(f"{t}" + ("" if given.is_absolute() else " (relative to the baseline)" if k == 0 else
+                                   " (relative to the working folder)") for k, t in enumerate(tried))
+    found = f"which is neither {where}" if len(tried) > 1 else f"which does not exist at {where}"
+    raise BaselineError(f"{baseline}: names the model {spec!r}, {found}; give MODEL")
 
 
 def moved_table(report: CheckReport) -> str:
@@ -473,5 +742,6 @@ def moved_table(report: CheckReport) -> str:
     if not report.moved:
         return ""
     lines = ["| quantity | where | worst state | old | new | error |", "|---|---|---|---|---|---|"]
-    lines += [f"| {m.quantity} | {m.where} | #{m.state} | {m.old:.10g} | {m.new:.10g} | {m.error:.2e} |" for m in report.moved]
+    lines += [f"| {m.quantity} | {markdown_cell(m.where)} | #{m.state} | {m.old:.10g} | {m.new:.10g} | {m.error:.2e} |"
+              for m in report.moved]
     return "\n".join(lines)

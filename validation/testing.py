@@ -116,8 +116,9 @@ def assert_dynamics_unchanged(model, baseline, base_link: str | None = None, tip
         command = baseline_command(model, path, base_link, tip_link, floating, gravity, states, seed)
         raise AssertionError(f"{exc.one_line()} (write it with pytest --cbkit-update-baselines, or {command})") from None
     if not report.passed:
-        raise AssertionError(f"{path}: {len(report.moved)} quantities moved for {model} "
-                             f"({'; '.join(report.notes)})\n{moved_table(report)}")
+        from .regression import check_text
+
+        raise AssertionError(f"{path}: {model} ({'; '.join(report.notes)})\n{check_text(report, str(model))}")
 
 
 def assert_engines_agree(model, engines=ENGINE_NAMES, base_link: str | None = None, tip_link: str | None = None,
