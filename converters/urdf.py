@@ -52,14 +52,70 @@ MINIMAL_MASS = 1.0e-12
 MINIMAL_INERTIA = 1.0e-12
 
 
+def rpy_matrix(rpy) -> np.ndarray:
+    """URDF's rotation of roll, pitch, yaw: ``Rz(yaw) Ry(pitch) Rx(roll)``."""
+    r, p, y = (float(v) for v in rpy)
+    cr, sr, cp, sp, cy, sy = np.cos(r), np.sin(r), np.cos(p), np.sin(p), np.cos(y), np.sin(y)
+    return np.array([[cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+                     [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+                     [-sp, cp * sr, cp * cr]])
+
+
+def matrix_rpy(R: np.ndarray) -> tuple[float, float, float]:
+    """Roll, pitch, yaw of a rotation matrix, exact at and near gimbal lock.
+
+    The usual formulas (``roll = atan2(R21, R22)``, ``yaw = atan2(R10, R00)``) divide two
+    entries of size cos(pitch): near pitch +-pi/2 the rounding of a composed matrix
+    (1e-16) turns roll and yaw by up to 1e-16 / cos(pitch) each (a Tiago hand, 2e-12 rad
+    off the lock: 3.7e-6 rad). Here pitch comes from ``atan2(-R20, cos)``, and the
+    combination of roll and yaw the matrix depends on most from O(1) entries:
+    ``R12 - R01 = (1 + sin p) sin(y - r)``, ``R11 + R02 = (1 + sin p) cos(y - r)``,
+    ``R12 + R01 = -(1 - sin p) sin(y + r)``, ``R11 - R02 = (1 - sin p) cos(y + r)``; the
+    other combination, which R weighs by cos(pitch) only, from the usual formulas. Of these splits (and each turned by pi in roll and yaw) and the usual
+    formulas, the candidate whose :func:`rpy_matrix` is closest to R is returned."""
+    R = np.asarray(R, dtype=float)[:3, :3]
+    p = float(np.arctan2(-R[2, 0], np.hypot(R[0, 0], R[1, 0])))
+    r0, y0 = float(np.arctan2(R[2, 1], R[2, 2])), float(np.arctan2(R[1, 0], R[0, 0]))  # the usual formulas
+    difference = float(np.arctan2(R[1, 2] - R[0, 1], R[1, 1] + R[0, 2]))  # y - r
+    total = float(np.arctan2(-(R[1, 2] + R[0, 1]), R[1, 1] - R[0, 2]))  # y + r
+    candidates = [(r0, p, y0)]
+    for t, d in ((total, y0 - r0), (y0 + r0, difference)):  # one combination exact, the other as R weighs it
+        r, y = (t - d) / 2, (t + d) / 2
+        candidates += [(r, p, y), (r + np.pi, p, y + np.pi)]
+    wrap = lambda a: float(np.arctan2(np.sin(a), np.cos(a))) if abs(a) > np.pi else float(a)  # noqa: E731
+    candidates = [tuple(wrap(a) for a in c) for c in candidates]
+    return min(candidates, key=lambda c: float(np.abs(rpy_matrix(c) - R).max()))
+
+
+#: the largest difference [m or 1] allowed between an origin cbkit means and the one its
+#: written text reads back as (full-precision floats, the best rpy branch)
+ORIGIN_TOLERANCE = 1e-14
+
+
 class _Writer(yourdfpy.URDF):
     """yourdfpy (0.0.60) writes a joint without its ``<mimic>`` element although it
-    reads it; this adds it with yourdfpy's own ``_write_mimic``."""
+    reads it; this adds it with yourdfpy's own ``_write_mimic``. Origins are written at
+    full precision (``repr`` of each float) with the rpy branch that reproduces the
+    matrix (:func:`matrix_rpy`), read back and checked."""
 
     def _write_joint(self, xml_parent, joint):
         super()._write_joint(xml_parent, joint)
         if joint.mimic is not None:
             self._write_mimic(xml_parent[-1], joint.mimic)
+
+    def _write_origin(self, xml_parent, origin):
+        if origin is None:
+            return
+        T = np.asarray(origin, dtype=float)
+        xyz, rpy = T[:3, 3], matrix_rpy(T[:3, :3])
+        element = etree.SubElement(xml_parent, "origin", attrib={"xyz": " ".join(repr(float(v)) for v in xyz),
+                                                                  "rpy": " ".join(repr(float(v)) for v in rpy)})
+        back_xyz = np.array([float(v) for v in element.get("xyz").split()])
+        back = rpy_matrix([float(v) for v in element.get("rpy").split()])
+        error = max(float(np.abs(back - T[:3, :3]).max()), float(np.abs(back_xyz - xyz).max()))
+        if not error <= ORIGIN_TOLERANCE:
+            raise URDFExportError(f"an origin reads back {error:.1e} off the pose meant (rpy {element.get('rpy')}); "
+                                  "its rotation is not orthonormal")
 
 
 def frame_link_name(k: int) -> str:
@@ -113,6 +169,18 @@ def _link_frame_offset(robot: Robot, i: int) -> np.ndarray:
     return np.eye(4)
 
 
+def _root_name(robot: Robot) -> str:
+    """The URDF root link of a fixed-base robot: the imported file's own root (the named
+    frame on the base at the identity), so that the root keeps its name and its place;
+    else ``base_link`` (or ``cb_base``, ``cb_base_link``: the first no link or frame has)."""
+    for f in robot.frames:
+        if (f.link < 0 and np.array_equal(f.matrix, np.eye(4)) and f.name not in robot.link_names
+                and f.name != "payload" and not f.name.startswith("cb_frame")):
+            return f.name
+    names = set(robot.link_names) | {f.name for f in robot.frames}
+    return next(b for b in ("base_link", "cb_base", "cb_base_link") if b not in names)
+
+
 def _build(robot: Robot) -> yourdfpy.Robot:
     z, y = np.array([0.0, 0, 1]), np.array([0.0, 1, 0])
     names = robot.variable_names
@@ -132,7 +200,7 @@ def _build(robot: Robot) -> yourdfpy.Robot:
     scale = sum(abs(j.h) + abs(j.r) + abs(j.a) for j in robot.joints)
     radius = float(np.clip(0.02 * scale / 2, 0.01, 0.15))
     taken = set(robot.link_names)
-    base_name = next(b for b in ("base_link", "cb_base", "cb_base_link") if b not in taken)
+    base_name = _root_name(robot)
     links = [] if robot.floating else [yourdfpy.Link(name=base_name)]
     joints: list[yourdfpy.Joint] = []
 

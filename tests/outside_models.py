@@ -209,3 +209,22 @@ def _random_inertial(rng) -> str:
     p = np.array([a, b, rng.uniform(abs(a - b) + 0.005, a + b - 0.005)])
     Q = _random_rotation(rng)
     return _inertial(float(rng.uniform(0.5, 5.0)), rng.uniform(-0.2, 0.2, 3), Q @ np.diag(p) @ Q.T, _random_rotation(rng))
+
+
+def outside_urdf_files() -> list:
+    """Every example-robot-data and pybullet_data URDF with a movable joint (revolute,
+    continuous or prismatic in its text; a cheap filter, no parse), sorted: the models
+    the whole-robot tests run over (a file cbkit or Pinocchio refuses is skipped there
+    with the refusal as the reason)."""
+    import importlib.util
+    import re
+    from pathlib import Path
+
+    from cbkit.converters.example_robots import example_robot_urdf
+
+    folders = [example_robot_urdf("ur_description/urdf/ur5_robot.urdf").parents[2]]
+    spec = importlib.util.find_spec("pybullet_data")
+    if spec is not None and spec.origin:
+        folders.append(Path(spec.origin).parent)
+    movable = re.compile(rb'type\s*=\s*["\'](revolute|continuous|prismatic)["\']')
+    return [p for folder in folders for p in sorted(folder.rglob("*.urdf")) if movable.search(p.read_bytes())]
