@@ -24,7 +24,10 @@ from __future__ import annotations
 
 import sys
 import types
-from typing import TYPE_CHECKING, Any
+
+#: typing's constant, without importing typing (the ``cbkit`` command's first milliseconds
+#: import this file: see cbkit.__main__); a type checker reads the block below as true
+TYPE_CHECKING = False
 
 #: where each public name lives, tier by tier; imported on first use (PEP 562), so that
 #: `import cbkit` and the `cbkit` command start without loading numpy and the kernels
@@ -63,6 +66,8 @@ _TIERS = {
 }
 if TYPE_CHECKING:  # what a type checker sees of the lazy names: the same names from the same modules
     # (tests/test_api.py holds this block equal to _TIERS)
+    from typing import Any
+
     __version__: str
     # models and robot files
     from .model import Robot, Joint, Link, JointType, Frame, Mimic, inertia_tensor, inertia_products

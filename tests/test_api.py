@@ -52,13 +52,14 @@ def test_every_doc_the_code_cites_exists():
 
 
 def _type_checking_names() -> dict[str, str]:
-    """name -> module of the ``if TYPE_CHECKING:`` imports of cbkit/__init__.py."""
+    """name -> module of the ``if TYPE_CHECKING:`` imports of cbkit/__init__.py (the
+    package's own, relative: typing's ``Any`` for the annotations is not a public name)."""
     import ast
     from pathlib import Path
 
     tree = ast.parse((Path(cbkit.__file__)).read_text(encoding="utf-8"))
     (block,) = [n for n in tree.body if isinstance(n, ast.If) and getattr(n.test, "id", "") == "TYPE_CHECKING"]
-    return {a.asname or a.name: node.module for node in block.body if isinstance(node, ast.ImportFrom)
+    return {a.asname or a.name: node.module for node in block.body if isinstance(node, ast.ImportFrom) and node.level
             for a in node.names}
 
 

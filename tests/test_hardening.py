@@ -4,6 +4,7 @@ trying cbkit as a hostile user would (damaged URDFs, impossible mass properties)
 from __future__ import annotations
 
 import os
+import subprocess
 import warnings
 
 from pathlib import Path
@@ -395,45 +396,147 @@ def test_fuzzed_files_give_one_line_errors_or_robots_that_hold(kind, tmp_path, c
     assert refused > 10 and ok > 3  # the seeds exercise both outcomes
 
 
-@pytest.mark.slow
-# a Ctrl-C that lands inside a weakref callback is swallowed by Python (and reported as
-# unraisable); the command still exits 130 through _Interrupts.seen, which this test checks
-@pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")
-def test_interrupting_a_baseline_update_leaves_every_baseline_old_or_new(tmp_path, capsys):
-    """Ctrl-C at 100 seeded moments of `cbkit validate --update-baseline` (in-process, a
-    real SIGINT from a timer): every baseline is afterwards either the old file or the new
-    one, and valid; the command exits 130 with one line."""
-    import signal
+#: the victim of test_interrupting_a_baseline_update...: `cbkit validate --update-baseline`
+#: in a process of its own, a real SIGINT from a timer at seeded moments, each outcome
+#: written as JSON on stdout (the test's own process never receives a signal)
+_BASELINE_VICTIM = r"""
+import json, os, signal, sys
+import numpy as np
+from cbkit.cli import main
+from cbkit.validation.regression import read_baseline_file
 
-    from cbkit.validation.regression import read_baseline_file
-
-    names = ["ibm_7576_scara", "cincinnati_t3"]
-    argv = ["validate", *names, "--update-baseline", "--baseline-dir", str(tmp_path), "--states", "1",
-            "--engines", "pinocchio", "--no-progress", "--report", str(tmp_path / "r")]
-    assert main(argv) == 0  # the old baselines
-    capsys.readouterr()
-    old = {n: (tmp_path / f"{n}.json").read_text() for n in names}
-    rng = np.random.default_rng(7)
-    previous = signal.signal(signal.SIGALRM, lambda *a: os.kill(os.getpid(), signal.SIGINT))
-    statuses = []
+folder, runs = sys.argv[1], int(sys.argv[2])
+names = ["ibm_7576_scara", "cincinnati_t3"]
+argv = ["validate", *names, "--update-baseline", "--baseline-dir", folder, "--states", "1",
+        "--engines", "pinocchio", "--no-progress", "--report", os.path.join(folder, "r")]
+assert main(argv) == 0  # the old baselines (and, on a cold cache, the kernels compiled)
+print("--- the interrupted runs ---", file=sys.stderr, flush=True)
+old = {n: open(os.path.join(folder, n + ".json")).read() for n in names}
+rng = np.random.default_rng(7)
+signal.signal(signal.SIGALRM, lambda *a: os.kill(os.getpid(), signal.SIGINT))
+statuses, problems = [], []
+for _ in range(runs):
+    # the first moments fall inside the baseline writes, the later ones anywhere
+    signal.setitimer(signal.ITIMER_REAL, float(rng.uniform(0.0005, 0.25)))
     try:
-        for _ in range(100):
-            # the first moments fall inside the baseline writes, the later ones anywhere
-            signal.setitimer(signal.ITIMER_REAL, float(rng.uniform(0.0005, 0.25)))
-            try:
-                statuses.append(main(argv))
-            finally:
-                signal.setitimer(signal.ITIMER_REAL, 0)
-            for n in names:
-                text = (tmp_path / f"{n}.json").read_text()
-                read_baseline_file(tmp_path / f"{n}.json")  # valid, never truncated
-                assert text == old[n] or '"format": "cbkit-baseline/1"' in text
-            assert not list(tmp_path.glob(".*.tmp")), "a temporary file was left behind"
+        statuses.append(main(argv))
     finally:
-        signal.signal(signal.SIGALRM, previous)
-    err = capsys.readouterr().err
-    assert statuses.count(130) >= 50 and set(statuses) <= {0, 130}
-    assert all(line == "cbkit: interrupted" for line in err.splitlines() if line)
+        signal.setitimer(signal.ITIMER_REAL, 0)
+    for n in names:
+        path = os.path.join(folder, n + ".json")
+        text = open(path).read()
+        try:
+            read_baseline_file(path)  # valid, never truncated
+        except Exception as exc:
+            problems.append(f"{n}: {exc}")
+        if not (text == old[n] or '"format": "cbkit-baseline/1"' in text):
+            problems.append(f"{n}: neither the old file nor a baseline")
+    if [f for f in os.listdir(folder) if f.startswith(".") and f.endswith(".tmp")]:
+        problems.append("a temporary file was left behind")
+print(json.dumps({"statuses": statuses, "problems": problems}))
+"""
+
+
+@pytest.mark.slow
+def test_interrupting_a_baseline_update_leaves_every_baseline_old_or_new(tmp_path):
+    """Ctrl-C at 100 seeded moments of `cbkit validate --update-baseline` (a real SIGINT
+    from a timer, in a subprocess so that no interrupt can reach the test run): every
+    baseline is afterwards either the old file or the new one, and valid; the command
+    exits 130 with one line; the process itself ends normally (no abort in LLVM)."""
+    import json
+    import subprocess
+    import sys
+
+    proc = subprocess.run([sys.executable, "-c", _BASELINE_VICTIM, str(tmp_path), "100"], capture_output=True,
+                          text=True, timeout=900)
+    assert proc.returncode == 0, (proc.returncode, proc.stderr[-1500:])
+    result = json.loads(proc.stdout.splitlines()[-1])
+    statuses = result["statuses"]
+    assert result["problems"] == []
+    assert statuses.count(130) >= 50 and set(statuses) <= {0, 130}, statuses
+    err = proc.stderr.split("--- the interrupted runs ---\n", 1)[1]
+    assert all(line == "cbkit: interrupted" for line in err.splitlines() if line), err[-1500:]
+
+
+#: a package the CLI's SIGINT handler holds interrupts in (added to cbkit.cli._HELD_IN by
+#: the test): a Ctrl-C during work() waits for it to end
+_HELD_PACKAGE = """
+import signal, time
+
+def work(path):
+    signal.raise_signal(signal.SIGINT)  # the handler runs at the loop's next turn: in this frame
+    t = time.perf_counter()
+    while time.perf_counter() - t < 0.3:
+        pass
+    open(path, "w").write("done")
+"""
+
+
+def _interrupted_command(body: str, *args: str) -> subprocess.CompletedProcess:
+    """``cbkit robots`` in a fresh interpreter, its command replaced by ``body`` (Python
+    code run with ``args`` in ``sys.argv[1:]``, in a function of ``args`` returning 0)."""
+    import subprocess
+    import sys
+    import textwrap
+
+    code = ("import sys\nfrom cbkit.cli import main, models\n"
+            "def command(args):\n" + textwrap.indent(textwrap.dedent(body), "    ") + "\n    return 0\n"
+            "models._cmd_robots = command\nsys.exit(main(['robots']))\n")
+    return subprocess.run([sys.executable, "-c", code, *args], capture_output=True, text=True, timeout=300)
+
+
+def test_a_ctrl_c_inside_a_held_package_waits_for_its_code_to_return(tmp_path):
+    """The handler holds a KeyboardInterrupt while any frame runs code of the packages it
+    protects (numba, llvmlite, the engines; here a stand-in): the work ends, then the
+    command stops with one line and 130."""
+    (tmp_path / "heldpkg").mkdir()
+    (tmp_path / "heldpkg" / "__init__.py").write_text(_HELD_PACKAGE)
+    done = tmp_path / "done"
+    r = _interrupted_command(f"""
+        sys.path.insert(0, {str(tmp_path)!r})
+        import heldpkg
+        import cbkit.cli
+        cbkit.cli._HELD_IN += ("heldpkg",)
+        heldpkg.work({str(done)!r})
+        import time
+        time.sleep(5)  # the held interrupt lands here
+        print("not interrupted")
+    """)
+    assert done.read_text() == "done", r.stderr
+    assert (r.returncode, r.stdout, r.stderr) == (130, "", "cbkit: interrupted\n")
+
+
+def test_a_ctrl_c_during_a_numba_compile_lets_the_compile_finish(tmp_path):
+    """A real SIGINT at the start of a numba compile (from numba's own compile event):
+    LLVM finishes the function (an interrupt half-way can abort the interpreter in
+    llvmlite's ffi.close), then the command stops: one line, 130."""
+    pytest.importorskip("numba", reason="numba is a core dependency; this interpreter lacks it")
+    r = _interrupted_command("""
+        import signal
+        import numba
+        from numba.core import event
+
+        class Interrupt(event.Listener):
+            def on_start(self, ev):
+                signal.raise_signal(signal.SIGINT)
+
+            def on_end(self, ev):
+                print("compiled", flush=True)
+
+        event.register("numba:compile", Interrupt())
+
+        @numba.njit(cache=False)
+        def f(x):
+            return x * 2.0 + 1.0
+
+        print(f(1.0), flush=True)
+        import time
+        time.sleep(5)
+        print("not interrupted")
+    """)
+    # the compile ended; the held interrupt landed once it had (printing 3.0 or not yet)
+    assert r.stdout.startswith("compiled\n") and "not interrupted" not in r.stdout, r.stdout
+    assert (r.returncode, r.stderr) == (130, "cbkit: interrupted\n")
 
 
 def test_two_robot_files_of_one_name_keep_their_own_baselines_and_figures(tmp_path, capsys):
@@ -480,10 +583,20 @@ def test_a_robot_without_movable_joints_names_the_file(tmp_path, capsys):
 #: the module whose import, reported by ``python -X importtime`` on stderr as it ends,
 #: marks each moment of `cbkit validate`
 INTERRUPT_MARKERS = {
+    "starting": "cbkit.__main__",                         # the entry module: the command line's modules import next
     "importing the kernels": "cbkit.model",               # main() holds Ctrl-C, then imports its modules
     "importing the engines": "cbkit.validation.engines",
     "computing": "numba",                                 # imported at the first compiled call of the checks
 }
+
+
+def _console_script() -> str:
+    """The text of the script pip writes for the ``cbkit`` entry point of pyproject.toml."""
+    import tomllib
+
+    module, function = tomllib.loads((Path(__file__).resolve().parents[1] / "pyproject.toml").read_text()
+                                      )["project"]["scripts"]["cbkit"].split(":")
+    return f"import re\nimport sys\nfrom {module} import {function}\nsys.exit({function}())"
 
 
 def _imported(line: str) -> str:
@@ -495,16 +608,16 @@ def _imported(line: str) -> str:
 def test_ctrl_c_while_the_command_starts_or_runs_is_one_line_and_130(tmp_path, moment):
     """A subprocess smoke test: SIGINT once the command shows it has reached a moment
     (its stderr names the module it just imported, not a delay), whatever the machine's
-    speed. The command is this installation's: the interpreter running the tests,
-    importing ``cbkit.cli`` as the console script does (not whatever ``cbkit`` is first
-    on PATH)."""
+    speed. The command is this installation's: the interpreter running the tests, running
+    the console script's text (the script pip writes for the entry point in pyproject.toml,
+    not whatever ``cbkit`` is first on PATH)."""
     import signal
     import subprocess
     import sys
     import threading
 
     marker = INTERRUPT_MARKERS[moment]
-    p = subprocess.Popen([sys.executable, "-X", "importtime", "-c", "import sys; from cbkit.cli import main; sys.exit(main())",
+    p = subprocess.Popen([sys.executable, "-X", "importtime", "-c", _console_script(),
                           "validate", "ibm_7576_scara", "--states", "50", "--engines", "pinocchio",
                           "--no-progress", "--report", str(tmp_path / "r")],
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE)

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from cbkit.cli import EXIT_FAIL, EXIT_OK
+from cbkit.cli.exits import EXIT_FAIL, EXIT_OK
 from cbkit.cli.common import add_chain_args
 from cbkit.errors import InputError
 from cbkit.robotfile import bundled_robots

@@ -21,10 +21,9 @@ import sys
 from collections.abc import Sequence
 
 from ..errors import CBKitError
+from .exits import EXIT_FAIL, EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE
 
 __all__ = ["main", "build_parser", "console", "EXIT_OK", "EXIT_FAIL", "EXIT_USAGE"]
-
-EXIT_OK, EXIT_FAIL, EXIT_USAGE = 0, 1, 2
 
 #: True when the process is the ``cbkit`` command itself (:func:`console`), not a caller of main()
 CONSOLE = False
@@ -115,16 +114,90 @@ class _OneLineLog:
 
 
 
+#: the packages inside whose Python code a KeyboardInterrupt is not raised (it waits for
+#: the code to return): numba and llvmlite compile and load machine code through LLVM, whose
+#: objects an exception half-way leaves for ``ffi.close`` to abort the interpreter on
+#: ("Fatal Python error: Aborted"); the engines' own Python layers hold C++ state alike
+_HELD_IN = ("numba", "llvmlite", "pinocchio", "pydrake", "mujoco", "pybullet")
+
+
+def _held_folders() -> tuple[str, ...]:
+    """The source folders of those of :data:`_HELD_IN` imported so far (a package being
+    imported counts: its module is in ``sys.modules`` with its ``__file__`` first)."""
+    out = []
+    for name in _HELD_IN:
+        module = sys.modules.get(name)
+        where = getattr(module, "__file__", None) if module is not None else None
+        if where:
+            out.append(os.path.dirname(os.path.abspath(where)) + os.sep)
+    return tuple(out)
+
+
+def _inside_held_code(frame) -> bool:
+    """Whether ``frame`` or a frame that called it runs code of a :data:`_HELD_IN` package."""
+    folders = _held_folders()
+    while folders and frame is not None:
+        if frame.f_code.co_filename.startswith(folders):
+            return True
+        frame = frame.f_back
+    return False
+
+
 class _Interrupts:
-    """Remembers a Ctrl-C even when a library swallows the KeyboardInterrupt it raises
-    (then the command still exits 130 instead of finishing as if nothing happened)."""
+    """cbkit's SIGINT handler, while :func:`main` runs.
+
+    A Ctrl-C raises KeyboardInterrupt where Python is, unless that is inside numba's or
+    llvmlite's code (a kernel compiling or loading from the cache, an LLVM object being
+    freed) or an engine's (:data:`_HELD_IN`): then it is held, and delivered again every
+    :attr:`RETRY` seconds (``_thread.interrupt_main``, which runs this handler in the main
+    thread) until it lands in code that may stop: the compile or the call finishes first,
+    so no interrupt can leave LLVM half-done. It also remembers the interrupt even when a
+    library swallows the KeyboardInterrupt it raises (then the command still exits 130
+    instead of finishing as if nothing happened)."""
+
+    RETRY = 0.05
 
     def __init__(self):
         self.seen = False
+        self.held = False
+        self.closed = False
+        self.retry = None
 
     def __call__(self, signum, frame):
         self.seen = True
+        if self.closed:  # main() is returning: its status already says interrupted
+            return
+        if _inside_held_code(frame):
+            self.held = True
+            self._again()
+            return
+        self.held = False
         raise KeyboardInterrupt
+
+    def _again(self) -> None:
+        """Start (once) the thread that delivers a held interrupt again until it lands."""
+        import threading
+
+        if self.retry is None:
+            self.retry = threading.Thread(target=self._deliver, name="cbkit-held-interrupt", daemon=True)
+            self.retry.start()
+
+    def _deliver(self) -> None:
+        import _thread
+        import time
+
+        while not self.closed:
+            time.sleep(self.RETRY)
+            if self.held and not self.closed:
+                _thread.interrupt_main()
+
+    def close(self) -> None:
+        """No more KeyboardInterrupt from this handler: a held one still on its way is let
+        through this handler (which says nothing now), not the one restored after it."""
+        self.closed = True
+        if self.retry is not None:
+            self.retry.join()
+            (lambda: None)()  # a Python call: a signal the thread tripped runs this handler here
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -163,16 +236,17 @@ def main(argv: Sequence[str] | None = None) -> int:
         return status
     except KeyboardInterrupt:
         print("cbkit: interrupted", file=sys.stderr)
-        return 130
+        return EXIT_INTERRUPTED
     except BaseException as exc:
         if interrupts.seen and not isinstance(exc, SystemExit):
             # a Ctrl-C that a library turned into another error (numpy's import: an
             # ImportError; an engine's import: "not installed"): it is the interrupt
             print("cbkit: interrupted", file=sys.stderr)
-            return 130
+            return EXIT_INTERRUPTED
         return _failure(exc)
     finally:
         if previous is not None:
+            interrupts.close()
             signal.signal(signal.SIGINT, previous)
 
 

@@ -8,11 +8,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..dynamics import inverse_dynamics
 from ..errors import InputError
-from ..kinematics import forward_kinematics
 from ..robotfile import bundled_robots
-from . import EXIT_FAIL, EXIT_OK
+from .exits import EXIT_FAIL, EXIT_OK
 from ..robotfile import MAX_SWEEP_STEPS
 from ..state import positive_int
 from ..workspace import MAX_SAMPLES, MAX_VOLUME_POINTS
@@ -104,6 +102,8 @@ def register(sub) -> None:
 def _cmd_fk(args) -> int:
     robot = robot_of(args)
     q, qd, qdd = state(robot, args)
+    from ..kinematics import forward_kinematics
+
     k = forward_kinematics(robot, q, qd, qdd)
     moving = qd is not None or qdd is not None
     if args.json:
@@ -137,6 +137,8 @@ def _cmd_fk(args) -> int:
 def _cmd_dynamics(args) -> int:
     robot = robot_of(args)
     q, qd, qdd = state(robot, args)
+    from ..dynamics import inverse_dynamics
+
     zeros = np.zeros(robot.dof)
     d = inverse_dynamics(robot, q, zeros if qd is None else qd, zeros if qdd is None else qdd,
                          method=args.method, formulation=args.formulation)

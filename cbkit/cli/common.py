@@ -9,9 +9,11 @@ from collections.abc import Sequence
 import numpy as np
 
 from ..errors import InputError
-from ..loading import load_robot
-from ..model import Robot
 from ..state import check_magnitude, positive_int
+
+TYPE_CHECKING = False
+if TYPE_CHECKING:
+    from ..model import Robot
 
 
 def integer(minimum: int = 0, maximum: int | None = None, limit_name: str = ""):
@@ -112,6 +114,8 @@ def add_robot_arg(p: argparse.ArgumentParser, extra: str = "") -> None:
 
 def robot_of(args):
     """The ROBOT of a command: a bundled name, a robot file or a URDF (with --base, --tip)."""
+    from ..loading import load_robot  # here, not at the top: `cbkit --help` reads no URDF library
+
     return load_robot(args.robot, base_link=args.base, tip_link=args.tip, floating=args.floating)
 
 
@@ -131,6 +135,7 @@ def robot_loads(args) -> bool:
     the kernels a command needs only then (a typo is its one-line error at once; the
     command reads the robot again and says why)."""
     from ..errors import CBKitError
+    from ..loading import load_robot
 
     if getattr(args, "robot", None) is None:
         return True

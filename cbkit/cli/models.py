@@ -8,9 +8,8 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
-from ..loading import load_robot
 from ..robotfile import bundled_robots
-from . import EXIT_OK
+from .exits import EXIT_OK
 from .common import add_chain_args, add_robot_arg, finite, robot_of, to_si
 
 
@@ -53,6 +52,8 @@ def register(sub) -> None:
 
 
 def _cmd_robots(args) -> int:
+    from ..loading import load_robot
+
     rows = []
     for name in bundled_robots():
         r = load_robot(name)
