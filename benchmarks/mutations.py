@@ -134,6 +134,25 @@ MUTANTS = [
            "g = self.plant.CalcGravityGeneralizedForces(self.ctx)[self._vsel]", ENG),
     Mutant("engine urdf_model: mimic multiplier ignored", "validation/engines/urdf_model.py",
            "out = (mult * gl, mult * cl + off)", "out = (gl, cl + off)", ENG),
+    # -- issue 31/32: whole-robot URDF export and import --
+    Mutant("converter urdf export: branch joints named so that urdfdom reorders them", "converters/urdf.py",
+           'name=f"cb_branch{i:05d}"', 'name=f"cb_branch{i}"',
+           ("tests/test_export.py::test_wide_trees_with_mimic_joints_export_and_reread_in_pinocchio",)),
+    Mutant("converter urdf import: child joints in file order, not by name (q not Pinocchio's on Talos)",
+           "converters/urdf_reader.py", "kids.sort(key=lambda j: j.name)", "kids.sort(key=lambda j: 0)",
+           ("tests/test_converters.py::test_q_is_in_pinocchios_order_on_random_trees_named_out_of_document_order",)),
+    Mutant("converter urdf import: a fixed origin folded into an R link drops its h", "converters/urdf_reader.py",
+           "h=jf.h if jp.type is JointType.R else jp.h", "h=jp.h",
+           ("tests/test_converters.py::test_whole_tree_imports_that_fold_origins_equal_pinocchio",)),
+    Mutant("converter urdf export: origins' rpy by the usual atan2 formulas (gimbal lock)", "converters/urdf.py",
+           "xyz, rpy = T[:3, 3], matrix_rpy(T[:3, :3])",
+           "xyz, rpy = T[:3, 3], (np.arctan2(T[2, 1], T[2, 2]), np.arctan2(-T[2, 0], np.hypot(T[0, 0], T[1, 0])), "
+           "np.arctan2(T[1, 0], T[0, 0]))",
+           ("tests/test_export.py::test_tiagos_root_keeps_its_name_and_place",
+            "tests/test_export.py::test_every_outside_model_exports_as_the_same_robot")),
+    Mutant("converter urdf export: the root named base_link wherever the file's root is", "converters/urdf.py",
+           "    base_name = _root_name(robot)", '    base_name = "base_link" if "base_link" not in taken else "cb_base"',
+           ("tests/test_export.py::test_tiagos_root_keeps_its_name_and_place",)),
 ]
 
 

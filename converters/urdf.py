@@ -199,7 +199,14 @@ def _build(robot: Robot) -> yourdfpy.Robot:
     coms = com_in_body(robot)
     scale = sum(abs(j.h) + abs(j.r) + abs(j.a) for j in robot.joints)
     radius = float(np.clip(0.02 * scale / 2, 0.01, 0.15))
-    taken = set(robot.link_names)
+    offsets = [_link_frame_offset(robot, i) for i in range(robot.n)]
+    body_names = list(robot.link_names)  # a link whose own URDF frame no joint can carry: that frame a child
+    for i, name in enumerate(robot.link_names):
+        own = [f for f in robot.frames if f.name == name and f.link == i]
+        if own and not np.array_equal(own[0].matrix, offsets[i]):
+            body_names[i] = next(b for b in (f"{name}.body{k or ''}" for k in range(robot.n + 2))
+                                 if b not in set(robot.link_names) | {f.name for f in robot.frames})
+    taken = set(body_names)
     base_name = _root_name(robot)
     links = [] if robot.floating else [yourdfpy.Link(name=base_name)]
     joints: list[yourdfpy.Joint] = []
@@ -208,7 +215,6 @@ def _build(robot: Robot) -> yourdfpy.Robot:
         joints.append(yourdfpy.Joint(name=f"{name}_joint", type="fixed", parent=parent, child=name, origin=origin))
 
     attach: list[tuple[str, np.ndarray]] = []  # each link's tip: (URDF link, its frame -> the tip frame)
-    offsets = [_link_frame_offset(robot, i) for i in range(robot.n)]
     if not robot.floating:  # C-B frame 1, the base (a floating robot's world has no URDF link)
         links.append(yourdfpy.Link(name=frame_link_name(1)))
         fixed(frame_link_name(1), base_name, np.eye(4))
@@ -233,7 +239,7 @@ def _build(robot: Robot) -> yourdfpy.Robot:
         com[:3, 3] = coms[i - 1]
         R = O[:3, :3]
         body = yourdfpy.Link(  # the inertial frame is the body frame moved to the centre of mass
-            name=robot.link_names[i - 1],
+            name=body_names[i - 1],
             inertial=yourdfpy.Inertial(origin=Oi @ com, mass=float(link.mass), inertia=link.inertia_matrix),
             visuals=[v for v in (_segment_visual(a, b, radius) for a, b in _segments(joint)) if v is not None],
         )
@@ -284,13 +290,13 @@ def _build(robot: Robot) -> yourdfpy.Robot:
         links.append(yourdfpy.Link(name=frame_link_name(i + 1)))  # C-B frame i+1: link i's tip
         fixed(frame_link_name(i + 1), *tip)
     for f in robot.frames:  # named frames other than the links' own
-        if f.link >= 0 and f.name == robot.link_names[f.link]:
-            continue
+        if f.link >= 0 and f.name == body_names[f.link]:
+            continue  # the link's own frame, carried by its joint
         if f.name in taken or f.name in (base_name, "payload") or f.name.startswith("cb_frame"):
             continue
         if f.link < 0 and robot.floating:
             continue  # the world has no URDF link when the root floats
-        host, pose = (base_name, f.matrix) if f.link < 0 else (robot.link_names[f.link], np.linalg.inv(offsets[f.link]) @ f.matrix)
+        host, pose = (base_name, f.matrix) if f.link < 0 else (body_names[f.link], np.linalg.inv(offsets[f.link]) @ f.matrix)
         if f.link >= 0 and robot.joints[f.link].type is JointType.S:
             continue  # on an S link's body: its URDF link is the body already named
         links.append(yourdfpy.Link(name=f.name))

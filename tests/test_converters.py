@@ -205,3 +205,113 @@ R,0,0,0,0,-266,266
     bad.write_text(csv_text.replace("R,0,-90,0,0,-100,100", "Q,0,-90,x,0,-100,100"))
     proc = cli(["import-dh", str(bad), "-o", str(out)])
     assert proc.returncode == 2 and "row 5, column 'd'" in proc.stderr and "row 5, column 'type'" in proc.stderr
+
+
+# -- whole trees: the order of q and folded origins, against Pinocchio on the file ------
+
+def _pinocchio(text_or_path):
+    import warnings
+
+    pin = pytest.importorskip("pinocchio")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        if isinstance(text_or_path, str) and "<robot" in text_or_path:
+            return pin.buildModelFromXML(text_or_path)
+        return pin.buildModelFromUrdf(str(text_or_path))
+
+
+def _pinocchio_q_names(model, skip=()) -> tuple[str, ...]:
+    """Pinocchio's joints with a configuration in the order of its q (mimic joints read
+    as independent ones, then dropped by name)."""
+    joints = sorted((model.joints[i].idx_q, model.names[i]) for i in range(1, model.njoints) if model.joints[i].nq)
+    return tuple(name for _, name in joints if name not in skip)
+
+
+def _quiet_urdf(source, **kw):
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return from_urdf(source, **kw)
+
+
+def _outside_models():
+    from tests.outside_models import outside_urdf_files
+
+    return outside_urdf_files()
+
+
+@pytest.mark.parametrize("path", _outside_models(), ids=lambda p: "/".join(p.parts[-3:]))
+def test_q_is_in_pinocchios_order_on_every_outside_model(path):
+    """cbkit's q of a whole tree is Pinocchio's (depth first, child joints by name, as
+    urdfdom keeps them) on every example-robot-data and pybullet_data model both read:
+    Talos, Tiago, the humanoids, whose files list joints in another order than their
+    names'. A file either refuses is skipped with the refusal as the reason."""
+    from cbkit.errors import URDFImportError
+
+    try:
+        robot = _quiet_urdf(path)
+    except URDFImportError as exc:
+        pytest.skip(f"cbkit refuses it: {str(exc)[-160:]}")
+    try:
+        model = _pinocchio(path)
+    except (ValueError, RuntimeError) as exc:
+        pytest.skip(f"Pinocchio refuses it: {str(exc)[:160]}")
+    mimics = {j.name for j in robot.joints if j.mimic is not None}
+    assert _pinocchio_q_names(model, mimics) == robot.variable_names
+
+
+def test_q_is_in_pinocchios_order_on_random_trees_named_out_of_document_order():
+    """Random trees whose joint names are a seeded shuffle (so the file's order is not the
+    names' order, as in Talos): cbkit's q in Pinocchio's order on each; on most the
+    file's order of the joints is another."""
+    import re
+
+    from tests.urdf_writer import random_tree_urdf
+
+    other = 0
+    for seed in range(0, 60, 5):
+        text = random_tree_urdf(seed).text
+        names = sorted(set(re.findall(r'"(joint_\d+)"', text)))
+        shuffled = dict(zip(names, np.random.default_rng(seed).permutation(names)))
+        text = re.sub(r'"(joint_\d+)"', lambda m: f'"{shuffled[m.group(1)]}_"', text)
+        robot = from_urdf(text)
+        mimics = {j.name for j in robot.joints if j.mimic is not None}
+        order = _pinocchio_q_names(_pinocchio(text), mimics)
+        assert order == robot.variable_names, seed
+        other += list(order) != sorted(order, key=lambda n: text.index(f'name="{n}"'))
+    assert other >= 6, other
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_whole_tree_imports_that_fold_origins_equal_pinocchio(seed):
+    """Random R chains written by the independent writer (tests/outside_models.py: each
+    origin ``Tz(h) Tx(r) Rx(alpha) Ry(beta)``) read as whole trees, where C-B folds the
+    fixed origins into the R link before them (the random trees of test_trees.py never
+    fold): every link's pose, tau and M against Pinocchio on the file, at seeded states."""
+    pin = pytest.importorskip("pinocchio")
+    from tests.outside_models import urdf_of_robot
+
+    chain = cbkit.random_robot(900 + seed, types="R")
+    text = urdf_of_robot(chain, seed=seed)
+    robot = from_urdf(text)
+    folded = chain.n - 1 - sum(n.endswith(".origin") for n in robot.link_names[1:])
+    if seed in (0, 1, 4):  # these chains fold every origin after the first joint's
+        assert folded == chain.n - 1, robot.link_names
+    model = _pinocchio(text)
+    model.gravity.linear = np.array([0.0, 0.0, -robot.gravity])
+    data = model.createData()
+    index = [model.joints[model.getJointId(n)].idx_q for n in robot.variable_names]
+    q, qd, qdd = random_states(robot, 5, seed)
+    tau, M = cbkit.rnea(robot, q, qd, qdd), cbkit.mass_matrix(robot, q)
+    for s in range(len(q)):
+        Q, V, A = (np.zeros(model.nq) for _ in range(3))
+        Q[index], V[index], A[index] = q[s], qd[s], qdd[s]
+        pin.framesForwardKinematics(model, data, Q)
+        for f in robot.frames:
+            H = data.oMf[model.getFrameId(f.name, pin.BODY)].homogeneous
+            np.testing.assert_allclose(cbkit.frame_pose(robot, q[s], f.name), H, atol=1e-12, err_msg=f.name)
+        np.testing.assert_allclose(tau[s], pin.rnea(model, data, Q, V, A)[index], atol=1e-10)
+        Mp = pin.crba(model, data, Q)
+        Mp = np.triu(Mp) + np.triu(Mp, 1).T
+        np.testing.assert_allclose(M[s], Mp[np.ix_(index, index)], atol=1e-10)

@@ -302,3 +302,29 @@ def test_wide_trees_with_mimic_joints_export_and_reread_in_pinocchio(seed):
     for mimic in (True, False):
         d = export_differences(text, robot, n=3, seed=seed, mimic=mimic)
         assert d["frame"] <= TOL and d["inertia"] <= TOL and d["axis"] <= TOL, (mimic, d)
+
+
+def test_a_link_frame_no_joint_can_carry_is_written_as_its_child():
+    """A link whose own named frame sits off its joint axis (a URDF revolute joint's frame
+    must be on its axis): the C-B body is written as ``<link>.body`` and the link's frame
+    as its fixed child, so the frame of that name is where cbkit has it, in Pinocchio."""
+    from dataclasses import replace
+
+    import cbkit
+
+    robot = from_urdf(wide_tree(0))
+    assert "l00_0" in robot.link_names
+    pose = np.eye(4)
+    pose[:3, :3] = rpy_matrix((0.3, -0.2, 0.1))
+    pose[:3, 3] = (0.05, -0.02, 0.1)
+    frames = tuple(replace(f, pose=tuple(pose.ravel())) if f.name == "l00_0" else f for f in robot.frames)
+    moved = replace(robot, frames=frames)
+    exported = to_urdf(moved)
+    assert '<link name="l00_0.body">' in exported
+    model = pinocchio_model(exported, False, mimic=True)
+    data = model.createData()
+    for q in states(moved, 3, 4):
+        pin.framesForwardKinematics(model, data, pinocchio_q(model, moved, q, mimic=True))
+        for name in ("l00_0", "l05_0"):
+            H = data.oMf[model.getFrameId(name, pin.BODY)].homogeneous
+            np.testing.assert_allclose(H, cbkit.frame_pose(moved, q, name), atol=1e-12, err_msg=name)
