@@ -144,16 +144,19 @@ def _cmd_compare(args) -> int:
     from cbkit.validation.engines import parse_engines
 
     _numbers(args, "states", "seed", "gravity")
-    engines = parse_engines(args.engines) if args.engines else None  # None: every installed one, the rest named
-    if len(args.urdf) > 1 or Path(args.urdf[0]).is_dir() or args.scheduler:
+    # None: every installed one, the rest named; "" is refused as "," is
+    engines = parse_engines(args.engines) if args.engines is not None else None
+    if len(args.urdf) > 1 or Path(args.urdf[0]).is_dir() or args.scheduler is not None:
         return _compare_many(args, engines)
     if args.floating and args.tip:
         raise InputError("--floating takes the whole tree; give no --tip")
     result = compare_urdf(args.urdf[0], args.base, args.tip, engines, states=args.states, seed=args.seed,
                           gravity=args.gravity, keep_joint_dynamics=args.keep_joint_dynamics, as_loaded=args.as_loaded,
                           whole=args.tip is None, floating=args.floating)
+    from cbkit.validation.compare import printable
+
     text = comparison_markdown(result)
-    sys.stdout.write(text)
+    sys.stdout.write(printable(text))  # a file name that is not UTF-8, escaped
     if args.report:
         from cbkit.validation.compare import write_comparison
 
@@ -163,11 +166,14 @@ def _cmd_compare(args) -> int:
 
 
 def _compare_many(args, engines) -> int:
-    from cbkit.validation.compare import compare_many, many_markdown, urdf_sources, write_many
+    from cbkit.validation.compare import compare_many, many_markdown, pool_size, urdf_sources, usable_cores, write_many
 
-    if args.jobs < 1:
-        raise InputError(f"--jobs must be at least 1, got {args.jobs}")
-    rows = compare_many(urdf_sources(args.urdf), jobs=args.jobs, progress=not args.no_progress, base_link=args.base,
+    sources = urdf_sources(args.urdf)
+    jobs = pool_size(args.jobs, len(sources))  # refuses < 1 and absurd values
+    if args.scheduler is None and jobs < args.jobs:
+        print(f"cbkit: note: --jobs {args.jobs}: {jobs} at once ({len(sources)} files, {usable_cores()} cores)",
+              file=sys.stderr)
+    rows = compare_many(sources, jobs=jobs, progress=not args.no_progress, base_link=args.base,
                         tip_link=args.tip, engines=engines, states=args.states, seed=args.seed, gravity=args.gravity,
                         keep_joint_dynamics=args.keep_joint_dynamics, as_loaded=args.as_loaded,
                         whole=args.tip is None, floating=args.floating, scheduler=args.scheduler)
@@ -184,7 +190,11 @@ def _cmd_baseline(args) -> int:
 
     _numbers(args, "states", "seed", "gravity")
     robot = load_model(args.model, args.base, args.tip, gravity=args.gravity, floating=args.floating)
+    from cbkit.state import check_budget
+    from cbkit.validation.compare import _work_per_state
     from cbkit.validation.regression import stored_model_spec
+
+    check_budget("--states", args.states, _work_per_state(robot.nv, robot.n + 2))  # before the sweep allocates
 
     record = baseline_record(robot, args.states, args.seed,
                              model={"spec": stored_model_spec(args.model, args.output), "base": args.base, "tip": args.tip,

@@ -502,6 +502,7 @@ def compare_urdf(
         engines = available_engines()
         skipped = tuple(n for n in ENGINE_NAMES if n not in engines)
     model = read_urdf(source, base_link, tip_link, whole=whole or floating)
+    check_compare_size(model, states, floating, 1 + len(engines))  # before the states and the answers are allocated
     q, qd, qdd = compare_states(model, states, seed, floating=floating)
     values: dict[str, dict] = {}
     refused: dict[str, str] = {}
@@ -530,10 +531,10 @@ def compare_urdf(
     # forward dynamics of every party under one set of forces: the first party's tau
     tau = None
     if robot is not None and (whole or floating):
-        values["cbkit"] = _cbkit_tree_values(robot, model, links, q, qd, qdd, floating)
+        values["cbkit"] = _in_blocks(lambda *s: _cbkit_tree_values(robot, model, links, *s, floating), robot, q, qd, qdd)
         tau = values["cbkit"]["tau"]
     elif robot is not None:
-        values["cbkit"] = cbkit_values(robot, q, qd, qdd, None, frames=[-1])  # FD under its own tau
+        values["cbkit"] = _in_blocks(lambda *s: cbkit_values(robot, *s, None, frames=[-1]), robot, q, qd, qdd)  # FD: own tau
         tau = values["cbkit"]["tau"]
     for name, engine in loaded.items():
         infos.append(engine.describe())
@@ -677,6 +678,61 @@ def write_comparison(c: Comparison, out) -> list:
     return paths
 
 
+def values_per_state(nv: int, frames: int) -> int:
+    """Float64 values one party's answers hold for one compared state: ``frames`` 4x4
+    frames, the mass matrix, the Jacobian and its d/dt, the vectors (tau, g, bias, qdd)."""
+    return 16 * max(1, frames) + nv * nv + 6 * nv + 6 + 4 * nv
+
+
+def _work_per_state(nv: int, frames: int) -> int:
+    """Float64 values the largest array of cbkit's answers holds for one state while it
+    computes them: its Jacobians run its kinematics once per velocity (``nv`` unit
+    rates), each with every C-B frame's 4x4 matrix (``frames``)."""
+    return 16 * max(1, nv) * max(1, frames)
+
+
+def check_compare_size(model: UrdfModel, states: int, floating: bool = False, parties: int = 1 + len(ENGINE_NAMES)) -> None:
+    """Refuse, before anything is allocated, a comparison whose answers would pass
+    :data:`cbkit.state.MAX_BATCH_VALUES` (``--states 10000000``: 12 GiB ended in a
+    MemoryError): the message gives the size and the most ``--states`` that fits (the
+    zero pose and the 2 x dof limit states come on top of them). cbkit's own work is
+    done in blocks of states (:func:`_in_blocks`), so only the answers count.
+
+    Raises
+    ------
+    InputError
+    """
+    from cbkit.errors import InputError
+    from cbkit.state import MAX_BATCH_VALUES
+
+    extra = 1 + 2 * model.dof
+    total = int(states) + extra
+    frames = len(model.links) if (model.whole or floating) else 1
+    per = max(1, parties) * values_per_state(model.dof + (6 if floating else 0), frames)
+    if total * per <= MAX_BATCH_VALUES:
+        return
+    fits = MAX_BATCH_VALUES // per - extra
+    advice = (f"give --states {fits:,} or fewer" if fits >= 1 else
+              "too large to compare at once even with --states 1 (compare a chain of it: --tip LINK)")
+    raise InputError(f"{model.label}: --states {states:,} and the zero pose and {2 * model.dof} limit states make "
+                     f"{total:,} states; {max(1, parties)} parties' answers hold {per:,} values a state ({model.dof} "
+                     f"coordinates, {frames} frames): {total * per * 8 / 2**30:.2f} GiB, above the "
+                     f"{MAX_BATCH_VALUES * 8 / 2**30:g} GiB a command may allocate (MAX_BATCH_VALUES); {advice}")
+
+
+def _in_blocks(fn, robot, q, qd, qdd) -> dict:
+    """``fn(q, qd, qdd)`` (a dict of arrays, one row a state) over blocks of states, so
+    that cbkit's work arrays stay below an eighth of :data:`cbkit.state.MAX_BATCH_VALUES`
+    (chain_200's whole tree over 421 states asked 2 GiB at once); the rows joined."""
+    from cbkit.state import MAX_BATCH_VALUES
+
+    rows = max(1, MAX_BATCH_VALUES // 8 // _work_per_state(robot.nv, robot.n + 2))
+    if len(q) <= rows:
+        return fn(q, qd, qdd)
+    parts = [fn(q[s:s + rows], qd[s:s + rows], qdd[s:s + rows]) for s in range(0, len(q), rows)]
+    return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+
+
 def urdf_sources(paths) -> list:
     """The URDF files of ``paths``: files as given, folders searched recursively for
     ``*.urdf`` (sorted). Raises :class:`~cbkit.errors.InputError` naming a path that is
@@ -715,6 +771,23 @@ def comparison_summary(c: Comparison) -> dict:
             "skipped": list(c.skipped), "go_on": c.go_on() if c.refused else ""}
 
 
+def printable(value):
+    """``value`` with every string printable: a file name that is not UTF-8 (a byte
+    ``\\xff`` Python keeps as a lone surrogate) written as its escape ``\\xff``, so the
+    row prints and saves instead of ending the run in a UnicodeEncodeError."""
+    if isinstance(value, str):
+        return value.encode("utf-8", "surrogateescape").decode("utf-8", "backslashreplace")
+    if isinstance(value, dict):
+        return {printable(k): printable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return type(value)(printable(v) for v in value)
+    return value
+
+
+def _error_row(source, why: str) -> dict:
+    return {"urdf": str(source), "agree": False, "pairs": {}, "refused": {}, "skipped": [], "go_on": "", "error": why}
+
+
 def _compare_task(args) -> dict:
     """A worker's comparison of one file (module level, so a process pool can send it)."""
     source, kwargs = args
@@ -723,36 +796,117 @@ def _compare_task(args) -> dict:
     start = time.perf_counter()
     try:
         row = comparison_summary(compare_urdf(source, **kwargs))
+        # each reason once: "pybullet: refused (...)", not "pybullet: pybullet: refused (...)"
+        row["refused"] = {k: v.removeprefix(f"{k}: ") for k, v in row["refused"].items()}
     except CBKitError as exc:
-        row = {"urdf": str(source), "agree": False, "pairs": {}, "refused": {}, "skipped": [], "go_on": "",
-               "error": exc.one_line()}
+        row = _error_row(source, exc.one_line())
+    except MemoryError:
+        row = _error_row(source, f"{source}: too large to compare in this machine's memory (give fewer --states)")
     except Exception as exc:  # an engine failing in a way cbkit does not know: a row, not the end of the run
-        row = {"urdf": str(source), "agree": False, "pairs": {}, "refused": {}, "skipped": [], "go_on": "",
-               "error": f"{source}: unexpected {type(exc).__name__}: {' '.join(str(exc).split())}"}
+        row = _error_row(source, f"{source}: unexpected {type(exc).__name__}: {' '.join(str(exc).split())}")
     row["seconds"] = time.perf_counter() - start
-    return row
+    return printable(row)
+
+
+#: the most ``--jobs`` a many-file run takes; more is refused as a mistake (a pool of a
+#: billion processes), and any value is capped at the files and the cores (:func:`pool_size`)
+MAX_JOBS = 1024
+
+
+def usable_cores() -> int:
+    """The cores this process may run on (its affinity mask, else the machine's count)."""
+    import os
+
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except (AttributeError, OSError):
+        return max(1, os.cpu_count() or 1)
+
+
+def pool_size(jobs: int, files: int) -> int:
+    """The worker processes of a many-file run asked for ``jobs`` at once: at most
+    one per file and one per core (more only wait, each holding its engines' memory).
+
+    Raises
+    ------
+    InputError
+        ``jobs`` below 1 or above :data:`MAX_JOBS`.
+    """
+    from cbkit.errors import InputError
+
+    if isinstance(jobs, bool) or not isinstance(jobs, (int, np.integer)) or jobs < 1:
+        raise InputError(f"--jobs must be a whole number at least 1, got {jobs!r}")
+    if jobs > MAX_JOBS:
+        raise InputError(f"--jobs {jobs:,}: at most {MAX_JOBS} (a pool is capped at the files and the cores anyway: "
+                         f"here {usable_cores()} cores)")
+    return max(1, min(int(jobs), files, usable_cores()))
+
+
+def _pool_worker_start(parent: int) -> None:
+    """Each pool worker's start: Ctrl-C is the parent's to handle (a terminal sends it to
+    the whole process group: no worker traceback), and the worker dies with its parent
+    (Linux ``PR_SET_PDEATHSIG``, checked once against a parent already gone): a killed
+    run leaves no worker behind."""
+    import os
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        import ctypes
+
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(1, signal.SIGKILL, 0, 0, 0)  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):  # not Linux: the parent's cleanup below still ends the pool
+        pass
+    if os.getppid() != parent:
+        os._exit(1)
+
+
+def _end_pool(pool) -> None:
+    """Stop a process pool now: queued files cancelled, running workers killed (an
+    interrupt or an error in the parent must not wait for every file, nor leave workers)."""
+    processes = list(getattr(pool, "_processes", {}).values())
+    for p in processes:
+        try:
+            p.kill()
+        except (OSError, ValueError, AttributeError):
+            pass
+    pool.shutdown(wait=False, cancel_futures=True)
+    for p in processes:
+        try:
+            p.join(5)
+        except (OSError, ValueError, AssertionError, AttributeError):
+            pass
+
+
+def _pool(workers: int):
+    import os
+    from concurrent.futures import ProcessPoolExecutor
+
+    return ProcessPoolExecutor(max_workers=workers, initializer=_pool_worker_start, initargs=(os.getpid(),))
 
 
 def compare_many(sources, jobs: int = 1, progress: bool = True, options: dict | None = None,
                  scheduler: str | None = None, **kwargs) -> list[dict]:
     """:func:`compare_urdf` on many files, ``jobs`` at a time in a process pool (each file
-    is independent), with a progress bar; the rows of :func:`comparison_summary` in the
-    order of ``sources`` (a file that cannot be read: its ``error``). ``options`` maps a
-    source (as given) to keyword arguments of its own, over ``kwargs``. ``scheduler``: the
-    address of a running Dask cluster (``dask.distributed``, the ``cluster`` extra) that
-    takes the same tasks instead of the local pool (each file's text travels with its
-    task, so the workers need no shared folder)."""
-    from concurrent.futures import ProcessPoolExecutor
-
+    is independent; capped by :func:`pool_size`), with a progress bar; the rows of
+    :func:`comparison_summary` in the order of ``sources`` (a file that cannot be read:
+    its ``error``; names that are not UTF-8 escaped). ``options`` maps a source (as
+    given) to keyword arguments of its own, over ``kwargs``. ``scheduler``: the address
+    of a running Dask cluster (``dask.distributed``, the ``cluster`` extra) that takes the
+    same tasks instead of the local pool (each file's text travels with its task, so the
+    workers need no shared folder). An interrupt kills the pool's workers before it
+    propagates; a killed parent takes them with it (:func:`_pool_worker_start`)."""
     from tqdm import tqdm
 
     options = options or {}
     tasks = [(str(s), {**kwargs, **options.get(s, options.get(str(s), {}))}) for s in sources]
+    workers = pool_size(jobs, len(tasks)) if scheduler is None else 1
     bar = tqdm(total=len(tasks), desc="compare", unit="file", disable=not progress, leave=False)
     try:
         if scheduler is not None:
-            return _compare_on_cluster(tasks, scheduler, bar)
-        if jobs <= 1:
+            return [printable(r) for r in _compare_on_cluster(tasks, scheduler, bar)]
+        if workers <= 1:
             rows = []
             for t in tasks:
                 rows.append(_compare_task(t))
@@ -762,7 +916,8 @@ def compare_many(sources, jobs: int = 1, progress: bool = True, options: dict | 
         from concurrent.futures.process import BrokenProcessPool
 
         rows: list = [None] * len(tasks)
-        with ProcessPoolExecutor(max_workers=jobs) as pool:
+        pool = _pool(workers)
+        try:
             futures = {pool.submit(_compare_task, t): k for k, t in enumerate(tasks)}
             for future in as_completed(futures):
                 try:
@@ -770,33 +925,119 @@ def compare_many(sources, jobs: int = 1, progress: bool = True, options: dict | 
                     bar.update()
                 except BrokenProcessPool:  # an engine killed its process; the others are retried below
                     pass
+        except BaseException:
+            _end_pool(pool)
+            raise
+        pool.shutdown(wait=True)
         for k, t in enumerate(tasks):  # one at a time in a process of its own: only the culprit crashes
             if rows[k] is None:
-                with ProcessPoolExecutor(max_workers=1) as alone:
-                    try:
-                        rows[k] = alone.submit(_compare_task, t).result()
-                    except BrokenProcessPool:
-                        rows[k] = {"urdf": t[0], "agree": False, "pairs": {}, "refused": {}, "skipped": [], "go_on": "",
-                                   "error": f"{t[0]}: an engine ended the process (a C++ abort); compare it with "
-                                            "--engines to find which"}
+                alone = _pool(1)
+                try:
+                    rows[k] = alone.submit(_compare_task, t).result()
+                except BrokenProcessPool:
+                    rows[k] = printable(_error_row(t[0], f"{t[0]}: an engine ended the process (a C++ abort or a "
+                                                      "segmentation fault); compare it with --engines to find which"))
+                except BaseException:
+                    _end_pool(alone)
+                    raise
+                alone.shutdown(wait=True)
                 bar.update()
         return rows
     finally:
         bar.close()
 
 
+#: seconds the scheduler has to answer (the TCP connection, then its first bytes)
+SCHEDULER_TIMEOUT = 5.0
+
+
+def scheduler_address(address: str) -> tuple[str, int] | None:
+    """The host and port of a ``--scheduler`` address: ``tcp://host:port`` or
+    ``host:port`` (Dask's default protocol); None for ``inproc://`` (a cluster in this
+    process, as a Python caller may start one). Raises
+    :class:`~cbkit.errors.InputError` for anything else: an empty address, another
+    protocol (``tls://`` needs a security configuration cbkit does not take; ``ucx://``,
+    ``ws://`` are not what a cluster of files needs), no port."""
+    from cbkit.errors import InputError
+
+    text = address.strip()
+    if not text:
+        raise InputError("--scheduler: an empty address; give the Dask scheduler's tcp://HOST:PORT")
+    scheme, sep, rest = text.partition("://")
+    if not sep:
+        scheme, rest = "tcp", text
+    if scheme.lower() == "inproc":
+        return None
+    if scheme.lower() != "tcp":
+        raise InputError(f"--scheduler {address}: the {scheme}:// protocol is not supported; give tcp://HOST:PORT "
+                         "(TLS needs a security configuration cbkit does not take)")
+    host, colon, port = rest.rstrip("/").rpartition(":")
+    host = host.strip("[]")
+    if not colon or not host or not port.isdigit() or not 0 < int(port) < 65536:
+        raise InputError(f"--scheduler {address}: not HOST:PORT (tcp://127.0.0.1:8786, say)")
+    return host, int(port)
+
+
+def probe_scheduler(address: str, timeout: float = SCHEDULER_TIMEOUT) -> None:
+    """Check that a Dask scheduler answers at ``address`` before any client is made: the
+    TCP connection within ``timeout`` seconds, and its first bytes (a Dask server speaks
+    first: the 8-byte length of its handshake) within ``timeout`` more. An HTTP server
+    listening there says nothing (Dask's client would wait, or read its reply as a frame
+    length: "Unable to allocate 3.07 EiB").
+
+    Raises
+    ------
+    CBKitError
+        One line: the address and what did not answer.
+    """
+    import socket
+    import struct
+
+    where = scheduler_address(address)
+    if where is None:  # in this process: nothing to probe
+        return
+    host, port = where
+    try:
+        sock = socket.create_connection((host, port), timeout=timeout)
+    except socket.timeout:
+        raise CBKitError(f"--scheduler {address}: no answer within {timeout:g} s") from None
+    except OSError as exc:
+        raise CBKitError(f"--scheduler {address}: cannot connect: {exc.strerror or exc}") from None
+    try:
+        sock.settimeout(timeout)
+        head = b""
+        while len(head) < 8:
+            chunk = sock.recv(8 - len(head))
+            if not chunk:
+                break
+            head += chunk
+    except socket.timeout:
+        raise CBKitError(f"--scheduler {address}: something listens there but does not speak as a Dask scheduler "
+                         f"(nothing within {timeout:g} s)") from None
+    except OSError as exc:
+        raise CBKitError(f"--scheduler {address}: the connection failed: {exc.strerror or exc}") from None
+    finally:
+        sock.close()
+    if len(head) < 8 or not 0 < struct.unpack("<Q", head)[0] < 2**20:
+        raise CBKitError(f"--scheduler {address}: something listens there but it is not a Dask scheduler "
+                         f"(its first bytes: {head[:8]!r})")
+
+
 def _compare_on_cluster(tasks, scheduler: str, bar) -> list[dict]:
     """The tasks on a Dask cluster: each file read here and sent as text (named as the file)."""
     from pathlib import Path
 
+    scheduler_address(scheduler)  # the address's form, before anything is imported
     try:
         from distributed import Client, as_completed
     except ImportError:
         raise CBKitError("--scheduler needs dask.distributed: pip install 'cbkit[cluster]'") from None
+    probe_scheduler(scheduler)
     try:
-        client = Client(scheduler, timeout=30)
-    except (OSError, TimeoutError, ValueError) as exc:
-        raise CBKitError(f"--scheduler {scheduler}: cannot reach the Dask scheduler: {exc}") from None
+        client = Client(scheduler, timeout=3 * SCHEDULER_TIMEOUT)
+    except (OSError, TimeoutError, ValueError, TypeError, MemoryError) as exc:
+        raise CBKitError(f"--scheduler {scheduler}: cannot reach the Dask scheduler: "
+                         f"{type(exc).__name__}: {' '.join(str(exc).split())[:200]}") from None
     try:
         shipped = []
         for path, kw in tasks:
@@ -820,8 +1061,7 @@ def _compare_shipped(task) -> dict:
     """A cluster worker's task: the URDF's text as the file (its name kept for the report)."""
     path, text, kw = task
     if text is None:
-        return {"urdf": path, "agree": False, "pairs": {}, "refused": {}, "skipped": [], "go_on": "",
-                "error": kw["_unreadable"]}
+        return _error_row(path, kw["_unreadable"])
     row = _compare_task((text, kw))
     row["urdf"] = path
     return row

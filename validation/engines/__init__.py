@@ -46,7 +46,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from cbkit.errors import EngineError
+from cbkit.errors import CBKitError, EngineError
 
 from .layouts import FLOATING_LAYOUTS
 from .urdf_model import UrdfModel, read_urdf
@@ -113,11 +113,20 @@ class EngineInfo:
 
 
 def _guarded(method):
-    """Run a batched query inside the adapter's :meth:`Engine._guard`."""
+    """Run a batched query inside the adapter's :meth:`Engine._guard`; an engine's own
+    exception (``pybullet.error: getLinkState failed.``, a RuntimeError of Drake's) becomes
+    an :class:`EngineError` naming the engine, the file and the query: that engine cannot
+    give this quantity, one line, not the end of the run."""
     @functools.wraps(method)
     def wrapper(self, *args, **kwargs):
-        with self._guard():
-            return method(self, *args, **kwargs)
+        try:
+            with self._guard():
+                return method(self, *args, **kwargs)
+        except (CBKitError, MemoryError):
+            raise
+        except Exception as exc:  # noqa: BLE001 - each engine raises its own types
+            raise EngineError(f"{self.name}: {method.__name__} failed on {self.model.label}: {type(exc).__name__}: "
+                              f"{' '.join(str(exc).split())[:300]}") from None
     return wrapper
 
 

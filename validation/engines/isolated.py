@@ -2,7 +2,8 @@
 
 Some engines stop the whole process on input they do not accept: Drake's C++ checks
 (``DRAKE_DEMAND``) call ``abort()``, which no Python ``try`` catches (a robot named ``""``,
-a joint whose velocity limit is negative, lower > upper limits). :func:`run_isolated` runs
+a joint whose velocity limit is negative, lower > upper limits), and PyBullet's URDF importer
+ends it with a segmentation fault (a joint named ``""``). :func:`run_isolated` runs
 a function in a worker process, started once (a fresh interpreter: no state shared with
 the caller's threads, nothing of the caller's script run again) and reused for every call; a worker that dies becomes
 an :class:`~cbkit.errors.EngineError` naming the signal and the engine's last line of
@@ -12,7 +13,10 @@ output (``engine crashed: SIGABRT: Failure at ...``), and the next call starts a
 :data:`PRECHECKED` first loads the model in the worker (parse and finalize, where the
 aborts happen), and only when the worker survives loads it in this process, where its
 queries run at full speed. The worker's own standard output and error go to a temporary
-file (read for the crash message, removed at exit), never to the user's terminal.
+file (read for the crash message), never to the user's terminal; the file is removed as
+soon as the worker holds it open, so none is left in the temporary folder, whatever ends
+the run (a killed parent, a pool worker that skips ``atexit``). A worker whose parent is
+gone ends itself (a watchdog on the parent's pid): a killed run leaves no worker behind.
 """
 
 from __future__ import annotations
@@ -28,7 +32,7 @@ from cbkit.errors import CBKitError, EngineError
 __all__ = ["run_isolated", "PRECHECKED", "WorkerUnavailable", "worker_pid", "stop_worker"]
 
 #: the engines that load a model in the worker before they load it in this process
-PRECHECKED = frozenset({"drake"})
+PRECHECKED = frozenset({"drake", "pybullet"})
 
 class WorkerUnavailable(RuntimeError):
     """No worker process can be started here (no interpreter can be run: resources, a
@@ -47,6 +51,11 @@ def _forget_parents_worker() -> None:
     process that is not the child's and remove the parent's log."""
     global _lock, _worker
     _lock = threading.Lock()  # another thread may have held it at the fork
+    if _worker is not None:
+        try:
+            os.close(_worker.fd)  # the child's copy of the parent's log descriptor
+        except OSError:
+            pass
     _worker = None
 
 
@@ -64,20 +73,21 @@ class _Worker:
         import sys
         from multiprocessing.connection import Connection
 
-        fd, self.log = tempfile.mkstemp(prefix="cbkit-engine-worker-", suffix=".log")
+        fd, path = tempfile.mkstemp(prefix="cbkit-engine-worker-", suffix=".log")
+        self.fd = fd  # the log, read through this descriptor: its name is removed at once
         ours, theirs = socket.socketpair()
         try:
             code = (f"import sys; sys.path[:0] = {[p for p in sys.path if p]!r}; "
-                    f"from cbkit.validation.engines.isolated import _serve; _serve({theirs.fileno()})")
+                    f"from cbkit.validation.engines.isolated import _serve; _serve({theirs.fileno()}, {os.getpid()})")
             self.process = subprocess.Popen([sys.executable, "-c", code], stdin=subprocess.DEVNULL, stdout=fd, stderr=fd,
                                             pass_fds=(theirs.fileno(),), start_new_session=True, close_fds=True)
         except BaseException:
             ours.close()
-            os.unlink(self.log)
+            os.close(fd)
             raise
         finally:
             theirs.close()
-            os.close(fd)
+            os.unlink(path)
         self.conn = Connection(ours.detach())
 
     @property
@@ -117,11 +127,11 @@ class _Worker:
 
     def last_line(self) -> str:
         try:
-            with open(self.log, "rb") as fh:
-                fh.seek(max(0, os.path.getsize(self.log) - 4096))
-                lines = [ln.strip() for ln in fh.read().decode("utf-8", "replace").splitlines() if ln.strip()]
+            size = os.fstat(self.fd).st_size
+            tail = os.pread(self.fd, 4096, max(0, size - 4096))
         except OSError:
             return ""
+        lines = [ln.strip() for ln in tail.decode("utf-8", "replace").splitlines() if ln.strip()]
         return " ".join(lines[-1].split())[:300] if lines else ""
 
     def close(self) -> None:
@@ -137,17 +147,34 @@ class _Worker:
             self.process.kill()
             self.process.wait(timeout=5)
         try:
-            os.unlink(self.log)
+            os.close(self.fd)
         except OSError:
             pass
 
 
-def _serve(fd: int) -> None:
+def _watch_parent(parent: int, every: float = 0.5) -> None:
+    """End this process when ``parent`` is gone (this process re-parented): a thread, so
+    that a worker busy in an engine's call when its caller is killed does not live on.
+    (``PR_SET_PDEATHSIG`` would fire when the *thread* that started the worker ends.)"""
+    import time
+
+    def watch():
+        while os.getppid() == parent:
+            time.sleep(every)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="cbkit-parent-watch", daemon=True).start()
+
+
+def _serve(fd: int, parent: int | None = None) -> None:
     """The worker's loop: ``(fn, args)`` in, ``("ok", fn(*args))`` or ``("error",
-    one line)`` out, until the pipe closes. Its standard output and error are the log."""
+    one line)`` out, until the pipe closes or ``parent`` ends. Its standard output and
+    error are the log."""
     from multiprocessing.connection import Connection
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the caller's to handle; the pipe closing ends us
+    if parent is not None:
+        _watch_parent(parent)
     conn = Connection(fd)
     while True:
         try:

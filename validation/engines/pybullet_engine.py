@@ -116,7 +116,7 @@ with _c_quiet():
 from . import Engine
 from cbkit.errors import EngineError
 
-__all__ = ["PyBulletEngine", "ENGINE", "pybullet_text"]
+__all__ = ["PyBulletEngine", "ENGINE", "pybullet_text", "refuse_crashing_input"]
 
 def _rpy(R: np.ndarray) -> np.ndarray:
     """URDF roll, pitch, yaw of a rotation (R = Rz(yaw) Ry(pitch) Rx(roll))."""
@@ -219,6 +219,11 @@ def pybullet_text(text: str, root_link: str, floating: bool = False) -> tuple[st
 PYBULLET_LINE = 8191
 
 
+#: PyBullet's getLinkState fails ("getLinkState failed.") on every link of a body with
+#: this many joints or more, fixed ones included (measured on chains: 127 answer, 128 fail)
+PYBULLET_MAX_JOINTS = 128
+
+
 def short_lines(root) -> str:
     """The URDF's text one element a line (whitespace between elements only, which URDF
     ignores), so that no line reaches :data:`PYBULLET_LINE`: PyBullet cuts longer lines,
@@ -274,6 +279,27 @@ def _unit_axes(root) -> None:
             axis.set("xyz", " ".join(repr(float(v)) for v in xyz / np.linalg.norm(xyz)))
 
 
+def refuse_crashing_input(text: str, label: str) -> None:
+    """Refuse, before ``loadURDF`` sees it, what is known to end the process inside
+    PyBullet (no Python ``try`` catches it): a ``<joint name="">`` (a segmentation fault in
+    its URDF importer, measured with pybullet 3.2.x). Anything else that crashes it is
+    caught by the worker pre-check of :func:`~cbkit.validation.engines.load_engine`.
+
+    Raises
+    ------
+    EngineError
+        ``pybullet: refused (a joint without a name): <file>: ...``.
+    """
+    root = etree.fromstring(text.encode())
+    for joint in root.findall("joint"):
+        if not joint.get("name"):
+            parent, child = joint.find("parent"), joint.find("child")
+            ends = (f" from {parent.get('link')!r} to {child.get('link')!r}" if parent is not None and child is not None
+                    else "")
+            raise EngineError(f"pybullet: refused (a joint without a name): {label}: the joint{ends} is named \"\"; "
+                              "PyBullet's loadURDF ends the process on it (a segmentation fault)")
+
+
 def _disconnect(client: int) -> None:
     try:
         if pybullet.isConnected(physicsClientId=client):
@@ -296,6 +322,7 @@ class PyBulletEngine(Engine):
     FLAGS = pybullet.URDF_USE_INERTIA_FROM_FILE
 
     def _load(self) -> list[str]:
+        refuse_crashing_input(self.model.text, self.model.label)
         root = self.model.links[self.model.root]
         if self.floating and root.mass <= 0.0:
             raise EngineError(f"pybullet: {self.model.label}: cannot float the root link {self.model.root!r}: it has no "
@@ -430,7 +457,15 @@ class PyBulletEngine(Engine):
         if k < 0:
             pos, orn = pybullet.getBasePositionAndOrientation(self.body, physicsClientId=c)  # the inertial frame
             return _pose(pos, orn) @ np.linalg.inv(self._inertial(-1))
-        s = pybullet.getLinkState(self.body, k, computeForwardKinematics=True, physicsClientId=c)
+        try:
+            s = pybullet.getLinkState(self.body, k, computeForwardKinematics=True, physicsClientId=c)
+        except pybullet.error:
+            joints = pybullet.getNumJoints(self.body, physicsClientId=c)
+            if joints >= PYBULLET_MAX_JOINTS:
+                raise EngineError(f"pybullet: cannot give link frames of {self.model.label}: its body has {joints} joints "
+                                  f"(fixed ones too) and PyBullet's getLinkState fails on every link of a body with "
+                                  f"{PYBULLET_MAX_JOINTS} or more (measured: 127 answer, 128 fail)") from None
+            raise EngineError(f"pybullet: getLinkState failed on {self.model.label}, link {link!r}") from None
         # the centre-of-mass frame (s[0], s[1]) times the inverse local inertial frame: the link frame PyBullet
         # returns directly (s[4], s[5]) passes through single precision (errors of 1e-7 on the UR5)
         return _pose(s[0], s[1]) @ np.linalg.inv(_pose(s[2], s[3]))

@@ -18,6 +18,7 @@ An engine that computes on the unfolded tree (the mimic as its own joint) gives
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -262,6 +263,11 @@ def read_urdf(source, base_link: str | None = None, tip_link: str | None = None,
         if j.type not in MOVABLE + ("fixed",):
             raise EngineError(f"{label}: joint {j.name!r} is of type {j.type!r}; the engines compare trees of revolute, continuous, prismatic and fixed joints (a free root: floating=True on the adapters)")
         parent_of[j.child] = j.name
+        if j.mimic is not None:
+            for key, value in (("multiplier", j.mimic.multiplier), ("offset", j.mimic.offset)):
+                if value is not None and not math.isfinite(float(value)):
+                    # NaN or inf would reach every engine's positions (Drake aborts the process on them)
+                    raise EngineError(f"{label}: joint {j.name!r}: <mimic {key}=\"{float(value)}\">: not a finite number")
         lim, dyn = j.limit, j.dynamics
         rotor, gear = actuators.get(j.name, (0.0, 1.0))
         joints[j.name] = UrdfJoint(
