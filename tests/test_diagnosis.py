@@ -266,7 +266,8 @@ def test_many_files_on_a_dask_cluster_give_the_pool_s_rows(tmp_path):
 
     files = [example_robot_urdf("ur_description/urdf/ur5_robot.urdf"), tmp_path / "missing.urdf"]
     local = compare_many(files, jobs=1, progress=False, engines=["pinocchio", "mujoco"], states=5, whole=True)
-    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None) as cluster:
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None,
+                                  protocol="tcp://", host="127.0.0.1") as cluster:
         remote = compare_many(files, progress=False, scheduler=cluster.scheduler_address, engines=["pinocchio", "mujoco"],
                               states=5, whole=True)
     assert [r["urdf"] for r in remote] == [str(f) for f in files]

@@ -430,9 +430,9 @@ def test_compare_and_diff_reports_replace_a_symlink(tmp_path):
 
 
 def _robot_file(tmp_path, name_line: str) -> str:
-    from pathlib import Path
+    from importlib import resources
 
-    text = (Path(cbkit.__file__).parents[1] / "robots" / "unimate_2000.toml").read_text()
+    text = (resources.files("cbkit.robots") / "unimate_2000.toml").read_text()  # the source tree's or a wheel's
     lines = [name_line if line.startswith("name = ") else line for line in text.splitlines()]
     path = tmp_path / "robot.toml"
     path.write_text("\n".join(lines) + "\n")
@@ -472,7 +472,8 @@ def test_compare_of_a_file_drake_aborted_on(tmp_path, case, options):
     urdf = tmp_path / "file.urdf"
     urdf.write_text(text)
     r = cli(["compare", urdf, "--states", "3", "--engines", "drake,pinocchio"] + options)
-    assert r.returncode in (0, 1) and r.stdout.startswith("# "), (r.returncode, r.stderr)
+    # a report, never a crash: 2 where cbkit (a party) refuses the file (a negative velocity limit)
+    assert r.returncode in (0, 1, 2) and r.stdout.startswith("# "), (r.returncode, r.stderr)
     assert setting in r.stdout
     assert "cbkit vs drake" in r.stdout or "drake vs pinocchio" in r.stdout or "pinocchio could not load" in r.stdout
 
@@ -554,7 +555,7 @@ def test_compare_where_drake_crashes_costs_its_row(tmp_path, drake_crashes):
     urdf = tmp_path / "arm.urdf"
     urdf.write_text(ARM)
     r = cli(["compare", urdf, "--states", "3", "--engines", "pinocchio,drake,mujoco", "--tip", "l2"])
-    assert r.returncode == 1, r.stderr
+    assert r.returncode == 2, r.stderr  # not compared by drake: exit 2, never 0
     assert r.stdout.startswith(f"# {urdf}: NOT COMPARED by drake (the 3 other parties agree)")
     assert "drake could not load it**: drake: " in r.stdout and "engine crashed: SIGABRT" in r.stdout
     assert "| cbkit vs pinocchio |" in r.stdout and "| pinocchio vs mujoco |" in r.stdout
@@ -588,7 +589,7 @@ def test_an_engine_failing_mid_run_costs_its_row(tmp_path, monkeypatch):
     urdf = tmp_path / "arm.urdf"
     urdf.write_text(ARM)
     c = cli(["compare", urdf, "--states", "3", "--engines", "pinocchio,mujoco"])
-    assert c.returncode == 1 and "mujoco could not load it**: mujoco: mass matrix failed" in c.stdout
+    assert c.returncode == 2 and "mujoco could not load it**: mujoco: mass matrix failed" in c.stdout  # not compared
     assert "| cbkit vs pinocchio |" in c.stdout
 
 

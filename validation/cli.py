@@ -162,11 +162,12 @@ def _cmd_compare(args) -> int:
 
         for path in write_comparison(result, Path(args.report)):
             print(f"wrote {path}")
-    return EXIT_OK if result.agree else EXIT_FAIL
+    return result.exit_code  # 0 agree, 1 disagree, 2 not compared (a party, cbkit too, could not load it)
 
 
 def _compare_many(args, engines) -> int:
-    from cbkit.validation.compare import compare_many, many_markdown, pool_size, urdf_sources, usable_cores, write_many
+    from cbkit.validation.compare import (compare_many, many_exit_code, many_markdown, pool_size, urdf_sources,
+                                          usable_cores, write_many)
 
     sources = urdf_sources(args.urdf)
     jobs = pool_size(args.jobs, len(sources))  # refuses < 1 and absurd values
@@ -181,7 +182,7 @@ def _compare_many(args, engines) -> int:
     if args.report:
         for path in write_many(rows, Path(args.report)):
             print(f"wrote {path}")
-    return EXIT_OK if all(r["agree"] for r in rows) else EXIT_FAIL
+    return many_exit_code(rows)  # 1 any disagrees, else 2 any not compared, else 0
 
 
 def _cmd_baseline(args) -> int:

@@ -25,13 +25,20 @@ import numpy as np
 import warnings
 
 from cbkit.rigid_body import all_terms
-from cbkit.errors import CBKitError, CBKitWarning
+from cbkit.errors import CBKitError, CBKitWarning, EngineError
 
 from .engines import ENGINE_NAMES, EngineInfo, UrdfModel, available_engines, load_engine, read_urdf
 from .suite import KIND, ENGINE_QUANTITIES, cbkit_values, engine_values, metric_floors, robot_floors, scaled_error
-from .tolerances import ABSURD, forward_dynamics_tolerance, tolerance
+from .tolerances import ABSURD, forward_dynamics_tolerance, tolerance, within
 
-__all__ = ["Finding", "Disagreement", "Comparison", "compare_urdf", "diagnose", "comparison_markdown", "compare_states"]
+__all__ = ["Finding", "Disagreement", "Comparison", "compare_urdf", "diagnose", "comparison_markdown", "compare_states",
+           "AGREE", "DISAGREE", "NOT_COMPARED", "VERDICT_EXIT", "row_verdict", "many_exit_code", "grouped_findings"]
+
+#: the three verdicts of a comparison, and the exit status of each (``cbkit compare``, the
+#: zoo's rows, the plugin): 0 agree, 1 disagree, 2 not compared (a party could not load the
+#: file, or fewer than two parties computed)
+AGREE, DISAGREE, NOT_COMPARED = "agree", "disagree", "not compared"
+VERDICT_EXIT = {AGREE: 0, DISAGREE: 1, NOT_COMPARED: 2}
 
 #: the principal moments may break the triangle inequality by this much (relative to
 #: their sum) before a finding is raised: rounding of a printed URDF
@@ -130,6 +137,7 @@ class Comparison:
     skipped: tuple = ()
     floating: bool = False
     as_loaded: bool = False
+    frame: str = ""
 
     def go_on(self) -> str:
         """The ``--engines`` that leaves out the engines that could not load the file."""
@@ -137,11 +145,38 @@ class Comparison:
         return f"--engines {','.join(loaded)}" if loaded else ""
 
     @property
+    def verdict(self) -> str:
+        """:data:`DISAGREE` when any pair differs beyond tolerance (a non-finite error
+        included); else :data:`NOT_COMPARED` when any party could not load the file, C-B
+        among them (cbkit is a party: a file it refuses is never reported as agreeing,
+        however well the engines agree among themselves), or fewer than two parties
+        computed; else :data:`AGREE`."""
+        if self.disagreements:
+            return DISAGREE
+        if self.refused or len(self.parties) < 2 or "cbkit" not in self.parties:
+            return NOT_COMPARED
+        return AGREE
+
+    @property
+    def exit_code(self) -> int:
+        """The verdict's exit status: 0 agree, 1 disagree, 2 not compared."""
+        return VERDICT_EXIT[self.verdict]
+
+    @property
     def agree(self) -> bool:
-        """No pair beyond tolerance, no engine that refused the file, two parties at least
-        (C-B refusing a URDF it cannot express, such as a mimic joint, is not a disagreement)."""
-        engines_refused = [n for n in self.refused if n != "cbkit"]
-        return not self.disagreements and not engines_refused and len(self.parties) >= 2
+        """The verdict is :data:`AGREE`: every party, C-B included, loaded the file, and no
+        pair is beyond tolerance."""
+        return self.verdict == AGREE
+
+    @property
+    def engines_agree(self) -> bool:
+        """The engines agree *among themselves*, cbkit not a party: no engine refused the
+        file, two engines at least, and no pair of engines beyond tolerance. Not a verdict
+        on cbkit: only for a caller that says so (a probe that expects C-B to refuse a
+        file it cannot express)."""
+        engines = [p for p in self.parties if p != "cbkit"]
+        return (len(engines) >= 2 and not [n for n in self.refused if n != "cbkit"]
+                and not [d for d in self.disagreements if "cbkit" not in (d.a, d.b)])
 
 
 def _principal(inertia: np.ndarray) -> np.ndarray:
@@ -463,6 +498,7 @@ def compare_urdf(
     whole: bool = False,
     floating: bool = False,
     as_loaded: bool = False,
+    frame: str | None = None,
 ) -> Comparison:
     """Load a URDF in every engine and in C-B, compare them pairwise, and diagnose.
 
@@ -489,6 +525,10 @@ def compare_urdf(
         Free the root (cbkit's free-flyer layout, mapped into every engine's own). C-B
         takes part in whole-tree and floating comparisons only where its importer builds
         them; otherwise it is listed as refused with the reason.
+    frame : str, optional
+        Whole tree or floating: the link whose Jacobian and d/dt(J) qd are compared
+        (default: the last link of the tree); every link's frame is compared anyway.
+        A chain's is its tip.
 
     Raises
     ------
@@ -510,6 +550,14 @@ def compare_urdf(
     keep_joint_dynamics = keep_joint_dynamics or as_loaded
     findings = diagnose(model, q, keep_joint_dynamics, floating=floating, parties=("cbkit",) + tuple(engines))
     links = list(model.chain_links) if (whole or floating) else [model.tip]
+    if frame is not None and frame != links[-1]:
+        if not (whole or floating):
+            raise EngineError(f"{model.label}: frame {frame!r}: a chain's Jacobian is its tip's ({model.tip!r}); "
+                              "give the frame as the tip, or compare the whole tree")
+        if frame not in links:
+            raise EngineError(f"{model.label}: no link {frame!r} below {model.base!r} for the frame (closest: "
+                              f"{', '.join(model.closest_links(frame))})")
+        links = [l for l in links if l != frame] + [frame]  # the Jacobians are the last link's
     robot = None
     try:
         with warnings.catch_warnings():  # what the importer warns of, the diagnosis reports
@@ -565,24 +613,64 @@ def compare_urdf(
             _, rel = scaled_error(values[a][key], values[b][key], floors[KIND.get(key, tol_key)])  # non-finite: inf
             tol = forward_dynamics_tolerance(cond, q.shape[1] - (1 if floating else 0)) if key == "forward_dynamics" \
                 else np.full(len(rel), tolerance(tol_key))
-            with np.errstate(all="ignore"):
-                worst = int(np.argmax(rel / tol))
+            ok = within(rel, tol)  # the one rule: finite and <= (an infinite FD tolerance lets no inf through)
+            with np.errstate(all="ignore"):  # the worst failing state (a non-finite error: infinitely bad)
+                score = np.where(np.isfinite(rel), rel / tol, np.inf)
+                worst = int(np.argmax(score if ok.all() else np.where(ok, -np.inf, score)))
             errors[(a, b)][label] = (float(rel[worst]), worst)
-            if rel[worst] > tol[worst]:
+            if not ok[worst]:
                 causes = tuple(f for f in findings if f.explains(a, b, label, worst))
                 disagreements.append(Disagreement(a, b, label, float(rel[worst]), float(tol[worst]), worst, causes))
     return Comparison(model.label, model, tuple(values), tuple(infos), refused, errors, tuple(findings),
-                      tuple(disagreements), len(q), skipped, floating, as_loaded)
+                      tuple(disagreements), len(q), skipped, floating, as_loaded, links[-1])
+
+
+def verdict_line(c: Comparison) -> str:
+    """The verdict as the report's title says it: ``agree``, ``DISAGREE``, or ``NOT
+    COMPARED`` with who could not load the file (cbkit first: it is a party, and the
+    engines agreeing among themselves does not make the file agree)."""
+    if c.verdict == AGREE:
+        return "agree"
+    if c.verdict == DISAGREE:
+        return "DISAGREE"
+    who = sorted(c.refused, key=lambda n: (n != "cbkit", n))
+    if not who:
+        return f"NOT COMPARED ({len(c.parties)} {'party' if len(c.parties) == 1 else 'parties'}: nothing to compare with)"
+    among = [p for p in c.parties if p != "cbkit"]
+    rest = (f" (cbkit could not load it; the {len(among)} engines that did agree among themselves, which is no "
+            "verdict on cbkit)" if "cbkit" in c.refused and len(among) >= 2 else
+            f" (the {len(c.parties)} other parties agree)" if len(c.parties) >= 2 else
+            " (could not load it)")
+    return f"NOT COMPARED by {', '.join(who)}{rest}"
+
+
+def grouped_findings(findings) -> list[tuple[str, list[str], str]]:
+    """The findings with the same element and the same text, one entry for all the joints
+    or links they name: ``(element, [where, ...], detail)`` in first-seen order (an
+    agreeing solo12's twelve identical ``limits`` findings are one line)."""
+    groups: dict = {}
+    for f in findings:
+        groups.setdefault((f.element, f.detail), []).append(f.where)
+    return [(element, wheres, detail) for (element, detail), wheres in groups.items()]
+
+
+#: the findings whose ``where`` is a joint (the others name links, or a file)
+_JOINT_ELEMENTS = frozenset({"damping", "friction", "rotor_inertia", "limits", "mimic", "axis"})
+
+
+def _at(element: str, wheres: list[str], shown: int = 12) -> str:
+    """``at j1``; ``at 12 joints: FL_HAA, FL_HFE, ...`` (past ``shown``: how many more)."""
+    if len(wheres) == 1:
+        return f"at {wheres[0]}"
+    names = ", ".join(wheres[:shown]) + (f", ... and {len(wheres) - shown} more" if len(wheres) > shown else "")
+    return f"at {len(wheres)} {'joints' if element in _JOINT_ELEMENTS else 'links'}: {names}"
 
 
 def comparison_markdown(c: Comparison) -> str:
     """The comparison as Markdown: verdict, the pairwise table, disagreements with their
     causes, the findings, and how each engine was set up."""
     m = c.model
-    verdict = "agree" if c.agree else ("DISAGREE" if c.disagreements else "NOT COMPARED")
-    refused = [n for n in c.refused if n != "cbkit"]
-    if verdict == "NOT COMPARED" and refused and len(c.parties) >= 2:
-        verdict = f"NOT COMPARED by {', '.join(refused)} (the {len(c.parties)} other parties agree)"
+    verdict = verdict_line(c)
     what = (f"Whole tree below {m.base}" + (" on a free root" if c.floating else "") if m.whole
             else f"Chain {m.base} -> {m.tip}")
     lines = [f"# {c.label}: {verdict}", "",
@@ -595,7 +683,8 @@ def comparison_markdown(c: Comparison) -> str:
         cells = [f"{row[l][0]:.1e}" + (" **!**" if row[l][0] > tol[l] else "") for l in labels]
         lines.append(f"| {a} vs {b} | " + " | ".join(cells) + " |")
     lines += ["", "Largest error over the states, relative to the quantity's magnitude or the model's own scale (FK: "
-              + ("every link's frame" if m.whole else "the tip frame") + "); tolerances "
+              + ("every link's frame" if m.whole else "the tip frame")
+              + (f"; J and Jdot qd: {c.frame}'s" if c.frame else "") + "); tolerances "
               + ", ".join(f"{l} {tol[l]:.0e}" for l in labels)
               + " (FD: or cond(M) x 10 n x eps at the state, what its conditioning allows, whichever is larger).", ""]
     go_on = c.go_on()
@@ -633,7 +722,8 @@ def comparison_markdown(c: Comparison) -> str:
                              + (f"{size:.1e} vs {ref}" if ref else "n/a") + " |")
         lines.append("")
     lines += ["## What the diagnosis read in the URDF", ""]
-    lines += [f"- `{f.element}` at {f.where}: {f.detail}" for f in c.findings] or ["- nothing engines read differently"]
+    lines += [f"- `{element}` {_at(element, wheres)}: {detail}" for element, wheres, detail in grouped_findings(c.findings)] \
+        or ["- nothing engines read differently"]
     lines += ["", "## How each engine was set up", ""]
     lines += [f"- **{e.name} {e.version}**: " + "; ".join(e.settings) for e in c.engines]
     return "\n".join(lines) + "\n"
@@ -644,6 +734,8 @@ def comparison_data(c: Comparison) -> dict:
     return {
         "urdf": c.label,
         "agree": c.agree,
+        "verdict": c.verdict,
+        "frame": c.frame,
         "base": c.model.base,
         "tip": c.model.tip,
         "coordinates": list(c.model.coordinates),
@@ -756,19 +848,48 @@ def urdf_sources(paths) -> list:
 
 
 def comparison_summary(c: Comparison) -> dict:
-    """One comparison as a row of the many-files table: per pair of parties ``agree`` or
-    ``disagree: <causes>`` (``unexplained`` where none), and the parties that could not
-    load the file with their reasons."""
+    """One comparison as a row of the many-files table: its ``verdict`` (and ``agree``),
+    per pair of parties ``agree`` or ``disagree: <causes>``, where a quantity that nothing
+    explains is a cause of its own, ``unexplained <quantity>`` (never hidden by another
+    quantity's named cause); ``unexplained``: each such disagreement with its error; and
+    the parties that could not load the file with their reasons."""
     pairs = {}
     for (a, b) in c.errors:
         ds = [d for d in c.disagreements if (d.a, d.b) == (a, b)]
         if not ds:
             pairs[f"{a} vs {b}"] = "agree"
         else:
-            causes = sorted({f.element for d in ds for f in d.causes}) or ["unexplained"]
+            causes = sorted({f.element for d in ds for f in d.causes}) + [f"unexplained {d.quantity}" for d in ds
+                                                                          if not d.causes]
             pairs[f"{a} vs {b}"] = "disagree: " + ", ".join(causes)
-    return {"urdf": c.label, "agree": c.agree, "pairs": pairs, "refused": dict(c.refused),
-            "skipped": list(c.skipped), "go_on": c.go_on() if c.refused else ""}
+    unexplained = [{"pair": f"{d.a} vs {d.b}", "quantity": d.quantity, "error": d.error} for d in c.disagreements
+                   if not d.causes]
+    return {"urdf": c.label, "agree": c.agree, "verdict": c.verdict, "pairs": pairs, "refused": dict(c.refused),
+            "unexplained": unexplained, "skipped": list(c.skipped), "go_on": c.go_on() if c.refused else ""}
+
+
+def row_verdict(row: dict) -> str:
+    """The verdict of a many-files row (:func:`comparison_summary`, or a row with the
+    ``error`` of a file that could not be compared): :data:`AGREE` only where the
+    comparison said so and no party refused the file, cbkit included."""
+    if "error" in row:
+        return NOT_COMPARED
+    verdict = row.get("verdict")
+    if verdict not in VERDICT_EXIT:  # a row from elsewhere: its pairs and refusals decide
+        verdict = (DISAGREE if any(v != "agree" for v in row.get("pairs", {}).values()) else
+                   NOT_COMPARED if row.get("refused") or len(row.get("pairs", {})) < 1 else AGREE)
+    if verdict == AGREE and (row.get("refused") or not row.get("agree", False)):
+        return NOT_COMPARED
+    return verdict
+
+
+def many_exit_code(rows) -> int:
+    """The exit status of many files: 1 when any file disagrees, else 2 when any could not
+    be compared (a party refused it, or it could not be read), else 0 (every file agrees)."""
+    verdicts = {row_verdict(r) for r in rows}
+    if DISAGREE in verdicts:
+        return VERDICT_EXIT[DISAGREE]
+    return VERDICT_EXIT[NOT_COMPARED] if NOT_COMPARED in verdicts or not rows else VERDICT_EXIT[AGREE]
 
 
 def printable(value):
@@ -1070,15 +1191,22 @@ def _compare_shipped(task) -> dict:
 def many_markdown(rows: list[dict]) -> str:
     """The many-files table: one row per model, one column per pair of parties."""
     pairs = list(dict.fromkeys(p for r in rows for p in r["pairs"]))
-    lines = [f"# cbkit compare: {sum(r['agree'] for r in rows)} of {len(rows)} files agree", "",
+    agreeing = sum(row_verdict(r) == AGREE for r in rows)
+    lines = [f"# cbkit compare: {agreeing} of {len(rows)} files agree", "",
              "| model | verdict | " + " | ".join(pairs) + " | not loaded |", "|---|---|" + "---|" * (len(pairs) + 1)]
     for r in rows:
-        verdict = "agree" if r["agree"] else ("ERROR" if "error" in r else
-                                              "DISAGREE" if any(v != "agree" for v in r["pairs"].values()) else "NOT COMPARED")
+        verdict = "ERROR" if "error" in r else {AGREE: "agree", DISAGREE: "DISAGREE"}.get(row_verdict(r), "NOT COMPARED")
         refused = "; ".join(f"{k}: {v}" for k, v in r["refused"].items()) or r.get("error", "")
-        lines.append(f"| {r['urdf']} | {verdict} | " + " | ".join(r["pairs"].get(p, "") for p in pairs)
-                     + f" | {refused} |")
+        lines.append(f"| {r['urdf']} | {verdict} | " + " | ".join(_pair_cell(r, p) for p in pairs) + f" | {refused} |")
     return "\n".join(lines) + "\n"
+
+
+def _pair_cell(row: dict, pair: str) -> str:
+    """A pair's cell of a row: its result, or ``not loaded`` where one of its parties
+    could not load the file (never blank where the row's verdict depends on it)."""
+    if pair in row.get("pairs", {}):
+        return row["pairs"][pair]
+    return "not loaded" if set(pair.split(" vs ")) & set(row.get("refused", {})) else ""
 
 
 def write_many(rows: list[dict], out) -> list:
@@ -1094,11 +1222,11 @@ def write_many(rows: list[dict], out) -> list:
     pairs = list(dict.fromkeys(p for r in rows for p in r["pairs"]))
     cell = lambda v: f"<td class='{'ok' if v == 'agree' else 'bad'}'>{html.escape(v)}</td>"  # noqa: E731
     body = "".join(
-        f"<tr><td>{html.escape(r['urdf'])}</td>" + "".join(cell(r["pairs"].get(p, "")) for p in pairs)
+        f"<tr><td>{html.escape(r['urdf'])}</td>" + cell(row_verdict(r)) + "".join(cell(_pair_cell(r, p)) for p in pairs)
         + f"<td>{html.escape('; '.join(f'{k}: {v}' for k, v in r['refused'].items()) or r.get('error', ''))}</td></tr>"
         for r in rows)
     page = ("<!doctype html><meta charset='utf-8'><title>cbkit compare</title><style>td{padding:2px 6px}"
-            ".ok{background:#dfd}.bad{background:#fdd}</style><table><tr><th>model</th>"
+            ".ok{background:#dfd}.bad{background:#fdd}</style><table><tr><th>model</th><th>verdict</th>"
             + "".join(f"<th>{html.escape(p)}</th>" for p in pairs) + "<th>not loaded</th></tr>" + body + "</table>")
     paths = [out / "summary.md", out / "summary.html", out / "summary.json"]
     write_text_atomic(paths[0], many_markdown(rows))

@@ -28,7 +28,7 @@ from cbkit.sweep import sweep_states
 from .engines import ENGINE_NAMES
 
 from .pinocchio_ref import PinocchioReference, reference_dynamics
-from .tolerances import tolerance
+from .tolerances import tolerance, within
 
 __all__ = ["CheckResult", "Scenario", "scenarios", "run_checks", "scaled_error", "check_result", "urdf_checks", "round_trip_checks",
            "ENGINE_QUANTITIES", "agreement_checks", "metric_floors", "robot_floors", "cbkit_values", "engine_values", "robot_engines"]
@@ -169,7 +169,7 @@ def check_result(robot: Robot, check: str, scen: Scenario, value, reference, qua
         max_abs=float(abs_err.max()),
         max_rel=float(rel_err.max()),
         tolerance=tol,
-        passed=bool(rel_err.max() <= tol),
+        passed=within(rel_err.max(), tol),
         worst_state=worst,
         engine=engine,
         quantity=label,

@@ -18,7 +18,6 @@ from pathlib import Path
 
 from cbkit.converters.models import is_urdf, load_model
 
-from .engines import ENGINE_NAMES
 from .regression import (
     BaselineError,
     baseline_record,
@@ -51,6 +50,12 @@ def _shown(path: Path) -> str:
         return os.path.relpath(path)
     except ValueError:  # another drive
         return str(path)
+
+
+def _named(model) -> str:
+    """A model as a message names it: its path or name, ``URDF text`` for text."""
+    text = str(model)
+    return "URDF text" if "<robot" in text or "\n" in text else text
 
 
 def baseline_command(model, baseline, base_link: str | None = None, tip_link: str | None = None,
@@ -101,7 +106,12 @@ def assert_dynamics_unchanged(model, baseline, base_link: str | None = None, tip
         gives the ``cbkit baseline`` command that writes it).
     """
     __tracebackhide__ = True  # a failure points at the user's test, not at this function
-    robot = load_model(model, base_link, tip_link, gravity=gravity, floating=floating)
+    from cbkit.errors import CBKitError
+
+    try:
+        robot = load_model(model, base_link, tip_link, gravity=gravity, floating=floating)
+    except CBKitError as exc:  # a model cbkit cannot load is no "unchanged": one line, no cbkit frames
+        raise AssertionError(f"cbkit check: not checked: {exc.one_line()}") from None
     path = Path(baseline)
     if _updating(update):
         spec = str(model)
@@ -121,28 +131,84 @@ def assert_dynamics_unchanged(model, baseline, base_link: str | None = None, tip
         raise AssertionError(f"{path}: {model} ({'; '.join(report.notes)})\n{check_text(report, str(model))}")
 
 
-def assert_engines_agree(model, engines=ENGINE_NAMES, base_link: str | None = None, tip_link: str | None = None,
-                         states: int = 50, seed: int = 0) -> None:
+def assert_engines_agree(model, engines=None, base_link: str | None = None, tip_link: str | None = None,
+                         states: int = 50, seed: int = 0, *, floating: bool = False, frames=None,
+                         gravity: float = 9.81) -> None:
     """Assert that cbkit and the engines agree on ``model`` (see ``cbkit compare``).
 
-    A URDF goes through :func:`cbkit.validation.compare.compare_urdf` as it is; a
-    bundled robot or robot file through its exported URDF.
+    A URDF goes through :func:`cbkit.validation.compare.compare_urdf` as it is: the chain
+    to ``tip_link`` when one is given, else the whole tree (a serial arm, a branching
+    hand, a legged robot); a bundled robot or robot file through its exported URDF, the
+    same way.
+
+    Parameters
+    ----------
+    model : str or Path
+        Bundled name, robot file, URDF file or URDF text.
+    engines : sequence of str, optional
+        The engines beside cbkit (default: every installed one of
+        :data:`~cbkit.validation.engines.ENGINE_NAMES`, the others named in the report;
+        one named here that cannot load the file fails the test).
+    base_link, tip_link : str, optional
+        A URDF's chain (no ``tip_link``: the whole tree below ``base_link``).
+    states, seed : int
+        The compared states.
+    floating : bool
+        Free the root (every engine's floating base, mapped to cbkit's layout): the
+        whole tree.
+    frames : sequence of str, optional
+        Whole tree: the links whose Jacobian and d/dt(J) qd are compared, one
+        comparison each (every link's frame is compared anyway; default: the tree's
+        last link).
+    gravity : float
+        A URDF's gravity along -Z [m/s^2].
 
     Raises
     ------
     AssertionError
-        Any pair beyond tolerance, or an engine that cannot load the file; the message
-        is ``cbkit compare``'s report with the diagnosis.
+        Any pair beyond tolerance (a non-finite error is always beyond it), or a party
+        that cannot load the file, cbkit among them (not compared is not agreement); the
+        message is ``cbkit compare``'s verdict line and report with the diagnosis, or the
+        one line of the error for a model that cannot be read. The traceback is the
+        caller's test, not cbkit's functions.
     """
     __tracebackhide__ = True  # a failure points at the user's test, not at this function
-    from cbkit.converters.urdf import frame_link_name, to_urdf
-    from .compare import compare_urdf, comparison_markdown
+    message = _engines_disagree(model, engines, base_link, tip_link, states, seed, floating, frames, gravity)
+    if message is not None:
+        raise AssertionError(message) from None
 
-    if is_urdf(model):
-        c = compare_urdf(model, base_link, tip_link, engines=engines, states=states, seed=seed)
-    else:
-        robot = load_model(model)
-        c = compare_urdf(to_urdf(robot), tip_link=frame_link_name(robot.n + 1), engines=engines, states=states,
-                         seed=seed, gravity=robot.gravity)
-    if not c.agree:
-        raise AssertionError(comparison_markdown(c))
+
+def _engines_disagree(model, engines, base_link, tip_link, states, seed, floating, frames, gravity) -> str | None:
+    """The failure message of :func:`assert_engines_agree`, or None when every comparison agrees."""
+    from cbkit.converters.urdf import frame_link_name, to_urdf
+    from cbkit.errors import CBKitError
+
+    from .compare import compare_urdf, comparison_markdown, verdict_line
+
+    if floating and tip_link is not None:
+        return f"{_named(model)}: floating=True compares the whole tree; give no tip_link"
+    if frames is not None and (isinstance(frames, str) or not all(isinstance(f, str) for f in frames)):
+        return f"{_named(model)}: frames must be a list of link names, got {frames!r}"
+    try:
+        if is_urdf(model):
+            source, gravity_, whole = model, gravity, tip_link is None
+        else:
+            robot = load_model(model, floating=floating)
+            whole = not robot.is_chain or robot.floating or floating
+            source, gravity_ = to_urdf(robot), robot.gravity
+            floating = floating or robot.floating
+            if not whole and tip_link is None:
+                tip_link = frame_link_name(robot.n + 1)
+        if isinstance(engines, str):  # "pinocchio,mujoco", as --engines takes it
+            engines = [e.strip() for e in engines.split(",") if e.strip()]
+        out = []
+        for frame in (frames or [None]):
+            c = compare_urdf(source, base_link, tip_link, engines=None if engines is None else list(engines),
+                             states=states, seed=seed, gravity=gravity_, whole=whole, floating=floating, frame=frame)
+            if not c.agree:
+                out.append(f"cbkit compare: {c.label}: {verdict_line(c)}"
+                           + (f" (Jacobians of {frame})" if frame else "") + "\n\n" + comparison_markdown(c))
+    except CBKitError as exc:  # a file that cannot be read or compared: one line, no cbkit frames
+        return f"cbkit compare: {_named(model)}: not compared: {exc.one_line()}"
+    return "\n".join(out) or None
+

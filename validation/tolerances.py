@@ -7,14 +7,16 @@ the robot (the floor, :func:`cbkit.validation.suite.metric_floors`) where the ma
 smaller. A state with a non-finite value on either side (NaN, an infinity) has an
 infinite error (:func:`cbkit.validation.suite.scaled_error`, the one place it is
 computed), so it fails every tolerance. A check passes when the largest error over its
-states is at most the tolerance below.
+states is at most the tolerance below: :func:`within`, the one place a verdict compares an
+error with its tolerance (finite and ``<=``; an infinite tolerance, as forward dynamics
+gets at a singular mass matrix, does not let an infinite error through).
 """
 
 from __future__ import annotations
 
 from types import MappingProxyType
 
-__all__ = ["TOLERANCES", "tolerance", "forward_dynamics_tolerance", "ABSURD", "CONDITIONING_SLACK"]
+__all__ = ["TOLERANCES", "tolerance", "within", "forward_dynamics_tolerance", "ABSURD", "CONDITIONING_SLACK"]
 
 #: machine epsilon of float64
 EPS = 2.220446049250313e-16
@@ -56,6 +58,20 @@ TOLERANCES = MappingProxyType(
 def tolerance(quantity: str) -> float:
     """The tolerance of a quantity (see :data:`TOLERANCES`)."""
     return TOLERANCES[quantity][0]
+
+
+def within(error, tol):
+    """Whether ``error`` is within ``tol``: finite and at most ``tol`` (elementwise for
+    arrays, a bool for scalars). The one comparison of an error with its tolerance that
+    every verdict makes (``compare``, ``validate``'s checks, ``check``, the zoo, the
+    app, the pytest plugin): an error exactly at the tolerance passes, and a NaN or an
+    infinity never does, whatever the tolerance (an infinite one included)."""
+    import numpy as np
+
+    error = np.asarray(error, dtype=float)
+    with np.errstate(invalid="ignore"):
+        ok = np.isfinite(error) & (error <= np.asarray(tol, dtype=float))
+    return bool(ok) if ok.ndim == 0 else ok
 
 
 def forward_dynamics_tolerance(cond, n: int):

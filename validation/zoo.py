@@ -14,7 +14,7 @@ import time
 from collections import Counter
 from pathlib import Path
 
-from .compare import compare_many
+from .compare import AGREE, DISAGREE, compare_many, row_verdict
 from .engines import read_urdf
 
 __all__ = ["zoo_sources", "zoo_markdown", "main"]
@@ -89,26 +89,47 @@ def _reason(text: str) -> str:
     return text.strip()
 
 
-def _causes(row: dict) -> list[str]:
+def _cause_keys(row: dict) -> list[str]:
+    """The causes of a row's disagreements, one key each: a finding's element, or
+    ``unexplained <quantity>`` for a quantity nothing explains (in any pair)."""
     return sorted({c.strip() for v in row.get("pairs", {}).values() if v.startswith("disagree")
-                   for c in v.split(":", 1)[1].split(",")})
+                   for c in v.split(":", 1)[1].split(",")}, key=lambda c: (not c.startswith("unexplained"), c))
+
+
+def _causes(row: dict) -> list[str]:
+    """The causes of a row's disagreements: every unexplained quantity first, with its
+    pairs and errors (never hidden by another quantity's named cause), then the named
+    causes."""
+    keys = _cause_keys(row)
+    named = [k for k in keys if not k.startswith("unexplained")]
+    unexplained = row.get("unexplained")
+    if not unexplained:  # a row without the list: the pairs' keys name the quantities
+        return keys
+    by_quantity: dict = {}
+    for u in unexplained:
+        by_quantity.setdefault(u["quantity"], []).append(f"{u['pair']} {u['error']:.1e}")
+    return [f"unexplained {q} ({', '.join(v)})" for q, v in by_quantity.items()] + named
 
 
 def _refusals(row: dict) -> list[str]:
+    """Who could not load the model and why, cbkit included (it is a party)."""
     if "error" in row:
         return [f"cbkit: {_reason(row['error'])}"]
-    return [f"{k}: {_reason(v)}" for k, v in row.get("refused", {}).items() if k != "cbkit"]
+    return [f"{k}: {_reason(v)}" for k, v in sorted(row.get("refused", {}).items(), key=lambda kv: kv[0] != "cbkit")]
 
 
 def _verdict(row: dict) -> tuple[str, list[str]]:
-    """``agree``, ``disagree`` (the causes, then who could not load it) or ``not loaded``
-    (who, and why); a model some engine refused while the others agree is ``not loaded``."""
-    if "error" not in row and row["agree"]:
+    """``agree``, ``disagree`` (the causes, then who could not load it) or ``not compared``
+    (who could not load it, and why): the verdict of ``cbkit compare``
+    (:func:`~cbkit.validation.compare.row_verdict`), so that a model cbkit refuses while
+    the engines agree is ``not compared``, never ``agree``."""
+    verdict = row_verdict(row)
+    if verdict == AGREE:
         return "agree", []
     causes, refused = _causes(row), _refusals(row)
-    if causes:
+    if verdict == DISAGREE:
         return "disagree", causes + [f"not loaded by {r}" for r in refused]
-    return "not loaded", refused
+    return "not compared", refused or ["fewer than two parties computed"]
 
 
 #: what was investigated on the way to this table (kept with the generator, so that the page
@@ -143,7 +164,7 @@ NOTES = """## What was investigated
 def zoo_markdown(rows: dict, seconds: float, jobs: int, states: int) -> str:
     """The page: counts, then one row per model with both verdicts and their causes."""
     counts = {mode: Counter(_verdict(r[mode])[0] for r in rows.values()) for mode in ("normalised", "as loaded")}
-    by_cause = Counter(c for r in rows.values() for c in _causes(r["normalised"]))
+    by_cause = Counter(c for r in rows.values() for c in _cause_keys(r["normalised"]))
     by_reason = Counter(x[:110] for r in rows.values() for x in _refusals(r["normalised"]))
     lines = ["# The public robot models through every engine", "",
              f"Every URDF of example-robot-data and pybullet_data with a movable joint: {len(rows)} models, whole (every "
@@ -151,9 +172,14 @@ def zoo_markdown(rows: dict, seconds: float, jobs: int, states: int) -> str:
              f"installed), {states} seeded states each, normalised and `--as-loaded`. Regenerate with "
              f"`python -m cbkit.validation.zoo --jobs {jobs}` ({seconds / 60:.1f} min with --jobs {jobs} on a shared "
              "2-core machine). C-B is a party: each model imported whole by `from_urdf` (floating where it is a tree).", "",
-             "| | agree | disagree | not loaded |", "|---|---|---|---|"]
+             "A model **agrees** when every party loaded it, C-B included, and every pair agrees within tolerance on "
+             "every quantity (a non-finite error never does); **disagree** when any pair differs beyond tolerance, "
+             "each unexplained quantity named with its pairs and errors; **not compared** when a party could not "
+             "load it (C-B refusing a file the engines agree on is not compared, not agreeing). Identical findings "
+             "are one line with the joints they name (docs/engines.md, \"Verdicts\").", "",
+             "| | agree | disagree | not compared |", "|---|---|---|---|"]
     for mode, c in counts.items():
-        lines.append(f"| {mode} | {c['agree']} | {c['disagree']} | {c['not loaded']} |")
+        lines.append(f"| {mode} | {c['agree']} | {c['disagree']} | {c['not compared']} |")
     lines += ["", "Causes of the normalised disagreements (models): "
               + (", ".join(f"`{k}` {v}" for k, v in by_cause.most_common()) or "none") + ".", "",
               "Why an engine did not load a model (normalised; models): "
@@ -164,9 +190,19 @@ def zoo_markdown(rows: dict, seconds: float, jobs: int, states: int) -> str:
         mode = "floating" if r["options"].get("floating") else "fixed"
         n, nc = _verdict(r["normalised"])
         a, ac = _verdict(r["as loaded"])
-        cell = lambda xs: "; ".join(x.replace("|", "/") for x in xs)[:300]  # noqa: E731
+        cell = lambda xs: _cell(xs)  # noqa: E731
         lines.append(f"| {_short(path)} | {mode} | {n} | {cell(nc)} | {a} | {cell(ac)} |")
     return "\n".join(lines) + "\n"
+
+
+def _cell(items: list[str], limit: int = 300) -> str:
+    """A causes cell: the unexplained quantities whole (they come first), the rest cut at
+    ``limit`` characters; ``|`` and newlines kept from breaking the table."""
+    clean = [" ".join(x.replace("|", "/").split()) for x in items]
+    keep = [x for x in clean if x.startswith("unexplained")]
+    rest = "; ".join(x for x in clean if not x.startswith("unexplained"))
+    room = max(limit - len("; ".join(keep)), 0)
+    return "; ".join(keep + ([rest[:room]] if rest and room else []))
 
 
 def main(argv=None) -> int:

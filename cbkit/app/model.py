@@ -206,7 +206,9 @@ class CrossCheck:
 
     @property
     def agree(self) -> bool:
-        return bool(self.errors) and all(e[k] <= self.tolerance[k] for e in self.errors.values() for k in e)
+        from cbkit.validation.tolerances import within  # the one rule: finite and <= (a NaN never agrees)
+
+        return bool(self.errors) and all(within(e[k], self.tolerance[k]) for e in self.errors.values() for k in e)
 
     @property
     def badge(self) -> str:
@@ -481,7 +483,7 @@ class AppModel:
         of ``cbkit compare``'s diagnosis. The engines load once per robot."""
         from cbkit.validation.compare import diagnose
         from cbkit.validation.suite import robot_floors, scaled_error
-        from cbkit.validation.tolerances import tolerance
+        from cbkit.validation.tolerances import tolerance, within
 
         r, q_, qd_, qdd_ = state or self.state()
         if r.floating:
@@ -524,9 +526,9 @@ class AppModel:
             }
         tol = {"tau": tolerance("tau"), "mass_matrix": tolerance("mass_matrix")}
         causes: tuple = ()
-        if any(e[k] > tol[k] for e in errors.values() for k in e):
+        if any(not within(e[k], tol[k]) for e in errors.values() for k in e):
             findings = diagnose(model, engine_order(q))
-            bad = {(n, k) for n, e in errors.items() for k, v in e.items() if v > tol[k]}
+            bad = {(n, k) for n, e in errors.items() for k, v in e.items() if not within(v, tol[k])}
             label = {"tau": "tau", "mass_matrix": "M"}
             causes = tuple(f"{f.element} at {f.where}: {f.detail}" for f in findings
                            if any(f.explains("cbkit", n, label[k]) for n, k in bad))

@@ -68,7 +68,12 @@ class ProbeResult:
 
     @property
     def passed(self) -> bool:
-        return self.skipped or (self.comparison.agree and not self.missing)
+        """The comparison agrees (cbkit a party) and the diagnosis named the element; a
+        probe that expects C-B to refuse the file (``cbkit_import``: a mimic joint on a
+        chain) asks the engines to agree among themselves, cbkit explicitly not a party."""
+        c = self.comparison
+        verdict = c.engines_agree if "cbkit_import" in self.probe.expect else c.agree
+        return self.skipped or (verdict and not self.missing)
 
     def worst(self, quantity: str) -> float:
         """Largest pairwise error of a quantity over every pair of parties."""
