@@ -45,7 +45,41 @@ def link_polyline(robot: Robot, frames: np.ndarray, root: np.ndarray | None = No
     return out
 
 
-def draw(robot: Robot, q=None, title: str | None = None, *, labels: bool | None = None) -> Figure:
+def end_effector_frames(robot: Robot) -> tuple[str, ...]:
+    """The frames a drawing stars when the user names none: a chain's end effector (C-B
+    frame n+1, ``""``); on a tree's every leaf link whose body has mass (else every
+    leaf), the named frames it carries (an import's feet, tools), else the link itself."""
+    if robot.is_chain:
+        return ("",)
+    leaves = [i for i in robot.leaves if robot.joints[i].type is not JointType.X]
+    out = []
+    for i in [i for i in leaves if robot.links[i].mass > 0] or leaves:  # on each, its tool frames (feet) or itself
+        tools = [f.name for f in robot.frames if f.link == i and f.name != robot.link_names[i]]
+        out += tools or [robot.link_names[i]]
+    return tuple(out)
+
+
+def _placed_labels(ax, fig, items, fontsize: float) -> list[tuple[np.ndarray, str]]:
+    """The labels (3-D point, text) that do not overprint one another once projected:
+    greedy in the order given, each label's box (its text's width at ``fontsize``) kept
+    only when it overlaps no box already kept."""
+    from mpl_toolkits.mplot3d import proj3d
+
+    px = fontsize * fig.dpi / 72.0  # the font's size in pixels
+    M = ax.get_proj()
+    kept, boxes = [], []
+    for P, text in items:
+        x, y, _ = proj3d.proj_transform(*P, M)
+        X, Y = ax.transData.transform((x, y))
+        box = (X, Y, X + 0.6 * px * len(text), Y + 1.3 * px)
+        if all(box[2] <= b[0] or b[2] <= box[0] or box[3] <= b[1] or b[3] <= box[1] for b in boxes):
+            kept.append((P, text))
+            boxes.append(box)
+    return kept
+
+
+def draw(robot: Robot, q=None, title: str | None = None, *, labels: bool | None = None,
+         frames=None) -> Figure:
     """A 3-D stick drawing of the robot at ``q`` (the reference pose by default).
 
     Links as polylines (:func:`link_polyline`), every branch of a tree; each C-B frame
@@ -61,8 +95,13 @@ def draw(robot: Robot, q=None, title: str | None = None, *, labels: bool | None 
         Joint values [rad or m].
     title : str, optional
     labels : bool, optional
-        Write each moving link's name at its tip (default: for a tree, when it has at most
-        40 moving links; a chain numbers its frames).
+        Write moving links' names at their tips (default: for a tree, when it has at most
+        40 moving links; a chain numbers its frames): the leaves first, then the others,
+        each only where it overprints no label already written (Solo12's and Talos'
+        coinciding joints); the title says how many were left out.
+    frames : sequence of str, optional
+        The frames (link or named frame names) starred as end effectors; default
+        :func:`end_effector_frames` (a chain's end effector; a tree's leaves with mass).
 
     Returns
     -------
@@ -73,8 +112,14 @@ def draw(robot: Robot, q=None, title: str | None = None, *, labels: bool | None 
     q, _, _ = joint_state(robot, q)
     if q.ndim != 1:
         raise InputError(f"draw takes one state, shape ({robot.nq},); got shape {q.shape}")
+    from .kinematics import frame_pose
+
+    named = [f for f in (tuple(frames) if frames else end_effector_frames(robot)) if f]
+    stars = np.array([frame_pose(robot, q, f)[:3, 3] for f in named]) if named else None
     k = forward_kinematics(robot, q, links=robot.floating or not robot.is_chain)
     frames = k.frames
+    if stars is None:  # a chain's end effector
+        stars = frames[-1:, :3, 3]
     points = frames[:, :3, 3]
     lines = link_polyline(robot, frames, k.link_frames[0, :3, 3] if robot.floating else None)
     moving = [i for i, j in enumerate(robot.joints) if j.type is not JointType.F]
@@ -104,9 +149,6 @@ def draw(robot: Robot, q=None, title: str | None = None, *, labels: bool | None 
                 o = points[robot.parents[f.link] + 1]
                 ax.plot(*np.stack([o, P]).T, "-", color="0.55", lw=1.0)
                 ax.scatter(*P, s=8, color="0.35")
-    if labels:
-        for i in moving:
-            ax.text(*(points[i + 1] + 0.02 * span), robot.link_names[i], fontsize=6, color="0.15")
     for i, joint in enumerate(robot.joints):
         o, z = points[robot.parents[i] + 1], frames[robot.parents[i] + 1, :3, 2]
         if joint.type is JointType.R:
@@ -116,7 +158,9 @@ def draw(robot: Robot, q=None, title: str | None = None, *, labels: bool | None 
             ax.scatter(*o, marker="s", s=40, color="tab:orange")
         elif joint.type is JointType.S:
             ax.scatter(*o, marker="o", s=70, facecolors="none", edgecolors="tab:purple", linewidths=1.5)
-    ax.scatter(*points[-1], marker="*", s=160, color="gold", edgecolors="k", zorder=5)
+    for P in stars:
+        ax.scatter(*P, marker="*", s=160, color="gold", edgecolors="k", zorder=5)
+    allp = np.concatenate([allp, stars])
     lo, hi = allp.min(axis=0), allp.max(axis=0)
     mid, half = (lo + hi) / 2, max(float((hi - lo).max()) / 2, 1e-6) * 1.1
     ax.set_xlim(mid[0] - half, mid[0] + half)
@@ -132,11 +176,24 @@ def draw(robot: Robot, q=None, title: str | None = None, *, labels: bool | None 
     else:
         default = (f"{robot.name}: {'floating ' if robot.floating else ''}tree of {len(moving)} moving links, "
                    f"{robot.dof} dof (frames: x red, y green, z blue)")
+    left_out = 0
+    if labels:
+        leaves = set(robot.leaves)
+        order = sorted(moving, key=lambda i: (i not in leaves, i))
+        items = [(points[i + 1] + 0.02 * span, robot.link_names[i]) for i in order]
+        kept = _placed_labels(ax, fig, items, 6)
+        for P, text in kept:
+            ax.text(*P, text, fontsize=6, color="0.15")
+        left_out = len(items) - len(kept)
+        if left_out:
+            default += f"\n{left_out} of {len(items)} link labels left out where they would overprint"
     ax.set_title(title or default, fontsize=9)
     fig.tight_layout()
+    fig.cbkit_labels_left_out = left_out  # what the title says, for a caller (and the tests)
     return fig
 
 
-def save_drawing(robot: Robot, path, q=None) -> Path:
-    """Draw and save (the format from the file's suffix)."""
-    return save_figure_atomic(draw(robot, q), Path(path))
+def save_drawing(robot: Robot, path, q=None, frames=None) -> Path:
+    """Draw and save (the format from the file's suffix); ``frames`` starred as in
+    :func:`draw`."""
+    return save_figure_atomic(draw(robot, q, frames=frames), Path(path))

@@ -504,3 +504,126 @@ def test_a_floating_robot_round_trips_through_a_robot_file(tmp_path):
     write_robot(robot, tmp_path / "solo.toml")
     r = cli(["table", tmp_path / "solo.toml"])
     assert r.returncode == 0 and "root_joint" in r.stdout, r.stderr
+
+
+# -- the frames of a tree's Jacobians, vacuous checks, reports that name the file -------
+
+_TREE = """<robot name="frames">
+  <link name="base"/>
+  <link name="arm"><inertial><origin xyz="0 0 0.2"/><mass value="2"/>
+    <inertia ixx="0.03" iyy="0.03" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial></link>
+  <link name="hand"><inertial><origin xyz="0.1 0 0"/><mass value="1"/>
+    <inertia ixx="0.002" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial></link>
+  <link name="tool"/>
+  <link name="wheel"><inertial><mass value="0.5"/>
+    <inertia ixx="0.002" iyy="0.002" izz="0.003" ixy="0" ixz="0" iyz="0"/></inertial></link>
+  <link name="laser"><inertial><mass value="0.1"/>
+    <inertia ixx="0.0001" iyy="0.0001" izz="0.0001" ixy="0" ixz="0" iyz="0"/></inertial></link>
+  <joint name="j1" type="revolute"><parent link="base"/><child link="arm"/><axis xyz="0 0 1"/>
+    <limit lower="-2" upper="2" effort="1" velocity="1"/></joint>
+  <joint name="j2" type="revolute"><parent link="arm"/><child link="hand"/><origin xyz="0 0 0.4" rpy="0.3 0 0"/>
+    <axis xyz="0 1 0"/><limit lower="-2" upper="2" effort="1" velocity="1"/></joint>
+  <joint name="tool_joint" type="fixed"><parent link="hand"/><child link="tool"/><origin xyz="0.2 0 0"/></joint>
+  <joint name="j3" type="continuous"><parent link="base"/><child link="wheel"/><origin xyz="0.3 -0.2 0.1"/>
+    <axis xyz="0 1 0"/></joint>
+  <joint name="laser_joint" type="fixed"><parent link="base"/><child link="laser"/><origin xyz="0.1 0 0.5"/></joint>
+</robot>"""
+
+
+def test_a_trees_jacobians_default_to_its_moving_leaves_with_mass():
+    """The Jacobians of a whole-tree comparison are those of every leaf with mass that a
+    joint moves (tool, wheel), not the file's last link (laser, fixed to the base: J = 0
+    for every party, as Tiago's rgbd_laser_link was; hand's massless tool frame stands
+    for it, a leaf on a body with mass); the frames named are compared
+    instead, and a link fixed to the base named there is said to be vacuous."""
+    from cbkit.validation.compare import compare_urdf, comparison_markdown, jacobian_frames
+    from cbkit.validation.engines import read_urdf
+
+    assert jacobian_frames(read_urdf(_TREE, whole=True)) == (("tool", "wheel"), "every leaf with mass")
+    c = compare_urdf(_TREE, engines=["pinocchio"], states=4, whole=True)
+    assert c.agree and c.frame == "tool, wheel"
+    assert not [f for f in c.findings if f.element == "vacuous"]
+    named = compare_urdf(_TREE, engines=["pinocchio"], states=4, whole=True, frame=["hand", "wheel"])
+    assert named.agree and named.frame == "hand, wheel"
+    assert named.errors[("cbkit", "pinocchio")]["J"][0] < 1e-12
+    laser = compare_urdf(_TREE, engines=["pinocchio"], states=4, whole=True, frame=["laser"])
+    vacuous = {f.where for f in laser.findings if f.element == "vacuous"}
+    assert vacuous == {"J", "Jdot qd"}
+    assert "vacuous" in comparison_markdown(laser) and "laser" in comparison_markdown(laser)
+    with pytest.raises(cbkit.errors.EngineError, match="no link 'lazer'"):
+        compare_urdf(_TREE, engines=["pinocchio"], states=2, whole=True, frame=["lazer"])
+
+
+def test_stacked_jacobians_are_each_frames(tmp_path):
+    """With two frames each party's J holds both frames' Jacobians: cbkit's equal to
+    Pinocchio's of each frame on the file (LOCAL_WORLD_ALIGNED), in cbkit's q order."""
+    from cbkit.validation.compare import _cbkit_tree_values
+    from cbkit.validation.engines import read_urdf
+
+    model = read_urdf(_TREE, whole=True)
+    robot = from_urdf(_TREE)
+    q = np.array([[0.3, -0.7, 1.1], [1.0, 0.2, -0.4]])
+    qd = np.ones_like(q)
+    values = _cbkit_tree_values(robot, model, list(model.chain_links), q, qd, qd, False, ("hand", "wheel"))
+    m = pin.buildModelFromXML(_TREE)
+    d = m.createData()
+    for s in range(len(q)):
+        Q = PinocchioTwin.q(type("T", (), {"model": m, "k0": 0, "joints": [m.joints[m.getJointId(n)] for n in
+                                                                          robot.variable_names]})(), q[s])
+        iv = [m.joints[m.getJointId(n)].idx_v for n in robot.variable_names]
+        for k, name in enumerate(("hand", "wheel")):
+            J = pin.computeFrameJacobian(m, d, Q, m.getFrameId(name, pin.BODY), pin.LOCAL_WORLD_ALIGNED)[:, iv]
+            np.testing.assert_allclose(values["jacobian"][s, 6 * k:6 * k + 6], J, atol=1e-12)
+
+
+def test_reports_name_the_file_and_say_floating():
+    """The validation report's first line names the URDF file and says floating (it said
+    "1 robots"), and a floating robot's few own checks are explained."""
+    from types import SimpleNamespace
+
+    from cbkit.validation.report import own_checks_note, robots_phrase
+
+    path = example_robot_urdf(FLOATING["solo12"])
+    robot = _quiet_import(path, floating=True)
+    rep = SimpleNamespace(robot=robot, results=[SimpleNamespace(quantity="")] * 3)
+    assert robots_phrase([rep]) == "1 robot: solo12.urdf (solo), floating"
+    assert own_checks_note(rep).startswith("solo12.urdf (solo), floating: 3 of cbkit's own checks (a floating base: no ")
+    fixed = SimpleNamespace(robot=cbkit.load_robot("cincinnati_t3"), results=[])
+    assert robots_phrase([fixed, rep]) == "2 robots (solo12.urdf (solo), floating among them)"
+    assert own_checks_note(fixed) == ""
+
+
+@pytest.mark.parametrize("name, floating", [("solo12", True), ("talos_reduced", False)])
+def test_draw_labels_a_tree_without_overprinting_and_stars_its_feet(name, floating, tmp_path):
+    """``cbkit draw`` on Solo12 and Talos: the link labels written, as matplotlib renders
+    them, overlap none of the others (they overprinted at coinciding joints); the title
+    says how many were left out; the stars are the leaves' named frames (Solo12's feet),
+    or the frames named with --frame."""
+    from cbkit.drawing import draw, end_effector_frames
+
+    path = example_robot_urdf(FLOATING[name])
+    robot = _quiet_import(path, floating=floating)
+    from matplotlib.transforms import Bbox
+    from mpl_toolkits.mplot3d import proj3d
+
+    fig = draw(robot)
+    fig.canvas.draw()
+    ax = fig.axes[0]
+    boxes = []  # each label as rendered: its anchor projected with the final view, its text's rendered size
+    for t in ax.texts:
+        x, y, _ = proj3d.proj_transform(t._x, t._y, t._z, ax.get_proj())
+        X, Y = ax.transData.transform((x, y))
+        size = t.get_window_extent()
+        boxes.append(Bbox([[X, Y], [X + size.width, Y + size.height]]))
+    assert len(boxes) >= 8
+    for a in range(len(boxes)):
+        for b in range(a + 1, len(boxes)):
+            assert not boxes[a].overlaps(boxes[b]), (ax.texts[a].get_text(), ax.texts[b].get_text())
+    moving = sum(j.type is not cbkit.JointType.F for j in robot.joints)
+    assert fig.cbkit_labels_left_out == moving - len(ax.texts) > 0
+    assert f"{fig.cbkit_labels_left_out} of {moving} link labels left out" in ax.get_title()
+    if name == "solo12":
+        assert end_effector_frames(robot) == ("FL_FOOT", "FR_FOOT", "HL_FOOT", "HR_FOOT")
+    out = tmp_path / "drawn.png"
+    r = cli(["draw", path, *(["--floating"] if floating else []), "--frame", robot.link_names[-1], "-o", out])
+    assert r.returncode == 0 and out.stat().st_size > 1000, r.stderr

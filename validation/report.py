@@ -25,6 +25,40 @@ from .tolerances import TOLERANCES
 __all__ = ["write_report", "write_junit", "environment"]
 
 
+def robot_label(robot) -> str:
+    """A robot as a report names it: its file (a URDF's name, not only its ``<robot>``
+    name) and "floating" where the base floats."""
+    source = robot.source or ""
+    label = robot.name
+    if source.startswith("imported from "):
+        label = f"{Path(source[len('imported from '):].split(', ')[0]).name} ({robot.name})"
+    return label + (", floating" if robot.floating else "")
+
+
+def robots_phrase(reports) -> str:
+    """"1 robot: solo12.urdf (solo), floating" / "6 robots": what a report's first line says."""
+    if len(reports) == 1:
+        return f"1 robot: {robot_label(reports[0].robot)}"
+    shown = [robot_label(rep.robot) for rep in reports if rep.robot.source.startswith("imported from ")
+             or rep.robot.floating]
+    return f"{len(reports)} robots" + (f" ({'; '.join(shown)} among them)" if shown else "")
+
+
+#: what cbkit's own checks leave out on a robot the thesis' fixed-base C-B mapping does not cover
+OWN_CHECKS_LEFT_OUT = ("Pinocchio's velocities, accelerations and joint wrenches through the C-B mapping, "
+                       "and the derivative sums of eq. 2.21 and 2.30 (a fixed base without mimic joints only)")
+
+
+def own_checks_note(rep) -> str:
+    """Why a floating (or coupled) robot has few of cbkit's own checks; "" for the others."""
+    robot = rep.robot
+    if not (robot.floating or robot.coupled):
+        return ""
+    own = sum(1 for r in rep.results if not r.quantity)
+    why = "a floating base" if robot.floating else "mimic joints"
+    return f"{robot_label(robot)}: {own} of cbkit's own checks ({why}: no {OWN_CHECKS_LEFT_OUT})"
+
+
 def environment() -> dict[str, str]:
     """Versions of cbkit, the engines, numpy and Python, and the git commit of cbkit."""
     try:
@@ -270,7 +304,8 @@ def write_report(reports: list[RobotReport], out: Path, states: int, seed: int, 
         pose_png = save_drawing(rep.robot, out / f"pose_{stem}.png")
         figures[rep.key] = [tau_png, err_png, pose_png]
     summary = _summary(reports, env, states, seed, probes, watched)
-    summary["notes"] = list(notes)
+    notes = list(notes) + [n for n in (own_checks_note(rep) for rep in reports) if n]
+    summary["notes"] = notes
     write_text_atomic(out / "summary.json", json.dumps(summary, indent=2))
 
     verdict = "PASS" if summary["passed"] else "FAIL"
@@ -282,7 +317,7 @@ def write_report(reports: list[RobotReport], out: Path, states: int, seed: int, 
     mrows = [[rep.robot.name] + [_cell_text(c) for c in matrix_cells(rep, columns)] for rep in reports]
     md = [f"# cbkit validation report: {verdict}", "",
           ", ".join(f"{k} {v}" for k, v in env.items()), "",
-          f"{len(reports)} robots, {states} random states each (seed {seed}); {tally(reports, probes).text}.", ""]
+          f"{robots_phrase(reports)}; {states} random states each (seed {seed}); {tally(reports, probes).text}.", ""]
     md += [f"- note: {n}" for n in notes] + ([""] if notes else [])
     if columns:
         md += ["## Engines at a glance", "", _MATRIX_INTRO, "", _md_table(mheader, mrows), ""]
@@ -338,7 +373,7 @@ def write_report(reports: list[RobotReport], out: Path, states: int, seed: int, 
 
     parts = [f"<h1>cbkit validation report: <span class='{verdict.lower()}'>{verdict}</span></h1>",
              f"<p class='env'>{html.escape(', '.join(f'{k} {v}' for k, v in env.items()))}</p>",
-             f"<p>{len(reports)} robots, {states} random states each (seed {seed}); "
+             f"<p>{html.escape(robots_phrase(reports))}; {states} random states each (seed {seed}); "
              f"{html.escape(tally(reports, probes).text)}.</p>",
              "".join(f"<p class='note'>Note: {html.escape(n)}</p>" for n in notes),
              matrix(),

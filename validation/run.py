@@ -63,13 +63,15 @@ def _print_summary(reports: list[RobotReport], probes=(), watched=(), out=None, 
     each engine: the worst error of FK, tau, M and g), one line for cbkit's own checks
     and one for the probes, the failures, and the counts (:func:`~.results.tally`, as the
     report's); ``verbose``: every check, then the same."""
+    from .report import own_checks_note, robots_phrase
+
     out = sys.stdout if out is None else out
     if verbose:
         _print_every_check(reports, probes, watched, out)
     columns = matrix_columns(reports)
     if states is not None:
         engines = [c for c in columns if c != "engines pairwise"]
-        print(f"cbkit validate: {len(reports)} robots x {len(engines)} engines ({', '.join(engines) or 'none'}), "
+        print(f"cbkit validate: {robots_phrase(reports)}; {len(engines)} engines ({', '.join(engines) or 'none'}), "
               f"{states} random states each (seed {seed})", file=out)
     if columns:
         tol = {q: next((r.tolerance for rep in reports for r in rep.results if r.quantity == q), float("nan"))
@@ -96,6 +98,8 @@ def _print_summary(reports: list[RobotReport], probes=(), watched=(), out=None, 
         print(f"\ncbkit's own checks (numpy and compiled paths, matrix and recursive methods, velocities, accelerations, "
               f"wrenches, derivative sums, URDF round trips, baselines): {len(own)}, "
               + ("all pass" if not bad else f"{bad} FAILED"), file=out)
+        for note in filter(None, (own_checks_note(rep) for rep in reports)):
+            print(f"  {note}", file=out)
     if probes:
         bad = [p.probe.name for p in probes if not p.passed]
         skipped = [p.probe.name for p in probes if p.skipped]
@@ -180,7 +184,8 @@ def _branches(urdf, base_link) -> bool:
     return False
 
 
-def _urdf_tree(urdf, base_link, floating: bool, states: int, seed: int, engines) -> tuple[Robot, list[CheckResult]]:
+def _urdf_tree(urdf, base_link, floating: bool, states: int, seed: int, engines,
+               frames=None) -> tuple[Robot, list[CheckResult]]:
     """A whole URDF robot and its checks on the original file: the comparison of C-B with
     every engine reading the file itself (cbkit compare, whole), one check a quantity and
     pair, failing where the comparison disagrees."""
@@ -195,7 +200,7 @@ def _urdf_tree(urdf, base_link, floating: bool, states: int, seed: int, engines)
         warnings.simplefilter("ignore", CBKitWarning)
         robot = from_urdf(urdf, base_link, floating=floating)
     c = compare_urdf(urdf, base_link, None, list(engines), states=min(states, 200), seed=seed, whole=True,
-                     floating=floating)
+                     floating=floating, **({"frame": frames} if frames else {}))
     out = []
     for (a, b), quantities in c.errors.items():
         if "cbkit" not in (a, b):
@@ -232,6 +237,7 @@ def run_validation(
     probes: bool = True,
     floating: bool = False,
     verbose: bool = False,
+    frames=None,
 ) -> int:
     """Validate robots; returns the exit status (0 all checks pass, 1 any fails).
 
@@ -246,6 +252,9 @@ def run_validation(
         compare_urdf` with C-B as a party.
     floating : bool
         With ``urdf``: free its root link.
+    frames : sequence of str, optional
+        With a whole ``urdf``: the links whose Jacobians are compared (``--frame``;
+        default: every leaf with mass a joint moves, :func:`~.compare.jacobian_frames`).
     random_robots : int
         Also run the suite on this many seeded random C-B chains (seeds ``seed``,
         ``seed + 1``, ...; mixed R, P, S and fixed links).
@@ -274,7 +283,7 @@ def run_validation(
         from .urdf_ref import UrdfReference
 
         if floating or (tip_link is None and _branches(urdf, base_link)):
-            urdf_tree = _urdf_tree(urdf, base_link, floating, states, seed, engines)
+            urdf_tree = _urdf_tree(urdf, base_link, floating, states, seed, engines, frames)
         else:
             urdf_ref = UrdfReference(urdf, base_link, tip_link)
     if update_baseline and check_baseline:
