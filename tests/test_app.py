@@ -5,6 +5,8 @@ hand-built robots (the table's edits); files written, refused, read back."""
 from __future__ import annotations
 
 import csv
+import html
+import json
 import dataclasses
 import math
 
@@ -324,9 +326,10 @@ def test_cli_app_bad_input_is_one_line():
 
 
 @pytest.mark.slow
-def test_cbkit_app_serves_on_loopback_and_stops_on_ctrl_c():
-    """The command in a subprocess (a smoke test): it serves the page on 127.0.0.1, and
-    SIGINT stops it with one line and exit status 130, the port free again."""
+def test_cbkit_app_serves_with_its_token_and_stops_on_ctrl_c():
+    """The command in a subprocess (a smoke test): on 0.0.0.0 it warns, serves the page
+    to 127.0.0.1 with the printed URL's token (403 without), and SIGINT stops it with one
+    line and exit status 130, the port free again."""
     import re
     import signal
     import socket
@@ -335,19 +338,25 @@ def test_cbkit_app_serves_on_loopback_and_stops_on_ctrl_c():
     import time
     import urllib.request
 
-    proc = subprocess.Popen([sys.executable, "-m", "cbkit.cli", "app", "--no-browser", "--port", "0"],
+    import urllib.error
+
+    # every interface (a random port), reached through 127.0.0.1 only
+    proc = subprocess.Popen([sys.executable, "-m", "cbkit.cli", "app", "--no-browser", "--port", "0", "--host", "0.0.0.0"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         url = None
         deadline = time.monotonic() + 120
         while url is None and time.monotonic() < deadline:
             line = proc.stdout.readline()
-            m = re.search(r"cbkit app: .* at (http://127\.0\.0\.1:(\d+))", line)
+            m = re.search(r"cbkit app: .* at (http://127\.0\.0\.1:(\d+)/\?token=[\w.~-]+) ", line)
             if m:
                 url, port = m.group(1), int(m.group(2))
         assert url is not None, proc.stderr.read() if proc.poll() is not None else "no address printed"
         page = urllib.request.urlopen(url, timeout=30).read().decode("utf-8", "replace")
         assert "<html" in page.lower()
+        with pytest.raises(urllib.error.HTTPError) as exc:  # without the token: refused
+            urllib.request.urlopen(url.split("?")[0], timeout=30)
+        assert exc.value.code == 403
         proc.send_signal(signal.SIGINT)
         _, err = proc.communicate(timeout=60)
     finally:
@@ -355,6 +364,7 @@ def test_cbkit_app_serves_on_loopback_and_stops_on_ctrl_c():
             proc.kill()
     assert proc.returncode == 130
     assert err.strip().splitlines()[-1] == "cbkit: interrupted" and "Traceback" not in err
+    assert err.startswith("cbkit: warning: serving on 0.0.0.0, beyond this machine"), err
     with socket.socket() as s:  # the server let go of its port: a new server (SO_REUSEADDR, as servers bind) gets it
         s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
         s.bind(("127.0.0.1", port))
@@ -424,6 +434,18 @@ def _example_urdf(*parts):
     return path
 
 
+def _check_frame_motion(robot, q, qd, qdd, points):
+    """Each followed frame's position, velocity and acceleration against independent
+    routes: ``frame_pose``, ``jacobian(frame=) @ qd``, and the second central difference
+    of ``frame_pose`` along q(t) = q + qd t + qdd t^2 / 2 (q's entries: a fixed base)."""
+    h = 1e-4
+    for name, (p, v, a) in points.items():
+        np.testing.assert_allclose(p, cbkit.frame_pose(robot, q, name)[:3, 3], rtol=0, atol=1e-12)
+        np.testing.assert_allclose(v, (cbkit.jacobian(robot, q, frame=name) @ qd)[:3], rtol=0, atol=1e-10)
+        at = [cbkit.frame_pose(robot, q + qd * t + qdd * t * t / 2, name)[:3, 3] for t in (-h, 0.0, h)]
+        np.testing.assert_allclose(a, (at[0] - 2 * at[1] + at[2]) / h**2, rtol=0, atol=2e-4 * (1 + np.abs(a).max()))
+
+
 def test_a_urdf_tree_loads_whole_with_its_parents_names_and_mimic_joints():
     panda = _example_urdf("panda_description", "urdf", "panda.urdf")
     model = AppModel(panda)
@@ -441,8 +463,9 @@ def test_a_urdf_tree_loads_whole_with_its_parents_names_and_mimic_joints():
     q, qd, qdd = random_states(robot, 1, seed=7)
     _move_to(model, q[0], qd[0], qdd[0])
     out = model.readouts()
-    k = cbkit.forward_kinematics(robot, q[0], qd[0], qdd[0])
-    np.testing.assert_allclose(out.position, k.positions[-1], rtol=1e-12, atol=1e-12)
+    # a tree's readouts follow its leaves with mass (the fingers), not "the last link"
+    assert list(out.points) == ["panda_leftfinger", "panda_rightfinger"] == model.followed_frames()
+    _check_frame_motion(robot, q[0], qd[0], qdd[0], out.points)
     for f in ("exact", "thesis"):
         np.testing.assert_allclose(getattr(out, f).tau, cbkit.inverse_dynamics(robot, q[0], qd[0], qdd[0],
                                                                                formulation=f).tau, rtol=1e-11, atol=1e-9)
@@ -620,3 +643,390 @@ def test_the_bundled_list_names_the_robot_loaded_or_says_a_file_is(app, tmp_path
     app.bundled.value = "cincinnati_t3"
     app._load_bundled()
     assert app.model.robot == cbkit.load_robot("cincinnati_t3") and app.bundled.value == "cincinnati_t3"
+
+
+# ----------------------------------------------------------------------------- exposure and hangs (issue 31, items 12, 16-18)
+
+def _root_model(tmp_path):
+    root = tmp_path / "root"
+    root.mkdir()
+    return AppModel("cincinnati_t3", root=root), root
+
+
+def test_a_path_outside_the_root_is_refused_before_anything_is_read_or_written(tmp_path, monkeypatch):
+    import cbkit.app.model as app_model
+
+    model, root = _root_model(tmp_path)
+    read = []
+    real_read = app_model.read_regular_file
+    monkeypatch.setattr(app_model, "read_regular_file", lambda path, *a, **k: read.append(str(path)) or real_read(path, *a, **k))
+    (tmp_path / "outside.toml").write_text(cbkit.robot_to_toml(cbkit.load_robot("unimate_2000")))
+    (root / "link.toml").symlink_to(tmp_path / "outside.toml")  # a link inside that leads out
+    for spec in ("/etc/shadow", str(tmp_path / "outside.toml"), "../outside.toml", "link.toml"):
+        with pytest.raises(cbkit.CBKitError, match="outside the folder the app reads and writes in") as exc:
+            model.load(spec)
+        assert "\n" not in str(exc.value)
+    assert read == [] and model.robot == cbkit.load_robot("cincinnati_t3")  # nothing read, the robot kept
+    for write in (model.save, model.export_urdf, model.write_outputs):
+        for spec in ("out/../../trav.toml", str(tmp_path / "trav.toml"), "/tmp/../" + str(tmp_path / "t.toml")):
+            with pytest.raises(cbkit.CBKitError, match="outside the folder"):
+                write(spec)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["outside.toml", "root"]
+    # inside: relative to the root, not to the working folder
+    monkeypatch.chdir(tmp_path)
+    assert model.save("sub/../t3.toml") == root / "t3.toml" and cbkit.load_robot(root / "t3.toml") == model.robot
+    model.load("t3.toml")
+    assert model.source == root / "t3.toml" and read == [str(root / "t3.toml")]
+
+
+def test_a_path_of_5000_characters_is_a_one_line_refusal(tmp_path):
+    model, _ = _root_model(tmp_path)
+    free = AppModel("cincinnati_t3")  # no root: the same rule
+    for m in (model, free):
+        for call in (m.load, m.save, m.export_urdf, m.write_outputs):
+            with pytest.raises(cbkit.CBKitError, match="too long for a path") as exc:
+                call("a" * 5000 + ".toml")
+            text = exc.value.one_line()
+            assert "\n" not in text and len(text) < 300 and "5,005 characters" in text
+        with pytest.raises(cbkit.CBKitError, match="control characters"):
+            m.save("x\x9b[2J.toml")
+
+
+def test_save_onto_a_pipe_or_a_device_is_refused_at_once_and_later_saves_work(tmp_path):
+    import os
+    import threading
+
+    model = AppModel("cincinnati_t3")
+    fifo = tmp_path / "fifo.toml"
+    os.mkfifo(fifo)
+    outcome = []
+
+    def attempt():
+        for target in (fifo, "/dev/null"):
+            try:
+                model.save(target)
+                outcome.append("written")
+            except cbkit.CBKitError as exc:
+                outcome.append(exc.one_line())
+        outcome.append(str(model.save(tmp_path / "after.toml")))
+
+    worker = threading.Thread(target=attempt, daemon=True)
+    worker.start()
+    worker.join(60)  # a guard against the old hang (a blocked read of the FIFO's mark), not a timing
+    assert not worker.is_alive(), "the save onto a FIFO blocked"
+    assert "a pipe (FIFO), not a regular file" in outcome[0] and str(fifo) in outcome[0]
+    assert "a character device, not a regular file" in outcome[1]
+    assert outcome[2] == str(tmp_path / "after.toml") and cbkit.load_robot(tmp_path / "after.toml") == model.robot
+    with pytest.raises(cbkit.CBKitError, match="a pipe"):
+        model.export_urdf(fifo)
+
+
+def test_an_error_while_writing_names_the_users_path_never_a_temporary_file(tmp_path, monkeypatch):
+    import errno
+    import os
+
+    model = AppModel("cincinnati_t3")
+
+    def refuse(src, dst):
+        raise OSError(errno.EACCES, "Permission denied", str(src))  # the temporary file's name, as the OS gives it
+
+    monkeypatch.setattr(os, "replace", refuse)
+    for call, name in ((model.save, "x.toml"), (model.export_urdf, "x.urdf")):
+        with pytest.raises(cbkit.CBKitError) as exc:
+            call(tmp_path / name)
+        text = exc.value.one_line()
+        assert text == f"{tmp_path / name}: cannot write: Permission denied", text
+    assert not [p for p in tmp_path.iterdir()]  # no temporary file left
+
+
+def _deep_urdf(n: int) -> str:
+    links = [f"<link name='l{i}'><inertial><mass value='1'/><inertia ixx='0.01' iyy='0.01' izz='0.01' ixy='0' "
+             "ixz='0' iyz='0'/></inertial></link>" for i in range(n + 1)]
+    joints = [f"<joint name='j{i}' type='revolute'><parent link='l{i - 1}'/><child link='l{i}'/><origin xyz='0 0 0.1'/>"
+              "<axis xyz='0 1 0'/><limit lower='-1' upper='1' effort='1' velocity='1'/></joint>" for i in range(1, n + 1)]
+    return "<robot name='deep'>" + "".join(links + joints) + "</robot>"
+
+
+def test_a_2000_deep_tree_and_a_huge_upload_are_refused_before_they_are_parsed(tmp_path, monkeypatch):
+    import cbkit.converters.urdf_reader as reader
+    from cbkit.app.model import MAX_APP_JOINTS
+    from cbkit.files import MAX_MODEL_BYTES
+
+    model = AppModel("cincinnati_t3")
+    deep = tmp_path / "deep_2000.urdf"
+    deep.write_text(_deep_urdf(2000))
+
+    def parsed(*args, **kwargs):
+        raise AssertionError("parsed")
+
+    monkeypatch.setattr(reader, "parse_urdf", parsed)
+    monkeypatch.setattr(cbkit, "from_urdf", parsed)
+    for load in (lambda: model.load(str(deep)), lambda: model.load_text(deep.read_bytes(), "deep_2000.urdf")):
+        with pytest.raises(cbkit.CBKitError, match=f"2,000 joints; the app shows at most {MAX_APP_JOINTS}"):
+            load()
+    big = b"<robot name='big'>" + b" " * (MAX_MODEL_BYTES + 1) + b"</robot>"
+    with pytest.raises(cbkit.CBKitError, match="a robot file or URDF is at most 33,554,432 bytes"):
+        model.load_text(big, "big.urdf")
+    with pytest.raises(cbkit.CBKitError, match="not UTF-8 text"):
+        model.load_text(b"\xff\xfe<robot", "bad.toml")
+    assert model.robot == cbkit.load_robot("cincinnati_t3")
+    monkeypatch.undo()
+    small = AppModel("cincinnati_t3")
+    small.load_text(_deep_urdf(MAX_APP_JOINTS), "deep.urdf")  # at the bound: taken
+    assert small.robot.dof == MAX_APP_JOINTS
+
+
+def test_names_from_a_file_are_escaped_in_the_page(app, tmp_path):
+    from cbkit.app.model import shown_name
+
+    assert shown_name("a\x9b[2J\x85\x7fb") == "a\\x9b[2J\\x85\\x7fb"
+    urdf = tmp_path / "evil.urdf"
+    urdf.write_text(_deep_urdf(2).replace("name='j1'", "name='&lt;img src=x onerror=alert(1)&gt;&#x9b;'"))
+    app._load(str(urdf))  # a control character in a name: refused, and the refusal escaped
+    assert "Not loaded" in app.load_msg.content and "<img" not in app.load_msg.content
+    assert "\x9b" not in app.load_msg.content
+    text = _deep_urdf(2).replace("name='j1'", "name='&lt;img src=x onerror=alert(1)&gt;'")
+    urdf.write_text(text.replace("name='deep'", "name='&lt;b&gt;deep'"))
+    app._load(str(urdf))
+    assert app.model.robot.name == "<b>deep", app.load_msg.content
+    page = app.readout_html.content + app.bars_html.content + app.title.content
+    assert "<img" not in page and "&lt;img src=x onerror=alert(1)&gt;" in page
+    assert "<b>deep" not in app.title.content
+    app._load("cincinnati_t3")
+
+
+# ----------------------------------------------------------------------------- frames, limits, meshes (issue 32, item 3)
+
+def test_a_trees_readouts_follow_its_leaves_with_mass_or_the_frame_picked():
+    solo = _example_urdf("solo_description", "robots", "solo12.urdf")
+    model = AppModel(solo)
+    robot = cbkit.load_robot(solo)
+    assert model.followed_frames() == ["FL_FOOT", "FR_FOOT", "HL_FOOT", "HR_FOOT"]
+    before = model.readouts().points
+    model.set_variable(robot.variable_names.index("FL_HFE"), 30.0)  # deg: the front left leg moves, only it
+    after = model.readouts().points
+    moved = {f for f in before if np.abs(after[f][0] - before[f][0]).max() > 1e-6}
+    assert moved == {"FL_FOOT"}
+    q, qd, qdd = random_states(robot, 1, seed=11)
+    _move_to(model, q[0], qd[0], qdd[0])
+    _check_frame_motion(robot, q[0], qd[0], qdd[0], model.readouts().points)
+    assert model.frame_choices()[0] == "every leaf with mass" and "FL_LOWER_LEG" in model.frame_choices()
+    model.set_follow("FL_LOWER_LEG")
+    out = model.readouts()
+    assert list(out.points) == ["FL_LOWER_LEG"]
+    _check_frame_motion(robot, q[0], qd[0], qdd[0], out.points)
+    tr = model.trajectory("FL_KFE", steps=5)  # the trajectory follows the picked frame
+    Q = np.tile(q[0], (5, 1))
+    Q[:, robot.variable_names.index("FL_KFE")] = tr.values
+    np.testing.assert_allclose(tr.positions, cbkit.frame_pose(robot, Q, "FL_LOWER_LEG")[:, :3, 3], atol=1e-12)
+    assert tr.frame == "FL_LOWER_LEG"
+    with pytest.raises(cbkit.CBKitError, match="no frame named"):
+        model.set_follow("nowhere")
+    model.set_follow(None)
+    assert len(model.readouts().points) == 4
+    t3 = AppModel("cincinnati_t3")  # a chain: its end effector, as before
+    assert t3.followed_frames() == [None] and t3.frame_choices()[0] == "end effector (C-B frame 7)"
+    np.testing.assert_allclose(t3.readouts().position, cbkit.forward_kinematics(t3.robot, t3.q).positions[-1], atol=0)
+
+
+def test_a_link_fixed_to_the_base_is_never_a_default_frame():
+    tiago = _example_urdf("tiago_description", "robots", "tiago.urdf")
+    model = AppModel(tiago)
+    r = model.robot
+    defaults = model.followed_frames()
+    assert defaults and "rgbd_laser_link" not in defaults
+    for name in defaults:  # each is moved by some joint: its position changes with one variable
+        _, link, _ = __import__("cbkit.kinematics", fromlist=["resolve_frame"]).resolve_frame(r, name)
+        assert any(r.joints[j].type.value not in ("F", "X") for j in r.ancestors[link]), name
+
+
+def test_sliders_read_as_the_files_limits(tmp_path):
+    urdf = tmp_path / "limits.urdf"
+    body = ("<inertial><mass value='1'/><inertia ixx='0.01' iyy='0.01' izz='0.01' ixy='0' ixz='0' iyz='0'/>"
+            "</inertial>")
+    urdf.write_text(
+        f"<robot name='lim'><link name='a'>{body}</link><link name='b'>{body}</link><link name='c'>{body}</link>"
+        f"<link name='d'>{body}</link>"
+        "<joint name='spin' type='continuous'><parent link='a'/><child link='b'/><axis xyz='0 0 1'/></joint>"
+        "<joint name='wide' type='revolute'><parent link='b'/><child link='c'/><origin xyz='0 0 0.2'/>"
+        "<axis xyz='0 1 0'/><limit lower='-10' upper='10' effort='1' velocity='1'/></joint>"
+        "<joint name='slide' type='prismatic'><parent link='c'/><child link='d'/><origin xyz='0 0 0.2'/>"
+        "<axis xyz='0 0 1'/><limit lower='-0.1' upper='0.25' effort='1' velocity='1'/></joint></robot>")
+    model = AppModel(urdf)
+    names = model.robot.variable_names
+    spin, wide, slide = (names.index(n) for n in ("spin", "wide", "slide"))
+    assert model.slider_limits(spin) == (-180.0, 180.0) and model.slider_label(spin) == "spin [deg, no limit]"
+    assert model.unlimited(spin) and not model.unlimited(wide)
+    lo, hi = model.slider_limits(wide)  # the file's +-10 rad, in degrees, and said as the file says it
+    assert (lo, hi) == (math.degrees(-10), math.degrees(10)) and model.slider_label(wide) == "wide [deg; file -10 .. 10 rad]"
+    assert model.slider_limits(slide) == (-0.1, 0.25) and model.slider_label(slide) == "slide [m]"
+    model.load(urdf, floating=True)
+    assert model.slider_label(0) == "root_joint.x [m, no limit]" and model.slider_limits(0) == (-2.0, 2.0)
+    t3 = AppModel("cincinnati_t3")  # a robot file: its limits, no "file" note
+    assert t3.slider_label(0) == "theta1 [deg]"
+    assert t3.slider_limits(0) == tuple(math.degrees(x) for x in t3.robot.limits[0])
+
+
+def test_the_visual_meshes_sit_where_the_urdfs_own_kinematics_puts_them():
+    """Each visual's pose against yourdfpy's forward kinematics of the same file (a
+    second implementation), at a random state of the Panda."""
+    import yourdfpy
+
+    panda = _example_urdf("panda_description", "urdf", "panda.urdf")
+    model = AppModel(panda)
+    visuals, problems = model.visuals()
+    assert problems == [] and len(visuals) == 11 and all(v.kind == "mesh" and v.file.is_file() for v in visuals)
+    q, _, _ = random_states(model.robot, 1, seed=5)
+    model.q = q[0].copy()
+    ref = yourdfpy.URDF.load(str(panda), load_meshes=False, build_collision_scene_graph=False)
+    ref.update_cfg({n: q[0][k] for k, n in enumerate(model.robot.variable_names)})
+    poses = model.visual_poses()
+    for v in visuals:
+        np.testing.assert_allclose(poses[v.name], ref.get_transform(v.frame) @ v.origin, atol=1e-12, err_msg=v.name)
+
+
+def test_a_missing_or_outside_mesh_is_named_and_package_uris_resolve(tmp_path, monkeypatch):
+    import trimesh
+
+    pkg = tmp_path / "ros" / "my_robot"
+    (pkg / "meshes").mkdir(parents=True)
+    (pkg / "urdf").mkdir()
+    trimesh.creation.box(extents=(0.1, 0.2, 0.3)).export(pkg / "meshes" / "box.stl")
+    text = _deep_urdf(2)
+    visual = ("<visual><origin xyz='0 0 0.05'/><geometry><mesh filename='{}'/></geometry></visual>"
+              "<visual><geometry><cylinder radius='0.02' length='0.1'/></geometry></visual>")
+    text = text.replace("<link name='l1'>", "<link name='l1'>" + visual.format("package://my_robot/meshes/box.stl"))
+    text = text.replace("<link name='l2'>", "<link name='l2'>" + visual.format("package://my_robot/meshes/gone.stl"))
+    urdf = pkg / "urdf" / "r.urdf"
+    urdf.write_text(text)
+    model = AppModel(urdf)
+    visuals, problems = model.visuals()
+    kinds = sorted((v.frame, v.kind) for v in visuals)
+    assert kinds == [("l1", "cylinder"), ("l1", "mesh"), ("l2", "cylinder")]
+    assert next(v.file for v in visuals if v.kind == "mesh") == pkg / "meshes" / "box.stl"
+    assert problems == ["l2: mesh package://my_robot/meshes/gone.stl: not found; the stick figure shows it"]
+    elsewhere = tmp_path / "elsewhere" / "r.urdf"  # the package found through ROS_PACKAGE_PATH
+    elsewhere.parent.mkdir()
+    elsewhere.write_text(text)
+    monkeypatch.setenv("ROS_PACKAGE_PATH", str(tmp_path / "ros"))
+    assert sum(v.kind == "mesh" for v in AppModel(elsewhere).visuals()[0]) == 1
+    held = AppModel(elsewhere, root=tmp_path / "elsewhere")  # a mesh outside the root is not read
+    assert any("outside the folder the app reads in" in p for p in held.visuals()[1])
+    uploaded = AppModel("cincinnati_t3")
+    uploaded.load_text(text, "r.urdf")
+    assert all("uploaded URDF's meshes cannot be found" in p for p in uploaded.visuals()[1])
+    assert AppModel("cincinnati_t3").visuals() == ([], [])
+
+
+def test_the_page_draws_meshes_beside_the_stick_figure_switchably(app):
+    panda = _example_urdf("panda_description", "urdf", "panda.urdf")
+    app._load(str(panda))
+    meshes = [n for n in app._nodes if n.startswith("/meshes/")]
+    assert len(meshes) == 11 and "/robot/links" in app._nodes and "11 visuals from the URDF" in app.mesh_msg.content
+    app.show_stick.value = False
+    app._redraw()
+    assert not app._nodes["/robot/links"].visible and app._nodes["/meshes/0"].visible
+    app.show_meshes.value = False
+    app.show_stick.value = True
+    app._redraw()
+    assert app._nodes["/robot/links"].visible and not app._nodes["/meshes/0"].visible
+    app.show_meshes.value = True
+    app._follow("panda_link4")
+    assert list(json.loads(html.unescape(app.readout_html.content.split("data-values='")[1].split("'")[0]))["frames"]) \
+        == ["panda_link4"]
+    assert app.status.content == ""
+    app._load("cincinnati_t3")
+    assert not [n for n in app._nodes if n.startswith("/meshes/")] or app.mesh_msg.content == ""
+
+
+# ----------------------------------------------------------------------------- the server: host, token, root, Ctrl-C
+
+def test_cli_host_is_checked_at_once():
+    for bad in ("999.1.1.1", "example.com", ""):
+        r = cli(["app", "--host", bad, "--no-browser"])
+        assert r.returncode == 2 and r.stderr.count("\n") == 1 and "is not an IP address" in r.stderr, r.stderr
+    from cbkit.app import check_host
+
+    assert check_host("localhost") == "127.0.0.1" and check_host("0.0.0.0") == "0.0.0.0"
+    r = cli(["app", "--root", "/no/such/folder", "--no-browser", "--port", "70000"])
+    assert r.returncode == 2 and r.stderr.count("\n") == 1
+
+
+def test_every_request_needs_the_token_and_beyond_loopback_it_warns(monkeypatch, capsys, tmp_path):
+    """The server bound to 0.0.0.0 on a free port, reached through 127.0.0.1 only."""
+    import urllib.error
+    import urllib.request
+
+    import cbkit.app.ui as ui
+    from cbkit.app import run
+
+    seen = {}
+    monkeypatch.setattr(ui, "serve", lambda robot, **kw: seen.update(kw))
+    monkeypatch.chdir(tmp_path)
+    run(host="0.0.0.0", port=0, open_browser=False)
+    err = capsys.readouterr().err
+    assert err.startswith("cbkit: warning: serving on 0.0.0.0, beyond this machine") and err.count("\n") == 1
+    assert seen["root"] == tmp_path.resolve() and len(seen["token"]) >= 32
+    run(port=0, open_browser=False)  # loopback: no warning, no root unless given
+    assert capsys.readouterr().err == "" and seen["root"] is None
+    run(port=0, open_browser=False, root=tmp_path)
+    assert seen["root"] == tmp_path.resolve()
+    monkeypatch.undo()
+
+    served = ui.App(AppModel("cincinnati_t3", root=tmp_path), host="0.0.0.0", port=0)
+    try:
+        port = served.server.get_port()
+        assert served.url == f"http://127.0.0.1:{port}/?token={served.token}"
+        base = f"http://127.0.0.1:{port}/"
+        for url in (base, base + "?token=wrong", base + "index.html", base + f"?token={served.token[:-1]}"):
+            with pytest.raises(urllib.error.HTTPError) as exc:
+                urllib.request.urlopen(url, timeout=30)
+            assert exc.value.code == 403 and b"needs its token" in exc.value.read()
+        ok = urllib.request.urlopen(served.url, timeout=30)
+        assert ok.status == 200 and f"cbkit_app_token_{port}={served.token}" in ok.headers["Set-Cookie"]
+        cookie = urllib.request.Request(base + "index.html", headers={"Cookie": f"cbkit_app_token_{port}={served.token}"})
+        assert urllib.request.urlopen(cookie, timeout=30).status == 200
+        served._load("/etc/shadow")
+        assert "outside the folder the app reads and writes in" in served.load_msg.content
+        served._write("save", "out/../../trav.toml")
+        assert "outside the folder" in served.out_msg.content and not (tmp_path.parent / "trav.toml").exists()
+    finally:
+        served.stop()
+
+
+def test_the_serving_loop_stops_on_an_interrupt_a_library_swallowed():
+    import threading
+
+    from cbkit.app.ui import serve
+
+    interrupted = threading.Event()
+    started = []
+    with pytest.raises(KeyboardInterrupt):
+        serve("cincinnati_t3", port=0, open_browser=False, interrupted=interrupted,
+              ready=lambda a: (started.append(a), interrupted.set()))
+    assert len(started) == 1
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("delay", [0.5, 1.5, 6.0, 10.0])
+def test_ctrl_c_while_the_app_starts_stops_it(delay):
+    """SIGINT at moments of the start (importing, loading, making the server and the first
+    views, where a library swallowed it): exit 130, one line, never left serving."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    proc = subprocess.Popen([sys.executable, "-m", "cbkit.cli", "app", "--no-browser", "--port", "0"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        time.sleep(delay)
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=90)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+    assert proc.returncode == 130, err
+    lines = [l for l in err.replace("\r", "\n").splitlines() if l.strip() and not l.startswith(("compiling", "cbkit: compiling"))]
+    assert lines == ["cbkit: interrupted"], err

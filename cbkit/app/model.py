@@ -14,6 +14,7 @@ kg); every computed value is SI, as in the API (``docs/conventions.md``).
 from __future__ import annotations
 
 import math
+import os
 import re
 import tomllib
 from copy import deepcopy
@@ -27,10 +28,12 @@ from cbkit import (CBKitError, Robot, RobotFileError, bundled_robots, dynamic_sw
                    inverse_dynamics, kinematic_spaces, mass_matrix, robot_from_toml, robot_to_toml)
 from cbkit.drawing import link_polyline, save_drawing
 from cbkit.errors import InputError
-from cbkit.files import carries_mark, write_text_atomic
+from cbkit.model import JointType
+from cbkit.files import MAX_MODEL_BYTES, carries_mark, read_regular_file, write_text_atomic
 
-__all__ = ["AppModel", "Readouts", "Scene", "Trajectory", "CrossCheck", "ReplaceRefused", "ROBOT_FILE_MARK",
-           "JOINT_KEYS", "TREE_KEYS", "TOP_KEYS", "parse_field"]
+__all__ = ["AppModel", "Visual", "MESH_SUFFIXES", "Readouts", "Scene", "Trajectory", "CrossCheck", "ReplaceRefused", "ROBOT_FILE_MARK",
+           "JOINT_KEYS", "TREE_KEYS", "TOP_KEYS", "parse_field", "MAX_APP_JOINTS", "MAX_PATH_CHARS", "NO_LIMIT_RANGE",
+           "shown_name", "EVERY_LEAF"]
 
 #: the first line of every robot file the app writes: what lets it replace its own files
 #: without asking (a file without it is the user's, and is replaced only when they say so)
@@ -58,6 +61,33 @@ _LISTS = {"limits": 2, "phi_limits": 2, "com": 3, "inertia": 6}
 _PROBLEM = re.compile(r"^(?:joint (\d+), )?key '([^']+)': (.*)$", re.S)
 #: the moving joint's trajectory is drawn through this many points of its range
 TRAJECTORY_STEPS = 61
+#: the most joints the app takes (URDF joints, or C-B joints of a robot file): each is a
+#: folder of fields and a slider in the page, and every change recomputes them all; a
+#: bigger robot is refused when loaded (the command line takes it), so that one request
+#: never stops the server answering (a 2000-deep tree did)
+MAX_APP_JOINTS = 256
+#: the longest path a file field takes (Linux's PATH_MAX); longer is refused in one line
+MAX_PATH_CHARS = 4096
+#: a slider's range for a joint the file gives no limits (a URDF's continuous joint, or a
+#: revolute one without <limit>): +-180 deg about 0, labelled "no limit" [deg]
+NO_LIMIT_RANGE = 180.0
+#: the frame picker's entry that follows every leaf with mass (a tree's default)
+EVERY_LEAF = "every leaf with mass"
+
+
+def shown_name(name) -> str:
+    """A name from a file as the app shows it: control characters (C0, DEL, C1: a CSI
+    would drive a terminal) written as escapes, the rest as it is. The page escapes
+    HTML where it shows it (``html.escape``); this is the text it escapes."""
+    text = str(name)
+    return "".join(ch if ch.isprintable() or ch == " " else f"\\x{ord(ch):02x}" if ord(ch) < 256 else
+                   f"\\u{ord(ch):04x}" for ch in text)
+
+
+def _short(text: str, limit: int = 80) -> str:
+    """A user's text for a message: at most ``limit`` characters, escaped."""
+    text = shown_name(text)
+    return text if len(text) <= limit else f"{text[:limit]}... ({len(text):,} characters)"
 
 
 class ReplaceRefused(CBKitError):
@@ -124,20 +154,36 @@ class Readouts:
     ----------
     q, qd, qdd : ndarray, shape (dof,)
         The state [rad or m, /s, /s^2].
+    points : dict of str to tuple of ndarray
+        Per frame followed (:meth:`AppModel.followed_frames`; a chain's end effector is
+        ``"end effector"``): its origin's position [m], velocity [m/s] and acceleration
+        [m/s^2], base frame.
     position, velocity, acceleration : ndarray, shape (3,)
-        The end effector's point [m, m/s, m/s^2] (``forward_kinematics(...).positions[-1]``...).
+        The first followed frame's (a chain's end effector: ``positions[-1]``...).
     exact, thesis : Dynamics
         ``inverse_dynamics`` of the exact and of the thesis' formulation (tau, forces,
         moments of every joint); ``thesis`` is None on a floating base, which the thesis'
         formulation does not describe.
     """
 
-    def __init__(self, q, qd, qdd, kin, exact, thesis):
+    def __init__(self, q, qd, qdd, points, exact, thesis):
         self.q, self.qd, self.qdd = q, qd, qdd
-        self.position = kin.positions[-1]
-        self.velocity = kin.velocities[-1]
-        self.acceleration = kin.accelerations[-1]
+        self.points = points
+        self.position, self.velocity, self.acceleration = next(iter(points.values()))
         self.exact, self.thesis = exact, thesis
+
+
+def _frame_motion(robot: Robot, k, frame) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Position, velocity, acceleration (..., 3) of a frame's origin in computed
+    kinematics ``k``: a C-B frame's from ``k`` itself, a named frame's or a link's by
+    :mod:`cbkit.kinematics` (its point on the link, from the link's motion)."""
+    from cbkit.kinematics import _point_motion, resolve_frame
+
+    cb, link, pose = resolve_frame(robot, frame)
+    if cb is not None:
+        return k.positions[..., cb, :], k.velocities[..., cb, :], k.accelerations[..., cb, :]
+    H, v, a, _, _ = _point_motion(k, link, pose)
+    return H[..., :3, 3], v, a
 
 
 @dataclass(frozen=True, eq=False)
@@ -155,6 +201,8 @@ class Scene:
     joint_types : tuple of str
     size : float
         The drawing's scale (0.12 of its span), for triads and axes [m].
+    followed : ndarray, shape (k, 3)
+        The origins of the frames the readouts follow (:meth:`AppModel.followed_frames`).
     """
 
     frames: np.ndarray
@@ -162,6 +210,7 @@ class Scene:
     coms: np.ndarray
     joint_types: tuple
     size: float
+    followed: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
 
     @property
     def end_effector(self) -> np.ndarray:
@@ -170,14 +219,16 @@ class Scene:
 
 @dataclass(frozen=True, eq=False)
 class Trajectory:
-    """The end effector while one variable runs through its range, the others held
-    (RaMIP's kinematic analysis). Arrays of shape (steps, 3), base frame, SI."""
+    """The end effector (or the readouts' first frame, ``frame``) while one variable
+    runs through its range, the others held (RaMIP's kinematic analysis). Arrays of
+    shape (steps, 3), base frame, SI."""
 
     variable: str
     values: np.ndarray
     positions: np.ndarray
     velocities: np.ndarray
     accelerations: np.ndarray
+    frame: str = "end effector"
 
 
 @dataclass(frozen=True, eq=False)
@@ -220,6 +271,41 @@ class CrossCheck:
         return "disagree: " + ("; ".join(self.causes) if self.causes else "no known cause (please report it)")
 
 
+#: the mesh files the app reads for a URDF's visuals (trimesh reads them)
+MESH_SUFFIXES = (".stl", ".dae", ".obj", ".ply", ".glb", ".gltf", ".off")
+
+
+@dataclass(frozen=True, eq=False)
+class Visual:
+    """One ``<visual>`` of the URDF, placed on the robot's frame of its link.
+
+    Attributes
+    ----------
+    name : str
+        A unique name (``link/index``).
+    frame : str
+        The URDF link it belongs to (a named frame of the robot, or one of its links).
+    origin : ndarray, shape (4, 4)
+        The visual in that link's frame [m].
+    kind : {"mesh", "box", "cylinder", "sphere"}
+    size : tuple of float
+        The box's dimensions, the cylinder's (radius, length), the sphere's (radius,),
+        or the mesh's scale (x, y, z).
+    file : Path or None
+        The mesh file found (None for a primitive).
+    color : tuple of float
+        RGBA, 0..1 (the material's, else grey).
+    """
+
+    name: str
+    frame: str
+    origin: np.ndarray
+    kind: str
+    size: tuple
+    file: Path | None = None
+    color: tuple = (0.7, 0.7, 0.72, 1.0)
+
+
 class AppModel:
     """The application's state and what it computes from it.
 
@@ -227,42 +313,124 @@ class AppModel:
     ----------
     robot : str or Path, optional
         A bundled name, a robot file or a URDF (``cincinnati_t3`` by default).
+    root : str or Path, optional
+        The folder the file fields (load, save, export, outputs) are kept in: a path
+        outside it (``/etc/shadow``, ``out/../x.toml``, a link leading out) is refused
+        before anything is read or written, and a relative path is relative to it. None:
+        anywhere, relative to the working folder (the app on loopback). The robot given
+        here (the command line's) is not held to it.
+    base_link, tip_link, floating : optional
+        For a URDF ``robot``: as :meth:`load`.
     """
 
-    def __init__(self, robot: str | Path | None = None):
+    def __init__(self, robot: str | Path | None = None, *, root: str | Path | None = None,
+                 base_link: str | None = None, tip_link: str | None = None, floating: bool = False):
         self.errors: dict[tuple[int | None, str], str] = {}
         self.source: Path | None = None
         self.bundled: str | None = None  # the bundled robot's name, when one is loaded
+        self.root: Path | None = None if root is None else Path(root).resolve()
         self._engines: tuple | None = None
-        self.load(robot or "cincinnati_t3")
+        self.urdf = None  # the URDF loaded (yourdfpy's), for its visuals and its joints' limits
+        self.urdf_folder: Path | None = None  # where its mesh files are looked for
+        self.follow = None  # the frame picker's choice: None the default (:meth:`followed_frames`)
+        self._load(robot or "cincinnati_t3", base_link, tip_link, floating, held=False)
+
+    # ------------------------------------------------------------------ paths
+    def resolve_path(self, text: str | Path, what: str = "file") -> Path:
+        """The path a file field names, checked before anything is read or written: at
+        most :data:`MAX_PATH_CHARS` characters, no NUL, and with :attr:`root` inside it
+        (links followed; ``~`` not expanded there). One line naming the path and why.
+
+        Raises
+        ------
+        InputError
+        """
+        text = str(text).strip()
+        if not text:
+            raise InputError(f"no {what} given")
+        if len(text) > MAX_PATH_CHARS or any(len(part.encode("utf-8", "surrogateescape")) > 255
+                                             for part in text.split("/")):
+            raise InputError(f"{_short(text, 60)}: too long for a path (at most {MAX_PATH_CHARS:,} characters, "
+                             "255 bytes a name)")
+        if "\0" in text or any(not (ch.isprintable() or ch == " ") for ch in text):
+            raise InputError(f"{_short(text)}: a path with control characters")
+        if self.root is None:
+            return Path(text).expanduser()
+        path = Path(text)
+        full = Path(os.path.realpath(self.root / path))  # absolute stays absolute; links followed
+        if full != self.root and self.root not in full.parents:
+            raise InputError(f"{_short(text)}: outside the folder the app reads and writes in ({self.root}); "
+                             "give a path inside it")
+        return full
 
     # ------------------------------------------------------------------ input data
-    def load(self, spec: str | Path, tip_link: str | None = None, floating: bool = False) -> Robot:
+    def load(self, spec: str | Path, tip_link: str | None = None, floating: bool = False,
+             base_link: str | None = None) -> Robot:
         """Load a bundled robot, a robot file or a URDF (:func:`cbkit.load_robot`): a
         URDF whole, its tree and mimic joints kept, unless ``tip_link`` cuts one chain
-        out of it; ``floating`` frees its base. The table and state follow."""
+        out of it; ``floating`` frees its base. The table and state follow. A path is
+        held to :attr:`root`; a file is read only if regular and at most
+        :data:`~cbkit.files.MAX_MODEL_BYTES`; a robot of more than
+        :data:`MAX_APP_JOINTS` joints is refused."""
+        return self._load(spec, base_link, tip_link, floating, held=True)
+
+    def _load(self, spec, base_link, tip_link, floating, held: bool) -> Robot:
         from cbkit.converters.models import is_urdf, load_model
 
-        urdf = is_urdf(str(spec))
-        if floating and not urdf:
-            raise InputError(f"{spec}: only a URDF's base can be freed here (a robot file's base is fixed)")
-        robot = load_model(str(spec), tip_link=tip_link if urdf else None, floating=floating)
         bundled = isinstance(spec, str) and spec in bundled_robots()
-        self.source = None if bundled else Path(spec)
+        urdf = not bundled and is_urdf(str(spec))
+        if floating and not urdf:
+            raise InputError(f"{_short(str(spec))}: only a URDF's base can be freed here (a robot file's base is fixed)")
+        path = None
+        if not bundled:
+            path = self.resolve_path(spec, "robot file") if held else Path(spec)
+            data = read_regular_file(path, "URDF" if urdf else "robot file")  # a pipe or a huge file: refused
+            _check_size(str(path), data, urdf)
+        robot = load_model(spec if bundled else str(path), base_link=base_link if urdf else None,
+                           tip_link=tip_link if urdf else None, floating=floating)
+        info = None
+        if urdf:  # read: its visuals and its joints' limits as the file gives them
+            from cbkit.converters.urdf_reader import parse_urdf
+
+            info = parse_urdf(data)[0]
+        _check_joints(str(spec) if bundled else str(path), robot)
+        self.source = None if bundled else path
         self.bundled = spec if bundled else None
+        self.urdf, self.urdf_folder = info, (path.parent if urdf else None)
+        self._visuals = None
         self._set_robot(robot, fresh=True)
         return robot
 
-    def load_text(self, text: str, filename: str, tip_link: str | None = None, floating: bool = False) -> Robot:
-        """An uploaded file, parsed by the same strict parsers as a file on disk."""
-        if filename.lower().endswith(".urdf"):
+    def load_text(self, text: str | bytes, filename: str, tip_link: str | None = None, floating: bool = False) -> Robot:
+        """An uploaded file, parsed by the same strict parsers as a file on disk, after
+        the same checks: at most :data:`~cbkit.files.MAX_MODEL_BYTES` (before it is
+        decoded or parsed), UTF-8, at most :data:`MAX_APP_JOINTS` joints."""
+        label = _short(Path(str(filename)).name or "upload")
+        data = text.encode("utf-8") if isinstance(text, str) else bytes(text)
+        if len(data) > MAX_MODEL_BYTES:
+            raise InputError(f"{label}: {len(data):,} bytes; a robot file or URDF is at most {MAX_MODEL_BYTES:,} "
+                             "bytes (MAX_MODEL_BYTES)")
+        urdf = str(filename).lower().endswith(".urdf")
+        _check_size(label, data, urdf)
+        try:
+            text = data.decode("utf-8")
+        except UnicodeDecodeError:
+            raise InputError(f"{label}: not UTF-8 text") from None
+        info = None
+        if urdf:
             from cbkit import from_urdf
+            from cbkit.converters.urdf_reader import parse_urdf
 
-            robot = from_urdf(text, tip_link=tip_link, name=Path(filename).stem, floating=floating)
+            robot = from_urdf(text, tip_link=tip_link, name=Path(str(filename)).stem or "upload", floating=floating)
+            info = parse_urdf(data)[0]
         else:
-            robot = robot_from_toml(text, filename)
+            if floating:
+                raise InputError(f"{label}: only a URDF's base can be freed here (a robot file's base is fixed)")
+            robot = robot_from_toml(text, label)
+        _check_joints(label, robot)
         self.source = None
         self.bundled = None
+        self.urdf, self.urdf_folder = info, None  # an upload has no folder: its meshes cannot be found
         self._set_robot(robot, fresh=True)
         return robot
 
@@ -273,6 +441,8 @@ class AppModel:
             self.document = tomllib.loads(robot_to_toml(robot))
             self.errors = {}
         self._engines = None
+        if fresh or (self.follow is not None and self.follow not in self.frame_choices()):
+            self.follow = None
         if fresh or old is None or old.dof != robot.dof:
             self.q = robot.home.copy()
             self.qd = np.ones(robot.dof)  # the thesis' "unity" rates and accelerations
@@ -391,13 +561,85 @@ class AppModel:
         skip = set(range(3, 7)) if r.floating else set()
         return [k for k in range(r.nq) if k not in skip]
 
-    def slider_limits(self, k: int) -> tuple[float, float]:
-        """Variable k's range in file units; a floating base's position, unlimited,
-        :data:`FREE_RANGE` about its reference."""
+    def unlimited(self, k: int) -> bool:
+        """Whether the file gives variable k (0-based) no limits: a floating base's
+        position, or a URDF joint that is continuous or has no ``<limit>`` (cbkit gives it
+        +-pi; its slider spans :data:`NO_LIMIT_RANGE` and says "no limit")."""
         r = self.robot
+        if r.floating and k < 7:
+            return True
+        if self.urdf is None:
+            return False
+        joint = self.urdf.joint_map.get(r.variable_names[k])
+        return joint is not None and (joint.type == "continuous" or (joint.type == "revolute" and joint.limit is None))
+
+    def slider_limits(self, k: int) -> tuple[float, float]:
+        """Variable k's range in file units: the file's limits (degrees, metres); a
+        joint without limits (:meth:`unlimited`) +-:data:`NO_LIMIT_RANGE` deg about 0,
+        a floating base's position :data:`FREE_RANGE` m about its reference."""
+        r = self.robot
+        if r.floating and k < 3:
+            ref = float(r.home[k])
+            return ref - FREE_RANGE, ref + FREE_RANGE
+        if self.unlimited(k) and r.is_revolute_variable[k]:
+            return -NO_LIMIT_RANGE, NO_LIMIT_RANGE
         lo, hi = (math.degrees(x) if r.is_revolute_variable[k] else float(x) for x in r.limits[k])
         ref = float(r.home[k])
         return (lo if math.isfinite(lo) else ref - FREE_RANGE), (hi if math.isfinite(hi) else ref + FREE_RANGE)
+
+    def slider_label(self, k: int) -> str:
+        """Variable k's slider label: its name, unit, and "no limit" where the file has none."""
+        r = self.robot
+        unit, name = self.variable_units()[k], shown_name(r.variable_names[k])
+        if self.unlimited(k):
+            return f"{name} [{unit}, no limit]"
+        if self.urdf is not None and r.is_revolute_variable[k]:  # the file's numbers, in its radians
+            lo, hi = r.limits[k]
+            return f"{name} [deg; file {lo:.6g} .. {hi:.6g} rad]"
+        return f"{name} [{unit}]"
+
+    # ------------------------------------------------------------------ frames
+    def frame_choices(self) -> list[str]:
+        """What the frame picker offers: for a chain the end effector (C-B frame n+1) first;
+        for a tree :data:`EVERY_LEAF` first; then every named frame (an imported robot's
+        URDF links) and every link, by name."""
+        r = self.robot
+        first = [self._ee_label()] if r.is_chain else [EVERY_LEAF]
+        names = [f.name for f in r.frames]
+        names += [n for n in r.link_names if n not in set(names)]
+        return first + [n for n in names if n not in first]
+
+    def _ee_label(self) -> str:
+        return f"end effector (C-B frame {self.robot.n + 1})"
+
+    def set_follow(self, choice: str | None) -> None:
+        """The frame(s) the readouts and the trajectory follow: a choice of
+        :meth:`frame_choices` (None: the default, its first)."""
+        if choice is not None and choice not in self.frame_choices():
+            raise InputError(f"{shown_name(self.robot.name)}: no frame named {_short(str(choice))}")
+        self.follow = None if choice in (None, self.frame_choices()[0]) else choice
+
+    def default_frames(self) -> list[str]:
+        """A tree's default frames: every leaf link with mass that a joint moves (a link
+        fixed to the base, as Tiago's laser, moves with no joint: its readouts would be
+        constant), by the URDF name of its last frame; else every moved leaf; else the
+        last link."""
+        r = self.robot
+        moved = [i for i in r.leaves
+                 if any(r.joints[j].type not in (JointType.F, JointType.X) for j in r.ancestors[i])]
+        heavy = [i for i in moved if r.links[i].mass > 0]
+        chosen = heavy or moved or [r.n - 1]
+        by_link: dict[int, str] = {}
+        for f in r.frames:  # the last named frame on a link: the URDF leaf fused into it
+            by_link[f.link] = f.name
+        return [by_link.get(i, r.link_names[i]) for i in chosen]
+
+    def followed_frames(self) -> list:
+        """The frames the readouts follow now: names (a tree's or the picker's choice), or
+        ``[None]`` for a chain's end effector (C-B frame n+1)."""
+        if self.follow is not None:
+            return [self.follow]
+        return [None] if self.robot.is_chain else self.default_frames()
 
     def rate_units(self) -> list[str]:
         """Units of ``qd`` entries in the fields (deg/s or m/s; a floating base's six
@@ -428,11 +670,14 @@ class AppModel:
 
     # ------------------------------------------------------------------ values out
     def readouts(self) -> Readouts:
-        """End-effector position, velocity, acceleration; joint wrenches and tau of the
-        exact and the thesis formulation, at the current state."""
+        """The followed frames' positions, velocities, accelerations (a chain's end
+        effector, a tree's leaves with mass, or the picked frame); joint wrenches and tau
+        of the exact and the thesis formulation, at the current state."""
         r, q, qd, qdd = self.robot, self.q.copy(), self.qd.copy(), self.qdd.copy()
-        kin = forward_kinematics(r, q, qd, qdd, links=False)
-        return Readouts(q, qd, qdd, kin, inverse_dynamics(r, q, qd, qdd, formulation="exact"),
+        frames = self.followed_frames()
+        kin = forward_kinematics(r, q, qd, qdd, links=any(f is not None for f in frames))
+        points = {("end effector" if f is None else f): _frame_motion(r, kin, f) for f in frames}
+        return Readouts(q, qd, qdd, points, inverse_dynamics(r, q, qd, qdd, formulation="exact"),
                         None if r.floating else inverse_dynamics(r, q, qd, qdd, formulation="thesis"))
 
     def scene(self) -> Scene:
@@ -442,10 +687,12 @@ class AppModel:
         root = kin.link_frames[0, :3, 3] if self.robot.floating else None
         lines = link_polyline(self.robot, frames, root)
         span = max(float(np.ptp(np.concatenate(lines + [frames[:, :3, 3]]), axis=0).max()), 1e-6)
-        return Scene(frames, lines, kin.com_positions, tuple(t.value for t in self.robot.joint_types), 0.12 * span)
+        followed = np.array([_frame_motion(self.robot, kin, f)[0] for f in self.followed_frames()])
+        return Scene(frames, lines, kin.com_positions, tuple(t.value for t in self.robot.joint_types), 0.12 * span,
+                     followed)
 
     def trajectory(self, variable: str | int, steps: int = TRAJECTORY_STEPS) -> Trajectory:
-        """The end effector while ``variable`` (name or 0-based index) runs from its lower
+        """The end effector (a tree's: the readouts' first frame) while ``variable`` (name or 0-based index) runs from its lower
         to its upper limit, the other variables, rates and accelerations as now."""
         k = variable if isinstance(variable, int) else self.robot.variable_names.index(variable)
         lo, hi = self.slider_limits(k)  # a floating base's position: about its reference
@@ -453,9 +700,11 @@ class AppModel:
             lo, hi = math.radians(lo), math.radians(hi)
         Q = np.tile(self.q, (steps, 1))
         Q[:, k] = np.linspace(lo, hi, steps)
-        kin = forward_kinematics(self.robot, Q, np.tile(self.qd, (steps, 1)), np.tile(self.qdd, (steps, 1)), links=False)
-        return Trajectory(self.robot.variable_names[k], Q[:, k], kin.positions[:, -1], kin.velocities[:, -1],
-                          kin.accelerations[:, -1])
+        frame = self.followed_frames()[0]  # the readouts' first frame
+        kin = forward_kinematics(self.robot, Q, np.tile(self.qd, (steps, 1)), np.tile(self.qdd, (steps, 1)),
+                                 links=frame is not None)
+        p, v, a = _frame_motion(self.robot, kin, frame)
+        return Trajectory(self.robot.variable_names[k], Q[:, k], p, v, a, "end effector" if frame is None else frame)
 
     def sweep(self, variable: str | None = None, steps: int | None = None) -> dict:
         """The dynamic sweep of one variable (:func:`cbkit.dynamic_sweep`), both
@@ -534,18 +783,116 @@ class AppModel:
                            if any(f.explains("cbkit", n, label[k]) for n, k in bad))
         return CrossCheck(tau, M, errors, refused, causes, tol)
 
+
+    # ------------------------------------------------------------------ visuals
+    def visuals(self) -> tuple[list[Visual], list[str]]:
+        """The URDF's visuals the app can draw, and one line for each it cannot (a mesh
+        file missing, outside :attr:`root`, of an unknown kind, too big; an upload's
+        meshes, which have no folder to be found in; a link cut off the chain). Empty
+        for a robot file. Computed once per robot loaded."""
+        if getattr(self, "_visuals", None) is not None and self._visuals[0] is self.robot:
+            return self._visuals[1], self._visuals[2]
+        from cbkit.kinematics import resolve_frame
+
+        shown, problems = [], []
+        robot = self.urdf.robot if self.urdf is not None else None
+        colors = {m.name: m.color.rgba for m in (robot.materials if robot is not None else []) or []
+                  if m.name and m.color is not None}
+        for link in robot.links if robot is not None else []:
+            for i, v in enumerate(link.visuals or []):
+                label = f"{shown_name(link.name)}"
+                try:
+                    resolve_frame(self.robot, link.name)
+                except CBKitError:
+                    problems.append(f"{label}: not part of the robot loaded (cut off the chain); not drawn")
+                    break
+                g = v.geometry
+                origin = np.eye(4) if v.origin is None else np.asarray(v.origin, dtype=float)
+                rgba = None
+                if v.material is not None:
+                    rgba = v.material.color.rgba if v.material.color is not None else colors.get(v.material.name)
+                color = tuple(float(c) for c in rgba) if rgba is not None else Visual.color
+                name = f"{link.name}/{i}"
+                if g is None:
+                    continue
+                if g.box is not None:
+                    shown.append(Visual(name, link.name, origin, "box", tuple(map(float, g.box.size)), None, color))
+                elif g.cylinder is not None:
+                    shown.append(Visual(name, link.name, origin, "cylinder",
+                                        (float(g.cylinder.radius), float(g.cylinder.length)), None, color))
+                elif g.sphere is not None:
+                    shown.append(Visual(name, link.name, origin, "sphere", (float(g.sphere.radius),), None, color))
+                elif g.mesh is not None:
+                    found = self._mesh_file(g.mesh.filename)
+                    if isinstance(found, str):
+                        problems.append(f"{label}: mesh {_short(g.mesh.filename)}: {found}; the stick figure shows it")
+                        continue
+                    scale = g.mesh.scale
+                    scale = (1.0, 1.0, 1.0) if scale is None else tuple(float(x) for x in np.broadcast_to(scale, (3,)))
+                    shown.append(Visual(name, link.name, origin, "mesh", scale, found, color))
+        self._visuals = (self.robot, shown, problems)
+        return shown, problems
+
+    def _mesh_file(self, filename: str) -> Path | str:
+        """A visual's mesh file: ``package://PKG/rest`` looked for as ROS does (each
+        folder of ``ROS_PACKAGE_PATH``, then the URDF's folder and its parents: a folder
+        named PKG, or one holding PKG), ``file://`` and plain paths from the URDF's
+        folder. The file, or why not (a sentence)."""
+        if self.urdf_folder is None:
+            return "an uploaded URDF's meshes cannot be found (no folder); load the file by its path"
+        text = str(filename)
+        candidates: list[Path] = []
+        if text.startswith("package://"):
+            package, _, rest = text[len("package://"):].partition("/")
+            roots = [Path(p) for p in os.environ.get("ROS_PACKAGE_PATH", "").split(os.pathsep) if p]
+            roots += [self.urdf_folder, *self.urdf_folder.parents]
+            for folder in roots:
+                candidates += [folder / rest] if folder.name == package else []
+                candidates.append(folder / package / rest)
+        else:
+            text = text[len("file://"):] if text.startswith("file://") else text
+            candidates.append(self.urdf_folder / text)
+        found = next((c for c in candidates if c.is_file()), None)
+        if found is None:
+            return "not found"
+        if self.root is not None:
+            real = Path(os.path.realpath(found))
+            if real != self.root and self.root not in real.parents:
+                return f"outside the folder the app reads in ({self.root}); not read"
+        if found.suffix.lower() not in MESH_SUFFIXES:
+            return f"not a mesh file the app reads ({', '.join(MESH_SUFFIXES)})"
+        if found.stat().st_size > MAX_MODEL_BYTES:
+            return f"more than {MAX_MODEL_BYTES:,} bytes"
+        return found
+
+    def visual_poses(self) -> dict[str, np.ndarray]:
+        """Each drawable visual's pose (4, 4) in the base frame at the current state: its
+        link's frame by cbkit's kinematics (:func:`cbkit.kinematics.frame_pose_of`), times
+        the visual's origin."""
+        from cbkit.kinematics import frame_pose_of, resolve_frame
+
+        shown, _ = self.visuals()
+        if not shown:
+            return {}
+        kin = forward_kinematics(self.robot, self.q)
+        where = {v.frame: resolve_frame(self.robot, v.frame) for v in shown}
+        poses = {f: frame_pose_of(kin, w) for f, w in where.items()}
+        return {v.name: poses[v.frame] @ v.origin for v in shown}
+
     # ------------------------------------------------------------------ output
     def save(self, path: str | Path, *, replace: bool = False) -> Path:
         """Write the table as a robot file, complete or absent.
 
-        A file that exists and does not begin with :data:`ROBOT_FILE_MARK` is replaced only
+        The path is held to :attr:`root` (:meth:`resolve_path`); only a regular file (or
+        nothing) is written: a pipe, a device or a folder there is refused at once. A file
+        that exists and does not begin with :data:`ROBOT_FILE_MARK` is replaced only
         with ``replace=True`` (else :class:`ReplaceRefused`); an invalid table is not
         written (the :class:`~cbkit.errors.RobotFileError` names its problems).
         """
-        path = Path(path).expanduser()
+        path = self.resolve_path(path, "robot file to write")
         if self.robot.floating:
-            raise InputError(f"{path}: a robot file holds a fixed base, and {self.robot.name}'s is free; "
-                             "Export URDF writes it")
+            raise InputError(f"{_short(str(path))}: a robot file holds a fixed base, and {shown_name(self.robot.name)}'s "
+                             "is free; Export URDF writes it")
         if self.errors:
             raise RobotFileError(str(path), [m if k.startswith("problem ") else
                                              f"{'' if j is None else f'joint {j}, '}key '{k}': {m}"
@@ -553,29 +900,36 @@ class AppModel:
         _check_replace(path, ROBOT_FILE_MARK, replace)
         text = f"{ROBOT_FILE_MARK}: {self.robot.name}\n" + robot_to_toml(self.robot)
         robot_from_toml(text, str(path))  # what is written reads back
-        return write_text_atomic(path, text)
+        with _written(path):
+            return write_text_atomic(path, text)
 
     def export_urdf(self, path: str | Path, *, replace: bool = False) -> Path:
-        """Write the robot as URDF (:func:`cbkit.write_urdf`): a file cbkit did not write
-        is replaced only with ``replace=True`` (else :class:`ReplaceRefused`)."""
+        """Write the robot as URDF (:func:`cbkit.write_urdf`), with :meth:`save`'s checks
+        of the path: a file cbkit did not write is replaced only with ``replace=True``
+        (else :class:`ReplaceRefused`)."""
         from cbkit.converters.urdf import EXPORT_MARK, write_urdf
 
-        path = Path(path).expanduser()
+        path = self.resolve_path(path, "URDF to write")
         _check_replace(path, EXPORT_MARK, replace)
-        return write_urdf(self.robot, path, force=replace)
+        with _written(path):
+            return write_urdf(self.robot, path, force=replace)
 
     def write_outputs(self, folder: str | Path, variable: str | None = None, formats=("png", "svg")) -> list[Path]:
         """Figures (PNG and SVG) and tables (CSV) into ``folder`` (made if absent): the
         drawing at the current state, the end-effector trajectory of ``variable``, the
         dynamic sweep's force and moment figures of both formulations, and for the thesis
         robots the kinematic-space curves and projections."""
+        out = self.resolve_path(folder, "folder for figures and tables")
+        if out.exists() and not out.is_dir():
+            raise CBKitError(f"{_short(str(out))}: exists and is not a folder")
+        with _written(out):
+            out.mkdir(parents=True, exist_ok=True)
+            return self._write_outputs(out, variable, formats)
+
+    def _write_outputs(self, out: Path, variable, formats) -> list[Path]:
         from cbkit.figures import sweep_figures
         from cbkit.sweep import sweep_figure_numbers, write_sweep_csv
 
-        out = Path(folder).expanduser()
-        if out.exists() and not out.is_dir():
-            raise CBKitError(f"{out}: exists and is not a folder")
-        out.mkdir(parents=True, exist_ok=True)
         stem = re.sub(r"[^A-Za-z0-9_.-]+", "_", self.robot.name).strip("_") or "robot"
         written = [save_drawing(self.robot, out / f"{stem}_pose.{fmt}", self.q) for fmt in formats]
         sweeps = self.sweep(variable)
@@ -602,7 +956,52 @@ class AppModel:
 
 
 def _check_replace(path: Path, mark: str, replace: bool) -> None:
-    if path.is_dir():
-        raise CBKitError(f"{path}: is a folder")
-    if path.exists() and not replace and not carries_mark(path, mark):
+    """A file to write: nothing there, or a regular file (a pipe would block the read of
+    its mark, and every later save behind it), which is replaced only if cbkit wrote it
+    or the user says so."""
+    import stat
+
+    try:
+        st = os.stat(path)
+    except FileNotFoundError:
+        return
+    except OSError as exc:
+        raise InputError(f"{_short(str(path))}: cannot write: {exc.strerror or 'error'}") from None
+    if not stat.S_ISREG(st.st_mode):
+        from cbkit.files import _kind
+
+        raise InputError(f"{_short(str(path))}: {_kind(st.st_mode)}, not a regular file; the app writes regular "
+                         "files only")
+    if not replace and not carries_mark(path, mark):
         raise ReplaceRefused(path)
+
+
+class _written:
+    """An OS error while writing ``path`` as one line naming the user's path and the
+    cause (never the temporary file's name, nor a traceback)."""
+
+    def __init__(self, path: Path):
+        self.path = path
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, kind, exc, tb):
+        if isinstance(exc, OSError):
+            raise InputError(f"{_short(str(self.path))}: cannot write: {exc.strerror or 'error'}") from None
+        return False
+
+
+def _check_size(label: str, data: bytes, urdf: bool) -> None:
+    """Refuse a file of more than :data:`MAX_APP_JOINTS` joints before it is parsed (its
+    ``<joint`` elements, or its ``[[joints]]`` tables, counted in the bytes)."""
+    count = data.count(b"<joint") if urdf else data.count(b"[[joints]]")
+    if count > MAX_APP_JOINTS:
+        raise InputError(f"{label}: {count:,} joints; the app shows at most {MAX_APP_JOINTS} (MAX_APP_JOINTS), "
+                         "each a row of the table and a slider; cbkit's commands (fk, compare, ...) take it")
+
+
+def _check_joints(label: str, robot: Robot) -> None:
+    if robot.n > 2 * MAX_APP_JOINTS:  # a URDF's joints become at most two C-B joints each
+        raise InputError(f"{label}: {robot.n:,} C-B joints; the app shows at most {2 * MAX_APP_JOINTS}; cbkit's "
+                         "commands (fk, compare, ...) take it")

@@ -24,7 +24,7 @@ import numpy as np
 from cbkit.errors import CBKitError
 from cbkit.robotfile import bundled_robots
 
-from .model import TOP_KEYS, AppModel, ReplaceRefused
+from .model import EVERY_LEAF, TOP_KEYS, AppModel, ReplaceRefused, shown_name
 
 __all__ = ["App", "serve"]
 
@@ -41,6 +41,84 @@ _PANELS = {"force x (a)": ("forces", 0), "force y (b)": ("forces", 1), "force z 
            "moment z (c)": ("moments", 2), "moment resultant (d)": ("moments", None), "tau": ("tau", None)}
 _JOINT_COLORS = ["#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f",
                  "#bcbd22", "#17becf"]
+
+
+def _name(text) -> str:
+    """A name from a file (robot, joint, link, frame, file name) for the page: control
+    characters escaped (:func:`cbkit.app.model.shown_name`), then HTML."""
+    return html.escape(shown_name(text))
+
+
+#: the cookie that carries the access token after the first request (one a port: two
+#: apps on one machine do not overwrite each other's)
+TOKEN_COOKIE = "cbkit_app_token_{port}"
+_SERVE_PATCH = threading.Lock()
+
+
+def _token_of(request, port: int) -> tuple[str | None, bool]:
+    """The token a request carries, and whether it came in the URL (then the page gets
+    it as a cookie for the requests that follow: its scripts, its websocket)."""
+    from http.cookies import SimpleCookie
+    from urllib.parse import parse_qs, urlsplit
+
+    query = parse_qs(urlsplit(request.path).query).get("token")
+    if query:
+        return query[0], True
+    jar = SimpleCookie()
+    try:
+        jar.load(request.headers.get("Cookie", ""))
+    except Exception:  # noqa: BLE001 - a malformed cookie header: no token
+        return None, False
+    morsel = jar.get(TOKEN_COOKIE.format(port=port))
+    return (morsel.value if morsel is not None else None), False
+
+
+def _guarded_viser(token: str, **kwargs):
+    """A ``viser.ViserServer`` whose every request (the page, its files, the websocket)
+    must carry ``token``, in the URL (``?token=``) or in the cookie the first such request
+    sets, as Jupyter does; any other is answered 403 before viser sees it. viser has no
+    hook for it: its websockets server is given a ``process_request`` that checks the
+    token first, while the server starts (the patched name is restored at once)."""
+    import hmac
+    import http
+
+    import viser
+    import websockets.asyncio.server as wss
+
+    original = wss.serve
+    bound: dict = {}
+
+    def serve(*args, process_request=None, **kw):
+        inner = process_request
+
+        def check(connection, request):
+            port = connection.local_address[1]
+            given, in_url = _token_of(request, port)
+            if given is None or not hmac.compare_digest(given.encode("utf-8", "replace"), token.encode()):
+                return connection.respond(http.HTTPStatus.FORBIDDEN,
+                                          "cbkit app: this page needs its token: open the URL `cbkit app` printed\n")
+            response = inner(connection, request) if inner is not None else None
+            if in_url and response is not None:
+                response.headers["Set-Cookie"] = (f"{TOKEN_COOKIE.format(port=port)}={token}; Path=/; HttpOnly; "
+                                                  "SameSite=Strict")
+            return response
+
+        bound["serve"] = True
+        return original(*args, process_request=check, **kw)
+
+    import contextlib
+    import io
+
+    with _SERVE_PATCH, contextlib.redirect_stdout(io.StringIO()):  # viser's own box shows URLs without the token
+        wss.serve = serve
+        try:
+            server = viser.ViserServer(**kwargs)
+        finally:
+            wss.serve = original
+    if not bound:  # a viser that no longer serves through websockets.asyncio.server.serve: refuse to run open
+        server.stop()
+        raise RuntimeError("viser's server could not be guarded by a token (its websockets server changed)")
+    return server
 
 
 def _fmt(v) -> str:
@@ -93,12 +171,14 @@ class App:
         Where to serve (loopback unless the user asks for another host).
     """
 
-    def __init__(self, model: AppModel, host: str = "127.0.0.1", port: int = 8080):
-        import viser
+    def __init__(self, model: AppModel, host: str = "127.0.0.1", port: int = 8080, token: str | None = None):
+        from . import new_token
 
         self.model = model
         self.lock = threading.RLock()
-        self.server = viser.ViserServer(host=host, port=port, label="cbkit app", verbose=False)
+        #: the access token every request carries (:func:`_guarded_viser`); in :attr:`url`
+        self.token = token or new_token()
+        self.server = _guarded_viser(self.token, host=host, port=port, label="cbkit app", verbose=False)
         # no share URL (viser's relay would publish the app beyond this machine): the
         # button is hidden below, and a request a client sends anyway does nothing
         self.server.request_share_url = lambda *args, **kwargs: None
@@ -106,6 +186,7 @@ class App:
         self.server.gui.configure_theme(control_width="large", show_share_button=False, show_logo=False,
                                         brand_color=(40, 90, 160))
         self.updates = 0  # readout updates sent (the browser test counts them)
+        self._meshes: dict = {}  # mesh file -> trimesh.Trimesh, or why it cannot be read
         self._form: list = []
         self._motion: list = []
         self._nodes: dict = {}
@@ -119,8 +200,11 @@ class App:
 
     @property
     def url(self) -> str:
+        """The page's address with its token (a wildcard host as this machine's loopback)."""
         host = self.server.get_host()
-        return f"http://{'127.0.0.1' if host in ('0.0.0.0', '') else host}:{self.server.get_port()}"
+        host = {"0.0.0.0": "127.0.0.1", "": "127.0.0.1", "::": "::1"}.get(host, host)
+        host = f"[{host}]" if ":" in host else host
+        return f"http://{host}:{self.server.get_port()}/?token={self.token}"
 
     def stop(self) -> None:
         self.server.stop()
@@ -150,6 +234,13 @@ class App:
         self._tabs_of.update({"C-B table (robot-file units)": robot_tab, "Joint variables (deg, m)": motion_tab,
                               "Rates and accelerations (deg/s, deg/s^2; m/s, m/s^2)": motion_tab})
         with motion_tab:
+            self.follow_in = gui.add_dropdown("Readouts follow", ["end effector"])
+            self.follow_in.on_update(lambda e: self._follow(e.target.value))
+            self.show_stick = gui.add_checkbox("C-B stick figure", True)
+            self.show_meshes = gui.add_checkbox("The URDF's visual meshes", True)
+            self.show_stick.on_update(lambda _: self._redraw())
+            self.show_meshes.on_update(lambda _: self._redraw())
+            self.mesh_msg = gui.add_markdown("")
             self.readout_html = gui.add_html("")
             self.motion_folder = gui.add_folder("Joint variables (deg, m)")
             self.rates_folder = gui.add_folder("Rates and accelerations (deg/s, deg/s^2; m/s, m/s^2)",
@@ -204,10 +295,11 @@ class App:
         with self.lock:
             try:
                 self.model.load(spec.strip(), self.tip_in.value.strip() or None, floating=self.float_in.value)
+                self.float_in.value = self.model.robot.floating
             except CBKitError as exc:
                 self.load_msg.content = f"**Not loaded:** {html.escape(exc.one_line())}"
                 return
-            self.load_msg.content = f"Loaded {html.escape(str(spec))}."
+            self.load_msg.content = f"Loaded {_name(spec)}."
             self.status.content = ""
             self._robot_changed()
 
@@ -230,15 +322,12 @@ class App:
         f = self.upload.value
         with self.lock:
             try:
-                self.model.load_text(f.content.decode("utf-8"), f.name, self.tip_in.value.strip() or None,
+                self.model.load_text(f.content, f.name, self.tip_in.value.strip() or None,
                                      floating=self.float_in.value)
-            except UnicodeDecodeError:
-                self.load_msg.content = f"**Not loaded:** {html.escape(f.name)}: not UTF-8 text"
-                return
             except CBKitError as exc:
                 self.load_msg.content = f"**Not loaded:** {html.escape(exc.one_line())}"
                 return
-            self.load_msg.content = f"Loaded the uploaded {html.escape(f.name)}."
+            self.load_msg.content = f"Loaded the uploaded {_name(f.name)}."
             self.status.content = ""
             self._robot_changed()
 
@@ -312,7 +401,8 @@ class App:
                     parent = self.model.robot.joints[i - 1].parent if i <= self.model.robot.n else None
                     above = "base" if parent == -1 or (parent is None and i == 1) else names[
                         (i - 2) if parent is None else parent]
-                    title += f" {entry.get('name', '')} on {above}" + (" (mimic)" if "mimic" in entry else "")
+                    title += (f" {shown_name(entry.get('name', ''))} on {shown_name(above)}"
+                              + (" (mimic)" if "mimic" in entry else ""))
                 folder = gui.add_folder(title, expand_by_default=(i == 1))
                 self._form.append(folder)
                 with folder:
@@ -401,31 +491,53 @@ class App:
                                                False)
         with self.motion_folder:
             for k in m.slider_variables():
-                name, unit = r.variable_names[k], units[k]
+                unit = units[k]
                 lo, hi = m.slider_limits(k)
                 step = 0.1 if unit == "deg" else max((hi - lo) / 1000, 1e-6)
-                s = gui.add_slider(f"{name} [{unit}]", min=round(lo, 9), max=round(hi, 9), step=step,
+                s = gui.add_slider(m.slider_label(k), min=round(lo, 9), max=round(hi, 9), step=step,
                                    initial_value=round(float(min(max(shown[k], lo), hi)), 9))
                 s.on_update(lambda e, k=k: self._move(k, e.target.value))
                 self._sliders.append(s)
                 self._motion.append(s)
         with self.rates_folder:
             for k, (name, unit) in enumerate(zip(r.velocity_names, m.rate_units())):
-                v = gui.add_vector2(f"{name} [{unit}/s, {unit}/s^2]", (round(float(qd[k]), 6), round(float(qdd[k]), 6)),
+                v = gui.add_vector2(f"{shown_name(name)} [{unit}/s, {unit}/s^2]", (round(float(qd[k]), 6), round(float(qdd[k]), 6)),
                                     step=0.1)
                 v.on_update(lambda e, k=k: self._rates(k, e.target.value))
                 self._motion.append(v)
         kind = ("a tree, " if not r.is_chain else "") + ("mimic joints, " if r.coupled else "") + (
             "floating base, " if r.floating else "")
         types = "".join(t.value for t in r.joint_types)
-        self.title.content = (f"**{html.escape(r.name)}** ({kind}{types if len(types) <= 12 else f'{r.n} joints'}, "
+        self.title.content = (f"**{_name(r.name)}** ({kind}{types if len(types) <= 12 else f'{r.n} joints'}, "
                               f"{r.dof} degrees of freedom)")
+        choices = m.frame_choices()
+        self.follow_in.options = choices
+        self.follow_in.value = m.follow if m.follow in choices else choices[0]
         names = [r.variable_names[k] for k in m.slider_variables()]
         sweep_var = r.settings.sweep.variable if r.settings.sweep is not None else names[0]
         joints = [v for v in names if not (r.floating and v in r.variable_names[:7])]  # a sweep moves joints
         for dd, initial, options in ((self.kin_var, sweep_var, names), (self.dyn_var, sweep_var, joints or names)):
             dd.options = options
             dd.value = initial if initial in options else options[0]
+
+    @_reported
+    def _follow(self, choice: str) -> None:
+        """The frame picker: the readouts and the trajectory follow ``choice``."""
+        with self.lock:
+            if choice == (self.model.follow or self.model.frame_choices()[0]):
+                return
+            try:
+                self.model.set_follow(choice)
+            except CBKitError as exc:
+                self.readout_html.content = f"<p style='color:#c00'>{html.escape(exc.one_line())}</p>"
+                return
+            self._update_live()
+        self._refresh_kinematics()
+
+    @_reported
+    def _redraw(self) -> None:
+        with self.lock:
+            self._update_live()
 
     @_reported
     def _move(self, k: int, value: float) -> None:
@@ -463,10 +575,12 @@ class App:
                 "tau_exact": out.exact.tau.tolist(),
                 "tau_thesis": None if out.thesis is None else out.thesis.tau.tolist(), "robot": r.name,
                 "update": self.updates + 1}
-        rows = "".join(f"<tr><td>{label}</td><td style='font-family:monospace'>{_vec(v)}</td></tr>" for label, v in (
-            ("q [rad, m]", out.q), (("end effector" if r.is_chain else f"{html.escape(r.link_names[-1])}'s tip (the "
-                                     "last link)") + " p [m]", out.position), ("v [m/s]", out.velocity),
-            ("a [m/s^2]", out.acceleration)))
+        cells = [("q [rad, m]", out.q)]
+        for frame, (p, v, a) in out.points.items():
+            cells += [(f"{_name(frame)} p [m]", p), ("v [m/s]", v), ("a [m/s^2]", a)]
+        data["frames"] = {f: [x.tolist() for x in pva] for f, pva in out.points.items()}
+        rows = "".join(f"<tr><td>{label}</td><td style='font-family:monospace'>{_vec(v)}</td></tr>"
+                       for label, v in cells)
         self.readout_html.content = (
             f"<div id='cbkit-readouts' data-values='{html.escape(json.dumps(data))}'>"
             f"<table style='font-size:0.85em'>{rows}</table></div>")
@@ -497,7 +611,7 @@ class App:
         if th is None:
             legend += "<p style='font-size:0.8em'>A floating base: the thesis formulation describes fixed bases.</p>"
         return legend + "".join([
-            block("tau", r.velocity_names, out.exact.tau, None if th is None else th.tau, units),
+            block("tau", [_name(v) for v in r.velocity_names], out.exact.tau, None if th is None else th.tau, units),
             block("|F_i| joint force on link i from link i-1", joints, np.linalg.norm(out.exact.forces, axis=-1),
                   None if th is None else np.linalg.norm(th.forces, axis=-1), ["N"] * r.n),
             block("|M_i| joint moment about J_i", joints, np.linalg.norm(out.exact.moments, axis=-1),
@@ -527,9 +641,83 @@ class App:
         self._nodes.clear()
         self._sent.clear()
 
+    def _show_nodes(self, prefix: str, visible: bool) -> None:
+        """Show or hide every scene node under ``prefix`` (the stick figure, the meshes)."""
+        for name, handle in self._nodes.items():
+            if name.startswith(prefix) and self._sent[name].get("__visible", True) != visible:
+                handle.visible = visible
+                self._sent[name]["__visible"] = visible
+
+    def _mesh(self, visual):
+        """The trimesh of a visual, read once per file (a box, cylinder or sphere made),
+        scaled and coloured; or a sentence saying why it cannot be read."""
+        import trimesh
+
+        if visual.kind == "box":
+            mesh = trimesh.creation.box(extents=visual.size)
+        elif visual.kind == "cylinder":
+            mesh = trimesh.creation.cylinder(radius=visual.size[0], height=visual.size[1], sections=24)
+        elif visual.kind == "sphere":
+            mesh = trimesh.creation.icosphere(subdivisions=2, radius=visual.size[0])
+        else:
+            if visual.file not in self._meshes:
+                try:
+                    loaded = trimesh.load(str(visual.file), force="mesh")
+                    if not isinstance(loaded, trimesh.Trimesh) or len(loaded.faces) == 0:
+                        raise ValueError("no triangles in it")
+                    self._meshes[visual.file] = loaded
+                except Exception as exc:  # noqa: BLE001 - trimesh raises assorted types for a bad file
+                    self._meshes[visual.file] = f"cannot be read ({type(exc).__name__}: {' '.join(str(exc).split())[:120]})"
+            mesh = self._meshes[visual.file]
+            if isinstance(mesh, str):
+                return mesh
+            mesh = mesh.copy()
+            if visual.size != (1.0, 1.0, 1.0):
+                mesh.apply_scale(visual.size)
+        if visual.kind != "mesh" or getattr(mesh.visual, "kind", None) is None:
+            mesh.visual = trimesh.visual.ColorVisuals(mesh, face_colors=np.round(np.array(visual.color) * 255))
+        return mesh
+
+    def _draw_meshes(self) -> None:
+        """The URDF's visuals at the current state, each placed on its link's frame by
+        the model (:meth:`AppModel.visual_poses`); a file that cannot be read is named."""
+        import viser.transforms as vtf
+
+        visuals, problems = self.model.visuals()
+        show = bool(self.show_meshes.value)
+        notes = list(problems)
+        if visuals and show:
+            poses = self.model.visual_poses()
+            for i, v in enumerate(visuals):
+                mesh = self._mesh(v)
+                if isinstance(mesh, str):
+                    notes.append(f"{shown_name(v.frame)}: mesh {shown_name(v.file.name)} {mesh}; the stick figure shows it")
+                    continue
+                H = poses[v.name]
+                self._node(f"/meshes/{i}", lambda name, mesh=mesh, **p: self.server.scene.add_mesh_trimesh(name, mesh, **p),
+                           position=H[:3, 3].astype(float), wxyz=vtf.SO3.from_matrix(H[:3, :3]).wxyz)
+        self._show_nodes("/meshes/", show)
+        if not visuals:
+            text = "" if self.model.urdf is None else "This URDF has no visuals the app can draw."
+        else:
+            text = f"{len(visuals)} visuals from the URDF."
+        if notes:
+            text += " " + "; ".join(notes[:4]) + (f"; and {len(notes) - 4} more" if len(notes) > 4 else "")
+        if self.mesh_msg.content != html.escape(text):
+            self.mesh_msg.content = html.escape(text)
+
     def _draw_scene(self) -> None:
         scene = self.server.scene
+        self._draw_meshes()
+        self._show_nodes("/robot/", bool(self.show_stick.value))
         sc = self.model.scene()
+        if self.show_stick.value:
+            self._draw_stick(sc)
+        self._draw_trajectory(sc.size)
+
+    def _draw_stick(self, sc) -> None:
+        """The C-B stick figure (``cbkit draw``'s elements) at the current state."""
+        scene = self.server.scene
         size = sc.size
         span = size / 0.12
         segs = []
@@ -564,10 +752,16 @@ class App:
                  colors=np.repeat(np.array(colors, dtype=np.uint8)[:, None], 2, 1), thickness=0.03 * size)
         node("/robot/coms", scene.add_point_cloud, points=sc.coms.astype(np.float32),
              colors=np.full((len(sc.coms), 3), 30, dtype=np.uint8), point_size=0.25 * size, point_shape="circle")
-        node("/robot/end_effector", scene.add_icosphere, radius=0.18 * size, color=(240, 200, 0),
-             position=sc.end_effector, cast_shadow=False, receive_shadow=False)
+        node("/robot/followed", scene.add_point_cloud, points=sc.followed.astype(np.float32),
+             colors=np.tile(np.array([[240, 200, 0]], dtype=np.uint8), (len(sc.followed), 1)), point_size=0.36 * size,
+             point_shape="circle")
         for k in shown:
             node(f"/robot/labels/{k + 1}", scene.add_label, text=str(k + 1), position=F[k, :3, 3] + 0.3 * size)
+
+    def _draw_trajectory(self, size: float) -> None:
+        """The followed frame's path while the moving joint runs through its range."""
+        scene, node = self.server.scene, self._node
+        span = size / 0.12
         show = self.kin_show.value and self.kin_var.value in self.model.robot.variable_names
         if show:
             tr = self.model.trajectory(self.kin_var.value)
@@ -766,12 +960,12 @@ class App:
         parts = [f"<p id='cbkit-badge' data-agree='{str(c.agree).lower()}' style='background:{color};color:white;"
                  f"padding:4px 8px;border-radius:4px'>{html.escape(c.badge)}</p>"]
         names = list(c.tau)
-        head = "".join(f"<th>{n}</th>" for n in names)
+        head = "".join(f"<th>{_name(n)}</th>" for n in names)
         r = state[0]
-        rows = "".join(f"<tr><td>tau {v}</td>" + "".join(f"<td style='font-family:monospace'>{_fmt(c.tau[n][i])}</td>"
+        rows = "".join(f"<tr><td>tau {_name(v)}</td>" + "".join(f"<td style='font-family:monospace'>{_fmt(c.tau[n][i])}</td>"
                                                           for n in names) + "</tr>"
                        for i, v in enumerate(r.variable_names))
-        err = "".join(f"<tr><td>{n}</td><td>{e['tau']:.1e}</td><td>{e['mass_matrix']:.1e}</td></tr>"
+        err = "".join(f"<tr><td>{_name(n)}</td><td>{e['tau']:.1e}</td><td>{e['mass_matrix']:.1e}</td></tr>"
                       for n, e in c.errors.items())
         parts.append(f"<table style='font-size:0.8em'><tr><th></th>{head}</tr>{rows}</table>")
         parts.append("<p style='font-size:0.8em;margin-top:6px'>error against cbkit (validation metric; tolerance "
@@ -807,20 +1001,21 @@ class App:
                     msg = f"Wrote the URDF {path}."
                 else:
                     files = self.model.write_outputs(target, self.dyn_var.value)
-                    msg = f"Wrote {len(files)} files in {Path(target).expanduser()}."
+                    msg = f"Wrote {len(files)} files in {files[0].parent if files else target}."
             except ReplaceRefused as exc:
                 self._ask_replace(what, target, exc)
                 return
             except (CBKitError, OSError) as exc:
-                text = exc.one_line() if isinstance(exc, CBKitError) else f"{getattr(exc, 'filename', '') or target}: {exc.strerror or exc}"
+                # the user's path and the cause: never a temporary file's name (the OS error's filename)
+                text = exc.one_line() if isinstance(exc, CBKitError) else f"{shown_name(target)[:200]}: {exc.strerror or 'error'}"
                 self.out_msg.content = f"<span style='color:#c00'>**Not written:** {html.escape(text)}</span>"
                 return
-            self.out_msg.content = html.escape(msg)
+            self.out_msg.content = html.escape(shown_name(msg))
 
     def _ask_replace(self, what: str, target: str, exc: ReplaceRefused) -> None:
         gui = self.server.gui
         with gui.add_modal("Replace a file cbkit did not write?") as modal:
-            gui.add_markdown(f"{html.escape(str(exc.path))} exists and was not written by cbkit. Replace it?")
+            gui.add_markdown(f"{_name(exc.path)} exists and was not written by cbkit. Replace it?")
             yes = gui.add_button("Replace", color="red")
             no = gui.add_button("Cancel")
             yes.on_click(lambda _: (modal.close(), self._write(what, target, replace=True)))
@@ -851,7 +1046,8 @@ LATENCY_PROBE = """() => {
 
 
 def serve(robot: str | None = None, host: str = "127.0.0.1", port: int = 8080, open_browser: bool = True,
-          ready=None) -> None:
+          ready=None, *, root=None, token: str | None = None, base_link: str | None = None,
+          tip_link: str | None = None, floating: bool = False, interrupted=None) -> None:
     """Run the app until Ctrl-C (which stops the server and returns by KeyboardInterrupt).
 
     Parameters
@@ -860,11 +1056,14 @@ def serve(robot: str | None = None, host: str = "127.0.0.1", port: int = 8080, o
         Bundled name, robot file or URDF to start with.
     ready : callable, optional
         Called with the :class:`App` once it serves (tests use it).
+    interrupted : threading.Event, optional
+        Set by the Ctrl-C handler (:func:`cbkit.app.run`): the loop then stops, by
+        KeyboardInterrupt, even if the interrupt itself was swallowed on the way.
     """
-    model = AppModel(robot)
-    app = App(model, host=host, port=port)
+    model = AppModel(robot, root=root, base_link=base_link, tip_link=tip_link, floating=floating)
+    app = App(model, host=host, port=port, token=token)
     try:
-        print(f"cbkit app: {model.robot.name} at {app.url} (Ctrl-C stops it)", flush=True)
+        print(f"cbkit app: {shown_name(model.robot.name)} at {app.url} (Ctrl-C stops it)", flush=True)
         if open_browser:
             import webbrowser
 
@@ -872,7 +1071,8 @@ def serve(robot: str | None = None, host: str = "127.0.0.1", port: int = 8080, o
         threading.Thread(target=app.load_engines, daemon=True).start()
         if ready is not None:
             ready(app)
-        while True:
-            time.sleep(0.5)
+        while interrupted is None or not interrupted.is_set():
+            time.sleep(0.2)
+        raise KeyboardInterrupt  # a Ctrl-C that a library swallowed while the app started
     finally:
         app.stop()
