@@ -9,7 +9,7 @@ from types import ModuleType
 
 from .errors import InputError
 
-__all__ = ["BACKENDS", "compiled_kernels", "compiled_available"]
+__all__ = ["BACKENDS", "compiled_kernels", "compiled_available", "announce_compiles"]
 
 BACKENDS = ("auto", "numpy", "compiled")
 
@@ -37,3 +37,37 @@ def compiled_kernels(backend: str) -> ModuleType | None:
         return importlib.import_module("cbkit._kernels")
     except ImportError as exc:
         raise InputError(f"the compiled backend needs numba: {exc}") from None
+
+
+_ANNOUNCED: list = []  # the listener registered by announce_compiles (one per process)
+
+
+def announce_compiles(say) -> bool:
+    """Call ``say(line)`` once in this process, when numba first starts compiling one of
+    cbkit's kernels (numba's ``numba:compile`` event; a kernel loaded from the disk cache
+    is no compile and says nothing): the pytest plugin's word that the first run on a
+    machine compiles for a minute or more (the ``cbkit`` command says more:
+    :mod:`cbkit.cli.first_run`). Returns False when numba is not installed or the
+    announcement is already registered; nothing is imported when numba is absent."""
+    if _ANNOUNCED or not compiled_available():
+        return False
+    from numba.core import event
+
+    class _First(event.Listener):
+        said = False
+
+        def on_start(self, ev):
+            dispatcher = (ev.data or {}).get("dispatcher")
+            module = getattr(getattr(dispatcher, "py_func", None), "__module__", "") or ""
+            if not self.said and module.startswith("cbkit."):
+                self.said = True
+                say("cbkit: compiling cbkit's kernels for this machine, once (a minute or more; "
+                    "later runs load them from numba's cache)")
+
+        def on_end(self, ev):
+            pass
+
+    listener = _First()
+    event.register("numba:compile", listener)
+    _ANNOUNCED.append(listener)
+    return True

@@ -96,11 +96,14 @@ def test_result_arrays_are_read_only_and_the_inputs_left_alone():
 def _installed_layout(tmp_path):
     """cbkit's packages laid out as a wheel installs them (pyproject's package-dir:
     converters/ as cbkit/converters, ...), by symbolic links: what a type checker of a
-    user's code finds (the editable install hides them behind an import hook)."""
+    user's code finds (the editable install hides them behind an import hook); an
+    installed wheel's own folder where the tests run against one (CI)."""
     import tomllib
     from pathlib import Path
 
     root = Path(cbkit.__file__).resolve().parents[1]
+    if not (root / "pyproject.toml").is_file():  # cbkit installed from a wheel: its site-packages is the layout
+        return root
     dirs = tomllib.loads((root / "pyproject.toml").read_text())["tool"]["setuptools"]["package-dir"]
     site = tmp_path / "site"
     (site / "cbkit").mkdir(parents=True)
@@ -122,7 +125,9 @@ def test_mypy_sees_the_types_of_the_lazy_names_and_the_results(tmp_path, monkeyp
     import sys
 
     pytest.importorskip("mypy", reason="mypy is in the test extra; install '.[test]'")
-    monkeypatch.setenv("MYPYPATH", str(_installed_layout(tmp_path)))
+    layout = _installed_layout(tmp_path)
+    if "site-packages" not in layout.parts:  # a wheel's own install is found by mypy as it is (and refused in MYPYPATH)
+        monkeypatch.setenv("MYPYPATH", str(layout))
     script = tmp_path / "user.py"
     script.write_text(textwrap.dedent('''
         import numpy as np

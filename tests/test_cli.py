@@ -139,3 +139,42 @@ def test_bad_arguments_one_line_exit_2(args, message):
     assert "Traceback" not in proc.stderr
     assert len(proc.stderr.strip().splitlines()) == 1
     assert message in proc.stderr
+
+
+def test_help_loads_no_urdf_library_no_kernels_and_no_engine():
+    """`cbkit --help` and a command's --help build the parser only: yourdfpy (and through
+    it trimesh, scipy, networkx), numba and the engines are not imported (they took 11 s)."""
+    import subprocess
+    import sys
+
+    heavy = ("yourdfpy", "trimesh", "scipy", "networkx", "numba", "pinocchio", "mujoco", "pydrake", "pybullet",
+             "matplotlib", "viser", "cbkit.loading", "cbkit.converters")
+    code = ("import sys\nfrom cbkit.cli import main\nfor argv in (['--help'], ['compare', '--help'], ['--version']):\n"
+            "    assert main(argv) == 0\n"
+            f"print(sorted(m for m in sys.modules if m in {heavy!r}), file=sys.stderr)")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0 and "usage: cbkit" in proc.stdout, proc.stderr[-1000:]
+    assert proc.stderr.strip().splitlines()[-1] == "[]"
+
+
+def test_a_missing_extra_is_said_before_anything_compiles_or_loads(monkeypatch, capsys):
+    """`cbkit app` without viser: one line naming the extra and how to install it from a
+    checkout, status 2, before the kernels compile (it used to compile 96 s first) or the
+    robot loads."""
+    import importlib.util
+
+    from cbkit.cli import first_run
+
+    real = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name == "viser" else real(name, *a))
+
+    def never(*args, **kwargs):
+        raise AssertionError("compiled or loaded before saying the extra is missing")
+
+    monkeypatch.setattr(first_run, "missing", never)
+    monkeypatch.setattr(first_run, "prepare", never)
+    monkeypatch.setattr(cbkit.loading, "load_robot", never)
+    assert main(["app", "cincinnati_t3", "--no-browser"]) == 2
+    err = capsys.readouterr().err
+    assert err == ("cbkit: error: cbkit app needs the 'app' extra (viser is not installed): "
+                   "pip install '.[app]' from a checkout of cbkit\n")

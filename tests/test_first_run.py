@@ -44,7 +44,7 @@ def test_prepare_announces_compiles_once_and_only_the_commands_groups(toy, monke
               "never": ("another", (f"{name}:f",), lambda: calls.append("never"), 5.0)}
     monkeypatch.setattr(first_run, "GROUPS", groups)
     monkeypatch.setattr(first_run, "COMMANDS", {"toycmd": ("toy",), "other": ("never",)})
-    monkeypatch.setattr(first_run, "_slowdown", lambda: 1.0)
+    monkeypatch.setattr(first_run, "_slowdown", lambda workers=1: 1.0)
     err = io.StringIO()
     assert first_run.missing("toycmd") == ["toy"]
     spent = first_run.prepare("toycmd", stream=err, progress=False)
@@ -133,7 +133,7 @@ def test_groups_compile_in_parallel_processes_into_the_cache(tmp_path, monkeypat
     groups = {"a": ("group a", (f"{name}:f",), mod.warm_f, 3.0), "b": ("group b", (f"{name}:g",), mod.warm_g, 2.0)}
     monkeypatch.setattr(first_run, "GROUPS", groups)
     monkeypatch.setattr(first_run, "COMMANDS", {"two": ("a", "b")})
-    monkeypatch.setattr(first_run, "_slowdown", lambda: 1.0)
+    monkeypatch.setattr(first_run, "_slowdown", lambda workers=1: 1.0)
     monkeypatch.setenv("CBKIT_COMPILE_WORKERS", "2")
     assert first_run.missing("two") == ["a", "b"]
     err = io.StringIO()
@@ -143,3 +143,78 @@ def test_groups_compile_in_parallel_processes_into_the_cache(tmp_path, monkeypat
     assert not mod.f.signatures and not mod.g.signatures  # compiled elsewhere, loaded on first call
     assert mod.f(1.0) == 2.0 and mod.g(2.0) == 4.0
     assert first_run._schedule([40.0, 26.0, 15.0, 8.0], 2) == 48.0 and first_run._schedule([5.0, 1.0], 1) == 6.0
+
+
+def test_the_slowdown_is_the_probes_and_what_the_workers_add(monkeypatch):
+    """The probe three times slower than when the groups were measured: compiles take 3x
+    their seconds on one worker; on 2 cores at a load of 6 (this process one of them) a
+    second worker adds its share, 3.5x; on an idle machine with the probe as measured,
+    two workers on two cores run at 1x."""
+    import os
+
+    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0, 1})
+    monkeypatch.setattr(os, "getloadavg", lambda: (6.0, 6.0, 6.0))
+    monkeypatch.setattr(first_run, "_probe", lambda: 3.0 * first_run.PROBE_SECONDS)
+    assert first_run._slowdown(1) == pytest.approx(3.0) and first_run._slowdown(2) == pytest.approx(3.5)
+    monkeypatch.setattr(os, "getloadavg", lambda: (0.3, 0.3, 0.3))
+    monkeypatch.setattr(first_run, "_probe", lambda: first_run.PROBE_SECONDS)
+    assert first_run._slowdown(2) == pytest.approx(1.0) and first_run._slowdown(1) == pytest.approx(1.0)
+    monkeypatch.setattr(first_run, "_slowdown", lambda workers=1: 2.0)
+    assert first_run.estimate(["fk", "id"], 1) == 2.0 * (first_run.GROUPS["fk"][3] + first_run.GROUPS["id"][3])
+
+
+def test_the_compile_is_announced_by_the_command_not_to_a_captured_stderr(monkeypatch):
+    """The ``cbkit`` command (or a terminal) hears about the compile; main() called from
+    Python with stderr captured prints only the command's own lines, cold cache or warm
+    (a test counting stderr lines passes on a fresh clone)."""
+    import contextlib
+
+    import cbkit.cli
+
+    monkeypatch.setattr(cbkit.cli, "CONSOLE", False)
+    with contextlib.redirect_stderr(io.StringIO()):
+        assert first_run._announce() is False
+    monkeypatch.setattr(cbkit.cli, "CONSOLE", True)
+    with contextlib.redirect_stderr(io.StringIO()):
+        assert first_run._announce() is True
+
+
+def test_a_quiet_prepare_compiles_without_a_word(toy, monkeypatch):
+    name, mod = toy
+    calls = []
+    monkeypatch.setattr(first_run, "GROUPS", {"toy": ("a toy kernel", (f"{name}:f",), lambda: calls.append(mod.f(1.0)),
+                                                      2.0)})
+    monkeypatch.setattr(first_run, "COMMANDS", {"toycmd": ("toy",)})
+    monkeypatch.setenv("CBKIT_COMPILE_WORKERS", "1")
+    err = io.StringIO()
+    assert first_run.prepare("toycmd", stream=err, notice=False) > 0
+    assert calls == [2.0] and err.getvalue() == "" and first_run.missing("toycmd") == []
+
+
+def test_the_plugins_announcement_comes_once_at_cbkits_first_compile():
+    """cbkit.backend.announce_compiles (the pytest plugin's call): one line when numba
+    starts compiling a function of a cbkit module, none for another package's, registered
+    once a process (run in its own interpreter: numba's listeners are for the process)."""
+    import subprocess
+    import sys
+
+    code = """if True:
+        import numba
+        from cbkit.backend import announce_compiles
+        lines = []
+        assert announce_compiles(lines.append) and not announce_compiles(lines.append)
+        def other(x):
+            return x + 1
+        def kernel(x):
+            return x * 2
+        kernel.__module__ = "cbkit.toy_kernels"
+        numba.njit(other)(1)
+        assert lines == [], lines
+        k = numba.njit(kernel)
+        k(1.0), k(2)  # two compiles of a cbkit function: one line
+        print(lines)
+    """
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-1500:]
+    assert proc.stdout.strip() == str(["cbkit: compiling cbkit's kernels for this machine, once (a minute or more; "
+                                       "later runs load them from numba's cache)"])

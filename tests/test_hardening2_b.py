@@ -501,7 +501,9 @@ def test_a_ctrl_c_a_library_turns_into_another_error_is_still_an_interrupt(monke
     ("joint", 'type = "R"', 'type = "R"\nlink = "l\\u0000"', "joint 1, key 'link': holds a control character"),
 ])
 def test_names_empty_or_with_control_characters_are_refused_with_the_key(tmp_path, where, old, new, key):
-    text = (Path(cbkit.__file__).parents[1] / "robots" / "cincinnati_t3.toml").read_text()
+    from importlib import resources
+
+    text = (resources.files("cbkit.robots") / "cincinnati_t3.toml").read_text()  # the source tree's or a wheel's
     assert old in text
     path = tmp_path / "t3.toml"
     path.write_text(text.replace(old, new, 1))

@@ -84,5 +84,23 @@ class Regression:
 @pytest.fixture
 def cbkit_regression(request) -> Regression:
     """cbkit's regression assertions (see the module docstring)."""
+    _announce_compiles(request.config)
     return Regression(bool(request.config.getoption("--cbkit-update-baselines")), Path(request.path).parent,
                       Path(request.config.rootpath))
+
+
+def _announce_compiles(config) -> None:
+    """Say on the terminal, past pytest's output capture, when cbkit's kernels first
+    compile in this run (the first run on a machine: a minute or more, silent before)."""
+    from cbkit.backend import announce_compiles
+
+    def say(line: str) -> None:
+        capture = config.pluginmanager.getplugin("capturemanager")
+        reporter = config.pluginmanager.getplugin("terminalreporter")
+        if capture is None or reporter is None:
+            print(line, flush=True)
+            return
+        with capture.global_and_fixture_disabled():
+            reporter.write_line(line)
+
+    announce_compiles(say)

@@ -221,8 +221,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         except SystemExit as exc:  # --help, --version, or a usage error (printed as one line)
             return exc.code if isinstance(exc.code, int) else EXIT_USAGE
         from . import first_run
-        from .common import robot_loads
+        from .common import check_extras, robot_loads
 
+        check_extras(getattr(args, "command", ""))  # a missing extra is said before anything compiles
         # the kernels this command needs, compiled now if this machine has none yet (and
         # its ROBOT loads: read a second time only then)
         if first_run.missing(getattr(args, "command", "")) and robot_loads(args):

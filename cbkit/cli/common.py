@@ -130,6 +130,29 @@ def add_state_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--json", action="store_true", help="machine-readable output, SI units")
 
 
+#: command -> (the extra it needs, the modules of that extra it imports); checked by
+#: :func:`check_extras` before the command compiles or loads anything
+EXTRAS = {"app": ("app", ("viser", "plotly"))}
+
+
+def install_hint(extra: str) -> str:
+    """How to install an extra: cbkit is on no package index, so from a checkout."""
+    return f"pip install '.[{extra}]' from a checkout of cbkit"
+
+
+def check_extras(command: str) -> None:
+    """Refuse ``command`` at once (one line, status 2) when a module of the extra it needs
+    is not installed (found by ``importlib.util.find_spec``, nothing imported): `cbkit app`
+    without viser used to compile the kernels for a minute and a half first."""
+    import importlib.util
+
+    extra, modules = EXTRAS.get(command, (None, ()))
+    for module in modules:
+        if importlib.util.find_spec(module) is None:
+            raise InputError(f"cbkit {command} needs the '{extra}' extra ({module} is not installed): "
+                             f"{install_hint(extra)}")
+
+
 def robot_loads(args) -> bool:
     """Whether the ROBOT of a command (when it has one) loads: the command line compiles
     the kernels a command needs only then (a typo is its one-line error at once; the

@@ -13,8 +13,10 @@ now, group by group ("inverse dynamics", ...) by a small call of the public func
 that the command itself then only loads. The groups compile in parallel, one process a
 core (numba compiles on one core; ``CBKIT_COMPILE_WORKERS=1`` keeps them in this
 process). A kernel found cached costs nothing here. The estimate printed is the measured
-CPU seconds of the groups, scheduled on those processes, times the load average per core
-(a shared machine compiles slower).
+CPU seconds of the groups, scheduled on those processes, times the share of a core each
+worker gets on the loaded machine (:func:`_slowdown`). The ``cbkit`` command announces
+the compile on stderr; :func:`cbkit.cli.main` called from Python with stderr captured
+compiles without a word (:func:`_announce`).
 
 The kernels of each group, and what each command uses, are listed in :data:`GROUPS` and
 :data:`COMMANDS`; the seconds in :data:`GROUPS` are measured compile times (CPU seconds on
@@ -147,30 +149,65 @@ def missing(command: str) -> list[str]:
     return missing_groups(COMMANDS.get(command, ()))
 
 
-def _slowdown() -> float:
-    """How much longer than its CPU seconds a compile takes now: the load average per
-    core, at least 1 (numba compiles on one core)."""
+#: the wall seconds of :func:`_probe` when the seconds in :data:`GROUPS` were measured
+#: (its CPU seconds, about what it takes on an idle core of this project's machine)
+PROBE_SECONDS = 0.05
+
+
+def _probe() -> float:
+    """The wall seconds a fixed piece of pure-Python work takes now (about 0.05 s of CPU on
+    this project's machine): numba's compiler is Python of the same kind (dicts, lists,
+    small objects), so on a loaded or a faster machine both slow down or speed up alike."""
+    start = time.perf_counter()
+    table: dict = {}
+    for i in range(30_000):
+        table[(i * 7919) % 10007, i & 15] = [i, str(i)]
+    sorted(table.items(), key=lambda kv: kv[1][1])
+    return time.perf_counter() - start
+
+
+def _slowdown(workers: int = 1) -> float:
+    """How many times :data:`GROUPS`' seconds a compile takes now, on ``workers`` processes:
+    the probe's wall time now over its time when the groups were measured (the share of a
+    core this process gets, and the machine's speed), times what the workers add to the
+    load when they outnumber the free cores (each runnable process gets an equal share:
+    ``(others + workers) / (others + 1)``, ``others`` the 1-minute load average less this
+    process, where it exceeds the cores). Measured, not assumed: see docs/performance.md,
+    "The first run"."""
     import os
 
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
     try:
-        return max(1.0, os.getloadavg()[0] / (os.cpu_count() or 1))
+        others = max(0.0, os.getloadavg()[0] - 1.0)
     except OSError:  # no load average on this platform
-        return 1.0
+        others = 0.0
+    crowd = max(1.0, (others + workers) / cores) / max(1.0, (others + 1.0) / cores)
+    return sorted(_probe() for _ in range(3))[1] / PROBE_SECONDS * crowd
 
 
-def prepare(command: str, stream=None, progress: bool = True) -> float:
+def estimate(groups, workers: int) -> float:
+    """The wall seconds compiling ``groups`` on ``workers`` processes is expected to take
+    now: their CPU seconds (:data:`GROUPS`) scheduled as :func:`_compile_in_processes`
+    runs them, times :func:`_slowdown` (the machine's load)."""
+    return _schedule([GROUPS[g][3] for g in groups], workers) * _slowdown(workers)
+
+
+def prepare(command: str, stream=None, progress: bool = True, notice: bool = True) -> float:
     """Compile, before ``command`` runs, the kernels it uses that this machine has not
     compiled yet, saying so on ``stream`` (stderr): one line with the estimate, then a
-    progress bar over the groups. Returns the seconds spent (0 when all were cached)."""
+    progress bar over the groups, then the time taken (nothing said when ``notice`` is
+    false). Returns the seconds spent (0 when all were cached)."""
     todo = missing(command)
     if not todo:
         return 0.0
     stream = sys.stderr if stream is None else stream
+    progress = progress and notice
     workers = _workers(len(todo))
-    estimate = _schedule([GROUPS[g][3] for g in todo], workers) * _slowdown()
-    print(f"cbkit: compiling cbkit's kernels for this machine, once: about {estimate:.0f} s "
-          f"({', '.join(GROUPS[g][0] for g in todo)}; later runs load them from numba's cache)", file=stream,
-          flush=True)
+    expected = estimate(todo, workers)
+    if notice:
+            print(f"cbkit: compiling cbkit's kernels for this machine, once: about {expected:.0f} s "
+              f"({', '.join(GROUPS[g][0] for g in todo)}; later runs load them from numba's cache)", file=stream,
+              flush=True)
     from tqdm import tqdm
 
     start = time.perf_counter()
@@ -183,7 +220,8 @@ def prepare(command: str, stream=None, progress: bool = True) -> float:
         bar.update(1)
     bar.close()
     spent = time.perf_counter() - start
-    print(f"cbkit: kernels compiled in {spent:.0f} s", file=stream, flush=True)
+    if notice:
+        print(f"cbkit: kernels compiled in {spent:.0f} s", file=stream, flush=True)
     return spent
 
 
@@ -253,4 +291,18 @@ def cli_hook(args) -> None:
     the one-line error at once, not after a minute of compiling."""
     command = getattr(args, "command", None)
     if command in COMMANDS:
-        prepare(command, progress=not getattr(args, "no_progress", False))
+        prepare(command, progress=not getattr(args, "no_progress", False), notice=_announce())
+
+
+def _announce() -> bool:
+    """Whether the compile is announced on stderr: for the ``cbkit`` command itself (a
+    terminal or a CI log) or a terminal; not when :func:`cbkit.cli.main` is called from
+    Python with stderr captured (a test counting the lines a command printed, a script),
+    whose output is then the command's alone whether or not this machine had compiled."""
+    from .. import cli
+
+    try:
+        tty = sys.stderr.isatty()
+    except (AttributeError, ValueError):  # a replaced or closed stream
+        tty = False
+    return cli.CONSOLE or tty
