@@ -165,15 +165,18 @@ MUST_SHOW = ("tiago_description/robots/tiago.urdf", "talos_data/robots/talos_red
              "baxter_description/urdf/baxter.urdf", "panda_description/urdf/panda.urdf")
 
 
-def test_the_whole_robots_users_name_are_among_the_models():
-    """Tiago, Talos, G1, Solo12, ANYmal C, Baxter and the Panda are in the list above, and
-    read by cbkit and Pinocchio (not skipped)."""
-    listed = {str(p) for p in MODELS}
+def test_the_whole_robots_users_name_export_as_themselves():
+    """Tiago, Talos, G1, Solo12, ANYmal C, Baxter and the Panda are in the list above (read
+    by cbkit and Pinocchio, not skipped), and ``to_urdf(load_robot(f))`` is ``f`` in
+    Pinocchio to 1e-12 on every frame, inertia and axis, fixed and floating."""
+    import cbkit
+
     for relative in MUST_SHOW:
         path = next(p for p in MODELS if str(p).endswith(relative))
-        assert str(path) in listed
-        _quiet(from_urdf, path)
-        pinocchio_model(path, False)
+        for floating in (False, True):
+            robot = _quiet(cbkit.load_robot, path, floating=floating)
+            d = export_differences(path, robot, n=2, seed=7)
+            assert d["frame"] <= TOL and d["inertia"] <= TOL and d["axis"] <= TOL, (relative, floating, d)
 
 
 def test_tiagos_root_keeps_its_name_and_place():
