@@ -241,7 +241,10 @@ def test_write_urdf_marks_its_files_and_keeps_others(tmp_path):
 def test_urdf_export_error_names_the_robot(tmp_path):
     """A robot name no XML can hold: to_urdf raises URDFExportError naming it, and the
     command exits 2 with one line and writes nothing."""
-    robot = dataclasses.replace(cbkit.load_robot("ibm_7576_scara"), name="arm\x01one")
+    with pytest.raises(cbkit.ModelError, match="control character"):  # the one name rule refuses it first
+        dataclasses.replace(cbkit.load_robot("ibm_7576_scara"), name="arm\x01one")
+    robot = cbkit.load_robot("ibm_7576_scara")
+    object.__setattr__(robot, "name", "arm\x01one")  # past the model's check: the exporter's own defence
     with pytest.raises(cbkit.URDFExportError, match="cannot write URDF"):
         to_urdf(robot)
     with pytest.raises(cbkit.URDFExportError):

@@ -25,7 +25,10 @@ from cbkit.converters.urdf import frame_link_name, from_urdf, to_urdf
 from cbkit.validation.testing import assert_dynamics_unchanged, baseline_command
 from cbkit.validation.baselines import default_baseline_dir
 from cbkit.validation.diff import diff_robots
-from cbkit.validation.regression import baseline_record, model_hash, read_baseline_file
+from cbkit.validation.regression import (BaselineError, baseline_record, baseline_text, check_baseline_file, model_hash,
+                                         moved_table, read_baseline_file, write_baseline_file)
+from cbkit.notation import com_in_body
+from tests.helpers import cli
 
 ROOT = Path(__file__).resolve().parents[1]
 ARMS = {"ur5": ("ur_description/urdf/ur5_robot.urdf", "tool0"), "panda": ("panda_description/urdf/panda.urdf", "panda_link8")}
@@ -293,3 +296,287 @@ def test_the_ci_recipe_installs_cbkit(tmp_path):
     assert proc.returncode == 0, proc.stderr
     (item,) = json.loads(report.read_text())["install"]
     assert item["metadata"]["name"] == "cbkit" and item["metadata"]["version"] == cbkit.__version__.split("+")[0]
+
+
+# -- check sees names, couplings and the folder it runs from (issue 31 items 4, 5, 12; issue 32) --
+
+def _tree_urdf(names=None, multiplier=2.0, mass_l2=1.0) -> str:
+    """A small tree: j1 (revolute) -> l1; j2 (revolute) -> l2 and a fixed l2_tool on it;
+    j3 mimics j1 (``multiplier``, offset 0.1) -> l3."""
+    n = {"j1": "j1", "j2": "j2", "j3": "j3", "l1": "l1", "l2": "l2", **(names or {})}
+
+    def link(name, mass):
+        return (f'<link name="{name}"><inertial><origin xyz="0.05 0.01 0.1"/><mass value="{mass}"/>'
+                f'<inertia ixx="0.02" iyy="0.03" izz="0.04" ixy="0.001" iyz="0" ixz="0"/></inertial></link>')
+
+    def joint(name, parent, child, xyz, axis="0 0 1", extra=""):
+        return (f'<joint name="{name}" type="revolute"><parent link="{parent}"/><child link="{child}"/>'
+                f'<origin xyz="{xyz}"/><axis xyz="{axis}"/><limit lower="-2" upper="2" effort="1" velocity="1"/>'
+                f'{extra}</joint>')
+
+    return (f'<robot name="tree"><link name="base"/>{link(n["l1"], 2.0)}{link(n["l2"], mass_l2)}{link("l2_tool", 0.5)}'
+            f'{link("l3", 0.7)}'
+            + joint(n["j1"], "base", n["l1"], "0 0 0.2")
+            + joint(n["j2"], n["l1"], n["l2"], "0.3 0 0", "0 1 0")
+            + f'<joint name="tool" type="fixed"><parent link="{n["l2"]}"/><child link="l2_tool"/>'
+              '<origin xyz="0.2 0 0"/></joint>'
+            + joint(n["j3"], n["l1"], "l3", "0 0.3 0", "1 0 0",
+                    f'<mimic joint="{n["j1"]}" multiplier="{multiplier}" offset="0.1"/>')
+            + "</robot>")
+
+
+@pytest.fixture
+def tree_baseline(tmp_path):
+    model = tmp_path / "tree.urdf"
+    model.write_text(_tree_urdf())
+    baseline = tmp_path / "tree.json"
+    result = cli(["baseline", model, "-o", baseline, "--states", "4"])
+    assert result.returncode == 0, result.stderr
+    assert cli(["check", baseline]).returncode == 0
+    return model, baseline
+
+
+@pytest.mark.parametrize("names, said", [
+    ({"j2": "j2_new"}, ["joint j2 is now j2_new"]),
+    ({"l2": "l2_new"}, ["link l2 is now l2_new"]),
+    ({"j1": "j1_new"}, ["joint j1 is now j1_new", "joint j3 follows j1_new x 2"]),  # the mimic's leader follows
+])
+def test_check_reports_a_rename_as_a_rename(tree_baseline, tmp_path, names, said):
+    """Names move no number: the check fails on them all the same, each said as a rename."""
+    _, baseline = tree_baseline
+    renamed = tmp_path / "renamed.urdf"
+    renamed.write_text(_tree_urdf(names))
+    result = cli(["check", baseline, renamed])
+    assert result.returncode == 1, result.stdout
+    assert "quantities moved" not in result.stdout  # no number moved: the names are the finding
+    assert "the model differs from the one the baseline was written from (content hash)" in result.stdout
+    for text in said[:1]:
+        assert f"- {text}" in result.stdout
+    if len(said) > 1:  # the leader is renamed, not the coupling changed
+        assert "follows" not in result.stdout
+
+
+def test_check_reports_a_changed_mimic_multiplier(tree_baseline, tmp_path):
+    _, baseline = tree_baseline
+    changed = tmp_path / "mult3.urdf"
+    changed.write_text(_tree_urdf(multiplier=3.0))
+    result = cli(["check", baseline, changed])
+    assert result.returncode == 1
+    assert "the model is the one" not in result.stdout
+    assert "- joint j3 follows j1 x 3 + 0.1 (was j1 x 2 + 0.1)" in result.stdout
+    # and the numbers of the follower moved: the frames of l3's joint
+    assert "quantities moved" in result.stdout and "| frames |" in result.stdout
+
+
+def _edit(baseline, edit):
+    data = json.loads(baseline.read_text())
+    edit(data)
+    baseline.write_text(json.dumps(data))
+
+
+@pytest.mark.parametrize("edit, status, said", [
+    (lambda d: d["variables"].reverse(), 1, "the variables are in another order: the baseline's j2, j1; the model's j1, j2"),
+    (lambda d: d["variables"].__setitem__(0, "j9"), 1, "- variable j9 is now j1"),
+    (lambda d: d.__setitem__("variables", 2), 2, "'variables' must be a list of names, got 2"),
+    (lambda d: d["joints"].__setitem__(3, "jx"), 1, "- joint jx is now j2"),
+    (lambda d: d["structure"][5]["mimic"].__setitem__("multiplier", 2.5), 1, "- joint j3 follows j1 x 2 + 0.1 "
+                                                                               "(was j1 x 2.5 + 0.1)"),
+    (lambda d: d["structure"][3].__setitem__("parent", "l9"), 1, "- joint j2 now hangs from j2.origin (was l9)"),
+    (lambda d: d["structure"][0].__setitem__("mimic", "j2"), 2, "'structure[0].mimic' must be a table"),
+    (lambda d: d["links"][1].__setitem__("name", "lx"), 1, "- link lx is now l1"),
+    (lambda d: d["structure"][1].__setitem__("link", "ly"), 1, "- link ly is now l1"),
+])
+def test_check_refuses_or_reports_a_baseline_with_tampered_names(tree_baseline, edit, status, said):
+    """The stored names are compared: edited, they are never 'unchanged'; the model hash
+    covers them, so an edit of the file alone is said to be one."""
+    model, baseline = tree_baseline
+    _edit(baseline, edit)
+    result = cli(["check", baseline, model])
+    assert result.returncode == status, (result.stdout, result.stderr)
+    assert said in (result.stdout if status == 1 else result.stderr)
+    if status == 1:
+        assert "the baseline file was edited after it was written" in result.stdout
+        assert "unchanged" not in result.stdout
+
+
+def test_the_model_hash_covers_names_couplings_and_the_floating_root(tmp_path):
+    base = from_urdf(_tree_urdf())
+    hashes = {model_hash(base)}
+    variants = [from_urdf(_tree_urdf({"j2": "j2b"})), from_urdf(_tree_urdf({"l2": "l2b"})),
+                from_urdf(_tree_urdf(multiplier=2.0 + 1e-6)), from_urdf(_tree_urdf(), floating=True),
+                from_urdf(_tree_urdf(mass_l2=1.0 + 1e-6))]
+    joints = list(base.joints)
+    joints[-1] = replace(joints[-1], mimic=replace(joints[-1].mimic, offset=0.1 + 1e-6))
+    variants.append(replace(base, joints=tuple(joints)))
+    for robot in variants:
+        hashes.add(model_hash(robot))
+    assert len(hashes) == len(variants) + 1  # each fact changes the hash
+
+
+def _noisy(robot: cbkit.Robot, rng) -> cbkit.Robot:
+    """The robot with every exact zero of its lengths, angles and centres of mass made a
+    computation's noise (+-1e-20 .. 1e-17) and every other number moved by an ulp."""
+    def jiggle(v):
+        return float(rng.choice([-1, 1]) * rng.uniform(1e-20, 1e-17)) if v == 0.0 else float(
+            np.nextafter(v, np.inf if rng.random() < 0.5 else -np.inf))
+
+    joints = [replace(j, theta=jiggle(j.theta), h=jiggle(j.h) if j.type is not cbkit.JointType.S else j.h,
+                      r=jiggle(j.r) if j.type is not cbkit.JointType.S else j.r, alpha=jiggle(j.alpha),
+                      beta=jiggle(j.beta)) for j in robot.joints]
+    com = com_in_body(robot)
+    links = [replace(l, mu=None, com=tuple(jiggle(float(c)) for c in com[i]),
+                     inertia=tuple(jiggle(v) for v in l.inertia)) for i, l in enumerate(robot.links)]
+    return replace(robot, joints=tuple(joints), links=tuple(links))
+
+
+@pytest.mark.parametrize("name", ["ibm_7576_scara", "cincinnati_t3", "unimate_2000", "bendix_aa_cnc", "space_shuttle_rms"])
+def test_the_model_hash_does_not_see_a_computation_s_noise(name):
+    """Issue 31 item 5: the SCARA's link-1 centre of mass is y = 4.84e-20 from OpenBLAS's
+    SkylakeX kernel and 0.0 from its Haswell one; the hash rounded it to 10 significant
+    digits and so depended on the CPU. Noise at zero and an ulp elsewhere hash alike."""
+    robot = cbkit.load_robot(name)
+    rng = np.random.default_rng(7)
+    assert model_hash(_noisy(robot, rng)) == model_hash(robot)
+    heavier = replace(robot, links=(replace(robot.links[0], mass=robot.links[0].mass * (1 + 1e-8)),) + robot.links[1:])
+    assert model_hash(heavier) != model_hash(robot)  # a change of the physics still shows at 1e-8
+
+
+def test_the_bundled_baselines_hash_alike_under_every_openblas_kernel():
+    """The fresh-clone failure itself: each OpenBLAS kernel (the env variable picks it; a
+    build without DYNAMIC_ARCH ignores it and computes as the default) gives the stored
+    hash of every bundled robot."""
+    code = ("import json, cbkit; from cbkit.validation.regression import model_hash; "
+            "from cbkit.validation.baselines import default_baseline_dir as d; "
+            "print(json.dumps({n: [model_hash(cbkit.load_robot(n)), json.loads((d() / (n + '.json')).read_text())"
+            "['model']['sha256']] for n in cbkit.bundled_robots()}))")
+    for core in ("Prescott", "Haswell", "SkylakeX", "Zen"):
+        env = {**os.environ, "OPENBLAS_CORETYPE": core}
+        proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=300)
+        assert proc.returncode == 0, proc.stderr
+        pairs = json.loads(proc.stdout.strip().splitlines()[-1])
+        assert len(pairs) == 5 and all(now == stored for now, stored in pairs.values()), (core, pairs)
+
+
+def test_check_from_another_folder_finds_the_model_beside_the_baseline(tmp_path, monkeypatch):
+    """Issue 32: `cbkit check /abs/path/b.json` from elsewhere said only `solo12.urdf:
+    cannot read`. The stored model is relative to the baseline; a missing one names the
+    paths tried."""
+    project = tmp_path / "project"
+    (project / "baselines").mkdir(parents=True)
+    (project / "tree.urdf").write_text(_tree_urdf())
+    monkeypatch.chdir(project)
+    assert cli(["baseline", "tree.urdf", "-o", "baselines/tree.json", "--states", "3"]).returncode == 0
+    assert json.loads((project / "baselines" / "tree.json").read_text())["model"]["spec"] == "../tree.urdf"
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    monkeypatch.chdir(elsewhere)
+    result = cli(["check", project / "baselines" / "tree.json"])
+    assert result.returncode == 0, result.stderr
+    (project / "tree.urdf").rename(project / "moved.urdf")
+    result = cli(["check", project / "baselines" / "tree.json"])
+    assert result.returncode == 2
+    line = result.stderr.strip().splitlines()[-1]  # one line (a cold cache's compile notice may come before it)
+    assert line.startswith(f"cbkit: error: {project / 'baselines' / 'tree.json'}: names the model '../tree.urdf', which is "
+                           f"neither {project / 'baselines' / '../tree.urdf'} (relative to the baseline) nor "
+                           f"{elsewhere / '../tree.urdf'} (relative to the working folder); give MODEL")
+
+
+def test_a_baseline_that_is_a_fifo_is_refused_at_once(tmp_path, monkeypatch):
+    """Issue 31 item 12: `cbkit check fifo.json` and the plugin hung on a FIFO (read_text
+    waits for a writer); the one regular-file reader refuses it, naming it."""
+    fifo = tmp_path / "fifo.json"
+    os.mkfifo(fifo)
+    proc = subprocess.run([str(Path(sys.executable).parent / "cbkit"), "check", str(fifo), "cincinnati_t3"], capture_output=True,
+                          text=True, timeout=120)  # a guard against the hang, not a timing
+    assert proc.returncode == 2
+    assert proc.stderr.strip() == f"cbkit: error: {fifo}: a pipe (FIFO), not a regular file; cbkit reads a baseline from a " \
+                                  "regular file only"
+    with pytest.raises(AssertionError, match="a pipe \\(FIFO\\), not a regular file"):
+        assert_dynamics_unchanged("cincinnati_t3", fifo)
+    big = tmp_path / "big.json"
+    with open(big, "wb") as f:
+        f.truncate(300 * 2**20)  # sparse: nothing is read
+    with pytest.raises(BaselineError, match="a baseline is at most"):
+        read_baseline_file(big)
+
+
+def test_check_of_a_fused_link_names_the_urdf_links_and_the_change(tree_baseline, tmp_path):
+    """Issue 32: a C-B link sums the URDF links fixed to it; the note says which, and the
+    change the user made (+0.25 kg), not only the total."""
+    _, baseline = tree_baseline
+    heavier = tmp_path / "heavier.urdf"
+    heavier.write_text(_tree_urdf(mass_l2=1.25))
+    result = cli(["check", baseline, heavier])
+    assert result.returncode == 1
+    (note,) = [line for line in result.stdout.splitlines() if line.startswith("note: link ")]
+    assert note.startswith("note: link l2 (the C-B link summing URDF links l2, l2_tool: the numbers are their total): "
+                           "mass 1.5 -> 1.75 (+0.25 kg)")
+
+
+def _record(robot, states=2):
+    return json.loads(baseline_text(baseline_record(robot, states, seed=3)))  # as the file holds it
+
+
+@pytest.mark.parametrize("key", ["mass", "com", "inertia"])
+@pytest.mark.parametrize("bad", ["missing", "text", "short", "nan", "nested"])
+def test_the_reader_checks_every_key_of_every_link_s_mass_properties(tmp_path, key, bad):
+    """A corrupt link record is refused, naming the link's entry and key: no key of the
+    mass properties is skipped (a corrupt ``com`` read without error would let the
+    check's notes compare against nothing)."""
+    robot = cbkit.load_robot("cincinnati_t3")
+    for k in range(robot.n):
+        data = _record(robot)
+        link = data["links"][k]
+        if bad == "missing":
+            del link[key]
+        else:
+            link[key] = {"text": "0.1", "short": [0.1] if key != "mass" else [], "nan": float("nan"),
+                         "nested": [[0.1, 0.2, 0.3]]}[bad]
+        path = tmp_path / f"{key}{k}.json"
+        path.write_text(json.dumps(data))
+        with pytest.raises(BaselineError, match=re.escape(f"'links[{k}].{key}'")) as err:
+            read_baseline_file(path)
+        assert "corrupt baseline" in str(err.value)
+
+
+def test_the_check_names_the_culprit_not_its_neighbour(tmp_path):
+    """Each link's mass changed in turn is named as that link (and no other); a stored
+    entry of tau, the forces and the frames tampered at joint k is located at joint k."""
+    robot = cbkit.load_robot("cincinnati_t3")
+    path = tmp_path / "t3.json"
+    write_baseline_file(path, baseline_record(robot, 3, seed=1))
+    for k in range(robot.n):
+        links = list(robot.links)
+        links[k] = replace(links[k], mass=links[k].mass * 1.5 + 1.0)
+        report = check_baseline_file(path, replace(robot, links=tuple(links)))
+        named = [n for n in report.notes if n.startswith("link ")]
+        assert named and all(n.startswith(f"link {robot.link_names[k]}: mass") for n in named), (k, named)
+    joints, links, variables = robot.joint_names, robot.link_names, robot.variable_names
+    for k in range(robot.n):
+        for quantity, index, where in (
+                ("tau", (1, k), f"{variables[k]} (joint {joints[k]})"),
+                ("forces", (2, k, 1), f"joint {joints[k]} (link {links[k]}), y"),
+                ("moments", (0, k, 2), f"joint {joints[k]} (link {links[k]}), z"),
+                ("frames", (1, k + 1, 0, 3), f"C-B frame {k + 2} (" + ("tip" if k + 1 == robot.n else f"joint {joints[k + 1]}")
+                 + "), origin")):
+            data = json.loads(path.read_text())
+            entry = data["results"][quantity]
+            for i in index[:-1]:
+                entry = entry[i]
+            entry[index[-1]] += 0.5
+            tampered = tmp_path / f"{quantity}{k}.json"
+            tampered.write_text(json.dumps(data))
+            (moved,) = check_baseline_file(tampered, robot).moved
+            assert (moved.quantity, moved.where, moved.state) == (quantity, where, index[0])
+
+
+def test_a_name_with_a_bar_keeps_the_moved_table_one_row_a_quantity(tmp_path):
+    robot = cbkit.load_robot("cincinnati_t3")
+    named = replace(robot, links=tuple(replace(l, name=f"l|{i}") for i, l in enumerate(robot.links)))
+    path = tmp_path / "bar.json"
+    write_baseline_file(path, baseline_record(named, 2, seed=1))
+    heavier = replace(named, payload=named.payload + 1.0)
+    table = moved_table(check_baseline_file(path, heavier))
+    rows = table.splitlines()
+    assert len(rows) > 2 and "l\\|" in table
+    assert all(len(re.findall(r"(?<!\\)\|", row)) == 7 for row in rows), table  # 6 columns: 7 unescaped bars

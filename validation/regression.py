@@ -573,8 +573,13 @@ def _differs(a: float, b: float) -> bool:
 def _coupling(m: dict | None) -> str:
     if m is None:
         return "its own variable"
-    return f"{m['leader']} x {_plain(float(m['multiplier']))} {'+' if m['offset'] >= 0 else '-'} " \
-           f"{_plain(abs(float(m['offset'])))}"
+    return f"{m['leader']} x {float(m['multiplier']):.12g} {'+' if m['offset'] >= 0 else '-'} {abs(float(m['offset'])):.12g}"
+
+
+def _derived_rename(line: str, renamed: dict[str, str]) -> bool:
+    """``joint a.origin is now b.origin`` (or ``link``) where joint a is now b."""
+    m = re.fullmatch(r"(?:joint|link) (.+)\.origin is now (.+)\.origin", line)
+    return bool(m) and renamed.get(m.group(1)) == m.group(2)
 
 
 def model_changes(data: dict, robot: Robot) -> list[str]:
@@ -586,23 +591,28 @@ def model_changes(data: dict, robot: Robot) -> list[str]:
     out: list[str] = []
     now = structure_record(robot)
     stored = data.get("structure")
-    old_joints = [e["joint"] for e in stored] if stored is not None else data.get("joints")
     new_joints = [e["joint"] for e in now]
     renamed: dict[str, str] = {}
-    if old_joints is not None:
+    # both stored lists of joint names are compared (neither is read in place of the other)
+    for old_joints in ([e["joint"] for e in stored] if stored is not None else None, data.get("joints")):
+        if old_joints is None:
+            continue
         if len(old_joints) != len(new_joints):
             out.append(f"the baseline's model has {len(old_joints)} joints, this one {len(new_joints)}")
         for a, b in _pairs(old_joints, new_joints):
             renamed[a] = b
             out.append(f"joint {a} is now {b}")
-    old_links = [e["link"] for e in stored] if stored is not None else [
-        l["name"] for l in data.get("links") or []] or None
+    old_joints = [e["joint"] for e in stored] if stored is not None else data.get("joints")
     link_map: dict[str, str] = {"base": "base"}
-    if old_links is not None:
-        if len(old_links) != len(now) and old_joints is None:
+    records = data.get("links")
+    for old_links in ([e["link"] for e in stored] if stored is not None else None,
+                      None if records is None else [l["name"] for l in records]):
+        if old_links is None:
+            continue
+        if len(old_links) != len(now):
             out.append(f"the baseline's model has {len(old_links)} links, this one {len(now)}")
         for a, b in zip(old_links, [e["link"] for e in now]):
-            link_map[a] = b
+            link_map.setdefault(a, b)
             if a != b:
                 out.append(f"link {a} is now {b}")
     if stored is not None:
@@ -620,6 +630,8 @@ def model_changes(data: dict, robot: Robot) -> list[str]:
             la, lb = old.get("limits", []), new["limits"]
             if len(la) != len(lb) or any(_differs(x, y) for pa, pb in zip(la, lb) for x, y in zip(pa, pb)):
                 out.append(f"joint {name}: limits {_plain(la)} -> {_plain(lb)}")
+    # a URDF import's fixed origin link before each joint is named after it: its rename is the joint's
+    out = [line for line in dict.fromkeys(out) if not _derived_rename(line, renamed)]
     old_vars, new_vars = data.get("variables"), list(robot.variable_names)
     if old_vars is not None and old_vars != new_vars:
         if sorted(old_vars) == sorted(new_vars):
