@@ -4,6 +4,7 @@ and engines as extras."""
 from __future__ import annotations
 
 import json
+import re
 
 import numpy as np
 import pytest
@@ -11,7 +12,7 @@ import pytest
 from cbkit.converters.example_robots import example_robot_urdf
 from cbkit.errors import EngineError
 from cbkit.validation.compare import compare_urdf, comparison_markdown
-from cbkit.validation.engines import ENGINE_NAMES, load_engine, parse_engines, read_urdf
+from cbkit.validation.engines import ENGINE_NAMES, INSTALL_HINT, load_engine, parse_engines, read_urdf
 
 from tests.helpers import cli
 
@@ -156,16 +157,16 @@ def test_a_missing_engine_is_skipped_with_one_line_and_naming_it_is_exit_2(monke
     real = importlib.util.find_spec
     monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name == "pybullet" else real(name, *a))
     assert parse_engines(None) == ("pinocchio", "mujoco", "drake")
-    with pytest.raises(EngineError, match="pybullet not installed; pip install 'cbkit\\[engines\\]'"):
+    with pytest.raises(EngineError, match=re.escape(f"pybullet not installed; {INSTALL_HINT}")):
         parse_engines("pinocchio,pybullet")
     probe = example_robot_urdf("ur_description/urdf/ur5_robot.urdf")
     r = cli(["compare", probe, "--tip", "tool0", "--states", "3", "--report", tmp_path])
     assert r.returncode == 0, r.stdout
     hint = [line for line in r.stdout.splitlines() if "skipped pybullet" in line]
-    assert len(hint) == 1 and "pip install 'cbkit[engines]'" in hint[0]
+    assert len(hint) == 1 and INSTALL_HINT in hint[0] and "pip install '.[engines]'" in INSTALL_HINT
     assert json.loads((tmp_path / "compare.json").read_text())["skipped"] == ["pybullet"]
     r = cli(["compare", probe, "--engines", "pybullet"])
-    assert r.returncode == 2 and r.stderr.count("\n") == 1 and "cbkit[engines]" in r.stderr
+    assert r.returncode == 2 and r.stderr.count("\n") == 1 and INSTALL_HINT in r.stderr
 
 
 def test_mujoco_leaves_no_log_file_in_the_working_folder(tmp_path, monkeypatch):

@@ -1152,7 +1152,7 @@ def _compare_on_cluster(tasks, scheduler: str, bar) -> list[dict]:
     try:
         from distributed import Client, as_completed
     except ImportError:
-        raise CBKitError("--scheduler needs dask.distributed: pip install 'cbkit[cluster]'") from None
+        raise CBKitError("--scheduler needs dask.distributed: pip install '.[cluster]' in a checkout of cbkit") from None
     probe_scheduler(scheduler)
     try:
         client = Client(scheduler, timeout=3 * SCHEDULER_TIMEOUT)

@@ -32,7 +32,7 @@ adapter maps it into its engine's own layout explicitly. Frames and Jacobians ar
 in the world frame (the root moves), Jacobians with ``6 + dof`` columns.
 
 **Installed engines.** Pinocchio comes with cbkit; MuJoCo, Drake and PyBullet with the
-``engines`` extra (``pip install 'cbkit[engines]'``). :func:`available_engines` lists
+``engines`` extra (``pip install '.[engines]'`` in a checkout). :func:`available_engines` lists
 what is installed, :func:`missing_engine_hint` the one line on installing the rest.
 """
 
@@ -63,7 +63,7 @@ _DISTRIBUTIONS = {"pinocchio": "pin", "mujoco": "mujoco", "drake": "drake", "pyb
 _IMPORTS = {"pinocchio": "pinocchio", "mujoco": "mujoco", "drake": "pydrake", "pybullet": "pybullet"}
 
 #: how to install the engines that are not there
-INSTALL_HINT = "pip install 'cbkit[engines]'"
+INSTALL_HINT = "pip install '.[engines]' in a checkout of cbkit"  # on no package index: what works is the checkout
 
 
 def available_engines(names=ENGINE_NAMES) -> tuple[str, ...]:
