@@ -627,3 +627,19 @@ def test_draw_labels_a_tree_without_overprinting_and_stars_its_feet(name, floati
     out = tmp_path / "drawn.png"
     r = cli(["draw", path, *(["--floating"] if floating else []), "--frame", robot.link_names[-1], "-o", out])
     assert r.returncode == 0 and out.stat().st_size > 1000, r.stderr
+
+
+def test_compare_and_validate_take_frames_on_the_command_line(tmp_path):
+    """``cbkit compare FILE --frame L --frame M`` compares those links' Jacobians; a link
+    fixed to the base named there is said to be vacuous; a frame that is no link is one
+    line naming the closest; ``validate --frame`` without ``--urdf`` is bad input."""
+    path = tmp_path / "frames.urdf"
+    path.write_text(_TREE)
+    r = cli(["compare", path, "--frame", "hand", "--frame", "wheel", "--engines", "pinocchio", "--states", "2"])
+    assert r.returncode == 0 and "hand, wheel" in r.stdout, r.stdout + r.stderr
+    r = cli(["compare", path, "--frame", "laser", "--engines", "pinocchio", "--states", "2"])
+    assert r.returncode == 0 and "vacuous" in r.stdout and "laser" in r.stdout, r.stdout
+    r = cli(["compare", path, "--frame", "lazer", "--engines", "pinocchio", "--states", "2"])
+    assert r.returncode == 2 and "no link 'lazer'" in r.stderr and "laser" in r.stderr and "Traceback" not in r.stderr
+    r = cli(["validate", "cincinnati_t3", "--frame", "hand"])
+    assert r.returncode == 2 and "--frame go with --urdf" in r.stderr
