@@ -268,8 +268,19 @@ def _interrupts_deferred():
 def carries_mark(path, mark: str) -> bool:
     """Whether the file at ``path`` carries ``mark`` in its first 2000 characters: the
     comment cbkit writes at the top of its files, so that it replaces only a file it wrote
-    (False for a file it cannot read)."""
-    try:
-        return mark in Path(path).read_text(encoding="utf-8", errors="replace")[:2000]
+    (False for a file it cannot read, and at once for a FIFO or a device, which are never
+    cbkit's: reading one would wait for a writer, or never end)."""
+    import stat
+
+    try:  # as read_regular_file opens: a FIFO (a writer never comes) or a device is no file of cbkit's
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))
     except OSError:
         return False
+    try:
+        if not stat.S_ISREG(os.fstat(fd).st_mode):
+            return False
+        return mark in os.read(fd, 8000).decode("utf-8", errors="replace")[:2000]
+    except OSError:
+        return False
+    finally:
+        os.close(fd)
