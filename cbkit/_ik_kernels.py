@@ -33,7 +33,8 @@ from pathlib import Path
 import numba as nb
 import numpy as np
 
-from ._kernels import PB, PF, RB, RF, S_, P_, R_, F_, WORK_ROWS, YV, _chain, _cross, _get, thread_count
+from ._kernels import (PB, PF, RB, RF, S_, P_, R_, F_, X_, QUATERNION_LEAN, WORK_ROWS, YV, _chain, _cross, _get, _run,
+                       thread_count)
 
 __all__ = ["solve"]
 
@@ -82,13 +83,14 @@ def _rotvec(R, out, o):
 
 
 @nb.njit  # not cached on its own: see below
-def _pose(ints, L, G, b, coupled, fcb, flink, fpose, q, x, W, Hf):
+def _pose(ints, L, G, b, coupled, fcb, flink, fpose, q, x, W, Hf, path=None):
     """Frames of q into W (x = G q + b when ``coupled``), the target frame's pose into
     Hf (3, 4): rotation, then origin in column 3. Not inlined: the chain is inlined here
     once, and LLVM inlines this into the solver. Not cached by itself: it inlines
     ``cbkit._kernels._chain``, and numba would key its cache by this file alone, so an
     edit of ``_kernels`` would leave a stale chain here (the solver's kernels, which
-    compile it in and carry ``_kernels``' hash in their key, are cached)."""
+    compile it in and carry ``_kernels``' hash in their key, are cached). ``path``: the
+    frame's links from the base (the one-frame kernels compute those alone), or None."""
     src = q
     if coupled:
         for r in range(x.shape[0]):
@@ -97,7 +99,7 @@ def _pose(ints, L, G, b, coupled, fcb, flink, fpose, q, x, W, Hf):
                 acc += G[r, c] * q[c]
             x[r] = acc
         src = x
-    _chain(ints, L, src, src, src, W, False, False)
+    _chain(ints, L, src, src, src, W, False, False, True, True, None, 0, path)
     if fcb >= 0:
         for r in range(3):
             for c in range(3):
@@ -139,6 +141,14 @@ def _jacobian(ints, G, coupled, fcb, flink, W, Hf, Jx, J):
             k = voff[a]
             if typ == P_:
                 out[0, k], out[1, k], out[2, k] = z[0], z[1], z[2]
+            elif typ == X_:  # a free joint, its rates in its body's axes: along them, then about them through its origin
+                d = (p[0] - W[a, PB, 0], p[1] - W[a, PB, 1], p[2] - W[a, PB, 2])
+                for c in range(3):
+                    e = (W[a, RB, c], W[a, RB + 1, c], W[a, RB + 2, c])
+                    v = _cross(e, d)
+                    out[0, k + c], out[1, k + c], out[2, k + c] = e[0], e[1], e[2]
+                    out[0, k + 3 + c], out[1, k + 3 + c], out[2, k + 3 + c] = v[0], v[1], v[2]
+                    out[3, k + 3 + c], out[4, k + 3 + c], out[5, k + 3 + c] = e[0], e[1], e[2]
             elif typ == R_ or typ == S_:
                 d = (p[0] - pj[0], p[1] - pj[1], p[2] - pj[2])
                 v = _cross(z, d)
@@ -330,10 +340,109 @@ def _make_kernels(depends: str):
             ik_range(ch * N // chunks, (ch + 1) * N // chunks, ints, L, G, b, coupled, fcb, flink, fpose, P, R, rows,
                      lim, q0, seeds, max_iterations, ptol, otol, seed, window, q_out, conv, err_pos, err_rot, iters)
 
-    return range_kernel, ik_batch
+    @nb.njit(cache=True)
+    def frames_range(start, stop, ints, L, fcb, flink, fpose, path, q, H, J):
+        """States start..stop-1 of q (N, nq): the pose of one frame (a C-B frame ``fcb``, or
+        ``fpose`` on link ``flink``, as :func:`_pose` takes it) into H (N, 4, 4) and, when J
+        has states, its geometric Jacobian (origin, base axes) into J (N, 6, nv): the IK's
+        own pose and columns, for :func:`cbkit.frame_pose` and :func:`cbkit.jacobian`; only
+        the links of ``path`` (the frame's, from the base) computed."""
+        _ = len(depends)  # noqa: F841
+        n = L.shape[0]
+        W = np.empty((n + 1, WORK_ROWS, 3))
+        none, x = np.empty((0, 0)), np.empty(0)
+        jac = J.shape[0] > 0
+        for s in range(start, stop):
+            Hs = H[s]
+            _pose(ints, L, none, x, False, fcb, flink, fpose, q[s], x, W, Hs, path)
+            Hs[3, 0], Hs[3, 1], Hs[3, 2], Hs[3, 3] = 0.0, 0.0, 0.0, 1.0
+            if jac:
+                _jacobian(ints, none, False, fcb, flink, W, Hs, none, J[s])
+
+    @nb.njit(cache=True, parallel=True)
+    def frames_batch(chunks, ints, L, fcb, flink, fpose, path, q, H, J):
+        _ = len(depends)  # noqa: F841
+        N = q.shape[0]
+        for ch in nb.prange(chunks):
+            frames_range(ch * N // chunks, (ch + 1) * N // chunks, ints, L, fcb, flink, fpose, path, q, H, J)
+
+    def frame_one(ints, L, fr, fpose, q, H, J):
+        """The lean single state of :func:`frames_range`: q (nq,) checked here (its length
+        fr[2], every entry finite, a free root's quaternion within the lean rule of
+        ``cbkit._kernels._takes``), then the pose into H (4, 4) and, when fr[3], the Jacobian
+        into J (6, nv); fr[4:] the frame's path from the base. False, nothing written, for a
+        state the checked path must name."""
+        _ = len(depends)  # noqa: F841
+        nq = fr[2]
+        if q.shape[0] != nq:
+            return False
+        for k in range(nq):
+            if not np.isfinite(q[k]):
+                return False
+        if ints[0] == X_ and abs(q[3] * q[3] + q[4] * q[4] + q[5] * q[5] + q[6] * q[6] - 1.0) > QUATERNION_LEAN:
+            return False
+        n = L.shape[0]
+        W = np.empty((n + 1, WORK_ROWS, 3))
+        none, x = np.empty((0, 0)), np.empty(0)
+        _pose(ints, L, none, x, False, fr[0], fr[1], fpose, q, x, W, H, fr[4:])
+        H[3, 0], H[3, 1], H[3, 2], H[3, 3] = 0.0, 0.0, 0.0, 1.0
+        if fr[3]:
+            _jacobian(ints, none, False, fr[0], fr[1], W, H, none, J)
+        return True
+
+    return range_kernel, ik_batch, frames_range, frames_batch, _Lazy(_ONE_SIGNATURE, frame_one)
 
 
-ik_range, ik_batch = _make_kernels(_DEPENDS)
+_RO_INTS = nb.types.Array(nb.int64, 1, "C", readonly=True)
+_RO_2D = nb.types.Array(nb.float64, 2, "C", readonly=True)
+# the lean single state's one signature (anything else is a TypeError at the call, and the
+# caller takes its checked path): ints, links, fr, the frame's pose (cbkit's own read-only
+# arrays), q (nq,), H (4, 4), J (6, nv)
+_ONE_SIGNATURE = nb.boolean(_RO_INTS, nb.types.Array(nb.float64, 3, "C", readonly=True), _RO_INTS, _RO_2D,
+                            nb.types.Array(nb.float64, 1, "C"), nb.types.Array(nb.float64, 2, "C"),
+                            nb.types.Array(nb.float64, 2, "C"))
+
+
+class _Lazy:
+    """A kernel of one signature compiled (or loaded from the cache) on first use, not at
+    import: ``compile()`` gives numba's dispatcher, which the caller keeps."""
+
+    def __init__(self, signature, py_func):
+        self.signature, self.py_func, self.dispatcher = signature, py_func, None
+
+    def compile(self):
+        if self.dispatcher is None:
+            self.dispatcher = nb.njit(self.signature, cache=True)(self.py_func)
+        return self.dispatcher
+
+
+ik_range, ik_batch, frames_range, frames_batch, frame_one = _make_kernels(_DEPENDS)
+
+
+def frames(chain, cb, link: int, pose, q, jacobian: bool, threads=None):
+    """One frame's pose (N, 4, 4) and, with ``jacobian``, its geometric Jacobian (N, 6, nv)
+    (else an empty array) at N states q (N, nq), validated and C-contiguous; the frame as
+    :func:`cbkit.kinematics.resolve_frame` gives it (``cb``: a 0-based index into the
+    frames, or None)."""
+    N = q.shape[0]
+    H = np.empty((N, 4, 4))
+    J = np.empty((N if jacobian else 0, 6, chain.nv))
+    _run(frames_range, frames_batch, N, chain.ints, chain.links, -1 if cb is None else int(cb), int(link),
+         np.ascontiguousarray(pose, dtype=float), frame_path(chain, cb, link), q, H, J, threads=threads)
+    return H, J
+
+
+def frame_path(chain, cb, link: int) -> np.ndarray:
+    """The links (0-based, ascending) from the base to the one that carries a frame (a
+    C-B frame ``cb``: link cb - 1), whose frames are all a frame's pose and Jacobian need."""
+    n = chain.n
+    par = chain.ints[2 * n:3 * n]
+    a = cb - 1 if cb is not None else link
+    path = []
+    while a >= 0:
+        path.append(int(a))
+        a = int(par[a])
+    return np.array(path[::-1], dtype=np.int64)
 
 _NO_R = np.empty((0, 3, 3))
 

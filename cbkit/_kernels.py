@@ -155,7 +155,7 @@ def _quaternion_rows(X, i, o, qx, qy, qz, qw):
 
 
 @nb.njit(fastmath={"contract"}, cache=True, inline="always")
-def _chain(ints, L, q, qd, qdd, W, with_com=True, rates=True, place=True, accelerations=True, T=None, at=0):
+def _chain(ints, L, q, qd, qdd, W, with_com=True, rates=True, place=True, accelerations=True, T=None, at=0, path=None):
     """One state along the tree into ``work`` W: frames 0..n (R, p, w, v, al, a), bodies
     0..n-1 (R, w, al), centres of mass (p, v, a) unless ``with_com`` is False, and each S
     joint's body y axis. Joint i starts from its parent's tip frame W[ints[2 * n + i] + 1]; parents
@@ -166,14 +166,18 @@ def _chain(ints, L, q, qd, qdd, W, with_com=True, rates=True, place=True, accele
     keep every digit of a robot 100 km away. Without ``accelerations`` (the ABA's pass,
     which needs the velocities only) the angular and linear accelerations are neither
     computed nor written (qdd unread). ``T``, ``at``: the state's sines and cosines in a
-    block of :func:`_block_trig` (entry k at T[:, at + k]); without, libm's per joint."""
+    block of :func:`_block_trig` (entry k at T[:, at + k]); without, libm's per joint.
+    ``path``: the links to compute, ascending, each with its parents among them (one
+    frame's path from the base, :func:`cbkit._ik_kernels.frames`); the others' rows are
+    left as they were. None (every call but the one-frame kernels'): all."""
     n = L.shape[0]
     zero = (0.0, 0.0, 0.0)
     for r in range(3):
         for c in range(3):
             W[0, RF + r, c] = 1.0 if r == c else 0.0
         W[0, PF, r] = W[0, WF, r] = W[0, VF, r] = W[0, ALF, r] = W[0, AF, r] = 0.0
-    for i in range(n):
+    for ii in range(n if path is None else path.shape[0]):
+        i = ii if path is None else path[ii]
         k, kv = ints[n + i], ints[3 * n + i]
         typ = ints[i]
         o = ints[2 * n + i] + 1  # the joint's frame
@@ -683,13 +687,13 @@ def _pair(w, v, L, p):
 
 
 @nb.njit(fastmath={"contract"}, cache=True, inline="always")
-def _link_inertia(i, L, mp, W, I, j, p0):
-    """Link i about the reference point p0, base axes: its mass, first moment m c, and its
-    rotational inertia ``R Ib R^T + m (|c|^2 E - c c^T)`` into I[j] (3x3), c taken from
-    p0; the last link carries the payload, a point at J_{n+1}."""
+def _link_inertia(i, L, mp, W, I, j, c, tip):
+    """Link i about a reference point, base axes: its mass, first moment m c, and its
+    rotational inertia ``R Ib R^T + m (|c|^2 E - c c^T)`` into I[j] (3x3), c its centre
+    of mass from that point; the last link carries the payload, a point at J_{n+1}, ``tip``
+    from that point (:func:`_about`, :func:`_about_own`)."""
     n = L.shape[0]
     m = L[i, SCALARS, 1]
-    c = (W[i, PC, 0] - p0[0], W[i, PC, 1] - p0[1], W[i, PC, 2] - p0[2])
     cc = _dot(c, c)
     # T = Ib R^T (column k of T is Ib times row k of R), then R T; symmetric, so k >= r
     t0, t1, t2 = _mv(L, i, IB, _get(W, i, RB)), _mv(L, i, IB, _get(W, i, RB + 1)), _mv(L, i, IB, _get(W, i, RB + 2))
@@ -702,8 +706,34 @@ def _link_inertia(i, L, mp, W, I, j, p0):
             I[j, k, r] = v
     h = (m * c[0], m * c[1], m * c[2])
     if i == n - 1 and mp != 0.0:
-        m, h = _with_point(I, j, m, h, mp, (W[n, PF, 0] - p0[0], W[n, PF, 1] - p0[1], W[n, PF, 2] - p0[2]))
+        m, h = _with_point(I, j, m, h, mp, tip)
     return m, h
+
+
+@nb.njit(fastmath={"contract"}, cache=True)
+def _about(W, i, p0):
+    """Link i's centre of mass and the tip J_{n+1} (the payload's point) from the point p0."""
+    n = W.shape[0] - 1
+    return ((W[i, PC, 0] - p0[0], W[i, PC, 1] - p0[1], W[i, PC, 2] - p0[2]),
+            (W[n, PF, 0] - p0[0], W[n, PF, 1] - p0[1], W[n, PF, 2] - p0[2]))
+
+
+@nb.njit(fastmath={"contract"}, cache=True)
+def _tip_offset(ints, L, W, i):
+    """J_{i+1} - r_i (W[i + 1, PF] - W[i, PB]) from link i's rotation alone, as :func:`_chain`
+    adds it: R_b t of after_motion, an S joint's a times its body z axis."""
+    if ints[i] == S_:
+        a = L[i, SCALARS, 0]
+        return (a * W[i, RB, 2], a * W[i, RB + 1, 2], a * W[i, RB + 2, 2])
+    return _mv(W, i, RB, _get(L, i, KT))
+
+
+@nb.njit(fastmath={"contract"}, cache=True)
+def _about_own(ints, L, W, i):
+    """:func:`_about` from link i's own origin r_i = W[i, PB], from rotations alone (no
+    position from the base origin enters): R_b c of its centre of mass, and the tip."""
+    n = L.shape[0]
+    return _mv(W, i, RB, _get(L, i, COM)), (_tip_offset(ints, L, W, n - 1) if i == n - 1 else (0.0, 0.0, 0.0))
 
 
 @nb.njit(fastmath={"contract"}, cache=True, inline="always")
@@ -719,91 +749,106 @@ def _with_point(I, j, m, h, mp, t):
 
 
 @nb.njit(fastmath={"contract"}, cache=True, inline="always")
-def _mass_matrix(ints, L, mp, W, cm, ch, cI, Iown, D, f, diag, Mout):
+def _mass_matrix(ints, L, mp, q, W, cm, ch, cI, Iown, D, f, diag, Mout):
     """The joint-space mass matrix of one state, a composite-rigid-body algorithm in
-    base-frame components about the base origin.
+    base-frame axes, each composite about its own moving origin.
 
     Composite i holds link i and every link below it in the tree, with the payload (a
-    point on link n at its tip) where link n is among them. A variable j of joint i moves
-    composite i rigidly with the unit twist S_j (R and an S joint's theta: rotation about
-    z_i through J_i; P: translation along z_i), so its momentum is f_j = Ic_i S_j. An S
-    joint's phi is not a rigid motion of the subtree (eq. 2.10): it turns link i alone
-    about its body y axis through J_i (twist T_a) and translates the composites of its
-    children with y x (J_{i+1} - J_i) (twist T_b), so f_phi = I_i T_a + sum_c Ic_c T_b.
-    For k a variable of joint i's ancestors (or of joint i before j) every body that j
-    moves is below joint k's own link or rigid with it, so M_kj = D_k . f_j with D_k the
-    twist k gives those bodies (S_k, or T_b for a phi); the diagonal of a phi is
-    T_a . I_i T_a + T_b . sum_c Ic_c T_b. Variables of joints on different branches
-    move no common body: M_kj = 0.
+    point on link n at its tip) where link n is among them; its mass, first moment and
+    rotational inertia are taken about link i's body origin r_i (W[i, PB]: J_i for R, S
+    and F joints, the origin moved along z by h for a P joint, a free body's origin), and
+    a child's are moved to its parent's point by the parallel-axis rule with the first
+    moment. A variable j of joint i moves composite i rigidly with the unit twist S_j at
+    r_i (R and an S joint's theta: (z, 0), rotation about z_i through J_i = r_i; P: (0,
+    z_i); a free joint six: along, then about, its body's axes), so its momentum is f_j =
+    Ic_i S_j (angular about r_i, linear). An S joint's phi is not a rigid motion of the
+    subtree (eq. 2.10): it turns link i alone about its body y axis through J_i (twist
+    T_a = (y, 0)) and translates the composites of its children with y x (J_{i+1} - J_i)
+    (twist T_b), so f_phi = I_i T_a + sum_c Ic_c T_b (the children's momenta moved to
+    r_i). For k a variable of joint i's ancestors (or of joint i before j) every body that
+    j moves is below joint k's own link or rigid with it, so M_kj = D_k . f_j with D_k
+    the twist k gives those bodies (S_k, or T_b for a phi) and f_j's angular part moved
+    from r_i to joint k's point (``L += (r_i - r_k) x p``, link by link up the tree); the
+    diagonal of a phi is T_a . I_i T_a + T_b . sum_c Ic_c T_b. Variables of joints on
+    different branches move no common body: M_kj = 0.
+
+    Every lever arm is a difference of neighbouring points, never a position from the
+    base origin: M does not depend on where the robot is, and a robot a prismatic joint
+    has carried 1000 km keeps the digits of one at the origin (about one fixed point, the
+    products |c|^2 of 1e6 m against link inertias of 1e-2 lost them as distance squared).
     """
     n = L.shape[0]
     dof = Mout.shape[0]
-    # about a point among the links (the mean of their centres of mass), not the base
-    # origin: M does not depend on the point, but products of positions lose the digits
-    # of a robot far from the origin (|c|^2 of 1e5 m against link inertias of 1e-2)
-    p0 = (0.0, 0.0, 0.0)
-    for i in range(n):
-        p0 = _axpy(1.0 / n, _get(W, i, PC), p0)
-    for i in range(n):  # each link alone
-        m, h = _link_inertia(i, L, mp, W, cI, i, p0)
+    for i in range(n):  # each link alone, about its own origin; r_i - r_parent into row FA (free until _backward)
+        c, t = _about_own(ints, L, W, i)
+        m, h = _link_inertia(i, L, mp, W, cI, i, c, t)
         cm[i] = m
         ch[i, 0], ch[i, 1], ch[i, 2] = h[0], h[1], h[2]
+        p = ints[2 * n + i]
+        if p >= 0:  # J_i - r_p, then a P joint's own travel h z
+            e = _tip_offset(ints, L, W, p)
+            if ints[i] == P_:
+                e = _axpy(q[ints[n + i]], _col(W, p + 1, RF, 2), e)
+            _put(W, i, FA, e)
     for i in range(n - 1, 0, -1):  # composites, from the leaves: children come after parents
         p = ints[2 * n + i]
-        if p >= 0:
-            cm[p] += cm[i]
+        if p >= 0:  # moved from r_i to r_p: I + 2 (h.d) E - h d^T - d h^T + m (|d|^2 E - d d^T), h + m d
+            m = cm[i]
+            d = _get(W, i, FA)
+            hc = (ch[i, 0], ch[i, 1], ch[i, 2])
+            hd, dd = _dot(hc, d), _dot(d, d)
             for r in range(3):
-                ch[p, r] += ch[i, r]
                 for k in range(3):
-                    cI[p, r, k] += cI[i, r, k]
+                    cI[p, r, k] += (cI[i, r, k] + ((2.0 * hd + m * dd) if r == k else 0.0) - hc[r] * d[k]
+                                    - d[r] * hc[k] - m * d[r] * d[k])
+            cm[p] += m
+            for r in range(3):
+                ch[p, r] += hc[r] + m * d[r]
     for i in range(n):
         typ = ints[i]
         if typ == F_:
             continue
         j = ints[3 * n + i]
-        if typ == X_:  # six unit twists of the body: along, then about, its axes through its origin
-            p = (W[i, PB, 0] - p0[0], W[i, PB, 1] - p0[1], W[i, PB, 2] - p0[2])
+        hi = (ch[i, 0], ch[i, 1], ch[i, 2])
+        zero = (0.0, 0.0, 0.0)
+        if typ == X_:  # six unit twists of the body: along, then about, its axes through its origin r_i
             for a in range(6):
                 e = (W[i, RB, a % 3], W[i, RB + 1, a % 3], W[i, RB + 2, a % 3])
-                if a < 3:
-                    w, v = (0.0, 0.0, 0.0), e
-                else:
-                    w, v = e, _cross(p, e)
-                Lm, mom = _apply(cm[i], (ch[i, 0], ch[i, 1], ch[i, 2]), cI, i, w, v)
+                w, v = (zero, e) if a < 3 else (e, zero)
+                Lm, mom = _apply(cm[i], hi, cI, i, w, v)
                 D[j + a, 0], D[j + a, 1], D[j + a, 2], D[j + a, 3], D[j + a, 4], D[j + a, 5] = w[0], w[1], w[2], v[0], v[1], v[2]
                 f[j + a, 0], f[j + a, 1], f[j + a, 2] = Lm[0], Lm[1], Lm[2]
                 f[j + a, 3], f[j + a, 4], f[j + a, 5] = mom[0], mom[1], mom[2]
                 diag[j + a] = _pair(w, v, Lm, mom)
             continue
         o = ints[2 * n + i] + 1
-        p = (W[o, PF, 0] - p0[0], W[o, PF, 1] - p0[1], W[o, PF, 2] - p0[2])
         z = _col(W, o, RF, 2)
         if typ == P_:
-            w, v = (0.0, 0.0, 0.0), z
-        else:
-            w, v = z, _cross(p, z)
-        Lm, mom = _apply(cm[i], (ch[i, 0], ch[i, 1], ch[i, 2]), cI, i, w, v)
+            w, v = zero, z
+        else:  # about z through J_i, which is r_i
+            w, v = z, zero
+        Lm, mom = _apply(cm[i], hi, cI, i, w, v)
         D[j, 0], D[j, 1], D[j, 2], D[j, 3], D[j, 4], D[j, 5] = w[0], w[1], w[2], v[0], v[1], v[2]
         f[j, 0], f[j, 1], f[j, 2], f[j, 3], f[j, 4], f[j, 5] = Lm[0], Lm[1], Lm[2], mom[0], mom[1], mom[2]
         diag[j] = _pair(w, v, Lm, mom)
         if typ == S_:
             j += 1
             y = _get(W, i, YV)
-            wa, va = y, _cross(p, y)
-            d = (W[i + 1, PF, 0] - W[o, PF, 0], W[i + 1, PF, 1] - W[o, PF, 1], W[i + 1, PF, 2] - W[o, PF, 2])
-            wt, vt = (0.0, 0.0, 0.0), _cross(y, d)
-            m_own, h_own = _link_inertia(i, L, mp, W, Iown, 0, p0)
-            La, pa = _apply(m_own, h_own, Iown, 0, wa, va)
-            Lb, pb = (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
+            wt, vt = zero, _cross(y, _tip_offset(ints, L, W, i))  # J_{i+1} - J_i from the rotation
+            c, t = _about_own(ints, L, W, i)
+            m_own, h_own = _link_inertia(i, L, mp, W, Iown, 0, c, t)
+            La, pa = _apply(m_own, h_own, Iown, 0, y, zero)
+            Lb, pb = zero, zero
             for c in range(i + 1, n):
-                if ints[2 * n + c] == i:
+                if ints[2 * n + c] == i:  # the child's momentum, moved from r_c to r_i
                     Lc, pc = _apply(cm[c], (ch[c, 0], ch[c, 1], ch[c, 2]), cI, c, wt, vt)
-                    Lb, pb = _axpy(1.0, Lc, Lb), _axpy(1.0, pc, pb)
+                    rc = _get(W, c, FA)
+                    Lb, pb = _axpy(1.0, _axpy(1.0, _cross(rc, pc), Lc), Lb), _axpy(1.0, pc, pb)
             D[j, 0], D[j, 1], D[j, 2], D[j, 3], D[j, 4], D[j, 5] = 0.0, 0.0, 0.0, vt[0], vt[1], vt[2]
             for r in range(3):
                 f[j, r] = La[r] + Lb[r]
                 f[j, 3 + r] = pa[r] + pb[r]
-            diag[j] = _pair(wa, va, La, pa) + _pair(wt, vt, Lb, pb)
+            diag[j] = _pair(y, zero, La, pa) + _pair(wt, vt, Lb, pb)
     for j in range(dof):
         for k in range(dof):
             Mout[j, k] = 0.0
@@ -814,16 +859,27 @@ def _mass_matrix(ints, L, mp, W, cm, ch, cI, Iown, D, f, diag, Mout):
         j0 = ints[3 * n + i]
         for j in range(j0, j0 + _nvel(typ)):
             Mout[j, j] = diag[j]
+            # f_j's angular part about the point of the joint it meets (r_i first), moved up
+            # link by link: each lever arm a difference of neighbouring origins
+            L0, L1, L2, p0, p1, p2 = f[j, 0], f[j, 1], f[j, 2], f[j, 3], f[j, 4], f[j, 5]
+            d0 = d1 = d2 = 0.0  # r_(last joint met) - r_a, summed link by link
             a = i
             while a >= 0:  # the joint itself (its earlier variable), then its ancestors
                 if ints[a] != F_:
+                    if d0 != 0.0 or d1 != 0.0 or d2 != 0.0:
+                        L0 += d1 * p2 - d2 * p1
+                        L1 += d2 * p0 - d0 * p2
+                        L2 += d0 * p1 - d1 * p0
+                        d0 = d1 = d2 = 0.0
                     k0 = ints[3 * n + a]
                     for k in range(k0, k0 + _nvel(ints[a])):
                         if k < j:
-                            v = (D[k, 0] * f[j, 0] + D[k, 1] * f[j, 1] + D[k, 2] * f[j, 2]
-                                 + D[k, 3] * f[j, 3] + D[k, 4] * f[j, 4] + D[k, 5] * f[j, 5])
+                            v = (D[k, 0] * L0 + D[k, 1] * L1 + D[k, 2] * L2
+                                 + D[k, 3] * p0 + D[k, 4] * p1 + D[k, 5] * p2)
                             Mout[k, j] = v
                             Mout[j, k] = v
+                if ints[2 * n + a] >= 0:
+                    d0, d1, d2 = d0 + W[a, FA, 0], d1 + W[a, FA, 1], d2 + W[a, FA, 2]
                 a = ints[2 * n + a]
 
 
@@ -879,7 +935,7 @@ def _dynamics_range(start, stop, ints, L, g, mp, q, qd, tau, Mout, qdd, ok):
         if at == 0:
             _block_trig(q, s, min(s + TRIG_BLOCK, stop), T)
         _chain(ints, L, q[s], qd[s] if solve else zero, zero, W, True, solve, False, True, T, at)
-        _mass_matrix(ints, L, mp, W, cm, ch, cI, Iown, D, f, diag, M if solve else Mout[s])
+        _mass_matrix(ints, L, mp, q[s], W, cm, ch, cI, Iown, D, f, diag, M if solve else Mout[s])
         if solve:
             _backward(ints, L, g, mp, W, b, none, none, False)
             for k in range(dof):
@@ -983,7 +1039,8 @@ def _aba_range(start, stop, ints, L, g, mp, q, qd, tau, qdd, ok):
             p0 = _axpy(1.0 / n, _get(W, i, PC), p0)
         ok[s] = True
         for i in range(n):  # the links' spatial inertias about p0, velocities, joint columns
-            m, h = _link_inertia(i, L, mp, W, Io, 0, p0)
+            c, t = _about(W, i, p0)
+            m, h = _link_inertia(i, L, mp, W, Io, 0, c, t)
             for r in range(3):
                 for c in range(3):
                     I6[i, r, c] = Io[0, r, c]

@@ -180,7 +180,7 @@ def inverse_kinematics(
 
     def error(x, idx=slice(None)):
         """Position and orientation error [m, rad] of problems ``idx`` at joint values x."""
-        H = frame_pose(robot, x, frame)
+        H = frame_pose(robot, x, frame, backend="numpy")  # the reference: none of the compiled IK's code
         e = P[idx] - H[:, :3, 3]
         if R is None:
             return e
@@ -205,7 +205,7 @@ def inverse_kinematics(
         if not active.any():
             break
         idx = np.flatnonzero(active)
-        J = jacobian(robot, q[idx], frame=frame)[:, :rows]
+        J = jacobian(robot, q[idx], frame=frame, backend="numpy")[:, :rows]
         JJ = J @ np.swapaxes(J, -1, -2) + lam[idx, None, None] * eye
         step = np.einsum("kji,kj->ki", J, np.linalg.solve(JJ, e[idx][..., None])[..., 0])
         trial = np.clip(q[idx] + step, lim[:, 0], lim[:, 1])

@@ -22,9 +22,9 @@ import numpy as np
 from .model import JointType, Robot
 from .notation import VariableMatrix, after_motion, body_matrices, com_in_body, free_pose, joint_matrix, skew, variable_matrices
 from .backend import compiled_kernels
-from .chain import chain_arrays
+from .chain import _kept, chain_arrays
 from .errors import InputError
-from .state import joint_state, out_array, split_by_joint, tree_state, unit_batch
+from .state import flat_states, joint_state, out_array, split_by_joint, tree_state, unit_batch
 
 __all__ = ["Kinematics", "forward_kinematics", "derivative_sums", "vee_rate", "jacobian", "jacobian_dot_qd",
            "frame_index", "frame_pose", "resolve_frame"]
@@ -436,6 +436,67 @@ def resolve_frame(robot: Robot, frame) -> tuple[int | None, int, np.ndarray]:
     raise InputError(f"{robot.name}: no frame or link named {frame!r}{hint}")
 
 
+_RESOLVED: dict = {}  # robot -> {(type, frame): resolve_frame's answer}, kept while the robot lives
+
+
+def _resolved(robot: Robot, frame) -> tuple[int | None, int, np.ndarray]:
+    """:func:`resolve_frame`, remembered per robot and frame (keyed by the frame's type
+    too: ``True`` is not frame 1); its pose read-only, shared by every call."""
+    table = _kept(_RESOLVED, robot, lambda _: {})
+    try:
+        key = (type(frame), frame)
+        hit = table.get(key)
+    except TypeError:  # unhashable: not a frame, resolve_frame names it
+        return resolve_frame(robot, frame)
+    if hit is None:
+        cb, link, pose = resolve_frame(robot, frame)
+        pose = np.array(pose, dtype=float, order="C")
+        pose.setflags(write=False)
+        hit = table[key] = (cb, link, pose)
+    return hit
+
+
+_LEAN: dict = {}  # robot -> {(type, frame): what the lean single state of a frame takes}
+
+
+def _lean_frame(robot: Robot, frame, jacobian: bool):
+    """``(kernel, ints, links, fr, pose, nv)`` for :func:`cbkit._ik_kernels.frame_one` at a
+    frame of an uncoupled robot (the pose alone, or with ``jacobian`` its Jacobian too),
+    kept per robot and frame; None where the lean path does not apply (no numba, mimic
+    joints) or the frame is not hashable."""
+    kept = _LEAN.get(id(robot))
+    table = kept[1] if kept is not None and kept[0]() is robot else _kept(_LEAN, robot, lambda _: {})
+    try:
+        key = (type(frame), frame, jacobian)
+        hit = table.get(key, False)
+    except TypeError:
+        return None
+    if hit is False:
+        hit = None
+        if not robot.coupled and compiled_kernels("auto") is not None:
+            from . import _ik_kernels
+
+            cb, link, pose = _resolved(robot, frame)
+            chain = chain_arrays(robot)
+            fr = np.concatenate([[-1 if cb is None else cb, link, robot.nq, int(jacobian)],
+                                 _ik_kernels.frame_path(chain, cb, link)]).astype(np.int64)
+            fr.setflags(write=False)
+            hit = (_ik_kernels.frame_one.compile(), chain.ints, chain.links, fr, pose, robot.nv)
+        table[key] = hit
+    return hit
+
+
+def _frame_kernel(robot: Robot, q: np.ndarray, where: tuple, jacobian: bool, threads: int | None):
+    """Pose (..., 4, 4) and, with ``jacobian``, the local-world-aligned Jacobian (..., 6, nv)
+    of a resolved frame at checked states of an uncoupled robot, by the compiled frame
+    kernel (the IK's pose and columns; :func:`cbkit._ik_kernels.frames`)."""
+    from . import _ik_kernels
+
+    batch, (Q,) = flat_states(q)
+    H, J = _ik_kernels.frames(chain_arrays(robot), where[0], where[1], where[2], Q, jacobian, threads)
+    return H.reshape(batch + (4, 4)), (J.reshape(batch + (6, robot.nv)) if jacobian else None)
+
+
 def _point_motion(k: Kinematics, link: int, pose: np.ndarray):
     """Pose, origin velocity and acceleration, angular velocity and acceleration of a
     frame fixed on a link (or the base), base frame, from the link's centre of mass:
@@ -471,7 +532,23 @@ def frame_pose(robot: Robot, q, frame, *, backend: str = "auto", threads: int | 
     ndarray, shape (..., 4, 4)
         Homogeneous transform, base frame [m in the last column].
     """
-    where = resolve_frame(robot, frame)
+    if type(q) is np.ndarray and q.ndim == 1 and (backend == "auto" or backend == "compiled"):
+        lean = _lean_frame(robot, frame, False)  # the lean single state: one compiled call that checks q itself
+        if lean is not None:
+            one, ints, links, fr, pose, nv = lean
+            H = np.empty((4, 4))
+            try:
+                if one(ints, links, fr, pose, q, H, H):
+                    return H
+            except TypeError:  # not a float64 C vector: the checked path converts or names it
+                pass
+    where = _resolved(robot, frame)
+    if robot.coupled:
+        tree, x, _, _ = tree_state(robot, q)
+        return frame_pose(tree, x, frame, backend=backend, threads=threads)
+    if compiled_kernels(backend) is not None:
+        q, _, _ = joint_state(robot, q)
+        return _frame_kernel(robot, q, where, False, threads)[0]
     k = forward_kinematics(robot, q, outputs=("frames",) if where[0] is not None else None, backend=backend,
                            threads=threads)
     return frame_pose_of(k, where)
@@ -535,6 +612,17 @@ def jacobian(robot: Robot, q, *, frame=None, reference: str = "local_world_align
         [rad/s per unit rate]. ``J @ qd`` is ``forward_kinematics(q, qd)``'s velocity and
         frame angular velocity (for the default reference).
     """
+    if (type(q) is np.ndarray and q.ndim == 1 and out is None and reference == "local_world_aligned"
+            and (backend == "auto" or backend == "compiled")):
+        lean = _lean_frame(robot, frame, True)  # the lean single state, as frame_pose's
+        if lean is not None:
+            one, ints, links, fr, pose, nv = lean
+            H, J = np.empty((4, 4)), np.empty((6, nv))
+            try:
+                if one(ints, links, fr, pose, q, H, J):
+                    return J
+            except TypeError:
+                pass
     if reference not in _REFERENCES:
         raise InputError(f"unknown reference {reference!r}; choose one of {', '.join(_REFERENCES)}")
     if robot.coupled:
@@ -543,7 +631,7 @@ def jacobian(robot: Robot, q, *, frame=None, reference: str = "local_world_align
         return _copied(J, out, q)
     given = q
     q, _, _ = joint_state(robot, q)
-    return _jacobian(robot, q, resolve_frame(robot, frame), reference, backend, threads, out, given)
+    return _jacobian(robot, q, _resolved(robot, frame), reference, backend, threads, out, given)
 
 
 def _jacobian(robot: Robot, q: np.ndarray, where: tuple, reference: str, backend: str, threads: int | None = None,
@@ -555,6 +643,9 @@ def _jacobian(robot: Robot, q: np.ndarray, where: tuple, reference: str, backend
     dof, batch = robot.dof, q.shape[:-1]
     if out is not None:
         out_array("out", out, batch + (6, dof), (given,))
+    if compiled_kernels(backend) is not None:
+        H, J = _frame_kernel(robot, q, where, True, threads)
+        return _copied(_reference(J, H, reference), out, given)
     Q, E = unit_batch(q, robot.nv)
     k = _kinematics(robot, Q, E, np.zeros_like(E), _outputs(None, cb is None), backend, threads)
     if cb is not None:

@@ -232,3 +232,41 @@ def test_the_joint_frame_tau_equals_the_base_frame_pass_and_the_reference(seed, 
     _kernels._rnea_local_one(0, len(q), *args, local)
     _kernels._rnea_range(0, len(q), *args, base, _kernels._NO_3D, _kernels._NO_3D)
     assert np.abs(local - base).max() <= 1e-12 * scale
+
+
+def _carried(seed: int, types: str) -> cbkit.Robot:
+    """A random chain (a tree when it has F links, a payload) behind two prismatic joints
+    with +-999999 m of travel: the shape of a mobile base (rtb-data's Ridgeback)."""
+    from dataclasses import replace
+
+    arm = cbkit.random_robot(seed, 6, types)
+    far = (-999999.0, 999999.0)
+    base = (cbkit.Joint(cbkit.JointType.P, alpha=np.pi / 2, beta=0.4, limits=far),
+            cbkit.Joint(cbkit.JointType.P, alpha=np.pi / 2, limits=far))
+    links = (cbkit.Link(mass=40.0, inertia=(2.0, 3.0, 1.5, 0.1, 0.0, 0.2)), cbkit.Link(mass=5.0, inertia=(0.2, 0.1, 0.3, 0, 0, 0)))
+    return replace(arm, name=f"carried_{seed}", joints=base + arm.joints, links=links + arm.links, payload=1.5)
+
+
+@pytest.mark.parametrize("seed,types", [(0, "R"), (1, "RPSF"), (2, "RS"), (3, "RPF")])
+def test_mass_matrix_does_not_depend_on_how_far_a_prismatic_joint_carried_the_robot(seed, types):
+    """M and tau of the same arm with its base carried 0 m, 100 m, 10 km
+    and 999999 m away by two prismatic joints (which move it without turning it: the
+    physics is the same): equal to 1e-12 of their scale to those at the origin, on the
+    compiled path and in a batch as one state (issue 31.6: M lost digits as distance
+    squared, 6.3e-5 at 1000 km, while rnea kept them)."""
+    robot = _carried(seed, types)
+    q, qd, qdd = random_states(robot, 4, 60 + seed)
+    q[:, :2] = 0.0
+    M0 = cbkit.mass_matrix(robot, q)
+    tau0 = cbkit.rnea(robot, q, qd, qdd)
+    for distance in (100.0, 1e4, 999999.0):
+        far = q.copy()
+        far[:, 0], far[:, 1] = distance, -distance
+        M = cbkit.mass_matrix(robot, far)
+        assert scaled(M, M0) < 1e-12, distance
+        assert scaled(np.array([cbkit.mass_matrix(robot, x) for x in far]), M0) < 1e-12, distance
+        # tau: the joint-frame pass keeps every digit; with an S joint the base-frame pass
+        # takes lever arms from positions, and loses them linearly (1.6e-11 at 999999 m)
+        tol = 1e-10 if "S" in types else 1e-12
+        assert scaled(cbkit.rnea(robot, far, qd, qdd), tau0) < tol, distance
+    np.testing.assert_allclose(M0, cbkit.mass_matrix(robot, q, backend="numpy"), atol=1e-12 * np.abs(M0).max())

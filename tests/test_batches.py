@@ -47,7 +47,7 @@ def _calls(robot, q, qd, qdd, tau):
         "mass_matrix": lambda **kw: cbkit.mass_matrix(robot, q, **kw),
         "forward_kinematics": lambda **kw: cbkit.forward_kinematics(robot, q, qd, qdd, **kw),
         "forward_kinematics poses": lambda **kw: cbkit.forward_kinematics(robot, q, outputs=("frames",), **kw),
-        "jacobian": lambda **kw: cbkit.jacobian(robot, q[:N // 4], **kw),
+        "jacobian": lambda **kw: cbkit.jacobian(robot, q, **kw),  # the one-frame kernel: one pass a state
     }
 
 
@@ -81,6 +81,10 @@ def test_two_threads_equal_one_thread(case, monkeypatch):
                  "_aba_parallel", "_aba_local_parallel"):
         real = getattr(_kernels, name)
         monkeypatch.setattr(_kernels, name, lambda c, *a, _real=real: (chunks.append(c), _real(c, *a))[1])
+    from cbkit import _ik_kernels  # the one-frame kernel (frame_pose, jacobian(frame=))
+
+    real = _ik_kernels.frames_batch
+    monkeypatch.setattr(_ik_kernels, "frames_batch", lambda c, *a, _real=real: (chunks.append(c), _real(c, *a))[1])
     for name, call in {**_calls(*case), **_threads_only(*case)}.items():
         chunks.clear()
         one = _arrays(call(threads=1))

@@ -191,3 +191,39 @@ def test_no_cached_ik_kernel_keeps_a_stale_chain():
     for kernel in (_ik_kernels.ik_range, _ik_kernels.ik_batch):
         cells = dict(zip(kernel.py_func.__code__.co_freevars, (c.cell_contents for c in kernel.py_func.__closure__)))
         assert cells.get("depends") == here, kernel
+
+
+def _cb_tree(seed: int) -> cbkit.Robot:
+    """A C-B tree written natively: joints of every kind whose parents are links earlier
+    than the previous one (branches at a moving joint), which a URDF import never makes
+    (it puts a fixed origin link before every joint, so each joint's parent is the link
+    just before it)."""
+    from dataclasses import replace
+
+    rng = np.random.default_rng(seed)
+    chain = cbkit.random_robot(seed, 8, "RPS")
+    joints = []
+    for i, j in enumerate(chain.joints):
+        joints.append(replace(j, parent=int(rng.integers(-1, i - 1)) if i >= 2 and rng.random() < 0.5 else i - 1))
+    tree = replace(chain, name=f"cb_tree_{seed}", joints=tuple(joints))
+    assert any(p not in (i - 1,) for i, p in enumerate(tree.parents))
+    return tree
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_compiled_ik_reaches_every_leaf_of_a_native_cb_tree(seed):
+    """IK of each leaf of a native C-B tree (branches at moving joints): every reachable
+    target converged, the answer checked by the numpy FK, and step for step with the numpy
+    path (independent code: the derivative matrices' Jacobian) from a nearby seed."""
+    robot = _cb_tree(seed)
+    leaves = [i for i in range(robot.n) if i not in set(robot.parents)]
+    assert len(leaves) >= 2
+    for leaf in leaves:
+        frame = leaf + 2  # the leaf's tip, a C-B frame number
+        _, T = _targets(robot, 40, seed=seed, frame=frame)
+        res = inverse_kinematics(robot, T[:, :3, 3], frame=frame, rng=seed, backend="compiled")
+        assert res.converged.mean() == 1.0, (leaf, res.converged.mean())
+        pos, _ = _measured(robot, res.q, T, frame)
+        assert np.all(pos <= 1e-9), leaf
+        _step_for_step(robot, frame, position_only=True, n=3, seed=seed)
+        _step_for_step(robot, robot.link_names[leaf], position_only=True, n=3, seed=seed)

@@ -166,3 +166,77 @@ def test_link_quantities_do_not_follow_a_later_change_of_the_inputs():
         for name in ("com_positions", "angular_velocities", "link_frames", "com_accelerations"):
             np.testing.assert_array_equal(getattr(k, name), getattr(ref, name))
         q[:], qd[:] = a, b
+
+
+def _native_tree(seed: int) -> cbkit.Robot:
+    """A C-B tree written natively (parents earlier than the previous link), of R, P, S and
+    F joints."""
+    from dataclasses import replace
+
+    rng = np.random.default_rng(seed)
+    chain = cbkit.random_robot(seed, 9, "RPSF")
+    joints = [replace(j, parent=int(rng.integers(-1, i - 1)) if i >= 2 and rng.random() < 0.5 else i - 1)
+              for i, j in enumerate(chain.joints)]
+    return replace(chain, name=f"native_tree_{seed}", joints=tuple(joints))
+
+
+def _frame_robots():
+    import warnings
+
+    from cbkit.converters.example_robots import example_robot_urdf
+    from cbkit.converters.urdf import from_urdf
+    from tests.urdf_writer import random_tree_urdf
+
+    robots = [_native_tree(s) for s in range(4)] + [from_urdf(random_tree_urdf(s).text) for s in (1, 2, 3)]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", cbkit.errors.CBKitWarning)
+        robots.append(from_urdf(example_robot_urdf("solo_description/robots/solo12.urdf"), floating=True))
+        robots.append(from_urdf(random_tree_urdf(4).text, floating=True))
+    return robots
+
+
+@pytest.mark.parametrize("robot", _frame_robots(), ids=lambda r: r.name)
+def test_the_frame_kernel_equals_the_numpy_path_at_every_frame(robot):
+    """frame_pose and jacobian(frame=...) by the compiled one-frame kernel (one state, the
+    lean path, and a batch) against the numpy derivative matrices, at every C-B frame
+    number and every link name, in the three references: native C-B trees (branches at
+    moving joints), URDF trees (mimic joints among them), floating bases."""
+    from cbkit.randomize import random_states as states
+
+    q = states(robot, 5, 7)[0]
+    frames = list(range(1, robot.n + 2)) + list(robot.link_names) + [f.name for f in robot.frames][:5]
+    for frame in frames:
+        H = cbkit.frame_pose(robot, q, frame, backend="numpy")
+        np.testing.assert_allclose(cbkit.frame_pose(robot, q, frame), H, atol=1e-12, err_msg=str(frame))
+        np.testing.assert_allclose(cbkit.frame_pose(robot, q[1], frame), H[1], atol=1e-12, err_msg=str(frame))
+        for reference in ("local_world_aligned", "world", "local"):
+            J = cbkit.jacobian(robot, q, frame=frame, reference=reference, backend="numpy")
+            np.testing.assert_allclose(cbkit.jacobian(robot, q, frame=frame, reference=reference), J, atol=1e-12,
+                                       err_msg=f"{frame} {reference}")
+            np.testing.assert_allclose(cbkit.jacobian(robot, q[2], frame=frame, reference=reference), J[2],
+                                       atol=1e-12, err_msg=f"{frame} {reference}")
+
+
+def test_the_lean_frame_path_refuses_what_the_batch_refuses():
+    """One state takes exactly what a batch takes: a bad length, a NaN, an int array, a
+    read-only array, a bool for a frame, an unknown name."""
+    robot = _native_tree(0)
+    q = np.zeros(robot.dof)
+    for bad in (np.zeros(robot.dof + 1), np.full(robot.dof, np.nan)):
+        for call in (lambda x: cbkit.frame_pose(robot, x, 3), lambda x: cbkit.jacobian(robot, x, frame=3)):
+            with pytest.raises(cbkit.InputError):
+                call(bad)
+            with pytest.raises(cbkit.InputError):
+                call(bad[None])
+    ro = q.copy()
+    ro.setflags(write=False)
+    H = cbkit.frame_pose(robot, q, 3)
+    for same in (ro, np.zeros(robot.dof, dtype=int), q[::1].copy(order="F")):
+        np.testing.assert_array_equal(cbkit.frame_pose(robot, same, 3), H)
+    with pytest.raises(cbkit.InputError, match="frame must be a C-B frame number"):
+        cbkit.frame_pose(robot, q, True)
+    cbkit.frame_pose(robot, q, 1)  # frame 1 remembered, then True is still refused
+    with pytest.raises(cbkit.InputError, match="frame must be a C-B frame number"):
+        cbkit.jacobian(robot, q, frame=True)
+    with pytest.raises(cbkit.InputError, match="no frame or link named"):
+        cbkit.frame_pose(robot, q, "nope")
