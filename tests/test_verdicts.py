@@ -75,7 +75,7 @@ def _no_agree(text: str) -> None:
 def test_a_file_cbkit_refuses_is_not_compared_however_the_engines_agree(tmp_path, name):
     path = _write(tmp_path, name, REFUSED[name])
     c = compare_urdf(path, engines=ENGINES.split(","), states=3, whole=True)
-    assert "cbkit" in c.refused and "cbkit" not in c.parties
+    assert "cbkit" in c.refused and "cbkit" not in c.parties and "<string>" not in c.refused["cbkit"]
     assert c.engines_agree, c.disagreements  # the engines do agree among themselves ...
     assert not c.agree and c.verdict == NOT_COMPARED and c.exit_code == 2  # ... which is no verdict on cbkit
     title = comparison_markdown(c).splitlines()[0]
@@ -138,8 +138,9 @@ def test_the_many_files_exit_status_and_row_verdicts():
                 "refused": {}}
     error = {"urdf": "d", "agree": False, "pairs": {}, "refused": {}, "error": "d: cannot read"}
     old = {"urdf": "e", "agree": True, "pairs": {"pinocchio vs mujoco": "agree"}, "refused": {"cbkit": "no"}}
-    assert [row_verdict(r) for r in (agree, refused, disagree, error, old)] == [
-        AGREE, NOT_COMPARED, DISAGREE, NOT_COMPARED, NOT_COMPARED]
+    stale = {**old, "verdict": AGREE}  # a row edited or written by an older cbkit: its refusal decides
+    assert [row_verdict(r) for r in (agree, refused, disagree, error, old, stale)] == [
+        AGREE, NOT_COMPARED, DISAGREE, NOT_COMPARED, NOT_COMPARED, NOT_COMPARED]
     assert many_exit_code([agree]) == 0
     assert many_exit_code([agree, refused]) == many_exit_code([agree, error]) == many_exit_code([error]) == 2
     assert many_exit_code([agree, refused, disagree]) == 1
@@ -236,13 +237,14 @@ def test_the_zoo_names_every_unexplained_quantity_beside_a_named_cause(monkeypat
 
     repair = Finding("mujoco_repair", "l1", "repaired", frozenset({"tau", "FD"}), frozenset({"mujoco"}))
     ds = (Disagreement("cbkit", "mujoco", "tau", 1e-3, 1e-9, 0, (repair,)),
+          Disagreement("cbkit", "mujoco", "J", 2e-3, 1e-10, 1, ()),  # the same pair: a cause of its own
           Disagreement("cbkit", "pinocchio", "FD", 1.8e285, 1e-9, 2, ()),
           Disagreement("pinocchio", "mujoco", "FD", 3e-4, 1e-9, 1, ()))
     errors = {("cbkit", "pinocchio"): {}, ("cbkit", "mujoco"): {}, ("pinocchio", "mujoco"): {}}
     c = Comparison("cube.urdf", None, ("cbkit", "pinocchio", "mujoco"), (), {}, errors, (repair,), ds, 3)
     row = comparison_summary(c)
     assert row["pairs"]["cbkit vs pinocchio"] == "disagree: unexplained FD"
-    assert row["pairs"]["cbkit vs mujoco"] == "disagree: mujoco_repair"
+    assert row["pairs"]["cbkit vs mujoco"] == "disagree: mujoco_repair, unexplained J"
     refused = {"agree": False, "verdict": NOT_COMPARED, "pairs": {"pinocchio vs mujoco": "agree"},
                "refused": {"cbkit": "cbkit: /x/iris.urdf: joint 'j': limit 1e16 rad"}, "unexplained": []}
     md = zoo_markdown({"/r/example-robot-data/robots/cube.urdf": {"options": {}, "normalised": row, "as loaded": row},
@@ -250,6 +252,8 @@ def test_the_zoo_names_every_unexplained_quantity_beside_a_named_cause(monkeypat
                                                                  "as loaded": refused}}, 60.0, 2, 20)
     line = next(x for x in md.splitlines() if x.startswith("| erd: cube.urdf"))
     assert "unexplained FD (cbkit vs pinocchio 1.8e+285, pinocchio vs mujoco 3.0e-04)" in line and "mujoco_repair" in line
+    assert "unexplained J (cbkit vs mujoco 2.0e-03)" in line
+    assert line.index("unexplained") < line.index("mujoco_repair")  # first: a long cell is cut after them
     iris = next(x for x in md.splitlines() if x.startswith("| erd: iris.urdf"))
     assert "| not compared | cbkit: joint 'j': limit 1e16 rad |" in iris and "agree" not in iris
     assert "| normalised | 0 | 1 | 1 |" in md

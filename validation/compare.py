@@ -566,9 +566,10 @@ def compare_urdf(
                 robot = from_urdf(model.text, model.base, gravity=gravity, floating=floating)
             else:
                 robot = from_urdf(model.text, model.base, model.tip, gravity=gravity)
-    except CBKitError as exc:
-        refused["cbkit"] = exc.one_line()
-        findings.append(Finding("cbkit_import", model.label, f"C-B cannot import it: {exc.one_line()}"))
+    except CBKitError as exc:  # named by the file (the importer read the engines' copy of its text)
+        why = exc.one_line().replace("<string>", model.label, 1) if model.label != "<string>" else exc.one_line()
+        refused["cbkit"] = why
+        findings.append(Finding("cbkit_import", model.label, f"C-B cannot import it: {why}"))
     loaded = {}
     for name in engines:
         try:

@@ -165,7 +165,8 @@ def _probe_failures(p) -> list[str]:
     diagnosis missed."""
     c = p.comparison
     out = [f"{d.a} vs {d.b} {d.quantity} {d.error:.1e}" for d in c.disagreements]
-    out += [f"{n} refused it: {why}" for n, why in c.refused.items() if n != "cbkit"]
+    out += [f"{n} refused it: {why}" for n, why in c.refused.items()  # cbkit too, unless the probe expects it
+            if n != "cbkit" or "cbkit_import" not in p.probe.expect]
     out += [f"diagnosis did not name {m!r}" for m in p.missing]
     return out
 
