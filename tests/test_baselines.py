@@ -63,3 +63,18 @@ def test_update_baseline_writes_and_then_holds(tmp_path, capsys):
     data = json.loads((tmp_path / "ibm_7576_scara.json").read_text())
     assert data["cbkit"] == cbkit.__version__ and data["states"]["kind"] == "sweep" and data["format"] == "cbkit-baseline/1"
     assert all(r.passed for r in check_baseline("ibm_7576_scara", cbkit.load_robot("ibm_7576_scara"), tmp_path))
+
+
+def test_a_renamed_variable_of_a_bundled_robot_fails_its_baseline(tmp_path):
+    """No stored number moves when a variable is renamed; the names are compared all the same."""
+    robot = cbkit.load_robot("ibm_7576_scara")
+    shutil.copy(default_baseline_dir() / "ibm_7576_scara.json", tmp_path / "ibm_7576_scara.json")
+    data = json.loads((tmp_path / "ibm_7576_scara.json").read_text())
+    data["variables"][1] = "shoulder"
+    data["structure"][2]["limits"][0][1] = 0.3
+    (tmp_path / "ibm_7576_scara.json").write_text(json.dumps(data))
+    results = check_baseline("ibm_7576_scara", robot, tmp_path)
+    failed = [r.check for r in results if not r.passed]
+    assert failed == ["baseline: the model is not the baseline's: joint joint3: limits [[0.0, 0.3]] -> [[0.0, 0.25]]; "
+                      "variable shoulder is now theta2"], failed
+    assert all(r.passed for r in results if r.check.startswith("baseline: ") and r.check[10:] in QUANTITIES)

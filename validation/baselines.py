@@ -21,7 +21,8 @@ import numpy as np
 from cbkit.model import Robot
 
 from .engines import engine_versions
-from .regression import BaselineError, baseline_deltas, baseline_record, read_baseline_file, write_baseline_file
+from .regression import (BaselineError, baseline_deltas, baseline_record, model_changes, read_baseline_file,
+                         write_baseline_file)
 from .suite import CheckResult, Scenario, check_result
 
 __all__ = ["default_baseline_dir", "update_baseline_dir", "write_baseline", "check_baseline", "baseline_notes",
@@ -71,7 +72,9 @@ def write_baseline(key: str, robot: Robot, directory: Path | None = None) -> Pat
 def check_baseline(key: str, robot: Robot, directory: Path | None = None) -> list[CheckResult]:
     """Compare the robot's sweep with its stored baseline, one result a quantity.
 
-    A missing, corrupt or mismatched baseline is one failed ``baseline`` check that says so.
+    A missing, corrupt or mismatched baseline is one failed ``baseline`` check that says so;
+    a model whose names or couplings differ from the baseline's (a renamed variable, a
+    changed mimic multiplier) is one more failed check naming each change.
     """
     path = _path(Path(directory or default_baseline_dir()), key)
     try:
@@ -82,6 +85,10 @@ def check_baseline(key: str, robot: Robot, directory: Path | None = None) -> lis
         return [check_result(robot, f"baseline: {why}", scen, np.full((1, 1), np.inf), np.zeros((1, 1)), "baseline")]
     scen = Scenario(f"{(data.get('states') or {}).get('kind', 'stored')} (baseline {path.name})", q, q, q)
     out = []
+    changes = model_changes(data, robot)  # names and couplings, which no stored number shows
+    if changes:
+        out.append(check_result(robot, f"baseline: the model is not the baseline's: {'; '.join(changes)}", scen,
+                                np.full((1, 1), np.inf), np.zeros((1, 1)), "baseline"))
     for name, (new, old) in pairs.items():
         if new.shape != old.shape:
             out.append(check_result(robot, f"baseline: {name} (shape changed)", scen, np.full((1, 1), np.inf), np.zeros((1, 1)),
