@@ -114,3 +114,17 @@ def test_a_markdown_cell_is_one_cell_on_one_line():
     assert markdown_cell("arm\n| x |.urdf") == "arm\\n\\| x \\|.urdf"
     assert markdown_cell("C:\\x|y") == "C:\\\\x\\|y"
     assert "\n" not in markdown_cell("a\r\nb\rc") and "\x9b" not in markdown_cell("a\x9bb")
+
+
+def test_a_file_name_with_a_bar_or_a_newline_keeps_the_many_files_table_one_row_a_file():
+    """Issue 31 item 17: file names (unlike names) may hold `|` and line breaks."""
+    import re
+
+    from cbkit.validation.compare import many_markdown
+
+    rows = [{"urdf": "a|b\nc.urdf", "pairs": {"cbkit vs pinocchio": "agree"}, "refused": {}, "agree": True},
+            {"urdf": "x.urdf", "pairs": {}, "refused": {"cbkit": "x.urdf: joint 'a|b': bad"}, "agree": False}]
+    table = [line for line in many_markdown(rows).splitlines() if line.startswith("|")]
+    assert len(table) == 2 + len(rows)
+    assert all(len(re.findall(r"(?<!\\)\|", line)) == 5 for line in table), table  # 4 columns each
+    assert table[2].startswith("| a\\|b\\nc.urdf | agree |")

@@ -1198,7 +1198,10 @@ def many_markdown(rows: list[dict]) -> str:
     for r in rows:
         verdict = "ERROR" if "error" in r else {AGREE: "agree", DISAGREE: "DISAGREE"}.get(row_verdict(r), "NOT COMPARED")
         refused = "; ".join(f"{k}: {v}" for k, v in r["refused"].items()) or r.get("error", "")
-        lines.append(f"| {r['urdf']} | {verdict} | " + " | ".join(_pair_cell(r, p) for p in pairs) + f" | {refused} |")
+        from cbkit.model import markdown_cell  # a file name with | or a newline stays one cell of one row
+
+        lines.append(f"| {markdown_cell(r['urdf'])} | {verdict} | " + " | ".join(_pair_cell(r, p) for p in pairs)
+                     + f" | {markdown_cell(refused)} |")
     return "\n".join(lines) + "\n"
 
 
