@@ -904,6 +904,12 @@ def test_a_missing_or_outside_mesh_is_named_and_package_uris_resolve(tmp_path, m
     kinds = sorted((v.frame, v.kind) for v in visuals)
     assert kinds == [("l1", "cylinder"), ("l1", "mesh"), ("l2", "cylinder")]
     assert next(v.file for v in visuals if v.kind == "mesh") == pkg / "meshes" / "box.stl"
+    model.q = np.array([0.4, -0.7])
+    shift = np.eye(4)
+    shift[2, 3] = 0.05  # the visual's <origin>, on its link's frame
+    mesh = next(v for v in visuals if v.kind == "mesh")
+    np.testing.assert_allclose(model.visual_poses()[mesh.name], cbkit.frame_pose(model.robot, model.q, "l1") @ shift,
+                               atol=1e-12)
     assert problems == ["l2: mesh package://my_robot/meshes/gone.stl: not found; the stick figure shows it"]
     elsewhere = tmp_path / "elsewhere" / "r.urdf"  # the package found through ROS_PACKAGE_PATH
     elsewhere.parent.mkdir()
@@ -1030,3 +1036,28 @@ def test_ctrl_c_while_the_app_starts_stops_it(delay):
     assert proc.returncode == 130, err
     lines = [l for l in err.replace("\r", "\n").splitlines() if l.strip() and not l.startswith(("compiling", "cbkit: compiling"))]
     assert lines == ["cbkit: interrupted"], err
+
+
+def test_ipv6_every_interface_works_or_is_refused_in_one_line():
+    """``--host ::`` (printed nothing for 240 s): served, reached through ::1 only, with its
+    token; or, where IPv6 is off, refused at once with the system's reason."""
+    import urllib.error
+    import urllib.request
+
+    from cbkit.app import check_host
+    from cbkit.app.ui import App
+
+    try:
+        host = check_host("::")
+    except cbkit.CBKitError as exc:
+        assert str(exc).startswith("--host ::: cannot serve on it here:") and "\n" not in str(exc)
+        return
+    served = App(AppModel("cincinnati_t3"), host=host, port=0)
+    try:
+        assert served.url.startswith("http://[::1]:")
+        assert urllib.request.urlopen(served.url, timeout=30).status == 200
+        with pytest.raises(urllib.error.HTTPError) as exc:
+            urllib.request.urlopen(served.url.split("?")[0], timeout=30)
+        assert exc.value.code == 403
+    finally:
+        served.stop()

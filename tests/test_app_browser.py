@@ -87,9 +87,17 @@ def load(page, spec: str, robot_name: str) -> dict:
 def check_against_cbkit(robot, data) -> None:
     q, qd, qdd = (np.array(data[k]) for k in ("q", "qd", "qdd"))
     k = cbkit.forward_kinematics(robot, q, qd, qdd)
-    np.testing.assert_allclose(data["position"], k.positions[-1], rtol=1e-12, atol=1e-12)
-    np.testing.assert_allclose(data["velocity"], k.velocities[-1], rtol=1e-12, atol=1e-12)
-    np.testing.assert_allclose(data["acceleration"], k.accelerations[-1], rtol=1e-12, atol=1e-12)
+    for frame, (p, v, a) in data["frames"].items():  # a chain's end effector; a tree's leaves with mass
+        if frame == "end effector":
+            expected = k.positions[-1], k.velocities[-1], k.accelerations[-1]
+        else:
+            from cbkit.kinematics import frame_acceleration, resolve_frame
+
+            expected = (cbkit.frame_pose(robot, q, frame)[:3, 3], (cbkit.jacobian(robot, q, frame=frame) @ qd)[:3],
+                        frame_acceleration(k, resolve_frame(robot, frame))[:3])
+        for shown, ref in zip((p, v, a), expected):
+            np.testing.assert_allclose(shown, ref, rtol=1e-11, atol=1e-11, err_msg=frame)
+    assert data["position"] == next(iter(data["frames"].values()))[0]
     for f in ("exact", "thesis"):
         if data[f"tau_{f}"] is None:  # a floating base: the thesis formulation does not apply
             assert robot.floating and f == "thesis"
