@@ -68,6 +68,11 @@ def mass_matrix(robot: Robot, q, *, payload: float | None = None, backend: str =
     ndarray, shape (..., dof, dof)
         Symmetric positive definite (for a robot whose links have mass) [kg m^2, kg m, kg].
     """
+    if (type(q) is np.ndarray and q.ndim == 1 and payload is None and out is None and threads is None
+            and (backend == "auto" or backend == "compiled")):  # the lean single state
+        M = _one_mass_matrix(robot, q)
+        if M is not None:
+            return M
     if robot.coupled:  # M = G^T M_x G
         G = robot.velocity_coupling
         tree, x, _, _ = tree_state(robot, q)
@@ -75,6 +80,39 @@ def mass_matrix(robot: Robot, q, *, payload: float | None = None, backend: str =
     given = q
     q, _, _ = joint_state(robot, q)
     return _mass_matrix(robot, q, gravity_payload(robot, None, payload)[1], backend, threads, out, given)
+
+
+_ONE: dict = {}  # robot -> what the lean single-state mass matrix takes, kept while the robot lives
+
+
+def _one_mass_matrix_build(robot: Robot):
+    kernels = compiled_kernels("auto")
+    if kernels is None or robot.coupled:
+        return None
+    chain = dynamics_chain(robot)
+    return (kernels, chain.ints, chain.links, float(robot.payload), robot.nq, robot.nv, robot.floating,
+            np.empty(0, dtype=np.bool_))
+
+
+def _one_mass_matrix(robot: Robot, q: np.ndarray):
+    """M of one state by the batch's kernel called on it directly, with the checks the
+    checked path makes (float64 of length nq, finite; a free root's quaternion within the
+    lean rule of ``cbkit._kernels._takes``, anything else left to the checked path, which
+    accepts or names it); None where this path does not take the state."""
+    from .chain import _kept
+
+    found = _kept(_ONE, robot, _one_mass_matrix_build)
+    if found is None:
+        return None
+    kernels, ints, links, mp, nq, nv, floating, no = found
+    if q.dtype != np.float64 or q.shape[0] != nq or not np.isfinite(q).all():
+        return None
+    if floating and abs(float(q[3:7] @ q[3:7]) - 1.0) > kernels.QUATERNION_LEAN:
+        return None
+    Q = np.ascontiguousarray(q).reshape(1, nq)
+    M = np.empty((1, nv, nv))
+    kernels._dynamics_range(0, 1, ints, links, 0.0, mp, Q, Q, Q, M, kernels._NO_ROWS, no)
+    return M[0]
 
 
 def _mass_matrix(robot: Robot, q: np.ndarray, mp: float, backend: str, threads: int | None = None, out=None,

@@ -114,6 +114,16 @@ def test_single_state_lean_path_equals_the_batch(robot):
             assert scaled(getattr(one, name)[None], getattr(batch, name)[s:s + 1]) <= 1e-12, name
         assert scaled(cbkit.rnea(robot, q[s], qd[s], qdd[s])[None], batch.tau[s:s + 1]) <= 1e-12
     assert scaled(cbkit.rnea(robot, q, qd, qdd), batch.tau) <= 1e-12
+    M = cbkit.mass_matrix(robot, q)  # the lean single-state M: the batch's kernel, the same bits
+    for s in range(3):
+        np.testing.assert_array_equal(cbkit.mass_matrix(robot, q[s]), M[s])
+    assert scaled(M, cbkit.mass_matrix(robot, q, backend="numpy")) <= 1e-12
+    heavier = cbkit.mass_matrix(robot, q[0], payload=robot.payload + 2.0)  # the override is not dropped
+    np.testing.assert_allclose(heavier, cbkit.mass_matrix(robot, q[:1], payload=robot.payload + 2.0)[0], atol=1e-12)
+    assert np.abs(heavier - M[0]).max() > 1e-3
+    for bad in (np.full(robot.dof, np.nan), np.zeros(robot.dof + 1)):
+        with pytest.raises(cbkit.InputError):
+            cbkit.mass_matrix(robot, bad)
 
 
 def test_lean_path_falls_back_to_the_checks():
