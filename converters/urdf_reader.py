@@ -695,11 +695,14 @@ def _chain_robot(
     chain_axes: dict = {}
     joints = _cb_joints(chain, chain_axes)
     links = _mass_properties(chain, joints, chain_axes)
-    return Robot(
-        name=name or chain.urdf.robot.name,
-        source=f"imported from {chain.label}, {chain.base} to {chain.tip}",
-        joints=tuple(joints),
-        links=tuple(links),
-        gravity=gravity,
-        payload=0.0,
-    )
+    try:
+        return Robot(
+            name=name or chain.urdf.robot.name,
+            source=f"imported from {chain.label}, {chain.base} to {chain.tip}",
+            joints=tuple(joints),
+            links=tuple(links),
+            gravity=gravity,
+            payload=0.0,
+        )
+    except CBKitError as exc:  # the robot's name (the one name rule): the file named, as the tree's import does
+        raise URDFImportError(f"{chain.label}: {exc}") from None

@@ -128,3 +128,14 @@ def test_a_file_name_with_a_bar_or_a_newline_keeps_the_many_files_table_one_row_
     assert len(table) == 2 + len(rows)
     assert all(len(re.findall(r"(?<!\\)\|", line)) == 5 for line in table), table  # 4 columns each
     assert table[2].startswith("| a\\|b\\nc.urdf | agree |")
+
+
+@pytest.mark.parametrize("tip", [None, "l1"])
+def test_a_urdf_robot_name_with_a_control_character_is_refused_naming_the_file(tmp_path, tip):
+    path = tmp_path / "r.urdf"
+    path.write_text(_urdf().replace('<robot name="r">', '<robot name="r&#x9b;x">'))
+    result = cli(["table", path] + (["--tip", tip] if tip else []))
+    assert result.returncode == 2
+    line = result.stderr.strip().splitlines()[-1]
+    assert line.startswith(f"cbkit: error: {path}: name: holds a control character (U+009B at position 2)"), line
+    assert "\x9b" not in result.stderr
