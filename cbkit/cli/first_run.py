@@ -19,8 +19,9 @@ the compile on stderr; :func:`cbkit.cli.main` called from Python with stderr cap
 compiles without a word (:func:`_announce`).
 
 The kernels of each group, and what each command uses, are listed in :data:`GROUPS` and
-:data:`COMMANDS`; the seconds in :data:`GROUPS` are measured compile times (CPU seconds on
-this project's 2-core machine, numba 0.68, with a worker process's start), for the estimate printed.
+:data:`COMMANDS`; the seconds in :data:`GROUPS` are measured compile times (wall seconds on
+this project's 2-core machine, numba 0.68, with a worker process's start, scaled by the
+probe measured beside them), for the estimate printed.
 """
 
 from __future__ import annotations
@@ -39,6 +40,8 @@ def _fk():
     cbkit.forward_kinematics(r, q, q, q)
     cbkit.forward_kinematics(r, q, q, q).link_frames  # noqa: B018 (the frames of the links, same kernel)
     cbkit.forward_kinematics(r, q, outputs=("frames",))  # poses alone: their own kernel
+    cbkit.jacobian(r, q, frame=3)  # one frame's pose and Jacobian: the one-frame kernel
+    cbkit.jacobian(r, q[0], frame=3)  # and its lean single state
 
 
 def _id():
@@ -100,17 +103,23 @@ def _kernel_functions(names: tuple[str, ...]):
     return out
 
 
-#: group -> (what it is, the kernels it compiles, its warm-up call, CPU seconds to compile, the
-#: worker's start and imports included: about 1.5 s)
+#: group -> (what it is, the kernels it compiles, its warm-up call, its compile's wall seconds
+#: in a worker of its own, the worker's start and imports included, scaled to a machine where
+#: :func:`_probe` takes :data:`PROBE_SECONDS`). Measured 21 December 2026 on this project's
+#: 2-core machine at a load of 15-18 (the five groups compiling at once, each in an empty
+#: NUMBA_CACHE_DIR, the probe sampled every 3 s beside them: wall 380, 711, 683, 878, 591 s,
+#: the probe 1.03, 1.01, 1.03, 0.96, 1.03 s); see docs/performance.md, "The first run".
 GROUPS: dict[str, tuple[str, tuple[str, ...], Callable[[], None], float]] = {
-    "fk": ("forward kinematics", ("cbkit._kernels:_fk_range", "cbkit._kernels:_poses_range"), _fk, 7.0),
+    "fk": ("forward kinematics", ("cbkit._kernels:_fk_range", "cbkit._kernels:_poses_range",
+                                  "cbkit._ik_kernels:frames_range", "cbkit._ik_kernels:frame_one"), _fk, 30.4),
+    # (fk: 18.4 s measured as above, plus the one-frame kernels' ~12 s measured alone at a load of 7)
     "id": ("inverse dynamics", ("cbkit._kernels:_rnea_range", "cbkit._kernels:_rnea_local_one",
                                 "cbkit._kernels:_rnea_local_range", "cbkit._kernels:rnea_one",
-                                "cbkit._kernels:rnea_tau_one", "cbkit._kernels:_one_state"), _id, 10.0),
-    "crba": ("mass matrix", ("cbkit._kernels:_dynamics_range",), _crba, 9.0),
+                                "cbkit._kernels:rnea_tau_one", "cbkit._kernels:_one_state"), _id, 35.2),
+    "crba": ("mass matrix", ("cbkit._kernels:_dynamics_range",), _crba, 33.2),
     "fd": ("forward dynamics", ("cbkit._kernels:_aba_range", "cbkit._kernels:_aba_local_range",
-                                "cbkit._kernels:_dynamics_range"), _fd, 16.0),
-    "ik": ("inverse kinematics", ("cbkit._ik_kernels:ik_range",), _ik, 10.0),
+                                "cbkit._kernels:_dynamics_range"), _fd, 45.7),
+    "ik": ("inverse kinematics", ("cbkit._ik_kernels:ik_range",), _ik, 28.6),
 }
 
 _DYNAMICS = ("fk", "id", "crba", "fd")
@@ -149,8 +158,8 @@ def missing(command: str) -> list[str]:
     return missing_groups(COMMANDS.get(command, ()))
 
 
-#: the wall seconds of :func:`_probe` when the seconds in :data:`GROUPS` were measured
-#: (its CPU seconds, about what it takes on an idle core of this project's machine)
+#: the wall seconds of :func:`_probe` that the seconds in :data:`GROUPS` are scaled to (its
+#: CPU seconds on this project's machine, measured beside the groups: 0.050)
 PROBE_SECONDS = 0.05
 
 
