@@ -643,3 +643,16 @@ def test_compare_and_validate_take_frames_on_the_command_line(tmp_path):
     assert r.returncode == 2 and "no link 'lazer'" in r.stderr and "laser" in r.stderr and "Traceback" not in r.stderr
     r = cli(["validate", "cincinnati_t3", "--frame", "hand"])
     assert r.returncode == 2 and "--frame go with --urdf" in r.stderr
+
+
+def test_validate_refuses_frames_it_would_not_use(tmp_path):
+    """``validate --urdf ARM --frame L`` on a serial arm (checked as one chain, whose
+    Jacobian is its tip's): one line saying so, not a silent run on the tip."""
+    from tests.helpers import ARM
+
+    path = tmp_path / "arm.urdf"
+    path.write_text(ARM)
+    r = cli(["validate", "--urdf", path, "--frame", "l1", "--engines", "pinocchio", "--states", "2", "--report",
+             tmp_path / "r"])
+    assert r.returncode == 2 and "--frame l1" in r.stderr and "one chain" in r.stderr and "(l2)" in r.stderr, r.stderr
+    assert not (tmp_path / "r").exists()

@@ -287,6 +287,11 @@ def run_validation(
             urdf_tree = _urdf_tree(urdf, base_link, floating, states, seed, engines, frames)
         else:
             urdf_ref = UrdfReference(urdf, base_link, tip_link)
+            if frames and list(frames) != [urdf_ref.chain.tip]:
+                from cbkit.errors import InputError
+
+                raise InputError(f"--frame {', '.join(frames)}: {urdf} is checked as one chain, whose Jacobian is its "
+                                 f"tip's ({urdf_ref.chain.tip}); give the frame as --tip, or no --tip")
     if update_baseline and check_baseline:
         from cbkit.errors import InputError
 
