@@ -208,14 +208,19 @@ def test_an_infinite_error_disagrees_in_compare_and_its_table(tmp_path):
     assert r.returncode == 1 and "| DISAGREE |" in r.stdout, r.stdout
 
 
-def test_the_app_s_live_check_disagrees_on_a_non_finite_engine(monkeypatch):
-    """The app's badge (its verdict is cbkit's metric and tolerances): an engine whose tau is
-    NaN does not agree."""
+def test_the_app_s_live_check_disagrees_on_a_non_finite_engine(monkeypatch, tmp_path):
+    """The app's badge (its verdict is cbkit's metric and tolerances, ``within``): an engine
+    whose tau is NaN does not agree; a file cbkit refuses is refused when loaded, so no
+    badge ever speaks for it (the robot shown stays the one loaded before)."""
     pytest.importorskip("pinocchio")
     from cbkit.app.model import AppModel
+    from cbkit.errors import CBKitError
     from cbkit.validation.engines.pinocchio_engine import PinocchioEngine
 
     app = AppModel("cincinnati_t3")
+    with pytest.raises(CBKitError, match="j1"):
+        app.load(_write(tmp_path, "reversed_limit", REFUSED["reversed_limit"]))
+    assert app.robot.name == "Cincinnati Milacron T3"
     assert app.cross_check(engines=("pinocchio",)).agree
     original = PinocchioEngine.inverse_dynamics
     monkeypatch.setattr(PinocchioEngine, "inverse_dynamics", lambda self, q, qd, qdd: original(self, q, qd, qdd) * np.nan)
@@ -323,6 +328,8 @@ def test_identical_findings_are_one_line_with_their_joints():
 
 
 def test_an_agreeing_solo12_prints_one_limits_line():
+    """solo12's 12 identical `limits` findings are one bullet (14 findings, 3 bullets);
+    Tiago's 104 findings are 22 bullets (measured; its joints' limits differ)."""
     from cbkit.converters.example_robots import example_robot_urdf
 
     c = compare_urdf(example_robot_urdf("solo_description/robots/solo12.urdf"), engines=["pinocchio"], states=2,
