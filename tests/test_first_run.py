@@ -145,19 +145,16 @@ def test_groups_compile_in_parallel_processes_into_the_cache(tmp_path, monkeypat
     assert first_run._schedule([40.0, 26.0, 15.0, 8.0], 2) == 48.0 and first_run._schedule([5.0, 1.0], 1) == 6.0
 
 
-def test_the_slowdown_is_the_probes_and_what_the_workers_add(monkeypatch):
-    """The probe three times slower than when the groups were measured: compiles take 3x
-    their seconds on one worker; on 2 cores at a load of 6 (this process one of them) a
-    second worker adds its share, 3.5x; on an idle machine with the probe as measured,
-    two workers on two cores run at 1x."""
+def test_the_slowdown_is_the_workers_share_of_a_core_times_the_contention(monkeypatch):
+    """On 2 cores at a load of 6 (this process one of them: 5 others), one worker gets a
+    third of a core and two workers 2/7 each, and the compile needs 0.3 * 5 = 1.5 times its
+    CPU seconds; an idle machine does not make them faster than 1x."""
     import os
 
     monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0, 1})
     monkeypatch.setattr(os, "getloadavg", lambda: (6.0, 6.0, 6.0))
-    monkeypatch.setattr(first_run, "_probe", lambda: 3.0 * first_run.PROBE_SECONDS)
-    assert first_run._slowdown(1) == pytest.approx(3.0) and first_run._slowdown(2) == pytest.approx(3.5)
+    assert first_run._slowdown(1) == pytest.approx(3.0 * 1.5) and first_run._slowdown(2) == pytest.approx(3.5 * 1.5)
     monkeypatch.setattr(os, "getloadavg", lambda: (0.3, 0.3, 0.3))
-    monkeypatch.setattr(first_run, "_probe", lambda: first_run.PROBE_SECONDS)
     assert first_run._slowdown(2) == pytest.approx(1.0) and first_run._slowdown(1) == pytest.approx(1.0)
     monkeypatch.setattr(first_run, "_slowdown", lambda workers=1: 2.0)
     assert first_run.estimate(["fk", "id"], 1) == 2.0 * (first_run.GROUPS["fk"][3] + first_run.GROUPS["id"][3])

@@ -499,7 +499,7 @@ def test_a_ctrl_c_inside_a_held_package_waits_for_its_code_to_return(tmp_path):
         cbkit.cli._HELD_IN += ("heldpkg",)
         heldpkg.work({str(done)!r})
         import time
-        time.sleep(5)  # the held interrupt lands here
+        time.sleep(600)  # the held interrupt lands here, waking the sleep (the run's timeout is 300 s)
         print("not interrupted")
     """)
     assert done.read_text() == "done", r.stderr
@@ -531,7 +531,7 @@ def test_a_ctrl_c_during_a_numba_compile_lets_the_compile_finish(tmp_path):
 
         print(f(1.0), flush=True)
         import time
-        time.sleep(5)
+        time.sleep(600)
         print("not interrupted")
     """)
     # the compile ended; the held interrupt landed once it had (printing 3.0 or not yet)

@@ -149,8 +149,8 @@ class _Interrupts:
     A Ctrl-C raises KeyboardInterrupt where Python is, unless that is inside numba's or
     llvmlite's code (a kernel compiling or loading from the cache, an LLVM object being
     freed) or an engine's (:data:`_HELD_IN`): then it is held, and delivered again every
-    :attr:`RETRY` seconds (``_thread.interrupt_main``, which runs this handler in the main
-    thread) until it lands in code that may stop: the compile or the call finishes first,
+    :attr:`RETRY` seconds (a SIGINT to the main thread, which runs this handler there)
+    until it lands in code that may stop: the compile or the call finishes first,
     so no interrupt can leave LLVM half-done. It also remembers the interrupt even when a
     library swallows the KeyboardInterrupt it raises (then the command still exits 130
     instead of finishing as if nothing happened)."""
@@ -183,13 +183,17 @@ class _Interrupts:
             self.retry.start()
 
     def _deliver(self) -> None:
-        import _thread
+        import signal
+        import threading
         import time
 
+        main = threading.main_thread().ident
         while not self.closed:
             time.sleep(self.RETRY)
             if self.held and not self.closed:
-                _thread.interrupt_main()
+                # a real signal (not _thread.interrupt_main): it also wakes a main thread
+                # blocked in a system call (a sleep, a socket, a wait) once the held code returned
+                signal.pthread_kill(main, signal.SIGINT)
 
     def close(self) -> None:
         """No more KeyboardInterrupt from this handler: a held one still on its way is let

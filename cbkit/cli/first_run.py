@@ -14,14 +14,14 @@ that the command itself then only loads. The groups compile in parallel, one pro
 core (numba compiles on one core; ``CBKIT_COMPILE_WORKERS=1`` keeps them in this
 process). A kernel found cached costs nothing here. The estimate printed is the measured
 CPU seconds of the groups, scheduled on those processes, times the share of a core each
-worker gets on the loaded machine (:func:`_slowdown`). The ``cbkit`` command announces
+worker gets on the loaded machine and the compile's own growth under load (:func:`_slowdown`). The ``cbkit`` command announces
 the compile on stderr; :func:`cbkit.cli.main` called from Python with stderr captured
 compiles without a word (:func:`_announce`).
 
 The kernels of each group, and what each command uses, are listed in :data:`GROUPS` and
-:data:`COMMANDS`; the seconds in :data:`GROUPS` are measured compile times (wall seconds on
-this project's 2-core machine, numba 0.68, with a worker process's start, scaled by the
-probe measured beside them), for the estimate printed.
+:data:`COMMANDS`; the seconds in :data:`GROUPS` are measured compile times (CPU seconds on
+this project's 2-core machine, idle, numba 0.68, with a worker process's start), for the
+estimate printed.
 """
 
 from __future__ import annotations
@@ -103,23 +103,20 @@ def _kernel_functions(names: tuple[str, ...]):
     return out
 
 
-#: group -> (what it is, the kernels it compiles, its warm-up call, its compile's wall seconds
-#: in a worker of its own, the worker's start and imports included, scaled to a machine where
-#: :func:`_probe` takes :data:`PROBE_SECONDS`). Measured 21 December 2026 on this project's
-#: 2-core machine at a load of 15-18 (the five groups compiling at once, each in an empty
-#: NUMBA_CACHE_DIR, the probe sampled every 3 s beside them: wall 380, 711, 683, 878, 591 s,
-#: the probe 1.03, 1.01, 1.03, 0.96, 1.03 s); see docs/performance.md, "The first run".
+#: group -> (what it is, the kernels it compiles, its warm-up call, CPU seconds to compile on
+#: an idle machine, the worker's start and imports included: about 1.5 s)
 GROUPS: dict[str, tuple[str, tuple[str, ...], Callable[[], None], float]] = {
     "fk": ("forward kinematics", ("cbkit._kernels:_fk_range", "cbkit._kernels:_poses_range",
-                                  "cbkit._ik_kernels:frames_range", "cbkit._ik_kernels:frame_one"), _fk, 30.4),
-    # (fk: 18.4 s measured as above, plus the one-frame kernels' ~12 s measured alone at a load of 7)
+                                  "cbkit._ik_kernels:frames_range", "cbkit._ik_kernels:frame_one"), _fk, 10.0),
+    # (fk: 7 s idle before the one-frame kernels; those measured ~12 s alone at a load of 7, about
+    # 3 s idle by _slowdown's model)
     "id": ("inverse dynamics", ("cbkit._kernels:_rnea_range", "cbkit._kernels:_rnea_local_one",
                                 "cbkit._kernels:_rnea_local_range", "cbkit._kernels:rnea_one",
-                                "cbkit._kernels:rnea_tau_one", "cbkit._kernels:_one_state"), _id, 35.2),
-    "crba": ("mass matrix", ("cbkit._kernels:_dynamics_range",), _crba, 33.2),
+                                "cbkit._kernels:rnea_tau_one", "cbkit._kernels:_one_state"), _id, 10.0),
+    "crba": ("mass matrix", ("cbkit._kernels:_dynamics_range",), _crba, 9.0),
     "fd": ("forward dynamics", ("cbkit._kernels:_aba_range", "cbkit._kernels:_aba_local_range",
-                                "cbkit._kernels:_dynamics_range"), _fd, 45.7),
-    "ik": ("inverse kinematics", ("cbkit._ik_kernels:ik_range",), _ik, 28.6),
+                                "cbkit._kernels:_dynamics_range"), _fd, 16.0),
+    "ik": ("inverse kinematics", ("cbkit._ik_kernels:ik_range",), _ik, 10.0),
 }
 
 _DYNAMICS = ("fk", "id", "crba", "fd")
@@ -158,40 +155,27 @@ def missing(command: str) -> list[str]:
     return missing_groups(COMMANDS.get(command, ()))
 
 
-#: the wall seconds of :func:`_probe` that the seconds in :data:`GROUPS` are scaled to (its
-#: CPU seconds on this project's machine, measured beside the groups: 0.050)
-PROBE_SECONDS = 0.05
-
-
-def _probe() -> float:
-    """The wall seconds a fixed piece of pure-Python work takes now (about 0.05 s of CPU on
-    this project's machine): numba's compiler is Python of the same kind (dicts, lists,
-    small objects), so on a loaded or a faster machine both slow down or speed up alike."""
-    start = time.perf_counter()
-    table: dict = {}
-    for i in range(30_000):
-        table[(i * 7919) % 10007, i & 15] = [i, str(i)]
-    sorted(table.items(), key=lambda kv: kv[1][1])
-    return time.perf_counter() - start
+#: how much a compile's own CPU seconds grow per other runnable process (numba's compiler
+#: is memory-bound Python: caches and memory bandwidth are shared too), fitted to two
+#: measured first runs on this project's 2-core machine (docs/performance.md, "The first run")
+CONTENTION = 0.3
 
 
 def _slowdown(workers: int = 1) -> float:
-    """How many times :data:`GROUPS`' seconds a compile takes now, on ``workers`` processes:
-    the probe's wall time now over its time when the groups were measured (the share of a
-    core this process gets, and the machine's speed), times what the workers add to the
-    load when they outnumber the free cores (each runnable process gets an equal share:
-    ``(others + workers) / (others + 1)``, ``others`` the 1-minute load average less this
-    process, where it exceeds the cores). Measured, not assumed: see docs/performance.md,
-    "The first run"."""
+    """How many times its idle CPU seconds a compile takes now, on ``workers`` processes:
+    each runnable process gets an equal share of the cores, a worker ``cores / (others +
+    workers)`` of one (``others``: the 1-minute load average less this process, which
+    sleeps while the workers compile), and under that load the compile itself needs
+    ``CONTENTION * others`` times its CPU seconds (each factor at least 1; numba compiles
+    on one core)."""
     import os
 
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
     try:
         others = max(0.0, os.getloadavg()[0] - 1.0)
     except OSError:  # no load average on this platform
-        others = 0.0
-    crowd = max(1.0, (others + workers) / cores) / max(1.0, (others + 1.0) / cores)
-    return sorted(_probe() for _ in range(3))[1] / PROBE_SECONDS * crowd
+        return 1.0
+    return max(1.0, (others + workers) / cores) * max(1.0, CONTENTION * others)
 
 
 def estimate(groups, workers: int) -> float:
