@@ -331,3 +331,17 @@ def test_a_link_frame_no_joint_can_carry_is_written_as_its_child():
         for name in ("l00_0", "l05_0"):
             H = data.oMf[model.getFrameId(name, pin.BODY)].homogeneous
             np.testing.assert_allclose(H, cbkit.frame_pose(moved, q, name), atol=1e-12, err_msg=name)
+
+
+@pytest.mark.parametrize("relative, floating", [("solo_description/robots/solo12.urdf", True),
+                                                ("panda_description/urdf/panda.urdf", False)])
+def test_the_export_loads_in_every_engine_as_the_robot(relative, floating):
+    """The export of Solo12 (floating) and of the Panda (its fingers, one a mimic) in every
+    installed engine and in C-B: every pair agrees on every link's frame, tau, M, g, the
+    bias, the leaves' Jacobians and FD (``compare_urdf`` on the exported text)."""
+    from cbkit.validation.compare import compare_urdf
+
+    path = next(p for p in MODELS if str(p).endswith(relative))
+    text = to_urdf(_quiet(from_urdf, path, floating=floating))
+    c = _quiet(compare_urdf, text, states=4, seed=3, whole=True, floating=floating)
+    assert len(c.parties) >= 3 and c.agree, (c.refused, c.disagreements)
