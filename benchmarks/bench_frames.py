@@ -14,7 +14,11 @@ their example-robot-data URDFs. Each row is one quantity at one named frame:
   100 states (the per-state cost of a batch does not depend on N; marked).
 
 Times are per state, the best of ``--repeats`` runs, cbkit's and Pinocchio's taken one
-after the other in the same process (the machine may be loaded: read the ratios). Run:
+after the other in the same process, in CPU time, not wall time: on this shared 2-core
+machine the wall clock of a 3 us call read 100-700 us while others' work ran. One state:
+the calling thread's CPU time (``time.thread_time``); a batch: the process's
+(``time.process_time``, every thread's: cbkit's two-thread batches pay for both). Read
+the ratios. Run:
 ``python benchmarks/bench_frames.py [--states N] [--repeats R]``. Speed targets live
 here, never in the tests.
 """
@@ -43,13 +47,13 @@ ROBOTS = {  # label: (file, floating, the named frame)
 TARGETS = {"one": 2.0, "batch": 0.5}
 
 
-def best(fn, repeats: int) -> float:
+def best(fn, repeats: int, clock=time.thread_time) -> float:
     fn()  # warm-up: compiles (or loads) on first use
     times = []
     for _ in range(repeats):
-        t = time.perf_counter()
+        t = clock()
         fn()
-        times.append(time.perf_counter() - t)
+        times.append(clock() - t)
     return min(times)
 
 
@@ -100,9 +104,9 @@ def main() -> None:
             a1 = best(lambda: [mine(q1) for _ in range(reps)], R) / reps * 1e6
             b1 = best(lambda: [theirs(Q1) for _ in range(reps)], R) / reps * 1e6
             loops = len(Q)
-            b = best(lambda: [theirs(Q[s]) for s in range(loops)], R) / loops * 1e6
+            b = best(lambda: [theirs(Q[s]) for s in range(loops)], R, time.process_time) / loops * 1e6
             n = 100 if a1 > 100 else N  # a slow row: its batch timed on 100 states
-            a = best(lambda: mine(q[:n]), R) / n * 1e6
+            a = best(lambda: mine(q[:n]), R, time.process_time) / n * 1e6
             for kind, x, y in (("one state", a1, b1), ("batch" + ("" if n == N else f" (N={n})"), a, b)):
                 target = TARGETS["one" if kind == "one state" else "batch"]
                 ok = x / y <= target
