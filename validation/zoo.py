@@ -197,8 +197,10 @@ def zoo_markdown(rows: dict, seconds: float, jobs: int, states: int) -> str:
 
 def _cell(items: list[str], limit: int = 300) -> str:
     """A causes cell: the unexplained quantities whole (they come first), the rest cut at
-    ``limit`` characters; ``|`` escaped and newlines folded, so the table holds."""
-    clean = [" ".join(x.replace("|", "\\|").split()) for x in items]
+    ``limit`` characters; each made one Markdown cell (:func:`cbkit.model.markdown_cell`)."""
+    from cbkit.model import markdown_cell
+
+    clean = [markdown_cell(" ".join(x.split())) for x in items]
     keep = [x for x in clean if x.startswith("unexplained")]
     rest = "; ".join(x for x in clean if not x.startswith("unexplained"))
     room = max(limit - len("; ".join(keep)), 0)
