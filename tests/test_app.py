@@ -1061,3 +1061,24 @@ def test_ipv6_every_interface_works_or_is_refused_in_one_line():
         assert exc.value.code == 403
     finally:
         served.stop()
+
+
+def test_floating_base_and_tip_reach_the_app_as_in_every_robot_command(monkeypatch):
+    import cbkit.app.ui as ui
+    from cbkit.app import run
+    from cbkit.cli import build_parser
+
+    solo = _example_urdf("solo_description", "robots", "solo12.urdf")
+    args = build_parser().parse_args(["app", str(solo), "--floating", "--tip", "FL_FOOT", "--root", ".",
+                                      "--token", "a" * 16])
+    assert (args.floating, args.tip, args.base, args.root, args.token) == (True, "FL_FOOT", None, ".", "a" * 16)
+    seen = {}
+    monkeypatch.setattr(ui, "serve", lambda robot, **kw: seen.update(kw, robot=robot))
+    args.func(args)
+    assert seen["floating"] and seen["tip_link"] == "FL_FOOT" and seen["token"] == "a" * 16
+    with pytest.raises(cbkit.CBKitError, match="--token must be 16 to 256 characters"):
+        run(port=0, token="short")
+    model = AppModel(solo, floating=True)
+    assert model.robot == cbkit.load_robot(solo, floating=True) and model.robot.floating
+    chain = AppModel(solo, tip_link="FL_FOOT")
+    assert chain.robot == cbkit.load_robot(solo, tip_link="FL_FOOT")

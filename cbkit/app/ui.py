@@ -196,6 +196,7 @@ class App:
         self.server.scene.configure_default_lights(cast_shadow=False)
         self.server.scene.configure_environment_map(None)
         self._build()
+        self.float_in.value = model.robot.floating  # `cbkit app ROBOT --floating`: the box says so
         self._robot_changed()
 
     @property
