@@ -114,8 +114,10 @@ class _Writer(yourdfpy.URDF):
         back = rpy_matrix([float(v) for v in element.get("rpy").split()])
         error = max(float(np.abs(back - T[:3, :3]).max()), float(np.abs(back_xyz - xyz).max()))
         if not error <= ORIGIN_TOLERANCE:
-            raise URDFExportError(f"an origin reads back {error:.1e} off the pose meant (rpy {element.get('rpy')}); "
-                                  "its rotation is not orthonormal")
+            where = (f"{xml_parent.tag} {xml_parent.get('name')!r}" if xml_parent.get("name") is not None
+                     else f"an <{xml_parent.tag}>")
+            raise URDFExportError(f"{where}: key 'origin' reads back {error:.1e} off the pose meant (rpy "
+                                  f"{element.get('rpy')}): its rotation is not orthonormal or not finite")
 
 
 def frame_link_name(k: int) -> str:

@@ -242,8 +242,12 @@ def test_an_origin_that_does_not_read_back_is_refused():
 
     T = np.eye(4)
     T[:3, :3] = rpy_matrix((0.3, 0.2, 0.1)) * (1 + 1e-9)
-    with pytest.raises(URDFExportError, match="reads back"):
-        _Writer._write_origin(None, etree.Element("joint"), T)
+    with pytest.raises(URDFExportError, match="joint 'wrist': key 'origin' reads back 9.8e-10"):
+        _Writer._write_origin(None, etree.Element("joint", name="wrist"), T)
+    T2 = T.copy()
+    T2[0, 3] = np.nan
+    with pytest.raises(URDFExportError, match="not finite"):
+        _Writer._write_origin(None, etree.Element("inertial"), T2)
     element = etree.Element("joint")
     T[:3, :3] /= 1 + 1e-9
     _Writer._write_origin(None, element, T)
