@@ -27,6 +27,8 @@ def register(sub) -> None:
     p.add_argument("values", nargs="*", type=finite, metavar="VALUE", help="joint values (deg, m; default the reference pose)")
     p.add_argument("--radians", action="store_true", help="angles in radians")
     p.add_argument("-o", "--output", metavar="FILE", help="PNG, SVG or PDF (default ROBOT_pose.png)")
+    p.add_argument("--frame", action="append", metavar="NAME", help="star this frame as an end effector (repeat for "
+                   "more; default: a chain's end effector, a tree's leaves with mass)")
     p.set_defaults(func=_cmd_draw)
 
     p = sub.add_parser("export-urdf", help="write the robot as URDF")
@@ -79,7 +81,7 @@ def _cmd_draw(args) -> int:
     path = Path(args.output or f"{Path(str(args.robot)).stem}_pose.png")
     if path.suffix.lower() not in (".png", ".svg", ".pdf"):
         raise InputError(f"{path}: the drawing is written as .png, .svg or .pdf")
-    save_drawing(robot, path, q)
+    save_drawing(robot, path, q, frames=args.frame)
     print(f"wrote {path}: {robot.name} at q = {np.round(q, 6).tolist()} (rad or m)")
     return EXIT_OK
 
