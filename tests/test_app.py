@@ -829,7 +829,22 @@ def test_a_trees_readouts_follow_its_leaves_with_mass_or_the_frame_picked():
     np.testing.assert_allclose(t3.readouts().position, cbkit.forward_kinematics(t3.robot, t3.q).positions[-1], atol=0)
 
 
-def test_a_link_fixed_to_the_base_is_never_a_default_frame():
+def test_a_link_fixed_to_the_base_is_never_a_default_frame(tmp_path):
+    from cbkit.model import BASE, Joint, JointType
+
+    body = "<inertial><mass value='1'/><inertia ixx='0.01' iyy='0.01' izz='0.01' ixy='0' ixz='0' iyz='0'/></inertial>"
+    arm = cbkit.from_urdf(f"<robot name='scout'><link name='base'>{body}</link><link name='arm'>{body}</link>"
+                          f"<link name='hand'>{body}</link><joint name='shoulder' type='revolute'><parent link='base'/>"
+                          "<child link='arm'/><origin xyz='0 0 0.3'/><axis xyz='0 1 0'/><limit lower='-1' upper='1' "
+                          "effort='1' velocity='1'/></joint><joint name='wrist' type='fixed'><parent link='arm'/>"
+                          "<child link='hand'/><origin xyz='0 0 0.4'/></joint></robot>")
+    laser = Joint(JointType.F, theta=0.0, h=0.1, r=0.2, alpha=0.0, beta=0.0, parent=BASE, name="laser_mount")
+    scout = dataclasses.replace(arm, joints=arm.joints + (laser,),  # a leaf with mass, fixed to the base
+                                links=arm.links + (dataclasses.replace(arm.links[-1], name="laser"),))
+    (tmp_path / "scout.toml").write_text(cbkit.robot_to_toml(scout))
+    model = AppModel(tmp_path / "scout.toml")
+    assert model.robot.link_names[model.robot.leaves[-1]] == "laser" and model.robot.links[-1].mass > 0
+    assert model.followed_frames() == ["hand"]
     tiago = _example_urdf("tiago_description", "robots", "tiago.urdf")
     model = AppModel(tiago)
     r = model.robot
