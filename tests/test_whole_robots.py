@@ -377,7 +377,7 @@ def test_check_of_a_floating_quadruped_names_the_link_whose_mass_changed(tmp_pat
     moved = cli(["check", baseline])
     assert moved.returncode == 1
     line = next(l for l in moved.stdout.splitlines() if l.startswith("note: link "))
-    assert line.startswith("note: link FR_LOWER_LEG: mass ")
+    assert line.startswith("note: link FR_LOWER_LEG") and ": mass " in line  # (a fused C-B link says which URDF links)
     old, new = (float(v) for v in re.search(r"mass ([0-9.e-]+) -> ([0-9.e-]+)", line).groups())
     assert abs(new / old - 1.0 - 0.01 * mass / old) < 1e-6  # the link's C-B body: FR_LOWER_LEG and its fixed foot
 
