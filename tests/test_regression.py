@@ -580,3 +580,23 @@ def test_a_name_with_a_bar_keeps_the_moved_table_one_row_a_quantity(tmp_path):
     rows = table.splitlines()
     assert len(rows) > 2 and "l\\|" in table
     assert all(len(re.findall(r"(?<!\\)\|", row)) == 7 for row in rows), table  # 6 columns: 7 unescaped bars
+
+
+def test_a_baseline_of_an_older_cbkit_is_compared_by_its_stored_names(tree_baseline, tmp_path):
+    """A baseline written before the hash covered names (no ``model.hash``, no
+    ``structure``, another sha256) still holds for its model, with a note; its stored
+    joint and variable names are compared all the same."""
+    model, baseline = tree_baseline
+
+    def old_format(d):
+        del d["structure"], d["model"]["hash"]
+        d["model"]["sha256"] = "fddffadf" + "0" * 56
+
+    _edit(baseline, old_format)
+    result = cli(["check", baseline, model])
+    assert result.returncode == 0, result.stdout
+    assert "whose model hash (version 1) covered no names: its names and mass properties are compared" in result.stdout
+    renamed = tmp_path / "renamed.urdf"
+    renamed.write_text(_tree_urdf({"j2": "j2_new"}))
+    result = cli(["check", baseline, renamed])
+    assert result.returncode == 1 and "- joint j2 is now j2_new" in result.stdout
