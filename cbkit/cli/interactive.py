@@ -20,7 +20,7 @@ def _host(text: str) -> str:
     try:
         return check_host(text)
     except InputError as exc:
-        raise argparse.ArgumentTypeError(str(exc)) from None
+        raise argparse.ArgumentTypeError(str(exc).removeprefix("--host ")) from None  # argparse names it
 
 
 def register(sub) -> None:
