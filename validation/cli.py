@@ -28,6 +28,8 @@ def register(sub) -> None:
                                                  "file (an arm joint by joint; a tree whole)")
     add_chain_args(p, "with --urdf")
     p.add_argument("--floating", action="store_true", help="with --urdf: free its root link (the whole tree)")
+    p.add_argument("--frame", action="append", metavar="LINK", help="with --urdf, a tree: compare this link's "
+                   "Jacobians (repeat for more; default: every leaf with mass a joint moves)")
     p.add_argument("--random-robots", type=int, default=0, metavar="N", help="also check N seeded random C-B chains")
     p.add_argument("--check-baseline", action="store_true", help="compare each robot's sweep with its stored baseline")
     p.add_argument("--update-baseline", action="store_true", help="rewrite the stored baselines (on purpose)")
@@ -41,6 +43,8 @@ def register(sub) -> None:
     add_chain_args(p)
     p.add_argument("--floating", action="store_true", help="free the root link (every engine's floating base, mapped "
                                                            "to cbkit's layout); the whole tree")
+    p.add_argument("--frame", action="append", metavar="LINK", help="a tree: compare this link's Jacobian and "
+                   "d/dt(J) qd (repeat for more; default: every leaf with mass a joint moves)")
     p.add_argument("--engines", metavar="LIST", help="engines, comma-separated (default: every installed one of pinocchio,mujoco,drake,pybullet)")
     p.add_argument("--jobs", type=int, default=1, help="files compared at once, in a process pool (default 1)")
     p.add_argument("--scheduler", metavar="ADDRESS", help="many files: submit them to this running Dask scheduler "
@@ -112,8 +116,8 @@ def _cmd_validate(args) -> int:
     _numbers(args, "states", "seed")
     if args.random_robots < 0:
         raise InputError(f"--random-robots must be >= 0, got {args.random_robots}")
-    if (args.base or args.tip or args.floating) and not args.urdf:
-        raise InputError("--base, --tip and --floating go with --urdf FILE")
+    if (args.base or args.tip or args.floating or args.frame) and not args.urdf:
+        raise InputError("--base, --tip, --floating and --frame go with --urdf FILE")
     if args.floating and args.tip:
         raise InputError("--floating takes the whole tree; give no --tip")
     if args.report and Path(args.report).exists() and not Path(args.report).is_dir():
@@ -130,6 +134,7 @@ def _cmd_validate(args) -> int:
         base_link=args.base,
         tip_link=args.tip,
         floating=args.floating,
+        frames=args.frame,
         random_robots=args.random_robots,
         check_baseline=args.check_baseline,
         update_baseline=args.update_baseline,
@@ -152,7 +157,7 @@ def _cmd_compare(args) -> int:
         raise InputError("--floating takes the whole tree; give no --tip")
     result = compare_urdf(args.urdf[0], args.base, args.tip, engines, states=args.states, seed=args.seed,
                           gravity=args.gravity, keep_joint_dynamics=args.keep_joint_dynamics, as_loaded=args.as_loaded,
-                          whole=args.tip is None, floating=args.floating)
+                          whole=args.tip is None, floating=args.floating, frame=args.frame)
     from cbkit.validation.compare import printable
 
     text = comparison_markdown(result)
@@ -177,7 +182,7 @@ def _compare_many(args, engines) -> int:
     rows = compare_many(sources, jobs=jobs, progress=not args.no_progress, base_link=args.base,
                         tip_link=args.tip, engines=engines, states=args.states, seed=args.seed, gravity=args.gravity,
                         keep_joint_dynamics=args.keep_joint_dynamics, as_loaded=args.as_loaded,
-                        whole=args.tip is None, floating=args.floating, scheduler=args.scheduler)
+                        whole=args.tip is None, floating=args.floating, scheduler=args.scheduler, frame=args.frame)
     sys.stdout.write(many_markdown(rows))
     if args.report:
         for path in write_many(rows, Path(args.report)):

@@ -461,7 +461,48 @@ def _joint_axis(model: UrdfModel, name: str) -> np.ndarray | None:
     return None
 
 
-def _cbkit_tree_values(robot, model: UrdfModel, links, q, qd, qdd, floating: bool) -> dict[str, np.ndarray]:
+def jacobian_frames(model: UrdfModel, frames=None) -> tuple[tuple[str, ...], str]:
+    """The links whose Jacobian and d/dt(J) qd a whole-tree comparison checks, and a note
+    saying how they were chosen: the ``frames`` given (``--frame``, repeatable), else
+    every leaf of the tree that a joint moves and whose body has mass (the leaf with the
+    links fixed between it and its joint: a massless tool frame on a hand counts), else
+    every moved leaf; a leaf
+    rigid with the base (Tiago's ``rgbd_laser_link``: J is zero for every party) only
+    when no leaf moves, and the note says so."""
+    from .engines.urdf_model import MOVABLE
+
+    links = list(model.chain_links)
+    if frames:
+        return tuple(dict.fromkeys(frames)), "the frames named"
+    parent_of = {j.child: j for j in model.joints.values()}
+    parents = {j.parent for j in model.joints.values()}
+
+    def moved(link: str) -> bool:
+        while link in parent_of and link != model.base:
+            if parent_of[link].type in MOVABLE:
+                return True
+            link = parent_of[link].parent
+        return False
+
+    def body_mass(link: str) -> float:  # the leaf's and the links fixed between it and its joint
+        mass = getattr(model.links.get(link), "mass", 0.0) or 0.0
+        while link in parent_of and parent_of[link].type not in MOVABLE and link != model.base:
+            link = parent_of[link].parent
+            mass += getattr(model.links.get(link), "mass", 0.0) or 0.0
+        return mass
+
+    leaves = [l for l in links if l not in parents and l != model.base]
+    moving = [l for l in leaves if moved(l)]
+    massive = [l for l in moving if body_mass(l) > 0]
+    if massive:
+        return tuple(massive), "every leaf with mass"
+    if moving:
+        return tuple(moving), "every leaf (none has mass)"
+    return tuple(leaves or links[-1:]), "every leaf; each is fixed to the base (on a fixed base: J = 0)"
+
+
+def _cbkit_tree_values(robot, model: UrdfModel, links, q, qd, qdd, floating: bool,
+                       jacobians=()) -> dict[str, np.ndarray]:
     """cbkit's answers on a whole tree, in the engines' coordinates: the model's order of
     the joints (``model.coordinates``, after the root's 7 and 6 when floating) mapped to
     C-B's by name; every link's frame by its URDF name; the Jacobians of the last link;
@@ -473,15 +514,22 @@ def _cbkit_tree_values(robot, model: UrdfModel, links, q, qd, qdd, floating: boo
     back = np.argsort(pv)  # C-B's velocity index of each of the model's
     Q, QD, QDD = q[:, pq], qd[:, pv], qdd[:, pv]
     mine = lambda x: x[..., back]  # noqa: E731  (a C-B velocity vector in the model's order)
-    t = all_terms(robot, Q, QD, QDD, frames=links, frame=links[-1])
+    jacobians = tuple(jacobians) or (links[-1],)
+    t = all_terms(robot, Q, QD, QDD, frames=links, frame=jacobians[-1])
+    J, Jd = t.jacobian, t.jacobian_dot_qd
+    if len(jacobians) > 1:  # every named frame's, stacked (the last is all_terms')
+        from cbkit.kinematics import jacobian, jacobian_dot_qd
+
+        J = np.concatenate([jacobian(robot, Q, frame=f) for f in jacobians[:-1]] + [J], axis=-2)
+        Jd = np.concatenate([jacobian_dot_qd(robot, Q, QD, frame=f) for f in jacobians[:-1]] + [Jd], axis=-1)
     return {
         "frames": t.frames,
         "tau": mine(t.tau),
         "mass_matrix": t.mass_matrix[:, back][:, :, back],
         "gravity": mine(t.gravity),
         "bias": mine(t.bias),
-        "jacobian": t.jacobian[..., back],
-        "jacobian_dot_qd": t.jacobian_dot_qd,
+        "jacobian": J[..., back],
+        "jacobian_dot_qd": Jd,
         "forward_dynamics": mine(t.forward_dynamics),
     }
 
@@ -525,10 +573,11 @@ def compare_urdf(
         Free the root (cbkit's free-flyer layout, mapped into every engine's own). C-B
         takes part in whole-tree and floating comparisons only where its importer builds
         them; otherwise it is listed as refused with the reason.
-    frame : str, optional
-        Whole tree or floating: the link whose Jacobian and d/dt(J) qd are compared
-        (default: the last link of the tree); every link's frame is compared anyway.
-        A chain's is its tip.
+    frame : str or sequence of str, optional
+        Whole tree or floating: the links whose Jacobians and d/dt(J) qd are compared,
+        stacked (default: :func:`jacobian_frames`: every leaf with mass a joint moves);
+        every link's frame is compared anyway. A chain's is its tip. A quantity that is
+        identically zero for every party is reported as vacuous (a ``vacuous`` finding).
 
     Raises
     ------
@@ -550,14 +599,16 @@ def compare_urdf(
     keep_joint_dynamics = keep_joint_dynamics or as_loaded
     findings = diagnose(model, q, keep_joint_dynamics, floating=floating, parties=("cbkit",) + tuple(engines))
     links = list(model.chain_links) if (whole or floating) else [model.tip]
-    if frame is not None and frame != links[-1]:
-        if not (whole or floating):
-            raise EngineError(f"{model.label}: frame {frame!r}: a chain's Jacobian is its tip's ({model.tip!r}); "
-                              "give the frame as the tip, or compare the whole tree")
-        if frame not in links:
-            raise EngineError(f"{model.label}: no link {frame!r} below {model.base!r} for the frame (closest: "
-                              f"{', '.join(model.closest_links(frame))})")
-        links = [l for l in links if l != frame] + [frame]  # the Jacobians are the last link's
+    named = [frame] if isinstance(frame, str) else list(frame or ())
+    if named and named != links[-1:] and not (whole or floating):
+        raise EngineError(f"{model.label}: frame {named[0]!r}: a chain's Jacobian is its tip's ({model.tip!r}); "
+                          "give the frame as the tip, or compare the whole tree")
+    for f in named:
+        if f not in links:
+            raise EngineError(f"{model.label}: no link {f!r} below {model.base!r} for the frame (closest: "
+                              f"{', '.join(model.closest_links(f))})")
+    jacobians, chosen = jacobian_frames(model, named) if (whole or floating) else ((links[-1],), "the tip")
+    links = [l for l in links if l not in jacobians] + list(jacobians)  # the Jacobians are the last links
     robot = None
     try:
         with warnings.catch_warnings():  # what the importer warns of, the diagnosis reports
@@ -580,7 +631,8 @@ def compare_urdf(
     # forward dynamics of every party under one set of forces: the first party's tau
     tau = None
     if robot is not None and (whole or floating):
-        values["cbkit"] = _in_blocks(lambda *s: _cbkit_tree_values(robot, model, links, *s, floating), robot, q, qd, qdd)
+        values["cbkit"] = _in_blocks(lambda *s: _cbkit_tree_values(robot, model, links, *s, floating, jacobians),
+                                     robot, q, qd, qdd)
         tau = values["cbkit"]["tau"]
     elif robot is not None:
         values["cbkit"] = _in_blocks(lambda *s: cbkit_values(robot, *s, None, frames=[-1]), robot, q, qd, qdd)  # FD: own tau
@@ -591,6 +643,10 @@ def compare_urdf(
             with np.errstate(all="ignore"):  # an engine's absurd output is reported as its failure, not a warning
                 mine = engine.inverse_dynamics(q, qd, qdd) if tau is None else tau
                 values[name] = engine_values(engine, links, q, qd, qdd, mine)
+                if len(jacobians) > 1:  # every named frame's, stacked as cbkit's
+                    values[name]["jacobian"] = np.concatenate([engine.jacobian(q, f) for f in jacobians], axis=-2)
+                    values[name]["jacobian_dot_qd"] = np.concatenate(
+                        [engine.jacobian_dot_qd(q, qd, f) for f in jacobians], axis=-1)
             tau = mine
         except CBKitError as exc:  # an engine failing on this file: its row, not the comparison
             refused[name] = exc.one_line()
@@ -601,6 +657,11 @@ def compare_urdf(
             length = sum(float(np.linalg.norm(model.joints[j].origin[:3, 3])) for j in model.chain)
         floors = metric_floors(length, sum(l.mass for l in model.links.values()), gravity)
     findings += output_findings(values, floors, findings)
+    for key, label, _ in ENGINE_QUANTITIES:  # a check no party's answer can fail: said, never a silent pass
+        if values and all(np.all(v[key] == 0) for v in values.values()):
+            what = f" of {', '.join(jacobians)} ({chosen})" if key.startswith("jacobian") else ""
+            findings.append(Finding("vacuous", label, f"{label}{what} is zero for every party at every state: "
+                                    "the check cannot fail (name moving frames with --frame)"))
     cond = None
     if values:
         with np.errstate(all="ignore"):
@@ -623,7 +684,7 @@ def compare_urdf(
                 causes = tuple(f for f in findings if f.explains(a, b, label, worst))
                 disagreements.append(Disagreement(a, b, label, float(rel[worst]), float(tol[worst]), worst, causes))
     return Comparison(model.label, model, tuple(values), tuple(infos), refused, errors, tuple(findings),
-                      tuple(disagreements), len(q), skipped, floating, as_loaded, links[-1])
+                      tuple(disagreements), len(q), skipped, floating, as_loaded, ", ".join(jacobians))
 
 
 def verdict_line(c: Comparison) -> str:
