@@ -414,6 +414,8 @@ print("--- the interrupted runs ---", file=sys.stderr, flush=True)
 old = {n: open(os.path.join(folder, n + ".json")).read() for n in names}
 rng = np.random.default_rng(7)
 signal.signal(signal.SIGALRM, lambda *a: os.kill(os.getpid(), signal.SIGINT))
+late = []  # a timer that fired after main() returned (before the cancel): the harness's, not the command's
+signal.signal(signal.SIGINT, lambda *a: late.append(1))  # this script's own; main() installs its own
 statuses, problems = [], []
 for _ in range(runs):
     # the first moments fall inside the baseline writes, the later ones anywhere

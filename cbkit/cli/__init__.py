@@ -216,9 +216,9 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     interrupts = _Interrupts()
     previous = None
-    if threading.current_thread() is threading.main_thread():
-        previous = signal.signal(signal.SIGINT, interrupts)
-    try:
+    try:  # from before the handler is ours: a Ctrl-C at main()'s first line is the same one line
+        if threading.current_thread() is threading.main_thread():
+            previous = signal.signal(signal.SIGINT, interrupts)
         parser = build_parser()
         try:
             args = parser.parse_args(argv)
