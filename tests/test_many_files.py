@@ -200,7 +200,7 @@ def test_a_folder_with_a_name_that_is_not_utf8_gives_every_row_the_name_escaped(
     assert [Path(r["urdf"]).name for r in rows] == ["bad\\xff.urdf", "broken.urdf", "good.urdf"]
     text = many_markdown(rows)
     text.encode("utf-8")  # prints: no lone surrogate left
-    assert "bad\\xff.urdf" in text and "good.urdf" in text
+    assert text.count("xff.urdf") == 1 and "good.urdf" in text  # escaped (the table may escape the backslash too)
     assert "error" in rows[1] and "error" not in rows[0] and "error" not in rows[2]
 
 
