@@ -1,11 +1,10 @@
 """Packaging: the wheel built from the source tree holds every module and data file of it
 (the packages are found by setup.py, not listed), its console script is the entry module,
-and, in the run against an installed wheel (CI sets ``CBKIT_INSTALLED_TEST=1``), cbkit is
-imported from that install, not from the checkout's folders."""
+and, in a run against an installed wheel (the README's test command, which CI runs), cbkit
+is imported from that install, not from the checkout's folders."""
 
 from __future__ import annotations
 
-import os
 import shutil
 import subprocess
 import sys
@@ -112,15 +111,28 @@ def test_version_is_the_installed_distributions():
     assert cbkit.__version__ == version("cbkit") == PYPROJECT["project"]["version"]
 
 
-@pytest.mark.skipif(os.environ.get("CBKIT_INSTALLED_TEST") != "1",
-                    reason="the run against an installed wheel sets CBKIT_INSTALLED_TEST=1 (.ci/run)")
-def test_the_suite_imports_the_installed_wheel_not_the_checkout():
-    """In CI's run against the wheel, every cbkit package comes from site-packages (the
-    checkout's cbkit/ folder alone lacks cbkit.converters and cbkit.validation)."""
+def _editable() -> bool:
+    """Whether the installed cbkit is an editable install of a checkout (pip's
+    ``direct_url.json``, PEP 610)."""
+    import json
+    from importlib.metadata import distribution
+
+    text = distribution("cbkit").read_text("direct_url.json")
+    return bool(text and json.loads(text).get("dir_info", {}).get("editable"))
+
+
+def test_a_non_editable_install_is_what_the_suite_imports():
+    """Against an installed wheel (the README's test command, which CI runs), every cbkit
+    package comes from site-packages, not the checkout's folders (the checkout's cbkit/
+    folder alone lacks cbkit.converters and cbkit.validation); an editable install maps
+    them to the checkout, as it should."""
     import cbkit.cli
     import cbkit.converters
     import cbkit.validation
 
     for module in (cbkit, cbkit.cli, cbkit.converters, cbkit.validation):
         where = Path(module.__file__).resolve()
-        assert "site-packages" in where.parts and ROOT not in where.parents, where
+        if _editable():
+            assert ROOT in where.parents, where
+        else:
+            assert "site-packages" in where.parts and ROOT not in where.parents, where
