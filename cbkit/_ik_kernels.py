@@ -341,37 +341,40 @@ def _make_kernels(depends: str):
                      lim, q0, seeds, max_iterations, ptol, otol, seed, window, q_out, conv, err_pos, err_rot, iters)
 
     @nb.njit(cache=True)
-    def frames_range(start, stop, ints, L, fcb, flink, fpose, path, q, H, J):
+    def frames_range(start, stop, ints, L, fcb, flink, fpose, G, b, coupled, path, q, H, J):
         """States start..stop-1 of q (N, nq): the pose of one frame (a C-B frame ``fcb``, or
         ``fpose`` on link ``flink``, as :func:`_pose` takes it) into H (N, 4, 4) and, when J
         has states, its geometric Jacobian (origin, base axes) into J (N, 6, nv): the IK's
         own pose and columns, for :func:`cbkit.frame_pose` and :func:`cbkit.jacobian`; only
-        the links of ``path`` (the frame's, from the base) computed."""
+        the links of ``path`` (the frame's, from the base) computed; mimic joints by the tree
+        coordinates ``x = G q + b`` when ``coupled`` (a fixed base: J = J_x G)."""
         _ = len(depends)  # noqa: F841
         n = L.shape[0]
         W = np.empty((n + 1, WORK_ROWS, 3))
-        none, x = np.empty((0, 0)), np.empty(0)
+        x, Jx = np.empty(G.shape[0]), np.empty((6, G.shape[0]))
         jac = J.shape[0] > 0
         for s in range(start, stop):
             Hs = H[s]
-            _pose(ints, L, none, x, False, fcb, flink, fpose, q[s], x, W, Hs, path)
+            _pose(ints, L, G, b, coupled, fcb, flink, fpose, q[s], x, W, Hs, path)
             Hs[3, 0], Hs[3, 1], Hs[3, 2], Hs[3, 3] = 0.0, 0.0, 0.0, 1.0
             if jac:
-                _jacobian(ints, none, False, fcb, flink, W, Hs, none, J[s])
+                _jacobian(ints, G, coupled, fcb, flink, W, Hs, Jx, J[s])
 
     @nb.njit(cache=True, parallel=True)
-    def frames_batch(chunks, ints, L, fcb, flink, fpose, path, q, H, J):
+    def frames_batch(chunks, ints, L, fcb, flink, fpose, G, b, coupled, path, q, H, J):
         _ = len(depends)  # noqa: F841
         N = q.shape[0]
         for ch in nb.prange(chunks):
-            frames_range(ch * N // chunks, (ch + 1) * N // chunks, ints, L, fcb, flink, fpose, path, q, H, J)
+            frames_range(ch * N // chunks, (ch + 1) * N // chunks, ints, L, fcb, flink, fpose, G, b, coupled, path, q,
+                         H, J)
 
-    def frame_one(ints, L, fr, fpose, q, H, J):
+    def frame_one(ints, L, fr, fpose, G, b, q, H, J):
         """The lean single state of :func:`frames_range`: q (nq,) checked here (its length
         fr[2], every entry finite, a free root's quaternion within the lean rule of
         ``cbkit._kernels._takes``), then the pose into H (4, 4) and, when fr[3], the Jacobian
-        into J (6, nv); fr[4:] the frame's path from the base. False, nothing written, for a
-        state the checked path must name."""
+        into J (6, nv); fr[4] whether mimic joints couple q (``x = G q + b``), fr[5:] the
+        frame's path from the base. False, nothing written, for a state the checked path
+        must name."""
         _ = len(depends)  # noqa: F841
         nq = fr[2]
         if q.shape[0] != nq:
@@ -383,11 +386,12 @@ def _make_kernels(depends: str):
             return False
         n = L.shape[0]
         W = np.empty((n + 1, WORK_ROWS, 3))
-        none, x = np.empty((0, 0)), np.empty(0)
-        _pose(ints, L, none, x, False, fr[0], fr[1], fpose, q, x, W, H, fr[4:])
+        x, Jx = np.empty(G.shape[0]), np.empty((6, G.shape[0]))
+        coupled = fr[4] != 0
+        _pose(ints, L, G, b, coupled, fr[0], fr[1], fpose, q, x, W, H, fr[5:])
         H[3, 0], H[3, 1], H[3, 2], H[3, 3] = 0.0, 0.0, 0.0, 1.0
         if fr[3]:
-            _jacobian(ints, none, False, fr[0], fr[1], W, H, none, J)
+            _jacobian(ints, G, coupled, fr[0], fr[1], W, H, Jx, J)
         return True
 
     return range_kernel, ik_batch, frames_range, frames_batch, _Lazy(_ONE_SIGNATURE, frame_one)
@@ -396,10 +400,11 @@ def _make_kernels(depends: str):
 _RO_INTS = nb.types.Array(nb.int64, 1, "C", readonly=True)
 _RO_2D = nb.types.Array(nb.float64, 2, "C", readonly=True)
 # the lean single state's one signature (anything else is a TypeError at the call, and the
-# caller takes its checked path): ints, links, fr, the frame's pose (cbkit's own read-only
-# arrays), q (nq,), H (4, 4), J (6, nv)
-_ONE_SIGNATURE = nb.boolean(_RO_INTS, nb.types.Array(nb.float64, 3, "C", readonly=True), _RO_INTS, _RO_2D,
-                            nb.types.Array(nb.float64, 1, "C"), nb.types.Array(nb.float64, 2, "C"),
+# caller takes its checked path): ints, links, fr, the frame's pose, G, b (cbkit's own
+# read-only arrays), q (nq,), H (4, 4), J (6, nv)
+_ONE_SIGNATURE = nb.boolean(_RO_INTS, nb.types.Array(nb.float64, 3, "C", readonly=True), _RO_INTS, _RO_2D, _RO_2D,
+                            nb.types.Array(nb.float64, 1, "C", readonly=True), nb.types.Array(nb.float64, 1, "C"),
+                            nb.types.Array(nb.float64, 2, "C"),
                             nb.types.Array(nb.float64, 2, "C"))
 
 
@@ -419,17 +424,26 @@ class _Lazy:
 ik_range, ik_batch, frames_range, frames_batch, frame_one = _make_kernels(_DEPENDS)
 
 
-def frames(chain, cb, link: int, pose, q, jacobian: bool, threads=None):
-    """One frame's pose (N, 4, 4) and, with ``jacobian``, its geometric Jacobian (N, 6, nv)
-    (else an empty array) at N states q (N, nq), validated and C-contiguous; the frame as
-    :func:`cbkit.kinematics.resolve_frame` gives it (``cb``: a 0-based index into the
-    frames, or None)."""
+def frames(chain, cb, link: int, pose, q, jacobian: bool, threads=None, coupling=None):
+    """One frame's pose (N, 4, 4) and, with ``jacobian``, its geometric Jacobian
+    (N, 6, nv) (else an empty array) at N states q (N, nq), validated and C-contiguous; the
+    frame as :func:`cbkit.kinematics.resolve_frame` gives it (``cb``: a 0-based index into
+    the frames, or None); ``coupling``: a fixed-base robot's mimic joints ``(G, b)``, the
+    chain then its tree's."""
     N = q.shape[0]
+    G, b = NO_COUPLING if coupling is None else coupling
     H = np.empty((N, 4, 4))
-    J = np.empty((N if jacobian else 0, 6, chain.nv))
+    J = np.empty((N if jacobian else 0, 6, q.shape[1] if coupling is not None else chain.nv))
     _run(frames_range, frames_batch, N, chain.ints, chain.links, -1 if cb is None else int(cb), int(link),
-         np.ascontiguousarray(pose, dtype=float), frame_path(chain, cb, link), q, H, J, threads=threads)
+         np.ascontiguousarray(pose, dtype=float), np.ascontiguousarray(G, dtype=float),
+         np.ascontiguousarray(b, dtype=float), coupling is not None, frame_path(chain, cb, link), q, H, J,
+         threads=threads)
     return H, J
+
+
+NO_COUPLING = (np.empty((0, 0)), np.empty(0))  # what an uncoupled robot gives the frame kernels for G, b
+for _a in NO_COUPLING:
+    _a.setflags(write=False)
 
 
 def frame_path(chain, cb, link: int) -> np.ndarray:

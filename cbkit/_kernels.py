@@ -710,7 +710,7 @@ def _link_inertia(i, L, mp, W, I, j, c, tip):
     return m, h
 
 
-@nb.njit(fastmath={"contract"}, cache=True)
+@nb.njit(fastmath={"contract"}, cache=True, inline="always")
 def _about(W, i, p0):
     """Link i's centre of mass and the tip J_{n+1} (the payload's point) from the point p0."""
     n = W.shape[0] - 1

@@ -473,27 +473,42 @@ def _lean_frame(robot: Robot, frame, jacobian: bool):
         return None
     if hit is False:
         hit = None
-        if not robot.coupled and compiled_kernels("auto") is not None:
+        if not (robot.coupled and robot.floating) and compiled_kernels("auto") is not None:
             from . import _ik_kernels
 
             cb, link, pose = _resolved(robot, frame)
-            chain = chain_arrays(robot)
-            fr = np.concatenate([[-1 if cb is None else cb, link, robot.nq, int(jacobian)],
+            chain = chain_arrays(robot.uncoupled)
+            fr = np.concatenate([[-1 if cb is None else cb, link, robot.nq, int(jacobian), int(robot.coupled)],
                                  _ik_kernels.frame_path(chain, cb, link)]).astype(np.int64)
             fr.setflags(write=False)
-            hit = (_ik_kernels.frame_one.compile(), chain.ints, chain.links, fr, pose, robot.nv)
+            G, b = _coupling(robot)
+            hit = (_ik_kernels.frame_one.compile(), chain.ints, chain.links, fr, pose, G, b, robot.nv)
         table[key] = hit
     return hit
 
 
+def _coupling(robot: Robot) -> tuple[np.ndarray, np.ndarray]:
+    """``(G, b)`` of a fixed-base robot's mimic joints as the frame kernels take them
+    (read-only C arrays), or the empty pair of an uncoupled robot."""
+    from . import _ik_kernels
+
+    if not robot.coupled:
+        return _ik_kernels.NO_COUPLING
+    G, b = (np.array(a, dtype=float, order="C") for a in robot.coupling)
+    for a in (G, b):
+        a.setflags(write=False)
+    return G, b
+
+
 def _frame_kernel(robot: Robot, q: np.ndarray, where: tuple, jacobian: bool, threads: int | None):
     """Pose (..., 4, 4) and, with ``jacobian``, the local-world-aligned Jacobian (..., 6, nv)
-    of a resolved frame at checked states of an uncoupled robot, by the compiled frame
-    kernel (the IK's pose and columns; :func:`cbkit._ik_kernels.frames`)."""
+    of a resolved frame at checked states of a robot (mimic joints: on a fixed base), by
+    the compiled frame kernel (the IK's pose and columns; :func:`cbkit._ik_kernels.frames`)."""
     from . import _ik_kernels
 
     batch, (Q,) = flat_states(q)
-    H, J = _ik_kernels.frames(chain_arrays(robot), where[0], where[1], where[2], Q, jacobian, threads)
+    H, J = _ik_kernels.frames(chain_arrays(robot.uncoupled), where[0], where[1], where[2], Q, jacobian, threads,
+                              robot.coupling if robot.coupled else None)
     return H.reshape(batch + (4, 4)), (J.reshape(batch + (6, robot.nv)) if jacobian else None)
 
 
@@ -535,15 +550,15 @@ def frame_pose(robot: Robot, q, frame, *, backend: str = "auto", threads: int | 
     if type(q) is np.ndarray and q.ndim == 1 and (backend == "auto" or backend == "compiled"):
         lean = _lean_frame(robot, frame, False)  # the lean single state: one compiled call that checks q itself
         if lean is not None:
-            one, ints, links, fr, pose, nv = lean
+            one, ints, links, fr, pose, G, b, nv = lean
             H = np.empty((4, 4))
             try:
-                if one(ints, links, fr, pose, q, H, H):
+                if one(ints, links, fr, pose, G, b, q, H, H):
                     return H
             except TypeError:  # not a float64 C vector: the checked path converts or names it
                 pass
     where = _resolved(robot, frame)
-    if robot.coupled:
+    if robot.coupled and (robot.floating or compiled_kernels(backend) is None):
         tree, x, _, _ = tree_state(robot, q)
         return frame_pose(tree, x, frame, backend=backend, threads=threads)
     if compiled_kernels(backend) is not None:
@@ -616,16 +631,16 @@ def jacobian(robot: Robot, q, *, frame=None, reference: str = "local_world_align
             and (backend == "auto" or backend == "compiled")):
         lean = _lean_frame(robot, frame, True)  # the lean single state, as frame_pose's
         if lean is not None:
-            one, ints, links, fr, pose, nv = lean
+            one, ints, links, fr, pose, G, b, nv = lean
             H, J = np.empty((4, 4)), np.empty((6, nv))
             try:
-                if one(ints, links, fr, pose, q, H, J):
+                if one(ints, links, fr, pose, G, b, q, H, J):
                     return J
             except TypeError:
                 pass
     if reference not in _REFERENCES:
         raise InputError(f"unknown reference {reference!r}; choose one of {', '.join(_REFERENCES)}")
-    if robot.coupled:
+    if robot.coupled and (robot.floating or compiled_kernels(backend) is None):
         tree, x, _, _ = tree_state(robot, q)
         J = jacobian(tree, x, frame=frame, reference=reference, backend=backend, threads=threads) @ robot.velocity_coupling
         return _copied(J, out, q)
