@@ -364,7 +364,8 @@ def test_cbkit_app_serves_with_its_token_and_stops_on_ctrl_c():
             proc.kill()
     assert proc.returncode == 130
     assert err.strip().splitlines()[-1] == "cbkit: interrupted" and "Traceback" not in err
-    assert err.startswith("cbkit: warning: serving on 0.0.0.0, beyond this machine"), err
+    assert [l for l in err.splitlines() if "warning" in l][0].startswith(  # after a compile notice, if any
+        "cbkit: warning: serving on 0.0.0.0, beyond this machine"), err
     with socket.socket() as s:  # the server let go of its port: a new server (SO_REUSEADDR, as servers bind) gets it
         s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
         s.bind(("127.0.0.1", port))

@@ -208,6 +208,7 @@ class App:
         return f"http://{host}:{self.server.get_port()}/?token={self.token}"
 
     def stop(self) -> None:
+        self._stopped = True  # the engines' thread, still loading, then shows nothing
         self.server.stop()
 
     # ---------------------------------------------------------------- layout
@@ -948,7 +949,8 @@ class App:
         """The engines' check of the current state. The state is taken under the lock and
         checked outside it (loading a new robot in the engines takes seconds, which the
         sliders do not wait for); a check of a robot replaced meanwhile is not shown."""
-        if not (force or self.val_live.value) or not getattr(self, "_engines_ready", False):
+        if not (force or self.val_live.value) or not getattr(self, "_engines_ready", False) or getattr(
+                self, "_stopped", False):
             return
         with self.lock:
             state = self.model.state()
@@ -975,7 +977,7 @@ class App:
         parts += [f"<p style='font-size:0.8em'>{html.escape(n)}: not loaded ({html.escape(m)})</p>"
                   for n, m in c.refused.items()]
         with self.lock:
-            if self.model.robot == state[0]:
+            if self.model.robot == state[0] and not getattr(self, "_stopped", False):
                 self.val_html.content = "".join(parts)
 
     @_reported
