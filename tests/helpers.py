@@ -14,7 +14,7 @@ import numpy as np
 import cbkit
 from cbkit.validation.suite import scaled_error
 
-__all__ = ["ARM", "BUNDLED", "RANDOM_SEEDS", "random_states", "CLIResult", "cli", "scaled", "png_has_content"]
+__all__ = ["ARM", "BUNDLED", "RANDOM_SEEDS", "random_states", "tree_states", "CLIResult", "cli", "scaled", "png_has_content"]
 
 BUNDLED = cbkit.bundled_robots()
 #: seeds of the random C-B chains used across the tests (mixed R, P, S)
@@ -30,6 +30,21 @@ def random_states(robot: cbkit.Robot, n: int, seed: int, spread: float = 2.0):
         rng.uniform(-spread, spread, (n, robot.dof)),
         rng.uniform(-spread, spread, (n, robot.dof)),
     )
+
+
+def tree_states(robot: cbkit.Robot, n: int, seed: int):
+    """Seeded states of a tree, fixed or floating: joints in [-1, 1] (rad or m), a floating
+    root at a random position with a random unit quaternion; rates and accelerations
+    standard normal. Returns ``(q, qd, qdd)`` of shapes (n, nq), (n, nv), (n, nv)."""
+    rng = np.random.default_rng(seed)
+    q = np.tile(robot.home, (n, 1))
+    k0 = 7 if robot.floating else 0
+    q[:, k0:] = rng.uniform(-1, 1, (n, robot.nq - k0))
+    if robot.floating:
+        q[:, :3] = rng.normal(size=(n, 3))
+        quat = rng.normal(size=(n, 4))
+        q[:, 3:7] = quat / np.linalg.norm(quat, axis=1, keepdims=True)
+    return q, rng.normal(size=(n, robot.nv)), rng.normal(size=(n, robot.nv))
 
 
 @dataclass(frozen=True)

@@ -21,6 +21,7 @@ from cbkit.converters.urdf import ORIGIN_TOLERANCE, matrix_rpy, rpy_matrix, to_u
 from cbkit.converters.urdf_reader import from_urdf
 from cbkit.errors import URDFExportError, URDFImportError
 
+from tests.helpers import tree_states
 from tests.outside_models import outside_urdf_files
 
 pin = pytest.importorskip("pinocchio")  # in the test extra; the reference
@@ -66,18 +67,6 @@ def pinocchio_order(model) -> tuple[str, ...]:
     return tuple(name for _, name in sorted(joints))
 
 
-def states(robot, n: int, seed: int) -> np.ndarray:
-    rng = np.random.default_rng(seed)
-    q = np.tile(robot.home, (n, 1))
-    k0 = 7 if robot.floating else 0
-    q[:, k0:] = rng.uniform(-1, 1, (n, robot.nq - k0))
-    if robot.floating:
-        q[:, :3] = rng.normal(size=(n, 3))
-        quat = rng.normal(size=(n, 4))
-        q[:, 3:7] = quat / np.linalg.norm(quat, axis=1, keepdims=True)
-    return q
-
-
 def export_differences(source, robot, n: int = 3, seed: int = 0, mimic: bool = False) -> dict:
     """The largest differences between Pinocchio on ``source`` and on ``to_urdf(robot)``
     over n seeded states: ``frame`` (every BODY frame of the original, inf for one the
@@ -88,7 +77,7 @@ def export_differences(source, robot, n: int = 3, seed: int = 0, mimic: bool = F
     b = pinocchio_model(to_urdf(robot), robot.floating, mimic)
     da, db = a.createData(), b.createData()
     out = {"frame": 0.0, "inertia": 0.0, "axis": 0.0, "off": set()}
-    for q in states(robot, n, seed):
+    for q in tree_states(robot, n, seed)[0]:
         for m, d in ((a, da), (b, db)):
             Q = pinocchio_q(m, robot, q, mimic)
             pin.framesForwardKinematics(m, d, Q)
@@ -330,7 +319,7 @@ def test_a_link_frame_no_joint_can_carry_is_written_as_its_child():
     assert '<link name="l00_0.body">' in exported
     model = pinocchio_model(exported, False, mimic=True)
     data = model.createData()
-    for q in states(moved, 3, 4):
+    for q in tree_states(moved, 3, 4)[0]:
         pin.framesForwardKinematics(model, data, pinocchio_q(model, moved, q, mimic=True))
         for name in ("l00_0", "l05_0"):
             H = data.oMf[model.getFrameId(name, pin.BODY)].homogeneous

@@ -19,7 +19,7 @@ import cbkit
 from cbkit.converters.example_robots import example_robot_urdf
 from cbkit.converters.urdf import from_urdf, to_urdf
 
-from tests.helpers import cli
+from tests.helpers import cli, tree_states
 
 pin = pytest.importorskip("pinocchio")  # in the test extra; the reference engine
 
@@ -65,19 +65,6 @@ class PinocchioTwin:
         return V
 
 
-def _states(robot: cbkit.Robot, n: int, seed: int):
-    """Seeded floating states: a random position and unit quaternion, joints in [-1, 1]."""
-    rng = np.random.default_rng(seed)
-    q = np.tile(robot.home, (n, 1))
-    k0 = 7 if robot.floating else 0
-    q[:, k0:] = rng.uniform(-1, 1, (n, robot.nq - k0))
-    if robot.floating:
-        q[:, :3] = rng.normal(size=(n, 3))
-        quat = rng.normal(size=(n, 4))
-        q[:, 3:7] = quat / np.linalg.norm(quat, axis=1, keepdims=True)
-    return q, rng.normal(size=(n, robot.nv)), rng.normal(size=(n, robot.nv))
-
-
 @pytest.fixture(scope="module", params=sorted(FLOATING))
 def floating(request):
     path = example_robot_urdf(FLOATING[request.param])
@@ -93,7 +80,7 @@ def test_floating_base_agrees_with_pinocchio_free_flyer(floating, backend):
     assert robot.floating and robot.nq == robot.nv + 1 and robot.variable_names[:7] == tuple(
         f"root_joint.{v}" for v in ("x", "y", "z", "qx", "qy", "qz", "qw"))
     m, d = twin.model, twin.data
-    q, qd, qdd = _states(robot, 8, 11)
+    q, qd, qdd = tree_states(robot, 8, 11)
     tau = cbkit.rnea(robot, q, qd, qdd, backend=backend)
     M = cbkit.mass_matrix(robot, q, backend=backend)
     applied = np.random.default_rng(3).normal(size=qd.shape)
@@ -126,7 +113,7 @@ def test_whole_body_quantities_and_external_wrenches_agree_with_pinocchio(floati
     fext: each wrench moved to its joint's frame)."""
     path, robot, twin = floating
     m, d = twin.model, twin.data
-    q, qd, qdd = _states(robot, 4, 5)
+    q, qd, qdd = tree_states(robot, 4, 5)
     c, cd, cdd = cbkit.center_of_mass(robot, q, qd, qdd)
     Jc = cbkit.com_jacobian(robot, q)
     Ag = cbkit.centroidal_momentum_matrix(robot, q)
@@ -199,7 +186,7 @@ def test_export_of_a_floating_robot_reads_back_free():
     again.joints = [again.model.joints[again.model.getJointId(n)] for n in robot.variable_names[7:]]
     again.iv = list(range(6)) + [j.idx_v for j in again.joints]
     twin = PinocchioTwin(path, robot)
-    q, qd, qdd = _states(robot, 3, 4)
+    q, qd, qdd = tree_states(robot, 3, 4)
     for s in range(3):
         a = pin.rnea(twin.model, twin.data, twin.q(q[s]), twin.v(qd[s]), twin.v(qdd[s]))[twin.iv]
         b = pin.rnea(again.model, again.data, again.q(q[s]), again.v(qd[s]), again.v(qdd[s]))[again.iv]
@@ -388,7 +375,7 @@ def test_floating_dynamics_do_not_depend_on_where_the_robot_stands(backend):
     relative to the robot at the origin (gravity is uniform, so they must not change; the
     solvers compute about the root, not the world origin)."""
     robot = _quiet_import(example_robot_urdf(FLOATING["solo12"]), floating=True)
-    q, qd, qdd = _states(robot, 20, 6)
+    q, qd, qdd = tree_states(robot, 20, 6)
     applied = np.random.default_rng(1).normal(size=qd.shape)
 
     def values(Q):
@@ -417,7 +404,7 @@ def test_fixed_base_dynamics_do_not_depend_on_where_the_robot_is_mounted(name, b
     import dataclasses
 
     base = cbkit.load_robot(name)
-    q, qd, qdd = _states(base, 30, 8)
+    q, qd, qdd = tree_states(base, 30, 8)
     applied = np.random.default_rng(2).normal(size=qd.shape)
 
     def mounted(d):
@@ -463,7 +450,7 @@ def test_a_urdf_mounted_far_away_keeps_every_digit(tip):
         robot = _quiet_import(moved, base_link="world", tip_link=tip)
         model = pin.buildModelFromXML(moved)
         data = model.createData()
-        q, qd, qdd = _states(robot, 10, 3)
+        q, qd, qdd = tree_states(robot, 10, 3)
         order = [model.names[model.joints[k].id] for k in range(1, model.njoints)]
         assert order == list(robot.variable_names)
         M = cbkit.mass_matrix(robot, q)
@@ -497,7 +484,7 @@ def test_a_floating_robot_round_trips_through_a_robot_file(tmp_path):
     again = cbkit.robotfile.robot_from_toml(robot_to_toml(robot))
     assert again.floating and (again.nq, again.nv) == (robot.nq, robot.nv)
     assert again.variable_names == robot.variable_names
-    q, qd, qdd = _states(robot, 4, 11)
+    q, qd, qdd = tree_states(robot, 4, 11)
     for a, b in ((cbkit.rnea(again, q, qd, qdd), cbkit.rnea(robot, q, qd, qdd)),
                  (cbkit.mass_matrix(again, q), cbkit.mass_matrix(robot, q))):
         assert np.abs(a - b).max() <= 1e-13 * np.abs(b).max()
