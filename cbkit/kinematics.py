@@ -460,7 +460,7 @@ _LEAN: dict = {}  # robot -> {(type, frame): what the lean single state of a fra
 
 
 def _lean_frame(robot: Robot, frame, jacobian: bool):
-    """``(kernel, ints, links, fr, pose, nv)`` for :func:`cbkit._ik_kernels.frame_one` at a
+    """``(kernel, ints, links, fr, pose, G, b, nv)`` for :func:`cbkit._ik_kernels.frame_one` at a
     frame of an uncoupled robot (the pose alone, or with ``jacobian`` its Jacobian too),
     kept per robot and frame; None where the lean path does not apply (no numba, mimic
     joints) or the frame is not hashable."""
@@ -474,15 +474,15 @@ def _lean_frame(robot: Robot, frame, jacobian: bool):
     if hit is False:
         hit = None
         if not (robot.coupled and robot.floating) and compiled_kernels("auto") is not None:
-            from . import _ik_kernels
+            from ._ik_kernels import frame_one, frame_path
 
             cb, link, pose = _resolved(robot, frame)
             chain = chain_arrays(robot.uncoupled)
             fr = np.concatenate([[-1 if cb is None else cb, link, robot.nq, int(jacobian), int(robot.coupled)],
-                                 _ik_kernels.frame_path(chain, cb, link)]).astype(np.int64)
+                                 frame_path(chain, cb, link)]).astype(np.int64)
             fr.setflags(write=False)
             G, b = _coupling(robot)
-            hit = (_ik_kernels.frame_one.compile(), chain.ints, chain.links, fr, pose, G, b, robot.nv)
+            hit = (frame_one.compile(), chain.ints, chain.links, fr, pose, G, b, robot.nv)
         table[key] = hit
     return hit
 
@@ -490,10 +490,10 @@ def _lean_frame(robot: Robot, frame, jacobian: bool):
 def _coupling(robot: Robot) -> tuple[np.ndarray, np.ndarray]:
     """``(G, b)`` of a fixed-base robot's mimic joints as the frame kernels take them
     (read-only C arrays), or the empty pair of an uncoupled robot."""
-    from . import _ik_kernels
+    from ._ik_kernels import NO_COUPLING
 
     if not robot.coupled:
-        return _ik_kernels.NO_COUPLING
+        return NO_COUPLING
     G, b = (np.array(a, dtype=float, order="C") for a in robot.coupling)
     for a in (G, b):
         a.setflags(write=False)
@@ -504,10 +504,10 @@ def _frame_kernel(robot: Robot, q: np.ndarray, where: tuple, jacobian: bool, thr
     """Pose (..., 4, 4) and, with ``jacobian``, the local-world-aligned Jacobian (..., 6, nv)
     of a resolved frame at checked states of a robot (mimic joints: on a fixed base), by
     the compiled frame kernel (the IK's pose and columns; :func:`cbkit._ik_kernels.frames`)."""
-    from . import _ik_kernels
+    from ._ik_kernels import frames
 
     batch, (Q,) = flat_states(q)
-    H, J = _ik_kernels.frames(chain_arrays(robot.uncoupled), where[0], where[1], where[2], Q, jacobian, threads,
+    H, J = frames(chain_arrays(robot.uncoupled), where[0], where[1], where[2], Q, jacobian, threads,
                               robot.coupling if robot.coupled else None)
     return H.reshape(batch + (4, 4)), (J.reshape(batch + (6, robot.nv)) if jacobian else None)
 
