@@ -3,12 +3,20 @@ figures saved. Helpers that are not fixtures are in :mod:`tests.helpers`."""
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 import pytest
 
 import cbkit
 
 from .helpers import BUNDLED, RANDOM_SEEDS
+
+# The tests' own subprocesses (``python -m cbkit.cli ...``, ``python -c ...``) run from the
+# checkout's root: without this, Python would put that folder first on their sys.path, and
+# its bare cbkit/ folder (no cbkit.converters, no cbkit.validation: they live beside it)
+# would shadow the installed package the suite is testing (a wheel, in CI).
+os.environ["PYTHONSAFEPATH"] = "1"
 
 
 @pytest.fixture(scope="session", autouse=True)
