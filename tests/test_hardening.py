@@ -163,7 +163,7 @@ def test_a_utf8_byte_order_mark_is_accepted(tmp_path):
     (["validate", "--states", "0"], "--states must be at least 1"),
     (["validate", "--states", "-1"], "--states must be at least 1"),
     (["validate", "--seed", "-1"], "--seed must be >= 0"),
-    (["validate", "--base", "foo"], "--base, --tip and --floating go with --urdf"),
+    (["validate", "--base", "foo"], "--base, --tip, --floating and --frame go with --urdf"),
     (["validate", "--check-baseline", "--update-baseline"], "choose one"),
     (["sweep", "cincinnati_t3", "--steps", "0"], "--steps: must be an integer >= 2, got 0"),
 ])
