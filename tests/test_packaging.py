@@ -130,9 +130,11 @@ def test_a_non_editable_install_is_what_the_suite_imports():
     import cbkit.converters
     import cbkit.validation
 
+    sources = [ROOT / folder for folder in ("cbkit", "converters", "validation", "robots")]
     for module in (cbkit, cbkit.cli, cbkit.converters, cbkit.validation):
         where = Path(module.__file__).resolve()
+        from_checkout = any(folder in where.parents for folder in sources)
         if _editable():
-            assert ROOT in where.parents, where
-        else:
-            assert "site-packages" in where.parts and ROOT not in where.parents, where
+            assert from_checkout, where
+        else:  # a venv inside the checkout (.venv) is fine: its site-packages is not the source folders
+            assert "site-packages" in where.parts and not from_checkout, where
