@@ -659,9 +659,11 @@ def compare_urdf(
     findings += output_findings(values, floors, findings)
     for key, label, _ in ENGINE_QUANTITIES:  # a check no party's answer can fail: said, never a silent pass
         if values and all(np.all(v[key] == 0) for v in values.values()):
-            what = f" of {', '.join(jacobians)} ({chosen})" if key.startswith("jacobian") else ""
+            jac = key.startswith("jacobian")
+            what = f" of {', '.join(jacobians)} ({chosen})" if jac else ""
             findings.append(Finding("vacuous", label, f"{label}{what} is zero for every party at every state: "
-                                    "the check cannot fail (name moving frames with --frame)"))
+                                    "the check cannot fail" + (" (name moving frames with --frame)" if jac else
+                                                               " on these states")))
     cond = None
     if values:
         with np.errstate(all="ignore"):
