@@ -698,3 +698,38 @@ def test_real_arms_import_as_the_engines_read_them(relative, tip):
     c = compare_urdf(example_robot_urdf(relative), tip_link=tip, states=20)
     assert c.agree, c.disagreements
     assert c.parties == ("cbkit",) + ENGINE_NAMES
+
+
+_FINALIZER_VICTIM = r"""
+import os, signal, sys, time
+from cbkit.cli import _Interrupts
+
+interrupts = _Interrupts()
+signal.signal(signal.SIGINT, interrupts)
+sys.unraisablehook = interrupts.unraisable
+
+class Dies:
+    def __del__(self):  # the Ctrl-C lands inside a finalizer, where Python can only drop it
+        os.kill(os.getpid(), signal.SIGINT)
+        time.sleep(0.01)
+
+try:
+    Dies()
+    time.sleep(5)  # the interrupt, delivered again, lands here
+    print("finished as if nothing happened")
+except KeyboardInterrupt:
+    print("interrupted")
+finally:
+    interrupts.close()
+"""
+
+
+def test_a_ctrl_c_inside_a_finalizer_is_delivered_again_not_printed_and_dropped():
+    """A SIGINT that lands in a ``__del__`` (or a weakref callback) would be printed as
+    'Exception ignored in ...' with a traceback and lost; the CLI's handler holds it and
+    delivers it again outside: the command still stops, and nothing is printed."""
+    import subprocess
+    import sys
+
+    proc = subprocess.run([sys.executable, "-c", _FINALIZER_VICTIM], capture_output=True, text=True, timeout=120)
+    assert (proc.returncode, proc.stdout.strip(), proc.stderr) == (0, "interrupted", ""), proc.stderr[-1500:]

@@ -153,7 +153,10 @@ class _Interrupts:
     until it lands in code that may stop: the compile or the call finishes first,
     so no interrupt can leave LLVM half-done. It also remembers the interrupt even when a
     library swallows the KeyboardInterrupt it raises (then the command still exits 130
-    instead of finishing as if nothing happened)."""
+    instead of finishing as if nothing happened). One that lands in a finalizer (a
+    ``__del__``, a weakref callback, the garbage collector), where Python can only print
+    it as "Exception ignored" and drop it, is caught by :meth:`unraisable` (the
+    ``sys.unraisablehook`` while :func:`main` runs) and delivered again, as a held one."""
 
     RETRY = 0.05
 
@@ -162,6 +165,7 @@ class _Interrupts:
         self.held = False
         self.closed = False
         self.retry = None
+        self.previous_hook = sys.unraisablehook
 
     def __call__(self, signum, frame):
         self.seen = True
@@ -173,6 +177,16 @@ class _Interrupts:
             return
         self.held = False
         raise KeyboardInterrupt
+
+    def unraisable(self, info) -> None:
+        """``sys.unraisablehook``: this handler's KeyboardInterrupt raised inside a
+        finalizer is held and delivered again (nothing printed); anything else goes to
+        the hook that was there before."""
+        if isinstance(info.exc_value, KeyboardInterrupt) and not self.closed:
+            self.held = True
+            self._again()
+            return
+        self.previous_hook(info)
 
     def _again(self) -> None:
         """Start (once) the thread that delivers a held interrupt again until it lands."""
@@ -219,6 +233,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:  # from before the handler is ours: a Ctrl-C at main()'s first line is the same one line
         if threading.current_thread() is threading.main_thread():
             previous = signal.signal(signal.SIGINT, interrupts)
+            sys.unraisablehook = interrupts.unraisable
         parser = build_parser()
         try:
             args = parser.parse_args(argv)
@@ -253,6 +268,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         if previous is not None:
             interrupts.close()
             signal.signal(signal.SIGINT, previous)
+            sys.unraisablehook = interrupts.previous_hook
 
 
 def _failure(exc: BaseException) -> int:
