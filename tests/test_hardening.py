@@ -457,7 +457,8 @@ def test_interrupting_a_baseline_update_leaves_every_baseline_old_or_new(tmp_pat
     assert result["problems"] == []
     assert statuses.count(130) >= 50 and set(statuses) <= {0, 130}, statuses
     err = proc.stderr.split("--- the interrupted runs ---\n", 1)[1]
-    assert all(line == "cbkit: interrupted" for line in err.splitlines() if line), err[-1500:]
+    other = [line for line in err.splitlines() if line and line != "cbkit: interrupted"]
+    assert not other, "\n".join(other)[-3000:]
 
 
 #: a package the CLI's SIGINT handler holds interrupts in (added to cbkit.cli._HELD_IN by
