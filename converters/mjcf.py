@@ -1,0 +1,585 @@
+"""MuJoCo's MJCF in and out of C-B notation.
+
+**In** (:func:`from_mjcf`, and ``cbkit.load_robot("model.xml")``): the file is compiled by
+MuJoCo itself (``mujoco.MjModel.from_xml_path``), the format's reference, so that every
+rule of its compiler holds exactly as in MuJoCo: degrees or radians (``compiler angle``),
+euler sequences, ``autolimits``, defaults and classes, ``<include>``, ``<frame>``, and the
+mass properties computed from geoms where the file relies on them (``inertiafromgeom``,
+densities, shell inertia). cbkit then reads the *compiled* model (the body tree,
+``body_pos``/``body_quat``, ``jnt_type``/``jnt_axis``/``jnt_pos``/``qpos0``, ``jnt_range``,
+``body_mass``/``body_ipos``/``body_iquat``/``body_inertia``, the equality constraints,
+``opt.gravity``) and builds the C-B tree with :func:`cbkit.converters.bodies.tree_robot`:
+
+* hinge -> R, slide -> P (the variable is MuJoCo's ``qpos`` of that joint, named as the
+  joint); free -> the floating base (type X: cbkit's ``q[:7]`` is MuJoCo's
+  ``qpos[:7]`` with the quaternion as x, y, z, w instead of w, x, y, z); a body without
+  joints is rigid with its parent; every body is a named frame;
+* ``<equality><joint>`` with a linear ``polycoef`` (``a0 a1 0 0 0``) and two joints is a
+  coupling (a C-B mimic joint: ``y = a1 x + (y0 + a0 - a1 x0)``); an inactive one is
+  ignored with a warning;
+* refused, naming the file and the element: a ball joint (cbkit's S joint is the
+  thesis' two-variable spherical pair, not a 3-rotation ball), a connect, weld,
+  distance, tendon or flex equality (a closed loop: loop closures come with the
+  closed-chains work), a polynomial coupling, a coupling to no joint (a locked joint),
+  gravity not along -Z, a non-finite number anywhere in the file (MuJoCo replaces a NaN
+  mass by a geom's density mass with a mere warning), an ``<include>`` that points out
+  of the model's folder, anything MuJoCo's compiler refuses (its message, with the
+  element and line it names);
+* not part of a C-B robot and ignored: geoms (but for the mass they give), sites,
+  actuators, tendons, contacts, joint damping, stiffness, friction loss and limits' softness;
+  ``armature`` (which MuJoCo adds to the mass matrix) is ignored with a warning.
+
+**Out** (:func:`to_mjcf`, :func:`write_mjcf`, ``cbkit export --format mjcf``): a model
+MuJoCo compiles to the same dynamics: ``<compiler angle="radian" inertiafromgeom="false"
+fusestatic="false" balanceinertia="false" autolimits="false"/>``, each link's mass properties
+as given (``<inertial pos quat=identity mass fullinertia>``), no geoms, no limits,
+damping or armature unless asked (``limits=True`` writes ``range`` and
+``limited="true"``), couplings (mimic joints, the S joint's mechanism) as
+``<equality><joint polycoef>``. MuJoCo refuses a moving body without mass, so a massless
+link with a single child is written in one body with it (MuJoCo applies a body's joints
+in order, each in the frame the ones before it moved: the same kinematics).
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from pathlib import Path
+
+import numpy as np
+from lxml import etree
+
+from cbkit.errors import CBKitError, CBKitWarning
+from cbkit.model import BASE, JointType, Robot, inertia_tensor
+from cbkit.notation import after_motion, com_in_body, shape_matrix
+
+from .bodies import Body, BodyJoint, RobotImportError, tree_robot
+
+__all__ = ["from_mjcf", "to_mjcf", "write_mjcf", "MJCFImportError", "MJCFExportError", "is_mjcf", "MJCF_MARK",
+           "mjcf_joint_map"]
+
+
+class MJCFImportError(RobotImportError):
+    """An MJCF file that cannot be read as a C-B robot; the message names the file and the
+    element (body, joint, equality, line)."""
+
+
+class MJCFExportError(CBKitError):
+    """A robot that cannot be written as MJCF, or a file that may not be written."""
+
+
+#: safe whatever the lxml version: no entity resolved, nothing fetched, nothing recovered
+_PARSER = etree.XMLParser(resolve_entities=False, no_network=True, remove_comments=True, recover=False,
+                          huge_tree=False)
+
+#: the deepest chain of ``<include>`` followed (MuJoCo refuses recursion itself)
+_MAX_INCLUDE_DEPTH = 20
+
+
+def is_mjcf(spec) -> bool:
+    """True for a path whose name ends in ``.xml`` (any case)."""
+    return Path(str(spec)).suffix.lower() == ".xml"
+
+
+def _mujoco():
+    try:
+        import mujoco
+    except ImportError:
+        raise MJCFImportError("MJCF needs MuJoCo, which is not installed: pip install 'cbkit[engines]'") from None
+    return mujoco
+
+
+def _parse(path: Path, label: str, what: str) -> etree._Element:
+    from cbkit.errors import InputError
+    from cbkit.files import read_regular_file
+
+    try:
+        text = read_regular_file(path, what)
+    except InputError as exc:
+        raise MJCFImportError(exc.one_line()) from None
+    if not text.strip():
+        raise MJCFImportError(f"{label}: the file is empty; an MJCF model is a <mujoco> element")
+    try:
+        return etree.fromstring(text, _PARSER)
+    except etree.XMLSyntaxError as exc:
+        raise MJCFImportError(f"{label}: not well-formed XML: {' '.join(str(exc).split())}") from None
+
+
+def _check_numbers(root, label: str) -> None:
+    """Every number of every attribute finite (MuJoCo reads 'nan' and carries on)."""
+    for el in root.iter():
+        if not isinstance(el.tag, str):
+            continue
+        for key, value in el.attrib.items():
+            for token in value.split():
+                try:
+                    v = float(token)
+                except ValueError:
+                    continue
+                if not math.isfinite(v):
+                    where = f"<{el.tag}{' name=' + repr(el.get('name')) if el.get('name') else ''}> (line {el.sourceline})"
+                    raise MJCFImportError(f"{label}: {where}: attribute {key!r} holds a non-finite number {token!r}")
+
+
+def _check_tree_of_files(path: Path, label: str) -> None:
+    """The main file and every file it includes: well-formed XML, finite numbers, and no
+    ``<include>`` (or ``<model>`` asset) outside the model's folder."""
+    folder = path.resolve().parent
+    todo, seen = [(path, label, 0)], set()
+    while todo:
+        file, shown, depth = todo.pop()
+        root = _parse(file, shown, "MJCF")
+        if depth == 0 and root.tag != "mujoco":
+            hint = " (a URDF: give it a .urdf name)" if root.tag == "robot" else ""
+            raise MJCFImportError(f"{label}: the document is <{root.tag}>, not <mujoco>{hint}")
+        _check_numbers(root, shown)
+        for el in root.iter("include", "model"):
+            name = el.get("file")
+            if name is None:
+                continue
+            target = (folder / name).resolve()
+            if not target.is_relative_to(folder):
+                raise MJCFImportError(f"{shown}: <{el.tag} file={name!r}> (line {el.sourceline}) points outside the "
+                                      f"model's folder {str(folder)!r}; cbkit reads no file outside it")
+            if el.tag == "include" and target not in seen:
+                if depth >= _MAX_INCLUDE_DEPTH:
+                    raise MJCFImportError(f"{shown}: <include file={name!r}> (line {el.sourceline}): includes nested "
+                                          f"deeper than {_MAX_INCLUDE_DEPTH}")
+                seen.add(target)
+                if target.exists():  # a missing one: MuJoCo's own message
+                    todo.append((target, str(target), depth + 1))
+
+
+def _compile(path: Path, label: str):
+    mujoco = _mujoco()
+    said: list[str] = []
+    previous = mujoco.get_mju_user_warning()
+    mujoco.set_mju_user_warning(lambda message: said.append(" ".join(str(message).split())))
+    try:
+        model = mujoco.MjModel.from_xml_path(str(path))
+    except Exception as exc:  # MuJoCo raises ValueError with the element and line
+        raise MJCFImportError(f"{label}: MuJoCo's compiler refused it: {' '.join(str(exc).split())}") from None
+    finally:
+        mujoco.set_mju_user_warning(previous)
+    return model, said
+
+
+def _quat_matrix(wxyz) -> np.ndarray:
+    from cbkit.notation import quaternion_matrix
+
+    w, x, y, z = (float(v) for v in wxyz)
+    return quaternion_matrix((x, y, z, w))
+
+
+def _pose(pos, quat) -> np.ndarray:
+    T = np.eye(4)
+    T[:3, :3] = _quat_matrix(quat)
+    T[:3, 3] = pos
+    return T
+
+
+def mujoco_bodies(model, label: str) -> tuple[list[Body], dict, list[str]]:
+    """The bodies of a compiled ``mujoco.MjModel`` (world excluded), the joint couplings
+    of its equality constraints and notes (what was ignored).
+
+    Raises
+    ------
+    MJCFImportError
+        A ball joint, a loop-closing or non-linear equality constraint, naming it.
+    """
+    import mujoco
+
+    T = mujoco.mjtJoint
+    kinds = {int(T.mjJNT_HINGE): "hinge", int(T.mjJNT_SLIDE): "slide", int(T.mjJNT_FREE): "free"}
+    body_names = [model.body(b).name or f"body{b}" for b in range(model.nbody)]
+    joint_names = []
+    for k in range(model.njnt):
+        b = int(model.jnt_bodyid[k])
+        joint_names.append(model.joint(k).name or f"{body_names[b]}.joint{k - int(model.body_jntadr[b])}")
+    bodies: list[Body] = []
+    for b in range(1, model.nbody):
+        joints = []
+        for k in range(int(model.body_jntadr[b]), int(model.body_jntadr[b]) + int(model.body_jntnum[b])):
+            jtype = int(model.jnt_type[k])
+            if jtype == int(T.mjJNT_BALL):
+                raise MJCFImportError(f"{label}: joint {joint_names[k]!r} (body {body_names[b]!r}) is a ball joint (three "
+                                      "rotations, a quaternion in qpos); cbkit's S joint is the thesis' two-variable "
+                                      "spherical pair, not a ball: not expressible in C-B")
+            kind = kinds[jtype]
+            if kind == "free" and np.abs(model.jnt_pos[k]).max() > 0:
+                raise MJCFImportError(f"{label}: free joint {joint_names[k]!r} (body {body_names[b]!r}) has pos "
+                                      f"{model.jnt_pos[k].tolist()}; cbkit's free joint moves the body's own frame")
+            limited = bool(model.jnt_limited[k]) and kind != "free"
+            ref = float(model.qpos0[model.jnt_qposadr[k]]) if kind != "free" else 0.0
+            joints.append(BodyJoint(name=joint_names[k], kind=kind, axis=np.array(model.jnt_axis[k], dtype=float),
+                                    anchor=np.array(model.jnt_pos[k], dtype=float), ref=ref,
+                                    limits=tuple(float(v) for v in model.jnt_range[k]) if limited else None))
+        R = _quat_matrix(model.body_iquat[b])
+        bodies.append(Body(name=body_names[b], parent=int(model.body_parentid[b]) - 1,
+                           pose=_pose(model.body_pos[b], model.body_quat[b]), joints=tuple(joints),
+                           mass=float(model.body_mass[b]), com=np.array(model.body_ipos[b], dtype=float),
+                           inertia=R @ np.diag(np.asarray(model.body_inertia[b], dtype=float)) @ R.T))
+    couplings: dict = {}
+    notes: list[str] = []
+    E = mujoco.mjtEq
+    loops = {int(E.mjEQ_CONNECT): "connect", int(E.mjEQ_WELD): "weld", int(E.mjEQ_TENDON): "tendon",
+             int(E.mjEQ_DISTANCE): "distance"}
+    for e in range(model.neq):
+        eq_name = model.equality(e).name or f"#{e + 1}"
+        etype = int(model.eq_type[e])
+        if etype != int(E.mjEQ_JOINT):
+            kind = loops.get(etype, "flex")
+            raise MJCFImportError(f"{label}: <equality><{kind}> {eq_name!r} closes a loop or constrains a "
+                                  f"{'tendon' if kind == 'tendon' else 'flex' if kind == 'flex' else 'pair of bodies'}; "
+                                  "cbkit reads open trees only (loop closures come with the closed-chains work)")
+        j1, j2 = int(model.eq_obj1id[e]), int(model.eq_obj2id[e])
+        if not bool(model.eq_active0[e]):
+            notes.append(f"<equality><joint> {eq_name!r} is inactive: ignored")
+            continue
+        c = [float(v) for v in model.eq_data[e][:5]]
+        if j2 < 0:
+            raise MJCFImportError(f"{label}: <equality><joint> {eq_name!r} locks joint {joint_names[j1]!r} at a "
+                                  "value (no joint2); C-B has no locked joint")
+        if any(c[2:]):
+            raise MJCFImportError(f"{label}: <equality><joint> {eq_name!r}: polycoef {c} is not linear "
+                                  "(a0 a1 0 0 0); C-B couples joints linearly only")
+        if joint_names[j1] in couplings:
+            raise MJCFImportError(f"{label}: <equality><joint> {eq_name!r}: joint {joint_names[j1]!r} is coupled "
+                                  "twice")
+        y0, x0 = float(model.qpos0[model.jnt_qposadr[j1]]), float(model.qpos0[model.jnt_qposadr[j2]])
+        couplings[joint_names[j1]] = (joint_names[j2], c[1], y0 + c[0] - c[1] * x0)
+    armed = [joint_names[k] for k in range(model.njnt) if
+             np.any(model.dof_armature[model.jnt_dofadr[k]:model.jnt_dofadr[k] + (6 if kinds.get(
+                 int(model.jnt_type[k])) == "free" else 1)])]
+    if armed:
+        notes.append(f"armature on {len(armed)} joint(s) ({', '.join(armed[:4])}{', ...' if len(armed) > 4 else ''}), "
+                     "which MuJoCo adds to the mass matrix, is not part of a C-B robot: ignored")
+    return bodies, couplings, notes
+
+
+def from_mjcf(path, name: str | None = None) -> Robot:
+    """A robot from an MJCF file, compiled by MuJoCo (see the module docstring).
+
+    Parameters
+    ----------
+    path : str or Path
+    name : str, optional
+        The robot's name; by default the model's (``<mujoco model=...>``), else the file's stem.
+
+    Returns
+    -------
+    Robot
+        ``q`` is MuJoCo's ``qpos`` in its order (a free joint's quaternion as x, y, z, w;
+        coupled joints left out), ``qd`` its ``qvel`` but for a free joint, whose linear
+        velocity cbkit takes in the body's frame (MuJoCo: in the world's); gravity is
+        ``-opt.gravity[2]``.
+
+    Raises
+    ------
+    MJCFImportError
+        Naming the file and the element.
+    """
+    path = Path(path)
+    label = str(path)
+    _check_tree_of_files(path, label)
+    model, said = _compile(path, label)
+    g = np.asarray(model.opt.gravity, dtype=float)
+    if abs(g[0]) > 0 or abs(g[1]) > 0:
+        raise MJCFImportError(f"{label}: <option gravity={' '.join(f'{v:g}' for v in g)}> is not along Z; cbkit's "
+                              "gravity acts along -Z of the base")
+    bodies, couplings, notes = mujoco_bodies(model, label)
+    for note in notes + [f"MuJoCo warned: {w}" for w in said]:
+        warnings.warn(f"{label}: {note}", CBKitWarning, stacklevel=2)
+    try:
+        model_name = model.names[:model.names.index(b"\0")].decode() if model.names else ""
+    except ValueError:
+        model_name = ""
+    try:
+        robot = tree_robot(bodies, label=label, name=name or model_name or path.stem,
+                           source=f"imported from {label} (MJCF, compiled by MuJoCo {_mujoco().__version__})",
+                           gravity=float(-g[2]), couplings=couplings)
+    except RobotImportError as exc:
+        raise MJCFImportError(str(exc)) from None
+    return robot
+
+
+# --- out -------------------------------------------------------------------------------
+
+#: the comment that marks an MJCF cbkit wrote (``cbkit export`` replaces only those)
+MJCF_MARK = "written by cbkit export --format mjcf"
+
+
+def _g(v: float) -> str:
+    return repr(float(v)) if v != 0 else "0"
+
+
+def _vec(values) -> str:
+    return " ".join(_g(v) for v in values)
+
+
+def _wxyz(R: np.ndarray) -> list[float]:
+    """A unit quaternion (w, x, y, z) of a rotation matrix (Shepperd's method)."""
+    m = R
+    tr = m[0, 0] + m[1, 1] + m[2, 2]
+    if tr > 0:
+        s = 2.0 * math.sqrt(tr + 1.0)
+        q = [0.25 * s, (m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s]
+    elif m[0, 0] > m[1, 1] and m[0, 0] > m[2, 2]:
+        s = 2.0 * math.sqrt(1.0 + m[0, 0] - m[1, 1] - m[2, 2])
+        q = [(m[2, 1] - m[1, 2]) / s, 0.25 * s, (m[0, 1] + m[1, 0]) / s, (m[0, 2] + m[2, 0]) / s]
+    elif m[1, 1] > m[2, 2]:
+        s = 2.0 * math.sqrt(1.0 + m[1, 1] - m[0, 0] - m[2, 2])
+        q = [(m[0, 2] - m[2, 0]) / s, (m[0, 1] + m[1, 0]) / s, 0.25 * s, (m[1, 2] + m[2, 1]) / s]
+    else:
+        s = 2.0 * math.sqrt(1.0 + m[2, 2] - m[0, 0] - m[1, 1])
+        q = [(m[1, 0] - m[0, 1]) / s, (m[0, 2] + m[2, 0]) / s, (m[1, 2] + m[2, 1]) / s, 0.25 * s]
+    return q
+
+
+def _place(el, T: np.ndarray) -> None:
+    if np.abs(T[:3, 3]).max() > 0:
+        el.set("pos", _vec(T[:3, 3]))
+    if np.abs(T[:3, :3] - np.eye(3)).max() > 0:
+        el.set("quat", _vec(_wxyz(T[:3, :3])))
+
+
+def mjcf_joint_map(robot: Robot) -> list[tuple[str, int, float]]:
+    """The MuJoCo joints :func:`to_mjcf` writes, in its order: ``(name, column,
+    multiplier)``, each joint's value being ``multiplier * q_cb[column]`` plus a constant
+    (its velocity ``multiplier * qd_cb[column]``), where ``column`` indexes cbkit's ``qd``
+    (a free joint: its first entry; its six follow). The projection a test needs to hold
+    the exported model's dynamics to cbkit's."""
+    return [(nm, col, mult) for nm, col, mult, *_ in _joint_plan(robot)[0]]
+
+
+def _names(robot: Robot) -> tuple[list[str], list[list[str]]]:
+    """Body name per link and MuJoCo joint names per C-B joint (S: theta, phi, back)."""
+    var_names = list(robot.variable_names)
+    joint_vars: list[list[str]] = []
+    k = 0
+    for j in robot.joints:
+        if j.mimic is not None:
+            joint_vars.append([j.name or f"joint{len(joint_vars) + 1}"])
+            continue
+        if j.type is JointType.X:
+            joint_vars.append([j.name or "root"])
+            k += 7
+            continue
+        count = j.type.nvars
+        names = var_names[k:k + count]
+        k += count
+        if j.type is JointType.S:
+            names = names + [f"{names[1]}.back"]
+        joint_vars.append(names)
+    return list(robot.link_names), joint_vars
+
+
+def _joint_plan(robot: Robot):
+    """The MuJoCo joints in order with their cbkit column, multiplier and offset; and the
+    couplings ``(follower, leader, multiplier, offset)`` as MuJoCo joint names."""
+    _, joint_vars = _names(robot)
+    col_of: dict[int, int] = {}
+    col = 0
+    for i, j in enumerate(robot.joints):
+        if j.mimic is None and j.type.nvel:
+            col_of[i] = col
+            col += j.type.nvel
+    plan, couple = [], []
+    for i, j in enumerate(robot.joints):
+        names = joint_vars[i]
+        if j.type is JointType.F:
+            continue
+        if j.mimic is not None:
+            leader = robot.joints[j.mimic.leader]
+            plan.append((names[0], col_of[j.mimic.leader], j.mimic.multiplier, j.mimic.offset))
+            couple.append((names[0], joint_vars[j.mimic.leader][0], j.mimic.multiplier, j.mimic.offset))
+            del leader
+        elif j.type is JointType.S:
+            plan += [(names[0], col_of[i], 1.0, 0.0), (names[1], col_of[i] + 1, 1.0, 0.0),
+                     (names[2], col_of[i] + 1, -1.0, 0.0)]
+            couple.append((names[2], names[1], -1.0, 0.0))
+        else:
+            plan.append((names[0], col_of[i], 1.0, 0.0))
+    return plan, couple
+
+
+def to_mjcf(robot: Robot, *, limits: bool = False) -> str:
+    """The robot as MJCF text MuJoCo compiles to the same dynamics (module docstring).
+
+    Parameters
+    ----------
+    robot : Robot
+    limits : bool
+        Write each joint's limits as ``range`` with ``limited="true"`` (default: none, as
+        no joint dynamics are asked for).
+
+    Returns
+    -------
+    str
+        One ``<mujoco>`` document: a body per C-B link (a massless link with one child in
+        its child's body), named as the links, MuJoCo joints named as cbkit's variables
+        (an S joint: ``<name>.theta``, ``<name>.phi`` and ``<name>.phi.back`` coupled to
+        ``-phi``), every frame of ``robot.frames`` a site, the payload in the last link's
+        inertial. MuJoCo's ``qpos`` of a floating base is ``x y z qw qx qy qz``.
+
+    Raises
+    ------
+    MJCFExportError
+        Names MuJoCo would refuse (a link named ``world``, two bodies or joints of one name).
+    """
+    link_names, joint_vars = _names(robot)
+    n = robot.n
+    coms = com_in_body(robot)
+    masses = [l.mass for l in robot.links]
+    inertias = [l.inertia_matrix for l in robot.links]
+    coms = [np.array(c) for c in coms]
+    if robot.payload:  # a point mass at the end-effector point, rigidly on link n
+        last = n - 1
+        j = robot.joints[last]
+        K = after_motion(j) if j.type is not JointType.S else shape_matrix(0, j.a, 0, 0, 0)
+        p, m0, mp = K[:3, 3], masses[last], robot.payload
+        c = (m0 * coms[last] + mp * p) / (m0 + mp)
+        I = inertias[last].copy()
+        for m, x in ((m0, coms[last]), (mp, p)):
+            d = x - c
+            I = I + m * (d @ d * np.eye(3) - np.outer(d, d))
+        masses[last], coms[last], inertias[last] = m0 + mp, c, I
+    for what, names in (("body", link_names), ("joint", [v for vs in joint_vars for v in vs])):
+        seen = set()
+        for nm in names:
+            if nm in seen:
+                raise MJCFExportError(f"{robot.name}: two {what}s would be named {nm!r} in MJCF")
+            seen.add(nm)
+    if "world" in link_names:
+        raise MJCFExportError(f"{robot.name}: a link is named 'world', MuJoCo's name for its world body")
+
+    children = {i: list(c) for i, c in enumerate(robot.children)}
+    frames_on: dict[int, list] = {}
+    for f in robot.frames:
+        frames_on.setdefault(f.link, []).append(f)
+    root = etree.Element("mujoco", model=robot.name)
+    etree.SubElement(root, "compiler", angle="radian", inertiafromgeom="false", fusestatic="false",
+                     balanceinertia="false", autolimits="false")
+    etree.SubElement(root, "option", gravity=f"0 0 {_g(-robot.gravity)}")
+    world = etree.SubElement(root, "worldbody")
+    for f in frames_on.get(BASE, []):
+        _place(etree.SubElement(world, "site", name=f.name), f.matrix)
+
+    def carries(i: int) -> bool:
+        return masses[i] != 0.0 or bool(np.any(inertias[i])) or bool(frames_on.get(i))
+
+    def joint(body_el, name: str, kind: str, O: np.ndarray, axis: int, lim) -> None:
+        """A MuJoCo joint about axis ``axis`` (0 x, 1 y, 2 z) of the C-B frame at ``O`` in the
+        body's (moved) frame; the offset O is the same after it (its motion is O R O^-1)."""
+        el = etree.SubElement(body_el, "joint", name=name, type=kind, pos=_vec(O[:3, 3]), axis=_vec(O[:3, axis]))
+        if limits and lim is not None:
+            el.set("range", _vec(lim))
+            el.set("limited", "true")
+
+    def mass_and_sites(body_el, O: np.ndarray, i: int) -> None:
+        for fr in frames_on.get(i, []):
+            _place(etree.SubElement(body_el, "site", name=fr.name), O @ fr.matrix)
+        if masses[i] == 0.0 and not np.any(inertias[i]):
+            return
+        R = O[:3, :3]
+        I = R @ inertias[i] @ R.T
+        body_el.insert(0, etree.Element("inertial", pos=_vec(R @ coms[i] + O[:3, 3]), mass=_g(masses[i]),
+                                        fullinertia=_vec([I[0, 0], I[1, 1], I[2, 2], I[0, 1], I[0, 2], I[1, 2]])))
+
+    def write(i: int, parent_el, place: np.ndarray) -> None:
+        """Link i, and each massless link's only child after it, in one body placed at
+        ``place`` (link i's joint frame in the parent body's frame). ``O`` is the current
+        C-B frame in the body's frame as its joints so far moved it: a joint about an axis
+        of that frame leaves O as it is; only the constant parts of T_i change it. Mass and
+        sites go on the body's last link only (the body's frame is the one its last joint
+        leaves), so a link carrying either ends the body."""
+        body = etree.SubElement(parent_el, "body", name=link_names[i])
+        _place(body, place)
+        O, at = np.eye(4), i
+        while True:
+            jt, names = robot.joints[at], joint_vars[at]
+            if jt.type is JointType.X:
+                etree.SubElement(body, "freejoint", name=names[0])
+            elif jt.type is JointType.R:
+                joint(body, names[0], "hinge", O, 2, jt.limits)
+            elif jt.type is JointType.P:
+                O = O @ shape_matrix(jt.theta, 0, 0, 0, 0)
+                joint(body, names[0], "slide", O, 2, jt.limits)
+            elif jt.type is JointType.S:
+                joint(body, names[0], "hinge", O, 2, jt.limits)
+                joint(body, names[1], "hinge", O, 1, jt.phi_limits)
+            ends = carries(at)
+            if ends:
+                mass_and_sites(body, O, at)
+            if jt.type is JointType.S:  # the tip: Tz(a), then -phi about y (coupled), then Rx(alpha) Ry(beta)
+                O = O @ shape_matrix(0, jt.a, 0, 0, 0)
+                if ends:  # the body's frame is link i's: the -phi joint needs a body of its own
+                    body = etree.SubElement(body, "body", name=f"{link_names[at]}.tip")
+                    _place(body, O)
+                    O = np.eye(4)
+                lim = None if jt.phi_limits is None else (-jt.phi_limits[1], -jt.phi_limits[0])
+                joint(body, names[2], "hinge", O, 1, lim)
+                O = O @ shape_matrix(0, 0, 0, jt.alpha, jt.beta)
+                ends = False
+            else:
+                O = O @ after_motion(jt)
+            kids = children.get(at, [])
+            if not ends and len(kids) == 1 and robot.joints[kids[0]].type is not JointType.X:
+                at = kids[0]
+                continue
+            for c in kids:
+                write(c, body, O)
+            return
+
+    for i in range(n):
+        if robot.parents[i] == BASE:
+            write(i, world, np.eye(4))
+    _, couple = _joint_plan(robot)
+    if couple:
+        eq = etree.SubElement(root, "equality")
+        for follower, leader, mult, off in couple:
+            etree.SubElement(eq, "joint", name=f"{follower}.coupling", joint1=follower, joint2=leader,
+                             polycoef=f"{_g(off)} {_g(mult)} 0 0 0")
+    return etree.tostring(root, pretty_print=True, encoding="unicode")
+
+
+def write_mjcf(robot: Robot, path, *, force: bool = False, limits: bool = False) -> Path:
+    """Write :func:`to_mjcf` of the robot to ``path``, complete or not at all: after MuJoCo
+    compiled it (a model MuJoCo refuses is never written).
+
+    An existing file is replaced only if cbkit wrote it (it carries :data:`MJCF_MARK`) or
+    ``force``; a symbolic link is never written through, a device or a pipe never written.
+
+    Raises
+    ------
+    MJCFExportError
+    """
+    from cbkit.files import carries_mark, write_text_atomic
+
+    path = Path(path)
+    if path.is_symlink():
+        raise MJCFExportError(f"{path}: is a symbolic link; cbkit does not write through links")
+    if path.exists() and not path.is_file():
+        raise MJCFExportError(f"{path}: not a regular file; cbkit writes MJCF files only (give '-o -' for stdout)")
+    if path.exists() and not force and not carries_mark(path, MJCF_MARK):
+        raise MJCFExportError(f"{path}: exists and was not written by cbkit; give --force to replace it")
+    text = to_mjcf(robot, limits=limits)
+    check_compiles(text, robot.name)
+    text = f"<!-- {MJCF_MARK} {robot.name!r} -->\n" + text
+    return write_text_atomic(path, text)
+
+
+def check_compiles(text: str, label: str) -> None:
+    """MuJoCo compiles ``text``, or :class:`MJCFExportError` with its message."""
+    try:
+        mujoco = _mujoco()
+    except MJCFImportError as exc:
+        raise MJCFExportError(str(exc)) from None
+    previous = mujoco.get_mju_user_warning()
+    mujoco.set_mju_user_warning(lambda message: None)
+    try:
+        mujoco.MjModel.from_xml_string(text)
+    except Exception as exc:
+        raise MJCFExportError(f"{label}: MuJoCo refuses the MJCF written: {' '.join(str(exc).split())}") from None
+    finally:
+        mujoco.set_mju_user_warning(previous)
