@@ -1,21 +1,22 @@
-"""URDF serial arms into C-B notation (``cbkit.converters.urdf.from_urdf``).
+"""URDF into C-B notation (``cbkit.converters.urdf.from_urdf``): one importer.
 
-How a URDF chain becomes C-B:
-
-* every movable joint (revolute, continuous, prismatic) becomes a C-B joint whose Z axis
-  is the URDF axis (either sign, any unit vector) and whose variable *is* the URDF joint
-  value: R ``theta = q``, P ``h = q``, no offsets;
-* the constant transform from one C-B frame to the next joint's frame is split by
-  :func:`cbkit.notation.shape_parameters`; it is folded into the preceding revolute
-  joint's ``h, r, alpha, beta`` when it has no azimuth, and otherwise becomes a fixed
-  C-B link (type F). The rotation of the joint frame about its own axis is chosen so
-  that no residual rotation is left. The transform from the last joint to the tip link
-  becomes fixed links too, so the last C-B frame is the tip link's frame;
-* links joined by fixed joints are one body: their inertials are combined about the
-  common centre of mass, in the C-B link's body frame, as products of inertia. Links off
-  the chain (side branches, anything beyond the tip) are rigidly attached where they
-  hang from the chain, with their own movable joints at zero;
-* limits are the URDF's; a continuous joint gets [-180, 180] deg; the reference value of
+* The whole tree below the base (:func:`_tree_robot`): every movable joint (revolute,
+  continuous, prismatic) becomes a C-B joint whose Z axis is the URDF axis and whose
+  variable *is* the URDF joint value, named as the URDF joint, its link as the URDF child
+  link; the constant transform before it is a fixed link ``<joint>.origin`` (folded into
+  the link before it where C-B can say it there); links joined by fixed joints ride on
+  the nearest movable joint's link (inertials combined about the common centre of mass);
+  every URDF link is a named frame.
+* A chain cut by ``tip_link`` is that tree pruned to the path (:func:`_pruned`): the
+  path's C-B links are the tree's, parameters and names unchanged; links off the path
+  are frozen with their joints at zero and ride, with their mass and frames, where they
+  hang; fixed links ``<tip>.tip`` make the last C-B frame the tip link's frame.
+* Read as urdfdom reads: XML declarations anywhere in the prolog, of any version, are
+  dropped (line numbers kept); a range no engine enforces (lower above upper, bounds past
+  :data:`cbkit.model.BOUNDS`) is read as unlimited with a warning naming the joint.
+  Refused, naming file, line and element: what no engine reads (a number that is none, a
+  missing required attribute, broken XML), and what C-B cannot express.
+* Limits are the URDF's; a continuous joint gets [-180, 180] deg; the reference value of
   every variable is 0, moved into its limits when 0 is outside.
 """
 
@@ -33,7 +34,8 @@ from lxml import etree
 from cbkit.errors import CBKitError, InputError, ModelError, URDFImportError
 from cbkit.files import read_regular_file
 from cbkit.model import BASE, Frame, Joint, JointType, Link, Mimic, Robot, inertia_products
-from cbkit.notation import frame_with_z, shape_matrix, shape_parameters
+from cbkit.notation import after_motion, frame_with_z, shape_matrix, shape_parameters
+from cbkit.notation import com_in_body as com_in_body_of
 from cbkit.robotfile import MAX_JOINTS
 
 __all__ = ["from_urdf", "UrdfChain", "urdf_chain", "urdf_bytes", "parse_urdf", "URDF_PARSER"]
@@ -95,6 +97,47 @@ URDF_PARSER = etree.XMLParser(resolve_entities=False, no_network=True, remove_co
                               huge_tree=False)
 
 
+def _declarations_dropped(text: bytes) -> bytes:
+    """The document without the XML declarations of its prolog, which urdfdom (TinyXML)
+    never checks and a strict parser refuses: ``<?xml version="0.0" ?>`` (the minitaur
+    files), a declaration after a comment or blank lines (``diff_ring.urdf``). Each is
+    replaced by as many newlines as it spans, so that every line keeps its number; a
+    declared encoding other than UTF-8 is decoded first. Anything after the prolog is
+    left to the strict parser."""
+    import re
+
+    pos, out, encoding = 0, [], None
+    if text.startswith(b"\xef\xbb\xbf"):
+        pos = 3
+    while True:
+        space = re.match(rb"\s*", text[pos:]).end()
+        out.append(text[pos:pos + space])
+        pos += space
+        if text.startswith(b"<!--", pos):
+            end = text.find(b"-->", pos)
+        elif text.startswith(b"<?", pos):
+            end = text.find(b"?>", pos)
+        else:
+            break
+        if end < 0:
+            break
+        end += 3 if text.startswith(b"<!--", pos) else 2
+        piece = text[pos:end]
+        if re.match(rb"<\?xml\s", piece):
+            found = re.search(rb"""encoding\s*=\s*["']([A-Za-z0-9._-]+)["']""", piece)
+            encoding = found.group(1).decode() if found else encoding
+            piece = b"\n" * piece.count(b"\n")
+        out.append(piece)
+        pos = end
+    body = b"".join(out) + text[pos:]
+    if encoding and encoding.lower().replace("_", "-") not in ("utf-8", "utf8", "ascii", "us-ascii"):
+        try:
+            body = body.decode(encoding).encode("utf-8")
+        except (LookupError, UnicodeDecodeError) as exc:
+            raise URDFImportError(f"cannot decode the document as its declared encoding {encoding!r}: {exc}") from None
+    return body
+
+
 def parse_urdf(source) -> tuple[yourdfpy.URDF, etree._Element, str]:
     """Parse a URDF strictly and check that it is a tree.
 
@@ -115,6 +158,12 @@ def parse_urdf(source) -> tuple[yourdfpy.URDF, etree._Element, str]:
         not connected to the root (a cycle); the message names the file and the culprit.
     """
     label, text = urdf_bytes(source)
+    if not text.strip():
+        raise URDFImportError(f"{label}: the file is empty (a URDF is a <robot> element)")
+    try:
+        text = _declarations_dropped(text)
+    except URDFImportError as exc:
+        raise URDFImportError(f"{label}: {exc}") from None
     try:
         root = etree.fromstring(text, URDF_PARSER)
     except etree.XMLSyntaxError as exc:
@@ -128,12 +177,57 @@ def parse_urdf(source) -> tuple[yourdfpy.URDF, etree._Element, str]:
         # the element alone, without any DOCTYPE: nothing left for yourdfpy's parser to expand
         urdf = yourdfpy.URDF.load(io.BytesIO(etree.tostring(root)), load_meshes=False, build_scene_graph=False,
                                   build_collision_scene_graph=False, load_collision_meshes=False)
-    except Exception as exc:  # yourdfpy raises assorted types
-        raise URDFImportError(f"{label}: not a readable URDF: {' '.join(str(exc).split())}") from None
+    except Exception as exc:  # yourdfpy raises assorted types (a bare KeyError among them): say where
+        raise URDFImportError(f"{label}: not a readable URDF: {_culprit(root) or _plain_error(exc)}") from None
     if urdf.robot is None or not urdf.robot.links:
         raise URDFImportError(f"{label}: no links in the URDF")
     _check_tree(urdf.robot, label)
     return urdf, root, label
+
+
+#: the numeric attributes of URDF elements (each a number, or three or four of them)
+_NUMBERS = {"xyz", "rpy", "value", "ixx", "ixy", "ixz", "iyy", "iyz", "izz", "lower", "upper", "effort", "velocity",
+            "multiplier", "offset", "damping", "friction", "radius", "length", "size", "scale", "rgba",
+            "soft_lower_limit", "soft_upper_limit", "k_position", "k_velocity", "rising", "falling"}
+#: the attributes without which yourdfpy cannot read an element
+_REQUIRED = {"link": ("name",), "joint": ("name", "type"), "parent": ("link",), "child": ("link",), "mass": ("value",),
+             "mimic": ("joint",)}
+
+
+def _where(element) -> str:
+    """``line N: <tag ...> of joint 'x'``: an element, its line and the named element it is in."""
+    owner = next((e for e in element.iterancestors() if e.tag in ("link", "joint") and e.get("name")), None)
+    inside = f" of {owner.tag} {owner.get('name')!r}" if owner is not None else ""
+    return f"line {element.sourceline}: <{element.tag}>{inside}"
+
+
+def _culprit(root) -> str | None:
+    """The first element of a URDF that yourdfpy cannot read, with its line: a numeric
+    attribute that is no number, or a required attribute missing; None when no such
+    element is found."""
+    for element in root.iter():
+        if not isinstance(element.tag, str):
+            continue
+        for key in _REQUIRED.get(element.tag, ()):
+            if element.getparent() is not None and element.getparent().tag in ("robot", "joint", "inertial", "link") \
+                    and element.get(key) is None:
+                return f"{_where(element)}: attribute {key!r} is missing"
+        for key, value in element.attrib.items():
+            if key in _NUMBERS:
+                try:
+                    [float(v) for v in value.split()]
+                except ValueError:
+                    return f"{_where(element)}: attribute {key}={value!r} is not a number"
+    return None
+
+
+def _plain_error(exc: Exception) -> str:
+    """An exception from a library as one line that says what it is (a bare KeyError's
+    text is only the key)."""
+    text = " ".join(str(exc).split())
+    if isinstance(exc, KeyError):
+        return f"an element lacks the attribute {text}"
+    return text or type(exc).__name__
 
 
 def _check_tree(robot, label: str) -> None:
@@ -293,107 +387,6 @@ def _is_identity(T: np.ndarray) -> bool:
     return bool(np.abs(T - np.eye(4)).max() < 1e-14)
 
 
-def _cb_joints(chain: UrdfChain, chain_axes: dict | None = None) -> list[Joint]:
-    """The C-B joints (movable and fixed links) of a chain, without mass properties;
-    ``chain_axes`` receives, for each movable joint's name, its child link's frame in the
-    C-B body frame of the link it moves (4x4, at q = 0)."""
-    chain_axes = {} if chain_axes is None else chain_axes
-    out: list[Joint] = []
-    pending = np.eye(4)  # from the latest C-B frame to the current URDF link frame
-    for j in chain.joints:
-        if j.type == "fixed":
-            pending = pending @ _origin(j)
-            continue
-        with _joint_named(chain.label, j.name):
-            C = pending @ _origin(j) @ _axis_frame(j.axis, chain.label, j.name)
-            (theta, h, r, alpha, beta), gamma = shape_parameters(C)
-            A = _axis_frame(j.axis, chain.label, j.name) @ shape_matrix(-gamma, 0, 0, 0, 0)  # no residual twist
-            C = pending @ _origin(j) @ A
-            (theta, h, r, alpha, beta), _ = shape_parameters(C)
-            prev = out[-1] if out else None
-            absorbable = (prev is not None and prev.type is JointType.R and abs(theta) < 1e-15
-                          and prev.h == prev.r == prev.alpha == prev.beta == 0.0)
-            if absorbable:
-                out[-1] = Joint(JointType.R, theta=prev.theta, h=h, r=r, alpha=alpha, beta=beta, limits=prev.limits, name=prev.name)
-            elif not _is_identity(C):
-                out.append(Joint(JointType.F, theta=theta, h=h, r=r, alpha=alpha, beta=beta))
-            jtype = _MOVABLE[j.type]
-            if j.type == "continuous":
-                lo, hi = -np.pi, np.pi
-            else:
-                # a <limit> without lower or upper is valid URDF: both default to 0
-                lo, hi = float(j.limit.lower or 0.0), float(j.limit.upper or 0.0)
-                if not (np.isfinite(lo) and np.isfinite(hi)) or lo > hi:
-                    raise URDFImportError(f"{chain.label}: joint {j.name!r}: key 'limit' must have finite lower <= upper, got {lo}, {hi}")
-            ref = float(np.clip(0.0, lo, hi))
-            if jtype is JointType.R:
-                out.append(Joint(JointType.R, theta=ref, limits=(lo, hi), name=j.name))
-            else:
-                out.append(Joint(JointType.P, h=ref, limits=(lo, hi), name=j.name))
-            pending = np.linalg.inv(A)
-            chain_axes[j.name] = pending
-    if not _is_identity(pending):
-        (theta, h, r, alpha, beta), gamma = shape_parameters(pending)
-        prev = out[-1]
-        if prev.type is JointType.R and abs(theta) < 1e-15 and prev.h == prev.r == prev.alpha == prev.beta == 0.0:
-            out[-1] = Joint(JointType.R, theta=prev.theta, h=h, r=r, alpha=alpha, beta=beta, limits=prev.limits, name=prev.name)
-        else:
-            out.append(Joint(JointType.F, theta=theta, h=h, r=r, alpha=alpha, beta=beta))
-        if abs(gamma) > 0.0:
-            out.append(Joint(JointType.F, theta=gamma))
-    return out
-
-
-def _mass_properties(chain: UrdfChain, joints: list[Joint], chain_axes: dict) -> list[Link]:
-    """Combine the URDF inertials into each C-B link's body frame (products of inertia).
-
-    Each link's frame is found in the body frame of the C-B link carrying it by composing
-    the URDF origins from that link's movable joint down (``chain_axes``: the child link
-    in the body frame), never through the base frame, so a robot mounted far from its base
-    origin keeps every digit of its mass properties. Links off the chain move with the
-    chain link they hang from (their joints at zero); links rigid with the base carry no
-    part of the dynamics.
-    """
-    children: dict[str, list] = {}
-    for j in chain.urdf.robot.joints:
-        children.setdefault(j.parent, []).append(j)
-    movable_index = iter(i for i, j in enumerate(joints) if j.type.nvars)
-    on_chain = {j.name for j in chain.movable}
-    carrier_of: dict[str, int] = {}
-    for j in chain.joints:
-        if j.type in _MOVABLE:
-            carrier_of[j.name] = next(movable_index)
-    # (carrier C-B link or None, the URDF link's frame in its body frame) below the base
-    where: dict[str, tuple[int | None, np.ndarray]] = {chain.base: (None, np.eye(4))}
-    stack = [chain.base]
-    while stack:
-        link = stack.pop()
-        carrier, U = where[link]
-        for j in children.get(link, []):
-            if j.name in on_chain:
-                where[j.child] = (carrier_of[j.name], chain_axes[j.name])
-            else:
-                where[j.child] = (carrier, U @ _origin(j))
-            stack.append(j.child)
-    parts: dict[int, list[tuple[float, np.ndarray, np.ndarray]]] = {}
-    for link in chain.urdf.robot.links:
-        inertial = link.inertial
-        if link.name not in where or inertial is None:
-            continue
-        mass = float(inertial.mass or 0.0)
-        I = np.zeros((3, 3)) if inertial.inertia is None else np.asarray(inertial.inertia, dtype=float)
-        if mass == 0.0 and not I.any():
-            continue
-        _warn_mass_properties(chain.label, link.name, mass, I)
-        i, U = where[link.name]
-        if i is None:
-            continue  # rigid with the base: no part of the dynamics
-        T_body = U @ (np.eye(4) if inertial.origin is None else inertial.origin)
-        R = T_body[:3, :3]
-        parts.setdefault(i, []).append((mass, T_body[:3, 3], R @ I @ R.T))
-    return [_combined(parts.get(i, []), f"{chain.label}: the body of C-B link {i + 1}") for i in range(len(joints))]
-
-
 def _combined(items: list, where: str, name: str | None = None) -> Link:
     """One C-B link's mass properties from the URDF inertials riding on it, each
     ``(mass, centre of mass, rotational inertia)`` in its body frame: the total mass, the
@@ -435,9 +428,47 @@ def _warn_mass_properties(label: str, link: str, mass: float, I: np.ndarray) -> 
             warnings.warn(f"{label}: link {link!r}: {message} (kept as given)", CBKitWarning, stacklevel=4)
 
 
-def _tree_robot(urdf, label: str, base: str, name: str | None, gravity: float, floating: bool = False) -> Robot:
+#: the range of a joint whose URDF range no engine enforces (lower above upper, or a bound
+#: past :data:`cbkit.model.BOUNDS`): a revolute joint's is a continuous joint's, a prismatic
+#: joint's the metre either way that ``cbkit compare`` samples an unlimited one in
+UNLIMITED = {JointType.R: (-np.pi, np.pi), JointType.P: (-1.0, 1.0)}
+
+
+def _limits(label: str, j, jtype: JointType) -> tuple[float, float]:
+    """A revolute or prismatic joint's ``<limit>`` range, read as the engines read it:
+    as given, or unlimited (:data:`UNLIMITED`, with a warning naming the joint) where no
+    engine enforces it: a lower bound above the upper (Pinocchio and MuJoCo load it and
+    their dynamics never apply it) or a bound past :data:`cbkit.model.BOUNDS` (``iris.urdf``'s
+    +-1e16 rad, a URDF's way of saying "no limit")."""
+    import warnings
+
+    from cbkit.errors import CBKitWarning
+    from cbkit.model import BOUNDS
+
+    # a <limit> without lower or upper is valid URDF: both default to 0 (non-finite ones were refused)
+    lo, hi = float(j.limit.lower or 0.0), float(j.limit.upper or 0.0)
+    bound = BOUNDS["angle" if jtype is JointType.R else "length"]
+    unit = "rad" if jtype is JointType.R else "m"
+    why = None
+    if lo > hi:
+        why = f"lower {lo:g} above upper {hi:g}, which no engine enforces"
+    elif max(abs(lo), abs(hi)) > bound:
+        why = f"[{lo:g}, {hi:g}] past {bound:g} {unit}, the file's way of saying unlimited"
+    if why is None:
+        return lo, hi
+    lo, hi = UNLIMITED[jtype]
+    warnings.warn(f"{label}: joint {j.name!r}: key 'limit': {why}; read as unlimited [{lo:g}, {hi:g}] {unit}",
+                  CBKitWarning, stacklevel=5)
+    return lo, hi
+
+
+def _tree_robot(urdf, label: str, base: str, name: str | None, gravity: float, floating: bool = False,
+                keep: frozenset | None = None) -> Robot:
     """The whole tree below ``base`` in C-B notation (see :func:`from_urdf`); with
-    ``floating``, ``base`` is the body of a free joint."""
+    ``floating``, ``base`` is the body of a free joint. ``keep`` (the URDF joints of a
+    chain that :func:`_pruned` will cut out of this tree): a joint off it that C-B cannot
+    express (planar, floating, a revolute without limits, a mimic of a missing leader) is
+    read as fixed at zero, which is what the chain makes of it anyway."""
     robot = urdf.robot
     children: dict[str, list] = {}
     for j in robot.joints:
@@ -489,7 +520,9 @@ def _tree_robot(urdf, label: str, base: str, name: str | None, gravity: float, f
         if j is None:
             stack.pop()
             continue
-        if j.type == "fixed":
+        off_chain = keep is not None and j.name not in keep
+        if j.type == "fixed" or (off_chain and (j.type not in _MOVABLE or (
+                j.type in ("revolute", "prismatic") and j.limit is None and j.mimic is None))):
             visit(j.child, (tip_of, pending @ _origin(j), carrier, U @ _origin(j)))
             continue
         with _joint_named(label, j.name):
@@ -515,10 +548,7 @@ def _tree_robot(urdf, label: str, base: str, name: str | None, gravity: float, f
             if j.type == "continuous" or j.limit is None:
                 lo, hi = -np.pi, np.pi
             else:
-                lo, hi = float(j.limit.lower or 0.0), float(j.limit.upper or 0.0)
-                if not (np.isfinite(lo) and np.isfinite(hi)) or lo > hi:
-                    raise URDFImportError(f"{label}: joint {j.name!r}: key 'limit' must have finite lower <= upper, "
-                                          f"got {lo}, {hi}")
+                lo, hi = _limits(label, j, jtype)
             ref = float(np.clip(0.0, lo, hi))
             values = {"theta": ref} if jtype is JointType.R else {"h": ref}
             joints.append(Joint(jtype, limits=(lo, hi), name=j.name, parent=parent, **values))
@@ -532,6 +562,8 @@ def _tree_robot(urdf, label: str, base: str, name: str | None, gravity: float, f
     by_name = {jt.name: i for i, jt in enumerate(joints) if jt.type.nvars}
     for index, j in mimics.items():
         leader = by_name.get(j.mimic.joint)
+        if keep is not None and j.name not in keep:
+            continue  # off the chain: frozen at zero by _pruned, whatever it mimics
         if leader is None:
             raise URDFImportError(f"{label}: joint {j.name!r}: key 'mimic' names a joint {j.mimic.joint!r} that is not "
                                   f"a movable joint below {base!r}")
@@ -642,6 +674,10 @@ def from_urdf(
     """
     if tip_link is not None and floating:
         raise URDFImportError(f"{urdf_bytes(source)[0]}: a floating base takes the whole tree; give no tip link")
+    if tip_link is not None:  # the tree's robot pruned to the path: one importer, every name kept
+        chain = urdf_chain(source, base_link, tip_link)
+        tree = _tree_robot(chain.urdf, chain.label, chain.base, name, gravity, keep=frozenset(j.name for j in chain.joints))
+        return _pruned(tree, chain)
     if tip_link is None:
         urdf, label = _load(source)
         links = [l.name for l in urdf.robot.links]
@@ -650,7 +686,6 @@ def from_urdf(
         if base not in links:
             raise URDFImportError(f"{label}: no link {base!r} for the base{_suggest(base, links)}")
         return _tree_robot(urdf, label, base, name, gravity, floating)
-    return _chain_robot(source, base_link, tip_link, name, gravity)
 
 
 def _suggest(name: str, names) -> str:
@@ -661,48 +696,87 @@ def _suggest(name: str, names) -> str:
     return f"; did you mean {', '.join(map(repr, close))}?" if close else ""
 
 
-def _chain_robot(
-    source, base_link: str | None = None, tip_link: str | None = None, name: str | None = None, gravity: float = 9.81
-) -> Robot:
-    """A serial arm from a URDF, in C-B notation.
+def _frozen_motion(joint: Joint) -> np.ndarray:
+    """A joint's own motion at x = 0: from frame i to link i's body frame (R ``Rz(0)``,
+    P ``Rz(theta) Tz(0)``, F none; docs/conventions.md)."""
+    return shape_matrix(joint.theta, 0.0, 0.0, 0.0, 0.0) if joint.type is JointType.P else np.eye(4)
 
-    Parameters
-    ----------
-    source : str or Path
-        A URDF file's path, or URDF text.
-    base_link, tip_link : str, optional
-        The chain's ends; by default the root link and the only leaf at the end of the
-        most movable joints.
-    name : str, optional
-        The robot's name; by default the URDF's.
-    gravity : float
-        [m/s^2] along -Z of the base link (URDF does not say).
 
-    Returns
-    -------
-    Robot
-        With ``q`` equal to the URDF joint values of the chain's movable joints, in chain
-        order; frames in the base link's frame; the last C-B frame is the tip link's.
-        No payload: every URDF mass is in the links.
+def _pruned(tree: Robot, chain: UrdfChain) -> Robot:
+    """The chain from ``chain.base`` to ``chain.tip`` cut out of the tree importer's
+    robot: the C-B links on the path from the base to the link carrying the tip link
+    are the tree's, parameters and names unchanged; every other link is frozen with its
+    joints at zero and rides, with its mass and its named frames, on the path link it
+    hangs from (or on the base, where it carries no part of the dynamics); fixed links
+    ``<tip>.tip`` (and ``<tip>.tip_turn``, a rotation about z) then make the last C-B
+    frame the tip link's frame."""
+    from dataclasses import replace
 
-    Raises
-    ------
-    URDFImportError
-        Unreadable file, a tree that branches with no tip given, or a joint C-B cannot
-        express (floating, planar, mimic), named in the message.
-    """
-    chain = urdf_chain(source, base_link, tip_link)
-    chain_axes: dict = {}
-    joints = _cb_joints(chain, chain_axes)
-    links = _mass_properties(chain, joints, chain_axes)
+    label = chain.label
+    by_name = {f.name: f for f in tree.frames}
+    tip = by_name[chain.tip]
+    if tip.link == BASE:
+        raise URDFImportError(f"{label}: no movable joint between {chain.base!r} and {chain.tip!r}")
+    path = tree.ancestors[tip.link]
+    new = {old: k for k, old in enumerate(path)}
+    new[BASE] = BASE
+    parents = tree.parents
+    coms = com_in_body_of(tree)
+    anchor: dict[int, int] = {}  # a frozen link -> the path link (or BASE) it rides on
+    U: dict[int, np.ndarray] = {}  # its body frame in that link's body frame (the base frame for BASE)
+    for k in range(tree.n):
+        if k in new:
+            continue
+        p = parents[k]
+        if p in new:
+            anchor[k], start = p, (np.eye(4) if p == BASE else after_motion(tree.joints[p]))
+        else:
+            anchor[k], start = anchor[p], U[p] @ after_motion(tree.joints[p])
+        U[k] = start @ _frozen_motion(tree.joints[k])
+    riders: dict[int, list[int]] = {}
+    for k, a in anchor.items():
+        riders.setdefault(a, []).append(k)
+    joints, links = [], []
+    for i in path:
+        j = tree.joints[i]
+        mimic = j.mimic
+        if mimic is not None:
+            if mimic.leader not in new:
+                raise URDFImportError(f"{label}: joint {j.name!r} mimics {tree.joints[mimic.leader].name!r}, which is "
+                                      f"not on the chain from {chain.base!r} to {chain.tip!r}")
+            mimic = replace(mimic, leader=new[mimic.leader])
+        joints.append(replace(j, parent=None, mimic=mimic))
+        link = tree.links[i]
+        moved = [k for k in riders.get(i, []) if tree.links[k].mass > 0 or any(tree.links[k].inertia)]
+        if moved:  # the frozen links' inertials join this link's, about the common centre of mass
+            items = [(link.mass, coms[i], link.inertia_matrix)]
+            for k in moved:
+                R, p = U[k][:3, :3], U[k][:3, 3]
+                items.append((tree.links[k].mass, R @ coms[k] + p, R @ tree.links[k].inertia_matrix @ R.T))
+            link = _combined(items, f"{label}: link {tree.link_names[i]!r}", link.name)
+        links.append(link)
+    frames = []
+    for f in tree.frames:
+        if f.link in new:
+            frames.append(replace(f, link=new[f.link]))
+        else:
+            frames.append(replace(f, link=new[anchor[f.link]], pose=U[f.link] @ f.matrix))
+    tail = np.linalg.inv(after_motion(tree.joints[path[-1]])) @ tip.matrix  # the last tip frame -> the tip link
+    if not _is_identity(tail):
+        (theta, h, r, alpha, beta), gamma = shape_parameters(tail)
+        taken = {nm for nm in tree.link_names} | {f.name for f in tree.frames} | set(tree.joint_names)
+        unique = lambda base: next(n for n in (base + ("" if k == 0 else str(k)) for k in range(len(taken) + 1))  # noqa: E731
+                                   if n not in taken)
+        names = [unique(f"{chain.tip}.tip")]
+        joints.append(Joint(JointType.F, theta=theta, h=h, r=r, alpha=alpha, beta=beta, name=names[0]))
+        links.append(Link(mass=0.0, mu=None, com=(0.0, 0.0, 0.0), name=names[0]))
+        if abs(gamma) > 0.0:
+            taken.add(names[0])
+            turn = unique(f"{chain.tip}.tip_turn")
+            joints.append(Joint(JointType.F, theta=gamma, name=turn))
+            links.append(Link(mass=0.0, mu=None, com=(0.0, 0.0, 0.0), name=turn))
     try:
-        return Robot(
-            name=name or chain.urdf.robot.name,
-            source=f"imported from {chain.label}, {chain.base} to {chain.tip}",
-            joints=tuple(joints),
-            links=tuple(links),
-            gravity=gravity,
-            payload=0.0,
-        )
-    except CBKitError as exc:  # the robot's name (the one name rule): the file named, as the tree's import does
-        raise URDFImportError(f"{chain.label}: {exc}") from None
+        return Robot(name=tree.name, source=f"imported from {label}, {chain.base} to {chain.tip}",
+                     joints=tuple(joints), links=tuple(links), gravity=tree.gravity, payload=0.0, frames=tuple(frames))
+    except CBKitError as exc:
+        raise URDFImportError(f"{label}: {exc}") from None

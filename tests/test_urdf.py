@@ -45,3 +45,211 @@ def test_s_joint_is_a_mimic_mechanism():
 def test_random_chains_export(random_chain):
     model = pin.buildModelFromXML(to_urdf(random_chain), mimic=True)
     assert model.nq == random_chain.dof
+
+
+# -- URDF import: one importer (a chain is the tree pruned to its path), lenient as urdfdom --
+
+def _site(*parts):
+    """A file of the public models on this machine, or a skip naming what is missing."""
+    import importlib.util
+    from pathlib import Path
+
+    import pytest
+
+    if parts[0] == "pybullet_data":
+        spec = importlib.util.find_spec("pybullet_data")
+        if spec is None or not spec.origin:
+            pytest.skip("pybullet_data is not installed")
+        path = Path(spec.origin).parent.joinpath(*parts[1:])
+    else:
+        from cbkit.converters.example_robots import example_robot_urdf
+
+        path = example_robot_urdf("/".join(parts))
+    if not path.is_file():
+        pytest.skip(f"{path} is not on this machine")
+    return path
+
+
+#: the files Pinocchio and MuJoCo load that a strict XML reading refused (issue 35)
+_LENIENT = [("pybullet_data", "quadruped", n) for n in ("minitaur.urdf", "minitaur_derpy.urdf",
+                                                        "minitaur_fixed_knees.urdf", "minitaur_single_motor.urdf",
+                                                        "minitaur_v1.urdf", "quadruped.urdf")] + [
+    ("pybullet_data", "differential", "diff_ring.urdf"), ("iris_description", "robots", "iris.urdf"),
+    ("pybullet_data", "cube_no_rotation.urdf")]
+
+
+def _pinocchio_state(model, q, qd, qdd):
+    """cbkit's fixed-base q (Pinocchio's order of joints) as Pinocchio's q: a continuous
+    joint is (cos, sin)."""
+    Q, k = [], 0
+    for jm in list(model.joints)[1:]:
+        if jm.nq == 2:
+            Q += [np.cos(q[k]), np.sin(q[k])]
+        elif jm.nq == 1:
+            Q.append(q[k])
+        k += jm.nv
+    return np.array(Q), qd, qdd
+
+
+@__import__("pytest").mark.parametrize("parts", _LENIENT, ids=lambda p: p[-1])
+def test_the_files_urdfdom_reads_load_and_agree_with_pinocchio(parts):
+    """The nine files a strict reading refused (``<?xml version="0.0" ?>``, a declaration
+    after a comment, limits of +-1e16 rad, a lower limit above its upper one) load, whole,
+    and agree with Pinocchio on the same file: tau and M to 1e-12 of their scale at seeded
+    states; the guesses are warnings naming the joint."""
+    import warnings
+
+    from cbkit.errors import CBKitWarning
+    from tests.helpers import random_states
+
+    path = _site(*parts)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        robot = cbkit.from_urdf(path)
+    notes = [str(w.message) for w in caught if issubclass(w.category, CBKitWarning) and "key 'limit'" in str(w.message)]
+    if parts[-1] == "cube_no_rotation.urdf":
+        assert any("'x_to_world'" in n and "lower 1 above upper -1" in n for n in notes), notes
+        assert dict(zip(robot.variable_names, robot.limits.tolist()))["x_to_world"] == [-1.0, 1.0]
+    elif parts[-1] == "iris.urdf":
+        assert notes and all("1e+16" in n and "unlimited" in n for n in notes), notes
+        assert np.abs(robot.limits).max() <= np.pi
+    else:
+        assert not notes, notes
+    model = pin.buildModelFromUrdf(str(path))
+    assert model.nv == robot.dof
+    data = model.createData()
+    q, qd, qdd = random_states(robot, 6, seed=35)
+    tau = cbkit.inverse_dynamics(robot, q, qd, qdd).tau
+    M = cbkit.mass_matrix(robot, q)
+    for s in range(len(q)):
+        Q, V, A = _pinocchio_state(model, q[s], qd[s], qdd[s])
+        ref_tau = pin.rnea(model, data, Q, V, A)
+        ref_M = pin.crba(model, data, Q)
+        ref_M = np.triu(ref_M) + np.triu(ref_M, 1).T
+        assert np.abs(tau[s] - ref_tau).max() <= 1e-12 * max(1.0, np.abs(ref_tau).max()), parts
+        assert np.abs(M[s] - ref_M).max() <= 1e-12 * max(1.0, np.abs(ref_M).max()), parts
+
+
+def test_what_no_engine_reads_is_refused_naming_file_line_and_element(tmp_path):
+    """An empty file says so; a number that is none, or a missing attribute, names the
+    file, the line and the element (never a bare KeyError text); a declaration in the
+    prolog is dropped without moving the line numbers."""
+    import pytest
+
+    from cbkit.errors import URDFImportError
+
+    empty = tmp_path / "empty.urdf"
+    empty.write_text("\n  \n")
+    with pytest.raises(URDFImportError, match=r"empty\.urdf: the file is empty"):
+        cbkit.from_urdf(empty)
+    good = ('<robot name="r">\n<link name="a"/>\n<link name="b"><inertial><mass value="1"/>'
+            '<inertia ixx="1" iyy="1" izz="1" ixy="0" ixz="0" iyz="0"/></inertial></link>\n'
+            '<joint name="j" type="revolute"><parent link="a"/><child link="b"/>\n'
+            '<origin xyz="0 0 1" rpy="0 0 0"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint>\n</robot>\n')
+    bad = tmp_path / "bad.urdf"
+    bad.write_text('<!-- a comment -->\n<?xml version="0.0" ?>\n' + good.replace('xyz="0 0 1"', 'xyz="0, 0, 1"'))
+    with pytest.raises(URDFImportError) as info:
+        cbkit.from_urdf(bad)
+    assert str(info.value) == (f"{bad}: not a readable URDF: line 7: <origin> of joint 'j': attribute xyz='0, 0, 1' "
+                               "is not a number"), str(info.value)
+    nameless = tmp_path / "nameless.urdf"
+    nameless.write_text(good.replace('<joint name="j" ', "<joint "))
+    with pytest.raises(URDFImportError) as info:
+        cbkit.from_urdf(nameless)
+    assert "line 4: <joint>: attribute 'name' is missing" in str(info.value), str(info.value)
+    declared = tmp_path / "declared.urdf"
+    declared.write_text('\n\n<?xml version="0.0" encoding="UTF-8"?>\n' + good)
+    assert cbkit.from_urdf(declared).variable_names == ("j",)
+
+
+def _deepest_leaf(tree) -> str:
+    """The URDF link with the most movable joints above it (first by name on a tie)."""
+    depth = {f.name: sum(tree.joints[i].type.nvars > 0 for i in tree.ancestors[f.link])
+             for f in tree.frames if f.link >= 0}
+    return max(sorted(depth), key=lambda n: depth[n])
+
+
+def _twenty_arms():
+    from cbkit.converters.example_robots import example_robot_files
+
+    return example_robot_files()
+
+
+def test_a_chain_is_the_tree_pruned_to_its_path_on_twenty_example_robot_data_arms():
+    """``from_urdf(tip_link=...)`` is the tree importer's robot pruned to the path, on the
+    first 20 example-robot-data models whose chain to the deepest leaf imports: every C-B
+    link of the chain is the tree's link of the same name with identical C-B parameters
+    (and identical mass properties where nothing off the path rides on it); every URDF
+    link is a frame of the chain, at the tree's pose; M and g of the chain are the tree's
+    on the path's coordinates with every other joint at zero (to 1e-12)."""
+    import warnings
+
+    from cbkit.errors import URDFImportError
+    from tests.helpers import random_states
+
+    done, pruned = [], 0
+    for path in _twenty_arms():
+        if len(done) == 20:
+            break
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            try:
+                tree = cbkit.from_urdf(path)
+                tip = _deepest_leaf(tree)
+                chain = cbkit.from_urdf(path, tip_link=tip)
+            except URDFImportError:
+                continue  # a file cbkit refuses whole, or a chain through a mimic joint
+        done.append(path.name)
+        assert chain.is_chain and chain.link_names[-1] in (tip, f"{tip}.tip", f"{tip}.tip_turn")
+        index = {n: i for i, n in enumerate(tree.link_names)}
+        on_path = [n for n in chain.link_names if not n.startswith(f"{tip}.tip")]
+        riders = {tree.link_names[p] for i, p in enumerate(tree.parents) if p >= 0
+                  and tree.link_names[i] not in on_path}
+        for k, name in enumerate(on_path):
+            a, b = chain.joints[k], tree.joints[index[name]]
+            assert (a.type, a.theta, a.h, a.r, a.alpha, a.beta, a.limits, a.name) == \
+                   (b.type, b.theta, b.h, b.r, b.alpha, b.beta, b.limits, b.name), (path.name, name)
+            if name not in riders:
+                assert chain.links[k] == tree.links[index[name]], (path.name, name)
+        pruned += chain.n < tree.n
+        reference = tree.uncoupled  # a joint off the path stays at zero, its leader's motion or not
+        q, _, _ = random_states(chain, 3, seed=len(done))
+        Q = np.zeros((len(q), reference.nq))
+        column = {n: i for i, n in enumerate(reference.variable_names)}
+        cols = [column[n] for n in chain.variable_names]
+        Q[:, cols] = q
+        for name in {f.name for f in tree.frames}:
+            np.testing.assert_allclose(cbkit.frame_pose(chain, q[0], name), cbkit.frame_pose(reference, Q[0], name),
+                                       atol=1e-12, err_msg=f"{path.name} {name}")
+        M, Mt = cbkit.mass_matrix(chain, q), cbkit.mass_matrix(reference, Q)[:, cols][:, :, cols]
+        assert np.abs(M - Mt).max() <= 1e-12 * np.abs(Mt).max(), path.name
+        g, gt = cbkit.gravity_torques(chain, q), cbkit.gravity_torques(reference, Q)[:, cols]
+        assert np.abs(g - gt).max() <= 1e-12 * max(1.0, np.abs(gt).max()), path.name
+    assert len(done) == 20, done
+    assert pruned >= 12, (pruned, done)  # most are trees: the pruning is what is tested
+
+
+def test_the_ur10_chain_check_and_diff_name_forearm_link(tmp_path):
+    """A 1 % mass change on the UR10's forearm_link, with ``--tip forearm_link``: ``cbkit
+    check`` and ``cbkit diff`` name the URDF link (the chain keeps the tree's names), as
+    they do without ``--tip``."""
+    from tests.helpers import cli
+
+    source = _site("ur_description", "urdf", "ur10_robot.urdf")
+    text = source.read_text()
+    at = text.index('<link name="forearm_link"')
+    start = text.index('<mass value="', at) + len('<mass value="')
+    end = text.index('"', start)
+    changed = tmp_path / "ur10_changed.urdf"
+    changed.write_text(text[:start] + repr(float(text[start:end]) * 1.01) + text[end:])
+    original = tmp_path / "ur10.urdf"
+    original.write_text(text)
+    baseline = tmp_path / "base.json"
+    assert cli(["baseline", original, "--tip", "forearm_link", "-o", baseline, "--states", "5"]).returncode == 0
+    check = cli(["check", baseline, changed, "--tip", "forearm_link"])
+    assert check.returncode == 1, check
+    assert "link forearm_link" in check.stdout + check.stderr and "link6" not in check.stdout + check.stderr, check
+    diff = cli(["diff", original, changed, "--tip", "forearm_link", "--states", "5"])
+    assert diff.returncode == 1, diff
+    rows = [line for line in diff.stdout.splitlines() if "**" in line]
+    assert len(rows) == 1 and "| elbow_joint | forearm_link |" in rows[0], diff.stdout
