@@ -7,7 +7,7 @@ import tempfile
 from contextlib import contextmanager
 from pathlib import Path
 
-__all__ = ["write_text_atomic", "write_bytes_atomic", "save_figure_atomic", "read_regular_file", "carries_mark",
+__all__ = ["file_kind", "write_text_atomic", "write_bytes_atomic", "save_figure_atomic", "read_regular_file", "carries_mark",
            "MAX_MODEL_BYTES"]
 
 #: the largest robot file, URDF or DH table cbkit reads (32 MiB; the largest URDF of
@@ -15,7 +15,9 @@ __all__ = ["write_text_atomic", "write_bytes_atomic", "save_figure_atomic", "rea
 MAX_MODEL_BYTES = 32 * 2**20
 
 
-def _kind(mode: int) -> str:
+def file_kind(mode: int) -> str:
+    """What a path that is not a regular file is, in words ('a folder', 'a pipe (FIFO)', ...),
+    from its ``st_mode``: the messages that refuse it name it."""
     import stat
 
     for test, name in ((stat.S_ISDIR, "a folder"), (stat.S_ISCHR, "a character device"), (stat.S_ISBLK, "a block device"),
@@ -50,7 +52,7 @@ def read_regular_file(path, what: str = "file", limit: int = MAX_MODEL_BYTES) ->
     try:
         st = os.fstat(fd)
         if not stat.S_ISREG(st.st_mode):
-            raise InputError(f"{label}: {_kind(st.st_mode)}, not a regular file; cbkit reads a {what} from a "
+            raise InputError(f"{label}: {file_kind(st.st_mode)}, not a regular file; cbkit reads a {what} from a "
                              "regular file only")
         if os.path.realpath(path).startswith(_SPECIAL_ROOTS):
             raise InputError(f"{label}: a file of the kernel's (/proc, /sys), not a {what}")

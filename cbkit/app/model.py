@@ -30,6 +30,7 @@ from cbkit.drawing import link_polyline, save_drawing
 from cbkit.errors import InputError
 from cbkit.model import JointType
 from cbkit.files import MAX_MODEL_BYTES, carries_mark, read_regular_file, write_text_atomic
+from cbkit.validation.live import CrossCheck, LiveCheck
 
 __all__ = ["AppModel", "Visual", "MESH_SUFFIXES", "Readouts", "Scene", "Trajectory", "CrossCheck", "ReplaceRefused", "ROBOT_FILE_MARK",
            "JOINT_KEYS", "TREE_KEYS", "TOP_KEYS", "parse_field", "MAX_APP_JOINTS", "MAX_PATH_CHARS", "NO_LIMIT_RANGE",
@@ -231,46 +232,6 @@ class Trajectory:
     frame: str = "end effector"
 
 
-@dataclass(frozen=True, eq=False)
-class CrossCheck:
-    """Engines against cbkit at one state.
-
-    Attributes
-    ----------
-    tau : dict of str to ndarray, shape (dof,)
-        ``cbkit`` (exact formulation) and each engine that loaded, C-B order.
-    mass_matrix : dict of str to ndarray, shape (dof, dof)
-    errors : dict of str to dict of str to float
-        Per engine: the validation metric's error of tau and M against cbkit.
-    refused : dict of str to str
-        Engines that could not load the exported URDF, and why.
-    causes : tuple of str
-        The diagnosis' findings that explain a disagreement (empty when they agree).
-    """
-
-    tau: dict
-    mass_matrix: dict
-    errors: dict
-    refused: dict
-    causes: tuple = ()
-    tolerance: dict = field(default_factory=dict)
-
-    @property
-    def agree(self) -> bool:
-        from cbkit.validation.tolerances import within  # the one rule: finite and <= (a NaN never agrees)
-
-        return bool(self.errors) and all(within(e[k], self.tolerance[k]) for e in self.errors.values() for k in e)
-
-    @property
-    def badge(self) -> str:
-        if not self.errors:
-            return "no engine could load the robot: " + "; ".join(f"{k}: {v}" for k, v in self.refused.items())
-        if self.agree:
-            worst = max(v for e in self.errors.values() for v in e.values())
-            return f"agree ({', '.join(self.errors)}; largest error {worst:.1e})"
-        return "disagree: " + ("; ".join(self.causes) if self.causes else "no known cause (please report it)")
-
-
 #: the mesh files the app reads for a URDF's visuals (trimesh reads them)
 MESH_SUFFIXES = (".stl", ".dae", ".obj", ".ply", ".glb", ".gltf", ".off")
 
@@ -329,7 +290,7 @@ class AppModel:
         self.source: Path | None = None
         self.bundled: str | None = None  # the bundled robot's name, when one is loaded
         self.root: Path | None = None if root is None else Path(root).resolve()
-        self._engines: tuple | None = None
+        self._engines: LiveCheck | None = None  # the engines of the live check, loaded once per robot
         self.urdf = None  # the URDF loaded (yourdfpy's), for its visuals and its joints' limits
         self.urdf_folder: Path | None = None  # where its mesh files are looked for
         self.follow = None  # the frame picker's choice: None the default (:meth:`followed_frames`)
@@ -727,62 +688,14 @@ class AppModel:
 
     def cross_check(self, engines=None, state: tuple | None = None) -> CrossCheck:
         """Pinocchio's (and the other installed engines') tau and M at the current state
-        (or at ``state``, from :meth:`state`) beside cbkit's, on the exported URDF, with
-        the validation suite's metric and tolerances; a disagreement carries the findings
-        of ``cbkit compare``'s diagnosis. The engines load once per robot."""
-        from cbkit.validation.compare import diagnose
-        from cbkit.validation.suite import robot_floors, scaled_error
-        from cbkit.validation.tolerances import tolerance, within
-
-        r, q_, qd_, qdd_ = state or self.state()
-        if r.floating:
-            return CrossCheck({}, {}, {}, {"every engine": "the live check is of fixed bases; `cbkit compare "
-                                                           "--floating FILE.urdf` compares a floating robot"})
-        if self._engines is None or self._engines[0] != r:
-            from cbkit.converters.urdf import frame_link_name, to_urdf
-            from cbkit.validation.engines import ENGINE_NAMES, load_engine, read_urdf
-
-            if r.is_chain:
-                model = read_urdf(to_urdf(r), tip_link=frame_link_name(r.n + 1))
-            else:  # a tree: whole, its joints by name
-                model = read_urdf(to_urdf(r), whole=True)
-            loaded, refused = {}, {}
-            for name in engines or ENGINE_NAMES:
-                try:
-                    loaded[name] = load_engine(name, model, r.gravity)
-                except CBKitError as exc:
-                    refused[name] = exc.one_line()
-            index = [list(model.coordinates).index(v) for v in r.variable_names]
-            self._engines = (r, model, loaded, refused, np.array(index))
-        _, model, loaded, refused, index = self._engines
-        q, qd, qdd = q_[None], qd_[None], qdd_[None]
-        tau = {"cbkit": inverse_dynamics(r, q, qd, qdd).tau[0]}
-        M = {"cbkit": mass_matrix(r, q)[0]}
-
-        def engine_order(x):
-            out = np.empty_like(x)
-            out[..., index] = x
-            return out
-
-        floors = robot_floors(r)
-        errors = {}
-        for name, engine in loaded.items():
-            tau[name] = engine.inverse_dynamics(engine_order(q), engine_order(qd), engine_order(qdd))[0][index]
-            M[name] = engine.mass_matrix(engine_order(q))[0][np.ix_(index, index)]
-            errors[name] = {
-                "tau": float(scaled_error(tau[name][None], tau["cbkit"][None], floors["tau"])[1][0]),
-                "mass_matrix": float(scaled_error(M[name][None], M["cbkit"][None], floors["mass_matrix"])[1][0]),
-            }
-        tol = {"tau": tolerance("tau"), "mass_matrix": tolerance("mass_matrix")}
-        causes: tuple = ()
-        if any(not within(e[k], tol[k]) for e in errors.values() for k in e):
-            findings = diagnose(model, engine_order(q))
-            bad = {(n, k) for n, e in errors.items() for k, v in e.items() if not within(v, tol[k])}
-            label = {"tau": "tau", "mass_matrix": "M"}
-            causes = tuple(f"{f.element} at {f.where}: {f.detail}" for f in findings
-                           if any(f.explains("cbkit", n, label[k]) for n, k in bad))
-        return CrossCheck(tau, M, errors, refused, causes, tol)
-
+        (or at ``state``, from :meth:`state`) beside cbkit's, on the exported URDF
+        (:class:`cbkit.validation.live.LiveCheck`: the suite's metric and tolerances, the
+        diagnosis' findings where they disagree). The engines load once per robot."""
+        wanted = None if engines is None else tuple(engines)
+        if self._engines is None or self._engines.engines != wanted:
+            self._engines = LiveCheck(wanted)
+        r, q, qd, qdd = state or self.state()
+        return self._engines.check(r, q, qd, qdd)
 
     # ------------------------------------------------------------------ visuals
     def visuals(self) -> tuple[list[Visual], list[str]]:
@@ -968,9 +881,9 @@ def _check_replace(path: Path, mark: str, replace: bool) -> None:
     except OSError as exc:
         raise InputError(f"{_short(str(path))}: cannot write: {exc.strerror or 'error'}") from None
     if not stat.S_ISREG(st.st_mode):
-        from cbkit.files import _kind
+        from cbkit.files import file_kind
 
-        raise InputError(f"{_short(str(path))}: {_kind(st.st_mode)}, not a regular file; the app writes regular "
+        raise InputError(f"{_short(str(path))}: {file_kind(st.st_mode)}, not a regular file; the app writes regular "
                          "files only")
     if not replace and not carries_mark(path, mark):
         raise ReplaceRefused(path)
