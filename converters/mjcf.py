@@ -306,7 +306,7 @@ def from_mjcf(path, name: str | None = None) -> Robot:
 # --- out -------------------------------------------------------------------------------
 
 #: the comment that marks an MJCF cbkit wrote (``cbkit export`` replaces only those)
-MJCF_MARK = "written by cbkit export --format mjcf"
+MJCF_MARK = "written by cbkit export (MJCF)"
 
 
 def _g(v: float) -> str:
@@ -486,17 +486,25 @@ def to_mjcf(robot: Robot, *, limits: bool = False) -> str:
         body_el.insert(0, etree.Element("inertial", pos=_vec(R @ coms[i] + O[:3, 3]), mass=_g(masses[i]),
                                         fullinertia=_vec([I[0, 0], I[1, 1], I[2, 2], I[0, 1], I[0, 2], I[1, 2]])))
 
-    def write(i: int, parent_el, place: np.ndarray) -> None:
+    named = {(f.link, f.name): f.matrix for f in robot.frames}
+
+    def write(i: int, parent_el, place: np.ndarray, W: np.ndarray | None = None):
         """Link i, and each massless link's only child after it, in one body placed at
-        ``place`` (link i's joint frame in the parent body's frame). ``O`` is the current
-        C-B frame in the body's frame as its joints so far moved it: a joint about an axis
-        of that frame leaves O as it is; only the constant parts of T_i change it. Mass and
-        sites go on the body's last link only (the body's frame is the one its last joint
-        leaves), so a link carrying either ends the body."""
-        body = etree.SubElement(parent_el, "body", name=link_names[i])
-        _place(body, place)
-        O, at = np.eye(4), i
+        ``place @ W`` (``place``: link i's joint frame in the parent body's frame). ``O`` is
+        the current C-B frame in the body's frame as its joints so far moved it: a joint
+        about an axis of that frame leaves O as it is; only the constant parts of T_i
+        change it. Mass and sites go on the body's last link only (the body's frame is the
+        one its last joint leaves), so a link carrying either ends the body. ``W`` puts the
+        body's frame on the frame named as its last link where there is one (an imported
+        link's own frame: a URDF link's, an MJCF body's), found by a first pass
+        (``W=None``) that writes nothing and returns that frame in the body's."""
+        dry = W is None
+        body = etree.Element("body") if dry else etree.SubElement(parent_el, "body")
+        if not dry:
+            _place(body, place @ W)
+        O, at = (np.eye(4) if dry else np.linalg.inv(W)), i
         while True:
+            body.set("name", link_names[at])  # named as its last link, which carries its mass
             jt, names = robot.joints[at], joint_vars[at]
             if jt.type is JointType.X:
                 etree.SubElement(body, "freejoint", name=names[0])
@@ -509,6 +517,10 @@ def to_mjcf(robot: Robot, *, limits: bool = False) -> str:
                 joint(body, names[0], "hinge", O, 2, jt.limits)
                 joint(body, names[1], "hinge", O, 1, jt.phi_limits)
             ends = carries(at)
+            if dry and (ends or jt.type is JointType.S or len(children.get(at, [])) != 1
+                        or robot.joints[children[at][0]].type is JointType.X):
+                own = named.get((at, link_names[at]))  # the body's frame: link at's body frame, or its named frame
+                return np.eye(4) if robot.joints[i].type is JointType.X or own is None else O @ own
             if ends:
                 mass_and_sites(body, O, at)
             if jt.type is JointType.S:  # the tip: Tz(a), then -phi about y (coupled), then Rx(alpha) Ry(beta)
@@ -528,12 +540,12 @@ def to_mjcf(robot: Robot, *, limits: bool = False) -> str:
                 at = kids[0]
                 continue
             for c in kids:
-                write(c, body, O)
-            return
+                write(c, body, O, write(c, None, O))
+            return None
 
     for i in range(n):
         if robot.parents[i] == BASE:
-            write(i, world, np.eye(4))
+            write(i, world, np.eye(4), write(i, None, np.eye(4)))
     _, couple = _joint_plan(robot)
     if couple:
         eq = etree.SubElement(root, "equality")

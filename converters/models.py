@@ -6,7 +6,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from cbkit.model import Robot
-from cbkit.robotfile import load_robot
+from cbkit.robotfile import read_robot_file
 
 from .urdf_reader import from_urdf
 
@@ -21,7 +21,9 @@ def is_urdf(spec) -> bool:
 
 def load_model(spec, base_link: str | None = None, tip_link: str | None = None, gravity: float = 9.81,
                floating: bool = False) -> Robot:
-    """The robot a user names: a bundled name, a robot file (``.toml``) or a URDF.
+    """The robot a user names: a bundled name, a robot file (``.toml``), a URDF, an MJCF
+    model (``.xml``: :func:`cbkit.converters.mjcf.from_mjcf`) or an SDFormat one (``.sdf``:
+    :func:`cbkit.converters.sdf.from_sdf`).
 
     Parameters
     ----------
@@ -46,5 +48,15 @@ def load_model(spec, base_link: str | None = None, tip_link: str | None = None, 
     if base_link is not None or tip_link is not None or floating:
         from cbkit.errors import InputError
 
-        raise InputError(f"{spec}: --base, --tip and --floating apply to a URDF, not to a robot file")
-    return load_robot(spec)
+        raise InputError(f"{spec}: --base, --tip and --floating apply to a URDF, not to a robot file"
+                         + (" (an MJCF or SDFormat model floats where the file gives a free body)"
+                            if Path(str(spec)).suffix.lower() in (".xml", ".sdf") else ""))
+    if Path(str(spec)).suffix.lower() == ".xml":  # MJCF, compiled by MuJoCo; gravity is the file's
+        from .mjcf import from_mjcf
+
+        return from_mjcf(spec)
+    if Path(str(spec)).suffix.lower() == ".sdf":  # SDFormat, read by Drake's parser; gravity is Drake's
+        from .sdf import from_sdf
+
+        return from_sdf(spec)
+    return read_robot_file(spec)
