@@ -16,7 +16,7 @@ from pathlib import Path
 
 from .drawing import save_drawing
 from .figures import sweep_figures
-from .robotfile import bundled_robots, load_robot
+from .robotfile import bundled_robots, read_robot_file
 from .space_figures import projection_figures, view_figures
 from .spaces import kinematic_spaces
 from .sweep import dynamic_sweep, sweep_figure_numbers
@@ -39,7 +39,7 @@ def drawn_panels(robots=None) -> list[str]:
     and ``[sweep]`` tables (no figure computed), in order."""
     out = set()
     for spec in robots or bundled_robots():
-        settings = load_robot(spec).settings
+        settings = read_robot_file(spec).settings
         if settings.spaces is not None:
             for _, number in settings.spaces.figures:
                 out.update(f"{number}{'abc'[i]}" for i in range(len(settings.spaces.projections)))
@@ -92,7 +92,7 @@ def write_gallery(out, robots=None, resolution: int = 41, revolutions: int = 25,
     from .errors import InputError
 
     specs = list(robots or bundled_robots())
-    loaded = [load_robot(spec) for spec in specs]  # every robot checked before any work
+    loaded = [read_robot_file(spec) for spec in specs]  # every robot checked before any work
     for spec, robot in zip(specs, loaded):
         if robot.settings.spaces is None and robot.settings.sweep is None:
             raise InputError(f"{spec}: the robot file has neither a [sweep] nor a [spaces] table: no thesis figure to "

@@ -27,7 +27,7 @@ from .files import MAX_MODEL_BYTES
 from .model import Frame, Joint, JointType, Link, Mimic, Robot, mass_property_problems, name_problem
 from .settings import MAX_SWEEP_STEPS, PROJECTIONS, SHADES, SPACES, CurveSettings, Settings, SpacesSettings, SweepSettings, View
 
-__all__ = ["load_robot", "bundled_robots", "robot_from_toml", "robot_to_toml", "write_robot", "MAX_JOINTS",
+__all__ = ["read_robot_file", "bundled_robots", "robot_from_toml", "robot_to_toml", "write_robot", "MAX_JOINTS",
            "MAX_SWEEP_STEPS"]
 
 _TOP_KEYS = {"name", "source", "gravity", "payload", "joints", "sweep", "spaces", "frames"}
@@ -720,7 +720,7 @@ def bundled_robots() -> tuple[str, ...]:
     return tuple(sorted(p.name[:-5] for p in root.iterdir() if p.name.endswith(".toml")))
 
 
-def load_robot(name_or_path: str | Path) -> Robot:
+def read_robot_file(name_or_path: str | Path) -> Robot:
     """Load a bundled robot by name (``"cincinnati_t3"``) or a robot file by path.
 
     Raises

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 
-from cbkit.robotfile import load_robot
+from cbkit import load_robot
 
 
 def _boxes(fig):

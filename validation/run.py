@@ -10,7 +10,7 @@ from tqdm import tqdm
 
 from cbkit.dynamics import inverse_dynamics
 from cbkit.model import Robot
-from cbkit.robotfile import load_robot
+from cbkit.robotfile import read_robot_file
 from cbkit.sweep import sweep_states
 
 from .engines import ENGINE_NAMES
@@ -276,7 +276,7 @@ def run_validation(
     from .baselines import check_baseline as _check_baseline
     from .baselines import write_baseline
 
-    loaded = [(str(spec), load_robot(spec), []) for spec in robots]
+    loaded = [(str(spec), read_robot_file(spec), []) for spec in robots]
     urdf_ref = None
     urdf_tree = None
     if urdf is not None:

@@ -99,9 +99,9 @@ def watch_pinocchio_mimic(states: int = 5, seed: int = 0) -> WatchResult:
 
     from cbkit.converters.urdf import to_urdf
     from cbkit.rigid_body import mass_matrix
-    from cbkit.robotfile import load_robot
+    from cbkit.robotfile import read_robot_file
 
-    robot = load_robot("unimate_2000")
+    robot = read_robot_file("unimate_2000")
     model = pin.buildModelFromXML(to_urdf(robot), mimic=True)
     data = model.createData()
     index = np.array([model.joints[model.getJointId(n)].idx_v for n in robot.variable_names])
