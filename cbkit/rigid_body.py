@@ -111,7 +111,7 @@ def _one_mass_matrix(robot: Robot, q: np.ndarray):
         return None
     Q = np.ascontiguousarray(q).reshape(1, nq)
     M = np.empty((1, nv, nv))
-    kernels._dynamics_range(0, 1, ints, links, 0.0, mp, Q, Q, Q, M, kernels._NO_ROWS, no)
+    kernels._crba_range(0, 1, ints, links, mp, Q, M)
     return M[0]
 
 
@@ -145,7 +145,7 @@ def _copied(value: np.ndarray, out, *inputs) -> np.ndarray:
 
 
 def gravity_torques(robot: Robot, q, *, gravity: float | None = None, payload: float | None = None,
-                    threads: int | None = None) -> np.ndarray:
+                    backend: str = "auto", threads: int | None = None) -> np.ndarray:
     """Generalized gravity forces g(q): the torques that hold the robot still at ``q``.
 
     Parameters
@@ -157,6 +157,8 @@ def gravity_torques(robot: Robot, q, *, gravity: float | None = None, payload: f
         Magnitude along -Z of the base frame [m/s^2]; the robot's when None.
     payload : float, optional
         [kg]; the robot's when None.
+    backend : {"auto", "numpy", "compiled"}
+        As in :func:`cbkit.inverse_dynamics`.
     threads : int, optional
         Threads of the compiled batch, as in :func:`cbkit.inverse_dynamics`.
 
@@ -166,11 +168,11 @@ def gravity_torques(robot: Robot, q, *, gravity: float | None = None, payload: f
         [N m for angles, N for h]; ``inverse_dynamics(q, 0, 0).tau``.
     """
     q, qd, qdd = joint_state(robot, q)
-    return _id(robot, q, qd, qdd, gravity, payload, threads=threads)
+    return _id(robot, q, qd, qdd, gravity, payload, backend, threads)
 
 
 def bias_forces(robot: Robot, q, qd, *, gravity: float | None = None, payload: float | None = None,
-                threads: int | None = None) -> np.ndarray:
+                backend: str = "auto", threads: int | None = None) -> np.ndarray:
     """Bias forces ``C(q, qd) qd + g(q)`` (Pinocchio's ``nonLinearEffects``).
 
     Parameters
@@ -180,6 +182,8 @@ def bias_forces(robot: Robot, q, qd, *, gravity: float | None = None, payload: f
         Joint values [rad or m] and rates [rad/s or m/s].
     gravity, payload : float, optional
         As in :func:`gravity_torques`.
+    backend : {"auto", "numpy", "compiled"}
+        As in :func:`cbkit.inverse_dynamics`.
     threads : int, optional
         Threads of the compiled batch, as in :func:`cbkit.inverse_dynamics`.
 
@@ -190,7 +194,7 @@ def bias_forces(robot: Robot, q, qd, *, gravity: float | None = None, payload: f
         terms; subtract :func:`gravity_torques` for ``C(q, qd) qd`` alone.
     """
     q, qd, qdd = joint_state(robot, q, qd)
-    return _id(robot, q, qd, qdd, gravity, payload, threads=threads)
+    return _id(robot, q, qd, qdd, gravity, payload, backend, threads)
 
 
 def forward_dynamics(robot: Robot, q, qd, tau, *, gravity: float | None = None, payload: float | None = None,
@@ -286,7 +290,8 @@ def _forward_dynamics(robot: Robot, q, qd, tau, g: float, mp: float, backend: st
         raise singular from None
 
 
-def kinetic_energy(robot: Robot, q, qd, *, payload: float | None = None) -> np.ndarray:
+def kinetic_energy(robot: Robot, q, qd, *, payload: float | None = None, backend: str = "auto",
+                   threads: int | None = None) -> np.ndarray:
     """Kinetic energy summed over the links (and the payload point).
 
     ``sum_i m_i |v_ci|^2 / 2 + w_i . I_i w_i / 2 + m_p |v_{n+1}|^2 / 2``, from the link
@@ -299,6 +304,10 @@ def kinetic_energy(robot: Robot, q, qd, *, payload: float | None = None) -> np.n
         Joint values [rad or m] and rates [rad/s or m/s].
     payload : float, optional
         [kg]; the robot's when None.
+    backend : {"auto", "numpy", "compiled"}
+        The link velocities' path, as in :func:`cbkit.forward_kinematics`.
+    threads : int, optional
+        Threads of the compiled batch, as in :func:`cbkit.forward_kinematics`.
 
     Returns
     -------
@@ -307,7 +316,7 @@ def kinetic_energy(robot: Robot, q, qd, *, payload: float | None = None) -> np.n
     """
     q, qd, _ = joint_state(robot, q, qd)
     _, mp = gravity_payload(robot, None, payload)
-    k = forward_kinematics(robot, q, qd)
+    k = forward_kinematics(robot, q, qd, backend=backend, threads=threads)
     mass = np.array([l.mass for l in robot.links])
     R = k.link_frames[..., :3, :3]
     I_world = R @ np.array([l.inertia_matrix for l in robot.links]) @ np.swapaxes(R, -1, -2)
@@ -318,7 +327,8 @@ def kinetic_energy(robot: Robot, q, qd, *, payload: float | None = None) -> np.n
     return 0.5 * (rot + trans + tip)
 
 
-def potential_energy(robot: Robot, q, *, gravity: float | None = None, payload: float | None = None) -> np.ndarray:
+def potential_energy(robot: Robot, q, *, gravity: float | None = None, payload: float | None = None,
+                     backend: str = "auto", threads: int | None = None) -> np.ndarray:
     """Gravitational potential energy, zero at z = 0 of the base frame.
 
     Parameters
@@ -328,6 +338,10 @@ def potential_energy(robot: Robot, q, *, gravity: float | None = None, payload: 
         Joint values [rad or m].
     gravity, payload : float, optional
         As in :func:`gravity_torques`.
+    backend : {"auto", "numpy", "compiled"}
+        The link positions' path, as in :func:`cbkit.forward_kinematics`.
+    threads : int, optional
+        Threads of the compiled batch, as in :func:`cbkit.forward_kinematics`.
 
     Returns
     -------
@@ -337,7 +351,7 @@ def potential_energy(robot: Robot, q, *, gravity: float | None = None, payload: 
     """
     q, _, _ = joint_state(robot, q)
     g, mp = gravity_payload(robot, gravity, payload)
-    k = forward_kinematics(robot, q)
+    k = forward_kinematics(robot, q, backend=backend, threads=threads)
     mass = np.array([l.mass for l in robot.links])
     return g * (k.com_positions[..., 2] @ mass + mp * k.positions[..., -1, 2])
 
