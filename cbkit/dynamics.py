@@ -359,7 +359,7 @@ def assemble_matrix_system(
     Parameters
     ----------
     robot : Robot
-    q, qd, qdd : array_like, shape (..., dof)
+    q, qd, qdd : array_like, shapes (..., nq), (..., dof), (..., dof)
         Joint values [rad or m], rates [/s] and accelerations [/s^2].
     formulation : {"exact", "thesis"}
     gravity, payload : float, optional
@@ -400,7 +400,7 @@ def inverse_dynamics(
     Parameters
     ----------
     robot : Robot
-    q : array_like, shape (..., dof)
+    q : array_like, shape (..., nq)
         Joint values [rad or m].
     qd : array_like, shape (..., dof)
         Joint rates [rad/s or m/s].
@@ -569,7 +569,7 @@ def rnea(robot: Robot, q, qd, qdd, *, gravity: float | None = None, payload: flo
     Parameters
     ----------
     robot : Robot
-    q, qd, qdd : array_like, shape (..., dof)
+    q, qd, qdd : array_like, shapes (..., nq), (..., dof), (..., dof)
         Joint values [rad or m], rates [/s] and accelerations [/s^2].
     gravity, payload : float, optional
         Overrides of the robot's gravity along -Z [m/s^2] and payload [kg].

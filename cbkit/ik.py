@@ -42,7 +42,7 @@ __all__ = ["IKResult", "inverse_kinematics"]
 class IKResult(Result):
     """Inverse-kinematics solutions for a batch of targets (a result: compares by identity)."""
 
-    q = field("Best joint values found per target, shape (..., dof) [rad or m], within the limits.")
+    q = field("Best joint values found per target, shape (..., nq) [rad or m], within the limits.")
     converged = field("Whether each target was reached, bool, shape (...): position error <= the position "
                       "tolerance and (for pose targets) orientation error <= the orientation tolerance.")
     position_error = field("``|p_target - p(q)|``, shape (...), base frame [m].")
@@ -111,7 +111,7 @@ def inverse_kinematics(
     robot : Robot
     target : array_like, shape (..., 4, 4) or (..., 3)
         Pose of the frame in the base frame [m], or a point for its origin [m].
-    q0 : array_like, shape (dof,) or (..., dof), optional
+    q0 : array_like, shape (nq,) or (..., nq), optional
         First seed [rad or m]; the robot's reference pose when None.
     frame : str or int, optional
         A named frame or link name (an imported robot's URDF links), or a C-B frame

@@ -228,7 +228,7 @@ def forward_kinematics(robot: Robot, q, qd=None, qdd=None, *, links: bool = True
     Parameters
     ----------
     robot : Robot
-    q : array_like, shape (..., dof)
+    q : array_like, shape (..., nq)
         Joint values [rad or m], C-B order (an S joint gives theta, then phi).
     qd : array_like, shape (..., dof), optional
         Joint rates [rad/s or m/s]; zeros when None.
@@ -535,7 +535,7 @@ def frame_pose(robot: Robot, q, frame, *, backend: str = "auto", threads: int | 
     Parameters
     ----------
     robot : Robot
-    q : array_like, shape (..., dof)
+    q : array_like, shape (..., nq)
         Joint values [rad or m].
     frame : str or int or None
         A named frame or link name (an imported robot's URDF link names), or a C-B frame
@@ -603,7 +603,7 @@ def jacobian(robot: Robot, q, *, frame=None, reference: str = "local_world_align
     Parameters
     ----------
     robot : Robot
-    q : array_like, shape (..., dof)
+    q : array_like, shape (..., nq)
         Joint values [rad or m].
     frame : str or int, optional
         A named frame or link name, or a C-B frame 1..n+1 (its origin is J_frame); None:
@@ -687,7 +687,7 @@ def jacobian_dot_qd(robot: Robot, q, qd, *, frame=None, backend: str = "auto", t
     Parameters
     ----------
     robot : Robot
-    q, qd : array_like, shape (..., dof)
+    q, qd : array_like, shapes (..., nq) and (..., dof)
         Joint values [rad or m] and rates [rad/s or m/s].
     frame : str or int, optional
         A named frame or link name, or a C-B frame 1..n+1; None: n+1, the end effector.
@@ -737,7 +737,7 @@ def derivative_sums(robot: Robot, q, qd=None, qdd=None) -> tuple[np.ndarray, np.
     Parameters
     ----------
     robot : Robot
-    q, qd, qdd : array_like, shape (..., dof)
+    q, qd, qdd : array_like, shapes (..., nq), (..., dof), (..., dof)
         As in :func:`forward_kinematics`.
 
     Returns

@@ -53,7 +53,7 @@ def mass_matrix(robot: Robot, q, *, payload: float | None = None, backend: str =
     Parameters
     ----------
     robot : Robot
-    q : array_like, shape (..., dof)
+    q : array_like, shape (..., nq)
         Joint values [rad or m].
     payload : float, optional
         Point mass at the end effector [kg]; the robot's when None.
@@ -151,7 +151,7 @@ def gravity_torques(robot: Robot, q, *, gravity: float | None = None, payload: f
     Parameters
     ----------
     robot : Robot
-    q : array_like, shape (..., dof)
+    q : array_like, shape (..., nq)
         Joint values [rad or m].
     gravity : float, optional
         Magnitude along -Z of the base frame [m/s^2]; the robot's when None.
@@ -178,7 +178,7 @@ def bias_forces(robot: Robot, q, qd, *, gravity: float | None = None, payload: f
     Parameters
     ----------
     robot : Robot
-    q, qd : array_like, shape (..., dof)
+    q, qd : array_like, shapes (..., nq) and (..., dof)
         Joint values [rad or m] and rates [rad/s or m/s].
     gravity, payload : float, optional
         As in :func:`gravity_torques`.
@@ -216,7 +216,7 @@ def forward_dynamics(robot: Robot, q, qd, tau, *, gravity: float | None = None, 
     Parameters
     ----------
     robot : Robot
-    q, qd : array_like, shape (..., dof)
+    q, qd : array_like, shapes (..., nq) and (..., dof)
         Joint values [rad or m] and rates [rad/s or m/s].
     tau : array_like, shape (..., dof)
         Applied generalized forces [N m or N].
@@ -300,7 +300,7 @@ def kinetic_energy(robot: Robot, q, qd, *, payload: float | None = None, backend
     Parameters
     ----------
     robot : Robot
-    q, qd : array_like, shape (..., dof)
+    q, qd : array_like, shapes (..., nq) and (..., dof)
         Joint values [rad or m] and rates [rad/s or m/s].
     payload : float, optional
         [kg]; the robot's when None.
@@ -334,7 +334,7 @@ def potential_energy(robot: Robot, q, *, gravity: float | None = None, payload: 
     Parameters
     ----------
     robot : Robot
-    q : array_like, shape (..., dof)
+    q : array_like, shape (..., nq)
         Joint values [rad or m].
     gravity, payload : float, optional
         As in :func:`gravity_torques`.

@@ -181,14 +181,14 @@ def joint_state(robot: Robot, q, qd=None, qdd=None) -> tuple[np.ndarray, np.ndar
     Parameters
     ----------
     robot : Robot
-    q : array_like, shape (..., dof)
+    q : array_like, shape (..., nq)
         Joint values [rad or m].
     qd, qdd : array_like, shape (..., dof), optional
         Joint rates [rad/s or m/s] and accelerations [rad/s^2 or m/s^2]; zeros when None.
 
     Returns
     -------
-    q, qd, qdd : ndarray, shape (..., dof)
+    q, qd, qdd : ndarray, shapes (..., nq), (..., dof), (..., dof)
 
     Raises
     ------
