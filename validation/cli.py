@@ -39,7 +39,12 @@ def register(sub) -> None:
 
     p = sub.add_parser("compare", help="a URDF in Pinocchio, MuJoCo, Drake, PyBullet and C-B: do they agree, and if not, why")
     p.add_argument("urdf", metavar="URDF", nargs="+", help="URDF file, or several files or folders (searched for *.urdf): "
-                                                         "one summary table")
+                                                         "one summary table; or A B, two descriptions of one robot "
+                                                         "(any formats cbkit reads) compared with each other")
+    p.add_argument("--pair", action="store_true", help="A B are two descriptions of one robot: compare them with each "
+                   "other (implied when A or B is not a URDF, or with --map; two URDFs without it are two models)")
+    p.add_argument("--map", action="append", metavar="A=B", help="two descriptions: A's joint A is B's joint B "
+                   "(repeat; or a file of A=B lines); other joints are matched by name")
     add_chain_args(p)
     p.add_argument("--floating", action="store_true", help="free the root link (every engine's floating base, mapped "
                                                            "to cbkit's layout); the whole tree")
@@ -149,6 +154,8 @@ def _cmd_compare(args) -> int:
     from cbkit.validation.engines import parse_engines
 
     _numbers(args, "states", "seed", "gravity")
+    if _two_descriptions(args):
+        return _compare_two(args)
     # None: every installed one, the rest named; "" is refused as "," is
     engines = parse_engines(args.engines) if args.engines is not None else None
     if len(args.urdf) > 1 or Path(args.urdf[0]).is_dir() or args.scheduler is not None:
@@ -168,6 +175,43 @@ def _cmd_compare(args) -> int:
         for path in write_comparison(result, Path(args.report)):
             print(f"wrote {path}")
     return result.exit_code  # 0 agree, 1 disagree, 2 not compared (a party, cbkit too, could not load it)
+
+
+def _two_descriptions(args) -> bool:
+    """``compare A B`` of two descriptions: ``--pair`` or ``--map``, or two models of which
+    one is not a URDF (nor a folder): two URDFs alone stay two models against the engines."""
+    from cbkit.converters.models import is_urdf
+
+    if args.pair or args.map:
+        return True
+    return len(args.urdf) == 2 and not all(is_urdf(x) or Path(x).is_dir() for x in args.urdf)
+
+
+def _compare_two(args) -> int:
+    from cbkit.validation.two_models import compare_models, two_models_markdown, write_two_models
+
+    if len(args.urdf) != 2:
+        raise InputError(f"two descriptions of one robot: give A and B (got {len(args.urdf)} models)")
+    engine_only = [o for o, v in (("--engines", args.engines), ("--frame", args.frame), ("--scheduler", args.scheduler),
+                                  ("--jobs", args.jobs != 1), ("--as-loaded", args.as_loaded),
+                                  ("--keep-joint-dynamics", args.keep_joint_dynamics)) if v]
+    if engine_only:
+        raise InputError(f"{', '.join(engine_only)}: for a model across engines, not for two descriptions A B")
+    if args.floating and args.tip:
+        raise InputError("--floating takes the whole tree; give no --tip")
+    from cbkit.validation.two_models import read_map
+
+    t = compare_models(args.urdf[0], args.urdf[1], read_map(args.map), states=args.states, seed=args.seed,
+                       gravity=args.gravity, base_link=args.base, tip_link=args.tip, floating=args.floating)
+    if t.refused:  # one line: which side, and why
+        raise InputError(t.note)
+    from cbkit.validation.compare import printable
+
+    sys.stdout.write(printable(two_models_markdown(t)))
+    if args.report:
+        for path in write_two_models(t, Path(args.report)):
+            print(f"wrote {path}")
+    return t.exit_code  # 0 the same robot, 1 differ, 2 not compared
 
 
 def _compare_many(args, engines) -> int:
