@@ -61,7 +61,11 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--states", type=int, default=10_000)
     ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--only", default="", help="comma-separated quantities (e.g. com_jacobian,mass_matrix); all when empty")
+    ap.add_argument("--robots", default="", help="comma-separated words of the robots' labels (talos,solo12,panda)")
     args = ap.parse_args()
+    only = {w for w in args.only.split(",") if w}
+    robots = [w for w in args.robots.split(",") if w]
     N, R = args.states, args.repeats
     print(f"# named frames and whole-body quantities: cbkit {cbkit.__version__} vs Pinocchio {pin.__version__}, "
           f"{os.cpu_count()} cores ({platform.processor() or platform.machine()}), N = {N}, best of {R}")
@@ -69,6 +73,8 @@ def main() -> None:
     print("|---|---|---|---|---|---|---|---|")
     met = total = 0
     for label, (rel, floating, frame) in ROBOTS.items():
+        if robots and not any(w in label for w in robots):
+            continue
         path = str(example_robot_urdf(rel))
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
@@ -100,6 +106,8 @@ def main() -> None:
         }
         q1, Q1 = q[0].copy(), Q[0].copy()
         for name, (mine, theirs) in rows.items():
+            if only and name not in only:
+                continue
             reps = 300
             a1 = best(lambda: [mine(q1) for _ in range(reps)], R) / reps * 1e6
             b1 = best(lambda: [theirs(Q1) for _ in range(reps)], R) / reps * 1e6

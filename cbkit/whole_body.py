@@ -2,16 +2,25 @@
 Jacobian, and the centroidal momentum matrix.
 
 All three are sums over the links (and the payload, a point at the tip of link n) of the
-link quantities :func:`cbkit.forward_kinematics` gives; their columns come from the
-kinematics at a unit rate of each velocity, as :func:`cbkit.jacobian`'s do. They are
-held equal to Pinocchio's ``centerOfMass``, ``jacobianCenterOfMass`` and ``ccrba`` in
-the tests.
+link quantities :func:`cbkit.forward_kinematics` gives. Two paths, held equal to 1e-12
+and to Pinocchio's ``centerOfMass``, ``jacobianCenterOfMass`` and ``ccrba`` in the tests:
+
+* compiled (``backend="auto"`` with numba, or ``"compiled"``): one forward-kinematics
+  pass (:func:`cbkit._kernels.fk_frames`), then a post-pass
+  (:mod:`cbkit._body_kernels`) that sums each subtree's mass, first moment and inertia
+  about the centre of mass and multiplies them by each velocity's motion subspace; a
+  batch runs in chunks of :data:`CHUNK` states (the kinematics' arrays reused);
+* numpy (``backend="numpy"``, the reference): numpy sums over the links, the two
+  matrices' columns from the kinematics at a unit rate of each velocity, as
+  :func:`cbkit.jacobian`'s are.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from .backend import compiled_kernels
+from .chain import _kept, chain_arrays
 from .errors import InputError
 from .kinematics import Kinematics, forward_kinematics
 from .model import Robot
@@ -33,7 +42,64 @@ def _com(robot: Robot, k: Kinematics, field: str, tip: str) -> np.ndarray:
     return (np.einsum("n,...ni->...i", m, getattr(k, field)) + robot.payload * getattr(k, tip)[..., -1, :]) / total
 
 
-def center_of_mass(robot: Robot, q, qd=None, qdd=None, *, backend: str = "auto") -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+CHUNK = 4096  # states per forward-kinematics pass of a compiled batch (its frames' array reused)
+
+_BODY: dict = {}  # robot -> what the compiled post-pass takes, kept while the robot lives
+
+
+def _body_build(robot: Robot):
+    from ._body_kernels import NO_G, body_constants
+
+    total = _masses(robot)[1]  # refuses a massless robot before anything compiles
+    chain = chain_arrays(robot.uncoupled)
+    G, b = (np.array(a, dtype=float, order="C") for a in robot.coupling) if robot.coupled else (None, None)
+    Gv = np.array(robot.velocity_coupling, dtype=float, order="C") if robot.coupled else NO_G
+    for a in (G, b, Gv):
+        if a is not None:
+            a.setflags(write=False)
+    return chain, body_constants(chain), float(robot.payload), total, G, b, Gv, robot.nq, robot.nv, robot.floating
+
+
+def _compiled(robot: Robot, kernels, q, rows: int, threads=None):
+    """Compiled centre of mass (..., 3) and, with ``rows`` 3 or 6, the centre of mass'
+    Jacobian or the centroidal momentum matrix (..., rows, nv), from the frames of one
+    pose-only forward pass (:func:`cbkit._kernels.fk_frames`) per chunk of :data:`CHUNK`
+    states and the post-pass :func:`cbkit._body_kernels.com_rows`. One state that is a
+    float64 vector of length nq, finite, a free root's quaternion within the kernels'
+    lean rule, runs on one thread without the checked path's conversions (anything else
+    goes to the checked path, which converts it or names what is wrong)."""
+    from ._body_kernels import com_rows, com_rows_range
+
+    chain, L, mp, total, G, b, Gv, nq, nv, floating = _kept(_BODY, robot, _body_build)
+    n = chain.n
+    if (type(q) is np.ndarray and q.ndim == 1 and threads is None and q.dtype == np.float64 and q.shape[0] == nq
+            and (not floating or abs(float(q[3:7] @ q[3:7]) - 1.0) <= kernels.QUATERNION_LEAN)):
+        Q = (q if G is None else G @ q + b).reshape(1, -1)
+        if not Q.flags.c_contiguous:
+            Q = Q.copy()
+        H, _ = kernels.fk_frames(chain, Q, Q, Q, False, rates=False, threads=1)
+        com, A = np.empty((1, 3)), np.empty((1, rows, nv))
+        if com_rows_range(0, 1, chain.ints, Q, L, mp, total, H, Gv, rows, A, com):  # False: not finite
+            return com[0], A[0]
+    x = tree_state(robot, q)[1] if robot.coupled else joint_state(robot, q)[0]
+    batch = x.shape[:-1]
+    Q = np.ascontiguousarray(x.reshape(-1, x.shape[-1]))
+    N = Q.shape[0]
+    t = kernels.thread_count(threads)
+    com = np.empty((N, 3))
+    A = np.empty((N, rows, robot.nv))
+    B = max(1, min(N, CHUNK))
+    frames = np.empty((B, n + 1, 4, 4))
+    for c0 in range(0, N, B):
+        c1 = min(N, c0 + B)
+        Qc = Q[c0:c1]
+        H, _ = kernels.fk_frames(chain, Qc, Qc, Qc, False, rates=False, out=(frames[:c1 - c0],), threads=t)
+        com_rows(chain.ints, Qc, L, mp, total, H, Gv, rows, A[c0:c1], com[c0:c1], t)
+    return com.reshape(batch + (3,)), A.reshape(batch + (rows, robot.nv))
+
+
+def center_of_mass(robot: Robot, q, qd=None, qdd=None, *, backend: str = "auto",
+                   threads: int | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The whole robot's centre of mass, its velocity and acceleration.
 
     Parameters
@@ -43,6 +109,9 @@ def center_of_mass(robot: Robot, q, qd=None, qdd=None, *, backend: str = "auto")
     qd, qdd : array_like, shape (..., nv), optional
         Zeros when None.
     backend : {"auto", "numpy", "compiled"}
+    threads : int, optional
+        Threads of the compiled batch, as in :func:`cbkit.forward_kinematics` (the results
+        do not depend on it).
 
     Returns
     -------
@@ -51,7 +120,11 @@ def center_of_mass(robot: Robot, q, qd=None, qdd=None, *, backend: str = "auto")
         (Pinocchio's ``centerOfMass(model, data, q, v, a)``: ``data.com[0]``, ``vcom[0]``,
         ``acom[0]``).
     """
-    k = forward_kinematics(robot, q, qd, qdd, backend=backend)
+    kernels = compiled_kernels(backend)
+    if kernels is not None and qd is None and qdd is None:  # at rest: the position alone, from the frames
+        c = _compiled(robot, kernels, q, 0, threads)[0]
+        return c, np.zeros_like(c), np.zeros_like(c)
+    k = forward_kinematics(robot, q, qd, qdd, backend=backend, threads=threads)
     return (_com(robot, k, "com_positions", "positions"), _com(robot, k, "com_velocities", "velocities"),
             _com(robot, k, "com_accelerations", "accelerations"))
 
@@ -72,19 +145,25 @@ def _columns(robot: Robot, q, backend: str, quantity) -> np.ndarray:
     return out if G is None else out @ G
 
 
-def com_jacobian(robot: Robot, q, *, backend: str = "auto") -> np.ndarray:
+def com_jacobian(robot: Robot, q, *, backend: str = "auto", threads: int | None = None) -> np.ndarray:
     """The Jacobian of the centre of mass: ``c_dot = J_c qd``.
 
     Parameters
     ----------
     robot : Robot
     q : array_like, shape (..., nq)
+    backend : {"auto", "numpy", "compiled"}
+    threads : int, optional
+        As in :func:`center_of_mass`.
 
     Returns
     -------
     ndarray, shape (..., 3, nv)
         Base frame [m/s per unit rate] (Pinocchio's ``jacobianCenterOfMass``).
     """
+    kernels = compiled_kernels(backend)
+    if kernels is not None:
+        return _compiled(robot, kernels, q, 3, threads)[1]
     return _columns(robot, q, backend, lambda tree, k: _com(tree, k, "com_velocities", "velocities"))
 
 
@@ -109,13 +188,16 @@ def centroidal_momentum(robot: Robot, q, qd, *, backend: str = "auto") -> np.nda
     return _momentum(robot, k, _com(robot, k, "com_positions", "positions"))
 
 
-def centroidal_momentum_matrix(robot: Robot, q, *, backend: str = "auto") -> np.ndarray:
+def centroidal_momentum_matrix(robot: Robot, q, *, backend: str = "auto", threads: int | None = None) -> np.ndarray:
     """The centroidal momentum matrix ``A_G``: ``h_G = A_G qd``.
 
     Parameters
     ----------
     robot : Robot
     q : array_like, shape (..., nq)
+    backend : {"auto", "numpy", "compiled"}
+    threads : int, optional
+        As in :func:`center_of_mass`.
 
     Returns
     -------
@@ -124,4 +206,7 @@ def centroidal_momentum_matrix(robot: Robot, q, *, backend: str = "auto") -> np.
         base-frame axes [kg m/s, kg m^2/s per unit rate] (Pinocchio's ``ccrba``,
         ``data.Ag``).
     """
+    kernels = compiled_kernels(backend)
+    if kernels is not None:
+        return _compiled(robot, kernels, q, 6, threads)[1]
     return _columns(robot, q, backend, lambda tree, k: _momentum(tree, k, _com(tree, k, "com_positions", "positions")))

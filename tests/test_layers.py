@@ -23,6 +23,7 @@ LAYERS = {
     "cbkit.errors": 0, "cbkit.version": 0, "cbkit.files": 0, "cbkit.result": 0,
     "cbkit.model": 0, "cbkit.robots": 0, "cbkit.settings": 0,
     "cbkit._ik_kernels": 2,  # the compiled IK beside the other kernels
+    "cbkit._body_kernels": 2,  # the whole-body post-passes (centre of mass, its Jacobian, A_G) beside them
     "cbkit.notation": 1, "cbkit.state": 1, "cbkit.randomize": 1, "cbkit.robotfile": 1, "cbkit.tables": 1,
     # the packing and the kernels: the kernels may read the layout's constants from cbkit.chain;
     # cbkit.backend loads the kernels (by name) for the layers above
