@@ -106,11 +106,12 @@ def _parse(path: Path, label: str, what: str) -> etree._Element:
 
 
 def _check_numbers(root, label: str) -> None:
-    """Every number of every attribute finite (MuJoCo reads 'nan' and carries on)."""
+    """Every number of every attribute (and of an element's text, where SDFormat keeps its
+    values) finite: MuJoCo reads 'nan' and carries on."""
     for el in root.iter():
         if not isinstance(el.tag, str):
             continue
-        for key, value in el.attrib.items():
+        for key, value in list(el.attrib.items()) + [(None, el.text or "")]:
             for token in value.split():
                 try:
                     v = float(token)
@@ -118,7 +119,8 @@ def _check_numbers(root, label: str) -> None:
                     continue
                 if not math.isfinite(v):
                     where = f"<{el.tag}{' name=' + repr(el.get('name')) if el.get('name') else ''}> (line {el.sourceline})"
-                    raise MJCFImportError(f"{label}: {where}: attribute {key!r} holds a non-finite number {token!r}")
+                    what = "its text" if key is None else f"attribute {key!r}"
+                    raise MJCFImportError(f"{label}: {where}: {what} holds a non-finite number {token!r}")
 
 
 def _check_tree_of_files(path: Path, label: str) -> None:

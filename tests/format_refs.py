@@ -102,6 +102,12 @@ def mujoco_dynamics(m, d, robot, q, qd, qdd, columns=None, sites: bool = False):
         X = np.eye(4)
         if sites:
             X[:3, :3], X[:3, 3] = d.site_xmat[k].reshape(3, 3), d.site_xpos[k]
+            if m.site_sameframe[k]:  # MuJoCo takes a site within its tolerance of its body's frame as that frame
+                R = np.zeros(9)  # (tiago's wrist_ft_link, 1e-11 rad off): its pose composed from MuJoCo's own numbers
+                mujoco.mju_quat2Mat(R, m.site_quat[k])
+                b = m.site_bodyid[k]
+                X[:3, :3] = d.xmat[b].reshape(3, 3) @ R.reshape(3, 3)
+                X[:3, 3] = d.xpos[b] + d.xmat[b].reshape(3, 3) @ m.site_pos[k]
             poses[m.site(k).name] = X
         else:
             X[:3, :3], X[:3, 3] = d.xmat[k].reshape(3, 3), d.xpos[k]

@@ -37,6 +37,15 @@ def register(sub) -> None:
     p.add_argument("--force", action="store_true", help="replace an existing file that cbkit did not write")
     p.set_defaults(func=_cmd_export_urdf)
 
+    p = sub.add_parser("export", help="write the robot as URDF or MJCF (MuJoCo)")
+    add_robot_arg(p)
+    p.add_argument("--format", choices=("urdf", "mjcf"), default=None,
+                   help="the file's format (default from the name: .xml is MJCF, else URDF)")
+    p.add_argument("-o", "--output", required=True, metavar="FILE", help="file to write ('-' for stdout)")
+    p.add_argument("--limits", action="store_true", help="MJCF: write the joint limits as ranges (default none)")
+    p.add_argument("--force", action="store_true", help="replace an existing file that cbkit did not write")
+    p.set_defaults(func=_cmd_export)
+
     p = sub.add_parser("import-urdf", help="a URDF serial arm into a C-B robot file")
     p.add_argument("file", metavar="FILE", help="URDF file")
     add_chain_args(p)
@@ -95,6 +104,25 @@ def _cmd_export_urdf(args) -> int:
     else:
         write_urdf(robot, args.output, force=args.force)
         print(f"wrote {args.output} ({robot.name}, {robot.dof} variables)")
+    return EXIT_OK
+
+
+def _cmd_export(args) -> int:
+    fmt = args.format or ("mjcf" if str(args.output).lower().endswith(".xml") else "urdf")
+    if fmt == "urdf":
+        if args.limits:
+            raise InputError("--limits applies to --format mjcf (a URDF always has its limits)")
+        return _cmd_export_urdf(args)
+    from cbkit.converters.mjcf import check_compiles, to_mjcf, write_mjcf
+
+    robot = robot_of(args)
+    if args.output == "-":
+        text = to_mjcf(robot, limits=args.limits)
+        check_compiles(text, robot.name)
+        sys.stdout.write(text)
+    else:
+        write_mjcf(robot, args.output, force=args.force, limits=args.limits)
+        print(f"wrote {args.output} ({robot.name}, {robot.dof} variables, MJCF)")
     return EXIT_OK
 
 
