@@ -2,47 +2,46 @@
 
 The reference path of cbkit is numpy (``kinematics.py``: the thesis' derivative matrices;
 ``dynamics.py``). These kernels compute the same quantities state by state in compiled
-loops: the product rule along the chain written on rotations and translations (frame
-angular velocity and acceleration, origin velocity and acceleration), which is what the
-derivative matrices hold (``Hd = [[w] R, v]``, ``Hdd = [([al] + [w]^2) R, a]``). The
-constant part of every C-B factor comes packed per robot from :mod:`cbkit.chain` (its
-``FIELDS`` and row constants are the layout the kernels index); only the joint's own rotation
-``Rz(theta)`` / ``Ry(phi)`` and translation ``Tz(h)`` / ``(a sin phi, 0, a cos phi)`` are
-formed here. The tests hold both paths equal to 1e-12.
+loops, and the tests hold both paths equal to 1e-12.
 
-The mass matrix is a composite-rigid-body algorithm adapted to the C-B S joint (see
-:func:`_mass_matrix`); forward dynamics solves it by Cholesky against the bias forces of
-the same pass, or runs the articulated-body algorithm (:func:`_aba_range`). On trees of R,
-P and fixed joints on a fixed root, the ABA and tau alone run in the bodies' own frames
-(:func:`_aba_local_range`, :func:`_rnea_local_range`; tau on a free root too), on
-constant per-body inertias.
+How the module is built, top to bottom:
 
-Compiled code is cached on disk (``cache=True``), so only the first process ever pays the
-compile time: about 40 CPU seconds for every kernel on this project's 2-core machine
-(``cbkit.cli.first_run`` says so before a command compiles, and compiles the groups in
-parallel). The per-state passes (the chain, the backward sweep, the CRBA) are inlined into
-every entry point at numba's IR level (``inline="always"``): as calls they pass a dozen
-arrays, each with a reference count to take and drop, and inverse dynamics ran 30 % slower.
-The small helpers (``_cross``, ``_get``, ``_mv``, ...) are ordinary compiled functions that
-LLVM inlines: numba's IR inlining copies the callee's IR at each of ~150 call sites, and
-with it the first compile took 81 CPU seconds instead of 34, for the same run time (within
-the noise of this machine: T3 inverse dynamics 0.42 us a state either way).
-Later processes load the cache in under a second.
+* **The layout** (from :mod:`cbkit.chain`, its one statement): a robot is two arrays,
+  ``ints`` (joint codes, offsets, parents) and ``links`` (the constant part of every C-B
+  factor); only the joint's own motion (``Rz(theta)``, ``Ry(phi)``, ``Tz(h)``, a free
+  joint's pose) is formed here.
+* **The joint model**: what an algorithm asks of a joint (its variables, its motion
+  subspace, the point it turns about, its generalized force, its motion in its own body's
+  frame), answered once per joint type (R, P, S with its two stages, X free, F fixed) by
+  the helpers under "the joint model" below; the passes ask them.
+* **The passes**, each written once for chains and trees (joint i hangs from the tip
+  frame of its parent; parents come before children): the forward pass along the tree in
+  base axes (:func:`_chain`: frames, rates, centres of mass), the poses alone
+  (:func:`_poses_range`), the backward sweep of the wrenches and tau (:func:`_backward`),
+  the mass matrix (:func:`_mass_matrix`, a composite-rigid-body algorithm adapted to the
+  C-B S joint), the articulated-body algorithm in base axes (:func:`_aba_range`, any
+  tree), and, for trees of R, P and F joints, tau and the ABA in the bodies' own frames
+  (:func:`_rnea_local_range`, :func:`_aba_local_range`), which need fewer operations.
+  The frame convention of each algorithm is chosen by the chain (``Chain.body_frame_tau``,
+  ``Chain.joint_frames``), measured in ``docs/performance.md``.
+* **The entry points**: ``_<pass>_range(start, stop, ...)`` runs states start..stop-1
+  with its own scratch, ``_<pass>_parallel`` runs chunks of them on numba's threads
+  (:func:`_run` chooses), the lean single-state kernels (:func:`rnea_one`,
+  :func:`rnea_tau_one`) take one fixed signature, and the Python wrappers at the bottom
+  (:func:`fk_frames`, :func:`rnea`, :func:`mass_matrix`, ...) are what the rest of cbkit
+  calls.
 
-The sines and cosines of the joint angles come from a pass over a block of 64 states
-(:func:`_block_trig`: fdlibm's reduction and polynomials without branches, within 1 ulp
-of libm, in one loop LLVM vectorizes) in every batched kernel, and from the same routine
-in the lean single state (so that a state alone and in a batch agree to the bit); only
-the IK's single-state chain calls libm's per joint. A loop over one state's six angles
-does not fill a vector, and the same routine called per joint was slower than libm's
-``sincos``; over a block it costs about a third.
-
-Every kernel is compiled with ``fastmath={"contract"}`` and no other fast-math licence:
-LLVM may fuse a multiply and the add that follows into one FMA instruction (one rounding
-instead of two), nothing else (no reassociation; NaN, infinities and signed zeros kept).
-Batched inverse dynamics runs 7-13 % faster (T3 0.42 -> 0.39 us a state, a 48-joint chain
-2.88 -> 2.51), forward dynamics 3-6 %; results move by rounding only (the tests hold them
-to the numpy path at 1e-12).
+Why it is written as it is (the measurements are in ``docs/performance.md``, "What made
+it fast"): every array is indexed in place, never sliced into views, and the per-state
+passes are inlined into each entry point at numba's IR level (``inline="always"``),
+because numba takes and drops a reference count on an array each time a view or a callee
+binds it; the small helpers are ordinary compiled functions that LLVM inlines. The sines
+and cosines of a block of 64 states come from one vectorized pass (:func:`_block_trig`),
+in the lean single state too, so that a state alone and in a batch agree to the bit.
+Every kernel is compiled with ``fastmath={"contract"}`` and no other fast-math licence
+(LLVM may fuse a multiply and an add into one FMA; NaN, infinities and signed zeros
+kept). Compiled code is cached on disk (``cache=True``): only the first process on a
+machine pays the compile time (``cbkit.cli.first_run`` says so before a command compiles).
 """
 
 from __future__ import annotations
@@ -152,6 +151,112 @@ def _quaternion_rows(X, i, o, qx, qy, qz, qw):
     X[i, o, 0], X[i, o, 1], X[i, o, 2] = 1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy - qz * qw), 2 * (qx * qz + qy * qw)
     X[i, o + 1, 0], X[i, o + 1, 1], X[i, o + 1, 2] = 2 * (qx * qy + qz * qw), 1 - 2 * (qx * qx + qz * qz), 2 * (qy * qz - qx * qw)
     X[i, o + 2, 0], X[i, o + 2, 1], X[i, o + 2, 2] = 2 * (qx * qz - qy * qw), 2 * (qy * qz + qx * qw), 1 - 2 * (qx * qx + qy * qy)
+
+
+# -- the joint model ---------------------------------------------------------------------
+# What every algorithm asks of a joint, answered here once per joint type (R, P, S with
+# its two stages, X free, F fixed); the passes below ask these and do not switch on the
+# type themselves (the S joint's second stage, which moves other bodies than its own, and
+# the placement in :func:`_chain` and :func:`_poses_range` are the exceptions, named where
+# they are):
+#   _nvel            a joint's entries of qd, qdd and tau;
+#   _axis            base axes: the motion subspace, variable a's unit axis and whether it
+#                    turns (about a line through the joint's point) or slides;
+#   _joint_point     the point a joint turns about (J_i; a free joint's body origin);
+#   _column          the unit twist of variable a at any point (motion subspace, 6-vector);
+#   _tip_column      the S joint's second stage: phi's unit twist of the tip body its
+#                    children hang from (eq. 2.10; for other joints it is _column);
+#   _project         S^T f: variable a's generalized force from the joint's wrench;
+#   _local_axis, _local_motion, _body_in_parent
+#                    the bodies' own frames (R, P, F): the subspace's one unit entry, the
+#                    velocity and its velocity-product term, the body in its parent.
+
+
+@nb.njit(fastmath={"contract"}, cache=True)
+def _nvel(typ):
+    """Entries of qd, qdd and tau of a joint type."""
+    return 6 if typ == X_ else (2 if typ == S_ else (0 if typ == F_ else 1))
+
+
+@nb.njit(fastmath={"contract"}, cache=True)
+def _axis(ints, W, i, a):
+    """Variable a of joint i (0 <= a < _nvel), from the frames of :func:`_chain` in W:
+    ``(turns, u)``, u its unit axis in base axes, ``turns`` True for a rotation about the
+    line through :func:`_joint_point` along u, False for a translation along u. R, and an
+    S joint's theta: the joint frame's z; an S joint's phi: link i's body y axis (it turns
+    link i alone: :func:`_tip_column` for its children); P: z; X: along the body's axes,
+    then about them."""
+    typ = ints[i]
+    if typ == X_:
+        return a >= 3, _col(W, i, RB, a % 3)
+    if typ == S_ and a == 1:
+        return True, _get(W, i, YV)
+    o = ints[2 * (ints.shape[0] // 4) + i] + 1
+    return typ != P_, _col(W, o, RF, 2)
+
+
+@nb.njit(fastmath={"contract"}, cache=True)
+def _joint_point(ints, W, i):
+    """The point joint i's rotations are about, base frame: J_i, its frame's origin; a free
+    joint's body origin r_i."""
+    if ints[i] == X_:
+        return _get(W, i, PB)
+    return _get(W, ints[2 * (ints.shape[0] // 4) + i] + 1, PF)
+
+
+@nb.njit(fastmath={"contract"}, cache=True)
+def _column(ints, W, i, a, p0):
+    """The unit twist variable a of joint i gives link i's body: (angular, then the linear
+    velocity of the point p0), base axes [per rad or m]: (u, (J - p0) x u) for a rotation
+    about u through J (:func:`_axis`, :func:`_joint_point`), (0, u) for a translation."""
+    turns, u = _axis(ints, W, i, a)
+    if not turns:
+        return 0.0, 0.0, 0.0, u[0], u[1], u[2]
+    j = _joint_point(ints, W, i)
+    v = _cross((j[0] - p0[0], j[1] - p0[1], j[2] - p0[2]), u)
+    return u[0], u[1], u[2], v[0], v[1], v[2]
+
+
+@nb.njit(fastmath={"contract"}, cache=True)
+def _tip_column(ints, L, W, i):
+    """An S joint's second stage: the unit twist phi gives the tip body (frame i+1 and the
+    links hanging from it), (0, y x (J_{i+1} - J_i)): phi only translates it (eq. 2.10)."""
+    v = _cross(_get(W, i, YV), _tip_offset(ints, L, W, i))
+    return 0.0, 0.0, 0.0, v[0], v[1], v[2]
+
+
+@nb.njit(fastmath={"contract"}, cache=True)
+def _project(ints, W, i, a, Fi, Mi, Mn):
+    """Variable a's generalized force: its unit axis (:func:`_axis`) against the wrench
+    joint i transmits, the force Fi and the moment Mi about :func:`_joint_point` (a
+    rotation takes the moment, a translation the force). An S joint's phi turns link i
+    alone (:func:`_column`) and translates its children (:func:`_tip_column`), which comes
+    to (Mi - Mn) . y with Mn the children's moment about J_{i+1}."""
+    turns, u = _axis(ints, W, i, a)
+    if ints[i] == S_ and a == 1:
+        return _dot((Mi[0] - Mn[0], Mi[1] - Mn[1], Mi[2] - Mn[2]), u)
+    return _dot(Mi, u) if turns else _dot(Fi, u)
+
+
+@nb.njit(fastmath={"contract"}, cache=True)
+def _local_axis(typ):
+    """The bodies' own frames (R, P, F joints): the one unit entry of the joint's motion
+    subspace in its body's spatial 6-vector (angular, linear): R 2 (about z), P 5 (along
+    z), F -1 (none)."""
+    return 2 if typ == R_ else (5 if typ == P_ else -1)
+
+
+@nb.njit(fastmath={"contract"}, cache=True)
+def _local_motion(typ, w0, w1, w2, v0, v1, v2, x):
+    """The bodies' own frames: a joint's rate x (its qd entry) added to the parent's motion
+    (w, v) seen in the body, and the velocity-product term c = (w, v) x_m (S x) the
+    acceleration gains (R: S = angular z; P: linear z; F: no motion). Returns the body's
+    (w, v), then c."""
+    if typ == R_:
+        return w0, w1, w2 + x, v0, v1, v2, w1 * x, -w0 * x, 0.0, v1 * x, -v0 * x, 0.0
+    if typ == P_:
+        return w0, w1, w2, v0, v1, v2 + x, 0.0, 0.0, 0.0, w1 * x, -w0 * x, 0.0
+    return w0, w1, w2, v0, v1, v2, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
 
 
 @nb.njit(fastmath={"contract"}, cache=True, inline="always")
@@ -284,12 +389,6 @@ def _chain(ints, L, q, qd, qdd, W, with_com=True, rates=True, place=True, accele
 
 
 @nb.njit(fastmath={"contract"}, cache=True)
-def _nvel(typ):
-    """Entries of qd, qdd and tau of a joint type."""
-    return 6 if typ == X_ else (2 if typ == S_ else (0 if typ == F_ else 1))
-
-
-@nb.njit(fastmath={"contract"}, cache=True)
 def _scratch(n):
     return np.empty((n + 1, WORK_ROWS, 3))
 
@@ -310,7 +409,7 @@ def _backward(ints, L, g, mp, W, tau, F, M, keep):
         o = ints[2 * n + i] + 1
         # the point moments are taken about: J_i, the joint's frame origin; for a free joint
         # its body's origin (about the world origin a robot far away would lose its digits)
-        jx, jy, jz = (W[i, PB, 0], W[i, PB, 1], W[i, PB, 2]) if ints[i] == X_ else (W[o, PF, 0], W[o, PF, 1], W[o, PF, 2])
+        jx, jy, jz = _joint_point(ints, W, i)
         m = L[i, SCALARS, 1]
         f = (m * W[i, AC, 0], m * W[i, AC, 1], m * (W[i, AC, 2] + g))
         wl = _mtv(W, i, RB, _get(W, i, WB))  # body components
@@ -325,21 +424,9 @@ def _backward(ints, L, g, mp, W, tau, F, M, keep):
         if keep:
             F[i, 0], F[i, 1], F[i, 2] = Fi[0], Fi[1], Fi[2]
             M[i, 0], M[i, 1], M[i, 2] = Mi[0], Mi[1], Mi[2]
-        typ = ints[i]
         k = ints[3 * n + i]
-        z = _col(W, o, RF, 2)
-        if typ == X_:  # the force, and the moment about the body's origin, in its frame
-            fl, ml = _mtv(W, i, RB, Fi), _mtv(W, i, RB, Mi)
-            for r in range(3):
-                tau[k + r] = fl[r]
-                tau[k + 3 + r] = ml[r]
-        if typ == R_:
-            tau[k] = _dot(Mi, z)
-        elif typ == P_:
-            tau[k] = _dot(Fi, z)
-        elif typ == S_:
-            tau[k] = _dot(Mi, z)
-            tau[k + 1] = _dot((Mi[0] - Mn[0], Mi[1] - Mn[1], Mi[2] - Mn[2]), _get(W, i, YV))
+        for a in range(_nvel(ints[i])):  # S^T f (a free joint: the force, then the moment, in its body's axes)
+            tau[k + a] = _project(ints, W, i, a, Fi, Mi, Mn)
         if o > 0:  # into the parent's sums: about its tip, which is J_i
             for r in range(3):
                 W[o - 1, FA, r] += Fi[r]
@@ -357,20 +444,21 @@ def _homogeneous(out, s, i, W, i_w, rot, origin):
 
 
 @nb.njit(fastmath={"contract"}, cache=True)
-def _fk_range(start, stop, ints, L, q, qd, qdd, H, X, Wf, Hb, Bw, C):
+def _fk_range(start, stop, ints, L, links, q, qd, qdd, H, X, Wf, Hb, Bw, C):
     """States start..stop-1: frames into H (4x4) and X (origin velocity, acceleration);
-    when Hb has states, in the same pass the frames' angular velocity and acceleration
-    into Wf, the body frames into Hb (4x4), the bodies' w, al into Bw and the centres of
-    mass' p, v, a into C. (Poses alone: :func:`_poses_range`.)"""
+    with ``links``, in the same pass the frames' angular velocity and acceleration into
+    Wf, the body frames into Hb (4x4), the bodies' w, al into Bw and the centres of mass'
+    p, v, a into C (without, those four are not read: pass empty arrays). (Poses alone:
+    :func:`_poses_range`.)"""
     n, dof = L.shape[0], q.shape[1]
-    keep = Hb.shape[0] > 0
+    keep = links
     W = _scratch(n)
     T = _trig_scratch(start, stop, q)
     for s in range(start, stop):
         at = ((s - start) % TRIG_BLOCK) * dof
         if at == 0:
             _block_trig(q, s, min(s + TRIG_BLOCK, stop), T)
-        _chain(ints, L, q[s], qd[s], qdd[s], W, keep, True, True, True, T, at)
+        _chain(ints, L, q[s], qd[s], qdd[s], W, with_com=keep, T=T, at=at)
         for i in range(n + 1):
             _homogeneous(H, s, i, W, i, RF, PF)
         for i in range(n + 1):
@@ -388,10 +476,10 @@ def _fk_range(start, stop, ints, L, q, qd, qdd, H, X, Wf, Hb, Bw, C):
 
 
 @nb.njit(fastmath={"contract"}, cache=True, parallel=True)
-def _fk_parallel(chunks, ints, L, q, qd, qdd, H, X, Wf, Hb, Bw, C):
+def _fk_parallel(chunks, ints, L, links, q, qd, qdd, H, X, Wf, Hb, Bw, C):
     N = q.shape[0]
     for c in nb.prange(chunks):
-        _fk_range(c * N // chunks, (c + 1) * N // chunks, ints, L, q, qd, qdd, H, X, Wf, Hb, Bw, C)
+        _fk_range(c * N // chunks, (c + 1) * N // chunks, ints, L, links, q, qd, qdd, H, X, Wf, Hb, Bw, C)
 
 
 # sin and cos by fdlibm's method (FreeBSD msun: __ieee754_rem_pio2's medium-size reduction,
@@ -544,19 +632,35 @@ def _poses_parallel(chunks, ints, L, q, H):
         _poses_range(c * N // chunks, (c + 1) * N // chunks, ints, L, q, H)
 
 
-@nb.njit(fastmath={"contract"}, cache=True)
-def _rnea_range(start, stop, ints, L, g, mp, q, qd, qdd, tau, F, M):
+@nb.njit(fastmath={"contract"}, cache=True, inline="always")
+def _rnea_states(start, stop, ints, L, g, mp, q, qd, qdd, tau, F, M, wrenches):
+    """The base-frame inverse dynamics of states start..stop-1 (:func:`_chain`, then
+    :func:`_backward`): tau, and with ``wrenches`` the joint wrenches into F, M."""
     n, dof = L.shape[0], q.shape[1]
     W = _scratch(n)
-    keep = F.shape[0] > 0
     none = np.empty((0, 3))
     T = _trig_scratch(start, stop, q)
     for s in range(start, stop):
         at = ((s - start) % TRIG_BLOCK) * dof
         if at == 0:
             _block_trig(q, s, min(s + TRIG_BLOCK, stop), T)
-        _chain(ints, L, q[s], qd[s], qdd[s], W, True, True, False, True, T, at)
-        _backward(ints, L, g, mp, W, tau[s], F[s] if keep else none, M[s] if keep else none, keep)
+        _chain(ints, L, q[s], qd[s], qdd[s], W, place=False, T=T, at=at)
+        _backward(ints, L, g, mp, W, tau[s], F[s] if wrenches else none, M[s] if wrenches else none, wrenches)
+
+
+@nb.njit(fastmath={"contract"}, cache=True)
+def _rnea_range(start, stop, ints, L, g, mp, q, qd, qdd, tau, F, M):
+    """States start..stop-1: tau (N, nv) and the joint wrenches F, M (N, n, 3) about J_i,
+    base frame, by the base-frame pass."""
+    _rnea_states(start, stop, ints, L, g, mp, q, qd, qdd, tau, F, M, True)
+
+
+@nb.njit(fastmath={"contract"}, cache=True)
+def _rnea_tau_range(start, stop, ints, L, g, mp, q, qd, qdd, tau):
+    """:func:`_rnea_range` without the wrenches: tau alone by the base-frame pass (the
+    trees :func:`_rnea_local_range` does not take: an S joint)."""
+    none = np.empty((0, 0, 3))  # the wrenches' place, never written
+    _rnea_states(start, stop, ints, L, g, mp, q, qd, qdd, tau, none, none, False)
 
 
 @nb.njit(fastmath={"contract"}, cache=True, parallel=True)
@@ -564,6 +668,13 @@ def _rnea_parallel(chunks, ints, L, g, mp, q, qd, qdd, tau, F, M):
     N = q.shape[0]
     for c in nb.prange(chunks):
         _rnea_range(c * N // chunks, (c + 1) * N // chunks, ints, L, g, mp, q, qd, qdd, tau, F, M)
+
+
+@nb.njit(fastmath={"contract"}, cache=True, parallel=True)
+def _rnea_tau_parallel(chunks, ints, L, g, mp, q, qd, qdd, tau):
+    N = q.shape[0]
+    for c in nb.prange(chunks):
+        _rnea_tau_range(c * N // chunks, (c + 1) * N // chunks, ints, L, g, mp, q, qd, qdd, tau)
 
 
 @nb.njit(fastmath={"contract"}, cache=True, inline="always")
@@ -601,7 +712,7 @@ def _one_state(ints, L, work, g, mp, q, qd, qdd, tau, F, M, keep):
     and cosines as the batched kernels take them (the same bits)."""
     T = np.empty((2, q.shape[0]))
     _trig_into(q, 0, q.shape[0], T)
-    _chain(ints, L, q, qd, qdd, work, True, True, False, True, T, 0)
+    _chain(ints, L, q, qd, qdd, work, place=False, T=T, at=0)
     _backward(ints, L, g, mp, work, tau, F, M, keep)
 
 
@@ -811,30 +922,22 @@ def _mass_matrix(ints, L, mp, q, W, cm, ch, cI, Iown, D, f, diag, Mout):
         j = ints[3 * n + i]
         hi = (ch[i, 0], ch[i, 1], ch[i, 2])
         zero = (0.0, 0.0, 0.0)
-        if typ == X_:  # six unit twists of the body: along, then about, its axes through its origin r_i
-            for a in range(6):
-                e = (W[i, RB, a % 3], W[i, RB + 1, a % 3], W[i, RB + 2, a % 3])
-                w, v = (zero, e) if a < 3 else (e, zero)
-                Lm, mom = _apply(cm[i], hi, cI, i, w, v)
-                D[j + a, 0], D[j + a, 1], D[j + a, 2], D[j + a, 3], D[j + a, 4], D[j + a, 5] = w[0], w[1], w[2], v[0], v[1], v[2]
-                f[j + a, 0], f[j + a, 1], f[j + a, 2] = Lm[0], Lm[1], Lm[2]
-                f[j + a, 3], f[j + a, 4], f[j + a, 5] = mom[0], mom[1], mom[2]
-                diag[j + a] = _pair(w, v, Lm, mom)
-            continue
-        o = ints[2 * n + i] + 1
-        z = _col(W, o, RF, 2)
-        if typ == P_:
-            w, v = zero, z
-        else:  # about z through J_i, which is r_i
-            w, v = z, zero
-        Lm, mom = _apply(cm[i], hi, cI, i, w, v)
-        D[j, 0], D[j, 1], D[j, 2], D[j, 3], D[j, 4], D[j, 5] = w[0], w[1], w[2], v[0], v[1], v[2]
-        f[j, 0], f[j, 1], f[j, 2], f[j, 3], f[j, 4], f[j, 5] = Lm[0], Lm[1], Lm[2], mom[0], mom[1], mom[2]
-        diag[j] = _pair(w, v, Lm, mom)
-        if typ == S_:
+        # each variable's unit twist of composite i at its origin r_i, which is on every
+        # rotation's axis (J_i; a free body's origin): (u, 0) or (0, u); an S joint's phi
+        # (its second stage, which moves link i and the children differently) after
+        for a in range(_nvel(typ) if typ != S_ else 1):
+            turns, u = _axis(ints, W, i, a)
+            w, v = (u, zero) if turns else (zero, u)
+            Lm, mom = _apply(cm[i], hi, cI, i, w, v)
+            D[j + a, 0], D[j + a, 1], D[j + a, 2], D[j + a, 3], D[j + a, 4], D[j + a, 5] = w[0], w[1], w[2], v[0], v[1], v[2]
+            f[j + a, 0], f[j + a, 1], f[j + a, 2] = Lm[0], Lm[1], Lm[2]
+            f[j + a, 3], f[j + a, 4], f[j + a, 5] = mom[0], mom[1], mom[2]
+            diag[j + a] = _pair(w, v, Lm, mom)
+        if typ == S_:  # phi: link i alone about y (T_a), its children translated (T_b)
             j += 1
             y = _get(W, i, YV)
-            wt, vt = zero, _cross(y, _tip_offset(ints, L, W, i))  # J_{i+1} - J_i from the rotation
+            tb = _tip_column(ints, L, W, i)
+            wt, vt = zero, (tb[3], tb[4], tb[5])  # y x (J_{i+1} - J_i), from the rotation
             c, t = _about_own(ints, L, W, i)
             m_own, h_own = _link_inertia(i, L, mp, W, Iown, 0, c, t)
             La, pa = _apply(m_own, h_own, Iown, 0, y, zero)
@@ -914,11 +1017,12 @@ def _cholesky_solve(A, b, x):
     return True
 
 
-@nb.njit(fastmath={"contract"}, cache=True)
-def _dynamics_range(start, stop, ints, L, g, mp, q, qd, tau, Mout, qdd, ok):
-    """States start..stop-1: the mass matrix into Mout (when it has states) and, when qdd
-    has states, forward dynamics: the bias forces of the same pass, then M qdd = tau - b
-    by Cholesky (ok[s] False where M is not positive definite)."""
+@nb.njit(fastmath={"contract"}, cache=True, inline="always")
+def _crba_states(start, stop, ints, L, g, mp, q, qd, tau, Mout, qdd, ok, solve):
+    """States start..stop-1 by the CRBA (:func:`_mass_matrix`): without ``solve`` the mass
+    matrix into Mout (qd, tau, qdd, ok not read); with it, forward dynamics: the bias
+    forces of the same pass (:func:`_backward`), then M qdd = tau - b by Cholesky (ok[s]
+    False where M is not positive definite; Mout not read)."""
     n = L.shape[0]
     dof = _nvel(ints[n - 1]) + ints[4 * n - 1]  # of qd, tau and M
     W = _scratch(n)
@@ -927,14 +1031,13 @@ def _dynamics_range(start, stop, ints, L, g, mp, q, qd, tau, Mout, qdd, ok):
     M, b, rhs = np.empty((dof, dof)), np.empty(dof), np.empty(dof)
     zero = np.zeros(dof)
     none = np.empty((0, 3))
-    solve = qdd.shape[0] > 0
     nq = q.shape[1]
     T = _trig_scratch(start, stop, q)
     for s in range(start, stop):
         at = ((s - start) % TRIG_BLOCK) * nq
         if at == 0:
             _block_trig(q, s, min(s + TRIG_BLOCK, stop), T)
-        _chain(ints, L, q[s], qd[s] if solve else zero, zero, W, True, solve, False, True, T, at)
+        _chain(ints, L, q[s], qd[s] if solve else zero, zero, W, rates=solve, place=False, T=T, at=at)
         _mass_matrix(ints, L, mp, q[s], W, cm, ch, cI, Iown, D, f, diag, M if solve else Mout[s])
         if solve:
             _backward(ints, L, g, mp, W, b, none, none, False)
@@ -943,11 +1046,30 @@ def _dynamics_range(start, stop, ints, L, g, mp, q, qd, tau, Mout, qdd, ok):
             ok[s] = _cholesky_solve(M, rhs, qdd[s])
 
 
+@nb.njit(fastmath={"contract"}, cache=True)
+def _crba_range(start, stop, ints, L, mp, q, Mout):
+    """States start..stop-1: the mass matrix (N, nv, nv) of each configuration into Mout."""
+    _crba_states(start, stop, ints, L, 0.0, mp, q, q, q, Mout, np.empty((0, 0)), np.empty(0, dtype=np.bool_), False)
+
+
+@nb.njit(fastmath={"contract"}, cache=True)
+def _crba_fd_range(start, stop, ints, L, g, mp, q, qd, tau, qdd, ok):
+    """States start..stop-1: forward dynamics by the CRBA and Cholesky into qdd, ok."""
+    _crba_states(start, stop, ints, L, g, mp, q, qd, tau, np.empty((0, 0, 0)), qdd, ok, True)
+
+
 @nb.njit(fastmath={"contract"}, cache=True, parallel=True)
-def _dynamics_parallel(chunks, ints, L, g, mp, q, qd, tau, Mout, qdd, ok):
+def _crba_parallel(chunks, ints, L, mp, q, Mout):
     N = q.shape[0]
     for c in nb.prange(chunks):
-        _dynamics_range(c * N // chunks, (c + 1) * N // chunks, ints, L, g, mp, q, qd, tau, Mout, qdd, ok)
+        _crba_range(c * N // chunks, (c + 1) * N // chunks, ints, L, mp, q, Mout)
+
+
+@nb.njit(fastmath={"contract"}, cache=True, parallel=True)
+def _crba_fd_parallel(chunks, ints, L, g, mp, q, qd, tau, qdd, ok):
+    N = q.shape[0]
+    for c in nb.prange(chunks):
+        _crba_fd_range(c * N // chunks, (c + 1) * N // chunks, ints, L, g, mp, q, qd, tau, qdd, ok)
 
 
 @nb.njit(fastmath={"contract"}, cache=True)
@@ -986,54 +1108,206 @@ def _llt_solve(Lf, i, m, X, r):
         X[r, a] = t / Lf[i, a, a]
 
 
+@nb.njit(fastmath={"contract"}, cache=True, inline="always")
+def _aba_s_motion(ints, L, W, i, tdot, pdot, S, V, C, Sb, Cb, Cy, IT, pT):
+    """An S joint's second stage in the ABA's first pass (:func:`_aba_range`): the tip
+    body's column s_b (:func:`_tip_column`) into Sb[i], the velocity products of link i
+    under phi (C[i]), of the yaw body under theta (Cy[i]) and of the tip body (Cb[i]); the
+    tip body's articulated inertia and bias (IT[i], pT[i]) cleared for its children."""
+    yb = _get(W, i, YV)
+    col = (S[i, 0, 0], S[i, 1, 0], S[i, 2, 0], S[i, 3, 0], S[i, 4, 0], S[i, 5, 0])  # s_t
+    ca = (S[i, 0, 1], S[i, 1, 1], S[i, 2, 1], S[i, 3, 1], S[i, 4, 1], S[i, 5, 1])  # s_a
+    sb = _tip_column(ints, L, W, i)
+    yd = (sb[3], sb[4], sb[5])
+    for r in range(6):
+        Sb[i, r] = sb[r]
+    # the yaw body's velocity v_y = v_i - s_a phi', the parent's v_y - s_t theta'
+    vy = (V[i, 0] - ca[0] * pdot, V[i, 1] - ca[1] * pdot, V[i, 2] - ca[2] * pdot,
+          V[i, 3] - ca[3] * pdot, V[i, 4] - ca[4] * pdot, V[i, 5] - ca[5] * pdot)
+    st = (col[0] * tdot, col[1] * tdot, col[2] * tdot, col[3] * tdot, col[4] * tdot, col[5] * tdot)
+    vp = (vy[0] - st[0], vy[1] - st[1], vy[2] - st[2], vy[3] - st[3], vy[4] - st[4], vy[5] - st[5])
+    cy = _crm(vp, st)
+    cl = _crm(vy, (ca[0] * pdot, ca[1] * pdot, ca[2] * pdot, ca[3] * pdot, ca[4] * pdot, ca[5] * pdot))
+    # d/dt (y x d) = w_y x (y x d) + phi' y x (y x d): d turns with link i
+    wy = (vy[0], vy[1], vy[2])
+    tb = _axpy(pdot, _cross(yb, yd), _cross(wy, yd))
+    for r in range(6):
+        Cy[i, r] = cy[r]
+        C[i, r] = cl[r]
+    Cb[i, 0], Cb[i, 1], Cb[i, 2] = 0.0, 0.0, 0.0
+    Cb[i, 3], Cb[i, 4], Cb[i, 5] = tb[0] * pdot, tb[1] * pdot, tb[2] * pdot
+    for r in range(6):
+        pT[i, r] = 0.0
+        for c in range(6):
+            IT[i, r, c] = 0.0
+
+
+@nb.njit(fastmath={"contract"}, cache=True, inline="always")
+def _aba_s_articulate(i, root, tth, tph, I6, pA, S, U, D, u, IT, pT, C, Cy, Sb, Cb, y):
+    """An S joint in the ABA's pass from the leaves, its two stages: phi moves link i
+    (I6[i], pA[i]) by s_a and the tip body (IT, pT) by s_b, both from the yaw body (U =
+    I_i s_a + I_T s_b, D = s_a.I_i s_a + s_b.I_T s_b); then theta as a revolute joint on
+    the yaw body. Unless ``root``: I6[i] becomes the yaw body's articulated inertia less
+    theta's, y the bias it passes to the parent. False where a D is not positive."""
+    good = True
+    dphi, uphi = 0.0, tph
+    for r in range(6):
+        ua, ub, ba, bb = 0.0, 0.0, pA[i, r], pT[i, r]
+        for c in range(6):
+            ua += I6[i, r, c] * S[i, c, 1]
+            ub += IT[i, r, c] * Sb[i, c]
+            ba += I6[i, r, c] * C[i, c]
+            bb += IT[i, r, c] * Cb[i, c]
+        U[i, r, 1] = ua + ub
+        dphi += S[i, r, 1] * ua + Sb[i, r] * ub
+        uphi -= S[i, r, 1] * ba + Sb[i, r] * bb
+        y[r] = ba + bb
+    if not dphi > 0.0:
+        good, dphi = False, 1.0
+    D[i, 1, 1], u[i, 1] = dphi, uphi
+    # the yaw body's articulated inertia and bias, then theta as a revolute joint
+    for r in range(6):
+        for c in range(6):
+            I6[i, r, c] += IT[i, r, c] - U[i, r, 1] * U[i, c, 1] / dphi
+        pA[i, r] = y[r] + U[i, r, 1] * uphi / dphi
+    dth, uth = 0.0, tth
+    for r in range(6):
+        acc = 0.0
+        for c in range(6):
+            acc += I6[i, r, c] * S[i, c, 0]
+        U[i, r, 0] = acc
+        dth += S[i, r, 0] * acc
+        uth -= S[i, r, 0] * pA[i, r]
+    if not dth > 0.0:
+        good, dth = False, 1.0
+    D[i, 0, 0], u[i, 0] = dth, uth
+    if root:
+        return good
+    for r in range(6):
+        for c in range(6):
+            I6[i, r, c] -= U[i, r, 0] * U[i, c, 0] / dth
+    for r in range(6):
+        acc = pA[i, r] + U[i, r, 0] * uth / dth
+        for c in range(6):
+            acc += I6[i, r, c] * Cy[i, c]
+        y[r] = acc
+    return good
+
+
+@nb.njit(fastmath={"contract"}, cache=True, inline="always")
+def _aba_block_articulate(i, nv, root, tau, s, k, I6, pA, S, U, D, u, C, y, Z, Y):
+    """A joint of nv != 1 columns (a free joint; a fixed one, nv = 0) in the ABA's pass from
+    the leaves: U = I^A S, D = S^T U (its Cholesky factor in place, lower), u = tau[s, k:]
+    - S^T p^A; unless ``root``,
+    I6[i] becomes Ia = I^A - U D^-1 U^T and y = p^A + Ia c + U D^-1 u, the bias it passes
+    to the parent. False where D is not positive definite."""
+    good = True
+    for r in range(6):
+        for a in range(nv):
+            acc = 0.0
+            for c in range(6):
+                acc += I6[i, r, c] * S[i, c, a]
+            U[i, r, a] = acc
+    for a in range(nv):
+        for b in range(nv):
+            acc = 0.0
+            for r in range(6):
+                acc += S[i, r, a] * U[i, r, b]
+            D[i, a, b] = acc
+        acc = tau[s, k + a]
+        for r in range(6):
+            acc -= S[i, r, a] * pA[i, r]
+        u[i, a] = acc
+    for a in range(nv):  # Cholesky of D in place (lower), nv <= 6
+        d = D[i, a, a]
+        for b in range(a):
+            d -= D[i, a, b] * D[i, a, b]
+        if not d > 0.0:
+            good, d = False, 1.0
+        D[i, a, a] = np.sqrt(d)
+        for r in range(a + 1, nv):
+            t = D[i, r, a]
+            for b in range(a):
+                t -= D[i, r, b] * D[i, a, b]
+            D[i, r, a] = t / D[i, a, a]
+    if root:
+        return good
+    for r in range(6):  # Z = U D^-1, row by row
+        for a in range(nv):
+            Z[r, a] = U[i, r, a]
+        _llt_solve(D, i, nv, Z, r)
+    for a in range(nv):  # D^-1 u
+        Y[0, a] = u[i, a]
+    _llt_solve(D, i, nv, Y, 0)
+    for r in range(6):
+        for c in range(6):
+            acc = I6[i, r, c]
+            for a in range(nv):
+                acc -= U[i, r, a] * Z[c, a]
+            I6[i, r, c] = acc  # now Ia
+    for r in range(6):
+        acc = pA[i, r]
+        for c in range(6):
+            acc += I6[i, r, c] * C[i, c]
+        for a in range(nv):
+            acc += U[i, r, a] * Y[0, a]
+        y[r] = acc
+    return good
+
+
+@nb.njit(fastmath={"contract"}, cache=True, inline="always")
+def _aba_s_accelerate(i, p, g, s, k, qdd, S, U, D, u, A, AT, C, Cy, Sb, Cb, y):
+    """An S joint in the ABA's pass from the root: theta'' from the yaw body's
+    acceleration (the parent's, AT[p], or gravity at the root, plus Cy), then phi'' from
+    the yaw body's after theta, into qdd[s, k:k+2]; link i's acceleration into A[i], the
+    tip body's into AT[i]."""
+    for r in range(6):
+        y[r] = (AT[p, r] if p >= 0 else (g if r == 5 else 0.0)) + Cy[i, r]
+    t = u[i, 0]
+    for r in range(6):
+        t -= U[i, r, 0] * y[r]
+    tdd = t / D[i, 0, 0]
+    t = u[i, 1]
+    for r in range(6):
+        y[r] += S[i, r, 0] * tdd  # the yaw body's acceleration
+        t -= U[i, r, 1] * y[r]
+    pdd = t / D[i, 1, 1]
+    qdd[s, k], qdd[s, k + 1] = tdd, pdd
+    for r in range(6):
+        A[i, r] = y[r] + C[i, r] + S[i, r, 1] * pdd
+        AT[i, r] = y[r] + Cb[i, r] + Sb[i, r] * pdd
+
+
 @nb.njit(fastmath={"contract"}, cache=True)
 def _aba_range(start, stop, ints, L, g, mp, q, qd, tau, qdd, ok):
     """Forward dynamics of states start..stop-1 by the articulated-body algorithm (O(n)),
     for trees of R, P, S, F joints on a fixed or free root (no mimic: the caller checks).
     Spatial vectors in base axes about a reference point p0 among the links: motion (w, v
-    at p0), force (moment about p0, f); the joint's columns S: R (z, (p - p0) x z), P (0,
-    z), a free root six (0, R e_k) then (R e_k, (p - p0) x R e_k) of its body. An S joint
-    is two stages (docs/analysis.md): phi moves link i with s_a = (y, (p - p0) x y) and
-    the tip body its children hang from with s_b = (0, y x d), d = J_{i+1} - J_i, both
-    from the yaw body, which theta turns with s_t = (z, (p - p0) x z). Gravity enters as
-    the base's acceleration (0, 0, 0, 0, 0, g). ok[s] is False where a joint's articulated
-    inertia D = S^T I^A S is not positive definite."""
+    at p0), force (moment about p0, f); each joint's columns are the joint model's
+    (:func:`_column`). An S joint is two stages (docs/analysis.md): phi moves link i with
+    s_a and the tip body its children hang from with s_b (:func:`_tip_column`), both from
+    the yaw body, which theta turns with s_t (:func:`_aba_s_motion`,
+    :func:`_aba_s_articulate`, :func:`_aba_s_accelerate`). Gravity enters as the base's
+    acceleration (0, 0, 0, 0, 0, g). ok[s] is False where a joint's articulated inertia
+    D = S^T I^A S is not positive definite."""
     n = L.shape[0]
     jt, par, voff = ints[:n], ints[2 * n:3 * n], ints[3 * n:]
     W = _scratch(n)
-    I6 = np.empty((n, 6, 6))  # articulated inertias
-    pA = np.empty((n, 6))  # articulated bias forces
-    V = np.empty((n, 6))  # spatial velocities
-    C = np.empty((n, 6))  # velocity-product accelerations (an S joint: of link i under phi)
-    A = np.empty((n, 6))
-    AT = np.empty((n, 6))  # the acceleration of the body the children hang from (an S joint: its tip body)
-    S = np.empty((n, 6, 6))  # joint columns (up to six)
-    U = np.empty((n, 6, 6))
-    D = np.empty((n, 6, 6))  # D = S^T U, then its Cholesky factor
-    u = np.empty((n, 6))
+    I6, S, U, D = np.empty((n, 6, 6)), np.empty((n, 6, 6)), np.empty((n, 6, 6)), np.empty((n, 6, 6))  # I^A, columns, U, D
+    pA, V, C, A = np.empty((n, 6)), np.empty((n, 6)), np.empty((n, 6)), np.empty((n, 6))  # bias, velocity, c, acceleration
+    AT, u = np.empty((n, 6)), np.empty((n, 6))  # AT: the acceleration of the body the children hang from
     # an S joint's own: its children's articulated inertia and bias at the tip body, the
     # tip's column s_b, and the velocity products of the tip (phi) and of the yaw body (theta)
-    nS = 0
-    for i in range(n):
-        if jt[i] == S_:
-            nS = n
-    IT = np.zeros((nS, 6, 6))
-    pT = np.zeros((nS, 6))
-    Sb = np.zeros((nS, 6))
-    Cb = np.zeros((nS, 6))
-    Cy = np.zeros((nS, 6))
-    Io = np.empty((1, 3, 3))
-    y = np.empty(6)
-    Y = np.empty((1, 6))  # a right-hand side for _llt_solve
-    Z = np.empty((6, 6))
-    zero6 = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    nS = n if (jt == S_).any() else 0
+    IT, pT, Sb, Cb, Cy = np.zeros((nS, 6, 6)), np.zeros((nS, 6)), np.zeros((nS, 6)), np.zeros((nS, 6)), np.zeros((nS, 6))
+    Io, y, Y, Z = np.empty((1, 3, 3)), np.empty(6), np.empty((1, 6)), np.empty((6, 6))  # Y: a right-hand side for _llt_solve
     nq = q.shape[1]
     T = _trig_scratch(start, stop, q)
     for s in range(start, stop):
         at = ((s - start) % TRIG_BLOCK) * nq
         if at == 0:
             _block_trig(q, s, min(s + TRIG_BLOCK, stop), T)
-        _chain(ints, L, q[s], qd[s], qd[s], W, True, True, False, False, T, at)  # velocities only
+        _chain(ints, L, q[s], qd[s], qd[s], W, place=False, accelerations=False, T=T, at=at)  # velocities only
         p0 = (0.0, 0.0, 0.0)
         for i in range(n):
             p0 = _axpy(1.0 / n, _get(W, i, PC), p0)
@@ -1041,77 +1315,36 @@ def _aba_range(start, stop, ints, L, g, mp, q, qd, tau, qdd, ok):
         for i in range(n):  # the links' spatial inertias about p0, velocities, joint columns
             c, t = _about(W, i, p0)
             m, h = _link_inertia(i, L, mp, W, Io, 0, c, t)
+            hx = ((0.0, -h[2], h[1]), (h[2], 0.0, -h[0]), (-h[1], h[0], 0.0))  # skew(h)
             for r in range(3):
                 for c in range(3):
                     I6[i, r, c] = Io[0, r, c]
                     I6[i, 3 + r, 3 + c] = m if r == c else 0.0
-            hx = ((0.0, -h[2], h[1]), (h[2], 0.0, -h[0]), (-h[1], h[0], 0.0))  # skew(h)
-            for r in range(3):
-                for c in range(3):
                     I6[i, r, 3 + c] = hx[r][c]
                     I6[i, 3 + r, c] = -hx[r][c]
             w = _get(W, i, WB)
             rc = (W[i, PC, 0] - p0[0], W[i, PC, 1] - p0[1], W[i, PC, 2] - p0[2])
             v0 = _axpy(-1.0, _cross(w, rc), _get(W, i, VC))  # the body's velocity at p0
             V[i, 0], V[i, 1], V[i, 2], V[i, 3], V[i, 4], V[i, 5] = w[0], w[1], w[2], v0[0], v0[1], v0[2]
-            typ = jt[i]
+            typ, k = jt[i], voff[i]
             nv = _nvel(typ)
-            o = par[i] + 1
-            k = voff[i]
-            if typ == X_:
-                pb = (W[i, PB, 0] - p0[0], W[i, PB, 1] - p0[1], W[i, PB, 2] - p0[2])
-                for a in range(6):
-                    e = (W[i, RB, a % 3], W[i, RB + 1, a % 3], W[i, RB + 2, a % 3])
-                    col = (0.0, 0.0, 0.0, e[0], e[1], e[2]) if a < 3 else (e[0], e[1], e[2], *_cross(pb, e))
-                    for r in range(6):
-                        S[i, r, a] = col[r]
-            elif typ == R_ or typ == P_ or typ == S_:
-                z = _col(W, o, RF, 2)
-                pj = (W[o, PF, 0] - p0[0], W[o, PF, 1] - p0[1], W[o, PF, 2] - p0[2])
-                col = (z[0], z[1], z[2], *_cross(pj, z)) if typ != P_ else (0.0, 0.0, 0.0, z[0], z[1], z[2])
+            for a in range(nv):  # the joint's columns (an S joint's: s_t, then s_a of link i)
+                col = _column(ints, W, i, a, p0)
                 for r in range(6):
-                    S[i, r, 0] = col[r]
-            if typ == S_:
-                yb = _get(W, i, YV)
-                ca = (yb[0], yb[1], yb[2], *_cross(pj, yb))  # s_a
-                dd = (W[i + 1, PF, 0] - W[o, PF, 0], W[i + 1, PF, 1] - W[o, PF, 1], W[i + 1, PF, 2] - W[o, PF, 2])
-                yd = _cross(yb, dd)
-                for r in range(6):
-                    S[i, r, 1] = ca[r]
-                Sb[i, 0], Sb[i, 1], Sb[i, 2], Sb[i, 3], Sb[i, 4], Sb[i, 5] = 0.0, 0.0, 0.0, yd[0], yd[1], yd[2]
-                tdot, pdot = qd[s, k], qd[s, k + 1]
-                # the yaw body's velocity v_y = v_i - s_a phi', the parent's v_y - s_t theta'
-                vy = (V[i, 0] - ca[0] * pdot, V[i, 1] - ca[1] * pdot, V[i, 2] - ca[2] * pdot,
-                      V[i, 3] - ca[3] * pdot, V[i, 4] - ca[4] * pdot, V[i, 5] - ca[5] * pdot)
-                st = (col[0] * tdot, col[1] * tdot, col[2] * tdot, col[3] * tdot, col[4] * tdot, col[5] * tdot)
-                vp = (vy[0] - st[0], vy[1] - st[1], vy[2] - st[2], vy[3] - st[3], vy[4] - st[4], vy[5] - st[5])
-                cy = _crm(vp, st)
-                cl = _crm(vy, (ca[0] * pdot, ca[1] * pdot, ca[2] * pdot, ca[3] * pdot, ca[4] * pdot, ca[5] * pdot))
-                # d/dt (y x d) = w_y x (y x d) + phi' y x (y x d): d turns with link i
-                wy = (vy[0], vy[1], vy[2])
-                tb = _axpy(pdot, _cross(yb, yd), _cross(wy, yd))
-                for r in range(6):
-                    Cy[i, r] = cy[r]
-                    C[i, r] = cl[r]
-                Cb[i, 0], Cb[i, 1], Cb[i, 2] = 0.0, 0.0, 0.0
-                Cb[i, 3], Cb[i, 4], Cb[i, 5] = tb[0] * pdot, tb[1] * pdot, tb[2] * pdot
-                for r in range(6):
-                    pT[i, r] = 0.0
-                    for c in range(6):
-                        IT[i, r, c] = 0.0
-            else:
-                # c = v_parent x_m (S qd): with the parent's velocity v - S qd
-                sq = zero6
+                    S[i, r, a] = col[r]
+            if typ == S_:  # its second stage
+                _aba_s_motion(ints, L, W, i, qd[s, k], qd[s, k + 1], S, V, C, Sb, Cb, Cy, IT, pT)
+            else:  # c = v_parent x_m (S qd), the parent's velocity v - S qd (a free root's: 0)
+                sq = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
                 for a in range(nv):
                     x = qd[s, k + a]
                     sq = (sq[0] + S[i, 0, a] * x, sq[1] + S[i, 1, a] * x, sq[2] + S[i, 2, a] * x,
                           sq[3] + S[i, 3, a] * x, sq[4] + S[i, 4, a] * x, sq[5] + S[i, 5, a] * x)
                 vp = (V[i, 0] - sq[0], V[i, 1] - sq[1], V[i, 2] - sq[2], V[i, 3] - sq[3], V[i, 4] - sq[4], V[i, 5] - sq[5])
-                cc = _crm(vp, sq) if typ != X_ else zero6
+                cc = _crm(vp, sq) if typ != X_ else (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
                 for r in range(6):
                     C[i, r] = cc[r]
-            # bias force v x_f (I v)
-            for r in range(6):
+            for r in range(6):  # bias force v x_f (I v)
                 acc = 0.0
                 for c in range(6):
                     acc += I6[i, r, c] * V[i, c]
@@ -1120,58 +1353,11 @@ def _aba_range(start, stop, ints, L, g, mp, q, qd, tau, qdd, ok):
             for r in range(6):
                 pA[i, r] = bf[r]
         for i in range(n - 1, -1, -1):  # articulated inertias, from the leaves
-            typ = jt[i]
+            typ, k, p = jt[i], voff[i], par[i]
             nv = _nvel(typ)
-            k = voff[i]
             if typ == S_:
-                # phi: link i (I6[i], pA[i]) by s_a and the tip body (IT, pT) by s_b, both
-                # from the yaw body; U = I_i s_a + I_T s_b, D = s_a.I_i s_a + s_b.I_T s_b
-                dphi = 0.0
-                uphi = tau[s, k + 1]
-                for r in range(6):
-                    ua, ub, ba, bb = 0.0, 0.0, pA[i, r], pT[i, r]
-                    for c in range(6):
-                        ua += I6[i, r, c] * S[i, c, 1]
-                        ub += IT[i, r, c] * Sb[i, c]
-                        ba += I6[i, r, c] * C[i, c]
-                        bb += IT[i, r, c] * Cb[i, c]
-                    U[i, r, 1] = ua + ub
-                    dphi += S[i, r, 1] * ua + Sb[i, r] * ub
-                    uphi -= S[i, r, 1] * ba + Sb[i, r] * bb
-                    y[r] = ba + bb
-                if not dphi > 0.0:
+                if not _aba_s_articulate(i, p < 0, tau[s, k], tau[s, k + 1], I6, pA, S, U, D, u, IT, pT, C, Cy, Sb, Cb, y):
                     ok[s] = False
-                    dphi = 1.0
-                D[i, 1, 1], u[i, 1] = dphi, uphi
-                # the yaw body's articulated inertia and bias, then theta as a revolute joint
-                for r in range(6):
-                    for c in range(6):
-                        I6[i, r, c] += IT[i, r, c] - U[i, r, 1] * U[i, c, 1] / dphi
-                    pA[i, r] = y[r] + U[i, r, 1] * uphi / dphi
-                dth = 0.0
-                uth = tau[s, k]
-                for r in range(6):
-                    acc = 0.0
-                    for c in range(6):
-                        acc += I6[i, r, c] * S[i, c, 0]
-                    U[i, r, 0] = acc
-                    dth += S[i, r, 0] * acc
-                    uth -= S[i, r, 0] * pA[i, r]
-                if not dth > 0.0:
-                    ok[s] = False
-                    dth = 1.0
-                D[i, 0, 0], u[i, 0] = dth, uth
-                p = par[i]
-                if p < 0:
-                    continue
-                for r in range(6):
-                    for c in range(6):
-                        I6[i, r, c] -= U[i, r, 0] * U[i, c, 0] / dth
-                for r in range(6):
-                    acc = pA[i, r] + U[i, r, 0] * uth / dth
-                    for c in range(6):
-                        acc += I6[i, r, c] * Cy[i, c]
-                    y[r] = acc
             elif nv == 1:  # R, P: one column, D a number; I^a symmetric (its upper triangle, mirrored)
                 dj, uj = 0.0, tau[s, k]
                 for r in range(6):
@@ -1185,7 +1371,6 @@ def _aba_range(start, stop, ints, L, g, mp, q, qd, tau, qdd, ok):
                     ok[s] = False
                     dj = 1.0
                 D[i, 0, 0], u[i, 0] = np.sqrt(dj), uj  # the forward pass reads D's Cholesky factor
-                p = par[i]
                 if p < 0:
                     continue
                 inv = 1.0 / dj
@@ -1200,61 +1385,10 @@ def _aba_range(start, stop, ints, L, g, mp, q, qd, tau, qdd, ok):
                     for c in range(6):
                         acc += I6[i, r, c] * C[i, c]
                     y[r] = acc
-            else:
-                for r in range(6):
-                    for a in range(nv):
-                        acc = 0.0
-                        for c in range(6):
-                            acc += I6[i, r, c] * S[i, c, a]
-                        U[i, r, a] = acc
-                for a in range(nv):
-                    for b in range(nv):
-                        acc = 0.0
-                        for r in range(6):
-                            acc += S[i, r, a] * U[i, r, b]
-                        D[i, a, b] = acc
-                    acc = tau[s, k + a]
-                    for r in range(6):
-                        acc -= S[i, r, a] * pA[i, r]
-                    u[i, a] = acc
-                # Cholesky of D in place (lower), nv <= 6
-                for a in range(nv):
-                    d = D[i, a, a]
-                    for b in range(a):
-                        d -= D[i, a, b] * D[i, a, b]
-                    if not d > 0.0:
-                        ok[s] = False
-                        d = 1.0
-                    D[i, a, a] = np.sqrt(d)
-                    for r in range(a + 1, nv):
-                        t = D[i, r, a]
-                        for b in range(a):
-                            t -= D[i, r, b] * D[i, a, b]
-                        D[i, r, a] = t / D[i, a, a]
-                p = par[i]
-                if p < 0:
-                    continue
-                # Ia = I - U D^-1 U^T; pa = pA + Ia c + U D^-1 u, into the parent
-                for r in range(6):  # Z = U D^-1, row by row
-                    for a in range(nv):
-                        Z[r, a] = U[i, r, a]
-                    _llt_solve(D, i, nv, Z, r)
-                for a in range(nv):  # D^-1 u
-                    Y[0, a] = u[i, a]
-                _llt_solve(D, i, nv, Y, 0)
-                for r in range(6):
-                    for c in range(6):
-                        acc = I6[i, r, c]
-                        for a in range(nv):
-                            acc -= U[i, r, a] * Z[c, a]
-                        I6[i, r, c] = acc  # now Ia
-                for r in range(6):
-                    acc = pA[i, r]
-                    for c in range(6):
-                        acc += I6[i, r, c] * C[i, c]
-                    for a in range(nv):
-                        acc += U[i, r, a] * Y[0, a]
-                    y[r] = acc
+            elif not _aba_block_articulate(i, nv, p < 0, tau, s, k, I6, pA, S, U, D, u, C, y, Z, Y):  # F: nv = 0
+                ok[s] = False
+            if p < 0:
+                continue
             if jt[p] == S_:  # into the parent's tip body
                 for r in range(6):
                     pT[p, r] += y[r]
@@ -1268,26 +1402,10 @@ def _aba_range(start, stop, ints, L, g, mp, q, qd, tau, qdd, ok):
                         I6[p, r, c] = v
                         I6[p, c, r] = v
         for i in range(n):  # accelerations, from the root
-            typ = jt[i]
+            typ, k, p = jt[i], voff[i], par[i]
             nv = _nvel(typ)
-            k = voff[i]
-            p = par[i]
             if typ == S_:
-                for r in range(6):
-                    y[r] = (AT[p, r] if p >= 0 else (g if r == 5 else 0.0)) + Cy[i, r]
-                t = u[i, 0]
-                for r in range(6):
-                    t -= U[i, r, 0] * y[r]
-                tdd = t / D[i, 0, 0]
-                t = u[i, 1]
-                for r in range(6):
-                    y[r] += S[i, r, 0] * tdd  # the yaw body's acceleration
-                    t -= U[i, r, 1] * y[r]
-                pdd = t / D[i, 1, 1]
-                qdd[s, k], qdd[s, k + 1] = tdd, pdd
-                for r in range(6):
-                    A[i, r] = y[r] + C[i, r] + S[i, r, 1] * pdd
-                    AT[i, r] = y[r] + Cb[i, r] + Sb[i, r] * pdd
+                _aba_s_accelerate(i, p, g, s, k, qdd, S, U, D, u, A, AT, C, Cy, Sb, Cb, y)
                 continue
             for r in range(6):
                 A[i, r] = (AT[p, r] if p >= 0 else (g if r == 5 else 0.0)) + C[i, r]
@@ -1496,16 +1614,8 @@ def _aba_local_range(start, stop, ints, L, g, mp, q, qd, tau, qdd, ok):
             else:
                 w0 = w1 = w2 = v0 = v1 = v2 = 0.0
             x = qd[s, k] if typ != F_ else 0.0
-            # c = v_parent x_m (S x): R: S = angular z; P: linear z
-            if typ == R_:
-                C[i, 0], C[i, 1], C[i, 2], C[i, 3], C[i, 4], C[i, 5] = w1 * x, -w0 * x, 0.0, v1 * x, -v0 * x, 0.0
-                w2 += x
-            elif typ == P_:
-                C[i, 0], C[i, 1], C[i, 2], C[i, 3], C[i, 4], C[i, 5] = 0.0, 0.0, 0.0, w1 * x, -w0 * x, 0.0
-                v2 += x
-            else:
-                for a in range(6):
-                    C[i, a] = 0.0
+            w0, w1, w2, v0, v1, v2, c0, c1, c2, c3, c4, c5 = _local_motion(typ, w0, w1, w2, v0, v1, v2, x)
+            C[i, 0], C[i, 1], C[i, 2], C[i, 3], C[i, 4], C[i, 5] = c0, c1, c2, c3, c4, c5
             V[i, 0], V[i, 1], V[i, 2], V[i, 3], V[i, 4], V[i, 5] = w0, w1, w2, v0, v1, v2
             for a in range(6):  # I^A = I, p^A = v x_f (I v)
                 acc = 0.0
@@ -1519,8 +1629,8 @@ def _aba_local_range(start, stop, ints, L, g, mp, q, qd, tau, qdd, ok):
                 pA[i, a] = bf[a]
         for i in range(n - 1, -1, -1):  # articulated inertias, from the leaves
             typ, p = jt[i], par[i]
-            if typ != F_:
-                j = 2 if typ == R_ else 5
+            j = _local_axis(typ)
+            if j >= 0:
                 for a in range(6):
                     U[i, a] = IA[i, a, j]
                 d = U[i, j]
@@ -1532,7 +1642,7 @@ def _aba_local_range(start, stop, ints, L, g, mp, q, qd, tau, qdd, ok):
             if p < 0:
                 continue
             ud = 0.0
-            if typ != F_:  # Ia = I^A - U U^T / D (symmetric); pa = pA + Ia c + U u / D
+            if j >= 0:  # Ia = I^A - U U^T / D (symmetric); pa = pA + Ia c + U u / D
                 inv = 1.0 / D[i]
                 ud = u[i] * inv
                 for a in range(6):
@@ -1542,7 +1652,7 @@ def _aba_local_range(start, stop, ints, L, g, mp, q, qd, tau, qdd, ok):
                         IA[i, a, b] = v
                         IA[i, b, a] = v
             for a in range(6):  # pa into V[i] (the velocities are not read again)
-                acc = pA[i, a] + (U[i, a] * ud if typ != F_ else 0.0)
+                acc = pA[i, a] + (U[i, a] * ud if j >= 0 else 0.0)
                 for b in range(6):
                     acc += IA[i, a, b] * C[i, b]
                 V[i, a] = acc
@@ -1562,14 +1672,12 @@ def _aba_local_range(start, stop, ints, L, g, mp, q, qd, tau, qdd, ok):
             else:
                 a0, a1, a2, a3, a4, a5 = _from_parent(X, 0, i, 0.0, 0.0, 0.0, 0.0, 0.0, g)
             a0, a1, a2, a3, a4, a5 = a0 + C[i, 0], a1 + C[i, 1], a2 + C[i, 2], a3 + C[i, 3], a4 + C[i, 4], a5 + C[i, 5]
-            if typ != F_:  # qdd = (u - U . a) / D, then a += S qdd
+            j = _local_axis(typ)
+            if j >= 0:  # qdd = (u - U . a) / D, then a += S qdd
                 x = (u[i] - (U[i, 0] * a0 + U[i, 1] * a1 + U[i, 2] * a2 + U[i, 3] * a3 + U[i, 4] * a4
                              + U[i, 5] * a5)) / D[i]
                 qdd[s, voff[i]] = x
-                if typ == R_:
-                    a2 += x
-                else:
-                    a5 += x
+                a2, a5 = (a2 + x, a5) if j == 2 else (a2, a5 + x)
             A[i, 0], A[i, 1], A[i, 2], A[i, 3], A[i, 4], A[i, 5] = a0, a1, a2, a3, a4, a5
 
 
@@ -1636,14 +1744,12 @@ def _rnea_local_range(start, stop, ints, L, g, mp, q, qd, qdd, tau, S):
                 else:
                     w0 = w1 = w2 = v0 = v1 = v2 = 0.0
                     a0, a1, a2, a3, a4, a5 = _from_parent(S, LX, i, 0.0, 0.0, 0.0, 0.0, 0.0, g)
-            if typ == R_:  # S = angular z: a += S qdd + v x S qd (v before S qd is added: the same)
+            j = _local_axis(typ)
+            if j >= 0:  # a += S qdd + v x S qd (v before S qd is added: the same), v += S qd
                 x, y = qd[s, k], qdd[s, k]
-                a0, a1, a2, a3, a4 = a0 + w1 * x, a1 - w0 * x, a2 + y, a3 + v1 * x, a4 - v0 * x
-                w2 += x
-            elif typ == P_:  # S = linear z
-                x, y = qd[s, k], qdd[s, k]
-                a3, a4, a5 = a3 + w1 * x, a4 - w0 * x, a5 + y
-                v2 += x
+                w0, w1, w2, v0, v1, v2, c0, c1, c2, c3, c4, c5 = _local_motion(typ, w0, w1, w2, v0, v1, v2, x)
+                a0, a1, a2, a3, a4, a5 = a0 + c0, a1 + c1, a2 + c2, a3 + c3, a4 + c4, a5 + c5
+                a2, a5 = (a2 + y, a5) if j == 2 else (a2, a5 + y)
             S[i, LV, 0], S[i, LV, 1], S[i, LV, 2], S[i, LV + 1, 0], S[i, LV + 1, 1], S[i, LV + 1, 2] = w0, w1, w2, v0, v1, v2
             S[i, LA, 0], S[i, LA, 1], S[i, LA, 2], S[i, LA + 1, 0], S[i, LA + 1, 1], S[i, LA + 1, 2] = a0, a1, a2, a3, a4, a5
             p0, p1, p2, l0, l1, l2 = _inertia_times(S, i, w0, w1, w2, v0, v1, v2)  # the momentum I v
@@ -1657,10 +1763,9 @@ def _rnea_local_range(start, stop, ints, L, g, mp, q, qd, qdd, tau, S):
             S[i, LF + 1, 2] = f2 + w0 * l1 - w1 * l0
         for i in range(n - 1, -1, -1):  # from the leaves: tau, then the force into the parent's
             typ, p, k = ints[i], ints[2 * n + i], ints[3 * n + i]
-            if typ == R_:
-                tau[s, k] = S[i, LF, 2]
-            elif typ == P_:
-                tau[s, k] = S[i, LF + 1, 2]
+            j = _local_axis(typ)
+            if j >= 0:  # S^T f: the force's entry on the joint's axis
+                tau[s, k] = S[i, LF + j // 3, j % 3]
             elif typ == X_:  # the force, then the moment about the body's origin, in its axes
                 for r in range(3):
                     tau[s, k + r] = S[i, LF + 1, r]
@@ -1701,7 +1806,7 @@ def _ee_range(start, stop, ints, L, q, out):
         at = ((s - start) % TRIG_BLOCK) * nq
         if at == 0:
             _block_trig(q, s, min(s + TRIG_BLOCK, stop), T)
-        _chain(ints, L, q[s], zero, zero, W, False, False, True, True, T, at)
+        _chain(ints, L, q[s], zero, zero, W, with_com=False, rates=False, T=T, at=at)
         out[s, 0], out[s, 1], out[s, 2] = W[n, PF, 0], W[n, PF, 1], W[n, PF, 2]
 
 
@@ -1796,7 +1901,8 @@ def fk_frames(chain, q, qd, qdd, links: bool, rates: bool = True, out=None, thre
     M = N if links else 0
     Wf, Hb, Bw, C = (_or_new(out, 2, (M, n + 1, 2, 3)), _or_new(out, 3, (M, n, 4, 4)), _or_new(out, 4, (M, n, 2, 3)),
                      _or_new(out, 5, (M, n, 3, 3)))
-    _run(_fk_range, _fk_parallel, N, chain.ints, chain.links, q, qd, qdd, H, X, Wf, Hb, Bw, C, threads=threads)
+    _run(_fk_range, _fk_parallel, N, chain.ints, chain.links, bool(links), q, qd, qdd, H, X, Wf, Hb, Bw, C,
+         threads=threads)
     return (H, X, Wf, Hb, Bw, C) if links else (H, X)
 
 
@@ -1809,15 +1915,16 @@ def rnea(chain, gravity: float, payload: float, q, qd, qdd, wrenches: bool = Tru
     base-frame pass (:func:`_rnea_range`)."""
     N = q.shape[0]
     tau = _or_new(out, 0, (N, chain.nv))
-    F = _or_new(out, 1, (N, chain.n, 3)) if wrenches else _NO_3D
-    M = _or_new(out, 2, (N, chain.n, 3)) if wrenches else _NO_3D
-    if not wrenches and chain.body_frame_tau:
-        _run(_rnea_local_one, _rnea_local_parallel, N, chain.ints, chain.links, float(gravity), float(payload), q, qd,
-             qdd, tau, threads=threads)
+    args = (chain.ints, chain.links, float(gravity), float(payload), q, qd, qdd, tau)
+    if wrenches:
+        F, M = _or_new(out, 1, (N, chain.n, 3)), _or_new(out, 2, (N, chain.n, 3))
+        _run(_rnea_range, _rnea_parallel, N, *args, F, M, threads=threads)
+        return tau, F, M
+    if chain.body_frame_tau:
+        _run(_rnea_local_one, _rnea_local_parallel, N, *args, threads=threads)
     else:
-        _run(_rnea_range, _rnea_parallel, N, chain.ints, chain.links, float(gravity), float(payload), q, qd, qdd, tau,
-             F, M, threads=threads)
-    return tau, F, M
+        _run(_rnea_tau_range, _rnea_tau_parallel, N, *args, threads=threads)
+    return tau, _NO_3D, _NO_3D
 
 
 def mass_matrix(chain, payload: float, q, out=None, threads=None):
@@ -1826,8 +1933,7 @@ def mass_matrix(chain, payload: float, q, out=None, threads=None):
     N, dof = q.shape[0], chain.nv
     if out is None:
         out = np.empty((N, dof, dof))
-    _run(_dynamics_range, _dynamics_parallel, N, chain.ints, chain.links, 0.0, float(payload), q, q, q, out,
-         _NO_ROWS, np.empty(0, dtype=np.bool_), threads=threads)
+    _run(_crba_range, _crba_parallel, N, chain.ints, chain.links, float(payload), q, out, threads=threads)
     return out
 
 
@@ -1838,8 +1944,8 @@ def forward_dynamics(chain, gravity: float, payload: float, q, qd, tau, out=None
     N, dof = q.shape[0], chain.nv
     qdd = np.empty((N, dof)) if out is None else out
     ok = np.empty(N, dtype=np.bool_)
-    _run(_dynamics_range, _dynamics_parallel, N, chain.ints, chain.links, float(gravity), float(payload), q, qd, tau,
-         _NO_3D, qdd, ok, threads=threads)
+    _run(_crba_fd_range, _crba_fd_parallel, N, chain.ints, chain.links, float(gravity), float(payload), q, qd, tau,
+         qdd, ok, threads=threads)
     return qdd, ok
 
 

@@ -111,7 +111,7 @@ def _one_mass_matrix(robot: Robot, q: np.ndarray):
         return None
     Q = np.ascontiguousarray(q).reshape(1, nq)
     M = np.empty((1, nv, nv))
-    kernels._dynamics_range(0, 1, ints, links, 0.0, mp, Q, Q, Q, M, kernels._NO_ROWS, no)
+    kernels._crba_range(0, 1, ints, links, mp, Q, M)
     return M[0]
 
 

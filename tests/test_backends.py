@@ -240,7 +240,7 @@ def test_the_joint_frame_tau_equals_the_base_frame_pass_and_the_reference(seed, 
     local, base = np.empty_like(ref), np.empty_like(ref)
     args = (chain.ints, chain.links, robot.gravity, robot.payload, q, qd, qdd)
     _kernels._rnea_local_one(0, len(q), *args, local)
-    _kernels._rnea_range(0, len(q), *args, base, _kernels._NO_3D, _kernels._NO_3D)
+    _kernels._rnea_tau_range(0, len(q), *args, base)
     assert np.abs(local - base).max() <= 1e-12 * scale
 
 

@@ -77,8 +77,8 @@ def test_two_threads_equal_one_thread(case, monkeypatch):
     """Every batched function on 1 and on 2 threads: equal to 1e-15 (relative to the largest
     entry); and the 2-thread call really ran the parallel kernel in two chunks."""
     chunks = []
-    for name in ("_fk_parallel", "_poses_parallel", "_rnea_parallel", "_rnea_local_parallel", "_dynamics_parallel",
-                 "_aba_parallel", "_aba_local_parallel"):
+    for name in ("_fk_parallel", "_poses_parallel", "_rnea_parallel", "_rnea_tau_parallel", "_rnea_local_parallel",
+                 "_crba_parallel", "_crba_fd_parallel", "_aba_parallel", "_aba_local_parallel"):
         real = getattr(_kernels, name)
         monkeypatch.setattr(_kernels, name, lambda c, *a, _real=real: (chunks.append(c), _real(c, *a))[1])
     from cbkit import _ik_kernels  # the one-frame kernel (frame_pose, jacobian(frame=))

@@ -68,6 +68,7 @@ def _fd():
 
     r, q = _robot()
     cbkit.forward_dynamics(r, q, q, q)  # R, P, F joints on a fixed root: the joint-frame ABA
+    cbkit.forward_dynamics(r, q, q, q, algorithm="crba")  # the CRBA and Cholesky (mimic joints, near-singular states)
     u = cbkit.load_robot("unimate_2000")  # S joints: the base-frame ABA
     x = np.tile(u.home, (2, 1))
     cbkit.forward_dynamics(u, x, x, x)
@@ -113,9 +114,9 @@ GROUPS: dict[str, tuple[str, tuple[str, ...], Callable[[], None], float]] = {
     "id": ("inverse dynamics", ("cbkit._kernels:_rnea_range", "cbkit._kernels:_rnea_local_one",
                                 "cbkit._kernels:_rnea_local_range", "cbkit._kernels:rnea_one",
                                 "cbkit._kernels:rnea_tau_one", "cbkit._kernels:_one_state"), _id, 10.0),
-    "crba": ("mass matrix", ("cbkit._kernels:_dynamics_range",), _crba, 9.0),
+    "crba": ("mass matrix", ("cbkit._kernels:_crba_range",), _crba, 9.0),
     "fd": ("forward dynamics", ("cbkit._kernels:_aba_range", "cbkit._kernels:_aba_local_range",
-                                "cbkit._kernels:_dynamics_range"), _fd, 16.0),
+                                "cbkit._kernels:_crba_fd_range"), _fd, 16.0),
     "ik": ("inverse kinematics", ("cbkit._ik_kernels:ik_range",), _ik, 10.0),
 }
 
