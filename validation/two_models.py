@@ -537,7 +537,8 @@ def _parameters(a: Robot, b: Robot, pairs, only_a, only_b, labels) -> tuple[list
             text = "; ".join(f"{side} has no link {', '.join(ms)} (fixed on this body in {other})"
                              for side, other, ms in (("B", "A", missing_b), ("A", "B", missing_a)) if ms)
             changed.append(Difference(where, "fixed body", ", ".join(missing_b) or "-", ", ".join(missing_a) or "-",
-                                      text + ": dropped, or fused with other mass properties"))
+                                      text + ": a candidate cause (dropped with its mass, or fused with other "
+                                      "mass properties), beside this body's own differences"))
         else:
             fused["B"] += [(n, where) for n in missing_b]
             fused["A"] += [(n, where) for n in missing_a]
