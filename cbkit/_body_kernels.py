@@ -101,8 +101,8 @@ def _column(out, k, rows, scale, P, i, w0, w1, w2, v0, v1, v2, add):
 
 
 @nb.njit(fastmath={"contract"}, cache=True, inline="always")
-def _row(H, s, j, r, L, i, phi, c, sn):
-    x, y, z = H[s, j, r, 0], H[s, j, r, 1], H[s, j, r, 2]
+def _row(Hs, j, r, L, i, phi, c, sn):
+    x, y, z = Hs[j, r, 0], Hs[j, r, 1], Hs[j, r, 2]
     a0 = x * L[i, UK, 0] + y * L[i, UK, 1] + z * L[i, UK, 2]
     a1 = x * L[i, UK + 1, 0] + y * L[i, UK + 1, 1] + z * L[i, UK + 1, 2]
     a2 = x * L[i, UK + 2, 0] + y * L[i, UK + 2, 1] + z * L[i, UK + 2, 2]
@@ -112,13 +112,13 @@ def _row(H, s, j, r, L, i, phi, c, sn):
 
 
 @nb.njit(fastmath={"contract"}, cache=True, inline="always")
-def _rotation(H, s, j, L, i, phi, c, sn):
+def _rotation(Hs, j, L, i, phi, c, sn):
     """Link i's body axes from the pose of its tip frame j: ``H_j K_i^T`` (K_i: after_motion's
     rotation, rows UK.. of the constants L), turned by Ry(phi) when ``phi`` (an S joint's
     phi, cosine c and sine sn), as a 9-tuple (rows)."""
-    a0, a1, a2 = _row(H, s, j, 0, L, i, phi, c, sn)
-    b0, b1, b2 = _row(H, s, j, 1, L, i, phi, c, sn)
-    d0, d1, d2 = _row(H, s, j, 2, L, i, phi, c, sn)
+    a0, a1, a2 = _row(Hs, j, 0, L, i, phi, c, sn)
+    b0, b1, b2 = _row(Hs, j, 1, L, i, phi, c, sn)
+    d0, d1, d2 = _row(Hs, j, 2, L, i, phi, c, sn)
     return a0, a1, a2, b0, b1, b2, d0, d1, d2
 
 
@@ -129,6 +129,7 @@ def _state(s, ints, q, L, mp, total, H, Gv, rows, A, com, P, T, O, Y, Ax):
     matrix (6). L: the links' constants (:func:`body_constants`); P (n, 3), T, O (n, 10),
     Y (n, 3), Ax (6, nx): scratch."""
     n = L.shape[0]
+    Hs = H[s]  # one view a state: a 3-index access costs less than a 4-index one
     # 1. each link's centre of mass: c = p_{i+1} + R_{i+1} U (an S joint's body: J_a + R_b com)
     g0 = g1 = g2 = 0.0
     for i in range(n):
@@ -137,21 +138,23 @@ def _state(s, ints, q, L, mp, total, H, Gv, rows, A, com, P, T, O, Y, Ax):
         if ints[i] == S_:
             o = ints[2 * n + i] + 1
             ph = q[s, ints[n + i] + 1]
-            R = _rotation(H, s, j, L, i, True, np.cos(ph), np.sin(ph))
+            R = _rotation(Hs, j, L, i, True, np.cos(ph), np.sin(ph))
             Y[i, 0], Y[i, 1], Y[i, 2] = R[1], R[4], R[7]
             u0, u1, u2 = L[i, UC, 0], L[i, UC, 1], L[i, UC, 2]
-            P[i, 0] = H[s, o, 0, 3] + R[0] * u0 + R[1] * u1 + R[2] * u2
-            P[i, 1] = H[s, o, 1, 3] + R[3] * u0 + R[4] * u1 + R[5] * u2
-            P[i, 2] = H[s, o, 2, 3] + R[6] * u0 + R[7] * u1 + R[8] * u2
+            P[i, 0] = Hs[o, 0, 3] + R[0] * u0 + R[1] * u1 + R[2] * u2
+            P[i, 1] = Hs[o, 1, 3] + R[3] * u0 + R[4] * u1 + R[5] * u2
+            P[i, 2] = Hs[o, 2, 3] + R[6] * u0 + R[7] * u1 + R[8] * u2
+        elif m == 0.0:  # a massless link (a URDF import's origin links): nothing to place
+            continue
         else:
             for r in range(3):
-                P[i, r] = H[s, j, r, 3] + H[s, j, r, 0] * L[i, UC, 0] + H[s, j, r, 1] * L[i, UC, 1] + H[s, j, r, 2] * L[i, UC, 2]
+                P[i, r] = Hs[j, r, 3] + Hs[j, r, 0] * L[i, UC, 0] + Hs[j, r, 1] * L[i, UC, 1] + Hs[j, r, 2] * L[i, UC, 2]
         g0 += m * P[i, 0]
         g1 += m * P[i, 1]
         g2 += m * P[i, 2]
-    g0 = (g0 + mp * H[s, n, 0, 3]) / total
-    g1 = (g1 + mp * H[s, n, 1, 3]) / total
-    g2 = (g2 + mp * H[s, n, 2, 3]) / total
+    g0 = (g0 + mp * Hs[n, 0, 3]) / total
+    g1 = (g1 + mp * Hs[n, 1, 3]) / total
+    g2 = (g2 + mp * Hs[n, 2, 3]) / total
     com[s, 0], com[s, 1], com[s, 2] = g0, g1, g2
     if rows == 0:
         return
@@ -166,16 +169,16 @@ def _state(s, ints, q, L, mp, total, H, Gv, rows, A, com, P, T, O, Y, Ax):
             j = i + 1
             if ints[i] == S_:
                 ph = q[s, ints[n + i] + 1]
-                R = _rotation(H, s, j, L, i, True, np.cos(ph), np.sin(ph))
+                R = _rotation(Hs, j, L, i, True, np.cos(ph), np.sin(ph))
                 Rt = R
             else:
-                Rt = (H[s, j, 0, 0], H[s, j, 0, 1], H[s, j, 0, 2], H[s, j, 1, 0], H[s, j, 1, 1], H[s, j, 1, 2],
-                      H[s, j, 2, 0], H[s, j, 2, 1], H[s, j, 2, 2])
+                Rt = (Hs[j, 0, 0], Hs[j, 0, 1], Hs[j, 0, 2], Hs[j, 1, 0], Hs[j, 1, 1], Hs[j, 1, 2],
+                      Hs[j, 2, 0], Hs[j, 2, 1], Hs[j, 2, 2])
             Ib = (L[i, UI, 0], L[i, UI, 1], L[i, UI, 2], L[i, UI + 1, 0], L[i, UI + 1, 1], L[i, UI + 1, 2],
                   L[i, UI + 2, 0], L[i, UI + 2, 1], L[i, UI + 2, 2])
             _own(i, m, P[i, 0], P[i, 1], P[i, 2], Rt, g0, g1, g2, Ib, rows, T)
     if mp != 0.0:  # the payload: a point mass at the tip of link n
-        r0, r1, r2 = H[s, n, 0, 3] - g0, H[s, n, 1, 3] - g1, H[s, n, 2, 3] - g2
+        r0, r1, r2 = Hs[n, 0, 3] - g0, Hs[n, 1, 3] - g1, Hs[n, 2, 3] - g2
         i = n - 1
         T[i, 0] += mp
         T[i, 1] += mp * r0
@@ -209,21 +212,21 @@ def _state(s, ints, q, L, mp, total, H, Gv, rows, A, com, P, T, O, Y, Ax):
         k = ints[3 * n + i]
         o = ints[2 * n + i] + 1  # the joint's frame
         if typ == P_:
-            _column(out, k, rows, scale, T, i, 0.0, 0.0, 0.0, H[s, o, 0, 2], H[s, o, 1, 2], H[s, o, 2, 2], False)
+            _column(out, k, rows, scale, T, i, 0.0, 0.0, 0.0, Hs[o, 0, 2], Hs[o, 1, 2], Hs[o, 2, 2], False)
         elif typ == X_:  # along the body axes, then about them through the body origin
-            R = _rotation(H, s, i + 1, L, i, False, 1.0, 0.0)
+            R = _rotation(Hs, i + 1, L, i, False, 1.0, 0.0)
             t0, t1, t2 = L[i, UT, 0], L[i, UT, 1], L[i, UT, 2]
-            b0 = g0 - H[s, i + 1, 0, 3] + R[0] * t0 + R[1] * t1 + R[2] * t2
-            b1 = g1 - H[s, i + 1, 1, 3] + R[3] * t0 + R[4] * t1 + R[5] * t2
-            b2 = g2 - H[s, i + 1, 2, 3] + R[6] * t0 + R[7] * t1 + R[8] * t2
+            b0 = g0 - Hs[i + 1, 0, 3] + R[0] * t0 + R[1] * t1 + R[2] * t2
+            b1 = g1 - Hs[i + 1, 1, 3] + R[3] * t0 + R[4] * t1 + R[5] * t2
+            b2 = g2 - Hs[i + 1, 2, 3] + R[6] * t0 + R[7] * t1 + R[8] * t2
             for c in range(3):
                 e0, e1, e2 = R[c], R[3 + c], R[6 + c]
                 _column(out, k + c, rows, scale, T, i, 0.0, 0.0, 0.0, e0, e1, e2, False)
                 v0, v1, v2 = _cross(e0, e1, e2, b0, b1, b2)
                 _column(out, k + 3 + c, rows, scale, T, i, e0, e1, e2, v0, v1, v2, False)
         else:  # R, S: theta about z through J_a
-            z0, z1, z2 = H[s, o, 0, 2], H[s, o, 1, 2], H[s, o, 2, 2]
-            b0, b1, b2 = g0 - H[s, o, 0, 3], g1 - H[s, o, 1, 3], g2 - H[s, o, 2, 3]
+            z0, z1, z2 = Hs[o, 0, 2], Hs[o, 1, 2], Hs[o, 2, 2]
+            b0, b1, b2 = g0 - Hs[o, 0, 3], g1 - Hs[o, 1, 3], g2 - Hs[o, 2, 3]
             v0, v1, v2 = _cross(z0, z1, z2, b0, b1, b2)
             _column(out, k, rows, scale, T, i, z0, z1, z2, v0, v1, v2, False)
             if typ == S_:  # phi: its own link about the body y axis through J_a, the links after it translated
@@ -232,8 +235,8 @@ def _state(s, ints, q, L, mp, total, H, Gv, rows, A, com, P, T, O, Y, Ax):
                 _column(out, k + 1, rows, scale, O, i, y0, y1, y2, v0, v1, v2, False)
                 for c in range(e):  # the links after it: the subtree less its own link
                     O[i, c] = T[i, c] - O[i, c]
-                d0, d1, d2 = H[s, i + 1, 0, 3] - H[s, o, 0, 3], H[s, i + 1, 1, 3] - H[s, o, 1, 3], \
-                    H[s, i + 1, 2, 3] - H[s, o, 2, 3]
+                d0, d1, d2 = Hs[i + 1, 0, 3] - Hs[o, 0, 3], Hs[i + 1, 1, 3] - Hs[o, 1, 3], \
+                    Hs[i + 1, 2, 3] - Hs[o, 2, 3]
                 v0, v1, v2 = _cross(y0, y1, y2, d0, d1, d2)
                 _column(out, k + 1, rows, scale, O, i, 0.0, 0.0, 0.0, v0, v1, v2, True)
     if coupled:
@@ -290,6 +293,19 @@ def com_rows(ints, q, L, mp: float, total: float, H, Gv, rows: int, A, com, thre
                 nb.set_num_threads(before)
     else:
         com_rows_range(0, N, ints, q, L, mp, total, H, Gv, rows, A, com)
+
+
+@nb.njit(fastmath={"contract"}, cache=True)
+def tree_coordinates(G, b, q, x):
+    """``x = G q + b`` for each state (q (N, nq), x (N, nx)): mimic joints' tree
+    coordinates (a plain loop: numpy's matmul calls a threaded BLAS, whose start-up costs
+    more than these products)."""
+    for s in range(q.shape[0]):
+        for r in range(G.shape[0]):
+            acc = b[r]
+            for c in range(G.shape[1]):
+                acc += G[r, c] * q[s, c]
+            x[s, r] = acc
 
 
 def body_constants(chain) -> np.ndarray:

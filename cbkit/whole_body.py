@@ -42,7 +42,7 @@ def _com(robot: Robot, k: Kinematics, field: str, tip: str) -> np.ndarray:
     return (np.einsum("n,...ni->...i", m, getattr(k, field)) + robot.payload * getattr(k, tip)[..., -1, :]) / total
 
 
-CHUNK = 4096  # states per forward-kinematics pass of a compiled batch (its frames' array reused)
+CHUNK = 8192  # states per forward-kinematics pass of a compiled batch (its frames' array reused; few parallel launches)
 
 _BODY: dict = {}  # robot -> what the compiled post-pass takes, kept while the robot lives
 
@@ -68,22 +68,30 @@ def _compiled(robot: Robot, kernels, q, rows: int, threads=None):
     float64 vector of length nq, finite, a free root's quaternion within the kernels'
     lean rule, runs on one thread without the checked path's conversions (anything else
     goes to the checked path, which converts it or names what is wrong)."""
-    from ._body_kernels import com_rows, com_rows_range
+    from ._body_kernels import com_rows, com_rows_range, tree_coordinates
 
     chain, L, mp, total, G, b, Gv, nq, nv, floating = _kept(_BODY, robot, _body_build)
     n = chain.n
     if (type(q) is np.ndarray and q.ndim == 1 and threads is None and q.dtype == np.float64 and q.shape[0] == nq
             and (not floating or abs(float(q[3:7] @ q[3:7]) - 1.0) <= kernels.QUATERNION_LEAN)):
-        Q = (q if G is None else G @ q + b).reshape(1, -1)
+        Q = q.reshape(1, -1)
         if not Q.flags.c_contiguous:
             Q = Q.copy()
+        if G is not None:  # the batch's loop, so that one state has the batch's digits
+            X = np.empty((1, G.shape[0]))
+            tree_coordinates(G, b, Q, X)
+            Q = X
         H, _ = kernels.fk_frames(chain, Q, Q, Q, False, rates=False, threads=1)
         com, A = np.empty((1, 3)), np.empty((1, rows, nv))
         if com_rows_range(0, 1, chain.ints, Q, L, mp, total, H, Gv, rows, A, com):  # False: not finite
             return com[0], A[0]
-    x = tree_state(robot, q)[1] if robot.coupled else joint_state(robot, q)[0]
-    batch = x.shape[:-1]
-    Q = np.ascontiguousarray(x.reshape(-1, x.shape[-1]))
+    q = joint_state(robot, q)[0]
+    batch = q.shape[:-1]
+    Q = np.ascontiguousarray(q.reshape(-1, q.shape[-1]))
+    if G is not None:
+        X = np.empty((Q.shape[0], G.shape[0]))
+        tree_coordinates(G, b, Q, X)
+        Q = X
     N = Q.shape[0]
     t = kernels.thread_count(threads)
     com = np.empty((N, 3))
