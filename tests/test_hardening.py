@@ -734,3 +734,31 @@ def test_a_ctrl_c_inside_a_finalizer_is_delivered_again_not_printed_and_dropped(
 
     proc = subprocess.run([sys.executable, "-c", _FINALIZER_VICTIM], capture_output=True, text=True, timeout=120)
     assert (proc.returncode, proc.stdout.strip(), proc.stderr) == (0, "interrupted", ""), proc.stderr[-1500:]
+
+
+_LEFT_BEHIND = """
+import sys, threading, time
+import cbkit.cli as cli
+
+def noisy():  # a library's thread that prints as the interpreter joins it at exit
+    time.sleep(0.3)
+    print("a library's thread printed at exit", file=sys.stderr)
+
+threading._register_atexit(lambda: threading.Thread(target=noisy).start())
+cli.main = lambda argv=None: (print("cbkit: interrupted", file=sys.stderr), cli.EXIT_INTERRUPTED)[1]
+cli.console()
+"""
+
+
+def test_an_interrupted_command_ends_without_the_interpreters_exit_hooks():
+    """After its one line, an interrupted command ends at once: threads that libraries
+    left (a process pool's manager and queue feeders, its workers just killed) are not
+    joined, so nothing of theirs is printed (Ctrl-C into ``compare --jobs 2`` printed
+    'Bad file descriptor' tracebacks 1 run in 10). A finished command exits as usual."""
+    import sys
+
+    proc = subprocess.run([sys.executable, "-c", _LEFT_BEHIND], capture_output=True, text=True, timeout=120)
+    assert (proc.returncode, proc.stderr) == (130, "cbkit: interrupted\n"), proc.stderr[-1500:]
+    finished = _LEFT_BEHIND.replace("cli.EXIT_INTERRUPTED)[1]", "cli.EXIT_OK)[1]")
+    proc = subprocess.run([sys.executable, "-c", finished], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0 and "printed at exit" in proc.stderr, proc.stderr[-1500:]

@@ -1051,6 +1051,7 @@ def _end_pool(pool) -> None:
     """Stop a process pool now: queued files cancelled, running workers killed (an
     interrupt or an error in the parent must not wait for every file, nor leave workers)."""
     processes = list(getattr(pool, "_processes", {}).values())
+    manager = getattr(pool, "_executor_manager_thread", None)  # gone from the pool once it is shut down
     for p in processes:
         try:
             p.kill()
@@ -1062,6 +1063,8 @@ def _end_pool(pool) -> None:
             p.join(5)
         except (OSError, ValueError, AssertionError, AttributeError):
             pass
+    if manager is not None:  # it closes its wake-up pipe as it ends: before the interpreter's exit hook
+        manager.join(5)      # writes to that pipe (a race that printed "Bad file descriptor" at exit)
 
 
 def _pool(workers: int):

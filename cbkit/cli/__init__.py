@@ -294,10 +294,26 @@ def _failure(exc: BaseException) -> int:
 
 
 def console() -> None:
-    """The ``cbkit`` command's entry point: :func:`main`, its status the process's."""
+    """The ``cbkit`` command's entry point: :func:`main`, its status the process's.
+
+    An interrupted command has said so in its one line and left its files old or new;
+    the process then ends at once (``os._exit``), as a terminal's Ctrl-C is expected to:
+    the interpreter's orderly exit would join the threads that libraries leave behind (a
+    process pool's manager and queue feeders, whose workers were just killed), and those
+    print tracebacks of pipes closed under them (1 run in 10 of Ctrl-C into
+    ``compare --jobs 2``).
+    """
     global CONSOLE
     CONSOLE = True
-    sys.exit(main())
+    status = main()
+    if status == EXIT_INTERRUPTED:
+        for stream in (sys.stdout, sys.stderr):
+            try:
+                stream.flush()
+            except (OSError, ValueError):  # a reader gone, a stream closed: nothing more to say
+                pass
+        os._exit(status)
+    sys.exit(status)
 
 
 if __name__ == "__main__":  # pragma: no cover
