@@ -52,6 +52,7 @@ from lxml import etree
 from cbkit.errors import CBKitError, CBKitWarning
 from cbkit.model import BASE, JointType, Robot, inertia_tensor
 from cbkit.notation import after_motion, com_in_body, shape_matrix
+from cbkit.robotfile import MAX_JOINTS
 
 from .bodies import Body, BodyJoint, RobotImportError, tree_robot
 
@@ -135,6 +136,18 @@ def _check_tree_of_files(path: Path, label: str) -> None:
             hint = " (a URDF: give it a .urdf name)" if root.tag == "robot" else ""
             raise MJCFImportError(f"{label}: the document is <{root.tag}>, not <mujoco>{hint}")
         _check_numbers(root, shown)
+        for el in root.iter("replicate"):  # copies multiply down the nesting: bounded before MuJoCo makes them
+            copies, up = 1, el
+            while up is not None:
+                if up.tag == "replicate":
+                    try:
+                        copies *= max(1, int(up.get("count", "1")))
+                    except ValueError:
+                        break  # MuJoCo's own message
+                up = up.getparent()
+            if copies > MAX_JOINTS:
+                raise MJCFImportError(f"{shown}: <replicate> (line {el.sourceline}) makes {copies:,} copies; a robot has "
+                                      f"at most {MAX_JOINTS:,} joints (MAX_JOINTS)")
         for el in root.iter("include", "model"):
             name = el.get("file")
             if name is None:
@@ -285,6 +298,8 @@ def from_mjcf(path, name: str | None = None) -> Robot:
     label = str(path)
     _check_tree_of_files(path, label)
     model, said = _compile(path, label)
+    if model.njnt > MAX_JOINTS:
+        raise MJCFImportError(f"{label}: {model.njnt:,} joints; a robot has at most {MAX_JOINTS:,} (MAX_JOINTS)")
     g = np.asarray(model.opt.gravity, dtype=float)
     if abs(g[0]) > 0 or abs(g[1]) > 0:
         raise MJCFImportError(f"{label}: <option gravity={' '.join(f'{v:g}' for v in g)}> is not along Z; cbkit's "

@@ -48,15 +48,17 @@ def load_model(spec, base_link: str | None = None, tip_link: str | None = None, 
     if base_link is not None or tip_link is not None or floating:
         from cbkit.errors import InputError
 
+        from .mjcf import is_mjcf
+        from .sdf import is_sdf
+
         raise InputError(f"{spec}: --base, --tip and --floating apply to a URDF, not to a robot file"
                          + (" (an MJCF or SDFormat model floats where the file gives a free body)"
-                            if Path(str(spec)).suffix.lower() in (".xml", ".sdf") else ""))
-    if Path(str(spec)).suffix.lower() == ".xml":  # MJCF, compiled by MuJoCo; gravity is the file's
-        from .mjcf import from_mjcf
+                            if is_mjcf(spec) or is_sdf(spec) else ""))
+    from .mjcf import from_mjcf, is_mjcf
+    from .sdf import from_sdf, is_sdf
 
+    if is_mjcf(spec):  # MJCF, compiled by MuJoCo; gravity is the file's
         return from_mjcf(spec)
-    if Path(str(spec)).suffix.lower() == ".sdf":  # SDFormat, read by Drake's parser; gravity is Drake's
-        from .sdf import from_sdf
-
+    if is_sdf(spec):  # SDFormat, read by Drake's parser; gravity is Drake's
         return from_sdf(spec)
     return read_robot_file(spec)

@@ -291,14 +291,14 @@ def test_a_joint_coupling_is_a_mimic_joint_and_agrees_with_mujoco_projected(tmp_
     path = tmp_path / "coupled.xml"
     path.write_text("""<mujoco><compiler angle="radian"/><worldbody>
       <body name="a"><joint name="x" axis="0 1 0" ref="0.2"/><geom type="capsule" fromto="0 0 0 0.3 0 0" size="0.03" mass="1"/>
-        <body name="b" pos="0.3 0 0"><joint name="y" axis="0 1 0" ref="-0.1"/><geom type="capsule" fromto="0 0 0 0.3 0 0" size="0.03" mass="1"/>
+        <body name="b" pos="0.3 0 0"><joint name="y" axis="0 1 0" ref="-0.3"/><geom type="capsule" fromto="0 0 0 0.3 0 0" size="0.03" mass="1"/>
           <body name="c" pos="0.3 0 0"><joint name="z" type="slide" axis="1 0 0"/><geom size="0.05" mass="0.5"/></body>
         </body></body></worldbody>
       <equality><joint name="couple" joint1="y" joint2="x" polycoef="0.05 -0.5 0 0 0"/></equality></mujoco>""")
     robot = _read(path)
     follower = robot.joints[[j.name for j in robot.joints].index("y")]
     assert follower.mimic is not None
-    assert follower.mimic.multiplier == -0.5 and follower.mimic.offset == pytest.approx(-0.1 + 0.05 + 0.5 * 0.2)
+    assert follower.mimic.multiplier == -0.5 and follower.mimic.offset == pytest.approx(-0.3 + 0.05 + 0.5 * 0.2)
     assert robot.variable_names == ("x", "z")
     m, d = mujoco_model(path)
     assert _against_mujoco(robot, m, d, seed=5) < TOL
@@ -339,6 +339,9 @@ HOSTILE = {
     "entity": ('<!DOCTYPE m [<!ENTITY x SYSTEM "file:///etc/passwd">]><mujoco model="&x;"/>', "external entity 'x'"),
     "two free bodies": ('<mujoco><worldbody><body name="a"><freejoint/><geom size="1"/></body><body name="b"><freejoint/>'
                         '<geom size="1"/></body></worldbody></mujoco>', "at most one floating base"),
+    "replicate bomb": ('<mujoco><worldbody><replicate count="1000" offset="1 0 0"><replicate count="1000" offset="0 1 0">'
+                       '<body name="b"><joint name="j"/><geom size=".1"/></body></replicate></replicate></worldbody>'
+                       '</mujoco>', "<replicate> (line 1) makes 1,000,000 copies"),
     "free joint not alone": ('<mujoco><worldbody><body name="a"><freejoint/><joint name="h"/><geom size="1"/></body>'
                              '</worldbody></mujoco>', "body 'a'"),
 }
@@ -392,6 +395,16 @@ def _round_trip_error(robot, seed: int = 7) -> float:
     assert m.nv == len(plan) + (5 if robot.floating else 0)
     if robot.frames:
         assert m.nsite == len(robot.frames)
+    assert m.neq == sum(1 for _, _, mult, _ in plan if mult != 1.0) + sum(j.mimic is not None and
+                                                                          j.mimic.multiplier == 1.0 for j in robot.joints)
+    if m.neq:  # the couplings as written: MuJoCo's equality residuals are zero on coupled states
+        full = mujoco.MjModel.from_xml_string(text)
+        data = mujoco.MjData(full)
+        for q, _, _ in seeded_states(robot, 3, seed):
+            mujoco_dynamics(m, data, robot, q, np.zeros(robot.nv), np.zeros(robot.nv), columns)
+            mujoco.mj_forward(full, data)
+            rows = data.efc_type[:data.nefc] == int(mujoco.mjtConstraint.mjCNSTR_EQUALITY)
+            assert rows.sum() == m.neq and np.abs(data.efc_pos[:data.nefc][rows]).max() < 1e-12
     return _against_mujoco(robot, m, d, seed=seed, columns=columns, count=5, sites=True)
 
 
