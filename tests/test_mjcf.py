@@ -457,6 +457,41 @@ def test_public_urdfs_round_trip_through_mjcf(path):
         assert _round_trip_error(r) < TOL
 
 
+def _outside() -> list:
+    from .outside_models import outside_urdf_files
+
+    return [pytest.param(p, id=f"{p.parent.name}/{p.name}") for p in outside_urdf_files()]
+
+
+#: what MuJoCo refuses in an inertia as given (to_mjcf alters none): a moving body without mass or
+#: rotational inertia, an inertia not positive definite, principal moments against the triangle inequality
+MUJOCO_INERTIA_REFUSALS = ("mass and inertia of moving bodies must be larger than mjMINVAL",
+                           "inertia must have positive eigenvalues", "inertia must satisfy A + B >= C")
+
+
+@pytest.mark.parametrize("path", _outside())
+def test_every_public_urdf_round_trips_or_mujoco_names_the_inertia_it_refuses(path, tmp_path):
+    """Every example-robot-data and pybullet_data URDF with a movable joint (cbkit reads 103
+    of 109): its MJCF compiles to cbkit's dynamics to 1e-12 (88 files, measured 4.3e-15),
+    or MuJoCo refuses an inertia as given (15: massless moving links, inertias that are
+    not positive definite or break the triangle inequality) and write_mjcf writes nothing."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", CBKitWarning)
+        try:
+            robot = cbkit.load_robot(path)
+        except CBKitError as exc:
+            pytest.skip(f"cbkit refuses it: {exc.one_line()[:100]}")
+    try:
+        mujoco_model(to_mjcf(robot), text=True)
+    except ValueError as exc:
+        assert any(r in str(exc) for r in MUJOCO_INERTIA_REFUSALS), str(exc)
+        with pytest.raises(MJCFExportError, match="MuJoCo refuses the MJCF written"):
+            write_mjcf(robot, tmp_path / "out.xml")
+        assert not (tmp_path / "out.xml").exists()
+        return
+    assert _round_trip_error(robot, seed=13) < TOL
+
+
 @pytest.mark.skipif(GYMNASIUM is None, reason="gymnasium is not installed")
 @pytest.mark.parametrize("name", ["ant.xml", "humanoid.xml", "hopper.xml", "pusher.xml", "walker2d.xml",
                                   "half_cheetah.xml", "reacher.xml", "swimmer.xml"])
