@@ -148,6 +148,7 @@ def _check_tree_of_files(path: Path, label: str) -> None:
             if copies > MAX_JOINTS:
                 raise MJCFImportError(f"{shown}: <replicate> (line {el.sourceline}) makes {copies:,} copies; a robot has "
                                       f"at most {MAX_JOINTS:,} joints (MAX_JOINTS)")
+        _check_assets(root, folder, shown)
         for el in root.iter("include", "model"):
             name = el.get("file")
             if name is None:
@@ -163,6 +164,42 @@ def _check_tree_of_files(path: Path, label: str) -> None:
                 seen.add(target)
                 if target.exists():  # a missing one: MuJoCo's own message
                     todo.append((target, str(target), depth + 1))
+
+
+#: the compiler's folder attribute for each kind of asset file (``assetdir`` sets both)
+_ASSET_DIRS = {"mesh": "meshdir", "skin": "meshdir", "hfield": "meshdir", "texture": "texturedir"}
+
+
+def _check_assets(root, folder: Path, label: str) -> None:
+    """Every asset file MuJoCo would read (mesh, skin, height field, texture) a regular
+    file of at most MAX_MODEL_BYTES where it exists: MuJoCo reads ``/dev/zero`` or a pipe
+    without end. (A missing one gets MuJoCo's own message; assets may live outside the
+    model's folder, as a ``meshdir="../meshes"`` puts them.)"""
+    import os
+    import stat
+
+    from cbkit.files import MAX_MODEL_BYTES
+
+    compiler = {}
+    for el in root.iter("compiler"):
+        compiler.update(el.attrib)
+    for el in root.iter(*_ASSET_DIRS):
+        name = el.get("file")
+        if not name:
+            continue
+        sub = compiler.get(_ASSET_DIRS[el.tag], compiler.get("assetdir", ""))
+        target = Path(name) if Path(name).is_absolute() else folder / sub / name
+        where = f"<{el.tag} file={name!r}> (line {el.sourceline})"
+        try:
+            st = os.stat(target)
+        except OSError:
+            continue
+        real = os.path.realpath(target)
+        if not stat.S_ISREG(st.st_mode) or real.startswith(("/proc/", "/sys/", "/dev/")):
+            raise MJCFImportError(f"{label}: {where}: {real} is not a regular file; MuJoCo would read it without end")
+        if st.st_size > MAX_MODEL_BYTES:
+            raise MJCFImportError(f"{label}: {where}: {st.st_size:,} bytes; an asset is at most {MAX_MODEL_BYTES:,} "
+                                  "bytes (MAX_MODEL_BYTES)")
 
 
 def _compile(path: Path, label: str):

@@ -342,6 +342,9 @@ HOSTILE = {
     "replicate bomb": ('<mujoco><worldbody><replicate count="1000" offset="1 0 0"><replicate count="1000" offset="0 1 0">'
                        '<body name="b"><joint name="j"/><geom size=".1"/></body></replicate></replicate></worldbody>'
                        '</mujoco>', "<replicate> (line 1) makes 1,000,000 copies"),
+    "mesh from a device": ('<mujoco><asset><mesh name="m" file="/dev/zero"/></asset><worldbody><body name="a">'
+                           '<joint name="j"/><geom type="mesh" mesh="m"/></body></worldbody></mujoco>',
+                           "<mesh file='/dev/zero'> (line 1): /dev/zero is not a regular file"),
     "free joint not alone": ('<mujoco><worldbody><body name="a"><freejoint/><joint name="h"/><geom size="1"/></body>'
                              '</worldbody></mujoco>', "body 'a'"),
 }
