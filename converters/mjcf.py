@@ -172,8 +172,8 @@ _ASSET_DIRS = {"mesh": "meshdir", "skin": "meshdir", "hfield": "meshdir", "textu
 
 def _check_assets(root, folder: Path, label: str) -> None:
     """Every asset file MuJoCo would read (mesh, skin, height field, texture) a regular
-    file of at most MAX_MODEL_BYTES where it exists: MuJoCo reads ``/dev/zero`` or a pipe
-    without end. (A missing one gets MuJoCo's own message; assets may live outside the
+    file of at most MAX_MODEL_BYTES where it exists: MuJoCo's read of a pipe (``mesh.stl``
+    a FIFO) waits for a writer without end (measured); a device is no asset either. (A missing one gets MuJoCo's own message; assets may live outside the
     model's folder, as a ``meshdir="../meshes"`` puts them.)"""
     import os
     import stat
@@ -196,7 +196,8 @@ def _check_assets(root, folder: Path, label: str) -> None:
             continue
         real = os.path.realpath(target)
         if not stat.S_ISREG(st.st_mode) or real.startswith(("/proc/", "/sys/", "/dev/")):
-            raise MJCFImportError(f"{label}: {where}: {real} is not a regular file; MuJoCo would read it without end")
+            raise MJCFImportError(f"{label}: {where}: {real} is not a regular file (MuJoCo's read of a pipe waits for "
+                                  "a writer without end)")
         if st.st_size > MAX_MODEL_BYTES:
             raise MJCFImportError(f"{label}: {where}: {st.st_size:,} bytes; an asset is at most {MAX_MODEL_BYTES:,} "
                                   "bytes (MAX_MODEL_BYTES)")

@@ -345,6 +345,9 @@ HOSTILE = {
     "mesh from a device": ('<mujoco><asset><mesh name="m" file="/dev/zero"/></asset><worldbody><body name="a">'
                            '<joint name="j"/><geom type="mesh" mesh="m"/></body></worldbody></mujoco>',
                            "<mesh file='/dev/zero'> (line 1): /dev/zero is not a regular file"),
+    "mesh from a pipe": ('<mujoco><asset><mesh name="m" file="pipe.stl"/></asset><worldbody><body name="a">'
+                         '<joint name="j"/><geom type="mesh" mesh="m"/></body></worldbody></mujoco>',
+                         "<mesh file='pipe.stl'> (line 1): "),
     "free joint not alone": ('<mujoco><worldbody><body name="a"><freejoint/><joint name="h"/><geom size="1"/></body>'
                              '</worldbody></mujoco>', "body 'a'"),
 }
@@ -355,6 +358,11 @@ def test_hostile_files_are_one_clear_line_naming_file_and_element(tmp_path, case
     text, expected = HOSTILE[case]
     path = tmp_path / "hostile.xml"
     path.write_text(text)
+    if case == "mesh from a pipe":  # MuJoCo's read of it waits for a writer for ever (measured)
+        import os
+
+        os.mkfifo(tmp_path / "pipe.stl")
+        expected += f"{tmp_path / 'pipe.stl'} is not a regular file"
     with pytest.raises(CBKitError) as info:
         _read(path)
     message = info.value.one_line()
