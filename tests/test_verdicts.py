@@ -41,7 +41,6 @@ def _robot(*parts: str, base: str = '<link name="base"/>') -> str:
 
 #: files the engines read alike and cbkit refuses, each for its own reason (issue 31, item 1)
 REFUSED = {
-    "reversed_limit": _robot(_link("l1"), _joint("j1", "base", "l1", "1", "-1"), _link("l2"), _joint("j2", "l1", "l2")),
     "mimic_of_mimic": _robot(_link("l1"), _joint("j1", "base", "l1"), _link("l2"),
                              _joint("j2", "l1", "l2", extra='<mimic joint="j1" multiplier="2"/>'), _link("l3"),
                              _joint("j3", "l2", "l3", extra='<mimic joint="j2" multiplier="2"/>')),
@@ -93,7 +92,7 @@ def test_a_refused_file_is_not_compared_in_a_many_file_table_a_folder_and_with_j
     agrees, and the run exits 2 (no file disagrees, some were not compared)."""
     folder = tmp_path / "models"
     folder.mkdir()
-    refused = [_write(folder, name, REFUSED[name]) for name in ("reversed_limit", "mimic_of_mimic")]
+    refused = [_write(folder, name, REFUSED[name]) for name in ("name_whitespace_only", "mimic_of_mimic")]
     good = _write(tmp_path, "good", GOOD)
     for args in ([*refused, good], [folder, good], [folder, good, "--jobs", "2"]):
         r = cli(["compare", *args, "--engines", ENGINES, "--states", "3", "--no-progress",
@@ -119,7 +118,7 @@ def test_a_refused_file_on_a_local_dask_cluster_is_not_compared(tmp_path):
     distributed = pytest.importorskip("distributed", reason="the 'cluster' extra (dask.distributed) is not installed")
     from cbkit.validation.compare import compare_many
 
-    files = [_write(tmp_path, "reversed_limit", REFUSED["reversed_limit"]), _write(tmp_path, "good", GOOD)]
+    files = [_write(tmp_path, "mimic_of_mimic", REFUSED["mimic_of_mimic"]), _write(tmp_path, "good", GOOD)]
     with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None,
                                   protocol="tcp://", host="127.0.0.1") as cluster:
         rows = compare_many(files, progress=False, scheduler=cluster.scheduler_address, engines=ENGINES.split(","),
@@ -148,14 +147,14 @@ def test_the_many_files_exit_status_and_row_verdicts():
 
 
 def test_validate_and_check_of_a_refused_file_exit_2(tmp_path):
-    path = _write(tmp_path, "reversed_limit", REFUSED["reversed_limit"])
+    path = _write(tmp_path, "mimic_of_mimic", REFUSED["mimic_of_mimic"])
     r = cli(["validate", "--urdf", path, "--states", "3", "--engines", ENGINES, "--no-progress",
              "--report", tmp_path / "report"])
-    assert r.returncode == 2 and "j1" in r.stderr and "agree" not in r.stdout, (r.stdout[-800:], r.stderr)
+    assert r.returncode == 2 and "j2" in r.stderr and "agree" not in r.stdout, (r.stdout[-800:], r.stderr)
     good = _write(tmp_path, "arm", GOOD)
     assert cli(["baseline", good, "-o", tmp_path / "b.json", "--states", "3"]).returncode == 0
     r = cli(["check", tmp_path / "b.json", path])
-    assert r.returncode == 2 and "unchanged" not in r.stdout and "j1" in r.stderr, (r.stdout, r.stderr)
+    assert r.returncode == 2 and "unchanged" not in r.stdout and "j3" in r.stderr, (r.stdout, r.stderr)
 
 
 # ----------------------------------------------------------------------------- item 2: non-finite errors
@@ -218,8 +217,8 @@ def test_the_app_s_live_check_disagrees_on_a_non_finite_engine(monkeypatch, tmp_
     from cbkit.validation.engines.pinocchio_engine import PinocchioEngine
 
     app = AppModel("cincinnati_t3")
-    with pytest.raises(CBKitError, match="j1"):
-        app.load(_write(tmp_path, "reversed_limit", REFUSED["reversed_limit"]))
+    with pytest.raises(CBKitError, match="j3"):
+        app.load(_write(tmp_path, "mimic_of_mimic", REFUSED["mimic_of_mimic"]))
     assert app.robot.name == "Cincinnati Milacron T3"
     assert app.cross_check(engines=("pinocchio",)).agree
     original = PinocchioEngine.inverse_dynamics
@@ -260,7 +259,7 @@ def test_the_zoo_names_every_unexplained_quantity_beside_a_named_cause(monkeypat
     assert "unexplained J (cbkit vs mujoco 2.0e-03)" in line
     assert line.index("unexplained") < line.index("mujoco_repair")  # first: a long cell is cut after them
     iris = next(x for x in md.splitlines() if x.startswith("| erd: iris.urdf"))
-    assert "| not compared | cbkit: joint 'j': limit 1e16 rad |" in iris and "agree" not in iris
+    assert "| not compared | not loaded by cbkit: joint 'j': limit 1e16 rad |" in iris and "agree" not in iris
     assert "| normalised | 0 | 1 | 1 |" in md
 
 
@@ -268,7 +267,7 @@ def test_the_zoo_rows_of_a_refused_file_are_not_compared(tmp_path, monkeypatch):
     """The zoo's own run (compare_many over its sources) on a file cbkit refuses."""
     import cbkit.validation.zoo as zoo
 
-    path = _write(tmp_path, "reversed_limit", REFUSED["reversed_limit"])
+    path = _write(tmp_path, "name_whitespace_only", REFUSED["name_whitespace_only"])
     monkeypatch.setattr(zoo, "zoo_sources", lambda: {str(path): {"whole": True, "floating": False}})
     real = zoo.compare_many
     monkeypatch.setattr(zoo, "compare_many", lambda *a, **k: real(*a, **{**k, "engines": ENGINES.split(",")}))
@@ -276,7 +275,7 @@ def test_the_zoo_rows_of_a_refused_file_are_not_compared(tmp_path, monkeypatch):
     assert zoo.main(["--jobs", "1", "--states", "3", "--output", str(out)]) == 0
     md = out.read_text()
     assert "| normalised | 0 | 0 | 1 |" in md and "| as loaded | 0 | 0 | 1 |" in md
-    assert "| fixed | not compared | cbkit:" in md
+    assert "| fixed | not compared | not loaded by cbkit:" in md
 
 
 # ----------------------------------------------------------------------------- the explanation of a disagreement
@@ -361,7 +360,7 @@ def test_the_plugin_fails_a_refused_and_a_non_finite_file_without_cbkit_frames(p
     """In a user's pytest: a file cbkit refuses, the infinite FD error, a tree and a floating
     robot with frames; the failures show the test's line and cbkit's verdict, no frame of
     cbkit's own code."""
-    pytester.makefile(".urdf", refused=REFUSED["reversed_limit"], huge=REFUSED["inertia_huge_1e300"], good=GOOD)
+    pytester.makefile(".urdf", refused=REFUSED["mimic_of_mimic"], huge=REFUSED["inertia_huge_1e300"], good=GOOD)
     pytester.makepyfile(test_user=textwrap.dedent(f'''
         def test_refused(cbkit_regression):
             cbkit_regression.assert_engines_agree("refused.urdf", engines=("pinocchio", "mujoco"), states=2)

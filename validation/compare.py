@@ -644,9 +644,8 @@ def compare_urdf(
                 mine = engine.inverse_dynamics(q, qd, qdd) if tau is None else tau
                 values[name] = engine_values(engine, links, q, qd, qdd, mine)
                 if len(jacobians) > 1:  # every named frame's, stacked as cbkit's
-                    values[name]["jacobian"] = np.concatenate([engine.jacobian(q, f) for f in jacobians], axis=-2)
-                    values[name]["jacobian_dot_qd"] = np.concatenate(
-                        [engine.jacobian_dot_qd(q, qd, f) for f in jacobians], axis=-1)
+                    values[name]["jacobian"] = engine.jacobian(q, jacobians)  # stacked, each state set once
+                    values[name]["jacobian_dot_qd"] = engine.jacobian_dot_qd(q, qd, jacobians)
             tau = mine
         except CBKitError as exc:  # an engine failing on this file: its row, not the comparison
             refused[name] = exc.one_line()

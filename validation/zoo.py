@@ -4,7 +4,11 @@ least), whole, floating where it is a tree (it branches) and fixed where it is a
 through every installed engine and C-B (the model imported whole), normalised and
 ``--as-loaded``.
 
-    python -m cbkit.validation.zoo [--jobs 2] [--states 20] [--output docs/zoo.md]
+    python -m cbkit.validation.zoo [--jobs 2] [--states 20] [--output docs/zoo.md] [--match TEXT] [--json FILE]
+
+The models come from :data:`MODEL_LISTS`, functions that each yield ``(label, path,
+format)``; a format joins the table with its list there and its comparison options in
+:data:`FORMATS` (a model of a format without them is a row "not compared", saying so).
 """
 
 from __future__ import annotations
@@ -12,26 +16,23 @@ from __future__ import annotations
 import argparse
 import time
 from collections import Counter
+from collections.abc import Iterator
 from pathlib import Path
 
 from .compare import AGREE, DISAGREE, compare_many, row_verdict
 from .engines import read_urdf
 
-__all__ = ["zoo_sources", "zoo_markdown", "main"]
+__all__ = ["zoo_models", "zoo_sources", "zoo_markdown", "urdf_models", "MODEL_LISTS", "FORMATS", "main"]
 
 
-def zoo_sources() -> dict[str, dict]:
-    """``{path: compare options}`` of every robot URDF of the two collections: ``floating``
-    for a tree (:func:`_is_tree`), a fixed whole model for a chain; files that are no robot (no movable joint),
-    or that cbkit cannot read, get ``{"error": ...}``."""
+def _collections() -> list[tuple[str, Path]]:
+    """``(short name, folder)`` of the installed collections of public models."""
     from importlib import metadata
-
-    from cbkit.errors import CBKitError
 
     roots = []
     try:
         dist = metadata.distribution("example-robot-data")
-        roots.append(("example-robot-data", Path(str(dist.locate_file("cmeel.prefix/share/example-robot-data/robots")))))
+        roots.append(("erd", Path(str(dist.locate_file("cmeel.prefix/share/example-robot-data/robots")))))
     except metadata.PackageNotFoundError:
         pass
     try:
@@ -40,18 +41,58 @@ def zoo_sources() -> dict[str, dict]:
         roots.append(("pybullet_data", Path(pybullet_data.getDataPath())))
     except ImportError:
         pass
-    out = {}
-    for _, root in roots:
+    return roots
+
+
+def urdf_models() -> Iterator[tuple[str, Path, str]]:
+    """``(label, path, "urdf")`` of every URDF of the collections with a movable joint in
+    its text (a cheap filter, no parse), sorted within each collection."""
+    for short, root in _collections():
         for path in sorted(root.rglob("*.urdf")):
             text = path.read_text(errors="replace")
-            if not any(f'type="{t}"' in text for t in ("revolute", "continuous", "prismatic")):
-                continue
-            try:
-                model = read_urdf(path, whole=True)
-            except CBKitError as exc:
-                out[str(path)] = {"error": exc.one_line()}
-                continue
-            out[str(path)] = {"whole": True, "floating": _is_tree(model)}
+            if any(f'type="{t}"' in text for t in ("revolute", "continuous", "prismatic")):
+                yield f"{short}: {path.relative_to(root).as_posix()}", path, "urdf"
+
+
+#: the zoo's model lists, one function per format, each yielding ``(label, path, format)``
+#: (another format's loader appends its own)
+MODEL_LISTS: list = [urdf_models]
+
+
+def zoo_models() -> Iterator[tuple[str, Path, str]]:
+    """Every model of :data:`MODEL_LISTS`, in their order."""
+    for models in MODEL_LISTS:
+        yield from models()
+
+
+def _urdf_options(path: Path) -> dict:
+    """How the zoo compares a URDF: whole, floating where it is a tree (:func:`_is_tree`);
+    ``{"error": ...}`` where the file cannot be read as URDF at all."""
+    from cbkit.errors import CBKitError
+
+    try:
+        model = read_urdf(path, whole=True)
+    except CBKitError as exc:
+        return {"error": exc.one_line()}
+    return {"whole": True, "floating": _is_tree(model)}
+
+
+#: per format, ``(options of a model, the comparison of many models with their options)``
+#: (the comparison takes compare_many's arguments)
+FORMATS: dict = {"urdf": (_urdf_options, lambda *a, **k: compare_many(*a, **k))}  # looked up at each call
+
+
+def zoo_sources(models=None) -> dict[str, dict]:
+    """``{path: compare options}`` of the zoo's models (:func:`zoo_models`, or ``models``):
+    for a URDF ``floating`` where it is a tree, a fixed whole model for a chain; a model
+    that cannot be read, or of a format the zoo cannot compare yet, gets ``{"error": ...}``
+    (its row is "not compared", with that reason)."""
+    out = {}
+    for label, path, fmt in (zoo_models() if models is None else models):
+        if fmt not in FORMATS:
+            out[str(path)] = {"error": f"{label}: the zoo has no comparison of {fmt} models"}
+            continue
+        out[str(path)] = FORMATS[fmt][0](Path(path))
     return out
 
 
@@ -120,7 +161,7 @@ def _refusals(row: dict) -> list[str]:
 
 def _verdict(row: dict) -> tuple[str, list[str]]:
     """``agree``, ``disagree`` (the causes, then who could not load it) or ``not compared``
-    (who could not load it, and why): the verdict of ``cbkit compare``
+    (``not loaded by X: why`` for each party X that refused it): the verdict of ``cbkit compare``
     (:func:`~cbkit.validation.compare.row_verdict`), so that a model cbkit refuses while
     the engines agree is ``not compared``, never ``agree``."""
     verdict = row_verdict(row)
@@ -129,7 +170,7 @@ def _verdict(row: dict) -> tuple[str, list[str]]:
     causes, refused = _causes(row), _refusals(row)
     if verdict == DISAGREE:
         return "disagree", causes + [f"not loaded by {r}" for r in refused]
-    return "not compared", refused or ["fewer than two parties computed"]
+    return "not compared", [f"not loaded by {r}" for r in refused] or ["fewer than two parties computed"]
 
 
 #: what was investigated on the way to this table (kept with the generator, so that the page
@@ -186,12 +227,12 @@ def zoo_markdown(rows: dict, seconds: float, jobs: int, states: int) -> str:
               + ("; ".join(f"{k} ({v})" for k, v in by_reason.most_common()) or "none") + ".", "",
               NOTES, "",
               "| model | mode | normalised | causes | as loaded | causes |", "|---|---|---|---|---|---|"]
-    for path, r in sorted(rows.items(), key=lambda kv: _short(kv[0])):
+    for path, r in sorted(rows.items(), key=lambda kv: kv[1].get("label") or _short(kv[0])):
         mode = "floating" if r["options"].get("floating") else "fixed"
         n, nc = _verdict(r["normalised"])
         a, ac = _verdict(r["as loaded"])
         cell = lambda xs: _cell(xs)  # noqa: E731
-        lines.append(f"| {_short(path)} | {mode} | {n} | {cell(nc)} | {a} | {cell(ac)} |")
+        lines.append(f"| {r.get('label') or _short(path)} | {mode} | {n} | {cell(nc)} | {a} | {cell(ac)} |")
     return "\n".join(lines) + "\n"
 
 
@@ -207,29 +248,67 @@ def _cell(items: list[str], limit: int = 300) -> str:
     return "; ".join(keep + ([rest[:room]] if rest and room else []))
 
 
+def _cost(path: str) -> int:
+    """A model's size (its joints, from the text), to start the largest first: the pool's
+    last minutes are then small models on both workers, not one large one on one."""
+    try:
+        return Path(path).read_text(errors="replace").count("<joint")
+    except OSError:
+        return 0
+
+
+def zoo_rows(sources: dict, labels: dict, jobs: int, states: int) -> dict:
+    """``{path: {"label", "format", "options", "normalised": row, "as loaded": row}}`` of
+    the sources (:func:`zoo_sources`; ``labels``: ``{path: (label, format)}``, a URDF
+    named by its path where absent): each model compared by its format's comparison
+    (:data:`FORMATS`), normalised and as loaded, the largest first."""
+    def named(p: str) -> dict:
+        label, fmt = labels.get(p, (_short(p), "urdf"))
+        return {"label": label, "format": fmt, "options": sources[p]}
+
+    rows = {p: {**named(p), "normalised": {"error": o["error"]}, "as loaded": {"error": o["error"]}}
+            for p, o in sources.items() if "error" in o}
+    by_format: dict = {}
+    for p in sorted((p for p, o in sources.items() if "error" not in o), key=lambda p: -_cost(p)):
+        by_format.setdefault(named(p)["format"], []).append(p)
+    for fmt, paths in by_format.items():
+        compare = FORMATS[fmt][1]
+        for mode, extra in (("normalised", {}), ("as loaded", {"as_loaded": True})):
+            out = compare(paths, jobs=jobs, options={p: {**sources[p], **extra} for p in paths}, states=states)
+            for p, row in zip(paths, out):
+                rows.setdefault(p, named(p))[mode] = row
+    return rows
+
+
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description="regenerate docs/zoo.md")
-    ap.add_argument("--jobs", type=int, default=2)
-    ap.add_argument("--states", type=int, default=20)
-    ap.add_argument("--output", default="docs/zoo.md")
+    ap = argparse.ArgumentParser(description="regenerate docs/zoo.md: every public model through C-B and the engines")
+    ap.add_argument("--jobs", type=int, default=2, help="processes (default 2)")
+    ap.add_argument("--states", type=int, default=20, help="seeded states per model (default 20)")
+    ap.add_argument("--output", default="docs/zoo.md", help="the page to write (default docs/zoo.md)")
     ap.add_argument("--limit", type=int, default=0, help="only the first N models (a quick look)")
+    ap.add_argument("--match", default="", help="only the models whose label contains one of these comma-separated "
+                                                "texts (a quick look at a few)")
+    ap.add_argument("--json", default="", help="also write every row (verdicts, pairs, errors) to this JSON file")
     args = ap.parse_args(argv)
     from cbkit.files import write_text_atomic
 
     start = time.perf_counter()
-    sources = zoo_sources()
+    models = list(zoo_models())
+    if args.match:
+        wanted = [w.strip() for w in args.match.split(",") if w.strip()]
+        models = [m for m in models if any(w in m[0] for w in wanted)]
     if args.limit:
-        sources = dict(list(sources.items())[:args.limit])
-    good = {p: o for p, o in sources.items() if "error" not in o}
-    rows = {p: {"options": o, "normalised": {"error": o["error"]}, "as loaded": {"error": o["error"]}}
-            for p, o in sources.items() if "error" in o}
-    for mode, extra in (("normalised", {}), ("as loaded", {"as_loaded": True})):
-        out = compare_many(list(good), jobs=args.jobs, options={p: {**o, **extra} for p, o in good.items()},
-                           states=args.states)
-        for p, row in zip(good, out):
-            rows.setdefault(p, {"options": good[p]})[mode] = row
+        models = models[:args.limit]
+    labels = {str(path): (label, fmt) for label, path, fmt in models}
+    sources = zoo_sources(models) if (args.match or args.limit) else zoo_sources()
+    rows = zoo_rows(sources, labels, args.jobs, args.states)
     seconds = time.perf_counter() - start
     write_text_atomic(Path(args.output), zoo_markdown(rows, seconds, args.jobs, args.states))
+    if args.json:
+        import json
+
+        write_text_atomic(Path(args.json), json.dumps({"seconds": seconds, "jobs": args.jobs, "states": args.states,
+                                                       "rows": rows}, indent=1, default=str))
     print(f"wrote {args.output}: {len(rows)} models in {seconds:.0f} s")
     return 0
 

@@ -365,34 +365,39 @@ class Engine(ABC):
         return out
 
     @_guarded
-    def jacobian(self, q, link: str) -> np.ndarray:
+    def jacobian(self, q, link) -> np.ndarray:
         """Geometric Jacobian of ``link``'s origin, shape (..., 6, nv): rows 0-2 linear
         velocity [m/s per unit rate], rows 3-5 angular velocity, base-link frame
-        (floating: world frame)."""
+        (floating: world frame). A sequence of links: theirs stacked, (..., 6 k, nv),
+        each state set once for all of them."""
+        links = [link] if isinstance(link, str) else list(link)
         batch, (Q,) = self._states(q)
-        out = np.empty((len(Q), 6, self.nv))
+        out = np.empty((len(Q), len(links), 6, self.nv))
         zero, G = self._zero_v(), self._Gv
         for s in range(len(Q)):
             self._set(self._x(Q[s]), zero)
-            J = self._jacobian(link) @ G
             R = self._to_base()
-            out[s] = J if R is None else R @ J
-        return out.reshape(batch + out.shape[1:])
+            for k, name in enumerate(links):
+                J = self._jacobian(name) @ G
+                out[s, k] = J if R is None else R @ J
+        return out.reshape(batch + (6 * len(links), self.nv))
 
     @_guarded
-    def jacobian_dot_qd(self, q, qd, link: str) -> np.ndarray:
+    def jacobian_dot_qd(self, q, qd, link) -> np.ndarray:
         """d/dt(J) qd of ``link``'s origin, shape (..., 6): classical linear acceleration
         [m/s^2] and angular acceleration [rad/s^2] at qdd = 0, base-link frame
-        (floating: world frame)."""
+        (floating: world frame). A sequence of links: theirs stacked, (..., 6 k)."""
+        links = [link] if isinstance(link, str) else list(link)
         batch, (Q, V) = self._states(q, qd)
-        out = np.empty((len(Q), 6))
+        out = np.empty((len(Q), len(links), 6))
         G = self._Gv
         for s in range(len(Q)):
             self._set(self._x(Q[s]), G @ V[s])
-            a = self._jacobian_dot_qd(link)
             R = self._to_base()
-            out[s] = a if R is None else R @ a
-        return out.reshape(batch + (6,))
+            for k, name in enumerate(links):
+                a = self._jacobian_dot_qd(name)
+                out[s, k] = a if R is None else R @ a
+        return out.reshape(batch + (6 * len(links),))
 
     @property
     def tree_is_coordinates(self) -> bool:

@@ -165,6 +165,9 @@ class MujocoEngine(Engine):
             self.settings.append("links MuJoCo refused (moving without mass or rotational inertia, or an inertia without "
                                  "positive eigenvalues) given the least isotropic inertia it accepts (and as much mass if "
                                  "massless): " + ", ".join(f"{k} {v:g} kg m^2" for k, v in weightless.items()))
+        if not self.floating and mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, self.model.root) < 0:
+            self.settings.append(f"fused_root: the static root {self.model.root!r} fused into the world body "
+                                 "(fusestatic); its frame, and those of the links fixed to it, are the world's")
         m.opt.gravity[:] = (0.0, 0.0, -self.gravity_magnitude)
         if self.as_loaded:
             m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT)  # no geometry is compared
@@ -236,6 +239,8 @@ class MujocoEngine(Engine):
                     offset = parent_of[at].origin @ offset
                     at = parent_of[at].parent
                     bid = mujoco.mj_name2id(self.mm, mujoco.mjtObj.mjOBJ_BODY, at)
+                if bid < 0 and at == self.model.root and not self.floating:
+                    bid = 0  # the static root fused into the world body (fusestatic, as loaded): the world's frame
                 if bid < 0:
                     raise EngineError(f"mujoco: {self.model.label}: no body {link!r}")
             self._bodies[link] = (bid, offset)

@@ -308,6 +308,11 @@ def _disconnect(client: int) -> None:
         pass
 
 
+def _cross(a, b) -> np.ndarray:
+    """The cross product of two 3-vectors (numpy's np.cross costs 20 times more on them)."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
 def _pose(position, orientation) -> np.ndarray:
     T = np.eye(4)
     T[:3, :3] = np.array(pybullet.getMatrixFromQuaternion(orientation)).reshape(3, 3)
@@ -399,6 +404,7 @@ class PyBulletEngine(Engine):
     # -- state ---------------------------------------------------------------------
     def _set(self, x, v) -> None:
         x, v = np.array(x, float), np.array(v, float)
+        self._frames = {}  # the link frames of the state set (_frame)
         self._vq = v
         if self.floating:
             self._root_state(x[:7], v[:6])
@@ -452,6 +458,15 @@ class PyBulletEngine(Engine):
         return self._links[link]
 
     def _frame(self, link: str) -> np.ndarray:
+        """``link``'s frame at the state set, once per state (``_set`` forgets them):
+        getLinkState recomputes the whole forward kinematics at each call, and the
+        Jacobians ask for every joint's child on a link's path (the zoo's time went there)."""
+        memo = self.__dict__.setdefault("_frames", {})
+        if link not in memo:
+            memo[link] = self._link_frame(link)
+        return memo[link].copy()
+
+    def _link_frame(self, link: str) -> np.ndarray:
         k = self._index(link)
         c = self.client
         if k < 0:
@@ -544,7 +559,7 @@ class PyBulletEngine(Engine):
             j = self.model.joints[self.tree_joints[k]]
             T = self._frame(child)
             z = T[:3, :3] @ self._axis(j.name)
-            J[:, 6 + k] = np.concatenate([np.cross(z, p - T[:3, 3]), z]) if revolute else np.concatenate([z, np.zeros(3)])
+            J[:, 6 + k] = np.concatenate([_cross(z, p - T[:3, 3]), z]) if revolute else np.concatenate([z, np.zeros(3)])
         return J
 
     def _axis(self, joint: str) -> np.ndarray:
@@ -590,19 +605,19 @@ class PyBulletEngine(Engine):
             off = 6
             R, pb = self._R, self._p
             v_w, w = R @ v[:3], R @ v[3:6]
-            lin += R @ np.cross(v[3:6], v[:3]) + np.cross(w, p_dot - v_w)
+            lin += R @ _cross(v[3:6], v[:3]) + _cross(w, p_dot - v_w)
             seen.append((None, pb, None, (v_w, w)))
         for k, revolute, child in self._path(link):
             k = k + off
             z = J[3:, k] if revolute else J[:3, k]
             o = self._frame(child)[:3, 3]
-            z_dot = np.cross(w, z)
+            z_dot = _cross(w, z)
             if revolute:
                 o_dot = np.zeros(3)
                 for zi, oi, ri, vi in seen:
-                    o_dot = o_dot + (vi[0] + np.cross(vi[1], o - oi) if zi is None else
-                                     (np.cross(zi, o - oi) if ri else zi) * vi)
-                lin += (np.cross(z_dot, p - o) + np.cross(z, p_dot - o_dot)) * v[k]
+                    o_dot = o_dot + (vi[0] + _cross(vi[1], o - oi) if zi is None else
+                                     (_cross(zi, o - oi) if ri else zi) * vi)
+                lin += (_cross(z_dot, p - o) + _cross(z, p_dot - o_dot)) * v[k]
                 ang += z_dot * v[k]
                 w = w + z * v[k]
             else:

@@ -1,0 +1,209 @@
+"""The zoo (``python -m cbkit.validation.zoo``, ``docs/zoo.md``): its model lists (one
+function per format, each yielding ``(label, path, format)``), its verdicts (a model a
+party refused is "not loaded by" that party, never "agree"; every unexplained quantity
+on the row), its counts held to a fresh run on a few models, and the committed page held
+to its own rows and to the models on this machine."""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+
+import pytest
+
+import cbkit.validation.zoo as zoo
+from cbkit.validation.compare import AGREE, DISAGREE, NOT_COMPARED, row_verdict
+
+ROOT = Path(__file__).resolve().parent.parent
+
+#: two engines that load in-process and fast; cbkit is the third party
+ENGINES = ["pinocchio", "mujoco"]
+
+_LINK = ('<link name="{0}"><inertial><origin xyz="0.1 0 0"/><mass value="1"/><inertia ixx="0.01" iyy="0.01" '
+         'izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial></link>')
+_JOINT = ('<joint name="{0}" type="revolute"><parent link="{1}"/><child link="{2}"/><origin xyz="0 0 0.2"/>'
+          '<axis xyz="0 1 0"/><limit lower="-1" upper="1" effort="1" velocity="1"/>{3}</joint>')
+
+
+def _urdf(*joints) -> str:
+    """A chain base -> l1 -> l2 ...; ``joints``: the extra element of each joint."""
+    parts = ['<robot name="zoo"><link name="base"/>']
+    parent = "base"
+    for k, extra in enumerate(joints, start=1):
+        parts += [_LINK.format(f"l{k}"), _JOINT.format(f"j{k}", parent, f"l{k}", extra)]
+        parent = f"l{k}"
+    return "".join(parts) + "</robot>"
+
+
+def _counts(md: str) -> dict:
+    """The page's count table: ``{mode: (agree, disagree, not compared)}``."""
+    out = {}
+    for mode in ("normalised", "as loaded"):
+        m = re.search(rf"^\| {mode} \| (\d+) \| (\d+) \| (\d+) \|$", md, re.M)
+        assert m, (mode, md[:1500])
+        out[mode] = tuple(int(v) for v in m.groups())
+    return out
+
+
+def _model_lines(md: str) -> dict:
+    """The page's model table: ``{label: (normalised, its causes, as loaded, its causes)}``."""
+    table = md.split("| model | mode | normalised | causes | as loaded | causes |", 1)[1]
+    out = {}
+    for line in table.splitlines()[2:]:
+        if not line.startswith("| "):
+            break
+        cells = [c.strip() for c in re.split(r"(?<!\\)\|", line)[1:-1]]
+        assert len(cells) == 6, line
+        assert cells[0] not in out, f"{cells[0]} listed twice"
+        out[cells[0]] = (cells[2], cells[3], cells[4], cells[5])
+    return out
+
+
+@pytest.fixture(scope="module")
+def small_zoo(tmp_path_factory):
+    """A fresh zoo run over four URDFs cbkit reads (one of them a file a strict reader
+    refused), two that cbkit refuses (a mimic of a mimic; an origin that is no number),
+    and a model of a format without a comparison: the page and its JSON rows."""
+    from cbkit.converters.example_robots import example_robot_urdf
+
+    tmp_path = tmp_path_factory.mktemp("zoo")
+    files = {"good": _urdf("", ""),
+             "mimic_of_mimic": _urdf("", '<mimic joint="j1" multiplier="2"/>', '<mimic joint="j2" multiplier="2"/>'),
+             "no_number": _urdf("", "").replace('xyz="0 0 0.2"', 'xyz="0 0 0.2m"', 1),
+             "declaration_late": "<!-- made by hand -->\n" + '<?xml version="0.0" ?>\n' + _urdf("", "")}
+    models = []
+    for name, text in files.items():
+        (tmp_path / f"{name}.urdf").write_text(text)
+        models.append((f"tmp: {name}.urdf", tmp_path / f"{name}.urdf", "urdf"))
+    models.append(("erd: ur_description/urdf/ur5_robot.urdf", example_robot_urdf("ur_description/urdf/ur5_robot.urdf"),
+                   "urdf"))
+    (tmp_path / "model.xyz").write_text("<xyz/>")
+    other = [("tmp: model.xyz", tmp_path / "model.xyz", "xyz")]
+    real = zoo.compare_many
+    out, rows = tmp_path / "zoo.md", tmp_path / "zoo.json"
+    with pytest.MonkeyPatch.context() as patch:  # one run for the module's tests
+        patch.setattr(zoo, "MODEL_LISTS", [lambda: iter(models), lambda: iter(other)])
+        patch.setattr(zoo, "compare_many", lambda *a, **k: real(*a, **{**k, "engines": ENGINES, "progress": False}))
+        assert zoo.main(["--jobs", "1", "--states", "3", "--match", "tmp:,ur5_robot", "--output", str(out),
+                         "--json", str(rows)]) == 0
+    return out.read_text(), json.loads(rows.read_text())["rows"]
+
+
+def test_the_zoo_lists_models_as_label_path_format_and_a_format_can_join(small_zoo):
+    """Every model of every list is a row, named by its label; a model of a format the
+    zoo cannot compare is "not compared", saying so, not dropped; the URDF list is the
+    collections' robot files, labelled by collection."""
+    md, rows = small_zoo
+    lines = _model_lines(md)
+    assert set(lines) == {"tmp: good.urdf", "tmp: mimic_of_mimic.urdf", "tmp: no_number.urdf",
+                          "tmp: declaration_late.urdf", "erd: ur_description/urdf/ur5_robot.urdf", "tmp: model.xyz"}
+    assert lines["tmp: model.xyz"][0] == "not compared" and "no comparison of xyz models" in lines["tmp: model.xyz"][1]
+    assert {r["format"] for r in rows.values()} == {"urdf", "xyz"}
+    labels = [label for label, _, fmt in zoo.urdf_models() if fmt == "urdf"]
+    assert "erd: ur_description/urdf/ur5_robot.urdf" in labels and len(labels) == len(set(labels))
+    assert all(label.startswith(("erd: ", "pybullet_data: ")) for label in labels)
+
+
+def test_no_model_a_party_refused_is_counted_as_agreeing(small_zoo):
+    """A fresh run: the files cbkit refuses are "not compared" with "not loaded by cbkit:"
+    and the reason (the file's line and element where the URDF says it), never "agree";
+    a file a strict reader refused but urdfdom reads (a late ``<?xml version="0.0" ?>``)
+    agrees; no row whose parties include a refusal is in the agree column."""
+    md, rows = small_zoo
+    lines = _model_lines(md)
+    for name in ("mimic_of_mimic", "no_number"):
+        n, nc, a, ac = lines[f"tmp: {name}.urdf"]
+        assert n == "not compared" and a in ("not compared", "disagree"), (name, n, a)  # as loaded, engines may differ
+        assert nc.startswith("not loaded by cbkit: ") and "not loaded by cbkit: " in ac, (name, nc, ac)
+    assert "line 1: <origin> of joint 'j1': attribute xyz='0 0 0.2m' is not a number" in lines["tmp: no_number.urdf"][1]
+    assert "mimics 'j2'" in lines["tmp: mimic_of_mimic.urdf"][1] or "mimic" in lines["tmp: mimic_of_mimic.urdf"][1]
+    assert lines["tmp: declaration_late.urdf"][0] == "agree" and lines["tmp: good.urdf"][0] == "agree"
+    for path, r in rows.items():
+        for mode in ("normalised", "as loaded"):
+            row = r[mode]
+            shown = lines[r["label"]][0 if mode == "normalised" else 2]
+            if "error" in row or row.get("refused"):
+                assert shown != "agree", (r["label"], mode, row)
+
+
+def test_every_unexplained_quantity_is_on_its_row(small_zoo):
+    """Each unexplained disagreement of a fresh run (pair, quantity, error) is on the
+    model's line, whatever named causes stand beside it, and before them."""
+    md, rows = small_zoo
+    lines = _model_lines(md)
+    seen = 0
+    for r in rows.values():
+        for mode, cell in (("normalised", 1), ("as loaded", 3)):
+            text = lines[r["label"]][cell]
+            for u in r[mode].get("unexplained", []):
+                seen += 1
+                assert f"unexplained {u['quantity']} (" in text and f"{u['pair']} {u['error']:.1e}" in text, (r, text)
+                named = [k for k in zoo._cause_keys(r[mode]) if not k.startswith("unexplained")]
+                for k in named:
+                    assert text.index("unexplained") < text.index(k), text
+    # the synthetic row of the issue: three unexplained FD disagreements beside two named causes
+    row = {"verdict": DISAGREE, "agree": False, "refused": {},
+           "pairs": {"pinocchio vs drake": "disagree: engine_failure, unexplained FD",
+                     "mujoco vs drake": "disagree: mujoco_repair", "drake vs pybullet": "disagree: unexplained FD",
+                     "pinocchio vs pybullet": "disagree: unexplained FD"},
+           "unexplained": [{"pair": "pinocchio vs drake", "quantity": "FD", "error": 1.8e285},
+                           {"pair": "pinocchio vs pybullet", "quantity": "FD", "error": 0.23},
+                           {"pair": "drake vs pybullet", "quantity": "FD", "error": 1.0}]}
+    verdict, causes = zoo._verdict(row)
+    cell = zoo._cell(causes)
+    assert verdict == "disagree"
+    assert cell.startswith("unexplained FD (pinocchio vs drake 1.8e+285, pinocchio vs pybullet 2.3e-01, "
+                           "drake vs pybullet 1.0e+00)"), cell
+    assert "engine_failure" in cell and "mujoco_repair" in cell
+
+
+def test_the_page_counts_are_those_of_a_fresh_run(small_zoo):
+    """The count table of a fresh run is its rows' verdicts counted by
+    :func:`row_verdict` (the rule of ``cbkit compare``), mode by mode; the models' lines
+    say the same verdicts; the header counts the models and says the run's time."""
+    md, rows = small_zoo
+    lines = _model_lines(md)
+    word = {AGREE: "agree", DISAGREE: "disagree", NOT_COMPARED: "not compared"}
+    for k, mode in enumerate(("normalised", "as loaded")):
+        verdicts = [word[row_verdict(r[mode])] for r in rows.values()]
+        assert _counts(md)[mode] == tuple(verdicts.count(w) for w in ("agree", "disagree", "not compared")), mode
+        assert sorted(verdicts) == sorted(v[2 * k] for v in lines.values()), mode
+    assert f": {len(rows)} models," in md and re.search(r"\(\d+\.\d min with --jobs 1", md)
+
+
+def test_the_committed_page_agrees_with_itself_and_with_the_models_here():
+    """docs/zoo.md: its count table is its model lines counted; no line says "agree" with a
+    "not loaded by" beside it or an unexplained quantity; and its models are those the
+    generator lists on this machine (when both collections are installed)."""
+    md = (ROOT / "docs" / "zoo.md").read_text()
+    lines = _model_lines(md)
+    for k, mode in enumerate(("normalised", "as loaded")):
+        verdicts = [v[2 * k] for v in lines.values()]
+        assert _counts(md)[mode] == tuple(verdicts.count(w) for w in ("agree", "disagree", "not compared")), mode
+    for label, (n, nc, a, ac) in lines.items():
+        for verdict, causes in ((n, nc), (a, ac)):
+            if verdict == "agree":
+                assert causes == "", (label, causes)
+            if "not loaded by" in causes or "unexplained" in causes:
+                assert verdict != "agree", label
+    m = re.search(r"with a movable joint: (\d+) models", md)
+    assert m and int(m.group(1)) == len(lines)
+    here = [label for label, _, _ in zoo.zoo_models()]
+    if {label.split(":")[0] for label in here} >= {"erd", "pybullet_data"}:
+        assert sorted(here) == sorted(lines), sorted(set(here) ^ set(lines))
+
+
+def test_a_static_root_mujoco_fuses_as_loaded_is_a_named_normalisation_not_a_refusal():
+    """As loaded, MuJoCo fuses a static root into the world body (Panda's panda_link0):
+    MuJoCo takes part (it was "not loaded by mujoco: no body 'panda_link0'"), its
+    settings name the normalisation ``fused_root``, and its frames agree with Pinocchio's
+    (no frames disagreement)."""
+    from cbkit.converters.example_robots import example_robot_urdf
+    from cbkit.validation.compare import compare_urdf
+
+    c = compare_urdf(example_robot_urdf("panda_description/urdf/panda.urdf"), states=3, whole=True, as_loaded=True,
+                     engines=ENGINES)
+    assert "mujoco" not in c.refused and "mujoco" in c.parties, c.refused
+    assert any(s.startswith("fused_root: the static root 'panda_link0'") for e in c.engines for s in e.settings)
+    assert not [d for d in c.disagreements if d.quantity == "frames"], c.disagreements
