@@ -385,3 +385,12 @@ def test_a_one_percent_change_in_mujoco_s_conversion_is_found_beside_the_roundin
     real = [d for d in t.differences if not d.rounding]
     assert [(d.where, d.parameter) for d in real] == [(body.get("name"), "mass")], two_models_markdown(t)
     assert real[0].detail == "+1.000%"
+
+
+def test_absurd_states_are_refused_before_anything_is_allocated(tmp_path):
+    path = tmp_path / "t3.urdf"
+    path.write_text(urdf_io.to_urdf(cbkit.load_robot("cincinnati_t3")))
+    r = cli(["compare", "cincinnati_t3", path, "--states", "100000000"])
+    assert r.returncode == 2 and r.stdout == "" and "--states = 100,000,000 needs" in r.stderr, r.stderr
+    with pytest.raises(InputError, match="at most"):
+        compare_models("cincinnati_t3", path, states=10**8)

@@ -680,6 +680,12 @@ def compare_loaded(a: Robot, b: Robot, mapping=None, states: int = 200, seed: in
         return TwoModels(labels, note=f"A {'floats' if a.floating else 'has a fixed base'} and B "
                                       f"{'floats' if b.floating else 'has a fixed base'}: their motions cannot be "
                                       "compared state by state")
+    from cbkit.state import check_budget
+
+    from .compare import _work_per_state
+
+    # before the states are drawn: each side's terms hold every frame's pose and the Jacobians' kinematics
+    check_budget("--states", states, 2 * _work_per_state(max(a.nv, b.nv), max(a.n, b.n) + len(a.frames) + 2))
     pairs, only_a, only_b = match_variables(a, b, mapping, labels)
     if not pairs:
         show = lambda r: ", ".join(_joint_variables(r)[:8]) + (", ..." if len(_joint_variables(r)) > 8 else "")  # noqa
