@@ -71,6 +71,29 @@ def _drake_log(into: list):
         logger.setLevel(level)
 
 
+def _check_uris(root, path: Path, label: str) -> None:
+    """Every file a ``<uri>`` names (an included model, a mesh; ``package://`` and
+    ``model://`` ones are Drake's to resolve) a regular file where it exists: a pipe would
+    hang the parser's read."""
+    import os
+    import stat
+
+    for el in root.iter("uri"):
+        text = (el.text or "").strip()
+        if not text or "://" in text and not text.startswith("file://"):
+            continue
+        name = text.removeprefix("file://")
+        target = Path(name) if Path(name).is_absolute() else path.resolve().parent / name
+        try:
+            st = os.stat(target)
+        except OSError:
+            continue
+        if not (stat.S_ISREG(st.st_mode) or stat.S_ISDIR(st.st_mode)) or os.path.realpath(target).startswith(
+                ("/proc/", "/sys/", "/dev/")):
+            raise SDFImportError(f"{label}: <uri>{text}</uri> (line {el.sourceline}): {os.path.realpath(target)} is "
+                                 "not a regular file or folder")
+
+
 def _matrix(X) -> np.ndarray:
     return np.asarray(X.GetAsMatrix4(), dtype=float)
 
@@ -91,6 +114,7 @@ def drake_plant(path, label: str | None = None):
         _check_numbers(root, label)
     except mjcf.MJCFImportError as exc:
         raise SDFImportError(str(exc)) from None
+    _check_uris(root, path, label)
     try:
         from pydrake.multibody.parsing import Parser
         from pydrake.multibody.plant import MultibodyPlant

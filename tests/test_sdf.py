@@ -168,12 +168,15 @@ HOSTILE = {
     "loop": NESTED.replace("</model>\n</sdf>", '<joint name="closure" type="revolute"><parent>base</parent><child>slider::tool'
                            '</child><axis><xyz>1 0 0</xyz></axis></joint></model>\n</sdf>'),
     "unknown element": NESTED.replace("<model name=\"rig\">", "<model name=\"rig\"><bogus/>"),
+    "include of a device": NESTED.replace("<model name=\"slider\">", "<include><uri>/dev/zero</uri></include>"
+                                          "<model name=\"slider\">"),
 }
 EXPECTED = {
     "ball joint": "joint 'shoulder' is of type 'ball", "NaN mass": "holds a non-finite number 'nan'",
     "not sdf": "the document is <robot>, not <sdf>", "not XML": "not well-formed XML", "empty": "the file is empty",
     "loop": "joint 'closure' closes a loop: link 'tool' is already the child of joint 'wrist'",
     "unknown element": "Drake's parser refused it",
+    "include of a device": "<uri>/dev/zero</uri> (line 15): /dev/zero is not a regular file or folder",
 }
 
 
