@@ -73,8 +73,9 @@ def _drake_log(into: list):
 
 def _check_uris(root, path: Path, label: str) -> None:
     """Every file a ``<uri>`` names (an included model, a mesh; ``package://`` and
-    ``model://`` ones are Drake's to resolve) a regular file where it exists: a pipe would
-    hang the parser's read."""
+    ``model://`` ones are Drake's to resolve) a regular file or folder where it exists: an
+    include of a pipe ends the process from inside Drake's parser (measured: a C++ failure
+    in CollisionFilterGroupResolver, exit 1, no Python exception)."""
     import os
     import stat
 
