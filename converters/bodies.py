@@ -108,7 +108,7 @@ def _is_identity(T: np.ndarray) -> bool:
 
 
 def tree_robot(bodies: list[Body], *, label: str, name: str, source: str, gravity: float,
-               couplings: dict | None = None) -> Robot:
+               couplings: dict | None = None, sites: list | None = None) -> Robot:
     """The C-B robot of a tree of bodies (see the module docstring).
 
     Parameters
@@ -120,6 +120,10 @@ def tree_robot(bodies: list[Body], *, label: str, name: str, source: str, gravit
     couplings : dict, optional
         ``{follower joint: (leader joint, multiplier, offset)}``: the follower's value is
         ``multiplier * leader + offset`` (a C-B mimic joint, no entry in ``q``).
+    sites : list, optional
+        ``(name, body index, 4x4 pose in that body's frame)``: more named frames (MJCF
+        sites). One named as a body and on that body's frame is that frame (a model cbkit
+        wrote); another named as a body is ``<name>.site``, with a warning.
 
     Raises
     ------
@@ -205,6 +209,22 @@ def tree_robot(bodies: list[Body], *, label: str, name: str, source: str, gravit
             parts.setdefault(carrier, []).append((float(body.mass), curU[:3, :3] @ body.com + curU[:3, 3],
                                                   R @ body.inertia @ R.T))
         contexts[k] = (tip_of, cur, carrier, curU)
+    taken = {f.name: f for f in frames}
+    for site_name, k, pose in sites or ():
+        _, _, carrier, curU = contexts[k]
+        frame = Frame(name=site_name, link=carrier, pose=curU @ pose)
+        if site_name in taken:
+            if taken[site_name].link == carrier and np.abs(taken[site_name].matrix - frame.matrix).max() < 1e-12:
+                continue
+            import warnings
+
+            from cbkit.errors import CBKitWarning
+
+            warnings.warn(f"{label}: site {site_name!r} is named as a body: its frame is {site_name + '.site'!r}",
+                          CBKitWarning, stacklevel=3)
+            frame = Frame(name=site_name + ".site", link=carrier, pose=frame.matrix)
+        taken[frame.name] = frame
+        frames.append(frame)
     mimics: dict[int, object] = {}
     joints, link_names, parts, frames, mimics = _fold_origins(joints, link_names, parts, frames, mimics)
     index = {j.name: i for i, j in enumerate(joints) if j.type in (JointType.R, JointType.P)}

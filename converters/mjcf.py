@@ -13,7 +13,7 @@ densities, shell inertia). cbkit then reads the *compiled* model (the body tree,
 * hinge -> R, slide -> P (the variable is MuJoCo's ``qpos`` of that joint, named as the
   joint); free -> the floating base (type X: cbkit's ``q[:7]`` is MuJoCo's
   ``qpos[:7]`` with the quaternion as x, y, z, w instead of w, x, y, z); a body without
-  joints is rigid with its parent; every body is a named frame;
+  joints is rigid with its parent; every body and every site is a named frame;
 * ``<equality><joint>`` with a linear ``polycoef`` (``a0 a1 0 0 0``) and two joints is a
   coupling (a C-B mimic joint: ``y = a1 x + (y0 + a0 - a1 x0)``); an inactive one is
   ignored with a warning;
@@ -25,7 +25,7 @@ densities, shell inertia). cbkit then reads the *compiled* model (the body tree,
   mass by a geom's density mass with a mere warning), an ``<include>`` that points out
   of the model's folder, anything MuJoCo's compiler refuses (its message, with the
   element and line it names);
-* not part of a C-B robot and ignored: geoms (but for the mass they give), sites,
+* not part of a C-B robot and ignored: geoms (but for the mass they give),
   actuators, tendons, contacts, joint damping, stiffness, friction loss and limits' softness;
   ``armature`` (which MuJoCo adds to the mass matrix) is ignored with a warning.
 
@@ -231,9 +231,10 @@ def _pose(pos, quat) -> np.ndarray:
     return T
 
 
-def mujoco_bodies(model, label: str) -> tuple[list[Body], dict, list[str]]:
+def mujoco_bodies(model, label: str) -> tuple[list[Body], dict, list[str], list]:
     """The bodies of a compiled ``mujoco.MjModel`` (world excluded), the joint couplings
-    of its equality constraints and notes (what was ignored).
+    of its equality constraints, notes (what was ignored) and the sites (name, body
+    index, pose in the body).
 
     Raises
     ------
@@ -301,13 +302,15 @@ def mujoco_bodies(model, label: str) -> tuple[list[Body], dict, list[str]]:
                                   "twice")
         y0, x0 = float(model.qpos0[model.jnt_qposadr[j1]]), float(model.qpos0[model.jnt_qposadr[j2]])
         couplings[joint_names[j1]] = (joint_names[j2], c[1], y0 + c[0] - c[1] * x0)
+    sites = [(model.site(k).name or f"{body_names[int(model.site_bodyid[k])]}.site{k}", int(model.site_bodyid[k]) - 1,
+              _pose(model.site_pos[k], model.site_quat[k])) for k in range(model.nsite)]
     armed = [joint_names[k] for k in range(model.njnt) if
              np.any(model.dof_armature[model.jnt_dofadr[k]:model.jnt_dofadr[k] + (6 if kinds.get(
                  int(model.jnt_type[k])) == "free" else 1)])]
     if armed:
         notes.append(f"armature on {len(armed)} joint(s) ({', '.join(armed[:4])}{', ...' if len(armed) > 4 else ''}), "
                      "which MuJoCo adds to the mass matrix, is not part of a C-B robot: ignored")
-    return bodies, couplings, notes
+    return bodies, couplings, notes, sites
 
 
 def from_mjcf(path, name: str | None = None) -> Robot:
@@ -342,7 +345,7 @@ def from_mjcf(path, name: str | None = None) -> Robot:
     if abs(g[0]) > 0 or abs(g[1]) > 0:
         raise MJCFImportError(f"{label}: <option gravity={' '.join(f'{v:g}' for v in g)}> is not along Z; cbkit's "
                               "gravity acts along -Z of the base")
-    bodies, couplings, notes = mujoco_bodies(model, label)
+    bodies, couplings, notes, sites = mujoco_bodies(model, label)
     for note in notes + [f"MuJoCo warned: {w}" for w in said]:
         warnings.warn(f"{label}: {note}", CBKitWarning, stacklevel=2)
     try:
@@ -352,7 +355,7 @@ def from_mjcf(path, name: str | None = None) -> Robot:
     try:
         robot = tree_robot(bodies, label=label, name=name or model_name or path.stem,
                            source=f"imported from {label} (MJCF, compiled by MuJoCo {_mujoco().__version__})",
-                           gravity=float(-g[2]), couplings=couplings)
+                           gravity=float(-g[2]), couplings=couplings, sites=sites)
     except RobotImportError as exc:
         raise MJCFImportError(str(exc)) from None
     return robot

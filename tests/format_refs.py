@@ -108,7 +108,13 @@ def mujoco_dynamics(m, d, robot, q, qd, qdd, columns=None, sites: bool = False):
                 b = m.site_bodyid[k]
                 X[:3, :3] = d.xmat[b].reshape(3, 3) @ R.reshape(3, 3)
                 X[:3, 3] = d.xpos[b] + d.xmat[b].reshape(3, 3) @ m.site_pos[k]
-            poses[m.site(k).name] = X
+            name = m.site(k).name
+            b = int(m.site_bodyid[k])
+            body = np.eye(4)
+            body[:3, :3], body[:3, 3] = d.xmat[b].reshape(3, 3), d.xpos[b]
+            if mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, name) >= 0 and np.abs(X - body).max() > 1e-12:
+                name += ".site"  # cbkit's name of a site named as a body (and off its frame)
+            poses[name] = X
         else:
             X[:3, :3], X[:3, 3] = d.xmat[k].reshape(3, 3), d.xpos[k]
             poses[m.body(k).name] = X

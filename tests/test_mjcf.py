@@ -100,6 +100,9 @@ def test_shipped_models_agree_with_mujoco_or_are_refused_for_their_reason(path):
     m, d = mujoco_model(path)
     assert robot.nv == m.nv - sum(j.mimic is not None for j in robot.joints)
     assert _against_mujoco(robot, m, d) < TOL
+    if m.nsite:  # every site a named frame, where MuJoCo puts it
+        assert {m.site(k).name for k in range(m.nsite)} - {f.name.removesuffix(".site") for f in robot.frames} == set()
+        assert _against_mujoco(robot, m, d, sites=True) < TOL
 
 
 def _pinocchio_columns(pm, m, robot):
@@ -238,6 +241,8 @@ COMPILER_RULES = """<mujoco model="rules">
             <body name="hand" pos="0.2 0 0" axisangle="1 1 0 40">
               <joint name="wrist" type="hinge" axis="0 0 1"/>
               <inertial pos="0 0 0.05" mass="0.3" fullinertia="0.002 0.003 0.004 0.0003 -0.0002 0.0001"/>
+              <site name="tcp" pos="0.01 0.02 0.03" euler="10 0 5"/>
+              <site name="lower" pos="0 0.05 0"/>
               <body name="tool" pos="0 0 0.1"><geom type="sphere" size="0.03" mass="0.1"/></body>
             </body>
           </body>
@@ -257,15 +262,17 @@ def test_the_compilers_rules_hold_as_in_mujoco(tmp_path):
     path = tmp_path / "rules.xml"
     path.write_text(COMPILER_RULES)
     with pytest.warns(CBKitWarning, match="armature on 5 joint"):
-        robot = from_mjcf(path)
+        with pytest.warns(CBKitWarning, match="site 'lower' is named as a body: its frame is 'lower.site'"):
+            robot = from_mjcf(path)
     assert robot.gravity == pytest.approx(3.7) and robot.name == "rules"
     assert robot.variable_names == ("yaw", "shoulder", "twist", "slide", "wrist")
-    assert {"base", "upper", "lower", "hand", "tool"} <= {f.name for f in robot.frames}
+    assert {"base", "upper", "lower", "hand", "tool", "tcp", "lower.site"} <= {f.name for f in robot.frames}
     limits = dict(zip(robot.variable_names, robot.limits.tolist()))
     assert limits["shoulder"] == pytest.approx([-np.pi / 2, np.pi / 2]) and limits["slide"] == [-0.1, 0.2]
     assert robot.home[0] == pytest.approx(np.radians(15)) and robot.home[3] == pytest.approx(0.05)
     m, d = mujoco_model(path)
     assert _against_mujoco(robot, m, d, seed=3, count=6) < TOL
+    assert _against_mujoco(robot, m, d, seed=3, count=6, sites=True) < TOL  # the sites, "lower.site" too
 
 
 def test_an_include_is_compiled_and_one_outside_the_folder_refused(tmp_path):
