@@ -406,6 +406,9 @@ MUTANTS = [
     Mutant("cli: a side not read printed as a report", "validation/cli.py",
            "        raise InputError(t.note)", "        pass",
            ("tests/test_two_models.py::test_a_side_that_cannot_be_read_is_not_compared_in_one_line_naming_the_side",)),
+    Mutant("two descriptions: a frame placed elsewhere blamed on its joints", "validation/two_models.py",
+           "if kids and all(same(ka, D @ kb) for _, _, ka, kb, _ in kids):", "if False:",
+           ("tests/test_two_models.py::test_a_link_frame_placed_elsewhere_on_the_same_body_is_that_frame_not_its_joint_axis_or_mass",)),
     # -- issue 35: mjcf and sdf --
     Mutant("mjcf in: MuJoCo's quaternion read x, y, z, w", "converters/mjcf.py",
            "return quaternion_matrix((x, y, z, w))", "return quaternion_matrix((w, x, y, z))",

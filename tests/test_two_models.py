@@ -394,3 +394,44 @@ def test_absurd_states_are_refused_before_anything_is_allocated(tmp_path):
     assert r.returncode == 2 and r.stdout == "" and "--states = 100,000,000 needs" in r.stderr, r.stderr
     with pytest.raises(InputError, match="at most"):
         compare_models("cincinnati_t3", path, states=10**8)
+
+
+def _rz(t: float) -> np.ndarray:
+    c, s = math.cos(t), math.sin(t)
+    return np.array([[c, -s, 0], [s, c, 0], [0, 0, 1.0]])
+
+
+def _rpy_matrix(r, p, y) -> np.ndarray:
+    cr, sr, cp, sp, cy, sy = math.cos(r), math.sin(r), math.cos(p), math.sin(p), math.cos(y), math.sin(y)
+    return (np.array([[cy, -sy, 0], [sy, cy, 0], [0, 0, 1]]) @ np.array([[cp, 0, sp], [0, 1, 0], [-sp, 0, cp]])
+            @ np.array([[1, 0, 0], [0, cr, -sr], [0, sr, cr]]))
+
+
+def _rpy(R: np.ndarray) -> str:
+    return " ".join(repr(float(v)) for v in (math.atan2(R[2, 1], R[2, 2]), -math.asin(R[2, 0]),
+                                              math.atan2(R[1, 0], R[0, 0])))
+
+
+def test_a_link_frame_placed_elsewhere_on_the_same_body_is_that_frame_not_its_joint_axis_or_mass(tmp_path):
+    """forearm_link's frame turned by 0.5 rad about its z, with its axis, inertial and child
+    joint written in the turned frame: the same body (tau and M agree), the frame named
+    forearm_link elsewhere (its pose differs): one `frame` line, no axis, mass or joint line."""
+    Rt = _rz(-0.5)  # old frame -> new frame components
+
+    def turn(root):
+        elbow = _el(root, "joint", "elbow_joint")
+        elbow.find("origin").set("rpy", "0 0 0.5")
+        elbow.find("axis").set("xyz", " ".join(repr(float(v)) for v in Rt @ [0, 1, 0]))
+        inertial = _el(root, "link", "forearm_link").find("inertial/origin")
+        com = [float(v) for v in inertial.get("xyz").split()]
+        inertial.set("xyz", " ".join(repr(float(v)) for v in Rt @ com))
+        inertial.set("rpy", _rpy(Rt @ _rpy_matrix(*map(float, (inertial.get("rpy") or "0 0 0").split()))))
+        child = _el(root, "joint", "wrist_1_joint").find("origin")
+        child.set("xyz", " ".join(repr(float(v)) for v in Rt @ [float(v) for v in child.get("xyz").split()]))
+        child.set("rpy", _rpy(Rt @ _rpy_matrix(*map(float, child.get("rpy").split()))))
+
+    t = compare_models(_ur5(), _edited(tmp_path, "turned", turn), states=20)
+    assert t.beyond == ["poses"] and t.errors["poses"][3] == "forearm_link", t.errors
+    assert len(t.differences) == 1, [(d.where, d.parameter, d.a, d.b, d.detail) for d in t.differences]
+    (d,) = t.differences
+    assert (d.where, d.parameter) == ("forearm_link", "frame") and "turned by 28.6 deg" in d.detail, d

@@ -481,6 +481,8 @@ def _parameters(a: Robot, b: Robot, pairs, only_a, only_b, labels) -> tuple[list
     ba, bb = _bodies(a), _bodies(b)
     names_a, names_b = set(_names(a)), set(_names(b))
     fused: dict = {"A": [], "B": []}  # (name, body) fixed on one side's body that the other does not name
+    elsewhere: set = set()  # frames one side places elsewhere on the same body
+    relations: list = []  # (child frame, parent frame, A's and B's child in parent, index of its joint-frame line)
 
     def to_b(key: str) -> str | None:
         if key in ("", _ROOT):
@@ -518,6 +520,19 @@ def _parameters(a: Robot, b: Robot, pairs, only_a, only_b, labels) -> tuple[list
         Ia, Ib = Ra.T @ x.inertia @ Ra, Rb.T @ y.inertia @ Rb
         within_frame = f" (in {frame}'s frame)" if frame else " (world frame, zero pose)"
         changed = []
+        in_frame = _same(ca, cb, L) and _same(Ia, Ib, M * L * L)
+        if frame and not in_frame and _same(x.mass, y.mass, M) and _same(x.com, y.com, L) and _same(
+                x.inertia, y.inertia, M * L * L):  # the same body in the world: its frame is what moved
+            elsewhere.add(frame)
+            moved = np.linalg.norm(Tb[:3, 3] - Ta[:3, 3])
+            turn = math.degrees(math.acos(np.clip((np.trace(Ra.T @ Rb) - 1) / 2, -1, 1)))
+            diffs.append(Difference(frame, "frame", "xyz " + _v(Ta[:3, 3], L), "xyz " + _v(Tb[:3, 3], L),
+                                    f"B's frame named {frame} is elsewhere on the same body (moved by {moved:.3g} m, "
+                                    f"turned by {turn:.3g} deg at the zero pose; the body's mass properties agree in "
+                                    "the world): a pose asked of that name differs",
+                                    size=max(_rel(Ta[:3, 3], Tb[:3, 3]), _rel(Ra, Rb))))
+            ca, cb, Ia, Ib = x.com, y.com, x.inertia, y.inertia  # compared in the world instead
+            within_frame = " (world frame, zero pose)"
         if not _same(x.mass, y.mass, M):
             changed.append(Difference(where, "mass", f"{x.mass:.9g} kg", f"{y.mass:.9g} kg",
                                       f"{(y.mass - x.mass) / max(x.mass, 1e-300):+.3%}" if x.mass > 0 else "",
@@ -573,9 +588,12 @@ def _parameters(a: Robot, b: Robot, pairs, only_a, only_b, labels) -> tuple[list
             frame = own if own in common else (common[0] if common else None)
         if ja.type is not JointType.S and jb.type is not JointType.S:
             za, zb = ka.frames[ia, :3, 2], kb.frames[ib, :3, 2]
+            in_world = _same(za, zb, 1.0)
             if frame:  # the axis in the child link's frame (fixed in it for R and P)
                 za, zb = _frame_at_zero(a, frame)[:3, :3].T @ za, _frame_at_zero(b, frame)[:3, :3].T @ zb
-            if not _same(za, zb, 1.0):
+            # an axis that differs in the child's frame and in the world (at the zero pose): the axis itself, not
+            # a joint above that turns it, nor the child's frame placed elsewhere
+            if not _same(za, zb, 1.0) and not in_world:
                 flip = float(np.dot(za, zb)) < -1 + 1e-9
                 diffs.append(Difference(where, "axis", _v(za), _v(zb), "flipped: the same line, the opposite "
                                         "sense (q and tau change sign)" if flip else
@@ -585,9 +603,10 @@ def _parameters(a: Robot, b: Robot, pairs, only_a, only_b, labels) -> tuple[list
         # the joint frame: the child link frame in the parent body's frame at the zero pose
         if frame and xa is not None and xb is not None:
             pa_, pb_ = _parent_frame(a, ba, xa), _parent_frame(b, bb, xb)
-            if pa_ is not None and pb_ is not None and pa_[0] == pb_[0]:
+            if pa_ is not None and pb_ is not None and pa_[0] == pb_[0] and not {frame, pa_[0]} & elsewhere:
                 Ta = np.linalg.solve(pa_[1], _frame_at_zero(a, frame))
                 Tb = np.linalg.solve(pb_[1], _frame_at_zero(b, frame))
+                relations.append((frame, pa_[0], Ta, Tb, len(diffs)))
                 if not (_same(Ta[:3, 3], Tb[:3, 3], L) and _same(Ta[:3, :3], Tb[:3, :3], 1.0)):
                     moved = np.linalg.norm(Tb[:3, 3] - Ta[:3, 3])
                     turn = math.degrees(math.acos(np.clip((np.trace(Ta[:3, :3].T @ Tb[:3, :3]) - 1) / 2, -1, 1)))
@@ -604,7 +623,33 @@ def _parameters(a: Robot, b: Robot, pairs, only_a, only_b, labels) -> tuple[list
                       "by a format (MuJoCo's URDF import)" if len(empty) == 1 else "")
             diffs.append(Difference(where, "limits", _limits_text(a, ia, k), _limits_text(b, ib, kk), detail,
                                     size=_rel(la[k], lb[kk])))
-    return diffs, norms
+    return _frames_elsewhere(diffs, relations, L), norms
+
+
+def _frames_elsewhere(diffs: list, relations: list, L: float) -> list:
+    """A link frame placed elsewhere on its body: its own joint frame differs by D and every
+    joint frame below it by D^-1 (its children are where they were), so one ``frame``
+    line replaces those joint frames. ``relations``: (child, parent, A's and B's child in
+    parent at the zero pose, where its joint-frame line would be)."""
+    drop, extra = set(), []
+
+    def same(X, Y) -> bool:
+        return _same(X[:3, 3], Y[:3, 3], L) and _same(X[:3, :3], Y[:3, :3], 1.0)
+
+    for child, parent, Ta, Tb, at in relations:
+        if same(Ta, Tb):
+            continue
+        D = np.linalg.solve(Ta, Tb)  # B's frame in A's
+        kids = [r for r in relations if r[1] == child]
+        if kids and all(same(ka, D @ kb) for _, _, ka, kb, _ in kids):
+            drop |= {at} | {k[4] for k in kids if not same(k[2], k[3])}
+            turn = math.degrees(math.acos(np.clip((np.trace(D[:3, :3]) - 1) / 2, -1, 1)))
+            extra.append(Difference(child, "frame", "xyz " + _v(Ta[:3, 3], L), "xyz " + _v(Tb[:3, 3], L),
+                                    f"B's frame named {child} is elsewhere on the same body (moved by "
+                                    f"{np.linalg.norm(D[:3, 3]):.3g} m, turned by {turn:.3g} deg; the joints below it "
+                                    "are where they were): a pose asked of that name differs",
+                                    size=max(_rel(Ta[:3, 3], Tb[:3, 3]), _rel(Ta[:3, :3], Tb[:3, :3]))))
+    return [d for i, d in enumerate(diffs) if i not in drop] + extra
 
 
 def _variable_of_joint(robot: Robot, name: str) -> int:
