@@ -272,11 +272,14 @@ def zoo_rows(sources: dict, labels: dict, jobs: int, states: int) -> dict:
     for p in sorted((p for p, o in sources.items() if "error" not in o), key=lambda p: -_cost(p)):
         by_format.setdefault(named(p)["format"], []).append(p)
     for fmt, paths in by_format.items():
-        compare = FORMATS[fmt][1]
-        for mode, extra in (("normalised", {}), ("as loaded", {"as_loaded": True})):
-            out = compare(paths, jobs=jobs, options={p: {**sources[p], **extra} for p in paths}, states=states)
-            for p, row in zip(paths, out):
-                rows.setdefault(p, named(p))[mode] = row
+        # both modes in one run of one pool (each worker starts, and compiles, once): a model's
+        # normalised task is its path as a Path, its as-loaded task the same path as a str (two
+        # sources as given, each with its own options)
+        tasks = [m for p in paths for m in (Path(p), p)]
+        options = {t: {**sources[str(t)], **({} if isinstance(t, Path) else {"as_loaded": True})} for t in tasks}
+        out = FORMATS[fmt][1](tasks, jobs=jobs, options=options, states=states)
+        for t, row in zip(tasks, out):
+            rows.setdefault(str(t), named(str(t)))["normalised" if isinstance(t, Path) else "as loaded"] = row
     return rows
 
 
