@@ -48,7 +48,7 @@ _BODY: dict = {}  # robot -> what the compiled post-pass takes, kept while the r
 
 
 def _body_build(robot: Robot):
-    from ._body_kernels import NO_G, body_constants
+    from ._body_kernels import NO_G, body_constants, com_rows, com_rows_range, tree_coordinates
 
     total = _masses(robot)[1]  # refuses a massless robot before anything compiles
     chain = chain_arrays(robot.uncoupled)
@@ -57,7 +57,8 @@ def _body_build(robot: Robot):
     for a in (G, b, Gv):
         if a is not None:
             a.setflags(write=False)
-    return chain, body_constants(chain), float(robot.payload), total, G, b, Gv, robot.nq, robot.nv, robot.floating
+    return (chain, body_constants(chain), float(robot.payload), total, G, b, Gv, robot.nq, robot.nv, robot.floating,
+            (com_rows, com_rows_range, tree_coordinates))  # the kernels too: an import statement a call costs ~1 us
 
 
 def _compiled(robot: Robot, kernels, q, rows: int, threads=None):
@@ -68,9 +69,8 @@ def _compiled(robot: Robot, kernels, q, rows: int, threads=None):
     float64 vector of length nq, finite, a free root's quaternion within the kernels'
     lean rule, runs on one thread without the checked path's conversions (anything else
     goes to the checked path, which converts it or names what is wrong)."""
-    from ._body_kernels import com_rows, com_rows_range, tree_coordinates
-
-    chain, L, mp, total, G, b, Gv, nq, nv, floating = _kept(_BODY, robot, _body_build)
+    chain, L, mp, total, G, b, Gv, nq, nv, floating, (com_rows, com_rows_range, tree_coordinates) = \
+        _kept(_BODY, robot, _body_build)
     n = chain.n
     if (type(q) is np.ndarray and q.ndim == 1 and threads is None and q.dtype == np.float64 and q.shape[0] == nq
             and (not floating or abs(float(q[3:7] @ q[3:7]) - 1.0) <= kernels.QUATERNION_LEAN)):
