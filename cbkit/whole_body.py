@@ -61,6 +61,13 @@ def _body_build(robot: Robot):
             (com_rows, com_rows_range, tree_coordinates))  # the kernels too: an import statement a call costs ~1 us
 
 
+def _unit(quaternion: list, lean: float) -> bool:
+    """Whether a free root's quaternion (x, y, z, w as Python floats: a quarter of numpy's
+    cost for four numbers) is within the kernels' lean rule of unit norm (NaN: no)."""
+    x, y, z, w = quaternion
+    return abs(x * x + y * y + z * z + w * w - 1.0) <= lean
+
+
 def _compiled(robot: Robot, kernels, q, rows: int, threads=None):
     """Compiled centre of mass (..., 3) and, with ``rows`` 3 or 6, the centre of mass'
     Jacobian or the centroidal momentum matrix (..., rows, nv), from the frames of one
@@ -73,7 +80,7 @@ def _compiled(robot: Robot, kernels, q, rows: int, threads=None):
         _kept(_BODY, robot, _body_build)
     n = chain.n
     if (type(q) is np.ndarray and q.ndim == 1 and threads is None and q.dtype == np.float64 and q.shape[0] == nq
-            and (not floating or abs(float(q[3:7] @ q[3:7]) - 1.0) <= kernels.QUATERNION_LEAN)):
+            and (not floating or _unit(q[3:7].tolist(), kernels.QUATERNION_LEAN))):
         Q = q.reshape(1, -1)
         if not Q.flags.c_contiguous:
             Q = Q.copy()
