@@ -762,3 +762,38 @@ def test_an_interrupted_command_ends_without_the_interpreters_exit_hooks():
     finished = _LEFT_BEHIND.replace("cli.EXIT_INTERRUPTED)[1]", "cli.EXIT_OK)[1]")
     proc = subprocess.run([sys.executable, "-c", finished], capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0 and "printed at exit" in proc.stderr, proc.stderr[-1500:]
+
+
+_IMPORT_VICTIM = """
+import os, signal, sys, time
+sys.path.insert(0, sys.argv[1])
+from cbkit.cli import _Interrupts
+interrupts = _Interrupts()
+signal.signal(signal.SIGINT, interrupts)
+try:
+    import slow_extension  # its body sends SIGINT, then goes on for a while
+    where = "after the import: none raised"
+except KeyboardInterrupt:
+    where = "finished" if "slow_extension" in sys.modules and sys.modules["slow_extension"].DONE else "half-way"
+try:
+    time.sleep(2)  # the held interrupt, delivered again once the import returned
+except KeyboardInterrupt:
+    where += ", then raised"
+interrupts.close()
+print(where)
+"""
+
+
+def test_a_ctrl_c_during_an_import_waits_for_the_import_to_finish(tmp_path):
+    """A SIGINT that lands while a module imports is held until the import returns (a
+    KeyboardInterrupt half-way through a C extension's initialisation aborted the app's
+    start in nanobind, 'Critical nanobind error', 1 soak run in 10), then delivered."""
+    import sys
+
+    (tmp_path / "slow_extension.py").write_text(
+        "import os, signal, time\nos.kill(os.getpid(), signal.SIGINT)\n"
+        "for _ in range(20):\n    time.sleep(0.01)\nDONE = True\n")
+    proc = subprocess.run([sys.executable, "-c", _IMPORT_VICTIM, str(tmp_path)], capture_output=True, text=True,
+                          timeout=120)
+    assert proc.returncode == 0 and proc.stdout.strip() == "after the import: none raised, then raised", (
+        proc.stdout, proc.stderr[-1500:])

@@ -133,10 +133,17 @@ def _held_folders() -> tuple[str, ...]:
     return tuple(out)
 
 
+#: the import machinery's frames: an import in progress is held code too (a KeyboardInterrupt
+#: half-way through a C extension's initialisation aborted the interpreter in nanobind's
+#: "Critical nanobind error", and left rtree's library finder printing "unexpected error")
+_IMPORTING = "<frozen importlib._bootstrap"
+
+
 def _inside_held_code(frame) -> bool:
-    """Whether ``frame`` or a frame that called it runs code of a :data:`_HELD_IN` package."""
-    folders = _held_folders()
-    while folders and frame is not None:
+    """Whether ``frame`` or a frame that called it runs code of a :data:`_HELD_IN` package,
+    or imports a module."""
+    folders = _held_folders() + (_IMPORTING,)
+    while frame is not None:
         if frame.f_code.co_filename.startswith(folders):
             return True
         frame = frame.f_back
@@ -148,7 +155,7 @@ class _Interrupts:
 
     A Ctrl-C raises KeyboardInterrupt where Python is, unless that is inside numba's or
     llvmlite's code (a kernel compiling or loading from the cache, an LLVM object being
-    freed) or an engine's (:data:`_HELD_IN`): then it is held, and delivered again every
+    freed), an engine's (:data:`_HELD_IN`) or an import: then it is held, and delivered again every
     :attr:`RETRY` seconds (a SIGINT to the main thread, which runs this handler there)
     until it lands in code that may stop: the compile or the call finishes first,
     so no interrupt can leave LLVM half-done. It also remembers the interrupt even when a
