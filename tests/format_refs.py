@@ -25,7 +25,12 @@ def mujoco_model(path_or_text, text: bool = False):
     dampers off."""
     import mujoco
 
-    m = mujoco.MjModel.from_xml_string(path_or_text) if text else mujoco.MjModel.from_xml_path(str(path_or_text))
+    previous = mujoco.get_mju_user_warning()  # its warnings (settotalmass deprecated) not into MUJOCO_LOG.TXT here
+    mujoco.set_mju_user_warning(lambda message: None)
+    try:
+        m = mujoco.MjModel.from_xml_string(path_or_text) if text else mujoco.MjModel.from_xml_path(str(path_or_text))
+    finally:
+        mujoco.set_mju_user_warning(previous)
     m.dof_armature[:] = 0.0
     d = mujoco.MjData(m)
     mujoco.mj_setConst(m, d)
