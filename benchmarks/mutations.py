@@ -447,6 +447,10 @@ MUTANTS = [
            ("tests/test_sdf.py::test_pose_relative_to_frames_and_a_nested_model_as_drake",)),
     Mutant("sdf in: a loop not detected", "converters/sdf.py", "        if child in inboard:", "        if False:",
            ("tests/test_sdf.py::test_hostile_sdf_files_are_one_clear_line",)),
+    Mutant("mjcf in: a site's pose taken in the world, not on its body", "converters/bodies.py",
+           "frame = Frame(name=site_name, link=carrier, pose=curU @ pose)",
+           "frame = Frame(name=site_name, link=carrier, pose=pose)",
+           ("tests/test_mjcf.py::test_the_compilers_rules_hold_as_in_mujoco",)),
     # -- issue 32: whole-body kernels --
     Mutant("whole-body kernel: an S joint's phi leaves the links after it where they are", "cbkit/_body_kernels.py",
            "O[i, c] = T[i, c] - O[i, c]", "O[i, c] = 0.0", ("tests/test_whole_body.py",)),
