@@ -435,3 +435,20 @@ def test_a_link_frame_placed_elsewhere_on_the_same_body_is_that_frame_not_its_jo
     assert len(t.differences) == 1, [(d.where, d.parameter, d.a, d.b, d.detail) for d in t.differences]
     (d,) = t.differences
     assert (d.where, d.parameter) == ("forearm_link", "frame") and "turned by 28.6 deg" in d.detail, d
+
+
+def test_an_sdf_beside_its_urdf_floats_where_its_file_does_and_its_differences_are_named():
+    """pybullet_data's KUKA iiwa, model.urdf and model.sdf (the SDF's base is free: --floating
+    frees the URDF's, the SDF floats as its file says): 7 joints matched; the base link's
+    mass (0 kg in the URDF, 1 kg in the SDF) found and named; the SDF's 5-digit limits are
+    roundings."""
+    pytest.importorskip("pydrake", reason="SDFormat is read with Drake's parser")
+    data = pytest.importorskip("pybullet_data")
+    folder = Path(data.getDataPath()) / "kuka_iiwa"
+    t = compare_models(folder / "model.urdf", folder / "model.sdf", states=10, floating=True)
+    assert not t.refused and len(t.pairs) == 7 and not any(t.unmatched), t.note
+    real = [(d.where, d.parameter, d.a, d.b) for d in t.differences if not d.rounding]
+    assert ("lbr_iiwa_link_0", "mass", "0 kg", "1 kg") in real, real
+    assert {d.parameter for d in t.differences if d.rounding} >= {"limits"}
+    assert compare_models(folder / "model.urdf", folder / "model.sdf", states=3).note.startswith(
+        "A has a fixed base and B floats")

@@ -690,6 +690,8 @@ def _load(spec, base, tip, gravity, floating):
     from cbkit.converters.models import load_model
 
     options = {}
+    if Path(str(spec)).suffix.lower() in (".xml", ".sdf"):  # an MJCF or SDFormat model floats where its file says
+        floating = False
     if base is not None or tip is not None or floating:
         options = dict(base_link=base, tip_link=tip, floating=floating)
     return load_model(spec, gravity=gravity, **options)
