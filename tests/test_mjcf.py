@@ -57,11 +57,9 @@ REFUSED = {
 
 
 def shipped_models() -> list:
-    out = []
-    for tag, folder in (("pybullet_data", PYBULLET), ("gymnasium", GYMNASIUM)):
-        if folder is not None and folder.is_dir():
-            out += [pytest.param(p, id=f"{tag}/{p.name}") for p in sorted(folder.glob("*.xml"))]
-    return out
+    from cbkit.converters.shipped_models import mjcf_model_files
+
+    return [pytest.param(p, id=f"{source}/{p.name}") for source, p in mjcf_model_files()]
 
 
 def _key(path: Path) -> str:

@@ -6,7 +6,6 @@ Drake's examples, read or refused with their reason each, and hand-written files
 
 from __future__ import annotations
 
-import importlib.util
 import warnings
 from pathlib import Path
 
@@ -25,21 +24,10 @@ from cbkit.converters.sdf import SDFImportError, from_sdf  # noqa: E402
 TOL = 1e-12
 
 
-def _root(package: str) -> Path | None:
-    spec = importlib.util.find_spec(package)
-    return None if spec is None or not spec.origin else Path(spec.origin).parent
-
-
 def shipped_sdf() -> list:
-    from cbkit.converters.example_robots import example_robot_urdf
+    from cbkit.converters.shipped_models import sdf_model_files
 
-    folders = [("example-robot-data", example_robot_urdf("ur_description/urdf/ur5_robot.urdf").parents[2])]
-    for tag, package, sub in (("pybullet_data", "pybullet_data", ""), ("drake", "pydrake", "share/drake/examples")):
-        root = _root(package)
-        if root is not None and (root / sub).is_dir():
-            folders.append((tag, root / sub))
-    return [pytest.param(p, id=f"{tag}/{p.relative_to(folder)}") for tag, folder in folders
-            for p in sorted(folder.rglob("*.sdf"))]
+    return [pytest.param(p, id=f"{source}/{p.relative_to(folder)}") for source, folder, p in sdf_model_files()]
 
 
 #: the shipped SDF files cbkit refuses, and why (the docs/converters.md table)
