@@ -56,7 +56,8 @@ _TIERS = {
     },
     "converters": {
         "to_urdf": "converters.urdf", "write_urdf": "converters.urdf", "from_urdf": "converters.urdf_reader",
-        "from_dh": "converters.dh",
+        "from_dh": "converters.dh", "from_mjcf": "converters.mjcf", "to_mjcf": "converters.mjcf",
+        "write_mjcf": "converters.mjcf", "from_sdf": "converters.sdf",
     },
     "errors": {
         "CBKitError": "errors", "InputError": "errors", "ModelError": "errors", "RobotFileError": "errors",
@@ -93,6 +94,8 @@ if TYPE_CHECKING:  # what a type checker sees of the lazy names: the same names 
     from .converters.urdf import to_urdf, write_urdf
     from .converters.urdf_reader import from_urdf
     from .converters.dh import from_dh
+    from .converters.mjcf import from_mjcf, to_mjcf, write_mjcf
+    from .converters.sdf import from_sdf
     # errors
     from .errors import (
         CBKitError, InputError, ModelError, RobotFileError, RobotNotFoundError, DHTableError, EngineError,
