@@ -14,9 +14,12 @@ from tests.helpers import cli
 
 UR5 = str(example_robot_urdf("ur_description/urdf/ur5_robot.urdf"))
 ROMEO = str(example_robot_urdf("romeo_description/urdf/romeo_small.urdf"))  # MuJoCo repairs and warns about it
+#: an MJCF model MuJoCo's compiler warns about as cbkit reads it (settotalmass is deprecated)
+CHEETAH = str(Path(__import__("gymnasium").__file__).parent / "envs" / "mujoco" / "assets" / "half_cheetah.xml")
 
 COMMANDS = {
     "fk": (["fk", "cincinnati_t3"], set()),
+    "fk-mjcf": (["fk", CHEETAH], set()),
     "dynamics": (["dynamics", UR5, "--json"], set()),
     "table": (["table", UR5], set()),
     "draw": (["draw", UR5, "-o", "ur5.png"], {"ur5.png"}),
