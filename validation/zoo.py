@@ -197,6 +197,24 @@ NOTES = """## What was investigated
   with the massless link.
 * PyBullet cannot float a root of mass 0 (it makes such a base fixed): "not loaded" by
   PyBullet with that reason; MuJoCo and Drake cannot float a root named `world`.
+* `fused_root` (as loaded): MuJoCo's URDF defaults fuse a static root into the world body
+  (`fusestatic`); the adapter reads its frame as the world's. These rows said "not loaded
+  by mujoco: no body 'base_link'" (15 of them) although MuJoCo had loaded the file.
+* The nine files a strict XML reading refused while urdfdom reads them (six minitaur files
+  declared `<?xml version="0.0" ?>`, `diff_ring.urdf`'s declaration after a comment,
+  `iris.urdf`'s +-1e16 rad limits, `cube_no_rotation.urdf`'s lower limits above the upper)
+  are read by C-B now, so their rows compare C-B too.
+* `cube_no_rotation.urdf`'s FD disagreements are left unexplained on purpose: at rest the
+  parties' qdd are rounding noise (1e-15 against 1e-31 rad/s^2), judged against an
+  acceleration floor of 1e-300 because the robot has no length (every origin and centre of
+  mass at zero: `validation/suite.py`, `metric_floors`). Its `engine_failure` is
+  Pinocchio's d/dt(J) qd of 4e+284 at one state.
+* Time: the run was 25 min on this machine; profiled, 63 % of it was PyBullet's
+  floating-base Jacobians (every `getLinkState` recomputing the forward kinematics, every
+  state set again for each Jacobian link, numpy's cross product on 3-vectors), fixed in the
+  adapter and in `Engine.jacobian`; Talos, UR5 and minitaur in both modes went from 275 s to
+  58 s. What remains is the machine's load (other jobs share its two cores) and each
+  worker compiling the kernels once when their cache is stale.
 * As loaded, no model agrees: PyBullet's inertia from collision shapes alone moves every
   model with an inertia (and MuJoCo's limit forces, Drake's damping where the file has
   them)."""
