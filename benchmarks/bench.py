@@ -97,6 +97,8 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--quick", action="store_true", help="N = 10^4 and 2 repeats (a smoke run)")
+    ap.add_argument("--states", type=int, help="N, the states of a batch (default 10^5; 10^4 with --quick): a reduced "
+                    "run that keeps --repeats, for an A/B on a loaded machine")
     ap.add_argument("--plot", help="write the scaling plot (per-state time against joints) here")
     ap.add_argument("--others-only", action="store_true", help="only the T3's other rows (numpy paths, workspace, memory)")
     ap.add_argument("--memory", action="store_true", help="only the peak resident memory of 10^6 and 10^7 states")
@@ -111,7 +113,7 @@ def main() -> None:
     if args.others_only:
         others(2 if args.quick else args.repeats)
         return
-    N_max = 10_000 if args.quick else 100_000
+    N_max = args.states or (10_000 if args.quick else 100_000)
     R = 2 if args.quick else args.repeats
     T = thread_counts()
     rows, scaling, threads_rows = [], [], []

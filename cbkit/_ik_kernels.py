@@ -33,7 +33,7 @@ from pathlib import Path
 import numba as nb
 import numpy as np
 
-from ._kernels import (PB, RB, RF, PF, S_, X_, QUATERNION_LEAN, WORK_ROWS, _chain, _column, _nvel, _run, _tip_column,
+from ._kernels import (PB, PF, RB, RF, S_, P_, R_, F_, X_, QUATERNION_LEAN, WORK_ROWS, YV, _chain, _cross, _get, _run,
                        thread_count)
 
 __all__ = ["solve"]
@@ -119,7 +119,7 @@ def _pose(ints, L, G, b, coupled, fcb, flink, fpose, q, x, W, Hf, path=None):
 
 
 @nb.njit(cache=True, inline="always")
-def _jacobian(ints, L, G, coupled, fcb, flink, W, Hf, Jx, J):
+def _jacobian(ints, G, coupled, fcb, flink, W, Hf, Jx, J):
     """Geometric Jacobian (6, dof) of the frame in Hf (its origin; base axes) into J,
     through the tree's columns Jx (6, nx) when ``coupled``."""
     n = ints.shape[0] // 4
@@ -132,14 +132,36 @@ def _jacobian(ints, L, G, coupled, fcb, flink, W, Hf, Jx, J):
     on_body = fcb < 0  # fixed to the link's body frame (an S joint's phi turns it) or its tip
     p = (Hf[0, 3], Hf[1, 3], Hf[2, 3])
     a = lk
-    while a >= 0:  # each joint from the frame's link to the base: its unit twists at p (the joint model's)
-        k = voff[a]
-        for c in range(_nvel(jt[a])):
-            col = _column(ints, W, a, c, p)
-            if c == 1 and jt[a] == S_ and not (a == lk and on_body):
-                col = _tip_column(ints, L, W, a)  # the S joint's second stage: phi only translates the tip body
-            out[0, k + c], out[1, k + c], out[2, k + c] = col[3], col[4], col[5]  # linear rows first
-            out[3, k + c], out[4, k + c], out[5, k + c] = col[0], col[1], col[2]
+    while a >= 0:
+        typ = jt[a]
+        if typ != F_:
+            o = par[a] + 1
+            z = (W[o, RF, 2], W[o, RF + 1, 2], W[o, RF + 2, 2])
+            pj = _get(W, o, PF)
+            k = voff[a]
+            if typ == P_:
+                out[0, k], out[1, k], out[2, k] = z[0], z[1], z[2]
+            elif typ == X_:  # a free joint, its rates in its body's axes: along them, then about them through its origin
+                d = (p[0] - W[a, PB, 0], p[1] - W[a, PB, 1], p[2] - W[a, PB, 2])
+                for c in range(3):
+                    e = (W[a, RB, c], W[a, RB + 1, c], W[a, RB + 2, c])
+                    v = _cross(e, d)
+                    out[0, k + c], out[1, k + c], out[2, k + c] = e[0], e[1], e[2]
+                    out[0, k + 3 + c], out[1, k + 3 + c], out[2, k + 3 + c] = v[0], v[1], v[2]
+                    out[3, k + 3 + c], out[4, k + 3 + c], out[5, k + 3 + c] = e[0], e[1], e[2]
+            elif typ == R_ or typ == S_:
+                d = (p[0] - pj[0], p[1] - pj[1], p[2] - pj[2])
+                v = _cross(z, d)
+                out[0, k], out[1, k], out[2, k] = v[0], v[1], v[2]
+                out[3, k], out[4, k], out[5, k] = z[0], z[1], z[2]
+                if typ == S_:
+                    y = _get(W, a, YV)
+                    if a == lk and on_body:
+                        v = _cross(y, d)
+                        out[3, k + 1], out[4, k + 1], out[5, k + 1] = y[0], y[1], y[2]
+                    else:
+                        v = _cross(y, (W[a + 1, PF, 0] - pj[0], W[a + 1, PF, 1] - pj[1], W[a + 1, PF, 2] - pj[2]))
+                    out[0, k + 1], out[1, k + 1], out[2, k + 1] = v[0], v[1], v[2]
         a = par[a]
     if coupled:
         for r in range(6):
@@ -218,7 +240,7 @@ def _make_kernels(depends: str):
                 fresh = True  # q moved: its Jacobian and J J^T to compute
                 while it < max_iterations and not _done(be, rows, ptol, otol):
                     if fresh:
-                        _jacobian(ints, L, G, coupled, fcb, flink, W, Hf, Jx, J)
+                        _jacobian(ints, G, coupled, fcb, flink, W, Hf, Jx, J)
                         for r in range(rows):
                             for c in range(r + 1):
                                 acc = 0.0
@@ -336,7 +358,7 @@ def _make_kernels(depends: str):
             _pose(ints, L, G, b, coupled, fcb, flink, fpose, q[s], x, W, Hs, path)
             Hs[3, 0], Hs[3, 1], Hs[3, 2], Hs[3, 3] = 0.0, 0.0, 0.0, 1.0
             if jac:
-                _jacobian(ints, L, G, coupled, fcb, flink, W, Hs, Jx, J[s])
+                _jacobian(ints, G, coupled, fcb, flink, W, Hs, Jx, J[s])
 
     @nb.njit(cache=True, parallel=True)
     def frames_batch(chunks, ints, L, fcb, flink, fpose, G, b, coupled, path, q, H, J):
@@ -369,7 +391,7 @@ def _make_kernels(depends: str):
         _pose(ints, L, G, b, coupled, fr[0], fr[1], fpose, q, x, W, H, fr[5:])
         H[3, 0], H[3, 1], H[3, 2], H[3, 3] = 0.0, 0.0, 0.0, 1.0
         if fr[3]:
-            _jacobian(ints, L, G, coupled, fr[0], fr[1], W, H, Jx, J)
+            _jacobian(ints, G, coupled, fr[0], fr[1], W, H, Jx, J)
         return True
 
     return range_kernel, ik_batch, frames_range, frames_batch, _Lazy(_ONE_SIGNATURE, frame_one)

@@ -178,7 +178,7 @@ def _nvel(typ):
     return 6 if typ == X_ else (2 if typ == S_ else (0 if typ == F_ else 1))
 
 
-@nb.njit(fastmath={"contract"}, cache=True)
+@nb.njit(fastmath={"contract"}, cache=True, inline="always")
 def _axis(ints, W, i, a):
     """Variable a of joint i (0 <= a < _nvel), from the frames of :func:`_chain` in W:
     ``(turns, u)``, u its unit axis in base axes, ``turns`` True for a rotation about the
@@ -191,20 +191,20 @@ def _axis(ints, W, i, a):
         return a >= 3, _col(W, i, RB, a % 3)
     if typ == S_ and a == 1:
         return True, _get(W, i, YV)
-    o = ints[2 * (ints.shape[0] // 4) + i] + 1
+    o = ints[2 * (ints.shape[0] >> 2) + i] + 1  # ints is (4 n,): a shift, not a division, at every call
     return typ != P_, _col(W, o, RF, 2)
 
 
-@nb.njit(fastmath={"contract"}, cache=True)
+@nb.njit(fastmath={"contract"}, cache=True, inline="always")
 def _joint_point(ints, W, i):
     """The point joint i's rotations are about, base frame: J_i, its frame's origin; a free
     joint's body origin r_i."""
     if ints[i] == X_:
         return _get(W, i, PB)
-    return _get(W, ints[2 * (ints.shape[0] // 4) + i] + 1, PF)
+    return _get(W, ints[2 * (ints.shape[0] >> 2) + i] + 1, PF)
 
 
-@nb.njit(fastmath={"contract"}, cache=True)
+@nb.njit(fastmath={"contract"}, cache=True, inline="always")
 def _column(ints, W, i, a, p0):
     """The unit twist variable a of joint i gives link i's body: (angular, then the linear
     velocity of the point p0), base axes [per rad or m]: (u, (J - p0) x u) for a rotation
@@ -217,7 +217,7 @@ def _column(ints, W, i, a, p0):
     return u[0], u[1], u[2], v[0], v[1], v[2]
 
 
-@nb.njit(fastmath={"contract"}, cache=True)
+@nb.njit(fastmath={"contract"}, cache=True, inline="always")
 def _tip_column(ints, L, W, i):
     """An S joint's second stage: the unit twist phi gives the tip body (frame i+1 and the
     links hanging from it), (0, y x (J_{i+1} - J_i)): phi only translates it (eq. 2.10)."""
@@ -225,7 +225,7 @@ def _tip_column(ints, L, W, i):
     return 0.0, 0.0, 0.0, v[0], v[1], v[2]
 
 
-@nb.njit(fastmath={"contract"}, cache=True)
+@nb.njit(fastmath={"contract"}, cache=True, inline="always")
 def _project(ints, W, i, a, Fi, Mi, Mn):
     """Variable a's generalized force: its unit axis (:func:`_axis`) against the wrench
     joint i transmits, the force Fi and the moment Mi about :func:`_joint_point` (a
@@ -1281,15 +1281,12 @@ def _aba_s_accelerate(i, p, g, s, k, qdd, S, U, D, u, A, AT, C, Cy, Sb, Cb, y):
 @nb.njit(fastmath={"contract"}, cache=True)
 def _aba_range(start, stop, ints, L, g, mp, q, qd, tau, qdd, ok):
     """Forward dynamics of states start..stop-1 by the articulated-body algorithm (O(n)),
-    for trees of R, P, S, F joints on a fixed or free root (no mimic: the caller checks).
-    Spatial vectors in base axes about a reference point p0 among the links: motion (w, v
-    at p0), force (moment about p0, f); each joint's columns are the joint model's
-    (:func:`_column`). An S joint is two stages (docs/analysis.md): phi moves link i with
-    s_a and the tip body its children hang from with s_b (:func:`_tip_column`), both from
-    the yaw body, which theta turns with s_t (:func:`_aba_s_motion`,
-    :func:`_aba_s_articulate`, :func:`_aba_s_accelerate`). Gravity enters as the base's
-    acceleration (0, 0, 0, 0, 0, g). ok[s] is False where a joint's articulated inertia
-    D = S^T I^A S is not positive definite."""
+    for trees of R, P, S, F joints on a fixed or free root (no mimic: the caller checks), in
+    base axes about a point p0 among the links: motion (w, v at p0), force (moment about
+    p0, f); the joints' columns from :func:`_column`, an S joint's second stage in
+    :func:`_aba_s_motion`, :func:`_aba_s_articulate`, :func:`_aba_s_accelerate` (docs/
+    analysis.md). Gravity is the base's acceleration (0, 0, 0, 0, 0, g). ok[s] is False
+    where a joint's articulated inertia D = S^T I^A S is not positive definite."""
     n = L.shape[0]
     jt, par, voff = ints[:n], ints[2 * n:3 * n], ints[3 * n:]
     W = _scratch(n)

@@ -29,8 +29,8 @@ from .notation import com_in_body
 from .model import JointType, Robot
 from .notation import after_motion, shape_matrix
 
-__all__ = ["Chain", "chain_arrays", "dynamics_chain", "near_origin", "placement_links", "placement_statics", "JOINT_CODES", "FIELDS", "LINK_ROWS", "WORK_ROWS",
-           "LAYOUT_CONSTANTS"]
+__all__ = ["Chain", "chain_arrays", "dynamics_chain", "near_origin", "per_robot", "placement_links", "placement_statics",
+           "workspace", "JOINT_CODES", "FIELDS", "LINK_ROWS", "WORK_ROWS", "LAYOUT_CONSTANTS"]
 
 # The kernels' integer code of each joint type (R, P, S, F, X).
 R_, P_, S_, F_, X_ = 0, 1, 2, 3, 4
@@ -57,7 +57,7 @@ FIELDS: dict[str, tuple[tuple, str]] = {
     "mass": ((SCALARS, 1), "link mass [kg]"),
 }
 
-#: Rows of 3 floats a frame of scratch for the single-state kernels (``Chain.work``; the
+#: Rows of 3 floats a frame of scratch for the single-state kernels (:func:`workspace`; the
 #: kernels lay out a frame's rows themselves, the last of them WORK_ROWS - 1).
 WORK_ROWS = 20
 
@@ -82,9 +82,9 @@ class Chain:
         joint's first index in the velocities (``Robot.velocity_offsets``).
     links : ndarray, shape (n, 12, 3), float64
         Each link's constant data, the fields of :data:`FIELDS` (read-only).
-    work : ndarray, shape (n + 1, WORK_ROWS, 3), float64
-        Scratch for the single-state kernels (their only memory besides the result; they
-        hold the GIL, so one buffer per robot is safe).
+
+    A Chain holds nothing that changes: the single-state kernels' scratch is the caller's
+    (:func:`workspace`), and the batched kernels make their own, one per thread.
     """
 
     n: int
@@ -92,7 +92,6 @@ class Chain:
     nv: int
     ints: np.ndarray
     links: np.ndarray
-    work: np.ndarray
 
     def field(self, name: str) -> np.ndarray:
         """One field of every link as a read-only view, shape (n,) + its shape (see
@@ -151,11 +150,22 @@ def _build(robot: Robot) -> Chain:
                     + list(robot.velocity_offsets), dtype=np.int64)
     for a in (ints, links):
         a.setflags(write=False)
-    return Chain(n=n, dof=robot.nx, nv=sum(j.type.nvel for j in robot.joints), ints=ints, links=links, work=np.empty((n + 1, WORK_ROWS, 3)))
+    return Chain(n=n, dof=robot.nx, nv=sum(j.type.nvel for j in robot.joints), ints=ints, links=links)
+
+
+def workspace(chain: Chain) -> np.ndarray:
+    """A new scratch buffer for the single-state kernels (``cbkit._kernels.rnea_one``,
+    ``rnea_tau_one``), shape (n + 1, WORK_ROWS, 3): what Pinocchio calls the model's
+    ``Data``. The caller owns it; two threads that run those kernels at once need one each
+    (the kernels hold the GIL, so one buffer per robot serves a single Python thread, as
+    :mod:`cbkit.dynamics` keeps it)."""
+    return np.empty((chain.n + 1, WORK_ROWS, 3))
 
 
 def _kept(cache: dict, robot: Robot, build):
-    """``build(robot)``, made on first use and kept in ``cache`` while the robot lives."""
+    """``build(robot)``, made on first use and kept in ``cache`` while the robot lives: the
+    one rule for what is derived per robot (:func:`per_robot` keeps it in one store; a hot
+    path that looks its entry up itself passes its own dict)."""
     hit = cache.get(id(robot))
     if hit is not None and hit[0]() is robot:
         return hit[1]
@@ -165,15 +175,19 @@ def _kept(cache: dict, robot: Robot, build):
     return value
 
 
-_CACHE: dict[int, tuple[weakref.ref, Chain]] = {}
+_DERIVED: dict = {}  # build -> {id(robot): (weakref, value)}: everything derived per robot, by what derives it
+
+
+def per_robot(robot: Robot, build):
+    """``build(robot)``, made on first use and kept while the robot lives (one store for
+    every such value, keyed by ``build``)."""
+    return _kept(_DERIVED.setdefault(build, {}), robot, build)
 
 
 def chain_arrays(robot: Robot) -> Chain:
     """The robot's :class:`Chain`, built on first use and kept while the robot lives."""
-    return _kept(_CACHE, robot, _build)
+    return per_robot(robot, _build)
 
-
-_NEAR: dict[int, tuple[weakref.ref, tuple]] = {}
 
 
 def near_origin(robot: Robot) -> Robot:
@@ -196,7 +210,7 @@ def near_origin(robot: Robot) -> Robot:
 
     Returns ``robot`` itself when nothing is to be removed; kept while the robot lives.
     """
-    return _kept(_NEAR, robot, _placement)[0]
+    return per_robot(robot, _placement)[0]
 
 
 def placement_statics(robot: Robot) -> tuple | None:
@@ -204,7 +218,7 @@ def placement_statics(robot: Robot) -> tuple | None:
     c_i - J_i, T_i - J_i, children of i)`` with J_i link i's joint centre, c_i its centre
     of mass and T_i its tip (every child's joint centre), base frame, as placed [m];
     None when :func:`near_origin` is the robot itself."""
-    return _kept(_NEAR, robot, _placement)[1]
+    return per_robot(robot, _placement)[1]
 
 
 def _placement(robot: Robot) -> tuple[Robot, tuple | None]:

@@ -30,7 +30,7 @@ import numpy as np
 
 from .errors import InputError
 from .backend import compiled_kernels
-from .chain import _kept, dynamics_chain, near_origin, placement_statics
+from .chain import _kept, dynamics_chain, near_origin, placement_statics, workspace
 from .kinematics import Kinematics, forward_kinematics
 from .model import JointType, Robot
 from .notation import skew
@@ -628,7 +628,7 @@ def _one_state_build(robot: Robot):
     if kernels is None or robot.coupled:
         return None
     chain = dynamics_chain(robot)
-    return (kernels, chain.ints, chain.links, chain.work, robot.gravity, robot.payload, chain.nv, chain.n,
+    return (kernels, chain.ints, chain.links, workspace(chain), robot.gravity, robot.payload, chain.nv, chain.n,
             placement_statics(robot) is not None)
 
 
