@@ -533,7 +533,7 @@ def _at_origin(robot: Robot, q: np.ndarray) -> np.ndarray:
 def _with_external(robot: Robot, k: Kinematics, loads: LinkLoads, external) -> LinkLoads:
     """The link loads less the external wrenches: for a wrench (F, M about P) on link i,
     ``f_i - F`` and, about the centre of mass c_i, ``N_i - M - (P - c_i) x F``."""
-    from .kinematics import _point_motion, resolve_frame
+    from .kinematics import frame_pose_of, resolve_frame
 
     force, moment = loads.force.copy(), loads.moment.copy()
     batch = force.shape[:-2]
@@ -549,7 +549,7 @@ def _with_external(robot: Robot, k: Kinematics, loads: LinkLoads, external) -> L
         if cb is not None:  # a C-B frame: the tip of link cb - 1 (frame 1 is the base)
             link, P = cb - 1, k.frames[..., cb, :3, 3]
         else:
-            P = _point_motion(k, link, pose)[0][..., :3, 3] if link >= 0 else None
+            P = frame_pose_of(k, (None, link, pose))[..., :3, 3] if link >= 0 else None
         if link < 0:
             continue  # on the fixed base: it moves nothing
         F, M = w[..., :3], w[..., 3:]

@@ -27,7 +27,7 @@ from .errors import InputError
 from .state import flat_states, joint_state, out_array, split_by_joint, tree_state, unit_batch
 
 __all__ = ["Kinematics", "forward_kinematics", "derivative_sums", "vee_rate", "jacobian", "jacobian_dot_qd",
-           "frame_index", "frame_pose", "resolve_frame"]
+           "frame_index", "frame_pose", "resolve_frame", "frame_pose_of", "frame_motion", "frame_acceleration"]
 
 
 class Kinematics:
@@ -713,6 +713,18 @@ def frame_pose_of(k: Kinematics, where: tuple) -> np.ndarray:
     in computed kinematics ``k`` (whose link quantities it needs unless a C-B frame)."""
     cb, link, pose = where
     return k.frames[..., cb, :, :] if cb is not None else _point_motion(k, link, pose)[0]
+
+
+def frame_motion(k: Kinematics, where: tuple) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Pose (..., 4, 4) [m], origin velocity (..., 3) [m/s] and classical origin
+    acceleration (..., 3) [m/s^2], base frame, of a resolved frame ``where``
+    (:func:`resolve_frame`) in computed kinematics ``k`` (with its rates; and its link
+    quantities unless a C-B frame)."""
+    cb, link, pose = where
+    if cb is not None:
+        return k.frames[..., cb, :, :], k.velocities[..., cb, :], k.accelerations[..., cb, :]
+    H, v, a, _, _ = _point_motion(k, link, pose)
+    return H, v, a
 
 
 def frame_acceleration(k: Kinematics, where: tuple) -> np.ndarray:

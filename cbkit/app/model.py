@@ -178,12 +178,9 @@ def _frame_motion(robot: Robot, k, frame) -> tuple[np.ndarray, np.ndarray, np.nd
     """Position, velocity, acceleration (..., 3) of a frame's origin in computed
     kinematics ``k``: a C-B frame's from ``k`` itself, a named frame's or a link's by
     :mod:`cbkit.kinematics` (its point on the link, from the link's motion)."""
-    from cbkit.kinematics import _point_motion, resolve_frame
+    from cbkit.kinematics import frame_motion, resolve_frame
 
-    cb, link, pose = resolve_frame(robot, frame)
-    if cb is not None:
-        return k.positions[..., cb, :], k.velocities[..., cb, :], k.accelerations[..., cb, :]
-    H, v, a, _, _ = _point_motion(k, link, pose)
+    H, v, a = frame_motion(k, resolve_frame(robot, frame))
     return H[..., :3, 3], v, a
 
 
