@@ -52,6 +52,11 @@ def _id():
     cbkit.rnea(r, q, q, q)  # tau alone: the joint-frame pass
     cbkit.inverse_dynamics(r, q[0], q[0], q[0])  # the lean single-state paths: with the wrenches
     cbkit.rnea(r, q[0], q[0], q[0])  # and tau alone
+    import numpy as np
+
+    u = cbkit.load_robot("unimate_2000")  # S joints: tau alone in the base frame
+    x = np.tile(u.home, (2, 1))
+    cbkit.rnea(u, x, x, x)
 
 
 def _crba():
@@ -113,7 +118,8 @@ GROUPS: dict[str, tuple[str, tuple[str, ...], Callable[[], None], float]] = {
     # 3 s idle by _slowdown's model)
     "id": ("inverse dynamics", ("cbkit._kernels:_rnea_range", "cbkit._kernels:_rnea_local_one",
                                 "cbkit._kernels:_rnea_local_range", "cbkit._kernels:rnea_one",
-                                "cbkit._kernels:rnea_tau_one", "cbkit._kernels:_one_state"), _id, 10.0),
+                                "cbkit._kernels:rnea_tau_one", "cbkit._kernels:_one_state", "cbkit._kernels:_rnea_tau_range"),
+           _id, 10.0),
     "crba": ("mass matrix", ("cbkit._kernels:_crba_range",), _crba, 9.0),
     "fd": ("forward dynamics", ("cbkit._kernels:_aba_range", "cbkit._kernels:_aba_local_range",
                                 "cbkit._kernels:_crba_fd_range"), _fd, 16.0),
