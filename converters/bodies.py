@@ -29,7 +29,7 @@ import numpy as np
 
 from cbkit.errors import CBKitError
 from cbkit.model import BASE, Frame, Joint, JointType, Mimic, Robot
-from cbkit.notation import frame_with_z, shape_matrix, shape_parameters
+from cbkit.notation import frame_with_z, shape_matrix
 
 __all__ = ["Body", "BodyJoint", "RobotImportError", "tree_robot", "UNLIMITED_SLIDE"]
 
@@ -103,10 +103,6 @@ def _translation(p) -> np.ndarray:
     return T
 
 
-def _is_identity(T: np.ndarray) -> bool:
-    return bool(np.abs(T - np.eye(4)).max() < 1e-14)
-
-
 def tree_robot(bodies: list[Body], *, label: str, name: str, source: str, gravity: float,
                couplings: dict | None = None, sites: list | None = None) -> Robot:
     """The C-B robot of a tree of bodies (see the module docstring).
@@ -132,7 +128,7 @@ def tree_robot(bodies: list[Body], *, label: str, name: str, source: str, gravit
         a second one, another moving body beside it), a coupling naming a joint that is
         not a hinge or slide, or mass properties no link may have; naming file and element.
     """
-    from .urdf_reader import _combined, _fold_origins  # the one combination and folding of the tree importers
+    from .urdf_reader import _combined, _fold_origins, place_joint  # the tree importers' one placement, combination and folding
 
     couplings = dict(couplings or {})
     joints: list[Joint] = []
@@ -173,20 +169,11 @@ def tree_robot(bodies: list[Body], *, label: str, name: str, source: str, gravit
             if axis.shape != (3,) or not np.isfinite(axis).all() or np.linalg.norm(axis) < 1e-12:
                 raise RobotImportError(f"{label}: joint {bj.name!r}: its axis must be a non-zero finite 3-vector, "
                                        f"got {axis.tolist()}")
-            A = np.eye(4)
-            A[:3, :3] = frame_with_z(axis)
+            Z = np.eye(4)
+            Z[:3, :3] = frame_with_z(axis)
             at = cur @ _translation(bj.anchor) if bj.kind == "hinge" else cur
-            _, gamma = shape_parameters(at @ A)
-            A = A @ shape_matrix(-gamma, 0, 0, 0, 0)  # the joint frame turned about its axis: no residual twist
-            C = at @ A
-            parent = tip_of
             try:
-                if not _is_identity(C):
-                    (theta, h, r, alpha, beta), _ = shape_parameters(C)
-                    joints.append(Joint(JointType.F, theta=theta, h=h, r=r, alpha=alpha, beta=beta, parent=parent,
-                                        name=f"{bj.name}.origin"))
-                    link_names.append(f"{bj.name}.origin")
-                    parent = len(joints) - 1
+                A, parent = place_joint(at, Z, tip_of, bj.name, joints, link_names)
                 jtype = JointType.R if bj.kind == "hinge" else JointType.P
                 lo, hi = bj.limits if bj.limits is not None else ((-np.pi, np.pi) if jtype is JointType.R
                                                                    else UNLIMITED_SLIDE)

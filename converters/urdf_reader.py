@@ -532,18 +532,8 @@ def _tree_robot(urdf, label: str, base: str, name: str | None, gravity: float, f
             if j.type in ("revolute", "prismatic") and j.limit is None and j.mimic is None:
                 raise URDFImportError(f"{label}: joint {j.name!r}: key 'limit' is missing (URDF requires it on "
                                       "revolute and prismatic joints)")
-            axis = _axis_frame(j.axis, label, j.name)
-            C = pending @ _origin(j) @ axis
-            (theta, h, r, alpha, beta), gamma = shape_parameters(C)
-            A = axis @ shape_matrix(-gamma, 0, 0, 0, 0)  # the joint frame turned about its axis: no residual twist
-            C = pending @ _origin(j) @ A
-            parent = tip_of
-            if not _is_identity(C):
-                (theta, h, r, alpha, beta), _ = shape_parameters(C)
-                joints.append(Joint(JointType.F, theta=theta, h=h, r=r, alpha=alpha, beta=beta, parent=parent,
-                                    name=f"{j.name}.origin"))
-                link_names.append(f"{j.name}.origin")
-                parent = len(joints) - 1
+            A, parent = place_joint(pending @ _origin(j), _axis_frame(j.axis, label, j.name), tip_of, j.name, joints,
+                                    link_names)
             jtype = _MOVABLE[j.type]
             if j.type == "continuous" or j.limit is None:
                 lo, hi = -np.pi, np.pi
@@ -584,6 +574,34 @@ def _tree_robot(urdf, label: str, base: str, name: str | None, gravity: float, f
                      joints=tuple(joints), links=tuple(links), gravity=gravity, payload=0.0, frames=tuple(frames))
     except CBKitError as exc:
         raise URDFImportError(f"{label}: {exc}") from None
+
+
+def place_joint(at: np.ndarray, axis: np.ndarray, tip_of: int, name: str, joints: list, link_names: list):
+    """Where a movable joint goes in a C-B tree (the URDF, MJCF and SDF importers' one rule).
+
+    The joint sits at ``at`` (4, 4), its origin in the tip frame of link ``tip_of``; its
+    axis is the Z axis of ``axis`` (4, 4, a rotation). The joint frame is turned about its
+    axis so that no residual twist is left; unless it then coincides with that tip frame, a
+    fixed link ``<name>.origin`` is appended to ``joints`` and ``link_names`` to carry it.
+
+    Returns
+    -------
+    A : ndarray, shape (4, 4)
+        The joint frame in the frame at ``at``.
+    parent : int
+        The joint's parent link: ``tip_of``, or the ``<name>.origin`` link appended.
+    """
+    _, gamma = shape_parameters(at @ axis)
+    A = axis @ shape_matrix(-gamma, 0, 0, 0, 0)
+    C = at @ A
+    parent = tip_of
+    if not _is_identity(C):
+        (theta, h, r, alpha, beta), _ = shape_parameters(C)
+        joints.append(Joint(JointType.F, theta=theta, h=h, r=r, alpha=alpha, beta=beta, parent=parent,
+                            name=f"{name}.origin"))
+        link_names.append(f"{name}.origin")
+        parent = len(joints) - 1
+    return A, parent
 
 
 def _fold_origins(joints, link_names, parts, frames, mimics):
