@@ -31,8 +31,8 @@ How the module is built, top to bottom:
   (:func:`fk_frames`, :func:`rnea`, :func:`mass_matrix`, ...) are what the rest of cbkit
   calls.
 
-Why it is written as it is (the measurements are in ``docs/performance.md``, "What made
-it fast"): every array is indexed in place, never sliced into views, and the per-state
+Why it is written as it is (the measurements are in ``docs/performance.md``,
+"What made it fast"): every array is indexed in place, never sliced into views, and the per-state
 passes are inlined into each entry point at numba's IR level (``inline="always"``),
 because numba takes and drops a reference count on an array each time a view or a callee
 binds it; the small helpers are ordinary compiled functions that LLVM inlines. The sines
