@@ -416,13 +416,19 @@ def test_urdfs_beyond_the_joint_limit_are_refused_before_they_are_read_whole(tmp
 
 # ---------------------------------------------------------------- item 14: messages
 
-def test_a_urdf_limit_beyond_the_bound_names_the_file_and_the_joint():
+def test_a_urdf_limit_beyond_the_bound_is_read_as_unlimited_naming_the_file_and_each_joint():
+    """iris.urdf's +-1e16 rad rotors: urdfdom and every engine read them, so cbkit does too
+    (issue 35), as unlimited, with one warning a joint naming the file and the joint."""
     from cbkit.converters.example_robots import example_robot_urdf
 
     path = example_robot_urdf("iris_description/robots/iris.urdf")
-    line = _one_line_error(cli(["table", path]), "iris.urdf: joint 'iris__rotor_0_joint': key 'limit':",
-                           "|1e+16| exceeds 1e+06 rad")
-    assert line.count("iris__rotor_0_joint") == 1
+    result = cli(["table", path])
+    assert result.returncode == 0 and "Traceback" not in result.stderr, result.stderr[-400:]
+    warnings = [ln for ln in result.stderr.splitlines() if ln.startswith("cbkit: warning:")]
+    assert len(warnings) == 4, result.stderr[-800:]
+    for k, line in enumerate(warnings):
+        assert f"iris.urdf: joint 'iris__rotor_{k}_joint': key 'limit': [-1e+16, 1e+16] past 1e+06 rad" in line, line
+        assert "read as unlimited" in line and line.count(f"iris__rotor_{k}_joint") == 1, line
 
 
 def test_a_chain_urdf_origin_beyond_the_bound_names_the_joint(tmp_path):
