@@ -61,8 +61,11 @@ def announce_compiles(say) -> bool:
             module = getattr(getattr(dispatcher, "py_func", None), "__module__", "") or ""
             if not self.said and module.startswith("cbkit."):
                 self.said = True
-                say("cbkit: compiling cbkit's kernels for this machine, once (a minute or more; "
-                    "later runs load them from numba's cache)")
+                try:
+                    say("cbkit: compiling cbkit's kernels for this machine, once (a minute or more; "
+                        "later runs load them from numba's cache)")
+                except (OSError, ValueError):  # a stream closed or gone: the notice is dropped, never the compile
+                    pass
 
         def on_end(self, ev):
             pass
