@@ -27,7 +27,7 @@ import warnings
 from cbkit.rigid_body import all_terms
 from cbkit.errors import CBKitError, CBKitWarning, EngineError
 
-from .engines import ENGINE_NAMES, EngineInfo, UrdfModel, available_engines, load_engine, read_urdf
+from .engines import ENGINE_NAMES, EngineInfo, UrdfModel, available_engines, is_mjcf_model, load_engine, read_model
 from .suite import KIND, ENGINE_QUANTITIES, cbkit_values, engine_values, metric_floors, robot_floors, scaled_error
 from .tolerances import ABSURD, forward_dynamics_tolerance, tolerance, within
 
@@ -352,7 +352,7 @@ def diagnose(model: UrdfModel, q: np.ndarray, keep_joint_dynamics: bool = False,
             "the root is free: each engine stores its state its own way (MuJoCo's quaternion w first and world-frame "
             "linear velocity; Drake's quaternion then position, velocities in the world; Pinocchio's free flyer is "
             "cbkit's layout); every adapter maps cbkit's layout explicitly (docs/engines.md)"), frozenset(), frozenset()))
-    else:
+    elif not is_mjcf_model(model):  # an MJCF says: a free joint, or bodies on the world
         out.append(Finding("floating_root", model.root, (
             "URDF does not say whether the root is fixed: Drake floats an unwelded root (its adapter welds it), "
             "Pinocchio, MuJoCo and PyBullet (useFixedBase) fix it"), frozenset(), frozenset()))
@@ -414,6 +414,66 @@ def engine_findings(model: UrdfModel, engines: dict) -> list[Finding]:
                 f"({', '.join(f'{a:g}' for a in amounts)} kg m^2, as much mass where massless; {MUJOCO_MINIMAL:g} is the "
                 "floor); on a small arm, or through an ill-conditioned M, that moves MuJoCo's answers measurably"),
                 _DYNAMIC, frozenset({"mujoco"})))
+    return out
+
+
+def mjcf_findings(model: UrdfModel, engines: dict, keep_joint_dynamics: bool = False) -> list[Finding]:
+    """What the MJCF readers do differently (an MJCF model only): cbkit and the MuJoCo
+    engine read the file with one compiler (``mjcf_reader``); the armature, which cbkit's
+    reading leaves out and every engine's normalisation zeroes (``armature``); and each
+    engine's total mass where it differs from MuJoCo's compiler's (``mjcf_mass``: a
+    parser computing mass from geoms its own way), with both numbers."""
+    if not is_mjcf_model(model):
+        return []
+    out = [Finding("mjcf_reader", model.label, (
+        "cbkit reads MJCF with MuJoCo's compiler, the reader of the MuJoCo engine too: cbkit vs mujoco checks the "
+        "computation on one reading, not the reading; Pinocchio's and Drake's MJCF parsers are the independent readers"))]
+    if model.armature:
+        names = list(model.armature)
+        out.append(Finding("armature", ", ".join(names[:6]) + (", ..." if len(names) > 6 else ""), (
+            f"armature on {len(names)} joints (up to {max(model.armature.values()):g}): MuJoCo and Pinocchio add it to M's "
+            "diagonal, Drake on a joint with an actuator (as its rotor inertia); cbkit's robot has none (its reader ignores it) "
+            + ("(kept: it moves tau, M and qdd of the engines)" if keep_joint_dynamics else "(normalised away in every engine)")),
+            frozenset({"tau", "M", "FD"}) if keep_joint_dynamics else frozenset(),
+            frozenset(engines) if keep_joint_dynamics else frozenset()))
+    if "drake" in engines:  # measured on a body of two hinges at pos 0 0 1: Drake's child 0.48 m off MuJoCo's
+        turned = [b for b, names in model.body_joints.items() if len(names) > 1
+                  and any(model.joints[n].type != "prismatic" for n in names[:-1])
+                  and not np.allclose(model.joints[names[0]].origin, np.eye(4), atol=1e-12)]
+        if turned:
+            out.append(Finding("drake_joint_order", ", ".join(turned), (
+                "a body with several joints, an earlier one a hinge, placed away from its parent's frame: Drake's MJCF "
+                "parser puts the body's pos and quat after its earlier joints (on the last joint's parent frame), so those "
+                "turn about the parent's origin, not about the joint's anchor in the placed body as MuJoCo (and "
+                "Pinocchio) turn them; slides and the last joint are unaffected"),
+                frozenset({"FK", "tau", "M", "g", "bias", "J", "Jdot qd", "FD"}), frozenset({"drake"})))
+    if "pinocchio" in engines:  # measured on pybullet_data's humanoid: torso at pos 0 0 1.4, every frame 1.4 m lower
+        welded = [j.child for j in model.joints.values() if j.type == "fixed" and j.parent == model.root
+                  and not model.floats and not np.allclose(j.origin, np.eye(4), atol=1e-12)]
+        if welded:
+            out.append(Finding("pinocchio_world_weld", ", ".join(welded), (
+                "a body without joints on the world, placed away from its origin: Pinocchio's MJCF parser welds it at the "
+                "world's origin (drops its pos and quat), so every frame below it is moved by that pose; the dynamics, "
+                "which do not see where the robot stands, are unchanged"), frozenset({"FK"}), frozenset({"pinocchio"})))
+    if "pybullet" not in engines:
+        from .engines.mjcf_model import PYBULLET_MJCF
+
+        out.append(Finding("pybullet_mjcf", "pybullet", f"PyBullet is no party to an MJCF comparison: {PYBULLET_MJCF}"))
+    total = sum(l.mass for l in model.links.values())
+    for name, engine in engines.items():
+        mass = engine.total_mass() if hasattr(engine, "total_mass") else None
+        if mass is not None and abs(mass - total) > 1e-9 * max(1.0, total):
+            import re
+
+            scaled = re.search(r'settotalmass\s*=\s*"([^"]*)"', model.text)
+            why = (f"the file's <compiler settotalmass=\"{scaled.group(1)}\"> scales MuJoCo's masses and inertias to that "
+                   f"total, which {name}'s parser ignores" if scaled else
+                   "its parser computes no mass from the geoms where the file gives no <inertial> (MuJoCo does, from "
+                   "their shapes and densities)" if mass == 0.0 else
+                   "mass computed from the geoms by other rules (shapes, densities, fromto)")
+            out.append(Finding("mjcf_mass", name, (
+                f"{name}'s MJCF parser gives the robot {mass:.6g} kg, MuJoCo's compiler (cbkit's reading) {total:.6g} kg: "
+                + why), _DYNAMIC, frozenset({name})))
     return out
 
 
@@ -587,10 +647,17 @@ def compare_urdf(
     from cbkit.converters.urdf import from_urdf
 
     skipped = ()
+    default_engines = engines is None
     if engines is None:
         engines = available_engines()
         skipped = tuple(n for n in ENGINE_NAMES if n not in engines)
-    model = read_urdf(source, base_link, tip_link, whole=whole or floating)
+    model = read_model(source, base_link, tip_link, whole=whole or floating)
+    if is_mjcf_model(model):  # an MJCF is compared whole, floating as its file says
+        if default_engines:  # PyBullet's adapter reads no MJCF (pybullet_engine.PYBULLET_MJCF): asked for, it refuses
+            engines = tuple(n for n in engines if n != "pybullet")
+        if floating and not model.floats:
+            raise EngineError(f"{model.label}: --floating: the file gives its root no free joint (it is fixed to the world)")
+        whole, floating = True, model.floats
     check_compare_size(model, states, floating, 1 + len(engines))  # before the states and the answers are allocated
     q, qd, qdd = compare_states(model, states, seed, floating=floating)
     values: dict[str, dict] = {}
@@ -613,7 +680,13 @@ def compare_urdf(
     try:
         with warnings.catch_warnings():  # what the importer warns of, the diagnosis reports
             warnings.simplefilter("ignore", CBKitWarning)
-            if whole or floating:  # the whole tree in C-B, its joints by name
+            if is_mjcf_model(model):  # cbkit's MJCF reader (MuJoCo's compiler), at the compared gravity
+                from dataclasses import replace
+
+                from cbkit.converters.mjcf import from_mjcf
+
+                robot = replace(from_mjcf(model.path), gravity=gravity)
+            elif whole or floating:  # the whole tree in C-B, its joints by name
                 robot = from_urdf(model.text, model.base, gravity=gravity, floating=floating)
             else:
                 robot = from_urdf(model.text, model.base, model.tip, gravity=gravity)
@@ -627,7 +700,7 @@ def compare_urdf(
             loaded[name] = load_engine(name, model, gravity, keep_joint_dynamics, floating=floating, as_loaded=as_loaded)
         except CBKitError as exc:
             refused[name] = exc.one_line()
-    findings += engine_findings(model, loaded)
+    findings += engine_findings(model, loaded) + mjcf_findings(model, loaded, keep_joint_dynamics)
     # forward dynamics of every party under one set of forces: the first party's tau
     tau = None
     if robot is not None and (whole or floating):

@@ -50,9 +50,22 @@ from cbkit.errors import CBKitError, EngineError
 
 from .layouts import FLOATING_LAYOUTS
 from .urdf_model import UrdfModel, read_urdf
+from .mjcf_model import MjcfModel, is_mjcf_model, read_mjcf
 
 __all__ = ["ENGINE_NAMES", "engine_versions", "Engine", "EngineInfo", "load_engine", "load_engines", "parse_engines",
-           "read_urdf", "UrdfModel", "available_engines", "missing_engine_hint", "skipped_engines", "INSTALL_HINT"]
+           "read_urdf", "read_mjcf", "read_model", "UrdfModel", "MjcfModel", "is_mjcf_model", "available_engines", "missing_engine_hint", "skipped_engines", "INSTALL_HINT"]
+
+def read_model(source, base_link: str | None = None, tip_link: str | None = None, whole: bool = False) -> UrdfModel:
+    """The engines' model of a robot file: an MJCF (a path ending in ``.xml``) by
+    :func:`read_mjcf` (whole, floating as the file says), a URDF (path or text) by
+    :func:`read_urdf`."""
+    from pathlib import Path
+
+    if isinstance(source, Path) or (isinstance(source, str) and "<" not in source):
+        if Path(str(source)).suffix.lower() == ".xml":
+            return read_mjcf(source, base_link, tip_link)
+    return read_urdf(source, base_link, tip_link, whole=whole)
+
 
 #: the engines cbkit knows, in the order the report shows them
 ENGINE_NAMES = ("pinocchio", "mujoco", "drake", "pybullet")
@@ -187,6 +200,11 @@ class Engine(ABC):
             raise
         except Exception as exc:  # each engine raises its own types on a file it refuses
             raise EngineError(f"{self.name}: cannot load {model.label}: {' '.join(str(exc).split())}") from None
+        missing = [n for n in model.coordinates if n not in self.tree_joints]
+        if missing:  # a coordinate the engine's model lacks would move nothing there: not comparable
+            raise EngineError(f"{self.name}: {model.label}: its model has no joint {', '.join(map(repr, missing[:6]))}"
+                              + (f" (and {len(missing) - 6} more)" if len(missing) > 6 else "")
+                              + (f": {self.missing_why}" if getattr(self, "missing_why", "") else ""))
         self.G, self.c = model.coupling(self.tree_joints)
         self._Gv = self.G
         if self.floating:  # the root's six velocities pass through

@@ -34,6 +34,7 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import JacobianWrtVariable, MultibodyForces
 
 from . import Engine
+from .mjcf_model import is_mjcf_model
 from .layouts import BaseMap, base_positions
 from cbkit.errors import EngineError
 
@@ -134,6 +135,14 @@ class DrakeEngine(Engine):
 
     def _load(self) -> list[str]:
         plant = MultibodyPlant(0.0)
+        if is_mjcf_model(self.model):
+            with _drake_warnings() as warnings:
+                Parser(plant).AddModels(str(self.model.path))
+            self.warnings = tuple(w.split("warning: ", 1)[-1] for w in warnings)
+            self.settings.append("read by Drake's own MJCF parser (Parser.AddModels): independent of cbkit's reader")
+            if self.warnings:  # one line: Drake warns once per geom of what it ignores (contact filters, friction)
+                self.settings.append(f"Drake warned {len(self.warnings)} times, first: {self.warnings[0]}")
+            return self._finish(plant)
         text, changes = _drake_text(self.model.text, keep_transmissions=self.keep)
         mimic, orphans, inverted = changes["mimic"], changes["orphans"], changes["inverted"]
         if changes["name"]:
@@ -157,7 +166,14 @@ class DrakeEngine(Engine):
             Parser(plant).AddModelsFromString(text, "urdf")
         self.warnings = tuple(w.split("warning: ", 1)[-1] for w in warnings)
         self.settings += [f"Drake warned: {w}" for w in self.warnings]
-        if self.model.root == "world":
+        return self._finish(plant)
+
+    def _finish(self, plant) -> list[str]:
+        """The root welded or floating, gravity, the normalisation, and the joints."""
+        if is_mjcf_model(self.model):
+            self.settings.append("the root as the file has it: " + (f"{self.model.root!r} free (its free joint)"
+                                                                      if self.model.floats else "the world body"))
+        elif self.model.root == "world":
             if self.floating:
                 raise EngineError(f"drake: {self.model.label}: the root link is named 'world', which Drake's parser makes "
                                   "its world body; it cannot float")
@@ -215,6 +231,13 @@ class DrakeEngine(Engine):
         self._forces = MultibodyForces(plant)
         self._bodies = {}
         return names
+
+    def total_mass(self) -> float:
+        """Every body's mass in Drake's plant but the world's [kg]."""
+        from pydrake.multibody.tree import BodyIndex
+
+        bodies = (self.plant.get_body(BodyIndex(i)) for i in range(1, self.plant.num_bodies()))  # 0: the world
+        return float(sum(b.default_mass() for b in bodies))
 
     def version(self) -> str:
         return metadata.version("drake")

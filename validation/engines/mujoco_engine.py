@@ -44,6 +44,7 @@ from lxml import etree
 import re
 
 from . import Engine
+from .mjcf_model import is_mjcf_model
 from .layouts import BaseMap, base_positions
 from cbkit.errors import EngineError
 
@@ -124,7 +125,23 @@ def _mujoco_text(text: str, weightless: dict, compiler: dict) -> str:
 class MujocoEngine(Engine):
     name = "mujoco"
 
+    def _load_mjcf(self):
+        """The file compiled by MuJoCo itself (``MjModel.from_xml_path``: the compiler cbkit
+        reads it with, so not an independent reading); returns the model."""
+        warnings: list[str] = []
+        with _collected_warnings(warnings):
+            m = mujoco.MjModel.from_xml_path(str(self.model.path))
+        self.repaired = {}
+        self.settings.append("read by MuJoCo's compiler (MjModel.from_xml_path), the reader cbkit's MJCF import uses: "
+                             "agreement with cbkit checks the computation, not the reading")
+        self.settings += [f"MuJoCo warned: {w}" for w in warnings]
+        if self.as_loaded:
+            self.settings.append("as loaded: the file's own compiler settings, armature, damping, limits and actuators")
+        return m
+
     def _load(self) -> list[str]:
+        if is_mjcf_model(self.model):
+            return self._finish(self._load_mjcf())
         text = self.model.text
         if self.floating:
             if self.model.root == "world":
@@ -165,7 +182,12 @@ class MujocoEngine(Engine):
             self.settings.append("links MuJoCo refused (moving without mass or rotational inertia, or an inertia without "
                                  "positive eigenvalues) given the least isotropic inertia it accepts (and as much mass if "
                                  "massless): " + ", ".join(f"{k} {v:g} kg m^2" for k, v in weightless.items()))
-        if not self.floating and mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, self.model.root) < 0:
+        return self._finish(m)
+
+    def _finish(self, m) -> list[str]:
+        """Gravity, the normalisation, and the joints of the compiled model ``m``."""
+        mjcf = is_mjcf_model(self.model)
+        if not mjcf and not self.floating and mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, self.model.root) < 0:
             self.settings.append(f"fused_root: the static root {self.model.root!r} fused into the world body "
                                  "(fusestatic); its frame, and those of the links fixed to it, are the world's")
         m.opt.gravity[:] = (0.0, 0.0, -self.gravity_magnitude)
@@ -174,19 +196,31 @@ class MujocoEngine(Engine):
         elif not self.keep:
             bits = mujoco.mjtDisableBit
             m.opt.disableflags |= int(bits.mjDSBL_CONSTRAINT) | int(bits.mjDSBL_SPRING) | int(bits.mjDSBL_DAMPER)
+            armed = bool(np.any(m.dof_armature))
             m.dof_armature[:] = 0.0
             self.settings.append("constraints off (limits, contacts, equality/mimic, friction loss); "
-                                 "springs and dampers off; armature zeroed")
+                                 "springs and dampers off; armature zeroed" + (" (and the constants derived from it "
+                                                                              "recomputed: mj_setConst)" if armed else ""))
+            if mjcf:
+                m.opt.disableflags |= int(bits.mjDSBL_ACTUATION)
+                self.settings.append("actuators off (a position servo pushes at ctrl = 0); gravity compensation "
+                                     "zeroed" if np.any(m.body_gravcomp) else "actuators off (a position servo pushes "
+                                     "at ctrl = 0)")
+                m.body_gravcomp[:] = 0.0
+            if armed:
+                mujoco.mj_setConst(m, mujoco.MjData(m))  # the armature is in dof_M0 and the inverse weights
         self.mm, self.md = m, mujoco.MjData(m)
         names, qadr, vadr = [], [], []
         self._free = None
         for k in range(m.njnt):
-            if self.floating and m.joint(k).name == _FREE and int(m.jnt_type[k]) == int(mujoco.mjtJoint.mjJNT_FREE):
+            if self.floating and int(m.jnt_type[k]) == int(mujoco.mjtJoint.mjJNT_FREE) and (
+                    m.joint(k).name == _FREE if not mjcf else m.body(int(m.jnt_bodyid[k])).name == self.model.root):
                 self._free = (int(m.jnt_qposadr[k]), int(m.jnt_dofadr[k]))
                 continue
             if int(m.jnt_type[k]) not in (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE)):
                 raise EngineError(f"mujoco: {self.model.label}: joint {m.joint(k).name!r} is a free or ball joint")
-            names.append(m.joint(k).name)
+            names.append(m.joint(k).name or (f"{m.body(int(m.jnt_bodyid[k])).name}.joint"
+                                             f"{k - int(m.body_jntadr[m.jnt_bodyid[k]])}" if mjcf else ""))
             qadr.append(m.jnt_qposadr[k])
             vadr.append(m.jnt_dofadr[k])
         if self.floating and self._free is None:
@@ -231,6 +265,8 @@ class MujocoEngine(Engine):
         loaded) is found through its fixed joints."""
         if link not in self._bodies:
             bid = mujoco.mj_name2id(self.mm, mujoco.mjtObj.mjOBJ_BODY, link)
+            if bid < 0 and is_mjcf_model(self.model) and self.model.body_id(link) is not None:
+                bid = self.model.body_id(link)  # a body the file leaves unnamed: by its index
             offset = None
             if bid < 0:
                 parent_of = {j.child: j for j in self.model.joints.values()}

@@ -19,6 +19,7 @@ import numpy as np
 import pinocchio as pin
 
 from . import Engine
+from .mjcf_model import WORLD, is_mjcf_model
 from cbkit.errors import EngineError
 
 __all__ = ["PinocchioEngine", "ENGINE"]
@@ -28,6 +29,8 @@ class PinocchioEngine(Engine):
     name = "pinocchio"
 
     def _load(self) -> list[str]:
+        if is_mjcf_model(self.model):
+            return self._load_mjcf()
         m = pin.buildModelFromXML(self.model.text, pin.JointModelFreeFlyer()) if self.floating else pin.buildModelFromXML(
             self.model.text)
         first = 2 if self.floating else 1  # joint 0 is the universe, 1 the free flyer when floating
@@ -51,6 +54,59 @@ class PinocchioEngine(Engine):
         self._frames = {}
         return names
 
+    def _load_mjcf(self) -> list[str]:
+        """Pinocchio's own MJCF parser (``buildModelFromMJCF``) on the file: the free joint
+        is its free flyer (cbkit's layout), a body with several joints one composite
+        joint, whose joints are the body's in the file's order."""
+        m = pin.buildModelFromMJCF(str(self.model.path))
+        first = 1
+        if self.model.floats:
+            if m.njoints < 2 or m.joints[1].shortname() != "JointModelFreeFlyer":
+                raise EngineError(f"pinocchio: {self.model.label}: its MJCF parser made no free flyer of the free joint")
+            first = 2
+        self.missing_why = ("Pinocchio's MJCF parser reads the first body tree of <worldbody> only (measured: the "
+                            "joints of the other trees are not in its model)")
+        m.gravity.linear = np.array([0.0, 0.0, -self.gravity_magnitude])
+        if not self.keep and np.any(m.armature):
+            m.armature[:] = 0.0
+            self.settings.append("armature zeroed (its MJCF parser reads the file's armature, which crba adds to M; "
+                                 "cbkit's reading has none)")
+        self.settings.append("read by Pinocchio's own MJCF parser (buildModelFromMJCF): independent of cbkit's reader")
+        self.settings.append("damping and friction: never applied by rnea, crba or nonLinearEffects")
+        self.pm, self.pd = m, m.createData()
+        body_of = {}
+        for f in m.frames:
+            if f.type == pin.FrameType.BODY and f.parentJoint not in body_of and f.name in self.model.body_joints:
+                body_of[f.parentJoint] = f.name
+        names, iq, iv, cont = [], [], [], []
+        for k in range(first, m.njoints):
+            jm = m.joints[k]
+            if jm.shortname() == "JointModelComposite":
+                subs = self.model.body_joints.get(body_of.get(k, ""), ())
+                if len(subs) != jm.nv or jm.nq != jm.nv:
+                    raise EngineError(f"pinocchio: {self.model.label}: composite joint {m.names[k]!r} has {jm.nv} "
+                                      f"velocities, body {body_of.get(k)!r} {len(subs)} joints")
+                names += list(subs)
+                iq += [jm.idx_q + i for i in range(jm.nv)]
+                iv += [jm.idx_v + i for i in range(jm.nv)]
+                cont += [False] * jm.nv
+            elif jm.nv == 1:
+                names.append(m.names[k])
+                iq.append(jm.idx_q)
+                iv.append(jm.idx_v)
+                cont.append(jm.nq == 2)
+            else:
+                raise EngineError(f"pinocchio: {self.model.label}: joint {m.names[k]!r} ({jm.shortname()}) has "
+                                  f"{jm.nv} velocities")
+        self._idx_q, self._idx_v, self._cont = np.array(iq, int), np.array(iv, int), np.array(cont, bool)
+        self._vsel = np.concatenate([np.arange(6), self._idx_v]) if self.model.floats else self._idx_v
+        self._frames = {}
+        return names
+
+    def total_mass(self) -> float:
+        """Every body's mass in Pinocchio's model [kg] (the universe's: bodies welded to the world)."""
+        return float(sum(I.mass for I in self.pm.inertias))
+
     def version(self) -> str:
         return pin.__version__
 
@@ -70,7 +126,14 @@ class PinocchioEngine(Engine):
 
     def _fid(self, link: str) -> int:
         if link not in self._frames:
-            self._frames[link] = self.pm.getFrameId(link, pin.FrameType.BODY)
+            if is_mjcf_model(self.model) and link == WORLD and not self.pm.existFrame(link, pin.FrameType.BODY):
+                self._frames[link] = 0  # the universe
+            elif is_mjcf_model(self.model) and link in self.model.unnamed:  # its parser names it <parent>Bis
+                self._frames[link] = self.pm.getFrameId(self.model.unnamed[link][1] + "Bis", pin.FrameType.BODY)
+            else:
+                self._frames[link] = self.pm.getFrameId(link, pin.FrameType.BODY)
+            if self._frames[link] >= len(self.pm.frames):
+                raise EngineError(f"pinocchio: {self.model.label}: no body {link!r} in its model")
         return self._frames[link]
 
     def _frame(self, link: str) -> np.ndarray:

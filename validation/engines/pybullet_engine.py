@@ -320,6 +320,7 @@ def _pose(position, orientation) -> np.ndarray:
     return T
 
 
+
 class PyBulletEngine(Engine):
     name = "pybullet"
 
@@ -327,6 +328,10 @@ class PyBulletEngine(Engine):
     FLAGS = pybullet.URDF_USE_INERTIA_FROM_FILE
 
     def _load(self) -> list[str]:
+        from .mjcf_model import PYBULLET_MJCF, is_mjcf_model
+
+        if is_mjcf_model(self.model):
+            raise EngineError(f"pybullet: {self.model.label}: MJCF not compared: {PYBULLET_MJCF}")
         refuse_crashing_input(self.model.text, self.model.label)
         root = self.model.links[self.model.root]
         if self.floating and root.mass <= 0.0:
