@@ -1,0 +1,492 @@
+"""Exact derivatives of the dynamics: ``dtau/dq``, ``dtau/dqd`` and those of forward dynamics.
+
+Method (``docs/derivatives.md``): forward-mode differentiation of the recursive
+Newton-Euler algorithm written in spatial form, in world-frame (base-frame) components,
+every direction at once and vectorised over the batch. Not finite differences: the
+tangent of each quantity is propagated by the product rule, so the result is exact to
+rounding.
+
+The robot is seen as a tree of one-axis *spatial joints* made from its C-B joints
+(:func:`spatial_tree`): an R joint is a rotation about z of frame i, a P joint a
+translation along z after its constant ``Rz(theta)``, an F link a rigid placement, a
+free root (X) a six-axis joint whose axes are its body-frame twist, and an S joint the
+mechanism of eq. 2.10: a rotation theta about z, a rotation phi about the body y axis
+(link i, which carries the mass) and, at ``(0, 0, a)``, a rotation ``-phi`` about y
+that keeps the links after it from turning (their frame i+1 does not depend on phi).
+The constant placements come from :func:`cbkit.notation.after_motion` and
+:func:`cbkit.notation.shape_matrix`, the one place the C-B product is built.
+
+In world components the configuration enters only through where each axis and each
+body is, and moving the coordinate of axis ``j`` by ``d`` moves the whole subtree
+below it rigidly by the world twist ``s_j d``. So the tangent of an axis ``S_k`` along
+``q_j`` is ``s_j x S_k`` and that of a spatial inertia ``I_k`` is
+``s_j x* I_k - I_k s_j x``, for every ``j`` on the path from the root to ``k`` (zero
+elsewhere); the tangents of velocities, accelerations, forces and of
+``tau_k = S_k^T f_k`` follow by the product rule through the recursion. For a free root
+the directions are the columns of ``Ad(oM_root)``: the derivative is taken with respect
+to ``q (+) dq = q exp(dq)``, dq the body-frame (LOCAL) twist, linear then angular, as
+Pinocchio's ``computeRNEADerivatives`` takes it.
+
+Mimic joints and the S mechanism's ``-phi`` are linear couplings of the spatial
+coordinates ``s = E q`` (in the tangent): ``dtau/dq = E^T (dtau_s/ds) E``.
+
+This numpy path is the reference the compiled (batched, ``threads=``, ``out=``) kernels
+will be held to when they gain the derivatives.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .chain import per_robot
+from .model import BASE, JointType, Robot
+from .notation import after_motion, com_in_body, free_pose, quaternion_matrix, shape_matrix
+from .state import joint_state, velocity_like
+
+__all__ = ["rnea_derivatives", "forward_dynamics_derivatives", "integrate", "SpatialTree", "spatial_tree", "spatial_state",
+           "spatial_kinematics"]
+
+#: kinds of spatial joints
+_RZ, _RY, _PZ, _FIXED, _FREE = "Rz", "Ry", "Pz", "fixed", "free"
+
+
+@dataclass(frozen=True, eq=False)
+class SpatialTree:
+    """A robot as a tree of spatial joints (see the module docstring).
+
+    Attributes
+    ----------
+    parents : tuple of int
+        Parent spatial body of each (-1: the world, the base frame).
+    placements : ndarray, shape (nb, 4, 4)
+        Constant pose of each joint's frame in its parent body's frame (before its motion).
+    kinds : tuple of str
+        ``"Rz"``, ``"Ry"``, ``"Pz"``, ``"fixed"`` or ``"free"``.
+    columns : tuple of tuple of int
+        The spatial coordinates (axes) each body's joint moves: one, six (free) or none.
+    ancestors : tuple of ndarray
+        The axes on the path from the root to each body, its own included.
+    link : tuple of int
+        The C-B link (0-based) whose mass a body carries; -1 for the massless bodies of
+        an S mechanism. The payload rides on link n's body.
+    mass, first_moment, inertia_origin : ndarray, shapes (nb,), (nb, 3), (nb, 3, 3)
+        Each body's mass [kg], ``m c`` [kg m] and inertia tensor about its frame's
+        origin [kg m^2], in its frame (the payload included on link n's body).
+    E : ndarray, shape (ns, nv)
+        Spatial velocities from the robot's: ``sd = E qd`` (mimic multipliers, ``-phi``).
+    Ex, ex : ndarray, shapes (n1, nq), (n1,)
+        The one-axis joints' positions from ``q``: ``s = Ex q + ex`` (``ns - 6`` rows
+        when floating: the root's pose is ``q[:7]``).
+    """
+
+    parents: tuple
+    placements: np.ndarray
+    kinds: tuple
+    columns: tuple
+    ancestors: tuple
+    link: tuple
+    mass: np.ndarray
+    first_moment: np.ndarray
+    inertia_origin: np.ndarray
+    E: np.ndarray
+    Ex: np.ndarray
+    ex: np.ndarray
+
+    @property
+    def ns(self) -> int:
+        return self.E.shape[0]
+
+    @property
+    def nb(self) -> int:
+        return len(self.parents)
+
+
+def _about_origin(mass: float, com: np.ndarray, I_com: np.ndarray) -> np.ndarray:
+    """Inertia tensor about a frame's origin from the one about the centre of mass ``com``
+    (parallel axes)."""
+    return I_com + mass * (float(com @ com) * np.eye(3) - np.outer(com, com))
+
+
+def _build(robot: Robot) -> SpatialTree:
+    tree = robot.uncoupled
+    coms = com_in_body(tree)
+    parents, placements, kinds, columns, link = [], [], [], [], []
+    axis_of: list[tuple[int, float]] = []  # each axis: (tree velocity index, multiplier)
+    last_body = {}  # C-B link -> the spatial body its children hang from
+    own_body = {}  # C-B link -> the spatial body that carries its mass
+    for i, joint in enumerate(tree.joints):
+        p = tree.parents[i]
+        if p == BASE:
+            parent, pre = -1, np.eye(4)
+        else:
+            parent, pre = last_body[p], after_motion(tree.joints[p])
+        k0 = tree.velocity_offsets[i]
+
+        def add(kind, placement, par, axes, mass_link):
+            cols = tuple(range(len(axis_of), len(axis_of) + len(axes)))
+            axis_of.extend(axes)
+            parents.append(par), placements.append(placement), kinds.append(kind), columns.append(cols)
+            link.append(mass_link)
+            return len(parents) - 1
+
+        t = joint.type
+        if t is JointType.X:
+            b = add(_FREE, pre, parent, [(k0 + c, 1.0) for c in range(6)], i)
+            own_body[i] = last_body[i] = b
+        elif t is JointType.R:
+            own_body[i] = last_body[i] = add(_RZ, pre, parent, [(k0, 1.0)], i)
+        elif t is JointType.P:
+            own_body[i] = last_body[i] = add(_PZ, pre @ shape_matrix(joint.theta, 0.0, 0.0, 0.0, 0.0), parent,
+                                             [(k0, 1.0)], i)
+        elif t is JointType.F:
+            own_body[i] = last_body[i] = add(_FIXED, pre, parent, [], i)
+        else:  # S: theta about z, phi about the body y (link i), -phi about y at (0, 0, a)
+            b1 = add(_RZ, pre, parent, [(k0, 1.0)], -1)
+            b2 = add(_RY, np.eye(4), b1, [(k0 + 1, 1.0)], i)
+            b3 = add(_RY, shape_matrix(0.0, joint.a, 0.0, 0.0, 0.0), b2, [(k0 + 1, -1.0)], -1)
+            own_body[i], last_body[i] = b2, b3
+    nb = len(parents)
+    mass, first, inertia = np.zeros(nb), np.zeros((nb, 3)), np.zeros((nb, 3, 3))
+    for i, l in enumerate(tree.links):
+        b = own_body[i]
+        mass[b] = l.mass
+        first[b] = l.mass * coms[i]
+        inertia[b] = _about_origin(l.mass, coms[i], l.inertia_matrix)
+    if robot.payload > 0:  # a point at the end-effector point, on link n
+        n = tree.n - 1
+        tip = _tip_in_body(tree, n)
+        b = own_body[n]
+        mass[b] += robot.payload
+        first[b] += robot.payload * tip
+        inertia[b] += _about_origin(robot.payload, tip, np.zeros((3, 3)))
+    ancestors = []
+    for b, par in enumerate(parents):
+        ancestors.append((ancestors[par] if par >= 0 else ()) + columns[b])
+    ns = len(axis_of)
+    K = np.zeros((ns, tree.nv))
+    for c, (k, mult) in enumerate(axis_of):
+        K[c, k] = mult
+    E = K @ robot.velocity_coupling
+    G, bq = robot.coupling
+    Gx = G[7:, 7:] if robot.floating else G
+    bx = bq[7:] if robot.floating else bq
+    k0 = 6 if robot.floating else 0  # a free root's six axes come first; the one-axis joints' after them
+    Kx = K[k0:, k0:]
+    Ex = Kx @ Gx
+    ex = Kx @ bx
+    for a in (E, Ex, ex, mass, first, inertia):
+        a.setflags(write=False)
+    return SpatialTree(tuple(parents), np.array(placements), tuple(kinds), tuple(columns),
+                       tuple(np.array(a, dtype=int) for a in ancestors), tuple(link), mass, first, inertia, E, Ex, ex)
+
+
+def _tip_in_body(tree: Robot, i: int) -> np.ndarray:
+    """The end-effector point (origin of frame i+2, the tip of link i) in link i's body frame."""
+    j = tree.joints[i]
+    if j.type is JointType.S:
+        return np.array([0.0, 0.0, j.a])
+    return after_motion(j)[:3, 3].copy()
+
+
+def spatial_tree(robot: Robot) -> SpatialTree:
+    """The robot's :class:`SpatialTree`, built once and kept while the robot lives."""
+    return per_robot(robot, _build)
+
+
+# ----------------------------------------------------------------------------------------
+# spatial algebra, (linear, angular) ordering, batched on leading axes
+# ----------------------------------------------------------------------------------------
+
+
+def _cross_m(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Motion cross product ``a x b`` of twists (..., 6)."""
+    va, wa, vb, wb = a[..., :3], a[..., 3:], b[..., :3], b[..., 3:]
+    return np.concatenate([np.cross(wa, vb) + np.cross(va, wb), np.cross(wa, wb)], axis=-1)
+
+
+def _cross_f(a: np.ndarray, f: np.ndarray) -> np.ndarray:
+    """Force cross product ``a x* f`` of a twist and a wrench (..., 6)."""
+    va, wa, fl, fa = a[..., :3], a[..., 3:], f[..., :3], f[..., 3:]
+    return np.concatenate([np.cross(wa, fl), np.cross(wa, fa) + np.cross(va, fl)], axis=-1)
+
+
+def _mv(M: np.ndarray, x: np.ndarray) -> np.ndarray:
+    return np.einsum("...ij,...j->...i", M, x)
+
+
+def _world_inertia(H: np.ndarray, m: float, mc: np.ndarray, Io: np.ndarray) -> np.ndarray:
+    """Spatial inertia (..., 6, 6) about the world origin of a body at pose H."""
+    R, p = H[..., :3, :3], H[..., :3, 3]
+    h = _mv(R, mc) + m * p  # first moment in the world
+    # inertia about the world origin: R Io R^T moved from the body origin p (first moment m c)
+    Ib = R @ Io @ np.swapaxes(R, -1, -2)
+    c = _mv(R, mc)
+    eye = np.eye(3)
+    pp = np.einsum("...i,...i->...", p, p)[..., None, None]
+    pc = np.einsum("...i,...i->...", p, c)[..., None, None]
+    I_world = (Ib + m * (pp * eye - p[..., :, None] * p[..., None, :])
+               + 2 * pc * eye - p[..., :, None] * c[..., None, :] - c[..., :, None] * p[..., None, :])
+    out = np.zeros(H.shape[:-2] + (6, 6))
+    S = _skew(h)
+    out[..., :3, :3] = m * eye
+    out[..., :3, 3:] = -S
+    out[..., 3:, :3] = S
+    out[..., 3:, 3:] = I_world
+    return out
+
+
+def _skew(v: np.ndarray) -> np.ndarray:
+    out = np.zeros(v.shape + (3,))
+    out[..., 0, 1], out[..., 0, 2] = -v[..., 2], v[..., 1]
+    out[..., 1, 0], out[..., 1, 2] = v[..., 2], -v[..., 0]
+    out[..., 2, 0], out[..., 2, 1] = -v[..., 1], v[..., 0]
+    return out
+
+
+def _axes(kind: str, H: np.ndarray) -> np.ndarray:
+    """World twists (..., k, 6) of a joint's unit rates at its body pose H."""
+    R, p = H[..., :3, :3], H[..., :3, 3]
+    batch = H.shape[:-2]
+    if kind == _FIXED:
+        return np.zeros(batch + (0, 6))
+    if kind == _FREE:
+        S = np.zeros(batch + (6, 6))
+        Rt = np.swapaxes(R, -1, -2)  # rows: the body axes
+        S[..., :3, :3] = Rt
+        S[..., 3:, 3:] = Rt
+        S[..., 3:, :3] = np.cross(p[..., None, :], Rt)
+        return S
+    axis = R[..., :, 2] if kind in (_RZ, _PZ) else R[..., :, 1]
+    if kind == _PZ:
+        return np.concatenate([axis, np.zeros_like(axis)], axis=-1)[..., None, :]
+    return np.concatenate([np.cross(p, axis), axis], axis=-1)[..., None, :]
+
+
+def _motion(kind: str, s: np.ndarray) -> np.ndarray:
+    """The joint's own motion (..., 4, 4) at its coordinate s (...)."""
+    z = np.zeros_like(s)
+    if kind == _RZ:
+        return shape_matrix(s, z, z, z, z)
+    if kind == _RY:
+        return shape_matrix(z, z, z, z, s)
+    return shape_matrix(z, s, z, z, z)
+
+
+def spatial_state(robot: Robot, q: np.ndarray) -> list[np.ndarray]:
+    """Poses (N, 4, 4) of every spatial body in the base frame, for checked ``q`` (N, nq)."""
+    st = spatial_tree(robot)
+    x = q[:, 7:] if robot.floating else q
+    s = x @ st.Ex.T + st.ex
+    H: list[np.ndarray] = []
+    k = 0
+    for b, (par, kind) in enumerate(zip(st.parents, st.kinds)):
+        X = st.placements[b] if par < 0 else H[par] @ st.placements[b]
+        if kind == _FREE:
+            X = X @ free_pose(q[:, :7])
+        elif kind != _FIXED:
+            X = X @ _motion(kind, s[:, k])
+            k += 1
+        H.append(np.broadcast_to(X, (q.shape[0], 4, 4)) if X.ndim == 2 else X)
+    return H
+
+
+def spatial_kinematics(robot: Robot, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray):
+    """Poses, world axes (one array (N, ns, 6) of every axis), velocities and
+    accelerations (world twists at the origin, gravity as an upward acceleration of the
+    base) of every spatial body, for checked (N, ...) states."""
+    st = spatial_tree(robot)
+    H = spatial_state(robot, q)
+    N = q.shape[0]
+    sd, sdd = qd @ st.E.T, qdd @ st.E.T
+    axes = np.zeros((N, st.ns, 6))
+    v = np.zeros((st.nb, N, 6))
+    a = np.zeros((st.nb, N, 6))
+    a0 = np.zeros((N, 6))
+    a0[:, 2] = robot.gravity
+    for b, par in enumerate(st.parents):
+        cols = list(st.columns[b])
+        S = _axes(st.kinds[b], H[b])
+        axes[:, cols] = S
+        vp, ap = (v[par], a[par]) if par >= 0 else (np.zeros((N, 6)), a0)
+        vJ = np.einsum("nkc,nk->nc", S, sd[:, cols])
+        v[b] = vp + vJ
+        a[b] = ap + np.einsum("nkc,nk->nc", S, sdd[:, cols]) + _cross_m(vp, vJ)
+    return H, axes, v, a
+
+
+def integrate(robot: Robot, q, dv) -> np.ndarray:
+    """``q (+) dv``: the configuration reached from ``q`` along the tangent ``dv`` in unit
+    time (Pinocchio's ``integrate``): ``q + dv`` for the joint coordinates; a free root's
+    pose times ``exp(dv[:6])``, dv[:6] its body-frame (LOCAL) twist, linear then angular
+    (the SE(3) exponential, so the quaternion stays unit).
+
+    Parameters
+    ----------
+    robot : Robot
+    q : array_like, shape (..., nq)
+    dv : array_like, shape (..., nv)
+
+    Returns
+    -------
+    ndarray, shape (..., nq)
+    """
+    q, _, _ = joint_state(robot, q)
+    dv = velocity_like(robot, "dv", dv, q)
+    if not robot.floating:
+        return q + dv
+    v, w = dv[..., :3], dv[..., 3:6]
+    th = np.linalg.norm(w, axis=-1)[..., None]
+    small = th < 1e-6
+    t = np.where(small, 1.0, th)
+    # V = I + b [w] + c [w]^2 with series where theta is tiny
+    b = np.where(small, 0.5 - th**2 / 24, (1 - np.cos(t)) / t**2)
+    c = np.where(small, 1.0 / 6 - th**2 / 120, (t - np.sin(t)) / t**3)
+    wv = np.cross(w, v)
+    p = v + b * wv + c * np.cross(w, wv)
+    half = np.where(small, 0.5 - th**2 / 48, np.sin(t / 2) / t)
+    dqv, dqw = half * w, np.cos(th / 2)
+    q0v, q0w = q[..., 3:6], q[..., 6:7]
+    quat = np.concatenate([q0w * dqv + dqw * q0v + np.cross(q0v, dqv), q0w * dqw - np.sum(q0v * dqv, -1, keepdims=True)],
+                          axis=-1)
+    R0 = quaternion_matrix(q[..., 3:7])
+    pos = q[..., :3] + _mv(R0, p)
+    return np.concatenate([pos, quat, q[..., 7:] + dv[..., 6:]], axis=-1)
+
+
+# ----------------------------------------------------------------------------------------
+# inverse dynamics and its tangents
+# ----------------------------------------------------------------------------------------
+
+
+def _rnea_tangents(robot: Robot, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray):
+    """tau_s (N, ns) and its tangents (N, 2 ns, ns): along each spatial position
+    direction, then each spatial velocity direction."""
+    st = spatial_tree(robot)
+    H = spatial_state(robot, q)
+    N, ns, nb = q.shape[0], st.ns, st.nb
+    D = 2 * ns
+    sd, sdd = qd @ st.E.T, qdd @ st.E.T
+    axes = np.zeros((N, ns, 6))
+    v, dv = np.zeros((nb, N, 6)), np.zeros((nb, N, D, 6))
+    f, df = np.zeros((nb, N, 6)), np.zeros((nb, N, D, 6))
+    a_cur, da_cur = np.zeros((nb, N, 6)), np.zeros((nb, N, D, 6))
+    S_all, dS_all = [], []
+    a0 = np.zeros((N, 6))
+    a0[:, 2] = robot.gravity
+    zero6, zeroD = np.zeros((N, 6)), np.zeros((N, D, 6))
+    for b, par in enumerate(st.parents):
+        cols = list(st.columns[b])
+        S = _axes(st.kinds[b], H[b])  # (N, k, 6)
+        axes[:, cols] = S
+        T = np.zeros((N, D, 6))  # the twist each position direction moves this body by
+        T[:, st.ancestors[b]] = axes[:, st.ancestors[b]]
+        dS = _cross_m(T[:, :, None, :], S[:, None, :, :])  # (N, D, k, 6)
+        vp, ap, dvp, dap = (v[par], a_cur[par], dv[par], da_cur[par]) if par >= 0 else (zero6, a0, zeroD, zeroD)
+        vJ = np.einsum("nkc,nk->nc", S, sd[:, cols])
+        dvJ = np.einsum("ndkc,nk->ndc", dS, sd[:, cols])
+        for c_local, c in enumerate(cols):  # velocity directions of this body's own axes
+            dvJ[:, ns + c] += S[:, c_local]
+        v[b] = vp + vJ
+        dv[b] = dvp + dvJ
+        a = ap + np.einsum("nkc,nk->nc", S, sdd[:, cols]) + _cross_m(vp, vJ)
+        da = (dap + np.einsum("ndkc,nk->ndc", dS, sdd[:, cols]) + _cross_m(dvp, vJ[:, None])
+              + _cross_m(vp[:, None], dvJ))
+        a_cur[b], da_cur[b] = a, da
+        I = _world_inertia(H[b], st.mass[b], st.first_moment[b], st.inertia_origin[b])
+        Ia, Iv = _mv(I, a), _mv(I, v[b])
+        # tangent of I x along T: T x* (I x) - I (T x)
+        dIa = _cross_f(T, Ia[:, None]) - _mv(I[:, None], _cross_m(T, a[:, None]))
+        dIv = _cross_f(T, Iv[:, None]) - _mv(I[:, None], _cross_m(T, v[b][:, None])) + _mv(I[:, None], dv[b])
+        f[b] = Ia + _cross_f(v[b], Iv)
+        df[b] = dIa + _mv(I[:, None], da) + _cross_f(dv[b], Iv[:, None]) + _cross_f(v[b][:, None], dIv)
+        S_all.append(S), dS_all.append(dS)
+    tau = np.zeros((N, ns))
+    dtau = np.zeros((N, D, ns))
+    for b in range(nb - 1, -1, -1):
+        par = st.parents[b]
+        cols = list(st.columns[b])
+        if cols:
+            tau[:, cols] = np.einsum("nkc,nc->nk", S_all[b], f[b])
+            dtau[:, :, cols] = (np.einsum("ndkc,nc->ndk", dS_all[b], f[b])
+                                + np.einsum("nkc,ndc->ndk", S_all[b], df[b]))
+        if par >= 0:
+            f[par] += f[b]
+            df[par] += df[b]
+    return tau, dtau
+
+
+def _flat(robot: Robot, q, qd, third, name: str):
+    q, qd, _ = joint_state(robot, q, qd)
+    third = velocity_like(robot, name, third, q)
+    batch = q.shape[:-1]
+    return batch, q.reshape(-1, robot.nq), qd.reshape(-1, robot.nv), third.reshape(-1, robot.nv)
+
+
+def _project(robot: Robot, tau_s, dtau):
+    E = spatial_tree(robot).E
+    ns = E.shape[0]
+    dq = np.swapaxes(dtau[:, :ns], -1, -2)  # (N, ns out, ns in)
+    dqd = np.swapaxes(dtau[:, ns:], -1, -2)
+    return tau_s @ E, E.T @ dq @ E, E.T @ dqd @ E
+
+
+def rnea_derivatives(robot: Robot, q, qd, qdd) -> tuple[np.ndarray, np.ndarray]:
+    """Partial derivatives of the inverse dynamics ``tau = ID(q, qd, qdd)``.
+
+    Exact (forward-mode differentiation of the spatial recursive Newton-Euler algorithm,
+    see the module docstring), with the robot's gravity and payload; mimic joints are
+    coupled (``q`` is the robot's independent coordinates). ``dtau/dqdd`` is the mass
+    matrix (:func:`cbkit.mass_matrix`).
+
+    Parameters
+    ----------
+    robot : Robot
+    q : array_like, shape (..., nq)
+    qd, qdd : array_like, shape (..., nv)
+
+    Returns
+    -------
+    dtau_dq, dtau_dqd : ndarray, shape (..., nv, nv)
+        ``[i, j] = d tau_i / d q_j`` [N m/rad, N/m, ...]. On a floating base the first
+        six columns of ``dtau_dq`` differentiate along ``q (+) dq``, dq the root's
+        body-frame (LOCAL) twist, linear then angular: Pinocchio's
+        ``computeRNEADerivatives`` convention.
+    """
+    batch, Q, V, A = _flat(robot, q, qd, qdd, "qdd")
+    _, dq, dqd = _project(robot, *_rnea_tangents(robot, Q, V, A))
+    nv = robot.nv
+    return dq.reshape(batch + (nv, nv)), dqd.reshape(batch + (nv, nv))
+
+
+def forward_dynamics_derivatives(robot: Robot, q, qd, tau) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Partial derivatives of the forward dynamics ``qdd = FD(q, qd, tau)``.
+
+    At ``qdd = FD(q, qd, tau)`` (:func:`cbkit.forward_dynamics`), differentiating
+    ``ID(q, qd, FD(q, qd, tau)) = tau``: ``dqdd/dq = -M^-1 dtau/dq``,
+    ``dqdd/dqd = -M^-1 dtau/dqd``, ``dqdd/dtau = M^-1``, with the exact
+    :func:`rnea_derivatives` and the mass matrix :func:`cbkit.mass_matrix`.
+
+    Parameters
+    ----------
+    robot : Robot
+    q : array_like, shape (..., nq)
+    qd, tau : array_like, shape (..., nv)
+
+    Returns
+    -------
+    dqdd_dq, dqdd_dqd, dqdd_dtau : ndarray, shape (..., nv, nv)
+        The floating base's tangent convention as in :func:`rnea_derivatives`
+        (Pinocchio's ``computeABADerivatives``).
+    """
+    from .rigid_body import forward_dynamics, mass_matrix
+
+    batch, Q, V, T = _flat(robot, q, qd, tau, "tau")
+    qdd = forward_dynamics(robot, Q, V, T)
+    Minv = np.linalg.inv(mass_matrix(robot, Q))
+    Minv = 0.5 * (Minv + np.swapaxes(Minv, -1, -2))
+    _, dq, dqd = _project(robot, *_rnea_tangents(robot, Q, V, qdd))
+    nv = robot.nv
+    shape = batch + (nv, nv)
+    return (-Minv @ dq).reshape(shape), (-Minv @ dqd).reshape(shape), Minv.reshape(shape)

@@ -1,0 +1,295 @@
+"""Derivatives of the dynamics (issue 36): ``cbkit.rnea_derivatives`` and
+``cbkit.forward_dynamics_derivatives`` against Pinocchio's analytical
+``computeRNEADerivatives`` / ``computeABADerivatives`` (on cbkit's export and on URDF
+files cbkit did not write), and against central finite differences of cbkit's own
+``rnea`` and ``forward_dynamics``."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+
+import cbkit
+from cbkit.converters.example_robots import example_robot_urdf
+from cbkit.converters.urdf import from_urdf
+from cbkit.derivatives import forward_dynamics_derivatives, integrate, rnea_derivatives
+from cbkit.randomize import random_states
+
+from tests.helpers import scaled, tree_states
+from tests.urdf_writer import random_tree_urdf
+
+pin = pytest.importorskip("pinocchio", reason="the reference derivatives are Pinocchio's")
+
+#: the floating robots of example-robot-data the derivatives are held to Pinocchio's on
+FLOATING = ("solo_description/robots/solo12.urdf", "anymal_c_simple_description/urdf/anymal.urdf",
+            "hyq_description/robots/hyq_no_sensors.urdf", "go1_description/urdf/go1.urdf")
+TOL = 1e-9
+
+
+def _quiet(call, *args, **kwargs):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", cbkit.errors.CBKitWarning)
+        return call(*args, **kwargs)
+
+
+class PinocchioReference:
+    """Pinocchio's analytical derivatives on a URDF, in cbkit's coordinates: the
+    validation's Pinocchio adapter (mimic joints as own joints, coupled back by ``G``;
+    a floating root as ``JointModelFreeFlyer``), its tree vectors reordered by name into
+    cbkit's variables. ``text`` None: cbkit's own export (``robot_engines``)."""
+
+    def __init__(self, robot: cbkit.Robot, text: str | None = None):
+        from cbkit.validation.engines import load_engine, read_urdf
+        from cbkit.validation.suite import robot_engines
+
+        if text is None:
+            self.engine = robot_engines(robot, ["pinocchio"])["pinocchio"]
+        else:
+            model = read_urdf(text, whole=True)
+            self.engine = load_engine("pinocchio", model, robot.gravity, floating=robot.floating)
+        e = self.engine
+        k0 = 7 if robot.floating else 0
+        names = list(e.model.coordinates)
+        perm = [names.index(v) for v in robot.variable_names[k0:]]  # engine coordinate of each cbkit variable
+        self.qperm = np.r_[np.arange(k0), k0 + np.array(perm, dtype=int)]
+        self.vperm = np.r_[np.arange(6 if robot.floating else 0), (6 if robot.floating else 0)
+                           + np.array(perm, dtype=int)]
+        self.robot = robot
+
+    def _engine_vector(self, x, perm):
+        out = np.empty_like(x)
+        out[perm] = x
+        return out
+
+    def _state(self, q, qd):
+        e = self.engine
+        qe, ve = self._engine_vector(q, self.qperm), self._engine_vector(qd, self.vperm)
+        e._set(e._x(qe), e._Gv @ ve)
+        return e._Gv, e._vsel
+
+    def _back(self, D):
+        G, sel = self.engine._Gv, self.engine._vsel
+        Dx = G.T @ D[np.ix_(sel, sel)] @ G  # engine coordinates
+        return Dx[np.ix_(self.vperm, self.vperm)]
+
+    def rnea_derivatives(self, q, qd, qdd):
+        out_q, out_v = [], []
+        for s in range(len(q)):
+            G, sel = self._state(q[s], qd[s])
+            a = np.empty(self.engine.pm.nv)
+            a[sel] = G @ self._engine_vector(qdd[s], self.vperm)
+            dq, dv, _ = pin.computeRNEADerivatives(self.engine.pm, self.engine.pd, self.engine._q, self.engine._v, a)
+            out_q.append(self._back(dq)), out_v.append(self._back(dv))
+        return np.array(out_q), np.array(out_v)
+
+    def aba_derivatives(self, q, qd, tau):
+        """Pinocchio's computeABADerivatives where its tree is cbkit's coordinates (no
+        mimic joint, no S mechanism); else from its RNEA derivatives and crba projected
+        onto the coupled coordinates (its ABA would run the uncoupled tree)."""
+        e = self.engine
+        out = []
+        for s in range(len(q)):
+            G, sel = self._state(q[s], qd[s])
+            if e.tree_is_coordinates:
+                t = np.zeros(e.pm.nv)
+                t[sel] = G @ self._engine_vector(tau[s], self.vperm)  # G: a permutation here
+                dq, dv, dtau = pin.computeABADerivatives(e.pm, e.pd, e._q, e._v, t)
+                dtau = np.triu(dtau) + np.triu(dtau, 1).T
+                out.append([self._back(D) for D in (dq, dv, dtau)])
+                continue
+            M = pin.crba(e.pm, e.pd, e._q)
+            M = np.triu(M) + np.triu(M, 1).T
+            Mc = self._back(M)
+            qdd_e = np.linalg.solve(Mc, tau[s] - self._back_vec(pin.nonLinearEffects(e.pm, e.pd, e._q, e._v)))
+            a = np.empty(e.pm.nv)
+            a[sel] = G @ self._engine_vector(qdd_e, self.vperm)
+            dq, dv, _ = pin.computeRNEADerivatives(e.pm, e.pd, e._q, e._v, a)
+            Minv = np.linalg.inv(Mc)
+            out.append([-Minv @ self._back(dq), -Minv @ self._back(dv), Minv])
+        return tuple(np.array([o[k] for o in out]) for k in range(3))
+
+    def _back_vec(self, x):
+        G, sel = self.engine._Gv, self.engine._vsel
+        return (G.T @ x[sel])[self.vperm]
+
+
+def _assert_close(name, value, reference, tol=TOL):
+    err = scaled(value.reshape(len(value), -1), reference.reshape(len(reference), -1))
+    assert err <= tol, f"{name}: scaled error {err:.3g} > {tol:g}"
+    return err
+
+
+def _check_pinocchio(robot, q, qd, qdd, text=None):
+    ref = PinocchioReference(robot, text)
+    dq, dv = rnea_derivatives(robot, q, qd, qdd)
+    pq, pv = ref.rnea_derivatives(q, qd, qdd)
+    _assert_close("dtau/dq", dq, pq)
+    _assert_close("dtau/dqd", dv, pv)
+    tau = cbkit.rnea(robot, q, qd, qdd) + np.random.default_rng(0).normal(size=qd.shape)
+    fq, fv, ft = forward_dynamics_derivatives(robot, q, qd, tau)
+    rq, rv, rt = ref.aba_derivatives(q, qd, tau)
+    _assert_close("dqdd/dq", fq, rq)
+    _assert_close("dqdd/dqd", fv, rv)
+    _assert_close("dqdd/dtau", ft, rt)
+
+
+# -- against Pinocchio ------------------------------------------------------------------
+
+
+def test_thesis_robots_match_pinocchio(bundled):
+    q, qd, qdd = random_states(bundled, 200, 36)
+    _check_pinocchio(bundled, q, qd, qdd)
+
+
+@pytest.mark.parametrize("seed", range(0, 50, 5))
+def test_random_chains_match_pinocchio(seed):
+    robot = cbkit.random_robot(seed, types="RPSF")
+    q, qd, qdd = random_states(robot, 200, seed)
+    _check_pinocchio(robot, q, qd, qdd)
+
+
+@pytest.mark.parametrize("seed", range(10))
+def test_random_urdf_trees_with_mimic_match_pinocchio_on_the_same_file(seed):
+    """A random tree (revolute, prismatic, continuous, fixed, mimic joints) cbkit did not
+    write: cbkit imports the text, Pinocchio parses the same text."""
+    tree = random_tree_urdf(seed)
+    robot = _quiet(from_urdf, tree.text)
+    q, qd, qdd = tree_states(robot, 200, seed)
+    _check_pinocchio(robot, q, qd, qdd, text=tree.text)
+
+
+@pytest.mark.parametrize("seed", (1, 4, 7))
+def test_random_urdf_trees_on_a_floating_base_match_pinocchio(seed):
+    tree = random_tree_urdf(seed)
+    robot = _quiet(from_urdf, tree.text, floating=True)
+    q, qd, qdd = tree_states(robot, 200, seed)
+    _check_pinocchio(robot, q, qd, qdd, text=tree.text)
+
+
+def test_mimic_trees_are_among_the_random_trees():
+    assert any(random_tree_urdf(seed).has_mimic for seed in range(10))
+
+
+@pytest.mark.parametrize("relative", FLOATING, ids=lambda p: p.split("/")[-1])
+def test_floating_example_robots_match_pinocchio_on_the_original_file(relative):
+    path = example_robot_urdf(relative)
+    robot = _quiet(from_urdf, path, floating=True)
+    q, qd, qdd = random_states(robot, 200, 3)
+    _check_pinocchio(robot, q, qd, qdd, text=path.read_text())
+
+
+def test_floating_robot_on_cbkits_export_matches_pinocchio():
+    robot = _quiet(from_urdf, example_robot_urdf(FLOATING[0]), floating=True)
+    q, qd, qdd = random_states(robot, 50, 8)
+    _check_pinocchio(robot, q, qd, qdd)
+
+
+# -- against finite differences of cbkit's own tau and qdd --------------------------------
+
+
+def _central(f, robot, q, x, which, h):
+    """Central differences of f along each tangent direction of q (which = 0, on
+    q (+) h e_j), or of x (which = 1, the second argument), one state."""
+    cols = []
+    for j in range(robot.nv):
+        e = np.zeros(robot.nv)
+        e[j] = h
+        if which == 0:
+            cols.append((f(integrate(robot, q, e), x) - f(integrate(robot, q, -e), x)) / (2 * h))
+        else:
+            cols.append((f(q, x + e) - f(q, x - e)) / (2 * h))
+    return np.stack(cols, axis=-1)
+
+
+def _fd_robots():
+    yield cbkit.load_robot("unimate_2000")
+    yield cbkit.random_robot(3, types="RPSF")
+    yield _quiet(from_urdf, random_tree_urdf(2).text)
+    yield _quiet(from_urdf, example_robot_urdf(FLOATING[0]), floating=True)
+
+
+@pytest.mark.parametrize("robot", list(_fd_robots()), ids=lambda r: r.name)
+def test_central_differences_of_cbkits_own_dynamics(robot):
+    """Error within the step's bound: h = 1e-5 gives a truncation error ~ h^2 |f'''| and
+    a rounding error ~ 1e-16 |f| / h, both below 1e-7 of the scale here; a wrong term of
+    the derivative is of the order of the derivative itself."""
+    q, qd, qdd = tree_states(robot, 5, 11)
+    h = 1e-5
+    tau = cbkit.rnea(robot, q, qd, qdd)
+    dq, dv = rnea_derivatives(robot, q, qd, qdd)
+    fq, fv, ft = forward_dynamics_derivatives(robot, q, qd, tau)
+    for s in range(len(q)):
+        a = qdd[s]
+        nq = _central(lambda x, v: cbkit.rnea(robot, x, v, a), robot, q[s], qd[s], 0, h)
+        nv = _central(lambda x, v: cbkit.rnea(robot, x, v, a), robot, q[s], qd[s], 1, h)
+        _assert_close("dtau/dq vs FD", dq[s][None], nq[None], 1e-7)
+        _assert_close("dtau/dqd vs FD", dv[s][None], nv[None], 1e-7)
+        t = tau[s]
+        mq = _central(lambda x, v: cbkit.forward_dynamics(robot, x, v, t), robot, q[s], qd[s], 0, h)
+        mv = _central(lambda x, v: cbkit.forward_dynamics(robot, x, v, t), robot, q[s], qd[s], 1, h)
+        mt = _central(lambda x, u: cbkit.forward_dynamics(robot, x, qd[s], u), robot, q[s], t, 1, h)
+        _assert_close("dqdd/dq vs FD", fq[s][None], mq[None], 1e-7)
+        _assert_close("dqdd/dqd vs FD", fv[s][None], mv[None], 1e-7)
+        _assert_close("dqdd/dtau vs FD", ft[s][None], mt[None], 1e-7)
+
+
+def test_qdd_derivative_is_the_mass_matrix_and_qd_derivative_vanishes_at_rest():
+    """Two closed forms: tau is linear in qdd with slope M, and quadratic in qd (its
+    qd-derivative is zero at qd = 0)."""
+    robot = cbkit.random_robot(9, types="RPSF")
+    q, _, qdd = random_states(robot, 20, 9)
+    _, dv = rnea_derivatives(robot, q, np.zeros_like(qdd), qdd)
+    assert np.abs(dv).max() == 0.0
+    M = cbkit.mass_matrix(robot, q)
+    _, _, Minv = forward_dynamics_derivatives(robot, q, np.zeros_like(qdd), qdd)
+    np.testing.assert_allclose(Minv @ M, np.broadcast_to(np.eye(robot.nv), M.shape), atol=1e-9)
+
+
+def test_integrate_matches_pinocchio_on_a_free_root():
+    robot = _quiet(from_urdf, example_robot_urdf(FLOATING[0]), floating=True)
+    ref = PinocchioReference(robot)
+    q, _, _ = random_states(robot, 20, 4)
+    dv = np.random.default_rng(4).normal(size=(20, robot.nv))
+    dv[:3, 3:6] *= 1e-9  # the series branch of the exponential
+    for s in range(20):
+        mine, theirs = integrate(robot, q[s], dv[s]), pin.integrate(ref.engine.pm, q[s], dv[s])
+        sign = np.sign(mine[3:7] @ theirs[3:7])  # q and -q are one rotation; Pinocchio may pick either
+        np.testing.assert_allclose(mine[3:7] * sign, theirs[3:7], atol=1e-14)
+        np.testing.assert_allclose(np.r_[mine[:3], mine[7:]], np.r_[theirs[:3], theirs[7:]], atol=1e-14)
+
+
+# -- shapes and bad input ------------------------------------------------------------------
+
+
+def test_batch_shapes_and_one_state():
+    robot = cbkit.load_robot("cincinnati_t3")
+    q, qd, qdd = random_states(robot, 6, 1)
+    dq, dv = rnea_derivatives(robot, q.reshape(2, 3, -1), qd.reshape(2, 3, -1), qdd.reshape(2, 3, -1))
+    assert dq.shape == dv.shape == (2, 3, robot.nv, robot.nv)
+    one = rnea_derivatives(robot, q[4], qd[4], qdd[4])
+    np.testing.assert_allclose(one[0], dq[1, 1], rtol=0, atol=1e-12)
+    fq, fv, ft = forward_dynamics_derivatives(robot, q[0], qd[0], qdd[0])
+    assert fq.shape == fv.shape == ft.shape == (robot.nv, robot.nv)
+
+
+def test_top_level_names():
+    assert cbkit.rnea_derivatives is rnea_derivatives
+    assert cbkit.forward_dynamics_derivatives is forward_dynamics_derivatives
+
+
+@pytest.mark.parametrize("bad, match", [
+    (dict(q=np.full(6, np.nan)), "q has a non-finite value"),
+    (dict(qd=np.zeros(5)), "qd must have shape"),
+    (dict(qdd=[[0.0] * 6] * 2), "qdd has shape"),
+    (dict(q="abc"), "q must be numeric"),
+])
+def test_bad_input_is_one_clear_error(bad, match):
+    robot = cbkit.load_robot("cincinnati_t3")
+    args = dict(q=robot.home, qd=np.zeros(6), qdd=np.zeros(6))
+    args.update(bad)
+    with pytest.raises(cbkit.InputError, match=match):
+        rnea_derivatives(robot, args["q"], args["qd"], args["qdd"])
+    with pytest.raises(cbkit.InputError, match=match.replace("qdd", "tau")):
+        forward_dynamics_derivatives(robot, args["q"], args["qd"], args["qdd"])
