@@ -48,6 +48,7 @@ _TIERS = {
         "gravity_torques": "rigid_body", "forward_dynamics": "rigid_body", "kinetic_energy": "rigid_body",
         "potential_energy": "rigid_body", "center_of_mass": "whole_body", "com_jacobian": "whole_body",
         "centroidal_momentum": "whole_body", "centroidal_momentum_matrix": "whole_body",
+        "rnea_derivatives": "derivatives", "forward_dynamics_derivatives": "derivatives",
     },
     "spaces, sweeps and simulation": {
         "kinematic_spaces": "spaces", "KinematicSpaces": "spaces", "dynamic_sweep": "sweep", "Sweep": "sweep",
@@ -85,6 +86,7 @@ if TYPE_CHECKING:  # what a type checker sees of the lazy names: the same names 
         mass_matrix, bias_forces, gravity_torques, forward_dynamics, kinetic_energy, potential_energy,
     )
     from .whole_body import center_of_mass, com_jacobian, centroidal_momentum, centroidal_momentum_matrix
+    from .derivatives import rnea_derivatives, forward_dynamics_derivatives
     # spaces, sweeps and simulation
     from .spaces import kinematic_spaces, KinematicSpaces
     from .sweep import dynamic_sweep, Sweep
