@@ -19,7 +19,7 @@ import numpy as np
 from .errors import ModelError
 from .settings import Settings
 
-__all__ = ["JointType", "Joint", "Link", "Mimic", "Frame", "Robot", "inertia_tensor", "inertia_products", "BASE",
+__all__ = ["JointType", "Joint", "Link", "Mimic", "Frame", "Loop", "LOOP_TYPES", "Robot", "inertia_tensor", "inertia_products", "BASE",
            "name_problem", "markdown_cell", "mass_property_problems", "NAME_LENGTH"]
 
 #: The parent index of a joint that hangs from the base (frame 1).
@@ -485,6 +485,98 @@ class Frame:
         return np.asarray(self.pose, dtype=float).reshape(4, 4)
 
 
+#: closure types of a :class:`Loop` and the number of equations each adds (coupling: 1)
+LOOP_TYPES = MappingProxyType({"point": 3, "hinge": 5, "weld": 6, "distance": 1, "coupling": 1})
+
+
+@dataclass(frozen=True)
+class Loop:
+    """A loop closure: a frame on one link held to a frame on another (``docs/closed-chains.md``).
+
+    Attributes
+    ----------
+    name : str
+    type : str
+        ``"point"`` (the two origins coincide: 3 equations, a spherical closure), ``"hinge"``
+        (point and common z axes: 5), ``"weld"`` (the frames coincide: 6), ``"distance"``
+        (the origins ``length`` apart: 1, a rod with ball ends), ``"coupling"`` (a linear
+        relation of two joint variables, ``q[b] = ratio * q[a] + offset``: 1, a gear).
+    frames : tuple of 2 str
+        Named frames (``Robot.frames``) or link names; the first is the loop's reference:
+        its residual, Jacobian rows and constraint force are in that frame. Empty for a coupling.
+    length : float or None
+        [m] > 0, the distance of a ``distance`` closure (None for the other types).
+    joints : tuple of 2 str
+        A coupling's leader and follower variables (``Robot.variable_names``: a named R or P
+        joint's name); empty for the other types.
+    ratio, offset : float
+        A coupling's ratio (follower unit per leader unit) and offset [rad or m, the
+        follower's unit]; 1 and 0 for the other types.
+    """
+
+    name: str
+    type: str
+    frames: tuple[str, ...] = ()
+    length: float | None = None
+    joints: tuple[str, ...] = ()
+    ratio: float = 1.0
+    offset: float = 0.0
+
+    def __post_init__(self) -> None:
+        for key in ("frames", "joints"):  # lists in, tuples kept: a loop must hash
+            value = getattr(self, key)
+            if isinstance(value, (list, np.ndarray)):
+                object.__setattr__(self, key, tuple(value))
+        problems = self.problems()
+        if problems:
+            raise ModelError(f"loop {_plain(self.name)!r}: " + "; ".join(f"{k}: {m}" for k, m in problems), problems)
+
+    @property
+    def equations(self) -> int:
+        """Number of closure equations (rows of the loop's ``J_c``)."""
+        return LOOP_TYPES[self.type]
+
+    def problems(self) -> list[tuple[str, str]]:
+        """Every inconsistency of the loop on its own, as (key, message) pairs (the robot
+        checks what it names: :meth:`Robot.loop_problems`)."""
+        out: list[tuple[str, str]] = []
+        if problem := name_problem(self.name):
+            out.append(("name", problem))
+        if not isinstance(self.type, str) or self.type not in LOOP_TYPES:
+            out.append(("type", f"must be one of {', '.join(LOOP_TYPES)}, got {_plain(self.type)!r}"))
+            return out
+        coupling = self.type == "coupling"
+        own, other = ("joints", "frames") if coupling else ("frames", "joints")
+        given = getattr(self, own)
+        if not isinstance(given, tuple) or len(given) != 2 or not all(isinstance(v, str) for v in given):
+            out.append((own, f"must be two names, got {_plain(given)!r}"))
+        else:
+            out += [(own, f"{v!r} {p}") for v in given if (p := name_problem(v))]
+            if given[0] == given[1]:
+                out.append((own, f"names {given[0]!r} twice: a closure joins two different "
+                                 f"{'variables' if coupling else 'frames'}"))
+        if getattr(self, other):
+            out.append((other, f"a {self.type} closure has no {other}"))
+        if self.type == "distance":
+            if not _finite(self.length) or self.length <= 0:
+                out.append(("length", f"must be a finite number > 0 [m], got {_plain(self.length)!r}"))
+            else:
+                out += _bound_problems("length", self.length, "length")
+        elif self.length is not None:
+            out.append(("length", f"only a distance closure has a length (this is {self.type})"))
+        for key in ("ratio", "offset"):
+            v = getattr(self, key)
+            if not _finite(v):
+                out.append((key, f"must be a finite number, got {_plain(v)!r}"))
+            elif not coupling and v != (1.0 if key == "ratio" else 0.0):
+                out.append((key, f"only a coupling has a {key} (this is {self.type})"))
+            else:
+                out += _bound_problems(key, v, "angle")
+        if coupling and _finite(self.ratio) and self.ratio == 0:
+            out.append(("ratio", "must not be 0 (the follower would be fixed, not coupled)"))
+        return out
+
+
 @dataclass(frozen=True)
 class Robot:
     """A tree of C-B joints with their links (SI units); an open chain is the tree whose
@@ -512,6 +604,12 @@ class Robot:
     frames : tuple of Frame
         Named frames fixed on links (an imported robot's URDF link frames), found by name
         wherever a ``frame=`` is taken.
+    loops : tuple of Loop
+        Loop closures (a closed or combined chain; ``docs/closed-chains.md``): the tree is
+        the spanning tree, each loop holds two of its frames together. Empty for a tree.
+    actuated : tuple of str or None
+        Names of the actuated joints (or variables), the independent coordinates of a
+        mechanism (:attr:`actuated_variables`); None: every joint is actuated.
     """
 
     name: str
@@ -522,11 +620,16 @@ class Robot:
     payload: float = 0.0
     settings: Settings = field(default_factory=Settings)
     frames: tuple[Frame, ...] = ()
+    loops: tuple[Loop, ...] = ()
+    actuated: tuple[str, ...] | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "joints", tuple(self.joints))
         object.__setattr__(self, "links", tuple(self.links))
         object.__setattr__(self, "frames", tuple(self.frames))
+        object.__setattr__(self, "loops", tuple(self.loops))
+        if isinstance(self.actuated, (list, np.ndarray)):
+            object.__setattr__(self, "actuated", tuple(self.actuated))
         object.__setattr__(self, "settings", Settings.coerce(self.settings))
         problems = []
         if not any(j.type.nvars and j.mimic is None for j in self.joints):
@@ -541,6 +644,8 @@ class Robot:
         if problem := name_problem(self.name):
             problems.append(("name", problem))
         problems += self._tree_problems()
+        if not problems:
+            problems += self.loop_problems()
         if not problems:
             names = set(self.variable_names)
             problems += [("settings", f"{key} names {var!r}, which is not a variable of the robot "
@@ -598,12 +703,83 @@ class Robot:
             seen.add(f.name)
         return out
 
+    def _frame_link(self, name: str) -> int | None:
+        """The link (0-based; BASE for the base) a loop's frame name is on: a named frame,
+        else a link name; None when neither."""
+        for f in self.frames:
+            if f.name == name:
+                return f.link
+        return self.link_names.index(name) if name in self.link_names else None
+
+    def loop_problems(self) -> list[tuple[str, str]]:
+        """What is wrong with the loops and the actuated joints as parts of this robot
+        (each loop's own problems are the :class:`Loop`'s): (key, message) pairs, each
+        message naming the loop. An unknown frame or variable, both frames on one link,
+        two loops of one name, an actuated name that is no movable joint."""
+        out: list[tuple[str, str]] = []
+        seen: set = set()
+        known = [f.name for f in self.frames] + [n for n in self.link_names if n not in {f.name for f in self.frames}]
+        base = set(self.variable_names[:7]) if self.floating else set()
+        for loop in self.loops:
+            if not isinstance(loop, Loop):
+                out.append(("loops", f"must be Loop objects, got {_plain(loop)!r}"))
+                continue
+            where = f"loop {loop.name!r}: "
+            if loop.name in seen:
+                out.append(("loops", f"two loops are named {loop.name!r}"))
+            seen.add(loop.name)
+            if loop.type == "coupling":
+                for v in loop.joints:
+                    if v not in self.variable_names or v in base:
+                        out.append(("loops", where + f"joints: {v!r} is not a joint variable of the robot "
+                                                     f"({', '.join(self.variable_names[len(base):][:20])})"))
+                continue
+            links = [self._frame_link(f) for f in loop.frames]
+            for f, link in zip(loop.frames, links):
+                if link is None:
+                    out.append(("loops", where + f"frames: {f!r} is neither a named frame nor a link "
+                                                 f"(frames: {', '.join(known[:20])})"))
+            if None not in links and links[0] == links[1]:
+                on = "the base" if links[0] == BASE else f"link {self.link_names[links[0]]!r}"
+                out.append(("loops", where + f"frames: {loop.frames[0]!r} and {loop.frames[1]!r} are both on {on}; "
+                                             "a closure joins two different links"))
+        if self.actuated is not None:
+            if not isinstance(self.actuated, tuple) or not all(isinstance(a, str) for a in self.actuated):
+                return out + [("actuated", f"must be joint names, got {_plain(self.actuated)!r}")]
+            movable = {nm for nm, j in zip(self.joint_names, self.joints)
+                       if j.type.nvars and j.type is not JointType.X and j.mimic is None}
+            names = set(self.variable_names[len(base):]) | movable
+            for a in self.actuated:
+                if a not in names:
+                    out.append(("actuated", f"{a!r} is not a movable joint of the robot ({', '.join(sorted(movable)[:20])})"))
+            if len(set(self.actuated)) != len(self.actuated):
+                out.append(("actuated", "names a joint twice"))
+        return out
+
+    @cached_property
+    def actuated_variables(self) -> tuple[int, ...]:
+        """Indices into ``q`` of the actuated (independent) joint variables, in ``q`` order:
+        every joint variable when ``actuated`` is None (a floating base's seven are never
+        actuated); the variables of the joints (or variables) ``actuated`` names."""
+        start = 7 if self.floating else 0
+        if self.actuated is None:
+            return tuple(range(start, self.nq))
+        chosen = set(self.actuated)
+        joints = self.joint_of_variable
+        return tuple(k for k in range(start, self.nq)
+                     if self.variable_names[k] in chosen or self.joint_names[joints[k]] in chosen)
+
+    @cached_property
+    def closure_equations(self) -> int:
+        """Number of loop-closure equations (rows of ``J_c``)."""
+        return sum(loop.equations for loop in self.loops)
+
     def __hash__(self) -> int:
         """Equal robots hash equal; computed once (a robot never changes)."""
         cached = self.__dict__.get("_hash")
         if cached is None:
             cached = hash((self.name, self.joints, self.links, self.source, self.gravity, self.payload,
-                           self.settings, self.frames))
+                           self.settings, self.frames, self.loops, self.actuated))
             object.__setattr__(self, "_hash", cached)
         return cached
 

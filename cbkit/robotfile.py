@@ -24,13 +24,14 @@ import tomli_w
 
 from .errors import ModelError, RobotFileError, RobotNotFoundError
 from .files import MAX_MODEL_BYTES
-from .model import Frame, Joint, JointType, Link, Mimic, Robot, mass_property_problems, name_problem
+from .model import Frame, Joint, JointType, Link, Loop, Mimic, Robot, mass_property_problems, name_problem
 from .settings import MAX_SWEEP_STEPS, PROJECTIONS, SHADES, SPACES, CurveSettings, Settings, SpacesSettings, SweepSettings, View
 
-__all__ = ["read_robot_file", "bundled_robots", "robot_from_toml", "robot_to_toml", "write_robot", "MAX_JOINTS",
+__all__ = ["read_robot_file", "bundled_robots", "bundled_mechanisms", "robot_from_toml", "robot_to_toml", "write_robot", "MAX_JOINTS",
            "MAX_SWEEP_STEPS"]
 
-_TOP_KEYS = {"name", "source", "gravity", "payload", "joints", "sweep", "spaces", "frames"}
+_TOP_KEYS = {"name", "source", "gravity", "payload", "joints", "sweep", "spaces", "frames", "loops", "actuated"}
+_LOOP_KEYS = {"name", "type", "frames", "length", "joints", "ratio", "offset"}
 _TREE_KEYS = {"parent", "link", "mimic"}  # of every joint: trees, link names, couplings
 _FRAME_KEYS = {"name", "link", "xyz", "rpy"}
 #: the most joints (C-B links, fixed ones included) of a robot file, URDF or DH table
@@ -495,6 +496,8 @@ def robot_from_toml(text: str, path: str = "<string>") -> Robot:
         )
     except ModelError as exc:
         raise RobotFileError(path, [f"key '{key}': {msg}" for key, msg in exc.problems]) from None
+    if "loops" in data or "actuated" in data:  # they name frames, links and variables: read on the robot
+        robot = _with_loops(robot, data.get("loops", []), data.get("actuated"), path)
     # the analysis tables, now that the robot's variable names and units are known
     names = list(robot.variable_names)
     if "sweep" in data:
@@ -512,6 +515,86 @@ def robot_from_toml(text: str, path: str = "<string>") -> Robot:
         return replace(robot, settings=settings)
     except ModelError as exc:  # checked above; a backstop naming the key
         raise RobotFileError(path, [f"key '{key}': {msg}" for key, msg in exc.problems]) from None
+
+
+def _with_loops(robot: Robot, entries: Any, actuated: Any, path: str) -> Robot:
+    """The robot with its ``[[loops]]`` and ``[actuated]`` tables (every problem of them
+    collected, each naming the loop and the key); a coupling's offset is in degrees when
+    its follower is an angle."""
+    col = _Collector()
+    loops: list[Loop] = []
+    revolute = dict(zip(robot.variable_names, (bool(r) for r in robot.is_revolute_variable)))
+    if not isinstance(entries, list):
+        col.add("", "loops", "must be an array of tables [[loops]]")
+        entries = []
+    for i, e in enumerate(entries, start=1):
+        if not isinstance(e, dict):
+            col.add(f"loop {i}, ", "loops", "must be a table")
+            continue
+        label = e.get("name")
+        where = f"loop {label!r}, " if isinstance(label, str) and not name_problem(label) else f"loop {i}, "
+        for key in set(e) - _LOOP_KEYS:
+            col.add(where, key, f"is not a loop key (allowed: {', '.join(sorted(_LOOP_KEYS))})")
+        if not isinstance(label, str):
+            col.add(where, "name", "is missing" if label is None else f"must be a string, got {_show(label)}")
+            continue
+        kind = e.get("type")
+        if not isinstance(kind, str):
+            col.add(where, "type", "is missing" if kind is None else f"must be a string, got {_show(kind)}")
+            continue
+        args: dict[str, Any] = {"name": label, "type": kind}
+        for key in ("frames", "joints"):
+            if key in e:
+                v = e[key]
+                if not isinstance(v, list) or not all(isinstance(x, str) for x in v):
+                    col.add(where, key, f"must be a list of two names, got {_show(v)}")
+                    continue
+                args[key] = tuple(v)
+        for key in ("length", "ratio", "offset"):
+            if key in e:
+                v = col.number(e, key, where)
+                if v is not None:
+                    args[key] = v
+        joints = args.get("joints", ())
+        if "offset" in args and len(joints) == 2 and revolute.get(joints[1], False):
+            args["offset"] = _rad(args["offset"])
+        try:
+            loops.append(Loop(**args))
+        except ModelError as exc:
+            for key, msg in exc.problems:
+                col.add(where, key, msg)
+    names = None
+    if actuated is not None:
+        if not isinstance(actuated, dict) or set(actuated) - {"joints"} or "joints" not in actuated:
+            col.add("", "actuated", "must be a table [actuated] with joints = [names]")
+        elif not isinstance(actuated["joints"], list) or not all(isinstance(x, str) for x in actuated["joints"]):
+            col.add("actuated, ", "joints", f"must be a list of joint names, got {_show(actuated['joints'])}")
+        else:
+            names = tuple(actuated["joints"])
+    if col.problems:
+        raise RobotFileError(path, col.problems)
+    try:
+        return replace(robot, loops=tuple(loops), actuated=names)
+    except ModelError as exc:
+        raise RobotFileError(path, [f"key '{key}': {msg}" for key, msg in exc.problems]) from None
+
+
+def _loops_tables(robot: Robot) -> list[dict[str, Any]]:
+    """The ``[[loops]]`` of a robot, in the file's units (the inverse of :func:`_with_loops`)."""
+    revolute = dict(zip(robot.variable_names, (bool(r) for r in robot.is_revolute_variable)))
+    out = []
+    for loop in robot.loops:
+        e: dict[str, Any] = {"name": loop.name, "type": loop.type}
+        if loop.type == "coupling":
+            e["joints"] = list(loop.joints)
+            e["ratio"] = loop.ratio
+            e["offset"] = _deg(loop.offset) if revolute.get(loop.joints[1], False) else loop.offset
+        else:
+            e["frames"] = list(loop.frames)
+        if loop.length is not None:
+            e["length"] = loop.length
+        out.append(e)
+    return out
 
 
 def _check_sweep(sweep: Any, names: list[str] | None, col: _Collector) -> None:
@@ -691,6 +774,10 @@ def robot_to_toml(robot: Robot) -> str:
         doc["frames"] = [{"name": f.name, "link": (robot.link_names[f.link] if robot.links[f.link].name else f.link + 1)
                           if f.link >= 0 else 0, "xyz": [float(v) for v in f.matrix[:3, 3]],
                           "rpy": [_deg(a) for a in _rpy(f.matrix)]} for f in robot.frames]
+    if robot.loops:
+        doc["loops"] = _loops_tables(robot)
+    if robot.actuated is not None:
+        doc["actuated"] = {"joints": list(robot.actuated)}
     return tomli_w.dumps(doc)
 
 
@@ -717,6 +804,16 @@ def write_robot(robot: Robot, path: str | Path) -> None:
 def bundled_robots() -> tuple[str, ...]:
     """Names of the robots shipped with cbkit (the thesis' five)."""
     root = resources.files("cbkit.robots")
+    return tuple(sorted(p.name[:-5] for p in root.iterdir() if p.name.endswith(".toml")))
+
+
+def bundled_mechanisms() -> tuple[str, ...]:
+    """Names of the closed-chain mechanisms shipped with cbkit (``robots/mechanisms/``: the
+    four-bar, the slider-crank, the five-bar, the Delta, the Gough-Stewart platform); they
+    load by name like the thesis' robots but are not among :func:`bundled_robots`."""
+    root = resources.files("cbkit.robots") / "mechanisms"
+    if not root.is_dir():
+        return ()
     return tuple(sorted(p.name[:-5] for p in root.iterdir() if p.name.endswith(".toml")))
 
 
@@ -754,6 +851,9 @@ def read_robot_file(name_or_path: str | Path) -> Robot:
     if text_name in bundled_robots():
         res = resources.files("cbkit.robots") / f"{text_name}.toml"
         return robot_from_toml(res.read_text(encoding="utf-8"), f"{text_name}.toml (bundled)")
+    if bare and text_name in bundled_mechanisms():
+        res = resources.files("cbkit.robots") / "mechanisms" / f"{text_name}.toml"
+        return robot_from_toml(res.read_text(encoding="utf-8"), f"mechanisms/{text_name}.toml (bundled)")
     if path.suffix == ".toml" or path.parent != Path("."):
         raise RobotNotFoundError(f"{text_name}: no such robot file")
     raise RobotNotFoundError(f"{text_name!r} is neither a robot file nor a bundled robot ({', '.join(bundled_robots())})")

@@ -1,0 +1,428 @@
+"""Closed chains (cbkit.loops, the Loop model, [[loops]] in robot files): assembly of the
+bundled mechanisms against their closed forms, the velocity and acceleration closure
+against finite differences, the DOF counts, and the KKT dynamics against a second
+algorithm (the reduced equations in the independent coordinates)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+import cbkit
+from cbkit import loops as L
+from cbkit.errors import CBKitError, InputError, ModelError, RobotFileError
+from cbkit.model import Loop
+from cbkit.robotfile import bundled_mechanisms, robot_from_toml, robot_to_toml
+
+MECHANISMS = ("four_bar", "slider_crank", "five_bar", "delta", "stewart")
+N = 200
+
+
+def load(name):
+    return cbkit.load_robot(name)
+
+
+# -- the model and the robot files -------------------------------------------------------------
+
+def test_the_mechanisms_are_bundled_apart_from_the_thesis_robots():
+    assert bundled_mechanisms() == tuple(sorted(MECHANISMS))
+    assert not set(MECHANISMS) & set(cbkit.bundled_robots())
+    assert len(cbkit.bundled_robots()) == 5
+
+
+@pytest.mark.parametrize("name", MECHANISMS)
+def test_a_mechanism_file_round_trips(name):
+    r = load(name)
+    back = robot_from_toml(robot_to_toml(r), name)
+    assert back == r and hash(back) == hash(r)
+    assert back.loops == r.loops and back.actuated == r.actuated and r.loops
+
+
+def test_loops_and_actuated_are_part_of_the_identity():
+    r = load("four_bar")
+    other = replace(r, loops=(Loop("coupler", "hinge", ("coupler_tip", "rocker_tip")),))
+    assert other != r and hash(other) != hash(r)
+    assert replace(r, actuated=None) != r
+    assert replace(r, actuated=None).actuated_variables == (0, 1, 2)
+    assert r.actuated_variables == (0,)
+
+
+def test_a_coupling_round_trips_with_its_offset_in_degrees():
+    r = replace(load("five_bar"), loops=load("five_bar").loops + (
+        Loop("gear", "coupling", joints=("crank1", "crank2"), ratio=-1.5, offset=math.radians(12.5)),))
+    text = robot_to_toml(r)
+    assert "offset = 12.5" in text
+    assert robot_from_toml(text) == r
+
+
+@pytest.mark.parametrize("kwargs, key", [
+    (dict(type="ball", frames=("a", "b")), "type"),
+    (dict(type="point", frames=("a", "a")), "frames"),
+    (dict(type="point", frames=("a",)), "frames"),
+    (dict(type="distance", frames=("a", "b")), "length"),
+    (dict(type="distance", frames=("a", "b"), length=-1.0), "length"),
+    (dict(type="distance", frames=("a", "b"), length=float("nan")), "length"),
+    (dict(type="point", frames=("a", "b"), length=1.0), "length"),
+    (dict(type="coupling", joints=("a", "b"), ratio=0.0), "ratio"),
+    (dict(type="coupling", joints=("a", "b"), ratio=float("inf")), "ratio"),
+    (dict(type="coupling", frames=("a", "b")), "joints"),
+    (dict(type="point", frames=("a", "b"), ratio=2.0), "ratio"),
+])
+def test_a_bad_loop_is_refused_naming_it_and_the_key(kwargs, key):
+    with pytest.raises(ModelError) as exc:
+        Loop("bad_loop", **kwargs)
+    assert "loop 'bad_loop'" in str(exc.value)
+    assert key in {k for k, _ in exc.value.problems}
+
+
+def test_every_problem_of_a_loop_is_collected():
+    with pytest.raises(ModelError) as exc:
+        Loop("x", "distance", frames=("a", "a"), length=0.0, ratio=3.0)
+    assert {k for k, _ in exc.value.problems} == {"frames", "length", "ratio"}
+
+
+@pytest.mark.parametrize("loop, words", [
+    (Loop("c", "point", ("coupler_tip", "nowhere")), ["loop 'c'", "'nowhere'", "neither a named frame nor a link"]),
+    (Loop("c", "point", ("coupler_tip", "coupler_link")), ["loop 'c'", "both on link 'coupler_link'"]),
+    (Loop("c", "coupling", joints=("crank", "theta9")), ["loop 'c'", "'theta9'"]),
+])
+def test_a_loop_the_robot_cannot_hold_is_refused(loop, words):
+    with pytest.raises(ModelError) as exc:
+        replace(load("four_bar"), loops=(loop,))
+    for w in words:
+        assert w in str(exc.value)
+
+
+def test_two_loops_of_one_name_and_a_bad_actuated_joint_are_refused():
+    r = load("four_bar")
+    with pytest.raises(ModelError, match="two loops are named 'coupler'"):
+        replace(r, loops=r.loops * 2)
+    with pytest.raises(ModelError, match="'ground' is not a movable joint"):
+        replace(r, actuated=("ground",))
+    with pytest.raises(ModelError, match="names a joint twice"):
+        replace(r, actuated=("crank", "crank"))
+
+
+def test_a_robot_file_with_a_bad_loop_names_the_file_the_loop_and_the_key():
+    text = robot_to_toml(load("four_bar")).replace('"rocker_tip",\n]', '"rocker_tipp",\n]')
+    with pytest.raises(RobotFileError) as exc:
+        robot_from_toml(text, "bad.toml")
+    assert "bad.toml" in str(exc.value) and "loop 'coupler'" in str(exc.value) and "'rocker_tipp'" in str(exc.value)
+    text = robot_to_toml(load("four_bar")).replace('type = "point"', 'type = "ball"\nlenght = 2')
+    with pytest.raises(RobotFileError) as exc:
+        robot_from_toml(text, "bad.toml")
+    assert len(exc.value.problems) == 2 and all("loop 'coupler'" in p for p in exc.value.problems)
+    for bad in ('[actuated]\njoints = "crank"\n', '[actuated]\nmotors = ["crank"]\n', 'loops = 3\n'):
+        body = robot_to_toml(load("four_bar")).split("[[loops]]")[0] if "loops" in bad else robot_to_toml(
+            load("four_bar")).split("[actuated]")[0]
+        with pytest.raises(RobotFileError):
+            robot_from_toml(bad + body if bad.startswith("loops") else body + bad, "bad.toml")
+
+
+# -- assembly against the closed forms -----------------------------------------------------------
+
+def freudenstein(a, b, c, d, t2):
+    """The rocker angle t4 of the open four-bar, both branches of Freudenstein's equation
+    K1 cos t4 - K2 cos t2 + K3 = cos(t2 - t4) (Freudenstein 1955)."""
+    K1, K2, K3 = d / a, d / c, (a * a - b * b + c * c + d * d) / (2 * a * c)
+    A = np.cos(t2) - K1 - K2 * np.cos(t2) + K3
+    B = -2 * np.sin(t2)
+    C = K1 - (K2 + 1) * np.cos(t2) + K3
+    disc = np.sqrt(B * B - 4 * A * C)
+    return 2 * np.arctan2(-B - disc, 2 * A), 2 * np.arctan2(-B + disc, 2 * A)
+
+
+def wrapped(x):
+    return np.angle(np.exp(1j * x))
+
+
+def test_four_bar_assembles_to_freudensteins_angle():
+    r = load("four_bar")
+    t2 = np.random.default_rng(1).uniform(-np.pi, np.pi, (N, 1))
+    q, res = L.assemble(r, t2, return_residual=True)
+    assert res.max() <= 1e-12 and np.abs(L.closure_residual(r, q)).max() <= 1e-12
+    a, b, c, d = 0.1, 0.35, 0.3, 0.4
+    t4 = q[:, 2]
+    K1, K2, K3 = d / a, d / c, (a * a - b * b + c * c + d * d) / (2 * a * c)
+    assert np.abs(K1 * np.cos(t4) - K2 * np.cos(t2[:, 0]) + K3 - np.cos(t2[:, 0] - t4)).max() < 1e-10
+    branches = np.stack(freudenstein(a, b, c, d, t2[:, 0]), -1)
+    assert np.abs(wrapped(t4[:, None] - branches)).min(-1).max() < 1e-10  # one of the two modes, from home
+    # each assembly mode, reached from a guess near it (the closed form's pose, 0.05 rad off)
+    for mode in (0, 1):
+        t4m = branches[:, mode]
+        B = a * np.stack([np.cos(t2[:, 0]), np.sin(t2[:, 0])], -1)
+        C = np.stack([d + c * np.cos(t4m), c * np.sin(t4m)], -1)
+        t3 = np.arctan2(C[:, 1] - B[:, 1], C[:, 0] - B[:, 0])
+        guess = np.stack([t2[:, 0], t3 - t2[:, 0] + 0.05, t4m - 0.05], -1)
+        qm = L.assemble(r, t2, guess=guess)
+        assert np.abs(wrapped(qm[:, 2] - t4m)).max() < 1e-10
+        assert np.abs(wrapped(qm[:, 1] - (t3 - t2[:, 0]))).max() < 1e-10
+
+
+def test_slider_crank_assembles_to_its_closed_form():
+    r = load("slider_crank")
+    t = np.random.default_rng(2).uniform(-np.pi, np.pi, (N, 1))
+    q, res = L.assemble(r, t, return_residual=True)
+    assert res.max() <= 1e-12
+    a, b = 0.1, 0.3
+    root = np.sqrt(b * b - (a * np.sin(t[:, 0])) ** 2)
+    x = a * np.cos(t) + np.stack([root, -root], -1)  # the two assembly modes
+    assert np.abs(q[:, 2:3] - x).min(-1).max() < 1e-10
+    rod = np.arctan2(-a * np.sin(t[:, 0]), x[:, 0] - a * np.cos(t[:, 0])) - t[:, 0]
+    q = L.assemble(r, t, guess=np.stack([t[:, 0], rod + 0.02, x[:, 0] - 0.01], -1))  # the slider on the right
+    assert np.abs(q[:, 2] - x[:, 0]).max() < 1e-10
+
+
+def test_five_bar_assembles_to_the_circle_intersection():
+    r = load("five_bar")
+    l1, l2, d = 0.15, 0.25, 0.1
+    rng = np.random.default_rng(3)
+    t = r.home[[0, 3]] + rng.uniform(-0.4, 0.4, (N, 2))
+    q, res = L.assemble(r, t, return_residual=True)
+    assert res.max() <= 1e-12
+    A1 = l1 * np.stack([np.cos(t[:, 0]), np.sin(t[:, 0])], -1)
+    A2 = np.array([d, 0]) + l1 * np.stack([np.cos(t[:, 1]), np.sin(t[:, 1])], -1)
+    m, half = (A1 + A2) / 2, np.linalg.norm(A2 - A1, axis=-1) / 2
+    e = (A2 - A1) / (2 * half[:, None])
+    P = m + np.sqrt(l2 ** 2 - half ** 2)[:, None] * np.stack([-e[:, 1], e[:, 0]], -1)  # the home's (upper) mode
+    tip = cbkit.frame_pose(r, q, "tip")[:, :2, 3]
+    assert np.abs(tip - P).max() < 1e-10
+
+
+def delta_ik(p):
+    """Clavel's Delta: arm angles for platform points p (..., 3), closed form: per arm
+    A cos t + B sin t = C in the arm's vertical plane, the elbow-out root."""
+    RB, RP, LA, LB = 0.2, 0.05, 0.2, 0.45
+    out = []
+    for k in range(3):
+        az = math.radians(120.0 * k)
+        u = np.array([math.cos(az), math.sin(az), 0.0])
+        D = p + (RP - RB) * u
+        A, B = D @ u, D[..., 2]
+        C = (LA ** 2 + np.sum(D * D, -1) - LB ** 2) / (2 * LA)
+        out.append(np.arctan2(B, A) - np.arccos(C / np.hypot(A, B)))
+    return np.stack(out, -1)
+
+
+def test_delta_assembles_to_clavels_inverse_kinematics():
+    r = load("delta")
+    rng = np.random.default_rng(4)
+    p = np.array([0.0, 0.0, -0.35]) + rng.uniform(-1, 1, (N, 3)) * [0.12, 0.12, 0.08]
+    theta = delta_ik(p)
+    assert np.isfinite(theta).all()
+    q, res = L.assemble(r, theta, return_residual=True)
+    assert res.max() <= 1e-12
+    assert np.abs(cbkit.frame_pose(r, q, "platform")[:, :3, 3] - p).max() < 1e-10
+    assert np.abs(delta_ik(q[:, [1, 2, 0]]) - q[:, list(r.actuated_variables)]).max() < 1e-10
+
+
+def stewart_points(r, q):
+    """Base points b_i (the legs' universal-joint centres) and platform points in the base frame."""
+    b = np.stack([cbkit.frame_pose(r, q, f"cross{i}")[..., :3, 3] for i in range(1, 7)], -2)
+    p = np.stack([cbkit.frame_pose(r, q, f"top{i}")[..., :3, 3] for i in range(1, 7)], -2)
+    return b, p
+
+
+def test_stewart_assembles_to_the_leg_lengths():
+    from scipy.spatial.transform import Rotation
+
+    r = load("stewart")
+    rng = np.random.default_rng(5)
+    b0, p0 = stewart_points(r, r.home)
+    c0 = np.array([0.0, 0.0, 0.6])
+    Rt = Rotation.from_rotvec(rng.uniform(-0.15, 0.15, (N, 3))).as_matrix()
+    t = rng.uniform(-0.08, 0.08, (N, 3))
+    target = c0 + t[:, None, :] + np.einsum("nij,kj->nki", Rt, p0 - c0)  # the platform points at the pose
+    lengths = np.linalg.norm(target - b0, axis=-1)  # the closed-form inverse kinematics
+    q, res = L.assemble(r, lengths, return_residual=True)
+    assert res.max() <= 1e-12
+    b, p = stewart_points(r, q)
+    assert np.abs(np.linalg.norm(p - b, axis=-1) - lengths).max() < 1e-10
+    assert np.abs(p - target).max() < 1e-9  # forward kinematics: the pose near home
+
+
+def test_an_input_out_of_reach_names_the_loop_and_its_residual():
+    r = load("stewart")
+    lengths = r.home[list(r.actuated_variables)].copy()
+    lengths[3] = 3.0  # one leg far longer than the others reach
+    with pytest.raises(L.AssemblyError, match=r"loop 'leg\d': residual [0-9.e-]+ \(m or rad\)") as exc:
+        L.assemble(r, lengths)
+    assert isinstance(exc.value, CBKitError)
+    r = load("five_bar")
+    with pytest.raises(InputError, match="q_actuated must be finite values of shape"):
+        L.assemble(r, [0.0, np.nan])
+    with pytest.raises(InputError):
+        L.assemble(r, [0.0])
+
+
+def test_a_mechanism_with_no_freedom_left_is_named():
+    r = load("five_bar")
+    assert L.mechanism_problems(r) == []
+    locked = replace(r, loops=r.loops + (Loop("lock", "coupling", joints=("crank1", "crank2"), ratio=1.0,
+                                                offset=float(r.home[2] - r.home[0])),
+                                           Loop("lock2", "coupling", joints=("crank1", "distal1"), ratio=1.0,
+                                                offset=float(r.home[1] - r.home[0]))), actuated=("crank1",))
+    problems = L.mechanism_problems(locked)
+    assert len(problems) == 1 and "loop 'lock2'" in problems[0] and "every degree of freedom" in problems[0]
+
+
+# -- degrees of freedom ------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("name, grubler, mobility, redundant", [
+    ("four_bar", 0, 1, ("coupler.z",)), ("slider_crank", 0, 1, ("wrist_pin.z",)), ("five_bar", 1, 2, ("tip.z",)),
+    ("delta", 3, 3, ()), ("stewart", 6, 6, ())])
+def test_dof_by_grubler_and_by_rank(name, grubler, mobility, redundant):
+    dof = L.degrees_of_freedom(load(name))
+    assert (dof.grubler, dof.mobility, dof.redundant) == (grubler, mobility, redundant)
+
+
+def test_the_planar_four_bar_with_a_hinge_is_overconstrained_in_space():
+    r = load("four_bar")
+    hinge = replace(r, loops=(Loop("coupler", "hinge", ("coupler_tip", "rocker_tip")),))
+    dof = L.degrees_of_freedom(hinge)
+    assert (dof.grubler, dof.mobility, dof.rank) == (-2, 1, 2)
+    assert dof.redundant == ("coupler.z", "coupler.rx", "coupler.ry")
+    q = L.assemble(hinge, [0.3])
+    assert np.abs(L.closure_residual(hinge, q)).max() < 1e-12
+
+
+# -- velocity and acceleration closure by finite differences --------------------------------------
+
+@pytest.mark.parametrize("name", MECHANISMS)
+def test_velocity_and_acceleration_closure_by_finite_differences(name):
+    r = load(name)
+    rng = np.random.default_rng(6)
+    act = list(r.actuated_variables)
+    qa = r.home[act] + rng.uniform(-0.02, 0.02, (5, len(act)))
+    qda = rng.uniform(-1, 1, qa.shape)
+    q = L.assemble(r, qa)
+    qd = L.velocity_closure(r, q, qda)
+    assert np.abs(np.einsum("nij,nj->ni", L.closure_jacobian(r, q), qd)).max() < 1e-12
+    h = 1e-6
+    qp, qm = L.assemble(r, qa + h * qda, guess=q), L.assemble(r, qa - h * qda, guess=q)
+    assert np.abs((qp - qm) / (2 * h) - qd).max() < 1e-6 * max(1.0, np.abs(qd).max())
+    # acceleration: d/dt qd along the path with qdd_a = 0 (the path qa + t qda)
+    qdd = L.acceleration_closure(r, q, qd, np.zeros_like(qda))
+    vp, vm = L.velocity_closure(r, qp, qda), L.velocity_closure(r, qm, qda)
+    assert np.abs((vp - vm) / (2 * h) - qdd).max() < 1e-5 * max(1.0, np.abs(qdd).max())
+    # the residual's derivative along qd is J_c qd on the closed mechanism
+    dr = (L.closure_residual(r, qp) - L.closure_residual(r, qm)) / (2 * h)
+    assert np.abs(dr).max() < 1e-8
+
+
+@pytest.mark.parametrize("name", MECHANISMS)
+def test_mechanism_jacobian_by_finite_differences(name):
+    r = load(name)
+    act = list(r.actuated_variables)
+    q = r.home
+    Jm = L.mechanism_jacobian(r, q, frame=r.link_names[-1])
+    h = 1e-6
+    for k in range(len(act)):
+        e = np.zeros(len(act))
+        e[k] = h
+        qp, qm = L.assemble(r, q[act] + e, guess=q), L.assemble(r, q[act] - e, guess=q)
+        Hp, Hm = cbkit.frame_pose(r, qp, r.link_names[-1]), cbkit.frame_pose(r, qm, r.link_names[-1])
+        assert np.abs((Hp[:3, 3] - Hm[:3, 3]) / (2 * h) - Jm[:3, k]).max() < 1e-6
+
+
+# -- dynamics --------------------------------------------------------------------------------------
+
+def states(r, n, seed, spread=0.02):
+    rng = np.random.default_rng(seed)
+    act = list(r.actuated_variables)
+    qa = r.home[act] + rng.uniform(-spread, spread, (n, len(act)))
+    q = L.assemble(r, qa)
+    qd = L.velocity_closure(r, q, rng.uniform(-1, 1, qa.shape))
+    tau = rng.uniform(-1, 1, (n, r.nv))
+    return q, qd, tau
+
+
+def reduced_dynamics(r, q, qd, tau):
+    """A second algorithm: the equations of motion in the independent coordinates,
+    qdd = S qdd_a + s0 with (S^T M S) qdd_a = S^T (tau - b - M s0)."""
+    out = []
+    for i in range(len(q)):
+        Jc = L.closure_jacobian(r, q[i])
+        S = L._rate_map(r, Jc)
+        s0 = L.acceleration_closure(r, q[i], qd[i], np.zeros(S.shape[1]))
+        M = cbkit.mass_matrix(r, q[i])
+        b = cbkit.bias_forces(r, q[i], qd[i])
+        qdd_a = np.linalg.solve(S.T @ M @ S, S.T @ (tau[i] - b - M @ s0))
+        out.append(S @ qdd_a + s0)
+    return np.array(out)
+
+
+@pytest.mark.parametrize("name", MECHANISMS)
+def test_constrained_forward_dynamics_against_the_reduced_equations(name):
+    r = load(name)
+    q, qd, tau = states(r, 20, 7)
+    d = L.constrained_forward_dynamics(r, q, qd, tau)
+    ref = reduced_dynamics(r, q, qd, tau)
+    assert np.abs(d.qdd - ref).max() < 1e-9 * max(1.0, np.abs(ref).max())
+    Jc = L.closure_jacobian(r, q)
+    M, b = cbkit.mass_matrix(r, q), cbkit.bias_forces(r, q, qd)
+    lhs = np.einsum("nij,nj->ni", M, d.qdd) + b + np.einsum("nji,nj->ni", Jc, d.forces)
+    assert np.abs(lhs - tau).max() < 1e-9 * max(1.0, np.abs(tau).max())
+    assert np.abs(np.einsum("nij,nj->ni", Jc, d.qdd) + L.closure_bias(r, q, qd)).max() < 1e-9
+    red = [i for i, nm in enumerate(L.equation_names(r)) if nm in L.degrees_of_freedom(r).redundant]
+    assert np.abs(d.forces[:, red]).max(initial=0.0) < 1e-9  # least norm: nothing along a redundant equation
+
+
+def test_loop_forces_are_the_wrench_on_the_first_frame_in_its_axes():
+    r = load("four_bar")
+    q, qd, tau = states(r, 5, 8)
+    d = L.constrained_forward_dynamics(r, q, qd, tau)
+    w = L.loop_forces(r, q, d.forces)["coupler"]
+    assert w.shape == (5, 6) and np.abs(w[:, :3] - d.forces).max() == 0 and not w[:, 3:].any()
+    # the generalized force of -f on the coupler tip and +f on the rocker tip is -J_c^T f
+    fw = np.einsum("nij,nj->ni", cbkit.frame_pose(r, q, "coupler_tip")[:, :3, :3], w[:, :3])
+    JA = cbkit.jacobian(r, q, frame="coupler_tip")[:, :3]
+    JB = cbkit.jacobian(r, q, frame="rocker_tip")[:, :3]
+    gen = np.einsum("nji,nj->ni", JA, fw) - np.einsum("nji,nj->ni", JB, fw)
+    assert np.abs(gen + np.einsum("nji,nj->ni", L.closure_jacobian(r, q), d.forces)).max() < 1e-12
+
+
+@pytest.mark.parametrize("name", ["four_bar", "five_bar", "delta", "stewart"])
+def test_parallel_inverse_dynamics_reproduces_the_motion_and_the_power(name):
+    r = load(name)
+    rng = np.random.default_rng(9)
+    act = list(r.actuated_variables)
+    qa0, qda, qdda = r.home[act], rng.uniform(-1, 1, len(act)), rng.uniform(-1, 1, len(act))
+    q = L.assemble(r, qa0)
+    qd = L.velocity_closure(r, q, qda)
+    qdd = L.acceleration_closure(r, q, qd, qdda)
+    tau, f = L.parallel_inverse_dynamics(r, q, qd, qdd)
+    passive = [i for i in range(r.nv) if i not in act]
+    assert not tau[passive].any()
+    d = L.constrained_forward_dynamics(r, q, qd, tau)
+    assert np.abs(d.qdd - qdd).max() < 1e-9 * max(1.0, np.abs(qdd).max())
+    assert np.abs(d.forces - f).max() < 1e-9 * max(1.0, np.abs(f).max())
+    # power balance: the actuated power is dE/dt along the path qa0 + qda t + qdda t^2 / 2
+
+    def energy(t):
+        qt = L.assemble(r, qa0 + qda * t + qdda * t * t / 2, guess=q)
+        vt = L.velocity_closure(r, qt, qda + qdda * t)
+        return cbkit.kinetic_energy(r, qt, vt) + cbkit.potential_energy(r, qt)
+
+    h = 1e-4
+    dE = (energy(h) - energy(-h)) / (2 * h)
+    power = tau[act] @ qda
+    assert abs(dE - power) < 1e-6 * max(1.0, abs(power))
+
+
+def test_simulate_closed_holds_the_loop_and_the_energy():
+    r = load("four_bar")
+    q0 = L.assemble(r, [0.3])
+    qd0 = L.velocity_closure(r, q0, [2.0])
+    sim = L.simulate_closed(r, q0, qd0, duration=1.0, dt=0.01)
+    assert sim.residual.max() < 1e-8 and sim.velocity_residual.max() < 1e-7
+    assert sim.energy_drift < 1e-6 * max(1.0, abs(sim.energy[0]))
+    assert np.ptp(sim.q[:, 0]) > 0.5  # it moved
+
+
+def test_a_tree_has_no_loops_to_assemble():
+    with pytest.raises(InputError, match="has no loops"):
+        L.closure_residual(cbkit.load_robot("cincinnati_t3"), cbkit.load_robot("cincinnati_t3").home)
