@@ -46,7 +46,7 @@ from .notation import after_motion, com_in_body, free_pose, quaternion_matrix, s
 from .state import joint_state, velocity_like
 
 __all__ = ["rnea_derivatives", "forward_dynamics_derivatives", "integrate", "SpatialTree", "spatial_tree", "spatial_state",
-           "spatial_kinematics"]
+           "spatial_kinematics", "moved_inertia"]
 
 #: kinds of spatial joints
 _RZ, _RY, _PZ, _FIXED, _FREE = "Rz", "Ry", "Pz", "fixed", "free"
@@ -216,21 +216,28 @@ def _mv(M: np.ndarray, x: np.ndarray) -> np.ndarray:
     return np.einsum("...ij,...j->...i", M, x)
 
 
-def _world_inertia(H: np.ndarray, m: float, mc: np.ndarray, Io: np.ndarray) -> np.ndarray:
-    """Spatial inertia (..., 6, 6) about the world origin of a body at pose H."""
-    R, p = H[..., :3, :3], H[..., :3, 3]
-    h = _mv(R, mc) + m * p  # first moment in the world
-    # inertia about the world origin: R Io R^T moved from the body origin p (first moment m c)
+def moved_inertia(R: np.ndarray, p: np.ndarray, m, h: np.ndarray, Io: np.ndarray):
+    """A body's first moment and inertia tensor in another frame: given them in the body's
+    frame (``h = m c``, ``Io`` about its origin), and the body frame's pose ``(R, p)`` in
+    the other frame, return ``(m p + R h, I)`` with I about the other frame's origin
+    (parallel axes), shapes (..., 3) and (..., 3, 3)."""
+    c = _mv(R, h)
     Ib = R @ Io @ np.swapaxes(R, -1, -2)
-    c = _mv(R, mc)
     eye = np.eye(3)
+    m = np.asarray(m, dtype=float)[..., None, None]
     pp = np.einsum("...i,...i->...", p, p)[..., None, None]
     pc = np.einsum("...i,...i->...", p, c)[..., None, None]
-    I_world = (Ib + m * (pp * eye - p[..., :, None] * p[..., None, :])
-               + 2 * pc * eye - p[..., :, None] * c[..., None, :] - c[..., :, None] * p[..., None, :])
+    I = (Ib + m * (pp * eye - p[..., :, None] * p[..., None, :])
+         + 2 * pc * eye - p[..., :, None] * c[..., None, :] - c[..., :, None] * p[..., None, :])
+    return m[..., 0] * p + c, I
+
+
+def _world_inertia(H: np.ndarray, m: float, mc: np.ndarray, Io: np.ndarray) -> np.ndarray:
+    """Spatial inertia (..., 6, 6) about the world origin of a body at pose H."""
+    h, I_world = moved_inertia(H[..., :3, :3], H[..., :3, 3], m, mc, Io)
     out = np.zeros(H.shape[:-2] + (6, 6))
     S = _skew(h)
-    out[..., :3, :3] = m * eye
+    out[..., :3, :3] = m * np.eye(3)
     out[..., :3, 3:] = -S
     out[..., 3:, :3] = S
     out[..., 3:, 3:] = I_world

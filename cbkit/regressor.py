@@ -1,0 +1,291 @@
+"""The dynamics linear in the inertial parameters: ``tau = Y(q, qd, qdd) pi``.
+
+Ten parameters a link, in Pinocchio's order (``Inertia.toDynamicParameters``)::
+
+    m, m c_x, m c_y, m c_z, I_xx, I_xy, I_yy, I_xz, I_yz, I_zz
+
+with ``c`` the centre of mass and ``I`` the inertia **tensor** about the origin of the
+link's C-B body frame (``docs/conventions.md``, "Frames"), in that frame: its entries,
+so ``I_xy`` is the tensor's (0, 1) entry, minus the thesis' product of inertia. The
+payload (a point mass at the end-effector point, on link n) is part of link n's
+parameters. ``docs/derivatives.md`` states the frames against Pinocchio's joint frames.
+
+The regressor comes from the spatial recursion of :mod:`cbkit.derivatives` (the same
+tree of spatial joints, velocities and accelerations): each link's wrench
+``f = I a + v x* I v`` is linear in its ten parameters, ``f = Y_link(v, a) pi``, in the
+link's frame; joint i's generalized force sums the wrenches of the links after it
+projected on its axis. The base parameters (the identifiable combinations) come from a
+QR decomposition with column pivoting of the regressor stacked at random states.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .derivatives import _mv, spatial_kinematics, spatial_tree
+from .errors import InputError
+from .model import Robot
+from .state import joint_state, positive_int, random_source
+
+__all__ = ["PARAMETER_NAMES", "inertial_parameters", "parameters_of", "link_of_parameters", "joint_torque_regressor",
+           "static_regressor", "energy_regressors", "BaseParameters", "base_parameters", "parameter_names",
+           "BASE_TOLERANCE", "physical_problems"]
+
+#: the ten inertial parameters of a link, in Pinocchio's order
+PARAMETER_NAMES = ("m", "mcx", "mcy", "mcz", "Ixx", "Ixy", "Iyy", "Ixz", "Iyz", "Izz")
+#: tensor entries (row, column) of the six inertia parameters
+_ENTRIES = ((0, 0), (0, 1), (1, 1), (0, 2), (1, 2), (2, 2))
+
+
+def parameters_of(mass: float, first_moment, inertia_origin) -> np.ndarray:
+    """The ten parameters from a mass [kg], first moment ``m c`` [kg m] and the inertia
+    tensor about the frame's origin [kg m^2]."""
+    I = np.asarray(inertia_origin, dtype=float)
+    return np.array([mass, *np.asarray(first_moment, dtype=float), *(I[r, c] for r, c in _ENTRIES)])
+
+
+def _tensor(p6: np.ndarray) -> np.ndarray:
+    xx, xy, yy, xz, yz, zz = np.moveaxis(np.asarray(p6, dtype=float), -1, 0)
+    return np.stack([np.stack([xx, xy, xz], -1), np.stack([xy, yy, yz], -1), np.stack([xz, yz, zz], -1)], -2)
+
+
+def link_of_parameters(pi) -> tuple[float, np.ndarray, np.ndarray]:
+    """``(mass, com, inertia about the centre of mass)`` of ten parameters (com and the
+    inertia about it NaN for a mass <= 0, where they are not defined)."""
+    pi = np.asarray(pi, dtype=float)
+    m, h, Io = float(pi[0]), pi[1:4], _tensor(pi[4:])
+    if not m > 0:
+        return m, np.full(3, np.nan), np.full((3, 3), np.nan)
+    c = h / m
+    return m, c, Io - m * (float(c @ c) * np.eye(3) - np.outer(c, c))
+
+
+def physical_problems(pi) -> list[str]:
+    """What makes ten parameters no rigid body: a mass <= 0, an inertia about the centre
+    of mass that is not positive definite or whose principal moments break the triangle
+    inequality. Empty when they are physically consistent."""
+    m, _, Ic = link_of_parameters(pi)
+    if not m > 0:
+        return [f"mass {m:.6g} kg is not positive"]
+    eig = np.linalg.eigvalsh(0.5 * (Ic + Ic.T))
+    out = []
+    if eig[0] <= 0:
+        out.append(f"inertia about the centre of mass is not positive definite (principal moments "
+                   f"{np.round(eig, 9).tolist()})")
+    elif 2 * eig.max() > eig.sum() * (1 + 1e-9):
+        out.append(f"principal moments {np.round(eig, 9).tolist()} break the triangle inequality")
+    return out
+
+
+def inertial_parameters(robot: Robot) -> np.ndarray:
+    """The robot's own parameters, shape (10 n,): link after link, the payload folded into
+    link n (``tau = joint_torque_regressor(...) @ inertial_parameters(robot)``)."""
+    st = spatial_tree(robot)
+    out = np.zeros(10 * robot.n)
+    for b, link in enumerate(st.link):
+        if link >= 0:
+            out[10 * link:10 * link + 10] = parameters_of(st.mass[b], st.first_moment[b], st.inertia_origin[b])
+    return out
+
+
+def parameter_names(robot: Robot) -> tuple[str, ...]:
+    """``"<link>.<parameter>"`` for each of the 10 n parameters."""
+    return tuple(f"{name}.{p}" for name in robot.link_names for p in PARAMETER_NAMES)
+
+
+def _unit_tensors() -> np.ndarray:
+    U = np.zeros((6, 3, 3))
+    for k, (r, c) in enumerate(_ENTRIES):
+        U[k, r, c] = U[k, c, r] = 1.0
+    return U
+
+
+_U = _unit_tensors()
+_EYE3 = np.eye(3)
+
+
+def _body_wrench_regressor(v: np.ndarray, a: np.ndarray) -> np.ndarray:
+    """(N, 6, 10): the body-frame wrench ``I a + v x* I v`` of a body with body-frame twist
+    v and acceleration a (N, 6), column by parameter."""
+    vv, w, av, aw = v[:, :3], v[:, 3:], a[:, :3], a[:, 3:]
+    N = v.shape[0]
+    Y = np.zeros((N, 6, 10))
+    Y[:, :3, 0] = av + np.cross(w, vv)
+    e = _EYE3[None]  # (1, 3 units, 3)
+    # first moments: f_lin = a_w x e + w x (w x e); f_ang = e x a_v + w x (e x v) + v x (w x e)
+    we = np.cross(w[:, None], e)
+    Y[:, :3, 1:4] = np.swapaxes(np.cross(aw[:, None], e) + np.cross(w[:, None], we), 1, 2)
+    Y[:, 3:, 1:4] = np.swapaxes(np.cross(e, av[:, None]) + np.cross(w[:, None], np.cross(e, vv[:, None]))
+                                + np.cross(vv[:, None], we), 1, 2)
+    # inertia entries: f_ang = U a_w + w x (U w)
+    Uw = np.einsum("kij,nj->nki", _U, w)
+    Y[:, 3:, 4:] = np.swapaxes(np.einsum("kij,nj->nki", _U, aw) + np.cross(w[:, None], Uw), 1, 2)
+    return Y
+
+
+def _to_body(H: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """A world twist at the origin (N, 6) in the frame of pose H, at its origin."""
+    R, p = H[:, :3, :3], H[:, :3, 3]
+    Rt = np.swapaxes(R, -1, -2)
+    return np.concatenate([_mv(Rt, x[:, :3] + np.cross(x[:, 3:], p)), _mv(Rt, x[:, 3:])], axis=-1)
+
+
+def _regressor(robot: Robot, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
+    """(N, nv, 10 n) for checked flat states."""
+    st = spatial_tree(robot)
+    H, axes, v, a = spatial_kinematics(robot, q, qd, qdd)
+    N = q.shape[0]
+    Ys = np.zeros((N, st.ns, 10 * robot.n))
+    for b, link in enumerate(st.link):
+        if link < 0:
+            continue
+        Yb = _body_wrench_regressor(_to_body(H[b], v[b]), _to_body(H[b], a[b]))  # (N, 6, 10)
+        R, p = H[b][:, :3, :3], H[b][:, :3, 3]
+        lin = R @ Yb[:, :3]
+        ang = R @ Yb[:, 3:] + np.cross(p[:, :, None], lin, axis=1)
+        W = np.concatenate([lin, ang], axis=1)  # world wrenches at the origin, (N, 6, 10)
+        cols = st.ancestors[b]
+        Ys[:, cols, 10 * link:10 * link + 10] += np.einsum("nkc,ncp->nkp", axes[:, cols], W)
+    return np.einsum("sv,nsp->nvp", st.E, Ys)
+
+
+def joint_torque_regressor(robot: Robot, q, qd, qdd) -> np.ndarray:
+    """The joint-torque regressor: ``tau = Y @ pi`` with ``pi = inertial_parameters(robot)``.
+
+    Parameters
+    ----------
+    robot : Robot
+    q : array_like, shape (..., nq)
+    qd, qdd : array_like, shape (..., nv)
+
+    Returns
+    -------
+    ndarray, shape (..., nv, 10 n)
+        Column ``10 i + k`` multiplies parameter k (:data:`PARAMETER_NAMES`) of link i;
+        gravity is the robot's (Pinocchio's ``computeJointTorqueRegressor``, its columns
+        mapped to cbkit's link frames: ``docs/derivatives.md``).
+    """
+    q, qd, qdd = joint_state(robot, q, qd, qdd)
+    batch = q.shape[:-1]
+    Y = _regressor(robot, q.reshape(-1, robot.nq), qd.reshape(-1, robot.nv), qdd.reshape(-1, robot.nv))
+    return Y.reshape(batch + Y.shape[1:])
+
+
+def static_regressor(robot: Robot, q) -> np.ndarray:
+    """The gravity torques linear in the parameters: ``g(q) = Y_s(q) pi``, the
+    joint-torque regressor at rest, shape (..., nv, 10 n) (only the mass and first-moment
+    columns are non-zero). Not Pinocchio's ``computeStaticRegressor``, which regresses
+    the centre of mass."""
+    q, qd, _ = joint_state(robot, q)
+    return joint_torque_regressor(robot, q, qd, qd)
+
+
+def energy_regressors(robot: Robot, q, qd) -> tuple[np.ndarray, np.ndarray]:
+    """Kinetic and potential energy linear in the parameters: ``T = e_T @ pi``,
+    ``V = e_V @ pi`` (V zero at z = 0 of the base frame, as :func:`cbkit.potential_energy`).
+
+    Returns
+    -------
+    e_T, e_V : ndarray, shape (..., 10 n)
+        (Pinocchio's ``computeKineticEnergyRegressor`` and
+        ``computePotentialEnergyRegressor``, columns mapped as the joint-torque one's.)
+    """
+    q, qd, _ = joint_state(robot, q, qd)
+    batch = q.shape[:-1]
+    Q, V = q.reshape(-1, robot.nq), qd.reshape(-1, robot.nv)
+    st = spatial_tree(robot)
+    H, _, v, _ = spatial_kinematics(robot, Q, V, np.zeros_like(V))
+    N = Q.shape[0]
+    eT, eV = np.zeros((N, 10 * robot.n)), np.zeros((N, 10 * robot.n))
+    for b, link in enumerate(st.link):
+        if link < 0:
+            continue
+        t = _to_body(H[b], v[b])
+        vv, w = t[:, :3], t[:, 3:]
+        k = slice(10 * link, 10 * link + 10)
+        block = np.zeros((N, 10))
+        block[:, 0] = 0.5 * np.einsum("ni,ni->n", vv, vv)
+        block[:, 1:4] = np.cross(vv, w)  # v . (w x e_k) = e_k . (v x w)
+        block[:, 4:] = 0.5 * np.einsum("ni,kij,nj->nk", w, _U, w)
+        eT[:, k] = block
+        pot = np.zeros((N, 10))
+        pot[:, 0] = robot.gravity * H[b][:, 2, 3]
+        pot[:, 1:4] = robot.gravity * H[b][:, 2, :3]
+        eV[:, k] = pot
+    return eT.reshape(batch + (10 * robot.n,)), eV.reshape(batch + (10 * robot.n,))
+
+
+#: a column of the stacked regressor is independent of the ones before it (in the
+#: pivoted QR) when its |R_kk| exceeds this times the largest |R_00|
+BASE_TOLERANCE = 1e-8
+
+
+@dataclass(frozen=True, eq=False)
+class BaseParameters:
+    """The identifiable combinations of the inertial parameters.
+
+    Attributes
+    ----------
+    independent : ndarray of int, shape (r,)
+        The columns of the regressor kept: ``Y_b = Y[..., independent]``.
+    K : ndarray, shape (r, 10 n)
+        ``beta = K @ pi``: each base parameter, a kept parameter plus the combination of
+        the dropped ones that the data cannot tell from it; ``Y @ pi = Y_b @ (K @ pi)``
+        for every pi.
+    names : tuple of str
+        The kept parameters' names (``"<link>.<parameter>"``).
+    tolerance : float
+        The relative rank tolerance used (:data:`BASE_TOLERANCE`).
+    """
+
+    independent: np.ndarray
+    K: np.ndarray
+    names: tuple
+    tolerance: float
+
+    @property
+    def rank(self) -> int:
+        return len(self.independent)
+
+    def regressor(self, Y: np.ndarray) -> np.ndarray:
+        """The base regressor ``Y_b`` of a full one (..., nv, 10 n)."""
+        return Y[..., self.independent]
+
+
+def base_parameters(robot: Robot, *, states: int = 200, rng=0, tolerance: float = BASE_TOLERANCE) -> BaseParameters:
+    """The base parameters, from the regressor stacked at ``states`` random states
+    (joints uniform within their limits, rates and accelerations uniform in [-2, 2]) by
+    a QR decomposition with column pivoting: rank r where ``|R_kk| > tolerance |R_00|``;
+    ``Y P = Q [R1 R2]``, ``beta = pi_1 + R1^-1 R2 pi_2``.
+
+    Raises
+    ------
+    InputError
+        Bad ``states`` or ``tolerance``.
+    """
+    from scipy.linalg import qr, solve_triangular
+
+    from .randomize import random_states
+
+    states = positive_int("states", states, maximum=100_000)
+    if not (isinstance(tolerance, (int, float)) and 0 < tolerance < 1):
+        raise InputError(f"tolerance must be a number in (0, 1), got {tolerance!r}")
+    q, qd, qdd = random_states(robot, states, random_source(rng))
+    Y = joint_torque_regressor(robot, q, qd, qdd).reshape(-1, 10 * robot.n)
+    scale = np.abs(Y).max(axis=0)
+    scale[scale == 0] = 1.0
+    _, R, P = qr(Y / scale, mode="economic", pivoting=True)
+    d = np.abs(np.diag(R))
+    r = int(np.sum(d > tolerance * d[0])) if d.size and d[0] > 0 else 0
+    kept, dropped = P[:r], P[r:]
+    K = np.zeros((r, 10 * robot.n))
+    K[np.arange(r), kept] = 1.0
+    if dropped.size:
+        # Y_1 = Q R1 D1^-1 scaled back: pi_2's columns are Y_1 R1^-1 R2 in scaled units
+        B = solve_triangular(R[:r, :r], R[:r, r:])
+        K[:, dropped] = B * scale[dropped][None, :] / scale[kept][:, None]
+    order = np.argsort(kept)
+    names = parameter_names(robot)
+    return BaseParameters(kept[order], K[order], tuple(names[k] for k in kept[order]), float(tolerance))
