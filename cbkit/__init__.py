@@ -49,11 +49,16 @@ _TIERS = {
         "potential_energy": "rigid_body", "center_of_mass": "whole_body", "com_jacobian": "whole_body",
         "centroidal_momentum": "whole_body", "centroidal_momentum_matrix": "whole_body",
         "rnea_derivatives": "derivatives", "forward_dynamics_derivatives": "derivatives",
+        "joint_torque_regressor": "regressor",
     },
     "spaces, sweeps and simulation": {
         "kinematic_spaces": "spaces", "KinematicSpaces": "spaces", "dynamic_sweep": "sweep", "Sweep": "sweep",
         "sample_workspace": "workspace", "WorkspaceSample": "workspace", "simulate": "simulate",
         "Simulation": "simulate",
+    },
+    "closed chains": {
+        "Loop": "model", "assemble": "loops", "closure_residual": "loops", "closure_jacobian": "loops",
+        "degrees_of_freedom": "loops", "constrained_forward_dynamics": "loops", "AssemblyError": "loops",
     },
     "converters": {
         "to_urdf": "converters.urdf", "write_urdf": "converters.urdf", "from_urdf": "converters.urdf_reader",
@@ -87,11 +92,17 @@ if TYPE_CHECKING:  # what a type checker sees of the lazy names: the same names 
     )
     from .whole_body import center_of_mass, com_jacobian, centroidal_momentum, centroidal_momentum_matrix
     from .derivatives import rnea_derivatives, forward_dynamics_derivatives
+    from .regressor import joint_torque_regressor
     # spaces, sweeps and simulation
     from .spaces import kinematic_spaces, KinematicSpaces
     from .sweep import dynamic_sweep, Sweep
     from .workspace import sample_workspace, WorkspaceSample
     from .simulate import simulate, Simulation
+    # closed chains
+    from .model import Loop
+    from .loops import (
+        assemble, closure_residual, closure_jacobian, degrees_of_freedom, constrained_forward_dynamics, AssemblyError,
+    )
     # converters
     from .converters.urdf import to_urdf, write_urdf
     from .converters.urdf_reader import from_urdf
