@@ -1,0 +1,172 @@
+"""Closed chains against Pinocchio's rigid constraint models (``docs/closed-chains.md``).
+
+The spanning tree is exported with :func:`cbkit.converters.urdf.to_urdf` and read by
+``pin.buildModelFromXML`` (with a ``JointModelFreeFlyer`` root for a floating base; mimic
+joints, the S joint's ``phi<i>_mimic``, read as their own joints and driven as their
+leader, ``-phi``). Each loop becomes a ``pin.RigidConstraintModel`` between the parent
+joints of the two frames (the loop's named frames are fixed links of the export, found
+as BODY frames) at their placements, in the LOCAL frame of the first: ``point`` is
+``CONTACT_3D``, ``weld`` ``CONTACT_6D``; Pinocchio has no rigid hinge, distance or
+coupling model, and such a loop is refused (an :class:`~cbkit.errors.EngineError`).
+``initConstraintDynamics`` then ``constraintDynamics`` (proximal settings: accuracy 1e-13,
+mu 1e-9, which a redundant closure needs and a regular one converges under in one or two
+iterations) give the accelerations and ``data.lambda_c``, compared with
+:func:`cbkit.loops.constrained_forward_dynamics` by the one error metric
+(:func:`cbkit.validation.suite.scaled_error`).
+
+Sign: Pinocchio's ``lambda_c`` of a constraint is the force on its first joint, in the
+first frame: the wrench the second frame exerts on the first, as cbkit reports it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+import cbkit.loops as L
+from cbkit.converters.urdf import to_urdf
+from cbkit.errors import EngineError
+from cbkit.kinematics import resolve_frame
+from cbkit.model import BASE, Joint, JointType, Link, Robot
+from cbkit.validation.suite import scaled_error
+
+__all__ = ["LoopCheck", "pinocchio_constraint_dynamics", "check_against_pinocchio", "floating_variant", "loop_states"]
+
+_TYPES = {"point": "CONTACT_3D", "weld": "CONTACT_6D"}
+
+
+class _PinMechanism:
+    """Pinocchio's model of a mechanism's spanning tree and its constraint models."""
+
+    def __init__(self, robot: Robot):
+        import pinocchio as pin
+
+        self.pin, self.robot = pin, robot
+        text = to_urdf(robot)
+        m = pin.buildModelFromXML(text, pin.JointModelFreeFlyer()) if robot.floating else pin.buildModelFromXML(text)
+        m.gravity.linear = np.array([0.0, 0.0, -robot.gravity])
+        m.armature[:] = 0.0
+        self.m, self.d = m, m.createData()
+        first = 2 if robot.floating else 1
+        names = list(m.names)
+        skip = 7 if robot.floating else 0
+        self.iq, self.iv = [], []
+        for name in robot.variable_names[skip:]:
+            if name not in names:
+                raise EngineError(f"pinocchio: {robot.name}: no joint {name!r} in the exported tree")
+            j = m.joints[names.index(name)]
+            if j.nq != 1:
+                raise EngineError(f"pinocchio: {robot.name}: joint {name!r} has {j.nq} coordinates")
+            self.iq.append(j.idx_q)
+            self.iv.append(j.idx_v)
+        if robot.floating:
+            self.iq, self.iv = list(range(7)) + self.iq, list(range(6)) + self.iv
+        # the S joints' mimic joints (phi<i>_mimic = -phi<i>): driven by their leader
+        self.mimic = []
+        for k in range(first, m.njoints):
+            if names[k].endswith("_mimic") and names[k][:-6] in robot.variable_names:
+                lead = robot.variable_names.index(names[k][:-6])
+                self.mimic.append((m.joints[k].idx_q, m.joints[k].idx_v, lead, lead - (1 if robot.floating else 0)))
+        self.models = pin.StdVec_RigidConstraintModel()
+        for loop in robot.loops:
+            kind = _TYPES.get(loop.type)
+            if kind is None:
+                raise EngineError(f"pinocchio: {robot.name}: loop {loop.name!r}: Pinocchio has no rigid {loop.type} "
+                                  "constraint model (point and weld only)")
+            ends = []
+            for f in loop.frames:
+                fid, pose = m.getFrameId(f, pin.FrameType.BODY), np.eye(4)
+                if fid >= len(m.frames):  # a frame the export does not write (on an S link): on its link's body
+                    _, link, pose = resolve_frame(robot, f)
+                    fid = m.getFrameId(robot.link_names[link], pin.FrameType.BODY) if link >= 0 else len(m.frames)
+                if fid >= len(m.frames):
+                    raise EngineError(f"pinocchio: {robot.name}: loop {loop.name!r}: no body {f!r} in the exported tree")
+                ends += [m.frames[fid].parentJoint, m.frames[fid].placement * pin.SE3(pose)]
+            self.models.append(pin.RigidConstraintModel(getattr(pin.ContactType, kind), m, *ends,
+                                                        pin.ReferenceFrame.LOCAL))
+        self.datas = pin.StdVec_RigidConstraintData()
+        for cm in self.models:
+            self.datas.append(cm.createData())
+        pin.initConstraintDynamics(m, self.d, self.models, self.datas)
+        self.prox = pin.ProximalSettings(1e-13, 1e-9, 200)
+
+    def dynamics(self, q, qd, tau) -> tuple[np.ndarray, np.ndarray]:
+        pin, m = self.pin, self.m
+        x, v, t = np.zeros(m.nq), np.zeros(m.nv), np.zeros(m.nv)
+        x[self.iq], v[self.iv], t[self.iv] = q, qd, tau
+        for iq, iv, lead_q, lead_v in self.mimic:
+            x[iq], v[iv] = -q[lead_q], -qd[lead_v]
+        a = pin.constraintDynamics(m, self.d, x, v, t, self.models, self.datas, self.prox)
+        return np.asarray(a)[self.iv], np.array(self.d.lambda_c)
+
+
+def pinocchio_constraint_dynamics(robot: Robot, q, qd, tau) -> tuple[np.ndarray, np.ndarray]:
+    """Pinocchio's constrained accelerations (N, nv) and constraint forces (N, m) at states
+    (N, nq), (N, nv), (N, nv) of a mechanism (module docstring)."""
+    pm = _PinMechanism(robot)
+    out = [pm.dynamics(q[i], qd[i], tau[i]) for i in range(len(q))]
+    return np.array([o[0] for o in out]), np.array([o[1] for o in out])
+
+
+def floating_variant(robot: Robot, mass: float = 2.0) -> Robot:
+    """The mechanism on a free-floating body: a free joint (X) and a root link of ``mass``
+    [kg] (a 0.2 m cube) first, every joint that hung from the base hanging from it."""
+    s = 0.2
+    root = Joint(JointType.X, name="root")
+    joints = [root] + [replace(j, parent=0 if j.parent == BASE else (None if j.parent is None else j.parent + 1),
+                               mimic=None if j.mimic is None else replace(j.mimic, leader=j.mimic.leader + 1))
+                       for j in robot.joints]
+    links = [Link(mass=mass, inertia=(mass * s * s / 6,) * 3 + (0.0,) * 3, mu=None, com=(0.0, 0.0, 0.0),
+                  name="root_link")] + list(robot.links)
+    frames = tuple(replace(f, link=0 if f.link == BASE else f.link + 1) for f in robot.frames)
+    return replace(robot, name=robot.name + " (floating)", joints=tuple(joints), links=tuple(links), frames=frames)
+
+
+def loop_states(robot: Robot, n: int, seed: int, spread: float = 0.01):
+    """Seeded closed states: actuated values near home (a floating root at a random pose),
+    assembled; closed rates from random independent ones; random generalized forces."""
+    rng = np.random.default_rng(seed)
+    act = list(robot.actuated_variables)
+    qa = robot.home[act] + rng.uniform(-spread, spread, (n, len(act)))
+    if robot.floating:
+        quat = rng.normal(size=(n, 4))
+        quat /= np.linalg.norm(quat, axis=-1, keepdims=True)
+        qa = np.concatenate([rng.uniform(-1, 1, (n, 3)), quat, qa], -1)
+    q = L.assemble(robot, qa)
+    nind = len(act) + (6 if robot.floating else 0)
+    qd = L.velocity_closure(robot, q, rng.uniform(-1, 1, (n, nind)))
+    return q, qd, rng.uniform(-1, 1, (n, robot.nv))
+
+
+@dataclass(frozen=True)
+class LoopCheck:
+    """cbkit's constrained dynamics against Pinocchio's at seeded states.
+
+    qdd, forces : float
+        Largest scaled error (:func:`~cbkit.validation.suite.scaled_error`, floor 1) of the
+        accelerations and of the constraint forces over the states.
+    states : int
+    """
+
+    robot: str
+    states: int
+    qdd: float
+    forces: float
+
+    def agree(self, tol: float = 1e-9) -> bool:
+        return bool(self.qdd <= tol and self.forces <= tol)
+
+
+def check_against_pinocchio(robot: Robot, n: int = 200, seed: int = 0) -> LoopCheck:
+    """:class:`LoopCheck` of a mechanism at ``n`` seeded closed states (:func:`loop_states`)."""
+    q, qd, tau = loop_states(robot, n, seed)
+    ours = L.constrained_forward_dynamics(robot, q, qd, tau)
+    qdd, lam = pinocchio_constraint_dynamics(robot, q, qd, tau)
+    # a redundant closure's forces are not unique: both sides' least-norm representative
+    # (the one with the same generalized constraint force J_c^T f) is compared
+    Jt = np.swapaxes(L.closure_jacobian(robot, q), -1, -2)
+    P = np.linalg.pinv(Jt, rcond=L.RCOND) @ Jt
+    ours_f, pin_f = (np.einsum("nij,nj->ni", P, f) for f in (ours.forces, lam))
+    return LoopCheck(robot.name, n, float(scaled_error(ours.qdd, qdd)[1].max()),
+                     float(scaled_error(ours_f, pin_f)[1].max()))
