@@ -31,6 +31,7 @@ LAYERS = {
     "cbkit.kinematics": 3,
     "cbkit.dynamics": 4, "cbkit.whole_body": 4, "cbkit.ik": 4,
     "cbkit.rigid_body": 5, "cbkit.loops": 5, "cbkit.simulate": 5, "cbkit.spaces": 5, "cbkit.workspace": 5, "cbkit.sweep": 5,
+    "cbkit.derivatives": 5, "cbkit.regressor": 5,  # the derivatives of the dynamics, the regressor (issue 36)
     "cbkit.drawing": 5, "cbkit.figures": 5, "cbkit.space_figures": 5, "cbkit.gallery": 5, "cbkit.plots": 5,
     "cbkit.converters": 6, "cbkit.loading": 6,
     "cbkit.validation": 7,
