@@ -31,7 +31,8 @@ from .state import joint_state, positive_int, random_source
 
 __all__ = ["PARAMETER_NAMES", "inertial_parameters", "parameters_of", "link_of_parameters", "joint_torque_regressor",
            "static_regressor", "energy_regressors", "BaseParameters", "base_parameters", "parameter_names",
-           "BASE_TOLERANCE", "physical_problems"]
+           "BASE_TOLERANCE", "physical_problems",
+           "Identification", "identify", "ALPHA"]
 
 #: the ten inertial parameters of a link, in Pinocchio's order
 PARAMETER_NAMES = ("m", "mcx", "mcy", "mcz", "Ixx", "Ixy", "Iyy", "Ixz", "Iyz", "Izz")
@@ -289,3 +290,190 @@ def base_parameters(robot: Robot, *, states: int = 200, rng=0, tolerance: float 
     order = np.argsort(kept)
     names = parameter_names(robot)
     return BaseParameters(kept[order], K[order], tuple(names[k] for k in kept[order]), float(tolerance))
+
+
+# ----------------------------------------------------------------------------------------
+# identification from a log
+# ----------------------------------------------------------------------------------------
+
+#: default significance level of the identification's tests
+ALPHA = 1e-3
+
+
+@dataclass(frozen=True, eq=False)
+class Identification:
+    """What :func:`identify` found.
+
+    Attributes
+    ----------
+    base : BaseParameters
+    estimate, model, standard_error : ndarray, shape (r,)
+        The base parameters estimated from the log, the model's (``base.K @ pi``) and the
+        estimate's standard errors.
+    sigma : ndarray, shape (nv,)
+        Each joint's torque noise estimated from the residual [N m or N].
+    chi2 : float
+        ``d^T C^-1 d`` of the difference d = estimate - model (C the covariance).
+    p_value : float
+        Of ``chi2`` under "the robot is the model" (chi-square with r degrees of freedom).
+    differs : bool
+        ``p_value < alpha``.
+    links : tuple of str
+        The links whose parameters differ from the model's (the fewest that explain the
+        log, chosen greedily), in the order found.
+    link_estimates : dict
+        Each named link's ten estimated parameters (the model's plus the smallest change
+        that explains the log).
+    physical : dict
+        Each named link's physical-consistency problems (:func:`physical_problems`);
+        empty lists when consistent.
+    alpha : float
+    samples : int
+    """
+
+    base: BaseParameters
+    estimate: np.ndarray
+    model: np.ndarray
+    standard_error: np.ndarray
+    sigma: np.ndarray
+    chi2: float
+    p_value: float
+    differs: bool
+    links: tuple
+    link_estimates: dict
+    physical: dict
+    alpha: float
+    samples: int
+
+    @property
+    def z(self) -> np.ndarray:
+        """(estimate - model) / standard error, each base parameter."""
+        return (self.estimate - self.model) / self.standard_error
+
+
+def _weighted_fit(A: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, float, int]:
+    """Least squares of scaled columns: (x, residual sum of squares, rank)."""
+    scale = np.abs(A).max(axis=0)
+    scale[scale == 0] = 1.0
+    x, _, rank, _ = np.linalg.lstsq(A / scale, b, rcond=None)
+    x = x / scale
+    r = b - A @ x
+    return x, float(r @ r), int(rank)
+
+
+def identify(robot: Robot, q, qd, qdd, tau, *, alpha: float = ALPHA, base: BaseParameters | None = None
+             ) -> Identification:
+    """Estimate the base parameters from measured states and torques, and name the links
+    whose parameters differ from the model's.
+
+    Method (``docs/derivatives.md``, "Identification"): the base regressor stacked over
+    the samples; ordinary least squares gives each joint's noise ``sigma_j`` from its
+    residual (``|r_j|^2 / (N - r / nv)``), refined by two weighted fits; weighted least
+    squares (rows divided by ``sigma_j``) gives the estimate, its covariance ``(Y^T W Y)^-1`` and standard errors.
+    The model is rejected when ``chi2 = d^T C^-1 d`` has a p-value below ``alpha``. Then
+    links are freed one at a time (the one that lowers the weighted residual most) until
+    the model with only those links changed is no longer rejected (an F test against the
+    full fit): those are the links named. Physical consistency is checked a posteriori on
+    each named link's estimate (mass > 0, inertia about the centre of mass positive
+    definite, the triangle inequality).
+
+    Parameters
+    ----------
+    robot : Robot
+    q, qd, qdd, tau : array_like, shapes (N, nq), (N, nv), (N, nv), (N, nv)
+        SI units.
+    alpha : float
+        Significance level of the tests, in (0, 0.5).
+    base : BaseParameters, optional
+        Precomputed :func:`base_parameters`.
+
+    Raises
+    ------
+    InputError
+        Bad shapes or values, or fewer equations than base parameters.
+    """
+    from scipy.stats import chi2 as chi2_dist
+    from scipy.stats import f as f_dist
+
+    from .state import check_budget, check_magnitude, velocity_like
+
+    if not (isinstance(alpha, (int, float)) and 0 < alpha < 0.5):
+        raise InputError(f"alpha must be a number in (0, 0.5), got {alpha!r}")
+    q, qd, qdd = joint_state(robot, q, qd, qdd)
+    tau = velocity_like(robot, "tau", tau, q)
+    if q.ndim != 2:
+        raise InputError(f"the log must be a table of samples, shape (N, {robot.nq}) for q, got {q.shape}")
+    for name, arr in (("q", q), ("qd", qd), ("qdd", qdd), ("tau", tau)):
+        check_magnitude(name, arr)
+    N, nv, n10 = q.shape[0], robot.nv, 10 * robot.n
+    check_budget("samples", N, nv * n10)
+    base = base_parameters(robot) if base is None else base
+    r = base.rank
+    if N * nv <= r + nv:
+        raise InputError(f"{N} samples give {N * nv} equations; identifying {r} base parameters needs more than "
+                         f"{r + nv}")
+    Y = joint_torque_regressor(robot, q, qd, qdd)  # (N, nv, 10 n)
+    Yb = base.regressor(Y)
+    pi = inertial_parameters(robot)
+    beta_model = base.K @ pi
+    # each joint's noise from the residual of an ordinary, then of a weighted fit (the
+    # large joints' noise leaks into the small ones' residuals of the first)
+    dof = max(1.0, N - r / nv)
+    floor = 1e-12 * max(1.0, float(np.abs(tau).max()))
+    w = np.ones(nv)
+    for _ in range(3):
+        A = (Yb * w[None, :, None]).reshape(-1, r)
+        b = (tau * w).reshape(-1)
+        beta, rss_full, rank = _weighted_fit(A, b)
+        resid = tau - Yb @ beta
+        sigma = np.maximum(np.sqrt(np.sum(resid**2, axis=0) / dof), floor)
+        w = 1.0 / sigma
+    A = (Yb * w[None, :, None]).reshape(-1, r)
+    b = (tau * w).reshape(-1)
+    beta, rss_full, rank = _weighted_fit(A, b)
+    if rank < r:
+        raise InputError(f"the log does not excite every base parameter (rank {rank} of {r}): the samples need "
+                         "more varied positions, rates and accelerations")
+    scale = np.abs(A).max(axis=0)
+    As = A / scale
+    cov = np.linalg.inv(As.T @ As) / np.outer(scale, scale)
+    se = np.sqrt(np.diag(cov))
+    d = beta - beta_model
+    chi2 = float((d / se) @ np.linalg.solve(cov / np.outer(se, se), d / se))
+    p_value = float(chi2_dist.sf(chi2, r))
+    differs = p_value < alpha
+    # the links: greedily freed until the rest agrees with the model
+    M = A.shape[0]
+    e = b - A @ beta_model  # the model's weighted residual
+    Yw = (Y * w[None, :, None]).reshape(-1, n10)
+    chosen: list[int] = []
+    estimates: dict = {}
+    rss_now, rank_now = float(e @ e), 0
+    denom = rss_full / max(1, M - r)
+
+    def rejected(rss: float, k: int) -> bool:
+        extra = r - k
+        if extra <= 0 or denom <= 0:
+            return False
+        F = max(0.0, (rss - rss_full) / extra) / denom
+        return f_dist.sf(F, extra, max(1, M - r)) < alpha
+
+    movable = [i for i in range(robot.n) if np.abs(Yw[:, 10 * i:10 * i + 10]).max() > 0]
+    while differs and rejected(rss_now, rank_now) and len(chosen) < len(movable):
+        best = None
+        for i in movable:
+            if i in chosen:
+                continue
+            cols = np.concatenate([np.arange(10 * k, 10 * k + 10) for k in chosen + [i]])
+            dx, rss, k = _weighted_fit(Yw[:, cols], e)
+            if best is None or rss < best[1]:
+                best = (i, rss, k, dx, cols)
+        i, rss_now, rank_now, dx, cols = best
+        chosen.append(i)
+        estimates = {}
+        for j, k in enumerate(chosen):
+            estimates[robot.link_names[k]] = pi[10 * k:10 * k + 10] + dx[10 * j:10 * j + 10]
+    names = tuple(robot.link_names[i] for i in chosen)
+    physical = {name: physical_problems(p) for name, p in estimates.items()}
+    return Identification(base, beta, beta_model, se, sigma, chi2, p_value, differs, names, estimates, physical,
+                          float(alpha), N)

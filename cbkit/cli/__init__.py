@@ -41,12 +41,12 @@ def build_parser() -> argparse.ArgumentParser:
     import cbkit  # the version comes from the package metadata, read here, after main() holds Ctrl-C
     from cbkit.validation import cli as validation_commands
 
-    from . import analysis, interactive, models
+    from . import analysis, identify, interactive, models
 
     parser = _Parser(prog="cbkit", description="Kinematics and dynamics of robots in C-B notation (Donoso 1992).")
     parser.add_argument("--version", action="version", version=f"cbkit {cbkit.__version__}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
-    for group in (models, analysis, validation_commands, interactive):
+    for group in (models, analysis, identify, validation_commands, interactive):
         group.register(sub)
     return parser
 

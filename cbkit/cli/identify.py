@@ -1,0 +1,190 @@
+"""``cbkit identify ROBOT LOG``: the inertial parameters a robot's log shows, against its model.
+
+The log is a CSV or NPZ file of measured joint values, rates, accelerations and torques
+(SI: rad, m, rad/s, m/s, N m, N). The command estimates the base parameters by weighted
+least squares (:func:`cbkit.regressor.identify`), prints them with their standard
+errors, names the links whose parameters differ from the model, and exits 0 when the log
+agrees with the model, 1 when it differs, 2 on a bad file or argument.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InputError
+from .common import add_robot_arg, robot_of, table
+from .exits import EXIT_FAIL, EXIT_OK
+
+__all__ = ["register", "read_log", "KEYS", "MAX_LOG_BYTES"]
+
+#: the four series a log holds
+KEYS = ("q", "qd", "qdd", "tau")
+#: the largest log file read [bytes]
+MAX_LOG_BYTES = 2**30
+
+
+def register(sub) -> None:
+    """Add ``identify`` to the ``cbkit`` parser's subcommands."""
+    p = sub.add_parser("identify", help="estimate the inertial parameters from a log of q, qd, qdd, tau and name the "
+                                        "links that differ from the model (exit 0 same, 1 differs, 2 bad input)")
+    add_robot_arg(p)
+    p.add_argument("log", metavar="LOG",
+                   help="CSV (header: q_<variable>, qd_<velocity>, qdd_<velocity>, tau_<velocity>, or q0, q1, ...) "
+                        "or NPZ (arrays q (N, nq), qd, qdd, tau (N, nv)); SI units")
+    p.add_argument("--alpha", type=float, default=1e-3, help="significance level of the tests (default 1e-3)")
+    p.add_argument("--json", action="store_true", help="machine-readable output")
+    p.set_defaults(func=_cmd_identify)
+
+
+def _columns(robot, key: str) -> tuple[list[str], list[str]]:
+    """The two accepted column namings of a key: by name, by index."""
+    names = robot.variable_names if key == "q" else robot.velocity_names
+    return [f"{key}_{n}" for n in names], [f"{key}{k}" for k in range(len(names))]
+
+
+def _finite(path, key: str, arr: np.ndarray) -> None:
+    bad = np.argwhere(~np.isfinite(arr))
+    if len(bad):
+        row, col = (int(v) for v in bad[0])
+        raise InputError(f"{path}: key {key!r}: a non-finite value ({arr[row, col]}) at sample {row}, column {col}")
+
+
+def _read_npz(path: Path, robot) -> dict[str, np.ndarray]:
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            present = set(data.files)
+            out = {}
+            for key in KEYS:
+                if key not in present:
+                    raise InputError(f"{path}: key {key!r} is missing (a log holds {', '.join(KEYS)}; found "
+                                     f"{', '.join(sorted(present)) or 'none'})")
+                raw = data[key]
+                if raw.dtype.kind not in "iuf":
+                    raise InputError(f"{path}: key {key!r} holds {raw.dtype} values, not numbers")
+                out[key] = np.asarray(raw, dtype=float)
+    except InputError:
+        raise
+    except Exception as exc:  # numpy's own errors on a file that is not an npz (or holds objects)
+        raise InputError(f"{path}: not a readable NPZ log: {' '.join(str(exc).split())[:200]}") from None
+    return out
+
+
+def _read_csv(path: Path, robot) -> dict[str, np.ndarray]:
+    import csv
+
+    try:
+        with open(path, newline="", encoding="utf-8") as f:
+            rows = list(csv.reader(f))
+    except (OSError, UnicodeDecodeError, csv.Error) as exc:
+        raise InputError(f"{path}: not a readable CSV log: {' '.join(str(exc).split())[:200]}") from None
+    if not rows:
+        raise InputError(f"{path}: empty: a CSV log needs a header row and one row per sample")
+    header = [h.strip() for h in rows[0]]
+    index = {}
+    for k, h in enumerate(header):
+        if h in index:
+            raise InputError(f"{path}: column {h!r} appears twice")
+        index[h] = k
+    out = {}
+    for key in KEYS:
+        by_name, by_index = _columns(robot, key)
+        cols = by_name if all(c in index for c in by_name) else by_index if all(c in index for c in by_index) else None
+        if cols is None:
+            missing = next(c for c in by_name if c not in index)
+            raise InputError(f"{path}: column {missing!r} is missing (key {key!r}: columns "
+                             f"{by_name[0]}..{by_name[-1]} or {by_index[0]}..{by_index[-1]})")
+        arr = np.empty((len(rows) - 1, len(cols)))
+        for r, row in enumerate(rows[1:]):
+            if len(row) != len(header):
+                raise InputError(f"{path}: row {r + 2} has {len(row)} cells; the header has {len(header)}")
+            for c, name in enumerate(cols):
+                cell = row[index[name]]
+                try:
+                    arr[r, c] = float(cell)
+                except ValueError:
+                    raise InputError(f"{path}: row {r + 2}, column {name!r} (key {key!r}): {cell[:40]!r} is not a "
+                                     "number") from None
+        out[key] = arr
+    return out
+
+
+def read_log(path, robot) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """q, qd, qdd, tau of a log file, checked: shapes (N, nq), (N, nv) x 3, finite, the same N.
+
+    Raises
+    ------
+    InputError
+        One line naming the file and the key (or column, row) at fault.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"{path}: no such file")
+    size = path.stat().st_size
+    if size > MAX_LOG_BYTES:
+        raise InputError(f"{path}: {size:,} bytes; a log may hold at most {MAX_LOG_BYTES:,} (MAX_LOG_BYTES)")
+    suffix = path.suffix.lower()
+    if suffix == ".npz":
+        data = _read_npz(path, robot)
+    elif suffix == ".csv":
+        data = _read_csv(path, robot)
+    else:
+        raise InputError(f"{path}: a log is a .csv or .npz file, not {suffix or 'a file without an extension'!r}")
+    N = None
+    for key in KEYS:
+        arr = data[key]
+        width = robot.nq if key == "q" else robot.nv
+        what = "nq" if key == "q" else "nv"
+        if arr.ndim != 2 or arr.shape[1] != width:
+            raise InputError(f"{path}: key {key!r} has shape {arr.shape}; expected (N, {width}) ({what} of "
+                             f"{robot.name!r})")
+        if N is None:
+            N = arr.shape[0]
+        elif arr.shape[0] != N:
+            raise InputError(f"{path}: key {key!r} has {arr.shape[0]} samples, key 'q' {N}")
+        _finite(path, key, arr)
+    if N == 0:
+        raise InputError(f"{path}: no samples")
+    return data["q"], data["qd"], data["qdd"], data["tau"]
+
+
+def _cmd_identify(args) -> int:
+    from ..regressor import identify
+
+    robot = robot_of(args)
+    q, qd, qdd, tau = read_log(args.log, robot)
+    try:
+        result = identify(robot, q, qd, qdd, tau, alpha=args.alpha)
+    except InputError as exc:
+        raise InputError(f"{args.log}: {exc.one_line()}") from None
+    if args.json:
+        print(json.dumps({
+            "robot": robot.name, "log": str(args.log), "samples": result.samples, "rank": result.base.rank,
+            "differs": bool(result.differs), "p_value": result.p_value, "chi2": result.chi2, "alpha": result.alpha,
+            "links": list(result.links), "sigma": result.sigma.tolist(),
+            "base_parameters": [{"name": n, "model": float(m), "estimate": float(e), "standard_error": float(s)}
+                                for n, m, e, s in zip(result.base.names, result.model, result.estimate,
+                                                      result.standard_error)],
+            "physical": result.physical,
+        }, indent=1))
+    else:
+        print(f"{robot.name}: {result.samples} samples of {args.log}, {result.base.rank} base parameters "
+              "(each a parameter of its link plus what it cannot be told from: docs/derivatives.md)")
+        rows = [[n, m, e, s, (e - m) / s] for n, m, e, s in zip(result.base.names, result.model, result.estimate,
+                                                                  result.standard_error)]
+        print(table(["base parameter", "model", "estimate", "std error", "z"], rows))
+        print("torque noise per joint (estimated): " + ", ".join(f"{n} {s:.3g}" for n, s in
+                                                                 zip(robot.velocity_names, result.sigma)))
+        print(f"chi2 = {result.chi2:.4g} on {result.base.rank} degrees of freedom, p = {result.p_value:.3g} "
+              f"(alpha {result.alpha:g})")
+        if result.differs:
+            print("DIFFERS: the log is not the model; links whose parameters differ: "
+                  + (", ".join(result.links) or "none singled out (a change spread over the links)"))
+            for name, problems in result.physical.items():
+                if problems:
+                    print(f"  {name}: the estimate is not physically consistent: {'; '.join(problems)}")
+        else:
+            print("SAME: the log agrees with the model's inertial parameters")
+    return EXIT_FAIL if result.differs else EXIT_OK
