@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 
-from .model import JointType, Robot
+from .model import JointType, Robot, markdown_cell
 
 __all__ = ["parameter_table", "PRINTED_TABLE_DEPARTURES"]
 
@@ -59,6 +59,15 @@ def parameter_table(robot: Robot) -> str:
         lines.append(f"| {i} | {j.type.value} | {j.name or ''} | {parent}{theta} | {h} | {_g(j.r)} | {_g(deg(j.alpha))} | "
                      f"{_g(deg(j.beta))} | {limits} | {_g(l.mass)} |")
     lines += ([""] + [f"[{k}] {note}" for k, note in enumerate(notes, start=1)]) if notes else []
+    if robot.loops:  # a closed chain: its closures and the actuated joints (docs/closed-chains.md)
+        lines += ["", "| loop | type | joins | equations |", "|---|---|---|---|"]
+        for loop in robot.loops:
+            joins = " - ".join(markdown_cell(n) for n in (loop.joints if loop.type == "coupling" else loop.frames))
+            extra = (f" ({_g(loop.length)} m)" if loop.type == "distance" else
+                     f" (ratio {_g(loop.ratio)}, offset {_g(loop.offset)})" if loop.type == "coupling" else "")
+            lines.append(f"| {markdown_cell(loop.name)} | {loop.type}{extra} | {joins} | {loop.equations} |")
+        actuated = [robot.variable_names[k] for k in robot.actuated_variables]
+        lines += ["", f"actuated: {', '.join(markdown_cell(a) for a in actuated)}"]
     return "\n".join(lines)
 
 

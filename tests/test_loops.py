@@ -426,3 +426,33 @@ def test_simulate_closed_holds_the_loop_and_the_energy():
 def test_a_tree_has_no_loops_to_assemble():
     with pytest.raises(InputError, match="has no loops"):
         L.closure_residual(cbkit.load_robot("cincinnati_t3"), cbkit.load_robot("cincinnati_t3").home)
+
+
+# -- the command line ---------------------------------------------------------------------------
+
+def test_cbkit_table_lists_the_loops_and_the_actuated_joints():
+    from tests.helpers import cli
+
+    res = cli(["table", "four_bar"])
+    assert res.returncode == 0
+    assert "| coupler | point | coupler_tip - rocker_tip | 3 |" in res.stdout and "actuated: crank" in res.stdout
+
+
+@pytest.mark.parametrize("edit, words", [
+    (('"rocker_tip"', '"rocker_tipp"'), ["loop 'coupler'", "'rocker_tipp' is neither a named frame nor a link"]),
+    (('"rocker_tip"', '"coupler_link"'), ["loop 'coupler'", "both on link 'coupler_link'"]),
+    (('type = "point"', 'type = "ball"'), ["loop 'coupler'", "key 'type'"]),
+])
+def test_cbkit_table_on_a_bad_loop_says_one_line_naming_it(tmp_path, edit, words):
+    from tests.helpers import cli
+
+    text = robot_to_toml(load("four_bar"))
+    head, tail = text.split("[[loops]]")
+    path = tmp_path / "four_bar-with-a-bad-loop.toml"
+    path.write_text(head + "[[loops]]" + tail.replace(*edit), encoding="utf-8")
+    res = cli(["table", path])
+    assert res.returncode == 2 and res.stdout == ""
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in res.stderr and str(path) in lines[0]
+    for w in words:
+        assert w in lines[0]
