@@ -720,6 +720,23 @@ def _frozen_motion(joint: Joint) -> np.ndarray:
     return shape_matrix(joint.theta, 0.0, 0.0, 0.0, 0.0) if joint.type is JointType.P else np.eye(4)
 
 
+def _own_tail(tree: Robot, tip, start: np.ndarray, turned: bool) -> list[str]:
+    """The names of the fixed links ``<x>.tip`` (and ``<x>.tip_turn`` when ``turned``)
+    that :func:`_pruned` made and cbkit's URDF export wrote, when the tree has them where
+    the tail to the tip starts (``<x>.tip`` on the tip's C-B link at ``start``, the last
+    path joint's frame after its motion): a chain re-imported from cbkit's own export
+    then names its tip links as the exported robot did, not ``<tip>.tip1``; ``[]``
+    otherwise."""
+    names = {f.name for f in tree.frames if f.link == tip.link}
+    for f in tree.frames:
+        if f.link == tip.link and f.name.endswith(".tip") and np.allclose(f.matrix, start, rtol=0.0, atol=1e-12):
+            if not turned:
+                return [f.name]
+            if f.name + "_turn" in names:
+                return [f.name, f.name + "_turn"]
+    return []
+
+
 def _pruned(tree: Robot, chain: UrdfChain) -> Robot:
     """The chain from ``chain.base`` to ``chain.tip`` cut out of the tree importer's
     robot: the C-B links on the path from the base to the link carrying the tip link
@@ -782,15 +799,18 @@ def _pruned(tree: Robot, chain: UrdfChain) -> Robot:
     tail = np.linalg.inv(after_motion(tree.joints[path[-1]])) @ tip.matrix  # the last tip frame -> the tip link
     if not _is_identity(tail):
         (theta, h, r, alpha, beta), gamma = shape_parameters(tail)
+        own = _own_tail(tree, tip, after_motion(tree.joints[path[-1]]), abs(gamma) > 0.0)
+        if own:  # cbkit's own export re-imported: its tip links keep their names (and are links again, not frames)
+            frames = [f for f in frames if f.name not in own]
         taken = {nm for nm in tree.link_names} | {f.name for f in tree.frames} | set(tree.joint_names)
         unique = lambda base: next(n for n in (base + ("" if k == 0 else str(k)) for k in range(len(taken) + 1))  # noqa: E731
                                    if n not in taken)
-        names = [unique(f"{chain.tip}.tip")]
+        names = [own[0] if own else unique(f"{chain.tip}.tip")]
         joints.append(Joint(JointType.F, theta=theta, h=h, r=r, alpha=alpha, beta=beta, name=names[0]))
         links.append(Link(mass=0.0, mu=None, com=(0.0, 0.0, 0.0), name=names[0]))
         if abs(gamma) > 0.0:
             taken.add(names[0])
-            turn = unique(f"{chain.tip}.tip_turn")
+            turn = own[1] if own else unique(f"{chain.tip}.tip_turn")
             joints.append(Joint(JointType.F, theta=gamma, name=turn))
             links.append(Link(mass=0.0, mu=None, com=(0.0, 0.0, 0.0), name=turn))
     try:

@@ -144,9 +144,6 @@ def test_round_trip_through_a_robot_file_and_urdf_diffs_identical(arm, tmp_path)
     assert [j.name for j in back.joints if j.type.nvars] == variables  # the export keeps the URDF joint names
 
 
-@pytest.mark.xfail(strict=True, reason="known defect: a chain re-imported from cbkit's own export names its tip link "
-                   "'<tip>.tip1' or 'cb_frameN.tip' (the exported '<tip>.tip' link is taken), so 2 fixed links read as "
-                   "renamed; the dynamics and every joint name are kept")
 def test_round_trip_through_a_robot_file_and_urdf_keeps_every_link_name(arm, tmp_path):
     name, original, _, tip = arm
     robot = from_urdf(original, tip_link=tip)
