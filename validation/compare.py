@@ -468,6 +468,8 @@ def mjcf_findings(model: UrdfModel, engines: dict, keep_joint_dynamics: bool = F
             scaled = re.search(r'settotalmass\s*=\s*"([^"]*)"', model.text)
             why = (f"the file's <compiler settotalmass=\"{scaled.group(1)}\"> scales MuJoCo's masses and inertias to that "
                    f"total, which {name}'s parser ignores" if scaled else
+                   "Pinocchio gives no mass to geoms with contype = conaffinity = 0 (it takes them as visual); MuJoCo "
+                   "does" if name == "pinocchio" and mass < total and re.search(r'contype\s*=\s*"0"', model.text) else
                    "its parser computes no mass from the geoms where the file gives no <inertial> (MuJoCo does, from "
                    "their shapes and densities)" if mass == 0.0 else
                    "mass computed from the geoms by other rules (shapes, densities, fromto)")

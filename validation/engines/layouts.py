@@ -135,6 +135,12 @@ def base_velocity_map(engine: str, q7, com=None) -> np.ndarray:
     return T
 
 
+def _cross3(a, b) -> np.ndarray:
+    """The cross product of two 3-vectors (np.cross costs 20 times more on them: the zoo's
+    floating models call this at every state of every query)."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
 def base_acceleration_offset(engine: str, q7, v6, com=None) -> np.ndarray:
     """``d/dt(T) v[:6]`` (6,): ``a_engine[:6] = T a[:6] + offset``; zero where the
     engine's velocity is in the root frame like cbkit's."""
@@ -145,12 +151,12 @@ def base_acceleration_offset(engine: str, q7, v6, com=None) -> np.ndarray:
     if engine in ("cbkit", "pinocchio"):
         return out
     if engine == "mujoco":
-        out[:3] = R @ np.cross(ang, lin)  # d/dt (R v) = R (a + w x v)
+        out[:3] = R @ _cross3(ang, lin)  # d/dt (R v) = R (a + w x v)
     elif engine == "drake":
-        out[3:] = R @ np.cross(ang, lin)  # d/dt (R w) = R (dw/dt + w x w) = R dw/dt
+        out[3:] = R @ _cross3(ang, lin)  # d/dt (R w) = R (dw/dt + w x w) = R dw/dt
     elif engine == "pybullet":
         c = np.zeros(3) if com is None else np.asarray(com, float)
-        out[:3] = R @ np.cross(ang, lin + np.cross(ang, c))
+        out[:3] = R @ _cross3(ang, lin + _cross3(ang, c))
     else:
         raise ValueError(f"no floating layout for engine {engine!r}")
     return out
@@ -193,7 +199,14 @@ class BaseMap:
     def __init__(self, engine: str, q7, v6, com=None):
         self.T = base_velocity_map(engine, q7, com)
         self.o = base_acceleration_offset(engine, q7, v6, com)
-        self.T_inv = np.linalg.inv(self.T)
+        self._T_inv = None
+
+    @property
+    def T_inv(self) -> np.ndarray:
+        """``T``'s inverse, computed when first asked (forward dynamics only)."""
+        if self._T_inv is None:
+            self._T_inv = np.linalg.inv(self.T)
+        return self._T_inv
 
     def _full(self, n: int) -> np.ndarray:
         out = np.eye(n)

@@ -313,6 +313,35 @@ def _cross(a, b) -> np.ndarray:
     return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
 
 
+def _quaternion_xyzw(R: np.ndarray) -> np.ndarray:
+    """The unit quaternion (x, y, z, w) of a rotation matrix, in double precision
+    (Shepperd's method: from the largest of the trace and the diagonal)."""
+    t = np.trace(R)
+    k = int(np.argmax([t, R[0, 0], R[1, 1], R[2, 2]]))
+    if k == 0:
+        r = np.sqrt(1.0 + t) * 2.0
+        q = [(R[2, 1] - R[1, 2]) / r, (R[0, 2] - R[2, 0]) / r, (R[1, 0] - R[0, 1]) / r, 0.25 * r]
+    elif k == 1:
+        r = np.sqrt(1.0 + R[0, 0] - R[1, 1] - R[2, 2]) * 2.0
+        q = [0.25 * r, (R[0, 1] + R[1, 0]) / r, (R[0, 2] + R[2, 0]) / r, (R[2, 1] - R[1, 2]) / r]
+    elif k == 2:
+        r = np.sqrt(1.0 + R[1, 1] - R[0, 0] - R[2, 2]) * 2.0
+        q = [(R[0, 1] + R[1, 0]) / r, 0.25 * r, (R[1, 2] + R[2, 1]) / r, (R[0, 2] - R[2, 0]) / r]
+    else:
+        r = np.sqrt(1.0 + R[2, 2] - R[0, 0] - R[1, 1]) * 2.0
+        q = [(R[0, 2] + R[2, 0]) / r, (R[1, 2] + R[2, 1]) / r, 0.25 * r, (R[1, 0] - R[0, 1]) / r]
+    q = np.array(q)
+    return q / np.linalg.norm(q)
+
+
+def _rigid_inverse(T: np.ndarray) -> np.ndarray:
+    """The inverse of a rigid transform (R^T, -R^T p): exact, and a tenth of np.linalg.inv's cost."""
+    out = np.eye(4)
+    out[:3, :3] = T[:3, :3].T
+    out[:3, 3] = -T[:3, :3].T @ T[:3, 3]
+    return out
+
+
 def _pose(position, orientation) -> np.ndarray:
     T = np.eye(4)
     T[:3, :3] = np.array(pybullet.getMatrixFromQuaternion(orientation)).reshape(3, 3)
@@ -416,25 +445,25 @@ class PyBulletEngine(Engine):
             x = x[7:]
         self._xq = x
         n = len(self._dofs)
-        for k, j in enumerate(self._dofs):
-            pybullet.resetJointState(self.body, j, float(x[k]), float(v[len(v) - n + k]), physicsClientId=self.client)
+        if n:  # one call for every joint (a call per joint was a tenth of the zoo's PyBullet time)
+            rates = v[len(v) - n:]
+            pybullet.resetJointStatesMultiDof(self.body, self._dofs, [[float(a)] for a in x[:n]],
+                                              targetVelocities=[[float(a)] for a in rates], physicsClientId=self.client)
 
     def _root_state(self, q7, v6) -> None:
         """Place the free base and build the map of cbkit's root layout to what PyBullet's
         floating-base queries take: rates ``(w_c, v_c) = T (v, w)`` of the centre of mass in
         its frame, accelerations ``T a + o`` (classical), forces ``(f, m) -> T^T (m, f)``."""
-        from scipy.spatial.transform import Rotation
-
         from .layouts import quaternion_matrix
 
         Tin = self._inertial(-1)
         R_in, c = Tin[:3, :3], Tin[:3, 3]
         R = quaternion_matrix(q7[3:7])
         Rc, pc = R @ R_in, q7[:3] + R @ c
-        quat = Rotation.from_matrix(Rc).as_quat()
+        quat = _quaternion_xyzw(Rc)  # scipy's from_matrix was a tenth of the zoo's PyBullet time
         pybullet.resetBasePositionAndOrientation(self.body, pc.tolist(), quat.tolist(), physicsClientId=self.client)
         v, w = v6[:3], v6[3:]
-        pybullet.resetBaseVelocity(self.body, (R @ (v + np.cross(w, c))).tolist(), (R @ w).tolist(),
+        pybullet.resetBaseVelocity(self.body, (R @ (v + _cross(w, c))).tolist(), (R @ w).tolist(),
                                    physicsClientId=self.client)
         # calculateInverseDynamics reads the quaternion's roll, pitch, yaw and composes them as Rx Ry Rz, which near
         # a pitch of 90 degrees loses the orientation (measured on G1: g off by 0.26 at the identity). Its base
@@ -447,7 +476,7 @@ class PyBulletEngine(Engine):
         T[:3, 3:] = R_in.T  # w_c
         T[3:, :3], T[3:, 3:] = R_in.T, -R_in.T @ skew  # v_c = R_in^T (v + w x c)
         self._T = T
-        self._o = np.concatenate([np.zeros(3), R_in.T @ np.cross(w, v + np.cross(w, c))])
+        self._o = np.concatenate([np.zeros(3), R_in.T @ _cross(w, v + _cross(w, c))])
         self._R, self._p = R, q7[:3]
 
     def _inertial(self, k: int) -> np.ndarray:
@@ -456,6 +485,8 @@ class PyBulletEngine(Engine):
             info = pybullet.getDynamicsInfo(self.body, k, physicsClientId=self.client)
             self._com[k] = _pose(info[3], info[4])
         return self._com[k]
+
+
 
     def _index(self, link: str) -> int:
         if link not in self._links:
@@ -488,7 +519,10 @@ class PyBulletEngine(Engine):
             raise EngineError(f"pybullet: getLinkState failed on {self.model.label}, link {link!r}") from None
         # the centre-of-mass frame (s[0], s[1]) times the inverse local inertial frame: the link frame PyBullet
         # returns directly (s[4], s[5]) passes through single precision (errors of 1e-7 on the UR5)
-        return _pose(s[0], s[1]) @ np.linalg.inv(_pose(s[2], s[3]))
+        inverse = self.__dict__.setdefault("_local_inverse", {})  # the local inertial frame is constant per link
+        if k not in inverse:
+            inverse[k] = _rigid_inverse(_pose(s[2], s[3]))
+        return _pose(s[0], s[1]) @ inverse[k]
 
     # -- dynamics --------------------------------------------------------------------
     def _id(self, x, v, a) -> np.ndarray:
