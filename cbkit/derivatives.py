@@ -45,7 +45,7 @@ from .model import BASE, JointType, Robot
 from .notation import after_motion, com_in_body, free_pose, quaternion_matrix, shape_matrix
 from .state import joint_state, velocity_like
 
-__all__ = ["rnea_derivatives", "forward_dynamics_derivatives", "integrate", "SpatialTree", "spatial_tree", "spatial_state",
+__all__ = ["rnea_derivatives", "forward_dynamics_derivatives", "integrate", "transition", "transition_derivatives", "SpatialTree", "spatial_tree", "spatial_state",
            "spatial_kinematics", "moved_inertia"]
 
 #: kinds of spatial joints
@@ -497,3 +497,77 @@ def forward_dynamics_derivatives(robot: Robot, q, qd, tau) -> tuple[np.ndarray, 
     nv = robot.nv
     shape = batch + (nv, nv)
     return (-Minv @ dq).reshape(shape), (-Minv @ dqd).reshape(shape), Minv.reshape(shape)
+
+
+# ----------------------------------------------------------------------------------------
+# the discrete transition: semi-implicit Euler
+# ----------------------------------------------------------------------------------------
+
+
+def _step(dt) -> float:
+    from .errors import InputError
+
+    if isinstance(dt, bool) or not isinstance(dt, (int, float, np.integer, np.floating)) or not 0 < dt <= 1.0:
+        raise InputError(f"dt must be a number in (0, 1] s, got {dt!r}")
+    return float(dt)
+
+
+def transition(robot: Robot, q, qd, tau, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """One step of semi-implicit (symplectic) Euler, MuJoCo's ``Euler`` integrator without
+    damping: ``qd' = qd + dt FD(q, qd, tau)``, ``q' = q (+) dt qd'`` (:func:`integrate`).
+
+    Parameters
+    ----------
+    robot : Robot
+    q : array_like, shape (..., nq)
+    qd, tau : array_like, shape (..., nv)
+    dt : float
+        The step [s], in (0, 1].
+
+    Returns
+    -------
+    q_next, qd_next : ndarray, shapes (..., nq), (..., nv)
+    """
+    from .rigid_body import forward_dynamics
+
+    h = _step(dt)
+    q, qd, _ = joint_state(robot, q, qd)
+    tau = velocity_like(robot, "tau", tau, q)
+    qd_next = qd + h * forward_dynamics(robot, q, qd, tau)
+    return integrate(robot, q, h * qd_next), qd_next
+
+
+def transition_derivatives(robot: Robot, q, qd, tau, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """The transition's Jacobians ``A = dx'/dx`` and ``B = dx'/dtau``, x = (q, qd), as
+    MuJoCo's ``mjd_transitionFD`` lays them out (exact, from
+    :func:`forward_dynamics_derivatives`):
+
+        dqd'/dq = dt Fq,      dqd'/dqd = I + dt Fv,      dqd'/dtau = dt M^-1
+        dq'/dq  = I + dt dqd'/dq,   dq'/dqd = dt dqd'/dqd,   dq'/dtau = dt dqd'/dtau
+
+    A fixed base only (a free root's ``q (+) v`` has its own Jacobians, and MuJoCo's
+    free-joint tangent is not Pinocchio's).
+
+    Returns
+    -------
+    A : ndarray, shape (..., 2 nv, 2 nv)
+    B : ndarray, shape (..., 2 nv, nv)
+
+    Raises
+    ------
+    InputError
+        A floating base, a bad ``dt``.
+    """
+    from .errors import InputError
+
+    h = _step(dt)
+    if robot.floating:
+        raise InputError(f"{robot.name}: transition_derivatives takes a fixed base (a free root's q (+) v has its own "
+                         "Jacobians, not implemented)")
+    Fq, Fv, Minv = forward_dynamics_derivatives(robot, q, qd, tau)
+    nv = robot.nv
+    eye = np.eye(nv)
+    vq, vv, vu = h * Fq, eye + h * Fv, h * Minv
+    A = np.concatenate([np.concatenate([eye + h * vq, h * vv], -1), np.concatenate([vq, vv], -1)], -2)
+    B = np.concatenate([h * vu, vu], -2)
+    return A, B

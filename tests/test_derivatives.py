@@ -293,3 +293,68 @@ def test_bad_input_is_one_clear_error(bad, match):
         rnea_derivatives(robot, args["q"], args["qd"], args["qdd"])
     with pytest.raises(cbkit.InputError, match=match.replace("qdd", "tau")):
         forward_dynamics_derivatives(robot, args["q"], args["qd"], args["qdd"])
+
+
+# -- the discrete transition against MuJoCo's mjd_transitionFD ---------------------------------------
+
+
+def _mujoco_with_motors(robot, h):
+    """cbkit's MJCF export with a motor (gear 1) on every joint, semi-implicit Euler at
+    step h, contacts off: ctrl is tau."""
+    mujoco = pytest.importorskip("mujoco", reason="the reference transition is MuJoCo's")
+    from cbkit.converters.mjcf import to_mjcf
+
+    names = robot.variable_names
+    motors = "<actuator>" + "".join(f'<motor joint="{n}" gear="1"/>' for n in names) + "</actuator>"
+    m = mujoco.MjModel.from_xml_string(to_mjcf(robot).replace("</mujoco>", motors + "</mujoco>"))
+    m.opt.timestep = h
+    m.opt.integrator = mujoco.mjtIntegrator.mjINT_EULER
+    m.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT
+    assert not m.dof_damping.any() and not m.dof_armature.any()
+    qa = np.array([m.joint(n).qposadr[0] for n in names])
+    va = np.array([m.joint(n).dofadr[0] for n in names])
+    return mujoco, m, qa, va
+
+
+@pytest.mark.parametrize("robot", [cbkit.load_robot("cincinnati_t3"), cbkit.load_robot("ibm_7576_scara"),
+                                   cbkit.random_robot(21, types="RP")], ids=lambda r: r.name)
+def test_transition_and_its_jacobians_match_mujoco(robot):
+    """A and B within mjd_transitionFD's own error (centred, eps 1e-6: rounding ~1e-16 |x| /
+    eps = 1e-10 |x|, truncation ~eps^2); the step itself to rounding."""
+    from cbkit.derivatives import transition, transition_derivatives
+
+    h = 2e-3
+    mujoco, m, qa, va = _mujoco_with_motors(robot, h)
+    d = mujoco.MjData(m)
+    q, qd, _ = random_states(robot, 20, 12)
+    tau = cbkit.gravity_torques(robot, q) + np.random.default_rng(12).normal(size=qd.shape) * 5
+    A, B = transition_derivatives(robot, q, qd, tau, h)
+    qn, vn = transition(robot, q, qd, tau, h)
+    P = np.r_[va, m.nv + va]
+    for s in range(len(q)):
+        d.qpos[qa], d.qvel[va], d.ctrl[:] = q[s], qd[s], tau[s]
+        mujoco.mj_forward(m, d)
+        Am, Bm = np.zeros((2 * m.nv, 2 * m.nv)), np.zeros((2 * m.nv, m.nu))
+        mujoco.mjd_transitionFD(m, d, 1e-6, True, Am, Bm, None, None)
+        scale = max(1.0, np.abs(np.r_[q[s], qd[s]]).max())
+        assert np.abs(A[s] - Am[np.ix_(P, P)]).max() <= 1e-8 * scale
+        assert np.abs(B[s] - Bm[P]).max() <= 1e-8 * scale
+        mujoco.mj_step(m, d)
+        np.testing.assert_allclose(d.qpos[qa], qn[s], rtol=0, atol=1e-12 * scale)
+        np.testing.assert_allclose(d.qvel[va], vn[s], rtol=0, atol=1e-12 * scale)
+
+
+def test_transition_refuses_a_floating_base_and_a_bad_step():
+    from cbkit.derivatives import transition, transition_derivatives
+
+    robot = cbkit.load_robot("cincinnati_t3")
+    for dt in (0.0, -1e-3, float("nan"), "0.01", 2.0):
+        with pytest.raises(cbkit.InputError, match="dt must be"):
+            transition(robot, robot.home, np.zeros(6), np.zeros(6), dt)
+    solo = _quiet(from_urdf, example_robot_urdf(FLOATING[0]), floating=True)
+    q, qd, _ = random_states(solo, 1, 0)
+    with pytest.raises(cbkit.InputError, match="fixed base"):
+        transition_derivatives(solo, q[0], qd[0], np.zeros(solo.nv), 1e-3)
+    # the step itself works on a floating base and keeps the quaternion unit
+    qn, _ = transition(solo, q[0], qd[0], np.zeros(solo.nv), 1e-3)
+    assert abs(np.linalg.norm(qn[3:7]) - 1.0) < 1e-14
