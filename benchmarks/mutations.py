@@ -539,8 +539,8 @@ MUTANTS = [
     # -- issue 34: closed chains --
     Mutant("loops J_c: a loop's linear rows in world axes, not its first frame's", "cbkit/loops.py",
            "        lin = RAt @ dv\n", "        lin = dv\n", ("tests/test_loops.py", "tests/test_loops_pinocchio.py")),
-    Mutant("loops Jdot_c qd: the first frame's rotation term dropped", "cbkit/loops.py",
-           "aB[..., :3] - aA[..., :3] - np.cross(wA, dv))", "aB[..., :3] - aA[..., :3])", ("tests/test_loops.py", "tests/test_loops_pinocchio.py")),
+    Mutant("loops Jdot_c qd: the first frame's rotation term dropped from the angular rows", "cbkit/loops.py",
+           "aB[..., 3:] - aA[..., 3:] - np.cross(wA, dw))", "aB[..., 3:] - aA[..., 3:])", ("tests/test_loops.py", "tests/test_loops_pinocchio.py")),
     Mutant("loops KKT: the Schur complement's right side with -Jdot_c qd", "cbkit/loops.py",
            "np.einsum(\"...ij,...j->...i\", Jc, Minv_tau) + gamma)", "np.einsum(\"...ij,...j->...i\", Jc, Minv_tau) - gamma)",
            ("tests/test_loops.py", "tests/test_loops_pinocchio.py")),

@@ -25,6 +25,7 @@ A's frame (force at A's origin, then moment); the equation of motion is
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -34,6 +35,7 @@ from .kinematics import frame_pose, jacobian, jacobian_dot_qd
 from .model import Robot
 from .result import Result, field
 from .rigid_body import bias_forces, kinetic_energy, mass_matrix, potential_energy
+from .simulate import _torque
 from .state import joint_state
 
 __all__ = ["AssemblyError", "closure_residual", "closure_jacobian", "closure_bias", "equation_names", "assemble",
@@ -112,10 +114,10 @@ def _coupling_row(robot: Robot, loop, batch) -> np.ndarray:
     return row
 
 
-def _check(robot: Robot, q, qd=None):
+def _check(robot: Robot, q, qd=None, qdd=None):
     if not robot.loops:
         raise InputError(f"{robot.name}: has no loops; loop closures need a robot with [[loops]]")
-    return joint_state(robot, q, qd)
+    return joint_state(robot, q, qd, qdd)
 
 
 def closure_residual(robot: Robot, q) -> np.ndarray:
@@ -317,6 +319,10 @@ def assemble(robot: Robot, q_actuated, guess=None, *, tol: float = 1e-12, max_it
     """
     if not robot.loops:
         raise InputError(f"{robot.name}: has no loops to assemble")
+    if isinstance(tol, bool) or not isinstance(tol, (int, float)) or not math.isfinite(tol) or tol <= 0:
+        raise InputError(f"tol must be a positive finite number [m or rad], got {tol!r}")
+    if isinstance(max_iter, bool) or not isinstance(max_iter, int) or not 1 <= max_iter <= 10_000:
+        raise InputError(f"max_iter must be an integer in 1..10000, got {max_iter!r}")
     indep = np.array(_independent(robot), dtype=int)
     qa = np.asarray(q_actuated, dtype=float)
     if qa.ndim == 0 or qa.shape[-1] != len(indep) or not np.isfinite(qa).all():
@@ -368,6 +374,19 @@ def assemble(robot: Robot, q_actuated, guess=None, *, tol: float = 1e-12, max_it
 
 # -- velocity and acceleration closure, mechanism Jacobian -----------------------------------
 
+def _given(robot: Robot, name: str, value, batch: tuple[int, ...]) -> np.ndarray:
+    """Independent rates or accelerations, checked: finite, shape (..., n_i) broadcast to the batch."""
+    n = len(_independent(robot)) - (1 if robot.floating else 0)
+    arr = np.asarray(value, dtype=float)
+    if arr.ndim == 0 or arr.shape[-1] != n or not np.isfinite(arr).all():
+        raise InputError(f"{robot.name}: {name} must be finite values of shape (..., {n}) (the independent "
+                         f"coordinates' rates), got shape {arr.shape}")
+    try:
+        return np.broadcast_to(arr, batch + (n,))
+    except ValueError:
+        raise InputError(f"{robot.name}: {name} has shape {arr.shape}, q has the batch {batch}") from None
+
+
 def _split(robot: Robot, Jc: np.ndarray):
     held = np.array([k - 1 if robot.floating and k >= 7 else k for k in _independent(robot)
                      if not (robot.floating and k < 7)], dtype=int)
@@ -393,7 +412,7 @@ def velocity_closure(robot: Robot, q, qd_actuated) -> np.ndarray:
     (..., n_a) (a floating base's six first) at an assembled ``q``."""
     q, _, _ = _check(robot, q)
     Jc = _jacobians(robot, q, _parts(robot, q), exact=False)
-    given = np.asarray(qd_actuated, dtype=float)
+    given = _given(robot, "qd_actuated", qd_actuated, q.shape[:-1])
     return _complete(robot, Jc, np.zeros(Jc.shape[:-1]), given)
 
 
@@ -403,7 +422,7 @@ def acceleration_closure(robot: Robot, q, qd, qdd_actuated) -> np.ndarray:
     q, qd, _ = _check(robot, q, qd)
     parts = _parts(robot, q)
     Jc = _jacobians(robot, q, parts, exact=False)
-    return _complete(robot, Jc, -_bias(robot, q, qd, parts), np.asarray(qdd_actuated, dtype=float))
+    return _complete(robot, Jc, -_bias(robot, q, qd, parts), _given(robot, "qdd_actuated", qdd_actuated, q.shape[:-1]))
 
 
 def _rate_map(robot: Robot, Jc: np.ndarray) -> np.ndarray:
@@ -538,9 +557,7 @@ def constrained_forward_dynamics(robot: Robot, q, qd, tau, *, baumgarte: tuple[f
     simulation: ``J_c qdd + Jdot_c qd + 2 alpha J_c qd + beta^2 r = 0``.
     """
     q, qd, _ = _check(robot, q, qd)
-    tau = np.broadcast_to(np.asarray(tau, dtype=float), qd.shape)
-    if not np.isfinite(tau).all():
-        raise InputError("tau must be finite")
+    tau = _torque(robot, tau, qd.shape)
     M, b, Jc, gamma = _kkt(robot, q, qd, tau, baumgarte, gravity, payload)
     qdd, f = _solve(M, tau - b, Jc, gamma)
     return ConstrainedDynamics(qdd, f)
@@ -590,8 +607,7 @@ def parallel_inverse_dynamics(robot: Robot, q, qd, qdd, *, gravity: float | None
     forces : ndarray, shape (..., m)
         Constraint forces, as :func:`constrained_forward_dynamics` gives them.
     """
-    q, qd, _ = _check(robot, q, qd)
-    qdd = np.broadcast_to(np.asarray(qdd, dtype=float), qd.shape)
+    q, qd, qdd = _check(robot, q, qd, qdd)
     M = mass_matrix(robot, q, payload=payload)
     b = bias_forces(robot, q, qd, gravity=gravity, payload=payload)
     Jc = closure_jacobian(robot, q)
@@ -648,9 +664,7 @@ def simulate_closed(robot: Robot, q0, qd0=None, tau=None, *, duration: float = 1
 
     q0, qd0, _ = _check(robot, q0, qd0)
     steps = simulation_steps(duration, dt, rtol, atol)
-    tau_c = np.zeros_like(qd0) if tau is None else np.broadcast_to(np.asarray(tau, dtype=float), qd0.shape)
-    if not np.isfinite(tau_c).all():
-        raise InputError("tau must be finite")
+    tau_c = np.zeros_like(qd0) if tau is None else _torque(robot, tau, qd0.shape)
     size = q0.size
 
     def rhs(t, y):

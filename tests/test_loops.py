@@ -21,8 +21,44 @@ MECHANISMS = ("four_bar", "slider_crank", "five_bar", "delta", "stewart")
 N = 200
 
 
+def spatial(kind: str) -> cbkit.Robot:
+    """A spatial mechanism closed by a ``kind`` loop (weld, hinge, distance): two R chains
+    from the base, long enough that the closure leaves one degree of freedom (the distance
+    two), the loop's second frame placed where the first is at home."""
+    from cbkit.model import BASE, Frame, Joint, JointType, Link
+
+    deg = math.radians
+    lim = (-2 * math.pi, 2 * math.pi)
+    a = [Joint(JointType.R, theta=0.3, h=0.2, r=0.3, alpha=deg(90), name="a1", parent=BASE, limits=lim),
+         Joint(JointType.R, theta=0.5, r=0.4, alpha=deg(-60), name="a2", limits=lim)]
+    rows = [(0.1, 0.3, 90), (0.0, 0.35, -90), (0.05, 0.3, 70), (0.0, 0.25, -80), (0.02, 0.2, 90)]
+    nb = {"weld": 5, "hinge": 4, "distance": 1}[kind]
+    b = [Joint(JointType.F, r=0.5, name="offset", parent=BASE)] + [
+        Joint(JointType.R, theta=0.2 * k - 0.4, h=h, r=r, alpha=deg(al), name=f"b{k + 1}", limits=lim)
+        for k, (h, r, al) in enumerate(rows[:nb])]
+    links = [Link(mass=1.0 + 0.1 * k, inertia=(0.02, 0.03, 0.01 + 0.001 * k, 0.001, 0.0, 0.002), mu=0.5,
+                  name=f"l{k + 1}") for k in range(len(a) + len(b))]
+    links[len(a)] = Link(name="offset_link")
+    tree = cbkit.Robot(name=f"spatial {kind}", joints=tuple(a + b), links=tuple(links))
+    pose = np.eye(4)
+    pose[:3, :3] = [[0, -1, 0], [1, 0, 0], [0, 0, 1]]
+    pose[:3, 3] = (0.1, 0.05, -0.02)
+    HA = cbkit.frame_pose(tree, tree.home, "l2") @ pose
+    HB = cbkit.frame_pose(tree, tree.home, tree.link_names[-1])
+    second = np.linalg.solve(HB, HA)
+    if kind == "distance":
+        second[:3, 3] += (0.3, 0.0, 0.1)  # a rod between the two points
+    frames = (Frame("a_end", 1, pose), Frame("b_end", tree.n - 1, second))
+    length = float(np.linalg.norm((HB @ second)[:3, 3] - HA[:3, 3])) if kind == "distance" else None
+    return replace(tree, frames=frames, loops=(Loop("closure", kind, ("a_end", "b_end"), length=length),),
+                   actuated={"weld": ("b3",), "hinge": ("a1",), "distance": ("a1", "a2")}[kind])  # away from singular
+
+
+SPATIAL = ("weld", "hinge", "distance")
+
+
 def load(name):
-    return cbkit.load_robot(name)
+    return spatial(name) if name in SPATIAL else cbkit.load_robot(name)
 
 
 # -- the model and the robot files -------------------------------------------------------------
@@ -273,7 +309,7 @@ def test_a_mechanism_with_no_freedom_left_is_named():
 
 @pytest.mark.parametrize("name, grubler, mobility, redundant", [
     ("four_bar", 0, 1, ("coupler.z",)), ("slider_crank", 0, 1, ("wrist_pin.z",)), ("five_bar", 1, 2, ("tip.z",)),
-    ("delta", 3, 3, ()), ("stewart", 6, 6, ())])
+    ("delta", 3, 3, ()), ("stewart", 6, 6, ()), ("weld", 1, 1, ()), ("hinge", 1, 1, ()), ("distance", 2, 2, ())])
 def test_dof_by_grubler_and_by_rank(name, grubler, mobility, redundant):
     dof = L.degrees_of_freedom(load(name))
     assert (dof.grubler, dof.mobility, dof.redundant) == (grubler, mobility, redundant)
@@ -291,7 +327,7 @@ def test_the_planar_four_bar_with_a_hinge_is_overconstrained_in_space():
 
 # -- velocity and acceleration closure by finite differences --------------------------------------
 
-@pytest.mark.parametrize("name", MECHANISMS)
+@pytest.mark.parametrize("name", MECHANISMS + SPATIAL)
 def test_velocity_and_acceleration_closure_by_finite_differences(name):
     r = load(name)
     rng = np.random.default_rng(6)
@@ -355,7 +391,7 @@ def reduced_dynamics(r, q, qd, tau):
     return np.array(out)
 
 
-@pytest.mark.parametrize("name", MECHANISMS)
+@pytest.mark.parametrize("name", MECHANISMS + SPATIAL)
 def test_constrained_forward_dynamics_against_the_reduced_equations(name):
     r = load(name)
     q, qd, tau = states(r, 20, 7)
@@ -371,21 +407,29 @@ def test_constrained_forward_dynamics_against_the_reduced_equations(name):
     assert np.abs(d.forces[:, red]).max(initial=0.0) < 1e-9  # least norm: nothing along a redundant equation
 
 
-def test_loop_forces_are_the_wrench_on_the_first_frame_in_its_axes():
-    r = load("four_bar")
+@pytest.mark.parametrize("name", ["four_bar", "weld", "hinge", "distance"])
+def test_loop_forces_are_the_wrench_on_the_first_frame_in_its_axes(name):
+    """The wrench (F, M) a loop reports, on its first frame A at A's origin in A's axes, and
+    its opposite on B at B's origin, do the virtual work of the constraint force -J_c^T f."""
+    r = load(name)
     q, qd, tau = states(r, 5, 8)
     d = L.constrained_forward_dynamics(r, q, qd, tau)
-    w = L.loop_forces(r, q, d.forces)["coupler"]
-    assert w.shape == (5, 6) and np.abs(w[:, :3] - d.forces).max() == 0 and not w[:, 3:].any()
-    # the generalized force of -f on the coupler tip and +f on the rocker tip is -J_c^T f
-    fw = np.einsum("nij,nj->ni", cbkit.frame_pose(r, q, "coupler_tip")[:, :3, :3], w[:, :3])
-    JA = cbkit.jacobian(r, q, frame="coupler_tip")[:, :3]
-    JB = cbkit.jacobian(r, q, frame="rocker_tip")[:, :3]
-    gen = np.einsum("nji,nj->ni", JA, fw) - np.einsum("nji,nj->ni", JB, fw)
-    assert np.abs(gen + np.einsum("nji,nj->ni", L.closure_jacobian(r, q), d.forces)).max() < 1e-12
+    loop = r.loops[0]
+    w = L.loop_forces(r, q, d.forces)[loop.name]
+    assert w.shape == (5, 6) and np.abs(w).max() > 1e-3
+    RA = cbkit.frame_pose(r, q, loop.frames[0])[:, :3, :3]
+    F, M = np.einsum("nij,nj->ni", RA, w[:, :3]), np.einsum("nij,nj->ni", RA, w[:, 3:])
+    JA, JB = (cbkit.jacobian(r, q, frame=f) for f in loop.frames)
+    gen = (np.einsum("nji,nj->ni", JA[:, :3], F) + np.einsum("nji,nj->ni", JA[:, 3:], M)
+           - np.einsum("nji,nj->ni", JB[:, :3], F) - np.einsum("nji,nj->ni", JB[:, 3:], M))
+    assert np.abs(gen + np.einsum("nji,nj->ni", L.closure_jacobian(r, q), d.forces)).max() < 1e-10
+    if loop.type == "hinge":
+        assert not w[:, 5].any()  # no moment about the hinge's axis
+    if loop.type == "point":
+        assert not w[:, 3:].any()
 
 
-@pytest.mark.parametrize("name", ["four_bar", "five_bar", "delta", "stewart"])
+@pytest.mark.parametrize("name", ["four_bar", "five_bar", "delta", "stewart", "weld", "distance"])
 def test_parallel_inverse_dynamics_reproduces_the_motion_and_the_power(name):
     r = load(name)
     rng = np.random.default_rng(9)
@@ -456,3 +500,18 @@ def test_cbkit_table_on_a_bad_loop_says_one_line_naming_it(tmp_path, edit, words
     assert len(lines) == 1 and "Traceback" not in res.stderr and str(path) in lines[0]
     for w in words:
         assert w in lines[0]
+
+
+def test_bad_rates_forces_and_settings_are_input_errors():
+    r = load("four_bar")
+    q = r.home
+    for call in (lambda: L.velocity_closure(r, q, [1.0, 2.0]), lambda: L.velocity_closure(r, q, [np.inf]),
+                 lambda: L.acceleration_closure(r, q, np.zeros(3), [[1.0], [2.0]]),
+                 lambda: L.constrained_forward_dynamics(r, q, np.zeros(3), [1.0, 2.0]),
+                 lambda: L.constrained_forward_dynamics(r, q, np.zeros(3), [np.nan] * 3),
+                 lambda: L.parallel_inverse_dynamics(r, q, np.zeros(3), np.zeros(4)),
+                 lambda: L.assemble(r, [0.1], tol=0.0), lambda: L.assemble(r, [0.1], tol=float("nan")),
+                 lambda: L.assemble(r, [0.1], max_iter=0), lambda: L.assemble(r, [0.1], guess=[0.0, np.nan, 0.0]),
+                 lambda: L.degrees_of_freedom(r, np.tile(q, (2, 1)))):
+        with pytest.raises(InputError):
+            call()

@@ -51,3 +51,11 @@ def test_the_check_fails_when_the_forces_are_wrong(monkeypatch):
     monkeypatch.setattr(L, "constrained_forward_dynamics", flipped)
     check = C.check_against_pinocchio(cbkit.load_robot("five_bar"), n=5)
     assert check.forces > 0.1 and not check.agree()
+
+
+def test_a_weld_agrees_with_pinocchios_6d_constraint():
+    from tests.test_loops import spatial
+
+    for robot, seed in ((spatial("weld"), 13), (C.floating_variant(spatial("weld")), 14)):
+        check = C.check_against_pinocchio(robot, n=200, seed=seed)
+        assert check.qdd < 1e-9 and check.forces < 1e-9, check
