@@ -200,16 +200,28 @@ def spatial_tree(robot: Robot) -> SpatialTree:
 # ----------------------------------------------------------------------------------------
 
 
+def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``a x b`` of 3-vectors on the last axis, broadcast (numpy's ``cross`` costs ten times
+    more in its axis handling than in the products, for the small arrays here)."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    out[..., 0] = a1 * b2 - a2 * b1
+    out[..., 1] = a2 * b0 - a0 * b2
+    out[..., 2] = a0 * b1 - a1 * b0
+    return out
+
+
 def _cross_m(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Motion cross product ``a x b`` of twists (..., 6)."""
     va, wa, vb, wb = a[..., :3], a[..., 3:], b[..., :3], b[..., 3:]
-    return np.concatenate([np.cross(wa, vb) + np.cross(va, wb), np.cross(wa, wb)], axis=-1)
+    return np.concatenate([cross(wa, vb) + cross(va, wb), cross(wa, wb)], axis=-1)
 
 
 def _cross_f(a: np.ndarray, f: np.ndarray) -> np.ndarray:
     """Force cross product ``a x* f`` of a twist and a wrench (..., 6)."""
     va, wa, fl, fa = a[..., :3], a[..., 3:], f[..., :3], f[..., 3:]
-    return np.concatenate([np.cross(wa, fl), np.cross(wa, fa) + np.cross(va, fl)], axis=-1)
+    return np.concatenate([cross(wa, fl), cross(wa, fa) + cross(va, fl)], axis=-1)
 
 
 def _mv(M: np.ndarray, x: np.ndarray) -> np.ndarray:
@@ -263,12 +275,12 @@ def _axes(kind: str, H: np.ndarray) -> np.ndarray:
         Rt = np.swapaxes(R, -1, -2)  # rows: the body axes
         S[..., :3, :3] = Rt
         S[..., 3:, 3:] = Rt
-        S[..., 3:, :3] = np.cross(p[..., None, :], Rt)
+        S[..., 3:, :3] = cross(p[..., None, :], Rt)
         return S
     axis = R[..., :, 2] if kind in (_RZ, _PZ) else R[..., :, 1]
     if kind == _PZ:
         return np.concatenate([axis, np.zeros_like(axis)], axis=-1)[..., None, :]
-    return np.concatenate([np.cross(p, axis), axis], axis=-1)[..., None, :]
+    return np.concatenate([cross(p, axis), axis], axis=-1)[..., None, :]
 
 
 def _motion(kind: str, s: np.ndarray) -> np.ndarray:
@@ -350,12 +362,12 @@ def integrate(robot: Robot, q, dv) -> np.ndarray:
     # V = I + b [w] + c [w]^2 with series where theta is tiny
     b = np.where(small, 0.5 - th**2 / 24, (1 - np.cos(t)) / t**2)
     c = np.where(small, 1.0 / 6 - th**2 / 120, (t - np.sin(t)) / t**3)
-    wv = np.cross(w, v)
-    p = v + b * wv + c * np.cross(w, wv)
+    wv = cross(w, v)
+    p = v + b * wv + c * cross(w, wv)
     half = np.where(small, 0.5 - th**2 / 48, np.sin(t / 2) / t)
     dqv, dqw = half * w, np.cos(th / 2)
     q0v, q0w = q[..., 3:6], q[..., 6:7]
-    quat = np.concatenate([q0w * dqv + dqw * q0v + np.cross(q0v, dqv), q0w * dqw - np.sum(q0v * dqv, -1, keepdims=True)],
+    quat = np.concatenate([q0w * dqv + dqw * q0v + cross(q0v, dqv), q0w * dqw - np.sum(q0v * dqv, -1, keepdims=True)],
                           axis=-1)
     R0 = quaternion_matrix(q[..., 3:7])
     pos = q[..., :3] + _mv(R0, p)

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .derivatives import _mv, spatial_kinematics, spatial_tree
+from .derivatives import _mv, cross, spatial_kinematics, spatial_tree
 from .errors import InputError
 from .model import Robot
 from .state import joint_state, positive_int, random_source
@@ -113,16 +113,16 @@ def _body_wrench_regressor(v: np.ndarray, a: np.ndarray) -> np.ndarray:
     vv, w, av, aw = v[:, :3], v[:, 3:], a[:, :3], a[:, 3:]
     N = v.shape[0]
     Y = np.zeros((N, 6, 10))
-    Y[:, :3, 0] = av + np.cross(w, vv)
+    Y[:, :3, 0] = av + cross(w, vv)
     e = _EYE3[None]  # (1, 3 units, 3)
     # first moments: f_lin = a_w x e + w x (w x e); f_ang = e x a_v + w x (e x v) + v x (w x e)
-    we = np.cross(w[:, None], e)
-    Y[:, :3, 1:4] = np.swapaxes(np.cross(aw[:, None], e) + np.cross(w[:, None], we), 1, 2)
-    Y[:, 3:, 1:4] = np.swapaxes(np.cross(e, av[:, None]) + np.cross(w[:, None], np.cross(e, vv[:, None]))
-                                + np.cross(vv[:, None], we), 1, 2)
+    we = cross(w[:, None], e)
+    Y[:, :3, 1:4] = np.swapaxes(cross(aw[:, None], e) + cross(w[:, None], we), 1, 2)
+    Y[:, 3:, 1:4] = np.swapaxes(cross(e, av[:, None]) + cross(w[:, None], cross(e, vv[:, None]))
+                                + cross(vv[:, None], we), 1, 2)
     # inertia entries: f_ang = U a_w + w x (U w)
     Uw = np.einsum("kij,nj->nki", _U, w)
-    Y[:, 3:, 4:] = np.swapaxes(np.einsum("kij,nj->nki", _U, aw) + np.cross(w[:, None], Uw), 1, 2)
+    Y[:, 3:, 4:] = np.swapaxes(np.einsum("kij,nj->nki", _U, aw) + cross(w[:, None], Uw), 1, 2)
     return Y
 
 
@@ -130,7 +130,7 @@ def _to_body(H: np.ndarray, x: np.ndarray) -> np.ndarray:
     """A world twist at the origin (N, 6) in the frame of pose H, at its origin."""
     R, p = H[:, :3, :3], H[:, :3, 3]
     Rt = np.swapaxes(R, -1, -2)
-    return np.concatenate([_mv(Rt, x[:, :3] + np.cross(x[:, 3:], p)), _mv(Rt, x[:, 3:])], axis=-1)
+    return np.concatenate([_mv(Rt, x[:, :3] + cross(x[:, 3:], p)), _mv(Rt, x[:, 3:])], axis=-1)
 
 
 def _regressor(robot: Robot, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
@@ -145,7 +145,7 @@ def _regressor(robot: Robot, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> 
         Yb = _body_wrench_regressor(_to_body(H[b], v[b]), _to_body(H[b], a[b]))  # (N, 6, 10)
         R, p = H[b][:, :3, :3], H[b][:, :3, 3]
         lin = R @ Yb[:, :3]
-        ang = R @ Yb[:, 3:] + np.cross(p[:, :, None], lin, axis=1)
+        ang = R @ Yb[:, 3:] + np.swapaxes(cross(p[:, None, :], np.swapaxes(lin, 1, 2)), 1, 2)
         W = np.concatenate([lin, ang], axis=1)  # world wrenches at the origin, (N, 6, 10)
         cols = st.ancestors[b]
         Ys[:, cols, 10 * link:10 * link + 10] += np.einsum("nkc,ncp->nkp", axes[:, cols], W)
@@ -208,7 +208,7 @@ def energy_regressors(robot: Robot, q, qd) -> tuple[np.ndarray, np.ndarray]:
         k = slice(10 * link, 10 * link + 10)
         block = np.zeros((N, 10))
         block[:, 0] = 0.5 * np.einsum("ni,ni->n", vv, vv)
-        block[:, 1:4] = np.cross(vv, w)  # v . (w x e_k) = e_k . (v x w)
+        block[:, 1:4] = cross(vv, w)  # v . (w x e_k) = e_k . (v x w)
         block[:, 4:] = 0.5 * np.einsum("ni,kij,nj->nk", w, _U, w)
         eT[:, k] = block
         pot = np.zeros((N, 10))
