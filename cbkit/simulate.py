@@ -180,6 +180,9 @@ def simulate(
     """
     from scipy.integrate import solve_ivp
 
+    if robot.loops:  # the tree's free motion would break the loops open: never silently
+        raise InputError(f"{robot.name}: has loop closures ({', '.join(l.name for l in robot.loops)}); simulate "
+                         "integrates an open tree: use cbkit.loops.simulate_closed (docs/closed-chains.md)")
     q0, qd0, _ = joint_state(robot, q0, qd0)
     steps = simulation_steps(duration, dt, rtol, atol)
     batch = q0.shape[:-1]

@@ -515,3 +515,32 @@ def test_bad_rates_forces_and_settings_are_input_errors():
                  lambda: L.degrees_of_freedom(r, np.tile(q, (2, 1)))):
         with pytest.raises(InputError):
             call()
+
+
+def test_redundant_actuation_takes_the_least_norm_forces():
+    """The five-bar (2 DOF) with all four joints actuated: the forces reproduce the motion,
+    and adding any combination that does no work on the allowed motions makes them larger."""
+    r = replace(load("five_bar"), actuated=None)
+    rng = np.random.default_rng(10)
+    base = load("five_bar")
+    q = L.assemble(base, base.home[list(base.actuated_variables)])
+    qd = L.velocity_closure(base, q, rng.uniform(-1, 1, 2))
+    qdd = L.acceleration_closure(base, q, qd, rng.uniform(-1, 1, 2))
+    tau, _ = L.parallel_inverse_dynamics(r, q, qd, qdd)
+    d = L.constrained_forward_dynamics(r, q, qd, tau)
+    assert np.abs(d.qdd - qdd).max() < 1e-9 * max(1.0, np.abs(qdd).max())
+    Jc = L.closure_jacobian(r, q)
+    # the forces that do no work on J_c's null space are J_c^T y: tau is orthogonal to them
+    others = Jc.T @ rng.normal(size=(Jc.shape[0], 20))
+    assert np.abs(others.T @ tau).max() < 1e-9 * np.linalg.norm(tau) * np.abs(others).max()
+    assert all(np.linalg.norm(tau + o) > np.linalg.norm(tau) for o in others.T)
+
+
+def test_the_tree_simulation_refuses_a_mechanism_and_names_its_loops():
+    r = load("four_bar")
+    with pytest.raises(InputError, match=r"has loop closures \(coupler\).*simulate_closed"):
+        cbkit.simulate(r, r.home, duration=0.1, dt=0.01)
+    from tests.helpers import cli
+
+    res = cli(["simulate", "four_bar", "--duration", "0.1"])
+    assert res.returncode == 2 and "coupler" in res.stderr and "Traceback" not in res.stderr
