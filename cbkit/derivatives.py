@@ -436,11 +436,39 @@ def _rnea_tangents(robot: Robot, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray)
     return tau, dtau
 
 
+#: float64 values the recursion's work arrays may hold at once (2**24, 128 MiB): a batch
+#: runs in chunks of states that fit
+WORK_VALUES = 2**24
+
+
 def _flat(robot: Robot, q, qd, third, name: str):
+    """Checked states, flat (N, ...), with their batch shape; a batch whose results
+    would pass :data:`cbkit.state.MAX_BATCH_VALUES` is refused before anything runs."""
+    from .state import check_budget
+
     q, qd, _ = joint_state(robot, q, qd)
     third = velocity_like(robot, name, third, q)
     batch = q.shape[:-1]
+    check_budget("the batch of states", int(np.prod(batch, dtype=np.int64)), 3 * robot.nv * max(robot.nv, 1))
     return batch, q.reshape(-1, robot.nq), qd.reshape(-1, robot.nv), third.reshape(-1, robot.nv)
+
+
+def chunks(robot: Robot, N: int, per_state: int | None = None):
+    """Slices of at most as many states as fit :data:`WORK_VALUES` (``per_state`` values
+    each: by default what :func:`_rnea_tangents` holds)."""
+    st = spatial_tree(robot)
+    per = per_state or 4 * st.nb * 2 * st.ns * 6 + 1
+    step = max(1, WORK_VALUES // per)
+    return [slice(k, min(N, k + step)) for k in range(0, max(N, 1), step)]
+
+
+def _derivatives(robot: Robot, Q, V, A):
+    """dtau/dq, dtau/dqd (N, nv, nv) of flat checked states, chunk by chunk."""
+    N, nv = Q.shape[0], robot.nv
+    dq, dqd = np.empty((N, nv, nv)), np.empty((N, nv, nv))
+    for c in chunks(robot, N):
+        _, dq[c], dqd[c] = _project(robot, *_rnea_tangents(robot, Q[c], V[c], A[c]))
+    return dq, dqd
 
 
 def _project(robot: Robot, tau_s, dtau):
@@ -474,7 +502,7 @@ def rnea_derivatives(robot: Robot, q, qd, qdd) -> tuple[np.ndarray, np.ndarray]:
         ``computeRNEADerivatives`` convention.
     """
     batch, Q, V, A = _flat(robot, q, qd, qdd, "qdd")
-    _, dq, dqd = _project(robot, *_rnea_tangents(robot, Q, V, A))
+    dq, dqd = _derivatives(robot, Q, V, A)
     nv = robot.nv
     return dq.reshape(batch + (nv, nv)), dqd.reshape(batch + (nv, nv))
 
@@ -505,7 +533,7 @@ def forward_dynamics_derivatives(robot: Robot, q, qd, tau) -> tuple[np.ndarray, 
     qdd = forward_dynamics(robot, Q, V, T)
     Minv = np.linalg.inv(mass_matrix(robot, Q))
     Minv = 0.5 * (Minv + np.swapaxes(Minv, -1, -2))
-    _, dq, dqd = _project(robot, *_rnea_tangents(robot, Q, V, qdd))
+    dq, dqd = _derivatives(robot, Q, V, qdd)
     nv = robot.nv
     shape = batch + (nv, nv)
     return (-Minv @ dq).reshape(shape), (-Minv @ dqd).reshape(shape), Minv.reshape(shape)

@@ -168,9 +168,18 @@ def joint_torque_regressor(robot: Robot, q, qd, qdd) -> np.ndarray:
         gravity is the robot's (Pinocchio's ``computeJointTorqueRegressor``, its columns
         mapped to cbkit's link frames: ``docs/derivatives.md``).
     """
+    from .derivatives import chunks
+    from .state import check_budget
+
     q, qd, qdd = joint_state(robot, q, qd, qdd)
     batch = q.shape[:-1]
-    Y = _regressor(robot, q.reshape(-1, robot.nq), qd.reshape(-1, robot.nv), qdd.reshape(-1, robot.nv))
+    N = int(np.prod(batch, dtype=np.int64))
+    check_budget("the batch of states", N, robot.nv * 10 * robot.n)
+    Q, V, A = q.reshape(-1, robot.nq), qd.reshape(-1, robot.nv), qdd.reshape(-1, robot.nv)
+    Y = np.empty((N, robot.nv, 10 * robot.n))
+    st = spatial_tree(robot)
+    for c in chunks(robot, N, per_state=st.ns * 10 * robot.n + 4 * st.nb * 6 + 1):
+        Y[c] = _regressor(robot, Q[c], V[c], A[c])
     return Y.reshape(batch + Y.shape[1:])
 
 

@@ -358,3 +358,26 @@ def test_transition_refuses_a_floating_base_and_a_bad_step():
     # the step itself works on a floating base and keeps the quaternion unit
     qn, _ = transition(solo, q[0], qd[0], np.zeros(solo.nv), 1e-3)
     assert abs(np.linalg.norm(qn[3:7]) - 1.0) < 1e-14
+
+
+def test_a_batch_runs_in_chunks_with_the_same_numbers(monkeypatch):
+    import cbkit.derivatives as der
+
+    robot = cbkit.random_robot(2, types="RPSF")
+    q, qd, qdd = random_states(robot, 40, 2)
+    whole = rnea_derivatives(robot, q, qd, qdd)
+    monkeypatch.setattr(der, "WORK_VALUES", 1)  # one state a chunk
+    assert len(der.chunks(robot, 40)) == 40
+    parts = rnea_derivatives(robot, q, qd, qdd)
+    for a, b in zip(whole, parts):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_a_batch_too_large_is_refused_before_it_runs():
+    robot = cbkit.load_robot("cincinnati_t3")
+    shape = (5 * 10**6, robot.nq)  # 5.4e8 values of results, past MAX_BATCH_VALUES (2.7e8)
+    q, zero = np.broadcast_to(robot.home, shape), np.broadcast_to(np.zeros(robot.nq), shape)  # views: no memory
+    with pytest.raises(cbkit.InputError, match="MAX_BATCH_VALUES"):
+        rnea_derivatives(robot, q, zero, zero)
+    with pytest.raises(cbkit.InputError, match="MAX_BATCH_VALUES"):
+        cbkit.joint_torque_regressor(robot, q, zero, zero)
