@@ -381,3 +381,36 @@ def test_a_batch_too_large_is_refused_before_it_runs():
         rnea_derivatives(robot, q, zero, zero)
     with pytest.raises(cbkit.InputError, match="MAX_BATCH_VALUES"):
         cbkit.joint_torque_regressor(robot, q, zero, zero)
+
+
+@pytest.mark.parametrize("robot", [cbkit.load_robot("cincinnati_t3"), cbkit.load_robot("ibm_7576_scara"),
+                                   cbkit.random_robot(21, types="RP")], ids=lambda r: r.name)
+def test_inverse_dynamics_derivatives_against_mujocos_mjd_inverse_fd(robot):
+    """mjd_inverseFD differences forward (eps 1e-6), so its error is a forward difference's:
+    truncation eps/2 |d2tau| (the second derivative estimated here by a central second
+    difference of cbkit's tau, step 1e-4) plus rounding. The exact derivatives must sit
+    within that of MuJoCo's, entry by entry; and MuJoCo's equal cbkit's own forward
+    differences to rounding."""
+    mujoco, m, qa, va = _mujoco_with_motors(robot, 1e-3)
+    d = mujoco.MjData(m)
+    q, qd, qdd = random_states(robot, 10, 13)
+    dq, dv = rnea_derivatives(robot, q, qd, qdd)
+    eps, h2 = 1e-6, 1e-4
+    P = np.ix_(va, va)
+    for s in range(len(q)):
+        d.qpos[qa], d.qvel[va], d.qacc[va] = q[s], qd[s], qdd[s]
+        mujoco.mj_inverse(m, d)
+        DfDq, DfDv, DfDa = (np.zeros((m.nv, m.nv)) for _ in range(3))
+        mujoco.mjd_inverseFD(m, d, eps, 0, DfDq, DfDv, DfDa, None, None, None, None)
+        tau0 = cbkit.rnea(robot, q[s], qd[s], qdd[s])
+        Q, V, A = (np.tile(x[s], (robot.nv, 1)) for x in (q, qd, qdd))
+        E = np.eye(robot.nv)
+        # two tau (MuJoCo's, cbkit's) that agree to ~1e-14 of their size, differenced over eps
+        rounding = 1e-14 * max(1.0, np.abs(tau0).max()) / eps
+        for k, (exact, mj) in enumerate(((dq[s], DfDq.T[P]), (dv[s], DfDv.T[P]))):  # MuJoCo's are transposed
+            at = (lambda dx: cbkit.rnea(robot, Q + dx, V, A)) if k == 0 else (lambda dx: cbkit.rnea(robot, Q, V + dx, A))
+            fwd = ((at(eps * E) - tau0) / eps).T
+            second = ((at(h2 * E) - 2 * tau0 + at(-h2 * E)) / h2**2).T
+            assert np.abs(mj - fwd).max() <= rounding
+            assert (np.abs(mj - exact) <= 0.5 * eps * np.abs(second) * 1.5 + rounding + 1e-9).all()
+        assert np.abs(DfDa.T[P] - cbkit.mass_matrix(robot, q[s])).max() <= 1e-7 * max(1.0, np.abs(DfDa).max())
