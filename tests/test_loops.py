@@ -36,7 +36,7 @@ def spatial(kind: str) -> cbkit.Robot:
     b = [Joint(JointType.F, r=0.5, name="offset", parent=BASE)] + [
         Joint(JointType.R, theta=0.2 * k - 0.4, h=h, r=r, alpha=deg(al), name=f"b{k + 1}", limits=lim)
         for k, (h, r, al) in enumerate(rows[:nb])]
-    links = [Link(mass=1.0 + 0.1 * k, inertia=(0.02, 0.03, 0.01 + 0.001 * k, 0.001, 0.0, 0.002), mu=0.5,
+    links = [Link(mass=1.0 + 0.1 * k, inertia=(0.02, 0.025, 0.015 + 0.001 * k, 0.001, 0.0, 0.002), mu=0.5,
                   name=f"l{k + 1}") for k in range(len(a) + len(b))]
     links[len(a)] = Link(name="offset_link")
     tree = cbkit.Robot(name=f"spatial {kind}", joints=tuple(a + b), links=tuple(links))

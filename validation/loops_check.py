@@ -16,6 +16,12 @@ iterations) give the accelerations and ``data.lambda_c``, compared with
 
 Sign: Pinocchio's ``lambda_c`` of a constraint is the force on its first joint, in the
 first frame: the wrench the second frame exerts on the first, as cbkit reports it.
+
+MuJoCo (:func:`check_against_mujoco`): the tree by :func:`cbkit.converters.mjcf.to_mjcf`, each
+point loop a ``<connect site1 site2>``, each weld a ``<weld site1 site2>``; MuJoCo's
+equalities are soft, so the errors are judged by the softness :class:`SoftCheck` states
+from solimp's impedance d and the rigid solution, and shrink in proportion to (1-d)/d as
+d rises to MuJoCo's largest, 0.9999 (:func:`mujoco_stiffness_table`).
 """
 
 from __future__ import annotations
@@ -28,10 +34,12 @@ import cbkit.loops as L
 from cbkit.converters.urdf import to_urdf
 from cbkit.errors import EngineError
 from cbkit.kinematics import resolve_frame
+from cbkit.rigid_body import mass_matrix as cbkit_mass_matrix
 from cbkit.model import BASE, Joint, JointType, Link, Robot
 from cbkit.validation.suite import scaled_error
 
-__all__ = ["LoopCheck", "pinocchio_constraint_dynamics", "check_against_pinocchio", "floating_variant", "loop_states"]
+__all__ = ["LoopCheck", "pinocchio_constraint_dynamics", "check_against_pinocchio", "floating_variant", "loop_states",
+           "SoftCheck", "check_against_mujoco", "mujoco_stiffness_table", "MUJOCO_MAX_IMPEDANCE"]
 
 _TYPES = {"point": "CONTACT_3D", "weld": "CONTACT_6D"}
 
@@ -170,3 +178,140 @@ def check_against_pinocchio(robot: Robot, n: int = 200, seed: int = 0) -> LoopCh
     ours_f, pin_f = (np.einsum("nij,nj->ni", P, f) for f in (ours.forces, lam))
     return LoopCheck(robot.name, n, float(scaled_error(ours.qdd, qdd)[1].max()),
                      float(scaled_error(ours_f, pin_f)[1].max()))
+
+
+# -- MuJoCo: soft equality constraints ---------------------------------------------------------
+
+#: MuJoCo's largest constraint impedance (mjMAXIMP): solimp's d is clamped to it
+MUJOCO_MAX_IMPEDANCE = 0.9999
+_MJ_TYPES = {"point": "connect", "weld": "weld"}
+
+
+@dataclass(frozen=True)
+class SoftCheck:
+    """cbkit's rigid constrained dynamics against a soft engine's, at one stiffness.
+
+    impedance : float
+        MuJoCo's solimp d (both ends of the range), as applied (at most
+        :data:`MUJOCO_MAX_IMPEDANCE`).
+    qdd, constraint_force : float
+        Largest scaled error (floor 1) of the accelerations and of the generalized constraint
+        force (MuJoCo's ``qfrc_constraint`` against ``-J_c^T f``).
+    qdd_bound, force_bound : float
+        The softness the errors are judged by, stated from the rigid solution: MuJoCo
+        regularises each constraint row by ``R_ii = (1 - d)/d * A_ii`` (``A = J M^-1 J^T``),
+        so its forces solve ``(A + R) f' = b`` where the rigid ones solve ``A f = b``:
+        ``|f' - f| <= s |f|`` with ``s = |R| |A^+| = (1 - d)/d * max_i A_ii / lambda_min(A)``
+        (the smallest nonzero eigenvalue: a redundant row has A_ii = 0 and no
+        regularisation); the accelerations then differ by ``M^-1 J^T (f' - f)`` and the
+        generalized force by ``J^T (f' - f)``: ``s |M^-1 J^T| |f|`` and ``s |J^T| |f|``
+        (2-norms), scaled as the errors are; the largest over the states.
+    """
+
+    robot: str
+    states: int
+    impedance: float
+    qdd: float
+    constraint_force: float
+    qdd_bound: float
+    force_bound: float
+
+    def within_softness(self) -> bool:
+        return bool(self.qdd <= self.qdd_bound and self.constraint_force <= self.force_bound)
+
+
+def _mujoco_model(robot: Robot):
+    """MuJoCo's model of the mechanism: :func:`cbkit.converters.mjcf.to_mjcf` of the tree (the
+    loop frames as sites; a loop frame that is a link gets a site at the link's frame) and an
+    ``<equality>`` ``connect`` (point) or ``weld`` between the two sites of each loop."""
+    import mujoco
+    from lxml import etree
+
+    from cbkit.converters.mjcf import to_mjcf
+    from cbkit.model import Frame
+
+    names = {f.name for f in robot.frames}
+    extra, sites = [], {}
+    for loop in robot.loops:
+        kind = _MJ_TYPES.get(loop.type)
+        if kind is None:
+            raise EngineError(f"mujoco: {robot.name}: loop {loop.name!r}: no MuJoCo equality for a {loop.type} closure "
+                              "is compared (connect and weld only)")
+        for f in loop.frames:
+            if f not in names and f not in sites:
+                sites[f] = f"{f}.loop_site"
+                extra.append(Frame(sites[f], robot.link_names.index(f)))
+    tree = replace(robot, frames=robot.frames + tuple(extra), loops=(), actuated=None)
+    root = etree.fromstring(to_mjcf(tree).encode())
+    eq = root.find("equality")
+    if eq is None:
+        eq = etree.SubElement(root, "equality")
+    for loop in robot.loops:
+        a, b = (sites.get(f, f) for f in loop.frames)
+        etree.SubElement(eq, _MJ_TYPES[loop.type], name=loop.name, site1=a, site2=b)
+    try:
+        m = mujoco.MjModel.from_xml_string(etree.tostring(root).decode())
+    except ValueError as exc:  # its compiler's refusal of the exported tree, on one line
+        raise EngineError(f"mujoco: {robot.name}: the exported tree does not compile: {' '.join(str(exc).split())}") from None
+    skip = 7 if robot.floating else 0
+    iq = [int(m.joint(n).qposadr[0]) for n in robot.variable_names[skip:]]
+    iv = [int(m.joint(n).dofadr[0]) for n in robot.variable_names[skip:]]
+    if robot.floating:
+        iq, iv = list(range(7)) + iq, list(range(6)) + iv
+    return mujoco, m, iq, iv
+
+
+def check_against_mujoco(robot: Robot, impedance: float = MUJOCO_MAX_IMPEDANCE, n: int = 50,
+                         seed: int = 0) -> SoftCheck:
+    """:class:`SoftCheck` of a mechanism at ``n`` seeded closed states (:func:`loop_states`)
+    with every equality's solimp set to ``(impedance, impedance, ...)``. At a closed state
+    (r = 0, J_c qd = 0) MuJoCo's reference acceleration (solref's spring and damper) is zero,
+    so the regularisation alone separates the two."""
+    mujoco, m, iq, iv = _mujoco_model(robot)
+    d = min(float(impedance), MUJOCO_MAX_IMPEDANCE)
+    m.eq_solimp[:, 0] = d
+    m.eq_solimp[:, 1] = d
+    data = mujoco.MjData(m)
+    q, qd, tau = loop_states(robot, n, seed)
+    ours = L.constrained_forward_dynamics(robot, q, qd, tau)
+    Jc = L.closure_jacobian(robot, q)
+    gen = -np.einsum("nji,nj->ni", Jc, ours.forces)
+    M = cbkit_mass_matrix(robot, q)
+    MJt = np.linalg.solve(M, np.swapaxes(Jc, -1, -2))
+    A = Jc @ MJt
+    eig = np.linalg.eigvalsh(A)
+    low = np.array([e[e > L.RCOND * e[-1]].min() for e in eig])
+    d = min(float(impedance), MUJOCO_MAX_IMPEDANCE)
+    s = (1 - d) / d * np.diagonal(A, axis1=-2, axis2=-1).max(-1) / low
+    fnorm = np.linalg.norm(ours.forces, axis=-1)
+    qdd_bound = s * np.linalg.norm(MJt, 2, axis=(-2, -1)) * fnorm / np.maximum(1.0, np.abs(ours.qdd).max(-1))
+    force_bound = s * np.linalg.norm(Jc, 2, axis=(-2, -1)) * fnorm / np.maximum(1.0, np.abs(gen).max(-1))
+    acc, frc = np.zeros_like(ours.qdd), np.zeros_like(gen)
+    from cbkit.validation.engines.layouts import base_acceleration_offset, base_positions, base_velocity_map
+
+    for i in range(n):
+        x, v, t = q[i].copy(), qd[i].copy(), tau[i].copy()
+        T = np.eye(6)
+        if robot.floating:  # MuJoCo's root layout (validation/engines/layouts.py): v_e = T v, tau = T^T tau_e
+            T = base_velocity_map("mujoco", x[:7])
+            x[:7], v[:6], t[:6] = base_positions("mujoco", x[:7]), T @ v[:6], np.linalg.solve(T.T, t[:6])
+        data.qpos[iq], data.qvel[:], data.qfrc_applied[:] = x, 0.0, 0.0
+        data.qvel[iv], data.qfrc_applied[iv] = v, t
+        mujoco.mj_forward(m, data)
+        acc[i], frc[i] = data.qacc[iv], data.qfrc_constraint[iv]
+        if robot.floating:  # back to cbkit's layout: a = T^-1 (a_e - offset), tau = T^T tau_e
+            acc[i, :6] = np.linalg.solve(T, acc[i, :6] - base_acceleration_offset("mujoco", q[i, :7], qd[i, :6]))
+            frc[i, :6] = T.T @ frc[i, :6]
+    return SoftCheck(robot.name, n, d, float(scaled_error(acc, ours.qdd)[1].max()),
+                     float(scaled_error(frc, gen)[1].max()), float(qdd_bound.max()), float(force_bound.max()))
+
+
+def mujoco_stiffness_table(robot: Robot, impedances=(0.9, 0.99, 0.999, 0.9999), n: int = 20, seed: int = 0) -> str:
+    """A Markdown table of the errors against MuJoCo as its equalities are stiffened."""
+    rows = ["| solimp d | (1-d)/d | qdd error | its bound | constraint force error | its bound |",
+            "|---|---|---|---|---|---|"]
+    for imp in impedances:
+        c = check_against_mujoco(robot, imp, n, seed)
+        rows.append(f"| {c.impedance:g} | {(1 - c.impedance) / c.impedance:.3g} | {c.qdd:.3g} | {c.qdd_bound:.3g} | "
+                    f"{c.constraint_force:.3g} | {c.force_bound:.3g} |")
+    return "\n".join(rows)

@@ -1,0 +1,39 @@
+"""Closed chains against MuJoCo's soft equality constraints (validation/loops_check.py):
+the errors stay within the softness stated from solimp's impedance and shrink in
+proportion to it as the constraints are stiffened."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import pytest
+
+import cbkit
+from cbkit.errors import EngineError
+from cbkit.model import Loop
+from cbkit.validation import loops_check as C
+
+pytest.importorskip("mujoco", reason="MuJoCo is the soft-constraint engine compared here")
+
+IMPEDANCES = (0.9, 0.99, 0.999, 0.9999)
+
+
+@pytest.mark.parametrize("name", ["four_bar", "slider_crank", "five_bar", "stewart", "floating four_bar"])
+def test_mujoco_agrees_within_its_softness_and_the_error_shrinks_as_it_is_stiffened(name):
+    robot = C.floating_variant(cbkit.load_robot(name.split()[-1])) if name.startswith("floating") else cbkit.load_robot(name)
+    checks = [C.check_against_mujoco(robot, d, n=10, seed=21) for d in IMPEDANCES]
+    for c in checks:
+        assert c.within_softness(), c
+        assert c.qdd > 0 and c.constraint_force > 0  # soft: never exactly the rigid answer
+    for soft, stiff in zip(checks, checks[1:]):  # (1-d)/d falls tenfold a step: so do the errors
+        assert stiff.qdd < 0.2 * soft.qdd and stiff.constraint_force < 0.2 * soft.constraint_force
+    assert checks[-1].qdd < 1e-3
+
+
+def test_what_mujoco_cannot_hold_is_refused_by_name():
+    r = cbkit.load_robot("four_bar")
+    hinge = replace(r, loops=(Loop("coupler", "hinge", ("coupler_tip", "rocker_tip")),))
+    with pytest.raises(EngineError, match="loop 'coupler': no MuJoCo equality for a hinge"):
+        C.check_against_mujoco(hinge, n=1)
+    with pytest.raises(EngineError, match="mujoco: Delta robot: the exported tree does not compile"):
+        C.check_against_mujoco(cbkit.load_robot("delta"), n=1)
