@@ -414,3 +414,53 @@ def test_inverse_dynamics_derivatives_against_mujocos_mjd_inverse_fd(robot):
             assert np.abs(mj - fwd).max() <= rounding
             assert (np.abs(mj - exact) <= 0.5 * eps * np.abs(second) * 1.5 + rounding + 1e-9).all()
         assert np.abs(DfDa.T[P] - cbkit.mass_matrix(robot, q[s])).max() <= 1e-7 * max(1.0, np.abs(DfDa).max())
+
+
+# -- against Drake's automatic differentiation ----------------------------------------------------
+
+
+def _drake_autodiff_derivatives(robot, q, qd, qdd):
+    """dtau/dq, dtau/dqd by Drake's AutoDiffXd plant (``ToAutoDiffXd``) on cbkit's export,
+    read by the validation's Drake adapter (mimic joints as own joints, coupled back by G;
+    gravity as the adapter applies it: ``CalcInverseDynamics - CalcGravityGeneralizedForces``)."""
+    pytest.importorskip("pydrake", reason="the autodiff reference is Drake's")
+    from pydrake.autodiffutils import AutoDiffXd, ExtractGradient, InitializeAutoDiff
+    from pydrake.multibody.tree import MultibodyForces_
+
+    from cbkit.validation.suite import robot_engines
+
+    e = robot_engines(robot, ["drake"])["drake"]
+    plant = e.plant.ToAutoDiffXd()
+    ctx = plant.CreateDefaultContext()
+    G = e._Gv
+    out_q, out_v = [], []
+    for s in range(len(q)):
+        x, v, a = e._x(q[s]), G @ qd[s], G @ qdd[s]
+        nt = len(x)
+        z = InitializeAutoDiff(np.r_[x, v]).ravel()
+        const = lambda value: AutoDiffXd(float(value), np.zeros(2 * nt))  # noqa: E731
+        qad = np.array([const(0.0) for _ in range(plant.num_positions())], dtype=object)
+        vad = np.array([const(0.0) for _ in range(plant.num_velocities())], dtype=object)
+        vdot = np.array([const(0.0) for _ in range(plant.num_velocities())], dtype=object)
+        for k in range(nt):
+            qad[e._qadr[k]], vad[e._vsel[k]], vdot[e._vsel[k]] = z[k], z[nt + k], const(a[k])
+        plant.SetPositions(ctx, qad)
+        plant.SetVelocities(ctx, vad)
+        tau = plant.CalcInverseDynamics(ctx, vdot, MultibodyForces_[AutoDiffXd](plant)) \
+            - plant.CalcGravityGeneralizedForces(ctx)
+        D = ExtractGradient(tau)[e._vsel]
+        out_q.append(G.T @ D[:, :nt] @ G), out_v.append(G.T @ D[:, nt:] @ G)
+    return np.array(out_q), np.array(out_v)
+
+
+DRAKE_ROBOTS = [*(cbkit.load_robot(n) for n in cbkit.bundled_robots()),
+                *(cbkit.random_robot(seed, types="RPSF") for seed in (1, 6, 11, 16, 26))]
+
+
+@pytest.mark.parametrize("robot", DRAKE_ROBOTS, ids=lambda r: r.name)
+def test_against_drakes_automatic_differentiation(robot):
+    q, qd, qdd = random_states(robot, 20, 37)
+    dq, dv = rnea_derivatives(robot, q, qd, qdd)
+    Dq, Dv = _drake_autodiff_derivatives(robot, q, qd, qdd)
+    _assert_close("dtau/dq vs Drake autodiff", dq, Dq)
+    _assert_close("dtau/dqd vs Drake autodiff", dv, Dv)
