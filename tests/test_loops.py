@@ -544,3 +544,28 @@ def test_the_tree_simulation_refuses_a_mechanism_and_names_its_loops():
 
     res = cli(["simulate", "four_bar", "--duration", "0.1"])
     assert res.returncode == 2 and "coupler" in res.stderr and "Traceback" not in res.stderr
+
+
+@pytest.mark.parametrize("what", ["locked", "unassemblable"])
+def test_cbkit_table_on_a_mechanism_that_cannot_work_names_the_loop(tmp_path, what):
+    from tests.helpers import cli
+
+    r = load("five_bar")
+    if what == "locked":
+        r = replace(r, loops=r.loops + (Loop("lock", "coupling", joints=("crank1", "crank2"), ratio=1.0,
+                                              offset=float(r.home[2] - r.home[0])),
+                                        Loop("lock2", "coupling", joints=("crank1", "distal1"), ratio=1.0,
+                                             offset=float(r.home[1] - r.home[0]))), actuated=("crank1",))
+        words = ["loop 'lock2'", "every degree of freedom"]
+    else:  # the distal links too short to meet at home
+        r = replace(r, frames=tuple(replace(f, pose=tuple(np.diag([1.0, 1, 1, 1]).ravel()))
+                                    if f.name == "tip2" else f for f in r.frames))
+        words = ["cannot assemble loop 'tip'", "residual"]
+    path = tmp_path / "mechanism.toml"
+    path.write_text(robot_to_toml(r), encoding="utf-8")
+    res = cli(["table", path])
+    assert res.returncode == 2 and res.stdout == ""
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1 and str(path) in lines[0], res.stderr
+    for w in words:
+        assert w in lines[0]

@@ -78,7 +78,15 @@ def _cmd_robots(args) -> int:
 def _cmd_table(args) -> int:
     from ..tables import parameter_table
 
-    print(parameter_table(robot_of(args)))
+    robot = robot_of(args)
+    if robot.loops:  # a mechanism: its home pose must assemble and keep a degree of freedom
+        from ..errors import ModelError
+        from ..loops import mechanism_problems
+
+        problems = mechanism_problems(robot)
+        if problems:
+            raise ModelError(f"{args.robot}: " + "; ".join(problems), [("loops", p) for p in problems])
+    print(parameter_table(robot))
     return EXIT_OK
 
 
