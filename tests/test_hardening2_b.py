@@ -551,6 +551,19 @@ def _numeric_actions():
     return out
 
 
+def _t3_log(tmp: Path) -> Path:
+    """A small noisy log of the T3 (the model's own torques) for ``cbkit identify``."""
+    path = tmp / "t3_log.npz"
+    if not path.exists():
+        from cbkit.randomize import random_states
+
+        robot = cbkit.load_robot(T3)
+        q, qd, qdd = random_states(robot, 60, 0)
+        tau = cbkit.rnea(robot, q, qd, qdd)
+        np.savez(path, q=q, qd=qd, qdd=qdd, tau=tau + 0.01 * np.random.default_rng(0).normal(size=tau.shape))
+    return path
+
+
 def _base(command: str, tmp: Path) -> list[str]:
     """The command with small work (few states, points, steps), its output in ``tmp``."""
     ur5 = _ur5()
@@ -568,6 +581,7 @@ def _base(command: str, tmp: Path) -> list[str]:
         "baseline": ["baseline", T3, "--states", "2", "-o", tmp / "b.json"],
         "diff": ["diff", T3, T3, "--states", "2"],
         "app": ["app", "--no-browser"],
+        "identify": ["identify", T3, _t3_log(tmp)],
     }[command]
 
 
