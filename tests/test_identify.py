@@ -195,3 +195,18 @@ def test_bad_alpha_is_refused(t3, tmp_path):
     path = _write_npz(tmp_path / "ok.npz", *_good(t3, 300))
     r = cli(["identify", "cincinnati_t3", path, "--alpha", "2"])
     assert r.returncode == 2 and "alpha" in r.stderr
+
+
+def test_a_floating_quadruped_heavier_lower_leg_is_named():
+    """A floating base (solo12, example-robot-data): the log's q holds the root's position
+    and quaternion, tau its wrench; a 5 % heavier FL_LOWER_LEG is named alone, the
+    model's own log is not rejected."""
+    from cbkit.converters.urdf import from_urdf
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", cbkit.errors.CBKitWarning)
+        solo = from_urdf(example_robot_urdf("solo_description/robots/solo12.urdf"), floating=True)
+    same = identify(solo, *_log(solo, n=800, seed=3))
+    assert not same.differs, same.p_value
+    changed = identify(solo, *_log(_heavier(solo, "FL_LOWER_LEG"), n=800, seed=3), base=same.base)
+    assert changed.differs and changed.links == ("FL_LOWER_LEG",)
