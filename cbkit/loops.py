@@ -36,7 +36,7 @@ from .model import Robot
 from .result import Result, field
 from .rigid_body import bias_forces, kinetic_energy, mass_matrix, potential_energy
 from .simulate import _torque
-from .state import joint_state
+from .state import check_budget, joint_state
 
 __all__ = ["AssemblyError", "closure_residual", "closure_jacobian", "closure_bias", "equation_names", "assemble",
            "velocity_closure", "acceleration_closure", "mechanism_jacobian", "DOF", "degrees_of_freedom",
@@ -329,6 +329,7 @@ def assemble(robot: Robot, q_actuated, guess=None, *, tol: float = 1e-12, max_it
         raise InputError(f"{robot.name}: q_actuated must be finite values of shape (..., {len(indep)}) "
                          f"({', '.join(robot.variable_names[k] for k in indep)}), got shape {qa.shape}")
     batch = qa.shape[:-1]
+    check_budget("q_actuated", int(np.prod(batch, dtype=int)), robot.closure_equations * robot.nv * 3)
     start = robot.home if guess is None else guess
     q = np.array(np.broadcast_to(np.asarray(start, dtype=float), batch + (robot.nq,)))
     q, _, _ = joint_state(robot, q)

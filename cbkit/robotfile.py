@@ -809,7 +809,7 @@ def bundled_robots() -> tuple[str, ...]:
 
 def bundled_mechanisms() -> tuple[str, ...]:
     """Names of the closed-chain mechanisms shipped with cbkit (``robots/mechanisms/``: the
-    four-bar, the slider-crank, the five-bar, the Delta, the Gough-Stewart platform); they
+    four-bar, the slider-crank, the five-bar, the Delta, the Gough-Stewart platform, a Cassie-like knee); they
     load by name like the thesis' robots but are not among :func:`bundled_robots`."""
     root = resources.files("cbkit.robots") / "mechanisms"
     if not root.is_dir():

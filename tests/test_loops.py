@@ -17,7 +17,7 @@ from cbkit.errors import CBKitError, InputError, ModelError, RobotFileError
 from cbkit.model import Loop
 from cbkit.robotfile import bundled_mechanisms, robot_from_toml, robot_to_toml
 
-MECHANISMS = ("four_bar", "slider_crank", "five_bar", "delta", "stewart")
+MECHANISMS = ("four_bar", "slider_crank", "five_bar", "delta", "stewart", "cassie_knee")
 N = 200
 
 
@@ -59,6 +59,24 @@ SPATIAL = ("weld", "hinge", "distance")
 
 def load(name):
     return spatial(name) if name in SPATIAL else cbkit.load_robot(name)
+
+
+def full(r, qa):
+    """Independent coordinates of a mechanism from its actuated values: a floating base's
+    seven (at home) first."""
+    qa = np.asarray(qa, dtype=float)
+    if not r.floating:
+        return qa
+    return np.concatenate([np.broadcast_to(r.home[:7], qa.shape[:-1] + (7,)), qa], -1)
+
+
+def full_rates(r, va, base=None):
+    """Independent rates from actuated ones: a floating base's six (``base`` or zero) first."""
+    va = np.asarray(va, dtype=float)
+    if not r.floating:
+        return va
+    b = np.zeros(va.shape[:-1] + (6,)) if base is None else base
+    return np.concatenate([b, va], -1)
 
 
 # -- the model and the robot files -------------------------------------------------------------
@@ -334,15 +352,16 @@ def test_velocity_and_acceleration_closure_by_finite_differences(name):
     act = list(r.actuated_variables)
     qa = r.home[act] + rng.uniform(-0.02, 0.02, (5, len(act)))
     qda = rng.uniform(-1, 1, qa.shape)
-    q = L.assemble(r, qa)
-    qd = L.velocity_closure(r, q, qda)
+    q = L.assemble(r, full(r, qa))
+    qd = L.velocity_closure(r, q, full_rates(r, qda))
     assert np.abs(np.einsum("nij,nj->ni", L.closure_jacobian(r, q), qd)).max() < 1e-12
     h = 1e-6
-    qp, qm = L.assemble(r, qa + h * qda, guess=q), L.assemble(r, qa - h * qda, guess=q)
-    assert np.abs((qp - qm) / (2 * h) - qd).max() < 1e-6 * max(1.0, np.abs(qd).max())
+    qp, qm = L.assemble(r, full(r, qa + h * qda), guess=q), L.assemble(r, full(r, qa - h * qda), guess=q)
+    dq = (qp - qm) / (2 * h)
+    assert np.abs(dq[:, 7:] - qd[:, 6:] if r.floating else dq - qd).max() < 1e-6 * max(1.0, np.abs(qd).max())
     # acceleration: d/dt qd along the path with qdd_a = 0 (the path qa + t qda)
-    qdd = L.acceleration_closure(r, q, qd, np.zeros_like(qda))
-    vp, vm = L.velocity_closure(r, qp, qda), L.velocity_closure(r, qm, qda)
+    qdd = L.acceleration_closure(r, q, qd, full_rates(r, np.zeros_like(qda)))
+    vp, vm = L.velocity_closure(r, qp, full_rates(r, qda)), L.velocity_closure(r, qm, full_rates(r, qda))
     assert np.abs((vp - vm) / (2 * h) - qdd).max() < 1e-5 * max(1.0, np.abs(qdd).max())
     # the residual's derivative along qd is J_c qd on the closed mechanism
     dr = (L.closure_residual(r, qp) - L.closure_residual(r, qm)) / (2 * h)
@@ -355,13 +374,14 @@ def test_mechanism_jacobian_by_finite_differences(name):
     act = list(r.actuated_variables)
     q = r.home
     Jm = L.mechanism_jacobian(r, q, frame=r.link_names[-1])
+    assert Jm.shape == (6, len(act) + (6 if r.floating else 0))
     h = 1e-6
     for k in range(len(act)):
         e = np.zeros(len(act))
         e[k] = h
-        qp, qm = L.assemble(r, q[act] + e, guess=q), L.assemble(r, q[act] - e, guess=q)
+        qp, qm = L.assemble(r, full(r, q[act] + e), guess=q), L.assemble(r, full(r, q[act] - e), guess=q)
         Hp, Hm = cbkit.frame_pose(r, qp, r.link_names[-1]), cbkit.frame_pose(r, qm, r.link_names[-1])
-        assert np.abs((Hp[:3, 3] - Hm[:3, 3]) / (2 * h) - Jm[:3, k]).max() < 1e-6
+        assert np.abs((Hp[:3, 3] - Hm[:3, 3]) / (2 * h) - Jm[:3, k + (6 if r.floating else 0)]).max() < 1e-6
 
 
 # -- dynamics --------------------------------------------------------------------------------------
@@ -370,8 +390,8 @@ def states(r, n, seed, spread=0.02):
     rng = np.random.default_rng(seed)
     act = list(r.actuated_variables)
     qa = r.home[act] + rng.uniform(-spread, spread, (n, len(act)))
-    q = L.assemble(r, qa)
-    qd = L.velocity_closure(r, q, rng.uniform(-1, 1, qa.shape))
+    q = L.assemble(r, full(r, qa))
+    qd = L.velocity_closure(r, q, full_rates(r, rng.uniform(-1, 1, qa.shape), rng.uniform(-1, 1, (n, 6))))
     tau = rng.uniform(-1, 1, (n, r.nv))
     return q, qd, tau
 
@@ -569,3 +589,36 @@ def test_cbkit_table_on_a_mechanism_that_cannot_work_names_the_loop(tmp_path, wh
     assert len(lines) == 1 and str(path) in lines[0], res.stderr
     for w in words:
         assert w in lines[0]
+
+
+def test_cassie_knee_assembles_to_the_circle_intersection_of_its_rod():
+    """The achilles rod holds the heel on a circle about its pivot on the thigh, and the
+    tarsus holds it on a circle about the tarsus joint: the heel is their intersection
+    (the home's branch), in the leg's plane, for any pelvis pose."""
+    from scipy.spatial.transform import Rotation
+
+    r = load("cassie_knee")
+    rng = np.random.default_rng(15)
+    act = list(r.actuated_variables)
+    qa = r.home[act] + rng.uniform(-0.3, 0.3, (N, 2))
+    base = np.concatenate([rng.uniform(-1, 1, (N, 3)), Rotation.random(N, random_state=15).as_quat()], -1)
+    q, res = L.assemble(r, np.concatenate([base, qa], -1), return_residual=True)
+    assert res.max() <= 1e-12
+    P = cbkit.frame_pose(r, q, "pelvis_link")
+    local = lambda name: np.einsum("nji,nj->ni", P[:, :3, :3], cbkit.frame_pose(r, q, name)[:, :3, 3] - P[:, :3, 3])[:, :2]
+    pivot, joint, heel = local("achilles_rod"), local("tarsus_link"), local("heel")
+    h0 = cbkit.frame_pose(r, r.home, "heel")[:3, 3]
+    e = np.linalg.norm(np.array(cbkit.frame_pose(r, r.home, "tarsus_link")[:3, 3]) - h0)
+    lr = 0.42
+    dvec = joint - pivot
+    dist = np.linalg.norm(dvec, axis=-1)
+    along = (lr ** 2 - e ** 2 + dist ** 2) / (2 * dist)
+    off = np.sqrt(lr ** 2 - along ** 2)
+    u = dvec / dist[:, None]
+    nrm = np.stack([-u[:, 1], u[:, 0]], -1)
+    sides = [pivot + along[:, None] * u + s * off[:, None] * nrm for s in (1, -1)]
+    w = heel - pivot
+    side = np.sign(dvec[:, 0] * w[:, 1] - dvec[:, 1] * w[:, 0])  # +1: the heel on the +nrm side of pivot -> joint
+    assert (side == side[0]).all()  # one assembly mode throughout (the home's)
+    closed = sides[0] if side[0] > 0 else sides[1]
+    assert np.abs(heel - closed).max() < 1e-10

@@ -18,7 +18,7 @@ pytest.importorskip("mujoco", reason="MuJoCo is the soft-constraint engine compa
 IMPEDANCES = (0.9, 0.99, 0.999, 0.9999)
 
 
-@pytest.mark.parametrize("name", ["four_bar", "slider_crank", "five_bar", "stewart", "floating four_bar"])
+@pytest.mark.parametrize("name", ["four_bar", "slider_crank", "five_bar", "stewart", "floating four_bar", "cassie_knee"])
 def test_mujoco_agrees_within_its_softness_and_the_error_shrinks_as_it_is_stiffened(name):
     robot = C.floating_variant(cbkit.load_robot(name.split()[-1])) if name.startswith("floating") else cbkit.load_robot(name)
     checks = [C.check_against_mujoco(robot, d, n=10, seed=21) for d in IMPEDANCES]

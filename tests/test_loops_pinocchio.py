@@ -23,9 +23,10 @@ def test_constrained_dynamics_agree_with_pinocchio(name):
     assert check.qdd < 1e-9 and check.forces < 1e-9, check
 
 
-@pytest.mark.parametrize("name", ["four_bar", "delta"])
+@pytest.mark.parametrize("name", ["four_bar", "delta", "cassie_knee"])
 def test_constrained_dynamics_agree_with_pinocchio_on_a_floating_base(name):
-    robot = C.floating_variant(cbkit.load_robot(name))
+    robot = cbkit.load_robot(name)
+    robot = robot if robot.floating else C.floating_variant(robot)  # the Cassie knee floats already
     assert robot.floating and robot.loops
     check = C.check_against_pinocchio(robot, n=200, seed=12)
     assert check.qdd < 1e-9 and check.forces < 1e-9, check
