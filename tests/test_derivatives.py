@@ -180,6 +180,15 @@ def test_floating_example_robots_match_pinocchio_on_the_original_file(relative):
     _check_pinocchio(robot, q, qd, qdd, text=path.read_text())
 
 
+@pytest.mark.parametrize("relative", ["ur_description/urdf/ur5_robot.urdf", "panda_description/urdf/panda.urdf",
+                                      "kinova_description/robots/kinova.urdf"], ids=lambda p: p.split("/")[-1])
+def test_fixed_base_example_robots_match_pinocchio_on_the_original_file(relative):
+    path = example_robot_urdf(relative)
+    robot = _quiet(from_urdf, path)
+    q, qd, qdd = tree_states(robot, 200, 4)
+    _check_pinocchio(robot, q, qd, qdd, text=path.read_text())
+
+
 def test_floating_robot_on_cbkits_export_matches_pinocchio():
     robot = _quiet(from_urdf, example_robot_urdf(FLOATING[0]), floating=True)
     q, qd, qdd = random_states(robot, 50, 8)
