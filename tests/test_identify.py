@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import json
 import warnings
 
 import numpy as np
@@ -83,7 +84,13 @@ def test_t3_a_heavier_link3_is_named(t3, tmp_path):
     r = cli(["identify", "cincinnati_t3", log])
     assert r.returncode == 1, r.stderr
     assert "DIFFERS" in r.stdout and "links whose parameters differ: link3" in r.stdout, r.stdout[-500:]
-    assert "link3" in r.stdout.splitlines()[-1] and "link2" not in r.stdout.splitlines()[-1]
+    verdict = next(line for line in r.stdout.splitlines() if line.startswith("DIFFERS"))
+    assert "link3" in verdict and "link2" not in verdict
+    # the named link's mass estimate is the heavier robot's, not the model's
+    j = json.loads(cli(["identify", "cincinnati_t3", log, "--json"]).stdout)
+    mass = j["link_estimates"]["link3"]["estimate"]["m"]
+    assert abs(mass - 1.05 * t3.links[2].mass) < 0.2 * abs(mass - t3.links[2].mass), mass
+    assert j["link_estimates"]["link3"]["model"]["m"] == pytest.approx(t3.links[2].mass)
 
 
 def test_t3_same_log_through_the_command_exits_0_from_csv_and_npz(t3, tmp_path):

@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
+from ..regressor import PARAMETER_NAMES, identify, inertial_parameters
 from .common import add_robot_arg, robot_of, table
 from .exits import EXIT_FAIL, EXIT_OK
 
@@ -150,9 +151,12 @@ def read_log(path, robot) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarra
     return data["q"], data["qd"], data["qdd"], data["tau"]
 
 
-def _cmd_identify(args) -> int:
-    from ..regressor import identify
+def _model_link(robot, name: str) -> np.ndarray:
+    i = robot.link_names.index(name)
+    return inertial_parameters(robot)[10 * i:10 * i + 10]
 
+
+def _cmd_identify(args) -> int:
     robot = robot_of(args)
     q, qd, qdd, tau = read_log(args.log, robot)
     try:
@@ -168,6 +172,9 @@ def _cmd_identify(args) -> int:
                                 for n, m, e, s in zip(result.base.names, result.model, result.estimate,
                                                       result.standard_error)],
             "physical": result.physical,
+            "link_estimates": {name: {"model": dict(zip(PARAMETER_NAMES, map(float, _model_link(robot, name)))),
+                                      "estimate": dict(zip(PARAMETER_NAMES, map(float, est)))}
+                               for name, est in result.link_estimates.items()},
         }, indent=1))
     else:
         print(f"{robot.name}: {result.samples} samples of {args.log}, {result.base.rank} base parameters "
@@ -182,9 +189,12 @@ def _cmd_identify(args) -> int:
         if result.differs:
             print("DIFFERS: the log is not the model; links whose parameters differ: "
                   + (", ".join(result.links) or "none singled out (a change spread over the links)"))
-            for name, problems in result.physical.items():
-                if problems:
-                    print(f"  {name}: the estimate is not physically consistent: {'; '.join(problems)}")
+            for name, est in result.link_estimates.items():
+                model = _model_link(robot, name)
+                print(f"  {name}: mass {model[0]:.6g} kg in the model, {est[0]:.6g} kg estimated (the model plus the "
+                      "smallest change that explains the log)")
+                if result.physical[name]:
+                    print(f"  {name}: the estimate is not physically consistent: {'; '.join(result.physical[name])}")
         else:
             print("SAME: the log agrees with the model's inertial parameters")
     return EXIT_FAIL if result.differs else EXIT_OK
