@@ -25,6 +25,11 @@ root welded to the world unless the adapter is built with ``floating=True``. Mim
 joints are computed on the unfolded tree and coupled back with ``G``
 (:meth:`UrdfModel.coupling`), on every engine alike.
 
+**MJCF.** :func:`read_model` reads a ``.xml`` path as an
+:class:`~.mjcf_model.MjcfModel` (cbkit's reading: MuJoCo's compiler), whose file each
+adapter then reads with its own MJCF parser (MuJoCo, Pinocchio, Drake; PyBullet refuses,
+saying why); the armature, absent from cbkit's reading, is zeroed in each.
+
 **Floating base** (``floating=True``; the model's base must be its root): the root is
 free and the state is cbkit's free-flyer layout (:mod:`.layouts`): ``q`` has
 ``7 + dof`` entries, ``qd``, ``qdd`` and ``tau`` ``6 + dof``, the root's first; every

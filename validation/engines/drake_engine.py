@@ -15,6 +15,9 @@ M) is zeroed unless the user keeps the joint dynamics; damping is never applied
 (no force elements enter). A continuous plant ignores ``<mimic>`` (Drake couples
 joints only in discrete SAP plants): the mimic joint is its own joint here.
 
+An MJCF is read by Drake's own MJCF parser (``Parser.AddModels`` on the file, independent
+of cbkit's reader), the root as the file has it (the world body, or a free body).
+
 Floating, the root is left unwelded and ``Finalize()`` gives it a
 ``QuaternionFloatingJoint`` whose layout is Drake's own (positions
 ``qw, qx, qy, qz, x, y, z``, velocities ``wx, wy, wz, vx, vy, vz``, both in the world

@@ -28,6 +28,11 @@ Floating, the adapter adds a link named ``world`` and a URDF joint of type
 and the second a free joint on the root body, whose layout is its own (qpos
 ``x, y, z, qw, qx, qy, qz``; qvel linear velocity in the world frame, angular in the
 body's), mapped by :class:`~cbkit.validation.engines.layouts.BaseMap`.
+An MJCF (:class:`~.mjcf_model.MjcfModel`) is compiled from its file as it stands
+(``MjModel.from_xml_path``: the compiler cbkit's MJCF reader uses, so this engine is no
+independent reader of MJCF), then normalised as above, its actuators off too
+(``mjDSBL_ACTUATION``) and gravity compensation zeroed; where ``dof_armature`` was not
+zero, ``mj_setConst`` recomputes what the compiler derived from it.
 MuJoCo writes ``MUJOCO_LOG.TXT`` into the working folder when it reports an error; the
 adapter points its error and warning handlers at Python while it compiles, so nothing
 is written there.

@@ -10,7 +10,10 @@ The root is fixed (no root joint), or, floating, a ``JointModelFreeFlyer`` root 
 (``buildModelFromXML(text, JointModelFreeFlyer())``), whose layout is cbkit's own
 (position, quaternion x, y, z, w; velocity linear then angular in the root frame). ``rnea``, ``crba``, ``computeGeneralizedGravity``
 and ``nonLinearEffects`` never apply the URDF's damping or friction; ``model.armature``
-is zeroed (the URDF parser sets none). Continuous joints take (cos, sin).
+is zeroed (the URDF parser sets none). Continuous joints take (cos, sin). An MJCF is read
+by Pinocchio's own parser (``buildModelFromMJCF``, independent of cbkit's reader): its
+free joint is the free flyer, a body with several joints a composite joint mapped to
+the body's joints in order, and the armature it reads zeroed.
 """
 
 from __future__ import annotations
