@@ -30,6 +30,9 @@ Pinocchio's ``computeRNEADerivatives`` takes it.
 Mimic joints and the S mechanism's ``-phi`` are linear couplings of the spatial
 coordinates ``s = E q`` (in the tangent): ``dtau/dq = E^T (dtau_s/ds) E``.
 
+Also here: :func:`integrate` (``q (+) dq``) and the discrete transition of semi-implicit
+Euler, :func:`transition` and its Jacobians :func:`transition_derivatives`.
+
 This numpy path is the reference the compiled (batched, ``threads=``, ``out=``) kernels
 will be held to when they gain the derivatives.
 """
