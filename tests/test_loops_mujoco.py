@@ -25,6 +25,7 @@ def test_mujoco_agrees_within_its_softness_and_the_error_shrinks_as_it_is_stiffe
     for c in checks:
         assert c.within_softness(), c
         assert c.qdd > 0 and c.constraint_force > 0  # soft: never exactly the rigid answer
+        assert c.qdd > c.qdd_bound / 100 and c.constraint_force > c.force_bound / 100  # the bound says something
     for soft, stiff in zip(checks, checks[1:]):  # (1-d)/d falls tenfold a step: so do the errors
         assert stiff.qdd < 0.2 * soft.qdd and stiff.constraint_force < 0.2 * soft.constraint_force
     assert checks[-1].qdd < 1e-3
