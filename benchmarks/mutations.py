@@ -592,6 +592,10 @@ MUTANTS = [
            "if best is None or rss < best[1]:", "if best is None or rss > best[1]:", ("tests/test_identify.py",)),
     Mutant("identify: the per-joint weights dropped (ordinary least squares)", "cbkit/regressor.py",
            "        w = 1.0 / sigma\n    A = (Yb", "        w = 1.0 / sigma\n    w = np.ones(nv)\n    A = (Yb", ("tests/test_identify.py",)),
+    Mutant("transition: dq'/dq without the exponential's Jacobian D1 on the rate term", "cbkit/derivatives.py",
+           "[D0 + h * D1 @ vq, h * D1 @ vv]", "[D0 + h * vq, h * D1 @ vv]", ("tests/test_derivatives.py",)),
+    Mutant("dintegrate: the right Jacobian's coupling block Q dropped", "cbkit/derivatives.py",
+           "D1[..., :3, 3:6] = q_left(-Rh, -P, PP)", "D1[..., :3, 3:6] = 0.0", ("tests/test_derivatives.py",)),
 ]
 
 

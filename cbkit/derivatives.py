@@ -48,7 +48,7 @@ from .model import BASE, JointType, Robot
 from .notation import after_motion, com_in_body, free_pose, quaternion_matrix, shape_matrix
 from .state import joint_state, velocity_like
 
-__all__ = ["rnea_derivatives", "forward_dynamics_derivatives", "integrate", "transition", "transition_derivatives", "SpatialTree", "spatial_tree", "spatial_state",
+__all__ = ["rnea_derivatives", "forward_dynamics_derivatives", "integrate", "dintegrate", "transition", "transition_derivatives", "SpatialTree", "spatial_tree", "spatial_state",
            "spatial_kinematics", "moved_inertia"]
 
 #: kinds of spatial joints
@@ -580,16 +580,72 @@ def transition(robot: Robot, q, qd, tau, dt: float) -> tuple[np.ndarray, np.ndar
     return integrate(robot, q, h * qd_next), qd_next
 
 
+def _hat(v: np.ndarray) -> np.ndarray:
+    return _skew(v)
+
+
+def dintegrate(robot: Robot, q, dv) -> tuple[np.ndarray, np.ndarray]:
+    """The Jacobians of ``q' = q (+) dv`` (:func:`integrate`) in the tangent spaces:
+    ``d q' = D0 d q + D1 d dv`` (Pinocchio's ``dIntegrate`` with ``ARG0`` and ``ARG1``).
+
+    The identity for the joint coordinates; for a free root ``D0 = Ad(exp(dv)^-1)`` and
+    ``D1`` the right Jacobian of the SE(3) exponential at ``dv[:6]`` (linear then angular).
+
+    Returns
+    -------
+    D0, D1 : ndarray, shape (..., nv, nv)
+    """
+    q, _, _ = joint_state(robot, q)
+    dv = velocity_like(robot, "dv", dv, q)
+    batch, nv = q.shape[:-1], robot.nv
+    D0 = np.broadcast_to(np.eye(nv), batch + (nv, nv)).copy()
+    D1 = D0.copy()
+    if not robot.floating:
+        return D0, D1
+    rho, phi = dv[..., :3], dv[..., 3:6]
+    th = np.linalg.norm(phi, axis=-1)[..., None, None]
+    small = th < 1e-4
+    t = np.where(small, 1.0, th)
+    P, Rh = _hat(phi), _hat(rho)
+    # exp(dv): rotation and translation
+    a = np.where(small, 1 - th**2 / 6, np.sin(t) / t)
+    b = np.where(small, 0.5 - th**2 / 24, (1 - np.cos(t)) / t**2)
+    c = np.where(small, 1.0 / 6 - th**2 / 120, (t - np.sin(t)) / t**3)
+    d = np.where(small, 1.0 / 24 - th**2 / 720, (t**2 + 2 * np.cos(t) - 2) / (2 * t**4))
+    e = np.where(small, 1.0 / 120 - th**2 / 2520, (2 * t - 3 * np.sin(t) + t * np.cos(t)) / (2 * t**5))
+    eye = np.eye(3)
+    PP = P @ P
+    R = eye + a * P + b * PP
+    V = eye + b * P + c * PP
+    p = _mv(V, rho)
+    Rt = np.swapaxes(R, -1, -2)
+    # Ad of exp(dv)^-1 = (R^T, -R^T p): [[R^T, -R^T [p]], [0, R^T]]
+    D0[..., :3, :3] = Rt
+    D0[..., :3, 3:6] = -Rt @ _hat(p)
+    D0[..., 3:6, 3:6] = Rt
+    # right Jacobian J_r(xi) = J_l(-xi): J_l(phi) = I + b [phi] + c [phi]^2, and Barfoot's Q_l
+    def q_left(Rh, P, PP):
+        return (0.5 * Rh + c * (P @ Rh + Rh @ P + P @ Rh @ P) + d * (PP @ Rh + Rh @ PP - 3 * P @ Rh @ P)
+                + e * (P @ Rh @ PP + PP @ Rh @ P))
+    Jr = eye - b * P + c * PP
+    D1[..., :3, :3] = Jr
+    D1[..., 3:6, 3:6] = Jr
+    D1[..., :3, 3:6] = q_left(-Rh, -P, PP)
+    return D0, D1
+
+
 def transition_derivatives(robot: Robot, q, qd, tau, dt: float) -> tuple[np.ndarray, np.ndarray]:
     """The transition's Jacobians ``A = dx'/dx`` and ``B = dx'/dtau``, x = (q, qd), as
-    MuJoCo's ``mjd_transitionFD`` lays them out (exact, from
-    :func:`forward_dynamics_derivatives`):
+    MuJoCo's ``mjd_transitionFD`` lays them out (positions, then velocities), exact, from
+    :func:`forward_dynamics_derivatives` and :func:`dintegrate` (``D0``, ``D1``: the
+    identity on a fixed base):
 
-        dqd'/dq = dt Fq,      dqd'/dqd = I + dt Fv,      dqd'/dtau = dt M^-1
-        dq'/dq  = I + dt dqd'/dq,   dq'/dqd = dt dqd'/dqd,   dq'/dtau = dt dqd'/dtau
+        dqd'/dq = dt Fq,                dqd'/dqd = I + dt Fv,       dqd'/dtau = dt M^-1
+        dq'/dq  = D0 + D1 dt dqd'/dq,   dq'/dqd  = D1 dt dqd'/dqd,  dq'/dtau  = D1 dt dqd'/dtau
 
-    A fixed base only (a free root's ``q (+) v`` has its own Jacobians, and MuJoCo's
-    free-joint tangent is not Pinocchio's).
+    On a floating base q is taken in the tangent space, Pinocchio's convention (the root's
+    body-frame twist; MuJoCo's free joint differs: its linear velocity is in the world
+    frame).
 
     Returns
     -------
@@ -599,18 +655,21 @@ def transition_derivatives(robot: Robot, q, qd, tau, dt: float) -> tuple[np.ndar
     Raises
     ------
     InputError
-        A floating base, a bad ``dt``.
+        A bad ``dt`` or state.
     """
-    from .errors import InputError
+    from .rigid_body import forward_dynamics
 
     h = _step(dt)
-    if robot.floating:
-        raise InputError(f"{robot.name}: transition_derivatives takes a fixed base (a free root's q (+) v has its own "
-                         "Jacobians, not implemented)")
     Fq, Fv, Minv = forward_dynamics_derivatives(robot, q, qd, tau)
     nv = robot.nv
     eye = np.eye(nv)
     vq, vv, vu = h * Fq, eye + h * Fv, h * Minv
-    A = np.concatenate([np.concatenate([eye + h * vq, h * vv], -1), np.concatenate([vq, vv], -1)], -2)
-    B = np.concatenate([h * vu, vu], -2)
+    if robot.floating:
+        q, qd, _ = joint_state(robot, q, qd)
+        qd_next = qd + h * forward_dynamics(robot, q, qd, velocity_like(robot, "tau", tau, q))
+        D0, D1 = dintegrate(robot, q, h * qd_next)
+    else:
+        D0, D1 = eye, eye
+    A = np.concatenate([np.concatenate([D0 + h * D1 @ vq, h * D1 @ vv], -1), np.concatenate([vq, vv], -1)], -2)
+    B = np.concatenate([h * D1 @ vu, vu], -2)
     return A, B

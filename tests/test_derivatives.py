@@ -353,20 +353,66 @@ def test_transition_and_its_jacobians_match_mujoco(robot):
         np.testing.assert_allclose(d.qvel[va], vn[s], rtol=0, atol=1e-12 * scale)
 
 
-def test_transition_refuses_a_floating_base_and_a_bad_step():
+def test_transition_refuses_a_bad_step():
     from cbkit.derivatives import transition, transition_derivatives
 
     robot = cbkit.load_robot("cincinnati_t3")
     for dt in (0.0, -1e-3, float("nan"), "0.01", 2.0):
         with pytest.raises(cbkit.InputError, match="dt must be"):
             transition(robot, robot.home, np.zeros(6), np.zeros(6), dt)
-    solo = _quiet(from_urdf, example_robot_urdf(FLOATING[0]), floating=True)
-    q, qd, _ = random_states(solo, 1, 0)
-    with pytest.raises(cbkit.InputError, match="fixed base"):
-        transition_derivatives(solo, q[0], qd[0], np.zeros(solo.nv), 1e-3)
-    # the step itself works on a floating base and keeps the quaternion unit
-    qn, _ = transition(solo, q[0], qd[0], np.zeros(solo.nv), 1e-3)
-    assert abs(np.linalg.norm(qn[3:7]) - 1.0) < 1e-14
+        with pytest.raises(cbkit.InputError, match="dt must be"):
+            transition_derivatives(robot, robot.home, np.zeros(6), np.zeros(6), dt)
+
+
+def test_dintegrate_matches_pinocchio():
+    from cbkit.derivatives import dintegrate
+
+    robot = _quiet(from_urdf, example_robot_urdf(FLOATING[0]), floating=True)
+    ref = PinocchioReference(robot)
+    q, _, _ = random_states(robot, 12, 5)
+    dv = np.random.default_rng(5).normal(size=(12, robot.nv))
+    dv[:3, 3:6] *= 1e-6  # the series branch
+    dv[3, 3:6] = 0.0
+    D0, D1 = dintegrate(robot, q, dv)
+    for s in range(12):
+        for D, arg in ((D0, pin.ArgumentPosition.ARG0), (D1, pin.ArgumentPosition.ARG1)):
+            np.testing.assert_allclose(D[s], pin.dIntegrate(ref.engine.pm, q[s], dv[s], arg), rtol=0, atol=1e-13)
+
+
+def test_floating_transition_jacobians_against_central_differences():
+    """A floating quadruped: A and B against central differences of cbkit's transition in
+    the tangent spaces (perturbations q (+) e, the results compared by Pinocchio's
+    ``difference``), within the differences' error; the quaternion stays unit."""
+    from cbkit.derivatives import transition, transition_derivatives
+
+    robot = _quiet(from_urdf, example_robot_urdf(FLOATING[0]), floating=True)
+    ref = PinocchioReference(robot)
+    assert (ref.qperm == np.arange(robot.nq)).all()  # Pinocchio's q is cbkit's here
+    m, h, eps = ref.engine.pm, 5e-3, 1e-6
+    q, qd, _ = random_states(robot, 3, 6)
+    tau = np.random.default_rng(6).normal(size=qd.shape)
+    A, B = transition_derivatives(robot, q, qd, tau, h)
+    nv = robot.nv
+    for s in range(len(q)):
+        q1, v1 = transition(robot, q[s], qd[s], tau[s], h)
+        assert abs(np.linalg.norm(q1[3:7]) - 1.0) < 1e-14
+        cols = []
+        for j in range(2 * nv + nv):
+            e = np.zeros(nv)
+            e[j % nv] = eps
+            def at(sign):
+                if j < nv:
+                    return transition(robot, integrate(robot, q[s], sign * e), qd[s], tau[s], h)
+                if j < 2 * nv:
+                    return transition(robot, q[s], qd[s] + sign * e, tau[s], h)
+                return transition(robot, q[s], qd[s], tau[s] + sign * e, h)
+            (qp, vp), (qm, vm) = at(1), at(-1)
+            dq = pin.difference(m, qm, qp) / (2 * eps)
+            cols.append(np.r_[dq, (vp - vm) / (2 * eps)])
+        J = np.array(cols).T
+        scale = max(1.0, np.abs(J).max())
+        np.testing.assert_allclose(A[s], J[:, :2 * nv], rtol=0, atol=1e-8 * scale)
+        np.testing.assert_allclose(B[s], J[:, 2 * nv:], rtol=0, atol=1e-8 * scale)
 
 
 def test_a_batch_runs_in_chunks_with_the_same_numbers(monkeypatch):
