@@ -575,9 +575,10 @@ MUTANTS = [
            "        own = _own_tail(tree, tip,", "        own = [] and _own_tail(tree, tip,", ("tests/test_regression.py",)),
     # -- issue 36: derivatives and the regressor --
     Mutant("derivatives: the sign of an inertia's tangent (T x* I a - I T x a)", "cbkit/derivatives.py",
-           "dIa = _cross_f(T, Ia[:, None]) - _mv(", "dIa = _cross_f(T, Ia[:, None]) + _mv(", ("tests/test_derivatives.py",)),
+           "dfb[:, :m] += _cross_f(Tq, Ia[:, None]) - _mv(", "dfb[:, :m] += _cross_f(Tq, Ia[:, None]) + _mv(",
+           ("tests/test_derivatives.py",)),
     Mutant("derivatives: a joint's own rate direction with the wrong sign", "cbkit/derivatives.py",
-           "dvJ[:, ns + c] += S[:, c_local]", "dvJ[:, ns + c] -= S[:, c_local]", ("tests/test_derivatives.py",)),
+           "dvJ[:, 2 * m - k:] += S", "dvJ[:, 2 * m - k:] -= S", ("tests/test_derivatives.py",)),
     Mutant("derivatives: the S mechanism's -phi taken as +phi", "cbkit/derivatives.py",
            "[(k0 + 1, -1.0)]", "[(k0 + 1, 1.0)]", ("tests/test_derivatives.py",)),
     Mutant("derivatives: the free root's angular axes without their moment p x R e", "cbkit/derivatives.py",

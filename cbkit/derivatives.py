@@ -384,45 +384,63 @@ def integrate(robot: Robot, q, dv) -> np.ndarray:
 
 def _rnea_tangents(robot: Robot, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray):
     """tau_s (N, ns) and its tangents (N, 2 ns, ns): along each spatial position
-    direction, then each spatial velocity direction."""
+    direction, then each spatial velocity direction.
+
+    A body's velocity, acceleration and own wrench depend only on the axes on its path
+    from the root (``ancestors``): their tangents are carried in those 2 m directions
+    alone (its parent's are the first of them), and scattered into the 2 ns directions of
+    the subtree sums on the way back."""
     st = spatial_tree(robot)
     H = spatial_state(robot, q)
     N, ns, nb = q.shape[0], st.ns, st.nb
     D = 2 * ns
     sd, sdd = qd @ st.E.T, qdd @ st.E.T
     axes = np.zeros((N, ns, 6))
-    v, dv = np.zeros((nb, N, 6)), np.zeros((nb, N, D, 6))
-    f, df = np.zeros((nb, N, 6)), np.zeros((nb, N, D, 6))
-    a_cur, da_cur = np.zeros((nb, N, 6)), np.zeros((nb, N, D, 6))
+    v, a_cur, f = np.zeros((nb, N, 6)), np.zeros((nb, N, 6)), np.zeros((nb, N, 6))
+    dv, da = [None] * nb, [None] * nb  # compact: (N, 2 m_b, 6)
+    df = np.zeros((nb, N, D, 6))
     S_all, dS_all = [], []
     a0 = np.zeros((N, 6))
     a0[:, 2] = robot.gravity
-    zero6, zeroD = np.zeros((N, 6)), np.zeros((N, D, 6))
+    zero6 = np.zeros((N, 6))
     for b, par in enumerate(st.parents):
         cols = list(st.columns[b])
+        k = len(cols)
+        anc = st.ancestors[b]
+        m = len(anc)
         S = _axes(st.kinds[b], H[b])  # (N, k, 6)
         axes[:, cols] = S
-        T = np.zeros((N, D, 6))  # the twist each position direction moves this body by
-        T[:, st.ancestors[b]] = axes[:, st.ancestors[b]]
-        dS = _cross_m(T[:, :, None, :], S[:, None, :, :])  # (N, D, k, 6)
-        vp, ap, dvp, dap = (v[par], a_cur[par], dv[par], da_cur[par]) if par >= 0 else (zero6, a0, zeroD, zeroD)
+        Tq = axes[:, anc]  # the twist each position direction moves this body by, (N, m, 6)
+        dS = _cross_m(Tq[:, :, None, :], S[:, None, :, :])  # (N, m, k, 6)
+        # the parent's tangents, in this body's directions (its ancestors are the first mp)
+        dvp, dap = np.zeros((N, 2 * m, 6)), np.zeros((N, 2 * m, 6))
+        if par >= 0:
+            vp, ap = v[par], a_cur[par]
+            mp = len(st.ancestors[par])
+            dvp[:, :mp], dvp[:, m:m + mp] = dv[par][:, :mp], dv[par][:, mp:]
+            dap[:, :mp], dap[:, m:m + mp] = da[par][:, :mp], da[par][:, mp:]
+        else:
+            vp, ap = zero6, a0
         vJ = np.einsum("nkc,nk->nc", S, sd[:, cols])
-        dvJ = np.einsum("ndkc,nk->ndc", dS, sd[:, cols])
-        for c_local, c in enumerate(cols):  # velocity directions of this body's own axes
-            dvJ[:, ns + c] += S[:, c_local]
+        dvJ = np.zeros((N, 2 * m, 6))
+        dvJ[:, :m] = np.einsum("ndkc,nk->ndc", dS, sd[:, cols])
+        dvJ[:, 2 * m - k:] += S  # the rate directions of this body's own axes (the last k)
         v[b] = vp + vJ
         dv[b] = dvp + dvJ
         a = ap + np.einsum("nkc,nk->nc", S, sdd[:, cols]) + _cross_m(vp, vJ)
-        da = (dap + np.einsum("ndkc,nk->ndc", dS, sdd[:, cols]) + _cross_m(dvp, vJ[:, None])
-              + _cross_m(vp[:, None], dvJ))
-        a_cur[b], da_cur[b] = a, da
+        dab = dap + _cross_m(dvp, vJ[:, None]) + _cross_m(vp[:, None], dvJ)
+        dab[:, :m] += np.einsum("ndkc,nk->ndc", dS, sdd[:, cols])
+        a_cur[b], da[b] = a, dab
         I = _world_inertia(H[b], st.mass[b], st.first_moment[b], st.inertia_origin[b])
         Ia, Iv = _mv(I, a), _mv(I, v[b])
-        # tangent of I x along T: T x* (I x) - I (T x)
-        dIa = _cross_f(T, Ia[:, None]) - _mv(I[:, None], _cross_m(T, a[:, None]))
-        dIv = _cross_f(T, Iv[:, None]) - _mv(I[:, None], _cross_m(T, v[b][:, None])) + _mv(I[:, None], dv[b])
+        # tangent of I x along T: T x* (I x) - I (T x), position directions only
+        dIv = _mv(I[:, None], dv[b])
+        dIv[:, :m] += _cross_f(Tq, Iv[:, None]) - _mv(I[:, None], _cross_m(Tq, v[b][:, None]))
         f[b] = Ia + _cross_f(v[b], Iv)
-        df[b] = dIa + _mv(I[:, None], da) + _cross_f(dv[b], Iv[:, None]) + _cross_f(v[b][:, None], dIv)
+        dfb = _mv(I[:, None], dab) + _cross_f(dv[b], Iv[:, None]) + _cross_f(v[b][:, None], dIv)
+        dfb[:, :m] += _cross_f(Tq, Ia[:, None]) - _mv(I[:, None], _cross_m(Tq, a[:, None]))
+        df[b][:, anc] += dfb[:, :m]
+        df[b][:, ns + anc] += dfb[:, m:]
         S_all.append(S), dS_all.append(dS)
     tau = np.zeros((N, ns))
     dtau = np.zeros((N, D, ns))
@@ -431,8 +449,8 @@ def _rnea_tangents(robot: Robot, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray)
         cols = list(st.columns[b])
         if cols:
             tau[:, cols] = np.einsum("nkc,nc->nk", S_all[b], f[b])
-            dtau[:, :, cols] = (np.einsum("ndkc,nc->ndk", dS_all[b], f[b])
-                                + np.einsum("nkc,ndc->ndk", S_all[b], df[b]))
+            dtau[:, :, cols] = np.einsum("nkc,ndc->ndk", S_all[b], df[b])
+            dtau[:, st.ancestors[b][:, None], cols] += np.einsum("ndkc,nc->ndk", dS_all[b], f[b])
         if par >= 0:
             f[par] += f[b]
             df[par] += df[b]
