@@ -598,10 +598,6 @@ def transition(robot: Robot, q, qd, tau, dt: float) -> tuple[np.ndarray, np.ndar
     return integrate(robot, q, h * qd_next), qd_next
 
 
-def _hat(v: np.ndarray) -> np.ndarray:
-    return _skew(v)
-
-
 def dintegrate(robot: Robot, q, dv) -> tuple[np.ndarray, np.ndarray]:
     """The Jacobians of ``q' = q (+) dv`` (:func:`integrate`) in the tangent spaces:
     ``d q' = D0 d q + D1 d dv`` (Pinocchio's ``dIntegrate`` with ``ARG0`` and ``ARG1``).
@@ -624,7 +620,7 @@ def dintegrate(robot: Robot, q, dv) -> tuple[np.ndarray, np.ndarray]:
     th = np.linalg.norm(phi, axis=-1)[..., None, None]
     small = th < 1e-4
     t = np.where(small, 1.0, th)
-    P, Rh = _hat(phi), _hat(rho)
+    P, Rh = _skew(phi), _skew(rho)
     # exp(dv): rotation and translation
     a = np.where(small, 1 - th**2 / 6, np.sin(t) / t)
     b = np.where(small, 0.5 - th**2 / 24, (1 - np.cos(t)) / t**2)
@@ -639,7 +635,7 @@ def dintegrate(robot: Robot, q, dv) -> tuple[np.ndarray, np.ndarray]:
     Rt = np.swapaxes(R, -1, -2)
     # Ad of exp(dv)^-1 = (R^T, -R^T p): [[R^T, -R^T [p]], [0, R^T]]
     D0[..., :3, :3] = Rt
-    D0[..., :3, 3:6] = -Rt @ _hat(p)
+    D0[..., :3, 3:6] = -Rt @ _skew(p)
     D0[..., 3:6, 3:6] = Rt
     # right Jacobian J_r(xi) = J_l(-xi): J_l(phi) = I + b [phi] + c [phi]^2, and Barfoot's Q_l
     def q_left(Rh, P, PP):
