@@ -207,3 +207,78 @@ def test_a_static_root_mujoco_fuses_as_loaded_is_a_named_normalisation_not_a_ref
     assert "mujoco" not in c.refused and "mujoco" in c.parties, c.refused
     assert any(s.startswith("fused_root: the static root 'panda_link0'") for e in c.engines for s in e.settings)
     assert not [d for d in c.disagreements if d.quantity == "frames"], c.disagreements
+
+
+_MJCF_BODY = '<inertial pos="0 0 -0.5" mass="1" diaginertia="0.1 0.2 0.3"/>'
+
+
+@pytest.fixture(scope="module")
+def mjcf_zoo(tmp_path_factory):
+    """A fresh zoo run over MJCF models: one every reader agrees on, one Drake reads
+    otherwise (a body of two hinges placed away from its parent), one of two body trees
+    (Pinocchio's parser reads the first), one MuJoCo's compiler refuses; with Pinocchio,
+    MuJoCo and Drake, the readers of MJCF."""
+    tmp_path = tmp_path_factory.mktemp("mjcf_zoo")
+    bodies = {"chain": '<body name="a"><joint name="j" axis="0 1 0"/>' + _MJCF_BODY + '<body name="b" pos="0 0 -1">'
+                       '<joint name="k" axis="1 0 0"/>' + _MJCF_BODY + "</body></body>",
+              "two_hinges": '<body name="a" pos="0 0 1"><joint name="j1" axis="1 0 0"/><joint name="j2" axis="0 1 0"/>'
+                            + _MJCF_BODY + '<body name="b" pos="0 0 -1">' + _MJCF_BODY + "</body></body>",
+              "two_trees": '<body name="a"><joint name="j" axis="0 1 0"/>' + _MJCF_BODY + '</body><body name="t" '
+                           'pos="1 0 0"><joint name="k" type="slide" axis="1 0 0"/>' + _MJCF_BODY + "</body>",
+              "refused": '<body name="a"><joint name="j" type="bogus"/>' + _MJCF_BODY + "</body>"}
+    models = []
+    for name, body in bodies.items():
+        path = tmp_path / f"{name}.xml"
+        path.write_text(f'<mujoco model="{name}"><worldbody>{body}</worldbody></mujoco>')
+        models.append((f"tmp: {name}.xml", path, "mjcf"))
+    real = zoo.compare_many
+    out, rows = tmp_path / "zoo.md", tmp_path / "zoo.json"
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(zoo, "MODEL_LISTS", [lambda: iter(models)])
+        patch.setattr(zoo, "compare_many", lambda *a, **k: real(*a, **{**k, "engines": ["pinocchio", "mujoco", "drake"],
+                                                                      "progress": False}))
+        assert zoo.main(["--jobs", "1", "--states", "3", "--match", "tmp:", "--output", str(out), "--json",
+                         str(rows)]) == 0
+    return out.read_text(), json.loads(rows.read_text())["rows"]
+
+
+def test_the_mjcf_rows_of_a_fresh_run_name_every_disagreement_and_refusal(mjcf_zoo):
+    """MJCF models join the page: the counts are a fresh run's verdicts; the model every
+    reader agrees on agrees; Drake's reading of a two-hinge body is a disagreement named
+    ``drake_joint_order`` and nothing unexplained; the two trees are not compared, "not
+    loaded by pinocchio" with the joint it lacks; MuJoCo's compiler's refusal is cbkit's,
+    with MuJoCo's message."""
+    md, rows = mjcf_zoo
+    lines = _model_lines(md)
+    word = {AGREE: "agree", DISAGREE: "disagree", NOT_COMPARED: "not compared"}
+    verdicts = [word[row_verdict(r["normalised"])] for r in rows.values()]
+    assert _counts(md)["normalised"] == tuple(verdicts.count(w) for w in ("agree", "disagree", "not compared"))
+    assert {r["format"] for r in rows.values()} == {"mjcf"}
+    assert lines["tmp: chain.xml"][0] == "agree"
+    assert lines["tmp: two_hinges.xml"][:2] == ("disagree", "drake_joint_order")
+    n, nc = lines["tmp: two_trees.xml"][:2]
+    assert n == "not compared" and nc.startswith("not loaded by pinocchio: its model has no joint 'k'"), nc
+    n, nc = lines["tmp: refused.xml"][:2]
+    assert n == "not compared" and "not loaded by cbkit: MuJoCo's compiler refused it" in nc and "bogus" in nc, nc
+    assert "## The MJCF models" in md and "`drake_joint_order` 1" in md
+
+
+def test_the_committed_page_has_the_mjcf_table_every_disagreement_named():
+    """docs/zoo.md: its MJCF models (the ``.xml`` lines) are the generator's MJCF list here;
+    the format table's MJCF counts are those lines counted; every normalised MJCF
+    disagreement has a named cause and none is unexplained (the causes of the readers are
+    measured in tests/test_engines_mjcf.py)."""
+    md = (ROOT / "docs" / "zoo.md").read_text()
+    lines = {k: v for k, v in _model_lines(md).items() if k.endswith(".xml")}
+    assert lines and "## The MJCF models" in md
+    here = [label for label, _, _ in zoo.mjcf_models()]
+    if {label.split(":")[0] for label in here} >= {"gymnasium", "pybullet_data"}:
+        assert sorted(here) == sorted(lines), sorted(set(here) ^ set(lines))
+    for k, mode in enumerate(("normalised", "as loaded")):
+        m = re.search(rf"^\| mjcf \| {mode} \| (\d+) \| (\d+) \| (\d+) \|$", md, re.M)
+        verdicts = [v[2 * k] for v in lines.values()]
+        assert m and tuple(map(int, m.groups())) == tuple(verdicts.count(w) for w in ("agree", "disagree", "not compared"))
+    for label, (n, nc, _, _) in lines.items():
+        assert "unexplained" not in nc, (label, nc)
+        if n == "disagree":
+            assert nc.strip(), label

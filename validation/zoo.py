@@ -1,6 +1,7 @@
 """The table of public robot models (``docs/zoo.md``): every URDF of example-robot-data and
 of PyBullet's bundled data (``pybullet_data``) that describes a robot (a movable joint at
 least), whole, floating where it is a tree (it branches) and fixed where it is a chain,
+and every MJCF model of pybullet_data and Gymnasium (whole, floating as the file says),
 through every installed engine and C-B (the model imported whole), normalised and
 ``--as-loaded``.
 
@@ -54,9 +55,24 @@ def urdf_models() -> Iterator[tuple[str, Path, str]]:
                 yield f"{short}: {path.relative_to(root).as_posix()}", path, "urdf"
 
 
+def mjcf_models() -> Iterator[tuple[str, Path, str]]:
+    """``(label, path, "mjcf")`` of every MJCF model pybullet_data and Gymnasium ship
+    (:func:`cbkit.converters.shipped_models.mjcf_model_files`) with a joint that is not
+    free in its text (a cheap filter, no compile: a lone free body is no robot), labelled
+    ``pybullet_data: mjcf/<file>`` and ``gymnasium: <file>``."""
+    import re
+
+    from cbkit.converters.shipped_models import mjcf_model_files
+
+    movable = re.compile(r"<joint\b(?![^>]*\btype\s*=\s*[\"']free)[^>]*>")
+    for source, path in mjcf_model_files():
+        if movable.search(path.read_text(errors="replace")):
+            yield f"{source}: {'mjcf/' if source == 'pybullet_data' else ''}{path.name}", path, "mjcf"
+
+
 #: the zoo's model lists, one function per format, each yielding ``(label, path, format)``
 #: (another format's loader appends its own)
-MODEL_LISTS: list = [urdf_models]
+MODEL_LISTS: list = [urdf_models, mjcf_models]
 
 
 def zoo_models() -> Iterator[tuple[str, Path, str]]:
@@ -77,9 +93,31 @@ def _urdf_options(path: Path) -> dict:
     return {"whole": True, "floating": _is_tree(model)}
 
 
+def _mjcf_options(path: Path) -> dict:
+    """How the zoo compares an MJCF: whole, floating as the file says (every installed
+    engine with an MJCF reader: :func:`~cbkit.validation.compare.compare_urdf` leaves
+    PyBullet out and says why); ``{"error": ...}`` where the engines' model cannot be
+    read (MuJoCo's compiler, cbkit's reader, refuses the file)."""
+    from cbkit.errors import CBKitError
+
+    from .engines import read_mjcf
+
+    try:
+        model = read_mjcf(path)
+    except CBKitError as exc:
+        return {"error": exc.one_line()}
+    return {"whole": True, "floating": model.floats}
+
+
 #: per format, ``(options of a model, the comparison of many models with their options)``
 #: (the comparison takes compare_many's arguments)
-FORMATS: dict = {"urdf": (_urdf_options, lambda *a, **k: compare_many(*a, **k))}  # looked up at each call
+def _compare_models(*args, **kwargs) -> list:
+    """:func:`~cbkit.validation.compare.compare_many` (looked up at each call): URDF and MJCF
+    alike, so that both run in one pool (each worker starts once)."""
+    return compare_many(*args, **kwargs)
+
+
+FORMATS: dict = {"urdf": (_urdf_options, _compare_models), "mjcf": (_mjcf_options, _compare_models)}
 
 
 def zoo_sources(models=None) -> dict[str, dict]:
@@ -126,7 +164,7 @@ def _reason(text: str) -> str:
     import re
 
     text = re.sub(r"^\w+: ", "", text)
-    text = re.sub(r"(cannot load )?/\S+?\.urdf:? ?", "", text)
+    text = re.sub(r"(cannot load )?/\S+?\.(urdf|xml|sdf):? ?", "", text)
     return text.strip()
 
 
@@ -220,17 +258,52 @@ NOTES = """## What was investigated
   them)."""
 
 
+#: what the MJCF rows are and what was found on them (with the generator, as NOTES)
+MJCF_NOTES = """## The MJCF models
+
+Each MJCF file is read by cbkit with MuJoCo's own compiler (`from_mjcf`), and by each engine with
+its own parser: MuJoCo `MjModel.from_xml_path` (the same compiler as cbkit's reader, so
+cbkit vs mujoco checks cbkit's computation on one reading, not the reading: the finding
+`mjcf_reader` on every row), Pinocchio `buildModelFromMJCF` and Drake `Parser.AddModels`
+(the independent readers). PyBullet's `loadMJCF` is its own partial importer, which the
+adapter does not read MJCF through (`pybullet_mjcf`). The normalisation zeroes the
+armature in every engine (cbkit's reading has none: `armature`), turns MuJoCo's
+constraints, springs, dampers and actuators off, and recomputes MuJoCo's derived constants
+(`mj_setConst`). Causes found on these files, each measured on a minimal file in
+`tests/test_engines_mjcf.py`:
+
+* `drake_joint_order`: Drake's MJCF parser places a body with several joints after its
+  earlier joints, so a hinge before the body's last joint turns about the parent's origin
+  instead of its anchor (the humanoids: every quantity of Drake's moves);
+* `pinocchio_world_weld`: Pinocchio's MJCF parser welds a jointless body of the world at
+  the world's origin (pybullet_data's humanoids and ant: frames 1.4 or 0.75 m lower,
+  dynamics unchanged);
+* `mjcf_mass`: a parser's total mass differs from MuJoCo's compiler's, with both numbers:
+  half cheetah's `settotalmass="14"` (MuJoCo scales the geoms' 21.2 kg to 14 kg; Pinocchio
+  and Drake ignore it), the swimmer (Pinocchio computes no mass from its geoms);
+* Pinocchio's parser reads only the first body tree of `<worldbody>` (reacher's and
+  pusher's targets are other trees): not loaded by Pinocchio, naming the joints it lacks;
+* refused by MuJoCo's compiler (so by cbkit): pybullet_data's files written for old MuJoCo
+  (global coordinates, `type="fixed"`, missing materials and tendons), which no current
+  MuJoCo reads; a gravity not along -Z (the inverted double pendulum's 1e-5 m/s^2 along X)
+  is refused by cbkit, compared by the engines."""
+
+
 def zoo_markdown(rows: dict, seconds: float, jobs: int, states: int) -> str:
     """The page: counts, then one row per model with both verdicts and their causes."""
     counts = {mode: Counter(_verdict(r[mode])[0] for r in rows.values()) for mode in ("normalised", "as loaded")}
     by_cause = Counter(c for r in rows.values() for c in _cause_keys(r["normalised"]))
     by_reason = Counter(x[:110] for r in rows.values() for x in _refusals(r["normalised"]))
+    formats = Counter(r.get("format", "urdf") for r in rows.values())
     lines = ["# The public robot models through every engine", "",
-             f"Every URDF of example-robot-data and pybullet_data with a movable joint: {len(rows)} models, whole (every "
-             "link), floating where the model is a tree, through Pinocchio, MuJoCo, Drake and PyBullet (those "
-             f"installed), {states} seeded states each, normalised and `--as-loaded`. Regenerate with "
+             "Every URDF of example-robot-data and pybullet_data and every MJCF model of pybullet_data and Gymnasium, "
+             f"with a movable joint: {len(rows)} models, {' and '.join(f'{v} {k.upper()}' for k, v in sorted(formats.items()))}; "
+             "whole (every link or body), a URDF floating where the model is a tree, an MJCF as its file says, through "
+             "Pinocchio, MuJoCo, Drake and PyBullet (those installed; PyBullet reads no MJCF here), "
+             f"{states} seeded states each, normalised and `--as-loaded`. Regenerate with "
              f"`python -m cbkit.validation.zoo --jobs {jobs}` ({seconds / 60:.1f} min with --jobs {jobs} on a shared "
-             "2-core machine). C-B is a party: each model imported whole by `from_urdf` (floating where it is a tree).", "",
+             "2-core machine). C-B is a party: each URDF imported whole by `from_urdf` (floating where it is a tree), "
+             "each MJCF by `from_mjcf`.", "",
              "A model **agrees** when every party loaded it, C-B included, and every pair agrees within tolerance on "
              "every quantity (a non-finite error never does); **disagree** when any pair differs beyond tolerance, "
              "each unexplained quantity named with its pairs and errors; **not compared** when a party could not "
@@ -239,12 +312,27 @@ def zoo_markdown(rows: dict, seconds: float, jobs: int, states: int) -> str:
              "| | agree | disagree | not compared |", "|---|---|---|---|"]
     for mode, c in counts.items():
         lines.append(f"| {mode} | {c['agree']} | {c['disagree']} | {c['not compared']} |")
+    if len(formats) > 1:
+        lines += ["", "| format | mode | agree | disagree | not compared |", "|---|---|---|---|---|"]
+        for fmt in sorted(formats):
+            for mode in ("normalised", "as loaded"):
+                c = Counter(_verdict(r[mode])[0] for r in rows.values() if r.get("format", "urdf") == fmt)
+                lines.append(f"| {fmt} | {mode} | {c['agree']} | {c['disagree']} | {c['not compared']} |")
     lines += ["", "Causes of the normalised disagreements (models): "
               + (", ".join(f"`{k}` {v}" for k, v in by_cause.most_common()) or "none") + ".", "",
               "Why an engine did not load a model (normalised; models): "
               + ("; ".join(f"{k} ({v})" for k, v in by_reason.most_common()) or "none") + ".", "",
-              NOTES, "",
-              "| model | mode | normalised | causes | as loaded | causes |", "|---|---|---|---|---|---|"]
+              NOTES, ""]
+    if "mjcf" in formats:
+        mj = [r for r in rows.values() if r.get("format") == "mjcf"]
+        mj_causes = Counter(c for r in mj for c in _cause_keys(r["normalised"]))
+        mj_reasons = Counter(x[:110] for r in mj for x in _refusals(r["normalised"]))
+        lines += [MJCF_NOTES, "",
+                  "Causes of the MJCF models' normalised disagreements (models): "
+                  + (", ".join(f"`{k}` {v}" for k, v in mj_causes.most_common()) or "none") + ".", "",
+                  "Why a party did not load an MJCF model (normalised; models): "
+                  + ("; ".join(f"{k} ({v})" for k, v in mj_reasons.most_common()) or "none") + ".", ""]
+    lines += ["| model | mode | normalised | causes | as loaded | causes |", "|---|---|---|---|---|---|"]
     for path, r in sorted(rows.items(), key=lambda kv: kv[1].get("label") or _short(kv[0])):
         mode = "floating" if r["options"].get("floating") else "fixed"
         n, nc = _verdict(r["normalised"])
@@ -286,16 +374,16 @@ def zoo_rows(sources: dict, labels: dict, jobs: int, states: int) -> dict:
 
     rows = {p: {**named(p), "normalised": {"error": o["error"]}, "as loaded": {"error": o["error"]}}
             for p, o in sources.items() if "error" in o}
-    by_format: dict = {}
+    by_comparison: dict = {}  # formats compared by one function share one pool
     for p in sorted((p for p, o in sources.items() if "error" not in o), key=lambda p: -_cost(p)):
-        by_format.setdefault(named(p)["format"], []).append(p)
-    for fmt, paths in by_format.items():
+        by_comparison.setdefault(FORMATS[named(p)["format"]][1], []).append(p)
+    for compare, paths in by_comparison.items():
         # both modes in one run of one pool (each worker starts, and compiles, once): a model's
         # normalised task is its path as a Path, its as-loaded task the same path as a str (two
         # sources as given, each with its own options)
         tasks = [m for p in paths for m in (Path(p), p)]
         options = {t: {**sources[str(t)], **({} if isinstance(t, Path) else {"as_loaded": True})} for t in tasks}
-        out = FORMATS[fmt][1](tasks, jobs=jobs, options=options, states=states)
+        out = compare(tasks, jobs=jobs, options=options, states=states)
         for t, row in zip(tasks, out):
             rows.setdefault(str(t), named(str(t)))["normalised" if isinstance(t, Path) else "as loaded"] = row
     return rows
@@ -322,6 +410,8 @@ def main(argv=None) -> int:
         models = models[:args.limit]
     labels = {str(path): (label, fmt) for label, path, fmt in models}
     sources = zoo_sources(models) if (args.match or args.limit) else zoo_sources()
+    # no warm-up of the kernels here before the pool forks: running a parallel kernel starts GNU OpenMP, and a
+    # process forked after that terminates ("fork() called from a process already using GNU OpenMP": Tiago's rows)
     rows = zoo_rows(sources, labels, args.jobs, args.states)
     seconds = time.perf_counter() - start
     write_text_atomic(Path(args.output), zoo_markdown(rows, seconds, args.jobs, args.states))
