@@ -217,3 +217,21 @@ def test_a_floating_quadruped_heavier_lower_leg_is_named():
     assert not same.differs, same.p_value
     changed = identify(solo, *_log(_heavier(solo, "FL_LOWER_LEG"), n=800, seed=3), base=same.base)
     assert changed.differs and changed.links == ("FL_LOWER_LEG",)
+
+
+def test_a_log_with_more_samples_than_the_limit_is_refused_before_it_is_decompressed(t3, tmp_path, monkeypatch):
+    """An NPZ whose few compressed bytes announce a huge array, and a long CSV: refused by
+    their announced shape or their row count, naming the file, the key and the limit."""
+    import cbkit.cli.identify as ident
+
+    limit = ident.max_samples(t3)
+    zeros = np.zeros((limit + 1, t3.nv))
+    path = tmp_path / "bomb.npz"
+    np.savez_compressed(path, q=zeros, qd=zeros, qdd=zeros, tau=zeros)
+    assert path.stat().st_size < 10 * 2**20  # compressed: small on disk
+    r = cli(["identify", "cincinnati_t3", path])
+    assert r.returncode == 2 and "key 'q' has shape" in r.stderr and f"{limit:,} samples" in r.stderr, r.stderr
+    monkeypatch.setattr(ident, "max_samples", lambda robot: 50)
+    csv_path = _write_csv(tmp_path / "long.csv", t3, *_good(t3, 60))
+    r = cli(["identify", "cincinnati_t3", csv_path])
+    assert r.returncode == 2 and "more than 50 samples" in r.stderr and str(csv_path) in r.stderr, r.stderr

@@ -19,7 +19,7 @@ from ..regressor import PARAMETER_NAMES, identify, inertial_parameters
 from .common import add_robot_arg, robot_of, table
 from .exits import EXIT_FAIL, EXIT_OK
 
-__all__ = ["register", "read_log", "KEYS", "MAX_LOG_BYTES"]
+__all__ = ["register", "read_log", "KEYS", "MAX_LOG_BYTES", "max_samples"]
 
 #: the four series a log holds
 KEYS = ("q", "qd", "qdd", "tau")
@@ -53,6 +53,20 @@ def _finite(path, key: str, arr: np.ndarray) -> None:
         raise InputError(f"{path}: key {key!r}: a non-finite value ({arr[row, col]}) at sample {row}, column {col}")
 
 
+def _check_npz_member(path: Path, data, key: str, robot) -> None:
+    """Refuse a member whose header announces more values than a log may hold, before it
+    is decompressed (a few compressed bytes can announce gigabytes)."""
+    from numpy.lib import format as npy
+
+    with data.zip.open(f"{key}.npy") as member:
+        version = npy.read_magic(member)
+        shape, _, _ = (npy.read_array_header_1_0 if version == (1, 0) else npy.read_array_header_2_0)(member)
+    width = robot.nq if key == "q" else robot.nv
+    if int(np.prod(shape, dtype=np.int64)) > max_samples(robot) * width:
+        raise InputError(f"{path}: key {key!r} has shape {tuple(shape)}: more than {max_samples(robot):,} samples, the "
+                         f"most a log of {robot.name!r} may hold (its regressor within MAX_BATCH_VALUES)")
+
+
 def _read_npz(path: Path, robot) -> dict[str, np.ndarray]:
     try:
         with np.load(path, allow_pickle=False) as data:
@@ -62,6 +76,7 @@ def _read_npz(path: Path, robot) -> dict[str, np.ndarray]:
                 if key not in present:
                     raise InputError(f"{path}: key {key!r} is missing (a log holds {', '.join(KEYS)}; found "
                                      f"{', '.join(sorted(present)) or 'none'})")
+                _check_npz_member(path, data, key, robot)
                 raw = data[key]
                 if raw.dtype.kind not in "iuf":
                     raise InputError(f"{path}: key {key!r} holds {raw.dtype} values, not numbers")
@@ -73,42 +88,70 @@ def _read_npz(path: Path, robot) -> dict[str, np.ndarray]:
     return out
 
 
+def max_samples(robot) -> int:
+    """The most samples a log of this robot may hold: its regressor, (N, nv, 10 n), within
+    :data:`cbkit.state.MAX_BATCH_VALUES`."""
+    from ..state import MAX_BATCH_VALUES
+
+    return max(1, MAX_BATCH_VALUES // (robot.nv * 10 * robot.n))
+
+
 def _read_csv(path: Path, robot) -> dict[str, np.ndarray]:
+    """A CSV log, read row by row (never the whole file in Python lists) up to
+    :func:`max_samples` rows."""
     import csv
 
+    limit = max_samples(robot)
     try:
         with open(path, newline="", encoding="utf-8") as f:
-            rows = list(csv.reader(f))
+            reader = csv.reader(f)
+            header = next(reader, None)
+            if header is None:
+                raise InputError(f"{path}: empty: a CSV log needs a header row and one row per sample")
+            header = [h.strip() for h in header]
+            index = {}
+            for k, h in enumerate(header):
+                if h in index:
+                    raise InputError(f"{path}: column {h!r} appears twice")
+                index[h] = k
+            chosen = []  # (key, column names)
+            for key in KEYS:
+                by_name, by_index = _columns(robot, key)
+                cols = (by_name if all(c in index for c in by_name)
+                        else by_index if all(c in index for c in by_index) else None)
+                if cols is None:
+                    missing = next(c for c in by_name if c not in index)
+                    raise InputError(f"{path}: column {missing!r} is missing (key {key!r}: columns "
+                                     f"{by_name[0]}..{by_name[-1]} or {by_index[0]}..{by_index[-1]})")
+                chosen.append((key, cols))
+            where = [(key, name, index[name]) for key, cols in chosen for name in cols]
+            blocks, block, r = [], [], 0
+            for r, row in enumerate(reader, start=2):
+                if r - 1 > limit:
+                    raise InputError(f"{path}: more than {limit:,} samples, the most a log of {robot.name!r} may hold "
+                                     "(its regressor within MAX_BATCH_VALUES)")
+                if len(row) != len(header):
+                    raise InputError(f"{path}: row {r} has {len(row)} cells; the header has {len(header)}")
+                values = []
+                for key, name, k in where:
+                    try:
+                        values.append(float(row[k]))
+                    except ValueError:
+                        raise InputError(f"{path}: row {r}, column {name!r} (key {key!r}): {row[k][:40]!r} is not a "
+                                         "number") from None
+                block.append(values)
+                if len(block) == 10_000:
+                    blocks.append(np.array(block))
+                    block = []
     except (OSError, UnicodeDecodeError, csv.Error) as exc:
         raise InputError(f"{path}: not a readable CSV log: {' '.join(str(exc).split())[:200]}") from None
-    if not rows:
-        raise InputError(f"{path}: empty: a CSV log needs a header row and one row per sample")
-    header = [h.strip() for h in rows[0]]
-    index = {}
-    for k, h in enumerate(header):
-        if h in index:
-            raise InputError(f"{path}: column {h!r} appears twice")
-        index[h] = k
-    out = {}
-    for key in KEYS:
-        by_name, by_index = _columns(robot, key)
-        cols = by_name if all(c in index for c in by_name) else by_index if all(c in index for c in by_index) else None
-        if cols is None:
-            missing = next(c for c in by_name if c not in index)
-            raise InputError(f"{path}: column {missing!r} is missing (key {key!r}: columns "
-                             f"{by_name[0]}..{by_name[-1]} or {by_index[0]}..{by_index[-1]})")
-        arr = np.empty((len(rows) - 1, len(cols)))
-        for r, row in enumerate(rows[1:]):
-            if len(row) != len(header):
-                raise InputError(f"{path}: row {r + 2} has {len(row)} cells; the header has {len(header)}")
-            for c, name in enumerate(cols):
-                cell = row[index[name]]
-                try:
-                    arr[r, c] = float(cell)
-                except ValueError:
-                    raise InputError(f"{path}: row {r + 2}, column {name!r} (key {key!r}): {cell[:40]!r} is not a "
-                                     "number") from None
-        out[key] = arr
+    if block:
+        blocks.append(np.array(block))
+    table_ = np.concatenate(blocks) if blocks else np.zeros((0, len(where)))
+    out, k = {}, 0
+    for key, cols in chosen:
+        out[key] = table_[:, k:k + len(cols)]
+        k += len(cols)
     return out
 
 
