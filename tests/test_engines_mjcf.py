@@ -179,3 +179,22 @@ def test_pybullet_is_refused_with_its_reason_and_an_mjcf_floats_as_its_file_says
         compare_urdf(path, engines=ENGINES, floating=True)
     with pytest.raises(EngineError, match="compared whole"):
         compare_urdf(path, engines=ENGINES, tip_link="a")
+
+
+def test_a_hostile_mjcf_is_refused_in_one_line_before_any_engine_reads_it(tmp_path):
+    """A NaN mass (MuJoCo would replace it with a density mass and merely warn), an
+    ``<include>`` out of the model's folder, a URDF named ``.xml``: each an EngineError
+    naming the file, raised by the engines' reader before an engine sees the file."""
+    nan = _file(tmp_path, '<body name="a"><joint name="j"/><inertial pos="0 0 0" mass="nan" diaginertia="1 1 1"/></body>',
+                name="nan")
+    (tmp_path / "outside.xml").write_text("<mujoco/>")
+    sub = tmp_path / "sub"
+    sub.mkdir()
+    escape = sub / "escape.xml"
+    escape.write_text('<mujoco model="e"><include file="../outside.xml"/><worldbody/></mujoco>')
+    urdf = tmp_path / "robot.xml"
+    urdf.write_text('<robot name="r"><link name="a"/></robot>')
+    for path, why in ((nan, "nan"), (escape, "outside"), (urdf, "<mujoco>")):
+        with pytest.raises(EngineError, match=str(path).replace(".", r"\.")) as err:
+            compare_urdf(path, engines=ENGINES, states=2)
+        assert why in str(err.value) and "\n" not in str(err.value), str(err.value)
