@@ -7,8 +7,8 @@ A bad file or argument prints one line on stderr and exits with status 2.
 
 The groups: :mod:`cbkit.cli.models` (robots, table, draw, export-urdf, import-urdf,
 import-dh), :mod:`cbkit.cli.analysis` (fk, dynamics, ik, sweep, spaces, simulate,
-figures), :mod:`cbkit.cli.interactive` (app) and :mod:`cbkit.validation.cli` (validate,
-compare, baseline, check, diff). Each has a ``register(sub)``; this module imports them
+figures), :mod:`cbkit.cli.identify` (identify), :mod:`cbkit.cli.interactive` (app) and
+:mod:`cbkit.validation.cli` (validate, compare, baseline, check, diff). Each has a ``register(sub)``; this module imports them
 only inside :func:`build_parser`, which :func:`main` calls once it holds Ctrl-C, so that
 an interrupt while numpy and the solver load also ends in one line and status 130.
 """
