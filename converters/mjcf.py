@@ -512,8 +512,9 @@ def to_mjcf(robot: Robot, *, limits: bool = False) -> str:
         raise MJCFExportError(f"{robot.name}: a link is named 'world', MuJoCo's name for its world body")
 
     children = {i: list(c) for i, c in enumerate(robot.children)}
+    loop_frames, loop_eqs = _loop_equalities(robot)
     frames_on: dict[int, list] = {}
-    for f in robot.frames:
+    for f in robot.frames + loop_frames:
         frames_on.setdefault(f.link, []).append(f)
     root = etree.Element("mujoco", model=robot.name)
     etree.SubElement(root, "compiler", angle="radian", inertiafromgeom="false", fusestatic="false",
@@ -605,12 +606,62 @@ def to_mjcf(robot: Robot, *, limits: bool = False) -> str:
         if robot.parents[i] == BASE:
             write(i, world, np.eye(4), write(i, None, np.eye(4)))
     _, couple = _joint_plan(robot)
-    if couple:
+    if couple or loop_eqs:
         eq = etree.SubElement(root, "equality")
         for follower, leader, mult, off in couple:
             etree.SubElement(eq, "joint", name=f"{follower}.coupling", joint1=follower, joint2=leader,
                              polycoef=f"{_g(off)} {_g(mult)} 0 0 0")
+        for tag, attrib in loop_eqs:
+            etree.SubElement(eq, tag, **attrib)
     return etree.tostring(root, pretty_print=True, encoding="unicode")
+
+
+#: [m] a hinge loop's second pair of sites, this far along the two frames' common z axis
+HINGE_ARM = 1.0
+
+
+def _loop_equalities(robot: Robot):
+    """The loops as MuJoCo equalities: the sites they need beyond ``robot.frames`` (a loop
+    frame that is a link name: a site ``<link>.loop_site`` at the link's frame) and each
+    loop's ``(tag, attributes)``, named as the loop: ``point`` a ``connect`` between the two
+    frames' sites, ``weld`` a ``weld``, ``hinge`` two ``connect`` (``<loop>`` at the
+    origins, ``<loop>.axis`` between the sites :data:`HINGE_ARM` along each frame's z: the
+    origins and the axes coincide), ``coupling`` a ``joint`` equality ``q_b = offset +
+    ratio q_a`` (polycoef; both joints' reference positions are 0). ``distance`` is refused:
+    MuJoCo 3 removed its ``distance`` equality."""
+    from cbkit.kinematics import resolve_frame
+    from cbkit.model import Frame
+
+    names = {f.name for f in robot.frames}
+    extra, sites, eqs = [], {}, []
+
+    def site(f: str) -> str:
+        if f not in names and f not in sites:
+            sites[f] = f"{f}.loop_site"
+            extra.append(Frame(sites[f], robot.link_names.index(f)))
+        return sites.get(f, f)
+
+    for loop in robot.loops:
+        if loop.type == "distance":
+            raise MJCFExportError(f"{robot.name}: loop {loop.name!r}: MuJoCo 3 removed the distance equality; a "
+                                  "distance loop cannot be written to MJCF (model the rod as a body with point loops)")
+        if loop.type == "coupling":
+            a, b = loop.joints
+            eqs.append(("joint", {"name": loop.name, "joint1": b, "joint2": a,
+                                  "polycoef": f"{_g(loop.offset)} {_g(loop.ratio)} 0 0 0"}))
+            continue
+        s1, s2 = (site(f) for f in loop.frames)
+        eqs.append(("weld" if loop.type == "weld" else "connect", {"name": loop.name, "site1": s1, "site2": s2}))
+        if loop.type == "hinge":
+            arm = np.eye(4)
+            arm[2, 3] = HINGE_ARM
+            ends = []
+            for k, f in enumerate(loop.frames):
+                _, link, pose = resolve_frame(robot, f)
+                ends.append(f"{loop.name}.axis{k + 1}")
+                extra.append(Frame(ends[-1], link, tuple((pose @ arm).ravel().tolist())))
+            eqs.append(("connect", {"name": f"{loop.name}.axis", "site1": ends[0], "site2": ends[1]}))
+    return tuple(extra), eqs
 
 
 def write_mjcf(robot: Robot, path, *, force: bool = False, limits: bool = False) -> Path:

@@ -183,6 +183,18 @@ def _root_name(robot: Robot) -> str:
     return next(b for b in ("base_link", "cb_base", "cb_base_link") if b not in names)
 
 
+def _body_names(robot: Robot, offsets) -> list[str]:
+    """The URDF link carrying each C-B link's mass: its name, or (a link whose own URDF
+    frame no joint can carry: that frame a child) ``<name>.body``."""
+    body_names = list(robot.link_names)
+    for i, name in enumerate(robot.link_names):
+        own = [f for f in robot.frames if f.name == name and f.link == i]
+        if own and not np.array_equal(own[0].matrix, offsets[i]):
+            body_names[i] = next(b for b in (f"{name}.body{k or ''}" for k in range(robot.n + 2))
+                                 if b not in set(robot.link_names) | {f.name for f in robot.frames})
+    return body_names
+
+
 def _build(robot: Robot) -> yourdfpy.Robot:
     z, y = np.array([0.0, 0, 1]), np.array([0.0, 1, 0])
     names = robot.variable_names
@@ -202,12 +214,7 @@ def _build(robot: Robot) -> yourdfpy.Robot:
     scale = sum(abs(j.h) + abs(j.r) + abs(j.a) for j in robot.joints)
     radius = float(np.clip(0.02 * scale / 2, 0.01, 0.15))
     offsets = [_link_frame_offset(robot, i) for i in range(robot.n)]
-    body_names = list(robot.link_names)  # a link whose own URDF frame no joint can carry: that frame a child
-    for i, name in enumerate(robot.link_names):
-        own = [f for f in robot.frames if f.name == name and f.link == i]
-        if own and not np.array_equal(own[0].matrix, offsets[i]):
-            body_names[i] = next(b for b in (f"{name}.body{k or ''}" for k in range(robot.n + 2))
-                                 if b not in set(robot.link_names) | {f.name for f in robot.frames})
+    body_names = _body_names(robot, offsets)
     taken = set(body_names)
     base_name = _root_name(robot)
     links = [] if robot.floating else [yourdfpy.Link(name=base_name)]
@@ -331,7 +338,59 @@ def to_urdf(robot: Robot) -> str:
         xml = model.write_xml()
     except Exception as exc:  # yourdfpy raises assorted types
         raise URDFExportError(f"{robot.name}: cannot write URDF: {exc}") from exc
+    if robot.loops:
+        xml = _with_loops(robot, xml)
     return etree.tostring(xml, pretty_print=True, xml_declaration=True, encoding="UTF-8").decode("utf-8")
+
+
+#: the namespace of Drake's URDF extensions (``drake:ball_constraint``)
+DRAKE_NS = "http://drake.mit.edu"
+
+
+def loop_anchor(robot: Robot, frame: str) -> tuple[str, np.ndarray]:
+    """The URDF link that carries a loop's frame and the frame's origin in that link [m]:
+    the link's body (``link<i>``, the base's root link) and the frame's position in it, so
+    that the anchor is a body an engine keeps (a fixed frame link may be merged away)."""
+    from cbkit.kinematics import resolve_frame
+
+    _, link, pose = resolve_frame(robot, frame)
+    if link < 0:
+        return _root_name(robot), pose[:3, 3]
+    offsets = [_link_frame_offset(robot, i) for i in range(robot.n)]
+    return _body_names(robot, offsets)[link], (np.linalg.inv(offsets[link]) @ pose)[:3, 3]
+
+
+def _with_loops(robot: Robot, xml):
+    """The exported tree and its loops in what an engine reads from a URDF: each ``point``
+    loop a ``<drake:ball_constraint>`` (Drake's extension: body A, p_AP, body B, p_BQ;
+    other URDF readers ignore it and read the tree). URDF and its extensions hold no
+    hinge, weld, distance or coupling closure: such a loop is left out with a
+    :class:`~cbkit.errors.CBKitWarning` naming it, and a comment in the file."""
+    import warnings
+
+    from cbkit.errors import CBKitWarning
+
+    tree = xml.getroot() if hasattr(xml, "getroot") else xml
+    root = etree.Element("robot", nsmap={"drake": DRAKE_NS}, attrib=dict(tree.attrib))
+    root.text, root[:] = tree.text, list(tree)
+    left = []
+    for loop in robot.loops:
+        if loop.type != "point":
+            left.append(loop)
+            root.append(etree.Comment(f" cbkit: loop {loop.name!r} ({loop.type}) not written: URDF and Drake's URDF "
+                                      "extensions hold point loops only (drake:ball_constraint) "))
+            continue
+        el = etree.SubElement(root, f"{{{DRAKE_NS}}}ball_constraint")
+        (a, pa), (b, pb) = (loop_anchor(robot, f) for f in loop.frames)
+        etree.SubElement(el, f"{{{DRAKE_NS}}}ball_constraint_body_A", name=a)
+        etree.SubElement(el, f"{{{DRAKE_NS}}}ball_constraint_p_AP", value=" ".join(f"{v:.17g}" for v in pa))
+        etree.SubElement(el, f"{{{DRAKE_NS}}}ball_constraint_body_B", name=b)
+        etree.SubElement(el, f"{{{DRAKE_NS}}}ball_constraint_p_BQ", value=" ".join(f"{v:.17g}" for v in pb))
+    if left:
+        warnings.warn(f"{robot.name}: the URDF holds the spanning tree and the point loops only: "
+                      + ", ".join(f"loop {l.name!r} ({l.type})" for l in left) + " not written",
+                      CBKitWarning, stacklevel=3)
+    return root
 
 
 #: the comment that marks a URDF cbkit wrote (``cbkit export-urdf`` overwrites only those)

@@ -17,7 +17,7 @@ iterations) give the accelerations and ``data.lambda_c``, compared with
 Sign: Pinocchio's ``lambda_c`` of a constraint is the force on its first joint, in the
 first frame: the wrench the second frame exerts on the first, as cbkit reports it.
 
-MuJoCo (:func:`check_against_mujoco`): the tree by :func:`cbkit.converters.mjcf.to_mjcf`, each
+MuJoCo (:func:`check_against_mujoco`): the mechanism by :func:`cbkit.converters.mjcf.to_mjcf` (the one export of loops), each
 point loop a ``<connect site1 site2>``, each weld a ``<weld site1 site2>``; MuJoCo's
 equalities are soft, so the errors are judged by the softness :class:`SoftCheck` states
 from solimp's impedance d and the rigid solution, and shrink in proportion to (1-d)/d as
@@ -51,7 +51,7 @@ class _PinMechanism:
         import pinocchio as pin
 
         self.pin, self.robot = pin, robot
-        text = to_urdf(robot)
+        text = to_urdf(replace(robot, loops=(), actuated=None))  # the tree: the loops are the constraint models
         m = pin.buildModelFromXML(text, pin.JointModelFreeFlyer()) if robot.floating else pin.buildModelFromXML(text)
         m.gravity.linear = np.array([0.0, 0.0, -robot.gravity])
         m.armature[:] = 0.0
@@ -221,36 +221,20 @@ class SoftCheck:
 
 
 def _mujoco_model(robot: Robot):
-    """MuJoCo's model of the mechanism: :func:`cbkit.converters.mjcf.to_mjcf` of the tree (the
-    loop frames as sites; a loop frame that is a link gets a site at the link's frame) and an
-    ``<equality>`` ``connect`` (point) or ``weld`` between the two sites of each loop."""
+    """MuJoCo's model of the mechanism: :func:`cbkit.converters.mjcf.to_mjcf` of the robot,
+    its tree and each point loop a ``connect``, each weld a ``weld`` between two sites (the
+    exporter's; a hinge, distance or coupling loop is not compared here and is refused)."""
     import mujoco
-    from lxml import etree
 
     from cbkit.converters.mjcf import to_mjcf
-    from cbkit.model import Frame
 
-    names = {f.name for f in robot.frames}
-    extra, sites = [], {}
     for loop in robot.loops:
-        kind = _MJ_TYPES.get(loop.type)
-        if kind is None:
+        if loop.type not in _MJ_TYPES:
             raise EngineError(f"mujoco: {robot.name}: loop {loop.name!r}: no MuJoCo equality for a {loop.type} closure "
                               "is compared (connect and weld only)")
-        for f in loop.frames:
-            if f not in names and f not in sites:
-                sites[f] = f"{f}.loop_site"
-                extra.append(Frame(sites[f], robot.link_names.index(f)))
-    tree = replace(robot, frames=robot.frames + tuple(extra), loops=(), actuated=None)
-    root = etree.fromstring(to_mjcf(tree).encode())
-    eq = root.find("equality")
-    if eq is None:
-        eq = etree.SubElement(root, "equality")
-    for loop in robot.loops:
-        a, b = (sites.get(f, f) for f in loop.frames)
-        etree.SubElement(eq, _MJ_TYPES[loop.type], name=loop.name, site1=a, site2=b)
+    text = to_mjcf(robot)
     try:
-        m = mujoco.MjModel.from_xml_string(etree.tostring(root).decode())
+        m = mujoco.MjModel.from_xml_string(text)
     except ValueError as exc:  # its compiler's refusal of the exported tree, on one line
         raise EngineError(f"mujoco: {robot.name}: the exported tree does not compile: {' '.join(str(exc).split())}") from None
     skip = 7 if robot.floating else 0
