@@ -597,6 +597,8 @@ MUTANTS = [
            "[D0 + h * D1 @ vq, h * D1 @ vv]", "[D0 + h * vq, h * D1 @ vv]", ("tests/test_derivatives.py",)),
     Mutant("dintegrate: the right Jacobian's coupling block Q dropped", "cbkit/derivatives.py",
            "D1[..., :3, 3:6] = q_left(-Rh, -P, PP)", "D1[..., :3, 3:6] = 0.0", ("tests/test_derivatives.py",)),
+    Mutant("jacobian_time_derivative: the axis' rotation acting on the moving point dropped", "cbkit/derivatives.py",
+           " + cross(s[..., 3:], p_dot[:, None]),", ",", ("tests/test_derivatives.py",)),
 ]
 
 

@@ -48,7 +48,7 @@ from .model import BASE, JointType, Robot
 from .notation import after_motion, com_in_body, free_pose, quaternion_matrix, shape_matrix
 from .state import joint_state, velocity_like
 
-__all__ = ["rnea_derivatives", "forward_dynamics_derivatives", "integrate", "dintegrate", "transition", "transition_derivatives", "SpatialTree", "spatial_tree", "spatial_state",
+__all__ = ["rnea_derivatives", "forward_dynamics_derivatives", "integrate", "dintegrate", "transition", "transition_derivatives", "jacobian_time_derivative", "SpatialTree", "spatial_tree", "spatial_state",
            "spatial_kinematics", "moved_inertia"]
 
 #: kinds of spatial joints
@@ -687,3 +687,88 @@ def transition_derivatives(robot: Robot, q, qd, tau, dt: float) -> tuple[np.ndar
     A = np.concatenate([np.concatenate([D0 + h * D1 @ vq, h * D1 @ vv], -1), np.concatenate([vq, vv], -1)], -2)
     B = np.concatenate([h * D1 @ vu, vu], -2)
     return A, B
+
+
+# ----------------------------------------------------------------------------------------
+# the Jacobian's time derivative
+# ----------------------------------------------------------------------------------------
+
+
+def _frame_body(robot: Robot, frame) -> tuple[int, np.ndarray]:
+    """The spatial body a ``frame=`` argument rides on and the frame's pose in it."""
+    from .kinematics import resolve_frame
+
+    cb, link, pose = resolve_frame(robot, frame)
+    st = spatial_tree(robot)
+    if cb is not None:  # C-B frame cb + 1: the base, or the tip of link cb - 1
+        if cb == 0:
+            return -1, np.eye(4)
+        i = cb - 1
+        last = max(b for b, l in enumerate(_body_links(st)) if l == i)  # the tip body of an S mechanism too
+        return last, after_motion(robot.uncoupled.joints[i])
+    if link < 0:
+        return -1, np.asarray(pose, dtype=float)
+    return st.link.index(link), np.asarray(pose, dtype=float)
+
+
+def _body_links(st: SpatialTree) -> list[int]:
+    """The C-B link each spatial body belongs to (an S mechanism's three bodies to its link)."""
+    out, current = [], -1
+    for b, l in enumerate(st.link):
+        if l >= 0:
+            current = l
+        elif st.kinds[b] == _RZ:  # the first body of an S mechanism: the link that follows
+            current = next(l2 for l2 in st.link[b:] if l2 >= 0)
+        out.append(current)
+    return out
+
+
+def jacobian_time_derivative(robot: Robot, q, qd, *, frame=None) -> tuple[np.ndarray, np.ndarray]:
+    """The geometric Jacobian of a frame and its time derivative ``dJ/dt``, exact.
+
+    The Jacobian of :func:`cbkit.jacobian` with ``reference="local_world_aligned"`` (rows
+    0-2: the frame origin's linear velocity, 3-5: the frame's angular velocity, base-frame
+    axes); its time derivative from the spatial axes' ``d s_c/dt = v_body x s_c``:
+    ``dJ_c/dt = (ds_lin + ds_ang x p + s_ang x p_dot, ds_ang)`` (Pinocchio's
+    ``getFrameJacobianTimeVariation`` in ``LOCAL_WORLD_ALIGNED``). ``dJ/dt qd`` is
+    :func:`cbkit.jacobian_dot_qd` (the frame origin's classical acceleration at
+    ``qdd = 0``), computed another way.
+
+    Parameters
+    ----------
+    robot : Robot
+    q : array_like, shape (..., nq)
+    qd : array_like, shape (..., nv)
+    frame : int or str, optional
+        A C-B frame number 1..n+1 (None: n+1), a named frame or a link name.
+
+    Returns
+    -------
+    J, J_dot : ndarray, shape (..., 6, nv)
+    """
+    q, qd, _ = joint_state(robot, q, qd)
+    batch = q.shape[:-1]
+    Q, V = q.reshape(-1, robot.nq), qd.reshape(-1, robot.nv)
+    N, st = Q.shape[0], spatial_tree(robot)
+    body, X = _frame_body(robot, frame)
+    H, axes, v, _ = spatial_kinematics(robot, Q, V, np.zeros_like(V))
+    ns = st.ns
+    J, Jd = np.zeros((N, 6, ns)), np.zeros((N, 6, ns))
+    if body >= 0:
+        P = H[body] @ X
+        p = P[:, :3, 3]
+        vb = v[body]
+        p_dot = vb[:, :3] + cross(vb[:, 3:], p)
+        owner = np.empty(ns, dtype=int)
+        for b, cols in enumerate(st.columns):
+            owner[list(cols)] = b
+        anc = st.ancestors[body]
+        s = axes[:, anc]  # (N, m, 6)
+        ds = _cross_m(np.swapaxes(v[owner[anc]], 0, 1), s)
+        J[:, :3, anc] = np.swapaxes(s[..., :3] + cross(s[..., 3:], p[:, None]), 1, 2)
+        J[:, 3:, anc] = np.swapaxes(s[..., 3:], 1, 2)
+        Jd[:, :3, anc] = np.swapaxes(ds[..., :3] + cross(ds[..., 3:], p[:, None]) + cross(s[..., 3:], p_dot[:, None]),
+                                     1, 2)
+        Jd[:, 3:, anc] = np.swapaxes(ds[..., 3:], 1, 2)
+    E = st.E
+    return (J @ E).reshape(batch + (6, robot.nv)), (Jd @ E).reshape(batch + (6, robot.nv))

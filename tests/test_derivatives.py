@@ -519,3 +519,39 @@ def test_against_drakes_automatic_differentiation(robot):
     Dq, Dv = _drake_autodiff_derivatives(robot, q, qd, qdd)
     _assert_close("dtau/dq vs Drake autodiff", dq, Dq)
     _assert_close("dtau/dqd vs Drake autodiff", dv, Dv)
+
+
+# -- the Jacobian's time derivative ---------------------------------------------------------------
+
+
+@pytest.mark.parametrize("robot, frame, link", [
+    (cbkit.load_robot("unimate_2000"), None, None),
+    (cbkit.load_robot("cincinnati_t3"), 3, None),
+    (cbkit.random_robot(3, types="RPSF"), None, None),
+    (_quiet(from_urdf, example_robot_urdf(FLOATING[0]), floating=True), "FL_FOOT", "FL_FOOT"),
+], ids=lambda x: getattr(x, "name", str(x)))
+def test_jacobian_time_derivative_matches_pinocchio_and_cbkits_jacobian_dot_qd(robot, frame, link):
+    from cbkit.converters.urdf import frame_link_name
+    from cbkit.derivatives import jacobian_time_derivative
+
+    q, qd, _ = random_states(robot, 30, 14)
+    J, Jd = jacobian_time_derivative(robot, q, qd, frame=frame)
+    assert scaled(J.reshape(30, -1), cbkit.jacobian(robot, q, frame=frame).reshape(30, -1)) <= 1e-12
+    assert scaled(np.einsum("nij,nj->ni", Jd, qd), cbkit.jacobian_dot_qd(robot, q, qd, frame=frame)) <= 1e-12
+    ref = PinocchioReference(robot)
+    e = ref.engine
+    fid = e.pm.getFrameId(link or frame_link_name(robot.n + 1 if frame is None else frame))
+    pins = []
+    for s in range(len(q)):
+        G, sel = ref._state(q[s], qd[s])
+        pin.computeJointJacobiansTimeVariation(e.pm, e.pd, e._q, e._v)
+        pin.updateFramePlacements(e.pm, e.pd)
+        Jp = pin.getFrameJacobianTimeVariation(e.pm, e.pd, fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+        pins.append((Jp[:, sel] @ G)[:, ref.vperm])
+    assert scaled(Jd.reshape(30, -1), np.array(pins).reshape(30, -1)) <= 1e-12
+    # and central differences of cbkit's own Jacobian along qd
+    h = 1e-6
+    for s in range(3):
+        fd = (cbkit.jacobian(robot, integrate(robot, q[s], h * qd[s]), frame=frame)
+              - cbkit.jacobian(robot, integrate(robot, q[s], -h * qd[s]), frame=frame)) / (2 * h)
+        np.testing.assert_allclose(Jd[s], fd, rtol=0, atol=1e-7 * max(1.0, np.abs(fd).max()))
