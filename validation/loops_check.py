@@ -34,12 +34,14 @@ import cbkit.loops as L
 from cbkit.converters.urdf import to_urdf
 from cbkit.errors import EngineError
 from cbkit.kinematics import resolve_frame
+from cbkit.rigid_body import forward_dynamics as cbkit_forward_dynamics
 from cbkit.rigid_body import mass_matrix as cbkit_mass_matrix
 from cbkit.model import BASE, Joint, JointType, Link, Robot
 from cbkit.validation.suite import scaled_error
 
 __all__ = ["LoopCheck", "pinocchio_constraint_dynamics", "check_against_pinocchio", "floating_variant", "loop_states",
-           "SoftCheck", "check_against_mujoco", "mujoco_stiffness_table", "MUJOCO_MAX_IMPEDANCE"]
+           "SoftCheck", "check_against_mujoco", "mujoco_stiffness_table", "MUJOCO_MAX_IMPEDANCE",
+           "DrakeCheck", "check_against_drake", "drake_time_step_table", "DRAKE_TIME_STEPS", "DRAKE_CONSTRAINT_BETA"]
 
 _TYPES = {"point": "CONTACT_3D", "weld": "CONTACT_6D"}
 
@@ -245,6 +247,26 @@ def _mujoco_model(robot: Robot):
     return mujoco, m, iq, iv
 
 
+def _softness_bounds(robot: Robot, q, ours, eps: float):
+    """The closure Jacobian, the rigid generalized constraint force ``-J_c^T f`` and the
+    bounds of :class:`SoftCheck` on the accelerations and that force when each constraint
+    row is regularised by ``R_ii = eps * A_ii`` (``A = J_c M^-1 J_c^T``):
+    ``s = eps max_i A_ii / lambda_min(A)``, ``s |M^-1 J_c^T| |f|`` and ``s |J_c^T| |f|``,
+    scaled as the errors are (one place for MuJoCo's and Drake's softness)."""
+    Jc = L.closure_jacobian(robot, q)
+    gen = -np.einsum("nji,nj->ni", Jc, ours.forces)
+    M = cbkit_mass_matrix(robot, q)
+    MJt = np.linalg.solve(M, np.swapaxes(Jc, -1, -2))
+    A = Jc @ MJt
+    eig = np.linalg.eigvalsh(A)
+    low = np.array([e[e > L.RCOND * e[-1]].min() for e in eig])
+    s = eps * np.diagonal(A, axis1=-2, axis2=-1).max(-1) / low
+    fnorm = np.linalg.norm(ours.forces, axis=-1)
+    qdd_bound = s * np.linalg.norm(MJt, 2, axis=(-2, -1)) * fnorm / np.maximum(1.0, np.abs(ours.qdd).max(-1))
+    force_bound = s * np.linalg.norm(Jc, 2, axis=(-2, -1)) * fnorm / np.maximum(1.0, np.abs(gen).max(-1))
+    return Jc, gen, qdd_bound, force_bound
+
+
 def check_against_mujoco(robot: Robot, impedance: float = MUJOCO_MAX_IMPEDANCE, n: int = 50,
                          seed: int = 0) -> SoftCheck:
     """:class:`SoftCheck` of a mechanism at ``n`` seeded closed states (:func:`loop_states`)
@@ -258,18 +280,8 @@ def check_against_mujoco(robot: Robot, impedance: float = MUJOCO_MAX_IMPEDANCE, 
     data = mujoco.MjData(m)
     q, qd, tau = loop_states(robot, n, seed)
     ours = L.constrained_forward_dynamics(robot, q, qd, tau)
-    Jc = L.closure_jacobian(robot, q)
-    gen = -np.einsum("nji,nj->ni", Jc, ours.forces)
-    M = cbkit_mass_matrix(robot, q)
-    MJt = np.linalg.solve(M, np.swapaxes(Jc, -1, -2))
-    A = Jc @ MJt
-    eig = np.linalg.eigvalsh(A)
-    low = np.array([e[e > L.RCOND * e[-1]].min() for e in eig])
     d = min(float(impedance), MUJOCO_MAX_IMPEDANCE)
-    s = (1 - d) / d * np.diagonal(A, axis1=-2, axis2=-1).max(-1) / low
-    fnorm = np.linalg.norm(ours.forces, axis=-1)
-    qdd_bound = s * np.linalg.norm(MJt, 2, axis=(-2, -1)) * fnorm / np.maximum(1.0, np.abs(ours.qdd).max(-1))
-    force_bound = s * np.linalg.norm(Jc, 2, axis=(-2, -1)) * fnorm / np.maximum(1.0, np.abs(gen).max(-1))
+    Jc, gen, qdd_bound, force_bound = _softness_bounds(robot, q, ours, (1 - d) / d)
     acc, frc = np.zeros_like(ours.qdd), np.zeros_like(gen)
     from cbkit.validation.engines.layouts import base_acceleration_offset, base_positions, base_velocity_map
 
@@ -298,4 +310,192 @@ def mujoco_stiffness_table(robot: Robot, impedances=(0.9, 0.99, 0.999, 0.9999), 
         c = check_against_mujoco(robot, imp, n, seed)
         rows.append(f"| {c.impedance:g} | {(1 - c.impedance) / c.impedance:.3g} | {c.qdd:.3g} | {c.qdd_bound:.3g} | "
                     f"{c.constraint_force:.3g} | {c.force_bound:.3g} |")
+    return "\n".join(rows)
+
+
+# -- Drake: SAP's near-rigid constraints -------------------------------------------------------
+
+#: the time steps [s] of :func:`drake_time_step_table`
+DRAKE_TIME_STEPS = (1e-2, 1e-3, 1e-4, 1e-5)
+#: the near-rigid beta of the softness the Drake check states: that of Drake's SAP
+#: holonomic constraints (not the plant's ``set_sap_near_rigid_threshold``, which is
+#: contact's and, measured, changes nothing here), which pydrake does not expose; the
+#: measured errors (docs/closed-chains.md) are within the bound it gives and 10x under it
+DRAKE_CONSTRAINT_BETA = 0.1
+
+
+@dataclass(frozen=True)
+class DrakeCheck:
+    """cbkit's rigid constrained dynamics against Drake's discrete SAP plant.
+
+    Drake's constraints (``AddBallConstraint`` read from the export's
+    ``drake:ball_constraint``; ``AddWeldConstraint``, ``AddDistanceConstraint`` and
+    ``AddCouplerConstraint`` added in code; Drake has no hinge) are compliant: SAP gives a
+    rigid holonomic constraint a *near-rigid* regularisation (Castro et al., "An
+    unconstrained convex formulation of compliant contact", IEEE T-RO 2022):
+    ``R_ii = beta^2 / (4 pi^2) W_ii``, W the Delassus operator's diagonal. R and W both
+    scale with the time step, so this softness does not shrink with dt (the table of
+    :func:`drake_time_step_table` shows the error flat over three decades of dt) and Drake
+    offers no setting that stiffens it; the check states ``eps = beta^2 / (4 pi^2)`` with
+    beta :data:`DRAKE_CONSTRAINT_BETA`, carried to the accelerations as MuJoCo's is
+    (:func:`_softness_bounds`, ``R = eps A_ii``).
+
+    Drake's acceleration is ``(v_next - v) / dt`` of one discrete step (a ``Simulator``
+    advanced by dt) from a closed state at rest (qd = 0): SAP linearises each constraint at
+    the velocity level (``g + dt J v_next``), so at qd != 0 its step leaves out the
+    acceleration closure's ``Jdot_c qd`` (an O(1) difference in the accelerations, O(dt^2)
+    in positions) and is no reference for qdd. The tree without loops (``tree_qdd``) is
+    stepped the same way at the same states with their rates against cbkit's forward
+    dynamics (round-off), so the integrator is shown not to be the difference.
+
+    qdd, tree_qdd : float
+        Largest scaled error (floor 1) of the constrained accelerations (qd = 0) and of the
+        tree's accelerations (loops cut, the states' rates), over the states.
+    qdd_bound : float
+        The stated softness carried to the accelerations (the largest over the states).
+    """
+
+    robot: str
+    states: int
+    time_step: float
+    qdd: float
+    tree_qdd: float
+    qdd_bound: float
+
+    @property
+    def softness(self) -> float:
+        return DRAKE_CONSTRAINT_BETA ** 2 / (4 * np.pi ** 2)
+
+    def within_softness(self) -> bool:
+        return bool(self.qdd <= self.qdd_bound)
+
+
+class _DrakeMechanism:
+    """A discrete SAP MultibodyPlant of the mechanism: :func:`to_urdf`'s tree and point
+    loops (``drake:ball_constraint``), the other loops added in code."""
+
+    def __init__(self, robot: Robot, time_step: float, loops: bool = True):
+        from pydrake.multibody.parsing import Parser
+        from pydrake.multibody.plant import DiscreteContactApproximation, MultibodyPlant
+
+        self.robot = robot
+        plant = MultibodyPlant(float(time_step))
+        plant.set_discrete_contact_approximation(DiscreteContactApproximation.kSap)
+        coded = [l for l in robot.loops if l.type != "point"] if loops else []
+        for loop in coded:
+            if loop.type == "hinge":
+                raise EngineError(f"drake: {robot.name}: loop {loop.name!r}: Drake has no hinge constraint "
+                                  "(ball, weld, distance and coupler only)")
+        tree = robot if loops else replace(robot, loops=(), actuated=None)
+        import warnings
+
+        from cbkit.errors import CBKitWarning
+
+        with warnings.catch_warnings():  # the non-point loops the URDF cannot hold are added below
+            warnings.simplefilter("ignore", CBKitWarning)
+            text = to_urdf(tree)
+        Parser(plant).AddModelsFromString(text, "urdf")
+        root_body = None
+        if not robot.floating:
+            root_body = plant.GetBodyByName(_root_link(text))
+            plant.WeldFrames(plant.world_frame(), root_body.body_frame())
+        from cbkit.converters.urdf import loop_anchor
+
+        for loop in coded:
+            if loop.type == "coupling":
+                a, b = (plant.GetJointByName(n) for n in loop.joints)
+                plant.AddCouplerConstraint(a, b, float(loop.ratio), float(loop.offset))  # q_b = ratio q_a + offset
+                continue
+            (na, pa), (nb, pb) = (loop_anchor(robot, f) for f in loop.frames)
+            A, B = plant.GetBodyByName(na), plant.GetBodyByName(nb)
+            if loop.type == "distance":
+                plant.AddDistanceConstraint(A, pa, B, pb, float(loop.length))
+            else:  # weld: the frames (A's pose in its body) coincide
+                from pydrake.math import RigidTransform
+
+                XA, XB = (self._pose_in_body(robot, f) for f in loop.frames)
+                plant.AddWeldConstraint(A, RigidTransform(XA), B, RigidTransform(XB))
+        plant.Finalize()
+        self.plant, self.ctx = plant, plant.CreateDefaultContext()
+        skip = 7 if robot.floating else 0
+        self.iq = [plant.GetJointByName(n).position_start() for n in robot.variable_names[skip:]]
+        self.iv = [plant.GetJointByName(n).velocity_start() for n in robot.variable_names[skip:]]
+        if robot.floating:
+            body = plant.GetBodyByName(robot.link_names[0])
+            q0, v0 = body.floating_positions_start(), body.floating_velocities_start_in_v()
+            self.iq, self.iv = list(range(q0, q0 + 7)) + self.iq, list(range(v0, v0 + 6)) + self.iv
+        if plant.num_positions() != len(self.iq) or plant.num_velocities() != len(self.iv):
+            raise EngineError(f"drake: {robot.name}: the exported tree has {plant.num_positions()} positions, "
+                              f"cbkit {len(self.iq)} (an S joint's mimic: not compared)")
+        self.tau_port = plant.get_applied_generalized_force_input_port()
+        from pydrake.systems.analysis import Simulator
+
+        self.sim = Simulator(plant, self.ctx)
+        self.dt = float(time_step)
+
+    @staticmethod
+    def _pose_in_body(robot: Robot, frame: str) -> np.ndarray:
+        from cbkit.converters.urdf import _link_frame_offset
+
+        _, link, pose = resolve_frame(robot, frame)
+        return pose if link < 0 else np.linalg.inv(_link_frame_offset(robot, link)) @ pose
+
+    def qdd(self, q, qd, tau) -> np.ndarray:
+        """``(v_next - v) / dt`` of one discrete step from (q, qd) under tau, in cbkit's layout."""
+        from cbkit.validation.engines.layouts import base_acceleration_offset, base_positions, base_velocity_map
+
+        plant, ctx = self.plant, self.ctx
+        x, v, t = np.asarray(q, float).copy(), np.asarray(qd, float).copy(), np.asarray(tau, float).copy()
+        T = np.eye(6)
+        if self.robot.floating:
+            T = base_velocity_map("drake", x[:7])
+            x[:7], v[:6], t[:6] = base_positions("drake", x[:7]), T @ v[:6], np.linalg.solve(T.T, t[:6])
+        X, V, TAU = np.zeros(plant.num_positions()), np.zeros(plant.num_velocities()), np.zeros(plant.num_velocities())
+        X[self.iq], V[self.iv], TAU[self.iv] = x, v, t
+        plant.SetPositions(ctx, X)
+        plant.SetVelocities(ctx, V)
+        self.tau_port.FixValue(ctx, TAU)
+        ctx.SetTime(0.0)  # one step of a Simulator (Drake 1.51's plant declares no unique periodic update
+        self.sim.Initialize()  # that EvalUniquePeriodicDiscreteUpdate could evaluate)
+        self.sim.AdvanceTo(self.dt)
+        a = ((plant.GetVelocities(ctx) - V) / self.dt)[self.iv]
+        if self.robot.floating:
+            a[:6] = np.linalg.solve(T, a[:6] - base_acceleration_offset("drake", q[:7], qd[:6]))
+        return a
+
+
+def _root_link(urdf_text: str) -> str:
+    """The root link of a URDF (the link no joint has as its child)."""
+    from lxml import etree
+
+    root = etree.fromstring(urdf_text.encode())
+    children = {c.get("link") for c in root.iter("child")}
+    return next(l.get("name") for l in root.iter("link") if l.get("name") not in children)
+
+
+def check_against_drake(robot: Robot, time_step: float = 1e-3, n: int = 20, seed: int = 0) -> DrakeCheck:
+    """:class:`DrakeCheck` of a mechanism at ``n`` seeded closed states (:func:`loop_states`;
+    the constrained accelerations at rest, the tree's at the states' rates)."""
+    try:
+        import pydrake  # noqa: F401
+    except ImportError:
+        raise EngineError("drake: not installed (pip install drake)") from None
+    q, qd, tau = loop_states(robot, n, seed)
+    rest = np.zeros_like(qd)
+    ours = L.constrained_forward_dynamics(robot, q, rest, tau)
+    tree_ours = cbkit_forward_dynamics(robot, q, qd, tau)
+    _, _, qdd_bound, _ = _softness_bounds(robot, q, ours, DRAKE_CONSTRAINT_BETA ** 2 / (4 * np.pi ** 2))
+    closed, tree = _DrakeMechanism(robot, time_step), _DrakeMechanism(robot, time_step, loops=False)
+    acc = np.array([closed.qdd(q[i], rest[i], tau[i]) for i in range(n)])
+    tacc = np.array([tree.qdd(q[i], qd[i], tau[i]) for i in range(n)])
+    return DrakeCheck(robot.name, n, float(time_step), float(scaled_error(acc, ours.qdd)[1].max()),
+                      float(scaled_error(tacc, tree_ours)[1].max()), float(qdd_bound.max()))
+
+
+def drake_time_step_table(robot: Robot, time_steps=DRAKE_TIME_STEPS, n: int = 10, seed: int = 0) -> str:
+    """A Markdown table of the errors against Drake as the time step shrinks."""
+    rows = ["| time step [s] | qdd error (qd = 0) | its bound | tree qdd error |", "|---|---|---|---|"]
+    for dt in time_steps:
+        c = check_against_drake(robot, dt, n, seed)
+        rows.append(f"| {dt:g} | {c.qdd:.3g} | {c.qdd_bound:.3g} | {c.tree_qdd:.3g} |")
     return "\n".join(rows)

@@ -1,0 +1,62 @@
+"""Closed chains against Drake's discrete SAP constraints (validation/loops_check.py): the
+ball constraints Drake reads from cbkit's URDF export, the accelerations of one step from
+rest within the near-rigid softness stated, the tree stepped the same way to round-off."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import cbkit
+from cbkit.validation import loops_check as C
+
+pytest.importorskip("pydrake", reason="Drake is the SAP-constraint engine compared here")
+
+
+@pytest.mark.parametrize("name", ["four_bar", "slider_crank", "five_bar", "stewart"])
+def test_drake_agrees_within_its_near_rigid_softness_at_every_time_step(name):
+    robot = cbkit.load_robot(name)
+    checks = [C.check_against_drake(robot, dt, n=8, seed=31) for dt in (1e-2, 1e-3, 1e-4)]
+    for c in checks:
+        assert c.tree_qdd < 1e-9, c  # the tree, stepped the same way: the integrator is not the difference
+        assert c.within_softness(), c
+        assert c.qdd > c.qdd_bound / 100, c  # compliant: never the rigid answer; the bound says something
+    # SAP's near-rigid regularisation scales with dt as the Delassus operator does: the error stays
+    for a, b in zip(checks, checks[1:]):
+        assert 0.5 < b.qdd / a.qdd < 2, (a, b)
+
+
+def test_without_the_ball_constraints_drake_is_far_from_the_closed_mechanism():
+    """The constraints act: the tree alone (loops cut) stepped from rest is 100x further."""
+    robot = cbkit.load_robot("four_bar")
+    q, qd, tau = C.loop_states(robot, 4, seed=32)
+    ours = cbkit.constrained_forward_dynamics(robot, q, np.zeros_like(qd), tau).qdd
+    tree = C._DrakeMechanism(robot, 1e-3, loops=False)
+    acc = np.array([tree.qdd(q[i], 0 * qd[i], tau[i]) for i in range(4)])
+    err = C.scaled_error(acc, ours)[1].max()
+    assert err > 100 * C.check_against_drake(robot, 1e-3, n=4, seed=32).qdd
+
+
+def test_the_check_fails_when_cbkit_is_wrong(monkeypatch):
+    from cbkit import loops as L
+
+    real = L.constrained_forward_dynamics
+
+    def off(*args, **kwargs):
+        d = real(*args, **kwargs)
+        return L.ConstrainedDynamics(d.qdd * 1.05, d.forces)
+
+    monkeypatch.setattr(L, "constrained_forward_dynamics", off)
+    assert not C.check_against_drake(cbkit.load_robot("five_bar"), 1e-3, n=4).within_softness()
+
+
+def test_a_hinge_is_refused_by_name():
+    from dataclasses import replace
+
+    from cbkit.errors import EngineError
+    from cbkit.model import Loop
+
+    r = cbkit.load_robot("four_bar")
+    hinge = replace(r, loops=(Loop("coupler", "hinge", ("coupler_tip", "rocker_tip")),))
+    with pytest.raises(EngineError, match="loop 'coupler': Drake has no hinge constraint"):
+        C.check_against_drake(hinge, n=1)
