@@ -599,6 +599,20 @@ MUTANTS = [
            "D1[..., :3, 3:6] = q_left(-Rh, -P, PP)", "D1[..., :3, 3:6] = 0.0", ("tests/test_derivatives.py",)),
     Mutant("jacobian_time_derivative: the axis' rotation acting on the moving point dropped", "cbkit/derivatives.py",
            " + cross(s[..., 3:], p_dot[:, None]),", ",", ("tests/test_derivatives.py",)),
+    # -- issue 34: export of loops, Drake --
+    Mutant("urdf export: a ball constraint's p_BQ written as p_AP", "converters/urdf.py",
+           'ball_constraint_p_BQ", value=" ".join(f"{v:.17g}" for v in pb)', 'ball_constraint_p_BQ", value=" ".join(f"{v:.17g}" for v in pa)',
+           ("tests/test_loops_export.py", "tests/test_loops_drake.py")),
+    Mutant("urdf export: a loop it cannot hold left out without a warning", "converters/urdf.py",
+           "    if left:\n        warnings.warn(", "    if False:\n        warnings.warn(", ("tests/test_loops_export.py",)),
+    Mutant("mjcf export: a weld loop written as a connect", "converters/mjcf.py",
+           '("weld" if loop.type == "weld" else "connect"', '("connect"', ("tests/test_loops_export.py",)),
+    Mutant("mjcf export: a coupling's polycoef with ratio and offset swapped", "converters/mjcf.py",
+           '"polycoef": f"{_g(loop.offset)} {_g(loop.ratio)} 0 0 0"', '"polycoef": f"{_g(loop.ratio)} {_g(loop.offset)} 0 0 0"',
+           ("tests/test_loops_export.py",)),
+    Mutant("loops_check Drake: the step's velocity change over 2 dt", "validation/loops_check.py",
+           "a = ((plant.GetVelocities(ctx) - V) / self.dt)", "a = ((plant.GetVelocities(ctx) - V) / (2 * self.dt))",
+           ("tests/test_loops_drake.py",)),
 ]
 
 
