@@ -555,7 +555,8 @@ MUTANTS = [
     Mutant("loops_check: a loop frame off the export lost its pose on its link (Delta)", "validation/loops_check.py",
            "m.frames[fid].placement * pin.SE3(pose)]", "m.frames[fid].placement]", ("tests/test_loops.py", "tests/test_loops_pinocchio.py")),
     Mutant("loops_check MuJoCo: a floating root's rates not turned into MuJoCo's layout", "validation/loops_check.py",
-           "T @ v[:6], np.linalg.solve(T.T, t[:6])", "v[:6], t[:6]", ("tests/test_loops_mujoco.py",)),
+           "    return x, back.velocity(v), back.force_to_engine(t), back", "    return x, v, t, back",
+           ("tests/test_loops_mujoco.py",)),
     Mutant("loops assemble: the residual's exact derivative replaced by J_c (no [d]x w_A term)", "cbkit/loops.py",
            "            lin = lin + RAt @ _skew(d) @ JA[..., 3:, :]\n", "            lin = lin + 0.0\n", ("tests/test_loops.py",)),
     # -- issue 35: MJCF through the engines --

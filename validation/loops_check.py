@@ -283,21 +283,14 @@ def check_against_mujoco(robot: Robot, impedance: float = MUJOCO_MAX_IMPEDANCE, 
     d = min(float(impedance), MUJOCO_MAX_IMPEDANCE)
     Jc, gen, qdd_bound, force_bound = _softness_bounds(robot, q, ours, (1 - d) / d)
     acc, frc = np.zeros_like(ours.qdd), np.zeros_like(gen)
-    from cbkit.validation.engines.layouts import base_acceleration_offset, base_positions, base_velocity_map
-
     for i in range(n):
-        x, v, t = q[i].copy(), qd[i].copy(), tau[i].copy()
-        T = np.eye(6)
-        if robot.floating:  # MuJoCo's root layout (validation/engines/layouts.py): v_e = T v, tau = T^T tau_e
-            T = base_velocity_map("mujoco", x[:7])
-            x[:7], v[:6], t[:6] = base_positions("mujoco", x[:7]), T @ v[:6], np.linalg.solve(T.T, t[:6])
+        x, v, t, back = _engine_state("mujoco", robot, q[i], qd[i], tau[i])
         data.qpos[iq], data.qvel[:], data.qfrc_applied[:] = x, 0.0, 0.0
         data.qvel[iv], data.qfrc_applied[iv] = v, t
         mujoco.mj_forward(m, data)
         acc[i], frc[i] = data.qacc[iv], data.qfrc_constraint[iv]
-        if robot.floating:  # back to cbkit's layout: a = T^-1 (a_e - offset), tau = T^T tau_e
-            acc[i, :6] = np.linalg.solve(T, acc[i, :6] - base_acceleration_offset("mujoco", q[i, :7], qd[i, :6]))
-            frc[i, :6] = T.T @ frc[i, :6]
+        if back is not None:  # back to cbkit's layout: a = T^-1 (a_e - offset), tau = T^T tau_e
+            acc[i], frc[i] = back.acceleration_back(acc[i]), back.force(frc[i])
     return SoftCheck(robot.name, n, d, float(scaled_error(acc, ours.qdd)[1].max()),
                      float(scaled_error(frc, gen)[1].max()), float(qdd_bound.max()), float(force_bound.max()))
 
@@ -442,14 +435,8 @@ class _DrakeMechanism:
 
     def qdd(self, q, qd, tau) -> np.ndarray:
         """``(v_next - v) / dt`` of one discrete step from (q, qd) under tau, in cbkit's layout."""
-        from cbkit.validation.engines.layouts import base_acceleration_offset, base_positions, base_velocity_map
-
         plant, ctx = self.plant, self.ctx
-        x, v, t = np.asarray(q, float).copy(), np.asarray(qd, float).copy(), np.asarray(tau, float).copy()
-        T = np.eye(6)
-        if self.robot.floating:
-            T = base_velocity_map("drake", x[:7])
-            x[:7], v[:6], t[:6] = base_positions("drake", x[:7]), T @ v[:6], np.linalg.solve(T.T, t[:6])
+        x, v, t, back = _engine_state("drake", self.robot, q, qd, tau)
         X, V, TAU = np.zeros(plant.num_positions()), np.zeros(plant.num_velocities()), np.zeros(plant.num_velocities())
         X[self.iq], V[self.iv], TAU[self.iv] = x, v, t
         plant.SetPositions(ctx, X)
@@ -459,9 +446,21 @@ class _DrakeMechanism:
         self.sim.Initialize()  # that EvalUniquePeriodicDiscreteUpdate could evaluate)
         self.sim.AdvanceTo(self.dt)
         a = ((plant.GetVelocities(ctx) - V) / self.dt)[self.iv]
-        if self.robot.floating:
-            a[:6] = np.linalg.solve(T, a[:6] - base_acceleration_offset("drake", q[:7], qd[:6]))
-        return a
+        return a if back is None else back.acceleration_back(a)
+
+
+def _engine_state(engine: str, robot: Robot, q, qd, tau):
+    """A state in ``engine``'s root layout (validation/engines/layouts.py): ``(x, v, t, back)``,
+    ``back`` the :class:`BaseMap` that turns the engine's accelerations and forces back into
+    cbkit's (None for a fixed base)."""
+    from cbkit.validation.engines.layouts import BaseMap, base_positions
+
+    x, v, t = (np.array(a, float) for a in (q, qd, tau))
+    if not robot.floating:
+        return x, v, t, None
+    back = BaseMap(engine, x[:7], v[:6])
+    x[:7] = base_positions(engine, x[:7])
+    return x, back.velocity(v), back.force_to_engine(t), back
 
 
 def _root_link(urdf_text: str) -> str:
