@@ -35,7 +35,7 @@ from .kinematics import frame_pose, jacobian, jacobian_dot_qd
 from .model import Robot
 from .result import Result, field
 from .rigid_body import bias_forces, kinetic_energy, mass_matrix, potential_energy
-from .simulate import _torque
+from .simulate import Simulation, _torque
 from .state import check_budget, joint_state
 
 __all__ = ["AssemblyError", "closure_residual", "closure_jacobian", "closure_bias", "equation_names", "assemble",
@@ -629,26 +629,13 @@ def parallel_inverse_dynamics(robot: Robot, q, qd, qdd, *, gravity: float | None
 
 # -- simulation ------------------------------------------------------------------------------
 
-class ClosedSimulation(Result):
-    """A simulated motion of a closed mechanism (a result: compares by identity)."""
+class ClosedSimulation(Simulation):
+    """A simulated motion of a closed mechanism: :class:`cbkit.Simulation`'s times, states
+    and energies (``energy``, ``energy_drift``), and the closure's residuals (a result:
+    compares by identity)."""
 
-    t: np.ndarray = field("Times, shape (T,) [s].")
-    q: np.ndarray = field("Joint values, shape (T, ..., nq).")
-    qd: np.ndarray = field("Joint rates, shape (T, ..., nv).")
-    kinetic: np.ndarray = field("Kinetic energy, shape (T, ...) [J].")
-    potential: np.ndarray = field("Gravitational potential energy, shape (T, ...) [J].")
     residual: np.ndarray = field("Closure residual (max norm over the equations), shape (T, ...) [m or rad].")
     velocity_residual: np.ndarray = field("max |J_c qd|, shape (T, ...) [m/s or rad/s].")
-
-    @property
-    def energy(self) -> np.ndarray:
-        """Total mechanical energy, shape (T, ...) [J]."""
-        return self.kinetic + self.potential
-
-    @property
-    def energy_drift(self) -> np.ndarray:
-        """Largest ``|E(t) - E(0)|`` over the run, shape (...) [J]."""
-        return np.abs(self.energy - self.energy[0]).max(axis=0)
 
 
 def simulate_closed(robot: Robot, q0, qd0=None, tau=None, *, duration: float = 1.0, dt: float = 1e-2,
