@@ -12,8 +12,9 @@ from .kinematics import forward_kinematics
 from .model import JointType, Robot
 from .state import joint_state
 from .errors import InputError
+from .kinematics import frame_pose
 
-__all__ = ["draw", "link_polyline", "save_drawing"]
+__all__ = ["draw", "link_polyline", "loop_segments", "save_drawing"]
 
 
 def link_polyline(robot: Robot, frames: np.ndarray, root: np.ndarray | None = None) -> list[np.ndarray]:
@@ -43,6 +44,29 @@ def link_polyline(robot: Robot, frames: np.ndarray, root: np.ndarray | None = No
                 h = float(np.dot(J1 - J0, frames[o, :3, 2]))
             out.append(np.stack([J0, J0 + h * frames[o, :3, 2], J1]))
     return out
+
+
+def loop_segments(robot: Robot, q) -> dict[str, np.ndarray]:
+    """Per loop closure (couplings, which join no frames, left out) the segment from its
+    first frame's origin to its second's, base frame [m], shape (2, 3): a point, hinge or
+    weld closure's has length 0 on the assembled mechanism (its gap otherwise), a distance
+    closure's is its rod."""
+    out = {}
+    for loop in robot.loops:
+        if loop.type != "coupling":
+            out[loop.name] = np.stack([frame_pose(robot, q, f)[:3, 3] for f in loop.frames])
+    return out
+
+
+def _loop_gap(robot: Robot, segments: dict[str, np.ndarray]) -> float:
+    """The largest distance by which a drawn loop is open [m]: the two frames' origins
+    apart (a distance loop's: its length off its rod's)."""
+    gaps = [0.0]
+    for loop in robot.loops:
+        if loop.name in segments:
+            d = float(np.linalg.norm(segments[loop.name][1] - segments[loop.name][0]))
+            gaps.append(abs(d - loop.length) if loop.type == "distance" else d)
+    return max(gaps)
 
 
 def end_effector_frames(robot: Robot) -> tuple[str, ...]:
@@ -86,7 +110,11 @@ def draw(robot: Robot, q=None, title: str | None = None, *, labels: bool | None 
     1..n+1 as a triad (x red, y green, z blue) at its origin; R joints as a z-axis arrow, P
     joints as a square on theirs, S joints as a circle; the end effector (the last link's
     tip) as a star; base frame, metres, equal scales on the three axes. A tree's many
-    fixed links (an imported URDF's origins) draw no triad of their own.
+    fixed links (an imported URDF's origins) draw no triad of their own. A mechanism's
+    loop closures (:func:`loop_segments`) as a dashed cyan line from the loop's first
+    frame to its second, each end an open circle, labelled with the loop's name; the
+    title counts the loops and says by how much they are open when ``q`` does not close
+    them (draw an assembled pose: ``cbkit.assemble``).
 
     Parameters
     ----------
@@ -112,8 +140,6 @@ def draw(robot: Robot, q=None, title: str | None = None, *, labels: bool | None 
     q, _, _ = joint_state(robot, q)
     if q.ndim != 1:
         raise InputError(f"draw takes one state, shape ({robot.nq},); got shape {q.shape}")
-    from .kinematics import frame_pose
-
     named = [f for f in (tuple(frames) if frames else end_effector_frames(robot)) if f]
     stars = np.array([frame_pose(robot, q, f)[:3, 3] for f in named]) if named else None
     k = forward_kinematics(robot, q, links=robot.floating or not robot.is_chain)
@@ -126,7 +152,8 @@ def draw(robot: Robot, q=None, title: str | None = None, *, labels: bool | None 
     if labels is None:
         labels = not robot.is_chain and len(moving) <= 40
     extra = [(k.link_frames[f.link] @ f.matrix)[None, :3, 3] for f in robot.frames if f.link >= 0] if not robot.is_chain else []
-    allp = np.concatenate(lines + [points] + extra)
+    loops = loop_segments(robot, q)
+    allp = np.concatenate(lines + [points] + extra + list(loops.values()))
     span = max(float(np.ptp(allp, axis=0).max()), 1e-6)
     size = 0.12 * span
     fig = Figure(figsize=(7, 6.5), dpi=110)
@@ -160,6 +187,10 @@ def draw(robot: Robot, q=None, title: str | None = None, *, labels: bool | None 
             ax.scatter(*o, marker="o", s=70, facecolors="none", edgecolors="tab:purple", linewidths=1.5)
     for P in stars:
         ax.scatter(*P, marker="*", s=160, color="gold", edgecolors="k", zorder=5)
+    for name, seg in loops.items():  # each loop closure: dashed, between its two frames
+        ax.plot(*seg.T, "--", color="tab:cyan", lw=2.2, label=f"loop {name}", zorder=6)
+        ax.scatter(*seg.T, marker="o", s=90, facecolors="none", edgecolors="tab:cyan", linewidths=2, zorder=6)
+        ax.text(*(seg.mean(axis=0) + 0.03 * span), name, fontsize=7, color="tab:cyan")
     allp = np.concatenate([allp, stars])
     lo, hi = allp.min(axis=0), allp.max(axis=0)
     mid, half = (lo + hi) / 2, max(float((hi - lo).max()) / 2, 1e-6) * 1.1
@@ -176,6 +207,10 @@ def draw(robot: Robot, q=None, title: str | None = None, *, labels: bool | None 
     else:
         default = (f"{robot.name}: {'floating ' if robot.floating else ''}tree of {len(moving)} moving links, "
                    f"{robot.dof} dof (frames: x red, y green, z blue)")
+    if robot.loops:
+        gap = _loop_gap(robot, loops)
+        default += (f"\n{len(robot.loops)} loop closure{'s' if len(robot.loops) > 1 else ''} (dashed cyan): "
+                    + ("closed" if gap <= 1e-9 else f"OPEN by {gap:.3g} m (q not assembled)"))
     left_out = 0
     if labels:
         leaves = set(robot.leaves)

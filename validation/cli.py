@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from cbkit.cli.exits import EXIT_FAIL, EXIT_OK
-from cbkit.cli.common import add_chain_args
+from cbkit.cli.common import add_chain_args, spanning_tree_note
 from cbkit.errors import InputError
 from cbkit.robotfile import bundled_robots
 
@@ -111,6 +111,24 @@ def _numbers(args, *names: str) -> None:
             raise InputError(f"{option} must be >= 0, got {value}")
 
 
+def _loops_notes(models, what: str) -> None:
+    """:func:`cbkit.cli.common.spanning_tree_note` for each named robot (bundled or a robot
+    file) that has loops; a URDF holds none, and a model that does not load is the
+    command's own error to say."""
+    from cbkit.converters.models import is_urdf
+    from cbkit.errors import CBKitError
+    from cbkit.loading import load_robot
+
+    for spec in models:
+        if is_urdf(spec) or Path(str(spec)).is_dir() or Path(str(spec)).suffix.lower() == ".xml":
+            continue
+        try:
+            robot = load_robot(spec)
+        except (CBKitError, OSError):
+            continue
+        spanning_tree_note(robot, what)
+
+
 def _cmd_validate(args) -> int:
     from cbkit.validation.engines import missing_engine_hint, parse_engines, skipped_engines
     from cbkit.validation.run import run_validation
@@ -128,6 +146,7 @@ def _cmd_validate(args) -> int:
     if args.report and Path(args.report).exists() and not Path(args.report).is_dir():
         raise InputError(f"--report {args.report}: exists and is not a folder")
     named = args.robots or ([] if (args.urdf or args.random_robots) else list(bundled_robots()))
+    _loops_notes(named, "the validation checks")
     return run_validation(
         robots=named,
         states=args.states,
@@ -201,6 +220,7 @@ def _compare_two(args) -> int:
         raise InputError("--floating takes the whole tree; give no --tip")
     from cbkit.validation.two_models import read_map
 
+    _loops_notes(args.urdf, "the comparison takes")
     t = compare_models(args.urdf[0], args.urdf[1], read_map(args.map), states=args.states, seed=args.seed,
                        gravity=args.gravity, base_link=args.base, tip_link=args.tip, floating=args.floating)
     if t.refused:  # one line: which side, and why
@@ -240,6 +260,7 @@ def _cmd_baseline(args) -> int:
 
     _numbers(args, "states", "seed", "gravity")
     robot = load_model(args.model, args.base, args.tip, gravity=args.gravity, floating=args.floating)
+    spanning_tree_note(robot, "the baseline records")
     from cbkit.state import check_budget
     from cbkit.validation.compare import _work_per_state
     from cbkit.validation.regression import stored_model_spec

@@ -14,7 +14,8 @@ from .exits import EXIT_FAIL, EXIT_OK
 from ..robotfile import MAX_SWEEP_STEPS
 from ..state import positive_int
 from ..workspace import MAX_SAMPLES, MAX_VOLUME_POINTS
-from .common import SEED, add_robot_arg, add_state_args, finite, integer, positive, robot_of, state, table, to_si
+from .common import (SEED, add_robot_arg, add_state_args, closed_state, finite, integer, positive, robot_of,
+                     spanning_tree_note, table, to_si)
 
 
 def register(sub) -> None:
@@ -101,7 +102,7 @@ def register(sub) -> None:
 
 def _cmd_fk(args) -> int:
     robot = robot_of(args)
-    q, qd, qdd = state(robot, args)
+    q, qd, qdd = closed_state(robot, args, "the frames")
     from ..kinematics import forward_kinematics
 
     k = forward_kinematics(robot, q, qd, qdd)
@@ -136,7 +137,8 @@ def _cmd_fk(args) -> int:
 
 def _cmd_dynamics(args) -> int:
     robot = robot_of(args)
-    q, qd, qdd = state(robot, args)
+    q, qd, qdd = closed_state(robot, args, "tau and the joint wrenches",
+                              tree="the mechanism's actuated forces: cbkit.loops.parallel_inverse_dynamics")
     from ..dynamics import inverse_dynamics
 
     zeros = np.zeros(robot.dof)
@@ -176,6 +178,8 @@ def _cmd_ik(args) -> int:
         target[:3, 3] = xyz
     else:
         target = xyz
+    spanning_tree_note(robot, "the inverse kinematics solves",
+                       "the q found need not close them (cbkit.assemble solves the closure for the actuated values)")
     res = inverse_kinematics(robot, target, frame=args.frame, seeds=args.seeds, rng=args.seed)
     values = np.where(robot.is_revolute_variable & (not args.radians), np.rad2deg(res.q), res.q)
     if args.json:
@@ -199,6 +203,8 @@ def _cmd_sweep(args) -> int:
     from ..sweep import dynamic_sweep, sweep_figure_numbers, write_sweep_csv
 
     robot = robot_of(args)
+    spanning_tree_note(robot, "the sweep moves one variable of",
+                       "the others held, its states do not close them (docs/closed-chains.md)")
     qd = to_si(robot, args.rates, args.radians, "--rates")
     qdd = to_si(robot, args.accelerations, args.radians, "--accelerations")
     formulations = ("thesis", "exact") if args.formulation == "both" else (args.formulation,)

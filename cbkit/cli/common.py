@@ -86,6 +86,121 @@ def state(robot: Robot, args) -> tuple[np.ndarray, np.ndarray | None, np.ndarray
     return q, qd, qdd
 
 
+#: the largest closure residual [m, rad] (and J_c qd, J_c qdd + Jdot_c qd) at which a
+#: mechanism's state counts as closed on the command line
+CLOSED = 1e-9
+
+
+def note(line: str) -> None:
+    """One line on stderr, ``cbkit: note: ...``: what a user should know about numbers printed."""
+    import sys
+
+    print(f"cbkit: note: {line}", file=sys.stderr)
+
+
+def _independent(robot: Robot, rates: bool) -> list[int]:
+    """Indices into q (or qd with ``rates``) of a mechanism's independent coordinates: a
+    floating root's seven (six rates), then the actuated variables (``cbkit.assemble``'s)."""
+    if not robot.floating:
+        return list(robot.actuated_variables)
+    return list(range(6 if rates else 7)) + [k - 1 if rates else k for k in robot.actuated_variables]
+
+
+def _loop_values(robot: Robot, values, radians: bool, name: str):
+    """A mechanism's command-line values: its independent coordinates' (returned with
+    True, to be completed by the closure) or every variable's (with False), in SI."""
+    rates = name != "values"
+    idx = _independent(robot, rates)
+    full = robot.nv if rates else robot.nq
+    if len(values) == len(idx) and len(idx) != full:
+        x = np.array(values, dtype=float)
+        if not radians:
+            angular = (robot.is_angular_velocity if rates else robot.is_revolute_variable)[idx]
+            x = np.where(angular, np.deg2rad(x), x)
+        return x, True
+    if len(values) != full:
+        names = robot.velocity_names if rates else robot.variable_names
+        raise InputError(f"{name}: {robot.name} has loops: give its {len(idx)} independent values "
+                         f"({', '.join(names[k] for k in idx)}) to assemble it, or all {full} "
+                         f"({', '.join(names)}), got {len(values)}")
+    return to_si(robot, values, radians, name), False
+
+
+def closed_state(robot: Robot, args, what: str, tree: str = "") -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
+    """:func:`state` for a ROBOT command, a mechanism's (a robot with loops) completed by its
+    closure: given only its independent (actuated) values, q is assembled
+    (``cbkit.assemble`` from the home pose), the rates and accelerations completed
+    (``velocity_closure``, ``acceleration_closure``); given every variable's, they are
+    taken as they are. Either way one line on stderr says whether the state closes the
+    loops (the residuals) and so whose numbers follow: the closed mechanism's, or the
+    spanning tree's (``what``: what the command prints; ``tree``: when it is the tree's even
+    at a closed state, as inverse dynamics without the closure forces is, where to find
+    the mechanism's)."""
+    if not robot.loops:
+        return state(robot, args)
+    from .. import loops
+
+    assembled = []
+    if args.values:
+        q, short = _loop_values(robot, args.values, args.radians, "values")
+        check_magnitude("values (SI)", q)
+        if short:
+            q = loops.assemble(robot, q)
+            assembled.append("q")
+    else:
+        q = robot.home
+    qd = qdd = None
+    if args.rates:
+        qd, short = _loop_values(robot, args.rates, args.radians, "--rates")
+        check_magnitude("--rates (SI)", qd)
+        if short:
+            qd = loops.velocity_closure(robot, q, qd)
+            assembled.append("qd")
+    if args.accelerations:
+        qdd, short = _loop_values(robot, args.accelerations, args.radians, "--accelerations")
+        check_magnitude("--accelerations (SI)", qdd)
+        if short:
+            qdd = loops.acceleration_closure(robot, q, np.zeros(robot.nv) if qd is None else qd, qdd)
+            assembled.append("qdd")
+    r = float(np.abs(loops.closure_residual(robot, q)).max())
+    worst = {"q": r}
+    Jc = loops.closure_jacobian(robot, q)
+    if qd is not None:
+        worst["qd"] = float(np.abs(Jc @ qd).max())
+    if qdd is not None:
+        bias = loops.closure_bias(robot, q, np.zeros(robot.nv) if qd is None else qd)
+        worst["qdd"] = float(np.abs(Jc @ qdd + bias).max())
+    closed = all(v <= CLOSED for v in worst.values())
+    k = len(robot.loops)
+    head = f"{robot.name} has {k} loop{'s' if k > 1 else ''}"
+    given = ", ".join(robot.variable_names[k] for k in _independent(robot, False))
+    how = f"{', '.join(assembled)} completed by the closure from the independent values given ({given}); " if assembled else ""
+    sizes = ", ".join(f"{key} {value:.1e}" for key, value in worst.items())
+    if not closed:
+        note(f"{head}: the state given does not close them (residuals {sizes}; give only the independent "
+             f"values to assemble it): {what} are the spanning tree's (the loops cut open)")
+    elif tree:
+        note(f"{head}: {how}the state closes them (residuals {sizes}), but {what} "
+             f"are the spanning tree's (the loops cut open, no closure forces; {tree})")
+    else:
+        note(f"{head}: {how}the state closes them (residuals {sizes}): {what} are the closed mechanism's")
+    return q, qd, qdd
+
+
+#: where a mechanism's closures are checked against the engines (the validation commands' note)
+LOOPS_CHECKED = ("the closures are checked against Pinocchio, MuJoCo and Drake by validation/loops_check.py "
+                 "(cbkit.validation.loops_check)")
+
+
+def spanning_tree_note(robot: Robot, what: str, then: str = LOOPS_CHECKED) -> None:
+    """For a robot with loops, one line on stderr: ``what`` its spanning tree (the
+    validation commands, which check the tree's kinematics and dynamics; ik, sweep), then
+    ``then`` (by default where its closures are checked)."""
+    if robot.loops:
+        k = len(robot.loops)
+        note(f"{robot.name} has {k} loop{'s' if k > 1 else ''}: {what} its spanning tree (the loops cut open); {then}")
+
+
 def table(header: Sequence[str], rows: Sequence[Sequence], fmt: str = "{:>12.6g}") -> str:
     cells = [[str(h) for h in header]] + [[r[0]] + [fmt.format(v).strip() for v in r[1:]] for r in rows]
     widths = [max(len(row[c]) for row in cells) for c in range(len(header))]

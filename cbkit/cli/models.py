@@ -8,14 +8,14 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
-from ..robotfile import bundled_robots
+from ..robotfile import bundled_mechanisms, bundled_robots
 from .exits import EXIT_OK
-from .common import add_chain_args, add_robot_arg, finite, robot_of, to_si
+from .common import add_chain_args, add_robot_arg, closed_state, finite, robot_of
 
 
 def register(sub) -> None:
     """Add this group's commands to the ``cbkit`` parser's subcommands."""
-    p = sub.add_parser("robots", help="list the bundled robots")
+    p = sub.add_parser("robots", help="list the bundled robots (the thesis' five, then the closed-chain mechanisms)")
     p.set_defaults(func=_cmd_robots)
 
     p = sub.add_parser("table", help="the robot's C-B parameter table (Markdown)")
@@ -24,7 +24,8 @@ def register(sub) -> None:
 
     p = sub.add_parser("draw", help="a 3-D stick drawing of the robot at a pose (check a C-B table by eye)")
     add_robot_arg(p)
-    p.add_argument("values", nargs="*", type=finite, metavar="VALUE", help="joint values (deg, m; default the reference pose)")
+    p.add_argument("values", nargs="*", type=finite, metavar="VALUE", help="joint values (deg, m; default the reference "
+                   "pose); a mechanism's independent (actuated) values alone are assembled")
     p.add_argument("--radians", action="store_true", help="angles in radians")
     p.add_argument("-o", "--output", metavar="FILE", help="PNG, SVG or PDF (default ROBOT_pose.png)")
     p.add_argument("--frame", action="append", metavar="NAME", help="star this frame as an end effector (repeat for "
@@ -62,16 +63,29 @@ def register(sub) -> None:
     p.set_defaults(func=_cmd_import_dh)
 
 
+def _columns(rows) -> None:
+    widths = [max(len(str(row[c])) for row in rows) for c in range(len(rows[0]))]
+    for row in rows:
+        print("  ".join(str(v).ljust(w) for v, w in zip(row, widths)).rstrip())
+
+
 def _cmd_robots(args) -> int:
     from ..loading import load_robot
+    from ..loops import degrees_of_freedom
 
-    rows = []
+    rows = [("name", "robot", "joints", "dof", "source")]
     for name in bundled_robots():
         r = load_robot(name)
         rows.append((name, r.name, "".join(t.value for t in r.joint_types), r.dof, r.source))
-    widths = [max(len(str(row[c])) for row in rows + [("name", "robot", "joints", "dof", "source")]) for c in range(5)]
-    for row in [("name", "robot", "joints", "dof", "source")] + rows:
-        print("  ".join(str(v).ljust(w) for v, w in zip(row, widths)).rstrip())
+    _columns(rows)
+    rows = [("name", "robot", "loops", "dof", "tree dof", "actuated")]
+    for name in bundled_mechanisms():
+        r = load_robot(name)
+        dof = degrees_of_freedom(r)
+        rows.append((name, r.name, len(r.loops), dof.mobility, r.nv, ", ".join(r.variable_names[k] for k in r.actuated_variables)))
+    print()
+    print("closed-chain mechanisms (docs/closed-chains.md; dof: the mobility, nv - rank J_c at the home pose):")
+    _columns(rows)
     return EXIT_OK
 
 
@@ -94,7 +108,8 @@ def _cmd_draw(args) -> int:
     from ..drawing import save_drawing
 
     robot = robot_of(args)
-    q = to_si(robot, args.values, args.radians, "values") if args.values else robot.home
+    args.rates = args.accelerations = None
+    q, _, _ = closed_state(robot, args, "the drawing's links")
     path = Path(args.output or f"{Path(str(args.robot)).stem}_pose.png")
     if path.suffix.lower() not in (".png", ".svg", ".pdf"):
         raise InputError(f"{path}: the drawing is written as .png, .svg or .pdf")

@@ -1,0 +1,147 @@
+"""The commands on a mechanism (a robot with loop closures): robots, draw, fk, dynamics, ik,
+sweep and the validation commands either assemble the state or say whose numbers they are."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+import cbkit
+from cbkit import loops
+from cbkit.robotfile import bundled_mechanisms
+from tests.helpers import cli
+
+
+def _notes(err: str) -> list[str]:
+    return [line for line in err.splitlines() if line.startswith("cbkit: note:")]
+
+
+def test_robots_lists_the_mechanisms_apart_with_their_loops_and_dof():
+    r = cli(["robots"])
+    assert r.returncode == 0
+    thesis, _, mechanisms = r.stdout.partition("closed-chain mechanisms")
+    for name in bundled_mechanisms():
+        assert name not in thesis
+    for name in cbkit.bundled_robots():
+        assert name in thesis and name not in mechanisms
+    rows = {}
+    for line in mechanisms.splitlines()[2:]:
+        cells = [c.strip() for c in line.split("  ") if c.strip()]  # columns apart by two spaces at least
+        if cells:
+            rows[cells[0]] = cells
+    assert set(rows) == set(bundled_mechanisms())
+    for name in bundled_mechanisms():
+        robot = cbkit.load_robot(name)
+        cells = rows[name]
+        assert cells[1] == robot.name
+        assert int(cells[2]) == len(robot.loops)
+        assert int(cells[3]) == loops.degrees_of_freedom(robot).mobility
+        assert int(cells[4]) == robot.nv
+    # the textbook mobilities (Grübler on the planar or spatial mechanism): four-bar 1, Stewart 6
+    assert rows["four_bar"][3] == "1" and rows["stewart"][3] == "6"
+
+
+def test_fk_of_the_actuated_values_assembles_and_says_so():
+    robot = cbkit.load_robot("four_bar")
+    r = cli(["fk", "four_bar", "40", "--rates", "90", "--json"])
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout)
+    q, qd = np.array(out["q"]), np.array(out["qd"])
+    np.testing.assert_allclose(q, cbkit.assemble(robot, [np.deg2rad(40.0)]), atol=1e-12)
+    assert abs(q[robot.actuated_variables[0]] - np.deg2rad(40.0)) < 1e-15
+    assert np.abs(loops.closure_residual(robot, q)).max() < 1e-12
+    assert np.abs(loops.closure_jacobian(robot, q) @ qd).max() < 1e-12
+    assert abs(qd[0] - np.deg2rad(90.0)) < 1e-15
+    # the loop's two frames coincide in the printed kinematics
+    k = cbkit.forward_kinematics(robot, q, qd)
+    np.testing.assert_allclose([f["position"] for f in out["frames"]], k.positions, atol=1e-12)
+    (line,) = _notes(r.stderr)
+    assert "1 loop" in line and "closed mechanism's" in line and "crank" in line
+
+
+def test_fk_of_a_tree_pose_that_does_not_close_says_spanning_tree():
+    r = cli(["fk", "four_bar", "40", "0", "0"])
+    assert r.returncode == 0
+    (line,) = _notes(r.stderr)
+    assert "does not close" in line and "spanning tree's" in line
+    robot = cbkit.load_robot("four_bar")
+    residual = np.abs(loops.closure_residual(robot, np.deg2rad([40.0, 0, 0]))).max()
+    assert f"q {residual:.1e}" in line
+
+
+def test_fk_with_neither_count_is_one_line_exit_2():
+    r = cli(["fk", "four_bar", "1", "2"])
+    assert r.returncode == 2
+    assert r.stderr.count("\n") == 1 and "independent values (crank)" in r.stderr and "all 3" in r.stderr
+
+
+def test_fk_of_out_of_reach_legs_is_one_line_naming_the_loop_exit_2():
+    robot = cbkit.load_robot("stewart")
+    with pytest.raises(loops.AssemblyError):  # legs of 0.3 m cannot reach the platform
+        cbkit.assemble(robot, [0.3] * 6)
+    r = cli(["fk", "stewart", *["0.3"] * 6])
+    assert r.returncode == 2 and r.stdout == ""
+    assert r.stderr.count("\n") == 1 and "cannot assemble loop 'leg" in r.stderr
+
+
+def test_dynamics_on_a_mechanism_is_the_spanning_trees_said_in_one_line():
+    robot = cbkit.load_robot("four_bar")
+    r = cli(["dynamics", "four_bar", "30", "--rates", "20", "--accelerations", "10", "--json"])
+    assert r.returncode == 0, r.stderr
+    q = cbkit.assemble(robot, [np.deg2rad(30.0)])
+    qd = loops.velocity_closure(robot, q, [np.deg2rad(20.0)])
+    qdd = loops.acceleration_closure(robot, q, qd, [np.deg2rad(10.0)])
+    tau = cbkit.inverse_dynamics(robot, q, qd, qdd).tau
+    np.testing.assert_allclose(json.loads(r.stdout)["tau"], tau, rtol=1e-10, atol=1e-12)
+    (line,) = _notes(r.stderr)
+    assert "closes them" in line and "spanning tree's" in line and "parallel_inverse_dynamics" in line
+
+
+def test_a_thesis_robot_gets_no_note():
+    for command in (["fk", "bendix_aa_cnc"], ["dynamics", "unimate_2000"]):
+        r = cli(command)
+        assert r.returncode == 0 and not _notes(r.stderr)
+
+
+def test_draw_assembles_the_actuated_values(tmp_path):
+    robot = cbkit.load_robot("stewart")
+    legs = [0.9] * len(robot.actuated_variables)
+    out = tmp_path / "s.png"
+    r = cli(["draw", "stewart", *legs, "-o", out])
+    assert r.returncode == 0, r.stderr
+    assert out.stat().st_size > 10_000
+    (line,) = _notes(r.stderr)
+    assert "6 loops" in line and "closed mechanism's" in line
+    q = cbkit.assemble(robot, legs)
+    assert str(np.round(q, 6).tolist()) in r.stdout
+
+
+@pytest.mark.parametrize("command", [["ik", "four_bar", "0.3", "0.2", "0"], ["sweep", "four_bar", "--steps", "3"]])
+def test_ik_and_sweep_say_they_work_on_the_spanning_tree(command, tmp_path):
+    if command[0] == "sweep":
+        command = command + ["--out", str(tmp_path)]
+    r = cli(command)
+    assert r.returncode in (0, 1), r.stderr
+    (line,) = _notes(r.stderr)
+    assert "spanning tree" in line
+
+
+def test_validate_and_compare_and_baseline_say_the_engines_take_the_spanning_tree(tmp_path):
+    r = cli(["validate", "four_bar", "--states", "3", "--engines", "pinocchio", "--report", tmp_path / "v",
+             "--no-progress"])
+    assert r.returncode == 0, r.stderr
+    (line,) = _notes(r.stderr)
+    assert "spanning tree" in line and "loops_check" in line
+    urdf = tmp_path / "four_bar.urdf"
+    assert cli(["export-urdf", "four_bar", "-o", urdf]).returncode == 0
+    r = cli(["compare", "four_bar", urdf, "--states", "3"])
+    assert r.returncode == 0, r.stderr
+    assert len([n for n in _notes(r.stderr) if "loops_check" in n]) == 1
+    r = cli(["baseline", "four_bar", "-o", tmp_path / "b.json", "--states", "3"])
+    assert r.returncode == 0, r.stderr
+    assert len([n for n in _notes(r.stderr) if "loops_check" in n]) == 1
+    r = cli(["validate", "bendix_aa_cnc", "--states", "3", "--engines", "pinocchio", "--report", tmp_path / "w",
+             "--no-progress"])
+    assert not _notes(r.stderr)

@@ -1,0 +1,73 @@
+"""cbkit.drawing: the drawn loop closures, by their numbers (the segments' end points), not pixels."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import cbkit
+from cbkit.drawing import draw, loop_segments
+
+
+def _loop_lines(fig) -> dict[str, np.ndarray]:
+    """The dashed loop lines of a drawing: name -> (2, 3) end points read back from matplotlib."""
+    ax = fig.axes[0]
+    out = {}
+    for line in ax.get_lines():
+        if line.get_label().startswith("loop "):
+            assert line.get_linestyle() == "--"
+            out[line.get_label().removeprefix("loop ")] = np.array(line.get_data_3d()).T
+    return out
+
+
+def test_an_open_four_bar_draws_its_loop_between_the_two_frames():
+    robot = cbkit.load_robot("four_bar")
+    q = np.array([np.deg2rad(60.0), 0.0, 0.0])  # the tree's pose: coupler and rocker not solved
+    fig = draw(robot, q)
+    lines = _loop_lines(fig)
+    (loop,) = robot.loops
+    assert set(lines) == {loop.name}
+    A, B = (cbkit.frame_pose(robot, q, f)[:3, 3] for f in loop.frames)
+    np.testing.assert_allclose(lines[loop.name], np.stack([A, B]), atol=1e-12)
+    gap = np.linalg.norm(B - A)
+    assert gap > 0.1  # the loop is visibly open
+    assert f"OPEN by {gap:.3g} m" in fig.axes[0].get_title()
+
+
+def test_an_assembled_four_bar_draws_a_closed_loop():
+    robot = cbkit.load_robot("four_bar")
+    q = cbkit.assemble(robot, [np.deg2rad(60.0)])
+    fig = draw(robot, q)
+    seg = _loop_lines(fig)["coupler"]
+    assert np.linalg.norm(seg[1] - seg[0]) < 1e-12
+    A = cbkit.frame_pose(robot, q, robot.loops[0].frames[0])[:3, 3]
+    np.testing.assert_allclose(seg[0], A, atol=1e-12)
+    assert "1 loop closure (dashed cyan): closed" in fig.axes[0].get_title()
+
+
+@pytest.mark.parametrize("name", ["stewart", "delta"])
+def test_every_loop_of_a_parallel_robot_is_drawn_at_its_frames(name):
+    robot = cbkit.load_robot(name)
+    q = robot.home
+    lines = _loop_lines(draw(robot, q))
+    assert set(lines) == {loop.name for loop in robot.loops}
+    for loop in robot.loops:
+        expected = np.stack([cbkit.frame_pose(robot, q, f)[:3, 3] for f in loop.frames])
+        np.testing.assert_allclose(lines[loop.name], expected, atol=1e-12)
+    assert set(loop_segments(robot, q)) == set(lines)
+
+
+def test_a_distance_loop_is_drawn_as_its_rod_and_a_coupling_not_at_all():
+    from cbkit.model import Loop
+    import dataclasses
+
+    robot = cbkit.load_robot("four_bar")
+    q = robot.home
+    A, B = (cbkit.frame_pose(robot, q, f)[:3, 3] for f in robot.loops[0].frames)
+    rod = Loop("rod", "distance", ("crank_link", "rocker_link"), length=0.2)
+    gear = Loop("gear", "coupling", joints=("crank", "rocker"), ratio=2.0)
+    robot2 = dataclasses.replace(robot, loops=robot.loops + (rod, gear))
+    lines = _loop_lines(draw(robot2, q))
+    assert set(lines) == {"coupler", "rod"}
+    expected = np.stack([cbkit.frame_pose(robot2, q, f)[:3, 3] for f in rod.frames])
+    np.testing.assert_allclose(lines["rod"], expected, atol=1e-12)
