@@ -121,7 +121,7 @@ def _loop_values(robot: Robot, values, radians: bool, name: str):
     if len(values) != full:
         names = robot.velocity_names if rates else robot.variable_names
         raise InputError(f"{name}: {robot.name} has loops: give its {len(idx)} independent values "
-                         f"({', '.join(names[k] for k in idx)}) to assemble it, or all {full} "
+                         f"({', '.join(names[k] for k in idx)}) to complete by the closure, or all {full} "
                          f"({', '.join(names)}), got {len(values)}")
     return to_si(robot, values, radians, name), False
 
@@ -173,7 +173,8 @@ def closed_state(robot: Robot, args, what: str, tree: str = "") -> tuple[np.ndar
     closed = all(v <= CLOSED for v in worst.values())
     k = len(robot.loops)
     head = f"{robot.name} has {k} loop{'s' if k > 1 else ''}"
-    given = ", ".join(robot.variable_names[k] for k in _independent(robot, False))
+    rates = bool(assembled) and assembled[0] != "q"  # only rates or accelerations were completed
+    given = ", ".join((robot.velocity_names if rates else robot.variable_names)[k] for k in _independent(robot, rates))
     how = f"{', '.join(assembled)} completed by the closure from the independent values given ({given}); " if assembled else ""
     sizes = ", ".join(f"{key} {value:.1e}" for key, value in worst.items())
     if not closed:
