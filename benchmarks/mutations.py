@@ -614,6 +614,16 @@ MUTANTS = [
     Mutant("loops_check Drake: the step's velocity change over 2 dt", "validation/loops_check.py",
            "a = ((plant.GetVelocities(ctx) - V) / self.dt)", "a = ((plant.GetVelocities(ctx) - V) / (2 * self.dt))",
            ("tests/test_loops_drake.py",)),
+    # -- issue 34: the commands on a mechanism --
+    Mutant("draw: a loop's dashed line from its first frame to itself", "cbkit/drawing.py",
+           "np.stack([frame_pose(robot, q, f)[:3, 3] for f in loop.frames])",
+           "np.stack([frame_pose(robot, q, f)[:3, 3] for f in loop.frames[:1] * 2])", ("tests/test_drawing.py",)),
+    Mutant("cli: a state that does not close the loops said to be the closed mechanism's", "cbkit/cli/common.py",
+           "closed = all(v <= CLOSED for v in worst.values())", "closed = True", ("tests/test_cli_loops.py",)),
+    Mutant("cli: dynamics at a closed state said to be the mechanism's", "cbkit/cli/common.py",
+           "    elif tree:\n", "    elif False:\n", ("tests/test_cli_loops.py",)),
+    Mutant("validate/compare: a mechanism's spanning tree checked without a word", "validation/cli.py",
+           "        spanning_tree_note(robot, what)\n", "        pass\n", ("tests/test_cli_loops.py",)),
 ]
 
 
