@@ -145,3 +145,17 @@ def test_validate_and_compare_and_baseline_say_the_engines_take_the_spanning_tre
     r = cli(["validate", "bendix_aa_cnc", "--states", "3", "--engines", "pinocchio", "--report", tmp_path / "w",
              "--no-progress"])
     assert not _notes(r.stderr)
+
+
+def test_check_and_diff_say_they_take_the_spanning_tree(tmp_path):
+    base = tmp_path / "b.json"
+    assert cli(["baseline", "four_bar", "-o", base, "--states", "3"]).returncode == 0
+    r = cli(["check", base, "four_bar"])
+    assert r.returncode == 0, r.stderr
+    assert len([n for n in _notes(r.stderr) if "spanning tree" in n and "loops_check" in n]) == 1
+    r = cli(["diff", "four_bar", "four_bar", "--states", "3"])
+    assert r.returncode == 0, r.stderr
+    notes = _notes(r.stderr)
+    assert len(notes) == 2 and all("loop closures are not compared" in n for n in notes)
+    r = cli(["diff", "cincinnati_t3", "cincinnati_t3", "--states", "3"])
+    assert r.returncode == 0 and not _notes(r.stderr)

@@ -294,6 +294,7 @@ def _cmd_check(args) -> int:
     gravity = stored.get("gravity")  # checked finite by read_baseline_file
     gravity = 9.81 if gravity is None else gravity
     robot = load_model(spec, base, tip, gravity=float(gravity), floating=floating)
+    spanning_tree_note(robot, "the check recomputes")
     report = check_baseline_file(args.baseline, robot)
     for note in report.notes:
         print(f"note: {note}")
@@ -314,6 +315,8 @@ def _cmd_diff(args) -> int:
     _numbers(args, "states", "seed")
     a = load_model(args.a, args.base, args.tip, floating=args.floating)
     b = load_model(args.b, args.base, args.tip, floating=args.floating)
+    for robot in (a, b):
+        spanning_tree_note(robot, "the diff compares", "its loop closures are not compared")
     d = diff_robots(a, b, states=args.states, seed=args.seed)
     text = diff_markdown(d, str(args.a), str(args.b))
     sys.stdout.write(text)
