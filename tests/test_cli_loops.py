@@ -99,6 +99,39 @@ def test_dynamics_on_a_mechanism_is_the_spanning_trees_said_in_one_line():
     assert "closes them" in line and "spanning tree's" in line and "parallel_inverse_dynamics" in line
 
 
+@pytest.mark.parametrize("name", ["four_bar", "stewart"])
+def test_dynamics_at_a_closed_state_adds_the_mechanisms_actuated_forces(name):
+    """The actuated forces printed reproduce the prescribed motion through constrained
+    forward dynamics (the KKT system, a second algorithm), the passive joints' zero."""
+    robot = cbkit.load_robot(name)
+    rng = np.random.default_rng(3)
+    n_a = len(robot.actuated_variables)
+    qd_a, qdd_a = rng.uniform(-0.3, 0.3, n_a), rng.uniform(-0.5, 0.5, n_a)
+    r = cli(["dynamics", name, "--radians", "--rates", *qd_a, "--accelerations", *qdd_a, "--json"])
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout)
+    q = robot.home
+    qd = loops.velocity_closure(robot, q, qd_a)
+    qdd = loops.acceleration_closure(robot, q, qd, qdd_a)
+    tau = np.array(out["mechanism"]["tau"])
+    passive = np.setdiff1d(np.arange(robot.nv), robot.actuated_variables)
+    assert np.all(tau[passive] == 0)
+    d = cbkit.constrained_forward_dynamics(robot, q, qd, tau)
+    np.testing.assert_allclose(d.qdd, qdd, atol=1e-9 * max(1.0, np.abs(qdd).max()))
+    for loop, wrench in loops.loop_forces(robot, q, d.forces).items():
+        np.testing.assert_allclose(out["mechanism"]["loop_forces"][loop], wrench,
+                                   atol=1e-9 * max(1.0, np.abs(wrench).max()))
+    r = cli(["dynamics", name, "--radians", "--rates", *qd_a, "--accelerations", *qdd_a])
+    assert "the closed mechanism: actuated forces" in r.stdout
+
+
+def test_dynamics_at_an_open_state_prints_no_mechanism_forces():
+    r = cli(["dynamics", "four_bar", "30", "0", "0", "--json"])
+    assert r.returncode == 0
+    assert "mechanism" not in json.loads(r.stdout)
+    assert "spanning tree's" in _notes(r.stderr)[0]
+
+
 def test_a_thesis_robot_gets_no_note():
     for command in (["fk", "bendix_aa_cnc"], ["dynamics", "unimate_2000"]):
         r = cli(command)

@@ -102,7 +102,7 @@ def register(sub) -> None:
 
 def _cmd_fk(args) -> int:
     robot = robot_of(args)
-    q, qd, qdd = closed_state(robot, args, "the frames")
+    q, qd, qdd, _ = closed_state(robot, args, "the frames")
     from ..kinematics import forward_kinematics
 
     k = forward_kinematics(robot, q, qd, qdd)
@@ -137,16 +137,27 @@ def _cmd_fk(args) -> int:
 
 def _cmd_dynamics(args) -> int:
     robot = robot_of(args)
-    q, qd, qdd = closed_state(robot, args, "tau and the joint wrenches",
-                              tree="the mechanism's actuated forces: cbkit.loops.parallel_inverse_dynamics")
+    q, qd, qdd, closed = closed_state(robot, args, "tau and the joint wrenches",
+                                      tree="the closed mechanism's actuated and closure forces follow, "
+                                           "by cbkit.loops.parallel_inverse_dynamics")
     from ..dynamics import inverse_dynamics
 
     zeros = np.zeros(robot.dof)
     d = inverse_dynamics(robot, q, zeros if qd is None else qd, zeros if qdd is None else qdd,
                          method=args.method, formulation=args.formulation)
+    mechanism = None
+    if closed:  # a mechanism at a closed state: its actuated forces (the passive joints' zero) and closure forces
+        from ..loops import loop_forces, parallel_inverse_dynamics
+
+        tau_m, f = parallel_inverse_dynamics(robot, q, zeros if qd is None else qd, zeros if qdd is None else qdd)
+        mechanism = {"tau": tau_m, "loop_forces": loop_forces(robot, q, f)}
     if args.json:
+        extra = {} if mechanism is None else {"mechanism": {
+            "tau": mechanism["tau"].tolist(), "loop_forces": {k: v.tolist() for k, v in mechanism["loop_forces"].items()},
+            "note": "the closed mechanism: actuated forces (the passive joints' zero) and per loop the wrench its second "
+                    "frame exerts on its first, in the first's frame (N, N m)"}}
         print(json.dumps({"robot": robot.name, "method": args.method, "formulation": args.formulation,
-                          "variables": list(robot.variable_names), "tau": d.tau.tolist(),
+                          "variables": list(robot.variable_names), "tau": d.tau.tolist(), **extra,
                           "forces": d.forces.tolist(), "moments": d.moments.tolist(),
                           "units": "SI: tau in N m (angles) or N (h); forces N; moments N m about J_i, base frame"},
                          indent=2))
@@ -158,6 +169,19 @@ def _cmd_dynamics(args) -> int:
     print()
     units = ["N m" if rev else "N" for rev in robot.is_angular_velocity]
     print(table(["variable", "tau"], [[f"{n} [{u}]", t] for n, u, t in zip(robot.velocity_names, units, d.tau)]))
+    if mechanism is not None:
+        act = [k - 1 if robot.floating else k for k in robot.actuated_variables]
+        print()
+        print(f"{robot.name}, the closed mechanism: actuated forces (the passive joints' zero; exact formulation)")
+        print(table(["variable", "tau"], [[f"{robot.velocity_names[k]} [{units[k]}]", mechanism["tau"][k]] for k in act]))
+        print()
+        print("closure forces: per loop the wrench its second frame exerts on its first, in the first's frame")
+        rows = [[name, *w] for name, w in mechanism["loop_forces"].items() if len(w) == 6]
+        if rows:
+            print(table(["loop", "Fx [N]", "Fy [N]", "Fz [N]", "Mx [Nm]", "My [Nm]", "Mz [Nm]"], rows))
+        rows = [[name, *w] for name, w in mechanism["loop_forces"].items() if len(w) != 6]
+        if rows:
+            print(table(["coupling", "force on its leader [N m or N]"], rows))
     return EXIT_OK
 
 

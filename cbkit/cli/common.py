@@ -126,7 +126,8 @@ def _loop_values(robot: Robot, values, radians: bool, name: str):
     return to_si(robot, values, radians, name), False
 
 
-def closed_state(robot: Robot, args, what: str, tree: str = "") -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
+def closed_state(robot: Robot, args, what: str, tree: str = "") -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None,
+                                                                         bool | None]:
     """:func:`state` for a ROBOT command, a mechanism's (a robot with loops) completed by its
     closure: given only its independent (actuated) values, q is assembled
     (``cbkit.assemble`` from the home pose), the rates and accelerations completed
@@ -135,9 +136,9 @@ def closed_state(robot: Robot, args, what: str, tree: str = "") -> tuple[np.ndar
     loops (the residuals) and so whose numbers follow: the closed mechanism's, or the
     spanning tree's (``what``: what the command prints; ``tree``: when it is the tree's even
     at a closed state, as inverse dynamics without the closure forces is, where to find
-    the mechanism's)."""
+    the mechanism's). The fourth value: whether the state closes the loops (None without loops)."""
     if not robot.loops:
-        return state(robot, args)
+        return state(robot, args) + (None,)
     from .. import loops
 
     assembled = []
@@ -185,7 +186,7 @@ def closed_state(robot: Robot, args, what: str, tree: str = "") -> tuple[np.ndar
              f"are the spanning tree's (the loops cut open, no closure forces; {tree})")
     else:
         note(f"{head}: {how}the state closes them (residuals {sizes}): {what} are the closed mechanism's")
-    return q, qd, qdd
+    return q, qd, qdd, closed
 
 
 #: where a mechanism's closures are checked against the engines (the validation commands' note)

@@ -109,7 +109,7 @@ def _cmd_draw(args) -> int:
 
     robot = robot_of(args)
     args.rates = args.accelerations = None
-    q, _, _ = closed_state(robot, args, "the drawing's links")
+    q, _, _, _ = closed_state(robot, args, "the drawing's links")
     path = Path(args.output or f"{Path(str(args.robot)).stem}_pose.png")
     if path.suffix.lower() not in (".png", ".svg", ".pdf"):
         raise InputError(f"{path}: the drawing is written as .png, .svg or .pdf")
