@@ -624,6 +624,8 @@ MUTANTS = [
            "    elif tree:\n", "    elif False:\n", ("tests/test_cli_loops.py",)),
     Mutant("validate/compare: a mechanism's spanning tree checked without a word", "validation/cli.py",
            "        spanning_tree_note(robot, what)\n", "        pass\n", ("tests/test_cli_loops.py",)),
+    Mutant("cli dynamics: the tree's tau printed as the closed mechanism's actuated forces", "cbkit/cli/analysis.py",
+           'mechanism = {"tau": tau_m,', 'mechanism = {"tau": d.tau,', ("tests/test_cli_loops.py",)),
 ]
 
 
