@@ -74,7 +74,7 @@ def test_the_pages_have_blocks_to_run_and_every_skip_says_why():
     assert len(RUN) >= 10, [(_where(b), b.lang) for b in ALL]
     for b in ALL:
         assert b.not_run is None or b.not_run, f"{_where(b)}: '<!-- not run: -->' without a reason"
-        assert b.lang in ("python", "bash", "toml", "text"), f"{_where(b)}: a block tagged {b.lang!r}"
+        assert b.lang in ("python", "bash", "toml", "text", "xml"), f"{_where(b)}: a block tagged {b.lang!r}"
     print(f"{len(RUN)} blocks run; not run: " + "; ".join(f"{_where(b)} ({b.not_run})" for b in ALL if b.not_run))
 
 
