@@ -460,10 +460,10 @@ _LEAN: dict = {}  # robot -> {(type, frame): what the lean single state of a fra
 
 
 def _lean_frame(robot: Robot, frame, jacobian: bool):
-    """``(kernel, ints, links, fr, pose, G, b, nv)`` for :func:`cbkit._ik_kernels.frame_one` at a
-    frame of an uncoupled robot (the pose alone, or with ``jacobian`` its Jacobian too),
-    kept per robot and frame; None where the lean path does not apply (no numba, mimic
-    joints) or the frame is not hashable."""
+    """``(kernel, I, F, nv)`` for :func:`cbkit._frame_kernels.frame_one` at a frame of a
+    robot (mimic joints: on a fixed base; the pose alone, or with ``jacobian`` its
+    Jacobian too), kept per robot and frame; None where the lean path does not apply (no
+    numba, mimic joints on a free root) or the frame is not hashable."""
     kept = _LEAN.get(id(robot))
     table = kept[1] if kept is not None and kept[0]() is robot else _kept(_LEAN, robot, lambda _: {})
     try:
@@ -474,30 +474,16 @@ def _lean_frame(robot: Robot, frame, jacobian: bool):
     if hit is False:
         hit = None
         if not (robot.coupled and robot.floating) and compiled_kernels("auto") is not None:
-            from ._ik_kernels import frame_one, frame_path
+            from ._frame_kernels import frame_arrays, frame_one
+            from ._ik_kernels import frame_path
 
             cb, link, pose = _resolved(robot, frame)
             chain = chain_arrays(robot.uncoupled)
-            fr = np.concatenate([[-1 if cb is None else cb, link, robot.nq, int(jacobian), int(robot.coupled)],
-                                 frame_path(chain, cb, link)]).astype(np.int64)
-            fr.setflags(write=False)
-            G, b = _coupling(robot)
-            hit = (frame_one.compile(), chain.ints, chain.links, fr, pose, G, b, robot.nv)
+            I, F = frame_arrays(chain, robot.nq, cb, link, pose, frame_path(chain, cb, link), jacobian,
+                                robot.coupling if robot.coupled else None)
+            hit = (frame_one(), I, F, robot.nv)
         table[key] = hit
     return hit
-
-
-def _coupling(robot: Robot) -> tuple[np.ndarray, np.ndarray]:
-    """``(G, b)`` of a fixed-base robot's mimic joints as the frame kernels take them
-    (read-only C arrays), or the empty pair of an uncoupled robot."""
-    from ._ik_kernels import NO_COUPLING
-
-    if not robot.coupled:
-        return NO_COUPLING
-    G, b = (np.array(a, dtype=float, order="C") for a in robot.coupling)
-    for a in (G, b):
-        a.setflags(write=False)
-    return G, b
 
 
 def _frame_kernel(robot: Robot, q: np.ndarray, where: tuple, jacobian: bool, threads: int | None):
@@ -550,10 +536,10 @@ def frame_pose(robot: Robot, q, frame, *, backend: str = "auto", threads: int | 
     if type(q) is np.ndarray and q.ndim == 1 and (backend == "auto" or backend == "compiled"):
         lean = _lean_frame(robot, frame, False)  # the lean single state: one compiled call that checks q itself
         if lean is not None:
-            one, ints, links, fr, pose, G, b, nv = lean
+            one, I, F, _ = lean
             H = np.empty((4, 4))
             try:
-                if one(ints, links, fr, pose, G, b, q, H, H):
+                if one(I, F, q, H, H):
                     return H
             except TypeError:  # not a float64 C vector: the checked path converts or names it
                 pass
@@ -631,10 +617,10 @@ def jacobian(robot: Robot, q, *, frame=None, reference: str = "local_world_align
             and (backend == "auto" or backend == "compiled")):
         lean = _lean_frame(robot, frame, True)  # the lean single state, as frame_pose's
         if lean is not None:
-            one, ints, links, fr, pose, G, b, nv = lean
+            one, I, F, nv = lean
             H, J = np.empty((4, 4)), np.empty((6, nv))
             try:
-                if one(ints, links, fr, pose, G, b, q, H, J):
+                if one(I, F, q, H, J):
                     return J
             except TypeError:
                 pass

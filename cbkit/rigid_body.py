@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 
 from .backend import compiled_kernels
-from .chain import dynamics_chain
+from .chain import _kept, dynamics_chain
 from .dynamics import _recursive_exact, rnea
 from .errors import InputError
 from .kinematics import _jacobian, _kinematics, _outputs, forward_kinematics, frame_acceleration, frame_pose, \
@@ -42,7 +42,9 @@ def mass_matrix(robot: Robot, q, *, payload: float | None = None, backend: str =
     * compiled (``backend="auto"`` with numba, or ``"compiled"``): a composite-rigid-body
       algorithm (CRBA) in the base frame, O(n^2) per state, with the C-B S joint's phi
       handled as what it is, a rotation of link i alone about its body y axis that only
-      translates the links after it (eq. 2.10; ``cbkit._kernels._mass_matrix``);
+      translates the links after it (eq. 2.10; ``cbkit._kernels._mass_matrix``); mimic
+      joints' ``x = G q + b`` and ``G^T M_x G`` in the same compiled call, and one state
+      one call (:func:`cbkit._body_kernels.mass_range`);
     * numpy (``backend="numpy"``): column j is the inverse dynamics of a unit
       acceleration of variable j with zero rates and no gravity, ``M[:, j] = ID(q, 0,
       e_j)``, symmetrized (``(M + M^T) / 2``, which removes rounding only).
@@ -73,6 +75,8 @@ def mass_matrix(robot: Robot, q, *, payload: float | None = None, backend: str =
         M = _one_mass_matrix(robot, q)
         if M is not None:
             return M
+    if (payload is None or payload == robot.payload) and compiled_kernels(backend) is not None:
+        return _body_mass_matrix(robot, q, threads, out)
     if robot.coupled:  # M = G^T M_x G
         G = robot.velocity_coupling
         tree, x, _, _ = tree_state(robot, q)
@@ -82,37 +86,57 @@ def mass_matrix(robot: Robot, q, *, payload: float | None = None, backend: str =
     return _mass_matrix(robot, q, gravity_payload(robot, None, payload)[1], backend, threads, out, given)
 
 
-_ONE: dict = {}  # robot -> what the lean single-state mass matrix takes, kept while the robot lives
+_ONE: dict = {}  # robot -> what the compiled mass matrix takes, kept while the robot lives
 
 
 def _one_mass_matrix_build(robot: Robot):
-    kernels = compiled_kernels("auto")
-    if kernels is None or robot.coupled:
+    """What the compiled mass matrix takes (:func:`cbkit._body_kernels.mass_range`): the
+    chain the dynamics are computed on (:func:`cbkit.chain.dynamics_chain`; a mimic
+    robot's tree, its maps in the kernel), or None without numba."""
+    if compiled_kernels("auto") is None:
         return None
-    chain = dynamics_chain(robot)
-    return (kernels, chain.ints, chain.links, float(robot.payload), robot.nq, robot.nv, robot.floating,
-            np.empty(0, dtype=np.bool_))
+    from ._body_kernels import mass_batch, mass_coupling, mass_one
+
+    chain = dynamics_chain(robot.uncoupled)
+    coupling = (robot.coupling, robot.velocity_coupling) if robot.coupled else (None, None)
+    return (mass_one(), mass_batch, chain.ints, chain.links, float(robot.payload),
+            mass_coupling(robot.nq, robot.nv, chain.dof, *coupling), robot.nv)
 
 
 def _one_mass_matrix(robot: Robot, q: np.ndarray):
-    """M of one state by the batch's kernel called on it directly, with the checks the
-    checked path makes (float64 of length nq, finite; a free root's quaternion within the
-    lean rule of ``cbkit._kernels._takes``, anything else left to the checked path, which
-    accepts or names it); None where this path does not take the state."""
-    from .chain import _kept
+    """M of one state by one compiled call (:func:`cbkit._body_kernels.mass_one`: the batch's
+    kernel on the state, the batch's numbers bit for bit), which checks q as the checked
+    path does (float64 of length nq, finite; a free root's quaternion within the lean
+    rule of ``cbkit._kernels._takes``); None where this path does not take the state (the
+    checked path accepts or names it)."""
+    hit = _ONE.get(id(robot))
+    if hit is None or hit[0]() is not robot:
+        _kept(_ONE, robot, _one_mass_matrix_build)
+        hit = _ONE[id(robot)]
+    if hit[1] is None:
+        return None
+    one, _, ints, links, mp, C, nv = hit[1]
+    M = np.empty((nv, nv))
+    try:
+        if one(ints, links, mp, C, q, M):
+            return M
+    except TypeError:  # not a float64 C vector
+        pass
+    return None
 
-    found = _kept(_ONE, robot, _one_mass_matrix_build)
-    if found is None:
-        return None
-    kernels, ints, links, mp, nq, nv, floating, no = found
-    if q.dtype != np.float64 or q.shape[0] != nq or not np.isfinite(q).all():
-        return None
-    if floating and abs(float(q[3:7] @ q[3:7]) - 1.0) > kernels.QUATERNION_LEAN:
-        return None
-    Q = np.ascontiguousarray(q).reshape(1, nq)
-    M = np.empty((1, nv, nv))
-    kernels._crba_range(0, 1, ints, links, mp, Q, M)
-    return M[0]
+
+def _body_mass_matrix(robot: Robot, q, threads, out) -> np.ndarray:
+    """M of the states the checked path takes by :func:`cbkit._body_kernels.mass_range`
+    (mimic joints mapped in it), into ``out`` when given."""
+    _, batch_kernel, ints, links, mp, C, nv = _kept(_ONE, robot, _one_mass_matrix_build)
+    given = q
+    q, _, _ = joint_state(robot, q)
+    batch, (Q,) = flat_states(q)
+    N = Q.shape[0]
+    M = (np.empty((N, nv, nv)) if out is None else
+         out_array("out", out, batch + (nv, nv), (given, Q)).reshape(N, nv, nv))
+    batch_kernel(ints, links, mp, C, Q, M, compiled_kernels("auto").thread_count(threads))
+    return out if out is not None else M.reshape(batch + (nv, nv))
 
 
 def _mass_matrix(robot: Robot, q: np.ndarray, mp: float, backend: str, threads: int | None = None, out=None,

@@ -5,11 +5,9 @@ All three are sums over the links (and the payload, a point at the tip of link n
 link quantities :func:`cbkit.forward_kinematics` gives. Two paths, held equal to 1e-12
 and to Pinocchio's ``centerOfMass``, ``jacobianCenterOfMass`` and ``ccrba`` in the tests:
 
-* compiled (``backend="auto"`` with numba, or ``"compiled"``): one forward-kinematics
-  pass (:func:`cbkit._kernels.fk_frames`), then a post-pass
-  (:mod:`cbkit._body_kernels`) that sums each subtree's mass, first moment and inertia
-  about the centre of mass and multiplies them by each velocity's motion subspace; a
-  batch runs in chunks of :data:`CHUNK` states (the kinematics' arrays reused);
+* compiled (``backend="auto"`` with numba, or ``"compiled"``): one compiled pass a
+  state (:mod:`cbkit._body_kernels`): its frames, then each subtree's mass, first moment
+  and inertia about the centre of mass, multiplied by each velocity's motion subspace;
 * numpy (``backend="numpy"``, the reference): numpy sums over the links, the two
   matrices' columns from the kinematics at a unit rate of each velocity, as
   :func:`cbkit.jacobian`'s are.
@@ -42,75 +40,62 @@ def _com(robot: Robot, k: Kinematics, field: str, tip: str) -> np.ndarray:
     return (np.einsum("n,...ni->...i", m, getattr(k, field)) + robot.payload * getattr(k, tip)[..., -1, :]) / total
 
 
-CHUNK = 8192  # states per forward-kinematics pass of a compiled batch (its frames' array reused; few parallel launches)
-
-_BODY: dict = {}  # robot -> what the compiled post-pass takes, kept while the robot lives
+_BODY: dict = {}  # robot -> what the compiled kernels take, kept while the robot lives
 
 
 def _body_build(robot: Robot):
-    from ._body_kernels import NO_G, body_constants, com_rows, com_rows_range, tree_coordinates
+    from ._body_kernels import body_arrays, body_batch, body_one
 
     total = _masses(robot)[1]  # refuses a massless robot before anything compiles
-    chain = chain_arrays(robot.uncoupled)
-    G, b = (np.array(a, dtype=float, order="C") for a in robot.coupling) if robot.coupled else (None, None)
-    Gv = np.array(robot.velocity_coupling, dtype=float, order="C") if robot.coupled else NO_G
-    for a in (G, b, Gv):
-        if a is not None:
-            a.setflags(write=False)
-    return (chain, body_constants(chain), float(robot.payload), total, G, b, Gv, robot.nq, robot.nv, robot.floating,
-            (com_rows, com_rows_range, tree_coordinates))  # the kernels too: an import statement a call costs ~1 us
+    coupling = (robot.coupling, robot.velocity_coupling) if robot.coupled else (None, None)
+    ints, L = body_arrays(chain_arrays(robot.uncoupled), robot.nq, robot.nv, float(robot.payload), total, *coupling)
+    # the kernels kept too (an import statement a call costs ~1 us); com: the scratch of
+    # the quantities that do not return it (written, never read)
+    return body_one(), body_batch, ints, L, robot.nv, np.empty(3)
 
 
-def _unit(quaternion: list, lean: float) -> bool:
-    """Whether a free root's quaternion (x, y, z, w as Python floats: a quarter of numpy's
-    cost for four numbers) is within the kernels' lean rule of unit norm (NaN: no)."""
-    x, y, z, w = quaternion
-    return abs(x * x + y * y + z * z + w * w - 1.0) <= lean
+_EMPTY = np.empty((0, 0))  # the columns' array of the centre of mass alone (unread)
+
+
+def _lean(robot: Robot, q, rows: int):
+    """The lean single state (``backend="auto"``, a 1-D ndarray q, no ``threads``): the
+    centre of mass (rows 0) or the columns (rows 3, 6) by one call of
+    :func:`cbkit._body_kernels.body_one`, which checks q (length, finite, a free root's
+    quaternion within the kernels' lean rule); None for anything it does not take (the
+    checked path converts it or names what is wrong)."""
+    hit = _BODY.get(id(robot))
+    if hit is None or hit[0]() is not robot:
+        if compiled_kernels("auto") is None:
+            return None
+        _kept(_BODY, robot, _body_build)
+        hit = _BODY[id(robot)]
+    one, _, ints, L, nv, scratch = hit[1]
+    if rows:
+        out = np.empty((rows, nv))
+        com = scratch
+    else:
+        out, com = _EMPTY, np.empty(3)
+    try:
+        if one(ints, L, rows, q, com, out):
+            return out if rows else com
+    except TypeError:  # not a float64 C vector
+        pass
+    return None
 
 
 def _compiled(robot: Robot, kernels, q, rows: int, threads=None):
     """Compiled centre of mass (..., 3) and, with ``rows`` 3 or 6, the centre of mass'
-    Jacobian or the centroidal momentum matrix (..., rows, nv), from the frames of one
-    pose-only forward pass (:func:`cbkit._kernels.fk_frames`) per chunk of :data:`CHUNK`
-    states and the post-pass :func:`cbkit._body_kernels.com_rows`. One state that is a
-    float64 vector of length nq, finite, a free root's quaternion within the kernels'
-    lean rule, runs on one thread without the checked path's conversions (anything else
-    goes to the checked path, which converts it or names what is wrong)."""
-    chain, L, mp, total, G, b, Gv, nq, nv, floating, (com_rows, com_rows_range, tree_coordinates) = \
-        _kept(_BODY, robot, _body_build)
-    n = chain.n
-    if (type(q) is np.ndarray and q.ndim == 1 and threads is None and q.dtype == np.float64 and q.shape[0] == nq
-            and (not floating or _unit(q[3:7].tolist(), kernels.QUATERNION_LEAN))):
-        Q = q.reshape(1, -1)
-        if not Q.flags.c_contiguous:
-            Q = Q.copy()
-        if G is not None:  # the batch's loop, so that one state has the batch's digits
-            X = np.empty((1, G.shape[0]))
-            tree_coordinates(G, b, Q, X)
-            Q = X
-        H, _ = kernels.fk_frames(chain, Q, Q, Q, False, rates=False, threads=1)
-        com, A = np.empty((1, 3)), np.empty((1, rows, nv))
-        if com_rows_range(0, 1, chain.ints, Q, L, mp, total, H, Gv, rows, A, com):  # False: not finite
-            return com[0], A[0]
+    Jacobian or the centroidal momentum matrix (..., rows, nv) of states the checked path
+    takes: one compiled pass a state (:mod:`cbkit._body_kernels`), on ``threads``."""
+    _, batch_kernel, ints, L, nv, _ = _kept(_BODY, robot, _body_build)
     q = joint_state(robot, q)[0]
     batch = q.shape[:-1]
     Q = np.ascontiguousarray(q.reshape(-1, q.shape[-1]))
-    if G is not None:
-        X = np.empty((Q.shape[0], G.shape[0]))
-        tree_coordinates(G, b, Q, X)
-        Q = X
     N = Q.shape[0]
-    t = kernels.thread_count(threads)
     com = np.empty((N, 3))
-    A = np.empty((N, rows, robot.nv))
-    B = max(1, min(N, CHUNK))
-    frames = np.empty((B, n + 1, 4, 4))
-    for c0 in range(0, N, B):
-        c1 = min(N, c0 + B)
-        Qc = Q[c0:c1]
-        H, _ = kernels.fk_frames(chain, Qc, Qc, Qc, False, rates=False, out=(frames[:c1 - c0],), threads=t)
-        com_rows(chain.ints, Qc, L, mp, total, H, Gv, rows, A[c0:c1], com[c0:c1], t)
-    return com.reshape(batch + (3,)), A.reshape(batch + (rows, robot.nv))
+    A = np.empty((N, rows, nv))
+    batch_kernel(ints, L, rows, Q, com, A, kernels.thread_count(threads))
+    return com.reshape(batch + (3,)), A.reshape(batch + (rows, nv))
 
 
 def center_of_mass(robot: Robot, q, qd=None, qdd=None, *, backend: str = "auto",
@@ -135,6 +120,11 @@ def center_of_mass(robot: Robot, q, qd=None, qdd=None, *, backend: str = "auto",
         (Pinocchio's ``centerOfMass(model, data, q, v, a)``: ``data.com[0]``, ``vcom[0]``,
         ``acom[0]``).
     """
+    if ((backend == "auto" or backend == "compiled") and qd is None and qdd is None and type(q) is np.ndarray
+            and q.ndim == 1 and threads is None):
+        c = _lean(robot, q, 0)
+        if c is not None:
+            return c, np.zeros(3), np.zeros(3)
     kernels = compiled_kernels(backend)
     if kernels is not None and qd is None and qdd is None:  # at rest: the position alone, from the frames
         c = _compiled(robot, kernels, q, 0, threads)[0]
@@ -176,6 +166,10 @@ def com_jacobian(robot: Robot, q, *, backend: str = "auto", threads: int | None 
     ndarray, shape (..., 3, nv)
         Base frame [m/s per unit rate] (Pinocchio's ``jacobianCenterOfMass``).
     """
+    if (backend == "auto" or backend == "compiled") and type(q) is np.ndarray and q.ndim == 1 and threads is None:
+        A = _lean(robot, q, 3)
+        if A is not None:
+            return A
     kernels = compiled_kernels(backend)
     if kernels is not None:
         return _compiled(robot, kernels, q, 3, threads)[1]
@@ -221,6 +215,10 @@ def centroidal_momentum_matrix(robot: Robot, q, *, backend: str = "auto", thread
         base-frame axes [kg m/s, kg m^2/s per unit rate] (Pinocchio's ``ccrba``,
         ``data.Ag``).
     """
+    if (backend == "auto" or backend == "compiled") and type(q) is np.ndarray and q.ndim == 1 and threads is None:
+        A = _lean(robot, q, 6)
+        if A is not None:
+            return A
     kernels = compiled_kernels(backend)
     if kernels is not None:
         return _compiled(robot, kernels, q, 6, threads)[1]

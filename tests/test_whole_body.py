@@ -20,6 +20,7 @@ import cbkit
 from cbkit.converters.example_robots import example_robot_urdf
 from cbkit.converters.urdf import from_urdf
 from cbkit.randomize import random_robot, random_states
+from cbkit.state import tree_state
 
 from tests.helpers import scaled
 from tests.urdf_writer import random_tree_urdf
@@ -184,7 +185,8 @@ def test_centre_of_mass_at_rest_and_moving_agree():
 def test_states_the_lean_path_does_not_take_are_checked_or_converted():
     """One state: a list and a strided view give the numpy path's numbers, float32 the
     numpy path's of the same float32 state; NaN, a wrong length and a quaternion far off unit are
-    InputErrors naming q, on the compiled and the numpy path alike; a batch with one NaN too."""
+    InputErrors naming q, on the compiled and the numpy path alike, the mass matrix's too; a
+    batch with one NaN too."""
     robot = _s_tree(1)
     q = random_states(robot, 1, 4)[0][0]
     ref = cbkit.com_jacobian(robot, q, backend="numpy")
@@ -198,7 +200,8 @@ def test_states_the_lean_path_does_not_take_are_checked_or_converted():
     bad_nan[-1] = np.nan
     bad_quat[3:7] = [0.0, 0.0, 0.0, 0.5]
     for backend in ("compiled", "numpy"):
-        for f in (cbkit.com_jacobian, cbkit.centroidal_momentum_matrix, lambda r, x, **k: cbkit.center_of_mass(r, x, **k)):
+        for f in (cbkit.com_jacobian, cbkit.centroidal_momentum_matrix, lambda r, x, **k: cbkit.center_of_mass(r, x, **k),
+                  cbkit.mass_matrix):
             with pytest.raises(cbkit.InputError, match="q"):
                 f(robot, bad_nan, backend=backend)
             with pytest.raises(cbkit.InputError, match="q"):
@@ -222,19 +225,73 @@ def test_a_robot_without_mass_is_named_on_both_paths():
 
 
 def test_batches_of_every_size_and_thread_count_agree():
-    """Across the chunk boundary (whole_body.CHUNK) and on one or two threads: the same
-    numbers as one state at a time; an empty batch has the right shape."""
-    from cbkit import whole_body
-
+    """Batches of 1 to 9 states on one and two threads (chunks of uneven sizes): the
+    same numbers as one state at a time, bit for bit; an empty batch has the right shape."""
     robot = _s_tree(4)
     q = random_states(robot, 9, 5)[0]
     rows = np.array([cbkit.centroidal_momentum_matrix(robot, x) for x in q])
-    before = whole_body.CHUNK
-    try:
-        whole_body.CHUNK = 4  # 9 states: chunks of 4, 4 and 1
-        for threads in (1, 2):
-            assert np.array_equal(whole_body.centroidal_momentum_matrix(robot, q, threads=threads), rows)
-    finally:
-        whole_body.CHUNK = before
+    for threads in (1, 2):
+        for N in (1, 2, 3, 4, 7, 9):
+            assert np.array_equal(cbkit.centroidal_momentum_matrix(robot, q[:N], threads=threads), rows[:N]), (N, threads)
     assert cbkit.com_jacobian(robot, q[:0]).shape == (0, 3, robot.nv)
     assert cbkit.center_of_mass(robot, q[:0])[0].shape == (0, 3)
+
+
+def _pin_mass_matrix(model, data, tree, x):
+    """Pinocchio's crba of the tree (every joint its own) at tree coordinates x, in the
+    tree's variables, both triangles."""
+    iv = _pin_columns(model, tree)
+    M = pin.crba(model, data, _pin_q(model, tree, x))
+    M = np.triu(M) + np.triu(M, 1).T
+    return M[np.ix_(iv, iv)]
+
+
+def _tree_and_coupling(robot, q):
+    if robot.coupled:
+        tree, x, _, _ = tree_state(robot, q)
+        return tree, x, np.asarray(robot.velocity_coupling)
+    return robot, q, np.eye(robot.nv)
+
+
+@pytest.mark.parametrize("floating", [False, True], ids=["fixed", "floating"])
+@pytest.mark.parametrize("seed", range(0, 24, 3))
+def test_mass_matrix_in_one_call_matches_pinocchio(seed, floating):
+    """Random URDF trees (prismatic, fixed and mimic joints): the compiled mass matrix (a
+    mimic robot's ``x = G q + b`` and ``G_v^T M_x G_v`` in the kernel), batched and one
+    state at a time (bit for bit the batch's), against Pinocchio's crba of the tree mapped
+    by G_v, and the numpy path (inverse dynamics at unit accelerations)."""
+    text = random_tree_urdf(seed).text
+    robot = from_urdf(text, floating=floating)
+    model = pin.buildModelFromXML(text, *((pin.JointModelFreeFlyer(),) if floating else ()))
+    data = model.createData()
+    q = random_states(robot, 5, seed)[0]
+    M = cbkit.mass_matrix(robot, q)
+    tree, x, G = _tree_and_coupling(robot, q)
+    for s in range(len(q)):
+        ref = G.T @ _pin_mass_matrix(model, data, tree, x[s]) @ G
+        np.testing.assert_allclose(M[s], ref, atol=TOL * max(1.0, np.abs(ref).max()))
+        assert np.array_equal(cbkit.mass_matrix(robot, q[s]), M[s])
+    assert scaled(M, cbkit.mass_matrix(robot, q, backend="numpy")) < TOL
+
+
+@pytest.mark.parametrize("name", sorted(ROBOTS))
+def test_mass_matrix_of_the_benchmark_robots_matches_pinocchio(name):
+    """Talos, Solo12 and the Panda with its mimic fingers (bench_frames.py): one state in one
+    compiled call (the batch's bits) and a batch of 7 on two threads, against Pinocchio's
+    crba of the tree mapped by G_v and the numpy path."""
+    rel, floating = ROBOTS[name]
+    path = str(example_robot_urdf(rel))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", cbkit.errors.CBKitWarning)
+        robot = from_urdf(path, floating=floating)
+    assert robot.coupled == ("panda" in name)
+    model = pin.buildModelFromUrdf(path, *((pin.JointModelFreeFlyer(),) if floating else ()))
+    data = model.createData()
+    q = random_states(robot, 7, 2)[0]
+    M = cbkit.mass_matrix(robot, q, threads=2)
+    tree, x, G = _tree_and_coupling(robot, q)
+    for s in range(len(q)):
+        ref = G.T @ _pin_mass_matrix(model, data, tree, x[s]) @ G
+        np.testing.assert_allclose(M[s], ref, atol=TOL * max(1.0, np.abs(ref).max()))
+        assert np.array_equal(cbkit.mass_matrix(robot, q[s]), M[s])
+    assert scaled(M, cbkit.mass_matrix(robot, q, backend="numpy")) < TOL
