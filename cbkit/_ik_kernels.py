@@ -33,7 +33,7 @@ from pathlib import Path
 import numba as nb
 import numpy as np
 
-from ._kernels import (PB, PF, RB, RF, S_, P_, R_, F_, X_, QUATERNION_LEAN, WORK_ROWS, YV, _chain, _cross, _get, _run,
+from ._kernels import (PB, PF, RB, RF, S_, P_, R_, F_, U_, X_, QUATERNION_LEAN, WORK_ROWS, YV, _chain, _cross, _get, _run,
                        thread_count)
 
 __all__ = ["solve"]
@@ -149,6 +149,15 @@ def _jacobian(ints, G, coupled, fcb, flink, W, Hf, Jx, J):
                     out[0, k + c], out[1, k + c], out[2, k + c] = e[0], e[1], e[2]
                     out[0, k + 3 + c], out[1, k + 3 + c], out[2, k + 3 + c] = v[0], v[1], v[2]
                     out[3, k + 3 + c], out[4, k + 3 + c], out[5, k + 3 + c] = e[0], e[1], e[2]
+            elif typ == U_:  # theta about z through J_i, alpha about the body's x through its origin (the cross)
+                d = (p[0] - pj[0], p[1] - pj[1], p[2] - pj[2])
+                v = _cross(z, d)
+                out[0, k], out[1, k], out[2, k] = v[0], v[1], v[2]
+                out[3, k], out[4, k], out[5, k] = z[0], z[1], z[2]
+                e = (W[a, RB, 0], W[a, RB + 1, 0], W[a, RB + 2, 0])
+                v = _cross(e, (p[0] - W[a, PB, 0], p[1] - W[a, PB, 1], p[2] - W[a, PB, 2]))
+                out[0, k + 1], out[1, k + 1], out[2, k + 1] = v[0], v[1], v[2]
+                out[3, k + 1], out[4, k + 1], out[5, k + 1] = e[0], e[1], e[2]
             elif typ == R_ or typ == S_:
                 d = (p[0] - pj[0], p[1] - pj[1], p[2] - pj[2])
                 v = _cross(z, d)

@@ -32,14 +32,14 @@ from .notation import after_motion, shape_matrix
 __all__ = ["Chain", "chain_arrays", "dynamics_chain", "near_origin", "per_robot", "placement_links", "placement_statics",
            "workspace", "JOINT_CODES", "FIELDS", "LINK_ROWS", "WORK_ROWS", "LAYOUT_CONSTANTS"]
 
-# The kernels' integer code of each joint type (R, P, S, F, X).
-R_, P_, S_, F_, X_ = 0, 1, 2, 3, 4
+# The kernels' integer code of each joint type (R, P, S, F, X, U).
+R_, P_, S_, F_, X_, U_ = 0, 1, 2, 3, 4, 5
 #: The kernels' integer code of each joint type.
-JOINT_CODES = {JointType.R: R_, JointType.P: P_, JointType.S: S_, JointType.F: F_, JointType.X: X_}
+JOINT_CODES = {JointType.R: R_, JointType.P: P_, JointType.S: S_, JointType.F: F_, JointType.X: X_, JointType.U: U_}
 
 # The first row of each field in a link's block of rows of 3 floats: after_motion's
 # rotation (3 rows) and translation, a P joint's Rz(theta) (3 rows), centre of mass,
-# inertia tensor (3 rows), then (S joint's a, mass, 0).
+# inertia tensor (3 rows), then (S joint's a, mass, U joint's h).
 KR, KT, RZ0, COM, IB, SCALARS = 0, 3, 4, 7, 8, 11
 #: Rows of 3 floats a link.
 LINK_ROWS = SCALARS + 1
@@ -55,6 +55,7 @@ FIELDS: dict[str, tuple[tuple, str]] = {
     "inertia": ((slice(IB, IB + 3),), "inertia tensor about the centre of mass, body frame [kg m^2]"),
     "s_length": ((SCALARS, 0), "an S joint's a, from J_i to J_{i+1} along the body z axis [m]"),
     "mass": ((SCALARS, 1), "link mass [kg]"),
+    "u_height": ((SCALARS, 2), "a U joint's h, from J_i to the cross (the body origin) along z_i [m]"),
 }
 
 #: Rows of 3 floats a frame of scratch for the single-state kernels (:func:`workspace`; the
@@ -64,7 +65,7 @@ WORK_ROWS = 20
 #: The names under which ``cbkit._kernels`` must hold these same values. numba caches the
 #: compiled kernels by ``_kernels.py``'s own time stamp, so after a change here touch
 #: that file (or clear its ``__pycache__``) for the kernels to recompile.
-LAYOUT_CONSTANTS = ("R_", "P_", "S_", "F_", "X_", "KR", "KT", "RZ0", "COM", "IB", "SCALARS", "WORK_ROWS")
+LAYOUT_CONSTANTS = ("R_", "P_", "S_", "F_", "X_", "U_", "KR", "KT", "RZ0", "COM", "IB", "SCALARS", "WORK_ROWS")
 
 
 @dataclass(frozen=True, eq=False)
@@ -113,8 +114,8 @@ class Chain:
     @functools.cached_property
     def body_frame_tau(self) -> bool:
         """Whether tau alone runs in the bodies' own frames (``cbkit._kernels._rnea_local_range``):
-        every joint R, P or F, on a fixed or a free root (no S joint). Worked out once per chain."""
-        return bool(not (self.joint_codes == S_).any())
+        every joint R, P or F, on a fixed or a free root (no S or U joint). Worked out once per chain."""
+        return bool(np.isin(self.joint_codes, (R_, P_, F_, X_)).all())
 
     @property
     def offsets(self) -> np.ndarray:
@@ -143,6 +144,7 @@ def _build(robot: Robot) -> Chain:
         "inertia": [link.inertia_matrix for link in robot.links],
         "s_length": [j.a for j in robot.joints],
         "mass": [link.mass for link in robot.links],
+        "u_height": [j.h if j.type is JointType.U else 0.0 for j in robot.joints],
     }
     for name, (index, _) in FIELDS.items():
         links[(slice(None),) + index] = np.asarray(values[name], dtype=float)

@@ -107,7 +107,8 @@ def _relative_rates(robot: Robot, k: Kinematics, qd: np.ndarray, qdd: np.ndarray
     """The thesis' link angular velocity and acceleration: the link's own joint rates only.
 
     R: theta' z_i (eq. 3.15-3.16); P: zero (eq. 3.17-3.18); S: theta' z_i + phi' y_b,
-    with y_b the body y axis about which phi turns (eq. 3.19-3.20).
+    with y_b the body y axis about which phi turns (eq. 3.19-3.20); U: theta' z_i +
+    alpha' x_b, with x_b the body x axis about which alpha turns.
     """
     omega = np.zeros(k.com_positions.shape)
     alpha = np.zeros(k.com_positions.shape)
@@ -117,10 +118,12 @@ def _relative_rates(robot: Robot, k: Kinematics, qd: np.ndarray, qdd: np.ndarray
         z = k.frames[..., robot.parents[i] + 1, :3, 2]
         omega[..., i, :] = z * xd[..., :1]
         alpha[..., i, :] = z * xdd[..., :1]
-        if joint.type is JointType.S:
-            y = k.link_frames[..., i, :3, 1]
+        if joint.type in (JointType.S, JointType.U):
+            y = k.link_frames[..., i, :3, 1 if joint.type is JointType.S else 0]
             omega[..., i, :] += y * xd[..., 1:2]
             alpha[..., i, :] += y * xdd[..., 1:2]
+            if joint.type is JointType.U:  # x_b turns with theta: d/dt (theta' z) x x_b
+                alpha[..., i, :] += np.cross(z * xd[..., :1], y) * xd[..., 1:2]
     return omega, alpha
 
 
@@ -309,7 +312,9 @@ def generalized_forces(robot: Robot, k: Kinematics, forces: np.ndarray, moments:
     R: M_i . z_i; P: F_i . z_i; S: theta: M_i . z_i, phi: (M_i - M_{i+1}) . y_b, since phi
     turns link i alone about its body y axis through J_i while the links after it only
     translate (frame i+1 keeps its orientation, eq. 2.10); in a tree M_{i+1} is the sum
-    of the moments of the joints that hang from link i. A fixed link has no variable.
+    of the moments of the joints that hang from link i; U: theta: M_i . z_i, alpha: the
+    moment about the body origin C_i = J_i + h z_i, where the two axes cross, on the body
+    x axis, (M_i - (C_i - J_i) x F_i) . x_b. A fixed link has no variable.
     z_i is the z axis of joint i's frame (its parent's tip frame).
 
     Parameters
@@ -338,6 +343,10 @@ def generalized_forces(robot: Robot, k: Kinematics, forces: np.ndarray, moments:
             tau[..., off] = np.sum(forces[..., i, :] * z, -1)
             continue
         tau[..., off] = np.sum(moments[..., i, :] * z, -1)
+        if joint.type is JointType.U:  # alpha turns about the body x axis through the body origin J_i + h z_i
+            d = k.link_frames[..., i, :3, 3] - k.frames[..., robot.parents[i] + 1, :3, 3]
+            about = moments[..., i, :] - np.cross(d, forces[..., i, :])
+            tau[..., off + 1] = np.sum(about * k.link_frames[..., i, :3, 0], -1)
         if joint.type is JointType.S:
             after = sum((moments[..., c, :] for c in robot.children[i]), np.zeros(moments.shape[:-2] + (3,)))
             tau[..., off + 1] = np.sum((moments[..., i, :] - after) * k.link_frames[..., i, :3, 1], -1)

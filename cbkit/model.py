@@ -34,6 +34,7 @@ class JointType(enum.Enum):
     S = "S"  #: spherical: variables theta, phi (eq. 2.7-2.10)
     F = "F"  #: fixed C-B link: no variable, a constant shape matrix (for imported arms)
     X = "X"  #: free joint: a floating base (position and unit quaternion; 7 in q, 6 in qd)
+    U = "U"  #: universal joint: variables theta, alpha (Rz(theta) Tz(h) Rx(alpha) Ry(beta), r = 0)
 
     @property
     def variables(self) -> tuple[str, ...]:
@@ -57,7 +58,7 @@ class JointType(enum.Enum):
 
 
 _VARIABLES = MappingProxyType({"R": ("theta",), "P": ("h",), "S": ("theta", "phi"), "F": (),
-                               "X": ("x", "y", "z", "qx", "qy", "qz", "qw")})
+                               "X": ("x", "y", "z", "qx", "qy", "qz", "qw"), "U": ("theta", "alpha")})
 #: a free joint's velocity: the root's linear then angular velocity, in its own frame
 _VELOCITIES = MappingProxyType({"X": ("vx", "vy", "vz", "wx", "wy", "wz")})
 
@@ -227,7 +228,7 @@ class Joint:
     ----------
     type : JointType
     theta : float
-        Rotation about Z_i [rad]; for R and S joints the reference (home) value of the
+        Rotation about Z_i [rad]; for R, S and U joints the reference (home) value of the
         variable. A fixed (F) link's five parameters are all constants.
     h : float
         Translation along Z_i [m]; for a P joint the reference value of the variable.
@@ -235,7 +236,9 @@ class Joint:
     r : float
         Translation along the rotated X axis [m]. Unused (0) for S joints.
     alpha, beta : float
-        Bryant twist angles about X and Y [rad].
+        Bryant twist angles about X and Y [rad]; a U joint's alpha is its second
+        variable (its reference value), turning about the X axis after Rz(theta) Tz(h),
+        which crosses Z_i (r = 0).
     a : float
         Link length of an S joint [m] (0 for R and P).
     phi : float
@@ -244,6 +247,8 @@ class Joint:
         Range of the joint's first variable [rad, or m for P].
     phi_limits : tuple of float or None
         Range of phi [rad]; S joints only.
+    alpha_limits : tuple of float or None
+        Range of alpha [rad]; U joints only.
     name : str or None
         Optional label (the URDF joint name of an imported robot): an R or P joint's
         variable is then called by it; ``Robot.variable_names`` derives names when absent.
@@ -266,12 +271,13 @@ class Joint:
     phi: float = 0.0
     limits: tuple[float, float] = (-math.pi, math.pi)
     phi_limits: tuple[float, float] | None = None
+    alpha_limits: tuple[float, float] | None = None
     name: str | None = None
     parent: int | None = None
     mimic: Mimic | None = None
 
     def __post_init__(self) -> None:
-        for key in ("limits", "phi_limits"):  # lists in, tuples kept: a joint must hash
+        for key in ("limits", "phi_limits", "alpha_limits"):  # lists in, tuples kept: a joint must hash
             value = getattr(self, key)
             if isinstance(value, (list, np.ndarray)):
                 object.__setattr__(self, key, tuple(float(v) if _finite(v) else v for v in value))
@@ -302,7 +308,7 @@ class Joint:
                 out += self.mimic.problems()
                 if self.type not in (JointType.R, JointType.P):
                     out.append(("mimic", f"only an R or P joint can mimic another (this is {self.type.value})"))
-        for key in ("limits", "phi_limits") if self.type is not JointType.X else ():
+        for key in ("limits", "phi_limits", "alpha_limits") if self.type is not JointType.X else ():
             for v in getattr(self, key) or ():
                 out += _bound_problems(key, v, "length" if self.type is JointType.P and key == "limits" else "angle")
         if self.type is JointType.S:
@@ -314,6 +320,14 @@ class Joint:
         else:
             if self.a != 0.0 or self.phi != 0.0 or self.phi_limits is not None:
                 out.append(("a", f"only an S joint has a, phi and phi_limits (this is {self.type.value})"))
+        if self.type is JointType.U:
+            if self.alpha_limits is None:
+                out.append(("alpha_limits", "is required for a U joint"))
+            out += _limit_problems("alpha_limits", self.alpha_limits)
+            if self.r != 0.0:
+                out.append(("r", "a U joint's two axes cross (r = 0): Rz(theta) Tz(h) Rx(alpha) Ry(beta)"))
+        elif self.alpha_limits is not None:
+            out.append(("alpha_limits", f"only a U joint has alpha_limits (this is {self.type.value})"))
         return out
 
     @property
@@ -334,6 +348,8 @@ class Joint:
             return ((-math.inf, math.inf),) * 3 + ((-1.0, 1.0),) * 4
         if self.type is JointType.S:
             return (self.limits, self.phi_limits)  # type: ignore[return-value]
+        if self.type is JointType.U:
+            return (self.limits, self.alpha_limits)  # type: ignore[return-value]
         return (self.limits,)
 
 

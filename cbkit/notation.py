@@ -24,6 +24,8 @@ __all__ = ["shape_matrix", "shape_parameters", "after_motion", "skew", "frame_wi
 # Generators of rotation about z and y: d/dx Rz(x) = _QZ @ Rz(x), d/dx Ry(x) = _QY @ Ry(x).
 _QZ = np.array([[0.0, -1, 0, 0], [1, 0, 0, 0], [0, 0, 0, 0], [0, 0, 0, 0]])
 _QY = np.array([[0.0, 0, 1, 0], [0, 0, 0, 0], [-1, 0, 0, 0], [0, 0, 0, 0]])
+# and about x: d/dx Rx(x) = _QX @ Rx(x) (a U joint's alpha)
+_QX = np.array([[0.0, 0, 0, 0], [0, 0, -1, 0], [0, 1, 0, 0], [0, 0, 0, 0]])
 # d/dh Rz(theta) Tz(h) Tx(r) Rx(alpha) Ry(beta): a unit translation along Z_i.
 _DZ = np.zeros((4, 4))
 _DZ[2, 3] = 1.0
@@ -96,6 +98,8 @@ def variable_matrices(joint: Joint, x) -> list[VariableMatrix]:
     R: ``T = V(theta)``; P: ``T = V(h)``;
     S: ``T = V1(theta) V2(phi)`` with ``V1 = Rz(theta)`` and
     ``V2 = Tz(a cos phi) Tx(a sin phi) Rx(alpha) Ry(beta)`` (eq. 2.13);
+    U: ``T = V1(theta) V2(alpha)`` with ``V1 = Rz(theta) Tz(h)`` and
+    ``V2 = Rx(alpha) Ry(beta)`` (``dV2 = Q_x V2``, the derivative matrix of Rx);
     F: none (``T`` is the constant :func:`joint_matrix`).
 
     Parameters
@@ -121,6 +125,9 @@ def variable_matrices(joint: Joint, x) -> list[VariableMatrix]:
         V = shape_matrix(j.theta, x[..., 0], j.r, j.alpha, j.beta)
         dV = np.broadcast_to(_DZ, V.shape)
         return [VariableMatrix(V, dV, np.zeros_like(V))]
+    if j.type is JointType.U:
+        return [_rotation(shape_matrix(x[..., 0], j.h, 0.0, 0.0, 0.0), _QZ),
+                _rotation(shape_matrix(0.0, 0.0, 0.0, x[..., 1], j.beta), _QX)]
     theta, phi = x[..., 0], x[..., 1]
     V1 = _rotation(shape_matrix(theta, 0.0, 0.0, 0.0, 0.0), _QZ)
     c, s = j.a * np.cos(phi), j.a * np.sin(phi)
@@ -135,7 +142,8 @@ def body_matrices(joint: Joint, x) -> list[VariableMatrix]:
     """Single-variable matrices of link i's body frame in frame i.
 
     The body frame is frame i moved by the joint's own motion (``docs/conventions.md``, "Frames"):
-    R: ``Rz(theta)``; P: ``Rz(theta) Tz(h)``; S: ``Rz(theta) Ry(phi)``; F: frame i itself.
+    R: ``Rz(theta)``; P: ``Rz(theta) Tz(h)``; S: ``Rz(theta) Ry(phi)``; U: ``Rz(theta)
+    Tz(h) Rx(alpha)`` (the body's origin where the two axes cross); F: frame i itself.
 
     Parameters and return as in :func:`variable_matrices`.
     """
@@ -150,6 +158,9 @@ def body_matrices(joint: Joint, x) -> list[VariableMatrix]:
     if j.type is JointType.P:
         V = shape_matrix(j.theta, x[..., 0], 0.0, 0.0, 0.0)
         return [VariableMatrix(V, np.broadcast_to(_DZ, V.shape), np.zeros_like(V))]
+    if j.type is JointType.U:
+        return [_rotation(shape_matrix(x[..., 0], j.h, 0.0, 0.0, 0.0), _QZ),
+                _rotation(shape_matrix(0.0, 0.0, 0.0, x[..., 1], 0.0), _QX)]
     return [
         _rotation(shape_matrix(x[..., 0], 0.0, 0.0, 0.0, 0.0), _QZ),
         _rotation(shape_matrix(0.0, 0.0, 0.0, 0.0, x[..., 1]), _QY),
@@ -182,7 +193,8 @@ def after_motion(joint: Joint) -> np.ndarray:
     to frame i+1 (for an S joint, from the tip of its mechanism, after the ``-phi``).
 
     R: ``Tz(h) Tx(r) Rx(alpha) Ry(beta)``; P: ``Tx(r) Rx(alpha) Ry(beta)``;
-    S: ``Rx(alpha) Ry(beta)``; F and a free joint X: the whole constant T_i. Shape (4, 4).
+    S: ``Rx(alpha) Ry(beta)``; U: ``Ry(beta)``; F and a free joint X: the whole constant
+    T_i. Shape (4, 4).
     """
     if joint.type in (JointType.F, JointType.X):
         return shape_matrix(joint.theta, joint.h, joint.r, joint.alpha, joint.beta)
@@ -190,6 +202,8 @@ def after_motion(joint: Joint) -> np.ndarray:
         return shape_matrix(0.0, joint.h, joint.r, joint.alpha, joint.beta)
     if joint.type is JointType.P:
         return shape_matrix(0.0, 0.0, joint.r, joint.alpha, joint.beta)
+    if joint.type is JointType.U:
+        return shape_matrix(0.0, 0.0, 0.0, 0.0, joint.beta)
     return shape_matrix(0.0, 0.0, 0.0, joint.alpha, joint.beta)
 
 
@@ -249,6 +263,8 @@ def joint_matrix(joint: Joint, x) -> np.ndarray:
         return shape_matrix(x[..., 0], j.h, j.r, j.alpha, j.beta)
     if j.type is JointType.P:
         return shape_matrix(j.theta, x[..., 0], j.r, j.alpha, j.beta)
+    if j.type is JointType.U:
+        return shape_matrix(x[..., 0], j.h, 0.0, x[..., 1], j.beta)
     return shape_matrix(x[..., 0], j.a * np.cos(x[..., 1]), j.a * np.sin(x[..., 1]), j.alpha, j.beta)
 
 

@@ -47,6 +47,8 @@ _JOINT_KEYS = {
     JointType.F: {"type", "name", "theta", "h", "r", "alpha", "beta"},
     # a free root (floating base): no C-B parameter moves it, but the writer states them (all 0)
     JointType.X: {"type", "name", "theta", "h", "r", "alpha", "beta", "limits"},
+    # a universal joint: theta, then alpha (its second variable's reference); its axes cross (no r)
+    JointType.U: {"type", "name", "theta", "h", "alpha", "beta", "limits", "alpha_limits"},
 }
 _OPTIONAL = {"name", "mu", "com"}
 _ANGLES = {"theta", "alpha", "beta", "phi"}  # degrees in the file
@@ -155,7 +157,7 @@ def _physical_problems(link: Link) -> list[tuple[str, str]]:
 def _reference_keys(joint: Joint) -> tuple[str, ...]:
     """The robot-file key of each variable's reference value."""
     return {JointType.R: ("theta",), JointType.P: ("h",), JointType.S: ("theta", "phi"), JointType.F: (),
-            JointType.X: ()}[joint.type]  # a free root: its reference is the identity pose, no limits
+            JointType.X: (), JointType.U: ("theta", "alpha")}[joint.type]  # a free root: its reference is the identity pose, no limits
 
 
 def _read_joint(entry: Any, i: int, col: _Collector) -> tuple[Joint, Link] | None:
@@ -167,18 +169,18 @@ def _read_joint(entry: Any, i: int, col: _Collector) -> tuple[Joint, Link] | Non
     try:
         jtype = JointType(tname)
     except ValueError:
-        col.add(where, "type", f"must be one of 'R', 'P', 'S', 'F', 'X', got {tname!r}" if "type" in entry else "is missing")
+        col.add(where, "type", f"must be one of 'R', 'P', 'S', 'F', 'X', 'U', got {tname!r}" if "type" in entry else "is missing")
         return None
     allowed = _JOINT_KEYS[jtype] | _LINK_KEYS | _TREE_KEYS
     for key in entry:
         if key not in allowed:
             col.add(where, key, f"is not a key of a {jtype.value} joint (allowed: {', '.join(sorted(allowed))})")
     values: dict[str, Any] = {}
-    for key in sorted(_JOINT_KEYS[jtype] - {"type", "name", "limits", "phi_limits"}):
+    for key in sorted(_JOINT_KEYS[jtype] - {"type", "name", "limits", "phi_limits", "alpha_limits"}):
         v = col.number(entry, key, where)
         if v is not None:
             values[key] = _rad(v) if key in _ANGLES else v
-    for key in ("limits", "phi_limits"):
+    for key in ("limits", "phi_limits", "alpha_limits"):
         if key in _JOINT_KEYS[jtype]:
             lim = col.numbers(entry, key, where, 2)
             if lim is not None:
@@ -197,8 +199,9 @@ def _read_joint(entry: Any, i: int, col: _Collector) -> tuple[Joint, Link] | Non
         mu = 0.5  # the default of docs/conventions.md
     n_before = len(col.problems)
     joint = link = None
-    reported = {key for key in ("limits", "phi_limits") if f"{where}key '{key}'" in " ".join(col.problems[n_before:])}
-    for key in ("limits", "phi_limits"):
+    reported = {key for key in ("limits", "phi_limits", "alpha_limits")
+                if f"{where}key '{key}'" in " ".join(col.problems[n_before:])}
+    for key in ("limits", "phi_limits", "alpha_limits"):
         lim = entry.get(key)
         if key in values and lim[0] > lim[1]:  # said in the file's units, not in radians
             col.add(where, key, f"lo > hi in {list(lim)!r}")
@@ -207,8 +210,8 @@ def _read_joint(entry: Any, i: int, col: _Collector) -> tuple[Joint, Link] | Non
         joint = Joint(type=jtype, name=name, **values)
     except ModelError as exc:
         for key, msg in exc.problems:
-            if key not in reported and not (key == "phi_limits" and "phi_limits" not in values and
-                                            f"{where}key 'phi_limits'" in " ".join(col.problems)):
+            if key not in reported and not (key in ("phi_limits", "alpha_limits") and key not in values and
+                                            f"{where}key '{key}'" in " ".join(col.problems)):
                 col.add(where, key, msg)
     except TypeError:
         pass  # a missing key, already reported
@@ -670,7 +673,8 @@ def robot_to_toml(robot: Robot) -> str:
             m = joint.mimic
             e["mimic"] = {"joint": robot.joints[m.leader].name or m.leader + 1, "multiplier": m.multiplier,
                           "offset": _deg(m.offset) if joint.type is JointType.R else m.offset}
-        keys = ("theta", "a", "phi", "alpha", "beta") if joint.type is JointType.S else ("theta", "h", "r", "alpha", "beta")
+        keys = {JointType.S: ("theta", "a", "phi", "alpha", "beta"), JointType.U: ("theta", "h", "alpha", "beta")}.get(
+            joint.type, ("theta", "h", "r", "alpha", "beta"))
         for key in keys:
             v = getattr(joint, key)
             e[key] = _deg(v) if key in _ANGLES else v
@@ -679,6 +683,8 @@ def robot_to_toml(robot: Robot) -> str:
             e["limits"] = [lim_conv(x) for x in joint.limits]
         if joint.phi_limits is not None:
             e["phi_limits"] = [_deg(x) for x in joint.phi_limits]
+        if joint.alpha_limits is not None:
+            e["alpha_limits"] = [_deg(x) for x in joint.alpha_limits]
         e["mass"] = link.mass
         e["inertia"] = list(link.inertia)
         if link.com is not None:

@@ -30,7 +30,7 @@ def parameter_table(robot: Robot) -> str:
     """The C-B parameters and mass properties as a Markdown table.
 
     Angles in degrees, lengths in metres; a variable is marked ``*`` at its reference
-    value; an S joint shows ``a`` in the h column. Limits that depart from the printed
+    value (a U joint's theta and alpha both); an S joint shows ``a`` in the h column. Limits that depart from the printed
     thesis table (:data:`PRINTED_TABLE_DEPARTURES`) are marked ``[1]`` and footnoted.
     """
     marked, notes = _departures(robot)
@@ -40,7 +40,8 @@ def parameter_table(robot: Robot) -> str:
     lines = [f"**{robot.name}**: {robot.source}", "", head, "|" + "---|" * (11 if tree else 10)]
     deg = math.degrees
     for i, (j, l) in enumerate(zip(robot.joints, robot.links), start=1):
-        theta = _g(deg(j.theta)) + ("*" if j.type in (JointType.R, JointType.S) else "")
+        theta = _g(deg(j.theta)) + ("*" if j.type in (JointType.R, JointType.S, JointType.U) else "")
+        alpha = _g(deg(j.alpha)) + ("*" if j.type is JointType.U else "")
         h = f"a = {_g(j.a)}" if j.type is JointType.S else _g(j.h) + ("*" if j.type is JointType.P else "")
         if j.type is JointType.F:
             limits = "fixed"
@@ -48,6 +49,9 @@ def parameter_table(robot: Robot) -> str:
             limits = f"{_g(j.limits[0])} / {_g(j.limits[1])} m"
         else:
             limits = f"{_g(deg(j.limits[0]))} / {_g(deg(j.limits[1]))} deg"
+        if j.type is JointType.U:  # theta's, then alpha's
+            limits = (f"theta {_g(deg(j.limits[0]))} / {_g(deg(j.limits[1]))} deg, "
+                      f"alpha {_g(deg(j.alpha_limits[0]))} / {_g(deg(j.alpha_limits[1]))} deg")
         if j.mimic is not None:
             m = j.mimic
             off = f"{_g(deg(m.offset))} deg" if j.type is JointType.R else f"{_g(m.offset)} m"
@@ -56,7 +60,7 @@ def parameter_table(robot: Robot) -> str:
             limits += f" [{marked[i]}]"
         p = robot.parents[i - 1]
         parent = f"{p + 1} ({robot.link_names[p]}) | " if tree and p >= 0 else ("0 (base) | " if tree else "")
-        lines.append(f"| {i} | {j.type.value} | {j.name or ''} | {parent}{theta} | {h} | {_g(j.r)} | {_g(deg(j.alpha))} | "
+        lines.append(f"| {i} | {j.type.value} | {j.name or ''} | {parent}{theta} | {h} | {_g(j.r)} | {alpha} | "
                      f"{_g(deg(j.beta))} | {limits} | {_g(l.mass)} |")
     lines += ([""] + [f"[{k}] {note}" for k, note in enumerate(notes, start=1)]) if notes else []
     return "\n".join(lines)

@@ -483,8 +483,13 @@ def to_mjcf(robot: Robot, *, limits: bool = False) -> str:
     Raises
     ------
     MJCFExportError
-        Names MuJoCo would refuse (a link named ``world``, two bodies or joints of one name).
+        Names MuJoCo would refuse (a link named ``world``, two bodies or joints of one name);
+        a universal (U) joint, which this writer does not write yet (its URDF export does).
     """
+    for i, j in enumerate(robot.joints):
+        if j.type is JointType.U:
+            raise MJCFExportError(f"{robot.name}: joint {i + 1} ({j.name or robot.joint_names[i]}) is a universal (U) "
+                                  "joint, which the MJCF export does not write yet (export it as URDF)")
     link_names, joint_vars = _names(robot)
     n = robot.n
     coms = com_in_body(robot)

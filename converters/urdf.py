@@ -10,6 +10,11 @@ name when it has one, the joint names the variables' names)
   about y -> ``link<i>`` (carries the mass) -> revolute ``phi<i>_mimic`` about y at
   (0, 0, a) mimicking ``phi<i>`` with multiplier -1 -> ``link<i>_tip``; the two
   connecting links carry only :data:`MINIMAL_MASS` so that every engine loads them;
+* U (universal; URDF has no such joint): revolute ``theta<i>`` about z at (0, 0, h) ->
+  ``link<i>_cross`` (the cross, which carries only :data:`MINIMAL_MASS`, as an S joint's
+  yaw link: the C-B model's cross is massless) -> revolute ``alpha<i>`` about the cross'
+  x axis -> ``link<i>`` (carries the mass), in the C-B body frame (a named frame of the
+  link's own name, an import's, is then a child of it);
 * F (fixed C-B link): fixed joint ``fixed<i>``, child ``link<i>``.
 
 The joint's origin is what the parent link's T adds after that joint's own motion (the
@@ -147,6 +152,8 @@ def _segments(joint: Joint) -> list[tuple[np.ndarray, np.ndarray]]:
         return [(o, up), (up, np.array([joint.r, 0, joint.h]))]
     if joint.type is JointType.P:
         return [(np.array([0.0, 0, -joint.h]), o), (o, np.array([joint.r, 0.0, 0]))]
+    if joint.type is JointType.U:
+        return []  # the tip is at the cross, the body's origin
     return [(o, np.array([0.0, 0, joint.a]))]
 
 
@@ -163,6 +170,8 @@ def _link_frame_offset(robot: Robot, i: int) -> np.ndarray:
     (an imported robot's own URDF link frame) when a URDF joint can carry it (a rotation,
     and for a revolute joint a shift along its axis only), else the body frame itself."""
     name = robot.link_names[i]
+    if robot.joints[i].type is JointType.U:
+        return np.eye(4)  # two turns about crossed axes carry the body frame only
     for f in robot.frames:
         if f.name == name and f.link == i:
             O = f.matrix
@@ -274,6 +283,14 @@ def _build(robot: Robot) -> yourdfpy.Robot:
                                          mimic=mimic))
             links.append(body)
             tip = (body.name, Oi @ after_motion(joint))
+        elif joint.type is JointType.U:  # two revolute joints through a cross of minimal mass (O is the identity)
+            cross = f"{body.name}_cross"
+            links += [yourdfpy.Link(name=cross, inertial=_minimal_inertial()), body]
+            joints.append(yourdfpy.Joint(var_name[k], "revolute", parent, cross,
+                                         origin @ shape_matrix(0.0, joint.h, 0.0, 0.0, 0.0), z, limit=_limit(*lim[0])))
+            joints.append(yourdfpy.Joint(var_name[k + 1], "revolute", cross, body.name, np.eye(4), np.array([1.0, 0, 0]),
+                                         limit=_limit(*lim[1])))
+            tip = (body.name, after_motion(joint))
         else:
             yaw, tipl = f"{body.name}_yaw", f"{body.name}_tip"
             links += [yourdfpy.Link(name=yaw, inertial=_minimal_inertial()), body,
