@@ -12,7 +12,7 @@ How the module is built, top to bottom:
   joint's ``Rx(alpha)``, a free joint's pose) is formed here.
 * **The joint model**: what an algorithm asks of a joint (its variables, its motion
   subspace, the point it turns about, its generalized force, its motion in its own body's
-  frame, its placement), answered once per joint type (R, P, S with its two stages, X
+  frame), answered once per joint type (R, P, S with its two stages, X
   free, F fixed, U universal) by the helpers under "the joint model" below; the passes
   ask them.
 * **The passes**, each written once for chains and trees (joint i hangs from the tip
@@ -157,8 +157,12 @@ def _quaternion_rows(X, i, o, qx, qy, qz, qw):
 # -- the joint model ---------------------------------------------------------------------
 # What every algorithm asks of a joint, answered here once per joint type (R, P, S with
 # its two stages, X free, F fixed, U universal); the passes below ask these and do not switch on the
-# type themselves (the S joint's second stage, which moves other bodies than its own, is
-# the exception, named where it is; the CRBA skips fixed joints by their code):
+# type themselves (the exceptions, named where they are: the S joint's second stage, which
+# moves other bodies than its own; the placement in :func:`_chain` and :func:`_poses_range`,
+# whose per-type code stays in the pass: as a helper, IR-inlined or not, it cost 1.3-2.2x,
+# docs/performance.md; and, for the same reason, the CRBA's and the ABA's per-type terms:
+# fixed joints skipped, a P or U joint's lever arm, a free root's or a U joint's velocity
+# product):
 #   _nvel            a joint's entries of qd, qdd and tau;
 #   _axis            base axes: the motion subspace, variable a's unit axis and whether it
 #                    turns (about a line through the joint's point) or slides;
@@ -168,11 +172,7 @@ def _quaternion_rows(X, i, o, qx, qy, qz, qw):
 #                    children hang from (eq. 2.10; for other joints it is _column);
 #   _project         S^T f: variable a's generalized force from the joint's wrench;
 #   _axis_point      a point on variable a's axis (a U joint's alpha: its cross);
-#   _body_height     r_i - J_i along z_i (a P joint's h, a U joint's constant h);
-#   _place, _place_pose
-#                    the placement: the body's frame and rates from its joint's frame (the
-#                    forward pass), the body's frame in the poses' output;
-#   _velocity_product  the base-frame ABA's c = dS/dt qd;
+#   _u_velocity_product  a U joint's share of the base-frame ABA's c = dS/dt qd;
 #   _aba_one_column  the ABA's step of one column (R, P, an S joint's theta);
 #   _body_frames, _local_axis, _local_motion, _body_in_parent
 #                    the bodies' own frames (R, P, F; X for tau): whether a joint takes
@@ -295,151 +295,21 @@ def _local_motion(typ, w0, w1, w2, v0, v1, v2, x):
 
 
 @nb.njit(fastmath={"contract"}, cache=True, inline="always")
-def _place(ints, L, q, qd, qdd, W, i, rates, accelerations, place, T, at):
-    """Joint i's motion in base axes, the joint model's placement for :func:`_chain`: link i's
-    body rotation into W[i, RB] (an S joint's body y axis into W[i, YV]) and the tip frame's
-    rotation into W[i + 1, RF], from the joint's frame W[o] (o its parent's tip) and the
-    joint's own motion (R: Rz(theta); P: Tz(h) and the constant Rz(theta); S: Rz(theta),
-    then Ry(phi) for the body, the tip at a along the body z; U: Rz(theta) Tz(h) Rx(alpha);
-    X: the free body's pose; F: none). Returns the body origin r_i, its velocity and
-    acceleration, the body's angular velocity and acceleration, the tip frame's (which
-    differ from the body's for an S joint), and d = J_{i+1} - r_i; the rates are zero
-    without ``rates`` (accelerations without ``accelerations``)."""
-    n = L.shape[0]
-    zero = (0.0, 0.0, 0.0)
-    k, kv = ints[n + i], ints[3 * n + i]
-    typ = ints[i]
-    o = ints[2 * n + i] + 1  # the joint's frame
-    z = _col(W, o, RF, 2)
-    w, al = _get(W, o, WF), _get(W, o, ALF)
-    p, v, a = _get(W, o, PF), _get(W, o, VF), _get(W, o, AF)
-    if typ == R_ or typ == S_:
-        thd, thdd = qd[kv], qdd[kv]
-        if T is None:
-            c, s = np.cos(q[k]), np.sin(q[k])
-        else:
-            c, s = T[1, at + k], T[0, at + k]
-        for r in range(3):  # R Rz(theta)
-            x, y = W[o, RF + r, 0], W[o, RF + r, 1]
-            W[i, RB + r, 0] = c * x + s * y
-            W[i, RB + r, 1] = -s * x + c * y
-            W[i, RB + r, 2] = W[o, RF + r, 2]
-        w1, al1 = zero, zero
-        if rates:
-            w1 = _axpy(thd, z, w)
-            if accelerations:
-                al1 = _axpy(thdd, z, _axpy(1.0, _cross(w, (thd * z[0], thd * z[1], thd * z[2])), al))
-        if typ == S_:
-            phd, phdd = qd[kv + 1], qdd[kv + 1]
-            y = _col(W, i, RB, 1)
-            _put(W, i, YV, y)
-            _mm(W, i + 1, RF, W, i, RB, L, i, KR)  # the tip: R Rz(theta) Rx(alpha) Ry(beta)
-            if T is None:
-                c2, s2 = np.cos(q[k + 1]), np.sin(q[k + 1])
-            else:
-                c2, s2 = T[1, at + k + 1], T[0, at + k + 1]
-            for r in range(3):  # then Ry(phi) for the body
-                x0, x2 = W[i, RB + r, 0], W[i, RB + r, 2]
-                W[i, RB + r, 0] = c2 * x0 - s2 * x2
-                W[i, RB + r, 2] = s2 * x0 + c2 * x2
-            wbv, albv = zero, zero
-            if rates:
-                wbv = _axpy(phd, y, w1)
-                if accelerations:
-                    albv = _axpy(phdd, y, _axpy(1.0, _cross(w1, (phd * y[0], phd * y[1], phd * y[2])), al1))
-            wtip, altip = w1, al1
-            aS = L[i, SCALARS, 0]
-            d = (aS * W[i, RB, 2], aS * W[i, RB + 1, 2], aS * W[i, RB + 2, 2])
-        else:
-            wbv, albv = w1, al1
-            wtip, altip = w1, al1
-            _mm(W, i + 1, RF, W, i, RB, L, i, KR)
-            d = _mv(W, i, RB, _get(L, i, KT))
-        pb, vb, ab = p, v, a
-    elif typ == U_:  # R Rz(theta) Tz(h) Rx(alpha): about z_i, then about the body's x through the cross p + h z
-        if T is None:
-            c, s, c2, s2 = np.cos(q[k]), np.sin(q[k]), np.cos(q[k + 1]), np.sin(q[k + 1])
-        else:
-            c, s, c2, s2 = T[1, at + k], T[0, at + k], T[1, at + k + 1], T[0, at + k + 1]
-        for r in range(3):
-            x, y, zr = W[o, RF + r, 0], W[o, RF + r, 1], W[o, RF + r, 2]
-            y1 = -s * x + c * y
-            W[i, RB + r, 0] = c * x + s * y
-            W[i, RB + r, 1] = c2 * y1 + s2 * zr
-            W[i, RB + r, 2] = c2 * zr - s2 * y1
-        h = L[i, SCALARS, 2]
-        dz = (h * z[0], h * z[1], h * z[2])
-        pb = _axpy(1.0, dz, p)
-        xb = _col(W, i, RB, 0)
-        wbv, albv, vb, ab = zero, zero, zero, zero
-        if rates:
-            thd, ald = qd[kv], qd[kv + 1]
-            w1 = _axpy(thd, z, w)
-            wbv = _axpy(ald, xb, w1)
-            vb = _axpy(1.0, _cross(w, dz), v)
-            if accelerations:
-                al1 = _axpy(qdd[kv], z, _axpy(1.0, _cross(w, (thd * z[0], thd * z[1], thd * z[2])), al))
-                albv = _axpy(qdd[kv + 1], xb, _axpy(1.0, _cross(w1, (ald * xb[0], ald * xb[1], ald * xb[2])), al1))
-                ab = _axpy(1.0, _cross(w, _cross(w, dz)), _axpy(1.0, _cross(al, dz), a))
-        wtip, altip = wbv, albv
-        _mm(W, i + 1, RF, W, i, RB, L, i, KR)
-        d = _mv(W, i, RB, _get(L, i, KT))
-    elif typ == P_:
-        h, hd, hdd = q[k], qd[kv], qdd[kv]
-        _mm(W, i, RB, W, o, RF, L, i, RZ0)
-        wbv, albv = w, al
-        wtip, altip = w, al
-        dz = (h * z[0], h * z[1], h * z[2])
-        pb = _axpy(1.0, dz, p)
-        vb, ab = zero, zero
-        if rates:
-            vb = _axpy(hd, z, _axpy(1.0, _cross(w, dz), v))
-            if accelerations:
-                wz = _cross(w, (hd * z[0], hd * z[1], hd * z[2]))
-                ab = _axpy(hdd, z, _axpy(2.0, wz, _axpy(1.0, _cross(w, _cross(w, dz)), _axpy(1.0, _cross(al, dz), a))))
-        _mm(W, i + 1, RF, W, i, RB, L, i, KR)
-        d = _mv(W, i, RB, _get(L, i, KT))
-    elif typ == X_:  # a free joint: the body's pose from (x, y, z, qx, qy, qz, qw), its rates in its frame
-        _quaternion_rows(W, i, RB, q[k + 3], q[k + 4], q[k + 5], q[k + 6])
-        pb = (q[k], q[k + 1], q[k + 2]) if place else zero
-        wbv, albv, vb, ab = zero, zero, zero, zero
-        if rates:
-            vl, wl = (qd[kv], qd[kv + 1], qd[kv + 2]), (qd[kv + 3], qd[kv + 4], qd[kv + 5])
-            al_l = (qdd[kv], qdd[kv + 1], qdd[kv + 2])
-            wbv, vb = _mv(W, i, RB, wl), _mv(W, i, RB, vl)
-            albv = _mv(W, i, RB, (qdd[kv + 3], qdd[kv + 4], qdd[kv + 5]))
-            ab = _mv(W, i, RB, _axpy(1.0, _cross(wl, vl), al_l))  # classical: R (dv/dt + w x v), body axes
-        wtip, altip = wbv, albv
-        _mm(W, i + 1, RF, W, i, RB, L, i, KR)
-        d = _mv(W, i, RB, _get(L, i, KT))
-    else:  # F: the body frame is frame i
-        for r in range(3):
-            for cc in range(3):
-                W[i, RB + r, cc] = W[o, RF + r, cc]
-        wbv, albv = w, al
-        wtip, altip = w, al
-        pb, vb, ab = p, v, a
-        _mm(W, i + 1, RF, W, i, RB, L, i, KR)
-        d = _mv(W, i, RB, _get(L, i, KT))
-    return pb, vb, ab, wbv, albv, wtip, altip, d
-
-
-@nb.njit(fastmath={"contract"}, cache=True, inline="always")
 def _chain(ints, L, q, qd, qdd, W, with_com=True, rates=True, place=True, accelerations=True, T=None, at=0, path=None):
     """One state along the tree into ``work`` W: frames 0..n (R, p, w, v, al, a), bodies
-    0..n-1 (R, w, al), centres of mass (p, v, a) unless ``with_com`` is False, and each S
-    joint's body y axis. Joint i starts from its parent's tip frame W[ints[2 * n + i] + 1]; parents
-    come before their children, so one forward pass serves. Without ``rates`` only
-    rotations and positions (qd, qdd unread; the rows of rates are left as they were).
-    Without ``place`` a free root's body sits at the world origin: the dynamics do not
-    depend on where the robot stands (gravity is uniform), and positions near the origin
-    keep every digit of a robot 100 km away. Without ``accelerations`` (the ABA's pass,
-    which needs the velocities only) the angular and linear accelerations are neither
-    computed nor written (qdd unread). ``T``, ``at``: the state's sines and cosines in a
-    block of :func:`_block_trig` (entry k at T[:, at + k]); without, libm's per joint.
-    ``path``: the links to compute, ascending, each with its parents among them (one
-    frame's path from the base, :func:`cbkit._ik_kernels.frames`); the others' rows are
-    left as they were. None (every call but the one-frame kernels'): all."""
+    0..n-1 (R, w, al), centres of mass (p, v, a) unless ``with_com`` is False, each S
+    joint's body y axis. Joint i starts from its parent's tip frame; parents come before
+    their children, so one forward pass serves. Without ``rates`` only rotations and
+    positions (qd, qdd unread; the rows of rates left as they were). Without ``place`` a
+    free root's body sits at the world origin: the dynamics do not depend on where the
+    robot stands (gravity is uniform), and positions near the origin keep every digit of
+    a robot 100 km away. Without ``accelerations`` (the ABA's pass, which needs the
+    velocities only) the accelerations are neither computed nor written (qdd unread).
+    ``T``, ``at``: the state's sines and cosines in a block of :func:`_block_trig` (entry
+    k at T[:, at + k]); without, libm's per joint. ``path``: the links to compute,
+    ascending, each with its parents among them (one frame's path from the base,
+    :func:`cbkit._ik_kernels.frames`); the others' rows are left as they were. None
+    (every call but the one-frame kernels'): all."""
     n = L.shape[0]
     zero = (0.0, 0.0, 0.0)
     for r in range(3):
@@ -448,7 +318,116 @@ def _chain(ints, L, q, qd, qdd, W, with_com=True, rates=True, place=True, accele
         W[0, PF, r] = W[0, WF, r] = W[0, VF, r] = W[0, ALF, r] = W[0, AF, r] = 0.0
     for ii in range(n if path is None else path.shape[0]):
         i = ii if path is None else path[ii]
-        pb, vb, ab, wbv, albv, wtip, altip, d = _place(ints, L, q, qd, qdd, W, i, rates, accelerations, place, T, at)
+        k, kv = ints[n + i], ints[3 * n + i]
+        typ = ints[i]
+        o = ints[2 * n + i] + 1  # the joint's frame
+        z = _col(W, o, RF, 2)
+        w, al = _get(W, o, WF), _get(W, o, ALF)
+        p, v, a = _get(W, o, PF), _get(W, o, VF), _get(W, o, AF)
+        if typ == R_ or typ == S_:
+            thd, thdd = qd[kv], qdd[kv]
+            if T is None:
+                c, s = np.cos(q[k]), np.sin(q[k])
+            else:
+                c, s = T[1, at + k], T[0, at + k]
+            for r in range(3):  # R Rz(theta)
+                x, y = W[o, RF + r, 0], W[o, RF + r, 1]
+                W[i, RB + r, 0] = c * x + s * y
+                W[i, RB + r, 1] = -s * x + c * y
+                W[i, RB + r, 2] = W[o, RF + r, 2]
+            w1, al1 = zero, zero
+            if rates:
+                w1 = _axpy(thd, z, w)
+                if accelerations:
+                    al1 = _axpy(thdd, z, _axpy(1.0, _cross(w, (thd * z[0], thd * z[1], thd * z[2])), al))
+            if typ == S_:
+                phd, phdd = qd[kv + 1], qdd[kv + 1]
+                y = _col(W, i, RB, 1)
+                _put(W, i, YV, y)
+                _mm(W, i + 1, RF, W, i, RB, L, i, KR)  # the tip: R Rz(theta) Rx(alpha) Ry(beta)
+                if T is None:
+                    c2, s2 = np.cos(q[k + 1]), np.sin(q[k + 1])
+                else:
+                    c2, s2 = T[1, at + k + 1], T[0, at + k + 1]
+                for r in range(3):  # then Ry(phi) for the body
+                    x0, x2 = W[i, RB + r, 0], W[i, RB + r, 2]
+                    W[i, RB + r, 0] = c2 * x0 - s2 * x2
+                    W[i, RB + r, 2] = s2 * x0 + c2 * x2
+                wbv, albv = zero, zero
+                if rates:
+                    wbv = _axpy(phd, y, w1)
+                    if accelerations:
+                        albv = _axpy(phdd, y, _axpy(1.0, _cross(w1, (phd * y[0], phd * y[1], phd * y[2])), al1))
+                wtip, altip = w1, al1
+                aS = L[i, SCALARS, 0]
+                d = (aS * W[i, RB, 2], aS * W[i, RB + 1, 2], aS * W[i, RB + 2, 2])
+            else:
+                wbv, albv = w1, al1
+                wtip, altip = w1, al1
+                _mm(W, i + 1, RF, W, i, RB, L, i, KR)
+                d = _mv(W, i, RB, _get(L, i, KT))
+            pb, vb, ab = p, v, a
+        elif typ == U_:  # R Rz(theta) Tz(h) Rx(alpha): about z_i, then about the body's x through the cross p + h z
+            c, s, c2, s2 = ((np.cos(q[k]), np.sin(q[k]), np.cos(q[k + 1]), np.sin(q[k + 1])) if T is None else
+                            (T[1, at + k], T[0, at + k], T[1, at + k + 1], T[0, at + k + 1]))
+            for r in range(3):
+                x, y, zr = W[o, RF + r, 0], W[o, RF + r, 1], W[o, RF + r, 2]
+                y1 = -s * x + c * y
+                W[i, RB + r, 0] = c * x + s * y
+                W[i, RB + r, 1] = c2 * y1 + s2 * zr
+                W[i, RB + r, 2] = c2 * zr - s2 * y1
+            dz = (L[i, SCALARS, 2] * z[0], L[i, SCALARS, 2] * z[1], L[i, SCALARS, 2] * z[2])  # h z
+            pb, xb = _axpy(1.0, dz, p), _col(W, i, RB, 0)
+            wbv, albv, vb, ab = zero, zero, zero, zero
+            if rates:
+                thd, ald = qd[kv], qd[kv + 1]
+                w1 = _axpy(thd, z, w)
+                wbv = _axpy(ald, xb, w1)
+                vb = _axpy(1.0, _cross(w, dz), v)
+                if accelerations:
+                    al1 = _axpy(qdd[kv], z, _axpy(1.0, _cross(w, (thd * z[0], thd * z[1], thd * z[2])), al))
+                    albv = _axpy(qdd[kv + 1], xb, _axpy(1.0, _cross(w1, (ald * xb[0], ald * xb[1], ald * xb[2])), al1))
+                    ab = _axpy(1.0, _cross(w, _cross(w, dz)), _axpy(1.0, _cross(al, dz), a))
+            wtip, altip = wbv, albv
+            _mm(W, i + 1, RF, W, i, RB, L, i, KR)
+            d = _mv(W, i, RB, _get(L, i, KT))
+        elif typ == P_:
+            h, hd, hdd = q[k], qd[kv], qdd[kv]
+            _mm(W, i, RB, W, o, RF, L, i, RZ0)
+            wbv, albv = w, al
+            wtip, altip = w, al
+            dz = (h * z[0], h * z[1], h * z[2])
+            pb = _axpy(1.0, dz, p)
+            vb, ab = zero, zero
+            if rates:
+                vb = _axpy(hd, z, _axpy(1.0, _cross(w, dz), v))
+                if accelerations:
+                    wz = _cross(w, (hd * z[0], hd * z[1], hd * z[2]))
+                    ab = _axpy(hdd, z, _axpy(2.0, wz, _axpy(1.0, _cross(w, _cross(w, dz)), _axpy(1.0, _cross(al, dz), a))))
+            _mm(W, i + 1, RF, W, i, RB, L, i, KR)
+            d = _mv(W, i, RB, _get(L, i, KT))
+        elif typ == X_:  # a free joint: the body's pose from (x, y, z, qx, qy, qz, qw), its rates in its frame
+            _quaternion_rows(W, i, RB, q[k + 3], q[k + 4], q[k + 5], q[k + 6])
+            pb = (q[k], q[k + 1], q[k + 2]) if place else zero
+            wbv, albv, vb, ab = zero, zero, zero, zero
+            if rates:
+                vl, wl = (qd[kv], qd[kv + 1], qd[kv + 2]), (qd[kv + 3], qd[kv + 4], qd[kv + 5])
+                al_l = (qdd[kv], qdd[kv + 1], qdd[kv + 2])
+                wbv, vb = _mv(W, i, RB, wl), _mv(W, i, RB, vl)
+                albv = _mv(W, i, RB, (qdd[kv + 3], qdd[kv + 4], qdd[kv + 5]))
+                ab = _mv(W, i, RB, _axpy(1.0, _cross(wl, vl), al_l))  # classical: R (dv/dt + w x v), body axes
+            wtip, altip = wbv, albv
+            _mm(W, i + 1, RF, W, i, RB, L, i, KR)
+            d = _mv(W, i, RB, _get(L, i, KT))
+        else:  # F: the body frame is frame i
+            for r in range(3):
+                for cc in range(3):
+                    W[i, RB + r, cc] = W[o, RF + r, cc]
+            wbv, albv = w, al
+            wtip, altip = w, al
+            pb, vb, ab = p, v, a
+            _mm(W, i + 1, RF, W, i, RB, L, i, KR)
+            d = _mv(W, i, RB, _get(L, i, KT))
         _put(W, i, PB, pb)
         _put(W, i + 1, PF, _axpy(1.0, d, pb))
         if with_com:
@@ -648,57 +627,6 @@ def _trig_scratch(start, stop, q):
     return np.empty((2, min(TRIG_BLOCK, stop - start) * q.shape[1]))
 
 
-@nb.njit(fastmath={"contract"}, cache=True, inline="always")
-def _place_pose(ints, L, q, T, at, H, s, i):
-    """Joint i's placement for :func:`_poses_range`, the joint model's: link i's body frame
-    into H[s, i + 1] from its joint's frame H[s, o] (the same product as :func:`_place`),
-    and the tip's offset from the body origin in the body axes before after_motion's
-    rotation (after_motion's own; an S joint's a (sin phi, 0, cos phi)), which the
-    caller turns into the tip frame in the same slot."""
-    n = L.shape[0]
-    typ, k, o, j = ints[i], ints[n + i], ints[2 * n + i] + 1, i + 1
-    if typ == R_ or typ == S_:  # R Rz(theta)
-        c, sg = T[1, at + k], T[0, at + k]
-        for r in range(3):
-            x, y = H[s, o, r, 0], H[s, o, r, 1]
-            H[s, j, r, 0] = c * x + sg * y
-            H[s, j, r, 1] = c * y - sg * x
-            H[s, j, r, 2] = H[s, o, r, 2]
-            H[s, j, r, 3] = H[s, o, r, 3]
-    elif typ == U_:  # R Rz(theta) Rx(alpha), the origin moved the constant h along z
-        c, sg, c2, s2 = T[1, at + k], T[0, at + k], T[1, at + k + 1], T[0, at + k + 1]
-        h = L[i, SCALARS, 2]
-        for r in range(3):
-            x, y, z = H[s, o, r, 0], H[s, o, r, 1], H[s, o, r, 2]
-            y1 = c * y - sg * x
-            H[s, j, r, 0] = c * x + sg * y
-            H[s, j, r, 1] = c2 * y1 + s2 * z
-            H[s, j, r, 2] = c2 * z - s2 * y1
-            H[s, j, r, 3] = H[s, o, r, 3] + h * z
-    elif typ == P_:  # R Rz(theta), the origin moved h along z
-        h = q[s, k]
-        for r in range(3):
-            x, y, z = H[s, o, r, 0], H[s, o, r, 1], H[s, o, r, 2]
-            for c in range(3):
-                H[s, j, r, c] = x * L[i, RZ0, c] + y * L[i, RZ0 + 1, c] + z * L[i, RZ0 + 2, c]
-            H[s, j, r, 3] = H[s, o, r, 3] + h * z
-    elif typ == X_:  # a free joint: (x, y, z, qx, qy, qz, qw)
-        _quaternion_rows(H[s], j, 0, q[s, k + 3], q[s, k + 4], q[s, k + 5], q[s, k + 6])
-        for r in range(3):
-            H[s, j, r, 3] = q[s, k + r]
-    else:  # F: the parent's frame
-        for r in range(3):
-            for c in range(4):
-                H[s, j, r, c] = H[s, o, r, c]
-    # the tip: the body frame (an S joint's before Ry(phi)) times after_motion; its origin
-    # the body's plus after_motion's offset, an S joint's a (sin phi, 0, cos phi) instead
-    t0, t1, t2 = L[i, KT, 0], L[i, KT, 1], L[i, KT, 2]
-    if typ == S_:
-        a = L[i, SCALARS, 0]
-        t0, t1, t2 = a * T[0, at + k + 1], 0.0, a * T[1, at + k + 1]
-    return t0, t1, t2
-
-
 @nb.njit(fastmath={"contract"}, cache=True)
 def _poses_range(start, stop, ints, L, q, H):
     """States start..stop-1: the frames alone into H (N, n+1, 4, 4), base frame [m]. The
@@ -717,8 +645,46 @@ def _poses_range(start, stop, ints, L, q, H):
             for c in range(4):
                 H[s, 0, r, c] = 1.0 if r == c else 0.0
         for i in range(n):
-            t0, t1, t2 = _place_pose(ints, L, q, T, at, H, s, i)
-            j = i + 1
+            typ, k, o, j = ints[i], ints[n + i], ints[2 * n + i] + 1, i + 1
+            if typ == R_ or typ == S_:  # R Rz(theta)
+                c, sg = T[1, at + k], T[0, at + k]
+                for r in range(3):
+                    x, y = H[s, o, r, 0], H[s, o, r, 1]
+                    H[s, j, r, 0] = c * x + sg * y
+                    H[s, j, r, 1] = c * y - sg * x
+                    H[s, j, r, 2] = H[s, o, r, 2]
+                    H[s, j, r, 3] = H[s, o, r, 3]
+            elif typ == U_:  # R Rz(theta) Rx(alpha), the origin moved the constant h along z
+                c, sg, c2, s2 = T[1, at + k], T[0, at + k], T[1, at + k + 1], T[0, at + k + 1]
+                h = L[i, SCALARS, 2]
+                for r in range(3):
+                    x, y, z = H[s, o, r, 0], H[s, o, r, 1], H[s, o, r, 2]
+                    y1 = c * y - sg * x
+                    H[s, j, r, 0] = c * x + sg * y
+                    H[s, j, r, 1] = c2 * y1 + s2 * z
+                    H[s, j, r, 2] = c2 * z - s2 * y1
+                    H[s, j, r, 3] = H[s, o, r, 3] + h * z
+            elif typ == P_:  # R Rz(theta), the origin moved h along z
+                h = q[s, k]
+                for r in range(3):
+                    x, y, z = H[s, o, r, 0], H[s, o, r, 1], H[s, o, r, 2]
+                    for c in range(3):
+                        H[s, j, r, c] = x * L[i, RZ0, c] + y * L[i, RZ0 + 1, c] + z * L[i, RZ0 + 2, c]
+                    H[s, j, r, 3] = H[s, o, r, 3] + h * z
+            elif typ == X_:  # a free joint: (x, y, z, qx, qy, qz, qw)
+                _quaternion_rows(H[s], j, 0, q[s, k + 3], q[s, k + 4], q[s, k + 5], q[s, k + 6])
+                for r in range(3):
+                    H[s, j, r, 3] = q[s, k + r]
+            else:  # F: the parent's frame
+                for r in range(3):
+                    for c in range(4):
+                        H[s, j, r, c] = H[s, o, r, c]
+            # the tip: the body frame (an S joint's before Ry(phi)) times after_motion; its origin
+            # the body's plus after_motion's offset, an S joint's a (sin phi, 0, cos phi) instead
+            t0, t1, t2 = L[i, KT, 0], L[i, KT, 1], L[i, KT, 2]
+            if typ == S_:
+                a = L[i, SCALARS, 0]
+                t0, t1, t2 = a * T[0, at + k + 1], 0.0, a * T[1, at + k + 1]
             for r in range(3):
                 x, y, z = H[s, j, r, 0], H[s, j, r, 1], H[s, j, r, 2]
                 for c in range(3):
@@ -943,18 +909,6 @@ def _tip_offset(ints, L, W, i):
 
 
 @nb.njit(fastmath={"contract"}, cache=True)
-def _body_height(ints, L, q, i):
-    """r_i - J_i along z_i: how far link i's body origin sits from its joint's point, a P
-    joint's travel h (q), a U joint's constant h (the cross), 0 for the others [m]."""
-    typ = ints[i]
-    if typ == P_:
-        return q[ints[(ints.shape[0] >> 2) + i]]
-    if typ == U_:
-        return L[i, SCALARS, 2]
-    return 0.0
-
-
-@nb.njit(fastmath={"contract"}, cache=True)
 def _about_own(ints, L, W, i):
     """:func:`_about` from link i's own origin r_i = W[i, PB], from rotations alone (no
     position from the base origin enters): R_b c of its centre of mass, and the tip."""
@@ -982,8 +936,8 @@ def _mass_matrix(ints, L, mp, q, W, cm, ch, cI, Iown, D, f, diag, Mout):
     Composite i holds link i and every link below it in the tree, with the payload (a
     point on link n at its tip) where link n is among them; its mass, first moment and
     rotational inertia are taken about link i's body origin r_i (W[i, PB]: J_i for R, S
-    and F joints, the origin moved along z by h for a P or U joint (:func:`_body_height`;
-    a U joint's cross, on both its axes), a free body's origin), and
+    and F joints, the origin moved along z by h for a P or U joint (a U joint's cross, on
+    both its axes), a free body's origin), and
     a child's are moved to its parent's point by the parallel-axis rule with the first
     moment. A variable j of joint i moves composite i rigidly with the unit twist S_j at
     r_i (R and an S joint's theta: (z, 0), rotation about z_i through J_i = r_i; P: (0,
@@ -1012,11 +966,12 @@ def _mass_matrix(ints, L, mp, q, W, cm, ch, cI, Iown, D, f, diag, Mout):
         cm[i] = m
         ch[i, 0], ch[i, 1], ch[i, 2] = h[0], h[1], h[2]
         p = ints[2 * n + i]
-        if p >= 0:  # J_i - r_p, then r_i - J_i (:func:`_body_height`)
+        if p >= 0:  # J_i - r_p, then r_i - J_i: a P joint's own travel h z, a U joint's constant h z
             e = _tip_offset(ints, L, W, p)
-            hz = _body_height(ints, L, q, i)
-            if hz != 0.0:
-                e = _axpy(hz, _col(W, p + 1, RF, 2), e)
+            if ints[i] == P_:
+                e = _axpy(q[ints[n + i]], _col(W, p + 1, RF, 2), e)
+            elif ints[i] == U_:
+                e = _axpy(L[i, SCALARS, 2], _col(W, p + 1, RF, 2), e)
             _put(W, i, FA, e)
     for i in range(n - 1, 0, -1):  # composites, from the leaves: children come after parents
         p = ints[2 * n + i]
@@ -1210,18 +1165,11 @@ def _crf(v, f):
     return (top[0], top[1], top[2], bot[0], bot[1], bot[2])
 
 
-@nb.njit(fastmath={"contract"}, cache=True, inline="always")
-def _velocity_product(typ, S, i, vp, sq, qd, s, k):
-    """The base-frame ABA's velocity-product term of a joint, c = dS/dt qd, from its
-    parent's velocity vp and S qd (sq): columns fixed in the parent, vp x_m (S qd); a free
-    root's columns move with its own body (c = v x_m v = 0); a U joint's alpha column turns
-    with theta besides, + (s_theta theta') x_m (s_alpha alpha')."""
-    if typ == X_:
-        return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
-    cc = _crm(vp, sq)
-    if typ != U_:
-        return cc
-    t, x = qd[s, k], qd[s, k + 1]
+@nb.njit(fastmath={"contract"}, cache=True)
+def _u_velocity_product(S, i, t, x, cc):
+    """A U joint's velocity-product term in the base-frame ABA: cc (its parent's velocity
+    x_m S qd) plus (s_theta theta') x_m (s_alpha alpha'), since alpha's column turns with
+    theta (t, x: theta', alpha')."""
     e = _crm((S[i, 0, 0] * t, S[i, 1, 0] * t, S[i, 2, 0] * t, S[i, 3, 0] * t, S[i, 4, 0] * t, S[i, 5, 0] * t),
              (S[i, 0, 1] * x, S[i, 1, 1] * x, S[i, 2, 1] * x, S[i, 3, 1] * x, S[i, 4, 1] * x, S[i, 5, 1] * x))
     return cc[0] + e[0], cc[1] + e[1], cc[2] + e[2], cc[3] + e[3], cc[4] + e[4], cc[5] + e[5]
@@ -1487,7 +1435,9 @@ def _aba_range(start, stop, ints, L, g, mp, q, qd, tau, qdd, ok):
                     sq = (sq[0] + S[i, 0, a] * x, sq[1] + S[i, 1, a] * x, sq[2] + S[i, 2, a] * x,
                           sq[3] + S[i, 3, a] * x, sq[4] + S[i, 4, a] * x, sq[5] + S[i, 5, a] * x)
                 vp = (V[i, 0] - sq[0], V[i, 1] - sq[1], V[i, 2] - sq[2], V[i, 3] - sq[3], V[i, 4] - sq[4], V[i, 5] - sq[5])
-                cc = _velocity_product(typ, S, i, vp, sq, qd, s, k)
+                cc = _crm(vp, sq) if typ != X_ else (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)  # a free root's columns move with it
+                if typ == U_:  # alpha's axis turns with theta: + (s_theta theta') x_m (s_alpha alpha')
+                    cc = _u_velocity_product(S, i, qd[s, k], qd[s, k + 1], cc)
                 for r in range(6):
                     C[i, r] = cc[r]
             for r in range(6):  # bias force v x_f (I v)
