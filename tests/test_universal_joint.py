@@ -20,7 +20,7 @@ from cbkit.errors import ModelError, RobotFileError
 from cbkit.model import Joint, JointType, Link, Robot, inertia_products
 from cbkit.notation import after_motion, com_in_body, shape_matrix, variable_matrices
 from cbkit.robotfile import robot_from_toml, robot_to_toml
-from converters.urdf import to_urdf
+from cbkit.converters.urdf import to_urdf
 from tests.helpers import scaled
 
 TOL = 1e-12
@@ -277,7 +277,7 @@ def test_universal_joint_in_the_parameter_table():
 
 
 def test_universal_joint_mjcf_export_refuses_in_one_line():
-    from converters.mjcf import MJCFExportError, to_mjcf
+    from cbkit.converters.mjcf import MJCFExportError, to_mjcf
 
     robot = _robot("chain")
     with pytest.raises(MJCFExportError, match=r"u_chain: joint 1 \(.*\) is a universal \(U\) joint") as exc:
