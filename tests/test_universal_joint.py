@@ -283,3 +283,14 @@ def test_universal_joint_mjcf_export_refuses_in_one_line():
     with pytest.raises(MJCFExportError, match=r"u_chain: joint 1 \(.*\) is a universal \(U\) joint") as exc:
         to_mjcf(robot)
     assert "\n" not in str(exc.value)
+
+
+@pytest.mark.xfail(strict=True, reason="cbkit/_body_kernels.py (the whole-body kernels, another engineer's file this "
+                   "round) has no U joint yet: its compiled com_jacobian and centroidal_momentum_matrix take a U joint "
+                   "as an R joint and leave alpha's column unwritten (1e248, NaN); the numpy path is right")
+def test_universal_joint_whole_body_compiled_equals_numpy():
+    robot = _robot("chain")
+    q, _, _ = _states(robot, 15)
+    for name in ("com_jacobian", "centroidal_momentum_matrix"):
+        a, b = (getattr(cbkit, name)(robot, q, backend=x) for x in ("compiled", "numpy"))
+        assert scaled(a, b) <= TOL, name
