@@ -162,7 +162,7 @@ def test_universal_joint_compiled_equals_numpy(kind):
               "com_accelerations", "angular_velocities", "angular_accelerations", "frame_angular_velocities",
               "frame_angular_accelerations"):
         assert scaled(getattr(a, f), getattr(b, f)) <= TOL, f
-    poses = cbkit.forward_kinematics(robot, q, backend="compiled").frames  # poses alone: their own kernel
+    poses = cbkit.forward_kinematics(robot, q, outputs=("frames",), backend="compiled").frames  # poses alone: their kernel
     assert scaled(poses, b.frames) <= TOL
     a, b = (cbkit.inverse_dynamics(robot, q, qd, qdd, backend=x) for x in ("compiled", "numpy"))
     for f in ("tau", "forces", "moments"):
