@@ -49,7 +49,7 @@ import numba as nb
 import numpy as np
 
 from ._kernels import QUATERNION_LEAN, TRIG_LIMIT, _crba_range, _sincos
-from .chain import F_, KR, KT, LINK_ROWS, P_, R_, RZ0, S_, SCALARS, X_
+from .chain import F_, KR, KT, LINK_ROWS, P_, R_, RZ0, S_, SCALARS, U_, X_
 
 __all__ = ["body_arrays", "body_batch", "body_one", "body_range", "body_constants", "mass_batch", "mass_coupling",
            "mass_one", "mass_range"]
@@ -93,6 +93,17 @@ def _poses(ints, L, x, H):
                 H[j, r, 1] = c * b - sg * a
                 H[j, r, 2] = H[o, r, 2]
                 H[j, r, 3] = H[o, r, 3]
+        elif typ == U_:  # R Rz(theta) Rx(alpha), the origin moved the constant h along z
+            sg, c = _trig(x[k])
+            s2, c2 = _trig(x[k + 1])
+            h = L[i, SCALARS, 2]
+            for r in range(3):
+                a, b, z = H[o, r, 0], H[o, r, 1], H[o, r, 2]
+                y1 = c * b - sg * a
+                H[j, r, 0] = c * a + sg * b
+                H[j, r, 1] = c2 * y1 + s2 * z
+                H[j, r, 2] = c2 * z - s2 * y1
+                H[j, r, 3] = H[o, r, 3] + h * z
         elif typ == P_:  # R Rz(theta), the origin moved h along z
             h = x[k]
             for r in range(3):
@@ -304,11 +315,19 @@ def _state(ints, x, L, mp, total, Hs, Gv, rows, A, com, P, T, O, Y, Ax):
                 _column(out, k + c, rows, scale, T, i, 0.0, 0.0, 0.0, e0, e1, e2, False)
                 v0, v1, v2 = _cross(e0, e1, e2, b0, b1, b2)
                 _column(out, k + 3 + c, rows, scale, T, i, e0, e1, e2, v0, v1, v2, False)
-        else:  # R, S: theta about z through J_a
+        else:  # R, S, U: theta about z through J_a
             z0, z1, z2 = Hs[o, 0, 2], Hs[o, 1, 2], Hs[o, 2, 2]
             b0, b1, b2 = g0 - Hs[o, 0, 3], g1 - Hs[o, 1, 3], g2 - Hs[o, 2, 3]
             v0, v1, v2 = _cross(z0, z1, z2, b0, b1, b2)
             _column(out, k, rows, scale, T, i, z0, z1, z2, v0, v1, v2, False)
+            if typ == U_:  # alpha: the subtree about the cross' x axis (Rz(theta) x) through J_a + h z
+                sg, c = _trig(x[ints[n + i]])  # theta (k is alpha's velocity column less one)
+                e0 = c * Hs[o, 0, 0] + sg * Hs[o, 0, 1]
+                e1 = c * Hs[o, 1, 0] + sg * Hs[o, 1, 1]
+                e2 = c * Hs[o, 2, 0] + sg * Hs[o, 2, 1]
+                h = L[i, SCALARS, 2]
+                v0, v1, v2 = _cross(e0, e1, e2, b0 - h * z0, b1 - h * z1, b2 - h * z2)
+                _column(out, k + 1, rows, scale, T, i, e0, e1, e2, v0, v1, v2, False)
             if typ == S_:  # phi: its own link about the body y axis through J_a, the links after it translated
                 y0, y1, y2 = Y[i, 0], Y[i, 1], Y[i, 2]
                 v0, v1, v2 = _cross(y0, y1, y2, b0, b1, b2)

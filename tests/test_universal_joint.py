@@ -287,12 +287,17 @@ def test_universal_joint_mjcf_export_refuses_in_one_line():
     assert "\n" not in str(exc.value)
 
 
-@pytest.mark.xfail(strict=True, reason="cbkit/_body_kernels.py (the whole-body kernels, another engineer's file this "
-                   "round) has no U joint yet: its compiled com_jacobian and centroidal_momentum_matrix take a U joint "
-                   "as an R joint and leave alpha's column unwritten (1e248, NaN); the numpy path is right")
-def test_universal_joint_whole_body_compiled_equals_numpy():
-    robot = _robot("chain")
+@pytest.mark.parametrize("kind", KINDS)
+def test_universal_joint_whole_body_compiled_equals_numpy(kind):
+    """The whole-body kernels' U joint (cbkit/_body_kernels.py: its poses and the alpha
+    column about the cross' x axis) against the numpy path; one state equal to the batch."""
+    robot = _robot(kind)
     q, _, _ = _states(robot, 15)
-    for name in ("com_jacobian", "centroidal_momentum_matrix"):
-        a, b = (getattr(cbkit, name)(robot, q, backend=x) for x in ("compiled", "numpy"))
+    for name in ("center_of_mass", "com_jacobian", "centroidal_momentum_matrix"):
+        def f(*args, **kwargs):  # center_of_mass: c (its rates are the Jacobian's, checked next)
+            out = getattr(cbkit, name)(*args, **kwargs)
+            return out[0] if isinstance(out, tuple) else out
+
+        a, b = (f(robot, q, backend=x) for x in ("compiled", "numpy"))
         assert scaled(a, b) <= TOL, name
+        assert np.array_equal(f(robot, q[3]), a[3]), name
