@@ -481,7 +481,8 @@ MUTANTS = [
     Mutant("whole-body pose pass: an S joint's tip offset with sin and cos swapped", "cbkit/_body_kernels.py",
            "t0, t1, t2 = a * sp, 0.0, a * cp", "t0, t1, t2 = a * cp, 0.0, a * sp", ("tests/test_whole_body.py",)),
     Mutant("whole-body pose pass: a P joint's slide along the parent's x, not z", "cbkit/_body_kernels.py",
-           "H[j, r, 3] = H[o, r, 3] + h * z", "H[j, r, 3] = H[o, r, 3] + h * a", ("tests/test_whole_body.py",)),
+           "L[i, RZ0 + 2, c]\n                H[j, r, 3] = H[o, r, 3] + h * z",
+           "L[i, RZ0 + 2, c]\n                H[j, r, 3] = H[o, r, 3] + h * a", ("tests/test_whole_body.py",)),
     Mutant("whole-body kernel: mimic tree coordinates without the offset b", "cbkit/_body_kernels.py",
            "            if coupled:  # the tree coordinates x = G q + b (a plain loop, each state's own)\n"
            "                for r in range(nx):\n                    acc = C[r, nq]",
