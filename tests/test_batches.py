@@ -85,6 +85,12 @@ def test_two_threads_equal_one_thread(case, monkeypatch):
 
     real = _ik_kernels.frames_batch
     monkeypatch.setattr(_ik_kernels, "frames_batch", lambda c, *a, _real=real: (chunks.append(c), _real(c, *a))[1])
+    from cbkit import _body_kernels  # the mass matrix's and the whole-body quantities' kernels
+
+    def spied(range_kernel, parallel_kernel, N, threads, *a, _real=_body_kernels._batch):
+        return _real(range_kernel, lambda c, *b: (chunks.append(c), parallel_kernel(c, *b))[1], N, threads, *a)
+
+    monkeypatch.setattr(_body_kernels, "_batch", spied)
     for name, call in {**_calls(*case), **_threads_only(*case)}.items():
         chunks.clear()
         one = _arrays(call(threads=1))
