@@ -69,6 +69,10 @@ def _make_kernel(depends: str):
     return frame_one
 
 
+#: the lean kernel's Python function, as numba's cache knows it (cbkit.cli.first_run asks
+#: whether it is compiled without compiling it)
+frame_one_py = _make_kernel(_DEPENDS)
+
 _RO_INTS = nb.types.Array(nb.int64, 1, "C", readonly=True)
 _RO_FLOATS = nb.types.Array(nb.float64, 1, "C", readonly=True)
 _OUT = nb.types.Array(nb.float64, 2, "C")

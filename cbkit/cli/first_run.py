@@ -113,7 +113,7 @@ def _kernel_functions(names: tuple[str, ...]):
 #: an idle machine, the worker's start and imports included: about 1.5 s)
 GROUPS: dict[str, tuple[str, tuple[str, ...], Callable[[], None], float]] = {
     "fk": ("forward kinematics", ("cbkit._kernels:_fk_range", "cbkit._kernels:_poses_range",
-                                  "cbkit._ik_kernels:frames_range", "cbkit._ik_kernels:frame_one"), _fk, 10.0),
+                                  "cbkit._ik_kernels:frames_range", "cbkit._frame_kernels:frame_one_py"), _fk, 10.0),
     # (fk: 7 s idle before the one-frame kernels; those measured ~12 s alone at a load of 7, about
     # 3 s idle by _slowdown's model)
     "id": ("inverse dynamics", ("cbkit._kernels:_rnea_range", "cbkit._kernels:_rnea_local_one",
