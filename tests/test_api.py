@@ -176,3 +176,15 @@ def test_a_public_function_is_not_replaced_by_its_module():
     assert sys.modules["cbkit.simulate"].Simulation is cbkit.Simulation
     importlib.reload(sys.modules["cbkit.simulate"])
     assert callable(cbkit.simulate)
+
+
+def test_reprs_are_one_readable_line():
+    robot = cbkit.load_robot("cincinnati_t3")
+    text = repr(robot)
+    assert "\n" not in text and len(text) < 120 and "chain of 6 joints (RRRRRR)" in text and "dof 6" in text
+    target = cbkit.forward_kinematics(robot, robot.home).frames[-1]
+    ik = cbkit.inverse_kinematics(robot, np.stack([target, target]))
+    line = repr(ik)
+    assert "\n" not in line and line.startswith("IKResult(2/2 converged, largest residual ")
+    worst = float(line.split("largest residual ")[1].split(" ")[0])
+    assert worst == pytest.approx(float(ik.residual.max()), rel=1e-3, abs=1e-300)

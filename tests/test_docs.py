@@ -102,3 +102,20 @@ def test_every_toml_block_is_a_valid_file(block, tmp_path):
         path.write_text(block.body, encoding="utf-8")
         robot = cbkit.load_robot(path)
         assert robot.dof == sum(2 if j["type"] == "S" else 0 if j["type"] == "F" else 1 for j in data["joints"])
+
+
+def test_the_docs_have_an_index_of_every_page_linked_from_the_readme():
+    """docs/index.md lists every page of docs/ once, on one line each with what it holds,
+    every link resolves, and the README links the index."""
+    import re
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    index = (root / "docs" / "index.md").read_text(encoding="utf-8")
+    rows = [line for line in index.splitlines() if line.startswith("| [")]
+    linked = [re.match(r"\| \[([\w.-]+)\]\(([\w.-]+)\) \| (.+) \|$", row) for row in rows]
+    assert all(linked), rows
+    assert all(m.group(1) == m.group(2) and len(m.group(3)) > 20 for m in linked)
+    pages = sorted(p.name for p in (root / "docs").glob("*.md") if p.name != "index.md")
+    assert sorted(m.group(2) for m in linked) == pages  # each page once, none missing, none extra
+    assert "(docs/index.md)" in (root / "README.md").read_text(encoding="utf-8")

@@ -350,3 +350,13 @@ def test_an_external_wrench_is_the_transpose_of_its_frames_jacobian(name):
     expect = base - sum(np.einsum("sij,si->sj", J_all[f], w) for f, w in total.items())
     tau = cbkit.rnea(robot, q, qd, qdd, external=total)
     np.testing.assert_allclose(tau, expect, atol=1e-10 * max(1.0, np.abs(expect).max()))
+
+
+def test_gravity_as_a_vector_is_refused_with_the_reason():
+    robot = cbkit.load_robot("cincinnati_t3")
+    for call in (lambda: cbkit.gravity_torques(robot, robot.home, gravity=[0, 0, -9.81]),
+                 lambda: cbkit.rnea(robot, robot.home, np.zeros(6), np.zeros(6), gravity=np.array([0.0, 9.81, 0.0]))):
+        with pytest.raises(cbkit.InputError, match=r"gravity must be one number, a magnitude along -Z .* got \(3,\)"):
+            call()
+    # a number still works, and 0 is 0
+    assert np.abs(cbkit.gravity_torques(robot, robot.home, gravity=0.0)).max() == 0.0

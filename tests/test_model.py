@@ -99,3 +99,11 @@ def test_every_reader_applies_the_one_check_alike(mass, inertia, fatal, other):
         assert any("link 'l1'" in m and "(kept as given)" in m for m in said), said
     elif not fatal:
         assert not any("link 'l1'" in m for m in said), said
+
+
+def test_a_joint_given_lists_is_hashable_and_equal_to_tuples():
+    a = cbkit.Joint(cbkit.JointType.R, limits=[-1.0, 1.0])
+    b = cbkit.Joint(cbkit.JointType.R, limits=(-1.0, 1.0))
+    assert a == b and hash(a) == hash(b) and isinstance(a.limits, tuple)
+    link = cbkit.Link(mass=1.0, inertia=[1, 1, 1, 0, 0, 0])
+    assert hash(link) == hash(cbkit.Link(mass=1.0, inertia=(1, 1, 1, 0, 0, 0)))

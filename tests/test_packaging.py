@@ -138,3 +138,9 @@ def test_a_non_editable_install_is_what_the_suite_imports():
             assert from_checkout, where
         else:  # a venv inside the checkout (.venv) is fine: its site-packages is not the source folders
             assert "site-packages" in where.parts and not from_checkout, where
+
+
+def test_the_package_declares_its_types():
+    from importlib import resources
+
+    assert resources.files("cbkit").joinpath("py.typed").is_file()
