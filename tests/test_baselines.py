@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import shutil
 
+import numpy as np
 import pytest
 
 import cbkit
@@ -78,3 +80,20 @@ def test_a_renamed_variable_of_a_bundled_robot_fails_its_baseline(tmp_path):
     assert failed == ["baseline: the model is not the baseline's: joint joint3: limits [[0.0, 0.3]] -> [[0.0, 0.25]]; "
                       "variable shoulder is now theta2"], failed
     assert all(r.passed for r in results if r.check.startswith("baseline: ") and r.check[10:] in QUANTITIES)
+
+
+def test_check_baseline_file_names_what_moved(tmp_path):
+    from cbkit.validation.regression import baseline_record, check_baseline_file, write_baseline_file
+
+    robot = cbkit.load_robot("ibm_7576_scara")
+    path = write_baseline_file(tmp_path / "scara.json", baseline_record(robot, states=3, seed=1))
+    same = check_baseline_file(path, robot)
+    assert not same.moved and same.same_model and max(same.errors.values()) < 1e-12
+    assert same.path == str(path)
+    heavier = dataclasses.replace(robot, links=robot.links[:3] + (dataclasses.replace(robot.links[3], mass=3.0),))
+    moved = check_baseline_file(path, heavier)
+    assert not moved.same_model and any("differs" in n for n in moved.notes)
+    names = {m.quantity for m in moved.moved}
+    assert "tau" in names and not any(n.startswith(("frames", "positions")) for n in names)  # kinematics unchanged
+    tau = next(m for m in moved.moved if m.quantity == "tau")
+    assert tau.error > 1e-3 and tau.old != tau.new and np.isfinite([tau.old, tau.new]).all()

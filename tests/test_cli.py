@@ -12,6 +12,7 @@ import pytest
 import cbkit
 from cbkit.cli import main
 from tests.helpers import png_has_content, cli
+from tests.thesis_reference import thesis_dynamics
 
 
 def run(*args):
@@ -178,3 +179,32 @@ def test_a_missing_extra_is_said_before_anything_compiles_or_loads(monkeypatch, 
     err = capsys.readouterr().err
     assert err == ("cbkit: error: cbkit app needs the 'app' extra (viser is not installed): "
                    "pip install '.[app]' from a checkout of cbkit\n")
+
+
+@pytest.mark.parametrize("method", ["recursive", "matrix"])
+def test_dynamics_method_and_formulation_from_the_command_line(method):
+    """The Unimate (S and P joints) at a moving state in the file's units: the thesis
+    formulation the command prints is the independent reference's, and differs from the
+    exact formulation's."""
+    robot = cbkit.load_robot("unimate_2000")
+    values = ["90", "10", "1.5", "20", "-30", "45"]
+    rates = ["30", "-20", "0.3", "40", "10", "-50"]   # deg/s, m/s for h2
+    accs = ["-60", "25", "-0.5", "15", "35", "20"]
+    rev = robot.is_revolute_variable
+    si = lambda v: np.where(rev, np.deg2rad(np.array(v, float)), np.array(v, float))  # noqa: E731
+    args = ["dynamics", "unimate_2000", *values, "--rates", *rates, "--accelerations", *accs, "--json", "--method", method]
+    thesis = json.loads(cli([*args, "--formulation", "thesis"]).stdout)
+    exact = json.loads(cli([*args, "--formulation", "exact"]).stdout)
+    assert (thesis["method"], thesis["formulation"]) == (method, "thesis")
+    ref = thesis_dynamics(robot, si(values)[None], si(rates)[None], si(accs)[None])
+    np.testing.assert_allclose(thesis["tau"], ref.tau[0], rtol=1e-9, atol=1e-8)
+    np.testing.assert_allclose(thesis["forces"], ref.forces[0], rtol=1e-9, atol=1e-8)
+    np.testing.assert_allclose(exact["tau"], cbkit.inverse_dynamics(robot, si(values), si(rates), si(accs)).tau,
+                               rtol=1e-12, atol=1e-10)
+    assert np.abs(np.subtract(thesis["tau"], exact["tau"])).max() > 1.0
+    # the table prints the same numbers
+    table = cli(["dynamics", "unimate_2000", *values, "--rates", *rates, "--accelerations", *accs, "--method", method,
+                 "--formulation", "thesis"]).stdout
+    assert f"({method}, thesis)" in table
+    rows = {line.split()[0]: float(line.split()[-1]) for line in table.splitlines() if line.strip().startswith(("theta", "phi", "h"))}
+    np.testing.assert_allclose([rows[f"{n}"] for n in robot.variable_names], ref.tau[0], rtol=1e-5, atol=1e-4)

@@ -2,11 +2,15 @@
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 
 import cbkit
 from cbkit.drawing import draw, loop_segments
+
+from tests.helpers import cli, png_has_content
 
 
 def _loop_lines(fig) -> dict[str, np.ndarray]:
@@ -71,3 +75,36 @@ def test_a_distance_loop_is_drawn_as_its_rod_and_a_coupling_not_at_all():
     assert set(lines) == {"coupler", "rod"}
     expected = np.stack([cbkit.frame_pose(robot2, q, f)[:3, 3] for f in rod.frames])
     np.testing.assert_allclose(lines["rod"], expected, atol=1e-12)
+
+
+def test_draw_writes_the_chain_at_the_given_pose(tmp_path, saved_figures):
+    """`cbkit draw` in degrees: the links drawn through the joint centres of forward
+    kinematics at that pose, the end effector starred, equal axis spans, the pose printed
+    in radians."""
+    robot = cbkit.load_robot("cincinnati_t3")
+    deg = [10.0, 40.0, -80.0, 20.0, 30.0, 0.0]
+    out = tmp_path / "t3.png"
+    r = cli(["draw", "cincinnati_t3", *deg, "-o", out])
+    assert r.returncode == 0, r.stderr
+    printed = [float(v) for v in re.search(r"q = \[([^\]]*)\]", r.stdout).group(1).split(",")]
+    np.testing.assert_allclose(printed, np.round(np.deg2rad(deg), 6), atol=1e-12)
+    fig = saved_figures["t3.png"]
+    (ax,) = fig.axes
+    assert ax.name == "3d"
+    J = cbkit.forward_kinematics(robot, np.deg2rad(deg)).positions
+    links = [np.array(line.get_data_3d()).T for line in ax.lines[:robot.n]]
+    for i, seg in enumerate(links):  # link i from J_i to J_{i+1}
+        np.testing.assert_allclose(seg[0], J[i], atol=1e-12)
+        np.testing.assert_allclose(seg[-1], J[i + 1], atol=1e-12)
+    spans = [np.diff(lim)[0] for lim in (ax.get_xlim(), ax.get_ylim(), ax.get_zlim())]
+    np.testing.assert_allclose(spans, spans[0], rtol=1e-9)
+    for lim, axis in zip((ax.get_xlim(), ax.get_ylim(), ax.get_zlim()), range(3)):
+        assert lim[0] <= J[:, axis].min() and J[:, axis].max() <= lim[1]
+    assert "RRRRRR" in ax.get_title() and ax.get_xlabel() == "X [m]"
+    png_has_content(out, (round(6.5 * 110), round(7 * 110)))
+
+
+def test_draw_refuses_a_format_it_cannot_write(tmp_path):
+    r = cli(["draw", "unimate_2000", "-o", tmp_path / "u.jpg"])
+    assert r.returncode == 2 and r.stderr.count("\n") == 1 and "u.jpg" in r.stderr
+    assert not (tmp_path / "u.jpg").exists()

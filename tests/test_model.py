@@ -13,7 +13,7 @@ import pytest
 import cbkit
 from cbkit.converters.urdf import from_urdf
 from cbkit.errors import CBKitError, CBKitWarning, ModelError, RobotFileError
-from cbkit.model import inertia_tensor, mass_property_problems
+from cbkit.model import inertia_tensor, mass_property_problems, inertia_products
 from cbkit.robotfile import robot_from_toml
 
 #: (mass, [Ixx, Iyy, Izz, Ixy, Iyz, Ixz], the keys of the fatal problems, of the others)
@@ -107,3 +107,23 @@ def test_a_joint_given_lists_is_hashable_and_equal_to_tuples():
     assert a == b and hash(a) == hash(b) and isinstance(a.limits, tuple)
     link = cbkit.Link(mass=1.0, inertia=[1, 1, 1, 0, 0, 0])
     assert hash(link) == hash(cbkit.Link(mass=1.0, inertia=(1, 1, 1, 0, 0, 0)))
+
+
+def test_inertia_tensor_of_point_masses_is_the_definition():
+    """For point masses m_k at r_k, the products are Ixy = sum m x y (eq. 3.14) and the
+    tensor is sum m (|r|^2 E - r r^T): inertia_tensor of the first is the second."""
+    rng = np.random.default_rng(41)
+    m, r = rng.uniform(0.5, 2.0, 5), rng.normal(size=(5, 3))
+    x, y, z = r.T
+    products = [np.sum(m * (y**2 + z**2)), np.sum(m * (x**2 + z**2)), np.sum(m * (x**2 + y**2)),
+                np.sum(m * x * y), np.sum(m * y * z), np.sum(m * x * z)]
+    I = sum(mk * (rk @ rk * np.eye(3) - np.outer(rk, rk)) for mk, rk in zip(m, r))
+    np.testing.assert_allclose(inertia_tensor(products), I, rtol=1e-14, atol=1e-14)
+    assert inertia_products(I) == pytest.approx(products, rel=1e-14, abs=1e-14)
+    # by hand: [Ixx, Iyy, Izz, Ixy, Iyz, Ixz] = [1, 2, 3, 0.1, 0.2, 0.3]
+    np.testing.assert_array_equal(inertia_tensor([1, 2, 3, 0.1, 0.2, 0.3]),
+                                  [[1, -0.1, -0.3], [-0.1, 2, -0.2], [-0.3, -0.2, 3]])
+    batch = rng.normal(size=(2, 4, 6))
+    T = inertia_tensor(batch)
+    assert T.shape == (2, 4, 3, 3)
+    np.testing.assert_array_equal(T[1, 2], inertia_tensor(batch[1, 2]))

@@ -3,11 +3,16 @@ each figure (axes, lines, legend placement, data ranges), not its pixels."""
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 
+import cbkit
 from cbkit import load_robot
+
+from tests.helpers import cli, png_has_content
 
 
 def _boxes(fig):
@@ -232,3 +237,67 @@ def test_spaces_caption_states_the_reading():
     # each curve's rates: 1 on its own sweeping variable only
     for c, qd in zip(moving.curves, moving.rates):
         assert qd[robot.variable_names.index(c.variable)] == 1.0 and qd.sum() == 1.0
+
+
+@pytest.fixture
+def drawn_figures(monkeypatch):
+    """Every figure cbkit saves, by file name, drawn but not rendered to a file, except the
+    ones named in the returned dict's ``render`` set (the gallery test renders them all)."""
+    import cbkit.drawing
+    import cbkit.figures
+
+    figures = {}
+    render = set()
+    for module in (cbkit.figures, cbkit.drawing):
+        real = module.save_figure_atomic
+
+        def keep(fig, path, real=real):
+            figures[path.name] = fig
+            return real(fig, path) if path.name in render else path
+
+        monkeypatch.setattr(module, "save_figure_atomic", keep)
+    return figures, render
+
+
+def test_figures_of_one_robot_hold_the_sweep_data(tmp_path, drawn_figures):
+    """`cbkit figures ibm_7576_scara`: the SCARA's thesis figures 2.26-2.31 and 3.10-3.11;
+    each force panel has one axes, a thesis (solid) and an exact (dashed) line per joint,
+    whose data are the sweep's joint forces. (One panel is rendered here; the slow
+    gallery test renders every figure of every robot.)"""
+    saved_figures, render = drawn_figures
+    render.add("fig3_10a_force_x.png")
+    r = cli(["figures", "ibm_7576_scara", "--out", tmp_path, "--resolution", "5", "--revolutions", "3", "--no-progress"])
+    assert r.returncode == 0, r.stderr
+    m = re.search(r"wrote (\d+) files in .*: (\d+) thesis figures and panels \((\S+)-(\S+)\)", r.stdout)
+    assert m and (m.group(3), m.group(4)) == ("2.26a", "3.11d")
+    html = [p.name for p in tmp_path.iterdir() if p.suffix == ".html"]
+    assert int(m.group(1)) == len(saved_figures) + len(html)
+    assert {f"fig3_1{n}{p}_{kind}_{c}.{ext}" for n, kind in ((0, "force"), (1, "moment"))
+            for p, c in zip("abcd", ("x", "y", "z", "res")) for ext in ("png", "svg")} <= set(saved_figures)
+    assert "ibm_7576_scara_pose.png" in saved_figures
+    robot = cbkit.load_robot("ibm_7576_scara")
+    _, k, q, qd, qdd = cbkit.sweep.sweep_states(robot)
+    for panel, comp in zip("abc", range(3)):
+        fig = saved_figures[f"fig3_10{panel}_force_{'xyz'[comp]}.png"]
+        ax = fig.axes[0]  # (each formulation its own panel where their scales part by more than 2)
+        assert fig._suptitle is not None and fig._suptitle.get_text().startswith(f"Fig. 3.10{panel}: IBM 7576 SCARA") \
+            or ax.get_title().startswith(f"Fig. 3.10{panel}: IBM 7576 SCARA")
+        data = [line for a in fig.axes for line in a.lines if len(line.get_xdata())]
+        assert len(data) == 2 * robot.n
+        solid = [line for line in data if line.get_linestyle() == "-"]
+        dashed = [line for line in data if line.get_linestyle() == "--"]
+        assert len(solid) == len(dashed) == robot.n
+        np.testing.assert_allclose(solid[0].get_xdata(), np.rad2deg(q[:, k]), rtol=1e-14)
+        for formulation, lines in (("thesis", solid), ("exact", dashed)):
+            F = cbkit.inverse_dynamics(robot, q, qd, qdd, formulation=formulation).forces
+            for i, line in enumerate(lines):
+                np.testing.assert_allclose(line.get_ydata(), F[:, i, comp], rtol=1e-12, atol=1e-9)
+        legend = next(lg for lg in [a.get_legend() for a in fig.axes] + list(fig.legends) if lg is not None)
+        labels = [t.get_text() for t in legend.get_texts()]
+        assert labels[:robot.n] == [f"joint {i + 1}" for i in range(robot.n)]
+        assert {"thesis formulation", "exact formulation"} <= {label.split(" (")[0] for label in labels} or len(fig.axes) == 2
+    fig = saved_figures["ibm_7576_scara_fig2_26a_workspace_xz.png"]
+    assert fig.axes and any(len(line.get_xdata()) for ax in fig.axes for line in ax.lines)
+    drawn = saved_figures["fig3_10a_force_x.png"]
+    w, h = drawn.get_size_inches() * drawn.dpi
+    png_has_content(tmp_path / "fig3_10a_force_x.png", (round(h), round(w)))

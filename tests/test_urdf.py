@@ -2,14 +2,16 @@
 
 from __future__ import annotations
 
+import dataclasses
 import io
 
 import numpy as np
 import pinocchio as pin
+import pytest
 import yourdfpy
 
 import cbkit
-from cbkit.converters.urdf import MINIMAL_MASS, frame_link_name, to_urdf
+from cbkit.converters.urdf import MINIMAL_MASS, frame_link_name, to_urdf, EXPORT_MARK, write_urdf
 from cbkit.model import JointType
 
 
@@ -253,3 +255,40 @@ def test_the_ur10_chain_check_and_diff_name_forearm_link(tmp_path):
     assert diff.returncode == 1, diff
     rows = [line for line in diff.stdout.splitlines() if "**" in line]
     assert len(rows) == 1 and "| elbow_joint | forearm_link |" in rows[0], diff.stdout
+
+
+def test_write_urdf_marks_its_files_and_keeps_others(tmp_path):
+    import pinocchio as pin
+
+    robot = cbkit.load_robot("unimate_2000")
+    path = write_urdf(robot, tmp_path / "u.urdf")
+    text = path.read_text()
+    assert EXPORT_MARK in text and text.replace(f"<!-- {EXPORT_MARK} {robot.name!r}: C-B frames as cb_frame<k> links -->\n", "") == to_urdf(robot)
+    assert pin.buildModelFromUrdf(str(path)).nq == robot.dof + 1  # theta1, phi1, its mimic, h2, theta3-5
+    write_urdf(robot, path)  # its own file: replaced
+    foreign = tmp_path / "other.urdf"
+    foreign.write_text("<robot name='mine'/>")
+    with pytest.raises(cbkit.URDFExportError, match="other.urdf: exists and was not written by cbkit"):
+        write_urdf(robot, foreign)
+    assert foreign.read_text() == "<robot name='mine'/>"
+    write_urdf(robot, foreign, force=True)
+    assert EXPORT_MARK in foreign.read_text()
+    link = tmp_path / "link.urdf"
+    link.symlink_to(path)
+    with pytest.raises(cbkit.URDFExportError, match="symbolic link"):
+        write_urdf(robot, link, force=True)
+    assert link.is_symlink() and EXPORT_MARK in path.read_text()
+
+
+def test_urdf_export_error_names_the_robot(tmp_path):
+    """A robot name no XML can hold: to_urdf raises URDFExportError naming it, and the
+    command exits 2 with one line and writes nothing."""
+    with pytest.raises(cbkit.ModelError, match="control character"):  # the one name rule refuses it first
+        dataclasses.replace(cbkit.load_robot("ibm_7576_scara"), name="arm\x01one")
+    robot = cbkit.load_robot("ibm_7576_scara")
+    object.__setattr__(robot, "name", "arm\x01one")  # past the model's check: the exporter's own defence
+    with pytest.raises(cbkit.URDFExportError, match="cannot write URDF"):
+        to_urdf(robot)
+    with pytest.raises(cbkit.URDFExportError):
+        write_urdf(robot, tmp_path / "x.urdf")
+    assert not (tmp_path / "x.urdf").exists()

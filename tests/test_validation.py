@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import numpy as np
@@ -152,3 +153,24 @@ def test_the_metric_scales_with_the_robot():
     # conditioning, not the metric's
     bad = [(r.check, r.max_rel) for r in results if not r.passed and r.quantity != "FD"]
     assert not bad and len(results) > 40
+
+
+def test_validate_robot_reports_real_numbers(monkeypatch):
+    from cbkit.validation import run as run_module
+
+    robot = cbkit.load_robot("ibm_7576_scara")
+    rep = run_module.validate_robot("ibm_7576_scara", robot, states=4, seed=3, engines=("pinocchio",))
+    assert rep.passed and rep.key == "ibm_7576_scara" and rep.robot is robot
+    assert {r.engine for r in rep.results} == {"pinocchio", ""}
+    assert all(np.isfinite(r.max_rel) and r.max_rel <= r.tolerance and r.states > 0 for r in rep.results)
+    assert {r.quantity for r in rep.results if r.engine == "pinocchio"} >= {"FK", "tau", "M"}
+    # the report's sweep: cbkit's tau along the thesis sweep, and Pinocchio's, agree
+    assert rep.sweep_variable == "theta2" and rep.sweep_tau.shape == rep.sweep_tau_pinocchio.shape
+    np.testing.assert_allclose(rep.sweep_tau, rep.sweep_tau_pinocchio, rtol=1e-9, atol=1e-9)
+    # engines holding another robot (link 4 heavier): the engine checks fail, by name
+    heavier = dataclasses.replace(robot, links=robot.links[:3] + (dataclasses.replace(robot.links[3], mass=3.0),))
+    real = run_module.robot_engines
+    monkeypatch.setattr(run_module, "robot_engines", lambda r, names: real(heavier, names))
+    bad = run_module.validate_robot("ibm_7576_scara", robot, states=4, seed=3, engines=("pinocchio",))
+    failed = {r.quantity for r in bad.results if not r.passed}
+    assert not bad.passed and {"tau", "M"} <= failed and "FK" not in failed
