@@ -30,8 +30,11 @@ Pinocchio's ``computeRNEADerivatives`` takes it.
 Mimic joints and the S mechanism's ``-phi`` are linear couplings of the spatial
 coordinates ``s = E q`` (in the tangent): ``dtau/dq = E^T (dtau_s/ds) E``.
 
-Also here: :func:`integrate` (``q (+) dq``) and the discrete transition of semi-implicit
-Euler, :func:`transition` and its Jacobians :func:`transition_derivatives`.
+Also here: :func:`integrate` (``q (+) dq``), the discrete transition of semi-implicit
+Euler or RK4, :func:`transition` and its Jacobians :func:`transition_derivatives`, the
+derivatives of a frame's velocity and acceleration
+(:func:`frame_velocity_derivatives`, :func:`frame_acceleration_derivatives`) and of a
+closed chain's constrained forward dynamics (:func:`closed_forward_dynamics_derivatives`).
 
 This numpy path is the reference the compiled (batched, ``threads=``, ``out=``) kernels
 will be held to when they gain the derivatives.
@@ -48,7 +51,9 @@ from .model import BASE, JointType, Robot
 from .notation import after_motion, com_in_body, free_pose, quaternion_matrix, shape_matrix
 from .state import joint_state, velocity_like
 
-__all__ = ["rnea_derivatives", "forward_dynamics_derivatives", "integrate", "dintegrate", "transition", "transition_derivatives", "jacobian_time_derivative", "SpatialTree", "spatial_tree", "spatial_state",
+__all__ = ["rnea_derivatives", "forward_dynamics_derivatives", "integrate", "dintegrate", "transition", "transition_derivatives", "jacobian_time_derivative",
+           "frame_velocity_derivatives", "frame_acceleration_derivatives", "closed_forward_dynamics_derivatives",
+           "INTEGRATORS", "SpatialTree", "spatial_tree", "spatial_state",
            "spatial_kinematics", "moved_inertia"]
 
 #: kinds of spatial joints
@@ -573,9 +578,11 @@ def _step(dt) -> float:
     return float(dt)
 
 
-def transition(robot: Robot, q, qd, tau, dt: float) -> tuple[np.ndarray, np.ndarray]:
+def transition(robot: Robot, q, qd, tau, dt: float, *, integrator: str = "euler") -> tuple[np.ndarray, np.ndarray]:
     """One step of semi-implicit (symplectic) Euler, MuJoCo's ``Euler`` integrator without
-    damping: ``qd' = qd + dt FD(q, qd, tau)``, ``q' = q (+) dt qd'`` (:func:`integrate`).
+    damping: ``qd' = qd + dt FD(q, qd, tau)``, ``q' = q (+) dt qd'`` (:func:`integrate`);
+    or, ``integrator="rk4"``, of the classical explicit Runge-Kutta method of order 4
+    (MuJoCo's ``RK4``, :func:`_rk4`).
 
     Parameters
     ----------
@@ -584,6 +591,8 @@ def transition(robot: Robot, q, qd, tau, dt: float) -> tuple[np.ndarray, np.ndar
     qd, tau : array_like, shape (..., nv)
     dt : float
         The step [s], in (0, 1].
+    integrator : {"euler", "rk4"}
+        Semi-implicit Euler (the default, as MuJoCo's) or RK4.
 
     Returns
     -------
@@ -592,8 +601,11 @@ def transition(robot: Robot, q, qd, tau, dt: float) -> tuple[np.ndarray, np.ndar
     from .rigid_body import forward_dynamics
 
     h = _step(dt)
+    rk4 = _integrator(integrator)
     q, qd, _ = joint_state(robot, q, qd)
     tau = velocity_like(robot, "tau", tau, q)
+    if rk4:
+        return _rk4(robot, q, qd, tau, h)[:2]
     qd_next = qd + h * forward_dynamics(robot, q, qd, tau)
     return integrate(robot, q, h * qd_next), qd_next
 
@@ -648,11 +660,13 @@ def dintegrate(robot: Robot, q, dv) -> tuple[np.ndarray, np.ndarray]:
     return D0, D1
 
 
-def transition_derivatives(robot: Robot, q, qd, tau, dt: float) -> tuple[np.ndarray, np.ndarray]:
+def transition_derivatives(robot: Robot, q, qd, tau, dt: float, *, integrator: str = "euler"
+                           ) -> tuple[np.ndarray, np.ndarray]:
     """The transition's Jacobians ``A = dx'/dx`` and ``B = dx'/dtau``, x = (q, qd), as
     MuJoCo's ``mjd_transitionFD`` lays them out (positions, then velocities), exact, from
     :func:`forward_dynamics_derivatives` and :func:`dintegrate` (``D0``, ``D1``: the
-    identity on a fixed base):
+    identity on a fixed base). ``integrator="rk4"``: the chain rule through the four
+    stages of :func:`_rk4`. Semi-implicit Euler:
 
         dqd'/dq = dt Fq,                dqd'/dqd = I + dt Fv,       dqd'/dtau = dt M^-1
         dq'/dq  = D0 + D1 dt dqd'/dq,   dq'/dqd  = D1 dt dqd'/dqd,  dq'/dtau  = D1 dt dqd'/dtau
@@ -674,6 +688,9 @@ def transition_derivatives(robot: Robot, q, qd, tau, dt: float) -> tuple[np.ndar
     from .rigid_body import forward_dynamics
 
     h = _step(dt)
+    if _integrator(integrator):
+        q, qd, _ = joint_state(robot, q, qd)
+        return _rk4(robot, q, qd, velocity_like(robot, "tau", tau, q), h, derivatives=True)[2:]
     Fq, Fv, Minv = forward_dynamics_derivatives(robot, q, qd, tau)
     nv = robot.nv
     eye = np.eye(nv)
@@ -772,3 +789,246 @@ def jacobian_time_derivative(robot: Robot, q, qd, *, frame=None) -> tuple[np.nda
         Jd[:, 3:, anc] = np.swapaxes(ds[..., 3:], 1, 2)
     E = st.E
     return (J @ E).reshape(batch + (6, robot.nv)), (Jd @ E).reshape(batch + (6, robot.nv))
+
+
+# ----------------------------------------------------------------------------------------
+# the discrete transition: RK4
+# ----------------------------------------------------------------------------------------
+
+#: the integrators of :func:`transition`
+INTEGRATORS = ("euler", "rk4")
+#: RK4's stages: each stage's state is the first moved by c_i dt times the previous stage's rates
+_RK4_C = (0.0, 0.5, 0.5, 1.0)
+_RK4_B = (1.0 / 6, 1.0 / 3, 1.0 / 3, 1.0 / 6)
+
+
+def _integrator(name) -> bool:
+    """True for RK4, False for semi-implicit Euler; anything else refused."""
+    from .errors import InputError
+
+    if not isinstance(name, str) or name not in INTEGRATORS:
+        raise InputError(f"integrator must be one of {', '.join(map(repr, INTEGRATORS))}, got {name!r}")
+    return name == "rk4"
+
+
+def _rk4(robot: Robot, q, qd, tau, h: float, derivatives: bool = False):
+    """One step of the classical RK4 (MuJoCo's ``mj_RungeKutta(m, d, 4)``) for checked
+    states: stage i at ``q_i = q (+) h c_i v_{i-1}``, ``v_i = qd + h c_i a_{i-1}``,
+    ``a_i = FD(q_i, v_i, tau)``; then ``q' = q (+) h sum b_i v_i``, ``qd' = qd + h sum
+    b_i a_i`` (c = 0, 1/2, 1/2, 1; b = 1/6, 1/3, 1/3, 1/6). The positions move along the
+    tangent, as MuJoCo's ``mj_integratePos`` (a free root: :func:`integrate`, its body twist).
+
+    With ``derivatives``, also ``A``, ``B`` by the chain rule: each stage's tangent with
+    respect to (dq, dqd, dtau), ``d q_i = D0 dq + D1 h c_i d v_{i-1}`` (:func:`dintegrate`
+    at ``q, h c_i v_{i-1}``), ``d a_i = Fq d q_i + Fv d v_i + M^-1 dtau``
+    (:func:`forward_dynamics_derivatives` at the stage).
+
+    Returns ``(q', qd')`` or ``(q', qd', A, B)``.
+    """
+    from .rigid_body import forward_dynamics
+
+    nv = robot.nv
+    batch = q.shape[:-1]
+    eye = np.eye(nv)
+    zero = np.zeros((nv, nv))
+    P0 = np.broadcast_to(np.concatenate([eye, zero, zero], -1), batch + (nv, 3 * nv))  # d q  / d(q, qd, tau)
+    V0 = np.broadcast_to(np.concatenate([zero, eye, zero], -1), batch + (nv, 3 * nv))  # d qd / d(q, qd, tau)
+    U0 = np.concatenate([zero, zero, eye], -1)
+    vs, accs, dvs, das = [], [], [], []
+    for c in _RK4_C:
+        if c == 0.0:
+            qi, vi = q, qd
+            dqi, dvi = P0, V0
+        else:
+            step = h * c * vs[-1]
+            qi, vi = integrate(robot, q, step), qd + h * c * accs[-1]
+            if derivatives:
+                D0, D1 = dintegrate(robot, q, step)
+                dqi = D0 @ P0 + h * c * D1 @ dvs[-1]
+                dvi = V0 + h * c * das[-1]
+        if derivatives:
+            Fq, Fv, Minv = forward_dynamics_derivatives(robot, qi, vi, tau)
+            dvs.append(dvi)
+            das.append(Fq @ dqi + Fv @ dvi + Minv @ U0)
+        vs.append(vi)
+        accs.append(forward_dynamics(robot, qi, vi, tau))
+    step = h * sum(b * v for b, v in zip(_RK4_B, vs))
+    q_next = integrate(robot, q, step)
+    qd_next = qd + h * sum(b * a for b, a in zip(_RK4_B, accs))
+    if not derivatives:
+        return q_next, qd_next
+    D0, D1 = dintegrate(robot, q, step)
+    dq_next = D0 @ P0 + h * D1 @ sum(b * d for b, d in zip(_RK4_B, dvs))
+    dv_next = V0 + h * sum(b * d for b, d in zip(_RK4_B, das))
+    J = np.concatenate([dq_next, dv_next], -2)  # (..., 2 nv, 3 nv)
+    return q_next, qd_next, J[..., :2 * nv], J[..., 2 * nv:]
+
+
+# ----------------------------------------------------------------------------------------
+# derivatives of a frame's velocity and acceleration
+# ----------------------------------------------------------------------------------------
+
+
+def _path_tangents(robot: Robot, Q: np.ndarray, V: np.ndarray, A: np.ndarray, body: int):
+    """World twist v and spatial acceleration a (without gravity) of spatial body
+    ``body`` at flat checked states, and their tangents along every spatial position and
+    rate direction, by the forward pass along the path from the root alone:
+
+        v_b = v_p + S_b sd_b,   a_b = a_p + S_b sdd_b + v_p x (S_b sd_b),   dS_b/ds_j = s_j x S_b
+
+    Returns ``H, axes, v, a, dv_q, dv_v, da_q, da_v`` ((N, ns, 6) tangents; ``da/dsdd``
+    is ``dv_v``: the acceleration is ``S sdd`` in sdd, as the velocity is in sd)."""
+    st = spatial_tree(robot)
+    H = spatial_state(robot, Q)
+    N, ns = Q.shape[0], st.ns
+    sd, sdd = V @ st.E.T, A @ st.E.T
+    axes = np.zeros((N, ns, 6))
+    v, a = np.zeros((N, 6)), np.zeros((N, 6))
+    dvq, dvv, daq, dav = (np.zeros((N, ns, 6)) for _ in range(4))
+    path = []
+    b = body
+    while b >= 0:
+        path.append(b)
+        b = st.parents[b]
+    for b in reversed(path):
+        cols = list(st.columns[b])
+        if not cols:
+            continue
+        S = _axes(st.kinds[b], H[b])  # (N, k, 6)
+        axes[:, cols] = S
+        anc = st.ancestors[b]
+        vJ = np.einsum("nkc,nk->nc", S, sd[:, cols])
+        dS = _cross_m(axes[:, anc][:, :, None, :], S[:, None, :, :])  # (N, m, k, 6)
+        dvJq = np.zeros((N, ns, 6))
+        dvJq[:, anc] = np.einsum("nmkc,nk->nmc", dS, sd[:, cols])
+        dvJv = np.zeros((N, ns, 6))
+        dvJv[:, cols] = S
+        aq = daq + _cross_m(dvq, vJ[:, None]) + _cross_m(v[:, None], dvJq)
+        aq[:, anc] += np.einsum("nmkc,nk->nmc", dS, sdd[:, cols])
+        dav = dav + _cross_m(dvv, vJ[:, None]) + _cross_m(v[:, None], dvJv)
+        daq = aq
+        a = a + np.einsum("nkc,nk->nc", S, sdd[:, cols]) + _cross_m(v, vJ)
+        v = v + vJ
+        dvq, dvv = dvq + dvJq, dvv + dvJv
+    return H, axes, v, a, dvq, dvv, daq, dav
+
+
+def _frame_motion(robot: Robot, Q, V, A, frame, reference: str):
+    """A frame's velocity (or acceleration) in ``reference`` and its tangents, (N, 6) and
+    (N, 6, ns) each, from :func:`_path_tangents`: the world twist moved to the frame's
+    origin p (``lin + ang x p``; ``dp/ds_j = s_j`` at p) and, ``"local"``, turned into
+    the frame's axes (``d(R^T x)/ds_j = R^T (dx - w_j x x)``)."""
+    from .errors import InputError
+    from .kinematics import _REFERENCES
+
+    if reference not in _REFERENCES:
+        raise InputError(f"unknown reference {reference!r}; choose one of {', '.join(_REFERENCES)}")
+    st = spatial_tree(robot)
+    N, ns = Q.shape[0], st.ns
+    body, X = _frame_body(robot, frame)
+    if body < 0:  # fixed in the base frame: at rest
+        z = np.zeros((N, 6))
+        Z = np.zeros((N, ns, 6))
+        return (z, Z, Z), (z, Z, Z, Z)
+    H, axes, v, a, dvq, dvv, daq, dav = _path_tangents(robot, Q, V, A, body)
+    P = H[body] @ X
+    p, R = P[:, :3, 3], P[:, :3, :3]
+    anc = st.ancestors[body]
+    dp = np.zeros((N, ns, 3))
+    dp[:, anc] = axes[:, anc, :3] + cross(axes[:, anc, 3:], p[:, None])
+    w_dir = np.zeros((N, ns, 3))
+    w_dir[:, anc] = axes[:, anc, 3:]
+
+    def at_origin(x, dxs, moved: bool):
+        """x (N, 6) a world twist; dxs its tangents; ``moved``: the first is along q."""
+        if reference == "world":
+            return x, dxs
+        y = np.concatenate([x[:, :3] + cross(x[:, 3:], p), x[:, 3:]], -1)
+        dys = []
+        for k, dx in enumerate(dxs):
+            lin = dx[..., :3] + cross(dx[..., 3:], p[:, None])
+            if moved and k == 0:
+                lin = lin + cross(x[:, None, 3:], dp)
+            dys.append(np.concatenate([lin, dx[..., 3:]], -1))
+        if reference == "local":
+            Rt = np.swapaxes(R, -1, -2)
+            yl = [y[:, :3], y[:, 3:]]
+            out = []
+            for k, dy in enumerate(dys):
+                parts = []
+                for half, yh in zip((slice(0, 3), slice(3, 6)), yl):
+                    d = dy[..., half]
+                    if k == 0:
+                        d = d - cross(w_dir, yh[:, None])
+                    parts.append(np.einsum("nij,nmj->nmi", Rt, d))
+                out.append(np.concatenate(parts, -1))
+            y = np.concatenate([_mv(Rt, y[:, :3]), _mv(Rt, y[:, 3:])], -1)
+            dys = out
+        return y, dys
+
+    vel, (vq, vv) = at_origin(v, [dvq, dvv], True)
+    acc, (aq, av, aa) = at_origin(a, [daq, dav, dvv], True)
+    return (vel, vq, vv), (acc, aq, av, aa)
+
+
+def _frame_derivatives(robot: Robot, q, qd, qdd, frame, reference: str):
+    q, qd, qdd = joint_state(robot, q, qd, qdd)
+    batch = q.shape[:-1]
+    Q, V, A = q.reshape(-1, robot.nq), qd.reshape(-1, robot.nv), qdd.reshape(-1, robot.nv)
+    E = spatial_tree(robot).E
+    vel, acc = _frame_motion(robot, Q, V, A, frame, reference)
+
+    def shaped(x):  # (N, ns, 6) tangents -> (..., 6, nv)
+        return (np.swapaxes(x, -1, -2) @ E).reshape(batch + (6, robot.nv))
+
+    return ((vel[0].reshape(batch + (6,)),) + tuple(shaped(x) for x in vel[1:]),
+            (acc[0].reshape(batch + (6,)),) + tuple(shaped(x) for x in acc[1:]))
+
+
+def frame_velocity_derivatives(robot: Robot, q, qd, *, frame=None, reference: str = "local_world_aligned"
+                               ) -> tuple[np.ndarray, np.ndarray]:
+    """Partial derivatives of a frame's velocity ``v = J(q) qd``: ``dv/dq`` and ``dv/dqd``
+    (the latter is the Jacobian, :func:`cbkit.jacobian`), exact.
+
+    Pinocchio's ``getFrameVelocityDerivatives`` (after
+    ``computeForwardKinematicsDerivatives``) in the same reference: ``"local_world_aligned"``
+    (the default, as :func:`cbkit.jacobian`: rows 0-2 the frame origin's linear velocity,
+    3-5 the angular velocity, base-frame axes), ``"world"`` (the spatial velocity at the
+    base origin) or ``"local"`` (the frame's own axes). On a floating base ``q`` moves in
+    the tangent space (``q (+) dq``, the root's body twist), as Pinocchio's.
+
+    Parameters
+    ----------
+    robot : Robot
+    q : array_like, shape (..., nq)
+    qd : array_like, shape (..., nv)
+    frame : int or str, optional
+        A C-B frame number 1..n+1 (None: n+1), a named frame or a link name.
+    reference : str
+
+    Returns
+    -------
+    dv_dq, dv_dqd : ndarray, shape (..., 6, nv)
+    """
+    q, qd, _ = joint_state(robot, q, qd)
+    (_, vq, vv), _ = _frame_derivatives(robot, q, qd, np.zeros_like(qd), frame, reference)
+    return vq, vv
+
+
+def frame_acceleration_derivatives(robot: Robot, q, qd, qdd, *, frame=None, reference: str = "local_world_aligned"
+                                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Partial derivatives of a frame's spatial acceleration ``a = J qdd + dJ/dt qd``
+    (without gravity): ``da/dq``, ``da/dqd``, ``da/dqdd`` (the last is the Jacobian), exact.
+
+    Pinocchio's ``getFrameAccelerationDerivatives`` in the same reference (see
+    :func:`frame_velocity_derivatives`): the *spatial* acceleration, as Pinocchio's
+    ``getFrameAcceleration``; the frame origin's classical acceleration is
+    ``a_lin + w x v_lin`` (``"local_world_aligned"``), so its derivatives follow from
+    these and :func:`frame_velocity_derivatives` by the product rule.
+
+    Returns
+    -------
+    da_dq, da_dqd, da_dqdd : ndarray, shape (..., 6, nv)
+    """
+    _, (_, aq, av, aa) = _frame_derivatives(robot, q, qd, qdd, frame, reference)
+    return aq, av, aa

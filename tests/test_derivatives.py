@@ -379,11 +379,65 @@ def test_dintegrate_matches_pinocchio():
             np.testing.assert_allclose(D[s], pin.dIntegrate(ref.engine.pm, q[s], dv[s], arg), rtol=0, atol=1e-13)
 
 
-def test_floating_transition_jacobians_against_central_differences():
+@pytest.mark.parametrize("robot", [cbkit.load_robot("cincinnati_t3"), cbkit.load_robot("ibm_7576_scara"),
+                                   cbkit.random_robot(21, types="RP")], ids=lambda r: r.name)
+def test_rk4_transition_and_its_jacobians_match_mujocos_rk4(robot):
+    """RK4 as MuJoCo's mjINT_RK4: the step equals ``mj_step`` to rounding; A and B equal
+    centred differences (eps 1e-6) of MuJoCo's own RK4 ``mj_step`` within their error
+    (mjd_transitionFD refuses RK4 in MuJoCo 4.2: "RK4 integrator is not supported")."""
+    from cbkit.derivatives import transition, transition_derivatives
+
+    h, eps = 2e-3, 1e-6
+    mujoco, m, qa, va = _mujoco_with_motors(robot, h)
+    m.opt.integrator = mujoco.mjtIntegrator.mjINT_RK4
+    d = mujoco.MjData(m)
+    q, qd, _ = random_states(robot, 6, 13)
+    tau = cbkit.gravity_torques(robot, q) + np.random.default_rng(13).normal(size=qd.shape) * 5
+    A, B = transition_derivatives(robot, q, qd, tau, h, integrator="rk4")
+    qn, vn = transition(robot, q, qd, tau, h, integrator="rk4")
+    nv = robot.nv
+
+    def step(s, j, sign):
+        d.qpos[qa], d.qvel[va], d.ctrl[:], d.time = q[s], qd[s], tau[s], 0.0
+        if j is not None:
+            (d.qpos, d.qvel, d.ctrl)[j // nv][(qa, va, np.arange(nv))[j // nv][j % nv]] += sign * eps
+        mujoco.mj_step(m, d)
+        return np.r_[d.qpos[qa], d.qvel[va]]
+
+    for s in range(len(q)):
+        scale = max(1.0, np.abs(np.r_[q[s], qd[s]]).max())
+        np.testing.assert_allclose(step(s, None, 0), np.r_[qn[s], vn[s]], rtol=0, atol=1e-12 * scale)
+        fd = np.array([(step(s, j, 1) - step(s, j, -1)) / (2 * eps) for j in range(3 * nv)]).T
+        assert np.abs(A[s] - fd[:, :2 * nv]).max() <= 1e-8 * scale
+        assert np.abs(B[s] - fd[:, 2 * nv:]).max() <= 1e-8 * scale
+    # the exact RK4 Jacobians are not semi-implicit Euler's (the integrator is honoured)
+    Ae, _ = transition_derivatives(robot, q, qd, tau, h)
+    assert np.abs(A - Ae).max() > 1e-3 * h * h * np.abs(A).max()
+
+
+def test_transition_refuses_an_unknown_integrator():
+    from cbkit.derivatives import transition, transition_derivatives
+
+    robot = cbkit.load_robot("cincinnati_t3")
+    for bad in ("RK4", "implicit", None, 4):
+        with pytest.raises(cbkit.InputError, match="integrator must be one of"):
+            transition(robot, robot.home, np.zeros(6), np.zeros(6), 1e-3, integrator=bad)
+        with pytest.raises(cbkit.InputError, match="integrator must be one of"):
+            transition_derivatives(robot, robot.home, np.zeros(6), np.zeros(6), 1e-3, integrator=bad)
+
+
+@pytest.mark.parametrize("integrator", ["euler", "rk4"])
+def test_floating_transition_jacobians_against_central_differences(integrator):
     """A floating quadruped: A and B against central differences of cbkit's transition in
     the tangent spaces (perturbations q (+) e, the results compared by Pinocchio's
     ``difference``), within the differences' error; the quaternion stays unit."""
-    from cbkit.derivatives import transition, transition_derivatives
+    from functools import partial
+
+    from cbkit.derivatives import transition as transition_any
+    from cbkit.derivatives import transition_derivatives as derivatives_any
+
+    transition = partial(transition_any, integrator=integrator)
+    transition_derivatives = partial(derivatives_any, integrator=integrator)
 
     robot = _quiet(from_urdf, example_robot_urdf(FLOATING[0]), floating=True)
     ref = PinocchioReference(robot)
@@ -555,3 +609,124 @@ def test_jacobian_time_derivative_matches_pinocchio_and_cbkits_jacobian_dot_qd(r
         fd = (cbkit.jacobian(robot, integrate(robot, q[s], h * qd[s]), frame=frame)
               - cbkit.jacobian(robot, integrate(robot, q[s], -h * qd[s]), frame=frame)) / (2 * h)
         np.testing.assert_allclose(Jd[s], fd, rtol=0, atol=1e-7 * max(1.0, np.abs(fd).max()))
+
+
+# -- the derivatives of a frame's velocity and acceleration (issue 36, build 2) ----------------
+
+_REFS = {"local_world_aligned": pin.ReferenceFrame.LOCAL_WORLD_ALIGNED, "local": pin.ReferenceFrame.LOCAL,
+         "world": pin.ReferenceFrame.WORLD}
+
+
+def _pinocchio_frame_derivatives(robot, q, qd, qdd, link, reference, text=None):
+    """Pinocchio's getFrameVelocityDerivatives / getFrameAccelerationDerivatives after
+    computeForwardKinematicsDerivatives, in cbkit's coordinates (``G``, the permutation)."""
+    ref = PinocchioReference(robot, text)
+    e = ref.engine
+    fid = e.pm.getFrameId(link)
+    assert fid < len(e.pm.frames), link
+    out = []
+    for s in range(len(q)):
+        G, sel = ref._state(q[s], qd[s])
+        a = np.zeros(e.pm.nv)
+        a[sel] = G @ ref._engine_vector(qdd[s], ref.vperm)
+        pin.computeForwardKinematicsDerivatives(e.pm, e.pd, e._q, e._v, a)
+        pin.updateFramePlacements(e.pm, e.pd)
+        vq, vv = pin.getFrameVelocityDerivatives(e.pm, e.pd, fid, _REFS[reference])
+        _, aq, av, aa = pin.getFrameAccelerationDerivatives(e.pm, e.pd, fid, _REFS[reference])
+        out.append([(D[:, sel] @ G)[:, ref.vperm] for D in (vq, vv, aq, av, aa)])
+    return [np.array([o[k] for o in out]) for k in range(5)]
+
+
+def _tree_case(seed, floating=False):
+    tree = random_tree_urdf(seed)
+    return _quiet(from_urdf, tree.text, floating=floating), tree.leaves[-1], tree.text
+
+
+FRAME_ROBOTS = [
+    (cbkit.load_robot("unimate_2000"), None, None),  # the S joint
+    (cbkit.load_robot("cincinnati_t3"), 3, None),
+    *((cbkit.random_robot(seed, types="RPSF"), None, None) for seed in (31, 32, 33)),
+    *(_tree_case(seed) for seed in (3, 4, 5)),  # random trees with mimic joints, on the file Pinocchio parses
+    _tree_case(7, floating=True),
+    (_quiet(from_urdf, example_robot_urdf(FLOATING[0]), floating=True), "FL_FOOT", None),
+]
+
+
+@pytest.mark.parametrize("robot, frame, text", FRAME_ROBOTS, ids=lambda x: getattr(x, "name", "") or str(x)[:12])
+@pytest.mark.parametrize("reference", list(_REFS))
+def test_frame_velocity_and_acceleration_derivatives_match_pinocchio(robot, frame, text, reference):
+    from cbkit.converters.urdf import frame_link_name
+    from cbkit.derivatives import frame_acceleration_derivatives, frame_velocity_derivatives
+
+    link = frame if isinstance(frame, str) else frame_link_name(robot.n + 1 if frame is None else frame)
+    q, qd, qdd = (tree_states(robot, 12, 15) if text else random_states(robot, 12, 15))
+    vq, vv = frame_velocity_derivatives(robot, q, qd, frame=frame, reference=reference)
+    aq, av, aa = frame_acceleration_derivatives(robot, q, qd, qdd, frame=frame, reference=reference)
+    pvq, pvv, paq, pav, paa = _pinocchio_frame_derivatives(robot, q, qd, qdd, link, reference, text)
+    if reference == "local_world_aligned":
+        # Pinocchio's LOCAL_WORLD_ALIGNED dv/dq and da/dq are the WORLD ones moved to the
+        # frame's origin p held still; the derivative of the LWA vector itself (cbkit's)
+        # adds the origin's own motion: w x dp/dq, alpha x dp/dq, with dp/dq = J_lin
+        from cbkit.derivatives import jacobian_time_derivative
+
+        J, Jd = jacobian_time_derivative(robot, q, qd, frame=frame)
+        w = np.einsum("nij,nj->ni", J[:, 3:], qd)
+        alpha = np.einsum("nij,nj->ni", J[:, 3:], qdd) + np.einsum("nij,nj->ni", Jd[:, 3:], qd)
+        pvq[:, :3] += np.cross(w[:, :, None], J[:, :3], axis=1)
+        paq[:, :3] += np.cross(alpha[:, :, None], J[:, :3], axis=1)
+    for name, mine, theirs in (("dv/dq", vq, pvq), ("dv/dqd", vv, pvv), ("da/dq", aq, paq), ("da/dqd", av, pav),
+                               ("da/dqdd", aa, paa)):
+        _assert_close(name, mine, theirs, tol=1e-10)
+    J = cbkit.jacobian(robot, q, frame=frame, reference=reference)
+    assert scaled(vv.reshape(12, -1), J.reshape(12, -1)) <= 1e-12
+    assert scaled(aa.reshape(12, -1), J.reshape(12, -1)) <= 1e-12
+
+
+def test_frame_derivatives_against_central_differences():
+    """dv/dq against central differences of ``J(q) qd`` along ``q (+) h e_j`` (a floating
+    root too); da/dq, da/dqd against those of the spatial acceleration ``J qdd + dJ/dt qd``
+    (``jacobian_time_derivative``), within the step's error."""
+    from cbkit.derivatives import frame_acceleration_derivatives, frame_velocity_derivatives, jacobian_time_derivative
+
+    for robot, frame in ((cbkit.random_robot(41, types="RPSF"), None),
+                         (_quiet(from_urdf, example_robot_urdf(FLOATING[0]), floating=True), "FL_FOOT")):
+        q, qd, qdd = random_states(robot, 3, 16)
+        vq, _ = frame_velocity_derivatives(robot, q, qd, frame=frame)
+        aq, av, _ = frame_acceleration_derivatives(robot, q, qd, qdd, frame=frame)
+
+        def vel(qs, vs):
+            return cbkit.jacobian(robot, qs, frame=frame) @ vs
+
+        def acc(qs, vs):  # the spatial acceleration: the classical one less w x v
+            J, Jd = jacobian_time_derivative(robot, qs, vs, frame=frame)
+            out, v = J @ qdd[s] + Jd @ vs, J @ vs
+            out[:3] -= np.cross(v[3:], v[:3])
+            return out
+
+        h = 1e-6
+        for s in range(3):
+            for j in range(robot.nv):
+                e = np.zeros(robot.nv)
+                e[j] = h
+                qp, qm = integrate(robot, q[s], e), integrate(robot, q[s], -e)
+                for mine, f in ((vq, vel), (aq, acc)):
+                    fd = (f(qp, qd[s]) - f(qm, qd[s])) / (2 * h)
+                    np.testing.assert_allclose(mine[s][:, j], fd, rtol=0, atol=1e-7 * max(1.0, np.abs(fd).max()))
+                fd = (acc(q[s], qd[s] + e) - acc(q[s], qd[s] - e)) / (2 * h)
+                np.testing.assert_allclose(av[s][:, j], fd, rtol=0, atol=1e-7 * max(1.0, np.abs(fd).max()))
+
+
+def test_frame_derivatives_refuse_bad_input():
+    from cbkit.derivatives import frame_acceleration_derivatives, frame_velocity_derivatives
+
+    robot = cbkit.load_robot("cincinnati_t3")
+    z = np.zeros(6)
+    with pytest.raises(cbkit.InputError, match="unknown reference"):
+        frame_velocity_derivatives(robot, robot.home, z, reference="body")
+    with pytest.raises(cbkit.InputError, match="no frame or link named"):
+        frame_acceleration_derivatives(robot, robot.home, z, z, frame="nowhere")
+    with pytest.raises(cbkit.InputError):
+        frame_velocity_derivatives(robot, robot.home, np.full(6, np.nan))
+    # the base frame is at rest: zero derivatives
+    vq, vv = frame_velocity_derivatives(robot, robot.home, np.ones(6), frame=1)
+    assert not vq.any() and not vv.any()
