@@ -14,7 +14,8 @@ import numpy as np
 import cbkit
 from cbkit.validation.suite import scaled_error
 
-__all__ = ["ARM", "BUNDLED", "RANDOM_SEEDS", "random_states", "tree_states", "CLIResult", "cli", "scaled", "png_has_content"]
+__all__ = ["ARM", "BUNDLED", "RANDOM_SEEDS", "random_states", "tree_states", "CLIResult", "cli", "scaled", "png_has_content",
+           "t3_text"]
 
 BUNDLED = cbkit.bundled_robots()
 #: seeds of the random C-B chains used across the tests (mixed R, P, S)
@@ -97,3 +98,10 @@ ARM = """<robot name="arm">
   <joint name="j2" type="revolute"><parent link="l1"/><child link="l2"/><origin xyz="0 0 0.4"/><axis xyz="0 1 0"/>
     <limit lower="-2" upper="2" effort="1" velocity="1"/></joint>
 </robot>"""
+
+
+def t3_text() -> str:
+    """The bundled Cincinnati Milacron T3's robot file as text (the source tree's or a wheel's)."""
+    from importlib import resources
+
+    return (resources.files("cbkit.robots") / "cincinnati_t3.toml").read_text()

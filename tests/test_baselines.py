@@ -13,7 +13,7 @@ import cbkit
 from cbkit.cli import main
 from cbkit.validation.baselines import check_baseline, default_baseline_dir
 from cbkit.validation.regression import QUANTITIES
-from tests.helpers import BUNDLED
+from tests.helpers import BUNDLED, t3_text
 
 
 @pytest.mark.parametrize("name", BUNDLED)
@@ -97,3 +97,19 @@ def test_check_baseline_file_names_what_moved(tmp_path):
     assert "tau" in names and not any(n.startswith(("frames", "positions")) for n in names)  # kinematics unchanged
     tau = next(m for m in moved.moved if m.quantity == "tau")
     assert tau.error > 1e-3 and tau.old != tau.new and np.isfinite([tau.old, tau.new]).all()
+
+
+def test_two_robot_files_of_one_name_keep_their_own_baselines_and_figures(tmp_path, capsys):
+    for folder in ("a", "b"):
+        (tmp_path / folder).mkdir()
+    text = t3_text()
+    (tmp_path / "a" / "arm.toml").write_text(text)
+    (tmp_path / "b" / "arm.toml").write_text(text.replace("payload = 25.0", "payload = 5.0"))
+    files = [str(tmp_path / f / "arm.toml") for f in ("a", "b")]
+    base = tmp_path / "baselines"
+    assert main(["validate", *files, "--update-baseline", "--baseline-dir", str(base), "--states", "2",
+                 "--engines", "pinocchio", "--no-progress", "--report", str(tmp_path / "r")]) == 0
+    assert len(list(base.glob("arm-*.json"))) == 2
+    assert (tmp_path / "r" / "tau_sweep_arm.png").is_file() and (tmp_path / "r" / "tau_sweep_arm-2.png").is_file()
+    assert main(["validate", *files, "--check-baseline", "--baseline-dir", str(base), "--states", "2",
+                 "--engines", "pinocchio", "--no-progress", "--report", str(tmp_path / "r")]) == 0

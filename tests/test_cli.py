@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import json
+import warnings
 
 import numpy as np
 import pinocchio as pin
@@ -11,7 +12,10 @@ import pytest
 
 import cbkit
 from cbkit.cli import main
-from tests.helpers import png_has_content, cli
+from cbkit.errors import CBKitWarning
+from cbkit.validation.suite import urdf_checks
+from cbkit.validation.urdf_ref import UrdfReference
+from tests.helpers import png_has_content, cli, ARM, t3_text
 from tests.thesis_reference import thesis_dynamics
 
 
@@ -208,3 +212,123 @@ def test_dynamics_method_and_formulation_from_the_command_line(method):
     assert f"({method}, thesis)" in table
     rows = {line.split()[0]: float(line.split()[-1]) for line in table.splitlines() if line.strip().startswith(("theta", "phi", "h"))}
     np.testing.assert_allclose([rows[f"{n}"] for n in robot.variable_names], ref.tau[0], rtol=1e-5, atol=1e-4)
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["validate", "--states", "0"], "--states must be at least 1"),
+    (["validate", "--states", "-1"], "--states must be at least 1"),
+    (["validate", "--seed", "-1"], "--seed must be >= 0"),
+    (["validate", "--base", "foo"], "--base, --tip, --floating and --frame go with --urdf"),
+    (["validate", "--check-baseline", "--update-baseline"], "choose one"),
+    (["sweep", "cincinnati_t3", "--steps", "0"], "--steps: must be an integer >= 2, got 0"),
+])
+def test_cli_refuses_bad_arguments_before_any_work(argv, message, capsys):
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert message in err and err.count("\n") == 1
+
+
+def test_validate_report_naming_a_file_fails_first(tmp_path, capsys):
+    target = tmp_path / "report"
+    target.write_text("not a folder")
+    assert main(["validate", "ibm_7576_scara", "--states", "2", "--report", str(target), "--no-progress"]) == 2
+    assert "is not a folder" in capsys.readouterr().err
+    assert target.read_text() == "not a folder"
+
+
+def test_an_unexpected_error_is_one_line_not_a_traceback(monkeypatch, capsys):
+    import cbkit.cli
+
+    def boom(args):
+        raise ZeroDivisionError("a bug")
+
+    monkeypatch.delenv("CBKIT_DEBUG", raising=False)
+    parser_func = cbkit.cli.build_parser
+    monkeypatch.setattr(cbkit.cli, "build_parser", lambda: _with_func(parser_func(), "robots", boom))
+    assert main(["robots"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("cbkit: internal error: ZeroDivisionError: a bug") and err.count("\n") == 1
+
+
+def _with_func(parser, command, func):
+    for action in parser._subparsers._group_actions:
+        action.choices[command].set_defaults(func=func)
+    return parser
+
+
+def test_resource_bounds_refuse_before_allocating(tmp_path, capsys):
+    text = t3_text().replace("steps = 61", "steps = 1000000000", 1)
+    path = tmp_path / "steps.toml"
+    path.write_text(text)
+    assert main(["table", str(path)]) == 2
+    assert "key 'steps': must be an integer from 2 to 100000" in capsys.readouterr().err
+    assert main(["spaces", "cincinnati_t3", "--resolution", "100000", "--revolutions", "1000", "--out", str(tmp_path)]) == 2
+    assert "at most 2,000,000" in capsys.readouterr().err
+
+
+def _mutations(text: str, rng: np.random.Generator, count: int) -> list[str]:
+    """Seeded damage: cut the text, duplicate or drop a line, swap two lines, replace a
+    number by a hostile value."""
+    lines = text.splitlines(keepends=True)
+    hostile = ["nan", "inf", "-1", "1e308", "0", "-0.0", "1" + "0" * 40, '"x"', "[]", "true"]
+    out = []
+    for _ in range(count):
+        kind = rng.integers(5)
+        if kind == 0:
+            out.append(text[: int(rng.integers(1, len(text)))])
+            continue
+        ls = list(lines)
+        i, j = (int(v) for v in rng.integers(0, len(ls), 2))
+        if kind == 1:
+            ls.insert(i, ls[j])
+        elif kind == 2:
+            del ls[i]
+        elif kind == 3:
+            ls[i], ls[j] = ls[j], ls[i]
+        else:
+            import re
+
+            nums = [m for m in re.finditer(r"-?\d+\.?\d*(e-?\d+)?", ls[i])]
+            if nums:
+                m = nums[int(rng.integers(len(nums)))]
+                ls[i] = ls[i][: m.start()] + str(rng.choice(hostile)) + ls[i][m.end():]
+        out.append("".join(ls))
+    return out
+
+
+@pytest.mark.parametrize("kind", ["toml", "urdf"])
+def test_fuzzed_files_give_one_line_errors_or_robots_that_hold(kind, tmp_path, capsys):
+    """Seeded mutations of a bundled robot file and of a URDF: `cbkit table` / `cbkit
+    import-urdf` either refuse with one line and exit 2, or give a robot whose dynamics
+    Pinocchio confirms (for URDF: on the mutated file itself); never a traceback, never a
+    silently shorter robot."""
+    rng = np.random.default_rng(20261213)
+    source = t3_text() if kind == "toml" else ARM
+    ok = refused = 0
+    for k, text in enumerate(_mutations(source, rng, 60)):
+        path = tmp_path / f"m{k}.{kind}"
+        path.write_text(text)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", CBKitWarning)
+            argv = ["table", str(path)] if kind == "toml" else ["import-urdf", str(path), "-o", str(tmp_path / f"m{k}.toml")]
+            status = main(argv)
+        out, err = capsys.readouterr()
+        assert "Traceback" not in err and "internal error" not in err, (k, err)
+        if status == 2:
+            assert err.count("\n") == 1 and str(path) in err, (k, err)
+            refused += 1
+            continue
+        assert status == 0, (k, status, err)
+        ok += 1
+        if kind == "urdf":
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", CBKitWarning)
+                ref = UrdfReference(str(path))
+            # every movable joint of the file is in the robot: not silently shorter, and each
+            # where the file puts it: joint origins, axes and the tip frame against Pinocchio
+            # on the mutated file, state by state
+            assert ref.robot.dof == len(ref.chain.movable)
+            checks = urdf_checks(ref, states=5)
+            assert {"joint origins and tip", "joint axes", "tip frame"} <= {r.check.split(": ", 1)[1] for r in checks}
+            assert all(r.passed and r.states > 0 for r in checks), [(r.check, r.max_rel) for r in checks if not r.passed]
+    assert refused > 10 and ok > 3  # the seeds exercise both outcomes

@@ -315,3 +315,33 @@ def test_whole_tree_imports_that_fold_origins_equal_pinocchio(seed):
         Mp = pin.crba(model, data, Q)
         Mp = np.triu(Mp) + np.triu(Mp, 1).T
         np.testing.assert_allclose(M[s], Mp[np.ix_(index, index)], atol=1e-10)
+
+
+def test_dh_table_with_missing_columns_names_the_row():
+    from cbkit.converters.dh import from_dh
+    from cbkit.errors import DHTableError
+
+    with pytest.raises(DHTableError, match="row 1: key 'a' is missing"):
+        from_dh([{"type": "R"}], "modified")
+
+
+def test_dh_table_problems_are_named(tmp_path):
+    from cbkit.converters.dh import read_dh_csv
+    from cbkit.errors import DHTableError
+
+    good = "type,a,alpha,d,theta,lower,upper\nR,0.1,90,0.2,0,-90,90\n"
+    cases = {
+        "latin1.csv": (good.replace("R,0.1", "R,0.1").encode() + "# é\n".encode("latin-1"), "not UTF-8"),
+        "dup.csv": (good.replace("type,a,", "type,type,a,").encode(), "column 'type' appears 2 times"),
+        "extra.csv": (good.replace("-90,90\n", "-90,90,7\n").encode(), "row 1: 8 values for 7 columns"),
+        "mass.csv": (good.replace("upper\n", "upper,mass\n").replace("90\n", "90,2\n").encode(), "without cx"),
+        "huge.csv": (good.replace("R,0.1", "R," + "1" * 131072).encode(), "not a readable CSV"),
+    }
+    for name, (data, message) in cases.items():
+        path = tmp_path / name
+        path.write_bytes(data)
+        with pytest.raises(DHTableError, match=message):
+            read_dh_csv(path)
+    bom = tmp_path / "bom.csv"
+    bom.write_bytes(b"\xef\xbb\xbf" + good.encode())
+    assert read_dh_csv(bom)[0]["type"] == "R"

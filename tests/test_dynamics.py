@@ -360,3 +360,17 @@ def test_gravity_as_a_vector_is_refused_with_the_reason():
             call()
     # a number still works, and 0 is 0
     assert np.abs(cbkit.gravity_torques(robot, robot.home, gravity=0.0)).max() == 0.0
+
+
+def test_matrix_method_runs_in_chunks_and_equals_the_recursion(monkeypatch):
+    import cbkit.dynamics
+
+    monkeypatch.setattr(cbkit.dynamics, "_MATRIX_BYTES", 8 * (6 * 7) ** 2 * 3)  # three states a chunk
+    robot = cbkit.random_robot(5, n=7)
+    rng = np.random.default_rng(1)
+    q = rng.uniform(robot.limits[:, 0], robot.limits[:, 1], (2, 5, robot.dof))
+    qd, qdd = rng.normal(size=q.shape), rng.normal(size=q.shape)
+    m = cbkit.inverse_dynamics(robot, q, qd, qdd, method="matrix")
+    r = cbkit.inverse_dynamics(robot, q, qd, qdd)
+    assert m.forces.shape == (2, 5, robot.n, 3)
+    np.testing.assert_allclose(m.moments, r.moments, rtol=0, atol=1e-10 * max(1, np.abs(r.moments).max()))

@@ -4,9 +4,12 @@ from __future__ import annotations
 
 import os
 import threading
+from pathlib import Path
 
 import pytest
 
+import cbkit
+from cbkit.cli import main
 from cbkit.errors import InputError
 from cbkit.files import carries_mark, read_regular_file
 
@@ -50,3 +53,28 @@ def test_the_reader_refuses_a_fifo_naming_it(tmp_path):
     os.mkfifo(fifo)
     with pytest.raises(InputError, match="fifo.json: a pipe \\(FIFO\\), not a regular file; cbkit reads a baseline"):
         _in_a_thread(lambda: read_regular_file(fifo, "baseline"))
+
+
+def test_written_files_are_complete_or_absent(tmp_path, monkeypatch):
+    """A write that fails half-way leaves the old file untouched and no temporary file."""
+    from cbkit import files
+
+    path = tmp_path / "robot.toml"
+    cbkit.write_robot(cbkit.load_robot("cincinnati_t3"), path)
+    before = path.read_text()
+
+    def broken(fd, *args, **kwargs):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(files.os, "fdopen", broken)
+    with pytest.raises(OSError):
+        cbkit.write_robot(cbkit.load_robot("ibm_7576_scara"), path)
+    assert path.read_text() == before
+    assert [p.name for p in tmp_path.iterdir()] == ["robot.toml"]
+
+
+def test_never_writes_over_a_device(capsys):
+    assert main(["export-urdf", "cincinnati_t3", "-o", "/dev/null", "--force"]) == 2
+    err = capsys.readouterr().err
+    assert "/dev/null: not a regular file" in err and err.count("\n") == 1
+    assert Path("/dev/null").is_char_device()

@@ -127,3 +127,9 @@ def test_inertia_tensor_of_point_masses_is_the_definition():
     T = inertia_tensor(batch)
     assert T.shape == (2, 4, 3, 3)
     np.testing.assert_array_equal(T[1, 2], inertia_tensor(batch[1, 2]))
+
+
+def test_messages_show_plain_numbers():
+    with pytest.raises(cbkit.ModelError) as err:
+        cbkit.Joint(cbkit.JointType.R, theta=np.float64("nan"), limits=(np.float64(1.0), np.float64(0.0)))
+    assert "np.float64" not in str(err.value) and "lo > hi in [1.0, 0.0]" in str(err.value)

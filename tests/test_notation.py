@@ -102,3 +102,26 @@ def test_shape_parameters_inverts_the_shape_matrix():
     # a half turn about Z needs no residual: Rz(pi) = Rx(pi) Ry(pi)
     params, gamma = shape_parameters(cbkit.shape_matrix(np.pi, 0, 0, 0, 0))
     assert gamma == 0.0
+
+
+def test_shape_parameters_near_the_bryant_gimbal_rebuild_the_transform():
+    """Near beta = +-90 deg the entries alpha and gamma come from are of size cos(beta):
+    gamma was taken from them too and inherited 1e-16 / cos(beta) of error (1.6e-5 rad on
+    anymal_c's hip, beta 5e-12 from 90 deg). Now gamma comes from what Rx(alpha) Ry(beta)
+    leave, and the product rebuilds the transform to rounding; at the gimbal itself
+    (cos(beta) <= 1e-12) alpha = 0 is chosen, which costs at most that cos(beta)."""
+    from cbkit.notation import shape_matrix, shape_parameters
+
+    rng = np.random.default_rng(11)
+    worst_regular = worst_gimbal = 0.0
+    for k in range(3000):
+        th, h, r, a, b, g = rng.uniform(-np.pi, np.pi, 6)
+        b = np.sign(b) * np.pi / 2 + rng.normal() * 10.0 ** rng.uniform(-17, -3)
+        T = shape_matrix(th, h, r, a, b) @ shape_matrix(g, 0, 0, 0, 0)
+        params, gamma = shape_parameters(T)
+        err = float(np.abs(shape_matrix(*params) @ shape_matrix(gamma, 0, 0, 0, 0) - T).max())
+        if abs(np.cos(b)) > 1e-11:
+            worst_regular = max(worst_regular, err)
+        else:
+            worst_gimbal = max(worst_gimbal, err)
+    assert worst_regular < 1e-14 and worst_gimbal < 1e-11

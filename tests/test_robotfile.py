@@ -11,9 +11,11 @@ import numpy as np
 import pytest
 
 import cbkit
+from cbkit.cli import main
+from cbkit.errors import RobotFileError
 from cbkit.settings import CurveSettings, Settings, SpacesSettings, SweepSettings, View
 from cbkit.sweep import sweep_pose
-from tests.helpers import BUNDLED, cli
+from tests.helpers import BUNDLED, cli, t3_text
 
 GOOD = """
 name = "two links"
@@ -258,3 +260,89 @@ def test_a_robot_made_in_code_refuses_settings_it_cannot_use():
     moved = replace(robot, settings={"sweep": SweepSettings("theta2", steps=5)})
     assert moved.settings == Settings(sweep=SweepSettings("theta2", steps=5)) and moved != robot
     assert cbkit.dynamic_sweep(moved).q.shape == (5, 6)
+
+
+def _toml(robot, **link_or_joint):
+    text = cbkit.robot_to_toml(robot)
+    for old, new in link_or_joint.values():
+        assert old in text
+        text = text.replace(old, new, 1)
+    return text
+
+
+@pytest.mark.parametrize("old, new, key", [
+    ("mass = 1.4", "mass = 0.0", "joint 1, key 'inertia'"),             # inertia without mass
+    ("inertia = [\n    2.0,\n    2.0,", "inertia = [\n    0.1,\n    0.1,", "joint 1, key 'inertia'"),  # 0.1 + 0.1 < 0.634
+    ("theta = 45.0", "theta = 95.0", "joint 2, key 'theta'"),           # reference outside 0/90
+])
+def test_robot_file_with_impossible_mass_properties_or_reference(old, new, key):
+    text = _toml(cbkit.load_robot("cincinnati_t3"), edit=(old, new))
+    with pytest.raises(RobotFileError, match=key):
+        cbkit.robot_from_toml(text, "t3.toml")
+
+
+@pytest.mark.parametrize("old, new, message", [
+    ("mass = 1.4", "mass = 1" + "0" * 400, "joint 1, key 'mass': must be finite"),     # an int beyond any float
+    ("mass = 1.4", "mass = " + "[" * 5000 + "]" * 5000, "nested too deeply"),
+    ("h = 1.5", "h = 1e308", "joint 1, key 'h': |1e+308| exceeds"),                    # every output would be inf
+    ("limits = [-120.0, 120.0]", "limits = [-1e308, 1e308]", "joint 1, key 'limits'"),
+    ("gravity = 9.81", "gravity = 1e308", "key 'gravity'"),
+    ('name = "Cincinnati Milacron T3"', 'name = "' + "x" * 1_000_000 + '"', "key 'name': is 1000000 characters"),
+])
+def test_hostile_robot_files_are_one_line_errors(tmp_path, capsys, old, new, message):
+    text = t3_text()
+    assert old in text
+    path = tmp_path / "bad.toml"
+    path.write_text(text.replace(old, new, 1))
+    assert main(["table", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and str(path) in err and message in err
+    assert len(err) < 2000  # a 400-digit number or a 1 MB name is cut short in the message
+
+
+def test_spaces_views_not_a_list(tmp_path, capsys):
+    import re
+
+    path = tmp_path / "views.toml"
+    path.write_text(re.sub(r"views = \[.*?\n\]\n", "views = 5\n", t3_text(), count=1, flags=re.S))
+    assert main(["spaces", str(path), "--out", str(tmp_path / "o")]) == 2
+    assert "key 'views': must be an array" in capsys.readouterr().err
+
+
+def test_a_utf8_byte_order_mark_is_accepted(tmp_path):
+    path = tmp_path / "bom.toml"
+    path.write_bytes(b"\xef\xbb\xbf" + t3_text().encode())
+    robot, bundled = cbkit.load_robot(path), cbkit.load_robot("cincinnati_t3")
+    assert robot.joints == bundled.joints and robot.links == bundled.links
+
+
+def test_a_bare_bundled_name_is_the_bundled_robot(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "cincinnati_t3").write_text(t3_text().replace('name = "Cincinnati Milacron T3"', 'name = "impostor"'))
+    assert cbkit.load_robot("cincinnati_t3").name == "Cincinnati Milacron T3"
+    assert cbkit.load_robot("./cincinnati_t3").name == "impostor"
+
+
+@pytest.mark.parametrize("edit, robot, message", [
+    (("limits = [-120.0, 120.0]", "limits = [120.0, -120.0]"), "cincinnati_t3", "lo > hi in [120.0, -120.0]"),  # degrees
+    (("phi_limits = [-26.0, 30.0]", ""), "unimate_2000", "key 'phi_limits': is missing"),
+])
+def test_messages_in_the_files_units_and_once(tmp_path, capsys, edit, robot, message):
+    from importlib import resources
+
+    text = (resources.files("cbkit.robots") / f"{robot}.toml").read_text()
+    assert edit[0] in text
+    path = tmp_path / "bad.toml"
+    path.write_text(text.replace(*edit, 1))
+    assert main(["table", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert message in err and err.count("key '") == 1
+
+
+def test_a_robot_without_movable_joints_names_the_file(tmp_path, capsys):
+    path = tmp_path / "allf.toml"
+    path.write_text('name = "all fixed"\n[[joints]]\ntype = "F"\ntheta = 0.0\nh = 1.0\nr = 0.0\nalpha = 0.0\n'
+                    'beta = 0.0\nmass = 1.0\ninertia = [0.1, 0.1, 0.1, 0.0, 0.0, 0.0]\n')
+    assert main(["table", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert str(path) in err and "at least one movable joint" in err

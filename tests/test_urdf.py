@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import io
+import warnings
 
 import numpy as np
 import pinocchio as pin
@@ -11,8 +12,15 @@ import pytest
 import yourdfpy
 
 import cbkit
-from cbkit.converters.urdf import MINIMAL_MASS, frame_link_name, to_urdf, EXPORT_MARK, write_urdf
+from cbkit.cli import main
+from cbkit.converters.example_robots import example_robot_urdf
+from cbkit.converters.urdf import MINIMAL_MASS, frame_link_name, to_urdf, EXPORT_MARK, write_urdf, from_urdf
+from cbkit.errors import CBKitWarning, URDFImportError
 from cbkit.model import JointType
+from cbkit.validation.suite import urdf_checks
+from cbkit.validation.urdf_ref import UrdfReference
+
+from tests.helpers import ARM
 
 
 def test_loads_in_yourdfpy_and_pinocchio(bundled, tmp_path):
@@ -292,3 +300,128 @@ def test_urdf_export_error_names_the_robot(tmp_path):
     with pytest.raises(cbkit.URDFExportError):
         write_urdf(robot, tmp_path / "x.urdf")
     assert not (tmp_path / "x.urdf").exists()
+
+
+@pytest.mark.filterwarnings("ignore::cbkit.errors.CBKitWarning")
+def test_massless_inertia_is_kept_not_dropped():
+    """bolt.urdf (example-robot-data), tip FL_FOOT: the foot has mass 0 and an inertia.
+    Dropping it failed validation against Pinocchio on the original file at 3e-6."""
+    path = example_robot_urdf("bolt_description/robots/bolt.urdf")
+    with pytest.warns(CBKitWarning, match="FL_FOOT.*mass 0 with a non-zero inertia") as record:
+        ref = UrdfReference(str(path), None, "FL_FOOT")
+    assert {str(w.message).split("'")[1] for w in record} <= {"FL_FOOT", "FR_FOOT"}
+    results = urdf_checks(ref, states=30)
+    assert all(r.passed for r in results), [(r.check, r.max_rel) for r in results if not r.passed]
+    assert max(r.max_rel for r in results) < 1e-12
+
+
+@pytest.mark.parametrize("cut", [0.3, 0.5, 0.8, 0.95])
+def test_a_cut_urdf_is_an_error_not_a_shorter_robot(tmp_path, capsys, cut):
+    text = ARM[: int(len(ARM) * cut)]
+    with pytest.raises(URDFImportError, match="not well-formed XML"):
+        from_urdf(text)
+    path = tmp_path / "cut.urdf"
+    path.write_text(text)
+    assert main(["import-urdf", str(path), "-o", str(tmp_path / "cut.toml")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and str(path) in err and not (tmp_path / "cut.toml").exists()
+
+
+@pytest.mark.parametrize("text, match", [
+    (ARM + "garbage", "not well-formed"),
+    (ARM + ARM, "not well-formed"),
+    (ARM.replace('name="arm"', 'name="&undefined;"'), "not well-formed"),
+    (ARM.replace('<child link="l2"/>', '<child link="l1"/>'), "two parent joints"),
+    (ARM.replace('<joint name="j2"', '<joint name="j1"'), "joint 'j1' is defined twice"),
+    (ARM.replace('<link name="l2">', '<link name="l1">'), "link 'l1' is defined twice"),
+    (ARM.replace('<child link="l2"/>', '<child link="nowhere"/>'), "does not exist"),
+])
+def test_damaged_or_non_tree_urdf_is_refused(text, match):
+    with pytest.raises(URDFImportError, match=match):
+        from_urdf(text)
+
+
+def test_a_cycle_is_refused_at_once():
+    """A joint that is its own parent, or a loop beside the tree, made the chain search
+    grow without bound (MemoryError after ~55 s)."""
+    loop = ARM.replace("</robot>", '''<link name="a"/><link name="b"/>
+      <joint name="ab" type="fixed"><parent link="a"/><child link="b"/></joint>
+      <joint name="ba" type="fixed"><parent link="b"/><child link="a"/></joint></robot>''')
+    with pytest.raises(URDFImportError, match="not connected to the root"):
+        from_urdf(loop, tip_link="b")
+    self_loop = ARM.replace("</robot>", '''<link name="c"/>
+      <joint name="cc" type="fixed"><parent link="c"/><child link="c"/></joint></robot>''')
+    with pytest.raises(URDFImportError, match="not connected to the root"):
+        from_urdf(self_loop)
+
+
+def test_urdf_inertia_breaking_the_triangle_inequality_imports_with_a_warning():
+    text = ARM.replace('ixx="0.002" iyy="0.01" izz="0.01"', 'ixx="0.001" iyy="0.001" izz="0.05"')
+    with pytest.warns(CBKitWarning, match="link 'l2'.*triangle inequality"):
+        robot = from_urdf(text)
+    moments = np.linalg.eigvalsh(robot.links[-1].inertia_matrix)  # kept as given (in the C-B body axes)
+    np.testing.assert_allclose(moments, [0.001, 0.001, 0.05], atol=1e-15)
+
+
+def test_round_trip_of_a_massless_inertia_through_urdf():
+    robot = cbkit.random_robot(3, types="RP")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", CBKitWarning)
+        link = robot.links[0]
+        massless = cbkit.Robot(robot.name, robot.joints,
+                               (cbkit.Link(mass=0.0, inertia=link.inertia, mu=None, com=(0.0, 0.0, 0.0)),) + robot.links[1:])
+        again = from_urdf(to_urdf(massless), tip_link=frame_link_name(massless.n + 1), gravity=massless.gravity)
+    rng = np.random.default_rng(0)
+    q = rng.uniform(massless.limits[:, 0], massless.limits[:, 1], (20, massless.dof))
+    qd, qdd = rng.normal(size=q.shape), rng.normal(size=q.shape)
+    np.testing.assert_allclose(cbkit.inverse_dynamics(again, q, qd, qdd).tau,
+                               cbkit.inverse_dynamics(massless, q, qd, qdd).tau, rtol=1e-10, atol=1e-10)
+
+
+@pytest.mark.parametrize("edit, message", [
+    (('<axis xyz="0 0 1"/>', '<axis xyz="0 1"/>'), "key 'axis' must be a non-zero finite 3-vector"),
+    (('<origin xyz="0 0 0.4"/>', '<origin xyz="0 nan 0.4"/>'), "key 'origin' has a non-finite value"),
+])
+def test_bad_urdf_vectors_name_the_joint(tmp_path, capsys, edit, message):
+    path = tmp_path / "bad.urdf"
+    path.write_text(ARM.replace(*edit, 1))
+    for argv in (["import-urdf", str(path), "-o", str(tmp_path / "x.toml")], ["compare", str(path)]):
+        assert main(argv) == 2
+        err = capsys.readouterr().err
+        assert message in err and str(path) in err and err.count("\n") == 1
+
+
+def test_export_urdf_never_overwrites_a_foreign_file_nor_writes_through_a_link(tmp_path, capsys):
+    own = tmp_path / "t3.urdf"
+    assert main(["export-urdf", "cincinnati_t3", "-o", str(own)]) == 0
+    assert main(["export-urdf", "cincinnati_t3", "-o", str(own)]) == 0  # its own file: replaced
+    foreign = tmp_path / "mine.urdf"
+    foreign.write_text("<robot name='mine'/>")
+    assert main(["export-urdf", "cincinnati_t3", "-o", str(foreign)]) == 2
+    assert foreign.read_text() == "<robot name='mine'/>" and "--force" in capsys.readouterr().err
+    assert main(["export-urdf", "cincinnati_t3", "-o", str(foreign), "--force"]) == 0
+    link = tmp_path / "link.urdf"
+    link.symlink_to(own)
+    before = own.read_text()
+    assert main(["export-urdf", "cincinnati_t3", "-o", str(link), "--force"]) == 2
+    assert own.read_text() == before and link.is_symlink()
+
+
+def test_urdf_limit_without_lower_and_upper_defaults_to_zero():
+    text = ARM.replace('<limit lower="-2" upper="2" effort="1" velocity="1"/>', '<limit effort="1" velocity="1"/>')
+    robot = from_urdf(text)
+    np.testing.assert_array_equal(robot.limits[-1], [0.0, 0.0])
+
+
+@pytest.mark.filterwarnings("ignore::cbkit.errors.CBKitWarning")
+@pytest.mark.parametrize("relative, tip", [("anymal_c_simple_description/urdf/anymal.urdf", "LF_FOOT"),
+                                           ("kinova_description/robots/kinova.urdf", "j2s6s200_end_effector")])
+def test_real_arms_import_as_the_engines_read_them(relative, tip):
+    """anymal_c's leg (near a Bryant gimbal: was 1.6e-5 off) and the Kinova (a fixed joint
+    with axis 0 0 0, which is valid URDF) agree with all four engines."""
+    from cbkit.validation.compare import compare_urdf
+    from cbkit.validation.engines import ENGINE_NAMES
+
+    c = compare_urdf(example_robot_urdf(relative), tip_link=tip, states=20)
+    assert c.agree, c.disagreements
+    assert c.parties == ("cbkit",) + ENGINE_NAMES

@@ -4,11 +4,14 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import warnings
 
 import numpy as np
 
 import cbkit.dynamics
 from cbkit.cli import main
+from cbkit.converters.example_robots import example_robot_urdf
+from cbkit.errors import CBKitWarning
 from cbkit.validation.suite import run_checks, scaled_error
 
 
@@ -174,3 +177,16 @@ def test_validate_robot_reports_real_numbers(monkeypatch):
     bad = run_module.validate_robot("ibm_7576_scara", robot, states=4, seed=3, engines=("pinocchio",))
     failed = {r.quantity for r in bad.results if not r.passed}
     assert not bad.passed and {"tau", "M"} <= failed and "FK" not in failed
+
+
+def test_validate_urdf_where_a_link_and_a_joint_share_a_name(tmp_path):
+    """b1-z1.urdf (example-robot-data): buildReducedModel raised 'Several frames match the
+    filter'; off-chain joints are now held at zero in the full model."""
+    from cbkit.validation.run import run_validation
+
+    path = example_robot_urdf("b1_description/urdf/b1-z1.urdf")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", CBKitWarning)
+        status = run_validation([], states=5, report_dir=None, progress=False, urdf=str(path), tip_link="gripperMover",
+                                engines=("pinocchio",), probes=False)
+    assert status == 0
