@@ -17,10 +17,19 @@ densities, shell inertia). cbkit then reads the *compiled* model (the body tree,
 * ``<equality><joint>`` with a linear ``polycoef`` (``a0 a1 0 0 0``) and two joints is a
   coupling (a C-B mimic joint: ``y = a1 x + (y0 + a0 - a1 x0)``); an inactive one is
   ignored with a warning;
+* ``<equality><connect>`` is a ``point`` loop closure and ``<equality><weld>`` a ``weld``
+  (``Robot.loops``, named as the equality: its two ends are frames ``<loop>.body1`` and
+  ``<loop>.body2``, placed as MuJoCo's engine places them from the compiled ``eq_data``:
+  the anchors, ``relpose``, or the reference-pose offset the compiler computes where
+  they are unset; by sites: the sites' frames); a weld with ``torquescale`` 0 is a point
+  closure; an inactive one (``active="false"``) is left out with a note. A mechanism's
+  ``Robot.actuated`` is the joints its ``<actuator>`` elements drive (every joint when none
+  names one), said in a note; its home pose (``qpos0``) must assemble;
 * refused, naming the file and the element: a ball joint (cbkit's S joint is the
-  thesis' two-variable spherical pair, not a 3-rotation ball), a connect, weld,
-  distance, tendon or flex equality (a closed loop: loop closures come with the
-  closed-chains work), a polynomial coupling, a coupling to no joint (a locked joint),
+  thesis' two-variable spherical pair, not a 3-rotation ball), a tendon or flex equality,
+  a ``distance`` equality (MuJoCo 3 removed it), a loop both of whose ends ride on one C-B
+  link, a mechanism that does not assemble at ``qpos0``, a polynomial coupling, a coupling
+  to no joint (a locked joint),
   gravity not along -Z, a non-finite number anywhere in the file (MuJoCo replaces a NaN
   mass by a geom's density mass with a mere warning), an ``<include>`` that points out
   of the model's folder, anything MuJoCo's compiler refuses (its message, with the
@@ -149,6 +158,11 @@ def _check_tree_of_files(path: Path, label: str) -> None:
                 raise MJCFImportError(f"{shown}: <replicate> (line {el.sourceline}) makes {copies:,} copies; a robot has "
                                       f"at most {MAX_JOINTS:,} joints (MAX_JOINTS)")
         _check_assets(root, folder, shown)
+        for el in root.iter("distance"):
+            if el.getparent() is not None and el.getparent().tag == "equality":
+                raise MJCFImportError(f"{shown}: <equality><distance> (line {el.sourceline}): MuJoCo 3 removed the "
+                                      "distance equality (its compiler refuses the element); model the rod as a body "
+                                      "with a connect at each end")
         for el in root.iter("include", "model"):
             name = el.get("file")
             if name is None:
@@ -231,15 +245,21 @@ def _pose(pos, quat) -> np.ndarray:
     return T
 
 
-def mujoco_bodies(model, label: str) -> tuple[list[Body], dict, list[str], list]:
+def mujoco_bodies(model, label: str, loops: list | None = None) -> tuple[list[Body], dict, list[str], list]:
     """The bodies of a compiled ``mujoco.MjModel`` (world excluded), the joint couplings
     of its equality constraints, notes (what was ignored) and the sites (name, body
     index, pose in the body).
 
+    ``loops``: a list that receives the loop closures of the active ``connect`` and
+    ``weld`` equalities (:func:`_loop_closure`: ``(name, type, element, ((frame, body
+    index, pose), (frame, body index, pose)))``); without it (None: the engines' reader,
+    which compares trees) those equalities are refused as before.
+
     Raises
     ------
     MJCFImportError
-        A ball joint, a loop-closing or non-linear equality constraint, naming it.
+        A ball joint, a tendon or flex equality, a loop-closing one when ``loops`` is
+        None, a non-linear joint equality, naming it.
     """
     import mujoco
 
@@ -276,16 +296,26 @@ def mujoco_bodies(model, label: str) -> tuple[list[Body], dict, list[str], list]
     couplings: dict = {}
     notes: list[str] = []
     E = mujoco.mjtEq
-    loops = {int(E.mjEQ_CONNECT): "connect", int(E.mjEQ_WELD): "weld", int(E.mjEQ_TENDON): "tendon",
-             int(E.mjEQ_DISTANCE): "distance"}
+    kinds_eq = {int(E.mjEQ_CONNECT): "connect", int(E.mjEQ_WELD): "weld", int(E.mjEQ_TENDON): "tendon",
+                int(E.mjEQ_DISTANCE): "distance"}
     for e in range(model.neq):
         eq_name = model.equality(e).name or f"#{e + 1}"
         etype = int(model.eq_type[e])
+        kind = kinds_eq.get(etype, "flex")
+        if kind in ("connect", "weld") and loops is not None:
+            closure = _loop_closure(model, e, kind, body_names)
+            if not bool(model.eq_active0[e]):
+                notes.append(f"<equality><{kind}> {eq_name!r} is inactive (active=\"false\"): not a loop closure "
+                             "of the robot (MuJoCo holds it only once it is switched on)")
+            else:
+                loops.append(closure)
+            continue
         if etype != int(E.mjEQ_JOINT):
-            kind = loops.get(etype, "flex")
-            raise MJCFImportError(f"{label}: <equality><{kind}> {eq_name!r} closes a loop or constrains a "
-                                  f"{'tendon' if kind == 'tendon' else 'flex' if kind == 'flex' else 'pair of bodies'}; "
-                                  "cbkit reads open trees only (loop closures come with the closed-chains work)")
+            what = {"tendon": "a tendon's length (a tendon is no part of a C-B robot)",
+                    "flex": "a flex (a deformable body is no part of a C-B robot)",
+                    "distance": "a distance (MuJoCo 3 removed it)"}.get(kind, "a pair of bodies (a loop closure; "
+                                                                       "the engines' reader compares open trees)")
+            raise MJCFImportError(f"{label}: <equality><{kind}> {eq_name!r} constrains {what}; cbkit refuses it")
         j1, j2 = int(model.eq_obj1id[e]), int(model.eq_obj2id[e])
         if not bool(model.eq_active0[e]):
             notes.append(f"<equality><joint> {eq_name!r} is inactive: ignored")
@@ -311,6 +341,59 @@ def mujoco_bodies(model, label: str) -> tuple[list[Body], dict, list[str], list]
         notes.append(f"armature on {len(armed)} joint(s) ({', '.join(armed[:4])}{', ...' if len(armed) > 4 else ''}), "
                      "which MuJoCo adds to the mass matrix, is not part of a C-B robot: ignored")
     return bodies, couplings, notes, sites
+
+
+def _loop_closure(model, e: int, kind: str, body_names: list[str]):
+    """The loop closure of equality ``e`` (a ``connect`` or ``weld``) as MuJoCo's engine
+    holds it, read from the compiled ``eq_data`` (the compiler has already put the
+    reference-pose offset in it where ``relpose`` or the second anchor is unset):
+
+    * by sites (``site1``/``site2``): the two sites' frames (a connect their origins);
+    * a body ``connect``: ``body1`` at ``eq_data[0:3]`` to ``body2`` at ``eq_data[3:6]``;
+    * a body ``weld``: ``body1`` at ``eq_data[3:6]`` turned by the quaternion
+      ``eq_data[6:10]`` (relpose) to ``body2`` at ``eq_data[0:3]``: MuJoCo's residual is
+      zero exactly when these two frames coincide (``tests/test_mjcf_loops.py`` holds it to
+      MuJoCo's own constraint residual, ``efc_pos``);
+    * a weld with ``torquescale`` 0 holds no rotation: a point closure (a note says so);
+      any other torquescale weights the rotation rows of a soft constraint and leaves the
+      rigid weld as it is.
+
+    Returns ``(name, type, element, ((frame, body, pose), (frame, body, pose)))``, body
+    indices as :func:`mujoco_bodies`' (the world -1), frames named ``<loop>.body1`` and
+    ``<loop>.body2``."""
+    import mujoco
+
+    name = model.equality(e).name or f"{kind}{e + 1}"
+    element = f"<equality><{kind}> {name!r}"
+    data = np.asarray(model.eq_data[e], dtype=float)
+    i1, i2 = int(model.eq_obj1id[e]), int(model.eq_obj2id[e])
+    if int(model.eq_objtype[e]) == int(mujoco.mjtObj.mjOBJ_SITE):
+        ends = [(int(model.site_bodyid[i]), _pose(model.site_pos[i], model.site_quat[i])) for i in (i1, i2)]
+    elif kind == "connect":
+        ends = [(i1, _pose(data[0:3], (1, 0, 0, 0))), (i2, _pose(data[3:6], (1, 0, 0, 0)))]
+    else:
+        quat = data[6:10] / np.linalg.norm(data[6:10])
+        ends = [(i1, _pose(data[3:6], quat)), (i2, _pose(data[0:3], (1, 0, 0, 0)))]
+    loop_type = "point" if kind == "connect" or float(data[10]) == 0.0 else "weld"
+    frames = tuple((f"{name}.body{k + 1}", b - 1, pose) for k, (b, pose) in enumerate(ends))
+    return name, loop_type, element, frames
+
+
+def _actuated(model, joint_names: list[str]) -> tuple[list[str], list[str]]:
+    """The joints MuJoCo's ``<actuator>`` elements drive (``trntype`` joint or joint in
+    parent), in the model's joint order, and the actuators that drive something else
+    (a tendon, a site, a body: named, their joints not counted)."""
+    import mujoco
+
+    T = mujoco.mjtTrn
+    joints, others = set(), []
+    for a in range(model.nu):
+        kind = int(model.actuator_trntype[a])
+        if kind in (int(T.mjTRN_JOINT), int(T.mjTRN_JOINTINPARENT)):
+            joints.add(int(model.actuator_trnid[a][0]))
+        else:
+            others.append(model.actuator(a).name or f"#{a + 1}")
+    return [joint_names[k] for k in sorted(joints)], others
 
 
 def from_mjcf(path, name: str | None = None) -> Robot:
@@ -345,20 +428,86 @@ def from_mjcf(path, name: str | None = None) -> Robot:
     if abs(g[0]) > 0 or abs(g[1]) > 0:
         raise MJCFImportError(f"{label}: <option gravity={' '.join(f'{v:g}' for v in g)}> is not along Z; cbkit's "
                               "gravity acts along -Z of the base")
-    bodies, couplings, notes, sites = mujoco_bodies(model, label)
-    for note in notes + [f"MuJoCo warned: {w}" for w in said]:
-        warnings.warn(f"{label}: {note}", CBKitWarning, stacklevel=2)
+    closures: list = []
+    bodies, couplings, notes, sites = mujoco_bodies(model, label, loops=closures)
     try:
         model_name = model.names[:model.names.index(b"\0")].decode() if model.names else ""
     except ValueError:
         model_name = ""
+    used = {b.name for b in bodies} | {nm for nm, _, _ in sites}
+    for k, (nm, kind, element, frames) in enumerate(closures):  # the ends' frames named apart from every body and site
+        named = []
+        for frame, body, pose in frames:
+            while frame in used:
+                frame += ".loop"
+            used.add(frame)
+            named.append((frame, body, pose))
+        closures[k] = (nm, kind, element, tuple(named))
+    ends = [end for *_, frames in closures for end in frames]
     try:
         robot = tree_robot(bodies, label=label, name=name or model_name or path.stem,
                            source=f"imported from {label} (MJCF, compiled by MuJoCo {_mujoco().__version__})",
-                           gravity=float(-g[2]), couplings=couplings, sites=sites)
+                           gravity=float(-g[2]), couplings=couplings, sites=sites + ends)
     except RobotImportError as exc:
         raise MJCFImportError(str(exc)) from None
+    if closures:
+        robot, more = _with_loops(robot, model, closures, label)
+        notes += more
+    for note in notes + [f"MuJoCo warned: {w}" for w in said]:
+        warnings.warn(f"{label}: {note}", CBKitWarning, stacklevel=2)
     return robot
+
+
+def _with_loops(robot: Robot, model, closures: list, label: str) -> tuple[Robot, list[str]]:
+    """The tree with its loop closures (``Robot.loops``, one per active connect or weld,
+    named as the equality) and the joints MuJoCo's actuators drive as ``actuated``
+    (every joint when no actuator names one); refused, naming the file and the element: a
+    closure both of whose ends ride on one C-B link, a mechanism whose home pose (MuJoCo's
+    ``qpos0``) does not assemble. Returns the robot and the notes that state the choice."""
+    from dataclasses import replace
+
+    from cbkit import loops as L
+    from cbkit.errors import ModelError
+    from cbkit.model import Loop
+
+    elements = {nm: element for nm, _, element, _ in closures}
+    loops = []
+    for nm, kind, element, frames in closures:
+        try:
+            loops.append(Loop(nm, kind, frames=tuple(f for f, _, _ in frames)))
+        except ModelError as exc:
+            raise MJCFImportError(f"{label}: {element}: {exc.one_line()}") from None
+    notes = [f"{elements[nm]} holds no rotation (torquescale 0): a point closure" for nm, kind, element, _ in closures
+             if kind == "point" and element.startswith("<equality><weld>")]
+    joint_names = [model.joint(k).name or f"{model.body(int(model.jnt_bodyid[k])).name}.joint"
+                   f"{k - int(model.body_jntadr[int(model.jnt_bodyid[k])])}" for k in range(model.njnt)]
+    driven, others = _actuated(model, joint_names)
+    movable = {nm for nm, j in zip(robot.joint_names, robot.joints) if j.type.nvars and j.mimic is None
+               and j.type is not JointType.X}
+    actuated = [nm for nm in driven if nm in movable]
+    if actuated and set(actuated) != movable:
+        notes.append(f"actuated (the joints <actuator> drives): {', '.join(actuated)}; the other "
+                     f"{len(movable) - len(actuated)} joint(s) passive")
+        if others:
+            notes.append(f"actuator(s) {', '.join(others[:4])} drive no joint (a tendon, site or body): not counted")
+        chosen = tuple(actuated)
+    else:
+        notes.append("every joint actuated (" + ("<actuator> drives every joint" if actuated else
+                                                  "no <actuator> drives a joint") + ")")
+        chosen = None
+    try:
+        robot = replace(robot, loops=tuple(loops), actuated=chosen)
+    except ModelError as exc:
+        text = exc.one_line()
+        element = next((elements[nm] for nm in elements if f"loop {nm!r}" in text), "<equality>")
+        raise MJCFImportError(f"{label}: {element}: {text}") from None
+    try:
+        L.assemble(robot, robot.home[(list(range(7)) if robot.floating else []) + list(robot.actuated_variables)])
+    except L.AssemblyError as exc:
+        element = next((elements[nm] for nm in elements if f"loop {nm!r}" in str(exc)), "<equality>")
+        raise MJCFImportError(f"{label}: {element}: the mechanism does not assemble at MuJoCo's reference pose "
+                              f"(qpos0): {exc.one_line()}") from None
+    return robot, notes
 
 
 # --- out -------------------------------------------------------------------------------

@@ -312,12 +312,9 @@ def test_a_joint_coupling_is_a_mimic_joint_and_agrees_with_mujoco_projected(tmp_
 HOSTILE = {
     "ball joint": ('<mujoco><worldbody><body name="b"><joint name="sph" type="ball"/><geom size="1"/></body></worldbody>'
                    '</mujoco>', "joint 'sph' (body 'b') is a ball joint"),
-    "connect loop": ('<mujoco><worldbody><body name="a"><joint name="j"/><geom size="1"/></body>'
-                     '<body name="c"><joint name="k"/><geom size="1"/></body></worldbody><equality>'
-                     '<connect name="loop" body1="a" body2="c" anchor="0 0 0"/></equality></mujoco>',
-                     "<equality><connect> 'loop' closes a loop"),
-    "weld": ('<mujoco><worldbody><body name="a"><joint name="j"/><geom size="1"/></body></worldbody><equality>'
-             '<weld name="glue" body1="a"/></equality></mujoco>', "<equality><weld> 'glue'"),
+    "tendon equality": ('<mujoco><worldbody><body name="a"><joint name="j"/><geom size="1"/></body></worldbody>'
+                        '<tendon><fixed name="t"><joint joint="j" coef="1"/></fixed></tendon><equality>'
+                        '<tendon name="hold" tendon1="t"/></equality></mujoco>', "<equality><tendon> 'hold' constrains"),
     "locked joint": ('<mujoco><worldbody><body name="a"><joint name="j"/><geom size="1"/></body></worldbody><equality>'
                      '<joint name="lock" joint1="j"/></equality></mujoco>', "'lock' locks joint 'j'"),
     "quadratic coupling": ('<mujoco><worldbody><body name="a"><joint name="j"/><geom size="1"/><body name="b">'
