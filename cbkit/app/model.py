@@ -26,15 +26,18 @@ import numpy as np
 
 from cbkit import (CBKitError, Robot, RobotFileError, bundled_robots, dynamic_sweep, forward_kinematics,
                    inverse_dynamics, kinematic_spaces, mass_matrix, robot_from_toml, robot_to_toml)
-from cbkit.drawing import link_polyline, save_drawing
+from cbkit.drawing import link_polyline, loop_segments, save_drawing
 from cbkit.errors import InputError
+from cbkit.loops import (DOF, AssemblyError, acceleration_closure, assemble, closure_residual, degrees_of_freedom,
+                         velocity_closure)
+from cbkit.robotfile import bundled_mechanisms
 from cbkit.model import JointType
 from cbkit.files import MAX_MODEL_BYTES, carries_mark, read_regular_file, write_text_atomic
 from cbkit.validation.live import CrossCheck, LiveCheck
 
 __all__ = ["AppModel", "Visual", "MESH_SUFFIXES", "Readouts", "Scene", "Trajectory", "CrossCheck", "ReplaceRefused", "ROBOT_FILE_MARK",
            "JOINT_KEYS", "TREE_KEYS", "TOP_KEYS", "parse_field", "MAX_APP_JOINTS", "MAX_PATH_CHARS", "NO_LIMIT_RANGE",
-           "shown_name", "EVERY_LEAF"]
+           "shown_name", "EVERY_LEAF", "Closure", "ASSEMBLY_STEP_DEG", "ASSEMBLY_STEPS", "MODE_GUESSES"]
 
 #: the first line of every robot file the app writes: what lets it replace its own files
 #: without asking (a file without it is the user's, and is replaced only when they say so)
@@ -74,6 +77,53 @@ MAX_PATH_CHARS = 4096
 NO_LIMIT_RANGE = 180.0
 #: the frame picker's entry that follows every leaf with mass (a tree's default)
 EVERY_LEAF = "every leaf with mass"
+#: a mechanism's slider move is assembled in steps of at most this much of an angle [deg]
+#: (of a length: 1/100 of its slider's range), each warm-started from the step before, so
+#: that the assembly mode follows the motion (a jump of the actuated values can land
+#: Newton on the other branch)
+ASSEMBLY_STEP_DEG = 5.0
+#: at most this many steps a move (a longer move takes longer steps)
+ASSEMBLY_STEPS = 100
+#: the seeded guesses of the passive joints that :meth:`AppModel.assembly_modes` tries
+MODE_GUESSES = 24
+
+
+def _held(robot: Robot) -> list[int]:
+    """The entries of ``q`` that a mechanism's assembly holds: ``cbkit.assemble``'s
+    ``q_actuated`` (a floating base's seven, then ``robot.actuated_variables``)."""
+    return (list(range(7)) if robot.floating else []) + list(robot.actuated_variables)
+
+
+def _held_rates(robot: Robot) -> list[int]:
+    """The entries of ``qd`` given to ``velocity_closure`` (a floating base's six, then
+    the actuated variables' rates)."""
+    return (list(range(6)) if robot.floating else []) + [k - 1 if robot.floating else k
+                                                          for k in robot.actuated_variables]
+
+
+@dataclass(frozen=True, eq=False)
+class Closure:
+    """A mechanism's loops at the current state (:meth:`AppModel.closure`).
+
+    Attributes
+    ----------
+    residual : float
+        The closure residual's largest entry at q [m or rad] (``cbkit.closure_residual``).
+    loops : dict of str to float
+        Each loop's largest residual entry.
+    dof : DOF
+        ``cbkit.degrees_of_freedom`` at q (Grübler, mobility, the redundant equations).
+    passive : dict of str to float
+        The passive joint variables, as assembled (SI: rad or m).
+    problem : str or None
+        Why the last move was refused (the loop and its residual), None when it assembled.
+    """
+
+    residual: float
+    loops: dict
+    dof: DOF
+    passive: dict
+    problem: str | None = None
 
 
 def shown_name(name) -> str:
@@ -164,14 +214,17 @@ class Readouts:
     exact, thesis : Dynamics
         ``inverse_dynamics`` of the exact and of the thesis' formulation (tau, forces,
         moments of every joint); ``thesis`` is None on a floating base, which the thesis'
-        formulation does not describe.
+        formulation does not describe. A mechanism's: its spanning tree's.
+    closure : Closure or None
+        A mechanism's loops (:meth:`AppModel.closure`); None without loops.
     """
 
-    def __init__(self, q, qd, qdd, points, exact, thesis):
+    def __init__(self, q, qd, qdd, points, exact, thesis, closure=None):
         self.q, self.qd, self.qdd = q, qd, qdd
         self.points = points
         self.position, self.velocity, self.acceleration = next(iter(points.values()))
         self.exact, self.thesis = exact, thesis
+        self.closure = closure
 
 
 def _frame_motion(robot: Robot, k, frame) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -201,6 +254,9 @@ class Scene:
         The drawing's scale (0.12 of its span), for triads and axes [m].
     followed : ndarray, shape (k, 3)
         The origins of the frames the readouts follow (:meth:`AppModel.followed_frames`).
+    loops : dict of str to ndarray, shape (2, 3)
+        A mechanism's loop closures, each from its first frame's origin to its second's
+        (:func:`cbkit.drawing.loop_segments`: length 0 when a point loop is closed).
     """
 
     frames: np.ndarray
@@ -209,6 +265,7 @@ class Scene:
     joint_types: tuple
     size: float
     followed: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    loops: dict = field(default_factory=dict)
 
     @property
     def end_effector(self) -> np.ndarray:
@@ -227,6 +284,7 @@ class Trajectory:
     velocities: np.ndarray
     accelerations: np.ndarray
     frame: str = "end effector"
+    q: np.ndarray | None = None  # a mechanism's: the assembled poses (NaN rows out of reach)
 
 
 #: the mesh files the app reads for a URDF's visuals (trimesh reads them)
@@ -335,10 +393,14 @@ class AppModel:
     def _load(self, spec, base_link, tip_link, floating, held: bool) -> Robot:
         from cbkit.converters.models import is_urdf, load_model
 
-        bundled = isinstance(spec, str) and spec in bundled_robots()
+        # a bundled name (the thesis' robots; the mechanisms, as cbkit.load_robot reads
+        # them: unless a file of that name lies in the working folder)
+        bundled = isinstance(spec, str) and (spec in bundled_robots() or (
+            spec in bundled_mechanisms() and not Path(spec).exists()))
         urdf = not bundled and is_urdf(str(spec))
         if floating and not urdf:
-            raise InputError(f"{_short(str(spec))}: only a URDF's base can be freed here (a robot file's base is fixed)")
+            raise InputError(f"{_short(str(spec))}: only a URDF's base can be freed here (a robot file's base, "
+                             "and a bundled robot's or mechanism's, is as its file gives it)")
         path = None
         if not bundled:
             path = self.resolve_path(spec, "robot file") if held else Path(spec)
@@ -407,6 +469,11 @@ class AppModel:
             self.qdd = np.ones(robot.dof)
         else:
             self.q = np.clip(self.q, robot.limits[:, 0], robot.limits[:, 1])
+        self.problem = None  # a mechanism's last refused move (the loop and its residual)
+        self._modes = None  # the assembly modes found at the current actuated values (next_mode)
+        self._trajectories = {}  # a mechanism's trajectories, assembled along the motion (by key)
+        if robot.loops:
+            self._close(self.q if not fresh and old is not None and old.dof == robot.dof else None)
 
     @property
     def editable(self) -> bool:
@@ -508,6 +575,153 @@ class AppModel:
         self._set_robot(robot, fresh=False)
         return True
 
+    # ------------------------------------------------------------------ mechanisms
+    @property
+    def is_mechanism(self) -> bool:
+        """Whether the robot has loop closures: its sliders are the actuated joints', each
+        move is assembled (:func:`cbkit.assemble`), the passive joints follow."""
+        return bool(self.robot.loops)
+
+    def _close(self, guess) -> None:
+        """Assemble the mechanism at its held values of ``guess`` from ``guess`` (a table
+        edit: the pose before it), else from the home pose; complete the rates and
+        accelerations (:meth:`_complete_rates`). A pose that cannot be assembled from
+        either keeps ``q`` and says so in :attr:`problem`."""
+        r = self.robot
+        held = _held(r)
+        for start in ([] if guess is None else [guess]) + [r.home]:
+            try:
+                self.q = self._wrapped(assemble(r, np.asarray(start)[held], start))
+                self.problem = None
+                break
+            except AssemblyError as exc:
+                self.problem = f"{shown_name(r.name)}: the pose does not assemble: {_loop_part(exc)}"
+        self._complete_rates(self.qd[_held_rates(r)], self.qdd[_held_rates(r)])
+
+    def _complete_rates(self, qd_held, qdd_held) -> None:
+        """The full rates and accelerations of the closed mechanism from the held ones
+        (:func:`cbkit.loops.velocity_closure`, :func:`~cbkit.loops.acceleration_closure`)."""
+        r = self.robot
+        self.qd = velocity_closure(r, self.q, np.asarray(qd_held, dtype=float))
+        self.qdd = acceleration_closure(r, self.q, self.qd, np.asarray(qdd_held, dtype=float))
+
+    def _wrapped(self, q: np.ndarray) -> np.ndarray:
+        """``q`` with each passive angle moved by whole turns into its limits where that
+        brings it inside (the same pose: continued assembly drifts by turns)."""
+        r = self.robot
+        q = np.array(q, dtype=float)
+        held = set(_held(r))
+        for k in range(r.nq):
+            if k in held or not r.is_revolute_variable[k]:
+                continue
+            lo, hi = r.limits[k]
+            if not lo <= q[k] <= hi:
+                shifted = q[k] - 2 * math.pi * math.floor((q[k] - lo) / (2 * math.pi))
+                if lo <= shifted <= hi:
+                    q[k] = shifted
+        return q
+
+    def _assemble_to(self, target: np.ndarray) -> np.ndarray:
+        """The mechanism assembled at the held values ``target``, followed from the
+        current pose in steps (:data:`ASSEMBLY_STEP_DEG`), each warm-started from the one
+        before, so that the assembly mode follows the motion; if a step fails (the path
+        crosses a pose out of reach), assembled at ``target`` at once from the current
+        pose. Raises the :class:`~cbkit.loops.AssemblyError` of that last attempt."""
+        r = self.robot
+        held = _held(r)
+        start = self.q[held]
+        delta = target - start
+        scale = np.array([math.radians(ASSEMBLY_STEP_DEG) if r.is_revolute_variable[k] else
+                          max(float(np.ptp(self.slider_limits(k))) / 100, 1e-9) for k in held])
+        steps = int(min(ASSEMBLY_STEPS, max(1, math.ceil(float(np.max(np.abs(delta) / scale, initial=0.0))))))
+        q = self.q
+        try:
+            for s in range(1, steps + 1):
+                q = assemble(r, start + delta * (s / steps), q)
+            return q
+        except AssemblyError:
+            q = assemble(r, target, self.q)
+            self._trajectories = {}  # a jump: perhaps into another assembly mode
+            return q
+
+    def closure(self) -> Closure | None:
+        """The loops at the current state (residual, degrees of freedom, the passive joints'
+        values, the last refused move), None for a robot without loops."""
+        r = self.robot
+        if not r.loops:
+            return None
+        res = np.abs(closure_residual(r, self.q))
+        per, k = {}, 0
+        for loop in r.loops:
+            per[loop.name] = float(res[k:k + loop.equations].max(initial=0.0))
+            k += loop.equations
+        held = set(_held(r))
+        passive = {r.variable_names[k]: float(self.q[k]) for k in range(r.nq) if k not in held}
+        return Closure(float(res.max(initial=0.0)), per, degrees_of_freedom(r, self.q), passive, self.problem)
+
+    def reset_pose(self) -> None:
+        """Back to the home pose, assembled (the file's assembly mode)."""
+        self.problem = None
+        self._modes = None
+        self._trajectories = {}
+        self.q = self.robot.home.copy()
+        if self.is_mechanism:
+            self._close(None)
+
+    def assembly_modes(self) -> list[np.ndarray]:
+        """The distinct assembly modes at the current actuated values, the current pose
+        first: the mechanism assembled (:func:`cbkit.assemble`) from
+        :data:`MODE_GUESSES` seeded guesses of its passive joints (within their limits,
+        +-180 deg where wider), the others by their distance from the current pose (angles
+        by whole turns). Poses the same up to whole turns are one mode."""
+        r = self.robot
+        if not r.loops:
+            return [self.q.copy()]
+        held = _held(r)
+        key = tuple(self.q[held])
+        if self._modes is not None and self._modes[0] == key:
+            return self._modes[1]
+        passive = [k for k in range(r.nq) if k not in set(held)]
+        rng = np.random.default_rng(34)
+        found = [self.q.copy()]
+        for _ in range(MODE_GUESSES):
+            guess = self.q.copy()
+            for k in passive:
+                lo, hi = r.limits[k]
+                if r.is_revolute_variable[k]:
+                    lo, hi = max(lo, -math.pi), min(hi, math.pi)
+                guess[k] = rng.uniform(lo, hi)
+            try:
+                q = self._wrapped(assemble(r, self.q[held], guess, max_iter=40))
+            except AssemblyError:
+                continue
+            if all(self._distance(q, other) > 1e-6 for other in found):
+                found.append(q)
+        modes = [found[0]] + sorted(found[1:], key=lambda q: self._distance(q, found[0]))
+        self._modes = (key, modes)
+        return modes
+
+    def _distance(self, a: np.ndarray, b: np.ndarray) -> float:
+        """The largest difference of two poses' variables, angles by whole turns [rad or m]."""
+        d = np.asarray(a, dtype=float) - b
+        turns = np.asarray(self.robot.is_revolute_variable)
+        d = np.where(turns, np.angle(np.exp(1j * d)), d)
+        return float(np.abs(d).max(initial=0.0))
+
+    def next_mode(self) -> bool:
+        """Switch to the next assembly mode at the current actuated values
+        (:meth:`assembly_modes`, in turn); False when the search found no other."""
+        modes = self.assembly_modes()
+        if len(modes) < 2:
+            return False
+        at = min(range(len(modes)), key=lambda i: self._distance(modes[i], self.q))
+        qd_held, qdd_held = self.qd[_held_rates(self.robot)], self.qdd[_held_rates(self.robot)]
+        self.q = modes[(at + 1) % len(modes)].copy()
+        self._complete_rates(qd_held, qdd_held)
+        self.problem = None
+        self._trajectories = {}
+        return True
+
     # ------------------------------------------------------------------ state
     def variable_units(self) -> list[str]:
         return ["deg" if a else "m" for a in self.robot.is_revolute_variable]
@@ -517,7 +731,13 @@ class AppModel:
         quaternion, which stays unit at its reference."""
         r = self.robot
         skip = set(range(3, 7)) if r.floating else set()
-        return [k for k in range(r.nq) if k not in skip]
+        shown = _held(r) if r.loops else range(r.nq)  # a mechanism: the actuated joints (and a free base)
+        return [k for k in shown if k not in skip]
+
+    def rate_variables(self) -> list[int]:
+        """The entries of ``qd`` that get a rate field: all, or a mechanism's held ones
+        (the others follow by the velocity closure)."""
+        return _held_rates(self.robot) if self.robot.loops else list(range(self.robot.dof))
 
     def unlimited(self, k: int) -> bool:
         """Whether the file gives variable k (0-based) no limits: a floating base's
@@ -605,10 +825,45 @@ class AppModel:
         return ["deg" if a else "m" for a in self.robot.is_angular_velocity]
 
     def set_variable(self, k: int, value: float) -> None:
-        """Variable k (0-based) in file units (deg, or m for h), clipped to its limits."""
-        x = math.radians(value) if self.robot.is_revolute_variable[k] else float(value)
-        lo, hi = self.robot.limits[k]
-        self.q[k] = min(max(x, lo), hi)
+        """Variable k (0-based) in file units (deg, or m for h), clipped to its limits.
+
+        A mechanism's (:attr:`is_mechanism`): an actuated variable (or a free base's
+        position) within its slider's range, else refused in one line; the mechanism is
+        then assembled there, followed from the current pose (:meth:`_assemble_to`), and
+        the rates completed. A pose that cannot be assembled keeps the last one that
+        could, and :attr:`problem` names the loop and its residual."""
+        r = self.robot
+        name = shown_name(r.variable_names[k]) if isinstance(k, int) and 0 <= k < r.nq else None
+        if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)) or not math.isfinite(
+                value):
+            raise InputError(f"{name or 'a variable'}: a joint value must be a finite number, got {_short(repr(value))}")
+        if not r.loops:
+            x = math.radians(value) if r.is_revolute_variable[k] else float(value)
+            lo, hi = r.limits[k]
+            self.q[k] = min(max(x, lo), hi)
+            return
+        if k not in self.slider_variables():
+            raise InputError(f"{shown_name(r.name)}: {name} is a passive joint: it follows the actuated ones "
+                             f"({', '.join(shown_name(r.variable_names[j]) for j in self.slider_variables())})")
+        lo, hi = self.slider_limits(k)
+        unit = self.variable_units()[k]
+        if not lo <= value <= hi:
+            raise InputError(f"{shown_name(r.name)}: {name} = {value:.6g} {unit} is outside its range "
+                             f"{lo:.6g} .. {hi:.6g} {unit}")
+        held = _held(r)
+        target = self.q[held].copy()
+        target[held.index(k)] = math.radians(value) if r.is_revolute_variable[k] else float(value)
+        qd_held, qdd_held = self.qd[_held_rates(r)], self.qdd[_held_rates(r)]
+        try:
+            q = self._assemble_to(target)
+        except AssemblyError as exc:
+            last = self.file_units(self.q)[k]
+            self.problem = (f"{name} = {value:.6g} {unit}: the mechanism cannot be assembled: {_loop_part(exc)}; "
+                            f"it stays at the last pose that assembles ({name} = {last:.6g} {unit})")
+            return
+        self.q = self._wrapped(q)
+        self.problem = None
+        self._complete_rates(qd_held, qdd_held)
 
     def set_rate(self, k: int, rate: float, acceleration: float) -> None:
         """Rate and acceleration of entry k of ``qd`` (``velocity_names[k]``) in file units
@@ -616,7 +871,16 @@ class AppModel:
         f = math.radians(1.0) if self.robot.is_angular_velocity[k] else 1.0
         if not (math.isfinite(rate) and math.isfinite(acceleration)):
             raise CBKitError(f"{self.robot.velocity_names[k]}: rate and acceleration must be finite")
-        self.qd[k], self.qdd[k] = rate * f, acceleration * f
+        if not self.robot.loops:
+            self.qd[k], self.qdd[k] = rate * f, acceleration * f
+            return
+        held = _held_rates(self.robot)
+        if k not in held:
+            raise InputError(f"{shown_name(self.robot.name)}: {shown_name(self.robot.velocity_names[k])} is a passive "
+                             "joint's rate: it follows the actuated ones (the velocity closure)")
+        qd_held, qdd_held = self.qd[held], self.qdd[held]
+        qd_held[held.index(k)], qdd_held[held.index(k)] = rate * f, acceleration * f
+        self._complete_rates(qd_held, qdd_held)
 
     def file_units(self, x: np.ndarray) -> np.ndarray:
         """SI joint values to the sliders' units (deg, or m for h)."""
@@ -636,7 +900,7 @@ class AppModel:
         kin = forward_kinematics(r, q, qd, qdd, links=any(f is not None for f in frames))
         points = {("end effector" if f is None else f): _frame_motion(r, kin, f) for f in frames}
         return Readouts(q, qd, qdd, points, inverse_dynamics(r, q, qd, qdd, formulation="exact"),
-                        None if r.floating else inverse_dynamics(r, q, qd, qdd, formulation="thesis"))
+                        None if r.floating else inverse_dynamics(r, q, qd, qdd, formulation="thesis"), self.closure())
 
     def scene(self) -> Scene:
         """The drawing at the current state (the elements ``cbkit draw`` draws)."""
@@ -646,8 +910,9 @@ class AppModel:
         lines = link_polyline(self.robot, frames, root)
         span = max(float(np.ptp(np.concatenate(lines + [frames[:, :3, 3]]), axis=0).max()), 1e-6)
         followed = np.array([_frame_motion(self.robot, kin, f)[0] for f in self.followed_frames()])
+        loops = loop_segments(self.robot, self.q) if self.robot.loops else {}
         return Scene(frames, lines, kin.com_positions, tuple(t.value for t in self.robot.joint_types), 0.12 * span,
-                     followed)
+                     followed, loops)
 
     def trajectory(self, variable: str | int, steps: int = TRAJECTORY_STEPS) -> Trajectory:
         """The end effector (a tree's: the readouts' first frame) while ``variable`` (name or 0-based index) runs from its lower
@@ -656,13 +921,69 @@ class AppModel:
         lo, hi = self.slider_limits(k)  # a floating base's position: about its reference
         if self.robot.is_revolute_variable[k]:
             lo, hi = math.radians(lo), math.radians(hi)
+        frame = self.followed_frames()[0]  # the readouts' first frame
+        if self.robot.loops:
+            return self._mechanism_trajectory(k, np.linspace(lo, hi, steps), frame)
         Q = np.tile(self.q, (steps, 1))
         Q[:, k] = np.linspace(lo, hi, steps)
-        frame = self.followed_frames()[0]  # the readouts' first frame
         kin = forward_kinematics(self.robot, Q, np.tile(self.qd, (steps, 1)), np.tile(self.qdd, (steps, 1)),
                                  links=frame is not None)
         p, v, a = _frame_motion(self.robot, kin, frame)
         return Trajectory(self.robot.variable_names[k], Q[:, k], p, v, a, "end effector" if frame is None else frame)
+
+    def _mechanism_trajectory(self, k: int, values: np.ndarray, frame) -> Trajectory:
+        """A mechanism's trajectory: assembled at each value, followed from the current
+        pose up and down the range (the current assembly mode), the rates completed by
+        the closures; NaN where the mechanism cannot be assembled (beyond the first
+        value out of reach on either side). Kept while the other held values, the held
+        rates and the followed frame are the same (a move of variable k itself does not
+        change its trajectory)."""
+        r = self.robot
+        held, rates = _held(r), _held_rates(r)
+        if k not in held:
+            raise InputError(f"{shown_name(r.name)}: {shown_name(r.variable_names[k])} is a passive joint; a "
+                             "trajectory moves an actuated one")
+        others = tuple(float(self.q[j]) for j in held if j != k)
+        key = (k, others, tuple(self.qd[rates]), tuple(self.qdd[rates]), frame, len(values))
+        if key in self._trajectories:
+            return self._trajectories[key]
+        steps = len(values)
+        Q = np.full((steps, r.nq), np.nan)
+        at = int(np.argmin(np.abs(values - self.q[k])))
+        before = next((t for t in self._trajectories.values() if t.variable == r.variable_names[k]
+                       and len(t.values) == steps and t.q is not None and np.isfinite(t.q).all()), None)
+        if before is not None:  # the last curve of this variable as the guesses: one batched solve
+            target = np.tile(self.q[held], (steps, 1))
+            target[:, held.index(k)] = values
+            try:
+                Q = assemble(r, target, before.q)
+                if self._distance(assemble(r, self.q[held], Q[at]), self.q) > 1e-6:  # not the pose's mode
+                    raise AssemblyError("another assembly mode")
+                before = True
+            except AssemblyError:
+                Q, before = np.full((steps, r.nq), np.nan), None
+        for order in () if before else (range(at, steps), range(at - 1, -1, -1)):
+            q = self.q
+            for s in order:
+                target = q[held].copy()
+                target[held.index(k)] = values[s]
+                try:
+                    q = assemble(r, target, q)
+                except AssemblyError:
+                    break
+                Q[s] = q
+        ok = np.isfinite(Q).all(axis=1)
+        p, v, a = (np.full((steps, 3), np.nan) for _ in range(3))
+        if ok.any():
+            qd = velocity_closure(r, Q[ok], np.tile(self.qd[rates], (int(ok.sum()), 1)))
+            qdd = acceleration_closure(r, Q[ok], qd, np.tile(self.qdd[rates], (int(ok.sum()), 1)))
+            kin = forward_kinematics(r, Q[ok], qd, qdd, links=frame is not None)
+            p[ok], v[ok], a[ok] = _frame_motion(r, kin, frame)
+        out = Trajectory(r.variable_names[k], values, p, v, a, "end effector" if frame is None else frame, Q)
+        if len(self._trajectories) > 16:
+            self._trajectories.clear()
+        self._trajectories[key] = out
+        return out
 
     def sweep(self, variable: str | None = None, steps: int | None = None) -> dict:
         """The dynamic sweep of one variable (:func:`cbkit.dynamic_sweep`), both
@@ -863,6 +1184,14 @@ class AppModel:
             written.append(out / f"{stem}_curves.csv")
             written += projection_figures(spaces, out, stem, formats=formats)
         return written
+
+
+def _loop_part(exc: AssemblyError) -> str:
+    """An assembly error's reason without the robot's name it begins with (the page names
+    the robot): ``cannot assemble loop 'coupler': residual ...``."""
+    text = " ".join(str(exc).split())
+    head, sep, rest = text.partition(": ")
+    return rest if sep and rest.startswith("cannot assemble") else text
 
 
 def _check_replace(path: Path, mark: str, replace: bool) -> None:

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import html
 import json
+import math
 import sys
 import threading
 import time
@@ -22,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from cbkit.errors import CBKitError
-from cbkit.robotfile import bundled_robots
+from cbkit.robotfile import bundled_mechanisms, bundled_robots
 
 from .model import EVERY_LEAF, TOP_KEYS, AppModel, ReplaceRefused, shown_name
 
@@ -196,8 +197,18 @@ class App:
         self.server.scene.configure_default_lights(cast_shadow=False)
         self.server.scene.configure_environment_map(None)
         self._build()
-        self.float_in.value = model.robot.floating  # `cbkit app ROBOT --floating`: the box says so
+        self.float_in.value = self._freed()  # `cbkit app ROBOT --floating`: the box says so
         self._robot_changed()
+
+    def _freed(self) -> bool:
+        """Whether the robot loaded is a URDF with its base freed (the checkbox's meaning; a
+        robot file whose base floats, as the Cassie-like knee's, leaves it unticked)."""
+        return bool(self.model.robot.floating and self.model.urdf is not None)
+
+    @staticmethod
+    def _bundled_names() -> list[str]:
+        """The bundled list: the thesis' robots, then the closed-chain mechanisms."""
+        return list(bundled_robots()) + list(bundled_mechanisms())
 
     @property
     def url(self) -> str:
@@ -220,7 +231,7 @@ class App:
         self._tabs_of: dict = {}  # a folder rebuilt whole (see _fresh_folder): its tab
         robot_tab = tabs.add_tab("Robot", icon=None)
         with robot_tab:
-            names = list(bundled_robots())
+            names = self._bundled_names()
             self.bundled = gui.add_dropdown("Bundled robot", [_FROM_FILE] + names, initial_value=_FROM_FILE)
             gui.add_button("Load bundled robot").on_click(lambda _: self._load_bundled())
             self.path_in = gui.add_text("Robot file or URDF", "")
@@ -243,6 +254,11 @@ class App:
             self.show_stick.on_update(lambda _: self._redraw())
             self.show_meshes.on_update(lambda _: self._redraw())
             self.mesh_msg = gui.add_markdown("")
+            self.assembly_html = gui.add_html("")  # a mechanism's loops: closed, or why a move was refused
+            self.reset_button = gui.add_button("Reset to the home pose (assembled)", visible=False)
+            self.reset_button.on_click(lambda _: self._mechanism("reset"))
+            self.mode_button = gui.add_button("Next assembly mode (same actuated values)", visible=False)
+            self.mode_button.on_click(lambda _: self._mechanism("mode"))
             self.readout_html = gui.add_html("")
             self.motion_folder = gui.add_folder("Joint variables (deg, m)")
             self.rates_folder = gui.add_folder("Rates and accelerations (deg/s, deg/s^2; m/s, m/s^2)",
@@ -297,7 +313,7 @@ class App:
         with self.lock:
             try:
                 self.model.load(spec.strip(), self.tip_in.value.strip() or None, floating=self.float_in.value)
-                self.float_in.value = self.model.robot.floating
+                self.float_in.value = self._freed()
             except CBKitError as exc:
                 self.load_msg.content = f"**Not loaded:** {html.escape(exc.one_line())}"
                 return
@@ -314,7 +330,7 @@ class App:
     def _show_source(self) -> None:
         """The bundled-robot list names the robot loaded, or says a file is (it used to keep
         showing cincinnati_t3 under a loaded URDF)."""
-        names = list(bundled_robots())
+        names = self._bundled_names()
         name = getattr(self.model, "bundled", None)
         self.bundled.options = names if name else [_FROM_FILE] + names
         self.bundled.value = name if name else _FROM_FILE
@@ -502,7 +518,8 @@ class App:
                 self._sliders.append(s)
                 self._motion.append(s)
         with self.rates_folder:
-            for k, (name, unit) in enumerate(zip(r.velocity_names, m.rate_units())):
+            for k in m.rate_variables():
+                name, unit = r.velocity_names[k], m.rate_units()[k]
                 v = gui.add_vector2(f"{shown_name(name)} [{unit}/s, {unit}/s^2]", (round(float(qd[k]), 6), round(float(qdd[k]), 6)),
                                     step=0.1)
                 v.on_update(lambda e, k=k: self._rates(k, e.target.value))
@@ -510,8 +527,15 @@ class App:
         kind = ("a tree, " if not r.is_chain else "") + ("mimic joints, " if r.coupled else "") + (
             "floating base, " if r.floating else "")
         types = "".join(t.value for t in r.joint_types)
-        self.title.content = (f"**{_name(r.name)}** ({kind}{types if len(types) <= 12 else f'{r.n} joints'}, "
-                              f"{r.dof} degrees of freedom)")
+        if m.is_mechanism:
+            dof = m.closure().dof
+            loops = f"{len(r.loops)} loop closure{'s' if len(r.loops) > 1 else ''}, "
+            self.title.content = (f"**{_name(r.name)}** ({kind}a mechanism: {loops}{types if len(types) <= 12 else f'{r.n} joints'}, "
+                                  f"{len(m.rate_variables())} actuated of {r.dof} tree rates, mobility {dof.mobility})")
+        else:
+            self.title.content = (f"**{_name(r.name)}** ({kind}{types if len(types) <= 12 else f'{r.n} joints'}, "
+                                  f"{r.dof} degrees of freedom)")
+        self.reset_button.visible = self.mode_button.visible = m.is_mechanism
         choices = m.frame_choices()
         self.follow_in.options = choices
         self.follow_in.value = m.follow if m.follow in choices else choices[0]
@@ -544,8 +568,28 @@ class App:
     @_reported
     def _move(self, k: int, value: float) -> None:
         with self.lock:
-            self.model.set_variable(k, float(value))
+            try:
+                self.model.set_variable(k, float(value))
+            except CBKitError as exc:  # a value the slider should not send (non-finite, out of range)
+                self.assembly_html.content = f"<p style='color:#c00'>{html.escape(exc.one_line())}</p>"
+                return
             self._update_live()
+
+    @_reported
+    def _mechanism(self, what: str) -> None:
+        """Reset the mechanism to its home pose, or switch to its next assembly mode; the
+        sliders follow."""
+        with self.lock:
+            note = ""
+            if what == "reset":
+                self.model.reset_pose()
+            elif not self.model.next_mode():
+                note = "No other assembly mode found at these actuated values."
+            self._build_motion()
+            self._update_live()
+            if note:
+                self.assembly_html.content += f"<p style='font-size:0.85em'>{html.escape(note)}</p>"
+        self._refresh_kinematics()
 
     @_reported
     def _rates(self, k: int, value) -> None:
@@ -581,6 +625,17 @@ class App:
         for frame, (p, v, a) in out.points.items():
             cells += [(f"{_name(frame)} p [m]", p), ("v [m/s]", v), ("a [m/s^2]", a)]
         data["frames"] = {f: [x.tolist() for x in pva] for f, pva in out.points.items()}
+        c = out.closure
+        if c is not None:
+            units = dict(zip(r.variable_names, m.variable_units()))
+            data["closure"] = {"residual": c.residual, "loops": c.loops, "mobility": c.dof.mobility,
+                               "grubler": c.dof.grubler, "redundant": list(c.dof.redundant), "passive": c.passive,
+                               "problem": c.problem}
+            shown = {n: (math.degrees(v) if units[n] == "deg" else v) for n, v in c.passive.items()}
+            cells += [(f"passive {_name(n)} [{units[n]}]", (v,)) for n, v in shown.items()]
+            self.assembly_html.content = self._assembly(c)
+        else:
+            self.assembly_html.content = ""
         rows = "".join(f"<tr><td>{label}</td><td style='font-family:monospace'>{_vec(v)}</td></tr>"
                        for label, v in cells)
         self.readout_html.content = (
@@ -588,6 +643,22 @@ class App:
             f"<table style='font-size:0.85em'>{rows}</table></div>")
         self.bars_html.content = self._bars(out)
         self.updates += 1
+
+    def _assembly(self, c) -> str:
+        """A mechanism's loops in the page: closed (the residual, the DOF count), or the
+        refused move in red (the loop and its residual; the view keeps the last pose)."""
+        s = c.dof.singular_values  # the smallest that counts (the rank's): the distance to a singularity
+        ratio = f"{s[c.dof.rank - 1] / s[0]:.3g}" if c.dof.rank and s[0] > 0 else "n/a"
+        redundant = f"; redundant: {', '.join(_name(e) for e in c.dof.redundant)}" if c.dof.redundant else ""
+        parts = [f"<p id='cbkit-assembly' data-problem='{html.escape(c.problem or '')}' style='font-size:0.85em;"
+                 f"margin:2px 0'>Loops closed: residual {c.residual:.2e} (m or rad; "
+                 + ", ".join(f"{_name(n)} {v:.1e}" for n, v in c.loops.items())
+                 + f"). DOF: mobility {c.dof.mobility} (Grübler {c.dof.grubler}{redundant}); J_c smallest/largest "
+                 f"singular value {ratio}. The passive joints follow (read-only, below).</p>"]
+        if c.problem:
+            parts.insert(0, f"<p id='cbkit-assembly-problem' style='color:#c00;font-weight:bold;margin:2px 0'>"
+                            f"&#9888; {html.escape(c.problem)}</p>")
+        return "".join(parts)
 
     def _bars(self, out) -> str:
         """tau of both formulations, and |F|, |M| of every joint, as bars (HTML)."""
@@ -609,6 +680,9 @@ class App:
         joints = [f"J{i + 1}" for i in range(r.n)]
         legend = ("<p style='font-size:0.8em'><span style='color:#2860a0'>&#9632; exact</span> &nbsp; "
                   "<span style='color:#e08020'>&#9632; thesis formulation</span> (inverse dynamics at this state)</p>")
+        if r.loops:
+            legend += ("<p style='font-size:0.8em'>A mechanism: these are its spanning tree's (loops cut open) at the "
+                       "assembled state; <code>cbkit dynamics</code> gives the closed mechanism's actuated forces.</p>")
         th = out.thesis
         if th is None:
             legend += "<p style='font-size:0.8em'>A floating base: the thesis formulation describes fixed bases.</p>"
@@ -759,6 +833,32 @@ class App:
              point_shape="circle")
         for k in shown:
             node(f"/robot/labels/{k + 1}", scene.add_label, text=str(k + 1), position=F[k, :3, 3] + 0.3 * size)
+        if sc.loops:
+            self._draw_loops(sc)
+
+    #: a loop closure's colour (``cbkit draw``'s tab:cyan), and its dashes a segment
+    LOOP_COLOR = (23, 190, 207)
+    LOOP_DASHES = 12
+
+    def _draw_loops(self, sc) -> None:
+        """Each loop closure as ``cbkit draw`` draws it: a dashed cyan line between its two
+        frames' origins (a gap, or a distance loop's rod) and a cyan ring at each end (one
+        place when a point loop is closed)."""
+        scene, node = self.server.scene, self._node
+        ends = np.array([seg for seg in sc.loops.values()], dtype=np.float32)  # (loops, 2, 3)
+        t = np.linspace(0.0, 1.0, 2 * self.LOOP_DASHES + 1, dtype=np.float32)
+        a, b = t[0:-1:2], t[1::2]  # every other piece of the line: the dashes
+        dashes = np.concatenate([np.stack([e[0] + np.outer(a, e[1] - e[0]), e[0] + np.outer(b, e[1] - e[0])], 1)
+                                 for e in ends]).astype(np.float32)
+        node("/robot/loops/dashes", scene.add_line_segments, points=dashes, colors=_rgb(self.LOOP_COLOR, dashes),
+             thickness=0.06 * sc.size)
+        rings = ends.reshape(-1, 3)
+        node("/robot/loops/ends", scene.add_point_cloud, points=rings,
+             colors=np.tile(np.array([self.LOOP_COLOR], dtype=np.uint8), (len(rings), 1)), point_size=0.45 * sc.size,
+             point_shape="circle")
+        for name, seg in sc.loops.items():
+            node(f"/robot/loops/labels/{name}", scene.add_label, text=f"loop {shown_name(name)}",
+                 position=seg.mean(axis=0) + 0.5 * sc.size)
 
     def _draw_trajectory(self, size: float) -> None:
         """The followed frame's path while the moving joint runs through its range."""
@@ -769,11 +869,17 @@ class App:
             tr = self.model.trajectory(self.kin_var.value)
             p = tr.positions
             path = np.stack([p[:-1], p[1:]], axis=1).astype(np.float32)
+            path = path[np.isfinite(path).all(axis=(1, 2))]  # a mechanism: where it assembles
+            if not len(path):
+                path = np.zeros((1, 2, 3), dtype=np.float32)
+            finite = np.isfinite(p).all(axis=1)
+            p, vels, accs = p[finite], tr.velocities[finite], tr.accelerations[finite]
             node("/trajectory/path", scene.add_line_segments, points=path, colors=_rgb((40, 90, 200), path),
                  thickness=0.005 * span, visible=True)
             every = slice(None, None, max(1, len(p) // 10))
-            for name, vec, color in (("velocity", tr.velocities, (20, 160, 60)),
-                                     ("acceleration", tr.accelerations, (200, 40, 40))):
+            for name, vec, color in (("velocity", vels, (20, 160, 60)), ("acceleration", accs, (200, 40, 40))):
+                if not len(p):
+                    continue
                 big = max(float(np.linalg.norm(vec, axis=1).max()), 1e-12)
                 ends = p[every] + vec[every] * (1.5 * size / big)
                 arrows = np.stack([p[every], ends], axis=1).astype(np.float32)
@@ -810,13 +916,15 @@ class App:
                                  hovertemplate=(f"{xl} %{{customdata[0]:.4g}}<br>{plane[0]} %{{x:.4g}} m, {plane[1]} "
                                                 "%{y:.4g} m<br>|v| %{customdata[1]:.4g} m/s<br>|a| %{customdata[2]:.4g} "
                                                 "m/s^2<extra></extra>")))
-        span = max(float(np.ptp(p[:, [a, b]], axis=0).max()), 1e-9)
-        every = slice(None, None, max(1, len(p) // 10))
-        for name, vec, color in (("velocity", v, "#2ca02c"), ("acceleration", acc, "#d62728")):
-            big = max(float(np.linalg.norm(vec[:, [a, b]], axis=1).max()), 1e-12)
-            ends = p[every] + vec[every] * (0.15 * span / big)
+        finite = np.isfinite(p).all(axis=1)  # a mechanism: the values where it assembles (NaN: a gap)
+        pf, vf, af = p[finite], v[finite], acc[finite]
+        span = max(float(np.ptp(pf[:, [a, b]], axis=0).max()) if len(pf) else 0.0, 1e-9)
+        every = slice(None, None, max(1, len(pf) // 10))
+        for name, vec, color in (("velocity", vf, "#2ca02c"), ("acceleration", af, "#d62728")):
+            big = max(float(np.linalg.norm(vec[:, [a, b]], axis=1).max()) if len(vec) else 0.0, 1e-12)
+            ends = pf[every] + vec[every] * (0.15 * span / big)
             xs, ys = [], []
-            for s0, s1 in zip(p[every], ends):
+            for s0, s1 in zip(pf[every], ends):
                 xs += [s0[a], s1[a], None]
                 ys += [s0[b], s1[b], None]
             fig.add_trace(go.Scatter(x=xs, y=ys, mode="lines", name=f"{name} (scaled)", line=dict(color=color),
@@ -880,7 +988,9 @@ class App:
                 return
         self.dyn_msg.content = (f"{self._sweeps['exact'].variable} from its lower to its upper limit, the others at "
                                 "the sweep pose, every rate and acceleration 1 (the thesis' unity). Solid: thesis "
-                                "formulation; dashed: exact. Hover for values.")
+                                "formulation; dashed: exact. Hover for values."
+                                + (" A mechanism: its spanning tree is swept, the loops cut open (as `cbkit sweep` "
+                                   "does)." if self.model.robot.loops else ""))
         self._plot_dynamics()
 
     @_reported
