@@ -13,7 +13,7 @@ from cbkit.validation import loops_check as C
 pytest.importorskip("pydrake", reason="Drake is the SAP-constraint engine compared here")
 
 
-@pytest.mark.parametrize("name", ["four_bar", "slider_crank", "five_bar", "stewart"])
+@pytest.mark.parametrize("name", ["four_bar", "slider_crank", "five_bar", "delta", "stewart"])
 def test_drake_agrees_within_its_near_rigid_softness_at_every_time_step(name):
     robot = cbkit.load_robot(name)
     checks = [C.check_against_drake(robot, dt, n=8, seed=31) for dt in (1e-2, 1e-3, 1e-4)]
@@ -60,3 +60,14 @@ def test_a_hinge_is_refused_by_name():
     hinge = replace(r, loops=(Loop("coupler", "hinge", ("coupler_tip", "rocker_tip")),))
     with pytest.raises(EngineError, match="loop 'coupler': Drake has no hinge constraint"):
         C.check_against_drake(hinge, n=1)
+
+
+def test_the_near_rigid_threshold_is_contacts_and_leaves_the_constraints_error_unchanged():
+    """The plant's sap_near_rigid_threshold (set before Finalize) governs SAP's contact
+    constraints only; the ball constraint's beta is Drake's constant kBeta = 0.1
+    (sap_ball_constraint.cc), which the bound is computed from."""
+    robot = cbkit.load_robot("four_bar")
+    errs = [C.check_against_drake(robot, 1e-3, n=4, seed=33, near_rigid_threshold=t).qdd for t in (1.0, 0.01, 0.0)]
+    assert errs[0] > 1e-4
+    assert max(errs) - min(errs) <= 1e-9 * errs[0], errs
+    assert C.DRAKE_CONSTRAINT_BETA == 0.1

@@ -45,7 +45,7 @@ def test_mjcf_export_holds_each_loop_as_an_equality_mujoco_enforces(name):
         assert eqs[loop.name].tag == {"point": "connect", "weld": "weld"}[loop.type]
     m = mujoco.MjModel.from_xml_string(text)
     assert m.neq == len(eqs)
-    _, m, iq, iv = C._mujoco_model(robot)  # the check builds its model by the exporter: the same text
+    _, m, iq, iv, _ = C._mujoco_model(robot)  # the check builds its model by the exporter: the same text
     data = mujoco.MjData(m)
     q, qd, _ = C.loop_states(robot, 5, seed=3)
     for i in range(5):

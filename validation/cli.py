@@ -10,7 +10,7 @@ import numpy as np
 from cbkit.cli.exits import EXIT_FAIL, EXIT_OK
 from cbkit.cli.common import add_chain_args, spanning_tree_note
 from cbkit.errors import InputError
-from cbkit.robotfile import bundled_robots
+from cbkit.robotfile import bundled_mechanisms, bundled_robots
 
 
 def register(sub) -> None:
@@ -111,7 +111,7 @@ def _numbers(args, *names: str) -> None:
             raise InputError(f"{option} must be >= 0, got {value}")
 
 
-def _loops_notes(models, what: str) -> None:
+def _loops_notes(models, what: str, then: str | None = None) -> None:
     """:func:`cbkit.cli.common.spanning_tree_note` for each named robot (bundled or a robot
     file) that has loops; a URDF holds none, and a model that does not load is the
     command's own error to say."""
@@ -126,7 +126,7 @@ def _loops_notes(models, what: str) -> None:
             robot = load_robot(spec)
         except (CBKitError, OSError):
             continue
-        spanning_tree_note(robot, what)
+        spanning_tree_note(robot, what, *([then] if then else []))
 
 
 def _cmd_validate(args) -> int:
@@ -146,8 +146,12 @@ def _cmd_validate(args) -> int:
     if args.report and Path(args.report).exists() and not Path(args.report).is_dir():
         raise InputError(f"--report {args.report}: exists and is not a folder")
     named = args.robots or ([] if (args.urdf or args.random_robots) else list(bundled_robots()))
-    _loops_notes(named, "the validation checks")
+    _loops_notes(named, "the validation checks", "its closures against Pinocchio, MuJoCo and Drake in the report's "
+                                                 "'Closed chains' section (validation/loops_check.py)")
+    # the default run: the thesis' five and the bundled mechanisms' closures
+    mechanisms = [] if (args.robots or args.urdf or args.random_robots) else list(bundled_mechanisms())
     return run_validation(
+        mechanisms=mechanisms,
         robots=named,
         states=args.states,
         seed=args.seed,

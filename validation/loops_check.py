@@ -32,7 +32,7 @@ import numpy as np
 
 import cbkit.loops as L
 from cbkit.converters.urdf import to_urdf
-from cbkit.errors import EngineError
+from cbkit.errors import CBKitError, EngineError
 from cbkit.kinematics import resolve_frame
 from cbkit.rigid_body import forward_dynamics as cbkit_forward_dynamics
 from cbkit.rigid_body import mass_matrix as cbkit_mass_matrix
@@ -41,7 +41,8 @@ from cbkit.validation.suite import scaled_error
 
 __all__ = ["LoopCheck", "pinocchio_constraint_dynamics", "check_against_pinocchio", "floating_variant", "loop_states",
            "SoftCheck", "check_against_mujoco", "mujoco_stiffness_table", "MUJOCO_MAX_IMPEDANCE",
-           "DrakeCheck", "check_against_drake", "drake_time_step_table", "DRAKE_TIME_STEPS", "DRAKE_CONSTRAINT_BETA"]
+           "DrakeCheck", "check_against_drake", "drake_time_step_table", "DRAKE_TIME_STEPS", "DRAKE_CONSTRAINT_BETA",
+           "drake_threshold_table", "ClosureRow", "closure_checks", "CLOSURE_ENGINES"]
 
 _TYPES = {"point": "CONTACT_3D", "weld": "CONTACT_6D"}
 
@@ -234,9 +235,18 @@ def _mujoco_model(robot: Robot):
         if loop.type not in _MJ_TYPES:
             raise EngineError(f"mujoco: {robot.name}: loop {loop.name!r}: no MuJoCo equality for a {loop.type} closure "
                               "is compared (connect and weld only)")
+    from cbkit.converters.urdf import MINIMAL_INERTIA, MINIMAL_MASS
+
     text = to_mjcf(robot)
     try:
-        m = mujoco.MjModel.from_xml_string(text)
+        spec = mujoco.MjSpec.from_string(text)
+        # an S joint's back body (its phi undone, ``<joint>.phi.back``) carries no mass, which MuJoCo's
+        # compiler refuses for a moving body: it gets the URDF export's MINIMAL_MASS, as Pinocchio's and
+        # Drake's S-joint links do, and its joint is driven as its leader (-phi)
+        for body in spec.bodies:
+            if body.mass == 0 and any(j.name.endswith(".phi.back") for j in body.joints):
+                body.mass, body.inertia, body.explicitinertial = MINIMAL_MASS, [MINIMAL_INERTIA] * 3, True
+        m = spec.compile()
     except ValueError as exc:  # its compiler's refusal of the exported tree, on one line
         raise EngineError(f"mujoco: {robot.name}: the exported tree does not compile: {' '.join(str(exc).split())}") from None
     skip = 7 if robot.floating else 0
@@ -244,7 +254,16 @@ def _mujoco_model(robot: Robot):
     iv = [int(m.joint(n).dofadr[0]) for n in robot.variable_names[skip:]]
     if robot.floating:
         iq, iv = list(range(7)) + iq, list(range(6)) + iv
-    return mujoco, m, iq, iv
+    back = []  # (qpos, dof, leader's index in q, in qd) of each S joint's back joint
+    for k in range(m.njnt):
+        name = m.joint(k).name
+        if name.endswith(".phi.back") and name[:-5] in robot.variable_names:
+            lead = robot.variable_names.index(name[:-5])
+            back.append((int(m.jnt_qposadr[k]), int(m.jnt_dofadr[k]), lead, lead - (1 if robot.floating else 0)))
+    if m.nq != len(iq) + len(back) or m.nv != len(iv) + len(back):
+        raise EngineError(f"mujoco: {robot.name}: the exported tree has {m.nv} dofs, cbkit {len(iv)} and "
+                          f"{len(back)} S-joint back joints")
+    return mujoco, m, iq, iv, back
 
 
 def _softness_bounds(robot: Robot, q, ours, eps: float):
@@ -273,7 +292,7 @@ def check_against_mujoco(robot: Robot, impedance: float = MUJOCO_MAX_IMPEDANCE, 
     with every equality's solimp set to ``(impedance, impedance, ...)``. At a closed state
     (r = 0, J_c qd = 0) MuJoCo's reference acceleration (solref's spring and damper) is zero,
     so the regularisation alone separates the two."""
-    mujoco, m, iq, iv = _mujoco_model(robot)
+    mujoco, m, iq, iv, back_joints = _mujoco_model(robot)
     d = min(float(impedance), MUJOCO_MAX_IMPEDANCE)
     m.eq_solimp[:, 0] = d
     m.eq_solimp[:, 1] = d
@@ -287,6 +306,8 @@ def check_against_mujoco(robot: Robot, impedance: float = MUJOCO_MAX_IMPEDANCE, 
         x, v, t, back = _engine_state("mujoco", robot, q[i], qd[i], tau[i])
         data.qpos[iq], data.qvel[:], data.qfrc_applied[:] = x, 0.0, 0.0
         data.qvel[iv], data.qfrc_applied[iv] = v, t
+        for jq, jv, lead_q, lead_v in back_joints:
+            data.qpos[jq], data.qvel[jv] = -x[lead_q], -v[lead_v]
         mujoco.mj_forward(m, data)
         acc[i], frc[i] = data.qacc[iv], data.qfrc_constraint[iv]
         if back is not None:  # back to cbkit's layout: a = T^-1 (a_e - offset), tau = T^T tau_e
@@ -310,10 +331,12 @@ def mujoco_stiffness_table(robot: Robot, impedances=(0.9, 0.99, 0.999, 0.9999), 
 
 #: the time steps [s] of :func:`drake_time_step_table`
 DRAKE_TIME_STEPS = (1e-2, 1e-3, 1e-4, 1e-5)
-#: the near-rigid beta of the softness the Drake check states: that of Drake's SAP
-#: holonomic constraints (not the plant's ``set_sap_near_rigid_threshold``, which is
-#: contact's and, measured, changes nothing here), which pydrake does not expose; the
-#: measured errors (docs/closed-chains.md) are within the bound it gives and 10x under it
+#: the near-rigid beta of Drake's SAP holonomic constraints: Drake's own constant ``kBeta = 0.1``
+#: in ``SapBallConstraint``, ``SapWeldConstraint``, ``SapCouplerConstraint`` and
+#: ``SapFixedConstraint::MakeSapHolonomicConstraintParameters`` (multibody/contact_solvers/sap/,
+#: "TODO: consider exposing this parameter"), not the plant's ``set_sap_near_rigid_threshold``,
+#: which the SAP driver keeps for contact constraints only (measured: 1, 0.1, 0.01 and 0 set
+#: before Finalize leave every error unchanged to 7 digits, :func:`drake_threshold_table`)
 DRAKE_CONSTRAINT_BETA = 0.1
 
 
@@ -329,8 +352,10 @@ class DrakeCheck:
     ``R_ii = beta^2 / (4 pi^2) W_ii``, W the Delassus operator's diagonal. R and W both
     scale with the time step, so this softness does not shrink with dt (the table of
     :func:`drake_time_step_table` shows the error flat over three decades of dt) and Drake
-    offers no setting that stiffens it; the check states ``eps = beta^2 / (4 pi^2)`` with
-    beta :data:`DRAKE_CONSTRAINT_BETA`, carried to the accelerations as MuJoCo's is
+    offers no setting that stiffens it (beta is a constant of Drake's source, the plant's
+    near-rigid threshold is contact's: :func:`drake_threshold_table`); the check states
+    ``eps = beta^2 / (4 pi^2)`` with beta :data:`DRAKE_CONSTRAINT_BETA`, carried to the
+    accelerations as MuJoCo's is
     (:func:`_softness_bounds`, ``R = eps A_ii``).
 
     Drake's acceleration is ``(v_next - v) / dt`` of one discrete step (a ``Simulator``
@@ -367,13 +392,16 @@ class _DrakeMechanism:
     """A discrete SAP MultibodyPlant of the mechanism: :func:`to_urdf`'s tree and point
     loops (``drake:ball_constraint``), the other loops added in code."""
 
-    def __init__(self, robot: Robot, time_step: float, loops: bool = True):
+    def __init__(self, robot: Robot, time_step: float, loops: bool = True, near_rigid_threshold: float | None = None):
         from pydrake.multibody.parsing import Parser
         from pydrake.multibody.plant import DiscreteContactApproximation, MultibodyPlant
+        from pydrake.multibody.tree import JointIndex
 
         self.robot = robot
         plant = MultibodyPlant(float(time_step))
         plant.set_discrete_contact_approximation(DiscreteContactApproximation.kSap)
+        if near_rigid_threshold is not None:  # before Finalize, where the SAP driver reads it
+            plant.set_sap_near_rigid_threshold(float(near_rigid_threshold))
         coded = [l for l in robot.loops if l.type != "point"] if loops else []
         for loop in coded:
             if loop.type == "hinge":
@@ -417,9 +445,18 @@ class _DrakeMechanism:
             body = plant.GetBodyByName(robot.link_names[0])
             q0, v0 = body.floating_positions_start(), body.floating_velocities_start_in_v()
             self.iq, self.iv = list(range(q0, q0 + 7)) + self.iq, list(range(v0, v0 + 6)) + self.iv
-        if plant.num_positions() != len(self.iq) or plant.num_velocities() != len(self.iv):
+        # the S joints' mimic joints (phi<i>_mimic = -phi<i>, Drake's coupler constraints): driven by their leader
+        self.mimic = []
+        for k in range(plant.num_joints()):
+            joint = plant.get_joint(JointIndex(k))
+            if joint.name().endswith("_mimic") and joint.name()[:-6] in robot.variable_names:
+                lead = robot.variable_names.index(joint.name()[:-6])
+                self.mimic.append((joint.position_start(), joint.velocity_start(), lead,
+                                   lead - (1 if robot.floating else 0)))
+        if (plant.num_positions() != len(self.iq) + len(self.mimic)
+                or plant.num_velocities() != len(self.iv) + len(self.mimic)):
             raise EngineError(f"drake: {robot.name}: the exported tree has {plant.num_positions()} positions, "
-                              f"cbkit {len(self.iq)} (an S joint's mimic: not compared)")
+                              f"cbkit {len(self.iq)} and {len(self.mimic)} mimic joints")
         self.tau_port = plant.get_applied_generalized_force_input_port()
         from pydrake.systems.analysis import Simulator
 
@@ -439,6 +476,8 @@ class _DrakeMechanism:
         x, v, t, back = _engine_state("drake", self.robot, q, qd, tau)
         X, V, TAU = np.zeros(plant.num_positions()), np.zeros(plant.num_velocities()), np.zeros(plant.num_velocities())
         X[self.iq], V[self.iv], TAU[self.iv] = x, v, t
+        for iq, iv, lead_q, lead_v in self.mimic:
+            X[iq], V[iv] = -x[lead_q], -v[lead_v]
         plant.SetPositions(ctx, X)
         plant.SetVelocities(ctx, V)
         self.tau_port.FixValue(ctx, TAU)
@@ -472,7 +511,8 @@ def _root_link(urdf_text: str) -> str:
     return next(l.get("name") for l in root.iter("link") if l.get("name") not in children)
 
 
-def check_against_drake(robot: Robot, time_step: float = 1e-3, n: int = 20, seed: int = 0) -> DrakeCheck:
+def check_against_drake(robot: Robot, time_step: float = 1e-3, n: int = 20, seed: int = 0,
+                        near_rigid_threshold: float | None = None) -> DrakeCheck:
     """:class:`DrakeCheck` of a mechanism at ``n`` seeded closed states (:func:`loop_states`;
     the constrained accelerations at rest, the tree's at the states' rates)."""
     try:
@@ -484,7 +524,8 @@ def check_against_drake(robot: Robot, time_step: float = 1e-3, n: int = 20, seed
     ours = L.constrained_forward_dynamics(robot, q, rest, tau)
     tree_ours = cbkit_forward_dynamics(robot, q, qd, tau)
     _, _, qdd_bound, _ = _softness_bounds(robot, q, ours, DRAKE_CONSTRAINT_BETA ** 2 / (4 * np.pi ** 2))
-    closed, tree = _DrakeMechanism(robot, time_step), _DrakeMechanism(robot, time_step, loops=False)
+    closed = _DrakeMechanism(robot, time_step, near_rigid_threshold=near_rigid_threshold)
+    tree = _DrakeMechanism(robot, time_step, loops=False, near_rigid_threshold=near_rigid_threshold)
     acc = np.array([closed.qdd(q[i], rest[i], tau[i]) for i in range(n)])
     tacc = np.array([tree.qdd(q[i], qd[i], tau[i]) for i in range(n)])
     return DrakeCheck(robot.name, n, float(time_step), float(scaled_error(acc, ours.qdd)[1].max()),
@@ -498,3 +539,103 @@ def drake_time_step_table(robot: Robot, time_steps=DRAKE_TIME_STEPS, n: int = 10
         c = check_against_drake(robot, dt, n, seed)
         rows.append(f"| {dt:g} | {c.qdd:.3g} | {c.qdd_bound:.3g} | {c.tree_qdd:.3g} |")
     return "\n".join(rows)
+
+
+def drake_threshold_table(robot: Robot, thresholds=(1.0, 0.1, 0.01, 0.0), n: int = 10, seed: int = 0) -> str:
+    """A Markdown table of the errors against Drake as the plant's ``sap_near_rigid_threshold``
+    (set before ``Finalize``, where the SAP driver reads it) shrinks: it is contact's
+    near-rigid parameter; the holonomic constraints' beta is Drake's constant
+    :data:`DRAKE_CONSTRAINT_BETA`, so the error does not move."""
+    rows = ["| sap_near_rigid_threshold | qdd error (qd = 0) | its bound |", "|---|---|---|"]
+    for th in thresholds:
+        c = check_against_drake(robot, 1e-3, n, seed, near_rigid_threshold=th)
+        rows.append(f"| {th:g} | {c.qdd:.6g} | {c.qdd_bound:.3g} |")
+    return "\n".join(rows)
+
+
+# -- the closed chains in the validation report ------------------------------------------------
+
+#: the engines the closure checks run, in the report's order
+CLOSURE_ENGINES = ("pinocchio", "mujoco", "drake")
+
+
+@dataclass(frozen=True)
+class ClosureRow:
+    """One closure check of a mechanism in ``cbkit validate``'s report.
+
+    error : float
+        The largest scaled error over the states (nan when not run).
+    bound : float
+        What the error is judged by: the rigid tolerance (``closure_rigid``, Pinocchio,
+        and ``forward_dynamics`` for Drake's tree with the loops cut), or the engine's
+        stated softness (MuJoCo, Drake), the error passing when at most it
+        (``closure_soft``: the ratio at most 1).
+    status : str
+        ``pass``, ``FAIL``, ``not compared`` (the engine refused the mechanism: ``why``)
+        or ``skipped`` (the engine is not installed or not asked for: ``why``).
+    """
+
+    robot: str
+    engine: str
+    quantity: str
+    states: int
+    error: float
+    bound: float
+    basis: str
+    status: str
+    why: str = ""
+
+    @property
+    def passed(self) -> bool:
+        return self.status in ("pass", "skipped")
+
+    def as_dict(self) -> dict:
+        return {"robot": self.robot, "engine": self.engine, "quantity": self.quantity, "states": self.states,
+                "error": self.error, "bound": self.bound, "basis": self.basis, "status": self.status, "why": self.why}
+
+
+def _judged(robot, engine, quantity, states, error, bound, basis) -> ClosureRow:
+    from cbkit.validation.tolerances import tolerance, within
+
+    ok = within(error, bound) if basis != "closure_soft" else within(error / bound if bound > 0 else np.inf,
+                                                                     tolerance("closure_soft"))
+    return ClosureRow(robot, engine, quantity, states, float(error), float(bound), basis, "pass" if ok else "FAIL")
+
+
+def closure_checks(robot: Robot, engines=CLOSURE_ENGINES, seed: int = 0, states: int = 200) -> list[ClosureRow]:
+    """The closure checks of one mechanism for the validation report: against Pinocchio's
+    rigid ``constraintDynamics`` at ``states`` seeded closed states (exact, ``closure_rigid``),
+    MuJoCo's soft equalities at solimp d = :data:`MUJOCO_MAX_IMPEDANCE` (50 states) and
+    Drake's SAP constraints at dt = 1 ms (20 states, at rest), each within its stated
+    softness (``closure_soft``). An engine not in ``engines`` (not installed, or not asked
+    for) is one ``skipped`` row; one that refuses the mechanism is one ``not compared``
+    row with its reason, which fails the report as a refused engine does."""
+    from cbkit.validation.tolerances import tolerance
+
+    out, name = [], robot.name
+    for engine in CLOSURE_ENGINES:
+        if engine not in engines:
+            out.append(ClosureRow(name, engine, "", 0, float("nan"), float("nan"), "", "skipped",
+                                  "not installed or not asked for (--engines)"))
+            continue
+        try:
+            if engine == "pinocchio":
+                c = check_against_pinocchio(robot, states, seed)
+                out += [_judged(name, engine, "qdd", c.states, c.qdd, tolerance("closure_rigid"), "closure_rigid"),
+                        _judged(name, engine, "constraint forces", c.states, c.forces, tolerance("closure_rigid"),
+                                "closure_rigid")]
+            elif engine == "mujoco":
+                c = check_against_mujoco(robot, MUJOCO_MAX_IMPEDANCE, min(states, 50), seed)
+                out += [_judged(name, engine, "qdd", c.states, c.qdd, c.qdd_bound, "closure_soft"),
+                        _judged(name, engine, "J_c^T f", c.states, c.constraint_force, c.force_bound, "closure_soft")]
+            else:
+                c = check_against_drake(robot, 1e-3, min(states, 20), seed)
+                out += [_judged(name, engine, "qdd (at rest)", c.states, c.qdd, c.qdd_bound, "closure_soft"),
+                        _judged(name, engine, "tree qdd (loops cut)", c.states, c.tree_qdd,
+                                tolerance("forward_dynamics"), "forward_dynamics")]
+        except ImportError as exc:
+            out.append(ClosureRow(name, engine, "", 0, float("nan"), float("nan"), "", "skipped",
+                                  f"not installed ({exc.name or exc})"))
+        except CBKitError as exc:  # the engine refused the mechanism (or its export): one line, its reason
+            out.append(ClosureRow(name, engine, "", 0, float("nan"), float("nan"), "", "not compared", exc.one_line()))
+    return out

@@ -167,6 +167,53 @@ _PROBE_INTRO = (
 )
 
 
+_CLOSURE_HEADER = ["mechanism", "engine", "quantity", "states", "error", "bound", "judged by", "result"]
+
+_CLOSURE_INTRO = (
+    "Each bundled closed-chain mechanism (robots/mechanisms, docs/closed-chains.md) and every robot named with "
+    "loops: cbkit's constrained dynamics (the KKT system in M and J_c) at seeded closed states (actuated values "
+    "near home, assembled; closed rates; random forces) against Pinocchio's rigid constraintDynamics, exactly "
+    "(closure_rigid: 200 states; the forces by their least-norm representative), and against MuJoCo's soft "
+    "equalities (solimp d = 0.9999, 50 states) and Drake's SAP constraints (dt = 1 ms, one step from rest, 20 "
+    "states) within the softness each states: the error is judged by a bound computed from its regularisation "
+    "and the rigid solution (closure_soft: error / bound at most 1), not by a round-off tolerance. Drake's tree "
+    "with the loops cut is stepped at the states' rates against cbkit's forward dynamics (forward_dynamics). "
+    "The mechanisms' spanning trees are checked as any robot's when named (cbkit validate four_bar)."
+)
+
+
+def _closure_rows(closures) -> list[list[str]]:
+    rows = []
+    for r in closures:
+        if r.status == "skipped":
+            continue
+        if r.status == "not compared":
+            rows.append([r.robot, r.engine, "", "", "", "", r.why, "FAIL (not compared)"])
+            continue
+        judged = {"closure_soft": "the engine's softness", "closure_rigid": "closure_rigid",
+                  "forward_dynamics": "forward_dynamics"}.get(r.basis, r.basis)
+        rows.append([r.robot, r.engine, r.quantity, str(r.states), f"{r.error:.2e}", f"{r.bound:.2e}", judged,
+                     "pass" if r.status == "pass" else "FAIL"])
+    return rows
+
+
+def closure_lines(closures) -> list[str]:
+    """The closed chains' summary (terminal and report): one line of counts, one line per
+    skipped engine, one per failed or refused check."""
+    mech = list(dict.fromkeys(r.robot for r in closures))
+    run = [r for r in closures if r.status != "skipped"]
+    failed = [r for r in run if r.status == "FAIL"]
+    refused = [r for r in run if r.status == "not compared"]
+    lines = [f"closed chains: {len(mech)} mechanism{'s' if len(mech) != 1 else ''}, {len(run)} closure checks, "
+             f"{len(failed)} failed, {len(refused)} not compared (Pinocchio exact, MuJoCo and Drake within their softness)"]
+    for engine in dict.fromkeys(r.engine for r in closures if r.status == "skipped"):
+        why = next(r.why for r in closures if r.status == "skipped" and r.engine == engine)
+        lines.append(f"closed chains: {engine} skipped: {why}")
+    lines += [f"closed chains: FAIL {r.robot} / {r.engine} / {r.quantity}: {r.error:.3e} > {r.bound:.3e}" for r in failed]
+    lines += [f"closed chains: not compared {r.robot} / {r.engine}: {r.why}" for r in refused]
+    return lines
+
+
 def _summary(reports: list[RobotReport], env: dict, states: int, seed: int, probes=(), watched=()) -> dict:
     from .compare import comparison_data
 
@@ -290,8 +337,9 @@ def _unique_stems(keys: list[str]) -> dict[str, str]:
 
 
 def write_report(reports: list[RobotReport], out: Path, states: int, seed: int, probes=(), watched=(),
-                 notes=()) -> list[Path]:
-    """Write report.md, report.html (images embedded), summary.json and the PNGs."""
+                 notes=(), closures=()) -> list[Path]:
+    """Write report.md, report.html (images embedded), summary.json and the PNGs;
+    ``closures``: the closed chains' :class:`~cbkit.validation.loops_check.ClosureRow` s."""
     out.mkdir(parents=True, exist_ok=True)
     env = environment()
     figures: dict[str, list[Path]] = {}
@@ -306,6 +354,10 @@ def write_report(reports: list[RobotReport], out: Path, states: int, seed: int, 
     summary = _summary(reports, env, states, seed, probes, watched)
     notes = list(notes) + [n for n in (own_checks_note(rep) for rep in reports) if n]
     summary["notes"] = notes
+    if closures:
+        summary["passed"] = summary["passed"] and all(r.passed for r in closures)
+        summary["closed_chains"] = {"passed": all(r.passed for r in closures), "lines": closure_lines(closures),
+                                    "checks": [r.as_dict() for r in closures]}
     write_text_atomic(out / "summary.json", json.dumps(summary, indent=2))
 
     verdict = "PASS" if summary["passed"] else "FAIL"
@@ -324,6 +376,9 @@ def write_report(reports: list[RobotReport], out: Path, states: int, seed: int, 
     if probes:
         md += ["## Probes", "", _PROBE_INTRO, "", _md_table(_PROBE_HEADER, _probe_rows(probes)), ""]
         md += [f"- watched: {line}" for line in watch_lines] + [""]
+    if closures:
+        md += ["## Closed chains", "", _CLOSURE_INTRO, ""] + [f"- {line}" for line in closure_lines(closures)] + [""]
+        md += [_md_table(_CLOSURE_HEADER, _closure_rows(closures)), ""]
     md += [_INTRO, "", _md_table(_OVERVIEW_HEADER, _overview_rows(reports)), ""]
     if failed:
         md += ["## Failures", ""] + [f"- **{r.robot}** / {r.check} / {r.scenario}: {r.max_rel:.3e} > {r.tolerance:.0e}" for r in failed] + [""]
@@ -345,7 +400,7 @@ def write_report(reports: list[RobotReport], out: Path, states: int, seed: int, 
     def table(header, rows):
         head = "".join(f"<th>{html.escape(h)}</th>" for h in header)
         body = "".join(
-            "<tr" + (' class="fail"' if r[-1] == "FAIL" else "") + ">" + "".join(f"<td>{html.escape(c)}</td>" for c in r) + "</tr>"
+            "<tr" + (' class="fail"' if r[-1].startswith("FAIL") else "") + ">" + "".join(f"<td>{html.escape(c)}</td>" for c in r) + "</tr>"
             for r in rows
         )
         return f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
@@ -379,6 +434,9 @@ def write_report(reports: list[RobotReport], out: Path, states: int, seed: int, 
              matrix(),
              (f"<h2>Probes</h2>{table(_PROBE_HEADER, _probe_rows(probes))}<p class='note'>{html.escape(_PROBE_INTRO)}</p>"
               + "".join(f"<p class='note'>Watched: {html.escape(line)}</p>" for line in watch_lines)) if probes else "",
+             (f"<h2>Closed chains</h2><p class='note'>{html.escape(_CLOSURE_INTRO)}</p>"
+              + "".join(f"<p class='note'>{html.escape(line)}</p>" for line in closure_lines(closures))
+              + table(_CLOSURE_HEADER, _closure_rows(closures))) if closures else "",
              f"<h2>Robots</h2><p class='note'>{html.escape(_INTRO)}</p>",
              table(_OVERVIEW_HEADER, _overview_rows(reports))]
     if failed:
@@ -416,7 +474,7 @@ def write_report(reports: list[RobotReport], out: Path, states: int, seed: int, 
     return [out / "report.md", out / "report.html", out / "summary.json"]
 
 
-def write_junit(reports: list[RobotReport], path: Path, probes=()) -> None:
+def write_junit(reports: list[RobotReport], path: Path, probes=(), closures=()) -> None:
     """JUnit XML: a test suite a robot, a test case a check and scenario (its class names
     the engine, or the engine pair, it compares with)."""
     root = ET.Element("testsuites", name="cbkit validate")
@@ -437,5 +495,15 @@ def write_junit(reports: list[RobotReport], path: Path, probes=()) -> None:
                 reasons = [f"{d.a} vs {d.b} {d.quantity} {d.error:.1e}" for d in p.comparison.disagreements]
                 reasons += [f"diagnosis did not name {m!r}" for m in p.missing]
                 ET.SubElement(case, "failure", message="; ".join(reasons) or "an engine refused the probe")
+    run = [r for r in closures if r.status != "skipped"]
+    if run:
+        suite = ET.SubElement(root, "testsuite", name="closed chains", tests=str(len(run)),
+                              failures=str(sum(not r.passed for r in run)))
+        for r in run:
+            case = ET.SubElement(suite, "testcase", classname=f"closed_chains.{r.engine}",
+                                 name=f"{r.robot}: {r.quantity or 'load'}")
+            if not r.passed:
+                ET.SubElement(case, "failure", message=r.why if r.status == "not compared"
+                              else f"error {r.error:.3e} > bound {r.bound:.3e}")
     path.parent.mkdir(parents=True, exist_ok=True)
     write_bytes_atomic(path, ET.tostring(root, encoding="utf-8", xml_declaration=True))

@@ -239,6 +239,7 @@ def run_validation(
     floating: bool = False,
     verbose: bool = False,
     frames=None,
+    mechanisms=(),
 ) -> int:
     """Validate robots; returns the exit status (0 all checks pass, 1 any fails).
 
@@ -267,6 +268,10 @@ def run_validation(
         Also run the probe models (:mod:`cbkit.validation.probes`) through every engine.
     verbose : bool
         Print every check (``cbkit validate -v``), not only the engine matrix and the failures.
+    mechanisms : sequence of str
+        Closed-chain mechanisms (bundled names or robot files) whose closures are checked
+        against the engines (:func:`cbkit.validation.loops_check.closure_checks`; the report's
+        "Closed chains" section), with every named robot that has loops.
 
     Robot-file and URDF problems raise :class:`~cbkit.errors.CBKitError` before any
     work starts.
@@ -318,6 +323,13 @@ def run_validation(
             bar.set_postfix_str(robot.name)
             reports.append(validate_robot(key, robot, states, seed, progress=lambda: bar.update(1), extra=extra,
                                           engines=engines))
+    closures = []
+    closed = [read_robot_file(spec) for spec in mechanisms] + [robot for _, robot, _ in loaded if robot.loops]
+    if closed:
+        from .loops_check import closure_checks
+
+        for robot in closed:
+            closures += closure_checks(robot, engines, seed)
     probe_results, watched = [], []
     if probes and len(engines) >= 1:
         from .probes import run_probes, watch_pinocchio_mimic, watch_pybullet_long_lines
@@ -328,17 +340,22 @@ def run_validation(
         if "pybullet" in engines:
             watched.append(watch_pybullet_long_lines())
     _print_summary(reports, probe_results, watched, verbose=verbose, states=states, seed=seed)
+    if closures:
+        from .report import closure_lines
+
+        print("\n".join(closure_lines(closures)))
     for note in notes:
         print(f"note: {note}")
     if report_dir is not None:
         from .report import write_report
 
         paths = write_report(reports, Path(report_dir), states=states, seed=seed, probes=probe_results, watched=watched,
-                             notes=notes)
+                             notes=notes, closures=closures)
         print(f"report: {', '.join(str(p) for p in paths)}")
     if junit is not None:
         from .report import write_junit
 
-        write_junit(reports, Path(junit), probes=probe_results)
+        write_junit(reports, Path(junit), probes=probe_results, closures=closures)
         print(f"junit: {junit}")
-    return 0 if all(rep.passed for rep in reports) and all(p.passed for p in probe_results) else 1
+    passed = all(rep.passed for rep in reports) and all(p.passed for p in probe_results)
+    return 0 if passed and all(r.passed for r in closures) else 1

@@ -51,6 +51,14 @@ TOLERANCES = MappingProxyType(
         "layout_maps": (1e-12, "one state mapped into two engines' floating-base layouts: the maps are exact "
                                "(rotations and a cross product), so only rounding of the engines' own recursions "
                                "differs; measured 2e-16 to 6e-14 on solo12, ANYmal C, Talos and the Panda"),
+        # closed chains (validation/loops_check.py, docs/closed-chains.md)
+        "closure_rigid": (1e-9, "constrained qdd and constraint forces against Pinocchio's rigid constraintDynamics: "
+                                "the same KKT system solved two ways (Schur complement and SVD, proximal Cholesky); "
+                                "the Delta's 2e-10 is its export's 1e-12 kg S-joint links"),
+        "closure_soft": (1.0, "error over the engine's stated softness (at most 1: within it): MuJoCo's equality rows "
+                              "regularised by (1-d)/d A_ii at solimp d = 0.9999, Drake SAP's by beta^2/(4 pi^2) W_ii "
+                              "with beta = 0.1, Drake's own constant (kBeta, sap_ball_constraint.cc); both carried to "
+                              "qdd and J_c^T f through the rigid solution"),
     }
 )
 
