@@ -1032,3 +1032,159 @@ def frame_acceleration_derivatives(robot: Robot, q, qd, qdd, *, frame=None, refe
     """
     _, (_, aq, av, aa) = _frame_derivatives(robot, q, qd, qdd, frame, reference)
     return aq, av, aa
+
+
+# ----------------------------------------------------------------------------------------
+# closed chains: the derivatives of the constrained forward dynamics
+# ----------------------------------------------------------------------------------------
+
+#: the loop types whose constrained dynamics :func:`closed_forward_dynamics_derivatives` differentiates
+CLOSED_LOOP_TYPES = ("point", "hinge", "weld", "coupling")
+
+
+def _loop_terms(robot: Robot, loop, Q, V, A, f):
+    """One loop's ``dg/dq``, ``dg/dqd`` (g = J_c qdd + Jdot_c qd, its acceleration
+    closure) and ``dh/dq`` (h = J_c^T f at fixed f), shapes (N, rows, nv), (N, rows, nv),
+    (N, nv, nv), from the LWA frame derivatives of its two frames (module docs:
+    ``docs/derivatives.md``, "Closed chains")."""
+    N, nv = Q.shape[0], robot.nv
+    rows = loop.equations
+    if loop.type == "coupling":  # a constant row, no bias
+        z = np.zeros((N, rows, nv))
+        return z, z, np.zeros((N, nv, nv))
+    E = spatial_tree(robot).E
+
+    def project(x):  # (N, ns, 6) -> (N, 6, nv)
+        return np.swapaxes(x, -1, -2) @ E
+
+    ends = []
+    for fr in loop.frames:
+        (v, vq, vv), (a, aq, av, _) = _frame_motion(robot, Q, V, A, fr, "local_world_aligned")
+        vq, J, aq, av = project(vq), project(vv), project(aq), project(av)
+        w, vl = v[:, 3:], v[:, :3]
+        # the classical acceleration: a_lin + w x v_lin
+        c = a.copy()
+        c[:, :3] += cross(w, vl)
+        cq, cv = aq.copy(), av.copy()
+        for dc, dv, dj in ((cq, vq, vq), (cv, J, J)):
+            dc[:, :3] += np.swapaxes(cross(np.swapaxes(dv[:, 3:], 1, 2), vl[:, None])
+                                     + cross(w[:, None], np.swapaxes(dj[:, :3], 1, 2)), 1, 2)
+        # the Jacobian's derivative: column i of dJ/dq_j is dv/dq_j at qd = e_i
+        eye = np.broadcast_to(np.eye(nv), (N, nv, nv)).reshape(-1, nv)
+        (_, hq, _), _ = _frame_motion(robot, np.repeat(Q, nv, 0), eye, np.zeros_like(eye), fr, "local_world_aligned")
+        dJ = project(hq).reshape(N, nv, 6, nv)  # [n, i, row, j] = d J[row, i] / d q_j
+        pose = _frame_pose(robot, Q, fr)
+        ends.append((v, vq, J, c, cq, cv, dJ, pose))
+    (vA, vqA, JA, cA, cqA, cvA, dJA, HA), (vB, vqB, JB, cB, cqB, cvB, dJB, _) = ends
+    R = HA[:, :3, :3]
+    Rt = np.swapaxes(R, -1, -2)
+    wA = vA[:, 3:]
+    wdir = np.swapaxes(JA[:, 3:], 1, 2)  # (N, nv, 3): the turn of frame A along each q_j
+    dv, dvq, dvv = vB - vA, vqB - vqA, JB - JA
+    gw = cB - cA
+    gq, gv = cqB - cqA, cvB - cvA
+    g_halves, gq_halves, gv_halves = [], [], []
+    for half in (slice(0, 3), slice(3, 6)):
+        x = gw[:, half] - cross(wA, dv[:, half])
+        xq = np.swapaxes(gq[:, half], 1, 2) - cross(np.swapaxes(vqA[:, 3:], 1, 2), dv[:, None, half]) \
+            - cross(wA[:, None], np.swapaxes(dvq[:, half], 1, 2))
+        xv = np.swapaxes(gv[:, half], 1, 2) - cross(np.swapaxes(JA[:, 3:], 1, 2), dv[:, None, half]) \
+            - cross(wA[:, None], np.swapaxes(dvv[:, half], 1, 2))
+        # g = R_A^T x: along q_j also the turn of A, -w_j x x
+        xq = xq - cross(wdir, x[:, None])
+        gq_halves.append(np.einsum("nij,nmj->nim", Rt, xq))
+        gv_halves.append(np.einsum("nij,nmj->nim", Rt, xv))
+    sel = {"point": [0, 1, 2], "hinge": [0, 1, 2, 3, 4], "weld": [0, 1, 2, 3, 4, 5]}[loop.type]
+    dg_dq = np.concatenate(gq_halves, 1)[:, sel]
+    dg_dqd = np.concatenate(gv_halves, 1)[:, sel]
+    # h = dJ^T F, F = R_A f (each half; a hinge's missing moment about z is zero)
+    f6 = np.zeros((N, 6))
+    f6[:, sel] = f
+    F = np.concatenate([_mv(R, f6[:, :3]), _mv(R, f6[:, 3:])], -1)
+    dJ = dJB - dJA
+    dh = np.einsum("nirj,nr->nij", dJ, F)
+    dJc = JB - JA  # (N, 6, nv)
+    for half in (slice(0, 3), slice(3, 6)):
+        dF = cross(wdir, F[:, None, half])  # (N, nv, 3): along q_j
+        dh += np.einsum("nri,njr->nij", dJc[:, half], dF)
+    return dg_dq, dg_dqd, dh
+
+
+def _frame_pose(robot: Robot, Q, frame) -> np.ndarray:
+    st = spatial_tree(robot)
+    body, X = _frame_body(robot, frame)
+    if body < 0:
+        return np.broadcast_to(X, (Q.shape[0], 4, 4))
+    return spatial_state(robot, Q)[body] @ X
+
+
+def closed_forward_dynamics_derivatives(robot: Robot, q, qd, tau) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Partial derivatives of a closed chain's constrained forward dynamics
+    (:func:`cbkit.loops.constrained_forward_dynamics`, without drift control):
+    ``dqdd/dq``, ``dqdd/dqd``, ``dqdd/dtau``, exact.
+
+    Differentiating the KKT system ``ID(q, qd, qdd) + J_c^T f = tau``,
+    ``g(q, qd, qdd) = J_c qdd + Jdot_c qd = 0`` at its solution:
+
+        [[M, J_c^T], [J_c, 0]] [d qdd; d f] = [d tau - dID/dq dq - dID/dqd dqd - d(J_c^T f)/dq dq;
+                                               -dg/dq dq - dg/dqd dqd]
+
+    with :func:`rnea_derivatives` for ``ID``, and ``g``'s and ``J_c^T f``'s derivatives from
+    the loops' frames' :func:`frame_velocity_derivatives` and
+    :func:`frame_acceleration_derivatives` by the product rule (frame A's turn included);
+    solved by the Schur complement with the pseudo-inverse of ``J_c M^-1 J_c^T``
+    (:data:`cbkit.loops.RCOND`), as the dynamics are, so a redundant closure gives the
+    unique derivatives of qdd. The derivatives hold for every direction of (q, qd), also
+    those that open the loop (``qdd`` is defined off the closure too).
+
+    Parameters
+    ----------
+    robot : Robot
+        With loops of the types :data:`CLOSED_LOOP_TYPES` (a ``distance`` loop is refused).
+    q : array_like, shape (..., nq)
+    qd, tau : array_like, shape (..., nv)
+
+    Returns
+    -------
+    dqdd_dq, dqdd_dqd, dqdd_dtau : ndarray, shape (..., nv, nv)
+        A floating root in the tangent space, as :func:`forward_dynamics_derivatives`.
+    """
+    from .errors import InputError
+    from .loops import RCOND, closure_jacobian, constrained_forward_dynamics
+    from .rigid_body import mass_matrix
+
+    if not robot.loops:
+        raise InputError(f"{robot.name}: has no loops; closed_forward_dynamics_derivatives needs a robot with [[loops]] "
+                         "(forward_dynamics_derivatives is the open tree's)")
+    for loop in robot.loops:
+        if loop.type not in CLOSED_LOOP_TYPES:
+            raise InputError(f"{robot.name}: loop {loop.name!r}: closed_forward_dynamics_derivatives takes "
+                             f"{', '.join(CLOSED_LOOP_TYPES)} loops, not {loop.type!r}")
+    batch, Q, V, T = _flat(robot, q, qd, tau, "tau")
+    nv = robot.nv
+    sol = constrained_forward_dynamics(robot, Q, V, T)
+    qdd, f = sol.qdd, sol.forces
+    M = mass_matrix(robot, Q)
+    Jc = closure_jacobian(robot, Q)
+    dq, dqd = _derivatives(robot, Q, V, qdd)
+    gq, gv = [], []
+    k = 0
+    for loop in robot.loops:
+        a, b, h = _loop_terms(robot, loop, Q, V, qdd, f[:, k:k + loop.equations])
+        gq.append(a), gv.append(b)
+        dq = dq + h
+        k += loop.equations
+    gq, gv = np.concatenate(gq, 1), np.concatenate(gv, 1)
+    Minv = np.linalg.inv(M)
+    Minv = 0.5 * (Minv + np.swapaxes(Minv, -1, -2))
+    MJt = Minv @ np.swapaxes(Jc, -1, -2)
+    Ainv = np.linalg.pinv(Jc @ MJt, rcond=RCOND, hermitian=True)
+
+    def solve(r1, r2):  # M x + J^T y = r1, J x = r2
+        y = Ainv @ (Jc @ (Minv @ r1) - r2)
+        return Minv @ r1 - MJt @ y
+
+    shape = batch + (nv, nv)
+    eye = np.broadcast_to(np.eye(nv), M.shape)
+    return (solve(-dq, -gq).reshape(shape), solve(-dqd, -gv).reshape(shape),
+            solve(eye, np.zeros(Jc.shape)).reshape(shape))

@@ -730,3 +730,100 @@ def test_frame_derivatives_refuse_bad_input():
     # the base frame is at rest: zero derivatives
     vq, vv = frame_velocity_derivatives(robot, robot.home, np.ones(6), frame=1)
     assert not vq.any() and not vv.any()
+
+
+# -- closed chains: the derivatives of the constrained forward dynamics (issue 36) -------------
+
+MECHANISMS = ("four_bar", "slider_crank")
+
+
+def _mechanism(name):
+    from pathlib import Path
+
+    return cbkit.load_robot(str(Path(__file__).parents[1] / "robots" / "mechanisms" / f"{name}.toml"))
+
+
+def _closed_central(robot, q, qd, tau, which, h=1e-6):
+    """Central differences of cbkit's constrained qdd along each coordinate of q, qd or tau
+    (every direction: the loop opened by the step too)."""
+    from cbkit.loops import constrained_forward_dynamics
+
+    cols = []
+    for j in range(robot.nv):
+        e = np.zeros(robot.nv)
+        e[j] = h
+        plus, minus = [q, qd, tau], [q, qd, tau]
+        plus[which], minus[which] = plus[which] + e, minus[which] - e
+        cols.append((constrained_forward_dynamics(robot, *plus).qdd - constrained_forward_dynamics(robot, *minus).qdd)
+                    / (2 * h))
+    return np.array(cols).T
+
+
+@pytest.mark.parametrize("name", MECHANISMS)
+def test_closed_forward_dynamics_derivatives_against_central_differences(name):
+    from cbkit.derivatives import closed_forward_dynamics_derivatives
+    from validation.loops_check import loop_states
+
+    robot = _mechanism(name)
+    q, qd, tau = loop_states(robot, 4, 0, spread=0.3)
+    D = closed_forward_dynamics_derivatives(robot, q, qd, tau)
+    for s in range(len(q)):
+        for which in range(3):
+            fd = _closed_central(robot, q[s], qd[s], tau[s], which)  # rounding ~1e-16 |qdd| / h and the pinv
+            np.testing.assert_allclose(D[which][s], fd, rtol=0, atol=1e-6 * max(1.0, np.abs(fd).max()))
+
+
+@pytest.mark.parametrize("name", MECHANISMS)
+def test_closed_forward_dynamics_derivatives_against_pinocchio(name):
+    """Against Pinocchio 4.1's rigid constraint models (validation/loops_check.py's
+    builder): ``computeConstraintDynamicsDerivatives``' ddq_dtau to 1e-10 and its ddq_dv
+    along the velocities the closure admits (null J_c; off it the two formulations'
+    drift terms differ) to 1e-10. Its ddq_dq is not the derivative of its own
+    ``constraintDynamics`` for these two-body constraints (it misses its own central
+    differences by tens of rad/s^2 a rad): along the closed manifold's tangent (dq in
+    null J_c, dqd keeping J_c qd = 0) cbkit's dq and dqd derivatives are held to central
+    differences of Pinocchio's ``constraintDynamics`` instead, within 1e-6 of the scale."""
+    from cbkit.derivatives import closed_forward_dynamics_derivatives
+    from cbkit.loops import closure_jacobian
+    from validation.loops_check import _PinMechanism, loop_states
+
+    robot = _mechanism(name)
+    q, qd, tau = loop_states(robot, 4, 1, spread=0.3)
+    Dq, Dv, Dt = closed_forward_dynamics_derivatives(robot, q, qd, tau)
+    pm = _PinMechanism(robot)
+    h = 1e-6
+    for s in range(len(q)):
+        pm.dynamics(q[s], qd[s], tau[s])
+        pin.computeConstraintDynamicsDerivatives(pm.m, pm.d, pm.models, pm.datas, pm.prox)
+        iv = pm.iv
+        Pv, Pt = (np.array(X)[np.ix_(iv, iv)] for X in (pm.d.ddq_dv, pm.d.ddq_dtau))
+        assert np.abs(Dt[s] - Pt).max() <= 1e-10 * np.abs(Pt).max()
+        Jc = closure_jacobian(robot, q[s])
+        _, sv, Vt = np.linalg.svd(Jc)
+        N = Vt[int(np.sum(sv > 1e-10 * sv[0])):].T
+        assert N.shape[1] >= 1
+        assert np.abs((Dv[s] - Pv) @ N).max() <= 1e-10 * max(1.0, np.abs(Pv).max())
+        for k in range(N.shape[1]):
+            dq = N[:, k]
+            dJ = (closure_jacobian(robot, q[s] + h * dq) - closure_jacobian(robot, q[s] - h * dq)) / (2 * h)
+            dqd = -np.linalg.pinv(Jc) @ (dJ @ qd[s])
+            fd = (pm.dynamics(q[s] + h * dq, qd[s] + h * dqd, tau[s])[0]
+                  - pm.dynamics(q[s] - h * dq, qd[s] - h * dqd, tau[s])[0]) / (2 * h)
+            mine = Dq[s] @ dq + Dv[s] @ dqd
+            np.testing.assert_allclose(mine, fd, rtol=0, atol=1e-6 * max(1.0, np.abs(fd).max()))
+
+
+def test_closed_forward_dynamics_derivatives_refuse_what_they_cannot_differentiate():
+    import dataclasses
+
+    from cbkit.derivatives import closed_forward_dynamics_derivatives
+
+    robot = _mechanism("four_bar")
+    z = np.zeros(robot.nv)
+    with pytest.raises(cbkit.InputError, match="has no loops"):
+        closed_forward_dynamics_derivatives(cbkit.load_robot("cincinnati_t3"), np.zeros(6), np.zeros(6), np.zeros(6))
+    distance = dataclasses.replace(robot.loops[0], type="distance", length=0.1)
+    with pytest.raises(cbkit.InputError, match="not 'distance'"):
+        closed_forward_dynamics_derivatives(dataclasses.replace(robot, loops=(distance,)), robot.home, z, z)
+    with pytest.raises(cbkit.InputError):
+        closed_forward_dynamics_derivatives(robot, robot.home, np.full(robot.nv, np.inf), z)
