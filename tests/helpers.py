@@ -15,7 +15,7 @@ import cbkit
 from cbkit.validation.suite import scaled_error
 
 __all__ = ["ARM", "BUNDLED", "RANDOM_SEEDS", "random_states", "tree_states", "CLIResult", "cli", "scaled", "png_has_content",
-           "t3_text"]
+           "t3_text", "refused_in_one_line"]
 
 BUNDLED = cbkit.bundled_robots()
 #: seeds of the random C-B chains used across the tests (mixed R, P, S)
@@ -105,3 +105,12 @@ def t3_text() -> str:
     from importlib import resources
 
     return (resources.files("cbkit.robots") / "cincinnati_t3.toml").read_text()
+
+
+def refused_in_one_line(r, *words):
+    """Exit 2 with exactly one line on stderr, no traceback nor internal error, holding each of ``words``
+    (any prefix: :func:`one_line_error` also wants it to be cbkit's own ``cbkit: error:`` line)."""
+    assert r.returncode == 2, (r.returncode, r.stdout[-500:], r.stderr)
+    assert r.stderr.count("\n") == 1 and "Traceback" not in r.stderr and "internal error" not in r.stderr, r.stderr
+    for w in words:
+        assert w in r.stderr, (w, r.stderr)

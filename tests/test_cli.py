@@ -15,7 +15,7 @@ from cbkit.cli import main
 from cbkit.errors import CBKitWarning
 from cbkit.validation.suite import urdf_checks
 from cbkit.validation.urdf_ref import UrdfReference
-from tests.helpers import png_has_content, cli, ARM, t3_text
+from tests.helpers import png_has_content, cli, ARM, t3_text, refused_in_one_line
 from tests.thesis_reference import thesis_dynamics
 
 
@@ -332,3 +332,13 @@ def test_fuzzed_files_give_one_line_errors_or_robots_that_hold(kind, tmp_path, c
             assert {"joint origins and tip", "joint axes", "tip frame"} <= {r.check.split(": ", 1)[1] for r in checks}
             assert all(r.passed and r.states > 0 for r in checks), [(r.check, r.max_rel) for r in checks if not r.passed]
     assert refused > 10 and ok > 3  # the seeds exercise both outcomes
+
+
+@pytest.mark.parametrize("value", ["nan", "inf", "-inf"])
+@pytest.mark.parametrize("command", ["compare", "baseline"])
+def test_non_finite_gravity_is_refused_naming_the_option(tmp_path, command, value):
+    urdf = tmp_path / "arm.urdf"
+    urdf.write_text(ARM)
+    args = [command, urdf, f"--gravity={value}"] + (["-o", tmp_path / "b.json"] if command == "baseline" else [])
+    refused_in_one_line(cli(args), "--gravity", value.lstrip("-"))
+    assert not (tmp_path / "b.json").exists()

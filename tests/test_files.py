@@ -13,6 +13,8 @@ from cbkit.cli import main
 from cbkit.errors import InputError
 from cbkit.files import carries_mark, read_regular_file
 
+from tests.helpers import ARM, cli
+
 
 def _in_a_thread(fn):
     """fn's result, from a thread joined with a guard (a hang fails the test, not the run)."""
@@ -78,3 +80,46 @@ def test_never_writes_over_a_device(capsys):
     err = capsys.readouterr().err
     assert "/dev/null: not a regular file" in err and err.count("\n") == 1
     assert Path("/dev/null").is_char_device()
+
+
+def test_report_files_replace_a_symlink_never_write_through_it(tmp_path):
+    """Symbolic links placed where validate writes its figures and JUnit file, and where
+    compare and diff write their reports, each to a file of the user's: every link is
+    replaced by the new file, every user file keeps its bytes (the figures were written
+    with a plain savefig, the JUnit file with ElementTree.write: through the link)."""
+    report = tmp_path / "report"
+    report.mkdir()
+    names = ["tau_sweep_unimate_2000.png", "errors_unimate_2000.png", "pose_unimate_2000.png", "summary.json",
+             "report.md", "report.html"]
+    victims = {}
+    for name in names + ["junit.xml"]:
+        victim = tmp_path / f"precious_{name}"
+        victim.write_bytes(b"the user's own bytes\n")
+        link = (report / name) if name != "junit.xml" else (tmp_path / name)
+        link.symlink_to(victim)
+        victims[link] = victim
+    r = cli(["validate", "unimate_2000", "--states", "2", "--engines", "pinocchio", "--no-progress",
+             "--report", report, "--junit", tmp_path / "junit.xml"])
+    assert r.returncode == 0, (r.stdout[-1500:], r.stderr)
+    for link, victim in victims.items():
+        assert victim.read_bytes() == b"the user's own bytes\n", link
+        assert link.is_file() and not link.is_symlink(), link
+    assert (report / names[0]).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert (tmp_path / "junit.xml").read_text().startswith("<?xml") and "<testsuites" in (tmp_path / "junit.xml").read_text()
+
+
+def test_compare_and_diff_reports_replace_a_symlink(tmp_path):
+    urdf = tmp_path / "arm.urdf"
+    urdf.write_text(ARM)
+    out = tmp_path / "out"
+    out.mkdir()
+    victims = []
+    for name in ("compare.md", "compare.json", "diff.md", "diff.html"):
+        victim = tmp_path / f"precious_{name}"
+        victim.write_text("mine\n")
+        (out / name).symlink_to(victim)
+        victims.append(victim)
+    assert cli(["compare", urdf, "--states", "2", "--engines", "pinocchio", "--report", out]).returncode == 0
+    assert cli(["diff", "cincinnati_t3", "cincinnati_t3", "--states", "2", "--report", out]).returncode == 0
+    assert all(v.read_text() == "mine\n" for v in victims)
+    assert all((out / n).is_file() and not (out / n).is_symlink() for n in ("compare.md", "diff.html"))

@@ -28,7 +28,7 @@ from cbkit.validation.diff import diff_robots
 from cbkit.validation.regression import (BaselineError, baseline_record, baseline_text, check_baseline_file, model_hash,
                                          moved_table, read_baseline_file, write_baseline_file)
 from cbkit.notation import com_in_body
-from tests.helpers import cli
+from tests.helpers import cli, refused_in_one_line
 
 ROOT = Path(__file__).resolve().parents[1]
 ARMS = {"ur5": ("ur_description/urdf/ur5_robot.urdf", "tool0"), "panda": ("panda_description/urdf/panda.urdf", "panda_link8")}
@@ -608,3 +608,75 @@ def test_a_baseline_of_an_older_cbkit_is_compared_by_its_stored_names(tree_basel
     renamed.write_text(_tree_urdf({"j2": "j2_new"}))
     result = cli(["check", baseline, renamed])
     assert result.returncode == 1 and "- joint j2 is now j2_new" in result.stdout
+
+
+def _scaled(robot: cbkit.Robot, s: float, heavier: int | None = None, longer: int | None = None) -> cbkit.Robot:
+    """The robot scaled by ``s`` in length (masses by s^3, inertias by s^5: the same
+    density), link ``heavier`` of twice its mass, joint ``longer``'s h 1e-6 longer
+    (relative)."""
+    import dataclasses
+
+    from cbkit.model import JointType
+
+    joints = []
+    for i, j in enumerate(robot.joints):
+        kw = dict(h=j.h * s * (1 + 1e-6 if i == longer else 1), r=j.r * s, a=j.a * s)
+        if j.type is JointType.P and j.limits is not None:
+            kw["limits"] = tuple(v * s for v in j.limits)
+        joints.append(dataclasses.replace(j, **kw))
+    links = [dataclasses.replace(l, mass=l.mass * s**3 * (2 if i == heavier else 1), inertia=tuple(v * s**5 for v in l.inertia),
+                                 com=None if l.com is None else tuple(c * s for c in l.com))
+             for i, l in enumerate(robot.links)]
+    return dataclasses.replace(robot, joints=tuple(joints), links=tuple(links), payload=robot.payload * s**3)
+
+
+@pytest.mark.parametrize("s", [1.0, 1e-4, 1e-6])
+def test_diff_of_a_scaled_t3_sees_a_doubled_mass(tmp_path, s):
+    """The issue's reproducer: a T3 scaled by 1e-4 or 1e-6 with link 3's mass doubled
+    said "identical", exit 0 (thresholds absolute: 1e-9 kg, 1e-9 m). Now judged against
+    the robot's own magnitudes: one parameter differs (link 3's mass), exit 1; tau
+    moves by far more than the tolerance relative to the robot's floor."""
+    from cbkit.robotfile import write_robot
+    from cbkit.validation.diff import diff_robots
+
+    t3 = cbkit.load_robot("cincinnati_t3")
+    a, b = tmp_path / "a.toml", tmp_path / "b.toml"
+    write_robot(_scaled(t3, s), a)
+    write_robot(_scaled(t3, s, heavier=2), b)
+    r = cli(["diff", a, b, "--states", "20"])
+    assert r.returncode == 1 and "1 parameter(s) differ" in r.stdout.splitlines()[0], r.stdout[:300]
+    row3 = next(line for line in r.stdout.splitlines() if line.startswith("| 3 |"))
+    assert f"**{6.8 * s**3:.6g} -> {13.6 * s**3:.6g}**" in row3
+    same = cli(["diff", a, a, "--states", "20"])
+    assert same.returncode == 0 and "identical" in same.stdout.splitlines()[0]
+    d = diff_robots(_scaled(t3, s), _scaled(t3, s, heavier=2), states=20)
+    assert d.tau_relative > 1e-3 and d.ee_relative == 0.0  # a mass moves tau, not the end effector
+
+
+@pytest.mark.parametrize("s", [1e-4, 1e-6])
+def test_diff_sees_a_relative_length_change_of_a_small_robot(s):
+    """h of joint 1 longer by 1e-6 of itself: 1.5e-10 m at s = 1e-4, below the old
+    absolute 1e-9 m, yet 1e-6 of the robot's own length."""
+    from cbkit.validation.diff import diff_robots
+
+    t3 = cbkit.load_robot("cincinnati_t3")
+    d = diff_robots(_scaled(t3, s), _scaled(t3, s, longer=0), states=10)
+    assert not d.identical and d.changed == 2  # h, and link 1's centre of mass (mu h) with it
+    assert d.rows[0][6][1] and not d.rows[1][6][1]  # the h cell of joint 1 is the one marked
+    assert d.ee_relative > 1e-8
+
+
+def test_a_diff_that_moves_tau_is_not_identical_even_without_a_changed_cell():
+    from cbkit.validation.diff import RobotDiff
+
+    base = dict(header=(), rows=(), changed=0, ee_change=0.0, tau_change=np.zeros(1), variables=("x",), states=1,
+                note="", ee_relative=0.0)
+    assert RobotDiff(**base, tau_relative=0.0).identical
+    assert not RobotDiff(**base, tau_relative=1e-6).identical
+    assert not RobotDiff(**base, tau_relative=float("nan")).identical
+
+
+@pytest.mark.parametrize("argv, option", [(["--states", "0"], "--states"), (["--states", "-3"], "--states"),
+                                          (["--seed", "-1"], "--seed")])
+def test_diff_refuses_a_bad_number_in_one_line(argv, option):
+    refused_in_one_line(cli(["diff", "cincinnati_t3", "cincinnati_t3"] + argv), option)

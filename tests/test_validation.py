@@ -7,12 +7,13 @@ import json
 import warnings
 
 import numpy as np
+import pytest
 
 import cbkit.dynamics
 from cbkit.cli import main
 from cbkit.converters.example_robots import example_robot_urdf
 from cbkit.errors import CBKitWarning
-from cbkit.validation.suite import run_checks, scaled_error
+from cbkit.validation.suite import run_checks, scaled_error, check_result, scenarios
 
 
 def test_passes_on_a_random_chain():
@@ -190,3 +191,39 @@ def test_validate_urdf_where_a_link_and_a_joint_share_a_name(tmp_path):
         status = run_validation([], states=5, report_dir=None, progress=False, urdf=str(path), tip_link="gripperMover",
                                 engines=("pinocchio",), probes=False)
     assert status == 0
+
+
+@pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
+def test_the_error_metric_makes_a_non_finite_state_infinitely_wrong(bad):
+    """scaled_error, the one metric: a state with NaN or an infinity on either side (or
+    both alike, where |a - b| is NaN) has an infinite error; the finite states keep
+    theirs (measured against a hand calculation)."""
+    ref = np.array([[1.0, 2.0], [3.0, 4.0], [5.0, 6.0]])
+    val = ref + np.array([[1e-12, 0.0], [0.0, 0.0], [0.0, 0.0]])
+    val[1, 0] = bad
+    both = ref.copy()
+    both[2, 1] = bad
+    for a, b in ((val, ref), (ref, val), (both, both)):
+        abs_err, rel = scaled_error(a, b)
+        bad_state = 1 if a is val or b is val else 2
+        assert np.isinf(rel[bad_state]) and np.isinf(abs_err[bad_state])
+        assert not np.isnan(rel).any()
+    _, rel = scaled_error(val, ref)
+    assert rel[0] == pytest.approx(1e-12 / 2.0, rel=1e-3) and rel[2] == 0.0
+
+
+def test_an_overflowing_difference_is_infinitely_wrong_not_nan():
+    big = np.array([[1e308, -1e308]])
+    abs_err, rel = scaled_error(big, -big)
+    assert np.isinf(rel).all() and np.isinf(abs_err).all()
+
+
+def test_a_check_of_nan_against_nan_fails_validate():
+    """The validation suite's check (what ``validate`` reports): NaN against NaN fails."""
+    robot = cbkit.load_robot("unimate_2000")
+    scen = scenarios(robot, 3, 0)[1]
+    nan = np.full((3, robot.nv), np.nan)
+    r = check_result(robot, "tau [test]", scen, nan, nan, "tau")
+    assert not r.passed and np.isinf(r.max_rel)
+    good = check_result(robot, "tau [test]", scen, np.ones((3, robot.nv)), np.ones((3, robot.nv)), "tau")
+    assert good.passed and good.max_rel == 0.0

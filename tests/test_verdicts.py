@@ -16,7 +16,7 @@ from cbkit.validation.compare import (AGREE, DISAGREE, NOT_COMPARED, Finding, co
                                       grouped_findings, many_exit_code, row_verdict, verdict_line)
 from cbkit.validation.tolerances import forward_dynamics_tolerance, tolerance, within
 
-from tests.helpers import cli
+from tests.helpers import cli, ARM
 
 pytest_plugins = ["pytester"]
 
@@ -384,3 +384,51 @@ def test_the_plugin_fails_a_refused_and_a_non_finite_file_without_cbkit_frames(p
                      "converters/urdf", "def assert_engines_agree", "def compare_urdf"):
         assert internal not in out, (internal, out[-3000:])
     assert "test_user.py:3" in out or "test_user.py:2" in out
+
+
+#: the issue's URDFs of item 1: a prismatic limit of 1e300, an origin of 1e300
+HUGE = {
+    "prismatic_limit": ARM.replace('type="revolute"><parent link="l1"', 'type="prismatic"><parent link="l1"')
+                          .replace('lower="-2" upper="2"', 'lower="-1e300" upper="1e300"'),
+    "origin": ARM.replace('origin xyz="0 0 0.4"', 'origin xyz="0 0 1e300"'),
+}
+
+
+@pytest.mark.parametrize("kind", sorted(HUGE))
+@pytest.mark.parametrize("tip", [None, "l2"])
+def test_a_urdf_of_1e300_never_agrees(tmp_path, kind, tip):
+    """The engines return infinities or NaN on these files: compare reports a
+    disagreement (the engine's failure), never "agree"; no NaN cell."""
+    urdf = tmp_path / f"{kind}.urdf"
+    urdf.write_text(HUGE[kind])
+    r = cli(["compare", urdf, "--states", "3", "--engines", "pinocchio,mujoco"] + (["--tip", tip] if tip else []))
+    first = r.stdout.splitlines()[0] if r.stdout else ""
+    assert r.returncode == 1 and "agree" not in first.replace("DISAGREE", ""), (r.returncode, first, r.stderr)
+    table = [line for line in r.stdout.splitlines() if line.startswith("| pinocchio vs")]
+    assert table and "nan" not in " ".join(table)
+    assert "Warning" not in r.stderr
+
+
+def test_validate_with_an_engine_returning_nan_fails(monkeypatch, tmp_path):
+    """``validate`` where Pinocchio's inverse dynamics returns NaN: its tau checks fail,
+    exit 1 (they passed as NaN <= tol is false only by luck of the comparison's sign)."""
+    from cbkit.validation.engines.pinocchio_engine import PinocchioEngine
+
+    original = PinocchioEngine.inverse_dynamics
+    monkeypatch.setattr(PinocchioEngine, "inverse_dynamics", lambda self, q, qd, qdd: original(self, q, qd, qdd) * np.nan)
+    r = cli(["validate", "unimate_2000", "--states", "3", "--engines", "pinocchio", "--no-progress",
+             "--report", tmp_path / "report"])
+    assert r.returncode == 1, (r.stdout[-2000:], r.stderr)
+    summary = json.loads((tmp_path / "report" / "summary.json").read_text())
+    text = json.dumps(summary)
+    assert "tau [pinocchio]" in text
+
+
+def test_assert_engines_agree_fails_on_a_non_finite_file(tmp_path):
+    """The pytest plugin's assertion (cbkit.validation.testing) on the 1e300 origin."""
+    from cbkit.validation.testing import assert_engines_agree
+
+    urdf = tmp_path / "origin.urdf"
+    urdf.write_text(HUGE["origin"])
+    with pytest.raises(AssertionError, match="DISAGREE"):
+        assert_engines_agree(str(urdf), engines=("pinocchio", "mujoco"), states=3)
