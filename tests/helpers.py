@@ -15,9 +15,11 @@ import cbkit
 from cbkit.validation.suite import scaled_error
 
 __all__ = ["ARM", "BUNDLED", "RANDOM_SEEDS", "random_states", "tree_states", "CLIResult", "cli", "scaled", "png_has_content",
-           "t3_text", "refused_in_one_line"]
+           "T3", "t3_text", "one_line_error", "refused_in_one_line"]
 
 BUNDLED = cbkit.bundled_robots()
+#: the bundled robot the command-line tests run on
+T3 = "cincinnati_t3"
 #: seeds of the random C-B chains used across the tests (mixed R, P, S)
 RANDOM_SEEDS = tuple(range(50))
 
@@ -114,3 +116,15 @@ def refused_in_one_line(r, *words):
     assert r.stderr.count("\n") == 1 and "Traceback" not in r.stderr and "internal error" not in r.stderr, r.stderr
     for w in words:
         assert w in r.stderr, (w, r.stderr)
+
+
+def one_line_error(result, *words):
+    """Exit 2, one line on stderr starting 'cbkit: error:', no traceback, naming ``words``."""
+    err = result.stderr.strip()
+    assert result.returncode == 2, (result.returncode, err[-400:])
+    assert "Traceback" not in err and "internal error" not in err, err[-400:]
+    lines = err.splitlines()
+    assert len(lines) == 1 and lines[0].startswith("cbkit: error:"), lines[-5:]
+    for w in words:
+        assert w in lines[0], (w, lines[0])
+    return lines[0]

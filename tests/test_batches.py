@@ -12,6 +12,9 @@ import pytest
 import cbkit
 from cbkit import _kernels
 from cbkit.randomize import random_states
+from cbkit.simulate import simulate
+
+from tests.helpers import T3
 
 TWO = pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 2, reason="numba has one thread on this machine")
 N = 6000  # above the kernels' parallel threshold
@@ -297,3 +300,15 @@ def test_unknown_outputs_are_named():
         cbkit.forward_kinematics(robot, np.zeros(robot.dof), outputs=("poses",))
     with pytest.raises(cbkit.InputError, match="at least one"):
         cbkit.forward_kinematics(robot, np.zeros(robot.dof), outputs=())
+
+
+def test_empty_batches_give_empty_results():
+    robot = cbkit.load_robot(T3)
+    sim = simulate(robot, np.zeros((0, robot.dof)), duration=0.1, dt=0.05)
+    assert sim.q.shape == (3, 0, robot.dof) and sim.energy.shape == (3, 0)
+    np.testing.assert_allclose(sim.t, [0.0, 0.05, 0.1], rtol=0, atol=1e-15)
+    res = cbkit.inverse_kinematics(robot, np.zeros((0, 3)))
+    assert res.q.shape == (0, robot.dof) and np.shape(res.converged) == (0,)
+    from cbkit.workspace import end_effector_positions
+
+    assert end_effector_positions(robot, np.zeros((0, robot.dof)), backend="numpy").shape == (0, 3)

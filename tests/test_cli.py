@@ -2,9 +2,13 @@
 
 from __future__ import annotations
 
+import argparse
+import contextlib
 import csv
+import io
 import json
 import warnings
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
@@ -15,7 +19,7 @@ from cbkit.cli import main
 from cbkit.errors import CBKitWarning
 from cbkit.validation.suite import urdf_checks
 from cbkit.validation.urdf_ref import UrdfReference
-from tests.helpers import png_has_content, cli, ARM, t3_text, refused_in_one_line
+from tests.helpers import png_has_content, cli, ARM, t3_text, refused_in_one_line, T3, one_line_error
 from tests.thesis_reference import thesis_dynamics
 
 
@@ -342,3 +346,224 @@ def test_non_finite_gravity_is_refused_naming_the_option(tmp_path, command, valu
     args = [command, urdf, f"--gravity={value}"] + (["-o", tmp_path / "b.json"] if command == "baseline" else [])
     refused_in_one_line(cli(args), "--gravity", value.lstrip("-"))
     assert not (tmp_path / "b.json").exists()
+
+
+def _ur5() -> str:
+    from cbkit.converters.example_robots import example_robot_urdf
+
+    return str(example_robot_urdf("ur_description/urdf/ur5_robot.urdf"))
+
+
+@pytest.mark.parametrize("argv", [
+    ["ik", T3, "1", "0", "1", "--seed", "-1"],
+    ["spaces", T3, "--samples", "20", "--seed", "-1"],
+    ["validate", T3, "--states", "2", "--seed", "-1", "--no-progress"],
+    ["baseline", T3, "--seed", "-1", "-o", "{tmp}/b.json"],
+    ["compare", "{ur5}", "--states", "2", "--seed", "-1"],
+    ["diff", T3, "ibm_7576_scara", "--seed", "-1"],
+])
+def test_a_negative_seed_is_one_line(tmp_path, argv):
+    argv = [a.format(tmp=tmp_path, ur5=_ur5() if "{ur5}" in a else "") for a in argv]
+    one_line_error(cli(argv + (["--out", str(tmp_path / "o")] if argv[0] == "spaces" else [])), "seed")
+    assert not (tmp_path / "b.json").exists() and not (tmp_path / "o").exists()
+
+
+def test_simulate_of_a_step_count_beyond_any_float_is_one_line(tmp_path):
+    r = cli(["simulate", T3, "--duration", "1e300", "--dt", "1e-10", "--out", tmp_path / "s"])
+    one_line_error(r, "duration / dt", "MAX_SIMULATION_STEPS")
+    assert not (tmp_path / "s").exists()
+
+
+def test_figures_of_a_robot_file_without_figure_tables_is_one_line(tmp_path):
+    from cbkit.robotfile import write_robot
+
+    path = tmp_path / "plain.toml"
+    write_robot(cbkit.random_robot(3), path)
+    one_line_error(cli(["figures", path, T3, "--out", tmp_path / "f", "--no-progress"]), "plain.toml",
+                    "neither a [sweep] nor a [spaces] table")
+    assert not (tmp_path / "f").exists()  # refused before the first robot's figures
+    only = tmp_path / "only_spaces.toml"
+    robot = cbkit.load_robot(T3)
+    import dataclasses
+
+    write_robot(dataclasses.replace(robot, settings=cbkit.settings.Settings(spaces=robot.settings.spaces)), only)
+    r = cli(["figures", only, "--out", tmp_path / "g", "--no-progress", "--resolution", "5", "--revolutions", "3"])
+    assert r.returncode == 0 and "thesis figures and panels (2.5" in r.stdout, r.stderr
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["ik", T3, "1", "0", "1", "--seeds", "100000000"], ["seeds x targets = 100,000,000", "MAX_BATCH_VALUES"]),
+    (["spaces", T3, "--samples", "10000000000"], ["--samples", "MAX_SAMPLES"]),
+    (["spaces", T3, "--samples", "1e10"], ["--samples", "must be an integer"]),
+    (["spaces", T3, "--samples", "20", "--volume-points", "5"], ["--volume-points must be an integer >= 10"]),
+    (["spaces", T3, "--resolution", "100000", "--revolutions", "1000"], ["at most 2,000,000"]),
+    (["sweep", T3, "--steps", "100000000"], ["--steps", "MAX_SWEEP_STEPS"]),
+    (["simulate", T3, "--duration", "1e6", "--dt", "1e-3"], ["MAX_SIMULATION_STEPS"]),
+])
+def test_commands_refuse_what_they_cannot_hold_before_any_work(tmp_path, argv, words):
+    out = tmp_path / "out"
+    one_line_error(cli(argv + (["--out", out] if argv[0] in ("spaces", "sweep", "simulate") else [])), *words)
+    assert not out.exists()
+
+
+def test_library_logging_and_warnings_are_one_line_each(monkeypatch):
+    import logging
+    import warnings
+
+    import cbkit.cli.analysis as analysis
+
+    def noisy(args):
+        logging.getLogger("yourdfpy.urdf").warning("Unable to resolve filename:\n  meshes/a.stl")
+        logging.getLogger("yourdfpy.urdf").warning("Unable to resolve filename:\n  meshes/a.stl")  # said once
+        logging.getLogger("trimesh").error("no graph engine")
+        logging.getLogger("matplotlib.font_manager").info("findfont: quiet below WARNING")
+        warnings.warn_explicit("Glyph 12354 missing\nfrom font", UserWarning,
+                               "/x/site-packages/matplotlib/backends/backend_agg.py", 10)
+        warnings.warn(CBKitWarning("t3.urdf: link 'a': mass 0 with a non-zero inertia"))
+        print("done")
+        return 0
+
+    monkeypatch.setattr(analysis, "_cmd_fk", noisy)
+    r = cli(["fk", T3])
+    assert r.returncode == 0 and r.stdout == "done\n"
+    assert r.stderr.splitlines() == [
+        "cbkit: warning: yourdfpy: Unable to resolve filename: meshes/a.stl",
+        "cbkit: warning: trimesh: no graph engine",
+        "cbkit: warning: matplotlib: UserWarning: Glyph 12354 missing from font",
+        "cbkit: warning: t3.urdf: link 'a': mass 0 with a non-zero inertia",
+    ]
+    assert not any(isinstance(h, logging.Handler) and type(h).__name__ == "Handler"
+                   for h in logging.getLogger().handlers)  # removed when the command ends
+
+
+#: the numbers every numeric option meets, and (seeded) draws among the others
+SPECIAL = ("nan", "inf", "-inf", "0", "-1", "1e300")
+
+
+OTHERS = ("-0", "1e-300", "-1e300", "2.5", "1e10", "NaN", "+inf", "-2", "0x10", "1_0", "")
+
+
+#: commands whose legal values are all run (the others: the first legal value only, each a full run)
+CHEAP = {"fk", "dynamics", "ik"}
+
+
+def _numeric_actions():
+    """(command, action) for every option or positional of every command whose type reads
+    a number, taken from the parser itself: a new option is fuzzed without a change here."""
+    from cbkit.cli import build_parser
+
+    parser = build_parser()
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    out = []
+    for name, p in sub.choices.items():
+        for action in p._actions:
+            if action.type is None or action.dest == "help":
+                continue
+            numeric = False
+            for text in ("1", "2", "10"):  # a count may start at 2
+                try:
+                    numeric = numeric or isinstance(action.type(text), (int, float))
+                except Exception:
+                    pass
+            if numeric:
+                out.append((name, action))
+    return out
+
+
+def _t3_log(tmp: Path) -> Path:
+    """A small noisy log of the T3 (the model's own torques) for ``cbkit identify``."""
+    path = tmp / "t3_log.npz"
+    if not path.exists():
+        from cbkit.randomize import random_states
+
+        robot = cbkit.load_robot(T3)
+        q, qd, qdd = random_states(robot, 60, 0)
+        tau = cbkit.rnea(robot, q, qd, qdd)
+        np.savez(path, q=q, qd=qd, qdd=qdd, tau=tau + 0.01 * np.random.default_rng(0).normal(size=tau.shape))
+    return path
+
+
+def _base(command: str, tmp: Path) -> list[str]:
+    """The command with small work (few states, points, steps), its output in ``tmp``."""
+    ur5 = _ur5()
+    return {
+        "draw": ["draw", T3, "-o", tmp / "d.png"],
+        "fk": ["fk", T3], "dynamics": ["dynamics", T3],
+        "ik": ["ik", T3, "1", "0", "1", "--seeds", "2"],
+        "sweep": ["sweep", T3, "--out", tmp / "o", "--steps", "3"],
+        "spaces": ["spaces", T3, "--out", tmp / "o", "--resolution", "3", "--revolutions", "2", "--no-progress"],
+        "simulate": ["simulate", T3, "--duration", "0.02", "--dt", "0.01", "--out", tmp / "o", "--no-progress"],
+        "figures": ["figures", "ibm_7576_scara", "--out", tmp / "o", "--resolution", "3", "--revolutions", "2",
+                    "--no-progress"],
+        "validate": ["validate", T3, "--states", "2", "--no-progress", "--engines", "pinocchio", "--report", tmp / "o"],
+        "compare": ["compare", ur5, "--states", "2", "--engines", "pinocchio"],
+        "baseline": ["baseline", T3, "--states", "2", "-o", tmp / "b.json"],
+        "diff": ["diff", T3, T3, "--states", "2"],
+        "app": ["app", "--no-browser"],
+        "identify": ["identify", T3, _t3_log(tmp)],
+    }[command]
+
+
+def _with(command: str, action, value: str, tmp: Path) -> list[str]:
+    argv = [str(a) for a in _base(command, tmp)]
+    if not action.option_strings:  # a positional: the values of fk/dynamics/draw/simulate, the target of ik
+        if action.dest == "target":
+            return argv[:2] + [value, "0", "1"] + argv[5:]
+        return argv[:2] + [value] + ["0"] * 5 + argv[2:]
+    count = {"+": 6, "*": 6}.get(action.nargs, action.nargs if isinstance(action.nargs, int) else 1)
+    rest = {6: ["0"] * 5, 2: ["90"]}.get(count, [])
+    return argv + [action.option_strings[-1], value, *rest]
+
+
+def _fuzz_cases():
+    rng = np.random.default_rng(23)
+    cases = []
+    for command, action in _numeric_actions():
+        values = list(SPECIAL) + [str(v) for v in rng.choice(OTHERS, 3, replace=False)]
+        option = action.option_strings[-1] if action.option_strings else action.dest
+        cases.append(pytest.param(command, action.dest, values, id=f"{command}-{option}"))
+    return cases
+
+
+def _action(command: str, dest: str):
+    return next(a for c, a in _numeric_actions() if c == command and a.dest == dest)
+
+
+@pytest.mark.parametrize("command, dest, values", _fuzz_cases())
+def test_fuzzed_numbers_on_every_numeric_option_are_one_line_or_a_result(tmp_path, command, dest, values, request):
+    action = _action(command, dest)
+    from cbkit.cli import build_parser
+
+    parser = build_parser()
+    legal_runs = 0
+    for value in values:
+        argv = _with(command, action, value, tmp_path)
+        try:
+            with contextlib.redirect_stderr(io.StringIO()):
+                parser.parse_args(argv)
+            legal = True
+        except SystemExit:
+            legal = False
+        if legal and command == "app":  # the server would run until stopped: only the refusals are run
+            continue
+        if legal and command not in CHEAP and legal_runs:  # one full run of a legal value is enough
+            continue
+        legal_runs += legal
+        r = cli(argv)
+        err = r.stderr.strip()
+        where = f"{argv}: {r.returncode} {err[-300:]!r}"
+        assert "Traceback" not in err and "internal error" not in err, where
+        assert r.returncode in (0, 1, 2), where
+        if r.returncode == 2:
+            lines = [ln for ln in err.splitlines() if not ln.startswith("cbkit: warning:")]
+            assert len(lines) == 1 and lines[0].startswith("cbkit: error:"), where
+        else:  # a legal value: a result without a non-finite number in it
+            words = r.stdout.lower().replace(",", " ").split()
+            assert not {"nan", "inf", "-inf", "infinity"} & set(words), where
+
+
+def test_the_fuzz_covers_every_numeric_option_of_the_parser():
+    found = {(c, a.dest) for c, a in _numeric_actions()}
+    assert {("ik", "seeds"), ("ik", "seed"), ("spaces", "samples"), ("simulate", "dt"), ("fk", "values"),
+            ("validate", "states"), ("compare", "gravity"), ("app", "port"), ("sweep", "steps")} <= found
+    assert len(found) >= 30

@@ -3,6 +3,8 @@ tables, and a C-B -> URDF -> C-B round trip."""
 
 from __future__ import annotations
 
+import os
+
 
 import numpy as np
 import pytest
@@ -14,7 +16,7 @@ from cbkit.converters.urdf import frame_link_name, from_urdf, to_urdf
 from cbkit.dynamics import inverse_dynamics
 from cbkit.validation.suite import round_trip_checks, urdf_checks
 from cbkit.validation.urdf_ref import UrdfReference
-from tests.helpers import random_states, scaled, cli
+from tests.helpers import random_states, scaled, cli, one_line_error
 
 ARMS = {
     "ur5": ("ur_description/urdf/ur5_robot.urdf", None, "tool0"),
@@ -345,3 +347,54 @@ def test_dh_table_problems_are_named(tmp_path):
     bom = tmp_path / "bom.csv"
     bom.write_bytes(b"\xef\xbb\xbf" + good.encode())
     assert read_dh_csv(bom)[0]["type"] == "R"
+
+
+@pytest.mark.parametrize("row, words", [
+    ("R,0.1,90,0.2,0,0,0", ["row 1", "columns 'lower', 'upper'", "zero-width"]),
+    ("R,0.1,90,0.2,120,-90,90", ["row 1", "column 'theta'", "120 deg is outside the limits [-90 deg, 90 deg]"]),
+    ("P,0.1,90,0.5,0,0.1,0.3", ["row 1", "column 'd'", "0.5 m is outside the limits [0.1 m, 0.3 m]"]),
+    ("R,0.1,90,0.2,0,30,-30", ["row 1", "lower 30 deg is above upper -30 deg"]),
+])
+@pytest.mark.parametrize("convention", ["standard", "modified"])
+def test_import_dh_refuses_limits_that_would_not_load(tmp_path, row, words, convention):
+    table = tmp_path / "arm.csv"
+    table.write_text(f"type,a,alpha,d,theta,lower,upper\n{row}\nR,0.3,0,0,0,-90,90\n")
+    out = tmp_path / "arm.toml"
+    one_line_error(cli(["import-dh", table, "--convention", convention, "-o", out]), "arm.csv", *words)
+    assert not out.exists()
+
+
+def test_import_dh_of_a_good_table_loads_and_its_fk_is_the_dh_product(tmp_path):
+    table = tmp_path / "arm.csv"
+    table.write_text("type,a,alpha,d,theta,lower,upper\nR,0.1,90,0.2,10,-90,90\nP,0.3,0,0.4,0,0.1,0.5\n")
+    out = tmp_path / "arm.toml"
+    assert cli(["import-dh", table, "-o", out]).returncode == 0
+    robot = cbkit.load_robot(str(out))
+    # standard DH by hand: Rz(theta) Tz(d) Tx(a) Rx(alpha) per row
+    def dh(theta, d, a, alpha):
+        ct, st, ca, sa = np.cos(theta), np.sin(theta), np.cos(alpha), np.sin(alpha)
+        return np.array([[ct, -st * ca, st * sa, a * ct], [st, ct * ca, -ct * sa, a * st], [0, sa, ca, d], [0, 0, 0, 1]])
+    T = dh(np.radians(10), 0.2, 0.1, np.radians(90)) @ dh(0.0, 0.4, 0.3, 0.0)
+    np.testing.assert_allclose(cbkit.forward_kinematics(robot, robot.home).frames[-1], T, rtol=0, atol=1e-14)
+
+
+def test_a_dh_robot_made_in_code_whose_offset_lies_outside_is_not_written_as_a_file_that_fails(tmp_path):
+    from cbkit.converters.dh import from_dh
+    from cbkit.errors import RobotFileError
+    from cbkit.robotfile import write_robot
+
+    rows = [dict(type="R", a=0.1, alpha=0.0, d=0.0, theta=0.0, limits=(0.5, 1.0))]  # an offset, as roboticstoolbox's
+    robot = from_dh(rows)
+    assert robot.joints[0].theta == 0.0  # the robot itself works
+    out = tmp_path / "r.toml"
+    with pytest.raises(RobotFileError, match="not written, it would not load: joint 1, key 'theta'"):
+        write_robot(robot, out)
+    assert not out.exists()
+    with pytest.raises(cbkit.DHTableError, match="key 'limits': zero-width"):
+        from_dh([dict(rows[0], limits=(0.5, 0.5))])
+
+
+def test_a_dh_table_that_is_a_fifo_is_refused(tmp_path):
+    fifo = tmp_path / "arm.csv"
+    os.mkfifo(fifo)
+    one_line_error(cli(["import-dh", fifo, "-o", tmp_path / "a.toml"]), "arm.csv", "a pipe (FIFO), not a regular file")

@@ -12,7 +12,7 @@ from cbkit.converters.urdf import from_urdf
 from cbkit.errors import CBKitError, ModelError, RobotFileError, URDFImportError
 from cbkit.model import NAME_LENGTH, markdown_cell, name_problem
 from cbkit.robotfile import robot_from_toml
-from tests.helpers import cli
+from tests.helpers import cli, one_line_error
 
 #: (name, what the rule says): C0, DEL, the C1 range (U+009B opens a terminal escape
 #: sequence, U+0085 is a line break), separators, a bidi override, blanks
@@ -139,3 +139,26 @@ def test_a_urdf_robot_name_with_a_control_character_is_refused_naming_the_file(t
     line = result.stderr.strip().splitlines()[-1]
     assert line.startswith(f"cbkit: error: {path}: name: holds a control character (U+009B at position 2)"), line
     assert "\x9b" not in result.stderr
+
+
+@pytest.mark.parametrize("where, old, new, key", [
+    ("robot", 'name = "Cincinnati Milacron T3"', 'name = ""', "key 'name': must not be empty"),
+    ("robot", 'name = "Cincinnati Milacron T3"', 'name = "   "', "key 'name': must not be empty or blank"),
+    ("robot", 'name = "Cincinnati Milacron T3"', 'name = "T3\\u0000x"', "key 'name': holds a control character (U+0000"),
+    ("robot", 'name = "Cincinnati Milacron T3"', 'name = "T3\\nx"', "key 'name': holds a control character (U+000A"),
+    ("robot", 'name = "Cincinnati Milacron T3"', 'name = "T3\\u001bx"', "key 'name': holds a control character (U+001B"),
+    ("joint", 'type = "R"', 'type = "R"\nname = "j\\u0007"', "joint 1, key 'name': holds a control character (U+0007"),
+    ("joint", 'type = "R"', 'type = "R"\nname = ""', "joint 1, key 'name': must not be empty"),
+    ("joint", 'type = "R"', 'type = "R"\nlink = "l\\u0000"', "joint 1, key 'link': holds a control character"),
+])
+def test_names_empty_or_with_control_characters_are_refused_with_the_key(tmp_path, where, old, new, key):
+    from importlib import resources
+
+    text = (resources.files("cbkit.robots") / "cincinnati_t3.toml").read_text()  # the source tree's or a wheel's
+    assert old in text
+    path = tmp_path / "t3.toml"
+    path.write_text(text.replace(old, new, 1))
+    one_line_error(cli(["table", path]), "t3.toml", key)
+    ok = tmp_path / "ok.toml"
+    ok.write_text(text.replace('name = "Cincinnati Milacron T3"', 'name = "Cincinnati Milacron T3 — ロボット"', 1))
+    assert cbkit.load_robot(str(ok)).name == "Cincinnati Milacron T3 — ロボット"  # any printable text is a name

@@ -15,7 +15,7 @@ from cbkit.cli import main
 from cbkit.errors import RobotFileError
 from cbkit.settings import CurveSettings, Settings, SpacesSettings, SweepSettings, View
 from cbkit.sweep import sweep_pose
-from tests.helpers import BUNDLED, cli, t3_text
+from tests.helpers import BUNDLED, cli, t3_text, one_line_error
 
 GOOD = """
 name = "two links"
@@ -346,3 +346,25 @@ def test_a_robot_without_movable_joints_names_the_file(tmp_path, capsys):
     assert main(["table", str(path)]) == 2
     err = capsys.readouterr().err
     assert str(path) in err and "at least one movable joint" in err
+
+
+def _chain_toml(n: int, inline: bool) -> str:
+    keys = ['type = "R"', "theta = 0.0", "h = 0.0", "r = 0.1", "alpha = 0.0", "beta = 0.0", "limits = [-90.0, 90.0]",
+            "mass = 1.0", "inertia = [0.01, 0.01, 0.01, 0.0, 0.0, 0.0]"]
+    if inline:
+        return 'name = "long"\njoints = [\n' + ",\n".join("{ " + ", ".join(keys) + " }" for _ in range(n)) + "\n]\n"
+    return 'name = "long"\n' + "".join("[[joints]]\n" + "\n".join(keys) + "\n" for _ in range(n))
+
+
+@pytest.mark.parametrize("inline", [False, True])
+def test_robot_files_beyond_the_joint_limit_are_refused(tmp_path, inline):
+    from cbkit.robotfile import MAX_JOINTS
+
+    path = tmp_path / "long.toml"
+    path.write_text(_chain_toml(MAX_JOINTS + 1, inline))
+    one_line_error(cli(["table", path]), "long.toml", f"key 'joints': {MAX_JOINTS + 1:,} joints",
+                    f"at most {MAX_JOINTS:,} (MAX_JOINTS)")
+    path.write_text(_chain_toml(3, inline))  # the same joints, a robot's number of them: loads
+    robot = cbkit.load_robot(str(path))
+    assert robot.dof == 3
+    np.testing.assert_allclose(cbkit.forward_kinematics(robot, robot.home).positions[-1], [0.3, 0.0, 0.0], atol=1e-15)

@@ -14,6 +14,10 @@ from pathlib import Path
 
 import pytest
 
+import cbkit
+
+from tests.helpers import cli, T3
+
 
 #: the victim of test_interrupting_a_baseline_update...: `cbkit validate --update-baseline`
 #: in a process of its own, a real SIGINT from a timer at seeded moments, each outcome
@@ -325,3 +329,29 @@ def test_a_ctrl_c_during_an_import_waits_for_the_import_to_finish(tmp_path):
                           timeout=120)
     assert proc.returncode == 0 and proc.stdout.strip() == "after the import: none raised, then raised", (
         proc.stdout, proc.stderr[-1500:])
+
+
+@pytest.mark.parametrize("turned_into", ["ImportError", "EngineError", "RuntimeError"])
+def test_a_ctrl_c_a_library_turns_into_another_error_is_still_an_interrupt(monkeypatch, turned_into):
+    """numpy's import turns a Ctrl-C into an ImportError, an engine's import wrapper into
+    'drake: not installed': the command says it was interrupted, status 130."""
+    import signal
+    import time
+
+    import cbkit.cli.analysis as analysis
+
+    def interrupted_import(args):
+        try:
+            signal.raise_signal(signal.SIGINT)
+            time.sleep(1)
+        except KeyboardInterrupt:
+            if turned_into == "ImportError":
+                raise ImportError("numpy: the C extensions failed to import") from None
+            if turned_into == "EngineError":
+                raise cbkit.EngineError("drake: not installed") from None
+            raise RuntimeError("swallowed") from None
+        return 0
+
+    monkeypatch.setattr(analysis, "_cmd_fk", interrupted_import)
+    r = cli(["fk", T3])
+    assert r.returncode == 130 and r.stderr == "cbkit: interrupted\n", r.stderr

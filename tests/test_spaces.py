@@ -13,10 +13,11 @@ import pytest
 
 import cbkit
 from cbkit.cli import main
+from cbkit.errors import InputError
 from cbkit.model import Joint, JointType, Link, Robot
 from cbkit.spaces import kinematic_spaces
 from cbkit.workspace import end_effector_positions, maximum_reach, sample_workspace
-from tests.helpers import BUNDLED, cli, png_has_content
+from tests.helpers import BUNDLED, cli, png_has_content, T3
 
 
 @pytest.mark.parametrize("name", BUNDLED)
@@ -217,3 +218,18 @@ def test_drawing_follows_the_cb_table(name):
             assert np.linalg.norm(seg[2] - seg[1]) == pytest.approx(abs(joint.r), abs=1e-12)
     fig = draw(robot)
     assert fig.axes and robot.name in fig.axes[0].get_title()
+
+
+def test_end_effector_positions_chunk_is_checked_and_chunks_agree():
+    from cbkit.workspace import end_effector_positions
+
+    robot = cbkit.load_robot(T3)
+    rng = np.random.default_rng(5)
+    q = rng.uniform(robot.limits[:, 0], robot.limits[:, 1], (7, robot.dof))
+    for bad in (-1, 0, 2.5, True, "3", None):
+        with pytest.raises(InputError, match="chunk must be an integer >= 1"):
+            end_effector_positions(robot, q, chunk=bad, backend="numpy")
+    reference = cbkit.forward_kinematics(robot, q, backend="numpy").positions[:, -1]
+    for chunk in (1, 2, 3, 7, 100):  # every chunking gives the full FK's end point, no uninitialised rows
+        np.testing.assert_allclose(end_effector_positions(robot, q, chunk=chunk, backend="numpy"), reference,
+                                   rtol=0, atol=1e-14)

@@ -20,7 +20,7 @@ from cbkit.model import JointType
 from cbkit.validation.suite import urdf_checks
 from cbkit.validation.urdf_ref import UrdfReference
 
-from tests.helpers import ARM
+from tests.helpers import ARM, cli, one_line_error
 
 
 def test_loads_in_yourdfpy_and_pinocchio(bundled, tmp_path):
@@ -425,3 +425,39 @@ def test_real_arms_import_as_the_engines_read_them(relative, tip):
     c = compare_urdf(example_robot_urdf(relative), tip_link=tip, states=20)
     assert c.agree, c.disagreements
     assert c.parties == ("cbkit",) + ENGINE_NAMES
+
+
+def test_urdfs_beyond_the_joint_limit_are_refused_before_they_are_read_whole(tmp_path):
+    from cbkit.robotfile import MAX_JOINTS
+
+    n = MAX_JOINTS + 1
+    links = "".join(f'<link name="l{i}"/>' for i in range(n + 1))
+    joints = "".join(f'<joint name="j{i}" type="fixed"><parent link="l{i}"/><child link="l{i + 1}"/></joint>'
+                     for i in range(n))
+    path = tmp_path / "long.urdf"
+    path.write_text(f'<robot name="long">{links}{joints}</robot>')
+    one_line_error(cli(["table", path]), "long.urdf", f"{n:,} joints", "MAX_JOINTS")
+
+
+def test_a_urdf_limit_beyond_the_bound_is_read_as_unlimited_naming_the_file_and_each_joint():
+    """iris.urdf's +-1e16 rad rotors: urdfdom and every engine read them, so cbkit does too
+    (issue 35), as unlimited, with one warning a joint naming the file and the joint."""
+    from cbkit.converters.example_robots import example_robot_urdf
+
+    path = example_robot_urdf("iris_description/robots/iris.urdf")
+    result = cli(["table", path])
+    assert result.returncode == 0 and "Traceback" not in result.stderr, result.stderr[-400:]
+    warnings = [ln for ln in result.stderr.splitlines() if ln.startswith("cbkit: warning:")]
+    assert len(warnings) == 4, result.stderr[-800:]
+    for k, line in enumerate(warnings):
+        assert f"iris.urdf: joint 'iris__rotor_{k}_joint': key 'limit': [-1e+16, 1e+16] past 1e+06 rad" in line, line
+        assert "read as unlimited" in line and line.count(f"iris__rotor_{k}_joint") == 1, line
+
+
+def test_a_chain_urdf_origin_beyond_the_bound_names_the_joint(tmp_path):
+    path = tmp_path / "far.urdf"
+    path.write_text('<robot name="far"><link name="a"/><link name="b"/>'
+                    '<joint name="j1" type="revolute"><parent link="a"/><child link="b"/><origin xyz="1e300 0 0"/>'
+                    '<axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint></robot>')
+    for extra in ([], ["--tip", "b"]):
+        one_line_error(cli(["table", path, *extra]), "far.urdf: joint 'j1': key 'origin':")
