@@ -464,17 +464,46 @@ def test_parallel_inverse_dynamics_reproduces_the_motion_and_the_power(name):
     d = L.constrained_forward_dynamics(r, q, qd, tau)
     assert np.abs(d.qdd - qdd).max() < 1e-9 * max(1.0, np.abs(qdd).max())
     assert np.abs(d.forces - f).max() < 1e-9 * max(1.0, np.abs(f).max())
-    # power balance: the actuated power is dE/dt along the path qa0 + qda t + qdda t^2 / 2
+    # power balance: the actuated power tau_a . qd_a is dE/dt, computed exactly and apart from the
+    # bias forces parallel_inverse_dynamics uses: dKE/dt = qd^T M qdd + 1/2 qd^T Mdot qd, with
+    # Mdot qd = d(M(q) qd)/dq qd from the derivatives of the RNEA at rest without gravity
+    # (tau = M(q) a at a = qd), and dPE/dt = g m (J_com qd)_z from the centre-of-mass Jacobian
+    power, dE = tau[act] @ qd[act], _energy_rate(r, q, qd, qdd)
+    assert abs(dE - power) <= 1e-9 * max(1.0, abs(power)), (dE, power)
+    assert abs(power) > 1e-4  # a motion that does work (the four-bar 2.8e-4 W)
+
+
+def _energy_rate(r, q, qd, qdd) -> float:
+    """dE/dt of the tree at (q, qd, qdd), exact (no finite difference)."""
+    from cbkit.derivatives import rnea_derivatives
+
+    assert not getattr(r, "payload", 0.0)
+    M = cbkit.mass_matrix(r, q)
+    dtau_dq, _ = rnea_derivatives(replace(r, gravity=0.0), q, np.zeros_like(qd), qd)
+    Mdot_qd = dtau_dq @ qd
+    com_rate = cbkit.com_jacobian(r, q) @ qd
+    return float(qd @ M @ qdd + 0.5 * qd @ Mdot_qd + r.gravity * r.total_mass * com_rate[2])
+
+
+def test_the_exact_energy_rate_is_a_finite_difference_of_the_energy_along_a_path():
+    """The test's dE/dt against the energy along q(t) = q0 + qd t + qdd t^2/2 (a tree path:
+    the formula holds for any motion), Richardson-extrapolated central differences."""
+    r = load("stewart")
+    rng = np.random.default_rng(11)
+    q0, qd, qdd = r.home + rng.uniform(-0.05, 0.05, r.nq), rng.uniform(-1, 1, r.nv), rng.uniform(-1, 1, r.nv)
 
     def energy(t):
-        qt = L.assemble(r, qa0 + qda * t + qdda * t * t / 2, guess=q)
-        vt = L.velocity_closure(r, qt, qda + qdda * t)
-        return cbkit.kinetic_energy(r, qt, vt) + cbkit.potential_energy(r, qt)
+        qt, vt = q0 + qd * t + qdd * t * t / 2, qd + qdd * t
+        return float(cbkit.kinetic_energy(r, qt, vt) + cbkit.potential_energy(r, qt))
 
-    h = 1e-4
-    dE = (energy(h) - energy(-h)) / (2 * h)
-    power = tau[act] @ qda
-    assert abs(dE - power) < 1e-6 * max(1.0, abs(power))
+    def central(h):
+        return (energy(h) - energy(-h)) / (2 * h)
+
+    h = 1e-3
+    richardson = (4 * central(h / 2) - central(h)) / 3
+    exact = _energy_rate(r, q0, qd, qdd)
+    assert abs(exact - richardson) <= 1e-9 * max(1.0, abs(exact)), (exact, richardson)
+    assert abs(exact - central(h)) > 10 * abs(exact - richardson)  # the extrapolation is what reaches 1e-9
 
 
 def test_simulate_closed_holds_the_loop_and_the_energy():
