@@ -192,3 +192,71 @@ def test_check_and_diff_say_they_take_the_spanning_tree(tmp_path):
     assert len(notes) == 2 and all("loop closures are not compared" in n for n in notes)
     r = cli(["diff", "cincinnati_t3", "cincinnati_t3", "--states", "3"])
     assert r.returncode == 0 and not _notes(r.stderr)
+
+
+# -- compare MECHANISM: the closures against the engines --------------------------------------
+
+def test_compare_of_a_mechanism_compares_its_constrained_dynamics_and_names_the_softness(tmp_path):
+    pytest.importorskip("pinocchio", reason="the rigid reference")
+    pytest.importorskip("mujoco", reason="the soft engine whose softness the verdict names")
+    r = cli(["compare", "four_bar", "--engines", "pinocchio,mujoco", "--states", "8", "--report", tmp_path])
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert r.stdout.startswith("# Planar four-bar: agree")
+    assert "unexplained" not in r.stdout
+    lines = {line.split(":")[0][2:]: line for line in r.stdout.splitlines() if line.startswith("- ")}
+    assert lines["pinocchio"].startswith("- pinocchio: agree, rigid, to the tolerance 1e-09")
+    assert "agree within its softness, the cause of the difference: MuJoCo's soft equality constraints" in lines["mujoco"]
+    assert "drake: skipped: not installed or not asked for" in lines["drake"]
+    data = json.loads((tmp_path / "compare.json").read_text())
+    assert data["verdict"] == "agree" and data["exit_code"] == 0
+    pin = next(c for c in data["checks"] if c["engine"] == "pinocchio" and c["quantity"] == "qdd")
+    assert pin["states"] == 8 and 0 <= pin["error"] < 1e-12
+    mj = next(c for c in data["checks"] if c["engine"] == "mujoco" and c["quantity"] == "qdd")
+    assert mj["bound"] / 100 < mj["error"] <= mj["bound"] < 0.01
+
+
+def test_compare_of_a_robot_file_with_loops_is_the_mechanism_comparison(tmp_path):
+    from cbkit.robotfile import robot_to_toml
+
+    path = tmp_path / "mine.toml"
+    path.write_text(robot_to_toml(cbkit.load_robot("slider_crank")))
+    r = cli(["compare", path, "--engines", "pinocchio", "--states", "5"])
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "| pinocchio | qdd | 5 |" in r.stdout
+
+
+def test_compare_of_a_mechanism_that_cbkit_gets_wrong_disagrees_exit_1(monkeypatch):
+    pytest.importorskip("mujoco", reason="the soft engine beyond whose softness cbkit then is")
+    real = loops.constrained_forward_dynamics
+
+    def off(*args, **kwargs):
+        d = real(*args, **kwargs)
+        return loops.ConstrainedDynamics(d.qdd * 1.05, d.forces)
+
+    monkeypatch.setattr(loops, "constrained_forward_dynamics", off)
+    r = cli(["compare", "five_bar", "--engines", "pinocchio,mujoco", "--states", "5"])
+    assert r.returncode == 1, r.stdout
+    assert r.stdout.startswith("# Planar five-bar: disagree")
+    assert "- pinocchio: disagree, rigid" in r.stdout and "- mujoco: disagree: beyond the softness of MuJoCo's" in r.stdout
+
+
+def test_compare_of_a_mechanism_an_engine_refuses_is_not_compared_exit_2(tmp_path):
+    from dataclasses import replace
+
+    from cbkit.model import Loop
+    from cbkit.robotfile import robot_to_toml
+
+    robot = cbkit.load_robot("four_bar")
+    path = tmp_path / "hinge.toml"
+    path.write_text(robot_to_toml(replace(robot, loops=(Loop("coupler", "hinge", ("coupler_tip", "rocker_tip")),))))
+    r = cli(["compare", path, "--engines", "pinocchio", "--states", "3"])
+    assert r.returncode == 2, r.stdout
+    assert r.stdout.startswith("# Planar four-bar: not compared")
+    assert "- pinocchio: not compared: pinocchio: Planar four-bar: loop 'coupler': Pinocchio has no rigid hinge" in r.stdout
+
+
+@pytest.mark.parametrize("option", [["--tip", "x"], ["--floating"], ["--gravity", "3"], ["--jobs", "2"]])
+def test_compare_of_a_mechanism_refuses_the_tree_options_in_one_line(option):
+    r = cli(["compare", "four_bar", "--engines", "pinocchio", *option])
+    assert r.returncode == 2 and not r.stdout
+    assert len(r.stderr.strip().splitlines()) == 1 and "not for a mechanism" in r.stderr

@@ -177,6 +177,9 @@ def _cmd_compare(args) -> int:
     from cbkit.validation.engines import parse_engines
 
     _numbers(args, "states", "seed", "gravity")
+    mechanism = _mechanism(args.urdf)
+    if mechanism is not None:
+        return _compare_mechanism(args, mechanism)
     if _two_descriptions(args):
         return _compare_two(args)
     # None: every installed one, the rest named; "" is refused as "," is
@@ -198,6 +201,43 @@ def _cmd_compare(args) -> int:
         for path in write_comparison(result, Path(args.report)):
             print(f"wrote {path}")
     return result.exit_code  # 0 agree, 1 disagree, 2 not compared (a party, cbkit too, could not load it)
+
+
+def _mechanism(models):
+    """``compare MECHANISM``: one bundled mechanism's name or robot file (not a URDF, MJCF or
+    folder) that has loops, loaded; None for anything else (compared as before)."""
+    from cbkit.converters.models import is_urdf
+    from cbkit.robotfile import read_robot_file
+
+    if len(models) != 1:
+        return None
+    spec = str(models[0])
+    if spec in bundled_mechanisms() or (Path(spec).suffix.lower() == ".toml" and Path(spec).is_file()
+                                        and not is_urdf(spec)):
+        robot = read_robot_file(spec)  # a file that does not read: its one line, exit 2
+        return robot if robot.loops else None
+    return None
+
+
+def _compare_mechanism(args, robot) -> int:
+    from cbkit.validation.compare import compare_mechanism, mechanism_markdown, printable, write_mechanism_comparison
+    from cbkit.validation.engines import parse_engines
+
+    tree_only = [o for o, v in (("--base", args.base), ("--tip", args.tip), ("--floating", args.floating),
+                                ("--frame", args.frame), ("--map", args.map), ("--pair", args.pair),
+                                ("--scheduler", args.scheduler), ("--jobs", args.jobs != 1),
+                                ("--as-loaded", args.as_loaded), ("--keep-joint-dynamics", args.keep_joint_dynamics),
+                                ("--gravity", args.gravity != 9.81)) if v]
+    if tree_only:
+        raise InputError(f"{', '.join(tree_only)}: not for a mechanism ({robot.name} has loops: its closures are "
+                         "compared, with the robot file's own base and gravity)")
+    engines = parse_engines(args.engines) if args.engines is not None else None
+    c = compare_mechanism(robot, engines, states=args.states, seed=args.seed)
+    sys.stdout.write(printable(mechanism_markdown(c)))
+    if args.report:
+        for path in write_mechanism_comparison(c, Path(args.report)):
+            print(f"wrote {path}")
+    return c.exit_code  # 0 agree (Pinocchio exact, MuJoCo and Drake within their softness), 1 disagree, 2 not compared
 
 
 def _two_descriptions(args) -> bool:

@@ -32,7 +32,9 @@ from .suite import KIND, ENGINE_QUANTITIES, cbkit_values, engine_values, metric_
 from .tolerances import ABSURD, forward_dynamics_tolerance, tolerance, within
 
 __all__ = ["Finding", "Disagreement", "Comparison", "compare_urdf", "diagnose", "comparison_markdown", "compare_states",
-           "AGREE", "DISAGREE", "NOT_COMPARED", "VERDICT_EXIT", "row_verdict", "many_exit_code", "grouped_findings"]
+           "AGREE", "DISAGREE", "NOT_COMPARED", "VERDICT_EXIT", "row_verdict", "many_exit_code", "grouped_findings",
+           "MechanismComparison", "compare_mechanism", "mechanism_markdown", "write_mechanism_comparison",
+           "SOFTNESS_CAUSE"]
 
 #: the three verdicts of a comparison, and the exit status of each (``cbkit compare``, the
 #: zoo's rows, the plugin): 0 agree, 1 disagree, 2 not compared (a party could not load the
@@ -1376,4 +1378,106 @@ def write_many(rows: list[dict], out) -> list:
     write_text_atomic(paths[0], many_markdown(rows))
     write_text_atomic(paths[1], page)
     write_text_atomic(paths[2], json.dumps(rows, indent=2, sort_keys=True))
+    return paths
+
+
+# -- a closed-chain mechanism: its closures against the engines ------------------------------
+
+#: what separates a soft engine's constrained dynamics from cbkit's rigid one: the cause a
+#: mechanism comparison names for a difference within the stated softness
+SOFTNESS_CAUSE = {
+    "mujoco": "MuJoCo's soft equality constraints: each row regularised by (1-d)/d A_ii at solimp d = 0.9999 "
+              "(docs/closed-chains.md)",
+    "drake": "Drake SAP's near-rigid constraints: each row regularised by beta^2/(4 pi^2) W_ii, beta = 0.1 "
+             "(Drake's kBeta; docs/closed-chains.md)",
+}
+
+
+@dataclass(frozen=True)
+class MechanismComparison:
+    """``cbkit compare`` of a robot with loops: its constrained dynamics (assembled states
+    from seeded actuated values) against each engine, :func:`cbkit.validation.loops_check.
+    closure_checks`' rows, with a verdict (:data:`AGREE`, :data:`DISAGREE`, :data:`NOT_COMPARED`)."""
+
+    robot: str
+    rows: tuple
+    states: int
+    seed: int
+
+    @property
+    def verdict(self) -> str:
+        run = [r for r in self.rows if r.status != "skipped"]
+        if any(r.status == "FAIL" for r in run):
+            return DISAGREE
+        if not run or any(r.status == "not compared" for r in run):
+            return NOT_COMPARED
+        return AGREE
+
+    @property
+    def exit_code(self) -> int:
+        return VERDICT_EXIT[self.verdict]
+
+    def findings(self) -> list[str]:
+        """One line per engine: agreement (rigid: exact; soft: within the softness, whose
+        cause is named), a difference beyond it, a refusal, or a skip."""
+        out = []
+        for engine in dict.fromkeys(r.engine for r in self.rows):
+            rows = [r for r in self.rows if r.engine == engine]
+            if rows[0].status in ("skipped", "not compared"):
+                out.append(f"{engine}: {rows[0].status}: {rows[0].why}")
+                continue
+            worst = ", ".join(f"{r.quantity} {r.error:.1e}" + (f" (bound {r.bound:.1e})" if r.basis == "closure_soft" else "")
+                              for r in rows)
+            bad = [r for r in rows if r.status == "FAIL"]
+            if engine not in SOFTNESS_CAUSE:
+                out.append(f"{engine}: {'disagree' if bad else 'agree'}, rigid, to the tolerance "
+                           f"{rows[0].bound:.0e}: {worst}")
+            elif bad:
+                out.append(f"{engine}: disagree: beyond the softness of {SOFTNESS_CAUSE[engine]}: {worst}")
+            else:
+                out.append(f"{engine}: agree within its softness, the cause of the difference: "
+                           f"{SOFTNESS_CAUSE[engine]}: {worst}")
+        return out
+
+
+def compare_mechanism(robot, engines=None, states: int = 200, seed: int = 0) -> MechanismComparison:
+    """Compare a robot with loops against the engines by its closures (``cbkit compare
+    MECHANISM``): Pinocchio's rigid ``constraintDynamics`` at ``states`` seeded closed
+    states, MuJoCo (50 at most) and Drake (20 at most) within their stated softness."""
+    from cbkit.errors import InputError
+
+    from .loops_check import closure_checks
+
+    if not robot.loops:
+        raise InputError(f"{robot.name}: has no loops: compare its URDF export, or two descriptions A B")
+    engines = available_engines() if engines is None else tuple(engines)
+    return MechanismComparison(robot.name, tuple(closure_checks(robot, engines, seed, states)), states, seed)
+
+
+def mechanism_markdown(c: MechanismComparison) -> str:
+    """The mechanism comparison as Markdown: the verdict, one line per engine, the table."""
+    lines = [f"# {c.robot}: {c.verdict}", "",
+             f"The closed mechanism's constrained dynamics (assembled from seeded actuated values near home, seed "
+             f"{c.seed}; closed rates; random forces) against each engine (validation/loops_check.py).", ""]
+    lines += [f"- {f}" for f in c.findings()] + [""]
+    lines += ["| engine | quantity | states | error | bound | result |", "|---|---|---|---|---|---|"]
+    lines += [f"| {r.engine} | {r.quantity} | {r.states} | {r.error:.2e} | {r.bound:.2e} | {r.status} |"
+              for r in c.rows if r.status not in ("skipped", "not compared")]
+    return "\n".join(lines) + "\n"
+
+
+def write_mechanism_comparison(c: MechanismComparison, out) -> list:
+    """Write ``compare.md`` and ``compare.json`` of a mechanism comparison into ``out``."""
+    import json
+    from pathlib import Path
+
+    from cbkit.files import write_text_atomic
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = [out / "compare.md", out / "compare.json"]
+    write_text_atomic(paths[0], mechanism_markdown(c))
+    data = {"robot": c.robot, "verdict": c.verdict, "exit_code": c.exit_code, "states": c.states, "seed": c.seed,
+            "findings": c.findings(), "checks": [r.as_dict() for r in c.rows]}
+    write_text_atomic(paths[1], json.dumps(data, indent=2, sort_keys=True))
     return paths

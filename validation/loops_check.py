@@ -638,4 +638,8 @@ def closure_checks(robot: Robot, engines=CLOSURE_ENGINES, seed: int = 0, states:
                                   f"not installed ({exc.name or exc})"))
         except CBKitError as exc:  # the engine refused the mechanism (or its export): one line, its reason
             out.append(ClosureRow(name, engine, "", 0, float("nan"), float("nan"), "", "not compared", exc.one_line()))
+    for engine in engines:
+        if engine not in CLOSURE_ENGINES:  # PyBullet: its tree is compared as any robot's, no loop closure
+            out.append(ClosureRow(name, engine, "", 0, float("nan"), float("nan"), "", "skipped",
+                                  "its loop closures are not compared (Pinocchio, MuJoCo and Drake are)"))
     return out
