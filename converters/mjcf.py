@@ -451,19 +451,35 @@ def from_mjcf(path, name: str | None = None) -> Robot:
     except RobotImportError as exc:
         raise MJCFImportError(str(exc)) from None
     if closures:
-        robot, more = _with_loops(robot, model, closures, label)
+        joint_names = [model.joint(k).name or f"{model.body(int(model.jnt_bodyid[k])).name}.joint"
+                       f"{k - int(model.body_jntadr[int(model.jnt_bodyid[k])])}" for k in range(model.njnt)]
+        driven, others = _actuated(model, joint_names)
+        try:
+            robot, more = with_loops(robot, closures, label, driven, "the joints <actuator> drives",
+                                    "MuJoCo's reference pose (qpos0)")
+        except RobotImportError as exc:
+            raise MJCFImportError(str(exc)) from None
+        if others and robot.actuated is not None:
+            more.append(f"actuator(s) {', '.join(others[:4])} drive no joint (a tendon, site or body): not counted")
         notes += more
     for note in notes + [f"MuJoCo warned: {w}" for w in said]:
         warnings.warn(f"{label}: {note}", CBKitWarning, stacklevel=2)
     return robot
 
 
-def _with_loops(robot: Robot, model, closures: list, label: str) -> tuple[Robot, list[str]]:
-    """The tree with its loop closures (``Robot.loops``, one per active connect or weld,
-    named as the equality) and the joints MuJoCo's actuators drive as ``actuated``
-    (every joint when no actuator names one); refused, naming the file and the element: a
-    closure both of whose ends ride on one C-B link, a mechanism whose home pose (MuJoCo's
-    ``qpos0``) does not assemble. Returns the robot and the notes that state the choice."""
+def with_loops(robot: Robot, closures: list, label: str, driven: list[str], source: str,
+               home: str, guess: np.ndarray | None = None) -> tuple[Robot, list[str]]:
+    """The tree with its loop closures (``Robot.loops``) and the joints ``driven`` (by the
+    file's ``source``: MJCF's ``<actuator>``, Drake's actuators of an SDFormat file) as
+    ``actuated`` (every joint when none is driven); one place for MJCF and SDFormat.
+
+    ``closures``: ``(name, type, element, ((frame, ...), (frame, ...)))``, the frames
+    already among ``robot.frames``. Refused, naming the file and the element
+    (:class:`~cbkit.converters.bodies.RobotImportError`): a closure both of whose ends
+    ride on one C-B link, a mechanism whose home pose (``home``, said in the message) does
+    not assemble (its actuated values held, the passive ones solved from ``guess``, the
+    home pose itself when None). Returns the robot and the notes that state the actuated
+    joints."""
     from dataclasses import replace
 
     from cbkit import loops as L
@@ -474,39 +490,34 @@ def _with_loops(robot: Robot, model, closures: list, label: str) -> tuple[Robot,
     loops = []
     for nm, kind, element, frames in closures:
         try:
-            loops.append(Loop(nm, kind, frames=tuple(f for f, _, _ in frames)))
+            loops.append(Loop(nm, kind, frames=tuple(f for f, *_ in frames)))
         except ModelError as exc:
-            raise MJCFImportError(f"{label}: {element}: {exc.one_line()}") from None
+            raise RobotImportError(f"{label}: {element}: {exc.one_line()}") from None
     notes = [f"{elements[nm]} holds no rotation (torquescale 0): a point closure" for nm, kind, element, _ in closures
              if kind == "point" and element.startswith("<equality><weld>")]
-    joint_names = [model.joint(k).name or f"{model.body(int(model.jnt_bodyid[k])).name}.joint"
-                   f"{k - int(model.body_jntadr[int(model.jnt_bodyid[k])])}" for k in range(model.njnt)]
-    driven, others = _actuated(model, joint_names)
     movable = {nm for nm, j in zip(robot.joint_names, robot.joints) if j.type.nvars and j.mimic is None
                and j.type is not JointType.X}
     actuated = [nm for nm in driven if nm in movable]
     if actuated and set(actuated) != movable:
-        notes.append(f"actuated (the joints <actuator> drives): {', '.join(actuated)}; the other "
-                     f"{len(movable) - len(actuated)} joint(s) passive")
-        if others:
-            notes.append(f"actuator(s) {', '.join(others[:4])} drive no joint (a tendon, site or body): not counted")
+        notes.append(f"actuated ({source}): {', '.join(actuated)}; the other {len(movable) - len(actuated)} "
+                     f"joint(s) passive")
         chosen = tuple(actuated)
     else:
-        notes.append("every joint actuated (" + ("<actuator> drives every joint" if actuated else
-                                                  "no <actuator> drives a joint") + ")")
+        notes.append(f"every joint actuated ({source}: " + ("every joint" if actuated else "none") + ")")
         chosen = None
     try:
         robot = replace(robot, loops=tuple(loops), actuated=chosen)
     except ModelError as exc:
         text = exc.one_line()
-        element = next((elements[nm] for nm in elements if f"loop {nm!r}" in text), "<equality>")
-        raise MJCFImportError(f"{label}: {element}: {text}") from None
+        element = next((elements[nm] for nm in elements if f"loop {nm!r}" in text), "a loop")
+        raise RobotImportError(f"{label}: {element}: {text}") from None
     try:
-        L.assemble(robot, robot.home[(list(range(7)) if robot.floating else []) + list(robot.actuated_variables)])
+        L.assemble(robot, robot.home[(list(range(7)) if robot.floating else []) + list(robot.actuated_variables)],
+                   guess=guess)
     except L.AssemblyError as exc:
-        element = next((elements[nm] for nm in elements if f"loop {nm!r}" in str(exc)), "<equality>")
-        raise MJCFImportError(f"{label}: {element}: the mechanism does not assemble at MuJoCo's reference pose "
-                              f"(qpos0): {exc.one_line()}") from None
+        element = next((elements[nm] for nm in elements if f"loop {nm!r}" in str(exc)), "a loop")
+        raise RobotImportError(f"{label}: {element}: the mechanism does not assemble at {home}: "
+                               f"{exc.one_line()}") from None
     return robot, notes
 
 

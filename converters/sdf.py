@@ -17,10 +17,22 @@ it, then reads its bodies and joints:
   ``<gravity>``: 9.81 m/s^2 along -Z);
 * every link is a named frame (scoped ``model::link`` when two models share a name).
 
+* a loop (a link that is the child of two joints, as the links Cassie's rods pin, or
+  joints that close a cycle) is the spanning tree (:func:`spanning_tree`: revolute,
+  prismatic and fixed joints before the others, in Drake's order) plus one loop closure
+  per closing joint, named as the joint, between Drake's two joint frames
+  (``<joint>.parent``, ``<joint>.child``): a ball joint a ``point`` closure, a revolute one
+  a ``hinge`` (the frames turned so that z is its axis), a fixed one a ``weld``. SDFormat
+  has no actuator element (Drake gives every joint with an effort limit an actuator),
+  so a mechanism's ``actuated`` joints are every joint but the fewest on each loop's path
+  that close it (:func:`_independent_joints`); a note says which, and which joints
+  became loops; the home pose must assemble.
+
 Refused, naming the file and the element: a file Drake's parser refuses (its message,
-with the line), a loop (a link that is the child of two joints, as Cassie's ``*-rod``
-closures: the joint that closes it is named), a joint type C-B cannot express (ball,
-universal, planar, screw, ...), a non-finite number anywhere in the file.
+with the line), a joint C-B cannot express in the spanning tree (ball, universal,
+planar, screw, ...: Cassie's ``cassie_wo_gearbox_spring.sdf`` hangs a rod on its ball
+joint alone), a loop closed by a joint that is not a ball, revolute or fixed one, a
+mechanism whose home pose does not assemble, a non-finite number anywhere in the file.
 """
 
 from __future__ import annotations
@@ -36,7 +48,7 @@ from cbkit.errors import CBKitWarning
 from cbkit.model import Robot
 
 from .bodies import Body, BodyJoint, RobotImportError, tree_robot
-from .mjcf import _check_numbers, _parse
+from .mjcf import _check_numbers, _parse, with_loops
 
 __all__ = ["from_sdf", "SDFImportError", "is_sdf"]
 
@@ -133,15 +145,62 @@ def drake_plant(path, label: str | None = None):
     return plant, said
 
 
-def drake_bodies(plant, label: str) -> list[Body]:
+#: the SDFormat joint types that may close a loop, and the closure each becomes
+CLOSURES = {"ball_rpy": "point", "revolute": "hinge", "weld": "weld"}
+#: the joint types the spanning tree can hold (C-B joints), preferred as tree joints
+TREE_TYPES = ("revolute", "prismatic", "weld")
+
+
+def spanning_tree(plant, label: str, body_name=None) -> tuple[dict, list]:
+    """The spanning tree of a plant's joints: ``{child body index: joint}`` and the joints
+    that close a loop, in Drake's joint order. A link that is the child of several joints
+    (Cassie's rods, the links their ball joints pin) hangs on one; so does a link whose
+    joints close a cycle. The tree takes the joints C-B can hold (revolute, prismatic,
+    fixed) before the others (a ball), each in Drake's order, as long as its child has no
+    inboard joint yet and it joins two links not yet connected; every other joint closes
+    a loop."""
+    from pydrake.multibody.tree import JointIndex
+
+    joints = [plant.get_joint(JointIndex(k)) for k in range(plant.num_joints())]
+    order = sorted(range(len(joints)), key=lambda k: (joints[k].type_name() not in TREE_TYPES, k))
+    up = list(range(plant.num_bodies()))
+
+    def root(b: int) -> int:
+        while up[b] != b:
+            up[b] = up[up[b]]
+            b = up[b]
+        return b
+
+    inboard: dict[int, object] = {}
+    closing = set()
+    for k in order:
+        j = joints[k]
+        child, parent = int(j.child_body().index()), int(j.parent_body().index())
+        if child in inboard or root(child) == root(parent):
+            closing.add(k)
+            continue
+        inboard[child] = j
+        up[root(child)] = root(parent)
+    return inboard, [joints[k] for k in sorted(closing)]
+
+
+def drake_bodies(plant, label: str, closures: list | None = None) -> list[Body]:
     """The bodies of a plant that is not finalized (world excluded), parents first.
+
+    ``closures``: a list that receives the joints closing a loop (:func:`spanning_tree`)
+    as ``(joint name, loop type, ((frame, body position, pose), (frame, body position,
+    pose)))``: a ball joint a ``point`` loop between its two joint frames (Drake's
+    ``frame_on_parent`` and ``frame_on_child``), a revolute one a ``hinge`` (those frames
+    turned so that z is the axis), a weld a ``weld`` (the parent's frame moved by the
+    weld's fixed pose); without it (None) a loop is refused, naming the joint.
 
     Raises
     ------
     SDFImportError
-        A loop, naming the joint that closes it; a joint type C-B cannot express.
+        A loop (without ``closures``) or a closing joint of another type (prismatic,
+        universal, ...), naming the joint; a joint type C-B cannot express in the tree.
     """
-    from pydrake.multibody.tree import BodyIndex, JointIndex
+    from pydrake.multibody.tree import BodyIndex
 
     counts: dict[str, int] = {}
     bodies = [plant.get_body(BodyIndex(i)) for i in range(plant.num_bodies())]
@@ -151,15 +210,19 @@ def drake_bodies(plant, label: str) -> list[Body]:
     def body_name(b) -> str:
         return b.name() if counts[b.name()] == 1 else f"{plant.GetModelInstanceName(b.model_instance())}::{b.name()}"
 
-    inboard: dict[int, object] = {}
-    for k in range(plant.num_joints()):
-        j = plant.get_joint(JointIndex(k))
+    inboard, closing = spanning_tree(plant, label)
+    for j in closing:
         child = int(j.child_body().index())
-        if child in inboard:
-            raise SDFImportError(f"{label}: joint {j.name()!r} closes a loop: link {body_name(j.child_body())!r} is "
-                                 f"already the child of joint {inboard[child].name()!r}; cbkit reads open trees only "
-                                 "(loop closures come with the closed-chains work)")
-        inboard[child] = j
+        why = (f"link {body_name(j.child_body())!r} is already the child of joint {inboard[child].name()!r}"
+               if child in inboard else f"links {body_name(j.parent_body())!r} and {body_name(j.child_body())!r} "
+                                        "are already connected")
+        if closures is None:
+            raise SDFImportError(f"{label}: joint {j.name()!r} closes a loop: {why}; the engines' reader compares "
+                                 "open trees")
+        if j.type_name() not in CLOSURES:
+            raise SDFImportError(f"{label}: joint {j.name()!r} closes a loop ({why}) and is of type "
+                                 f"{j.type_name()!r}; a loop closes with a ball (a point closure), revolute (hinge) "
+                                 "or fixed (weld) joint")
     world = int(plant.world_body().index())
     # parents first: from the world and each free body, down the joints
     kids: dict[int, list[int]] = {}
@@ -181,6 +244,21 @@ def drake_bodies(plant, label: str) -> list[Body]:
         j = inboard[stray[0]]
         raise SDFImportError(f"{label}: joint {j.name()!r} closes a loop (its links are connected to no root)")
     position = {b: k - 1 for k, b in enumerate(order)}  # world -> -1
+    for j in closing if closures is not None else ():
+        X_PF = _matrix(j.frame_on_parent().GetFixedPoseInBodyFrame())
+        X_CM = _matrix(j.frame_on_child().GetFixedPoseInBodyFrame())
+        kind = j.type_name()
+        if kind == "revolute":
+            from cbkit.notation import frame_with_z
+
+            Z = np.eye(4)
+            Z[:3, :3] = frame_with_z(np.asarray(j.revolute_axis(), dtype=float))
+            X_PF, X_CM = X_PF @ Z, X_CM @ Z
+        elif kind == "weld":
+            X_PF = X_PF @ _matrix(j.X_FM())
+        closures.append((j.name(), CLOSURES[kind], (
+            (f"{j.name()}.parent", position[int(j.parent_body().index())], X_PF),
+            (f"{j.name()}.child", position[int(j.child_body().index())], X_CM))))
     out: list[Body] = []
     for b in order[1:]:
         body = plant.get_body(BodyIndex(b))
@@ -214,6 +292,61 @@ def drake_bodies(plant, label: str) -> list[Body]:
     return out
 
 
+def file_pose(robot: Robot) -> np.ndarray:
+    """The pose the SDFormat file draws: every joint at 0 (Drake's default positions; a
+    floating base at the identity), which may lie outside a joint's limits (Cassie's
+    ``*-tarsus-crank-joint``), where cbkit's home pose takes the limit nearest 0."""
+    q = np.zeros(robot.nq)
+    if robot.floating:
+        q[6] = 1.0
+    return q
+
+
+def _independent_joints(robot: Robot, closures: list) -> list[str]:
+    """The joints a mechanism read from SDFormat takes as actuated (its independent
+    coordinates): SDFormat has no actuator element (Drake gives every joint with an
+    effort limit an actuator, which Cassie's files give every joint), so the passive ones
+    are chosen to close the loops: per loop, the joints on its path through the tree
+    (those whose home is not the file's 0 first, then nearest the closing joint), each
+    kept when its column of the closure Jacobian
+    at the file's pose (:func:`file_pose`, where the loops close) adds to the rank, until
+    the rank is that of the whole Jacobian."""
+    from dataclasses import replace
+
+    from cbkit import loops as L
+    from cbkit.model import Loop
+
+    mech = replace(robot, loops=tuple(Loop(nm, kind, frames=tuple(f for f, *_ in frames))
+                                      for nm, kind, _, frames in closures))
+    J = L.closure_jacobian(mech, file_pose(robot))
+    skip = 6 if robot.floating else 0
+    full = np.linalg.matrix_rank(J[:, skip:], tol=L.RCOND * max(1.0, np.abs(J).max()))
+    link_of = {f.name: f.link for f in robot.frames}
+    order: list[int] = []
+    for loop in mech.loops:
+        paths = [mech.ancestors[link_of[f]] if link_of[f] >= 0 else () for f in loop.frames]
+        common = set(paths[0]) & set(paths[1])
+        for path in reversed(paths):
+            order += [i for i in reversed(path) if i not in common and i not in order]
+    # a joint whose home is not the file's 0 (its limits exclude 0) first: held at the file's
+    # values, the others close the loops at the file's pose, and the home pose assembles there
+    off = {i for i in order if robot.joint_names[i] in robot.variable_names
+           and robot.home[robot.variable_names.index(robot.joint_names[i])] != 0.0}
+    order = [i for i in order if i in off] + [i for i in order if i not in off]
+    column = {i: robot.variable_names.index(robot.joint_names[i]) - (1 if robot.floating else 0) for i in order
+              if robot.joint_names[i] in robot.variable_names}
+    passive: list[int] = []
+    for i in order:
+        if i in column and np.linalg.matrix_rank(J[:, [column[k] for k in passive + [i]]],
+                                                 tol=L.RCOND * max(1.0, np.abs(J).max())) > len(passive):
+            passive.append(i)
+            if len(passive) == full:
+                break
+    names = {robot.joint_names[i] for i in passive}
+    return [nm for nm, j in zip(robot.joint_names, robot.joints) if j.type.nvars and j.type.name != "X"
+            and nm not in names]
+
+
 def from_sdf(path, name: str | None = None) -> Robot:
     """A robot from an SDFormat file, read by Drake's parser (see the module docstring).
 
@@ -238,7 +371,8 @@ def from_sdf(path, name: str | None = None) -> Robot:
     path = Path(path)
     label = str(path)
     plant, said = drake_plant(path, label)
-    bodies = drake_bodies(plant, label)
+    closures: list = []
+    bodies = drake_bodies(plant, label, closures)
     for note in said:
         if "warning" in note.lower():
             warnings.warn(f"{label}: Drake warned: {note}", CBKitWarning, stacklevel=2)
@@ -247,8 +381,31 @@ def from_sdf(path, name: str | None = None) -> Robot:
 
     models = [plant.GetModelInstanceName(plant.get_body(BodyIndex(i)).model_instance())
               for i in range(1, plant.num_bodies())]
+    used = {b.name for b in bodies}
+    ends = []
+    for k, (nm, kind, frames) in enumerate(closures):  # the ends' frames named apart from every link
+        named = []
+        for frame, body, pose in frames:
+            while frame in used:
+                frame += ".loop"
+            used.add(frame)
+            named.append((frame, body, pose))
+        closures[k] = (nm, kind, f"joint {nm!r} (a {kind} closure)", tuple(named))
+        ends += named
     try:
-        return tree_robot(bodies, label=label, name=name or (models[0] if models else path.stem),
-                          source=f"imported from {label} (SDFormat, read by Drake's parser)", gravity=float(-g[2]))
+        robot = tree_robot(bodies, label=label, name=name or (models[0] if models else path.stem),
+                           source=f"imported from {label} (SDFormat, read by Drake's parser)", gravity=float(-g[2]),
+                           sites=ends)
+        if not closures:
+            return robot
+        driven = _independent_joints(robot, closures)
+        robot, notes = with_loops(robot, closures, label, driven, "SDFormat names no actuator: every joint but the "
+                                  "fewest on each loop's path that close it",
+                                  "cbkit's home pose (the actuated joints at 0 or their limit nearest 0)",
+                                  guess=file_pose(robot))
     except RobotImportError as exc:
         raise SDFImportError(str(exc)) from None
+    loops = ", ".join(f"{lp.name} ({lp.type})" for lp in robot.loops)
+    for note in [f"{len(robot.loops)} loop closure(s): {loops}"] + notes:
+        warnings.warn(f"{label}: {note}", CBKitWarning, stacklevel=2)
+    return robot

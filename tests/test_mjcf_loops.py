@@ -156,7 +156,7 @@ def test_a_connect_is_a_point_loop_and_the_actuators_name_the_actuated_joints(tm
     mujoco.mj_forward(m, d)
     assert np.abs(d.efc_pos[:3]).max() < 1e-12
     # no actuator: every joint is actuated, and a note says so
-    with pytest.warns(CBKitWarning, match=r"every joint actuated \(no <actuator> drives a joint\)"):
+    with pytest.warns(CBKitWarning, match=r"every joint actuated \(the joints <actuator> drives: none\)"):
         assert from_mjcf(_four_bar(tmp_path, actuator="", name="bare.xml")).actuated is None
 
 

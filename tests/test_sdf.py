@@ -33,10 +33,8 @@ def shipped_sdf() -> list:
 #: the shipped SDF files cbkit refuses, and why (the docs/converters.md table)
 REFUSED = {
     "cassie.sdf": "Joint type (gearbox) not supported for joint 'left-roll-joint'",  # Drake's parser
-    "cassie_v2.sdf": "joint 'left-pitch-rod-joint' closes a loop",
-    "cassie_reduced.sdf": "joint 'left-pitch-rod-joint' closes a loop",
-    "cassie_simple.sdf": "joint 'right-achilles-spring-joint' closes a loop",
-    "cassie_wo_gearbox_spring.sdf": "joint 'right-achilles-spring-joint' closes a loop",
+    # the rod's ball joint in the spanning tree (its other joint pins the heel spring): tests/test_sdf_loops.py
+    "cassie_wo_gearbox_spring.sdf": "joint 'left-pitch-rod-joint' is of type 'ball_rpy', which C-B cannot express",
     "plane_stadium.sdf": "no joint moves", "stadium.sdf": "no joint moves", "stadium_no_collision.sdf": "no joint moves",
     "kiva_shelf/model.sdf": "XML Attribute[concave] in element[collision] not defined in SDF",
     "wsg50_one_motor_gripper.sdf": "The supplied link name [world] is reserved",
@@ -78,11 +76,12 @@ def _against_drake(robot, path, seed: int = 0, count: int = 4) -> float:
 
 
 @pytest.mark.parametrize("path", shipped_sdf())
-def test_shipped_sdf_files_agree_with_drake_or_are_refused_for_their_reason(path):
+def test_shipped_sdf_files_agree_with_drake_or_are_refused_for_their_reason(path, tmp_path):
     """Every SDF file of example-robot-data (Cassie), pybullet_data and Drake's examples:
     read and equal to Drake's plant of the same file to 1e-12 (tau with gravity, M, every
-    link's pose), or refused with the reason the docs' table gives, one line naming the
-    file (Cassie's loops: the joint that closes each)."""
+    link's pose; a mechanism, whose loops Drake's Finalize refuses: its spanning tree
+    against Drake's plant of the file without its closing joints), or refused with the
+    reason the docs' table gives, one line naming the file."""
     reason = _refusal(path)
     if reason is not None:
         with pytest.raises(SDFImportError) as info:
@@ -91,6 +90,11 @@ def test_shipped_sdf_files_agree_with_drake_or_are_refused_for_their_reason(path
         assert "\n" not in info.value.one_line()
         return
     robot = _read(path)
+    if robot.loops:
+        from .test_sdf_loops import tree_against_drake
+
+        assert tree_against_drake(robot, path, tmp_path) < TOL
+        return
     assert _against_drake(robot, path) < TOL
 
 
@@ -153,7 +157,7 @@ HOSTILE = {
     "not sdf": "<robot name='r'><link name='a'/></robot>",
     "not XML": "no XML here <",
     "empty": "",
-    "loop": NESTED.replace("</model>\n</sdf>", '<joint name="closure" type="revolute"><parent>base</parent><child>slider::tool'
+    "loop": NESTED.replace("</model>\n</sdf>", '<joint name="closure" type="prismatic"><parent>base</parent><child>slider::tool'
                            '</child><axis><xyz>1 0 0</xyz></axis></joint></model>\n</sdf>'),
     "unknown element": NESTED.replace("<model name=\"rig\">", "<model name=\"rig\"><bogus/>"),
     "include of a device": NESTED.replace("<model name=\"slider\">", "<include><uri>/dev/zero</uri></include>"
@@ -162,7 +166,7 @@ HOSTILE = {
 EXPECTED = {
     "ball joint": "joint 'shoulder' is of type 'ball", "NaN mass": "holds a non-finite number 'nan'",
     "not sdf": "the document is <robot>, not <sdf>", "not XML": "not well-formed XML", "empty": "the file is empty",
-    "loop": "joint 'closure' closes a loop: link 'tool' is already the child of joint 'wrist'",
+    "loop": "joint 'closure' closes a loop (link 'tool' is already the child of joint 'wrist') and is of type 'prismatic'",
     "unknown element": "Drake's parser refused it",
     "include of a device": "<uri>/dev/zero</uri> (line 15): /dev/zero is not a regular file or folder",
 }
