@@ -157,14 +157,14 @@ MUTANTS = [
            "validation/compare.py", "jacobians, chosen = jacobian_frames(model, named) if (whole or floating)",
            "jacobians, chosen = ((links[-1],), 'last') if not named else jacobian_frames(model, named)\n"
            "    _unused = jacobian_frames(model, named) if (whole or floating)",
-           ("tests/test_whole_robots.py::test_a_trees_jacobians_default_to_its_moving_leaves_with_mass",)),
+           ("tests/test_compare.py::test_a_trees_jacobians_default_to_its_moving_leaves_with_mass",)),
     Mutant("compare: a check zero for every party passes silently (no vacuous finding)", "validation/compare.py",
            "if values and all(np.all(v[key] == 0) for v in values.values()):",
            "if False and all(np.all(v[key] == 0) for v in values.values()):",
-           ("tests/test_whole_robots.py::test_a_trees_jacobians_default_to_its_moving_leaves_with_mass",)),
+           ("tests/test_compare.py::test_a_trees_jacobians_default_to_its_moving_leaves_with_mass",)),
     Mutant("draw: every link label written, overprinting", "cbkit/drawing.py",
            "kept = _placed_labels(ax, fig, items, 6)", "kept = items",
-           ("tests/test_whole_robots.py::test_draw_labels_a_tree_without_overprinting_and_stars_its_feet",)),
+           ("tests/test_drawing.py::test_draw_labels_a_tree_without_overprinting_and_stars_its_feet",)),
     # -- issue 31/32: verdicts (cbkit a party, non-finite errors, explanations, tolerances) --
     Mutant("verdict: a finding explains a disagreement of parties it does not move (MuJoCo's repair, cbkit vs "
            "Pinocchio)", "validation/compare.py",

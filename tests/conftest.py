@@ -10,7 +10,7 @@ import pytest
 
 import cbkit
 
-from .helpers import BUNDLED, RANDOM_SEEDS
+from .helpers import BUNDLED, FLOATING, RANDOM_SEEDS, PinocchioTwin, quiet_import
 
 # The tests' own subprocesses (``python -m cbkit.cli ...``, ``python -c ...``) run from the
 # checkout's root: without this, Python would put that folder first on their sys.path, and
@@ -61,3 +61,15 @@ def saved_figures(monkeypatch):
 
         monkeypatch.setattr(module, "save_figure_atomic", keep)
     return figures
+
+
+@pytest.fixture(scope="module", params=sorted(FLOATING))
+def floating(request):
+    """Each floating robot of :data:`tests.helpers.FLOATING`: its URDF path, cbkit's robot on a
+    free root and the file in Pinocchio with a free-flyer root (a test parametrizing its own
+    ``floating`` replaces this fixture)."""
+    from cbkit.converters.example_robots import example_robot_urdf
+
+    path = example_robot_urdf(FLOATING[request.param])
+    robot = quiet_import(path, floating=True)
+    return path, robot, PinocchioTwin(path, robot)

@@ -15,7 +15,7 @@ import cbkit
 from cbkit.validation.suite import scaled_error
 
 __all__ = ["ARM", "BUNDLED", "RANDOM_SEEDS", "random_states", "tree_states", "CLIResult", "cli", "scaled", "png_has_content",
-           "T3", "t3_text", "one_line_error", "refused_in_one_line"]
+           "T3", "t3_text", "one_line_error", "refused_in_one_line", "FLOATING", "quiet_import", "PinocchioTwin"]
 
 BUNDLED = cbkit.bundled_robots()
 #: the bundled robot the command-line tests run on
@@ -128,3 +128,53 @@ def one_line_error(result, *words):
     for w in words:
         assert w in lines[0], (w, lines[0])
     return lines[0]
+
+
+#: floating-base robots of example-robot-data (files cbkit did not write), by name
+FLOATING = {
+    "solo12": "solo_description/robots/solo12.urdf",
+    "anymal_c": "anymal_c_simple_description/urdf/anymal.urdf",
+    "talos_reduced": "talos_data/robots/talos_reduced.urdf",
+}
+
+
+def quiet_import(path, **kw):
+    """``from_urdf`` of an example-robot-data file, without its massless-inertia warnings."""
+    import warnings
+
+    from cbkit.converters.urdf import from_urdf
+
+    with warnings.catch_warnings():  # example-robot-data files carry massless inertias the importer warns about
+        warnings.simplefilter("ignore", cbkit.errors.CBKitWarning)
+        return from_urdf(path, **kw)
+
+
+class PinocchioTwin:
+    """The same URDF in Pinocchio, and the map from cbkit's q, qd to Pinocchio's (by joint
+    name; Pinocchio stores a continuous joint as (cos, sin))."""
+
+    def __init__(self, path, robot: cbkit.Robot):
+        import pinocchio as pin
+
+        root = (pin.JointModelFreeFlyer(),) if robot.floating else ()
+        self.model = pin.buildModelFromUrdf(str(path), *root, mimic=robot.coupled)
+        self.data = self.model.createData()
+        self.model.gravity.linear = np.array([0.0, 0.0, -robot.gravity])
+        self.k0, self.v0 = (7, 6) if robot.floating else (0, 0)
+        self.joints = [self.model.joints[self.model.getJointId(n)] for n in robot.variable_names[self.k0:]]
+        self.iv = list(range(self.v0)) + [j.idx_v for j in self.joints]
+
+    def q(self, q):
+        Q = np.zeros(self.model.nq)
+        Q[:self.k0] = q[:self.k0]
+        for j, x in zip(self.joints, q[self.k0:]):
+            if j.nq == 2:
+                Q[j.idx_q], Q[j.idx_q + 1] = np.cos(x), np.sin(x)
+            else:
+                Q[j.idx_q] = x
+        return Q
+
+    def v(self, v):
+        V = np.zeros(self.model.nv)
+        V[self.iv] = v
+        return V

@@ -1,6 +1,6 @@
 """The articulated-body algorithm (O(n) forward dynamics, the C-B S joint included) against
 the composite-rigid-body mass matrix and a Cholesky solve (a second algorithm), and against
-Pinocchio on files cbkit did not write (the floating robots of tests/test_whole_robots.py and
+Pinocchio on files cbkit did not write (the floating robots of tests/test_floating_base.py and
 the random trees of tests/test_trees.py run the default path, which is this one) and on
 cbkit's exported URDF of robots with S joints (Pinocchio reads the S mechanism with its mimic
 joint as its own joint; the adapter couples it back: ``solve(G^T M G, G^T (tau - b))``)."""

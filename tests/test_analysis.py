@@ -221,3 +221,14 @@ def test_cli_simulate_and_ik(tmp_path, capsys):
     assert "NOT converged" in capsys.readouterr().out
     assert main(["ik", "cincinnati_t3", "1", "2"]) == 2
     assert "X Y Z" in capsys.readouterr().err
+
+
+def test_a_simulation_ends_at_its_duration_when_dt_does_not_divide_it(tmp_path):
+    """duration 1 s, dt 0.6 s: the output is 0, 0.5, 1 s (it used to run to 1.2 s)."""
+    from cbkit.simulate import simulate
+
+    robot = cbkit.load_robot("cincinnati_t3")
+    sim = simulate(robot, robot.home, duration=1.0, dt=0.6)
+    np.testing.assert_allclose(sim.t, [0.0, 0.5, 1.0])
+    sim = simulate(robot, robot.home, duration=0.9, dt=0.3)
+    assert sim.t[-1] == 0.9 and len(sim.t) == 4

@@ -16,9 +16,11 @@ import pytest
 
 import cbkit
 from cbkit.cli import main
+from cbkit.converters.example_robots import example_robot_urdf
 from cbkit.errors import CBKitWarning
 from cbkit.validation.suite import urdf_checks
 from cbkit.validation.urdf_ref import UrdfReference
+from tests.helpers import FLOATING, quiet_import
 from tests.helpers import png_has_content, cli, ARM, t3_text, refused_in_one_line, T3, one_line_error
 from tests.thesis_reference import thesis_dynamics
 
@@ -567,3 +569,26 @@ def test_the_fuzz_covers_every_numeric_option_of_the_parser():
     assert {("ik", "seeds"), ("ik", "seed"), ("spaces", "samples"), ("simulate", "dt"), ("fk", "values"),
             ("validate", "states"), ("compare", "gravity"), ("app", "port"), ("sweep", "steps")} <= found
     assert len(found) >= 30
+
+
+def test_commands_take_a_urdf_tree_and_a_floating_base():
+    """fk, dynamics and table on the Panda's whole tree (the joints by their URDF names)
+    and on Solo12 floating (the root's six velocities named); a bad combination is one
+    line, exit 2."""
+    panda = example_robot_urdf("panda_description/urdf/panda.urdf")
+    out = cli(["dynamics", panda, "--json"])
+    assert out.returncode == 0
+    import json
+
+    data = json.loads(out.stdout)
+    robot = quiet_import(panda)
+    assert data["variables"] == list(robot.variable_names)
+    np.testing.assert_allclose(data["tau"], cbkit.rnea(robot, robot.home, np.zeros(robot.nv), np.zeros(robot.nv)),
+                               atol=1e-12)
+    solo = example_robot_urdf(FLOATING["solo12"])
+    out = cli(["dynamics", solo, "--floating"])
+    assert out.returncode == 0 and "root_joint.vz [N]" in out.stdout and "root_joint.wz [N m]" in out.stdout
+    bad = cli(["fk", "cincinnati_t3", "--floating"])
+    assert bad.returncode == 2 and "apply to a URDF" in bad.stderr
+    bad = cli(["fk", panda, "--tip", "panda_hnad"])
+    assert bad.returncode == 2 and "did you mean 'panda_hand'" in bad.stderr

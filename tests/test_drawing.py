@@ -8,9 +8,10 @@ import numpy as np
 import pytest
 
 import cbkit
+from cbkit.converters.example_robots import example_robot_urdf
 from cbkit.drawing import draw, loop_segments
 
-from tests.helpers import cli, png_has_content
+from tests.helpers import cli, png_has_content, FLOATING, quiet_import
 
 
 def _loop_lines(fig) -> dict[str, np.ndarray]:
@@ -108,3 +109,39 @@ def test_draw_refuses_a_format_it_cannot_write(tmp_path):
     r = cli(["draw", "unimate_2000", "-o", tmp_path / "u.jpg"])
     assert r.returncode == 2 and r.stderr.count("\n") == 1 and "u.jpg" in r.stderr
     assert not (tmp_path / "u.jpg").exists()
+
+
+@pytest.mark.parametrize("name, floating", [("solo12", True), ("talos_reduced", False)])
+def test_draw_labels_a_tree_without_overprinting_and_stars_its_feet(name, floating, tmp_path):
+    """``cbkit draw`` on Solo12 and Talos: the link labels written, as matplotlib renders
+    them, overlap none of the others (they overprinted at coinciding joints); the title
+    says how many were left out; the stars are the leaves' named frames (Solo12's feet),
+    or the frames named with --frame."""
+    from cbkit.drawing import draw, end_effector_frames
+
+    path = example_robot_urdf(FLOATING[name])
+    robot = quiet_import(path, floating=floating)
+    from matplotlib.transforms import Bbox
+    from mpl_toolkits.mplot3d import proj3d
+
+    fig = draw(robot)
+    fig.canvas.draw()
+    ax = fig.axes[0]
+    boxes = []  # each label as rendered: its anchor projected with the final view, its text's rendered size
+    for t in ax.texts:
+        x, y, _ = proj3d.proj_transform(t._x, t._y, t._z, ax.get_proj())
+        X, Y = ax.transData.transform((x, y))
+        size = t.get_window_extent()
+        boxes.append(Bbox([[X, Y], [X + size.width, Y + size.height]]))
+    assert len(boxes) >= 8
+    for a in range(len(boxes)):
+        for b in range(a + 1, len(boxes)):
+            assert not boxes[a].overlaps(boxes[b]), (ax.texts[a].get_text(), ax.texts[b].get_text())
+    moving = sum(j.type is not cbkit.JointType.F for j in robot.joints)
+    assert fig.cbkit_labels_left_out == moving - len(ax.texts) > 0
+    assert f"{fig.cbkit_labels_left_out} of {moving} link labels left out" in ax.get_title()
+    if name == "solo12":
+        assert end_effector_frames(robot) == ("FL_FOOT", "FR_FOOT", "HL_FOOT", "HR_FOOT")
+    out = tmp_path / "drawn.png"
+    r = cli(["draw", path, *(["--floating"] if floating else []), "--frame", robot.link_names[-1], "-o", out])
+    assert r.returncode == 0 and out.stat().st_size > 1000, r.stderr

@@ -12,7 +12,7 @@ from cbkit.dynamics import assemble_matrix_system, inverse_dynamics, link_loads
 from cbkit.model import Joint, JointType, Link, Robot
 from cbkit.sweep import sweep_states
 from cbkit.validation.pinocchio_ref import PinocchioReference, reference_dynamics
-from tests.helpers import random_states, scaled
+from tests.helpers import random_states, scaled, tree_states
 from tests.outside_models import tensor_of
 
 TOL = 1e-9
@@ -374,3 +374,45 @@ def test_matrix_method_runs_in_chunks_and_equals_the_recursion(monkeypatch):
     r = cbkit.inverse_dynamics(robot, q, qd, qdd)
     assert m.forces.shape == (2, 5, robot.n, 3)
     np.testing.assert_allclose(m.moments, r.moments, rtol=0, atol=1e-10 * max(1, np.abs(r.moments).max()))
+
+
+@pytest.mark.parametrize("backend", ["compiled", "numpy"])
+@pytest.mark.parametrize("name", ["cincinnati_t3", "unimate_2000"])
+def test_fixed_base_dynamics_do_not_depend_on_where_the_robot_is_mounted(name, backend):
+    """A thesis robot mounted by a leading fixed C-B link at 1 m, 1 km and 100 km from the
+    base origin (and turned 0.4 rad): tau, the joint forces, the moving links' moments, M
+    and FD equal to 1e-12 relative to the robot mounted at 1 m (they used to lose digits
+    with the square of the distance: M off by 3e-9, FD by 8e-7 at 100 km); the mount's own
+    moment, about the base origin, is the statics of what it carries; frames stay where
+    they are."""
+    import dataclasses
+
+    base = cbkit.load_robot(name)
+    q, qd, qdd = tree_states(base, 30, 8)
+    applied = np.random.default_rng(2).normal(size=qd.shape)
+
+    def mounted(d):
+        mount = cbkit.Joint(cbkit.JointType.F, theta=0.4, h=0.64 * d, r=0.77 * d)
+        return dataclasses.replace(base, joints=(mount,) + base.joints, links=(cbkit.Link(),) + base.links,
+                                   settings=cbkit.settings.Settings())  # its [sweep] names variables by number
+
+    def values(robot):
+        d = cbkit.inverse_dynamics(robot, q, qd, qdd, backend=backend)
+        return (d.tau, d.forces, d.moments[:, 1:], cbkit.mass_matrix(robot, q, backend=backend),
+                cbkit.forward_dynamics(robot, q, qd, applied, backend=backend))
+
+    ref = values(mounted(1.0))
+    for d in (1e3, 1e5):
+        robot = mounted(d)
+        for a, b in zip(values(robot), ref):
+            assert np.abs(a - b).max() <= 1e-12 * np.abs(b).max()
+        k = cbkit.forward_kinematics(robot, q, backend=backend)
+        assert np.abs(k.positions[:, -1, 2] - 0.64 * d).max() < 10.0  # the kinematics keep the placement
+        # the mount itself (massless, fixed): its moment about its joint centre, the base
+        # origin, is the statics of what it carries, M_0 = M_1 + (J_1 - J_0) x F_1
+        w = cbkit.inverse_dynamics(robot, q, qd, qdd, backend=backend)
+        statics = w.moments[:, 1] + np.cross(k.positions[:, 1] - k.positions[:, 0], w.forces[:, 1])
+        assert np.abs(w.moments[:, 0] - statics).max() <= 1e-12 * np.abs(statics).max()
+        one = cbkit.inverse_dynamics(robot, q[3], qd[3], qdd[3], backend=backend)  # one state: the lean path
+        for a, b in zip((one.tau, one.forces, one.moments), (w.tau[3], w.forces[3], w.moments[3])):
+            assert np.abs(a - b).max() <= 1e-12 * np.abs(b).max()

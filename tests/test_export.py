@@ -17,11 +17,12 @@ import warnings
 import numpy as np
 import pytest
 
+from cbkit.converters.example_robots import example_robot_urdf
 from cbkit.converters.urdf import ORIGIN_TOLERANCE, matrix_rpy, rpy_matrix, to_urdf
 from cbkit.converters.urdf_reader import from_urdf
 from cbkit.errors import URDFExportError, URDFImportError
 
-from tests.helpers import tree_states
+from tests.helpers import tree_states, FLOATING, PinocchioTwin, quiet_import
 from tests.outside_models import outside_urdf_files
 
 pin = pytest.importorskip("pinocchio")  # in the test extra; the reference
@@ -338,3 +339,23 @@ def test_the_export_loads_in_every_engine_as_the_robot(relative, floating):
     text = to_urdf(_quiet(from_urdf, path, floating=floating))
     c = _quiet(compare_urdf, text, states=4, seed=3, whole=True, floating=floating)
     assert len(c.parties) >= 3 and c.agree, (c.refused, c.disagreements)
+
+
+def test_export_of_a_floating_robot_reads_back_free():
+    """to_urdf of a floating import writes the root as the URDF's root link: Pinocchio
+    with a free-flyer on it computes the same tau as on the original file."""
+    path = example_robot_urdf(FLOATING["solo12"])
+    robot = quiet_import(path, floating=True)
+    again = PinocchioTwin.__new__(PinocchioTwin)
+    again.model = pin.buildModelFromXML(to_urdf(robot), pin.JointModelFreeFlyer())
+    again.data = again.model.createData()
+    again.model.gravity.linear = np.array([0, 0, -robot.gravity])
+    again.k0, again.v0 = 7, 6
+    again.joints = [again.model.joints[again.model.getJointId(n)] for n in robot.variable_names[7:]]
+    again.iv = list(range(6)) + [j.idx_v for j in again.joints]
+    twin = PinocchioTwin(path, robot)
+    q, qd, qdd = tree_states(robot, 3, 4)
+    for s in range(3):
+        a = pin.rnea(twin.model, twin.data, twin.q(q[s]), twin.v(qd[s]), twin.v(qdd[s]))[twin.iv]
+        b = pin.rnea(again.model, again.data, again.q(q[s]), again.v(qd[s]), again.v(qdd[s]))[again.iv]
+        np.testing.assert_allclose(a, b, atol=1e-12)

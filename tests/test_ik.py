@@ -14,6 +14,7 @@ from cbkit.converters.example_robots import example_robot_urdf
 from cbkit.converters.urdf import from_urdf
 from cbkit.ik import inverse_kinematics
 from cbkit.kinematics import frame_pose
+from tests.helpers import quiet_import
 from tests.urdf_writer import random_tree_urdf
 
 
@@ -227,3 +228,17 @@ def test_compiled_ik_reaches_every_leaf_of_a_native_cb_tree(seed):
         assert np.all(pos <= 1e-9), leaf
         _step_for_step(robot, frame, position_only=True, n=3, seed=seed)
         _step_for_step(robot, robot.link_names[leaf], position_only=True, n=3, seed=seed)
+
+
+def test_ik_reaches_a_named_frame_of_a_tree():
+    """Inverse kinematics of the Panda's hand (a URDF link, a named frame), on its whole
+    tree with the mimic finger: 20 seeded reachable targets, every one converged, and the
+    solution puts the frame on the target."""
+    robot = quiet_import(example_robot_urdf("panda_description/urdf/panda.urdf"))
+    rng = np.random.default_rng(8)
+    lim = robot.limits
+    q_true = rng.uniform(lim[:, 0], lim[:, 1], (20, robot.dof))
+    targets = cbkit.frame_pose(robot, q_true, "panda_hand")
+    ik = cbkit.inverse_kinematics(robot, targets, frame="panda_hand")
+    assert ik.converged.all()
+    np.testing.assert_allclose(cbkit.frame_pose(robot, ik.q, "panda_hand"), targets, atol=1e-9)

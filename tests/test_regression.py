@@ -28,7 +28,7 @@ from cbkit.validation.diff import diff_robots
 from cbkit.validation.regression import (BaselineError, baseline_record, baseline_text, check_baseline_file, model_hash,
                                          moved_table, read_baseline_file, write_baseline_file)
 from cbkit.notation import com_in_body
-from tests.helpers import cli, refused_in_one_line
+from tests.helpers import cli, refused_in_one_line, FLOATING
 
 ROOT = Path(__file__).resolve().parents[1]
 ARMS = {"ur5": ("ur_description/urdf/ur5_robot.urdf", "tool0"), "panda": ("panda_description/urdf/panda.urdf", "panda_link8")}
@@ -680,3 +680,28 @@ def test_a_diff_that_moves_tau_is_not_identical_even_without_a_changed_cell():
                                           (["--seed", "-1"], "--seed")])
 def test_diff_refuses_a_bad_number_in_one_line(argv, option):
     refused_in_one_line(cli(["diff", "cincinnati_t3", "cincinnati_t3"] + argv), option)
+
+
+def test_check_of_a_floating_quadruped_names_the_link_whose_mass_changed(tmp_path):
+    """A baseline of Solo12 floating: an unchanged copy passes (the baseline's floating
+    choice reused without options), a 1 % mass change on FR_LOWER_LEG exits 1 naming the
+    link and its old and new mass."""
+    import re
+
+    original = example_robot_urdf(FLOATING["solo12"]).read_text()
+    urdf = tmp_path / "solo.urdf"
+    urdf.write_text(original)
+    baseline = tmp_path / "solo.json"
+    assert cli(["baseline", urdf, "--floating", "-o", baseline, "--states", "5"]).returncode == 0
+    same = cli(["check", baseline])
+    assert same.returncode == 0 and "unchanged" in same.stdout
+    link = re.search(r'<link name="FR_LOWER_LEG">.*?<mass value="([^"]+)"', original, re.S)
+    mass = float(link.group(1))
+    changed = original[:link.start(1)] + repr(mass * 1.01) + original[link.end(1):]
+    urdf.write_text(changed)
+    moved = cli(["check", baseline])
+    assert moved.returncode == 1
+    line = next(l for l in moved.stdout.splitlines() if l.startswith("note: link "))
+    assert line.startswith("note: link FR_LOWER_LEG") and ": mass " in line  # (a fused C-B link says which URDF links)
+    old, new = (float(v) for v in re.search(r"mass ([0-9.e-]+) -> ([0-9.e-]+)", line).groups())
+    assert abs(new / old - 1.0 - 0.01 * mass / old) < 1e-6  # the link's C-B body: FR_LOWER_LEG and its fixed foot

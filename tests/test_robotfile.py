@@ -12,10 +12,11 @@ import pytest
 
 import cbkit
 from cbkit.cli import main
+from cbkit.converters.example_robots import example_robot_urdf
 from cbkit.errors import RobotFileError
 from cbkit.settings import CurveSettings, Settings, SpacesSettings, SweepSettings, View
 from cbkit.sweep import sweep_pose
-from tests.helpers import BUNDLED, cli, t3_text, one_line_error
+from tests.helpers import BUNDLED, cli, t3_text, one_line_error, tree_states, FLOATING, quiet_import
 
 GOOD = """
 name = "two links"
@@ -368,3 +369,136 @@ def test_robot_files_beyond_the_joint_limit_are_refused(tmp_path, inline):
     robot = cbkit.load_robot(str(path))
     assert robot.dof == 3
     np.testing.assert_allclose(cbkit.forward_kinematics(robot, robot.home).positions[-1], [0.3, 0.0, 0.0], atol=1e-15)
+
+
+TREE_FILE = """
+name = "two-armed torso"
+gravity = 9.81
+
+[[joints]]
+type = "R"
+link = "torso"
+theta = 0.0
+h = 0.5
+r = 0.0
+alpha = 90.0
+beta = 0.0
+limits = [-180.0, 180.0]
+mass = 5.0
+inertia = [0.2, 0.25, 0.15, 0.01, 0.0, 0.02]
+mu = 0.5
+
+[[joints]]
+type = "R"
+name = "left"
+link = "left_arm"
+parent = "torso"
+theta = 0.0
+h = 0.3
+r = 0.2
+alpha = 0.0
+beta = 0.0
+limits = [-90.0, 90.0]
+mass = 1.0
+inertia = [0.01, 0.01, 0.005, 0.0, 0.0, 0.0]
+com = [0.1, 0.0, 0.1]
+
+[[joints]]
+type = "R"
+name = "right"
+link = "right_arm"
+parent = 1
+theta = 10.0
+h = -0.3
+r = 0.2
+alpha = 0.0
+beta = 30.0
+limits = [-90.0, 90.0]
+mass = 1.0
+inertia = [0.01, 0.01, 0.005, 0.0, 0.0, 0.0]
+com = [0.1, 0.0, -0.1]
+mimic = { joint = "left", multiplier = -1.0, offset = 10.0 }
+
+[[frames]]
+name = "left_hand"
+link = "left_arm"
+xyz = [0.2, 0.0, 0.3]
+rpy = [0.0, 90.0, 0.0]
+"""
+
+
+def test_a_robot_file_tree_with_mimic_and_frames_round_trips(tmp_path):
+    """A tree written by hand as a robot file: the parents, names, mimic coupling and
+    frame read back from robot_to_toml unchanged, the kinematics of the mimic joint is its
+    coupling (x = -x_left + 10 deg), and both backends agree on tau and M."""
+    path = tmp_path / "torso.toml"
+    path.write_text(TREE_FILE)
+    robot = cbkit.load_robot(path)
+    assert robot.parents == (-1, 0, 0) and not robot.is_chain and robot.children == ((1, 2), (), ())
+    assert robot.link_names == ("torso", "left_arm", "right_arm") and robot.variable_names == ("theta1", "left")
+    assert robot.dof == 2 and robot.nx == 3 and robot.coupled
+    G, b = robot.coupling
+    np.testing.assert_allclose(G, [[1, 0], [0, 1], [0, -1]])
+    np.testing.assert_allclose(b, [0, 0, np.radians(10.0)])
+    again = cbkit.robot_from_toml(cbkit.robot_to_toml(robot))
+    assert again.joints == robot.joints and again.links == robot.links
+    q = np.array([0.3, 0.4])
+    np.testing.assert_allclose(cbkit.frame_pose(again, q, "left_hand"), cbkit.frame_pose(robot, q, "left_hand"), atol=1e-15)
+    # the mimic joint's frame: the uncoupled tree at x = G q + b
+    x = G @ q + b
+    np.testing.assert_allclose(cbkit.forward_kinematics(robot, q).frames,
+                               cbkit.forward_kinematics(robot.uncoupled, x).frames, atol=1e-15)
+    qd, qdd = np.array([0.5, -1.0]), np.array([1.5, 0.2])
+    for fn in (lambda bk: cbkit.rnea(robot, q, qd, qdd, backend=bk), lambda bk: cbkit.mass_matrix(robot, q, backend=bk)):
+        np.testing.assert_allclose(fn("compiled"), fn("numpy"), atol=1e-12)
+    # M = G^T M_x G and tau = G^T tau_x, the virtual work of the coupled tree
+    Mx = cbkit.mass_matrix(robot.uncoupled, x)
+    np.testing.assert_allclose(cbkit.mass_matrix(robot, q), G.T @ Mx @ G, atol=1e-14)
+    # the table shows the parent column and the coupling
+    table = cli(["table", path]).stdout
+    assert "| parent |" in table and "1 (torso)" in table and "= -1 x left + 10" in table
+
+
+@pytest.mark.parametrize("change, message", [
+    ('parent = "torso"', None),
+    ('parent = "nowhere"', "joint 2, key 'parent': names a link 'nowhere' that does not exist"),
+    ("parent = 3", "hangs from link 3, which comes after it"),
+    ('mimic = { joint = "elbow" }', "joint 2, key 'mimic': names a leader joint 'elbow' that does not exist"),
+])
+def test_robot_file_tree_errors_name_the_joint_and_key(tmp_path, change, message):
+    text = TREE_FILE.replace('parent = "torso"', change, 1)
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    result = cli(["table", path])
+    if message is None:
+        assert result.returncode == 0
+    else:
+        assert result.returncode == 2 and message in result.stderr and "Traceback" not in result.stderr
+        assert result.stderr.count("\n") == 1 and "bad.toml" in result.stderr
+
+
+def test_a_cycle_of_parents_is_named():
+    joints = (cbkit.Joint(cbkit.JointType.R), cbkit.Joint(cbkit.JointType.R, parent=2),
+              cbkit.Joint(cbkit.JointType.R, parent=1))
+    links = tuple(cbkit.Link(mass=1.0, name=n) for n in ("a", "b", "c"))
+    with pytest.raises(cbkit.ModelError, match="cycle: b -> c -> b"):
+        cbkit.Robot(name="loop", joints=joints, links=links)
+
+
+def test_a_floating_robot_round_trips_through_a_robot_file(tmp_path):
+    """Solo12 on a free root written as a robot file and read back (the reader refused the
+    type-X joint the writer wrote, with a KeyError): the same variables, tau and M to 1e-15
+    of their size, and the file a CLI command accepts."""
+    from cbkit.robotfile import robot_to_toml, write_robot
+
+    robot = quiet_import(example_robot_urdf(FLOATING["solo12"]), floating=True)
+    again = cbkit.robotfile.robot_from_toml(robot_to_toml(robot))
+    assert again.floating and (again.nq, again.nv) == (robot.nq, robot.nv)
+    assert again.variable_names == robot.variable_names
+    q, qd, qdd = tree_states(robot, 4, 11)
+    for a, b in ((cbkit.rnea(again, q, qd, qdd), cbkit.rnea(robot, q, qd, qdd)),
+                 (cbkit.mass_matrix(again, q), cbkit.mass_matrix(robot, q))):
+        assert np.abs(a - b).max() <= 1e-13 * np.abs(b).max()
+    write_robot(robot, tmp_path / "solo.toml")
+    r = cli(["table", tmp_path / "solo.toml"])
+    assert r.returncode == 0 and "root_joint" in r.stdout, r.stderr

@@ -20,7 +20,7 @@ from cbkit.model import JointType
 from cbkit.validation.suite import urdf_checks
 from cbkit.validation.urdf_ref import UrdfReference
 
-from tests.helpers import ARM, cli, one_line_error
+from tests.helpers import ARM, cli, one_line_error, tree_states, quiet_import
 
 
 def test_loads_in_yourdfpy_and_pinocchio(bundled, tmp_path):
@@ -461,3 +461,32 @@ def test_a_chain_urdf_origin_beyond_the_bound_names_the_joint(tmp_path):
                     '<axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint></robot>')
     for extra in ([], ["--tip", "b"]):
         one_line_error(cli(["table", path, *extra]), "far.urdf: joint 'j1': key 'origin':")
+
+
+@pytest.mark.parametrize("tip", [None, "tool0"])
+def test_a_urdf_mounted_far_away_keeps_every_digit(tip):
+    """The UR5 of example-robot-data with its world mounting moved to 1 m, 1 km and 100 km
+    (and turned): cbkit's import (the whole tree, or the chain to tool0) against Pinocchio
+    reading the same text, M to 1e-13 and tau to 1e-12 relative at every distance (the
+    chain importer used to find mass properties through the base frame: 1e-11 at 100 km)."""
+    import re
+
+    text = example_robot_urdf("ur_description/urdf/ur5_robot.urdf").read_text()
+    for d in (1.0, 1e3, 1e5):
+        moved = re.sub(r'(<joint name="world_joint" type="fixed">.*?)<origin[^>]*/>',
+                       lambda m: m.group(1) + f'<origin xyz="{0.6 * d} {0.8 * d} 0.3" rpy="0 0 0.4"/>', text, flags=re.S)
+        assert moved != text
+        robot = quiet_import(moved, base_link="world", tip_link=tip)
+        model = pin.buildModelFromXML(moved)
+        data = model.createData()
+        q, qd, qdd = tree_states(robot, 10, 3)
+        order = [model.names[model.joints[k].id] for k in range(1, model.njoints)]
+        assert order == list(robot.variable_names)
+        M = cbkit.mass_matrix(robot, q)
+        tau = cbkit.rnea(robot, q, qd, qdd)
+        for s in range(len(q)):
+            Mp = pin.crba(model, data, q[s])
+            Mp = np.triu(Mp) + np.triu(Mp, 1).T
+            assert np.abs(M[s] - Mp).max() <= 1e-13 * np.abs(Mp).max()
+            tp = pin.rnea(model, data, q[s], qd[s], qdd[s])
+            assert np.abs(tau[s] - tp).max() <= 1e-12 * np.abs(tp).max()

@@ -15,6 +15,8 @@ from cbkit.converters.example_robots import example_robot_urdf
 from cbkit.errors import CBKitWarning
 from cbkit.validation.suite import run_checks, scaled_error, check_result, scenarios
 
+from tests.helpers import cli, FLOATING, quiet_import
+
 
 def test_passes_on_a_random_chain():
     results = run_checks(cbkit.random_robot(7), states=50, seed=1)
@@ -227,3 +229,33 @@ def test_a_check_of_nan_against_nan_fails_validate():
     assert not r.passed and np.isinf(r.max_rel)
     good = check_result(robot, "tau [test]", scen, np.ones((3, robot.nv)), np.ones((3, robot.nv)), "tau")
     assert good.passed and good.max_rel == 0.0
+
+
+def test_reports_name_the_file_and_say_floating():
+    """The validation report's first line names the URDF file and says floating (it said
+    "1 robots"), and a floating robot's few own checks are explained."""
+    from types import SimpleNamespace
+
+    from cbkit.validation.report import own_checks_note, robots_phrase
+
+    path = example_robot_urdf(FLOATING["solo12"])
+    robot = quiet_import(path, floating=True)
+    rep = SimpleNamespace(robot=robot, results=[SimpleNamespace(quantity="")] * 3)
+    assert robots_phrase([rep]) == "1 robot: solo12.urdf (solo), floating"
+    assert own_checks_note(rep).startswith("solo12.urdf (solo), floating: 3 of cbkit's own checks (a floating base: no ")
+    fixed = SimpleNamespace(robot=cbkit.load_robot("cincinnati_t3"), results=[])
+    assert robots_phrase([fixed, rep]) == "2 robots (solo12.urdf (solo), floating among them)"
+    assert own_checks_note(fixed) == ""
+
+
+def test_validate_refuses_frames_it_would_not_use(tmp_path):
+    """``validate --urdf ARM --frame L`` on a serial arm (checked as one chain, whose
+    Jacobian is its tip's): one line saying so, not a silent run on the tip."""
+    from tests.helpers import ARM
+
+    path = tmp_path / "arm.urdf"
+    path.write_text(ARM)
+    r = cli(["validate", "--urdf", path, "--frame", "l1", "--engines", "pinocchio", "--states", "2", "--report",
+             tmp_path / "r"])
+    assert r.returncode == 2 and "--frame l1" in r.stderr and "one chain" in r.stderr and "(l2)" in r.stderr, r.stderr
+    assert not (tmp_path / "r").exists()

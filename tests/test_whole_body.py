@@ -22,7 +22,7 @@ from cbkit.converters.urdf import from_urdf
 from cbkit.randomize import random_robot, random_states
 from cbkit.state import tree_state
 
-from tests.helpers import scaled
+from tests.helpers import scaled, tree_states
 from tests.urdf_writer import random_tree_urdf
 
 pin = pytest.importorskip("pinocchio")  # in the test extra; the reference engine
@@ -295,3 +295,37 @@ def test_mass_matrix_of_the_benchmark_robots_matches_pinocchio(name):
         np.testing.assert_allclose(M[s], ref, atol=TOL * max(1.0, np.abs(ref).max()))
         assert np.array_equal(cbkit.mass_matrix(robot, q[s]), M[s])
     assert scaled(M, cbkit.mass_matrix(robot, q, backend="numpy")) < TOL
+
+
+def test_whole_body_quantities_and_external_wrenches_agree_with_pinocchio(floating):
+    """Centre of mass (position, velocity, acceleration), its Jacobian, the centroidal
+    momentum and its matrix, and rnea with external wrenches on two feet (Pinocchio's
+    fext: each wrench moved to its joint's frame)."""
+    path, robot, twin = floating
+    m, d = twin.model, twin.data
+    q, qd, qdd = tree_states(robot, 4, 5)
+    c, cd, cdd = cbkit.center_of_mass(robot, q, qd, qdd)
+    Jc = cbkit.com_jacobian(robot, q)
+    Ag = cbkit.centroidal_momentum_matrix(robot, q)
+    hg = cbkit.centroidal_momentum(robot, q, qd)
+    rng = np.random.default_rng(9)
+    feet = [robot.link_names[i] for i in robot.leaves[:2]]
+    ext = {f: rng.normal(size=(len(q), 6)) for f in feet}
+    tau_ext = cbkit.rnea(robot, q, qd, qdd, external=ext)
+    assert np.abs(tau_ext - cbkit.rnea(robot, q, qd, qdd)).max() > 1e-3  # the wrenches act
+    for s in range(len(q)):
+        Q, V, A = twin.q(q[s]), twin.v(qd[s]), twin.v(qdd[s])
+        pin.centerOfMass(m, d, Q, V, A)
+        for mine, ref in ((c[s], d.com[0]), (cd[s], d.vcom[0]), (cdd[s], d.acom[0])):
+            np.testing.assert_allclose(mine, ref, atol=1e-12)
+        np.testing.assert_allclose(Jc[s], pin.jacobianCenterOfMass(m, d, Q)[:, twin.iv], atol=1e-12)
+        np.testing.assert_allclose(Ag[s], pin.ccrba(m, d, Q, V)[:, twin.iv], atol=1e-11 * robot.total_mass)
+        np.testing.assert_allclose(hg[s], d.hg.vector, atol=1e-11 * robot.total_mass)
+        pin.framesForwardKinematics(m, d, Q)
+        fext = [pin.Force.Zero() for _ in range(m.njoints)]
+        for f, w in ext.items():
+            fid = m.getFrameId(f, pin.BODY)
+            P = d.oMf[fid].translation
+            joint = m.frames[fid].parentJoint
+            fext[joint] += d.oMi[joint].actInv(pin.Force(w[s, :3], w[s, 3:] + np.cross(P, w[s, :3])))
+        np.testing.assert_allclose(tau_ext[s], pin.rnea(m, d, Q, V, A, fext)[twin.iv], atol=1e-11 * robot.total_mass)
