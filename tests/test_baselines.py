@@ -1,4 +1,6 @@
-"""Regression baselines: the stored ones hold, a perturbed one is caught."""
+"""Regression baselines (cbkit.validation.regression): the stored ones hold, a perturbed one
+is caught, a corrupt or non-finite one is refused in one line and never written, and two
+robot files of one name keep their own."""
 
 from __future__ import annotations
 

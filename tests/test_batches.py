@@ -1,7 +1,7 @@
 """The batched API's threads, the caller's memory (``out=``) and the forward kinematics'
 ``outputs=``: threads change nothing but the time (1 vs 2 threads equal to 1e-15), ``out=``
 gives the same bits into the caller's own arrays, and a pass that writes less gives the
-same numbers as the full one. No timing here (benchmarks/bench.py measures)."""
+same numbers as the full one; an empty batch gives empty results. No timing here (benchmarks/bench.py measures)."""
 
 from __future__ import annotations
 

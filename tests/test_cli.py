@@ -1,4 +1,6 @@
-"""The command line: outputs, units, and one-line errors with exit status 2."""
+"""The command line (cbkit.cli): outputs, units, and one-line errors with exit status 2 for
+bad arguments, sizes past a limit and any value of a numeric option (a seeded fuzz over the
+parser itself), never a traceback."""
 
 from __future__ import annotations
 

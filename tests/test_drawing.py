@@ -1,4 +1,5 @@
-"""cbkit.drawing: the drawn loop closures, by their numbers (the segments' end points), not pixels."""
+"""cbkit.drawing (``cbkit draw``): the chain drawn at a pose, a tree's labels and stars, and
+the loop closures, by their numbers (the segments' end points, the labels' boxes), not pixels."""
 
 from __future__ import annotations
 

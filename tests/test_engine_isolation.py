@@ -1,6 +1,7 @@
-"""Engines that can take the process down: what cbkit refuses before an engine sees it, the
-isolated worker's crash reports, its log and its end when the caller is killed (issue 31,
-items 8, 9, 18; issue 32: an engine that cannot give a quantity is one line)."""
+"""Engines that can take the process down: what cbkit refuses before an engine sees it
+(the files Drake's parser aborts on), the isolated worker's crash reports, its log and its
+end when the caller is killed, and an engine that crashes or fails mid-run costing its row,
+not the run; an engine that cannot give a quantity is one line."""
 
 from __future__ import annotations
 

@@ -1,4 +1,7 @@
-"""cbkit.files: the one regular-file reader and the mark check never wait on a FIFO."""
+"""cbkit.files: the one regular-file reader (never waits on a FIFO; devices, /proc and files
+past MAX_MODEL_BYTES refused unread) and the one atomic writer (a file complete or absent;
+a symbolic link replaced, never written through; a device or a FIFO written directly or
+refused), as every command's outputs and reports use them."""
 
 from __future__ import annotations
 

@@ -1,6 +1,6 @@
 """``cbkit compare`` on many files: the pool's size, its workers when the parent is killed
 or interrupted, the scheduler's address, names that are not UTF-8, the size of the work,
-and the rows every file keeps (issue 31, items 8, 10, 11, 13, 14, 15, 18)."""
+and the rows every file keeps."""
 
 from __future__ import annotations
 

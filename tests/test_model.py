@@ -1,5 +1,7 @@
-"""cbkit.model's one mass-property check (mass_property_problems), and that each reader
-of mass properties (the model itself, a robot file, a URDF import) applies it alike."""
+"""cbkit.model: the one mass-property check (mass_property_problems), applied alike by each
+reader of mass properties (the model itself, a robot file, a URDF import); the inertia
+tensor of the products; joints and links given lists hashable as tuples; messages in plain
+numbers."""
 
 from __future__ import annotations
 

@@ -1,4 +1,6 @@
-"""Robot files: round trips and every malformed-file case of the conventions."""
+"""Robot files (cbkit.robotfile): round trips (chains, trees with mimic joints and frames, a
+floating root) and every malformed-file case of the conventions, each one line naming the
+file, joint and key."""
 
 from __future__ import annotations
 

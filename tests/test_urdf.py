@@ -1,4 +1,8 @@
-"""URDF export: the file loads in yourdfpy and Pinocchio with the right structure."""
+"""URDF (cbkit.converters.urdf): the export loads in yourdfpy and Pinocchio with the right
+structure and ``write_urdf`` keeps files cbkit did not write; the reader refuses damaged,
+cyclic or oversized files in one line naming the file, joint and key, keeps what the file
+says (massless inertias, missing limits, far mountings), and real arms import as the
+engines read them."""
 
 from __future__ import annotations
 

@@ -1,4 +1,6 @@
-"""The validation suite catches a broken solver and names robot, check and scenario."""
+"""The validation suite (cbkit.validation.suite, run, report): its one error metric, checks
+that catch a broken solver and name robot, check and scenario, ``validate_robot``'s
+numbers, and the report's lines."""
 
 from __future__ import annotations
 

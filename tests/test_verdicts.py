@@ -1,8 +1,10 @@
-"""Verdicts that cannot lie (issue 31, items 1-3; issue 32, item 5's plugin and the grouped
-findings): a file cbkit refuses is never "agree" / exit 0 on any path that forms a verdict,
-however well the engines agree among themselves; a non-finite error is a disagreement
-everywhere; the zoo names every unexplained quantity; an engine's known repair explains
-only the disagreements of the party it moves; a tolerance holds at its boundary."""
+"""The verdict (cbkit.validation.compare's AGREE / DISAGREE / NOT COMPARED, and
+tolerances.within) on every path that forms one: a file cbkit refuses is never "agree" /
+exit 0, however well the engines agree among themselves; a non-finite error is a
+disagreement everywhere (compare, validate, the app's live check, the pytest plugin); the
+zoo names every unexplained quantity; an engine's known repair explains only the
+disagreements of the party it moves; a tolerance holds at its boundary; identical findings
+are one line."""
 
 from __future__ import annotations
 
