@@ -362,8 +362,8 @@ MUTANTS = [
            "fn(q[s:s + rows], qd[s:s + rows], qdd[s:s + rows])", "fn(q[s:s + rows], qd[s:s + rows], qd[s:s + rows])",
            ("tests/test_many_files.py::test_cbkit_s_answers_in_blocks_of_states_are_the_answers_at_once",)),
     Mutant("cli: --engines '' runs every engine", "validation/cli.py",
-           "engines = parse_engines(args.engines) if args.engines is not None else None",
-           "engines = parse_engines(args.engines) if args.engines else None",
+           "refused as \",\" is\n    engines = parse_engines(args.engines) if args.engines is not None else None",
+           "refused as \",\" is\n    engines = parse_engines(args.engines) if args.engines else None",
            ("tests/test_many_files.py::test_empty_engines_is_refused_as_a_comma_is",)),
     # -- issue 35: two descriptions --
     Mutant("two descriptions: a parameter difference alone agrees", "validation/two_models.py",
