@@ -32,7 +32,8 @@ from .state import joint_state, positive_int, random_source
 __all__ = ["PARAMETER_NAMES", "inertial_parameters", "parameters_of", "link_of_parameters", "joint_torque_regressor",
            "static_regressor", "energy_regressors", "BaseParameters", "base_parameters", "parameter_names",
            "BASE_TOLERANCE", "physical_problems",
-           "Identification", "identify", "ALPHA"]
+           "Identification", "identify", "ALPHA", "PhysicalFit", "physical_fit", "log_cholesky_parameters",
+           "parameters_from_log_cholesky", "REALIZABLE_CHI2", "PHYSICAL_REGULARISATION"]
 
 #: the ten inertial parameters of a link, in Pinocchio's order
 PARAMETER_NAMES = ("m", "mcx", "mcy", "mcz", "Ixx", "Ixy", "Iyy", "Ixz", "Iyz", "Izz")
@@ -338,6 +339,9 @@ class Identification:
         empty lists when consistent.
     alpha : float
     samples : int
+    consistent : PhysicalFit or None
+        The estimate constrained to physical consistency (:func:`physical_fit`), beside the
+        least squares; None when ``identify(..., physical=False)``.
     """
 
     base: BaseParameters
@@ -353,6 +357,7 @@ class Identification:
     physical: dict
     alpha: float
     samples: int
+    consistent: "PhysicalFit | None" = None
 
     @property
     def z(self) -> np.ndarray:
@@ -370,8 +375,8 @@ def _weighted_fit(A: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, float, int]
     return x, float(r @ r), int(rank)
 
 
-def identify(robot: Robot, q, qd, qdd, tau, *, alpha: float = ALPHA, base: BaseParameters | None = None
-             ) -> Identification:
+def identify(robot: Robot, q, qd, qdd, tau, *, alpha: float = ALPHA, base: BaseParameters | None = None,
+             physical: bool = True) -> Identification:
     """Estimate the base parameters from measured states and torques, and name the links
     whose parameters differ from the model's.
 
@@ -395,6 +400,9 @@ def identify(robot: Robot, q, qd, qdd, tau, *, alpha: float = ALPHA, base: BaseP
         Significance level of the tests, in (0, 0.5).
     base : BaseParameters, optional
         Precomputed :func:`base_parameters`.
+    physical : bool
+        Also fit the estimate constrained to physical consistency (:func:`physical_fit`,
+        ``Identification.consistent``).
 
     Raises
     ------
@@ -483,6 +491,194 @@ def identify(robot: Robot, q, qd, qdd, tau, *, alpha: float = ALPHA, base: BaseP
         for j, k in enumerate(chosen):
             estimates[robot.link_names[k]] = pi[10 * k:10 * k + 10] + dx[10 * j:10 * j + 10]
     names = tuple(robot.link_names[i] for i in chosen)
-    physical = {name: physical_problems(p) for name, p in estimates.items()}
-    return Identification(base, beta, beta_model, se, sigma, chi2, p_value, differs, names, estimates, physical,
-                          float(alpha), N)
+    physical_links = {name: physical_problems(p) for name, p in estimates.items()}
+    consistent = physical_fit(robot, base, beta, cov, Yw) if physical else None
+    return Identification(base, beta, beta_model, se, sigma, chi2, p_value, differs, names, estimates, physical_links,
+                          float(alpha), N, consistent)
+
+
+# ----------------------------------------------------------------------------------------
+# the estimate constrained to physical consistency: the log-Cholesky parametrisation
+# ----------------------------------------------------------------------------------------
+
+#: weight of the pull toward the model's parameters in :func:`physical_fit` (per
+#: parameter, in units of the link's own scale; the data's pull is ~1/se^2, 1e4 and more)
+PHYSICAL_REGULARISATION = 1e-2
+#: the least squares is physically realizable when the physical fit's chi2 rises by at most this
+REALIZABLE_CHI2 = 1e-6
+
+
+def _pseudo_inertia(pi10: np.ndarray) -> np.ndarray:
+    """The 4x4 pseudo-inertia ``[[Sigma, h], [h^T, m]]``, ``Sigma = tr(I)/2 1 - I`` (I about
+    the frame's origin): positive definite exactly when the ten parameters are a rigid
+    body's with positive mass (Wensing, Kim & Slotine 2017)."""
+    m, h, Io = pi10[0], pi10[1:4], _tensor(pi10[4:])
+    J = np.zeros((4, 4))
+    J[:3, :3] = 0.5 * np.trace(Io) * np.eye(3) - Io
+    J[:3, 3] = J[3, :3] = h
+    J[3, 3] = m
+    return J
+
+
+def _pi_of_pseudo(J: np.ndarray) -> np.ndarray:
+    """The ten parameters of a pseudo-inertia (..., 4, 4) (linear)."""
+    S = J[..., :3, :3]
+    tr = np.trace(S, axis1=-2, axis2=-1)[..., None, None]
+    Io = tr * np.eye(3) - S
+    return np.concatenate([J[..., 3:4, 3], J[..., :3, 3], np.stack([Io[..., r, c] for r, c in _ENTRIES], -1)], -1)
+
+
+def _cholesky_factor(theta: np.ndarray) -> np.ndarray:
+    a, d1, d2, d3, s12, s23, s13, t1, t2, t3 = theta
+    return np.exp(a) * np.array([[np.exp(d1), s12, s13, t1], [0.0, np.exp(d2), s23, t2], [0.0, 0.0, np.exp(d3), t3],
+                                 [0.0, 0.0, 0.0, 1.0]])
+
+
+def parameters_from_log_cholesky(theta) -> tuple[np.ndarray, np.ndarray]:
+    """The ten parameters of a link from its log-Cholesky coordinates
+    ``theta = (alpha, d1, d2, d3, s12, s23, s13, t1, t2, t3)`` (Rucker & Wensing 2022):
+    ``U = e^alpha [[e^d1, s12, s13, t1], [0, e^d2, s23, t2], [0, 0, e^d3, t3], [0, 0, 0, 1]]``,
+    the pseudo-inertia ``J = U U^T``: every theta is a physically consistent body (positive
+    mass, positive-definite inertia, the strict triangle inequality) and every such body
+    has one theta. Returns ``(pi, d pi / d theta)``, shapes (10,), (10, 10)."""
+    theta = np.asarray(theta, dtype=float)
+    U = _cholesky_factor(theta)
+    ea = np.exp(theta[0])
+    dU = np.zeros((10, 4, 4))
+    dU[0] = U
+    for k in range(3):
+        dU[1 + k, k, k] = ea * np.exp(theta[1 + k])
+    for k, (r, c) in enumerate(((0, 1), (1, 2), (0, 2), (0, 3), (1, 3), (2, 3))):
+        dU[4 + k, r, c] = ea
+    dJ = dU @ U.T + U @ np.swapaxes(dU, -1, -2)
+    return _pi_of_pseudo(U @ U.T), _pi_of_pseudo(dJ).T
+
+
+def log_cholesky_parameters(pi10) -> np.ndarray | None:
+    """The log-Cholesky coordinates of ten parameters, or None when they are not
+    physically consistent (the pseudo-inertia not positive definite)."""
+    J = _pseudo_inertia(np.asarray(pi10, dtype=float))
+    flip = np.eye(4)[::-1]
+    try:
+        L = np.linalg.cholesky(flip @ J @ flip)  # J = U U^T with U = flip L flip upper triangular
+    except np.linalg.LinAlgError:
+        return None
+    U = flip @ L @ flip
+    e = U[3, 3]
+    return np.array([np.log(e), *np.log(np.diag(U)[:3] / e), U[0, 1] / e, U[1, 2] / e, U[0, 2] / e,
+                     U[0, 3] / e, U[1, 3] / e, U[2, 3] / e])
+
+
+@dataclass(frozen=True, eq=False)
+class PhysicalFit:
+    """The base parameters' estimate constrained to physical consistency.
+
+    Attributes
+    ----------
+    parameters : ndarray, shape (10 n,)
+        Every link's ten parameters, each a rigid body (links the fit cannot move, those
+        with no mass in the model or that no sample excites, keep the model's).
+    estimate : ndarray, shape (r,)
+        Their base parameters, ``base.K @ parameters``.
+    chi2_increase : float
+        ``(estimate - ls)^T C^-1 (estimate - ls)``: how much the weighted residual (in
+        units of the noise) rises over the least squares' ``ls``; 0 when the least-squares
+        estimate is physically realizable.
+    max_z : float
+        ``max |estimate - ls| / standard error``.
+    least_squares_physical : bool
+        Whether the least-squares estimate is physically realizable: the fit reached it,
+        ``chi2_increase <= REALIZABLE_CHI2``. Found by an optimiser, not proven: a log
+        whose closest physical estimate lies on the boundary (a thin link) leaves a small
+        increase even when the estimate is realizable in the limit.
+    fitted : tuple of str
+        The links the fit moved.
+    success : bool
+        The optimiser's own verdict (scipy ``least_squares``).
+    """
+
+    parameters: np.ndarray
+    estimate: np.ndarray
+    chi2_increase: float
+    max_z: float
+    least_squares_physical: bool
+    fitted: tuple
+    success: bool
+
+    fitted_indices: tuple = ()
+
+    @property
+    def physical(self) -> bool:
+        """Every fitted link's parameters a rigid body's (checked again, not assumed; the
+        others are the model's, massless links among them)."""
+        return all(not physical_problems(self.parameters[10 * i:10 * i + 10]) for i in self.fitted_indices)
+
+
+def _link_scale(pi10: np.ndarray) -> np.ndarray:
+    """Each of a link's ten parameters' own unit: m, m l, m l^2 with l its radius of gyration."""
+    m = max(float(pi10[0]), 1e-6)
+    length = max(np.sqrt(max(float(pi10[4] + pi10[6] + pi10[9]), 0.0) / (2 * m)), 1e-2)
+    return np.array([m] + [m * length] * 3 + [m * length**2] * 6)
+
+
+def physical_fit(robot: Robot, base: BaseParameters, estimate, cov, Yw: np.ndarray | None = None) -> PhysicalFit:
+    """The physically consistent parameters closest to a least-squares estimate.
+
+    Minimises ``(K pi - beta)^T C^-1 (K pi - beta)`` (the weighted residual's rise over
+    the least squares' ``beta``, covariance ``C``) over every link's ten parameters in
+    log-Cholesky coordinates (:func:`parameters_from_log_cholesky`; Rucker & Wensing
+    2022), so each link stays a rigid body without constraints; a weak pull toward the
+    model's parameters (:data:`PHYSICAL_REGULARISATION` in each link's own units) fixes
+    the combinations no data sees. Solved by ``scipy.optimize.least_squares`` (trust
+    region, the exact Jacobian) from the model's parameters. Links with no mass in the
+    model (or not excited: all-zero columns of ``Yw``) keep the model's parameters.
+    """
+    from scipy.linalg import cholesky
+    from scipy.optimize import least_squares
+
+    beta = np.asarray(estimate, dtype=float)
+    pi_m = inertial_parameters(robot)
+    K = base.K
+    se = np.sqrt(np.diag(cov))
+    # C^-1 = L L^T: the residual L^T (K pi - beta), in standard errors (conditioned)
+    Cn = cov / np.outer(se, se)
+    Linv = cholesky(np.linalg.inv(0.5 * (Cn + Cn.T)), lower=True)  # (Cn)^-1 = Linv Linv^T
+    scales = [_link_scale(pi_m[10 * i:10 * i + 10]) for i in range(robot.n)]
+    fitted, thetas = [], []
+    for i in range(robot.n):
+        th = log_cholesky_parameters(pi_m[10 * i:10 * i + 10])
+        excited = Yw is None or np.abs(Yw[:, 10 * i:10 * i + 10]).max() > 0
+        if th is not None and excited:
+            fitted.append(i)
+            thetas.append(th)
+
+    def parameters(x):
+        pi, dpi = pi_m.copy(), np.zeros((10 * robot.n, 10 * len(fitted)))
+        for k, i in enumerate(fitted):
+            p, dp = parameters_from_log_cholesky(x[10 * k:10 * k + 10])
+            pi[10 * i:10 * i + 10] = p
+            dpi[10 * i:10 * i + 10, 10 * k:10 * k + 10] = dp
+        return pi, dpi
+
+    reg = np.concatenate([PHYSICAL_REGULARISATION / scales[i] for i in fitted]) if fitted else np.zeros(0)
+    rows = np.concatenate([np.arange(10 * i, 10 * i + 10) for i in fitted]) if fitted else np.zeros(0, int)
+
+    def fun(x):
+        pi, _ = parameters(x)
+        return np.concatenate([Linv.T @ ((K @ pi - beta) / se), reg * (pi[rows] - pi_m[rows])])
+
+    def jac(x):
+        _, dpi = parameters(x)
+        return np.concatenate([Linv.T @ ((K @ dpi) / se[:, None]), reg[:, None] * dpi[rows]])
+
+    success = True
+    pi = pi_m
+    if fitted:
+        sol = least_squares(fun, np.concatenate(thetas), jac=jac, method="lm", x_scale="jac", ftol=1e-12,
+                            xtol=1e-12, gtol=1e-12, max_nfev=400)
+        pi, success = parameters(sol.x)[0], bool(sol.success)
+    est = K @ pi
+    dz = Linv.T @ ((est - beta) / se)
+    increase = float(dz @ dz)
+    return PhysicalFit(pi, est, increase, float(np.abs((est - beta) / se).max()), increase <= REALIZABLE_CHI2,
+                       tuple(robot.link_names[i] for i in fitted), success, tuple(fitted))

@@ -235,3 +235,72 @@ def test_a_log_with_more_samples_than_the_limit_is_refused_before_it_is_decompre
     csv_path = _write_csv(tmp_path / "long.csv", t3, *_good(t3, 60))
     r = cli(["identify", "cincinnati_t3", csv_path])
     assert r.returncode == 2 and "more than 50 samples" in r.stderr and str(csv_path) in r.stderr, r.stderr
+
+
+# -- the estimate constrained to physical consistency (log-Cholesky) -------------------------------
+
+
+def test_log_cholesky_is_a_rigid_body_and_round_trips():
+    """Every theta is a physically consistent body; a consistent body's theta gives it
+    back; the Jacobian equals central differences; an inconsistent body has no theta."""
+    from cbkit.regressor import log_cholesky_parameters, parameters_from_log_cholesky, physical_problems
+
+    rng = np.random.default_rng(7)
+    for _ in range(50):
+        theta = rng.normal(size=10) * 1.5
+        pi, dpi = parameters_from_log_cholesky(theta)
+        assert physical_problems(pi) == [], pi
+        np.testing.assert_allclose(log_cholesky_parameters(pi), theta, rtol=0, atol=1e-9)
+        h = 1e-6
+        fd = np.array([(parameters_from_log_cholesky(theta + h * e)[0] - parameters_from_log_cholesky(theta - h * e)[0])
+                       / (2 * h) for e in np.eye(10)]).T
+        np.testing.assert_allclose(dpi, fd, rtol=0, atol=1e-6 * max(1.0, np.abs(fd).max()))
+    t3 = cbkit.load_robot("cincinnati_t3")
+    pi = inertial_parameters(t3)[:10].copy()
+    assert log_cholesky_parameters(pi) is not None
+    pi[0] = -1.0  # a negative mass
+    assert log_cholesky_parameters(pi) is None
+    pi = inertial_parameters(t3)[:10].copy()
+    pi[9] = 10 * (pi[4] + pi[6])  # Izz past Ixx + Iyy: the triangle inequality broken
+    assert physical_problems(pi) and log_cholesky_parameters(pi) is None
+
+
+@pytest.mark.parametrize("which", ["t3", "ur5"])
+def test_well_excited_log_both_estimates_agree_within_their_errors(which, t3):
+    robot = t3 if which == "t3" else _ur5()
+    result = identify(robot, *_log(robot, seed=0))
+    fit = result.consistent
+    assert fit.physical and len(fit.fitted) == sum(l.mass > 0 for l in robot.links)
+    for i in fit.fitted_indices:  # each fitted link a rigid body, checked on its own
+        from cbkit.regressor import physical_problems
+
+        assert physical_problems(fit.parameters[10 * i:10 * i + 10]) == []
+    assert fit.max_z < 1.0, fit.max_z  # the constrained estimate within one standard error of the least squares
+    np.testing.assert_allclose(fit.estimate, result.base.K @ fit.parameters)
+    # and it recovers the true base parameters as the least squares does
+    z = (fit.estimate - result.base.K @ inertial_parameters(robot)) / result.standard_error
+    assert np.abs(z).max() < 4.5
+
+
+def test_ill_posed_log_the_least_squares_is_not_physical_the_constrained_estimate_is(t3):
+    """30 samples at 30 % noise: the least-squares base parameters are no rigid bodies'
+    (the closest physical estimate raises chi2 by more than 1), the constrained one is."""
+    result = identify(t3, *_log(t3, n=30, seed=1, noise=0.3))
+    fit = result.consistent
+    assert not fit.least_squares_physical and fit.chi2_increase > 1.0, fit.chi2_increase
+    assert fit.physical
+    # without the constraint the least squares fits the log better: it is the unconstrained optimum
+    assert fit.max_z > 0.1
+
+
+def test_the_command_reports_both_estimates(t3, tmp_path):
+    good = _write_npz(tmp_path / "good.npz", *_log(t3, n=800, seed=2))
+    bad = _write_npz(tmp_path / "bad.npz", *_log(t3, n=30, seed=1, noise=0.3))
+    r = cli(["identify", "cincinnati_t3", good])
+    assert r.returncode == 0 and "physically consistent estimate (log-Cholesky" in r.stdout, r.stdout[-600:]
+    j = json.loads(cli(["identify", "cincinnati_t3", bad, "--json"]).stdout)
+    p = j["physical_estimate"]
+    assert p["physical"] and not p["least_squares_physical"] and p["chi2_increase"] > 1.0
+    assert set(p["links"]) == set(t3.link_names) and len(p["base_parameters"]) == j["rank"]
+    text = cli(["identify", "cincinnati_t3", bad]).stdout
+    assert "NOT physically realizable" in text

@@ -3,7 +3,8 @@
 The log is a CSV or NPZ file of measured joint values, rates, accelerations and torques
 (SI: rad, m, rad/s, m/s, N m, N). The command estimates the base parameters by weighted
 least squares (:func:`cbkit.regressor.identify`), prints them with their standard
-errors, names the links whose parameters differ from the model, and exits 0 when the log
+errors and the estimate constrained to physical consistency beside them
+(:func:`cbkit.regressor.physical_fit`), names the links whose parameters differ from the model, and exits 0 when the log
 agrees with the model, 1 when it differs, 2 on a bad file or argument.
 """
 
@@ -199,6 +200,28 @@ def _model_link(robot, name: str) -> np.ndarray:
     return inertial_parameters(robot)[10 * i:10 * i + 10]
 
 
+def _physical_json(robot, result) -> dict:
+    fit = result.consistent
+    return {"method": "log-Cholesky (Rucker & Wensing 2022), scipy least_squares",
+            "least_squares_physical": bool(fit.least_squares_physical), "physical": bool(fit.physical),
+            "chi2_increase": fit.chi2_increase, "max_z": fit.max_z, "converged": bool(fit.success),
+            "base_parameters": dict(zip(result.base.names, map(float, fit.estimate))),
+            "links": {robot.link_names[i]: dict(zip(PARAMETER_NAMES, map(float, fit.parameters[10 * i:10 * i + 10])))
+                      for i in fit.fitted_indices}}
+
+
+def _print_physical(robot, fit) -> None:
+    print("physically consistent estimate (log-Cholesky, every link a rigid body: mass > 0, inertia positive "
+          "definite, the triangle inequality):")
+    if fit.least_squares_physical:
+        print(f"  the least-squares estimate is physical (the constrained fit reaches it: chi2 + {fit.chi2_increase:.3g})")
+    else:
+        print(f"  the least-squares estimate is NOT physically realizable: the closest physical one raises chi2 by "
+              f"{fit.chi2_increase:.4g}, at most {fit.max_z:.3g} standard errors from it"
+              + ("" if fit.success else " (the optimiser stopped at its evaluation limit: the bound lies on the "
+                                        "edge of the physical set)"))
+
+
 def _cmd_identify(args) -> int:
     robot = robot_of(args)
     q, qd, qdd, tau = read_log(args.log, robot)
@@ -215,6 +238,7 @@ def _cmd_identify(args) -> int:
                                 for n, m, e, s in zip(result.base.names, result.model, result.estimate,
                                                       result.standard_error)],
             "physical": result.physical,
+            "physical_estimate": _physical_json(robot, result),
             "link_estimates": {name: {"model": dict(zip(PARAMETER_NAMES, map(float, _model_link(robot, name)))),
                                       "estimate": dict(zip(PARAMETER_NAMES, map(float, est)))}
                                for name, est in result.link_estimates.items()},
@@ -229,6 +253,7 @@ def _cmd_identify(args) -> int:
                                                                  zip(robot.velocity_names, result.sigma)))
         print(f"chi2 = {result.chi2:.4g} on {result.base.rank} degrees of freedom, p = {result.p_value:.3g} "
               f"(alpha {result.alpha:g})")
+        _print_physical(robot, result.consistent)
         if result.differs:
             print("DIFFERS: the log is not the model; links whose parameters differ: "
                   + (", ".join(result.links) or "none singled out (a change spread over the links)"))
