@@ -694,6 +694,23 @@ MUTANTS = [
            "origin @ shape_matrix(0.0, joint.h, 0.0, 0.0, 0.0), z, limit=_limit(*lim[0])))",
            "origin, z, limit=_limit(*lim[0])))",
            ("tests/test_universal_joint.py",)),
+    # -- issue 34: the app on a mechanism --
+    Mutant("app: a mechanism's move assembled from the home pose, not warm-started (the mode lost)", "cbkit/app/model.py",
+           "                q = assemble(r, start + delta * (s / steps), q)", "                q = assemble(r, start + delta * (s / steps))",
+           ("tests/test_app_loops.py",)),
+    Mutant("app: a mechanism's move in one jump, not followed in steps", "cbkit/app/model.py",
+           "        steps = int(min(ASSEMBLY_STEPS, max(1,", "        steps = int(min(1, max(1,", ("tests/test_app_loops.py",)),
+    Mutant("app: a pose out of reach shown as the tree pose (the last good pose not kept)", "cbkit/app/model.py",
+           "        except AssemblyError as exc:\n            last = self.file_units(self.q)[k]",
+           "        except AssemblyError as exc:\n            self.q[k] = target[held.index(k)]\n            last = self.file_units(self.q)[k]",
+           ("tests/test_app_loops.py",)),
+    Mutant("app: a mechanism's passive rates not completed by the velocity closure", "cbkit/app/model.py",
+           "        self.qd = velocity_closure(r, self.q, np.asarray(qd_held, dtype=float))",
+           "        self.qd = np.ones(r.nv); self.qd[_held_rates(r)] = qd_held",
+           ("tests/test_app_loops.py",)),
+    Mutant("app: a table edit whose mechanism cannot assemble at home taken", "cbkit/app/model.py",
+           "        if problems:  # a mechanism whose home pose does not assemble", "        if False:  # a mechanism whose home pose does not assemble",
+           ("tests/test_app_loops.py",)),
 ]
 
 

@@ -106,8 +106,9 @@ def test_the_warm_start_follows_the_assembly_mode_the_user_chose():
     assert model.next_mode()  # the other mode at the same crank angle: the crossed four-bar
     assert _mode(model) == 1 - home and model.q[0] == model.robot.home[0]
     np.testing.assert_allclose(_tip(model), _rocker_tips(model.q[0])[1 - home], atol=1e-10)
-    # a whole turn of the crank in drags of 15 deg, then one jump of 170 deg: the crossed mode kept
-    for value in [*np.arange(60.0, 360.0, 15.0), 175.0]:
+    # a jump of 140 deg (Newton from the pose before, at once, lands in the open mode there), a whole turn
+    # of the crank in drags of 15 deg, a jump of 170 deg: the crossed mode kept
+    for value in [200.0, *np.arange(60.0, 360.0, 15.0), 175.0]:
         model.set_variable(0, float(value))
         assert model.problem is None and _mode(model) == 1 - home, value
         np.testing.assert_allclose(_tip(model), _rocker_tips(model.q[0])[1 - home], atol=1e-10)
@@ -209,3 +210,25 @@ def test_the_app_never_throws_on_a_mechanism_and_shows_the_refusal():
         assert not app.mode_button.visible and app.assembly_html.content == ""
     finally:
         app.stop()
+
+
+def test_a_table_edit_that_breaks_the_mechanism_is_a_problem_and_the_last_valid_one_stays(tmp_path):
+    model = AppModel("four_bar")
+    model.set_variable(0, 80.0)
+    assert model.set_field(1, "r", "0.12")  # a longer crank: still a crank-rocker, re-assembled at once
+    assert model.robot.joints[0].r == 0.12 and np.abs(closure_residual(model.robot, model.q)).max() <= 1e-12
+    assert model.q[0] == pytest.approx(math.radians(80.0), abs=1e-15)
+    before = model.robot
+    assert not model.set_field(1, "r", "2.0")  # 2 m: the coupler and rocker cannot reach it anywhere
+    (problem,) = model.errors.values()
+    assert "loop 'coupler'" in problem and "residual" in problem and "\n" not in problem
+    assert model.robot is before and np.abs(closure_residual(model.robot, model.q)).max() <= 1e-12
+    # the same file loaded: refused in one line, naming the loop
+    from importlib import resources
+
+    text = (resources.files("cbkit.robots") / "mechanisms" / "four_bar.toml").read_text(encoding="utf-8")
+    path = tmp_path / "broken.toml"
+    path.write_text(text.replace("r = 0.1\n", "r = 2.0\n", 1))
+    with pytest.raises(InputError, match="loop 'coupler'") as e:
+        model.load(str(path))
+    assert "\n" not in str(e.value) and model.robot is before

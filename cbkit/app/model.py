@@ -29,7 +29,7 @@ from cbkit import (CBKitError, Robot, RobotFileError, bundled_robots, dynamic_sw
 from cbkit.drawing import link_polyline, loop_segments, save_drawing
 from cbkit.errors import InputError
 from cbkit.loops import (DOF, AssemblyError, acceleration_closure, assemble, closure_residual, degrees_of_freedom,
-                         velocity_closure)
+                         mechanism_problems, velocity_closure)
 from cbkit.robotfile import bundled_mechanisms
 from cbkit.model import JointType
 from cbkit.files import MAX_MODEL_BYTES, carries_mark, read_regular_file, write_text_atomic
@@ -414,6 +414,7 @@ class AppModel:
 
             info = parse_urdf(data)[0]
         _check_joints(str(spec) if bundled else str(path), robot)
+        _check_mechanism(str(spec) if bundled else str(path), robot)
         self.source = None if bundled else path
         self.bundled = spec if bundled else None
         self.urdf, self.urdf_folder = info, (path.parent if urdf else None)
@@ -448,6 +449,7 @@ class AppModel:
                 raise InputError(f"{label}: only a URDF's base can be freed here (a robot file's base is fixed)")
             robot = robot_from_toml(text, label)
         _check_joints(label, robot)
+        _check_mechanism(label, robot)
         self.source = None
         self.bundled = None
         self.urdf, self.urdf_folder = info, None  # an upload has no folder: its meshes cannot be found
@@ -570,6 +572,10 @@ class AppModel:
                     self.errors.setdefault((where, m.group(2)), m.group(3))
                 else:  # a problem of the [sweep] or [spaces] tables: shown above the form
                     self.errors[(None, f"problem {n + 1}")] = problem
+            return False
+        problems = mechanism_problems(robot) if robot.loops else []
+        if problems:  # a mechanism whose home pose does not assemble: the last valid robot stays
+            self.errors = {(None, f"problem {n + 1}"): p for n, p in enumerate(problems)}
             return False
         self.errors = {}
         self._set_robot(robot, fresh=False)
@@ -1238,6 +1244,15 @@ def _check_size(label: str, data: bytes, urdf: bool) -> None:
     if count > MAX_APP_JOINTS:
         raise InputError(f"{label}: {count:,} joints; the app shows at most {MAX_APP_JOINTS} (MAX_APP_JOINTS), "
                          "each a row of the table and a slider; cbkit's commands (fk, compare, ...) take it")
+
+
+def _check_mechanism(label: str, robot: Robot) -> None:
+    """Refuse a mechanism that does not work at its home pose (it does not assemble there,
+    or its closures remove every degree of freedom): one line naming the loop
+    (:func:`cbkit.loops.mechanism_problems`, as ``cbkit table`` does)."""
+    problems = mechanism_problems(robot) if robot.loops else []
+    if problems:
+        raise InputError(f"{label}: " + "; ".join(problems))
 
 
 def _check_joints(label: str, robot: Robot) -> None:
