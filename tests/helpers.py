@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import contextlib
 import io
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -15,7 +16,8 @@ import cbkit
 from cbkit.validation.suite import scaled_error
 
 __all__ = ["ARM", "BUNDLED", "RANDOM_SEEDS", "random_states", "tree_states", "CLIResult", "cli", "scaled", "png_has_content",
-           "T3", "t3_text", "one_line_error", "refused_in_one_line", "FLOATING", "quiet_import", "PinocchioTwin"]
+           "T3", "t3_text", "one_line_error", "refused_in_one_line", "FLOATING", "quiet_import", "PinocchioTwin",
+           "gone", "wait_gone"]
 
 BUNDLED = cbkit.bundled_robots()
 #: the bundled robot the command-line tests run on
@@ -178,3 +180,24 @@ class PinocchioTwin:
         V = np.zeros(self.model.nv)
         V[self.iv] = v
         return V
+
+
+def gone(pid: int) -> bool:
+    """The process has ended (or is a zombie no one waits for)."""
+    try:
+        with open(f"/proc/{pid}/stat") as fh:
+            return fh.read().rsplit(")", 1)[1].split()[0] in ("Z", "X")
+    except OSError:
+        return True
+
+
+def wait_gone(pids, seconds: float = 60.0) -> list[int]:
+    """The pids still running after waiting up to ``seconds`` (not a speed check: a bound
+    on a test that would otherwise wait for ever)."""
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        alive = [p for p in pids if not gone(p)]
+        if not alive:
+            return []
+        time.sleep(0.2)
+    return [p for p in pids if not gone(p)]

@@ -16,29 +16,7 @@ import numpy as np
 import pytest
 
 from cbkit.errors import EngineError
-from tests.helpers import ARM, cli, refused_in_one_line
-
-
-
-def _gone(pid: int) -> bool:
-    """The process has ended (or is a zombie no one waits for)."""
-    try:
-        with open(f"/proc/{pid}/stat") as fh:
-            return fh.read().rsplit(")", 1)[1].split()[0] in ("Z", "X")
-    except OSError:
-        return True
-
-
-def _wait_gone(pids, seconds: float = 60.0) -> list[int]:
-    """The pids still running after waiting up to ``seconds`` (not a speed check: a bound
-    on a test that would otherwise wait for ever)."""
-    end = time.monotonic() + seconds
-    while time.monotonic() < end:
-        alive = [p for p in pids if not _gone(p)]
-        if not alive:
-            return []
-        time.sleep(0.2)
-    return [p for p in pids if not _gone(p)]
+from tests.helpers import ARM, cli, gone, refused_in_one_line, wait_gone
 
 
 def test_pybullet_ends_the_process_on_a_joint_without_a_name_and_the_adapter_refuses_it(tmp_path):
@@ -151,7 +129,7 @@ def test_the_worker_s_log_has_no_name_in_the_temporary_folder_and_still_gives_th
     with pytest.raises(EngineError) as err:
         isolated.run_isolated(_say_and_abort, what="drake: x.urdf")
     assert err.value.one_line() == "drake: x.urdf: engine crashed: SIGABRT (signal 6): the engine's last words"
-    assert _wait_gone([pid], 30) == []
+    assert wait_gone([pid], 30) == []
 
 
 _PARENT = """
@@ -168,10 +146,10 @@ def test_a_worker_whose_caller_is_killed_ends_even_in_the_middle_of_a_call():
     try:
         worker = int(parent.stdout.readline())
         time.sleep(1.0)  # the worker inside time.sleep(600)
-        assert not _gone(worker)
+        assert not gone(worker)
         parent.send_signal(signal.SIGKILL)
         parent.wait(30)
-        assert _wait_gone([worker], 30) == [], "the worker outlived its killed caller"
+        assert wait_gone([worker], 30) == [], "the worker outlived its killed caller"
     finally:
         parent.kill()
         parent.wait()

@@ -18,8 +18,7 @@ import numpy as np
 import pytest
 
 from cbkit.errors import CBKitError, InputError
-from tests.helpers import ARM, cli
-from tests.test_engine_isolation import _gone, _wait_gone
+from tests.helpers import ARM, cli, gone, wait_gone
 
 CBKIT = [sys.executable, "-c", "from cbkit.cli import console; console()"]
 
@@ -80,10 +79,10 @@ def test_a_killed_parent_leaves_no_pool_worker(how):
     parent = subprocess.Popen([sys.executable, "-c", _POOL_PARENT], stdout=subprocess.PIPE, text=True)
     try:
         workers = [int(p) for p in parent.stdout.readline().split()]
-        assert len(workers) == 2 and not any(_gone(w) for w in workers)
+        assert len(workers) == 2 and not any(gone(w) for w in workers)
         parent.send_signal(how)
         parent.wait(30)
-        assert _wait_gone(workers, 30) == [], "pool workers outlived their killed parent"
+        assert wait_gone(workers, 30) == [], "pool workers outlived their killed parent"
     finally:
         parent.kill()
         parent.wait()
@@ -121,7 +120,7 @@ def test_ctrl_c_into_compare_jobs_2_is_130_one_line_and_no_worker_left(tmp_path)
              and "compil" not in ln]
     assert lines == ["cbkit: interrupted"], err
     assert "Traceback" not in err
-    assert _wait_gone(workers, 30) == [], "workers left after Ctrl-C"
+    assert wait_gone(workers, 30) == [], "workers left after Ctrl-C"
 
 
 @pytest.fixture
