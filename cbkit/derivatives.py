@@ -972,11 +972,12 @@ def _frame_motion(robot: Robot, Q, V, A, frame, reference: str):
 
 
 def _frame_derivatives(robot: Robot, q, qd, qdd, frame, reference: str):
-    q, qd, qdd = joint_state(robot, q, qd, qdd)
-    batch = q.shape[:-1]
-    Q, V, A = q.reshape(-1, robot.nq), qd.reshape(-1, robot.nv), qdd.reshape(-1, robot.nv)
-    E = spatial_tree(robot).E
-    vel, acc = _frame_motion(robot, Q, V, A, frame, reference)
+    batch, Q, V, A = _flat(robot, q, qd, qdd, "qdd")  # checked, within the batch budget
+    st = spatial_tree(robot)
+    E = st.E
+    parts = [_frame_motion(robot, Q[c], V[c], A[c], frame, reference)
+             for c in chunks(robot, Q.shape[0], per_state=24 * st.ns * 6 + 16 * st.nb)]
+    vel, acc = ([np.concatenate([p[w][k] for p in parts]) for k in range(len(parts[0][w]))] for w in (0, 1))
 
     def shaped(x):  # (N, ns, 6) tangents -> (..., 6, nv)
         return (np.swapaxes(x, -1, -2) @ E).reshape(batch + (6, robot.nv))
@@ -1011,7 +1012,7 @@ def frame_velocity_derivatives(robot: Robot, q, qd, *, frame=None, reference: st
     dv_dq, dv_dqd : ndarray, shape (..., 6, nv)
     """
     q, qd, _ = joint_state(robot, q, qd)
-    (_, vq, vv), _ = _frame_derivatives(robot, q, qd, np.zeros_like(qd), frame, reference)
+    (_, vq, vv), _ = _frame_derivatives(robot, q, qd, np.zeros(qd.shape), frame, reference)
     return vq, vv
 
 
@@ -1111,7 +1112,6 @@ def _loop_terms(robot: Robot, loop, Q, V, A, f):
 
 
 def _frame_pose(robot: Robot, Q, frame) -> np.ndarray:
-    st = spatial_tree(robot)
     body, X = _frame_body(robot, frame)
     if body < 0:
         return np.broadcast_to(X, (Q.shape[0], 4, 4))

@@ -827,3 +827,18 @@ def test_closed_forward_dynamics_derivatives_refuse_what_they_cannot_differentia
         closed_forward_dynamics_derivatives(dataclasses.replace(robot, loops=(distance,)), robot.home, z, z)
     with pytest.raises(cbkit.InputError):
         closed_forward_dynamics_derivatives(robot, robot.home, np.full(robot.nv, np.inf), z)
+
+
+def test_frame_derivatives_of_a_batch_in_chunks_equal_one_pass(monkeypatch):
+    import cbkit.derivatives as der
+
+    robot = cbkit.random_robot(42, types="RPSF")
+    q, qd, qdd = random_states(robot, 7, 17)
+    whole = der.frame_acceleration_derivatives(robot, q, qd, qdd)
+    monkeypatch.setattr(der, "WORK_VALUES", 1)  # one state a chunk
+    for a, b in zip(whole, der.frame_acceleration_derivatives(robot, q, qd, qdd)):
+        np.testing.assert_array_equal(a, b)
+    one = der.frame_velocity_derivatives(robot, q[3], qd[3])
+    for a, b in zip(one, der.frame_velocity_derivatives(robot, q, qd)):
+        assert a.shape == (6, robot.nv)
+        np.testing.assert_allclose(a, b[3], rtol=0, atol=1e-14)
