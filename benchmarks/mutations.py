@@ -711,6 +711,25 @@ MUTANTS = [
     Mutant("app: a table edit whose mechanism cannot assemble at home taken", "cbkit/app/model.py",
            "        if problems:  # a mechanism whose home pose does not assemble", "        if False:  # a mechanism whose home pose does not assemble",
            ("tests/test_app_loops.py",)),
+    # -- issue 36: RK4 transition, frame and closed-chain derivatives, the physical estimate --
+    Mutant("derivatives: an RK4 stage's tangent without its c_i (the step itself right)", "cbkit/derivatives.py",
+           "dqi = D0 @ P0 + h * c * D1 @ dvs[-1]", "dqi = D0 @ P0 + h * D1 @ dvs[-1]",
+           ("tests/test_derivatives.py::test_rk4_transition_and_its_jacobians_match_mujocos_rk4",)),
+    Mutant("derivatives: a frame's LWA dv/dq without the origin's own motion w x dp", "cbkit/derivatives.py",
+           "                lin = lin + cross(x[:, None, 3:], dp)", "                lin = lin",
+           ("tests/test_derivatives.py::test_frame_velocity_and_acceleration_derivatives_match_pinocchio",)),
+    Mutant("derivatives: a frame's LOCAL derivative without the frame's turn", "cbkit/derivatives.py",
+           "                        d = d - cross(w_dir, yh[:, None])", "                        d = d",
+           ("tests/test_derivatives.py::test_frame_velocity_and_acceleration_derivatives_match_pinocchio",)),
+    Mutant("derivatives: a loop force's turn with frame A taken with the wrong sign", "cbkit/derivatives.py",
+           "        dh += np.einsum(\"nri,njr->nij\", dJc[:, half], dF)", "        dh -= np.einsum(\"nri,njr->nij\", dJc[:, half], dF)",
+           ("tests/test_derivatives.py::test_closed_forward_dynamics_derivatives_against_central_differences",)),
+    Mutant("regressor: the pseudo-inertia's Sigma from tr(I), not tr(I)/2 (the triangle inequality lost)",
+           "cbkit/regressor.py", "J[:3, :3] = 0.5 * np.trace(Io) * np.eye(3) - Io", "J[:3, :3] = np.trace(Io) * np.eye(3) - Io",
+           ("tests/test_identify.py::test_log_cholesky_is_a_rigid_body_and_round_trips",)),
+    Mutant("regressor: an unrealizable least squares reported physical", "cbkit/regressor.py",
+           "increase <= REALIZABLE_CHI2,", "increase <= 1e6 * REALIZABLE_CHI2 * 1e6,",
+           ("tests/test_identify.py::test_ill_posed_log_the_least_squares_is_not_physical_the_constrained_estimate_is",)),
 ]
 
 
