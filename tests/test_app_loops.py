@@ -232,3 +232,16 @@ def test_a_table_edit_that_breaks_the_mechanism_is_a_problem_and_the_last_valid_
     with pytest.raises(InputError, match="loop 'coupler'") as e:
         model.load(str(path))
     assert "\n" not in str(e.value) and model.robot is before
+
+
+def test_the_page_says_what_is_the_spanning_trees():
+    from cbkit.app.ui import App
+
+    app = App(AppModel("five_bar"), port=0)
+    try:
+        assert "loop closure (tip)" in app.table_msg.content and "kept from the file" in app.table_msg.content
+        assert "spanning tree" in app.bars_html.content
+        app._refresh_dynamics()
+        assert "spanning tree is swept" in app.dyn_msg.content
+    finally:
+        app.stop()

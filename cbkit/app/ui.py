@@ -489,6 +489,12 @@ class App:
         elif errors:
             self.table_msg.content = ("<span style='color:#c00'>**The table has problems; the drawing shows the last "
                                       "valid robot.**</span>" + "".join(f"<br>&#9888; {html.escape(o)}" for o in other))
+        elif self.model.is_mechanism:
+            r = self.model.robot
+            self.table_msg.content = (f"A mechanism: its {len(r.loops)} loop closure{'s' if len(r.loops) > 1 else ''} ("
+                                      + ", ".join(_name(loop.name) for loop in r.loops)
+                                      + "), named frames and actuated joints are kept from the file (not edited here); "
+                                        "every edit is assembled again.")
         else:
             self.table_msg.content = ""
 
@@ -1086,6 +1092,10 @@ class App:
                      f"<th>M</th></tr>{err}</table>")
         parts += [f"<p style='font-size:0.8em'>{html.escape(n)}: not loaded ({html.escape(m)})</p>"
                   for n, m in c.refused.items()]
+        if r.loops:
+            parts.append("<p style='font-size:0.8em'>A mechanism: the engines check its spanning tree (the loops cut "
+                         "open) at this assembled state; its closures are checked by <code>validation/loops_check.py"
+                         "</code> (<code>cbkit validate</code>).</p>")
         with self.lock:
             if self.model.robot == state[0] and not getattr(self, "_stopped", False):
                 self.val_html.content = "".join(parts)
