@@ -286,7 +286,11 @@ def test_constrained_dynamics_agree_with_mujocos_reading_of_the_file_within_its_
         err, bound = _mujoco_soft(robot, path, d)
         assert err <= bound, (d, err, bound)
         errors.append(err)
+    print(f"{mechanism}: against MuJoCo at d = file's, 0.99, 0.9999: {errors}")
     assert errors[0] > errors[1] > errors[2] and errors[2] < 0.01 * errors[0], errors
+    if mechanism == "four_bar":  # well conditioned: the error is proportional to the softness (1-d)/d
+        per = [e / ((1 - d) / d) for e, d in zip(errors[1:], (0.99, 0.9999))]
+        assert 0.8 < per[1] / per[0] < 1.25, per
 
 
 def _pinocchio_of_the_file(path):
@@ -352,8 +356,9 @@ def test_constrained_dynamics_equal_pinocchios_reading_of_the_same_file(tmp_path
         M = np.triu(M) + np.triu(M, 1).T
         gen_theirs[i] = (t - M @ a - pin.nle(model, data, x, v))[iv]  # J_c^T lambda
     gen_ours = np.einsum("nji,nj->ni", L.closure_jacobian(robot, q), ours.forces)
-    assert float(scaled_error(theirs, ours.qdd)[1].max()) < 1e-9
-    assert float(scaled_error(gen_theirs, gen_ours)[1].max()) < 1e-9
+    errors = float(scaled_error(theirs, ours.qdd)[1].max()), float(scaled_error(gen_theirs, gen_ours)[1].max())
+    print(f"{form}: against Pinocchio's MJCF reading: qdd {errors[0]:.2g}, J_c^T f {errors[1]:.2g}")
+    assert max(errors) < 1e-9, errors
 
 
 @pytest.mark.parametrize("mechanism", ["four_bar", "spatial"])
