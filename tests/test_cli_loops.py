@@ -174,7 +174,7 @@ def test_validate_and_compare_and_baseline_say_the_engines_take_the_spanning_tre
     assert len([n for n in _notes(r.stderr) if "loops_check" in n]) == 1
     r = cli(["baseline", "four_bar", "-o", tmp_path / "b.json", "--states", "3"])
     assert r.returncode == 0, r.stderr
-    assert len([n for n in _notes(r.stderr) if "loops_check" in n]) == 1
+    assert len([n for n in _notes(r.stderr) if "loop definitions" in n and "J_c^T f" in n]) == 1
     r = cli(["validate", "bendix_aa_cnc", "--states", "3", "--engines", "pinocchio", "--report", tmp_path / "w",
              "--no-progress"])
     assert not _notes(r.stderr)
@@ -185,11 +185,12 @@ def test_check_and_diff_say_they_take_the_spanning_tree(tmp_path):
     assert cli(["baseline", "four_bar", "-o", base, "--states", "3"]).returncode == 0
     r = cli(["check", base, "four_bar"])
     assert r.returncode == 0, r.stderr
-    assert len([n for n in _notes(r.stderr) if "spanning tree" in n and "loops_check" in n]) == 1
+    assert len([n for n in _notes(r.stderr) if "spanning tree" in n and "J_c^T f" in n]) == 1
     r = cli(["diff", "four_bar", "four_bar", "--states", "3"])
     assert r.returncode == 0, r.stderr
     notes = _notes(r.stderr)
-    assert len(notes) == 2 and all("loop closures are not compared" in n for n in notes)
+    assert len(notes) == 2 and all("loop closures by definition" in n for n in notes)
+    assert "Loop closures (type, frames and where they sit" in r.stdout and "the same: coupler" in r.stdout
     r = cli(["diff", "cincinnati_t3", "cincinnati_t3", "--states", "3"])
     assert r.returncode == 0 and not _notes(r.stderr)
 
@@ -260,3 +261,102 @@ def test_compare_of_a_mechanism_refuses_the_tree_options_in_one_line(option):
     r = cli(["compare", "four_bar", "--engines", "pinocchio", *option])
     assert r.returncode == 2 and not r.stdout
     assert len(r.stderr.strip().splitlines()) == 1 and "not for a mechanism" in r.stderr
+
+
+# -- diff, baseline and check of a mechanism: the loop definitions and the closed dynamics ----
+
+def _variant(tmp_path, name: str, old: str, new: str):
+    from pathlib import Path
+
+    src = Path(cbkit.__file__).resolve().parent.parent / "robots" / "mechanisms" / "four_bar.toml"
+    text = src.read_text()
+    assert old in text
+    path = tmp_path / name
+    path.write_text(text.replace(old, new))
+    return path
+
+
+def test_diff_names_a_changed_loop_and_the_actuated_set(tmp_path):
+    base = _variant(tmp_path, "a.toml", 'type = "point"', 'type = "point"')
+    hinge = _variant(tmp_path, "b.toml", 'type = "point"', 'type = "hinge"')
+    r = cli(["diff", base, hinge, "--states", "3"])
+    assert r.returncode == 1, r.stdout + r.stderr
+    assert "- **loop 'coupler': type: point -> hinge**" in r.stdout
+    assert r.stdout.startswith(f"# {base} vs {hinge}: 1 parameter(s) differ")
+    both = _variant(tmp_path, "c.toml", '"crank",\n]', '"crank",\n    "rocker",\n]')
+    r = cli(["diff", base, both, "--states", "3"])
+    assert r.returncode == 1 and "- **actuated: crank -> crank, rocker**" in r.stdout
+
+
+def test_diff_of_a_moved_loop_frame_and_of_a_removed_loop(tmp_path):
+    from dataclasses import replace
+
+    from cbkit.validation.diff import diff_robots
+
+    a = cbkit.load_robot("four_bar")
+    f = a.frames[1]
+    pose = np.array(f.pose, float).reshape(4, 4)
+    pose[0, 3] += 0.01
+    moved = replace(a, frames=(a.frames[0], replace(f, pose=tuple(pose.ravel()))))
+    d = diff_robots(a, moved, states=3)
+    assert d.loops == (f"loop 'coupler': frame 'rocker_tip' moved on rocker_link: xyz [{pose[0, 3] - 0.01:g}, 0, 0] -> "
+                       f"[{pose[0, 3]:g}, 0, 0]",) and not d.identical
+    pose[0, 3] -= 0.01 - 1e-13  # below the robots' 1e-9 of their length: the same
+    assert diff_robots(a, replace(moved, frames=(a.frames[0], replace(f, pose=tuple(pose.ravel())))), states=3).identical
+    d = diff_robots(a, replace(a, loops=()), states=3)
+    assert d.loops[0] == "loop 'coupler': removed (in A only: point between coupler_tip, rocker_tip)"
+
+
+def test_a_mechanisms_baseline_records_and_checks_its_closed_dynamics(tmp_path):
+    from cbkit.validation.regression import check_baseline_file, read_baseline_file
+
+    path = _variant(tmp_path, "m.toml", 'type = "point"', 'type = "point"')
+    base = tmp_path / "b.json"
+    assert cli(["baseline", path, "-o", base, "--states", "4"]).returncode == 0
+    mech = read_baseline_file(base)["mechanism"]
+    assert [l["name"] for l in mech["loops"]] == ["coupler"] and mech["actuated"] == ["crank"]
+    robot = cbkit.load_robot(path)
+    # the stored closed states close the loops (to the 12 digits stored) and hold the mechanism's dynamics
+    assert np.abs(loops.closure_residual(robot, mech["q"])).max() < 1e-10
+    assert np.abs(loops.closure_jacobian(robot, mech["q"]) @ mech["qd"][..., None]).max() < 1e-10
+    d = loops.constrained_forward_dynamics(robot, mech["q"], mech["qd"], mech["tau"])
+    assert np.abs(d.qdd - mech["results"]["qdd"]).max() < 1e-9 * max(1, np.abs(d.qdd).max())
+    report = check_baseline_file(base, robot)
+    assert report.passed and report.errors["mechanism qdd"] < 1e-10 and "mechanism constraint_force" in report.errors
+    # a changed closure: named, and the closed dynamics move (the tree's do not)
+    weld = _variant(tmp_path, "m.toml", 'type = "point"', 'type = "weld"')
+    r = cli(["check", base, weld])
+    assert r.returncode == 1, r.stdout + r.stderr
+    assert "- loop 'coupler': type: point -> weld" in r.stdout
+    assert "| mechanism qdd |" in r.stdout and "| tau |" not in r.stdout
+
+
+def test_a_baseline_of_a_tree_checked_against_a_mechanism_says_the_loops_are_not_recorded(tmp_path):
+    from dataclasses import replace
+
+    from cbkit.validation.regression import baseline_record, check_baseline_file, write_baseline_file
+
+    robot = cbkit.load_robot("four_bar")
+    write_baseline_file(tmp_path / "t.json", baseline_record(replace(robot, loops=(), actuated=None), 3))
+    report = check_baseline_file(tmp_path / "t.json", robot)
+    assert not report.passed
+    assert report.changes[-1].startswith("the model has loop closures (coupler) that the baseline does not record")
+
+
+@pytest.mark.parametrize("edit, message", [
+    (lambda m: m.pop("tau"), "'mechanism' misses tau"),
+    (lambda m: m["results"]["qdd"][0].__setitem__(0, "x"), "'mechanism.results.qdd' holds 'x', not a number"),
+    (lambda m: m["qd"].pop(), "the mechanism's states disagree in shape"),
+    (lambda m: m["loops"][0].__setitem__("ratio", None), "'mechanism.loops[0].ratio' must be a finite number"),
+    (lambda m: m["loops"][0]["frames"][0].__setitem__("xyz", [0, 0]), "frames[0].xyz' must be 3 numbers"),
+])
+def test_a_corrupt_mechanism_record_is_one_line_naming_the_key(tmp_path, edit, message):
+    from cbkit.validation.regression import BaselineError, baseline_record, read_baseline_file, write_baseline_file
+
+    path = tmp_path / "b.json"
+    write_baseline_file(path, baseline_record(cbkit.load_robot("four_bar"), 3))
+    data = json.loads(path.read_text())
+    edit(data["mechanism"])
+    path.write_text(json.dumps(data))
+    with pytest.raises(BaselineError, match=message.replace("(", r"\(").replace("[", r"\[")):
+        read_baseline_file(path)

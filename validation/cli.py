@@ -304,7 +304,8 @@ def _cmd_baseline(args) -> int:
 
     _numbers(args, "states", "seed", "gravity")
     robot = load_model(args.model, args.base, args.tip, gravity=args.gravity, floating=args.floating)
-    spanning_tree_note(robot, "the baseline records")
+    spanning_tree_note(robot, "the baseline records", "and the closed mechanism: its loop definitions and actuated "
+                                                      "set, and its constrained qdd and J_c^T f at assembled states")
     from cbkit.state import check_budget
     from cbkit.validation.compare import _work_per_state
     from cbkit.validation.regression import stored_model_spec
@@ -338,7 +339,8 @@ def _cmd_check(args) -> int:
     gravity = stored.get("gravity")  # checked finite by read_baseline_file
     gravity = 9.81 if gravity is None else gravity
     robot = load_model(spec, base, tip, gravity=float(gravity), floating=floating)
-    spanning_tree_note(robot, "the check recomputes")
+    spanning_tree_note(robot, "the check recomputes", "and the closed mechanism's constrained qdd and J_c^T f, and "
+                                                      "compares its loop definitions, if the baseline records them")
     report = check_baseline_file(args.baseline, robot)
     for note in report.notes:
         print(f"note: {note}")
@@ -360,7 +362,8 @@ def _cmd_diff(args) -> int:
     a = load_model(args.a, args.base, args.tip, floating=args.floating)
     b = load_model(args.b, args.base, args.tip, floating=args.floating)
     for robot in (a, b):
-        spanning_tree_note(robot, "the diff compares", "its loop closures are not compared")
+        spanning_tree_note(robot, "the diff compares", "and its loop closures by definition (type, frames, "
+                                                       "parameters, the actuated set)")
     d = diff_robots(a, b, states=args.states, seed=args.seed)
     text = diff_markdown(d, str(args.a), str(args.b))
     sys.stdout.write(text)

@@ -24,7 +24,7 @@ import numpy as np
 
 from cbkit.dynamics import inverse_dynamics
 from cbkit.randomize import random_states
-from cbkit.kinematics import forward_kinematics
+from cbkit.kinematics import forward_kinematics, resolve_frame
 from cbkit.notation import com_in_body
 from cbkit.errors import CBKitError
 from cbkit.model import JointType, Robot
@@ -32,7 +32,7 @@ from cbkit.model import JointType, Robot
 from .suite import robot_floors, scaled_error
 from .tolerances import tolerance
 
-__all__ = ["RobotDiff", "diff_robots", "diff_markdown", "write_diff_report"]
+__all__ = ["RobotDiff", "diff_robots", "diff_markdown", "write_diff_report", "loop_records", "loop_changes"]
 
 _REL = 1e-9  # parameters equal to this relative precision (printed URDFs round) count as the same
 
@@ -43,6 +43,11 @@ class RobotDiff:
 
     Attributes
     ----------
+    loops : tuple of str
+        One line per changed loop closure definition (``loop 'name': field: A -> B``, a loop
+        added or removed) and a changed actuated set; each counts in ``changed``.
+    loop_names : tuple of str
+        The loops of A and B (empty: neither has loops).
     header : tuple of str
         Column names of ``rows``.
     rows : tuple of tuple
@@ -71,6 +76,8 @@ class RobotDiff:
     renamed: int = 0
     ee_relative: float | None = None
     tau_relative: float | None = None
+    loops: tuple = ()
+    loop_names: tuple = ()
 
     @property
     def identical(self) -> bool:
@@ -165,6 +172,62 @@ def _renamed_parent(a: Robot, b: Robot, i: int) -> bool:
     return i < a.n and i < b.n and a.parents[i] == b.parents[i]
 
 
+def loop_records(robot: Robot) -> dict:
+    """A robot's loop closures as JSON-ready data (``cbkit diff`` compares them, a baseline
+    stores them): per loop its name, type, frames (each its name, the link it sits on, its
+    position and rotation there), length, coupled joints, ratio and offset; then the
+    actuated variables' names."""
+    loops = []
+    for loop in robot.loops:
+        frames = []
+        for f in loop.frames:
+            _, link, pose = resolve_frame(robot, f)
+            pose = np.asarray(pose, float)
+            frames.append({"name": f, "link": "base" if link < 0 else robot.link_names[link],
+                           "xyz": [float(v) for v in pose[:3, 3]], "rotation": [float(v) for v in pose[:3, :3].ravel()]})
+        loops.append({"name": loop.name, "type": loop.type, "frames": frames,
+                      "length": None if loop.length is None else float(loop.length), "joints": list(loop.joints),
+                      "ratio": float(loop.ratio), "offset": float(loop.offset)})
+    actuated = [robot.variable_names[k] for k in robot.actuated_variables]
+    return {"loops": loops, "actuated": actuated}
+
+
+def loop_changes(old: dict, new: dict, length: float = 1.0, sides: tuple[str, str] = ("A", "B")) -> list[str]:
+    """What differs between two :func:`loop_records`, one line each, loops matched by name:
+    a loop added or removed; its type, frames (names, links, positions against ``length``,
+    the robots' scale, and rotations), length, joints, ratio, offset; the actuated set."""
+    out = []
+    la, lb = {l["name"]: l for l in old["loops"]}, {l["name"]: l for l in new["loops"]}
+    for name in list(la) + [n for n in lb if n not in la]:
+        x, y = la.get(name), lb.get(name)
+        if x is None or y is None:
+            loop = x or y
+            ends = ", ".join([f["name"] for f in loop["frames"]] or loop["joints"])
+            out.append(f"loop {name!r}: {f'removed (in {sides[0]} only' if y is None else f'added (in {sides[1]} only'}: "
+                       f"{loop['type']} between {ends})")
+            continue
+        fa, fb = [f["name"] for f in x["frames"]], [f["name"] for f in y["frames"]]
+        for label, va, vb, unit in (("type", x["type"], y["type"], None), ("frames", fa, fb, None),
+                                    ("joints", x["joints"], y["joints"], None),
+                                    ("length [m]", x["length"], y["length"], length),
+                                    ("ratio", x["ratio"], y["ratio"], 1.0), ("offset", x["offset"], y["offset"], 1.0)):
+            same = va == vb if unit is None or va is None or vb is None else _same(va, vb, unit)
+            if not same:
+                show = lambda v: ", ".join(v) if isinstance(v, list) else _show(v)  # noqa: E731
+                out.append(f"loop {name!r}: {label}: {show(va)} -> {show(vb)}")
+        if fa == fb:  # the same frame names: where they sit
+            for f, g in zip(x["frames"], y["frames"]):
+                if f["link"] != g["link"]:
+                    out.append(f"loop {name!r}: frame {f['name']!r}: on link {f['link']} -> {g['link']}")
+                elif not (_same(f["xyz"], g["xyz"], length) and _same(f["rotation"], g["rotation"])):
+                    out.append(f"loop {name!r}: frame {f['name']!r} moved on {f['link']}: xyz "
+                               f"{_fmt(f['xyz'], length)} -> {_fmt(g['xyz'], length)}"
+                               + ("" if _same(f["rotation"], g["rotation"]) else " (and turned)"))
+    if old["actuated"] != new["actuated"] and (old["loops"] or new["loops"]):
+        out.append(f"actuated: {', '.join(old['actuated']) or '(none)'} -> {', '.join(new['actuated']) or '(none)'}")
+    return out
+
+
 def diff_robots(a: Robot, b: Robot, states: int = 200, seed: int = 0) -> RobotDiff:
     """Compare two robots parameter by parameter, and by effect over seeded states.
 
@@ -224,7 +287,11 @@ def diff_robots(a: Robot, b: Robot, states: int = 200, seed: int = 0) -> RobotDi
             note += f"{'; ' if note else ''}{label}: {x:g} -> {y:g}"
     joint_of = [i for i, j in enumerate(a.joints) if j.mimic is None for _ in range(j.type.nvel)]
     labels = tuple(f"{v} (joint {a.joint_names[i]})" for v, i in zip(a.velocity_names, joint_of))
-    return RobotDiff(header, tuple(rows), changed, ee, tau, labels, states, note, renamed, ee_rel, tau_rel)
+    loop_lines = loop_changes(loop_records(a), loop_records(b), units["length"])
+    changed += len(loop_lines)
+    names = tuple(dict.fromkeys([l.name for l in a.loops] + [l.name for l in b.loops]))
+    return RobotDiff(header, tuple(rows), changed, ee, tau, labels, states, note, renamed, ee_rel, tau_rel,
+                     tuple(loop_lines), names)
 
 
 def diff_markdown(d: RobotDiff, name_a: str, name_b: str) -> str:
@@ -238,6 +305,11 @@ def diff_markdown(d: RobotDiff, name_a: str, name_b: str) -> str:
         cells = [f"**{t}**" if ch else t for t, ch in row[1:]]
         lines.append(f"| {row[0]} | " + " | ".join(cells) + " |")
     lines.append("")
+    if d.loop_names:
+        lines += ["Loop closures (type, frames and where they sit, length, joints, ratio, offset; the actuated set): "
+                  + ("the same: " + ", ".join(d.loop_names) if not d.loops else f"{len(d.loops)} change(s):"), ""]
+        lines += [f"- **{line}**" for line in d.loops] + ([""] if d.loops else [])
+        lines += ["The effect below is the spanning trees' (the loops cut open).", ""]
     if d.note:
         lines += [f"Note: {d.note}", ""]
     if d.ee_change is not None:

@@ -184,7 +184,33 @@ def baseline_record(robot: Robot, states: int | str = 20, seed: int = 0, model: 
         "structure": structure_record(robot),
         "q": q, "qd": qd, "qdd": qdd,
         "results": _values(robot, q, qd, qdd),
+        **({"mechanism": _mechanism_record(robot, len(q), seed)} if robot.loops else {}),
     }
+
+
+def _mechanism_values(robot: Robot, q, qd, tau) -> dict[str, np.ndarray]:
+    """The closed mechanism's constrained accelerations and generalized constraint force
+    ``-J_c^T f`` (unique where a redundant closure's f is not) under ``tau``."""
+    from cbkit.loops import closure_jacobian, constrained_forward_dynamics
+
+    d = constrained_forward_dynamics(robot, q, qd, tau)
+    return {"qdd": d.qdd, "constraint_force": -np.einsum("...ji,...j->...i", closure_jacobian(robot, q), d.forces)}
+
+
+def _mechanism_record(robot: Robot, states: int, seed: int) -> dict:
+    """A mechanism's part of its baseline: its loop definitions and actuated set
+    (:func:`cbkit.validation.diff.loop_records`), ``states`` seeded closed states (the
+    actuated values near home, assembled; closed rates; random forces: as the closure
+    checks take them) and the constrained quantities there (:func:`_mechanism_values`)."""
+    from .diff import loop_records
+    from .loops_check import loop_states
+
+    q, qd, tau = (_plain_array(a) for a in loop_states(robot, states, seed))
+    return {**loop_records(robot), "q": q, "qd": qd, "tau": tau, "results": _mechanism_values(robot, q, qd, tau)}
+
+
+#: the constrained quantities a mechanism's baseline stores, and the floor each is judged against
+MECHANISM_QUANTITIES = {"qdd": "forward_dynamics", "constraint_force": "tau"}
 
 
 def _link_records(robot: Robot) -> list[dict]:
@@ -393,6 +419,8 @@ def _checked(path, data: dict) -> dict:
             if extra:
                 _corrupt(path, f"'links[{k}]' has unknown key(s) {', '.join(extra)} (link {link['name']!r})")
     _check_structure(path, data.get("structure"))
+    if data.get("mechanism") is not None:
+        data = {**data, "mechanism": _checked_mechanism(path, data["mechanism"])}
     if model.get("hash") is not None and (type(model["hash"]) is not int or not 1 <= model["hash"] <= HASH_VERSION):
         _corrupt(path, f"'model.hash' must be a hash version 1..{HASH_VERSION}, got {_short(model['hash'])}")
     results = data["results"]
@@ -417,6 +445,48 @@ def _checked(path, data: dict) -> dict:
     if where is not None:
         _corrupt(path, f"'{where[0]}' is {where[1]} (a stored value must be finite)")
     return out
+
+
+def _checked_mechanism(path, mech) -> dict:
+    """``mechanism`` (see :func:`_mechanism_record`) checked: its loop definitions' types
+    and its arrays (numbers, finite, of consistent shapes), converted."""
+    if not isinstance(mech, dict):
+        _corrupt(path, f"'mechanism' must be a table, got {_short(mech)}")
+    missing = [k for k in ("loops", "actuated", "q", "qd", "tau", "results") if k not in mech]
+    if missing:
+        _corrupt(path, f"'mechanism' misses {', '.join(missing)}")
+    if not isinstance(mech["actuated"], list) or not all(isinstance(v, str) for v in mech["actuated"]):
+        _corrupt(path, f"'mechanism.actuated' must be a list of names, got {_short(mech['actuated'])}")
+    if not isinstance(mech["loops"], list):
+        _corrupt(path, f"'mechanism.loops' must be a list of tables, got {_short(mech['loops'])}")
+    for k, loop in enumerate(mech["loops"]):
+        where = f"mechanism.loops[{k}]"
+        if not isinstance(loop, dict) or sorted(loop) != ["frames", "joints", "length", "name", "offset", "ratio", "type"]:
+            _corrupt(path, f"'{where}' must be a table of name, type, frames, length, joints, ratio, offset")
+        if not isinstance(loop["name"], str) or not isinstance(loop["type"], str):
+            _corrupt(path, f"'{where}.name' and '.type' must be names")
+        if not isinstance(loop["joints"], list) or not all(isinstance(v, str) for v in loop["joints"]):
+            _corrupt(path, f"'{where}.joints' must be a list of names")
+        for key in ("ratio", "offset") + (("length",) if loop["length"] is not None else ()):
+            if type(loop[key]) not in (int, float) or not math.isfinite(loop[key]):
+                _corrupt(path, f"'{where}.{key}' must be a finite number, got {_short(loop[key])}")
+        if not isinstance(loop["frames"], list):
+            _corrupt(path, f"'{where}.frames' must be a list of tables")
+        for i, f in enumerate(loop["frames"]):
+            if (not isinstance(f, dict) or sorted(f) != ["link", "name", "rotation", "xyz"]
+                    or not isinstance(f["name"], str) or not isinstance(f["link"], str)):
+                _corrupt(path, f"'{where}.frames[{i}]' must be a table of name, link, xyz, rotation")
+            for key, size in (("xyz", 3), ("rotation", 9)):
+                if _array(path, f"{where}.frames[{i}].{key}", [f[key]], 2).shape != (1, size):
+                    _corrupt(path, f"'{where}.frames[{i}].{key}' must be {size} numbers")
+    if not isinstance(mech["results"], dict) or sorted(mech["results"]) != sorted(MECHANISM_QUANTITIES):
+        _corrupt(path, f"'mechanism.results' must be a table of {', '.join(MECHANISM_QUANTITIES)}")
+    q, qd, tau = (_array(path, f"mechanism.{key}", mech[key], 2) for key in ("q", "qd", "tau"))
+    results = {k: _array(path, f"mechanism.results.{k}", mech["results"][k], 2) for k in MECHANISM_QUANTITIES}
+    if len(qd) != len(q) or tau.shape != qd.shape or any(r.shape != qd.shape for r in results.values()):
+        _corrupt(path, f"the mechanism's states disagree in shape: q {q.shape}, qd {qd.shape}, tau {tau.shape}, "
+                       + ", ".join(f"{k} {r.shape}" for k, r in results.items()))
+    return {**mech, "q": q, "qd": qd, "tau": tau, "results": results}
 
 
 def _check_structure(path, structure) -> None:
@@ -642,6 +712,17 @@ def model_changes(data: dict, robot: Robot) -> list[str]:
                        f"{len(new_vars)} ({', '.join(new_vars)})")
         else:
             out += [f"variable {a} is now {b}" for a, b in _pairs(old_vars, new_vars) if renamed.get(a) != b]
+    mech = data.get("mechanism")
+    if robot.loops and mech is None:
+        out.append(f"the model has loop closures ({', '.join(l.name for l in robot.loops)}) that the baseline does "
+                   "not record (written from a robot without loops, or by a cbkit before loops were recorded)")
+    elif mech is not None and not robot.loops:
+        out.append(f"the baseline records loop closures ({', '.join(l['name'] for l in mech['loops'])}); the model "
+                   "has none")
+    elif mech is not None:
+        from .diff import loop_changes, loop_records
+
+        out += loop_changes(mech, loop_records(robot), _scales(robot)[0], ("the baseline", "the model"))
     return out
 
 
@@ -671,6 +752,24 @@ def check_baseline_file(path, robot: Robot) -> CheckReport:
                                                                 np.inf))), new.shape[1:])
             moved.append(Moved(name, _where(robot, name, tuple(int(i) for i in index)), s, float(old[s][index]),
                                float(new[s][index]), float(rel[s])))
+    mech = data.get("mechanism")
+    if mech is not None and robot.loops:  # the closed mechanism at its stored closed states
+        if mech["q"].shape[1] != robot.nq or mech["qd"].shape[1] != robot.nv:
+            moved.append(Moved("mechanism", f"shape {mech['q'].shape} of the closed states -> {robot.nq} variables",
+                               0, float("nan"), float("nan"), float("inf")))
+        else:
+            now = _mechanism_values(robot, mech["q"], mech["qd"], mech["tau"])
+            floors = robot_floors(robot)
+            for name, kind in MECHANISM_QUANTITIES.items():
+                new, old = now[name], mech["results"][name]
+                _, rel = scaled_error(new, old, floors[kind])
+                key = f"mechanism {name}"
+                errors[key] = float(rel.max()) if np.isfinite(rel).all() else float("inf")
+                if not rel.max() <= tol:
+                    s = int(np.nanargmax(np.where(np.isfinite(rel), rel, np.inf)))
+                    k = int(np.nanargmax(np.where(np.isfinite(new[s] - old[s]), np.abs(new[s] - old[s]), np.inf)))
+                    moved.append(Moved(key, f"{robot.velocity_names[k]} (the closed mechanism)", s, float(old[s][k]),
+                                       float(new[s][k]), float(rel[s])))
     version = data["model"].get("hash") or 1
     same = version == HASH_VERSION and data["model"].get("sha256") == model_hash(robot)
     changes = model_changes(data, robot)
