@@ -753,18 +753,23 @@ def _closed_central(robot, q, qd, tau, which, h=1e-6):
         e = np.zeros(robot.nv)
         e[j] = h
         plus, minus = [q, qd, tau], [q, qd, tau]
-        plus[which], minus[which] = plus[which] + e, minus[which] - e
+        if which == 0:  # q (+) e: the tangent of a floating root
+            plus[0], minus[0] = integrate(robot, q, e), integrate(robot, q, -e)
+        else:
+            plus[which], minus[which] = plus[which] + e, minus[which] - e
         cols.append((constrained_forward_dynamics(robot, *plus).qdd - constrained_forward_dynamics(robot, *minus).qdd)
                     / (2 * h))
     return np.array(cols).T
 
 
-@pytest.mark.parametrize("name", MECHANISMS)
+@pytest.mark.parametrize("name", MECHANISMS + ("floating slider_crank",))
 def test_closed_forward_dynamics_derivatives_against_central_differences(name):
     from cbkit.derivatives import closed_forward_dynamics_derivatives
-    from validation.loops_check import loop_states
+    from validation.loops_check import floating_variant, loop_states
 
-    robot = _mechanism(name)
+    robot = _mechanism(name.split()[-1])
+    if name.startswith("floating"):  # on a free-floating body: the tangent convention through the loop
+        robot = floating_variant(robot)
     q, qd, tau = loop_states(robot, 4, 0, spread=0.3)
     D = closed_forward_dynamics_derivatives(robot, q, qd, tau)
     for s in range(len(q)):
