@@ -303,4 +303,4 @@ def test_the_command_reports_both_estimates(t3, tmp_path):
     assert p["physical"] and not p["least_squares_physical"] and p["chi2_increase"] > 1.0
     assert set(p["links"]) == set(t3.link_names) and len(p["base_parameters"]) == j["rank"]
     text = cli(["identify", "cincinnati_t3", bad]).stdout
-    assert "NOT physically realizable" in text
+    assert "NOT physically consistent" in text

@@ -216,10 +216,10 @@ def _print_physical(robot, fit) -> None:
     if fit.least_squares_physical:
         print(f"  the least-squares estimate is physical (the constrained fit reaches it: chi2 + {fit.chi2_increase:.3g})")
     else:
-        print(f"  the least-squares estimate is NOT physically realizable: the closest physical one raises chi2 by "
-              f"{fit.chi2_increase:.4g}, at most {fit.max_z:.3g} standard errors from it"
-              + ("" if fit.success else " (the optimiser stopped at its evaluation limit: the bound lies on the "
-                                        "edge of the physical set)"))
+        print(f"  the least-squares estimate is NOT physically consistent: the best physical estimate found raises chi2 "
+              f"by {fit.chi2_increase:.4g} and lies at most {fit.max_z:.3g} standard errors from it"
+              + ("" if fit.success else " (the optimiser stopped at its evaluation limit, near the edge of the "
+                                        "physical set)"))
 
 
 def _cmd_identify(args) -> int:
