@@ -245,3 +245,22 @@ def test_the_page_says_what_is_the_spanning_trees():
         assert "spanning tree is swept" in app.dyn_msg.content
     finally:
         app.stop()
+
+
+@pytest.mark.parametrize("name", ["delta", "stewart"])
+def test_a_parallel_robots_readouts_follow_its_platform(name):
+    """The platform's origin is the P chain's (z, x, y: the variables pz/px/py or z/x/y of
+    the files): the readouts against those passive variables and their closed rates."""
+    model = AppModel(name)
+    assert model.followed_frames() == ["platform"]
+    rng = np.random.default_rng(7)
+    for _ in range(3):
+        k = int(rng.choice(model.slider_variables()))
+        step = 3.0 if model.robot.is_revolute_variable[k] else 0.01
+        model.set_variable(k, float(model.file_units(model.q)[k] + step))
+        assert model.problem is None
+        out = model.readouts()
+        zxy = [0, 1, 2]  # the tree's first three joints: P along z, x, y
+        np.testing.assert_allclose(out.position, model.q[zxy][[1, 2, 0]], atol=1e-12)
+        np.testing.assert_allclose(out.velocity, model.qd[zxy][[1, 2, 0]], atol=1e-12)
+        np.testing.assert_allclose(out.acceleration, model.qdd[zxy][[1, 2, 0]], atol=1e-12)

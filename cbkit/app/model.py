@@ -807,8 +807,13 @@ class AppModel:
         """A tree's default frames: every leaf link with mass that a joint moves (a link
         fixed to the base, as Tiago's laser, moves with no joint: its readouts would be
         constant), by the URDF name of its last frame; else every moved leaf; else the
-        last link."""
+        last link. A parallel mechanism's: the link that most of its loops close on, when
+        one link carries two or more loops' frames and no other as many (the Delta's and
+        the Stewart platform's platform: its origin the end effector)."""
         r = self.robot
+        platform = _platform(r)
+        if platform is not None:
+            return [r.link_names[platform]]
         moved = [i for i in r.leaves
                  if any(r.joints[j].type not in (JointType.F, JointType.X) for j in r.ancestors[i])]
         heavy = [i for i in moved if r.links[i].mass > 0]
@@ -1244,6 +1249,21 @@ def _check_size(label: str, data: bytes, urdf: bool) -> None:
     if count > MAX_APP_JOINTS:
         raise InputError(f"{label}: {count:,} joints; the app shows at most {MAX_APP_JOINTS} (MAX_APP_JOINTS), "
                          "each a row of the table and a slider; cbkit's commands (fk, compare, ...) take it")
+
+
+def _platform(robot: Robot) -> int | None:
+    """The link (0-based) that two or more loops close on and no other link as many (a
+    parallel robot's moving platform), or None."""
+    on = {f.name: f.link for f in robot.frames}
+    on.update({name: i for i, name in enumerate(robot.link_names)})
+    count: dict[int, int] = {}
+    for loop in robot.loops:
+        for link in {on.get(f) for f in loop.frames} - {None, -1}:
+            count[link] = count.get(link, 0) + 1
+    ranked = sorted(count.items(), key=lambda item: -item[1])
+    if ranked and ranked[0][1] >= 2 and (len(ranked) == 1 or ranked[1][1] < ranked[0][1]):
+        return ranked[0][0]
+    return None
 
 
 def _check_mechanism(label: str, robot: Robot) -> None:
