@@ -222,8 +222,10 @@ def test_a_map_matches_joints_named_otherwise_and_a_map_to_nothing_is_refused(tm
         text = text.replace(f'"theta{k}"', f'"axis_{k}"')
     path = tmp_path / "renamed.urdf"
     path.write_text(text)
-    assert compare_models("cincinnati_t3", path).verdict == NOT_COMPARED
     mapping = {f"theta{k}": f"axis_{k}" for k in range(1, 7)}
+    by_structure = compare_models("cincinnati_t3", path, states=10)  # the same tree named otherwise: said in the note
+    assert by_structure.structural == tuple(mapping.items()) and "matched by structure" in by_structure.note
+    assert by_structure.verdict == AGREE, two_models_markdown(by_structure)
     t = compare_models("cincinnati_t3", path, mapping, states=10)
     assert t.verdict == AGREE and t.pairs == tuple(mapping.items())
     mapfile = tmp_path / "map.txt"
@@ -452,3 +454,94 @@ def test_an_sdf_beside_its_urdf_floats_where_its_file_does_and_its_differences_a
     assert {d.parameter for d in t.differences if d.rounding} >= {"limits"}
     assert compare_models(folder / "model.urdf", folder / "model.sdf", states=3).note.startswith(
         "A has a fixed base and B floats")
+
+
+# -- joints named otherwise: matched by structure ---------------------------------------------------------------------
+
+def _pushers() -> tuple[Path, Path]:
+    data = pytest.importorskip("pybullet_data")
+    gym = pytest.importorskip("gymnasium", reason="Gymnasium ships the other pusher")
+    return (Path(data.getDataPath()) / "mjcf" / "pusher.xml",
+            Path(gym.__file__).parent / "envs" / "mujoco" / "assets" / "pusher.xml")
+
+
+def test_pybullet_datas_pusher_and_gymnasiums_are_one_robot_matched_by_structure():
+    """The two pushers name every joint otherwise (``shoulder_pan_joint`` and
+    ``r_shoulder_pan_joint``; the object's slides ``object_x, object_y`` and ``obj_slidey,
+    obj_slidex``, in the other order) and every body but the object: matched by structure,
+    the 11 joints pair up (the object's x slide with the other's x slide, whatever their
+    order in the file) and the two agree, as MuJoCo says of the two files; the note says
+    how they were matched. Before, no joint was in common (not compared), and with the
+    names mapped by hand the object's and target's bodies were reported as moved by 0.53
+    and 0.56 m (the body split at the other joint: a false DISAGREE)."""
+    import mujoco
+
+    a, b = _pushers()
+    t = compare_models(a, b, states=20)
+    assert t.verdict == AGREE and not any(t.unmatched), two_models_markdown(t)
+    assert dict(t.structural) == {"shoulder_pan_joint": "r_shoulder_pan_joint",
+                                  "shoulder_lift_joint": "r_shoulder_lift_joint",
+                                  "upper_arm_roll_joint": "r_upper_arm_roll_joint",
+                                  "elbow_flex_joint": "r_elbow_flex_joint", "forearm_roll_joint": "r_forearm_roll_joint",
+                                  "wrist_flex_joint": "r_wrist_flex_joint", "wrist_roll_joint": "r_wrist_roll_joint",
+                                  "object_x": "obj_slidex", "object_y": "obj_slidey", "target_x": "goal_slidex",
+                                  "target_y": "goal_slidey"}
+    assert "11 joint(s) named otherwise matched by structure" in two_models_markdown(t)
+    # the independent reference: MuJoCo's own mass matrices of the two files, joints paired as above
+    ma, mb = mujoco.MjModel.from_xml_path(str(a)), mujoco.MjModel.from_xml_path(str(b))
+    da, db = mujoco.MjData(ma), mujoco.MjData(mb)
+    rng = np.random.default_rng(7)
+    adr = lambda m, n: m.jnt_qposadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, n)]  # noqa: E731
+    order = [(adr(ma, x), adr(mb, y)) for x, y in t.structural]
+    for _ in range(3):
+        q = rng.uniform(-1, 1, len(order))
+        for k, (ia, ib) in enumerate(order):
+            da.qpos[ia], db.qpos[ib] = q[k], q[k]
+        mujoco.mj_forward(ma, da)
+        mujoco.mj_forward(mb, db)
+        Ma, Mb = np.zeros((ma.nv, ma.nv)), np.zeros((mb.nv, mb.nv))
+        mujoco.mj_fullM(ma, da, Ma)  # MuJoCo 4: (model, data, dst)
+        mujoco.mj_fullM(mb, db, Mb)
+        ia, ib = [x for x, _ in order], [y for _, y in order]
+        Ma, Mb = Ma - np.diag(ma.dof_armature), Mb - np.diag(mb.dof_armature)  # armature is no C-B parameter
+        assert np.abs(Ma[np.ix_(ia, ia)] - Mb[np.ix_(ib, ib)]).max() < 1e-12
+
+
+def test_a_changed_body_is_still_found_when_joints_are_matched_by_structure(tmp_path):
+    """Matching by structure hides nothing: Gymnasium's pusher with a 1 kg object against a
+    copy whose joints are all renamed, the object's two slides listed in the other order and
+    its geoms 1 % denser: the 11 joints pair up by structure and the mass difference is
+    named on the object's body (both slides' body, in either order) with both values; a
+    copy whose first joint turns about another axis pairs no joints that way (the tree is
+    not the same: the joints stay unmatched, not guessed)."""
+    _, b = _pushers()
+
+    def copy(name: str, density: float, rename: bool, turn: bool = False) -> Path:
+        root = etree.fromstring(b.read_bytes())
+        body = root.find(".//body[@name='object']")
+        for geom in body.findall("geom"):
+            geom.set("density", repr(density))
+        if rename:
+            for joint in root.iter("joint"):
+                if joint.get("name"):
+                    joint.set("name", "other_" + joint.get("name"))
+            for motor in root.iter("motor"):  # the actuators name the joints they drive
+                motor.set("joint", "other_" + motor.get("joint"))
+            y, x = body.findall("joint")
+            body.remove(y)
+            body.append(y)  # the x slide first now
+        if turn:
+            root.find(".//joint[@name='other_r_shoulder_pan_joint']").set("axis", "0 1 0")
+        path = tmp_path / f"{name}.xml"
+        path.write_bytes(etree.tostring(root))
+        return path
+
+    a = copy("pusher_1kg", 1000.0, False)
+    t = compare_models(a, copy("pusher_renamed_heavier", 1010.0, True), states=10)
+    assert len(t.structural) == 11 and ("obj_slidex", "other_obj_slidex") in t.structural, t.note
+    masses = _only(t, "mass")
+    assert t.verdict == DISAGREE and len(masses) == 1 and masses[0].where.startswith("object"), two_models_markdown(t)
+    assert masses[0].detail == "+1.000%", masses[0]
+    assert compare_models(a, copy("pusher_renamed", 1000.0, True), states=5).verdict == AGREE
+    t = compare_models(a, copy("pusher_turned", 1000.0, True, turn=True), states=3)
+    assert not t.structural and t.verdict == NOT_COMPARED and "no joint in common" in t.note, t.note

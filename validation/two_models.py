@@ -3,7 +3,10 @@
 A and B are any two models :func:`cbkit.converters.models.load_model` reads (a URDF, a
 C-B robot file or bundled name, and every format it learns: MJCF, SDF). Both are read
 into C-B; their joint variables are matched by name (a user's map renames A's to B's
-where they differ); then
+where they differ), and where names leave joints on both sides, by structure when every
+one of them pairs up (the same type and axis through the same line or place at the zero
+pose, hanging from matched joints: :func:`match_by_structure`; said in the note); a
+file's body of several joints (two MJCF slides) is one body whatever their order; then
 
 * the **dynamics** are compared on seeded states (uniform within A's limits, rates and
   accelerations in [-2, 2], and the zero pose at rest), B given A's state through the
@@ -143,6 +146,10 @@ class TwoModels:
         Compared states.
     note : str
         Why nothing was compared, or what was held.
+    links : int
+        Links and frames whose poses were compared (those both name).
+    structural : tuple of (str, str)
+        The pairs of ``pairs`` matched by structure, not by name (:func:`match_by_structure`).
     """
 
     labels: tuple
@@ -155,6 +162,7 @@ class TwoModels:
     states: int = 0
     note: str = ""
     links: int = 0
+    structural: tuple = ()
 
     @property
     def beyond(self) -> list[str]:
@@ -272,6 +280,74 @@ def match_variables(a: Robot, b: Robot, mapping=None, labels=("A", "B")) -> tupl
     only_a = [v for v in _joint_variables(a) if v not in {p for p, _ in pairs}]
     only_b = [w for w in names_b if w not in matched_b]
     return pairs, only_a, only_b
+
+
+def _placements(robot: Robot, names) -> dict[str, tuple]:
+    """Each one-variable R or P joint's ``(revolute, axis, moment or point)`` at the zero
+    pose in the world: an R joint's line as its direction and moment (the same for every
+    point of the line), a P joint's direction and its frame's origin (two slides of one
+    body along one direction are told apart by where they are)."""
+    k = forward_kinematics(robot, _zero(robot))
+    out = {}
+    for v in names:
+        i = robot.joint_of_variable[robot.variable_names.index(v)]
+        joint = robot.joints[i]
+        if joint.type not in (JointType.R, JointType.P) or joint.mimic is not None:
+            continue
+        z, p = k.frames[i, :3, 2], k.frames[i, :3, 3]
+        revolute = joint.type is JointType.R
+        out[v] = (revolute, z, np.cross(p, z) if revolute else p)
+    return out
+
+
+def match_by_structure(a: Robot, b: Robot, only_a, only_b, pairs=()) -> list[tuple[str, str]]:
+    """The variables names left unmatched, paired where the joints are the same motion of
+    the same place in the tree: the same type (R or P), the same axis, through the same
+    line (R) or at the same place (P) at the zero pose, in the world, and hanging from
+    joints already matched (by name, ``pairs``, or by this rule: a tree walked from the
+    base). A joint with no such partner, or more than one, stays unmatched
+    (:func:`compare_loaded` takes these pairs only where every joint left pairs up: the
+    same tree named otherwise, not two robots that share a first joint). Two
+    descriptions of one robot whose joints are named otherwise (pybullet_data's and
+    Gymnasium's pusher: ``shoulder_pan_joint`` and ``r_shoulder_pan_joint``, the object's
+    ``object_x, object_y`` and ``obj_slidey, obj_slidex`` in the other order) are
+    compared, saying so; the dynamics then decide."""
+    if not only_a or not only_b:
+        return []
+    L = _units(a, b)["length"]
+    pa, pb = _placements(a, only_a), _placements(b, only_b)
+
+    def uppers(robot: Robot) -> dict:  # each variable: the joints of the file's body its body hangs from
+        bodies = _bodies(robot)  # a file's body of several joints is one body (_stacked), in any order
+        of = {k: body for body in bodies.values() for k in body.group}
+        out = {}
+        for k, body in of.items():
+            parent = bodies.get(_parent_key(robot, body)) if body.joint >= 0 else None
+            out[k] = frozenset(parent.group) if parent is not None and parent.joint >= 0 else frozenset({""})
+        return out
+
+    ua, ub = uppers(a), uppers(b)
+
+    def same(x, y) -> bool:
+        return x[0] == y[0] and _same(x[1], y[1], 1.0) and _same(x[2], y[2], L)
+
+    known = {"": "", _ROOT: _ROOT, **dict(pairs)}
+    out: list = []
+    found = True
+    while found:
+        found = False
+        for v, x in pa.items():
+            if v in known or not all(u in known for u in ua.get(v, {None})):
+                continue
+            up = frozenset(known[u] for u in ua[v])
+            hits = [w for w, y in pb.items() if w not in known.values() and ub.get(w) == up and same(x, y)]
+            rivals = [u for u, z in pa.items() if u not in known and ua.get(u) == ua[v]
+                      and len(hits) == 1 and same(z, pb[hits[0]])]
+            if len(hits) == 1 and rivals == [v]:
+                known[v] = hits[0]
+                out.append((v, hits[0]))
+                found = True
+    return out
 
 
 # -- the dynamics ---------------------------------------------------------------------------------------------------
@@ -402,6 +478,8 @@ class _Body:
     inertia: np.ndarray = None  # about com, world axes
     frame: str | None = None  # the named frame its properties are expressed in
     pose: np.ndarray = None  # that frame's world pose at zero
+    group: tuple = ()  # the keys of the joints that move it, its file's body's (several: _stacked)
+    top: int | None = None  # the first of those joints (its parent is the body's parent)
 
 
 def _zero(robot: Robot) -> np.ndarray:
@@ -438,6 +516,40 @@ def _bodies(robot: Robot) -> dict[str, _Body]:
         for m, x, I in masses:
             d = x - body.com
             body.inertia = body.inertia + I + m * (d @ d * np.eye(3) - np.outer(d, d))
+        body.group = (body.key,)
+    return _stacked(robot, bodies)
+
+
+def _parent_key(robot: Robot, body: _Body) -> str:
+    """The key of the body ``body`` hangs from (``""``: the base)."""
+    j = body.top if body.top is not None else body.joint
+    p = robot.parents[j] if j >= 0 else -1
+    return _key(robot, _mover(robot, p)) if p >= 0 else ""
+
+
+def _stacked(robot: Robot, bodies: dict) -> dict:
+    """One body for a file's body with several joints: an importer writes MJCF's
+    ``<body>`` with two slides as two C-B joints and a link between them that has no mass
+    and no name of the file's; that link is merged into the body that hangs from it, which
+    then moves with both joints (its ``group``). Two files that list one body's joints in
+    another order (Gymnasium's pusher ``obj_slidey, obj_slidex``, pybullet_data's
+    ``object_x, object_y``) then have the same bodies."""
+    merged = True
+    while merged:
+        merged = False
+        for key, body in bodies.items():
+            if body.joint < 0 or key == _ROOT or key.startswith("mimic ") or body.names or body.mass != 0:
+                continue
+            kids = [k for k, c in bodies.items() if k != key and c.joint >= 0 and _parent_key(robot, c) == key]
+            if len(kids) != 1:
+                continue
+            child = bodies[kids[0]]
+            child.links = body.links + child.links
+            child.group = body.group + child.group
+            child.top = body.top if body.top is not None else body.joint
+            del bodies[key]
+            merged = True
+            break
     return bodies
 
 
@@ -489,6 +601,11 @@ def _parameters(a: Robot, b: Robot, pairs, only_a, only_b, labels) -> tuple[list
             return key if key in bb else None
         if key.startswith("mimic "):
             return key if key in bb else None
+        if len(ba[key].group) > 1:  # a body of several joints: B's body moved by the same joints, in any order
+            want = {rename.get(v) for v in ba[key].group}
+            for kb, y in bb.items():
+                if set(y.group) == want:
+                    return kb
         return rename.get(key)
 
     def label(body: _Body, robot: Robot) -> str:
@@ -671,14 +788,14 @@ def _frame_at_zero(robot: Robot, name: str) -> np.ndarray:
 def _parent_frame(robot: Robot, bodies: dict, body: _Body) -> tuple[str, np.ndarray] | None:
     """The frame of the body a joint's body hangs from: ``(its name, world pose at zero)``;
     the world for the base."""
-    j = body.joint
-    if j < 0:
+    if body.joint < 0:
         return None
-    p = robot.parents[j]
-    parent_key = _key(robot, _mover(robot, p)) if p >= 0 else ""
+    parent_key = _parent_key(robot, body)
     if parent_key == "":
         return ("the world", np.eye(4))
-    parent = bodies[parent_key]
+    parent = bodies.get(parent_key)
+    if parent is None:
+        return None
     own = robot.links[parent.joint].name
     name = own if own in parent.names else (parent.names[0] if parent.names else None)
     return (name, _frame_at_zero(robot, name)) if name else None
@@ -734,6 +851,13 @@ def compare_loaded(a: Robot, b: Robot, mapping=None, states: int = 200, seed: in
     # before the states are drawn: each side's terms hold every frame's pose and the Jacobians' kinematics
     check_budget("--states", states, 2 * _work_per_state(max(a.nv, b.nv), max(a.n, b.n) + len(a.frames) + 2))
     pairs, only_a, only_b = match_variables(a, b, mapping, labels)
+    structural = match_by_structure(a, b, only_a, only_b, pairs)
+    if len(structural) != max(len(only_a), len(only_b)):  # by structure only where every joint left pairs up
+        structural = []
+    if structural:
+        pairs = pairs + structural
+        only_a = [v for v in only_a if v not in {x for x, _ in structural}]
+        only_b = [w for w in only_b if w not in {y for _, y in structural}]
     if not pairs:
         show = lambda r: ", ".join(_joint_variables(r)[:8]) + (", ..." if len(_joint_variables(r)) > 8 else "")  # noqa
         return TwoModels(labels, unmatched=(tuple(only_a), tuple(only_b)),
@@ -741,12 +865,16 @@ def compare_loaded(a: Robot, b: Robot, mapping=None, states: int = 200, seed: in
                               "(match them with --map A=B)")
     errors, n, links = _dynamics(a, b, pairs, states, seed)
     diffs, norms = _parameters(a, b, pairs, only_a, only_b, labels)
-    note = ""
+    notes = []
+    if structural:
+        notes.append(f"{len(structural)} joint(s) named otherwise matched by structure (the same type and axis, "
+                     "through the same line or at the same place at the zero pose; check with --map A=B): "
+                     + ", ".join(f"{x}={y}" for x, y in structural))
     if only_a or only_b:
-        note = ("the joints on one side only were held at their reference, at rest; the rest compared on the "
-                "matched joints")
+        notes.append("the joints on one side only were held at their reference, at rest; the rest compared on the "
+                     "matched joints")
     return TwoModels(labels, {}, tuple(pairs), (tuple(only_a), tuple(only_b)), errors, tuple(diffs), tuple(norms), n,
-                     note, links)
+                     "; ".join(notes), links, tuple(structural))
 
 
 # -- output ---------------------------------------------------------------------------------------------------------
