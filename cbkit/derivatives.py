@@ -1135,7 +1135,9 @@ def closed_forward_dynamics_derivatives(robot: Robot, q, qd, tau) -> tuple[np.nd
     solved by the Schur complement with the pseudo-inverse of ``J_c M^-1 J_c^T``
     (:data:`cbkit.loops.RCOND`), as the dynamics are, so a redundant closure gives the
     unique derivatives of qdd. The derivatives hold for every direction of (q, qd), also
-    those that open the loop (``qdd`` is defined off the closure too).
+    those that open the loop (``qdd`` is defined off the closure too), where ``J_c`` keeps
+    its rank around the state (full row rank, or a redundancy that holds nearby, as a
+    planar mechanism's out-of-plane rows).
 
     Parameters
     ----------

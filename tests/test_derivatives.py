@@ -847,3 +847,32 @@ def test_frame_derivatives_of_a_batch_in_chunks_equal_one_pass(monkeypatch):
     for a, b in zip(one, der.frame_velocity_derivatives(robot, q, qd)):
         assert a.shape == (6, robot.nv)
         np.testing.assert_allclose(a, b[3], rtol=0, atol=1e-14)
+
+
+@pytest.mark.parametrize("kind", ["hinge", "weld", "point+coupling"])
+def test_closed_derivatives_of_every_loop_type_on_a_spatial_chain(kind):
+    """A random nine-joint R/P/S chain with a loop from link 1 to link 9 (hinge, weld, or
+    point plus a gear coupling), at random states that do not close it (qdd is defined
+    there too): J_c has full row rank, and the derivatives equal central differences of
+    cbkit's constrained dynamics within 1e-6 of the scale."""
+    import dataclasses
+
+    from cbkit.derivatives import closed_forward_dynamics_derivatives
+    from cbkit.model import Loop
+
+    base = cbkit.random_robot(51, n=9, types="RPS")
+    loops = (Loop(name="x", type=kind.split("+")[0], frames=(base.link_names[0], base.link_names[-1])),)
+    if "coupling" in kind:
+        loops += (Loop(name="gear", type="coupling", joints=(base.variable_names[0], base.variable_names[2]),
+                       ratio=-0.4, offset=0.2),)
+    robot = dataclasses.replace(base, loops=loops)
+    q, qd, _ = random_states(robot, 2, 4)
+    tau = np.random.default_rng(4).normal(size=qd.shape)
+    D = closed_forward_dynamics_derivatives(robot, q, qd, tau)
+    from cbkit.loops import closure_jacobian
+
+    for s in range(len(q)):
+        assert np.linalg.matrix_rank(closure_jacobian(robot, q[s])) == robot.closure_equations
+        for which in range(3):
+            fd = _closed_central(robot, q[s], qd[s], tau[s], which)
+            np.testing.assert_allclose(D[which][s], fd, rtol=0, atol=1e-6 * max(1.0, np.abs(fd).max()))
