@@ -369,7 +369,8 @@ def write_report(reports: list[RobotReport], out: Path, states: int, seed: int, 
     mrows = [[rep.robot.name] + [_cell_text(c) for c in matrix_cells(rep, columns)] for rep in reports]
     md = [f"# cbkit validation report: {verdict}", "",
           ", ".join(f"{k} {v}" for k, v in env.items()), "",
-          f"{robots_phrase(reports)}; {states} random states each (seed {seed}); {tally(reports, probes).text}.", ""]
+          f"{robots_phrase(reports)}; {states} random states each (seed {seed}); {tally(reports, probes).text}"
+          + (f"; {closure_lines(closures)[0]}" if closures else "") + ".", ""]
     md += [f"- note: {n}" for n in notes] + ([""] if notes else [])
     if columns:
         md += ["## Engines at a glance", "", _MATRIX_INTRO, "", _md_table(mheader, mrows), ""]
@@ -429,7 +430,8 @@ def write_report(reports: list[RobotReport], out: Path, states: int, seed: int, 
     parts = [f"<h1>cbkit validation report: <span class='{verdict.lower()}'>{verdict}</span></h1>",
              f"<p class='env'>{html.escape(', '.join(f'{k} {v}' for k, v in env.items()))}</p>",
              f"<p>{html.escape(robots_phrase(reports))}; {states} random states each (seed {seed}); "
-             f"{html.escape(tally(reports, probes).text)}.</p>",
+             f"{html.escape(tally(reports, probes).text)}"
+             f"{html.escape('; ' + closure_lines(closures)[0]) if closures else ''}.</p>",
              "".join(f"<p class='note'>Note: {html.escape(n)}</p>" for n in notes),
              matrix(),
              (f"<h2>Probes</h2>{table(_PROBE_HEADER, _probe_rows(probes))}<p class='note'>{html.escape(_PROBE_INTRO)}</p>"
