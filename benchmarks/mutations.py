@@ -777,24 +777,6 @@ MUTANTS = [
            "                if not rel.max() <= tol:\n                    s = int(np.nanargmax(np.where(np.isfinite(rel), rel, np.inf)))\n                    k = int(",
            "                if False:\n                    s = int(np.nanargmax(np.where(np.isfinite(rel), rel, np.inf)))\n                    k = int(",
            ("tests/test_cli_loops.py::test_a_mechanisms_baseline_records_and_checks_its_closed_dynamics",)),
-    # -- issue 34: closed chains in validate, compare, diff, baseline --
-    Mutant("loops_check: a soft closure check judged by 1 instead of its softness bound", "validation/loops_check.py",
-           "ok = within(error, bound) if basis != \"closure_soft\" else within(error / bound if bound > 0 else np.inf,",
-           "ok = within(error, bound) if basis != \"closure_soft\" else within(error if bound > 0 else np.inf,",
-           ("tests/test_loops_report.py::test_a_soft_check_passes_only_within_its_bound",)),
-    Mutant("run: validate's exit code leaves out the closed chains", "validation/run.py",
-           "return 0 if passed and all(r.passed for r in closures) else 1", "return 0 if passed else 1",
-           ("tests/test_loops_report.py::test_validate_exits_1_when_a_closure_check_fails",)),
-    Mutant("compare: a mechanism an engine refuses reported agree", "validation/compare.py",
-           "if not run or any(r.status == \"not compared\" for r in run):", "if not run:",
-           ("tests/test_cli_loops.py::test_compare_of_a_mechanism_an_engine_refuses_is_not_compared_exit_2",)),
-    Mutant("diff: a changed loop closure not counted as a change", "validation/diff.py",
-           "    changed += len(loop_lines)\n", "    changed += 0\n",
-           ("tests/test_cli_loops.py::test_diff_names_a_changed_loop_and_the_actuated_set",)),
-    Mutant("regression: a mechanism's constrained qdd recomputed but never compared", "validation/regression.py",
-           "                if not rel.max() <= tol:\n                    s = int(np.nanargmax(np.where(np.isfinite(rel), rel, np.inf)))\n                    k = int(",
-           "                if False:\n                    s = int(np.nanargmax(np.where(np.isfinite(rel), rel, np.inf)))\n                    k = int(",
-           ("tests/test_cli_loops.py::test_a_mechanisms_baseline_records_and_checks_its_closed_dynamics",)),
 ]
 
 
