@@ -482,7 +482,7 @@ def with_loops(robot: Robot, closures: list, label: str, driven: list[str], sour
     joints."""
     from dataclasses import replace
 
-    from cbkit import loops as L
+    from cbkit.loops import AssemblyError, assemble
     from cbkit.errors import ModelError
     from cbkit.model import Loop
 
@@ -512,9 +512,9 @@ def with_loops(robot: Robot, closures: list, label: str, driven: list[str], sour
         element = next((elements[nm] for nm in elements if f"loop {nm!r}" in text), "a loop")
         raise RobotImportError(f"{label}: {element}: {text}") from None
     try:
-        L.assemble(robot, robot.home[(list(range(7)) if robot.floating else []) + list(robot.actuated_variables)],
-                   guess=guess)
-    except L.AssemblyError as exc:
+        assemble(robot, robot.home[(list(range(7)) if robot.floating else []) + list(robot.actuated_variables)],
+               guess=guess)
+    except AssemblyError as exc:
         element = next((elements[nm] for nm in elements if f"loop {nm!r}" in str(exc)), "a loop")
         raise RobotImportError(f"{label}: {element}: the mechanism does not assemble at {home}: "
                                f"{exc.one_line()}") from None

@@ -313,14 +313,14 @@ def _independent_joints(robot: Robot, closures: list) -> list[str]:
     the rank is that of the whole Jacobian."""
     from dataclasses import replace
 
-    from cbkit import loops as L
+    from cbkit.loops import RCOND, closure_jacobian
     from cbkit.model import Loop
 
     mech = replace(robot, loops=tuple(Loop(nm, kind, frames=tuple(f for f, *_ in frames))
                                       for nm, kind, _, frames in closures))
-    J = L.closure_jacobian(mech, file_pose(robot))
+    J = closure_jacobian(mech, file_pose(robot))
     skip = 6 if robot.floating else 0
-    full = np.linalg.matrix_rank(J[:, skip:], tol=L.RCOND * max(1.0, np.abs(J).max()))
+    full = np.linalg.matrix_rank(J[:, skip:], tol=RCOND * max(1.0, np.abs(J).max()))
     link_of = {f.name: f.link for f in robot.frames}
     order: list[int] = []
     for loop in mech.loops:
@@ -338,7 +338,7 @@ def _independent_joints(robot: Robot, closures: list) -> list[str]:
     passive: list[int] = []
     for i in order:
         if i in column and np.linalg.matrix_rank(J[:, [column[k] for k in passive + [i]]],
-                                                 tol=L.RCOND * max(1.0, np.abs(J).max())) > len(passive):
+                                                 tol=RCOND * max(1.0, np.abs(J).max())) > len(passive):
             passive.append(i)
             if len(passive) == full:
                 break

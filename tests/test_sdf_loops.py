@@ -256,5 +256,13 @@ def test_a_prismatic_closing_joint_is_refused_naming_it(tmp_path):
     with pytest.raises(SDFImportError) as info:
         _read(path)
     message = info.value.one_line()
-    assert str(path) in message and "joint 'pin' closes a loop (link 'coupler' is already the child of joint " \
-                                      "'coupler_joint') and is of type 'prismatic'" in message, message
+    expected = "joint 'pin' closes a loop (link 'coupler' is already the child of joint 'coupler_joint') and is of " \
+               "type 'prismatic'"
+    assert str(path) in message and expected in message, message
+    import subprocess
+    import sys
+
+    run = subprocess.run([sys.executable, "-m", "cbkit", "table", str(path)], capture_output=True, text=True,
+                         timeout=300)
+    assert run.returncode == 2 and expected in run.stderr, run.stderr
+    assert [line for line in run.stderr.splitlines() if line.startswith("cbkit:")] == [run.stderr.strip().splitlines()[-1]]
