@@ -16,6 +16,9 @@ tree of spatial joints, velocities and accelerations): each link's wrench
 link's frame; joint i's generalized force sums the wrenches of the links after it
 projected on its axis. The base parameters (the identifiable combinations) come from a
 QR decomposition with column pivoting of the regressor stacked at random states.
+:func:`identify` estimates them from a log by weighted least squares and, beside that,
+constrained to physical consistency (:func:`physical_fit`: the log-Cholesky
+parametrisation of Rucker & Wensing 2022).
 """
 
 from __future__ import annotations
@@ -663,13 +666,17 @@ def physical_fit(robot: Robot, base: BaseParameters, estimate, cov, Yw: np.ndarr
     reg = np.concatenate([PHYSICAL_REGULARISATION / scales[i] for i in fitted]) if fitted else np.zeros(0)
     rows = np.concatenate([np.arange(10 * i, 10 * i + 10) for i in fitted]) if fitted else np.zeros(0, int)
 
-    def fun(x):
-        pi, _ = parameters(x)
-        return np.concatenate([Linv.T @ ((K @ pi - beta) / se), reg * (pi[rows] - pi_m[rows])])
+    def fun(x):  # an overflowing exp (a step far out) is a huge residual, never a NaN
+        with np.errstate(over="ignore", invalid="ignore"):
+            pi, _ = parameters(x)
+            out = np.concatenate([Linv.T @ ((K @ pi - beta) / se), reg * (pi[rows] - pi_m[rows])])
+        return np.nan_to_num(out, nan=1e150, posinf=1e150, neginf=-1e150)
 
     def jac(x):
-        _, dpi = parameters(x)
-        return np.concatenate([Linv.T @ ((K @ dpi) / se[:, None]), reg[:, None] * dpi[rows]])
+        with np.errstate(over="ignore", invalid="ignore"):
+            _, dpi = parameters(x)
+            out = np.concatenate([Linv.T @ ((K @ dpi) / se[:, None]), reg[:, None] * dpi[rows]])
+        return np.nan_to_num(out, nan=0.0, posinf=1e150, neginf=-1e150)
 
     success = True
     pi = pi_m
@@ -677,6 +684,9 @@ def physical_fit(robot: Robot, base: BaseParameters, estimate, cov, Yw: np.ndarr
         sol = least_squares(fun, np.concatenate(thetas), jac=jac, method="lm", x_scale="jac", ftol=1e-12,
                             xtol=1e-12, gtol=1e-12, max_nfev=400)
         pi, success = parameters(sol.x)[0], bool(sol.success)
+        if not np.isfinite(pi).all() or fun(sol.x)[:len(beta)] @ fun(sol.x)[:len(beta)] > \
+                fun(np.concatenate(thetas))[:len(beta)] @ fun(np.concatenate(thetas))[:len(beta)]:
+            pi, success = pi_m.copy(), False  # never worse than the model itself, never non-finite
     est = K @ pi
     dz = Linv.T @ ((est - beta) / se)
     increase = float(dz @ dz)
