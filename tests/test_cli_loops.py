@@ -360,3 +360,13 @@ def test_a_corrupt_mechanism_record_is_one_line_naming_the_key(tmp_path, edit, m
     path.write_text(json.dumps(data))
     with pytest.raises(BaselineError, match=message.replace("(", r"\(").replace("[", r"\[")):
         read_baseline_file(path)
+
+
+def test_compare_of_a_mechanism_that_cannot_assemble_or_of_absurd_states_is_one_line_exit_2(tmp_path):
+    far = _variant(tmp_path, "far.toml", 'name = "rocker_tip"\nlink = "rocker_link"\nxyz = [\n    0.3,',
+                   'name = "rocker_tip"\nlink = "rocker_link"\nxyz = [\n    5.0,')
+    r = cli(["compare", far, "--engines", "pinocchio"])
+    assert r.returncode == 2 and not r.stdout
+    assert len(r.stderr.strip().splitlines()) == 1 and "loop 'coupler'" in r.stderr
+    r = cli(["compare", "stewart", "--engines", "pinocchio", "--states", "100000000000"])
+    assert r.returncode == 2 and not r.stdout and "--states" in r.stderr

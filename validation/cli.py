@@ -231,6 +231,10 @@ def _compare_mechanism(args, robot) -> int:
     if tree_only:
         raise InputError(f"{', '.join(tree_only)}: not for a mechanism ({robot.name} has loops: its closures are "
                          "compared, with the robot file's own base and gravity)")
+    from cbkit.state import check_budget
+    from cbkit.validation.compare import _work_per_state
+
+    check_budget("--states", args.states, _work_per_state(robot.nv, robot.n + 2))  # before the states are allocated
     engines = parse_engines(args.engines) if args.engines is not None else None
     c = compare_mechanism(robot, engines, states=args.states, seed=args.seed)
     sys.stdout.write(printable(mechanism_markdown(c)))

@@ -1450,6 +1450,11 @@ def compare_mechanism(robot, engines=None, states: int = 200, seed: int = 0) -> 
 
     if not robot.loops:
         raise InputError(f"{robot.name}: has no loops: compare its URDF export, or two descriptions A B")
+    from cbkit.loops import mechanism_problems
+
+    problems = mechanism_problems(robot)  # a home pose that does not assemble, no degree of freedom left
+    if problems:
+        raise InputError("; ".join(problems))  # each names the robot and the loop
     engines = available_engines() if engines is None else tuple(engines)
     return MechanismComparison(robot.name, tuple(closure_checks(robot, engines, seed, states)), states, seed)
 
