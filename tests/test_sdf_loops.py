@@ -266,3 +266,15 @@ def test_a_prismatic_closing_joint_is_refused_naming_it(tmp_path):
                          timeout=300)
     assert run.returncode == 2 and expected in run.stderr, run.stderr
     assert [line for line in run.stderr.splitlines() if line.startswith("cbkit:")] == [run.stderr.strip().splitlines()[-1]]
+
+
+def test_the_point_four_bar_within_drakes_ball_constraint_softness(tmp_path):
+    """Drake's parser refuses the SDF loop itself (Finalize), so Drake holds the imported
+    mechanism as loops_check gives it to Drake (its tree as URDF, the loop a
+    drake:ball_constraint, one SAP step from rest): within the stated softness, the tree
+    alone to round-off."""
+    from validation.loops_check import check_against_drake
+
+    robot = _read(_four_bar(tmp_path, "ball"))
+    c = check_against_drake(robot, n=10)
+    assert c.within_softness() and c.tree_qdd < 1e-12, c
