@@ -71,3 +71,18 @@ def test_the_near_rigid_threshold_is_contacts_and_leaves_the_constraints_error_u
     assert errs[0] > 1e-4
     assert max(errs) - min(errs) <= 1e-9 * errs[0], errs
     assert C.DRAKE_CONSTRAINT_BETA == 0.1
+
+
+def test_the_error_shrinks_as_drakes_distance_constraint_is_stiffened():
+    """The one Drake constraint whose stiffness Drake exposes (AddDistanceConstraint): the
+    error of one step from rest falls as the rod is stiffened, towards the near-rigid
+    regime (stiffness inf, Drake's default), where it is within the stated bound."""
+    from tests.test_loops import spatial
+
+    robot = spatial("distance")
+    checks = [C.check_against_drake(robot, 1e-3, n=4, seed=34, distance_stiffness=k) for k in (1e6, 1e7, 1e8, 1e9)]
+    rigid = C.check_against_drake(robot, 1e-3, n=4, seed=34)
+    errors = [c.qdd for c in checks] + [rigid.qdd]
+    assert all(b < 0.5 * a for a, b in zip(errors, errors[1:])), errors  # each step at least halves it
+    assert checks[-1].qdd < 0.2 * checks[-2].qdd  # 1/k once the spring dominates
+    assert rigid.within_softness() and rigid.qdd > rigid.qdd_bound / 100, rigid

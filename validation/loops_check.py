@@ -42,7 +42,7 @@ from cbkit.validation.suite import scaled_error
 __all__ = ["LoopCheck", "pinocchio_constraint_dynamics", "check_against_pinocchio", "floating_variant", "loop_states",
            "SoftCheck", "check_against_mujoco", "mujoco_stiffness_table", "MUJOCO_MAX_IMPEDANCE",
            "DrakeCheck", "check_against_drake", "drake_time_step_table", "DRAKE_TIME_STEPS", "DRAKE_CONSTRAINT_BETA",
-           "drake_threshold_table", "ClosureRow", "closure_checks", "CLOSURE_ENGINES"]
+           "drake_threshold_table", "drake_distance_stiffness_table", "ClosureRow", "closure_checks", "CLOSURE_ENGINES"]
 
 _TYPES = {"point": "CONTACT_3D", "weld": "CONTACT_6D"}
 
@@ -392,7 +392,8 @@ class _DrakeMechanism:
     """A discrete SAP MultibodyPlant of the mechanism: :func:`to_urdf`'s tree and point
     loops (``drake:ball_constraint``), the other loops added in code."""
 
-    def __init__(self, robot: Robot, time_step: float, loops: bool = True, near_rigid_threshold: float | None = None):
+    def __init__(self, robot: Robot, time_step: float, loops: bool = True, near_rigid_threshold: float | None = None,
+                 distance_stiffness: float = float("inf")):
         from pydrake.multibody.parsing import Parser
         from pydrake.multibody.plant import DiscreteContactApproximation, MultibodyPlant
         from pydrake.multibody.tree import JointIndex
@@ -430,7 +431,8 @@ class _DrakeMechanism:
             (na, pa), (nb, pb) = (loop_anchor(robot, f) for f in loop.frames)
             A, B = plant.GetBodyByName(na), plant.GetBodyByName(nb)
             if loop.type == "distance":
-                plant.AddDistanceConstraint(A, pa, B, pb, float(loop.length))
+                # stiffness inf (Drake's default): SAP's near-rigid regime; finite: a compliant rod, no damping
+                plant.AddDistanceConstraint(A, pa, B, pb, float(loop.length), float(distance_stiffness), 0.0)
             else:  # weld: the frames (A's pose in its body) coincide
                 from pydrake.math import RigidTransform
 
@@ -512,7 +514,7 @@ def _root_link(urdf_text: str) -> str:
 
 
 def check_against_drake(robot: Robot, time_step: float = 1e-3, n: int = 20, seed: int = 0,
-                        near_rigid_threshold: float | None = None) -> DrakeCheck:
+                        near_rigid_threshold: float | None = None, distance_stiffness: float = float("inf")) -> DrakeCheck:
     """:class:`DrakeCheck` of a mechanism at ``n`` seeded closed states (:func:`loop_states`;
     the constrained accelerations at rest, the tree's at the states' rates)."""
     try:
@@ -524,7 +526,8 @@ def check_against_drake(robot: Robot, time_step: float = 1e-3, n: int = 20, seed
     ours = L.constrained_forward_dynamics(robot, q, rest, tau)
     tree_ours = cbkit_forward_dynamics(robot, q, qd, tau)
     _, _, qdd_bound, _ = _softness_bounds(robot, q, ours, DRAKE_CONSTRAINT_BETA ** 2 / (4 * np.pi ** 2))
-    closed = _DrakeMechanism(robot, time_step, near_rigid_threshold=near_rigid_threshold)
+    closed = _DrakeMechanism(robot, time_step, near_rigid_threshold=near_rigid_threshold,
+                             distance_stiffness=distance_stiffness)
     tree = _DrakeMechanism(robot, time_step, loops=False, near_rigid_threshold=near_rigid_threshold)
     acc = np.array([closed.qdd(q[i], rest[i], tau[i]) for i in range(n)])
     tacc = np.array([tree.qdd(q[i], qd[i], tau[i]) for i in range(n)])
@@ -550,6 +553,19 @@ def drake_threshold_table(robot: Robot, thresholds=(1.0, 0.1, 0.01, 0.0), n: int
     for th in thresholds:
         c = check_against_drake(robot, 1e-3, n, seed, near_rigid_threshold=th)
         rows.append(f"| {th:g} | {c.qdd:.6g} | {c.qdd_bound:.3g} |")
+    return "\n".join(rows)
+
+
+def drake_distance_stiffness_table(robot: Robot, stiffnesses=(1e4, 1e6, 1e7, 1e8, float("inf")), n: int = 6,
+                                   seed: int = 0) -> str:
+    """A Markdown table of the errors against Drake as its distance constraints are
+    stiffened (``AddDistanceConstraint``'s stiffness [N/m], no damping; inf: Drake's default,
+    SAP's near-rigid regime, where the stated bound applies): the one Drake constraint
+    whose stiffness Drake exposes."""
+    rows = ["| distance stiffness [N/m] | qdd error (qd = 0) |", "|---|---|"]
+    for k in stiffnesses:
+        c = check_against_drake(robot, 1e-3, n, seed, distance_stiffness=k)
+        rows.append(f"| {k:g} | {c.qdd:.3g}" + (f" (bound {c.qdd_bound:.3g})" if np.isinf(k) else "") + " |")
     return "\n".join(rows)
 
 
