@@ -10,6 +10,7 @@ import json
 import re
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 import cbkit.validation.zoo as zoo
@@ -19,6 +20,9 @@ ROOT = Path(__file__).resolve().parent.parent
 
 #: two engines that load in-process and fast; cbkit is the third party
 ENGINES = ["pinocchio", "mujoco"]
+
+#: pybullet_data's SDFormat files in the small zoo: one both readers read, one Drake's parser refuses
+SDF_FILES = ("kuka_iiwa/model.sdf", "gripper/wsg50_one_motor_gripper.sdf")
 
 _LINK = ('<link name="{0}"><inertial><origin xyz="0.1 0 0"/><mass value="1"/><inertia ixx="0.01" iyy="0.01" '
          'izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial></link>')
@@ -64,7 +68,10 @@ def _model_lines(md: str) -> dict:
 def small_zoo(tmp_path_factory):
     """A fresh zoo run over four URDFs cbkit reads (one of them a file a strict reader
     refused), two that cbkit refuses (a mimic of a mimic; an origin that is no number),
-    and a model of a format without a comparison: the page and its JSON rows."""
+    a byte-for-byte copy of one of them, two SDFormat files of pybullet_data (the KUKA
+    whose base floats, which cbkit and Drake both read, and a gripper whose link named
+    ``world`` Drake's parser refuses), and a model of a format without a comparison: the
+    page and its JSON rows."""
     from cbkit.converters.example_robots import example_robot_urdf
 
     tmp_path = tmp_path_factory.mktemp("zoo")
@@ -76,6 +83,11 @@ def small_zoo(tmp_path_factory):
     for name, text in files.items():
         (tmp_path / f"{name}.urdf").write_text(text)
         models.append((f"tmp: {name}.urdf", tmp_path / f"{name}.urdf", "urdf"))
+    (tmp_path / "good_copy.urdf").write_text(files["good"])
+    models.append(("tmp: good_copy.urdf", tmp_path / "good_copy.urdf", "urdf"))
+    data = Path(pytest.importorskip("pybullet_data").getDataPath())
+    for rel in SDF_FILES:
+        models.append((f"pybullet_data: {rel}", data / rel, "sdf"))
     models.append(("erd: ur_description/urdf/ur5_robot.urdf", example_robot_urdf("ur_description/urdf/ur5_robot.urdf"),
                    "urdf"))
     (tmp_path / "model.xyz").write_text("<xyz/>")
@@ -85,7 +97,7 @@ def small_zoo(tmp_path_factory):
     with pytest.MonkeyPatch.context() as patch:  # one run for the module's tests
         patch.setattr(zoo, "MODEL_LISTS", [lambda: iter(models), lambda: iter(other)])
         patch.setattr(zoo, "compare_many", lambda *a, **k: real(*a, **{**k, "engines": ENGINES, "progress": False}))
-        assert zoo.main(["--jobs", "1", "--states", "3", "--match", "tmp:,ur5_robot", "--output", str(out),
+        assert zoo.main(["--jobs", "1", "--states", "3", "--match", "tmp:,ur5_robot,.sdf", "--output", str(out),
                          "--json", str(rows)]) == 0
     return out.read_text(), json.loads(rows.read_text())["rows"]
 
@@ -97,9 +109,10 @@ def test_the_zoo_lists_models_as_label_path_format_and_a_format_can_join(small_z
     md, rows = small_zoo
     lines = _model_lines(md)
     assert set(lines) == {"tmp: good.urdf", "tmp: mimic_of_mimic.urdf", "tmp: no_number.urdf",
-                          "tmp: declaration_late.urdf", "erd: ur_description/urdf/ur5_robot.urdf", "tmp: model.xyz"}
+                          "tmp: declaration_late.urdf", "erd: ur_description/urdf/ur5_robot.urdf", "tmp: model.xyz",
+                          "tmp: good_copy.urdf", *(f"pybullet_data: {f}" for f in SDF_FILES)}
     assert lines["tmp: model.xyz"][0] == "not compared" and "no comparison of xyz models" in lines["tmp: model.xyz"][1]
-    assert {r["format"] for r in rows.values()} == {"urdf", "xyz"}
+    assert {r["format"] for r in rows.values()} == {"urdf", "xyz", "sdf"}
     labels = [label for label, _, fmt in zoo.urdf_models() if fmt == "urdf"]
     assert "erd: ur_description/urdf/ur5_robot.urdf" in labels and len(labels) == len(set(labels))
     assert all(label.startswith(("erd: ", "pybullet_data: ")) for label in labels)
@@ -169,7 +182,8 @@ def test_the_page_counts_are_those_of_a_fresh_run(small_zoo):
         verdicts = [word[row_verdict(r[mode])] for r in rows.values()]
         assert _counts(md)[mode] == tuple(verdicts.count(w) for w in ("agree", "disagree", "not compared")), mode
         assert sorted(verdicts) == sorted(v[2 * k] for v in lines.values()), mode
-    assert f": {len(rows)} models," in md and re.search(r"\(\d+\.\d min with --jobs 1", md)
+    assert f": {len(rows)} models," in md and re.search(r"\(\d+\.\d min, \d+ CPU s with --jobs 1 on a shared 2-core "
+                                                       r"machine, load average \d+\.\d at the start and \d+\.\d at the end\)", md)
 
 
 def test_the_committed_page_agrees_with_itself_and_with_the_models_here():
@@ -282,3 +296,149 @@ def test_the_committed_page_has_the_mjcf_table_every_disagreement_named():
         assert "unexplained" not in nc, (label, nc)
         if n == "disagree":
             assert nc.strip(), label
+
+
+def test_a_copy_of_a_file_is_compared_once_and_named(small_zoo, tmp_path):
+    """A file with the bytes of another (SHA-256) is compared once: its row repeats its
+    original's verdicts and says whose copy it is, on the page too; a file one byte apart
+    is no copy; an MJCF that includes other files is never one (its includes are found
+    beside it)."""
+    md, rows = small_zoo
+    copy = next(r for r in rows.values() if r["label"] == "tmp: good_copy.urdf")
+    original = next(r for r in rows.values() if r["label"] == "tmp: good.urdf")
+    assert copy["same_as"] == "tmp: good.urdf" and "same_as" not in original
+    assert copy["normalised"]["pairs"] == original["normalised"]["pairs"] and copy["normalised"]["pairs"]
+    assert "tmp: good_copy.urdf = tmp: good.urdf" in md
+    lines = _model_lines(md)
+    assert lines["tmp: good_copy.urdf"] == lines["tmp: good.urdf"]
+    text = _urdf("", "")
+    a, b, c = (tmp_path / f"{n}.urdf" for n in "abc")
+    a.write_text(text)
+    b.write_text(text)
+    c.write_text(text + " ")
+    m1, m2 = tmp_path / "m1.xml", tmp_path / "m2.xml"
+    for m in (m1, m2):
+        m.write_text('<mujoco><include file="parts.xml"/></mujoco>')
+    labels = {str(m1): ("m1", "mjcf"), str(m2): ("m2", "mjcf")}
+    assert zoo.duplicates([str(a), str(b), str(c), str(m1), str(m2)], labels) == {str(b): str(a)}
+
+
+def test_the_sdf_rows_are_read_or_refused_with_a_reason_and_compared_with_drake(small_zoo):
+    """SDFormat rows of a fresh run: pybullet_data's KUKA (its base link free: Drake's
+    ``Finalize`` floats it, cbkit's reader too) is read by cbkit and by Drake, and their tau,
+    M and g agree to 1e-12 on the seeded states (the free root through Drake's layout); the
+    gripper whose link is named ``world`` is "not loaded by" both, Drake's parser's message
+    as the reason, never "agree"; the page has the SDF section with the files counted."""
+    md, rows = small_zoo
+    lines = _model_lines(md)
+    kuka = next(r for r in rows.values() if r["label"] == "pybullet_data: kuka_iiwa/model.sdf")
+    row = kuka["normalised"]
+    assert row["floating"] and row["pairs"] == {"cbkit vs drake": "agree"} and not row["refused"]
+    assert all(0 <= e < 1e-12 for e in row["errors"]["cbkit vs drake"].values()), row["errors"]
+    assert lines["pybullet_data: kuka_iiwa/model.sdf"][:3] == ("agree", "", "agree")
+    assert _model_lines(md)["pybullet_data: kuka_iiwa/model.sdf"] and "| pybullet_data: kuka_iiwa/model.sdf | floating |" in md
+    n, nc, a, ac = lines["pybullet_data: gripper/wsg50_one_motor_gripper.sdf"]
+    assert n == a == "not compared"
+    for party in ("cbkit", "drake"):
+        assert f"not loaded by {party}: " in nc and "The supplied link name [world] is reserved" in nc, nc
+    assert "## The SDFormat models" in md and "The 2 SDFormat files: 1 agree, 0 disagree, 1 not compared." in md
+
+
+def test_an_sdf_disagreement_is_found_not_hidden(monkeypatch):
+    """The SDF comparison can fail: Drake's answers with the free root's layout left
+    unmapped (the mistake the layout map exists for) disagree on the floating KUKA, each
+    quantity beyond tolerance unexplained with its error, and the row is DISAGREE."""
+    data = Path(pytest.importorskip("pybullet_data").getDataPath())
+    from cbkit.validation.engines import layouts
+
+    monkeypatch.setattr(layouts, "base_velocity_map", lambda engine, q7, com=None: np.eye(6))
+    row = zoo.sdf_row(data / "kuka_iiwa" / "model.sdf", 5)
+    assert row["verdict"] == DISAGREE and row_verdict(row) == DISAGREE, row
+    bad = {u["quantity"]: u["error"] for u in row["unexplained"]}
+    assert {"M", "tau"} <= set(bad) and all(e > 1e-6 for e in bad.values()), bad
+
+
+def test_each_worker_computes_on_one_thread_and_the_settings_come_back():
+    """Inside :class:`zoo.one_thread_per_worker` (two jobs) a forked worker's OpenBLAS
+    starts no thread beside it for a large product (counted in /proc: the independent
+    reference), where outside it starts at least one; the thread variables are set where
+    the user had not set them, and given back after; one job changes nothing."""
+    import multiprocessing
+    import os
+
+    if len(os.sched_getaffinity(0)) < 2:
+        pytest.skip("one usable core: OpenBLAS starts no thread beside the caller anyway")
+    ctx = multiprocessing.get_context("fork")
+    before = {v: os.environ.get(v) for v in zoo.THREAD_VARIABLES}
+    with ctx.Pool(1) as pool:
+        outside = pool.apply(_threads_after_a_product)
+    with zoo.one_thread_per_worker(2):
+        for v in zoo.THREAD_VARIABLES:
+            assert os.environ.get(v) == (before[v] if before[v] is not None else "1") or v == "NUMBA_NUM_THREADS"
+        with ctx.Pool(1) as pool:
+            inside = pool.apply(_threads_after_a_product)
+    assert {v: os.environ.get(v) for v in zoo.THREAD_VARIABLES} == before
+    if before["OPENBLAS_NUM_THREADS"] is None:
+        assert inside == 1 and outside >= 2, (inside, outside)
+    with zoo.one_thread_per_worker(1):
+        assert {v: os.environ.get(v) for v in zoo.THREAD_VARIABLES} == before
+
+
+def _threads_after_a_product() -> int:
+    """The threads of this process after a 400 x 400 product (OpenBLAS starts its own)."""
+    import os
+
+    import numpy as np
+
+    a = np.random.default_rng(0).random((400, 400))
+    (a @ a).sum()
+    return len(os.listdir("/proc/self/task"))
+
+
+def test_pybullets_mjcf_reader_is_left_out_per_model_naming_what_it_drops(mjcf_zoo):
+    """PyBullet's ``loadMJCF`` on MJCF models: Gymnasium's ant (its torso on a free joint
+    ``root``, as the file's text says) is read without that joint, the other eight moving
+    joints kept, and the reason says so; a file of two body trees becomes two or more
+    multibodies, the first tree's hinge to the world dropped; a file MuJoCo refuses is said to have no reference reading; the page of a
+    fresh run has the section, one line per MJCF model, and no PyBullet verdict."""
+    pytest.importorskip("pybullet")
+    gym = pytest.importorskip("gymnasium", reason="Gymnasium ships the ant")
+    from lxml import etree
+
+    ant = Path(gym.__file__).parent / "envs" / "mujoco" / "assets" / "ant.xml"
+    root = etree.parse(str(ant)).getroot()
+    free = [j.get("name") for j in root.iter("joint") if j.get("type") == "free"]
+    hinges = [j.get("name") for j in root.iter("joint") if j.get("name") and j.get("type") in (None, "hinge")]
+    assert free == ["root"] and len(hinges) == 8
+    r = zoo.pybullet_mjcf_reading(str(ant))
+    assert r["free_dropped"] == free and sorted(r["joints"]) == sorted(hinges) and not r["extra"], r
+    assert "drops the free joint root" in zoo.pybullet_mjcf_why(r)
+    md, rows = mjcf_zoo
+    assert "## PyBullet's MJCF reader" in md
+    section = md.split("## PyBullet's MJCF reader", 1)[1].split("| model | mode |", 1)[0]
+    for r in rows.values():
+        assert f"| {r['label']} | " in section, r["label"]
+    two = next(r for r in rows.values() if r["label"] == "tmp: two_trees.xml")["pybullet_mjcf"]
+    # measured: the first tree's hinge to the world is lost (its body becomes a multibody's base)
+    assert two["multibodies"] >= 2 and two["joints"] == ["k"] and two["dropped"] == ["j"], two
+    assert "drops j" in zoo.pybullet_mjcf_why(two) and "splits <worldbody>" in zoo.pybullet_mjcf_why(two)
+    refused = next(r for r in rows.values() if r["label"] == "tmp: refused.xml")["pybullet_mjcf"]
+    assert refused.get("error") or refused["mujoco_joints"] is None, refused
+    assert all("pybullet" not in r["normalised"].get("pairs", {}) for r in rows.values())
+
+
+def test_the_generator_run_as_a_module_compares_an_sdf_in_its_worker(tmp_path):
+    """``python -m cbkit.validation.zoo`` (the module is ``__main__`` there): the SDF rows are
+    computed in the engine worker process, which must find the comparison by the module's
+    importable name (it read "engine crashed: Can't get attribute 'sdf_row' on <module
+    '__main__'>" on every SDF row, as cbkit's refusal)."""
+    import subprocess
+    import sys
+
+    pytest.importorskip("pybullet_data")
+    out = tmp_path / "zoo.md"
+    r = subprocess.run([sys.executable, "-m", "cbkit.validation.zoo", "--jobs", "1", "--states", "3", "--match",
+                        "kuka_iiwa/model.sdf", "--output", str(out)], capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr[-2000:]
+    lines = _model_lines(out.read_text())
+    assert lines == {"pybullet_data: kuka_iiwa/model.sdf": ("agree", "", "agree", "")}, lines

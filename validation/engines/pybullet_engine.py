@@ -116,7 +116,46 @@ with _c_quiet():
 from . import Engine
 from cbkit.errors import EngineError
 
-__all__ = ["PyBulletEngine", "ENGINE", "pybullet_text", "refuse_crashing_input"]
+__all__ = ["PyBulletEngine", "ENGINE", "pybullet_text", "refuse_crashing_input", "mjcf_reading"]
+
+
+def mjcf_reading(path) -> dict:
+    """What PyBullet's ``loadMJCF`` reads of an MJCF file, against MuJoCo's compiler (the
+    format's reference), to say per model why PyBullet is no party to its comparison:
+    ``{"multibodies": n, "joints": [its moving joints], "mujoco_joints": [MuJoCo's, free
+    ones included] or None (MuJoCo refuses the file), "dropped": [MuJoCo's joints PyBullet
+    has not], "free_dropped": [of those, the free joints], "extra": [PyBullet's joints MuJoCo
+    has not], "error": PyBullet's refusal or ""}``. One ``DIRECT`` client, disconnected
+    after; PyBullet's output silenced."""
+    out = {"multibodies": 0, "joints": [], "mujoco_joints": None, "dropped": [], "free_dropped": [], "extra": [],
+           "error": ""}
+    client = pybullet.connect(pybullet.DIRECT)
+    try:
+        with _c_quiet():
+            ids = pybullet.loadMJCF(str(path), physicsClientId=client)
+        out["multibodies"] = len(ids)
+        for b in ids:
+            for j in range(pybullet.getNumJoints(b, physicsClientId=client)):
+                info = pybullet.getJointInfo(b, j, physicsClientId=client)
+                if info[2] != pybullet.JOINT_FIXED:
+                    out["joints"].append(info[1].decode(errors="replace"))
+    except pybullet.error as exc:
+        out["error"] = " ".join(str(exc).split()) or "loadMJCF failed"
+    finally:
+        pybullet.disconnect(client)
+    try:
+        import mujoco
+
+        m = mujoco.MjModel.from_xml_path(str(path))
+    except Exception:  # MuJoCo's refusal is cbkit's row (MuJoCo's compiler reads MJCF for cbkit)
+        return out
+    names = [m.joint(k).name for k in range(m.njnt)]
+    free = {m.joint(k).name for k in range(m.njnt) if m.jnt_type[k] == mujoco.mjtJoint.mjJNT_FREE}
+    out["mujoco_joints"] = names
+    out["dropped"] = [n for n in names if n not in out["joints"]]
+    out["free_dropped"] = [n for n in out["dropped"] if n in free]
+    out["extra"] = [n for n in out["joints"] if n not in names]
+    return out
 
 def _rpy(R: np.ndarray) -> np.ndarray:
     """URDF roll, pitch, yaw of a rotation (R = Rz(yaw) Ry(pitch) Rx(roll))."""
