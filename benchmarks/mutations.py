@@ -624,6 +624,9 @@ MUTANTS = [
            "D1[..., :3, 3:6] = q_left(-Rh, -P, PP)", "D1[..., :3, 3:6] = 0.0", ("tests/test_derivatives.py",)),
     Mutant("jacobian_time_derivative: the axis' rotation acting on the moving point dropped", "cbkit/derivatives.py",
            " + cross(s[..., 3:], p_dot[:, None]),", ",", ("tests/test_derivatives.py",)),
+    Mutant("loop singularities: the type II measure from the whole closure Jacobian, not its passive columns",
+           "cbkit/loops.py", "sp = np.linalg.svd(Jc[:, passive], compute_uv=False)", "sp = np.linalg.svd(Jc, compute_uv=False)",
+           ("tests/test_loops.py::test_four_bar_direct_kinematic_singularity_measure_is_the_transmission_angles_sine",)),
     # -- issue 34: export of loops, Drake --
     Mutant("urdf export: a ball constraint's p_BQ written as p_AP", "converters/urdf.py",
            'ball_constraint_p_BQ", value=" ".join(f"{v:.17g}" for v in pb)', 'ball_constraint_p_BQ", value=" ".join(f"{v:.17g}" for v in pa)',

@@ -40,6 +40,7 @@ from .state import check_budget, joint_state
 
 __all__ = ["AssemblyError", "closure_residual", "closure_jacobian", "closure_bias", "equation_names", "assemble",
            "velocity_closure", "acceleration_closure", "mechanism_jacobian", "DOF", "degrees_of_freedom",
+           "Singularities", "singularities",
            "constrained_forward_dynamics", "ConstrainedDynamics", "loop_forces", "parallel_inverse_dynamics",
            "ClosedSimulation", "simulate_closed", "mechanism_problems", "RCOND"]
 
@@ -496,6 +497,47 @@ def degrees_of_freedom(robot: Robot, q=None) -> DOF:
         else:
             redundant.append(names[i])
     return DOF(robot.nv - len(names), robot.nv - rank, rank, tuple(redundant), tuple(float(v) for v in s))
+
+
+@dataclass(frozen=True)
+class Singularities:
+    """How close a mechanism is to its two kinds of singularity (Gosselin and Angeles,
+    1990), at one assembled pose.
+
+    passive : tuple of float
+        Singular values of the closure Jacobian's passive columns ``J_p`` (..., m, n_p),
+        largest first. One near zero is a *direct-kinematic* (type II) singularity: with the
+        actuated joints held, the passive ones can still move (the four-bar's toggle, where
+        coupler and rocker align), and the actuated forces cannot hold every load.
+    mechanism : tuple of float
+        Singular values of :func:`mechanism_jacobian` at ``frame`` (6, n_a). One near zero
+        is an *inverse-kinematic* (type I) singularity: the frame cannot move in some
+        direction whatever the actuated rates (the slider-crank's dead centres).
+    frame : str or None
+        The frame of ``mechanism`` (None: :func:`cbkit.jacobian`'s default).
+    """
+
+    passive: tuple[float, ...]
+    mechanism: tuple[float, ...]
+    frame: str | None
+
+
+def singularities(robot: Robot, q=None, frame=None) -> Singularities:
+    """The singular values that measure a mechanism's distance to a direct-kinematic (type
+    II: ``J_p``) and to an inverse-kinematic (type I: the mechanism Jacobian at ``frame``)
+    singularity at ``q`` (one assembled pose (nq,); home when None). Units: J_p's columns
+    are m/rad (a point closure's rows) or 1 (rotation rows); the mechanism Jacobian's are
+    :func:`cbkit.jacobian`'s (m/s and rad/s per actuated rate)."""
+    q = robot.home if q is None else q
+    q, _, _ = _check(robot, q)
+    if q.ndim != 1:
+        raise InputError("singularities takes one pose, shape (nq,)")
+    Jc = _jacobians(robot, q, _parts(robot, q), exact=False)
+    _, passive = _split(robot, Jc)
+    sp = np.linalg.svd(Jc[:, passive], compute_uv=False) if passive.size and Jc.shape[0] else np.zeros(0)
+    sm = np.linalg.svd(mechanism_jacobian(robot, q, frame=frame), compute_uv=False)
+    return Singularities(tuple(float(v) for v in sp), tuple(float(v) for v in sm),
+                         None if frame is None else str(frame))
 
 
 def mechanism_problems(robot: Robot, tol: float = 1e-9) -> list[str]:

@@ -246,6 +246,42 @@ def test_five_bar_assembles_to_the_circle_intersection():
     assert np.abs(tip - P).max() < 1e-10
 
 
+def test_four_bar_direct_kinematic_singularity_measure_is_the_transmission_angles_sine():
+    """Type II: J_p's singular values multiply to b c |sin mu|, mu the transmission angle
+    between coupler and rocker, by the cosine rule from the crank angle alone (closed
+    form); zero at the toggle, where they align."""
+    r = load("four_bar")
+    a, b, c, d = 0.1, 0.35, 0.3, 0.4
+    for t in np.random.default_rng(11).uniform(-np.pi, np.pi, 20):
+        q = L.assemble(r, [t])
+        f2 = a * a + d * d - 2 * a * d * np.cos(t)
+        mu = np.arccos((b * b + c * c - f2) / (2 * b * c))
+        s = L.singularities(r, q)
+        assert len(s.passive) == 2 and abs(np.prod(s.passive) - b * c * abs(np.sin(mu))) < 1e-12
+
+
+def test_slider_crank_inverse_kinematic_singularity_measure_is_the_slider_speed():
+    """Type I: the mechanism Jacobian at the slider is its speed per crank rate: with
+    x = a cos t + m sqrt(b^2 - a^2 sin^2 t) in the assembly mode m = +-1,
+    |dx/dt| = a |sin t| |1 + m a cos t / sqrt(b^2 - a^2 sin^2 t)| (closed form), zero at
+    the dead centres t = 0, pi."""
+    r = load("slider_crank")
+    a, b = 0.1, 0.3
+    for t in [0.0, np.pi, *np.random.default_rng(12).uniform(-np.pi, np.pi, 20)]:
+        q = L.assemble(r, [t])
+        root = np.sqrt(b * b - (a * np.sin(t)) ** 2)
+        m = np.sign(q[2] - a * np.cos(t))  # the mode the assembly reached
+        s = L.singularities(r, q, frame="slider_link")
+        speed = a * abs(np.sin(t)) * abs(1 + m * a * np.cos(t) / root)
+        assert s.frame == "slider_link" and len(s.mechanism) == 1 and abs(s.mechanism[0] - speed) < 1e-12
+
+
+def test_singularities_take_one_pose():
+    r = load("four_bar")
+    with pytest.raises(InputError, match="one pose"):
+        L.singularities(r, np.stack([r.home, r.home]))
+
+
 def delta_ik(p):
     """Clavel's Delta: arm angles for platform points p (..., 3), closed form: per arm
     A cos t + B sin t = C in the arm's vertical plane, the elbow-out root."""
