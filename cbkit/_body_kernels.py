@@ -48,7 +48,7 @@ from pathlib import Path
 import numba as nb
 import numpy as np
 
-from ._kernels import QUATERNION_LEAN, TRIG_LIMIT, _crba_range, _sincos
+from ._kernels import TRIG_LIMIT, _crba_range, _lean_q, _sincos
 from .chain import F_, KR, KT, LINK_ROWS, P_, R_, RZ0, S_, SCALARS, U_, X_
 
 __all__ = ["body_arrays", "body_batch", "body_one", "body_range", "body_constants", "mass_batch", "mass_coupling",
@@ -408,12 +408,12 @@ def _make_kernels(depends: str):
 
     def body_one(ints, L, rows, q, com, A):
         """The lean single state: q (nq,) checked here (its length, every entry finite, a
-        free root's quaternion within the lean rule of ``cbkit._kernels._takes``), then
+        free root's quaternion within the lean rule of ``cbkit._kernels._lean_q``), then
         :func:`body_range` on it as a batch of one (the batch's numbers, bit for bit): com
         (3,), A (rows, nv). False, nothing written, for a state the checked path must
         name."""
         nq = ints[ints.shape[0] - HEADER]
-        if not _takes(ints, q, nq):
+        if not _lean_q(ints, q, nq):
             return False
         body_range(0, 1, ints, L, rows, q.reshape((1, nq)), com.reshape((1, 3)),
                    A.reshape((1, A.shape[0], A.shape[1])))
@@ -464,26 +464,12 @@ def _make_kernels(depends: str):
         """The lean single state of :func:`mass_range` (q checked as :func:`body_one`'s):
         M (nv, nv); False, nothing written, for a state the checked path must name."""
         nq = C.shape[1] - 1 - M.shape[0]
-        if not _takes(ints, q, nq):
+        if not _lean_q(ints, q, nq):
             return False
         mass_range(0, 1, ints, L, mp, C, q.reshape((1, nq)), M.reshape((1, M.shape[0], M.shape[1])))
         return True
 
     return body_range, body_parallel, body_one, mass_range, mass_parallel, mass_one
-
-
-@nb.njit(fastmath={"contract"}, cache=True, inline="always")
-def _takes(ints, q, nq):
-    """Whether the lean single state takes q: its length nq, every entry finite, a free
-    root's quaternion within the lean rule of ``cbkit._kernels._takes``."""
-    if q.shape[0] != nq:
-        return False
-    for k in range(nq):
-        if not np.isfinite(q[k]):
-            return False
-    if ints[0] == X_ and abs(q[3] * q[3] + q[4] * q[4] + q[5] * q[5] + q[6] * q[6] - 1.0) > QUATERNION_LEAN:
-        return False
-    return True
 
 
 _DEPENDS = hashlib.sha256(Path(_sincos.py_func.__code__.co_filename).read_bytes()).hexdigest()  # cbkit/_kernels.py

@@ -23,7 +23,7 @@ import numba as nb
 import numpy as np
 
 from ._ik_kernels import _jacobian, _pose
-from ._kernels import QUATERNION_LEAN, WORK_ROWS, X_, _chain
+from ._kernels import WORK_ROWS, _chain, _lean_q
 
 __all__ = ["frame_arrays", "frame_one"]
 
@@ -39,17 +39,12 @@ def _make_kernel(depends: str):
     def frame_one(I, F, q, H, J):
         """Pose into H (4, 4) and, when I asks for it, the Jacobian into J (6, nv) of q
         (nq,), checked here (its length, every entry finite, a free root's quaternion
-        within the lean rule of ``cbkit._kernels._takes``); False, nothing written, for a
+        within the lean rule of ``cbkit._kernels._lean_q``); False, nothing written, for a
         state the checked path must name. I, F: :func:`frame_arrays`."""
         _ = len(depends)  # noqa: F841
         n, nq, jac, coupled, fcb, flink, nx, plen = I[0], I[1], I[2], I[3] != 0, I[4], I[5], I[6], I[7]
-        if q.shape[0] != nq:
-            return False
-        for k in range(nq):
-            if not np.isfinite(q[k]):
-                return False
         ints = I[HEADER:HEADER + 4 * n]
-        if ints[0] == X_ and abs(q[3] * q[3] + q[4] * q[4] + q[5] * q[5] + q[6] * q[6] - 1.0) > QUATERNION_LEAN:
+        if not _lean_q(ints, q, nq):
             return False
         path = I[HEADER + 4 * n:HEADER + 4 * n + plen]
         a = n * 36

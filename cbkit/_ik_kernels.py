@@ -33,7 +33,7 @@ from pathlib import Path
 import numba as nb
 import numpy as np
 
-from ._kernels import (PB, PF, RB, RF, S_, P_, R_, F_, U_, X_, QUATERNION_LEAN, WORK_ROWS, YV, _chain, _cross, _get, _run,
+from ._kernels import (PB, PF, RB, RF, S_, P_, R_, F_, U_, X_, WORK_ROWS, YV, _chain, _cross, _get, _lean_q, _run,
                        thread_count)
 
 __all__ = ["solve"]
@@ -380,18 +380,13 @@ def _make_kernels(depends: str):
     def frame_one(ints, L, fr, fpose, G, b, q, H, J):
         """The lean single state of :func:`frames_range`: q (nq,) checked here (its length
         fr[2], every entry finite, a free root's quaternion within the lean rule of
-        ``cbkit._kernels._takes``), then the pose into H (4, 4) and, when fr[3], the Jacobian
+        ``cbkit._kernels._lean_q``), then the pose into H (4, 4) and, when fr[3], the Jacobian
         into J (6, nv); fr[4] whether mimic joints couple q (``x = G q + b``), fr[5:] the
         frame's path from the base. False, nothing written, for a state the checked path
         must name."""
         _ = len(depends)  # noqa: F841
         nq = fr[2]
-        if q.shape[0] != nq:
-            return False
-        for k in range(nq):
-            if not np.isfinite(q[k]):
-                return False
-        if ints[0] == X_ and abs(q[3] * q[3] + q[4] * q[4] + q[5] * q[5] + q[6] * q[6] - 1.0) > QUATERNION_LEAN:
+        if not _lean_q(ints, q, nq):
             return False
         n = L.shape[0]
         W = np.empty((n + 1, WORK_ROWS, 3))

@@ -56,7 +56,7 @@ __all__ = ["fk_frames", "rnea", "rnea_one", "rnea_tau_one", "mass_matrix", "forw
            "end_effector_positions"]
 
 PARALLEL_MIN = 4096  # states from which the two-thread kernels pay off
-QUATERNION_LEAN = 1.9e-6  # |norm^2 - 1| of a free root's quaternion the lean single state takes (see _takes)
+QUATERNION_LEAN = 1.9e-6  # |norm^2 - 1| of a free root's quaternion the lean single state takes (see _lean_q)
 
 
 # The layout of ``links`` and the joint codes come from cbkit.chain, their one statement
@@ -747,28 +747,40 @@ def _rnea_tau_parallel(chunks, ints, L, g, mp, q, qd, qdd, tau):
 
 
 @nb.njit(fastmath={"contract"}, cache=True, inline="always")
+def _lean_q(ints, q, nq):
+    """Whether a lean single state takes the coordinates q: its length nq, every entry
+    finite, a free root's quaternion of unit length (else False, and the caller's checked
+    path names the problem). The one lean rule of every compiled single-state entry point
+    (this module's, ``_body_kernels``', ``_frame_kernels``', ``_ik_kernels``'): one state
+    and a batch accept exactly the same inputs."""
+    if q.shape[0] != nq:
+        return False
+    for k in range(nq):
+        if not np.isfinite(q[k]):
+            return False
+    # a unit quaternion: taken only well inside the checked path's rule (|norm - 1| <= 1e-6,
+    # cbkit.state.QUATERNION_TOLERANCE); |norm^2 - 1| <= 1.9e-6 keeps |norm - 1| below 0.95e-6
+    # whatever the rounding, and anything else goes to the checked path, which accepts or
+    # names it
+    if ints[0] == X_ and abs(q[3] * q[3] + q[4] * q[4] + q[5] * q[5] + q[6] * q[6] - 1.0) > QUATERNION_LEAN:
+        return False
+    return True
+
+
+@nb.njit(fastmath={"contract"}, cache=True, inline="always")
 def _takes(ints, L, work, q, qd, qdd, tau):
-    """Whether the lean single-state path takes this state: q, qd, qdd of the chain's
-    lengths, every entry finite, a free root's quaternion of unit length (else False, and
-    the caller's checked path names the problem)."""
+    """Whether the lean single-state path takes this state: q by :func:`_lean_q`, qd and
+    qdd of the chain's velocity length, every entry finite."""
     n = L.shape[0]
     dof = tau.shape[0]
     if work.shape[0] < n + 1 or work.shape[1] < WORK_ROWS:
         raise ValueError("cbkit._kernels: scratch buffer too small for the chain")
     nq = dof + 1 if ints[0] == X_ else dof  # a floating base: one more in q than in qd
-    if q.shape[0] != nq or qd.shape[0] != dof or qdd.shape[0] != dof:
+    if qd.shape[0] != dof or qdd.shape[0] != dof or not _lean_q(ints, q, nq):
         return False
     for k in range(dof):
-        if not (np.isfinite(q[k]) and np.isfinite(qd[k]) and np.isfinite(qdd[k])):
+        if not (np.isfinite(qd[k]) and np.isfinite(qdd[k])):
             return False
-    if not np.isfinite(q[nq - 1]):
-        return False
-    # a unit quaternion: taken only well inside the checked path's rule (|norm - 1| <= 1e-6,
-    # cbkit.state.QUATERNION_TOLERANCE); |norm^2 - 1| <= 1.9e-6 keeps |norm - 1| below 0.95e-6
-    # whatever the rounding, and anything else goes to the checked path, which accepts or
-    # names it: one state and a batch accept exactly the same inputs
-    if nq > dof and abs(q[3] * q[3] + q[4] * q[4] + q[5] * q[5] + q[6] * q[6] - 1.0) > QUATERNION_LEAN:
-        return False
     return True
 
 

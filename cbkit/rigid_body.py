@@ -107,7 +107,7 @@ def _one_mass_matrix(robot: Robot, q: np.ndarray):
     """M of one state by one compiled call (:func:`cbkit._body_kernels.mass_one`: the batch's
     kernel on the state, the batch's numbers bit for bit), which checks q as the checked
     path does (float64 of length nq, finite; a free root's quaternion within the lean
-    rule of ``cbkit._kernels._takes``); None where this path does not take the state (the
+    rule of ``cbkit._kernels._lean_q``); None where this path does not take the state (the
     checked path accepts or names it)."""
     hit = _ONE.get(id(robot))
     if hit is None or hit[0]() is not robot:
