@@ -394,17 +394,31 @@ def _make_kernels(depends: str):
         gv = nq + 1  # G_v's first column in C
         if fd and stop > start:
             mass_range(start, stop, ints, L, mp, C, q, Minv)  # M, inverted in place below
-        W = np.empty((n + 1, WORK_ROWS, 3))
-        Tr = np.empty((2, nx))
-        Col, Lk, Ii, RI = np.empty((2, tnv, 6)), np.empty((n, 4, 6)), np.empty((n, 10)), np.empty((3, 3))
-        dirs, nd = np.empty((n, tnv), dtype=np.int64), np.empty(n, dtype=np.int64)
-        tg = np.empty((7, n, tnv, 6))
+        # the scratch: one float buffer and one int buffer (an allocation each, not twenty)
+        sizes = ((n + 1) * WORK_ROWS * 3, 2 * nx, 12 * tnv, 24 * n, 10 * n, 9, 7 * n * tnv * 6, nx, 3 * tnv,
+                 2 * tnv * tnv, 2 * nv * nv + tnv * nv, 2 * nv * nv + 2 * nv)
+        at = np.zeros(len(sizes) + 1, dtype=np.int64)
+        for k in range(len(sizes)):
+            at[k + 1] = at[k] + sizes[k]
+        buf = np.empty(at[-1])
+        W = buf[at[0]:at[1]].reshape((n + 1, WORK_ROWS, 3))
+        Tr = buf[at[1]:at[2]].reshape((2, nx))
+        Col, Lk = buf[at[2]:at[3]].reshape((2, tnv, 6)), buf[at[3]:at[4]].reshape((n, 4, 6))
+        Ii, RI = buf[at[4]:at[5]].reshape((n, 10)), buf[at[5]:at[6]].reshape((3, 3))
+        tg = buf[at[6]:at[7]].reshape((7, n, tnv, 6))
         dVt, dAt, dAtv, dFo, dFov, dC, dCv = tg[0], tg[1], tg[2], tg[3], tg[4], tg[5], tg[6]
-        x, xd, xdd, bx = np.empty(nx), np.empty(tnv), np.zeros(tnv), np.empty(tnv)
-        Dx, Dxv = np.empty((tnv, tnv)), np.empty((tnv, tnv))
-        P, Pv, tmp = np.empty((nv, nv)), np.empty((nv, nv)), np.empty((tnv, nv))
-        Mw, Lw, rhs, qdd = np.empty((nv, nv)), np.empty((nv, nv)), np.empty(nv), np.empty(nv)
-        none = np.empty((0, 3))
+        x = buf[at[7]:at[8]]
+        xd, xdd, bx = buf[at[8]:at[8] + tnv], buf[at[8] + tnv:at[8] + 2 * tnv], buf[at[8] + 2 * tnv:at[9]]
+        Dx, Dxv = buf[at[9]:at[9] + tnv * tnv].reshape((tnv, tnv)), buf[at[9] + tnv * tnv:at[10]].reshape((tnv, tnv))
+        o = at[10]
+        P, Pv = buf[o:o + nv * nv].reshape((nv, nv)), buf[o + nv * nv:o + 2 * nv * nv].reshape((nv, nv))
+        tmp = buf[o + 2 * nv * nv:at[11]].reshape((tnv, nv))
+        o = at[11]
+        Mw, Lw = buf[o:o + nv * nv].reshape((nv, nv)), buf[o + nv * nv:o + 2 * nv * nv].reshape((nv, nv))
+        rhs, qdd = buf[o + 2 * nv * nv:o + 2 * nv * nv + nv], buf[o + 2 * nv * nv + nv:at[12]]
+        ibuf = np.empty(n * tnv + n, dtype=np.int64)
+        dirs, nd = ibuf[:n * tnv].reshape((n, tnv)), ibuf[n * tnv:]
+        none = W[0]  # the wrenches' place, never written (keep=False)
         for s in range(start, stop):
             if coupled:  # the tree's coordinates: x = G q + b, xd = G_v qd
                 for r in range(nx):

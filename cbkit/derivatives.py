@@ -43,7 +43,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .chain import per_robot
+from .backend import compiled_kernels
+from .chain import _kept, per_robot
 from .model import BASE, JointType, Robot
 from .notation import after_motion, com_in_body, free_pose, quaternion_matrix, shape_matrix
 from .state import joint_state, velocity_like
@@ -500,7 +501,8 @@ def _project(robot: Robot, tau_s, dtau):
     return tau_s @ E, E.T @ dq @ E, E.T @ dqd @ E
 
 
-def rnea_derivatives(robot: Robot, q, qd, qdd) -> tuple[np.ndarray, np.ndarray]:
+def rnea_derivatives(robot: Robot, q, qd, qdd, *, backend: str = "auto", threads: int | None = None,
+                     out=None) -> tuple[np.ndarray, np.ndarray]:
     """Partial derivatives of the inverse dynamics ``tau = ID(q, qd, qdd)``.
 
     Exact (forward-mode differentiation of the spatial recursive Newton-Euler algorithm,
@@ -513,6 +515,15 @@ def rnea_derivatives(robot: Robot, q, qd, qdd) -> tuple[np.ndarray, np.ndarray]:
     robot : Robot
     q : array_like, shape (..., nq)
     qd, qdd : array_like, shape (..., nv)
+    backend : {"auto", "numpy", "compiled"}
+        ``"auto"``: the compiled kernels (:mod:`cbkit._deriv_kernels`, one pass a state)
+        where numba is installed; ``"numpy"``: the reference here, which the tests hold
+        them equal to (1e-12).
+    threads : int, optional
+        Threads of the compiled batch, as in :func:`cbkit.inverse_dynamics`.
+    out : tuple of two ndarrays, optional
+        The caller's float64 C-contiguous arrays of shape (..., nv, nv) to write
+        ``dtau_dq``, ``dtau_dqd`` into; they are returned.
 
     Returns
     -------
@@ -522,42 +533,166 @@ def rnea_derivatives(robot: Robot, q, qd, qdd) -> tuple[np.ndarray, np.ndarray]:
         body-frame (LOCAL) twist, linear then angular: Pinocchio's
         ``computeRNEADerivatives`` convention.
     """
+    if (type(q) is np.ndarray and q.ndim == 1 and out is None and threads is None
+            and (backend == "auto" or backend == "compiled")):
+        done = _compiled_one(robot, q, qd, qdd, False)
+        if done is not None:
+            return done
+    kernels = compiled_kernels(backend)
     batch, Q, V, A = _flat(robot, q, qd, qdd, "qdd")
-    dq, dqd = _derivatives(robot, Q, V, A)
     nv = robot.nv
-    return dq.reshape(batch + (nv, nv)), dqd.reshape(batch + (nv, nv))
+    shape = batch + (nv, nv)
+    into = _outs(out, 2, shape, (q, qd, qdd, Q, V, A))
+    if kernels is None:
+        dq, dqd = _derivatives(robot, Q, V, A)
+        return _placed_into(into, (dq.reshape(shape), dqd.reshape(shape)))
+    D1, D2 = (np.empty((Q.shape[0], nv, nv)) if o is None else o.reshape(-1, nv, nv) for o in (into or (None, None)))
+    _compiled(robot, kernels, Q, V, A, False, D1, D2, None, threads)
+    return (into[0], into[1]) if into is not None else (D1.reshape(shape), D2.reshape(shape))
 
 
-def forward_dynamics_derivatives(robot: Robot, q, qd, tau) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def forward_dynamics_derivatives(robot: Robot, q, qd, tau, *, backend: str = "auto", threads: int | None = None,
+                                 out=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Partial derivatives of the forward dynamics ``qdd = FD(q, qd, tau)``.
 
     At ``qdd = FD(q, qd, tau)`` (:func:`cbkit.forward_dynamics`), differentiating
     ``ID(q, qd, FD(q, qd, tau)) = tau``: ``dqdd/dq = -M^-1 dtau/dq``,
     ``dqdd/dqd = -M^-1 dtau/dqd``, ``dqdd/dtau = M^-1``, with the exact
-    :func:`rnea_derivatives` and the mass matrix :func:`cbkit.mass_matrix`.
+    :func:`rnea_derivatives` and the mass matrix :func:`cbkit.mass_matrix` (compiled:
+    qdd, M, its Cholesky inverse and the derivatives in one call a state).
 
     Parameters
     ----------
     robot : Robot
     q : array_like, shape (..., nq)
     qd, tau : array_like, shape (..., nv)
+    backend, threads : as in :func:`rnea_derivatives`
+    out : tuple of three ndarrays, optional
+        The caller's float64 C-contiguous arrays of shape (..., nv, nv) for the three
+        results; they are returned.
 
     Returns
     -------
     dqdd_dq, dqdd_dqd, dqdd_dtau : ndarray, shape (..., nv, nv)
         The floating base's tangent convention as in :func:`rnea_derivatives`
         (Pinocchio's ``computeABADerivatives``).
+
+    Raises
+    ------
+    InputError
+        Bad shapes or non-finite values, or a singular mass matrix.
     """
     from .rigid_body import forward_dynamics, mass_matrix
 
+    if (type(q) is np.ndarray and q.ndim == 1 and out is None and threads is None
+            and (backend == "auto" or backend == "compiled")):
+        done = _compiled_one(robot, q, qd, tau, True)
+        if done is not None:
+            return done
+    kernels = compiled_kernels(backend)
     batch, Q, V, T = _flat(robot, q, qd, tau, "tau")
-    qdd = forward_dynamics(robot, Q, V, T)
-    Minv = np.linalg.inv(mass_matrix(robot, Q))
-    Minv = 0.5 * (Minv + np.swapaxes(Minv, -1, -2))
-    dq, dqd = _derivatives(robot, Q, V, qdd)
     nv = robot.nv
     shape = batch + (nv, nv)
-    return (-Minv @ dq).reshape(shape), (-Minv @ dqd).reshape(shape), Minv.reshape(shape)
+    into = _outs(out, 3, shape, (q, qd, tau, Q, V, T))
+    if kernels is None:
+        qdd = forward_dynamics(robot, Q, V, T)
+        Minv = np.linalg.inv(mass_matrix(robot, Q))
+        Minv = 0.5 * (Minv + np.swapaxes(Minv, -1, -2))
+        dq, dqd = _derivatives(robot, Q, V, qdd)
+        return _placed_into(into, ((-Minv @ dq).reshape(shape), (-Minv @ dqd).reshape(shape), Minv.reshape(shape)))
+    D1, D2, D3 = (np.empty((Q.shape[0], nv, nv)) if o is None else o.reshape(-1, nv, nv)
+                  for o in (into or (None, None, None)))
+    _compiled(robot, kernels, Q, V, T, True, D1, D2, D3, threads)
+    if into is not None:
+        return into[0], into[1], into[2]
+    return D1.reshape(shape), D2.reshape(shape), D3.reshape(shape)
+
+
+_NO_3D = np.empty((0, 0, 0))
+_NO_2D = np.empty((0, 0))
+
+
+def _singular(robot: Robot):
+    from .errors import InputError
+
+    return InputError(f"{robot.name}: the mass matrix is singular (a joint moves no mass or inertia)")
+
+
+def _kernel_arrays(robot: Robot):
+    """What :mod:`cbkit._deriv_kernels` takes besides the states, kept while the robot lives."""
+    from ._deriv_kernels import derivative_arrays
+
+    return derivative_arrays(robot)
+
+
+def _compiled(robot: Robot, kernels, Q, V, third, fd: bool, D1, D2, D3, threads) -> None:
+    """The compiled derivatives of flat checked states into D1, D2 (and M^-1 into D3)."""
+    from ._deriv_kernels import deriv_batch
+
+    ints, L, g, mp, C, _ = per_robot(robot, _kernel_arrays)
+    ok = np.ones(Q.shape[0] if fd else 0, dtype=np.bool_)
+    deriv_batch(ints, L, g, mp, C, Q, V, third, fd, D1, D2, D3 if fd else _NO_3D, ok, kernels.thread_count(threads))
+    if fd and not ok.all():
+        raise _singular(robot)
+
+
+_ONE: dict = {}  # robot -> (the lean dispatcher, ints, L, g, mp, C, nv), kept while the robot lives
+
+
+def _one_build(robot: Robot):
+    if compiled_kernels("auto") is None:
+        return None
+    from ._deriv_kernels import deriv_one
+
+    return (deriv_one(),) + per_robot(robot, _kernel_arrays)
+
+
+def _compiled_one(robot: Robot, q, qd, third, fd: bool):
+    """One state (q a float64 vector) by one lean compiled call, which checks its lengths,
+    finiteness and a free root's quaternion itself; None where it does not take the state
+    (the checked path then accepts or names it) or without numba."""
+    hit = _ONE.get(id(robot))
+    found = hit[1] if hit is not None and hit[0]() is robot else _kept(_ONE, robot, _one_build)
+    if found is None:
+        return None
+    one, ints, L, g, mp, C, nv = found
+    D1, D2 = np.empty((nv, nv)), np.empty((nv, nv))
+    D3 = np.empty((nv, nv)) if fd else _NO_2D
+    try:
+        done = one(ints, L, g, mp, C, q, qd, third, fd, D1, D2, D3)
+    except TypeError:  # not writable float64 C vectors: the checked path converts or names them
+        return None
+    if done == 1:
+        return (D1, D2, D3) if fd else (D1, D2)
+    if done == 2:
+        raise _singular(robot)
+    return None
+
+
+def _outs(out, k: int, shape, inputs):
+    """The caller's ``out=`` (a tuple of k arrays of ``shape``), checked, or None."""
+    from .errors import InputError
+    from .state import out_array
+
+    if out is None:
+        return None
+    if not isinstance(out, (tuple, list)) or len(out) != k:
+        raise InputError(f"out must be a tuple of {k} float64 arrays of shape {tuple(shape)}, got {type(out).__name__}")
+    arrays = [out_array(f"out[{i}]", o, shape, inputs) for i, o in enumerate(out)]
+    for i in range(k):
+        for j in range(i):
+            if np.may_share_memory(arrays[i], arrays[j]):
+                raise InputError(f"out[{i}] shares memory with out[{j}]: each result needs its own array")
+    return arrays
+
+
+def _placed_into(into, values):
+    """``values``, or copied into the caller's arrays and those returned."""
+    if into is None:
+        return values
+    for o, v in zip(into, values):
+        np.copyto(o, v)
+    return tuple(into)
 
 
 # ----------------------------------------------------------------------------------------

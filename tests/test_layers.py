@@ -25,6 +25,7 @@ LAYERS = {
     "cbkit._ik_kernels": 2,  # the compiled IK beside the other kernels
     "cbkit._body_kernels": 2,  # the whole-body post-passes (centre of mass, its Jacobian, A_G) beside them
     "cbkit._frame_kernels": 2,  # a named frame's lean single state, on the IK's pose and columns
+    "cbkit._deriv_kernels": 2,  # the derivatives of the dynamics (issue 36), on the kernels' joint model
     "cbkit.notation": 1, "cbkit.state": 1, "cbkit.randomize": 1, "cbkit.robotfile": 1, "cbkit.tables": 1,
     # the packing and the kernels: the kernels may read the layout's constants from cbkit.chain;
     # cbkit.backend loads the kernels (by name) for the layers above

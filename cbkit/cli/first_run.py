@@ -79,6 +79,14 @@ def _fd():
     cbkit.forward_dynamics(u, x, x, x)
 
 
+def _deriv():
+    import cbkit
+
+    r, q = _robot()
+    cbkit.rnea_derivatives(r, q, q, q)  # the batch's kernel (the forward dynamics' too: one kernel)
+    cbkit.rnea_derivatives(r, q[0], q[0], q[0])  # and its lean single state
+
+
 def _ik():
     import cbkit
 
@@ -124,6 +132,8 @@ GROUPS: dict[str, tuple[str, tuple[str, ...], Callable[[], None], float]] = {
     "fd": ("forward dynamics", ("cbkit._kernels:_aba_range", "cbkit._kernels:_aba_local_range",
                                 "cbkit._kernels:_crba_fd_range"), _fd, 16.0),
     "ik": ("inverse kinematics", ("cbkit._ik_kernels:ik_range",), _ik, 10.0),
+    "deriv": ("derivatives of the dynamics", ("cbkit._deriv_kernels:deriv_range", "cbkit._deriv_kernels:_deriv_one"),
+              _deriv, 25.0),
 }
 
 _DYNAMICS = ("fk", "id", "crba", "fd")
