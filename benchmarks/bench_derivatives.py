@@ -1,20 +1,23 @@
-"""Derivatives of the dynamics, cbkit against Pinocchio's analytical ones side by side.
+"""Derivatives of the dynamics, cbkit's compiled kernels against Pinocchio's analytical ones
+side by side, in one run.
 
-``cbkit.rnea_derivatives`` (exact, numpy: forward-mode differentiation of the spatial
-RNEA, vectorised over the batch) against ``pinocchio.computeRNEADerivatives`` on the
-same URDF (cbkit's export, read by Pinocchio), and against central finite differences of
-cbkit's own (compiled, batched) ``cbkit.rnea``. Per state, the best of ``--repeats`` runs:
+``cbkit.rnea_derivatives`` and ``cbkit.forward_dynamics_derivatives`` (compiled,
+``cbkit._deriv_kernels``: one pass a state) against ``pinocchio.computeRNEADerivatives``
+and ``pinocchio.computeABADerivatives`` on the same URDF (cbkit's export read by
+Pinocchio), and against central finite differences of cbkit's own compiled ``rnea``.
+Per state, the best of ``--repeats`` runs; CPU time of the process (a batch on two
+threads counts both):
 
-* one state: cbkit against one Pinocchio call (the issue's target: <= 1x);
-* a batch of N states (10^4 by default): cbkit's batch against a Python loop over
-  Pinocchio (target <= 0.5x);
-* finite differences of cbkit's tau at a 12-joint chain (2 nv + 1 batched rnea calls
-  per state, one batch): the target was the derivatives >= 5x faster.
+* one state: cbkit's lean single state against one Pinocchio call (target <= 1x);
+* a batch of N states (10^4 by default): cbkit's batch on 1 and on 2 threads against a
+  Python loop over Pinocchio (target <= 0.5x; Pinocchio has no parallel derivatives,
+  no ``*InParallel`` for them, so its loop is one thread);
+* finite differences of cbkit's tau at the 12-joint chain (2 nv + 1 states a state in
+  one batched compiled ``rnea`` call; dtau/dq only): the exact derivatives (both
+  matrices) target >= 5x faster.
 
-The targets are the issue's; the numpy path is the reference the compiled kernels will
-be held to, so it is printed here without a claim of meeting them. Run:
-``python benchmarks/bench_derivatives.py [--states N] [--repeats R]``. Speed lives here,
-never in the tests.
+Run: ``python benchmarks/bench_derivatives.py [--states N] [--repeats R]``. Speed lives
+here, never in the tests.
 """
 
 from __future__ import annotations
@@ -58,53 +61,83 @@ def _pinocchio(robot):
     return m, m.createData()
 
 
+def _cpu(fn, repeats: int) -> float:
+    """Best process CPU time of ``fn()`` over ``repeats`` runs [s]."""
+    times = []
+    for _ in range(repeats):
+        t = time.process_time()
+        fn()
+        times.append(time.process_time() - t)
+    return min(times)
+
+
+def _verdict(ratio: float, target: float, below: bool = True) -> str:
+    return "met" if (ratio <= target if below else ratio >= target) else "missed"
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--states", type=int, default=10_000)
     ap.add_argument("--repeats", type=int, default=3)
     args = ap.parse_args()
-    print(f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, numpy {np.__version__}, "
-          f"pinocchio {pin.__version__}, {args.states} states")
-    print(f"{'robot':24s} {'what':34s} {'cbkit [us]':>12s} {'pinocchio [us]':>15s} {'ratio':>8s}")
+    print(f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, load {os.getloadavg()[0]:.1f}, "
+          f"numpy {np.__version__}, pinocchio {pin.__version__}, {args.states} states; CPU time a state [us]")
+    print(f"| robot | what | cbkit | Pinocchio | ratio | target | |")
+    print("|---|---|---|---|---|---|---|")
+    row = lambda label, what, a, b, target, below=True: print(  # noqa: E731
+        f"| {label} | {what} | {1e6 * a:.2f} | {1e6 * b:.2f} | {a / b:.2f} | {'<=' if below else '>='} {target} "
+        f"| {_verdict(a / b if below else b / a, target, below)} |")
     for label, robot in _robots():
         m, d = _pinocchio(robot)
         if m.nq != robot.nq or m.nv != robot.nv:
-            print(f"{label:24s} skipped: Pinocchio's coordinates are not cbkit's here")
+            print(f"| {label} | skipped: Pinocchio's coordinates are not cbkit's here | | | | | |")
             continue
-        q, qd, qdd = random_states(robot, args.states, 0)
-        # one state
-        one_cb = best(lambda: cbkit.rnea_derivatives(robot, q[0], qd[0], qdd[0]), args.repeats * 10)
-        one_pin = best(lambda: pin.computeRNEADerivatives(m, d, q[0], qd[0], qdd[0]), args.repeats * 10)
-        print(f"{label:24s} {'one state':34s} {1e6 * one_cb:12.1f} {1e6 * one_pin:15.1f} {one_cb / one_pin:8.2f}")
-        # a batch against a loop
         N = args.states
-        batch_cb = best(lambda: cbkit.rnea_derivatives(robot, q, qd, qdd), args.repeats) / N
+        q, qd, qdd = random_states(robot, N, 0)
+        tau = cbkit.rnea(robot, q, qd, qdd)
+        q0, v0, a0, t0 = q[0].copy(), qd[0].copy(), qdd[0].copy(), tau[0].copy()
+        cbkit.rnea_derivatives(robot, q0, v0, a0), cbkit.forward_dynamics_derivatives(robot, q0, v0, t0)  # compiled
+        reps = 2000
 
-        def loop():
-            for s in range(N):
-                pin.computeRNEADerivatives(m, d, q[s], qd[s], qdd[s])
+        def many(f):
+            return lambda: [f() for _ in range(reps)]
 
-        batch_pin = best(loop, 1) / N
-        print(f"{label:24s} {f'batch of {N}, per state':34s} {1e6 * batch_cb:12.1f} {1e6 * batch_pin:15.1f} "
-              f"{batch_cb / batch_pin:8.2f}")
+        for what, cb, pn, third in (("dtau/dq, dtau/dqd", cbkit.rnea_derivatives, pin.computeRNEADerivatives, qdd),
+                                    ("dqdd/dq, dqdd/dqd, M^-1", cbkit.forward_dynamics_derivatives,
+                                     pin.computeABADerivatives, tau)):
+            x0 = third[0].copy()
+            one_cb = _cpu(many(lambda: cb(robot, q0, v0, x0)), args.repeats) / reps
+            one_pin = _cpu(many(lambda: pn(m, d, q0, v0, x0)), args.repeats) / reps
+            row(label, f"{what}, one state", one_cb, one_pin, 1)
+
+            def loop():
+                for s in range(N):
+                    pn(m, d, q[s], qd[s], third[s])
+
+            loop_pin = _cpu(loop, 1) / N
+            for threads in (1, 2):
+                batch_cb = _cpu(lambda: cb(robot, q, qd, third, threads=threads), args.repeats) / N
+                row(label, f"{what}, {N} states, {threads} thread{'s' if threads > 1 else ''} (Pinocchio: a loop, "
+                           "1 thread)", batch_cb, loop_pin, 0.5)
         if robot.floating:
             continue
-        # central differences of cbkit's own tau: one batched rnea call of (2 nv + 1) N states
+        # central differences of cbkit's own compiled tau: one batched rnea call of 2 nv N states
         n_fd = min(N, 2000)
         h = 1e-6
         E = np.eye(robot.nv) * h
+        Q = np.concatenate([q[:n_fd, None] + E, q[:n_fd, None] - E], axis=1).reshape(-1, robot.nq)
+        V = np.repeat(qd[:n_fd], 2 * robot.nv, axis=0)
+        A = np.repeat(qdd[:n_fd], 2 * robot.nv, axis=0)
 
         def fd():
-            Q = np.concatenate([q[:n_fd, None] + E, q[:n_fd, None] - E], axis=1).reshape(-1, robot.nq)
-            V = np.repeat(qd[:n_fd], 2 * robot.nv, axis=0)
-            A = np.repeat(qdd[:n_fd], 2 * robot.nv, axis=0)
-            t = cbkit.rnea(robot, Q, V, A).reshape(n_fd, 2, robot.nv, robot.nv)
+            t = cbkit.rnea(robot, Q, V, A, threads=1).reshape(n_fd, 2, robot.nv, robot.nv)
             return (t[:, 0] - t[:, 1]) / (2 * h)
 
-        fd_t = best(fd, args.repeats) / n_fd
-        ex_t = best(lambda: cbkit.rnea_derivatives(robot, q[:n_fd], qd[:n_fd], qdd[:n_fd]), args.repeats) / n_fd
-        print(f"{label:24s} {'exact vs FD of cbkit.rnea (dq only)':34s} {1e6 * ex_t:12.1f} {1e6 * fd_t:15.1f} "
-              f"{ex_t / fd_t:8.2f}   (FD column: cbkit's compiled rnea)")
+        fd_t = _cpu(fd, args.repeats) / n_fd
+        ex_t = _cpu(lambda: cbkit.rnea_derivatives(robot, q[:n_fd], qd[:n_fd], qdd[:n_fd], threads=1),
+                    args.repeats) / n_fd
+        print(f"| {label} | exact (dq and dqd) vs central FD of compiled rnea (dq only), 1 thread | {1e6 * ex_t:.2f} "
+              f"| {1e6 * fd_t:.2f} (FD) | {fd_t / ex_t:.1f}x faster | >= 5x | {_verdict(fd_t / ex_t, 5, False)} |")
 
 
 if __name__ == "__main__":

@@ -694,6 +694,24 @@ MUTANTS = [
            "origin @ shape_matrix(0.0, joint.h, 0.0, 0.0, 0.0), z, limit=_limit(*lim[0])))",
            "origin, z, limit=_limit(*lim[0])))",
            ("tests/test_universal_joint.py",)),
+    # -- issue 36: compiled derivatives of the dynamics --
+    Mutant("derivative kernels: an S joint's tip velocity product without phi's own term", "cbkit/_deriv_kernels.py",
+           "return ib, _ax(x0 * x1, _crm(B0, T1), _ax(x1 * x1, _crm(B1, T1), _Z6))",
+           "return ib, _ax(x0 * x1, _crm(B0, T1), _Z6)",
+           ("tests/test_derivative_kernels.py::test_compiled_equals_numpy_on_the_thesis_robots",)),
+    Mutant("derivative kernels: an S joint's tip twist does not turn with its own variables", "cbkit/_deriv_kernels.py",
+           "(a < b or (tip and typ == S_ and b == 1))", "(a < b)",
+           ("tests/test_derivative_kernels.py::test_compiled_equals_numpy_on_the_thesis_robots",)),
+    Mutant("derivative kernels: a free joint's columns do not ride on its body", "cbkit/_deriv_kernels.py",
+           "if typ == X_ or ((typ == U_", "if ((typ == U_",
+           ("tests/test_derivative_kernels.py::test_compiled_equals_numpy_on_random_trees_with_mimic_joints",)),
+    Mutant("derivative kernels: the mimic projection G_v^T D G_v with G_v's column for its row", "cbkit/_deriv_kernels.py",
+           "acc += C[a, gv + r] * tmp[a, c]", "acc += C[a, gv + c] * tmp[a, c]",
+           ("tests/test_derivative_kernels.py::test_compiled_equals_numpy_on_random_trees_with_mimic_joints",)),
+    Mutant("derivative kernels: the lean single state takes a quaternion off the unit sphere", "cbkit/_deriv_kernels.py",
+           "abs(q[3] * q[3] + q[4] * q[4] + q[5] * q[5] + q[6] * q[6] - 1.0) > QUATERNION_LEAN:\n            return 0",
+           "abs(q[3] * q[3] + q[4] * q[4] + q[5] * q[5] + q[6] * q[6] - 1.0) > 1.0:\n            return 0",
+           ("tests/test_derivative_kernels.py::test_a_quaternion_off_the_unit_sphere_is_refused_by_one_state_and_the_batch",)),
 ]
 
 

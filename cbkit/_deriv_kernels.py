@@ -252,34 +252,45 @@ def _tangents(ints, L, g, mp, x, xd, xdd, W, Col, Lk, Ii, RI, dirs, nd, dVt, dAt
         Ia, Iv = _inertia(Ii, i, acc), _inertia(Ii, i, v)
         _p6(Lk, i, 2, _add(Ia, _crf(v, Iv)))
         _p6(Lk, i, 3, _Z6)
-        # the tangents along the positions, then along the rates, of the path's variables
+        # the tangents along the positions, then along the rates, of the path's variables. A
+        # link's tip keeps them relative to the rigid motion: dVt, dAt hold dv - T_j x v and
+        # da - T_j x a (T_j: the twist variable j moves the links after its joint by), which
+        # along an ancestor's variable pass down as dv' = dv_p, da' = da_p + dv_p x vJ (the
+        # Jacobi identity: the rest of the product rule is the rigid motion), and the wrench's
+        # tangent is T_j x* f + I da' + dv' x* I v + v x* I dv'
+        f = _add(Ia, _crf(v, Iv))
         for d in range(nd[i]):
             j = dirs[i, d]
             if d < na:  # an ancestor's variable: this link and its subtree move rigidly by T_j
                 M = _g6(Col, 1, j)
                 dvp, dap = _g6(dVt, p, j), _g6(dAt, p, j)
-                dvJ, dvJt, daJ, daJt = _crm(M, vJ), _crm(M, vJt), _crm(M, aJ), _crm(M, aJt)
-                dib, dit = _crm(M, ib), _crm(M, it)
-            else:  # the joint's own variable a: its body moves by B_a, its later columns turn
-                aa = j - k0
-                M = _g6(Col, 0, j)
-                dvp, dap = _Z6, _Z6
-                dvJ, dvJt, daJ, daJt = _Z6, _Z6, _Z6, _Z6
-                dB0, dB1, dT1 = _Z6, _Z6, _Z6
-                for b in range(nvi):
-                    dBb = _dcol(typ, aa, b, False, M, _g6(Col, 0, k0 + b))
-                    dTb = _dcol(typ, aa, b, True, M, _g6(Col, 1, k0 + b))
-                    dvJ, daJ = _ax(xd[k0 + b], dBb, dvJ), _ax(xdd[k0 + b], dBb, daJ)
-                    dvJt, daJt = _ax(xd[k0 + b], dTb, dvJt), _ax(xdd[k0 + b], dTb, daJt)
-                    if b == 0:
-                        dB0 = dBb
-                    elif b == 1:
-                        dB1, dT1 = dBb, dTb
-                dib, dit = _dintra(typ, B0, B1, T1, dB0, dB1, dT1, x0, x1)
-            dv = _add(dvp, dvJ)
-            da = _add(_add(dap, daJ), _add(_add(_crm(dvp, vJ), _crm(vp, dvJ)), dib))
-            _p6(dVt, i, j, _add(dvp, dvJt))
-            _p6(dAt, i, j, _add(_add(dap, daJt), _add(_add(_crm(dvp, vJt), _crm(vp, dvJt)), dit)))
+                dat = _add(dap, _crm(dvp, vJt))
+                da = _add(dap, _crm(dvp, vJ)) if typ == S_ else dat
+                _p6(dVt, i, j, dvp)
+                _p6(dAt, i, j, dat)
+                df = _add(_add(_crf(M, f), _inertia(Ii, i, da)), _add(_crf(dvp, Iv), _crf(v, _inertia(Ii, i, dvp))))
+                _p6(dFo, i, j, df)
+                continue
+            # the joint's own variable a: its body moves by B_a, its later columns turn
+            aa = j - k0
+            M = _g6(Col, 0, j)
+            dvJ, dvJt, daJ, daJt = _Z6, _Z6, _Z6, _Z6
+            dB0, dB1, dT1 = _Z6, _Z6, _Z6
+            for b in range(nvi):
+                dBb = _dcol(typ, aa, b, False, M, _g6(Col, 0, k0 + b))
+                dTb = _dcol(typ, aa, b, True, M, _g6(Col, 1, k0 + b))
+                dvJ, daJ = _ax(xd[k0 + b], dBb, dvJ), _ax(xdd[k0 + b], dBb, daJ)
+                dvJt, daJt = _ax(xd[k0 + b], dTb, dvJt), _ax(xdd[k0 + b], dTb, daJt)
+                if b == 0:
+                    dB0 = dBb
+                elif b == 1:
+                    dB1, dT1 = dBb, dTb
+            dib, dit = _dintra(typ, B0, B1, T1, dB0, dB1, dT1, x0, x1)
+            dv = dvJ
+            da = _add(daJ, _add(_crm(vp, dvJ), dib))
+            Tj = _g6(Col, 1, j)  # the tip's tangents, relative to the children's rigid motion
+            _p6(dVt, i, j, _sub(dvJt, _crm(Tj, vt)))
+            _p6(dAt, i, j, _sub(_add(daJt, _add(_crm(vp, dvJt), dit)), _crm(Tj, at)))
             # d(I a + v x* I v): the inertia's tangent M x* I - I M x
             dIv = _add(_sub(_crf(M, Iv), _inertia(Ii, i, _crm(M, v))), _inertia(Ii, i, dv))
             df = _add(_add(_sub(_crf(M, Ia), _inertia(Ii, i, _crm(M, acc))), _inertia(Ii, i, da)),
