@@ -544,6 +544,7 @@ def rnea_derivatives(robot: Robot, q, qd, qdd, *, backend: str = "auto", threads
     shape = batch + (nv, nv)
     into = _outs(out, 2, shape, (q, qd, qdd, Q, V, A))
     if kernels is None:
+        _numpy_takes(robot)
         dq, dqd = _derivatives(robot, Q, V, A)
         return _placed_into(into, (dq.reshape(shape), dqd.reshape(shape)))
     D1, D2 = (np.empty((Q.shape[0], nv, nv)) if o is None else o.reshape(-1, nv, nv) for o in (into or (None, None)))
@@ -595,6 +596,7 @@ def forward_dynamics_derivatives(robot: Robot, q, qd, tau, *, backend: str = "au
     shape = batch + (nv, nv)
     into = _outs(out, 3, shape, (q, qd, tau, Q, V, T))
     if kernels is None:
+        _numpy_takes(robot)
         qdd = forward_dynamics(robot, Q, V, T)
         Minv = np.linalg.inv(mass_matrix(robot, Q))
         Minv = 0.5 * (Minv + np.swapaxes(Minv, -1, -2))
@@ -610,6 +612,15 @@ def forward_dynamics_derivatives(robot: Robot, q, qd, tau, *, backend: str = "au
 
 _NO_3D = np.empty((0, 0, 0))
 _NO_2D = np.empty((0, 0))
+
+
+def _numpy_takes(robot: Robot) -> None:
+    """The numpy reference's spatial tree has no universal (U) joint: refused, not guessed."""
+    if any(j.type is JointType.U for j in robot.joints):
+        from .errors import InputError
+
+        raise InputError(f"{robot.name}: the numpy derivatives do not take a universal (U) joint; use "
+                         "backend='compiled' (or 'auto' with numba installed)")
 
 
 def _singular(robot: Robot):

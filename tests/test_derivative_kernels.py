@@ -246,3 +246,11 @@ def test_a_singular_mass_matrix_is_refused():
         forward_dynamics_derivatives(massless, q, qd, qdd)
     with pytest.raises(CBKitError, match="singular"):
         forward_dynamics_derivatives(massless, q[0], qd[0], qdd[0])
+
+
+def test_the_numpy_reference_refuses_a_universal_joint():
+    robot = _u_robot("chain")
+    q, qd, qdd = tree_states(robot, 2, 0)
+    for f in (rnea_derivatives, forward_dynamics_derivatives):
+        with pytest.raises(CBKitError, match="universal"):
+            f(robot, q, qd, qdd, backend="numpy")
