@@ -420,10 +420,10 @@ def test_a_batch_runs_in_chunks_with_the_same_numbers(monkeypatch):
 
     robot = cbkit.random_robot(2, types="RPSF")
     q, qd, qdd = random_states(robot, 40, 2)
-    whole = rnea_derivatives(robot, q, qd, qdd)
+    whole = rnea_derivatives(robot, q, qd, qdd, backend="numpy")  # the reference chunks; the kernels do not
     monkeypatch.setattr(der, "WORK_VALUES", 1)  # one state a chunk
     assert len(der.chunks(robot, 40)) == 40
-    parts = rnea_derivatives(robot, q, qd, qdd)
+    parts = rnea_derivatives(robot, q, qd, qdd, backend="numpy")
     for a, b in zip(whole, parts):
         np.testing.assert_array_equal(a, b)
 
