@@ -783,6 +783,9 @@ MUTANTS = [
            "                if False:\n                    s = int(np.nanargmax(np.where(np.isfinite(rel), rel, np.inf)))\n                    k = int(",
            ("tests/test_cli_loops.py::test_a_mechanisms_baseline_records_and_checks_its_closed_dynamics",)),
     # -- issue 36: compiled derivatives of the dynamics --
+    Mutant("numpy spatial tree: a U joint's alpha turns about the body y, not x", "cbkit/derivatives.py",
+           "else R[..., :, 0] if kind == _RX else", "else R[..., :, 1] if kind == _RX else",
+           ("tests/test_derivative_kernels.py::test_the_numpy_reference_takes_a_universal_joint",)),
     Mutant("derivative kernels: an S joint's tip velocity product without phi's own term", "cbkit/_deriv_kernels.py",
            "return ib, _ax(x0 * x1, _crm(B0, T1), _ax(x1 * x1, _crm(B1, T1), _Z6))",
            "return ib, _ax(x0 * x1, _crm(B0, T1), _Z6)",

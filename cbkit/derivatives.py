@@ -58,7 +58,7 @@ __all__ = ["rnea_derivatives", "forward_dynamics_derivatives", "integrate", "din
            "spatial_kinematics", "moved_inertia"]
 
 #: kinds of spatial joints
-_RZ, _RY, _PZ, _FIXED, _FREE = "Rz", "Ry", "Pz", "fixed", "free"
+_RZ, _RY, _RX, _PZ, _FIXED, _FREE = "Rz", "Ry", "Rx", "Pz", "fixed", "free"
 
 
 @dataclass(frozen=True, eq=False)
@@ -151,6 +151,9 @@ def _build(robot: Robot) -> SpatialTree:
                                              [(k0, 1.0)], i)
         elif t is JointType.F:
             own_body[i] = last_body[i] = add(_FIXED, pre, parent, [], i)
+        elif t is JointType.U:  # theta about z, then alpha about x at (0, 0, h) (link i); Ry(beta) after
+            b1 = add(_RZ, pre, parent, [(k0, 1.0)], -1)
+            own_body[i] = last_body[i] = add(_RX, shape_matrix(0.0, joint.h, 0.0, 0.0, 0.0), b1, [(k0 + 1, 1.0)], i)
         else:  # S: theta about z, phi about the body y (link i), -phi about y at (0, 0, a)
             b1 = add(_RZ, pre, parent, [(k0, 1.0)], -1)
             b2 = add(_RY, np.eye(4), b1, [(k0 + 1, 1.0)], i)
@@ -286,7 +289,7 @@ def _axes(kind: str, H: np.ndarray) -> np.ndarray:
         S[..., 3:, 3:] = Rt
         S[..., 3:, :3] = cross(p[..., None, :], Rt)
         return S
-    axis = R[..., :, 2] if kind in (_RZ, _PZ) else R[..., :, 1]
+    axis = R[..., :, 2] if kind in (_RZ, _PZ) else R[..., :, 0] if kind == _RX else R[..., :, 1]
     if kind == _PZ:
         return np.concatenate([axis, np.zeros_like(axis)], axis=-1)[..., None, :]
     return np.concatenate([cross(p, axis), axis], axis=-1)[..., None, :]
@@ -299,6 +302,8 @@ def _motion(kind: str, s: np.ndarray) -> np.ndarray:
         return shape_matrix(s, z, z, z, z)
     if kind == _RY:
         return shape_matrix(z, z, z, z, s)
+    if kind == _RX:
+        return shape_matrix(z, z, z, s, z)
     return shape_matrix(z, s, z, z, z)
 
 
@@ -549,7 +554,6 @@ def rnea_derivatives(robot: Robot, q, qd, qdd, *, backend: str = "auto", threads
     shape = batch + (nv, nv)
     into = _outs(out, 2, shape, (q, qd, qdd, Q, V, A))
     if kernels is None:
-        _numpy_takes(robot)
         dq, dqd = _derivatives(robot, Q, V, A)
         return _placed_into(into, (dq.reshape(shape), dqd.reshape(shape)))
     D1, D2 = (np.empty((Q.shape[0], nv, nv)) if o is None else o.reshape(-1, nv, nv) for o in (into or (None, None)))
@@ -601,7 +605,6 @@ def forward_dynamics_derivatives(robot: Robot, q, qd, tau, *, backend: str = "au
     shape = batch + (nv, nv)
     into = _outs(out, 3, shape, (q, qd, tau, Q, V, T))
     if kernels is None:
-        _numpy_takes(robot)
         qdd = forward_dynamics(robot, Q, V, T)
         Minv = np.linalg.inv(mass_matrix(robot, Q))
         Minv = 0.5 * (Minv + np.swapaxes(Minv, -1, -2))
@@ -617,15 +620,6 @@ def forward_dynamics_derivatives(robot: Robot, q, qd, tau, *, backend: str = "au
 
 _NO_3D = np.empty((0, 0, 0))
 _NO_2D = np.empty((0, 0))
-
-
-def _numpy_takes(robot: Robot) -> None:
-    """The numpy reference's spatial tree has no universal (U) joint: refused, not guessed."""
-    if any(j.type is JointType.U for j in robot.joints):
-        from .errors import InputError
-
-        raise InputError(f"{robot.name}: the numpy derivatives do not take a universal (U) joint; use "
-                         "backend='compiled' (or 'auto' with numba installed)")
 
 
 def _singular(robot: Robot):

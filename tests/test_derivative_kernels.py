@@ -129,8 +129,8 @@ def _central(f, robot, q, x, which, h=1e-5):
 
 @pytest.mark.parametrize("kind", ["chain", "tree", "floating"])
 def test_universal_joints_against_central_differences_of_cbkits_rnea(kind):
-    """The numpy reference has no U joint: central differences (h = 1e-5: truncation and
-    rounding both below 1e-7 of the scale; a wrong term is of the derivative's order)."""
+    """Central differences (h = 1e-5: truncation and rounding both below 1e-7 of the scale;
+    a wrong term is of the derivative's order): a check independent of the numpy reference."""
     robot = _u_robot(kind)
     q, qd, qdd = tree_states(robot, 3, 2)
     dq, dv = rnea_derivatives(robot, q, qd, qdd)
@@ -248,9 +248,21 @@ def test_a_singular_mass_matrix_is_refused():
         forward_dynamics_derivatives(massless, q[0], qd[0], qdd[0])
 
 
-def test_the_numpy_reference_refuses_a_universal_joint():
-    robot = _u_robot("chain")
-    q, qd, qdd = tree_states(robot, 2, 0)
-    for f in (rnea_derivatives, forward_dynamics_derivatives):
-        with pytest.raises(CBKitError, match="universal"):
-            f(robot, q, qd, qdd, backend="numpy")
+@pytest.mark.parametrize("kind", ["chain", "tree", "floating"])
+def test_the_numpy_reference_takes_a_universal_joint(kind):
+    """The spatial tree's U joint (theta about z, alpha about x at (0, 0, h)): the numpy
+    reference equals the compiled kernels (held to central differences above), and the
+    regressor and dJ/dt built on the same tree are right on it: Y pi = rnea, and
+    dJ/dt qd = jacobian_dot_qd (computed by the kinematics, another way)."""
+    from cbkit.derivatives import jacobian_time_derivative
+    from cbkit.regressor import inertial_parameters, joint_torque_regressor
+
+    robot = _u_robot(kind)
+    q, qd, qdd = tree_states(robot, 3, 4)
+    _both(robot, q, qd, qdd)
+    Y = joint_torque_regressor(robot, q, qd, qdd)
+    np.testing.assert_allclose(Y @ inertial_parameters(robot), cbkit.rnea(robot, q, qd, qdd), rtol=0, atol=1e-11)
+    J, Jd = jacobian_time_derivative(robot, q, qd)
+    np.testing.assert_allclose(J, cbkit.jacobian(robot, q, reference="local_world_aligned"), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(np.einsum("nij,nj->ni", Jd, qd)[:, :3], cbkit.jacobian_dot_qd(robot, q, qd)[:, :3],
+                               rtol=0, atol=1e-11)
