@@ -12,7 +12,9 @@ translation along z after its constant ``Rz(theta)``, an F link a rigid placemen
 free root (X) a six-axis joint whose axes are its body-frame twist, and an S joint the
 mechanism of eq. 2.10: a rotation theta about z, a rotation phi about the body y axis
 (link i, which carries the mass) and, at ``(0, 0, a)``, a rotation ``-phi`` about y
-that keeps the links after it from turning (their frame i+1 does not depend on phi).
+that keeps the links after it from turning (their frame i+1 does not depend on phi); a
+universal joint (U) a rotation theta about z, then alpha about x at ``(0, 0, h)`` (link
+i), ``Ry(beta)`` after.
 The constant placements come from :func:`cbkit.notation.after_motion` and
 :func:`cbkit.notation.shape_matrix`, the one place the C-B product is built.
 
@@ -36,8 +38,9 @@ derivatives of a frame's velocity and acceleration
 (:func:`frame_velocity_derivatives`, :func:`frame_acceleration_derivatives`) and of a
 closed chain's constrained forward dynamics (:func:`closed_forward_dynamics_derivatives`).
 
-This numpy path is the reference the compiled (batched, ``threads=``, ``out=``) kernels
-will be held to when they gain the derivatives.
+This numpy path is the reference (``backend="numpy"``) that the compiled kernels of
+:mod:`cbkit._deriv_kernels` (the default where numba is installed: batched, ``threads=``,
+``out=``) are held to, with Pinocchio's analytical derivatives and central differences.
 """
 
 from __future__ import annotations
