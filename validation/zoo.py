@@ -457,10 +457,13 @@ NOTES = """## What was investigated
   (`one_thread_per_worker`: OpenBLAS, OpenMP, numba); Tiago dual alone 15 s. On 11 models
   (Tiago dual, Talos, iCub, UR5, solo12, A1, ANYmal B and C, KUKA, two MJCF humanoids and
   an ant) with `--jobs 2`, interleaved runs at a load average of 8 to 12: before 807 and 464
-  s wall, 141 and 106 CPU s; after 167 and 177 s wall, 30 and 35 CPU s. A file with
-  another's bytes would be compared once (none here). The minute the issue asks for is not
-  reached on this machine: the wall time is the other jobs' load (8 to 12 runnable
-  processes on two cores), and the CPU time is now the engines' own per-state calls.
+  s wall, 141 and 106 CPU s; after 167 and 177 s wall, 30 and 35 CPU s. The whole zoo (155
+  models) back to back at a load average of 3.5 to 5: before 320 s wall, 219 CPU s; after
+  148 s wall, 145 CPU s. A file with another's bytes would be compared once (none here).
+  The minute the issue asks for is not reached on this machine: the wall time is also the
+  other jobs' (2 to 12 runnable processes on two cores this evening), a worker recompiles
+  the kernels when another process edited them, and the CPU time is now the engines' own
+  per-state calls and loads.
 * As loaded, no model agrees: PyBullet's inertia from collision shapes alone moves every
   model with an inertia (and MuJoCo's limit forces, Drake's damping where the file has
   them)."""
