@@ -54,7 +54,7 @@ import numba as nb
 import numpy as np
 
 from ._body_kernels import mass_range
-from ._kernels import (PB, PC, PF, RB, WORK_ROWS, _backward, _chain, _column, _lean_q, _nvel, _sincos,
+from ._kernels import (PB, PC, PF, RB, WORK_ROWS, _backward, _chain, _cholesky, _column, _lean_q, _nvel, _sincos,
                        _tip_column, _trig_into)
 from .chain import IB, S_, SCALARS, U_, X_
 
@@ -353,19 +353,8 @@ def _inverse(M, Lw, Minv):
     """M^-1 of a symmetric positive definite M (nv, nv) by Cholesky (the lower factor in
     Lw), into Minv, exactly symmetric; False when a pivot is not positive."""
     m = M.shape[0]
-    for j in range(m):
-        s = M[j, j]
-        for k in range(j):
-            s -= Lw[j, k] * Lw[j, k]
-        if not s > 0.0:
-            return False
-        dj = np.sqrt(s)
-        Lw[j, j] = dj
-        for i in range(j + 1, m):
-            s = M[i, j]
-            for k in range(j):
-                s -= Lw[i, k] * Lw[j, k]
-            Lw[i, j] = s / dj
+    if not _cholesky(M, Lw):
+        return False
     for c in range(m):  # column c: L y = e_c (y[:c] = 0), then L^T x = y; the rows r >= c kept
         for i in range(c, m):
             s = 1.0 if i == c else 0.0

@@ -1071,23 +1071,35 @@ def _mass_matrix(ints, L, mp, q, W, cm, ch, cI, Iown, D, f, diag, Mout):
 
 
 @nb.njit(fastmath={"contract"}, cache=True, inline="always")
-def _cholesky_solve(A, b, x):
-    """Solve A x = b for a symmetric positive definite A by Cholesky, in place in A
-    (lower factor); False when a pivot is not positive (A singular or indefinite)."""
-    m = A.shape[0]
+def _cholesky(M, Lw):
+    """The lower Cholesky factor of a symmetric positive definite M (m, m) into the lower
+    triangle of Lw, which may be M itself (in place: each entry of M is read before it is
+    overwritten); False when a pivot is not positive (M singular or indefinite)."""
+    m = M.shape[0]
     for j in range(m):
-        s = A[j, j]
+        s = M[j, j]
         for k in range(j):
-            s -= A[j, k] * A[j, k]
+            s -= Lw[j, k] * Lw[j, k]
         if not s > 0.0:
             return False
         d = np.sqrt(s)
-        A[j, j] = d
+        Lw[j, j] = d
         for i in range(j + 1, m):
-            s = A[i, j]
+            s = M[i, j]
             for k in range(j):
-                s -= A[i, k] * A[j, k]
-            A[i, j] = s / d
+                s -= Lw[i, k] * Lw[j, k]
+            Lw[i, j] = s / d
+    return True
+
+
+@nb.njit(fastmath={"contract"}, cache=True, inline="always")
+def _cholesky_solve(A, b, x):
+    """Solve A x = b for a symmetric positive definite A by Cholesky (:func:`_cholesky`),
+    in place in A (lower factor); False when a pivot is not positive (A singular or
+    indefinite)."""
+    m = A.shape[0]
+    if not _cholesky(A, A):
+        return False
     for i in range(m):  # L y = b
         s = b[i]
         for k in range(i):
