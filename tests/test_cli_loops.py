@@ -226,6 +226,21 @@ def test_compare_of_a_robot_file_with_loops_is_the_mechanism_comparison(tmp_path
     assert "| pinocchio | qdd | 5 |" in r.stdout
 
 
+def test_compare_of_an_mjcf_with_a_connect_is_the_mechanism_comparison(tmp_path):
+    """An MJCF four-bar written by hand (its connect a loop closure), not by cbkit: compare
+    takes the closed mechanism, says whose reading the engines hold, and agrees with
+    Pinocchio exactly (before: exit 2, the engines' open-tree reader refused the connect)."""
+    from tests.test_mjcf_loops import FOUR_BAR, MOTOR
+
+    path = tmp_path / "four_bar.xml"
+    path.write_text(FOUR_BAR.replace("EQUALITY", '<connect name="pin" site1="tip" site2="eye"/>')
+                    .replace("ACTUATOR", MOTOR))
+    r = cli(["compare", path, "--engines", "pinocchio", "--states", "5"])
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "1 loop closure(s) (pin)" in r.stderr and "not the file itself" in r.stderr
+    assert "| pinocchio | qdd | 5 |" in r.stdout and "pinocchio: agree, rigid" in r.stdout
+
+
 def test_compare_of_a_mechanism_that_cbkit_gets_wrong_disagrees_exit_1(monkeypatch):
     pytest.importorskip("mujoco", reason="the soft engine beyond whose softness cbkit then is")
     real = loops.constrained_forward_dynamics

@@ -9,7 +9,7 @@ import numpy as np
 
 from cbkit.cli.exits import EXIT_FAIL, EXIT_OK
 from cbkit.cli.common import add_chain_args, spanning_tree_note
-from cbkit.errors import InputError
+from cbkit.errors import CBKitError, InputError
 from cbkit.robotfile import bundled_mechanisms, bundled_robots
 
 
@@ -204,9 +204,11 @@ def _cmd_compare(args) -> int:
 
 
 def _mechanism(models):
-    """``compare MECHANISM``: one bundled mechanism's name or robot file (not a URDF, MJCF or
-    folder) that has loops, loaded; None for anything else (compared as before)."""
+    """``compare MECHANISM``: one bundled mechanism's name, robot file, MJCF (its connect
+    and weld equalities) or SDF (its closing joints) that has loops, loaded; None for
+    anything else (compared as before: a URDF holds no loop)."""
     from cbkit.converters.models import is_urdf
+    from cbkit.loading import load_robot
     from cbkit.robotfile import read_robot_file
 
     if len(models) != 1:
@@ -216,6 +218,17 @@ def _mechanism(models):
                                         and not is_urdf(spec)):
         robot = read_robot_file(spec)  # a file that does not read: its one line, exit 2
         return robot if robot.loops else None
+    if Path(spec).suffix.lower() in (".xml", ".sdf") and Path(spec).is_file():
+        try:
+            robot = load_robot(spec)
+        except CBKitError:
+            return None  # compared as before, which names why it does not read
+        if robot.loops:
+            names = ", ".join(loop.name for loop in robot.loops)
+            print(f"{spec}: cbkit reads its {len(robot.loops)} loop closure(s) ({names}); the engines hold the "
+                  "closed mechanism as cbkit read it (validation/loops_check.py builds their models from it), not "
+                  "the file itself", file=sys.stderr)
+            return robot
     return None
 
 
