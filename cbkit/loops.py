@@ -40,7 +40,8 @@ from .state import check_budget, joint_state
 
 __all__ = ["AssemblyError", "closure_residual", "closure_jacobian", "closure_bias", "equation_names", "assemble",
            "velocity_closure", "acceleration_closure", "mechanism_jacobian", "DOF", "degrees_of_freedom",
-           "Singularities", "singularities",
+           "Singularities", "singularities", "held_variables", "held_rates", "pose_distance", "wrap_passive",
+           "follow", "assembly_modes", "FOLLOW_STEP_DEG", "FOLLOW_STEPS",
            "constrained_forward_dynamics", "ConstrainedDynamics", "loop_forces", "parallel_inverse_dynamics",
            "ClosedSimulation", "simulate_closed", "mechanism_problems", "RCOND"]
 
@@ -375,6 +376,105 @@ def assemble(robot: Robot, q_actuated, guess=None, *, tol: float = 1e-12, max_it
 
 
 # -- velocity and acceleration closure, mechanism Jacobian -----------------------------------
+
+def held_variables(robot: Robot) -> tuple[int, ...]:
+    """The entries of ``q`` that :func:`assemble` holds (its ``q_actuated``, in order): a
+    floating base's seven, then ``robot.actuated_variables``."""
+    return _independent(robot)
+
+
+def held_rates(robot: Robot) -> tuple[int, ...]:
+    """The entries of ``qd`` that :func:`velocity_closure` is given (its ``qd_actuated``):
+    a floating base's six, then the actuated variables' rates."""
+    return (tuple(range(6)) if robot.floating else ()) + tuple(k - 1 if robot.floating else k
+                                                              for k in robot.actuated_variables)
+
+
+def pose_distance(robot: Robot, a, b) -> float:
+    """The largest difference of two poses' variables (nq,), angles by whole turns [rad or m]."""
+    d = np.asarray(a, dtype=float) - np.asarray(b, dtype=float)
+    d = np.where(np.asarray(robot.is_revolute_variable), np.angle(np.exp(1j * d)), d)
+    return float(np.abs(d).max(initial=0.0))
+
+
+def wrap_passive(robot: Robot, q) -> np.ndarray:
+    """``q`` (nq,) with each passive angle moved by whole turns into its limits where that
+    brings it inside: the same pose (an assembly followed along a motion drifts by turns)."""
+    q = np.array(q, dtype=float)
+    held = set(_independent(robot))
+    for k in range(robot.nq):
+        if k in held or not robot.is_revolute_variable[k]:
+            continue
+        lo, hi = robot.limits[k]
+        if not lo <= q[k] <= hi:
+            shifted = q[k] - 2 * math.pi * math.floor((q[k] - lo) / (2 * math.pi))
+            if lo <= shifted <= hi:
+                q[k] = shifted
+    return q
+
+
+#: [deg] the largest step of an angle :func:`follow` takes from one assembled pose to the next
+FOLLOW_STEP_DEG = 5.0
+#: the most steps :func:`follow` takes
+FOLLOW_STEPS = 100
+
+
+def follow(robot: Robot, q, target, *, scale=None) -> tuple[np.ndarray, bool]:
+    """The mechanism moved from an assembled pose ``q`` (nq,) to the held values ``target``
+    (:func:`held_variables`' entries) along the straight path between them, in steps of at
+    most ``scale`` (one per held entry; angles :data:`FOLLOW_STEP_DEG`, lengths 1 cm when
+    None; at most :data:`FOLLOW_STEPS` steps), each assembled warm-started from the one
+    before: the assembly mode follows the motion, as a Newton solve from far off may not.
+    If a step fails (the path crosses a pose out of reach), assembled at ``target`` at once
+    from ``q``. Returns the pose and whether it was followed (False: the jump, perhaps into
+    another mode). Raises the :class:`AssemblyError` of that last attempt."""
+    q = np.asarray(q, dtype=float)
+    held = list(_independent(robot))
+    start = q[held]
+    target = np.asarray(target, dtype=float)
+    delta = target - start
+    if scale is None:
+        scale = [math.radians(FOLLOW_STEP_DEG) if robot.is_revolute_variable[k] else 0.01 for k in held]
+    scale = np.asarray(scale, dtype=float)
+    steps = int(min(FOLLOW_STEPS, max(1, math.ceil(float(np.max(np.abs(delta) / scale, initial=0.0))))))
+    x = q
+    try:
+        for s in range(1, steps + 1):
+            x = assemble(robot, start + delta * (s / steps), x)
+        return x, True
+    except AssemblyError:
+        return assemble(robot, target, q), False
+
+
+def assembly_modes(robot: Robot, q, *, guesses: int = 24, seed: int = 34) -> list[np.ndarray]:
+    """The distinct assembly modes at the held values of an assembled pose ``q`` (nq,),
+    ``q`` first: the mechanism assembled from ``guesses`` seeded guesses of its passive
+    joints (uniform within their limits, +-180 deg where wider), each wrapped by
+    :func:`wrap_passive`; the others ordered by :func:`pose_distance` from ``q``. Poses
+    the same up to whole turns (1e-6) are one mode. A search, not a proof: a mode no guess
+    falls near is missed."""
+    q = np.asarray(q, dtype=float)
+    if not robot.loops:
+        return [q.copy()]
+    held = list(_independent(robot))
+    passive = [k for k in range(robot.nq) if k not in set(held)]
+    rng = np.random.default_rng(seed)
+    found = [q.copy()]
+    for _ in range(guesses):
+        guess = q.copy()
+        for k in passive:
+            lo, hi = robot.limits[k]
+            if robot.is_revolute_variable[k]:
+                lo, hi = max(lo, -math.pi), min(hi, math.pi)
+            guess[k] = rng.uniform(lo, hi)
+        try:
+            x = wrap_passive(robot, assemble(robot, q[held], guess, max_iter=40))
+        except AssemblyError:
+            continue
+        if all(pose_distance(robot, x, other) > 1e-6 for other in found):
+            found.append(x)
+    return [found[0]] + sorted(found[1:], key=lambda x: pose_distance(robot, x, found[0]))
+
 
 def _given(robot: Robot, name: str, value, batch: tuple[int, ...]) -> np.ndarray:
     """Independent rates or accelerations, checked: finite, shape (..., n_i) broadcast to the batch."""

@@ -216,6 +216,26 @@ def test_four_bar_assembles_to_freudensteins_angle():
         assert np.abs(wrapped(qm[:, 1] - (t3 - t2[:, 0]))).max() < 1e-10
 
 
+def test_follow_keeps_the_assembly_mode_and_assembly_modes_finds_both_of_freudensteins():
+    """loops.follow from the home pose through a whole crank turn in jumps of 170 deg stays
+    on the home's branch of Freudenstein's equation (closed form, 1e-10), where a Newton
+    solve from the previous pose need not; assembly_modes finds both branches, the current
+    pose first, and nothing else."""
+    r = load("four_bar")
+    a, b, c, d = 0.1, 0.35, 0.3, 0.4
+    q = r.home.copy()
+    home = int(np.argmin([abs(wrapped(q[2] - t)) for t in freudenstein(a, b, c, d, q[0])]))
+    for t in q[0] + np.radians(170.0) * np.arange(1, 5):
+        q, followed = L.follow(r, q, [t])
+        assert followed and abs(wrapped(q[0] - t)) < 1e-12
+        assert abs(wrapped(q[2] - freudenstein(a, b, c, d, t)[home])) < 1e-10
+    modes = L.assembly_modes(r, q)
+    assert len(modes) == 2 and L.pose_distance(r, modes[0], q) == 0.0
+    t4 = sorted(wrapped(m[2]) for m in modes)
+    assert np.allclose(t4, sorted(wrapped(np.array(freudenstein(a, b, c, d, q[0])))), atol=1e-10)
+    assert L.held_variables(r) == (0,) and L.held_rates(r) == (0,)
+
+
 def test_slider_crank_assembles_to_its_closed_form():
     r = load("slider_crank")
     t = np.random.default_rng(2).uniform(-np.pi, np.pi, (N, 1))

@@ -28,8 +28,9 @@ from cbkit import (CBKitError, Robot, RobotFileError, bundled_robots, dynamic_sw
                    inverse_dynamics, kinematic_spaces, mass_matrix, robot_from_toml, robot_to_toml)
 from cbkit.drawing import link_polyline, loop_segments, save_drawing
 from cbkit.errors import InputError
-from cbkit.loops import (DOF, AssemblyError, acceleration_closure, assemble, closure_residual, degrees_of_freedom,
-                         mechanism_problems, velocity_closure)
+from cbkit.loops import (DOF, FOLLOW_STEP_DEG, FOLLOW_STEPS, AssemblyError, acceleration_closure, assemble,
+                         assembly_modes, closure_residual, degrees_of_freedom, follow, held_rates, held_variables,
+                         mechanism_problems, pose_distance, velocity_closure, wrap_passive)
 from cbkit.robotfile import bundled_mechanisms
 from cbkit.model import JointType
 from cbkit.files import MAX_MODEL_BYTES, carries_mark, read_regular_file, write_text_atomic
@@ -81,24 +82,21 @@ EVERY_LEAF = "every leaf with mass"
 #: (of a length: 1/100 of its slider's range), each warm-started from the step before, so
 #: that the assembly mode follows the motion (a jump of the actuated values can land
 #: Newton on the other branch)
-ASSEMBLY_STEP_DEG = 5.0
+ASSEMBLY_STEP_DEG = FOLLOW_STEP_DEG
 #: at most this many steps a move (a longer move takes longer steps)
-ASSEMBLY_STEPS = 100
+ASSEMBLY_STEPS = FOLLOW_STEPS
 #: the seeded guesses of the passive joints that :meth:`AppModel.assembly_modes` tries
 MODE_GUESSES = 24
 
 
 def _held(robot: Robot) -> list[int]:
-    """The entries of ``q`` that a mechanism's assembly holds: ``cbkit.assemble``'s
-    ``q_actuated`` (a floating base's seven, then ``robot.actuated_variables``)."""
-    return (list(range(7)) if robot.floating else []) + list(robot.actuated_variables)
+    """:func:`cbkit.loops.held_variables` as a list (the app indexes with it)."""
+    return list(held_variables(robot))
 
 
 def _held_rates(robot: Robot) -> list[int]:
-    """The entries of ``qd`` given to ``velocity_closure`` (a floating base's six, then
-    the actuated variables' rates)."""
-    return (list(range(6)) if robot.floating else []) + [k - 1 if robot.floating else k
-                                                          for k in robot.actuated_variables]
+    """:func:`cbkit.loops.held_rates` as a list."""
+    return list(held_rates(robot))
 
 
 @dataclass(frozen=True, eq=False)
@@ -612,43 +610,23 @@ class AppModel:
         self.qdd = acceleration_closure(r, self.q, self.qd, np.asarray(qdd_held, dtype=float))
 
     def _wrapped(self, q: np.ndarray) -> np.ndarray:
-        """``q`` with each passive angle moved by whole turns into its limits where that
-        brings it inside (the same pose: continued assembly drifts by turns)."""
-        r = self.robot
-        q = np.array(q, dtype=float)
-        held = set(_held(r))
-        for k in range(r.nq):
-            if k in held or not r.is_revolute_variable[k]:
-                continue
-            lo, hi = r.limits[k]
-            if not lo <= q[k] <= hi:
-                shifted = q[k] - 2 * math.pi * math.floor((q[k] - lo) / (2 * math.pi))
-                if lo <= shifted <= hi:
-                    q[k] = shifted
-        return q
+        """``q`` with each passive angle moved by whole turns into its limits
+        (:func:`cbkit.loops.wrap_passive`)."""
+        return wrap_passive(self.robot, q)
 
     def _assemble_to(self, target: np.ndarray) -> np.ndarray:
         """The mechanism assembled at the held values ``target``, followed from the
-        current pose in steps (:data:`ASSEMBLY_STEP_DEG`), each warm-started from the one
-        before, so that the assembly mode follows the motion; if a step fails (the path
-        crosses a pose out of reach), assembled at ``target`` at once from the current
-        pose. Raises the :class:`~cbkit.loops.AssemblyError` of that last attempt."""
+        current pose (:func:`cbkit.loops.follow`, in steps of at most
+        :data:`ASSEMBLY_STEP_DEG` or 1/100 of a length's slider range), so that the
+        assembly mode follows the motion. Raises the :class:`~cbkit.loops.AssemblyError`
+        of a pose out of reach."""
         r = self.robot
-        held = _held(r)
-        start = self.q[held]
-        delta = target - start
-        scale = np.array([math.radians(ASSEMBLY_STEP_DEG) if r.is_revolute_variable[k] else
-                          max(float(np.ptp(self.slider_limits(k))) / 100, 1e-9) for k in held])
-        steps = int(min(ASSEMBLY_STEPS, max(1, math.ceil(float(np.max(np.abs(delta) / scale, initial=0.0))))))
-        q = self.q
-        try:
-            for s in range(1, steps + 1):
-                q = assemble(r, start + delta * (s / steps), q)
-            return q
-        except AssemblyError:
-            q = assemble(r, target, self.q)
+        scale = [math.radians(ASSEMBLY_STEP_DEG) if r.is_revolute_variable[k] else
+                 max(float(np.ptp(self.slider_limits(k))) / 100, 1e-9) for k in _held(r)]
+        q, followed = follow(r, self.q, target, scale=scale)
+        if not followed:
             self._trajectories = {}  # a jump: perhaps into another assembly mode
-            return q
+        return q
 
     def closure(self) -> Closure | None:
         """The loops at the current state (residual, degrees of freedom, the passive joints'
@@ -676,43 +654,19 @@ class AppModel:
 
     def assembly_modes(self) -> list[np.ndarray]:
         """The distinct assembly modes at the current actuated values, the current pose
-        first: the mechanism assembled (:func:`cbkit.assemble`) from
-        :data:`MODE_GUESSES` seeded guesses of its passive joints (within their limits,
-        +-180 deg where wider), the others by their distance from the current pose (angles
-        by whole turns). Poses the same up to whole turns are one mode."""
+        first (:func:`cbkit.loops.assembly_modes`, :data:`MODE_GUESSES` seeded guesses),
+        kept while the actuated values stay."""
         r = self.robot
         if not r.loops:
             return [self.q.copy()]
-        held = _held(r)
-        key = tuple(self.q[held])
-        if self._modes is not None and self._modes[0] == key:
-            return self._modes[1]
-        passive = [k for k in range(r.nq) if k not in set(held)]
-        rng = np.random.default_rng(34)
-        found = [self.q.copy()]
-        for _ in range(MODE_GUESSES):
-            guess = self.q.copy()
-            for k in passive:
-                lo, hi = r.limits[k]
-                if r.is_revolute_variable[k]:
-                    lo, hi = max(lo, -math.pi), min(hi, math.pi)
-                guess[k] = rng.uniform(lo, hi)
-            try:
-                q = self._wrapped(assemble(r, self.q[held], guess, max_iter=40))
-            except AssemblyError:
-                continue
-            if all(self._distance(q, other) > 1e-6 for other in found):
-                found.append(q)
-        modes = [found[0]] + sorted(found[1:], key=lambda q: self._distance(q, found[0]))
-        self._modes = (key, modes)
-        return modes
+        key = tuple(self.q[_held(r)])
+        if self._modes is None or self._modes[0] != key:
+            self._modes = (key, assembly_modes(r, self.q, guesses=MODE_GUESSES))
+        return self._modes[1]
 
     def _distance(self, a: np.ndarray, b: np.ndarray) -> float:
-        """The largest difference of two poses' variables, angles by whole turns [rad or m]."""
-        d = np.asarray(a, dtype=float) - b
-        turns = np.asarray(self.robot.is_revolute_variable)
-        d = np.where(turns, np.angle(np.exp(1j * d)), d)
-        return float(np.abs(d).max(initial=0.0))
+        """:func:`cbkit.loops.pose_distance` [rad or m]."""
+        return pose_distance(self.robot, a, b)
 
     def next_mode(self) -> bool:
         """Switch to the next assembly mode at the current actuated values
