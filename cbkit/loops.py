@@ -428,10 +428,13 @@ def follow(robot: Robot, q, target, *, scale=None) -> tuple[np.ndarray, bool]:
     If a step fails (the path crosses a pose out of reach), assembled at ``target`` at once
     from ``q``. Returns the pose and whether it was followed (False: the jump, perhaps into
     another mode). Raises the :class:`AssemblyError` of that last attempt."""
-    q = np.asarray(q, dtype=float)
+    q, _, _ = _check(robot, q)
     held = list(_independent(robot))
-    start = q[held]
     target = np.asarray(target, dtype=float)
+    if q.ndim != 1 or target.shape != (len(held),) or not np.isfinite(target).all():
+        raise InputError(f"{robot.name}: follow takes one pose (nq,) and {len(held)} finite held values, got q "
+                         f"{q.shape} and target {target.shape}")
+    start = q[held]
     delta = target - start
     if scale is None:
         scale = [math.radians(FOLLOW_STEP_DEG) if robot.is_revolute_variable[k] else 0.01 for k in held]
@@ -453,9 +456,9 @@ def assembly_modes(robot: Robot, q, *, guesses: int = 24, seed: int = 34) -> lis
     :func:`wrap_passive`; the others ordered by :func:`pose_distance` from ``q``. Poses
     the same up to whole turns (1e-6) are one mode. A search, not a proof: a mode no guess
     falls near is missed."""
-    q = np.asarray(q, dtype=float)
-    if not robot.loops:
-        return [q.copy()]
+    q, _, _ = _check(robot, q)
+    if q.ndim != 1:
+        raise InputError(f"{robot.name}: assembly_modes takes one pose (nq,), got {q.shape}")
     held = list(_independent(robot))
     passive = [k for k in range(robot.nq) if k not in set(held)]
     rng = np.random.default_rng(seed)

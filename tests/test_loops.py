@@ -296,10 +296,17 @@ def test_slider_crank_inverse_kinematic_singularity_measure_is_the_slider_speed(
         assert s.frame == "slider_link" and len(s.mechanism) == 1 and abs(s.mechanism[0] - speed) < 1e-12
 
 
-def test_singularities_take_one_pose():
+def test_singularities_follow_and_modes_take_one_pose_and_finite_values():
     r = load("four_bar")
     with pytest.raises(InputError, match="one pose"):
         L.singularities(r, np.stack([r.home, r.home]))
+    with pytest.raises(InputError, match="one pose"):
+        L.assembly_modes(r, np.stack([r.home, r.home]))
+    for target in ([1.0, 2.0], [np.nan], [[1.0]]):
+        with pytest.raises(InputError, match="finite held values"):
+            L.follow(r, r.home, target)
+    with pytest.raises(InputError):
+        L.follow(r, [np.inf, 0.0, 0.0], [1.0])
 
 
 def delta_ik(p):
