@@ -742,7 +742,12 @@ MUTANTS = [
            "increase <= REALIZABLE_CHI2,", "increase <= 1e6 * REALIZABLE_CHI2 * 1e6,",
            ("tests/test_identify.py::test_ill_posed_log_the_least_squares_is_not_physical_the_constrained_estimate_is",)),
     # -- issue 35: the zoo's speed, SDF rows, two models named otherwise --
-    Mutant("zoo: a worker's loaded OpenBLAS left at two threads", "validation/zoo.py",
+    Mutant("compare --jobs: the pool's workers left their BLAS threads (the one-thread limit not asked)",
+           "validation/compare.py", "        with one_thread_per_worker(workers):  # the workers fork",
+           "        with one_thread_per_worker(1):  # the workers fork",
+           ("tests/test_many_files.py::test_a_pool_of_workers_computes_on_one_thread_each",)),
+    Mutant("many-file runs (compare --jobs, the zoo): a worker's loaded OpenBLAS left at two threads",
+           "validation/compare.py",
            "                put(1)\n", "                put(2)\n",
            ("tests/test_zoo.py::test_each_worker_computes_on_one_thread_and_the_settings_come_back",)),
     Mutant("zoo: an SDF's free root compared without Drake's layout map on M", "validation/zoo.py",

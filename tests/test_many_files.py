@@ -56,6 +56,33 @@ def test_the_pool_is_capped_at_files_and_cores_and_absurd_jobs_are_refused():
         assert "--jobs" in err.value.one_line()
 
 
+def test_a_pool_of_workers_computes_on_one_thread_each(tmp_path, monkeypatch):
+    """compare_many with --jobs 2 runs its pool inside one_thread_per_worker (each forked
+    worker's BLAS and OpenMP on one thread: tests/test_zoo.py holds that it does so in the
+    worker), and one process alone is left its threads; the rows are the same either way."""
+    from cbkit.validation import compare as C
+
+    if C.usable_cores() < 2:
+        pytest.skip("one usable core: a pool of two is capped to one process, which keeps its threads")
+    entered = []
+    real = C.one_thread_per_worker
+
+    class Spy(real):
+        def __enter__(self):
+            entered.append(self.jobs)
+            return super().__enter__()
+
+    monkeypatch.setattr(C, "one_thread_per_worker", Spy)
+    files = []
+    for k in range(2):
+        files.append(tmp_path / f"arm{k}.urdf")
+        files[-1].write_text(ARM)
+    pooled = C.compare_many(files, jobs=2, progress=False, engines=("pinocchio",), states=3)
+    assert entered == [2]
+    alone = C.compare_many(files, jobs=1, progress=False, engines=("pinocchio",), states=3)
+    assert entered == [2] and [r["verdict"] for r in pooled] == [r["verdict"] for r in alone]
+
+
 def test_absurd_jobs_on_the_command_line_is_one_line_and_a_capped_one_is_said(tmp_path):
     (tmp_path / "a.urdf").write_text(ARM)
     r = cli(["compare", tmp_path / "a.urdf", tmp_path / "a.urdf", "--jobs", "1000000000", "--no-progress"])

@@ -34,7 +34,7 @@ from .tolerances import ABSURD, forward_dynamics_tolerance, tolerance, within
 __all__ = ["Finding", "Disagreement", "Comparison", "compare_urdf", "diagnose", "comparison_markdown", "compare_states",
            "AGREE", "DISAGREE", "NOT_COMPARED", "VERDICT_EXIT", "row_verdict", "many_exit_code", "grouped_findings",
            "MechanismComparison", "compare_mechanism", "mechanism_markdown", "write_mechanism_comparison",
-           "SOFTNESS_CAUSE"]
+           "SOFTNESS_CAUSE", "compare_many", "one_thread_per_worker", "THREAD_VARIABLES"]
 
 #: the three verdicts of a comparison, and the exit status of each (``cbkit compare``, the
 #: zoo's rows, the plugin): 0 agree, 1 disagree, 2 not compared (a party could not load the
@@ -1143,6 +1143,83 @@ def _end_pool(pool) -> None:
         manager.join(5)      # writes to that pipe (a race that printed "Bad file descriptor" at exit)
 
 
+#: the thread pools a many-file worker limits to one thread (the pool has a process per core)
+THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS")
+
+_OPENBLAS_CALLS = (("scipy_openblas_get_num_threads64_", "scipy_openblas_set_num_threads64_"),
+                   ("openblas_get_num_threads64_", "openblas_set_num_threads64_"),
+                   ("openblas_get_num_threads", "openblas_set_num_threads"))
+
+
+def _loaded_openblas() -> list:
+    """``(get, set)`` thread-count calls of every OpenBLAS this process has loaded (numpy's,
+    scipy's), found in ``/proc/self/maps`` (Linux; elsewhere none)."""
+    import ctypes
+
+    try:
+        with open("/proc/self/maps") as maps:
+            paths = sorted({line.split()[-1] for line in maps if "openblas" in line.lower() and "/" in line})
+    except OSError:
+        return []
+    out = []
+    for path in paths:
+        try:
+            lib = ctypes.CDLL(path)
+        except OSError:
+            continue
+        for get, put in _OPENBLAS_CALLS:
+            if hasattr(lib, get) and hasattr(lib, put):
+                out.append((getattr(lib, get), getattr(lib, put)))
+                break
+    return out
+
+
+class one_thread_per_worker:
+    """Meanwhile (a ``with`` block), each process a many-file run (:func:`compare_many`,
+    the zoo) starts computes on one thread:
+    the pool already has one worker per core, and a worker's BLAS (OpenBLAS) or OpenMP
+    threads beside it only wait on each other on a loaded machine (measured: Tiago dual's
+    comparison 41 s with numpy's two OpenBLAS threads, 15 s with one; a 110 x 110 solve
+    and product 0.05 s alone, 0.4 to 2.4 s under other jobs' load). Sets
+    :data:`THREAD_VARIABLES` where the user has not (the forked workers, and the engine
+    worker each starts, read them; numba only where it is not imported yet) and the
+    loaded OpenBLAS's own count (read once, at its load); both are given back at the
+    end. ``jobs`` below 2: nothing is changed (the one process may use every core)."""
+
+    def __init__(self, jobs: int):
+        self.jobs = jobs
+        self._env: dict = {}
+        self._blas: list = []
+
+    def __enter__(self):
+        import os
+        import sys
+
+        if self.jobs < 2:
+            return self
+        for var in THREAD_VARIABLES:
+            if var == "NUMBA_NUM_THREADS" and "numba" in sys.modules:
+                continue  # numba read its count at its import: this process's is kept
+            if var not in os.environ:
+                self._env[var] = None
+                os.environ[var] = "1"
+        if "OPENBLAS_NUM_THREADS" in self._env:  # the user did not choose a count
+            for get, put in _loaded_openblas():
+                self._blas.append((put, int(get())))
+                put(1)
+        return self
+
+    def __exit__(self, *exc):
+        import os
+
+        for var in self._env:
+            os.environ.pop(var, None)
+        for put, n in self._blas:
+            put(n)
+        self._env, self._blas = {}, []
+        return False
+
+
 def _pool(workers: int):
     import os
     from concurrent.futures import ProcessPoolExecutor
@@ -1176,39 +1253,46 @@ def compare_many(sources, jobs: int = 1, progress: bool = True, options: dict | 
                 rows.append(_compare_task(t))
                 bar.update()
             return rows
-        from concurrent.futures import as_completed
-        from concurrent.futures.process import BrokenProcessPool
-
-        rows: list = [None] * len(tasks)
-        pool = _pool(workers)
-        try:
-            futures = {pool.submit(_compare_task, t): k for k, t in enumerate(tasks)}
-            for future in as_completed(futures):
-                try:
-                    rows[futures[future]] = future.result()
-                    bar.update()
-                except BrokenProcessPool:  # an engine killed its process; the others are retried below
-                    pass
-        except BaseException:
-            _end_pool(pool)
-            raise
-        pool.shutdown(wait=True)
-        for k, t in enumerate(tasks):  # one at a time in a process of its own: only the culprit crashes
-            if rows[k] is None:
-                alone = _pool(1)
-                try:
-                    rows[k] = alone.submit(_compare_task, t).result()
-                except BrokenProcessPool:
-                    rows[k] = printable(_error_row(t[0], f"{t[0]}: an engine ended the process (a C++ abort or a "
-                                                      "segmentation fault); compare it with --engines to find which"))
-                except BaseException:
-                    _end_pool(alone)
-                    raise
-                alone.shutdown(wait=True)
-                bar.update()
-        return rows
+        with one_thread_per_worker(workers):  # the workers fork at their first task: one thread each
+            return _pooled(tasks, workers, bar)
     finally:
         bar.close()
+
+
+def _pooled(tasks: list, workers: int, bar) -> list:
+    """:func:`compare_many`'s tasks in a pool of ``workers`` processes; a task whose
+    process an engine killed is run again alone, so that only the culprit's row says so."""
+    from concurrent.futures import as_completed
+    from concurrent.futures.process import BrokenProcessPool
+
+    rows: list = [None] * len(tasks)
+    pool = _pool(workers)
+    try:
+        futures = {pool.submit(_compare_task, t): k for k, t in enumerate(tasks)}
+        for future in as_completed(futures):
+            try:
+                rows[futures[future]] = future.result()
+                bar.update()
+            except BrokenProcessPool:  # an engine killed its process; the others are retried below
+                pass
+    except BaseException:
+        _end_pool(pool)
+        raise
+    pool.shutdown(wait=True)
+    for k, t in enumerate(tasks):  # one at a time in a process of its own: only the culprit crashes
+        if rows[k] is None:
+            alone = _pool(1)
+            try:
+                rows[k] = alone.submit(_compare_task, t).result()
+            except BrokenProcessPool:
+                rows[k] = printable(_error_row(t[0], f"{t[0]}: an engine ended the process (a C++ abort or a "
+                                                  "segmentation fault); compare it with --engines to find which"))
+            except BaseException:
+                _end_pool(alone)
+                raise
+            alone.shutdown(wait=True)
+            bar.update()
+    return rows
 
 
 #: seconds the scheduler has to answer (the TCP connection, then its first bytes)

@@ -20,7 +20,7 @@ from collections import Counter
 from collections.abc import Iterator
 from pathlib import Path
 
-from .compare import AGREE, DISAGREE, compare_many, row_verdict
+from .compare import AGREE, DISAGREE, THREAD_VARIABLES, compare_many, one_thread_per_worker, row_verdict
 from .engines import read_urdf
 
 __all__ = ["zoo_models", "zoo_sources", "zoo_markdown", "urdf_models", "sdf_models", "sdf_row", "MODEL_LISTS", "FORMATS", "duplicates",
@@ -621,82 +621,6 @@ def _cost(path: str) -> int:
         return Path(path).read_text(errors="replace").count("<joint")
     except OSError:
         return 0
-
-
-#: the thread pools a zoo worker limits to one thread (the pool has a process per core)
-THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS")
-
-_OPENBLAS_CALLS = (("scipy_openblas_get_num_threads64_", "scipy_openblas_set_num_threads64_"),
-                   ("openblas_get_num_threads64_", "openblas_set_num_threads64_"),
-                   ("openblas_get_num_threads", "openblas_set_num_threads"))
-
-
-def _loaded_openblas() -> list:
-    """``(get, set)`` thread-count calls of every OpenBLAS this process has loaded (numpy's,
-    scipy's), found in ``/proc/self/maps`` (Linux; elsewhere none)."""
-    import ctypes
-
-    try:
-        with open("/proc/self/maps") as maps:
-            paths = sorted({line.split()[-1] for line in maps if "openblas" in line.lower() and "/" in line})
-    except OSError:
-        return []
-    out = []
-    for path in paths:
-        try:
-            lib = ctypes.CDLL(path)
-        except OSError:
-            continue
-        for get, put in _OPENBLAS_CALLS:
-            if hasattr(lib, get) and hasattr(lib, put):
-                out.append((getattr(lib, get), getattr(lib, put)))
-                break
-    return out
-
-
-class one_thread_per_worker:
-    """Meanwhile (a ``with`` block), each process the zoo starts computes on one thread:
-    the pool already has one worker per core, and a worker's BLAS (OpenBLAS) or OpenMP
-    threads beside it only wait on each other on a loaded machine (measured: Tiago dual's
-    comparison 41 s with numpy's two OpenBLAS threads, 15 s with one; a 110 x 110 solve
-    and product 0.05 s alone, 0.4 to 2.4 s under other jobs' load). Sets
-    :data:`THREAD_VARIABLES` where the user has not (the forked workers, and the engine
-    worker each starts, read them; numba only where it is not imported yet) and the
-    loaded OpenBLAS's own count (read once, at its load); both are given back at the
-    end. ``jobs`` below 2: nothing is changed (the one process may use every core)."""
-
-    def __init__(self, jobs: int):
-        self.jobs = jobs
-        self._env: dict = {}
-        self._blas: list = []
-
-    def __enter__(self):
-        import os
-        import sys
-
-        if self.jobs < 2:
-            return self
-        for var in THREAD_VARIABLES:
-            if var == "NUMBA_NUM_THREADS" and "numba" in sys.modules:
-                continue  # numba read its count at its import: this process's is kept
-            if var not in os.environ:
-                self._env[var] = None
-                os.environ[var] = "1"
-        if "OPENBLAS_NUM_THREADS" in self._env:  # the user did not choose a count
-            for get, put in _loaded_openblas():
-                self._blas.append((put, int(get())))
-                put(1)
-        return self
-
-    def __exit__(self, *exc):
-        import os
-
-        for var in self._env:
-            os.environ.pop(var, None)
-        for put, n in self._blas:
-            put(n)
-        self._env, self._blas = {}, []
-        return False
 
 
 def zoo_rows(sources: dict, labels: dict, jobs: int, states: int) -> dict:
