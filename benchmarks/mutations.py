@@ -722,6 +722,9 @@ MUTANTS = [
            ("tests/test_app_loops.py",)),
     Mutant("app: a parallel robot's readouts follow the loop anchors, not its platform", "cbkit/app/model.py",
            "    if ranked and ranked[0][1] >= 2 and", "    if False and", ("tests/test_app_loops.py",)),
+    Mutant("app: a refused mechanism move leaves the slider at the value refused, not at the pose kept",
+           "cbkit/app/ui.py", "if self.model.problem and k in self.model.slider_variables():", "if False:",
+           ("tests/test_app_loops_browser.py::test_a_pose_out_of_reach_is_said_in_the_page",)),
     # -- issue 36: RK4 transition, frame and closed-chain derivatives, the physical estimate --
     Mutant("derivatives: an RK4 stage's tangent without its c_i (the step itself right)", "cbkit/derivatives.py",
            "dqi = D0 @ P0 + h * c * D1 @ dvs[-1]", "dqi = D0 @ P0 + h * D1 @ dvs[-1]",

@@ -83,6 +83,9 @@ def test_a_pose_out_of_reach_is_said_in_the_page(page, tmp_path):
     assert "cannot be assembled" in text and "loop 'coupler'" in text and "residual" in text
     after = readouts(page)
     assert after["q"] == data["q"] and after["closure"]["residual"] <= 1e-12  # the last good pose kept
+    slider = page.locator("[role=slider]").nth(0)  # and the slider back at it, not at the value refused
+    page.wait_for_function("s => Math.abs(Number(s.getAttribute('aria-valuenow')) - 60) < 1e-6",
+                           arg=slider.element_handle(), timeout=WAIT)
     shot = os.environ.get("CBKIT_APP_SHOT")
     if shot:
         page.screenshot(path=shot.replace(".png", "_refused.png"))

@@ -177,6 +177,7 @@ class App:
 
         self.model = model
         self.lock = threading.RLock()
+        self._snapping = False  # a slider set back by the server (its callback is not a move)
         #: the access token every request carries (:func:`_guarded_viser`); in :attr:`url`
         self.token = token or new_token()
         self.server = _guarded_viser(self.token, host=host, port=port, label="cbkit app", verbose=False)
@@ -573,12 +574,22 @@ class App:
 
     @_reported
     def _move(self, k: int, value: float) -> None:
+        if self._snapping:
+            return
         with self.lock:
             try:
                 self.model.set_variable(k, float(value))
             except CBKitError as exc:  # a value the slider should not send (non-finite, out of range)
                 self.assembly_html.content = f"<p style='color:#c00'>{html.escape(exc.one_line())}</p>"
                 return
+            if self.model.problem and k in self.model.slider_variables():  # refused: the slider back at the pose
+                lo, hi = self.model.slider_limits(k)
+                slider = self._sliders[self.model.slider_variables().index(k)]
+                self._snapping = True
+                try:
+                    slider.value = round(float(min(max(self.model.file_units(self.model.q)[k], lo), hi)), 9)
+                finally:
+                    self._snapping = False
             self._update_live()
 
     @_reported
