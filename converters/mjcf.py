@@ -436,13 +436,7 @@ def from_mjcf(path, name: str | None = None) -> Robot:
         model_name = ""
     used = {b.name for b in bodies} | {nm for nm, _, _ in sites}
     for k, (nm, kind, element, frames) in enumerate(closures):  # the ends' frames named apart from every body and site
-        named = []
-        for frame, body, pose in frames:
-            while frame in used:
-                frame += ".loop"
-            used.add(frame)
-            named.append((frame, body, pose))
-        closures[k] = (nm, kind, element, tuple(named))
+        closures[k] = (nm, kind, element, loop_end_names(frames, used))
     ends = [end for *_, frames in closures for end in frames]
     try:
         robot = tree_robot(bodies, label=label, name=name or model_name or path.stem,
@@ -465,6 +459,19 @@ def from_mjcf(path, name: str | None = None) -> Robot:
     for note in notes + [f"MuJoCo warned: {w}" for w in said]:
         warnings.warn(f"{label}: {note}", CBKitWarning, stacklevel=2)
     return robot
+
+
+def loop_end_names(frames, used: set) -> tuple:
+    """A loop's end frames ``(name, body, pose)`` with each name made apart from ``used``
+    (every body, site and end named so far: ``.loop`` appended until it is), which it
+    then joins: the one naming rule of the MJCF and SDF importers' loop ends."""
+    named = []
+    for frame, body, pose in frames:
+        while frame in used:
+            frame += ".loop"
+        used.add(frame)
+        named.append((frame, body, pose))
+    return tuple(named)
 
 
 def with_loops(robot: Robot, closures: list, label: str, driven: list[str], source: str,

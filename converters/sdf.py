@@ -48,7 +48,7 @@ from cbkit.errors import CBKitWarning
 from cbkit.model import Robot
 
 from .bodies import Body, BodyJoint, RobotImportError, tree_robot
-from .mjcf import _check_numbers, _parse, with_loops
+from .mjcf import _check_numbers, _parse, loop_end_names, with_loops
 
 __all__ = ["from_sdf", "SDFImportError", "is_sdf"]
 
@@ -384,12 +384,7 @@ def from_sdf(path, name: str | None = None) -> Robot:
     used = {b.name for b in bodies}
     ends = []
     for k, (nm, kind, frames) in enumerate(closures):  # the ends' frames named apart from every link
-        named = []
-        for frame, body, pose in frames:
-            while frame in used:
-                frame += ".loop"
-            used.add(frame)
-            named.append((frame, body, pose))
+        named = loop_end_names(frames, used)
         closures[k] = (nm, kind, f"joint {nm!r} (a {kind} closure)", tuple(named))
         ends += named
     try:

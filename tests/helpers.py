@@ -201,3 +201,20 @@ def wait_gone(pids, seconds: float = 60.0) -> list[int]:
             return []
         time.sleep(0.2)
     return [p for p in pids if not gone(p)]
+
+
+def central_differences(f, robot, q, x, which: int, h: float = 1e-5) -> np.ndarray:
+    """Central differences of ``f(q, x)`` at one state, a column per tangent direction:
+    along q (which = 0, on ``q (+) h e_j``, :func:`cbkit.derivatives.integrate`) or along
+    x (which = 1, the second argument)."""
+    from cbkit.derivatives import integrate
+
+    cols = []
+    for j in range(robot.nv):
+        e = np.zeros(robot.nv)
+        e[j] = h
+        if which == 0:
+            cols.append((f(integrate(robot, q, e), x) - f(integrate(robot, q, -e), x)) / (2 * h))
+        else:
+            cols.append((f(q, x + e) - f(q, x - e)) / (2 * h))
+    return np.stack(cols, axis=-1)

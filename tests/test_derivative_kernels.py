@@ -15,11 +15,11 @@ import pytest
 import cbkit
 from cbkit.converters.example_robots import example_robot_urdf
 from cbkit.converters.urdf import from_urdf
-from cbkit.derivatives import forward_dynamics_derivatives, integrate, rnea_derivatives
+from cbkit.derivatives import forward_dynamics_derivatives, rnea_derivatives
 from cbkit.errors import CBKitError
 from cbkit.randomize import random_states
 
-from tests.helpers import BUNDLED, scaled, tree_states
+from tests.helpers import BUNDLED, central_differences, scaled, tree_states
 from tests.urdf_writer import random_tree_urdf
 
 pytest.importorskip("numba", reason="the compiled kernels need numba")
@@ -115,16 +115,7 @@ def _u_robot(kind):
     return _robot(kind)
 
 
-def _central(f, robot, q, x, which, h=1e-5):
-    cols = []
-    for j in range(robot.nv):
-        e = np.zeros(robot.nv)
-        e[j] = h
-        if which == 0:
-            cols.append((f(integrate(robot, q, e), x) - f(integrate(robot, q, -e), x)) / (2 * h))
-        else:
-            cols.append((f(q, x + e) - f(q, x - e)) / (2 * h))
-    return np.stack(cols, axis=-1)
+_central = central_differences  # tests/helpers.py
 
 
 @pytest.mark.parametrize("kind", ["chain", "tree", "floating"])

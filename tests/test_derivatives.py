@@ -17,7 +17,7 @@ from cbkit.converters.urdf import from_urdf
 from cbkit.derivatives import forward_dynamics_derivatives, integrate, rnea_derivatives
 from cbkit.randomize import random_states
 
-from tests.helpers import scaled, tree_states
+from tests.helpers import central_differences, scaled, tree_states
 from tests.urdf_writer import random_tree_urdf
 
 pin = pytest.importorskip("pinocchio", reason="the reference derivatives are Pinocchio's")
@@ -198,18 +198,7 @@ def test_floating_robot_on_cbkits_export_matches_pinocchio():
 # -- against finite differences of cbkit's own tau and qdd --------------------------------
 
 
-def _central(f, robot, q, x, which, h):
-    """Central differences of f along each tangent direction of q (which = 0, on
-    q (+) h e_j), or of x (which = 1, the second argument), one state."""
-    cols = []
-    for j in range(robot.nv):
-        e = np.zeros(robot.nv)
-        e[j] = h
-        if which == 0:
-            cols.append((f(integrate(robot, q, e), x) - f(integrate(robot, q, -e), x)) / (2 * h))
-        else:
-            cols.append((f(q, x + e) - f(q, x - e)) / (2 * h))
-    return np.stack(cols, axis=-1)
+_central = central_differences  # tests/helpers.py
 
 
 def _fd_robots():
