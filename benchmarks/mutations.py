@@ -643,6 +643,10 @@ MUTANTS = [
     Mutant("loops_check Drake: the step's velocity change over 2 dt", "validation/loops_check.py",
            "a = ((plant.GetVelocities(ctx) - V) / self.dt)", "a = ((plant.GetVelocities(ctx) - V) / (2 * self.dt))",
            ("tests/test_loops_drake.py",)),
+    Mutant("Drake coupler: the follower and leader swapped (q_a = ratio q_b + offset)", "validation/loops_check.py",
+           "plant.AddCouplerConstraint(b, a, float(loop.ratio), float(loop.offset))",
+           "plant.AddCouplerConstraint(a, b, float(loop.ratio), float(loop.offset))",
+           ("tests/test_loops_drake.py::test_drakes_weld_and_coupler_constraints_hold_within_their_softness",)),
     # -- issue 34: the commands on a mechanism --
     Mutant("draw: a loop's dashed line from its first frame to itself", "cbkit/drawing.py",
            "np.stack([frame_pose(robot, q, f)[:3, 3] for f in loop.frames])",

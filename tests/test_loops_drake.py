@@ -86,3 +86,45 @@ def test_the_error_shrinks_as_drakes_distance_constraint_is_stiffened():
     assert all(b < 0.5 * a for a, b in zip(errors, errors[1:])), errors  # each step at least halves it
     assert checks[-1].qdd < 0.2 * checks[-2].qdd  # 1/k once the spring dominates
     assert rigid.within_softness() and rigid.qdd > rigid.qdd_bound / 100, rigid
+
+
+def _geared_five_bar():
+    """The five-bar with its second crank geared to the first (a coupling loop: crank2 =
+    -1.5 crank1 + offset, the offset that holds at home), driven by crank1 alone."""
+    import math
+    from dataclasses import replace
+
+    from cbkit.model import Loop
+
+    r = cbkit.load_robot("five_bar")
+    i1, i2 = r.variable_names.index("crank1"), r.variable_names.index("crank2")
+    offset = float(r.home[i2] + 1.5 * r.home[i1])
+    assert math.isfinite(offset)
+    return replace(r, loops=r.loops + (Loop("gear", "coupling", joints=("crank1", "crank2"), ratio=-1.5,
+                                            offset=offset),), actuated=("crank1",))
+
+
+def _spatial_weld():
+    from tests.test_loops import spatial
+
+    return spatial("weld")
+
+
+@pytest.mark.parametrize("build", [_spatial_weld, _geared_five_bar], ids=["weld", "coupling"])
+def test_drakes_weld_and_coupler_constraints_hold_within_their_softness(build):
+    """AddWeldConstraint (a spatial weld loop) and AddCouplerConstraint (a gear), added in
+    code: one step from rest within the near-rigid softness stated, the tree alike to
+    round-off. The bound is loose here (the constraint matrix has a small eigenvalue), so
+    also: the constraint acts, the error 10x below the tree's with the loops cut (measured:
+    66x for the weld, whose soft direction is weakly held, and 5500x for the gear). The
+    coupler once imposed q_a = ratio q_b + offset, Drake's joint order read backwards:
+    error 3.2e3 against the bound 3.2."""
+    robot = build()
+    c = C.check_against_drake(robot, 1e-3, n=6, seed=33)
+    assert c.tree_qdd < 1e-9, c
+    assert c.within_softness(), c
+    q, qd, tau = C.loop_states(robot, 6, seed=33)
+    ours = cbkit.constrained_forward_dynamics(robot, q, np.zeros_like(qd), tau).qdd
+    tree = C._DrakeMechanism(robot, 1e-3, loops=False)
+    cut = np.array([tree.qdd(q[i], 0 * qd[i], tau[i]) for i in range(6)])
+    assert c.qdd < C.scaled_error(cut, ours)[1].max() / 10, c

@@ -426,7 +426,8 @@ class _DrakeMechanism:
         for loop in coded:
             if loop.type == "coupling":
                 a, b = (plant.GetJointByName(n) for n in loop.joints)
-                plant.AddCouplerConstraint(a, b, float(loop.ratio), float(loop.offset))  # q_b = ratio q_a + offset
+                # Drake's q0 = rho q1 + dq with joint0 the follower b: q_b = ratio q_a + offset, as cbkit's
+                plant.AddCouplerConstraint(b, a, float(loop.ratio), float(loop.offset))
                 continue
             (na, pa), (nb, pb) = (loop_anchor(robot, f) for f in loop.frames)
             A, B = plant.GetBodyByName(na), plant.GetBodyByName(nb)
