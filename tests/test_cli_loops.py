@@ -281,10 +281,10 @@ def test_compare_of_a_mechanism_refuses_the_tree_options_in_one_line(option):
 # -- diff, baseline and check of a mechanism: the loop definitions and the closed dynamics ----
 
 def _variant(tmp_path, name: str, old: str, new: str):
-    from pathlib import Path
+    from importlib import resources
 
-    src = Path(cbkit.__file__).resolve().parent.parent / "robots" / "mechanisms" / "four_bar.toml"
-    text = src.read_text()
+    # the installed package's file (cbkit.robots), not a checkout's: CI runs on a built wheel
+    text = (resources.files("cbkit.robots") / "mechanisms" / "four_bar.toml").read_text(encoding="utf-8")
     assert old in text
     path = tmp_path / name
     path.write_text(text.replace(old, new))
