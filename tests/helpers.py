@@ -16,7 +16,7 @@ import cbkit
 from cbkit.validation.suite import scaled_error
 
 __all__ = ["ARM", "BUNDLED", "RANDOM_SEEDS", "random_states", "tree_states", "CLIResult", "cli", "scaled", "png_has_content",
-           "T3", "t3_text", "one_line_error", "refused_in_one_line", "FLOATING", "quiet_import", "PinocchioTwin",
+           "T3", "t3_text", "one_line_error", "refused_in_one_line", "FLOATING", "quiet_import", "PinocchioTwin", "pinocchio_q",
            "gone", "wait_gone"]
 
 BUNDLED = cbkit.bundled_robots()
@@ -151,6 +151,21 @@ def quiet_import(path, **kw):
         return from_urdf(path, **kw)
 
 
+def pinocchio_q(model, robot: cbkit.Robot, q) -> np.ndarray:
+    """cbkit's q (nq,) as Pinocchio's for ``model`` (joints by name; a free root's seven
+    first; a continuous joint as (cos, sin))."""
+    Q = np.zeros(model.nq)
+    k0 = 7 if robot.floating else 0
+    Q[:k0] = q[:k0]
+    for name, x in zip(robot.variable_names[k0:], q[k0:]):
+        j = model.joints[model.getJointId(name)]
+        if j.nq == 2:
+            Q[j.idx_q], Q[j.idx_q + 1] = np.cos(x), np.sin(x)
+        else:
+            Q[j.idx_q] = x
+    return Q
+
+
 class PinocchioTwin:
     """The same URDF in Pinocchio, and the map from cbkit's q, qd to Pinocchio's (by joint
     name; Pinocchio stores a continuous joint as (cos, sin))."""
@@ -162,19 +177,13 @@ class PinocchioTwin:
         self.model = pin.buildModelFromUrdf(str(path), *root, mimic=robot.coupled)
         self.data = self.model.createData()
         self.model.gravity.linear = np.array([0.0, 0.0, -robot.gravity])
+        self.robot = robot
         self.k0, self.v0 = (7, 6) if robot.floating else (0, 0)
         self.joints = [self.model.joints[self.model.getJointId(n)] for n in robot.variable_names[self.k0:]]
         self.iv = list(range(self.v0)) + [j.idx_v for j in self.joints]
 
     def q(self, q):
-        Q = np.zeros(self.model.nq)
-        Q[:self.k0] = q[:self.k0]
-        for j, x in zip(self.joints, q[self.k0:]):
-            if j.nq == 2:
-                Q[j.idx_q], Q[j.idx_q + 1] = np.cos(x), np.sin(x)
-            else:
-                Q[j.idx_q] = x
-        return Q
+        return pinocchio_q(self.model, self.robot, q)
 
     def v(self, v):
         V = np.zeros(self.model.nv)

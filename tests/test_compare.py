@@ -12,7 +12,7 @@ import pytest
 import cbkit
 from cbkit.converters.urdf import from_urdf
 
-from tests.helpers import cli, PinocchioTwin
+from tests.helpers import cli, pinocchio_q
 
 
 _TREE = """<robot name="frames">
@@ -75,8 +75,7 @@ def test_stacked_jacobians_are_each_frames(tmp_path):
     m = pin.buildModelFromXML(_TREE)
     d = m.createData()
     for s in range(len(q)):
-        Q = PinocchioTwin.q(type("T", (), {"model": m, "k0": 0, "joints": [m.joints[m.getJointId(n)] for n in
-                                                                          robot.variable_names]})(), q[s])
+        Q = pinocchio_q(m, robot, q[s])
         iv = [m.joints[m.getJointId(n)].idx_v for n in robot.variable_names]
         for k, name in enumerate(("hand", "wheel")):
             J = pin.computeFrameJacobian(m, d, Q, m.getFrameId(name, pin.BODY), pin.LOCAL_WORLD_ALIGNED)[:, iv]

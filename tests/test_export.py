@@ -350,7 +350,7 @@ def test_export_of_a_floating_robot_reads_back_free():
     again.model = pin.buildModelFromXML(to_urdf(robot), pin.JointModelFreeFlyer())
     again.data = again.model.createData()
     again.model.gravity.linear = np.array([0, 0, -robot.gravity])
-    again.k0, again.v0 = 7, 6
+    again.robot, again.k0, again.v0 = robot, 7, 6
     again.joints = [again.model.joints[again.model.getJointId(n)] for n in robot.variable_names[7:]]
     again.iv = list(range(6)) + [j.idx_v for j in again.joints]
     twin = PinocchioTwin(path, robot)

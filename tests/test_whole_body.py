@@ -22,7 +22,7 @@ from cbkit.converters.urdf import from_urdf
 from cbkit.randomize import random_robot, random_states
 from cbkit.state import tree_state
 
-from tests.helpers import scaled, tree_states
+from tests.helpers import pinocchio_q, scaled, tree_states
 from tests.urdf_writer import random_tree_urdf
 
 pin = pytest.importorskip("pinocchio")  # in the test extra; the reference engine
@@ -90,17 +90,7 @@ def test_an_s_joint_phi_column_moves_its_link_and_translates_the_rest():
     assert np.abs(cbkit.centroidal_momentum_matrix(robot, q)[:, k] - h).max() < 1e-12 * max(1.0, np.abs(h).max())
 
 
-def _pin_q(model, robot, q):
-    Q = np.zeros(model.nq)
-    k0 = 7 if robot.floating else 0
-    Q[:k0] = q[:k0]
-    for name, x in zip(robot.variable_names[k0:], q[k0:]):
-        j = model.joints[model.getJointId(name)]
-        if j.nq == 2:
-            Q[j.idx_q], Q[j.idx_q + 1] = np.cos(x), np.sin(x)
-        else:
-            Q[j.idx_q] = x
-    return Q
+_pin_q = pinocchio_q  # tests/helpers.py
 
 
 def _pin_columns(model, robot):
